@@ -33,12 +33,7 @@ def weight_matrix(weights: ArrayLike | None, n: int, name: str = "weights") -> V
         return None
     w = np.asarray(weights, dtype=float)
     if w.ndim == 1:
-        if w.shape != (n,):
-            raise InputError(f"{name}: expected {n} weights (one per column of the Jacobian), got {w.shape[0]}",
-                             name=name, shape=w.shape)
-        if not np.all(np.isfinite(w)) or np.any(w <= 0):
-            raise InputError(f"{name}: weights must be finite and > 0, got min {np.min(w)}", name=name)
-        return np.diag(w)
+        return np.diag(diagonal_weights(w, n, name))
     if w.shape != (n, n):
         raise InputError(f"{name}: expected {n} weights or an ({n}, {n}) matrix, got shape {w.shape}",
                          name=name, shape=w.shape)
@@ -46,4 +41,15 @@ def weight_matrix(weights: ArrayLike | None, n: int, name: str = "weights") -> V
         raise InputError(f"{name}: the weighting matrix must be finite and symmetric", name=name)
     if np.linalg.eigvalsh(w).min() <= 0:
         raise InputError(f"{name}: the weighting matrix must be positive definite", name=name)
+    return w
+
+
+def diagonal_weights(weights: ArrayLike, n: int, name: str = "weights") -> Vec:
+    """n positive, finite diagonal weights as a float vector (one per column of a Jacobian)."""
+    w = np.asarray(weights, dtype=float)
+    if w.shape != (n,):
+        raise InputError(f"{name}: expected {n} weights (one per column of the Jacobian), got {w.shape[0]}",
+                         name=name, shape=w.shape)
+    if not np.all(np.isfinite(w)) or np.any(w <= 0):
+        raise InputError(f"{name}: weights must be finite and > 0, got min {np.min(w)}", name=name)
     return w

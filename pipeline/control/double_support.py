@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from pipeline.control._arrays import as_array, weight_matrix
+from pipeline.control._arrays import as_array, diagonal_weights, weight_matrix
 from pipeline.control.pseudo_inverse import null_space_projector, weighted_pinv
 from pipeline.errors import InputError
 from pipeline.robot.model import Robot
@@ -75,7 +75,7 @@ class DoubleSupportJacobian:
     constrained: Vec
     """(3, n) ``com @ projector``: the double-support CoM Jacobian."""
     weights: Vec | None
-    """(n, n) weighting matrix W of the projector and of :meth:`joint_rates`, None for the identity."""
+    """(n,) diagonal or (n, n) weighting matrix W of the projector and of :meth:`joint_rates`, None for the identity."""
 
     def reduce(self, jacobian: ArrayLike) -> Vec:
         """A world Jacobian (m, nv) as a joint-space Jacobian (m, n) with the support sole fixed."""
@@ -116,7 +116,8 @@ def com_jacobian_double_support(robot: Robot, q: ArrayLike, weights: ArrayLike |
     j_other = robot.frame_jacobian(frames[other], q)
     j_com = robot.com_jacobian(q)
     base = np.asarray(-np.linalg.solve(j_support[:, :6], j_support[:, 6:]), dtype=float)
-    w = weight_matrix(weights, robot.n)
+    w = diagonal_weights(weights, robot.n) if weights is not None and np.ndim(weights) == 1 else \
+        weight_matrix(weights, robot.n)
 
     def reduce(j: Vec) -> Vec:
         return np.asarray(j[:, 6:] + j[:, :6] @ base)

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from pipeline.control._arrays import as_array, weight_matrix
+from pipeline.control._arrays import as_array, diagonal_weights, weight_matrix
 from pipeline.errors import InputError
 
 Vec = NDArray[np.float64]
@@ -56,6 +56,10 @@ def weighted_pinv(jacobian: ArrayLike, weights: ArrayLike | None = None, damping
     its stated aim; pass the reciprocal weights to get the other reading.)
     """
     j = _matrix("jacobian", jacobian)
+    if weights is not None and np.ndim(weights) == 1:
+        # diagonal W: L = diag(√w), so J_W⁺ = diag(1/√w) (J diag(1/√w))⁺ without the matrix solves
+        inv_sqrt = 1.0 / np.sqrt(diagonal_weights(weights, j.shape[1]))
+        return np.asarray(inv_sqrt[:, None] * damped_pinv(j * inv_sqrt, damping, rcond))
     w = weight_matrix(weights, j.shape[1])
     if w is None:
         return damped_pinv(j, damping, rcond)

@@ -111,6 +111,23 @@ class Simulation:
         """Whole-robot CoM [m], world (the subtree of the floating base)."""
         return np.array(self.data.subtree_com[self._base_body])
 
+    def touching(self) -> tuple[bool, bool, bool]:
+        """(left sole, right sole, another robot geom) touching the environment now; the cheap part of
+        :meth:`contact_state` (no forces, no support polygon)."""
+        d = self.data
+        touching = [False, False]
+        other = False
+        for g1, g2 in zip(d.contact.geom1.tolist(), d.contact.geom2.tolist(), strict=True):
+            robot_g = g1 if g1 in self._robot_geoms else g2
+            env_g = g2 if robot_g == g1 else g1
+            if env_g in self._robot_geoms:
+                continue
+            if robot_g in self._sole_geoms:
+                touching[self._sole_geoms.index(robot_g)] = True
+            else:
+                other = True
+        return touching[0], touching[1], other
+
     def contact_state(self) -> ContactState:
         m, d = self.model, self.data
         points: list[Vec] = []

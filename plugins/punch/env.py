@@ -156,16 +156,16 @@ class PunchEnv:
             targets = ctrl.step(self.t, speed, s.control_dt)
             sim.step(targets, self.n_physics)
             self.t = round(self.t + s.control_dt, 9)
-            contact = sim.contact_state()
+            left, right, other = sim.touching()
             v = float(np.linalg.norm(sim.ball_vel()))
             if self.hit_time is None and (v > HIT_SPEED or sim.ball_touched()):
                 self.hit_time = self.t
             self.max_ball_speed = max(self.max_ball_speed, v)
             if self.record is not None:
-                self._sample(targets, contact)
-            if not (contact.left or contact.right):
+                self._sample(targets)
+            if not (left or right):
                 airborne = self.jumped = True
-            if contact.other_ground_contact or sim.data.qpos[2] < s.fall_height_ratio * self._z0:
+            if other or sim.data.qpos[2] < s.fall_height_ratio * self._z0:
                 airborne = self.fell = True
             if airborne:
                 break
@@ -183,10 +183,10 @@ class PunchEnv:
         """[kg·m/s] ball mass × the largest ball speed so far."""
         return self.settings.ball.mass * self.max_ball_speed
 
-    def _sample(self, targets: Vec, contact: Any = None) -> None:
+    def _sample(self, targets: Vec) -> None:
         rec, sim = self.record, self.sim
         assert rec is not None
-        contact = contact or sim.contact_state()
+        contact = sim.contact_state()
         rec.t.append(self.t)
         rec.joints.append(sim.joint_pos())
         rec.targets.append(np.array(targets))
