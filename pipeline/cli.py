@@ -25,6 +25,9 @@ from pipeline.stages import STAGES
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
 DEMO_CLIP = DATA_DIR / "cmu_basketball_dribble_shoot.c3d"
 DEMO_SQUAT = DATA_DIR / "addbiomech_subject4_squats1.trc"
+DEMO_PUNCH = DATA_DIR / "cmu_135_02_karate_empi.c3d"
+DEMO_PUNCH_EPISODES = 30
+"""A short learning run: the demo shows the chain, a full run takes thousands (`synergy learn --task punch`)."""
 
 
 def _emit(args: argparse.Namespace, payload: dict[str, Any], text: str) -> None:
@@ -71,7 +74,7 @@ def _result_text(result: Any) -> str:
 
 def _detail_line(artifact: Any) -> str:
     """One line of the numbers a person looks for first, per artifact kind."""
-    from pipeline.artifacts import FeatureBasis, FeatureSpace, RobotTrajectory, Rollout
+    from pipeline.artifacts import FeatureBasis, FeatureSpace, Policy, RobotTrajectory, Rollout
 
     if isinstance(artifact, RobotTrajectory) and "keypoint_rms_m" in artifact.report:
         r = artifact.report
@@ -84,8 +87,15 @@ def _detail_line(artifact: Any) -> str:
         st = artifact.summary_stats
         keys = [k for k in ("mode", "fell", "duration_s", "feet_on_ground_fraction", "penetration_max_mm",
                             "zmp_inside_fraction", "min_support_margin_m", "com_lowering_pct", "feet_moved_mm",
-                            "demonstration_correlation") if k in st]
+                            "demonstration_correlation", "ball_momentum_kg_m_s", "jumped") if k in st]
         return ", ".join(f"{k} {st[k]:.4g}" if isinstance(st[k], float) else f"{k} {st[k]}" for k in keys)
+    if isinstance(artifact, Policy):
+        c = artifact.config
+        line = f"{artifact.task} by {artifact.algorithm}: {len(artifact.learning_curve)} episodes, seed {artifact.seed}"
+        if "learned_momentum" in c and "baseline_momentum" in c and c["baseline_momentum"]:
+            line += (f"; ball momentum {c['learned_momentum']:.4f} kg·m/s vs {c['baseline_momentum']:.4f} with the "
+                     f"CoM held still (×{c['learned_momentum'] / c['baseline_momentum']:.2f})")
+        return line
     if isinstance(artifact, FeatureSpace):
         return f"chosen M = {artifact.dims} of {len(artifact.joint_names)} ({artifact.method}, task {artifact.task})"
     if isinstance(artifact, FeatureBasis):
@@ -108,7 +118,8 @@ def _free_name(output: Path, base: str) -> str:
 
 
 def demo_configs(output: Path) -> dict[str, dict[str, Any]]:
-    """The demo runs, with every stage that is installed: a CMU clip, and the squat of chapter 5."""
+    """The demo runs, with every stage that is installed: a CMU clip, the squat of chapter 5, and the karate
+    clip → feature space → a short punch learning run in it (ch. 4.5 with ch. 5.5's space) → MuJoCo."""
     registry = get_registry()
     has = {stage: set(registry.names(stage)) for stage in STAGES}
     runs: dict[str, dict[str, Any]] = {}
@@ -132,6 +143,17 @@ def demo_configs(output: Path) -> dict[str, dict[str, Any]]:
             "features": {"plugin": "pca"},
             "select": {"plugin": "manipulability", "task": "squat"},
             "execute": {"plugin": "squat", "demonstration": str(output / "squat" / "02_retarget")},
+        }
+    if "c3d" in has["ingest"] and "riley" in has["retarget"] and "pca" in has["features"] \
+            and "manipulability" in has["select"] and "punch" in has["learn"] and "punch" in has["execute"]:
+        runs["punch"] = {
+            "run": {"name": "punch", "output": str(output), "robot": "hoap2", "seed": 0},
+            "ingest": {"plugin": "c3d", "source": str(DEMO_PUNCH)},
+            "retarget": {"plugin": "riley"},
+            "features": {"plugin": "pca"},
+            "select": {"plugin": "manipulability", "task": "punch"},
+            "learn": {"plugin": "punch", "use_space": True, "episodes": DEMO_PUNCH_EPISODES},
+            "execute": {"plugin": "punch"},
         }
     return runs
 
@@ -263,7 +285,7 @@ def build_parser() -> argparse.ArgumentParser:
     for stage in STAGES:
         p = common(sub.add_parser(stage, help=f"run the {stage} stage alone"))
         p.add_argument("inputs", nargs="*", help="input file (ingest) or artifact folder(s)")
-        aliases = {"execute": ["--on"], "ingest": ["--format"]}.get(stage, [])
+        aliases = {"execute": ["--on"], "ingest": ["--format"], "learn": ["--task"]}.get(stage, [])
         p.add_argument("--plugin", *aliases, default=None, help="plugin name (see `synergy plugins`)")
         p.add_argument("--out", default=None, help="run folder to write (default: runs/<stage>-<input>)")
         p.add_argument("--robot", default="hoap2")

@@ -44,8 +44,10 @@ class TaskSpec:
 
 DISSERTATION_DIMS = {"squat": 18}  # for comparison in the rule text
 
-TASKS: dict[str, TaskSpec] = {"squat": TaskSpec(squat_task, ("right_foot", "left_foot"))}
-"""Tasks by name; add an entry to make a new task selectable."""
+_DOUBLE_SUPPORT_COM = TaskSpec(squat_task, ("right_foot", "left_foot"))
+TASKS: dict[str, TaskSpec] = {"squat": _DOUBLE_SUPPORT_COM, "punch": _DOUBLE_SUPPORT_COM}
+"""Tasks by name; add an entry to make a new task selectable. The punch's CoM controller (ch. 4.5) has the
+squat's task: the CoM over both soles, the soles flat (the punch itself runs outside the space)."""
 
 
 def get_task(name: str, robot: Robot) -> TaskSpec:

@@ -21,8 +21,8 @@ def test_demo_runs_end_to_end_and_never_overwrites(tmp_path):
     first = subprocess.run(cmd, capture_output=True, text=True)
     assert first.returncode == 0, first.stderr
     doc = json.loads(first.stdout)
-    assert doc["demo_dir"].endswith("demo") and len(doc["reports"]) == 2
-    clip, squat = ({s["stage"]: s for s in run["stages"]} for run in doc["runs"])
+    assert doc["demo_dir"].endswith("demo") and len(doc["reports"]) == 3
+    clip, squat, punch = ({s["stage"]: s for s in run["stages"]} for run in doc["runs"])
     assert clip["ingest"]["artifact"]["markers"] == [494, 41, 3]
     assert "markers.png" in clip["ingest"]["extras"] and "com_zmp.png" in clip["execute"]["extras"]
     assert "retarget_quality.png" in clip["retarget"]["extras"] and "retarget.mp4" in clip["retarget"]["extras"]
@@ -37,6 +37,14 @@ def test_demo_runs_end_to_end_and_never_overwrites(tmp_path):
     squat_stats = squat_meta["fields"]["summary_stats"]
     assert squat_stats["fell"] is False and squat_stats["com_lowering_pct"] >= 25.0
     assert (tmp_path / "demo" / "squat" / "report.html").is_file()
+    # chapter 4 in chapter 5's space: karate clip -> retarget -> PCA -> selection -> punch learning -> MuJoCo
+    assert [s for s in punch] == ["ingest", "retarget", "features", "select", "learn", "execute"]
+    assert punch["ingest"]["artifact"]["markers"] == [5202, 41, 3]
+    learn_meta = json.loads((tmp_path / "demo" / "punch" / "05_learn" / "meta.json").read_text())
+    assert learn_meta["fields"]["config"]["use_space"] is True and learn_meta["fields"]["config"]["space"]
+    punch_stats = json.loads((tmp_path / "demo" / "punch" / "06_execute" / "meta.json").read_text()
+                             )["fields"]["summary_stats"]
+    assert punch_stats["ball_momentum_kg_m_s"] > 0.02 and not punch_stats["jumped"] and not punch_stats["fell"]
     second = subprocess.run(cmd, capture_output=True, text=True)
     assert json.loads(second.stdout)["demo_dir"].endswith("demo-2")
 
