@@ -44,6 +44,7 @@ def test_demo_runs_end_to_end_and_never_overwrites(tmp_path):
     assert learn_meta["fields"]["config"]["use_space"] is True and learn_meta["fields"]["config"]["space"]
     punch_stats = json.loads((tmp_path / "demo" / "punch" / "06_execute" / "meta.json").read_text()
                              )["fields"]["summary_stats"]
+    assert "punch.mp4" in punch["execute"]["extras"] and "learning_curve.png" in punch["learn"]["extras"]
     assert punch_stats["ball_momentum_kg_m_s"] > 0.02 and not punch_stats["jumped"] and not punch_stats["fell"]
     second = subprocess.run(cmd, capture_output=True, text=True)
     assert json.loads(second.stdout)["demo_dir"].endswith("demo-2")

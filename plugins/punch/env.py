@@ -87,6 +87,7 @@ class StepRecord:
     contacts: list[tuple[bool, bool]] = field(default_factory=list)
     margin: list[float] = field(default_factory=list)
     ball_speed: list[float] = field(default_factory=list)
+    ball_pos: list[Vec] = field(default_factory=list)
 
 
 class PunchEnv:
@@ -197,6 +198,7 @@ class PunchEnv:
         rec.contacts.append((contact.left, contact.right))
         rec.margin.append(float(contact.margin))
         rec.ball_speed.append(float(np.linalg.norm(sim.ball_vel())))
+        rec.ball_pos.append(sim.ball_pos())
 
 
 def run_episode(env: PunchEnv, actions: Any, record: bool = False) -> float:

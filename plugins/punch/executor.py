@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,6 +21,8 @@ class PunchExecutorConfig:
     """[s] MuJoCo step; 0 uses the one the policy was learned with."""
     plot: bool = True
     """Write com_reference.png beside the artifact."""
+    video: bool = True
+    """Write punch.mp4 (offscreen MuJoCo, the ball drawn as a sphere) beside the artifact."""
 
 
 def rollout_from(env: PunchEnv, ret: float) -> Rollout:
@@ -86,4 +89,14 @@ class PunchExecutor(Executor):
             from plugins.punch.plots import plot_com_reference
 
             plot_com_reference(env.record, p)
+        if self.config.video and (p := ctx.extra_path("punch.mp4")) is not None and env.record is not None:
+            from pipeline.render import render_rollout, rendering_available
+
+            if rendering_available():
+                balls = np.array(env.record.ball_pos)[:, None, :]
+                render_rollout(ctx.robot, rollout, p, points=balls, point_radius=env.settings.ball.radius,
+                               point_rgba=(0.9, 0.2, 0.1, 1.0))
+            else:
+                why = "not written: no offscreen OpenGL (set MUJOCO_GL=egl or install libosmesa6)"
+                rollout = dataclasses.replace(rollout, summary_stats={**rollout.summary_stats, "video": why})
         return rollout
