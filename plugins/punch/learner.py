@@ -52,6 +52,11 @@ class PunchLearnerConfig:
     """Cost of the right-arm joints in the CoM controller (dissertation's 0.01 read as usage: 1/0.01)."""
     arm_body_cost: float = 3.0
     """Cost of the other joints in the punch controller (dissertation 3.0)."""
+    eval_every: int = 50
+    """Run the deterministic (mean) policy every this many episodes and record its ball momentum (0: never);
+    the policy's config then reports the first evaluation at ``target_ratio`` × the baseline."""
+    target_ratio: float = 2.3
+    """The momentum ratio over the baseline that counts as reaching the dissertation's result (×2.3)."""
     checkpoint_every: int = 100
     """Save checkpoint.npz every this many episodes (0: never)."""
     resume: str = ""
@@ -98,9 +103,9 @@ class PunchLearner(Learner):
             got = "none" if space is None else type(space).__name__
             raise InputError(f"[learn] punch: use_space = true needs a FeatureSpace (from a select stage), got "
                              f"{got}; give one or set use_space = false for the weighted pseudo-inverse of eq. 4.14")
-        if cfg.episodes < 1 or cfg.checkpoint_every < 0:
-            raise ConfigError(f"[learn] punch: episodes must be >= 1 and checkpoint_every >= 0, got "
-                              f"{cfg.episodes}, {cfg.checkpoint_every}")
+        if cfg.episodes < 1 or cfg.checkpoint_every < 0 or cfg.eval_every < 0:
+            raise ConfigError(f"[learn] punch: episodes must be >= 1, checkpoint_every and eval_every >= 0, got "
+                              f"{cfg.episodes}, {cfg.checkpoint_every}, {cfg.eval_every}")
         robot = ctx.robot
         settings = env_settings(cfg)
         basis = space_basis(robot, space, cfg.space_dims) if cfg.use_space and space is not None else None
@@ -119,11 +124,13 @@ class PunchLearner(Learner):
         hyper = Hyper(cfg.actor_rate, cfg.critic_rate, cfg.sigma, cfg.discount)
         start = len(state.curve)
         for _ in ctx.progress(range(1), desc="punch"):
-            train(env, hyper, cfg.episodes, state, on_episode)
+            train(env, hyper, cfg.episodes, state, on_episode, eval_every=cfg.eval_every)
         baseline_env, _ = evaluate(robot, settings, None, record=False, space=basis)
+        target = cfg.target_ratio * baseline_env.ball_momentum
+        reached = [e for e, m, lost in state.evaluations if m >= target and not lost]
         final_env, final_return = evaluate(robot, settings, state.theta, record=True, space=basis)
         if cfg.plot:
-            self._plot(ctx, state, final_env)
+            self._plot(ctx, state, final_env, baseline_env.ball_momentum, cfg.target_ratio)
         policy_config: dict[str, Any] = {
             **dataclasses.asdict(cfg),
             "env": settings.as_dict(),
@@ -136,17 +143,21 @@ class PunchLearner(Learner):
             "learned_momentum": final_env.ball_momentum,
             "learned_return": final_return,
             "momentum_per_episode": state.momentum,
+            "evaluations": [{"episodes": e, "momentum": m, "lost_contact": lost} for e, m, lost in state.evaluations],
+            "episodes_to_target": reached[0] if reached else None,
+            "final_lost_contact": final_env.jumped or final_env.fell,
         }
         return Policy(task=TASK, algorithm=ALGORITHM, robot=robot.name,
                       theta=np.concatenate([state.theta, state.weights]),
                       learning_curve=np.array(state.curve), seed=ctx.seed, config=policy_config)
 
     @staticmethod
-    def _plot(ctx: StageContext, state: LearnState, final_env: PunchEnv) -> None:
+    def _plot(ctx: StageContext, state: LearnState, final_env: PunchEnv, baseline: float, target_ratio: float) -> None:
         from plugins.punch.plots import plot_com_reference, plot_learning_curve, plot_policy
 
         if (p := ctx.extra_path("learning_curve.png")) is not None:
-            plot_learning_curve(np.array(state.curve), np.array(state.momentum), p)
+            plot_learning_curve(np.array(state.curve), np.array(state.momentum), p, evaluations=state.evaluations,
+                                baseline=baseline, target_ratio=target_ratio)
         if (p := ctx.extra_path("policy.png")) is not None:
             plot_policy(state.theta, p)
         if (p := ctx.extra_path("com_reference.png")) is not None and final_env.record is not None:

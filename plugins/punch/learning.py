@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from pipeline.errors import InputError
 from pipeline.learning import ActorCritic, GaussianGrid, GaussianPolicy, TDCritic
-from plugins.punch.env import PunchEnv
+from plugins.punch.env import PunchEnv, run_episode
 
 Vec = NDArray[np.float64]
 
@@ -48,11 +48,14 @@ class LearnState:
     curve: list[float]
     momentum: list[float]
     rng: np.random.Generator
+    evaluations: list[tuple[int, float, bool]] = field(default_factory=list)
+    """(episodes learnt, ball momentum of the mean policy, lost ground contact) of each periodic evaluation."""
 
     def save(self, path: Path) -> None:
         tmp = path.with_name(path.name + ".tmp.npz")
         np.savez(tmp, theta=self.theta, weights=self.weights, curve=np.array(self.curve),
-                 momentum=np.array(self.momentum), rng=np.array(json.dumps(self.rng.bit_generator.state)))
+                 momentum=np.array(self.momentum), rng=np.array(json.dumps(self.rng.bit_generator.state)),
+                 evaluations=np.array(json.dumps(self.evaluations)))
         tmp.replace(path)
 
     @classmethod
@@ -62,6 +65,7 @@ class LearnState:
                 theta, weights = np.array(z["theta"]), np.array(z["weights"])
                 curve, momentum = z["curve"].tolist(), z["momentum"].tolist()
                 rng_state = json.loads(str(z["rng"]))
+                evaluations = [(int(e), float(m), bool(j)) for e, m, j in json.loads(str(z["evaluations"]))]
         except (OSError, KeyError, ValueError) as exc:
             raise InputError(f"{path}: not a punch checkpoint ({exc}); give the checkpoint.npz a punch run "
                              "wrote, or leave `resume` empty", path=str(path)) from None
@@ -70,12 +74,18 @@ class LearnState:
                              f"({n_features},)", path=str(path))
         rng = np.random.default_rng()
         rng.bit_generator.state = rng_state
-        return cls(theta, weights, curve, momentum, rng)
+        return cls(theta, weights, curve, momentum, rng, evaluations)
 
 
 def train(env: PunchEnv, hyper: Hyper, episodes: int, state: LearnState,
-          on_episode: Callable[[int, LearnState], None] | None = None) -> LearnState:
-    """Run episodes ``len(state.curve) .. episodes − 1``, updating ``state`` in place; returns it."""
+          on_episode: Callable[[int, LearnState], None] | None = None, eval_every: int = 0,
+          eval_env: PunchEnv | None = None) -> LearnState:
+    """Run episodes ``len(state.curve) .. episodes − 1``, updating ``state`` in place; returns it.
+
+    ``eval_every`` > 0: after every that many episodes, run the mean policy once in ``eval_env`` (default
+    ``env``; it uses no random numbers) and append (episodes, ball momentum, lost contact) to
+    ``state.evaluations``.
+    """
     grid = make_grid()
     policy = GaussianPolicy(grid.n_features, sigma=hyper.sigma)
     critic = TDCritic(grid.n_features, alpha=hyper.critic_rate, gamma=hyper.discount, weights=state.weights)
@@ -95,6 +105,10 @@ def train(env: PunchEnv, hyper: Hyper, episodes: int, state: LearnState,
         state.theta, state.weights = learner.theta.copy(), critic.weights.copy()
         state.curve.append(total)
         state.momentum.append(env.ball_momentum)
+        if eval_every > 0 and (episode + 1) % eval_every == 0:
+            probe = eval_env or env
+            run_episode(probe, mean_action(state.theta))
+            state.evaluations.append((episode + 1, probe.ball_momentum, probe.jumped or probe.fell))
         if on_episode is not None:
             on_episode(episode, state)
     return state

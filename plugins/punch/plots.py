@@ -17,7 +17,11 @@ from plugins.punch.learning import GRID_HIGHS, GRID_LOWS, make_grid
 Vec = NDArray[np.float64]
 
 
-def plot_learning_curve(curve: Vec, momentum: Vec, path: Path, window: int = 50) -> Path:
+def plot_learning_curve(curve: Vec, momentum: Vec, path: Path, window: int = 50,
+                        evaluations: list[tuple[int, float, bool]] | None = None, baseline: float | None = None,
+                        target_ratio: float = 2.3) -> Path:
+    """Return and ball momentum per episode (Fig. 4.5), with the mean policy's periodic evaluations, the
+    CoM-held-still baseline and the target ``target_ratio`` × baseline when given."""
     fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for ax, y, label in ((axes[0], curve, "return"), (axes[1], momentum, "ball momentum [kg·m/s]")):
         ax.plot(y, lw=0.6, alpha=0.5, label="per episode")
@@ -25,6 +29,13 @@ def plot_learning_curve(curve: Vec, momentum: Vec, path: Path, window: int = 50)
             ax.plot(np.arange(window - 1, len(y)), np.convolve(y, np.ones(window) / window, "valid"),
                     label=f"{window}-episode mean")
         ax.set_ylabel(label)
+    if evaluations:
+        e = np.array([(k, m) for k, m, _ in evaluations])
+        axes[1].plot(e[:, 0], e[:, 1], "o-", ms=3, color="k", label="mean policy")
+    if baseline:
+        axes[1].axhline(baseline, color="grey", ls=":", label="CoM held still")
+        axes[1].axhline(target_ratio * baseline, color="green", ls="--", label=f"×{target_ratio:g}")
+    for ax in axes:
         ax.grid(True, alpha=0.3)
         ax.legend(loc="lower right")
     axes[1].set_xlabel("episode")

@@ -260,3 +260,21 @@ def test_the_feature_space_learner_runs_in_mujoco_and_its_policy_replays(tmp_pat
     other = PunchExecutor(PunchExecutor.Config(plot=False)).execute(weighted, StageContext(show_progress=False))
     assert "space_residual_rad" not in other.summary_stats
     assert not np.array_equal(other.joint_target, rollout.joint_target)  # another redundancy resolution
+
+
+def test_periodic_evaluations_run_the_mean_policy_and_report_when_the_target_is_reached(robot):
+    from plugins.punch.learner import env_settings, evaluate
+
+    cfg = {**SMOKE, "duration": 4.2, "episodes": 2, "eval_every": 1}
+    easy = learn(**cfg, target_ratio=0.5)
+    evals = easy.config["evaluations"]
+    assert [e["episodes"] for e in evals] == [1, 2]
+    # the last evaluation is the final mean policy: the same episode the learner reports
+    assert evals[-1]["momentum"] == pytest.approx(easy.config["learned_momentum"], abs=1e-12)
+    final, _ = evaluate(robot, env_settings(PunchLearnerConfig(**{**cfg, "target_ratio": 0.5})),
+                        easy.theta[:100], record=False)
+    assert final.ball_momentum == pytest.approx(evals[-1]["momentum"], abs=1e-12)
+    assert easy.config["episodes_to_target"] == 1  # any hit beats half the baseline
+    hard = learn(**cfg, target_ratio=10.0)
+    assert hard.config["episodes_to_target"] is None
+    assert [e["momentum"] for e in hard.config["evaluations"]] == [e["momentum"] for e in evals]
