@@ -65,7 +65,8 @@ class LearnState:
                 theta, weights = np.array(z["theta"]), np.array(z["weights"])
                 curve, momentum = z["curve"].tolist(), z["momentum"].tolist()
                 rng_state = json.loads(str(z["rng"]))
-                evaluations = [(int(e), float(m), bool(j)) for e, m, j in json.loads(str(z["evaluations"]))]
+                saved = json.loads(str(z["evaluations"])) if "evaluations" in z else []  # before 0.3
+                evaluations = [(int(e), float(m), bool(j)) for e, m, j in saved]
         except (OSError, KeyError, ValueError) as exc:
             raise InputError(f"{path}: not a punch checkpoint ({exc}); give the checkpoint.npz a punch run "
                              "wrote, or leave `resume` empty", path=str(path)) from None
