@@ -1,12 +1,18 @@
 """``mujoco`` executor: plays a RobotTrajectory (or holds a named pose) on the robot in MuJoCo.
 
 The robot's position servos track the joint targets (linearly interpolated between trajectory
-frames); the floating base is free, so balance is up to the motion. The Rollout records joints,
-CoM, ZMP from the sole contact forces, the support margin, contacts and falls.
+frames); the floating base is free. With ``balance = "off"`` (the default) balance is up to the motion;
+with ``balance = "zmp"`` the trajectory is first re-planned offline so that its cart-table ZMP stays inside
+the support polygon shrunk by ``zmp_margin`` (:mod:`plugins._balance_plan`), with its first and last frame
+held for ``lead_in`` seconds so the robot starts and ends at rest; ``time_scale`` (or ``time_scaling =
+"froude"``, dynamic similarity ``t_robot = t_demo · sqrt(robot/human root ratio)``) retimes it first. The
+Rollout records joints, CoM, ZMP from the sole contact forces, the support margin, contacts and falls; its
+stats add foot slip and the distance travelled against the trajectory's own.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Literal
 
@@ -18,6 +24,8 @@ from pipeline.errors import InputError
 from pipeline.plots import plot_rollout
 from pipeline.robot.simulation import Simulation
 from pipeline.stages import Executor, StageContext
+from plugins._balance_plan import hold_ends, plan_balance
+from plugins._gait_metrics import foot_slip, travel
 from plugins._kinematic_replay import replay_kinematic
 
 
@@ -37,6 +45,18 @@ class MujocoExecutorConfig:
     """The robot has fallen when its base is below this fraction of its start height."""
     plot: bool = True
     """Write com_zmp.png beside the artifact."""
+    balance: Literal["off", "zmp"] = "off"
+    """off: play the joint targets as given; zmp: re-plan the CoM offline so the cart-table ZMP stays inside the
+    shrunk support polygon (trajectories only; the default stays off because the hardware bridge's preflight
+    and the squat executor must simulate exactly what they stream)."""
+    zmp_margin: float = 0.02
+    """[m] balance = "zmp": the reference ZMP keeps this far inside every sole edge."""
+    lead_in: float = 0.5
+    """[s] balance = "zmp": hold the first and the last frame this long."""
+    time_scaling: Literal["fixed", "froude"] = "fixed"
+    """fixed: t_robot = time_scale · t_demo; froude: t_robot = t_demo · sqrt(root_ratio) from the retarget report."""
+    time_scale: float = 1.0
+    """t_robot / t_demo with time_scaling = "fixed" (2 plays twice as slowly)."""
 
 
 class MujocoExecutor(Executor):
@@ -61,6 +81,7 @@ class MujocoExecutor(Executor):
             raise InputError(f"[execute] duration and record_rate must be > 0, got {cfg.duration}, "
                              f"{cfg.record_rate}")
         sim = Simulation(robot, cfg.timestep)
+        extra: dict[str, object] = {"balance": cfg.balance if item is not None else "off"}
         if item is None:
             q0 = robot.pose_q(cfg.hold_pose)
             times = np.array([0.0, cfg.duration])
@@ -73,6 +94,19 @@ class MujocoExecutor(Executor):
             _check_limits(item, robot.lower, robot.upper, robot.joint_names)
             if cfg.mode == "kinematic":
                 return self._plotted(replay_kinematic(item, robot), ctx)
+            scale = _time_scale(cfg, item)
+            played = dataclasses.replace(item, rate=item.rate / scale)
+            extra["time_scale"] = scale
+            extra["time_scaling"] = cfg.time_scaling
+            if cfg.balance == "zmp":
+                plan = plan_balance(robot, hold_ends(played, cfg.lead_in), cfg.zmp_margin)
+                played = plan.trajectory
+                extra["balance_plan"] = plan.stats
+                extra["lead_in_s"] = cfg.lead_in
+            else:
+                extra["lead_in_s"] = 0.0
+            extra["reference_travel_m"] = travel(item.base_pos).tolist()
+            item = played
             q0 = robot.q(item.base_pos[0], item.base_quat[0], item.joint_pos[0])
             times = np.arange(item.n_frames) / item.rate
             targets = np.asarray(item.joint_pos)
@@ -81,7 +115,7 @@ class MujocoExecutor(Executor):
         n_steps = round(times[-1] / sim.timestep)
         z0 = float(sim.data.qpos[2])
         rec: dict[str, list[np.ndarray]] = {k: [] for k in
-                                            ("t", "q", "u", "bp", "bq", "com", "zmp", "c", "m")}
+                                            ("t", "q", "u", "bp", "bq", "com", "zmp", "c", "m", "soles")}
         fell_at: float | None = None
         for step in ctx.progress(range(n_steps + 1), total=n_steps + 1, desc="mujoco"):
             t = step * sim.timestep
@@ -98,12 +132,14 @@ class MujocoExecutor(Executor):
                 rec["zmp"].append(contact.zmp)
                 rec["c"].append(np.array([contact.left, contact.right]))
                 rec["m"].append(np.array(contact.margin))
+                rec["soles"].append(sim.sole_positions()[:, :2])
                 if contact.other_ground_contact or sim.data.qpos[2] < cfg.fall_height_ratio * z0:
                     fell_at = t
                     break
             if step < n_steps:
                 sim.step(target)
         arr = {k: np.array(v) for k, v in rec.items()}
+        slip = foot_slip(arr["soles"], arr["c"])
         err = arr["q"] - arr["u"]
         margin = arr["m"]
         stats = {
@@ -117,6 +153,10 @@ class MujocoExecutor(Executor):
             "min_support_margin_m": float(np.nanmin(margin)) if np.any(np.isfinite(margin)) else None,
             "zmp_inside_fraction": float(np.mean(np.nan_to_num(margin, nan=-1.0) >= 0.0)),
             "base_height_drift_m": float(arr["bp"][-1, 2] - arr["bp"][0, 2]),
+            "foot_slip_max_mm": 1000 * slip[0],
+            "foot_slip_mean_mm": 1000 * slip[1],
+            "travel_m": travel(arr["bp"]).tolist(),
+            **extra,
         }
         rollout = Rollout(robot=robot.name, backend="mujoco", joint_names=robot.joint_names, time=arr["t"],
                           joint_pos=arr["q"], joint_target=arr["u"], base_pos=arr["bp"], base_quat=arr["bq"],
@@ -130,6 +170,19 @@ class MujocoExecutor(Executor):
         if path is not None:
             plot_rollout(rollout, path)
         return rollout
+
+
+def _time_scale(cfg: MujocoExecutorConfig, traj: RobotTrajectory) -> float:
+    if cfg.time_scaling == "froude":
+        ratio = traj.report.get("root_ratio")
+        if not isinstance(ratio, int | float) or not ratio > 0:
+            raise InputError("[execute] time_scaling = \"froude\" needs the retarget report's root_ratio "
+                             f"(robot/human leg length), got {ratio!r}; retarget with `riley` or set "
+                             "time_scaling = \"fixed\" and time_scale", root_ratio=ratio)
+        return float(np.sqrt(ratio))
+    if not cfg.time_scale > 0:
+        raise InputError(f"[execute] time_scale must be > 0, got {cfg.time_scale}", time_scale=cfg.time_scale)
+    return float(cfg.time_scale)
 
 
 def _interp(times: np.ndarray, values: np.ndarray, t: float) -> np.ndarray:

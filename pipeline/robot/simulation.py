@@ -158,6 +158,10 @@ class Simulation:
         return ContactState(left=touching[0], right=touching[1], zmp=zmp, support=hull,
                             margin=signed_distance(zmp, hull), other_ground_contact=other)
 
+    def sole_positions(self) -> Vec:
+        """World positions (2, 3) of the left and right sole sites."""
+        return np.array([self.data.site_xpos[s] for s in self._sole_sites])
+
     def sole_corners(self, side: int) -> Vec:
         """World corners (4, 3) of the left (0) or right (1) sole rectangle."""
         sid = self._sole_sites[side]

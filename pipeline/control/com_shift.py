@@ -1,0 +1,152 @@
+"""Move the CoM with the legs while both soles stay where they are and the base keeps its orientation.
+
+Tasks, with Pinocchio's LOCAL_WORLD_ALIGNED Jacobians over the full velocity ``v`` (nv = 6 + n):
+
+* primary: the placement (6 rows each) of the soles on the ground and the horizontal CoM (2) reach their
+  targets;
+* secondary (eq. 4.24): the placement of a sole in the air and the base orientation (3) reach theirs, in
+  the null space of the primary (a swing foot gives way before a stance foot does).
+
+The CoM height is left free: a straight stance knee cannot lengthen the leg, so demanding a fixed height
+as well makes the problem singular exactly where a walk needs it most (heel strike). Joints at a limit are
+frozen for the rest of the solve; each Gauss–Newton step moves a joint by at most ``max_step`` [rad].
+
+Joints outside ``joints`` get a weight ``frozen_weight`` in the weighted pseudo-inverse (eq. 4.14), so with
+the default (the 12 leg joints) the arms and waist keep their angles. :func:`shift_com` solves the tasks
+by Gauss–Newton; :meth:`ComShifter.shift_maps` gives the linear maps from a small CoM shift and a small base
+rotation to joint offsets at one configuration, what an online stabiliser applies each control step.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
+
+from pipeline.control._arrays import as_array
+from pipeline.control.double_support import SIDES, sole_frames
+from pipeline.control.pseudo_inverse import task_priority, weighted_pinv
+from pipeline.errors import InputError
+from pipeline.robot.model import Robot
+
+Vec = NDArray[np.float64]
+
+LEG_JOINT_WORDS = ("hip", "knee", "ankle")
+
+
+def leg_joints(robot: Robot) -> tuple[str, ...]:
+    """The robot's joints whose names contain hip, knee or ankle."""
+    return tuple(j for j in robot.joint_names if any(w in j for w in LEG_JOINT_WORDS))
+
+
+@dataclass(frozen=True)
+class ComShiftResult:
+    q: Vec
+    """(nq,) configuration with the horizontal CoM at the target."""
+    com_error: float
+    """[m] remaining horizontal CoM distance to the target."""
+    sole_error: float
+    """[m] largest remaining sole displacement (position) from where it started."""
+    iterations: int
+
+
+class ComShifter:
+    """CoM shifts of one robot with its soles fixed; see the module docstring."""
+
+    def __init__(self, robot: Robot, joints: Sequence[str] | None = None, frozen_weight: float = 1e6) -> None:
+        self.robot = robot
+        names = leg_joints(robot) if joints is None else tuple(joints)
+        unknown = sorted(set(names) - set(robot.joint_names))
+        if unknown:
+            raise InputError(f"ComShifter: unknown joints {unknown}; the robot's joints are "
+                               f"{', '.join(robot.joint_names)}")
+        self.joints = names
+        w = np.full(robot.nv, frozen_weight)
+        w[:6] = 1.0
+        for name in names:
+            w[6 + robot.joint_names.index(name)] = 1.0
+        self.weights = w
+        self.frozen_weight = float(frozen_weight)
+        frames = sole_frames(robot)
+        self._soles = [robot.frame_id(frames[side]) for side in SIDES]
+        self._base = robot.frame_id(robot.description.base_body)
+        self._data = robot.model.createData()
+
+    def _jacobians(self, q: Vec) -> tuple[Vec, Vec, list[pin.SE3], Vec, Vec]:
+        m, d = self.robot.model, self._data
+        pin.computeJointJacobians(m, d, q)
+        pin.updateFramePlacements(m, d)
+        soles = np.vstack([pin.getFrameJacobian(m, d, f, pin.LOCAL_WORLD_ALIGNED) for f in self._soles])
+        com = np.array(pin.centerOfMass(m, d, q))
+        j_com = np.array(pin.jacobianCenterOfMass(m, d, q, False))
+        base = np.array(pin.getFrameJacobian(m, d, self._base, pin.LOCAL_WORLD_ALIGNED))[3:]
+        return np.vstack([soles, j_com]), base, [d.oMf[f].copy() for f in self._soles], com, \
+            np.array(d.oMf[self._base].rotation)
+
+    def _rows(self, stance: tuple[bool, bool]) -> tuple[list[int], list[int]]:
+        """Rows of the 12 sole rows that belong to stance soles and to swing soles."""
+        if len(stance) != 2 or not any(stance):
+            raise InputError(f"ComShifter: stance must name at least one sole on the ground as (left, right), "
+                             f"got {stance!r}", stance=stance)
+        on = [r for side in (0, 1) if stance[side] for r in range(6 * side, 6 * side + 6)]
+        off = [r for side in (0, 1) if not stance[side] for r in range(6 * side, 6 * side + 6)]
+        return on, off
+
+    def shift_com(self, q: ArrayLike, com_target: ArrayLike, stance: tuple[bool, bool] = (True, True),
+                  start: ArrayLike | None = None, iterations: int = 10, tol: float = 1e-9, max_step: float = 0.1,
+                  damping: float = 1e-3) -> ComShiftResult:
+        """The configuration with its horizontal CoM at ``com_target`` (2,) [m] and the soles and base
+        orientation of ``q`` (nq,): the ``stance`` soles (left, right) as primary tasks, the others with the
+        base orientation as secondary ones. Gauss–Newton starts at ``start`` (default ``q``)."""
+        robot = self.robot
+        q = as_array("q", q, shape=(robot.nq,))
+        on, off = self._rows(stance)
+        target = as_array("com_target", com_target, shape=(2,))
+        _, _, soles0, _, rot0 = self._jacobians(q)
+        x = q.copy() if start is None else as_array("start", start, shape=(robot.nq,)).copy()
+        weights = self.weights.copy()
+        err = sole_err = float("inf")
+        done = 0
+        for done in range(1, iterations + 1):  # noqa: B007 (reported as the iteration count)
+            jac, base, soles, com, rot = self._jacobians(x)
+            sole_task = np.concatenate([np.concatenate([s0.translation - s.translation,
+                                                        pin.log3(s0.rotation @ s.rotation.T)])
+                                        for s0, s in zip(soles0, soles, strict=True)])
+            err = float(np.linalg.norm(target - com[:2]))
+            sole_err = float(max(np.linalg.norm(sole_task[r:r + 3]) for r in on[::6]))
+            if err < tol and sole_err < tol:
+                break
+            primary = np.vstack([jac[on], jac[12:14]])
+            secondary = np.vstack([jac[off], base])
+            v = task_priority(primary, np.concatenate([sole_task[on], target - com[:2]]), secondary,
+                              np.concatenate([sole_task[off], pin.log3(rot0 @ rot.T)]), weights, weights,
+                              damping=damping, secondary_damping=damping)
+            biggest = float(np.max(np.abs(v[6:])))
+            if biggest > max_step:
+                v *= max_step / biggest
+            x = robot.integrate(x, v)
+            joints = x[7:]
+            at_limit = (joints <= robot.lower) | (joints >= robot.upper)
+            x[7:] = np.clip(joints, robot.lower, robot.upper)
+            weights[6:][at_limit] = self.frozen_weight
+        else:
+            _, _, soles, com, _ = self._jacobians(x)
+            err = float(np.linalg.norm(target - com[:2]))
+            sole_err = float(max(np.linalg.norm(soles0[side].translation - soles[side].translation)
+                                 for side in (0, 1) if stance[side]))
+        return ComShiftResult(q=x, com_error=err, sole_error=sole_err, iterations=done)
+
+    def shift_maps(self, q: ArrayLike, stance: tuple[bool, bool] = (True, True), damping: float = 1e-3) -> Vec:
+        """Joint offsets (n, 4) per ``[Δc_x, Δc_y, Δθ_x, Δθ_y]`` at ``q``, first order, the ``stance`` soles fixed
+        (a swing sole moves with the body): columns 0–1 move the horizontal CoM [rad/m] with the base
+        orientation kept, columns 2–3 turn the base about the world x and y axes [rad/rad] with the
+        horizontal CoM kept."""
+        q = as_array("q", q, shape=(self.robot.nq,))
+        on, _ = self._rows(stance)
+        jac, base, _, _, _ = self._jacobians(q)
+        full = np.vstack([jac[on], jac[12:14], base])
+        solution = weighted_pinv(full, self.weights, damping)
+        return np.asarray(solution[6:, len(on):len(on) + 4])
