@@ -1,9 +1,10 @@
 """Ball punching (ch. 4.5): episode cost, real-time factor vs bare ``mj_step``, physics-step choice, baseline
 momentum; and (:func:`learning`) a learning run's deterministic momentum against the baseline.
 
-Run ``python -m benchmarks.punch`` (the quick part) or ``python -m benchmarks.punch learn 500`` (a learning
-run of 500 episodes, minutes). Pin one core for the per-core figures, e.g. ``taskset -c 0``; BLAS threads are
-limited to one below before numpy loads.
+Run ``python -m benchmarks.punch`` (the quick part), ``python -m benchmarks.punch learn 500`` (a learning
+run of 500 episodes, minutes) or ``python -m benchmarks.punch seeds 5 1000 runs/punch-seeds`` (the acceptance
+study: 5 seeds × 1000 episodes on two processes, about an hour). Pin one core for the per-core figures,
+e.g. ``taskset -c 0``; BLAS threads are limited to one below before numpy loads.
 """
 
 from __future__ import annotations
@@ -84,10 +85,57 @@ def learning(episodes: int = 300, seed: int = 0, extras: str = "") -> list[dict[
              "dissertation": f"{DISSERTATION_BASELINE} -> {DISSERTATION_LEARNED} in ~3000 episodes"}]
 
 
+def seeds(n_seeds: int = 5, episodes: int = 1000, out_dir: str = "runs/punch-seeds", workers: int = 2,
+          **learn: Any) -> list[dict[str, Any]]:
+    """The acceptance study: ``n_seeds`` learning runs of ``episodes`` (the mean policy evaluated every 50),
+    through the batch executor (``workers`` processes; resumable: finished seeds are kept in ``out_dir``).
+
+    Per seed: the final mean policy's momentum and ratio to the baseline, whether it lost ground contact, and the
+    first evaluation at ×2.3; then the summary over seeds beside the dissertation's ×2.3 in ~3000 episodes.
+    """
+    import json as _json
+    from pathlib import Path
+
+    from pipeline.batch.seeds import run_seeds
+
+    start = time.perf_counter()
+    runs = run_seeds({"plugin": "punch", "episodes": episodes, **learn}, range(n_seeds), out_dir, workers=workers)
+    wall = time.perf_counter() - start
+    rows: list[dict[str, Any]] = []
+    for run_row in runs:
+        if run_row.get("status") != "ok":
+            rows.append({"benchmark": "punch_seed", **run_row})
+            continue
+        cfg = _json.loads((Path(run_row["folder"]) / "meta.json").read_text())["fields"]["config"]
+        base, learned = cfg["baseline_momentum"], cfg["learned_momentum"]
+        rows.append({"benchmark": "punch_seed", "seed": run_row["seed"], "episodes": episodes,
+                     "baseline_momentum_kg_m_s": base, "learned_momentum_kg_m_s": learned,
+                     "ratio": learned / base, "final_lost_contact": cfg["final_lost_contact"],
+                     "episodes_to_x2.3": cfg["episodes_to_target"],
+                     "best_evaluation_ratio": max((e["momentum"] for e in cfg["evaluations"]), default=0.0) / base})
+    ok = [r for r in rows if "ratio" in r]
+    reached = sorted(r["episodes_to_x2.3"] for r in ok if r["episodes_to_x2.3"] is not None)
+    ratios = np.array([r["ratio"] for r in ok])
+    rows.append({"benchmark": "punch_seeds_summary", "seeds": n_seeds, "episodes": episodes, "wall_s": wall,
+                 "workers": workers, "final_ratio_mean": float(ratios.mean()) if len(ok) else None,
+                 "final_ratio_min": float(ratios.min()) if len(ok) else None,
+                 "final_momentum_mean_kg_m_s": float(np.mean([r["learned_momentum_kg_m_s"] for r in ok]))
+                 if ok else None,
+                 "final_momentum_std_kg_m_s": float(np.std([r["learned_momentum_kg_m_s"] for r in ok])) if ok else None,
+                 "seeds_reaching_x2.3": len(reached), "episodes_to_x2.3_median": float(np.median(reached))
+                 if reached else None, "episodes_to_x2.3_max": max(reached) if reached else None,
+                 "any_final_lost_contact": any(r["final_lost_contact"] for r in ok),
+                 "dissertation": f"{DISSERTATION_BASELINE} -> {DISSERTATION_LEARNED} (x2.3, sd 0.005) in ~3000"})
+    return rows
+
+
 if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == "learn":
         n = int(sys.argv[2]) if len(sys.argv) > 2 else 300
         out = learning(n, extras=sys.argv[3] if len(sys.argv) > 3 else "")
+    elif len(sys.argv) > 1 and sys.argv[1] == "seeds":
+        out = seeds(int(sys.argv[2]) if len(sys.argv) > 2 else 5, int(sys.argv[3]) if len(sys.argv) > 3 else 1000,
+                    sys.argv[4] if len(sys.argv) > 4 else "runs/punch-seeds")
     else:
         out = run()
     for r in out:
