@@ -9,7 +9,7 @@ import platform
 import sys
 from collections.abc import Sequence
 
-BENCHMARKS = ("kinematics", "simulation", "ingest", "retarget", "learning_mdp", "learning_ik", "batch", "punch",
+BENCHMARKS = ("kinematics", "simulation", "balance", "ingest", "retarget", "learning_mdp", "learning_ik", "batch", "punch",
               "cpg_biped")
 
 

@@ -1,0 +1,139 @@
+"""balance = "zmp" on the mujoco executor: retargeted walks, single-support holds, CoM/ZMP cross-checks."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from pipeline.artifacts import RobotTrajectory
+from pipeline.control.point_mass_zmp import zmp_cart_table
+from pipeline.errors import InputError
+from pipeline.robot import load_robot
+from pipeline.stages import StageContext
+from plugins._gait_metrics import foot_slip, travel
+from plugins.bvh_ingest import BvhIngester
+from plugins.c3d_ingest import C3dIngester
+from plugins.mujoco_execute import MujocoExecutor, MujocoExecutorConfig
+from plugins.riley import RileyConfig, RileyRetargeter
+
+from ..conftest import MOCAP
+
+
+def _retarget(ingester, path) -> RobotTrajectory:
+    motion = ingester(ingester.Config(plot=False)).read(path, StageContext())
+    return RileyRetargeter(RileyConfig(plot=False)).retarget(motion, StageContext())
+
+
+@pytest.fixture(scope="module")
+def walks() -> dict[str, RobotTrajectory]:
+    return {"pig_walk": _retarget(C3dIngester, MOCAP / "c3d" / "btk_pig_fullbody_walk.c3d"),
+            "bvh_walk": _retarget(BvhIngester, MOCAP / "bvh" / "cmu_12_01_walk.bvh")}
+
+
+def run(item, **cfg):
+    return MujocoExecutor(MujocoExecutorConfig(plot=False, **cfg)).execute(item, StageContext())
+
+
+def hold(traj: RobotTrajectory, frame: int, seconds: float = 2.0) -> RobotTrajectory:
+    n = round(seconds * traj.rate) + 1
+
+    def rep(a):
+        return np.repeat(np.asarray(a)[frame:frame + 1], n, axis=0)
+
+    return dataclasses.replace(traj, base_pos=rep(traj.base_pos), base_quat=rep(traj.base_quat),
+                               joint_pos=rep(traj.joint_pos), fit_error=None)
+
+
+# single-support frames of the walks whose held pose falls over under the plain servos
+SINGLE_SUPPORT = [("bvh_walk", 0), ("pig_walk", 60), ("pig_walk", 120)]
+
+
+@pytest.mark.parametrize(("clip", "frame"), SINGLE_SUPPORT)
+def test_single_support_pose_falls_without_and_stands_with_the_zmp_plan(walks, clip, frame):
+    pose = hold(walks[clip], frame)
+    off = run(pose, balance="off")
+    assert off.fell
+    on = run(pose, balance="zmp", lead_in=0.0)
+    stats = on.summary_stats
+    assert not on.fell, stats
+    assert stats["zmp_inside_fraction"] >= 0.9
+    assert stats["foot_slip_max_mm"] < 10.0
+    assert stats["balance_plan"]["com_shift_max_m"] > 0.005  # the plan really moved the CoM
+
+
+def test_logged_com_and_zmp_agree_with_an_independent_computation_under_balance(walks):
+    """CoM from Pinocchio on the logged states; ZMP from the cart-table model on the logged CoM."""
+    robot = load_robot("hoap2")
+    rollout = run(hold(walks["pig_walk"], 60), balance="zmp", lead_in=0.0)
+    assert not rollout.fell
+    com = np.array([robot.com(robot.q(rollout.base_pos[t], rollout.base_quat[t], rollout.joint_pos[t]))
+                    for t in range(len(rollout.time))])
+    assert np.max(np.abs(com - rollout.com)) < 1e-9
+    dt = float(np.median(np.diff(rollout.time)))
+    acc = np.gradient(np.gradient(rollout.com, dt, axis=0), dt, axis=0)
+    settled = rollout.time > 0.5
+    cart = zmp_cart_table(rollout.com[settled], acc[settled])
+    err = np.linalg.norm(cart[:, :2] - rollout.zmp[settled], axis=1)
+    assert np.percentile(err, 95) < 0.003  # m; measured 2.3 mm on one foot of 62 mm × 94 mm
+
+
+@pytest.mark.xfail(strict=True, reason="the offline ZMP re-plan alone does not keep the retargeted walks up: the "
+                                       "PiG walk falls 1.7 s into the walk, the BVH walk 1.0 s (issue #7)")
+@pytest.mark.parametrize("clip", ["pig_walk", "bvh_walk"])
+def test_retargeted_walk_plays_without_falling(walks, clip):
+    assert not run(walks[clip], balance="zmp").fell
+
+
+@pytest.mark.parametrize("clip", ["pig_walk", "bvh_walk"])
+def test_walk_playback_reports_the_plan_and_gait_figures(walks, clip):
+    traj = walks[clip]
+    rollout = run(traj, balance="zmp")
+    stats = rollout.summary_stats
+    plan = stats["balance_plan"]
+    assert stats["balance"] == "zmp" and stats["lead_in_s"] == 0.5 and stats["time_scale"] == 1.0
+    assert plan["com_shift_solve_residual_max_m"] < 1e-4
+    assert 0.005 < plan["com_shift_max_m"] < 0.06
+    assert stats["reference_travel_m"] == pytest.approx(travel(traj.base_pos).tolist())
+    assert stats["foot_slip_max_mm"] >= stats["foot_slip_mean_mm"] >= 0.0
+
+
+def test_froude_time_scaling_uses_the_retarget_root_ratio(walks):
+    traj = walks["pig_walk"]
+    rollout = run(traj, time_scaling="froude")
+    assert rollout.summary_stats["time_scale"] == pytest.approx(np.sqrt(traj.report["root_ratio"]))
+    assert rollout.summary_stats["time_scaling"] == "froude"
+
+
+def test_froude_without_a_root_ratio_is_refused(walks):
+    traj = dataclasses.replace(walks["pig_walk"], report={})
+    with pytest.raises(InputError, match=r"time_scaling = \"froude\" needs the retarget report's root_ratio"):
+        run(traj, time_scaling="froude")
+
+
+def test_bad_balance_settings_name_the_key(walks):
+    with pytest.raises(InputError, match=r"zmp_margin = 0.05 m must be >= 0 and below half the sole width"):
+        run(walks["pig_walk"], balance="zmp", zmp_margin=0.05)
+    short = hold(walks["pig_walk"], 0, seconds=0.05)
+    with pytest.raises(InputError, match=r"balance = \"zmp\" needs a trajectory longer than 15 frames"):
+        run(short, balance="zmp", lead_in=0.0)
+    with pytest.raises(InputError, match=r"time_scale must be > 0, got 0.0"):
+        run(walks["pig_walk"], time_scale=0.0)
+
+
+def test_deterministic(walks):
+    a = run(hold(walks["bvh_walk"], 0, seconds=0.5), balance="zmp", lead_in=0.0)
+    b = run(hold(walks["bvh_walk"], 0, seconds=0.5), balance="zmp", lead_in=0.0)
+    np.testing.assert_array_equal(a.joint_pos, b.joint_pos)
+    np.testing.assert_array_equal(a.zmp, b.zmp)
+
+
+def test_foot_slip_is_the_largest_slide_from_touchdown():
+    soles = np.zeros((6, 2, 2))
+    soles[:, 0, 0] = [0.0, 0.001, 0.003, 0.5, 0.5, 0.502]  # left: two stances, slides 3 mm then 2 mm
+    contacts = np.array([[1, 1], [1, 1], [1, 1], [0, 1], [1, 1], [1, 1]], bool)
+    worst, mean = foot_slip(soles, contacts)
+    assert worst == pytest.approx(0.003)
+    assert mean == pytest.approx((0.003 + 0.002 + 0.0) / 3)
+    assert foot_slip(soles, np.zeros((6, 2), bool)) == (0.0, 0.0)
