@@ -99,6 +99,9 @@ def test_npg_and_arm_reach_the_optimum_far_faster_than_pg(rewards):
         assert etas[1] - etas[0] == pytest.approx(0.005, rel=0.1)  # the same initial slope
         assert np.all(np.diff(etas) > -1e-12)  # monotone ascent
         iters[method] = {lvl: _iterations_to(etas, lvl * optimum) for lvl in (0.95, 0.99)}
+    # the dissertation's order near the optimum: ARM-PG first, then NPG, PG far behind (measured at 99 %:
+    # 33 / 79 / 692 iterations for rewards (1, 0, 0) and 96 / 101 / 404 for (0, 0, 1))
+    assert iters["arm"][0.99] <= iters["npg"][0.99] < iters["pg"][0.99], iters
     for method in ("npg", "arm"):
         assert iters[method][0.99] < 0.3 * iters["pg"][0.99], iters
         assert iters[method][0.95] < iters["pg"][0.95], iters
