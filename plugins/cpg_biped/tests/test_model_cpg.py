@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
-from synergy_cpg_biped.cpg import CPG, CPGParams, feedback, free_run, period_from_signal
+from synergy_cpg_biped.cpg import CPG, Z_INIT_PRINTED, CPGParams, feedback, free_run, period_from_signal
 from synergy_cpg_biped.knee import DEG, KneeStateMachine, Phase
 from synergy_cpg_biped.model import figures, load_model
 
@@ -60,12 +60,19 @@ def test_oscillator_period_matches_independent_integration(factor: float) -> Non
 
 
 def test_printed_initial_state_needs_feedback_to_oscillate() -> None:
-    cpg = CPG()  # z1 = z2 = 0.05: each pair is symmetric, so with v = 0 the hip targets stay 0
+    cpg = CPG(CPGParams(z_init=Z_INIT_PRINTED))  # z1 = z2 = 0.05: symmetric pairs, with v = 0 the targets stay 0
     out = [cpg.step([0.0] * 4, 0.002) for _ in range(2000)]
     assert np.max(np.abs(out)) < 1e-12
     cpg.reset()
     out = [cpg.step([0.3, 0.0, 0.0, 0.3], 0.002) for _ in range(2000)]
     assert np.ptp(np.asarray(out)[:, 0]) > 0.2
+
+
+def test_default_initial_state_oscillates_with_the_initial_posture() -> None:
+    cpg = CPG()  # z2 = z3 = 0.05: left flexor, right extensor — left target forward, right back (posture of 3.5.3)
+    out = np.asarray([cpg.step([0.0] * 4, 0.002) for _ in range(3000)])
+    assert out[10, 0] > 0.0 > out[10, 1]
+    assert np.ptp(out[:, 0]) > 0.4 and np.ptp(out[:, 1]) > 0.4  # ±0.25 rad hip targets, no feedback needed
 
 
 def test_feedback_saturates() -> None:

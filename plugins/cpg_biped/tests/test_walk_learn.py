@@ -29,6 +29,18 @@ def test_fixed_feedback_takes_steps() -> None:
     assert x.shape == (4,)
 
 
+def test_without_feedback_the_robot_steps_then_falls() -> None:
+    # Fig. 3.6(1) / 3.7: before learning (zero feedback) the robot takes a few steps and falls over
+    w = Walker(WalkerParams(trial_seconds=6.0))
+    w.reset(v0=0.12)
+    done = False
+    while not done:
+        _, _, done = w.advance(np.zeros(4))
+    legs = [leg for _, leg, _ in w.touchdown_log]
+    assert w.fell and 0.8 < w.time < 4.0
+    assert 0 in legs and 1 in legs and len(legs) >= 2
+
+
 def test_fast_actor_critic_matches_library() -> None:
     net = hip_ngnet()
     k, dt = net.n_features, 0.01

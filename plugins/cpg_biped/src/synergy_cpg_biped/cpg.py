@@ -4,9 +4,21 @@
     v_i = v_max · (2/π) atan(π a_i / 2),                θ̂_hip^l = −q_1 + q_2,  θ̂_hip^r = −q_3 + q_4
 
 Neurons: 1 left extensor, 2 left flexor, 3 right extensor, 4 right flexor. Parameters of ch. 3.5.2. The text does
-not give v_max; :attr:`CPGParams.v_max` is our choice. The printed initial state z_1 = z_2 = 0.05 (others 0) is
-symmetric in each pair, so without feedback the pairs never part; the exploration noise of the policy breaks the
-symmetry. :class:`CPG` integrates with explicit Euler in plain floats (it runs every control step).
+not give v_max; :attr:`CPGParams.v_max` is our choice.
+
+Initial state (interpretation). Ch. 3.5.2 prints z_1(0) = 0.05, z_2(0) = 0.05 (others 0). Read literally, both
+neurons of the left hip start equal and the right pair starts at 0: each pair is then exactly symmetric, eq. 3.1–3.3
+keep it symmetric, and with zero feedback the hip targets stay at 0 for ever. The robot then stands with its legs
+together and topples like a stick (≈0.5 s from the posture of ch. 3.5.3), and the policy's white exploration noise,
+low-passed by τ_CPG, is far too weak to start the rhythm before the fall: this is what an earlier study of 1400
+trials saw (every trial fell ≈0.5 s in). It contradicts Fig. 3.6(1) and 3.7, where the robot *before learning*
+takes a few steps and then falls, so the oscillator must run without feedback. We read the second index as a
+misprint and start the left flexor and the right extensor, z_2(0) = z_3(0) = 0.05 (:data:`Z_INIT`): the targets
+θ̂^l = −q_1 + q_2 > 0 and θ̂^r = −q_3 + q_4 < 0 then agree with the initial posture (left hip +5.5°, ahead; right
+hip −5.5°, behind), and without feedback the robot takes 2–5 steps and falls, as in Fig. 3.6(1). The printed
+state stays available as :data:`Z_INIT_PRINTED`.
+
+:class:`CPG` integrates with explicit Euler in plain floats (it runs every control step).
 """
 
 from __future__ import annotations
@@ -18,6 +30,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 FloatArray = NDArray[np.float64]
+Z_INIT = (0.0, 0.05, 0.05, 0.0)
+"""Initial z (left flexor and right extensor excited; see the module docstring)."""
+Z_INIT_PRINTED = (0.05, 0.05, 0.0, 0.0)
+"""z_1(0) = z_2(0) = 0.05 as printed in ch. 3.5.2 (symmetric pairs: no rhythm without feedback)."""
 
 
 @dataclass(frozen=True)
@@ -34,7 +50,7 @@ class CPGParams:
     """w_13 = w_31 = w_24 = w_42: inhibition between the same neurons of the two hips (anti-phase legs)."""
     v_max: float = 0.5
     """Feedback ceiling of eq. 3.4 (not printed in the dissertation)."""
-    z_init: tuple[float, float, float, float] = (0.05, 0.05, 0.0, 0.0)
+    z_init: tuple[float, float, float, float] = Z_INIT
     p_init: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
     def weights(self) -> FloatArray:

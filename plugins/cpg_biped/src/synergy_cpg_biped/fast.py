@@ -22,7 +22,8 @@ class FastActorCritic:
     """Actor-critic (Kimura & Kobayashi 1998) with a Gaussian policy on K features and m actions, sigmoid σ."""
 
     def __init__(self, n_features: int, n_actions: int, dt: float, tau: float, alpha: float, kappa_c: float,
-                 beta_mu: float, beta_sigma: float, kappa_mu: float, kappa_sigma: float) -> None:
+                 beta_mu: float, beta_sigma: float, kappa_mu: float, kappa_sigma: float,
+                 ws_limit: float = np.inf) -> None:
         self.k, self.m, self.dt, self.tau = n_features, n_actions, dt, tau
         self.alpha, self.beta_mu, self.beta_sigma = alpha, beta_mu, beta_sigma
         self.dc, self.dmu, self.dsig = 1.0 - dt / kappa_c, 1.0 - dt / kappa_mu, 1.0 - dt / kappa_sigma
@@ -33,6 +34,7 @@ class FastActorCritic:
         self.E = self.trace[: n_features * n_actions].reshape(n_features, n_actions)
         self.es = self.trace[n_features * n_actions:]
         self.wc: FloatArray = np.zeros(n_features)
+        self.ws_limit = ws_limit
         self.ec: FloatArray = np.zeros(n_features)
 
     def reset(self) -> None:
@@ -48,7 +50,13 @@ class FastActorCritic:
         out: FloatArray = mu + self.sigma() * rng.standard_normal(self.m)
         return out
 
-    def step(self, b: FloatArray, a: FloatArray, r: float, b_next: FloatArray, done: bool) -> float:
+    def step(self, b: FloatArray, a: FloatArray, r: float, b_next: FloatArray, done: bool,
+             explore: bool = True) -> float:
+        """One Euler step of eq. 3.11–3.15; ``done`` treats x(t+Δt) as terminal (V = 0).
+
+        ``explore=False`` (the action was not drawn from π, e.g. while the robot lies fallen) lets the actor traces
+        decay and the parameters follow δ·e as usual, but adds no ∂ln π/∂w term for this step.
+        """
         dt = self.dt
         v = float(self.wc @ b)
         v_next = 0.0 if done else float(self.wc @ b_next)
@@ -56,15 +64,17 @@ class FastActorCritic:
         self.ec *= self.dc
         daxpy(b, self.ec, a=dt)
         daxpy(self.ec, self.wc, a=self.alpha * delta * dt)
-        s = self.sigma()
-        diff = a - b @ self.W
-        s2 = s * s
         self.E *= self.dmu
-        dger(dt, diff / s2, b, a=self.E.T, overwrite_a=1)
         self.es *= self.dsig
-        self.es += dt * (diff * diff / s2 - 1.0) * (1.0 - s)
+        if explore:
+            s = self.sigma()
+            diff = a - b @ self.W
+            s2 = s * s
+            dger(dt, diff / s2, b, a=self.E.T, overwrite_a=1)
+            self.es += dt * (diff * diff / s2 - 1.0) * (1.0 - s)
         daxpy(self.E.ravel(), self.W.ravel(), a=self.beta_mu * delta * dt)
         self.ws += (self.beta_sigma * delta * dt) * self.es
+        np.clip(self.ws, -self.ws_limit, self.ws_limit, out=self.ws)
         return delta
 
     def critic_step(self, b: FloatArray, r: float, b_next: FloatArray, done: bool) -> float:

@@ -10,8 +10,14 @@ and the continuous-time TD critic (eq. 3.11–3.12) of :mod:`pipeline.learning`,
   eligibility trace (it relies on V being a Markov value function) and fixed exploration σ. η = β^μ and
   σ = 0.5 (the actor-critic's initial σ) are our choices; the dissertation gives neither.
 
-A trial ends after ``trial_seconds`` or 0.5 s after a fall; success is the first time 10 successive trials end
-without a fall (ch. 3.5.3). ``trials_to_success`` counts trials up to and including the 10th.
+A trial ends after ``trial_seconds`` or 0.5 s after a fall. Its end is a time limit, not a terminal state: the
+TD error of the last step bootstraps with V(x(t+Δt)) like every other step (Doya's continuous TD has no terminal
+states). Using V = 0 there, as an earlier version did, gave δ = r − V/Δt at the last step: +15…+30 after every fall
+(V ≈ −0.2, Δt = 10 ms), which credited the actions just before the fall with a large *positive* TD error, and
+−10 at the end of every walking trial. While the robot lies fallen (the 0.5 s of r = −1) its actions have no effect:
+the policy acts with its mean, and the actor's traces decay and keep being credited with δ (the fall is the
+earlier actions' doing) but get no new ∂ln π/∂w term (``explore=False``). Success is the first time 10 successive
+trials end without a fall (ch. 3.5.3). ``trials_to_success`` counts trials up to and including the 10th.
 """
 
 from __future__ import annotations
@@ -110,10 +116,14 @@ class CPGLearner:
             ac: FastActorCritic | ContinuousActorCritic = self.ac if self.fast else self.actor
             ac.reset()
             while not done:
-                a = np.asarray(ac.act(phi, rng))
+                explore = not w.fell
+                a = np.asarray(ac.act(phi, rng)) if explore or not self.fast else phi @ self.ac.W
                 x, r, done = w.advance(a)
                 phi_next = net(x)
-                ac.step(phi, a, r, phi_next, done)
+                if self.fast:
+                    self.ac.step(phi, a, r, phi_next, False, explore=explore)
+                else:
+                    ac.step(phi, a, r, phi_next, False)
                 phi, total, n = phi_next, total + r * w.dt, n + 1
         else:
             fac = self.ac
@@ -121,12 +131,14 @@ class CPGLearner:
             sigma = self.params.vf_sigma
             eta = self.params.beta_mu * w.dt / sigma
             while not done:
+                explore = not w.fell
                 noise = rng.standard_normal(4)
                 a = phi @ fac.W + sigma * noise
                 x, r, done = w.advance(a)
                 phi_next = net(x)
-                delta = fac.critic_step(phi, r, phi_next, done)
-                fac.rank1_mean_update(eta * delta, noise, phi)
+                delta = fac.critic_step(phi, r, phi_next, False)
+                if explore:
+                    fac.rank1_mean_update(eta * delta, noise, phi)
                 phi, total, n = phi_next, total + r * w.dt, n + 1
         return total, w.fell, float(w.data.qpos[0]) - x0, n
 
