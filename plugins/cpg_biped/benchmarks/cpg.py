@@ -56,31 +56,52 @@ def speed_rows(trials: int = 20) -> list[dict[str, Any]]:
     return rows
 
 
-def reproduction(seeds: int, trials: int, budget: float, algorithm: str = "actor_critic") -> dict[str, Any]:
-    """N seeds × up to ``trials`` trials, stopping each at success; halts at ``budget`` seconds overall."""
+def reproduction(seeds: int, trials: int, budget: float, algorithm: str = "actor_critic", first_seed: int = 0,
+                 out: str | None = None) -> dict[str, Any]:
+    """N seeds × up to ``trials`` trials, stopping each at success; halts at ``budget`` seconds overall.
+
+    With ``out`` (a folder), each seed's per-trial returns, falls and the final policy mean are saved as
+    ``<algorithm>_seed<k>.npz`` (for Fig. 3.5 and the gait analysis).
+    """
     start, results = time.perf_counter(), []
-    for seed in range(seeds):
+    for seed in range(first_seed, first_seed + seeds):
         if time.perf_counter() - start > budget:
             break
         learner = CPGLearner(Walker(), algorithm, seed=seed)
-        streak, done_at, n, falls = 0, None, 0, 0
+        streak, done_at, n, falls, steps = 0, None, 0, 0, 0
+        returns: list[float] = []
+        fall_list: list[bool] = []
+        t_seed = time.perf_counter()
         for i in range(trials):
             if time.perf_counter() - start > budget:
                 break
-            _, fell, _, _ = learner.trial()
-            n, falls = i + 1, falls + int(fell)
+            ret, fell, _, k = learner.trial()
+            returns.append(ret)
+            fall_list.append(fell)
+            n, falls, steps = i + 1, falls + int(fell), steps + k
             streak = 0 if fell else streak + 1
             if streak >= 10:
                 done_at = i + 1
                 break
-        results.append({"seed": seed, "trials_run": n, "falls": falls, "trials_to_success": done_at})
+        wall = time.perf_counter() - t_seed
+        results.append({"seed": seed, "trials_run": n, "falls": falls, "trials_to_success": done_at,
+                        "wall_s": round(wall, 2), "s_per_trial": round(wall / max(n, 1), 4),
+                        "sim_s": round(steps * learner.walker.dt, 1)})
         print(json.dumps({"benchmark": "cpg_biped_seed", "algorithm": algorithm, **results[-1]}), flush=True)
+        if out is not None:
+            os.makedirs(out, exist_ok=True)
+            np.savez_compressed(os.path.join(out, f"{algorithm}_seed{seed}.npz"), returns=np.asarray(returns),
+                                falls=np.asarray(fall_list), theta=learner.theta,
+                                critic=learner.critic_weights, trials_to_success=-1 if done_at is None else done_at)
     ok = [r["trials_to_success"] for r in results if r["trials_to_success"] is not None]
+    walls = [r["wall_s"] for r in results]
     return {"benchmark": "cpg_biped_reproduction", "algorithm": algorithm, "seeds_run": len(results),
             "max_trials": trials, "share_succeeding": len(ok) / max(len(results), 1),
             "median_trials_to_success": float(np.median(ok)) if ok else None,
             "mean_trials_to_success": float(np.mean(ok)) if ok else None,
             "dissertation_mean": 181 if algorithm == "actor_critic" else 1064,
+            "mean_wall_s_per_run": float(np.mean(walls)) if walls else None,
+            "mean_s_per_trial": float(np.sum(walls) / max(sum(r["trials_run"] for r in results), 1)),
             "elapsed_s": time.perf_counter() - start}
 
 
@@ -96,12 +117,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--budget", type=float, default=600.0, help="[s] wall-time budget of the reproduction")
     ap.add_argument("--algorithm", default="actor_critic", choices=["actor_critic", "value_function"])
     ap.add_argument("--no-speed", action="store_true")
+    ap.add_argument("--first-seed", type=int, default=0)
+    ap.add_argument("--out", default=None, help="folder for per-seed learning curves and policies (.npz)")
     args = ap.parse_args(argv)
     if not args.no_speed:
         for row in run():
             print(json.dumps(row), flush=True)
     if args.seeds:
-        print(json.dumps(reproduction(args.seeds, args.trials, args.budget, args.algorithm)), flush=True)
+        print(json.dumps(reproduction(args.seeds, args.trials, args.budget, args.algorithm, args.first_seed,
+                                            args.out)), flush=True)
     return 0
 
 

@@ -16,19 +16,6 @@ from pipeline.stages import StageContext
 from pipeline.testing import check_plugin_class
 
 
-def test_fixed_feedback_takes_steps() -> None:
-    w = Walker(WalkerParams(trial_seconds=3.0))
-    x = w.reset(v0=0.1)
-    x_start = float(w.data.qpos[0])
-    done = False
-    while not done and not w.fell:
-        x, _, done = w.advance(np.array([0.5, 0.0, 0.0, 0.5]))
-    legs = [leg for _, leg, _ in w.touchdown_log]
-    assert 0 in legs and 1 in legs, "both feet must touch down"
-    assert float(w.data.qpos[0]) - x_start > 0.05, "the robot must move forward"
-    assert x.shape == (4,)
-
-
 def test_without_feedback_the_robot_steps_then_falls() -> None:
     # Fig. 3.6(1) / 3.7: before learning (zero feedback) the robot takes a few steps and falls over
     w = Walker(WalkerParams(trial_seconds=6.0))

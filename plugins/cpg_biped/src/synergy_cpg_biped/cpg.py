@@ -4,7 +4,8 @@
     v_i = v_max · (2/π) atan(π a_i / 2),                θ̂_hip^l = −q_1 + q_2,  θ̂_hip^r = −q_3 + q_4
 
 Neurons: 1 left extensor, 2 left flexor, 3 right extensor, 4 right flexor. Parameters of ch. 3.5.2. The text does
-not give v_max; :attr:`CPGParams.v_max` is our choice.
+not give v_max; :attr:`CPGParams.v_max` = 1.0 is our choice (2.5 × z_0: a saturated feedback can silence or
+drive a neuron; 0.5 learned more slowly in our debugging runs).
 
 Initial state (interpretation). Ch. 3.5.2 prints z_1(0) = 0.05, z_2(0) = 0.05 (others 0). Read literally, both
 neurons of the left hip start equal and the right pair starts at 0: each pair is then exactly symmetric, eq. 3.1–3.3
@@ -48,7 +49,7 @@ class CPGParams:
     """w_12 = w_21 = w_34 = w_43: extensor–flexor inhibition within a hip."""
     w_cross: float = 1.0
     """w_13 = w_31 = w_24 = w_42: inhibition between the same neurons of the two hips (anti-phase legs)."""
-    v_max: float = 0.5
+    v_max: float = 1.0
     """Feedback ceiling of eq. 3.4 (not printed in the dissertation)."""
     z_init: tuple[float, float, float, float] = Z_INIT
     p_init: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)

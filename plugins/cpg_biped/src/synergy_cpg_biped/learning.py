@@ -4,11 +4,12 @@ Both use the NGnet of ch. 3.5.1 (12×8×12×8 = 9216 bases over the hip states) 
 and the continuous-time TD critic (eq. 3.11–3.12) of :mod:`pipeline.learning`, with τ = 1, α = 50, κ^c = 0.1.
 
 - ``actor_critic``: :class:`pipeline.learning.ContinuousActorCritic` with the Gaussian policy of eq. 3.5–3.6,
-  sigmoid σ (eq. 3.22), β^μ = 20, β^σ = 10, κ^μ = κ^σ = 1 s (ch. 3.5.2).
+  sigmoid σ (eq. 3.22), β^μ = 20, κ^μ = κ^σ = 1 s (ch. 3.5.2); σ fixed at 0.3 (β^σ = 0, see
+  :class:`LearningParams` for why the printed β^σ = 10 is not used).
 - ``value_function``: the continuous actor-critic of Doya (2000, sec. 5), the method the dissertation compares
   against (Fig. 3.5): the actor follows the instantaneous TD error, ẇ = η δ(t) n(t) b(x) / σ, with no actor
   eligibility trace (it relies on V being a Markov value function) and fixed exploration σ. η = β^μ and
-  σ = 0.5 (the actor-critic's initial σ) are our choices; the dissertation gives neither.
+  σ = 0.3 (the actor-critic's σ) are our choices; the dissertation gives neither.
 
 A trial ends after ``trial_seconds`` or 0.5 s after a fall. Its end is a time limit, not a terminal state: the
 TD error of the last step bootstraps with V(x(t+Δt)) like every other step (Doya's continuous TD has no terminal
@@ -52,12 +53,17 @@ class LearningParams:
     tau: float = 1.0
     alpha: float = 50.0
     beta_mu: float = 20.0
-    beta_sigma: float = 10.0
+    beta_sigma: float = 0.0
+    """β^σ: the dissertation's 10 is *not* our default. With β^σ = 10, σ climbed from 0.5 (or 0.27) to ≈0.95 within
+    100 trials in every debugging run and learning stalled (mean trial 3 s after 1100 trials); we keep σ fixed."""
     kappa_c: float = 0.1
     kappa_mu: float = 1.0
     kappa_sigma: float = 1.0
-    vf_sigma: float = 0.5
-    """Fixed exploration σ of the value-function baseline."""
+    ws_init: float = -0.85
+    """Initial w^σ (not printed): σ = 1/(1 + e^0.85) ≈ 0.30. With σ fixed at 0.5 the first seed's trials lasted 7 s
+    on average after 900 trials but the noise kept knocking the robot over; with 0.3 it succeeded at trial 571."""
+    vf_sigma: float = 0.3
+    """Fixed exploration σ of the value-function baseline (the same as the actor-critic's)."""
 
 
 @dataclass
@@ -89,12 +95,14 @@ class CPGLearner:
         if fast:
             self.ac = FastActorCritic(k, 4, dt, lp.tau, lp.alpha, lp.kappa_c, lp.beta_mu, lp.beta_sigma,
                                       lp.kappa_mu, lp.kappa_sigma)
+            self.ac.ws[:] = lp.ws_init
         else:  # the library classes, step for step the same as FastActorCritic (slower)
             self.critic = ContinuousTDCritic(k, alpha=lp.alpha, tau=lp.tau, kappa=lp.kappa_c, dt=dt)
             self.policy = GaussianPolicy(k, n_actions=4)
             self.actor = ContinuousActorCritic(self.policy, self.critic,
                                                rates=self.policy.blockwise(lp.beta_mu, lp.beta_sigma),
                                                kappa=self.policy.blockwise(lp.kappa_mu, lp.kappa_sigma))
+            self.actor.theta[k * 4:] = lp.ws_init
 
     @property
     def theta(self) -> FloatArray:

@@ -25,9 +25,9 @@ class CPGBipedConfig:
     """actor_critic: policy gradient of ch. 3.3; value_function: Doya (2000) baseline of Fig. 3.5."""
     trial_seconds: float = 10.0
     """[s] length of a trial without a fall (not given in the dissertation)."""
-    learn_dt: float = 0.01
+    learn_dt: float = 0.05
     """[s] learning step (policy output held, TD and trace updates)."""
-    v_max: float = 0.5
+    v_max: float = 1.0
     """Feedback ceiling of eq. 3.4 (not given in the dissertation)."""
     stop_at_success: bool = False
     """Stop once 10 successive trials end without a fall."""

@@ -2,7 +2,9 @@
 
 Time scales: physics 1 ms (MJCF); the CPG, the state machine and the servo targets update every ``control_dt``
 (2 ms, MuJoCo runs the PD servos of eq. 3.17–3.18 inside ``mj_step`` with ``nstep``); the policy acts every
-``learn_dt`` (10 ms, zero-order hold). The learning step is not printed in the dissertation; 10 ms is our choice.
+``learn_dt`` (50 ms, zero-order hold). The learning step is not printed in the dissertation; 50 ms is our choice:
+with 10 ms the exploration noise n(t) of eq. 3.6, held 10 ms and low-passed by the neurons (τ_CPG = 41 ms), barely
+moves the robot, and in our debugging runs learning made no progress in 400–600 trials; with 50 ms it does.
 
 Observation x = (θ_hip^l + θ_p, θ̇_hip^l + θ̇_p, θ_hip^r + θ_p, θ̇_hip^r + θ̇_p) (ch. 3.4.1). Reward r = 0.05·max(0, v)
 with v the body's forward speed, averaged over the learning step (eq. 3.23); after a fall r = −1 for 0.5 s and the
@@ -28,7 +30,7 @@ FloatArray = NDArray[np.float64]
 @dataclass(frozen=True)
 class WalkerParams:
     control_dt: float = 0.002
-    learn_dt: float = 0.01
+    learn_dt: float = 0.05
     trial_seconds: float = 10.0
     k_v: float = 0.05
     fall_penalty: float = -1.0
@@ -70,7 +72,7 @@ class Walker:
         p, m, d = self.params, self.model, self.data
         mujoco.mj_resetData(m, d)
         hl, hr, pitch, kl, kr = p.init_posture
-        d.qpos[2:] = [pitch, hl, kl, hr, kr]
+        d.qpos[2:7] = [pitch, hl, kl, hr, kr]
         mujoco.mj_kinematics(m, d)
         low = min(d.geom_xpos[g][2] - m.geom_size[g][0] for g in self.sole_ids)
         d.qpos[1] = -low
