@@ -9,8 +9,8 @@ import platform
 import sys
 from collections.abc import Sequence
 
-BENCHMARKS = ("kinematics", "simulation", "balance", "ingest", "retarget", "learning_mdp", "learning_ik", "batch", "punch",
-              "cpg_biped")
+BENCHMARKS = ("kinematics", "simulation", "balance", "ingest", "retarget", "learning_mdp", "learning_ik", "batch",
+              "punch", "cpg_biped")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

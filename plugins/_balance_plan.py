@@ -7,7 +7,9 @@ whose cart-table ZMP is that reference (:func:`pipeline.control.lip_plan.com_for
 demonstration's, realised frame by frame with the legs (soles and base orientation fixed,
 :class:`pipeline.control.com_shift.ComShifter`). The joint offsets are low-pass filtered (the per-frame
 solutions jump where a knee reaches its limit) and the stance sole is put back where the demonstration
-has it, so the plan's CoM is recomputed from its frames and its residual reported.
+has it, so the plan's CoM is recomputed from its frames and its residual reported. Swing soles turn evenly
+from lift-off to touch-down. Finally the position servos' compliance is compensated: each frame's target
+is offset by the static joint torque that holds it on its stance soles over the servo stiffness.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from pipeline.control.com_shift import ComShifter
 from pipeline.control.double_support import SIDES, sole_frames
 from pipeline.control.lip_plan import com_for_zmp, project_into_polygon
 from pipeline.control.point_mass_zmp import GRAVITY, zmp_cart_table
+from pipeline.control.servo_compensation import StaticTorques, servo_offsets
 from pipeline.control.support import convex_hull, sole_corners
 from pipeline.errors import InputError
 from pipeline.robot.model import Robot
@@ -50,6 +53,9 @@ class BalancePlan:
     """(T, 2, 3) [m] left and right sole positions of the re-planned frames."""
     omega: float
     """[1/s] sqrt(g / h) of the mean CoM height."""
+    servo_offsets: Vec
+    """(T, n) [rad] target offsets τ / k_p that make the position servos hold each planned frame against
+    gravity (:mod:`pipeline.control.servo_compensation`); zeros without servo gains."""
     stats: dict[str, Any]
 
 
@@ -92,6 +98,36 @@ def _rebase(robot: Robot, traj: RobotTrajectory, joint_pos: Vec, contacts: NDArr
     return base_pos, base_quat
 
 
+def _swing_rotations(robot: Robot, traj: RobotTrajectory, contacts: NDArray[np.bool_]) -> list[list[Vec | None]]:
+    """Per frame and sole, the swing sole's orientation turned evenly (slerp) from lift-off to touch-down,
+    None in stance and in swings that start or end the clip (retargeted swing feet can spin about the
+    vertical by tens of degrees, which twists the robot about its stance foot)."""
+    m, d = robot.model, robot.model.createData()
+    frames = [robot.frame_id(sole_frames(robot)[side]) for side in SIDES]
+    rots = np.empty((traj.n_frames, 2, 3, 3))
+    for t in range(traj.n_frames):
+        pin.framesForwardKinematics(m, d, robot.q(traj.base_pos[t], traj.base_quat[t], traj.joint_pos[t]))
+        for s, f in enumerate(frames):
+            rots[t, s] = d.oMf[f].rotation
+    out: list[list[Vec | None]] = [[None, None] for _ in range(traj.n_frames)]
+    for s in (0, 1):
+        t = 0
+        while t < traj.n_frames:
+            if contacts[t, s]:
+                t += 1
+                continue
+            end = t
+            while end < traj.n_frames and not contacts[end, s]:
+                end += 1
+            if t > 0 and end < traj.n_frames:
+                lift, land = rots[t - 1, s], rots[end, s]
+                turn = pin.log3(land @ lift.T)
+                for k in range(t, end):
+                    out[k][s] = pin.exp3(turn * (k - t + 1) / (end - t + 1)) @ lift
+            t = end
+    return out
+
+
 def hold_ends(traj: RobotTrajectory, seconds: float) -> RobotTrajectory:
     """``traj`` with its first and last frame held for ``seconds`` each (the robot starts and ends at rest)."""
     n = round(seconds * traj.rate)
@@ -106,8 +142,9 @@ def hold_ends(traj: RobotTrajectory, seconds: float) -> RobotTrajectory:
                                joint_pos=pad(traj.joint_pos), fit_error=None)
 
 
-def plan_balance(robot: Robot, traj: RobotTrajectory, margin: float = 0.02) -> BalancePlan:
-    """The balance plan of ``traj`` (see the module docstring); ``margin`` [m] shrinks each sole."""
+def plan_balance(robot: Robot, traj: RobotTrajectory, margin: float = 0.02, kp: Vec | None = None) -> BalancePlan:
+    """The balance plan of ``traj`` (see the module docstring); ``margin`` [m] shrinks each sole; ``kp`` (n,)
+    [N·m/rad], the servo stiffness, gives the compliance offsets."""
     dt = 1.0 / traj.rate
     window = max(5, round(SMOOTHING_S * traj.rate) | 1)
     if traj.n_frames <= window:
@@ -130,6 +167,7 @@ def plan_balance(robot: Robot, traj: RobotTrajectory, margin: float = 0.02) -> B
             zmp[t] = project_into_polygon(demo_zmp[t], convex_hull(np.concatenate(pts)[:, :2]))
     omega = float(np.sqrt(GRAVITY / float(np.mean(com[:, 2]))))
     planned = com_for_zmp(zmp, dt, omega, zmp[0], zmp[-1])  # at rest over the ZMP at both ends
+    rotations = _swing_rotations(robot, traj, contacts)
     shifter = ComShifter(robot)
     joint_pos = np.array(traj.joint_pos)
     offset = np.zeros(robot.n)
@@ -139,7 +177,8 @@ def plan_balance(robot: Robot, traj: RobotTrajectory, margin: float = 0.02) -> B
         stance = (bool(contacts[t, 0]), bool(contacts[t, 1])) if contacts[t].any() else (True, True)
         start = robot.q(traj.base_pos[t], traj.base_quat[t],
                         np.clip(traj.joint_pos[t] + offset, robot.lower, robot.upper))
-        result = shifter.shift_com(q, planned[t], stance=stance, start=start)
+        result = shifter.shift_com(q, planned[t], stance=stance, start=start,
+                                   sole_rotations=(rotations[t][0], rotations[t][1]))
         residual = max(residual, result.com_error)
         joint_pos[t] = robot.split_q(result.q)[2]
         offset = joint_pos[t] - traj.joint_pos[t]
@@ -151,6 +190,12 @@ def plan_balance(robot: Robot, traj: RobotTrajectory, margin: float = 0.02) -> B
     new = dataclasses.replace(traj, base_pos=base_pos, base_quat=base_quat, joint_pos=joint_pos,
                               report={**traj.report, "balance_plan": "zmp"})
     new_com, new_soles, _, _ = _kinematics(robot, new)
+    offsets = np.zeros((traj.n_frames, robot.n))
+    if kp is not None:
+        torques = StaticTorques(robot)
+        for t in range(traj.n_frames):
+            stance = (bool(contacts[t, 0]), bool(contacts[t, 1])) if contacts[t].any() else (True, True)
+            offsets[t] = servo_offsets(torques(robot.q(base_pos[t], base_quat[t], joint_pos[t]), stance), kp)
     shift = np.linalg.norm(planned - com[:, :2], axis=1)
     speed = np.abs(np.diff(joint_pos, axis=0)) * traj.rate
     stats = {
@@ -164,6 +209,7 @@ def plan_balance(robot: Robot, traj: RobotTrajectory, margin: float = 0.02) -> B
         "com_height_change_max_m": float(np.max(np.abs(new_com[:, 2] - com[:, 2]))),
         "joint_change_max_rad": float(np.max(np.abs(joint_pos - traj.joint_pos))),
         "joint_velocity_peak_rad_s": float(speed.max()),
+        "servo_offset_max_rad": float(np.abs(offsets).max()),
     }
     return BalancePlan(trajectory=new, com=new_com, zmp=zmp, contacts=contacts, soles=new_soles, omega=omega,
-                       stats=stats)
+                       servo_offsets=offsets, stats=stats)

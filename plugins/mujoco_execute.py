@@ -82,6 +82,7 @@ class MujocoExecutor(Executor):
                              f"{cfg.record_rate}")
         sim = Simulation(robot, cfg.timestep)
         extra: dict[str, object] = {"balance": cfg.balance if item is not None else "off"}
+        desired: np.ndarray | None = None  # joint angles the servos should reach, when not the targets
         if item is None:
             q0 = robot.pose_q(cfg.hold_pose)
             times = np.array([0.0, cfg.duration])
@@ -99,15 +100,18 @@ class MujocoExecutor(Executor):
             extra["time_scale"] = scale
             extra["time_scaling"] = cfg.time_scaling
             if cfg.balance == "zmp":
-                plan = plan_balance(robot, hold_ends(played, cfg.lead_in), cfg.zmp_margin)
-                played = plan.trajectory
+                plan = plan_balance(robot, hold_ends(played, cfg.lead_in), cfg.zmp_margin, sim.servo_gains()[0])
+                played = dataclasses.replace(plan.trajectory, joint_pos=np.clip(
+                    plan.trajectory.joint_pos + plan.servo_offsets, robot.lower, robot.upper))
+                desired = np.asarray(plan.trajectory.joint_pos)
                 extra["balance_plan"] = plan.stats
                 extra["lead_in_s"] = cfg.lead_in
             else:
                 extra["lead_in_s"] = 0.0
             extra["reference_travel_m"] = travel(item.base_pos).tolist()
             item = played
-            q0 = robot.q(item.base_pos[0], item.base_quat[0], item.joint_pos[0])
+            q0 = robot.q(item.base_pos[0], item.base_quat[0],
+                         item.joint_pos[0] if desired is None else desired[0])
             times = np.arange(item.n_frames) / item.rate
             targets = np.asarray(item.joint_pos)
         sim.reset(q0, targets[0])
@@ -115,7 +119,7 @@ class MujocoExecutor(Executor):
         n_steps = round(times[-1] / sim.timestep)
         z0 = float(sim.data.qpos[2])
         rec: dict[str, list[np.ndarray]] = {k: [] for k in
-                                            ("t", "q", "u", "bp", "bq", "com", "zmp", "c", "m", "soles")}
+                                            ("t", "q", "u", "d", "bp", "bq", "com", "zmp", "c", "m", "soles")}
         fell_at: float | None = None
         for step in ctx.progress(range(n_steps + 1), total=n_steps + 1, desc="mujoco"):
             t = step * sim.timestep
@@ -126,6 +130,7 @@ class MujocoExecutor(Executor):
                 rec["t"].append(np.array(t))
                 rec["q"].append(sim.joint_pos())
                 rec["u"].append(target)
+                rec["d"].append(target if desired is None else _interp(times, desired, t))
                 rec["bp"].append(np.array(sim.data.qpos[:3]))
                 rec["bq"].append(np.array(sim.data.qpos[3:7]))
                 rec["com"].append(sim.com())
@@ -150,6 +155,7 @@ class MujocoExecutor(Executor):
             "timestep_s": sim.timestep,
             "tracking_rms_rad": float(np.sqrt(np.mean(err**2))),
             "tracking_max_rad": float(np.max(np.abs(err))),
+            "desired_tracking_rms_rad": float(np.sqrt(np.mean((arr["q"] - arr["d"]) ** 2))),
             "min_support_margin_m": float(np.nanmin(margin)) if np.any(np.isfinite(margin)) else None,
             "zmp_inside_fraction": float(np.mean(np.nan_to_num(margin, nan=-1.0) >= 0.0)),
             "base_height_drift_m": float(arr["bp"][-1, 2] - arr["bp"][0, 2]),

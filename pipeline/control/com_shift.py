@@ -96,16 +96,22 @@ class ComShifter:
         return on, off
 
     def shift_com(self, q: ArrayLike, com_target: ArrayLike, stance: tuple[bool, bool] = (True, True),
-                  start: ArrayLike | None = None, iterations: int = 10, tol: float = 1e-9, max_step: float = 0.1,
+                  start: ArrayLike | None = None,
+                  sole_rotations: tuple[ArrayLike | None, ArrayLike | None] = (None, None),
+                  iterations: int = 10, tol: float = 1e-9, max_step: float = 0.1,
                   damping: float = 1e-3) -> ComShiftResult:
         """The configuration with its horizontal CoM at ``com_target`` (2,) [m] and the soles and base
         orientation of ``q`` (nq,): the ``stance`` soles (left, right) as primary tasks, the others with the
-        base orientation as secondary ones. Gauss–Newton starts at ``start`` (default ``q``)."""
+        base orientation as secondary ones. ``sole_rotations`` (3, 3) replace the orientation of ``q``'s left
+        or right sole as its target. Gauss–Newton starts at ``start`` (default ``q``)."""
         robot = self.robot
         q = as_array("q", q, shape=(robot.nq,))
         on, off = self._rows(stance)
         target = as_array("com_target", com_target, shape=(2,))
         _, _, soles0, _, rot0 = self._jacobians(q)
+        for side, rotation in enumerate(sole_rotations):
+            if rotation is not None:
+                soles0[side] = pin.SE3(as_array("sole_rotations", rotation, shape=(3, 3)), soles0[side].translation)
         x = q.copy() if start is None else as_array("start", start, shape=(robot.nq,)).copy()
         weights = self.weights.copy()
         err = sole_err = float("inf")

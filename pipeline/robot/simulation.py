@@ -158,6 +158,12 @@ class Simulation:
         return ContactState(left=touching[0], right=touching[1], zmp=zmp, support=hull,
                             margin=signed_distance(zmp, hull), other_ground_contact=other)
 
+    def servo_gains(self) -> tuple[Vec, Vec]:
+        """Stiffness k_p [N·m/rad] and damping k_v [N·m·s/rad] (n,) of each joint's position servo
+        (``τ = k_p (u − q) − k_v q̇``)."""
+        a = self._actuator_of_joint
+        return np.array(self.model.actuator_gainprm[a, 0]), np.array(-self.model.actuator_biasprm[a, 2])
+
     def sole_positions(self) -> Vec:
         """World positions (2, 3) of the left and right sole sites."""
         return np.array([self.data.site_xpos[s] for s in self._sole_sites])

@@ -79,8 +79,9 @@ def test_logged_com_and_zmp_agree_with_an_independent_computation_under_balance(
     assert np.percentile(err, 95) < 0.003  # m; measured 2.3 mm on one foot of 62 mm × 94 mm
 
 
-@pytest.mark.xfail(strict=True, reason="the offline ZMP re-plan alone does not keep the retargeted walks up: the "
-                                       "PiG walk falls 1.7 s into the walk, the BVH walk 1.0 s (issue #7)")
+@pytest.mark.xfail(strict=True, reason="the offline ZMP re-plan with compliance compensation does not keep the "
+                                       "retargeted walks up at the demonstration's timing: the PiG walk falls 1.2 s "
+                                       "into its 3.1 s, the BVH walk 1.3 s into its 4.4 s (issue #7)")
 @pytest.mark.parametrize("clip", ["pig_walk", "bvh_walk"])
 def test_retargeted_walk_plays_without_falling(walks, clip):
     assert not run(walks[clip], balance="zmp").fell
@@ -95,6 +96,7 @@ def test_walk_playback_reports_the_plan_and_gait_figures(walks, clip):
     assert stats["balance"] == "zmp" and stats["lead_in_s"] == 0.5 and stats["time_scale"] == 1.0
     assert plan["com_shift_solve_residual_max_m"] < 1e-4
     assert 0.005 < plan["com_shift_max_m"] < 0.06
+    assert 0.0 < plan["servo_offset_max_rad"] < 0.15
     assert stats["reference_travel_m"] == pytest.approx(travel(traj.base_pos).tolist())
     assert stats["foot_slip_max_mm"] >= stats["foot_slip_mean_mm"] >= 0.0
 
