@@ -1,0 +1,106 @@
+"""Analyse learned gaits: return-map eigenvalues (ch. 3.5.4) and robustness walks (ch. 3.6.3).
+
+``python plugins/cpg_biped/benchmarks/gait.py STUDY_DIR [--seeds 0 1 ...] [--samples 1500]`` reads the policies the
+reproduction saved (``benchmarks/cpg.py --out STUDY_DIR``: ``actor_critic_seed<k>.npz``), and for each successful
+seed prints one JSON line: 20 s deterministic walks (policy mean, v0 = 0.05, 0.125, 0.2 m/s) on flat ground, with
+150 g on the right shank, up and down a 1° slope and over a seesaw-like sheet; the full-state linearised return
+map's eigenvalues (ch. 3.5.4) and the 1-D step-length return map's slope (as Fig. 3.12).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from typing import Any
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np
+from numpy.typing import NDArray
+from synergy_cpg_biped.analysis import return_map, step_length_map, walk
+from synergy_cpg_biped.learning import hip_ngnet
+from synergy_cpg_biped.model import load_model
+from synergy_cpg_biped.walker import Walker, WalkerParams
+
+FloatArray = NDArray[np.float64]
+
+
+def mean_policy(theta: FloatArray) -> Any:
+    net = hip_ngnet()
+    w = theta[: net.n_features * 4].reshape(net.n_features, 4)
+
+    def policy(x: FloatArray) -> FloatArray:
+        out: FloatArray = net(x) @ w
+        return out
+
+    return policy
+
+
+VARIANTS: dict[str, dict[str, Any]] = {
+    "flat": {},
+    "shank_150g_right": {"extra_shank_mass": 0.15, "side": "r"},
+    "slope_up_1deg": {"slope_deg": 1.0},
+    "slope_down_1deg": {"slope_deg": -1.0},
+    "seesaw": {"seesaw": (1.0, 1.0, 0.01)},
+}
+"""seesaw: a 1 m sheet pivoting 1 cm above the floor, its middle 1 m ahead of the start (±1.1° of tilt)."""
+
+
+def analyse(theta: FloatArray, samples: int, seconds: float, seed: int) -> dict[str, Any]:
+    policy = mean_policy(theta)
+    out: dict[str, Any] = {}
+    for name, kwargs in VARIANTS.items():
+        w = Walker(WalkerParams(trial_seconds=seconds), model=load_model(**kwargs))
+        runs = [walk(w, policy, seconds, v0) for v0 in (0.05, 0.125, 0.2)]
+        out[name] = {"walked_all": not any(r.fell for r in runs),
+                     "fell_at_s": [round(r.seconds, 2) if r.fell else None for r in runs],
+                     "speed_m_s": [round(r.speed, 3) for r in runs], "touchdowns": [r.steps for r in runs]}
+    t0 = time.perf_counter()
+    try:
+        rm = return_map(Walker(), policy, samples=samples, seed=seed)
+        eig = rm.eigenvalues[np.argsort(-np.abs(rm.eigenvalues))]
+        out["return_map"] = {"samples": rm.samples, "spectral_radius": round(rm.spectral_radius, 4),
+                             "all_inside_unit_circle": bool(rm.spectral_radius < 1.0),
+                             "largest_abs_eigenvalues": [round(float(abs(e)), 4) for e in eig[:6]],
+                             "residual_rms": rm.residual_rms, "stride_drift": rm.stride_drift,
+                             "wall_s": round(time.perf_counter() - t0, 1)}
+    except RuntimeError as exc:
+        out["return_map"] = {"error": str(exc)}
+    try:
+        sl = step_length_map(Walker(), policy, walks=30, seed=seed)
+        out["step_length_map"] = {"slope": round(sl.slope, 4), "fixed_point_m": round(sl.fixed_point, 4),
+                                  "pairs": sl.pairs, "residual_rms_m": round(sl.residual_rms, 4),
+                                  "stable": bool(abs(sl.slope) < 1.0)}
+    except RuntimeError as exc:
+        out["step_length_map"] = {"error": str(exc)}
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("study_dir")
+    ap.add_argument("--seeds", type=int, nargs="*", default=None)
+    ap.add_argument("--algorithm", default="actor_critic")
+    ap.add_argument("--samples", type=int, default=300)
+    ap.add_argument("--seconds", type=float, default=20.0)
+    args = ap.parse_args(argv)
+    files = sorted(f for f in os.listdir(args.study_dir) if f.startswith(args.algorithm + "_seed"))
+    for f in files:
+        seed = int(f.split("seed")[1].split(".")[0])
+        if args.seeds is not None and seed not in args.seeds:
+            continue
+        z = np.load(os.path.join(args.study_dir, f))
+        if int(z["trials_to_success"]) < 0:
+            continue
+        row = {"benchmark": "cpg_biped_gait", "algorithm": args.algorithm, "seed": seed,
+               "trials_to_success": int(z["trials_to_success"]),
+               **analyse(z["theta"], args.samples, args.seconds, seed)}
+        print(json.dumps(row), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
