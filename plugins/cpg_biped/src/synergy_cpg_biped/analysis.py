@@ -160,7 +160,7 @@ class ReturnMap:
     """(28,) section state x* (mean of the last strides of the unperturbed gait), see :meth:`Stepper.state`."""
     A: FloatArray
     """(28, 28) least-squares Jacobian."""
-    eigenvalues: FloatArray
+    eigenvalues: NDArray[np.complex128]
     """(28,) complex eigenvalues of A."""
     samples: int
     residual_rms: float
@@ -207,7 +207,8 @@ def return_map(w: Walker, policy: object, samples: int = 300, scale: float = 1.0
     coef, *_ = np.linalg.lstsq(design, a1, rcond=None)
     A: FloatArray = np.asarray(coef[:-1].T, dtype=np.float64)
     resid = a1 - design @ coef
-    return ReturnMap(fixed, A, np.linalg.eigvals(A), len(before), float(np.sqrt(np.mean(resid ** 2))), drift)
+    eig: NDArray[np.complex128] = np.asarray(np.linalg.eigvals(A), dtype=np.complex128)
+    return ReturnMap(fixed, A, eig, len(before), float(np.sqrt(np.mean(resid ** 2))), drift)
 
 
 @dataclass(frozen=True)
