@@ -186,6 +186,8 @@ def _time_scale(cfg: MujocoExecutorConfig, traj: RobotTrajectory) -> float:
                              f"(robot/human leg length), got {ratio!r}; retarget with `riley` or set "
                              "time_scaling = \"fixed\" and time_scale", root_ratio=ratio)
         return float(np.sqrt(ratio))
+    if not cfg.lead_in >= 0:
+        raise InputError(f"[execute] lead_in must be >= 0 s, got {cfg.lead_in}", lead_in=cfg.lead_in)
     if not cfg.time_scale > 0:
         raise InputError(f"[execute] time_scale must be > 0, got {cfg.time_scale}", time_scale=cfg.time_scale)
     return float(cfg.time_scale)

@@ -122,6 +122,8 @@ def test_bad_balance_settings_name_the_key(walks):
         run(short, balance="zmp", lead_in=0.0)
     with pytest.raises(InputError, match=r"time_scale must be > 0, got 0.0"):
         run(walks["pig_walk"], time_scale=0.0)
+    with pytest.raises(InputError, match=r"lead_in must be >= 0 s, got -1.0"):
+        run(walks["pig_walk"], balance="zmp", lead_in=-1.0)
 
 
 def test_deterministic(walks):
