@@ -13,7 +13,7 @@ from pipeline.artifacts import FeatureSpace, Policy
 from pipeline.errors import ConfigError
 from pipeline.stages import Learner, StageContext
 from synergy_cpg_biped.cpg import CPGParams
-from synergy_cpg_biped.learning import CPGLearner
+from synergy_cpg_biped.learning import CPGLearner, LearningParams
 from synergy_cpg_biped.walker import Walker, WalkerParams
 
 
@@ -29,6 +29,9 @@ class CPGBipedConfig:
     """[s] learning step (policy output held, TD and trace updates)."""
     v_max: float = 1.0
     """Feedback ceiling of eq. 3.4 (not given in the dissertation)."""
+    beta_mu: float = 20.0
+    """β^μ of eq. 3.15 (ch. 3.5.2: 20); for the value-function baseline its actor rate η. 60 learns ≈3× faster in
+    our study (plugins/cpg_biped/benchmarks; see the report)."""
     stop_at_success: bool = False
     """Stop once 10 successive trials end without a fall."""
     plot: bool = True
@@ -45,11 +48,12 @@ class CPGBipedLearner(Learner):
 
     def learn(self, space: FeatureSpace | None, ctx: StageContext) -> Policy:
         cfg = self.config
-        if cfg.trials < 1 or cfg.trial_seconds <= 0 or cfg.learn_dt <= 0:
-            raise ConfigError(f"cpg_biped: trials must be >= 1 and trial_seconds, learn_dt > 0; got {cfg!r}")
+        if cfg.trials < 1 or cfg.trial_seconds <= 0 or cfg.learn_dt <= 0 or cfg.beta_mu < 0:
+            raise ConfigError(f"cpg_biped: trials must be >= 1, trial_seconds and learn_dt > 0 and beta_mu >= 0; "
+                              f"got {cfg!r}")
         walker = Walker(WalkerParams(learn_dt=cfg.learn_dt, trial_seconds=cfg.trial_seconds,
                                      cpg=CPGParams(v_max=cfg.v_max)))
-        learner = CPGLearner(walker, cfg.algorithm, seed=ctx.seed)
+        learner = CPGLearner(walker, cfg.algorithm, params=LearningParams(beta_mu=cfg.beta_mu), seed=ctx.seed)
         trials = ctx.progress(range(cfg.trials), total=cfg.trials, desc="cpg_biped trials")
         result = learner.run_iter(trials, stop_at_success=cfg.stop_at_success)
         curve = np.asarray(result.returns, dtype=float)
