@@ -47,7 +47,7 @@ def hold(traj: RobotTrajectory, frame: int, seconds: float = 2.0) -> RobotTrajec
 
 
 # single-support frames of the walks whose held pose falls over under the plain servos
-SINGLE_SUPPORT = [("bvh_walk", 0), ("pig_walk", 60), ("pig_walk", 120)]
+SINGLE_SUPPORT = [("bvh_walk", 0), ("bvh_walk", 60), ("pig_walk", 60), ("pig_walk", 120)]
 
 
 @pytest.mark.parametrize(("clip", "frame"), SINGLE_SUPPORT)
@@ -58,8 +58,9 @@ def test_single_support_pose_falls_without_and_stands_with_the_zmp_plan(walks, c
     on = run(pose, balance="zmp", lead_in=0.0)
     stats = on.summary_stats
     assert not on.fell, stats
-    assert stats["zmp_inside_fraction"] >= 0.9
-    assert stats["foot_slip_max_mm"] < 10.0
+    assert stats["zmp_inside_fraction"] >= 0.99  # all but the first samples, before the contacts settle
+    assert np.min(on.support_margin[on.time > 0.1]) > 0.015  # measured 19.5 mm with zmp_margin = 20 mm
+    assert stats["foot_slip_max_mm"] < 1.0  # measured 0.0 mm (off: 5.6–17.5 mm before falling)
     assert stats["balance_plan"]["com_shift_max_m"] > 0.005  # the plan really moved the CoM
 
 
@@ -76,7 +77,7 @@ def test_logged_com_and_zmp_agree_with_an_independent_computation_under_balance(
     settled = rollout.time > 0.5
     cart = zmp_cart_table(rollout.com[settled], acc[settled])
     err = np.linalg.norm(cart[:, :2] - rollout.zmp[settled], axis=1)
-    assert np.percentile(err, 95) < 0.003  # m; measured 2.3 mm on one foot of 62 mm × 94 mm
+    assert np.percentile(err, 95) < 0.0005  # m; measured 0.05 mm, standing on one foot of 62 mm × 94 mm
 
 
 @pytest.mark.xfail(strict=True, reason="the offline ZMP re-plan with compliance compensation does not keep the "
