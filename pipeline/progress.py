@@ -24,3 +24,27 @@ def progress(items: Iterable[T], total: int | None = None, desc: str = "",
         yield from items
         return
     yield from tqdm(items, total=total, desc=desc, leave=False, dynamic_ncols=True, file=sys.stderr)
+
+
+class _Silent:
+    """The part of tqdm's interface that :func:`counter` users call, doing nothing."""
+
+    n = 0
+
+    def update(self, n: int = 1) -> None:
+        self.n += n
+
+    def __enter__(self) -> _Silent:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        return None
+
+
+def counter(total: int, initial: int = 0, desc: str = "", enabled: bool = True) -> tqdm | _Silent:
+    """A progress counter for work that is not one loop (``with counter(...) as bar: bar.update(k)``)."""
+    if not (enabled and progress_enabled()):
+        silent = _Silent()
+        silent.n = initial
+        return silent
+    return tqdm(total=total, initial=initial, desc=desc, leave=False, dynamic_ncols=True, file=sys.stderr)

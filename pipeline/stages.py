@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
 
 from pipeline.artifacts import FeatureBasis, FeatureSpace, Motion, Policy, RobotTrajectory, Rollout
-from pipeline.progress import progress
+from pipeline.progress import counter, progress
 
 if TYPE_CHECKING:
     from pipeline.robot import Robot
@@ -53,6 +53,10 @@ class StageContext:
     def progress(self, items: Iterable[T], total: int | None = None, desc: str = "") -> Iterator[T]:
         """Wrap long loops: a progress bar on a terminal, silence otherwise."""
         return progress(items, total=total, desc=desc, enabled=self.show_progress)
+
+    def counter(self, total: int, initial: int = 0, desc: str = "") -> Any:
+        """A progress counter (``with ctx.counter(n) as bar: bar.update(k)``); silent off a terminal."""
+        return counter(total, initial=initial, desc=desc, enabled=self.show_progress)
 
     def extra_path(self, name: str) -> Path | None:
         """Path for an extra output file, or None when the caller keeps no extras."""

@@ -5,6 +5,7 @@
 - :mod:`.critic` — discrete TD and continuous-time TD critics.
 - :mod:`.actor_critic` — actor-critic with eligibility traces (eq. 4.23, eq. 3.11–3.15), driven step by step.
 - :mod:`.gradients` — GPOMDP/MCG, Fisher estimate, natural gradient, ARM-PG (Algorithm 1).
+- :mod:`.pgpe` — parameter-exploring policy gradients with symmetric sampling (Sehnke et al. 2010).
 - :mod:`.mdp` — finite MDPs with exact η, ∇η, Fisher matrix; the 3-state MDP of ch. 2.4.
 - :mod:`.arm` — Jacobian-transpose vs natural-gradient IK on a planar 3-link arm (App. D).
 """
@@ -29,9 +30,11 @@ from pipeline.learning.mdp import (
     three_state_mdp,
     three_state_problem,
 )
+from pipeline.learning.pgpe import PGPE
 from pipeline.learning.policy import GaussianPolicy, SoftmaxPolicy, StochasticPolicy
 
 __all__ = [
+    "PGPE",
     "ActorCritic",
     "ContinuousActorCritic",
     "ContinuousTDCritic",

@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -15,25 +15,47 @@ from pipeline.robot.model import Robot
 from pipeline.stages import Learner, StageContext
 from plugins.punch.controller import ControlSettings, PunchSettings, SpaceBasis, space_basis
 from plugins.punch.env import EnvSettings, PunchEnv, run_episode
-from plugins.punch.learning import GRID_COUNTS, GRID_HIGHS, GRID_LOWS, Hyper, LearnState, make_grid, mean_action, train
+from plugins.punch.learning import (
+    GRID_COUNTS,
+    GRID_HIGHS,
+    GRID_LOWS,
+    Hyper,
+    LearnState,
+    PgpeHyper,
+    make_grid,
+    mean_action,
+    train,
+    train_pgpe,
+)
 
 TASK = "punch"
-ALGORITHM = "actor_critic_eq4.23"
+ALGORITHMS = {"pgpe": "pgpe_symmetric", "actor_critic": "actor_critic_eq4.23"}
 
 
 @dataclass(frozen=True)
 class PunchLearnerConfig:
-    episodes: int = 3000
-    """Learning episodes (the dissertation converged in about 3000)."""
+    episodes: int = 1000
+    """Learning episodes (the dissertation converged in about 3000; PGPE runs them in pairs: give an even number)."""
+    algorithm: Literal["pgpe", "actor_critic"] = "pgpe"
+    """``pgpe``: parameter-exploring policy gradients (one perturbation of θ per episode, in ± pairs; Sehnke et
+    al. 2010) on the dissertation's policy and basis; ``actor_critic``: the dissertation's eq. 4.23 (Gaussian
+    action noise every 50 ms, TD(0) critic). Measured on this task: PGPE reaches the dissertation's ×2.3 in
+    far fewer episodes (benchmarks/punch.py)."""
+    pgpe_sigma: float = 0.05
+    """[m/s] PGPE: initial std of the perturbation of each policy weight."""
+    pgpe_rate: float = 0.1
+    """PGPE: step size of the mean (the return difference is scaled by the returns' recent std)."""
+    pgpe_sigma_rate: float = 0.05
+    """PGPE: step size of the perturbation std (0 keeps it fixed)."""
     actor_rate: float = 3e-6
-    """α of θ ← θ + α D_t δ_t."""
+    """actor_critic: α of θ ← θ + α D_t δ_t."""
     critic_rate: float = 0.05
-    """Step size of the critic's TD(0) update."""
+    """actor_critic: step size of the critic's TD(0) update."""
     sigma: float = 0.01
-    """[m/s] σ of the Gaussian policy (fixed). Larger σ moves the CoM a centimetre by chance before the punch
-    (std ≈ σ·√(t·learn_dt)), enough to push the ball early or to miss it."""
+    """[m/s] actor_critic: σ of the Gaussian policy (fixed). Larger σ moves the CoM a centimetre by chance before
+    the punch (std ≈ σ·√(t·learn_dt)), enough to push the ball early or to miss it."""
     discount: float = 0.95
-    """β: the discount of the TD error and the decay of the eligibility trace D."""
+    """actor_critic: β, the discount of the TD error and the decay of the eligibility trace D."""
     physics_dt: float = 0.0005
     """[s] MuJoCo step (dissertation 0.2 ms; see benchmarks/punch.py for the 0.2/0.5/1 ms comparison)."""
     duration: float = 4.2
@@ -106,6 +128,12 @@ class PunchLearner(Learner):
         if cfg.episodes < 1 or cfg.checkpoint_every < 0 or cfg.eval_every < 0:
             raise ConfigError(f"[learn] punch: episodes must be >= 1, checkpoint_every and eval_every >= 0, got "
                               f"{cfg.episodes}, {cfg.checkpoint_every}, {cfg.eval_every}")
+        if cfg.algorithm not in ALGORITHMS:
+            raise ConfigError(f"[learn] punch: algorithm must be one of {', '.join(ALGORITHMS)}, got "
+                              f"{cfg.algorithm!r}", key="algorithm")
+        if cfg.algorithm == "pgpe" and cfg.episodes % 2:
+            raise ConfigError(f"[learn] punch: pgpe runs episodes in ± pairs; set episodes to an even number "
+                              f"(got {cfg.episodes})", key="episodes")
         robot = ctx.robot
         settings = env_settings(cfg)
         basis = space_basis(robot, space, cfg.space_dims) if cfg.use_space and space is not None else None
@@ -117,14 +145,22 @@ class PunchLearner(Learner):
             state = LearnState(np.zeros(n), np.zeros(n), [], [], np.random.default_rng(ctx.seed))
         ckpt = ctx.extra_path("checkpoint.npz") if cfg.checkpoint_every else None
 
-        def on_episode(episode: int, st: LearnState) -> None:
-            if ckpt is not None and (episode + 1) % cfg.checkpoint_every == 0:
-                st.save(ckpt)
+        saved = [len(state.curve) // cfg.checkpoint_every if cfg.checkpoint_every else 0]
 
-        hyper = Hyper(cfg.actor_rate, cfg.critic_rate, cfg.sigma, cfg.discount)
+        def on_episode(episode: int, st: LearnState) -> None:
+            if ckpt is not None and (episode + 1) // cfg.checkpoint_every > saved[0]:
+                st.save(ckpt)
+                saved[0] = (episode + 1) // cfg.checkpoint_every
+            bar.update(episode + 1 - bar.n)
+
         start = len(state.curve)
-        for _ in ctx.progress(range(1), desc="punch"):
-            train(env, hyper, cfg.episodes, state, on_episode, eval_every=cfg.eval_every)
+        with ctx.counter(cfg.episodes, initial=start, desc=f"punch ({cfg.algorithm})") as bar:
+            if cfg.algorithm == "pgpe":
+                train_pgpe(env, PgpeHyper(cfg.pgpe_sigma, cfg.pgpe_rate, cfg.pgpe_sigma_rate), cfg.episodes, state,
+                           on_episode, eval_every=cfg.eval_every)
+            else:
+                train(env, Hyper(cfg.actor_rate, cfg.critic_rate, cfg.sigma, cfg.discount), cfg.episodes, state,
+                      on_episode, eval_every=cfg.eval_every)
         baseline_env, _ = evaluate(robot, settings, None, record=False, space=basis)
         target = cfg.target_ratio * baseline_env.ball_momentum
         reached = [e for e, m, lost in state.evaluations if m >= target and not lost]
@@ -134,7 +170,7 @@ class PunchLearner(Learner):
         policy_config: dict[str, Any] = {
             **dataclasses.asdict(cfg),
             "env": settings.as_dict(),
-            "theta_layout": {"actor": [0, n], "critic": [n, 2 * n]},
+            "theta_layout": {"actor": [0, n], "critic" if cfg.algorithm == "actor_critic" else "std": [n, 2 * n]},
             "grid": {"lows": list(GRID_LOWS), "highs": list(GRID_HIGHS), "counts": list(GRID_COUNTS)},
             "resumed_at_episode": start,
             "space_ignored": space is not None and basis is None,
@@ -147,7 +183,7 @@ class PunchLearner(Learner):
             "episodes_to_target": reached[0] if reached else None,
             "final_lost_contact": final_env.jumped or final_env.fell,
         }
-        return Policy(task=TASK, algorithm=ALGORITHM, robot=robot.name,
+        return Policy(task=TASK, algorithm=ALGORITHMS[cfg.algorithm], robot=robot.name,
                       theta=np.concatenate([state.theta, state.weights]),
                       learning_curve=np.array(state.curve), seed=ctx.seed, config=policy_config)
 

@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pipeline.errors import InputError
-from pipeline.learning import ActorCritic, GaussianGrid, GaussianPolicy, TDCritic
+from pipeline.learning import PGPE, ActorCritic, GaussianGrid, GaussianPolicy, TDCritic
 from plugins.punch.env import PunchEnv, run_episode
 
 Vec = NDArray[np.float64]
@@ -115,9 +115,46 @@ def train(env: PunchEnv, hyper: Hyper, episodes: int, state: LearnState,
     return state
 
 
-def mean_action(theta: Vec) -> Callable[[Vec], float]:
-    """The deterministic policy μ(x) = θᵀφ(x) as a function of the state."""
+@dataclass(frozen=True)
+class PgpeHyper:
+    sigma: float
+    alpha_mean: float
+    alpha_sigma: float
+
+
+def train_pgpe(env: PunchEnv, hyper: PgpeHyper, episodes: int, state: LearnState,
+               on_episode: Callable[[int, LearnState], None] | None = None, eval_every: int = 0) -> LearnState:
+    """PGPE (:class:`pipeline.learning.PGPE`) on the same deterministic policy ``μ(x) = θᵀφ(x)``: episodes in
+    pairs ``θ = m ± ε``; ``state.theta`` is the mean m, ``state.weights`` the exploration std s. Runs pairs until
+    ``episodes`` (even) have been run; the evaluations and ``on_episode`` come after each pair."""
     grid = make_grid()
+    std = state.weights if np.any(state.weights > 0) else None
+    pgpe = PGPE(grid.n_features, hyper.sigma, hyper.alpha_mean, hyper.alpha_sigma, mean=state.theta, std=std)
+
+    def episode_return(theta: Vec) -> float:
+        ret = run_episode(env, mean_action(theta, grid))
+        state.curve.append(ret)
+        state.momentum.append(env.ball_momentum)
+        return ret
+
+    while len(state.curve) + 2 <= episodes:
+        eps = pgpe.sample(state.rng)
+        r_plus = episode_return(pgpe.mean + eps)
+        r_minus = episode_return(pgpe.mean - eps)
+        pgpe.update(eps, r_plus, r_minus, state.curve)
+        state.theta, state.weights = pgpe.mean.copy(), pgpe.std.copy()
+        done = len(state.curve)
+        if eval_every > 0 and done // eval_every > len(state.evaluations):  # first pair past each multiple
+            run_episode(env, mean_action(state.theta, grid))
+            state.evaluations.append((done, env.ball_momentum, env.jumped or env.fell))
+        if on_episode is not None:
+            on_episode(done - 1, state)
+    return state
+
+
+def mean_action(theta: Vec, grid: GaussianGrid | None = None) -> Callable[[Vec], float]:
+    """The deterministic policy μ(x) = θᵀφ(x) as a function of the state."""
+    grid = grid or make_grid()
 
     def act(x: Vec) -> float:
         return float(grid(x) @ theta)

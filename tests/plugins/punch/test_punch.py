@@ -10,7 +10,7 @@ import pytest
 
 from pipeline.artifacts import FeatureSpace, Policy
 from pipeline.control.double_support import com_jacobian_double_support
-from pipeline.errors import InputError
+from pipeline.errors import ConfigError, InputError
 from pipeline.robot import load_robot
 from pipeline.stages import StageContext
 from pipeline.testing import check_artifact_roundtrip, check_deterministic, check_plugin_class
@@ -122,7 +122,7 @@ def test_the_baseline_punch_hits_the_ball(env):
     assert not (env.jumped or env.fell)
 
 
-SMOKE = dict(episodes=3, duration=1.0, plot=False, checkpoint_every=0)
+SMOKE = dict(episodes=4, duration=1.0, plot=False, checkpoint_every=0)
 
 
 def learn(tmp=None, seed=7, **kw):
@@ -130,25 +130,45 @@ def learn(tmp=None, seed=7, **kw):
         None, StageContext(seed=seed, extras_dir=tmp, show_progress=False))
 
 
-def test_a_smoke_learning_run_is_deterministic():
-    policy = check_deterministic(learn)
-    assert isinstance(policy, Policy) and policy.learning_curve.shape == (3,)
+@pytest.mark.parametrize("algorithm", ["pgpe", "actor_critic"])
+def test_a_smoke_learning_run_is_deterministic(algorithm):
+    policy = check_deterministic(lambda: learn(algorithm=algorithm, duration=4.2))  # the whole punch: rewards
+    assert isinstance(policy, Policy) and policy.learning_curve.shape == (4,)
     assert policy.theta.shape == (200,) and policy.config["theta_layout"]["actor"] == [0, 100]
+    assert policy.algorithm == {"pgpe": "pgpe_symmetric", "actor_critic": "actor_critic_eq4.23"}[algorithm]
+    assert np.any(policy.theta[:100] != 0)  # it learnt something
+    other_seed = learn(algorithm=algorithm, seed=8, duration=4.2)
+    assert not np.array_equal(other_seed.theta, policy.theta)
 
 
-def test_resuming_from_a_checkpoint_continues_the_same_run(tmp_path):
-    learn(tmp_path, episodes=2, checkpoint_every=1)
-    resumed = learn(episodes=3, resume=str(tmp_path / "checkpoint.npz"))
-    straight = learn(episodes=3)
+@pytest.mark.parametrize("algorithm", ["pgpe", "actor_critic"])
+def test_resuming_from_a_checkpoint_continues_the_same_run(tmp_path, algorithm):
+    learn(tmp_path, episodes=2, checkpoint_every=1, algorithm=algorithm)
+    resumed = learn(episodes=4, resume=str(tmp_path / "checkpoint.npz"), algorithm=algorithm)
+    straight = learn(episodes=4, algorithm=algorithm)
     assert np.array_equal(resumed.learning_curve, straight.learning_curve)
     assert np.array_equal(resumed.theta, straight.theta)
+
+
+def test_pgpe_pairs_are_mirror_perturbations_of_the_mean(robot):
+    """Each pair of episodes runs θ = m ± ε: the mean's step is along ε, by the pair's return difference."""
+    from pipeline.learning import PGPE
+
+    pgpe = PGPE(3, sigma=0.1, alpha_mean=0.5, window=4, min_scale=1.0)
+    eps = pgpe.sample(np.random.default_rng(0))
+    step = pgpe.update(eps, 3.0, 1.0, [2.0, 2.0, 3.0, 1.0])
+    assert np.allclose(step, 0.5 * eps * (3.0 - 1.0) / (2 * 1.0))  # the returns' std 0.71 < min_scale
+    step = pgpe.update(eps, 1.0, 1.0, [0.0, 4.0, 1.0, 1.0])
+    assert np.allclose(step, 0.0)  # equal returns: no gradient along ε
+    with pytest.raises(ConfigError, match="even number"):
+        learn(episodes=3)
 
 
 def test_plugins_conform_and_the_policy_round_trips(tmp_path):
     check_plugin_class(PunchLearner)
     check_plugin_class(PunchExecutor)
     assert PunchExecutor.accepts == ("policy",)
-    policy = learn(tmp_path / "extras", episodes=1, plot=True)
+    policy = learn(tmp_path / "extras", episodes=2, plot=True)
     assert {p.name for p in (tmp_path / "extras").iterdir()} >= {"learning_curve.png", "policy.png",
                                                                   "com_reference.png"}
     check_artifact_roundtrip(policy, tmp_path / "policy")
@@ -248,7 +268,7 @@ def test_in_the_feature_space_the_com_follows_the_line_the_soles_stay_and_the_bo
 
 
 def test_the_feature_space_learner_runs_in_mujoco_and_its_policy_replays(tmp_path, karate_space):
-    cfg = PunchLearnerConfig(episodes=3, duration=1.5, plot=False, checkpoint_every=0, use_space=True)
+    cfg = PunchLearnerConfig(episodes=4, duration=1.5, plot=False, checkpoint_every=0, use_space=True)
     policy = PunchLearner(cfg).learn(karate_space, StageContext(seed=7, show_progress=False))
     assert policy.config["space"] is not None and not policy.config["space_ignored"]
     assert len(policy.config["space"]["basis"]) == 21
@@ -265,16 +285,16 @@ def test_the_feature_space_learner_runs_in_mujoco_and_its_policy_replays(tmp_pat
 def test_periodic_evaluations_run_the_mean_policy_and_report_when_the_target_is_reached(robot):
     from plugins.punch.learner import env_settings, evaluate
 
-    cfg = {**SMOKE, "duration": 4.2, "episodes": 2, "eval_every": 1}
+    cfg = {**SMOKE, "duration": 4.2, "episodes": 4, "eval_every": 2}
     easy = learn(**cfg, target_ratio=0.5)
     evals = easy.config["evaluations"]
-    assert [e["episodes"] for e in evals] == [1, 2]
+    assert [e["episodes"] for e in evals] == [2, 4]
     # the last evaluation is the final mean policy: the same episode the learner reports
     assert evals[-1]["momentum"] == pytest.approx(easy.config["learned_momentum"], abs=1e-12)
     final, _ = evaluate(robot, env_settings(PunchLearnerConfig(**{**cfg, "target_ratio": 0.5})),
                         easy.theta[:100], record=False)
     assert final.ball_momentum == pytest.approx(evals[-1]["momentum"], abs=1e-12)
-    assert easy.config["episodes_to_target"] == 1  # any hit beats half the baseline
+    assert easy.config["episodes_to_target"] == 2  # any hit beats half the baseline
     hard = learn(**cfg, target_ratio=10.0)
     assert hard.config["episodes_to_target"] is None
     assert [e["momentum"] for e in hard.config["evaluations"]] == [e["momentum"] for e in evals]
