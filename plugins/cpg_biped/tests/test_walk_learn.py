@@ -7,7 +7,7 @@ import importlib.metadata as md
 import numpy as np
 import pytest
 from synergy_cpg_biped.fast import FastActorCritic
-from synergy_cpg_biped.learning import CPGLearner, hip_ngnet
+from synergy_cpg_biped.learning import CPGLearner, LearningParams, hip_ngnet
 from synergy_cpg_biped.plugin import CPGBipedConfig, CPGBipedLearner
 from synergy_cpg_biped.walker import Walker, WalkerParams
 
@@ -59,6 +59,17 @@ def test_smoke_learning_is_deterministic(algorithm: str) -> None:
     first, second = run(), run()
     assert first == second
     assert len(first) == 4 and all(np.isfinite(first))
+
+
+def test_learning_reduces_falls() -> None:
+    # seeded 80-trial run (≈5 s): every one of the first 20 trials falls; learning must cut the falls and raise the
+    # accumulated reward of the last 20 (measured: 13 falls, mean return −0.27 against −0.48)
+    learner = CPGLearner(Walker(WalkerParams(trial_seconds=5.0)), params=LearningParams(beta_mu=60.0), seed=0)
+    res = learner.run(80)
+    returns = np.asarray(res.returns)
+    assert sum(res.falls[:20]) == 20
+    assert sum(res.falls[-20:]) <= 16
+    assert returns[-20:].mean() > returns[:20].mean() + 0.1
 
 
 def test_plugin_class_and_learn(tmp_path: object) -> None:

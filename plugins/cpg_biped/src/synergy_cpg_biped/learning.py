@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
+from threadpoolctl import threadpool_limits
 
 from pipeline.learning import ContinuousActorCritic, ContinuousTDCritic, GaussianPolicy, NGnet
 from synergy_cpg_biped.fast import FastActorCritic
@@ -155,6 +156,13 @@ class CPGLearner:
         return self.run_iter(range(trials), stop_at_success)
 
     def run_iter(self, trials: Iterable[int], stop_at_success: bool = False) -> LearningResult:
+        """Like :meth:`run` over an iterable (e.g. a progress bar). BLAS runs single-threaded inside: the per-step
+        9216×4 rank-1 updates are far too small to share, and a multi-threaded OpenBLAS on a loaded 2-core machine
+        made a learning trial ≈30× slower (108 s instead of ≈4 s for 100 trials)."""
+        with threadpool_limits(limits=1, user_api="blas"):
+            return self._run_iter(trials, stop_at_success)
+
+    def _run_iter(self, trials: Iterable[int], stop_at_success: bool) -> LearningResult:
         res = LearningResult()
         streak = 0
         for i, _ in enumerate(trials):
