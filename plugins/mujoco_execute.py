@@ -63,7 +63,7 @@ class MujocoExecutor(Executor):
     """Play a trajectory or hold a pose in MuJoCo under position servos; report CoM, ZMP, falls."""
 
     name = "mujoco"
-    version = "0.1.0"
+    version = "0.2.0"
     Config = MujocoExecutorConfig
     config: MujocoExecutorConfig
 
@@ -179,6 +179,8 @@ class MujocoExecutor(Executor):
 
 
 def _time_scale(cfg: MujocoExecutorConfig, traj: RobotTrajectory) -> float:
+    if not cfg.lead_in >= 0:
+        raise InputError(f"[execute] lead_in must be >= 0 s, got {cfg.lead_in}", lead_in=cfg.lead_in)
     if cfg.time_scaling == "froude":
         ratio = traj.report.get("root_ratio")
         if not isinstance(ratio, int | float) or not ratio > 0:
@@ -186,8 +188,6 @@ def _time_scale(cfg: MujocoExecutorConfig, traj: RobotTrajectory) -> float:
                              f"(robot/human leg length), got {ratio!r}; retarget with `riley` or set "
                              "time_scaling = \"fixed\" and time_scale", root_ratio=ratio)
         return float(np.sqrt(ratio))
-    if not cfg.lead_in >= 0:
-        raise InputError(f"[execute] lead_in must be >= 0 s, got {cfg.lead_in}", lead_in=cfg.lead_in)
     if not cfg.time_scale > 0:
         raise InputError(f"[execute] time_scale must be > 0, got {cfg.time_scale}", time_scale=cfg.time_scale)
     return float(cfg.time_scale)
