@@ -14,7 +14,8 @@ Figures per mode, of the deterministic (mean-action) policy after learning and o
   demonstration's per-joint standard deviation (which joints move, and how much, relative to each other).
 * ``span_residual``: the largest ‖d − W Wᵀ d‖ [rad] (0 up to joint-limit clipping in the feature mode).
 
-Run ``python -m benchmarks.punch_space [episodes] [M] [posture_gain]`` (default 100 15 0; ~1 s an episode).
+Run ``python -m benchmarks.punch_space [episodes] [M] [posture_gain] [algorithm]`` (default 100 15 0 pgpe;
+under a second an episode). Both modes learn with the same algorithm and hyper-parameters.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ from pipeline.stages import StageContext
 from plugins.punch.controller import RIGHT_ARM, SpaceBasis, space_basis
 from plugins.punch.env import PunchEnv
 from plugins.punch.learner import PunchLearnerConfig, env_settings, evaluate
-from plugins.punch.learning import Hyper, LearnState, make_grid, train
+from plugins.punch.learning import Hyper, LearnState, PgpeHyper, make_grid, train, train_pgpe
 
 Vec = NDArray[np.float64]
 
@@ -92,13 +93,13 @@ def posture_figures(robot: Robot, env: PunchEnv, demo: Vec, k: int = 3,
     return out
 
 
-def run(episodes: int = 100, dims: int = 15, posture_gain: float = 0.0, seed: int = 0) -> dict[str, Any]:
+def run(episodes: int = 100, dims: int = 15, posture_gain: float = 0.0, seed: int = 0,
+        algorithm: str = "pgpe") -> dict[str, Any]:
     robot = load_robot("hoap2")
     demo = demonstration(robot)
     fs = pca_space(robot, demo, dims)
     cfg = PunchLearnerConfig(space_posture_gain=posture_gain)
     settings = env_settings(cfg)
-    hyper = Hyper(cfg.actor_rate, cfg.critic_rate, cfg.sigma, cfg.discount)
     n = make_grid().n_features
     results: dict[str, Any] = {}
     for mode in ("weighted_pinv", "feature_space"):
@@ -106,7 +107,12 @@ def run(episodes: int = 100, dims: int = 15, posture_gain: float = 0.0, seed: in
         env = PunchEnv(robot, settings, basis)
         state = LearnState(np.zeros(n), np.zeros(n), [], [], np.random.default_rng(seed))
         start = time.perf_counter()
-        train(env, hyper, episodes, state)
+        if algorithm == "pgpe":
+            train_pgpe(env, PgpeHyper(cfg.pgpe_sigma, cfg.pgpe_rate, cfg.pgpe_sigma_rate), episodes, state,
+                       eval_every=50)
+        else:
+            train(env, Hyper(cfg.actor_rate, cfg.critic_rate, cfg.sigma, cfg.discount), episodes, state,
+                  eval_every=50)
         took = time.perf_counter() - start
         base_env, _ = evaluate(robot, settings, None, record=True, space=basis)
         final_env, final_ret = evaluate(robot, settings, state.theta, record=True, space=basis)
@@ -117,6 +123,8 @@ def run(episodes: int = 100, dims: int = 15, posture_gain: float = 0.0, seed: in
             "momentum": final_env.ball_momentum,
             "return": final_ret,
             "best_momentum": float(max(state.momentum)),
+            "episodes_to_x2.3": next((e for e, m, lost in state.evaluations
+                                      if m >= 2.3 * base_env.ball_momentum and not lost), float("nan")),
             "last10_momentum": float(np.mean(state.momentum[-10:])),
             "fell_or_jumped": bool(final_env.fell or final_env.jumped),
             "com_x_travel_m": float(com[:, 0].max() - com[:, 0].min()),
@@ -131,8 +139,9 @@ def main(argv: list[str]) -> None:
     episodes = int(argv[0]) if argv else 100
     dims = int(argv[1]) if len(argv) > 1 else 15
     gain = float(argv[2]) if len(argv) > 2 else 0.0
-    res = run(episodes, dims, gain)
-    print(f"punch, {episodes} episodes, seed 0, feature space M = {dims}, posture gain {gain}")
+    algorithm = argv[3] if len(argv) > 3 else "pgpe"
+    res = run(episodes, dims, gain, algorithm=algorithm)
+    print(f"punch, {episodes} episodes of {algorithm}, seed 0, feature space M = {dims}, posture gain {gain}")
     keys = list(dict.fromkeys(k for r in res.values() for k in r))
     print(f"{'':22s}" + "".join(f"{m:>16s}" for m in res))
     for k in keys:
