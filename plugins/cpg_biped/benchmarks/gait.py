@@ -20,7 +20,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np
 from numpy.typing import NDArray
-from synergy_cpg_biped.analysis import return_map, step_length_map, walk
+from synergy_cpg_biped.analysis import printed_return_map, return_map, step_length_map, walk
 from synergy_cpg_biped.learning import hip_ngnet
 from synergy_cpg_biped.model import load_model
 from synergy_cpg_biped.walker import Walker, WalkerParams
@@ -69,6 +69,14 @@ def analyse(theta: FloatArray, samples: int, seconds: float, seed: int) -> dict[
                              "wall_s": round(time.perf_counter() - t0, 1)}
     except RuntimeError as exc:
         out["return_map"] = {"error": str(exc)}
+    try:
+        pm = printed_return_map(Walker(), policy, walks=samples, seed=seed)
+        out["printed_return_map"] = {"samples": pm.samples, "effective_rank": pm.effective_rank,
+                                     "spectral_radius": round(pm.spectral_radius, 4),
+                                     "all_inside_unit_circle": bool(pm.spectral_radius < 1.0),
+                                     "residual_rms": round(pm.residual_rms, 4)}
+    except RuntimeError as exc:
+        out["printed_return_map"] = {"error": str(exc)}
     try:
         sl = step_length_map(Walker(), policy, walks=30, seed=seed)
         out["step_length_map"] = {"slope": round(sl.slope, 4), "fixed_point_m": round(sl.fixed_point, 4),

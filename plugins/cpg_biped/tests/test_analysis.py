@@ -68,3 +68,10 @@ def test_slope_and_seesaw_variants() -> None:
     assert w.observe().shape == (4,)
     assert load_model(boom_mass=0.0).dof_armature[0] == pytest.approx(0.0002)
     assert load_model().dof_armature[0] == pytest.approx(3.0002)
+
+
+def test_printed_return_map_of_a_falling_controller_says_so() -> None:
+    from synergy_cpg_biped.analysis import printed_return_map
+
+    with pytest.raises(RuntimeError, match="walks reached the 6th step"):
+        printed_return_map(Walker(), lambda x: np.zeros(4), walks=2)

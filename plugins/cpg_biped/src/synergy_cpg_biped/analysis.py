@@ -314,3 +314,51 @@ def perturbation_decay(w: Walker, policy: object, samples: int = 50, strides: in
         raise RuntimeError("every perturbed gait fell")
     out: FloatArray = np.median(np.asarray(ratios), axis=0)
     return out
+
+
+@dataclass(frozen=True)
+class PrintedReturnMap:
+    """The map fitted as printed in ch. 3.5.4: section states of the 4th → 6th step of walks from random v0."""
+
+    eigenvalues: NDArray[np.complex128]
+    samples: int
+    effective_rank: int
+    """Directions the v0 perturbation excites: singular values of the centred inputs above 1e-3 × the largest."""
+    residual_rms: float
+
+    @property
+    def spectral_radius(self) -> float:
+        return float(np.max(np.abs(self.eigenvalues)))
+
+
+def printed_return_map(w: Walker, policy: object, walks: int = 300, seed: int = 0,
+                       v0_range: tuple[float, float] = (0.05, 0.15)) -> PrintedReturnMap:
+    """Walks from v0 ~ U(v0_range); x_n at the 2nd right-hip section (the 4th step), x_{n+1} at the 3rd (6th step).
+
+    The least-squares fit (minimum norm) of x_{n+1} − x̄' = A (x_n − x̄) as the text describes it. A single
+    random v0 excites only a few directions of the 28-D section state (see ``effective_rank``); the fit leaves the
+    rest of A at zero, so its spectrum says little about them. Reported beside :func:`return_map` for comparison.
+    """
+    rng = np.random.default_rng(seed)
+    xs, ys = [], []
+    for _ in range(walks):
+        w.reset(v0=float(rng.uniform(*v0_range)))
+        st = Stepper(w, policy)
+        if not (st.to_section() and st.to_section()):
+            continue
+        x = st.state()
+        if not st.to_section():
+            continue
+        xs.append(x)
+        ys.append(st.state())
+    if len(xs) < 3:
+        raise RuntimeError(f"only {len(xs)} of {walks} walks reached the 6th step")
+    x0 = np.asarray(xs) - np.mean(xs, axis=0)
+    y0 = np.asarray(ys) - np.mean(ys, axis=0)
+    coef, *_ = np.linalg.lstsq(x0, y0, rcond=1e-3)
+    A: FloatArray = np.asarray(coef.T, dtype=np.float64)
+    sv = np.linalg.svd(x0, compute_uv=False)
+    rank = int(np.sum(sv > 1e-3 * sv[0])) if sv[0] > 0 else 0
+    resid = y0 - x0 @ coef
+    eig: NDArray[np.complex128] = np.asarray(np.linalg.eigvals(A), dtype=np.complex128)
+    return PrintedReturnMap(eig, len(xs), rank, float(np.sqrt(np.mean(resid ** 2))))
