@@ -97,7 +97,7 @@ class CPGLearner:
             self.ac = FastActorCritic(k, 4, dt, lp.tau, lp.alpha, lp.kappa_c, lp.beta_mu, lp.beta_sigma,
                                       lp.kappa_mu, lp.kappa_sigma)
             self.ac.ws[:] = lp.ws_init
-        else:  # the library classes, step for step the same as FastActorCritic (slower)
+        else:  # the library classes (slower); the same steps except that they keep exploring while fallen
             self.critic = ContinuousTDCritic(k, alpha=lp.alpha, tau=lp.tau, kappa=lp.kappa_c, dt=dt)
             self.policy = GaussianPolicy(k, n_actions=4)
             self.actor = ContinuousActorCritic(self.policy, self.critic,
