@@ -25,6 +25,7 @@ from pipeline.plots import plot_rollout
 from pipeline.robot.simulation import Simulation
 from pipeline.stages import Executor, StageContext
 from plugins._balance_plan import hold_ends, plan_balance
+from plugins._footstep_plan import plan_footsteps
 from plugins._gait_metrics import foot_slip, travel
 from plugins._kinematic_replay import replay_kinematic
 
@@ -45,10 +46,12 @@ class MujocoExecutorConfig:
     """The robot has fallen when its base is below this fraction of its start height."""
     plot: bool = True
     """Write com_zmp.png beside the artifact."""
-    balance: Literal["off", "zmp"] = "off"
+    balance: Literal["off", "zmp", "footsteps"] = "off"
     """off: play the joint targets as given; zmp: re-plan the CoM offline so the cart-table ZMP stays inside the
     shrunk support polygon (trajectories only; the default stays off because the hardware bridge's preflight
-    and the squat executor must simulate exactly what they stream)."""
+    and the squat executor must simulate exactly what they stream); footsteps: regenerate the walk from the
+    trajectory's footsteps (flat-sole feet, ZMP preview control of the CoM, whole-body IK;
+    :mod:`plugins._footstep_plan`), the waist and arms from the trajectory."""
     zmp_margin: float = 0.02
     """[m] balance = "zmp": the reference ZMP keeps this far inside every sole edge."""
     lead_in: float = 0.5
@@ -57,6 +60,14 @@ class MujocoExecutorConfig:
     """fixed: t_robot = time_scale · t_demo; froude: t_robot = t_demo · sqrt(root_ratio) from the retarget report."""
     time_scale: float = 1.0
     """t_robot / t_demo with time_scaling = "fixed" (2 plays twice as slowly)."""
+    step_clearance: float = 0.025
+    """[m] balance = "footsteps": swing sole's peak height."""
+    step_scale: float = 0.5
+    """balance = "footsteps": step lengths along the walking direction relative to the trajectory's."""
+    com_drop: float = 0.03
+    """[m] balance = "footsteps": CoM height below the stand pose's."""
+    min_double_support: float = 0.1
+    """[s] balance = "footsteps": shortest double support (shorter ones and flight phases are widened)."""
 
 
 class MujocoExecutor(Executor):
@@ -97,6 +108,15 @@ class MujocoExecutor(Executor):
                 return self._plotted(replay_kinematic(item, robot), ctx)
             scale = _time_scale(cfg, item)
             played = dataclasses.replace(item, rate=item.rate / scale)
+            if cfg.balance == "footsteps":
+                steps = plan_footsteps(robot, item, sim.servo_gains()[0], time_scale=scale, lead_in=cfg.lead_in,
+                                       clearance=cfg.step_clearance, com_drop=cfg.com_drop,
+                                       min_double_support=cfg.min_double_support, step_scale=cfg.step_scale)
+                played = dataclasses.replace(steps.trajectory, joint_pos=np.clip(
+                    steps.trajectory.joint_pos + steps.servo_offsets, robot.lower, robot.upper))
+                desired = np.asarray(steps.trajectory.joint_pos)
+                extra["balance_plan"] = steps.stats
+                extra["lead_in_s"] = cfg.lead_in
             extra["time_scale"] = scale
             extra["time_scaling"] = cfg.time_scaling
             if cfg.balance == "zmp":
@@ -106,7 +126,7 @@ class MujocoExecutor(Executor):
                 desired = np.asarray(plan.trajectory.joint_pos)
                 extra["balance_plan"] = plan.stats
                 extra["lead_in_s"] = cfg.lead_in
-            else:
+            elif cfg.balance == "off":
                 extra["lead_in_s"] = 0.0
             extra["reference_travel_m"] = travel(item.base_pos).tolist()
             item = played
