@@ -4,8 +4,9 @@ A sole is in stance at a frame when it is on the ground and still: its frame (Pi
 site) is below ``height`` [m] and its horizontal speed (central differences) below ``speed`` [m/s]; runs
 shorter than ``min_stance`` [s] are dropped. Each stance becomes a :class:`Footstep` with the sole's median
 position (x, y) and median yaw (heading of the sole's x axis, unwrapped) over the stance, and its
-touch-down and lift-off times. A stance that begins at the first frame or ends at the last one is kept
-(the foot stood there before or after the clip).
+touch-down and lift-off times (retargeted feet can skate after touching down: ``speed`` admits the slow
+end of it). A stance that begins at the first frame or ends at the last one is kept (the foot stood there
+before or after the clip).
 """
 
 from __future__ import annotations
@@ -55,7 +56,7 @@ def sole_poses(robot: Robot, traj: RobotTrajectory) -> tuple[Vec, Vec]:
     return pos, np.unwrap(yaw, axis=0)
 
 
-def extract_footsteps(robot: Robot, traj: RobotTrajectory, height: float = 0.002, speed: float = 0.05,
+def extract_footsteps(robot: Robot, traj: RobotTrajectory, height: float = 0.002, speed: float = 0.2,
                       min_stance: float = 0.05) -> list[Footstep]:
     """The stance phases of both soles of ``traj``, ordered by touch-down time; see the module docstring."""
     pos, yaw = sole_poses(robot, traj)

@@ -36,3 +36,20 @@ def travel(base_pos: ArrayLike) -> Vec:
     """Horizontal displacement (2,) [m] of the base from the first to the last sample."""
     b = np.asarray(base_pos, dtype=float)
     return np.asarray(b[-1, :2] - b[0, :2])
+
+
+def touchdowns(contacts: ArrayLike, rate: float, min_air: float = 0.1) -> int:
+    """Number of touch-downs in ``contacts`` (T, 2) sampled at ``rate`` [Hz]: a sole comes down after at least
+    ``min_air`` [s] off the ground (shorter gaps are contact chatter, not steps)."""
+    c = np.asarray(contacts, dtype=bool)
+    need = max(1, round(min_air * rate))
+    count = 0
+    for side in range(c.shape[1]):
+        air = 0
+        for on in c[:, side]:
+            if on:
+                count += int(air >= need)
+                air = 0
+            else:
+                air += 1
+    return count

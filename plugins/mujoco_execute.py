@@ -26,7 +26,7 @@ from pipeline.robot.simulation import Simulation
 from pipeline.stages import Executor, StageContext
 from plugins._balance_plan import hold_ends, plan_balance
 from plugins._footstep_plan import plan_footsteps
-from plugins._gait_metrics import foot_slip, travel
+from plugins._gait_metrics import foot_slip, touchdowns, travel
 from plugins._kinematic_replay import replay_kinematic
 
 
@@ -182,6 +182,7 @@ class MujocoExecutor(Executor):
             "foot_slip_max_mm": 1000 * slip[0],
             "foot_slip_mean_mm": 1000 * slip[1],
             "travel_m": travel(arr["bp"]).tolist(),
+            "touchdowns": touchdowns(arr["c"], cfg.record_rate),
             **extra,
         }
         rollout = Rollout(robot=robot.name, backend="mujoco", joint_names=robot.joint_names, time=arr["t"],

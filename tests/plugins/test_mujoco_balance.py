@@ -80,12 +80,15 @@ def test_logged_com_and_zmp_agree_with_an_independent_computation_under_balance(
     assert np.percentile(err, 95) < 0.0005  # m; measured 0.05 mm, standing on one foot of 62 mm × 94 mm
 
 
-@pytest.mark.xfail(strict=True, reason="the offline ZMP re-plan with compliance compensation does not keep the "
-                                       "retargeted walks up at the demonstration's timing: the PiG walk falls 1.2 s "
-                                       "into its 3.1 s, the BVH walk 1.3 s into its 4.4 s (issue #7)")
 @pytest.mark.parametrize("clip", ["pig_walk", "bvh_walk"])
 def test_retargeted_walk_plays_without_falling(walks, clip):
-    assert not run(walks[clip], balance="zmp").fell
+    """Issue #7: the retargeted walks play dynamically at the demonstration's timing, regenerated from their
+    footsteps (balance = "footsteps", steps shortened to half, tests/plugins/test_mujoco_footsteps.py); the
+    offline ZMP re-plan (balance = "zmp") still falls: the PiG walk 1.2 s into its 3.1 s, the BVH walk 1.3 s
+    into its 4.4 s."""
+    rollout = run(walks[clip], balance="footsteps", lead_in=1.0)
+    assert not rollout.fell, rollout.summary_stats
+    assert rollout.summary_stats["duration_s"] > walks[clip].n_frames / walks[clip].rate + 1.9
 
 
 @pytest.mark.parametrize("clip", ["pig_walk", "bvh_walk"])

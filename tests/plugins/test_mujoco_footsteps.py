@@ -1,0 +1,147 @@
+"""balance = "footsteps": footstep extraction, Kajita preview control, whole-body IK, and the walks in MuJoCo."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from pipeline.artifacts import RobotTrajectory
+from pipeline.control.point_mass_zmp import GRAVITY
+from pipeline.control.preview import PreviewController
+from pipeline.control.walk_ik import WalkIK
+from pipeline.errors import InputError
+from pipeline.robot import load_robot
+from pipeline.stages import StageContext
+from plugins._footstep_plan import plan_footsteps
+from plugins._footsteps import extract_footsteps, sole_poses
+from plugins._gait_metrics import touchdowns
+from plugins.bvh_ingest import BvhIngester
+from plugins.c3d_ingest import C3dIngester
+from plugins.mujoco_execute import MujocoExecutor, MujocoExecutorConfig
+from plugins.riley import RileyConfig, RileyRetargeter
+
+from ..conftest import MOCAP
+
+
+def _retarget(ingester, path) -> RobotTrajectory:
+    motion = ingester(ingester.Config(plot=False)).read(path, StageContext())
+    return RileyRetargeter(RileyConfig(plot=False)).retarget(motion, StageContext())
+
+
+@pytest.fixture(scope="module")
+def walks() -> dict[str, RobotTrajectory]:
+    return {"pig_walk": _retarget(C3dIngester, MOCAP / "c3d" / "btk_pig_fullbody_walk.c3d"),
+            "bvh_walk": _retarget(BvhIngester, MOCAP / "bvh" / "cmu_12_01_walk.bvh")}
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot("hoap2")
+
+
+def _height_touchdowns(robot, traj: RobotTrajectory) -> int:
+    """Independent count: touch-downs of the sole heights alone (below 2 mm after >= 0.1 s above)."""
+    pos, _ = sole_poses(robot, traj)
+    return touchdowns(pos[..., 2] < 0.002, traj.rate)
+
+
+@pytest.mark.parametrize(("clip", "stances", "steps"), [("pig_walk", 8, 6), ("bvh_walk", 8, 7)])
+def test_footsteps_of_the_retargeted_walks_count_and_alternate(walks, robot, clip, stances, steps):
+    traj = walks[clip]
+    found = extract_footsteps(robot, traj)
+    assert len(found) == stances
+    sides = [f.side for f in found]
+    assert all(a != b for a, b in itertools.pairwise(sides))  # left and right alternate
+    # every stance but those cut by the clip's ends starts with a touch-down the sole heights also show
+    assert sum(f.start > 0.05 for f in found) == _height_touchdowns(robot, traj) == steps
+    pos, _ = sole_poses(robot, traj)
+    for f in found:
+        k = round((f.start + f.end) / 2 * traj.rate)
+        assert np.linalg.norm(pos[k, f.side, :2] - [f.x, f.y]) < 0.01  # the foot stands where the step says
+        assert pos[k, f.side, 2] < 0.002
+
+
+def test_footsteps_need_both_soles_on_the_ground(walks, robot):
+    traj = walks["pig_walk"]
+    lifted = dataclasses.replace(traj, base_pos=np.add(traj.base_pos, [0.0, 0.0, 0.05]))
+    with pytest.raises(InputError, match=r"no stance of the left sole .* play it with balance = \"off\""):
+        extract_footsteps(robot, lifted)
+
+
+def test_preview_control_tracks_the_reference_through_the_cart_table_model():
+    dt, height = 0.01, 0.25
+    controller = PreviewController(dt, height)
+    t = np.arange(0.0, 6.0, dt)
+    # a walk-like reference: rest, 8 steps of 0.4 s single support at ±4 cm, 0.1 s linear double supports
+    knots_t, knots_y = [0.0, 1.0], [0.0, 0.0]
+    for k in range(8):
+        side = 0.04 * (1 if k % 2 == 0 else -1)
+        knots_t += [1.1 + 0.5 * k, 1.5 + 0.5 * k]
+        knots_y += [side, side]
+    knots_t += [5.1, 6.0]
+    knots_y += [0.0, 0.0]
+    ref = np.stack([0.3 + 0.05 * np.interp(t, [0.0, 1.0, 5.1, 6.0], [0.0, 0.0, 4.1, 4.1]) / 4.1 * 0.2 / 0.05,
+                    np.interp(t, knots_t, knots_y)], axis=1)  # forward 0.2 m from x = 0.3 m (far from the origin)
+    result = controller.track(ref)
+    # the output is the cart-table ZMP of the CoM, recomputed here by central differences
+    acc = (result.com[2:] - 2 * result.com[1:-1] + result.com[:-2]) / dt**2
+    cart = result.com[1:-1] - height / GRAVITY * acc
+    # central differences of the piecewise-cubic CoM differ from its acceleration by z_c/g · Δu · dt / 6
+    np.testing.assert_allclose(cart, result.zmp[1:-1], atol=5e-4)  # measured 0.24 mm
+    err = np.linalg.norm(result.zmp - ref, axis=1)
+    assert np.sqrt(np.mean(err**2)) < 0.002  # m; measured 1.0 mm
+    assert err.max() < 0.01  # m, at the kinks of the reference; measured 5.4 mm
+    assert np.linalg.norm(result.com[-1] - ref[-1]) < 0.002 and np.abs(result.com_vel[-1]).max() < 0.01
+
+
+def test_walk_ik_reaches_soles_com_and_base_orientation(robot):
+    ik = WalkIK(robot)
+    stand = robot.pose_q("stand")
+    left = pin.SE3(pin.rpy.rpyToMatrix(0.0, 0.0, 0.2), np.array([0.01, 0.05, 0.0]))
+    right = pin.SE3(np.eye(3), np.array([-0.03, -0.04, 0.02]))
+    com = np.array([-0.01, 0.03, 0.25])
+    result = ik.solve(stand, [left, right], com, pin.rpy.rpyToMatrix(0.0, 0.0, 0.1), iterations=60)
+    assert result.sole_error < 1e-9 and result.com_error < 1e-9
+    for frame, goal in (("l_sole", left), ("r_sole", right)):
+        pos, rot = robot.frame_placement(frame, result.q)
+        np.testing.assert_allclose(pos, goal.translation, atol=1e-9)
+        np.testing.assert_allclose(rot, goal.rotation, atol=1e-9)
+    np.testing.assert_allclose(robot.com(result.q), com, atol=1e-9)
+    np.testing.assert_array_equal(result.q[7 + 12:], stand[7 + 12:])  # waist and arms kept
+
+
+def test_footstep_plan_is_consistent(walks, robot):
+    plan = plan_footsteps(robot, walks["bvh_walk"], lead_in=1.0, step_scale=0.5)
+    traj = plan.trajectory
+    stats = plan.stats
+    assert stats["ik_sole_error_max"] < 1e-8 and stats["ik_com_error_max_m"] < 1e-8
+    assert stats["steps"] == 6 and stats["step_sides"] == [0, 1, 0, 1, 0, 1]
+    com = np.array([robot.com(robot.q(traj.base_pos[t], traj.base_quat[t], traj.joint_pos[t]))
+                    for t in range(traj.n_frames)])
+    np.testing.assert_allclose(com, plan.com, atol=1e-8)
+    assert np.ptp(com[:, 2]) < 1e-8  # constant CoM height
+    assert stats["preview_zmp_error_rms_m"] < 0.003  # measured 1.3 mm
+    pos, _ = sole_poses(robot, traj)
+    stance = plan.gait.contacts
+    assert np.all(np.abs(pos[..., 2][stance]) < 1e-8)  # stance soles on the ground, swing soles up to clearance
+    assert pos[..., 2].max() == pytest.approx(0.025, abs=1e-4)
+
+
+def run(item, **cfg):
+    return MujocoExecutor(MujocoExecutorConfig(plot=False, **cfg)).execute(item, StageContext())
+
+
+@pytest.mark.parametrize(("clip", "slip_mm", "inside"), [("pig_walk", 3.0, 0.97), ("bvh_walk", 10.0, 0.95)])
+def test_retargeted_walk_plays_dynamically_from_its_footsteps(walks, clip, slip_mm, inside):
+    rollout = run(walks[clip], balance="footsteps", lead_in=1.0)
+    stats = rollout.summary_stats
+    assert not rollout.fell, stats
+    assert stats["touchdowns"] == stats["balance_plan"]["steps"] == 6
+    planned = 0.5 * np.linalg.norm(stats["reference_travel_m"])  # the default step_scale 0.5
+    assert np.linalg.norm(stats["travel_m"]) > 0.75 * planned  # measured 0.37 of 0.45 (PiG), 0.43 of 0.49 (BVH)
+    assert stats["foot_slip_max_mm"] < slip_mm  # measured 0.8 mm (PiG), 7.2 mm (BVH)
+    assert stats["zmp_inside_fraction"] > inside  # measured 0.98 (PiG), 0.96 (BVH)
