@@ -37,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
     fig, (ax, bx) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     horizon = 1000
     for spec in args[1:]:
-        label, rest = spec.split("=", 1)
+        label, rest = spec.rsplit("=", 1)
         folder, _, algorithm = rest.partition(":")
         runs = load(folder, algorithm or "actor_critic")
         if not runs:
