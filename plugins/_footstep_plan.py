@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 
 from pipeline.artifacts import RobotTrajectory
 from pipeline.control.com_shift import leg_joints
+from pipeline.control.double_support import sole_frames
 from pipeline.control.preview import PreviewController
 from pipeline.control.servo_compensation import StaticTorques, servo_offsets
 from pipeline.control.walk_ik import WalkIK
@@ -58,6 +59,22 @@ class FootstepPlan:
 
 def _resample(values: Vec, src_t: Vec, dst_t: Vec) -> Vec:
     return np.stack([np.interp(dst_t, src_t, values[:, j]) for j in range(values.shape[1])], axis=1)
+
+
+def _approach(robot: Robot, ik: WalkIK, q: Vec, soles: list[pin.SE3], com: Vec, base_rot: Vec,
+              stages: int = 10) -> Vec:
+    """``q`` moved towards the targets along straight lines (SE(3) for the soles) from its own placements."""
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    now = [data.oMf[robot.frame_id(f)].copy() for f in sole_frames(robot).values()]
+    com0 = np.array(pin.centerOfMass(robot.model, data, q))
+    rot0 = np.array(data.oMf[robot.frame_id(robot.description.base_body)].rotation)
+    for k in range(1, stages + 1):
+        a = k / stages
+        goals = [n * pin.exp6(a * pin.log6(n.inverse() * g)) for n, g in zip(now, soles, strict=True)]
+        rot = rot0 @ pin.exp3(a * pin.log3(rot0.T @ base_rot))
+        q = ik.solve(q, goals, (1 - a) * com0 + a * com, rot, iterations=20).q
+    return q
 
 
 def scale_steps(steps: list[Footstep], scale: float) -> list[Footstep]:
@@ -116,6 +133,8 @@ def plan_footsteps(robot: Robot, traj: RobotTrajectory, kp: Vec | None = None, *
         start[7:] = joints[t]
         start[7 + legs] = x[7 + legs]
         soles = [pin.SE3(rot[t, s], gait.sole_pos[t, s]) for s in (0, 1)]
+        if t == 0:  # far from the stand pose: reach the first frame's targets in stages
+            start = _approach(robot, ik, start, soles, com[t], base_rot[t])
         res = ik.solve(start, soles, com[t], base_rot[t], iterations=60 if t == 0 else 20)
         x = res.q
         sole_err, com_err = max(sole_err, res.sole_error), max(com_err, res.com_error)

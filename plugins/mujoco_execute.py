@@ -20,6 +20,7 @@ import numpy as np
 
 from pipeline import hookimpl
 from pipeline.artifacts import FeatureSpace, Policy, RobotTrajectory, Rollout
+from pipeline.control.com_shift import leg_joints
 from pipeline.errors import InputError
 from pipeline.plots import plot_rollout
 from pipeline.robot.simulation import Simulation
@@ -166,6 +167,7 @@ class MujocoExecutor(Executor):
         arr = {k: np.array(v) for k, v in rec.items()}
         slip = foot_slip(arr["soles"], arr["c"])
         err = arr["q"] - arr["u"]
+        upper = [j for j, name in enumerate(robot.joint_names) if name not in leg_joints(robot)]
         margin = arr["m"]
         stats = {
             "duration_s": float(arr["t"][-1]),
@@ -176,6 +178,7 @@ class MujocoExecutor(Executor):
             "tracking_rms_rad": float(np.sqrt(np.mean(err**2))),
             "tracking_max_rad": float(np.max(np.abs(err))),
             "desired_tracking_rms_rad": float(np.sqrt(np.mean((arr["q"] - arr["d"]) ** 2))),
+            "upper_body_tracking_rms_rad": float(np.sqrt(np.mean((arr["q"] - arr["d"])[:, upper] ** 2))),
             "min_support_margin_m": float(np.nanmin(margin)) if np.any(np.isfinite(margin)) else None,
             "zmp_inside_fraction": float(np.mean(np.nan_to_num(margin, nan=-1.0) >= 0.0)),
             "base_height_drift_m": float(arr["bp"][-1, 2] - arr["bp"][0, 2]),

@@ -145,3 +145,32 @@ def test_retargeted_walk_plays_dynamically_from_its_footsteps(walks, clip, slip_
     assert np.linalg.norm(stats["travel_m"]) > 0.75 * planned  # measured 0.37 of 0.45 (PiG), 0.43 of 0.49 (BVH)
     assert stats["foot_slip_max_mm"] < slip_mm  # measured 0.8 mm (PiG), 7.2 mm (BVH)
     assert stats["zmp_inside_fraction"] > inside  # measured 0.98 (PiG), 0.96 (BVH)
+
+
+def test_contact_zmp_of_the_walk_is_the_multibody_zmp_of_its_logged_states(walks, robot):
+    """Independent check of the logged ZMP (MuJoCo sole contact forces) while walking: the ZMP of Pinocchio's
+    centroidal dynamics on the logged states (CoM, centroidal angular momentum, finite differences at 1 kHz).
+    The cart-table ZMP of the logged CoM leaves out the limbs' angular momentum and is centimetres off."""
+    rollout = run(walks["pig_walk"], balance="footsteps", lead_in=1.0, record_rate=1000.0)
+    assert not rollout.fell
+    m, d = robot.model, robot.model.createData()
+    dt = float(np.median(np.diff(rollout.time)))
+    qs = np.array([robot.q(rollout.base_pos[t], rollout.base_quat[t], rollout.joint_pos[t])
+                   for t in range(len(rollout.time))])
+    com = np.array([pin.centerOfMass(m, d, q) for q in qs])
+    assert np.max(np.abs(com - rollout.com)) < 1e-9
+    vs = np.array([pin.difference(m, qs[max(t - 1, 0)], qs[min(t + 1, len(qs) - 1)]) for t in range(len(qs))])
+    momentum = np.array([np.array(pin.computeCentroidalMomentum(m, d, q, v / (2 * dt)).angular)
+                         for q, v in zip(qs, vs, strict=True)])
+    dl = np.gradient(momentum, dt, axis=0)
+    acc = np.gradient(np.gradient(com, dt, axis=0), dt, axis=0)
+    ok = np.isfinite(rollout.zmp[:, 0]) & (rollout.time > 0.1)
+    fz = robot.mass * (acc[ok, 2] + GRAVITY)
+    lever = com[ok, 2] * robot.mass
+    multibody = np.stack([com[ok, 0] - (lever * acc[ok, 0] + dl[ok, 1]) / fz,
+                          com[ok, 1] - (lever * acc[ok, 1] - dl[ok, 0]) / fz], axis=1)
+    cart = com[ok, :2] - com[ok, 2:3] * acc[ok, :2] / (acc[ok, 2:3] + GRAVITY)
+    err = np.linalg.norm(multibody - rollout.zmp[ok], axis=1)
+    cart_err = np.linalg.norm(cart - rollout.zmp[ok], axis=1)
+    assert np.percentile(err, 95) < 0.008  # m; measured 4.3 mm
+    assert np.percentile(cart_err, 95) > 3 * np.percentile(err, 95)  # measured 35.6 mm
