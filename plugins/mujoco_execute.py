@@ -4,7 +4,9 @@ The robot's position servos track the joint targets (linearly interpolated betwe
 frames); the floating base is free. With ``balance = "off"`` (the default) balance is up to the motion;
 with ``balance = "zmp"`` the trajectory is first re-planned offline so that its cart-table ZMP stays inside
 the support polygon shrunk by ``zmp_margin`` (:mod:`plugins._balance_plan`), with its first and last frame
-held for ``lead_in`` seconds so the robot starts and ends at rest; ``time_scale`` (or ``time_scaling =
+held for ``lead_in`` seconds so the robot starts and ends at rest; with ``balance = "footsteps"`` the walk is
+regenerated from the trajectory's footsteps (:mod:`plugins._footstep_plan`), at rest for ``lead_in`` at either
+end; ``time_scale`` (or ``time_scaling =
 "froude"``, dynamic similarity ``t_robot = t_demo · sqrt(robot/human root ratio)``) retimes it first. The
 Rollout records joints, CoM, ZMP from the sole contact forces, the support margin, contacts and falls; its
 stats add foot slip and the distance travelled against the trajectory's own.
@@ -75,7 +77,7 @@ class MujocoExecutor(Executor):
     """Play a trajectory or hold a pose in MuJoCo under position servos; report CoM, ZMP, falls."""
 
     name = "mujoco"
-    version = "0.2.0"
+    version = "0.3.0"
     Config = MujocoExecutorConfig
     config: MujocoExecutorConfig
 

@@ -174,3 +174,31 @@ def test_contact_zmp_of_the_walk_is_the_multibody_zmp_of_its_logged_states(walks
     cart_err = np.linalg.norm(cart - rollout.zmp[ok], axis=1)
     assert np.percentile(err, 95) < 0.008  # m; measured 4.3 mm
     assert np.percentile(cart_err, 95) > 3 * np.percentile(err, 95)  # measured 35.6 mm
+
+
+def test_touchdowns_ignore_contact_chatter():
+    contacts = np.ones((40, 2), bool)
+    contacts[5:20, 0] = False  # a 0.15 s swing of the left sole at 100 Hz: one touch-down at frame 20
+    contacts[25:27, 1] = False  # a 0.02 s flicker of the right sole: no step
+    assert touchdowns(contacts, 100.0) == 1
+    assert touchdowns(contacts, 100.0, min_air=0.01) == 2
+
+
+def test_footsteps_playback_is_deterministic(walks):
+    a = run(walks["bvh_walk"], balance="footsteps", lead_in=0.5)
+    b = run(walks["bvh_walk"], balance="footsteps", lead_in=0.5)
+    np.testing.assert_array_equal(a.joint_pos, b.joint_pos)
+    np.testing.assert_array_equal(a.zmp, b.zmp)
+    assert not a.fell and a.summary_stats["balance"] == "footsteps"
+
+
+def test_bad_footstep_settings_name_the_key(walks, robot):
+    traj = walks["pig_walk"]
+    with pytest.raises(InputError, match=r"step_scale = 1.5 must be in \(0, 1\]"):
+        run(traj, balance="footsteps", step_scale=1.5)
+    with pytest.raises(InputError, match=r"com_drop = 0.2 m must be in \[0, 0.138\) m"):
+        run(traj, balance="footsteps", com_drop=0.2)
+    with pytest.raises(InputError, match=r"step_clearance = 0.2 m must be in \[0, 0.1\)"):
+        run(traj, balance="footsteps", step_clearance=0.2)
+    with pytest.raises(InputError, match=r"swing from .* is shorter than twice min_double_support \(0.3 s\)"):
+        run(traj, balance="footsteps", min_double_support=0.3)
