@@ -98,7 +98,7 @@ def scale_steps(steps: list[Footstep], scale: float) -> list[Footstep]:
 def plan_footsteps(robot: Robot, traj: RobotTrajectory, kp: Vec | None = None, *, time_scale: float = 1.0,
                    lead_in: float = 0.5, clearance: float = 0.025, com_drop: float = 0.02,
                    min_double_support: float = 0.1, dynamic_offsets: bool = True,
-                   step_scale: float = 1.0) -> FootstepPlan:
+                   step_scale: float = 0.5) -> FootstepPlan:
     """The footstep plan of ``traj`` (see the module docstring); ``kp`` (n,) [N·m/rad] gives the offsets."""
     if not 0 <= clearance < 0.1:
         raise InputError(f"[execute] step_clearance = {clearance} m must be in [0, 0.1)", step_clearance=clearance)
