@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from pipeline.control.com_pid import lip_omega
 from pipeline.errors import ConfigError
 from pipeline.robot.model import Robot
 from plugins.punch.controller import ControlSettings, PunchController, PunchSettings, SpaceBasis, ready_pose
@@ -44,6 +45,11 @@ class EnvSettings:
     speed_filter: float = 0.15
     """[s] time constant of a first-order low-pass on the commanded CoM speed (0: none). A stand-in for the
     smoothing the ZMP-based CoM controller of ch. 4.3 gives: a raw 50 ms step in speed rocks the robot."""
+    zmp_shift: float = 0.0
+    """[m] when > 0, the CoM speed command is shaped by the linear inverted pendulum (eq. 4.7,
+    ``r̈ = ω² (r − p)``) instead of ``speed_filter``: its acceleration is bounded so that the cart-table ZMP
+    stays within this distance of the CoM (``|r̈| ≤ ω² zmp_shift``), and it brakes in time to stop at the ends
+    of ``com_range`` (``v² ≤ 2 a_max d``)."""
     com_range: float = 0.03
     """[m] the CoM reference stays within ± this along the line (inside the support polygon)."""
     reward_bias: float = 2.5
@@ -119,6 +125,7 @@ class PunchEnv:
         self.hit_time: float | None = None
         self._z0 = 0.0
         self._com_x0 = 0.0
+        self._omega2 = 1.0
 
     def reset(self, record: bool = False) -> Vec:
         self.controller.reset(self.q0)
@@ -127,6 +134,8 @@ class PunchEnv:
         self.jumped = self.fell = False
         self.max_ball_speed, self.hit_time = 0.0, None
         self._z0 = float(self.sim.data.qpos[2])
+        sole_z = float(min(self.sim.sole_corners(side)[:, 2].min() for side in (0, 1)))
+        self._omega2 = lip_omega(float(self.sim.com()[2]) - sole_z) ** 2
         self._com_x0 = float(self.sim.com()[0])
         self.record = StepRecord() if record else None
         if record:
@@ -148,10 +157,13 @@ class PunchEnv:
         blend = 1.0 if s.speed_filter <= 0 else 1.0 - float(np.exp(-s.control_dt / s.speed_filter))
         airborne = False
         for _ in range(self.n_control):
-            self.speed += blend * (goal - self.speed)
+            offset = ctrl.line_offset()
+            if s.zmp_shift > 0:
+                self.speed = self._lip_limited(goal, offset)
+            else:
+                self.speed += blend * (goal - self.speed)
             speed = self.speed
             # hold the CoM reference inside ± com_range along the line
-            offset = ctrl.line_offset()
             if (offset >= s.com_range and speed > 0) or (offset <= -s.com_range and speed < 0):
                 speed = self.speed = 0.0
             targets = ctrl.step(self.t, speed, s.control_dt)
@@ -178,6 +190,14 @@ class PunchEnv:
             reward = (self.t - s.reward_bias) * float(np.linalg.norm(sim.ball_vel()))
             self.done = self.steps >= self.n_steps
         return self.state(), reward, self.done
+
+    def _lip_limited(self, goal: float, offset: float) -> float:
+        """The next CoM speed towards ``goal`` under the inverted-pendulum ZMP bound (``EnvSettings.zmp_shift``)."""
+        s = self.settings
+        a_max = self._omega2 * s.zmp_shift
+        room_ahead, room_behind = max(s.com_range - offset, 0.0), max(s.com_range + offset, 0.0)
+        goal = float(np.clip(goal, -np.sqrt(2 * a_max * room_behind), np.sqrt(2 * a_max * room_ahead)))
+        return self.speed + float(np.clip(goal - self.speed, -a_max * s.control_dt, a_max * s.control_dt))
 
     @property
     def ball_momentum(self) -> float:

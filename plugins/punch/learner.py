@@ -74,6 +74,9 @@ class PunchLearnerConfig:
     """Cost of the right-arm joints in the CoM controller (dissertation's 0.01 read as usage: 1/0.01)."""
     arm_body_cost: float = 3.0
     """Cost of the other joints in the punch controller (dissertation 3.0)."""
+    keep_best: bool = True
+    """The learned policy is the mean policy of the best periodic evaluation (largest ball momentum with ground
+    contact kept), not necessarily the last one; the policy's config reports both."""
     eval_every: int = 50
     """Run the deterministic (mean) policy every this many episodes and record its ball momentum (0: never);
     the policy's config then reports the first evaluation at ``target_ratio`` × the baseline."""
@@ -164,9 +167,17 @@ class PunchLearner(Learner):
         baseline_env, _ = evaluate(robot, settings, None, record=False, space=basis)
         target = cfg.target_ratio * baseline_env.ball_momentum
         reached = [e for e, m, lost in state.evaluations if m >= target and not lost]
-        final_env, final_return = evaluate(robot, settings, state.theta, record=True, space=basis)
+        actor = state.theta
+        final_env, final_return = evaluate(robot, settings, actor, record=True, space=basis)
+        last_mean = {"momentum": final_env.ball_momentum, "lost_contact": final_env.jumped or final_env.fell}
+        best = max(((m, e) for e, m, lost in state.evaluations if not lost), default=None)
+        kept = None
+        if cfg.keep_best and state.best_theta is not None and best is not None and \
+                (best[0] > final_env.ball_momentum or final_env.jumped or final_env.fell):
+            actor, kept = state.best_theta, best[1]
+            final_env, final_return = evaluate(robot, settings, actor, record=True, space=basis)
         if cfg.plot:
-            self._plot(ctx, state, final_env, baseline_env.ball_momentum, cfg.target_ratio)
+            self._plot(ctx, state, actor, final_env, baseline_env.ball_momentum, cfg.target_ratio)
         policy_config: dict[str, Any] = {
             **dataclasses.asdict(cfg),
             "env": settings.as_dict(),
@@ -182,19 +193,22 @@ class PunchLearner(Learner):
             "evaluations": [{"episodes": e, "momentum": m, "lost_contact": lost} for e, m, lost in state.evaluations],
             "episodes_to_target": reached[0] if reached else None,
             "final_lost_contact": final_env.jumped or final_env.fell,
+            "kept_evaluation_at_episode": kept,
+            "last_mean_policy": last_mean,
         }
         return Policy(task=TASK, algorithm=ALGORITHMS[cfg.algorithm], robot=robot.name,
-                      theta=np.concatenate([state.theta, state.weights]),
+                      theta=np.concatenate([actor, state.weights]),
                       learning_curve=np.array(state.curve), seed=ctx.seed, config=policy_config)
 
     @staticmethod
-    def _plot(ctx: StageContext, state: LearnState, final_env: PunchEnv, baseline: float, target_ratio: float) -> None:
+    def _plot(ctx: StageContext, state: LearnState, actor: np.ndarray, final_env: PunchEnv, baseline: float,
+              target_ratio: float) -> None:
         from plugins.punch.plots import plot_com_reference, plot_learning_curve, plot_policy
 
         if (p := ctx.extra_path("learning_curve.png")) is not None:
             plot_learning_curve(np.array(state.curve), np.array(state.momentum), p, evaluations=state.evaluations,
                                 baseline=baseline, target_ratio=target_ratio)
         if (p := ctx.extra_path("policy.png")) is not None:
-            plot_policy(state.theta, p)
+            plot_policy(actor, p)
         if (p := ctx.extra_path("com_reference.png")) is not None and final_env.record is not None:
             plot_com_reference(final_env.record, p)

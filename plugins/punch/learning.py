@@ -50,12 +50,22 @@ class LearnState:
     rng: np.random.Generator
     evaluations: list[tuple[int, float, bool]] = field(default_factory=list)
     """(episodes learnt, ball momentum of the mean policy, lost ground contact) of each periodic evaluation."""
+    best_theta: Vec | None = None
+    """The mean policy of the evaluation with the largest momentum that kept ground contact (None: none yet)."""
+
+    def record_evaluation(self, episodes: int, env: PunchEnv) -> None:
+        """Append the evaluation ``env`` just ran (the mean policy ``self.theta``); keep the best policy."""
+        lost = env.jumped or env.fell
+        if not lost and all(m < env.ball_momentum or gone for _, m, gone in self.evaluations):
+            self.best_theta = self.theta.copy()
+        self.evaluations.append((episodes, env.ball_momentum, lost))
 
     def save(self, path: Path) -> None:
         tmp = path.with_name(path.name + ".tmp.npz")
         np.savez(tmp, theta=self.theta, weights=self.weights, curve=np.array(self.curve),
                  momentum=np.array(self.momentum), rng=np.array(json.dumps(self.rng.bit_generator.state)),
-                 evaluations=np.array(json.dumps(self.evaluations)))
+                 evaluations=np.array(json.dumps(self.evaluations)),
+                 best_theta=np.zeros(0) if self.best_theta is None else self.best_theta)
         tmp.replace(path)
 
     @classmethod
@@ -67,6 +77,7 @@ class LearnState:
                 rng_state = json.loads(str(z["rng"]))
                 saved = json.loads(str(z["evaluations"])) if "evaluations" in z else []  # before 0.3
                 evaluations = [(int(e), float(m), bool(j)) for e, m, j in saved]
+                best = np.array(z["best_theta"]) if "best_theta" in z else np.zeros(0)
         except (OSError, KeyError, ValueError) as exc:
             raise InputError(f"{path}: not a punch checkpoint ({exc}); give the checkpoint.npz a punch run "
                              "wrote, or leave `resume` empty", path=str(path)) from None
@@ -75,7 +86,7 @@ class LearnState:
                              f"({n_features},)", path=str(path))
         rng = np.random.default_rng()
         rng.bit_generator.state = rng_state
-        return cls(theta, weights, curve, momentum, rng, evaluations)
+        return cls(theta, weights, curve, momentum, rng, evaluations, best if best.size else None)
 
 
 def train(env: PunchEnv, hyper: Hyper, episodes: int, state: LearnState,
@@ -109,7 +120,7 @@ def train(env: PunchEnv, hyper: Hyper, episodes: int, state: LearnState,
         if eval_every > 0 and (episode + 1) % eval_every == 0:
             probe = eval_env or env
             run_episode(probe, mean_action(state.theta))
-            state.evaluations.append((episode + 1, probe.ball_momentum, probe.jumped or probe.fell))
+            state.record_evaluation(episode + 1, probe)
         if on_episode is not None:
             on_episode(episode, state)
     return state
@@ -146,7 +157,7 @@ def train_pgpe(env: PunchEnv, hyper: PgpeHyper, episodes: int, state: LearnState
         done = len(state.curve)
         if eval_every > 0 and done // eval_every > len(state.evaluations):  # first pair past each multiple
             run_episode(env, mean_action(state.theta, grid))
-            state.evaluations.append((done, env.ball_momentum, env.jumped or env.fell))
+            state.record_evaluation(done, env)
         if on_episode is not None:
             on_episode(done - 1, state)
     return state

@@ -285,7 +285,7 @@ def test_the_feature_space_learner_runs_in_mujoco_and_its_policy_replays(tmp_pat
 def test_periodic_evaluations_run_the_mean_policy_and_report_when_the_target_is_reached(robot):
     from plugins.punch.learner import env_settings, evaluate
 
-    cfg = {**SMOKE, "duration": 4.2, "episodes": 4, "eval_every": 2}
+    cfg = {**SMOKE, "duration": 4.2, "episodes": 4, "eval_every": 2, "keep_best": False}
     easy = learn(**cfg, target_ratio=0.5)
     evals = easy.config["evaluations"]
     assert [e["episodes"] for e in evals] == [2, 4]
@@ -298,3 +298,15 @@ def test_periodic_evaluations_run_the_mean_policy_and_report_when_the_target_is_
     hard = learn(**cfg, target_ratio=10.0)
     assert hard.config["episodes_to_target"] is None
     assert [e["momentum"] for e in hard.config["evaluations"]] == [e["momentum"] for e in evals]
+
+
+def test_keep_best_returns_the_best_evaluated_mean_policy():
+    cfg = {**SMOKE, "duration": 4.2, "episodes": 6, "eval_every": 2}
+    kept = learn(**cfg)
+    last = learn(**cfg, keep_best=False)
+    assert np.array_equal(kept.learning_curve, last.learning_curve)  # the same learning run
+    evals = [e["momentum"] for e in kept.config["evaluations"] if not e["lost_contact"]]
+    assert last.config["learned_momentum"] == pytest.approx(last.config["last_mean_policy"]["momentum"], abs=1e-12)
+    assert kept.config["learned_momentum"] >= max(evals + [kept.config["last_mean_policy"]["momentum"]]) - 1e-12
+    if kept.config["kept_evaluation_at_episode"] is not None:
+        assert not np.array_equal(kept.theta[:100], last.theta[:100])
