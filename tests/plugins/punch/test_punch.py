@@ -307,6 +307,23 @@ def test_keep_best_returns_the_best_evaluated_mean_policy():
     assert np.array_equal(kept.learning_curve, last.learning_curve)  # the same learning run
     evals = [e["momentum"] for e in kept.config["evaluations"] if not e["lost_contact"]]
     assert last.config["learned_momentum"] == pytest.approx(last.config["last_mean_policy"]["momentum"], abs=1e-12)
-    assert kept.config["learned_momentum"] >= max(evals + [kept.config["last_mean_policy"]["momentum"]]) - 1e-12
+    assert kept.config["learned_momentum"] >= max([*evals, kept.config["last_mean_policy"]["momentum"]]) - 1e-12
     if kept.config["kept_evaluation_at_episode"] is not None:
         assert not np.array_equal(kept.theta[:100], last.theta[:100])
+
+
+def test_the_lip_speed_shaping_bounds_the_acceleration_and_brakes_before_the_range_ends(robot):
+    """zmp_shift: |Δv| per control step ≤ ω² · zmp_shift · dt, and v² ≤ 2 a_max (range − offset)."""
+    env = PunchEnv(robot, EnvSettings(zmp_shift=0.01, duration=0.1))
+    env.reset()
+    s = env.settings
+    a_max = env._omega2 * s.zmp_shift
+    assert 9.81 / 0.3 < env._omega2 < 9.81 / 0.15  # ω² = g / CoM height above the soles
+    env.speed = 0.0
+    assert env._lip_limited(0.2, 0.0) == pytest.approx(a_max * s.control_dt)  # acceleration-bound
+    env.speed = 0.1
+    near_end = s.com_range - 0.001
+    assert env._lip_limited(0.2, near_end) == pytest.approx(max(np.sqrt(2 * a_max * 0.001), 0.1 - a_max *
+                                                                s.control_dt))
+    env.speed = 0.0
+    assert env._lip_limited(-0.2, -s.com_range) == pytest.approx(0.0)  # no room left behind
