@@ -35,6 +35,7 @@ class WalkIKResult:
     com_error: float
     """[m] CoM position error."""
     iterations: int
+    """Gauss–Newton steps taken (the errors are measured after the last one)."""
 
 
 class WalkIK:
@@ -66,7 +67,7 @@ class WalkIK:
         legs = self._cols[6:] - 6
         sole_err = com_err = float("inf")
         done = 0
-        for done in range(1, iterations + 1):  # noqa: B007 (reported)
+        for done in range(iterations + 1):  # the last pass only measures the errors
             pin.computeJointJacobians(m, d, x)
             pin.updateFramePlacements(m, d)
             rows, errs = [], []
@@ -83,7 +84,7 @@ class WalkIK:
             err = np.concatenate(errs)
             sole_err = float(np.max(np.abs(err[:12])))
             com_err = float(np.linalg.norm(err[12:15]))
-            if max(sole_err, com_err, float(np.max(np.abs(err[15:])))) < tol:
+            if max(sole_err, com_err, float(np.max(np.abs(err[15:])))) < tol or done == iterations:
                 break
             jac = np.vstack(rows)[:, self._cols]
             step = np.linalg.solve(jac.T @ jac + damping * np.eye(len(self._cols)), jac.T @ err)
