@@ -12,7 +12,11 @@ Interpretations, each a choice made here:
 * Swing: from the lift-off footstep to the next one of the same sole; horizontal position and yaw follow a
   quintic ``10s³ − 15s⁴ + 6s⁵`` of the swing phase ``s`` (zero velocity and acceleration at both ends), the
   height ``clearance · 64 s³ (1 − s)³`` (peak ``clearance`` mid-swing, touching down with zero velocity and
-  acceleration); the sole stays flat (roll = pitch = 0).
+  acceleration); the sole stays flat (roll = pitch = 0), except with ``toe_off`` > 0 [rad]: once the
+  reference ZMP is ``TOE_MARGIN`` ahead of a stance sole's toe edge (the heel carries no load), that sole
+  turns about its toe edge until lift-off (heel up, pitch rising by the same quintic to ``toe_off``, or
+  less where that would turn it faster than ``TOE_RATE``), and
+  its swing starts from that pose, its height and pitch blended back to the bump and to flat by the quintic.
 * Reference ZMP: in single support at the stance sole's centre; in double support linear in time from the
   ZMP at the end of the preceding single support to that at the start of the next; for the first and the
   last ``rest`` [s] of the plan at the midpoint of the two soles (the CoM starts and ends at rest there).
@@ -32,6 +36,9 @@ from plugins._footsteps import Footstep
 
 Vec = NDArray[np.float64]
 
+TOE_MARGIN = 0.01  # [m] the reference ZMP this far ahead of the toe edge lets the heel rise
+TOE_RATE = 6.0  # [rad/s] the heel rises no faster (a short toe-off turns the sole less than toe_off)
+
 
 @dataclass(frozen=True)
 class Gait:
@@ -41,6 +48,8 @@ class Gait:
     """(T, 2, 3) [m] left and right sole positions."""
     sole_yaw: Vec
     """(T, 2) [rad] sole headings."""
+    sole_pitch: Vec
+    """(T, 2) [rad] sole pitch (heel up > 0; only in toe-off and the swing after it)."""
     contacts: NDArray[np.bool_]
     """(T, 2) sole on the ground (in stance)."""
     zmp: Vec
@@ -84,34 +93,60 @@ def _quintic(s: Vec) -> Vec:
     return np.asarray(s**3 * (10 - 15 * s + 6 * s**2))
 
 
-def build_gait(steps: list[Footstep], rate: float, clearance: float, rest: float) -> Gait:
-    """Foot trajectories, contacts and reference ZMP sampled at ``rate`` [Hz] from retimed ``steps``."""
+def _toe_pivot(f: Footstep, pitch: Vec, half_length: float) -> Vec:
+    """(len(pitch), 3) sole centre of footstep ``f`` turned by ``pitch`` about its toe edge."""
+    c, s = np.cos(f.yaw), np.sin(f.yaw)
+    forward = half_length * (1 - np.cos(pitch))  # the centre moves forward and up as the heel rises
+    return np.stack([f.x + c * forward, f.y + s * forward, half_length * np.sin(pitch)], axis=1)
+
+
+def build_gait(steps: list[Footstep], rate: float, clearance: float, rest: float, toe_off: float = 0.0,
+               half_length: float = 0.0) -> Gait:
+    """Foot trajectories, contacts and reference ZMP sampled at ``rate`` [Hz] from retimed ``steps``;
+    ``half_length`` [m] is half the sole's length (the toe edge's distance from the sole centre)."""
     total = max(f.end for f in steps)
     time = np.arange(round(total * rate) + 1) / rate
     n = len(time)
     pos = np.zeros((n, 2, 3))
     yaw = np.zeros((n, 2))
+    pitch = np.zeros((n, 2))
     contacts = np.zeros((n, 2), bool)
     for side in (0, 1):
-        own = [f for f in steps if f.side == side]
-        for f in own:
+        for f in (f for f in steps if f.side == side):
             on = (time >= f.start - 1e-9) & (time <= f.end + 1e-9)
             pos[on, side] = [f.x, f.y, 0.0]
             yaw[on, side] = f.yaw
             contacts[on, side] = True
+    zmp = reference_zmp(time, pos, contacts, rest)
+    for side in (0, 1):
+        own = [f for f in steps if f.side == side]
         for f, g in itertools.pairwise(own):
+            start = np.array([f.x, f.y, 0.0])
+            lift_pitch = 0.0
+            if toe_off > 0:
+                forward = np.array([np.cos(f.yaw), np.sin(f.yaw)])
+                stance = (time >= f.start - 1e-9) & (time <= f.end + 1e-9)
+                ahead = stance & ((zmp - [f.x, f.y]) @ forward > half_length + TOE_MARGIN)
+                if ahead.any():
+                    t0 = float(time[np.flatnonzero(ahead)[0]])
+                    lift_pitch = min(toe_off, TOE_RATE / 1.875 * (f.end - t0))  # quintic peak rate 1.875 θ / T
+                    toe = (time > t0) & (time <= f.end + 1e-9)
+                    pitch[toe, side] = lift_pitch * _quintic((time[toe] - t0) / max(f.end - t0, 1e-9))
+                    pos[toe, side] = _toe_pivot(f, pitch[toe, side], half_length)
+                    start = _toe_pivot(f, np.array([lift_pitch]), half_length)[0]
             swing = (time > f.end + 1e-9) & (time < g.start - 1e-9)
             s = (time[swing] - f.end) / (g.start - f.end)
             blend = _quintic(s)
-            pos[swing, side, 0] = f.x + (g.x - f.x) * blend
-            pos[swing, side, 1] = f.y + (g.y - f.y) * blend
-            pos[swing, side, 2] = clearance * 64 * s**3 * (1 - s) ** 3
+            pos[swing, side, 0] = start[0] + (g.x - start[0]) * blend
+            pos[swing, side, 1] = start[1] + (g.y - start[1]) * blend
+            pos[swing, side, 2] = start[2] * (1 - blend) + clearance * 64 * s**3 * (1 - s) ** 3
             yaw[swing, side] = f.yaw + (g.yaw - f.yaw) * blend
+            pitch[swing, side] = lift_pitch * (1 - blend)
     if not contacts.any(axis=1).all():
         t = int(np.flatnonzero(~contacts.any(axis=1))[0])
         raise InputError(f"footstep plan: no sole on the ground at {time[t]:.3f} s after retiming", time=time[t])
-    return Gait(time=time, sole_pos=pos, sole_yaw=yaw, contacts=contacts,
-                zmp=reference_zmp(time, pos, contacts, rest), footsteps=tuple(steps))
+    return Gait(time=time, sole_pos=pos, sole_yaw=yaw, sole_pitch=pitch, contacts=contacts,
+                zmp=zmp, footsteps=tuple(steps))
 
 
 def reference_zmp(time: Vec, sole_pos: Vec, contacts: NDArray[np.bool_], rest: float) -> Vec:

@@ -57,6 +57,13 @@ class FootstepPlan:
     stats: dict[str, Any]
 
 
+def _pitch_rotation(pitch: Vec) -> Vec:
+    c, s = np.cos(pitch), np.sin(pitch)
+    rot = np.zeros((*np.shape(pitch), 3, 3))
+    rot[..., 0, 0], rot[..., 0, 2], rot[..., 1, 1], rot[..., 2, 0], rot[..., 2, 2] = c, s, 1.0, -s, c
+    return rot
+
+
 def _resample(values: Vec, src_t: Vec, dst_t: Vec) -> Vec:
     return np.stack([np.interp(dst_t, src_t, values[:, j]) for j in range(values.shape[1])], axis=1)
 
@@ -98,7 +105,7 @@ def scale_steps(steps: list[Footstep], scale: float) -> list[Footstep]:
 def plan_footsteps(robot: Robot, traj: RobotTrajectory, kp: Vec | None = None, *, time_scale: float = 1.0,
                    lead_in: float = 0.5, clearance: float = 0.025, com_drop: float = 0.02,
                    min_double_support: float = 0.1, dynamic_offsets: bool = True,
-                   step_scale: float = 0.5) -> FootstepPlan:
+                   step_scale: float = 0.5, toe_off: float = 0.0) -> FootstepPlan:
     """The footstep plan of ``traj`` (see the module docstring); ``kp`` (n,) [N·m/rad] gives the offsets."""
     if not 0 <= clearance < 0.1:
         raise InputError(f"[execute] step_clearance = {clearance} m must be in [0, 0.1)", step_clearance=clearance)
@@ -112,7 +119,7 @@ def plan_footsteps(robot: Robot, traj: RobotTrajectory, kp: Vec | None = None, *
         raise InputError(f"[execute] step_scale = {step_scale} must be in (0, 1]", step_scale=step_scale)
     steps = retime(scale_steps(extract_footsteps(robot, traj), step_scale), time_scale, lead_in, duration,
                    min_double_support)
-    gait = build_gait(steps, traj.rate, clearance, lead_in / 2)
+    gait = build_gait(steps, traj.rate, clearance, lead_in / 2, toe_off, robot.description.feet.sole_size[0] / 2)
     dt = 1.0 / traj.rate
     preview = PreviewController(dt, height).track(gait.zmp)
     n_t = len(gait.time)
@@ -121,7 +128,7 @@ def plan_footsteps(robot: Robot, traj: RobotTrajectory, kp: Vec | None = None, *
     joints = _resample(np.asarray(traj.joint_pos), demo_t, gait.time)
     legs = np.array([robot.joint_names.index(j) for j in leg_joints(robot)])
     ik = WalkIK(robot)
-    rot = yaw_rotation(gait.sole_yaw)
+    rot = yaw_rotation(gait.sole_yaw) @ _pitch_rotation(gait.sole_pitch)
     base_rot = yaw_rotation(gait.sole_yaw.mean(axis=1))
     x = robot.q(np.r_[gait.sole_pos[0, :, :2].mean(axis=0), stand[2]], [1.0, 0.0, 0.0, 0.0], robot.split_q(stand)[2])
     base_pos, base_quat, joint_pos = np.empty((n_t, 3)), np.empty((n_t, 4)), np.empty((n_t, robot.n))

@@ -69,6 +69,8 @@ class MujocoExecutorConfig:
     """balance = "footsteps": step lengths along the walking direction relative to the trajectory's."""
     com_drop: float = 0.03
     """[m] balance = "footsteps": CoM height below the stand pose's."""
+    toe_off: float = 0.0
+    """[rad] balance = "footsteps": heel-up pitch of the rear sole at lift-off (0: flat feet throughout)."""
     min_double_support: float = 0.1
     """[s] balance = "footsteps": shortest double support (shorter ones and flight phases are widened)."""
 
@@ -114,7 +116,8 @@ class MujocoExecutor(Executor):
             if cfg.balance == "footsteps":
                 steps = plan_footsteps(robot, item, sim.servo_gains()[0], time_scale=scale, lead_in=cfg.lead_in,
                                        clearance=cfg.step_clearance, com_drop=cfg.com_drop,
-                                       min_double_support=cfg.min_double_support, step_scale=cfg.step_scale)
+                                       min_double_support=cfg.min_double_support, step_scale=cfg.step_scale,
+                                       toe_off=cfg.toe_off)
                 played = dataclasses.replace(steps.trajectory, joint_pos=np.clip(
                     steps.trajectory.joint_pos + steps.servo_offsets, robot.lower, robot.upper))
                 desired = np.asarray(steps.trajectory.joint_pos)

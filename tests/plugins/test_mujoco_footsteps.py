@@ -202,3 +202,31 @@ def test_bad_footstep_settings_name_the_key(walks, robot):
         run(traj, balance="footsteps", step_clearance=0.2)
     with pytest.raises(InputError, match=r"swing from .* is shorter than twice min_double_support \(0.3 s\)"):
         run(traj, balance="footsteps", min_double_support=0.3)
+
+
+def test_toe_off_turns_the_rear_sole_about_its_toe_edge(walks, robot):
+    plan = plan_footsteps(robot, walks["bvh_walk"], lead_in=1.0, step_scale=0.7, toe_off=0.3)
+    traj, gait = plan.trajectory, plan.gait
+    assert plan.stats["ik_sole_error_max"] < 1e-8 and plan.stats["ik_frames_at_leg_limit"] == 0
+    toe_off = gait.contacts & (gait.sole_pitch > 1e-6)
+    assert toe_off.sum() > 10 and gait.sole_pitch.max() <= 0.3 + 1e-12
+    rate = np.abs(np.diff(gait.sole_pitch, axis=0)).max() * traj.rate
+    assert rate < 6.0 * 1.01  # TOE_RATE
+    m, d = robot.model, robot.model.createData()
+    frames = [robot.frame_id(f) for f in ("l_sole", "r_sole")]
+    half = robot.description.feet.sole_size[0] / 2
+    for t, side in zip(*np.nonzero(toe_off), strict=True):
+        pin.framesForwardKinematics(m, d, robot.q(traj.base_pos[t], traj.base_quat[t], traj.joint_pos[t]))
+        toe = d.oMf[frames[side]].act(np.array([half, 0.0, 0.0]))
+        heel = d.oMf[frames[side]].act(np.array([-half, 0.0, 0.0]))
+        assert abs(toe[2]) < 1e-8 and heel[2] > -1e-9  # pivoting on the toe edge, heel up
+
+
+@pytest.mark.parametrize("clip", ["pig_walk", "bvh_walk"])
+def test_longer_steps_with_toe_off_play_without_falling(walks, clip):
+    """step_scale 0.7 with flat feet: the BVH walk falls (5.5 s of 6.4 s); with toe-off both stand."""
+    rollout = run(walks[clip], balance="footsteps", lead_in=1.0, step_scale=0.7, toe_off=0.3)
+    stats = rollout.summary_stats
+    assert not rollout.fell, stats
+    assert stats["touchdowns"] == 6
+    assert np.linalg.norm(stats["travel_m"]) > 0.55  # m; measured 0.61 (PiG), 0.57 (BVH)
