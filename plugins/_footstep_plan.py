@@ -1,7 +1,7 @@
 """balance = "footsteps": a dynamically consistent walk regenerated from a demonstration's footsteps.
 
-1. Footsteps (:mod:`plugins._footsteps`) of the trajectory's soles, retimed and turned into flat-sole foot
-   trajectories and a reference ZMP (:mod:`plugins._footstep_gait`).
+1. Footsteps (:mod:`plugins._footsteps`) of the trajectory's soles, retimed and turned into foot
+   trajectories (flat soles, or toe-off with ``toe_off`` > 0) and a reference ZMP (:mod:`plugins._footstep_gait`).
 2. The CoM: Kajita's ZMP preview control of the cart-table model (:mod:`pipeline.control.preview`) at the
    stand pose's CoM height lowered by ``com_drop`` [m] (the stand pose's knees are almost straight; a
    constant CoM height over a step needs bent ones), held constant. ``step_scale`` shortens the steps: each

@@ -53,7 +53,7 @@ class MujocoExecutorConfig:
     """off: play the joint targets as given; zmp: re-plan the CoM offline so the cart-table ZMP stays inside the
     shrunk support polygon (trajectories only; the default stays off because the hardware bridge's preflight
     and the squat executor must simulate exactly what they stream); footsteps: regenerate the walk from the
-    trajectory's footsteps (flat-sole feet, ZMP preview control of the CoM, whole-body IK;
+    trajectory's footsteps (flat soles unless toe_off, ZMP preview control of the CoM, whole-body IK;
     :mod:`plugins._footstep_plan`), the waist and arms from the trajectory."""
     zmp_margin: float = 0.02
     """[m] balance = "zmp": the reference ZMP keeps this far inside every sole edge."""
