@@ -75,3 +75,10 @@ def test_printed_return_map_of_a_falling_controller_says_so() -> None:
 
     with pytest.raises(RuntimeError, match="walks reached the 6th step"):
         printed_return_map(Walker(), lambda x: np.zeros(4), walks=2)
+
+
+def test_perturbation_decay_of_a_falling_controller_says_so() -> None:
+    from synergy_cpg_biped.analysis import perturbation_decay
+
+    with pytest.raises(RuntimeError, match="the gait fell before stride"):
+        perturbation_decay(Walker(), lambda x: np.zeros(4), samples=2)
