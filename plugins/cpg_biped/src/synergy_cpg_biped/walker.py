@@ -4,7 +4,8 @@ Time scales: physics 1 ms (MJCF); the CPG, the state machine and the servo targe
 (2 ms, MuJoCo runs the PD servos of eq. 3.17–3.18 inside ``mj_step`` with ``nstep``); the policy acts every
 ``learn_dt`` (50 ms, zero-order hold). The learning step is not printed in the dissertation; 50 ms is our choice:
 with 10 ms the exploration noise n(t) of eq. 3.6, held 10 ms and low-passed by the neurons (τ_CPG = 41 ms), barely
-moves the robot, and in our debugging runs learning made no progress in 400–600 trials; with 50 ms it does.
+moves the robot; in our debugging runs (which also differed in other settings: not a clean ablation) no 10 ms
+run made progress in 400–600 trials, while 50 ms runs did.
 
 Observation x = (θ_hip^l + θ_p, θ̇_hip^l + θ̇_p, θ_hip^r + θ_p, θ̇_hip^r + θ̇_p) (ch. 3.4.1). Reward r = 0.05·max(0, v)
 with v the body's forward speed, averaged over the learning step (eq. 3.23); after a fall r = −1 for 0.5 s and the
