@@ -5,7 +5,7 @@
 
 Neurons: 1 left extensor, 2 left flexor, 3 right extensor, 4 right flexor. Parameters of ch. 3.5.2. The text does
 not give v_max; :attr:`CPGParams.v_max` = 1.0 is our choice (2.5 × z_0: a saturated feedback can silence or
-drive a neuron; 0.5 learned more slowly in our debugging runs).
+drive a neuron; chosen from debugging runs that also varied other settings, not a clean comparison).
 
 Initial state (interpretation). Ch. 3.5.2 prints z_1(0) = 0.05, z_2(0) = 0.05 (others 0). Read literally, both
 neurons of the left hip start equal and the right pair starts at 0: each pair is then exactly symmetric, eq. 3.1–3.3

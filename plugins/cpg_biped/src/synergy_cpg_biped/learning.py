@@ -61,8 +61,9 @@ class LearningParams:
     kappa_mu: float = 1.0
     kappa_sigma: float = 1.0
     ws_init: float = -0.85
-    """Initial w^σ (not printed): σ = 1/(1 + e^0.85) ≈ 0.30. With σ fixed at 0.5 the first seed's trials lasted 7 s
-    on average after 900 trials but the noise kept knocking the robot over; with 0.3 it succeeded at trial 571."""
+    """Initial w^σ (not printed): σ = 1/(1 + e^0.85) ≈ 0.30. In a debugging run with σ fixed at 0.5 (and 0.1 m soles)
+    the first seed's trials lasted 7 s on average after 900 trials but the noise kept knocking the robot over; with
+    0.3 (and the 2 cm soles) it succeeded at trial 571 — two settings changed at once."""
     vf_sigma: float = 0.3
     """Fixed exploration σ of the value-function baseline (the same as the actor-critic's)."""
 
