@@ -59,7 +59,7 @@ def speed_rows(trials: int = 20) -> list[dict[str, Any]]:
 
 def reproduction(seeds: int, trials: int, budget: float, algorithm: str = "actor_critic", first_seed: int = 0,
                  out: str | None = None, beta_mu: float | None = None, tau_factor: float = 1.0,
-                 z0_factor: float = 1.0) -> dict[str, Any]:
+                 z0_factor: float = 1.0, learn_dt: float | None = None) -> dict[str, Any]:
     """N seeds × up to ``trials`` trials, stopping each at success; halts at ``budget`` seconds overall.
 
     With ``out`` (a folder), each seed's per-trial returns, falls and the final policy mean are saved as
@@ -67,7 +67,8 @@ def reproduction(seeds: int, trials: int, budget: float, algorithm: str = "actor
     value-function baseline: its actor rate η). ``tau_factor``/``z0_factor`` scale τ_CPG, τ'_CPG and z_0 (the ±25 %
     study of ch. 3.5.3).
     """
-    wparams = WalkerParams(cpg=CPGParams().scaled(factor_tau=tau_factor, factor_z0=z0_factor))
+    cpg = CPGParams().scaled(factor_tau=tau_factor, factor_z0=z0_factor)
+    wparams = WalkerParams(cpg=cpg) if learn_dt is None else WalkerParams(cpg=cpg, learn_dt=learn_dt)
     params = LearningParams() if beta_mu is None else LearningParams(beta_mu=beta_mu)
     start, results = time.perf_counter(), []
     for seed in range(first_seed, first_seed + seeds):
@@ -102,7 +103,7 @@ def reproduction(seeds: int, trials: int, budget: float, algorithm: str = "actor
     ok = [r["trials_to_success"] for r in results if r["trials_to_success"] is not None]
     walls = [r["wall_s"] for r in results]
     return {"benchmark": "cpg_biped_reproduction", "algorithm": algorithm, "beta_mu": params.beta_mu,
-            "tau_factor": tau_factor, "z0_factor": z0_factor,
+            "tau_factor": tau_factor, "z0_factor": z0_factor, "learn_dt": wparams.learn_dt,
             "seeds_run": len(results),
             "max_trials": trials, "share_succeeding": len(ok) / max(len(results), 1),
             "median_trials_to_success": float(np.median(ok)) if ok else None,
@@ -129,14 +130,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--beta-mu", type=float, default=None, help="override β^μ (default: LearningParams)")
     ap.add_argument("--tau-factor", type=float, default=1.0, help="scale τ_CPG and τ'_CPG (ch. 3.5.3: 0.75, 1.25)")
     ap.add_argument("--z0-factor", type=float, default=1.0, help="scale z_0 (ch. 3.5.3: 0.75, 1.25)")
+    ap.add_argument("--learn-dt", type=float, default=None, help="[s] learning step (default: WalkerParams)")
     ap.add_argument("--out", default=None, help="folder for per-seed learning curves and policies (.npz)")
     args = ap.parse_args(argv)
     if not args.no_speed:
         for row in run():
             print(json.dumps(row), flush=True)
     if args.seeds:
-        print(json.dumps(reproduction(args.seeds, args.trials, args.budget, args.algorithm, args.first_seed,
-                                            args.out, args.beta_mu, args.tau_factor, args.z0_factor)), flush=True)
+        summary = reproduction(args.seeds, args.trials, args.budget, args.algorithm, args.first_seed, args.out,
+                               args.beta_mu, args.tau_factor, args.z0_factor, args.learn_dt)
+        print(json.dumps(summary), flush=True)
     return 0
 
 
