@@ -49,18 +49,22 @@ VARIANTS: dict[str, dict[str, Any]] = {
 """seesaw: a 1 m sheet pivoting 1 cm above the floor, its middle 1 m ahead of the start (±1.1° of tilt)."""
 
 
-def analyse(theta: FloatArray, samples: int, seconds: float, seed: int) -> dict[str, Any]:
+def analyse(theta: FloatArray, samples: int, seconds: float, seed: int, learn_dt: float) -> dict[str, Any]:
     policy = mean_policy(theta)
-    out: dict[str, Any] = {}
+    out: dict[str, Any] = {"learn_dt": learn_dt}
+
+    def walker(**kwargs: Any) -> Walker:
+        return Walker(WalkerParams(trial_seconds=seconds, learn_dt=learn_dt), model=load_model(**kwargs))
+
     for name, kwargs in VARIANTS.items():
-        w = Walker(WalkerParams(trial_seconds=seconds), model=load_model(**kwargs))
+        w = walker(**kwargs)
         runs = [walk(w, policy, seconds, v0) for v0 in (0.05, 0.125, 0.2)]
         out[name] = {"walked_all": not any(r.fell for r in runs),
                      "fell_at_s": [round(r.seconds, 2) if r.fell else None for r in runs],
                      "speed_m_s": [round(r.speed, 3) for r in runs], "touchdowns": [r.steps for r in runs]}
     t0 = time.perf_counter()
     try:
-        rm = return_map(Walker(), policy, samples=samples, seed=seed)
+        rm = return_map(walker(), policy, samples=samples, seed=seed)
         eig = rm.eigenvalues[np.argsort(-np.abs(rm.eigenvalues))]
         out["return_map"] = {"samples": rm.samples, "spectral_radius": round(rm.spectral_radius, 4),
                              "all_inside_unit_circle": bool(rm.spectral_radius < 1.0),
@@ -70,7 +74,7 @@ def analyse(theta: FloatArray, samples: int, seconds: float, seed: int) -> dict[
     except RuntimeError as exc:
         out["return_map"] = {"error": str(exc)}
     try:
-        pm = printed_return_map(Walker(), policy, walks=samples, seed=seed)
+        pm = printed_return_map(walker(), policy, walks=samples, seed=seed)
         out["printed_return_map"] = {"samples": pm.samples, "effective_rank": pm.effective_rank,
                                      "spectral_radius": round(pm.spectral_radius, 4),
                                      "all_inside_unit_circle": bool(pm.spectral_radius < 1.0),
@@ -78,7 +82,7 @@ def analyse(theta: FloatArray, samples: int, seconds: float, seed: int) -> dict[
     except RuntimeError as exc:
         out["printed_return_map"] = {"error": str(exc)}
     try:
-        sl = step_length_map(Walker(), policy, walks=30, seed=seed)
+        sl = step_length_map(walker(), policy, walks=30, seed=seed)
         out["step_length_map"] = {"slope": round(sl.slope, 4), "fixed_point_m": round(sl.fixed_point, 4),
                                   "pairs": sl.pairs, "residual_rms_m": round(sl.residual_rms, 4),
                                   "stable": bool(abs(sl.slope) < 1.0)}
@@ -94,6 +98,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--algorithm", default="actor_critic")
     ap.add_argument("--samples", type=int, default=300)
     ap.add_argument("--seconds", type=float, default=20.0)
+    ap.add_argument("--learn-dt", type=float, default=WalkerParams().learn_dt,
+                    help="[s] the learning step the policies were trained with (the hold of the feedback)")
     args = ap.parse_args(argv)
     files = sorted(f for f in os.listdir(args.study_dir) if f.startswith(args.algorithm + "_seed"))
     for f in files:
@@ -105,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
             continue
         row = {"benchmark": "cpg_biped_gait", "algorithm": args.algorithm, "seed": seed,
                "trials_to_success": int(z["trials_to_success"]),
-               **analyse(z["theta"], args.samples, args.seconds, seed)}
+               **analyse(z["theta"], args.samples, args.seconds, seed, args.learn_dt)}
         print(json.dumps(row), flush=True)
     return 0
 
