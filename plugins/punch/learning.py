@@ -102,6 +102,7 @@ def train(env: PunchEnv, hyper: Hyper, episodes: int, state: LearnState,
     policy = GaussianPolicy(grid.n_features, sigma=hyper.sigma)
     critic = TDCritic(grid.n_features, alpha=hyper.critic_rate, gamma=hyper.discount, weights=state.weights)
     learner = ActorCritic(policy, critic, alpha=hyper.actor_rate, theta=state.theta)
+    _evaluate_start(env if eval_env is None else eval_env, state, eval_every)
     for episode in range(len(state.curve), episodes):
         learner.reset()
         x = env.reset()
@@ -126,6 +127,14 @@ def train(env: PunchEnv, hyper: Hyper, episodes: int, state: LearnState,
     return state
 
 
+def _evaluate_start(env: PunchEnv, state: LearnState, eval_every: int) -> None:
+    """A fresh run with evaluations evaluates its initial mean policy first (episode 0), so that the kept best
+    policy is never worse than the start."""
+    if eval_every > 0 and not state.curve and not state.evaluations:
+        run_episode(env, mean_action(state.theta))
+        state.record_evaluation(0, env)
+
+
 @dataclass(frozen=True)
 class PgpeHyper:
     sigma: float
@@ -148,6 +157,7 @@ def train_pgpe(env: PunchEnv, hyper: PgpeHyper, episodes: int, state: LearnState
         state.momentum.append(env.ball_momentum)
         return ret
 
+    _evaluate_start(env, state, eval_every)
     while len(state.curve) + 2 <= episodes:
         eps = pgpe.sample(state.rng)
         r_plus = episode_return(pgpe.mean + eps)
@@ -155,7 +165,8 @@ def train_pgpe(env: PunchEnv, hyper: PgpeHyper, episodes: int, state: LearnState
         pgpe.update(eps, r_plus, r_minus, state.curve)
         state.theta, state.weights = pgpe.mean.copy(), pgpe.std.copy()
         done = len(state.curve)
-        if eval_every > 0 and done // eval_every > len(state.evaluations):  # first pair past each multiple
+        last = state.evaluations[-1][0] if state.evaluations else 0
+        if eval_every > 0 and done // eval_every > last // eval_every:  # the first pair past each multiple
             run_episode(env, mean_action(state.theta, grid))
             state.record_evaluation(done, env)
         if on_episode is not None:

@@ -157,7 +157,7 @@ def test_more_features_than_joints_is_an_error():
 
 
 def test_unknown_task_lists_the_tasks():
-    with pytest.raises(InputError, match=r"unknown task 'reach'; tasks: squat"):
+    with pytest.raises(InputError, match=r"unknown task 'reach'; tasks: punch, squat"):
         select(task="reach")
 
 

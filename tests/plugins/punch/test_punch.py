@@ -132,12 +132,12 @@ def learn(tmp=None, seed=7, **kw):
 
 @pytest.mark.parametrize("algorithm", ["pgpe", "actor_critic"])
 def test_a_smoke_learning_run_is_deterministic(algorithm):
-    policy = check_deterministic(lambda: learn(algorithm=algorithm, duration=4.2))  # the whole punch: rewards
+    policy = check_deterministic(lambda: learn(algorithm=algorithm, duration=4.2, keep_best=False))  # rewards
     assert isinstance(policy, Policy) and policy.learning_curve.shape == (4,)
     assert policy.theta.shape == (200,) and policy.config["theta_layout"]["actor"] == [0, 100]
     assert policy.algorithm == {"pgpe": "pgpe_symmetric", "actor_critic": "actor_critic_eq4.23"}[algorithm]
     assert np.any(policy.theta[:100] != 0)  # it learnt something
-    other_seed = learn(algorithm=algorithm, seed=8, duration=4.2)
+    other_seed = learn(algorithm=algorithm, seed=8, duration=4.2, keep_best=False)
     assert not np.array_equal(other_seed.theta, policy.theta)
 
 
@@ -288,13 +288,15 @@ def test_periodic_evaluations_run_the_mean_policy_and_report_when_the_target_is_
     cfg = {**SMOKE, "duration": 4.2, "episodes": 4, "eval_every": 2, "keep_best": False}
     easy = learn(**cfg, target_ratio=0.5)
     evals = easy.config["evaluations"]
-    assert [e["episodes"] for e in evals] == [2, 4]
+    assert [e["episodes"] for e in evals] == [0, 2, 4]  # the initial mean policy first
+    base, _ = evaluate(robot, env_settings(PunchLearnerConfig(**cfg)), None, record=False)
+    assert evals[0]["momentum"] == pytest.approx(base.ball_momentum, abs=1e-12)  # θ = 0: the CoM held still
     # the last evaluation is the final mean policy: the same episode the learner reports
     assert evals[-1]["momentum"] == pytest.approx(easy.config["learned_momentum"], abs=1e-12)
     final, _ = evaluate(robot, env_settings(PunchLearnerConfig(**{**cfg, "target_ratio": 0.5})),
                         easy.theta[:100], record=False)
     assert final.ball_momentum == pytest.approx(evals[-1]["momentum"], abs=1e-12)
-    assert easy.config["episodes_to_target"] == 2  # any hit beats half the baseline
+    assert easy.config["episodes_to_target"] == 0  # the start already beats half the baseline
     hard = learn(**cfg, target_ratio=10.0)
     assert hard.config["episodes_to_target"] is None
     assert [e["momentum"] for e in hard.config["evaluations"]] == [e["momentum"] for e in evals]
