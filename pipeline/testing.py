@@ -121,3 +121,24 @@ def standing_height(robot: Any, sole_frame: str = "l_sole") -> float:
     mujoco.mj_forward(model, data)
     top = max(data.geom_xpos[g][2] + model.geom_rbound[g] for g in range(model.ngeom) if model.geom_bodyid[g] != 0)
     return float(top - sole_z)
+
+
+def rollout_com_zmp_disagreement(robot: Any, rollout: Any, keep: Any = None) -> tuple[float, float]:
+    """How far a Rollout's logged CoM and ZMP are from an independent computation from its logged states.
+
+    Returns (largest |CoM − Pinocchio's CoM of the logged configuration| [m], 95th percentile of |contact ZMP −
+    cart-table ZMP (eq. B.9) of the logged CoM, accelerations by central differences| [m]) over the samples
+    selected by the boolean mask ``keep`` (default: all with a finite ZMP). The cart-table model ignores
+    angular momentum and external forces, so pick quiet stretches for the ZMP.
+    """
+    from pipeline.control.point_mass_zmp import zmp_cart_table
+
+    com = np.array([robot.com(robot.q(rollout.base_pos[t], rollout.base_quat[t], rollout.joint_pos[t]))
+                    for t in range(len(rollout.time))])
+    com_err = float(np.max(np.abs(com - rollout.com)))
+    dt = float(np.median(np.diff(rollout.time)))
+    acc = np.gradient(np.gradient(rollout.com, dt, axis=0), dt, axis=0)
+    cart = np.array([zmp_cart_table(rollout.com[t], acc[t]) for t in range(len(rollout.time))])
+    mask = np.all(np.isfinite(rollout.zmp), axis=1) if keep is None else np.asarray(keep, dtype=bool)
+    err = np.linalg.norm(cart[mask, :2] - rollout.zmp[mask], axis=1)
+    return com_err, float(np.percentile(err, 95))

@@ -75,16 +75,10 @@ def test_deterministic():
 
 def test_logged_com_and_zmp_agree_with_an_independent_computation():
     """CoM from Pinocchio on the logged states; ZMP from the cart-table model on the logged CoM."""
-    from pipeline.control.point_mass_zmp import zmp_cart_table
+    from pipeline.testing import rollout_com_zmp_disagreement
 
     robot = load_robot("hoap2")
     rollout = run(stand_trajectory(seconds=2.0, wave=0.6))
-    com = np.array([robot.com(robot.q(rollout.base_pos[t], rollout.base_quat[t], rollout.joint_pos[t]))
-                    for t in range(len(rollout.time))])
-    assert np.max(np.abs(com - rollout.com)) < 1e-9
-    dt = float(np.median(np.diff(rollout.time)))
-    acc = np.gradient(np.gradient(rollout.com, dt, axis=0), dt, axis=0)
-    cart = np.array([zmp_cart_table(rollout.com[t], acc[t]) for t in range(len(rollout.time))])
-    settled = rollout.time > 0.3
-    err = np.linalg.norm(cart[settled, :2] - rollout.zmp[settled], axis=1)
-    assert np.percentile(err, 95) < 0.0015  # m; measured 0.6 mm while the ZMP sweeps 8 mm
+    com_err, zmp_p95 = rollout_com_zmp_disagreement(robot, rollout, keep=rollout.time > 0.3)
+    assert com_err < 1e-9
+    assert zmp_p95 < 0.0015  # m; measured 0.6 mm while the ZMP sweeps 8 mm

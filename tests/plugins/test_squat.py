@@ -135,3 +135,15 @@ def test_bad_inputs(space, tmp_path):
         squat(space, tmp_path / "missing")
     with pytest.raises(InputError, match=r"squat needs 0 < depth < 0.6"):
         squat(space, depth=0.8)
+
+
+def test_the_squat_rollout_s_com_and_zmp_agree_with_an_independent_computation(feature):
+    """Issue #7: CoM from Pinocchio on the logged states; contact ZMP against the cart-table ZMP of the CoM (which
+    ignores the angular momentum of the bending torso: measured 4.2 mm at the 95th percentile)."""
+    from pipeline.robot import load_robot
+    from pipeline.testing import rollout_com_zmp_disagreement
+
+    com_err, zmp_p95 = rollout_com_zmp_disagreement(load_robot("hoap2"), feature, keep=feature.time > 0.3)
+    print(f"\nsquat rollout: CoM {com_err:.1e} m, contact vs cart-table ZMP p95 {zmp_p95 * 1000:.2f} mm")
+    assert com_err < 1e-9
+    assert zmp_p95 < 0.006

@@ -24,6 +24,7 @@ from plugins.punch.controller import (
     ready_pose,
     space_basis,
 )
+from plugins.punch.learning import mean_action
 
 SOLES = ("l_sole", "r_sole")
 
@@ -329,3 +330,35 @@ def test_the_lip_speed_shaping_bounds_the_acceleration_and_brakes_before_the_ran
                                                                 s.control_dt))
     env.speed = 0.0
     assert env._lip_limited(-0.2, -s.com_range) == pytest.approx(0.0)  # no room left behind
+
+
+def test_the_punch_rollout_s_com_and_zmp_agree_with_an_independent_computation(robot):
+    """Issue #7: the learned punch executes in MuJoCo; its logged CoM is Pinocchio's of the logged states and,
+    before the fist reaches the ball, its contact ZMP is the cart-table ZMP of the logged CoM."""
+    from pipeline.testing import rollout_com_zmp_disagreement
+
+    policy = learn(episodes=2, duration=4.2)
+    rollout = PunchExecutor(PunchExecutor.Config(plot=False, video=False)).execute(policy,
+                                                                                  StageContext(show_progress=False))
+    quiet = (rollout.time > 0.3) & (rollout.time < rollout.summary_stats["hit_time_s"] - 0.05)
+    com_err, zmp_p95 = rollout_com_zmp_disagreement(robot, rollout, keep=quiet)
+    print(f"\npunch rollout: CoM {com_err:.1e} m, contact vs cart-table ZMP p95 {zmp_p95 * 1000:.2f} mm")
+    assert com_err < 1e-9
+    assert zmp_p95 < 0.003
+
+
+def test_recording_an_episode_does_not_change_it(robot, monkeypatch):
+    """The record recomputes MuJoCo's derived quantities (which mj_step leaves one step behind) every control
+    step; doing that on the live data would change the episode, because the policy's state reads the CoM."""
+    env = PunchEnv(robot, EnvSettings(duration=4.2))
+    theta = np.random.default_rng(4).normal(0.0, 0.05, 100)
+
+    def episode(record):
+        run_episode(env, mean_action(theta), record=record)
+        return np.array(env.sim.data.qpos), env.ball_momentum
+
+    plain, recorded = episode(False), episode(True)
+    assert np.array_equal(plain[0], recorded[0]) and plain[1] == recorded[1]
+    monkeypatch.setattr(PunchEnv, "_sample", lambda self, targets: (self.sim.sync(), self._read_sample(self.record,
+                                                                                                      targets)))
+    assert not np.array_equal(plain[0], episode(True)[0])  # the check above can fail
