@@ -91,6 +91,10 @@ def reproduction(seeds: int, trials: int, budget: float, algorithm: str = "actor
                 done_at = i + 1
                 break
         wall = time.perf_counter() - t_seed
+        if done_at is None and n < trials:  # cut off by the time budget: neither a success nor a failure
+            print(json.dumps({"benchmark": "cpg_biped_seed_cut", "algorithm": algorithm, "seed": seed,
+                              "trials_run": n}), flush=True)
+            break
         results.append({"seed": seed, "trials_run": n, "falls": falls, "trials_to_success": done_at,
                         "wall_s": round(wall, 2), "s_per_trial": round(wall / max(n, 1), 4),
                         "sim_s": round(steps * learner.walker.dt, 1)})
