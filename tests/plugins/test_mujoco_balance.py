@@ -13,23 +13,7 @@ from pipeline.errors import InputError
 from pipeline.robot import load_robot
 from pipeline.stages import StageContext
 from plugins._gait_metrics import foot_slip, travel
-from plugins.bvh_ingest import BvhIngester
-from plugins.c3d_ingest import C3dIngester
 from plugins.mujoco_execute import MujocoExecutor, MujocoExecutorConfig
-from plugins.riley import RileyConfig, RileyRetargeter
-
-from ..conftest import MOCAP
-
-
-def _retarget(ingester, path) -> RobotTrajectory:
-    motion = ingester(ingester.Config(plot=False)).read(path, StageContext())
-    return RileyRetargeter(RileyConfig(plot=False)).retarget(motion, StageContext())
-
-
-@pytest.fixture(scope="module")
-def walks() -> dict[str, RobotTrajectory]:
-    return {"pig_walk": _retarget(C3dIngester, MOCAP / "c3d" / "btk_pig_fullbody_walk.c3d"),
-            "bvh_walk": _retarget(BvhIngester, MOCAP / "bvh" / "cmu_12_01_walk.bvh")}
 
 
 def run(item, **cfg):
