@@ -73,6 +73,7 @@ def test_retargeted_walk_plays_without_falling(walks, clip):
     rollout = run(walks[clip], balance="footsteps", lead_in=1.0)
     assert not rollout.fell, rollout.summary_stats
     assert rollout.summary_stats["duration_s"] > walks[clip].n_frames / walks[clip].rate + 1.9
+    assert run(walks[clip]).fell and run(walks[clip], balance="zmp").fell  # what the footsteps mode fixes
 
 
 @pytest.mark.parametrize("clip", ["pig_walk", "bvh_walk"])
