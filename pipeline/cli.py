@@ -95,6 +95,8 @@ def _detail_line(artifact: Any) -> str:
         if "learned_momentum" in c and "baseline_momentum" in c and c["baseline_momentum"]:
             line += (f"; ball momentum {c['learned_momentum']:.4f} kg·m/s vs {c['baseline_momentum']:.4f} with the "
                      f"CoM held still (×{c['learned_momentum'] / c['baseline_momentum']:.2f})")
+        if c.get("kept_evaluation_at_episode") is not None:
+            line += f"; the mean policy evaluated after episode {c['kept_evaluation_at_episode']} (the best)"
         return line
     if isinstance(artifact, FeatureSpace):
         return f"chosen M = {artifact.dims} of {len(artifact.joint_names)} ({artifact.method}, task {artifact.task})"
