@@ -1,4 +1,5 @@
-"""The Gymnasium env runs the same trial as the walker; a short gait video renders where OpenGL is available."""
+"""The Gymnasium env runs the same trial as the walker; a short gait video renders (offscreen OpenGL, installed by
+the README's install command)."""
 
 from __future__ import annotations
 
@@ -10,8 +11,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 from synergy_cpg_biped.walker import Walker, WalkerParams
-
-gym = pytest.importorskip("gymnasium", reason="the optional extra 'gym' is not installed")
 
 
 def test_env_matches_walker_and_is_seeded() -> None:
@@ -37,10 +36,10 @@ def test_env_matches_walker_and_is_seeded() -> None:
 
 
 def test_gait_video(tmp_path: Path) -> None:
-    from pipeline.render import rendering_available
+    from pipeline.render import ENABLE_HINT, rendering_available
 
-    if not rendering_available():
-        pytest.skip("no offscreen OpenGL (EGL/OSMesa) on this machine")
+    if not rendering_available():  # fail, not skip: a skip would hide the missing video feature
+        pytest.fail(f"offscreen MuJoCo rendering is unavailable, so the gait video cannot be tested. {ENABLE_HINT}")
     policy = tmp_path / "zero.npz"
     np.savez(policy, theta=np.zeros(9216 * 4 + 4))
     out = tmp_path / "walk.mp4"
