@@ -102,6 +102,17 @@ class Ingester(StagePlugin):
 
         return apply_gap_policy(self.ingest(source, ctx), self.config)
 
+    @staticmethod
+    def text_lines(source: Path) -> list[str]:
+        """The lines of a text mocap file (a UTF-8 BOM dropped, bad bytes replaced); a DataError naming the
+        file when it cannot be read."""
+        from pipeline.errors import DataError
+
+        try:
+            return source.read_text(encoding="utf-8-sig", errors="replace").splitlines()
+        except OSError as exc:
+            raise DataError.in_file(source, f"cannot read the file ({exc})", "check the path") from None
+
 
 class Retargeter(StagePlugin):
     """Maps a human :class:`Motion` onto the robot: a :class:`RobotTrajectory`."""

@@ -258,10 +258,7 @@ class BvhIngester(Ingester):
 
     def ingest(self, source: Path, ctx: StageContext) -> Motion:
         cfg = self.config
-        try:
-            lines = source.read_text(encoding="utf-8-sig", errors="replace").splitlines()
-        except OSError as exc:
-            raise _fail(source, f"cannot read the file ({exc})", "check the path") from None
+        lines = self.text_lines(source)
         first = next((n for n, s in enumerate(lines) if s.strip()), None)
         if first is None:
             raise _fail(source, "the file is empty", "re-export or re-copy it")

@@ -94,10 +94,7 @@ class TrcIngester(Ingester):
 
     def ingest(self, source: Path, ctx: StageContext) -> Motion:
         cfg = self.config
-        try:
-            lines = source.read_text(encoding="utf-8-sig", errors="replace").splitlines()
-        except OSError as exc:
-            raise _fail(source, f"cannot read the file ({exc})", "check the path") from None
+        lines = self.text_lines(source)
         header = _header(source, lines)
         rate = _number(source, header, "DataRate", float)
         n_frames = int(_number(source, header, "NumFrames", int))
