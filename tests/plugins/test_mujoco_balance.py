@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from pipeline.artifacts import RobotTrajectory
-from pipeline.control.point_mass_zmp import zmp_cart_table
 from pipeline.errors import InputError
 from pipeline.robot import load_robot
 from pipeline.stages import StageContext
+from pipeline.testing import rollout_com_zmp_disagreement
 from plugins._gait_metrics import foot_slip, travel
 from plugins.mujoco_execute import MujocoExecutor, MujocoExecutorConfig
 
@@ -53,15 +53,9 @@ def test_logged_com_and_zmp_agree_with_an_independent_computation_under_balance(
     robot = load_robot("hoap2")
     rollout = run(hold(walks["pig_walk"], 60), balance="zmp", lead_in=0.0)
     assert not rollout.fell
-    com = np.array([robot.com(robot.q(rollout.base_pos[t], rollout.base_quat[t], rollout.joint_pos[t]))
-                    for t in range(len(rollout.time))])
-    assert np.max(np.abs(com - rollout.com)) < 1e-9
-    dt = float(np.median(np.diff(rollout.time)))
-    acc = np.gradient(np.gradient(rollout.com, dt, axis=0), dt, axis=0)
-    settled = rollout.time > 0.5
-    cart = zmp_cart_table(rollout.com[settled], acc[settled])
-    err = np.linalg.norm(cart[:, :2] - rollout.zmp[settled], axis=1)
-    assert np.percentile(err, 95) < 0.0005  # m; measured 0.05 mm, standing on one foot of 62 mm × 94 mm
+    com_err, zmp_p95 = rollout_com_zmp_disagreement(robot, rollout, keep=rollout.time > 0.5)
+    assert com_err < 1e-9
+    assert zmp_p95 < 0.0005  # m; measured 0.05 mm, standing on one foot of 62 mm × 94 mm
 
 
 @pytest.mark.parametrize("clip", ["pig_walk", "bvh_walk"])
