@@ -6,6 +6,8 @@ One :class:`Simulation` owns an ``MjData``; the actuators are mapped to the robo
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import mujoco
@@ -44,6 +46,7 @@ class Simulation:
             self.model = mujoco.MjModel.from_xml_path(str(robot.description.scene))
             self.model.opt.timestep = timestep
         self.data = mujoco.MjData(self.model)
+        self._scratch: mujoco.MjData | None = None
         m = self.model
         self._actuator_of_joint = np.full(robot.n, -1, dtype=int)
         for a in range(m.nu):
@@ -100,6 +103,22 @@ class Simulation:
         """Recompute positions, CoM and contact forces for the current state (``mj_step`` leaves them one
         step behind ``qpos``); call before reading the state to log it."""
         mujoco.mj_forward(self.model, self.data)
+
+    @contextmanager
+    def synced_copy(self) -> Iterator[Simulation]:
+        """``with sim.synced_copy(): ...`` reads the current state through this object's methods from a synced
+        copy of the data (as after :meth:`sync`), leaving the live data exactly as :meth:`step` left it, for
+        logging from a loop whose decisions read the live data."""
+        live = self.data
+        if self._scratch is None:
+            self._scratch = mujoco.MjData(self.model)
+        mujoco.mj_copyData(self._scratch, self.model, live)
+        self.data = self._scratch
+        try:
+            self.sync()
+            yield self
+        finally:
+            self.data = live
 
     def q(self) -> Vec:
         return self.robot.q_from_mj(self.data.qpos)

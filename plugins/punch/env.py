@@ -14,7 +14,6 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
-import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
@@ -116,7 +115,6 @@ class PunchEnv:
         self.n_control = round(s.learn_dt / s.control_dt)
         self.n_steps = round(s.duration / s.learn_dt)
         self.record: StepRecord | None = None
-        self._scratch = mujoco.MjData(self.sim.model)
         self.t = 0.0
         self.steps = 0
         self.done = True
@@ -207,18 +205,12 @@ class PunchEnv:
         return self.settings.ball.mass * self.max_ball_speed
 
     def _sample(self, targets: Vec) -> None:
-        rec, sim = self.record, self.sim
+        rec = self.record
         assert rec is not None
-        # mj_step leaves positions, CoM and contact forces one step behind qpos. Recompute them for the log on a
-        # copy: the live data must stay as it is, because the state (CoM x) is read from it.
-        live, scratch = sim.data, self._scratch
-        mujoco.mj_copyData(scratch, sim.model, live)
-        sim.data = scratch
-        try:
-            sim.sync()
+        # mj_step leaves positions, CoM and contact forces one step behind qpos. Log them synced, from a copy: the
+        # live data must stay as it is, because the state (CoM x) is read from it.
+        with self.sim.synced_copy():
             self._read_sample(rec, targets)
-        finally:
-            sim.data = live
 
     def _read_sample(self, rec: StepRecord, targets: Vec) -> None:
         sim = self.sim
