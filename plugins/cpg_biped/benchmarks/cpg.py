@@ -59,16 +59,19 @@ def speed_rows(trials: int = 20) -> list[dict[str, Any]]:
 
 def reproduction(seeds: int, trials: int, budget: float, algorithm: str = "actor_critic", first_seed: int = 0,
                  out: str | None = None, beta_mu: float | None = None, tau_factor: float = 1.0,
-                 z0_factor: float = 1.0, learn_dt: float | None = None) -> dict[str, Any]:
+                 z0_factor: float = 1.0, learn_dt: float | None = None,
+                 policy_rate: str = "learn") -> dict[str, Any]:
     """N seeds × up to ``trials`` trials, stopping each at success; halts at ``budget`` seconds overall.
 
     With ``out`` (a folder), each seed's per-trial returns, falls and the final policy mean are saved as
     ``<algorithm>_seed<k>.npz`` (for Fig. 3.5 and the gait analysis). ``beta_mu`` overrides β^μ (for the
     value-function baseline: its actor rate η). ``tau_factor``/``z0_factor`` scale τ_CPG, τ'_CPG and z_0 (the ±25 %
-    study of ch. 3.5.3).
+    study of ch. 3.5.3). ``policy_rate`` is the walker's (``"learn"``: the action held per learning step;
+    ``"control"``: the mean evaluated every control step, the noise held).
     """
     cpg = CPGParams().scaled(factor_tau=tau_factor, factor_z0=z0_factor)
-    wparams = WalkerParams(cpg=cpg) if learn_dt is None else WalkerParams(cpg=cpg, learn_dt=learn_dt)
+    wparams = WalkerParams(cpg=cpg, policy_rate=policy_rate, learn_dt=WalkerParams().learn_dt if learn_dt is None
+                           else learn_dt)
     params = LearningParams() if beta_mu is None else LearningParams(beta_mu=beta_mu)
     start, results = time.perf_counter(), []
     for seed in range(first_seed, first_seed + seeds):
@@ -103,11 +106,13 @@ def reproduction(seeds: int, trials: int, budget: float, algorithm: str = "actor
             os.makedirs(out, exist_ok=True)
             np.savez_compressed(os.path.join(out, f"{algorithm}_seed{seed}.npz"), returns=np.asarray(returns),
                                 falls=np.asarray(fall_list), theta=learner.theta,
-                                critic=learner.critic_weights, trials_to_success=-1 if done_at is None else done_at)
+                                critic=learner.critic_weights, trials_to_success=-1 if done_at is None else done_at,
+                                policy_rate=policy_rate, learn_dt=wparams.learn_dt)
     ok = [r["trials_to_success"] for r in results if r["trials_to_success"] is not None]
     walls = [r["wall_s"] for r in results]
     return {"benchmark": "cpg_biped_reproduction", "algorithm": algorithm, "beta_mu": params.beta_mu,
             "tau_factor": tau_factor, "z0_factor": z0_factor, "learn_dt": wparams.learn_dt,
+            "policy_rate": policy_rate,
             "seeds_run": len(results),
             "max_trials": trials, "share_succeeding": len(ok) / max(len(results), 1),
             "median_trials_to_success": float(np.median(ok)) if ok else None,
@@ -135,6 +140,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tau-factor", type=float, default=1.0, help="scale τ_CPG and τ'_CPG (ch. 3.5.3: 0.75, 1.25)")
     ap.add_argument("--z0-factor", type=float, default=1.0, help="scale z_0 (ch. 3.5.3: 0.75, 1.25)")
     ap.add_argument("--learn-dt", type=float, default=None, help="[s] learning step (default: WalkerParams)")
+    ap.add_argument("--policy-rate", default="learn", choices=["learn", "control"],
+                    help="hold the whole action per learning step, or evaluate the mean every control step")
     ap.add_argument("--out", default=None, help="folder for per-seed learning curves and policies (.npz)")
     args = ap.parse_args(argv)
     if not args.no_speed:
@@ -142,7 +149,8 @@ def main(argv: list[str] | None = None) -> int:
             print(json.dumps(row), flush=True)
     if args.seeds:
         summary = reproduction(args.seeds, args.trials, args.budget, args.algorithm, args.first_seed, args.out,
-                               args.beta_mu, args.tau_factor, args.z0_factor, args.learn_dt)
+                               args.beta_mu, args.tau_factor, args.z0_factor, args.learn_dt,
+                               args.policy_rate)
         print(json.dumps(summary), flush=True)
     return 0
 

@@ -5,30 +5,37 @@ in its swinging phase and its angle is 0.2 rad"), from the 4th to the 6th step, 
 U(0.05, 0.15) m/s to perturb every dimension, fits a linear map to 1500 samples and checks that all its eigenvalues
 lie inside the unit circle. Our version:
 
-- the section is θ_hip^r crossing 0.2 rad upwards (hip joint angle, swinging forward); the system is sampled at the
-  learning steps (the policy's zero-order hold, 50 ms), so the section state is the first learning step after the
-  crossing: a return map of the sampled closed loop. It is smooth where the crossing step does not change under
-  the perturbations; the learned gaits lock onto a whole number of learning steps per stride (10 × 50 ms for seed
-  0), and the fixed point is taken after ``warm_strides`` = 30 strides (the first strides still drift);
-- a section state is the vector :func:`section_state` (robot: z, pitch, hips, knees and all 7 velocities; CPG:
-  z_1..4, p_1..4; the knees' two filtered targets) — 23 numbers, the walking distance excluded as in the text;
-- perturbations are drawn directly at the fixed point in every dimension (Gaussian, ``scale`` × a per-dimension
-  size), the body height re-seated so the stance sole stays on the ground; then one stride is simulated to the next
-  crossing. Perturbing only v0 (as printed) moves the samples along a one-parameter curve, which leaves a
-  least-squares fit in 23 dimensions under-determined; direct perturbation is the standard estimate of the same
-  Jacobian;
+- the controller must be time-invariant for a fixed point to exist: the learned policy mean evaluated at every
+  control step (the walker's policy rate "control"). Under policy rate "learn" the action is held for 50 ms and
+  that clock beats against the ≈0.5 s stride (strides of 0.496–0.506 s for one seed): the sampled-data loop has no
+  exact periodic orbit, and the map fitted there (with the held action and hold time in the state) came out with
+  spectral radii 1.5–13.8 — a statement about a poor linear model, not about stability. :class:`ReturnMap` says
+  which kind it fitted (``autonomous``);
+- the section is θ_hip^r crossing 0.2 rad upwards (hip joint angle, swinging forward); the section state is
+  interpolated linearly between the two control steps (2 ms) around the crossing, so θ_hip^r is exactly 0.2 there;
+- a section state (:meth:`Stepper.state`): robot z, pitch, hips, knees and all 7 velocities; CPG z_1..4, p_1..4;
+  the knees' two filtered targets — 23 numbers, the walking distance excluded as in the text; the map is fitted on
+  the 22 free coordinates (θ_hip^r is fixed on the section); the dissertation's map has 18 (it does not list them);
+- the fixed point is the gait's section state after ``warm_strides`` = 30 strides from v0 = 0.1 m/s;
+- perturbations are drawn directly in every dimension (Gaussian, ``scale`` × a per-dimension size) just after that
+  crossing, the body height re-seated so the stance sole stays on the ground; each sample then runs two strides,
+  and the pair of section states at the two crossings is one sample (x_n, x_{n+1}) of the map. Perturbing only v0
+  (as printed) moves the samples along a one-parameter curve, which leaves a least-squares fit in 22 dimensions
+  under-determined (:func:`printed_return_map` shows it); direct perturbation estimates the same Jacobian;
 - A is fitted by least squares (with an intercept) on the deviations from the fixed point.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from synergy_cpg_biped.features import hip_ngnet
 from synergy_cpg_biped.walker import Walker
 
 FloatArray = NDArray[np.float64]
@@ -76,61 +83,95 @@ def restore(w: Walker, s: Snapshot) -> None:
     w._penalty_left = 0
 
 
-class Stepper:
-    """The closed loop of :meth:`Walker.advance` one control step (2 ms) at a time, the policy held for n_ctrl steps.
+Policy = Callable[[FloatArray], FloatArray] | FloatArray
+"""A controller to analyse: a map x → a evaluated at every learning step and held (any policy_rate), or the NGnet
+mean weights W (K, 4), applied as the walker's policy rate says (every control step under "control", through
+μ(x) = b(x)ᵀW held per learning step under "learn")."""
 
-    Walker.advance evaluates the policy once per learning step and holds its feedback; resolving the Poincaré
-    section inside a learning step needs the held feedback ``v`` and the control steps since the last update
-    ``count`` as part of the state. Stepping this way is numerically the same closed loop as ``advance``.
+
+def install(w: Walker, policy: Policy) -> Callable[[FloatArray], FloatArray]:
+    """Set ``policy`` up on the walker; returns the map x → a to hold per learning step (zeros when the walker
+    applies the mean itself)."""
+    if callable(policy):
+        w.set_mean(None)
+        return policy
+    weights = np.ascontiguousarray(policy, dtype=np.float64)
+    if w.params.policy_rate == "control":
+        w.set_mean(weights)
+        zero = np.zeros(4)
+        return lambda x: zero
+    w.set_mean(None)
+    net = hip_ngnet()
+    return lambda x: np.asarray(net(x) @ weights)
+
+
+class Stepper:
+    """The closed loop of :meth:`Walker.advance` one control step (2 ms) at a time.
+
+    The action is re-evaluated every n_ctrl control steps and held, exactly as ``advance`` does (under policy rate
+    "control" with mean weights the held action is zero and the walker adds the mean every control step). Resolving
+    the Poincaré section inside a learning step needs the held action ``held`` and the control steps since the last
+    update ``count`` as part of the state under policy rate "learn".
     """
 
-    def __init__(self, w: Walker, policy: object) -> None:
-        self.w, self.policy = w, policy
+    def __init__(self, w: Walker, policy: Policy) -> None:
+        self.w = w
+        self.act = install(w, policy)
         self.count = w.n_ctrl
-        self.v = [0.0, 0.0, 0.0, 0.0]
+        self.held = np.zeros(4)
+        self.autonomous = w.params.policy_rate == "control" and w.mean_weights is not None
+        """True when the controller is a time-invariant feedback law (no held action carries state)."""
 
     def step(self) -> bool:
         """One control step; False once the robot has fallen."""
         w = self.w
         d = w.data
         if self.count >= w.n_ctrl:
-            out = self.policy(w.observe())  # type: ignore[operator]
-            a = np.asarray(out, dtype=np.float64).ravel()
-            vmax = w.params.cpg.v_max
-            self.v = [vmax * (2.0 / math.pi) * math.atan(0.5 * math.pi * float(x)) for x in a]
+            self.held = np.asarray(self.act(w.observe()), dtype=np.float64).ravel().copy()
             self.count = 0
-        th_l, th_r = w.cpg.step(self.v, w.dt_ctrl)
-        kn_l, kn_r = w.knees.update(d.qpos[3], d.qpos[5], d.sensordata[0] > 0.0, d.sensordata[1] > 0.0, w.dt_ctrl)
-        d.ctrl[0], d.ctrl[1], d.ctrl[2], d.ctrl[3] = th_l, kn_l, th_r, kn_r
+        w._offset[:] = self.held
+        w.control_step()
         mujoco.mj_step(w.model, d, nstep=w.nstep)
         self.count += 1
         p = w.params
         return not (d.qpos[1] + w._hip0 < p.fall_height or abs(d.qpos[2]) > p.fall_pitch)
 
-    def to_section(self, max_seconds: float = 5.0) -> bool:
-        """Step until θ_hip^r crosses SECTION_ANGLE upwards; False on a fall or time-out."""
+    def to_section(self, max_seconds: float = 5.0) -> FloatArray | None:
+        """Step until θ_hip^r crosses SECTION_ANGLE upwards; the state there, interpolated linearly between the two
+        control steps around the crossing (θ_hip^r = SECTION_ANGLE exactly). None on a fall or time-out."""
         d = self.w.data
+        prev_state = self.state()
         prev = float(d.qpos[5])
         for _ in range(round(max_seconds / self.w.dt_ctrl)):
             if not self.step():
-                return False
+                return None
             cur = float(d.qpos[5])
+            cur_state = self.state()
             if prev < SECTION_ANGLE <= cur:
-                return True
-            prev = cur
-        return False
+                frac = (SECTION_ANGLE - prev) / (cur - prev)
+                out: FloatArray = prev_state + frac * (cur_state - prev_state)
+                if not self.autonomous:  # the hold clock and the held action are not interpolated
+                    out[23:] = cur_state[23:]
+                return out
+            prev, prev_state = cur, cur_state
+        return None
 
     def state(self) -> FloatArray:
-        """(28,) z, pitch, hips, knees, 7 velocities, z_1..4, p_1..4, 2 filtered knee targets, held v (4), hold time."""
+        """z, pitch, hips, knees (6), 7 velocities, z_1..4, p_1..4, 2 filtered knee targets: (23,); under policy rate
+        "learn" (or a held callable) also the held action (4) and the hold time: (28,)."""
         w, d = self.w, self.w.data
-        return np.concatenate([d.qpos[1:7], d.qvel[:7], w.cpg.state(), np.asarray(w.knees.filtered),
-                               np.asarray(self.v), [self.count * w.dt_ctrl]])
+        base = np.concatenate([d.qpos[1:7], d.qvel[:7], w.cpg.s, w.knees.filter_array])
+        if self.autonomous:
+            return base
+        return np.concatenate([base, self.held, [self.count * w.dt_ctrl]])
 
 
 STATE_SCALE = np.concatenate([[0.0, 0.01, 0.01, 0.01, 0.01, 0.01], np.full(7, 0.05), np.full(8, 0.01),
                               [0.01, 0.01], np.full(4, 0.01), [0.0]])
-"""Per-dimension perturbation size at ``scale`` = 1. z is re-seated (the stance sole stays on the ground); the hold
-time is perturbed by a whole number of control steps (see :func:`_perturb`)."""
+"""Per-dimension perturbation size at ``scale`` = 1 (the first 23 entries for an autonomous controller). z is
+re-seated (the stance sole stays on the ground); the hold time is perturbed by a whole number of control steps."""
+SECTION_DIMS = np.array([i for i in range(23) if i != 4])
+"""The section state's free coordinates: all but θ_hip^r (index 4), which is SECTION_ANGLE on the section."""
 
 
 def _perturb(st: Stepper, rng: np.random.Generator, scale: float) -> None:
@@ -142,10 +183,11 @@ def _perturb(st: Stepper, rng: np.random.Generator, scale: float) -> None:
     dx = scale * STATE_SCALE * rng.standard_normal(STATE_SCALE.size)
     d.qpos[2:7] += dx[1:6]
     d.qvel[:7] += dx[6:13]
-    w.cpg.set_state(w.cpg.state() + dx[13:21])
-    w.knees.filtered = [w.knees.filtered[0] + dx[21], w.knees.filtered[1] + dx[22]]
-    st.v = [v + e for v, e in zip(st.v, dx[23:27], strict=True)]
-    st.count = int(np.clip(st.count + rng.integers(-2, 3), 0, w.n_ctrl))
+    w.cpg.s[:] += dx[13:21]
+    w.knees.filter_array[:] += dx[21:23]
+    if not st.autonomous:
+        st.held = st.held + dx[23:27]
+        st.count = int(np.clip(st.count + rng.integers(-2, 3), 0, w.n_ctrl))
     mujoco.mj_kinematics(m, d)
     low1 = min(d.geom_xpos[g][2] - m.geom_size[g][0] for g in soles)
     d.qpos[1] += low0 - low1
@@ -154,61 +196,72 @@ def _perturb(st: Stepper, rng: np.random.Generator, scale: float) -> None:
 
 @dataclass(frozen=True)
 class ReturnMap:
-    """Linearised return map x_{n+1} − x* ≈ A (x_n − x*) at the section (ch. 3.5.4)."""
+    """Linearised return map x_{n+1} − x* ≈ A (x_n − x*) on the section (ch. 3.5.4)."""
 
     fixed_point: FloatArray
-    """(28,) section state x* (mean of the last strides of the unperturbed gait), see :meth:`Stepper.state`."""
+    """Section state x* (the last unperturbed crossing), see :meth:`Stepper.state`."""
     A: FloatArray
-    """(28, 28) least-squares Jacobian."""
+    """(n, n) least-squares Jacobian over the section's free coordinates (:data:`SECTION_DIMS`, plus the held
+    action and hold time for a non-autonomous controller)."""
     eigenvalues: NDArray[np.complex128]
-    """(28,) complex eigenvalues of A."""
     samples: int
     residual_rms: float
     """RMS of the fit's residuals (in the units of the state)."""
     stride_drift: float
     """max |x_k − x_{k−1}| over the last unperturbed strides: how close the gait is to a fixed point."""
+    autonomous: bool = True
+    """Whether the controller is time-invariant (policy rate "control"); otherwise the map is of a sampled-data
+    loop whose 50 ms clock beats against the stride and has no exact fixed point."""
 
     @property
     def spectral_radius(self) -> float:
         return float(np.max(np.abs(self.eigenvalues)))
 
 
-def return_map(w: Walker, policy: object, samples: int = 300, scale: float = 1.0, warm_strides: int = 30,
+def return_map(w: Walker, policy: Policy, samples: int = 300, scale: float = 0.2, warm_strides: int = 30,
                seed: int = 0, v0: float = 0.1) -> ReturnMap:
-    """Fixed point after ``warm_strides`` strides from v0, then ``samples`` perturbed strides (see module doc)."""
+    """Fixed point after ``warm_strides`` strides from v0, then ``samples`` perturbed runs (see module doc).
+
+    Each sample perturbs the state just after the last unperturbed crossing and runs two strides; the pair of
+    (interpolated) section states (x_1, x_2) of the two crossings is one sample of the map, so both lie on the
+    section and the fit is over its free coordinates.
+    """
     rng = np.random.default_rng(seed)
     w.reset(v0=v0)
     st = Stepper(w, policy)
     states = []
     for k in range(warm_strides):
-        if not st.to_section():
+        x = st.to_section()
+        if x is None:
             raise RuntimeError(f"the gait fell before stride {k + 1} of {warm_strides}; no fixed point to analyse")
-        states.append(st.state())
-    base, base_v, base_count = snapshot(w), list(st.v), st.count
+        states.append(x)
+    base, base_held, base_count = snapshot(w), st.held.copy(), st.count
     xs = np.asarray(states[-3:])
-    fixed = xs.mean(axis=0)
+    fixed = states[-1]
     drift = float(np.max(np.abs(np.diff(xs, axis=0))))
+    dims = SECTION_DIMS if st.autonomous else np.concatenate([SECTION_DIMS, np.arange(23, 28)])
     before, after = [], []
     for _ in range(samples):
         restore(w, base)
-        st.v, st.count = list(base_v), base_count
+        st.held, st.count = base_held.copy(), base_count
         _perturb(st, rng, scale)
-        x0 = st.state()
-        if not st.to_section():
+        x1 = st.to_section()
+        x2 = st.to_section() if x1 is not None else None
+        if x1 is None or x2 is None:
             continue
-        before.append(x0)
-        after.append(st.state())
-    if len(before) < STATE_SCALE.size + 2:
+        before.append(x1[dims])
+        after.append(x2[dims])
+    if len(before) < dims.size + 2:
         raise RuntimeError(f"only {len(before)} of {samples} perturbed strides reached the next section")
     restore(w, base)
-    b0 = np.asarray(before) - states[-1]
-    a1 = np.asarray(after) - states[-1]
+    b0 = np.asarray(before) - fixed[dims]
+    a1 = np.asarray(after) - fixed[dims]
     design = np.hstack([b0, np.ones((b0.shape[0], 1))])
     coef, *_ = np.linalg.lstsq(design, a1, rcond=None)
     A: FloatArray = np.asarray(coef[:-1].T, dtype=np.float64)
     resid = a1 - design @ coef
     eig: NDArray[np.complex128] = np.asarray(np.linalg.eigvals(A), dtype=np.complex128)
-    return ReturnMap(fixed, A, eig, len(before), float(np.sqrt(np.mean(resid ** 2))), drift)
+    return ReturnMap(fixed, A, eig, len(before), float(np.sqrt(np.mean(resid ** 2))), drift, st.autonomous)
 
 
 @dataclass(frozen=True)
@@ -225,13 +278,14 @@ class WalkResult:
         return self.distance / self.seconds if self.seconds > 0 else math.nan
 
 
-def walk(w: Walker, policy: object, seconds: float = 20.0, v0: float = 0.1) -> WalkResult:
-    """One deterministic walk of up to ``seconds`` with ``policy(x)``."""
+def walk(w: Walker, policy: Policy, seconds: float = 20.0, v0: float = 0.1) -> WalkResult:
+    """One deterministic walk of up to ``seconds`` with ``policy`` (see :data:`Policy`)."""
+    act = install(w, policy)
     x = w.reset(v0=v0)
     x0 = float(w.data.qpos[0])
     t_end = w.time + seconds
     while w.time < t_end and not w.fell:
-        x, _, _ = w.advance(policy(x))  # type: ignore[operator]
+        x, _, _ = w.advance(act(x))
     return WalkResult(w.fell, w.time, float(w.data.qpos[0]) - x0, len(w.touchdown_log))
 
 
@@ -248,7 +302,7 @@ class StepLengthMap:
     residual_rms: float
 
 
-def step_length_map(w: Walker, policy: object, walks: int = 30, seconds: float = 8.0, seed: int = 0,
+def step_length_map(w: Walker, policy: Policy, walks: int = 30, seconds: float = 8.0, seed: int = 0,
                     v0_range: tuple[float, float] = (0.05, 0.15), skip: int = 1) -> StepLengthMap:
     """Walks from v0 ~ U(v0_range) (ch. 3.5.4); pairs (d_n, d_{n+1}) of successive right touch-downs, after ``skip``.
 
@@ -274,7 +328,7 @@ def step_length_map(w: Walker, policy: object, walks: int = 30, seconds: float =
                          float(np.sqrt(np.mean(resid ** 2))))
 
 
-def perturbation_decay(w: Walker, policy: object, samples: int = 50, strides: int = 10, scale: float = 1.0,
+def perturbation_decay(w: Walker, policy: Policy, samples: int = 50, strides: int = 10, scale: float = 1.0,
                        warm_strides: int = 30, seed: int = 0, v0: float = 0.1) -> FloatArray:
     """Median ratio |x_k − x_k^ref| / |x_0 − x_0^ref| after k = 1..strides strides of a perturbed gait.
 
@@ -287,9 +341,9 @@ def perturbation_decay(w: Walker, policy: object, samples: int = 50, strides: in
     w.reset(v0=v0)
     st = Stepper(w, policy)
     for k in range(warm_strides):
-        if not st.to_section():
+        if st.to_section() is None:
             raise RuntimeError(f"the gait fell before stride {k + 1} of {warm_strides}")
-    base, base_v, base_count = snapshot(w), list(st.v), st.count
+    base, base_held, base_count = snapshot(w), st.held.copy(), st.count
     ref = [st.state()]
     for _ in range(strides):
         st.to_section()
@@ -298,12 +352,12 @@ def perturbation_decay(w: Walker, policy: object, samples: int = 50, strides: in
     ratios = []
     for _ in range(samples):
         restore(w, base)
-        st.v, st.count = list(base_v), base_count
+        st.held, st.count = base_held.copy(), base_count
         _perturb(st, rng, scale)
         dev = [np.linalg.norm((st.state()[:21] - ref[0][:21]) / scale_vec)]
         ok = True
         for k in range(strides):
-            if not st.to_section():
+            if st.to_section() is None:
                 ok = False
                 break
             dev.append(np.linalg.norm((st.state()[:21] - ref[k + 1][:21]) / scale_vec))
@@ -331,7 +385,7 @@ class PrintedReturnMap:
         return float(np.max(np.abs(self.eigenvalues)))
 
 
-def printed_return_map(w: Walker, policy: object, walks: int = 300, seed: int = 0,
+def printed_return_map(w: Walker, policy: Policy, walks: int = 300, seed: int = 0,
                        v0_range: tuple[float, float] = (0.05, 0.15)) -> PrintedReturnMap:
     """Walks from v0 ~ U(v0_range); x_n at the 2nd right-hip section (the 4th step), x_{n+1} at the 3rd (6th step).
 
@@ -344,13 +398,14 @@ def printed_return_map(w: Walker, policy: object, walks: int = 300, seed: int = 
     for _ in range(walks):
         w.reset(v0=float(rng.uniform(*v0_range)))
         st = Stepper(w, policy)
-        if not (st.to_section() and st.to_section()):
+        if st.to_section() is None:
             continue
-        x = st.state()
-        if not st.to_section():
+        x = st.to_section()
+        y = st.to_section() if x is not None else None
+        if x is None or y is None:
             continue
         xs.append(x)
-        ys.append(st.state())
+        ys.append(y)
     if len(xs) < 3:
         raise RuntimeError(f"only {len(xs)} of {walks} walks reached the 6th step")
     x0 = np.asarray(xs) - np.mean(xs, axis=0)

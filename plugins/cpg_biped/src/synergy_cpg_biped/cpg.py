@@ -19,7 +19,8 @@ misprint and start the left flexor and the right extensor, z_2(0) = z_3(0) = 0.0
 hip −5.5°, behind), and without feedback the robot takes 2–5 steps and falls, as in Fig. 3.6(1). The printed
 state stays available as :data:`Z_INIT_PRINTED`.
 
-:class:`CPG` integrates with explicit Euler in plain floats (it runs every control step).
+:class:`CPG` integrates with explicit Euler in plain floats: the reference implementation. The walker runs the same
+step compiled (:func:`synergy_cpg_biped.compiled.cpg_step`) on the same state array.
 """
 
 from __future__ import annotations
@@ -83,7 +84,7 @@ def rhs(state: ArrayLike, v: ArrayLike, params: CPGParams) -> FloatArray:
 
 @dataclass
 class CPG:
-    """The four-neuron oscillator, Euler-integrated in plain floats (fast enough to run each control step)."""
+    """The four-neuron oscillator, Euler-integrated in plain floats (the reference for the compiled step)."""
 
     params: CPGParams = field(default_factory=CPGParams)
 
@@ -91,31 +92,34 @@ class CPG:
         self.reset()
 
     def reset(self) -> None:
-        self.z = list(self.params.z_init)
-        self.p = list(self.params.p_init)
+        self.s: FloatArray = np.array(list(self.params.z_init) + list(self.params.p_init), dtype=np.float64)
+        """[z_1..z_4, p_1..p_4], updated in place (the compiled control step works on this array too)."""
 
     def state(self) -> FloatArray:
-        """[z_1..z_4, p_1..p_4]."""
-        return np.array(self.z + self.p)
+        """[z_1..z_4, p_1..p_4] (a copy)."""
+        return self.s.copy()
 
     def set_state(self, state: ArrayLike) -> None:
-        s = [float(x) for x in np.asarray(state, dtype=float)]
-        self.z, self.p = s[:4], s[4:]
+        self.s[:] = np.asarray(state, dtype=float)
+
+    def coefficients(self) -> FloatArray:
+        """[τ, τ', β, z_0, w_pair, w_cross] for :func:`synergy_cpg_biped.compiled.cpg_step`."""
+        pr = self.params
+        return np.array([pr.tau, pr.tau_prime, pr.beta, pr.z0, pr.w_pair, pr.w_cross])
 
     def step(self, v: list[float], dt: float) -> tuple[float, float]:
         """Advance by dt under feedback v (4 floats); returns the hip targets (θ̂_l, θ̂_r) of eq. 3.16."""
         pr = self.params
-        z1, z2, z3, z4 = self.z
-        p1, p2, p3, p4 = self.p
+        z1, z2, z3, z4, p1, p2, p3, p4 = (float(x) for x in self.s)
         q1, q2, q3, q4 = max(z1, 0.0), max(z2, 0.0), max(z3, 0.0), max(z4, 0.0)
         a, c, b, z0 = pr.w_pair, pr.w_cross, pr.beta, pr.z0
         k, kp = dt / pr.tau, dt / pr.tau_prime
-        self.z = [z1 + k * (-z1 - a * q2 - c * q3 - b * p1 + z0 + v[0]),
-                  z2 + k * (-z2 - a * q1 - c * q4 - b * p2 + z0 + v[1]),
-                  z3 + k * (-z3 - a * q4 - c * q1 - b * p3 + z0 + v[2]),
-                  z4 + k * (-z4 - a * q3 - c * q2 - b * p4 + z0 + v[3])]
-        self.p = [p1 + kp * (q1 - p1), p2 + kp * (q2 - p2), p3 + kp * (q3 - p3), p4 + kp * (q4 - p4)]
-        n1, n2, n3, n4 = (max(x, 0.0) for x in self.z)
+        z = [z1 + k * (-z1 - a * q2 - c * q3 - b * p1 + z0 + v[0]),
+             z2 + k * (-z2 - a * q1 - c * q4 - b * p2 + z0 + v[1]),
+             z3 + k * (-z3 - a * q4 - c * q1 - b * p3 + z0 + v[2]),
+             z4 + k * (-z4 - a * q3 - c * q2 - b * p4 + z0 + v[3])]
+        self.s[:] = [*z, p1 + kp * (q1 - p1), p2 + kp * (q2 - p2), p3 + kp * (q3 - p3), p4 + kp * (q4 - p4)]
+        n1, n2, n3, n4 = (max(x, 0.0) for x in z)
         return n2 - n1, n4 - n3
 
 

@@ -51,8 +51,12 @@ class FastActorCritic:
         return out
 
     def step(self, b: FloatArray, a: FloatArray, r: float, b_next: FloatArray, done: bool,
-             explore: bool = True) -> float:
+             explore: bool = True, actor_features: FloatArray | None = None) -> float:
         """One Euler step of eq. 3.11–3.15; ``done`` treats x(t+Δt) as terminal (V = 0).
+
+        ``actor_features``: when the mean was applied at a finer rate than the learning step (the walker's policy
+        rate "control"), the features the applied actions depended on (averaged over the step); ``a`` is then the
+        deviation a − μ (the held exploration noise σn) and the actor's ∂ln π/∂w terms use these features.
 
         ``explore=False`` (the action was not drawn from π, e.g. while the robot lies fallen) lets the actor traces
         decay and the parameters follow δ·e as usual, but adds no ∂ln π/∂w term for this step.
@@ -68,9 +72,10 @@ class FastActorCritic:
         self.es *= self.dsig
         if explore:
             s = self.sigma()
-            diff = a - b @ self.W
+            fa = b if actor_features is None else actor_features
+            diff = a - b @ self.W if actor_features is None else a
             s2 = s * s
-            dger(dt, diff / s2, b, a=self.E.T, overwrite_a=1)
+            dger(dt, diff / s2, fa, a=self.E.T, overwrite_a=1)
             self.es += dt * (diff * diff / s2 - 1.0) * (1.0 - s)
         daxpy(self.E.ravel(), self.W.ravel(), a=self.beta_mu * delta * dt)
         self.ws += (self.beta_sigma * delta * dt) * self.es

@@ -20,6 +20,9 @@ import math
 from dataclasses import dataclass
 from enum import IntEnum
 
+import numpy as np
+from numpy.typing import NDArray
+
 DEG = math.pi / 180.0
 
 
@@ -47,11 +50,53 @@ class KneeParams:
 
 
 class KneeStateMachine:
-    """Both knees' phases, filtered targets and the foot-switch edge detection."""
+    """Both knees' phases, filtered targets and the foot-switch edge detection.
+
+    The state lives in four small arrays (``phase_array``, ``filter_array``, ``contact_array``, ``touchdown_array``)
+    that the compiled control step (:func:`synergy_cpg_biped.compiled.knee_update`) updates in place; the list
+    properties below read and write them. :meth:`update` is the reference implementation.
+    """
 
     def __init__(self, params: KneeParams | None = None) -> None:
         self.params = params or KneeParams()
+        self.phase_array = np.zeros(2, dtype=np.int64)
+        self.filter_array = np.zeros(2)
+        self.contact_array = np.zeros(2, dtype=np.int64)
+        self.touchdown_array = np.zeros(2, dtype=np.int64)
         self.reset()
+
+    def coefficients(self) -> NDArray[np.float64]:
+        """[θ_1, θ_2, θ_3, θ_4, b, filter τ] for the compiled step."""
+        p = self.params
+        return np.array([p.theta1, p.theta2, p.theta3, p.theta4, p.b, p.filter_tau])
+
+    @property
+    def phases(self) -> list[Phase]:
+        return [Phase(int(x)) for x in self.phase_array]
+
+    @phases.setter
+    def phases(self, value: list[Phase]) -> None:
+        self.phase_array[:] = [int(x) for x in value]
+
+    @property
+    def filtered(self) -> list[float]:
+        return [float(x) for x in self.filter_array]
+
+    @filtered.setter
+    def filtered(self, value: list[float]) -> None:
+        self.filter_array[:] = value
+
+    @property
+    def contacts(self) -> list[bool]:
+        return [bool(x) for x in self.contact_array]
+
+    @contacts.setter
+    def contacts(self, value: list[bool]) -> None:
+        self.contact_array[:] = [int(bool(x)) for x in value]
+
+    @property
+    def touchdowns(self) -> list[int]:
+        return [int(x) for x in self.touchdown_array]
 
     def reset(self, phases: tuple[Phase, Phase] = (Phase.SWING, Phase.PUSH),
               filtered: tuple[float, float] | None = None, contacts: tuple[bool, bool] = (False, True)) -> None:
@@ -59,7 +104,7 @@ class KneeStateMachine:
         p = self.params
         self.filtered = list(filtered) if filtered is not None else [p.target(phases[0]), p.target(phases[1])]
         self.contacts = list(contacts)
-        self.touchdowns = [0, 0]
+        self.touchdown_array[:] = 0
 
     def update(self, hip_l: float, hip_r: float, contact_l: bool, contact_r: bool, dt: float) -> tuple[float, float]:
         """Apply the transitions for the current hip angles and foot switches; returns the filtered knee targets."""
@@ -67,30 +112,32 @@ class KneeStateMachine:
         ph = self.phases
         hips = (hip_l, hip_r)
         new = (contact_l, contact_r)
-        down = (new[0] and not self.contacts[0], new[1] and not self.contacts[1])
+        old = self.contacts
+        down = (new[0] and not old[0], new[1] and not old[1])
         self.contacts = [contact_l, contact_r]
         for s in (0, 1):
             o = 1 - s
             delta = hips[s] - hips[o]
             if ph[s] == Phase.LIFT:
                 if down[s]:
-                    self._touchdown(s)
+                    ph[s] = self._touchdown(s)
                 elif delta > -p.b:
                     ph[s] = Phase.SWING
             elif ph[s] == Phase.SWING:
                 if down[s]:
-                    self._touchdown(s)
+                    ph[s] = self._touchdown(s)
             elif ph[s] == Phase.STANCE:
                 if delta < p.b:
                     ph[s] = Phase.PUSH
             elif down[o] and delta < 0.0:
                 ph[s] = Phase.LIFT
+        self.phases = ph
         k = dt / (p.filter_tau + dt)
-        f = self.filtered
+        f = self.filter_array
         f[0] += k * (p.target(ph[0]) - f[0])
         f[1] += k * (p.target(ph[1]) - f[1])
-        return f[0], f[1]
+        return float(f[0]), float(f[1])
 
-    def _touchdown(self, s: int) -> None:
-        self.phases[s] = Phase.STANCE
-        self.touchdowns[s] += 1
+    def _touchdown(self, s: int) -> Phase:
+        self.touchdown_array[s] += 1
+        return Phase.STANCE

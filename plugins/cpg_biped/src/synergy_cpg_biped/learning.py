@@ -23,7 +23,6 @@ trials end without a fall (ch. 3.5.3). ``trials_to_success`` counts trials up to
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
@@ -31,20 +30,14 @@ import numpy as np
 from numpy.typing import NDArray
 from threadpoolctl import threadpool_limits
 
-from pipeline.learning import ContinuousActorCritic, ContinuousTDCritic, GaussianPolicy, NGnet
+from pipeline.learning import ContinuousActorCritic, ContinuousTDCritic, GaussianPolicy
 from synergy_cpg_biped.fast import FastActorCritic
+from synergy_cpg_biped.features import COUNTS, HIGHS, LOWS, hip_ngnet
 from synergy_cpg_biped.walker import Walker
 
 FloatArray = NDArray[np.float64]
-LOWS = (-math.pi / 3, -3.0 * math.pi, -math.pi / 3, -3.0 * math.pi)
-HIGHS = (math.pi / 3, 3.0 * math.pi, math.pi / 3, 3.0 * math.pi)
-COUNTS = (12, 8, 12, 8)
+__all__ = ["COUNTS", "HIGHS", "LOWS", "SUCCESS_RUN", "CPGLearner", "LearningParams", "LearningResult", "hip_ngnet"]
 SUCCESS_RUN = 10
-
-
-def hip_ngnet() -> NGnet:
-    """The NGnet of ch. 3.5.1 over x = (θ^l + θ_p, θ̇^l + θ̇_p, θ^r + θ_p, θ̇^r + θ̇_p)."""
-    return NGnet(LOWS, HIGHS, COUNTS)
 
 
 @dataclass(frozen=True)
@@ -86,6 +79,8 @@ class CPGLearner:
                  seed: int = 0, fast: bool = True) -> None:
         if algorithm not in ("actor_critic", "value_function"):
             raise ValueError(f"algorithm must be 'actor_critic' or 'value_function', got {algorithm!r}")
+        if not fast and walker.params.policy_rate != "learn":
+            raise ValueError("policy_rate 'control' is implemented on FastActorCritic only (fast=True)")
         if algorithm == "value_function" and not fast:
             raise ValueError("the value-function baseline is implemented on FastActorCritic only (fast=True)")
         self.walker, self.algorithm = walker, algorithm
@@ -98,6 +93,8 @@ class CPGLearner:
             self.ac = FastActorCritic(k, 4, dt, lp.tau, lp.alpha, lp.kappa_c, lp.beta_mu, lp.beta_sigma,
                                       lp.kappa_mu, lp.kappa_sigma)
             self.ac.ws[:] = lp.ws_init
+            if walker.params.policy_rate == "control":
+                walker.set_mean(self.ac.W, accumulate=True)
         else:  # the library classes (slower); the same steps except that they keep exploring while fallen
             self.critic = ContinuousTDCritic(k, alpha=lp.alpha, tau=lp.tau, kappa=lp.kappa_c, dt=dt)
             self.policy = GaussianPolicy(k, n_actions=4)
@@ -122,6 +119,8 @@ class CPGLearner:
         x0 = float(w.data.qpos[0])
         phi = net(x)
         total, done, n = 0.0, False, 0
+        if self.walker.params.policy_rate == "control":
+            return self._trial_control(phi, x0)
         if self.algorithm == "actor_critic":
             ac: FastActorCritic | ContinuousActorCritic = self.ac if self.fast else self.actor
             ac.reset()
@@ -150,6 +149,32 @@ class CPGLearner:
                 if explore:
                     fac.rank1_mean_update(eta * delta, noise, phi)
                 phi, total, n = phi_next, total + r * w.dt, n + 1
+        return total, w.fell, float(w.data.qpos[0]) - x0, n
+
+    def _trial_control(self, phi: FloatArray, x0: float) -> tuple[float, bool, float, int]:
+        """:meth:`trial` under the walker's policy rate "control": the walker adds μ(x(t)) every control step, the
+        learner draws the held noise σn and credits it to the step's averaged features."""
+        w, net, rng, fac = self.walker, self.net, self.rng, self.ac
+        fac.reset()
+        total, done, n = 0.0, False, 0
+        ac = self.algorithm == "actor_critic"
+        sigma = fac.sigma() if ac else np.full(4, self.params.vf_sigma)
+        eta = self.params.beta_mu * w.dt / self.params.vf_sigma
+        zero = np.zeros(4)
+        while not done:
+            explore = not w.fell
+            noise = rng.standard_normal(4)
+            if ac:
+                sigma = fac.sigma()
+            x, r, done = w.advance(sigma * noise if explore else zero)
+            phi_next = net(x)
+            if ac:
+                fac.step(phi, sigma * noise, r, phi_next, False, explore=explore, actor_features=w.features_mean)
+            else:
+                delta = fac.critic_step(phi, r, phi_next, False)
+                if explore:
+                    fac.rank1_mean_update(eta * delta, noise, w.features_mean)
+            phi, total, n = phi_next, total + r * w.dt, n + 1
         return total, w.fell, float(w.data.qpos[0]) - x0, n
 
     def run(self, trials: int, stop_at_success: bool = False) -> LearningResult:

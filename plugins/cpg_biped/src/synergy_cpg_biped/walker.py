@@ -1,8 +1,21 @@
 """One walking trial: CPG hips + knee state machine on the MuJoCo biped, reward and falls (ch. 3.4–3.5).
 
 Time scales: physics 1 ms (MJCF); the CPG, the state machine and the servo targets update every ``control_dt``
-(2 ms, MuJoCo runs the PD servos of eq. 3.17–3.18 inside ``mj_step`` with ``nstep``); the policy acts every
-``learn_dt`` (50 ms, zero-order hold). The learning step is not printed in the dissertation; 50 ms is our choice:
+(2 ms, MuJoCo runs the PD servos of eq. 3.17–3.18 inside ``mj_step`` with ``nstep``); learning steps every
+``learn_dt`` (50 ms). How the policy acts between learning steps is ``policy_rate``:
+
+- ``"learn"``: the action a = μ(x) + σn is drawn at the learning step and held (zero-order hold) for 50 ms;
+- ``"control"``: the mean μ(x(t)) is evaluated at every control step (2 ms) and only the exploration noise σn is
+  held for the learning step. The noise-free controller is then a time-invariant feedback law — the closed loop is
+  autonomous, so a learned gait can have a periodic orbit with a proper return map (ch. 3.5.4); under ``"learn"``
+  the 50 ms policy clock beats against the ≈0.5 s stride and no orbit is exactly periodic. The actor's
+  eligibility then uses the features averaged over the learning step (:attr:`Walker.features_mean`), the
+  sensitivity of the applied actions to W.
+
+The per-control-step work (policy mean, CPG, knee state machine) runs compiled (:mod:`synergy_cpg_biped.compiled`),
+one call per control step between the ``mj_step`` calls.
+
+The learning step is not printed in the dissertation; 50 ms is our choice:
 with 10 ms the exploration noise n(t) of eq. 3.6, held 10 ms and low-passed by the neurons (τ_CPG = 41 ms), barely
 moves the robot; in our debugging runs (which also differed in other settings: not a clean ablation) no 10 ms
 run made progress in 400–600 trials, while 50 ms runs did.
@@ -21,11 +34,14 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from synergy_cpg_biped.compiled import control_step
 from synergy_cpg_biped.cpg import CPG, CPGParams
+from synergy_cpg_biped.features import geometry, hip_ngnet
 from synergy_cpg_biped.knee import DEG, KneeParams, KneeStateMachine, Phase
 from synergy_cpg_biped.model import load_model
 
 FloatArray = NDArray[np.float64]
+_NO_WEIGHTS = np.zeros((1, 4))
 
 
 @dataclass(frozen=True)
@@ -38,6 +54,8 @@ class WalkerParams:
     fall_penalty_seconds: float = 0.5
     fall_height: float = 0.25
     fall_pitch: float = math.pi / 3
+    policy_rate: str = "learn"
+    """"learn" (zero-order hold of the action) or "control" (mean at every control step); see the module doc."""
     v0_range: tuple[float, float] = (0.05, 0.20)
     """[m/s] initial forward speed, uniform (ch. 3.5.3)."""
     init_posture: tuple[float, float, float, float, float] = (5.5 * DEG, -5.5 * DEG, 0.0, 20.5 * DEG, 0.0)
@@ -51,6 +69,8 @@ class Walker:
 
     def __init__(self, params: WalkerParams | None = None, model: mujoco.MjModel | None = None) -> None:
         self.params = p = params or WalkerParams()
+        if p.policy_rate not in ("learn", "control"):
+            raise ValueError(f"policy_rate must be 'learn' or 'control', got {p.policy_rate!r}")
         self.model = model if model is not None else load_model()
         self.data = mujoco.MjData(self.model)
         self.nstep = max(1, round(p.control_dt / self.model.opt.timestep))
@@ -67,6 +87,32 @@ class Walker:
         self._penalty_left = 0
         self.touchdown_log: list[tuple[float, int, float]] = []
         """(time, leg 0=left 1=right, step length x_touching − x_other) at each foot-switch rising edge."""
+        net = hip_ngnet()
+        self.n_features = net.n_features
+        self._geom = geometry(net)
+        self._factors = np.zeros(self._geom[0].size)
+        self._mu = np.zeros(4)
+        self._offset = np.zeros(4)
+        self._bsum = np.zeros(net.n_features)
+        self.mean_weights: FloatArray | None = None
+        """W (K, 4) of the policy mean, read at every control step under policy_rate "control" (set_mean)."""
+        self.accumulate_features = False
+        self.features_mean: FloatArray = np.zeros(net.n_features)
+        """b(x(t)) averaged over the last learning step's control steps (policy_rate "control", when accumulating)."""
+        self._cpg_p = self.cpg.coefficients()
+        self._knee_p = self.knees.coefficients()
+
+    def set_mean(self, weights: FloatArray | None, accumulate: bool = False) -> None:
+        """The policy mean W (K, 4) that policy_rate "control" evaluates every control step (kept by reference:
+        in-place updates of W between learning steps take effect); ``accumulate`` fills :attr:`features_mean`."""
+        if weights is not None:
+            if self.params.policy_rate != "control":
+                raise ValueError("set_mean needs policy_rate='control' (under 'learn' pass the action to advance)")
+            if weights.shape != (self.n_features, 4) or weights.dtype != np.float64:
+                raise ValueError(f"weights: expected float64 ({self.n_features}, 4), got {weights.dtype} "
+                                 f"{weights.shape}")
+        self.mean_weights = weights
+        self.accumulate_features = accumulate
 
     def reset(self, rng: np.random.Generator | None = None, v0: float | None = None) -> FloatArray:
         """Initial posture and forward speed of ch. 3.5.3; returns x."""
@@ -102,25 +148,28 @@ class Walker:
         return float(self.data.time)
 
     def advance(self, action: ArrayLike) -> tuple[FloatArray, float, bool]:
-        """Hold the policy output a (4,) for one learning step; returns (x', r, done)."""
+        """One learning step with the action a (4,) held: under policy_rate "learn" a is the whole action, under
+        "control" the offset (the exploration noise) added to the mean μ(x(t)) of :meth:`set_mean` at every control
+        step (the whole action when no mean is set). Returns (x', r, done)."""
         p = self.params
         self.steps += 1
         if self._penalty_left > 0:  # fallen: the −1 punishment runs for fall_penalty_seconds, then the trial ends
             self._penalty_left -= 1
             mujoco.mj_step(self.model, self.data, nstep=self.nstep * self.n_ctrl)
             return self.observe(), p.fall_penalty, self._penalty_left == 0
-        vmax = p.cpg.v_max
-        v = [vmax * (2.0 / math.pi) * math.atan(0.5 * math.pi * float(a)) for a in np.asarray(action).ravel()]
         m, d = self.model, self.data
-        qpos, ctrl, sens, step = d.qpos, d.ctrl, d.sensordata, mujoco.mj_step
-        cpg_step, knee_update, dtc, nstep = self.cpg.step, self.knees.update, self.dt_ctrl, self.nstep
+        qpos = d.qpos
         x_start = float(qpos[0])
-        old = list(self.knees.touchdowns)
+        old = self.knees.touchdowns
+        self._offset[:] = np.asarray(action, dtype=np.float64).ravel()
+        accumulate = self.accumulate_features and self.mean_weights is not None
+        if accumulate:
+            self._bsum[:] = 0.0
         for _ in range(self.n_ctrl):
-            th_l, th_r = cpg_step(v, dtc)
-            kn_l, kn_r = knee_update(qpos[3], qpos[5], sens[0] > 0.0, sens[1] > 0.0, dtc)
-            ctrl[0], ctrl[1], ctrl[2], ctrl[3] = th_l, kn_l, th_r, kn_r
-            step(m, d, nstep=nstep)
+            self.control_step(accumulate)
+            mujoco.mj_step(m, d, nstep=self.nstep)
+        if accumulate:
+            np.multiply(self._bsum, 1.0 / self.n_ctrl, out=self.features_mean)
         if self.knees.touchdowns != old:
             self._log_touchdowns(old)
         speed = (float(qpos[0]) - x_start) / self.dt
@@ -129,6 +178,18 @@ class Walker:
             self._penalty_left = self.penalty_steps - 1
             return self.observe(), p.fall_penalty, self._penalty_left <= 0
         return self.observe(), p.k_v * max(0.0, speed), self.steps >= self.max_steps
+
+    def control_step(self, accumulate: bool = False) -> None:
+        """Sensors → servo targets for one control step (the compiled step; see the module docstring)."""
+        d, kn = self.data, self.knees
+        centers, inv_sigma, starts, counts = self._geom
+        W = self.mean_weights
+        use_mean = W is not None
+        control_step(d.qpos, d.qvel, d.sensordata, d.ctrl, self._offset, use_mean,
+                     W if W is not None else _NO_WEIGHTS, self._factors, centers, inv_sigma, starts, counts,
+                     self._bsum, accumulate, self._mu, self.params.cpg.v_max, self.cpg.s, self._cpg_p,
+                     kn.phase_array, kn.filter_array, kn.contact_array, kn.touchdown_array, self._knee_p,
+                     self.dt_ctrl)
 
     _hip0 = 0.4
     """Hip height at qpos z = 0 (the body's MJCF position)."""

@@ -1,0 +1,27 @@
+"""The NGnet over the hip states (ch. 3.5.1) and its geometry for the compiled control step."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from pipeline.learning import NGnet
+
+LOWS = (-math.pi / 3, -3.0 * math.pi, -math.pi / 3, -3.0 * math.pi)
+HIGHS = (math.pi / 3, 3.0 * math.pi, math.pi / 3, 3.0 * math.pi)
+COUNTS = (12, 8, 12, 8)
+
+
+def hip_ngnet() -> NGnet:
+    """The NGnet of ch. 3.5.1 over x = (θ^l + θ_p, θ̇^l + θ̇_p, θ^r + θ_p, θ̇^r + θ̇_p): 12×8×12×8 = 9216 bases."""
+    return NGnet(LOWS, HIGHS, COUNTS)
+
+
+def geometry(net: NGnet) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
+    """(flat centres (Σn_d,), 1/σ_d (D,), start of each dimension in the flat centres (D,), counts (D,))."""
+    centers = np.concatenate(net.grid).astype(np.float64)
+    counts = np.asarray(net.counts, dtype=np.int64)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    return centers, 1.0 / np.asarray(net.sigmas, dtype=np.float64), starts, counts
