@@ -20,33 +20,91 @@ import mujoco
 import numpy as np
 from synergy_cpg_biped.cpg import CPGParams
 from synergy_cpg_biped.learning import CPGLearner, LearningParams
-from synergy_cpg_biped.walker import Walker, WalkerParams
+from synergy_cpg_biped.walker import ReferenceWalker, Walker, WalkerParams
+
+
+class _Recording(Walker):
+    """A walker that logs the servo targets of every control step, one list per trial."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.log: list[list[np.ndarray]] = []
+
+    def reset(self, rng: np.random.Generator | None = None, v0: float | None = None) -> np.ndarray:
+        self.log.append([])
+        return super().reset(rng, v0)
+
+    def control_step(self) -> None:
+        super().control_step()
+        self.log[-1].append(self.data.ctrl.copy())
+
+
+def _random_trials(w: Walker, trials: int) -> tuple[float, int]:
+    """``trials`` trials of random held actions (seed 0) after one untimed warm-up trial (compilation, caches);
+    returns (seconds, learning steps)."""
+    elapsed, steps = 0.0, 0
+    for warm in (True, False):
+        rng = np.random.default_rng(0)
+        steps, t0 = 0, time.perf_counter()
+        for _ in range(1 if warm else trials):
+            w.reset(rng)
+            done = False
+            while not done:
+                _, _, done = w.advance(0.5 * rng.standard_normal(4))
+                steps += 1
+        elapsed = time.perf_counter() - t0
+        if warm and isinstance(w, _Recording):
+            w.log.clear()
+    return elapsed, steps
 
 
 def speed_rows(trials: int = 20) -> list[dict[str, Any]]:
+    """Per-learning-step cost of the controlled robot against bare ``mj_step`` on the same trajectories.
+
+    The baseline replays the servo targets the compiled controller produced, control step by control step, with
+    nothing but ``mj_step`` calls (the same trajectories, contacts included). The reference Python controller runs
+    the same trials (bit-identical; the learning-step count is checked).
+    """
     w = Walker()
-    m, d = w.model, mujoco.MjData(w.model)
-    n = 20000
-    t0 = time.perf_counter()
-    mujoco.mj_step(m, d, nstep=n)
-    bare = (time.perf_counter() - t0) / n
-    rows: list[dict[str, Any]] = [{"benchmark": "cpg_biped", "figure": "bare mj_step", "us_per_physics_step":
-                                   bare * 1e6, "real_time_factor": m.opt.timestep / bare}]
+    ctrl_s, steps = _random_trials(w, trials)
+    rec = _Recording()
+    _random_trials(rec, trials)
     rng = np.random.default_rng(0)
-    steps, t0 = 0, time.perf_counter()
-    for _ in range(trials):
-        w.reset(rng)
-        done = False
-        while not done:
-            _, _, done = w.advance(0.5 * rng.standard_normal(4))
-            steps += 1
-    ctrl = (time.perf_counter() - t0) / steps
+    replay = Walker()
+    m, d = replay.model, replay.data
+    n_calls, t0 = 0, time.perf_counter()
+    for targets in list(rec.log):
+        replay.reset(rng)
+        for c in targets:
+            d.ctrl[:] = c
+            mujoco.mj_step(m, d, nstep=replay.nstep)
+        n_calls += len(targets)
+    bare = (time.perf_counter() - t0) / (n_calls * replay.nstep)
     phys_per_learn = w.n_ctrl * w.nstep
-    rows.append({"benchmark": "cpg_biped", "figure": "controller + physics (no learning)", "us_per_learn_step":
-                 ctrl * 1e6, "us_per_physics_step": ctrl / phys_per_learn * 1e6,
+    ctrl = ctrl_s / steps
+    rows: list[dict[str, Any]] = [{"benchmark": "cpg_biped", "figure": "bare mj_step (replayed servo targets, same "
+                                   "trajectories)", "us_per_physics_step": bare * 1e6,
+                                   "real_time_factor": m.opt.timestep / bare}]
+    rows.append({"benchmark": "cpg_biped", "figure": "controller + physics (no learning), compiled controller",
+                 "us_per_learn_step": ctrl * 1e6, "us_per_physics_step": ctrl / phys_per_learn * 1e6,
                  "real_time_factor": w.dt / ctrl, "slowdown_vs_bare": ctrl / phys_per_learn / bare})
+    ref_s, ref_steps = _random_trials(ReferenceWalker(), trials)
+    if ref_steps != steps:
+        raise RuntimeError(f"the reference controller's trials differ: {ref_steps} learning steps, not {steps}")
+    ref = ref_s / steps
+    rows.append({"benchmark": "cpg_biped", "figure": "controller + physics (no learning), reference Python controller",
+                 "us_per_learn_step": ref * 1e6, "real_time_factor": w.dt / ref,
+                 "slowdown_vs_bare": ref / phys_per_learn / bare, "compiled_speedup": ref / ctrl})
+    wc = Walker(WalkerParams(policy_rate="control"))
+    wc.set_mean(0.1 * np.random.default_rng(1).standard_normal((wc.n_features, 4)))
+    cc_s, cc_steps = _random_trials(wc, trials)
+    cc = cc_s / cc_steps
+    rows.append({"benchmark": "cpg_biped", "figure": "controller + physics, policy rate 'control' (NGnet mean "
+                 "every 2 ms)", "us_per_learn_step": cc * 1e6, "real_time_factor": wc.dt / cc,
+                 "slowdown_vs_bare": cc / phys_per_learn / bare})
     for alg in ("actor_critic", "value_function"):
         learner = CPGLearner(Walker(), alg, seed=0)
+        learner.run(1)  # warm-up
         t0 = time.perf_counter()
         res = learner.run(trials)
         el = time.perf_counter() - t0

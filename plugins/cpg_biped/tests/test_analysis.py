@@ -82,3 +82,42 @@ def test_perturbation_decay_of_a_falling_controller_says_so() -> None:
 
     with pytest.raises(RuntimeError, match="the gait fell before stride"):
         perturbation_decay(Walker(), lambda x: np.zeros(4), samples=2)
+
+
+def test_lyapunov_exponents_of_known_maps() -> None:
+    from synergy_cpg_biped.analysis import lyapunov_exponents
+
+    A = np.array([[0.9, 5.0], [0.0, 0.5]])  # non-normal: the exponents are log |eigenvalues|, not its singular values
+    lin = lyapunov_exponents(lambda x, commit: A @ x, np.array([1.0, 1.0]), 2000, eps=1e-6)
+    np.testing.assert_allclose(lin, np.log([0.9, 0.5]), atol=0.005)
+    assert np.log(np.linalg.svd(A, compute_uv=False)[0]) > 1.0  # far from the answer
+
+    def henon(x: np.ndarray, commit: bool) -> np.ndarray:
+        return np.array([1.0 - 1.4 * x[0] ** 2 + x[1], 0.3 * x[0]])
+
+    x = np.array([0.1, 0.1])
+    for _ in range(100):
+        x = henon(x, True)
+    exps = lyapunov_exponents(henon, x, 20000, eps=1e-7)
+    assert exps[0] == pytest.approx(0.4192, abs=0.005)  # the Hénon attractor's largest exponent (a = 1.4, b = 0.3)
+    assert exps.sum() == pytest.approx(math.log(0.3), abs=1e-6)  # |det J| = b everywhere
+
+
+def test_lyapunov_spectrum_of_a_falling_controller_says_so() -> None:
+    from synergy_cpg_biped.analysis import lyapunov_spectrum
+
+    with pytest.raises(RuntimeError, match="the gait fell before stride"):
+        lyapunov_spectrum(Walker(), lambda x: np.zeros(4), learning_steps=2)
+
+
+def test_return_map_section_states_lie_on_the_section() -> None:
+    """The interpolated crossing puts θ_hip^r exactly on the section; under policy rate "learn" the map says it
+    is not autonomous (it carries the held action and the hold clock)."""
+    from synergy_cpg_biped.analysis import SECTION_ANGLE
+
+    w = Walker()
+    w.reset(v0=0.15)
+    st = Stepper(w, lambda x: np.zeros(4))
+    x = st.to_section()
+    assert x is not None and x.shape == (28,) and x[4] == pytest.approx(SECTION_ANGLE, abs=1e-12)
+    assert not st.autonomous

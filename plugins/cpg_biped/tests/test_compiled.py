@@ -9,7 +9,7 @@ from synergy_cpg_biped.compiled import TRUNCATION, cpg_step, knee_update, ngnet_
 from synergy_cpg_biped.cpg import CPG
 from synergy_cpg_biped.features import geometry, hip_ngnet
 from synergy_cpg_biped.knee import DEG, KneeStateMachine, Phase
-from synergy_cpg_biped.walker import Walker, WalkerParams
+from synergy_cpg_biped.walker import ReferenceWalker, Walker, WalkerParams
 
 
 def test_compiled_cpg_step_is_the_reference_bit_for_bit() -> None:
@@ -92,3 +92,22 @@ def test_set_mean_checks_its_input() -> None:
         Walker(WalkerParams(policy_rate="control")).set_mean(np.zeros((10, 4)))
     with pytest.raises(ValueError, match="policy_rate must be"):
         Walker(WalkerParams(policy_rate="often"))
+
+
+def test_walker_is_the_reference_walker_bit_for_bit() -> None:
+    """Whole trials through advance, falls included: the compiled step changes no number."""
+    a, b = Walker(), ReferenceWalker()
+    ra, rb = np.random.default_rng(4), np.random.default_rng(4)
+    for _ in range(3):
+        a.reset(ra)
+        b.reset(rb)
+        done = False
+        while not done:
+            act = 0.6 * ra.standard_normal(4)
+            rb.standard_normal(4)
+            xa, r1, done = a.advance(act)
+            xb, r2, done_b = b.advance(act)
+            assert r1 == r2 and done == done_b
+            np.testing.assert_array_equal(xa, xb)
+        np.testing.assert_array_equal(a.data.qpos, b.data.qpos)
+        assert a.touchdown_log == b.touchdown_log and a.fell == b.fell

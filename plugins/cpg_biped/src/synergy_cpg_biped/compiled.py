@@ -151,13 +151,17 @@ def knee_update(phases: NDArray[np.int64], filt: FloatArray, contacts: NDArray[n
 
 @njit(cache=True)
 def control_step(qpos: FloatArray, qvel: FloatArray, sens: FloatArray, ctrl: FloatArray, offset: FloatArray,
-                 use_mean: bool, W: FloatArray, f: FloatArray, centers: FloatArray, inv_sigma: FloatArray,
-                 starts: NDArray[np.int64], counts: NDArray[np.int64], bsum: FloatArray, accumulate: bool,
-                 mu: FloatArray, v_max: float, cpg: FloatArray, cpg_p: FloatArray, phases: NDArray[np.int64],
-                 filt: FloatArray, contacts: NDArray[np.int64], touchdowns: NDArray[np.int64], knee_p: FloatArray,
+                 flags: NDArray[np.int64], W: FloatArray, f: FloatArray, centers: FloatArray, inv_sigma: FloatArray,
+                 starts: NDArray[np.int64], counts: NDArray[np.int64], bsum: FloatArray, mu: FloatArray,
+                 v_max: float, cpg: FloatArray, cpg_p: FloatArray, phases: NDArray[np.int64], filt: FloatArray,
+                 contacts: NDArray[np.int64], touchdowns: NDArray[np.int64], knee_p: FloatArray,
                  dt: float) -> None:  # pragma: no cover - compiled
     """Sensors → servo targets for one control step (module docstring), writing ``ctrl`` [hip_l, knee_l, hip_r,
-    knee_r]. The MuJoCo state layout is the biped's: qpos = [x, z, pitch, hip_l, knee_l, hip_r, knee_r]."""
+    knee_r]. The MuJoCo state layout is the biped's: qpos = [x, z, pitch, hip_l, knee_l, hip_r, knee_r].
+    ``flags`` = [use the mean, accumulate the features] (an array, so the caller can pass one fixed argument tuple:
+    the call then costs ≈2 µs)."""
+    use_mean = flags[0] != 0
+    accumulate = flags[1] != 0
     a0, a1, a2, a3 = offset[0], offset[1], offset[2], offset[3]
     if use_mean:
         x = np.empty(4)

@@ -92,8 +92,11 @@ class CPG:
         self.reset()
 
     def reset(self) -> None:
-        self.s: FloatArray = np.array(list(self.params.z_init) + list(self.params.p_init), dtype=np.float64)
-        """[z_1..z_4, p_1..p_4], updated in place (the compiled control step works on this array too)."""
+        init = [*self.params.z_init, *self.params.p_init]
+        if not hasattr(self, "s"):
+            self.s: FloatArray = np.zeros(8)
+            """[z_1..z_4, p_1..p_4], updated in place (the compiled control step holds on to this array)."""
+        self.s[:] = init
 
     def state(self) -> FloatArray:
         """[z_1..z_4, p_1..p_4] (a copy)."""

@@ -101,6 +101,21 @@ class Walker:
         """b(x(t)) averaged over the last learning step's control steps (policy_rate "control", when accumulating)."""
         self._cpg_p = self.cpg.coefficients()
         self._knee_p = self.knees.coefficients()
+        self._flags = np.zeros(2, dtype=np.int64)
+        self._args: tuple[object, ...] = ()
+        self._bind()
+
+    def _bind(self) -> None:
+        """The compiled step's argument tuple: views of MjData's arrays and the controller state, built once (MjData
+        attribute access makes a new view each time, ≈1 µs apiece, which per control step cost more than the step)."""
+        d, kn = self.data, self.knees
+        centers, inv_sigma, starts, counts = self._geom
+        W = self.mean_weights if self.mean_weights is not None else _NO_WEIGHTS
+        self._flags[:] = [self.mean_weights is not None, self.accumulate_features and self.mean_weights is not None]
+        self._args = (d.qpos, d.qvel, d.sensordata, d.ctrl, self._offset, self._flags, W, self._factors, centers,
+                      inv_sigma, starts, counts, self._bsum, self._mu, self.params.cpg.v_max, self.cpg.s,
+                      self._cpg_p, kn.phase_array, kn.filter_array, kn.contact_array, kn.touchdown_array,
+                      self._knee_p, self.dt_ctrl)
 
     def set_mean(self, weights: FloatArray | None, accumulate: bool = False) -> None:
         """The policy mean W (K, 4) that policy_rate "control" evaluates every control step (kept by reference:
@@ -113,6 +128,7 @@ class Walker:
                                  f"{weights.shape}")
         self.mean_weights = weights
         self.accumulate_features = accumulate
+        self._bind()
 
     def reset(self, rng: np.random.Generator | None = None, v0: float | None = None) -> FloatArray:
         """Initial posture and forward speed of ch. 3.5.3; returns x."""
@@ -165,9 +181,10 @@ class Walker:
         accumulate = self.accumulate_features and self.mean_weights is not None
         if accumulate:
             self._bsum[:] = 0.0
+        step, ctrl_step, nstep = mujoco.mj_step, self.control_step, self.nstep
         for _ in range(self.n_ctrl):
-            self.control_step(accumulate)
-            mujoco.mj_step(m, d, nstep=self.nstep)
+            ctrl_step()
+            step(m, d, nstep=nstep)
         if accumulate:
             np.multiply(self._bsum, 1.0 / self.n_ctrl, out=self.features_mean)
         if self.knees.touchdowns != old:
@@ -179,17 +196,9 @@ class Walker:
             return self.observe(), p.fall_penalty, self._penalty_left <= 0
         return self.observe(), p.k_v * max(0.0, speed), self.steps >= self.max_steps
 
-    def control_step(self, accumulate: bool = False) -> None:
+    def control_step(self) -> None:
         """Sensors → servo targets for one control step (the compiled step; see the module docstring)."""
-        d, kn = self.data, self.knees
-        centers, inv_sigma, starts, counts = self._geom
-        W = self.mean_weights
-        use_mean = W is not None
-        control_step(d.qpos, d.qvel, d.sensordata, d.ctrl, self._offset, use_mean,
-                     W if W is not None else _NO_WEIGHTS, self._factors, centers, inv_sigma, starts, counts,
-                     self._bsum, accumulate, self._mu, self.params.cpg.v_max, self.cpg.s, self._cpg_p,
-                     kn.phase_array, kn.filter_array, kn.contact_array, kn.touchdown_array, self._knee_p,
-                     self.dt_ctrl)
+        control_step(*self._args)
 
     _hip0 = 0.4
     """Hip height at qpos z = 0 (the body's MJCF position)."""
@@ -200,6 +209,26 @@ class Walker:
         for leg in (0, 1):
             if self.knees.touchdowns[leg] != old[leg]:
                 self.touchdown_log.append((self.time, leg, float(xs[leg] - xs[1 - leg])))
+
+
+class ReferenceWalker(Walker):
+    """The walker with the per-control-step controller in plain Python (:class:`CPG`, :class:`KneeStateMachine`:
+    the reference implementations) instead of the compiled step; without a policy mean only. For tests (the same
+    closed loop bit for bit) and the speed benchmark."""
+
+    def set_mean(self, weights: FloatArray | None, accumulate: bool = False) -> None:
+        if weights is not None:
+            raise ValueError("ReferenceWalker has no policy mean; use Walker")
+        super().set_mean(None)
+
+    def control_step(self) -> None:
+        qpos, sens, ctrl = self._args[0], self._args[2], self._args[3]  # MjData views, made once (as Walker)
+        vmax = self.params.cpg.v_max
+        v = [vmax * (2.0 / math.pi) * math.atan(0.5 * math.pi * float(a)) for a in self._offset]
+        th_l, th_r = self.cpg.step(v, self.dt_ctrl)
+        kn_l, kn_r = self.knees.update(qpos[3], qpos[5], sens[0] > 0.0, sens[1] > 0.0,  # type: ignore[index]
+                                       self.dt_ctrl)
+        ctrl[0], ctrl[1], ctrl[2], ctrl[3] = th_l, kn_l, th_r, kn_r  # type: ignore[index]
 
 
 def rollout(walker: Walker, policy: object | None = None, v0: float = 0.1,
