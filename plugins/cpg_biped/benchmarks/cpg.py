@@ -7,6 +7,7 @@ reproduction (stops at the time budget and reports how far it got). Run with OPE
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -118,7 +119,7 @@ def speed_rows(trials: int = 20) -> list[dict[str, Any]]:
 def reproduction(seeds: int, trials: int, budget: float, algorithm: str = "actor_critic", first_seed: int = 0,
                  out: str | None = None, beta_mu: float | None = None, tau_factor: float = 1.0,
                  z0_factor: float = 1.0, learn_dt: float | None = None,
-                 policy_rate: str = "learn") -> dict[str, Any]:
+                 policy_rate: str = "learn", v_max: float | None = None) -> dict[str, Any]:
     """N seeds × up to ``trials`` trials, stopping each at success; halts at ``budget`` seconds overall.
 
     With ``out`` (a folder), each seed's per-trial returns, falls and the final policy mean are saved as
@@ -128,6 +129,8 @@ def reproduction(seeds: int, trials: int, budget: float, algorithm: str = "actor
     ``"control"``: the mean evaluated every control step, the noise held).
     """
     cpg = CPGParams().scaled(factor_tau=tau_factor, factor_z0=z0_factor)
+    if v_max is not None:
+        cpg = dataclasses.replace(cpg, v_max=v_max)
     wparams = WalkerParams(cpg=cpg, policy_rate=policy_rate, learn_dt=WalkerParams().learn_dt if learn_dt is None
                            else learn_dt)
     params = LearningParams() if beta_mu is None else LearningParams(beta_mu=beta_mu)
@@ -170,7 +173,7 @@ def reproduction(seeds: int, trials: int, budget: float, algorithm: str = "actor
     walls = [r["wall_s"] for r in results]
     return {"benchmark": "cpg_biped_reproduction", "algorithm": algorithm, "beta_mu": params.beta_mu,
             "tau_factor": tau_factor, "z0_factor": z0_factor, "learn_dt": wparams.learn_dt,
-            "policy_rate": policy_rate,
+            "policy_rate": policy_rate, "v_max": cpg.v_max,
             "seeds_run": len(results),
             "max_trials": trials, "share_succeeding": len(ok) / max(len(results), 1),
             "median_trials_to_success": float(np.median(ok)) if ok else None,
@@ -198,6 +201,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tau-factor", type=float, default=1.0, help="scale τ_CPG and τ'_CPG (ch. 3.5.3: 0.75, 1.25)")
     ap.add_argument("--z0-factor", type=float, default=1.0, help="scale z_0 (ch. 3.5.3: 0.75, 1.25)")
     ap.add_argument("--learn-dt", type=float, default=None, help="[s] learning step (default: WalkerParams)")
+    ap.add_argument("--v-max", type=float, default=None, help="feedback ceiling v_max of eq. 3.4 (default 1.0)")
     ap.add_argument("--policy-rate", default="learn", choices=["learn", "control"],
                     help="hold the whole action per learning step, or evaluate the mean every control step")
     ap.add_argument("--out", default=None, help="folder for per-seed learning curves and policies (.npz)")
@@ -208,7 +212,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.seeds:
         summary = reproduction(args.seeds, args.trials, args.budget, args.algorithm, args.first_seed, args.out,
                                args.beta_mu, args.tau_factor, args.z0_factor, args.learn_dt,
-                               args.policy_rate)
+                               args.policy_rate, args.v_max)
         print(json.dumps(summary), flush=True)
     return 0
 

@@ -4,7 +4,9 @@
 reproduction saved (``benchmarks/cpg.py --out STUDY_DIR``: ``actor_critic_seed<k>.npz``), and for each successful
 seed prints one JSON line: 20 s deterministic walks (policy mean, v0 = 0.05, 0.125, 0.2 m/s) on flat ground, with
 150 g on the right shank, up and down a 1° slope and over a seesaw-like sheet; the full-state linearised return
-map's eigenvalues (ch. 3.5.4) and the 1-D step-length return map's slope (as Fig. 3.12).
+map's eigenvalues (ch. 3.5.4), the Lyapunov spectrum of the sampled closed loop as per-stride multipliers (the
+generalisation of the return map's eigenvalues to a gait that is no exact periodic orbit; see
+``synergy_cpg_biped.analysis``) and the 1-D step-length return map's slope (as Fig. 3.12).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np
 from numpy.typing import NDArray
-from synergy_cpg_biped.analysis import printed_return_map, return_map, step_length_map, walk
+from synergy_cpg_biped.analysis import lyapunov_spectrum, printed_return_map, return_map, step_length_map, walk
 from synergy_cpg_biped.learning import hip_ngnet
 from synergy_cpg_biped.model import load_model
 from synergy_cpg_biped.walker import Walker, WalkerParams
@@ -64,12 +66,24 @@ def analyse(theta: FloatArray, samples: int, seconds: float, seed: int, learn_dt
                      "speed_m_s": [round(r.speed, 3) for r in runs], "touchdowns": [r.steps for r in runs]}
     t0 = time.perf_counter()
     try:
+        ly = lyapunov_spectrum(walker(), policy, learning_steps=round(20.0 / learn_dt))  # 20 s, ≈40 strides
+        out["lyapunov"] = {"stride_s": round(ly.stride_seconds, 4),
+                           "per_stride_multipliers": [round(float(m), 4) for m in ly.multipliers[:6]],
+                           "largest_multiplier": round(float(ly.multipliers[0]), 4),
+                           "all_inside_unit_circle": bool(ly.multipliers[0] < 1.0),
+                           "exponents_per_s": [round(float(e), 4) for e in ly.exponents[:6]],
+                           "wall_s": round(time.perf_counter() - t0, 1)}
+    except RuntimeError as exc:
+        out["lyapunov"] = {"error": str(exc)}
+    t0 = time.perf_counter()
+    try:
         rm = return_map(walker(), policy, samples=samples, seed=seed)
         eig = rm.eigenvalues[np.argsort(-np.abs(rm.eigenvalues))]
         out["return_map"] = {"samples": rm.samples, "spectral_radius": round(rm.spectral_radius, 4),
                              "all_inside_unit_circle": bool(rm.spectral_radius < 1.0),
                              "largest_abs_eigenvalues": [round(float(abs(e)), 4) for e in eig[:6]],
                              "residual_rms": rm.residual_rms, "stride_drift": rm.stride_drift,
+                             "autonomous": rm.autonomous,
                              "wall_s": round(time.perf_counter() - t0, 1)}
     except RuntimeError as exc:
         out["return_map"] = {"error": str(exc)}

@@ -62,9 +62,10 @@ def test_smoke_learning_is_deterministic(algorithm: str) -> None:
 
 
 def test_learning_reduces_falls() -> None:
-    # seeded 80-trial run (≈5 s): every one of the first 20 trials falls; learning must cut the falls and raise the
-    # accumulated reward of the last 20 (measured: 13 falls, mean return −0.27 against −0.48)
-    learner = CPGLearner(Walker(WalkerParams(trial_seconds=5.0)), params=LearningParams(beta_mu=60.0), seed=0)
+    # seeded 80-trial run (≈5 s) at a 50 ms learning step: every one of the first 20 trials falls; learning must cut
+    # the falls and raise the accumulated reward of the last 20 (measured: 13 falls, mean return −0.27 against −0.48)
+    learner = CPGLearner(Walker(WalkerParams(trial_seconds=5.0, learn_dt=0.05)), params=LearningParams(beta_mu=60.0),
+                         seed=0)
     res = learner.run(80)
     returns = np.asarray(res.returns)
     assert sum(res.falls[:20]) == 20

@@ -25,8 +25,8 @@ class CPGBipedConfig:
     """actor_critic: policy gradient of ch. 3.3; value_function: Doya (2000) baseline of Fig. 3.5."""
     trial_seconds: float = 10.0
     """[s] length of a trial without a fall (not given in the dissertation)."""
-    learn_dt: float = 0.05
-    """[s] learning step (policy output held, TD and trace updates)."""
+    learn_dt: float = 0.02
+    """[s] learning step (policy output held, TD and trace updates); not printed, 20 ms chosen by measurement."""
     v_max: float = 1.0
     """Feedback ceiling of eq. 3.4 (not given in the dissertation)."""
     beta_mu: float = 20.0

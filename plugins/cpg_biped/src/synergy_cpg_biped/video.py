@@ -59,9 +59,12 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     os.environ.setdefault("MUJOCO_GL", "egl")
     from synergy_cpg_biped.learning import hip_ngnet
-    from synergy_cpg_biped.walker import Walker
+    from synergy_cpg_biped.walker import Walker, WalkerParams
 
-    theta = np.load(args[0])["theta"]
+    saved = np.load(args[0])
+    theta = saved["theta"]
+    # the learning step the policy was trained with (its action hold); studies before it was saved used 50 ms
+    learn_dt = float(saved["learn_dt"]) if "learn_dt" in saved else 0.05
     net = hip_ngnet()
     wmat = theta[: net.n_features * 4].reshape(net.n_features, 4)
 
@@ -69,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
         out: FloatArray = net(x) @ wmat
         return out
 
-    n = render_walk(Walker(), policy, args[1], seconds=float(args[2]) if len(args) > 2 else 10.0)
+    n = render_walk(Walker(WalkerParams(learn_dt=learn_dt)), policy, args[1], seconds=float(args[2]) if len(args) > 2 else 10.0)
     print(f"{args[1]}: {n} frames")
     return 0
 

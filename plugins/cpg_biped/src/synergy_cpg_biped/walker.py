@@ -2,23 +2,24 @@
 
 Time scales: physics 1 ms (MJCF); the CPG, the state machine and the servo targets update every ``control_dt``
 (2 ms, MuJoCo runs the PD servos of eq. 3.17–3.18 inside ``mj_step`` with ``nstep``); learning steps every
-``learn_dt`` (50 ms). How the policy acts between learning steps is ``policy_rate``:
+``learn_dt`` (20 ms). How the policy acts between learning steps is ``policy_rate``:
 
-- ``"learn"``: the action a = μ(x) + σn is drawn at the learning step and held (zero-order hold) for 50 ms;
+- ``"learn"`` (default): the action a = μ(x) + σn is drawn at the learning step and held (zero-order hold);
 - ``"control"``: the mean μ(x(t)) is evaluated at every control step (2 ms) and only the exploration noise σn is
   held for the learning step. The noise-free controller is then a time-invariant feedback law — the closed loop is
   autonomous, so a learned gait can have a periodic orbit with a proper return map (ch. 3.5.4); under ``"learn"``
-  the 50 ms policy clock beats against the ≈0.5 s stride and no orbit is exactly periodic. The actor's
-  eligibility then uses the features averaged over the learning step (:attr:`Walker.features_mean`), the
-  sensitivity of the applied actions to W.
+  the policy clock beats against the ≈0.5 s stride and no orbit is exactly periodic. The actor's eligibility then
+  uses the features averaged over the learning step (:attr:`Walker.features_mean`), the sensitivity of the
+  applied actions to W. Measured: learning in this mode converges to *standing still* (no fall in 10 trials,
+  0.2 m walked per 10 s trial — the success criterion accepts it), so it is not the default.
 
 The per-control-step work (policy mean, CPG, knee state machine) runs compiled (:mod:`synergy_cpg_biped.compiled`),
 one call per control step between the ``mj_step`` calls.
 
-The learning step is not printed in the dissertation; 50 ms is our choice:
-with 10 ms the exploration noise n(t) of eq. 3.6, held 10 ms and low-passed by the neurons (τ_CPG = 41 ms), barely
-moves the robot; in our debugging runs (which also differed in other settings: not a clean ablation) no 10 ms
-run made progress in 400–600 trials, while 50 ms runs did.
+The learning step is not printed in the dissertation; 20 ms is our choice, by measurement over 20 seeds (see the
+plugin's README): against 50 ms it cut the median trials to success at both β^μ = 20 and 40 with the same share of
+seeds succeeding; 10 ms failed the first seed within 1000 trials (the exploration noise n(t) of eq. 3.6, held
+10 ms and low-passed by the neurons, τ_CPG = 41 ms, barely moves the robot).
 
 Observation x = (θ_hip^l + θ_p, θ̇_hip^l + θ̇_p, θ_hip^r + θ_p, θ̇_hip^r + θ̇_p) (ch. 3.4.1). Reward r = 0.05·max(0, v)
 with v the body's forward speed, averaged over the learning step (eq. 3.23); after a fall r = −1 for 0.5 s and the
@@ -47,7 +48,7 @@ _NO_WEIGHTS = np.zeros((1, 4))
 @dataclass(frozen=True)
 class WalkerParams:
     control_dt: float = 0.002
-    learn_dt: float = 0.05
+    learn_dt: float = 0.02
     trial_seconds: float = 10.0
     k_v: float = 0.05
     fall_penalty: float = -1.0
