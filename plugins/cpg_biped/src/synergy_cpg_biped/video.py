@@ -72,7 +72,8 @@ def main(argv: list[str] | None = None) -> int:
         out: FloatArray = net(x) @ wmat
         return out
 
-    n = render_walk(Walker(WalkerParams(learn_dt=learn_dt)), policy, args[1], seconds=float(args[2]) if len(args) > 2 else 10.0)
+    seconds = float(args[2]) if len(args) > 2 else 10.0
+    n = render_walk(Walker(WalkerParams(learn_dt=learn_dt)), policy, args[1], seconds=seconds)
     print(f"{args[1]}: {n} frames")
     return 0
 
