@@ -6,11 +6,12 @@ U(0.05, 0.15) m/s to perturb every dimension, fits a linear map to 1500 samples 
 lie inside the unit circle. Our version:
 
 - the controller must be time-invariant for a fixed point to exist: the learned policy mean evaluated at every
-  control step (the walker's policy rate "control"). Under policy rate "learn" the action is held for 50 ms and
-  that clock beats against the ≈0.5 s stride (strides of 0.496–0.506 s for one seed): the sampled-data loop has no
-  exact periodic orbit, and the map fitted there (with the held action and hold time in the state) came out with
-  spectral radii 1.5–13.8 — a statement about a poor linear model, not about stability. :class:`ReturnMap` says
-  which kind it fitted (``autonomous``);
+  control step (the walker's policy rate "control"). Under policy rate "learn" the action is held for a learning
+  step and that clock beats against the ≈0.5 s stride (strides of 0.496–0.506 s for one seed): the sampled-data
+  loop has no exact periodic orbit, and the map fitted there (with the held action and hold time in the state)
+  is a poor linear model. :class:`ReturnMap` says which kind it fitted (``autonomous``); :func:`lyapunov_spectrum`
+  is the measure of local stability that needs no periodic orbit (its multipliers are the return map's
+  eigenvalue moduli when there is one);
 - the section is θ_hip^r crossing 0.2 rad upwards (hip joint angle, swinging forward); the section state is
   interpolated linearly between the two control steps (2 ms) around the crossing, so θ_hip^r is exactly 0.2 there;
 - a section state (:meth:`Stepper.state`): robot z, pitch, hips, knees and all 7 velocities; CPG z_1..4, p_1..4;
@@ -211,7 +212,7 @@ class ReturnMap:
     """max |x_k − x_{k−1}| over the last unperturbed strides: how close the gait is to a fixed point."""
     autonomous: bool = True
     """Whether the controller is time-invariant (policy rate "control"); otherwise the map is of a sampled-data
-    loop whose 50 ms clock beats against the stride and has no exact fixed point."""
+    loop whose clock beats against the stride and has no exact fixed point."""
 
     @property
     def spectral_radius(self) -> float:
@@ -280,14 +281,15 @@ def _set_state23(w: Walker, x: FloatArray) -> None:
 @dataclass(frozen=True)
 class LyapunovSpectrum:
     """Lyapunov exponents of the learned gait's closed loop, sampled at the learning steps, and the per-stride
-    multipliers they imply (ch. 3.5.4 generalised to a gait that is not an exact periodic orbit).
+    multipliers they imply (ch. 3.5.4 for a gait that is not an exact periodic orbit).
 
     For a periodic orbit the per-stride multipliers exp(λ_i T) *are* the moduli of its Floquet multipliers — the
-    eigenvalues of the linearised return map, plus the trivial one along the flow. Under policy rate "learn" the
-    sampled-data loop (state at the learning steps: :meth:`Stepper.state`'s 23 numbers) is a smooth map whose
-    attractor is not periodic but quasi-periodic, the gait's phase drifting against the 50 ms clock: one exponent
-    is then ≈ 0 (the neutral phase, the counterpart of the trivial multiplier), and the gait is locally stable when
-    all the others are negative, i.e. their per-stride multipliers lie inside the unit circle.
+    eigenvalues of the linearised return map. Under policy rate "learn" the loop sampled at the learning steps
+    (:meth:`Stepper.state`'s 23 numbers) is a piecewise-smooth map with no time-shift symmetry (the policy clock),
+    so there is no trivial multiplier: the gait is locally stable when every multiplier lies inside the unit
+    circle (perturbations die out), and a multiplier above 1 means nearby walks separate (a chaotic gait), even if
+    the walk itself stays bounded. :meth:`largest_nontrivial` leaves out the exponent nearest 0, the trivial one of
+    an autonomous controller's flow direction.
     """
 
     exponents: FloatArray

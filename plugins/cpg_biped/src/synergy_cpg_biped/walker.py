@@ -17,9 +17,10 @@ The per-control-step work (policy mean, CPG, knee state machine) runs compiled (
 one call per control step between the ``mj_step`` calls.
 
 The learning step is not printed in the dissertation; 20 ms is our choice, by measurement over 20 seeds (see the
-plugin's README): against 50 ms it cut the median trials to success at both β^μ = 20 and 40 with the same share of
-seeds succeeding; 10 ms failed the first seed within 1000 trials (the exploration noise n(t) of eq. 3.6, held
-10 ms and low-passed by the neurons, τ_CPG = 41 ms, barely moves the robot).
+plugin's README): at β^μ = 40 on the same seeds it cut the median trials to success from 368 (50 ms) to 278 with the
+same share succeeding (19/20); at β^μ = 20 the two are alike (474 at 50 ms on seeds 0–19, 455 at 20 ms on seeds
+100–119); 10 ms failed the first seed within 1000 trials (the exploration noise n(t) of eq. 3.6, held 10 ms and
+low-passed by the neurons, τ_CPG = 41 ms, barely moves the robot).
 
 Observation x = (θ_hip^l + θ_p, θ̇_hip^l + θ̇_p, θ_hip^r + θ_p, θ̇_hip^r + θ̇_p) (ch. 3.4.1). Reward r = 0.05·max(0, v)
 with v the body's forward speed, averaged over the learning step (eq. 3.23); after a fall r = −1 for 0.5 s and the
