@@ -51,7 +51,8 @@ VARIANTS: dict[str, dict[str, Any]] = {
 """seesaw: a 1 m sheet pivoting 1 cm above the floor, its middle 1 m ahead of the start (±1.1° of tilt)."""
 
 
-def analyse(theta: FloatArray, samples: int, seconds: float, seed: int, learn_dt: float) -> dict[str, Any]:
+def analyse(theta: FloatArray, samples: int, seconds: float, seed: int, learn_dt: float,
+            maps: bool = True) -> dict[str, Any]:
     policy = mean_policy(theta)
     out: dict[str, Any] = {"learn_dt": learn_dt}
 
@@ -75,6 +76,8 @@ def analyse(theta: FloatArray, samples: int, seconds: float, seed: int, learn_dt
                            "wall_s": round(time.perf_counter() - t0, 1)}
     except RuntimeError as exc:
         out["lyapunov"] = {"error": str(exc)}
+    if not maps:
+        return out
     t0 = time.perf_counter()
     try:
         rm = return_map(walker(), policy, samples=samples, seed=seed)
@@ -112,6 +115,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--algorithm", default="actor_critic")
     ap.add_argument("--samples", type=int, default=300)
     ap.add_argument("--seconds", type=float, default=20.0)
+    ap.add_argument("--no-maps", action="store_true",
+                    help="walks and Lyapunov multipliers only (skip the fitted return maps and the step-length map)")
     ap.add_argument("--learn-dt", type=float, default=WalkerParams().learn_dt,
                     help="[s] the learning step the policies were trained with (the hold of the feedback)")
     args = ap.parse_args(argv)
@@ -125,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
             continue
         row = {"benchmark": "cpg_biped_gait", "algorithm": args.algorithm, "seed": seed,
                "trials_to_success": int(z["trials_to_success"]),
-               **analyse(z["theta"], args.samples, args.seconds, seed, args.learn_dt)}
+               **analyse(z["theta"], args.samples, args.seconds, seed, args.learn_dt, maps=not args.no_maps)}
         print(json.dumps(row), flush=True)
     return 0
 
