@@ -30,8 +30,9 @@ class CPGBipedConfig:
     v_max: float = 1.0
     """Feedback ceiling of eq. 3.4 (not given in the dissertation)."""
     beta_mu: float = 20.0
-    """β^μ of eq. 3.15 (ch. 3.5.2: 20); for the value-function baseline its actor rate η. Measured over 20 seeds
-    (plugins/cpg_biped/README.md): 20 → 19/20 succeed, median 474 trials; 60 → 14/20, median 360."""
+    """β^μ of eq. 3.15 (ch. 3.5.2: 20); for the value-function baseline its actor rate η. Measured at the 20 ms
+    learning step (plugins/cpg_biped/README.md): 20 → 19/20 seeds succeed, median 455 trials; 40 → 36/40, median 353
+    (278 on the seeds it was picked on, 416 on fresh ones)."""
     stop_at_success: bool = False
     """Stop once 10 successive trials end without a fall."""
     plot: bool = True
