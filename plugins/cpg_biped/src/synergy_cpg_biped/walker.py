@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -104,7 +105,7 @@ class Walker:
         self._cpg_p = self.cpg.coefficients()
         self._knee_p = self.knees.coefficients()
         self._flags = np.zeros(2, dtype=np.int64)
-        self._args: tuple[object, ...] = ()
+        self._args: tuple[Any, ...] = ()
         self._bind()
 
     def _bind(self) -> None:
@@ -228,9 +229,9 @@ class ReferenceWalker(Walker):
         vmax = self.params.cpg.v_max
         v = [vmax * (2.0 / math.pi) * math.atan(0.5 * math.pi * float(a)) for a in self._offset]
         th_l, th_r = self.cpg.step(v, self.dt_ctrl)
-        kn_l, kn_r = self.knees.update(qpos[3], qpos[5], sens[0] > 0.0, sens[1] > 0.0,  # type: ignore[index]
+        kn_l, kn_r = self.knees.update(qpos[3], qpos[5], sens[0] > 0.0, sens[1] > 0.0,
                                        self.dt_ctrl)
-        ctrl[0], ctrl[1], ctrl[2], ctrl[3] = th_l, kn_l, th_r, kn_r  # type: ignore[index]
+        ctrl[0], ctrl[1], ctrl[2], ctrl[3] = th_l, kn_l, th_r, kn_r
 
 
 def rollout(walker: Walker, policy: object | None = None, v0: float = 0.1,
