@@ -64,6 +64,9 @@ class PunchLearnerConfig:
     """[m/s] CoM speed limit along the line."""
     speed_filter: float = 0.15
     """[s] low-pass time constant of the commanded CoM speed."""
+    zmp_shift: float = 0.0
+    """[m] when > 0, shape the CoM speed by the linear inverted pendulum instead of ``speed_filter``: the
+    cart-table ZMP kept within this distance of the CoM (see plugins.punch.env.EnvSettings.zmp_shift)."""
     com_range: float = 0.03
     """[m] CoM reference limit along the line, and the normalisation of the CoM x state."""
     phi: float = float(np.pi / 3)
@@ -99,7 +102,7 @@ class PunchLearnerConfig:
 
 def env_settings(cfg: PunchLearnerConfig) -> EnvSettings:
     return EnvSettings(physics_dt=cfg.physics_dt, duration=cfg.duration, max_speed=cfg.max_speed,
-                       speed_filter=cfg.speed_filter, com_range=cfg.com_range,
+                       speed_filter=cfg.speed_filter, zmp_shift=cfg.zmp_shift, com_range=cfg.com_range,
                        control=ControlSettings(phi=cfg.phi, com_arm_cost=cfg.com_arm_cost,
                                                arm_body_cost=cfg.arm_body_cost,
                                                space_posture_gain=cfg.space_posture_gain),
