@@ -80,6 +80,7 @@ def test_plugin_class_and_learn(tmp_path: object) -> None:
     policy = CPGBipedLearner(cfg).learn(None, ctx)
     assert policy.learning_curve.shape == (3,) and policy.theta.shape == (9216 * 4 + 4,)
     assert policy.seed == 1 and policy.algorithm == "actor_critic"
+    assert policy.config["trials_to_success"] == -1 and policy.config["success_streak_mean_distance_m"] is None
     assert (tmp_path / "learning_curve.png").exists()  # type: ignore[operator]
 
 

@@ -61,8 +61,13 @@ class CPGBipedLearner(Learner):
         path = ctx.extra_path("learning_curve.png") if cfg.plot else None
         if path is not None:
             plot_curve(curve, np.asarray(result.falls), path)
+        tts = result.trials_to_success
+        # the success criterion (10 trials in a row without a fall) also accepts standing still: say how far the
+        # robot went in those 10 trials
+        streak_m = float(np.mean(result.distances[tts - 10:tts])) if tts is not None else None
         summary = {**dataclasses.asdict(cfg), "trials_run": len(curve), "falls": int(np.sum(result.falls)),
-                   "trials_to_success": -1 if result.trials_to_success is None else result.trials_to_success}
+                   "trials_to_success": -1 if tts is None else tts,
+                   "success_streak_mean_distance_m": streak_m}
         return Policy(task="cpg_biped_walk", algorithm=cfg.algorithm, robot="cpg_biped5", theta=result.theta,
                       learning_curve=curve, seed=ctx.seed, config=summary)
 
