@@ -106,6 +106,20 @@ def install(w: Walker, policy: Policy) -> Callable[[FloatArray], FloatArray]:
     return lambda x: np.asarray(net(x) @ weights)
 
 
+def _state23(w: Walker) -> FloatArray:
+    """The 23 numbers of the closed loop's state (see :meth:`Stepper.state`)."""
+    d = w.data
+    return np.concatenate([d.qpos[1:7], d.qvel[:7], w.cpg.s, w.knees.filter_array])
+
+
+def _set_state23(w: Walker, x: FloatArray) -> None:
+    d = w.data
+    d.qpos[1:7], d.qvel[:7] = x[:6], x[6:13]
+    w.cpg.s[:] = x[13:21]
+    w.knees.filter_array[:] = x[21:23]
+    mujoco.mj_forward(w.model, d)
+
+
 class Stepper:
     """The closed loop of :meth:`Walker.advance` one control step (2 ms) at a time.
 
@@ -160,8 +174,8 @@ class Stepper:
     def state(self) -> FloatArray:
         """z, pitch, hips, knees (6), 7 velocities, z_1..4, p_1..4, 2 filtered knee targets: (23,); under policy rate
         "learn" (or a held callable) also the held action (4) and the hold time: (28,)."""
-        w, d = self.w, self.w.data
-        base = np.concatenate([d.qpos[1:7], d.qvel[:7], w.cpg.s, w.knees.filter_array])
+        w = self.w
+        base = _state23(w)
         if self.autonomous:
             return base
         return np.concatenate([base, self.held, [self.count * w.dt_ctrl]])
@@ -265,19 +279,6 @@ def return_map(w: Walker, policy: Policy, samples: int = 300, scale: float = 0.2
     return ReturnMap(fixed, A, eig, len(before), float(np.sqrt(np.mean(resid ** 2))), drift, st.autonomous)
 
 
-def _state23(w: Walker) -> FloatArray:
-    d = w.data
-    return np.concatenate([d.qpos[1:7], d.qvel[:7], w.cpg.s, w.knees.filter_array])
-
-
-def _set_state23(w: Walker, x: FloatArray) -> None:
-    d = w.data
-    d.qpos[1:7], d.qvel[:7] = x[:6], x[6:13]
-    w.cpg.s[:] = x[13:21]
-    w.knees.filter_array[:] = x[21:23]
-    mujoco.mj_forward(w.model, d)
-
-
 @dataclass(frozen=True)
 class LyapunovSpectrum:
     """Lyapunov exponents of the learned gait's closed loop, sampled at the learning steps, and the per-stride
@@ -288,8 +289,8 @@ class LyapunovSpectrum:
     (:meth:`Stepper.state`'s 23 numbers) is a piecewise-smooth map with no time-shift symmetry (the policy clock),
     so there is no trivial multiplier: the gait is locally stable when every multiplier lies inside the unit
     circle (perturbations die out), and a multiplier above 1 means nearby walks separate (a chaotic gait), even if
-    the walk itself stays bounded. :meth:`largest_nontrivial` leaves out the exponent nearest 0, the trivial one of
-    an autonomous controller's flow direction.
+    the walk itself stays bounded. (For an autonomous controller one exponent is the trivial 0 of the flow
+    direction.)
     """
 
     exponents: FloatArray
@@ -304,17 +305,6 @@ class LyapunovSpectrum:
         """(23,) per-stride growth factors exp(λ_i T_stride), largest first."""
         out: FloatArray = np.exp(self.exponents * self.stride_seconds)
         return out
-
-    @property
-    def neutral(self) -> int:
-        """Index of the exponent closest to 0 (the phase direction)."""
-        return int(np.argmin(np.abs(self.exponents)))
-
-    @property
-    def largest_nontrivial(self) -> float:
-        """Largest per-stride multiplier except the neutral one."""
-        m = np.delete(self.multipliers, self.neutral)
-        return float(np.max(m))
 
 
 def lyapunov_exponents(step: Callable[[FloatArray, bool], FloatArray], x0: FloatArray, steps: int,

@@ -89,14 +89,12 @@ class CPG:
     params: CPGParams = field(default_factory=CPGParams)
 
     def __post_init__(self) -> None:
+        self.s: FloatArray = np.zeros(8)
+        """[z_1..z_4, p_1..p_4], updated in place (the compiled control step holds on to this array)."""
         self.reset()
 
     def reset(self) -> None:
-        init = [*self.params.z_init, *self.params.p_init]
-        if not hasattr(self, "s"):
-            self.s: FloatArray = np.zeros(8)
-            """[z_1..z_4, p_1..p_4], updated in place (the compiled control step holds on to this array)."""
-        self.s[:] = init
+        self.s[:] = [*self.params.z_init, *self.params.p_init]
 
     def state(self) -> FloatArray:
         """[z_1..z_4, p_1..p_4] (a copy)."""

@@ -181,7 +181,7 @@ class Walker:
         x_start = float(qpos[0])
         old = self.knees.touchdowns
         self._offset[:] = np.asarray(action, dtype=np.float64).ravel()
-        accumulate = self.accumulate_features and self.mean_weights is not None
+        accumulate = bool(self._flags[1])  # set by set_mean: accumulating, with a mean to accumulate for
         if accumulate:
             self._bsum[:] = 0.0
         step, ctrl_step, nstep = mujoco.mj_step, self.control_step, self.nstep
