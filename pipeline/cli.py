@@ -19,10 +19,11 @@ from pipeline import __version__
 from pipeline.config import apply_overrides, load_toml, parse_config
 from pipeline.errors import ConfigError, SynergyError
 from pipeline.plugins import get_registry
+from pipeline.resources import DATA, bundled
 from pipeline.runner import Runner
 from pipeline.stages import STAGES
 
-DATA_DIR = Path(__file__).resolve().parents[1] / "data"
+DATA_DIR = bundled(DATA)  # data/ in a checkout, synergy_assets/data in an installed wheel
 DEMO_CLIP = DATA_DIR / "cmu_basketball_dribble_shoot.c3d"
 DEMO_SQUAT = DATA_DIR / "addbiomech_subject4_squats1.trc"
 DEMO_PUNCH = DATA_DIR / "cmu_135_02_karate_empi.c3d"

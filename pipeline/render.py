@@ -81,7 +81,7 @@ BACKENDS: tuple[Backend, ...] = ("egl", "osmesa")
 DEFAULT_POINT_RGBA = (1.0, 0.1, 0.75, 1.0)  # magenta: absent from the scene (grey robot, blue floor and sky)
 ENABLE_HINT = ("enable it with MUJOCO_GL=egl (Mesa EGL: apt-get install libegl1 libgl1-mesa-dri) or "
                "MUJOCO_GL=osmesa (apt-get install libosmesa6); check with pipeline.render.rendering_available()")
-_REPO_ROOT = Path(__file__).resolve().parents[1]
+_IMPORT_ROOT = Path(__file__).resolve().parents[1]  # holds the pipeline package: a checkout or site-packages
 _CHILD_TIMEOUT_S = 60.0  # probe; a render adds 1 s per frame
 
 
@@ -459,7 +459,7 @@ def _child_env(backend: Backend) -> dict[str, str]:
     env = dict(os.environ)
     env["MUJOCO_GL"] = backend
     env["PYOPENGL_PLATFORM"] = backend
-    env["PYTHONPATH"] = os.pathsep.join([str(_REPO_ROOT), *filter(None, [env.get("PYTHONPATH")])])
+    env["PYTHONPATH"] = os.pathsep.join([str(_IMPORT_ROOT), *filter(None, [env.get("PYTHONPATH")])])
     return env
 
 

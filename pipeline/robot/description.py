@@ -15,8 +15,10 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.errors import RobotError
+from pipeline.resources import MODELS, bundled
 
-MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
+MODELS_DIR = bundled(MODELS)
+"""The bundled robots: ``models/`` in a checkout, ``synergy_assets/models`` in an installed wheel."""
 
 
 @dataclass(frozen=True)

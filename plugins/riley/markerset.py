@@ -28,8 +28,9 @@ import numpy as np
 
 from pipeline.artifacts import Motion
 from pipeline.errors import DataError
+from pipeline.resources import MARKERSETS, bundled
 
-MARKERSET_DIR = Path(__file__).parent / "markersets"
+MARKERSET_DIR = bundled(MARKERSETS, "markersets")
 REQUIRED = ("pelvis", "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle",
             "left_heel", "right_heel", "left_toe", "right_toe", "chest", "left_shoulder", "right_shoulder",
             "left_elbow", "right_elbow", "left_hand", "right_hand")
