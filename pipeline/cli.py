@@ -1,8 +1,8 @@
 """``synergy`` command line: demo | run | plugins | bench | <stage>.
 
 Every command accepts ``--json`` and then prints exactly one JSON document on stdout. Errors are one
-line on stderr (``synergy: error: ...``) with exit code 2 for bad input; no traceback unless
-``SYNERGY_DEBUG=1``.
+line on stderr (``synergy: error: ...``) with exit code 2 for bad input and for an operating-system
+error (read-only or full disk: the message names the path); no traceback unless ``SYNERGY_DEBUG=1``.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from typing import Any
 
 from pipeline import __version__
 from pipeline.config import apply_overrides, load_toml, parse_config
-from pipeline.errors import ConfigError, SynergyError
+from pipeline.errors import ConfigError, OutputError, SynergyError
 from pipeline.plugins import get_registry
 from pipeline.resources import DATA, bundled
 from pipeline.runner import Runner
@@ -317,9 +317,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args))
-    except SynergyError as exc:
+    except (SynergyError, OSError) as caught:
         if os.environ.get("SYNERGY_DEBUG"):
             raise
+        exc = caught if isinstance(caught, SynergyError) else OutputError.from_os(caught, "a file", "use")
         if getattr(args, "json", False):
             print(json.dumps({"ok": False, "error": str(exc), "type": type(exc).__name__}))
         print(f"synergy: error: {exc}", file=sys.stderr)

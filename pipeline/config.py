@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
 import tomllib
 import types
 import typing
@@ -47,6 +48,7 @@ class RunSettings:
     """The ``[run]`` table."""
 
     name: str = "run"
+    """The run folder's name inside ``output``: one plain folder name (see :func:`check_run_name`)."""
     output: str = "runs"
     robot: str = "hoap2"
     seed: int = 0
@@ -126,8 +128,34 @@ def _type_name(tp: Any) -> str:
     return getattr(tp, "__name__", str(tp))
 
 
-def coerce(value: Any, tp: Any, where: str) -> Any:
-    """Check ``value`` (from TOML) against the type hint ``tp``; return it converted."""
+ALLOW_NONFINITE = "allow_nonfinite"
+"""Field metadata key: ``field(default=..., metadata={ALLOW_NONFINITE: True})`` lets a float option be NaN/inf."""
+
+
+def _nonfinite(value: Any, where: str) -> ConfigError:
+    return ConfigError(f"{where} is {value!r}; NaN and infinity are not allowed here, set a finite number",
+                       key=where, value=value)
+
+
+def _check_finite(value: Any, where: str) -> None:
+    """Raise for a NaN or infinite float anywhere inside ``value`` (tables and lists included)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        raise _nonfinite(value, where)
+    if isinstance(value, Mapping):
+        for key, item in value.items():
+            _check_finite(item, f"{where}.{key}")
+    elif isinstance(value, list | tuple):
+        for i, item in enumerate(value):
+            _check_finite(item, f"{where}[{i}]")
+
+
+def coerce(value: Any, tp: Any, where: str, *, finite: bool = True) -> Any:
+    """Check ``value`` (from TOML) against the type hint ``tp``; return it converted.
+
+    With ``finite`` (the default) a NaN or infinite float is an error wherever it appears in ``value``.
+    """
+    if finite:
+        _check_finite(value, where)
     origin = typing.get_origin(tp)
     bad = ConfigError(f"{where} must be {_type_name(tp)}, got {type(value).__name__} {value!r}",
                       key=where, value=value, expected=_type_name(tp))
@@ -143,7 +171,7 @@ def coerce(value: Any, tp: Any, where: str) -> Any:
             if arg is type(None):
                 continue
             try:
-                return coerce(value, arg, where)
+                return coerce(value, arg, where, finite=finite)
             except ConfigError:
                 continue
         raise bad
@@ -151,7 +179,7 @@ def coerce(value: Any, tp: Any, where: str) -> Any:
         if not isinstance(value, list | tuple):
             raise bad
         args = [a for a in typing.get_args(tp) if a is not Ellipsis]
-        items = [coerce(v, args[0], f"{where}[{i}]") if args else v for i, v in enumerate(value)]
+        items = [coerce(v, args[0], f"{where}[{i}]", finite=finite) if args else v for i, v in enumerate(value)]
         return tuple(items) if origin is tuple else items
     if origin is dict or tp is dict:
         if not isinstance(value, Mapping):
@@ -196,7 +224,8 @@ def build_options(cls: type[Any], table: Mapping[str, Any], where: str, plugin: 
     values: dict[str, Any] = {}
     for name, f in fields.items():
         if name in table:
-            values[name] = coerce(table[name], hints[name], f"[{where}] {name}")
+            values[name] = coerce(table[name], hints[name], f"[{where}] {name}",
+                                  finite=not f.metadata.get(ALLOW_NONFINITE, False))
         elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
             raise ConfigError(
                 f"[{where}] plugin {plugin!r} needs key {name!r} ({_type_name(hints[name])}); add "
@@ -221,6 +250,7 @@ def parse_config(raw: Mapping[str, Any], registry: Registry, path: str | None = 
         if not isinstance(value, Mapping):
             raise ConfigError(f"[{key}] must be a table, got {type(value).__name__} {value!r}", table=key)
     settings = build_options(RunSettings, raw.get("run", {}), "run", "run")
+    check_run_name(settings.name)
     _check_robot(settings.robot)
     stages: dict[str, StageConfig] = {}
     for stage in STAGES:
@@ -248,6 +278,15 @@ def parse_config(raw: Mapping[str, Any], registry: Registry, path: str | None = 
         raise ConfigError("[ingest] needs key 'source' (the file to read); add `source = \"path/to/file\"`",
                           table="ingest", key="source")
     return RunConfig(settings=settings, stages=stages, path=path)
+
+
+def check_run_name(name: str) -> None:
+    """A run name is one plain folder name inside ``output``: not empty, no separator, not hidden or ``..``."""
+    if not name or "/" in name or "\\" in name or "\0" in name or name.startswith(".") or name != name.strip():
+        raise ConfigError(
+            f"[run] name {name!r} is not a plain folder name: the run folder is <output>/<name>, so the name "
+            "must be non-empty, without '/' or '\\', and not start with '.'; set e.g. name = \"demo\" (and "
+            "[run] output for the parent folder)", table="run", key="name", value=name)
 
 
 def _check_robot(name: str) -> None:

@@ -50,6 +50,19 @@ class DataError(InputError):
         return cls(f"{source}: {problem}; {fix}", path=str(source), **evidence)
 
 
+class OutputError(InputError):
+    """A file or folder cannot be written or read by the operating system (read-only, full disk, a file
+    where a folder should be). The message names the path and the OS reason."""
+
+    @classmethod
+    def from_os(cls, exc: OSError, path: object, doing: str = "write") -> OutputError:
+        """``cannot <doing> <path>: <reason>; <fix>`` from an OSError (its own filename wins when set)."""
+        where = exc.filename if exc.filename is not None else path
+        reason = exc.strerror or str(exc) or type(exc).__name__
+        return cls(f"cannot {doing} {where}: {reason}; free disk space, fix the permissions or choose another "
+                   "[run] output folder", path=str(where), errno=exc.errno)
+
+
 class RobotError(InputError):
     """A robot description is missing or inconsistent."""
 
@@ -62,6 +75,12 @@ class PluginError(SynergyError):
 
 class RunExistsError(SynergyError):
     """A run folder already exists and neither ``--force`` nor ``--resume`` was given."""
+
+    exit_code = 2
+
+
+class RunBusyError(SynergyError):
+    """A run folder (or artifact folder) is locked by another synergy process that is writing it."""
 
     exit_code = 2
 

@@ -2,14 +2,16 @@
 
 Layout: ``<output>/<name>/config.toml`` (the resolved config), ``NN_<stage>/`` per stage (artifact +
 extras, written atomically), ``run.json`` (summary). A run folder that exists is an error unless
-``force`` (rerun and replace) or ``resume`` (skip stages whose config and inputs are unchanged).
+``force`` (rerun and replace) or ``resume`` (skip stages whose config and inputs are unchanged); an
+existing folder that is not a synergy run folder is never written. While a run writes its folder it holds
+``<run folder>/.lock`` (a second run on the folder is refused at once) and first removes the temporaries
+that killed writers left there.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import shutil
 import sys
 import time
@@ -22,8 +24,9 @@ import tomli_w
 
 from pipeline.artifacts import Artifact, FeatureBasis, FeatureSpace, Motion, Policy, RobotTrajectory
 from pipeline.config import RunConfig, StageConfig
-from pipeline.errors import ConfigError, RunExistsError, StageError, SynergyError
+from pipeline.errors import ConfigError, OutputError, RunExistsError, StageError, SynergyError
 from pipeline.gaps import motion_summary
+from pipeline.locks import folder_lock
 from pipeline.stages import (
     STAGES,
     Executor,
@@ -39,10 +42,12 @@ from pipeline.store import (
     atomic_folder,
     content_hash,
     file_sha256,
+    is_stale_temp,
     load_artifact,
     read_meta,
     write_artifact_files,
 )
+from pipeline.store import write_text_atomic as write_text_atomic  # re-exported: report and batch use it
 
 STAGE_DIRS: dict[str, str] = {stage: f"{i + 1:02d}_{stage}" for i, stage in enumerate(STAGES)}
 
@@ -81,10 +86,31 @@ class RunResult:
         raise KeyError(stage)
 
 
-def write_text_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+LOCK_FILE = ".lock"
+RUN_MARKERS = ("config.toml", "run.json", "manifest.json")
+"""Files only a synergy run folder holds (manifest.json: a batch clip's)."""
+
+
+def check_run_folder(run_dir: Path) -> None:
+    """Refuse to write into an existing folder that is not a synergy run folder (and not empty)."""
+    entries = [p.name for p in run_dir.iterdir()] if run_dir.is_dir() else [run_dir.name]
+    ours = set(RUN_MARKERS) | set(STAGE_DIRS.values())
+    if entries and not ours & set(entries):
+        raise RunExistsError(
+            f"{run_dir} exists and is not a synergy run folder (no config.toml or stage folders); --force and "
+            "--resume only replace synergy runs: set another [run] name or output", path=str(run_dir))
+
+
+def clean_stale_temps(run_dir: Path) -> list[str]:
+    """Remove the temporaries that killed writers left in ``run_dir`` (call only while holding its lock)."""
+    stale = sorted(p.name for p in run_dir.iterdir() if is_stale_temp(p.name))
+    for name in stale:
+        path = run_dir / name
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            path.unlink(missing_ok=True)
+    return stale
 
 
 class Runner:
@@ -114,13 +140,20 @@ class Runner:
                 "and replace it, or set another [run] name", path=str(run_dir))
         self._check_sources()
         created = not run_dir.exists()
-        run_dir.mkdir(parents=True, exist_ok=True)
+        if not created:
+            check_run_folder(run_dir)
         try:
-            return self._run_all(run_dir)
-        except BaseException:
-            if created and not any((run_dir / d).exists() for d in STAGE_DIRS.values()):
-                shutil.rmtree(run_dir, ignore_errors=True)  # a new run that produced nothing leaves nothing
-            raise
+            run_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputError.from_os(exc, run_dir, "create") from None
+        with folder_lock(run_dir / LOCK_FILE, wait=False, what=f"run folder {run_dir}"):
+            try:
+                clean_stale_temps(run_dir)
+                return self._run_all(run_dir)
+            except BaseException:
+                if created and not any((run_dir / d).exists() for d in STAGE_DIRS.values()):
+                    shutil.rmtree(run_dir, ignore_errors=True)  # a new run that produced nothing leaves nothing
+                raise
 
     def _run_all(self, run_dir: Path) -> RunResult:
         write_text_atomic(run_dir / "config.toml", tomli_w.dumps(self.config.as_toml_dict()))
@@ -132,10 +165,12 @@ class Runner:
             state = "unchanged, skipped" if stage_result.skipped else f"done in {stage_result.seconds:.1f} s"
             self.log(f"[{i}/{len(todo)}] {stage} ({sc.plugin.name}): {state} -> {stage_result.folder}")
             result.stages.append(stage_result)
-        if self.force:
+        if self.force:  # stage folders of this run's earlier configs (artifact folders only)
             for stage, dirname in STAGE_DIRS.items():
-                if stage not in self.config.stages and (run_dir / dirname).exists():
-                    shutil.rmtree(run_dir / dirname)
+                old = run_dir / dirname
+                if stage not in self.config.stages and old.is_dir() and not old.is_symlink() \
+                        and (old / "meta.json").is_file():
+                    shutil.rmtree(old)
         write_text_atomic(run_dir / "run.json", json.dumps(result.as_dict(), indent=2) + "\n")
         return result
 

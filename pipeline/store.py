@@ -14,6 +14,7 @@ import io
 import json
 import os
 import shutil
+import tempfile
 import types
 import typing
 import uuid
@@ -21,12 +22,14 @@ import zipfile
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 
+from pipeline.artifact_files import read_arrays, read_json_object
 from pipeline.artifacts import ARTIFACT_KINDS, Artifact
-from pipeline.errors import ArtifactError
+from pipeline.errors import ArtifactError, OutputError
+from pipeline.locks import folder_lock
 
 META_SCHEMA = "synergy.artifact/1"
 ARRAYS_FILE = "arrays.npz"
@@ -117,28 +120,96 @@ def content_hash(artifact: Artifact) -> str:
     return digest.hexdigest()
 
 
+def _tmp_prefix(target: Path, what: str) -> str:
+    return f".{target.name}.{what}-"
+
+
+def _remove(path: Path) -> None:
+    """Remove a folder tree, or a link or file, without following links."""
+    if path.is_symlink() or path.is_file():
+        path.unlink(missing_ok=True)
+    else:
+        shutil.rmtree(path, ignore_errors=True)
+
+
+def _swap_in(tmp: Path, target: Path) -> None:
+    """Replace ``target`` by ``tmp`` (two renames under the folder's lock); put the old one back on failure."""
+    with folder_lock(target.parent / f".{target.name}.lock", wait=True, what=f"artifact folder {target}"):
+        old = None
+        if target.exists() or target.is_symlink():
+            old = target.parent / f"{_tmp_prefix(target, 'old')}{uuid.uuid4().hex}"
+            os.replace(target, old)
+        try:
+            os.replace(tmp, target)
+        except OSError:
+            if old is not None:
+                os.replace(old, target)
+            raise
+    if old is not None:
+        _remove(old)
+
+
 @contextlib.contextmanager
 def atomic_folder(target: Path) -> Iterator[Path]:
-    """Yield a temporary folder beside ``target``; on success it replaces ``target`` in one rename.
+    """Yield a new, private temporary folder beside ``target``; on success it replaces ``target``.
 
-    On an exception the temporary folder is removed and ``target`` (if any) is left as it was.
+    The temporary folder has an unpredictable name and is created exclusively (``mkdtemp``); the swap
+    is two renames under a lock beside ``target``, so concurrent saves of one folder follow each other.
+    On an exception the temporary folder is removed and ``target`` (if any) is left as it was; OS errors
+    (read-only or full disk) become one-line OutputErrors naming the path.
     """
     target = Path(target)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = target.parent / f".{target.name}.tmp-{uuid.uuid4().hex[:8]}"
-    tmp.mkdir()
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(dir=target.parent, prefix=_tmp_prefix(target, "tmp")))
+    except OSError as exc:
+        raise OutputError.from_os(exc, target.parent) from None
     try:
         yield tmp
+        os.chmod(tmp, 0o755)
+        _swap_in(tmp, target)
+    except OSError as exc:
+        _remove(tmp)
+        raise OutputError.from_os(exc, target) from None
     except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
+        _remove(tmp)
         raise
-    old = None
-    if target.exists():
-        old = target.parent / f".{target.name}.old-{uuid.uuid4().hex[:8]}"
-        os.replace(target, old)
-    os.replace(tmp, target)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
+
+
+def is_stale_temp(name: str) -> bool:
+    """True for the names :func:`atomic_folder` and :func:`atomic_file` give their temporaries."""
+    return name.startswith(".") and (".tmp-" in name or ".old-" in name)
+
+
+@contextlib.contextmanager
+def atomic_file(path: Path) -> Iterator[BinaryIO]:
+    """Yield a binary file that replaces ``path`` in one rename when the block ends without an error.
+
+    The temporary file is created exclusively with an unpredictable name (``mkstemp``: O_EXCL, no link
+    followed); the rename replaces a link planted at ``path`` instead of writing through it.
+    """
+    path = Path(path)
+    try:
+        fd, name = tempfile.mkstemp(dir=path.parent, prefix=_tmp_prefix(path, "tmp"))
+    except OSError as exc:
+        raise OutputError.from_os(exc, path) from None
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            yield fh
+        os.chmod(name, 0o644)
+        os.replace(name, path)
+    except OSError as exc:
+        Path(name).unlink(missing_ok=True)
+        raise OutputError.from_os(exc, path) from None
+    except BaseException:
+        Path(name).unlink(missing_ok=True)
+        raise
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` atomically (see :func:`atomic_file`)."""
+    with atomic_file(path) as fh:
+        fh.write(text.encode())
 
 
 def write_artifact_files(artifact: Artifact, folder: Path, provenance: Provenance) -> dict[str, Any]:
@@ -162,8 +233,10 @@ def write_artifact_files(artifact: Artifact, folder: Path, provenance: Provenanc
         "fields": artifact_values(artifact),
         "extra": _jsonable(dict(provenance.extra)),
     }
-    (folder / ARRAYS_FILE).write_bytes(npz_bytes(arrays))
-    (folder / META_FILE).write_text(json.dumps(meta, indent=2, sort_keys=True, allow_nan=False) + "\n")
+    with (folder / ARRAYS_FILE).open("xb") as fh:
+        fh.write(npz_bytes(arrays))
+    with (folder / META_FILE).open("x") as fh:
+        fh.write(json.dumps(meta, indent=2, sort_keys=True, allow_nan=False) + "\n")
     return meta
 
 
@@ -175,6 +248,8 @@ def save_artifact(artifact: Artifact, folder: Path, provenance: Provenance) -> d
 
 
 def read_meta(folder: Path) -> dict[str, Any]:
+    """The checked ``meta.json`` of an artifact folder: a JSON object with this schema, a kind, a
+    schema_version, a ``fields`` object and a content_hash; ArtifactError naming the file otherwise."""
     folder = Path(folder)
     meta_path = folder / META_FILE
     if not meta_path.is_file():
@@ -182,63 +257,90 @@ def read_meta(folder: Path) -> dict[str, Any]:
             f"{folder}: no {META_FILE}; expected an artifact folder written by synergy "
             "(arrays.npz + meta.json) — point at a stage folder such as runs/demo/01_ingest",
             path=str(folder))
-    try:
-        meta = json.loads(meta_path.read_text())
-    except json.JSONDecodeError as exc:
-        raise ArtifactError(f"{meta_path}: not valid JSON ({exc}); rerun the stage that wrote it",
-                            path=str(meta_path)) from None
+    meta = read_json_object(meta_path)
     if meta.get("schema") != META_SCHEMA:
-        raise ArtifactError(f"{meta_path}: schema {meta.get('schema')!r}, expected {META_SCHEMA!r}",
+        raise ArtifactError(f"{meta_path}: schema {str(meta.get('schema'))[:80]!r}, expected {META_SCHEMA!r}",
                             path=str(meta_path))
-    return dict(meta)
+    for key, kind in (("kind", str), ("schema_version", int), ("fields", dict), ("content_hash", str)):
+        value = meta.get(key)
+        if not isinstance(value, kind) or isinstance(value, bool):
+            got = "missing" if key not in meta else f"a {type(value).__name__}"
+            raise ArtifactError(f"{meta_path}: {key!r} is {got}, expected a {kind.__name__}; rerun the stage "
+                                "that wrote it (--force)", path=str(meta_path), key=key)
+    return meta
 
 
 def load_artifact(folder: Path, expect: type[Artifact] | tuple[type[Artifact], ...] | None = None
                   ) -> Artifact:
-    """Load the artifact in ``folder``; check its kind against ``expect`` when given."""
+    """Load the artifact in ``folder``; check its kind against ``expect`` when given.
+
+    Every problem is one ArtifactError naming the file: a malformed meta.json, a value of the wrong type,
+    an unreadable or oversized arrays.npz, arrays that fail the artifact's checks, and an artifact whose
+    content hash differs from the one recorded when it was written (a file edited afterwards).
+    """
     folder = Path(folder)
     meta = read_meta(folder)
-    kind = meta.get("kind")
-    cls = ARTIFACT_KINDS.get(str(kind))
+    kind = meta["kind"]
+    cls = ARTIFACT_KINDS.get(kind)
     if cls is None:
-        raise ArtifactError(f"{folder}: unknown artifact kind {kind!r}; known kinds: "
+        raise ArtifactError(f"{folder}: unknown artifact kind {kind[:80]!r}; known kinds: "
                             f"{', '.join(sorted(ARTIFACT_KINDS))}", path=str(folder))
-    if meta.get("schema_version") != cls.SCHEMA_VERSION:
-        raise ArtifactError(f"{folder}: {kind} schema version {meta.get('schema_version')}, this synergy "
+    if meta["schema_version"] != cls.SCHEMA_VERSION:
+        raise ArtifactError(f"{folder}: {kind} schema version {meta['schema_version']}, this synergy "
                             f"reads version {cls.SCHEMA_VERSION}; rerun the stage", path=str(folder))
     if expect is not None:
         wanted = expect if isinstance(expect, tuple) else (expect,)
         if cls not in wanted:
             names = " or ".join(w.KIND for w in wanted)
             raise ArtifactError(f"{folder} holds a {kind}; this stage needs a {names}", path=str(folder))
-    try:
-        with np.load(folder / ARRAYS_FILE, allow_pickle=False) as npz:
-            arrays = {name: npz[name] for name in npz.files}
-    except (OSError, ValueError, zipfile.BadZipFile) as exc:
-        raise ArtifactError(f"{folder / ARRAYS_FILE}: cannot be read ({exc}); rerun the stage that "
-                            "wrote it", path=str(folder / ARRAYS_FILE)) from None
+    arrays = read_arrays(folder / ARRAYS_FILE, [f.name for f in cls.array_fields()])
     hints = typing.get_type_hints(cls)
+    meta_path = folder / META_FILE
     values: dict[str, Any] = {}
     for f in cls.value_fields():
         if f.name in meta["fields"]:
-            values[f.name] = _from_json(meta["fields"][f.name], hints.get(f.name))
-    kwargs = {**values, **{f.name: arrays[f.name] for f in cls.array_fields() if f.name in arrays}}
+            values[f.name] = _from_json(meta["fields"][f.name], hints.get(f.name), f"{meta_path}: fields.{f.name}")
+    kwargs = {**values, **arrays}
     missing = [f.name for f in dataclasses.fields(cls) if f.name not in kwargs
                and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
     if missing:
         raise ArtifactError(f"{folder}: {kind} lacks {', '.join(missing)}; rerun the stage that wrote it",
                             path=str(folder), missing=missing)
-    return cls(**kwargs)
+    try:
+        artifact = cls(**kwargs)
+    except (TypeError, ValueError) as exc:
+        raise ArtifactError(f"{folder}: {exc}", path=str(folder)) from None
+    actual = content_hash(artifact)
+    if actual != meta["content_hash"]:
+        raise ArtifactError(
+            f"{folder}: was modified after it was written (content hash {actual[:12]}..., meta.json records "
+            f"{meta['content_hash'][:12]}...); rerun the stage that wrote it with --force to rebuild it",
+            path=str(folder), expected=meta["content_hash"], actual=actual)
+    return artifact
 
 
-def _from_json(value: Any, hint: Any) -> Any:
+_JSON_TYPES: dict[Any, tuple[type, ...]] = {float: (int, float), int: (int,), str: (str,), bool: (bool,)}
+
+
+def _from_json(value: Any, hint: Any, where: str) -> Any:
+    """``value`` from meta.json as the field's type ``hint``; ArtifactError (naming ``where``) if it is not."""
     origin = typing.get_origin(hint)
-    if origin is tuple and isinstance(value, list):
-        return tuple(value)
     if origin in (typing.Union, types.UnionType):
-        for arg in typing.get_args(hint):
-            if arg is not type(None):
-                return _from_json(value, arg)
-    if hint is float and isinstance(value, int):
-        return float(value)
+        args = [a for a in typing.get_args(hint) if a is not type(None)]
+        if value is None and len(args) < len(typing.get_args(hint)):
+            return None
+        hint, origin = args[0], typing.get_origin(args[0])
+    if hint in _JSON_TYPES:
+        if not isinstance(value, _JSON_TYPES[hint]) or (hint is not bool and isinstance(value, bool)):
+            raise ArtifactError(f"{where} is {type(value).__name__} {str(value)[:40]!r}, expected "
+                                f"{hint.__name__}; rerun the stage that wrote it (--force)", where=where)
+        return float(value) if hint is float and isinstance(value, int | float) else value
+    if origin is tuple:
+        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+            raise ArtifactError(f"{where} is {type(value).__name__}, expected a list of names; rerun the "
+                                "stage that wrote it (--force)", where=where)
+        return tuple(value)
+    if (origin in (Mapping, dict) or hint in (Mapping, dict)) and not isinstance(value, dict):
+        raise ArtifactError(f"{where} is {type(value).__name__}, expected an object; rerun the stage "
+                            "that wrote it (--force)", where=where)
     return value

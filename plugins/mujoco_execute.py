@@ -32,6 +32,9 @@ from plugins._footstep_plan import plan_footsteps
 from plugins._gait_metrics import foot_slip, touchdowns, travel
 from plugins._kinematic_replay import replay_kinematic
 
+MAX_HOLD_DURATION = 3600.0
+"""[s] the longest a held pose is simulated (a config asking for more is refused when it is parsed)."""
+
 
 @dataclass(frozen=True)
 class MujocoExecutorConfig:
@@ -73,6 +76,11 @@ class MujocoExecutorConfig:
     """[rad] balance = "footsteps": heel-up pitch of the rear sole at lift-off (0: flat feet throughout)."""
     min_double_support: float = 0.1
     """[s] balance = "footsteps": shortest double support (shorter ones and flight phases are widened)."""
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.duration <= MAX_HOLD_DURATION:
+            raise ValueError(f"duration = {self.duration} s is outside (0, {MAX_HOLD_DURATION:g}] s; a held pose is "
+                             "simulated for at most an hour, set a shorter duration")
 
 
 class MujocoExecutor(Executor):

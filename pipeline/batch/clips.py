@@ -29,6 +29,12 @@ class Clip:
     suffix: str  # ".c3d", ".db3" for a ROS 2 folder, ...
 
 
+def safe_clip_id(text: str) -> str:
+    """A run folder name from ``text``: unsafe characters as ``_``, no leading or trailing ``-``/``.``
+    (so never ``.``, ``..`` or a hidden name), ``clip`` when nothing is left."""
+    return _UNSAFE.sub("_", text).strip("-.") or "clip"
+
+
 def known_suffixes(registry: Registry) -> dict[str, list[str]]:
     """Suffix -> ingest plugin names (sorted) that read it."""
     out: dict[str, list[str]] = {}
@@ -74,7 +80,8 @@ def find_clips(sources: Sequence[str | Path], registry: Registry) -> list[Clip]:
     """Clips under the folders, files or glob patterns in ``sources``, in sorted order, with unique ids.
 
     The id is the path relative to the folder given (or to the glob's fixed part), without the suffix,
-    with separators as ``-``; a second clip with the same id gets its suffix appended.
+    with separators as ``-`` (see :func:`safe_clip_id`); a second clip with the same id gets its suffix
+    appended.
     """
     suffixes = known_suffixes(registry)
     pairs: list[tuple[Path, Path]] = []  # (clip path, base it is named relative to)
@@ -106,7 +113,7 @@ def find_clips(sources: Sequence[str | Path], registry: Registry) -> list[Clip]:
         except ValueError:
             rel = Path(path.name)
         stem = rel.with_suffix("") if path.is_file() else rel
-        clip_id = _UNSAFE.sub("_", str(stem).replace(os.sep, "-")).strip("-") or "clip"
+        clip_id = safe_clip_id(str(stem).replace(os.sep, "-"))
         if clip_id in seen:
             clip_id = f"{clip_id}-{suffix.lstrip('.')}"
         n = 2

@@ -6,6 +6,10 @@ Output layout::
     <out>/clips/<clip-id>/        a run folder per clip (01_ingest, 02_retarget[, 03_features], manifest.json)
     <out>/dataset/03_features/    the dataset's synergies (features over all retargeted clips)
     <out>/summary.csv, summary.parquet, batch.json
+
+A batch holds ``<out>/.lock`` while it runs (a second batch on the folder is refused) and first sweeps the
+temporaries that killed workers left behind; a clip folder still locked by a live worker of a killed batch
+makes the resume refuse until that worker is gone.
 """
 
 from __future__ import annotations
@@ -32,10 +36,11 @@ from pipeline.batch.worker import (
     registry_for,
 )
 from pipeline.config import parse_config
-from pipeline.errors import ConfigError, SynergyError
+from pipeline.errors import ConfigError, OutputError, SynergyError
+from pipeline.locks import folder_lock
 from pipeline.progress import progress_enabled
-from pipeline.runner import STAGE_DIRS, Runner, write_text_atomic
-from pipeline.store import file_sha256
+from pipeline.runner import LOCK_FILE, STAGE_DIRS, Runner, clean_stale_temps
+from pipeline.store import file_sha256, write_text_atomic
 
 BATCH_SCHEMA = "synergy.batch/1"
 
@@ -133,7 +138,31 @@ def run_batch(sources: Sequence[str | Path], config: Mapping[str, Any], out_dir:
                  for c in todo[opts.limit:]]
         todo = todo[: opts.limit]
     tasks = [Task(clip_id=c.id, clip_path=str(c.path), config=dict(config), out_dir=str(out)) for c in todo]
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError.from_os(exc, out, "create") from None
+    with folder_lock(out / LOCK_FILE, wait=False, what=f"batch folder {out}"):
+        sweep_stale(out)
+        return _process(tasks, rows, config, out, opts, fn, started)
+
+
+def sweep_stale(out: Path) -> None:
+    """Remove what killed writers left in a batch folder (hold its lock): stale temporaries in the folder
+    and in every clip's run folder. A clip folder another process still writes (a worker of a batch that
+    was killed) is refused with RunBusyError: the resume waits until that worker is gone."""
+    clean_stale_temps(out)
+    clips = out / "clips"
+    if not clips.is_dir():
+        return
+    clean_stale_temps(clips)
+    for run_dir in sorted(p for p in clips.iterdir() if p.is_dir() and not p.is_symlink()):
+        with folder_lock(run_dir / LOCK_FILE, wait=False, what=f"clip run folder {run_dir}"):
+            clean_stale_temps(run_dir)
+
+
+def _process(tasks: list[Task], rows: list[dict[str, Any]], config: Mapping[str, Any], out: Path,
+             opts: BatchOptions, fn: ClipFn, started: float) -> BatchResult:
     if tasks:
         workers = min(opts.workers, len(tasks))
         results = (run_dask(tasks, fn, workers, opts.scheduler, opts.retries) if opts.executor == "dask"
@@ -148,6 +177,7 @@ def run_batch(sources: Sequence[str | Path], config: Mapping[str, Any], out_dir:
     write_parquet(rows, out / "summary.parquet")
     write_text_atomic(out / "batch.json", json.dumps({**result.as_dict(), "executor": opts.executor,
                                                       "workers": opts.workers}, indent=2, default=str) + "\n")
+    return result
     return result
 
 

@@ -6,14 +6,20 @@ stays bounded by one clip per worker; only small summary dicts travel back.
 
 A worker that dies mid-clip does not lose the clip: Dask reschedules its task on another worker (and
 ``retries`` covers a task that raises); the local pool, once broken, is restarted and the clips that were
-in flight are resubmitted, each up to ``retries`` times.
+in flight are resubmitted, each up to ``retries`` times. Pool workers die with the batch process
+(:func:`die_with_parent`), so a killed batch leaves no worker writing clips behind it.
 """
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import multiprocessing
 import os
+import signal
+import sys
+import threading
+import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -36,7 +42,40 @@ class Task:
     out_dir: str
 
 
-def _init_worker() -> None:
+PR_SET_PDEATHSIG = 1
+WATCHDOG_INTERVAL = 0.5
+"""[s] how often a pool worker's watchdog thread checks that its parent is alive."""
+
+
+def _pdeathsig() -> bool:
+    """Ask Linux to SIGKILL this process when its parent dies (prctl PR_SET_PDEATHSIG); False elsewhere."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return int(libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def _watch_parent(parent: int, interval: float) -> None:
+    while os.getppid() == parent:
+        time.sleep(interval)
+    os._exit(1)  # the parent is gone (this process was re-parented): stop writing clips nobody collects
+
+
+def die_with_parent(parent: int | None = None, interval: float = WATCHDOG_INTERVAL) -> None:
+    """Make this worker process end when the process that started it (``parent``, default the current
+    parent) dies, even by SIGKILL: PR_SET_PDEATHSIG on Linux, and everywhere a daemon thread that exits
+    the process once it has been re-parented. Also covers a parent that died before the call."""
+    parent = os.getppid() if parent is None else parent
+    _pdeathsig()
+    threading.Thread(target=_watch_parent, args=(parent, interval), name="synergy-parent-watchdog",
+                     daemon=True).start()
+
+
+def _init_worker(parent: int | None = None) -> None:
+    die_with_parent(parent)
     os.environ.update(single_thread_env())
     with contextlib.suppress(ImportError):
         from threadpoolctl import threadpool_limits
@@ -71,7 +110,8 @@ def run_local(tasks: Sequence[Task], fn: ClipFn, workers: int, retries: int = 2)
     ctx = multiprocessing.get_context("spawn")
     while todo:
         broken: list[Task] = []
-        with _child_env(), ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker) as pool:
+        with _child_env(), ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
+                                               initargs=(os.getpid(),)) as pool:
             futures: dict[Future[dict[str, Any]], Task] = {
                 pool.submit(fn, t.clip_path, t.config, t.out_dir, clip_id=t.clip_id): t for t in todo}
             pending = set(futures)

@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import csv
 import io
-import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from pipeline.errors import ConfigError
-from pipeline.runner import write_text_atomic
+from pipeline.store import atomic_file, write_text_atomic
 
 # (column, type) — "clip, format, frames, duration, retarget quality metrics, status, error, seconds"
 COLUMNS: tuple[tuple[str, str], ...] = (
@@ -45,9 +44,8 @@ def write_parquet(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
     types = {"str": pa.string(), "int": pa.int64(), "float": pa.float64(), "bool": pa.bool_()}
     schema = pa.schema([(name, types[kind]) for name, kind in COLUMNS])
     table = pa.Table.from_pylist(table_rows(rows), schema=schema)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    pq.write_table(table, tmp)
-    os.replace(tmp, path)
+    with atomic_file(path) as fh:
+        pq.write_table(table, fh)
 
 
 def format_table(rows: Sequence[Mapping[str, Any]]) -> str:

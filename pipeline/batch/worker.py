@@ -19,13 +19,13 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.artifacts import Artifact, Motion, RobotTrajectory
-from pipeline.batch.clips import Clip, choose_ingest, clip_suffix
+from pipeline.batch.clips import Clip, choose_ingest, clip_suffix, safe_clip_id
 from pipeline.config import RunConfig, StageConfig, parse_config
 from pipeline.errors import ConfigError, SynergyError
 from pipeline.plugins import Registry, build_registry, discover
-from pipeline.runner import Runner, write_text_atomic
+from pipeline.runner import Runner
 from pipeline.stages import Ingester, StageContext
-from pipeline.store import canonical_json, file_sha256, hash_text
+from pipeline.store import canonical_json, file_sha256, hash_text, write_text_atomic
 
 MANIFEST = "manifest.json"
 MANIFEST_SCHEMA = "synergy.batch-clip/1"
@@ -168,7 +168,7 @@ def process_clip(clip_path: str | Path, config_dict: Mapping[str, Any], out_dir:
 
     started = time.perf_counter()
     path, out = Path(clip_path), Path(out_dir)
-    clip = Clip(id=clip_id or path.stem, path=path, suffix=clip_suffix(path))
+    clip = Clip(id=safe_clip_id(clip_id or path.stem), path=path, suffix=clip_suffix(path))
     run_dir = out / "clips" / clip.id
     base: dict[str, Any] = {"clip": clip.id, "source": str(path), "format": clip.suffix, "run_dir": str(run_dir),
                             "worker_pid": os.getpid()}
