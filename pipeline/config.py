@@ -37,6 +37,7 @@ from typing import Any, Literal
 
 from pipeline.errors import ConfigError, PluginError
 from pipeline.plugins import PluginInfo, Registry
+from pipeline.redaction import public_options
 from pipeline.stages import STAGES
 from pipeline.store import canonical_json, hash_text
 
@@ -70,13 +71,13 @@ class StageConfig:
             table["source"] = self.source
         if self.inputs:
             table["input"] = list(self.inputs) if len(self.inputs) > 1 else self.inputs[0]
-        table.update(_to_toml(dataclasses.asdict(self.options)))
+        table.update(_to_toml(public_options(self.options)))  # secrets redacted
         return table
 
     def config_hash(self, settings: RunSettings) -> str:
         return hash_text(canonical_json({
             "stage": self.stage, "plugin": self.plugin.name, "version": self.plugin.version,
-            "options": dataclasses.asdict(self.options), "robot": settings.robot, "seed": settings.seed,
+            "options": public_options(self.options), "robot": settings.robot, "seed": settings.seed,
             "source": self.source,
         }))
 

@@ -10,7 +10,6 @@ that killed writers left there.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import shutil
 import sys
@@ -27,6 +26,7 @@ from pipeline.config import RunConfig, StageConfig
 from pipeline.errors import ConfigError, OutputError, RunExistsError, StageError, SynergyError
 from pipeline.gaps import motion_summary
 from pipeline.locks import folder_lock
+from pipeline.redaction import public_options
 from pipeline.stages import (
     STAGES,
     Executor,
@@ -255,7 +255,7 @@ class Runner:
             provenance = Provenance(stage=sc.stage, plugin=sc.plugin.name,
                                     plugin_version=sc.plugin.version, config_hash=config_hash,
                                     input_hashes=input_hashes,
-                                    extra={"options": dataclasses.asdict(sc.options), "source": sc.source,
+                                    extra={"options": public_options(sc.options), "source": sc.source,
                                            "inputs": list(sc.inputs)})
             meta = write_artifact_files(artifact, tmp, provenance)
         seconds = time.perf_counter() - started

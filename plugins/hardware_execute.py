@@ -1,15 +1,20 @@
 """``hardware`` executor: preflight a RobotTrajectory, then (only when armed) stream it to a robot driver.
 
 Dry run is the default: the preflight (joint, velocity and torque limits; ZMP in a MuJoCo simulation) runs
-and the Rollout is the preflight simulation; nothing is sent. With ``armed = true`` the targets stream over
-UDP (docs/bridge-protocol.md) at the trajectory's rate, or at ``rate`` with linear interpolation; the Rollout
-records the measured joint states from the acknowledgements, the commanded targets, and the timing.
+and the Rollout is the preflight simulation; nothing is sent. With ``armed = true`` the bridge connects,
+compares the pose the robot measures with frame 0 (refused beyond ``start_tolerance``, or, with
+``move_to_start = true``, a limit-respecting move is prepended, preflighted and simulated from the measured
+pose), then the targets stream over UDP (docs/bridge-protocol.md) at the trajectory's rate, or at ``rate``
+with linear interpolation; the Rollout records the measured joint states from the acknowledgements, the
+commanded targets, and the timing. Every numeric option is checked (finite, in range) when the config is
+built; the token is a secret: it never reaches a saved config, a hash or a report.
 """
 
 from __future__ import annotations
 
+import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -18,8 +23,10 @@ from pipeline import hookimpl
 from pipeline.artifacts import FeatureSpace, Policy, RobotTrajectory, Rollout
 from pipeline.bridge.bridge import Bridge, LinkConfig, LinkError, StreamResult
 from pipeline.bridge.preflight import Limits, PreflightReport, preflight
-from pipeline.bridge.protocol import check_host
+from pipeline.bridge.protocol import check_host, check_token
+from pipeline.bridge.start_pose import MoveToStart, check_start, move_to_start
 from pipeline.errors import ConfigError, InputError
+from pipeline.redaction import REDACTED, SECRET
 from pipeline.robot.model import Robot
 from pipeline.stages import Executor, StageContext
 
@@ -34,8 +41,8 @@ class HardwareExecutorConfig:
     allow_remote: bool = False
     token_env: str = "SYNERGY_BRIDGE_TOKEN"
     """Environment variable holding the shared token (preferred: configs are stored with the run)."""
-    token: str = ""
-    """The shared token itself, when the environment variable is unset."""
+    token: str = field(default="", repr=False, metadata=SECRET)
+    """The shared token itself, when the environment variable is unset (a secret: saved as "<redacted>")."""
     rate: float = 0.0
     """[Hz] streaming rate; 0: the trajectory's own rate (otherwise linear interpolation)."""
     watchdog_timeout: float = 0.2
@@ -52,6 +59,48 @@ class HardwareExecutorConfig:
     check_zmp: bool = True
     zmp_margin: float = 0.0
     """[m] the simulated ZMP must stay at least this far inside the support polygon."""
+    start_tolerance: float = 0.05
+    """[rad] largest difference on any joint between the measured pose and frame 0."""
+    move_to_start: bool = False
+    """Beyond start_tolerance, prepend a minimum-jerk move from the measured pose instead of refusing."""
+    move_to_start_speed: float = 0.5
+    """Peak joint speed of that move, as a fraction of the velocity limit."""
+    max_ack_loss: float = 0.1
+    """Fraction of frames (of the last ack_loss_window, and of all) allowed without a timely ACK; 1: no bound."""
+    ack_loss_window: int = 50
+    """[frames] window of max_ack_loss."""
+    max_ack_lost_in_a_row: int = 10
+    """[frames] consecutive frames allowed without a timely ACK."""
+
+    def __post_init__(self) -> None:
+        """Every numeric option finite and in range, the token strong enough: refused when the config is built."""
+        for name, lo, hi, lo_open in _RANGES:
+            value = getattr(self, name)
+            low = f"> {lo}" if lo_open else f">= {lo}"
+            if not (math.isfinite(value) and (value > lo if lo_open else value >= lo) and value <= hi):
+                raise ConfigError(f"{name} = {value!r} is out of range: it must be a finite number {low} and "
+                                  f"<= {hi}; fix {name} in the [execute] table", key=name, value=value)
+        if not self.heartbeat_period < self.watchdog_timeout:
+            raise ConfigError(f"heartbeat_period = {self.heartbeat_period} must be shorter than watchdog_timeout = "
+                              f"{self.watchdog_timeout}, or the watchdog fires between heartbeats",
+                              key="heartbeat_period")
+        if self.token == REDACTED:
+            raise ConfigError(f"token is {REDACTED!r}: saved configs never hold the token; set the environment "
+                              f"variable {self.token_env} and remove token from the [execute] table", key="token")
+        if self.token:
+            check_token(self.token, "[execute] hardware token")
+
+
+_RANGES: tuple[tuple[str, float, float, bool], ...] = (
+    # name, lower bound, upper bound, lower bound excluded
+    ("port", 1, 65535, False), ("rate", 0.0, 2000.0, False), ("watchdog_timeout", 0.0, 5.0, True),
+    ("heartbeat_period", 0.0, 1.0, True), ("connect_timeout", 0.0, 60.0, True), ("settle", 0.0, 10.0, False),
+    ("velocity_limit", 0.0, 100.0, False), ("effort_limit", 0.0, 1000.0, False), ("zmp_margin", 0.0, 0.1, False),
+    ("start_tolerance", 0.0, 0.5, True), ("move_to_start_speed", 0.0, 1.0, True), ("max_ack_loss", 0.0, 1.0, False),
+    ("ack_loss_window", 1, 100000, False), ("max_ack_lost_in_a_row", 0, 100000, False),
+)
+assert {r[0] for r in _RANGES} == {f.name for f in fields(HardwareExecutorConfig)
+                                     if f.type in ("float", "int")}, "every numeric option needs a range"
 
 
 class HardwareExecutor(Executor):
@@ -69,8 +118,6 @@ class HardwareExecutor(Executor):
             raise InputError("the hardware executor streams RobotTrajectory artifacts; give it a retarget output "
                              f"(got {type(item).__name__ if item is not None else 'nothing'})")
         check_host(cfg.host, cfg.allow_remote, "[execute] hardware")
-        if cfg.rate < 0 or cfg.watchdog_timeout <= 0 or cfg.heartbeat_period <= 0:
-            raise ConfigError("[execute] rate must be >= 0, watchdog_timeout and heartbeat_period > 0")
         robot = ctx.robot
         if item.robot != robot.name or tuple(item.joint_names) != robot.joint_names:
             raise InputError(f"trajectory is for robot {item.robot!r}, the run's robot is {robot.name!r}; set "
@@ -85,19 +132,34 @@ class HardwareExecutor(Executor):
         link = LinkConfig(host=cfg.host, port=cfg.port, token=os.environ.get(cfg.token_env, "") or cfg.token,
                           allow_remote=cfg.allow_remote, watchdog_timeout=cfg.watchdog_timeout,
                           heartbeat_period=cfg.heartbeat_period, connect_timeout=cfg.connect_timeout,
-                          settle=cfg.settle)
+                          settle=cfg.settle, max_ack_loss=cfg.max_ack_loss, ack_loss_window=cfg.ack_loss_window,
+                          max_ack_lost_in_a_row=cfg.max_ack_lost_in_a_row)
+        moved: MoveToStart | None = None
         with Bridge(robot.name, robot.joint_names, link) as bridge:
-            bridge.connect(traj.rate)
-            result = bridge.stream(np.asarray(traj.joint_pos), traj.rate)
-        rollout = _rollout(traj, robot, result, report, cfg)
+            measured = bridge.connect(traj.rate)
+            if not cfg.move_to_start:
+                check_start(measured, traj, cfg.start_tolerance)
+                result = bridge.stream(np.asarray(traj.joint_pos), traj.rate)
+        if cfg.move_to_start:  # plan and preflight off-line (the session above ended with a BYE), then stream
+            moved = move_to_start(measured, traj, robot, limits, cfg.move_to_start_speed)
+            traj = moved.trajectory
+            report = preflight(traj, robot, limits)
+            with Bridge(robot.name, robot.joint_names, link) as bridge:
+                check_start(bridge.connect(traj.rate), traj, cfg.start_tolerance,
+                            what="the planned move (the robot moved since it was measured)")
+                result = bridge.stream(np.asarray(traj.joint_pos), traj.rate)
+        rollout = _rollout(traj, robot, result, report, cfg, moved)
         if result.stop_reason != "completed":
             stats = rollout.summary_stats if rollout is not None else {}
+            silent = stats.get("stop_latency_s", cfg.watchdog_timeout)
+            why = result.stop_detail or (f"no acknowledgement for {silent:.3f} s" if result.stop_reason == "watchdog"
+                                         else result.stop_reason)
             exc = LinkError(
                 f"streaming stopped at frame {result.frames_sent - 1} of {result.frames_total} "
-                f"({result.stop_reason}): last acknowledged frame {result.last_acked_frame}, no acknowledgement "
-                f"for {stats.get('stop_latency_s', cfg.watchdog_timeout):.3f} s; HOLD sent to the robot",
-                last_acked_frame=result.last_acked_frame, stop_reason=result.stop_reason,
-                frames_sent=result.frames_sent, stop_latency_s=stats.get("stop_latency_s"))
+                f"({result.stop_reason}): last acknowledged frame {result.last_acked_frame}, {why}; HOLD sent to "
+                "the robot", last_acked_frame=result.last_acked_frame, stop_reason=result.stop_reason,
+                frames_sent=result.frames_sent, stop_latency_s=stats.get("stop_latency_s"),
+                ack_loss=dict(result.ack_loss), detail=result.stop_detail)
             exc.rollout = rollout
             raise exc
         if rollout is None:
@@ -142,7 +204,7 @@ def _dry_run(traj: RobotTrajectory, report: PreflightReport) -> Rollout:
 
 
 def _rollout(traj: RobotTrajectory, robot: Robot, res: StreamResult, report: PreflightReport,
-             cfg: HardwareExecutorConfig) -> Rollout | None:
+             cfg: HardwareExecutorConfig, moved: MoveToStart | None = None) -> Rollout | None:
     """Rows are the acknowledged frames; base pose is the commanded one (a driver reports joints only)."""
     sent = np.array(res.send_times)
     schedule = np.arange(len(sent)) / res.rate
@@ -160,8 +222,10 @@ def _rollout(traj: RobotTrajectory, robot: Robot, res: StreamResult, report: Pre
         "rtt_mean_ms": float(np.mean(res.rtts) * 1e3) if res.rtts else None,
         "rtt_max_ms": float(np.max(res.rtts) * 1e3) if res.rtts else None,
         "bad_packets": res.bad_packets, "robot_status": res.final_status.name.lower(),
-        "preflight": report.as_dict(),
+        "ack_loss": dict(res.ack_loss), "stop_detail": res.stop_detail, "preflight": report.as_dict(),
     }
+    if moved is not None:
+        stats["move_to_start"] = moved.as_dict()
     if res.stop_time is not None:
         stats["stop_latency_s"] = res.stop_time - res.last_ack_time
     if not len(frames):

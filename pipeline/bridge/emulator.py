@@ -4,7 +4,9 @@ The emulator owns one UDP socket on a loopback address and a :class:`~pipeline.r
 of the robot under its position servos, with a free floating base standing on the ground (``pinned_base``
 holds the pelvis in place instead). It advances the physics to wall-clock time, applies each authenticated
 command, and answers with the measured joint state. It refuses wrong tokens, replayed and out-of-order
-packets and counts them; options drop or delay packets, or make it fall silent (crash) mid-stream.
+packets and counts them; a HELLO whose client nonce it has seen before is dropped (a replay cannot start a
+session); a command with a non-finite target is refused with a REJECT (reason TARGETS) and the robot holds.
+Options drop or delay packets, or make it fall silent (crash) mid-stream.
 """
 
 from __future__ import annotations
@@ -28,6 +30,8 @@ from pipeline.robot.model import Robot
 from pipeline.robot.simulation import Simulation
 
 SEEN_WINDOW = 4096
+NONCE_WINDOW = 65536
+"""Client nonces of past sessions remembered (HELLOs reusing one are replays)."""
 
 
 @dataclass(frozen=True)
@@ -60,6 +64,8 @@ class EmulatorStats:
     link_holds: int = 0
     sessions: int = 0
     rejected_hellos: int = 0
+    replayed_hellos: int = 0
+    nonfinite_targets: int = 0
     bad_auth: int = 0
     replayed: int = 0
     out_of_order: int = 0
@@ -91,6 +97,7 @@ class RobotEmulator:
                  config: EmulatorConfig | None = None) -> None:
         if not token:
             raise ConfigError("robot emulator: a token is required (--token or SYNERGY_BRIDGE_TOKEN)")
+        P.check_token(token, "robot emulator")
         P.check_host(host, allow_remote=False, who="robot emulator")
         self.robot = robot
         self.config = config or EmulatorConfig()
@@ -107,6 +114,8 @@ class RobotEmulator:
         self._session: _Session | None = None
         self._seen: set[int] = set()
         self._seen_order: collections.deque[int] = collections.deque()
+        self._nonces: set[bytes] = set()
+        self._nonce_order: collections.deque[bytes] = collections.deque()
         self._pending: list[tuple[float, bytes, tuple[str, int]]] = []
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -247,15 +256,18 @@ class RobotEmulator:
             return
         nonce, _rate, digest = P.HELLO.unpack_from(p.payload)
         s = self._session
-        if s is not None and s.client_nonce == nonce:  # a retransmitted HELLO: same answer
+        if s is not None and s.client_nonce == nonce and s.last_seq == 0:  # retransmitted HELLO: same answer
             self._send(s.welcome, addr)
+            return
+        if nonce in self._nonces:  # a session was started with this HELLO before: a replay
+            self.stats.replayed_hellos += 1
             return
         if p.count != self.robot.n or digest != P.names_digest(self.robot.joint_names):
             self.stats.rejected_hellos += 1
             self._reject(self._token, P.Reason.JOINTS, f"this robot is {self.robot.name} with {self.robot.n} "
                          f"joints {', '.join(self.robot.joint_names[:3])}, ...", addr)
             return
-        if s is not None and time.perf_counter() - s.last_rx < self.config.hold_timeout:
+        if s is not None and s.last_seq > 0 and time.perf_counter() - s.last_rx < self.config.hold_timeout:
             self.stats.rejected_hellos += 1
             self._reject(self._token, P.Reason.BUSY, "another session is streaming", addr)
             return
@@ -266,6 +278,10 @@ class RobotEmulator:
                            P.vec(self.sim.joint_pos()), count=self.robot.n, session=sid, seq=0,
                            stamp_ns=self._stamp())
         self._session = _Session(sid, key, nonce, addr, welcome, time.perf_counter())
+        self._nonces.add(nonce)
+        self._nonce_order.append(nonce)
+        if len(self._nonce_order) > NONCE_WINDOW:
+            self._nonces.discard(self._nonce_order.popleft())
         self._seen.clear()
         self._seen_order.clear()
         self.targets = self.sim.joint_pos()
@@ -278,8 +294,17 @@ class RobotEmulator:
             return
         (frame,) = P.CMD.unpack_from(p.payload)
         self.stats.commands += 1
-        if s.status == P.Status.TRACKING:
-            self.targets = np.clip(P.unvec(p.payload, p.count, P.CMD.size), self.robot.lower, self.robot.upper)
+        targets = P.unvec(p.payload, p.count, P.CMD.size)
+        finite = np.isfinite(targets)
+        if not finite.all():
+            self.stats.nonfinite_targets += 1
+            joint = int(np.argmin(finite))
+            self._hold(s)
+            self._reject_in_session(s, P.Reason.TARGETS, f"CMD frame {frame}: target of joint "
+                                    f"{self.robot.joint_names[joint]} is {targets[joint]}; refused, the robot "
+                                    "holds its position until a new session", addr)
+        elif s.status == P.Status.TRACKING:
+            self.targets = np.clip(targets, self.robot.lower, self.robot.upper)
         self._reply_ack(s, p.seq, frame, addr)
         if self.config.crash_after and self.stats.commands >= self.config.crash_after:
             self.stats.crashed = True
@@ -293,6 +318,11 @@ class RobotEmulator:
 
     def _reject(self, key: bytes | None, reason: P.Reason, text: str, addr: tuple[str, int]) -> None:
         self._send(P.encode(key, P.Msg.REJECT, P.REJECT.pack(int(reason)) + text.encode()), addr)
+
+    def _reject_in_session(self, s: _Session, reason: P.Reason, text: str, addr: tuple[str, int]) -> None:
+        s.tx_seq += 1
+        self._send(P.encode(s.key, P.Msg.REJECT, P.REJECT.pack(int(reason)) + text.encode(), session=s.id,
+                            seq=s.tx_seq, stamp_ns=self._stamp()), addr)
 
     def _send(self, data: bytes, addr: tuple[str, int]) -> None:
         delay = self.config.delay + (self._rng.uniform(0, self.config.delay_jitter) if self.config.delay_jitter

@@ -14,6 +14,7 @@ sole on the ground the base wrench is ignored (the base is assumed held). Only a
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -22,7 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from pipeline.artifacts import RobotTrajectory, Rollout
-from pipeline.errors import InputError
+from pipeline.errors import ConfigError, InputError
 from pipeline.robot.model import Robot
 
 
@@ -33,6 +34,15 @@ class Limits:
     zmp_margin: float = 0.0  # [m] the ZMP must stay at least this far inside the support polygon
     contact_height: float = 0.005  # [m] a sole this close to the ground carries load
     check_zmp: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("velocity", "effort"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ConfigError(f"preflight {name} limit is {value}; it must be a finite number > 0 (set "
+                                  f"{name}_limit, or [limits] {name} in robot.toml)", key=name, value=value)
+        if not (math.isfinite(self.zmp_margin) and math.isfinite(self.contact_height)):
+            raise ConfigError("preflight zmp_margin and contact_height must be finite", key="zmp_margin")
 
 
 @dataclass
@@ -64,7 +74,7 @@ def preflight(traj: RobotTrajectory, robot: Robot, limits: Limits) -> PreflightR
     if len(vel):
         frame, joint = (int(i) for i in np.unravel_index(int(np.argmax(np.abs(vel))), vel.shape))
         vmax = float(abs(vel[frame, joint]))
-        if vmax > limits.velocity:
+        if not vmax <= limits.velocity:
             raise InputError(f"trajectory frame {frame}: joint {names[joint]} moves at {vmax:.3f} rad/s to frame "
                              f"{frame + 1}, over the velocity limit {limits.velocity:.3f} rad/s; slow it down "
                              "(retime it) or lower its amplitude", frame=int(frame), joint=names[joint],
@@ -77,7 +87,7 @@ def preflight(traj: RobotTrajectory, robot: Robot, limits: Limits) -> PreflightR
     frame_t, joint_t = np.unravel_index(int(np.argmax(np.abs(tau))), tau.shape)
     tmax = float(abs(tau[frame_t, joint_t]))
     timings["torques"] = time.perf_counter() - t
-    if tmax > limits.effort:
+    if not tmax <= limits.effort:
         raise InputError(f"trajectory frame {frame_t}: joint {names[joint_t]} needs {tmax:.3f} N·m (inverse "
                          f"dynamics), over the torque limit {limits.effort:.3f} N·m; slow the motion down or "
                          "reduce its accelerations", frame=int(frame_t), joint=names[joint_t], limit="torque",
@@ -94,7 +104,7 @@ def preflight(traj: RobotTrajectory, robot: Robot, limits: Limits) -> PreflightR
 
 
 def check_joint_limits(q: np.ndarray, robot: Robot, tol: float = 1e-6) -> None:
-    bad = (q < robot.lower - tol) | (q > robot.upper + tol)
+    bad = ~((q >= robot.lower - tol) & (q <= robot.upper + tol))  # NaN is outside every range
     if np.any(bad):
         frame, joint = (int(i) for i in np.argwhere(bad)[0])
         raise InputError(f"trajectory frame {frame}: joint {robot.joint_names[joint]} = {q[frame, joint]:.4f} rad "

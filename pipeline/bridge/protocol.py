@@ -21,7 +21,7 @@ from enum import IntEnum
 import numpy as np
 from numpy.typing import NDArray
 
-from pipeline.errors import ConfigError
+from pipeline.errors import ConfigError, SynergyError
 
 MAGIC = b"SYNB"
 VERSION = 1
@@ -58,10 +58,17 @@ class Reason(IntEnum):
     JOINTS = 2
     BUSY = 3
     VERSION = 4
+    TARGETS = 5  # in a session: a CMD carried a non-finite target; the robot holds
 
 
-class ProtocolError(Exception):
+class ProtocolError(SynergyError):
     """A packet that is malformed or fails authentication (counted and dropped, never raised to users)."""
+
+
+MIN_TOKEN_LEN = 22
+"""Characters: ``secrets.token_urlsafe(16)`` (128 random bits) is 22 characters long."""
+MIN_TOKEN_DISTINCT = 10
+"""Distinct characters: refuses long but trivial tokens such as ``aaaa…`` or ``1212…``."""
 
 
 @dataclass(frozen=True)
@@ -109,6 +116,20 @@ def verify(key: bytes, data: bytes) -> bool:
     return hmac.compare_digest(tag(key, data[:-TAG_LEN]), data[-TAG_LEN:])
 
 
+def check_token(token: str, who: str) -> None:
+    """Refuse a token an offline guess could find from one captured HELLO (docs/bridge-protocol.md, Tokens).
+
+    The HELLO's tag is HMAC-SHA256(token, packet): whoever records one HELLO can test guesses at GPU speed
+    without talking to the robot, so the token must be random and long. The message never shows the token.
+    """
+    if len(token) < MIN_TOKEN_LEN or len(set(token)) < MIN_TOKEN_DISTINCT:
+        raise ConfigError(
+            f"{who}: the bridge token is too weak ({len(token)} characters, {len(set(token))} distinct); one "
+            f"captured HELLO lets anyone guess it offline, so use a random token of at least {MIN_TOKEN_LEN} "
+            f"characters with {MIN_TOKEN_DISTINCT} or more distinct ones, e.g. the output of "
+            "`python -c 'import secrets; print(secrets.token_urlsafe(24))'`", rule="token", length=len(token))
+
+
 def names_digest(names: Sequence[str]) -> bytes:
     return hashlib.sha256("\n".join(names).encode()).digest()[:8]
 
@@ -118,6 +139,7 @@ def vec(values: Vec | Sequence[float]) -> bytes:
 
 
 def unvec(data: bytes, n: int, offset: int = 0) -> Vec:
+    """``n`` float64 from ``data`` at ``offset`` (may be non-finite: callers that move joints check)."""
     if len(data) < offset + 8 * n:
         raise ProtocolError("payload too short for its joint count")
     return np.frombuffer(data, dtype="<f8", count=n, offset=offset).astype(float)
@@ -149,6 +171,8 @@ def parse_ack(p: Packet) -> Ack:
     if len(p.payload) != ACK.size + 16 * p.count:
         raise ProtocolError("ACK of the wrong size")
     acked, frame, status, _, t = ACK.unpack_from(p.payload)
+    if status not in Status._value2member_map_:
+        raise ProtocolError(f"ACK with unknown status {status}")
     return Ack(acked, frame, Status(status), t, unvec(p.payload, p.count, ACK.size),
                unvec(p.payload, p.count, ACK.size + 8 * p.count))
 

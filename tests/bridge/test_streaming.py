@@ -61,9 +61,9 @@ def test_emulator_stopping_mid_stream_trips_the_watchdog(emulator):
     assert info.value.rollout.summary_stats["holds_sent"] == 3
 
 
-def test_lossy_link_still_completes(emulator):
+def test_lossy_link_within_a_loose_ack_loss_bound_completes(emulator):
     emu = emulator(drop_rate=0.2, seed=3)
-    s = execute(wave(seconds=1.0), emu).summary_stats
+    s = execute(wave(seconds=1.0), emu, max_ack_loss=0.5, max_ack_lost_in_a_row=30).summary_stats
     print(f"\n20 % loss: {emu.stats.dropped} dropped, ack loss {s['ack_loss_fraction']:.2f}, "
           f"tracking rms {s['tracking_rms_rad']:.4f} rad")
     assert s["stop_reason"] == "completed" and 0.05 < s["ack_loss_fraction"] < 0.4
@@ -85,7 +85,7 @@ def test_delay_beyond_the_watchdog_stops_streaming(emulator):
 
 
 def test_wrong_token_is_refused(emulator):
-    emu = emulator(token="the-robot's-token")
+    emu = emulator(token="the-robot's-own-token-0123")
     with pytest.raises(ConfigError, match="refused the handshake: authentication failed"):
         execute(wave(seconds=0.2, amplitude=0.1), emu)
     assert emu.stats.bad_auth >= 1 and emu.stats.sessions == 0 and emu.stats.commands == 0
