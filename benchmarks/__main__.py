@@ -1,13 +1,15 @@
-"""``python -m benchmarks [NAME ...]`` (or ``synergy bench``): print each figure as a line of JSON."""
+"""``python -m benchmarks [NAME ...]`` (or ``synergy bench``): print each figure as a line of JSON (with the
+library versions it was measured with, :func:`pipeline.versions.results_line`)."""
 
 from __future__ import annotations
 
 import argparse
 import importlib
-import json
 import platform
 import sys
 from collections.abc import Sequence
+
+from pipeline.versions import results_line
 
 BENCHMARKS = ("kinematics", "simulation", "balance", "ingest", "retarget", "learning_mdp", "learning_ik", "batch",
               "punch", "cpg_biped")
@@ -22,12 +24,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     unknown = sorted(set(names) - set(BENCHMARKS))
     if unknown:
         parser.error(f"unknown benchmarks {unknown}; choose from {', '.join(BENCHMARKS)}")
-    print(json.dumps({"benchmark": "machine", "python": platform.python_version(),
-                      "machine": platform.machine(), "processor": platform.processor()}), flush=True)
+    print(results_line({"benchmark": "machine", "python": platform.python_version(),
+                        "machine": platform.machine(), "processor": platform.processor()}), flush=True)
     for name in names:
         module = importlib.import_module(f"benchmarks.{name}")
         for row in module.run():
-            print(json.dumps(row), flush=True)
+            print(results_line(row), flush=True)
     return 0
 
 

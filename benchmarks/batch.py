@@ -68,7 +68,7 @@ def run() -> list[dict[str, Any]]:
 
 
 if __name__ == "__main__":
-    import json
+    from pipeline.versions import results_line
 
     for row in run():
-        print(json.dumps(row), flush=True)
+        print(results_line(row), flush=True)

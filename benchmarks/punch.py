@@ -154,5 +154,7 @@ if __name__ == "__main__":
                     sys.argv[4] if len(sys.argv) > 4 else "runs/punch-seeds")
     else:
         out = run()
+    from pipeline.versions import results_line
+
     for r in out:
-        print(r)
+        print(results_line(r), flush=True)

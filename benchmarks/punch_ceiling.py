@@ -17,7 +17,6 @@ Prints one JSON row per iteration (best so far, ratio to the baseline) and a sum
 
 from __future__ import annotations
 
-import json
 import sys
 import time
 from typing import Any
@@ -27,6 +26,7 @@ import numpy as np
 from benchmarks._cli import split_fields
 from pipeline.learning import PGPE
 from pipeline.robot import load_robot
+from pipeline.versions import results_line
 from plugins.punch.env import PunchEnv, run_episode
 from plugins.punch.learner import PunchLearnerConfig, env_settings
 from plugins.punch.learning import make_grid, mean_action
@@ -76,7 +76,7 @@ def search(iterations: int = 30, pop: int = 20, seed: int = 0, elite: int = 5, s
                      "best_momentum_kg_m_s": best, "best_ratio": best / baseline,
                      "mean_policy_ratio": mean_m / baseline,
                      "elite_ratio_mean": float(scores[order].mean() / baseline)})
-        print(json.dumps(rows[-1]), flush=True)
+        print(results_line(rows[-1]), flush=True)
     rows.append({"benchmark": "punch_ceiling", "method": method, "settings": settings, "iterations": iterations,
                  "pop": pop,
                  "seed": seed, "baseline_momentum_kg_m_s": baseline, "best_momentum_kg_m_s": best,
@@ -89,4 +89,4 @@ if __name__ == "__main__":
     pos, kw = split_fields(sys.argv[1:])
     counts = [int(p) for p in pos[:3]] + [30, 20, 0][len(pos[:3]):]
     out = search(counts[0], counts[1], counts[2], **kw)
-    print(json.dumps(out[-1]))
+    print(results_line(out[-1]))

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import os
 import sys
 import time
@@ -23,6 +22,11 @@ import numpy as np
 from synergy_cpg_biped.cpg import CPGParams
 from synergy_cpg_biped.learning import CPGLearner, LearningParams
 from synergy_cpg_biped.walker import ReferenceWalker, Walker, WalkerParams
+
+from pipeline.versions import results_line
+
+VERSIONS = ("synergy-cpg-biped", "numba")
+"""Recorded with Synergy's key libraries (:func:`pipeline.versions.library_versions`) in every results line."""
 
 
 class _Recording(Walker):
@@ -164,13 +168,14 @@ def reproduction(seeds: int, trials: int, budget: float, algorithm: str = "actor
         done_at, n, falls, steps = res.trials_to_success, len(res.returns), int(sum(res.falls)), res.env_steps
         wall = time.perf_counter() - t_seed
         if done_at is None and n < trials:  # cut off by the time budget: neither a success nor a failure
-            print(json.dumps({"benchmark": "cpg_biped_seed_cut", "algorithm": algorithm, "seed": seed,
-                              "trials_run": n}), flush=True)
+            print(results_line({"benchmark": "cpg_biped_seed_cut", "algorithm": algorithm, "seed": seed,
+                                "trials_run": n}, *VERSIONS), flush=True)
             break
         results.append({"seed": seed, "trials_run": n, "falls": falls, "trials_to_success": done_at,
                         "wall_s": round(wall, 2), "s_per_trial": round(wall / max(n, 1), 4),
                         "sim_s": round(steps * learner.walker.dt, 1)})
-        print(json.dumps({"benchmark": "cpg_biped_seed", "algorithm": algorithm, **results[-1]}), flush=True)
+        print(results_line({"benchmark": "cpg_biped_seed", "algorithm": algorithm, **results[-1]}, *VERSIONS),
+              flush=True)
         if out is not None:
             os.makedirs(out, exist_ok=True)
             np.savez_compressed(os.path.join(out, f"{algorithm}_seed{seed}.npz"), returns=np.asarray(res.returns),
@@ -223,13 +228,13 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if not args.no_speed:
         for row in run():
-            print(json.dumps(row), flush=True)
+            print(results_line(row, *VERSIONS), flush=True)
     if args.seeds:
         summary = reproduction(args.seeds, args.trials, args.budget, args.algorithm, args.first_seed, args.out,
                                args.beta_mu, args.tau_factor, args.z0_factor, args.learn_dt,
                                args.policy_rate, args.v_max, None if args.sigma is None else tuple(args.sigma),
                                args.trial_seconds, args.basis_width)
-        print(json.dumps(summary), flush=True)
+        print(results_line(summary, *VERSIONS), flush=True)
     return 0
 
 

@@ -12,7 +12,6 @@ generalisation of the return map's eigenvalues to a gait that is no exact period
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -26,6 +25,11 @@ from synergy_cpg_biped.analysis import lyapunov_spectrum, printed_return_map, re
 from synergy_cpg_biped.features import mean_policy, saved_width
 from synergy_cpg_biped.model import load_model
 from synergy_cpg_biped.walker import Walker, WalkerParams
+
+from pipeline.versions import results_line
+
+VERSIONS = ("synergy-cpg-biped", "numba")
+"""Recorded with Synergy's key libraries (:func:`pipeline.versions.library_versions`) in every results line."""
 
 FloatArray = NDArray[np.float64]
 
@@ -121,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
                "trials_to_success": int(z["trials_to_success"]),
                **analyse(z["theta"], args.samples, args.seconds, seed, args.learn_dt, maps=not args.no_maps,
                           basis_width=saved_width(z))}
-        print(json.dumps(row), flush=True)
+        print(results_line(row, *VERSIONS), flush=True)
     return 0
 
 

@@ -25,11 +25,12 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import mujoco
 import numpy as np
+
+from pipeline.resources import bundled
 
 GAINS_PER_RAD = True
 JOINTS = ("boom_x", "boom_z", "pitch", "hip_l", "knee_l", "hip_r", "knee_r")
@@ -39,8 +40,8 @@ LINK_LENGTH = 0.2
 
 
 def model_path() -> Path:
-    """The packaged MJCF file."""
-    return Path(str(resources.files("synergy_cpg_biped") / "biped.xml"))
+    """The packaged MJCF file (package data of synergy_cpg_biped, found like Synergy's own bundled files)."""
+    return bundled("synergy_cpg_biped", "biped.xml")
 
 
 SOLE_RADIUS = 0.02
