@@ -1,13 +1,19 @@
 from __future__ import annotations
 
+import dataclasses
+import re
 import subprocess
 import sys
+import types
+import typing
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from pipeline.cli import main
-from pipeline.config import apply_overrides, parse_config
+from pipeline.config import ALLOW_NONFINITE, apply_overrides, build_options, coerce, parse_config
 from pipeline.errors import ConfigError
 from pipeline.plugins import get_registry
 
@@ -116,3 +122,85 @@ def test_missing_source_file_writes_nothing(tmp_path, capsys):
     assert main(["run", str(cfg)]) == 2
     assert "gone.c3d does not exist" in capsys.readouterr().err
     assert not Path(out).exists()
+
+
+def _nonfinite_value(hint, bad):
+    """A TOML-like value of type ``hint`` that holds the non-finite float ``bad`` (None: no float inside)."""
+    origin = typing.get_origin(hint)
+    if hint is float:
+        return bad
+    if origin in (typing.Union, types.UnionType):
+        values = [_nonfinite_value(a, bad) for a in typing.get_args(hint)]
+        return next((v for v in values if v is not None), None)
+    if origin in (tuple, list):
+        inner = _nonfinite_value(typing.get_args(hint)[0], bad)
+        return None if inner is None else [inner]
+    if origin is dict:
+        inner = _nonfinite_value(typing.get_args(hint)[1], bad)
+        return None if inner is None else {"k": inner}
+    return None
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), float("-inf")])
+def test_every_numeric_plugin_option_refuses_nan_and_infinity(bad):
+    checked = 0
+    for info in get_registry().all():
+        hints = typing.get_type_hints(info.cls.Config)
+        for f in dataclasses.fields(info.cls.Config):
+            value = _nonfinite_value(hints[f.name], bad)
+            if value is None or f.metadata.get(ALLOW_NONFINITE):
+                continue
+            with pytest.raises(ConfigError, match=rf"^\[{info.stage}\] {f.name}\S* is -?{bad}; NaN and infinity "
+                                                  r"are not allowed here, set a finite number$"):
+                build_options(info.cls.Config, {f.name: value}, info.stage, info.name)
+            checked += 1
+    assert checked >= 80  # every float, optional float and list-of-float option of the installed plugins
+
+
+def test_a_field_that_says_so_may_be_nonfinite():
+    @dataclass
+    class Opts:
+        limit: float = field(default=1.0, metadata={ALLOW_NONFINITE: True})
+        gain: float = 1.0
+
+    assert build_options(Opts, {"limit": float("inf")}, "learn", "x").limit == float("inf")
+    with pytest.raises(ConfigError, match=r"^\[learn\] gain is nan; NaN and infinity are not allowed"):
+        build_options(Opts, {"gain": float("nan")}, "learn", "x")
+    with pytest.raises(ConfigError, match=r"^\[learn\] extra\.deep\[1\] is inf"):
+        coerce({"deep": [1.0, float("inf")]}, dict[str, Any], "[learn] extra")
+
+
+@pytest.mark.parametrize(("duration", "message"), [
+    ("1e300", r"\[execute\] invalid options for plugin 'mujoco': duration = 1e\+300 s is outside \(0, 3600\] s"),
+    ("inf", r"\[execute\] duration is inf; NaN and infinity are not allowed here"),
+    ("nan", r"\[execute\] duration is nan; NaN and infinity are not allowed here"),
+    ("-1", r"duration = -1.0 s is outside \(0, 3600\] s"),
+])
+def test_cli_refuses_an_unbounded_duration_at_parse_time(tmp_path, duration, message):
+    out = tmp_path / "runs"
+    proc = subprocess.run([sys.executable, "-m", "pipeline.cli", "execute", "--on", "mujoco", "--set",
+                           f"duration={duration}", "--out", str(out / "hold")], capture_output=True, text=True)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
+    assert re.search(message, proc.stderr), proc.stderr
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("name", ["", "../../x", "/abs/x", "..", ".", "a/b", ".hidden", "a\\b"])
+def test_run_name_must_stay_inside_the_output_folder(name):
+    with pytest.raises(ConfigError, match=r"^\[run\] name .* is not a plain folder name: the run folder is "
+                                          r"<output>/<name>"):
+        parse({"run": {"name": name}})
+
+
+def test_cli_run_name_escaping_the_output_writes_nothing(tmp_path):
+    out = tmp_path / "deep" / "runs"
+    for name in ("../../x", "", str(tmp_path / "abs")):
+        cfg = tmp_path / "c.toml"
+        cfg.write_text(f'[run]\nname = "{name}"\noutput = "{out}"\n[execute]\nplugin = "mujoco"\nduration = 0.1\n'
+                       "plot = false\n")
+        proc = subprocess.run([sys.executable, "-m", "pipeline.cli", "run", str(cfg), "--force"],
+                              capture_output=True, text=True)
+        assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+        assert "is not a plain folder name" in proc.stderr
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["c.toml"]
