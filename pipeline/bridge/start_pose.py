@@ -6,7 +6,8 @@ prepends a minimum-jerk segment from the measured pose to frame 0,
 
     q(s) = q_m + (q_0 - q_m) (10 s^3 - 15 s^4 + 6 s^5),  s = t / T,
 
-whose peak joint speed ``1.875 |q_0 - q_m| / T`` is ``speed`` times the velocity limit (T at least
+(the measured pose clipped to the joint limits: a servo under load can sag just past one), whose peak joint
+speed ``1.875 |q_0 - q_m| / T`` is ``speed`` times the velocity limit (T at least
 :data:`MIN_MOVE_S`), lengthened by half again while the inverse-dynamics torques of the segment exceed the
 torque limit. The base pose of the segment is frame 0's. The caller preflights the whole result, so the
 segment is checked (limits, torques, ZMP) and simulated from the measured pose.
@@ -71,7 +72,7 @@ def min_jerk(q_from: np.ndarray, q_to: np.ndarray, n: int) -> np.ndarray:
 def move_to_start(measured: np.ndarray, traj: RobotTrajectory, robot: Robot, limits: Limits,
                   speed: float) -> MoveToStart:
     """``traj`` with a move from ``measured`` to its frame 0 in front (see the module docstring)."""
-    measured = np.asarray(measured, dtype=float)
+    measured = np.clip(np.asarray(measured, dtype=float), robot.lower, robot.upper)  # sag can pass a limit
     offset = np.abs(np.asarray(traj.joint_pos[0]) - measured)
     joint = int(np.argmax(offset))
     duration = max(MIN_MOVE_S, MIN_JERK_PEAK_SPEED * float(offset[joint]) / (speed * limits.velocity))
