@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Install Synergy and everything its tests need: the README's install command.
 #   system packages (Debian): Mesa EGL for offscreen MuJoCo rendering, Chromium for the HTML report check
-#   Python packages (PyPI): this distribution with its dev tools, and the CPG biped plugin distribution
+#   Python packages (PyPI): this distribution with its dev tools, and the CPG biped plugin distribution, at the
+#   versions in constraints.txt (or the newest allowed by pyproject.toml with --newest)
 set -euo pipefail
 cd "$(dirname "$0")"
 packages=(libegl1 libgl1-mesa-dri chromium)
@@ -14,4 +15,9 @@ if ! dpkg -s "${packages[@]}" >/dev/null 2>&1; then
     fi
 fi
 python -m pip install --quiet --upgrade pip
-python -m pip install --quiet -e ".[dev]" -e plugins/cpg_biped
+# the exact versions CI tests (constraints.txt); `bash install.sh --newest` takes the newest that pyproject.toml allows
+if [ "${1:-}" = "--newest" ]; then
+    python -m pip install --quiet --upgrade --upgrade-strategy eager -e ".[dev]" -e plugins/cpg_biped
+else
+    python -m pip install --quiet -c constraints.txt -e ".[dev]" -e plugins/cpg_biped
+fi
