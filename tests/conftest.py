@@ -1,4 +1,4 @@
-"""Shared fixtures: paths to the repository, its bundled data and the shared mocap."""
+"""Shared fixtures: paths to the repository and its data, and the guard against reading outside it."""
 
 from __future__ import annotations
 
@@ -10,18 +10,30 @@ import pytest
 
 from pipeline.artifacts import FeatureBasis, FeatureSpace, Motion, Policy, RobotTrajectory, Rollout
 
+from ._path_guard import install
+
 REPO = Path(__file__).resolve().parents[1]
-SHARED = REPO.parent / "shared"
-MOCAP = SHARED / "data" / "mocap"
+DATA = REPO / "data"  # bundled sample clips (users run these too): data/README.md
+TEST_DATA = REPO / "tests" / "data"  # third-party files only the tests read: tests/data/README.md
 
 os.environ.setdefault("SYNERGY_NO_PROGRESS", "1")
 
 
-@pytest.fixture(scope="session")
-def mocap_dir() -> Path:
-    if not MOCAP.is_dir():
-        pytest.fail(f"shared mocap folder {MOCAP} is missing: the tests read real data from there")
-    return MOCAP
+def pytest_configure(config: pytest.Config) -> None:
+    """With CI=true or SYNERGY_STRICT_PATHS=1, fail the run if a test opens a path outside the checkout
+    (tests/_path_guard.py)."""
+    install(config, REPO)
+
+
+def clip(name: str) -> Path:
+    """The in-repository path of the data file ``name`` (e.g. "cmu_12_01_walk.bvh"): ``data/`` first, then
+    ``tests/data/``. The one place tests resolve real data; a name in neither raises FileNotFoundError
+    naming both folders."""
+    for folder in (DATA, TEST_DATA):
+        if (folder / name).exists():
+            return folder / name
+    raise FileNotFoundError(f"data file {name!r} is in neither {DATA} nor {TEST_DATA}; add it there with its "
+                            "provenance (tests/data/README.md)")
 
 
 def sample_artifacts() -> list:

@@ -6,6 +6,9 @@ import sys
 
 from pipeline.cli import main
 
+from ._bags import drive, write_bag
+from .conftest import clip
+
 
 def test_plugins_text_and_json(capsys):
     assert main(["plugins"]) == 0
@@ -64,12 +67,13 @@ def test_single_stage_commands(tmp_path, capsys):
     assert "no ingest plugin reads '.xyz' files" in capsys.readouterr().err
 
 
-def test_ingest_bad_input_exits_2_without_traceback_and_writes_nothing(tmp_path, mocap_dir):
+def test_ingest_bad_input_exits_2_without_traceback_and_writes_nothing(tmp_path):
+    bag = write_bag(tmp_path / "drive.bag", drive().topics, "ros1")
     cases = [
-        ([str(mocap_dir / "rosbag" / "ros1" / "evo_tf_example.bag"), "--set", "topics=['/nope']"], "/nope"),
-        ([str(mocap_dir / "rosbag" / "ros1" / "evo_tf_example.bag"), "--set", "frames=['ghost']"], "ghost"),
+        ([str(bag), "--set", "topics=['/nope']"], "/nope"),
+        ([str(bag), "--set", "frames=['ghost']"], "ghost"),
         ([str(tmp_path), "--plugin", "rosbag"], "not a ROS 2 bag"),
-        ([str(mocap_dir / "c3d" / "cmu_basketball_dribble_shoot.c3d"), "--set", "units='furlong'"], "units"),
+        ([str(clip("cmu_basketball_dribble_shoot.c3d")), "--set", "units='furlong'"], "units"),
     ]
     for i, (args, needle) in enumerate(cases):
         out = tmp_path / "runs" / f"case{i}"
@@ -81,19 +85,17 @@ def test_ingest_bad_input_exits_2_without_traceback_and_writes_nothing(tmp_path,
         assert not out.exists()
 
 
-def test_ingest_plot_flag_and_summary(tmp_path, capsys, mocap_dir):
+def test_ingest_plot_flag_and_summary(tmp_path, capsys):
     out = tmp_path / "bvh"
-    assert main(["ingest", str(mocap_dir / "bvh" / "cmu_12_01_walk.bvh"), "--plot", "--out", str(out)]) == 0
+    assert main(["ingest", str(clip("cmu_12_01_walk.bvh")), "--plot", "--out", str(out)]) == 0
     text = capsys.readouterr().out
     assert "38 points, 524 frames @ 120 Hz" in text and "up axis y" in text and "gaps: none" in text
     assert (out / "01_ingest" / "markers.png").is_file()
 
 
 def test_retarget_command_on_an_ingested_clip(tmp_path, capsys):
-    from .conftest import REPO
-
-    clip = REPO / "data" / "cmu_basketball_dribble_shoot.c3d"
-    assert main(["ingest", str(clip), "--out", str(tmp_path / "clip"), "--json"]) == 0
+    source = clip("cmu_basketball_dribble_shoot.c3d")
+    assert main(["ingest", str(source), "--out", str(tmp_path / "clip"), "--json"]) == 0
     capsys.readouterr()
     assert main(["retarget", str(tmp_path / "clip" / "01_ingest"), "--robot", "hoap2", "--set", "plot=false",
                  "--out", str(tmp_path / "hoap2"), "--json"]) == 0

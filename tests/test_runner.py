@@ -10,9 +10,9 @@ from pipeline.errors import ConfigError, RobotError, RunExistsError
 from pipeline.plugins import get_registry
 from pipeline.runner import Runner
 
-from .conftest import REPO
+from .conftest import clip
 
-CLIP = str(REPO / "data" / "cmu_basketball_dribble_shoot.c3d")
+CLIP = str(clip("cmu_basketball_dribble_shoot.c3d"))
 
 
 def config(tmp_path, name="r", **execute):

@@ -10,9 +10,11 @@ import pytest
 from pipeline.batch import BatchOptions, BatchResult, run_batch
 from pipeline.plugins import get_registry
 
-from ..conftest import MOCAP
+from ..conftest import clip
 
-HUMAN_DIRS = [MOCAP / "c3d", MOCAP / "trc", MOCAP / "bvh"]
+HUMAN = {"c3d": ["btk_pig_fullbody_walk.c3d", "cmu_135_02_karate_empi.c3d", "cmu_85_02_jumptwist.c3d",
+                 "cmu_85_12_breakdance_sequence.c3d", "cmu_basketball_dribble_shoot.c3d"],
+         "trc": ["addbiomech_subject4_squats1.trc"], "bvh": ["cmu_12_01_walk.bvh"]}
 HUMAN_CLIPS = 7
 
 
@@ -27,6 +29,18 @@ def cheap_config() -> dict[str, Any]:
 
 
 @pytest.fixture(scope="session")
+def human_dirs(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
+    """The c3d, trc and bvh folders of the dataset: links to the clips of data/ and tests/data/ (once per
+    session), so that the batch finds clips by walking folders as a user's dataset would be read."""
+    root = tmp_path_factory.mktemp("mocap")
+    for kind, names in HUMAN.items():
+        (root / kind).mkdir()
+        for name in names:
+            (root / kind / name).symlink_to(clip(name))
+    return [root / kind for kind in HUMAN]
+
+
+@pytest.fixture(scope="session")
 def corrupt_clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("bad") / "corrupt.c3d"
     path.write_bytes(b"this is not a C3D file\x00\x01" * 64)
@@ -34,7 +48,7 @@ def corrupt_clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.fixture(scope="session")
-def local_batch(tmp_path_factory: pytest.TempPathFactory, corrupt_clip: Path) -> BatchResult:
+def local_batch(tmp_path_factory: pytest.TempPathFactory, human_dirs: list[Path], corrupt_clip: Path) -> BatchResult:
     """The whole dataset through the local pool (2 workers), once per session."""
     out = tmp_path_factory.mktemp("local") / "batch"
-    return run_batch([*HUMAN_DIRS, corrupt_clip], cheap_config(), out, BatchOptions(workers=2, progress=False))
+    return run_batch([*human_dirs, corrupt_clip], cheap_config(), out, BatchOptions(workers=2, progress=False))

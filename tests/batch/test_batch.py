@@ -1,4 +1,4 @@
-"""The batch over the shared human clips: failures reported, resume, Dask identity, lost workers."""
+"""The batch over the human clips of data/ and tests/data/: failures reported, resume, Dask identity, lost workers."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from pipeline.batch.worker import MANIFEST
 from pipeline.errors import ConfigError
 
 from . import _helpers
-from .conftest import HUMAN_CLIPS, HUMAN_DIRS, cheap_config
+from .conftest import HUMAN_CLIPS, cheap_config
 
 
 def npz_bytes(out: Path) -> dict[str, bytes]:
@@ -54,9 +54,10 @@ def test_summary_table_csv_and_parquet_agree(local_batch: BatchResult) -> None:
     assert bad["status"] == "failed" and bad["frames"] is None and bad["error"]
 
 
-def test_killed_batch_rerun_finishes_the_rest_without_redoing(tmp_path: Path, corrupt_clip: Path) -> None:
+def test_killed_batch_rerun_finishes_the_rest_without_redoing(human_dirs: list[Path], tmp_path: Path,
+                                                              corrupt_clip: Path) -> None:
     out, config = tmp_path / "batch", cheap_config()
-    sources = [*HUMAN_DIRS, corrupt_clip]
+    sources = [*human_dirs, corrupt_clip]
     first = run_batch(sources, config, out, BatchOptions(workers=2, limit=3, progress=False))
     ran = [r for r in first.rows if r["status"] != "not run"]
     assert len(ran) == 3 and len(first.rows) == HUMAN_CLIPS + 1
@@ -75,9 +76,10 @@ def test_killed_batch_rerun_finishes_the_rest_without_redoing(tmp_path: Path, co
     assert second.dataset["status"] == "ok"
 
 
-def test_dask_gives_bit_identical_artifacts(local_batch: BatchResult, tmp_path: Path, corrupt_clip: Path) -> None:
+def test_dask_gives_bit_identical_artifacts(human_dirs: list[Path], local_batch: BatchResult, tmp_path: Path,
+                                            corrupt_clip: Path) -> None:
     out = tmp_path / "dask"
-    result = run_batch([*HUMAN_DIRS, corrupt_clip], cheap_config(), out,
+    result = run_batch([*human_dirs, corrupt_clip], cheap_config(), out,
                        BatchOptions(executor="dask", workers=2, progress=False))
     assert len({r["worker_pid"] for r in result.rows}) == 2  # both workers took clips
     local, remote = npz_bytes(local_batch.out_dir), npz_bytes(out)
@@ -86,36 +88,36 @@ def test_dask_gives_bit_identical_artifacts(local_batch: BatchResult, tmp_path: 
     assert [k for k in local if local[k] != remote[k]] == []
 
 
-def test_dask_worker_killed_mid_clip_loses_nothing(tmp_path: Path) -> None:
+def test_dask_worker_killed_mid_clip_loses_nothing(human_dirs: list[Path], tmp_path: Path) -> None:
     out = tmp_path / "batch"
-    result = run_batch([HUMAN_DIRS[0]], cheap_config(), out, BatchOptions(executor="dask", workers=2, progress=False),
+    result = run_batch([human_dirs[0]], cheap_config(), out, BatchOptions(executor="dask", workers=2, progress=False),
                        fn=_helpers.killed_once)
     killed = (out / "killed-clip").read_text()
     assert killed in {r["clip"] for r in result.rows}
     assert all(r["status"] == "ok" for r in result.rows), [r.get("error") for r in result.rows]
 
 
-def test_dask_retries_a_task_that_fails_once(tmp_path: Path) -> None:
+def test_dask_retries_a_task_that_fails_once(human_dirs: list[Path], tmp_path: Path) -> None:
     out = tmp_path / "batch"
-    result = run_batch([HUMAN_DIRS[1], HUMAN_DIRS[2]], cheap_config(), out,
+    result = run_batch([human_dirs[1], human_dirs[2]], cheap_config(), out,
                        BatchOptions(executor="dask", workers=2, progress=False), fn=_helpers.raises_once)
     assert (out / "raised").exists()
     assert [r["status"] for r in result.rows] == ["ok", "ok"]
 
 
-def test_local_pool_restarts_after_a_worker_dies(tmp_path: Path) -> None:
+def test_local_pool_restarts_after_a_worker_dies(human_dirs: list[Path], tmp_path: Path) -> None:
     out = tmp_path / "batch"
-    result = run_batch([HUMAN_DIRS[1], HUMAN_DIRS[2]], cheap_config(), out, BatchOptions(workers=2, progress=False),
+    result = run_batch([human_dirs[1], human_dirs[2]], cheap_config(), out, BatchOptions(workers=2, progress=False),
                        fn=_helpers.killed_once)
     assert (out / "killed-clip").exists()
     assert [r["status"] for r in result.rows] == ["ok", "ok"], [r.get("error") for r in result.rows]
 
 
-def test_clip_ids_and_plugin_by_suffix(corrupt_clip: Path) -> None:
+def test_clip_ids_and_plugin_by_suffix(human_dirs: list[Path], corrupt_clip: Path) -> None:
     from pipeline.batch.worker import clip_run_config, registry_for
 
     config = cheap_config()
-    clips = find_clips([*HUMAN_DIRS, corrupt_clip], registry_for(config))
+    clips = find_clips([*human_dirs, corrupt_clip], registry_for(config))
     assert sorted(c.id for c in clips) == ["addbiomech_subject4_squats1", "btk_pig_fullbody_walk", "cmu_12_01_walk",
                                            "cmu_135_02_karate_empi", "cmu_85_02_jumptwist",
                                            "cmu_85_12_breakdance_sequence", "cmu_basketball_dribble_shoot", "corrupt"]
@@ -124,19 +126,20 @@ def test_clip_ids_and_plugin_by_suffix(corrupt_clip: Path) -> None:
     assert plugins == {".c3d": "c3d", ".trc": "trc", ".bvh": "bvh"}
 
 
-def test_bad_batch_config_fails_before_running(tmp_path: Path) -> None:
+def test_bad_batch_config_fails_before_running(human_dirs: list[Path], tmp_path: Path) -> None:
     config = {**cheap_config(), "batch": {"max_frame": 10}}
     with pytest.raises(ConfigError, match=r"\[batch\] unknown key 'max_frame'; allowed keys: max_frames"):
-        run_batch(HUMAN_DIRS, config, tmp_path / "b")
+        run_batch(human_dirs, config, tmp_path / "b")
     config = {**cheap_config(), "retarget": {"plugin": "riley", "iteration": 1}}
     with pytest.raises(ConfigError, match="unknown key 'iteration'"):
-        run_batch(HUMAN_DIRS, config, tmp_path / "b")
+        run_batch(human_dirs, config, tmp_path / "b")
     assert not (tmp_path / "b").exists()
     with pytest.raises(ConfigError, match="no clips found"):
         run_batch([tmp_path], cheap_config(), tmp_path / "c")
 
 
-def test_batch_cli(tmp_path: Path, corrupt_clip: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_batch_cli(human_dirs: list[Path], tmp_path: Path, corrupt_clip: Path,
+                   capsys: pytest.CaptureFixture[str]) -> None:
     import argparse
 
     import tomli_w
@@ -148,7 +151,7 @@ def test_batch_cli(tmp_path: Path, corrupt_clip: Path, capsys: pytest.CaptureFix
     parser = argparse.ArgumentParser(prog="synergy")
     add_commands(parser.add_subparsers(dest="command", required=True))
     out = tmp_path / "out"
-    args = parser.parse_args(["batch", str(HUMAN_DIRS[2]), str(corrupt_clip), "--config", str(config), "--out",
+    args = parser.parse_args(["batch", str(human_dirs[2]), str(corrupt_clip), "--config", str(config), "--out",
                               str(out), "--workers", "1", "--max-frames", "30", "--json"])
     assert args.func(args) == 1  # one clip failed
     payload = json.loads(capsys.readouterr().out)

@@ -10,7 +10,7 @@ from plugins.bvh_ingest import BvhIngester
 from plugins.c3d_ingest import C3dIngester
 from plugins.riley import RileyConfig, RileyRetargeter
 
-from ..conftest import MOCAP
+from ..conftest import clip
 
 
 def _retarget(ingester, path) -> RobotTrajectory:
@@ -20,6 +20,6 @@ def _retarget(ingester, path) -> RobotTrajectory:
 
 @pytest.fixture(scope="session")
 def walks() -> dict[str, RobotTrajectory]:
-    """The two shared walks retargeted to HOAP-2 by riley (once per test session)."""
-    return {"pig_walk": _retarget(C3dIngester, MOCAP / "c3d" / "btk_pig_fullbody_walk.c3d"),
-            "bvh_walk": _retarget(BvhIngester, MOCAP / "bvh" / "cmu_12_01_walk.bvh")}
+    """The two walks retargeted to HOAP-2 by riley (once per test session)."""
+    return {"pig_walk": _retarget(C3dIngester, clip("btk_pig_fullbody_walk.c3d")),
+            "bvh_walk": _retarget(BvhIngester, clip("cmu_12_01_walk.bvh"))}

@@ -1,4 +1,4 @@
-"""The bvh ingester on the shared CMU walk (cgspeed BVH), on small hand-written files, and on damaged copies."""
+"""The bvh ingester on the CMU walk (cgspeed BVH), on small hand-written files, and on damaged copies."""
 
 from __future__ import annotations
 
@@ -13,6 +13,8 @@ from pipeline.stages import StageContext
 from pipeline.testing import check_deterministic, check_plugin_class
 from plugins.bvh_ingest import UNIT_SCALE, BvhIngester, BvhIngesterConfig, _rate, choose_scale
 
+from ..conftest import clip
+
 ROW0 = 187  # index in the line list of frame 0 (file line 188; MOTION is line 185)
 
 
@@ -21,8 +23,8 @@ def ingest(path, **cfg):
 
 
 @pytest.fixture(scope="module")
-def walk_path(mocap_dir):
-    return mocap_dir / "bvh" / "cmu_12_01_walk.bvh"
+def walk_path():
+    return clip("cmu_12_01_walk.bvh")
 
 
 @pytest.fixture(scope="module")

@@ -11,9 +11,9 @@ from pipeline.errors import DataError
 from pipeline.stages import StageContext
 from plugins.c3d_ingest import C3dIngester, C3dIngesterConfig
 
-from ..conftest import MOCAP
+from ..conftest import clip
 
-ORIGINAL = (MOCAP / "c3d" / "cmu_basketball_dribble_shoot.c3d").read_bytes()
+ORIGINAL = clip("cmu_basketball_dribble_shoot.c3d").read_bytes()
 
 
 @settings(max_examples=40, deadline=5000, suppress_health_check=[HealthCheck.function_scoped_fixture])

@@ -1,4 +1,4 @@
-"""The c3d ingester on the shared real files."""
+"""The c3d ingester on the real files of data/ and tests/data/."""
 
 from __future__ import annotations
 
@@ -10,13 +10,15 @@ from pipeline.errors import DataError
 from pipeline.stages import StageContext
 from plugins.c3d_ingest import C3dIngester, C3dIngesterConfig
 
+from ..conftest import clip
+
 
 def ingest(path, **cfg):
     return C3dIngester(C3dIngesterConfig(plot=False, **cfg)).ingest(path, StageContext())
 
 
-def test_cmu_clip_in_metres_z_up_prefix_stripped_first_frame_kept(mocap_dir):
-    m = ingest(mocap_dir / "c3d" / "cmu_basketball_dribble_shoot.c3d")
+def test_cmu_clip_in_metres_z_up_prefix_stripped_first_frame_kept():
+    m = ingest(clip("cmu_basketball_dribble_shoot.c3d"))
     assert m.markers.shape == (494, 41, 3) and m.rate == 120.0 and m.first_frame == 187
     assert "LFHD" in m.labels and not any(":" in lab for lab in m.labels)
     head = m.markers[:, m.labels.index("LFHD"), 2]
@@ -26,8 +28,8 @@ def test_cmu_clip_in_metres_z_up_prefix_stripped_first_frame_kept(mocap_dir):
     assert m.valid.all()
 
 
-def test_plug_in_gait_model_outputs_are_filtered_and_invalid_samples_masked(mocap_dir):
-    m = ingest(mocap_dir / "c3d" / "btk_pig_fullbody_walk.c3d")
+def test_plug_in_gait_model_outputs_are_filtered_and_invalid_samples_masked():
+    m = ingest(clip("btk_pig_fullbody_walk.c3d"))
     assert "LHipAngles" not in m.labels and "LGroundReactionForce" not in m.labels
     assert "LASI" in m.labels and m.first_frame == 148 and m.rate == 100.0
     assert 0.5 < m.valid.mean() < 1.0
@@ -40,8 +42,8 @@ def test_y_up_rotation_is_proper():
     assert out[0, 2] == 2.0 and np.isclose(np.linalg.norm(out), np.linalg.norm(pts))
 
 
-def test_truncated_file_is_one_clear_error(mocap_dir, tmp_path):
-    data = (mocap_dir / "c3d" / "cmu_85_02_jumptwist.c3d").read_bytes()
+def test_truncated_file_is_one_clear_error(tmp_path):
+    data = clip("cmu_85_02_jumptwist.c3d").read_bytes()
     bad = tmp_path / "cut.c3d"
     bad.write_bytes(data[: len(data) // 2])
     with pytest.raises(DataError, match=r"cut.c3d: truncated: header promises 810 frames, file holds"):
@@ -63,8 +65,8 @@ def test_empty_and_renamed_files(tmp_path):
         ingest(text)
 
 
-def test_gap_policies(mocap_dir):
-    path = mocap_dir / "c3d" / "btk_pig_fullbody_walk.c3d"
+def test_gap_policies():
+    path = clip("btk_pig_fullbody_walk.c3d")
     masked = C3dIngester(C3dIngesterConfig(plot=False)).read(path, StageContext())
     assert masked.repairs["gaps"] == {"LFHD": [[148, 177]]}
     with pytest.raises(DataError, match=r"gaps in 1 markers: LFHD \(frames 148-177\); set \[ingest\] gaps"):
@@ -87,14 +89,14 @@ def test_cli_bad_file_exits_2_and_writes_nothing(tmp_path):
 
 @pytest.mark.parametrize("name", ["cmu_basketball_dribble_shoot.c3d", "btk_pig_fullbody_walk.c3d",
                                   "cmu_85_02_jumptwist.c3d"])
-def test_vectorised_point_read_equals_the_c3d_reader(mocap_dir, name):
+def test_vectorised_point_read_equals_the_c3d_reader(name):
     import warnings
 
     import c3d
 
     from plugins._c3d_points import read_points
 
-    path = mocap_dir / "c3d" / name
+    path = clip(name)
     with path.open("rb") as fh, warnings.catch_warnings():
         warnings.simplefilter("ignore")
         reader = c3d.Reader(fh)
@@ -112,9 +114,9 @@ def test_vectorised_point_read_equals_the_c3d_reader(mocap_dir, name):
     ("cmu_85_12_breakdance_sequence.c3d", 41, 4499, 120.0, 1),
     ("cmu_basketball_dribble_shoot.c3d", 41, 494, 120.0, 187),
 ])
-def test_every_shared_c3d_matches_provenance_with_the_head_above_the_ankles(mocap_dir, name, points, frames, rate,
+def test_every_shared_c3d_matches_provenance_with_the_head_above_the_ankles(name, points, frames, rate,
                                                                            first):
-    m = ingest(mocap_dir / "c3d" / name)
+    m = ingest(clip(name))
     assert (len(m.labels), m.markers.shape[0], m.rate, m.first_frame) == (points, frames, rate, first)
     head = np.nanmean([m.markers[:, m.labels.index(lab), 2] for lab in ("LBHD", "RBHD", "RFHD")], axis=0)
     ankles = np.nanmean([m.markers[:, m.labels.index(lab), 2] for lab in ("LANK", "RANK")], axis=0)

@@ -14,6 +14,8 @@ from plugins.joint_retarget import JointRetargeter, JointRetargeterConfig
 from plugins.riley import RileyConfig, RileyRetargeter
 from plugins.rosbag_ingest import RosbagIngester, RosbagIngesterConfig
 
+from ..conftest import clip
+
 
 def joint_motion(names, values, rate=50.0):
     values = np.asarray(values, float)
@@ -36,9 +38,8 @@ def test_matching_joints_are_copied_and_the_rest_hold_the_pose():
     assert traj.report["joints_from_motion"] == ["l_knee", "r_elbow"]
 
 
-def test_the_pr2_bag_does_not_match_hoap2_and_says_how_to_map(mocap_dir):
-    motion = RosbagIngester(RosbagIngesterConfig()).read(mocap_dir / "rosbag" / "ros1" /
-                                                        "pr2_joint_states_indexed.bag", StageContext())
+def test_the_pr2_bag_does_not_match_hoap2_and_says_how_to_map():
+    motion = RosbagIngester(RosbagIngesterConfig()).read(clip("pr2_joint_states_indexed.bag"), StageContext())
     with pytest.raises(DataError, match=r"none of the motion's 42 joints .* is a joint of hoap2 .* joint_map"):
         JointRetargeter().retarget(motion, StageContext())
 

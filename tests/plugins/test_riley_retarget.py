@@ -1,4 +1,4 @@
-"""Riley-style retargeting of every shared human clip to HOAP-2, checked against the issue's targets."""
+"""Riley-style retargeting of every human clip in the repository to HOAP-2, checked against the issue's targets."""
 
 from __future__ import annotations
 
@@ -16,16 +16,16 @@ from pipeline.testing import check_deterministic
 from plugins._kinematic_replay import replay_kinematic
 from plugins.riley import RileyConfig, RileyRetargeter
 
-from ..conftest import MOCAP
+from ..conftest import clip
 
 CLIPS = {
-    "basketball": MOCAP / "c3d" / "cmu_basketball_dribble_shoot.c3d",
-    "pig_walk": MOCAP / "c3d" / "btk_pig_fullbody_walk.c3d",
-    "bvh_walk": MOCAP / "bvh" / "cmu_12_01_walk.bvh",
-    "squat": MOCAP / "trc" / "addbiomech_subject4_squats1.trc",
-    "karate": MOCAP / "c3d" / "cmu_135_02_karate_empi.c3d",
-    "jumptwist": MOCAP / "c3d" / "cmu_85_02_jumptwist.c3d",
-    "breakdance": MOCAP / "c3d" / "cmu_85_12_breakdance_sequence.c3d",
+    "basketball": clip("cmu_basketball_dribble_shoot.c3d"),
+    "pig_walk": clip("btk_pig_fullbody_walk.c3d"),
+    "bvh_walk": clip("cmu_12_01_walk.bvh"),
+    "squat": clip("addbiomech_subject4_squats1.trc"),
+    "karate": clip("cmu_135_02_karate_empi.c3d"),
+    "jumptwist": clip("cmu_85_02_jumptwist.c3d"),
+    "breakdance": clip("cmu_85_12_breakdance_sequence.c3d"),
 }
 # Clips with fast motion (kicks, jumps, floor work) that HOAP-2's 5 rad/s joints cannot follow: the bounds
 # hold, and the report says which targets are missed and why.

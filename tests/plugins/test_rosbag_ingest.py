@@ -1,4 +1,7 @@
-"""The rosbag ingester on the shared bags (read from ../shared, never copied) and on small bags written to tmp_path."""
+"""The rosbag ingester on the PR2 bag of tests/data and on ROS 1, ROS 2 sqlite3 and MCAP bags written to tmp_path.
+
+The written bags (tests/_bags.py) are checked against the values written; the same checks on the real evo bags
+(GPL-3.0, never in the repository) are in test_rosbag_external.py, run when SYNERGY_EXTERNAL_BAGS is set."""
 
 from __future__ import annotations
 
@@ -8,13 +11,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 from rosbags.rosbag1 import Reader as Ros1Reader
-from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
+from scipy.spatial.transform import Rotation
 
 from pipeline.errors import DataError
 from pipeline.stages import StageContext
 from pipeline.testing import check_artifact_roundtrip, check_deterministic, check_plugin_class
 from plugins.rosbag_ingest import RosbagIngester, RosbagIngesterConfig, synergy_ingesters
+
+from .._bags import FORMATS, Drive, drive, write_bag
+from ..conftest import clip
 
 ROS2 = get_typestore(Stores.ROS2_HUMBLE)
 
@@ -24,8 +30,16 @@ def ingest(path: Path, ctx: StageContext | None = None, **cfg):
 
 
 @pytest.fixture(scope="module")
-def bags(mocap_dir) -> Path:
-    return mocap_dir / "rosbag"
+def robot_drive() -> Drive:
+    return drive()
+
+
+@pytest.fixture(scope="module")
+def drives(tmp_path_factory, robot_drive) -> dict[str, Path]:
+    """The same drive written as a ROS 1 bag, a ROS 2 sqlite3 folder and a ROS 2 MCAP folder."""
+    root = tmp_path_factory.mktemp("drives")
+    return {fmt: write_bag(root / ("drive.bag" if fmt == "ros1" else fmt.replace("-", "_")), robot_drive.topics, fmt)
+            for fmt in FORMATS}
 
 
 # -- small synthetic bags ------------------------------------------------------------------------
@@ -47,17 +61,6 @@ def _joints(q: float):  # header stamps left at zero, as some drivers do
         effort=np.zeros(0))
 
 
-def write_bag(path: Path, messages: dict[str, tuple[str, list[tuple[int, object]]]], mcap: bool = False) -> Path:
-    """A ROS 2 bag folder (MCAP or sqlite3) with {topic: (msgtype, [(receive time [ns], message)])}."""
-    plugin = StoragePlugin.MCAP if mcap else StoragePlugin.SQLITE3
-    with Writer(path, version=9, storage_plugin=plugin) as writer:
-        for topic, (msgtype, items) in messages.items():
-            conn = writer.add_connection(topic, msgtype, typestore=ROS2)
-            for ns, msg in items:
-                writer.write(conn, ns, ROS2.serialize_cdr(msg, conn.msgtype))
-    return path
-
-
 T0 = 1_000 * 10**9  # header stamps at 1000 s; receive times 5 ms later
 POSE_NS = [T0 + i * 10**8 for i in range(31) if not 10 < i < 16]  # 10 Hz over 3 s, a 0.6 s dropout
 
@@ -70,7 +73,7 @@ def synthetic(tmp_path_factory) -> Path:
         "/joints": ("sensor_msgs/msg/JointState",
                     [(T0 + i * 10**7, _joints(i / 100)) for i in range(301) if not 100 < i < 120]),
         "/chatter": ("std_msgs/msg/String", [(T0, string(data="hello"))]),
-    }, mcap=True)
+    }, "ros2-mcap")
 
 
 # -- conformance ------------------------------------------------------------------------------------
@@ -80,14 +83,14 @@ def test_plugin_class_conforms_and_is_exported():
     assert synergy_ingesters() == [RosbagIngester]
 
 
-def test_deterministic_and_round_trips(bags, tmp_path):
-    m = check_deterministic(lambda: ingest(bags / "ros2_mcap" / "evo_nav2_turtlebot.mcap", world_frame="map"))
+def test_deterministic_and_round_trips(drives, tmp_path):
+    m = check_deterministic(lambda: ingest(drives["ros2-mcap"], world_frame="odom"))
     check_artifact_roundtrip(m, tmp_path / "motion")
 
 
-# -- shared bags ------------------------------------------------------------------------------------
-def test_pr2_old_ros1_bag_falls_back_and_gives_joint_space_motion(bags):
-    path = bags / "ros1" / "pr2_joint_states_indexed.bag"
+# -- the PR2 bag (tests/data) ------------------------------------------------------------------------
+def test_pr2_old_ros1_bag_falls_back_and_gives_joint_space_motion():
+    path = clip("pr2_joint_states_indexed.bag")
     m = ingest(path)
     assert m.markers.shape == (1598, 0, 3) and m.joint_pos is not None and m.joint_pos.shape == (1598, 42)
     assert m.joint_names[0] == "fl_caster_rotation_joint" and m.joint_names[-1] == "l_gripper_joint"
@@ -107,57 +110,76 @@ def test_pr2_old_ros1_bag_falls_back_and_gives_joint_space_motion(bags):
     assert np.allclose(m.joint_pos, expected, atol=1e-9)
 
 
-def test_evo_tf_ros1_and_ros2_sqlite3_give_the_same_points(bags):
-    ros1 = ingest(bags / "ros1" / "evo_tf_example.bag")
-    ros2 = ingest(bags / "ros2_sqlite3" / "evo_tf_example")
-    db3 = ingest(bags / "ros2_sqlite3" / "evo_tf_example" / "tf_example.db3")
-    for m in (ros1, ros2, db3):
-        assert m.labels == ("base_link", "base_footprint") and m.markers.shape == (517, 2, 3)
-        assert m.rate == pytest.approx(10.011) and 51.5 < m.duration < 51.7 and m.valid.all()
-        assert m.source["bag_topics"] == {"/tf_static": {"type": "tf2_msgs/msg/TFMessage", "messages": 1},
-                                          "/tf": {"type": "tf2_msgs/msg/TFMessage", "messages": 517}}
-        assert m.source["point_frames"] == {"base_link": "base_footprint", "base_footprint": "odom"}
-        assert m.source["streams"]["base_link"]["static"] and m.source["stamp"] == "header"
-    assert np.abs(ros1.markers - ros2.markers).max() < 1e-9 and np.array_equal(ros2.markers, db3.markers)
-    footprint = ros1.markers[:, 1]
-    assert np.ptp(footprint[:, 0]) > 1.0 and np.ptp(footprint[:, 1]) > 2.5  # it drives around odom
-    assert ros1.source["format"] == "ros1" and ros2.source["format"] == "ros2-sqlite3"
-    assert ros1.source["sha256"] == "f2d32e00a3da8a02ac92a627235bffe674c60bac858ad55679a735d7c2fd6b28"
-    folder = bags / "ros2_sqlite3" / "evo_tf_example"
-    digest = hashlib.sha256(b"".join(p.read_bytes() for p in sorted(folder.iterdir()))).hexdigest()
-    assert ros2.source["sha256"] == db3.source["sha256"] == digest
-    assert ros2.source["files"] == ["metadata.yaml", "tf_example.db3"]
-    world = ingest(bags / "ros1" / "evo_tf_example.bag", world_frame="odom")
-    assert world.source["point_frames"] == {"base_link": "odom", "base_footprint": "odom"}
-    assert np.allclose(world.markers[:, 0], footprint)  # base_link sits on base_footprint (static, zero offset)
+# -- a drive written as ROS 1, ROS 2 sqlite3 and MCAP ---------------------------------------------------
+def _at(grid_s: np.ndarray, stamps_ns: np.ndarray, t0: int) -> np.ndarray:
+    """Index into ``grid_s`` (s from the start) of each stamp (each lies on the grid)."""
+    index = np.round((stamps_ns - t0) / 1e9 * 50).astype(int)
+    assert np.allclose(grid_s[index], (stamps_ns - t0) / 1e9, atol=1e-9)
+    return index
 
 
-def test_mcap_turtlebot_points_and_dropouts(bags):
-    m = ingest(bags / "ros2_mcap" / "evo_nav2_turtlebot.mcap")
-    counts = {t: v["messages"] for t, v in m.source["bag_topics"].items()}
-    assert counts == {"/odom": 2639, "/tf": 5422, "/tf_static": 1, "/amcl_pose": 135}
-    assert m.source["format"] == "ros2-mcap" and m.source["stamp"] == "header"
-    assert m.markers.shape[1] == 35 and {"base_link", "odom", "left_wheel", "/odom", "/amcl_pose"} <= set(m.labels)
-    assert m.rate == pytest.approx(27.778) and 93.0 < m.duration < 94.0 and m.source["start_time_s"] == 929.8
-    base, odom = m.labels.index("base_link"), m.labels.index("/odom")
-    assert np.array_equal(m.valid[:, base], m.valid[:, odom])  # same odom->base_link data, two message types
-    assert np.abs(m.markers[:, base] - m.markers[:, odom])[m.valid[:, base]].max() < 1e-9
-    assert 0.9 < m.valid[:, base].mean() < 1.0  # the 1.76 s dropout is masked, not filled
-    assert np.isnan(m.markers[~m.valid]).all() and m.valid[:, m.labels.index("bumper")].all()  # static: always
+def test_ros1_ros2_sqlite3_and_mcap_give_the_points_and_joints_written(drives, robot_drive):
+    d = robot_drive
+    read = {fmt: ingest(path) for fmt, path in drives.items()}
+    read["db3"] = ingest(drives["ros2-sqlite3"] / "ros2_sqlite3.db3")
+    written = {topic: {"type": ty, "messages": len(items)} for topic, (ty, items) in d.topics.items()}
+    for m in read.values():
+        assert m.labels == ("base_footprint", "base_link", "lidar", "/pose") and m.joint_names == ("left", "right")
+        assert m.rate == 50.0 and m.markers.shape == (401, 4, 3) and m.duration == pytest.approx(8.0)
+        assert m.source["bag_topics"] == written and m.source["stamp"] == "header"
+        assert m.source["start_time_s"] == 1000.0 and m.first_frame == 0
+        assert m.source["point_frames"] == {"base_footprint": "odom", "base_link": "base_footprint",
+                                            "lidar": "base_link", "/pose": "odom"}
+        assert m.source["streams"]["base_link"]["static"] and m.source["streams"]["lidar"]["static"]
+        assert not m.source["streams"]["base_footprint"]["static"]
+    assert {fmt: read[fmt].source["format"] for fmt in FORMATS} == {fmt: fmt for fmt in FORMATS}
+    assert read["db3"].source["format"] == "ros2-sqlite3"
+    ros1 = read["ros1"]
+    for m in read.values():
+        assert np.array_equal(m.valid, ros1.valid) and np.abs(m.markers - ros1.markers)[m.valid].max() < 1e-12
+        assert m.joint_pos is not None and ros1.joint_pos is not None
+        assert np.abs(m.joint_pos - ros1.joint_pos).max() < 1e-12
+    t = np.arange(401) / 50
+    # the points are the transforms written: at each /tf stamp exactly, linear in between
+    at_tf = _at(t, d.tf_ns, d.t0)
+    assert np.abs(ros1.markers[at_tf, 0] - d.footprint).max() < 1e-9
+    assert np.allclose(ros1.markers[:, 1], d.base_offset) and np.allclose(ros1.markers[:, 2], d.lidar_offset)
+    assert np.allclose(ros1.markers[5:11, 0], np.linspace(ros1.markers[5, 0], ros1.markers[10, 0], 6))
+    # the /tf dropout (3.0 s to 4.0 s, 10 periods) is masked, not filled; static links and /pose are whole
+    hole = (t > 3.0 + 1e-9) & (t < 4.0 - 1e-9)
+    assert np.array_equal(~ros1.valid[:, 0], hole) and np.isnan(ros1.markers[hole, 0]).all()
+    assert ros1.valid[:, 1:].all()
+    # the pose topic carries the same curve as /tf: they agree where both have data
+    assert np.abs(ros1.markers[at_tf, 3] - d.footprint).max() < 1e-9
+    assert ros1.joint_pos is not None
+    assert np.abs(ros1.joint_pos[_at(t, d.joint_ns, d.t0)] - d.wheels).max() < 1e-12
 
 
-def test_mcap_world_frame_composes_tf_tree_including_tf_static(bags):
-    m = ingest(bags / "ros2_mcap" / "evo_nav2_turtlebot.mcap", world_frame="map",
-               frames=("base_link", "rplidar_link"), topics=("/tf", "/amcl_pose"))
-    assert m.labels == ("base_link", "rplidar_link", "/amcl_pose")
-    assert set(m.source["point_frames"].values()) == {"map"}
-    base, lidar, amcl = (m.markers[:, k] for k in range(3))
-    both = m.valid[:, 0] & m.valid[:, 1]
-    offset = lidar[both] - base[both]  # rplidar_link = base_link -> shell_link -> rplidar_link (/tf_static)
-    assert np.allclose(np.linalg.norm(offset[:, :2], axis=1), 0.04, atol=1e-4)
-    assert np.allclose(offset[:, 2], 0.094 + 0.099, atol=1e-3)
-    seen = m.valid[:, 0] & m.valid[:, 2]  # map->odom->base_link agrees with the AMCL estimate
-    assert np.median(np.linalg.norm(base[seen] - amcl[seen], axis=1)) < 0.05
+def test_sha256_and_files_name_what_was_read(drives):
+    ros1, folder = ingest(drives["ros1"]), ingest(drives["ros2-sqlite3"])
+    db3 = ingest(drives["ros2-sqlite3"] / "ros2_sqlite3.db3")
+    assert ros1.source["sha256"] == hashlib.sha256(drives["ros1"].read_bytes()).hexdigest()
+    files = sorted(drives["ros2-sqlite3"].iterdir())
+    digest = hashlib.sha256(b"".join(p.read_bytes() for p in files)).hexdigest()
+    assert folder.source["sha256"] == db3.source["sha256"] == digest
+    assert folder.source["files"] == ["metadata.yaml", "ros2_sqlite3.db3"] and "files" not in ros1.source
+    assert ingest(drives["ros2-mcap"]).source["files"] == ["metadata.yaml", "ros2_mcap.mcap"]
+
+
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_world_frame_composes_tf_and_tf_static(drives, robot_drive, fmt):
+    d = robot_drive
+    m = ingest(drives[fmt], world_frame="odom", frames=("base_footprint", "base_link", "lidar"), topics=("/tf",),
+               rate=10.0)
+    assert m.labels == ("base_footprint", "base_link", "lidar") and m.markers.shape == (81, 3, 3)
+    assert set(m.source["point_frames"].values()) == {"odom"} and m.source["world_frame"] == "odom"
+    at_tf = np.round((d.tf_ns - d.t0) / 1e8).astype(int)
+    assert m.valid[at_tf].all() and (~m.valid).sum() == 3 * (81 - len(at_tf))
+    heading = Rotation.from_euler("z", d.yaw[:, None])
+    base = d.footprint + heading.apply(d.base_offset)
+    lidar = base + (heading * Rotation.from_euler("z", d.base_yaw)).apply(d.lidar_offset)
+    for k, expected in enumerate((d.footprint, base, lidar)):
+        assert np.abs(m.markers[at_tf, k] - expected).max() < 1e-9
 
 
 # -- resampling, stamps, joints on synthetic bags -------------------------------------------------------
@@ -196,20 +218,22 @@ def test_plots_are_written(synthetic, tmp_path):
 
 
 # -- errors -------------------------------------------------------------------------------------------------
-def test_unknown_topic_lists_topics_with_types(bags):
-    with pytest.raises(DataError, match=r"evo_tf_example.bag: topic\(s\) \['/nope'\] not in the bag; its topics are "
-                                        r"/tf_static \[tf2_msgs/msg/TFMessage\] x1, /tf \[tf2_msgs/msg/TFMessage\] x517"
-                       ) as err:
-        ingest(bags / "ros1" / "evo_tf_example.bag", topics=("/tf", "/nope"))
+def test_unknown_topic_lists_topics_with_types(drives):
+    with pytest.raises(DataError, match=r"drive.bag: topic\(s\) \['/nope'\] not in the bag; its topics are "
+                                        r"/tf \[tf2_msgs/msg/TFMessage\] x72, "
+                                        r"/tf_static \[tf2_msgs/msg/TFMessage\] x1, "
+                                        r"/pose \[geometry_msgs/msg/PoseStamped\] x161, "
+                                        r"/joints \[sensor_msgs/msg/JointState\] x401; fix \[ingest\] topics") as err:
+        ingest(drives["ros1"], topics=("/tf", "/nope"))
     assert err.value.evidence["topics"]["/tf"] == "tf2_msgs/msg/TFMessage"
 
 
-def test_unknown_frame_lists_frames(bags):
+def test_unknown_frame_lists_frames(drives):
     with pytest.raises(DataError, match=r"frame\(s\) \['hand'\] not found .*frames in the bag: "
-                                        r"\['base_footprint', 'base_link', 'odom'\]"):
-        ingest(bags / "ros1" / "evo_tf_example.bag", frames=("base_link", "hand"))
+                                        r"\['base_footprint', 'base_link', 'lidar', 'odom'\]"):
+        ingest(drives["ros1"], frames=("base_link", "hand"))
     with pytest.raises(DataError, match=r"world_frame 'earth' is not a TF frame of the bag; frames found: \["):
-        ingest(bags / "ros1" / "evo_tf_example.bag", world_frame="earth")
+        ingest(drives["ros2-mcap"], world_frame="earth")
 
 
 def test_unsupported_type_and_no_supported_topics(synthetic, tmp_path):
@@ -228,7 +252,7 @@ def test_folder_that_is_not_a_bag(tmp_path):
         ingest(tmp_path)
 
 
-def test_empty_junk_and_truncated_files(bags, tmp_path):
+def test_empty_junk_and_truncated_files(drives, tmp_path):
     empty = tmp_path / "empty.bag"
     empty.write_bytes(b"")
     with pytest.raises(DataError, match=r"empty.bag: the file is empty \(0 bytes\)"):
@@ -237,9 +261,9 @@ def test_empty_junk_and_truncated_files(bags, tmp_path):
     junk.write_bytes(b"not a bag at all" * 10)
     with pytest.raises(DataError, match=r"junk.mcap: not a ROS bag"):
         ingest(junk)
-    for name in ("ros1/evo_tf_example.bag", "ros1/pr2_joint_states_indexed.bag", "ros2_mcap/evo_nav2_turtlebot.mcap"):
-        data = (bags / name).read_bytes()
-        cut = tmp_path / f"cut_{Path(name).name}"
+    for path in (drives["ros1"], clip("pr2_joint_states_indexed.bag"), drives["ros2-mcap"] / "ros2_mcap.mcap"):
+        data = path.read_bytes()
+        cut = tmp_path / f"cut_{path.name}"
         cut.write_bytes(data[: len(data) // 2])
-        with pytest.raises(DataError, match=rf"cut_{Path(name).name}: damaged, truncated or not a ros"):
+        with pytest.raises(DataError, match=rf"cut_{path.name}: damaged, truncated or not a ros"):
             ingest(cut)

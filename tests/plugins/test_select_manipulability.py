@@ -26,9 +26,9 @@ from plugins.select_manipulability import (
 )
 from plugins.trc_ingest import TrcIngester
 
-from ..conftest import MOCAP
+from ..conftest import clip
 
-SQUAT_TRC = MOCAP / "trc" / "addbiomech_subject4_squats1.trc"
+SQUAT_TRC = clip("addbiomech_subject4_squats1.trc")
 DISSERTATION_M = 18
 
 

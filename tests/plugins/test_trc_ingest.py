@@ -1,4 +1,4 @@
-"""The trc ingester on the shared AddBiomechanics squats (OpenSim TRC, metres, y up) and on damaged copies."""
+"""The trc ingester on the AddBiomechanics squats (OpenSim TRC, metres, y up) and on damaged copies."""
 
 from __future__ import annotations
 
@@ -10,6 +10,8 @@ from pipeline.stages import StageContext
 from pipeline.testing import check_deterministic, check_plugin_class
 from plugins.trc_ingest import TrcIngester, TrcIngesterConfig
 
+from ..conftest import clip
+
 ROW0 = 6  # index in the line list of frame row 0 (file line 7; line 6 is blank)
 
 
@@ -18,8 +20,8 @@ def ingest(path, **cfg):
 
 
 @pytest.fixture(scope="module")
-def squats_path(mocap_dir):
-    return mocap_dir / "trc" / "addbiomech_subject4_squats1.trc"
+def squats_path():
+    return clip("addbiomech_subject4_squats1.trc")
 
 
 @pytest.fixture(scope="module")

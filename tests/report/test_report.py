@@ -16,11 +16,11 @@ from pipeline.plugins import get_registry
 from pipeline.report import render_report, write_report
 from pipeline.runner import Runner
 
-from ..batch.conftest import HUMAN_DIRS, cheap_config
-from ..conftest import REPO
+from ..batch.conftest import cheap_config
+from ..conftest import clip
 from ._chromium import open_page
 
-CLIP = REPO / "data" / "cmu_basketball_dribble_shoot.c3d"
+CLIP = clip("cmu_basketball_dribble_shoot.c3d")
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +39,8 @@ def batch_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     bad.write_bytes(b"\x00junk" * 100)
     config = cheap_config()
     config["retarget"] = {**config["retarget"], "plot": True}
-    run_batch([HUMAN_DIRS[1], HUMAN_DIRS[2], bad], config, out, BatchOptions(workers=2, progress=False))
+    clips = [clip("addbiomech_subject4_squats1.trc"), clip("cmu_12_01_walk.bvh"), bad]
+    run_batch(clips, config, out, BatchOptions(workers=2, progress=False))
     return out
 
 
@@ -68,8 +69,8 @@ def test_batch_report_has_the_table_and_a_section_per_clip(batch_dir: Path, tmp_
     write_report(batch_dir, out)
     text = out.read_text()
     check_self_contained(text)
-    for clip in ("addbiomech_subject4_squats1", "cmu_12_01_walk", "broken"):
-        assert f'href="#clip-{clip}"' in text and f'id="clip-{clip}"' in text
+    for name in ("addbiomech_subject4_squats1", "cmu_12_01_walk", "broken"):
+        assert f'href="#clip-{name}"' in text and f'id="clip-{name}"' in text
     assert "not a readable C3D file" in text and 'class="failed"' in text
     assert "Dataset features" in text and "03_features" in text
     page = open_page(out, tmp_path / "profile")

@@ -25,14 +25,14 @@ from plugins.bvh_ingest import BvhIngester
 from plugins.c3d_ingest import C3dIngester
 from plugins.riley import RileyConfig, RileyRetargeter
 
-from ..conftest import MOCAP, REPO
+from ..conftest import REPO, clip
 
 KID = REPO / "models" / "kid"
 MASS = 20.0  # kg, models/kid/README.md
 LEG = ("hip_yaw", "hip_roll", "hip_pitch", "knee", "ankle_pitch", "ankle_roll")
 ARM = ("shoulder_pitch", "shoulder_roll", "elbow")
-CLIPS = {"bvh_walk": (BvhIngester, MOCAP / "bvh" / "cmu_12_01_walk.bvh"),
-         "pig_walk": (C3dIngester, MOCAP / "c3d" / "btk_pig_fullbody_walk.c3d")}
+CLIPS = {"bvh_walk": (BvhIngester, clip("cmu_12_01_walk.bvh")),
+         "pig_walk": (C3dIngester, clip("btk_pig_fullbody_walk.c3d"))}
 # Bounds from what was measured (BVH / PiG: RMS 2.01 / 2.79 cm, penetration 2.47 / 2.56 mm, skate 0.05 /
 # 0.14 mm/frame, root ratio 0.636 / 0.625), with some slack. HOAP-2 meets 1.5 cm; errors in metres grow
 # with the robot (kid's legs are 2.5 times HOAP-2's), and kid's arms have no shoulder yaw.
@@ -144,11 +144,9 @@ def test_contact_forces_carry_the_weight(standing, robot):
 @pytest.fixture(scope="module")
 def retargeted():
     out = {}
-    for clip, (cls, path) in CLIPS.items():
-        if not path.is_file():
-            pytest.fail(f"shared clip {path} is missing")
+    for name, (cls, path) in CLIPS.items():
         motion = cls(cls.Config(plot=False)).read(path, StageContext())
-        out[clip] = RileyRetargeter(RileyConfig(plot=False)).retarget(motion, StageContext(robot_name="kid"))
+        out[name] = RileyRetargeter(RileyConfig(plot=False)).retarget(motion, StageContext(robot_name="kid"))
     return out
 
 

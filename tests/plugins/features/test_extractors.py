@@ -21,9 +21,9 @@ from plugins.features.extractors import IcaConfig, NmfConfig, PcaConfig
 from plugins.riley import RileyConfig, RileyRetargeter
 from plugins.trc_ingest import TrcIngester
 
-from ...conftest import MOCAP
+from ...conftest import clip
 
-SQUAT = MOCAP / "trc" / "addbiomech_subject4_squats1.trc"
+SQUAT = clip("addbiomech_subject4_squats1.trc")
 ONE_DEG, HALF_DEG = np.radians(1.0), np.radians(0.5)
 pytestmark = pytest.mark.filterwarnings("ignore:SynergyNMF.*stopped at max_iter")
 

@@ -27,6 +27,8 @@ from plugins.punch.controller import (
 from plugins.punch.learning import mean_action
 from plugins.punch.scene import BallSpec
 
+from ...conftest import clip
+
 SOLES = ("l_sole", "r_sole")
 
 
@@ -218,18 +220,16 @@ def test_the_gymnasium_wrapper_runs():
 
 # -- feature-space CoM control (ch. 5.5) ----------------------------------------------------------------------
 
-KARATE = "/work/shared/data/mocap/c3d/cmu_135_02_karate_empi.c3d"
+KARATE = clip("cmu_135_02_karate_empi.c3d")
 
 
 @pytest.fixture(scope="module")
 def karate_space(robot):
     """PCA (numpy SVD) of the karate clip's first 600 frames retargeted to HOAP-2: all joints, M = 15."""
-    from pathlib import Path
-
     from plugins.c3d_ingest import C3dIngester, C3dIngesterConfig
     from plugins.riley import RileyConfig, RileyRetargeter
 
-    motion = C3dIngester(C3dIngesterConfig()).ingest(Path(KARATE), StageContext())
+    motion = C3dIngester(C3dIngesterConfig()).ingest(KARATE, StageContext())
     motion = dataclasses.replace(motion, markers=motion.markers[:600], valid=motion.valid[:600])
     traj = RileyRetargeter(RileyConfig(plot=False)).retarget(motion, StageContext())
     q = traj.joint_pos
