@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 
@@ -55,24 +53,19 @@ def test_far_outside_the_grid_the_ngnet_stays_finite_and_normalised(cpg_net):
     np.testing.assert_allclose(b, cpg_net.brute_force(x), atol=1e-15)
 
 
-def test_fast_evaluation_is_microseconds_and_beats_brute_force(cpg_net):
+def test_fast_readout_reads_only_the_truncation_window(cpg_net):
+    """What the fast path does, without timing it (its speed is measured in benchmarks/learning_mdp.py,
+    ngnet_readout): it reads only the weights of the bases inside the truncation window, never all 9216."""
     rng = np.random.default_rng(1)
-    weights = rng.normal(size=(9216, 4))
-    x = rng.uniform(cpg_net.lows, cpg_net.highs)
-
-    def best(fn, n):
-        times = []
-        for _ in range(5):
-            t0 = time.perf_counter()
-            for _ in range(n):
-                fn()
-            times.append((time.perf_counter() - t0) / n)
-        return min(times)
-
-    fast = best(lambda: cpg_net.predict(weights, x), 200)
-    brute = best(lambda: cpg_net.brute_force(x) @ weights, 20)
-    assert fast < 2e-4, f"fast NGnet readout took {fast * 1e6:.0f} µs"
-    assert brute / fast > 4, f"fast {fast * 1e6:.0f} µs vs brute force {brute * 1e6:.0f} µs"
+    for _ in range(20):
+        x = rng.uniform(cpg_net.lows, cpg_net.highs)
+        idx, vals = cpg_net.active(x)
+        assert len(idx) < 9216 and len(np.unique(idx)) == len(idx)
+        weights = np.full((9216, 4), np.nan)  # any read outside the window would poison the result
+        weights[idx] = rng.normal(size=(len(idx), 4))
+        out = cpg_net.predict(weights, x)
+        assert np.all(np.isfinite(out))
+        np.testing.assert_allclose(out, vals @ weights[idx], atol=1e-12)
 
 
 def test_unnormalised_grid_of_chapter_4():
