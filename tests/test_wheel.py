@@ -23,7 +23,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 CLIP = "cmu_basketball_dribble_shoot.c3d"
-SOURCES = ("pyproject.toml", "README.md", "pipeline", "plugins", "benchmarks", "models", "data")
+SOURCES = ("pyproject.toml", "setup.py", "README.md", "pipeline", "plugins", "benchmarks", "models", "data")
 CPG_SOURCES = ("pyproject.toml", "README.md", "src")
 IGNORE = shutil.ignore_patterns("__pycache__", "*.egg-info", "cpg_biped", "build")
 
@@ -54,8 +54,9 @@ def _copy(names: tuple[str, ...], source: Path, target: Path) -> Path:
 
 
 def _build_wheel(source: Path, out: Path) -> Path:
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--no-build-isolation",
-                    "--wheel-dir", str(out), str(source)], check=True, capture_output=True)
+    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--no-build-isolation",
+                           "--wheel-dir", str(out), str(source)], capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
     (wheel,) = out.glob(f"{source.name}-*.whl")
     return wheel
 
