@@ -32,7 +32,7 @@ def test_a_far_first_frame_is_refused_before_any_command(emulator):
 
 def test_start_tolerance_is_configurable(emulator):
     emu = emulator()
-    with pytest.raises(InputError, match="joint r_shoulder_roll .* over start_tolerance 0.0100 rad"):
+    with pytest.raises(InputError, match=r"joint r_shoulder_roll .* over start_tolerance 0\.0100 rad"):
         execute(constant({"r_shoulder_roll": -0.03}), emu, start_tolerance=0.01)
     s = execute(constant({"r_shoulder_roll": -0.03}), emu, start_tolerance=0.04).summary_stats
     assert s["stop_reason"] == "completed" and "move_to_start" not in s

@@ -1,0 +1,95 @@
+"""Handshake under attack: a replayed HELLO starts nothing and blocks nobody; weak tokens are refused."""
+
+from __future__ import annotations
+
+import socket
+import time
+
+import numpy as np
+import pytest
+
+from pipeline.bridge import protocol as P
+from pipeline.bridge.bridge import Bridge, LinkConfig, LinkError
+from pipeline.bridge.emulator import RobotEmulator
+from pipeline.errors import ConfigError
+from pipeline.robot import load_robot
+
+from .conftest import TOKEN, wait_for, wave
+
+ROBOT = load_robot("hoap2")
+
+
+def _bridge(port: int, **link: object) -> Bridge:
+    return Bridge(ROBOT.name, ROBOT.joint_names, LinkConfig(port=port, token=TOKEN, **link))  # type: ignore[arg-type]
+
+
+def _replay(data: bytes, address: tuple[str, int]) -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as attacker:
+        attacker.sendto(data, address)
+
+
+def test_a_replayed_hello_is_refused_and_does_not_block_the_real_bridge(emulator, relay):
+    emu = emulator()
+    sniffer = relay(emu.address)
+    traj = wave(seconds=0.2, amplitude=0.1)
+    with _bridge(sniffer.port) as first:  # a session the attacker records
+        first.connect(traj.rate)
+        assert first.stream(np.asarray(traj.joint_pos), traj.rate).stop_reason == "completed"
+    assert wait_for(lambda: emu._session is None)  # BYE
+    (hello,) = sniffer.hellos()
+    _replay(hello, emu.address)
+    assert wait_for(lambda: emu.stats.replayed_hellos == 1)
+    assert emu.stats.sessions == 1 and emu._session is None  # the replay started nothing
+    with _bridge(emu.address[1], connect_timeout=0.5) as real:
+        real.connect(traj.rate)
+        assert real.stream(np.asarray(traj.joint_pos), traj.rate).stop_reason == "completed"
+    assert emu.stats.sessions == 2 and emu.stats.rejected_hellos == 0
+
+
+def test_an_intercepted_hello_replayed_later_does_not_make_the_robot_busy(emulator, relay):
+    emu = emulator()
+    thief = relay(emu.address, drop=lambda data: data[5] == P.Msg.HELLO)  # the robot never sees these
+    with _bridge(thief.port, connect_timeout=0.15) as victim, pytest.raises(LinkError, match="no answer"):
+        victim.connect(100.0)
+    _replay(thief.hellos()[0], emu.address)  # a fresh nonce: it opens a session nobody can use
+    assert wait_for(lambda: emu.stats.sessions == 1)
+    with _bridge(emu.address[1], connect_timeout=0.5) as real:
+        real.connect(100.0)  # the unconfirmed session is not "busy": the real bridge takes over at once
+        real._send(P.Msg.HEARTBEAT)
+        assert wait_for(lambda: emu.stats.heartbeats == 1)
+    assert emu.stats.sessions == 2 and emu.stats.rejected_hellos == 0
+
+
+def test_bridge_retries_busy_until_connect_timeout(emulator):
+    emu = emulator()  # hold_timeout 0.25 s: a session silent for longer no longer makes the robot busy
+    with _bridge(emu.address[1]) as other:
+        other.connect(100.0)
+        other._send(P.Msg.HEARTBEAT)  # a live session...
+        assert wait_for(lambda: emu.stats.heartbeats == 1)
+        with _bridge(emu.address[1], connect_timeout=0.1) as impatient, \
+                pytest.raises(LinkError, match=r"stayed busy .* for connect_timeout = 0.1 s \(\d+ busy answers\)"):
+            impatient.connect(100.0)
+        t = time.perf_counter()
+        with _bridge(emu.address[1], connect_timeout=1.0) as patient:
+            patient.connect(100.0)  # ...that then goes quiet: the retried HELLO gets through
+        waited = time.perf_counter() - t
+    print(f"\nbusy for {waited * 1000:.0f} ms, then connected; busy answers {emu.stats.rejected_hellos}")
+    assert emu.stats.rejected_hellos >= 2 and emu.stats.sessions == 2
+
+
+@pytest.mark.parametrize("token", ["abcd", "0123456789abcdefghij", "abababababababababababababab"])
+def test_weak_tokens_are_refused_on_both_sides(token):
+    for make in (lambda: Bridge(ROBOT.name, ROBOT.joint_names, LinkConfig(token=token)),
+                 lambda: RobotEmulator(ROBOT, token)):
+        with pytest.raises(ConfigError, match=r"the bridge token is too weak \(\d+ characters, \d+ distinct\)") as e:
+            make()
+        assert token not in str(e.value) and "\n" not in str(e.value)
+
+
+def test_a_token_of_the_documented_length_is_accepted():
+    import secrets
+
+    assert len(secrets.token_urlsafe(16)) == P.MIN_TOKEN_LEN  # the rule's length: 16 random bytes, base64
+    token = "x7Rk2pQ9vLm4Tn8Ws3Yh6B"
+    assert len(token) == P.MIN_TOKEN_LEN
+    RobotEmulator(ROBOT, token).stop()
