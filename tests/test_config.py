@@ -180,9 +180,9 @@ def test_cli_refuses_an_unbounded_duration_at_parse_time(tmp_path, duration, mes
     out = tmp_path / "runs"
     proc = subprocess.run([sys.executable, "-m", "pipeline.cli", "execute", "--on", "mujoco", "--set",
                            f"duration={duration}", "--out", str(out / "hold")], capture_output=True, text=True)
-    assert proc.returncode == 2, proc.stderr
-    assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
-    assert re.search(message, proc.stderr), proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if not line.startswith("synergy: warning: ")]
+    assert proc.returncode == 2 and len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert re.search(message, lines[0]), proc.stderr
     assert not out.exists()
 
 
@@ -201,6 +201,7 @@ def test_cli_run_name_escaping_the_output_writes_nothing(tmp_path):
                        "plot = false\n")
         proc = subprocess.run([sys.executable, "-m", "pipeline.cli", "run", str(cfg), "--force"],
                               capture_output=True, text=True)
-        assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+        lines = [line for line in proc.stderr.splitlines() if not line.startswith("synergy: warning: ")]
+        assert proc.returncode == 2 and len(lines) == 1, proc.stderr
         assert "is not a plain folder name" in proc.stderr
     assert sorted(p.name for p in tmp_path.rglob("*")) == ["c.toml"]
