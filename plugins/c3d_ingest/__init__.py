@@ -93,8 +93,9 @@ class C3dIngester(Ingester):
                           + ", ".join(f"{new} (the repeat of {old})" for new, old in list(renamed.items())[:6])
                           + (" ..." if len(renamed) > 6 else ""))
         units = _units(f, cfg.units, quirks, source)
-        points = f.xyz[:, keep] * UNIT_SCALE[units]
-        valid = f.valid[:, keep].copy()
+        whole = keep == list(range(len(f.labels)))
+        points = (f.xyz if whole else f.xyz[:, keep]) * UNIT_SCALE[units]
+        valid = f.valid.copy() if whole else f.valid[:, keep]
         if cfg.zeros == "gap":
             zero = valid & np.all(points == 0.0, axis=-1)
             if zero.any():

@@ -26,14 +26,19 @@ def uint16(raw: bytes | np.ndarray, proc: int) -> np.ndarray:
 
 def float32(raw: bytes | np.ndarray, proc: int) -> np.ndarray:
     """32-bit floats of ``raw`` as float64 (DEC F-floats converted exactly, exponent 0 read as 0)."""
+    return native_float32(raw, proc).astype(np.float64)
+
+
+def native_float32(raw: bytes | np.ndarray, proc: int) -> np.ndarray:
+    """32-bit floats of ``raw`` as a native float32 array (a view where the byte order allows)."""
     data = _bytes(raw)
     if proc == SGI:
-        return np.frombuffer(data, dtype=">f4").astype(np.float64)
+        return np.frombuffer(data, dtype=">f4").astype(np.float32)
     if proc != DEC:
-        return np.frombuffer(data, dtype="<f4").astype(np.float64)
+        return np.frombuffer(data, dtype="<f4")
     words = np.frombuffer(data, dtype="<u2").reshape(-1, 2).astype(np.uint32)
     bits = (words[:, 0] << 16) | words[:, 1]
-    value = bits.view(np.float32).astype(np.float64) / 4.0
+    value = (bits.view(np.float32).astype(np.float64) / 4.0).astype(np.float32)  # exact: a shift of exponent
     value[(bits & 0x7F800000) == 0] = 0.0
     return value
 

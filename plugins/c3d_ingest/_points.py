@@ -13,7 +13,7 @@ from typing import Any, BinaryIO
 
 import numpy as np
 
-from plugins.c3d_ingest._numbers import DEC, INTEL, SGI, float32, int16
+from plugins.c3d_ingest._numbers import DEC, INTEL, SGI, int16, native_float32
 
 
 @dataclass(frozen=True)
@@ -43,10 +43,11 @@ def decode_points(raw: bytes | np.ndarray, block: PointBlock, frames: int) -> tu
     """Coordinates (T, K, 3) in file units and validity (T, K) of the first ``frames`` frames in ``raw``."""
     k = block.points
     data = np.frombuffer(raw, dtype=np.uint8, count=frames * block.stride).reshape(frames, block.stride)
-    point_bytes = data[:, : 4 * k * block.word].reshape(-1)
+    point_bytes = data[:, : 4 * k * block.word] if block.analog_words else data
+    point_bytes = point_bytes.reshape(-1)
     if block.is_float:
-        words = float32(point_bytes, block.proc).reshape(frames, k, 4)
-        xyz = words[..., :3]
+        words = native_float32(point_bytes, block.proc).reshape(frames, k, 4)
+        xyz = words[..., :3].astype(np.float64)
         last = words[..., 3]
         with np.errstate(invalid="ignore"):
             invalid = ~np.isfinite(last) | (last <= -1.0)

@@ -39,20 +39,25 @@ def anatomical_up(points: np.ndarray, valid: np.ndarray, labels: list[str]) -> t
     lower = [k for k, lab in enumerate(labels) if LOWER.search(lab)]
     if not upper or not lower:
         return None
-    step = max(1, points.shape[0] // 400)
-    diffs = []
-    for t in range(0, points.shape[0], step):
-        u = [k for k in upper if valid[t, k]]
-        lo = [k for k in lower if valid[t, k]]
-        if u and lo:
-            diffs.append(points[t, u].mean(axis=0) - points[t, lo].mean(axis=0))
-    if not diffs:
+    idx = np.arange(0, points.shape[0], max(1, points.shape[0] // 400))
+    up_mean, low_mean = _masked_mean(points[idx][:, upper], valid[idx][:, upper]), \
+        _masked_mean(points[idx][:, lower], valid[idx][:, lower])
+    diffs = (up_mean - low_mean)[np.isfinite(up_mean[:, 0]) & np.isfinite(low_mean[:, 0])]
+    if not len(diffs):
         return None
-    med = np.median(np.array(diffs), axis=0)
+    med = np.median(diffs, axis=0)
     order = np.argsort(-np.abs(med))
     best, second = float(abs(med[order[0]])), float(abs(med[order[1]]))
     axis = ("-" if med[order[0]] < 0 else "") + "xyz"[int(order[0])]
     return axis, best >= 0.25 and best >= 2.0 * second
+
+
+def _masked_mean(points: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """(T, 3) mean of the valid points of each frame, NaN where none is valid."""
+    n = valid.sum(axis=1)
+    total = np.where(valid[..., None], np.nan_to_num(points), 0.0).sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(n[:, None] > 0, total / np.maximum(n, 1)[:, None], np.nan)
 
 
 def spread_up(points: np.ndarray, valid: np.ndarray) -> str:
@@ -71,7 +76,8 @@ def decide_up(points: np.ndarray, valid: np.ndarray, labels: list[str], labelled
               y_screen: str | None, quirks: list[str]) -> tuple[str, str]:
     """(up axis, rule) by rules 2-4 of the module doc; a screen value overruled by anatomy is a quirk."""
     keep = [k for k, ok in enumerate(labelled) if ok]
-    pts, ok = points[:, keep], valid[:, keep]
+    whole = len(keep) == len(labels)
+    pts, ok = (points, valid) if whole else (points[:, keep], valid[:, keep])
     names = [labels[k] for k in keep]
     anatomy = anatomical_up(pts, ok, names) if keep else None
     screen = screen_up(y_screen) if y_screen is not None else None
