@@ -57,11 +57,16 @@ def exact_rows(slope: float = 0.005, iterations: int = 4000) -> list[dict[str, A
                             for lvl in (0.95, 0.99)}})
     # the step sizes printed under Fig. 2.3 (PG 0.1, NPG 0.003), for comparison with the calibrated ones
     problem = three_state_problem((0.0, 0.0, 1.0))
+    slopes: dict[str, float] = {}
     for method, alpha in (("pg", 0.1), ("npg", 0.003)):
         etas, _ = problem.ascend(method, theta0, alpha, iterations)
+        slopes[method] = float(etas[1] - etas[0])
         rows.append({"benchmark": "three_state_exact_fig2.3_alphas", "rewards": "ch2.4 r=[0,0,1]", "method": method,
                      "alpha": alpha, "initial_slope": etas[1] - etas[0], "eta_final": etas[-1],
                      "iters_to_0.95_opt": _first(etas, 0.95 * problem.optimum())})
+    rows.append({"benchmark": "three_state_exact_fig2.3_alphas", "rewards": "ch2.4 r=[0,0,1]",
+                 "initial_slope_ratio_npg_over_pg": slopes["npg"] / slopes["pg"],
+                 "note": "the dissertation tuned these step sizes for close initial slopes"})
     return rows
 
 

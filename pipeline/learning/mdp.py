@@ -14,33 +14,38 @@ methods need can be computed exactly with matrix algebra (ch. 2.4; Baxter & Bart
 
 The 3-state MDP (:func:`three_state_mdp`)
 -----------------------------------------
-The dissertation takes it from Baxter & Bartlett (it cites 2001a/b; the MDP, with its transition table, is set out
-in J. Baxter, P. L. Bartlett and L. Weaver, "Experiments with infinite-horizon, policy-gradient estimation",
-JAIR 15:351–381, 2001) and prints the rewards, the policy form and two of the features, but not the transition
-table. Provenance of every number:
+The dissertation takes it from Baxter & Bartlett (it cites 2001a/b; the MDP is set out in J. Baxter,
+P. L. Bartlett and L. Weaver, "Experiments with infinite-horizon, policy-gradient estimation", JAIR 15:351–381,
+2001) and prints the rewards, the policy form and two of the features, but not the transition table.
+Provenance of every number:
 
 - states {A, B, C}, actions {a₁, a₂}; r = [0, 0, 1] — dissertation eq. 2.26 (App. A also uses [1, 0, 0] and
   [0, 1, 1], Fig. A.1/A.2).
-- φ₁ = (12/18, 6/18, 5/18), φ₂ = (6/18, 12/18, 5/18) over (A, B, C) — dissertation §2.4 (as recalled, the same
-  as Baxter et al.'s feature vectors φ(A) = (12/18, 6/18), φ(B) = (6/18, 12/18), φ(C) = (5/18, 5/18)).
+- φ₁ = (12/18, 6/18, 5/18), φ₂ = (6/18, 12/18, 5/18) over (A, B, C) — dissertation §2.4.
 - **Assumption**: φ₃ = φ₁ and φ₄ = φ₂ (the dissertation names φ₃, φ₄ in eq. 2.27 without values). Then π depends
   on θ only through (θ₁ − θ₃, θ₂ − θ₄): the parameterisation is redundant and the Fisher matrix is singular,
   which is why the natural gradient here is regularised (or uses the pseudo-inverse).
-- **Transition table — from memory, not checked against the paper in this session** (the search tools available
-  did not reach the text of Baxter, Bartlett & Weaver 2001; verify against its Table 1 before citing numbers):
+- **Transition table**: the public reimplementation of that MDP in Aberdeen's libPG (``libpgrl``,
+  ``simulators/ThreeState/ThreeState.cc``, "a simple ThreeState POMDP described in the Baxter, Bartlett, Weaver
+  JAIR paper in 2001"), as quoted in this project's issue #22 (the file itself was not reachable offline when
+  this table was entered; libPG uses the same features and rewards (1, −1, 8)):
 
   ====== ====== ===== ===== =====
   origin action p(A)  p(B)  p(C)
   ====== ====== ===== ===== =====
-  A      a₁     0.0   0.8   0.2
-  A      a₂     0.0   0.2   0.8
-  B      a₁     0.0   0.0   1.0
-  B      a₂     0.8   0.0   0.2
-  C      a₁     0.0   0.0   1.0
+  A      a₁     0.2   0.8   0.0
+  A      a₂     0.8   0.2   0.0
+  B      a₁     0.8   0.0   0.2
+  B      a₂     0.2   0.0   0.8
+  C      a₁     0.2   0.8   0.0
   C      a₂     0.8   0.2   0.0
   ====== ====== ===== ===== =====
 
-  Every row sums to 1; the chain is ergodic for every policy with π > 0 (so d and η are well defined).
+  Every row sums to 1 and the chain is ergodic for every policy (C is reached only from B, and left at once).
+  Evidence that it is the dissertation's MDP: at θ = 0 with r = [0, 0, 1], Fig. 2.3's step sizes (PG α = 0.1,
+  NPG α = 0.003, "tuned so that the initial slope is close") give an NPG/PG initial-slope ratio of 0.95 here
+  (tested), against 0.53 under the table this module used before (entered from memory; it made C with a₁
+  absorbing, so the r = [0, 0, 1] optimum was trivial).
 """
 
 from __future__ import annotations
@@ -60,9 +65,9 @@ IntArray = NDArray[np.int64]
 
 #: p(s'|s, a) for the 3-state MDP, indexed [s, a, s'] with s ∈ (A, B, C), a ∈ (a₁, a₂) — see the module docstring.
 THREE_STATE_TRANSITIONS = np.array([
-    [[0.0, 0.8, 0.2], [0.0, 0.2, 0.8]],
-    [[0.0, 0.0, 1.0], [0.8, 0.0, 0.2]],
-    [[0.0, 0.0, 1.0], [0.8, 0.2, 0.0]],
+    [[0.2, 0.8, 0.0], [0.8, 0.2, 0.0]],
+    [[0.8, 0.0, 0.2], [0.2, 0.0, 0.8]],
+    [[0.2, 0.8, 0.0], [0.8, 0.2, 0.0]],
 ])
 #: φ₁, φ₂ over (A, B, C) (dissertation §2.4).
 THREE_STATE_PHI = np.array([[12.0, 6.0], [6.0, 12.0], [5.0, 5.0]]) / 18.0

@@ -85,28 +85,65 @@ def _iterations_to(etas: np.ndarray, level: float) -> int:
     return int(hit[0]) if hit.size else etas.size
 
 
-@pytest.mark.parametrize("rewards", [(1.0, 0.0, 0.0), (0.0, 0.0, 1.0)])
-def test_npg_and_arm_reach_the_optimum_far_faster_than_pg(rewards):
-    """Fig. 2.3 / A.1: step sizes set so that every method starts with the same slope dη/dk (ARM-PG: α = 0.005)."""
+def _equal_slope_runs(rewards: tuple[float, float, float], iterations: int = 1500) -> dict[str, np.ndarray]:
+    """Fig. 2.3 / A.1: step sizes set so that every method starts with the same slope dη/dk = 0.005."""
     problem = three_state_problem(rewards)
     theta0 = np.zeros(4)
-    optimum = problem.optimum()
     g0 = problem.gradient(theta0)
-    iters = {}
+    runs = {}
     for method in ("pg", "npg", "arm"):
         alpha = 0.005 / (g0 @ problem.direction(method, theta0))
-        etas, _ = problem.ascend(method, theta0, alpha, 1500)
+        etas, _ = problem.ascend(method, theta0, alpha, iterations)
         assert etas[1] - etas[0] == pytest.approx(0.005, rel=0.1)  # the same initial slope
-        assert np.all(np.diff(etas) > -1e-12)  # monotone ascent
-        iters[method] = {lvl: _iterations_to(etas, lvl * optimum) for lvl in (0.95, 0.99)}
-    # the dissertation's order near the optimum: ARM-PG first, then NPG, PG far behind (measured at 99 %:
-    # 33 / 79 / 692 iterations for rewards (1, 0, 0) and 96 / 101 / 404 for (0, 0, 1))
-    assert iters["arm"][0.99] <= iters["npg"][0.99] < iters["pg"][0.99], iters
-    for method in ("npg", "arm"):
-        assert iters[method][0.99] < 0.3 * iters["pg"][0.99], iters
-        assert iters[method][0.95] < iters["pg"][0.95], iters
-    if rewards == (1.0, 0.0, 0.0):  # Fig. A.1 case 1: already at 95 % the gap is large
-        assert iters["npg"][0.95] < 0.5 * iters["pg"][0.95] and iters["arm"][0.95] < 0.3 * iters["pg"][0.95], iters
+        if method == "arm":  # its step α/‖∇η‖ grows near the optimum: η overshoots and dips (by < 0.005 here)
+            assert np.diff(etas).min() > -0.005
+        else:
+            assert np.all(np.diff(etas) > -1e-12)  # monotone ascent
+        runs[method] = etas
+    return runs
+
+
+def test_fig_2_3_step_sizes_give_close_initial_slopes_under_libpg_table():
+    """Fig. 2.3: "α = 0.1 and α = 0.003 ... tuned so that the initial slope of the average reward is close"."""
+    problem = three_state_problem((0.0, 0.0, 1.0))
+    slopes = {}
+    for method, alpha in (("pg", 0.1), ("npg", 0.003)):
+        etas, _ = problem.ascend(method, np.zeros(4), alpha, 1)
+        slopes[method] = etas[1] - etas[0]
+    assert 0.9 < slopes["npg"] / slopes["pg"] < 1.0  # 0.95 (the made-up table used before gave 0.53)
+    assert problem.eta(np.zeros(4)) == pytest.approx(1 / 6)
+    assert problem.optimum() == pytest.approx(0.35556, abs=1e-5)
+
+
+@pytest.mark.parametrize("rewards", [(0.0, 0.0, 1.0), (0.0, 1.0, 1.0)])
+def test_arm_pg_then_npg_reach_the_optimum_far_before_pg(rewards):
+    """Sec. 2.4 (r = [0, 0, 1]) and Fig. A.1 case 2 (r = [0, 1, 1]): ARM-PG is fastest near the optimum.
+
+    Measured (iterations to 95 % / 99 % of the optimum): r = [0, 0, 1] ARM 41/58, NPG 116/162, PG 1163/—;
+    r = [0, 1, 1] ARM 54/72, NPG 115/161, PG 1553/— (PG has not reached 99 % after 4000 iterations)."""
+    optimum = three_state_problem(rewards).optimum()
+    runs = _equal_slope_runs(rewards)
+    iters = {m: {lvl: _iterations_to(e, lvl * optimum) for lvl in (0.95, 0.99)} for m, e in runs.items()}
+    for lvl in (0.95, 0.99):
+        assert iters["arm"][lvl] < iters["npg"][lvl] < iters["pg"][lvl], iters
+        assert iters["npg"][lvl] < 0.2 * iters["pg"][lvl], iters
+    assert runs["arm"][-1] == pytest.approx(optimum, abs=1e-4) and runs["npg"][-1] == pytest.approx(optimum, abs=1e-4)
+
+
+def test_with_reward_on_a_pg_and_arm_pg_settle_on_a_sub_optimum_that_npg_escapes():
+    """Fig. A.1 case 1 (r = [1, 0, 0]) under libPG's table: the gradient flow (PG, and ARM-PG, which only rescales
+    the gradient) runs to "always a₂" (η → 0.7, a local optimum at infinity), NPG to the optimum 0.8
+    (a₂ in A and C, a₁ in B). ARM-PG still gets to its own limit fastest (99 %: ARM 42, NPG 173, PG 893)."""
+    problem = three_state_problem((1.0, 0.0, 0.0))
+    assert problem.optimum() == pytest.approx(0.8)
+    runs = _equal_slope_runs((1.0, 0.0, 0.0), iterations=4000)
+    assert runs["npg"][-1] == pytest.approx(0.8, abs=1e-4)
+    assert runs["arm"][-1] == pytest.approx(0.7, abs=1e-4) and runs["pg"][-1] == pytest.approx(0.7, abs=2e-3)
+
+    def to_own_limit(etas: np.ndarray) -> int:
+        return _iterations_to(etas, etas[0] + 0.99 * (etas[-1] - etas[0]))
+
+    assert to_own_limit(runs["arm"]) < to_own_limit(runs["npg"]) < to_own_limit(runs["pg"])
 
 
 def test_mdp_errors():
