@@ -116,3 +116,20 @@ def test_preflight_refuses_nan_as_outside_the_joint_limits():
     q[1, 4] = np.nan
     with pytest.raises(InputError, match=r"trajectory frame 1: joint \w+ = nan rad is outside its limits"):
         check_joint_limits(q, robot)
+
+
+def test_synergy_run_exits_1_with_the_ack_loss_figure(emulator, tmp_path, capsys, monkeypatch):
+    from pipeline.cli import main
+    from pipeline.store import Provenance, save_artifact
+
+    emu = emulator(drop_rate=0.4, seed=1)
+    monkeypatch.setenv("SYNERGY_BRIDGE_TOKEN", TOKEN)
+    save_artifact(wave(seconds=3.0), tmp_path / "traj", Provenance("retarget", "test", "0"))
+    cfg = tmp_path / "run.toml"
+    cfg.write_text(f'[run]\nname = "lossy"\noutput = "{tmp_path / "runs"}"\n[execute]\nplugin = "hardware"\n'
+                   f'input = "{tmp_path / "traj"}"\narmed = true\nport = {emu.address[1]}\n')
+    assert main(["run", str(cfg)]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err and "completed" not in err
+    assert err.startswith("synergy: error: ") and "(ack_loss)" in err and "had no acknowledgement" in err
+    assert not list((tmp_path / "runs" / "lossy").glob("*_execute/meta.json"))  # no stage result claims success
