@@ -68,8 +68,11 @@ def _result_text(result: Any) -> str:
             gaps = m["gaps_per_marker"]
             lines.append(f"    {m['points']} points, {m['frames']} frames @ {m['rate_hz']:g} Hz = "
                          f"{m['duration_s']:.3f} s, "
-                         f"first frame {m['first_frame']}, units {m['units']}, up axis {m['up_axis']}; "
+                         f"first frame {m['first_frame']}, units {m['units']}, up axis {m['up_axis']}"
+                         + (f" ({m['up_axis_rule']})" if m.get("up_axis_rule") else "") + "; "
                          f"gaps: {', '.join(f'{k} {v}' for k, v in gaps.items()) if gaps else 'none'}")
+            if m.get("repaired"):
+                lines.append(f"    repaired: {'; '.join(m['repaired'])}")
     return "\n".join(lines)
 
 

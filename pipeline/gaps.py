@@ -110,5 +110,7 @@ def motion_summary(motion: Motion) -> dict[str, Any]:
         "gaps_per_marker": {label: len(runs) for label, runs in table.items()},
         "units": motion.source.get("units"),
         "up_axis": motion.source.get("up_axis"),
+        "up_axis_rule": motion.source.get("up_axis_rule"),
         "format": motion.source.get("format"),
+        "repaired": list(motion.repairs.get("quirks", [])),
     }

@@ -156,16 +156,13 @@ def _roughness(data: bytes, block: PointBlock) -> float:
 
 def _describe(chosen: PointBlock, candidates: list[PointBlock]) -> str:
     parts = []
-    if len({c.points for c in candidates}) > 1:
-        parts.append(f"point count {chosen.points}")
-    if len({c.analog_words for c in candidates}) > 1:
-        parts.append(f"{chosen.analog_words} analog words per frame")
-    if len({c.data_start for c in candidates}) > 1:
-        parts.append(f"data start block {chosen.data_start // 512 + 1}")
-    if len({c.is_float for c in candidates}) > 1:
-        parts.append("float" if chosen.is_float else "integer")
-    return ("header and parameters disagree (inconsistent " + ", ".join(parts) + "); read with the layout "
-            "whose points are continuous")
+    for what, attr in (("points per frame", "points"), ("analog words per frame", "analog_words"),
+                       ("data start byte", "data_start"), ("float format", "is_float")):
+        values = sorted({getattr(c, attr) for c in candidates})
+        if len(values) > 1:
+            parts.append(f"{what} {' or '.join(str(v) for v in values)}: {getattr(chosen, attr)} used")
+    return ("header and parameters disagree (" + "; ".join(parts) + ", the layout whose points are continuous); "
+            "the analog data are not read")
 
 
 def _frames(params: Parameters, hdr_first: int, header_count: int, available: int,
