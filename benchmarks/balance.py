@@ -7,12 +7,12 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from pathlib import Path
 from typing import Any
 
 import mujoco
 import numpy as np
 
+from benchmarks._data import clip
 from pipeline.artifacts import RobotTrajectory
 from pipeline.robot import load_robot
 from pipeline.robot.simulation import Simulation
@@ -22,7 +22,7 @@ from plugins.c3d_ingest import C3dIngester, C3dIngesterConfig
 from plugins.mujoco_execute import MujocoExecutor, MujocoExecutorConfig
 from plugins.riley import RileyConfig, RileyRetargeter
 
-FILE = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap" / "c3d" / "btk_pig_fullbody_walk.c3d"
+FILE = clip("btk_pig_fullbody_walk.c3d")
 SECONDS = 5.0
 FRAME = 60
 

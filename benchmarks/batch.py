@@ -1,6 +1,6 @@
 """Batch throughput with 1 and 2 workers (goal: ≥ 1.7× on 2 cores) and the scheduling overhead per clip.
 
-The dataset is the 7 human clips of the shared mocap folder, retargeted in full with one IK iteration and
+The dataset is the 7 human clips of the repository (data/ and tests/data/), retargeted in full with one IK iteration and
 no plots; both worker counts run in this same process, one after the other. The overhead per clip is
 the marginal cost of one more (no-op) task through a pool: (time of 1 + N tasks − time of 1 task) / N.
 """
@@ -14,10 +14,10 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from benchmarks._data import HUMAN_CLIPS, clip
 from pipeline.batch import BatchOptions, run_batch
 from pipeline.batch.executors import Task, run_dask, run_local
 
-MOCAP = Path(os.environ.get("SYNERGY_MOCAP", Path(__file__).resolve().parents[2] / "shared" / "data" / "mocap"))
 CONFIG: dict[str, Any] = {"run": {"robot": "hoap2"}, "ingest": {"plugin": "c3d"},
                           "retarget": {"plugin": "riley", "iterations": 1, "plot": False}}
 OVERHEAD_TASKS = 100
@@ -29,7 +29,7 @@ def noop(clip_path: str, config: Mapping[str, Any], out_dir: str, clip_id: str |
 
 def _throughput(workers: int, out: Path) -> dict[str, Any]:
     start = time.perf_counter()
-    result = run_batch([MOCAP / "c3d", MOCAP / "trc", MOCAP / "bvh"], CONFIG, out,
+    result = run_batch([clip(name) for name in HUMAN_CLIPS], CONFIG, out,
                        BatchOptions(workers=workers, progress=False))
     wall = time.perf_counter() - start
     assert not result.failed, result.failed

@@ -9,11 +9,11 @@ from typing import Any
 
 import c3d
 
+from benchmarks._data import clip, external_bag
 from pipeline.stages import StageContext
 from plugins.c3d_ingest import C3dIngester, C3dIngesterConfig
 
-SHARED_C3D = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap" / "c3d"
-FILE = SHARED_C3D / "cmu_135_02_karate_empi.c3d"
+FILE = clip("cmu_135_02_karate_empi.c3d")
 
 
 def _bare(path: Path) -> int:
@@ -34,13 +34,24 @@ def _best_interleaved(fns: list[Any], repeat: int = 7) -> list[float]:
     return best
 
 
-BAG = SHARED_C3D.parent / "rosbag" / "ros2_mcap" / "evo_nav2_turtlebot.mcap"
+# the real TurtleBot MCAP (GPL-3.0, outside the repository) when SYNERGY_EXTERNAL_BAGS names it, else the PR2
+# ROS 1 bag of tests/data (an old-style bag: rosbags.rosbag1.Reader with the Noetic typestore)
+BAG = external_bag("ros2_mcap/evo_nav2_turtlebot.mcap") or clip("pr2_joint_states_indexed.bag")
 
 
 def _bare_bag(path: Path) -> int:
     from rosbags.highlevel import AnyReader
+    from rosbags.rosbag1 import Reader
+    from rosbags.typesys import Stores, get_typestore
 
     count = 0
+    if path.suffix == ".bag":
+        store = get_typestore(Stores.ROS1_NOETIC)
+        with Reader(path) as ros1:
+            for conn, _, raw in ros1.messages():
+                store.deserialize_ros1(raw, conn.msgtype)
+                count += 1
+        return count
     with AnyReader([path]) as reader:
         for conn, _, raw in reader.messages():
             reader.deserialize(raw, conn.msgtype)
@@ -59,9 +70,9 @@ def _bag_rows() -> list[dict[str, Any]]:
     t_bare, t_ours = _best_interleaved([lambda: _bare_bag(BAG), lambda: ingester.read(BAG, ctx)], repeat=3)
     return [
         {"benchmark": "ingest_rosbag", "file": BAG.name, "messages": messages,
-         "impl": "rosbags AnyReader, deserialise all (baseline)", "messages_per_s": messages / t_bare},
+         "impl": "rosbags reader, deserialise all (baseline)", "messages_per_s": messages / t_bare},
         {"benchmark": "ingest_rosbag", "file": BAG.name, "messages": messages,
-         "impl": "synergy rosbag ingester (read + resample + TF)", "messages_per_s": messages / t_ours},
+         "impl": "synergy rosbag ingester (read + resample (+ TF))", "messages_per_s": messages / t_ours},
         {"benchmark": "ingest_rosbag", "throughput_ratio_ours_over_bare": t_bare / t_ours},
     ]
 

@@ -29,13 +29,13 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import dataclasses
 import sys
 import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from benchmarks._cli import split_fields
+from benchmarks._data import clip
 from pipeline.artifacts import FeatureSpace
 from pipeline.robot import load_robot
 from pipeline.robot.model import Robot
@@ -47,7 +47,7 @@ from plugins.punch.learning import Hyper, LearnState, PgpeHyper, make_grid, trai
 
 Vec = NDArray[np.float64]
 
-CLIP = Path("/work/shared/data/mocap/c3d/cmu_135_02_karate_empi.c3d")
+CLIP = clip("cmu_135_02_karate_empi.c3d")
 
 
 def demonstration(robot: Robot, frames: int = 600) -> Vec:

@@ -4,13 +4,13 @@ unconstrained damped-least-squares IK on the same scaled keypoints (no bounds, n
 from __future__ import annotations
 
 import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
 from threadpoolctl import threadpool_limits
 
+from benchmarks._data import clip
 from pipeline.robot import load_robot
 from pipeline.stages import StageContext
 from plugins.c3d_ingest import C3dIngester, C3dIngesterConfig
@@ -18,7 +18,7 @@ from plugins.riley import POINT_WEIGHTS, RileyConfig, RileyRetargeter
 from plugins.riley.markerset import choose_markerset, compute_keypoints
 from plugins.riley.scaling import human_lengths, robot_lengths, scale_keypoints
 
-FILE = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap" / "c3d" / "cmu_135_02_karate_empi.c3d"
+FILE = clip("cmu_135_02_karate_empi.c3d")
 
 
 def _plain_ik(robot: Any, targets: dict[str, np.ndarray], iterations: int = 2, damping: float = 1e-3) -> float:
