@@ -24,7 +24,7 @@ from pipeline.artifacts import FeatureSpace, Policy, RobotTrajectory, Rollout
 from pipeline.bridge.bridge import Bridge, LinkConfig, LinkError, StreamResult
 from pipeline.bridge.preflight import Limits, PreflightReport, preflight
 from pipeline.bridge.protocol import check_host, check_token
-from pipeline.bridge.start_pose import MoveToStart, check_start, move_to_start
+from pipeline.bridge.start_pose import MoveToStart, check_start, move_to_start, start_gap
 from pipeline.errors import ConfigError, InputError
 from pipeline.redaction import REDACTED, SECRET
 from pipeline.robot.model import Robot
@@ -137,10 +137,11 @@ class HardwareExecutor(Executor):
         moved: MoveToStart | None = None
         with Bridge(robot.name, robot.joint_names, link) as bridge:
             measured = bridge.connect(traj.rate)
-            if not cfg.move_to_start:
+            plan_move = cfg.move_to_start and start_gap(measured, traj) > cfg.start_tolerance
+            if not plan_move:
                 check_start(measured, traj, cfg.start_tolerance)
                 result = bridge.stream(np.asarray(traj.joint_pos), traj.rate)
-        if cfg.move_to_start:  # plan and preflight off-line (the session above ended with a BYE), then stream
+        if plan_move:  # plan and preflight off-line (the session above ended with a BYE), then stream
             moved = move_to_start(measured, traj, robot, limits, cfg.move_to_start_speed)
             traj = moved.trajectory
             report = preflight(traj, robot, limits)

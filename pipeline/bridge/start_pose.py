@@ -48,6 +48,12 @@ class MoveToStart:
                 "joint": self.joint}
 
 
+def start_gap(measured: np.ndarray, traj: RobotTrajectory) -> float:
+    """[rad] the largest difference over the joints between ``measured`` and frame 0 (inf if not finite)."""
+    gap = np.abs(np.asarray(measured, dtype=float) - np.asarray(traj.joint_pos[0], dtype=float))
+    return float(np.max(np.where(np.isfinite(gap), gap, np.inf)))
+
+
 def check_start(measured: np.ndarray, traj: RobotTrajectory, tolerance: float, *, what: str = "frame 0") -> None:
     """Refuse when a joint of ``measured`` is further than ``tolerance`` [rad] from the trajectory's frame 0."""
     first = np.asarray(traj.joint_pos[0], dtype=float)

@@ -34,8 +34,9 @@ def test_start_tolerance_is_configurable(emulator):
     emu = emulator()
     with pytest.raises(InputError, match=r"joint r_shoulder_roll .* over start_tolerance 0\.0100 rad"):
         execute(constant({"r_shoulder_roll": -0.03}), emu, start_tolerance=0.01)
-    s = execute(constant({"r_shoulder_roll": -0.03}), emu, start_tolerance=0.04).summary_stats
-    assert s["stop_reason"] == "completed" and "move_to_start" not in s
+    for move in (False, True):  # within the tolerance there is nothing to move
+        s = execute(constant({"r_shoulder_roll": -0.03}), emu, start_tolerance=0.04, move_to_start=move).summary_stats
+        assert s["stop_reason"] == "completed" and "move_to_start" not in s and s["frames_total"] == 51
 
 
 def test_move_to_start_respects_the_velocity_limit_on_the_robot(emulator):
