@@ -126,6 +126,9 @@ class RileyRetargeter(Retargeter):
                      IKSettings(iterations=cfg.iterations, smoothness=cfg.smoothness, damping=cfg.damping,
                                 velocity_limit=vmax))
         ik.set_posture_weights({j: cfg.twist_weight for j in _posture_joints(robot)})
+        hx, hy = robot.description.feet.sole_size[0] / 2, robot.description.feet.sole_size[1] / 2
+        corners = np.array([[hx, hy, 0.0], [-hx, hy, 0.0], [-hx, -hy, 0.0], [hx, -hy, 0.0]])
+        ik.set_floor_corners([(len(point_kps), corners), (len(point_kps) + 1, corners)])  # soles never sink
         pelvis_rot = _pelvis_rotation(human)
         n = motion.markers.shape[0]
         all_w = np.r_[weights, cfg.foot_weight, cfg.foot_weight]
@@ -135,7 +138,7 @@ class RileyRetargeter(Retargeter):
         qs = np.empty((n, robot.nq))
         dt = 1.0 / motion.rate
         tgt = np.stack([targets[k] for k in point_kps], axis=1)
-        floor = np.r_[np.zeros(len(point_kps), bool), True, True]
+        floor = np.zeros(len(point_kps) + 2, bool)  # the sole corners (set_floor_corners) hold the ground
         grounded = stance.T | (np.stack([soles[0][0][:, 2], soles[1][0][:, 2]], axis=1) <= 1e-3)  # (T, 2)
         hard_points = np.concatenate([np.zeros((n, len(point_kps)), bool), grounded], axis=1)
         hard_rots = np.concatenate([grounded, np.zeros((n, 1), bool)], axis=1)

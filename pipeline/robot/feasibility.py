@@ -1,0 +1,166 @@
+"""What a robot can follow: the one definition of joint-velocity and joint-torque feasibility.
+
+The retargeter plans to it and the hardware preflight checks it, so a trajectory the retargeter calls
+feasible is one the preflight accepts.
+
+- **Velocity.** Forward differences of consecutive joint targets, ``|q[t+1] − q[t]| · rate``, must be at most
+  the robot's velocity limit. The retargeter plans to ``(1 − VELOCITY_MARGIN)`` of it (:func:`planning_velocity`)
+  so that rounding, resampling and a re-check at the limit never refuse its output.
+- **Torque.** ``pin.rnea(q, v, a)`` with the floating base, ``v`` and ``a`` by finite differences
+  (``pin.difference`` of consecutive configurations, central velocities). The 6 base rows are the wrench the
+  ground must supply; it is split over the soles within ``contact_height`` of z = 0 by the least-squares
+  (minimum-norm) contact wrench ``f`` solving ``J_c,baseᵀ f = τ_base``; the actuated torques are
+  ``τ_j − J_c,jᵀ f``. With no sole on the ground the base wrench is ignored (the base is assumed held).
+
+Retiming: played ``s`` times slower, velocities scale by 1/s and the torques by ``τ_g + (τ − τ_g)/s²``
+(``τ_g`` the static torques, v = a = 0), exactly, since inverse dynamics is linear in ``a`` and quadratic
+in ``v`` and the contacts do not change; :func:`time_scale_needed` solves that for the smallest ``s``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from pipeline.errors import InputError
+from pipeline.robot.model import Robot
+
+Array = NDArray[np.float64]
+VELOCITY_MARGIN = 0.05
+"""Fraction of the velocity limit the retargeter keeps free: it plans to 95 % of the limit."""
+CONTACT_HEIGHT = 0.005
+"""[m] a sole this close to the ground carries load (the preflight's default)."""
+
+
+@dataclass(frozen=True)
+class Violation:
+    """The worst frame of a failed check: ``frame`` (to ``frame + 1`` for velocities), joint, value, limit."""
+
+    check: str
+    frame: int
+    joint: str
+    value: float
+    limit: float
+
+    def message(self) -> str:
+        if self.check == "velocity":
+            return (f"trajectory frame {self.frame}: joint {self.joint} moves at {self.value:.3f} rad/s to frame "
+                    f"{self.frame + 1}, over the velocity limit {self.limit:.3f} rad/s; slow it down (retime it, "
+                    "e.g. retarget with time_scale) or lower its amplitude")
+        return (f"trajectory frame {self.frame}: joint {self.joint} needs {self.value:.3f} N·m (inverse dynamics), "
+                f"over the torque limit {self.limit:.3f} N·m; slow the motion down (time_scale) or reduce its "
+                "accelerations")
+
+
+def planning_velocity(limit: float) -> float:
+    """[rad/s] the velocity bound a planner uses for a robot whose limit is ``limit``."""
+    return limit * (1.0 - VELOCITY_MARGIN)
+
+
+def joint_velocities(joint_pos: Array, rate: float) -> Array:
+    """(T−1, n) [rad/s] forward-difference joint velocities."""
+    return np.asarray(np.diff(np.asarray(joint_pos, float), axis=0) * rate)
+
+
+def configurations(robot: Robot, base_pos: Array, base_quat_wxyz: Array, joint_pos: Array) -> Array:
+    """(T, nq) Pinocchio configurations of a trajectory."""
+    return np.array([robot.q(base_pos[k], base_quat_wxyz[k], joint_pos[k]) for k in range(len(joint_pos))])
+
+
+def _torques(robot: Robot, qs: Array, rate: float, contact_height: float, dynamic: bool) -> Array:
+    model, data = robot.model, robot.model.createData()
+    n = len(qs)
+    if n < 2:
+        return np.zeros((n, robot.n))
+    d = np.array([pin.difference(model, qs[k], qs[k + 1]) for k in range(n - 1)]) * rate
+    v = np.concatenate([d[:1], (d[:-1] + d[1:]) / 2, d[-1:]])
+    acc = np.concatenate([np.zeros((1, robot.nv)), np.diff(d, axis=0) * rate, np.zeros((1, robot.nv))])
+    if not dynamic:
+        v, acc = np.zeros_like(v), np.zeros_like(acc)
+    soles = [robot.frame_id(robot.description.feet.left_sole_site),
+             robot.frame_id(robot.description.feet.right_sole_site)]
+    out = np.zeros((n, robot.n))
+    for k, q in enumerate(qs):
+        tau = np.array(pin.rnea(model, data, q, v[k], acc[k]))
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        jacs = [np.array(pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)) for f in soles
+                if data.oMf[f].translation[2] < contact_height]
+        if jacs:
+            jc = np.concatenate(jacs)
+            f = np.linalg.lstsq(jc[:, :6].T, tau[:6], rcond=None)[0]
+            tau = tau - jc.T @ f
+        out[k] = tau[6:]
+    return out
+
+
+def actuated_torques(robot: Robot, qs: Array, rate: float, contact_height: float = CONTACT_HEIGHT) -> Array:
+    """(T, n) [N m] actuated joint torques of configurations ``qs`` (T, nq) played at ``rate``."""
+    return _torques(robot, qs, rate, contact_height, dynamic=True)
+
+
+def static_torques(robot: Robot, qs: Array, contact_height: float = CONTACT_HEIGHT) -> Array:
+    """(T, n) [N m] the torques that hold each configuration still (gravity only, same contacts)."""
+    return _torques(robot, qs, 1.0, contact_height, dynamic=False)
+
+
+def check_velocity(joint_pos: Array, rate: float, limit: float, names: tuple[str, ...]) -> Violation | None:
+    """The worst velocity over ``limit``, or None when every joint is within it."""
+    vel = np.abs(joint_velocities(joint_pos, rate))
+    if not vel.size:
+        return None
+    frame, joint = (int(i) for i in np.unravel_index(int(np.argmax(vel)), vel.shape))
+    value = float(vel[frame, joint])
+    return None if value <= limit else Violation("velocity", frame, names[joint], value, limit)
+
+
+def check_torque(tau: Array, limit: float, names: tuple[str, ...]) -> Violation | None:
+    """The worst torque over ``limit`` in ``tau`` (T, n), or None."""
+    mag = np.abs(np.asarray(tau))
+    if not mag.size:
+        return None
+    frame, joint = (int(i) for i in np.unravel_index(int(np.argmax(mag)), mag.shape))
+    value = float(mag[frame, joint])
+    return None if value <= limit else Violation("torque", frame, names[joint], value, limit)
+
+
+def check(robot: Robot, qs: Array, rate: float, velocity_limit: float, effort_limit: float,
+          contact_height: float = CONTACT_HEIGHT) -> Violation | None:
+    """The first failed check (velocity, then torque) of configurations ``qs`` at ``rate``, or None."""
+    names = robot.joint_names
+    bad = check_velocity(qs[:, 7:], rate, velocity_limit, names)
+    if bad is not None:
+        return bad
+    return check_torque(actuated_torques(robot, qs, rate, contact_height), effort_limit, names)
+
+
+def require(robot: Robot, qs: Array, rate: float, velocity_limit: float, effort_limit: float,
+            contact_height: float = CONTACT_HEIGHT) -> None:
+    """:func:`check`, raising InputError (frame, joint, limit and value as evidence) on a violation."""
+    bad = check(robot, qs, rate, velocity_limit, effort_limit, contact_height)
+    if bad is not None:
+        raise InputError(bad.message(), frame=bad.frame, joint=bad.joint, limit=bad.check, value=bad.value)
+
+
+def time_scale_needed(robot: Robot, qs: Array, rate: float, velocity_limit: float, effort_limit: float,
+                      contact_height: float = CONTACT_HEIGHT) -> dict[str, float]:
+    """Smallest slow-down ``s`` ≥ 1 for the velocity and for the torque checks (``inf``: no retiming helps).
+
+    Returns ``{"velocity": s_v, "torque": s_t, "time_scale": max(s_v, s_t)}``.
+    """
+    vel = np.abs(joint_velocities(qs[:, 7:], rate))
+    s_v = max(1.0, float(vel.max()) / velocity_limit) if vel.size else 1.0
+    tau = actuated_torques(robot, qs, rate, contact_height)
+    tau_g = static_torques(robot, qs, contact_height)
+    dyn = tau - tau_g
+    # |tau_g + dyn x| <= E with x = 1/s² in (0, 1]: the largest admissible x per entry
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_hi = np.where(dyn > 0, (effort_limit - tau_g) / dyn, np.where(dyn < 0, (-effort_limit - tau_g) / dyn, 1.0))
+    x_hi = np.where(np.abs(tau_g) > effort_limit, 0.0, np.minimum(x_hi, 1.0))
+    x = float(x_hi.min()) if x_hi.size else 1.0
+    s_t = 1.0 / math.sqrt(x) if x > 0 else math.inf
+    return {"velocity": s_v, "torque": s_t, "time_scale": max(s_v, s_t)}
