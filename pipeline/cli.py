@@ -73,6 +73,7 @@ def _result_text(result: Any) -> str:
                          f"gaps: {', '.join(f'{k} {v}' for k, v in gaps.items()) if gaps else 'none'}")
             if m.get("repaired"):
                 lines.append(f"    repaired: {'; '.join(m['repaired'])}")
+            lines += [f"    warning: {w}" for w in m.get("warnings", [])]
     return "\n".join(lines)
 
 

@@ -113,4 +113,5 @@ def motion_summary(motion: Motion) -> dict[str, Any]:
         "up_axis_rule": motion.source.get("up_axis_rule"),
         "format": motion.source.get("format"),
         "repaired": list(motion.repairs.get("quirks", [])),
+        "warnings": list(motion.repairs.get("warnings", [])),
     }

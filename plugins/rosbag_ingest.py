@@ -4,7 +4,9 @@ Reading: ``rosbags.highlevel.AnyReader`` (ROS 2 Humble typestore for bags withou
 ROS 1 bags whose embedded definitions it rejects (``roslib/Header``) are read with ``rosbags.rosbag1.Reader``
 and the ROS 1 Noetic typestore (``source["reader"]`` says which, ``source["fallback_reason"]`` why).
 
-Points (metres, in the bag's axes, z up per REP-103; ``up_axis`` rotates other data to z up):
+Points (metres, in the bag's axes, z up per REP-103; ``up_axis`` rotates other data to z up; a ground plane
+fitted to the lowest points over time whose normal is far from ``up_axis`` is warned about, naming the axis
+to set: :mod:`plugins._rosbag_up`):
 
 - ``tf2_msgs/TFMessage`` and ``geometry_msgs/TransformStamped``: one point per child frame (TF frame ids lose a
   leading "/"), at the translation of the child in its parent frame, or — with ``world_frame`` — the child's
@@ -37,6 +39,7 @@ Time and resampling (recorded in ``source["resampling"]`` and ``source["streams"
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -63,6 +66,7 @@ from plugins._rosbag_read import (
     frame_name,
     links_between,
 )
+from plugins._rosbag_up import ground_plane_check
 
 
 @dataclass(frozen=True)
@@ -78,7 +82,8 @@ class RosbagIngesterConfig(GapOptions):
     rate: float = 0.0
     """[Hz] rate of the uniform time grid; 0 = the fastest stream's median message rate."""
     up_axis: Literal["x", "y", "z"] = "z"
-    """Vertical axis of the bag's frames (ROS is z up, REP-103)."""
+    """Vertical axis of the bag's frames (ROS is z up, REP-103); a ground plane fitted to the data that
+    disagrees is warned about (``repairs["warnings"]``, ``source["ground_plane"]``)."""
     plot: bool = False
     """Write markers.png (points) and/or joints.png (joint positions) beside the artifact."""
 
@@ -227,8 +232,15 @@ class RosbagIngester(Ingester):
                            "stamp to the earliest last stamp of the non-static streams",
                            "invalid_when": f"bracketing samples more than {GAP_PERIODS:g} median periods apart"},
             **dropped})
+        ground = ground_plane_check(markers, valid, cfg.up_axis) if points else {"checked": False,
+                                                                                   "reason": "no points"}
+        info["ground_plane"] = ground
+        repairs: dict[str, Any] = {"joint_gaps_filled": filled} if filled else {}
+        if "warning" in ground:
+            warnings.warn(f"{source}: {ground['warning']}", stacklevel=2)
+            repairs["warnings"] = [ground["warning"]]
         motion = Motion(markers=to_z_up(markers, cfg.up_axis), valid=valid, labels=labels, rate=rate, first_frame=0,
-                        source=info, repairs={"joint_gaps_filled": filled} if filled else {},
+                        source=info, repairs=repairs,
                         joint_names=tuple(s.label for s in joints) if joints else (), joint_pos=joint_pos)
         self._plot(motion, ctx)
         return motion
