@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import socket
+import threading
 import time
 
 import numpy as np
@@ -64,17 +65,28 @@ def test_bridge_retries_busy_until_connect_timeout(emulator):
     emu = emulator()  # hold_timeout 0.25 s: a session silent for longer no longer makes the robot busy
     with _bridge(emu.address[1]) as other:
         other.connect(100.0)
-        other._send(P.Msg.HEARTBEAT)  # a live session...
-        assert wait_for(lambda: emu.stats.heartbeats == 1)
-        with _bridge(emu.address[1], connect_timeout=0.1) as impatient, \
-                pytest.raises(LinkError, match=r"stayed busy .* for connect_timeout = 0.1 s \(\d+ busy answers\)"):
+        alive = threading.Event()
+        alive.set()
+
+        def heartbeat() -> None:  # a live session...
+            while alive.is_set():
+                other._send(P.Msg.HEARTBEAT)
+                time.sleep(0.02)
+
+        beat = threading.Thread(target=heartbeat, daemon=True)
+        beat.start()
+        assert wait_for(lambda: emu.stats.heartbeats >= 1)
+        with _bridge(emu.address[1], connect_timeout=0.3) as impatient, \
+                pytest.raises(LinkError, match=r"stayed busy .* for connect_timeout = 0.3 s \(\d+ busy answers\)"):
             impatient.connect(100.0)
+        alive.clear()  # ...that goes quiet: the retried HELLO gets through once it is stale
+        beat.join()
         t = time.perf_counter()
-        with _bridge(emu.address[1], connect_timeout=1.0) as patient:
-            patient.connect(100.0)  # ...that then goes quiet: the retried HELLO gets through
+        with _bridge(emu.address[1], connect_timeout=2.0) as patient:
+            patient.connect(100.0)
         waited = time.perf_counter() - t
     print(f"\nbusy for {waited * 1000:.0f} ms, then connected; busy answers {emu.stats.rejected_hellos}")
-    assert emu.stats.rejected_hellos >= 2 and emu.stats.sessions == 2
+    assert emu.stats.rejected_hellos >= 3 and emu.stats.sessions == 2
 
 
 @pytest.mark.parametrize("token", ["abcd", "0123456789abcdefghij", "abababababababababababababab"])

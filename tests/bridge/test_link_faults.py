@@ -33,8 +33,8 @@ def test_heavy_packet_loss_stops_with_a_hold_and_the_figure(emulator):
 
 
 def test_the_bound_is_configurable_and_checked_over_the_whole_stream(emulator):
-    emu = emulator(drop_rate=0.15, seed=2)
-    traj = wave(seconds=0.3, amplitude=0.2)  # 31 frames: fewer than one window
+    emu = emulator(drop_rate=0.3, seed=2)
+    traj = wave(seconds=0.3, amplitude=0.0)  # 31 frames (fewer than one window) that leave the robot where it is
     with pytest.raises(LinkError, match=r"\d+ of 31 frames \(\d+\.\d %\) had no acknowledgement .* over "
                                         r"max_ack_loss = 1\.0 %"):
         execute(traj, emu, max_ack_loss=0.01, max_ack_lost_in_a_row=100)
