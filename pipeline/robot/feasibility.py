@@ -30,8 +30,8 @@ from pipeline.errors import InputError
 from pipeline.robot.model import Robot
 
 Array = NDArray[np.float64]
-VELOCITY_MARGIN = 0.05
-"""Fraction of the velocity limit the retargeter keeps free: it plans to 95 % of the limit."""
+VELOCITY_MARGIN = 0.02
+"""Fraction of the velocity limit the retargeter keeps free: it plans to 98 % of the limit."""
 CONTACT_HEIGHT = 0.005
 """[m] a sole this close to the ground carries load (the preflight's default)."""
 
@@ -71,41 +71,38 @@ def configurations(robot: Robot, base_pos: Array, base_quat_wxyz: Array, joint_p
     return np.array([robot.q(base_pos[k], base_quat_wxyz[k], joint_pos[k]) for k in range(len(joint_pos))])
 
 
-def _torques(robot: Robot, qs: Array, rate: float, contact_height: float, dynamic: bool) -> Array:
+def torques(robot: Robot, qs: Array, rate: float, contact_height: float = CONTACT_HEIGHT) -> tuple[Array, Array]:
+    """(T, n) [N m] actuated torques of configurations ``qs`` (T, nq) played at ``rate``, and (T, n) the static
+    torques that hold each configuration still (v = a = 0, same contacts)."""
     model, data = robot.model, robot.model.createData()
     n = len(qs)
     if n < 2:
-        return np.zeros((n, robot.n))
+        return np.zeros((n, robot.n)), np.zeros((n, robot.n))
     d = np.array([pin.difference(model, qs[k], qs[k + 1]) for k in range(n - 1)]) * rate
     v = np.concatenate([d[:1], (d[:-1] + d[1:]) / 2, d[-1:]])
     acc = np.concatenate([np.zeros((1, robot.nv)), np.diff(d, axis=0) * rate, np.zeros((1, robot.nv))])
-    if not dynamic:
-        v, acc = np.zeros_like(v), np.zeros_like(acc)
     soles = [robot.frame_id(robot.description.feet.left_sole_site),
              robot.frame_id(robot.description.feet.right_sole_site)]
-    out = np.zeros((n, robot.n))
+    out, still = np.zeros((n, robot.n)), np.zeros((n, robot.n))
     for k, q in enumerate(qs):
         tau = np.array(pin.rnea(model, data, q, v[k], acc[k]))
+        grav = np.array(pin.computeGeneralizedGravity(model, data, q))
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
         jacs = [np.array(pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)) for f in soles
                 if data.oMf[f].translation[2] < contact_height]
         if jacs:
             jc = np.concatenate(jacs)
-            f = np.linalg.lstsq(jc[:, :6].T, tau[:6], rcond=None)[0]
-            tau = tau - jc.T @ f
-        out[k] = tau[6:]
-    return out
+            pinv = np.linalg.pinv(jc[:, :6].T)  # the least-squares (minimum-norm) contact wrench
+            tau = tau - jc.T @ (pinv @ tau[:6])
+            grav = grav - jc.T @ (pinv @ grav[:6])
+        out[k], still[k] = tau[6:], grav[6:]
+    return out, still
 
 
 def actuated_torques(robot: Robot, qs: Array, rate: float, contact_height: float = CONTACT_HEIGHT) -> Array:
     """(T, n) [N m] actuated joint torques of configurations ``qs`` (T, nq) played at ``rate``."""
-    return _torques(robot, qs, rate, contact_height, dynamic=True)
-
-
-def static_torques(robot: Robot, qs: Array, contact_height: float = CONTACT_HEIGHT) -> Array:
-    """(T, n) [N m] the torques that hold each configuration still (gravity only, same contacts)."""
-    return _torques(robot, qs, 1.0, contact_height, dynamic=False)
+    return torques(robot, qs, rate, contact_height)[0]
 
 
 def check_velocity(joint_pos: Array, rate: float, limit: float, names: tuple[str, ...]) -> Violation | None:
@@ -148,19 +145,32 @@ def require(robot: Robot, qs: Array, rate: float, velocity_limit: float, effort_
 
 def time_scale_needed(robot: Robot, qs: Array, rate: float, velocity_limit: float, effort_limit: float,
                       contact_height: float = CONTACT_HEIGHT) -> dict[str, float]:
-    """Smallest slow-down ``s`` ≥ 1 for the velocity and for the torque checks (``inf``: no retiming helps).
+    """Smallest slow-down ``s`` for the velocity and for the torque checks (``inf``: no retiming helps; below 1:
+    the trajectory could even be played faster).
 
     Returns ``{"velocity": s_v, "torque": s_t, "time_scale": max(s_v, s_t)}``.
     """
+    return _needed(qs, rate, velocity_limit, effort_limit, *torques(robot, qs, rate, contact_height))
+
+
+def assess(robot: Robot, qs: Array, rate: float, velocity_limit: float, effort_limit: float,
+           contact_height: float = CONTACT_HEIGHT) -> tuple[Violation | None, dict[str, float]]:
+    """:func:`check` and :func:`time_scale_needed` in one pass over the inverse dynamics."""
+    tau, tau_g = torques(robot, qs, rate, contact_height)
+    bad = check_velocity(qs[:, 7:], rate, velocity_limit, robot.joint_names) or \
+        check_torque(tau, effort_limit, robot.joint_names)
+    return bad, _needed(qs, rate, velocity_limit, effort_limit, tau, tau_g)
+
+
+def _needed(qs: Array, rate: float, velocity_limit: float, effort_limit: float, tau: Array, tau_g: Array
+            ) -> dict[str, float]:
     vel = np.abs(joint_velocities(qs[:, 7:], rate))
-    s_v = max(1.0, float(vel.max()) / velocity_limit) if vel.size else 1.0
-    tau = actuated_torques(robot, qs, rate, contact_height)
-    tau_g = static_torques(robot, qs, contact_height)
+    s_v = float(vel.max()) / velocity_limit if vel.size else 0.0
     dyn = tau - tau_g
     # |tau_g + dyn x| <= E with x = 1/s² in (0, 1]: the largest admissible x per entry
     with np.errstate(divide="ignore", invalid="ignore"):
         x_hi = np.where(dyn > 0, (effort_limit - tau_g) / dyn, np.where(dyn < 0, (-effort_limit - tau_g) / dyn, 1.0))
-    x_hi = np.where(np.abs(tau_g) > effort_limit, 0.0, np.minimum(x_hi, 1.0))
-    x = float(x_hi.min()) if x_hi.size else 1.0
+    x_hi = np.where(np.abs(tau_g) > effort_limit, 0.0, x_hi)
+    x = float(x_hi.min()) if x_hi.size else math.inf
     s_t = 1.0 / math.sqrt(x) if x > 0 else math.inf
     return {"velocity": s_v, "torque": s_t, "time_scale": max(s_v, s_t)}

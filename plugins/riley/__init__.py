@@ -13,6 +13,8 @@ The robot side is data: robot.toml's [frames] map keypoint names to robot frames
 from __future__ import annotations
 
 import dataclasses
+import math
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,11 +22,12 @@ import numpy as np
 
 from pipeline import hookimpl
 from pipeline.artifacts import Motion, RobotTrajectory
-from pipeline.errors import DataError
+from pipeline.errors import ConfigError, DataError
+from pipeline.robot import feasibility
 from pipeline.robot.ik import FrameIK, IKSettings
 from pipeline.robot.model import Robot
 from pipeline.stages import Retargeter, StageContext
-from plugins.riley.feet import StanceSettings, detect_stance, floor_height, heading_of, sole_targets
+from plugins.riley.feet import StanceSettings, detect_stance, heading_of, sole_targets, stance_floor
 from plugins.riley.markerset import choose_markerset, compute_keypoints, load_markerset
 from plugins.riley.quality import TARGETS, plot_report, quality_report
 from plugins.riley.scaling import human_lengths, robot_lengths, scale_keypoints
@@ -48,7 +51,11 @@ class RileyConfig:
     damping: float = 1e-2
     """Levenberg–Marquardt damping: keeps near-singular limbs (straight arms, knees) from jittering."""
     velocity_limit: float = 0.0
-    """[rad/s] joint velocity bound; 0 takes the robot's limit from robot.toml."""
+    """[rad/s] the robot's joint velocity limit; 0 takes it from robot.toml. The IK plans to
+    :func:`pipeline.robot.feasibility.planning_velocity` of it (a margin below the limit)."""
+    time_scale: float = 1.0
+    """Retime the demonstration: > 1 plays it that many times slower (the output rate is the clip's / time_scale).
+    The report's ``time_scale_needed`` is the smallest value at which the output passes the feasibility checks."""
     twist_weight: float = 1e-2
     """Pull of hip yaw/roll and ankle roll towards the stand pose (avoids twisted-leg solutions)."""
     lock_stance: bool = True
@@ -60,6 +67,9 @@ class RileyConfig:
     """Render retarget.mp4 (robot with the scaled keypoint targets as spheres) when offscreen GL is available."""
 
     def __post_init__(self) -> None:
+        if not (math.isfinite(self.time_scale) and 0.1 <= self.time_scale <= 100.0):
+            raise ConfigError(f"[retarget] time_scale = {self.time_scale}; it must be between 0.1 and 100 (1 plays "
+                              "the clip at its own speed, 2 twice as slow)", key="time_scale", value=self.time_scale)
         if self.marker_set != "auto":
             load_markerset(self.marker_set)  # an unknown marker set is a config error, before anything runs
 
@@ -74,6 +84,7 @@ class RileyRetargeter(Retargeter):
 
     def retarget(self, motion: Motion, ctx: StageContext) -> RobotTrajectory:
         cfg = self.config
+        start = time.perf_counter()
         robot = ctx.robot
         file = motion.source.get("file", "motion")
         if not motion.labels and motion.joint_pos is not None:
@@ -93,8 +104,9 @@ class RileyRetargeter(Retargeter):
         h_len, r_len = human_lengths(human, ok), robot_lengths(robot, q_stand)
         targets, ratios, root_ratio = scale_keypoints(human, h_len, r_len)
 
-        floor = floor_height([human["left_heel"], human["right_heel"]], [human["left_toe"], human["right_toe"]])
         stance_cfg = StanceSettings(speed=cfg.stance_speed, height=cfg.stance_height)
+        floor = stance_floor([human["left_heel"], human["right_heel"]], [human["left_toe"], human["right_toe"]],
+                             motion.rate, stance_cfg)
         stance = np.array([detect_stance(human[f"{s}_heel"], human[f"{s}_toe"], motion.rate, floor, stance_cfg)
                            for s in ("left", "right")])
         # vertical alignment: in stance the scaled ankles sit at the robot's ankle height above its sole
@@ -121,7 +133,8 @@ class RileyRetargeter(Retargeter):
         frames = [robot.keypoint_frame(k) for k in point_kps]
         sole_frames = [robot.keypoint_frame("left_foot"), robot.keypoint_frame("right_foot")]
         pelvis_frame = robot.keypoint_frame("pelvis")
-        vmax = cfg.velocity_limit or robot.description.velocity_limit
+        v_limit = cfg.velocity_limit or robot.description.velocity_limit
+        vmax = feasibility.planning_velocity(v_limit)
         ik = FrameIK(robot, frames + sole_frames, [*sole_frames, pelvis_frame],
                      IKSettings(iterations=cfg.iterations, smoothness=cfg.smoothness, damping=cfg.damping,
                                 velocity_limit=vmax))
@@ -136,9 +149,9 @@ class RileyRetargeter(Retargeter):
         q = q_stand.copy()
         q[:2] = targets["pelvis"][0, :2]
         qs = np.empty((n, robot.nq))
-        dt = 1.0 / motion.rate
+        rate = motion.rate / cfg.time_scale
+        dt = 1.0 / rate
         tgt = np.stack([targets[k] for k in point_kps], axis=1)
-        floor = np.zeros(len(point_kps) + 2, bool)  # the sole corners (set_floor_corners) hold the ground
         grounded = stance.T | (np.stack([soles[0][0][:, 2], soles[1][0][:, 2]], axis=1) <= 1e-3)  # (T, 2)
         hard_points = np.concatenate([np.zeros((n, len(point_kps)), bool), grounded], axis=1)
         hard_rots = np.concatenate([grounded, np.zeros((n, 1), bool)], axis=1)
@@ -153,13 +166,16 @@ class RileyRetargeter(Retargeter):
             hard_r = hard_rots[t] if cfg.lock_stance else None
             q = ik.solve(q, point_t, w_t, rot_t, rot_w, q, q_stand, dt=1e3 if first else dt,
                          iterations=ik.settings.first_iterations if first else (None if t > 10 else 6),
-                         hard_points=hard_p, hard_rots=hard_r, floor_points=floor)
+                         hard_points=hard_p, hard_rots=hard_r)
             qs[t] = q
-        extra = {"dropped_leading_frames": skip, "marker_set": ms.name, "segment_ratios": ratios,
-                 "root_ratio": root_ratio, "source": str(file)}
-        return self._assemble(motion, robot, qs, ik, tgt, point_kps, soles, stance, vmax, extra, ctx)
+        extra: dict[str, object] = {
+            "dropped_leading_frames": skip, "marker_set": ms.name, "segment_ratios": ratios, "root_ratio": root_ratio,
+            "source": str(file), "floor_height_m": floor, "time_scale": cfg.time_scale,
+            "frames_per_s": n / (time.perf_counter() - start)}
+        extra.update(_feasibility(robot, qs, rate, v_limit, robot.description.effort_limit, cfg.time_scale))
+        return self._assemble(motion, robot, qs, rate, ik, tgt, point_kps, soles, stance, vmax, extra, ctx)
 
-    def _assemble(self, motion: Motion, robot: Robot, qs: np.ndarray, ik: FrameIK, tgt: np.ndarray,
+    def _assemble(self, motion: Motion, robot: Robot, qs: np.ndarray, rate: float, ik: FrameIK, tgt: np.ndarray,
                   point_kps: list[str], soles: list[tuple[np.ndarray, np.ndarray]], stance: np.ndarray,
                   vmax: float, extra: dict[str, object],
                   ctx: StageContext) -> RobotTrajectory:
@@ -174,14 +190,14 @@ class RileyRetargeter(Retargeter):
             sole_rot[:, t] = rot[:2]
         joints = qs[:, 7:]
         report = quality_report(keypoints=point_kps, errors=errors, joint_pos=joints, joint_names=robot.joint_names,
-                                lower=robot.lower, upper=robot.upper, rate=motion.rate, sole_pos=sole_pos,
+                                lower=robot.lower, upper=robot.upper, rate=rate, sole_pos=sole_pos,
                                 sole_rot=sole_rot, sole_size=robot.description.feet.sole_size, stance=stance,
                                 targets=robot_targets(robot), velocity_limit=vmax)
         report.update({**extra, "frames": n})
         fit_error = np.sqrt(np.mean(errors**2, axis=1))
         path = ctx.extra_path("retarget_quality.png") if self.config.plot else None
         if path is not None:
-            plot_report(path, rate=motion.rate, fit_error=fit_error, report=report, sole_pos=sole_pos,
+            plot_report(path, rate=rate, fit_error=fit_error, report=report, sole_pos=sole_pos,
                         stance=stance, title=f"{robot.name} from {Path(str(extra['source'])).name}")
         quat_xyzw = qs[:, 3:7]
         video = ctx.extra_path("retarget.mp4") if self.config.video else None
@@ -189,13 +205,24 @@ class RileyRetargeter(Retargeter):
             from pipeline.render import render_video, rendering_available
 
             if rendering_available():
-                result = render_video(robot, qs, video, fps=motion.rate, points=tgt)
+                result = render_video(robot, qs, video, fps=rate, points=tgt)
                 report["video"] = {"file": result.path.name, "frames": result.frames, "backend": result.backend}
             else:
                 report["video"] = {"file": None, "why": "no offscreen OpenGL (set MUJOCO_GL=egl or install libosmesa6)"}
-        return RobotTrajectory(robot=robot.name, joint_names=robot.joint_names, rate=motion.rate,
+        return RobotTrajectory(robot=robot.name, joint_names=robot.joint_names, rate=rate,
                                base_pos=qs[:, :3], base_quat=quat_xyzw[:, [3, 0, 1, 2]], joint_pos=joints,
                                fit_error=fit_error, report=report)
+
+
+def _feasibility(robot: Robot, qs: np.ndarray, rate: float, velocity_limit: float, effort_limit: float,
+                 time_scale: float) -> dict[str, object]:
+    """Report entries: does the output pass :mod:`pipeline.robot.feasibility`, and the time scale it needs."""
+    if not (math.isfinite(velocity_limit) and math.isfinite(effort_limit)):
+        return {"feasible": None, "time_scale_needed": None}
+    bad, need = feasibility.assess(robot, qs, rate, velocity_limit, effort_limit)
+    return {"feasible": bad is None, "feasibility": "ok" if bad is None else bad.message(),
+            "time_scale_needed": time_scale * need["time_scale"],
+            "time_scale_needed_by": {"velocity": time_scale * need["velocity"], "torque": time_scale * need["torque"]}}
 
 
 def _posture_joints(robot: Robot) -> list[str]:

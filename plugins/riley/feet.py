@@ -1,8 +1,8 @@
 """Stance detection from the human foot markers, and sole targets that neither slide nor sink.
 
 A foot is in stance when its centre (mean of heel and toe) moves slower than ``speed`` [m/s] and its
-lowest marker is within ``height`` [m] of the clip's floor (the 5th percentile of the lowest foot
-marker); runs shorter than ``min_frames`` are dropped and swing gaps as short are closed.
+lowest marker is within ``height`` [m] of the clip's floor (:func:`stance_floor`: where the stance feet
+rest); runs shorter than ``min_frames`` are dropped and swing gaps as short are closed.
 
 In stance the robot's sole target is locked where the stance began, on the ground (z = 0), flat, with
 the human foot's heading at that instant. In swing the target follows the scaled ankle, carried to
@@ -42,6 +42,21 @@ def detect_stance(heel: np.ndarray, toe: np.ndarray, rate: float, floor: float,
 def floor_height(heels: list[np.ndarray], toes: list[np.ndarray]) -> float:
     lowest = np.concatenate([np.minimum(h[:, 2], t[:, 2]) for h, t in zip(heels, toes, strict=True)])
     return float(np.nanpercentile(lowest, 5))
+
+
+def stance_floor(heels: list[np.ndarray], toes: list[np.ndarray], rate: float, settings: StanceSettings) -> float:
+    """[m] the floor height of the demonstration: the median lowest marker of the feet in stance.
+
+    A first guess (:func:`floor_height`, the 5th percentile of the lowest foot marker) finds the stance
+    frames; the floor is then where the stance feet actually rest, so neither a first frame below the floor
+    nor swing frames bias it. Falls back to the first guess when no foot is ever in stance.
+    """
+    guess = floor_height(heels, toes)
+    low = [np.minimum(h[:, 2], t[:, 2])[detect_stance(h, t, rate, guess, settings)]
+           for h, t in zip(heels, toes, strict=True)]
+    rest = np.concatenate(low)
+    rest = rest[np.isfinite(rest)]
+    return float(np.median(rest)) if rest.size else guess
 
 
 def yaw_rotation(yaw: np.ndarray) -> np.ndarray:
