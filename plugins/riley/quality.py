@@ -1,4 +1,8 @@
-"""The retargeting quality report: keypoint error, limits, velocities, foot skate, penetration; plots."""
+"""The retargeting quality report: keypoint error, limits, velocities, foot skate, penetration; plots.
+
+``joint_limit_share`` gives, per joint, the fraction of frames it sits at a position limit (within 1e-6 rad;
+joints never at one are left out), ``frames_at_a_limit_share`` the fraction with any joint at one.
+"""
 
 from __future__ import annotations
 
@@ -35,6 +39,8 @@ def quality_report(*, keypoints: list[str], errors: np.ndarray, joint_pos: np.nd
     skate_all = np.concatenate(skate)
     lowest = np.array([[sole_corners(sole_pos[s, t], sole_rot[s, t], sole_size)[:, 2].min()
                         for t in range(sole_pos.shape[1])] for s in range(2)])
+    at_limit = (joint_pos <= lower + 1e-6) | (joint_pos >= upper - 1e-6)
+    limit_share = at_limit.mean(axis=0)
     goal = {**TARGETS, **(targets or {})}
     rms = float(np.sqrt(np.mean(errors**2)))
     skate_mean = float(skate_all.mean() * 1000) if skate_all.size else 0.0
@@ -60,6 +66,9 @@ def quality_report(*, keypoints: list[str], errors: np.ndarray, joint_pos: np.nd
         "foot_skate_max_mm": float(skate_all.max() * 1000) if skate_all.size else 0.0,
         "penetration_max_mm": penetration,
         "stance_fraction": [float(stance[0].mean()), float(stance[1].mean())],
+        "joint_limit_share": {joint_names[j]: float(limit_share[j]) for j in np.argsort(-limit_share)
+                              if limit_share[j] > 0},
+        "frames_at_a_limit_share": float(at_limit.any(axis=1).mean()) if len(joint_pos) else 0.0,
     }
 
 

@@ -1,0 +1,123 @@
+"""Riley retargeting against pipeline.robot.feasibility (the definition the hardware preflight checks), the
+floor from the data, hard sole corners and the report's figures (issue #19). Real clips from the repository."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from pipeline.artifacts import RobotTrajectory
+from pipeline.control.support import sole_corners
+from pipeline.errors import ConfigError
+from pipeline.robot import feasibility, load_robot
+from pipeline.stages import StageContext
+from plugins.riley import RileyConfig, RileyRetargeter
+
+from ..conftest import clip
+from .test_riley_retarget import ingest
+
+ROBOT = load_robot("hoap2")
+
+
+def _short(name: str, frames: int, start: int = 0):
+    motion = ingest(clip(name))
+    return dataclasses.replace(motion, markers=motion.markers[start:start + frames],
+                               valid=motion.valid[start:start + frames])
+
+
+def _retarget(motion, **cfg) -> RobotTrajectory:
+    return RileyRetargeter(RileyConfig(plot=False, **cfg)).retarget(motion, StageContext(show_progress=False))
+
+
+def _qs(traj: RobotTrajectory) -> np.ndarray:
+    return feasibility.configurations(ROBOT, traj.base_pos, traj.base_quat, traj.joint_pos)
+
+
+def _lowest_corner(traj: RobotTrajectory) -> float:
+    import pinocchio as pin
+
+    data = ROBOT.model.createData()
+    fids = [ROBOT.frame_id(ROBOT.keypoint_frame(f"{s}_foot")) for s in ("left", "right")]
+    low = np.inf
+    for q in _qs(traj):
+        pin.framesForwardKinematics(ROBOT.model, data, q)
+        for f in fids:
+            corners = sole_corners(data.oMf[f].translation, data.oMf[f].rotation, ROBOT.description.feet.sole_size)
+            low = min(low, float(corners[:, 2].min()))
+    return low
+
+
+@pytest.fixture(scope="module")
+def jump():
+    """A fast CMU jump (take-off and landing): the joint bounds bind, the soles must still not sink."""
+    return _retarget(_short("cmu_85_02_jumptwist.c3d", 360, 360))
+
+
+def test_no_sole_corner_below_the_floor_in_a_fast_clip(jump):
+    assert _lowest_corner(jump) >= -1e-9
+    assert jump.report["penetration_max_mm"] <= 1e-6
+    assert jump.report["joint_limit_violations"] == 0
+
+
+def test_output_plans_below_the_velocity_limit_so_the_shared_check_passes(jump):
+    limit = ROBOT.description.velocity_limit
+    vel = np.abs(feasibility.joint_velocities(jump.joint_pos, jump.rate))
+    assert vel.max() <= feasibility.planning_velocity(limit) + 1e-9
+    assert feasibility.check_velocity(jump.joint_pos, jump.rate, limit, ROBOT.joint_names) is None
+    # the same trajectory against a limit just under its peak is refused, naming the frame and the joint
+    bad = feasibility.check_velocity(jump.joint_pos, jump.rate, 0.9 * vel.max(), ROBOT.joint_names)
+    assert bad is not None and bad.check == "velocity" and "rad/s" in bad.message()
+
+
+def test_reported_time_scale_is_the_one_that_passes_the_feasibility_checks():
+    motion = _short("cmu_basketball_dribble_shoot.c3d", 240)
+    first = _retarget(motion)
+    need = first.report["time_scale_needed"]
+    assert need == pytest.approx(max(first.report["time_scale_needed_by"].values()))
+    v_lim, e_lim = ROBOT.description.velocity_limit, ROBOT.description.effort_limit
+    # the output itself, retimed by the reported factor, passes; 10 % less does not
+    retimed = need * 1.001
+    assert feasibility.check(ROBOT, _qs(first), first.rate / retimed, v_lim, e_lim) is None
+    if need > 1.0:
+        assert first.report["feasible"] is False
+        assert feasibility.check(ROBOT, _qs(first), first.rate / (0.9 * need), v_lim, e_lim) is not None
+        # retargeted at the reported time scale (rounded up) the clip is feasible, and says so
+        slow = _retarget(motion, time_scale=float(np.ceil(need * 10) / 10))
+        assert slow.rate == pytest.approx(motion.rate / slow.report["time_scale"])
+        assert feasibility.check(ROBOT, _qs(slow), slow.rate, v_lim, e_lim) is None
+        assert slow.report["feasible"] is True
+        assert slow.report["time_scale_needed"] <= slow.report["time_scale"]
+
+
+def test_time_scale_needed_matches_a_direct_check_of_the_retimed_torques():
+    traj = _retarget(_short("cmu_12_01_walk.bvh", 200))
+    qs = _qs(traj)
+    need = feasibility.time_scale_needed(ROBOT, qs, traj.rate, 5.0, 9.0)
+    tau = feasibility.actuated_torques(ROBOT, qs, traj.rate / need["torque"])
+    assert np.abs(tau).max() == pytest.approx(9.0, rel=1e-3) or need["torque"] < 1.0
+
+
+def test_time_scale_is_validated():
+    with pytest.raises(ConfigError, match="time_scale"):
+        RileyConfig(time_scale=0.0)
+
+
+def test_floor_height_comes_from_the_stance_feet():
+    motion = _short("cmu_12_01_walk.bvh", 240)
+    base = _retarget(motion).report["floor_height_m"]
+    lifted = dataclasses.replace(motion, markers=motion.markers + np.array([0.0, 0.0, 0.05]))
+    report = _retarget(lifted).report
+    assert report["floor_height_m"] == pytest.approx(base + 0.05, abs=1e-6)
+    assert report["penetration_max_mm"] <= 2.0
+
+
+def test_report_gives_speed_and_limit_shares(jump):
+    report = jump.report
+    assert report["frames_per_s"] > 0
+    shares = report["joint_limit_share"]
+    at = (jump.joint_pos <= ROBOT.lower + 1e-6) | (jump.joint_pos >= ROBOT.upper - 1e-6)
+    for j, name in enumerate(ROBOT.joint_names):
+        assert shares.get(name, 0.0) == pytest.approx(float(at[:, j].mean()))
+    assert report["frames_at_a_limit_share"] == pytest.approx(float(at.any(axis=1).mean()))
