@@ -6,10 +6,18 @@ reachable in each task variable with ``‖ẏ‖ ≤ 1`` (eq. 5.9–5.11, the Fi
 :mod:`pipeline.control.feature_space`). J is the task Jacobian over the joints with the base held still, as
 in eq. 5.4 and 5.6. The per-frame values are averaged (and their minimum kept) over the frames.
 
-The stated rule (all thresholds in the config): M is the smallest candidate whose reconstruction error is at
-most ``recon_tolerance`` [rad], whose mean manipulability in every selected task variable (``directions``)
-reaches ``manipulability_fraction`` of its value at M_max, and whose J_f has full row rank on every sampled
-frame. When no candidate meets it, M_max is taken and the rule text says so.
+The rule (``rule`` in the config, thresholds too; :mod:`plugins._select_rules` defines each precisely):
+
+* ``"plateau"`` (default), the dissertation's criterion (sec. 5.4, Fig. 5.5 with Fig. 5.2): M is where the
+  manipulability curves stop growing -- the last feature that adds more than ``growth_tolerance`` of some task
+  variable's full reach -- but no fewer features than reconstruct the demonstration within ``recon_tolerance``
+  [rad] or give J_f full row rank on every frame. Fig. 5.5 plots every task variable, so by default it looks at
+  all of them (``directions = None``).
+* ``"threshold"``: the smallest M with reconstruction error <= ``recon_tolerance``, every selected direction's
+  mean manipulability >= ``manipulability_fraction`` of its M_max value (CoM rows by default) and full rank.
+* ``"fixed"``: M = ``fixed_dims``.
+
+The FeatureSpace's ``rule`` states the rule, its thresholds and the numbers behind the choice.
 """
 
 from __future__ import annotations
@@ -18,6 +26,7 @@ import fnmatch
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -28,6 +37,7 @@ from pipeline.control.feature_space import TaskState, manipulability_per_dimensi
 from pipeline.errors import InputError
 from pipeline.robot.model import Robot
 from pipeline.stages import Selector, StageContext
+from plugins._select_rules import DISSERTATION_DIMS, fixed_rule, plateau_rule, threshold_rule
 
 Vec = NDArray[np.float64]
 
@@ -41,8 +51,6 @@ class TaskSpec:
     keypoints: tuple[str, ...]
     """robot.toml [frames] keypoints the task reads."""
 
-
-DISSERTATION_DIMS = {"squat": 18}  # for comparison in the rule text
 
 _DOUBLE_SUPPORT_COM = TaskSpec(squat_task, ("right_foot", "left_foot"))
 TASKS: dict[str, TaskSpec] = {"squat": _DOUBLE_SUPPORT_COM, "punch": _DOUBLE_SUPPORT_COM}
@@ -64,8 +72,15 @@ def get_task(name: str, robot: Robot) -> TaskSpec:
     return spec
 
 
+RULE_DIRECTIONS = {"plateau": (), "threshold": ("com_*",), "fixed": ()}
+"""Task variables each rule looks at when ``directions`` is None."""
+
+
 @dataclass(frozen=True)
 class ManipulabilitySelectorConfig:
+    rule: Literal["plateau", "threshold", "fixed"] = "plateau"
+    """How M is chosen (module docstring): where the manipulability stops growing (the dissertation's), the
+    thresholds of ``manipulability_fraction``, or ``fixed_dims``."""
     task: str = "squat"
     """Task whose Jacobian is used (see TASKS)."""
     frames: int = 50
@@ -73,11 +88,17 @@ class ManipulabilitySelectorConfig:
     max_dims: int = 0
     """Largest candidate M; 0 takes every column of the basis."""
     recon_tolerance: float = 0.01
-    """[rad] the chosen M reconstructs the demonstration with at most this RMS error."""
+    """[rad] the chosen M reconstructs the demonstration with at most this RMS error (plateau, threshold)."""
+    growth_tolerance: float = 0.05
+    """plateau: a feature adding more than this fraction of a direction's M_max manipulability still counts as
+    growth (0.05: one of 21 features adding more than about its even share, 1/21)."""
     manipulability_fraction: float = 0.65
-    """The chosen M reaches this fraction of M_max's mean manipulability in every selected direction."""
-    directions: tuple[str, ...] = ("com_*",)
-    """Task variables the manipulability condition applies to (glob patterns on task labels); () for all."""
+    """threshold: the chosen M reaches this fraction of M_max's mean manipulability in every selected direction."""
+    fixed_dims: int = 18
+    """fixed: the M taken (default the dissertation's 18 for the squat)."""
+    directions: tuple[str, ...] | None = None
+    """Task variables the manipulability condition applies to (glob patterns on task labels); () for all; None for
+    the rule's own: all for plateau (Fig. 5.5 plots every task variable), the CoM rows for threshold."""
     plot: bool = True
     """Write manipulability.png (Fig. 5.5 style) beside the artifact."""
 
@@ -100,21 +121,18 @@ class ManipulabilitySelector(Selector):
         if available > n:
             raise InputError(f"[select] the basis has M = {available} features but only n = {n} joints; a linear "
                              "basis of joint motion has at most n columns, refit it", dims=available, joints=n)
-        m_max = available if cfg.max_dims == 0 else cfg.max_dims
-        if not 1 <= m_max <= available:
-            raise InputError(f"[select] max_dims = {cfg.max_dims} but the basis has {available} features (n = {n} "
-                             f"joints); use 1..{available}, or 0 for all", max_dims=cfg.max_dims)
-        if cfg.frames < 1 or not 0 < cfg.manipulability_fraction <= 1 or cfg.recon_tolerance < 0:
-            raise InputError(f"[select] need frames >= 1, 0 < manipulability_fraction <= 1, recon_tolerance >= 0; "
-                             f"got {cfg.frames}, {cfg.manipulability_fraction}, {cfg.recon_tolerance}")
+        m_max = _check_config(cfg, available, n)
         qs = sample_configurations(trajectories, robot, cfg.frames)
         dims = np.arange(1, m_max + 1)
         per, ranks = feature_manipulability(robot, spec, w, qs, dims.tolist())
         labels = spec.function(robot, qs[0]).labels
-        chosen = _directions(labels, cfg.directions)
+        patterns = RULE_DIRECTIONS[cfg.rule] if cfg.directions is None else cfg.directions
+        chosen = _directions(labels, patterns)
         recon = np.asarray(basis.recon_error[:m_max], dtype=float)
         mean, low = per.mean(axis=0), per.min(axis=0)
         m, rule = apply_rule(dims, mean, recon, ranks.min(axis=0), len(labels), chosen, labels, cfg, low)
+        if DISSERTATION_DIMS.get(cfg.task):
+            rule += f"; the dissertation chose M = {DISSERTATION_DIMS[cfg.task]} for this task (sec. 5.4)"
         space = FeatureSpace(method=basis.method, task=cfg.task, joint_names=robot.joint_names, task_labels=labels,
                              dims=m, components=w[:, :m], offset=offset, candidate_dims=dims, manipulability=mean,
                              recon_error=recon, rule=rule)
@@ -122,6 +140,27 @@ class ManipulabilitySelector(Selector):
         if path is not None:
             plot_manipulability(space, low, path)
         return space
+
+
+def _check_config(cfg: ManipulabilitySelectorConfig, available: int, n: int) -> int:
+    """M_max after checking the config against a basis of ``available`` features over n joints."""
+    if cfg.rule not in RULE_DIRECTIONS:
+        raise InputError(f"[select] unknown rule {cfg.rule!r}; rules: {', '.join(RULE_DIRECTIONS)}", rule=cfg.rule)
+    m_max = available if cfg.max_dims == 0 else cfg.max_dims
+    if not 1 <= m_max <= available:
+        raise InputError(f"[select] max_dims = {cfg.max_dims} but the basis has {available} features (n = {n} "
+                         f"joints); use 1..{available}, or 0 for all", max_dims=cfg.max_dims)
+    if cfg.frames < 1 or not 0 < cfg.manipulability_fraction <= 1 or cfg.recon_tolerance < 0:
+        raise InputError(f"[select] need frames >= 1, 0 < manipulability_fraction <= 1, recon_tolerance >= 0; "
+                         f"got {cfg.frames}, {cfg.manipulability_fraction}, {cfg.recon_tolerance}")
+    if not 0 <= cfg.growth_tolerance < 1:
+        raise InputError(f"[select] growth_tolerance = {cfg.growth_tolerance} but it is a fraction of a "
+                         "direction's full manipulability; use 0 <= growth_tolerance < 1 (default 0.05)",
+                         growth_tolerance=cfg.growth_tolerance)
+    if cfg.rule == "fixed" and not 1 <= cfg.fixed_dims <= m_max:
+        raise InputError(f"[select] rule = \"fixed\" with fixed_dims = {cfg.fixed_dims} but the candidates are "
+                         f"1..{m_max}; use a fixed_dims in that range", fixed_dims=cfg.fixed_dims)
+    return m_max
 
 
 def _basis_in_robot_order(basis: FeatureBasis, robot: Robot) -> tuple[Vec, Vec]:
@@ -179,69 +218,56 @@ def _directions(labels: tuple[str, ...], patterns: tuple[str, ...]) -> NDArray[n
     return mask
 
 
-def apply_rule(dims: Vec | NDArray[np.int64], mean: Vec, recon: Vec, min_rank: NDArray[np.int64], d: int,
+def apply_rule(dims: NDArray[np.int64], mean: Vec, recon: Vec, min_rank: NDArray[np.int64], d: int,
                chosen: NDArray[np.bool_], labels: tuple[str, ...], cfg: ManipulabilitySelectorConfig,
                low: Vec) -> tuple[int, str]:
-    """The chosen M and the rule text with its thresholds and the numbers behind the choice."""
-    ratio = mean[:, chosen] / np.maximum(mean[-1, chosen], 1e-300)
-    ok_man = np.all(ratio >= cfg.manipulability_fraction - 1e-12, axis=1)
-    ok_rec = recon <= cfg.recon_tolerance
-    ok_rank = min_rank >= d
-    ok = ok_man & ok_rec & ok_rank
-    names = [lab for lab, c in zip(labels, chosen, strict=True) if c]
-    rule = (f"smallest M in {int(dims[0])}..{int(dims[-1])} with reconstruction error <= {cfg.recon_tolerance:g} rad, "
-            f"mean manipulability (reachable task velocity with |dy| <= 1, mean over the sampled frames) in every "
-            f"one of {names} >= {cfg.manipulability_fraction:g} x its value at M = {int(dims[-1])}, and J_f of full "
-            f"row rank {d} on every frame")
-    if ok.any():
-        k = int(np.argmax(ok))
-        why = "chosen"
-    else:
-        k = len(dims) - 1
-        why = "no candidate meets the rule; took M_max"
-    m = int(dims[k])
-    worst = int(np.argmin(ratio[k]))
-    text = (f"{rule}: {why} M = {m} (reconstruction error {recon[k]:.4g} rad, worst manipulability ratio "
-            f"{ratio[k, worst]:.3f} in {names[worst]}, min over frames {low[k, chosen][worst]:.4g}, min rank "
-            f"{int(min_rank[k])})")
-    if DISSERTATION_DIMS.get(cfg.task):
-        text += f"; the dissertation chose M = {DISSERTATION_DIMS[cfg.task]} for this task (sec. 5.4)"
-    if k > 0:
-        j = k - 1
-        fails = [f for f, bad in (("reconstruction", not ok_rec[j]), ("manipulability", not ok_man[j]),
-                                  ("rank", not ok_rank[j])) if bad]
-        bad_dir = int(np.argmin(ratio[j]))
-        text += (f"; M = {int(dims[j])} fails on {' and '.join(fails) or 'nothing'} (reconstruction error "
-                 f"{recon[j]:.4g} rad, manipulability ratio {ratio[j, bad_dir]:.3f} in {names[bad_dir]}, rank "
-                 f"{int(min_rank[j])})")
-    return m, text
+    """The chosen M and the rule text of ``cfg.rule`` (:mod:`plugins._select_rules`)."""
+    if cfg.rule == "plateau":
+        return plateau_rule(dims, mean, recon, min_rank, d, chosen, labels, cfg.growth_tolerance, cfg.recon_tolerance)
+    if cfg.rule == "threshold":
+        return threshold_rule(dims, mean, recon, min_rank, d, chosen, labels, cfg.manipulability_fraction,
+                              cfg.recon_tolerance, low)
+    return fixed_rule(dims, mean, recon, min_rank, d, cfg.fixed_dims)
 
 
 def plot_manipulability(space: FeatureSpace, low: Vec, path: Path) -> Path:
-    """Fig. 5.5 style: reachable velocity per task variable vs M (mean solid, min over frames dotted)."""
+    """Fig. 5.5's analogue: reachable velocity per task variable vs M (features in principal order), the mean over
+    the sampled frames solid and the minimum over them dotted, the chosen M a black line, the dissertation's M a
+    grey dashed one; a last panel gives the reconstruction error (Fig. 5.2's quantity, as RMS [rad])."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
 
     dims, labels = space.candidate_dims, space.task_labels
     groups = [("CoM rows [m/s]", [i for i, lab in enumerate(labels) if lab.startswith("com")]),
               ("other rows [rad/s]", [i for i, lab in enumerate(labels) if not lab.startswith("com")])]
     groups = [g for g in groups if g[1]]
-    fig, axes = plt.subplots(len(groups) + 1, 1, figsize=(8, 3 + 2.5 * len(groups)), sharex=True)
+    theirs = DISSERTATION_DIMS.get(space.task)
+    fig, axes = plt.subplots(len(groups) + 1, 1, figsize=(8, 3 + 2.7 * len(groups)), sharex=True)
     for ax, (title, rows) in zip(axes, groups, strict=False):
         for i in rows:
             line, = ax.plot(dims, space.manipulability[:, i], marker=".", label=labels[i])
             ax.plot(dims, low[:, i], ls=":", color=line.get_color())
         ax.set_ylabel(title)
-        ax.legend(fontsize=7, ncol=2)
+        style = [Line2D([], [], color="grey", label="solid: mean over the sampled frames"),
+                 Line2D([], [], color="grey", ls=":", label="dotted: minimum over the frames"),
+                 Line2D([], [], color="k", lw=0.8, label=f"chosen M = {space.dims}")]
+        if theirs:
+            style.append(Line2D([], [], color="grey", ls="--", lw=0.8, label=f"dissertation M = {theirs}"))
+        ax.legend(handles=[*ax.get_legend_handles_labels()[0], *style], fontsize=6, ncol=2)
     axes[-1].semilogy(dims, np.maximum(space.recon_error, 1e-6), marker=".")
     axes[-1].set_ylabel("reconstruction error [rad]")
-    axes[-1].set_xlabel("number of features M")
+    axes[-1].set_xlabel("number of features M (first M principal directions)")
     for ax in axes:
         ax.axvline(space.dims, color="k", lw=0.8)
+        if theirs:
+            ax.axvline(theirs, color="grey", ls="--", lw=0.8)
         ax.grid(True, alpha=0.3)
-    fig.suptitle(f"manipulability of J·W_M ({space.method}, task {space.task}): M = {space.dims}")
+    rule = space.rule.split(":", 1)[0]
+    fig.suptitle(f"manipulability of J·W_M ({space.method}, task {space.task}): M = {space.dims}\n{rule}",
+                 fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)

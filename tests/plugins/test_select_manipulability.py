@@ -60,7 +60,7 @@ def select(basis: FeatureBasis | None = None, trajectories: list[RobotTrajectory
 
 @pytest.fixture(scope="module")
 def space():
-    return select()
+    return select(rule="threshold")  # the default rule's M: tests/plugins/test_selection_rule.py
 
 
 @pytest.fixture(scope="module")
@@ -102,7 +102,7 @@ def test_manipulability_matches_a_brute_force_maximisation(frames, dims, rtol):
 def test_the_chosen_m_and_its_rule_are_reported(space):
     print(f"\nmanipulability selector: M = {space.dims} (dissertation: {DISSERTATION_M})\nrule: {space.rule}")
     assert 12 <= space.dims <= 21
-    assert space.rule.startswith("smallest M in 1..21 with reconstruction error <= 0.01 rad")
+    assert space.rule.startswith("threshold rule: smallest M in 1..21 with reconstruction error <= 0.01 rad")
     assert ">= 0.65 x its value at M = 21" in space.rule and f"chosen M = {space.dims} (" in space.rule
     assert f"M = {space.dims - 1} fails on" in space.rule
     assert f"the dissertation chose M = {DISSERTATION_M} for this task" in space.rule
@@ -122,16 +122,16 @@ def test_reconstruction_at_the_chosen_m_is_within_the_promised_error(space):
 
 
 def test_stricter_thresholds_choose_more_features(space):
-    assert select(manipulability_fraction=0.9).dims >= space.dims
-    strict = select(recon_tolerance=1e-3)
+    assert select(rule="threshold", manipulability_fraction=0.9).dims >= space.dims
+    strict = select(rule="threshold", recon_tolerance=1e-3)
     first_below = int(np.argmax(pca_basis().recon_error <= 1e-3)) + 1  # where the error first drops below 1e-3 rad
     assert strict.dims >= max(space.dims, first_below)
-    every = select(directions=())
+    every = select(rule="threshold", directions=())
     assert every.dims >= space.dims and "'left_foot_roll'" in every.rule
 
 
 def test_no_candidate_meeting_the_rule_takes_m_max():
-    space = select(max_dims=8)
+    space = select(rule="threshold", max_dims=8)
     assert space.dims == 8 and "no candidate meets the rule; took M_max" in space.rule
 
 
