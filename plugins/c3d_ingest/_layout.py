@@ -64,7 +64,8 @@ def read_layout(data: bytes, source: object) -> Layout:
     if len(set(candidates)) > 1:
         quirks.append(_describe(chosen, candidates))
     available = (len(data) - chosen.data_start) // chosen.stride if chosen.stride else 0
-    first, promised = _frames(params, hdr_first, header_count, available, quirks)
+    per_block = 512 // chosen.stride + 1 if chosen.stride else 0
+    first, promised = _frames(params, hdr_first, header_count, available, per_block, quirks)
     return Layout(proc=proc, params=params, block=chosen, first_frame=first, promised=promised,
                   available=max(available, 0), rate=rate, quirks=quirks)
 
@@ -165,28 +166,30 @@ def _describe(chosen: PointBlock, candidates: list[PointBlock]) -> str:
             "the analog data are not read")
 
 
-def _frames(params: Parameters, hdr_first: int, header_count: int, available: int,
+def _frames(params: Parameters, hdr_first: int, header_count: int, available: int, per_block: int,
             quirks: list[str]) -> tuple[int, int]:
-    first, promised = hdr_first, header_count
+    """(first frame, promised frames). The header's 16-bit count is replaced by a parameter's
+    (TRIAL:ACTUAL_START/END_FIELD, POINT:LONG_FRAMES, POINT:FRAMES) only where the file bears it out: the
+    header count is capped (last frame 65535) and the file holds the parameter's frames, or the file ends
+    within one block of the parameter's count."""
+    first = hdr_first
     start, end = _pair(params, "TRIAL:ACTUAL_START_FIELD"), _pair(params, "TRIAL:ACTUAL_END_FIELD")
-    longer: list[tuple[int, str, int]] = []
+    others: list[tuple[int, str, int]] = []
     if start is not None and end is not None and end >= start:
-        longer.append((end - start + 1, "TRIAL:ACTUAL_START/END_FIELD", start))
+        others.append((end - start + 1, "TRIAL:ACTUAL_START/END_FIELD", start))
     for key in ("POINT:LONG_FRAMES", "POINT:FRAMES"):
         n = params.count(key)
-        if n is not None:
-            longer.append((n, key, first))
-    for n, key, start_frame in sorted(longer, reverse=True):
-        if promised < n <= available:
-            quirks.append(f"{key} gives {n} frames (the header's 16-bit count says {header_count})")
+        if n is not None and n > 0:
+            others.append((n, key, first))
+    capped = hdr_first + header_count - 1 >= 65535
+    for n, key, start_frame in sorted(others, reverse=True):
+        if n == header_count or n > available:
+            continue
+        ends_there = available - n <= per_block
+        if (capped and n > header_count) or (ends_there and (header_count > available or n > header_count)):
+            quirks.append(f"{key} gives {n} frames, the header {header_count}; the file holds {n}: {key} used")
             return start_frame, n
-    if header_count > available:
-        for n, key, start_frame in longer:
-            if key == "POINT:FRAMES" and 1 <= n <= available and n != header_count:
-                quirks.append(f"header frames {hdr_first}-{hdr_first + header_count - 1} disagree with "
-                              f"POINT:FRAMES {n}, which the file holds; POINT:FRAMES is used")
-                return start_frame, n
-    return first, promised
+    return first, header_count
 
 
 def _pair(params: Parameters, key: str) -> int | None:

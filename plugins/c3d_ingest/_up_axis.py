@@ -2,7 +2,9 @@
 
 1. the config's ``up_axis`` when it is not "auto";
 2. ``POINT:Y_SCREEN`` (C3D User Guide: X_SCREEN is the file axis drawn pointing right on screen, Y_SCREEN
-   the one drawn pointing up, e.g. "+Z"), unless rule 3 is confident and disagrees;
+   the one drawn pointing up, e.g. "+Z"), unless the labelled head stands at least 0.25 m BELOW the feet
+   along it (median over frames) and rule 3 is confident: then rule 3 decides (a screen axis that is
+   merely horizontal to the head-feet line is trusted: a subject may lie down);
 3. anatomy on labelled markers: the signed axis along which head markers (``*FHD``, ``*BHD``, ``HEAD``,
    ``C7``...) stand highest above foot markers (``*TOE``, ``*HEE``, ``*ANK``...), median over frames;
    confident when it is at least 0.25 m and twice any other axis;
@@ -33,8 +35,10 @@ def screen_up(y_screen: str) -> str | None:
     return ("-" if m.group(1) == "-" else "") + m.group(2).lower()
 
 
-def anatomical_up(points: np.ndarray, valid: np.ndarray, labels: list[str]) -> tuple[str, bool] | None:
-    """Rule 3 on (T, K, 3) points in metres: (axis, confident), None when head or feet are not labelled."""
+def anatomical_up(points: np.ndarray, valid: np.ndarray,
+                  labels: list[str]) -> tuple[str, bool, np.ndarray] | None:
+    """Rule 3 on (T, K, 3) points in metres: (axis, confident, median head-minus-feet vector), None when head
+    or feet are not labelled."""
     upper = [k for k, lab in enumerate(labels) if UPPER.search(lab)]
     lower = [k for k, lab in enumerate(labels) if LOWER.search(lab)]
     if not upper or not lower:
@@ -49,7 +53,7 @@ def anatomical_up(points: np.ndarray, valid: np.ndarray, labels: list[str]) -> t
     order = np.argsort(-np.abs(med))
     best, second = float(abs(med[order[0]])), float(abs(med[order[1]]))
     axis = ("-" if med[order[0]] < 0 else "") + "xyz"[int(order[0])]
-    return axis, best >= 0.25 and best >= 2.0 * second
+    return axis, best >= 0.25 and best >= 2.0 * second, med
 
 
 def _masked_mean(points: np.ndarray, valid: np.ndarray) -> np.ndarray:
@@ -84,7 +88,9 @@ def decide_up(points: np.ndarray, valid: np.ndarray, labels: list[str], labelled
     if y_screen is not None and screen is None:
         quirks.append(f"POINT:Y_SCREEN {y_screen!r} is not an axis; ignored")
     if screen is not None and y_screen is not None:
-        if anatomy is not None and anatomy[1] and anatomy[0] != screen:
+        along = float(anatomy[2]["xyz".index(screen[-1])]) * (-1.0 if screen.startswith("-") else 1.0) \
+            if anatomy is not None else 0.0
+        if anatomy is not None and anatomy[1] and anatomy[0] != screen and along <= -0.25:
             quirks.append(f"POINT:Y_SCREEN says {y_screen.strip()} but the head is above the feet along "
                           f"{anatomy[0]}; {anatomy[0]} is used")
             return anatomy[0], "head above feet (labelled markers; POINT:Y_SCREEN overruled)"

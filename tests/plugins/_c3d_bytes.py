@@ -47,7 +47,9 @@ def _f32(values: list[float] | np.ndarray, proc: int) -> bytes:
 
 
 def _i16(values: list[int] | np.ndarray, proc: int) -> bytes:
-    return np.asarray(values, dtype=np.int64).ravel().astype(">i2" if proc == SGI else "<i2").tobytes()
+    """16-bit words: negative values as int16, 32768-65535 as their uint16 bit pattern."""
+    words = np.asarray(values, dtype=np.int64).ravel() & 0xFFFF
+    return words.astype(">u2" if proc == SGI else "<u2").tobytes()
 
 
 @dataclass
@@ -76,6 +78,8 @@ class C3dSpec:
     x_screen: str | None = None
     extra: list[tuple[str, str, object]] = field(default_factory=list)
     """(group, name, value) parameters appended (a repeat of an existing name makes a duplicate)"""
+    header_last: int | None = None
+    """header word 5 (default first + frames - 1, which must then fit 16 bits)"""
     frames_written: int | None = None
     """frames whose bytes are written (default all); fewer makes a file that ends early"""
     pad: bool = True
@@ -92,6 +96,8 @@ def _entry(name: str, gid: int, value: object, proc: int) -> bytes:
         width = max([len(v) for v in value] + [1])
         ptype, dims = -1, [width, len(value)]
         data = b"".join(v.ljust(width).encode("latin-1") for v in value)
+    elif isinstance(value, list) and all(isinstance(v, int) for v in value):
+        ptype, dims, data = 2, [len(value)], _i16(value, proc)
     elif isinstance(value, float):
         ptype, dims, data = 4, [], _f32([value], proc)
     elif isinstance(value, int):
@@ -113,7 +119,8 @@ def _params(spec: C3dSpec, frames: int, data_start: int) -> list[tuple[str, str,
     k = spec.points.shape[1]
     items: list[tuple[str, str, object]] = [
         ("POINT", "USED", spec.used if spec.used is not None else k), ("POINT", "SCALE", float(spec.scale)),
-        ("POINT", "RATE", float(spec.rate)), ("POINT", "DATA_START", data_start), ("POINT", "FRAMES", frames),
+        ("POINT", "RATE", float(spec.rate)), ("POINT", "DATA_START", data_start),
+        ("POINT", "FRAMES", min(frames, 65535)),
         ("POINT", "UNITS", spec.units),
     ]
     if spec.labels is not None:
@@ -144,8 +151,8 @@ def c3d_bytes(spec: C3dSpec) -> bytes:
     header[0], header[1] = 2, 0x50
     analog_hdr = spec.header_analog if spec.header_analog is not None else spec.analog_words
     per_frame = spec.analog_words // spec.analog_used if spec.analog_used else 0
-    words = [spec.header_points if spec.header_points is not None else k, analog_hdr, spec.first_frame,
-             spec.first_frame + frames - 1, 0]
+    last = spec.header_last if spec.header_last is not None else spec.first_frame + frames - 1
+    words = [spec.header_points if spec.header_points is not None else k, analog_hdr, spec.first_frame, last, 0]
     header[2:12] = _i16(words, proc)
     header[12:16] = _f32([spec.scale], proc)
     header[16:20] = _i16([data_start, per_frame], proc)

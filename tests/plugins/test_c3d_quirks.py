@@ -98,6 +98,17 @@ def test_more_than_255_points_take_their_labels_from_labels2(tmp_path):
     assert m.source["up_axis_rule"] == "head above feet (labelled markers)"
 
 
+def test_more_than_65535_frames_are_counted_by_trial_fields_when_the_header_is_capped(tmp_path):
+    frames = 70_000
+    t = np.arange(frames)[:, None, None] / 100.0
+    points = np.array([[0.0, 0.0, 0.0], [100.0, 0.0, 900.0], [0.0, 100.0, 1700.0]])[None] + np.sin(t) * 10.0
+    trial = [("TRIAL", "ACTUAL_START_FIELD", [1, 0]), ("TRIAL", "ACTUAL_END_FIELD", [frames % 65536, 1])]
+    spec = C3dSpec(points=points, labels=["A", "B", "C"], header_last=65535, extra=trial)
+    m = ingest(write(tmp_path, spec))
+    expect(m, points, ["A", "B", "C"], frames=frames, tol_mm=2e-4)
+    assert any("TRIAL:ACTUAL_START/END_FIELD gives 70000 frames, the header 65535" in q for q in m.repairs["quirks"])
+
+
 # 2 -------------------------------------------------------------------------------------------------------
 def test_repeated_labels_are_kept_and_renamed_in_a_stated_order(tmp_path):
     labels = list(LABELS)
@@ -237,13 +248,16 @@ def test_y_up_and_upside_down_files_are_turned_z_up(tmp_path):
     assert m.source["up_axis"] == "y" and m.source["up_axis_rule"] == "largest spread of the labelled markers"
 
 
-def test_a_screen_axis_that_contradicts_the_anatomy_is_overruled_and_reported(tmp_path):
-    m = ingest(write(tmp_path, C3dSpec(points=PTS, labels=LABELS, y_screen="+Y")))
+def test_a_screen_axis_with_the_head_below_the_feet_is_overruled_and_a_horizontal_one_trusted(tmp_path):
+    m = ingest(write(tmp_path, C3dSpec(points=PTS, labels=LABELS, y_screen="-Z")))
     expect(m, PTS, LABELS, tol_mm=2e-4)
     assert m.source["up_axis_rule"] == "head above feet (labelled markers; POINT:Y_SCREEN overruled)"
-    assert "POINT:Y_SCREEN says +Y but the head is above the feet along z; z is used" in m.repairs["quirks"]
-    assert ingest(write(tmp_path, C3dSpec(points=PTS, labels=LABELS, y_screen="+Y")),
-                  up_axis="y").source["up_axis_rule"] == "config up_axis"
+    assert "POINT:Y_SCREEN says -Z but the head is above the feet along z; z is used" in m.repairs["quirks"]
+    lying = np.stack([PTS[..., 2], PTS[..., 1], PTS[..., 0] * 0.0 + 100.0], axis=-1)  # head-feet along x, z = floor
+    m = ingest(write(tmp_path, C3dSpec(points=lying, labels=LABELS, y_screen="+Z")))
+    assert m.source["up_axis"] == "z" and m.source["up_axis_rule"] == "POINT:Y_SCREEN +Z"
+    assert ingest(write(tmp_path, C3dSpec(points=PTS, labels=LABELS, y_screen="-Z")),
+                  up_axis="z").source["up_axis_rule"] == "config up_axis"
 
 
 # the command line ------------------------------------------------------------------------------------------
