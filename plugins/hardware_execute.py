@@ -99,8 +99,8 @@ _RANGES: tuple[tuple[str, float, float, bool], ...] = (
     ("start_tolerance", 0.0, 0.5, True), ("move_to_start_speed", 0.0, 1.0, True), ("max_ack_loss", 0.0, 1.0, False),
     ("ack_loss_window", 1, 100000, False), ("max_ack_lost_in_a_row", 0, 100000, False),
 )
-assert {r[0] for r in _RANGES} == {f.name for f in fields(HardwareExecutorConfig)
-                                     if f.type in ("float", "int")}, "every numeric option needs a range"
+if {r[0] for r in _RANGES} != {f.name for f in fields(HardwareExecutorConfig) if f.type in ("float", "int")}:
+    raise RuntimeError("every numeric option of HardwareExecutorConfig needs a range in _RANGES")
 
 
 class HardwareExecutor(Executor):
@@ -123,8 +123,10 @@ class HardwareExecutor(Executor):
             raise InputError(f"trajectory is for robot {item.robot!r}, the run's robot is {robot.name!r}; set "
                              f"[run] robot = {item.robot!r}", robot=item.robot)
         traj = resample(item, cfg.rate) if cfg.rate and cfg.rate != item.rate else item
-        limits = Limits(velocity=cfg.velocity_limit or robot.description.velocity_limit,
-                        effort=cfg.effort_limit or robot.description.effort_limit,
+        limits = Limits(velocity=_tightened("velocity_limit", cfg.velocity_limit, robot.description.velocity_limit,
+                                            "rad/s", robot.name),
+                        effort=_tightened("effort_limit", cfg.effort_limit, robot.description.effort_limit, "N·m",
+                                          robot.name),
                         zmp_margin=cfg.zmp_margin, check_zmp=cfg.check_zmp)
         report = preflight(traj, robot, limits)
         if not cfg.armed:
@@ -182,6 +184,15 @@ def resample(traj: RobotTrajectory, rate: float) -> RobotTrajectory:
                            base_pos=interp(np.asarray(traj.base_pos)),
                            base_quat=quat / np.linalg.norm(quat, axis=1, keepdims=True),
                            joint_pos=interp(np.asarray(traj.joint_pos)), report=dict(traj.report))
+
+
+def _tightened(key: str, configured: float, robot_limit: float, unit: str, robot_name: str) -> float:
+    """The limit the preflight checks: the robot's own, or a tighter one from the config; never a looser one."""
+    if configured and configured > robot_limit:
+        raise ConfigError(f"{key} = {configured:g} {unit} is above {robot_name}'s own limit {robot_limit:g} {unit} "
+                          f"(models/{robot_name}/robot.toml); the bridge may only tighten a robot's limits: set "
+                          f"{key} <= {robot_limit:g} or 0 for the robot's own", key=key, value=configured)
+    return configured or robot_limit
 
 
 def _dry_run(traj: RobotTrajectory, report: PreflightReport) -> Rollout:

@@ -46,6 +46,17 @@ def test_torque_limit(emulator):
     assert err.evidence["limit"] == "torque" and err.evidence["frame"] >= 0
 
 
+
+@pytest.mark.parametrize(("key", "value", "unit"), [("velocity_limit", 6.0, "rad/s"), ("effort_limit", 9.5, "N·m")])
+def test_a_config_may_tighten_the_robots_limits_but_never_loosen_them(emulator, key, value, unit):
+    """HOAP-2's robot.toml says 5 rad/s and 9 N·m: a config asking for more is refused before any packet."""
+    from pipeline.errors import ConfigError
+
+    emu = emulator()
+    with pytest.raises(ConfigError, match=rf"{key} = {value:g} {unit} is above hoap2's own limit .* only tighten"):
+        execute(wave(seconds=0.4, amplitude=0.1), emu, **{key: value})
+    assert emu.stats.packets == 0
+
 def test_torques_are_plausible_for_standing():
     robot = load_robot("hoap2")
     tau = actuated_torques(wave(seconds=0.5, amplitude=0.0), robot)
