@@ -264,6 +264,16 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return bench_main(list(args.names) + (["--json"] if args.json else []))
 
 
+def cmd_markerset_draft(args: argparse.Namespace) -> int:
+    from plugins.riley.draft import draft_file
+
+    result = draft_file(Path(args.file), Path(args.out))
+    _emit(args, {"ok": True, "out": args.out, "template": result.template, "todo": result.todo},
+          f"wrote {args.out} (template {result.template}; TODO: {', '.join(result.todo) or 'none'}); check it, "
+          f"then retarget with --set marker_set={args.out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="synergy", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"synergy {__version__}")
@@ -306,6 +316,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = common(sub.add_parser("bench", help="run the benchmarks (one JSON line per figure)"))
     p.add_argument("names", nargs="*", help="benchmark names (default: all)")
     p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("markerset", help="marker-set tools (draft a marker set for a clip)")
+    draft = common(p.add_subparsers(dest="markerset_command", required=True).add_parser(
+        "draft", help="propose a marker-set TOML for a clip's labels"))
+    draft.add_argument("file", help="mocap clip (C3D, TRC, BVH)")
+    draft.add_argument("--out", required=True, help="marker-set TOML to write")
+    draft.set_defaults(func=cmd_markerset_draft)
 
     from pipeline.bridge.cli import add_commands as add_bridge_commands
 

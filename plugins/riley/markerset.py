@@ -1,6 +1,8 @@
 """Marker sets: TOML descriptions that turn marker labels into joint centres (keypoints).
 
-A marker set file (``plugins/riley/markersets/<name>.toml``) has:
+A marker set file (shipped: ``plugins/riley/markersets/<name>.toml``; your own: any path, given as
+``--set marker_set=PATH``; ``synergy markerset draft CLIP --out PATH`` writes a first one; the format with a
+worked example is in docs/marker-sets.md) has:
 
 ``[frames.<name>]``: a segment frame from markers: ``origin`` (markers averaged) and two of
 ``forward``, ``left``, ``up``, each ``{ from = [...], to = [...] }`` (direction from the mean of
@@ -90,9 +92,10 @@ def choose_markerset(motion: Motion, requested: str) -> MarkerSet:
         ms = load_markerset(requested)
         missing = ms.missing(labels)
         if missing:
-            raise DataError(f"{file}: markers {missing} of marker set {ms.name!r} are missing; edit {ms.path} "
-                            "(or copy it and set [retarget] marker_set to the copy) to map them to this file's "
-                            f"labels: {', '.join(sorted(labels)[:12])}...", path=str(file), missing=missing)
+            raise DataError(f"{file}: markers {missing} of marker set {ms.name!r} are missing; edit a copy of "
+                            f"{ms.path} (or run `synergy markerset draft {file} --out my_set.toml`) that maps them "
+                            f"to this file's labels ({', '.join(sorted(labels)[:12])}...) and retarget with "
+                            "--set marker_set=my_set.toml", path=str(file), missing=missing)
         return ms
     best: tuple[int, MarkerSet] | None = None
     for name in available_markersets():
@@ -105,8 +108,9 @@ def choose_markerset(motion: Motion, requested: str) -> MarkerSet:
     assert best is not None
     ms = best[1]
     raise DataError(f"{file}: no marker set matches its labels; closest is {ms.name!r}, which misses "
-                    f"{ms.missing(labels)}; edit {ms.path} or write a new marker-set TOML in {MARKERSET_DIR} "
-                    "and set [retarget] marker_set", path=str(file), missing=ms.missing(labels))
+                    f"{ms.missing(labels)}; run `synergy markerset draft {file} --out my_set.toml`, check it "
+                    "(docs/marker-sets.md) and retarget with --set marker_set=my_set.toml",
+                    path=str(file), missing=ms.missing(labels))
 
 
 def _mean(names: list[str], cols: Mapping[str, np.ndarray]) -> np.ndarray:

@@ -1,0 +1,225 @@
+"""``synergy markerset draft FILE --out my_set.toml``: a first marker set for a clip's labels.
+
+The clip's labels (any subject prefix such as ``Justin:`` is ignored) are compared with every shipped marker set:
+the set whose marker names match best is the template, and each of its markers is mapped to the clip label with
+the most similar name (case, separators and ``L``/``Left``/``R``/``Right`` spellings normalised; the names of the
+markers at the same place in the other shipped sets count as synonyms). A standing frame (the frame whose feet
+are lowest and whose markers are all present) checks the anatomy: a label mapped to a left-side marker must lie
+on the left of the pelvis. Every guess is commented in the TOML; a marker with no match is left as ``TODO``.
+"""
+
+from __future__ import annotations
+
+import difflib
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pipeline.artifacts import Motion
+from pipeline.errors import DataError
+from plugins.riley.markerset import MarkerSet, available_markersets, load_markerset
+
+MATCH = 0.75
+"""Least name similarity (0..1, difflib ratio of normalised names) for a guess."""
+SYNONYM_MATCH = 0.9
+"""Least similarity to a synonym (the same marker's name in another shipped set) for a guess."""
+
+
+def _other_side(a: str, b: str) -> bool:
+    """True when normalised names start with opposite side letters (l vs r)."""
+    return {a, b} == {"l", "r"}
+
+
+@dataclass(frozen=True)
+class Draft:
+    text: str
+    template: str
+    todo: list[str]
+    guesses: dict[str, tuple[str, float]]
+
+
+def _norm(name: str) -> str:
+    name = name.split(":")[-1].lower()
+    name = re.sub(r"^(left|l)[\W_]*", "l", name)
+    name = re.sub(r"^(right|r)[\W_]*", "r", name)
+    return re.sub(r"[\W_]+", "", name)
+
+
+def _markers(ms: MarkerSet) -> list[str]:
+    """The set's raw marker labels, in file order (keypoints referring to other keypoints left out)."""
+    out: list[str] = []
+    for spec in ms.frames.values():
+        out += list(spec["origin"])
+    for spec in ms.keypoints.values():
+        out += [m for m in spec["markers"] if m not in ms.keypoints] + list(spec.get("scale", []))
+    return list(dict.fromkeys(out))
+
+
+def _synonyms(sets: list[MarkerSet]) -> dict[str, set[str]]:
+    """Marker name -> names of the markers in the same keypoint slot of the other shipped sets."""
+    slots: dict[tuple[str, int], set[str]] = {}
+    for ms in sets:
+        for kp, spec in ms.keypoints.items():
+            raw = [m for m in spec["markers"] if m not in ms.keypoints]
+            for i, m in enumerate(raw):
+                slots.setdefault((kp, i if len(raw) > 1 else 0), set()).add(m)
+    out: dict[str, set[str]] = {}
+    for names in slots.values():
+        for n in names:
+            out.setdefault(n, set()).update(names)
+    return out
+
+
+def standing_frame(motion: Motion) -> int:
+    """A frame with every marker present whose lowest marker is nearest the clip's floor (feet down)."""
+    full = np.flatnonzero(motion.valid.all(axis=1))
+    frames = full if full.size else np.arange(len(motion.markers))
+    low = np.nanmin(motion.markers[frames, :, 2], axis=1)
+    spread = np.nanmax(motion.markers[frames, :, 2], axis=1) - low  # standing: tallest
+    return int(frames[int(np.argmax(spread - 5 * np.abs(low - np.nanmin(low))))])
+
+
+def draft(motion: Motion) -> Draft:
+    """The draft marker set for ``motion``'s labels (see the module docstring)."""
+    file = motion.source.get("file", "motion")
+    if not motion.labels:
+        raise DataError(f"{file}: has no marker labels (a joint-space clip); `markerset draft` needs a marker "
+                        "clip (C3D, TRC or BVH)", path=str(file))
+    labels = list(motion.labels)
+    norm = {lab: _norm(lab) for lab in labels}
+    sets = [load_markerset(n) for n in available_markersets()]
+    synonyms = _synonyms(sets)
+
+    def best(name: str, keys: set[str], exclude: set[str]) -> tuple[str | None, float]:
+        side = _norm(name)[:1]
+        scored = [(max(difflib.SequenceMatcher(None, k, norm[lab]).ratio() for k in keys), lab) for lab in labels
+                  if lab not in exclude and not _other_side(side, norm[lab][:1])]
+        score, lab = max(scored, default=(0.0, ""))
+        return (lab, score) if score >= MATCH else (None, score)
+
+    def coverage(ms: MarkerSet) -> float:  # the template: the set whose own names are closest to the labels
+        return float(np.mean([best(m, {_norm(m)}, set())[1] for m in _markers(ms)]))
+
+    template = max(sets, key=coverage)
+    frame = standing_frame(motion)
+    pos = {lab: motion.markers[frame, k] for k, lab in enumerate(labels)}
+    guesses: dict[str, tuple[str, float]] = {}
+    for m in _markers(template):  # first by the template's own names ...
+        lab, score = best(m, {_norm(m)}, set())
+        if lab is not None:
+            guesses[m] = (lab, score)
+    used = {g[0] for g in guesses.values()}
+    todo: list[str] = []
+    for m in _markers(template):  # ... then by the names of the same markers in the other sets, stricter
+        if m not in guesses:
+            lab, score = best(m, {_norm(x) for x in synonyms.get(m, set()) - {m}} or {_norm(m)}, used)
+            if lab is not None and score >= SYNONYM_MATCH:
+                guesses[m] = (lab, score)
+                used.add(lab)
+            else:
+                todo.append(m)
+    side_notes = _side_check(template, guesses, pos)
+    text = _write(template, guesses, todo, side_notes, file, frame)
+    return Draft(text=text, template=template.name, todo=todo, guesses=guesses)
+
+
+def _side_check(ms: MarkerSet, guesses: dict[str, tuple[str, float]], pos: dict[str, np.ndarray]) -> dict[str, str]:
+    """Marker -> a warning where the guessed label lies on the wrong side of the body in the standing frame."""
+    lefts = [g[0] for m, g in guesses.items() if _norm(m).startswith("l")]
+    rights = [g[0] for m, g in guesses.items() if _norm(m).startswith("r")]
+    if not lefts or not rights:
+        return {}
+    centre_l, centre_r = np.mean([pos[x] for x in lefts], axis=0), np.mean([pos[x] for x in rights], axis=0)
+    axis = centre_l - centre_r
+    axis[2] = 0.0
+    if np.linalg.norm(axis) < 1e-6:
+        return {}
+    mid = (centre_l + centre_r) / 2
+    notes = {}
+    for m, (lab, _) in guesses.items():
+        side = float((pos[lab] - mid) @ axis)
+        if (_norm(m).startswith("l") and side < 0) or (_norm(m).startswith("r") and side > 0):
+            notes[m] = f"CHECK: {lab} lies on the other side of the body in the standing frame"
+    return notes
+
+
+def _write(ms: MarkerSet, guesses: dict[str, tuple[str, float]], todo: list[str], notes: dict[str, str],
+           file: object, frame: int) -> str:
+    raw = tomllib.loads(ms.path.read_text())
+
+    def name(m: str) -> str:
+        return guesses[m][0] if m in guesses else f"TODO_{m}"
+
+    def names(ms_: list[str]) -> str:
+        return "[" + ", ".join(f'"{name(m) if m not in raw["keypoints"] else m}"' for m in ms_) + "]"
+
+    lines = [f"# Draft marker set for {Path(str(file)).name} (synergy markerset draft), standing frame {frame}.",
+             f"# Template: the shipped set {ms.name!r} (its markers matched this clip's labels best).",
+             "# Check every line marked CHECK or TODO, then retarget with --set marker_set=PATH",
+             "# (docs/marker-sets.md describes the format)."]
+    if todo:
+        lines.append(f"# TODO: no label resembles {', '.join(todo)}; put the right label in place of TODO_<name>.")
+    lines += [f'name = "{Path(str(file)).stem}_draft"', ""]
+    for fname, spec in raw.get("frames", {}).items():
+        lines.append(f"[frames.{fname}]")
+        lines.append(f"origin = {names(spec['origin'])}")
+        for axis in ("forward", "left", "up"):
+            if axis in spec:
+                lines.append(f"{axis} = {{ from = {names(spec[axis]['from'])}, to = {names(spec[axis]['to'])} }}")
+        lines.append("")
+    for kp, spec in raw["keypoints"].items():
+        lines.append(f"[keypoints.{kp}]")
+        for m in spec["markers"]:
+            if m in guesses and guesses[m][0] != m:
+                lines.append(f"# guessed: {guesses[m][0]} for {ms.name}'s {m} (name similarity {guesses[m][1]:.2f})")
+            if m in notes:
+                lines.append(f"# {notes[m]}")
+        lines.append(f"markers = {names(list(spec['markers']))}")
+        for key in ("frame", "offset", "optional"):
+            if key in spec:
+                lines.append(f"{key} = {_toml_value(spec[key])}")
+        if "scale" in spec:
+            lines.append(f"scale = {names(list(spec['scale']))}")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return f'"{value}"'
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return repr(value)
+
+
+def draft_file(path: Path, out: Path) -> Draft:
+    """Read ``path`` with the ingester for its suffix, write the draft to ``out`` (never over ``path``)."""
+    from pipeline.plugins import get_registry
+    from pipeline.stages import Ingester, StageContext
+
+    if not path.is_file():
+        raise DataError(f"{path}: no such file; give the mocap clip (C3D, TRC or BVH) to draft a marker set for",
+                        path=str(path))
+    if out.resolve() == path.resolve():
+        raise DataError(f"{out}: is the input clip; choose another --out", path=str(out))
+    registry = get_registry()
+    for name in registry.names("ingest"):
+        cls = registry.get("ingest", name).cls
+        if path.suffix.lower() in getattr(cls, "suffixes", ()):
+            ingester = cls(cls.Config(plot=False))
+            if not isinstance(ingester, Ingester):
+                continue
+            motion = ingester.read(path, StageContext(show_progress=False))
+            break
+    else:
+        raise DataError(f"{path}: no ingester reads {path.suffix!r} files; give a C3D, TRC or BVH clip",
+                        path=str(path))
+    result = draft(motion)
+    out.write_text(result.text)
+    return result

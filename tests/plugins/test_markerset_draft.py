@@ -1,0 +1,70 @@
+"""`synergy markerset draft`: a marker set proposed from a clip's labels retargets with no hand edit on the
+shipped CMU and Plug-in Gait C3D files, renamed labels are still found, and what it cannot find is a TODO."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+
+from pipeline.cli import main
+from pipeline.stages import StageContext
+from plugins.riley import RileyConfig, RileyRetargeter
+from plugins.riley.draft import draft
+from plugins.riley.markerset import load_markerset
+
+from ..conftest import clip
+from .test_riley_retarget import ingest
+
+C3D = {"cmu_basketball_dribble_shoot.c3d": "cmu41", "cmu_135_02_karate_empi.c3d": "cmu41",
+       "cmu_85_02_jumptwist.c3d": "cmu41", "cmu_85_12_breakdance_sequence.c3d": "cmu41",
+       "btk_pig_fullbody_walk.c3d": "plugin_gait"}
+
+
+def _retarget_short(motion, marker_set: Path):
+    short = dataclasses.replace(motion, markers=motion.markers[:60], valid=motion.valid[:60])
+    return RileyRetargeter(RileyConfig(plot=False, marker_set=str(marker_set))).retarget(
+        short, StageContext(show_progress=False))
+
+
+@pytest.mark.parametrize("name", list(C3D))
+def test_draft_of_each_shared_c3d_retargets_without_edits(name, tmp_path):
+    out = tmp_path / "my_set.toml"
+    assert main(["markerset", "draft", str(clip(name)), "--out", str(out)]) == 0
+    text = out.read_text()
+    assert f"'{C3D[name]}'" in text and "TODO_" not in text
+    load_markerset(str(out))
+    traj = _retarget_short(ingest(clip(name)), out)
+    assert traj.report["joint_limit_violations"] == 0
+    assert traj.report["keypoint_rms_m"] < 0.03
+
+
+def test_renamed_labels_are_guessed_and_commented_and_missing_ones_left_todo(tmp_path):
+    motion = ingest(clip("btk_pig_fullbody_walk.c3d"))
+    spelled = {"L": "Left_", "R": "Right_"}
+    renamed = tuple(spelled[lab[0]] + lab[1:] if lab[0] in spelled and lab != "RBAK" else lab
+                    for lab in motion.labels)
+    keep = [k for k, lab in enumerate(renamed) if lab != "Left_HEE"]
+    user = dataclasses.replace(motion, labels=tuple(renamed[k] for k in keep), markers=motion.markers[:, keep],
+                               valid=motion.valid[:, keep])
+    result = draft(user)
+    assert result.template == "plugin_gait"
+    assert result.guesses["LASI"][0] == "Left_ASI" and result.guesses["RKNE"][0] == "Right_KNE"
+    assert "# guessed: Left_ASI for plugin_gait's LASI" in result.text
+    assert "LHEE" in result.todo and '"TODO_LHEE"' in result.text
+    out = tmp_path / "user.toml"
+    out.write_text(result.text.replace("TODO_LHEE", "Left_ANK"))  # the documented one-line edit
+    assert _retarget_short(user, out).report["joint_limit_violations"] == 0
+
+
+def test_errors_point_to_set_marker_set(tmp_path, capsys):
+    assert main(["markerset", "draft", str(tmp_path / "nope.c3d"), "--out", str(tmp_path / "x.toml")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "nope.c3d: no such file" in err
+    motion = ingest(clip("cmu_basketball_dribble_shoot.c3d"))
+    keep = [k for k, lab in enumerate(motion.labels) if lab != "LKNE"]
+    cut = dataclasses.replace(motion, markers=motion.markers[:, keep], valid=motion.valid[:, keep],
+                              labels=tuple(motion.labels[k] for k in keep))
+    with pytest.raises(Exception, match=r"--set marker_set=my_set.toml"):
+        RileyRetargeter(RileyConfig(plot=False)).retarget(cut, StageContext(show_progress=False))
