@@ -74,26 +74,52 @@ class _Linear(ClassNamePrefixFeaturesOutMixin, TransformerMixin, BaseEstimator):
 class SynergyPCA(_Linear):
     """PCA of joint angles: the eigenvectors of the joint covariance in order of eigenvalue (eq. 5.2–5.3).
 
-    Wraps :class:`sklearn.decomposition.PCA` (``svd_solver="full"``). The data are centred: ``mean_`` is the
-    mean posture (the offset). ``n_components`` is passed to PCA (``None``: ``min(T, n)``).
+    ``center=True`` (default) wraps :class:`sklearn.decomposition.PCA` (``svd_solver="full"``): the data are
+    centred and ``mean_`` is the mean posture (the offset). ``center=False`` is the dissertation's printed
+    ``C_q = (1/T) Σ q qᵀ`` (eq. 5.2–5.3), the second moment about the zero posture: the basis is the right
+    singular vectors of the uncentred X, ``mean_`` is zero, and the first feature mostly carries the mean
+    posture. ``n_components`` is passed to PCA (``None``: ``min(T, n)``).
 
     Fitted: ``components_`` (M, n) orthonormal rows; ``mean_`` (n,); ``explained_variance_`` (M,) the
-    eigenvalues [rad²]; ``explained_variance_ratio_`` (M,); ``n_components_``; ``pca_`` the wrapped PCA.
+    eigenvalues [rad²] (of the covariance, or of C_q when uncentred); ``explained_variance_ratio_`` (M,);
+    ``n_components_``; ``pca_`` the wrapped PCA (None when uncentred).
     """
 
-    def __init__(self, n_components: int | float | None = None) -> None:
+    def __init__(self, n_components: int | float | None = None, *, center: bool = True) -> None:
         self.n_components = n_components
+        self.center = center
 
     def fit(self, X: ArrayLike, y: Any = None) -> SynergyPCA:
         Xv = validate_data(self, X, dtype=np.float64, ensure_min_samples=2)
+        if not self.center:
+            return self._fit_uncentred(Xv)
         pca = PCA(n_components=self.n_components, svd_solver="full").fit(Xv)
         signs = _fix_signs(pca.components_.T)
-        self.pca_ = pca
+        self.pca_: PCA | None = pca
         self.components_ = pca.components_ * signs[:, None]
         self.mean_ = np.asarray(pca.mean_, dtype=np.float64)
         self.explained_variance_ = np.asarray(pca.explained_variance_, dtype=np.float64)
         self.explained_variance_ratio_ = np.asarray(pca.explained_variance_ratio_, dtype=np.float64)
         self.n_components_ = int(pca.n_components_)
+        return self
+
+    def _fit_uncentred(self, X: Array) -> SynergyPCA:
+        """Eigenvectors of C_q = XᵀX / T by the SVD of X (no centring), largest eigenvalue first."""
+        T, n = X.shape
+        m = min(T, n) if self.n_components is None else self.n_components
+        if not isinstance(m, int | np.integer) or not 1 <= m <= min(T, n):
+            raise InputError(f"SynergyPCA: n_components = {self.n_components!r} but center = False takes a whole "
+                             f"number of features in 1..{min(T, n)} (min of frames and joints)",
+                             n_components=self.n_components)
+        _, s, vt = np.linalg.svd(X, full_matrices=False)
+        eig = s**2 / T
+        signs = _fix_signs(vt[:m].T)
+        self.pca_ = None
+        self.components_ = np.asarray(vt[:m] * signs[:, None], dtype=np.float64)
+        self.mean_ = np.zeros(n)
+        self.explained_variance_ = np.asarray(eig[:m], dtype=np.float64)
+        self.explained_variance_ratio_ = np.asarray(eig[:m] / max(float(eig.sum()), 1e-300), dtype=np.float64)
+        self.n_components_ = int(m)
         return self
 
     def _offset(self) -> Array:

@@ -23,15 +23,19 @@ from plugins.features.sklearn_extractor import ExtractorConfig, SklearnExtractor
 
 @dataclass(frozen=True)
 class PcaConfig(ExtractorConfig):
-    """PCA has no options besides max_components and plot."""
+    center: bool = True
+    """Centre the data on the mean posture (the covariance); false: the dissertation's printed uncentred
+    ``C_q = (1/T) Σ q qᵀ`` (eq. 5.2–5.3), offset zero."""
 
 
 class PcaExtractor(SklearnExtractor):
     """PCA: eigenvectors of the joint covariance, largest eigenvalue first (eq. 5.2–5.3); offset = mean posture.
 
-    The data are centred on the mean posture, so ``C_q`` of eq. 5.3 is the covariance (the dissertation
-    writes ``C_q = (1/T) Σ q qᵀ`` of data taken as centred). ``W`` is orthonormal, and ``recon_error[m-1]``
-    is ``sqrt((tr C_q - Σ_{i≤m} λ_i) / n)``: eq. 5.3 per joint, as an RMS in radians.
+    By default the data are centred on the mean posture, so ``C_q`` of eq. 5.3 is the covariance. With
+    ``center = false`` it is the dissertation's printed ``C_q = (1/T) Σ q qᵀ``, the second moment about the
+    zero posture, and the offset is zero. ``W`` is orthonormal either way, and ``recon_error[m-1]`` is
+    ``sqrt((tr C_q - Σ_{i≤m} λ_i) / n)``: eq. 5.3 per joint, as an RMS in radians (about the mean posture, or
+    about zero when uncentred).
     """
 
     name = "pca"
@@ -40,10 +44,12 @@ class PcaExtractor(SklearnExtractor):
     config: PcaConfig
 
     def make_estimator(self, n_components: int, frames: Frames, ctx: StageContext) -> SynergyPCA:
-        return SynergyPCA(n_components=n_components)
+        return SynergyPCA(n_components=n_components, center=self.config.center)
 
     def details(self, estimator: Any, frames: Frames) -> dict[str, Any]:
-        return {"centered": True, "offset": "mean posture over all frames",
+        centred = bool(self.config.center)
+        return {"centered": centred,
+                "offset": "mean posture over all frames" if centred else "zero (uncentred C_q = (1/T) sum q q^T)",
                 "eigenvalues_rad2": [float(v) for v in estimator.explained_variance_],
                 "explained_variance_ratio": [float(v) for v in estimator.explained_variance_ratio_],
                 "order": "eigenvalue of the covariance, largest first"}
