@@ -38,8 +38,8 @@ def external_folder() -> Path | None:
 FOLDER = external_folder()
 pytestmark = pytest.mark.skipif(
     FOLDER is None,
-    reason=f"optional suite on the GPL-3.0 evo bags: set {VARIABLE} to a folder holding "
-           + ", ".join(f"{name} (evo {origin})" for name, origin in LAYOUT.items())
+    reason=f"optional suite on the GPL-3.0 evo bags (MichaelGrupp/evo test/data): set {VARIABLE} to a folder "
+           f"holding {', '.join(LAYOUT)}"
            + (f"; {os.environ[VARIABLE]!r} lacks some of them" if os.environ.get(VARIABLE) else ""))
 
 
