@@ -41,7 +41,7 @@ def test_valid_config_resolves_defaults():
      r"\(did you mean 'c3d'\?\)"),
     ({"ingest": {"plugin": "c3d", "source": CLIP, "up_axs": "z"}},
      r"\[ingest\] unknown key 'up_axs' for plugin 'c3d' \(did you mean 'up_axis'\?\); allowed keys: exclude, "
-     r"gaps, max_gap, plot, strip_prefix, units, up_axis, plugin, source"),
+     r"gaps, max_gap, plot, strip_prefix, truncated, units, up_axis, zeros, plugin, source"),
     ({"ingest": {"plugin": "c3d", "source": CLIP, "strip_prefix": "yes"}},
      r"\[ingest\] strip_prefix must be bool, got str 'yes'"),
     ({"ingest": {"plugin": "c3d", "source": CLIP, "up_axis": "w"}},

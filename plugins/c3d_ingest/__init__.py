@@ -51,7 +51,7 @@ __all__ = ["NON_MARKER_GROUPS", "PIG_VIRTUAL", "UNIT_SCALE", "C3dIngester", "C3d
 
 @dataclass(frozen=True)
 class C3dIngesterConfig(GapOptions):
-    up_axis: Literal["auto", "x", "y", "z", "-x", "-y", "-z"] = "auto"
+    up_axis: Literal["auto", "x", "y", "z"] = "auto"
     """Vertical axis of the file; "auto": POINT:Y_SCREEN, else the labelled markers (head above feet)."""
     units: Literal["auto", "mm", "cm", "m"] = "auto"
     """Length unit of the file; "auto" reads POINT:UNITS."""
