@@ -5,7 +5,9 @@
 3. stance detected from the foot markers; in stance the sole is locked flat on the ground (:mod:`.feet`);
 4. per-frame IK on the robot (Pinocchio; :mod:`pipeline.robot.ik`): keypoint positions, sole and pelvis
    orientations, joint limits as hard bounds, joint-velocity bounds, warm start and a smoothness term;
-5. a quality report and a plot (:mod:`.quality`).
+5. a quality report and a plot (:mod:`.quality`): keypoint RMS, floor height, per-joint share of frames at a
+   position limit, feasibility (:mod:`pipeline.robot.feasibility`) and the time scale it needs; the speed
+   (frames/s, wall-clock, so not in the artifact) goes to ``retarget_speed.json`` in the run's extras.
 
 The robot side is data: robot.toml's [frames] map keypoint names to robot frames.
 """
@@ -13,6 +15,7 @@ The robot side is data: robot.toml's [frames] map keypoint names to robot frames
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import time
 from dataclasses import dataclass, field
@@ -170,10 +173,14 @@ class RileyRetargeter(Retargeter):
             qs[t] = q
         extra: dict[str, object] = {
             "dropped_leading_frames": skip, "marker_set": ms.name, "segment_ratios": ratios, "root_ratio": root_ratio,
-            "source": str(file), "floor_height_m": floor, "time_scale": cfg.time_scale,
-            "frames_per_s": n / (time.perf_counter() - start)}
+            "source": str(file), "floor_height_m": floor, "time_scale": cfg.time_scale}
+        fps = n / (time.perf_counter() - start)
         extra.update(_feasibility(robot, qs, rate, v_limit, robot.description.effort_limit, cfg.time_scale))
-        return self._assemble(motion, robot, qs, rate, ik, tgt, point_kps, soles, stance, vmax, extra, ctx)
+        traj = self._assemble(motion, robot, qs, rate, ik, tgt, point_kps, soles, stance, vmax, extra, ctx)
+        speed = ctx.extra_path("retarget_speed.json")  # wall-clock: kept out of the (deterministic) artifact
+        if speed is not None:
+            speed.write_text(json.dumps({"frames": n, "frames_per_s": fps}) + "\n")
+        return traj
 
     def _assemble(self, motion: Motion, robot: Robot, qs: np.ndarray, rate: float, ik: FrameIK, tgt: np.ndarray,
                   point_kps: list[str], soles: list[tuple[np.ndarray, np.ndarray]], stance: np.ndarray,

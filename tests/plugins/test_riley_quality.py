@@ -4,6 +4,7 @@ floor from the data, hard sole corners and the report's figures (issue #19). Rea
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -99,6 +100,15 @@ def test_time_scale_needed_matches_a_direct_check_of_the_retimed_torques():
     assert np.abs(tau).max() == pytest.approx(9.0, rel=1e-3) or need["torque"] < 1.0
 
 
+def test_speed_goes_to_the_extras_not_the_artifact(tmp_path):
+    motion = _short("cmu_12_01_walk.bvh", 40)
+    traj = RileyRetargeter(RileyConfig(plot=False)).retarget(motion, StageContext(show_progress=False,
+                                                                                   extras_dir=tmp_path))
+    speed = json.loads((tmp_path / "retarget_speed.json").read_text())
+    assert speed["frames"] == traj.n_frames and speed["frames_per_s"] > 0
+    assert "frames_per_s" not in traj.report
+
+
 def test_time_scale_is_validated():
     with pytest.raises(ConfigError, match="time_scale"):
         RileyConfig(time_scale=0.0)
@@ -115,7 +125,6 @@ def test_floor_height_comes_from_the_stance_feet():
 
 def test_report_gives_speed_and_limit_shares(jump):
     report = jump.report
-    assert report["frames_per_s"] > 0
     shares = report["joint_limit_share"]
     at = (jump.joint_pos <= ROBOT.lower + 1e-6) | (jump.joint_pos >= ROBOT.upper - 1e-6)
     for j, name in enumerate(ROBOT.joint_names):

@@ -90,7 +90,7 @@ def test_kinematic_replay_in_mujoco_keeps_the_feet_on_the_ground(results, clip):
 
 def test_reports_say_which_targets_a_clip_misses_and_why(results):
     karate = results["karate"].report
-    assert karate["targets"]["penetration_max_mm"]["met"] is False
+    assert karate["targets"]["penetration_max_mm"]["met"] is True  # hard sole corners (#19): no sinking
     assert any("velocity bound" in note for note in karate["notes"])
     assert results["pig_walk"].report["notes"] == []
 
