@@ -16,6 +16,10 @@ Two forms:
   (:meth:`DoubleSupportJacobian.joint_rates`); :meth:`DoubleSupportJacobian.velocity` adds the base velocity
   for ``Robot.integrate``.
 
+:func:`double_support_from_jacobians` builds the same object from Jacobians already computed (one kinematic pass),
+without input checks and with the projector from the normal equations (:func:`~pipeline.control.pseudo_inverse.
+gram_pinv`), for control loops.
+
 Velocities follow ``Robot``: ``v = [base linear (local), base angular (local), joint rates]``; frame Jacobians
 are Pinocchio's LOCAL_WORLD_ALIGNED (linear rows first).
 """
@@ -28,7 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pipeline.control._arrays import as_array, diagonal_weights, weight_matrix
-from pipeline.control.pseudo_inverse import null_space_projector, weighted_pinv
+from pipeline.control.pseudo_inverse import gram_pinv, null_space_projector, weighted_pinv
 from pipeline.errors import InputError
 from pipeline.robot.model import Robot
 
@@ -127,3 +131,20 @@ def com_jacobian_double_support(robot: Robot, q: ArrayLike, weights: ArrayLike |
     projector = null_space_projector(constraint, w)
     return DoubleSupportJacobian(support=support, base=base, com=com, constraint=constraint, projector=projector,
                                  constrained=com @ projector, weights=w)
+
+
+def double_support_from_jacobians(support_jacobian: Vec, other_jacobian: Vec, com_jacobian: Vec,
+                                  inv_weights: Vec | None = None, support: str = "right") -> DoubleSupportJacobian:
+    """:func:`com_jacobian_double_support` from the world-aligned Jacobians (6, nv), (6, nv), (3, nv) of the support
+    sole, the other sole and the CoM at one configuration, for control loops: nothing is checked, and the
+    projector ``I − C_W⁺ C`` uses :func:`~pipeline.control.pseudo_inverse.gram_pinv` (equal up to rounding).
+
+    ``inv_weights``: reciprocals (n,) of the diagonal weights W, or None (W = I); the result's ``weights`` is W.
+    """
+    base: Vec = np.asarray(-np.linalg.solve(support_jacobian[:, :6], support_jacobian[:, 6:]), dtype=np.float64)
+    com = com_jacobian[:, 6:] + com_jacobian[:, :6] @ base
+    constraint = other_jacobian[:, 6:] + other_jacobian[:, :6] @ base
+    projector = np.eye(base.shape[1]) - gram_pinv(constraint, inv_weights) @ constraint
+    weights = None if inv_weights is None else 1.0 / inv_weights
+    return DoubleSupportJacobian(support=support, base=base, com=com, constraint=constraint, projector=projector,
+                                 constrained=com @ projector, weights=weights)

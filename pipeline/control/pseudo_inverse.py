@@ -6,6 +6,9 @@
   ``min q̇ᵀ W q̇  s.t.  J q̇ = ṙ``; W is a vector of diagonal weights (the dissertation's ``diag{w_i}``) or an SPD
   matrix. Computed as ``L⁻ᵀ (J L⁻ᵀ)⁺`` with ``W = L Lᵀ``, equal to eq. 4.14 at full row rank.
 * :func:`null_space_projector`: ``I − J⁺ J`` for the (weighted) pseudo-inverse.
+* :func:`gram_pinv`: the same (weighted, damped) pseudo-inverse for control loops, in closed form from the m × m
+  normal equations ``W⁻¹ Jᵀ (J W⁻¹ Jᵀ + λ² I)⁻¹`` with no input checks; equal to :func:`weighted_pinv` up to
+  rounding, and it *is* :func:`weighted_pinv` when those equations are ill-conditioned.
 * :func:`redundancy_resolution`: ``q̇ = J⁺ ṙ + (I − J⁺ J) k`` (eq. 4.13, 4.15, 5.5).
 * :func:`task_priority`: a second task in the null space of the first (eq. 4.24):
   ``k = J̃₂⁺ (ṙ₂ − J₂ J₁⁺ ṙ₁)``, ``J̃₂ = J₂ (I − J₁⁺ J₁)``, then eq. 4.15 with this k (Yoshikawa 1990).
@@ -67,6 +70,35 @@ def weighted_pinv(jacobian: ArrayLike, weights: ArrayLike | None = None, damping
     # A = J L⁻ᵀ; J_W⁺ = L⁻ᵀ A⁺
     a = np.linalg.solve(chol, j.T).T
     return np.asarray(np.linalg.solve(chol.T, damped_pinv(a, damping, rcond)))
+
+
+GRAM_MAX_COND = 1e8
+"""Above this bound on the condition number of ``J W⁻¹ Jᵀ + λ² I``, :func:`gram_pinv` takes the SVD path: below it the
+normal equations lose at most ``1e8 · ε ≈ 2e-8`` relative, and ill-conditioned undamped Jacobians (whose small
+singular values the SVD path truncates at ``RCOND``) are handled exactly as :func:`weighted_pinv` does."""
+
+
+def gram_pinv(jacobian: Vec, inv_weights: Vec | None = None, damping: float = 0.0) -> Vec:
+    """``W⁻¹ Jᵀ (J W⁻¹ Jᵀ + λ² I)⁻¹`` (n, m) of a float array J (m, n) by one small m × m inverse (hot loops).
+
+    ``inv_weights``: the reciprocals (n,) of positive diagonal weights W, or None (W = I). Mathematically the
+    pseudo-inverse of :func:`weighted_pinv` (``weights = 1 / inv_weights``) wherever the normal equations are
+    regular (damping > 0, or J of full row rank); it falls back to :func:`weighted_pinv` (SVD) when their
+    condition number exceeds :data:`GRAM_MAX_COND` or they are singular. The arguments are *not* checked: pass
+    finite arrays of the right shapes (validate once, outside the loop).
+    """
+    jw = jacobian if inv_weights is None else jacobian * inv_weights  # J W⁻¹
+    gram = jw @ jacobian.T
+    if damping > 0:
+        gram.flat[:: gram.shape[0] + 1] += damping * damping
+    try:
+        inv = np.linalg.inv(gram)
+    except np.linalg.LinAlgError:
+        inv = None
+    # SPD: cond₂ ≤ tr(G) tr(G⁻¹) ≤ m² cond₂, a cheap bound that also catches a garbage (non-positive) inverse
+    if inv is None or not 0.0 < float(gram.trace()) * float(inv.trace()) <= GRAM_MAX_COND:
+        return weighted_pinv(jacobian, None if inv_weights is None else 1.0 / inv_weights, damping)
+    return np.asarray(jw.T @ inv)
 
 
 def null_space_projector(jacobian: ArrayLike, weights: ArrayLike | None = None, damping: float = 0.0,

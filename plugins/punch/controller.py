@@ -11,6 +11,11 @@ eliminates the floating base (:func:`pipeline.control.double_support.com_jacobia
   ``P = N (I − J_ds⁺ J_ds)`` the projector that leaves the soles and the CoM unchanged to first order.
 * ``q ← q ⊕ v dt`` with the base velocity of the fixed support sole; joints are clipped to their limits.
 
+Cost per step (issue #24): one Pinocchio pass (:class:`~plugins.punch.kinematics.PunchKinematics`, frame ids
+cached) and the damped pseudo-inverses in closed form from their 3 × 3 / 6 × 6 normal equations
+(:func:`~pipeline.control.pseudo_inverse.gram_pinv`, equal to the SVD ones up to rounding); the settings are
+checked once, in the constructor, not per step.
+
 Feature-space mode (ch. 5.5, ``space`` given, :class:`SpaceBasis`): the CoM redundancy is resolved in the
 demonstration's feature space instead of by the weighted pseudo-inverse. The right arm stays *outside* the
 space (its rows of W are zeroed and W re-orthonormalised), because the punch needs it and a karate clip's arm
@@ -40,10 +45,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pipeline.artifacts import FeatureSpace
-from pipeline.control.double_support import com_jacobian_double_support
-from pipeline.control.pseudo_inverse import damped_pinv, weighted_pinv
+from pipeline.control.double_support import double_support_from_jacobians
+from pipeline.control.pseudo_inverse import gram_pinv
 from pipeline.errors import InputError
 from pipeline.robot.model import Robot
+from plugins.punch.kinematics import PunchKinematics
 
 Vec = NDArray[np.float64]
 
@@ -190,10 +196,17 @@ class PunchController:
                 raise InputError(f"[punch] the feature basis must be ({robot.n}, M) with zero right-arm rows; "
                                  f"got {space.basis.shape}; build it with space_basis()")
             self._b = np.hstack([space.basis, np.eye(robot.n)[:, arm]])
-            self._z_weights: Vec = np.concatenate([np.full(space.basis.shape[1], settings.arm_body_cost),
-                                                   np.ones(int(arm.sum()))])
+            self._z_inv_w: Vec = 1.0 / np.concatenate([np.full(space.basis.shape[1], settings.arm_body_cost),
+                                                       np.ones(int(arm.sum()))])
         self.com_weights: Vec = np.where(arm, settings.com_arm_cost, 1.0)
         self.arm_weights: Vec = np.where(arm, 1.0, settings.arm_body_cost)
+        if not (np.all(self.com_weights > 0) and np.all(self.arm_weights > 0) and settings.damping >= 0):
+            raise InputError(f"[punch] com_arm_cost and arm_body_cost must be > 0 and damping >= 0; got "
+                             f"{settings.com_arm_cost}, {settings.arm_body_cost}, {settings.damping}")
+        self._com_inv_w: Vec = 1.0 / self.com_weights
+        self._arm_inv_w: Vec = 1.0 / self.arm_weights
+        self._kin = PunchKinematics(robot, HAND_FRAME, support="right")
+        self._eye = np.eye(robot.n)
         self.line = com_line(settings.phi)
         self._lo = robot.lower + settings.limit_margin
         self._hi = robot.upper - settings.limit_margin
@@ -214,57 +227,56 @@ class PunchController:
 
     def joint_rates(self, t: float, speed: float) -> tuple[Vec, Vec]:
         """(q̇ (n,), v (nv,)) at the current kinematic state for the CoM speed ``speed`` [m/s] along the line."""
+        kin = self._kin
+        kin.update(self.q)
         if self.space is not None:
             return self._feature_rates(t, speed)
-        s, robot, q = self.settings, self.robot, self.q
-        ds = com_jacobian_double_support(robot, q, self.com_weights, support="right")
-        com_vel = self.line * speed + s.com_gain * (self.com_ref - robot.com(q))
-        jp = weighted_pinv(ds.constrained, ds.weights, s.damping)
+        s = self.settings
+        ds = double_support_from_jacobians(kin.j_support, kin.j_other, kin.j_com, self._com_inv_w)
+        com_vel = self.line * speed + s.com_gain * (self.com_ref - kin.com)
+        jp = gram_pinv(ds.constrained, self._com_inv_w, s.damping)
         qd1 = jp @ com_vel
-        proj = ds.projector @ (np.eye(robot.n) - jp @ ds.constrained)
-        r, j_ra = hand_relative(robot, q)
-        ref, ref_dot = self.punch.reference(t)
-        target = np.array([ref, self.hand0[1], self.hand0[2]])
-        hand_vel = np.array([ref_dot, 0.0, 0.0]) + s.hand_gain * (target - r)
-        k = weighted_pinv(j_ra @ proj, self.arm_weights, s.damping) @ (hand_vel - j_ra @ qd1)
+        proj = ds.projector @ (self._eye - jp @ ds.constrained)
+        hand_vel, j_ra = self._hand_velocity(t)
+        k = gram_pinv(j_ra @ proj, self._arm_inv_w, s.damping) @ (hand_vel - j_ra @ qd1)
         qd = qd1 + proj @ k
-        return qd, ds.velocity(qd)
+        return qd, np.concatenate([ds.base @ qd, qd])
 
     def _hand_velocity(self, t: float) -> tuple[Vec, Vec]:
-        """(desired hand velocity (3,), hand Jacobian (3, n)) of the punch task, pelvis frame."""
-        r, j_ra = hand_relative(self.robot, self.q)
-        ref, ref_dot = self.punch.reference(t)
-        target = np.array([ref, self.hand0[1], self.hand0[2]])
-        return np.array([ref_dot, 0.0, 0.0]) + self.settings.hand_gain * (target - r), j_ra
+        """(desired hand velocity (3,), hand Jacobian (3, n)) of the punch task, pelvis frame, from the kinematics
+        of the current step."""
+        r, (ref, ref_dot), g = self._kin.hand, self.punch.reference(t), self.settings.hand_gain
+        hand_vel = np.array([ref_dot + g * (ref - r[0]), g * (self.hand0[1] - r[1]), g * (self.hand0[2] - r[2])])
+        return hand_vel, self._kin.j_hand
 
     def _feature_rates(self, t: float, speed: float) -> tuple[Vec, Vec]:
         """Feature-space mode of :meth:`joint_rates` (module docstring)."""
-        s, robot, q = self.settings, self.robot, self.q
+        s, kin = self.settings, self._kin
         assert self.space is not None
         w, b = self.space.basis, self._b
         m = w.shape[1]
-        ds = com_jacobian_double_support(robot, q, None, support="right")
-        com_vel = self.line * speed + s.com_gain * (self.com_ref - robot.com(q))
+        ds = double_support_from_jacobians(kin.j_support, kin.j_other, kin.j_com, None)
+        com_vel = self.line * speed + s.com_gain * (self.com_ref - kin.com)
         # CoM task in the feature space with the left sole held inside it
         cw = ds.constraint @ w
-        n_f = np.eye(m) - damped_pinv(cw) @ cw
+        n_f = np.eye(m) - gram_pinv(cw) @ cw
         j_f = ds.com @ w @ n_f
-        j_fp = n_f @ damped_pinv(j_f, s.damping)
+        j_fp = n_f @ gram_pinv(j_f, None, s.damping)
         y1 = j_fp @ com_vel
         if s.space_posture_gain > 0:
-            xi = s.space_posture_gain * (w.T @ (self.space.mean - q[7:]))
+            xi = s.space_posture_gain * (w.T @ (self.space.mean - self.q[7:]))
             y1 = y1 + n_f @ (xi - j_fp @ (j_f @ xi))
         z1 = np.concatenate([y1, np.zeros(b.shape[1] - m)])
         # the punch in z = [ẏ, q̇_arm], in the null space of the soles and the CoM
         cz = ds.constraint @ b
-        n_z = np.eye(b.shape[1]) - damped_pinv(cz) @ cz
+        n_z = np.eye(b.shape[1]) - gram_pinv(cz) @ cz
         j_z = ds.com @ b @ n_z
-        proj = n_z @ (np.eye(b.shape[1]) - damped_pinv(j_z, s.damping) @ j_z)
+        proj = n_z @ (np.eye(b.shape[1]) - gram_pinv(j_z, None, s.damping) @ j_z)
         hand_vel, j_ra = self._hand_velocity(t)
         jb = j_ra @ b
-        k = weighted_pinv(jb @ proj, self._z_weights, s.damping) @ (hand_vel - jb @ z1)
+        k = gram_pinv(jb @ proj, self._z_inv_w, s.damping) @ (hand_vel - jb @ z1)
         qd = b @ (z1 + proj @ k)
-        return qd, ds.velocity(qd)
+        return qd, np.concatenate([ds.base @ qd, qd])
 
     def step(self, t: float, speed: float, dt: float) -> Vec:
         """Advance the kinematic model by ``dt`` at time ``t``; returns the joint targets (n,)."""
