@@ -3,11 +3,15 @@
 From the robot's ``start_pose`` the squat task x = [CoM − right sole, CoM − left sole, right sole Euler angles,
 left sole Euler angles] is driven kinematically on the Pinocchio model (:mod:`plugins.squat._plan`): the CoM is
 lowered by ``depth`` × its standing height above the soles and raised again along a cosine, the soles held
-still by their task rows. ``mode = "feature"`` solves eq. 5.7–5.8 in the FeatureSpace's W_M with a null-space
-pull towards the demonstration's mean posture; ``mode = "joint"`` takes the minimum-norm joint-space solution
-``J⁺ ẋ_d``. The planned joint angles are then played as position-servo targets in MuJoCo (the ``mujoco``
-executor, free floating base), and the Rollout reports CoM lowering, return, falls, sole motion, the ZMP
-margin and, given the retarget artifact of the demonstration, how well the joint pattern matches it.
+still by their task rows. ``mode = "feature"`` solves eq. 5.7–5.8 in the FeatureSpace's W_M, by default with
+ξ = 0 (the feature space alone; ``xi_gain > 0`` adds a null-space pull towards the demonstration's mean posture);
+``mode = "joint"`` takes the minimum-norm joint-space solution ``J⁺ ẋ_d``. The planned joint angles are then
+played as position-servo targets in MuJoCo (the ``mujoco`` executor, free floating base), and the Rollout
+reports CoM lowering, return, falls, sole motion, the ZMP margin and, given the retarget artifact of the
+demonstration, how well the joint pattern matches it and each joint group's range of motion against the
+demonstration's (``rom_<group>_rad``, ``rom_<group>_demo_rad``, ``rom_<group>_ratio``; :mod:`plugins.squat._groups`).
+With M = n features (the default selection on the shared squat) and ξ = 0 the feature-space squat is the
+minimum-norm one: W is then an orthonormal basis of joint space and ``W (J W)⁺ = J⁺``.
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ from plugins.squat._compare import (
     pattern_correlation,
     sole_positions,
 )
+from plugins.squat._groups import group_ranges, joint_groups
 from plugins.squat._plan import SquatPlan, SquatProfile, plan_squat
 from plugins.squat._plot import plot_squat
 
@@ -55,8 +60,9 @@ class SquatExecutorConfig:
     """[Hz] rate of the kinematic task-space control (the joint targets' rate)."""
     gain: float = 10.0
     """[1/s] K of ẋ_d = ẋ_o + K (x_o − x)."""
-    xi_gain: float = 5.0
-    """[1/s] null-space pull towards the demonstration's mean posture (feature mode; 0 turns it off)."""
+    xi_gain: float = 0.0
+    """[1/s] null-space pull towards the demonstration's mean posture (feature mode; 0, the default, turns it off:
+    the squat then shows what the feature space alone does; 5 gave the likeness 0.81 of issue #22)."""
     damping: float = 1e-4
     """Damping of the task pseudo-inverse."""
     limit_margin: float = 0.02
@@ -118,6 +124,8 @@ class SquatExecutor(Executor):
             upper = [robot.joint_names.index(j) for j in UPPER_BODY if j in robot.joint_names]
             stats["demonstration_correlation"] = pattern_correlation(table, demo_table)
             stats["demonstration_correlation_upper_body"] = pattern_correlation(table, demo_table, upper)
+            groups = joint_groups(robot.joint_names, robot.description.extra.get("groups"))
+            stats.update(group_ranges(rollout.joint_pos, demo.joint_pos, groups))
             stats["demonstration"] = cfg.demonstration
         else:
             stats["demonstration_correlation"] = None
@@ -192,7 +200,9 @@ class SquatExecutor(Executor):
             "plan_sole_angle_error_max_rad": float(np.abs(err[:, 6:]).max()),
             "plan_joints_at_limit_max": int(plan.locked.max()),
             "null_space": (f"xi = {cfg.xi_gain} * ((1 - phase) * y_start - y), y = W+ (q - offset)"
-                           if cfg.mode == "feature" and space is not None else "none (minimum norm)"),
+                           if cfg.mode == "feature" and space is not None and cfg.xi_gain > 0
+                           else "none (xi = 0)" if cfg.mode == "feature" and space is not None
+                           else "none (minimum norm)"),
         }
         if space is not None:
             out["first_feature_correlation"] = first_feature_correlation(

@@ -84,7 +84,7 @@ class SquatProfile:
 
 def plan_squat(robot: Robot, task: Callable[[Robot, ArrayLike], TaskState], q0: ArrayLike, profile: SquatProfile,
                basis: ArrayLike | None = None, offset: ArrayLike | None = None, *, rate: float = 200.0,
-               gain: float = 10.0, xi_gain: float = 5.0, damping: float = 1e-4,
+               gain: float = 10.0, xi_gain: float = 0.0, damping: float = 1e-4,
                limit_margin: float = 0.02) -> SquatPlan:
     """Integrate the squat from ``q0`` (see the module docstring); ``basis`` (n, M) None for joint space."""
     q = np.array(q0, dtype=float)

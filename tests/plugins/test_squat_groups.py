@@ -1,0 +1,116 @@
+"""The claim of dissertation sec. 5.4 measured per joint group (issue #22 part 4), with xi = 0 as the headline.
+
+"The squatting motion [minimum norm] was achieved without using the arms ... the motion operated in the feature
+space does use arms and other joints as in the human's demonstration." Each squat is the executor's full default
+squat in MuJoCo; the range of motion of each group (legs, waist, arms) is compared with the retargeted shared
+squat's. Measured (printed by the tests; docs/feature-selection.md): the minimum-norm squat moves the arms through
+under a tenth of the human's range; the feature-space squat at the dissertation's M = 18 (and at the threshold
+rule's M) moves them through about half or more of it -- but not in the human's pattern: its upper-body
+correlation with the demonstration is below the minimum-norm squat's. At the default selection (all 21 features)
+the feature-space squat is the minimum-norm one.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pipeline.robot import load_robot
+from pipeline.stages import StageContext
+from pipeline.store import Provenance, save_artifact
+from plugins.squat import SquatExecutor, SquatExecutorConfig
+from plugins.squat._groups import NAME_GROUPS, group_ranges, joint_groups, joint_ranges
+
+from .test_select_manipulability import DISSERTATION_M, retargeted_squat, select
+
+GROUPS = ("legs", "waist", "arms")
+
+
+@pytest.fixture(scope="module")
+def demo_folder(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("squat_groups") / "02_retarget"
+    save_artifact(retargeted_squat(), folder, Provenance(stage="retarget", plugin="riley", plugin_version="0.1.0"))
+    return folder
+
+
+def squat_stats(space, demo: Path, **cfg):
+    rollout = SquatExecutor(SquatExecutorConfig(plot=False, demonstration=str(demo), **cfg)).execute(
+        space, StageContext())
+    return rollout, rollout.summary_stats
+
+
+@pytest.fixture(scope="module")
+def runs(demo_folder):
+    """{name: (rollout, stats)}: minimum norm, and the feature space of each rule at xi = 0."""
+    spaces = {"default": select(), "dissertation": select(rule="fixed", fixed_dims=DISSERTATION_M),
+              "threshold": select(rule="threshold")}
+    out = {"minimum_norm": squat_stats(spaces["default"], demo_folder, mode="joint")}
+    out |= {name: squat_stats(space, demo_folder) for name, space in spaces.items()}
+    for name, (_, s) in out.items():
+        print(f"\n{name} (M = {s['dims']}): " + ", ".join(f"{g} {s[f'rom_{g}_ratio']:.3f}" for g in GROUPS)
+              + f" of the human's range; likeness {s['demonstration_correlation']:.3f} (upper body "
+                f"{s['demonstration_correlation_upper_body']:.3f})")
+    return out
+
+
+def test_hoap2_groups_by_joint_name():
+    robot = load_robot("hoap2")
+    assert "groups" not in robot.description.extra  # robot.toml has none: the name patterns apply
+    groups = joint_groups(robot.joint_names)
+    names = {g: [robot.joint_names[j] for j in idx] for g, idx in groups.items()}
+    assert [len(names[g]) for g in GROUPS] == [12, 1, 8] and set(names) == set(GROUPS)
+    assert names["waist"] == ["waist_pitch"] and "r_elbow" in names["arms"] and "l_ankle_roll" in names["legs"]
+    declared = joint_groups(robot.joint_names, {"right_arm": ["r_*"], "left": ["l_*"]})
+    assert len(declared["right_arm"]) == 10 and len(declared["left"]) == 10 and declared["other"] == [12]
+    assert [g for g, _ in NAME_GROUPS][:3] == ["legs", "waist", "arms"]
+
+
+def test_group_ranges_sum_the_percentile_ranges():
+    t = np.linspace(0, 1, 101)[:, None]
+    robot, demo = np.hstack([t, 2 * t, 0 * t]), np.hstack([2 * t, 2 * t, 0 * t])
+    assert joint_ranges(robot) == pytest.approx([0.98, 1.96, 0.0])
+    out = group_ranges(robot, demo, {"a": [0, 1], "still": [2]})
+    assert out["rom_a_rad"] == pytest.approx(2.94) and out["rom_a_demo_rad"] == pytest.approx(3.92)
+    assert out["rom_a_ratio"] == pytest.approx(0.75) and out["rom_still_ratio"] is None
+
+
+def test_bad_declared_groups():
+    from pipeline.errors import InputError
+
+    with pytest.raises(InputError, match=r"robot.toml \[groups\] \['arms'\] must each be a list of joint names"):
+        joint_groups(("a",), {"arms": "r_*"})
+
+
+def test_the_minimum_norm_squat_keeps_the_arms_still_and_the_feature_space_squat_moves_them(runs):
+    _, mn = runs["minimum_norm"]
+    assert mn["rom_arms_ratio"] < 0.15 and mn["rom_legs_ratio"] > 0.8  # legs as the human's, arms near still
+    for name in ("dissertation", "threshold"):
+        _, fs = runs[name]
+        assert fs["dims"] < 21 and fs["null_space"] == "none (xi = 0)"
+        assert fs["rom_arms_ratio"] > 0.3 and fs["rom_arms_ratio"] > 4 * mn["rom_arms_ratio"]
+        assert fs["rom_legs_ratio"] > 0.8 and not fs["fell"]
+
+
+def test_but_not_in_the_humans_pattern(runs):
+    """The arms move, yet the upper-body joint pattern matches the human's less than the minimum norm's does."""
+    _, mn = runs["minimum_norm"]
+    for name in ("dissertation", "threshold"):
+        _, fs = runs[name]
+        assert fs["demonstration_correlation_upper_body"] < mn["demonstration_correlation_upper_body"]
+        assert fs["demonstration_correlation"] < mn["demonstration_correlation"]
+
+
+def test_with_every_feature_the_feature_space_squat_is_the_minimum_norm_squat(runs):
+    (default, ds), (joint, _) = runs["default"], runs["minimum_norm"]
+    assert ds["dims"] == 21 and ds["mode"] == "feature"
+    assert np.allclose(default.joint_pos, joint.joint_pos, atol=1e-6)  # W (J W)+ = J+ for orthonormal square W
+    assert ds["rom_arms_ratio"] == pytest.approx(runs["minimum_norm"][1]["rom_arms_ratio"], abs=1e-6)
+
+
+def test_the_null_space_pull_is_an_option(demo_folder):
+    _, s = squat_stats(select(rule="fixed", fixed_dims=DISSERTATION_M), demo_folder, xi_gain=5.0, duration=1.0,
+                       depth=0.1, hold_start=0.1, hold_end=0.1)
+    assert s["null_space"].startswith("xi = 5.0 * ((1 - phase) * y_start - y)")
+    assert SquatExecutorConfig().xi_gain == 0.0 and all(f"rom_{g}_ratio" in s for g in GROUPS)
