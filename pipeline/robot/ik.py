@@ -5,9 +5,10 @@ Each frame solves, by a few Gauss–Newton steps warm-started at the previous fr
     min_q  Σ_k w_k ‖p_k(q) − t_k‖² + Σ_o w_o ‖log(R_o(q)ᵀ R̄_o)‖² + λ_s ‖q ⊖ q_prev‖² + λ_p ‖q ⊖ q_nom‖²
     s.t.   lower ≤ q_joints ≤ upper,   |q_joints − q_prev,joints| ≤ v_max · dt,   z(c) ≥ 0 for every floor corner c
 
-Floor corners (e.g. the sole corners) are hard too: a corner near the floor is held on it by an equality row,
-and where the joint bounds leave one below it anyway the floating base is raised by the difference (a base
-translation, free of joint bounds), so no corner ends a frame below z = 0.
+Floor corners (e.g. the sole corners) are hard too (z ≥ 0): a corner the step would take below the floor is
+held on it by an equality row and the step solved again (an active set on the predicted heights); where the
+joint bounds leave one below it anyway, the floating base is raised by the difference (a base translation,
+free of joint bounds), so no corner ends a frame below z = 0.
 
 Bounds are hard: each Gauss–Newton step is solved on the free variables, variables whose step would
 leave the box are clamped to it and fixed, and the step is solved again (a small active-set loop).
@@ -66,8 +67,7 @@ class FrameIK:
 
     def set_floor_corners(self, corners: Sequence[tuple[int, Vec]]) -> None:
         """Hard floor points: ``(k, offsets)`` pairs, ``offsets`` (C, 3) [m] in the frame of point frame ``k``
-        (e.g. the four sole corners). Every solve keeps each of them at z ≥ 0 (an active set: a corner at or
-        below the floor after a step is held at z = 0 by an equality row in the next one)."""
+        (e.g. the four sole corners). Every solve keeps each of them at z ≥ 0 (see the module docstring)."""
         self._corners = [(int(k), np.asarray(o, float).reshape(-1, 3)) for k, o in corners]
 
     def set_posture_weights(self, weights: dict[str, float]) -> None:
@@ -135,7 +135,7 @@ class FrameIK:
                     b[below] = -z_now[below_mask]
                     eps = self._eps.copy()
                     eps[below] = 1e-14  # the ground gives way to nothing
-            c_rows, c_rhs = self._corner_rows(a, base_hard)
+            c_rows, c_z = self._corner_rows(a, base_hard) if self._corners else (np.zeros((0, self.nv)), np.zeros(0))
             weights_now = np.where(hard, 1.0, sw)
             aw = a * weights_now[:, None]
             bw = b * weights_now
@@ -147,10 +147,16 @@ class FrameIK:
             g -= s.smoothness * pin.difference(self.model, q_prev, q)
             g -= self._posture * pin.difference(self.model, q_nominal, q)
             con, rhs, e = aw[hard], bw[hard], eps[hard]
-            if c_rows is not None:
-                con, rhs = np.vstack((con, c_rows)), np.concatenate((rhs, c_rhs))
-                e = np.concatenate((e, np.full(len(c_rhs), 1e-10)))
-            dq = _box_solve(h, g, con, rhs, lo_box - q[7:], hi_box - q[7:], eps=e)
+            lo_dq, hi_dq = lo_box - q[7:], hi_box - q[7:]
+            dq = _box_solve(h, g, con, rhs, lo_dq, hi_dq, eps=e)
+            active = np.zeros(len(c_z), dtype=bool)
+            for _ in range(3):  # floor corners: inequalities z + J dq >= 0, an active set on the predicted heights
+                low = (c_z + c_rows @ dq < -1e-9) & ~active
+                if not low.any():
+                    break
+                active |= low
+                dq = _box_solve(h, g, np.vstack((con, c_rows[active])), np.concatenate((rhs, -c_z[active])),
+                                lo_dq, hi_dq, eps=np.concatenate((e, np.full(int(active.sum()), 1e-10))))
             q = pin.integrate(self.model, q, dq)
             q[7:] = np.clip(q[7:], lo_box, hi_box)
         if self._corners:  # where the joint bounds kept a corner below the floor, the whole robot rises
@@ -167,30 +173,21 @@ class FrameIK:
                    [:, 2].min() for k, o in self._corners]
         return float(min(heights, default=float("inf")))
 
-    def _corner_rows(self, a: Vec, hard: Vec) -> tuple[Vec | None, Vec]:
-        """Rows J_z(c) dq = −z(c) (lift to the floor) for corners below ``_CORNER_MARGIN``; points whose height
-        is already a hard row (a sole locked flat on the ground) are skipped. Placements must be current."""
-        if not self._corners:
-            return None, np.zeros(0)
-        rows, rhs = [], []
+    def _corner_rows(self, a: Vec, hard: Vec) -> tuple[Vec, Vec]:
+        """Height rows of every floor corner: (C, nv) Jacobian z-rows and (C,) heights [m]. Corners of points
+        whose height is a hard row (a sole locked flat on the ground) are left out. Placements must be current."""
+        rows, heights = [], []
         for k, offsets in self._corners:
             if hard[3 * k + 2]:
                 continue
             m = self.data.oMf[self.point_ids[k]]
             r = offsets @ m.rotation.T  # (C, 3) corner offsets in world axes
-            z = m.translation[2] + r[:, 2]
-            jv_z = a[3 * k + 2]
             jw = pin.getFrameJacobian(self.model, self.data, self.point_ids[k], LWA)[3:]
-            for c in np.flatnonzero(z < _CORNER_MARGIN):
-                rows.append(jv_z + r[c, 1] * jw[0] - r[c, 0] * jw[1])
-                rhs.append(-z[c])
+            rows.append(a[3 * k + 2][None] + r[:, 1:2] * jw[0][None] - r[:, 0:1] * jw[1][None])
+            heights.append(m.translation[2] + r[:, 2])
         if not rows:
-            return None, np.zeros(0)
-        return np.array(rows), np.array(rhs)
-
-
-_CORNER_MARGIN = 2e-4
-"""[m] a floor corner that comes this close to the floor is held on it (slack for the linearisation)."""
+            return np.zeros((0, self.nv)), np.zeros(0)
+        return np.concatenate(rows), np.concatenate(heights)
 
 
 def _solve(a: Vec, b: Vec) -> Vec:
