@@ -93,9 +93,10 @@ def torques(robot: Robot, qs: Array, rate: float, contact_height: float = CONTAC
                 if data.oMf[f].translation[2] < contact_height]
         if jacs:
             jc = np.concatenate(jacs)
-            pinv = np.linalg.pinv(jc[:, :6].T)  # the least-squares (minimum-norm) contact wrench
-            tau = tau - jc.T @ (pinv @ tau[:6])
-            grav = grav - jc.T @ (pinv @ grav[:6])
+            base = jc[:, :6]  # minimum-norm f with base.T f = tau_base: f = base (base.T base)^-1 tau_base
+            f = base @ np.linalg.solve(base.T @ base, np.stack((tau[:6], grav[:6]), axis=1))
+            tau = tau - jc.T @ f[:, 0]
+            grav = grav - jc.T @ f[:, 1]
         out[k], still[k] = tau[6:], grav[6:]
     return out, still
 
