@@ -105,10 +105,12 @@ def config_hash(config: RunConfig, max_frames: int) -> str:
 
 
 def read_manifest(run_dir: Path) -> dict[str, Any] | None:
+    """The clip's manifest, or None when it is missing or not a JSON object (the clip is then redone)."""
     try:
-        return dict(json.loads((run_dir / MANIFEST).read_text()))
-    except (OSError, ValueError):
+        manifest = json.loads((run_dir / MANIFEST).read_text())
+    except (OSError, ValueError, RecursionError):
         return None
+    return manifest if isinstance(manifest, dict) and isinstance(manifest.get("row", {}), dict) else None
 
 
 def is_done(manifest: Mapping[str, Any] | None, source_sha: str, chash: str, run_dir: Path) -> bool:

@@ -114,3 +114,11 @@ def test_the_watchdog_ends_a_worker_whose_parent_is_gone():
             "die_with_parent(parent=-1, interval=0.01)\ntime.sleep(60)\nraise SystemExit(0)\n")
     proc = subprocess.run([sys.executable, "-c", code], cwd=REPO, timeout=120)
     assert proc.returncode == 1
+
+
+@pytest.mark.parametrize("text", ["[" * 100_000 + "]" * 100_000, "[1, 2]", '{"row": 3}', "not json"])
+def test_a_hostile_manifest_means_the_clip_is_redone(tmp_path, text):
+    from pipeline.batch.worker import MANIFEST, read_manifest
+
+    (tmp_path / MANIFEST).write_text(text)
+    assert read_manifest(tmp_path) is None
