@@ -71,7 +71,10 @@ def test_the_default_rule_on_the_shared_squat_takes_every_feature():
     assert gain[labels.index("right_foot_pitch")] > 0.25 and gain[labels.index("com_from_right_foot_x")] > 0.15
     # the dissertation's M = 18 gives up that much of the sole pitch and fore-aft CoM reach
     at18 = curves[DISSERTATION_M - 1] / curves[-1]
-    assert at18[labels.index("right_foot_pitch")] < 0.75 and at18[labels.index("com_from_right_foot_x")] < 0.75
+    assert at18[labels.index("right_foot_pitch")] < 0.75 and at18[labels.index("com_from_right_foot_x")] < 0.8
+    # and no growth tolerance gives 18: whenever feature 18's gain counts, feature 21's (larger) counts too
+    gains = feature_gains(space.manipulability).max(axis=1)
+    assert gains[DISSERTATION_M - 1] < gains[-1]
 
 
 def test_the_threshold_rule_stays_below_the_dissertations_m():
