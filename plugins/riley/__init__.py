@@ -30,6 +30,7 @@ from pipeline.robot import feasibility
 from pipeline.robot.ik import FrameIK, IKSettings
 from pipeline.robot.model import Robot
 from pipeline.stages import Retargeter, StageContext
+from plugins.riley.dropouts import fill_dropouts, ranges
 from plugins.riley.feet import StanceSettings, detect_stance, heading_of, sole_targets, stance_floor
 from plugins.riley.markerset import choose_markerset, compute_keypoints, load_markerset
 from plugins.riley.quality import TARGETS, plot_report, quality_report
@@ -95,7 +96,10 @@ class RileyRetargeter(Retargeter):
                             "with [retarget] plugin = \"joints\" (joint names matched to the robot's)",
                             path=str(file))
         ms = choose_markerset(motion, cfg.marker_set)
+        motion, dropouts = fill_dropouts(motion, ms)
         human, ok = compute_keypoints(motion, ms)
+        invalid = {k: {"frames": int((~v).sum()), "ranges": ranges(np.flatnonzero(~v))} for k, v in ok.items()
+                   if not v.all()}
         human = {k: _fill_invalid(v, ok[k]) for k, v in human.items()}
         skip = _leading_outliers(human)
         if skip:  # e.g. a BVH's T-pose reference frame before the take: dropped and reported
@@ -173,7 +177,8 @@ class RileyRetargeter(Retargeter):
             qs[t] = q
         extra: dict[str, object] = {
             "dropped_leading_frames": skip, "marker_set": ms.name, "segment_ratios": ratios, "root_ratio": root_ratio,
-            "source": str(file), "floor_height_m": floor, "time_scale": cfg.time_scale}
+            "source": str(file), "floor_height_m": floor, "time_scale": cfg.time_scale, "marker_dropouts": dropouts,
+            "keypoint_invalid_frames": invalid}
         fps = n / (time.perf_counter() - start)
         extra.update(_feasibility(robot, qs, rate, v_limit, robot.description.effort_limit, cfg.time_scale))
         traj = self._assemble(motion, robot, qs, rate, ik, tgt, point_kps, soles, stance, vmax, extra, ctx)

@@ -13,6 +13,9 @@ worked example is in docs/marker-sets.md) has:
 optional ``scale = ["A", "B"]`` multiplying the offset by the median A–B distance (e.g. pelvis width
 for hip-centre regressions), optional ``optional = true`` (left out when its markers are absent).
 
+Optional top-level ``clusters = [["A", "B", "C", "D"], ...]``: rigid marker groups, besides the segment
+frames' markers, from which a dropped marker is rebuilt (:mod:`.dropouts`).
+
 The keypoints a retargeter needs are ``pelvis, left_hip, right_hip, left_knee, right_knee, left_ankle,
 right_ankle, left_heel, right_heel, left_toe, right_toe, chest, left_shoulder, right_shoulder,
 left_elbow, right_elbow, left_hand, right_hand`` and optionally ``head``.
@@ -44,6 +47,8 @@ class MarkerSet:
     path: Path
     frames: Mapping[str, Mapping[str, Any]]
     keypoints: Mapping[str, Mapping[str, Any]]
+    clusters: tuple[tuple[str, ...], ...] = ()
+    """Extra rigid marker groups (top-level ``clusters = [[...], ...]``) for rebuilding dropouts."""
 
     def labels_needed(self, include_optional: bool = False) -> set[str]:
         names: set[str] = set()
@@ -81,7 +86,7 @@ def load_markerset(name_or_path: str) -> MarkerSet:
         raise DataError(f"{path}: marker set lacks keypoints {missing}; every marker set defines "
                         f"{', '.join(REQUIRED)}", path=str(path))
     return MarkerSet(name=str(raw.get("name", path.stem)), path=path, frames=raw.get("frames", {}),
-                     keypoints=raw["keypoints"])
+                     keypoints=raw["keypoints"], clusters=tuple(tuple(c) for c in raw.get("clusters", [])))
 
 
 def choose_markerset(motion: Motion, requested: str) -> MarkerSet:
