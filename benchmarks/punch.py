@@ -1,10 +1,10 @@
 """Ball punching (ch. 4.5): episode cost, real-time factor vs bare ``mj_step``, physics-step choice, baseline
 momentum; and (:func:`learning`) a learning run's deterministic momentum against the baseline.
 
-Run ``python -m benchmarks.punch`` (the quick part), ``python -m benchmarks.punch learn 500`` (a learning
-run of 500 episodes, minutes) or ``python -m benchmarks.punch seeds 5 2500 runs/punch-seeds`` (the acceptance
-study: 5 seeds × 2500 episodes on two processes, about 50 min; finished seeds are kept, so a smaller first
-run can be extended). Pin one core for the per-core figures,
+Run ``python -m benchmarks.punch`` (the quick part; ``quick``: 0.5 ms only), ``python -m benchmarks.punch learn
+500`` (a learning run of 500 episodes, minutes) or ``python -m benchmarks.punch seeds 5 2500 runs/punch-seeds``
+(the acceptance study: 5 seeds × 2500 episodes on two processes, about 50 min; finished seeds are kept, so a smaller
+first run can be extended). Pin one core for the per-core figures,
 e.g. ``taskset -c 0``; BLAS threads are limited to one below before numpy loads.
 """
 
@@ -17,7 +17,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import sys
 import time
-from typing import Any
+from typing import Any, Literal
 
 import mujoco
 import numpy as np
@@ -31,9 +31,9 @@ DISSERTATION_BASELINE = 0.037
 DISSERTATION_LEARNED = 0.085
 
 
-def _episode(physics_dt: float, repeat: int = 2) -> dict[str, Any]:
+def _episode(physics_dt: float, repeat: int = 2, com_control: Literal["filter", "zmp"] = "filter") -> dict[str, Any]:
     robot = load_robot("hoap2")
-    env = PunchEnv(robot, EnvSettings(physics_dt=physics_dt))
+    env = PunchEnv(robot, EnvSettings(physics_dt=physics_dt, com_control=com_control))
     best = float("inf")
     for _ in range(repeat):
         start = time.perf_counter()
@@ -42,13 +42,23 @@ def _episode(physics_dt: float, repeat: int = 2) -> dict[str, Any]:
     rec = env.record
     assert rec is not None
     sole_rise = max(float(np.max(env.sim.sole_corners(side)[:, 2])) for side in (0, 1))
-    # bare mj_step of the same model (robot + ball) from the same start, same number of steps
-    env.sim.reset(env.q0)
+    # the learner's episode (no recording), then bare mj_step of the same model (robot + ball) from the same
+    # start, same number of steps, each the best of ``repeat``
+    learn = float("inf")
+    for _ in range(repeat):
+        start = time.perf_counter()
+        run_episode(env, lambda x: 0.0)
+        learn = min(learn, time.perf_counter() - start)
     steps = round(env.settings.duration / physics_dt)
-    start = time.perf_counter()
-    mujoco.mj_step(env.sim.model, env.sim.data, nstep=steps)
-    bare = time.perf_counter() - start
-    return {"benchmark": "punch_episode", "physics_dt_s": physics_dt, "episode_wall_s": best,
+    bare = float("inf")
+    for _ in range(repeat):
+        env.sim.reset(env.q0)
+        start = time.perf_counter()
+        mujoco.mj_step(env.sim.model, env.sim.data, nstep=steps)
+        bare = min(bare, time.perf_counter() - start)
+    return {"benchmark": "punch_episode", "com_control": com_control, "physics_dt_s": physics_dt,
+            "load_1min": os.getloadavg()[0], "episode_wall_s": best, "learning_episode_wall_s": learn,
+            "learning_overhead": learn / bare,
             "sim_s": env.settings.duration, "rtf_controlled": env.settings.duration / best,
             "rtf_bare_mj_step": env.settings.duration / bare, "controller_overhead": best / bare,
             "baseline_momentum_kg_m_s": env.ball_momentum, "baseline_return": ret, "hit_time_s": env.hit_time,
@@ -57,13 +67,18 @@ def _episode(physics_dt: float, repeat: int = 2) -> dict[str, Any]:
 
 
 def run() -> list[dict[str, Any]]:
-    """Per-episode wall time, RTF controlled vs bare mj_step, and the zero-CoM-motion baseline, at 0.2/0.5/1 ms."""
+    """Per-episode wall time, RTF controlled vs bare mj_step, and the zero-CoM-motion baseline, at 0.2/0.5/1 ms
+    through the speed filter, and at 0.5 ms through the closed ZMP loop (issue #24's goals at 0.5 ms:
+    controller_overhead ≤ 2 with the filter, ≤ 2.5 with the ZMP loop).
+
+    ``controller_overhead`` is the recorded episode (the executor's rollout, synced copies for logging) over bare
+    ``mj_step``; ``learning_overhead`` the same for the learner's episode (no recording)."""
     rows = [_episode(dt) for dt in (0.0002, 0.0005, 0.001)]
     ref = rows[0]["baseline_momentum_kg_m_s"]
     for row in rows:
         row["momentum_vs_0.2ms"] = row["baseline_momentum_kg_m_s"] / ref if ref else float("nan")
         row["dissertation_baseline_kg_m_s"] = DISSERTATION_BASELINE
-    return rows
+    return [*rows, _episode(0.0005, com_control="zmp")]
 
 
 def learning(episodes: int = 300, seed: int = 0, extras: str = "") -> list[dict[str, Any]]:
@@ -152,6 +167,8 @@ if __name__ == "__main__":
     elif len(sys.argv) > 1 and sys.argv[1] == "seeds":
         out = seeds(int(sys.argv[2]) if len(sys.argv) > 2 else 5, int(sys.argv[3]) if len(sys.argv) > 3 else 1000,
                     sys.argv[4] if len(sys.argv) > 4 else "runs/punch-seeds")
+    elif len(sys.argv) > 1 and sys.argv[1] == "quick":  # 0.5 ms only, filter and ZMP loop
+        out = [_episode(0.0005, repeat=3), _episode(0.0005, repeat=3, com_control="zmp")]
     else:
         out = run()
     from pipeline.versions import results_line

@@ -120,6 +120,11 @@ class ComZmpPid:
         if not (r.shape == v.shape == ref.shape):
             raise InputError(f"ComZmpPid.step: com, com_velocity and com_reference must share one shape; got "
                              f"{r.shape}, {v.shape}, {ref.shape}")
+        return self.advance(r, v, ref)
+
+    def advance(self, r: Vec, v: Vec, ref: Vec) -> Vec:
+        """:meth:`step` without its input checks, for loops that check their inputs once: ``r``, ``v``, ``ref``
+        must be finite float arrays of one shape."""
         error = self.kc * (ref - r) - v
         if self.zmp is None or self._integral is None or self._error is None:
             start = r.copy() if self._start is None else np.broadcast_to(self._start, r.shape).copy()

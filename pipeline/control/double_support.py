@@ -27,9 +27,11 @@ are Pinocchio's LOCAL_WORLD_ALIGNED (linear rows first).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import lapack
 
 from pipeline.control._arrays import as_array, diagonal_weights, weight_matrix
 from pipeline.control.pseudo_inverse import gram_pinv, null_space_projector, weighted_pinv
@@ -39,6 +41,8 @@ from pipeline.robot.model import Robot
 Vec = NDArray[np.float64]
 
 SIDES = ("left", "right")
+_EYES: dict[int, Vec] = {}
+_dgesv: Any = lapack.dgesv
 
 
 def sole_frames(robot: Robot) -> dict[str, str]:
@@ -141,10 +145,17 @@ def double_support_from_jacobians(support_jacobian: Vec, other_jacobian: Vec, co
 
     ``inv_weights``: reciprocals (n,) of the diagonal weights W, or None (W = I); the result's ``weights`` is W.
     """
-    base: Vec = np.asarray(-np.linalg.solve(support_jacobian[:, :6], support_jacobian[:, 6:]), dtype=np.float64)
+    _, _, solved, info = _dgesv(support_jacobian[:, :6], support_jacobian[:, 6:])  # LAPACK's, as np.linalg.solve
+    if info != 0:
+        raise InputError("double_support_from_jacobians: the support sole's base Jacobian is singular")
+    base: Vec = -solved
     com = com_jacobian[:, 6:] + com_jacobian[:, :6] @ base
     constraint = other_jacobian[:, 6:] + other_jacobian[:, :6] @ base
-    projector = np.eye(base.shape[1]) - gram_pinv(constraint, inv_weights) @ constraint
+    n = base.shape[1]
+    eye = _EYES.get(n)
+    if eye is None:
+        eye = _EYES[n] = np.eye(n)
+    projector = eye - gram_pinv(constraint, inv_weights) @ constraint
     weights = None if inv_weights is None else 1.0 / inv_weights
     return DoubleSupportJacobian(support=support, base=base, com=com, constraint=constraint, projector=projector,
                                  constrained=com @ projector, weights=weights)

@@ -49,7 +49,13 @@ def compensation_step(zmp: ArrayLike, objective_zmp: ArrayLike, delta: ArrayLike
     if not (p.shape == po.shape == d.shape == d_prev.shape):
         raise InputError(f"compensation_step: zmp, objective_zmp, delta and delta_prev must share one shape; got "
                          f"{p.shape}, {po.shape}, {d.shape}, {d_prev.shape}")
-    return gain * (p - po) + d + (d - d_prev) + gain * d
+    return np.asarray(compensation_update(p, po, d, d_prev, gain))
+
+
+def compensation_update(zmp: Vec | float, objective_zmp: Vec | float, delta: Vec | float, delta_prev: Vec | float,
+                        gain: float) -> Vec | float:
+    """:func:`compensation_step` without its input checks (float arrays or floats of one shape), for loops."""
+    return gain * (zmp - objective_zmp) + delta + (delta - delta_prev) + gain * delta
 
 
 def compensation_velocity(delta_next: ArrayLike, dt: float) -> Vec:

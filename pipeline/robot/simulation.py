@@ -63,6 +63,8 @@ class Simulation:
         self._base_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, robot.description.base_body)
         self._robot_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] != 0}
         self._force6 = np.zeros(6)
+        self._hull_key: tuple[tuple[int, ...], bytes] | None = None
+        self._hull: Vec = np.zeros((0, 2))
 
     def _geom_id(self, name: str) -> int:
         gid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, name)
@@ -147,35 +149,55 @@ class Simulation:
                 other = True
         return touching[0], touching[1], other
 
-    def contact_state(self) -> ContactState:
+    def _sole_forces(self) -> tuple[list[bool], bool, Vec, Vec]:
+        """(which soles touch, whether another robot geom touches the environment, the soles' contact points
+        (N, 3) and the world forces on the robot there (N, 3)) from the active contacts."""
         m, d = self.model, self.data
         points: list[Vec] = []
         forces: list[Vec] = []
         touching = [False, False]
         other = False
-        for i in range(d.ncon):
-            c = d.contact[i]
-            g1, g2 = int(c.geom1), int(c.geom2)
+        contact = d.contact
+        frames, positions = contact.frame, contact.pos
+        for i, (g1, g2) in enumerate(zip(contact.geom1.tolist(), contact.geom2.tolist(), strict=True)):
             robot_g = g1 if g1 in self._robot_geoms else g2
             env_g = g2 if robot_g == g1 else g1
             if env_g in self._robot_geoms:
                 continue  # self-contact
+            if robot_g not in self._sole_geoms:
+                other = True
+                continue
             mujoco.mj_contactForce(m, d, i, self._force6)
             # force in the contact frame acts on geom2 from geom1; frame rows are the axes (world)
-            f_world = np.asarray(c.frame).reshape(3, 3).T @ self._force6[:3]
-            if robot_g == g1:
-                f_world = -f_world
-            if robot_g in self._sole_geoms:
-                touching[self._sole_geoms.index(robot_g)] = True
-                points.append(np.array(c.pos))
-                forces.append(f_world)
-            else:
-                other = True
-        zmp = zmp_from_contact_forces(np.array(points).reshape(-1, 3), np.array(forces).reshape(-1, 3))
-        corners = [self.sole_corners(side) for side in (0, 1) if touching[side]]
-        hull = convex_hull(np.concatenate(corners)[:, :2]) if corners else np.zeros((0, 2))
+            f_world = frames[i].reshape(3, 3).T @ self._force6[:3]
+            touching[self._sole_geoms.index(robot_g)] = True
+            points.append(positions[i].copy())
+            forces.append(-f_world if robot_g == g1 else f_world)
+        return touching, other, np.array(points).reshape(-1, 3), np.array(forces).reshape(-1, 3)
+
+    def zmp(self) -> Vec:
+        """The ZMP (2,) [m] of :meth:`contact_state` alone (NaN without sole contact), without the support polygon."""
+        _, _, points, forces = self._sole_forces()
+        return zmp_from_contact_forces(points, forces)
+
+    def contact_state(self) -> ContactState:
+        touching, other, points, forces = self._sole_forces()
+        zmp = zmp_from_contact_forces(points, forces)
+        hull = self._support_polygon(touching)
         return ContactState(left=touching[0], right=touching[1], zmp=zmp, support=hull,
                             margin=signed_distance(zmp, hull), other_ground_contact=other)
+
+    def _support_polygon(self, touching: list[bool]) -> Vec:
+        """:func:`convex_hull` of the touching soles' corners, recomputed only when the contact set or a corner
+        changes (a held pose, or soles at rest, reuse the last one)."""
+        sides = tuple(side for side in (0, 1) if touching[side])
+        if not sides:
+            return np.zeros((0, 2))
+        points = np.concatenate([self.sole_corners(side) for side in sides])[:, :2]
+        key = (sides, points.tobytes())
+        if self._hull_key != key:
+            self._hull_key, self._hull = key, convex_hull(points)
+        return self._hull.copy()
 
     def servo_gains(self) -> tuple[Vec, Vec]:
         """Stiffness k_p [N·m/rad] and damping k_v [N·m·s/rad] (n,) of each joint's position servo

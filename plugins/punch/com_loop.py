@@ -26,14 +26,15 @@ the objective ZMP saturates no ZMP inside the support polygon can hold the pendu
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from pipeline.control.com_pid import ComZmpPid, lip_omega, pid_gains_for_poles
 from pipeline.control.point_mass_zmp import GRAVITY
-from pipeline.control.zmp_compensation import compensation_gain, compensation_step
-from pipeline.errors import ConfigError
+from pipeline.control.zmp_compensation import compensation_gain, compensation_update
+from pipeline.errors import ConfigError, InputError
 
 
 @dataclass(frozen=True)
@@ -80,17 +81,20 @@ class ZmpComLoop:
     def step(self, action: float, zmp: float | None) -> float:
         """CoM speed [m/s] along the line for this control step, from the policy's speed ``action`` and the
         measured ZMP ``zmp`` [m] along the line (None without sole contact: the objective ZMP is used)."""
+        if not math.isfinite(action):
+            raise InputError(f"[punch] zmp loop: the policy's CoM speed must be finite, got {action}", action=action)
         dt = self.dt
-        self.reference = float(np.clip(self.reference + action * dt, -self.com_range, self.com_range))
+        self.reference = min(max(self.reference + action * dt, -self.com_range), self.com_range)
         feedforward = action if -self.com_range < self.reference < self.com_range else 0.0
         velocity = (self.command - self.command_prev) / dt
-        # eq. 4.10–4.11 with the policy's speed as feedforward: e = a + K_C (s_ref − s) − ṡ
-        p_o = float(self.pid.step([self.command], [velocity - feedforward], [self.reference])[0])
+        # eq. 4.10–4.11 with the policy's speed as feedforward: e = a + K_C (s_ref − s) − ṡ (the loop's own
+        # finite state, so the PID's and the compensation's input checks are skipped: same arithmetic)
+        p_o = float(self.pid.advance(np.array([self.command]), np.array([velocity - feedforward]),
+                                     np.array([self.reference]))[0])
         self.objective = p_o
-        measured = p_o if zmp is None or not np.isfinite(zmp) else float(zmp)
+        measured = p_o if zmp is None or not math.isfinite(zmp) else float(zmp)
         shaped = p_o + self.settings.zmp_feedback * (measured - p_o)
-        new = p_o + float(compensation_step([shaped], [p_o], [self.command - p_o], [self.command_prev - p_o],
-                                            self.gain)[0])
+        new = p_o + float(compensation_update(shaped, p_o, self.command - p_o, self.command_prev - p_o, self.gain))
         limit = self.com_range + self.settings.com_margin
         if abs(new) > limit:  # the pendulum left what the clipped ZMP can hold: stop at the edge
             new = float(np.clip(new, -limit, limit))

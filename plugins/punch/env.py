@@ -243,7 +243,7 @@ class PunchEnv:
     def _loop_speed(self, goal: float) -> float:
         """The closed ZMP loop's CoM speed for this control step (``com_control = "zmp"``)."""
         assert self.loop is not None
-        zmp = self.sim.contact_state().zmp
+        zmp = self.sim.zmp()
         along = float(self.controller.line[:2] @ (zmp - self._com0[:2])) if np.all(np.isfinite(zmp)) else None
         return self.loop.step(goal, along)
 

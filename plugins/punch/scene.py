@@ -115,8 +115,5 @@ class PunchSimulation(Simulation):
 
     def ball_touched(self) -> bool:
         """True when the ball touches any robot geom now."""
-        for i in range(self.data.ncon):
-            c = self.data.contact[i]
-            if self.ball_geom in (c.geom1, c.geom2):
-                return True
-        return False
+        contact = self.data.contact
+        return bool(np.any(contact.geom1 == self.ball_geom) or np.any(contact.geom2 == self.ball_geom))
