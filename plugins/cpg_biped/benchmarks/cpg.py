@@ -20,7 +20,9 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import mujoco
 import numpy as np
 from synergy_cpg_biped.cpg import CPGParams
-from synergy_cpg_biped.learning import CPGLearner, LearningParams
+from synergy_cpg_biped.feedback import FeedbackWalker
+from synergy_cpg_biped.learning import CPGLearner, LearningParams, trials_to_streak
+from synergy_cpg_biped.pgpe import PGPELearner
 from synergy_cpg_biped.walker import ReferenceWalker, Walker, WalkerParams
 
 from pipeline.versions import results_line
@@ -121,6 +123,18 @@ def speed_rows(trials: int = 20) -> list[dict[str, Any]]:
     return rows
 
 
+def make_learner(algorithm: str, wparams: WalkerParams, params: LearningParams, seed: int,
+                 success_distance: float) -> CPGLearner | PGPELearner:
+    """The study's learner: PGPE on the compact feedback, or the NGnet actor-critic / value-function baseline."""
+    if algorithm == "pgpe":
+        return PGPELearner(FeedbackWalker(wparams), seed=seed, success_distance=success_distance)
+    return CPGLearner(Walker(wparams), algorithm, params=params, seed=seed, success_distance=success_distance)
+
+
+def _critic(learner: CPGLearner | PGPELearner) -> np.ndarray:
+    return learner.critic_weights if isinstance(learner, CPGLearner) else np.zeros(0)
+
+
 def _until(trials: int, deadline: float) -> Iterator[int]:
     """Trial indices 0..trials−1, stopping once ``time.perf_counter()`` passes ``deadline``."""
     for i in range(trials):
@@ -134,7 +148,7 @@ def reproduction(seeds: int, trials: int, budget: float, algorithm: str = "actor
                  z0_factor: float = 1.0, learn_dt: float | None = None,
                  policy_rate: str = "learn", v_max: float | None = None,
                  sigma: tuple[float, float, float] | None = None, trial_seconds: float | None = None,
-                 basis_width: float = 1.0) -> dict[str, Any]:
+                 basis_width: float = 1.0, walk_distance: float = 0.0) -> dict[str, Any]:
     """N seeds × up to ``trials`` trials, stopping each at success; halts at ``budget`` seconds overall.
 
     With ``out`` (a folder), each seed's per-trial returns, falls and the final policy mean are saved as
@@ -158,20 +172,25 @@ def reproduction(seeds: int, trials: int, budget: float, algorithm: str = "actor
         params = dataclasses.replace(params, beta_sigma=beta_sigma, sigma_max=sigma_max,
                                      ws_init=float(-np.log(sigma_max / sigma0 - 1.0)))
     start, results = time.perf_counter(), []
+    # with walk_distance > 0 a seed runs on to the walking criterion (10 successive trials without a fall that each
+    # travel walk_distance); the printed criterion is recounted from the same record (it is met first)
     for seed in range(first_seed, first_seed + seeds):
         if time.perf_counter() - start > budget:
             break
-        learner = CPGLearner(Walker(wparams), algorithm, params=params, seed=seed)
+        learner = make_learner(algorithm, wparams, params, seed, walk_distance)
         t_seed = time.perf_counter()
         # the learner's own success rule (10 in a row); the iterable stops early at the time budget
         res = learner.run_iter(_until(trials, start + budget), stop_at_success=True)
-        done_at, n, falls, steps = res.trials_to_success, len(res.returns), int(sum(res.falls)), res.env_steps
+        done_at, n, falls, steps = (trials_to_streak(res.falls, res.distances), len(res.returns), int(sum(res.falls)),
+                                    res.env_steps)
+        walked_at = res.trials_to_success if walk_distance > 0 else None
         wall = time.perf_counter() - t_seed
-        if done_at is None and n < trials:  # cut off by the time budget: neither a success nor a failure
+        if res.trials_to_success is None and n < trials:  # cut off by the time budget: neither success nor failure
             print(results_line({"benchmark": "cpg_biped_seed_cut", "algorithm": algorithm, "seed": seed,
                                 "trials_run": n}, *VERSIONS), flush=True)
             break
         results.append({"seed": seed, "trials_run": n, "falls": falls, "trials_to_success": done_at,
+                        "walk_distance_m": walk_distance, "trials_to_walking": walked_at,
                         "wall_s": round(wall, 2), "s_per_trial": round(wall / max(n, 1), 4),
                         "sim_s": round(steps * learner.walker.dt, 1)})
         print(results_line({"benchmark": "cpg_biped_seed", "algorithm": algorithm, **results[-1]}, *VERSIONS),
@@ -180,10 +199,12 @@ def reproduction(seeds: int, trials: int, budget: float, algorithm: str = "actor
             os.makedirs(out, exist_ok=True)
             np.savez_compressed(os.path.join(out, f"{algorithm}_seed{seed}.npz"), returns=np.asarray(res.returns),
                                 falls=np.asarray(res.falls), theta=learner.theta,
-                                critic=learner.critic_weights, trials_to_success=-1 if done_at is None else done_at,
+                                distances=np.asarray(res.distances),
+                                critic=_critic(learner), trials_to_success=-1 if done_at is None else done_at,
                                 policy_rate=policy_rate, learn_dt=wparams.learn_dt,
                                 basis_width=params.basis_width)
     ok = [r["trials_to_success"] for r in results if r["trials_to_success"] is not None]
+    walked = [r["trials_to_walking"] for r in results if r["trials_to_walking"] is not None]
     walls = [r["wall_s"] for r in results]
     return {"benchmark": "cpg_biped_reproduction", "algorithm": algorithm, "beta_mu": params.beta_mu,
             "tau_factor": tau_factor, "z0_factor": z0_factor, "learn_dt": wparams.learn_dt,
@@ -194,7 +215,11 @@ def reproduction(seeds: int, trials: int, budget: float, algorithm: str = "actor
             "max_trials": trials, "share_succeeding": len(ok) / max(len(results), 1),
             "median_trials_to_success": float(np.median(ok)) if ok else None,
             "mean_trials_to_success": float(np.mean(ok)) if ok else None,
-            "dissertation_mean": 181 if algorithm == "actor_critic" else 1064,
+            "dissertation_mean": 1064 if algorithm == "value_function" else 181,
+            "walk_distance_m": walk_distance,
+            "share_walking": len(walked) / max(len(results), 1) if walk_distance > 0 else None,
+            "median_trials_to_walking": float(np.median(walked)) if walked else None,
+            "mean_trials_to_walking": float(np.mean(walked)) if walked else None,
             "mean_wall_s_per_run": float(np.mean(walls)) if walls else None,
             "mean_s_per_trial": float(np.sum(walls) / max(sum(r["trials_run"] for r in results), 1)),
             "elapsed_s": time.perf_counter() - start}
@@ -210,7 +235,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, default=0)
     ap.add_argument("--trials", type=int, default=1000)
     ap.add_argument("--budget", type=float, default=600.0, help="[s] wall-time budget of the reproduction")
-    ap.add_argument("--algorithm", default="actor_critic", choices=["actor_critic", "value_function"])
+    ap.add_argument("--algorithm", default="actor_critic", choices=["pgpe", "actor_critic", "value_function"])
     ap.add_argument("--no-speed", action="store_true")
     ap.add_argument("--first-seed", type=int, default=0)
     ap.add_argument("--beta-mu", type=float, default=None, help="override β^μ (default: LearningParams)")
@@ -224,6 +249,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="learn σ: β^σ, the bound σ_max and the start σ0 < σ_max (default: σ fixed at 0.3)")
     ap.add_argument("--trial-seconds", type=float, default=None, help="[s] trial length (default: WalkerParams, 10)")
     ap.add_argument("--basis-width", type=float, default=1.0, help="NGnet Gaussian width in grid spacings (1)")
+    ap.add_argument("--walk-distance", type=float, default=0.0,
+                    help="[m] also count trials to 10 successive trials that each walked this far (runs on to it)")
     ap.add_argument("--out", default=None, help="folder for per-seed learning curves and policies (.npz)")
     args = ap.parse_args(argv)
     if not args.no_speed:
@@ -233,7 +260,7 @@ def main(argv: list[str] | None = None) -> int:
         summary = reproduction(args.seeds, args.trials, args.budget, args.algorithm, args.first_seed, args.out,
                                args.beta_mu, args.tau_factor, args.z0_factor, args.learn_dt,
                                args.policy_rate, args.v_max, None if args.sigma is None else tuple(args.sigma),
-                               args.trial_seconds, args.basis_width)
+                               args.trial_seconds, args.basis_width, args.walk_distance)
         print(results_line(summary, *VERSIONS), flush=True)
     return 0
 

@@ -106,12 +106,15 @@ def test_the_actor_learns_through_its_rate_and_the_critic_learns_either_way() ->
 
 def test_plugin_class_and_learn(tmp_path: object) -> None:
     check_plugin_class(CPGBipedLearner)
-    cfg = CPGBipedConfig(trials=3, trial_seconds=1.0)
+    cfg = CPGBipedConfig(trials=3, trial_seconds=1.0, algorithm="actor_critic")
     ctx = StageContext(robot_name="cpg_biped5", seed=1, extras_dir=tmp_path, show_progress=False)  # type: ignore[arg-type]
     policy = CPGBipedLearner(cfg).learn(None, ctx)
     assert policy.learning_curve.shape == (3,) and policy.theta.shape == (9216 * 4 + 4,)
     assert policy.seed == 1 and policy.algorithm == "actor_critic"
     assert policy.config["trials_to_success"] == -1 and policy.config["success_streak_mean_distance_m"] is None
+    assert policy.config["trials_to_walking"] == -1 and policy.config["walk_distance_m"] > 0
+    default = CPGBipedLearner(CPGBipedConfig(trials=2, trial_seconds=1.0, plot=False)).learn(None, ctx)
+    assert default.algorithm == "pgpe" and default.theta.shape == (20,)
     assert (tmp_path / "learning_curve.png").exists()  # type: ignore[operator]
     with pytest.raises(ConfigError, match="basis_width > 0"):
         CPGBipedLearner(CPGBipedConfig(trials=1, basis_width=0.0)).learn(None, ctx)

@@ -25,7 +25,7 @@ also travelled at least that far (a stricter criterion of ours, off by default).
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -38,8 +38,12 @@ from synergy_cpg_biped.features import COUNTS, HIGHS, LOWS, hip_ngnet
 from synergy_cpg_biped.walker import Walker
 
 FloatArray = NDArray[np.float64]
-__all__ = ["COUNTS", "HIGHS", "LOWS", "SUCCESS_RUN", "CPGLearner", "LearningParams", "LearningResult", "hip_ngnet"]
+__all__ = ["COUNTS", "HIGHS", "LOWS", "SUCCESS_RUN", "WALK_DISTANCE", "CPGLearner", "LearningParams", "LearningResult",
+           "hip_ngnet", "record_trials", "trials_to_streak"]
 SUCCESS_RUN = 10
+WALK_DISTANCE = 1.0
+"""[m] the walking criterion reported beside the printed one: 10 successive trials without a fall that each travel
+at least this far (0.1 m/s over a 10 s trial; a robot standing still covers ≈0.2 m)."""
 
 
 @dataclass(frozen=True)
@@ -77,6 +81,38 @@ class LearningResult:
     theta: FloatArray = field(default_factory=lambda: np.zeros(0))
     critic: FloatArray = field(default_factory=lambda: np.zeros(0))
     env_steps: int = 0
+
+
+def record_trials(trial: Callable[[], tuple[float, bool, float, int]], trials: Iterable[int], stop_at_success: bool,
+                  success_distance: float = 0.0) -> LearningResult:
+    """Run ``trial()`` once per item of ``trials`` and record it; the success rule of ch. 3.5.3 (the first streak of
+    :data:`SUCCESS_RUN` trials without a fall, each also travelling ``success_distance`` [m]); stop there if asked.
+    Shared by every learner of the plugin; :func:`trials_to_streak` recounts a record under another distance."""
+    res = LearningResult()
+    streak = 0
+    for i, _ in enumerate(trials):
+        ret, fell, dist, n = trial()
+        res.returns.append(ret)
+        res.falls.append(fell)
+        res.distances.append(dist)
+        res.env_steps += n
+        streak = 0 if fell or dist < success_distance else streak + 1
+        if streak >= SUCCESS_RUN and res.trials_to_success is None:
+            res.trials_to_success = i + 1
+            if stop_at_success:
+                break
+    return res
+
+
+def trials_to_streak(falls: Sequence[bool], distances: Sequence[float], min_distance: float = 0.0) -> int | None:
+    """Trials up to and including the first :data:`SUCCESS_RUN` successive trials that each end without a fall and
+    travel at least ``min_distance`` [m] (the printed criterion at 0); None if the record has no such streak."""
+    streak = 0
+    for i, (fell, dist) in enumerate(zip(falls, distances, strict=True)):
+        streak = 0 if fell or dist < min_distance else streak + 1
+        if streak >= SUCCESS_RUN:
+            return i + 1
+    return None
 
 
 class CPGLearner:
@@ -202,19 +238,7 @@ class CPGLearner:
             return self._run_iter(trials, stop_at_success)
 
     def _run_iter(self, trials: Iterable[int], stop_at_success: bool) -> LearningResult:
-        res = LearningResult()
-        streak = 0
-        for i, _ in enumerate(trials):
-            ret, fell, dist, n = self.trial()
-            res.returns.append(ret)
-            res.falls.append(fell)
-            res.distances.append(dist)
-            res.env_steps += n
-            streak = 0 if fell or dist < self.success_distance else streak + 1
-            if streak >= SUCCESS_RUN and res.trials_to_success is None:
-                res.trials_to_success = i + 1
-                if stop_at_success:
-                    break
+        res = record_trials(self.trial, trials, stop_at_success, self.success_distance)
         res.theta = self.theta.copy()
         res.critic = self.critic_weights.copy()
         return res

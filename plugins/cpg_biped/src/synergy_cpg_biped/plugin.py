@@ -13,7 +13,9 @@ from pipeline.artifacts import FeatureSpace, Policy
 from pipeline.errors import ConfigError
 from pipeline.stages import Learner, StageContext
 from synergy_cpg_biped.cpg import CPGParams
-from synergy_cpg_biped.learning import SUCCESS_RUN, CPGLearner, LearningParams
+from synergy_cpg_biped.feedback import FeedbackWalker
+from synergy_cpg_biped.learning import SUCCESS_RUN, WALK_DISTANCE, CPGLearner, LearningParams, trials_to_streak
+from synergy_cpg_biped.pgpe import PGPELearner
 from synergy_cpg_biped.walker import Walker, WalkerParams
 
 
@@ -21,8 +23,11 @@ from synergy_cpg_biped.walker import Walker, WalkerParams
 class CPGBipedConfig:
     trials: int = 1000
     """Number of learning trials (the dissertation plots 1000)."""
-    algorithm: Literal["actor_critic", "value_function"] = "actor_critic"
-    """actor_critic: policy gradient of ch. 3.3; value_function: Doya (2000) baseline of Fig. 3.5."""
+    algorithm: Literal["pgpe", "actor_critic", "value_function"] = "pgpe"
+    """pgpe (default): symmetric-sampling PGPE over the 10-parameter mirror-symmetric linear feedback
+    (:mod:`synergy_cpg_biped.pgpe`, the fastest learner measured, README); actor_critic: the dissertation's NGnet
+    policy gradient of ch. 3.3 (the reproduction); value_function: Doya (2000) baseline of Fig. 3.5. beta_mu and
+    basis_width apply to the two NGnet learners only."""
     trial_seconds: float = 10.0
     """[s] length of a trial without a fall (not given in the dissertation)."""
     learn_dt: float = 0.02
@@ -47,7 +52,8 @@ class CPGBipedConfig:
 
 
 class CPGBipedLearner(Learner):
-    """Learn sensory feedback to a CPG for 5-link biped walking (actor-critic policy gradient, ch. 3)."""
+    """Learn sensory feedback to a CPG for 5-link biped walking (PGPE by default; the dissertation's actor-critic,
+    ch. 3, as ``algorithm = "actor_critic"``)."""
 
     name = "cpg_biped"
     version = "0.1.0"
@@ -60,11 +66,14 @@ class CPGBipedLearner(Learner):
                 cfg.success_distance < 0 or not cfg.basis_width > 0:
             raise ConfigError(f"cpg_biped: trials must be >= 1, trial_seconds and learn_dt > 0, beta_mu and "
                               f"success_distance >= 0, basis_width > 0; got {cfg!r}")
-        walker = Walker(WalkerParams(learn_dt=cfg.learn_dt, trial_seconds=cfg.trial_seconds,
-                                     cpg=CPGParams(v_max=cfg.v_max)))
-        params = LearningParams(beta_mu=cfg.beta_mu, basis_width=cfg.basis_width)
-        learner = CPGLearner(walker, cfg.algorithm, params=params, seed=ctx.seed,
-                             success_distance=cfg.success_distance)
+        wparams = WalkerParams(learn_dt=cfg.learn_dt, trial_seconds=cfg.trial_seconds, cpg=CPGParams(v_max=cfg.v_max))
+        learner: CPGLearner | PGPELearner
+        if cfg.algorithm == "pgpe":
+            learner = PGPELearner(FeedbackWalker(wparams), seed=ctx.seed, success_distance=cfg.success_distance)
+        else:
+            params = LearningParams(beta_mu=cfg.beta_mu, basis_width=cfg.basis_width)
+            learner = CPGLearner(Walker(wparams), cfg.algorithm, params=params, seed=ctx.seed,
+                                 success_distance=cfg.success_distance)
         trials = ctx.progress(range(cfg.trials), total=cfg.trials, desc="cpg_biped trials")
         result = learner.run_iter(trials, stop_at_success=cfg.stop_at_success)
         curve = np.asarray(result.returns, dtype=float)
@@ -77,9 +86,16 @@ class CPGBipedLearner(Learner):
         streak_m = float(np.mean(result.distances[tts - SUCCESS_RUN:tts])) if tts is not None else None
         summary = {**dataclasses.asdict(cfg), "trials_run": len(curve), "falls": int(np.sum(result.falls)),
                    "trials_to_success": -1 if tts is None else tts,
-                   "success_streak_mean_distance_m": streak_m}
+                   "success_streak_mean_distance_m": streak_m,
+                   "trials_to_printed_success": _or_minus1(trials_to_streak(result.falls, result.distances)),
+                   "walk_distance_m": WALK_DISTANCE,
+                   "trials_to_walking": _or_minus1(trials_to_streak(result.falls, result.distances, WALK_DISTANCE))}
         return Policy(task="cpg_biped_walk", algorithm=cfg.algorithm, robot="cpg_biped5", theta=result.theta,
                       learning_curve=curve, seed=ctx.seed, config=summary)
+
+
+def _or_minus1(n: int | None) -> int:
+    return -1 if n is None else n
 
 
 def plot_curve(curve: np.ndarray, falls: np.ndarray, path: object) -> None:
