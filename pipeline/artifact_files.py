@@ -22,8 +22,8 @@ import numpy as np
 
 from pipeline.errors import ArtifactError
 
-MAX_META_BYTES = 64 << 20
-"""meta.json larger than this (64 MiB) is refused."""
+MAX_META_BYTES = 16 << 20
+"""meta.json larger than this (16 MiB; a real one is a few kB) is refused."""
 MAX_ARRAY_BYTES = 1 << 30
 """The arrays of one artifact may hold at most this many bytes (1 GiB) once decompressed."""
 

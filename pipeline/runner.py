@@ -92,7 +92,11 @@ RUN_MARKERS = ("config.toml", "run.json", "manifest.json")
 
 
 def check_run_folder(run_dir: Path) -> None:
-    """Refuse to write into an existing folder that is not a synergy run folder (and not empty)."""
+    """Refuse to write into an existing folder that is not a synergy run folder (and not empty), or through a
+    link (a run folder is a real folder inside ``output``)."""
+    if run_dir.is_symlink():
+        raise RunExistsError(f"{run_dir} is a link; a run writes only into a real folder inside [run] output: remove "
+                             "the link or set another [run] name", path=str(run_dir))
     entries = [p.name for p in run_dir.iterdir()] if run_dir.is_dir() else [run_dir.name]
     ours = set(RUN_MARKERS) | set(STAGE_DIRS.values())
     if entries and not ours & set(entries):

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from pipeline.config import parse_config
-from pipeline.errors import RunBusyError
+from pipeline.errors import RunBusyError, RunExistsError
 from pipeline.locks import folder_lock
 from pipeline.plugins import get_registry
 from pipeline.runner import Runner
@@ -186,3 +186,16 @@ def test_cli_hostile_npz_is_one_line_in_bounded_memory(tmp_path, case):
     maxrss_mb = int(rss.split()[1]) / 1024
     assert maxrss_mb < 800, f"{maxrss_mb:.0f} MB: the loader read the hostile array"  # the arrays: 1.1 GB / 8 TB
     print(json.dumps({"case": case, "maxrss_mb": round(maxrss_mb)}))
+
+
+def test_a_run_folder_planted_as_a_link_is_refused(tmp_path):
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "config.toml").write_text("")  # looks like a run, but lies outside the output folder
+    (tmp_path / "runs").mkdir()
+    (tmp_path / "runs" / "r").symlink_to(elsewhere, target_is_directory=True)
+    raw = {"run": {"name": "r", "output": str(tmp_path / "runs")},
+           "execute": {"plugin": "mujoco", "duration": 0.1, "plot": False}}
+    with pytest.raises(RunExistsError, match=r"runs/r is a link; a run writes only into a real folder"):
+        Runner(parse_config(raw, get_registry()), force=True).run()
+    assert sorted(p.name for p in elsewhere.iterdir()) == ["config.toml"]

@@ -263,3 +263,11 @@ def test_os_errors_become_one_line_naming_the_path(tmp_path):
         save_artifact(sample_artifacts()[0], blocker / "stage", PROV)
     with pytest.raises(OutputError, match=rf"^cannot write {blocker}\S*: Not a directory; free disk space"):
         write_text_atomic(blocker / "run.json", "{}")
+
+
+def test_an_oversized_meta_json_is_refused_without_parsing_it(tmp_path):
+    folder = _saved_motion(tmp_path)
+    with (folder / "meta.json").open("w") as fh:
+        fh.write('{"schema": "' + "x" * (17 << 20) + '"}')
+    with pytest.raises(ArtifactError, match=r"meta.json: larger than 16 MiB, not a synergy meta.json"):
+        load_artifact(folder)
