@@ -86,8 +86,11 @@ def _most_alike(reference: np.ndarray, query: np.ndarray) -> np.ndarray:
     i, j = np.triu_indices(reference.shape[1], k=1)
     d_ref = np.linalg.norm(reference[:, i] - reference[:, j], axis=-1)  # (F, pairs)
     d_q = np.linalg.norm(query[:, i] - query[:, j], axis=-1)  # (Q, pairs)
-    cost = ((d_q[:, None, :] - d_ref[None, :, :]) ** 2).sum(axis=-1)  # (Q, F)
-    return np.asarray(np.argmin(cost, axis=1))
+    out = np.empty(len(d_q), dtype=int)
+    for a in range(0, len(d_q), 64):  # in chunks: (64, F, pairs) at a time
+        cost = ((d_q[a:a + 64, None, :] - d_ref[None, :, :]) ** 2).sum(axis=-1)
+        out[a:a + 64] = np.argmin(cost, axis=1)
+    return out
 
 
 def ranges(frames: np.ndarray, limit: int = 20) -> list[list[int]]:
