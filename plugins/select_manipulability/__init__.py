@@ -6,7 +6,7 @@ reachable in each task variable with ``‖ẏ‖ ≤ 1`` (eq. 5.9–5.11, the Fi
 :mod:`pipeline.control.feature_space`). J is the task Jacobian over the joints with the base held still, as
 in eq. 5.4 and 5.6. The per-frame values are averaged (and their minimum kept) over the frames.
 
-The rule (``rule`` in the config, thresholds too; :mod:`plugins._select_rules` defines each precisely):
+The rule (``rule`` in the config, thresholds too; :mod:`plugins.select_manipulability._rules` defines each precisely):
 
 * ``"plateau"`` (default), the dissertation's criterion (sec. 5.4, Fig. 5.5 with Fig. 5.2): M is where the
   manipulability curves stop growing -- the last feature that adds more than ``growth_tolerance`` of some task
@@ -37,7 +37,7 @@ from pipeline.control.feature_space import TaskState, manipulability_per_dimensi
 from pipeline.errors import InputError
 from pipeline.robot.model import Robot
 from pipeline.stages import Selector, StageContext
-from plugins._select_rules import DISSERTATION_DIMS, fixed_rule, plateau_rule, threshold_rule
+from plugins.select_manipulability._rules import DISSERTATION_DIMS, fixed_rule, plateau_rule, threshold_rule
 
 Vec = NDArray[np.float64]
 
@@ -221,7 +221,7 @@ def _directions(labels: tuple[str, ...], patterns: tuple[str, ...]) -> NDArray[n
 def apply_rule(dims: NDArray[np.int64], mean: Vec, recon: Vec, min_rank: NDArray[np.int64], d: int,
                chosen: NDArray[np.bool_], labels: tuple[str, ...], cfg: ManipulabilitySelectorConfig,
                low: Vec) -> tuple[int, str]:
-    """The chosen M and the rule text of ``cfg.rule`` (:mod:`plugins._select_rules`)."""
+    """The chosen M and the rule text of ``cfg.rule`` (:mod:`plugins.select_manipulability._rules`)."""
     if cfg.rule == "plateau":
         return plateau_rule(dims, mean, recon, min_rank, d, chosen, labels, cfg.growth_tolerance, cfg.recon_tolerance)
     if cfg.rule == "threshold":
