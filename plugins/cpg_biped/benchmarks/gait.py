@@ -1,12 +1,15 @@
 """Analyse learned gaits: return-map eigenvalues (ch. 3.5.4) and robustness walks (ch. 3.6.3).
 
 ``python plugins/cpg_biped/benchmarks/gait.py STUDY_DIR [--seeds 0 1 ...] [--samples 1500]`` reads the policies the
-reproduction saved (``benchmarks/cpg.py --out STUDY_DIR``: ``actor_critic_seed<k>.npz``), and for each successful
-seed prints one JSON line: 20 s deterministic walks (policy mean, v0 = 0.05, 0.125, 0.2 m/s) on flat ground, with
-150 g on the right shank, up and down a 1° slope and over a seesaw-like sheet; the full-state linearised return
-map's eigenvalues (ch. 3.5.4), the Lyapunov spectrum of the sampled closed loop as per-stride multipliers (the
-generalisation of the return map's eigenvalues to a gait that is no exact periodic orbit; see
-``synergy_cpg_biped.analysis``) and the 1-D step-length return map's slope (as Fig. 3.12).
+reproduction saved (``benchmarks/cpg.py --out STUDY_DIR``: ``<algorithm>_seed<k>.npz``), and for each successful
+seed prints one JSON line: 20 s deterministic walks (v0 = 0.05, 0.125, 0.2 m/s) on flat ground, with 150 g on the
+right shank, up and down a 1° slope and over a seesaw-like sheet, and the return map on the right touch-down section
+(``synergy_cpg_biped.touchdown_map``; for the NGnet learners with the held action and the policy clock in the
+state). ``--algorithm pgpe``: the learned feedback μ of the compact feedback, walks and touch-down map only. The
+NGnet learners (policy mean) also get the full-state linearised return map's eigenvalues (ch. 3.5.4), the Lyapunov
+spectrum of the sampled closed loop as per-stride multipliers (the generalisation of the return map's eigenvalues to
+a gait that is no exact periodic orbit; see ``synergy_cpg_biped.analysis``) and the 1-D step-length return map's
+slope (as Fig. 3.12).
 """
 
 from __future__ import annotations
@@ -23,7 +26,9 @@ import numpy as np
 from numpy.typing import NDArray
 from synergy_cpg_biped.analysis import lyapunov_spectrum, printed_return_map, return_map, step_length_map, walk
 from synergy_cpg_biped.features import mean_policy, saved_width
+from synergy_cpg_biped.feedback import N_PARAMS, FeedbackWalker
 from synergy_cpg_biped.model import load_model
+from synergy_cpg_biped.touchdown_map import touchdown_map
 from synergy_cpg_biped.walker import Walker, WalkerParams
 
 from pipeline.versions import results_line
@@ -44,6 +49,46 @@ VARIANTS: dict[str, dict[str, Any]] = {
 """seesaw: a 1 m sheet pivoting 1 cm above the floor, its middle 1 m ahead of the start (±1.1° of tilt)."""
 
 
+def _touchdown_row(w: Walker, policy: Any, samples: int, seed: int) -> dict[str, Any]:
+    t0 = time.perf_counter()
+    try:
+        tm = touchdown_map(w, policy, samples=samples, seed=seed)
+    except RuntimeError as exc:
+        return {"error": str(exc)}
+    eig = tm.eigenvalues[np.argsort(-np.abs(tm.eigenvalues))]
+    return {"samples": tm.samples, "dims": int(tm.A.shape[0]), "spectral_radius": round(tm.spectral_radius, 4),
+            "all_inside_unit_circle": tm.stable, "largest_abs_eigenvalues": [round(float(abs(e)), 4) for e in eig[:6]],
+            "residual_rms": round(tm.residual_rms, 5), "stride_s": round(tm.stride_seconds, 4),
+            "stride_drift": round(tm.stride_drift, 5), "autonomous": tm.autonomous,
+            "wall_s": round(time.perf_counter() - t0, 1)}
+
+
+def _walks(make: Any, policy: Any, seconds: float) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for name, kwargs in VARIANTS.items():
+        w = make(**kwargs)
+        runs = [walk(w, policy, seconds, v0) for v0 in (0.05, 0.125, 0.2)]
+        out[name] = {"walked_all": not any(r.fell for r in runs),
+                     "fell_at_s": [round(r.seconds, 2) if r.fell else None for r in runs],
+                     "speed_m_s": [round(r.speed, 3) for r in runs], "touchdowns": [r.steps for r in runs]}
+    return out
+
+
+def analyse_pgpe(theta: FloatArray, samples: int, seconds: float, seed: int) -> dict[str, Any]:
+    """A PGPE gait (the learned mean μ = theta[:10] of the compact feedback): the robustness walks and the
+    touch-down return map (autonomous: no policy clock)."""
+
+    def walker(**kwargs: Any) -> FeedbackWalker:
+        w = FeedbackWalker(WalkerParams(trial_seconds=seconds), model=load_model(**kwargs))
+        w.set_feedback(theta[:N_PARAMS])
+        return w
+
+    def zero(x: FloatArray) -> FloatArray:
+        return np.zeros(4)
+
+    return {**_walks(walker, zero, seconds), "touchdown_map": _touchdown_row(walker(), zero, samples, seed)}
+
+
 def analyse(theta: FloatArray, samples: int, seconds: float, seed: int, learn_dt: float,
             maps: bool = True, basis_width: float = 1.0) -> dict[str, Any]:
     policy = mean_policy(theta, basis_width)
@@ -52,12 +97,8 @@ def analyse(theta: FloatArray, samples: int, seconds: float, seed: int, learn_dt
     def walker(**kwargs: Any) -> Walker:
         return Walker(WalkerParams(trial_seconds=seconds, learn_dt=learn_dt), model=load_model(**kwargs))
 
-    for name, kwargs in VARIANTS.items():
-        w = walker(**kwargs)
-        runs = [walk(w, policy, seconds, v0) for v0 in (0.05, 0.125, 0.2)]
-        out[name] = {"walked_all": not any(r.fell for r in runs),
-                     "fell_at_s": [round(r.seconds, 2) if r.fell else None for r in runs],
-                     "speed_m_s": [round(r.speed, 3) for r in runs], "touchdowns": [r.steps for r in runs]}
+    out.update(_walks(walker, policy, seconds))
+    out["touchdown_map"] = _touchdown_row(walker(), policy, samples, seed)
     t0 = time.perf_counter()
     try:
         ly = lyapunov_spectrum(walker(), policy, learning_steps=round(20.0 / learn_dt))  # 20 s, ≈40 strides
@@ -121,10 +162,13 @@ def main(argv: list[str] | None = None) -> int:
         z = np.load(os.path.join(args.study_dir, f))
         if int(z["trials_to_success"]) < 0:
             continue
+        if args.algorithm == "pgpe":
+            result = analyse_pgpe(z["theta"], args.samples, args.seconds, seed)
+        else:
+            result = analyse(z["theta"], args.samples, args.seconds, seed, args.learn_dt, maps=not args.no_maps,
+                             basis_width=saved_width(z))
         row = {"benchmark": "cpg_biped_gait", "algorithm": args.algorithm, "seed": seed,
-               "trials_to_success": int(z["trials_to_success"]),
-               **analyse(z["theta"], args.samples, args.seconds, seed, args.learn_dt, maps=not args.no_maps,
-                          basis_width=saved_width(z))}
+               "trials_to_success": int(z["trials_to_success"]), **result}
         print(results_line(row, *VERSIONS), flush=True)
     return 0
 

@@ -11,7 +11,7 @@ import pytest
 from synergy_cpg_biped.feedback import N_PARAMS, FeedbackWalker, feedback_of, gains
 from synergy_cpg_biped.learning import SUCCESS_RUN, trials_to_streak
 from synergy_cpg_biped.pgpe import PGPELearner, PGPEParams
-from synergy_cpg_biped.touchdown_map import _TouchdownStepper
+from synergy_cpg_biped.touchdown_map import SECTION_CLEARANCE, _TouchdownStepper
 from synergy_cpg_biped.walker import Walker, WalkerParams
 
 from pipeline.cli import main
@@ -94,8 +94,8 @@ def test_trials_to_streak_counts_the_first_walking_streak() -> None:
     assert trials_to_streak(falls, dist, 3.0) is None
 
 
-def test_touchdown_section_is_at_zero_clearance_of_the_right_sole() -> None:
-    """Without feedback the robot takes a few steps: each section state has the right sole on the ground."""
+def test_touchdown_section_is_at_the_pre_impact_clearance_of_the_right_sole() -> None:
+    """Without feedback the robot takes a few steps: the section state has the right sole at SECTION_CLEARANCE."""
     w = FeedbackWalker(WalkerParams())
     w.reset(v0=0.15)
     st = _TouchdownStepper(w, lambda x: np.zeros(4))
@@ -105,7 +105,7 @@ def test_touchdown_section_is_at_zero_clearance_of_the_right_sole() -> None:
     saved = (w.data.qpos.copy(), w.data.qvel.copy())
     w.data.qpos[1:7], w.data.qvel[:7] = x[:6], x[6:13]
     mujoco.mj_kinematics(w.model, w.data)
-    assert abs(st.clearance()) < 1e-3
+    assert abs(st.clearance() - SECTION_CLEARANCE) < 2e-4
     w.data.qpos[:], w.data.qvel[:] = saved
 
 

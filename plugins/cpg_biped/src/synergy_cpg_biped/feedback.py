@@ -15,6 +15,7 @@ closed loop is a time-invariant feedback law — a gait can be a periodic orbit 
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
@@ -62,8 +63,8 @@ class FeedbackWalker(Walker):
 
     The action passed to :meth:`Walker.advance` is ignored (overwritten each control step); pass zeros."""
 
-    def __init__(self, params: WalkerParams | None = None) -> None:
-        super().__init__(params)
+    def __init__(self, params: WalkerParams | None = None, model: mujoco.MjModel | None = None) -> None:
+        super().__init__(params, model)
         self._K, self._b = gains(np.zeros(N_PARAMS))
         self._inv_scale = 1.0 / np.asarray(X_SCALE, dtype=np.float64)
         self.theta: FloatArray = np.zeros(N_PARAMS)
