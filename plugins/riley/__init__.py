@@ -47,6 +47,9 @@ class RileyConfig:
     """Marker-set name (plugins/riley/markersets) or path; "auto" picks the first that fits."""
     foot_weight: float = 20.0
     """Weight of the sole position and orientation tasks (the other weights are relative to 1)."""
+    swing_foot_weight: float = 2.0
+    """Weight of the sole tasks while the foot is in the air: low, so that a swing foot the joint speed limit
+    keeps behind does not drag the pelvis and the stance leg after it (the sole corners stay hard)."""
     pelvis_orientation_weight: float = 0.05
     weights: dict[str, float] = field(default_factory=dict)
     """Overrides of the keypoint position weights, e.g. {head = 0.0}."""
@@ -168,6 +171,8 @@ class RileyRetargeter(Retargeter):
             point_t = np.concatenate([tgt[t], soles[0][0][t][None], soles[1][0][t][None]])
             rot_t = np.stack([soles[0][1][t], soles[1][1][t], pelvis_rot[t]])
             w_t = all_w * ok_matrix[t]
+            w_t[-2:] = np.where(grounded[t], cfg.foot_weight, cfg.swing_foot_weight)
+            rot_w[:2] = w_t[-2:]
             first = t == 0
             hard_p = hard_points[t] if cfg.lock_stance else None
             hard_r = hard_rots[t] if cfg.lock_stance else None
