@@ -22,7 +22,7 @@ from PIL import Image
 from pipeline import render
 from pipeline.artifacts import RobotTrajectory, Rollout
 from pipeline.errors import InputError, SynergyError
-from pipeline.render import RenderError, RenderingUnavailableError, render_video
+from pipeline.render import RenderError, RenderingUnavailableError, backend, inputs, render_video
 from pipeline.robot import Robot, load_robot
 
 from .conftest import REPO
@@ -35,7 +35,7 @@ MOVED_JOINTS = {"l_shoulder_pitch": -1.4, "r_shoulder_roll": -0.8, "l_elbow": -1
 @pytest.fixture(scope="module", autouse=True)
 def require_rendering() -> None:
     if not render.rendering_available():
-        reasons = [r for p in (render._inprocess_probe(), render._child_probe()) for r in p.reasons]
+        reasons = [r for p in (backend._inprocess_probe(), backend._child_probe()) for r in p.reasons]
         pytest.fail("offscreen MuJoCo rendering is unavailable on this machine, so pipeline.render cannot be "
                     f"tested: {'; '.join(reasons)}. {render.ENABLE_HINT}")
 
@@ -114,8 +114,67 @@ def test_stride_and_max_frames_keep_long_clips_cheap(robot: Robot, tmp_path: Pat
     result = render_video(robot, frames, tmp_path / "long.mp4", fps=200, max_frames=12, size=(160, 120))
     assert result.stride == 17 and result.frames == 12 and result.fps == pytest.approx(200 / 17)
     assert len(read_mp4(result.path)) == 12
-    assert render._stride(1000, 120.0, None, 900, 30.0) == 4  # 120 Hz mocap -> 30 fps video
-    assert render._stride(1000, 120.0, 2, None, 30.0) == 2  # an explicit stride wins over max_fps
+    assert inputs.stride_for(1000, 120.0, None, 900, 30.0) == 4  # 120 Hz mocap -> 30 fps video
+    assert inputs.stride_for(1000, 120.0, 2, None, 30.0) == 2  # an explicit stride wins over max_fps
+
+
+def figure_pixels(image: np.ndarray) -> int:
+    """Pixels of the stick figure's green (DEFAULT_FIGURE_RGBA) after lighting and compression."""
+    r, g, b = (image[..., c].astype(int) for c in range(3))
+    return int(np.sum((g > 120) & (g - r > 60) & (g - b > 60)))
+
+
+def test_time_stamp_is_drawn_into_each_frame(robot: Robot, tmp_path: Path) -> None:
+    still = np.tile(robot.pose_q("stand"), (3, 1))  # the robot does not move: only the stamp changes
+    stamped = read_mp4(render_video(robot, still, tmp_path / "t.mp4", fps=2, size=(320, 240)).path)
+    plain = read_mp4(render_video(robot, still, tmp_path / "p.mp4", fps=2, size=(320, 240),
+                                  time_overlay=False).path)
+    box = (slice(0, 40), slice(0, 120))  # top-left corner: "t = 0.50 s" at a 15 px font
+    changed = np.abs(stamped[0].astype(int) - stamped[2].astype(int)).max(axis=-1) > 60
+    assert changed[box].sum() > 20, "t = 0.00 s and t = 1.00 s must differ in the stamp"
+    outside = changed.copy()
+    outside[box] = False
+    assert outside.sum() == 0, "only the stamp may change while the robot stands still"
+    assert np.abs(plain[0].astype(int) - plain[2].astype(int)).max() < 30, "no stamp: the frames are alike"
+    inner = (slice(4, 22), slice(4, 70))  # inside the black box
+    assert (stamped[0][inner].max(axis=-1) < 40).mean() > 0.5, "the stamp sits on a black box"
+    assert (stamped[0][box].min(axis=-1) > 200).sum() > 20, "in white text"
+    assert (plain[0][inner].max(axis=-1) < 40).mean() < 0.05, "the black box comes from the overlay"
+
+
+def test_time_label_and_draw_time() -> None:
+    from pipeline.render.overlay import draw_time, time_label
+
+    frame = np.full((120, 160, 3), 128, dtype=np.uint8)
+    assert time_label(1.234) == "t = 1.23 s"
+    assert not np.array_equal(draw_time(frame, 0.0), draw_time(frame, 1.0))
+    assert np.array_equal(draw_time(frame, 0.5), draw_time(frame, 0.5)) and frame.max() == 128  # frame untouched
+
+
+def test_stick_figure_is_drawn_beside_the_robot(robot: Robot, tmp_path: Path) -> None:
+    frames = moving_frames(robot, 4)
+    joints = frames[:, None, :3] + np.array([[0, 0, 0], [0, 0, 0.15], [0, 0, 0.25], [0, 0.05, -0.12],
+                                             [0, 0.05, -0.25]])[None]
+    bones = [(0, 1), (1, 2), (0, 3), (3, 4)]
+    result = render_video(robot, frames, tmp_path / "fig.mp4", fps=30, size=(480, 360), points=marker_points(frames),
+                          figure=render.StickFigure(joints, bones=bones))
+    video = read_mp4(result.path)
+    assert result.size == (480, 360) and video[0].shape == (360, 480, 3)
+    green = [figure_pixels(f) for f in video]
+    assert min(green) > 150, f"the figure's bones must be visible, got {green} green pixels"
+    r, g, b = (video[0][..., c].astype(int) for c in range(3))
+    columns = np.nonzero((g > 120) & (g - r > 60) & (g - b > 60))[1]
+    on_robot = np.nonzero((r > 140) & (b > 90) & (g < 90) & (r - g > 100))[1]  # the magenta points on the robot
+    assert columns.mean() > 0.55 * 480 and columns.mean() > on_robot.mean() + 60, "figure right of the robot"
+    no_figure = read_mp4(render_video(robot, frames[:1], tmp_path / "none.mp4", fps=30, size=(480, 360)).path)
+    assert figure_pixels(no_figure[0]) == 0, "green must come from the figure"
+    bones_only = read_mp4(render_video(robot, frames, tmp_path / "joints.mp4", fps=30, size=(480, 360),
+                                       figure=render.StickFigure(joints)).path)
+    assert figure_pixels(bones_only[0]) < green[0] / 2, "the capsules (bones) add most of the figure"
+    with pytest.raises(InputError, match=r"figure.bones has an index outside 0\.\.4"):
+        render_video(robot, frames, tmp_path / "bad.mp4", fps=30, figure=render.StickFigure(joints, bones=[(0, 5)]))
+    with pytest.raises(InputError, match=r"figure.points has shape \(4, 5, 2\)"):
+        render_video(robot, frames, tmp_path / "bad.mp4", fps=30, figure=render.StickFigure(joints[..., :2]))
 
 
 # -- GIF -----------------------------------------------------------------------------------------------------
@@ -204,9 +263,9 @@ def test_bad_inputs_are_input_errors(robot: Robot, tmp_path: Path, change: dict[
 
 def test_unavailable_rendering_says_how_to_enable_it(robot: Robot, tmp_path: Path,
                                                      monkeypatch: pytest.MonkeyPatch) -> None:
-    none = render._Probe(None, ("egl in this process: no EGL display", "osmesa in this process: no libOSMesa"))
-    monkeypatch.setattr(render, "_inprocess_probe", lambda: none)
-    monkeypatch.setattr(render, "_child_probe", lambda: none)
+    none = backend._Probe(None, ("egl in this process: no EGL display", "osmesa in this process: no libOSMesa"))
+    monkeypatch.setattr(backend, "_inprocess_probe", lambda: none)
+    monkeypatch.setattr(backend, "_child_probe", lambda: none)
     assert render.rendering_available() is False
     with pytest.raises(RenderingUnavailableError, match="MUJOCO_GL=egl") as info:
         render_video(robot, moving_frames(robot, 2), tmp_path / "x.mp4", fps=30)
