@@ -94,7 +94,7 @@ def test_vectorised_point_read_equals_the_c3d_reader(name):
 
     import c3d
 
-    from plugins._c3d_points import read_points
+    from plugins.c3d_ingest._points import read_points
 
     path = clip(name)
     with path.open("rb") as fh, warnings.catch_warnings():

@@ -6,7 +6,7 @@ and the ROS 1 Noetic typestore (``source["reader"]`` says which, ``source["fallb
 
 Points (metres, in the bag's axes, z up per REP-103; ``up_axis`` rotates other data to z up; a ground plane
 fitted to the lowest points over time whose normal is far from ``up_axis`` is warned about, naming the axis
-to set: :mod:`plugins._rosbag_up`):
+to set: :mod:`plugins.rosbag_ingest._up_axis`):
 
 - ``tf2_msgs/TFMessage`` and ``geometry_msgs/TransformStamped``: one point per child frame (TF frame ids lose a
   leading "/"), at the translation of the child in its parent frame, or — with ``world_frame`` — the child's
@@ -53,7 +53,7 @@ from pipeline.errors import ConfigError, DataError
 from pipeline.gaps import GapOptions, find_gaps
 from pipeline.plots import plot_markers
 from pipeline.stages import Ingester, StageContext
-from plugins._rosbag_read import (
+from plugins.rosbag_ingest._read import (
     GAP_PERIODS,
     SUPPORTED,
     Bag,
@@ -66,7 +66,7 @@ from plugins._rosbag_read import (
     frame_name,
     links_between,
 )
-from plugins._rosbag_up import ground_plane_check
+from plugins.rosbag_ingest._up_axis import ground_plane_check
 
 
 @dataclass(frozen=True)
