@@ -155,10 +155,12 @@ class MujocoExecutor(Executor):
         rec: dict[str, list[np.ndarray]] = {k: [] for k in
                                             ("t", "q", "u", "d", "bp", "bq", "com", "zmp", "c", "m", "soles")}
         fell_at: float | None = None
-        for step in ctx.progress(range(n_steps + 1), total=n_steps + 1, desc="mujoco"):
-            t = step * sim.timestep
-            target = _interp(times, targets, t)
-            if step % every == 0:
+        blocks = _TargetBlocks(times, targets, sim.timestep, n_steps, every)
+        with ctx.counter(n_steps + 1, desc="mujoco") as bar:
+            for start in range(0, n_steps + 1, every):
+                window = blocks.window(start)  # the targets of steps start .. start + every − 1 (≤ n_steps)
+                t = start * sim.timestep
+                target = np.array(window[0])
                 sim.sync()
                 contact = sim.contact_state()
                 rec["t"].append(np.array(t))
@@ -175,8 +177,13 @@ class MujocoExecutor(Executor):
                 if contact.other_ground_contact or sim.data.qpos[2] < cfg.fall_height_ratio * z0:
                     fell_at = t
                     break
-            if step < n_steps:
-                sim.step(target)
+                physics = window[: max(0, min(every, n_steps - start))]
+                if len(physics) and bool((physics == physics[0]).all()):
+                    sim.step(physics[0], len(physics))  # a held target: one call, the same steps
+                else:
+                    for row in physics:
+                        sim.step(row)
+                bar.update(len(window))
         arr = {k: np.array(v) for k, v in rec.items()}
         slip = foot_slip(arr["soles"], arr["c"])
         err = arr["q"] - arr["u"]
@@ -232,10 +239,36 @@ def _time_scale(cfg: MujocoExecutorConfig, traj: RobotTrajectory) -> float:
 
 def _interp(times: np.ndarray, values: np.ndarray, t: float) -> np.ndarray:
     """Linear interpolation of the rows of ``values`` (T, n) at time ``t`` (clamped to the ends)."""
-    k = int(np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2))
+    return _interp_many(times, values, np.array([t]))[0]
+
+
+def _interp_many(times: np.ndarray, values: np.ndarray, ts: np.ndarray) -> np.ndarray:
+    """:func:`_interp` at each time of ``ts`` (K,) at once: (K, n), the same arithmetic row by row."""
+    k = np.clip(np.searchsorted(times, ts, side="right") - 1, 0, len(times) - 2)
     span = times[k + 1] - times[k]
-    a = float(np.clip((t - times[k]) / span, 0.0, 1.0)) if span > 0 else 0.0
+    a = np.where(span > 0, np.clip((ts - times[k]) / np.where(span > 0, span, 1.0), 0.0, 1.0), 0.0)[:, None]
     return np.asarray((1 - a) * values[k] + a * values[k + 1])
+
+
+class _TargetBlocks:
+    """The servo targets of physics steps 0 .. ``n_steps``, interpolated a block of steps at a time (all joints
+    and steps in one vectorised call; blocks keep the memory of an hour-long hold bounded)."""
+
+    def __init__(self, times: np.ndarray, values: np.ndarray, dt: float, n_steps: int, every: int) -> None:
+        self.times, self.values, self.dt, self.n_steps, self.every = times, values, dt, n_steps, every
+        self.size = every * max(1, 4096 // every)
+        self.start = -self.size
+        self.block = np.zeros((0, values.shape[1]))
+
+    def window(self, start: int) -> np.ndarray:
+        """Targets (≤ every, n) of steps ``start`` .. ``start + every − 1``, cut at ``n_steps``; ``start`` is a
+        multiple of ``every``."""
+        if not self.start <= start < self.start + self.size:
+            self.start = start
+            steps = np.arange(start, min(start + self.size, self.n_steps + 1))
+            self.block = _interp_many(self.times, self.values, steps * self.dt)
+        offset = start - self.start
+        return self.block[offset: offset + self.every]
 
 
 def _check_limits(traj: RobotTrajectory, lower: np.ndarray, upper: np.ndarray,

@@ -6,6 +6,7 @@ One :class:`Simulation` owns an ``MjData``; the actuators are mapped to the robo
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -43,7 +44,7 @@ class Simulation:
         if timestep is not None:
             if not timestep > 0:
                 raise RobotError(f"simulation timestep must be > 0 s, got {timestep}")
-            self.model = mujoco.MjModel.from_xml_path(str(robot.description.scene))
+            self.model = copy.copy(robot.mj_model)  # the same compiled scene, without parsing it again
             self.model.opt.timestep = timestep
         self.data = mujoco.MjData(self.model)
         self._scratch: mujoco.MjData | None = None
