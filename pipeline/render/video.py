@@ -36,6 +36,18 @@ DEFAULT_POINT_RGBA = (1.0, 0.1, 0.75, 1.0)  # magenta: absent from the scene (gr
 DEFAULT_FIGURE_RGBA = (0.1, 0.85, 0.2, 1.0)  # green: the human stick figure (absent from the scene)
 BESIDE = 0.6
 """A :class:`StickFigure` with no offset is drawn this many ``model.stat.extent`` to the camera's right."""
+HUMAN_BONES: tuple[tuple[str, str], ...] = (
+    ("pelvis", "left_hip"), ("pelvis", "right_hip"), ("left_hip", "left_knee"), ("right_hip", "right_knee"),
+    ("left_knee", "left_ankle"), ("right_knee", "right_ankle"), ("pelvis", "chest"), ("chest", "head"),
+    ("chest", "left_shoulder"), ("chest", "right_shoulder"), ("left_shoulder", "left_elbow"),
+    ("right_shoulder", "right_elbow"), ("left_elbow", "left_hand"), ("right_elbow", "right_hand"))
+"""The stick figure over the pipeline's keypoint names (robot.toml [frames])."""
+
+
+def bones_between(names: Sequence[str], pairs: Iterable[tuple[str, str]] = HUMAN_BONES) -> list[tuple[int, int]]:
+    """Index pairs into ``names`` of the ``pairs`` whose both ends are present (a keypoint missing drops its bones)."""
+    index = {name: i for i, name in enumerate(names)}
+    return [(index[a], index[b]) for a, b in pairs if a in index and b in index]
 
 
 @dataclass(frozen=True)

@@ -71,9 +71,24 @@ class RileyConfig:
     stance_height: float = 0.06
     plot: bool = True
     video: bool = False
-    """Render retarget.mp4 (robot with the scaled keypoint targets as spheres) when offscreen GL is available."""
+    """Render retarget.mp4 (the robot with the scaled keypoint targets as spheres, and the scaled human as a stick
+    figure beside it) when offscreen GL is available."""
+    video_width: int = 320
+    """[px] retarget.mp4's width (even, 16 to 4096)."""
+    video_height: int = 240
+    """[px] retarget.mp4's height (even, 16 to 4096)."""
+    video_fps: float = 30.0
+    """[Hz] retarget.mp4's highest frame rate (the clip's frames are strided down to it; it plays in real time)."""
 
     def __post_init__(self) -> None:
+        for key in ("video_width", "video_height"):
+            size = getattr(self, key)
+            if not (isinstance(size, int) and 16 <= size <= 4096 and size % 2 == 0):
+                raise ConfigError(f"[retarget] {key} = {size!r}; it must be an even number of pixels from 16 to "
+                                  "4096 (H.264 needs even sizes)", key=key, value=size)
+        if not (math.isfinite(self.video_fps) and self.video_fps > 0):
+            raise ConfigError(f"[retarget] video_fps = {self.video_fps}; it must be a positive frame rate [Hz]",
+                              key="video_fps", value=self.video_fps)
         if not (math.isfinite(self.time_scale) and 0.1 <= self.time_scale <= 100.0):
             raise ConfigError(f"[retarget] time_scale = {self.time_scale}; it must be between 0.1 and 100 (1 plays "
                               "the clip at its own speed, 2 twice as slow)", key="time_scale", value=self.time_scale)
@@ -219,10 +234,12 @@ class RileyRetargeter(Retargeter):
         quat_xyzw = qs[:, 3:7]
         video = ctx.extra_path("retarget.mp4") if self.config.video else None
         if video is not None:
-            from pipeline.render import render_video, rendering_available
+            from pipeline.render import StickFigure, bones_between, render_video, rendering_available
 
             if rendering_available():
-                result = render_video(robot, qs, video, fps=rate, points=tgt)
+                cfg = self.config
+                result = render_video(robot, qs, video, fps=rate, points=tgt, size=(cfg.video_width, cfg.video_height),
+                                      max_fps=cfg.video_fps, figure=StickFigure(tgt, bones=bones_between(point_kps)))
                 report["video"] = {"file": result.path.name, "frames": result.frames, "backend": result.backend}
             else:
                 report["video"] = {"file": None, "why": "no offscreen OpenGL (set MUJOCO_GL=egl or install libosmesa6)"}
