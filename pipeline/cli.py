@@ -11,22 +11,24 @@ import argparse
 import json
 import os
 import sys
+import typing
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from pipeline import __version__
+from pipeline.cli_plugins import add_plugins_command
 from pipeline.config import apply_overrides, load_toml, parse_config
 from pipeline.errors import ConfigError, OutputError, SynergyError
-from pipeline.plugins import get_registry
+from pipeline.plugins import NO_EXTERNAL_ENV, get_registry
 from pipeline.resources import DATA, bundled
-from pipeline.runner import Runner
 from pipeline.stages import STAGES
 
-DATA_DIR = bundled(DATA)  # data/ in a checkout, synergy_assets/data in an installed wheel
-DEMO_CLIP = DATA_DIR / "cmu_basketball_dribble_shoot.c3d"
-DEMO_SQUAT = DATA_DIR / "addbiomech_subject4_squats1.trc"
-DEMO_PUNCH = DATA_DIR / "cmu_135_02_karate_empi.c3d"
+# Start-up: this module imports only light modules (no NumPy, SciPy, MuJoCo, ...); the runner, the artifacts and
+# the plugins are imported by the commands that use them (benchmarks/cli_startup.py measures it).
+DEMO_CLIPS = {"clip": "cmu_basketball_dribble_shoot.c3d", "squat": "addbiomech_subject4_squats1.trc",
+              "punch": "cmu_135_02_karate_empi.c3d"}
+"""The demo's clips, in the bundled data folder (data/ in a checkout, synergy_assets/data in a wheel)."""
 DEMO_PUNCH_EPISODES = 30
 """A short learning run: the demo shows the chain, a full run takes thousands (`synergy learn --task punch`)."""
 
@@ -38,16 +40,9 @@ def _emit(args: argparse.Namespace, payload: dict[str, Any], text: str) -> None:
         print(text)
 
 
-def cmd_plugins(args: argparse.Namespace) -> int:
-    infos = get_registry().all()
-    rows = [i.as_dict() for i in infos]
-    lines = [f"{'stage':9} {'name':14} {'version':9} source"]
-    lines += [f"{r['stage']:9} {r['name']:14} {r['version']:9} {r['source']}" for r in rows]
-    _emit(args, {"ok": True, "plugins": rows}, "\n".join(lines))
-    return 0
-
-
 def _run_raw(args: argparse.Namespace, raw: dict[str, Any], path: str | None) -> int:
+    from pipeline.runner import Runner
+
     config = parse_config(raw, get_registry(), path)
     runner = Runner(config, force=args.force, resume=getattr(args, "resume", False))
     result = runner.run()
@@ -128,11 +123,13 @@ def demo_configs(output: Path) -> dict[str, dict[str, Any]]:
     """The demo runs, with every stage that is installed: a CMU clip, the squat of chapter 5, and the karate
     clip → feature space → a short punch learning run in it (ch. 4.5 with ch. 5.5's space) → MuJoCo."""
     registry = get_registry()
+    data = bundled(DATA)
+    demo_clip, demo_squat, demo_punch = (data / DEMO_CLIPS[k] for k in ("clip", "squat", "punch"))
     has = {stage: set(registry.names(stage)) for stage in STAGES}
     runs: dict[str, dict[str, Any]] = {}
     clip: dict[str, Any] = {"run": {"name": "clip", "output": str(output), "robot": "hoap2", "seed": 0}}
     if "c3d" in has["ingest"]:
-        clip["ingest"] = {"plugin": "c3d", "source": str(DEMO_CLIP), "plot": True}
+        clip["ingest"] = {"plugin": "c3d", "source": str(demo_clip), "plot": True}
     if "riley" in has["retarget"]:
         clip["retarget"] = {"plugin": "riley", "video": True}
     if "mujoco" in has["execute"]:
@@ -145,7 +142,7 @@ def demo_configs(output: Path) -> dict[str, dict[str, Any]]:
             and "manipulability" in has["select"] and "squat" in has["execute"]:
         runs["squat"] = {
             "run": {"name": "squat", "output": str(output), "robot": "hoap2", "seed": 0},
-            "ingest": {"plugin": "trc", "source": str(DEMO_SQUAT), "plot": True},
+            "ingest": {"plugin": "trc", "source": str(demo_squat), "plot": True},
             "retarget": {"plugin": "riley"},
             "features": {"plugin": "pca"},
             "select": {"plugin": "manipulability", "task": "squat"},
@@ -155,7 +152,7 @@ def demo_configs(output: Path) -> dict[str, dict[str, Any]]:
             and "manipulability" in has["select"] and "punch" in has["learn"] and "punch" in has["execute"]:
         runs["punch"] = {
             "run": {"name": "punch", "output": str(output), "robot": "hoap2", "seed": 0},
-            "ingest": {"plugin": "c3d", "source": str(DEMO_PUNCH)},
+            "ingest": {"plugin": "c3d", "source": str(demo_punch)},
             "retarget": {"plugin": "riley"},
             "features": {"plugin": "pca"},
             "select": {"plugin": "manipulability", "task": "punch"},
@@ -168,6 +165,8 @@ def demo_configs(output: Path) -> dict[str, dict[str, Any]]:
 def cmd_demo(args: argparse.Namespace) -> int:
     base = Path(args.out)
     folder = base / ("demo" if args.force else _free_name(base, "demo"))
+    from pipeline.runner import Runner
+
     configs = demo_configs(folder)
     results = []
     for raw in configs.values():
@@ -274,17 +273,34 @@ def cmd_markerset_draft(args: argparse.Namespace) -> int:
     return 0
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse with usage errors as one JSON document on stdout too when the command line has ``--json``
+    (exit code 2 either way); its subcommand parsers are of this class as well."""
+
+    json_errors = False
+
+    def error(self, message: str) -> typing.NoReturn:
+        if Parser.json_errors:
+            print(json.dumps({"ok": False, "error": f"{self.prog}: {message}", "type": "UsageError"}))
+        super().error(message)
+
+
+NO_EXTERNAL_HELP = ("load only the plugins of the synergy distribution itself (sets SYNERGY_NO_EXTERNAL_PLUGINS=1; "
+                    "a broken third-party plugin is then not even imported)")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="synergy", description=__doc__.splitlines()[0])
+    parser = Parser(prog="synergy", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"synergy {__version__}")
+    parser.add_argument("--no-external-plugins", action="store_true", help=NO_EXTERNAL_HELP)
     sub = parser.add_subparsers(dest="command", required=True)
 
     def common(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
         p.add_argument("--json", action="store_true", help="print one machine-readable summary")
+        p.add_argument("--no-external-plugins", action="store_true", default=argparse.SUPPRESS, help=NO_EXTERNAL_HELP)
         return p
 
-    p = common(sub.add_parser("plugins", help="list installed plugins"))
-    p.set_defaults(func=cmd_plugins)
+    add_plugins_command(sub, common)
 
     p = common(sub.add_parser("run", help="run every stage of a TOML run config"))
     p.add_argument("config")
@@ -334,8 +350,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    Parser.json_errors = "--json" in argv
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.no_external_plugins and os.environ.get(NO_EXTERNAL_ENV) != "1":
+        os.environ[NO_EXTERNAL_ENV] = "1"  # before the registry is built (it is cached per process)
+        get_registry.cache_clear()
     try:
         return int(args.func(args))
     except (SynergyError, OSError) as caught:

@@ -136,9 +136,38 @@ def test_isolated_registry_keeps_the_good_plugins_and_lists_the_bad_one():
     good = _module("good_mod", synergy_ingesters=synergy_ingesters)
     bad = _module("bad_mod", synergy_executors=synergy_executors)
     modules = [("good", good, "good-src"), ("bad", bad, "bad-src")]
-    with pytest.raises(PluginError, match="expected a subclass of pipeline.stages.Executor"):
+    with pytest.raises(PluginError, match=r"expected a subclass of pipeline\.stages\.Executor"):
         build_registry(modules)
     registry = build_registry(modules, isolate=True)
     assert registry.names("ingest") == ["good_one"] and registry.names("execute") == []
     assert [b.name for b in registry.broken] == ["bad"]
     assert not registry.manager.is_registered(bad)
+
+
+def test_synergy_plugins_lists_the_broken_plugins_with_their_error(broken_site, tmp_path):
+    text = _synergy(broken_site, tmp_path, "plugins")
+    assert text.returncode == 0, text.stderr
+    listed = text.stdout.split("failed to load", 1)[1].splitlines()
+    imp = next(line for line in listed if line.strip().startswith("broken_import (synergy-broken-demo 0.3.0"))
+    assert "ModuleNotFoundError" in imp and "a_module_that_is_not_installed_anywhere" in imp
+    assert any(line.strip().startswith("broken_hook ") and "expected a subclass" in line for line in listed)
+    doc = json.loads(_synergy(broken_site, tmp_path, "plugins", "--json").stdout)
+    broken = {b["name"]: b for b in doc["broken"]}
+    assert set(broken) == {"broken_import", "broken_hook"}
+    assert broken["broken_import"]["source"].startswith("synergy-broken-demo 0.3.0")
+    assert "ModuleNotFoundError: No module named 'a_module_that_is_not_installed_anywhere'" in \
+        broken["broken_import"]["error"]
+
+
+@pytest.mark.parametrize("where", ["before", "after"])
+def test_the_no_external_plugins_flag_skips_every_third_party_plugin(broken_site, tmp_path, where):
+    args = ["--no-external-plugins", "plugins", "--json"] if where == "before" else \
+        ["plugins", "--json", "--no-external-plugins"]
+    ran = _synergy(broken_site, tmp_path, *args)
+    assert ran.returncode == 0, ran.stderr
+    assert "warning" not in ran.stderr
+    doc = json.loads(ran.stdout)
+    assert doc["broken"] == [] and {r["source"].split(" ")[0] for r in doc["plugins"]} == {"synergy"}
+    ingest = _synergy(broken_site, tmp_path, "ingest", str(CLIP), "--out", str(tmp_path / "c"),
+                      "--no-external-plugins")
+    assert ingest.returncode == 0 and "warning" not in ingest.stderr, ingest.stderr
