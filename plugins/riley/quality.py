@@ -49,6 +49,9 @@ def quality_report(*, keypoints: list[str], errors: np.ndarray, joint_pos: np.nd
            ("foot_skate_mean_mm", skate_mean), ("penetration_max_mm", penetration),
            ("joint_limit_violations", violations))}
     notes = [] if all(met.values()) else _why(joint_pos, joint_names, lower, upper, vel, velocity_limit)
+    if not met["keypoint_rms_m"]:
+        notes += _unreached(keypoints, errors, joint_pos, joint_names, lower, upper, vel, velocity_limit,
+                            goal["keypoint_rms_m"])
     return {
         "notes": notes,
         "targets": {name: {"value": value, "target": goal[name], "met": bool(value <= goal[name])}
@@ -88,6 +91,34 @@ def _why(joint_pos: np.ndarray, names: tuple[str, ...], lower: np.ndarray, upper
         top = ", ".join(f"{names[j]} {share[j]:.0%}" for j in np.argsort(share)[::-1][:3] if share[j] > 0)
         notes.append(f"a joint is at a position limit in {at_pos.any(axis=1).mean():.0%} of frames (most: {top}): "
                      "the demonstrated pose is outside the robot's range there")
+    return notes
+
+
+def _unreached(keypoints: list[str], errors: np.ndarray, joint_pos: np.ndarray, names: tuple[str, ...],
+               lower: np.ndarray, upper: np.ndarray, vel: np.ndarray, velocity_limit: float, target: float,
+               most: int = 5) -> list[str]:
+    """One note per keypoint whose RMS misses ``target`` (the ``most`` worst): in its frames off by more than
+    ``target``, how often a joint was at its velocity bound (too fast), else at a position limit (out of range),
+    else neither (the scaled pose does not fit the robot's proportions)."""
+    at_vel = np.zeros(joint_pos.shape, bool)
+    at_vel[1:] = vel >= 0.99 * velocity_limit
+    at_pos = (joint_pos <= lower + 1e-6) | (joint_pos >= upper - 1e-6)
+    notes = []
+    per_kp = np.sqrt(np.mean(errors**2, axis=0))
+    for k in np.argsort(-per_kp)[:most]:
+        if per_kp[k] <= target:
+            break
+        off = errors[:, k] > target
+        fast = off & at_vel.any(axis=1)
+        limit = off & ~fast & at_pos.any(axis=1)
+        rest = off & ~fast & ~limit
+        joints = at_pos[limit].mean(axis=0) if limit.any() else np.zeros(len(names))
+        top = ", ".join(names[j] for j in np.argsort(-joints)[:2] if joints[j] > 0)
+        notes.append(f"{keypoints[k]} is not reached (RMS {per_kp[k] * 100:.1f} cm): of its {int(off.sum())} frames "
+                     f"off by more than {target * 100:.1f} cm, {fast.sum() / max(off.sum(), 1):.0%} have a joint at "
+                     f"the velocity bound (too fast: see time_scale_needed), {limit.sum() / max(off.sum(), 1):.0%} "
+                     f"a joint at a position limit{f' ({top})' if top else ''}, {rest.sum() / max(off.sum(), 1):.0%} "
+                     "neither (the scaled pose does not fit the robot's proportions)")
     return notes
 
 

@@ -130,3 +130,12 @@ def test_report_gives_speed_and_limit_shares(jump):
     for j, name in enumerate(ROBOT.joint_names):
         assert shares.get(name, 0.0) == pytest.approx(float(at[:, j].mean()))
     assert report["frames_at_a_limit_share"] == pytest.approx(float(at.any(axis=1).mean()))
+
+
+def test_a_clip_short_of_the_rms_target_names_the_keypoints_and_why():
+    report = _retarget(_short("cmu_135_02_karate_empi.c3d", 600, 1200)).report
+    assert report["keypoint_rms_m"] > 0.015  # fast strikes: HOAP-2's joints cannot follow at this speed
+    missed = sorted((v, k) for k, v in report["keypoint_rms_by_name_m"].items() if v > 0.015)[::-1][:5]
+    named = [n for n in report["notes"] if "is not reached" in n]
+    assert [n.split(" ")[0] for n in named] == [k for _, k in missed]
+    assert all("velocity bound" in n and "position limit" in n for n in named)
