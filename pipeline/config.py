@@ -38,6 +38,7 @@ from typing import Any, Literal
 from pipeline.errors import ConfigError, PluginError
 from pipeline.plugins import PluginInfo, Registry
 from pipeline.redaction import public_options
+from pipeline.run_graph import check_stage_graph
 from pipeline.stages import STAGES
 from pipeline.store import canonical_json, hash_text
 
@@ -278,6 +279,7 @@ def parse_config(raw: Mapping[str, Any], registry: Registry, path: str | None = 
     if "ingest" in stages and stages["ingest"].source is None:
         raise ConfigError("[ingest] needs key 'source' (the file to read); add `source = \"path/to/file\"`",
                           table="ingest", key="source")
+    check_stage_graph(stages)  # every stage gets the artifact it needs, before anything runs
     return RunConfig(settings=settings, stages=stages, path=path)
 
 

@@ -27,6 +27,7 @@ from pipeline.errors import ConfigError, OutputError, RunExistsError, StageError
 from pipeline.gaps import motion_summary
 from pipeline.locks import folder_lock
 from pipeline.redaction import public_options
+from pipeline.stages import STAGE_DIRS as STAGE_DIRS  # re-exported: report, batch and tests use it
 from pipeline.stages import (
     STAGES,
     Executor,
@@ -48,8 +49,6 @@ from pipeline.store import (
     write_artifact_files,
 )
 from pipeline.store import write_text_atomic as write_text_atomic  # re-exported: report and batch use it
-
-STAGE_DIRS: dict[str, str] = {stage: f"{i + 1:02d}_{stage}" for i, stage in enumerate(STAGES)}
 
 
 @dataclass

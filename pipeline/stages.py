@@ -15,13 +15,19 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
 
-from pipeline.artifacts import FeatureBasis, FeatureSpace, Motion, Policy, RobotTrajectory, Rollout
-from pipeline.progress import counter, progress
-
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # the artifacts (NumPy) are imported by the stages that run, not by `synergy --help`
+    from pipeline.artifacts import FeatureBasis, FeatureSpace, Motion, Policy, RobotTrajectory, Rollout
     from pipeline.robot import Robot
 
 STAGES: tuple[str, ...] = ("ingest", "retarget", "features", "select", "learn", "execute")
+
+STAGE_DIRS: dict[str, str] = {stage: f"{i + 1:02d}_{stage}" for i, stage in enumerate(STAGES)}
+"""The stage folders of a run folder: ``NN_<stage>``."""
+
+MAKES: dict[str, str] = {"ingest": "motion", "retarget": "robot_trajectory", "features": "feature_basis",
+                         "select": "feature_space", "learn": "policy", "execute": "rollout"}
+"""The artifact kind (``Artifact.KIND``) each stage makes: the run's stage graph, checked before a run starts
+(:mod:`pipeline.run_graph`) with what each plugin :meth:`~StagePlugin.needs`."""
 
 T = TypeVar("T")
 
@@ -52,10 +58,14 @@ class StageContext:
 
     def progress(self, items: Iterable[T], total: int | None = None, desc: str = "") -> Iterator[T]:
         """Wrap long loops: a progress bar on a terminal, silence otherwise."""
+        from pipeline.progress import progress
+
         return progress(items, total=total, desc=desc, enabled=self.show_progress)
 
     def counter(self, total: int, initial: int = 0, desc: str = "") -> Any:
         """A progress counter (``with ctx.counter(n) as bar: bar.update(k)``); silent off a terminal."""
+        from pipeline.progress import counter
+
         return counter(total, initial=initial, desc=desc, enabled=self.show_progress)
 
     def extra_path(self, name: str) -> Path | None:
@@ -73,6 +83,9 @@ class StagePlugin(ABC):
     name: ClassVar[str]
     version: ClassVar[str] = "0"
     Config: ClassVar[type[Any]] = NoConfig
+    notable_defaults: ClassVar[tuple[str, ...]] = ()
+    """Options whose default surprises (the select task, the mujoco physics mode): a run summary lists them under
+    "defaults used" when the config leaves them unset."""
 
     def __init__(self, config: Any | None = None) -> None:
         self.config = self.Config() if config is None else config
@@ -81,6 +94,12 @@ class StagePlugin(ABC):
     def describe(cls) -> str:
         doc = (cls.__doc__ or "").strip().splitlines()
         return doc[0] if doc else ""
+
+    @classmethod
+    def needs(cls, options: Any) -> tuple[str, ...]:
+        """The artifact kinds (any one of them) this plugin must be given with ``options``, from an upstream stage
+        of the run or an ``input`` folder; () when it runs without one. Checked before a run writes anything."""
+        return ()
 
     @classmethod
     def config_fields(cls) -> list[dataclasses.Field[Any]]:
@@ -119,6 +138,10 @@ class Retargeter(StagePlugin):
 
     stage = "retarget"
 
+    @classmethod
+    def needs(cls, options: Any) -> tuple[str, ...]:
+        return ("motion",)
+
     @abstractmethod
     def retarget(self, motion: Motion, ctx: StageContext) -> RobotTrajectory: ...
 
@@ -128,6 +151,10 @@ class FeatureExtractor(StagePlugin):
 
     stage = "features"
 
+    @classmethod
+    def needs(cls, options: Any) -> tuple[str, ...]:
+        return ("robot_trajectory",)
+
     @abstractmethod
     def extract(self, trajectories: Sequence[RobotTrajectory], ctx: StageContext) -> FeatureBasis: ...
 
@@ -136,6 +163,10 @@ class Selector(StagePlugin):
     """Chooses a feature space (its size M) for a task."""
 
     stage = "select"
+
+    @classmethod
+    def needs(cls, options: Any) -> tuple[str, ...]:
+        return ("feature_basis",)
 
     @abstractmethod
     def select(self, basis: FeatureBasis, trajectories: Sequence[RobotTrajectory],
@@ -157,6 +188,12 @@ class Executor(StagePlugin):
 
     stage = "execute"
     accepts: ClassVar[tuple[str, ...]] = ("robot_trajectory", "policy")
+    input_required: ClassVar[bool] = False
+    """True when the executor cannot run without an input (one of ``accepts``); False when it has a default."""
+
+    @classmethod
+    def needs(cls, options: Any) -> tuple[str, ...]:
+        return cls.accepts if cls.input_required else ()
 
     @abstractmethod
     def execute(self, item: RobotTrajectory | Policy | FeatureSpace | None, ctx: StageContext) -> Rollout: ...

@@ -109,6 +109,7 @@ class HardwareExecutor(Executor):
     name = "hardware"
     version = "0.1.0"
     accepts = ("robot_trajectory",)
+    input_required = True
     Config = HardwareExecutorConfig
     config: HardwareExecutorConfig
 

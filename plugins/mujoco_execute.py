@@ -88,6 +88,7 @@ class MujocoExecutor(Executor):
 
     name = "mujoco"
     version = "0.3.0"
+    notable_defaults = ("mode", "balance")
     Config = MujocoExecutorConfig
     config: MujocoExecutorConfig
 

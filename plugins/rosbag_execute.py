@@ -43,6 +43,7 @@ class RosbagExecutor(Executor):
     name = "rosbag"
     version = "0.1.0"
     accepts = ("robot_trajectory",)
+    input_required = True
     Config = RosbagExecutorConfig
     config: RosbagExecutorConfig
 

@@ -62,6 +62,7 @@ class PunchExecutor(Executor):
     name = "punch"
     version = "0.2.0"
     accepts = ("policy",)
+    input_required = True
     Config = PunchExecutorConfig
     config: PunchExecutorConfig
 

@@ -148,6 +148,10 @@ class PunchLearner(Learner):
     Config = PunchLearnerConfig
     config: PunchLearnerConfig
 
+    @classmethod
+    def needs(cls, options: PunchLearnerConfig) -> tuple[str, ...]:
+        return ("feature_space",) if options.use_space else ()
+
     def learn(self, space: FeatureSpace | None, ctx: StageContext) -> Policy:
         cfg = self.config
         if cfg.use_space and not isinstance(space, FeatureSpace):

@@ -110,6 +110,7 @@ class ManipulabilitySelector(Selector):
     version = "0.1.0"
     Config = ManipulabilitySelectorConfig
     config: ManipulabilitySelectorConfig
+    notable_defaults = ("task", "rule")
 
     def select(self, basis: FeatureBasis, trajectories: Sequence[RobotTrajectory],
                ctx: StageContext) -> FeatureSpace:
@@ -240,6 +241,8 @@ def plot_manipulability(space: FeatureSpace, low: Vec, path: Path) -> Path:
     import matplotlib.pyplot as plt
     from matplotlib.lines import Line2D
 
+    from pipeline.plots import legend, save_figure
+
     dims, labels = space.candidate_dims, space.task_labels
     groups = [("CoM rows [m/s]", [i for i, lab in enumerate(labels) if lab.startswith("com")]),
               ("other rows [rad/s]", [i for i, lab in enumerate(labels) if not lab.startswith("com")])]
@@ -256,7 +259,7 @@ def plot_manipulability(space: FeatureSpace, low: Vec, path: Path) -> Path:
                  Line2D([], [], color="k", lw=0.8, label=f"chosen M = {space.dims}")]
         if theirs:
             style.append(Line2D([], [], color="grey", ls="--", lw=0.8, label=f"dissertation M = {theirs}"))
-        ax.legend(handles=[*ax.get_legend_handles_labels()[0], *style], fontsize=6, ncol=2)
+        legend(ax, handles=[*ax.get_legend_handles_labels()[0], *style], fontsize=6, ncol=2)
     axes[-1].semilogy(dims, np.maximum(space.recon_error, 1e-6), marker=".")
     axes[-1].set_ylabel("reconstruction error [rad]")
     axes[-1].set_xlabel("number of features M (first M principal directions)")
@@ -269,9 +272,7 @@ def plot_manipulability(space: FeatureSpace, low: Vec, path: Path) -> Path:
     fig.suptitle(f"manipulability of J·W_M ({space.method}, task {space.task}): M = {space.dims}\n{rule}",
                  fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=100)
 
 
 @hookimpl

@@ -89,6 +89,11 @@ class SquatExecutor(Executor):
     Config = SquatExecutorConfig
     config: SquatExecutorConfig
     accepts = ("feature_space",)
+    notable_defaults = ("mode",)
+
+    @classmethod
+    def needs(cls, options: SquatExecutorConfig) -> tuple[str, ...]:
+        return ("feature_space",) if options.mode == "feature" else ()  # mode = "joint" runs without one
 
     def execute(self, item: RobotTrajectory | Policy | FeatureSpace | None, ctx: StageContext) -> Rollout:
         cfg = self.config
