@@ -94,7 +94,16 @@ def sole_targets(ankle: np.ndarray, heading: np.ndarray, stance: np.ndarray, ank
     return out_pos, out_rot
 
 
-def heading_of(heel: np.ndarray, toe: np.ndarray) -> np.ndarray:
-    """(T,) yaw [rad] of the heel-to-toe direction, unwrapped."""
+def heading_of(heel: np.ndarray, toe: np.ndarray, min_share: float = 0.5) -> np.ndarray:
+    """(T,) yaw [rad] of the heel-to-toe direction, unwrapped.
+
+    Where the foot points steeply up or down (its horizontal heel-to-toe length under ``min_share`` of the
+    clip's median), the direction is noise and can swing through 180° in a frame: the yaw is interpolated
+    there from the frames around it instead."""
     d = toe - heel
-    return np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+    length = np.hypot(d[:, 0], d[:, 1])
+    good = length >= min_share * float(np.median(length))
+    yaw = np.unwrap(np.arctan2(d[good, 1], d[good, 0])) if good.any() else np.zeros(0)
+    if good.sum() < 2:
+        return np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+    return np.asarray(np.interp(np.arange(len(d)), np.flatnonzero(good), yaw))
