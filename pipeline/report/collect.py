@@ -2,16 +2,14 @@
 
 from __future__ import annotations
 
-import json
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from pipeline.errors import ConfigError
+from pipeline.artifact_files import read_arrays, read_json_object
+from pipeline.errors import ArtifactError, ConfigError
 
 STAGE_DIR = re.compile(r"^\d\d_[a-z_]+$")
 IMAGE_TYPES = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg", ".gif": "image/gif",
@@ -41,9 +39,12 @@ class RunInfo:
 
 
 def read_json(path: Path) -> dict[str, Any] | None:
+    """The JSON object in ``path`` (size- and depth-bounded), or None when it is missing or not one."""
+    if not path.is_file():
+        return None
     try:
-        return dict(json.loads(path.read_text()))
-    except (OSError, ValueError):
+        return read_json_object(path)
+    except ArtifactError:
         return None
 
 
@@ -76,12 +77,13 @@ def _short_arrays(folder: Path, meta: Mapping[str, Any]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     small = [name for name, spec in meta.get("arrays", {}).items() if len(spec.get("shape", [])) == 1
              and spec["shape"][0] <= 40]
-    try:
-        with np.load(folder / "arrays.npz", allow_pickle=False) as npz:
-            for name in small:
-                out[f"array {name}"] = [round(float(v), 6) for v in npz[name]]
-    except (OSError, ValueError, KeyError):
-        pass
+    try:  # bounded: member sizes and npy headers are checked before anything is decompressed
+        arrays = read_arrays(folder / "arrays.npz", small)
+    except ArtifactError:
+        arrays = {}
+    for name, values in arrays.items():
+        if values.ndim == 1 and values.size <= 40 and values.dtype.kind in "biuf":
+            out[f"array {name}"] = [round(float(v), 6) for v in values]
     for name, spec in meta.get("arrays", {}).items():
         if name not in small:
             out[f"array {name}"] = "×".join(str(s) for s in spec.get("shape", [])) + f" {spec.get('unit', '')}".rstrip()
