@@ -139,3 +139,29 @@ def test_a_clip_short_of_the_rms_target_names_the_keypoints_and_why():
     named = [n for n in report["notes"] if "is not reached" in n]
     assert [n.split(" ")[0] for n in named] == [k for _, k in missed]
     assert all("velocity bound" in n and "position limit" in n for n in named)
+
+
+SHARED = {
+    "basketball": ("cmu_basketball_dribble_shoot.c3d", 0, None),
+    "pig_walk": ("btk_pig_fullbody_walk.c3d", 0, None),
+    "bvh_walk": ("cmu_12_01_walk.bvh", 0, None),
+    "squat": ("addbiomech_subject4_squats1.trc", 0, None),
+    "karate": ("cmu_135_02_karate_empi.c3d", 1200, 600),
+    "jumptwist": ("cmu_85_02_jumptwist.c3d", 300, 400),
+    "breakdance": ("cmu_85_12_breakdance_sequence.c3d", 600, 600),
+}
+
+
+# the fast clips on a stretch of their fastest motion, to keep the suite short
+@pytest.mark.parametrize("name", list(SHARED))
+def test_every_shared_clip_passes_the_feasibility_checks_at_its_reported_time_scale(name):
+    file, start, frames = SHARED[name]
+    motion = ingest(clip(file)) if frames is None else _short(file, frames, start)
+    first = _retarget(motion)
+    assert first.report["penetration_max_mm"] <= 2.0 and first.report["joint_limit_violations"] == 0
+    scale = float(np.ceil(first.report["time_scale_needed"] * 10) / 10)
+    slow = _retarget(motion, time_scale=max(scale, 1.0))
+    v_lim, e_lim = ROBOT.description.velocity_limit, ROBOT.description.effort_limit
+    assert feasibility.check(ROBOT, _qs(slow), slow.rate, v_lim, e_lim) is None
+    assert slow.report["feasible"] is True
+    assert slow.report["penetration_max_mm"] <= 2.0 and slow.report["joint_limit_violations"] == 0
