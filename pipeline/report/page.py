@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import base64
 import csv
+import hashlib
 import html
 import os
 import time
@@ -26,6 +27,7 @@ from pipeline.report.collect import (
     read_json,
     read_run,
 )
+from pipeline.report.labels import describe, show
 from pipeline.runner import write_text_atomic
 
 VIDEO_EMBED_LIMIT = 25 * 1024 * 1024
@@ -41,7 +43,11 @@ HEADLINE: dict[str, tuple[str, ...]] = {
                          "report.frames"),
     "feature_basis": ("method", "array recon_error"),
     "feature_space": ("method", "task", "dims", "rule"),
-    "rollout": ("backend",),
+    "rollout": ("backend", "summary_stats.mode", "summary_stats.fell", "summary_stats.fall_time_s",
+                "summary_stats.ball_momentum_kg_m_s", "summary_stats.com_lowering_pct",
+                "summary_stats.min_zmp_margin_mm", "summary_stats.demonstration_correlation",
+                "summary_stats.min_support_margin_m", "summary_stats.com_over_support_fraction",
+                "summary_stats.zmp_inside_fraction", "summary_stats.penetration_max_mm"),
     "policy": ("task", "algorithm", "seed"),
 }
 
@@ -51,12 +57,15 @@ padding:0 1em}
 h1{font-size:1.6em}h2{border-bottom:2px solid #ddd;padding-bottom:.2em;margin-top:2em}h3{margin-top:1.5em}
 table{border-collapse:collapse;margin:.5em 0;font-size:.9em}td,th{border:1px solid #ddd;padding:.25em .6em;
 text-align:left;vertical-align:top}th{background:#f4f4f4;cursor:pointer}tr.failed td{background:#fdecea}
-td.num{text-align:right;font-variant-numeric:tabular-nums}.muted{color:#777}img{max-width:100%;
+td.num{text-align:right;font-variant-numeric:tabular-nums;white-space:nowrap}.muted{color:#777}
+td{overflow-wrap:anywhere}.scroll{max-width:100%;overflow-x:auto}td.error{min-width:14em;max-width:32em}
+code.key{color:#999;font-size:.8em;margin-left:.5em}figure{margin:.5em 0;max-width:100%}img{max-width:100%;
 border:1px solid #eee;margin:.5em 0}video{max-width:100%}pre{background:#f8f8f8;padding:.8em;overflow:auto}
 .err{color:#b00020}details{margin:.5em 0}.grid{display:flex;flex-wrap:wrap;gap:1em}
 """
 
-# Sorts a table by a clicked header, and records how many images decoded (checked by the tests).
+# Sorts a table by a clicked header; records how many images decoded and how wide the page lays out against the
+# window (data-images, data-scroll-width, data-viewport-width: checked by the tests in headless Chromium).
 SCRIPT = """
 document.querySelectorAll('table.sortable th').forEach(function(th, i){th.addEventListener('click', function(){
  var tb=th.closest('table').tBodies[0], rows=Array.prototype.slice.call(tb.rows), asc=th.dataset.asc!=='1';
@@ -65,7 +74,9 @@ document.querySelectorAll('table.sortable th').forEach(function(th, i){th.addEve
  th.dataset.asc=asc?'1':'0'; rows.forEach(function(r){tb.appendChild(r);});});});
 window.addEventListener('load', function(){var imgs=document.images, ok=0;
  for(var i=0;i<imgs.length;i++){if(imgs[i].complete&&imgs[i].naturalWidth>0){ok++;}}
- document.body.setAttribute('data-images', ok+'/'+imgs.length);});
+ document.body.setAttribute('data-images', ok+'/'+imgs.length);
+ document.body.setAttribute('data-scroll-width', document.documentElement.scrollWidth);
+ document.body.setAttribute('data-viewport-width', document.documentElement.clientWidth);});
 """
 
 
@@ -74,37 +85,57 @@ def esc(value: Any) -> str:
 
 
 def fmt(value: Any) -> str:
-    if value is None or value == "":
-        return ""
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, float):
-        return f"{value:.4g}"
-    if isinstance(value, list):
-        return ", ".join(fmt(v) for v in value)
-    return str(value)
+    """A value for people (see :func:`pipeline.report.labels.show`)."""
+    return show(value)
 
 
 def kv_table(items: Mapping[str, Any]) -> str:
+    """Rows of already human-readable keys and their values."""
     rows = "".join(f"<tr><th>{esc(k)}</th><td>{esc(fmt(v))}</td></tr>" for k, v in items.items())
     return f"<table>{rows}</table>" if rows else ""
 
 
+def numbers_table(numbers: Mapping[str, Any], keys: bool = False) -> str:
+    """Rows of machine keys shown by their label and unit (values converted to it); ``keys`` adds the raw key."""
+    rows = []
+    for key, value in numbers.items():
+        label = describe(key)
+        raw = f'<code class="key">{esc(key)}</code>' if keys else ""
+        rows.append(f"<tr><th>{esc(label.text)}{raw}</th><td>{esc(show(value, label.scale))}</td></tr>")
+    return f"<table>{''.join(rows)}</table>" if rows else ""
+
+
+def _is_number(value: Any) -> bool:
+    if isinstance(value, bool):
+        return False
+    if isinstance(value, int | float):
+        return True
+    try:
+        float(str(value))
+    except ValueError:
+        return False
+    return True
+
+
 def data_table(rows: Sequence[Mapping[str, Any]], columns: Sequence[str], link: str | None = None) -> str:
-    head = "".join(f"<th>{esc(c)}</th>" for c in columns)
+    """A sortable table; headers and numbers as :func:`numbers_table` shows them; scrolls rather than overflow."""
+    labels = {c: describe(c) for c in columns}
+    head = "".join(f'<th title="{esc(c)}">{esc(labels[c].text)}</th>' for c in columns)
     body = []
     for row in rows:
         cells = []
         for c in columns:
             value = row.get(c)
-            text = esc(fmt(value))
+            text = esc(show(value, labels[c].scale) if _is_number(value) else fmt(value))
             if c == link:
                 text = f'<a href="#{esc(anchor(str(value)))}">{text}</a>'
-            num = ' class="num"' if isinstance(value, int | float) and not isinstance(value, bool) else ""
-            cells.append(f"<td{num}>{text}</td>")
+            cls = ' class="num"' if value not in (None, "") and _is_number(value) else \
+                ' class="error"' if c == "error" else ""
+            cells.append(f"<td{cls}>{text}</td>")
         cls = ' class="failed"' if row.get("status") == "failed" else ""
         body.append(f"<tr{cls}>{''.join(cells)}</tr>")
-    return f'<table class="sortable"><thead><tr>{head}</tr></thead><tbody>{"".join(body)}</tbody></table>'
+    return (f'<div class="scroll"><table class="sortable"><thead><tr>{head}</tr></thead>'
+            f'<tbody>{"".join(body)}</tbody></table></div>')
 
 
 def anchor(name: str) -> str:
@@ -127,22 +158,39 @@ def video_tag(path: Path, html_dir: Path) -> str:
             f'<figcaption class="muted">{esc(path.name)}</figcaption></figure>')
 
 
-def stage_section(stage: StageInfo, html_dir: Path, level: int) -> str:
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def stage_section(stage: StageInfo, html_dir: Path, level: int, seen: dict[str, str] | None = None) -> str:
+    """One stage: plugin, hashes and headline numbers, its figures and videos, all its numbers folded.
+
+    A figure byte-identical to one shown earlier (``seen``: digest -> "stage/name") is named, not shown again."""
     meta, entry = stage.meta, stage.run_entry
+    seen = {} if seen is None else seen
     head = {"plugin": f"{meta.get('plugin', '?')} {meta.get('plugin_version', '')}".strip(),
             "artifact": meta.get("kind"), "seconds": entry.get("seconds"),
             "skipped (unchanged)": entry.get("skipped"), "content hash": str(meta.get("content_hash", ""))[:12],
             "config hash": str(meta.get("config_hash", ""))[:12]}
-    head.update({k.split(".")[-1]: stage.numbers[k] for k in HEADLINE.get(str(meta.get("kind")), ())
-                 if k in stage.numbers})
+    head.update({describe(k).text: show(stage.numbers[k], describe(k).scale)
+                 for k in HEADLINE.get(str(meta.get("kind")), ()) if k in stage.numbers})
     parts = [f"<h{level}>{esc(stage.folder.name)}</h{level}>",
-             kv_table({k: v for k, v in head.items() if v is not None})]
-    media = [image_tag(p) for p in stage.images] + [video_tag(p, html_dir) for p in stage.videos]
+             kv_table({k: v for k, v in head.items() if v is not None and v != ""})]
+    media, same = [], []
+    for image in stage.images:
+        digest = _digest(image)
+        if digest in seen:
+            same.append(f"{esc(image.name)} is the same figure as {esc(seen[digest])} above")
+            continue
+        seen[digest] = f"{stage.folder.name}/{image.name}"
+        media.append(image_tag(image))
+    media += [video_tag(p, html_dir) for p in stage.videos]
     if media:
         parts.append(f'<div class="grid">{"".join(media)}</div>')
+    parts += [f'<p class="muted same">{line}</p>' for line in same]
     if stage.numbers:
         parts.append(f"<details><summary>all numbers ({len(stage.numbers)})</summary>"
-                     f"{kv_table(stage.numbers)}</details>")
+                     f"{numbers_table(stage.numbers, keys=True)}</details>")
     return "\n".join(parts)
 
 
@@ -152,7 +200,8 @@ def run_section(run: RunInfo, html_dir: Path, level: int = 2) -> str:
         parts.append(f'<p class="err">failed: {esc(run.manifest.get("row", {}).get("error", ""))}</p>')
     if not run.stages and not parts:
         parts.append('<p class="muted">no stage folders</p>')
-    parts += [stage_section(s, html_dir, level) for s in run.stages]
+    seen: dict[str, str] = {}
+    parts += [stage_section(s, html_dir, level, seen) for s in run.stages]
     if run.config_text:
         parts.append(f"<details><summary>config.toml</summary><pre>{esc(run.config_text)}</pre></details>")
     return "\n".join(parts)

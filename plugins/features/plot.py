@@ -13,6 +13,8 @@ import numpy as np
 from matplotlib.ticker import MaxNLocator
 from numpy.typing import NDArray
 
+from pipeline.plots import legend, save_figure
+
 THRESHOLDS_DEG = (1.0, 0.5)
 FLOOR_DEG = 1e-3
 
@@ -31,9 +33,7 @@ def plot_recon_error(curves: Mapping[str, NDArray[np.float64]], path: Path, titl
     ax.set_ylim(bottom=max(FLOOR_DEG * 0.7, ax.get_ylim()[0]))
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
+    legend(ax)
     ax.set_title(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=100)

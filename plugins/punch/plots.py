@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from numpy.typing import NDArray
 
+from pipeline.plots import legend, save_figure
 from plugins.punch.env import StepRecord
 from plugins.punch.learning import GRID_HIGHS, GRID_LOWS, make_grid
 
@@ -21,8 +22,12 @@ def plot_learning_curve(curve: Vec, momentum: Vec, path: Path, window: int = 50,
                         evaluations: list[tuple[int, float, bool]] | None = None, baseline: float | None = None,
                         target_ratio: float = 2.3) -> Path:
     """Return and ball momentum per episode (Fig. 4.5), with the mean policy's periodic evaluations, the
-    CoM-held-still baseline and the target ``target_ratio`` × baseline when given."""
-    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    CoM-held-still baseline and the target ``target_ratio`` × baseline when given.
+
+    The running mean spans ``window`` episodes, shortened to a fifth of a short run (so a 30-episode demo still
+    shows one); the legends sit to the right of the axes, never over the data."""
+    fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    window = max(2, min(window, len(curve) // 5))
     for ax, y, label in ((axes[0], curve, "return"), (axes[1], momentum, "ball momentum [kg·m/s]")):
         ax.plot(y, lw=0.6, alpha=0.5, label="per episode")
         if len(y) >= window:
@@ -31,18 +36,19 @@ def plot_learning_curve(curve: Vec, momentum: Vec, path: Path, window: int = 50,
         ax.set_ylabel(label)
     if evaluations:
         e = np.array([(k, m) for k, m, _ in evaluations])
-        axes[1].plot(e[:, 0], e[:, 1], "o-", ms=3, color="k", label="mean policy")
+        n = len(e)
+        what = f"mean policy ({n} evaluations)" if n > 1 else f"mean policy (1 evaluation, episode {int(e[0, 0])})"
+        axes[1].plot(e[:, 0], e[:, 1], "o-" if n > 1 else "o", ms=3 if n > 1 else 6, color="k", label=what)
     if baseline:
         axes[1].axhline(baseline, color="grey", ls=":", label="CoM held still")
-        axes[1].axhline(target_ratio * baseline, color="green", ls="--", label=f"×{target_ratio:g}")
+        axes[1].axhline(target_ratio * baseline, color="green", ls="--", label=f"×{target_ratio:g} (target)")
     for ax in axes:
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="lower right")
+        legend(ax, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
     axes[1].set_xlabel("episode")
+    fig.suptitle(f"learning: {len(curve)} episodes", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)
 
 
 def plot_policy(theta: Vec, path: Path) -> Path:
@@ -59,12 +65,11 @@ def plot_policy(theta: Vec, path: Path) -> Path:
     ax.set_ylabel("CoM x (normalised)")
     ax.set_title("learned CoM policy μ(x, t)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)
 
 
 def plot_com_reference(record: StepRecord, path: Path) -> Path:
+    """The CoM reference against the CoM MuJoCo measured (x, y), the ZMP along the line, the ball's speed."""
     t = np.array(record.t)
     com, ref = np.array(record.com), np.array(record.com_ref)
     fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
@@ -73,19 +78,17 @@ def plot_com_reference(record: StepRecord, path: Path) -> Path:
         ax.plot(t, (com[:, i] - com[0, i]) * 1000, label=f"actual CoM {label} (MuJoCo)")
         ax.set_ylabel(f"Δ{label} [mm]")
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper left")
+        legend(ax, loc="upper left")
     axes[2].plot(t, np.array(record.zmp_line) * 1000, label="measured ZMP (sole contact forces)")
     objective = np.array(record.zmp_objective)
     if np.any(np.isfinite(objective)):
         axes[2].plot(t, objective * 1000, label="objective ZMP (closed loop, eq. 4.10)")
     axes[2].set_ylabel("ZMP along the line [mm]")
     axes[2].grid(True, alpha=0.3)
-    axes[2].legend(loc="upper left")
+    legend(axes[2], loc="upper left")
     axes[3].plot(t, record.ball_speed)
     axes[3].set_ylabel("|v_ball| [m/s]")
     axes[3].set_xlabel("t [s]")
     axes[3].grid(True, alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)

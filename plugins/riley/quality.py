@@ -16,6 +16,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from pipeline.control.support import sole_corners
+from pipeline.plots import legend, save_figure
 
 # What a good retarget reaches on HOAP-2 (the targets); the report says which are met.
 TARGETS = {"keypoint_rms_m": 0.015, "foot_skate_mean_mm": 5.0, "penetration_max_mm": 2.0, "joint_limit_violations": 0}
@@ -140,11 +141,9 @@ def plot_report(path: Path, *, rate: float, fit_error: np.ndarray, report: dict[
                              label=f"{label} stance")
     axes[2].set_ylabel("sole height [mm]")
     axes[2].set_xlabel("time [s]")
-    axes[2].legend(fontsize=8, loc="upper right")
+    legend(axes[2], fontsize=8, loc="upper right")
     axes[2].grid(True, alpha=0.3)
     fig.suptitle(f"{title}: RMS {report['keypoint_rms_m'] * 100:.2f} cm, skate {report['foot_skate_mean_mm']:.2f} "
                  f"mm/frame, penetration {report['penetration_max_mm']:.2f} mm")
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=90)

@@ -9,9 +9,11 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.lines import Line2D
 from numpy.typing import NDArray
 
 from pipeline.artifacts import Rollout
+from pipeline.plots import legend, save_figure
 
 Vec = NDArray[np.float64]
 
@@ -28,8 +30,8 @@ def plot_squat(rollout: Rollout, height: Vec, robot_table: Vec, demo_table: Vec 
     for i, axis in enumerate("xy"):
         axes[1].plot(t, rollout.com[:, i] * 1000, label=f"CoM {axis}")
         axes[1].plot(t, rollout.zmp[:, i] * 1000, label=f"ZMP {axis}", alpha=0.7)
-    axes[1].set_ylabel("[mm]")
-    axes[1].legend(fontsize=7, ncol=4)
+    axes[1].set_ylabel("CoM, ZMP position [mm]")
+    legend(axes[1], fontsize=7, ncol=4)
     axes[2].plot(t, rollout.support_margin * 1000)
     axes[2].axhline(0.0, color="k", lw=0.8)
     axes[2].set_ylabel("ZMP margin [mm]")
@@ -41,8 +43,11 @@ def plot_squat(rollout: Rollout, height: Vec, robot_table: Vec, demo_table: Vec 
         if demo_table is not None:
             axes[3].plot(s, demo_table[:, j], ls="--", color=line.get_color())
     axes[3].set_xlabel("squat depth s (0 standing, 1 deepest)")
-    axes[3].set_ylabel("joint change [rad]\n(robot solid, demo dashed)")
-    axes[3].legend(fontsize=7, ncol=3)
+    axes[3].set_ylabel("joint change [rad]")
+    keys = [Line2D([], [], color="grey", label="solid: robot")]
+    if demo_table is not None:
+        keys.append(Line2D([], [], color="grey", ls="--", label="dashed: demonstration"))
+    legend(axes[3], handles=[*axes[3].get_legend_handles_labels()[0], *keys], fontsize=7, ncol=3)
     for ax in axes:
         ax.grid(True, alpha=0.3)
     corr = stats.get("demonstration_correlation")
@@ -51,6 +56,4 @@ def plot_squat(rollout: Rollout, height: Vec, robot_table: Vec, demo_table: Vec 
                  f"{stats.get('min_zmp_margin_mm', float('nan')):.1f} mm"
                  + (f", r(demo) = {corr:.2f}" if corr is not None else ""), fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=100)

@@ -33,8 +33,10 @@ def chromium() -> str:
                 "`chromium` (apt-get install chromium)")
 
 
-def open_page(html: Path, profile: Path) -> Page:
-    proc = subprocess.run([chromium(), *FLAGS, f"--user-data-dir={profile}", "--dump-dom", html.resolve().as_uri()],
+def open_page(html: Path, profile: Path, width: int = 1280, height: int = 900) -> Page:
+    """Load ``html`` in a ``width`` x ``height`` window; the DOM after its scripts ran, and the console."""
+    proc = subprocess.run([chromium(), *FLAGS, f"--window-size={width},{height}", f"--user-data-dir={profile}",
+                           "--dump-dom", html.resolve().as_uri()],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-3000:]
     console = [m.group(1) for m in CONSOLE.finditer(proc.stderr)]

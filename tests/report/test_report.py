@@ -19,6 +19,7 @@ from pipeline.runner import Runner
 from ..batch.conftest import cheap_config
 from ..conftest import clip
 from ._chromium import open_page
+from .test_demo_figures import check_reads_well
 
 CLIP = clip("cmu_basketball_dribble_shoot.c3d")
 
@@ -62,6 +63,8 @@ def test_run_report_renders_with_its_images(run_dir: Path, tmp_path: Path) -> No
     assert 'data-images="2/2"' in page.dom, page.log[-2000:]
     assert page.console == [], page.console
     assert "Failed to load" not in page.log and "ERR_" not in page.log
+    check_reads_well(path, tmp_path / "profile-2")
+    assert "keypoint RMS [cm]" in text and "frames in the source clip" not in text  # no max_frames cut here
 
 
 def test_batch_report_has_the_table_and_a_section_per_clip(batch_dir: Path, tmp_path: Path) -> None:
@@ -78,6 +81,11 @@ def test_batch_report_has_the_table_and_a_section_per_clip(batch_dir: Path, tmp_
     assert images >= 2  # at least retarget_quality.png of both good clips (+ the dataset features' plot)
     assert f'data-images="{images}/{images}"' in page.dom
     assert page.console == [], page.console
+    check_reads_well(out, tmp_path / "profile-2")  # the clip table fits 1280 px (it scrolls inside if need be)
+    assert "<th title=\"keypoint_rms_m\">keypoint RMS [cm]</th>" in text
+    narrow = open_page(out, tmp_path / "profile-3", width=800)
+    width = re.search(r'data-scroll-width="(\d+)"', narrow.dom)
+    assert width is not None and int(width.group(1)) <= 800, "even at 800 px only the table scrolls"
 
 
 def test_console_errors_are_caught(tmp_path: Path) -> None:
