@@ -32,12 +32,15 @@ FloatArray = NDArray[np.float64]
 class PGPEParams:
     """PGPE rates (Sehnke et al. 2010 use α_μ = 0.2, α_σ = 0.1) and the initial exploration."""
 
-    sigma_init: float = 0.5
-    """Initial σ of every parameter (the feedback's inputs are scaled to order 1)."""
+    sigma_init: float = 0.3
+    """Initial σ of every parameter (the feedback's inputs are scaled to order 1). Pilot on tuning seeds 1000–1003
+    (README): 0.5 lost 2 of 3 seeds to a collapsed σ or a runaway μ, 0.2 and 0.3 succeeded in ≈200–240 trials."""
     alpha_mu: float = 0.2
-    alpha_sigma: float = 0.1
+    """Sehnke et al.'s 0.2; 0.4 was worse on the tuning seeds (a gait that stands, or falls again)."""
+    alpha_sigma: float = 0.05
+    """Half Sehnke et al.'s 0.1: with 0.1 (and σ_min = 0.01) σ collapsed while half the trials still fell."""
     alpha_baseline: float = 0.1
-    sigma_min: float = 0.01
+    sigma_min: float = 0.05
     sigma_max: float = 2.0
     normalise: str = "std"
     """How the return differences are scaled: "std" by a running RMS of (r⁺ − r⁻)/2 (a step of about α_μ σ
