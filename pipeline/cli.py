@@ -46,20 +46,36 @@ def _run_raw(args: argparse.Namespace, raw: dict[str, Any], path: str | None) ->
     config = parse_config(raw, get_registry(), path)
     runner = Runner(config, force=args.force, resume=getattr(args, "resume", False))
     result = runner.run()
-    _emit(args, result.as_dict(), _result_text(result))
+    _emit(args, run_payload(result, config), _result_text(result, config))
     return 0
 
 
-def _result_text(result: Any) -> str:
+def run_payload(result: Any, config: Any) -> dict[str, Any]:
+    """A run's ``--json`` document: run.json's, each stage with its summary ``figures`` (units in the key names,
+    :mod:`pipeline.summary_figures`) and the notable ``defaults_used``."""
+    from pipeline.summary_figures import figures
+
+    payload: dict[str, Any] = result.as_dict()
+    for entry, stage in zip(payload["stages"], result.stages, strict=True):
+        entry["figures"] = figures(stage.artifact)
+        entry["defaults_used"] = config.stages[stage.stage].defaults_used()
+    return payload
+
+
+def _result_text(result: Any, config: Any) -> str:
+    from pipeline.options import format_value
+    from pipeline.summary_figures import figures, figures_line
+
     lines = [f"run folder: {result.run_dir}"]
     for s in result.stages:
-        extras = s.as_dict()["extras"]
+        entry = s.as_dict()
+        extras = entry["extras"]
         lines.append(f"  {s.stage:9} {s.plugin:10} {s.folder}" + (f"  ({', '.join(extras)})" if extras else ""))
-        detail = _detail_line(s.artifact)
+        detail = figures_line(s.artifact.KIND, figures(s.artifact))
         if detail:
             lines.append(f"    {detail}")
-        if "motion" in s.as_dict():
-            m = s.as_dict()["motion"]
+        if "motion" in entry:
+            m = entry["motion"]
             gaps = m["gaps_per_marker"]
             lines.append(f"    {m['points']} points, {m['frames']} frames @ {m['rate_hz']:g} Hz = "
                          f"{m['duration_s']:.3f} s, "
@@ -69,41 +85,11 @@ def _result_text(result: Any) -> str:
             if m.get("repaired"):
                 lines.append(f"    repaired: {'; '.join(m['repaired'])}")
             lines += [f"    warning: {w}" for w in m.get("warnings", [])]
+        used = config.stages[s.stage].defaults_used()
+        if used:
+            lines.append(f"    defaults used: {', '.join(f'{k} = {format_value(v)}' for k, v in used.items())} "
+                         f"(set them in [{s.stage}] or with --set to choose)")
     return "\n".join(lines)
-
-
-def _detail_line(artifact: Any) -> str:
-    """One line of the numbers a person looks for first, per artifact kind."""
-    from pipeline.artifacts import FeatureBasis, FeatureSpace, Policy, RobotTrajectory, Rollout
-
-    if isinstance(artifact, RobotTrajectory) and "keypoint_rms_m" in artifact.report:
-        r = artifact.report
-        missed = [k for k, v in r.get("targets", {}).items() if not v["met"]]
-        return (f"keypoint RMS {r['keypoint_rms_m'] * 100:.2f} cm (worst {r['worst_keypoint']}), "
-                f"limit violations {r['joint_limit_violations']}, skate {r['foot_skate_mean_mm']:.2f} mm/frame, "
-                f"penetration {r['penetration_max_mm']:.2f} mm" + (f"; targets missed: {', '.join(missed)}"
-                                                                   if missed else "; all targets met"))
-    if isinstance(artifact, Rollout):
-        st = artifact.summary_stats
-        keys = [k for k in ("mode", "fell", "duration_s", "feet_on_ground_fraction", "penetration_max_mm",
-                            "zmp_inside_fraction", "min_support_margin_m", "com_lowering_pct", "feet_moved_mm",
-                            "demonstration_correlation", "ball_momentum_kg_m_s", "jumped") if k in st]
-        return ", ".join(f"{k} {st[k]:.4g}" if isinstance(st[k], float) else f"{k} {st[k]}" for k in keys)
-    if isinstance(artifact, Policy):
-        c = artifact.config
-        line = f"{artifact.task} by {artifact.algorithm}: {len(artifact.learning_curve)} episodes, seed {artifact.seed}"
-        if "learned_momentum" in c and "baseline_momentum" in c and c["baseline_momentum"]:
-            line += (f"; ball momentum {c['learned_momentum']:.4f} kg·m/s vs {c['baseline_momentum']:.4f} with the "
-                     f"CoM held still (×{c['learned_momentum'] / c['baseline_momentum']:.2f})")
-        if c.get("kept_evaluation_at_episode") is not None:
-            line += f"; the mean policy evaluated after episode {c['kept_evaluation_at_episode']} (the best)"
-        return line
-    if isinstance(artifact, FeatureSpace):
-        return f"chosen M = {artifact.dims} of {len(artifact.joint_names)} ({artifact.method}, task {artifact.task})"
-    if isinstance(artifact, FeatureBasis):
-        return f"{artifact.method}: {artifact.components.shape[1]} features, recon error at M=1: " \
-               f"{artifact.recon_error[0]:.4f} rad"
-    return ""
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -168,9 +154,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from pipeline.runner import Runner
 
     configs = demo_configs(folder)
-    results = []
+    results, parsed = [], []
     for raw in configs.values():
         config = parse_config(raw, get_registry(), None)
+        parsed.append(config)
         results.append(Runner(config, force=args.force).run())
     reports = []
     try:
@@ -182,11 +169,12 @@ def cmd_demo(args: argparse.Namespace) -> int:
     used = {stage for raw in configs.values() for stage in raw if stage != "run"}
     missing = [s for s in STAGES if s not in used]
     if args.json:
-        print(json.dumps({"ok": True, "demo_dir": str(folder), "runs": [r.as_dict() for r in results],
-                          "reports": reports, "stages_not_installed": missing}, indent=2, default=str))
+        runs = [run_payload(r, c) for r, c in zip(results, parsed, strict=True)]
+        print(json.dumps({"ok": True, "demo_dir": str(folder), "runs": runs, "reports": reports,
+                          "stages_not_installed": missing}, indent=2, default=str))
         return 0
-    for r in results:
-        print(_result_text(r))
+    for r, c in zip(results, parsed, strict=True):
+        print(_result_text(r, c))
     if reports:
         print("reports: " + ", ".join(reports))
     if missing:
@@ -258,9 +246,26 @@ def _default_plugin(stage: str, inputs: list[str], names: list[str]) -> str:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
+    """Run the benchmarks: JSON lines as they are measured, or with ``--json`` one document holding them all."""
+    import contextlib
+    import io
+
+    from benchmarks.__main__ import BENCHMARKS
     from benchmarks.__main__ import main as bench_main
 
-    return bench_main(list(args.names) + (["--json"] if args.json else []))
+    unknown = sorted(set(args.names) - set(BENCHMARKS))
+    if unknown:
+        raise ConfigError(f"unknown benchmarks {', '.join(unknown)}; choose from {', '.join(BENCHMARKS)}",
+                          names=unknown)
+    if not args.json:
+        return bench_main(list(args.names))
+    lines = io.StringIO()
+    with contextlib.redirect_stdout(lines):
+        code = bench_main(list(args.names))
+    results = [json.loads(line) for line in lines.getvalue().splitlines() if line.strip()]
+    print(json.dumps({"ok": code == 0, "benchmarks": list(args.names) or list(BENCHMARKS), "results": results},
+                     indent=2, default=str))
+    return code
 
 
 def cmd_markerset_draft(args: argparse.Namespace) -> int:

@@ -65,6 +65,15 @@ class StageConfig:
     options: Any
     source: str | None = None
     inputs: tuple[str, ...] = ()
+    given: tuple[str, ...] = ()
+    """The option keys the stage table set; every other option has its default."""
+
+    def defaults_used(self) -> dict[str, Any]:
+        """The plugin's ``notable_defaults`` (options whose default surprises) that the table left unset, with the
+        values used: the run summary prints them so a default such as select's task is never silent."""
+        notable = getattr(self.plugin.cls, "notable_defaults", ())
+        return {k: _to_toml(getattr(self.options, k)) for k in notable
+                if k not in self.given and hasattr(self.options, k)}
 
     def as_table(self) -> dict[str, Any]:
         table: dict[str, Any] = {"plugin": self.plugin.name}
@@ -275,7 +284,8 @@ def parse_config(raw: Mapping[str, Any], registry: Registry, path: str | None = 
         raw_inputs = table.pop("input", None) if stage != "ingest" else None
         inputs = _inputs(raw_inputs, stage)
         options = build_options(info.cls.Config, table, stage, name)
-        stages[stage] = StageConfig(stage=stage, plugin=info, options=options, source=source, inputs=inputs)
+        stages[stage] = StageConfig(stage=stage, plugin=info, options=options, source=source, inputs=inputs,
+                                    given=tuple(table))
     if "ingest" in stages and stages["ingest"].source is None:
         raise ConfigError("[ingest] needs key 'source' (the file to read); add `source = \"path/to/file\"`",
                           table="ingest", key="source")

@@ -1,0 +1,73 @@
+"""Start-up of the ``synergy`` command: CPU and wall seconds of ``--help``, ``plugins`` and ``plugins riley``.
+
+Each command is run as a fresh process (``python -m pipeline.cli ...``, what the ``synergy`` script runs) a few
+times; the best run is reported, beside a bare ``python -c pass`` on the same machine in the same run (the
+interpreter's own start-up, which no change here can remove). The heavy libraries each command imported are
+listed too: the goal (issue #20) is that listing commands import none of SciPy, scikit-learn, Dask, MuJoCo,
+Pinocchio, Matplotlib or Numba. ``python -m benchmarks.cli_startup`` prints the rows as JSON lines.
+"""
+
+from __future__ import annotations
+
+import os
+import resource
+import subprocess
+import sys
+import time
+from typing import Any
+
+from pipeline.versions import results_line
+
+COMMANDS: dict[str, list[str]] = {
+    "python -c pass": ["-c", "pass"],
+    "synergy --help": ["-m", "pipeline.cli", "--help"],
+    "synergy plugins": ["-m", "pipeline.cli", "plugins"],
+    "synergy plugins riley": ["-m", "pipeline.cli", "plugins", "riley"],
+}
+GOALS_S = {"synergy --help": 0.3, "synergy plugins": 1.0}
+"""Issue #20's goals, in CPU seconds on the development machine."""
+HEAVY = ("scipy", "sklearn", "dask", "mujoco", "pinocchio", "matplotlib", "numba", "numpy", "tqdm")
+REPEAT = 3
+
+_PROBE = ("import runpy, sys\nsys.argv = ['synergy', *sys.argv[1:]]\ntry:\n    runpy.run_module('pipeline.cli', "
+          "run_name='__main__')\nexcept SystemExit:\n    pass\nheavy = {m.split('.')[0] for m in sys.modules} & "
+          "set(sys.argv_heavy)\nprint('HEAVY=' + ','.join(sorted(heavy)), file=sys.stderr)\n")
+
+
+def _time_once(args: list[str]) -> tuple[float, float]:
+    """(CPU seconds, wall seconds) of one child process running ``python args``."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    subprocess.run([sys.executable, *args], capture_output=True, check=False,
+                   env={**os.environ, "SYNERGY_NO_PROGRESS": "1"})
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime), wall
+
+
+def heavy_imports(args: list[str]) -> list[str]:
+    """The heavy top-level packages a ``pipeline.cli`` command line imports (its arguments after the module)."""
+    probe = _PROBE.replace("set(sys.argv_heavy)", repr(set(HEAVY)))
+    proc = subprocess.run([sys.executable, "-c", probe, *args], capture_output=True, text=True, check=False)
+    line = next((x for x in proc.stderr.splitlines() if x.startswith("HEAVY=")), "HEAVY=")
+    return [m for m in line.removeprefix("HEAVY=").split(",") if m]
+
+
+def run() -> list[dict[str, Any]]:
+    rows: list[dict[str, Any]] = []
+    for name, args in COMMANDS.items():
+        runs = [_time_once(args) for _ in range(REPEAT)]
+        cpu, wall = min(r[0] for r in runs), min(r[1] for r in runs)
+        row: dict[str, Any] = {"benchmark": "cli_startup", "command": name, "cpu_s": round(cpu, 3),
+                               "wall_s": round(wall, 3), "repeat": REPEAT, "load_1min": round(os.getloadavg()[0], 2)}
+        if args[:2] == ["-m", "pipeline.cli"]:
+            row["heavy_imports"] = heavy_imports(args[2:])
+        if name in GOALS_S:
+            row["goal_cpu_s"] = GOALS_S[name]
+        rows.append(row)
+    return rows
+
+
+if __name__ == "__main__":
+    for result in run():
+        print(results_line(result), flush=True)
