@@ -208,6 +208,14 @@ def cmd_stage(args: argparse.Namespace) -> int:
     else:
         if plugin is None:
             plugin = _default_plugin(stage, inputs, registry.names(stage))
+        if stage == "select" and len(inputs) == 1:  # the features folder alone: add what it was fitted on
+            from pipeline.upstream import fitted_on
+
+            found = [str(p) for p in fitted_on(Path(inputs[0]))]
+            if found:
+                print(f"select: the features were fitted on {', '.join(found)} (used as the demonstration)",
+                      file=sys.stderr)
+            inputs += found
         if inputs:
             table["input"] = inputs if len(inputs) > 1 else inputs[0]
     table["plugin"] = plugin
@@ -226,6 +234,15 @@ def _input_name(inputs: list[str]) -> str:
     return first.resolve().parent.name if (first / "meta.json").is_file() else first.stem
 
 
+INPUT_HELP = {
+    "ingest": "the mocap file (or ROS 2 bag folder) to read",
+    "retarget": "an ingest folder (NN_ingest)",
+    "features": "one or more retarget folders (NN_retarget)",
+    "select": "a features folder, then the retarget folder(s) it was fitted on; given the features folder alone, "
+              "they are found from its meta.json (its inputs, or 02_retarget beside it)",
+    "learn": "a select folder (feature space), optional",
+    "execute": "a retarget, select or learn folder, as the executor accepts",
+}
 DEFAULT_PLUGINS = {"features": "pca", "select": "manipulability", "execute": "mujoco"}
 
 
@@ -322,7 +339,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     for stage in STAGES:
         p = common(sub.add_parser(stage, help=f"run the {stage} stage alone"))
-        p.add_argument("inputs", nargs="*", help="input file (ingest) or artifact folder(s)")
+        p.add_argument("inputs", nargs="*", help=INPUT_HELP.get(stage, "artifact folder(s)"))
         aliases = {"execute": ["--on"], "ingest": ["--format"], "learn": ["--task"]}.get(stage, [])
         p.add_argument("--plugin", *aliases, default=None, help="plugin name (see `synergy plugins`)")
         p.add_argument("--out", default=None, help="run folder to write (default: runs/<stage>-<input>)")
