@@ -14,16 +14,18 @@ makes the resume refuse until that worker is gone.
 
 from __future__ import annotations
 
+import functools
 import json
 import sys
 import time
 from collections.abc import Iterator, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
 from pipeline.batch.clips import Clip, find_clips
-from pipeline.batch.executors import ClipFn, Task, run_dask, run_local
+from pipeline.batch.executors import ClipFn, Task, run_dask, run_local, start_local_pool, stop_local_pool
 from pipeline.batch.summary import write_csv, write_parquet
 from pipeline.batch.worker import (
     CLIP_STAGES,
@@ -122,6 +124,19 @@ def run_batch(sources: Sequence[str | Path], config: Mapping[str, Any], out_dir:
         raise ConfigError(f"batch: --workers must be at least 1, got {opts.workers}")
     started = time.perf_counter()
     out = Path(out_dir).resolve()
+    # local pool: the workers start (and import the plugins) while this process finds and checks the clips
+    pool = start_local_pool(opts.workers, functools.partial(registry_for, dict(config))) \
+        if opts.executor == "local" and fn is process_clip else None
+    try:
+        return _run_batch(sources, config, out, opts, fn, started, pool)
+    except BaseException:
+        if pool is not None:
+            stop_local_pool(pool)
+        raise
+
+
+def _run_batch(sources: Sequence[str | Path], config: Mapping[str, Any], out: Path, opts: BatchOptions, fn: ClipFn,
+               started: float, pool: ProcessPoolExecutor | None) -> BatchResult:
     registry = registry_for(config)
     clips = find_clips(sources, registry)
     _check_config(clips, config, out)
@@ -144,7 +159,7 @@ def run_batch(sources: Sequence[str | Path], config: Mapping[str, Any], out_dir:
         raise OutputError.from_os(exc, out, "create") from None
     with folder_lock(out / LOCK_FILE, wait=False, what=f"batch folder {out}"):
         sweep_stale(out)
-        return _process(tasks, rows, config, out, opts, fn, started)
+        return _process(tasks, rows, config, out, opts, fn, started, pool)
 
 
 def sweep_stale(out: Path) -> None:
@@ -162,11 +177,13 @@ def sweep_stale(out: Path) -> None:
 
 
 def _process(tasks: list[Task], rows: list[dict[str, Any]], config: Mapping[str, Any], out: Path,
-             opts: BatchOptions, fn: ClipFn, started: float) -> BatchResult:
+             opts: BatchOptions, fn: ClipFn, started: float, pool: ProcessPoolExecutor | None = None) -> BatchResult:
+    if not tasks and pool is not None:
+        stop_local_pool(pool)
     if tasks:
         workers = min(opts.workers, len(tasks))
         results = (run_dask(tasks, fn, workers, opts.scheduler, opts.retries) if opts.executor == "dask"
-                   else run_local(tasks, fn, workers, opts.retries))
+                   else run_local(tasks, fn, workers, opts.retries, pool=pool))
         rows.extend(_progress(results, len(tasks), opts.progress))
     result = BatchResult(out_dir=out, rows=rows)
     unfinished = any(r["status"] == "not run" for r in rows)

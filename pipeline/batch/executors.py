@@ -103,15 +103,47 @@ def _child_env() -> Iterator[None]:
                 os.environ[key] = value
 
 
-def run_local(tasks: Sequence[Task], fn: ClipFn, workers: int, retries: int = 2) -> Iterator[dict[str, Any]]:
-    """A spawn-context ``ProcessPoolExecutor``; restarted when a worker process dies."""
+def _new_pool(workers: int) -> ProcessPoolExecutor:
+    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_init_worker, initargs=(os.getpid(),))
+
+
+def start_local_pool(workers: int, warm: Callable[[], object]) -> ProcessPoolExecutor:
+    """:func:`run_local`'s pool, started now: its ``workers`` processes spawn at once and each runs ``warm`` (such
+    as importing the plugins), so that their start-up overlaps what the caller does before it has tasks. Hand
+    it to :func:`run_local` (``pool=``), or end it with :func:`stop_local_pool`."""
+    with _child_env():
+        pool = _new_pool(workers)
+        for _ in range(workers):
+            pool.submit(warm)
+    return pool
+
+
+def stop_local_pool(pool: ProcessPoolExecutor) -> None:
+    """End a pool from :func:`start_local_pool` that gets no tasks, without waiting for its warm-up."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())  # the pool has no public handle on them
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        proc.terminate()
+    for proc in procs:
+        proc.join(5)
+
+
+def run_local(tasks: Sequence[Task], fn: ClipFn, workers: int, retries: int = 2,
+              pool: ProcessPoolExecutor | None = None) -> Iterator[dict[str, Any]]:
+    """A spawn-context ``ProcessPoolExecutor``; restarted when a worker process dies. ``pool``: one from
+    :func:`start_local_pool` to use first (it is shut down at the end)."""
     todo = list(tasks)
     attempts = {t.clip_id: 0 for t in todo}
-    ctx = multiprocessing.get_context("spawn")
+    if not todo and pool is not None:
+        stop_local_pool(pool)
     while todo:
         broken: list[Task] = []
-        with _child_env(), ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
-                                               initargs=(os.getpid(),)) as pool:
+        first, pool = pool, None
+        if first is not None and getattr(first, "_broken", False):  # a worker died while warming up
+            stop_local_pool(first)
+            first = None
+        with _child_env(), (first if first is not None else _new_pool(workers)) as pool:
             futures: dict[Future[dict[str, Any]], Task] = {
                 pool.submit(fn, t.clip_path, t.config, t.out_dir, clip_id=t.clip_id): t for t in todo}
             pending = set(futures)
