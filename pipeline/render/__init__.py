@@ -8,7 +8,8 @@ a free camera follows the pelvis at a fixed distance, azimuth and elevation.
 
 Modules: :mod:`.backend` (which GL backend, availability, errors), :mod:`.renderer` (the offscreen MuJoCo
 renderer), :mod:`.writers` (MP4 / GIF), :mod:`.overlay` (the time stamp), :mod:`.job` (one video's frames, in
-this process or a child), :mod:`.inputs` (argument checks) and :mod:`.video` (the functions above).
+this process or a child), :mod:`.inputs` (argument checks), :mod:`.video` (the functions above) and
+:mod:`.frames` (frames of a live simulation, for Gymnasium's ``render_mode="rgb_array"``).
 
 How the OpenGL backend is chosen (``MUJOCO_GL``)
 ------------------------------------------------
@@ -50,6 +51,7 @@ from pipeline.render.backend import (
     rendering_available,
     rendering_backend,
 )
+from pipeline.render.frames import FrameRenderer
 from pipeline.render.renderer import OffscreenRenderer
 from pipeline.render.video import (
     DEFAULT_FIGURE_RGBA,
@@ -72,6 +74,7 @@ __all__ = [
     "ENABLE_HINT",
     "HUMAN_BONES",
     "Backend",
+    "FrameRenderer",
     "OffscreenRenderer",
     "RenderError",
     "RenderResult",

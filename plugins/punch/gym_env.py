@@ -1,35 +1,56 @@
-"""A Gymnasium wrapper of the punch task (optional dependency ``gymnasium``).
+"""A Gymnasium wrapper of the punch task (optional dependency ``gymnasium``), registered as ``synergy/Punch-v0``.
 
 Observation ``(CoM x normalised, t)``; action: the CoM speed along the line [m/s], ``Box(−max_speed,
 max_speed, (1,))``; reward and termination as :class:`plugins.punch.env.PunchEnv` (truncation at the
 episode's end). The simulation is deterministic, so ``seed`` only seeds ``self.np_random``.
+``render_mode="rgb_array"``: :meth:`PunchGymEnv.render` returns the scene (robot and ball) as a (240, 320, 3)
+uint8 image (``render_size`` changes it), from an offscreen GL context made on the first call.
+
+Registration: importing this module registers the id (:func:`register_envs`); gymnasium 0.26-0.29 also does it
+on ``import gymnasium`` through the ``gymnasium.envs`` entry point (gymnasium 1.x dropped that plugin hook:
+import this module first, or name it in the id, ``gymnasium.make("plugins.punch.gym_env:synergy/Punch-v0")``).
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
-from pipeline.robot import load_robot
-from plugins.punch.env import EnvSettings, PunchEnv
+from pipeline.errors import InputError
+
+if TYPE_CHECKING:
+    from pipeline.render.frames import FrameRenderer
+    from plugins.punch.env import EnvSettings
 
 Obs = NDArray[np.float64]
+ENV_ID = "synergy/Punch-v0"
 
 
 class PunchGymEnv(gym.Env[Obs, NDArray[np.float64]]):
     """HOAP-2 ball punching (dissertation 4.5) with the CoM speed along the line as the action."""
 
-    metadata: dict[str, Any] = {"render_modes": []}  # noqa: RUF012 (gymnasium's convention)
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 20}  # noqa: RUF012 (gymnasium's)
 
-    def __init__(self, settings: EnvSettings | None = None, robot: str = "hoap2") -> None:
+    def __init__(self, settings: EnvSettings | None = None, robot: str = "hoap2", render_mode: str | None = None,
+                 render_size: tuple[int, int] = (320, 240)) -> None:
+        from pipeline.robot import load_robot
+        from plugins.punch.env import PunchEnv
+
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise InputError(f"PunchGymEnv: render_mode = {render_mode!r}; expected None or 'rgb_array'",
+                             render_mode=render_mode)
+        self.render_mode = render_mode
         self.task = PunchEnv(load_robot(robot), settings)
         s = self.task.settings
         self.observation_space = gym.spaces.Box(np.array([-1.0, 0.0]), np.array([0.0, s.duration]),
                                                 dtype=np.float64)
         self.action_space = gym.spaces.Box(-s.max_speed, s.max_speed, (1,), dtype=np.float64)
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / s.learn_dt)}  # one frame per step
+        self._render_size = render_size
+        self._frames: FrameRenderer | None = None
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Obs, dict[str, Any]]:
         super().reset(seed=seed)
@@ -40,3 +61,32 @@ class PunchGymEnv(gym.Env[Obs, NDArray[np.float64]]):
         terminated = self.task.jumped or self.task.fell
         info = {"ball_momentum": self.task.ball_momentum, "hit_time": self.task.hit_time}
         return obs, reward, terminated, done and not terminated, info
+
+    def render(self) -> NDArray[np.uint8] | None:
+        """The scene as an RGB image (render_mode "rgb_array"), looking between the robot and the ball; None
+        (with gymnasium's warning) when the env was made without a render mode."""
+        if self.render_mode is None:
+            gym.logger.warn("PunchGymEnv.render() without a render_mode; make it with render_mode='rgb_array'")
+            return None
+        from pipeline.render.frames import FrameRenderer
+
+        sim = self.task.sim
+        if self._frames is None:
+            self._frames = FrameRenderer(sim.model, self._render_size, azimuth=135.0, elevation=-15.0)
+        data = sim.data
+        lookat = (data.qpos[:3] + data.xpos[sim.ball_body]) / 2
+        return self._frames.render(data, lookat)
+
+    def close(self) -> None:
+        if self._frames is not None:
+            self._frames.close()
+            self._frames = None
+
+
+def register_envs() -> None:
+    """Register ``synergy/Punch-v0`` with Gymnasium (once; the env module is imported only by ``make``)."""
+    if ENV_ID not in gym.registry:
+        gym.register(ENV_ID, entry_point="plugins.punch.gym_env:PunchGymEnv")
+
+
+register_envs()

@@ -1,0 +1,135 @@
+"""The two Gymnasium envs as a user meets them after install: registered ids, render_mode="rgb_array",
+observation spaces that hold every observation, gymnasium's own env checker."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import textwrap
+import warnings
+from typing import Any
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from pipeline.errors import InputError
+
+from .conftest import REPO
+
+IDS = {"synergy/Punch-v0": {"settings": None}, "synergy/CPGBiped-v0": {}}
+MODULES = {"synergy/Punch-v0": "plugins.punch.gym_env", "synergy/CPGBiped-v0": "synergy_cpg_biped.gym_env"}
+
+MAKE = textwrap.dedent("""
+    import json, sys
+    import gymnasium
+    import numpy as np
+    {register}
+    out = {{}}
+    for env_id in sys.argv[1:]:
+        env = gymnasium.make(env_id, render_mode="rgb_array")
+        obs, _ = env.reset(seed=3)
+        obs, *_ = env.step(env.action_space.sample() * 0)
+        image = env.render()
+        out[env_id] = {{"spec": env.spec.id, "shape": list(image.shape), "dtype": str(image.dtype),
+                        "spread": float(image.std()), "in_space": bool(env.observation_space.contains(obs))}}
+        env.close()
+    print(json.dumps(out))
+""")
+
+
+def run_fresh(register: str, *ids: str) -> dict[str, Any]:
+    """``MAKE`` in a new interpreter: only what the installed metadata and ``register`` provide."""
+    proc = subprocess.run([sys.executable, "-c", MAKE.format(register=register), *ids], cwd=REPO,
+                          capture_output=True, text=True, timeout=300, check=False)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    result: dict[str, Any] = json.loads(proc.stdout.strip().splitlines()[-1])
+    return result
+
+
+def check_made(result: dict[str, Any], ids: list[str]) -> None:
+    for env_id in ids:
+        made = result[env_id]
+        assert made["spec"] == env_id.split(":")[-1]
+        assert made["shape"] == [240, 320, 3] and made["dtype"] == "uint8"
+        assert made["spread"] > 10, f"{env_id}: the rendered image is nearly uniform (nothing drawn?)"
+        assert made["in_space"]
+
+
+def test_installed_entry_points_register_both_ids() -> None:
+    """What gymnasium 0.26-0.29 does on import: load the "gymnasium.envs" entry points of the installed
+    distributions and call them (gymnasium 1.x no longer does; see the env modules' docstrings)."""
+    register = textwrap.dedent("""
+        from importlib.metadata import entry_points
+        for ep in entry_points(group="gymnasium.envs"):
+            assert ep.name == "synergy", ep
+            ep.load()()
+    """)
+    check_made(run_fresh(register, *IDS), list(IDS))
+
+
+def test_ids_naming_their_module_need_no_import() -> None:
+    ids = [f"{MODULES[i]}:{i}" for i in IDS]
+    check_made(run_fresh("", *ids), ids)
+
+
+def test_importing_the_env_module_registers_the_id() -> None:
+    check_made(run_fresh("import plugins.punch.gym_env", "synergy/Punch-v0"), ["synergy/Punch-v0"])
+
+
+@pytest.mark.parametrize("env_id", list(IDS))
+def test_gymnasium_checker_finds_nothing_about_the_observations(env_id: str) -> None:
+    __import__(MODULES[env_id])
+    env = gymnasium.make(env_id, render_mode="rgb_array", **IDS[env_id])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped)
+    messages = [str(w.message) for w in caught]
+    assert not [m for m in messages if "observation" in m.lower()], messages
+    assert not [m for m in messages if "spec" in m or "render" in m.lower()], messages
+    action = [m for m in messages if "action space" in m.lower()]
+    if env_id == "synergy/CPGBiped-v0":  # a = any real number (eq. 3.4 squashes it): unbounded on purpose
+        assert len(action) == 3 and len(messages) == 3, messages
+    else:
+        assert messages == [], messages
+    env.close()
+
+
+def test_cpg_observations_stay_in_their_bounds_through_a_fall() -> None:
+    from synergy_cpg_biped.gym_env import CPGBipedEnv
+    from synergy_cpg_biped.walker import WalkerParams
+
+    env = CPGBipedEnv(WalkerParams(trial_seconds=3.0))
+    rng = np.random.default_rng(0)
+    fell, seen = False, []
+    for episode in range(4):
+        obs, _ = env.reset(seed=episode)
+        done = False
+        while not done:
+            obs, _, terminated, truncated, info = env.step(rng.normal(0.0, 100.0, 4))
+            assert env.observation_space.contains(obs), obs
+            seen.append(np.abs(obs))
+            fell |= bool(info["fell"])
+            done = terminated or truncated
+    assert fell, "random actions this large should make the walker fall at least once"
+    assert np.max(seen) > 1.0, "the observations move (the bounds are not trivially met)"
+
+
+def test_same_seed_same_episode_and_bad_render_modes() -> None:
+    import synergy_cpg_biped.gym_env  # noqa: F401 (registers)
+
+    a, b = (gymnasium.make("synergy/CPGBiped-v0") for _ in range(2))
+    for env in (a, b):
+        env.reset(seed=11)
+    action = np.array([0.3, -0.2, 0.1, 0.0])
+    assert np.array_equal(a.step(action)[0], b.step(action)[0])
+    from synergy_cpg_biped.gym_env import CPGBipedEnv
+
+    from plugins.punch.gym_env import PunchGymEnv
+
+    with pytest.raises(InputError, match="render_mode = 'ansi'; expected None or 'rgb_array'"):
+        PunchGymEnv(render_mode="ansi")
+    with pytest.raises(ValueError, match="render_mode = 'ansi'; expected None or 'rgb_array'"):
+        CPGBipedEnv(render_mode="ansi")
