@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from pipeline.artifacts import FeatureSpace, Policy, RobotTrajectory, Rollout
-from pipeline.errors import InputError
+from pipeline.errors import ConfigError, InputError
 from pipeline.stages import Executor, StageContext
 from plugins.punch.controller import SpaceBasis
 from plugins.punch.env import EnvSettings, PunchEnv
@@ -23,6 +24,22 @@ class PunchExecutorConfig:
     """Write com_reference.png beside the artifact."""
     video: bool = True
     """Write punch.mp4 (offscreen MuJoCo, the ball drawn as a sphere) beside the artifact."""
+    video_width: int = 320
+    """[px] punch.mp4's width (even, 16 to 4096)."""
+    video_height: int = 240
+    """[px] punch.mp4's height (even, 16 to 4096)."""
+    video_fps: float = 30.0
+    """[Hz] punch.mp4's highest frame rate (the control steps are strided down to it; it plays in real time)."""
+
+    def __post_init__(self) -> None:
+        for key in ("video_width", "video_height"):
+            size = getattr(self, key)
+            if not (isinstance(size, int) and 16 <= size <= 4096 and size % 2 == 0):
+                raise ConfigError(f"[execute] {key} = {size!r}; it must be an even number of pixels from 16 to "
+                                  "4096 (H.264 needs even sizes)", key=key, value=size)
+        if not (math.isfinite(self.video_fps) and self.video_fps > 0):
+            raise ConfigError(f"[execute] video_fps = {self.video_fps}; it must be a positive frame rate [Hz]",
+                              key="video_fps", value=self.video_fps)
 
 
 def rollout_from(env: PunchEnv, ret: float) -> Rollout:
@@ -95,8 +112,10 @@ class PunchExecutor(Executor):
 
             if rendering_available():
                 balls = np.array(env.record.ball_pos)[:, None, :]
+                cfg = self.config
                 render_rollout(ctx.robot, rollout, p, points=balls, point_radius=env.settings.ball.radius,
-                               point_rgba=(0.9, 0.2, 0.1, 1.0))
+                               point_rgba=(0.9, 0.2, 0.1, 1.0), size=(cfg.video_width, cfg.video_height),
+                               max_fps=cfg.video_fps)
             else:
                 why = "not written: no offscreen OpenGL (set MUJOCO_GL=egl or install libosmesa6)"
                 rollout = dataclasses.replace(rollout, summary_stats={**rollout.summary_stats, "video": why})

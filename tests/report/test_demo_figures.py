@@ -9,6 +9,7 @@ import warnings
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from pipeline.cli import demo_configs
@@ -30,14 +31,14 @@ E_NOTATION = re.compile(r"^[-+]?\d+(\.\d+)?e[-+]?\d+$")  # 6.9e-10 (a hash like 
 
 @pytest.fixture(scope="module")
 def demo(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Path], list[warnings.WarningMessage]]:
-    """The demo's runs with a 1-iteration retarget, 2 punch episodes of 2 s and no videos."""
+    """The demo's runs with a 1-iteration retarget (no video), 2 punch episodes of 2 s, a small punch video."""
     out = tmp_path_factory.mktemp("demo")
     configs: dict[str, dict[str, Any]] = demo_configs(out)
     assert set(configs) == set(FIGURES), "the demo's runs changed: update FIGURES"
     for raw in configs.values():
         raw["retarget"].update(iterations=1, video=False)
     configs["punch"]["learn"].update(episodes=2, duration=2.0, eval_every=1, checkpoint_every=0)
-    configs["punch"]["execute"]["video"] = False
+    configs["punch"]["execute"].update(video=True, video_width=160, video_height=120, video_fps=10.0)
     runs = {}
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", LegendWithoutDataWarning)
@@ -95,3 +96,25 @@ def test_demo_reports_read_well_in_chromium(demo: tuple[dict[str, Path], list[wa
     punch = (runs["punch"] / "report.html").read_text()
     assert punch.count('alt="com_reference.png"') == 1
     assert "com_reference.png is the same figure as 05_learn/com_reference.png above" in punch
+    assert punch.count("<video ") == 1
+
+
+def test_the_punch_video_has_the_configured_size_and_rate(
+        demo: tuple[dict[str, Path], list[warnings.WarningMessage]]) -> None:
+    import imageio.v2 as iio
+
+    reader: Any = iio.get_reader(demo[0]["punch"] / "06_execute" / "punch.mp4", format="FFMPEG")
+    with reader:
+        fps = float(reader.get_meta_data()["fps"])
+        first = np.asarray(reader.get_data(0))
+    assert first.shape == (120, 160, 3) and 5.0 < fps <= 10.0 + 1e-6, (first.shape, fps)
+
+
+def test_bad_punch_video_options_are_config_errors() -> None:
+    from pipeline.errors import ConfigError
+    from plugins.punch.executor import PunchExecutorConfig
+
+    with pytest.raises(ConfigError, match=r"\[execute\] video_height = 121; it must be an even number"):
+        PunchExecutorConfig(video_height=121)
+    with pytest.raises(ConfigError, match=r"video_fps = -1.0; it must be a positive frame rate"):
+        PunchExecutorConfig(video_fps=-1.0)
