@@ -19,7 +19,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.artist import Artist
 from matplotlib.axes import Axes
-from matplotlib.collections import Collection
+from matplotlib.collections import Collection, PathCollection
 from matplotlib.container import Container
 from matplotlib.figure import Figure
 from matplotlib.legend import Legend
@@ -55,10 +55,11 @@ def has_data(artist: Artist | Container) -> bool:
         return any(has_data(a) for a in artist if isinstance(a, Artist | Container))
     if isinstance(artist, Line2D):
         return _finite(artist.get_xdata(), artist.get_ydata())
-    if isinstance(artist, Collection):
-        offsets = artist.get_offsets()
-        paths = artist.get_paths()
-        return any(_finite(path.vertices) for path in paths) or (len(paths) > 0 and _finite(offsets))
+    if isinstance(artist, PathCollection):  # scatter: the data are the offsets, the path is the marker
+        offsets = np.asarray(artist.get_offsets(), dtype=float).reshape(-1, 2)
+        return _finite(offsets[:, 0], offsets[:, 1])
+    if isinstance(artist, Collection):  # fill_between and other polygons: the data are the paths
+        return any(_finite(path.vertices) for path in artist.get_paths())
     if isinstance(artist, Patch):
         return _finite(artist.get_path().vertices)
     return True

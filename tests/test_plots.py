@@ -29,6 +29,9 @@ def two_series() -> tuple[plt.Figure, plt.Axes]:
     ax.plot(t, np.sin(t), label="CoM x")
     ax.plot(t, np.full_like(t, np.nan), label="ZMP x")
     ax.fill_between(t, 0, np.where(t > 2, 1.0, np.nan), label="stance")  # never in stance: no area
+    falls = np.zeros_like(t, dtype=bool)
+    ax.scatter(t[falls], t[falls], label="fell")  # no trial fell: no point
+    ax.scatter(t[:2], t[:2], label="hits")
     ax.set_ylabel("x [m]")
     return fig, ax
 
@@ -37,7 +40,8 @@ def test_a_plain_legend_with_an_all_nan_series_is_caught(tmp_path: Path) -> None
     fig, ax = two_series()
     ax.legend()
     problems = legend_problems(fig)
-    assert problems == ["x [m]: 'ZMP x' has no finite data", "x [m]: 'stance' has no finite data"]
+    assert problems == ["x [m]: 'ZMP x' has no finite data", "x [m]: 'stance' has no finite data",
+                        "x [m]: 'fell' has no finite data"]
     with pytest.warns(LegendWithoutDataWarning) as record:
         save_figure(fig, tmp_path / "bad.png")
     assert [str(w.message) for w in record] == [f"bad.png: legend entry {p}" for p in problems]
@@ -49,7 +53,7 @@ def test_the_helper_keeps_only_series_with_data_and_style_keys(tmp_path: Path) -
     key = Line2D([], [], color="grey", ls=":", label="dotted: minimum over the frames")
     made = legend(ax, handles=[*ax.get_legend_handles_labels()[0], key])
     assert made is not None
-    assert [t.get_text() for t in made.get_texts()] == ["CoM x", "dotted: minimum over the frames"]
+    assert [t.get_text() for t in made.get_texts()] == ["CoM x", "hits", "dotted: minimum over the frames"]
     assert legend_problems(fig) == []
     with warnings.catch_warnings():
         warnings.simplefilter("error", LegendWithoutDataWarning)
@@ -83,3 +87,14 @@ def test_rollout_title_says_what_was_measured(tmp_path: Path) -> None:
     assert rollout_title(dynamic).startswith("hoap2 on mujoco: FELL at 0.42 s\nZMP inside the support polygon")
     upright = rollout(np.zeros((50, 2)), np.full(50, 0.01))
     assert "stayed up" in rollout_title(upright) and "100% of frames, min margin 10 mm" in rollout_title(upright)
+
+
+def test_the_cpg_learning_curve_lists_falls_only_when_a_trial_fell(tmp_path: Path) -> None:
+    from synergy_cpg_biped.plugin import plot_curve
+
+    curve = np.linspace(0.0, 1.0, 30)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", LegendWithoutDataWarning)
+        plot_curve(curve, np.zeros(30, dtype=bool), tmp_path / "none.png")
+        plot_curve(curve, curve > 0.9, tmp_path / "some.png")
+    assert read_legend_check(tmp_path / "none.png") == read_legend_check(tmp_path / "some.png") == "ok"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Literal
 
 import numpy as np
@@ -105,6 +106,8 @@ def plot_curve(curve: np.ndarray, falls: np.ndarray, path: object) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from pipeline.plots import legend, save_figure
+
     fig, ax = plt.subplots(figsize=(6, 3.5))
     trials = np.arange(1, curve.size + 1)
     ax.plot(trials, curve, lw=0.6, alpha=0.5, label="per trial")
@@ -113,10 +116,9 @@ def plot_curve(curve: np.ndarray, falls: np.ndarray, path: object) -> None:
     ax.scatter(trials[falls], curve[falls], s=4, c="r", label="fell")
     ax.set_xlabel("trial")
     ax.set_ylabel("accumulated reward")
-    ax.legend(fontsize=7)
+    legend(ax, fontsize=7)  # no "fell" entry when no trial fell
     fig.tight_layout()
-    fig.savefig(str(path), dpi=120)
-    plt.close(fig)
+    save_figure(fig, Path(str(path)), dpi=120)
 
 
 @hookimpl
