@@ -40,7 +40,6 @@ from pipeline.plugins import PluginInfo, Registry
 from pipeline.redaction import public_options
 from pipeline.run_graph import check_stage_graph
 from pipeline.stages import STAGES
-from pipeline.store import canonical_json, hash_text
 
 RESERVED = ("plugin", "source", "input")
 
@@ -85,6 +84,8 @@ class StageConfig:
         return table
 
     def config_hash(self, settings: RunSettings) -> str:
+        from pipeline.store import canonical_json, hash_text  # NumPy: not needed to parse a config
+
         return hash_text(canonical_json({
             "stage": self.stage, "plugin": self.plugin.name, "version": self.plugin.version,
             "options": public_options(self.options), "robot": settings.robot, "seed": settings.seed,

@@ -16,7 +16,6 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from pipeline.artifacts import Motion
 from pipeline.errors import DataError
@@ -86,6 +85,8 @@ def apply_gap_policy(motion: Motion, options: Any) -> Motion:
             if not interior or end - start > limit:
                 continue
             if spline is None:
+                from scipy.interpolate import CubicSpline  # SciPy on first use: `synergy plugins` needs none
+
                 spline = CubicSpline(t[ok], markers[ok, k], axis=0)
             markers[start:end, k] = spline(t[start:end])
             valid[start:end, k] = True

@@ -25,7 +25,6 @@ import re
 import sys
 from collections.abc import Iterable
 from dataclasses import dataclass
-from importlib import metadata
 from types import ModuleType
 from typing import Any
 
@@ -238,6 +237,8 @@ def discover(broken: list[BrokenPlugin] | None = None) -> list[tuple[str, Module
     ``broken`` is None). Plugins named in ``$SYNERGY_DISABLE_PLUGINS``, and with
     ``$SYNERGY_NO_EXTERNAL_PLUGINS`` every plugin outside the ``synergy`` distribution, are not imported.
     """
+    from importlib import metadata  # not needed by `synergy --help`
+
     disabled = _disabled()
     builtin_only = os.environ.get(NO_EXTERNAL_ENV, "").strip().lower() not in ("", "0", "false", "no")
     found: list[tuple[str, ModuleType, str]] = []

@@ -24,7 +24,6 @@ import tomli_w
 from pipeline.artifacts import Artifact, FeatureBasis, FeatureSpace, Motion, Policy, RobotTrajectory
 from pipeline.config import RunConfig, StageConfig
 from pipeline.errors import ConfigError, OutputError, RunExistsError, StageError, SynergyError
-from pipeline.gaps import motion_summary
 from pipeline.locks import folder_lock
 from pipeline.redaction import public_options
 from pipeline.stages import STAGE_DIRS as STAGE_DIRS  # re-exported: report, batch and tests use it
@@ -62,6 +61,8 @@ class StageResult:
     content_hash: str
 
     def as_dict(self) -> dict[str, Any]:
+        from pipeline.gaps import motion_summary  # SciPy: only when a motion is summarised
+
         details = {"motion": motion_summary(self.artifact)} if isinstance(self.artifact, Motion) else {}
         return {**details, "stage": self.stage, "plugin": self.plugin, "folder": str(self.folder),
                 "skipped": self.skipped, "seconds": round(self.seconds, 3),

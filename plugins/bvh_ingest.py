@@ -35,7 +35,6 @@ from pipeline.artifacts import Motion
 from pipeline.axes import LENGTH_UNITS, detect_up_axis, to_z_up
 from pipeline.errors import DataError
 from pipeline.gaps import GapOptions
-from pipeline.plots import plot_markers
 from pipeline.stages import Ingester, StageContext
 from pipeline.store import file_sha256
 
@@ -301,6 +300,8 @@ class BvhIngester(Ingester):
         )
         path = ctx.extra_path("markers.png") if cfg.plot else None
         if path is not None:
+            from pipeline.plots import plot_markers  # Matplotlib only when plotting
+
             plot_markers(motion, path)
         return motion
 

@@ -15,20 +15,22 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass, field, fields
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from pipeline import hookimpl
 from pipeline.artifacts import FeatureSpace, Policy, RobotTrajectory, Rollout
 from pipeline.bridge.bridge import Bridge, LinkConfig, LinkError, StreamResult
-from pipeline.bridge.preflight import Limits, PreflightReport, preflight
 from pipeline.bridge.protocol import check_host, check_token
-from pipeline.bridge.start_pose import MoveToStart, check_start, move_to_start, start_gap
 from pipeline.errors import ConfigError, InputError
 from pipeline.redaction import REDACTED, SECRET
-from pipeline.robot.model import Robot
 from pipeline.stages import Executor, StageContext
+
+if TYPE_CHECKING:  # Pinocchio and MuJoCo are imported when a trajectory is streamed, not when plugins are listed
+    from pipeline.bridge.preflight import PreflightReport
+    from pipeline.bridge.start_pose import MoveToStart
+    from pipeline.robot.model import Robot
 
 
 @dataclass(frozen=True)
@@ -114,6 +116,9 @@ class HardwareExecutor(Executor):
     config: HardwareExecutorConfig
 
     def execute(self, item: RobotTrajectory | Policy | FeatureSpace | None, ctx: StageContext) -> Rollout:
+        from pipeline.bridge.preflight import Limits, preflight
+        from pipeline.bridge.start_pose import check_start, move_to_start, start_gap
+
         cfg = self.config
         if not isinstance(item, RobotTrajectory):
             raise InputError("the hardware executor streams RobotTrajectory artifacts; give it a retarget output "

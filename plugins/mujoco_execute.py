@@ -22,15 +22,9 @@ import numpy as np
 
 from pipeline import hookimpl
 from pipeline.artifacts import FeatureSpace, Policy, RobotTrajectory, Rollout
-from pipeline.control.com_shift import leg_joints
 from pipeline.errors import InputError
-from pipeline.plots import plot_rollout
-from pipeline.robot.simulation import Simulation
 from pipeline.stages import Executor, StageContext
-from plugins._balance_plan import hold_ends, plan_balance
-from plugins._footstep_plan import plan_footsteps
 from plugins._gait_metrics import foot_slip, touchdowns, travel
-from plugins._kinematic_replay import replay_kinematic
 
 MAX_HOLD_DURATION = 3600.0
 """[s] the longest a held pose is simulated (a config asking for more is refused when it is parsed)."""
@@ -93,6 +87,13 @@ class MujocoExecutor(Executor):
     config: MujocoExecutorConfig
 
     def execute(self, item: RobotTrajectory | Policy | FeatureSpace | None, ctx: StageContext) -> Rollout:
+        # MuJoCo, Pinocchio and SciPy on first use (listing the plugins imports none of them)
+        from pipeline.control.com_shift import leg_joints
+        from pipeline.robot.simulation import Simulation
+        from plugins._balance_plan import hold_ends, plan_balance
+        from plugins._footstep_plan import plan_footsteps
+        from plugins._kinematic_replay import replay_kinematic
+
         cfg = self.config
         robot = ctx.robot
         if isinstance(item, FeatureSpace):
@@ -219,6 +220,8 @@ class MujocoExecutor(Executor):
     def _plotted(self, rollout: Rollout, ctx: StageContext) -> Rollout:
         path = ctx.extra_path("com_zmp.png") if self.config.plot else None
         if path is not None:
+            from pipeline.plots import plot_rollout
+
             plot_rollout(rollout, path)
         return rollout
 

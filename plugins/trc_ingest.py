@@ -29,7 +29,6 @@ from pipeline.artifacts import Motion
 from pipeline.axes import LENGTH_UNITS, detect_up_axis, to_z_up
 from pipeline.errors import DataError
 from pipeline.gaps import GapOptions
-from pipeline.plots import plot_markers
 from pipeline.stages import Ingester, StageContext
 from pipeline.store import file_sha256
 
@@ -160,6 +159,8 @@ class TrcIngester(Ingester):
         )
         path = ctx.extra_path("markers.png") if cfg.plot else None
         if path is not None:
+            from pipeline.plots import plot_markers  # Matplotlib only when plotting
+
             plot_markers(motion, path)
         return motion
 

@@ -31,7 +31,6 @@ from pipeline.artifacts import Motion
 from pipeline.axes import LENGTH_UNITS
 from pipeline.errors import DataError
 from pipeline.gaps import GapOptions
-from pipeline.plots import plot_markers
 from pipeline.stages import Ingester, StageContext
 from pipeline.store import file_sha256
 from plugins.c3d_ingest._file import C3dFile, read_c3d
@@ -122,6 +121,8 @@ class C3dIngester(Ingester):
         )
         path = ctx.extra_path("markers.png") if cfg.plot else None
         if path is not None:
+            from pipeline.plots import plot_markers  # Matplotlib only when plotting
+
             plot_markers(motion, path)
         return motion
 

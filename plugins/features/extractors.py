@@ -10,15 +10,17 @@ and joints when only the first m features are used (every m = 1..M). Joint angle
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar, Literal
+from typing import TYPE_CHECKING, Any, ClassVar, Literal
 
 import numpy as np
 
 from pipeline.errors import DataError
 from pipeline.stages import StageContext
 from plugins.features._frames import Array, Frames
-from plugins.features.estimators import SynergyICA, SynergyNMF, SynergyPCA, nnls_coefficients
 from plugins.features.sklearn_extractor import ExtractorConfig, SklearnExtractor
+
+if TYPE_CHECKING:  # scikit-learn is imported when an estimator is made, not when the plugins are listed
+    from plugins.features.estimators import SynergyICA, SynergyNMF, SynergyPCA
 
 
 @dataclass(frozen=True)
@@ -44,6 +46,8 @@ class PcaExtractor(SklearnExtractor):
     config: PcaConfig
 
     def make_estimator(self, n_components: int, frames: Frames, ctx: StageContext) -> SynergyPCA:
+        from plugins.features.estimators import SynergyPCA
+
         return SynergyPCA(n_components=n_components, center=self.config.center)
 
     def details(self, estimator: Any, frames: Frames) -> dict[str, Any]:
@@ -82,6 +86,8 @@ class IcaExtractor(SklearnExtractor):
         return rank, f"the centred data have rank {rank} (ICA whitening keeps at most the rank)"
 
     def make_estimator(self, n_components: int, frames: Frames, ctx: StageContext) -> SynergyICA:
+        from plugins.features.estimators import SynergyICA
+
         cfg = self.config
         return SynergyICA(n_components=n_components, fun=cfg.fun, max_iter=cfg.max_iter, tol=cfg.tol,
                           random_state=ctx.seed)
@@ -127,6 +133,8 @@ class NmfExtractor(SklearnExtractor):
     config: NmfConfig
 
     def make_estimator(self, n_components: int, frames: Frames, ctx: StageContext) -> SynergyNMF:
+        from plugins.features.estimators import SynergyNMF
+
         cfg = self.config
         shift = "min" if cfg.shift == "min" else self._shift(frames)
         return SynergyNMF(n_components=n_components, shift=shift, init=cfg.init, max_iter=cfg.max_iter,
@@ -157,6 +165,8 @@ class NmfExtractor(SklearnExtractor):
         return shift
 
     def errors(self, estimator: Any, frames: Frames, W: Array, offset: Array) -> dict[str, Array]:
+        from plugins.features.estimators import nnls_coefficients
+
         X = frames.X - offset
         truncate = np.array([np.sqrt(np.mean((X - nnls_coefficients(X, W[:, :m]) @ W[:, :m].T) ** 2))
                              for m in range(1, W.shape[1] + 1)])

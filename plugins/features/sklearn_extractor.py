@@ -31,7 +31,6 @@ from pipeline.artifacts import FeatureBasis, RobotTrajectory
 from pipeline.errors import PluginError
 from pipeline.stages import FeatureExtractor, StageContext
 from plugins.features._frames import Array, Frames, features_below, projection_errors, resolve_components, stack_frames
-from plugins.features.plot import plot_recon_error
 
 ERROR_DEFINITION = ("RMS over frames and joints of q - q_hat [rad], q_hat = offset + W[:, :m] y with y the "
                     "least-squares coefficients (orthogonal projection onto the span of the first m features)")
@@ -120,6 +119,8 @@ class SklearnExtractor(FeatureExtractor):
         }
         path = ctx.extra_path("recon_error.png") if self.config.plot else None
         if path is not None:
+            from plugins.features.plot import plot_recon_error  # Matplotlib only when plotting
+
             plot_recon_error({self.curve_label(name): curve for name, curve in curves.items()}, path,
                              f"{self.name}: {frames.X.shape[0]} frames, n = {len(frames.joint_names)} joints")
         return FeatureBasis(method=self.name, joint_names=frames.joint_names, components=W, offset=offset,

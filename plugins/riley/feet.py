@@ -15,7 +15,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import binary_closing, binary_opening
 
 
 @dataclass(frozen=True)
@@ -29,6 +28,8 @@ class StanceSettings:
 def detect_stance(heel: np.ndarray, toe: np.ndarray, rate: float, floor: float,
                   settings: StanceSettings) -> np.ndarray:
     """(T,) bool: the foot is on the ground."""
+    from scipy.ndimage import binary_closing, binary_opening  # SciPy on first use, not when plugins are listed
+
     centre = (heel + toe) / 2
     vel = np.gradient(centre, axis=0) * rate
     speed = np.linalg.norm(vel[:, :2], axis=-1)

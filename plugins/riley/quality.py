@@ -9,14 +9,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 
 from pipeline.control.support import sole_corners
-from pipeline.plots import legend, save_figure
 
 # What a good retarget reaches on HOAP-2 (the targets); the report says which are met.
 TARGETS = {"keypoint_rms_m": 0.015, "foot_skate_mean_mm": 5.0, "penetration_max_mm": 2.0, "joint_limit_violations": 0}
@@ -126,6 +121,13 @@ def _unreached(keypoints: list[str], errors: np.ndarray, joint_pos: np.ndarray, 
 def plot_report(path: Path, *, rate: float, fit_error: np.ndarray, report: dict[str, Any], sole_pos: np.ndarray,
                 stance: np.ndarray, title: str) -> Path:
     t = np.arange(len(fit_error)) / rate
+    import matplotlib  # Matplotlib only when plotting: `synergy plugins` imports none of it
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from pipeline.plots import legend, save_figure
+
     fig, axes = plt.subplots(3, 1, figsize=(9, 8))
     axes[0].plot(t, fit_error * 100)
     axes[0].set_ylabel("keypoint RMS [cm]")

@@ -51,7 +51,6 @@ from pipeline.artifacts import Motion
 from pipeline.axes import to_z_up
 from pipeline.errors import ConfigError, DataError
 from pipeline.gaps import GapOptions, find_gaps
-from pipeline.plots import plot_markers
 from pipeline.stages import Ingester, StageContext
 from plugins.rosbag_ingest._read import (
     GAP_PERIODS,
@@ -284,6 +283,8 @@ class RosbagIngester(Ingester):
             return
         path = ctx.extra_path("markers.png") if motion.labels else None
         if path is not None:
+            from pipeline.plots import plot_markers  # Matplotlib only when plotting
+
             plot_markers(motion, path)
         path = ctx.extra_path("joints.png") if motion.joint_pos is not None else None
         if path is not None and motion.joint_pos is not None:

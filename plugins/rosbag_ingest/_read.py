@@ -11,7 +11,7 @@ from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from rosbags.highlevel import AnyReader, AnyReaderError
@@ -20,9 +20,11 @@ from rosbags.rosbag1 import ReaderError as Ros1ReaderError
 from rosbags.rosbag2 import ReaderError as Ros2ReaderError
 from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, TypesysError, get_typestore
-from scipy.spatial.transform import Rotation
 
 from pipeline.errors import DataError
+
+if TYPE_CHECKING:  # SciPy is imported when a bag with poses is read, not when the plugins are listed
+    from scipy.spatial.transform import Rotation
 
 SUPPORTED: dict[str, str] = {
     "geometry_msgs/msg/PoseStamped": "pose",
@@ -250,6 +252,8 @@ class Series:
         good = (np.linalg.norm(qa, axis=1) > 1e-9) & (np.linalg.norm(qb, axis=1) > 1e-9)
         ok = ok & good
         qa[~good], qb[~good] = (0, 0, 0, 1), (0, 0, 0, 1)
+        from scipy.spatial.transform import Rotation
+
         ra, rb = Rotation.from_quat(qa), Rotation.from_quat(qb)
         return values, ok, ra * Rotation.from_rotvec((ra.inv() * rb).as_rotvec() * w[:, None])
 
@@ -300,6 +304,8 @@ class Tree:
         return self._cache[child]
 
     def _to_ancestor(self, frame: str, ancestor: str) -> tuple[Rotation, np.ndarray, np.ndarray]:
+        from scipy.spatial.transform import Rotation
+
         n = len(self.grid)
         rot, trans, ok = Rotation.identity(n), np.zeros((n, 3)), np.ones(n, bool)
         while frame != ancestor:  # T_parent_frame = T_parent_child @ T_child_frame, walking up

@@ -41,7 +41,6 @@ from plugins.squat._compare import (
 )
 from plugins.squat._groups import group_ranges, joint_groups
 from plugins.squat._plan import SquatPlan, SquatProfile, plan_squat
-from plugins.squat._plot import plot_squat
 
 
 @dataclass(frozen=True)
@@ -137,6 +136,8 @@ class SquatExecutor(Executor):
         rollout = dataclasses.replace(rollout, summary_stats=stats)
         path = ctx.extra_path("squat.png") if cfg.plot else None
         if path is not None:
+            from plugins.squat._plot import plot_squat  # Matplotlib only when plotting
+
             plot_squat(rollout, height, table, demo_table, path)
         return rollout
 

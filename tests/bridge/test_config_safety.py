@@ -25,7 +25,8 @@ SECRET_TOKEN = "Zq8-not-in-any-file-4rTy"  # a test token, strong enough for the
 
 
 def parse(**execute: object) -> object:
-    return parse_config({"execute": {"plugin": "hardware", **execute}}, get_registry())
+    # an input folder: the hardware executor needs a trajectory (the run's stage graph is checked when parsing)
+    return parse_config({"execute": {"plugin": "hardware", "input": "runs/r/02_retarget", **execute}}, get_registry())
 
 
 @pytest.mark.parametrize(("key", "value", "allowed"), [
