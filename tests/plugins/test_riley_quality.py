@@ -165,3 +165,22 @@ def test_every_shared_clip_passes_the_feasibility_checks_at_its_reported_time_sc
     assert feasibility.check(ROBOT, _qs(slow), slow.rate, v_lim, e_lim) is None
     assert slow.report["feasible"] is True
     assert slow.report["penetration_max_mm"] <= 2.0 and slow.report["joint_limit_violations"] == 0
+
+
+def test_the_hardware_preflight_agrees_with_the_shared_definition():
+    """Until the preflight calls pipeline.robot.feasibility itself, both must compute the same torques and
+    accept the retargeter's output retimed by its reported time scale (and refuse it at the clip's speed)."""
+    from pipeline.bridge.preflight import Limits, actuated_torques, preflight
+    from pipeline.errors import InputError
+
+    traj = _retarget(_short("cmu_basketball_dribble_shoot.c3d", 200))
+    ours = feasibility.actuated_torques(ROBOT, _qs(traj), traj.rate)
+    assert np.abs(actuated_torques(traj, ROBOT) - ours).max() < 1e-9
+    limits = Limits(velocity=ROBOT.description.velocity_limit, effort=ROBOT.description.effort_limit,
+                    check_zmp=False)
+    slow = dataclasses.replace(traj, rate=traj.rate / (traj.report["time_scale_needed"] * 1.001))
+    report = preflight(slow, ROBOT, limits)
+    assert report.max_velocity <= limits.velocity and report.max_torque <= limits.effort
+    if traj.report["time_scale_needed"] > 1.0:
+        with pytest.raises(InputError):
+            preflight(traj, ROBOT, limits)
