@@ -1,15 +1,9 @@
 """Preflight: refuse a trajectory before anything is sent to a robot.
 
 Checks, in order, each raising :class:`~pipeline.errors.InputError` that names the frame, the joint and the
-limit: joint limits; joint velocities (forward differences of consecutive targets); actuated joint torques
-from inverse dynamics; and the ZMP in a MuJoCo simulation of the trajectory under the position servos.
-
-Torques: ``pin.rnea(q, v, a)`` with the floating base, ``v`` and ``a`` by finite differences
-(``pin.difference`` of consecutive configurations, so the base twist is in Pinocchio's local convention).
-The 6 base rows of the result are the wrench the ground must supply; it is split over the soles that touch
-the ground (sole frame within ``contact_height`` of z = 0) by the least-squares (minimum-norm) contact
-wrench ``f`` solving ``J_c,base^T f = tau_base``, and the actuated torques are ``tau_j - J_c,j^T f``. With no
-sole on the ground the base wrench is ignored (the base is assumed held). Only actuated joints are checked.
+limit: joint limits; joint velocities and actuated joint torques, both by :mod:`pipeline.robot.feasibility`
+(the one definition the retargeter also plans to, so its output passes here); and the ZMP in a MuJoCo
+simulation of the trajectory under the position servos.
 """
 
 from __future__ import annotations
@@ -20,10 +14,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
 from pipeline.artifacts import RobotTrajectory, Rollout
 from pipeline.errors import ConfigError, InputError
+from pipeline.robot import feasibility
 from pipeline.robot.model import Robot
 
 
@@ -70,28 +64,21 @@ def preflight(traj: RobotTrajectory, robot: Robot, limits: Limits) -> PreflightR
     timings: dict[str, float] = {}
     t = time.perf_counter()
     check_joint_limits(traj.joint_pos, robot)
-    vel = np.diff(traj.joint_pos, axis=0) * traj.rate
-    if len(vel):
-        frame, joint = (int(i) for i in np.unravel_index(int(np.argmax(np.abs(vel))), vel.shape))
-        vmax = float(abs(vel[frame, joint]))
-        if not vmax <= limits.velocity:
-            raise InputError(f"trajectory frame {frame}: joint {names[joint]} moves at {vmax:.3f} rad/s to frame "
-                             f"{frame + 1}, over the velocity limit {limits.velocity:.3f} rad/s; slow it down "
-                             "(retime it) or lower its amplitude", frame=int(frame), joint=names[joint],
-                             limit="velocity", value=vmax)
-    else:
-        vmax, joint = 0.0, 0
+    vel = np.abs(feasibility.joint_velocities(traj.joint_pos, traj.rate))
+    bad = feasibility.check_velocity(traj.joint_pos, traj.rate, limits.velocity, names)
+    if bad is not None:
+        raise InputError(bad.message(), frame=bad.frame, joint=bad.joint, limit="velocity", value=bad.value)
+    joint = int(np.unravel_index(int(np.argmax(vel)), vel.shape)[1]) if vel.size else 0
+    vmax = float(vel.max()) if vel.size else 0.0
     timings["limits"] = time.perf_counter() - t
     t = time.perf_counter()
     tau = actuated_torques(traj, robot, limits.contact_height)
-    frame_t, joint_t = np.unravel_index(int(np.argmax(np.abs(tau))), tau.shape)
-    tmax = float(abs(tau[frame_t, joint_t]))
     timings["torques"] = time.perf_counter() - t
-    if not tmax <= limits.effort:
-        raise InputError(f"trajectory frame {frame_t}: joint {names[joint_t]} needs {tmax:.3f} N·m (inverse "
-                         f"dynamics), over the torque limit {limits.effort:.3f} N·m; slow the motion down or "
-                         "reduce its accelerations", frame=int(frame_t), joint=names[joint_t], limit="torque",
-                         value=tmax)
+    bad = feasibility.check_torque(tau, limits.effort, names)
+    if bad is not None:
+        raise InputError(bad.message(), frame=bad.frame, joint=bad.joint, limit="torque", value=bad.value)
+    joint_t = int(np.unravel_index(int(np.argmax(np.abs(tau))), tau.shape)[1]) if tau.size else 0
+    tmax = float(np.abs(tau).max()) if tau.size else 0.0
     report = PreflightReport(frames=traj.n_frames, rate=traj.rate, max_velocity=vmax,
                              max_velocity_joint=names[int(joint)], max_torque=tmax,
                              max_torque_joint=names[int(joint_t)], min_support_margin=None, timings_s=timings)
@@ -114,29 +101,10 @@ def check_joint_limits(q: np.ndarray, robot: Robot, tol: float = 1e-6) -> None:
 
 
 def actuated_torques(traj: RobotTrajectory, robot: Robot, contact_height: float = 0.005) -> np.ndarray:
-    """(T, n) [N m] joint torques of the trajectory (see the module docstring for the assumptions)."""
-    model, data = robot.model, robot.data
-    qs = np.array([robot.q(traj.base_pos[k], traj.base_quat[k], traj.joint_pos[k]) for k in range(traj.n_frames)])
-    if len(qs) < 2:
-        return np.zeros((len(qs), robot.n))
-    d = np.array([pin.difference(model, qs[k], qs[k + 1]) for k in range(len(qs) - 1)]) * traj.rate
-    v = np.concatenate([d[:1], (d[:-1] + d[1:]) / 2, d[-1:]])
-    acc = np.concatenate([np.zeros((1, robot.nv)), np.diff(d, axis=0) * traj.rate, np.zeros((1, robot.nv))])
-    soles = [robot.frame_id(robot.description.feet.left_sole_site),
-             robot.frame_id(robot.description.feet.right_sole_site)]
-    out = np.zeros((len(qs), robot.n))
-    for k, q in enumerate(qs):
-        tau = np.array(pin.rnea(model, data, q, v[k], acc[k]))
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        jacs = [np.array(pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)) for f in soles
-                if data.oMf[f].translation[2] < contact_height]
-        if jacs:
-            jc = np.concatenate(jacs)
-            f = np.linalg.lstsq(jc[:, :6].T, tau[:6], rcond=None)[0]
-            tau = tau - jc.T @ f
-        out[k] = tau[6:]
-    return out
+    """(T, n) [N m] joint torques of the trajectory (:func:`pipeline.robot.feasibility.torques`)."""
+    qs = feasibility.configurations(robot, np.asarray(traj.base_pos), np.asarray(traj.base_quat),
+                                    np.asarray(traj.joint_pos))
+    return feasibility.actuated_torques(robot, qs, traj.rate, contact_height)
 
 
 def simulate(traj: RobotTrajectory) -> Rollout:
