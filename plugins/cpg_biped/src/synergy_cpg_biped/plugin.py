@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
@@ -13,11 +13,10 @@ from pipeline import hookimpl
 from pipeline.artifacts import FeatureSpace, Policy
 from pipeline.errors import ConfigError
 from pipeline.stages import Learner, StageContext
-from synergy_cpg_biped.cpg import CPGParams
-from synergy_cpg_biped.feedback import FeedbackWalker
-from synergy_cpg_biped.learning import SUCCESS_RUN, WALK_DISTANCE, CPGLearner, LearningParams, trials_to_streak
-from synergy_cpg_biped.pgpe import PGPELearner
-from synergy_cpg_biped.walker import Walker, WalkerParams
+
+if TYPE_CHECKING:  # MuJoCo and Numba are imported when learning starts, not when the plugins are listed
+    from synergy_cpg_biped.learning import CPGLearner
+    from synergy_cpg_biped.pgpe import PGPELearner
 
 
 @dataclass(frozen=True)
@@ -62,6 +61,12 @@ class CPGBipedLearner(Learner):
     config: CPGBipedConfig
 
     def learn(self, space: FeatureSpace | None, ctx: StageContext) -> Policy:
+        from synergy_cpg_biped.cpg import CPGParams
+        from synergy_cpg_biped.feedback import FeedbackWalker
+        from synergy_cpg_biped.learning import SUCCESS_RUN, WALK_DISTANCE, CPGLearner, LearningParams, trials_to_streak
+        from synergy_cpg_biped.pgpe import PGPELearner
+        from synergy_cpg_biped.walker import Walker, WalkerParams
+
         cfg = self.config
         if cfg.trials < 1 or cfg.trial_seconds <= 0 or cfg.learn_dt <= 0 or cfg.beta_mu < 0 or \
                 cfg.success_distance < 0 or not cfg.basis_width > 0:
