@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from pipeline.versions import results_line
 
 BENCHMARKS = ("kinematics", "simulation", "balance", "ingest", "retarget", "learning_mdp", "learning_ik", "batch",
-              "punch", "cpg_biped", "playback")
+              "punch", "cpg_biped", "playback", "cli_startup")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
