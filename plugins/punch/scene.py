@@ -116,4 +116,4 @@ class PunchSimulation(Simulation):
     def ball_touched(self) -> bool:
         """True when the ball touches any robot geom now."""
         contact = self.data.contact
-        return bool(np.any(contact.geom1 == self.ball_geom) or np.any(contact.geom2 == self.ball_geom))
+        return self.ball_geom in contact.geom1.tolist() or self.ball_geom in contact.geom2.tolist()
