@@ -83,6 +83,7 @@ def test_batch_report_has_the_table_and_a_section_per_clip(batch_dir: Path, tmp_
     assert page.console == [], page.console
     check_reads_well(out, tmp_path / "profile-2")  # the clip table fits 1280 px (it scrolls inside if need be)
     assert "<th title=\"keypoint_rms_m\">keypoint RMS [cm]</th>" in text
+    assert "<tr><th>frames in the source clip</th>" in text and "<tr><th>of</th>" not in text  # max_frames = 60
     narrow = open_page(out, tmp_path / "profile-3", width=800)
     width = re.search(r'data-scroll-width="(\d+)"', narrow.dom)
     assert width is not None and int(width.group(1)) <= 800, "even at 800 px only the table scrolls"
