@@ -85,8 +85,10 @@ class PunchGymEnv(gym.Env[Obs, NDArray[np.float64]]):
 
 def register_envs() -> None:
     """Register ``synergy/Punch-v0`` with Gymnasium (once; the env module is imported only by ``make``)."""
-    if ENV_ID not in gym.registry:
-        gym.register(ENV_ID, entry_point="plugins.punch.gym_env:PunchGymEnv")
+    from gymnasium.envs.registration import register, registry  # gymnasium 0.29 calls this mid-import
+
+    if ENV_ID not in registry:
+        register(ENV_ID, entry_point="plugins.punch.gym_env:PunchGymEnv")
 
 
 register_envs()

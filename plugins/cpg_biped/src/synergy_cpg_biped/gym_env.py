@@ -88,8 +88,10 @@ class CPGBipedEnv(gym.Env[FloatArray, FloatArray]):
 
 def register_envs() -> None:
     """Register ``synergy/CPGBiped-v0`` with Gymnasium (once; the env module is imported only by ``make``)."""
-    if ENV_ID not in gym.registry:
-        gym.register(ENV_ID, entry_point="synergy_cpg_biped.gym_env:CPGBipedEnv")
+    from gymnasium.envs.registration import register, registry  # gymnasium 0.29 calls this mid-import
+
+    if ENV_ID not in registry:
+        register(ENV_ID, entry_point="synergy_cpg_biped.gym_env:CPGBipedEnv")
 
 
 register_envs()
