@@ -208,6 +208,7 @@ class PunchController:
         self._kin = PunchKinematics(robot, HAND_FRAME, support="right")
         self._eye = np.eye(robot.n)
         self.line = com_line(settings.phi)
+        self._body: Vec = ~arm if space is not None else np.zeros(robot.n, bool)
         self._lo = robot.lower + settings.limit_margin
         self._hi = robot.upper - settings.limit_margin
         self.q: Vec = np.zeros(robot.nq)
@@ -249,16 +250,19 @@ class PunchController:
         hand_vel = np.array([ref_dot + g * (ref - r[0]), g * (self.hand0[1] - r[1]), g * (self.hand0[2] - r[2])])
         return hand_vel, self._kin.j_hand
 
-    def _feature_rates(self, t: float, speed: float) -> tuple[Vec, Vec]:
-        """Feature-space mode of :meth:`joint_rates` (module docstring)."""
+    def _feature_rates(self, t: float, speed: float, frozen: Vec | None = None) -> tuple[Vec, Vec]:
+        """Feature-space mode of :meth:`joint_rates` (module docstring); ``frozen`` (n,) bool marks body joints held
+        still (at their limits) as equality constraints q̇_j = 0, so the motion stays inside span(W)."""
         s, kin = self.settings, self._kin
         assert self.space is not None
         w, b = self.space.basis, self._b
         m = w.shape[1]
         ds = double_support_from_jacobians(kin.j_support, kin.j_other, kin.j_com, None)
         com_vel = self.line * speed + s.com_gain * (self.com_ref - kin.com)
-        # CoM task in the feature space with the left sole held inside it
-        cw = ds.constraint @ w
+        constraint = ds.constraint if frozen is None or not frozen.any() else \
+            np.vstack([ds.constraint, self._eye[frozen]])
+        # CoM task in the feature space with the left sole (and any frozen joint) held inside it
+        cw = constraint @ w
         n_f = np.eye(m) - gram_pinv(cw) @ cw
         j_f = ds.com @ w @ n_f
         j_fp = n_f @ gram_pinv(j_f, None, s.damping)
@@ -268,7 +272,7 @@ class PunchController:
             y1 = y1 + n_f @ (xi - j_fp @ (j_f @ xi))
         z1 = np.concatenate([y1, np.zeros(b.shape[1] - m)])
         # the punch in z = [ẏ, q̇_arm], in the null space of the soles and the CoM
-        cz = ds.constraint @ b
+        cz = constraint @ b
         n_z = np.eye(b.shape[1]) - gram_pinv(cz) @ cz
         j_z = ds.com @ b @ n_z
         proj = n_z @ (np.eye(b.shape[1]) - gram_pinv(j_z, None, s.damping) @ j_z)
@@ -279,10 +283,26 @@ class PunchController:
         return qd, np.concatenate([ds.base @ qd, qd])
 
     def step(self, t: float, speed: float, dt: float) -> Vec:
-        """Advance the kinematic model by ``dt`` at time ``t``; returns the joint targets (n,)."""
+        """Advance the kinematic model by ``dt`` at time ``t``; returns the joint targets (n,).
+
+        Joints are kept inside their limits (less ``limit_margin``). In the weighted pseudo-inverse mode a joint
+        that would cross one is clipped. In the feature-space mode clipping a body joint would move the body out
+        of span(W), so a body joint that would cross its limit is frozen instead (an equality constraint
+        q̇_j = 0, added until no body joint crosses; at most one pass per body joint) and the step is solved
+        again; only the right arm, which lies outside the space, is still clipped.
+        """
         self.com_ref = self.com_ref + self.line * speed * dt
         _, v = self.joint_rates(t, speed)
         q = self.robot.integrate(self.q, v * dt)
+        if self.space is not None:
+            frozen = np.zeros(self.robot.n, bool)
+            while True:
+                over = self._body & ~frozen & ((q[7:] < self._lo) | (q[7:] > self._hi))
+                if not over.any():
+                    break
+                frozen |= over
+                _, v = self._feature_rates(t, speed, frozen)
+                q = self.robot.integrate(self.q, v * dt)
         q[7:] = np.clip(q[7:], self._lo, self._hi)
         self.q = q
         return np.array(q[7:])

@@ -128,5 +128,28 @@ def _random_space(robot):
 def test_a_feature_space_episode_gives_the_recorded_return_and_momentum(robot):
     env = PunchEnv(robot, EnvSettings(), _random_space(robot))
     ret = run_episode(env, lambda x: 0.0)
-    assert ret == pytest.approx(3.236831600247414, rel=1e-9)  # SVD controller, commit 23d936f
-    assert env.ball_momentum == pytest.approx(0.03425640662144413, rel=1e-9)
+    # Recorded after body joints at their limits became equality constraints (they were clipped, which moved the
+    # body out of span(W); before that change: return 3.236831600247414, momentum 0.03425640662144413, SVD
+    # controller at commit 23d936f). Here waist_pitch and l_elbow reach their limits in 47 control steps.
+    assert ret == pytest.approx(1.2581013165198542, rel=1e-9)
+    assert env.ball_momentum == pytest.approx(0.013313687569949243, rel=1e-9)
+    assert env.space is not None
+
+
+def test_a_body_joint_at_its_limit_is_held_so_the_body_never_leaves_the_feature_space(robot):
+    """The seeded space drives waist_pitch and l_elbow into their limits: they are held (not clipped), so every
+    target stays in span(W) while the arm, outside the space, still punches."""
+    space = _random_space(robot)
+    env = PunchEnv(robot, EnvSettings(), space)
+    run_episode(env, lambda x: 0.0, record=True)
+    rec = env.record
+    assert rec is not None
+    arm = np.array([n in RIGHT_ARM for n in robot.joint_names])
+    targets = np.asarray(rec.targets)
+    body = np.where(arm, 0.0, targets - targets[0])
+    assert space.residual(body) < 1e-9
+    lo, hi = robot.lower + ControlSettings().limit_margin, robot.upper - ControlSettings().limit_margin
+    assert np.all(targets >= lo - 1e-12) and np.all(targets <= hi + 1e-12)
+    near = (targets[:, ~arm] - lo[~arm] < 0.01) | (hi[~arm] - targets[:, ~arm] < 0.01)
+    assert near.any()  # the test means something: some body joint does come close to a limit
+    assert np.ptp(targets[:, arm], axis=0).max() > 0.05
