@@ -142,7 +142,7 @@ def demo_configs(output: Path) -> dict[str, dict[str, Any]]:
             "retarget": {"plugin": "riley"},
             "features": {"plugin": "pca"},
             "select": {"plugin": "manipulability", "task": "punch"},
-            "learn": {"plugin": "punch", "use_space": True, "episodes": DEMO_PUNCH_EPISODES},
+            "learn": {"plugin": "punch", "use_space": True, "episodes": DEMO_PUNCH_EPISODES, "eval_every": 10},
             "execute": {"plugin": "punch"},
         }
     return runs
