@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from pipeline.artifacts import FeatureSpace, Policy, RobotTrajectory, Rollout
-from pipeline.errors import ConfigError, InputError
+from pipeline.errors import InputError
 from pipeline.stages import Executor, StageContext
+from pipeline.video_options import check_video_options
 from plugins.punch.controller import SpaceBasis
 from plugins.punch.env import EnvSettings, PunchEnv
 from plugins.punch.learner import TASK, evaluate
@@ -32,14 +32,7 @@ class PunchExecutorConfig:
     """[Hz] punch.mp4's highest frame rate (the control steps are strided down to it; it plays in real time)."""
 
     def __post_init__(self) -> None:
-        for key in ("video_width", "video_height"):
-            size = getattr(self, key)
-            if not (isinstance(size, int) and 16 <= size <= 4096 and size % 2 == 0):
-                raise ConfigError(f"[execute] {key} = {size!r}; it must be an even number of pixels from 16 to "
-                                  "4096 (H.264 needs even sizes)", key=key, value=size)
-        if not (math.isfinite(self.video_fps) and self.video_fps > 0):
-            raise ConfigError(f"[execute] video_fps = {self.video_fps}; it must be a positive frame rate [Hz]",
-                              key="video_fps", value=self.video_fps)
+        check_video_options("execute", self.video_width, self.video_height, self.video_fps)
 
 
 def rollout_from(env: PunchEnv, ret: float) -> Rollout:

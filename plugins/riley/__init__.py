@@ -30,6 +30,7 @@ from pipeline.robot import feasibility
 from pipeline.robot.ik import FrameIK, IKSettings
 from pipeline.robot.model import Robot
 from pipeline.stages import Retargeter, StageContext
+from pipeline.video_options import check_video_options
 from plugins.riley.dropouts import fill_dropouts, ranges
 from plugins.riley.feet import StanceSettings, detect_stance, heading_of, sole_targets, stance_floor
 from plugins.riley.markerset import choose_markerset, compute_keypoints, load_markerset
@@ -81,14 +82,7 @@ class RileyConfig:
     """[Hz] retarget.mp4's highest frame rate (the clip's frames are strided down to it; it plays in real time)."""
 
     def __post_init__(self) -> None:
-        for key in ("video_width", "video_height"):
-            size = getattr(self, key)
-            if not (isinstance(size, int) and 16 <= size <= 4096 and size % 2 == 0):
-                raise ConfigError(f"[retarget] {key} = {size!r}; it must be an even number of pixels from 16 to "
-                                  "4096 (H.264 needs even sizes)", key=key, value=size)
-        if not (math.isfinite(self.video_fps) and self.video_fps > 0):
-            raise ConfigError(f"[retarget] video_fps = {self.video_fps}; it must be a positive frame rate [Hz]",
-                              key="video_fps", value=self.video_fps)
+        check_video_options("retarget", self.video_width, self.video_height, self.video_fps)
         if not (math.isfinite(self.time_scale) and 0.1 <= self.time_scale <= 100.0):
             raise ConfigError(f"[retarget] time_scale = {self.time_scale}; it must be between 0.1 and 100 (1 plays "
                               "the clip at its own speed, 2 twice as slow)", key="time_scale", value=self.time_scale)
