@@ -120,7 +120,8 @@ def touchdown_map(w: Walker, policy: Policy, samples: int = 120, scale: float = 
     for k in range(warm_strides + search_strides + 2):
         x = st.to_touchdown()
         if x is None:
-            raise RuntimeError(f"the gait fell before right touch-down {k + 1} of {warm_strides}")
+            raise RuntimeError(f"the gait fell before right touch-down {k + 1} (the map needs {warm_strides} to warm "
+                               f"up and a regular stride pair within {search_strides} more)")
         states.append(x)
         times.append(w.time)
         bases.append((snapshot(w), st.held.copy(), st.count))
