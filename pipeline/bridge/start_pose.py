@@ -9,7 +9,9 @@ prepends a minimum-jerk segment from the measured pose to frame 0,
 (the measured pose clipped to the joint limits: a servo under load can sag just past one), whose peak joint
 speed ``1.875 |q_0 - q_m| / T`` is ``speed`` times the velocity limit (T at least
 :data:`MIN_MOVE_S`), lengthened by half again while the inverse-dynamics torques of the segment exceed the
-torque limit. The base pose of the segment is frame 0's. The caller preflights the whole result, so the
+torque limit. The segment's base pose keeps frame 0's left sole where it is (its full placement), so a
+measured pose whose legs differ from frame 0 (a servo's sag, a robot still settling) starts with the feet on
+the ground instead of floating or sunk under frame 0's base. The caller preflights the whole result, so the
 segment is checked (limits, torques, ZMP) and simulated from the measured pose.
 """
 
@@ -83,7 +85,7 @@ def move_to_start(measured: np.ndarray, traj: RobotTrajectory, robot: Robot, lim
     joint = int(np.argmax(offset))
     duration = max(MIN_MOVE_S, MIN_JERK_PEAK_SPEED * float(offset[joint]) / (speed * limits.velocity))
     for _ in range(MAX_STRETCH):
-        moved = _prepend(measured, traj, duration)
+        moved = _prepend(measured, traj, duration, robot)
         segment = _head(moved.trajectory, moved.frames + 1)
         if float(np.max(np.abs(actuated_torques(segment, robot, limits.contact_height)))) <= limits.effort:
             return moved
@@ -91,12 +93,31 @@ def move_to_start(measured: np.ndarray, traj: RobotTrajectory, robot: Robot, lim
     return moved  # still over the torque limit: the caller's preflight refuses it, naming frame and joint
 
 
-def _prepend(measured: np.ndarray, traj: RobotTrajectory, duration: float) -> MoveToStart:
+def _anchored_bases(robot: Robot, traj: RobotTrajectory, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Base positions (k, 3) and quaternions wxyz (k, 4) that put the left sole of each row of ``joints`` (k, n)
+    where frame 0 of ``traj`` has it."""
+    import pinocchio as pin
+
+    model, data = robot.model, robot.model.createData()
+    sole = robot.frame_id(robot.description.feet.left_sole_site)
+    pin.framesForwardKinematics(model, data, robot.q(traj.base_pos[0], traj.base_quat[0], traj.joint_pos[0]))
+    world = data.oMf[sole].copy()
+    pos, quat = np.empty((len(joints), 3)), np.empty((len(joints), 4))
+    for k, q_j in enumerate(joints):
+        pin.framesForwardKinematics(model, data, robot.q(np.zeros(3), [1.0, 0.0, 0.0, 0.0], q_j))
+        base = world * data.oMf[sole].inverse()  # the base frame of this row, sole at frame 0's placement
+        x, y, z, w = pin.Quaternion(base.rotation).coeffs()
+        pos[k], quat[k] = base.translation, (w, x, y, z)
+    return pos, quat / np.linalg.norm(quat, axis=1, keepdims=True)
+
+
+def _prepend(measured: np.ndarray, traj: RobotTrajectory, duration: float, robot: Robot) -> MoveToStart:
     n = math.ceil(duration * traj.rate) + 1
     seg = min_jerk(measured, np.asarray(traj.joint_pos[0], dtype=float), n)[:-1]
     k = len(seg)
-    base_pos = np.concatenate([np.tile(traj.base_pos[0], (k, 1)), traj.base_pos])
-    base_quat = np.concatenate([np.tile(traj.base_quat[0], (k, 1)), traj.base_quat])
+    seg_pos, seg_quat = _anchored_bases(robot, traj, seg)
+    base_pos = np.concatenate([seg_pos, traj.base_pos])
+    base_quat = np.concatenate([seg_quat, traj.base_quat])
     joints = np.concatenate([seg, traj.joint_pos])
     offset = np.abs(np.asarray(traj.joint_pos[0]) - measured)
     out = RobotTrajectory(robot=traj.robot, joint_names=traj.joint_names, rate=traj.rate, base_pos=base_pos,

@@ -75,3 +75,29 @@ def test_min_jerk_segment_shape():
     moved = move_to_start(np.asarray(constant({}).joint_pos[0]), constant(FAR), robot,
                           Limits(velocity=5.0, effort=9.0), speed=0.5)
     assert moved.duration_s == pytest.approx(MIN_JERK_PEAK_SPEED * 1.2 / 2.5, abs=0.011)
+
+
+def test_the_move_keeps_the_feet_on_the_ground_when_the_measured_legs_differ():
+    """A robot measured with both knees 0.3 rad more bent than frame 0 (sag, or still settling): under frame 0's
+    base its soles would float by millimetres; the move's base is lowered so that the soles start where frame 0
+    has them."""
+    import pinocchio as pin
+
+    robot = load_robot("hoap2")
+    traj = constant(FAR)
+    measured = np.asarray(traj.joint_pos[0], dtype=float).copy()
+    for name in ("l_knee", "r_knee"):
+        measured[robot.joint_names.index(name)] += 0.3
+    moved = move_to_start(measured, traj, robot, Limits(velocity=5.0, effort=9.0), speed=0.5).trajectory
+    data = robot.model.createData()
+    soles = [robot.frame_id(robot.description.feet.left_sole_site),
+             robot.frame_id(robot.description.feet.right_sole_site)]
+
+    def sole_heights(k: int, base_pos, base_quat) -> list[float]:
+        pin.framesForwardKinematics(robot.model, data, robot.q(base_pos, base_quat, moved.joint_pos[k]))
+        return [float(data.oMf[f].translation[2]) for f in soles]
+
+    ground = sole_heights(len(moved.joint_pos) - 1, moved.base_pos[-1], moved.base_quat[-1])
+    assert np.allclose(sole_heights(0, traj.base_pos[0], traj.base_quat[0]), ground, atol=1e-3) is False
+    for k in (0, len(moved.joint_pos) // 4):
+        assert np.allclose(sole_heights(k, moved.base_pos[k], moved.base_quat[k]), ground, atol=1e-9)
