@@ -104,8 +104,9 @@ def test_ctrl_c_commands_a_hold(emulator):
         bridge.connect(traj.rate)
         with pytest.raises(KeyboardInterrupt):
             bridge.stream(np.asarray(traj.joint_pos), traj.rate, on_frame=interrupt)
-    assert wait_for(lambda: emu.stats.holds >= 1)
-    assert emu.stats.commands == 20 and emu._session is None  # BYE after the HOLD
+    # the emulator handles the HOLD and then the BYE on its own thread: wait for both, not just the first
+    assert wait_for(lambda: emu.stats.holds >= 1 and emu._session is None)  # BYE after the HOLD
+    assert emu.stats.commands == 20
 
 
 def test_armed_without_a_token_is_refused(emulator, monkeypatch):
