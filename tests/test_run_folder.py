@@ -166,8 +166,11 @@ def test_cli_malformed_meta_is_one_line_naming_the_file(tmp_path, case):
     assert not (tmp_path / "o").exists()
 
 
-MEASURE = ("import resource, sys\nfrom pipeline.cli import main\nrc = main(sys.argv[1:])\n"
-           "print('maxrss_kb', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr)\nsys.exit(rc)\n")
+# Peak memory of the child itself: VmHWM belongs to the process's own address space (new at exec), whereas
+# getrusage's ru_maxrss keeps the high-water mark of the pytest process it was forked from.
+MEASURE = ("import re, sys\nfrom pipeline.cli import main\nrc = main(sys.argv[1:])\n"
+           "hwm = re.search(r'VmHWM:\\s+(\\d+) kB', open('/proc/self/status').read()).group(1)\n"
+           "print('maxrss_kb', hwm, file=sys.stderr)\nsys.exit(rc)\n")
 
 
 @pytest.mark.parametrize("case", ["zip bomb", "lying header"])

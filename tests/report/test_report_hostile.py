@@ -11,8 +11,11 @@ from pipeline.store import Provenance, save_artifact
 from ..conftest import REPO, sample_artifacts
 from ..test_store import write_zip_bomb
 
-MEASURE = ("import resource, sys\nfrom pipeline.cli import main\nrc = main(sys.argv[1:])\n"
-           "print('maxrss_kb', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr)\nsys.exit(rc)\n")
+# Peak memory of the child itself: VmHWM belongs to the process's own address space (new at exec), whereas
+# getrusage's ru_maxrss keeps the high-water mark of the pytest process it was forked from.
+MEASURE = ("import re, sys\nfrom pipeline.cli import main\nrc = main(sys.argv[1:])\n"
+           "hwm = re.search(r'VmHWM:\\s+(\\d+) kB', open('/proc/self/status').read()).group(1)\n"
+           "print('maxrss_kb', hwm, file=sys.stderr)\nsys.exit(rc)\n")
 
 
 def test_a_zip_bomb_in_a_stage_folder_is_skipped_not_inflated(tmp_path: Path) -> None:
