@@ -38,6 +38,11 @@ def test_plugins_name_json_carries_the_same_options(capsys):
         "allowed": None, "doc": options["velocity_limit"]["doc"]}
     assert options["velocity_limit"]["doc"].startswith("the robot's joint velocity limit; 0 takes it from robot.toml")
     assert options["weights"]["default"] == {} and options["weights"]["type"] == "table of float"
+    # every number has a unit ("1" when dimensionless) and every option a one-line doc
+    numeric = [o for o in options.values() if o["type"] in ("int", "float")]
+    assert numeric and all(o["unit"] for o in numeric), [o["name"] for o in numeric if not o["unit"]]
+    assert options["stance_height"]["unit"] == "m" and options["foot_weight"]["unit"] == "1"
+    assert all(o["doc"] for o in options.values()), [o["name"] for o in options.values() if not o["doc"]]
 
 
 def test_literal_options_list_their_allowed_values(capsys):

@@ -47,30 +47,36 @@ class RileyConfig:
     marker_set: str = "auto"
     """Marker-set name (plugins/riley/markersets) or path; "auto" picks the first that fits."""
     foot_weight: float = 20.0
-    """Weight of the sole position and orientation tasks (the other weights are relative to 1)."""
+    """[1] Weight of the sole position and orientation tasks (the other weights are relative to 1)."""
     swing_foot_weight: float = 2.0
-    """Weight of the sole tasks while the foot is in the air: low, so that a swing foot the joint speed limit
+    """[1] Weight of the sole tasks while the foot is in the air: low, so that a swing foot the joint speed limit
     keeps behind does not drag the pelvis and the stance leg after it (the sole corners stay hard)."""
     pelvis_orientation_weight: float = 0.05
+    """[1] Weight of the pelvis orientation task (relative to the keypoint positions' 1): a light pull only."""
     weights: dict[str, float] = field(default_factory=dict)
     """Overrides of the keypoint position weights, e.g. {head = 0.0}."""
     iterations: int = 2
+    """[1] Gauss–Newton iterations per frame (each frame starts from the previous frame's solution)."""
     smoothness: float = 1e-3
+    """[1] Weight of the pull towards the previous frame's configuration (smooth in time)."""
     damping: float = 1e-2
-    """Levenberg–Marquardt damping: keeps near-singular limbs (straight arms, knees) from jittering."""
+    """[1] Levenberg–Marquardt damping: keeps near-singular limbs (straight arms, knees) from jittering."""
     velocity_limit: float = 0.0
     """[rad/s] the robot's joint velocity limit; 0 takes it from robot.toml. The IK plans to
     :func:`pipeline.robot.feasibility.planning_velocity` of it (a margin below the limit)."""
     time_scale: float = 1.0
-    """Retime the demonstration: > 1 plays it that many times slower (the output rate is the clip's / time_scale).
+    """[1] Retime the demonstration: > 1 plays it that many times slower (the output rate is the clip's / time_scale).
     The report's ``time_scale_needed`` is the smallest value at which the output passes the feasibility checks."""
     twist_weight: float = 1e-2
-    """Pull of hip yaw/roll and ankle roll towards the stand pose (avoids twisted-leg solutions)."""
+    """[1] Pull of hip yaw/roll and ankle roll towards the stand pose (avoids twisted-leg solutions)."""
     lock_stance: bool = True
     """Hold soles in stance as equality constraints (no slide, no sink) rather than weighted tasks."""
     stance_speed: float = 0.35
+    """[m/s] A foot is in stance while its heel-toe centre moves slower than this horizontally ..."""
     stance_height: float = 0.06
+    """[m] ... and its heel or toe is within this height above the floor estimated from the clip."""
     plot: bool = True
+    """Write retarget_quality.png (the quality report's figures) beside the artifact."""
     video: bool = False
     """Render retarget.mp4 (the robot with the scaled keypoint targets as spheres, and the scaled human as a stick
     figure beside it) when offscreen GL is available."""
