@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from pipeline.errors import ConfigError, PluginError
+from pipeline.options import type_name
 from pipeline.plugins import PluginInfo, Registry
 from pipeline.redaction import public_options
 from pipeline.run_graph import check_stage_graph
@@ -126,20 +127,6 @@ def _hint(options: list[str], key: str) -> str:
     return f" (did you mean {close[0]!r}?)" if close else ""
 
 
-def _type_name(tp: Any) -> str:
-    origin = typing.get_origin(tp)
-    if origin is Literal:
-        return " | ".join(repr(a) for a in typing.get_args(tp))
-    if origin in (typing.Union, types.UnionType):
-        return " | ".join(_type_name(a) for a in typing.get_args(tp))
-    if origin in (tuple, list):
-        args = [a for a in typing.get_args(tp) if a is not Ellipsis]
-        return f"list of {_type_name(args[0])}" if args else "list"
-    if tp is type(None):
-        return "none"
-    return getattr(tp, "__name__", str(tp))
-
-
 ALLOW_NONFINITE = "allow_nonfinite"
 """Field metadata key: ``field(default=..., metadata={ALLOW_NONFINITE: True})`` lets a float option be NaN/inf."""
 
@@ -169,8 +156,8 @@ def coerce(value: Any, tp: Any, where: str, *, finite: bool = True) -> Any:
     if finite:
         _check_finite(value, where)
     origin = typing.get_origin(tp)
-    bad = ConfigError(f"{where} must be {_type_name(tp)}, got {type(value).__name__} {value!r}",
-                      key=where, value=value, expected=_type_name(tp))
+    bad = ConfigError(f"{where} must be {type_name(tp)}, got {type(value).__name__} {value!r}",
+                      key=where, value=value, expected=type_name(tp))
     if tp is Any:
         return value
     if origin is Literal:
@@ -240,7 +227,7 @@ def build_options(cls: type[Any], table: Mapping[str, Any], where: str, plugin: 
                                   finite=not f.metadata.get(ALLOW_NONFINITE, False))
         elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
             raise ConfigError(
-                f"[{where}] plugin {plugin!r} needs key {name!r} ({_type_name(hints[name])}); add "
+                f"[{where}] plugin {plugin!r} needs key {name!r} ({type_name(hints[name])}); add "
                 f"`{name} = ...` to the [{where}] table", table=where, key=name)
     try:
         return cls(**values)
