@@ -7,6 +7,10 @@ package that holds the files (its ``__path__``, as ``importlib.resources`` does)
   folders into the namespace package ``synergy_assets``, see ``[tool.setuptools.package-dir]`` in pyproject.toml),
 - the copies inside ``site-packages/synergy_assets/`` under a wheel (``pip install .``).
 
+When :mod:`pipeline` itself is imported from a source tree (a folder with ``pyproject.toml`` beside
+``pipeline/``, e.g. a checkout on ``PYTHONPATH``), that tree's ``models/`` and ``data/`` come first, so the code
+and its data always come from the same tree even while another checkout is installed editable.
+
 ``importlib.resources.files`` itself is not used for them: on Python 3.11 it fails on a namespace package whose
 ``__path__`` holds setuptools' editable-finder placeholder (``MultiplexedPath only supports directories``).
 Callers get a real :class:`~pathlib.Path` because MuJoCo and Pinocchio open MJCF files (and their includes) by
@@ -28,6 +32,19 @@ MARKERSETS = "plugins.riley"
 """Package holding ``markersets/`` (the Riley retargeter's marker-set TOML files)."""
 
 
+_SOURCE_FOLDERS = {MODELS: "models", DATA: "data"}
+_SOURCE_ROOT = Path(__file__).resolve().parents[1]
+
+
+def _source_folder(package: str) -> Path | None:
+    """The source tree's folder for ``package`` when this code runs from a source tree, else None."""
+    name = _SOURCE_FOLDERS.get(package)
+    if name is None or not (_SOURCE_ROOT / "pyproject.toml").is_file():
+        return None
+    folder = _SOURCE_ROOT / name
+    return folder if folder.is_dir() else None
+
+
 class ResourceError(SynergyError):
     """A bundled folder or file is missing: the installation is incomplete."""
 
@@ -41,6 +58,9 @@ def bundled(package: str, *parts: str) -> Path:
     found or the file is not in it.
     """
     fix = "reinstall Synergy (`pip install .`, or `pip install -e .` in a checkout)"
+    source = _source_folder(package)
+    if source is not None and source.joinpath(*parts).exists():
+        return source.joinpath(*parts)
     try:
         spec = util.find_spec(package)
     except ModuleNotFoundError:  # a parent package is missing

@@ -47,3 +47,12 @@ def test_a_missing_file_names_it_the_package_and_the_fix() -> None:
 def test_a_missing_package_says_it_is_not_installed(package: str) -> None:
     with pytest.raises(ResourceError, match=f"the bundled package '{package}' is not installed; reinstall"):
         bundled(package)
+
+
+def test_code_run_from_a_source_tree_reads_that_trees_models_and_data():
+    """The checkout's own folders come first (so a copy on PYTHONPATH never reads another checkout's files)."""
+    from pipeline.resources import _source_folder
+
+    assert _source_folder(MODELS) == REPO / "models" and _source_folder(DATA) == REPO / "data"
+    assert bundled(MODELS, "hoap2", "robot.toml") == REPO / "models" / "hoap2" / "robot.toml"
+    assert _source_folder("plugins.riley") is None  # marker sets are found through their package
