@@ -316,25 +316,54 @@ def test_mujoco_imported_first_without_mujoco_gl(tmp_path: Path) -> None:
     assert not info["isolated"] and info["frames"] == 3 and info["backend"] in render.BACKENDS
 
 
-def test_importing_pipeline_render_first_makes_mujoco_headless() -> None:
-    """MUJOCO_GL is set before mujoco loads, so even mujoco.Renderer (bound at import) works without a display."""
+def test_importing_pipeline_render_has_no_side_effects() -> None:
+    """Importing the package (and taking its video API) neither sets MUJOCO_GL nor imports mujoco."""
     script = textwrap.dedent("""
-        import os
+        import os, sys
+        before = dict(os.environ)
         import pipeline.render
-        import mujoco
-        model = mujoco.MjModel.from_xml_string('<mujoco><worldbody><geom size="1"/></worldbody></mujoco>')
-        data = mujoco.MjData(model)
-        with mujoco.Renderer(model, 16, 16) as renderer:
-            renderer.update_scene(data)
-            assert renderer.render().shape == (16, 16, 3)
-        print(os.environ["MUJOCO_GL"])
+        from pipeline.render import render_video, rendering_available, StickFigure
+        print(dict(os.environ) == before, "mujoco" in sys.modules, "MUJOCO_GL" in os.environ)
     """)
     clean = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
     clean["PYTHONPATH"] = os.pathsep.join([str(REPO), *filter(None, [clean.get("PYTHONPATH")])])
     proc = subprocess.run([sys.executable, "-c", script], cwd=REPO, env=clean, capture_output=True, text=True,
                           timeout=60, check=False)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert proc.stdout.split() in (["egl"], ["osmesa"])
+    assert proc.stdout.split() == ["True", "False", "False"]
+
+
+def test_choosing_the_backend_before_mujoco_makes_mujoco_headless() -> None:
+    """choose_gl_backend() before mujoco loads sets MUJOCO_GL, so even mujoco.Renderer (bound at import) works."""
+    script = textwrap.dedent("""
+        import os
+        from pipeline import render
+        assert "MUJOCO_GL" not in os.environ
+        chosen = render.choose_gl_backend()
+        import mujoco
+        model = mujoco.MjModel.from_xml_string('<mujoco><worldbody><geom size="1"/></worldbody></mujoco>')
+        data = mujoco.MjData(model)
+        with mujoco.Renderer(model, 16, 16) as renderer:
+            renderer.update_scene(data)
+            assert renderer.render().shape == (16, 16, 3)
+        print(chosen, os.environ["MUJOCO_GL"])
+    """)
+    clean = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    clean["PYTHONPATH"] = os.pathsep.join([str(REPO), *filter(None, [clean.get("PYTHONPATH")])])
+    proc = subprocess.run([sys.executable, "-c", script], cwd=REPO, env=clean, capture_output=True, text=True,
+                          timeout=60, check=False)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.stdout.split() in (["egl", "egl"], ["osmesa", "osmesa"])
+
+
+def test_choose_gl_backend_keeps_the_users_value_and_a_loaded_mujoco(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A MUJOCO_GL the user set wins; once mujoco is imported the choice is left alone (it would not matter)."""
+    monkeypatch.setenv("MUJOCO_GL", "osmesa")
+    assert render.choose_gl_backend() == "osmesa"
+    monkeypatch.delenv("MUJOCO_GL")
+    import mujoco  # noqa: F401  (the choice is made at mujoco's import)
+
+    assert render.choose_gl_backend() is None and "MUJOCO_GL" not in os.environ
 
 
 def test_pyopengl_bound_to_another_platform_falls_back_to_a_child(tmp_path: Path) -> None:

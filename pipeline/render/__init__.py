@@ -13,14 +13,18 @@ this process or a child), :mod:`.inputs` (argument checks), :mod:`.video` (the f
 
 How the OpenGL backend is chosen (``MUJOCO_GL``)
 ------------------------------------------------
-MuJoCo reads ``MUJOCO_GL`` once, when ``mujoco`` is first imported, and ``mujoco.Renderer`` is bound to
-that choice (GLFW when unset, which needs a display). This module works whatever the import order:
+Importing this package changes nothing: it neither sets ``MUJOCO_GL`` nor imports ``mujoco``
+(:class:`FrameRenderer` and :class:`OffscreenRenderer`, which need mujoco, load when first used). MuJoCo reads
+``MUJOCO_GL`` once, when ``mujoco`` is first imported, and ``mujoco.Renderer`` is bound to that choice (GLFW
+when unset, which needs a display). The backend is chosen when rendering is first requested:
 
-1. At import, if mujoco is not imported yet, it does ``os.environ.setdefault("MUJOCO_GL", ...)`` with
-   ``egl`` (or ``osmesa`` when only libOSMesa is found). A value you set yourself wins. Importing
-   ``pipeline.render`` before anything imports mujoco therefore also makes ``mujoco.Renderer`` headless
-   for the rest of the process.
-2. It never relies on that choice itself: it makes its GL context from the backend module directly
+1. :func:`choose_gl_backend` (called by :func:`rendering_available`, :func:`rendering_backend`, every render
+   and the first use of :class:`FrameRenderer` or :class:`OffscreenRenderer`, each time before this package
+   imports mujoco) does ``os.environ.setdefault("MUJOCO_GL", ...)``
+   with ``egl`` (or ``osmesa`` when only libOSMesa is found), only if mujoco is not imported yet. A value you
+   set yourself wins. Calling it before anything imports mujoco therefore also makes ``mujoco.Renderer``
+   headless for the rest of the process.
+2. Rendering never relies on that choice: it makes its GL context from the backend module directly
    (``mujoco.egl.GLContext``, then ``mujoco.osmesa.GLContext``; the one named in ``MUJOCO_GL`` first), so
    it renders in-process even when mujoco was imported earlier with another or no ``MUJOCO_GL``.
 3. When no context can be made in this process (PyOpenGL already bound to another platform, e.g.
@@ -33,14 +37,8 @@ On a machine without a GPU, Mesa's EGL (llvmpipe) renders on the CPU; OSMesa nee
 
 from __future__ import annotations
 
-import ctypes.util
-import os
-import sys
-
-if "mujoco" not in sys.modules:  # must precede `import mujoco` to matter; a user's MUJOCO_GL wins
-    _GL_DEFAULT = "egl" if ctypes.util.find_library("EGL") else "osmesa" if ctypes.util.find_library("OSMesa") else ""
-    if _GL_DEFAULT:
-        os.environ.setdefault("MUJOCO_GL", _GL_DEFAULT)
+import importlib
+from typing import TYPE_CHECKING, Any
 
 from pipeline.render.backend import (
     BACKENDS,
@@ -48,11 +46,10 @@ from pipeline.render.backend import (
     Backend,
     RenderError,
     RenderingUnavailableError,
+    choose_gl_backend,
     rendering_available,
     rendering_backend,
 )
-from pipeline.render.frames import FrameRenderer
-from pipeline.render.renderer import OffscreenRenderer
 from pipeline.render.video import (
     DEFAULT_FIGURE_RGBA,
     DEFAULT_POINT_RGBA,
@@ -66,6 +63,22 @@ from pipeline.render.video import (
     render_video,
 )
 from pipeline.render.writers import VideoFormat
+
+if TYPE_CHECKING:
+    from pipeline.render.frames import FrameRenderer
+    from pipeline.render.renderer import OffscreenRenderer
+
+_NEEDS_MUJOCO = {"FrameRenderer": "pipeline.render.frames", "OffscreenRenderer": "pipeline.render.renderer"}
+
+
+def __getattr__(name: str) -> Any:
+    """The classes that import mujoco, loaded on first use (so that importing this package does not)."""
+    module = _NEEDS_MUJOCO.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    choose_gl_backend()
+    return getattr(importlib.import_module(module), name)
+
 
 __all__ = [
     "BACKENDS",
@@ -83,6 +96,7 @@ __all__ = [
     "TrackingCamera",
     "VideoFormat",
     "bones_between",
+    "choose_gl_backend",
     "render_rollout",
     "render_trajectory",
     "render_video",

@@ -5,6 +5,7 @@ See the package docstring for how ``MUJOCO_GL`` is handled. Every probe is cache
 
 from __future__ import annotations
 
+import ctypes.util
 import functools
 import os
 import subprocess
@@ -33,6 +34,21 @@ class RenderingUnavailableError(RenderError):
 
 
 
+# -- choice -------------------------------------------------------------------------------------------
+def choose_gl_backend() -> str | None:
+    """Set ``MUJOCO_GL`` to a headless backend for the mujoco import to come; return the value in effect.
+
+    Only when mujoco is not imported yet (it reads ``MUJOCO_GL`` once, at import) and ``MUJOCO_GL`` is unset:
+    then ``egl`` if libEGL is found, else ``osmesa`` if libOSMesa is, else nothing is set. A value the user set
+    always wins. Returns ``MUJOCO_GL`` afterwards (None when unset). Idempotent; never raises.
+    """
+    if "mujoco" not in sys.modules and not os.environ.get("MUJOCO_GL"):
+        default = "egl" if ctypes.util.find_library("EGL") else "osmesa" if ctypes.util.find_library("OSMesa") else ""
+        if default:
+            os.environ["MUJOCO_GL"] = default
+    return os.environ.get("MUJOCO_GL")
+
+
 # -- availability -------------------------------------------------------------------------------------
 def _backend_order() -> list[Backend]:
     preferred = os.environ.get("MUJOCO_GL", "").strip().lower()
@@ -47,6 +63,7 @@ class _Probe:
 
 @functools.cache
 def _inprocess_probe() -> _Probe:
+    choose_gl_backend()  # before the renderer imports mujoco
     from pipeline.render.renderer import try_render
 
     reasons: list[str] = []
@@ -104,6 +121,9 @@ def unavailable(probes: Sequence[_Probe]) -> RenderingUnavailableError:
 
 
 def pick_backend(isolate: bool | None) -> tuple[Backend, bool]:
+    """``(backend, isolated)`` for one render: in this process unless ``isolate`` is True or no context can be
+    made here (then a child process, unless ``isolate`` is False); RenderingUnavailableError with every reason."""
+    choose_gl_backend()
     if isolate is not True:
         probe = _inprocess_probe()
         if probe.backend is not None:

@@ -25,7 +25,6 @@ from pipeline.artifacts import RobotTrajectory, Rollout
 from pipeline.errors import InputError
 from pipeline.render.backend import Backend, pick_backend
 from pipeline.render.inputs import as_bones, as_frames, as_points, as_rgba, check_size, stride_for
-from pipeline.render.job import Job, run_job, run_job_in_child
 from pipeline.render.writers import VideoFormat, resolve_format
 
 if TYPE_CHECKING:
@@ -204,6 +203,9 @@ def render_video(
     if not camera.follow_height:
         lookat[:, 2] = qpos[:, 2].mean() + offset[2] + shift[2] / 2
     distance = camera.distance if camera.distance is not None else 1.8 * extent + float(np.linalg.norm(shift))
+    backend, isolated = pick_backend(isolate)  # chooses MUJOCO_GL before the job module imports mujoco
+    from pipeline.render.job import Job, run_job, run_job_in_child
+
     job = Job(model=model, qpos=qpos, lookat=lookat, times=start_time + keep / float(fps),
               points=None if pts is None else pts[keep], rgba=rgba, radius=float(point_radius),
               figure=fig_pts, bones=bones, figure_rgba=fig_rgba,
@@ -212,8 +214,6 @@ def render_video(
               elevation=float(camera.elevation if camera.elevation is not None else vis.global_.elevation),
               width=width, height=height, fps=float(fps) / step, video_format=out_format,
               time_overlay=bool(time_overlay), path=out_path.resolve())
-
-    backend, isolated = pick_backend(isolate)
     if isolated:
         run_job_in_child(job, backend)
     else:
