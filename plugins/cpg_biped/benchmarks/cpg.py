@@ -21,7 +21,7 @@ import mujoco
 import numpy as np
 from synergy_cpg_biped.cpg import CPGParams
 from synergy_cpg_biped.feedback import FeedbackWalker
-from synergy_cpg_biped.learning import CPGLearner, LearningParams, trials_to_streak
+from synergy_cpg_biped.learning import CPGLearner, LearningConfig, trials_to_streak
 from synergy_cpg_biped.pgpe import PGPELearner
 from synergy_cpg_biped.walker import ReferenceWalker, Walker, WalkerParams
 
@@ -123,7 +123,7 @@ def speed_rows(trials: int = 20) -> list[dict[str, Any]]:
     return rows
 
 
-def make_learner(algorithm: str, wparams: WalkerParams, params: LearningParams, seed: int,
+def make_learner(algorithm: str, wparams: WalkerParams, params: LearningConfig, seed: int,
                  success_distance: float) -> CPGLearner | PGPELearner:
     """The study's learner: PGPE on the compact feedback, or the NGnet actor-critic / value-function baseline."""
     if algorithm == "pgpe":
@@ -164,7 +164,7 @@ def reproduction(seeds: int, trials: int, budget: float, algorithm: str = "actor
     wparams = WalkerParams(cpg=cpg, policy_rate=policy_rate, learn_dt=WalkerParams().learn_dt if learn_dt is None
                            else learn_dt, trial_seconds=WalkerParams().trial_seconds if trial_seconds is None
                            else trial_seconds)
-    params = LearningParams(basis_width=basis_width)
+    params = LearningConfig(basis_width=basis_width)
     if beta_mu is not None:
         params = dataclasses.replace(params, beta_mu=beta_mu)
     if sigma is not None:
@@ -238,7 +238,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--algorithm", default="actor_critic", choices=["pgpe", "actor_critic", "value_function"])
     ap.add_argument("--no-speed", action="store_true")
     ap.add_argument("--first-seed", type=int, default=0)
-    ap.add_argument("--beta-mu", type=float, default=None, help="override β^μ (default: LearningParams)")
+    ap.add_argument("--beta-mu", type=float, default=None, help="override β^μ (default: LearningConfig)")
     ap.add_argument("--tau-factor", type=float, default=1.0, help="scale τ_CPG and τ'_CPG (ch. 3.5.3: 0.75, 1.25)")
     ap.add_argument("--z0-factor", type=float, default=1.0, help="scale z_0 (ch. 3.5.3: 0.75, 1.25)")
     ap.add_argument("--learn-dt", type=float, default=None, help="[s] learning step (default: WalkerParams)")

@@ -9,7 +9,7 @@ from synergy_cpg_biped.compiled import TRUNCATION, cpg_step, knee_update, ngnet_
 from synergy_cpg_biped.cpg import CPG
 from synergy_cpg_biped.features import geometry, hip_ngnet
 from synergy_cpg_biped.knee import DEG, KneeStateMachine, Phase
-from synergy_cpg_biped.learning import CPGLearner, LearningParams
+from synergy_cpg_biped.learning import CPGLearner, LearningConfig
 from synergy_cpg_biped.walker import ReferenceWalker, Walker, WalkerParams
 
 from pipeline.learning import NGnet
@@ -104,7 +104,7 @@ def test_set_mean_checks_its_input() -> None:
 
 
 def test_the_learner_gives_its_basis_width_to_the_walker() -> None:
-    learner = CPGLearner(Walker(WalkerParams(policy_rate="control")), params=LearningParams(basis_width=0.7))
+    learner = CPGLearner(Walker(WalkerParams(policy_rate="control")), params=LearningConfig(basis_width=0.7))
     np.testing.assert_allclose(learner.net.sigmas, 0.7 * hip_ngnet().sigmas, rtol=1e-12)
     np.testing.assert_allclose(learner.walker._geom[1], 1.0 / learner.net.sigmas, rtol=1e-12)
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from synergy_cpg_biped.feedback import N_PARAMS, FeedbackWalker, feedback_of, gains
 from synergy_cpg_biped.learning import SUCCESS_RUN, trials_to_streak
-from synergy_cpg_biped.pgpe import PGPELearner, PGPEParams
+from synergy_cpg_biped.pgpe import PGPEConfig, PGPELearner
 from synergy_cpg_biped.touchdown_map import SECTION_CLEARANCE, _TouchdownStepper
 from synergy_cpg_biped.walker import Walker, WalkerParams
 
@@ -56,7 +56,7 @@ def test_compiled_feedback_is_the_reference_feedback_at_every_control_step() -> 
 
 
 def _learner(seed: int, **kw: float) -> PGPELearner:
-    return PGPELearner(FeedbackWalker(WalkerParams(trial_seconds=1.0)), PGPEParams(**kw), seed=seed)  # type: ignore[arg-type]
+    return PGPELearner(FeedbackWalker(WalkerParams(trial_seconds=1.0)), PGPEConfig(**kw), seed=seed)  # type: ignore[arg-type]
 
 
 def test_pgpe_pairs_are_symmetric_and_the_mean_moves_towards_the_better_half() -> None:
@@ -80,7 +80,7 @@ def test_pgpe_pairs_are_symmetric_and_the_mean_moves_towards_the_better_half() -
         a, b = _learner(seed).run(6), _learner(seed).run(6)
         assert a.returns == b.returns and np.array_equal(a.theta, b.theta) and a.theta.shape == (2 * N_PARAMS,)
     with pytest.raises(ValueError, match="sigma_min"):
-        PGPEParams(sigma_init=0.001)
+        PGPEConfig(sigma_init=0.001)
 
 
 def test_trials_to_streak_counts_the_first_walking_streak() -> None:

@@ -7,7 +7,7 @@ import importlib.metadata as md
 import numpy as np
 import pytest
 from synergy_cpg_biped.fast import FastActorCritic
-from synergy_cpg_biped.learning import SUCCESS_RUN, CPGLearner, LearningParams, LearningResult, hip_ngnet
+from synergy_cpg_biped.learning import SUCCESS_RUN, CPGLearner, LearningConfig, LearningResult, hip_ngnet
 from synergy_cpg_biped.plugin import CPGBipedConfig, CPGBipedLearner
 from synergy_cpg_biped.walker import Walker, WalkerParams
 
@@ -71,7 +71,7 @@ def test_a_bounded_sigma_and_its_trace_term_match_a_numerical_log_likelihood_gra
     fast.step(b, a, 0.0, b, False)
     np.testing.assert_allclose(fast.es, dt * numeric, rtol=1e-6)
     with pytest.raises(ValueError, match="sigma_max"):
-        CPGLearner(Walker(WalkerParams()), params=LearningParams(sigma_max=0.5), fast=False)
+        CPGLearner(Walker(WalkerParams()), params=LearningConfig(sigma_max=0.5), fast=False)
 
 
 @pytest.mark.parametrize("algorithm", ["actor_critic", "value_function"])
@@ -92,7 +92,7 @@ def test_the_actor_learns_through_its_rate_and_the_critic_learns_either_way() ->
 
     def learn(beta_mu: float, seed: int) -> CPGLearner:
         learner = CPGLearner(Walker(WalkerParams(trial_seconds=1.0, learn_dt=0.05)),
-                             params=LearningParams(beta_mu=beta_mu), seed=seed)
+                             params=LearningConfig(beta_mu=beta_mu), seed=seed)
         learner.run(3)
         return learner
 
@@ -101,7 +101,7 @@ def test_the_actor_learns_through_its_rate_and_the_critic_learns_either_way() ->
         assert not frozen.theta[: k * 4].any() and np.abs(frozen.critic_weights).max() > 0
         assert np.abs(moving.theta[: k * 4]).max() > 0 and np.all(np.isfinite(moving.theta))
         for learner in (frozen, moving):
-            assert np.array_equal(learner.theta[k * 4:], np.full(4, LearningParams().ws_init))
+            assert np.array_equal(learner.theta[k * 4:], np.full(4, LearningConfig().ws_init))
 
 
 def test_plugin_class_and_learn(tmp_path: object) -> None:
@@ -143,7 +143,7 @@ def test_a_success_distance_makes_only_walking_trials_count() -> None:
     ends the first streak of SUCCESS_RUN trials that each walked that far without falling; with a success distance
     no trial reaches, no success is ever reported (and stop_at_success runs every trial)."""
     def run(seed: int, success_distance: float, stop: bool = False) -> LearningResult:
-        learner = CPGLearner(Walker(WalkerParams(trial_seconds=1.0)), params=LearningParams(beta_mu=40.0),
+        learner = CPGLearner(Walker(WalkerParams(trial_seconds=1.0)), params=LearningConfig(beta_mu=40.0),
                              seed=seed, success_distance=success_distance)
         return learner.run(30, stop_at_success=stop)
 

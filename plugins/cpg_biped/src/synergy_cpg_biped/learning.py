@@ -5,7 +5,7 @@ and the continuous-time TD critic (eq. 3.11–3.12) of :mod:`pipeline.learning`,
 
 - ``actor_critic``: :class:`pipeline.learning.ContinuousActorCritic` with the Gaussian policy of eq. 3.5–3.6,
   sigmoid σ (eq. 3.22), β^μ = 20, κ^μ = κ^σ = 1 s (ch. 3.5.2); σ fixed at 0.3 (β^σ = 0, see
-  :class:`LearningParams` for why the printed β^σ = 10 is not used).
+  :class:`LearningConfig` for why the printed β^σ = 10 is not used).
 - ``value_function``: the continuous actor-critic of Doya (2000, sec. 5), the method the dissertation compares
   against (Fig. 3.5): the actor follows the instantaneous TD error, ẇ = η δ(t) n(t) b(x) / σ, with no actor
   eligibility trace (it relies on V being a Markov value function) and fixed exploration σ. η = β^μ and
@@ -38,7 +38,7 @@ from synergy_cpg_biped.features import COUNTS, HIGHS, LOWS, hip_ngnet
 from synergy_cpg_biped.walker import Walker
 
 FloatArray = NDArray[np.float64]
-__all__ = ["COUNTS", "HIGHS", "LOWS", "SUCCESS_RUN", "WALK_DISTANCE", "CPGLearner", "LearningParams", "LearningResult",
+__all__ = ["COUNTS", "HIGHS", "LOWS", "SUCCESS_RUN", "WALK_DISTANCE", "CPGLearner", "LearningConfig", "LearningResult",
            "hip_ngnet", "record_trials", "trials_to_streak"]
 SUCCESS_RUN = 10
 WALK_DISTANCE = 1.0
@@ -47,22 +47,21 @@ at least this far (0.1 m/s over a 10 s trial; a robot standing still covers ≈0
 
 
 @dataclass(frozen=True)
-class LearningParams:
-    """Learning parameters of ch. 3.5.2."""
+class LearningConfig:
+    """The NGnet learners' options: the rates and time constants of ch. 3.5.2 and the initial exploration."""
 
     tau: float = 1.0
     alpha: float = 50.0
     beta_mu: float = 20.0
     beta_sigma: float = 0.0
-    """β^σ: the dissertation's 10 is *not* our default. With β^σ = 10, σ climbed from 0.5 (or 0.27) to ≈0.95 within
-    100 trials in every debugging run and learning stalled (mean trial 3 s after 1100 trials); we keep σ fixed."""
+    """β^σ, the learning rate of the exploration weights w^σ (eq. 3.16); 0 keeps σ at its initial value. The
+    dissertation prints 10; the README's deviations table says why the default keeps σ fixed."""
     kappa_c: float = 0.1
     kappa_mu: float = 1.0
     kappa_sigma: float = 1.0
     ws_init: float = -0.85
-    """Initial w^σ (not printed): σ = 1/(1 + e^0.85) ≈ 0.30. In a debugging run with σ fixed at 0.5 (and 0.1 m soles)
-    the first seed's trials lasted 7 s on average after 900 trials but the noise kept knocking the robot over; with
-    0.3 (and the 2 cm soles) it succeeded at trial 571 — two settings changed at once."""
+    """Initial w^σ (not printed), which sets the initial exploration σ = σ_max / (1 + e^(−w^σ)): the default −0.85
+    gives σ ≈ 0.30 with σ_max = 1 (the README says how it was chosen)."""
     sigma_max: float = 1.0
     """Upper bound of σ: σ = σ_max / (1 + e^(−w^σ)). 1 is eq. 3.22; below 1 (with ``ws_init`` raised to start at
     the same σ) a learned σ (β^σ > 0) can only come down from near its start (not printed; fast learner only)."""
@@ -118,7 +117,7 @@ def trials_to_streak(falls: Sequence[bool], distances: Sequence[float], min_dist
 class CPGLearner:
     """Runs trials on a :class:`Walker`, learning online at every learning step."""
 
-    def __init__(self, walker: Walker, algorithm: str = "actor_critic", params: LearningParams | None = None,
+    def __init__(self, walker: Walker, algorithm: str = "actor_critic", params: LearningConfig | None = None,
                  seed: int = 0, fast: bool = True, success_distance: float = 0.0) -> None:
         if not success_distance >= 0:
             raise ValueError(f"success_distance must be >= 0 m, got {success_distance}")
@@ -130,7 +129,7 @@ class CPGLearner:
         if algorithm == "value_function" and not fast:
             raise ValueError("the value-function baseline is implemented on FastActorCritic only (fast=True)")
         self.walker, self.algorithm = walker, algorithm
-        self.params = lp = params or LearningParams()
+        self.params = lp = params or LearningConfig()
         if not fast and lp.sigma_max != 1.0:
             raise ValueError("sigma_max != 1 is implemented on FastActorCritic only (fast=True)")
         self.rng = np.random.default_rng(seed)

@@ -29,16 +29,17 @@ FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
-class PGPEParams:
-    """PGPE rates (Sehnke et al. 2010 use α_μ = 0.2, α_σ = 0.1) and the initial exploration."""
+class PGPEConfig:
+    """PGPE's options: the rates (Sehnke et al. 2010 use α_μ = 0.2, α_σ = 0.1), the initial exploration and its
+    bounds. The README says how the defaults were picked on the tuning seeds."""
 
     sigma_init: float = 0.3
-    """Initial σ of every parameter (the feedback's inputs are scaled to order 1). Pilot on tuning seeds 1000–1003
-    (README): 0.5 lost 2 of 3 seeds to a collapsed σ or a runaway μ, 0.2 and 0.3 succeeded in ≈200–240 trials."""
+    """Initial exploration σ of every feedback parameter (the feedback's inputs are scaled to order 1)."""
     alpha_mu: float = 0.2
-    """Sehnke et al.'s 0.2; 0.4 was worse on the tuning seeds (a gait that stands, or falls again)."""
+    """Learning rate of the mean μ (Sehnke et al.'s 0.2); with ``normalise = "std"`` a step moves μ by about
+    α_μ σ."""
     alpha_sigma: float = 0.05
-    """Half Sehnke et al.'s 0.1: with 0.1 (and σ_min = 0.01) σ collapsed while half the trials still fell."""
+    """Learning rate of σ (half Sehnke et al.'s 0.1); 0 keeps σ at ``sigma_init``."""
     alpha_baseline: float = 0.1
     sigma_min: float = 0.05
     sigma_max: float = 2.0
@@ -58,11 +59,11 @@ class PGPELearner:
 
     algorithm = "pgpe"
 
-    def __init__(self, walker: FeedbackWalker, params: PGPEParams | None = None, seed: int = 0,
+    def __init__(self, walker: FeedbackWalker, params: PGPEConfig | None = None, seed: int = 0,
                  success_distance: float = 0.0) -> None:
         if not success_distance >= 0:
             raise ValueError(f"success_distance must be >= 0 m, got {success_distance}")
-        self.walker, self.params = walker, params or PGPEParams()
+        self.walker, self.params = walker, params or PGPEConfig()
         self.success_distance = float(success_distance)
         self.rng = np.random.default_rng(seed)
         self.mu = np.zeros(N_PARAMS)

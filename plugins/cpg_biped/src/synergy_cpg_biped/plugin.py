@@ -25,23 +25,22 @@ class CPGBipedConfig:
     """Number of learning trials (the dissertation plots 1000)."""
     algorithm: Literal["pgpe", "actor_critic", "value_function"] = "pgpe"
     """pgpe (default): symmetric-sampling PGPE over the 10-parameter mirror-symmetric linear feedback
-    (:mod:`synergy_cpg_biped.pgpe`, the fastest learner measured, README); actor_critic: the dissertation's NGnet
-    policy gradient of ch. 3.3 (the reproduction); value_function: Doya (2000) baseline of Fig. 3.5. beta_mu and
-    basis_width apply to the two NGnet learners only."""
+    (:mod:`synergy_cpg_biped.pgpe`); actor_critic: the dissertation's NGnet policy gradient of ch. 3.3 (the
+    reproduction); value_function: Doya (2000) baseline of Fig. 3.5. beta_mu and basis_width apply to the two
+    NGnet learners only. The README compares the three on the same seeds."""
     trial_seconds: float = 10.0
     """[s] length of a trial without a fall (not given in the dissertation)."""
     learn_dt: float = 0.02
-    """[s] learning step (policy output held, TD and trace updates); not printed, 20 ms chosen by measurement."""
+    """[s] learning step: the policy output is held this long, and the TD and trace updates run once per step (not
+    given in the dissertation; the README says how the default was chosen)."""
     v_max: float = 1.0
     """Feedback ceiling of eq. 3.4 (not given in the dissertation)."""
     beta_mu: float = 20.0
-    """β^μ of eq. 3.15 (ch. 3.5.2: 20); for the value-function baseline its actor rate η. Measured at the 20 ms
-    learning step (plugins/cpg_biped/README.md): 20 → 19/20 seeds succeed, median 455 trials; 40 → 36/40, median 353
-    (278 on the seeds it was picked on, 416 on fresh ones)."""
+    """β^μ of eq. 3.15, the learning rate of the policy mean (ch. 3.5.2 prints 20); for the value-function baseline
+    its actor rate η. Ignored by pgpe. Success rates and trials to success per value: README."""
     basis_width: float = 1.0
-    """Width of the NGnet's Gaussians in grid spacings (the basis size of eq. 3.20 is not printed). With β^μ = 40,
-    0.7 succeeded in 36/40 seeds (median 325 trials) against 1.0's 37/40 (median 394) on seeds 200–219 and 300–319
-    (README)."""
+    """Width of the NGnet's Gaussians in grid spacings (the basis size of eq. 3.20 is not printed): a smaller width
+    makes each basis function more local. Ignored by pgpe. Widths compared: README."""
     stop_at_success: bool = False
     """Stop once 10 successive trials end without a fall."""
     success_distance: float = 0.0
@@ -63,7 +62,7 @@ class CPGBipedLearner(Learner):
     def learn(self, space: FeatureSpace | None, ctx: StageContext) -> Policy:
         from synergy_cpg_biped.cpg import CPGParams
         from synergy_cpg_biped.feedback import FeedbackWalker
-        from synergy_cpg_biped.learning import SUCCESS_RUN, WALK_DISTANCE, CPGLearner, LearningParams, trials_to_streak
+        from synergy_cpg_biped.learning import SUCCESS_RUN, WALK_DISTANCE, CPGLearner, LearningConfig, trials_to_streak
         from synergy_cpg_biped.pgpe import PGPELearner
         from synergy_cpg_biped.walker import Walker, WalkerParams
 
@@ -77,7 +76,7 @@ class CPGBipedLearner(Learner):
         if cfg.algorithm == "pgpe":
             learner = PGPELearner(FeedbackWalker(wparams), seed=ctx.seed, success_distance=cfg.success_distance)
         else:
-            params = LearningParams(beta_mu=cfg.beta_mu, basis_width=cfg.basis_width)
+            params = LearningConfig(beta_mu=cfg.beta_mu, basis_width=cfg.basis_width)
             learner = CPGLearner(Walker(wparams), cfg.algorithm, params=params, seed=ctx.seed,
                                  success_distance=cfg.success_distance)
         trials = ctx.progress(range(cfg.trials), total=cfg.trials, desc="cpg_biped trials")
