@@ -2,7 +2,10 @@
 
 A robot is data, not code: a second humanoid is a new folder. ``robot.toml`` names the MJCF (read by
 both Pinocchio and MuJoCo), the simulation scene, the floating-base body, the soles, semantic
-keypoint frames (sites), named poses and the actuator limits.
+keypoint frames (sites), named poses, the actuator limits, the joint groups (``[groups]``: each of
+:data:`REQUIRED_GROUPS`, plus any others, a list of joint names) and per-task choices (``[tasks.<task>]``,
+read by the task's plugin). Loading checks the groups' form here and their joint names in
+:class:`~pipeline.robot.model.Robot`.
 """
 
 from __future__ import annotations
@@ -16,6 +19,16 @@ from typing import Any
 
 from pipeline.errors import RobotError
 from pipeline.resources import MODELS, bundled
+
+DEFAULT_ROBOT = "hoap2"
+"""The robot a run, a CLI command or an environment uses when none is named: the only place its name is written."""
+
+REQUIRED_GROUPS = ("legs", "left_leg", "right_leg", "arms", "left_arm", "right_arm", "waist", "upper_body")
+"""Joint groups every robot.toml declares in ``[groups]`` (the code asks for them); ``hands`` too if it has hand
+joints."""
+
+COMPOSED_GROUPS = {"legs": ("left_leg", "right_leg"), "arms": ("left_arm", "right_arm")}
+"""A group that is exactly the union of two disjoint others."""
 
 MODELS_DIR = bundled(MODELS)
 """The bundled robots: ``models/`` in a checkout, ``synergy_assets/models`` in an installed wheel."""
@@ -54,6 +67,13 @@ class RobotDescription:
     velocity_limit: float
     effort_limit: float
     extra: Mapping[str, Any] = field(default_factory=dict)
+    groups: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    """Joint group name -> joint names as declared in robot.toml ``[groups]`` (checked against the MJCF by
+    :class:`~pipeline.robot.model.Robot`)."""
+    tasks: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    """Task name -> its robot.toml ``[tasks.<task>]`` table (read by the task's plugin)."""
+    toml: Path = Path("robot.toml")
+    """The robot.toml file this description was read from (error messages name it)."""
 
 
 def search_path() -> list[Path]:
@@ -88,9 +108,46 @@ def find_robot(name_or_path: str | Path) -> Path:
 
 def _req(table: Mapping[str, Any], key: str, path: Path, where: str = "") -> Any:
     if key not in table:
-        raise RobotError(f"{path}: missing key {where}{key!r}; see models/hoap2/robot.toml for the format",
+        raise RobotError(f"{path}: missing key {where}{key!r}; see models/{DEFAULT_ROBOT}/robot.toml for the "
+                         "format",
                          path=str(path), key=key)
     return table[key]
+
+
+def _groups(raw: Mapping[str, Any], path: Path) -> dict[str, tuple[str, ...]]:
+    """``[groups]``: every required group, each a list of distinct joint names; composed groups are their parts."""
+    table = _req(raw, "groups", path)
+    fix = 'e.g. right_arm = ["r_shoulder", "r_elbow"]; see models/kid/robot.toml'
+    if not isinstance(table, Mapping):
+        raise RobotError(f"{path}: [groups] must be a table of joint-name lists; {fix}", path=str(path), key="groups")
+    groups: dict[str, tuple[str, ...]] = {}
+    for name, joints in table.items():
+        if not isinstance(joints, list) or not all(isinstance(j, str) for j in joints):
+            raise RobotError(f"{path}: [groups] {name} must be a list of joint names; {fix}", path=str(path),
+                             key=f"groups.{name}")
+        repeated = sorted({j for j in joints if joints.count(j) > 1})
+        if repeated:
+            raise RobotError(f"{path}: [groups] {name} lists {repeated} more than once; list each joint once",
+                             path=str(path), key=f"groups.{name}")
+        groups[str(name)] = tuple(joints)
+    missing = [g for g in REQUIRED_GROUPS if g not in groups]
+    if missing:
+        raise RobotError(f"{path}: [groups] lacks {', '.join(missing)}; every robot declares "
+                         f"{', '.join(REQUIRED_GROUPS)} (lists of joint names; {fix})", path=str(path),
+                         key=f"groups.{missing[0]}")
+    for whole, (a, b) in COMPOSED_GROUPS.items():
+        if set(groups[a]) & set(groups[b]) or set(groups[whole]) != set(groups[a]) | set(groups[b]):
+            raise RobotError(f"{path}: [groups] {whole} must be exactly {a} and {b} together, and {a} and {b} "
+                             "must share no joint", path=str(path), key=f"groups.{whole}")
+    return groups
+
+
+def _tasks(raw: Mapping[str, Any], path: Path) -> dict[str, Mapping[str, Any]]:
+    tasks = raw.get("tasks", {})
+    if not isinstance(tasks, Mapping) or not all(isinstance(t, Mapping) for t in tasks.values()):
+        raise RobotError(f"{path}: [tasks] must hold one table per task, e.g. [tasks.punch] arm = \"right_arm\"",
+                         path=str(path), key="tasks")
+    return {str(k): dict(v) for k, v in tasks.items()}
 
 
 def load_description(name_or_path: str | Path) -> RobotDescription:
@@ -120,12 +177,13 @@ def load_description(name_or_path: str | Path) -> RobotDescription:
         if not file.is_file():
             raise RobotError(f"{path}: names {file.name}, which does not exist in {folder}", path=str(path))
     known = {"name", "description", "mjcf", "scene", "base_body", "base_joint", "feet", "frames", "poses",
-             "limits"}
+             "limits", "groups", "tasks"}
     return RobotDescription(
         name=str(raw.get("name", folder.name)), folder=folder, description=str(raw.get("description", "")),
         mjcf=mjcf, scene=scene, base_body=_req(raw, "base_body", path),
         base_joint=_req(raw, "base_joint", path), feet=feet, frames=dict(raw.get("frames", {})),
         poses=poses, velocity_limit=float(limits.get("velocity", float("inf"))),
         effort_limit=float(limits.get("effort", float("inf"))),
-        extra={k: v for k, v in raw.items() if k not in known},
+        extra={k: v for k, v in raw.items() if k not in known}, groups=_groups(raw, path), tasks=_tasks(raw, path),
+        toml=path,
     )

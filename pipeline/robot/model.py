@@ -48,6 +48,23 @@ class Robot:
         self.upper: Vec = np.array(self.model.upperPositionLimit[7:], dtype=float)
         self.mass = float(pin.computeTotalMass(self.model))
         self._base_frame = self.frame_id(description.base_body)
+        self._check_groups_and_frames()
+
+    def _check_groups_and_frames(self) -> None:
+        """Every ``[groups]`` joint and every ``[frames]`` site exists in the MJCF (else a RobotError naming
+        robot.toml, the key and the fix)."""
+        toml = self.description.toml
+        for group, joints in self.description.groups.items():
+            unknown = [j for j in joints if j not in self.joint_names]
+            if unknown:
+                raise RobotError(f"{toml}: [groups] {group} names {unknown}, not joints of "
+                                 f"{self.description.mjcf.name}; its joints are {', '.join(self.joint_names)}",
+                                 path=str(toml), key=f"groups.{group}")
+        for keypoint, site in self.description.frames.items():
+            if not self.model.existFrame(site):
+                raise RobotError(f"{toml}: [frames] {keypoint} = {site!r} is no site or body of "
+                                 f"{self.description.mjcf.name}; name one of its sites", path=str(toml),
+                                 key=f"frames.{keypoint}")
 
     # -- configurations -----------------------------------------------------------------------------
     def q(self, base_pos: ArrayLike, base_quat_wxyz: ArrayLike, joint_pos: ArrayLike) -> Vec:
@@ -89,6 +106,20 @@ class Robot:
             frames = sorted(f.name for f in self.model.frames)
             raise RobotError(f"{self.name}: no frame {name!r}; frames: {', '.join(frames)}", frame=name)
         return int(self.model.getFrameId(name))
+
+    def joint_group(self, group: str) -> tuple[str, ...]:
+        """The joints of robot.toml ``[groups]`` ``group``, in the robot's joint order."""
+        groups = self.description.groups
+        if group not in groups:
+            raise RobotError(f"{self.description.toml}: no joint group {group!r} in [groups]; add {group} = [joint "
+                             f"names] (groups: {', '.join(sorted(groups)) or '(none)'})", key=f"groups.{group}")
+        members = set(groups[group])
+        return tuple(j for j in self.joint_names if j in members)
+
+    def joint_group_indices(self, group: str) -> tuple[int, ...]:
+        """Indices into the joint vector (``q[7:]``) of :meth:`joint_group`, ascending."""
+        members = set(self.joint_group(group))
+        return tuple(i for i, j in enumerate(self.joint_names) if j in members)
 
     def keypoint_frame(self, keypoint: str) -> str:
         frames = self.description.frames
@@ -163,7 +194,7 @@ def _load_cached(path: Path) -> Robot:
 
 
 def load_robot(name_or_path: str | Path) -> Robot:
-    """Load a robot by name (``hoap2``) or by a folder/``robot.toml`` path."""
+    """Load a robot by name (a folder of ``models/``, e.g. ``kid``) or by a folder/``robot.toml`` path."""
     from pipeline.robot.description import find_robot
 
     return _load_cached(find_robot(name_or_path).resolve())
