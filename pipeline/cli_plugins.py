@@ -66,6 +66,11 @@ def _detail(info: Any) -> tuple[dict[str, Any], str]:
         doc += " (printed under \"defaults used\" when left unset)" if name in notable else ""
         lines.append(f"{name:{widths[0]}}  {tp:{widths[1]}}  {default:{widths[2]}}  {unit:{widths[3]}}  {doc}")
     lines.append(f"set them in the [{info.stage}] table of a run config, or --set KEY=VALUE on `synergy {info.stage}`")
+    nested = next((o.name for o in options if "." in o.name), None)
+    if nested is not None:
+        table, key = nested.rsplit(".", 1)
+        lines.append(f"a dotted option is a key of a sub-table: {nested} is `{key} = ...` in [{info.stage}.{table}] "
+                     f"(--set {nested}=...)")
     return payload, "\n".join(lines)
 
 

@@ -36,7 +36,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from pipeline.errors import ConfigError, PluginError
-from pipeline.options import type_name
+from pipeline.options import format_value, type_name
 from pipeline.plugins import PluginInfo, Registry
 from pipeline.redaction import public_options
 from pipeline.run_graph import check_stage_graph
@@ -46,7 +46,7 @@ RESERVED = ("plugin", "source", "input")
 
 
 @dataclass(frozen=True)
-class RunSettings:
+class RunConfig:
     """The ``[run]`` table."""
 
     name: str = "run"
@@ -84,7 +84,7 @@ class StageConfig:
         table.update(_to_toml(public_options(self.options)))  # secrets redacted
         return table
 
-    def config_hash(self, settings: RunSettings) -> str:
+    def config_hash(self, settings: RunConfig) -> str:
         from pipeline.store import canonical_json, hash_text  # NumPy: not needed to parse a config
 
         return hash_text(canonical_json({
@@ -95,8 +95,10 @@ class StageConfig:
 
 
 @dataclass(frozen=True)
-class RunConfig:
-    settings: RunSettings
+class RunPlan:
+    """A whole run config, validated: the ``[run]`` table (``settings``) and the resolved stage tables."""
+
+    settings: RunConfig
     stages: Mapping[str, StageConfig] = field(default_factory=dict)
     path: str | None = None
 
@@ -113,6 +115,8 @@ class RunConfig:
 
 
 def _to_toml(value: Any) -> Any:
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return _to_toml(dataclasses.asdict(value))
     if isinstance(value, Mapping):
         return {k: _to_toml(v) for k, v in value.items() if v is not None}
     if isinstance(value, tuple | list):
@@ -148,11 +152,17 @@ def _check_finite(value: Any, where: str) -> None:
             _check_finite(item, f"{where}[{i}]")
 
 
-def coerce(value: Any, tp: Any, where: str, *, finite: bool = True) -> Any:
+def coerce(value: Any, tp: Any, where: str, *, finite: bool = True, base: Any = None) -> Any:
     """Check ``value`` (from TOML) against the type hint ``tp``; return it converted.
 
-    With ``finite`` (the default) a NaN or infinite float is an error wherever it appears in ``value``.
+    With ``finite`` (the default) a NaN or infinite float is an error wherever it appears in ``value``. A
+    dataclass hint is a sub-table: ``value`` (a table, or an instance of that dataclass) fills it through
+    :func:`build_options`, recursively, so ``where`` = ``"[learn] pgpe"`` reports its keys as ``[learn.pgpe] KEY``
+    (each field's own ``finite`` rule applies there); its missing keys take their values from ``base`` (the
+    parent's default for that sub-table) when given, else the dataclass's own defaults.
     """
+    if _is_config_class(tp):
+        return _coerce_table(value, tp, where, base)
     if finite:
         _check_finite(value, where)
     origin = typing.get_origin(tp)
@@ -169,6 +179,8 @@ def coerce(value: Any, tp: Any, where: str, *, finite: bool = True) -> Any:
         for arg in typing.get_args(tp):
             if arg is type(None):
                 continue
+            if _is_config_class(arg) and isinstance(value, Mapping | arg):
+                return _coerce_table(value, arg, where, base if isinstance(base, arg) else None)
             try:
                 return coerce(value, arg, where, finite=finite)
             except ConfigError:
@@ -207,15 +219,54 @@ def coerce(value: Any, tp: Any, where: str, *, finite: bool = True) -> Any:
     raise bad
 
 
-def build_options(cls: type[Any], table: Mapping[str, Any], where: str, plugin: str) -> Any:
-    """Fill the dataclass ``cls`` from ``table``: unknown, missing and mistyped keys are errors."""
+def _is_config_class(tp: Any) -> bool:
+    return isinstance(tp, type) and dataclasses.is_dataclass(tp)
+
+
+def table_path(where: str) -> str:
+    """The TOML table path of the value ``where`` names: ``"[learn] pgpe"`` -> ``"learn.pgpe"``."""
+    if where.startswith("[") and "] " in where:
+        table, key = where[1:].split("] ", 1)
+        return f"{table}.{key}"
+    return where
+
+
+def _coerce_table(value: Any, cls: type[Any], where: str, base: Any) -> Any:
+    """A sub-table (or an already built ``cls``) as an instance of the dataclass ``cls``."""
+    if isinstance(value, cls):
+        return value
+    path = table_path(where)
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"{where} must be a table ([{path}] or {where.rsplit(' ', 1)[-1]} = {{...}}) of "
+                          f"{', '.join(f.name for f in dataclasses.fields(cls))}, got {type(value).__name__} "
+                          f"{value!r}", key=where, value=value, expected="table")
+    return build_options(cls, value, path, "", base=base)
+
+
+def build_options(cls: type[Any], table: Mapping[str, Any], where: str, plugin: str, *, base: Any = None) -> Any:
+    """Fill the dataclass ``cls`` from ``table``: unknown, missing and mistyped keys are errors.
+
+    ``where`` is the table's path (``learn``, or ``learn.pgpe`` for a sub-table); a field whose type is a
+    dataclass is filled from a sub-table of the same name (missing: its default; a key the sub-table leaves out
+    keeps the value of the field's default). ``base``: an instance of ``cls`` whose values fill the keys
+    ``table`` leaves out (None: the class's defaults). A key listed in the class's
+    ``moved_options`` (``{"old_key": "sub.key"}``) is refused with its new place. A ``ConfigError`` that the
+    class's ``__post_init__`` raises with ``rule`` evidence (:func:`option_error`) is reported as
+    ``[where] KEY = VALUE: RULE``; any other ``TypeError``/``ValueError`` from it as ``[where] invalid options``.
+    """
     fields = {f.name: f for f in dataclasses.fields(cls)}
     hints = typing.get_type_hints(cls)
     allowed = sorted(fields)
+    moved: Mapping[str, str] = getattr(cls, "moved_options", {})
     for key in table:
+        if key in moved and key not in fields:
+            new_table, _, new_key = f"{where}.{moved[key]}".rpartition(".")
+            raise ConfigError(f"[{where}] {key} moved to [{new_table}] {new_key}; write it there (a sub-table "
+                              f"[{new_table}], or --set {moved[key]}=... on the stage command)",
+                              table=where, key=key, moved_to=f"{new_table}.{new_key}")
         if key not in fields:
-            owner = "" if where == "run" else f" for plugin {plugin!r}"
-            reserved = [] if where == "run" else list(_reserved_for(where))
+            owner = "" if where == "run" or "." in where else f" for plugin {plugin!r}"
+            reserved = [] if where == "run" or "." in where else list(_reserved_for(where))
             raise ConfigError(
                 f"[{where}] unknown key {key!r}{owner}{_hint(allowed, key)}; allowed keys: "
                 f"{', '.join(allowed + reserved) or '(none)'}",
@@ -224,22 +275,54 @@ def build_options(cls: type[Any], table: Mapping[str, Any], where: str, plugin: 
     for name, f in fields.items():
         if name in table:
             values[name] = coerce(table[name], hints[name], f"[{where}] {name}",
-                                  finite=not f.metadata.get(ALLOW_NONFINITE, False))
+                                  finite=not f.metadata.get(ALLOW_NONFINITE, False),
+                                  base=getattr(base, name) if base is not None else _default(f))
+        elif base is not None:
+            values[name] = getattr(base, name)
         elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+            owner = f"[{where}]" if "." in where else f"[{where}] plugin {plugin!r}"
             raise ConfigError(
-                f"[{where}] plugin {plugin!r} needs key {name!r} ({type_name(hints[name])}); add "
+                f"{owner} needs key {name!r} ({type_name(hints[name])}); add "
                 f"`{name} = ...` to the [{where}] table", table=where, key=name)
+    invalid = f"[{where}] invalid options" + ("" if "." in where else f" for plugin {plugin!r}")
     try:
         return cls(**values)
+    except ConfigError as exc:
+        if "rule" not in exc.evidence:
+            raise ConfigError(f"{invalid}: {exc}", table=where) from None
+        raise ConfigError(f"[{where}] {exc}", **{**exc.evidence, "table": where}) from None
     except (TypeError, ValueError) as exc:
-        raise ConfigError(f"[{where}] invalid options for plugin {plugin!r}: {exc}", table=where) from None
+        raise ConfigError(f"{invalid}: {exc}", table=where) from None
+
+
+def _default(f: dataclasses.Field[Any]) -> Any:
+    """A field's default value (None when it has none)."""
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    return None
+
+
+def option_error(key: str, value: Any, rule: str) -> ConfigError:
+    """The error a Config's ``__post_init__`` raises for one bad option: ``KEY = VALUE: RULE`` (e.g. ``sigma =
+    -1.0: must be > 0``); :func:`build_options` prefixes the table, so a config file reports
+    ``[learn.pgpe] sigma = -1.0: must be > 0``."""
+    return ConfigError(f"{key} = {format_value(value)}: {rule}", key=key, value=value, rule=rule)
+
+
+def options_table(options: Any) -> dict[str, Any]:
+    """A Config dataclass as the TOML table that rebuilds it (sub-configs as sub-tables, tuples as lists,
+    paths as strings, unset (None) options left out, secrets redacted): what ``config.toml`` and a policy's
+    config hold."""
+    return dict(_to_toml(public_options(options)))
 
 
 def _reserved_for(stage: str) -> tuple[str, ...]:
     return ("plugin", "source") if stage == "ingest" else ("plugin", "input")
 
 
-def parse_config(raw: Mapping[str, Any], registry: Registry, path: str | None = None) -> RunConfig:
+def parse_config(raw: Mapping[str, Any], registry: Registry, path: str | None = None) -> RunPlan:
     """Validate a parsed TOML document completely; raise ConfigError on the first problem."""
     tables = ("run", *STAGES)
     for key, value in raw.items():
@@ -248,7 +331,7 @@ def parse_config(raw: Mapping[str, Any], registry: Registry, path: str | None = 
                               f"{', '.join(tables)}", table=key, allowed=list(tables))
         if not isinstance(value, Mapping):
             raise ConfigError(f"[{key}] must be a table, got {type(value).__name__} {value!r}", table=key)
-    settings = build_options(RunSettings, raw.get("run", {}), "run", "run")
+    settings = build_options(RunConfig, raw.get("run", {}), "run", "run")
     check_run_name(settings.name)
     _check_robot(settings.robot)
     stages: dict[str, StageConfig] = {}
@@ -278,7 +361,7 @@ def parse_config(raw: Mapping[str, Any], registry: Registry, path: str | None = 
         raise ConfigError("[ingest] needs key 'source' (the file to read); add `source = \"path/to/file\"`",
                           table="ingest", key="source")
     check_stage_graph(stages)  # every stage gets the artifact it needs, before anything runs
-    return RunConfig(settings=settings, stages=stages, path=path)
+    return RunPlan(settings=settings, stages=stages, path=path)
 
 
 def check_run_name(name: str) -> None:
@@ -323,20 +406,28 @@ def load_toml(path: Path) -> dict[str, Any]:
 
 
 def apply_overrides(raw: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
-    """Apply ``table.key=value`` overrides (value parsed as TOML, else taken as a string)."""
-    out = {k: dict(v) if isinstance(v, Mapping) else v for k, v in raw.items()}
+    """Apply ``table.key=value`` overrides (value parsed as TOML, else taken as a string); a dotted key
+    ``learn.pgpe.sigma=0.02`` sets ``sigma`` in the sub-table ``[learn.pgpe]``. ``raw`` is not modified."""
+    out = _copy_tables(raw)
     for item in overrides:
         if "=" not in item or "." not in item.split("=", 1)[0]:
             raise ConfigError(f"override {item!r} must look like table.key=value, e.g. execute.duration=5",
                               override=item)
         dotted, text = item.split("=", 1)
-        table, key = dotted.split(".", 1)
+        *tables, key = dotted.split(".")
         try:
             value = tomllib.loads(f"v = {text}")["v"]
         except tomllib.TOMLDecodeError:
             value = text
-        out.setdefault(table, {})
-        if not isinstance(out[table], dict):
-            raise ConfigError(f"override {item!r}: [{table}] is not a table", override=item)
-        out[table][key] = value
+        node = out
+        for depth, table in enumerate(tables):
+            node = node.setdefault(table, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"override {item!r}: [{'.'.join(tables[:depth + 1])}] is not a table",
+                                  override=item)
+        node[key] = value
     return out
+
+
+def _copy_tables(raw: Mapping[str, Any]) -> dict[str, Any]:
+    return {k: _copy_tables(v) if isinstance(v, Mapping) else v for k, v in raw.items()}

@@ -122,26 +122,33 @@ def _unit_and_doc(text: str) -> tuple[str, str]:
     return match.group(1), one_line[match.end():]
 
 
-def describe_options(config_cls: type[Any]) -> list[OptionDoc]:
-    """Every option of a plugin's ``Config`` dataclass, in declaration order."""
+def describe_options(config_cls: type[Any], defaults: Any = None, prefix: str = "") -> list[OptionDoc]:
+    """Every option of a plugin's ``Config`` dataclass, in declaration order. A field whose type is a dataclass
+    (a sub-table) is listed as its options, ``sub.key`` (recursively), with the defaults the parent gives it;
+    ``defaults`` is the instance whose values are the defaults (the class's own when None)."""
     hints = typing.get_type_hints(config_cls)
     docs = field_docstrings(config_cls)
     out: list[OptionDoc] = []
     for f in dataclasses.fields(config_cls):
+        required = f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+        if defaults is not None:
+            value = getattr(defaults, f.name)
+        elif required:
+            value = None
+        elif f.default is not dataclasses.MISSING:
+            value = f.default
+        else:
+            value = f.default_factory()  # type: ignore[operator]
+        tp = hints.get(f.name, Any)
+        if isinstance(tp, type) and dataclasses.is_dataclass(tp):
+            out += describe_options(tp, value, f"{prefix}{f.name}.")
+            continue
         unit, doc = _unit_and_doc(docs.get(f.name, ""))
         unit = str(f.metadata.get("unit", unit))
         doc = str(f.metadata.get("doc", doc))
-        required = f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
-        if required:
-            default = None
-        elif f.default is not dataclasses.MISSING:
-            default = toml_value(f.default)
-        else:
-            default = toml_value(f.default_factory())  # type: ignore[operator]
-        tp = hints.get(f.name, Any)
         allowed = tuple(f.metadata.get("choices", ())) or allowed_values(tp)
-        out.append(OptionDoc(name=f.name, type=type_name(tp), default=default, required=required, unit=unit,
-                             allowed=allowed, doc=doc))
+        out.append(OptionDoc(name=prefix + f.name, type=type_name(tp), default=toml_value(value),
+                             required=required and defaults is None, unit=unit, allowed=allowed, doc=doc))
     return out
 
 

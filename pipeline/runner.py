@@ -22,7 +22,7 @@ from typing import Any
 import tomli_w
 
 from pipeline.artifacts import Artifact, FeatureBasis, FeatureSpace, Motion, Policy, RobotTrajectory
-from pipeline.config import RunConfig, StageConfig
+from pipeline.config import RunPlan, StageConfig
 from pipeline.errors import ConfigError, OutputError, RunExistsError, StageError, SynergyError
 from pipeline.locks import folder_lock
 from pipeline.redaction import public_options
@@ -118,9 +118,9 @@ def clean_stale_temps(run_dir: Path) -> list[str]:
 
 
 class Runner:
-    """Runs a :class:`RunConfig`. ``log`` receives one line per stage (stderr by default)."""
+    """Runs a :class:`RunPlan`. ``log`` receives one line per stage (stderr by default)."""
 
-    def __init__(self, config: RunConfig, *, force: bool = False, resume: bool = False,
+    def __init__(self, config: RunPlan, *, force: bool = False, resume: bool = False,
                  show_progress: bool = True, log: Callable[[str], None] | None = None) -> None:
         if force and resume:
             raise ConfigError("--force and --resume exclude each other: --force reruns every stage, "

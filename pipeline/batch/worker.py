@@ -20,7 +20,7 @@ from typing import Any
 
 from pipeline.artifacts import Artifact, Motion, RobotTrajectory
 from pipeline.batch.clips import Clip, choose_ingest, clip_suffix, safe_clip_id
-from pipeline.config import RunConfig, StageConfig, parse_config
+from pipeline.config import RunPlan, StageConfig, parse_config
 from pipeline.errors import ConfigError, SynergyError
 from pipeline.plugins import Registry, build_registry, discover
 from pipeline.runner import Runner
@@ -71,7 +71,7 @@ def registry_for(config: Mapping[str, Any]) -> Registry:
     return batch_registry(tuple(batch_table(config).get("plugin_modules", ())))
 
 
-def clip_run_config(clip: Clip, config: Mapping[str, Any], out_dir: Path, registry: Registry) -> RunConfig:
+def clip_run_config(clip: Clip, config: Mapping[str, Any], out_dir: Path, registry: Registry) -> RunPlan:
     """The run config of one clip: the batch config's stage tables, ``[ingest] source`` set to the clip.
 
     The ingest plugin is the config's one when it reads the clip's suffix; otherwise the first installed
@@ -99,7 +99,7 @@ def clip_run_config(clip: Clip, config: Mapping[str, Any], out_dir: Path, regist
     return parse_config(raw, registry)
 
 
-def config_hash(config: RunConfig, max_frames: int) -> str:
+def config_hash(config: RunPlan, max_frames: int) -> str:
     stages = {s: sc.config_hash(config.settings) for s, sc in config.stages.items()}
     return hash_text(canonical_json({"schema": MANIFEST_SCHEMA, "stages": stages, "max_frames": max_frames}))
 
@@ -125,7 +125,7 @@ def is_done(manifest: Mapping[str, Any] | None, source_sha: str, chash: str, run
 class BatchRunner(Runner):
     """A Runner that trims the ingested motion to ``max_frames`` (recorded in ``Motion.repairs``)."""
 
-    def __init__(self, config: RunConfig, max_frames: int = 0, **kwargs: Any) -> None:
+    def __init__(self, config: RunPlan, max_frames: int = 0, **kwargs: Any) -> None:
         super().__init__(config, **kwargs)
         self.max_frames = max_frames
 
