@@ -34,12 +34,9 @@ from pipeline.robot.model import Robot
 
 Vec = NDArray[np.float64]
 
-LEG_JOINT_WORDS = ("hip", "knee", "ankle")
-
-
 def leg_joints(robot: Robot) -> tuple[str, ...]:
-    """The robot's joints whose names contain hip, knee or ankle."""
-    return tuple(j for j in robot.joint_names if any(w in j for w in LEG_JOINT_WORDS))
+    """The robot's leg joints: robot.toml ``[groups]`` ``legs``, in the robot's joint order."""
+    return robot.joint_group("legs")
 
 
 @dataclass(frozen=True)
