@@ -34,6 +34,7 @@ from pipeline.robot.model import Robot
 
 Vec = NDArray[np.float64]
 
+
 def leg_joints(robot: Robot) -> tuple[str, ...]:
     """The robot's leg joints: robot.toml ``[groups]`` ``legs``, in the robot's joint order."""
     return robot.joint_group("legs")
