@@ -14,10 +14,10 @@ import numpy as np
 
 from benchmarks._data import clip
 from pipeline.artifacts import RobotTrajectory
+from pipeline.planning.balance import plan_balance
 from pipeline.robot import load_robot
 from pipeline.robot.simulation import Simulation
 from pipeline.stages import StageContext
-from plugins._balance_plan import plan_balance
 from plugins.c3d_ingest import C3dIngester, C3dIngesterConfig
 from plugins.mujoco_execute import MujocoExecutor, MujocoExecutorConfig
 from plugins.riley import RileyConfig, RileyRetargeter

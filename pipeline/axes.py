@@ -32,3 +32,11 @@ def detect_up_axis(points: np.ndarray, valid: np.ndarray) -> str:
     if not extents:
         return "z"
     return "xyz"[int(np.argmax(np.median(np.array(extents), axis=0)))]
+
+
+def yaw_rotation(yaw: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) about the z axis by ``yaw`` (...) [rad], counter-clockwise seen from above."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    rot = np.zeros((*np.shape(yaw), 3, 3))
+    rot[..., 0, 0], rot[..., 0, 1], rot[..., 1, 0], rot[..., 1, 1], rot[..., 2, 2] = c, -s, s, c, 1.0
+    return rot

@@ -1,9 +1,10 @@
 """Preflight: refuse a trajectory before anything is sent to a robot.
 
 Checks, in order, each raising :class:`~pipeline.errors.InputError` that names the frame, the joint and the
-limit: joint limits; joint velocities and actuated joint torques, both by :mod:`pipeline.robot.feasibility`
-(the one definition the retargeter also plans to, so its output passes here); and the ZMP in a MuJoCo
-simulation of the trajectory under the position servos.
+limit: joint limits (:func:`pipeline.robot.limits.check_joint_limits`, the check the mujoco executor makes);
+joint velocities and actuated joint torques, both by :mod:`pipeline.robot.feasibility` (the one definition the
+retargeter also plans to, so its output passes here); and the ZMP in a MuJoCo simulation of the trajectory
+under the position servos (:func:`pipeline.robot.playback.play_trajectory`, the mujoco executor's playback).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import numpy as np
 from pipeline.artifacts import RobotTrajectory, Rollout
 from pipeline.errors import ConfigError, InputError
 from pipeline.robot import feasibility
+from pipeline.robot.limits import check_joint_limits
 from pipeline.robot.model import Robot
 
 
@@ -84,20 +86,10 @@ def preflight(traj: RobotTrajectory, robot: Robot, limits: Limits) -> PreflightR
                              max_torque_joint=names[int(joint_t)], min_support_margin=None, timings_s=timings)
     if limits.check_zmp:
         t = time.perf_counter()
-        report.simulation = simulate(traj)
+        report.simulation = simulate(traj, robot)
         timings["simulation"] = time.perf_counter() - t
         report.min_support_margin = check_zmp(report.simulation, traj, limits.zmp_margin)
     return report
-
-
-def check_joint_limits(q: np.ndarray, robot: Robot, tol: float = 1e-6) -> None:
-    bad = ~((q >= robot.lower - tol) & (q <= robot.upper + tol))  # NaN is outside every range
-    if np.any(bad):
-        frame, joint = (int(i) for i in np.argwhere(bad)[0])
-        raise InputError(f"trajectory frame {frame}: joint {robot.joint_names[joint]} = {q[frame, joint]:.4f} rad "
-                         f"is outside its limits [{robot.lower[joint]:.4f}, {robot.upper[joint]:.4f}]; clip or "
-                         "re-retarget it", frame=frame, joint=robot.joint_names[joint], limit="position",
-                         value=float(q[frame, joint]), count=int(bad.sum()))
 
 
 def actuated_torques(traj: RobotTrajectory, robot: Robot, contact_height: float = 0.005) -> np.ndarray:
@@ -107,13 +99,12 @@ def actuated_torques(traj: RobotTrajectory, robot: Robot, contact_height: float 
     return feasibility.actuated_torques(robot, qs, traj.rate, contact_height)
 
 
-def simulate(traj: RobotTrajectory) -> Rollout:
-    """The trajectory under MuJoCo position servos with a free base (the mujoco executor, dynamic mode)."""
-    from pipeline.stages import StageContext
-    from plugins.mujoco_execute import MujocoExecutor, MujocoExecutorConfig
+def simulate(traj: RobotTrajectory, robot: Robot) -> Rollout:
+    """The trajectory under MuJoCo position servos with a free base, recorded at its own rate (the mujoco
+    executor's dynamic playback, :func:`pipeline.robot.playback.play_trajectory`)."""
+    from pipeline.robot.playback import PlaybackConfig, play_trajectory
 
-    cfg = MujocoExecutorConfig(mode="dynamic", record_rate=traj.rate, plot=False)
-    return MujocoExecutor(cfg).execute(traj, StageContext(robot_name=traj.robot, show_progress=False))
+    return play_trajectory(robot, traj, PlaybackConfig(record_rate=traj.rate))
 
 
 def check_zmp(sim: Rollout, traj: RobotTrajectory, min_margin: float) -> float | None:

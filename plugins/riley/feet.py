@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.axes import yaw_rotation
+
 
 @dataclass(frozen=True)
 class StanceSettings:
@@ -58,13 +60,6 @@ def stance_floor(heels: list[np.ndarray], toes: list[np.ndarray], rate: float, s
     rest = np.concatenate(low)
     rest = rest[np.isfinite(rest)]
     return float(np.median(rest)) if rest.size else guess
-
-
-def yaw_rotation(yaw: np.ndarray) -> np.ndarray:
-    c, s = np.cos(yaw), np.sin(yaw)
-    rot = np.zeros((*np.shape(yaw), 3, 3))
-    rot[..., 0, 0], rot[..., 0, 1], rot[..., 1, 0], rot[..., 1, 1], rot[..., 2, 2] = c, -s, s, c, 1.0
-    return rot
 
 
 def sole_targets(ankle: np.ndarray, heading: np.ndarray, stance: np.ndarray, ankle_to_sole: np.ndarray,

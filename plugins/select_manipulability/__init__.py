@@ -23,7 +23,7 @@ The FeatureSpace's ``rule`` states the rule, its thresholds and the numbers behi
 from __future__ import annotations
 
 import fnmatch
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -33,43 +33,14 @@ from numpy.typing import ArrayLike, NDArray
 
 from pipeline import hookimpl
 from pipeline.artifacts import FeatureBasis, FeatureSpace, RobotTrajectory
-from pipeline.control.feature_space import TaskState, manipulability_per_dimension, squat_task
+from pipeline.control.feature_space import manipulability_per_dimension
+from pipeline.control.tasks import TaskDefinition, get_task
 from pipeline.errors import InputError
 from pipeline.robot.model import Robot
 from pipeline.stages import Selector, StageContext
 from plugins.select_manipulability._rules import DISSERTATION_DIMS, fixed_rule, plateau_rule, threshold_rule
 
 Vec = NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class TaskSpec:
-    """A task the selector (and task executors) can evaluate: its function and the keypoints it needs."""
-
-    function: Callable[[Robot, ArrayLike], TaskState]
-    """``function(robot, q)`` -> TaskState with x (m,), the (m, nv) Jacobian and labels."""
-    keypoints: tuple[str, ...]
-    """robot.toml [frames] keypoints the task reads."""
-
-
-_DOUBLE_SUPPORT_COM = TaskSpec(squat_task, ("right_foot", "left_foot"))
-TASKS: dict[str, TaskSpec] = {"squat": _DOUBLE_SUPPORT_COM, "punch": _DOUBLE_SUPPORT_COM}
-"""Tasks by name; add an entry to make a new task selectable. The punch's CoM controller (ch. 4.5) has the
-squat's task: the CoM over both soles, the soles flat (the punch itself runs outside the space)."""
-
-
-def get_task(name: str, robot: Robot) -> TaskSpec:
-    """The task ``name``, after checking that ``robot`` has the frames it reads."""
-    if name not in TASKS:
-        raise InputError(f"[select] unknown task {name!r}; tasks: {', '.join(sorted(TASKS))}", task=name)
-    spec = TASKS[name]
-    frames = robot.description.frames
-    missing = [k for k in spec.keypoints if k not in frames or not robot.model.existFrame(frames[k])]
-    if missing:
-        raise InputError(f"task {name!r} needs the keypoint frames {list(spec.keypoints)} but robot "
-                         f"{robot.name!r} lacks {missing}; add them to robot.toml [frames] (keypoint -> site name)",
-                         task=name, missing=missing)
-    return spec
 
 
 RULE_DIRECTIONS = {"plateau": (), "threshold": ("com_*",), "fixed": ()}
@@ -82,7 +53,7 @@ class ManipulabilitySelectorConfig:
     """How M is chosen (module docstring): where the manipulability stops growing (the dissertation's), the
     thresholds of ``manipulability_fraction``, or ``fixed_dims``."""
     task: str = "squat"
-    """Task whose Jacobian is used (see TASKS)."""
+    """Task whose Jacobian is used (:data:`pipeline.control.tasks.TASKS`)."""
     frames: int = 50
     """Number of demonstration frames, evenly spaced over all trajectories, at which J_f is evaluated."""
     max_dims: int = 0
@@ -116,7 +87,7 @@ class ManipulabilitySelector(Selector):
                ctx: StageContext) -> FeatureSpace:
         cfg = self.config
         robot = ctx.robot
-        spec = get_task(cfg.task, robot)
+        task = get_task(cfg.task, robot)
         w, offset = _basis_in_robot_order(basis, robot)
         n, available = w.shape
         if available > n:
@@ -125,8 +96,8 @@ class ManipulabilitySelector(Selector):
         m_max = _check_config(cfg, available, n)
         qs = sample_configurations(trajectories, robot, cfg.frames)
         dims = np.arange(1, m_max + 1)
-        per, ranks = feature_manipulability(robot, spec, w, qs, dims.tolist())
-        labels = spec.function(robot, qs[0]).labels
+        per, ranks = feature_manipulability(robot, task, w, qs, dims.tolist())
+        labels = task.function(robot, qs[0]).labels
         patterns = RULE_DIRECTIONS[cfg.rule] if cfg.directions is None else cfg.directions
         chosen = _directions(labels, patterns)
         recon = np.asarray(basis.recon_error[:m_max], dtype=float)
@@ -197,13 +168,13 @@ def sample_configurations(trajectories: Sequence[RobotTrajectory], robot: Robot,
     return qs
 
 
-def feature_manipulability(robot: Robot, spec: TaskSpec, basis: ArrayLike, qs: Sequence[ArrayLike],
+def feature_manipulability(robot: Robot, task: TaskDefinition, basis: ArrayLike, qs: Sequence[ArrayLike],
                            dims: Sequence[int]) -> tuple[Vec, NDArray[np.int64]]:
     """Per-frame manipulability (F, C, d) of ``J W_M`` for M in ``dims``, and the rank (F, C) of each J_f."""
     w = np.asarray(basis, dtype=float)
     per, ranks = [], []
     for q in qs:
-        jac = spec.function(robot, q).joint_jacobian
+        jac = task.function(robot, q).joint_jacobian
         per.append(manipulability_per_dimension(jac, w, dims))
         ranks.append([np.linalg.matrix_rank(jac @ w[:, :m]) for m in dims])
     return np.array(per), np.array(ranks, dtype=np.int64)

@@ -109,7 +109,7 @@ def test_bridge_never_sends_a_non_finite_target(emulator):
 
 
 def test_preflight_refuses_nan_as_outside_the_joint_limits():
-    from pipeline.bridge.preflight import check_joint_limits
+    from pipeline.robot.limits import check_joint_limits
 
     robot = load_robot("hoap2")
     q = np.zeros((3, robot.n))

@@ -9,10 +9,10 @@ import pytest
 
 from pipeline.artifacts import RobotTrajectory
 from pipeline.errors import InputError
+from pipeline.planning.gait_metrics import foot_slip, travel
 from pipeline.robot import load_robot
 from pipeline.stages import StageContext
 from pipeline.testing import rollout_com_zmp_disagreement
-from plugins._gait_metrics import foot_slip, travel
 from plugins.mujoco_execute import MujocoExecutor, MujocoExecutorConfig
 
 

@@ -14,11 +14,11 @@ from pipeline.control.point_mass_zmp import GRAVITY
 from pipeline.control.preview import PreviewController
 from pipeline.control.walk_ik import WalkIK
 from pipeline.errors import InputError
+from pipeline.planning.footstep_plan import plan_footsteps
+from pipeline.planning.footsteps import extract_footsteps, sole_poses
+from pipeline.planning.gait_metrics import touchdowns
 from pipeline.robot import load_robot
 from pipeline.stages import StageContext
-from plugins._footstep_plan import plan_footsteps
-from plugins._footsteps import extract_footsteps, sole_poses
-from plugins._gait_metrics import touchdowns
 from plugins.mujoco_execute import MujocoExecutor, MujocoExecutorConfig
 
 

@@ -14,8 +14,9 @@ import pytest
 from pipeline.artifacts import RobotTrajectory
 from pipeline.control.support import convex_hull, signed_distance
 from pipeline.robot import load_robot
+from pipeline.robot.playback import interpolate, interpolate_many
 from pipeline.stages import StageContext
-from plugins.mujoco_execute import MujocoExecutor, MujocoExecutorConfig, _interp, _interp_many
+from plugins.mujoco_execute import MujocoExecutor, MujocoExecutorConfig
 
 RECORDED = {  # commit 23d936f: (tracking_rms_rad, min_support_margin_m, fall_time_s, Σ com, Σ joint_pos, Σ margin, n)
     "wave": (0.014639231947847643, 3.138548465752958e-06, None, 73.64283381231145, 889.436039568569,
@@ -76,8 +77,8 @@ def test_interpolating_all_steps_at_once_is_the_per_step_interpolation():
     times = np.array([0.0, 0.1, 0.1, 0.25, 0.4])  # a repeated time: a zero-length span
     values = rng.standard_normal((5, 7))
     ts = np.concatenate([rng.uniform(-0.1, 0.5, 200), times])
-    many = _interp_many(times, values, ts)
-    assert all(np.array_equal(many[i], _interp(times, values, float(t))) for i, t in enumerate(ts))
+    many = interpolate_many(times, values, ts)
+    assert all(np.array_equal(many[i], interpolate(times, values, float(t))) for i, t in enumerate(ts))
     assert np.array_equal(many[-1], values[-1]) and np.array_equal(many[0 + 200], values[0])
 
 

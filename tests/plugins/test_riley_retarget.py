@@ -13,7 +13,7 @@ from pipeline.plugins import get_registry
 from pipeline.robot import load_robot
 from pipeline.stages import StageContext
 from pipeline.testing import check_deterministic
-from plugins._kinematic_replay import replay_kinematic
+from plugins.mujoco_execute._kinematic_replay import replay_kinematic
 from plugins.riley import RileyConfig, RileyRetargeter
 
 from ..conftest import clip

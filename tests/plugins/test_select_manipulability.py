@@ -10,18 +10,16 @@ import numpy as np
 import pytest
 
 from pipeline.artifacts import FeatureBasis, RobotTrajectory
+from pipeline.control.tasks import TASKS, TaskDefinition, get_task
 from pipeline.errors import InputError
 from pipeline.robot import load_robot
 from pipeline.stages import StageContext
 from pipeline.testing import check_artifact_roundtrip, check_deterministic, check_plugin_class
 from plugins.riley import RileyConfig, RileyRetargeter
 from plugins.select_manipulability import (
-    TASKS,
     ManipulabilitySelector,
     ManipulabilitySelectorConfig,
-    TaskSpec,
     feature_manipulability,
-    get_task,
     sample_configurations,
 )
 from plugins.trc_ingest import TrcIngester
@@ -162,7 +160,7 @@ def test_unknown_task_lists_the_tasks():
 
 
 def test_a_task_needing_frames_the_robot_lacks(monkeypatch):
-    monkeypatch.setitem(TASKS, "wave", TaskSpec(TASKS["squat"].function, ("right_hand", "right_wrist_camera")))
+    monkeypatch.setitem(TASKS, "wave", TaskDefinition(TASKS["squat"].function, ("right_hand", "right_wrist_camera")))
     with pytest.raises(InputError, match=r"task 'wave' needs the keypoint frames \['right_hand', "
                                          r"'right_wrist_camera'\] but robot 'hoap2' lacks \['right_wrist_camera'\]; "
                                          r"add them to robot.toml"):

@@ -18,11 +18,12 @@ import numpy as np
 import pytest
 
 from pipeline.artifacts import FeatureBasis
+from pipeline.control.tasks import TASKS
 from pipeline.errors import InputError
 from pipeline.robot import load_robot
 from pipeline.stages import StageContext
 from plugins.features.extractors import PcaConfig, PcaExtractor
-from plugins.select_manipulability import TASKS, sample_configurations
+from plugins.select_manipulability import sample_configurations
 from plugins.select_manipulability._rules import feature_gains, plateau_dims, plateau_rule
 
 from .test_select_manipulability import DISSERTATION_M, retargeted_squat, select

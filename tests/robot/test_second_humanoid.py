@@ -20,9 +20,9 @@ from pipeline.robot import available_robots, load_robot
 from pipeline.robot.simulation import Simulation
 from pipeline.stages import StageContext
 from pipeline.testing import kinematics_disagreement, standing_height
-from plugins._kinematic_replay import replay_kinematic
 from plugins.bvh_ingest import BvhIngester
 from plugins.c3d_ingest import C3dIngester
+from plugins.mujoco_execute._kinematic_replay import replay_kinematic
 from plugins.riley import RileyConfig, RileyRetargeter
 
 from ..conftest import REPO, clip

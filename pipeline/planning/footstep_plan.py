@@ -1,7 +1,8 @@
 """balance = "footsteps": a dynamically consistent walk regenerated from a demonstration's footsteps.
 
-1. Footsteps (:mod:`plugins._footsteps`) of the trajectory's soles, retimed and turned into foot
-   trajectories (flat soles, or toe-off with ``toe_off`` > 0) and a reference ZMP (:mod:`plugins._footstep_gait`).
+1. Footsteps (:mod:`pipeline.planning.footsteps`) of the trajectory's soles, retimed and turned into foot
+   trajectories (flat soles, or toe-off with ``toe_off`` > 0) and a reference ZMP
+   (:mod:`pipeline.planning.footstep_gait`).
 2. The CoM: Kajita's ZMP preview control of the cart-table model (:mod:`pipeline.control.preview`) at the
    stand pose's CoM height lowered by ``com_drop`` [m] (the stand pose's knees are almost straight; a
    constant CoM height over a step needs bent ones), held constant. ``step_scale`` shortens the steps: each
@@ -28,16 +29,16 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from pipeline.artifacts import RobotTrajectory
+from pipeline.axes import yaw_rotation
 from pipeline.control.com_shift import leg_joints
 from pipeline.control.double_support import sole_frames
 from pipeline.control.preview import PreviewController
 from pipeline.control.servo_compensation import StaticTorques, servo_offsets
 from pipeline.control.walk_ik import WalkIK
 from pipeline.errors import InputError
+from pipeline.planning.footstep_gait import Gait, build_gait, retime
+from pipeline.planning.footsteps import Footstep, extract_footsteps
 from pipeline.robot.model import Robot
-from plugins._footstep_gait import Gait, build_gait, retime
-from plugins._footsteps import Footstep, extract_footsteps
-from plugins.riley.feet import yaw_rotation
 
 Vec = NDArray[np.float64]
 

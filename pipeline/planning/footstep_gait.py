@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pipeline.errors import InputError
-from plugins._footsteps import Footstep
+from pipeline.planning.footsteps import Footstep
 
 Vec = NDArray[np.float64]
 

@@ -1,0 +1,183 @@
+"""``mujoco`` executor: plays a RobotTrajectory (or holds a named pose) on the robot in MuJoCo.
+
+The robot's position servos track the joint targets (linearly interpolated between trajectory frames;
+:mod:`pipeline.robot.playback`); the floating base is free. With ``balance = "off"`` (the default) balance is
+up to the motion; with ``balance = "zmp"`` the trajectory is first re-planned offline so that its cart-table
+ZMP stays inside the support polygon shrunk by ``zmp_margin`` (:mod:`pipeline.planning.balance`), with its
+first and last frame held for ``lead_in`` seconds so the robot starts and ends at rest; with
+``balance = "footsteps"`` the walk is regenerated from the trajectory's footsteps
+(:mod:`pipeline.planning.footstep_plan`), at rest for ``lead_in`` at either end; ``time_scale`` (or
+``time_scaling = "froude"``, dynamic similarity ``t_robot = t_demo · sqrt(robot/human root ratio)``) retimes
+it first (:mod:`plugins.mujoco_execute._motion`). ``mode = "kinematic"`` sets each frame's pose instead
+(:mod:`plugins.mujoco_execute._kinematic_replay`). The Rollout records joints, CoM, ZMP from the sole contact
+forces, the support margin, contacts and falls; its stats add foot slip and the distance travelled against the
+trajectory's own.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Literal
+
+import numpy as np
+
+from pipeline import hookimpl
+from pipeline.artifacts import FeatureSpace, Policy, RobotTrajectory, Rollout
+from pipeline.errors import InputError
+from pipeline.stages import Executor, StageContext
+
+if TYPE_CHECKING:  # MuJoCo, Pinocchio and SciPy on first use (listing the plugins imports none of them)
+    from pipeline.robot.model import Robot
+    from pipeline.robot.playback import PlaybackConfig
+
+MAX_HOLD_DURATION = 3600.0
+"""[s] the longest a held pose is simulated (a config asking for more is refused when it is parsed)."""
+
+
+@dataclass(frozen=True)
+class MujocoExecutorConfig:
+    mode: Literal["dynamic", "kinematic"] = "dynamic"
+    """dynamic: physics under position servos; kinematic: set each frame's pose and check the feet."""
+    hold_pose: str = "stand"
+    """Named pose (robot.toml [poses]) held when the stage gets no trajectory."""
+    duration: float = 10.0
+    """[s] how long a held pose is simulated."""
+    timestep: float = 0.001
+    """[s] physics step."""
+    record_rate: float = 100.0
+    """[Hz] rate at which the rollout is recorded."""
+    fall_height_ratio: float = 0.7
+    """The robot has fallen when its base is below this fraction of its start height."""
+    plot: bool = True
+    """Write com_zmp.png beside the artifact."""
+    balance: Literal["off", "zmp", "footsteps"] = "off"
+    """off: play the joint targets as given; zmp: re-plan the CoM offline so the cart-table ZMP stays inside the
+    shrunk support polygon (trajectories only; the default stays off because the hardware bridge's preflight
+    and the squat executor must simulate exactly what they stream); footsteps: regenerate the walk from the
+    trajectory's footsteps (flat soles unless toe_off, ZMP preview control of the CoM, whole-body IK;
+    :mod:`pipeline.planning.footstep_plan`), the waist and arms from the trajectory."""
+    zmp_margin: float = 0.02
+    """[m] balance = "zmp": the reference ZMP keeps this far inside every sole edge."""
+    lead_in: float = 0.5
+    """[s] balance = "zmp": hold the first and the last frame this long."""
+    time_scaling: Literal["fixed", "froude"] = "fixed"
+    """fixed: t_robot = time_scale · t_demo; froude: t_robot = t_demo · sqrt(root_ratio) from the retarget report."""
+    time_scale: float = 1.0
+    """t_robot / t_demo with time_scaling = "fixed" (2 plays twice as slowly)."""
+    step_clearance: float = 0.025
+    """[m] balance = "footsteps": swing sole's peak height."""
+    step_scale: float = 0.5
+    """balance = "footsteps": step lengths along the walking direction relative to the trajectory's."""
+    com_drop: float = 0.03
+    """[m] balance = "footsteps": CoM height below the stand pose's."""
+    toe_off: float = 0.0
+    """[rad] balance = "footsteps": heel-up pitch of the rear sole at lift-off (0: flat feet throughout)."""
+    min_double_support: float = 0.1
+    """[s] balance = "footsteps": shortest double support (shorter ones and flight phases are widened)."""
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.duration <= MAX_HOLD_DURATION:
+            raise ValueError(f"duration = {self.duration} s is outside (0, {MAX_HOLD_DURATION:g}] s; a held pose is "
+                             "simulated for at most an hour, set a shorter duration")
+
+
+class MujocoExecutor(Executor):
+    """Play a trajectory or hold a pose in MuJoCo under position servos; report CoM, ZMP, falls."""
+
+    name = "mujoco"
+    version = "0.3.0"
+    notable_defaults = ("mode", "balance")
+    Config = MujocoExecutorConfig
+    config: MujocoExecutorConfig
+
+    def execute(self, item: RobotTrajectory | Policy | FeatureSpace | None, ctx: StageContext) -> Rollout:
+        """Hold ``[execute] hold_pose`` (no item) or play the trajectory ``item`` (module docstring)."""
+        self._refuse(item)
+        if item is None:
+            return self._plotted(self._hold(ctx), ctx)
+        from pipeline.robot.limits import check_joint_limits
+
+        assert isinstance(item, RobotTrajectory)
+        robot = ctx.robot
+        _check_robot(item, robot)
+        check_joint_limits(item.joint_pos, robot)
+        if self.config.mode == "kinematic":
+            from plugins.mujoco_execute._kinematic_replay import replay_kinematic
+
+            return self._plotted(replay_kinematic(item, robot), ctx)
+        return self._plotted(self._play(item, ctx), ctx)
+
+    def _refuse(self, item: object) -> None:
+        """Raise InputError for an input this executor does not play, or a config it cannot run."""
+        cfg = self.config
+        if isinstance(item, FeatureSpace):
+            raise InputError("the mujoco executor plays trajectories; a feature space runs with a task executor "
+                             "such as `squat`")
+        if isinstance(item, Policy):
+            raise InputError(f"the mujoco executor {self.version} plays RobotTrajectory artifacts and named "
+                             f"poses; running a {item.task!r} policy needs that task's executor",
+                             task=item.task)
+        if cfg.duration <= 0 or cfg.record_rate <= 0:
+            raise InputError(f"[execute] duration and record_rate must be > 0, got {cfg.duration}, "
+                             f"{cfg.record_rate}")
+
+    def _playback(self) -> PlaybackConfig:
+        from pipeline.robot.playback import PlaybackConfig
+
+        cfg = self.config
+        return PlaybackConfig(timestep=cfg.timestep, record_rate=cfg.record_rate,
+                              fall_height_ratio=cfg.fall_height_ratio)
+
+    def _hold(self, ctx: StageContext) -> Rollout:
+        """The named pose held for ``duration`` under the servos."""
+        from pipeline.robot.playback import play
+        from pipeline.robot.simulation import Simulation
+
+        cfg, robot = self.config, ctx.robot
+        q0 = robot.pose_q(cfg.hold_pose)
+        targets = np.repeat(robot.split_q(q0)[2][None], 2, axis=0)
+        rollout = play(Simulation(robot, cfg.timestep), q0, np.array([0.0, cfg.duration]), targets,
+                       self._playback(), source="pose:" + cfg.hold_pose, show_progress=ctx.show_progress)
+        return _with_stats(rollout, {"balance": "off"})
+
+    def _play(self, item: RobotTrajectory, ctx: StageContext) -> Rollout:
+        """``item`` retimed and balanced as configured (:func:`plugins.mujoco_execute._motion.plan_motion`),
+        played under the servos."""
+        from pipeline.robot.playback import play
+        from pipeline.robot.simulation import Simulation
+        from plugins.mujoco_execute._motion import plan_motion
+
+        robot = ctx.robot
+        sim = Simulation(robot, self.config.timestep)
+        motion = plan_motion(self.config, robot, item, sim.servo_gains()[0])
+        played = motion.trajectory
+        start = played.joint_pos[0] if motion.desired is None else motion.desired[0]
+        q0 = robot.q(played.base_pos[0], played.base_quat[0], start)
+        rollout = play(sim, q0, np.arange(played.n_frames) / played.rate, np.asarray(played.joint_pos),
+                       self._playback(), desired=motion.desired, show_progress=ctx.show_progress)
+        return _with_stats(rollout, motion.stats)
+
+    def _plotted(self, rollout: Rollout, ctx: StageContext) -> Rollout:
+        path = ctx.extra_path("com_zmp.png") if self.config.plot else None
+        if path is not None:
+            from pipeline.plots import plot_rollout
+
+            plot_rollout(rollout, path)
+        return rollout
+
+
+def _check_robot(traj: RobotTrajectory, robot: Robot) -> None:
+    """Refuse a trajectory made for another robot (or another joint order)."""
+    if traj.robot != robot.name or tuple(traj.joint_names) != robot.joint_names:
+        raise InputError(f"trajectory is for robot {traj.robot!r} with joints {traj.joint_names[:3]}..., "
+                         f"the run's robot is {robot.name!r}; set [run] robot = {traj.robot!r}", robot=traj.robot)
+
+
+def _with_stats(rollout: Rollout, extra: dict[str, object]) -> Rollout:
+    return dataclasses.replace(rollout, summary_stats={**rollout.summary_stats, **extra})
+
+
+@hookimpl
+def synergy_executors() -> list[type[Executor]]:
+    return [MujocoExecutor]

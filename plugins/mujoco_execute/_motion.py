@@ -1,0 +1,99 @@
+"""What the mujoco executor plays for a trajectory: retimed, then balanced as ``[execute] balance`` says.
+
+1. Retiming: the trajectory's rate is divided by the time scale (``time_scale``, or with ``time_scaling =
+   "froude"`` ``sqrt(root_ratio)`` of the retarget report).
+2. ``balance = "footsteps"``: the walk regenerated from its footsteps (:func:`pipeline.planning.footstep_plan.
+   plan_footsteps`); ``"zmp"``: the retimed trajectory, its ends held for ``lead_in``, re-planned so its ZMP
+   stays inside the shrunk support polygon (:func:`pipeline.planning.balance.plan_balance`); ``"off"``: as is.
+   A planned motion's servo targets are its joint angles plus the compliance offsets (clipped to the limits);
+   the planned angles themselves are what the servos should reach (``desired``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from pipeline.artifacts import RobotTrajectory
+from pipeline.errors import InputError
+from pipeline.planning.gait_metrics import travel
+from pipeline.robot.model import Robot
+
+if TYPE_CHECKING:
+    from plugins.mujoco_execute import MujocoExecutorConfig
+
+
+@dataclass(frozen=True)
+class Motion:
+    """Servo targets to play and what they stand for."""
+
+    trajectory: RobotTrajectory
+    """The servo targets (joint_pos) at their rate, and the base pose the playback starts from."""
+    desired: np.ndarray | None
+    """(T, n) [rad] the angles the servos should reach when the targets are offset from them, else None."""
+    stats: dict[str, Any]
+    """The executor's figures of the plan (balance, time scale, lead-in, the plan's own stats, reference travel)."""
+
+
+def plan_motion(cfg: MujocoExecutorConfig, robot: Robot, item: RobotTrajectory, kp: np.ndarray) -> Motion:
+    """The motion the executor plays for ``item`` (module docstring); ``kp`` (n,) [N·m/rad] servo stiffness."""
+    scale = time_scale(cfg, item)
+    played = dataclasses.replace(item, rate=item.rate / scale)
+    stats: dict[str, Any] = {"balance": cfg.balance}
+    desired: np.ndarray | None = None
+    if cfg.balance == "footsteps":
+        played, desired, stats["balance_plan"] = _footsteps(cfg, robot, item, kp, scale)
+        stats["lead_in_s"] = cfg.lead_in
+    stats["time_scale"] = scale
+    stats["time_scaling"] = cfg.time_scaling
+    if cfg.balance == "zmp":
+        played, desired, stats["balance_plan"] = _zmp(cfg, robot, played, kp)
+        stats["lead_in_s"] = cfg.lead_in
+    elif cfg.balance == "off":
+        stats["lead_in_s"] = 0.0
+    stats["reference_travel_m"] = travel(item.base_pos).tolist()
+    return Motion(trajectory=played, desired=desired, stats=stats)
+
+
+def time_scale(cfg: MujocoExecutorConfig, traj: RobotTrajectory) -> float:
+    """t_robot / t_demo of ``cfg`` for ``traj``; raises InputError for a lead-in, scale or ratio out of range."""
+    if not cfg.lead_in >= 0:
+        raise InputError(f"[execute] lead_in must be >= 0 s, got {cfg.lead_in}", lead_in=cfg.lead_in)
+    if cfg.time_scaling == "froude":
+        ratio = traj.report.get("root_ratio")
+        if not isinstance(ratio, int | float) or not ratio > 0:
+            raise InputError("[execute] time_scaling = \"froude\" needs the retarget report's root_ratio "
+                             f"(robot/human leg length), got {ratio!r}; retarget with `riley` or set "
+                             "time_scaling = \"fixed\" and time_scale", root_ratio=ratio)
+        return float(np.sqrt(ratio))
+    if not cfg.time_scale > 0:
+        raise InputError(f"[execute] time_scale must be > 0, got {cfg.time_scale}", time_scale=cfg.time_scale)
+    return float(cfg.time_scale)
+
+
+def _footsteps(cfg: MujocoExecutorConfig, robot: Robot, item: RobotTrajectory, kp: np.ndarray,
+               scale: float) -> tuple[RobotTrajectory, np.ndarray, dict[str, Any]]:
+    """Servo targets, desired angles and plan stats of the walk regenerated from ``item``'s footsteps."""
+    from pipeline.planning.footstep_plan import plan_footsteps
+
+    steps = plan_footsteps(robot, item, kp, time_scale=scale, lead_in=cfg.lead_in, clearance=cfg.step_clearance,
+                           com_drop=cfg.com_drop, min_double_support=cfg.min_double_support,
+                           step_scale=cfg.step_scale, toe_off=cfg.toe_off)
+    return _offset(robot, steps.trajectory, steps.servo_offsets), np.asarray(steps.trajectory.joint_pos), steps.stats
+
+
+def _zmp(cfg: MujocoExecutorConfig, robot: Robot, played: RobotTrajectory, kp: np.ndarray
+         ) -> tuple[RobotTrajectory, np.ndarray, dict[str, Any]]:
+    """Servo targets, desired angles and plan stats of the ZMP re-plan of ``played`` (its ends held)."""
+    from pipeline.planning.balance import hold_ends, plan_balance
+
+    plan = plan_balance(robot, hold_ends(played, cfg.lead_in), cfg.zmp_margin, kp)
+    return _offset(robot, plan.trajectory, plan.servo_offsets), np.asarray(plan.trajectory.joint_pos), plan.stats
+
+
+def _offset(robot: Robot, traj: RobotTrajectory, offsets: np.ndarray) -> RobotTrajectory:
+    """``traj`` with ``offsets`` added to its joint angles, clipped to the joint limits."""
+    return dataclasses.replace(traj, joint_pos=np.clip(traj.joint_pos + offsets, robot.lower, robot.upper))
