@@ -32,6 +32,7 @@ from pipeline.robot.model import Robot
 from pipeline.stages import Executor, StageContext
 from pipeline.store import load_artifact
 from plugins.squat._compare import (
+    UPPER_BODY,
     com_height_above_soles,
     depth_profile,
     first_feature_correlation,
@@ -125,10 +126,10 @@ class SquatExecutor(Executor):
             demo_q = np.array([robot.q(p, o, j) for p, o, j in zip(demo.base_pos, demo.base_quat, demo.joint_pos,
                                                                    strict=True)])
             demo_table = depth_profile(demo.joint_pos, com_height_above_soles(robot, demo_q))
-            upper = list(robot.joint_group_indices("upper_body"))
+            upper = [robot.joint_names.index(j) for j in UPPER_BODY if j in robot.joint_names]
             stats["demonstration_correlation"] = pattern_correlation(table, demo_table)
             stats["demonstration_correlation_upper_body"] = pattern_correlation(table, demo_table, upper)
-            groups = joint_groups(robot)
+            groups = joint_groups(robot.joint_names, robot.description.extra.get("groups"))
             stats.update(group_ranges(rollout.joint_pos, demo.joint_pos, groups))
             stats["demonstration"] = cfg.demonstration
         else:
@@ -136,9 +137,9 @@ class SquatExecutor(Executor):
         rollout = dataclasses.replace(rollout, summary_stats=stats)
         path = ctx.extra_path("squat.png") if cfg.plot else None
         if path is not None:
-            from plugins.squat._plot import plot_joints, plot_squat  # Matplotlib only when plotting
+            from plugins.squat._plot import plot_squat  # Matplotlib only when plotting
 
-            plot_squat(rollout, height, table, demo_table, path, plot_joints(robot))
+            plot_squat(rollout, height, table, demo_table, path)
         return rollout
 
     def _check(self, item: object, robot: Robot) -> FeatureSpace | None:
