@@ -51,7 +51,7 @@ def test_valid_config_resolves_defaults():
     ({"run": {"seed": 1.5}}, r"\[run\] seed must be int, got float 1.5"),
     ({"execute": {"plugin": "mujoco", "duration": "long"}}, r"\[execute\] duration must be float, got str 'long'"),
     ({"execute": {"plugin": "mujoco", "input": 3}}, r"\[execute\] input must be an artifact folder"),
-    ({"run": {"robot": "nao"}}, r"\[run\] robot: unknown robot 'nao'; available robots: hoap2, kid"),
+    ({"run": {"robot": "nao"}}, r"\[run\] robot: unknown robot 'nao'; available robots: g1, hoap2, kid"),
     ({"run": {"nmae": "x"}}, r"\[run\] unknown key 'nmae' \(did you mean 'name'\?\); allowed keys: name, output, "
                              r"robot, seed$"),
     ({"retarget": {"plugin": "riley", "marker_set": "nope"}},
