@@ -9,7 +9,8 @@ statically are (Pinocchio's generalised gravity ``g(q)``, sole Jacobians ``J_c``
                                      τ = g_j(q) − J_c,jᵀ f
 
 With one sole on the ground ``f`` is unique; with two the least-norm wrench splits the load (the
-dissertation's robots, like HOAP-2, have no force control to do better). :func:`static_torques` returns τ,
+dissertation's robots, like HOAP-2, have no force control to do better). :class:`StaticTorques` returns τ
+(the contact balance is :func:`pipeline.robot.feasibility.contact_torques`, the preflight's too),
 :func:`servo_offsets` the target offsets ``τ / k_p``.
 """
 
@@ -20,8 +21,8 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from pipeline.control._arrays import as_array
-from pipeline.control.double_support import SIDES, sole_frames
 from pipeline.errors import InputError
+from pipeline.robot.feasibility import contact_torques
 from pipeline.robot.model import Robot
 
 Vec = NDArray[np.float64]
@@ -33,14 +34,13 @@ class StaticTorques:
     def __init__(self, robot: Robot) -> None:
         self.robot = robot
         self._data = robot.model.createData()
-        self._soles = [robot.frame_id(sole_frames(robot)[side]) for side in SIDES]
 
     def __call__(self, q: ArrayLike, stance: tuple[bool, bool], v: ArrayLike | None = None,
                  a: ArrayLike | None = None) -> Vec:
         """Torques at ``q`` (nq,); with velocity ``v`` and acceleration ``a`` (nv,) the inverse dynamics
         ``M a + h`` replace gravity (the same least-norm contact wrench then balances them)."""
         if len(stance) != 2 or not any(stance):
-            raise InputError(f"static_torques: stance must name at least one sole on the ground as (left, right), "
+            raise InputError(f"StaticTorques: stance must name at least one sole on the ground as (left, right), "
                              f"got {stance!r}", stance=stance)
         m, d = self.robot.model, self._data
         q = as_array("q", q, shape=(self.robot.nq,))
@@ -49,12 +49,7 @@ class StaticTorques:
         else:
             g = np.array(pin.rnea(m, d, q, as_array("v", v, shape=(self.robot.nv,)),
                                   as_array("a", a, shape=(self.robot.nv,))))
-        pin.computeJointJacobians(m, d, q)
-        pin.updateFramePlacements(m, d)
-        jc = np.vstack([pin.getFrameJacobian(m, d, f, pin.LOCAL_WORLD_ALIGNED)
-                        for f, on in zip(self._soles, stance, strict=True) if on])
-        wrench = np.linalg.lstsq(jc[:, :6].T, g[:6], rcond=None)[0]
-        return np.asarray(g[6:] - jc[:, 6:].T @ wrench)
+        return np.asarray(contact_torques(self.robot, d, q, g[:, None], stance)[:, 0])
 
 
 def servo_offsets(torques: ArrayLike, kp: ArrayLike, kv: ArrayLike | None = None,

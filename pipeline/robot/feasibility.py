@@ -20,6 +20,7 @@ in ``v`` and the contacts do not change; :func:`time_scale_needed` solves that f
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -81,24 +82,40 @@ def torques(robot: Robot, qs: Array, rate: float, contact_height: float = CONTAC
     d = np.array([pin.difference(model, qs[k], qs[k + 1]) for k in range(n - 1)]) * rate
     v = np.concatenate([d[:1], (d[:-1] + d[1:]) / 2, d[-1:]])
     acc = np.concatenate([np.zeros((1, robot.nv)), np.diff(d, axis=0) * rate, np.zeros((1, robot.nv))])
-    soles = [robot.frame_id(robot.description.feet.left_sole_site),
-             robot.frame_id(robot.description.feet.right_sole_site)]
     out, still = np.zeros((n, robot.n)), np.zeros((n, robot.n))
     for k, q in enumerate(qs):
         tau = np.array(pin.rnea(model, data, q, v[k], acc[k]))
         grav = np.array(pin.computeGeneralizedGravity(model, data, q))
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        jacs = [np.array(pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)) for f in soles
-                if data.oMf[f].translation[2] < contact_height]
-        if jacs:
-            jc = np.concatenate(jacs)
-            base = jc[:, :6]  # minimum-norm f with base.T f = tau_base: f = base (base.T base)^-1 tau_base
-            f = base @ np.linalg.solve(base.T @ base, np.stack((tau[:6], grav[:6]), axis=1))
-            tau = tau - jc.T @ f[:, 0]
-            grav = grav - jc.T @ f[:, 1]
-        out[k], still[k] = tau[6:], grav[6:]
+        held = contact_torques(robot, data, q, np.stack((tau, grav), axis=1), contact_height=contact_height)
+        out[k], still[k] = held[:, 0], held[:, 1]
     return out, still
+
+
+def contact_torques(robot: Robot, data: pin.Data, q: Array, forces: Array, stance: Sequence[bool] | None = None,
+                    contact_height: float = CONTACT_HEIGHT) -> Array:
+    """(n, k) [N m] actuated joint torques ``τ_j − J_c,jᵀ f`` of generalised forces ``forces`` (nv, k) at ``q``
+    (nq,), the least-norm contact wrench ``f`` (``J_c,baseᵀ f = τ_base``) taken by the soles on the ground: those
+    of ``stance`` (left, right), or with None those within ``contact_height`` [m] of z = 0. With no sole on the
+    ground the base rows are dropped (the base is held). The one place joint torques meet the contacts: the
+    preflight's inverse dynamics (:func:`torques`) and the servo compensation
+    (:class:`pipeline.control.servo_compensation.StaticTorques`) both call it. Updates ``data``'s joint
+    Jacobians and frame placements at ``q``."""
+    model = robot.model
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    soles = [robot.frame_id(robot.description.feet.left_sole_site),
+             robot.frame_id(robot.description.feet.right_sole_site)]
+    on = [data.oMf[f].translation[2] < contact_height for f in soles] if stance is None else list(stance)
+    jacs = [np.array(pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED))
+            for f, down in zip(soles, on, strict=True) if down]
+    held = np.array(forces, dtype=float)
+    if jacs:
+        jc = np.concatenate(jacs)
+        base = jc[:, :6]  # minimum-norm f with base.T f = tau_base: f = base (base.T base)^-1 tau_base
+        f = base @ np.linalg.solve(base.T @ base, held[:6])
+        for i in range(held.shape[1]):
+            held[:, i] = held[:, i] - jc.T @ f[:, i]
+    return held[6:]
 
 
 def actuated_torques(robot: Robot, qs: Array, rate: float, contact_height: float = CONTACT_HEIGHT) -> Array:
