@@ -27,7 +27,7 @@ from pipeline import hookimpl
 from pipeline.artifacts import Motion, RobotTrajectory
 from pipeline.errors import ConfigError, DataError
 from pipeline.robot import feasibility
-from pipeline.robot.ik import FrameIK, IKSettings
+from pipeline.robot.ik import FrameIK, FrameIKConfig, FrameTargets
 from pipeline.robot.model import Robot
 from pipeline.stages import Retargeter, StageContext
 from pipeline.video_options import check_video_options
@@ -160,9 +160,9 @@ class RileyRetargeter(Retargeter):
         pelvis_frame = robot.keypoint_frame("pelvis")
         v_limit = cfg.velocity_limit or robot.description.velocity_limit
         vmax = feasibility.planning_velocity(v_limit)
-        ik = FrameIK(robot, frames + sole_frames, [*sole_frames, pelvis_frame],
-                     IKSettings(iterations=cfg.iterations, smoothness=cfg.smoothness, damping=cfg.damping,
-                                velocity_limit=vmax))
+        ik = FrameIK(robot, frames + sole_frames, [*sole_frames, pelvis_frame], q_stand,
+                     FrameIKConfig(iterations=cfg.iterations, smoothness=cfg.smoothness, damping=cfg.damping,
+                                   velocity_limit=vmax))
         ik.set_posture_weights({j: cfg.twist_weight for j in _posture_joints(robot)})
         hx, hy = robot.description.feet.sole_size[0] / 2, robot.description.feet.sole_size[1] / 2
         corners = np.array([[hx, hy, 0.0], [-hx, hy, 0.0], [-hx, -hy, 0.0], [hx, -hy, 0.0]])
@@ -191,9 +191,9 @@ class RileyRetargeter(Retargeter):
             first = t == 0
             hard_p = hard_points[t] if cfg.lock_stance else None
             hard_r = hard_rots[t] if cfg.lock_stance else None
-            q = ik.solve(q, point_t, w_t, rot_t, rot_w, q, q_stand, dt=1e3 if first else dt,
-                         iterations=ik.settings.first_iterations if first else (None if t > 10 else 6),
-                         hard_points=hard_p, hard_rots=hard_r)
+            frame = FrameTargets(point_t, w_t, rot_t, rot_w, hard_points=hard_p, hard_rotations=hard_r)
+            q = ik.solve(q, frame, q, dt=1e3 if first else dt,
+                         iterations=ik.config.first_iterations if first else (None if t > 10 else 6))
             qs[t] = q
         extra: dict[str, object] = {
             "dropped_leading_frames": skip, "marker_set": ms.name, "segment_ratios": ratios, "root_ratio": root_ratio,

@@ -1,0 +1,83 @@
+"""IK constraints: boxes on the joint angles and floor points that must stay at or above z = 0.
+
+* :class:`JointBounds`: the robot's joint position limits, ``lower ≤ q_j ≤ upper``;
+* :class:`VelocityBounds`: ``|q_j − reference_j| ≤ limit · dt`` (one step's joint velocity bound);
+* :class:`FloorPoints`: points fixed in a frame (e.g. the sole corners) at ``z ≥ 0``, inequalities the
+  solver keeps with an active set on the predicted heights; with ``raise_base`` the floating base is lifted
+  after the solve by whatever a point is still below the floor (joint bounds can leave one there).
+
+Boxes are on the joint angles (the floating base is unbounded); the solver intersects every box given.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
+
+from pipeline.errors import InputError
+from pipeline.robot.ik.tasks import Kinematics, Task
+from pipeline.robot.model import Robot
+
+Vec = NDArray[np.float64]
+
+
+class JointBounds:
+    """The robot's joint position limits."""
+
+    def __init__(self, robot: Robot) -> None:
+        self.lower = np.asarray(robot.lower, dtype=float)
+        self.upper = np.asarray(robot.upper, dtype=float)
+
+    def box(self) -> tuple[Vec, Vec]:
+        """(n,) lower and upper joint angles [rad]."""
+        return self.lower, self.upper
+
+
+class VelocityBounds:
+    """Joint angles within ``limit · dt`` of ``reference`` (nq; set it, and ``dt``, before each solve)."""
+
+    def __init__(self, robot: Robot, limit: float, dt: float = 1.0) -> None:
+        if not limit > 0:
+            raise InputError(f"VelocityBounds: limit = {limit} rad/s must be > 0")
+        self.limit = float(limit)
+        self.dt = float(dt)
+        self.reference = np.array(pin.neutral(robot.model), dtype=float)
+
+    def box(self) -> tuple[Vec, Vec]:
+        """(n,) lower and upper joint angles [rad] this step may reach."""
+        bound = self.limit * self.dt
+        return self.reference[7:] - bound, self.reference[7:] + bound
+
+
+class FloorPoints:
+    """Points ``offsets`` (C, 3) [m] in the axes of frame ``frame`` (its origin moved by them) held at z ≥ 0.
+
+    While ``unless`` (a task) is hard, its rows already hold the frame (e.g. a sole locked flat on the
+    ground) and these inequalities are left out of the step.
+    """
+
+    def __init__(self, frame: int, offsets: ArrayLike, unless: Task | None = None, raise_base: bool = True) -> None:
+        self.frame = frame
+        self.offsets = np.asarray(offsets, dtype=float).reshape(-1, 3)
+        self.unless = unless
+        self.raise_base = raise_base
+
+    @property
+    def active(self) -> bool:
+        return self.unless is None or not self.unless.hard
+
+    def rows(self, kin: Kinematics) -> tuple[Vec, Vec]:
+        """(C, nv) height rows ``∂z/∂v`` and (C,) heights [m] of the points; placements must be current."""
+        m = kin.data.oMf[self.frame]
+        r = self.offsets @ m.rotation.T  # (C, 3) offsets in world axes
+        jac = kin.frame_jacobian(self.frame)
+        rows = jac[2][None] + r[:, 1:2] * jac[3][None] - r[:, 0:1] * jac[4][None]  # z of (v + ω × r)
+        return rows, m.translation[2] + r[:, 2]
+
+    def lowest(self, kin: Kinematics, q: Vec | None = None) -> float:
+        """[m] height of the lowest point at ``q`` (None: at the current placements)."""
+        if q is not None:
+            pin.framesForwardKinematics(kin.model, kin.data, q)
+        m = kin.data.oMf[self.frame]
+        return float(m.translation[2] + (self.offsets @ m.rotation.T)[:, 2].min())

@@ -1,0 +1,229 @@
+"""The inverse-kinematics solve of the pipeline: tasks (:mod:`.tasks`) and constraints (:mod:`.constraints`)
+in, a configuration out. Retargeting (:class:`pipeline.robot.ik.frame_ik.FrameIK`), the footstep walk
+(:class:`pipeline.control.walk_ik.WalkIK`) and CoM shifting (:class:`pipeline.control.com_shift.ComShifter`)
+are each a set of tasks given to :func:`solve`.
+
+Each Gauss–Newton step solves, at the current ``q``,
+
+    min_dq  Σ_soft ‖√w ⊙ (J dq − r)‖² + Σ_diagonal w ⊙ (dq − r)²        (Posture, Smoothness, Damping)
+    s.t.    J dq = r                   for every hard task (row softened by −ε λ in the KKT system)
+            lo ≤ q_j + dq_j ≤ hi       the intersection of every box (joint limits, velocity bounds)
+            dq_k = 0                   for every frozen variable
+            z_c + J_c dq ≥ 0           for every active floor point
+
+as one KKT system: joints whose step leaves the box are fixed at the bound and the system solved again
+(:func:`box_solve`, an active set), then floor points the step would take below z = 0 are held on it by
+equality rows and the step solved again (at most 3 passes). The step is scaled so that no joint moves more
+than ``max_step``; ``q ← q ⊕ dq`` and the free joints are clipped into the box. After the last step the
+floating base rises by the depth of the lowest floor point still below z = 0 (``raise_base``).
+
+Priority: hard tasks are the primary level and soft tasks are minimised within them (at first order, in
+the null space of the hard rows). That is what the task-priority formula eq. 4.24 (q̇ = J₁⁺r₁ +
+(J₂N₁)⁺(r₂ − J₂J₁⁺r₁), :func:`pipeline.control.pseudo_inverse.task_priority`) computes with exact inverses:
+the minimiser of ‖J₂q̇ − r₂‖ among the solutions of J₁q̇ = r₁. The differences: here the damping (the
+:class:`~.tasks.Damping` task) regularises the step as a whole, whereas eq. 4.24's damped inverses also soften
+the primary task (reached over the iterations instead of within each step); the minimum-norm choice among
+equally good secondary solutions is the damping's and the regularisation tasks' choice; frozen variables are
+fixed exactly instead of carrying a large weight in a weighted pseudo-inverse (eq. 4.14).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+from scipy.linalg.lapack import dgesv as _gesv
+
+from pipeline.errors import InputError
+from pipeline.robot.ik.constraints import FloorPoints, JointBounds, VelocityBounds
+from pipeline.robot.ik.tasks import Kinematics, Task
+
+Vec = NDArray[np.float64]
+Constraint = JointBounds | VelocityBounds | FloorPoints
+
+
+@dataclass(frozen=True)
+class IKConfig:
+    """Options of one :func:`solve`."""
+
+    iterations: int = 20
+    """Gauss–Newton steps at most."""
+    tolerance: float = 0.0
+    """Stop once every converging task's residual (largest |row|) is below this; the residuals are then
+    measured at the returned q (one more evaluation when the steps run out). 0: exactly ``iterations`` steps."""
+    max_step: float = math.inf
+    """[rad] largest joint change per step (the whole step is scaled down): a far start converges."""
+
+    def __post_init__(self) -> None:
+        if self.iterations < 0 or not self.tolerance >= 0 or not self.max_step > 0:
+            raise InputError(f"IKConfig: iterations = {self.iterations} must be >= 0, tolerance = {self.tolerance} "
+                             f">= 0 and max_step = {self.max_step} rad > 0")
+
+
+@dataclass(frozen=True)
+class IKResult:
+    q: Vec
+    """(nq,) the solved configuration."""
+    steps: int
+    """Gauss–Newton steps taken."""
+    error: float
+    """Largest |residual row| of the converging tasks at the last evaluation (nan with tolerance 0)."""
+    residuals: tuple[Vec, ...]
+    """Each task's residual at the last evaluation (at ``q`` when the tolerance is > 0), in the tasks' order."""
+
+
+def solve(kin: Kinematics, q: Vec, tasks: Sequence[Task], constraints: Sequence[Constraint] = (),
+          config: IKConfig = IKConfig(), frozen: NDArray[np.bool_] | None = None) -> IKResult:
+    """Start at ``q`` (nq) and step towards the ``tasks`` under the ``constraints`` (module docstring);
+    ``frozen`` (nv,) bool marks velocity variables that keep their value."""
+    nv = kin.nv
+    stacked = [t for t in tasks if not t.diagonal]
+    diagonal = [t for t in tasks if t.diagonal]
+    bounds = np.cumsum([0, *[t.dim for t in stacked]])
+    jac, err = np.empty((int(bounds[-1]), nv)), np.empty(int(bounds[-1]))
+    diag_err = np.empty((len(diagonal), nv))
+    no_rows = np.empty((0, nv))
+    hard = np.repeat([t.hard for t in stacked], [t.dim for t in stacked]).astype(bool)
+    soft = ~hard
+    sw = np.sqrt(np.concatenate([t.weight for t in stacked])) * soft if stacked else np.zeros(0)  # 0 on hard rows
+    eps = np.concatenate([t.softening for t in stacked])[hard] if stacked else np.zeros(0)
+    converging = np.repeat([t.converge for t in stacked], [t.dim for t in stacked]).astype(bool)
+    diag_w = np.zeros(nv)
+    for t in diagonal:
+        if not t.hard:
+            diag_w = diag_w + t.weight
+    fixed = np.zeros(nv, dtype=bool) if frozen is None else np.asarray(frozen, dtype=bool)
+    free_j = ~fixed[6:]
+    lo_q, hi_q = np.full(nv - 6, -np.inf), np.full(nv - 6, np.inf)
+    for c in constraints:
+        if not isinstance(c, FloorPoints):
+            lo_c, hi_c = c.box()
+            lo_q, hi_q = np.maximum(lo_q, lo_c), np.minimum(hi_q, hi_c)
+    lo_q[~free_j], hi_q[~free_j] = -np.inf, np.inf
+    floors = [c for c in constraints if isinstance(c, FloorPoints)]
+    lo, hi = np.full(nv, -np.inf), np.full(nv, np.inf)
+    q = np.array(q, dtype=float)
+    measure = config.tolerance > 0
+    error, steps = math.nan, 0
+    for it in range(config.iterations + int(measure)):
+        kin.update(q)
+        for t, (a, b) in zip(stacked, itertools.pairwise(bounds), strict=True):
+            t.compute(kin, q, jac[a:b], err[a:b])
+        for t, e in zip(diagonal, diag_err, strict=True):
+            t.compute(kin, q, no_rows, e)
+        if measure:
+            parts = [np.abs(err[converging])] + [np.abs(e) for t, e in zip(diagonal, diag_err, strict=True)
+                                                  if t.converge]
+            error = float(max((p.max() for p in parts if p.size), default=0.0))
+            if error < config.tolerance or it == config.iterations:
+                break
+        js = jac * sw[:, None]
+        h = js.T @ js
+        g = js.T @ (err * sw)
+        h.flat[:: nv + 1] += diag_w
+        con_rows, con_rhs, con_eps = [jac[hard]], [err[hard]], [eps]
+        for t, e in zip(diagonal, diag_err, strict=True):
+            if t.hard:
+                sel = np.flatnonzero(t.weight > 0)
+                con_rows.append(np.eye(nv)[sel])
+                con_rhs.append(e[sel])
+                con_eps.append(t.softening[sel])
+            else:
+                g += t.weight * e
+        con, rhs, e_con = (np.concatenate(x) for x in (con_rows, con_rhs, con_eps))
+        lo[6:], hi[6:] = lo_q - q[7:], hi_q - q[7:]
+        dq = box_solve(h, g, con, rhs, lo, hi, e_con, fixed)
+        dq = _floor_step(kin, floors, dq, h, g, con, rhs, lo, hi, e_con, fixed)
+        biggest = float(np.max(np.abs(dq[6:][free_j]), initial=0.0))
+        if biggest > config.max_step:
+            dq *= config.max_step / biggest
+        q = np.asarray(pin.integrate(kin.model, q, dq))
+        q[7:][free_j] = np.clip(q[7:][free_j], lo_q[free_j], hi_q[free_j])
+        steps += 1
+    raising = [c for c in floors if c.raise_base]
+    if raising:  # where the joint bounds kept a point below the floor, the whole robot rises
+        pin.framesForwardKinematics(kin.model, kin.data, q)
+        lowest = min(c.lowest(kin) for c in raising)
+        if lowest < 0.0:
+            q[2] -= lowest
+    rows, diag = iter(itertools.pairwise(bounds)), iter(diag_err)
+    residuals = []
+    for t in tasks:
+        if t.diagonal:
+            residuals.append(next(diag).copy())
+        else:
+            a, b = next(rows)
+            residuals.append(err[a:b].copy())
+    return IKResult(q=q, steps=steps, error=error, residuals=tuple(residuals))
+
+
+def _floor_step(kin: Kinematics, floors: list[FloorPoints], dq: Vec, h: Vec, g: Vec, con: Vec, rhs: Vec,
+                lo: Vec, hi: Vec, eps: Vec, fixed: NDArray[np.bool_]) -> Vec:
+    """``dq`` re-solved with the floor points it would take below z = 0 held there (active set, 3 passes)."""
+    active_floors = [c.rows(kin) for c in floors if c.active]
+    if not active_floors:
+        return dq
+    c_rows = np.concatenate([r for r, _ in active_floors])
+    c_z = np.concatenate([z for _, z in active_floors])
+    active = np.zeros(len(c_z), dtype=bool)
+    for _ in range(3):
+        low = (c_z + c_rows @ dq < -1e-9) & ~active
+        if not low.any():
+            break
+        active |= low
+        dq = box_solve(h, g, np.vstack((con, c_rows[active])), np.concatenate((rhs, -c_z[active])), lo, hi,
+                       np.concatenate((eps, np.full(int(active.sum()), 1e-10))), fixed)
+    return dq
+
+
+def _lapack_solve(a: Vec, b: Vec) -> Vec:
+    """LAPACK gesv without numpy's per-call overhead (small dense systems, called per frame)."""
+    _, _, x, info = _gesv(a, b)
+    if info != 0:
+        return np.asarray(np.linalg.lstsq(a, b, rcond=None)[0])
+    return np.asarray(x)
+
+
+def box_solve(h: Vec, g: Vec, c: Vec, d: Vec, lo: Vec, hi: Vec, eps: Vec, frozen: NDArray[np.bool_] | None = None,
+              passes: int = 12) -> Vec:
+    """min ½dqᵀh dq − gᵀdq  s.t.  c dq = d (softened by ``eps``),  lo ≤ dq ≤ hi,  dq[frozen] = 0 (active set).
+
+    Variables that leave the box are fixed at the bound by replacing their KKT row and column with the
+    identity (the system keeps its size, so no re-indexing per pass).
+    """
+    n, m = len(g), len(d)
+    kkt = np.empty((n + m, n + m))
+    kkt[:n, :n] = h
+    kkt[:n, n:] = c.T
+    kkt[n:, :n] = c
+    kkt[n:, n:] = -np.diag(eps)
+    rhs = np.concatenate((g, d))
+    fixed = np.zeros(n + m, dtype=bool)
+    if frozen is not None:
+        fixed[:n] = frozen
+    value = np.zeros(n + m)
+    dq = np.zeros(n)
+    for _ in range(passes):
+        if fixed.any():
+            k = kkt.copy()
+            r = rhs - kkt[:, fixed] @ value[fixed]
+            k[fixed, :] = 0.0
+            k[:, fixed] = 0.0
+            k[fixed, fixed] = 1.0
+            r[fixed] = value[fixed]
+            sol = _lapack_solve(k, r)
+        else:
+            sol = _lapack_solve(kkt, rhs)
+        dq = sol[:n]
+        below, above = dq < lo - 1e-12, dq > hi + 1e-12
+        if not (below.any() or above.any()):
+            return dq
+        idx = np.flatnonzero(below | above)
+        value[idx] = np.where(below, lo, hi)[idx]
+        fixed[idx] = True
+    return np.asarray(np.clip(dq, lo, hi))

@@ -1,0 +1,193 @@
+"""IK tasks: each is a residual r(q) (target ⊖ current) and its Jacobian J, with r(q ⊕ δ) ≈ r(q) − J δ.
+
+A task is *soft* (its rows enter the cost ``weight · ‖r − J dq‖²``) or *hard* (its rows are the equality
+``J dq = r`` of the step; ``softening`` regularises that row in the KKT system, so conflicting hard rows give
+way in proportion to it instead of making the system singular). :func:`pipeline.robot.ik.solver.solve`
+stacks the tasks' rows into preallocated arrays; each task writes its own rows with :meth:`Task.compute`.
+
+Frame and CoM Jacobians are Pinocchio's LOCAL_WORLD_ALIGNED ones over the velocity ``v`` (nv); an
+orientation residual is the world-frame rotation vector ``R log(Rᵀ R̄)`` and its Jacobian the angular rows
+(the Gauss–Newton approximation: exact at zero error). Regularisation tasks (:class:`Posture`,
+:class:`Smoothness`, :class:`Damping`) have the identity as Jacobian (``diagonal``): the solver adds them to
+the normal equations' diagonal instead of stacking nv rows.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
+
+from pipeline.errors import InputError
+from pipeline.robot.model import Robot
+
+Vec = NDArray[np.float64]
+LWA = pin.LOCAL_WORLD_ALIGNED
+
+
+class Kinematics:
+    """One robot and a Pinocchio data of its own; :meth:`update` computes placements and joint Jacobians."""
+
+    def __init__(self, robot: Robot) -> None:
+        self.robot = robot
+        self.model = robot.model
+        self.data = robot.model.createData()
+        self.nv = int(robot.nv)
+
+    def update(self, q: Vec) -> None:
+        """Joint Jacobians and frame placements at ``q`` (what every task's :meth:`Task.compute` reads)."""
+        pin.computeJointJacobians(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+
+    def frame_jacobian(self, frame: int) -> Vec:
+        """(6, nv) LOCAL_WORLD_ALIGNED Jacobian of frame ``frame`` (linear rows first); needs :meth:`update`."""
+        return np.asarray(pin.getFrameJacobian(self.model, self.data, frame, LWA))
+
+
+class Task:
+    """A residual of ``dim`` rows; soft with ``weight`` (scalar or per row) or hard (an equality)."""
+
+    diagonal = False
+    """True: the Jacobian is the identity (nv rows); :meth:`compute` writes only the residual."""
+
+    def __init__(self, dim: int, *, weight: float | ArrayLike = 1.0, hard: bool = False,
+                 softening: float | ArrayLike = 1e-8, converge: bool = True) -> None:
+        self.dim = int(dim)
+        self.weight = weight
+        self.hard = hard
+        self.softening = softening
+        self.converge = converge
+        """Counts in the solve's stopping test (``IKConfig.tolerance``)."""
+
+    @property
+    def weight(self) -> Vec:
+        """(dim,) cost weight of each row (used while the task is soft)."""
+        return self._weight
+
+    @weight.setter
+    def weight(self, value: float | ArrayLike) -> None:
+        if isinstance(value, float | int | np.floating):  # the per-frame case: no array checks
+            if not 0.0 <= value < math.inf:
+                raise InputError(f"{type(self).__name__}: weight = {value} must be finite and >= 0")
+            self._weight = np.full(self.dim, float(value))
+            return
+        w = np.array(np.broadcast_to(np.asarray(value, dtype=float), (self.dim,)))
+        if not np.all(np.isfinite(w)) or np.any(w < 0):
+            raise InputError(f"{type(self).__name__}: weights must be finite and >= 0, got {value!r}")
+        self._weight = w
+
+    @property
+    def softening(self) -> Vec:
+        """(dim,) KKT regularisation of each row while the task is hard (smaller: gives way later)."""
+        return self._softening
+
+    @softening.setter
+    def softening(self, value: float | ArrayLike) -> None:
+        self._softening = np.broadcast_to(np.asarray(value, dtype=float), (self.dim,))
+
+    def compute(self, kin: Kinematics, q: Vec, jac: Vec, err: Vec) -> None:
+        """Write the (dim, nv) Jacobian into ``jac`` and the (dim,) residual into ``err`` at ``q``."""
+        raise NotImplementedError
+
+
+def _target(name: str, value: ArrayLike, shape: tuple[int, ...]) -> Vec:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != shape or not np.all(np.isfinite(arr)):
+        raise InputError(f"{name}: target must be finite with shape {shape}, got shape {arr.shape}")
+    return arr
+
+
+class FramePosition(Task):
+    """World position (3) of a frame."""
+
+    def __init__(self, frame: int, target: ArrayLike = (0.0, 0.0, 0.0),
+                 *, weight: float | ArrayLike = 1.0, hard: bool = False,
+                 softening: float | ArrayLike = 1e-8, converge: bool = True) -> None:
+        super().__init__(3, weight=weight, hard=hard, softening=softening, converge=converge)
+        self.frame = frame
+        self.target = _target("FramePosition", target, (3,))
+
+    def compute(self, kin: Kinematics, q: Vec, jac: Vec, err: Vec) -> None:
+        jac[:] = kin.frame_jacobian(self.frame)[:3]
+        err[:] = self.target - kin.data.oMf[self.frame].translation
+
+
+class FrameOrientation(Task):
+    """World orientation (3) of a frame: residual ``R log(Rᵀ R̄)`` for the target ``R̄``."""
+
+    def __init__(self, frame: int, target: ArrayLike | None = None,
+                 *, weight: float | ArrayLike = 1.0, hard: bool = False,
+                 softening: float | ArrayLike = 1e-8, converge: bool = True) -> None:
+        super().__init__(3, weight=weight, hard=hard, softening=softening, converge=converge)
+        self.frame = frame
+        self.target = _target("FrameOrientation", np.eye(3) if target is None else target, (3, 3))
+
+    def compute(self, kin: Kinematics, q: Vec, jac: Vec, err: Vec) -> None:
+        rot = kin.data.oMf[self.frame].rotation
+        jac[:] = kin.frame_jacobian(self.frame)[3:]
+        err[:] = rot @ pin.log3(rot.T @ self.target)
+
+
+class FramePose(Task):
+    """World placement (6): position rows, then orientation rows as :class:`FrameOrientation`."""
+
+    def __init__(self, frame: int, target: pin.SE3 | None = None,
+                 *, weight: float | ArrayLike = 1.0, hard: bool = False,
+                 softening: float | ArrayLike = 1e-8, converge: bool = True) -> None:
+        super().__init__(6, weight=weight, hard=hard, softening=softening, converge=converge)
+        self.frame = frame
+        self.target = pin.SE3.Identity() if target is None else target
+
+    def compute(self, kin: Kinematics, q: Vec, jac: Vec, err: Vec) -> None:
+        now = kin.data.oMf[self.frame]
+        jac[:] = kin.frame_jacobian(self.frame)
+        err[:3] = self.target.translation - now.translation
+        err[3:] = now.rotation @ pin.log3(now.rotation.T @ self.target.rotation)
+
+
+class Com(Task):
+    """Centre of mass position, the world ``axes`` of it (e.g. (0, 1): horizontal only)."""
+
+    def __init__(self, target: ArrayLike, axes: tuple[int, ...] = (0, 1, 2),
+                 *, weight: float | ArrayLike = 1.0, hard: bool = False,
+                 softening: float | ArrayLike = 1e-8, converge: bool = True) -> None:
+        super().__init__(len(axes), weight=weight, hard=hard, softening=softening, converge=converge)
+        self.axes = list(axes)
+        self.target = _target("Com", target, (len(axes),))
+
+    def compute(self, kin: Kinematics, q: Vec, jac: Vec, err: Vec) -> None:
+        com = np.asarray(pin.centerOfMass(kin.model, kin.data, q))
+        jac[:] = np.asarray(pin.jacobianCenterOfMass(kin.model, kin.data, q, False))[self.axes]
+        err[:] = self.target - com[self.axes]
+
+
+class Posture(Task):
+    """Pull towards the configuration ``reference`` (nq): residual ``−(q ⊖ reference)``, per-variable weights."""
+
+    diagonal = True
+
+    def __init__(self, robot: Robot, reference: ArrayLike, *, weight: float | ArrayLike = 1.0, hard: bool = False,
+                 softening: float | ArrayLike = 1e-8, converge: bool = False) -> None:
+        super().__init__(int(robot.nv), weight=weight, hard=hard, softening=softening, converge=converge)
+        self.reference = _target(type(self).__name__, reference, (int(robot.nq),))
+
+    def compute(self, kin: Kinematics, q: Vec, jac: Vec, err: Vec) -> None:
+        err[:] = -pin.difference(kin.model, self.reference, q)
+
+
+class Smoothness(Posture):
+    """Pull towards the previous solution (set ``reference`` to it before each solve)."""
+
+
+class Damping(Task):
+    """Levenberg–Marquardt damping: residual 0, so it only shortens the step (never biases the solution)."""
+
+    diagonal = True
+
+    def __init__(self, robot: Robot, weight: float | ArrayLike = 1e-6) -> None:
+        super().__init__(int(robot.nv), weight=weight, converge=False)
+
+    def compute(self, kin: Kinematics, q: Vec, jac: Vec, err: Vec) -> None:
+        err[:] = 0.0
