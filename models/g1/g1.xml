@@ -77,7 +77,7 @@
   </default>
   <worldbody>
     <light name="spotlight" mode="targetbodycom" target="pelvis" pos="0 -2 4" exponent="20" />
-    <body name="pelvis" pos="0 0 0.000863752422175" childclass="g1">
+    <body name="pelvis" pos="0 0 0.793863752422" childclass="g1">
       <camera name="track" pos="1.734 -1.135 .35" xyaxes="0.552 0.834 -0.000 -0.170 0.112 0.979" mode="trackcom" />
       <inertial pos="0 0 -0.07605" quat="1 0 -0.000399148 0" mass="3.813" diaginertia="0.010549 0.0093089 0.0079184" />
       <freejoint name="floating_base_joint" />
@@ -198,7 +198,7 @@
                           <inertial pos="0.0708244 0.000191745 0.00161742" quat="0.510571 0.526295 0.468078 0.493188" mass="0.254576" diaginertia="0.000646113 0.000559993 0.000147566" />
                           <joint name="left_wrist_yaw_joint" class="wrist_yaw" />
                           <site name="left_palm" pos="0.08 0 0" size="0.01" />
-                          <geom name="left_hand_collision" class="collision" size="0.035" rgba=".2 .6 .2 .2" fromto="0.07 0 0 0.15 -0.02 0" />
+                          <geom name="left_hand_collision" class="collision" size="0.035" fromto="0.07 0 0 0.15 -0.02 0" />
                         </body>
                       </body>
                     </body>
@@ -234,7 +234,7 @@
                           <inertial pos="0.0708244 -0.000191745 0.00161742" quat="0.493188 0.468078 0.526295 0.510571" mass="0.254576" diaginertia="0.000646113 0.000559993 0.000147566" />
                           <joint name="right_wrist_yaw_joint" class="wrist_yaw" />
                           <site name="right_palm" pos="0.08 0 0" size="0.01" />
-                          <geom name="right_hand_collision" class="collision" size="0.035" rgba=".2 .6 .2 .2" fromto="0.07 0 0 0.15 0.02 0" />
+                          <geom name="right_hand_collision" class="collision" size="0.035" fromto="0.07 0 0 0.15 0.02 0" />
                         </body>
                       </body>
                     </body>
@@ -295,6 +295,6 @@
     <frameangvel objtype="site" objname="imu_in_pelvis" name="global_angvel_pelvis" />
   </sensor>
   <keyframe>
-    <key name="stand" qpos="0 0 0.785338429973 1 0 0 0 -0.1 0 0 0.3 -0.2 0 -0.1 0 0 0.3 -0.2 0 0 0 0 0.2 0.2 0 1.28 0 0 0 0.2 -0.2 0 1.28 0 0 0" ctrl="-0.1 0 0 0.3 -0.2 0 -0.1 0 0 0.3 -0.2 0 0 0 0 0.2 0.2 0 1.28 0 0 0 0.2 -0.2 0 1.28 0 0 0" />
+    <key name="stand" qpos="0 0 0.786202182395 1 0 0 0 -0.1 0 0 0.3 -0.2 0 -0.1 0 0 0.3 -0.2 0 0 0 0 0.2 0.2 0 1.28 0 0 0 0.2 -0.2 0 1.28 0 0 0" ctrl="-0.1 0 0 0.3 -0.2 0 -0.1 0 0 0.3 -0.2 0 0 0 0 0.2 0.2 0 1.28 0 0 0 0.2 -0.2 0 1.28 0 0 0" />
   </keyframe>
 </mujoco>

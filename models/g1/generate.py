@@ -99,6 +99,10 @@ def strip_meshes(root: ET.Element) -> None:
 
 def restyle_defaults(root: ET.Element) -> None:
     """Collision primitives become visible (group 1, opaque); servo gains move from classes to the actuators."""
+    world = root.find("worldbody")
+    assert world is not None
+    for geom in world.iter("geom"):
+        geom.attrib.pop("rgba", None)  # the hands' translucent upstream colour: the class colour instead
     for default in root.iter("default"):
         cls = default.get("class")
         for child in list(default):
@@ -136,7 +140,7 @@ def sole_bottom_height(root: ET.Element, joints: dict[str, float]) -> tuple[floa
     """The lowest sole-site height [m] with the pelvis at the origin, and the largest sole tilt [rad]."""
     model = compile_model(root)
     data = mujoco.MjData(model)
-    data.qpos[3] = 1.0
+    data.qpos[:7] = [0, 0, 0, 1, 0, 0, 0]  # MjData starts at qpos0, where the free joint is at the body's pos
     for name, value in joints.items():
         data.qpos[model.joint(name).qposadr[0]] = value
     mujoco.mj_kinematics(model, data)
