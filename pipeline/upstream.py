@@ -26,8 +26,8 @@ def fitted_on(features: Path) -> list[Path]:
     if meta.get("kind") != "feature_basis":
         return []
     hashes = meta.get("input_hashes", {})
-    wanted = [hashes[k] for k in sorted(hashes, key=lambda k: int(k.rsplit("_", 1)[-1]))
-              if k.startswith("trajectory_") and k.rsplit("_", 1)[-1].isdigit()]
+    keys = [k for k in hashes if k.startswith("trajectory_") and k.rsplit("_", 1)[-1].isdigit()]
+    wanted = [hashes[k] for k in sorted(keys, key=lambda k: int(k.rsplit("_", 1)[-1]))]
     recorded = [Path(p) for p in meta.get("extra", {}).get("inputs", []) or []]
     candidates = recorded or [features.parent / STAGE_DIRS["retarget"]]
     usage = (f"synergy select needs the retarget folder(s) the features were fitted on as well: pass them after the "
