@@ -360,7 +360,7 @@ length_scale = {arm_length / REFERENCE_ARM:.6f}  # arm {arm_length:.4f} m / HOAP
 right_shoulder_pitch_joint = -0.8  # < 0 raises the arm forward (arms hang down at 0)
 right_shoulder_roll_joint = 0
 right_shoulder_yaw_joint = 0
-right_elbow_joint = 1.2           # > 0 flexes the elbow
+right_elbow_joint = 0.37          # 1.2 rad of flexion, as HOAP-2's -1.2 (G1: 0 is a right angle, pi/2 straight)
 
 [tasks.squat]
 plot_joints = ["right_hip_pitch_joint", "right_knee_joint", "right_ankle_pitch_joint", "waist_pitch_joint",

@@ -195,7 +195,7 @@ def test_the_stand_keyframe_stands_10_s_under_the_position_servos(standing):
     assert not any(s.other_ground_contact for s in states)
     assert np.max(np.abs(sole_moves)) < 0.002  # the soles do not slide: measured 0.4 mm
     up = sim.data.xmat[sim.model.body("pelvis").id].reshape(3, 3)[:, 2]
-    assert up[2] > np.cos(0.05)  # upright within 3 degrees: measured 1.1 (the ankles sag 0.026 rad)
+    assert up[2] > np.cos(0.05)  # upright within 3 degrees: measured 1.1 degrees (ankles sag 0.026 rad)
 
 
 def test_zmp_stays_inside_the_support_polygon_and_the_contacts_carry_the_weight(standing, robot):
