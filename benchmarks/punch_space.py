@@ -40,10 +40,11 @@ from pipeline.artifacts import FeatureSpace
 from pipeline.robot import load_robot
 from pipeline.robot.model import Robot
 from pipeline.stages import StageContext
-from plugins.punch.controller import RIGHT_ARM, SpaceBasis, space_basis
+from plugins.punch.controller import SpaceBasis, space_basis
 from plugins.punch.env import PunchEnv
 from plugins.punch.learner import PunchLearnerConfig, env_settings, evaluate
 from plugins.punch.learning import Hyper, LearnState, PgpeHyper, make_grid, train, train_pgpe
+from plugins.punch.punch_arm import punch_arm
 
 Vec = NDArray[np.float64]
 
@@ -77,7 +78,7 @@ def posture_figures(robot: Robot, env: PunchEnv, demo: Vec, k: int = 3,
                     space: SpaceBasis | None = None) -> dict[str, float]:
     """subspace_cos, joint_corr and span_residual of a recorded episode (module docstring)."""
     assert env.record is not None
-    body = np.array([j not in RIGHT_ARM for j in robot.joint_names])
+    body = np.array([j not in punch_arm(robot).joints for j in robot.joint_names])
     d = np.array(env.record.targets)[:, body]
     d = d - d[0]
     demo_b = demo[:, body] - demo[:, body].mean(axis=0)

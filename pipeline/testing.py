@@ -109,13 +109,15 @@ def kinematics_disagreement(robot: Any, samples: int = 100, seed: int = 7) -> tu
     return worst_com, worst_body
 
 
-def standing_height(robot: Any, sole_frame: str = "l_sole") -> float:
-    """Height [m] at q = 0: the top of the highest robot geom (its bounding sphere) above the sole."""
+def standing_height(robot: Any, sole_frame: str | None = None) -> float:
+    """Height [m] at q = 0: the top of the highest robot geom (its bounding sphere) above the sole (default: the
+    left sole site of robot.toml [feet])."""
     import mujoco
 
     model = robot.mj_model
     q0 = robot.q([0, 0, 0], [1, 0, 0, 0], np.zeros(robot.n))
-    sole_z = robot.frame_placement(sole_frame, q0)[0][2]
+    sole = robot.description.feet.left_sole_site if sole_frame is None else sole_frame
+    sole_z = robot.frame_placement(sole, q0)[0][2]
     data = mujoco.MjData(model)
     data.qpos[:] = robot.mj_qpos(q0)
     mujoco.mj_forward(model, data)

@@ -50,12 +50,9 @@ from pipeline.control.pseudo_inverse import gram_pinv
 from pipeline.errors import InputError
 from pipeline.robot.model import Robot
 from plugins.punch.kinematics import PunchKinematics
+from plugins.punch.punch_arm import punch_arm
 
 Vec = NDArray[np.float64]
-
-RIGHT_ARM = ("r_shoulder_pitch", "r_shoulder_roll", "r_shoulder_yaw", "r_elbow")
-HAND_FRAME = "r_hand"
-
 
 @dataclass(frozen=True)
 class PunchSettings:
@@ -108,23 +105,29 @@ def com_line(phi: float) -> Vec:
 
 
 def hand_relative(robot: Robot, q: Vec) -> tuple[Vec, Vec]:
-    """Right hand from the pelvis in the pelvis frame (3,), and its Jacobian (3, n) on the joints."""
+    """The punching hand (robot.toml [tasks.punch] hand) from the pelvis in the pelvis frame (3,), and its Jacobian
+    (3, n) on the joints."""
+    hand = punch_arm(robot).hand_frame
     pelvis_p, pelvis_r = robot.frame_placement(robot.description.base_body, q)
-    hand_p, _ = robot.frame_placement(HAND_FRAME, q)
-    jac = robot.frame_jacobian(HAND_FRAME, q)[:3, 6:]
+    hand_p, _ = robot.frame_placement(hand, q)
+    jac = robot.frame_jacobian(hand, q)[:3, 6:]
     return pelvis_r.T @ (hand_p - pelvis_p), pelvis_r.T @ jac
 
 
 def ready_pose(robot: Robot, punch: PunchSettings, pose: str = "stand", iterations: int = 50) -> Vec:
     """The start configuration: ``pose`` with the right fist at ``(q, shoulder y, shoulder z − hand_drop)``
-    from the pelvis, by damped least squares on the right-arm joints."""
+    from the pelvis, by damped least squares on the right-arm joints.
+
+    The arm, its hand and shoulder, the IK's start angles and the scale of ``q`` and ``hand_drop`` for this robot's
+    arm come from robot.toml [tasks.punch] (:func:`~plugins.punch.punch_arm.punch_arm`)."""
+    arm = punch_arm(robot)
     q = robot.pose_q(pose)
-    idx = [robot.joint_names.index(n) for n in RIGHT_ARM]
-    q[7 + np.array(idx)] = [0.8, 0.0, 0.0, -1.2]
-    shoulder_p, _ = robot.frame_placement("r_shoulder_site", q)
+    idx = list(arm.indices)
+    q[7 + np.array(idx)] = [arm.ready.get(n, 0.0) for n in arm.joints]
+    shoulder_p, _ = robot.frame_placement(arm.shoulder_frame, q)
     pelvis_p, pelvis_r = robot.frame_placement(robot.description.base_body, q)
     s = pelvis_r.T @ (shoulder_p - pelvis_p)
-    target = np.array([punch.bias, s[1], s[2] - punch.hand_drop])
+    target = np.array([arm.length_scale * punch.bias, s[1], s[2] - arm.length_scale * punch.hand_drop])
     for _ in range(iterations):
         r, jac = hand_relative(robot, q)
         j = jac[:, idx]
@@ -155,10 +158,11 @@ class SpaceBasis:
         return cls(basis=np.array(d["basis"], dtype=float), mean=np.array(d["mean"], dtype=float))
 
 
-def space_basis(robot: Robot, space: FeatureSpace, dims: int = 0, exclude: tuple[str, ...] = RIGHT_ARM,
+def space_basis(robot: Robot, space: FeatureSpace, dims: int = 0, exclude: tuple[str, ...] | None = None,
                 tol: float = 1e-6) -> SpaceBasis:
-    """The first ``dims`` (0: all) columns of ``space`` in ``robot``'s joint order, rows of ``exclude`` zeroed,
-    re-orthonormalised (SVD; directions with singular value < ``tol`` dropped)."""
+    """The first ``dims`` (0: all) columns of ``space`` in ``robot``'s joint order, rows of ``exclude`` (default: the
+    punching arm) zeroed, re-orthonormalised (SVD; directions with singular value < ``tol`` dropped)."""
+    exclude = punch_arm(robot).joints if exclude is None else exclude
     names = tuple(space.joint_names)
     known = [j for j in robot.joint_names if j in names and j not in exclude]
     if not known:
@@ -190,7 +194,10 @@ class PunchController:
         self.settings = settings
         self.punch = punch
         self.space = space
-        arm = np.array([n in RIGHT_ARM for n in robot.joint_names])
+        punching = punch_arm(robot)
+        self.scale = punching.length_scale
+        """Factor on the punch reference's distances for this robot's arm (robot.toml [tasks.punch])."""
+        arm = np.array([n in punching.joints for n in robot.joint_names])
         if space is not None:
             if space.basis.shape[0] != robot.n or np.abs(space.basis[arm]).max(initial=0.0) > 1e-12:
                 raise InputError(f"[punch] the feature basis must be ({robot.n}, M) with zero right-arm rows; "
@@ -205,7 +212,7 @@ class PunchController:
                              f"{settings.com_arm_cost}, {settings.arm_body_cost}, {settings.damping}")
         self._com_inv_w: Vec = 1.0 / self.com_weights
         self._arm_inv_w: Vec = 1.0 / self.arm_weights
-        self._kin = PunchKinematics(robot, HAND_FRAME, support="right")
+        self._kin = PunchKinematics(robot, punching.hand_frame, support="right")
         self._eye = np.eye(robot.n)
         self.line = com_line(settings.phi)
         self._body: Vec = ~arm if space is not None else np.zeros(robot.n, bool)
@@ -247,6 +254,7 @@ class PunchController:
         """(desired hand velocity (3,), hand Jacobian (3, n)) of the punch task, pelvis frame, from the kinematics
         of the current step."""
         r, (ref, ref_dot), g = self._kin.hand, self.punch.reference(t), self.settings.hand_gain
+        ref, ref_dot = self.scale * ref, self.scale * ref_dot
         hand_vel = np.array([ref_dot + g * (ref - r[0]), g * (self.hand0[1] - r[1]), g * (self.hand0[2] - r[2])])
         return hand_vel, self._kin.j_hand
 

@@ -1,4 +1,4 @@
-"""The punch scene: the robot's MuJoCo scene plus a 0.1 kg ball (a free sphere) in front of the right fist.
+"""The punch scene: the robot's MuJoCo scene plus a 0.1 kg ball (a free sphere) in front of the punching fist.
 
 The ball is a free body with ``gravcomp = 1`` (it hangs still in the air, like a punching ball on a string
 without the string) so that after the hit it flies straight on at the speed the punch gave it. Its contact
@@ -16,12 +16,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from pipeline.robot.model import Robot
 from pipeline.robot.simulation import Simulation
+from plugins.punch.punch_arm import punch_arm
 
 Vec = NDArray[np.float64]
-
-FIST_GEOM = "r_hand_col0"
-"""The right hand's collision box; its most forward point at the start pose places the ball."""
-
 
 @dataclass(frozen=True)
 class BallSpec:
@@ -40,16 +37,17 @@ class BallSpec:
 
 
 def fist_front(robot: Robot, q: ArrayLike) -> Vec:
-    """World position (3,) of the most forward (+x) corner of the fist box at configuration ``q``."""
+    """World position (3,) of the most forward (+x) corner of the fist's bounding box at configuration ``q``, at the
+    fist's centre height and side; the fist is robot.toml [tasks.punch] ``fist_geom``."""
     model = robot.mj_model
     data = mujoco.MjData(model)
     data.qpos[:] = robot.mj_qpos(q)
     mujoco.mj_kinematics(model, data)
-    gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, FIST_GEOM)
-    size = model.geom_size[gid]
+    gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, punch_arm(robot).fist_geom)
+    centre_local, size = model.geom_aabb[gid, :3], model.geom_aabb[gid, 3:]
     rot = data.geom_xmat[gid].reshape(3, 3)
     signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
-    corners = data.geom_xpos[gid] + (signs * size) @ rot.T
+    corners = data.geom_xpos[gid] + (centre_local + signs * size) @ rot.T
     front = corners[np.argmax(corners[:, 0])]
     centre = np.array(data.geom_xpos[gid])
     return np.array([front[0], centre[1], centre[2]])

@@ -6,8 +6,7 @@ lowered by ``depth`` × its standing height above the soles and raised again alo
 still by their task rows. ``mode = "feature"`` solves eq. 5.7–5.8 in the FeatureSpace's W_M, by default with
 ξ = 0 (the feature space alone; ``xi_gain > 0`` adds a null-space pull towards the demonstration's mean posture);
 ``mode = "joint"`` takes the minimum-norm joint-space solution ``J⁺ ẋ_d``. The planned joint angles are then
-played as position-servo targets in MuJoCo (:mod:`pipeline.robot.playback`, as the ``mujoco`` executor plays a
-trajectory; free floating base), and the Rollout
+played as position-servo targets in MuJoCo (the ``mujoco`` executor, free floating base), and the Rollout
 reports CoM lowering, return, falls, sole motion, the ZMP margin and, given the retarget artifact of the
 demonstration, how well the joint pattern matches it and each joint group's range of motion against the
 demonstration's (``rom_<group>_rad``, ``rom_<group>_demo_rad``, ``rom_<group>_ratio``; :mod:`plugins.squat._groups`).
@@ -26,13 +25,13 @@ import numpy as np
 
 from pipeline import hookimpl
 from pipeline.artifacts import FeatureSpace, Policy, RobotTrajectory, Rollout
-from pipeline.control.tasks import get_task
 from pipeline.errors import InputError
 from pipeline.robot.model import Robot
 from pipeline.stages import Executor, StageContext
 from pipeline.store import load_artifact
+from plugins.mujoco_execute import MujocoExecutor, MujocoExecutorConfig
+from plugins.select_manipulability import get_task
 from plugins.squat._compare import (
-    UPPER_BODY,
     com_height_above_soles,
     depth_profile,
     first_feature_correlation,
@@ -95,8 +94,6 @@ class SquatExecutor(Executor):
         return ("feature_space",) if options.mode == "feature" else ()  # mode = "joint" runs without one
 
     def execute(self, item: RobotTrajectory | Policy | FeatureSpace | None, ctx: StageContext) -> Rollout:
-        from pipeline.robot.playback import PlaybackConfig, play_trajectory  # MuJoCo on first use
-
         cfg = self.config
         robot = ctx.robot
         space = self._check(item, robot)
@@ -113,9 +110,10 @@ class SquatExecutor(Executor):
         targets = RobotTrajectory(robot=robot.name, joint_names=robot.joint_names, rate=cfg.control_rate,
                                   base_pos=np.array(base_pos), base_quat=np.array(base_quat),
                                   joint_pos=np.array(joints), report={"source": f"squat plan ({cfg.mode})"})
-        playback = PlaybackConfig(timestep=cfg.timestep, record_rate=cfg.record_rate,
-                                  fall_height_ratio=cfg.fall_height_ratio)
-        rollout = play_trajectory(robot, targets, playback, show_progress=ctx.show_progress)
+        player = MujocoExecutor(MujocoExecutorConfig(timestep=cfg.timestep, record_rate=cfg.record_rate,
+                                                     fall_height_ratio=cfg.fall_height_ratio, plot=False))
+        quiet = StageContext(robot_name=ctx.robot_name, seed=ctx.seed, show_progress=ctx.show_progress, _robot=robot)
+        rollout = player.execute(targets, quiet)
         qs = np.array([robot.q(p, o, j) for p, o, j in zip(rollout.base_pos, rollout.base_quat, rollout.joint_pos,
                                                               strict=True)])
         height = com_height_above_soles(robot, qs, rollout.com)
@@ -126,10 +124,10 @@ class SquatExecutor(Executor):
             demo_q = np.array([robot.q(p, o, j) for p, o, j in zip(demo.base_pos, demo.base_quat, demo.joint_pos,
                                                                    strict=True)])
             demo_table = depth_profile(demo.joint_pos, com_height_above_soles(robot, demo_q))
-            upper = [robot.joint_names.index(j) for j in UPPER_BODY if j in robot.joint_names]
+            upper = list(robot.joint_group_indices("upper_body"))
             stats["demonstration_correlation"] = pattern_correlation(table, demo_table)
             stats["demonstration_correlation_upper_body"] = pattern_correlation(table, demo_table, upper)
-            groups = joint_groups(robot.joint_names, robot.description.extra.get("groups"))
+            groups = joint_groups(robot)
             stats.update(group_ranges(rollout.joint_pos, demo.joint_pos, groups))
             stats["demonstration"] = cfg.demonstration
         else:
@@ -137,9 +135,9 @@ class SquatExecutor(Executor):
         rollout = dataclasses.replace(rollout, summary_stats=stats)
         path = ctx.extra_path("squat.png") if cfg.plot else None
         if path is not None:
-            from plugins.squat._plot import plot_squat  # Matplotlib only when plotting
+            from plugins.squat._plot import plot_joints, plot_squat  # Matplotlib only when plotting
 
-            plot_squat(rollout, height, table, demo_table, path)
+            plot_squat(rollout, height, table, demo_table, path, plot_joints(robot))
         return rollout
 
     def _check(self, item: object, robot: Robot) -> FeatureSpace | None:

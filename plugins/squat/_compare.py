@@ -5,7 +5,8 @@ trajectories are compared as functions of the squat depth: each trajectory's CoM
 s in [0, 1] (0 standing, 1 its deepest; the 1st and 99th percentiles of the height, for robustness), frames
 are averaged in ``bins`` equal bins of s, and each bin's joint angles are taken relative to the standing
 bin. The correlation is Pearson's r between the two (bins × joints) tables of joint displacements: 1 when
-the robot bends its joints in the demonstration's proportions at every depth.
+the robot bends its joints in the demonstration's proportions at every depth. The upper-body correlation takes the
+columns of robot.toml ``[groups]`` ``upper_body`` (the arms of Fig. 5.4).
 """
 
 from __future__ import annotations
@@ -19,11 +20,6 @@ from pipeline.errors import InputError
 from pipeline.robot.model import Robot
 
 Vec = NDArray[np.float64]
-
-UPPER_BODY = ("waist_pitch", "l_shoulder_pitch", "l_shoulder_roll", "l_shoulder_yaw", "l_elbow",
-              "r_shoulder_pitch", "r_shoulder_roll", "r_shoulder_yaw", "r_elbow")
-"""HOAP-2 joints above the hips, for the upper-body correlation (the arms of Fig. 5.4)."""
-
 
 def sole_positions(robot: Robot, qs: ArrayLike) -> Vec:
     """(T, 2, 3) [m] world positions of the right and the left sole for configurations (T, nq)."""

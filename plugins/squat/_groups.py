@@ -8,48 +8,32 @@ over its joints. ``ratio`` is the robot's group range over the retargeted demons
 the human in that group; None when the human does not move it; the robot's squat is usually shallower, so compare
 a group's ratio with the legs').
 
-Groups come from robot.toml ``[groups]`` (group name -> list of joint names or glob patterns) when it has one,
-otherwise from joint-name patterns (:data:`NAME_GROUPS`); joints in no group form ``other``.
+Groups are robot.toml ``[groups]`` legs, waist, arms and, when declared, hands; joints in none of them form
+``other``.
 """
 
 from __future__ import annotations
 
-import fnmatch
 from collections.abc import Mapping, Sequence
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from pipeline.errors import InputError
+from pipeline.robot.model import Robot
 
 Vec = NDArray[np.float64]
 
-NAME_GROUPS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("legs", ("*hip*", "*knee*", "*ankle*", "*toe*")),
-    ("waist", ("*waist*", "*torso*", "*chest*", "*trunk*", "*spine*")),
-    ("arms", ("*shoulder*", "*elbow*", "*wrist*")),
-    ("head", ("*neck*", "*head*")),
-)
-"""Default groups by joint-name pattern, first match wins (HOAP-2: 12 leg joints, waist_pitch, 8 arm joints)."""
+ROM_GROUPS = ("legs", "waist", "arms", "hands")
+"""The robot.toml groups whose range of motion is reported (first group wins for a joint in two)."""
 
 
-def joint_groups(joint_names: Sequence[str], declared: Mapping[str, Any] | None = None) -> dict[str, list[int]]:
-    """Group name -> joint indices from ``declared`` (robot.toml [groups]) or :data:`NAME_GROUPS`; no empty groups."""
-    if declared:
-        bad = [g for g, v in declared.items() if not isinstance(v, list | tuple) or not all(isinstance(p, str)
-                                                                                          for p in v)]
-        if bad:
-            raise InputError(f"robot.toml [groups] {bad} must each be a list of joint names or glob patterns, e.g. "
-                             "arms = [\"*shoulder*\", \"*elbow*\"]", groups=bad)
-        rules = tuple((str(g), tuple(v)) for g, v in declared.items())
-    else:
-        rules = NAME_GROUPS
-    out: dict[str, list[int]] = {g: [] for g, _ in rules}
-    out["other"] = []
-    for j, name in enumerate(joint_names):
-        group = next((g for g, pats in rules if any(fnmatch.fnmatchcase(name, p) for p in pats)), "other")
-        out[group].append(j)
+def joint_groups(robot: Robot) -> dict[str, list[int]]:
+    """Group name -> joint indices of :data:`ROM_GROUPS` (those declared) and ``other``; no empty groups."""
+    declared = [g for g in ROM_GROUPS if g in robot.description.groups]
+    out: dict[str, list[int]] = {g: [] for g in (*declared, "other")}
+    members = {g: set(robot.joint_group(g)) for g in declared}
+    for j, name in enumerate(robot.joint_names):
+        out[next((g for g in declared if name in members[g]), "other")].append(j)
     return {g: idx for g, idx in out.items() if idx}
 
 

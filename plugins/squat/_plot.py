@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import matplotlib
@@ -13,15 +14,27 @@ from matplotlib.lines import Line2D
 from numpy.typing import NDArray
 
 from pipeline.artifacts import Rollout
+from pipeline.errors import RobotError
 from pipeline.plots import legend, save_figure
+from pipeline.robot.model import Robot
 
 Vec = NDArray[np.float64]
 
-SHOWN = ("r_hip_pitch", "r_knee", "r_ankle_pitch", "waist_pitch", "r_shoulder_pitch", "r_elbow")
+def plot_joints(robot: Robot) -> tuple[str, ...]:
+    """The joints of the depth panel: robot.toml ``[tasks.squat] plot_joints``, else the right leg, the waist and the
+    right arm (``[groups]``)."""
+    declared = robot.description.tasks.get("squat", {}).get("plot_joints")
+    if declared is None:
+        return (*robot.joint_group("right_leg"), *robot.joint_group("waist"), *robot.joint_group("right_arm"))
+    if not isinstance(declared, list) or not set(declared) <= set(robot.joint_names):
+        raise RobotError(f"{robot.description.toml}: [tasks.squat] plot_joints must list joints of the robot "
+                         f"({', '.join(robot.joint_names)}); got {declared!r}", key="tasks.squat.plot_joints")
+    return tuple(declared)
 
 
-def plot_squat(rollout: Rollout, height: Vec, robot_table: Vec, demo_table: Vec | None, path: Path) -> Path:
-    """Four panels: CoM height above the soles; CoM and ZMP x, y; ZMP margin; joints vs squat depth."""
+def plot_squat(rollout: Rollout, height: Vec, robot_table: Vec, demo_table: Vec | None, path: Path,
+               shown: Sequence[str]) -> Path:
+    """Four panels: CoM height above the soles; CoM and ZMP x, y; ZMP margin; the joints ``shown`` vs squat depth."""
     fig, axes = plt.subplots(4, 1, figsize=(8, 11))
     t = rollout.time
     stats = rollout.summary_stats
@@ -37,7 +50,7 @@ def plot_squat(rollout: Rollout, height: Vec, robot_table: Vec, demo_table: Vec 
     axes[2].set_ylabel("ZMP margin [mm]")
     axes[2].set_xlabel("time [s]")
     s = np.linspace(0, 1, len(robot_table))
-    for k, name in enumerate(n for n in SHOWN if n in rollout.joint_names):
+    for k, name in enumerate(n for n in shown if n in rollout.joint_names):
         j = rollout.joint_names.index(name)
         line, = axes[3].plot(s, robot_table[:, j], label=name, color=f"C{k}")
         if demo_table is not None:

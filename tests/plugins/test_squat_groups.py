@@ -21,7 +21,7 @@ from pipeline.robot import load_robot
 from pipeline.stages import StageContext
 from pipeline.store import Provenance, save_artifact
 from plugins.squat import SquatExecutor, SquatExecutorConfig
-from plugins.squat._groups import NAME_GROUPS, group_ranges, joint_groups, joint_ranges
+from plugins.squat._groups import group_ranges, joint_groups, joint_ranges
 
 from .test_select_manipulability import DISSERTATION_M, retargeted_squat, select
 
@@ -55,16 +55,14 @@ def runs(demo_folder):
     return out
 
 
-def test_hoap2_groups_by_joint_name():
-    robot = load_robot("hoap2")
-    assert "groups" not in robot.description.extra  # robot.toml has none: the name patterns apply
-    groups = joint_groups(robot.joint_names)
+@pytest.mark.parametrize(("name", "sizes"), [("hoap2", [12, 1, 8]), ("kid", [12, 2, 6])])
+def test_the_groups_are_robot_toml_s(name, sizes):
+    robot = load_robot(name)
+    groups = joint_groups(robot)
     names = {g: [robot.joint_names[j] for j in idx] for g, idx in groups.items()}
-    assert [len(names[g]) for g in GROUPS] == [12, 1, 8] and set(names) == set(GROUPS)
-    assert names["waist"] == ["waist_pitch"] and "r_elbow" in names["arms"] and "l_ankle_roll" in names["legs"]
-    declared = joint_groups(robot.joint_names, {"right_arm": ["r_*"], "left": ["l_*"]})
-    assert len(declared["right_arm"]) == 10 and len(declared["left"]) == 10 and declared["other"] == [12]
-    assert [g for g, _ in NAME_GROUPS][:3] == ["legs", "waist", "arms"]
+    assert [len(names[g]) for g in GROUPS] == sizes and list(names) == list(GROUPS)  # no hands, no "other"
+    for g in GROUPS:
+        assert tuple(names[g]) == robot.joint_group(g)
 
 
 def test_group_ranges_sum_the_percentile_ranges():
@@ -74,13 +72,6 @@ def test_group_ranges_sum_the_percentile_ranges():
     out = group_ranges(robot, demo, {"a": [0, 1], "still": [2]})
     assert out["rom_a_rad"] == pytest.approx(2.94) and out["rom_a_demo_rad"] == pytest.approx(3.92)
     assert out["rom_a_ratio"] == pytest.approx(0.75) and out["rom_still_ratio"] is None
-
-
-def test_bad_declared_groups():
-    from pipeline.errors import InputError
-
-    with pytest.raises(InputError, match=r"robot.toml \[groups\] \['arms'\] must each be a list of joint names"):
-        joint_groups(("a",), {"arms": "r_*"})
 
 
 def test_the_minimum_norm_squat_keeps_the_arms_still_and_the_feature_space_squat_moves_them(runs):

@@ -16,7 +16,6 @@ from pipeline.stages import StageContext
 from pipeline.testing import check_artifact_roundtrip, check_deterministic, check_plugin_class
 from plugins.punch import EnvSettings, PunchEnv, PunchExecutor, PunchLearner, PunchLearnerConfig, run_episode
 from plugins.punch.controller import (
-    RIGHT_ARM,
     ControlSettings,
     PunchController,
     PunchSettings,
@@ -25,6 +24,7 @@ from plugins.punch.controller import (
     space_basis,
 )
 from plugins.punch.learning import mean_action
+from plugins.punch.punch_arm import punch_arm
 from plugins.punch.scene import BallSpec
 
 from ...conftest import clip
@@ -242,7 +242,7 @@ def karate_space(robot):
 
 def test_the_feature_space_keeps_the_right_arm_out_and_follows_the_space_s_joint_names(robot, karate_space):
     basis = space_basis(robot, karate_space)
-    arm = np.array([j in RIGHT_ARM for j in robot.joint_names])
+    arm = np.array([j in punch_arm(robot).joints for j in robot.joint_names])
     assert basis.basis.shape == (robot.n, 15) and np.abs(basis.basis[arm]).max() == 0.0
     assert np.allclose(basis.basis.T @ basis.basis, np.eye(15), atol=1e-10)
     order = np.arange(robot.n)[::-1]  # the same space with its rows in another order gives the same basis
@@ -262,7 +262,7 @@ def test_in_the_feature_space_the_com_follows_the_line_the_soles_stay_and_the_bo
     ctrl = PunchController(robot, ControlSettings(), punch, basis)
     q0 = ready_pose(robot, punch)
     ctrl.reset(q0)
-    arm = np.array([j in RIGHT_ARM for j in robot.joint_names])
+    arm = np.array([j in punch_arm(robot).joints for j in robot.joint_names])
     dt, speed, line_err, hand_err = 0.005, 0.02, 0.0, 0.0
     for i in range(840):  # 1 s at +2 cm/s, then held through the punch (t_a = 3.5 s .. 4.2 s)
         t = i * dt

@@ -16,8 +16,6 @@ from pipeline.control.pseudo_inverse import gram_pinv, weighted_pinv
 from pipeline.errors import InputError
 from pipeline.robot import load_robot
 from plugins.punch.controller import (
-    HAND_FRAME,
-    RIGHT_ARM,
     ControlSettings,
     PunchController,
     PunchSettings,
@@ -26,6 +24,7 @@ from plugins.punch.controller import (
 )
 from plugins.punch.env import EnvSettings, PunchEnv, run_episode
 from plugins.punch.kinematics import PunchKinematics
+from plugins.punch.punch_arm import punch_arm
 
 RECORDED = {  # (return, ball momentum [kg m/s]) of the SVD controller, commit 23d936f
     "filter": (3.5302200448170113, 0.037362062908452225),
@@ -49,7 +48,7 @@ def test_a_full_episode_gives_the_recorded_return_and_momentum(robot, mode):
 
 
 def test_the_single_pass_kinematics_are_the_robot_helpers_bit_for_bit(robot):
-    kin = PunchKinematics(robot, HAND_FRAME)
+    kin = PunchKinematics(robot, punch_arm(robot).hand_frame)
     frames = sole_frames(robot)
     rng = np.random.default_rng(11)
     for _ in range(3):
@@ -119,7 +118,7 @@ def test_bad_weights_are_refused_when_the_controller_is_built(robot):
 
 def _random_space(robot):
     """A seeded 12-dimensional orthonormal basis with zero right-arm rows, the mean the stand pose."""
-    arm = np.array([n in RIGHT_ARM for n in robot.joint_names])
+    arm = np.array([n in punch_arm(robot).joints for n in robot.joint_names])
     w = np.random.default_rng(3).standard_normal((robot.n, 12))
     w[arm] = 0.0
     return SpaceBasis(basis=np.linalg.svd(w, full_matrices=False)[0], mean=np.array(robot.pose_q("stand")[7:]))
@@ -144,7 +143,7 @@ def test_a_body_joint_at_its_limit_is_held_so_the_body_never_leaves_the_feature_
     run_episode(env, lambda x: 0.0, record=True)
     rec = env.record
     assert rec is not None
-    arm = np.array([n in RIGHT_ARM for n in robot.joint_names])
+    arm = np.array([n in punch_arm(robot).joints for n in robot.joint_names])
     targets = np.asarray(rec.targets)
     body = np.where(arm, 0.0, targets - targets[0])
     assert space.residual(body) < 1e-9
