@@ -6,7 +6,8 @@ lowered by ``depth`` × its standing height above the soles and raised again alo
 still by their task rows. ``mode = "feature"`` solves eq. 5.7–5.8 in the FeatureSpace's W_M, by default with
 ξ = 0 (the feature space alone; ``xi_gain > 0`` adds a null-space pull towards the demonstration's mean posture);
 ``mode = "joint"`` takes the minimum-norm joint-space solution ``J⁺ ẋ_d``. The planned joint angles are then
-played as position-servo targets in MuJoCo (the ``mujoco`` executor, free floating base), and the Rollout
+played as position-servo targets in MuJoCo (:mod:`pipeline.robot.playback`, as the ``mujoco`` executor plays a
+trajectory; free floating base), and the Rollout
 reports CoM lowering, return, falls, sole motion, the ZMP margin and, given the retarget artifact of the
 demonstration, how well the joint pattern matches it and each joint group's range of motion against the
 demonstration's (``rom_<group>_rad``, ``rom_<group>_demo_rad``, ``rom_<group>_ratio``; :mod:`plugins.squat._groups`).
@@ -25,12 +26,11 @@ import numpy as np
 
 from pipeline import hookimpl
 from pipeline.artifacts import FeatureSpace, Policy, RobotTrajectory, Rollout
+from pipeline.control.tasks import get_task
 from pipeline.errors import InputError
 from pipeline.robot.model import Robot
 from pipeline.stages import Executor, StageContext
 from pipeline.store import load_artifact
-from plugins.mujoco_execute import MujocoExecutor, MujocoExecutorConfig
-from plugins.select_manipulability import get_task
 from plugins.squat._compare import (
     com_height_above_soles,
     depth_profile,
@@ -94,6 +94,8 @@ class SquatExecutor(Executor):
         return ("feature_space",) if options.mode == "feature" else ()  # mode = "joint" runs without one
 
     def execute(self, item: RobotTrajectory | Policy | FeatureSpace | None, ctx: StageContext) -> Rollout:
+        from pipeline.robot.playback import PlaybackConfig, play_trajectory  # MuJoCo on first use
+
         cfg = self.config
         robot = ctx.robot
         space = self._check(item, robot)
@@ -110,10 +112,9 @@ class SquatExecutor(Executor):
         targets = RobotTrajectory(robot=robot.name, joint_names=robot.joint_names, rate=cfg.control_rate,
                                   base_pos=np.array(base_pos), base_quat=np.array(base_quat),
                                   joint_pos=np.array(joints), report={"source": f"squat plan ({cfg.mode})"})
-        player = MujocoExecutor(MujocoExecutorConfig(timestep=cfg.timestep, record_rate=cfg.record_rate,
-                                                     fall_height_ratio=cfg.fall_height_ratio, plot=False))
-        quiet = StageContext(robot_name=ctx.robot_name, seed=ctx.seed, show_progress=ctx.show_progress, _robot=robot)
-        rollout = player.execute(targets, quiet)
+        playback = PlaybackConfig(timestep=cfg.timestep, record_rate=cfg.record_rate,
+                                  fall_height_ratio=cfg.fall_height_ratio)
+        rollout = play_trajectory(robot, targets, playback, show_progress=ctx.show_progress)
         qs = np.array([robot.q(p, o, j) for p, o, j in zip(rollout.base_pos, rollout.base_quat, rollout.joint_pos,
                                                               strict=True)])
         height = com_height_above_soles(robot, qs, rollout.com)
