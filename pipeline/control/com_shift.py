@@ -1,20 +1,22 @@
 """Move the CoM with the legs while both soles stay where they are and the base keeps its orientation.
 
-Tasks, with Pinocchio's LOCAL_WORLD_ALIGNED Jacobians over the full velocity ``v`` (nv = 6 + n):
+Tasks (:mod:`pipeline.robot.ik.tasks`, Pinocchio's LOCAL_WORLD_ALIGNED Jacobians over the velocity ``v``):
 
-* primary: the placement (6 rows each) of the soles on the ground and the horizontal CoM (2) reach their
-  targets;
-* secondary (eq. 4.24): the placement of a sole in the air and the base orientation (3) reach theirs, in
-  the null space of the primary (a swing foot gives way before a stance foot does).
+* hard (the primary level): the placement (6 rows each) of the soles on the ground and the horizontal CoM
+  (2) reach their targets;
+* soft (the secondary level, eq. 4.24): the placement of a sole in the air and the base orientation (3)
+  reach theirs, minimised within the primary (a swing foot gives way before a stance foot does).
 
-The CoM height is left free: a straight stance knee cannot lengthen the leg, so demanding a fixed height
-as well makes the problem singular exactly where a walk needs it most (heel strike). Joints at a limit are
-frozen for the rest of the solve; each Gauss–Newton step moves a joint by at most ``max_step`` [rad].
+:meth:`ComShifter.shift_com` solves them by :func:`pipeline.robot.ik.solver.solve` (its docstring compares
+that solve with eq. 4.24's task priority). The CoM height is left free: a straight stance knee cannot
+lengthen the leg, so demanding a fixed height as well makes the problem singular exactly where a walk needs
+it most (heel strike). The joint limits are box constraints of each step; each Gauss–Newton step moves a
+joint by at most ``max_step`` [rad]. Joints outside ``joints`` are frozen (with the default, the 12 leg
+joints, the arms and waist keep their angles).
 
-Joints outside ``joints`` get a weight ``frozen_weight`` in the weighted pseudo-inverse (eq. 4.14), so with
-the default (the 12 leg joints) the arms and waist keep their angles. :func:`shift_com` solves the tasks
-by Gauss–Newton; :meth:`ComShifter.shift_maps` gives the linear maps from a small CoM shift and a small base
-rotation to joint offsets at one configuration, what an online stabiliser applies each control step.
+:meth:`ComShifter.shift_maps` gives the linear maps from a small CoM shift and a small base rotation to
+joint offsets at one configuration, what an online stabiliser applies each control step: one weighted
+pseudo-inverse (eq. 4.14), the joints outside ``joints`` weighted ``frozen_weight``.
 """
 
 from __future__ import annotations
@@ -28,8 +30,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from pipeline.control._arrays import as_array
 from pipeline.control.double_support import SIDES, sole_frames
-from pipeline.control.pseudo_inverse import task_priority, weighted_pinv
+from pipeline.control.pseudo_inverse import weighted_pinv
 from pipeline.errors import InputError
+from pipeline.robot.ik import Com, Damping, FrameOrientation, FramePose, IKConfig, JointBounds, Kinematics, solve
 from pipeline.robot.model import Robot
 
 Vec = NDArray[np.float64]
@@ -72,6 +75,10 @@ class ComShifter:
         self._soles = [robot.frame_id(frames[side]) for side in SIDES]
         self._base = robot.frame_id(robot.description.base_body)
         self._data = robot.model.createData()
+        self._kin = Kinematics(robot)
+        self._frozen = np.ones(robot.nv, dtype=bool)  # shift_com: joints outside ``joints`` keep their angles
+        self._frozen[:6] = False
+        self._frozen[[6 + robot.joint_names.index(j) for j in names]] = False
 
     def _jacobians(self, q: Vec) -> tuple[Vec, Vec, list[pin.SE3], Vec, Vec]:
         m, d = self.robot.model, self._data
@@ -99,49 +106,27 @@ class ComShifter:
                   iterations: int = 10, tol: float = 1e-9, max_step: float = 0.1,
                   damping: float = 1e-3) -> ComShiftResult:
         """The configuration with its horizontal CoM at ``com_target`` (2,) [m] and the soles and base
-        orientation of ``q`` (nq,): the ``stance`` soles (left, right) as primary tasks, the others with the
-        base orientation as secondary ones. ``sole_rotations`` (3, 3) replace the orientation of ``q``'s left
-        or right sole as its target. Gauss–Newton starts at ``start`` (default ``q``)."""
+        orientation of ``q`` (nq,): the ``stance`` soles (left, right) as hard tasks, the others with the
+        base orientation as soft ones. ``sole_rotations`` (3, 3) replace the orientation of ``q``'s left
+        or right sole as its target. Gauss–Newton starts at ``start`` (default ``q``) and stops once the
+        stance soles and the CoM are within ``tol`` (or after ``iterations`` steps)."""
         robot = self.robot
         q = as_array("q", q, shape=(robot.nq,))
-        on, off = self._rows(stance)
+        self._rows(stance)
         target = as_array("com_target", com_target, shape=(2,))
         _, _, soles0, _, rot0 = self._jacobians(q)
         for side, rotation in enumerate(sole_rotations):
             if rotation is not None:
                 soles0[side] = pin.SE3(as_array("sole_rotations", rotation, shape=(3, 3)), soles0[side].translation)
-        x = q.copy() if start is None else as_array("start", start, shape=(robot.nq,)).copy()
-        weights = self.weights.copy()
-        err = sole_err = float("inf")
-        done = 0
-        for done in range(1, iterations + 1):  # noqa: B007 (reported as the iteration count)
-            jac, base, soles, com, rot = self._jacobians(x)
-            sole_task = np.concatenate([np.concatenate([s0.translation - s.translation,
-                                                        pin.log3(s0.rotation @ s.rotation.T)])
-                                        for s0, s in zip(soles0, soles, strict=True)])
-            err = float(np.linalg.norm(target - com[:2]))
-            sole_err = float(max(np.linalg.norm(sole_task[r:r + 3]) for r in on[::6]))
-            if err < tol and sole_err < tol:
-                break
-            primary = np.vstack([jac[on], jac[12:14]])
-            secondary = np.vstack([jac[off], base])
-            v = task_priority(primary, np.concatenate([sole_task[on], target - com[:2]]), secondary,
-                              np.concatenate([sole_task[off], pin.log3(rot0 @ rot.T)]), weights, weights,
-                              damping=damping, secondary_damping=damping)
-            biggest = float(np.max(np.abs(v[6:])))
-            if biggest > max_step:
-                v *= max_step / biggest
-            x = robot.integrate(x, v)
-            joints = x[7:]
-            at_limit = (joints <= robot.lower) | (joints >= robot.upper)
-            x[7:] = np.clip(joints, robot.lower, robot.upper)
-            weights[6:][at_limit] = self.frozen_weight
-        else:
-            _, _, soles, com, _ = self._jacobians(x)
-            err = float(np.linalg.norm(target - com[:2]))
-            sole_err = float(max(np.linalg.norm(soles0[side].translation - soles[side].translation)
-                                 for side in (0, 1) if stance[side]))
-        return ComShiftResult(q=x, com_error=err, sole_error=sole_err, iterations=done)
+        x = q if start is None else as_array("start", start, shape=(robot.nq,))
+        soles = [FramePose(f, s0, hard=on, converge=on) for f, s0, on in zip(self._soles, soles0, stance, strict=True)]
+        com = Com(target, axes=(0, 1), hard=True)
+        base = FrameOrientation(self._base, rot0, converge=False)
+        result = solve(self._kin, x, [*soles, com, base, Damping(robot, damping)], [JointBounds(robot)],
+                       IKConfig(iterations=iterations, tolerance=tol, max_step=max_step), frozen=self._frozen)
+        sole_err = max(float(np.linalg.norm(result.residuals[side][:3])) for side in (0, 1) if stance[side])
+        return ComShiftResult(q=result.q, com_error=float(np.linalg.norm(result.residuals[2])), sole_error=sole_err,
+                              iterations=result.steps)
 
     def shift_maps(self, q: ArrayLike, stance: tuple[bool, bool] = (True, True), damping: float = 1e-3) -> Vec:
         """Joint offsets (n, 4) per ``[Δc_x, Δc_y, Δθ_x, Δθ_y]`` at ``q``, first order, the ``stance`` soles fixed
