@@ -100,7 +100,7 @@ def test_quaternion_conventions_round_trip(robot):
 
 
 def test_unknown_robot_pose_frame_and_joint_are_clear_errors(robot):
-    with pytest.raises(RobotError, match=r"unknown robot 'hoap3'; available robots: hoap2"):
+    with pytest.raises(RobotError, match=r"unknown robot 'hoap3'; available robots: g1, hoap2"):
         load_robot("hoap3")
     with pytest.raises(RobotError, match=r"unknown pose 'sit'; poses in robot.toml: stand"):
         robot.pose_q("sit")
