@@ -32,7 +32,7 @@ from pipeline.robot.model import Robot
 from pipeline.stages import Retargeter, StageContext
 from pipeline.video_options import check_video_options
 from plugins.riley.dropouts import fill_dropouts, ranges
-from plugins.riley.feet import StanceSettings, detect_stance, heading_of, sole_targets, stance_floor
+from plugins.riley.feet import StanceConfig, detect_stance, heading_of, sole_targets, stance_floor
 from plugins.riley.markerset import choose_markerset, compute_keypoints, load_markerset
 from plugins.riley.quality import TARGETS, plot_report, quality_report
 from plugins.riley.scaling import human_lengths, robot_lengths, scale_keypoints
@@ -129,7 +129,7 @@ class RileyRetargeter(Retargeter):
         h_len, r_len = human_lengths(human, ok), robot_lengths(robot, q_stand)
         targets, ratios, root_ratio = scale_keypoints(human, h_len, r_len)
 
-        stance_cfg = StanceSettings(speed=cfg.stance_speed, height=cfg.stance_height)
+        stance_cfg = StanceConfig(speed=cfg.stance_speed, height=cfg.stance_height)
         floor = stance_floor([human["left_heel"], human["right_heel"]], [human["left_toe"], human["right_toe"]],
                              motion.rate, stance_cfg)
         stance = np.array([detect_stance(human[f"{s}_heel"], human[f"{s}_toe"], motion.rate, floor, stance_cfg)

@@ -20,15 +20,21 @@ from pipeline.axes import yaw_rotation
 
 
 @dataclass(frozen=True)
-class StanceSettings:
+class StanceConfig:
+    """How stance is found in the demonstration and how a foot leaves it (the retargeter's stance options)."""
+
     speed: float = 0.35
+    """[m/s] a foot may be in stance while its heel-toe centre moves slower than this horizontally."""
     height: float = 0.06
+    """[m] ... and while its lowest marker is less than this above the floor."""
     min_frames: int = 4
+    """[frames] stance runs shorter than this are dropped, and swing gaps as short are closed."""
     blend: int = 12
+    """[frames] after lift-off the sole target blends from the locked pose to the swing target over this many."""
 
 
 def detect_stance(heel: np.ndarray, toe: np.ndarray, rate: float, floor: float,
-                  settings: StanceSettings) -> np.ndarray:
+                  settings: StanceConfig) -> np.ndarray:
     """(T,) bool: the foot is on the ground."""
     from scipy.ndimage import binary_closing, binary_opening  # SciPy on first use, not when plugins are listed
 
@@ -47,7 +53,7 @@ def floor_height(heels: list[np.ndarray], toes: list[np.ndarray]) -> float:
     return float(np.nanpercentile(lowest, 5))
 
 
-def stance_floor(heels: list[np.ndarray], toes: list[np.ndarray], rate: float, settings: StanceSettings) -> float:
+def stance_floor(heels: list[np.ndarray], toes: list[np.ndarray], rate: float, settings: StanceConfig) -> float:
     """[m] the floor height of the demonstration: the median lowest marker of the feet in stance.
 
     A first guess (:func:`floor_height`, the 5th percentile of the lowest foot marker) finds the stance
