@@ -60,7 +60,7 @@ class SquatExecutorConfig:
     """[1/s] K of ẋ_d = ẋ_o + K (x_o − x)."""
     xi_gain: float = 0.0
     """[1/s] null-space pull towards the demonstration's mean posture (feature mode; 0, the default, turns it off:
-    the squat then shows what the feature space alone does; 5 gave the likeness 0.81 of issue #22)."""
+    the squat then shows what the feature space alone does; docs/feature-selection.md compares 0 and 5)."""
     damping: float = 1e-4
     """Damping of the task pseudo-inverse."""
     limit_margin: float = 0.02
