@@ -21,7 +21,7 @@ from pipeline.cli_plugins import add_plugins_command
 from pipeline.config import apply_overrides, load_toml, parse_config
 from pipeline.errors import ConfigError, OutputError, SynergyError
 from pipeline.plugins import NO_EXTERNAL_ENV, get_registry
-from pipeline.resources import DATA, bundled
+from pipeline.resources import DATA, DEFAULT_ROBOT, bundled
 from pipeline.stages import STAGES
 
 # Start-up: this module imports only light modules (no NumPy, SciPy, MuJoCo, ...); the runner, the artifacts and
@@ -113,7 +113,7 @@ def demo_configs(output: Path) -> dict[str, dict[str, Any]]:
     demo_clip, demo_squat, demo_punch = (data / DEMO_CLIPS[k] for k in ("clip", "squat", "punch"))
     has = {stage: set(registry.names(stage)) for stage in STAGES}
     runs: dict[str, dict[str, Any]] = {}
-    clip: dict[str, Any] = {"run": {"name": "clip", "output": str(output), "robot": "hoap2", "seed": 0}}
+    clip: dict[str, Any] = {"run": {"name": "clip", "output": str(output), "robot": DEFAULT_ROBOT, "seed": 0}}
     if "c3d" in has["ingest"]:
         clip["ingest"] = {"plugin": "c3d", "source": str(demo_clip), "plot": True}
     if "riley" in has["retarget"]:
@@ -127,7 +127,7 @@ def demo_configs(output: Path) -> dict[str, dict[str, Any]]:
     if {"trc"} <= has["ingest"] and "riley" in has["retarget"] and "pca" in has["features"] \
             and "manipulability" in has["select"] and "squat" in has["execute"]:
         runs["squat"] = {
-            "run": {"name": "squat", "output": str(output), "robot": "hoap2", "seed": 0},
+            "run": {"name": "squat", "output": str(output), "robot": DEFAULT_ROBOT, "seed": 0},
             "ingest": {"plugin": "trc", "source": str(demo_squat), "plot": True},
             "retarget": {"plugin": "riley"},
             "features": {"plugin": "pca"},
@@ -137,7 +137,7 @@ def demo_configs(output: Path) -> dict[str, dict[str, Any]]:
     if "c3d" in has["ingest"] and "riley" in has["retarget"] and "pca" in has["features"] \
             and "manipulability" in has["select"] and "punch" in has["learn"] and "punch" in has["execute"]:
         runs["punch"] = {
-            "run": {"name": "punch", "output": str(output), "robot": "hoap2", "seed": 0},
+            "run": {"name": "punch", "output": str(output), "robot": DEFAULT_ROBOT, "seed": 0},
             "ingest": {"plugin": "c3d", "source": str(demo_punch)},
             "retarget": {"plugin": "riley"},
             "features": {"plugin": "pca"},
@@ -263,26 +263,41 @@ def _default_plugin(stage: str, inputs: list[str], names: list[str]) -> str:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    """Run the benchmarks: JSON lines as they are measured, or with ``--json`` one document holding them all."""
-    import contextlib
-    import io
+    """Run the benchmarks: ``python -m benchmarks NAME ...`` in the source tree that holds this ``pipeline`` (the
+    benchmarks are not installed with it), its JSON lines passed through, or with ``--json`` one document
+    holding them all."""
+    import subprocess
 
-    from benchmarks.__main__ import BENCHMARKS
-    from benchmarks.__main__ import main as bench_main
-
-    unknown = sorted(set(args.names) - set(BENCHMARKS))
+    root, names = _benchmarks_tree()
+    unknown = sorted(set(args.names) - set(names))
     if unknown:
-        raise ConfigError(f"unknown benchmarks {', '.join(unknown)}; choose from {', '.join(BENCHMARKS)}",
+        raise ConfigError(f"unknown benchmarks {', '.join(unknown)}; choose from {', '.join(names)}",
                           names=unknown)
+    command = [sys.executable, "-m", "benchmarks", *args.names]
     if not args.json:
-        return bench_main(list(args.names))
-    lines = io.StringIO()
-    with contextlib.redirect_stdout(lines):
-        code = bench_main(list(args.names))
-    results = [json.loads(line) for line in lines.getvalue().splitlines() if line.strip()]
-    print(json.dumps({"ok": code == 0, "benchmarks": list(args.names) or list(BENCHMARKS), "results": results},
-                     indent=2, default=str))
-    return code
+        return subprocess.run(command, cwd=root, check=False).returncode
+    proc = subprocess.run(command, cwd=root, check=False, stdout=subprocess.PIPE, text=True)
+    results = [json.loads(line) for line in proc.stdout.splitlines() if line.strip()]
+    print(json.dumps({"ok": proc.returncode == 0, "benchmarks": list(args.names) or list(names),
+                      "results": results}, indent=2, default=str))
+    return proc.returncode
+
+
+def _benchmarks_tree() -> tuple[Path, tuple[str, ...]]:
+    """The source tree beside this ``pipeline`` package that holds ``benchmarks/`` and the benchmark names its
+    ``benchmarks/__main__.py`` declares (read, not imported); ConfigError from an installation without them."""
+    import ast
+
+    root = Path(__file__).resolve().parents[1]
+    main_py = root / "benchmarks" / "__main__.py"
+    if not (root / "pyproject.toml").is_file() or not main_py.is_file():
+        raise ConfigError(f"no benchmarks beside {Path(__file__).resolve().parent}: the benchmarks ship with the "
+                          "source tree, not the installed package; run `synergy bench` from a checkout "
+                          "(git clone, then pip install -e .)", path=str(root))
+    for node in ast.parse(main_py.read_text(encoding="utf-8")).body:
+        if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id == "BENCHMARKS" for t in node.targets):
+            return root, tuple(ast.literal_eval(node.value))
+    raise ConfigError(f"{main_py} declares no BENCHMARKS tuple; the source tree is incomplete", path=str(main_py))
 
 
 def cmd_markerset_draft(args: argparse.Namespace) -> int:
@@ -343,7 +358,7 @@ def build_parser() -> argparse.ArgumentParser:
         aliases = {"execute": ["--on"], "ingest": ["--format"], "learn": ["--task"]}.get(stage, [])
         p.add_argument("--plugin", *aliases, default=None, help="plugin name (see `synergy plugins`)")
         p.add_argument("--out", default=None, help="run folder to write (default: runs/<stage>-<input>)")
-        p.add_argument("--robot", default="hoap2")
+        p.add_argument("--robot", default=DEFAULT_ROBOT)
         p.add_argument("--seed", type=int, default=0)
         p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="plugin option")
         p.add_argument("--force", action="store_true")

@@ -81,7 +81,7 @@ def venv(tmp_path_factory: pytest.TempPathFactory) -> Venv:
 def _expected_wheel_files() -> set[str]:
     """Every code file of the checkout's packages and every bundled file, as the wheel should name them."""
     expected = set()
-    for package in ("pipeline", "plugins", "benchmarks"):
+    for package in ("pipeline", "plugins"):
         for path in (REPO / package).rglob("*.py"):
             rel = path.relative_to(REPO)
             if "__pycache__" not in rel.parts and rel.parts[:2] != ("plugins", "cpg_biped"):
@@ -101,6 +101,15 @@ def test_the_wheel_holds_every_module_and_bundled_file(venv: Venv) -> None:
     assert not missing, (f"the wheel lacks {missing}: add the package to [tool.setuptools] packages or the file "
                          "pattern to [tool.setuptools.package-data] in pyproject.toml")
     assert not [n for n in names if n.endswith("generate.py")], "the model generators write into the checkout"
+    assert not [n for n in names if n.startswith("benchmarks/")], "the benchmarks run from the source tree only"
+
+
+def test_bench_from_the_wheel_says_in_one_line_that_the_benchmarks_ship_with_the_source(venv: Venv,
+                                                                                        tmp_path: Path) -> None:
+    proc = subprocess.run([str(venv.synergy), "bench", "ingest"], cwd=tmp_path, env=venv.env, capture_output=True,
+                          text=True, check=False)
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert proc.stderr.count("\n") == 1 and "the benchmarks ship with the source tree" in proc.stderr, proc.stderr
 
 
 def test_the_venv_imports_the_wheel_and_its_bundled_files_not_the_checkout(venv: Venv, tmp_path: Path) -> None:
