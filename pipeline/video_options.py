@@ -1,7 +1,6 @@
 """The checks of a stage's video options (``video_width``, ``video_height``, ``video_fps``), in one place.
 
-Kept apart from :mod:`pipeline.render` so that parsing a config never imports the renderer (which picks an
-OpenGL backend when it is imported).
+Kept apart from :mod:`pipeline.render` so that parsing a config never imports the renderer and what it needs.
 """
 
 from __future__ import annotations
