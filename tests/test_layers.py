@@ -106,8 +106,9 @@ def violations(files: list[Path], root: Path) -> list[str]:
         module = module_name(rel)
         for imp in collect_imports(path.read_text(encoding="utf-8"), module, path.name == "__init__.py"):
             rule = broken_rule(module, imp.target)
-            if rule is not None:
-                out.append(f"{rel.as_posix()}:{imp.line}: {imp.text} ({rule})")
+            line = f"{rel.as_posix()}:{imp.line}: {imp.text} ({rule})"
+            if rule is not None and line not in out:  # once per import statement
+                out.append(line)
     return out
 
 
