@@ -36,6 +36,8 @@ from pipeline.robot.ik import Com, Damping, FrameOrientation, FramePose, IKConfi
 from pipeline.robot.model import Robot
 
 Vec = NDArray[np.float64]
+COM_SOFTENING, SOLE_SOFTENING = 1e-6, 1e-10
+"""KKT softening of the hard CoM and stance-sole rows: where both cannot be met, the CoM gives way first."""
 
 
 def leg_joints(robot: Robot) -> tuple[str, ...]:
@@ -119,8 +121,9 @@ class ComShifter:
             if rotation is not None:
                 soles0[side] = pin.SE3(as_array("sole_rotations", rotation, shape=(3, 3)), soles0[side].translation)
         x = q if start is None else as_array("start", start, shape=(robot.nq,))
-        soles = [FramePose(f, s0, hard=on, converge=on) for f, s0, on in zip(self._soles, soles0, stance, strict=True)]
-        com = Com(target, axes=(0, 1), hard=True)
+        soles = [FramePose(f, s0, hard=on, converge=on, softening=SOLE_SOFTENING)
+                 for f, s0, on in zip(self._soles, soles0, stance, strict=True)]
+        com = Com(target, axes=(0, 1), hard=True, softening=COM_SOFTENING)
         base = FrameOrientation(self._base, rot0, converge=False)
         result = solve(self._kin, x, [*soles, com, base, Damping(robot, damping)], [JointBounds(robot)],
                        IKConfig(iterations=iterations, tolerance=tol, max_step=max_step), frozen=self._frozen)

@@ -40,7 +40,7 @@ def test_shift_reaches_the_target_and_keeps_the_stance_soles_and_the_base_orient
     rot = pin.log3(robot.frame_placement(base, result.q)[1] @ robot.frame_placement(base, q)[1].T)
     assert np.linalg.norm(rot) < 1e-6
     arms = [i for i, j in enumerate(robot.joint_names) if j not in leg_joints(robot)]
-    assert np.max(np.abs(result.q[7:][arms] - q[7:][arms])) < 1e-4  # arms and waist barely move
+    np.testing.assert_array_equal(result.q[7:][arms], q[7:][arms])  # arms and waist are frozen
     assert result.com_error < 1e-8 and result.sole_error < 1e-8
 
 
@@ -53,6 +53,18 @@ def test_shift_maps_are_the_first_order_of_the_shift(robot):
     first_order = maps[:, :2] @ delta
     change = result.q[7:] - q[7:]
     assert np.linalg.norm(change - first_order) < 0.02 * np.linalg.norm(change)
+
+
+def test_a_shift_beyond_reach_keeps_the_joints_within_their_limits_and_gives_way_with_the_com(robot):
+    q = robot.pose_q("stand")
+    target = robot.com(q)[:2] + np.array([0.0, 0.12])  # 12 cm sideways over the left sole alone: out of reach
+    result = ComShifter(robot).shift_com(q, target, stance=(True, False), iterations=30)
+    j = result.q[7:]
+    assert np.all(j >= robot.lower) and np.all(j <= robot.upper)
+    assert result.com_error > 0.03 and result.iterations == 30  # the residual is reported, not hidden
+    moved = np.linalg.norm(_soles(robot, result.q)[0][0] - _soles(robot, q)[0][0])
+    assert moved == pytest.approx(result.sole_error, abs=1e-12)
+    assert moved < 0.005  # the stance sole gives way far less (measured 1.6 mm; 14 mm before #21, 39 mm alike)
 
 
 def test_bad_joints_and_stance_are_refused(robot):

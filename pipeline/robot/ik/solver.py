@@ -53,14 +53,15 @@ class IKConfig:
 
     iterations: int = 20
     """Gauss–Newton steps at most."""
-    tolerance: float = 0.0
+    tolerance: float | None = None
     """Stop once every converging task's residual (largest |row|) is below this; the residuals are then
-    measured at the returned q (one more evaluation when the steps run out). 0: exactly ``iterations`` steps."""
+    measured at the returned q (one more evaluation when the steps run out). None: exactly ``iterations``
+    steps, residuals as of the last step's linearisation."""
     max_step: float = math.inf
     """[rad] largest joint change per step (the whole step is scaled down): a far start converges."""
 
     def __post_init__(self) -> None:
-        if self.iterations < 0 or not self.tolerance >= 0 or not self.max_step > 0:
+        if self.iterations < 0 or not (self.tolerance is None or self.tolerance >= 0) or not self.max_step > 0:
             raise InputError(f"IKConfig: iterations = {self.iterations} must be >= 0, tolerance = {self.tolerance} "
                              f">= 0 and max_step = {self.max_step} rad > 0")
 
@@ -72,9 +73,9 @@ class IKResult:
     steps: int
     """Gauss–Newton steps taken."""
     error: float
-    """Largest |residual row| of the converging tasks at the last evaluation (nan with tolerance 0)."""
+    """Largest |residual row| of the converging tasks at ``q`` (nan without a tolerance)."""
     residuals: tuple[Vec, ...]
-    """Each task's residual at the last evaluation (at ``q`` when the tolerance is > 0), in the tasks' order."""
+    """Each task's residual at the last evaluation (at ``q`` with a tolerance), in the tasks' order."""
 
 
 def solve(kin: Kinematics, q: Vec, tasks: Sequence[Task], constraints: Sequence[Constraint] = (),
@@ -108,7 +109,8 @@ def solve(kin: Kinematics, q: Vec, tasks: Sequence[Task], constraints: Sequence[
     floors = [c for c in constraints if isinstance(c, FloorPoints)]
     lo, hi = np.full(nv, -np.inf), np.full(nv, np.inf)
     q = np.array(q, dtype=float)
-    measure = config.tolerance > 0
+    tol = config.tolerance
+    measure = tol is not None
     error, steps = math.nan, 0
     for it in range(config.iterations + int(measure)):
         kin.update(q)
@@ -116,11 +118,11 @@ def solve(kin: Kinematics, q: Vec, tasks: Sequence[Task], constraints: Sequence[
             t.compute(kin, q, jac[a:b], err[a:b])
         for t, e in zip(diagonal, diag_err, strict=True):
             t.compute(kin, q, no_rows, e)
-        if measure:
+        if tol is not None:
             parts = [np.abs(err[converging])] + [np.abs(e) for t, e in zip(diagonal, diag_err, strict=True)
                                                   if t.converge]
             error = float(max((p.max() for p in parts if p.size), default=0.0))
-            if error < config.tolerance or it == config.iterations:
+            if error < tol or it == config.iterations:
                 break
         js = jac * sw[:, None]
         h = js.T @ js
@@ -194,7 +196,9 @@ def box_solve(h: Vec, g: Vec, c: Vec, d: Vec, lo: Vec, hi: Vec, eps: Vec, frozen
     """min ½dqᵀh dq − gᵀdq  s.t.  c dq = d (softened by ``eps``),  lo ≤ dq ≤ hi,  dq[frozen] = 0 (active set).
 
     Variables that leave the box are fixed at the bound by replacing their KKT row and column with the
-    identity (the system keeps its size, so no re-indexing per pass).
+    identity (the system keeps its size, so no re-indexing per pass). Bounds are only added, never released:
+    the step is feasible and optimal over the variables left free, and the exact bounded optimum where the
+    bounds the step crosses are the optimum's active ones (nearly decoupled variables; tests/robot/test_ik.py).
     """
     n, m = len(g), len(d)
     kkt = np.empty((n + m, n + m))
