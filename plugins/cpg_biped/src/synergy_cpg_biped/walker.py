@@ -10,17 +10,15 @@ Time scales: physics 1 ms (MJCF); the CPG, the state machine and the servo targe
   autonomous, so a learned gait can have a periodic orbit with a proper return map (ch. 3.5.4); under ``"learn"``
   the policy clock beats against the ≈0.5 s stride and no orbit is exactly periodic. The actor's eligibility then
   uses the features averaged over the learning step (:attr:`Walker.features_mean`), the sensitivity of the
-  applied actions to W. Measured: learning in this mode converges to *standing still* (no fall in 10 trials,
-  0.2 m walked per 10 s trial — the success criterion accepts it), so it is not the default.
+  applied actions to W. Learning in this mode can converge to *standing still*, which the success criterion
+  accepts (the README's measurements), so it is not the default.
 
 The per-control-step work (policy mean, CPG, knee state machine) runs compiled (:mod:`synergy_cpg_biped.compiled`),
 one call per control step between the ``mj_step`` calls.
 
-The learning step is not printed in the dissertation; 20 ms is our choice, by measurement over 20 seeds (see the
-plugin's README): at β^μ = 40 on the same seeds it cut the median trials to success from 368 (50 ms) to 278 with the
-same share succeeding (19/20); at β^μ = 20 the two are alike (474 at 50 ms on seeds 0–19, 455 at 20 ms on seeds
-100–119); 10 ms failed the first seed within 1000 trials (the exploration noise n(t) of eq. 3.6, held 10 ms and
-low-passed by the neurons, τ_CPG = 41 ms, barely moves the robot).
+The learning step is not printed in the dissertation; 20 ms is our choice (the README's deviations table gives the
+measurements behind it). A shorter step holds the exploration noise n(t) of eq. 3.6 for less time, and the neurons
+(τ_CPG = 41 ms) low-pass it further, so it moves the robot less.
 
 Observation x = (θ_hip^l + θ_p, θ̇_hip^l + θ̇_p, θ_hip^r + θ_p, θ̇_hip^r + θ̇_p) (ch. 3.4.1). Reward r = 0.05·max(0, v)
 with v the body's forward speed, averaged over the learning step (eq. 3.23); after a fall r = −1 for 0.5 s and the
