@@ -66,3 +66,31 @@ def test_servo_offsets_and_bad_input(robot):
         servo_offsets([1.0], [0.0])
     with pytest.raises(InputError, match=r"stance must name at least one sole on the ground"):
         StaticTorques(robot)(robot.pose_q("stand"), (False, False))
+
+
+def test_static_torques_are_the_preflights_static_torques(robot):
+    """One contact balance (pipeline.robot.feasibility.contact_torques): the servo compensation's torques at rest on
+    both soles are the preflight's static torques of the same standing frames."""
+    from pipeline.robot import feasibility
+
+    q = robot.pose_q("stand")
+    _, still = feasibility.torques(robot, np.array([q, q]), 100.0)
+    np.testing.assert_allclose(StaticTorques(robot)(q, (True, True)), still[0], rtol=0, atol=1e-9)
+    assert np.abs(still[0]).max() > 0.1  # a real load, not zeros
+
+
+def test_contact_torques_take_the_soles_near_the_ground_or_hold_the_base(robot):
+    import pinocchio as pin
+
+    from pipeline.robot.feasibility import contact_torques
+
+    q = robot.pose_q("stand")
+    data = robot.model.createData()
+    gravity = np.array(pin.computeGeneralizedGravity(robot.model, data, q))[:, None]
+    on_ground = contact_torques(robot, data, q, gravity)
+    np.testing.assert_allclose(on_ground, contact_torques(robot, data, q, gravity, (True, True)), atol=1e-12)
+    lifted = q.copy()
+    lifted[2] += 0.1  # no sole within contact_height: the base is held, the joint rows are gravity's own
+    gravity_lifted = np.array(pin.computeGeneralizedGravity(robot.model, data, lifted))[:, None]
+    np.testing.assert_array_equal(contact_torques(robot, data, lifted, gravity_lifted), gravity_lifted[6:])
+    assert np.abs(on_ground - gravity[6:]).max() > 0.1  # standing, the soles carry load the joints feel
