@@ -26,7 +26,6 @@ TESTED_BY: dict[str, str] = {
     "pipeline/cli_plugins.py": "tests/test_cli_options.py",  # `synergy plugins NAME` lists the options
     "pipeline/control/_arrays.py": "tests/control/test_pseudo_inverse.py",  # the shape and finiteness errors
     "pipeline/control/tasks.py": "tests/plugins/test_select_manipulability.py",
-    "pipeline/errors.py": "tests/test_run_validation.py",  # one line and exit code 2 for bad input
     "pipeline/learning/_checks.py": "tests/learning/test_pgpe.py",  # its messages, through PGPE's arguments
     "pipeline/options.py": "tests/test_cli_options.py",
     "pipeline/planning/balance.py": "tests/plugins/test_mujoco_balance.py",  # through the mujoco executor
