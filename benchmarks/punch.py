@@ -24,7 +24,7 @@ import numpy as np
 
 from pipeline.robot import load_robot
 from pipeline.stages import StageContext
-from plugins.punch.env import EnvSettings, PunchEnv, run_episode
+from plugins.punch.env import PunchEnv, PunchEnvConfig, run_episode
 from plugins.punch.learner import PunchLearner, PunchLearnerConfig
 
 DISSERTATION_BASELINE = 0.037
@@ -33,7 +33,7 @@ DISSERTATION_LEARNED = 0.085
 
 def _episode(physics_dt: float, repeat: int = 2, com_control: Literal["filter", "zmp"] = "filter") -> dict[str, Any]:
     robot = load_robot("hoap2")
-    env = PunchEnv(robot, EnvSettings(physics_dt=physics_dt, com_control=com_control))
+    env = PunchEnv(robot, PunchEnvConfig(physics_dt=physics_dt, com_control=com_control))
     best = float("inf")
     for _ in range(repeat):
         start = time.perf_counter()

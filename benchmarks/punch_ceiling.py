@@ -10,7 +10,9 @@ with ground contact kept (score 0 when contact is lost):
 
 A diagnostic, not a learner of the task as printed: it optimises the reported figure directly.
 
-    python -m benchmarks.punch_ceiling [iterations] [pop] [seed] [method=cem|pgpe] [field=value ...]  # learner config
+    python -m benchmarks.punch_ceiling [iterations] [pop] [seed] [method=cem|pgpe] [key=value ...]
+
+``key=value`` sets a punch learner option by its dotted name (``env.ball.gap=0.02``, ``pgpe.sigma=0.01``).
 
 Prints one JSON row per iteration (best so far, ratio to the baseline) and a summary.
 """
@@ -24,26 +26,27 @@ from typing import Any
 import numpy as np
 
 from benchmarks._cli import split_fields
+from pipeline.config import build_options, nest_dotted
 from pipeline.learning import PGPE
 from pipeline.robot import load_robot
 from pipeline.versions import results_line
 from plugins.punch.env import PunchEnv, run_episode
-from plugins.punch.learner import PunchLearnerConfig, env_settings
-from plugins.punch.learning import make_grid, mean_action
+from plugins.punch.learner import PunchLearnerConfig
+from plugins.punch.training import make_grid, mean_action
 
 
 def search(iterations: int = 30, pop: int = 20, seed: int = 0, elite: int = 5, std0: float = 0.05,
            method: str = "cem", **settings: Any) -> list[dict[str, Any]]:
     robot = load_robot("hoap2")
-    env = PunchEnv(robot, env_settings(PunchLearnerConfig(**settings)))
+    cfg = build_options(PunchLearnerConfig, nest_dotted(settings), "learn", "punch")  # dotted keys: env.ball.gap
+    env = PunchEnv(robot, cfg.env)
     grid = make_grid()
     rng = np.random.default_rng(seed)
     run_episode(env, lambda x: 0.0)
     baseline = env.ball_momentum
     mean, std = np.zeros(grid.n_features), np.full(grid.n_features, std0)
     best, best_theta, rows = 0.0, mean.copy(), []
-    defaults = PunchLearnerConfig()
-    pgpe = PGPE(grid.n_features, defaults.pgpe_sigma, defaults.pgpe_rate, defaults.pgpe_sigma_rate)
+    pgpe = PGPE(grid.n_features, cfg.pgpe.sigma, cfg.pgpe.rate, cfg.pgpe.sigma_rate)
     history: list[float] = []
 
     def score(theta: np.ndarray) -> float:
@@ -86,7 +89,7 @@ def search(iterations: int = 30, pop: int = 20, seed: int = 0, elite: int = 5, s
 
 
 if __name__ == "__main__":
-    pos, kw = split_fields(sys.argv[1:])
+    pos, kw = split_fields(sys.argv[1:], strings=("method", "env.com_control"))
     counts = [int(p) for p in pos[:3]] + [30, 20, 0][len(pos[:3]):]
     out = search(counts[0], counts[1], counts[2], **kw)
     print(results_line(out[-1]))

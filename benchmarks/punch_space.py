@@ -16,7 +16,7 @@ Figures per mode, of the deterministic (mean-action) policy after learning and o
 
 Run ``python -m benchmarks.punch_space [episodes] [M] [posture_gain] [algorithm] [field=value ...]`` (default
 100 15 0 pgpe; under a second an episode; ``field=value`` sets PunchLearnerConfig fields for both modes, e.g.
-``com_control=zmp pgpe_sigma=0.01``). Both modes learn with the same algorithm and hyper-parameters.
+``env.com_control=zmp pgpe.sigma=0.01``). Both modes learn with the same algorithm and hyper-parameters.
 """
 
 from __future__ import annotations
@@ -37,14 +37,15 @@ from numpy.typing import NDArray
 from benchmarks._cli import split_fields
 from benchmarks._data import clip
 from pipeline.artifacts import FeatureSpace
+from pipeline.config import build_options, nest_dotted
 from pipeline.robot import load_robot
 from pipeline.robot.model import Robot
 from pipeline.stages import StageContext
 from plugins.punch.controller import SpaceBasis, space_basis
 from plugins.punch.env import PunchEnv
-from plugins.punch.learner import PunchLearnerConfig, env_settings, evaluate
-from plugins.punch.learning import Hyper, LearnState, PgpeHyper, make_grid, train, train_pgpe
+from plugins.punch.learner import PunchLearnerConfig, evaluate
 from plugins.punch.punch_arm import punch_arm
+from plugins.punch.training import LearnState, make_grid, train, train_pgpe
 
 Vec = NDArray[np.float64]
 
@@ -98,12 +99,14 @@ def posture_figures(robot: Robot, env: PunchEnv, demo: Vec, k: int = 3,
 
 def run(episodes: int = 100, dims: int = 15, posture_gain: float = 0.0, seed: int = 0,
         algorithm: str = "pgpe", **learner: Any) -> dict[str, Any]:
-    """Both modes with the same learner settings (``learner``: PunchLearnerConfig fields, e.g. com_control)."""
+    """Both modes with the same learner settings (``learner``: PunchLearnerConfig options as dotted keys, e.g.
+    ``env.com_control``, ``pgpe.sigma``)."""
     robot = load_robot("hoap2")
     demo = demonstration(robot)
     fs = pca_space(robot, demo, dims)
-    cfg = PunchLearnerConfig(space_posture_gain=posture_gain, **learner)
-    settings = env_settings(cfg)
+    cfg = build_options(PunchLearnerConfig, nest_dotted({"env.control.space_posture_gain": posture_gain, **learner}),
+                        "learn", "punch")
+    settings = cfg.env
     n = make_grid().n_features
     results: dict[str, Any] = {}
     for mode in ("weighted_pinv", "feature_space"):
@@ -112,11 +115,9 @@ def run(episodes: int = 100, dims: int = 15, posture_gain: float = 0.0, seed: in
         state = LearnState(np.zeros(n), np.zeros(n), [], [], np.random.default_rng(seed))
         start = time.perf_counter()
         if algorithm == "pgpe":
-            train_pgpe(env, PgpeHyper(cfg.pgpe_sigma, cfg.pgpe_rate, cfg.pgpe_sigma_rate), episodes, state,
-                       eval_every=50)
+            train_pgpe(env, cfg.pgpe, episodes, state, eval_every=50)
         else:
-            train(env, Hyper(cfg.actor_rate, cfg.critic_rate, cfg.sigma, cfg.discount), episodes, state,
-                  eval_every=50)
+            train(env, cfg.actor_critic, episodes, state, eval_every=50)
         took = time.perf_counter() - start
         base_env, _ = evaluate(robot, settings, None, record=True, space=basis)
         final_env, final_ret = evaluate(robot, settings, state.theta, record=True, space=basis)
@@ -140,7 +141,7 @@ def run(episodes: int = 100, dims: int = 15, posture_gain: float = 0.0, seed: in
 
 
 def main(argv: list[str]) -> None:
-    argv, learner = split_fields(argv)
+    argv, learner = split_fields(argv, strings=("env.com_control",))
     episodes = int(argv[0]) if argv else 100
     dims = int(argv[1]) if len(argv) > 1 else 15
     gain = float(argv[2]) if len(argv) > 2 else 0.0

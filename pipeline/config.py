@@ -429,5 +429,21 @@ def apply_overrides(raw: dict[str, Any], overrides: list[str]) -> dict[str, Any]
     return out
 
 
+def nest_dotted(options: Mapping[str, Any]) -> dict[str, Any]:
+    """``{"pgpe.sigma": 0.02, "episodes": 4}`` as the table ``{"pgpe": {"sigma": 0.02}, "episodes": 4}`` (for
+    :func:`build_options`; scripts that take options as ``key=value`` arguments)."""
+    out: dict[str, Any] = {}
+    for dotted, value in options.items():
+        *tables, key = dotted.split(".")
+        node = out
+        for table in tables:
+            node = node.setdefault(table, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"option {dotted!r}: {table!r} is set to a value and used as a table",
+                                  key=dotted)
+        node[key] = value
+    return out
+
+
 def _copy_tables(raw: Mapping[str, Any]) -> dict[str, Any]:
     return {k: _copy_tables(v) if isinstance(v, Mapping) else v for k, v in raw.items()}

@@ -141,20 +141,35 @@ def _nonfinite_value(hint, bad):
     return None
 
 
+def _leaf_options(cls, path=()):
+    """(path of sub-tables, field, hint) of every option of ``cls``, sub-tables (dataclass fields) opened."""
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        if isinstance(hints[f.name], type) and dataclasses.is_dataclass(hints[f.name]):
+            yield from _leaf_options(hints[f.name], (*path, f.name))
+        else:
+            yield path, f, hints[f.name]
+
+
 @pytest.mark.parametrize("bad", [float("nan"), float("inf"), float("-inf")])
 def test_every_numeric_plugin_option_refuses_nan_and_infinity(bad):
-    checked = 0
+    checked = nested = 0
     for info in get_registry().all():
-        hints = typing.get_type_hints(info.cls.Config)
-        for f in dataclasses.fields(info.cls.Config):
-            value = _nonfinite_value(hints[f.name], bad)
+        for path, f, hint in _leaf_options(info.cls.Config):
+            value = _nonfinite_value(hint, bad)
             if value is None or f.metadata.get(ALLOW_NONFINITE):
                 continue
-            with pytest.raises(ConfigError, match=rf"^\[{info.stage}\] {f.name}\S* is -?{bad}; NaN and infinity "
-                                                  r"are not allowed here, set a finite number$"):
-                build_options(info.cls.Config, {f.name: value}, info.stage, info.name)
+            table = {f.name: value}
+            for sub in reversed(path):
+                table = {sub: table}
+            where = ".".join((info.stage, *path))
+            with pytest.raises(ConfigError, match=rf"^\[{re.escape(where)}\] {f.name}\S* is -?{bad}; NaN and "
+                                                  r"infinity are not allowed here, set a finite number$"):
+                build_options(info.cls.Config, table, info.stage, info.name)
             checked += 1
+            nested += bool(path)
     assert checked >= 80  # every float, optional float and list-of-float option of the installed plugins
+    assert nested >= 20  # the punch learner's sub-tables among them ([learn.env], [learn.env.ball], [learn.pgpe])
 
 
 def test_a_field_that_says_so_may_be_nonfinite():

@@ -17,11 +17,11 @@ from __future__ import annotations
 
 from pipeline import hookimpl
 from pipeline.stages import Executor, Learner
-from plugins.punch.env import EnvSettings, PunchEnv, run_episode
+from plugins.punch.env import PunchEnv, PunchEnvConfig, run_episode
 from plugins.punch.executor import PunchExecutor, PunchExecutorConfig
 from plugins.punch.learner import PunchLearner, PunchLearnerConfig
 
-__all__ = ["EnvSettings", "PunchEnv", "PunchExecutor", "PunchExecutorConfig", "PunchLearner",
+__all__ = ["PunchEnv", "PunchEnvConfig", "PunchExecutor", "PunchExecutorConfig", "PunchLearner",
            "PunchLearnerConfig", "run_episode"]
 
 

@@ -31,14 +31,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.config import option_error
 from pipeline.control.com_pid import ComZmpPid, lip_omega, pid_gains_for_poles
 from pipeline.control.point_mass_zmp import GRAVITY
 from pipeline.control.zmp_compensation import compensation_gain, compensation_update
-from pipeline.errors import ConfigError, InputError
+from pipeline.errors import InputError
 
 
 @dataclass(frozen=True)
-class ZmpLoopSettings:
+class ZmpLoopConfig:
+    """The closed ZMP loop of ``com_control = "zmp"`` (``[learn.env.zmp_loop]``)."""
+
     pole_ratio: float = 2.0
     """The PID's three free closed-loop poles at ``−pole_ratio · ω`` (the fourth is ``−ω``)."""
     zmp_range: float = 0.035
@@ -51,15 +54,18 @@ class ZmpLoopSettings:
     """k: weight of the measured ZMP error in eq. 4.3 (1: as printed; 0: the pendulum model alone)."""
 
     def __post_init__(self) -> None:
-        if not (self.pole_ratio > 0 and self.zmp_range > 0 and self.zmp_feedback >= 0):
-            raise ConfigError(f"[punch] zmp loop: pole_ratio and zmp_range must be > 0, zmp_feedback >= 0; got "
-                              f"{self.pole_ratio}, {self.zmp_range}, {self.zmp_feedback}", key="zmp_loop")
+        for name in ("pole_ratio", "zmp_range"):
+            if not getattr(self, name) > 0:
+                raise option_error(name, getattr(self, name), "must be > 0")
+        for name in ("zmp_feedback", "com_margin"):
+            if not getattr(self, name) >= 0:
+                raise option_error(name, getattr(self, name), "must be >= 0")
 
 
 class ZmpComLoop:
     """State of the loop for one episode (module docstring); :meth:`step` returns the CoM speed command."""
 
-    def __init__(self, settings: ZmpLoopSettings, com_height: float, dt: float, com_range: float) -> None:
+    def __init__(self, settings: ZmpLoopConfig, com_height: float, dt: float, com_range: float) -> None:
         self.settings = settings
         self.omega = omega = lip_omega(com_height)
         self.dt = float(dt)

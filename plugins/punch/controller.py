@@ -45,6 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pipeline.artifacts import FeatureSpace
+from pipeline.config import option_error
 from pipeline.control.double_support import double_support_from_jacobians
 from pipeline.control.pseudo_inverse import gram_pinv
 from pipeline.errors import InputError
@@ -55,8 +56,8 @@ from plugins.punch.punch_arm import punch_arm
 Vec = NDArray[np.float64]
 
 @dataclass(frozen=True)
-class PunchSettings:
-    """The punch ``r_ref = p sin(2π f (t − t_a)) + q`` for t ≥ t_a, ``q`` before (ch. 4.5)."""
+class PunchMotionConfig:
+    """The punch reference motion ``r_ref = p sin(2π f (t − t_a)) + q`` for t ≥ t_a, ``q`` before (ch. 4.5)."""
 
     amplitude: float = -0.03
     """p [m]."""
@@ -70,6 +71,12 @@ class PunchSettings:
     hand_drop: float = 0.04
     """[m] the fist's height below the shoulder in the start pose (pelvis frame)."""
 
+    def __post_init__(self) -> None:
+        if not self.frequency > 0:
+            raise option_error("frequency", self.frequency, "must be > 0 Hz")
+        if not self.start >= 0:
+            raise option_error("start", self.start, "must be >= 0 s")
+
     def reference(self, t: float) -> tuple[float, float]:
         """(r_ref, ṙ_ref) at time t."""
         if t < self.start:
@@ -80,7 +87,9 @@ class PunchSettings:
 
 
 @dataclass(frozen=True)
-class ControlSettings:
+class ControlConfig:
+    """Gains, costs and limits of the whole-body CoM + punch controller."""
+
     phi: float = float(np.pi / 3)
     """[rad] the CoM line's angle from the y axis towards the x axis (ch. 4.5.1: π/3)."""
     com_gain: float = 20.0
@@ -98,6 +107,14 @@ class ControlSettings:
     space_posture_gain: float = 0.0
     """[1/s] feature-space mode only: null-space pull towards the demonstration's mean posture (0: none)."""
 
+    def __post_init__(self) -> None:
+        for name in ("com_arm_cost", "arm_body_cost"):
+            if not getattr(self, name) > 0:
+                raise option_error(name, getattr(self, name), "must be > 0 (a cost of the weighted pseudo-inverse)")
+        for name in ("com_gain", "hand_gain", "damping", "limit_margin", "space_posture_gain"):
+            if not getattr(self, name) >= 0:
+                raise option_error(name, getattr(self, name), "must be >= 0")
+
 
 def com_line(phi: float) -> Vec:
     """Unit direction (3,) of the CoM line: ``(sin φ, cos φ, 0)`` (eq. of ch. 4.5.1)."""
@@ -114,7 +131,7 @@ def hand_relative(robot: Robot, q: Vec) -> tuple[Vec, Vec]:
     return pelvis_r.T @ (hand_p - pelvis_p), pelvis_r.T @ jac
 
 
-def ready_pose(robot: Robot, punch: PunchSettings, pose: str = "stand", iterations: int = 50) -> Vec:
+def ready_pose(robot: Robot, punch: PunchMotionConfig, pose: str = "stand", iterations: int = 50) -> Vec:
     """The start configuration: ``pose`` with the right fist at ``(q, shoulder y, shoulder z − hand_drop)``
     from the pelvis, by damped least squares on the right-arm joints.
 
@@ -188,7 +205,7 @@ def space_basis(robot: Robot, space: FeatureSpace, dims: int = 0, exclude: tuple
 class PunchController:
     """The kinematic CoM + punch controller of one episode (see the module docstring)."""
 
-    def __init__(self, robot: Robot, settings: ControlSettings, punch: PunchSettings,
+    def __init__(self, robot: Robot, settings: ControlConfig, punch: PunchMotionConfig,
                  space: SpaceBasis | None = None) -> None:
         self.robot = robot
         self.settings = settings
@@ -207,9 +224,6 @@ class PunchController:
                                                        np.ones(int(arm.sum()))])
         self.com_weights: Vec = np.where(arm, settings.com_arm_cost, 1.0)
         self.arm_weights: Vec = np.where(arm, 1.0, settings.arm_body_cost)
-        if not (np.all(self.com_weights > 0) and np.all(self.arm_weights > 0) and settings.damping >= 0):
-            raise InputError(f"[punch] com_arm_cost and arm_body_cost must be > 0 and damping >= 0; got "
-                             f"{settings.com_arm_cost}, {settings.arm_body_cost}, {settings.damping}")
         self._com_inv_w: Vec = 1.0 / self.com_weights
         self._arm_inv_w: Vec = 1.0 / self.arm_weights
         self._kin = PunchKinematics(robot, punching.hand_frame, support="right")

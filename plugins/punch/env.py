@@ -10,19 +10,18 @@ measured CoM x mapped to (−1, 0): −0.5 at the start, −1 / 0 at ``∓ com_r
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
+from pipeline.config import option_error
 from pipeline.control.com_pid import lip_omega
-from pipeline.errors import ConfigError
 from pipeline.robot.model import Robot
-from plugins.punch.com_loop import ZmpComLoop, ZmpLoopSettings
-from plugins.punch.controller import ControlSettings, PunchController, PunchSettings, SpaceBasis, ready_pose
-from plugins.punch.scene import BallSpec, PunchSimulation, ball_position
+from plugins.punch.com_loop import ZmpComLoop, ZmpLoopConfig
+from plugins.punch.controller import ControlConfig, PunchController, PunchMotionConfig, SpaceBasis, ready_pose
+from plugins.punch.scene import BallConfig, PunchSimulation, ball_position
 
 Vec = NDArray[np.float64]
 
@@ -32,7 +31,10 @@ HIT_SPEED = 0.01
 
 
 @dataclass(frozen=True)
-class EnvSettings:
+class PunchEnvConfig:
+    """The punch task's options (``[learn.env]``), with its parts as sub-tables: ``zmp_loop``, ``control``,
+    ``motion`` and ``ball``. Every range is checked on construction (so when a run config is read)."""
+
     physics_dt: float = 0.0005
     """[s] MuJoCo step (dissertation 0.2 ms; 0.5 ms measured equally stable, see the benchmark)."""
     control_dt: float = 0.005
@@ -56,8 +58,11 @@ class EnvSettings:
     com_control: Literal["filter", "zmp"] = "filter"
     """How the policy's CoM speed reaches the whole-body controller: ``filter``, through ``speed_filter`` (or
     ``zmp_shift``) as an open-loop command; ``zmp``, through the closed ZMP loop of ch. 4.3 (the inverted-pendulum
-    PID and the ZMP compensation on the measured ZMP, :mod:`plugins.punch.com_loop`)."""
-    zmp_loop: ZmpLoopSettings = field(default_factory=ZmpLoopSettings)
+    PID and the ZMP compensation on the measured ZMP, :mod:`plugins.punch.com_loop`). With ``zmp`` set
+    ``[learn.pgpe] sigma`` to about 0.01: at 0.05 and 0.02 most exploratory episodes saturate the objective ZMP
+    and lose ground contact, and nothing is learnt (docs/punch.md)."""
+    zmp_loop: ZmpLoopConfig = field(default_factory=ZmpLoopConfig)
+    """The closed ZMP loop (``com_control = "zmp"`` only)."""
     after_hit: float = 0.0
     """[s] when > 0, the episode ends this long after the fist first touches the ball once the punch has started
     (t ≥ t_a; an earlier graze by the CoM motion does not count), or at ``duration``, whichever comes first, so
@@ -67,36 +72,31 @@ class EnvSettings:
     """[s] the 2.5 of eq. 4.26."""
     fall_height_ratio: float = 0.7
     """Fallen when the pelvis sinks below this fraction of its start height."""
-    control: ControlSettings = field(default_factory=ControlSettings)
-    punch: PunchSettings = field(default_factory=PunchSettings)
-    ball: BallSpec = field(default_factory=BallSpec)
+    control: ControlConfig = field(default_factory=ControlConfig)
+    """The whole-body CoM + punch controller."""
+    motion: PunchMotionConfig = field(default_factory=PunchMotionConfig)
+    """The punch reference motion of the hand."""
+    ball: BallConfig = field(default_factory=BallConfig)
+    """The ball."""
 
     def __post_init__(self) -> None:
         for name in ("physics_dt", "control_dt", "learn_dt", "duration", "max_speed", "com_range"):
             if not getattr(self, name) > 0:
-                raise ConfigError(f"[punch] {name} must be > 0, got {getattr(self, name)}", key=name)
-        if not self.ball.gap > 0:
-            raise ConfigError(f"[punch] ball_gap must be > 0 m (the ball must not touch the fist at the start), got "
-                              f"{self.ball.gap}", key="ball_gap")
+                raise option_error(name, getattr(self, name), "must be > 0")
+        for name in ("speed_filter", "zmp_shift"):
+            if not getattr(self, name) >= 0:
+                raise option_error(name, getattr(self, name), "must be >= 0 (0: off)")
         if not self.after_hit >= 0:
-            raise ConfigError(f"[punch] after_hit must be >= 0 s (0: run to duration), got {self.after_hit}",
-                              key="after_hit")
+            raise option_error("after_hit", self.after_hit, "must be >= 0 s (0: run to duration)")
+        if not 0 < self.fall_height_ratio < 1:
+            raise option_error("fall_height_ratio", self.fall_height_ratio, "must be in (0, 1)")
         for small, big in (("physics_dt", "control_dt"), ("control_dt", "learn_dt")):
             ratio = getattr(self, big) / getattr(self, small)
             if abs(ratio - round(ratio)) > 1e-6:
-                raise ConfigError(f"[punch] {big} must be a whole multiple of {small}, got {ratio:.4f}", key=big)
+                raise option_error(big, getattr(self, big), f"must be a whole multiple of {small} = "
+                                   f"{getattr(self, small)} (the ratio is {ratio:.4f})")
         if self.com_control not in ("filter", "zmp"):
-            raise ConfigError(f"[punch] com_control must be 'filter' or 'zmp', got {self.com_control!r}",
-                              key="com_control")
-
-    def as_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> EnvSettings:
-        d = dict(d)
-        return cls(control=ControlSettings(**d.pop("control", {})), punch=PunchSettings(**d.pop("punch", {})),
-                   ball=BallSpec(**d.pop("ball", {})), zmp_loop=ZmpLoopSettings(**d.pop("zmp_loop", {})), **d)
+            raise option_error("com_control", self.com_control, "must be 'filter' or 'zmp'")
 
 
 @dataclass
@@ -135,14 +135,14 @@ class PunchEnv:
     instead of by the weighted pseudo-inverse.
     """
 
-    def __init__(self, robot: Robot, settings: EnvSettings | None = None, space: SpaceBasis | None = None) -> None:
+    def __init__(self, robot: Robot, settings: PunchEnvConfig | None = None, space: SpaceBasis | None = None) -> None:
         self.robot = robot
         self.space = space
-        self.settings = s = settings or EnvSettings()
-        self.q0 = ready_pose(robot, s.punch)
+        self.settings = s = settings or PunchEnvConfig()
+        self.q0 = ready_pose(robot, s.motion)
         self.ball_start = ball_position(robot, self.q0, s.ball)
         self.sim = PunchSimulation(robot, s.physics_dt, self.ball_start, s.ball)
-        self.controller = PunchController(robot, s.control, s.punch, space)
+        self.controller = PunchController(robot, s.control, s.motion, space)
         self.n_physics = round(s.control_dt / s.physics_dt)
         self.n_control = round(s.learn_dt / s.control_dt)
         self.n_steps = round(s.duration / s.learn_dt)
@@ -216,7 +216,7 @@ class PunchEnv:
             v = float(np.linalg.norm(sim.ball_vel()))
             if self.hit_time is None and (v > HIT_SPEED or sim.ball_touched()):
                 self.hit_time = self.t
-            if self.t >= s.punch.start and self.punch_hit_time is None:
+            if self.t >= s.motion.start and self.punch_hit_time is None:
                 if self._speed_at_punch is None:
                     self._speed_at_punch = v
                 if sim.ball_touched() or v > self._speed_at_punch + HIT_SPEED:
@@ -248,7 +248,7 @@ class PunchEnv:
         return self.loop.step(goal, along)
 
     def _lip_limited(self, goal: float, offset: float) -> float:
-        """The next CoM speed towards ``goal`` under the inverted-pendulum ZMP bound (``EnvSettings.zmp_shift``)."""
+        """The next CoM speed towards ``goal`` under the inverted-pendulum ZMP bound (``PunchEnvConfig.zmp_shift``)."""
         s = self.settings
         a_max = self._omega2 * s.zmp_shift
         room_ahead, room_behind = max(s.com_range - offset, 0.0), max(s.com_range + offset, 0.0)

@@ -8,12 +8,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.artifacts import FeatureSpace, Policy, RobotTrajectory, Rollout
+from pipeline.config import option_error
 from pipeline.errors import InputError
 from pipeline.stages import Executor, StageContext
 from pipeline.video_options import check_video_options
 from plugins.punch.controller import SpaceBasis
-from plugins.punch.env import EnvSettings, PunchEnv
-from plugins.punch.learner import TASK, evaluate
+from plugins.punch.env import PunchEnv
+from plugins.punch.learner import TASK, evaluate, learner_config
 
 
 @dataclass(frozen=True)
@@ -32,6 +33,8 @@ class PunchExecutorConfig:
     """[Hz] punch.mp4's highest frame rate (the control steps are strided down to it; it plays in real time)."""
 
     def __post_init__(self) -> None:
+        if not self.physics_dt >= 0:
+            raise option_error("physics_dt", self.physics_dt, "must be >= 0 s (0: the policy's own)")
         check_video_options("execute", self.video_width, self.video_height, self.video_fps)
 
 
@@ -70,7 +73,7 @@ class PunchExecutor(Executor):
     """Run a learned punch policy (mean action) once in MuJoCo; report the ball momentum, CoM, ZMP, falls."""
 
     name = "punch"
-    version = "0.2.0"
+    version = "0.3.0"
     accepts = ("policy",)
     input_required = True
     Config = PunchExecutorConfig
@@ -84,13 +87,12 @@ class PunchExecutor(Executor):
             raise InputError(f"[execute] the policy is for robot {item.robot!r}, the run's robot is "
                              f"{ctx.robot.name!r}; set [run] robot = {item.robot!r}", robot=item.robot)
         layout = item.config.get("theta_layout", {}).get("actor")
-        env_dict = item.config.get("env")
-        if layout is None or env_dict is None:
-            raise InputError("[execute] punch: the policy's config lacks theta_layout/env; relearn it with "
+        if layout is None:
+            raise InputError("[execute] punch: the policy's config lacks theta_layout; relearn it with "
                              "the punch learner")
-        settings = EnvSettings.from_dict(dict(env_dict))
+        settings = learner_config(item).env
         if self.config.physics_dt > 0:
-            settings = EnvSettings.from_dict({**settings.as_dict(), "physics_dt": self.config.physics_dt})
+            settings = dataclasses.replace(settings, physics_dt=self.config.physics_dt)
         actor = np.asarray(item.theta[layout[0]: layout[1]], dtype=float)
         space_dict = item.config.get("space")
         space = SpaceBasis.from_dict(dict(space_dict)) if space_dict else None

@@ -23,7 +23,7 @@ from pipeline.errors import InputError
 
 if TYPE_CHECKING:
     from pipeline.render.frames import FrameRenderer
-    from plugins.punch.env import EnvSettings
+    from plugins.punch.env import PunchEnvConfig
 
 Obs = NDArray[np.float64]
 ENV_ID = "synergy/Punch-v0"
@@ -34,7 +34,7 @@ class PunchGymEnv(gym.Env[Obs, NDArray[np.float64]]):
 
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 20}  # noqa: RUF012 (gymnasium's)
 
-    def __init__(self, settings: EnvSettings | None = None, robot: str = "hoap2", render_mode: str | None = None,
+    def __init__(self, settings: PunchEnvConfig | None = None, robot: str = "hoap2", render_mode: str | None = None,
                  render_size: tuple[int, int] = (320, 240)) -> None:
         from pipeline.robot import load_robot
         from plugins.punch.env import PunchEnv

@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 
 from pipeline.plots import legend, save_figure
 from plugins.punch.env import StepRecord
-from plugins.punch.learning import GRID_HIGHS, GRID_LOWS, make_grid
+from plugins.punch.training import GRID_HIGHS, GRID_LOWS, make_grid
 
 Vec = NDArray[np.float64]
 

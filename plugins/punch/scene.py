@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from pipeline.config import option_error
 from pipeline.robot.model import Robot
 from pipeline.robot.simulation import Simulation
 from plugins.punch.punch_arm import punch_arm
@@ -21,7 +22,9 @@ from plugins.punch.punch_arm import punch_arm
 Vec = NDArray[np.float64]
 
 @dataclass(frozen=True)
-class BallSpec:
+class BallConfig:
+    """The ball of the punch task (``[learn.env.ball]``)."""
+
     mass: float = 0.1
     """[kg] (dissertation: 0.1 kg point mass)."""
     radius: float = 0.02
@@ -34,6 +37,13 @@ class BallSpec:
     """[s] solref time constant of the ball's contacts (spring stiffness)."""
     dampratio: float = 0.3
     """solref damping ratio of the ball's contacts (< 1: a springy, bouncing contact)."""
+
+    def __post_init__(self) -> None:
+        if not self.gap > 0:
+            raise option_error("gap", self.gap, "must be > 0 m (the ball must not touch the fist at the start)")
+        for name in ("mass", "radius", "timeconst", "dampratio"):
+            if not getattr(self, name) > 0:
+                raise option_error(name, getattr(self, name), "must be > 0")
 
 
 def fist_front(robot: Robot, q: ArrayLike) -> Vec:
@@ -53,12 +63,12 @@ def fist_front(robot: Robot, q: ArrayLike) -> Vec:
     return np.array([front[0], centre[1], centre[2]])
 
 
-def ball_position(robot: Robot, q: ArrayLike, ball: BallSpec) -> Vec:
+def ball_position(robot: Robot, q: ArrayLike, ball: BallConfig) -> Vec:
     """Ball centre (3,): ``gap + radius`` ahead (+x) of the fist at ``q``, at the fist's height and side."""
     return fist_front(robot, q) + np.array([ball.gap + ball.radius, 0.0, 0.0])
 
 
-def build_model(robot: Robot, timestep: float, ball_pos: ArrayLike, ball: BallSpec) -> mujoco.MjModel:
+def build_model(robot: Robot, timestep: float, ball_pos: ArrayLike, ball: BallConfig) -> mujoco.MjModel:
     """The robot's scene with the ball body appended last (robot ids unchanged), physics step ``timestep``."""
     spec = mujoco.MjSpec.from_file(str(robot.description.scene))
     spec.option.timestep = timestep
@@ -80,7 +90,7 @@ class PunchSimulation(Simulation):
     """:class:`Simulation` of the punch scene: the robot's state is the first ``robot.nq`` of qpos, the ball's
     free joint follows. Sole contacts, ZMP and the CoM ignore the ball."""
 
-    def __init__(self, robot: Robot, timestep: float, ball_pos: ArrayLike, ball: BallSpec) -> None:
+    def __init__(self, robot: Robot, timestep: float, ball_pos: ArrayLike, ball: BallConfig) -> None:
         super().__init__(robot)
         self.model = build_model(robot, timestep, ball_pos, ball)
         self.data = mujoco.MjData(self.model)

@@ -7,8 +7,8 @@ import pytest
 
 from pipeline.errors import ConfigError
 from pipeline.robot import load_robot
-from plugins.punch import EnvSettings, PunchEnv, run_episode
-from plugins.punch.com_loop import ZmpComLoop, ZmpLoopSettings
+from plugins.punch import PunchEnv, PunchEnvConfig, run_episode
+from plugins.punch.com_loop import ZmpComLoop, ZmpLoopConfig
 from plugins.punch.plots import plot_com_reference
 
 DT = 0.005
@@ -30,7 +30,7 @@ def _drive(loop: ZmpComLoop, actions, zmp=None):
 def test_without_a_measured_error_the_commanded_com_is_the_pendulum_on_the_objective_zmp():
     """Eq. 4.3 with e = 0: the command's cart-table ZMP s − s̈/ω² (central differences, eq. B.9) *is* the
     objective ZMP at every step; the CoM settles on the reference and the objective ZMP stays in its range."""
-    loop = ZmpComLoop(ZmpLoopSettings(), HEIGHT, DT, com_range=0.03)
+    loop = ZmpComLoop(ZmpLoopConfig(), HEIGHT, DT, com_range=0.03)
     actions = [0.0] * 20 + [0.05] * 40 + [0.0] * 600  # 1 cm along the line in 0.2 s
     s, p_o, _ = _drive(loop, actions)
     w2 = loop.omega**2
@@ -45,7 +45,7 @@ def test_without_a_measured_error_the_commanded_com_is_the_pendulum_on_the_objec
 @pytest.mark.parametrize("k", [1.0, 0.5])
 def test_a_measured_zmp_error_accelerates_the_com_by_omega2_k_e(k):
     """Eq. 4.3: s̈ = ω² ((s − p_o) + k (p − p_o)); a ZMP measured 4 mm ahead of the objective adds ω² k e."""
-    loop = ZmpComLoop(ZmpLoopSettings(zmp_feedback=k), HEIGHT, DT, com_range=0.03)
+    loop = ZmpComLoop(ZmpLoopConfig(zmp_feedback=k), HEIGHT, DT, com_range=0.03)
     offset = 0.004
     s, p_o, fed = _drive(loop, [0.0] * 40, zmp=lambda i, lp: lp.pid.zmp[0] + offset if lp.pid.zmp is not None
                          else offset)
@@ -57,10 +57,10 @@ def test_a_measured_zmp_error_accelerates_the_com_by_omega2_k_e(k):
 
 
 def test_bad_loop_settings_are_refused():
-    with pytest.raises(ConfigError, match="zmp loop"):
-        ZmpLoopSettings(zmp_range=0.0)
+    with pytest.raises(ConfigError, match=r"^zmp_range = 0\.0: must be > 0$"):
+        ZmpLoopConfig(zmp_range=0.0)
     with pytest.raises(ConfigError, match="com_control"):
-        EnvSettings(com_control="pid")  # type: ignore[arg-type]
+        PunchEnvConfig(com_control="pid")  # type: ignore[arg-type]
 
 
 def _lean(x):
@@ -79,7 +79,7 @@ def test_in_mujoco_the_compensation_pulls_the_measured_zmp_onto_the_objective(ro
     alone (k = 0). Measured: 3.8 mm vs 7.7 mm."""
     rms = {}
     for k in (0.0, 1.0):
-        env = PunchEnv(robot, EnvSettings(com_control="zmp", zmp_loop=ZmpLoopSettings(zmp_feedback=k)))
+        env = PunchEnv(robot, PunchEnvConfig(com_control="zmp", zmp_loop=ZmpLoopConfig(zmp_feedback=k)))
         run_episode(env, _lean, record=True)
         assert not (env.jumped or env.fell) and env.hit_time is not None and env.ball_momentum > 0.03
         rec = env.record
@@ -98,9 +98,9 @@ def test_in_mujoco_the_compensation_pulls_the_measured_zmp_onto_the_objective(ro
 def test_standing_still_through_the_loop_gives_the_baseline_punch(robot):
     """The zero policy through the closed loop: the robot stands, and the punch is within 10 % of the open-loop
     baseline (the loop only answers the punch's own ZMP disturbance)."""
-    base = PunchEnv(robot, EnvSettings())
+    base = PunchEnv(robot, PunchEnvConfig())
     run_episode(base, lambda x: 0.0)
-    env = PunchEnv(robot, EnvSettings(com_control="zmp"))
+    env = PunchEnv(robot, PunchEnvConfig(com_control="zmp"))
     run_episode(env, lambda x: 0.0)
     assert not (env.jumped or env.fell)
     assert env.ball_momentum == pytest.approx(base.ball_momentum, rel=0.1)
@@ -111,8 +111,10 @@ def test_a_policy_learnt_through_the_loop_replays_through_it():
     replayed punch is the learner's final evaluation to the bit."""
     from pipeline.stages import StageContext
     from plugins.punch import PunchExecutor, PunchLearner, PunchLearnerConfig
+    from plugins.punch.training import PgpeConfig
 
-    cfg = PunchLearnerConfig(episodes=2, plot=False, checkpoint_every=0, com_control="zmp", pgpe_sigma=0.01)
+    cfg = PunchLearnerConfig(episodes=2, plot=False, checkpoint_every=0, env=PunchEnvConfig(com_control="zmp"),
+                             pgpe=PgpeConfig(sigma=0.01))
     policy = PunchLearner(cfg).learn(None, StageContext(seed=3, show_progress=False))
     assert policy.config["env"]["com_control"] == "zmp"
     rollout = PunchExecutor(PunchExecutor.Config(plot=False, video=False)).execute(

@@ -14,18 +14,18 @@ from pipeline.errors import ConfigError, InputError
 from pipeline.robot import load_robot
 from pipeline.stages import StageContext
 from pipeline.testing import check_artifact_roundtrip, check_deterministic, check_plugin_class
-from plugins.punch import EnvSettings, PunchEnv, PunchExecutor, PunchLearner, PunchLearnerConfig, run_episode
+from plugins.punch import PunchEnv, PunchEnvConfig, PunchExecutor, PunchLearner, PunchLearnerConfig, run_episode
 from plugins.punch.controller import (
-    ControlSettings,
+    ControlConfig,
     PunchController,
-    PunchSettings,
+    PunchMotionConfig,
     hand_relative,
     ready_pose,
     space_basis,
 )
-from plugins.punch.learning import mean_action
 from plugins.punch.punch_arm import punch_arm
-from plugins.punch.scene import BallSpec
+from plugins.punch.scene import BallConfig
+from plugins.punch.training import mean_action
 
 from ...conftest import clip
 
@@ -39,7 +39,7 @@ def robot():
 
 @pytest.fixture(scope="module")
 def env(robot):
-    return PunchEnv(robot, EnvSettings())
+    return PunchEnv(robot, PunchEnvConfig())
 
 
 def pin_com(robot, q):
@@ -67,8 +67,8 @@ def test_an_episode_is_deterministic_under_a_seed(env):
 
 
 def test_the_com_controller_moves_the_com_along_the_line_with_both_soles_fixed(robot):
-    punch = PunchSettings()
-    ctrl = PunchController(robot, ControlSettings(), punch)
+    punch = PunchMotionConfig()
+    ctrl = PunchController(robot, ControlConfig(), punch)
     q0 = ready_pose(robot, punch)
     ctrl.reset(q0)
     dt, speed = 0.005, 0.02
@@ -83,7 +83,7 @@ def test_the_com_controller_moves_the_com_along_the_line_with_both_soles_fixed(r
 
 
 def test_in_mujoco_the_soles_stay_put_while_the_com_moves(robot):
-    env = PunchEnv(robot, EnvSettings(duration=1.5))
+    env = PunchEnv(robot, PunchEnvConfig(duration=1.5))
     env.reset(record=True)
     start = np.array([env.sim.sole_corners(s) for s in (0, 1)])
     while not env.done:
@@ -96,8 +96,8 @@ def test_in_mujoco_the_soles_stay_put_while_the_com_moves(robot):
 
 
 def test_the_punch_tracks_r_ref_in_the_null_space_of_the_com_task(robot):
-    punch = PunchSettings()
-    ctrl = PunchController(robot, ControlSettings(), punch)
+    punch = PunchMotionConfig()
+    ctrl = PunchController(robot, ControlConfig(), punch)
     q0 = ready_pose(robot, punch)
     ctrl.reset(q0)
     qd, _ = ctrl.joint_rates(3.6, 0.0)  # punch under way, CoM commanded still
@@ -121,7 +121,7 @@ def test_the_baseline_punch_hits_the_ball(env):
     ret = run_episode(env, lambda x: 0.0)
     print(f"\nbaseline (CoM held): ball momentum {env.ball_momentum:.4f} kg·m/s (dissertation 0.037), "
           f"hit at {env.hit_time} s, return {ret:.3f}")
-    assert env.hit_time is not None and env.hit_time >= env.settings.punch.start
+    assert env.hit_time is not None and env.hit_time >= env.settings.motion.start
     assert abs(env.ball_momentum - 0.037) < 0.05 * 0.037  # the dissertation's baseline (the ball gap is set by it)
     assert not (env.jumped or env.fell)
 
@@ -130,16 +130,17 @@ def test_the_baseline_momentum_falls_as_the_ball_moves_away(robot):
     """The ball gap is what sets the baseline: nearer, the fist meets it at full speed; farther, past its peak."""
     momenta = []
     for gap in (0.01, 0.0175, 0.025):
-        env = PunchEnv(robot, EnvSettings(ball=BallSpec(gap=gap)))
+        env = PunchEnv(robot, PunchEnvConfig(ball=BallConfig(gap=gap)))
         run_episode(env, lambda x: 0.0)
         momenta.append(env.ball_momentum)
     assert momenta[0] > momenta[1] > momenta[2] > 0.01
 
 
-SMOKE = dict(episodes=4, duration=1.0, plot=False, checkpoint_every=0)
+SMOKE = dict(episodes=4, plot=False, checkpoint_every=0)
 
 
-def learn(tmp=None, seed=7, **kw):
+def learn(tmp=None, seed=7, duration=1.0, **kw):
+    kw.setdefault("env", PunchEnvConfig(duration=duration))
     return PunchLearner(PunchLearnerConfig(**{**SMOKE, **kw})).learn(
         None, StageContext(seed=seed, extras_dir=tmp, show_progress=False))
 
@@ -200,15 +201,14 @@ def test_bad_inputs_are_refused(robot):
         PunchExecutor().execute(bad, StageContext())
     with pytest.raises(InputError, match="checkpoint"):
         learn(resume=__file__)
-    with pytest.raises(ConfigError, match="ball_gap must be > 0"):
-        learn(ball_gap=0.0)
-    assert dataclasses.is_dataclass(EnvSettings())
+    with pytest.raises(ConfigError, match=r"^gap = 0\.0: must be > 0 m"):
+        learn(env=PunchEnvConfig(ball=BallConfig(gap=0.0)))
 
 
 def test_the_gymnasium_wrapper_runs():
     from plugins.punch.gym_env import PunchGymEnv
 
-    env = PunchGymEnv(EnvSettings(duration=0.2))
+    env = PunchGymEnv(PunchEnvConfig(duration=0.2))
     obs, _ = env.reset(seed=0)
     assert env.observation_space.contains(obs)
     done, steps = False, 0
@@ -257,9 +257,9 @@ def test_the_feature_space_keeps_the_right_arm_out_and_follows_the_space_s_joint
 
 def test_in_the_feature_space_the_com_follows_the_line_the_soles_stay_and_the_body_moves_in_span_w(robot,
                                                                                                  karate_space):
-    punch = PunchSettings()
+    punch = PunchMotionConfig()
     basis = space_basis(robot, karate_space)
-    ctrl = PunchController(robot, ControlSettings(), punch, basis)
+    ctrl = PunchController(robot, ControlConfig(), punch, basis)
     q0 = ready_pose(robot, punch)
     ctrl.reset(q0)
     arm = np.array([j in punch_arm(robot).joints for j in robot.joint_names])
@@ -282,7 +282,8 @@ def test_in_the_feature_space_the_com_follows_the_line_the_soles_stay_and_the_bo
 
 
 def test_the_feature_space_learner_runs_in_mujoco_and_its_policy_replays(tmp_path, karate_space):
-    cfg = PunchLearnerConfig(episodes=4, duration=1.5, plot=False, checkpoint_every=0, use_space=True)
+    cfg = PunchLearnerConfig(episodes=4, env=PunchEnvConfig(duration=1.5), plot=False, checkpoint_every=0,
+                             use_space=True)
     policy = PunchLearner(cfg).learn(karate_space, StageContext(seed=7, show_progress=False))
     assert policy.config["space"] is not None and not policy.config["space_ignored"]
     assert len(policy.config["space"]["basis"]) == 21
@@ -297,18 +298,17 @@ def test_the_feature_space_learner_runs_in_mujoco_and_its_policy_replays(tmp_pat
 
 
 def test_periodic_evaluations_run_the_mean_policy_and_report_when_the_target_is_reached(robot):
-    from plugins.punch.learner import env_settings, evaluate
+    from plugins.punch.learner import evaluate
 
     cfg = {**SMOKE, "duration": 4.2, "episodes": 4, "eval_every": 2, "keep_best": False}
     easy = learn(**cfg, target_ratio=0.5)
     evals = easy.config["evaluations"]
     assert [e["episodes"] for e in evals] == [0, 2, 4]  # the initial mean policy first
-    base, _ = evaluate(robot, env_settings(PunchLearnerConfig(**cfg)), None, record=False)
+    base, _ = evaluate(robot, PunchEnvConfig(duration=4.2), None, record=False)
     assert evals[0]["momentum"] == pytest.approx(base.ball_momentum, abs=1e-12)  # θ = 0: the CoM held still
     # the last evaluation is the final mean policy: the same episode the learner reports
     assert evals[-1]["momentum"] == pytest.approx(easy.config["learned_momentum"], abs=1e-12)
-    final, _ = evaluate(robot, env_settings(PunchLearnerConfig(**{**cfg, "target_ratio": 0.5})),
-                        easy.theta[:100], record=False)
+    final, _ = evaluate(robot, PunchEnvConfig(duration=4.2), easy.theta[:100], record=False)
     assert final.ball_momentum == pytest.approx(evals[-1]["momentum"], abs=1e-12)
     assert easy.config["episodes_to_target"] == 0  # the start already beats half the baseline
     hard = learn(**cfg, target_ratio=10.0)
@@ -330,7 +330,7 @@ def test_keep_best_returns_the_best_evaluated_mean_policy():
 
 def test_the_lip_speed_shaping_bounds_the_acceleration_and_brakes_before_the_range_ends(robot):
     """zmp_shift: |Δv| per control step ≤ ω² · zmp_shift · dt, and v² ≤ 2 a_max (range − offset)."""
-    env = PunchEnv(robot, EnvSettings(zmp_shift=0.01, duration=0.1))
+    env = PunchEnv(robot, PunchEnvConfig(zmp_shift=0.01, duration=0.1))
     env.reset()
     s = env.settings
     a_max = env._omega2 * s.zmp_shift
@@ -363,7 +363,7 @@ def test_the_punch_rollout_s_com_and_zmp_agree_with_an_independent_computation(r
 def test_recording_an_episode_does_not_change_it(robot, monkeypatch):
     """The record recomputes MuJoCo's derived quantities (which mj_step leaves one step behind) every control
     step; doing that on the live data would change the episode, because the policy's state reads the CoM."""
-    env = PunchEnv(robot, EnvSettings(duration=4.2))
+    env = PunchEnv(robot, PunchEnvConfig(duration=4.2))
     theta = np.random.default_rng(4).normal(0.0, 0.05, 100)
 
     def episode(record):
@@ -381,7 +381,7 @@ def test_after_hit_ends_the_episode_a_fixed_time_after_the_hit_with_the_same_rew
     """after_hit = 0.25 s: the episode stops at the first learning step ≥ 0.25 s after the hit; up to there the
     rewards are those of the full-length episode (the end changes nothing before it)."""
     def rewards(after_hit):
-        env = PunchEnv(robot, EnvSettings(duration=4.6, after_hit=after_hit))
+        env = PunchEnv(robot, PunchEnvConfig(duration=4.6, after_hit=after_hit))
         env.reset()
         out = []
         while not env.done:
@@ -391,18 +391,18 @@ def test_after_hit_ends_the_episode_a_fixed_time_after_the_hit_with_the_same_rew
     full_env, full = rewards(0.0)
     short_env, short = rewards(0.25)
     hit = short_env.punch_hit_time
-    assert hit == full_env.punch_hit_time is not None and hit >= short_env.settings.punch.start
+    assert hit == full_env.punch_hit_time is not None and hit >= short_env.settings.motion.start
     assert hit + 0.25 <= short_env.t < hit + 0.25 + short_env.settings.learn_dt
     assert len(short) < len(full) == 92 and short == full[: len(short)]
     with pytest.raises(ConfigError, match="after_hit"):
-        EnvSettings(after_hit=-1.0)
+        PunchEnvConfig(after_hit=-1.0)
 
 
 def test_the_closed_zmp_loop_also_drives_the_feature_space_controller(robot, karate_space):
     """com_control = "zmp" with the CoM redundancy resolved in the karate clip's space: a gentle lean back and
     forward keeps ground contact, hits the ball, and the measured ZMP follows the objective ZMP (measured: 2.4 mm
     RMS)."""
-    env = PunchEnv(robot, EnvSettings(com_control="zmp"), space_basis(robot, karate_space))
+    env = PunchEnv(robot, PunchEnvConfig(com_control="zmp"), space_basis(robot, karate_space))
     run_episode(env, lambda x: 0.0 if x[1] < 1.5 else (-0.01 if x[1] < 3.3 else 0.05), record=True)
     assert not (env.jumped or env.fell) and env.hit_time is not None and env.ball_momentum > 0.02
     assert env.record is not None

@@ -13,16 +13,16 @@ import pytest
 
 from pipeline.control.double_support import com_jacobian_double_support, sole_frames
 from pipeline.control.pseudo_inverse import gram_pinv, weighted_pinv
-from pipeline.errors import InputError
+from pipeline.errors import ConfigError
 from pipeline.robot import load_robot
 from plugins.punch.controller import (
-    ControlSettings,
+    ControlConfig,
     PunchController,
-    PunchSettings,
+    PunchMotionConfig,
     SpaceBasis,
     hand_relative,
 )
-from plugins.punch.env import EnvSettings, PunchEnv, run_episode
+from plugins.punch.env import PunchEnv, PunchEnvConfig, run_episode
 from plugins.punch.kinematics import PunchKinematics
 from plugins.punch.punch_arm import punch_arm
 
@@ -39,7 +39,7 @@ def robot():
 
 @pytest.mark.parametrize("mode", ["filter", "zmp"])
 def test_a_full_episode_gives_the_recorded_return_and_momentum(robot, mode):
-    env = PunchEnv(robot, EnvSettings(com_control=mode))
+    env = PunchEnv(robot, PunchEnvConfig(com_control=mode))
     ret = run_episode(env, lambda x: 0.0)
     want_ret, want_momentum = RECORDED[mode]
     assert ret == pytest.approx(want_ret, rel=1e-9)
@@ -97,8 +97,8 @@ def _reference_rates(ctrl, t, speed):
 
 
 def test_joint_rates_match_the_svd_controller_away_from_the_start_pose(robot):
-    env = PunchEnv(robot, EnvSettings())
-    ctrl = PunchController(robot, ControlSettings(), PunchSettings())
+    env = PunchEnv(robot, PunchEnvConfig())
+    ctrl = PunchController(robot, ControlConfig(), PunchMotionConfig())
     rng = np.random.default_rng(4)
     q = np.array(env.q0)
     q[7:] += 0.05 * rng.standard_normal(robot.n)
@@ -112,8 +112,10 @@ def test_joint_rates_match_the_svd_controller_away_from_the_start_pose(robot):
 
 
 def test_bad_weights_are_refused_when_the_controller_is_built(robot):
-    with pytest.raises(InputError, match="com_arm_cost and arm_body_cost must be > 0"):
-        PunchController(robot, ControlSettings(arm_body_cost=0.0), PunchSettings())
+    with pytest.raises(ConfigError, match=r"^arm_body_cost = 0\.0: must be > 0"):
+        ControlConfig(arm_body_cost=0.0)
+    with pytest.raises(ConfigError, match=r"^damping = -1\.0: must be >= 0"):
+        ControlConfig(damping=-1.0)
 
 
 def _random_space(robot):
@@ -125,7 +127,7 @@ def _random_space(robot):
 
 
 def test_a_feature_space_episode_gives_the_recorded_return_and_momentum(robot):
-    env = PunchEnv(robot, EnvSettings(), _random_space(robot))
+    env = PunchEnv(robot, PunchEnvConfig(), _random_space(robot))
     ret = run_episode(env, lambda x: 0.0)
     # Recorded after body joints at their limits became equality constraints (they were clipped, which moved the
     # body out of span(W); before that change: return 3.236831600247414, momentum 0.03425640662144413, SVD
@@ -139,7 +141,7 @@ def test_a_body_joint_at_its_limit_is_held_so_the_body_never_leaves_the_feature_
     """The seeded space drives waist_pitch and l_elbow into their limits: they are held (not clipped), so every
     target stays in span(W) while the arm, outside the space, still punches."""
     space = _random_space(robot)
-    env = PunchEnv(robot, EnvSettings(), space)
+    env = PunchEnv(robot, PunchEnvConfig(), space)
     run_episode(env, lambda x: 0.0, record=True)
     rec = env.record
     assert rec is not None
@@ -147,7 +149,7 @@ def test_a_body_joint_at_its_limit_is_held_so_the_body_never_leaves_the_feature_
     targets = np.asarray(rec.targets)
     body = np.where(arm, 0.0, targets - targets[0])
     assert space.residual(body) < 1e-9
-    lo, hi = robot.lower + ControlSettings().limit_margin, robot.upper - ControlSettings().limit_margin
+    lo, hi = robot.lower + ControlConfig().limit_margin, robot.upper - ControlConfig().limit_margin
     assert np.all(targets >= lo - 1e-12) and np.all(targets <= hi + 1e-12)
     near = (targets[:, ~arm] - lo[~arm] < 0.01) | (hi[~arm] - targets[:, ~arm] < 0.01)
     assert near.any()  # the test means something: some body joint does come close to a limit

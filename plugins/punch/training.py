@@ -1,4 +1,4 @@
-"""The actor-critic loop of ch. 4.4 on the punch task, with checkpoints.
+"""The training loops of the punch task, with checkpoints: the actor-critic of ch. 4.4 and PGPE.
 
 Policy: Gaussian, mean ``μ(x) = θᵀφ(x)`` on a 10 × 10 grid of Gaussians over (CoM x ∈ (−1, 0), t ∈ (0.5, 4)),
 fixed σ; critic ``V(x) = wᵀφ(x)`` on the same basis, TD(0); eq. 4.23 online:
@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from pipeline.config import option_error
 from pipeline.errors import InputError
 from pipeline.learning import PGPE, ActorCritic, GaussianGrid, GaussianPolicy, TDCritic
 from plugins.punch.env import PunchEnv, run_episode
@@ -32,11 +33,25 @@ def make_grid() -> GaussianGrid:
 
 
 @dataclass(frozen=True)
-class Hyper:
-    actor_rate: float
-    critic_rate: float
-    sigma: float
-    discount: float
+class ActorCriticConfig:
+    """The actor-critic of eq. 4.23 (``[learn.actor_critic]``)."""
+
+    actor_rate: float = 3e-6
+    """α of θ ← θ + α D_t δ_t."""
+    critic_rate: float = 0.05
+    """Step size of the critic's TD(0) update."""
+    sigma: float = 0.01
+    """[m/s] σ of the Gaussian policy (fixed). Larger σ moves the CoM a centimetre by chance before the punch
+    (std ≈ σ·√(t·learn_dt)), enough to push the ball early or to miss it."""
+    discount: float = 0.95
+    """β, the discount of the TD error and the decay of the eligibility trace D."""
+
+    def __post_init__(self) -> None:
+        for name in ("actor_rate", "critic_rate", "sigma"):
+            if not getattr(self, name) > 0:
+                raise option_error(name, getattr(self, name), "must be > 0")
+        if not 0 <= self.discount <= 1:
+            raise option_error("discount", self.discount, "must be in [0, 1]")
 
 
 @dataclass
@@ -89,7 +104,7 @@ class LearnState:
         return cls(theta, weights, curve, momentum, rng, evaluations, best if best.size else None)
 
 
-def train(env: PunchEnv, hyper: Hyper, episodes: int, state: LearnState,
+def train(env: PunchEnv, hyper: ActorCriticConfig, episodes: int, state: LearnState,
           on_episode: Callable[[int, LearnState], None] | None = None, eval_every: int = 0,
           eval_env: PunchEnv | None = None) -> LearnState:
     """Run episodes ``len(state.curve) .. episodes − 1``, updating ``state`` in place; returns it.
@@ -136,20 +151,33 @@ def _evaluate_start(env: PunchEnv, state: LearnState, eval_every: int) -> None:
 
 
 @dataclass(frozen=True)
-class PgpeHyper:
-    sigma: float
-    alpha_mean: float
-    alpha_sigma: float
+class PgpeConfig:
+    """Symmetric PGPE (``[learn.pgpe]``)."""
+
+    sigma: float = 0.05
+    """[m/s] initial std of the perturbation of each policy weight."""
+    rate: float = 0.1
+    """Step size of the mean (the return difference is scaled by the returns' recent std)."""
+    sigma_rate: float = 0.05
+    """Step size of the perturbation std (0 keeps it fixed)."""
+
+    def __post_init__(self) -> None:
+        if not self.sigma > 0:
+            raise option_error("sigma", self.sigma, "must be > 0 m/s (the perturbation's initial std)")
+        if not self.rate > 0:
+            raise option_error("rate", self.rate, "must be > 0")
+        if not self.sigma_rate >= 0:
+            raise option_error("sigma_rate", self.sigma_rate, "must be >= 0 (0 keeps the std fixed)")
 
 
-def train_pgpe(env: PunchEnv, hyper: PgpeHyper, episodes: int, state: LearnState,
+def train_pgpe(env: PunchEnv, hyper: PgpeConfig, episodes: int, state: LearnState,
                on_episode: Callable[[int, LearnState], None] | None = None, eval_every: int = 0) -> LearnState:
     """PGPE (:class:`pipeline.learning.PGPE`) on the same deterministic policy ``μ(x) = θᵀφ(x)``: episodes in
     pairs ``θ = m ± ε``; ``state.theta`` is the mean m, ``state.weights`` the exploration std s. Runs pairs until
     ``episodes`` (even) have been run; the evaluations and ``on_episode`` come after each pair."""
     grid = make_grid()
     std = state.weights if np.any(state.weights > 0) else None
-    pgpe = PGPE(grid.n_features, hyper.sigma, hyper.alpha_mean, hyper.alpha_sigma, mean=state.theta, std=std)
+    pgpe = PGPE(grid.n_features, hyper.sigma, hyper.rate, hyper.sigma_rate, mean=state.theta, std=std)
 
     def episode_return(theta: Vec) -> float:
         ret = run_episode(env, mean_action(theta, grid))
