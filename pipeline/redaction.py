@@ -30,9 +30,13 @@ def is_secret(f: dataclasses.Field[Any]) -> bool:
 
 
 def public_options(options: Any) -> dict[str, Any]:
-    """``dataclasses.asdict(options)`` with each non-empty secret field replaced by :data:`REDACTED`."""
+    """``dataclasses.asdict(options)`` with each non-empty secret field replaced by :data:`REDACTED`, in nested
+    sub-configs (dataclass fields, a TOML sub-table each) as well."""
     out = dataclasses.asdict(options)
     for f in dataclasses.fields(options):
+        value = getattr(options, f.name)
         if is_secret(f) and out.get(f.name):
             out[f.name] = REDACTED
+        elif dataclasses.is_dataclass(value) and not isinstance(value, type):
+            out[f.name] = public_options(value)
     return out

@@ -33,7 +33,6 @@ TESTED_BY: dict[str, str] = {
     "pipeline/planning/footstep_plan.py": "tests/plugins/test_mujoco_footsteps.py",
     "pipeline/planning/footsteps.py": "tests/plugins/test_mujoco_footsteps.py",
     "pipeline/planning/gait_metrics.py": "tests/plugins/test_mujoco_footsteps.py",
-    "pipeline/redaction.py": "tests/bridge/test_config_safety.py",
     "pipeline/robot/description.py": "tests/robot/test_groups.py",
     "pipeline/robot/feasibility.py": "tests/plugins/test_riley_quality.py",
     "pipeline/robot/limits.py": "tests/bridge/test_preflight.py",
