@@ -22,7 +22,6 @@ TESTED_BY: dict[str, str] = {
     "pipeline/bridge/ack_loss.py": "tests/bridge/test_link_faults.py",
     "pipeline/bridge/bridge.py": "tests/bridge/test_handshake.py",
     "pipeline/bridge/emulator.py": "tests/bridge/test_handshake.py",  # the real emulator over loopback
-    "pipeline/bridge/watchdog.py": "tests/bridge/test_fuzz.py",
     "pipeline/cli_plugins.py": "tests/test_cli_options.py",  # `synergy plugins NAME` lists the options
     "pipeline/control/_arrays.py": "tests/control/test_pseudo_inverse.py",  # the shape and finiteness errors
     "pipeline/control/tasks.py": "tests/plugins/test_select_manipulability.py",
