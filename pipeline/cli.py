@@ -21,7 +21,7 @@ from pipeline.cli_plugins import add_plugins_command
 from pipeline.config import apply_overrides, load_toml, parse_config
 from pipeline.errors import ConfigError, OutputError, SynergyError
 from pipeline.plugins import NO_EXTERNAL_ENV, get_registry
-from pipeline.resources import DATA, bundled
+from pipeline.resources import DATA, DEFAULT_ROBOT, bundled
 from pipeline.stages import STAGES
 
 # Start-up: this module imports only light modules (no NumPy, SciPy, MuJoCo, ...); the runner, the artifacts and
@@ -113,7 +113,7 @@ def demo_configs(output: Path) -> dict[str, dict[str, Any]]:
     demo_clip, demo_squat, demo_punch = (data / DEMO_CLIPS[k] for k in ("clip", "squat", "punch"))
     has = {stage: set(registry.names(stage)) for stage in STAGES}
     runs: dict[str, dict[str, Any]] = {}
-    clip: dict[str, Any] = {"run": {"name": "clip", "output": str(output), "robot": "hoap2", "seed": 0}}
+    clip: dict[str, Any] = {"run": {"name": "clip", "output": str(output), "robot": DEFAULT_ROBOT, "seed": 0}}
     if "c3d" in has["ingest"]:
         clip["ingest"] = {"plugin": "c3d", "source": str(demo_clip), "plot": True}
     if "riley" in has["retarget"]:
@@ -127,7 +127,7 @@ def demo_configs(output: Path) -> dict[str, dict[str, Any]]:
     if {"trc"} <= has["ingest"] and "riley" in has["retarget"] and "pca" in has["features"] \
             and "manipulability" in has["select"] and "squat" in has["execute"]:
         runs["squat"] = {
-            "run": {"name": "squat", "output": str(output), "robot": "hoap2", "seed": 0},
+            "run": {"name": "squat", "output": str(output), "robot": DEFAULT_ROBOT, "seed": 0},
             "ingest": {"plugin": "trc", "source": str(demo_squat), "plot": True},
             "retarget": {"plugin": "riley"},
             "features": {"plugin": "pca"},
@@ -137,7 +137,7 @@ def demo_configs(output: Path) -> dict[str, dict[str, Any]]:
     if "c3d" in has["ingest"] and "riley" in has["retarget"] and "pca" in has["features"] \
             and "manipulability" in has["select"] and "punch" in has["learn"] and "punch" in has["execute"]:
         runs["punch"] = {
-            "run": {"name": "punch", "output": str(output), "robot": "hoap2", "seed": 0},
+            "run": {"name": "punch", "output": str(output), "robot": DEFAULT_ROBOT, "seed": 0},
             "ingest": {"plugin": "c3d", "source": str(demo_punch)},
             "retarget": {"plugin": "riley"},
             "features": {"plugin": "pca"},
@@ -358,7 +358,7 @@ def build_parser() -> argparse.ArgumentParser:
         aliases = {"execute": ["--on"], "ingest": ["--format"], "learn": ["--task"]}.get(stage, [])
         p.add_argument("--plugin", *aliases, default=None, help="plugin name (see `synergy plugins`)")
         p.add_argument("--out", default=None, help="run folder to write (default: runs/<stage>-<input>)")
-        p.add_argument("--robot", default="hoap2")
+        p.add_argument("--robot", default=DEFAULT_ROBOT)
         p.add_argument("--seed", type=int, default=0)
         p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="plugin option")
         p.add_argument("--force", action="store_true")

@@ -39,6 +39,7 @@ from pipeline.errors import ConfigError, PluginError
 from pipeline.options import format_value, type_name
 from pipeline.plugins import PluginInfo, Registry
 from pipeline.redaction import public_options
+from pipeline.resources import DEFAULT_ROBOT
 from pipeline.run_graph import check_stage_graph
 from pipeline.stages import STAGES
 
@@ -52,7 +53,7 @@ class RunConfig:
     name: str = "run"
     """The run folder's name inside ``output``: one plain folder name (see :func:`check_run_name`)."""
     output: str = "runs"
-    robot: str = "hoap2"
+    robot: str = DEFAULT_ROBOT
     seed: int = 0
 
 

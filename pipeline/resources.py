@@ -28,6 +28,9 @@ MODELS = "synergy_assets.models"
 """Package of the robot descriptions (one folder per robot with a ``robot.toml``); ``models/`` in the checkout."""
 DATA = "synergy_assets.data"
 """Package of the demo clips (``data/`` in the checkout, provenance in its README.md)."""
+DEFAULT_ROBOT = "hoap2"
+"""The bundled robot (a folder of :data:`MODELS`) a run, a CLI command or an environment uses when none is named: the
+only place its name is written in the code."""
 MARKERSETS = "plugins.riley"
 """Package holding ``markersets/`` (the Riley retargeter's marker-set TOML files)."""
 
@@ -50,7 +53,7 @@ class ResourceError(SynergyError):
 
 
 def bundled(package: str, *parts: str) -> Path:
-    """The path of ``parts`` (a file or folder, e.g. ``"hoap2", "robot.toml"``) inside the bundled package
+    """The path of ``parts`` (a file or folder, e.g. ``"kid", "robot.toml"``) inside the bundled package
     ``package`` (:data:`MODELS`, :data:`DATA`, :data:`MARKERSETS`), or the package folder itself without parts;
     the first folder of the package's ``__path__`` that has it.
 

@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
 
+from pipeline.resources import DEFAULT_ROBOT
+
 if TYPE_CHECKING:  # the artifacts (NumPy) are imported by the stages that run, not by `synergy --help`
     from pipeline.artifacts import FeatureBasis, FeatureSpace, Motion, Policy, RobotTrajectory, Rollout
     from pipeline.robot import Robot
@@ -41,7 +43,7 @@ class NoConfig:
 class StageContext:
     """What a stage may use besides its input artifacts: the robot, the seed, a place for extras."""
 
-    robot_name: str = "hoap2"
+    robot_name: str = DEFAULT_ROBOT
     seed: int = 0
     extras_dir: Path | None = None
     show_progress: bool = True

@@ -41,6 +41,7 @@ from pipeline.config import parse_config
 from pipeline.errors import ConfigError, OutputError, SynergyError
 from pipeline.locks import folder_lock
 from pipeline.progress import progress_enabled
+from pipeline.resources import DEFAULT_ROBOT
 from pipeline.runner import LOCK_FILE, STAGE_DIRS, Runner, clean_stale_temps
 from pipeline.store import file_sha256, write_text_atomic
 
@@ -212,7 +213,7 @@ def dataset_features(result: BatchResult, config: Mapping[str, Any]) -> dict[str
     if not folders:
         return {"status": "skipped", "error": "no clip was retargeted"}
     run = dict(config.get("run", {}))
-    raw = {"run": {"robot": run.get("robot", "hoap2"), "seed": run.get("seed", 0), "name": "dataset",
+    raw = {"run": {"robot": run.get("robot", DEFAULT_ROBOT), "seed": run.get("seed", 0), "name": "dataset",
                    "output": str(result.out_dir)}, "features": {**table, "input": folders}}
     try:
         run_config = parse_config(raw, registry)

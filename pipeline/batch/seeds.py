@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.batch.executors import Task, run_dask, run_local
+from pipeline.resources import DEFAULT_ROBOT
 
 
 def learn_seed(seed: str, config: Mapping[str, Any], out_dir: str, clip_id: str | None = None) -> dict[str, Any]:
@@ -21,7 +22,7 @@ def learn_seed(seed: str, config: Mapping[str, Any], out_dir: str, clip_id: str 
     from pipeline.runner import Runner
 
     name = clip_id or f"seed-{seed}"
-    raw = {"run": {"name": name, "output": out_dir, "robot": config.get("robot", "hoap2"), "seed": int(seed)},
+    raw = {"run": {"name": name, "output": out_dir, "robot": config.get("robot", DEFAULT_ROBOT), "seed": int(seed)},
            "learn": dict(config["learn"])}
     try:
         result = Runner(parse_config(raw, get_registry()), resume=True).run()
@@ -36,7 +37,7 @@ def learn_seed(seed: str, config: Mapping[str, Any], out_dir: str, clip_id: str 
 
 
 def run_seeds(learn: Mapping[str, Any], seeds: Iterable[int], out_dir: str | Path, *, executor: str = "local",
-              workers: int = 2, robot: str = "hoap2", scheduler: str | None = None) -> list[dict[str, Any]]:
+              workers: int = 2, robot: str = DEFAULT_ROBOT, scheduler: str | None = None) -> list[dict[str, Any]]:
     """Run the ``[learn]`` table once per seed on the chosen executor; rows sorted by seed."""
     config = {"learn": dict(learn), "robot": robot}
     tasks = [Task(clip_id=f"seed-{s}", clip_path=str(s), config=config, out_dir=str(out_dir)) for s in seeds]

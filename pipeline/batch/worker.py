@@ -23,6 +23,7 @@ from pipeline.batch.clips import Clip, choose_ingest, clip_suffix, safe_clip_id
 from pipeline.config import RunPlan, StageConfig, parse_config
 from pipeline.errors import ConfigError, SynergyError
 from pipeline.plugins import Registry, build_registry, discover
+from pipeline.resources import DEFAULT_ROBOT
 from pipeline.runner import Runner
 from pipeline.stages import Ingester, StageContext
 from pipeline.store import canonical_json, file_sha256, hash_text, write_text_atomic
@@ -80,7 +81,7 @@ def clip_run_config(clip: Clip, config: Mapping[str, Any], out_dir: Path, regist
     """
     batch = batch_table(config)
     settings = dict(config.get("run", {}))
-    raw: dict[str, Any] = {"run": {"robot": settings.get("robot", "hoap2"), "seed": settings.get("seed", 0),
+    raw: dict[str, Any] = {"run": {"robot": settings.get("robot", DEFAULT_ROBOT), "seed": settings.get("seed", 0),
                                    "name": clip.id, "output": str(out_dir / "clips")}}
     ingest = dict(config.get("ingest", {}))
     configured = ingest.pop("plugin", None)

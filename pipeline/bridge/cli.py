@@ -9,6 +9,7 @@ import sys
 from typing import Any
 
 from pipeline.errors import ConfigError
+from pipeline.resources import DEFAULT_ROBOT
 
 DEFAULT_PORT = 47800
 
@@ -16,7 +17,7 @@ DEFAULT_PORT = 47800
 def add_commands(subparsers: Any) -> None:
     """Add ``robot-emulator`` to the ``synergy`` sub-command parsers."""
     p = subparsers.add_parser("robot-emulator", help="run a MuJoCo robot that speaks the bridge protocol")
-    p.add_argument("--robot", default="hoap2")
+    p.add_argument("--robot", default=DEFAULT_ROBOT)
     p.add_argument("--host", default="127.0.0.1", help="loopback address to bind (default 127.0.0.1)")
     p.add_argument("--port", type=int, default=DEFAULT_PORT, help=f"UDP port (default {DEFAULT_PORT})")
     p.add_argument("--token", default=None, help="shared token (default: $SYNERGY_BRIDGE_TOKEN)")

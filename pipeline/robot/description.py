@@ -18,10 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.errors import RobotError
-from pipeline.resources import MODELS, bundled
-
-DEFAULT_ROBOT = "hoap2"
-"""The robot a run, a CLI command or an environment uses when none is named: the only place its name is written."""
+from pipeline.resources import DEFAULT_ROBOT, MODELS, bundled
 
 REQUIRED_GROUPS = ("legs", "left_leg", "right_leg", "arms", "left_arm", "right_arm", "waist", "upper_body")
 """Joint groups every robot.toml declares in ``[groups]`` (the code asks for them); ``hands`` too if it has hand
@@ -117,7 +114,7 @@ def _req(table: Mapping[str, Any], key: str, path: Path, where: str = "") -> Any
 def _groups(raw: Mapping[str, Any], path: Path) -> dict[str, tuple[str, ...]]:
     """``[groups]``: every required group, each a list of distinct joint names; composed groups are their parts."""
     table = _req(raw, "groups", path)
-    fix = 'e.g. right_arm = ["r_shoulder", "r_elbow"]; see models/kid/robot.toml'
+    fix = "each a list of the MJCF's joint names, as in models/kid/robot.toml"
     if not isinstance(table, Mapping):
         raise RobotError(f"{path}: [groups] must be a table of joint-name lists; {fix}", path=str(path), key="groups")
     groups: dict[str, tuple[str, ...]] = {}

@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pipeline.errors import InputError
+from pipeline.resources import DEFAULT_ROBOT
 
 if TYPE_CHECKING:
     from pipeline.render.frames import FrameRenderer
@@ -34,8 +35,8 @@ class PunchGymEnv(gym.Env[Obs, NDArray[np.float64]]):
 
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 20}  # noqa: RUF012 (gymnasium's)
 
-    def __init__(self, settings: PunchEnvConfig | None = None, robot: str = "hoap2", render_mode: str | None = None,
-                 render_size: tuple[int, int] = (320, 240)) -> None:
+    def __init__(self, settings: PunchEnvConfig | None = None, robot: str = DEFAULT_ROBOT,
+                 render_mode: str | None = None, render_size: tuple[int, int] = (320, 240)) -> None:
         from pipeline.robot import load_robot
         from plugins.punch.env import PunchEnv
 

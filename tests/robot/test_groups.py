@@ -64,7 +64,7 @@ def test_asking_for_an_undeclared_group_names_robot_toml_and_the_fix():
     (('waist = ["waist_yaw", "waist_pitch"]\n', ''),
      r"robot.toml: \[groups\] lacks waist; every robot declares legs, left_leg"),
     (('waist = ["waist_yaw", "waist_pitch"]', 'waist = "waist_yaw"'),
-     r"robot.toml: \[groups\] waist must be a list of joint names; e.g. right_arm = "),
+     r"robot.toml: \[groups\] waist must be a list of joint names; each a list of the MJCF"),
     (('right_arm = ["r_shoulder_pitch", "r_shoulder_roll", "r_elbow"]', 'right_arm = ["r_shoulder_pitch"]'),
      r"robot.toml: \[groups\] arms must be exactly left_arm and right_arm together"),
     (('right_hand = "r_hand"', 'right_hand = "r_fist"'),
