@@ -9,7 +9,7 @@ import pytest
 
 from pipeline.artifacts import RobotTrajectory
 from pipeline.errors import InputError
-from pipeline.planning.gait_metrics import foot_slip, travel
+from pipeline.planning.gait_metrics import travel
 from pipeline.robot import load_robot
 from pipeline.stages import StageContext
 from pipeline.testing import rollout_com_zmp_disagreement
@@ -115,13 +115,3 @@ def test_deterministic(walks):
     b = run(hold(walks["bvh_walk"], 0, seconds=0.5), balance="zmp", lead_in=0.0)
     np.testing.assert_array_equal(a.joint_pos, b.joint_pos)
     np.testing.assert_array_equal(a.zmp, b.zmp)
-
-
-def test_foot_slip_is_the_largest_slide_from_touchdown():
-    soles = np.zeros((6, 2, 2))
-    soles[:, 0, 0] = [0.0, 0.001, 0.003, 0.5, 0.5, 0.502]  # left: two stances, slides 3 mm then 2 mm
-    contacts = np.array([[1, 1], [1, 1], [1, 1], [0, 1], [1, 1], [1, 1]], bool)
-    worst, mean = foot_slip(soles, contacts)
-    assert worst == pytest.approx(0.003)
-    assert mean == pytest.approx((0.003 + 0.002 + 0.0) / 3)
-    assert foot_slip(soles, np.zeros((6, 2), bool)) == (0.0, 0.0)

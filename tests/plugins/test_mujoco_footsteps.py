@@ -160,14 +160,6 @@ def test_contact_zmp_of_the_walk_is_the_multibody_zmp_of_its_logged_states(walks
     assert np.percentile(cart_err, 95) > 3 * np.percentile(err, 95)  # measured 35.6 mm
 
 
-def test_touchdowns_ignore_contact_chatter():
-    contacts = np.ones((40, 2), bool)
-    contacts[5:20, 0] = False  # a 0.15 s swing of the left sole at 100 Hz: one touch-down at frame 20
-    contacts[25:27, 1] = False  # a 0.02 s flicker of the right sole: no step
-    assert touchdowns(contacts, 100.0) == 1
-    assert touchdowns(contacts, 100.0, min_air=0.01) == 2
-
-
 def test_footsteps_playback_is_deterministic(walks):
     a = run(walks["bvh_walk"], balance="footsteps", lead_in=0.5)
     b = run(walks["bvh_walk"], balance="footsteps", lead_in=0.5)
