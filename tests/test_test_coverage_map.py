@@ -27,15 +27,11 @@ TESTED_BY: dict[str, str] = {
     "pipeline/control/tasks.py": "tests/plugins/test_select_manipulability.py",
     "pipeline/learning/_checks.py": "tests/learning/test_pgpe.py",  # its messages, through PGPE's arguments
     "pipeline/options.py": "tests/test_cli_options.py",
-    "pipeline/planning/balance.py": "tests/plugins/test_mujoco_balance.py",  # through the mujoco executor
-    "pipeline/planning/footstep_gait.py": "tests/plugins/test_mujoco_footsteps.py",
     "pipeline/planning/footstep_plan.py": "tests/plugins/test_mujoco_footsteps.py",
     "pipeline/planning/footsteps.py": "tests/plugins/test_mujoco_footsteps.py",
-    "pipeline/planning/gait_metrics.py": "tests/plugins/test_mujoco_footsteps.py",
     "pipeline/robot/description.py": "tests/robot/test_groups.py",
     "pipeline/robot/feasibility.py": "tests/plugins/test_riley_quality.py",
     "pipeline/robot/limits.py": "tests/bridge/test_preflight.py",
-    "pipeline/robot/playback.py": "tests/plugins/test_playback_speed_identity.py",
     "pipeline/robot/simulation.py": "tests/robot/test_standing.py",
     "pipeline/stages.py": "tests/test_plugins.py",  # the stage interfaces every plugin is checked against
     "pipeline/testing.py": "tests/plugins/features/test_extractors.py",  # the conformance checks, used by plugins
