@@ -29,7 +29,6 @@ fixed exactly instead of carrying a large weight in a weighted pseudo-inverse (e
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -83,23 +82,33 @@ def solve(kin: Kinematics, q: Vec, tasks: Sequence[Task], constraints: Sequence[
     """Start at ``q`` (nq) and step towards the ``tasks`` under the ``constraints`` (module docstring);
     ``frozen`` (nv,) bool marks velocity variables that keep their value."""
     nv = kin.nv
-    stacked = [t for t in tasks if not t.diagonal]
-    diagonal = [t for t in tasks if t.diagonal]
-    bounds = np.cumsum([0, *[t.dim for t in stacked]])
+    bounds = np.cumsum([0, *[t.dim for t in tasks if not t.diagonal]])
     jac, err = np.empty((int(bounds[-1]), nv)), np.empty(int(bounds[-1]))
-    diag_err = np.empty((len(diagonal), nv))
+    diag_err = np.empty((sum(t.diagonal for t in tasks), nv))
+    views: list[tuple[Task, Vec, Vec]] = []  # each task's rows of the stacked arrays (filled in place)
     no_rows = np.empty((0, nv))
+    rows = diags = 0
+    for t in tasks:
+        if t.diagonal:
+            views.append((t, no_rows, diag_err[diags]))
+            diags += 1
+        else:
+            views.append((t, jac[bounds[rows]:bounds[rows + 1]], err[bounds[rows]:bounds[rows + 1]]))
+            rows += 1
+    stacked = [t for t in tasks if not t.diagonal]
     hard = np.repeat([t.hard for t in stacked], [t.dim for t in stacked]).astype(bool)
-    soft = ~hard
-    sw = np.sqrt(np.concatenate([t.weight for t in stacked])) * soft if stacked else np.zeros(0)  # 0 on hard rows
+    sw = np.sqrt(np.concatenate([t.weight for t in stacked])) * ~hard if stacked else np.zeros(0)  # 0: hard rows
     eps = np.concatenate([t.softening for t in stacked])[hard] if stacked else np.zeros(0)
     converging = np.repeat([t.converge for t in stacked], [t.dim for t in stacked]).astype(bool)
     diag_w = np.zeros(nv)
-    for t in diagonal:
-        if not t.hard:
-            diag_w = diag_w + t.weight
+    soft_diag = [(t.weight, e) for t, _, e in views if t.diagonal and not t.hard]
+    hard_diag = [(np.flatnonzero(t.weight > 0), t.softening, e) for t, _, e in views if t.diagonal and t.hard]
+    for w, _ in soft_diag:
+        diag_w = diag_w + w
+    converging_diag = [e for t, _, e in views if t.diagonal and t.converge]
     fixed = np.zeros(nv, dtype=bool) if frozen is None else np.asarray(frozen, dtype=bool)
     free_j = ~fixed[6:]
+    all_free = bool(free_j.all())
     lo_q, hi_q = np.full(nv - 6, -np.inf), np.full(nv - 6, np.inf)
     for c in constraints:
         if not isinstance(c, FloorPoints):
@@ -110,42 +119,38 @@ def solve(kin: Kinematics, q: Vec, tasks: Sequence[Task], constraints: Sequence[
     lo, hi = np.full(nv, -np.inf), np.full(nv, np.inf)
     q = np.array(q, dtype=float)
     tol = config.tolerance
-    measure = tol is not None
     error, steps = math.nan, 0
-    for it in range(config.iterations + int(measure)):
+    for it in range(config.iterations + int(tol is not None)):
         kin.update(q)
-        for t, (a, b) in zip(stacked, itertools.pairwise(bounds), strict=True):
-            t.compute(kin, q, jac[a:b], err[a:b])
-        for t, e in zip(diagonal, diag_err, strict=True):
-            t.compute(kin, q, no_rows, e)
+        for t, j, e in views:
+            t.compute(kin, q, j, e)
         if tol is not None:
-            parts = [np.abs(err[converging])] + [np.abs(e) for t, e in zip(diagonal, diag_err, strict=True)
-                                                  if t.converge]
-            error = float(max((p.max() for p in parts if p.size), default=0.0))
+            error = float(max((np.abs(p).max() for p in (err[converging], *converging_diag) if p.size), default=0.0))
             if error < tol or it == config.iterations:
                 break
         js = jac * sw[:, None]
         h = js.T @ js
         g = js.T @ (err * sw)
         h.flat[:: nv + 1] += diag_w
-        con_rows, con_rhs, con_eps = [jac[hard]], [err[hard]], [eps]
-        for t, e in zip(diagonal, diag_err, strict=True):
-            if t.hard:
-                sel = np.flatnonzero(t.weight > 0)
-                con_rows.append(np.eye(nv)[sel])
-                con_rhs.append(e[sel])
-                con_eps.append(t.softening[sel])
-            else:
-                g += t.weight * e
-        con, rhs, e_con = (np.concatenate(x) for x in (con_rows, con_rhs, con_eps))
+        for w, e in soft_diag:
+            g += w * e
+        con, rhs, e_con = jac[hard], err[hard], eps
+        if hard_diag:
+            con = np.concatenate([con, *[np.eye(nv)[sel] for sel, _, _ in hard_diag]])
+            rhs = np.concatenate([rhs, *[e[sel] for sel, _, e in hard_diag]])
+            e_con = np.concatenate([e_con, *[soft[sel] for sel, soft, _ in hard_diag]])
         lo[6:], hi[6:] = lo_q - q[7:], hi_q - q[7:]
         dq = box_solve(h, g, con, rhs, lo, hi, e_con, fixed)
         dq = _floor_step(kin, floors, dq, h, g, con, rhs, lo, hi, e_con, fixed)
-        biggest = float(np.max(np.abs(dq[6:][free_j]), initial=0.0))
-        if biggest > config.max_step:
-            dq *= config.max_step / biggest
+        if config.max_step < math.inf:
+            biggest = float(np.max(np.abs(dq[6:][free_j]), initial=0.0))
+            if biggest > config.max_step:
+                dq *= config.max_step / biggest
         q = np.asarray(pin.integrate(kin.model, q, dq))
-        q[7:][free_j] = np.clip(q[7:][free_j], lo_q[free_j], hi_q[free_j])
+        if all_free:
+            q[7:] = np.clip(q[7:], lo_q, hi_q)
+        else:
+            q[7:][free_j] = np.clip(q[7:][free_j], lo_q[free_j], hi_q[free_j])
         steps += 1
     raising = [c for c in floors if c.raise_base]
     if raising:  # where the joint bounds kept a point below the floor, the whole robot rises
@@ -153,14 +158,7 @@ def solve(kin: Kinematics, q: Vec, tasks: Sequence[Task], constraints: Sequence[
         lowest = min(c.lowest(kin) for c in raising)
         if lowest < 0.0:
             q[2] -= lowest
-    rows, diag = iter(itertools.pairwise(bounds)), iter(diag_err)
-    residuals = []
-    for t in tasks:
-        if t.diagonal:
-            residuals.append(next(diag).copy())
-        else:
-            a, b = next(rows)
-            residuals.append(err[a:b].copy())
+    residuals = [e for _, _, e in views]  # views of arrays of this call: nothing else writes them
     return IKResult(q=q, steps=steps, error=error, residuals=tuple(residuals))
 
 

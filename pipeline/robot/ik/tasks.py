@@ -43,7 +43,8 @@ class Kinematics:
 
     def frame_jacobian(self, frame: int) -> Vec:
         """(6, nv) LOCAL_WORLD_ALIGNED Jacobian of frame ``frame`` (linear rows first); needs :meth:`update`."""
-        return np.asarray(pin.getFrameJacobian(self.model, self.data, frame, LWA))
+        jac: Vec = pin.getFrameJacobian(self.model, self.data, frame, LWA)
+        return jac
 
 
 class Task:
@@ -55,6 +56,7 @@ class Task:
     def __init__(self, dim: int, *, weight: float | ArrayLike = 1.0, hard: bool = False,
                  softening: float | ArrayLike = 1e-8, converge: bool = True) -> None:
         self.dim = int(dim)
+        self._weight: Vec = np.zeros(self.dim)
         self.weight = weight
         self.hard = hard
         self.softening = softening
@@ -71,7 +73,7 @@ class Task:
         if isinstance(value, float | int | np.floating):  # the per-frame case: no array checks
             if not 0.0 <= value < math.inf:
                 raise InputError(f"{type(self).__name__}: weight = {value} must be finite and >= 0")
-            self._weight = np.full(self.dim, float(value))
+            self._weight.fill(value)  # in place: the per-frame case, without allocations
             return
         w = np.array(np.broadcast_to(np.asarray(value, dtype=float), (self.dim,)))
         if not np.all(np.isfinite(w)) or np.any(w < 0):
