@@ -29,6 +29,7 @@ from threadpoolctl import threadpool_limits
 
 from pipeline.artifacts import FeatureBasis, RobotTrajectory
 from pipeline.errors import PluginError
+from pipeline.option_checks import check_ranges
 from pipeline.stages import FeatureExtractor, StageContext
 from plugins.features._frames import Array, Frames, features_below, projection_errors, resolve_components, stack_frames
 
@@ -44,6 +45,11 @@ class ExtractorConfig:
     """Number of features M; 0 means min(n, 21) (fewer when the data have fewer frames, or rank for ICA)."""
     plot: bool = True
     """Write recon_error.png (error against the number of features) beside the artifact."""
+
+    def __post_init__(self) -> None:
+        check_ranges(self, nonnegative=("max_components",))
+        if hasattr(self, "max_iter"):
+            check_ranges(self, at_least_one=("max_iter",), nonnegative=("tol",))
 
 
 class SklearnExtractor(FeatureExtractor):

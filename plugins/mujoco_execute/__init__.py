@@ -25,6 +25,7 @@ import numpy as np
 from pipeline import hookimpl
 from pipeline.artifacts import FeatureSpace, Policy, RobotTrajectory, Rollout
 from pipeline.errors import InputError
+from pipeline.option_checks import check_ranges
 from pipeline.stages import Executor, StageContext
 
 if TYPE_CHECKING:  # MuJoCo, Pinocchio and SciPy on first use (listing the plugins imports none of them)
@@ -80,6 +81,8 @@ class MujocoExecutorConfig:
         if not 0.0 < self.duration <= MAX_HOLD_DURATION:
             raise ValueError(f"duration = {self.duration} s is outside (0, {MAX_HOLD_DURATION:g}] s; a held pose is "
                              "simulated for at most an hour, set a shorter duration")
+        check_ranges(self, positive=("timestep", "record_rate", "time_scale"), nonnegative=("lead_in", "zmp_margin"),
+                     fraction=("fall_height_ratio",))
 
 
 class MujocoExecutor(Executor):

@@ -106,9 +106,11 @@ def learner_config(policy: Policy) -> PunchLearnerConfig:
     fails naming its key (``policy: [learn.env.ball] gap = -1.0: must be > 0 m ...``)."""
     names = {f.name for f in dataclasses.fields(PunchLearnerConfig)}
     table = {k: v for k, v in policy.config.items() if k in names}
-    if "env" not in table:
-        raise InputError("[execute] punch: the policy's config has no [learn.env] table (a policy of punch learner "
-                         "0.2 or older); relearn it with the punch learner", key="env")
+    flat = sorted(set(policy.config) & set(MOVED_OPTIONS))
+    if flat or "env" not in table:
+        raise InputError(f"[execute] punch: the policy's config holds the flat options of punch learner 0.2 "
+                         f"({', '.join(flat[:3]) or 'no [learn.env] table'}); relearn it with the punch learner "
+                         "0.3 (nested options)", key=flat[0] if flat else "env")
     try:
         return build_options(PunchLearnerConfig, table, "learn", PunchLearner.name)
     except ConfigError as exc:

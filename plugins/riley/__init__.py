@@ -25,7 +25,9 @@ import numpy as np
 
 from pipeline import hookimpl
 from pipeline.artifacts import Motion, RobotTrajectory
-from pipeline.errors import ConfigError, DataError
+from pipeline.config import option_error
+from pipeline.errors import DataError
+from pipeline.option_checks import check_ranges
 from pipeline.robot import feasibility
 from pipeline.robot.ik import FrameIK, FrameIKConfig, FrameTargets
 from pipeline.robot.model import Robot
@@ -89,9 +91,12 @@ class RileyConfig:
 
     def __post_init__(self) -> None:
         check_video_options("retarget", self.video_width, self.video_height, self.video_fps)
+        check_ranges(self, at_least_one=("iterations",), positive=("stance_speed", "stance_height"),
+                     nonnegative=("foot_weight", "swing_foot_weight", "pelvis_orientation_weight", "smoothness",
+                                  "damping", "velocity_limit", "twist_weight"))
         if not (math.isfinite(self.time_scale) and 0.1 <= self.time_scale <= 100.0):
-            raise ConfigError(f"[retarget] time_scale = {self.time_scale}; it must be between 0.1 and 100 (1 plays "
-                              "the clip at its own speed, 2 twice as slow)", key="time_scale", value=self.time_scale)
+            raise option_error("time_scale", self.time_scale, "must be between 0.1 and 100 (1 plays the clip at its "
+                               "own speed, 2 twice as slow)")
         if self.marker_set != "auto":
             load_markerset(self.marker_set)  # an unknown marker set is a config error, before anything runs
 

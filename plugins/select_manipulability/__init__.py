@@ -35,7 +35,8 @@ from pipeline import hookimpl
 from pipeline.artifacts import FeatureBasis, FeatureSpace, RobotTrajectory
 from pipeline.control.feature_space import manipulability_per_dimension
 from pipeline.control.tasks import TaskDefinition, get_task
-from pipeline.errors import InputError
+from pipeline.errors import ConfigError, InputError
+from pipeline.option_checks import check_ranges
 from pipeline.robot.model import Robot
 from pipeline.stages import Selector, StageContext
 from plugins.select_manipulability._rules import DISSERTATION_DIMS, fixed_rule, plateau_rule, threshold_rule
@@ -72,6 +73,14 @@ class ManipulabilitySelectorConfig:
     the rule's own: all for plateau (Fig. 5.5 plots every task variable), the CoM rows for threshold."""
     plot: bool = True
     """Write manipulability.png (Fig. 5.5 style) beside the artifact."""
+
+    def __post_init__(self) -> None:
+        check_ranges(self, at_least_one=("frames", "fixed_dims"), nonnegative=("max_dims", "recon_tolerance"),
+                     fraction=("manipulability_fraction",))
+        if not 0 <= self.growth_tolerance < 1:
+            rule = "use 0 <= growth_tolerance < 1 (default 0.05)"
+            raise ConfigError(f"growth_tolerance = {self.growth_tolerance} but it is a fraction of a direction's full "
+                              f"manipulability; {rule}", key="growth_tolerance", value=self.growth_tolerance, rule=rule)
 
 
 class ManipulabilitySelector(Selector):
@@ -122,13 +131,6 @@ def _check_config(cfg: ManipulabilitySelectorConfig, available: int, n: int) -> 
     if not 1 <= m_max <= available:
         raise InputError(f"[select] max_dims = {cfg.max_dims} but the basis has {available} features (n = {n} "
                          f"joints); use 1..{available}, or 0 for all", max_dims=cfg.max_dims)
-    if cfg.frames < 1 or not 0 < cfg.manipulability_fraction <= 1 or cfg.recon_tolerance < 0:
-        raise InputError(f"[select] need frames >= 1, 0 < manipulability_fraction <= 1, recon_tolerance >= 0; "
-                         f"got {cfg.frames}, {cfg.manipulability_fraction}, {cfg.recon_tolerance}")
-    if not 0 <= cfg.growth_tolerance < 1:
-        raise InputError(f"[select] growth_tolerance = {cfg.growth_tolerance} but it is a fraction of a "
-                         "direction's full manipulability; use 0 <= growth_tolerance < 1 (default 0.05)",
-                         growth_tolerance=cfg.growth_tolerance)
     if cfg.rule == "fixed" and not 1 <= cfg.fixed_dims <= m_max:
         raise InputError(f"[select] rule = \"fixed\" with fixed_dims = {cfg.fixed_dims} but the candidates are "
                          f"1..{m_max}; use a fixed_dims in that range", fixed_dims=cfg.fixed_dims)

@@ -26,8 +26,10 @@ import numpy as np
 
 from pipeline import hookimpl
 from pipeline.artifacts import FeatureSpace, Policy, RobotTrajectory, Rollout
+from pipeline.config import option_error
 from pipeline.control.tasks import get_task
 from pipeline.errors import InputError
+from pipeline.option_checks import check_ranges
 from pipeline.robot.model import Robot
 from pipeline.stages import Executor, StageContext
 from pipeline.store import load_artifact
@@ -77,6 +79,13 @@ class SquatExecutorConfig:
     """Retarget artifact folder (RobotTrajectory) of the demonstration, for the joint-pattern correlation."""
     plot: bool = True
     """Write squat.png beside the artifact."""
+
+    def __post_init__(self) -> None:
+        if not 0 < self.depth < 0.6:
+            raise option_error("depth", self.depth, "the squat needs 0 < depth < 0.6 (a fraction of the CoM height)")
+        check_ranges(self, positive=("duration", "control_rate", "timestep", "record_rate"),
+                     nonnegative=("hold_start", "hold_end", "gain", "xi_gain", "damping", "limit_margin"),
+                     fraction=("fall_height_ratio",))
 
 
 class SquatExecutor(Executor):
@@ -143,9 +152,6 @@ class SquatExecutor(Executor):
 
     def _check(self, item: object, robot: Robot) -> FeatureSpace | None:
         cfg = self.config
-        if cfg.depth <= 0 or cfg.depth >= 0.6 or cfg.duration <= 0 or cfg.control_rate <= 0:
-            raise InputError(f"[execute] squat needs 0 < depth < 0.6 (fraction of the CoM height), duration > 0 "
-                             f"and control_rate > 0; got {cfg.depth}, {cfg.duration}, {cfg.control_rate}")
         if item is None:
             if cfg.mode == "feature":
                 raise InputError("[execute] the squat in feature space needs a FeatureSpace (run the select stage, "

@@ -104,9 +104,9 @@ def test_bad_balance_settings_name_the_key(walks):
     short = hold(walks["pig_walk"], 0, seconds=0.05)
     with pytest.raises(InputError, match=r"balance = \"zmp\" needs a trajectory longer than 15 frames"):
         run(short, balance="zmp", lead_in=0.0)
-    with pytest.raises(InputError, match=r"time_scale must be > 0, got 0.0"):
+    with pytest.raises(InputError, match=r"^time_scale = 0\.0: must be > 0$"):
         run(walks["pig_walk"], time_scale=0.0)
-    with pytest.raises(InputError, match=r"lead_in must be >= 0 s, got -1.0"):
+    with pytest.raises(InputError, match=r"^lead_in = -1\.0: must be >= 0$"):
         run(walks["pig_walk"], balance="zmp", lead_in=-1.0)
 
 

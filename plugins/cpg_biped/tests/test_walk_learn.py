@@ -116,7 +116,7 @@ def test_plugin_class_and_learn(tmp_path: object) -> None:
     default = CPGBipedLearner(CPGBipedConfig(trials=2, trial_seconds=1.0, plot=False)).learn(None, ctx)
     assert default.algorithm == "pgpe" and default.theta.shape == (20,)
     assert (tmp_path / "learning_curve.png").exists()  # type: ignore[operator]
-    with pytest.raises(ConfigError, match="basis_width > 0"):
+    with pytest.raises(ConfigError, match=r"^basis_width = 0\.0: must be > 0$"):
         CPGBipedLearner(CPGBipedConfig(trials=1, basis_width=0.0)).learn(None, ctx)
 
 

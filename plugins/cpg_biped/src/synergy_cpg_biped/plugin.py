@@ -11,7 +11,7 @@ import numpy as np
 
 from pipeline import hookimpl
 from pipeline.artifacts import FeatureSpace, Policy
-from pipeline.errors import ConfigError
+from pipeline.option_checks import check_ranges
 from pipeline.stages import Learner, StageContext
 
 if TYPE_CHECKING:  # MuJoCo and Numba are imported when learning starts, not when the plugins are listed
@@ -49,6 +49,10 @@ class CPGBipedConfig:
     plot: bool = True
     """Write learning_curve.png beside the artifact."""
 
+    def __post_init__(self) -> None:
+        check_ranges(self, at_least_one=("trials",), positive=("trial_seconds", "learn_dt", "basis_width"),
+                     nonnegative=("beta_mu", "success_distance"))
+
 
 class CPGBipedLearner(Learner):
     """Learn sensory feedback to a CPG for 5-link biped walking (PGPE by default; the dissertation's actor-critic,
@@ -67,10 +71,6 @@ class CPGBipedLearner(Learner):
         from synergy_cpg_biped.walker import Walker, WalkerParams
 
         cfg = self.config
-        if cfg.trials < 1 or cfg.trial_seconds <= 0 or cfg.learn_dt <= 0 or cfg.beta_mu < 0 or \
-                cfg.success_distance < 0 or not cfg.basis_width > 0:
-            raise ConfigError(f"cpg_biped: trials must be >= 1, trial_seconds and learn_dt > 0, beta_mu and "
-                              f"success_distance >= 0, basis_width > 0; got {cfg!r}")
         wparams = WalkerParams(learn_dt=cfg.learn_dt, trial_seconds=cfg.trial_seconds, cpg=CPGParams(v_max=cfg.v_max))
         learner: CPGLearner | PGPELearner
         if cfg.algorithm == "pgpe":
