@@ -420,13 +420,7 @@ def apply_overrides(raw: dict[str, Any], overrides: list[str]) -> dict[str, Any]
             value = tomllib.loads(f"v = {text}")["v"]
         except tomllib.TOMLDecodeError:
             value = text
-        node = out
-        for depth, table in enumerate(tables):
-            node = node.setdefault(table, {})
-            if not isinstance(node, dict):
-                raise ConfigError(f"override {item!r}: [{'.'.join(tables[:depth + 1])}] is not a table",
-                                  override=item)
-        node[key] = value
+        _set_dotted(out, [*tables, key], value, f"override {item!r}")
     return out
 
 
@@ -435,15 +429,19 @@ def nest_dotted(options: Mapping[str, Any]) -> dict[str, Any]:
     :func:`build_options`; scripts that take options as ``key=value`` arguments)."""
     out: dict[str, Any] = {}
     for dotted, value in options.items():
-        *tables, key = dotted.split(".")
-        node = out
-        for table in tables:
-            node = node.setdefault(table, {})
-            if not isinstance(node, dict):
-                raise ConfigError(f"option {dotted!r}: {table!r} is set to a value and used as a table",
-                                  key=dotted)
-        node[key] = value
+        _set_dotted(out, dotted.split("."), value, f"option {dotted!r}")
     return out
+
+
+def _set_dotted(root: dict[str, Any], path: list[str], value: Any, what: str) -> None:
+    """Set ``root[path[0]]...[path[-1]] = value``, making the sub-tables on the way; a ConfigError starting with
+    ``what`` when one of them is already a value."""
+    node = root
+    for depth, table in enumerate(path[:-1]):
+        node = node.setdefault(table, {})
+        if not isinstance(node, dict):
+            raise ConfigError(f"{what}: [{'.'.join(path[:depth + 1])}] is not a table", key=".".join(path))
+    node[path[-1]] = value
 
 
 def _copy_tables(raw: Mapping[str, Any]) -> dict[str, Any]:

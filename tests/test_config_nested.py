@@ -141,3 +141,13 @@ def test_describe_options_lists_sub_table_options_with_the_parents_defaults():
     assert options["pgpe.sigma"].unit == "m/s" and options["pgpe.sigma"].doc == "the perturbation's std."
     assert options["pgpe.sigma"].type == "float" and not options["pgpe.sigma"].required
     assert dataclasses.is_dataclass(Outer().middle)
+
+
+def test_dotted_option_names_nest_into_sub_tables():
+    from pipeline.config import nest_dotted
+
+    table = nest_dotted({"episodes": 6, "pgpe.sigma": 0.02, "middle.inner.rate": 0.5})
+    assert table == {"episodes": 6, "pgpe": {"sigma": 0.02}, "middle": {"inner": {"rate": 0.5}}}
+    assert build(table) == Outer(episodes=6, pgpe=Inner(sigma=0.02), middle=Middle(inner=Inner(rate=0.5)))
+    with pytest.raises(ConfigError, match=r"^option 'episodes\.x': \[episodes\] is not a table$"):
+        nest_dotted({"episodes": 6, "episodes.x": 1})
