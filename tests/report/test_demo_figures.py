@@ -37,7 +37,7 @@ def demo(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Path], lis
     assert set(configs) == set(FIGURES), "the demo's runs changed: update FIGURES"
     for raw in configs.values():
         raw["retarget"].update(iterations=1, video=False)
-    configs["punch"]["learn"].update(episodes=2, duration=2.0, eval_every=1, checkpoint_every=0)
+    configs["punch"]["learn"].update(episodes=2, env={"duration": 2.0}, eval_every=1, checkpoint_every=0)
     configs["punch"]["execute"].update(video=True, video_width=160, video_height=120, video_fps=10.0)
     runs = {}
     with warnings.catch_warnings(record=True) as caught:
