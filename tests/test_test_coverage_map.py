@@ -31,7 +31,7 @@ TESTED_BY: dict[str, str] = {
     "pipeline/planning/footsteps.py": "tests/plugins/test_mujoco_footsteps.py",
     "pipeline/robot/description.py": "tests/robot/test_groups.py",
     "pipeline/robot/feasibility.py": "tests/plugins/test_riley_quality.py",
-    "pipeline/robot/limits.py": "tests/bridge/test_preflight.py",
+    "pipeline/robot/limits.py": "tests/robot/test_playback.py",  # the one limit check, as each caller raises it
     "pipeline/robot/simulation.py": "tests/robot/test_standing.py",
     "pipeline/stages.py": "tests/test_plugins.py",  # the stage interfaces every plugin is checked against
     "pipeline/testing.py": "tests/plugins/features/test_extractors.py",  # the conformance checks, used by plugins
