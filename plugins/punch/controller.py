@@ -57,7 +57,11 @@ Vec = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class PunchMotionConfig:
-    """The punch reference motion ``r_ref = p sin(2π f (t − t_a)) + q`` for t ≥ t_a, ``q`` before (ch. 4.5)."""
+    """The punch reference motion ``r_ref = p sin(2π f (t − t_a)) + q`` for t ≥ t_a, ``q`` before (ch. 4.5).
+
+    The lengths (p, q, ``hand_drop``) are stated for HOAP-2's arm (shoulder → elbow → hand 0.201 m); the controller
+    and the ready pose multiply them by the robot's robot.toml ``[tasks.punch] length_scale`` (its arm over that one;
+    1 for HOAP-2)."""
 
     amplitude: float = -0.03
     """p [m]."""
