@@ -24,7 +24,6 @@ TESTED_BY: dict[str, str] = {
     "pipeline/bridge/emulator.py": "tests/bridge/test_handshake.py",  # the real emulator over loopback
     "pipeline/cli_plugins.py": "tests/test_cli_options.py",  # `synergy plugins NAME` lists the options
     "pipeline/control/_arrays.py": "tests/control/test_pseudo_inverse.py",  # the shape and finiteness errors
-    "pipeline/control/tasks.py": "tests/plugins/test_select_manipulability.py",
     "pipeline/learning/_checks.py": "tests/learning/test_pgpe.py",  # its messages, through PGPE's arguments
     "pipeline/options.py": "tests/test_cli_options.py",
     "pipeline/planning/footstep_plan.py": "tests/plugins/test_mujoco_footsteps.py",

@@ -1,0 +1,49 @@
+"""Task definitions by name (pipeline.control.tasks): what the selector and the task executors look up."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+
+import numpy as np
+import pytest
+
+from pipeline.control.feature_space import SQUAT_LABELS, squat_task
+from pipeline.control.tasks import TASKS, get_task
+from pipeline.errors import InputError
+from pipeline.robot import Robot, load_robot
+
+
+@pytest.fixture(scope="module")
+def robot() -> Robot:
+    return load_robot("hoap2")
+
+
+def test_the_squat_and_the_punch_share_the_double_support_com_task(robot: Robot) -> None:
+    assert {"squat", "punch"} <= set(TASKS)
+    for name in ("squat", "punch"):
+        task = get_task(name, robot)
+        assert task.function is squat_task and task.keypoints == ("right_foot", "left_foot")
+        state = task.function(robot, robot.pose_q("stand"))
+        assert state.labels == SQUAT_LABELS and state.jacobian.shape == (len(SQUAT_LABELS), robot.nv)
+        assert np.all(np.isfinite(state.x))
+
+
+def test_an_unknown_task_lists_the_known_ones(robot: Robot) -> None:
+    with pytest.raises(InputError) as info:
+        get_task("cartwheel", robot)
+    assert str(info.value) == f"[select] unknown task 'cartwheel'; tasks: {', '.join(sorted(TASKS))}"
+
+
+def test_a_robot_without_the_tasks_keypoints_is_refused_with_the_fix(robot: Robot) -> None:
+    frames = {k: v for k, v in robot.description.frames.items() if k != "left_foot"}
+    footless = copy.copy(robot)  # a shallow copy: the shared model is not touched
+    footless.description = dataclasses.replace(robot.description, frames=frames)
+    with pytest.raises(InputError) as info:
+        get_task("squat", footless)
+    message = str(info.value)
+    assert message.startswith("task 'squat' needs the keypoint frames ['right_foot', 'left_foot'] but robot 'hoap2' "
+                              "lacks ['left_foot']")
+    assert message.endswith("add them to robot.toml [frames] (keypoint -> site name)")
+    assert info.value.evidence["missing"] == ["left_foot"]
+    get_task("squat", robot)  # the original robot still has them
