@@ -8,9 +8,6 @@ policy is executed in MuJoCo with the learner's and executor's default options.
 
 from __future__ import annotations
 
-import shutil
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -25,7 +22,7 @@ from plugins.punch.controller import PunchController, hand_relative
 from plugins.punch.punch_arm import punch_arm
 from plugins.punch.scene import fist_front
 
-from ..conftest import REPO
+from ..robot._edited import edited_robot_folder
 
 
 @pytest.fixture(scope="module")
@@ -98,16 +95,6 @@ def test_kid_learns_and_executes_the_punch_from_its_robot_toml_alone(tmp_path):
     assert np.all(rollout.contacts.any(axis=1))  # a sole on the ground throughout
 
 
-def kid_copy(tmp_path: Path, old: str, new: str) -> Robot:
-    folder = tmp_path / "kid"
-    shutil.copytree(REPO / "models" / "kid", folder)
-    toml = folder / "robot.toml"
-    text = toml.read_text()
-    assert old in text
-    toml.write_text(text.replace(old, new, 1))
-    return Robot(load_description(folder))
-
-
 @pytest.mark.parametrize(("old", "new", "message"), [
     ('fist_geom = "r_hand_col"', 'fist = "r_hand_col"',
      r"robot.toml: \[tasks.punch\] lacks fist_geom; the punch needs arm, hand, shoulder, fist_geom, ready_arm"),
@@ -121,6 +108,6 @@ def kid_copy(tmp_path: Path, old: str, new: str) -> Robot:
      r"robot.toml: no joint group 'right_wing' in \[groups\]; add right_wing"),
 ])
 def test_a_bad_tasks_punch_table_is_one_robot_error(tmp_path, old, new, message):
-    robot = kid_copy(tmp_path, old, new)
+    robot = Robot(load_description(edited_robot_folder(tmp_path, "kid", old, new)))
     with pytest.raises(RobotError, match=message):
         punch_arm(robot)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
 import pytest
@@ -15,7 +14,7 @@ from pipeline.stages import StageContext
 from plugins.squat import SquatExecutor, SquatExecutorConfig
 from plugins.squat._plot import plot_joints
 
-from ..conftest import REPO
+from ..robot._edited import edited_robot_folder
 
 
 def test_kid_squats_in_mujoco_with_its_feet_still(tmp_path):
@@ -30,13 +29,7 @@ def test_kid_squats_in_mujoco_with_its_feet_still(tmp_path):
 
 
 def kid_with(tmp_path: Path, old: str, new: str) -> Robot:
-    """kid loaded from a copy of models/kid whose robot.toml has ``old`` replaced by ``new``."""
-    folder = tmp_path / "kid"
-    shutil.copytree(REPO / "models" / "kid", folder)
-    text = (folder / "robot.toml").read_text()
-    assert old in text
-    (folder / "robot.toml").write_text(text.replace(old, new, 1))
-    return Robot(load_description(folder))
+    return Robot(load_description(edited_robot_folder(tmp_path, "kid", old, new)))
 
 
 PLOTTED = 'plot_joints = ["r_hip_pitch", "r_knee", "r_ankle_pitch", "waist_pitch", "r_shoulder_pitch", "r_elbow"]'

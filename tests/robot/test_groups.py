@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import shutil
-from pathlib import Path
-
 import pytest
 
 from pipeline.errors import RobotError
@@ -12,18 +9,7 @@ from pipeline.robot import load_robot
 from pipeline.robot.description import COMPOSED_GROUPS, REQUIRED_GROUPS, load_description
 from pipeline.robot.model import Robot
 
-from ..conftest import REPO
-
-
-def robot_copy(tmp_path: Path, name: str, edit: tuple[str, str]) -> Path:
-    """A copy of models/<name> whose robot.toml has ``edit[0]`` replaced by ``edit[1]`` (which must occur)."""
-    folder = tmp_path / name
-    shutil.copytree(REPO / "models" / name, folder)
-    toml = folder / "robot.toml"
-    text = toml.read_text()
-    assert edit[0] in text, edit[0]
-    toml.write_text(text.replace(edit[0], edit[1], 1))
-    return folder
+from ._edited import edited_robot_folder
 
 
 @pytest.mark.parametrize("name", ["hoap2", "kid"])
@@ -73,13 +59,13 @@ def test_asking_for_an_undeclared_group_names_robot_toml_and_the_fix():
      r"robot.toml: \[tasks\] must hold one table per task"),
 ])
 def test_a_bad_groups_or_frames_table_is_refused_when_the_robot_loads(tmp_path, edit, message):
-    folder = robot_copy(tmp_path, "kid", edit)
+    folder = edited_robot_folder(tmp_path, "kid", *edit)
     with pytest.raises(RobotError, match=message) as caught:
         Robot(load_description(folder))
     assert str(folder / "robot.toml") in str(caught.value)
 
 
 def test_a_robot_toml_without_groups_is_refused(tmp_path):
-    folder = robot_copy(tmp_path, "kid", ("[groups]", "[no_groups]"))
+    folder = edited_robot_folder(tmp_path, "kid", "[groups]", "[no_groups]")
     with pytest.raises(RobotError, match=r"robot.toml: missing key 'groups'; see models/.*/robot.toml for the format"):
         load_description(folder)
