@@ -20,6 +20,7 @@ from pipeline.robot.ik import (
     FramePose,
     FramePosition,
     IKConfig,
+    IKProblem,
     JointBounds,
     Kinematics,
     Posture,
@@ -255,6 +256,25 @@ def test_the_solve_is_deterministic(robot):
         return solve(kin, q, tasks, [JointBounds(robot)], IKConfig(iterations=15)).q
 
     np.testing.assert_array_equal(once(), once())
+
+
+def test_a_problem_solved_again_with_new_targets_matches_a_fresh_solve(robot):
+    """The preallocated rows of an IKProblem carry nothing from one solve to the next."""
+    q = _random_q(robot, 7)
+    hand = _frame(robot, robot.keypoint_frame("left_hand"))
+    kin = Kinematics(robot)
+    task, com = FramePosition(hand, [0.1, 0.1, 0.4]), Com([0.0, 0.0, 0.2], hard=True)
+    tasks = [task, com, Damping(robot, 1e-4)]
+    problem = IKProblem(kin, tasks, [JointBounds(robot)])
+    problem.solve(q, IKConfig(iterations=5))
+    task.target, task.weight, com.hard = np.array([0.0, 0.2, 0.3]), 2.0, False
+    again = problem.solve(q, IKConfig(iterations=5, tolerance=0.0))
+    fresh = solve(Kinematics(robot), q, tasks, [JointBounds(robot)], IKConfig(iterations=5, tolerance=0.0))
+    np.testing.assert_array_equal(again.q, fresh.q)
+    for a, b in zip(again.residuals, fresh.residuals, strict=True):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_allclose(again.residuals[0], task.target - robot.frame_placement(
+        robot.keypoint_frame("left_hand"), again.q)[0], atol=1e-12)  # measured at the returned q
 
 
 def test_bad_options_and_weights_are_refused(robot):

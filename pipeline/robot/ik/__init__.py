@@ -3,7 +3,7 @@
 
 from pipeline.robot.ik.constraints import FloorPoints, JointBounds, VelocityBounds
 from pipeline.robot.ik.frame_ik import FrameIK, FrameIKConfig, FrameTargets
-from pipeline.robot.ik.solver import IKConfig, IKResult, box_solve, solve
+from pipeline.robot.ik.solver import IKConfig, IKProblem, IKResult, box_solve, solve
 from pipeline.robot.ik.tasks import (
     Com,
     Damping,
@@ -17,5 +17,5 @@ from pipeline.robot.ik.tasks import (
 )
 
 __all__ = ["Com", "Damping", "FloorPoints", "FrameIK", "FrameIKConfig", "FrameOrientation", "FramePose",
-           "FramePosition", "FrameTargets", "IKConfig", "IKResult", "JointBounds", "Kinematics", "Posture",
+           "FramePosition", "FrameTargets", "IKConfig", "IKProblem", "IKResult", "JointBounds", "Kinematics", "Posture",
            "Smoothness", "Task", "VelocityBounds", "box_solve", "solve"]

@@ -27,7 +27,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from pipeline.robot.ik.constraints import FloorPoints, JointBounds, VelocityBounds
-from pipeline.robot.ik.solver import Constraint, IKConfig, solve
+from pipeline.robot.ik.solver import Constraint, IKConfig, IKProblem
 from pipeline.robot.ik.tasks import Damping, FrameOrientation, FramePosition, Kinematics, Posture, Smoothness, Task
 from pipeline.robot.model import Robot
 
@@ -89,12 +89,14 @@ class FrameIK:
         self.velocity = VelocityBounds(robot, c.velocity_limit)
         self.constraints: list[Constraint] = [JointBounds(robot), self.velocity]
         self.floors: list[FloorPoints] = []
+        self.problem = IKProblem(self.kin, self.tasks, self.constraints)
 
     def set_floor_corners(self, corners: Sequence[tuple[int, Vec]]) -> None:
         """Hard floor points: ``(k, offsets)`` pairs, ``offsets`` (C, 3) [m] in the frame of point frame ``k``
         (e.g. the four sole corners). Every solve keeps each of them at z ≥ 0 (see the module docstring)."""
         self.floors = [FloorPoints(self.points[int(k)].frame, o, unless=self.points[int(k)]) for k, o in corners]
         self.constraints = [JointBounds(self.robot), self.velocity, *self.floors]
+        self.problem = IKProblem(self.kin, self.tasks, self.constraints)
 
     def set_posture_weights(self, weights: dict[str, float]) -> None:
         """Per-joint weights of the nominal-posture term (joint name -> λ_p)."""
@@ -127,7 +129,7 @@ class FrameIK:
             rtask.target, rtask.weight, rtask.hard = rots[k], rot_weights[k], bool(hard_r[k])
         self.smoothness.reference = q_prev
         self.velocity.reference, self.velocity.dt = q_prev, dt
-        return solve(self.kin, q, self.tasks, self.constraints, IKConfig(iterations=n_iter)).q
+        return self.problem.solve(q, IKConfig(iterations=n_iter)).q
 
     def lowest_corner(self, q: Vec) -> float:
         """[m] height of the lowest floor corner at ``q`` (inf without corners)."""

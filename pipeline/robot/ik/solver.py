@@ -77,89 +77,108 @@ class IKResult:
     """Each task's residual at the last evaluation (at ``q`` with a tolerance), in the tasks' order."""
 
 
+class IKProblem:
+    """Tasks and constraints laid out once: each task's rows are views of preallocated stacked arrays, so a
+    problem solved every frame (retargeting) builds them once. Weights, hard flags, targets and boxes are
+    read at each :meth:`solve`; the list of tasks is fixed."""
+
+    def __init__(self, kin: Kinematics, tasks: Sequence[Task], constraints: Sequence[Constraint] = (),
+                 frozen: NDArray[np.bool_] | None = None) -> None:
+        nv = self.nv = kin.nv
+        self.kin, self.tasks = kin, list(tasks)
+        self._stacked = [t for t in self.tasks if not t.diagonal]
+        self._dims = [t.dim for t in self._stacked]
+        bounds = np.cumsum([0, *self._dims])
+        self._jac, self._err = np.empty((int(bounds[-1]), nv)), np.empty(int(bounds[-1]))
+        diag_err = np.empty((len(self.tasks) - len(self._stacked), nv))
+        self._views: list[tuple[Task, Vec, Vec]] = []  # each task's rows of the stacked arrays (filled in place)
+        no_rows = np.empty((0, nv))
+        rows = diags = 0
+        for t in self.tasks:
+            if t.diagonal:
+                self._views.append((t, no_rows, diag_err[diags]))
+                diags += 1
+            else:
+                self._views.append((t, self._jac[bounds[rows]:bounds[rows + 1]],
+                                    self._err[bounds[rows]:bounds[rows + 1]]))
+                rows += 1
+        self._diagonal = [(t, e) for t, _, e in self._views if t.diagonal]
+        self.fixed = np.zeros(nv, dtype=bool) if frozen is None else np.asarray(frozen, dtype=bool)
+        self._free_j = ~self.fixed[6:]
+        self._all_free = bool(self._free_j.all())
+        self._boxes = [c for c in constraints if not isinstance(c, FloorPoints)]
+        self._floors = [c for c in constraints if isinstance(c, FloorPoints)]
+
+    def solve(self, q: Vec, config: IKConfig = IKConfig()) -> IKResult:
+        """Start at ``q`` (nq) and step towards the tasks under the constraints (module docstring)."""
+        nv, kin, jac, err, fixed, free_j = self.nv, self.kin, self._jac, self._err, self.fixed, self._free_j
+        stacked = self._stacked
+        hard = np.repeat([t.hard for t in stacked], self._dims).astype(bool)
+        sw = np.sqrt(np.concatenate([t.weight for t in stacked])) * ~hard if stacked else np.zeros(0)  # 0: hard
+        eps = np.concatenate([t.softening for t in stacked])[hard] if stacked else np.zeros(0)
+        converging = np.repeat([t.converge for t in stacked], self._dims).astype(bool)
+        diag_w = np.zeros(nv)
+        soft_diag = [(t.weight, e) for t, e in self._diagonal if not t.hard]
+        hard_diag = [(np.flatnonzero(t.weight > 0), t.softening, e) for t, e in self._diagonal if t.hard]
+        for w, _ in soft_diag:
+            diag_w = diag_w + w
+        converging_diag = [e for t, e in self._diagonal if t.converge]
+        lo_q, hi_q = np.full(nv - 6, -np.inf), np.full(nv - 6, np.inf)
+        for c in self._boxes:
+            lo_c, hi_c = c.box()
+            lo_q, hi_q = np.maximum(lo_q, lo_c), np.minimum(hi_q, hi_c)
+        lo_q[~free_j], hi_q[~free_j] = -np.inf, np.inf
+        lo, hi = np.full(nv, -np.inf), np.full(nv, np.inf)
+        q = np.array(q, dtype=float)
+        tol = config.tolerance
+        error, steps = math.nan, 0
+        for it in range(config.iterations + int(tol is not None)):
+            kin.update(q)
+            for t, j, e in self._views:
+                t.compute(kin, q, j, e)
+            if tol is not None:
+                error = float(max((np.abs(p).max() for p in (err[converging], *converging_diag) if p.size),
+                                  default=0.0))
+                if error < tol or it == config.iterations:
+                    break
+            js = jac * sw[:, None]
+            h = js.T @ js
+            g = js.T @ (err * sw)
+            h.flat[:: nv + 1] += diag_w
+            for w, e in soft_diag:
+                g += w * e
+            con, rhs, e_con = jac[hard], err[hard], eps
+            if hard_diag:
+                con = np.concatenate([con, *[np.eye(nv)[sel] for sel, _, _ in hard_diag]])
+                rhs = np.concatenate([rhs, *[e[sel] for sel, _, e in hard_diag]])
+                e_con = np.concatenate([e_con, *[soft[sel] for sel, soft, _ in hard_diag]])
+            lo[6:], hi[6:] = lo_q - q[7:], hi_q - q[7:]
+            dq = box_solve(h, g, con, rhs, lo, hi, e_con, fixed)
+            dq = _floor_step(kin, self._floors, dq, h, g, con, rhs, lo, hi, e_con, fixed)
+            if config.max_step < math.inf:
+                biggest = float(np.max(np.abs(dq[6:][free_j]), initial=0.0))
+                if biggest > config.max_step:
+                    dq *= config.max_step / biggest
+            q = np.asarray(pin.integrate(kin.model, q, dq))
+            if self._all_free:
+                q[7:] = np.clip(q[7:], lo_q, hi_q)
+            else:
+                q[7:][free_j] = np.clip(q[7:][free_j], lo_q[free_j], hi_q[free_j])
+            steps += 1
+        raising = [c for c in self._floors if c.raise_base]
+        if raising:  # where the joint bounds kept a point below the floor, the whole robot rises
+            pin.framesForwardKinematics(kin.model, kin.data, q)
+            lowest = min(c.lowest(kin) for c in raising)
+            if lowest < 0.0:
+                q[2] -= lowest
+        return IKResult(q=q, steps=steps, error=error, residuals=tuple(e.copy() for _, _, e in self._views))
+
+
 def solve(kin: Kinematics, q: Vec, tasks: Sequence[Task], constraints: Sequence[Constraint] = (),
           config: IKConfig = IKConfig(), frozen: NDArray[np.bool_] | None = None) -> IKResult:
     """Start at ``q`` (nq) and step towards the ``tasks`` under the ``constraints`` (module docstring);
-    ``frozen`` (nv,) bool marks velocity variables that keep their value."""
-    nv = kin.nv
-    bounds = np.cumsum([0, *[t.dim for t in tasks if not t.diagonal]])
-    jac, err = np.empty((int(bounds[-1]), nv)), np.empty(int(bounds[-1]))
-    diag_err = np.empty((sum(t.diagonal for t in tasks), nv))
-    views: list[tuple[Task, Vec, Vec]] = []  # each task's rows of the stacked arrays (filled in place)
-    no_rows = np.empty((0, nv))
-    rows = diags = 0
-    for t in tasks:
-        if t.diagonal:
-            views.append((t, no_rows, diag_err[diags]))
-            diags += 1
-        else:
-            views.append((t, jac[bounds[rows]:bounds[rows + 1]], err[bounds[rows]:bounds[rows + 1]]))
-            rows += 1
-    stacked = [t for t in tasks if not t.diagonal]
-    hard = np.repeat([t.hard for t in stacked], [t.dim for t in stacked]).astype(bool)
-    sw = np.sqrt(np.concatenate([t.weight for t in stacked])) * ~hard if stacked else np.zeros(0)  # 0: hard rows
-    eps = np.concatenate([t.softening for t in stacked])[hard] if stacked else np.zeros(0)
-    converging = np.repeat([t.converge for t in stacked], [t.dim for t in stacked]).astype(bool)
-    diag_w = np.zeros(nv)
-    soft_diag = [(t.weight, e) for t, _, e in views if t.diagonal and not t.hard]
-    hard_diag = [(np.flatnonzero(t.weight > 0), t.softening, e) for t, _, e in views if t.diagonal and t.hard]
-    for w, _ in soft_diag:
-        diag_w = diag_w + w
-    converging_diag = [e for t, _, e in views if t.diagonal and t.converge]
-    fixed = np.zeros(nv, dtype=bool) if frozen is None else np.asarray(frozen, dtype=bool)
-    free_j = ~fixed[6:]
-    all_free = bool(free_j.all())
-    lo_q, hi_q = np.full(nv - 6, -np.inf), np.full(nv - 6, np.inf)
-    for c in constraints:
-        if not isinstance(c, FloorPoints):
-            lo_c, hi_c = c.box()
-            lo_q, hi_q = np.maximum(lo_q, lo_c), np.minimum(hi_q, hi_c)
-    lo_q[~free_j], hi_q[~free_j] = -np.inf, np.inf
-    floors = [c for c in constraints if isinstance(c, FloorPoints)]
-    lo, hi = np.full(nv, -np.inf), np.full(nv, np.inf)
-    q = np.array(q, dtype=float)
-    tol = config.tolerance
-    error, steps = math.nan, 0
-    for it in range(config.iterations + int(tol is not None)):
-        kin.update(q)
-        for t, j, e in views:
-            t.compute(kin, q, j, e)
-        if tol is not None:
-            error = float(max((np.abs(p).max() for p in (err[converging], *converging_diag) if p.size), default=0.0))
-            if error < tol or it == config.iterations:
-                break
-        js = jac * sw[:, None]
-        h = js.T @ js
-        g = js.T @ (err * sw)
-        h.flat[:: nv + 1] += diag_w
-        for w, e in soft_diag:
-            g += w * e
-        con, rhs, e_con = jac[hard], err[hard], eps
-        if hard_diag:
-            con = np.concatenate([con, *[np.eye(nv)[sel] for sel, _, _ in hard_diag]])
-            rhs = np.concatenate([rhs, *[e[sel] for sel, _, e in hard_diag]])
-            e_con = np.concatenate([e_con, *[soft[sel] for sel, soft, _ in hard_diag]])
-        lo[6:], hi[6:] = lo_q - q[7:], hi_q - q[7:]
-        dq = box_solve(h, g, con, rhs, lo, hi, e_con, fixed)
-        dq = _floor_step(kin, floors, dq, h, g, con, rhs, lo, hi, e_con, fixed)
-        if config.max_step < math.inf:
-            biggest = float(np.max(np.abs(dq[6:][free_j]), initial=0.0))
-            if biggest > config.max_step:
-                dq *= config.max_step / biggest
-        q = np.asarray(pin.integrate(kin.model, q, dq))
-        if all_free:
-            q[7:] = np.clip(q[7:], lo_q, hi_q)
-        else:
-            q[7:][free_j] = np.clip(q[7:][free_j], lo_q[free_j], hi_q[free_j])
-        steps += 1
-    raising = [c for c in floors if c.raise_base]
-    if raising:  # where the joint bounds kept a point below the floor, the whole robot rises
-        pin.framesForwardKinematics(kin.model, kin.data, q)
-        lowest = min(c.lowest(kin) for c in raising)
-        if lowest < 0.0:
-            q[2] -= lowest
-    residuals = [e for _, _, e in views]  # views of arrays of this call: nothing else writes them
-    return IKResult(q=q, steps=steps, error=error, residuals=tuple(residuals))
+    ``frozen`` (nv,) bool marks velocity variables that keep their value. One :class:`IKProblem`, solved once."""
+    return IKProblem(kin, tasks, constraints, frozen).solve(q, config)
 
 
 def _floor_step(kin: Kinematics, floors: list[FloorPoints], dq: Vec, h: Vec, g: Vec, con: Vec, rhs: Vec,

@@ -112,7 +112,7 @@ class FramePosition(Task):
         self.target = _target("FramePosition", target, (3,))
 
     def compute(self, kin: Kinematics, q: Vec, jac: Vec, err: Vec) -> None:
-        jac[:] = kin.frame_jacobian(self.frame)[:3]
+        jac[:] = pin.getFrameJacobian(kin.model, kin.data, self.frame, LWA)[:3]
         err[:] = self.target - kin.data.oMf[self.frame].translation
 
 
@@ -128,7 +128,7 @@ class FrameOrientation(Task):
 
     def compute(self, kin: Kinematics, q: Vec, jac: Vec, err: Vec) -> None:
         rot = kin.data.oMf[self.frame].rotation
-        jac[:] = kin.frame_jacobian(self.frame)[3:]
+        jac[:] = pin.getFrameJacobian(kin.model, kin.data, self.frame, LWA)[3:]
         err[:] = rot @ pin.log3(rot.T @ self.target)
 
 
@@ -144,7 +144,7 @@ class FramePose(Task):
 
     def compute(self, kin: Kinematics, q: Vec, jac: Vec, err: Vec) -> None:
         now = kin.data.oMf[self.frame]
-        jac[:] = kin.frame_jacobian(self.frame)
+        jac[:] = pin.getFrameJacobian(kin.model, kin.data, self.frame, LWA)
         err[:3] = self.target.translation - now.translation
         err[3:] = now.rotation @ pin.log3(now.rotation.T @ self.target.rotation)
 
