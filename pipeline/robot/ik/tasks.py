@@ -65,7 +65,7 @@ class Task:
 
     @property
     def weight(self) -> Vec:
-        """(dim,) cost weight of each row (used while the task is soft)."""
+        """(dim,) cost weight of each row (used while the task is soft); the task's own array: set, don't edit."""
         return self._weight
 
     @weight.setter
