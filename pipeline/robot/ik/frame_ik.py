@@ -43,7 +43,7 @@ class FrameIKConfig:
     iterations: int = 2
     """Gauss–Newton steps per frame (after the first frame, which gets ``first_iterations``)."""
     first_iterations: int = 40
-    """Gauss–Newton steps on the first frame (from the nominal posture, without a velocity bound)."""
+    """Gauss–Newton steps for a first frame, far from any previous solution (riley passes it as ``iterations``)."""
     smoothness: float = 1e-3
     """λ_s: weight of the change from the previous frame's solution."""
     posture: float = 1e-5
