@@ -114,6 +114,7 @@ def rendering_backend() -> tuple[Backend, bool] | None:
 
 
 def unavailable(probes: Sequence[_Probe]) -> RenderingUnavailableError:
+    """The error for "no context anywhere": every probe's reasons in one line, then :data:`ENABLE_HINT`."""
     reasons = [r for p in probes for r in p.reasons]
     return RenderingUnavailableError(
         "offscreen rendering is unavailable: no OpenGL context could be created ("
@@ -137,6 +138,8 @@ def pick_backend(isolate: bool | None) -> tuple[Backend, bool]:
 
 
 def child_env(backend: Backend) -> dict[str, str]:
+    """This process's environment for a child that renders with ``backend``: ``MUJOCO_GL`` and
+    ``PYOPENGL_PLATFORM`` set to it, and the folder holding ``pipeline`` first on ``PYTHONPATH``."""
     env = dict(os.environ)
     env["MUJOCO_GL"] = backend
     env["PYOPENGL_PLATFORM"] = backend
@@ -145,5 +148,6 @@ def child_env(backend: Backend) -> dict[str, str]:
 
 
 def tail(text: str, lines: int = 6) -> str:
+    """The last ``lines`` lines of ``text`` (a child's stderr), stripped and joined by " | " into one line."""
     return " | ".join(line.strip() for line in text.strip().splitlines()[-lines:])
 

@@ -46,6 +46,7 @@ class FrameRenderer:
         return self._renderer.render()
 
     def close(self) -> None:
+        """Free the GL context; the next :meth:`render` makes a new one."""
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None

@@ -16,6 +16,8 @@ if TYPE_CHECKING:
 
 
 def as_frames(robot: Robot, frames: ArrayLike | Iterable[ArrayLike]) -> NDArray[np.float64]:
+    """(T, nq) finite Pinocchio configurations with non-zero base quaternions, from an array or rows;
+    InputError naming the first bad frame otherwise."""
     layout = f"Pinocchio q = [base position (3), base quaternion x y z w (4), {robot.n} joints]"
     if isinstance(frames, np.ndarray):
         rows: list[NDArray[np.float64]] | NDArray[np.float64] = frames.astype(float, copy=False)
@@ -49,6 +51,7 @@ def as_frames(robot: Robot, frames: ArrayLike | Iterable[ArrayLike]) -> NDArray[
 
 
 def as_points(points: ArrayLike | None, n_frames: int, name: str = "points") -> NDArray[np.float64] | None:
+    """(n_frames, K, 3) world points [m] as floats (NaN hides a point; inf is refused), or None for None."""
     if points is None:
         return None
     try:
@@ -64,6 +67,7 @@ def as_points(points: ArrayLike | None, n_frames: int, name: str = "points") -> 
 
 
 def as_rgba(point_rgba: ArrayLike, n_points: int, name: str = "point_rgba") -> NDArray[np.float32]:
+    """(n_points, 4) colours in [0, 1]; one (4,) colour is used for every point."""
     rgba = np.array(point_rgba, dtype=np.float32)
     if rgba.shape == (4,):
         rgba = np.tile(rgba, (n_points, 1))
@@ -74,6 +78,7 @@ def as_rgba(point_rgba: ArrayLike, n_points: int, name: str = "point_rgba") -> N
 
 
 def check_size(size: Sequence[int], video_format: str) -> tuple[int, int]:
+    """(width, height) [px], integers in [16, 4096], both even for ``mp4`` (H.264 yuv420p)."""
     if len(size) != 2 or not all(isinstance(s, int | np.integer) and 16 <= s <= 4096 for s in size):
         raise InputError(f"size is {size!r}; expected (width, height) in pixels, integers from 16 to 4096",
                          size=size)
@@ -84,6 +89,8 @@ def check_size(size: Sequence[int], video_format: str) -> tuple[int, int]:
 
 
 def stride_for(n_frames: int, fps: float, stride: int | None, max_frames: int | None, max_fps: float | None) -> int:
+    """Render every ``step``-th frame: ``stride`` if given, else the smallest step that keeps the video at or
+    below ``max_fps``; raised further so that at most ``max_frames`` frames are rendered."""
     if stride is not None and (not isinstance(stride, int | np.integer) or stride < 1):
         raise InputError(f"stride is {stride!r}; expected a positive integer or None", stride=stride)
     if max_frames is not None and (not isinstance(max_frames, int | np.integer) or max_frames < 1):

@@ -29,6 +29,8 @@ _SCALARS = ("radius", "figure_radius", "distance", "azimuth", "elevation", "widt
 
 @dataclass
 class Job:
+    """Everything one video needs, per rendered frame, in this process or (saved and loaded) in a child."""
+
     model: Any  # a private mujoco.MjModel copy (offscreen buffer and quality already set)
     qpos: NDArray[np.float64]  # (F, nq) MuJoCo qpos
     lookat: NDArray[np.float64]  # (F, 3)
@@ -58,6 +60,7 @@ class Job:
         return points + figure
 
     def save(self, folder: Path) -> None:
+        """Write the job into ``folder``: the compiled model (MJB), the arrays (npz) and the scalars (JSON)."""
         mujoco.mj_saveModel(self.model, str(folder / "model.mjb"), None)
         arrays: dict[str, Any] = {"qpos": self.qpos, "lookat": self.lookat, "times": self.times, "rgba": self.rgba,
                                   "bones": self.bones, "figure_rgba": self.figure_rgba}
@@ -71,6 +74,7 @@ class Job:
 
     @classmethod
     def load(cls, folder: Path) -> Job:
+        """The job that :meth:`save` wrote into ``folder`` (arrays read without pickle)."""
         meta = json.loads((folder / "job.json").read_text())
         with np.load(folder / "arrays.npz", allow_pickle=False) as arrays:
             points = arrays["points"] if "points" in arrays.files else None

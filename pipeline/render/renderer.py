@@ -49,6 +49,7 @@ class OffscreenRenderer:
         self._rgb = np.empty((height, width, 3), dtype=np.uint8)
 
     def update_scene(self, data: Any, camera: Any) -> None:
+        """Rebuild the scene from ``data`` seen by ``camera`` (every category; the user geoms are cleared)."""
         mujoco.mjv_updateScene(self.model, data, self.option, None, camera, mujoco.mjtCatBit.mjCAT_ALL.value,
                                self.scene)
 
@@ -80,6 +81,7 @@ class OffscreenRenderer:
         self._commit(geom)
 
     def render(self) -> NDArray[np.uint8]:
+        """The scene as a (height, width, 3) uint8 image, top row first (a new array each call)."""
         if self._mjr is None:
             raise RenderError("render() after close()")
         self._gl.make_current()
@@ -88,6 +90,7 @@ class OffscreenRenderer:
         return np.ascontiguousarray(self._rgb[::-1])  # OpenGL rows run bottom-up
 
     def close(self) -> None:
+        """Free the MuJoCo render context and the GL context; idempotent."""
         if self._mjr is not None:
             if self._gl is not None:
                 self._gl.make_current()

@@ -20,6 +20,8 @@ VideoFormat = Literal["auto", "mp4", "gif"]
 
 
 class Writer(Protocol):
+    """A video being written: frames appended in order, the file complete after :meth:`close`."""
+
     def append(self, frame: NDArray[np.uint8]) -> None: ...
 
     def close(self) -> None: ...
@@ -40,6 +42,8 @@ def ffmpeg_exe() -> str | None:
 
 
 class Mp4Writer:
+    """H.264 MP4 through imageio-ffmpeg (yuv420p, CRF 20, fast start), streamed frame by frame."""
+
     def __init__(self, path: Path, fps: float) -> None:
         import imageio.v2 as iio
 
@@ -56,6 +60,8 @@ class Mp4Writer:
 
 
 class GifWriter:
+    """Animated GIF through Pillow (adaptive 256-colour palette, looping), kept in memory until closed."""
+
     def __init__(self, path: Path, fps: float) -> None:
         self._path = path
         self._duration_ms = max(20, round(100.0 / fps) * 10)  # GIF delays are centiseconds; < 20 ms is clamped
@@ -91,6 +97,8 @@ def atomic_writer(path: Path, video_format: Literal["mp4", "gif"], fps: float) -
 
 
 def resolve_format(path: Path, video_format: VideoFormat) -> tuple[Literal["mp4", "gif"], Path]:
+    """The format and file to write: GIF when asked or for a ``.gif`` path (suffix made ``.gif``); else MP4
+    when ffmpeg exists; ``mp4`` without ffmpeg is a RenderError, ``auto`` falls back to a GIF with a warning."""
     if video_format not in ("auto", "mp4", "gif"):
         raise InputError(f"video_format is {video_format!r}; expected 'auto', 'mp4' or 'gif'",
                          video_format=video_format)
