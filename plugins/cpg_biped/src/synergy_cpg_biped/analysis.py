@@ -62,6 +62,7 @@ class Snapshot:
 
 
 def snapshot(w: Walker) -> Snapshot:
+    """The walker's state now (simulation, CPG, knee state machines), for :func:`restore`."""
     d = w.data
     return Snapshot(float(d.time), d.qpos.copy(), d.qvel.copy(), d.qacc_warmstart.copy(), d.ctrl.copy(),
                     w.cpg.state(), [int(p) for p in w.knees.phases], list(w.knees.filtered),
@@ -69,6 +70,7 @@ def snapshot(w: Walker) -> Snapshot:
 
 
 def restore(w: Walker, s: Snapshot) -> None:
+    """Put the walker back into the state of ``s``, so that the trial continues as it did from there."""
     from synergy_cpg_biped.knee import Phase
 
     m, d = w.model, w.data
@@ -371,6 +373,8 @@ def lyapunov_spectrum(w: Walker, policy: Policy, learning_steps: int = 400, eps:
 
 @dataclass(frozen=True)
 class WalkResult:
+    """How one :func:`walk` ended: whether it fell, its duration [s], the distance [m] and the touch-downs."""
+
     fell: bool
     seconds: float
     distance: float

@@ -38,6 +38,8 @@ can reach; 50 rad/s is 2.7 times the fastest rate in 30 random-action trials (18
 
 
 class CPGBipedEnv(gym.Env[FloatArray, FloatArray]):
+    """The walking trial as a Gymnasium environment, one step per learning step (module docstring)."""
+
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 20}  # noqa: RUF012 (gymnasium's)
 
     def __init__(self, params: WalkerParams | None = None, render_mode: str | None = None,

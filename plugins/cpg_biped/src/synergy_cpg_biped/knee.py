@@ -27,6 +27,8 @@ DEG = math.pi / 180.0
 
 
 class Phase(IntEnum):
+    """The knee state machine's phases (Fig. 3.4), in the order a stride passes through them."""
+
     LIFT = 0
     SWING = 1
     STANCE = 2

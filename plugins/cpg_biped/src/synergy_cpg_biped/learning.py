@@ -73,6 +73,8 @@ class LearningConfig:
 
 @dataclass
 class LearningResult:
+    """One learning run: return, fall and distance per trial, the first success, the final θ and critic."""
+
     returns: list[float] = field(default_factory=list)
     falls: list[bool] = field(default_factory=list)
     distances: list[float] = field(default_factory=list)

@@ -21,6 +21,8 @@ if TYPE_CHECKING:  # MuJoCo and Numba are imported when learning starts, not whe
 
 @dataclass(frozen=True)
 class CPGBipedConfig:
+    """The ``[learn]`` table of ``plugin = "cpg_biped"``: the learner, its trials and the NGnet learners' rates."""
+
     trials: int = 1000
     """Number of learning trials (the dissertation plots 1000)."""
     algorithm: Literal["pgpe", "actor_critic", "value_function"] = "pgpe"
@@ -127,4 +129,5 @@ def plot_curve(curve: np.ndarray, falls: np.ndarray, path: object) -> None:
 
 @hookimpl
 def synergy_learners() -> list[type[Learner]]:
+    """The plugin's one learner, ``cpg_biped``."""
     return [CPGBipedLearner]

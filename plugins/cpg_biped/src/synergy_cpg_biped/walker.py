@@ -48,6 +48,8 @@ _NO_WEIGHTS = np.zeros((1, 4))
 
 @dataclass(frozen=True)
 class WalkerParams:
+    """The simulated trial: time steps, speed gain, falls and their penalty, start state, CPG and knees."""
+
     control_dt: float = 0.002
     learn_dt: float = 0.02
     trial_seconds: float = 10.0
