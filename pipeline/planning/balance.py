@@ -153,8 +153,8 @@ def plan_balance(robot: Robot, traj: RobotTrajectory, margin: float = 0.02, kp: 
                          f"{traj.n_frames}; play it with balance = \"off\"", frames=traj.n_frames)
     sx, sy = robot.description.feet.sole_size
     if not 0 <= margin < min(sx, sy) / 2:
-        raise InputError(f"[execute] zmp_margin = {margin} m must be >= 0 and below half the sole width "
-                         f"({min(sx, sy) / 2:.3f} m for {robot.name})", zmp_margin=margin)
+        raise InputError(f"[execute.zmp] margin = {margin} m must be >= 0 and below half the sole width "
+                         f"({min(sx, sy) / 2:.3f} m for {robot.name})", margin=margin)
     com, _, corners, shrunk = _kinematics(robot, traj, margin)
     contacts = corners[..., 2].min(axis=2) < CONTACT_TOLERANCE
     acc = savgol_filter(com, window, 3, deriv=2, delta=dt, axis=0, mode="interp")

@@ -84,8 +84,8 @@ def retime(steps: list[Footstep], time_scale: float, lead_in: float, duration: f
                 raise InputError(f"footstep plan: the {'left' if side == 0 else 'right'} sole's swing from "
                                  f"{f.end:.3f} s to {g.start:.3f} s is shorter than twice min_double_support "
                                  f"({min_double_support} s) after widening the double supports; lower "
-                                 "min_double_support or raise time_scale", side=side, lift_off=f.end,
-                                 touch_down=g.start)
+                                 "[execute.footsteps] min_double_support or raise time_scale", side=side,
+                                 lift_off=f.end, touch_down=g.start)
     return sorted(out, key=lambda f: (f.start, f.side))
 
 

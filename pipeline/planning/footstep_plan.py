@@ -109,15 +109,15 @@ def plan_footsteps(robot: Robot, traj: RobotTrajectory, kp: Vec | None = None, *
                    step_scale: float = 0.5, toe_off: float = 0.0) -> FootstepPlan:
     """The footstep plan of ``traj`` (see the module docstring); ``kp`` (n,) [N·m/rad] gives the offsets."""
     if not 0 <= clearance < 0.1:
-        raise InputError(f"[execute] step_clearance = {clearance} m must be in [0, 0.1)", step_clearance=clearance)
+        raise InputError(f"[execute.footsteps] clearance = {clearance} m must be in [0, 0.1)", clearance=clearance)
     stand = robot.pose_q("stand")
     height = float(robot.com(stand)[2]) - com_drop
     if not 0.5 * float(robot.com(stand)[2]) < height <= float(robot.com(stand)[2]):
-        raise InputError(f"[execute] com_drop = {com_drop} m must be in [0, {robot.com(stand)[2] / 2:.3f}) m "
+        raise InputError(f"[execute.footsteps] com_drop = {com_drop} m must be in [0, {robot.com(stand)[2] / 2:.3f}) m "
                          "(half the stand pose's CoM height)", com_drop=com_drop)
     duration = (traj.n_frames - 1) / traj.rate
     if not 0 < step_scale <= 1:
-        raise InputError(f"[execute] step_scale = {step_scale} must be in (0, 1]", step_scale=step_scale)
+        raise InputError(f"[execute.footsteps] step_scale = {step_scale} must be in (0, 1]", step_scale=step_scale)
     steps = retime(scale_steps(extract_footsteps(robot, traj), step_scale), time_scale, lead_in, duration,
                    min_double_support)
     gait = build_gait(steps, traj.rate, clearance, lead_in / 2, toe_off, robot.description.feet.sole_size[0] / 2)

@@ -3,10 +3,11 @@
 The robot's position servos track the joint targets (linearly interpolated between trajectory frames;
 :mod:`pipeline.robot.playback`); the floating base is free. With ``balance = "off"`` (the default) balance is
 up to the motion; with ``balance = "zmp"`` the trajectory is first re-planned offline so that its cart-table
-ZMP stays inside the support polygon shrunk by ``zmp_margin`` (:mod:`pipeline.planning.balance`), with its
+ZMP stays inside the support polygon shrunk by ``[execute.zmp] margin`` (:mod:`pipeline.planning.balance`), with its
 first and last frame held for ``lead_in`` seconds so the robot starts and ends at rest; with
 ``balance = "footsteps"`` the walk is regenerated from the trajectory's footsteps
-(:mod:`pipeline.planning.footstep_plan`), at rest for ``lead_in`` at either end; ``time_scale`` (or
+(:mod:`pipeline.planning.footstep_plan`; options in ``[execute.footsteps]``), at rest for ``lead_in`` at
+either end; ``time_scale`` (or
 ``time_scaling = "froude"``, dynamic similarity ``t_robot = t_demo · sqrt(robot/human root ratio)``) retimes
 it first (:mod:`plugins.mujoco_execute._motion`). ``mode = "kinematic"`` sets each frame's pose instead
 (:mod:`plugins.mujoco_execute._kinematic_replay`). The Rollout records joints, CoM, ZMP from the sole contact
@@ -17,13 +18,14 @@ trajectory's own.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, ClassVar, Literal
 
 import numpy as np
 
 from pipeline import hookimpl
 from pipeline.artifacts import FeatureSpace, Policy, RobotTrajectory, Rollout
+from pipeline.config import option_error
 from pipeline.errors import InputError
 from pipeline.option_checks import check_ranges
 from pipeline.stages import Executor, StageContext
@@ -34,6 +36,39 @@ if TYPE_CHECKING:  # MuJoCo, Pinocchio and SciPy on first use (listing the plugi
 
 MAX_HOLD_DURATION = 3600.0
 """[s] the longest a held pose is simulated (a config asking for more is refused when it is parsed)."""
+
+
+@dataclass(frozen=True)
+class FootstepConfig:
+    """``[execute.footsteps]``: the walk regenerated from the trajectory's footsteps (balance = "footsteps";
+    :func:`pipeline.planning.footstep_plan.plan_footsteps`)."""
+
+    clearance: float = 0.025
+    """[m] swing sole's peak height."""
+    step_scale: float = 0.5
+    """Step lengths along the walking direction relative to the trajectory's."""
+    com_drop: float = 0.03
+    """[m] CoM height below the stand pose's."""
+    toe_off: float = 0.0
+    """[rad] heel-up pitch of the rear sole at lift-off (0: flat feet throughout)."""
+    min_double_support: float = 0.1
+    """[s] shortest double support (shorter ones and flight phases are widened)."""
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.clearance < 0.1:
+            raise option_error("clearance", self.clearance, "must be in [0, 0.1) m")
+        check_ranges(self, nonnegative=("com_drop", "toe_off", "min_double_support"), fraction=("step_scale",))
+
+
+@dataclass(frozen=True)
+class ZmpConfig:
+    """``[execute.zmp]``: the offline ZMP re-plan (balance = "zmp"; :func:`pipeline.planning.balance.plan_balance`)."""
+
+    margin: float = 0.02
+    """[m] the reference ZMP keeps this far inside every sole edge."""
+
+    def __post_init__(self) -> None:
+        check_ranges(self, nonnegative=("margin",))
 
 
 @dataclass(frozen=True)
@@ -56,32 +91,30 @@ class MujocoExecutorConfig:
     """off: play the joint targets as given; zmp: re-plan the CoM offline so the cart-table ZMP stays inside the
     shrunk support polygon (trajectories only; the default stays off because the hardware bridge's preflight
     and the squat executor must simulate exactly what they stream); footsteps: regenerate the walk from the
-    trajectory's footsteps (flat soles unless toe_off, ZMP preview control of the CoM, whole-body IK;
+    trajectory's footsteps (flat soles unless footsteps.toe_off, ZMP preview control of the CoM, whole-body IK;
     :mod:`pipeline.planning.footstep_plan`), the waist and arms from the trajectory."""
-    zmp_margin: float = 0.02
-    """[m] balance = "zmp": the reference ZMP keeps this far inside every sole edge."""
     lead_in: float = 0.5
-    """[s] balance = "zmp": hold the first and the last frame this long."""
+    """[s] balance = "zmp" / "footsteps": at rest on the first and the last frame this long."""
     time_scaling: Literal["fixed", "froude"] = "fixed"
     """fixed: t_robot = time_scale · t_demo; froude: t_robot = t_demo · sqrt(root_ratio) from the retarget report."""
     time_scale: float = 1.0
     """t_robot / t_demo with time_scaling = "fixed" (2 plays twice as slowly)."""
-    step_clearance: float = 0.025
-    """[m] balance = "footsteps": swing sole's peak height."""
-    step_scale: float = 0.5
-    """balance = "footsteps": step lengths along the walking direction relative to the trajectory's."""
-    com_drop: float = 0.03
-    """[m] balance = "footsteps": CoM height below the stand pose's."""
-    toe_off: float = 0.0
-    """[rad] balance = "footsteps": heel-up pitch of the rear sole at lift-off (0: flat feet throughout)."""
-    min_double_support: float = 0.1
-    """[s] balance = "footsteps": shortest double support (shorter ones and flight phases are widened)."""
+    footsteps: FootstepConfig = field(default_factory=FootstepConfig)
+    """balance = "footsteps": the footstep plan (``[execute.footsteps]``)."""
+    zmp: ZmpConfig = field(default_factory=ZmpConfig)
+    """balance = "zmp": the ZMP re-plan (``[execute.zmp]``)."""
+
+    moved_options: ClassVar[dict[str, str]] = {
+        "step_clearance": "footsteps.clearance", "step_scale": "footsteps.step_scale",
+        "com_drop": "footsteps.com_drop", "toe_off": "footsteps.toe_off",
+        "min_double_support": "footsteps.min_double_support", "zmp_margin": "zmp.margin"}
+    """Keys of the flat table before the sub-tables (issue #21): refused with their new place."""
 
     def __post_init__(self) -> None:
         if not 0.0 < self.duration <= MAX_HOLD_DURATION:
             raise ValueError(f"duration = {self.duration} s is outside (0, {MAX_HOLD_DURATION:g}] s; a held pose is "
                              "simulated for at most an hour, set a shorter duration")
-        check_ranges(self, positive=("timestep", "record_rate", "time_scale"), nonnegative=("lead_in", "zmp_margin"),
+        check_ranges(self, positive=("timestep", "record_rate", "time_scale"), nonnegative=("lead_in",),
                      fraction=("fall_height_ratio",))
 
 

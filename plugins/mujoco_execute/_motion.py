@@ -79,9 +79,10 @@ def _footsteps(cfg: MujocoExecutorConfig, robot: Robot, item: RobotTrajectory, k
     """Servo targets, desired angles and plan stats of the walk regenerated from ``item``'s footsteps."""
     from pipeline.planning.footstep_plan import plan_footsteps
 
-    steps = plan_footsteps(robot, item, kp, time_scale=scale, lead_in=cfg.lead_in, clearance=cfg.step_clearance,
-                           com_drop=cfg.com_drop, min_double_support=cfg.min_double_support,
-                           step_scale=cfg.step_scale, toe_off=cfg.toe_off)
+    feet = cfg.footsteps
+    steps = plan_footsteps(robot, item, kp, time_scale=scale, lead_in=cfg.lead_in, clearance=feet.clearance,
+                           com_drop=feet.com_drop, min_double_support=feet.min_double_support,
+                           step_scale=feet.step_scale, toe_off=feet.toe_off)
     return _offset(robot, steps.trajectory, steps.servo_offsets), np.asarray(steps.trajectory.joint_pos), steps.stats
 
 
@@ -90,7 +91,7 @@ def _zmp(cfg: MujocoExecutorConfig, robot: Robot, played: RobotTrajectory, kp: n
     """Servo targets, desired angles and plan stats of the ZMP re-plan of ``played`` (its ends held)."""
     from pipeline.planning.balance import hold_ends, plan_balance
 
-    plan = plan_balance(robot, hold_ends(played, cfg.lead_in), cfg.zmp_margin, kp)
+    plan = plan_balance(robot, hold_ends(played, cfg.lead_in), cfg.zmp.margin, kp)
     return _offset(robot, plan.trajectory, plan.servo_offsets), np.asarray(plan.trajectory.joint_pos), plan.stats
 
 

@@ -13,7 +13,7 @@ from pipeline.planning.gait_metrics import travel
 from pipeline.robot import load_robot
 from pipeline.stages import StageContext
 from pipeline.testing import rollout_com_zmp_disagreement
-from plugins.mujoco_execute import MujocoExecutor, MujocoExecutorConfig
+from plugins.mujoco_execute import MujocoExecutor, MujocoExecutorConfig, ZmpConfig
 
 
 def run(item, **cfg):
@@ -44,7 +44,7 @@ def test_single_support_pose_falls_without_and_stands_with_the_zmp_plan(walks, c
     stats = on.summary_stats
     assert not on.fell, stats
     assert stats["zmp_inside_fraction"] >= 0.99  # all but the first samples, before the contacts settle
-    assert np.min(on.support_margin[on.time > 0.1]) > 0.015  # measured 19.5 mm with zmp_margin = 20 mm
+    assert np.min(on.support_margin[on.time > 0.1]) > 0.015  # measured 19.5 mm with [execute.zmp] margin = 20 mm
     assert stats["foot_slip_max_mm"] < 1.0  # measured 0.0 mm (off: 5.6–17.5 mm before falling)
     assert stats["balance_plan"]["com_shift_max_m"] > 0.001  # the plan really moved the CoM (1.6 mm at bvh 80)
 
@@ -99,8 +99,8 @@ def test_froude_without_a_root_ratio_is_refused(walks):
 
 
 def test_bad_balance_settings_name_the_key(walks):
-    with pytest.raises(InputError, match=r"zmp_margin = 0.05 m must be >= 0 and below half the sole width"):
-        run(walks["pig_walk"], balance="zmp", zmp_margin=0.05)
+    with pytest.raises(InputError, match=r"\[execute.zmp\] margin = 0.05 m must be >= 0 and below half the sole"):
+        run(walks["pig_walk"], balance="zmp", zmp=ZmpConfig(margin=0.05))
     short = hold(walks["pig_walk"], 0, seconds=0.05)
     with pytest.raises(InputError, match=r"balance = \"zmp\" needs a trajectory longer than 15 frames"):
         run(short, balance="zmp", lead_in=0.0)

@@ -82,3 +82,24 @@ def test_logged_com_and_zmp_agree_with_an_independent_computation():
     com_err, zmp_p95 = rollout_com_zmp_disagreement(robot, rollout, keep=rollout.time > 0.3)
     assert com_err < 1e-9
     assert zmp_p95 < 0.0015  # m; measured 0.6 mm while the ZMP sweeps 8 mm
+
+
+def test_footstep_and_zmp_options_are_sub_tables_and_the_flat_keys_say_where_they_went():
+    from pipeline.config import build_options
+    from pipeline.errors import ConfigError
+    from plugins.mujoco_execute import FootstepConfig, ZmpConfig
+
+    table = {"balance": "footsteps", "footsteps": {"step_scale": 0.7, "toe_off": 0.3}, "zmp": {"margin": 0.01}}
+    cfg = build_options(MujocoExecutorConfig, table, "execute", "mujoco")
+    assert cfg.footsteps == FootstepConfig(step_scale=0.7, toe_off=0.3) and cfg.zmp == ZmpConfig(margin=0.01)
+    assert build_options(MujocoExecutorConfig, {}, "execute", "mujoco").footsteps.clearance == 0.025
+    with pytest.raises(ConfigError, match=r"^\[execute.footsteps\] step_scale = 1\.5: must be in \(0, 1\]$"):
+        build_options(MujocoExecutorConfig, {"footsteps": {"step_scale": 1.5}}, "execute", "mujoco")
+    with pytest.raises(ConfigError, match=r"^\[execute.zmp\] margin = -0\.01: must be >= 0$"):
+        build_options(MujocoExecutorConfig, {"zmp": {"margin": -0.01}}, "execute", "mujoco")
+    with pytest.raises(ConfigError, match=r"\[execute\] step_scale moved to \[execute.footsteps\] step_scale"):
+        build_options(MujocoExecutorConfig, {"step_scale": 0.7}, "execute", "mujoco")
+    with pytest.raises(ConfigError, match=r"\[execute\] zmp_margin moved to \[execute.zmp\] margin"):
+        build_options(MujocoExecutorConfig, {"zmp_margin": 0.01}, "execute", "mujoco")
+    with pytest.raises(ConfigError, match=r"\[execute.footsteps\] unknown key 'step_clearance'"):
+        build_options(MujocoExecutorConfig, {"footsteps": {"step_clearance": 0.02}}, "execute", "mujoco")

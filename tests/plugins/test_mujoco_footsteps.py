@@ -19,7 +19,7 @@ from pipeline.planning.footsteps import extract_footsteps, sole_poses
 from pipeline.planning.gait_metrics import touchdowns
 from pipeline.robot import load_robot
 from pipeline.stages import StageContext
-from plugins.mujoco_execute import MujocoExecutor, MujocoExecutorConfig
+from plugins.mujoco_execute import FootstepConfig, MujocoExecutor, MujocoExecutorConfig
 
 
 @pytest.fixture(scope="module")
@@ -170,14 +170,14 @@ def test_footsteps_playback_is_deterministic(walks):
 
 def test_bad_footstep_settings_name_the_key(walks, robot):
     traj = walks["pig_walk"]
-    with pytest.raises(InputError, match=r"step_scale = 1.5 must be in \(0, 1\]"):
-        run(traj, balance="footsteps", step_scale=1.5)
-    with pytest.raises(InputError, match=r"com_drop = 0.2 m must be in \[0, 0.138\) m"):
-        run(traj, balance="footsteps", com_drop=0.2)
-    with pytest.raises(InputError, match=r"step_clearance = 0.2 m must be in \[0, 0.1\)"):
-        run(traj, balance="footsteps", step_clearance=0.2)
-    with pytest.raises(InputError, match=r"swing from .* is shorter than twice min_double_support \(0.3 s\)"):
-        run(traj, balance="footsteps", min_double_support=0.3)
+    with pytest.raises(InputError, match=r"^step_scale = 1\.5: must be in \(0, 1\]$"):  # when the config is read
+        FootstepConfig(step_scale=1.5)
+    with pytest.raises(InputError, match=r"^clearance = 0\.2: must be in \[0, 0\.1\) m$"):
+        FootstepConfig(clearance=0.2)
+    with pytest.raises(InputError, match=r"\[execute.footsteps\] com_drop = 0.2 m must be in \[0, 0.138\) m"):
+        run(traj, balance="footsteps", footsteps=FootstepConfig(com_drop=0.2))  # the robot's CoM height: when run
+    with pytest.raises(InputError, match=r"shorter than twice min_double_support \(0.3 s\).*\[execute.footsteps\]"):
+        run(traj, balance="footsteps", footsteps=FootstepConfig(min_double_support=0.3))
 
 
 def test_toe_off_turns_the_rear_sole_about_its_toe_edge(walks, robot):
@@ -201,7 +201,8 @@ def test_toe_off_turns_the_rear_sole_about_its_toe_edge(walks, robot):
 @pytest.mark.parametrize("clip", ["pig_walk", "bvh_walk"])
 def test_longer_steps_with_toe_off_play_without_falling(walks, clip):
     """step_scale 0.7 with flat feet: the BVH walk falls (5.5 s of 6.4 s); with toe-off both stand."""
-    rollout = run(walks[clip], balance="footsteps", lead_in=1.0, step_scale=0.7, toe_off=0.3)
+    rollout = run(walks[clip], balance="footsteps", lead_in=1.0,
+                  footsteps=FootstepConfig(step_scale=0.7, toe_off=0.3))
     stats = rollout.summary_stats
     assert not rollout.fell, stats
     assert stats["touchdowns"] == 6
