@@ -19,7 +19,7 @@ from typing import Any
 from pipeline import __version__
 from pipeline.cli_plugins import add_plugins_command
 from pipeline.config import apply_overrides, load_toml, parse_config
-from pipeline.errors import ConfigError, OutputError, SynergyError
+from pipeline.errors import ConfigError, OutputError, PluginError, SynergyError
 from pipeline.plugins import NO_EXTERNAL_ENV, get_registry
 from pipeline.resources import DATA, DEFAULT_ROBOT, bundled
 from pipeline.stages import STAGES
@@ -195,8 +195,7 @@ def cmd_stage(args: argparse.Namespace) -> int:
         if plugin is None:
             source = Path(inputs[0])
             suffix = ".db3" if source.is_dir() and any(source.glob("*.db3")) else source.suffix.lower()
-            matches = [n for n in registry.names("ingest")
-                       if suffix in getattr(registry.get("ingest", n).cls, "suffixes", ())]
+            matches = registry.ingesters_for(suffix)
             if not matches:
                 what = f"{suffix!r} files" if suffix else f"the folder {source}"
                 raise ConfigError(f"no ingest plugin reads {what}; pass --plugin "
@@ -301,10 +300,34 @@ def _benchmarks_tree() -> tuple[Path, tuple[str, ...]]:
 
 
 def cmd_markerset_draft(args: argparse.Namespace) -> int:
-    from plugins.riley.draft import draft_file
+    """Read the clip with the ingester for its suffix and write the retargeter's draft marker set (atomically,
+    never over the clip or an existing file unless --force)."""
+    from pipeline.errors import DataError
+    from pipeline.stages import Ingester, Retargeter, StageContext
+    from pipeline.store import atomic_file
 
-    result = draft_file(Path(args.file), Path(args.out))
-    _emit(args, {"ok": True, "out": args.out, "template": result.template, "todo": result.todo},
+    path, out = Path(args.file), Path(args.out)
+    if not path.is_file():
+        raise DataError(f"{path}: no such file; give the mocap clip (C3D, TRC or BVH) to draft a marker set for",
+                        path=str(path))
+    if out.exists() and out.resolve() == path.resolve():
+        raise DataError(f"{out}: is the input clip; choose another --out", path=str(out))
+    if out.exists() and not args.force:
+        raise DataError(f"{out}: exists; choose another --out or pass --force to replace it", path=str(out))
+    registry = get_registry()
+    retargeter = registry.get("retarget", args.retargeter).cls
+    names = registry.ingesters_for(path.suffix.lower())
+    if not names:
+        raise DataError(f"{path}: no ingester reads {path.suffix!r} files; give a C3D, TRC or BVH clip",
+                        path=str(path))
+    cls = registry.get("ingest", names[0]).cls
+    ingester = cls(cls.Config(plot=False))
+    if not isinstance(ingester, Ingester) or not issubclass(retargeter, Retargeter):
+        raise PluginError(f"plugins {names[0]!r} / {args.retargeter!r} are not an ingester and a retargeter")
+    result = retargeter.draft_markerset(ingester.read(path, StageContext(show_progress=False)))
+    with atomic_file(out) as fh:
+        fh.write(result.text.encode())
+    _emit(args, {"ok": True, "out": args.out, "template": result.template, "todo": list(result.todo)},
           f"wrote {args.out} (template {result.template}; TODO: {', '.join(result.todo) or 'none'}); check it, "
           f"then retarget with --set marker_set={args.out}")
     return 0
@@ -375,6 +398,8 @@ def build_parser() -> argparse.ArgumentParser:
         "draft", help="propose a marker-set TOML for a clip's labels"))
     draft.add_argument("file", help="mocap clip (C3D, TRC, BVH)")
     draft.add_argument("--out", required=True, help="marker-set TOML to write")
+    draft.add_argument("--retargeter", default="riley", help="the retarget plugin whose marker sets to draft")
+    draft.add_argument("--force", action="store_true", help="replace an existing --out file")
     draft.set_defaults(func=cmd_markerset_draft)
 
     from pipeline.bridge.cli import add_commands as add_bridge_commands

@@ -107,6 +107,10 @@ class Registry:
     def names(self, stage: str) -> list[str]:
         return sorted(n for (s, n) in self._by_key if s == stage)
 
+    def ingesters_for(self, suffix: str) -> list[str]:
+        """The ingest plugins (by name, sorted) whose ``suffixes`` list ``suffix`` (lower case, with the dot)."""
+        return [n for n in self.names("ingest") if suffix in getattr(self.get("ingest", n).cls, "suffixes", ())]
+
     def all(self) -> list[PluginInfo]:
         order = {s: i for i, s in enumerate(STAGES)}
         return sorted(self._by_key.values(), key=lambda p: (order[p.stage], p.name))

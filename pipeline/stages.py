@@ -147,6 +147,25 @@ class Retargeter(StagePlugin):
     @abstractmethod
     def retarget(self, motion: Motion, ctx: StageContext) -> RobotTrajectory: ...
 
+    @classmethod
+    def draft_markerset(cls, motion: Motion) -> MarkerSetDraft:
+        """A first marker set for ``motion``'s labels (``synergy markerset draft``), for a retargeter that maps
+        markers through marker sets; the base class maps none and refuses."""
+        from pipeline.errors import PluginError
+
+        raise PluginError(f"retarget plugin {cls.name!r} maps no marker sets, so it cannot draft one; use a "
+                          "retargeter that does (--retargeter riley)", plugin=cls.name)
+
+
+@dataclass(frozen=True)
+class MarkerSetDraft:
+    """A retargeter's first marker set for a clip: the TOML ``text`` to write, the shipped ``template`` it
+    started from, and the ``todo`` keypoints a person must check or fill in."""
+
+    text: str
+    template: str
+    todo: tuple[str, ...]
+
 
 class FeatureExtractor(StagePlugin):
     """Fits a linear feature basis to one or many trajectories."""

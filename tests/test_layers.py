@@ -22,10 +22,9 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 CPG_SRC = Path("plugins") / "cpg_biped" / "src"
-KNOWN = {"pipeline/cli.py": ("from plugins.riley.draft import draft_file",)}
-"""Violations still open, each by file and import (issue #21; the test fails once one is fixed, so the entry goes):
-``synergy markerset draft`` (``cmd_markerset_draft``) calls the riley plugin's marker-set drafting; it needs a way
-for a plugin to add a CLI command, or the marker sets in ``pipeline/``."""
+KNOWN: dict[str, tuple[str, ...]] = {}
+"""Violations still open, each by file and import (the test fails once one is fixed, so the entry goes); none
+since ``synergy markerset draft`` reaches the retargeter through the registry (``Retargeter.draft_markerset``)."""
 FIRST_PARTY = ("pipeline", "plugins", "benchmarks", "synergy_cpg_biped", "tests", "synergy_assets")
 """Top-level names of this repository's code; any other import is the standard library or a third party."""
 

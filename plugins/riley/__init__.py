@@ -31,7 +31,7 @@ from pipeline.option_checks import check_ranges
 from pipeline.robot import feasibility
 from pipeline.robot.ik import FrameIK, FrameIKConfig, FrameTargets
 from pipeline.robot.model import Robot
-from pipeline.stages import Retargeter, StageContext
+from pipeline.stages import MarkerSetDraft, Retargeter, StageContext
 from pipeline.video_options import check_video_options
 from plugins.riley.dropouts import fill_dropouts, ranges
 from plugins.riley.feet import StanceConfig, detect_stance, heading_of, sole_targets, stance_floor
@@ -108,6 +108,14 @@ class RileyRetargeter(Retargeter):
     version = "0.1.0"
     Config = RileyConfig
     config: RileyConfig
+
+    @classmethod
+    def draft_markerset(cls, motion: Motion) -> MarkerSetDraft:
+        """A first marker set for ``motion``'s labels from the closest shipped set (:mod:`plugins.riley.draft`)."""
+        from plugins.riley.draft import draft
+
+        result = draft(motion)
+        return MarkerSetDraft(text=result.text, template=result.template, todo=tuple(result.todo))
 
     def retarget(self, motion: Motion, ctx: StageContext) -> RobotTrajectory:
         cfg = self.config

@@ -196,30 +196,3 @@ def _toml_value(value: Any) -> str:
     if isinstance(value, list):
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"
     return repr(value)
-
-
-def draft_file(path: Path, out: Path) -> Draft:
-    """Read ``path`` with the ingester for its suffix, write the draft to ``out`` (never over ``path``)."""
-    from pipeline.plugins import get_registry
-    from pipeline.stages import Ingester, StageContext
-
-    if not path.is_file():
-        raise DataError(f"{path}: no such file; give the mocap clip (C3D, TRC or BVH) to draft a marker set for",
-                        path=str(path))
-    if out.resolve() == path.resolve():
-        raise DataError(f"{out}: is the input clip; choose another --out", path=str(out))
-    registry = get_registry()
-    for name in registry.names("ingest"):
-        cls = registry.get("ingest", name).cls
-        if path.suffix.lower() in getattr(cls, "suffixes", ()):
-            ingester = cls(cls.Config(plot=False))
-            if not isinstance(ingester, Ingester):
-                continue
-            motion = ingester.read(path, StageContext(show_progress=False))
-            break
-    else:
-        raise DataError(f"{path}: no ingester reads {path.suffix!r} files; give a C3D, TRC or BVH clip",
-                        path=str(path))
-    result = draft(motion)
-    out.write_text(result.text)
-    return result

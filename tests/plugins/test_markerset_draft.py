@@ -68,3 +68,19 @@ def test_errors_point_to_set_marker_set(tmp_path, capsys):
                               labels=tuple(motion.labels[k] for k in keep))
     with pytest.raises(Exception, match=r"--set marker_set=my_set.toml"):
         RileyRetargeter(RileyConfig(plot=False)).retarget(cut, StageContext(show_progress=False))
+
+
+def test_an_existing_out_file_is_kept_unless_forced_and_a_retargeter_without_marker_sets_refuses(tmp_path, capsys):
+    src = clip("btk_pig_fullbody_walk.c3d")
+    out = tmp_path / "mine.toml"
+    out.write_text("# my edits\n")
+    assert main(["markerset", "draft", str(src), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "exists" in err and "--force" in err
+    assert out.read_text() == "# my edits\n"
+    assert main(["markerset", "draft", str(src), "--out", str(tmp_path / "new.toml"), "--retargeter", "joints"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "'joints' maps no marker sets" in err
+    assert main(["markerset", "draft", str(src), "--out", str(out), "--force"]) == 0
+    assert load_markerset(str(out)).keypoints and out.read_text() != "# my edits\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mine.toml"]  # no temporary, nothing for joints
