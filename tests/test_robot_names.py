@@ -1,4 +1,5 @@
-"""A robot is data: no HOAP-2 joint, site, body or geom name in the code, and the robot's name in one constant only.
+"""A robot is data: no joint, site, body or geom name of any bundled robot (models/*/robot.toml: HOAP-2, kid, the
+Unitree G1, ...) in the code, and the default robot's name in one constant only.
 
 The scanner reads every string literal (docstrings and f-string parts too) of every .py under pipeline/ and plugins/
 and splits it into identifier-like tokens; a token equal to a name of models/hoap2/hoap2.xml is a hit. Names that are
@@ -15,9 +16,12 @@ import tomllib
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+import pytest
+
 from .conftest import REPO
 
 HOAP2 = REPO / "models" / "hoap2"
+ROBOTS = sorted(p.parent.name for p in (REPO / "models").glob("*/robot.toml"))
 CODE = ("pipeline", "plugins")
 TOKEN = re.compile(r"[A-Za-z0-9_]+")
 
@@ -66,8 +70,15 @@ def scan(root: Path, names: set[str], folders: tuple[str, ...] = CODE, docstring
             for line, name in literal_hits(p, names, docstrings)]
 
 
+def robot_names(robot: str) -> set[str]:
+    """The MJCF names of bundled robot ``robot`` (its robot.toml ``mjcf``) less the vocabulary."""
+    folder = REPO / "models" / robot
+    toml = folder / "robot.toml"
+    return model_names(folder / tomllib.loads(toml.read_text())["mjcf"]) - vocabulary(toml)
+
+
 def hoap2_names() -> set[str]:
-    return model_names(HOAP2 / "hoap2.xml") - vocabulary(HOAP2 / "robot.toml")
+    return robot_names("hoap2")
 
 
 def test_the_scanner_finds_planted_names(tmp_path: Path) -> None:
@@ -94,9 +105,19 @@ def test_the_scanner_finds_planted_names(tmp_path: Path) -> None:
                                                            "plugins/planted/default.py:3: hoap2"]
 
 
-def test_no_hoap2_joint_site_body_or_geom_name_in_the_code() -> None:
-    hits = scan(REPO, hoap2_names())
-    assert not hits, "HOAP-2 names in code (declare them in robot.toml [groups]/[frames]/[tasks]):\n" + "\n".join(hits)
+def test_every_bundled_robot_is_scanned() -> None:
+    assert {"hoap2", "kid", "g1"} <= set(ROBOTS)
+    g1 = robot_names("g1")
+    assert {"left_knee_joint", "right_wrist_yaw_joint", "waist_roll_joint", "torso_link", "left_foot_box_collision",
+            "right_hand_collision", "left_wrist_site", "floating_base_joint"} <= g1
+    assert not {"pelvis", "left_foot", "right_palm", "root"} & g1  # G1's [frames] keys: vocabulary
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_no_joint_site_body_or_geom_name_of_a_bundled_robot_in_the_code(robot: str) -> None:
+    hits = scan(REPO, robot_names(robot))
+    assert not hits, (f"{robot} names in code (declare them in models/{robot}/robot.toml "
+                      "[groups]/[frames]/[tasks]):\n" + "\n".join(hits))
 
 
 def test_the_default_robot_is_named_once() -> None:
