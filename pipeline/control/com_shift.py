@@ -40,11 +40,6 @@ COM_SOFTENING, SOLE_SOFTENING = 1e-6, 1e-10
 """KKT softening of the hard CoM and stance-sole rows: where both cannot be met, the CoM gives way first."""
 
 
-def leg_joints(robot: Robot) -> tuple[str, ...]:
-    """The robot's leg joints: robot.toml ``[groups]`` ``legs``, in the robot's joint order."""
-    return robot.joint_group("legs")
-
-
 @dataclass(frozen=True)
 class ComShiftResult:
     q: Vec
@@ -61,7 +56,7 @@ class ComShifter:
 
     def __init__(self, robot: Robot, joints: Sequence[str] | None = None, frozen_weight: float = 1e6) -> None:
         self.robot = robot
-        names = leg_joints(robot) if joints is None else tuple(joints)
+        names = robot.joint_group("legs") if joints is None else tuple(joints)
         unknown = sorted(set(names) - set(robot.joint_names))
         if unknown:
             raise InputError(f"ComShifter: unknown joints {unknown}; the robot's joints are "

@@ -20,7 +20,6 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from pipeline.control._arrays import as_array
-from pipeline.control.com_shift import leg_joints
 from pipeline.control.double_support import SIDES, sole_frames
 from pipeline.errors import InputError
 from pipeline.robot.ik import Com, Damping, FrameOrientation, FramePose, IKConfig, JointBounds, Kinematics, solve
@@ -46,7 +45,7 @@ class WalkIK:
 
     def __init__(self, robot: Robot, joints: Sequence[str] | None = None) -> None:
         self.robot = robot
-        names = leg_joints(robot) if joints is None else tuple(joints)
+        names = robot.joint_group("legs") if joints is None else tuple(joints)
         unknown = sorted(set(names) - set(robot.joint_names))
         if unknown:
             raise InputError(f"WalkIK: unknown joints {unknown}; the robot's joints are {', '.join(robot.joint_names)}")

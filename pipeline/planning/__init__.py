@@ -1,3 +1,3 @@
 """Offline motion planning for the position-servo robot: a ZMP-feasible re-plan of a trajectory
 (:mod:`.balance`), footsteps of a retargeted walk (:mod:`.footsteps`), the walk regenerated from them
-(:mod:`.footstep_gait`, :mod:`.footstep_plan`), and the gait figures of a rollout (:mod:`.gait_metrics`)."""
+(:mod:`.footstep_gait`, :mod:`.footstep_plan`)."""

@@ -30,7 +30,6 @@ from numpy.typing import NDArray
 
 from pipeline.artifacts import RobotTrajectory
 from pipeline.axes import yaw_rotation
-from pipeline.control.com_shift import leg_joints
 from pipeline.control.double_support import sole_frames
 from pipeline.control.preview import PreviewController
 from pipeline.control.servo_compensation import StaticTorques, servo_offsets
@@ -127,7 +126,7 @@ def plan_footsteps(robot: Robot, traj: RobotTrajectory, kp: Vec | None = None, *
     com = np.concatenate([preview.com, np.full((n_t, 1), height)], axis=1)
     demo_t = np.asarray(lead_in + time_scale * np.arange(traj.n_frames) / traj.rate, dtype=float)
     joints = _resample(np.asarray(traj.joint_pos), demo_t, gait.time)
-    legs = np.array([robot.joint_names.index(j) for j in leg_joints(robot)])
+    legs = np.array([robot.joint_names.index(j) for j in robot.joint_group("legs")])
     ik = WalkIK(robot)
     rot = yaw_rotation(gait.sole_yaw) @ _pitch_rotation(gait.sole_pitch)
     base_rot = yaw_rotation(gait.sole_yaw.mean(axis=1))

@@ -7,7 +7,7 @@ the CoM, the ZMP from the sole contact forces, which soles touch and the support
 when a body other than a sole touches the ground or the base sinks below ``fall_height_ratio`` of its start
 height; the playback then stops. The summary stats are the tracking errors (against the targets, and against
 ``desired`` when the targets are offset from the angles the servos should reach), the support margin, base
-height drift, foot slip (:func:`pipeline.planning.gait_metrics.foot_slip`), travel and touch-downs.
+height drift, foot slip (:func:`pipeline.robot.gait_metrics.foot_slip`), travel and touch-downs.
 
 Used by the ``mujoco`` executor, the ``squat`` executor and the hardware preflight
 (:func:`pipeline.bridge.preflight.simulate`), so all three simulate a trajectory the same way.
@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 
 from pipeline.artifacts import RobotTrajectory, Rollout
-from pipeline.planning.gait_metrics import foot_slip, touchdowns, travel
 from pipeline.progress import counter
+from pipeline.robot.gait_metrics import foot_slip, touchdowns, travel
 from pipeline.robot.limits import check_joint_limits
 from pipeline.robot.model import Robot
 from pipeline.robot.simulation import ContactState, Simulation
@@ -119,11 +119,10 @@ def _record(sim: Simulation, rec: dict[str, list[np.ndarray]], t: float, target:
 def _stats(robot: Robot, arr: dict[str, np.ndarray], fell_at: float | None, source: str, timestep: float,
            record_rate: float) -> dict[str, Any]:
     """The summary stats of the recorded samples ``arr`` (module docstring)."""
-    from pipeline.control.com_shift import leg_joints
 
     slip = foot_slip(arr["soles"], arr["c"])
     err = arr["q"] - arr["u"]
-    upper = [j for j, name in enumerate(robot.joint_names) if name not in leg_joints(robot)]
+    upper = [j for j, name in enumerate(robot.joint_names) if name not in robot.joint_group("legs")]
     margin = arr["m"]
     return {
         "duration_s": float(arr["t"][-1]),

@@ -19,7 +19,7 @@ import numpy as np
 
 from pipeline.artifacts import RobotTrajectory
 from pipeline.errors import InputError
-from pipeline.planning.gait_metrics import travel
+from pipeline.robot.gait_metrics import travel
 from pipeline.robot.model import Robot
 
 if TYPE_CHECKING:

@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pipeline.control.com_shift import ComShifter, leg_joints
+from pipeline.control.com_shift import ComShifter
 from pipeline.errors import InputError
 from pipeline.robot import load_robot
 
@@ -20,9 +20,9 @@ def _soles(robot, q):
     return [robot.frame_placement(robot.keypoint_frame(f"{side}_foot"), q) for side in ("left", "right")]
 
 
-def test_leg_joints_are_the_twelve_hip_knee_ankle_joints(robot):
-    legs = leg_joints(robot)
-    assert len(legs) == 12 and "waist_pitch" not in legs and "l_knee" in legs
+def test_the_shifter_moves_the_robot_toml_legs_group_by_default(robot):
+    legs = ComShifter(robot).joints
+    assert legs == robot.joint_group("legs") and len(legs) == 12 and "waist_pitch" not in legs
 
 
 @pytest.mark.parametrize("stance", [(True, True), (True, False)])
@@ -39,7 +39,7 @@ def test_shift_reaches_the_target_and_keeps_the_stance_soles_and_the_base_orient
     base = robot.description.base_body
     rot = pin.log3(robot.frame_placement(base, result.q)[1] @ robot.frame_placement(base, q)[1].T)
     assert np.linalg.norm(rot) < 1e-6
-    arms = [i for i, j in enumerate(robot.joint_names) if j not in leg_joints(robot)]
+    arms = [i for i, j in enumerate(robot.joint_names) if j not in robot.joint_group("legs")]
     np.testing.assert_array_equal(result.q[7:][arms], q[7:][arms])  # arms and waist are frozen
     assert result.com_error < 1e-8 and result.sole_error < 1e-8
 

@@ -6,7 +6,6 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pipeline.control.com_shift import leg_joints
 from pipeline.control.walk_ik import WalkIK
 from pipeline.errors import InputError
 from pipeline.robot import load_robot
@@ -27,7 +26,7 @@ def test_a_posture_of_the_legs_is_found_again_from_its_soles_com_and_base(robot)
     stand = robot.pose_q("stand")
     rng = np.random.default_rng(0)
     goal = stand.copy()
-    legs = [robot.joint_names.index(j) for j in leg_joints(robot)]
+    legs = [robot.joint_names.index(j) for j in robot.joint_group("legs")]
     goal[7 + np.array(legs)] += rng.uniform(-0.1, 0.1, len(legs))
     goal[:3] += [0.01, -0.02, 0.0]
     soles, com, base = _targets(robot, goal)

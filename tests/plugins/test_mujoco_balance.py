@@ -9,7 +9,7 @@ import pytest
 
 from pipeline.artifacts import RobotTrajectory
 from pipeline.errors import InputError
-from pipeline.planning.gait_metrics import travel
+from pipeline.robot.gait_metrics import travel
 from pipeline.robot import load_robot
 from pipeline.stages import StageContext
 from pipeline.testing import rollout_com_zmp_disagreement

@@ -16,7 +16,7 @@ from pipeline.control.walk_ik import WalkIK
 from pipeline.errors import InputError
 from pipeline.planning.footstep_plan import plan_footsteps
 from pipeline.planning.footsteps import extract_footsteps, sole_poses
-from pipeline.planning.gait_metrics import touchdowns
+from pipeline.robot.gait_metrics import touchdowns
 from pipeline.robot import load_robot
 from pipeline.stages import StageContext
 from plugins.mujoco_execute import FootstepConfig, MujocoExecutor, MujocoExecutorConfig

@@ -1,11 +1,11 @@
-"""pipeline.planning.gait_metrics: foot slip over stance intervals, travel, touch-downs (synthetic contacts)."""
+"""pipeline.robot.gait_metrics: foot slip over stance intervals, travel, touch-downs (synthetic contacts)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from pipeline.planning.gait_metrics import foot_slip, touchdowns, travel
+from pipeline.robot.gait_metrics import foot_slip, touchdowns, travel
 
 
 def test_foot_slip_is_the_largest_slide_from_touchdown():
