@@ -17,10 +17,10 @@ import pinocchio as pin
 import pytest
 
 from pipeline.robot import available_robots, load_robot
-from pipeline.robot.simulation import Simulation
 from pipeline.testing import kinematics_disagreement, standing_height
 
 from ..conftest import REPO
+from ._stand import stand
 
 G1 = REPO / "models" / "g1"
 LEG = ("hip_pitch", "hip_roll", "hip_yaw", "knee", "ankle_pitch", "ankle_roll")
@@ -172,19 +172,7 @@ def test_only_primitive_geoms_all_visible_and_contacts_only_through_explicit_pai
 
 @pytest.fixture(scope="module")
 def standing(robot):
-    sim = Simulation(robot, timestep=0.001)
-    sim.reset(robot.pose_q("stand"))
-    feet = robot.description.feet
-    soles = [sim.model.site(s).id for s in (feet.left_sole_site, feet.right_sole_site)]
-    z0, soles0 = float(sim.data.qpos[2]), sim.data.site_xpos[soles].copy()
-    states, heights = [], []
-    for step in range(10_000):
-        sim.step()
-        if step % 10 == 0:
-            states.append(sim.contact_state())
-            heights.append(float(sim.data.qpos[2]))
-    sim.sync()
-    return sim, z0, states, np.array(heights), sim.data.site_xpos[soles] - soles0
+    return stand(robot)
 
 
 def test_the_stand_keyframe_stands_10_s_under_the_position_servos(standing):

@@ -8,21 +8,14 @@ import pytest
 from pipeline.robot import load_robot
 from pipeline.robot.simulation import Simulation
 
+from ._stand import stand
+
 
 @pytest.fixture(scope="module")
 def standing():
     robot = load_robot("hoap2")
-    sim = Simulation(robot, timestep=0.001)
-    q0 = robot.pose_q("stand")
-    sim.reset(q0)
-    z0 = float(sim.data.qpos[2])
-    states, heights = [], []
-    for step in range(10_000):
-        sim.step()
-        if step % 10 == 0:
-            states.append(sim.contact_state())
-            heights.append(float(sim.data.qpos[2]))
-    return robot, sim, z0, states, np.array(heights)
+    sim, z0, states, heights, _ = stand(robot)
+    return robot, sim, z0, states, heights
 
 
 def test_stands_10_s_without_falling(standing):
