@@ -5,7 +5,8 @@ left sole Euler angles] is driven kinematically on the Pinocchio model (:mod:`pl
 lowered by ``depth`` × its standing height above the soles and raised again along a cosine, the soles held
 still by their task rows. ``mode = "feature"`` solves eq. 5.7–5.8 in the FeatureSpace's W_M, by default with
 ξ = 0 (the feature space alone; ``xi_gain > 0`` adds a null-space pull towards the demonstration's mean posture);
-``mode = "joint"`` takes the minimum-norm joint-space solution ``J⁺ ẋ_d``. The planned joint angles are then
+``mode = "joint"`` takes the minimum-norm joint-space solution ``J⁺ ẋ_d``. The planned joint angles (plus, with
+``compliance``, the servo deflection that holds them against gravity) are then
 played as position-servo targets in MuJoCo (:mod:`pipeline.robot.playback`, as the ``mujoco`` executor plays a
 trajectory; free floating base), and the Rollout
 reports CoM lowering, return, falls, sole motion, the ZMP margin and, given the retarget artifact of the
@@ -75,6 +76,10 @@ class SquatExecutorConfig:
     """[Hz] rollout sample rate."""
     fall_height_ratio: float = 0.5
     """Fallen when the base sinks below this fraction of its start height (a squat lowers it ~30 %)."""
+    compliance: bool = True
+    """Offset each servo target by the static joint torque that holds the planned pose on both soles over the
+    servo stiffness (:mod:`pipeline.control.servo_compensation`), so the servos reach the planned angles; false:
+    the planned angles are the targets (a heavy robot's knees then sag and its CoM drifts behind the soles)."""
     demonstration: str = ""
     """Retarget artifact folder (RobotTrajectory) of the demonstration, for the joint-pattern correlation."""
     plot: bool = True
@@ -103,7 +108,8 @@ class SquatExecutor(Executor):
         return ("feature_space",) if options.mode == "feature" else ()  # mode = "joint" runs without one
 
     def execute(self, item: RobotTrajectory | Policy | FeatureSpace | None, ctx: StageContext) -> Rollout:
-        from pipeline.robot.playback import PlaybackConfig, play_trajectory  # MuJoCo on first use
+        from pipeline.robot.playback import PlaybackConfig  # MuJoCo on first use
+        from plugins.squat._servo import play_squat
 
         cfg = self.config
         robot = ctx.robot
@@ -123,7 +129,7 @@ class SquatExecutor(Executor):
                                   joint_pos=np.array(joints), report={"source": f"squat plan ({cfg.mode})"})
         playback = PlaybackConfig(timestep=cfg.timestep, record_rate=cfg.record_rate,
                                   fall_height_ratio=cfg.fall_height_ratio)
-        rollout = play_trajectory(robot, targets, playback, show_progress=ctx.show_progress)
+        rollout = play_squat(robot, targets, playback, cfg.compliance, show_progress=ctx.show_progress)
         qs = np.array([robot.q(p, o, j) for p, o, j in zip(rollout.base_pos, rollout.base_quat, rollout.joint_pos,
                                                               strict=True)])
         height = com_height_above_soles(robot, qs, rollout.com)
