@@ -105,15 +105,16 @@ def _free_name(output: Path, base: str) -> str:
     return name
 
 
-def demo_configs(output: Path) -> dict[str, dict[str, Any]]:
-    """The demo runs, with every stage that is installed: a CMU clip, the squat of chapter 5, and the karate
-    clip → feature space → a short punch learning run in it (ch. 4.5 with ch. 5.5's space) → MuJoCo."""
+def demo_configs(output: Path, robot: str = DEFAULT_ROBOT) -> dict[str, dict[str, Any]]:
+    """The demo runs on ``robot`` (a bundled robot's name), with every stage that is installed: a CMU clip, the
+    squat of chapter 5, and the karate clip → feature space → a short punch learning run in it (ch. 4.5 with
+    ch. 5.5's space) → MuJoCo."""
     registry = get_registry()
     data = bundled(DATA)
     demo_clip, demo_squat, demo_punch = (data / DEMO_CLIPS[k] for k in ("clip", "squat", "punch"))
     has = {stage: set(registry.names(stage)) for stage in STAGES}
     runs: dict[str, dict[str, Any]] = {}
-    clip: dict[str, Any] = {"run": {"name": "clip", "output": str(output), "robot": DEFAULT_ROBOT, "seed": 0}}
+    clip: dict[str, Any] = {"run": {"name": "clip", "output": str(output), "robot": robot, "seed": 0}}
     if "c3d" in has["ingest"]:
         clip["ingest"] = {"plugin": "c3d", "source": str(demo_clip), "plot": True}
     if "riley" in has["retarget"]:
@@ -127,7 +128,7 @@ def demo_configs(output: Path) -> dict[str, dict[str, Any]]:
     if {"trc"} <= has["ingest"] and "riley" in has["retarget"] and "pca" in has["features"] \
             and "manipulability" in has["select"] and "squat" in has["execute"]:
         runs["squat"] = {
-            "run": {"name": "squat", "output": str(output), "robot": DEFAULT_ROBOT, "seed": 0},
+            "run": {"name": "squat", "output": str(output), "robot": robot, "seed": 0},
             "ingest": {"plugin": "trc", "source": str(demo_squat), "plot": True},
             "retarget": {"plugin": "riley"},
             "features": {"plugin": "pca"},
@@ -137,7 +138,7 @@ def demo_configs(output: Path) -> dict[str, dict[str, Any]]:
     if "c3d" in has["ingest"] and "riley" in has["retarget"] and "pca" in has["features"] \
             and "manipulability" in has["select"] and "punch" in has["learn"] and "punch" in has["execute"]:
         runs["punch"] = {
-            "run": {"name": "punch", "output": str(output), "robot": DEFAULT_ROBOT, "seed": 0},
+            "run": {"name": "punch", "output": str(output), "robot": robot, "seed": 0},
             "ingest": {"plugin": "c3d", "source": str(demo_punch)},
             "retarget": {"plugin": "riley"},
             "features": {"plugin": "pca"},
@@ -153,7 +154,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     folder = base / ("demo" if args.force else _free_name(base, "demo"))
     from pipeline.runner import Runner
 
-    configs = demo_configs(folder)
+    configs = demo_configs(folder, args.robot)
     results, parsed = [], []
     for raw in configs.values():
         config = parse_config(raw, get_registry(), None)
@@ -373,6 +374,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = common(sub.add_parser("demo", help="run the pipeline on the bundled sample"))
     p.add_argument("--out", default="runs", help="output folder (default: runs)")
     p.add_argument("--force", action="store_true", help="replace runs/demo instead of making demo-2, ...")
+    p.add_argument("--robot", default=DEFAULT_ROBOT,
+                   help=f"bundled robot to run the demo on (models/<robot>/robot.toml; default: {DEFAULT_ROBOT})")
     p.set_defaults(func=cmd_demo)
 
     for stage in STAGES:

@@ -4,11 +4,14 @@ Short slices (the first 2 s) of two clips of different kinds, the CMU karate C3D
 by riley on G1 with its default settings: no joint outside its range, no sole corner below the floor (checked here
 from the trajectory by forward kinematics, not from the report), joint speeds within robot.toml's limit, and the
 keypoint RMS under the G1 target, which robot.toml [retarget.targets] scales from HOAP-2's by the leg length.
+``synergy demo --robot g1`` puts every demo run on G1 (the whole demo takes 1.5 min: run by hand, figures in
+models/g1/README.md), and an unknown robot is one line, exit code 2.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -101,3 +104,24 @@ def test_the_g1_report_has_every_quality_figure(retargeted: dict[str, RobotTraje
     assert report["time_scale_needed"] > 0 and set(report["time_scale_needed_by"]) == {"velocity", "torque"}
     # the root moves with G1's leg over the human's: a G1 leg is about 0.7 of an adult's
     assert 0.65 < report["root_ratio"] < 0.8  # measured 0.685 (karate), 0.771 (walk)
+
+
+# -- synergy demo --robot ---------------------------------------------------------------------------------
+def test_demo_configs_put_every_run_on_the_chosen_robot(tmp_path: Path) -> None:
+    from pipeline.cli import demo_configs
+    from pipeline.resources import DEFAULT_ROBOT
+
+    assert {raw["run"]["robot"] for raw in demo_configs(tmp_path).values()} == {DEFAULT_ROBOT}
+    runs = demo_configs(tmp_path, "g1")
+    assert set(runs) == {"clip", "squat", "punch"}
+    assert {raw["run"]["robot"] for raw in runs.values()} == {"g1"}
+
+
+def test_demo_on_an_unknown_robot_is_one_line_exit_2_and_writes_nothing(tmp_path: Path,
+                                                                         capsys: pytest.CaptureFixture[str]) -> None:
+    from pipeline.cli import main
+
+    assert main(["demo", "--robot", "g2", "--out", str(tmp_path / "runs")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "unknown robot 'g2'" in err and "g1" in err, err
+    assert not (tmp_path / "runs").exists()
