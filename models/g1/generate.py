@@ -355,6 +355,8 @@ hand = "right_hand"           # [frames] key: the hand the punch moves
 shoulder = "right_shoulder"   # [frames] key: the start pose holds the fist below this shoulder
 fist_geom = "right_hand_collision"  # collision capsule of the hand (upstream)
 length_scale = {arm_length / REFERENCE_ARM:.6f}  # arm {arm_length:.4f} m / HOAP-2's {REFERENCE_ARM} m
+servo_compliance = true       # targets offset by the servos' static deflection: uncompensated, the 33 kg robot
+                              # sags on its ankle servos and rocks 5 cm (its fist hits the ball before the punch)
 
 [tasks.punch.ready_arm]        # joint name -> angle [rad]: the start of the ready-pose IK on the arm
 right_shoulder_pitch_joint = -0.8  # < 0 raises the arm forward (arms hang down at 0)
