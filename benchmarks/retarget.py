@@ -1,5 +1,6 @@
 """Retargeting speed on one core: the riley retargeter on the 5202-frame CMU karate clip, against a plain
-unconstrained damped-least-squares IK on the same scaled keypoints (no bounds, no contacts) in the same run."""
+unconstrained damped-least-squares IK on the same scaled keypoints (no bounds, no contacts) in the same run, on
+HOAP-2 (21 joints) and on the Unitree G1 (29 joints) one after the other, with G1's frames/s over HOAP-2's."""
 
 from __future__ import annotations
 
@@ -42,24 +43,41 @@ def _plain_ik(robot: Any, targets: dict[str, np.ndarray], iterations: int = 2, d
     return time.perf_counter() - start
 
 
+ROBOTS = ("hoap2", "g1")
+"""The robots timed, in this order (the first is the reference of the ratio)."""
+
+
+def _time_robot(name: str, motion: Any) -> list[dict[str, Any]]:
+    """riley and the plain IK on robot ``name``: frames/s of each, their ratio."""
+    robot = load_robot(name)
+    frames = motion.markers.shape[0]
+    retargeter = RileyRetargeter(RileyConfig(plot=False))
+    start = time.perf_counter()
+    traj = retargeter.retarget(motion, StageContext(robot_name=name, show_progress=False))
+    t_riley = time.perf_counter() - start
+    human, ok = compute_keypoints(motion, choose_markerset(motion, "auto"))
+    targets, _, _ = scale_keypoints(human, human_lengths(human, ok), robot_lengths(robot, robot.pose_q("stand")))
+    t_plain = _plain_ik(robot, targets)
+    goal = {"goal_frames_per_s": 2000} if name == ROBOTS[0] else {}
+    return [
+        {"benchmark": "retarget", "robot": name, "joints": robot.n, "clip": FILE.name, "frames": frames,
+         "impl": "riley (bounds, contacts, 2 it/frame)", "frames_per_s": frames / t_riley,
+         "keypoint_rms_m": traj.report["keypoint_rms_m"], **goal},
+        {"benchmark": "retarget", "robot": name, "joints": robot.n, "clip": FILE.name, "frames": frames,
+         "impl": "plain DLS IK (baseline, 2 it/frame)", "frames_per_s": frames / t_plain},
+        {"benchmark": "retarget", "robot": name, "ratio_riley_over_plain": t_plain / t_riley},
+    ]
+
+
 def run() -> list[dict[str, Any]]:
     if not FILE.is_file():
         return [{"benchmark": "retarget", "skipped": f"{FILE} not found"}]
-    robot = load_robot("hoap2")
     motion = C3dIngester(C3dIngesterConfig(plot=False)).read(FILE, StageContext())
-    frames = motion.markers.shape[0]
+    rows: list[dict[str, Any]] = []
     with threadpool_limits(1):
-        retargeter = RileyRetargeter(RileyConfig(plot=False))
-        start = time.perf_counter()
-        traj = retargeter.retarget(motion, StageContext(show_progress=False))
-        t_riley = time.perf_counter() - start
-        human, ok = compute_keypoints(motion, choose_markerset(motion, "auto"))
-        targets, _, _ = scale_keypoints(human, human_lengths(human, ok), robot_lengths(robot, robot.pose_q("stand")))
-        t_plain = _plain_ik(robot, targets)
-    return [
-        {"benchmark": "retarget", "clip": FILE.name, "frames": frames, "impl": "riley (bounds, contacts, 2 it/frame)",
-         "frames_per_s": frames / t_riley, "keypoint_rms_m": traj.report["keypoint_rms_m"], "goal_frames_per_s": 2000},
-        {"benchmark": "retarget", "clip": FILE.name, "frames": frames, "impl": "plain DLS IK (baseline, 2 it/frame)",
-         "frames_per_s": frames / t_plain},
-        {"benchmark": "retarget", "ratio_riley_over_plain": t_plain / t_riley},
-    ]
+        for name in ROBOTS:
+            rows += _time_robot(name, motion)
+    fps = {r["robot"]: r["frames_per_s"] for r in rows if str(r.get("impl", "")).startswith("riley")}
+    rows.append({"benchmark": "retarget", "clip": FILE.name,
+                 f"ratio_{ROBOTS[1]}_over_{ROBOTS[0]}_frames_per_s": fps[ROBOTS[1]] / fps[ROBOTS[0]]})
+    return rows
