@@ -18,9 +18,11 @@ from numpy.typing import NDArray
 
 from pipeline.config import option_error
 from pipeline.control.com_pid import lip_omega
+from pipeline.control.servo_compensation import StaticTorques, servo_offsets
 from pipeline.robot.model import Robot
 from plugins.punch.com_loop import ZmpComLoop, ZmpLoopConfig
 from plugins.punch.controller import ControlConfig, PunchController, PunchMotionConfig, SpaceBasis, ready_pose
+from plugins.punch.punch_arm import punch_arm
 from plugins.punch.scene import BallConfig, PunchSimulation, ball_position
 
 Vec = NDArray[np.float64]
@@ -72,6 +74,11 @@ class PunchEnvConfig:
     """[s] the 2.5 of eq. 4.26."""
     fall_height_ratio: float = 0.7
     """Fallen when the pelvis sinks below this fraction of its start height."""
+    compliance: bool = False
+    """Offset each servo target by the static joint torque that holds the controller's configuration on both soles
+    over the servo stiffness (:mod:`pipeline.control.servo_compensation`), so the servos reach the kinematic plan
+    instead of sagging under the robot's weight (false: the controller's angles are the targets, as in ch. 4.5).
+    On for every robot whose robot.toml [tasks.punch] says ``servo_compliance = true``."""
     control: ControlConfig = field(default_factory=ControlConfig)
     """The whole-body CoM + punch controller."""
     motion: PunchMotionConfig = field(default_factory=PunchMotionConfig)
@@ -140,8 +147,10 @@ class PunchEnv:
         self.space = space
         self.settings = s = settings or PunchEnvConfig()
         self.q0 = ready_pose(robot, s.motion)
-        self.ball_start = ball_position(robot, self.q0, s.ball)
-        self.sim = PunchSimulation(robot, s.physics_dt, self.ball_start, s.ball)
+        self.ball = s.ball.scaled(punch_arm(robot).length_scale)
+        """The ball of this robot's scene: ``settings.ball`` scaled by robot.toml [tasks.punch] length_scale."""
+        self.ball_start = ball_position(robot, self.q0, self.ball)
+        self.sim = PunchSimulation(robot, s.physics_dt, self.ball_start, self.ball)
         self.controller = PunchController(robot, s.control, s.motion, space)
         self.n_physics = round(s.control_dt / s.physics_dt)
         self.n_control = round(s.learn_dt / s.control_dt)
@@ -163,10 +172,12 @@ class PunchEnv:
         self._com0 = np.zeros(3)
         self._omega2 = 1.0
         self.loop: ZmpComLoop | None = None
+        self._torques = StaticTorques(robot) if s.compliance or punch_arm(robot).servo_compliance else None
+        self._kp = self.sim.servo_gains()[0]
 
     def reset(self, record: bool = False) -> Vec:
         self.controller.reset(self.q0)
-        self.sim.reset(self.q0)
+        self.sim.reset(self.q0, self._servo_targets(self.q0))
         self.t, self.steps, self.done, self.speed = 0.0, 0, False, 0.0
         self.jumped = self.fell = False
         self.max_ball_speed, self.hit_time, self.punch_hit_time = 0.0, None, None
@@ -209,7 +220,8 @@ class PunchEnv:
             # hold the CoM reference inside ± com_range along the line (the ZMP loop holds its own reference)
             if self.loop is None and ((offset >= s.com_range and speed > 0) or (offset <= -s.com_range and speed < 0)):
                 speed = self.speed = 0.0
-            targets = ctrl.step(self.t, speed, s.control_dt)
+            ctrl.step(self.t, speed, s.control_dt)
+            targets = self._servo_targets(ctrl.q)
             sim.step(targets, self.n_physics)
             self.t = round(self.t + s.control_dt, 9)
             left, right, other = sim.touching()
@@ -240,6 +252,15 @@ class PunchEnv:
                                                        self.t >= self.punch_hit_time + s.after_hit - 1e-9)
         return self.state(), reward, self.done
 
+    def _servo_targets(self, q: Vec) -> Vec:
+        """The servo targets (n,) that hold the configuration ``q`` (nq,): its joint angles, with ``compliance``
+        plus the static deflection on both soles (clipped to the joint limits)."""
+        joints = np.asarray(q[7:], dtype=float)
+        if self._torques is None:
+            return joints
+        offsets = servo_offsets(self._torques(q, (True, True)), self._kp)
+        return np.asarray(np.clip(joints + offsets, self.robot.lower, self.robot.upper))
+
     def _loop_speed(self, goal: float) -> float:
         """The closed ZMP loop's CoM speed for this control step (``com_control = "zmp"``)."""
         assert self.loop is not None
@@ -258,7 +279,7 @@ class PunchEnv:
     @property
     def ball_momentum(self) -> float:
         """[kg·m/s] ball mass × the largest ball speed so far."""
-        return self.settings.ball.mass * self.max_ball_speed
+        return self.ball.mass * self.max_ball_speed
 
     def _sample(self, targets: Vec) -> None:
         rec = self.record

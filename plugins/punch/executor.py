@@ -108,7 +108,7 @@ class PunchExecutor(Executor):
             if rendering_available():
                 balls = np.array(env.record.ball_pos)[:, None, :]
                 cfg = self.config
-                render_rollout(ctx.robot, rollout, p, points=balls, point_radius=env.settings.ball.radius,
+                render_rollout(ctx.robot, rollout, p, points=balls, point_radius=env.ball.radius,
                                point_rgba=(0.9, 0.2, 0.1, 1.0), size=(cfg.video_width, cfg.video_height),
                                max_fps=cfg.video_fps)
             else:

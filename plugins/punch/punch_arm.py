@@ -4,8 +4,10 @@
 ``fist_geom`` the collision geom whose most forward point places the ball, ``ready_arm`` (joint -> angle [rad], the
 arm's joints only) the start of the ready-pose IK, and ``length_scale`` (default 1) the factor on the punch's
 distances (:class:`~plugins.punch.controller.PunchMotionConfig` bias, amplitude and hand drop, stated for the
-dissertation's HOAP-2 arm) for this robot's arm. A missing or bad entry is a RobotError naming robot.toml, the key
-and the fix.
+dissertation's HOAP-2 arm) for this robot's arm, and ``servo_compliance`` (default false) whether the punch
+offsets the servo targets by their static deflection (:class:`~plugins.punch.env.PunchEnvConfig` ``compliance``;
+a heavy robot on soft servos sags and rocks on its ankles without it). A missing or bad entry is a RobotError
+naming robot.toml, the key and the fix.
 """
 
 from __future__ import annotations
@@ -40,6 +42,8 @@ class PunchArm:
     """Joint -> angle [rad] the ready-pose IK starts from (arm joints only)."""
     length_scale: float
     """Factor on the punch's distances for this robot's arm (1 for the arm they are stated for)."""
+    servo_compliance: bool = False
+    """The punch compensates this robot's servo compliance (whatever ``[learn.env] compliance`` says)."""
 
 
 @functools.lru_cache(maxsize=16)
@@ -63,6 +67,10 @@ def punch_arm(robot: Robot) -> PunchArm:
     if not isinstance(scale, int | float) or not scale > 0:
         raise RobotError(f"{toml}: [tasks.punch] length_scale must be a number > 0 (1: the punch's distances as "
                          f"stated), got {scale!r}", path=str(toml), key="tasks.punch.length_scale")
+    compliance = table.get("servo_compliance", False)
+    if not isinstance(compliance, bool):
+        raise RobotError(f"{toml}: [tasks.punch] servo_compliance must be true or false, got {compliance!r}",
+                         path=str(toml), key="tasks.punch.servo_compliance")
     fist = str(table["fist_geom"])
     if mujoco.mj_name2id(robot.mj_model, mujoco.mjtObj.mjOBJ_GEOM, fist) < 0:
         raise RobotError(f"{toml}: [tasks.punch] fist_geom = {fist!r} is no geom of {robot.description.mjcf.name}; "
@@ -70,4 +78,5 @@ def punch_arm(robot: Robot) -> PunchArm:
     return PunchArm(joints=joints, indices=robot.joint_group_indices(str(table["arm"])),
                     hand_frame=robot.keypoint_frame(str(table["hand"])),
                     shoulder_frame=robot.keypoint_frame(str(table["shoulder"])), fist_geom=fist,
-                    ready={str(k): float(v) for k, v in ready.items()}, length_scale=float(scale))
+                    ready={str(k): float(v) for k, v in ready.items()}, length_scale=float(scale),
+                    servo_compliance=compliance)

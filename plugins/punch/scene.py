@@ -1,5 +1,11 @@
 """The punch scene: the robot's MuJoCo scene plus a 0.1 kg ball (a free sphere) in front of the punching fist.
 
+The ball's lengths (radius, gap) are stated for HOAP-2, as the punch's are (:class:`BallConfig`); on another robot
+the scene takes :meth:`BallConfig.scaled` by robot.toml ``[tasks.punch] length_scale`` (s): radius and gap × s,
+mass × s³ (a ball of the same density in a scene scaled with the arm). When the robot's model keeps the fist geom
+out of MuJoCo's contype/conaffinity collisions (a model with explicit contact pairs), an explicit pair of the fist
+geom and the ball is added, so the fist hits the ball on every robot.
+
 The ball is a free body with ``gravcomp = 1`` (it hangs still in the air, like a punching ball on a string
 without the string) so that after the hit it flies straight on at the speed the punch gave it. Its contact
 with the robot is MuJoCo's spring-damper soft contact, set by the ball geom's ``solref = (timeconst,
@@ -8,6 +14,7 @@ dampratio)`` (the ball's geom has the higher priority, so its solref is used for
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import mujoco
@@ -38,6 +45,10 @@ class BallConfig:
     dampratio: float = 0.3
     """solref damping ratio of the ball's contacts (< 1: a springy, bouncing contact)."""
 
+    def scaled(self, scale: float) -> BallConfig:
+        """The ball for an arm ``scale`` times HOAP-2's: radius and gap × scale, mass × scale³, contact unchanged."""
+        return dataclasses.replace(self, mass=self.mass * scale**3, radius=self.radius * scale, gap=self.gap * scale)
+
     def __post_init__(self) -> None:
         if not self.gap > 0:
             raise option_error("gap", self.gap, "must be > 0 m (the ball must not touch the fist at the start)")
@@ -47,20 +58,28 @@ class BallConfig:
 
 
 def fist_front(robot: Robot, q: ArrayLike) -> Vec:
-    """World position (3,) of the most forward (+x) corner of the fist's bounding box at configuration ``q``, at the
-    fist's centre height and side; the fist is robot.toml [tasks.punch] ``fist_geom``."""
+    """World position (3,) of the fist's most forward (+x) surface point at configuration ``q``, the fist being
+    robot.toml [tasks.punch] ``fist_geom``: for a capsule the front of its forward end cap (the cap centre's height
+    and side), for a sphere its front at its centre's height and side, for a box (and other geoms) the most forward
+    corner of its bounding box at the geom centre's height and side."""
     model = robot.mj_model
     data = mujoco.MjData(model)
     data.qpos[:] = robot.mj_qpos(q)
     mujoco.mj_kinematics(model, data)
     gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, punch_arm(robot).fist_geom)
-    centre_local, size = model.geom_aabb[gid, :3], model.geom_aabb[gid, 3:]
-    rot = data.geom_xmat[gid].reshape(3, 3)
-    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
-    corners = data.geom_xpos[gid] + (centre_local + signs * size) @ rot.T
-    front = corners[np.argmax(corners[:, 0])]
     centre = np.array(data.geom_xpos[gid])
-    return np.array([front[0], centre[1], centre[2]])
+    rot = data.geom_xmat[gid].reshape(3, 3)
+    kind, size = int(model.geom_type[gid]), model.geom_size[gid]
+    if kind == mujoco.mjtGeom.mjGEOM_SPHERE:
+        front_x = centre[0] + size[0]
+    elif kind == mujoco.mjtGeom.mjGEOM_CAPSULE:  # the segment ± half-length along the local z axis, radius around
+        end = centre + np.sign(rot[0, 2]) * size[1] * rot[:, 2]  # the forward end cap's centre
+        return np.array([end[0] + size[0], end[1], end[2]])
+    else:
+        centre_local, half = model.geom_aabb[gid, :3], model.geom_aabb[gid, 3:]
+        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
+        front_x = float(np.max((centre + (centre_local + signs * half) @ rot.T)[:, 0]))
+    return np.array([front_x, centre[1], centre[2]])
 
 
 def ball_position(robot: Robot, q: ArrayLike, ball: BallConfig) -> Vec:
@@ -83,6 +102,12 @@ def build_model(robot: Robot, timestep: float, ball_pos: ArrayLike, ball: BallCo
     body.add_geom(name="ball_geom", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[ball.radius, 0.0, 0.0],
                   mass=ball.mass, contype=0, conaffinity=1, priority=2, friction=[0.3, 0.005, 0.0001],
                   solref=[ball.timeconst, ball.dampratio], rgba=[0.9, 0.2, 0.1, 1.0])
+    fist = punch_arm(robot).fist_geom
+    model = robot.mj_model
+    gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, fist)
+    if not int(model.geom_contype[gid]) & 1:  # the ball's conaffinity: 1, its contype 0
+        spec.add_pair(geomname1=fist, geomname2="ball_geom", condim=3, friction=[0.3, 0.3, 0.005, 0.0001, 0.0001],
+                      solref=[ball.timeconst, ball.dampratio])
     return spec.compile()
 
 

@@ -1,9 +1,9 @@
 """The punch on the second humanoid, ``kid``, from its robot.toml alone (issue #21 problem 5).
 
 robot.toml ``[tasks.punch]`` names the punching arm (a ``[groups]`` group), its hand and shoulder (``[frames]``), the
-fist geom that places the ball, the ready-pose IK's start angles and the scale of the punch's distances for the arm
-(kid's 0.41 m arm over HOAP-2's 0.201 m, for which the defaults are stated). A short PGPE run learns on kid and its
-policy is executed in MuJoCo with the learner's and executor's default options.
+fist geom that places the ball, the ready-pose IK's start angles and the scale of the punch's distances and of the
+ball for the arm (kid's 0.41 m arm over HOAP-2's 0.201 m, for which the defaults are stated). A short PGPE run learns
+on kid and its policy is executed in MuJoCo with the learner's and executor's default options.
 """
 
 from __future__ import annotations
@@ -60,8 +60,12 @@ def test_the_ready_pose_and_the_ball_scale_with_kid_s_arm(kid):
     assert hand[0] > 2 * motion.bias  # HOAP-2's 0.12 m would leave kid's elbow folded past its limit
     idx = list(punch_arm(kid).indices)
     assert np.all(env.q0[7 + np.array(idx)] > kid.lower[idx]) and np.all(env.q0[7 + np.array(idx)] < kid.upper[idx])
-    # the ball hangs gap + radius ahead of the fist's most forward point, as for HOAP-2
-    assert env.ball_start - fist_front(kid, env.q0) == pytest.approx([ball.gap + ball.radius, 0.0, 0.0], abs=1e-12)
+    # the ball is scaled with the arm (lengths x scale, mass x scale^3: the same density) and hangs gap + radius
+    # ahead of the fist's most forward point, as for HOAP-2
+    assert (env.ball.radius, env.ball.gap) == pytest.approx((scale * ball.radius, scale * ball.gap), rel=1e-12)
+    assert env.ball.mass == pytest.approx(scale**3 * ball.mass, rel=1e-12) and env.ball.dampratio == ball.dampratio
+    assert env.ball_start - fist_front(kid, env.q0) == pytest.approx([env.ball.gap + env.ball.radius, 0.0, 0.0],
+                                                                     abs=1e-12)
 
 
 def test_the_controller_tracks_the_scaled_punch_on_kid(kid):
