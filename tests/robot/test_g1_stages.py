@@ -4,6 +4,8 @@ Short slices (the first 2 s) of two clips of different kinds, the CMU karate C3D
 by riley on G1 with its default settings: no joint outside its range, no sole corner below the floor (checked here
 from the trajectory by forward kinematics, not from the report), joint speeds within robot.toml's limit, and the
 keypoint RMS under the G1 target, which robot.toml [retarget.targets] scales from HOAP-2's by the leg length.
+The footstep plan of the walk (balance = "footsteps") is exact on G1 with ``[execute.footsteps] com_drop = 0.05``;
+the rollout of it falls (open-loop playback; models/g1/README.md has the figures), which is not tested here.
 ``synergy demo --robot g1`` puts every demo run on G1 (the whole demo takes 1.5 min: run by hand, figures in
 models/g1/README.md), and an unknown robot is one line, exit code 2.
 """
@@ -104,6 +106,29 @@ def test_the_g1_report_has_every_quality_figure(retargeted: dict[str, RobotTraje
     assert report["time_scale_needed"] > 0 and set(report["time_scale_needed_by"]) == {"velocity", "torque"}
     # the root moves with G1's leg over the human's: a G1 leg is about 0.7 of an adult's
     assert 0.65 < report["root_ratio"] < 0.8  # measured 0.685 (karate), 0.771 (walk)
+
+
+# -- footstep plan ---------------------------------------------------------------------------------------
+def test_the_footstep_plan_of_the_walk_is_exact_on_g1(robot: Robot) -> None:
+    from pipeline.planning.footstep_plan import plan_footsteps
+    from pipeline.planning.footsteps import sole_poses
+
+    motion = BvhIngester(BvhIngester.Config(plot=False)).read(clip("cmu_12_01_walk.bvh"), StageContext())
+    walk = RileyRetargeter(RileyConfig(plot=False)).retarget(motion, StageContext(robot_name="g1"))
+    plan = plan_footsteps(robot, walk, lead_in=1.0, com_drop=0.05)
+    stats = plan.stats
+    assert stats["steps"] == 6 and stats["step_sides"] == [0, 1, 0, 1, 0, 1]
+    assert stats["ik_sole_error_max"] < 1e-8 and stats["ik_com_error_max_m"] < 1e-8  # measured 1e-10
+    assert stats["ik_frames_at_leg_limit"] == 0
+    assert stats["joint_velocity_peak_rad_s"] <= robot.description.velocity_limit  # measured 15.0 rad/s
+    traj = plan.trajectory
+    com = np.array([robot.com(robot.q(traj.base_pos[t], traj.base_quat[t], traj.joint_pos[t]))
+                    for t in range(traj.n_frames)])
+    np.testing.assert_allclose(com, plan.com, atol=1e-8)
+    assert np.ptp(com[:, 2]) < 1e-8
+    pos, _ = sole_poses(robot, traj)
+    assert np.all(np.abs(pos[..., 2][plan.gait.contacts]) < 1e-8)
+    assert pos[..., 2].max() == pytest.approx(0.025, abs=1e-4)  # the swing soles rise to the clearance
 
 
 # -- synergy demo --robot ---------------------------------------------------------------------------------
