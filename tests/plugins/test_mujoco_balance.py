@@ -9,8 +9,8 @@ import pytest
 
 from pipeline.artifacts import RobotTrajectory
 from pipeline.errors import InputError
-from pipeline.robot.gait_metrics import travel
 from pipeline.robot import load_robot
+from pipeline.robot.gait_metrics import travel
 from pipeline.stages import StageContext
 from pipeline.testing import rollout_com_zmp_disagreement
 from plugins.mujoco_execute import MujocoExecutor, MujocoExecutorConfig, ZmpConfig

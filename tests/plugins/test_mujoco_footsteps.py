@@ -16,8 +16,8 @@ from pipeline.control.walk_ik import WalkIK
 from pipeline.errors import InputError
 from pipeline.planning.footstep_plan import plan_footsteps
 from pipeline.planning.footsteps import extract_footsteps, sole_poses
-from pipeline.robot.gait_metrics import touchdowns
 from pipeline.robot import load_robot
+from pipeline.robot.gait_metrics import touchdowns
 from pipeline.stages import StageContext
 from plugins.mujoco_execute import FootstepConfig, MujocoExecutor, MujocoExecutorConfig
 
