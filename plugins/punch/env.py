@@ -38,7 +38,7 @@ class PunchEnvConfig:
     ``motion`` and ``ball``. Every range is checked on construction (so when a run config is read)."""
 
     physics_dt: float = 0.0005
-    """[s] MuJoCo step (dissertation 0.2 ms; 0.5 ms measured equally stable, see the benchmark)."""
+    """[s] MuJoCo step (dissertation 0.2 ms; benchmarks/punch.py compares 0.2, 0.5 and 1 ms)."""
     control_dt: float = 0.005
     """[s] kinematic control step (servo target update)."""
     learn_dt: float = 0.05
@@ -60,9 +60,9 @@ class PunchEnvConfig:
     com_control: Literal["filter", "zmp"] = "filter"
     """How the policy's CoM speed reaches the whole-body controller: ``filter``, through ``speed_filter`` (or
     ``zmp_shift``) as an open-loop command; ``zmp``, through the closed ZMP loop of ch. 4.3 (the inverted-pendulum
-    PID and the ZMP compensation on the measured ZMP, :mod:`plugins.punch.com_loop`). With ``zmp`` set
-    ``[learn.pgpe] sigma`` to about 0.01: at 0.05 and 0.02 most exploratory episodes saturate the objective ZMP
-    and lose ground contact, and nothing is learnt (docs/punch.md)."""
+    PID and the ZMP compensation on the measured ZMP, :mod:`plugins.punch.com_loop`). ``zmp`` needs a small PGPE
+    exploration (``[learn.pgpe] sigma``): a large one saturates the objective ZMP and lifts the soles
+    (settings that learn: docs/punch.md)."""
     zmp_loop: ZmpLoopConfig = field(default_factory=ZmpLoopConfig)
     """The closed ZMP loop (``com_control = "zmp"`` only)."""
     after_hit: float = 0.0

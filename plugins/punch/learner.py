@@ -56,8 +56,7 @@ class PunchLearnerConfig:
     algorithm: Literal["pgpe", "actor_critic"] = "pgpe"
     """``pgpe``: parameter-exploring policy gradients (one perturbation of θ per episode, in ± pairs; Sehnke et
     al. 2010) on the dissertation's policy and basis; ``actor_critic``: the dissertation's eq. 4.23 (Gaussian
-    action noise every 50 ms, TD(0) critic). Measured on this task: PGPE's 5-seed mean reaches the
-    dissertation's ×2.3 after 1400 episodes (docs/punch.md); the actor-critic reached ×1.41 in 300 (ball at 1 cm)."""
+    action noise every 50 ms, TD(0) critic). How the two compare on this task: docs/punch.md."""
     env: PunchEnvConfig = field(default_factory=PunchEnvConfig)
     """The task: episode, CoM control, controller, punch motion and ball."""
     pgpe: PgpeConfig = field(default_factory=PgpeConfig)
