@@ -81,6 +81,9 @@ class PathGuard:
         self._busy.on = True
         try:
             path = os.fsdecode(target)
+            if event != "open" and path in sys.path:
+                return  # the import system listing a sys.path entry (an installed .pth may add one); reading a
+                # module from there is still an "open"
             if self.outside(path):
                 self.violations.append((self.current, os.path.abspath(path)))
         except Exception:  # an audit hook must not break the code it watches

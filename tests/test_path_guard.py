@@ -96,3 +96,15 @@ def test_a_run_whose_test_reads_beside_the_checkout_fails_and_names_it(tmp_path)
     assert f"test_reads.py::test_reads_the_sibling: {shared / 'clip.c3d'}" in on.stderr
     assert str(shared / "missing.c3d") in on.stderr and "test_reads_its_own_folder" not in on.stderr
     assert run(CI="true").returncode == 1
+
+
+def test_the_import_system_listing_a_sys_path_entry_is_not_a_read_but_opening_a_file_there_is(tmp_path, monkeypatch):
+    outside = tmp_path / "shared" / "src"  # e.g. an older editable install's .pth pointing beside the checkout
+    monkeypatch.syspath_prepend(str(outside))
+    guard = PathGuard(tmp_path / "repo", temp=str(tmp_path / "tmp"))
+    guard.audit("os.listdir", (str(outside),))
+    guard.audit("os.scandir", (str(outside),))
+    assert guard.violations == []
+    guard.audit("open", (str(outside / "mod.py"), "r", 0))
+    guard.audit("os.listdir", (str(outside / "sub"),))
+    assert [p for _, p in guard.violations] == [str(outside / "mod.py"), str(outside / "sub")]
