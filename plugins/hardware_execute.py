@@ -118,6 +118,7 @@ class HardwareExecutor(Executor):
     def execute(self, item: RobotTrajectory | Policy | FeatureSpace | None, ctx: StageContext) -> Rollout:
         from pipeline.bridge.preflight import Limits, preflight
         from pipeline.bridge.start_pose import check_start, move_to_start, start_gap
+        from pipeline.robot import feasibility
 
         cfg = self.config
         if not isinstance(item, RobotTrajectory):
@@ -129,11 +130,11 @@ class HardwareExecutor(Executor):
             raise InputError(f"trajectory is for robot {item.robot!r}, the run's robot is {robot.name!r}; set "
                              f"[run] robot = {item.robot!r}", robot=item.robot)
         traj = resample(item, cfg.rate) if cfg.rate and cfg.rate != item.rate else item
-        limits = Limits(velocity=_tightened("velocity_limit", cfg.velocity_limit, robot.description.velocity_limit,
-                                            "rad/s", robot.name),
-                        effort=_tightened("effort_limit", cfg.effort_limit, robot.description.effort_limit, "N·m",
-                                          robot.name),
-                        zmp_margin=cfg.zmp_margin, check_zmp=cfg.check_zmp)
+        velocity, effort = feasibility.robot_limits(  # per joint; a configured limit caps each joint's
+            robot, _tightened("velocity_limit", cfg.velocity_limit, float(robot.velocity_limits.max()), "rad/s",
+                              robot.name),
+            _tightened("effort_limit", cfg.effort_limit, float(robot.effort_limits.max()), "N·m", robot.name))
+        limits = Limits(velocity=velocity, effort=effort, zmp_margin=cfg.zmp_margin, check_zmp=cfg.check_zmp)
         report = preflight(traj, robot, limits)
         if not cfg.armed:
             return _dry_run(traj, report)

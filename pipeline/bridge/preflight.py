@@ -25,16 +25,16 @@ from pipeline.robot.model import Robot
 
 @dataclass(frozen=True)
 class Limits:
-    velocity: float  # [rad/s] per joint
-    effort: float  # [N m] per joint
+    velocity: feasibility.Limit  # [rad/s] every joint's (a number) or each joint's ((n,) array: robot_limits)
+    effort: feasibility.Limit  # [N m] likewise
     zmp_margin: float = 0.0  # [m] the ZMP must stay at least this far inside the support polygon
     contact_height: float = 0.005  # [m] a sole this close to the ground carries load
     check_zmp: bool = True
 
     def __post_init__(self) -> None:
         for name in ("velocity", "effort"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
+            value = np.asarray(getattr(self, name), dtype=float)
+            if not (value.size and np.all(np.isfinite(value)) and np.all(value > 0)):
                 raise ConfigError(f"preflight {name} limit is {value}; it must be a finite number > 0 (set "
                                   f"{name}_limit, or [limits] {name} in robot.toml)", key=name, value=value)
         if not (math.isfinite(self.zmp_margin) and math.isfinite(self.contact_height)):

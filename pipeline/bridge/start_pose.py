@@ -82,12 +82,13 @@ def move_to_start(measured: np.ndarray, traj: RobotTrajectory, robot: Robot, lim
     """``traj`` with a move from ``measured`` to its frame 0 in front (see the module docstring)."""
     measured = np.clip(np.asarray(measured, dtype=float), robot.lower, robot.upper)  # sag can pass a limit
     offset = np.abs(np.asarray(traj.joint_pos[0]) - measured)
-    joint = int(np.argmax(offset))
-    duration = max(MIN_MOVE_S, MIN_JERK_PEAK_SPEED * float(offset[joint]) / (speed * limits.velocity))
+    velocity = np.broadcast_to(np.asarray(limits.velocity, dtype=float), offset.shape)  # per joint
+    joint = int(np.argmax(offset / velocity))
+    duration = max(MIN_MOVE_S, MIN_JERK_PEAK_SPEED * float(offset[joint]) / (speed * float(velocity[joint])))
     for _ in range(MAX_STRETCH):
         moved = _prepend(measured, traj, duration, robot)
         segment = _head(moved.trajectory, moved.frames + 1)
-        if float(np.max(np.abs(actuated_torques(segment, robot, limits.contact_height)))) <= limits.effort:
+        if np.all(np.abs(actuated_torques(segment, robot, limits.contact_height)) <= limits.effort):
             return moved
         duration *= 1.5
     return moved  # still over the torque limit: the caller's preflight refuses it, naming frame and joint

@@ -2,7 +2,9 @@
 
 A robot is data, not code: a second humanoid is a new folder. ``robot.toml`` names the MJCF (read by
 both Pinocchio and MuJoCo), the simulation scene, the floating-base body, the soles, semantic
-keypoint frames (sites), named poses, the actuator limits, the joint groups (``[groups]``: each of
+keypoint frames (sites), named poses, the actuator limits (``[limits]``: scalar ``velocity`` [rad/s] and
+``effort`` [N·m] for every joint, and optional ``[limits.velocity_per_joint]`` / ``[limits.effort_per_joint]``
+tables, joint name -> value, for the joints that differ), the joint groups (``[groups]``: each of
 :data:`REQUIRED_GROUPS`, plus any others, a list of joint names) and per-task choices (``[tasks.<task>]``,
 read by the task's plugin). Loading checks the groups' form here and their joint names in
 :class:`~pipeline.robot.model.Robot`.
@@ -10,6 +12,7 @@ read by the task's plugin). Loading checks the groups' form here and their joint
 
 from __future__ import annotations
 
+import math
 import os
 import tomllib
 from collections.abc import Mapping
@@ -62,7 +65,9 @@ class RobotDescription:
     frames: Mapping[str, str]
     poses: Mapping[str, Pose]
     velocity_limit: float
+    """[rad/s] ``[limits] velocity``: every joint's velocity limit unless ``velocity_per_joint`` names it."""
     effort_limit: float
+    """[N m] ``[limits] effort``: every joint's torque limit unless ``effort_per_joint`` names it."""
     extra: Mapping[str, Any] = field(default_factory=dict)
     groups: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     """Joint group name -> joint names as declared in robot.toml ``[groups]`` (checked against the MJCF by
@@ -71,6 +76,11 @@ class RobotDescription:
     """Task name -> its robot.toml ``[tasks.<task>]`` table (read by the task's plugin)."""
     toml: Path = Path("robot.toml")
     """The robot.toml file this description was read from (error messages name it)."""
+    velocity_per_joint: Mapping[str, float] = field(default_factory=dict)
+    """Joint name -> [rad/s] from ``[limits.velocity_per_joint]`` (joint names checked by
+    :class:`~pipeline.robot.model.Robot`, which exposes the per-joint array ``velocity_limits``)."""
+    effort_per_joint: Mapping[str, float] = field(default_factory=dict)
+    """Joint name -> [N m] from ``[limits.effort_per_joint]`` (``Robot.effort_limits``)."""
 
 
 def search_path() -> list[Path]:
@@ -139,6 +149,24 @@ def _groups(raw: Mapping[str, Any], path: Path) -> dict[str, tuple[str, ...]]:
     return groups
 
 
+def _limit(value: Any, path: Path, key: str, finite: bool = True) -> float:
+    """A limit value: a number > 0, finite unless ``finite`` is False (the scalar defaults: ``inf`` means none)."""
+    ok = isinstance(value, int | float) and not isinstance(value, bool) and float(value) > 0
+    if not ok or (finite and not math.isfinite(float(value))):
+        raise RobotError(f"{path}: {key} = {value!r} is not a valid limit; give a finite number > 0",
+                         path=str(path), key=key, value=str(value))
+    return float(value)
+
+
+def _per_joint(limits: Mapping[str, Any], name: str, path: Path) -> dict[str, float]:
+    """``[limits.<name>]``: joint name -> a finite number > 0 (the names are checked against the MJCF later)."""
+    table = limits.get(name, {})
+    if not isinstance(table, Mapping):
+        raise RobotError(f"{path}: [limits.{name}] must be a table of joint name = value, e.g. "
+                         f"[limits.{name}] knee = 20.0", path=str(path), key=f"limits.{name}")
+    return {str(j): _limit(v, path, f"limits.{name}.{j}") for j, v in table.items()}
+
+
 def _tasks(raw: Mapping[str, Any], path: Path) -> dict[str, Mapping[str, Any]]:
     tasks = raw.get("tasks", {})
     if not isinstance(tasks, Mapping) or not all(isinstance(t, Mapping) for t in tasks.values()):
@@ -168,6 +196,9 @@ def load_description(name_or_path: str | Path) -> RobotDescription:
                                 base_quat=tuple(_req(pose, "base_quat", path, f"poses.{pose_name}.")),
                                 joints=dict(pose.get("joints", {})))
     limits = raw.get("limits", {})
+    if not isinstance(limits, Mapping):
+        raise RobotError(f"{path}: [limits] must be a table (velocity = ..., effort = ...)", path=str(path),
+                         key="limits")
     mjcf = folder / _req(raw, "mjcf", path)
     scene = folder / raw.get("scene", _req(raw, "mjcf", path))
     for file in (mjcf, scene):
@@ -179,8 +210,9 @@ def load_description(name_or_path: str | Path) -> RobotDescription:
         name=str(raw.get("name", folder.name)), folder=folder, description=str(raw.get("description", "")),
         mjcf=mjcf, scene=scene, base_body=_req(raw, "base_body", path),
         base_joint=_req(raw, "base_joint", path), feet=feet, frames=dict(raw.get("frames", {})),
-        poses=poses, velocity_limit=float(limits.get("velocity", float("inf"))),
-        effort_limit=float(limits.get("effort", float("inf"))),
+        poses=poses, velocity_limit=_limit(limits.get("velocity", math.inf), path, "limits.velocity", False),
+        effort_limit=_limit(limits.get("effort", math.inf), path, "limits.effort", False),
         extra={k: v for k, v in raw.items() if k not in known}, groups=_groups(raw, path), tasks=_tasks(raw, path),
-        toml=path,
+        toml=path, velocity_per_joint=_per_joint(limits, "velocity_per_joint", path),
+        effort_per_joint=_per_joint(limits, "effort_per_joint", path),
     )

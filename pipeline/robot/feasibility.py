@@ -3,8 +3,12 @@
 The retargeter plans to it and the hardware preflight checks it, so a trajectory the retargeter calls
 feasible is one the preflight accepts.
 
+Limits are per joint: a number for every joint or an (n,) array, normally :func:`robot_limits` (the robot's
+``velocity_limits`` / ``effort_limits``, robot.toml ``[limits]`` with its per-joint tables), the one source the
+retargeter's report and the hardware preflight read.
+
 - **Velocity.** Forward differences of consecutive joint targets, ``|q[t+1] − q[t]| · rate``, must be at most
-  the robot's velocity limit. The retargeter plans to ``(1 − VELOCITY_MARGIN)`` of it (:func:`planning_velocity`)
+  each joint's velocity limit. The retargeter plans to ``(1 − VELOCITY_MARGIN)`` of it (:func:`planning_velocity`)
   so that rounding, resampling and a re-check at the limit never refuse its output.
 - **Torque.** ``pin.rnea(q, v, a)`` with the floating base, ``v`` and ``a`` by finite differences
   (``pin.difference`` of consecutive configurations, central velocities). The 6 base rows are the wrench the
@@ -25,12 +29,14 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from pipeline.errors import InputError
 from pipeline.robot.model import Robot
 
 Array = NDArray[np.float64]
+Limit = float | ArrayLike
+"""A limit for every joint (a number) or per joint (an (n,) array)."""
 VELOCITY_MARGIN = 0.02
 """Fraction of the velocity limit the retargeter keeps free: it plans to 98 % of the limit."""
 CONTACT_HEIGHT = 0.005
@@ -55,6 +61,30 @@ class Violation:
         return (f"trajectory frame {self.frame}: joint {self.joint} needs {self.value:.3f} N·m (inverse dynamics), "
                 f"over the torque limit {self.limit:.3f} N·m; slow the motion down (time_scale) or reduce its "
                 "accelerations")
+
+
+def robot_limits(robot: Robot, velocity: float = 0.0, effort: float = 0.0) -> tuple[Array, Array]:
+    """(n,) [rad/s] and (n,) [N m] the per-joint velocity and torque limits of ``robot`` (robot.toml ``[limits]``),
+    each capped at ``velocity`` / ``effort`` where that is not 0 (a configured tighter limit)."""
+    v, e = robot.velocity_limits.copy(), robot.effort_limits.copy()
+    return (np.minimum(v, velocity) if velocity else v), (np.minimum(e, effort) if effort else e)
+
+
+def _per_joint(limit: Limit, n: int) -> Array:
+    return np.broadcast_to(np.asarray(limit, dtype=float), (n,))
+
+
+def _worst_over(mag: Array, limit: Limit, check: str, names: tuple[str, ...]) -> Violation | None:
+    """The entry of ``mag`` (T, n) furthest over its joint's limit (by ratio), or None when all are within."""
+    if not mag.size:
+        return None
+    lim = _per_joint(limit, mag.shape[1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(mag > lim, mag / lim, 0.0)
+    if not np.any(mag > lim):
+        return None
+    frame, joint = (int(i) for i in np.unravel_index(int(np.argmax(ratio)), ratio.shape))
+    return Violation(check, frame, names[joint], float(mag[frame, joint]), float(lim[joint]))
 
 
 def planning_velocity(limit: float) -> float:
@@ -123,27 +153,17 @@ def actuated_torques(robot: Robot, qs: Array, rate: float, contact_height: float
     return torques(robot, qs, rate, contact_height)[0]
 
 
-def check_velocity(joint_pos: Array, rate: float, limit: float, names: tuple[str, ...]) -> Violation | None:
-    """The worst velocity over ``limit``, or None when every joint is within it."""
-    vel = np.abs(joint_velocities(joint_pos, rate))
-    if not vel.size:
-        return None
-    frame, joint = (int(i) for i in np.unravel_index(int(np.argmax(vel)), vel.shape))
-    value = float(vel[frame, joint])
-    return None if value <= limit else Violation("velocity", frame, names[joint], value, limit)
+def check_velocity(joint_pos: Array, rate: float, limit: Limit, names: tuple[str, ...]) -> Violation | None:
+    """The velocity furthest over its joint's ``limit`` (relative to it), or None when every joint is within."""
+    return _worst_over(np.abs(joint_velocities(joint_pos, rate)), limit, "velocity", names)
 
 
-def check_torque(tau: Array, limit: float, names: tuple[str, ...]) -> Violation | None:
-    """The worst torque over ``limit`` in ``tau`` (T, n), or None."""
-    mag = np.abs(np.asarray(tau))
-    if not mag.size:
-        return None
-    frame, joint = (int(i) for i in np.unravel_index(int(np.argmax(mag)), mag.shape))
-    value = float(mag[frame, joint])
-    return None if value <= limit else Violation("torque", frame, names[joint], value, limit)
+def check_torque(tau: Array, limit: Limit, names: tuple[str, ...]) -> Violation | None:
+    """The torque in ``tau`` (T, n) furthest over its joint's ``limit`` (relative to it), or None."""
+    return _worst_over(np.abs(np.asarray(tau, dtype=float)), limit, "torque", names)
 
 
-def check(robot: Robot, qs: Array, rate: float, velocity_limit: float, effort_limit: float,
+def check(robot: Robot, qs: Array, rate: float, velocity_limit: Limit, effort_limit: Limit,
           contact_height: float = CONTACT_HEIGHT) -> Violation | None:
     """The first failed check (velocity, then torque) of configurations ``qs`` at ``rate``, or None."""
     names = robot.joint_names
@@ -153,7 +173,7 @@ def check(robot: Robot, qs: Array, rate: float, velocity_limit: float, effort_li
     return check_torque(actuated_torques(robot, qs, rate, contact_height), effort_limit, names)
 
 
-def require(robot: Robot, qs: Array, rate: float, velocity_limit: float, effort_limit: float,
+def require(robot: Robot, qs: Array, rate: float, velocity_limit: Limit, effort_limit: Limit,
             contact_height: float = CONTACT_HEIGHT) -> None:
     """:func:`check`, raising InputError (frame, joint, limit and value as evidence) on a violation."""
     bad = check(robot, qs, rate, velocity_limit, effort_limit, contact_height)
@@ -161,7 +181,7 @@ def require(robot: Robot, qs: Array, rate: float, velocity_limit: float, effort_
         raise InputError(bad.message(), frame=bad.frame, joint=bad.joint, limit=bad.check, value=bad.value)
 
 
-def time_scale_needed(robot: Robot, qs: Array, rate: float, velocity_limit: float, effort_limit: float,
+def time_scale_needed(robot: Robot, qs: Array, rate: float, velocity_limit: Limit, effort_limit: Limit,
                       contact_height: float = CONTACT_HEIGHT) -> dict[str, float]:
     """Smallest slow-down ``s`` for the velocity and for the torque checks (``inf``: no retiming helps; below 1:
     the trajectory could even be played faster).
@@ -171,7 +191,7 @@ def time_scale_needed(robot: Robot, qs: Array, rate: float, velocity_limit: floa
     return _needed(qs, rate, velocity_limit, effort_limit, *torques(robot, qs, rate, contact_height))
 
 
-def assess(robot: Robot, qs: Array, rate: float, velocity_limit: float, effort_limit: float,
+def assess(robot: Robot, qs: Array, rate: float, velocity_limit: Limit, effort_limit: Limit,
            contact_height: float = CONTACT_HEIGHT) -> tuple[Violation | None, dict[str, float]]:
     """:func:`check` and :func:`time_scale_needed` in one pass over the inverse dynamics."""
     tau, tau_g = torques(robot, qs, rate, contact_height)
@@ -180,10 +200,11 @@ def assess(robot: Robot, qs: Array, rate: float, velocity_limit: float, effort_l
     return bad, _needed(qs, rate, velocity_limit, effort_limit, tau, tau_g)
 
 
-def _needed(qs: Array, rate: float, velocity_limit: float, effort_limit: float, tau: Array, tau_g: Array
+def _needed(qs: Array, rate: float, velocity_limit: Limit, effort_limit: Limit, tau: Array, tau_g: Array
             ) -> dict[str, float]:
     vel = np.abs(joint_velocities(qs[:, 7:], rate))
-    s_v = float(vel.max()) / velocity_limit if vel.size else 0.0
+    s_v = float((vel / _per_joint(velocity_limit, vel.shape[1])).max()) if vel.size else 0.0
+    effort_limit = _per_joint(effort_limit, tau.shape[1])
     dyn = tau - tau_g
     # |tau_g + dyn x| <= E with x = 1/s² in (0, 1]: the largest admissible x per entry
     with np.errstate(divide="ignore", invalid="ignore"):

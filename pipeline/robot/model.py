@@ -8,7 +8,7 @@ store quaternions as (w, x, y, z), as MuJoCo does; :meth:`Robot.q` and :meth:`Ro
 from __future__ import annotations
 
 import functools
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -49,6 +49,22 @@ class Robot:
         self.mass = float(pin.computeTotalMass(self.model))
         self._base_frame = self.frame_id(description.base_body)
         self._check_groups_and_frames()
+        self.velocity_limits: Vec = self._per_joint("velocity_per_joint", description.velocity_limit,
+                                                    description.velocity_per_joint)
+        """(n,) [rad/s] each joint's velocity limit: ``[limits.velocity_per_joint]``, else ``[limits] velocity``."""
+        self.effort_limits: Vec = self._per_joint("effort_per_joint", description.effort_limit,
+                                                  description.effort_per_joint)
+        """(n,) [N m] each joint's torque limit: ``[limits.effort_per_joint]``, else ``[limits] effort``."""
+
+    def _per_joint(self, key: str, default: float, table: Mapping[str, float]) -> Vec:
+        """(n,) the scalar ``default`` with the joints of ``table`` replaced (a joint not in the MJCF: RobotError
+        naming robot.toml and ``[limits.<key>]``)."""
+        unknown = [j for j in table if j not in self.joint_names]
+        if unknown:
+            toml = self.description.toml
+            raise RobotError(f"{toml}: [limits.{key}] names {unknown}, not joints of {self.description.mjcf.name}; "
+                             f"its joints are {', '.join(self.joint_names)}", path=str(toml), key=f"limits.{key}")
+        return np.array([float(table.get(j, default)) for j in self.joint_names], dtype=float)
 
     def _check_groups_and_frames(self) -> None:
         """Every ``[groups]`` joint and every ``[frames]`` site exists in the MJCF (else a RobotError naming

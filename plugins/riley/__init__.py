@@ -213,7 +213,8 @@ class RileyRetargeter(Retargeter):
             "source": str(file), "floor_height_m": floor, "time_scale": cfg.time_scale, "marker_dropouts": dropouts,
             "keypoint_invalid_frames": invalid}
         fps = n / (time.perf_counter() - start)
-        extra.update(_feasibility(robot, qs, rate, v_limit, robot.description.effort_limit, cfg.time_scale))
+        extra.update(_feasibility(robot, qs, rate, cfg.velocity_limit or robot.velocity_limits,
+                                    robot.effort_limits, cfg.time_scale))
         traj = self._assemble(motion, robot, qs, rate, ik, tgt, point_kps, soles, stance, vmax, extra, ctx)
         speed = ctx.extra_path("retarget_speed.json")  # wall-clock: kept out of the (deterministic) artifact
         if speed is not None:
@@ -261,10 +262,11 @@ class RileyRetargeter(Retargeter):
                                fit_error=fit_error, report=report)
 
 
-def _feasibility(robot: Robot, qs: np.ndarray, rate: float, velocity_limit: float, effort_limit: float,
-                 time_scale: float) -> dict[str, object]:
-    """Report entries: does the output pass :mod:`pipeline.robot.feasibility`, and the time scale it needs."""
-    if not (math.isfinite(velocity_limit) and math.isfinite(effort_limit)):
+def _feasibility(robot: Robot, qs: np.ndarray, rate: float, velocity_limit: feasibility.Limit,
+                 effort_limit: feasibility.Limit, time_scale: float) -> dict[str, object]:
+    """Report entries: does the output pass :mod:`pipeline.robot.feasibility` (per-joint limits: the robot's
+    ``velocity_limits`` / ``effort_limits``), and the time scale it needs."""
+    if not (np.all(np.isfinite(velocity_limit)) and np.all(np.isfinite(effort_limit))):
         return {"feasible": None, "time_scale_needed": None}
     bad, need = feasibility.assess(robot, qs, rate, velocity_limit, effort_limit)
     return {"feasible": bad is None, "feasibility": "ok" if bad is None else bad.message(),
