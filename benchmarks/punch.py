@@ -24,8 +24,9 @@ import numpy as np
 
 from pipeline.robot import load_robot
 from pipeline.stages import StageContext
-from plugins.punch.env import PunchEnv, PunchEnvConfig, run_episode
+from plugins.punch.env import PunchEnv, run_episode
 from plugins.punch.learner import PunchLearner, PunchLearnerConfig
+from plugins.punch.options import PunchEnvConfig
 
 DISSERTATION_BASELINE = 0.037
 DISSERTATION_LEARNED = 0.085

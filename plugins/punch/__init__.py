@@ -10,19 +10,20 @@
   stored in ``config["space"]`` so the executor replays the same controller.
 * :class:`PunchExecutor` (stage ``execute``): runs a learned policy's mean action once in MuJoCo.
 
-The task lives in :mod:`plugins.punch.env`, its controller in :mod:`plugins.punch.controller`.
+The task lives in :mod:`plugins.punch.env`, its controller in :mod:`plugins.punch.controller`, the options of
+both in :mod:`plugins.punch.options`. Importing the package (what listing the plugins does) imports the options,
+not the task: the learner and the executor import the MuJoCo / Pinocchio modules inside their methods.
 """
 
 from __future__ import annotations
 
 from pipeline import hookimpl
 from pipeline.stages import Executor, Learner
-from plugins.punch.env import PunchEnv, PunchEnvConfig, run_episode
 from plugins.punch.executor import PunchExecutor, PunchExecutorConfig
 from plugins.punch.learner import PunchLearner, PunchLearnerConfig
+from plugins.punch.options import PunchEnvConfig
 
-__all__ = ["PunchEnv", "PunchEnvConfig", "PunchExecutor", "PunchExecutorConfig", "PunchLearner",
-           "PunchLearnerConfig", "run_episode"]
+__all__ = ["PunchEnvConfig", "PunchExecutor", "PunchExecutorConfig", "PunchLearner", "PunchLearnerConfig"]
 
 
 @hookimpl

@@ -27,39 +27,14 @@ the objective ZMP saturates no ZMP inside the support polygon can hold the pendu
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.config import option_error
 from pipeline.control.com_pid import ComZmpPid, lip_omega, pid_gains_for_poles
 from pipeline.control.point_mass_zmp import GRAVITY
 from pipeline.control.zmp_compensation import compensation_gain, compensation_update
 from pipeline.errors import InputError
-
-
-@dataclass(frozen=True)
-class ZmpLoopConfig:
-    """The closed ZMP loop of ``com_control = "zmp"`` (``[learn.env.zmp_loop]``)."""
-
-    pole_ratio: float = 2.0
-    """The PID's three free closed-loop poles at ``−pole_ratio · ω`` (the fourth is ``−ω``)."""
-    zmp_range: float = 0.035
-    """[m] the objective ZMP stays within ± this along the line from the start CoM (the support polygon reaches
-    −0.05 / +0.055 m)."""
-    com_margin: float = 0.005
-    """[m] the commanded CoM is clipped to ± (``com_range`` + this): with the objective ZMP saturated the pendulum
-    cannot be held, and a kinematic CoM command that follows it walks the robot off its feet."""
-    zmp_feedback: float = 1.0
-    """k: weight of the measured ZMP error in eq. 4.3 (1: as printed; 0: the pendulum model alone)."""
-
-    def __post_init__(self) -> None:
-        for name in ("pole_ratio", "zmp_range"):
-            if not getattr(self, name) > 0:
-                raise option_error(name, getattr(self, name), "must be > 0")
-        for name in ("zmp_feedback", "com_margin"):
-            if not getattr(self, name) >= 0:
-                raise option_error(name, getattr(self, name), "must be >= 0")
+from plugins.punch.options import ZmpLoopConfig
 
 
 class ZmpComLoop:

@@ -45,80 +45,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pipeline.artifacts import FeatureSpace
-from pipeline.config import option_error
 from pipeline.control.double_support import double_support_from_jacobians
 from pipeline.control.pseudo_inverse import gram_pinv
 from pipeline.errors import InputError
 from pipeline.robot.model import Robot
 from plugins.punch.kinematics import PunchKinematics
+from plugins.punch.options import ControlConfig, PunchMotionConfig
 from plugins.punch.punch_arm import punch_arm
 
 Vec = NDArray[np.float64]
-
-@dataclass(frozen=True)
-class PunchMotionConfig:
-    """The punch reference motion ``r_ref = p sin(2π f (t − t_a)) + q`` for t ≥ t_a, ``q`` before (ch. 4.5).
-
-    The lengths (p, q, ``hand_drop``) are stated for HOAP-2's arm (shoulder → elbow → hand 0.201 m); the controller
-    and the ready pose multiply them by the robot's robot.toml ``[tasks.punch] length_scale`` (its arm over that one;
-    1 for HOAP-2)."""
-
-    amplitude: float = -0.03
-    """p [m]."""
-    bias: float = 0.12
-    """q [m]: hand x from the pelvis origin, pelvis frame. The printed 0.21 m (+0.03 = 0.24 m) is out of this
-    model's reach (0.167 m with the arm straight ahead); 0.12 keeps the elbow bent at full extension."""
-    frequency: float = 1.5
-    """f [Hz]."""
-    start: float = 3.5
-    """t_a [s]."""
-    hand_drop: float = 0.04
-    """[m] the fist's height below the shoulder in the start pose (pelvis frame)."""
-
-    def __post_init__(self) -> None:
-        if not self.frequency > 0:
-            raise option_error("frequency", self.frequency, "must be > 0 Hz")
-        if not self.start >= 0:
-            raise option_error("start", self.start, "must be >= 0 s")
-
-    def reference(self, t: float) -> tuple[float, float]:
-        """(r_ref, ṙ_ref) at time t."""
-        if t < self.start:
-            return self.bias, 0.0
-        w = 2.0 * np.pi * self.frequency
-        return (self.amplitude * float(np.sin(w * (t - self.start))) + self.bias,
-                self.amplitude * w * float(np.cos(w * (t - self.start))))
-
-
-@dataclass(frozen=True)
-class ControlConfig:
-    """Gains, costs and limits of the whole-body CoM + punch controller."""
-
-    phi: float = float(np.pi / 3)
-    """[rad] the CoM line's angle from the y axis towards the x axis (ch. 4.5.1: π/3)."""
-    com_gain: float = 20.0
-    """[1/s] K_c of the CoM reference feedback."""
-    hand_gain: float = 20.0
-    """[1/s] feedback gain of the hand task."""
-    com_arm_cost: float = 100.0
-    """Cost of the right-arm joints in the CoM controller (1/0.01; the other joints cost 1)."""
-    arm_body_cost: float = 3.0
-    """Cost of the non-arm joints in the arm controller (the arm joints cost 1)."""
-    damping: float = 1e-4
-    """Damping of both pseudo-inverses."""
-    limit_margin: float = 0.01
-    """[rad] joints are kept this far inside their limits."""
-    space_posture_gain: float = 0.0
-    """[1/s] feature-space mode only: null-space pull towards the demonstration's mean posture (0: none)."""
-
-    def __post_init__(self) -> None:
-        for name in ("com_arm_cost", "arm_body_cost"):
-            if not getattr(self, name) > 0:
-                raise option_error(name, getattr(self, name), "must be > 0 (a cost of the weighted pseudo-inverse)")
-        for name in ("com_gain", "hand_gain", "damping", "limit_margin", "space_posture_gain"):
-            if not getattr(self, name) >= 0:
-                raise option_error(name, getattr(self, name), "must be >= 0")
-
 
 def com_line(phi: float) -> Vec:
     """Unit direction (3,) of the CoM line: ``(sin φ, cos φ, 0)`` (eq. of ch. 4.5.1)."""

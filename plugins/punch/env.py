@@ -11,99 +11,25 @@ measured CoM x mapped to (−1, 0): −0.5 at the start, −1 / 0 at ``∓ com_r
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from pipeline.config import option_error
 from pipeline.control.com_pid import lip_omega
 from pipeline.control.servo_compensation import StaticTorques, servo_offsets
 from pipeline.robot.model import Robot
-from plugins.punch.com_loop import ZmpComLoop, ZmpLoopConfig
-from plugins.punch.controller import ControlConfig, PunchController, PunchMotionConfig, SpaceBasis, ready_pose
+from plugins.punch.com_loop import ZmpComLoop
+from plugins.punch.controller import PunchController, SpaceBasis, ready_pose
+from plugins.punch.options import PunchEnvConfig
 from plugins.punch.punch_arm import punch_arm
-from plugins.punch.scene import BallConfig, PunchSimulation, ball_position
+from plugins.punch.scene import PunchSimulation, ball_position
 
 Vec = NDArray[np.float64]
 
 JUMP_REWARD = -5.0
 HIT_SPEED = 0.01
 """[m/s] the ball counts as hit once it moves faster than this."""
-
-
-@dataclass(frozen=True)
-class PunchEnvConfig:
-    """The punch task's options (``[learn.env]``), with its parts as sub-tables: ``zmp_loop``, ``control``,
-    ``motion`` and ``ball``. Every range is checked on construction (so when a run config is read)."""
-
-    physics_dt: float = 0.0005
-    """[s] MuJoCo step (dissertation 0.2 ms; benchmarks/punch.py compares 0.2, 0.5 and 1 ms)."""
-    control_dt: float = 0.005
-    """[s] kinematic control step (servo target update)."""
-    learn_dt: float = 0.05
-    """[s] learning step (dissertation 50 ms)."""
-    duration: float = 4.2
-    """[s] episode length: the punch starts at t_a = 3.5 s and reaches full extension at 4.0 s."""
-    max_speed: float = 0.2
-    """[m/s] the action is clipped to ± this."""
-    speed_filter: float = 0.15
-    """[s] time constant of a first-order low-pass on the commanded CoM speed (0: none). A stand-in for the
-    smoothing the ZMP-based CoM controller of ch. 4.3 gives: a raw 50 ms step in speed rocks the robot."""
-    zmp_shift: float = 0.0
-    """[m] when > 0, the CoM speed command is shaped by the linear inverted pendulum (eq. 4.7,
-    ``r̈ = ω² (r − p)``) instead of ``speed_filter``: its acceleration is bounded so that the cart-table ZMP
-    stays within this distance of the CoM (``|r̈| ≤ ω² zmp_shift``), and it brakes in time to stop at the ends
-    of ``com_range`` (``v² ≤ 2 a_max d``)."""
-    com_range: float = 0.03
-    """[m] the CoM reference stays within ± this along the line (inside the support polygon)."""
-    com_control: Literal["filter", "zmp"] = "filter"
-    """How the policy's CoM speed reaches the whole-body controller: ``filter``, through ``speed_filter`` (or
-    ``zmp_shift``) as an open-loop command; ``zmp``, through the closed ZMP loop of ch. 4.3 (the inverted-pendulum
-    PID and the ZMP compensation on the measured ZMP, :mod:`plugins.punch.com_loop`). ``zmp`` needs a small PGPE
-    exploration (``[learn.pgpe] sigma``): a large one saturates the objective ZMP and lifts the soles
-    (settings that learn: docs/punch.md)."""
-    zmp_loop: ZmpLoopConfig = field(default_factory=ZmpLoopConfig)
-    """The closed ZMP loop (``com_control = "zmp"`` only)."""
-    after_hit: float = 0.0
-    """[s] when > 0, the episode ends this long after the fist first touches the ball once the punch has started
-    (t ≥ t_a; an earlier graze by the CoM motion does not count), or at ``duration``, whichever comes first, so
-    that every punch's return sums the same number of ball-flight steps: with a fixed end at ``duration`` an
-    earlier hit collects more steps of ``(t − 2.5)·|v_ball|`` than a later, stronger one."""
-    reward_bias: float = 2.5
-    """[s] the 2.5 of eq. 4.26."""
-    fall_height_ratio: float = 0.7
-    """Fallen when the pelvis sinks below this fraction of its start height."""
-    compliance: bool = False
-    """Offset each servo target by the static joint torque that holds the controller's configuration on both soles
-    over the servo stiffness (:mod:`pipeline.control.servo_compensation`), so the servos reach the kinematic plan
-    instead of sagging under the robot's weight (false: the controller's angles are the targets, as in ch. 4.5).
-    On for every robot whose robot.toml [tasks.punch] says ``servo_compliance = true``."""
-    control: ControlConfig = field(default_factory=ControlConfig)
-    """The whole-body CoM + punch controller."""
-    motion: PunchMotionConfig = field(default_factory=PunchMotionConfig)
-    """The punch reference motion of the hand."""
-    ball: BallConfig = field(default_factory=BallConfig)
-    """The ball."""
-
-    def __post_init__(self) -> None:
-        for name in ("physics_dt", "control_dt", "learn_dt", "duration", "max_speed", "com_range"):
-            if not getattr(self, name) > 0:
-                raise option_error(name, getattr(self, name), "must be > 0")
-        for name in ("speed_filter", "zmp_shift"):
-            if not getattr(self, name) >= 0:
-                raise option_error(name, getattr(self, name), "must be >= 0 (0: off)")
-        if not self.after_hit >= 0:
-            raise option_error("after_hit", self.after_hit, "must be >= 0 s (0: run to duration)")
-        if not 0 < self.fall_height_ratio < 1:
-            raise option_error("fall_height_ratio", self.fall_height_ratio, "must be in (0, 1)")
-        for small, big in (("physics_dt", "control_dt"), ("control_dt", "learn_dt")):
-            ratio = getattr(self, big) / getattr(self, small)
-            if abs(ratio - round(ratio)) > 1e-6:
-                raise option_error(big, getattr(self, big), f"must be a whole multiple of {small} = "
-                                   f"{getattr(self, small)} (the ratio is {ratio:.4f})")
-        if self.com_control not in ("filter", "zmp"):
-            raise option_error("com_control", self.com_control, "must be 'filter' or 'zmp'")
 
 
 @dataclass

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -12,9 +13,10 @@ from pipeline.config import option_error
 from pipeline.errors import InputError
 from pipeline.stages import Executor, StageContext
 from pipeline.video_options import check_video_options
-from plugins.punch.controller import SpaceBasis
-from plugins.punch.env import PunchEnv
 from plugins.punch.learner import TASK, evaluate, learner_config
+
+if TYPE_CHECKING:  # the task pulls MuJoCo and Pinocchio: imported where it runs
+    from plugins.punch.env import PunchEnv
 
 
 @dataclass(frozen=True)
@@ -86,6 +88,8 @@ class PunchExecutor(Executor):
         if item.robot != ctx.robot.name:
             raise InputError(f"[execute] the policy is for robot {item.robot!r}, the run's robot is "
                              f"{ctx.robot.name!r}; set [run] robot = {item.robot!r}", robot=item.robot)
+        from plugins.punch.controller import SpaceBasis
+
         layout = item.config.get("theta_layout", {}).get("actor")
         if layout is None:
             raise InputError("[execute] punch: the policy's config lacks theta_layout; relearn it with "

@@ -24,7 +24,7 @@ from pipeline.resources import DEFAULT_ROBOT
 
 if TYPE_CHECKING:
     from pipeline.render.frames import FrameRenderer
-    from plugins.punch.env import PunchEnvConfig
+    from plugins.punch.options import PunchEnvConfig
 
 Obs = NDArray[np.float64]
 ENV_ID = "synergy/Punch-v0"

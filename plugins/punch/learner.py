@@ -5,29 +5,21 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, ClassVar, Literal
+from typing import TYPE_CHECKING, Any, ClassVar, Literal
 
 import numpy as np
 
 from pipeline.artifacts import FeatureSpace, Policy
 from pipeline.config import build_options, option_error, options_table
 from pipeline.errors import ConfigError, InputError
-from pipeline.robot.model import Robot
 from pipeline.stages import Learner, StageContext
-from plugins.punch.controller import SpaceBasis, space_basis
-from plugins.punch.env import PunchEnv, PunchEnvConfig, run_episode
-from plugins.punch.training import (
-    GRID_COUNTS,
-    GRID_HIGHS,
-    GRID_LOWS,
-    ActorCriticConfig,
-    LearnState,
-    PgpeConfig,
-    make_grid,
-    mean_action,
-    train,
-    train_pgpe,
-)
+from plugins.punch.options import ActorCriticConfig, PgpeConfig, PunchEnvConfig
+
+if TYPE_CHECKING:  # the task, its controller and training pull MuJoCo and Pinocchio: imported where they run
+    from pipeline.robot.model import Robot
+    from plugins.punch.controller import SpaceBasis
+    from plugins.punch.env import PunchEnv
+    from plugins.punch.training import LearnState
 
 TASK = "punch"
 ALGORITHMS = {"pgpe": "pgpe_symmetric", "actor_critic": "actor_critic_eq4.23"}
@@ -120,6 +112,9 @@ def learner_config(policy: Policy) -> PunchLearnerConfig:
 def evaluate(robot: Robot, settings: PunchEnvConfig, actor: np.ndarray | None, record: bool = True,
              space: SpaceBasis | None = None) -> tuple[PunchEnv, float]:
     """One episode of the deterministic policy (mean action; zero speed when ``actor`` is None)."""
+    from plugins.punch.env import PunchEnv, run_episode
+    from plugins.punch.training import mean_action
+
     env = PunchEnv(robot, settings, space)
     act = mean_action(actor) if actor is not None else (lambda x: 0.0)
     return env, run_episode(env, act, record=record)
@@ -138,6 +133,10 @@ class PunchLearner(Learner):
         return ("feature_space",) if options.use_space else ()
 
     def learn(self, space: FeatureSpace | None, ctx: StageContext) -> Policy:
+        from plugins.punch.controller import space_basis
+        from plugins.punch.env import PunchEnv
+        from plugins.punch.training import GRID_COUNTS, GRID_HIGHS, GRID_LOWS, LearnState, make_grid, train, train_pgpe
+
         cfg = self.config
         if cfg.use_space and not isinstance(space, FeatureSpace):
             got = "none" if space is None else type(space).__name__

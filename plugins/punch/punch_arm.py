@@ -3,9 +3,9 @@
 ``arm`` names a ``[groups]`` group (the arm's joints), ``hand`` and ``shoulder`` name ``[frames]`` keypoints,
 ``fist_geom`` the collision geom whose most forward point places the ball, ``ready_arm`` (joint -> angle [rad], the
 arm's joints only) the start of the ready-pose IK, and ``length_scale`` (default 1) the factor on the punch's
-distances (:class:`~plugins.punch.controller.PunchMotionConfig` bias, amplitude and hand drop, stated for the
+distances (:class:`~plugins.punch.options.PunchMotionConfig` bias, amplitude and hand drop, stated for the
 dissertation's HOAP-2 arm) for this robot's arm, and ``servo_compliance`` (default false) whether the punch
-offsets the servo targets by their static deflection (:class:`~plugins.punch.env.PunchEnvConfig` ``compliance``;
+offsets the servo targets by their static deflection (:class:`~plugins.punch.options.PunchEnvConfig` ``compliance``;
 a heavy robot on soft servos sags and rocks on its ankles without it). A missing or bad entry is a RobotError
 naming robot.toml, the key and the fix.
 """

@@ -1,8 +1,9 @@
 """The punch scene: the robot's MuJoCo scene plus a 0.1 kg ball (a free sphere) in front of the punching fist.
 
-The ball's lengths (radius, gap) are stated for HOAP-2, as the punch's are (:class:`BallConfig`); on another robot
-the scene takes :meth:`BallConfig.scaled` by robot.toml ``[tasks.punch] length_scale`` (s): radius and gap × s,
-mass × s³ (a ball of the same density in a scene scaled with the arm). When the robot's model keeps the fist geom
+The ball's lengths (radius, gap) are stated for HOAP-2, as the punch's are
+(:class:`~plugins.punch.options.BallConfig`); on another robot the scene takes :meth:`BallConfig.scaled` by
+robot.toml ``[tasks.punch] length_scale`` (s): radius and gap × s, mass × s³ (a ball of the same density in a
+scene scaled with the arm). When the robot's model keeps the fist geom
 out of MuJoCo's contype/conaffinity collisions (a model with explicit contact pairs), an explicit pair of the fist
 geom and the ball is added, so the fist hits the ball on every robot.
 
@@ -14,48 +15,16 @@ dampratio)`` (the ball's geom has the higher priority, so its solref is used for
 
 from __future__ import annotations
 
-import dataclasses
-from dataclasses import dataclass
-
 import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from pipeline.config import option_error
 from pipeline.robot.model import Robot
 from pipeline.robot.simulation import Simulation
+from plugins.punch.options import BallConfig
 from plugins.punch.punch_arm import punch_arm
 
 Vec = NDArray[np.float64]
-
-@dataclass(frozen=True)
-class BallConfig:
-    """The ball of the punch task (``[learn.env.ball]``)."""
-
-    mass: float = 0.1
-    """[kg] (dissertation: 0.1 kg point mass)."""
-    radius: float = 0.02
-    """[m] contact radius of the sphere."""
-    gap: float = 0.0175
-    """[m] free distance along x between the fist's most forward point at the start pose and the ball. Not
-    printed; chosen so that the baseline punch (CoM held still) gives the dissertation's 0.037 kg·m/s (0.0374 here;
-    1 cm, used before, gave 0.0461; 2.5 cm 0.024; from 3 cm the 3 cm punch misses)."""
-    timeconst: float = 0.004
-    """[s] solref time constant of the ball's contacts (spring stiffness)."""
-    dampratio: float = 0.3
-    """solref damping ratio of the ball's contacts (< 1: a springy, bouncing contact)."""
-
-    def scaled(self, scale: float) -> BallConfig:
-        """The ball for an arm ``scale`` times HOAP-2's: radius and gap × scale, mass × scale³, contact unchanged."""
-        return dataclasses.replace(self, mass=self.mass * scale**3, radius=self.radius * scale, gap=self.gap * scale)
-
-    def __post_init__(self) -> None:
-        if not self.gap > 0:
-            raise option_error("gap", self.gap, "must be > 0 m (the ball must not touch the fist at the start)")
-        for name in ("mass", "radius", "timeconst", "dampratio"):
-            if not getattr(self, name) > 0:
-                raise option_error(name, getattr(self, name), "must be > 0")
-
 
 def fist_front(robot: Robot, q: ArrayLike) -> Vec:
     """World position (3,) of the fist's most forward (+x) surface point at configuration ``q``, the fist being

@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from pipeline.config import option_error
 from pipeline.errors import InputError
 from pipeline.learning import PGPE, ActorCritic, GaussianGrid, GaussianPolicy, TDCritic
 from plugins.punch.env import PunchEnv, run_episode
+from plugins.punch.options import ActorCriticConfig, PgpeConfig
 
 Vec = NDArray[np.float64]
 
@@ -30,28 +30,6 @@ GRID_COUNTS = (10, 10)
 def make_grid() -> GaussianGrid:
     """The 10 × 10 Gaussian basis over (CoM x, t) of ch. 4.5.1 (not normalised)."""
     return GaussianGrid(GRID_LOWS, GRID_HIGHS, GRID_COUNTS, normalized=False)
-
-
-@dataclass(frozen=True)
-class ActorCriticConfig:
-    """The actor-critic of eq. 4.23 (``[learn.actor_critic]``)."""
-
-    actor_rate: float = 3e-6
-    """α of θ ← θ + α D_t δ_t."""
-    critic_rate: float = 0.05
-    """Step size of the critic's TD(0) update."""
-    sigma: float = 0.01
-    """[m/s] σ of the Gaussian policy (fixed). Larger σ moves the CoM a centimetre by chance before the punch
-    (std ≈ σ·√(t·learn_dt)), enough to push the ball early or to miss it."""
-    discount: float = 0.95
-    """β, the discount of the TD error and the decay of the eligibility trace D."""
-
-    def __post_init__(self) -> None:
-        for name in ("actor_rate", "critic_rate", "sigma"):
-            if not getattr(self, name) > 0:
-                raise option_error(name, getattr(self, name), "must be > 0")
-        if not 0 <= self.discount <= 1:
-            raise option_error("discount", self.discount, "must be in [0, 1]")
 
 
 @dataclass
@@ -148,26 +126,6 @@ def _evaluate_start(env: PunchEnv, state: LearnState, eval_every: int) -> None:
     if eval_every > 0 and not state.curve and not state.evaluations:
         run_episode(env, mean_action(state.theta))
         state.record_evaluation(0, env)
-
-
-@dataclass(frozen=True)
-class PgpeConfig:
-    """Symmetric PGPE (``[learn.pgpe]``)."""
-
-    sigma: float = 0.05
-    """[m/s] initial std of the perturbation of each policy weight."""
-    rate: float = 0.1
-    """Step size of the mean (the return difference is scaled by the returns' recent std)."""
-    sigma_rate: float = 0.05
-    """Step size of the perturbation std (0 keeps it fixed)."""
-
-    def __post_init__(self) -> None:
-        if not self.sigma > 0:
-            raise option_error("sigma", self.sigma, "must be > 0 m/s (the perturbation's initial std)")
-        if not self.rate > 0:
-            raise option_error("rate", self.rate, "must be > 0")
-        if not self.sigma_rate >= 0:
-            raise option_error("sigma_rate", self.sigma_rate, "must be >= 0 (0 keeps the std fixed)")
 
 
 def train_pgpe(env: PunchEnv, hyper: PgpeConfig, episodes: int, state: LearnState,

@@ -16,8 +16,8 @@ from pipeline.robot import load_robot
 from pipeline.robot.description import load_description
 from pipeline.robot.model import Robot
 from pipeline.stages import StageContext
-from plugins.punch import PunchEnv, PunchEnvConfig, PunchExecutor, PunchLearner, PunchLearnerConfig
-from plugins.punch.env import run_episode
+from plugins.punch import PunchEnvConfig, PunchExecutor, PunchLearner, PunchLearnerConfig
+from plugins.punch.env import PunchEnv, run_episode
 from plugins.punch.punch_arm import punch_arm
 from plugins.punch.scene import fist_front
 

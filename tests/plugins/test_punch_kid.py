@@ -17,8 +17,9 @@ from pipeline.robot import load_robot
 from pipeline.robot.description import load_description
 from pipeline.robot.model import Robot
 from pipeline.stages import StageContext
-from plugins.punch import PunchEnv, PunchEnvConfig, PunchExecutor, PunchLearner, PunchLearnerConfig
+from plugins.punch import PunchEnvConfig, PunchExecutor, PunchLearner, PunchLearnerConfig
 from plugins.punch.controller import PunchController, hand_relative
+from plugins.punch.env import PunchEnv
 from plugins.punch.punch_arm import punch_arm
 from plugins.punch.scene import fist_front
 

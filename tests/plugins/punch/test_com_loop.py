@@ -7,8 +7,10 @@ import pytest
 
 from pipeline.errors import ConfigError
 from pipeline.robot import load_robot
-from plugins.punch import PunchEnv, PunchEnvConfig, run_episode
-from plugins.punch.com_loop import ZmpComLoop, ZmpLoopConfig
+from plugins.punch import PunchEnvConfig
+from plugins.punch.com_loop import ZmpComLoop
+from plugins.punch.env import PunchEnv, run_episode
+from plugins.punch.options import ZmpLoopConfig
 from plugins.punch.plots import plot_com_reference
 
 DT = 0.005
@@ -111,7 +113,7 @@ def test_a_policy_learnt_through_the_loop_replays_through_it():
     replayed punch is the learner's final evaluation to the bit."""
     from pipeline.stages import StageContext
     from plugins.punch import PunchExecutor, PunchLearner, PunchLearnerConfig
-    from plugins.punch.training import PgpeConfig
+    from plugins.punch.options import PgpeConfig
 
     cfg = PunchLearnerConfig(episodes=2, plot=False, checkpoint_every=0, env=PunchEnvConfig(com_control="zmp"),
                              pgpe=PgpeConfig(sigma=0.01))

@@ -14,17 +14,11 @@ from pipeline.errors import ConfigError, InputError
 from pipeline.robot import load_robot
 from pipeline.stages import StageContext
 from pipeline.testing import check_artifact_roundtrip, check_deterministic, check_plugin_class
-from plugins.punch import PunchEnv, PunchEnvConfig, PunchExecutor, PunchLearner, PunchLearnerConfig, run_episode
-from plugins.punch.controller import (
-    ControlConfig,
-    PunchController,
-    PunchMotionConfig,
-    hand_relative,
-    ready_pose,
-    space_basis,
-)
+from plugins.punch import PunchEnvConfig, PunchExecutor, PunchLearner, PunchLearnerConfig
+from plugins.punch.controller import PunchController, hand_relative, ready_pose, space_basis
+from plugins.punch.env import PunchEnv, run_episode
+from plugins.punch.options import BallConfig, ControlConfig, PunchMotionConfig
 from plugins.punch.punch_arm import punch_arm
-from plugins.punch.scene import BallConfig
 from plugins.punch.training import mean_action
 
 from ...conftest import clip

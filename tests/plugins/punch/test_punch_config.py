@@ -19,8 +19,7 @@ from pipeline.plugins import get_registry
 from pipeline.stages import StageContext
 from plugins.punch import PunchEnvConfig, PunchExecutor, PunchLearner, PunchLearnerConfig
 from plugins.punch.learner import MOVED_OPTIONS, learner_config
-from plugins.punch.scene import BallConfig
-from plugins.punch.training import PgpeConfig
+from plugins.punch.options import BallConfig, PgpeConfig
 
 
 def test_describe_names_the_default_algorithm():

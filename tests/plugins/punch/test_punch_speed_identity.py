@@ -15,15 +15,10 @@ from pipeline.control.double_support import com_jacobian_double_support, sole_fr
 from pipeline.control.pseudo_inverse import gram_pinv, weighted_pinv
 from pipeline.errors import ConfigError
 from pipeline.robot import load_robot
-from plugins.punch.controller import (
-    ControlConfig,
-    PunchController,
-    PunchMotionConfig,
-    SpaceBasis,
-    hand_relative,
-)
-from plugins.punch.env import PunchEnv, PunchEnvConfig, run_episode
+from plugins.punch.controller import PunchController, SpaceBasis, hand_relative
+from plugins.punch.env import PunchEnv, run_episode
 from plugins.punch.kinematics import PunchKinematics
+from plugins.punch.options import ControlConfig, PunchEnvConfig, PunchMotionConfig
 from plugins.punch.punch_arm import punch_arm
 
 RECORDED = {  # (return, ball momentum [kg m/s]) of the SVD controller, commit 23d936f
