@@ -13,7 +13,11 @@ reports CoM lowering, return, falls, sole motion, the ZMP margin and, given the 
 demonstration, how well the joint pattern matches it and each joint group's range of motion against the
 demonstration's (``rom_<group>_rad``, ``rom_<group>_demo_rad``, ``rom_<group>_ratio``; :mod:`plugins.squat._groups`).
 With M = n features (the default selection on the shared squat) and ξ = 0 the feature-space squat is the
-minimum-norm one: W is then an orthonormal basis of joint space and ``W (J W)⁺ = J⁺``.
+minimum-norm one: W is then an orthonormal basis of joint space and ``W (J W)⁺ = J⁺``. With M close to n the
+squat differs from the minimum-norm one only where the basis misses a direction the task rows need (a leg motion
+the human never made, to hold the soles): the plan then reaches it through features coupling it to large waist
+and arm motion, the feature Jacobian J W turns ill-conditioned and the planned joint rates soar
+(``plan_joint_rate_max_rad_s``), with joints driven into their limits (``plan_joints_at_limit_max``).
 """
 
 from __future__ import annotations
@@ -217,6 +221,8 @@ class SquatExecutor(Executor):
             "plan_com_error_max_mm": 1000.0 * float(np.abs(err[:, :6]).max()),
             "plan_sole_angle_error_max_rad": float(np.abs(err[:, 6:]).max()),
             "plan_joints_at_limit_max": int(plan.locked.max()),
+            "plan_joint_rate_max_rad_s": float(np.abs(np.diff(plan.q[:, 7:], axis=0)).max(initial=0.0)
+                                               * cfg.control_rate),
             "null_space": (f"xi = {cfg.xi_gain} * ((1 - phase) * y_start - y), y = W+ (q - offset)"
                            if cfg.mode == "feature" and space is not None and cfg.xi_gain > 0
                            else "none (xi = 0)" if cfg.mode == "feature" and space is not None
