@@ -17,7 +17,8 @@ minimum-norm one: W is then an orthonormal basis of joint space and ``W (J W)⁺
 squat differs from the minimum-norm one only where the basis misses a direction the task rows need (a leg motion
 the human never made, to hold the soles): the plan then reaches it through features coupling it to large waist
 and arm motion, the feature Jacobian J W turns ill-conditioned and the planned joint rates soar
-(``plan_joint_rate_max_rad_s``), with joints driven into their limits (``plan_joints_at_limit_max``).
+(``plan_joint_rate_max_rad_s``), with joints driven into their limits (``plan_joints_at_limit_max``); the plan
+damps such steps down to the robot's ``[limits] velocity``.
 """
 
 from __future__ import annotations
@@ -69,7 +70,8 @@ class SquatExecutorConfig:
     """[1/s] null-space pull towards the demonstration's mean posture (feature mode; 0, the default, turns it off:
     the squat then shows what the feature space alone does; docs/feature-selection.md compares 0 and 5)."""
     damping: float = 1e-4
-    """Damping of the task pseudo-inverse."""
+    """Damping of the task pseudo-inverse (raised for a step whose joint rates would exceed robot.toml [limits]
+    velocity: :mod:`plugins.squat._plan`)."""
     limit_margin: float = 0.02
     """[rad] joints are held this far inside their limits."""
     start_pose: str = "stand"
@@ -126,7 +128,8 @@ class SquatExecutor(Executor):
         feature = space if cfg.mode == "feature" else None
         plan = plan_squat(robot, spec.function, q0, profile, None if feature is None else feature.components,
                           None if feature is None else feature.offset, rate=cfg.control_rate, gain=cfg.gain,
-                          xi_gain=cfg.xi_gain, damping=cfg.damping, limit_margin=cfg.limit_margin)
+                          xi_gain=cfg.xi_gain, damping=cfg.damping, limit_margin=cfg.limit_margin,
+                          max_rate=robot.description.velocity_limit)
         base_pos, base_quat, joints = zip(*(robot.split_q(q) for q in plan.q), strict=True)
         targets = RobotTrajectory(robot=robot.name, joint_names=robot.joint_names, rate=cfg.control_rate,
                                   base_pos=np.array(base_pos), base_quat=np.array(base_quat),

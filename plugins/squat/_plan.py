@@ -15,6 +15,11 @@ both soles] (12,) and its Jacobian J over the joints with the base held still (e
 * joint limits: a joint that the step would take out of (or further out of) its range shrunk by
   ``limit_margin`` is held still, a constraint of higher priority than the task (``W_locked ẏ = 0``), in both
   modes alike;
+* joint rates: when a step's fastest joint would exceed ``max_rate`` (the executor passes robot.toml ``[limits]
+  velocity``) the step is re-solved with the pseudo-inverse's damping doubled (from at least
+  :data:`RATE_DAMPING_START`, up to :data:`RATE_DAMPING_MAX`), trading task tracking for rates the servos can
+  follow; an ill-conditioned J W (a feature basis that reaches a task direction only through large waist and arm
+  motion) otherwise plans hundreds of rad/s;
 * the base keeps its orientation; after each step it is translated so that the soles' midpoint stays where it
   started (the task is translation invariant, so this only removes the drift of the whole robot).
 """
@@ -32,6 +37,11 @@ from pipeline.control.pseudo_inverse import damped_pinv
 from pipeline.robot.model import Robot
 
 Vec = NDArray[np.float64]
+
+RATE_DAMPING_START = 1e-3
+"""Damping of the first re-solve of a step whose joint rates exceed ``max_rate``."""
+RATE_DAMPING_MAX = 1.0
+"""The damping is not raised beyond this (the step is then taken as it is)."""
 
 
 @dataclass(frozen=True)
@@ -85,7 +95,7 @@ class SquatProfile:
 def plan_squat(robot: Robot, task: Callable[[Robot, ArrayLike], TaskState], q0: ArrayLike, profile: SquatProfile,
                basis: ArrayLike | None = None, offset: ArrayLike | None = None, *, rate: float = 200.0,
                gain: float = 10.0, xi_gain: float = 0.0, damping: float = 1e-4,
-               limit_margin: float = 0.02) -> SquatPlan:
+               limit_margin: float = 0.02, max_rate: float = np.inf) -> SquatPlan:
     """Integrate the squat from ``q0`` (see the module docstring); ``basis`` (n, M) None for joint space."""
     q = np.array(q0, dtype=float)
     w = np.eye(robot.n) if basis is None else np.asarray(basis, dtype=float)
@@ -116,6 +126,10 @@ def plan_squat(robot: Robot, task: Callable[[Robot, ArrayLike], TaskState], q0: 
         xd = -depth_rate * vertical + gain * (x_ref - state.x)
         xi = xi_gain * ((1 - phase) * y_start - w_pinv @ (q[7:] - off)) if use_xi else None
         qd, n_locked = _rates(state.joint_jacobian, w, xd, xi, q[7:], lower, upper, dt, damping)
+        damped = damping
+        while np.abs(qd).max() > max_rate and damped < RATE_DAMPING_MAX:
+            damped = max(2 * damped, RATE_DAMPING_START)
+            qd, n_locked = _rates(state.joint_jacobian, w, xd, xi, q[7:], lower, upper, dt, damped)
         out["locked"].append(np.array(n_locked))
         q = robot.integrate(q, np.concatenate([np.zeros(6), qd * dt]))
         q[:3] += anchor - _sole_midpoint(robot, frames, q)
