@@ -1,0 +1,43 @@
+"""The squat plan keeps its joint rates within robot.toml [limits] velocity by damping the steps that exceed it.
+
+G1's minimum-norm squat (the kinematic plan alone, no simulation) passes near-singular configurations where the
+undamped pseudo-inverse asks a shoulder for about 50 rad/s in one control step; with ``max_rate`` the plan damps
+those steps and still lowers the CoM as commanded.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline.control.tasks import get_task
+from pipeline.robot import load_robot
+from plugins.squat._compare import com_height_above_soles
+from plugins.squat._plan import SquatPlan, SquatProfile, plan_squat
+
+MAX_RATE = 5.0  # [rad/s]
+
+
+def _plan(max_rate: float) -> SquatPlan:
+    robot = load_robot("g1")
+    q0 = robot.pose_q("stand")
+    depth = 0.3 * float(com_height_above_soles(robot, q0[None])[0])
+    return plan_squat(robot, get_task("squat", robot).function, q0, SquatProfile(depth, 0.5, 4.0, 1.0),
+                      max_rate=max_rate)
+
+
+def _peak_rate(plan: SquatPlan) -> float:
+    return float(np.abs(np.diff(plan.q[:, 7:], axis=0)).max() / np.diff(plan.time).min())
+
+
+@pytest.mark.parametrize("max_rate", [np.inf, MAX_RATE])
+def test_the_squat_plan_keeps_its_joint_rates_within_max_rate(max_rate: float) -> None:
+    plan = _plan(max_rate)
+    peak = _peak_rate(plan)
+    print(f"\nG1 minimum-norm squat plan, max_rate {max_rate}: peak joint rate {peak:.2f} rad/s, CoM error "
+          f"{1000 * np.abs(plan.x - plan.x_ref)[:, :6].max():.2f} mm")
+    if np.isinf(max_rate):
+        assert peak > 2 * MAX_RATE  # undamped, the plan asks for rates no servo follows
+    else:
+        assert peak <= MAX_RATE * (1 + 1e-9)
+    assert np.abs(plan.x - plan.x_ref)[:, :6].max() < 0.005  # [m] the CoM still follows the lowering
