@@ -18,7 +18,8 @@ squat differs from the minimum-norm one only where the basis misses a direction 
 the human never made, to hold the soles): the plan then reaches it through features coupling it to large waist
 and arm motion, the feature Jacobian J W turns ill-conditioned and the planned joint rates soar
 (``plan_joint_rate_max_rad_s``), with joints driven into their limits (``plan_joints_at_limit_max``); the plan
-damps such steps down to the robot's ``[limits] velocity``.
+damps such steps down to each joint's ``[limits]`` velocity (``plan_joint_rate_over_limit_max``: the peak of
+rate over limit, at most 1).
 """
 
 from __future__ import annotations
@@ -70,8 +71,8 @@ class SquatExecutorConfig:
     """[1/s] null-space pull towards the demonstration's mean posture (feature mode; 0, the default, turns it off:
     the squat then shows what the feature space alone does; docs/feature-selection.md compares 0 and 5)."""
     damping: float = 1e-4
-    """Damping of the task pseudo-inverse (raised for a step whose joint rates would exceed robot.toml [limits]
-    velocity: :mod:`plugins.squat._plan`)."""
+    """Damping of the task pseudo-inverse (raised for a step that would move a joint faster than its robot.toml
+    [limits] velocity: :mod:`plugins.squat._plan`)."""
     limit_margin: float = 0.02
     """[rad] joints are held this far inside their limits."""
     start_pose: str = "stand"
@@ -129,7 +130,7 @@ class SquatExecutor(Executor):
         plan = plan_squat(robot, spec.function, q0, profile, None if feature is None else feature.components,
                           None if feature is None else feature.offset, rate=cfg.control_rate, gain=cfg.gain,
                           xi_gain=cfg.xi_gain, damping=cfg.damping, limit_margin=cfg.limit_margin,
-                          max_rate=robot.description.velocity_limit)
+                          max_rate=robot.velocity_limits)
         base_pos, base_quat, joints = zip(*(robot.split_q(q) for q in plan.q), strict=True)
         targets = RobotTrajectory(robot=robot.name, joint_names=robot.joint_names, rate=cfg.control_rate,
                                   base_pos=np.array(base_pos), base_quat=np.array(base_quat),
@@ -206,6 +207,7 @@ class SquatExecutor(Executor):
         margin = rollout.support_margin
         bottom = int(np.argmax(plan.depth_ref))
         err = plan.x - plan.x_ref
+        rates = np.abs(np.diff(plan.q[:, 7:], axis=0)) * cfg.control_rate
         out: dict[str, Any] = {
             "mode": cfg.mode if space is not None else "joint",
             "dims": int(space.dims) if space is not None and cfg.mode == "feature" else robot.n,
@@ -224,8 +226,8 @@ class SquatExecutor(Executor):
             "plan_com_error_max_mm": 1000.0 * float(np.abs(err[:, :6]).max()),
             "plan_sole_angle_error_max_rad": float(np.abs(err[:, 6:]).max()),
             "plan_joints_at_limit_max": int(plan.locked.max()),
-            "plan_joint_rate_max_rad_s": float(np.abs(np.diff(plan.q[:, 7:], axis=0)).max(initial=0.0)
-                                               * cfg.control_rate),
+            "plan_joint_rate_max_rad_s": float(rates.max(initial=0.0)),
+            "plan_joint_rate_over_limit_max": float((rates / robot.velocity_limits).max(initial=0.0)),
             "null_space": (f"xi = {cfg.xi_gain} * ((1 - phase) * y_start - y), y = W+ (q - offset)"
                            if cfg.mode == "feature" and space is not None and cfg.xi_gain > 0
                            else "none (xi = 0)" if cfg.mode == "feature" and space is not None

@@ -15,11 +15,11 @@ both soles] (12,) and its Jacobian J over the joints with the base held still (e
 * joint limits: a joint that the step would take out of (or further out of) its range shrunk by
   ``limit_margin`` is held still, a constraint of higher priority than the task (``W_locked ẏ = 0``), in both
   modes alike;
-* joint rates: when a step's fastest joint would exceed ``max_rate`` (the executor passes robot.toml ``[limits]
-  velocity``) the step is re-solved with the pseudo-inverse's damping doubled (from at least
-  :data:`RATE_DAMPING_START`, up to :data:`RATE_DAMPING_MAX`), trading task tracking for rates the servos can
-  follow; an ill-conditioned J W (a feature basis that reaches a task direction only through large waist and arm
-  motion) otherwise plans hundreds of rad/s;
+* joint rates: when a step would move a joint faster than its ``max_rate`` (the executor passes robot.toml
+  ``[limits]`` velocity, per joint: ``Robot.velocity_limits``) the step is re-solved with the pseudo-inverse's
+  damping doubled (from at least :data:`RATE_DAMPING_START`, up to :data:`RATE_DAMPING_MAX`), trading task
+  tracking for rates the servos can follow; an ill-conditioned J W (a feature basis that reaches a task direction
+  only through large waist and arm motion) otherwise plans hundreds of rad/s;
 * the base keeps its orientation; after each step it is translated so that the soles' midpoint stays where it
   started (the task is translation invariant, so this only removes the drift of the whole robot).
 """
@@ -95,14 +95,16 @@ class SquatProfile:
 def plan_squat(robot: Robot, task: Callable[[Robot, ArrayLike], TaskState], q0: ArrayLike, profile: SquatProfile,
                basis: ArrayLike | None = None, offset: ArrayLike | None = None, *, rate: float = 200.0,
                gain: float = 10.0, xi_gain: float = 0.0, damping: float = 1e-4,
-               limit_margin: float = 0.02, max_rate: float = np.inf) -> SquatPlan:
-    """Integrate the squat from ``q0`` (see the module docstring); ``basis`` (n, M) None for joint space."""
+               limit_margin: float = 0.02, max_rate: ArrayLike = np.inf) -> SquatPlan:
+    """Integrate the squat from ``q0`` (see the module docstring); ``basis`` (n, M) None for joint space;
+    ``max_rate`` [rad/s] one bound for every joint or (n,) one per joint."""
     q = np.array(q0, dtype=float)
     w = np.eye(robot.n) if basis is None else np.asarray(basis, dtype=float)
     w_pinv = np.linalg.pinv(w)
     off = np.zeros(robot.n) if offset is None else np.asarray(offset, dtype=float)
     use_xi = basis is not None and xi_gain > 0
     lower, upper = robot.lower + limit_margin, robot.upper - limit_margin
+    rate_limit = np.broadcast_to(np.asarray(max_rate, dtype=float), (robot.n,))
     frames = [robot.keypoint_frame(k) for k in ("right_foot", "left_foot")]
     anchor = _sole_midpoint(robot, frames, q)
     x0 = task(robot, q).x
@@ -127,7 +129,7 @@ def plan_squat(robot: Robot, task: Callable[[Robot, ArrayLike], TaskState], q0: 
         xi = xi_gain * ((1 - phase) * y_start - w_pinv @ (q[7:] - off)) if use_xi else None
         qd, n_locked = _rates(state.joint_jacobian, w, xd, xi, q[7:], lower, upper, dt, damping)
         damped = damping
-        while np.abs(qd).max() > max_rate and damped < RATE_DAMPING_MAX:
+        while np.any(np.abs(qd) > rate_limit) and damped < RATE_DAMPING_MAX:
             damped = max(2 * damped, RATE_DAMPING_START)
             qd, n_locked = _rates(state.joint_jacobian, w, xd, xi, q[7:], lower, upper, dt, damped)
         out["locked"].append(np.array(n_locked))
