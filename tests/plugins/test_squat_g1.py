@@ -72,10 +72,13 @@ def test_g1_squats_in_its_feature_space_without_falling(squat, space):
     assert s["plan_com_error_max_mm"] < 2.0
 
 
-def test_g1_uses_its_arms_as_the_human_does(squat):
+def test_g1_moves_its_arms_in_the_feature_space_more_than_in_the_minimum_norm_squat(squat):
+    """The arm range is measured and bounded; it is not evidence of human-like coordination: the selected space
+    lacks two leg directions the sole rows need and reaches them through waist and arm features (models/g1/README.md,
+    "Why")."""
     s = squat.summary_stats
     assert {"rom_legs_ratio", "rom_waist_ratio", "rom_arms_ratio"} <= set(s)  # G1's [groups]: legs, waist, arms
-    assert 0.5 < s["rom_arms_ratio"] < 2.0  # the human swings the arms forward: about as much motion as theirs
+    assert 0.5 < s["rom_arms_ratio"] < 2.0  # the same order of motion as the human's arms
     joint = SquatExecutor(SquatExecutorConfig(plot=False, mode="joint", demonstration=s["demonstration"])).execute(
         None, StageContext(robot_name="g1", show_progress=False)).summary_stats
     print(f"\nG1 arms' range over the human's: feature space {s['rom_arms_ratio']:.2f}, minimum norm "
