@@ -145,8 +145,7 @@ class MujocoExecutor(Executor):
         return self._plotted(self._play(item, ctx), ctx)
 
     def _refuse(self, item: object) -> None:
-        """Raise InputError for an input this executor does not play, or a config it cannot run."""
-        cfg = self.config
+        """Raise InputError for an input this executor does not play (its config was checked when it was read)."""
         if isinstance(item, FeatureSpace):
             raise InputError("the mujoco executor plays trajectories; a feature space runs with a task executor "
                              "such as `squat`")
@@ -154,9 +153,6 @@ class MujocoExecutor(Executor):
             raise InputError(f"the mujoco executor {self.version} plays RobotTrajectory artifacts and named "
                              f"poses; running a {item.task!r} policy needs that task's executor",
                              task=item.task)
-        if cfg.duration <= 0 or cfg.record_rate <= 0:
-            raise InputError(f"[execute] duration and record_rate must be > 0, got {cfg.duration}, "
-                             f"{cfg.record_rate}")
 
     def _playback(self) -> PlaybackConfig:
         from pipeline.robot.playback import PlaybackConfig

@@ -59,9 +59,8 @@ def plan_motion(cfg: MujocoExecutorConfig, robot: Robot, item: RobotTrajectory, 
 
 
 def time_scale(cfg: MujocoExecutorConfig, traj: RobotTrajectory) -> float:
-    """t_robot / t_demo of ``cfg`` for ``traj``; raises InputError for a lead-in, scale or ratio out of range."""
-    if not cfg.lead_in >= 0:
-        raise InputError(f"[execute] lead_in must be >= 0 s, got {cfg.lead_in}", lead_in=cfg.lead_in)
+    """t_robot / t_demo of ``cfg`` for ``traj`` (the config's ranges were checked when it was read); raises
+    InputError when ``time_scaling = "froude"`` finds no root ratio in the retarget report."""
     if cfg.time_scaling == "froude":
         ratio = traj.report.get("root_ratio")
         if not isinstance(ratio, int | float) or not ratio > 0:
@@ -69,8 +68,6 @@ def time_scale(cfg: MujocoExecutorConfig, traj: RobotTrajectory) -> float:
                              f"(robot/human leg length), got {ratio!r}; retarget with `riley` or set "
                              "time_scaling = \"fixed\" and time_scale", root_ratio=ratio)
         return float(np.sqrt(ratio))
-    if not cfg.time_scale > 0:
-        raise InputError(f"[execute] time_scale must be > 0, got {cfg.time_scale}", time_scale=cfg.time_scale)
     return float(cfg.time_scale)
 
 
