@@ -3,8 +3,10 @@ momentum; and (:func:`learning`) a learning run's deterministic momentum against
 
 Run ``python -m benchmarks.punch`` (the quick part; ``quick``: 0.5 ms only), ``python -m benchmarks.punch learn
 500`` (a learning run of 500 episodes, minutes) or ``python -m benchmarks.punch seeds 5 2500 runs/punch-seeds``
-(the acceptance study: 5 seeds × 2500 episodes on two processes, about 50 min; finished seeds are kept, so a smaller
-first run can be extended). Pin one core for the per-core figures,
+(the acceptance study: 5 seeds × 2500 episodes on two processes; finished seeds are kept, so a smaller first run
+can be extended; a fifth argument is the first seed, e.g. ``seeds 5 1000 runs/punch-fresh 100`` for seeds 100-104).
+Every figure is at the learner's defaults (the closed ZMP loop of ch. 4.3, PGPE σ = 0.01) unless a row says
+``com_control = "filter"``. Pin one core for the per-core figures,
 e.g. ``taskset -c 0``; BLAS threads are limited to one below before numpy loads.
 """
 
@@ -32,7 +34,7 @@ DISSERTATION_BASELINE = 0.037
 DISSERTATION_LEARNED = 0.085
 
 
-def _episode(physics_dt: float, repeat: int = 2, com_control: Literal["filter", "zmp"] = "filter") -> dict[str, Any]:
+def _episode(physics_dt: float, repeat: int = 2, com_control: Literal["filter", "zmp"] = "zmp") -> dict[str, Any]:
     robot = load_robot("hoap2")
     env = PunchEnv(robot, PunchEnvConfig(physics_dt=physics_dt, com_control=com_control))
     best = float("inf")
@@ -69,7 +71,7 @@ def _episode(physics_dt: float, repeat: int = 2, com_control: Literal["filter", 
 
 def run() -> list[dict[str, Any]]:
     """Per-episode wall time, RTF controlled vs bare mj_step, and the zero-CoM-motion baseline, at 0.2/0.5/1 ms
-    through the speed filter, and at 0.5 ms through the closed ZMP loop (issue #24's goals at 0.5 ms:
+    through the closed ZMP loop (the default), and at 0.5 ms through the speed filter (issue #24's goals at 0.5 ms:
     controller_overhead ≤ 2 with the filter, ≤ 2.5 with the ZMP loop).
 
     ``controller_overhead`` is the recorded episode (the executor's rollout, synced copies for logging) over bare
@@ -79,7 +81,7 @@ def run() -> list[dict[str, Any]]:
     for row in rows:
         row["momentum_vs_0.2ms"] = row["baseline_momentum_kg_m_s"] / ref if ref else float("nan")
         row["dissertation_baseline_kg_m_s"] = DISSERTATION_BASELINE
-    return [*rows, _episode(0.0005, com_control="zmp")]
+    return [*rows, _episode(0.0005, com_control="filter")]
 
 
 def learning(episodes: int = 300, seed: int = 0, extras: str = "") -> list[dict[str, Any]]:
@@ -114,9 +116,10 @@ def _mean_reaches(rows: list[dict[str, Any]], target: float) -> int | None:
 
 
 def seeds(n_seeds: int = 5, episodes: int = 1000, out_dir: str = "runs/punch-seeds", workers: int = 2,
-          **learn: Any) -> list[dict[str, Any]]:
-    """The acceptance study: ``n_seeds`` learning runs of ``episodes`` (the mean policy evaluated every 50),
-    through the batch executor (``workers`` processes; resumable: finished seeds are kept in ``out_dir``).
+          first_seed: int = 0, **learn: Any) -> list[dict[str, Any]]:
+    """The acceptance study: ``n_seeds`` learning runs of ``episodes`` (seeds ``first_seed`` on; the mean policy
+    evaluated every 50), through the batch executor (``workers`` processes; resumable: finished seeds are kept in
+    ``out_dir``; a longer ``episodes`` continues each seed from its checkpoint.npz).
 
     Per seed: the final mean policy's momentum and ratio to the baseline, whether it lost ground contact, and the
     first evaluation at ×2.3; then the summary over seeds beside the dissertation's ×2.3 in ~3000 episodes.
@@ -127,7 +130,8 @@ def seeds(n_seeds: int = 5, episodes: int = 1000, out_dir: str = "runs/punch-see
     from pipeline.batch.seeds import run_seeds
 
     start = time.perf_counter()
-    runs = run_seeds({"plugin": "punch", "episodes": episodes, **learn}, range(n_seeds), out_dir, workers=workers)
+    runs = run_seeds({"plugin": "punch", "episodes": episodes, **learn}, range(first_seed, first_seed + n_seeds),
+                     out_dir, workers=workers)
     wall = time.perf_counter() - start
     rows: list[dict[str, Any]] = []
     for run_row in runs:
@@ -167,9 +171,10 @@ if __name__ == "__main__":
         out = learning(n, extras=sys.argv[3] if len(sys.argv) > 3 else "")
     elif len(sys.argv) > 1 and sys.argv[1] == "seeds":
         out = seeds(int(sys.argv[2]) if len(sys.argv) > 2 else 5, int(sys.argv[3]) if len(sys.argv) > 3 else 1000,
-                    sys.argv[4] if len(sys.argv) > 4 else "runs/punch-seeds")
-    elif len(sys.argv) > 1 and sys.argv[1] == "quick":  # 0.5 ms only, filter and ZMP loop
-        out = [_episode(0.0005, repeat=3), _episode(0.0005, repeat=3, com_control="zmp")]
+                    sys.argv[4] if len(sys.argv) > 4 else "runs/punch-seeds",
+                    first_seed=int(sys.argv[5]) if len(sys.argv) > 5 else 0)
+    elif len(sys.argv) > 1 and sys.argv[1] == "quick":  # 0.5 ms only, ZMP loop (default) and filter
+        out = [_episode(0.0005, repeat=3), _episode(0.0005, repeat=3, com_control="filter")]
     else:
         out = run()
     from pipeline.versions import results_line

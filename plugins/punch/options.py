@@ -151,21 +151,22 @@ class PunchEnvConfig:
     max_speed: float = 0.2
     """[m/s] the action is clipped to ± this."""
     speed_filter: float = 0.15
-    """[s] time constant of a first-order low-pass on the commanded CoM speed (0: none). A stand-in for the
-    smoothing the ZMP-based CoM controller of ch. 4.3 gives: a raw 50 ms step in speed rocks the robot."""
+    """[s] ``com_control = "filter"`` only: time constant of a first-order low-pass on the commanded CoM speed
+    (0: none). A stand-in for the smoothing the ZMP-based CoM controller of ch. 4.3 gives: a raw 50 ms step in
+    speed rocks the robot."""
     zmp_shift: float = 0.0
-    """[m] when > 0, the CoM speed command is shaped by the linear inverted pendulum (eq. 4.7,
-    ``r̈ = ω² (r − p)``) instead of ``speed_filter``: its acceleration is bounded so that the cart-table ZMP
-    stays within this distance of the CoM (``|r̈| ≤ ω² zmp_shift``), and it brakes in time to stop at the ends
-    of ``com_range`` (``v² ≤ 2 a_max d``)."""
+    """[m] ``com_control = "filter"`` only: when > 0, the CoM speed command is shaped by the linear inverted
+    pendulum (eq. 4.7, ``r̈ = ω² (r − p)``) instead of ``speed_filter``: its acceleration is bounded so that the
+    cart-table ZMP stays within this distance of the CoM (``|r̈| ≤ ω² zmp_shift``), and it brakes in time to stop
+    at the ends of ``com_range`` (``v² ≤ 2 a_max d``)."""
     com_range: float = 0.03
     """[m] the CoM reference stays within ± this along the line (inside the support polygon)."""
-    com_control: Literal["filter", "zmp"] = "filter"
-    """How the policy's CoM speed reaches the whole-body controller: ``filter``, through ``speed_filter`` (or
-    ``zmp_shift``) as an open-loop command; ``zmp``, through the closed ZMP loop of ch. 4.3 (the inverted-pendulum
-    PID and the ZMP compensation on the measured ZMP, :mod:`plugins.punch.com_loop`). ``zmp`` needs a small PGPE
-    exploration (``[learn.pgpe] sigma``): a large one saturates the objective ZMP and lifts the soles
-    (settings that learn: docs/punch.md)."""
+    com_control: Literal["filter", "zmp"] = "zmp"
+    """How the policy's CoM speed reaches the whole-body controller: ``zmp`` (default, as ch. 4.3 describes it),
+    through the closed ZMP loop (the inverted-pendulum PID and the ZMP compensation on the measured ZMP,
+    :mod:`plugins.punch.com_loop`); ``filter``, through ``speed_filter`` (or ``zmp_shift``) as an open-loop command
+    (the default of punch learner 0.3). ``zmp`` needs the small PGPE exploration of ``[learn.pgpe] sigma``'s default
+    (0.01): a large one saturates the objective ZMP and lifts the soles (the 5-seed studies: docs/punch.md)."""
     zmp_loop: ZmpLoopConfig = field(default_factory=ZmpLoopConfig)
     """The closed ZMP loop (``com_control = "zmp"`` only)."""
     after_hit: float = 0.0
@@ -235,8 +236,10 @@ class ActorCriticConfig:
 class PgpeConfig:
     """Symmetric PGPE (``[learn.pgpe]``)."""
 
-    sigma: float = 0.05
-    """[m/s] initial std of the perturbation of each policy weight."""
+    sigma: float = 0.01
+    """[m/s] initial std of the perturbation of each policy weight. 0.01 learns through the closed ZMP loop (the
+    default ``[learn.env] com_control = "zmp"``); the filter learned with 0.05, which through the loop saturates
+    the objective ZMP and lifts the soles (docs/punch.md)."""
     rate: float = 0.1
     """Step size of the mean (the return difference is scaled by the returns' recent std)."""
     sigma_rate: float = 0.05
