@@ -20,6 +20,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -28,9 +29,6 @@ from pipeline.artifacts import Motion, RobotTrajectory
 from pipeline.config import option_error
 from pipeline.errors import DataError
 from pipeline.option_checks import check_ranges
-from pipeline.robot import feasibility
-from pipeline.robot.ik import FrameIK, FrameIKConfig, FrameTargets
-from pipeline.robot.model import Robot
 from pipeline.stages import MarkerSetDraft, Retargeter, StageContext
 from pipeline.video_options import check_video_options
 from plugins.riley.dropouts import fill_dropouts, ranges
@@ -38,6 +36,11 @@ from plugins.riley.feet import StanceConfig, detect_stance, heading_of, sole_tar
 from plugins.riley.markerset import choose_markerset, compute_keypoints, load_markerset
 from plugins.riley.quality import TARGETS, plot_report, quality_report
 from plugins.riley.scaling import human_lengths, robot_lengths, scale_keypoints
+
+if TYPE_CHECKING:  # the IK, feasibility and the model pull Pinocchio, MuJoCo and SciPy: imported by retarget()
+    from pipeline.robot import feasibility
+    from pipeline.robot.ik import FrameIK
+    from pipeline.robot.model import Robot
 
 POINT_WEIGHTS = {"pelvis": 1.0, "left_hip": 0.3, "right_hip": 0.3, "left_knee": 1.0, "right_knee": 1.0,
                  "left_ankle": 2.0, "right_ankle": 2.0, "chest": 1.0, "head": 0.3, "left_shoulder": 0.5,
@@ -118,6 +121,9 @@ class RileyRetargeter(Retargeter):
         return MarkerSetDraft(text=result.text, template=result.template, todo=tuple(result.todo))
 
     def retarget(self, motion: Motion, ctx: StageContext) -> RobotTrajectory:
+        from pipeline.robot import feasibility
+        from pipeline.robot.ik import FrameIK, FrameIKConfig, FrameTargets
+
         cfg = self.config
         start = time.perf_counter()
         robot = ctx.robot
@@ -266,6 +272,8 @@ def _feasibility(robot: Robot, qs: np.ndarray, rate: float, velocity_limit: feas
                  effort_limit: feasibility.Limit, time_scale: float) -> dict[str, object]:
     """Report entries: does the output pass :mod:`pipeline.robot.feasibility` (per-joint limits: the robot's
     ``velocity_limits`` / ``effort_limits``), and the time scale it needs."""
+    from pipeline.robot import feasibility
+
     if not (np.all(np.isfinite(velocity_limit)) and np.all(np.isfinite(effort_limit))):
         return {"feasible": None, "time_scale_needed": None}
     bad, need = feasibility.assess(robot, qs, rate, velocity_limit, effort_limit)

@@ -10,10 +10,13 @@ robot's ankle height above its soles.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pipeline.robot.model import Robot
+if TYPE_CHECKING:
+    from pipeline.robot.model import Robot
+
 
 TREE: tuple[tuple[str, str], ...] = (
     ("pelvis", "left_hip"), ("left_hip", "left_knee"), ("left_knee", "left_ankle"),

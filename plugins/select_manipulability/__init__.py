@@ -26,20 +26,21 @@ import fnmatch
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pipeline import hookimpl
 from pipeline.artifacts import FeatureBasis, FeatureSpace, RobotTrajectory
-from pipeline.control.feature_space import manipulability_per_dimension
-from pipeline.control.tasks import TaskDefinition, get_task
 from pipeline.errors import ConfigError, InputError
 from pipeline.option_checks import check_ranges
-from pipeline.robot.model import Robot
 from pipeline.stages import Selector, StageContext
 from plugins.select_manipulability._rules import DISSERTATION_DIMS, fixed_rule, plateau_rule, threshold_rule
+
+if TYPE_CHECKING:  # the tasks and the model pull Pinocchio and MuJoCo: imported where they are used
+    from pipeline.control.tasks import TaskDefinition
+    from pipeline.robot.model import Robot
 
 Vec = NDArray[np.float64]
 
@@ -94,6 +95,8 @@ class ManipulabilitySelector(Selector):
 
     def select(self, basis: FeatureBasis, trajectories: Sequence[RobotTrajectory],
                ctx: StageContext) -> FeatureSpace:
+        from pipeline.control.tasks import get_task
+
         cfg = self.config
         robot = ctx.robot
         task = get_task(cfg.task, robot)
@@ -173,6 +176,8 @@ def sample_configurations(trajectories: Sequence[RobotTrajectory], robot: Robot,
 def feature_manipulability(robot: Robot, task: TaskDefinition, basis: ArrayLike, qs: Sequence[ArrayLike],
                            dims: Sequence[int]) -> tuple[Vec, NDArray[np.int64]]:
     """Per-frame manipulability (F, C, d) of ``J W_M`` for M in ``dims``, and the rank (F, C) of each J_f."""
+    from pipeline.control.feature_space import manipulability_per_dimension
+
     w = np.asarray(basis, dtype=float)
     per, ranks = [], []
     for q in qs:

@@ -27,17 +27,15 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
 from pipeline import hookimpl
 from pipeline.artifacts import FeatureSpace, Policy, RobotTrajectory, Rollout
 from pipeline.config import option_error
-from pipeline.control.tasks import get_task
 from pipeline.errors import InputError
 from pipeline.option_checks import check_ranges
-from pipeline.robot.model import Robot
 from pipeline.stages import Executor, StageContext
 from pipeline.store import load_artifact
 from plugins.squat._compare import (
@@ -49,6 +47,9 @@ from plugins.squat._compare import (
 )
 from plugins.squat._groups import group_ranges, joint_groups
 from plugins.squat._plan import SquatPlan, SquatProfile, plan_squat
+
+if TYPE_CHECKING:  # the model pulls Pinocchio and MuJoCo
+    from pipeline.robot.model import Robot
 
 
 @dataclass(frozen=True)
@@ -115,7 +116,8 @@ class SquatExecutor(Executor):
         return ("feature_space",) if options.mode == "feature" else ()  # mode = "joint" runs without one
 
     def execute(self, item: RobotTrajectory | Policy | FeatureSpace | None, ctx: StageContext) -> Rollout:
-        from pipeline.robot.playback import PlaybackConfig  # MuJoCo on first use
+        from pipeline.control.tasks import get_task  # Pinocchio and MuJoCo on first use
+        from pipeline.robot.playback import PlaybackConfig
         from plugins.squat._servo import play_squat
 
         cfg = self.config

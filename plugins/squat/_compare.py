@@ -12,12 +12,15 @@ columns of robot.toml ``[groups]`` ``upper_body`` (the arms of Fig. 5.4).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pipeline.errors import InputError
-from pipeline.robot.model import Robot
+
+if TYPE_CHECKING:
+    from pipeline.robot.model import Robot
 
 Vec = NDArray[np.float64]
 

@@ -15,11 +15,14 @@ Groups are robot.toml ``[groups]`` legs, waist, arms and, when declared, hands; 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from pipeline.robot.model import Robot
+if TYPE_CHECKING:
+    from pipeline.robot.model import Robot
+
 
 Vec = NDArray[np.float64]
 

@@ -28,13 +28,16 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from pipeline.control.feature_space import TaskState
 from pipeline.control.pseudo_inverse import damped_pinv
-from pipeline.robot.model import Robot
+
+if TYPE_CHECKING:  # both pull Pinocchio and MuJoCo; annotations only
+    from pipeline.control.feature_space import TaskState
+    from pipeline.robot.model import Robot
 
 Vec = NDArray[np.float64]
 
