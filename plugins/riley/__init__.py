@@ -35,6 +35,7 @@ from plugins.riley.dropouts import fill_dropouts, ranges
 from plugins.riley.feet import StanceConfig, detect_stance, heading_of, sole_targets, stance_floor
 from plugins.riley.markerset import choose_markerset, compute_keypoints, load_markerset
 from plugins.riley.quality import TARGETS, plot_report, quality_report
+from plugins.riley.reach import chains
 from plugins.riley.scaling import human_lengths, robot_lengths, scale_keypoints
 
 if TYPE_CHECKING:  # the IK, feasibility and the model pull Pinocchio, MuJoCo and SciPy: imported by retarget()
@@ -233,17 +234,20 @@ class RileyRetargeter(Retargeter):
                   ctx: StageContext) -> RobotTrajectory:
         n = len(qs)
         errors = np.empty((n, len(point_kps)))
+        reached = np.empty((n, len(point_kps), 3))
         sole_pos = np.empty((2, n, 3))
         sole_rot = np.empty((2, n, 3, 3))
         for t in range(n):
             pos, rot = ik.placements(qs[t])
-            errors[t] = np.linalg.norm(pos[: len(point_kps)] - tgt[t], axis=-1)
+            reached[t] = pos[: len(point_kps)]
+            errors[t] = np.linalg.norm(reached[t] - tgt[t], axis=-1)
             sole_pos[:, t] = pos[len(point_kps):]
             sole_rot[:, t] = rot[:2]
         joints = qs[:, 7:]
         report = quality_report(keypoints=point_kps, errors=errors, joint_pos=joints, joint_names=robot.joint_names,
                                 lower=robot.lower, upper=robot.upper, rate=rate, sole_pos=sole_pos,
                                 sole_rot=sole_rot, sole_size=robot.description.feet.sole_size, stance=stance,
+                                chains=chains(robot, point_kps), keypoint_targets=tgt, keypoint_positions=reached,
                                 targets=robot_targets(robot), velocity_limit=vmax)
         report.update({**extra, "frames": n})
         fit_error = np.sqrt(np.mean(errors**2, axis=1))

@@ -1,7 +1,11 @@
 """The retargeting quality report: keypoint error, limits, velocities, foot skate, penetration; plots.
 
 ``joint_limit_share`` gives, per joint, the fraction of frames it sits at a position limit (within 1e-6 rad;
-joints never at one are left out), ``frames_at_a_limit_share`` the fraction with any joint at one.
+joints never at one are left out), ``frames_at_a_limit_share`` the fraction with any joint at one. ``reach``
+(:mod:`.reach`) says per keypoint in which frames its target is out of the robot's reach or its chain at a limit,
+and gives the RMS over the reachable frames, the issue's "RMS where reachable" (target
+``reachable_keypoint_rms_m``, the same goal as ``keypoint_rms_m``); a keypoint missing the RMS target gets a note
+saying why.
 """
 
 from __future__ import annotations
@@ -12,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from pipeline.control.support import sole_corners
+from plugins.riley.reach import Chain, reach_notes, reach_report
 
 # What a good retarget reaches on HOAP-2 (the issue's targets); the report says which are met.
 TARGETS = {"keypoint_rms_m": 0.015, "foot_skate_mean_mm": 5.0, "penetration_max_mm": 2.0, "joint_limit_violations": 0}
@@ -20,8 +25,11 @@ TARGETS = {"keypoint_rms_m": 0.015, "foot_skate_mean_mm": 5.0, "penetration_max_
 def quality_report(*, keypoints: list[str], errors: np.ndarray, joint_pos: np.ndarray, joint_names: tuple[str, ...],
                    lower: np.ndarray, upper: np.ndarray, rate: float, sole_pos: np.ndarray, sole_rot: np.ndarray,
                    sole_size: tuple[float, float], stance: np.ndarray,
+                   chains: dict[str, Chain], keypoint_targets: np.ndarray, keypoint_positions: np.ndarray,
                    targets: dict[str, float] | None = None, velocity_limit: float = float("inf")) -> dict[str, Any]:
-    """``errors`` (T, P) [m] keypoint errors; ``sole_pos`` (2, T, 3), ``sole_rot`` (2, T, 3, 3), ``stance`` (2, T)."""
+    """``errors`` (T, P) [m] keypoint errors; ``sole_pos`` (2, T, 3), ``sole_rot`` (2, T, 3, 3), ``stance`` (2, T);
+    ``chains`` (:func:`plugins.riley.reach.chains`), ``keypoint_targets`` and ``keypoint_positions`` (T, P, 3) [m]
+    the targets and where the robot put the keypoints."""
     per_kp = np.sqrt(np.mean(errors**2, axis=0))
     worst = int(np.argmax(per_kp))
     violations = int(np.sum((joint_pos < lower - 1e-9) | (joint_pos > upper + 1e-9)))
@@ -41,18 +49,23 @@ def quality_report(*, keypoints: list[str], errors: np.ndarray, joint_pos: np.nd
     rms = float(np.sqrt(np.mean(errors**2)))
     skate_mean = float(skate_all.mean() * 1000) if skate_all.size else 0.0
     penetration = float(max(0.0, -lowest.min()) * 1000)
-    met = {name: bool(value <= goal[name]) for name, value in (("keypoint_rms_m", rms),
-           ("foot_skate_mean_mm", skate_mean), ("penetration_max_mm", penetration),
-           ("joint_limit_violations", violations))}
+    at_vel = np.zeros(joint_pos.shape, bool)
+    at_vel[1:] = vel >= 0.99 * velocity_limit
+    reach = reach_report(keypoints, chains, keypoint_targets, keypoint_positions, errors, joint_pos, lower, upper,
+                         at_vel, goal["keypoint_rms_m"], joint_names)
+    reachable_rms = reach["reachable_rms_m"] if reach["reachable_rms_m"] is not None else float("inf")
+    values = (("keypoint_rms_m", rms, "keypoint_rms_m"), ("reachable_keypoint_rms_m", reachable_rms, "keypoint_rms_m"),
+              ("foot_skate_mean_mm", skate_mean, "foot_skate_mean_mm"),
+              ("penetration_max_mm", penetration, "penetration_max_mm"),
+              ("joint_limit_violations", violations, "joint_limit_violations"))
+    met = {name: bool(value <= goal[key]) for name, value, key in values}
     notes = [] if all(met.values()) else _why(joint_pos, joint_names, lower, upper, vel, velocity_limit)
     if not met["keypoint_rms_m"]:
-        notes += _unreached(keypoints, errors, joint_pos, joint_names, lower, upper, vel, velocity_limit,
-                            goal["keypoint_rms_m"])
+        notes += reach_notes(reach, goal["keypoint_rms_m"])
     return {
         "notes": notes,
-        "targets": {name: {"value": value, "target": goal[name], "met": bool(value <= goal[name])}
-                    for name, value in (("keypoint_rms_m", rms), ("foot_skate_mean_mm", skate_mean),
-                                        ("penetration_max_mm", penetration), ("joint_limit_violations", violations))},
+        "targets": {name: {"value": value, "target": goal[key], "met": met[name]} for name, value, key in values},
+        "reach": reach,
         "keypoint_rms_m": rms,
         "keypoint_max_m": float(errors.max()),
         "worst_keypoint": keypoints[worst],
@@ -87,34 +100,6 @@ def _why(joint_pos: np.ndarray, names: tuple[str, ...], lower: np.ndarray, upper
         top = ", ".join(f"{names[j]} {share[j]:.0%}" for j in np.argsort(share)[::-1][:3] if share[j] > 0)
         notes.append(f"a joint is at a position limit in {at_pos.any(axis=1).mean():.0%} of frames (most: {top}): "
                      "the demonstrated pose is outside the robot's range there")
-    return notes
-
-
-def _unreached(keypoints: list[str], errors: np.ndarray, joint_pos: np.ndarray, names: tuple[str, ...],
-               lower: np.ndarray, upper: np.ndarray, vel: np.ndarray, velocity_limit: float, target: float,
-               most: int = 5) -> list[str]:
-    """One note per keypoint whose RMS misses ``target`` (the ``most`` worst): in its frames off by more than
-    ``target``, how often a joint was at its velocity bound (too fast), else at a position limit (out of range),
-    else neither (the scaled pose does not fit the robot's proportions)."""
-    at_vel = np.zeros(joint_pos.shape, bool)
-    at_vel[1:] = vel >= 0.99 * velocity_limit
-    at_pos = (joint_pos <= lower + 1e-6) | (joint_pos >= upper - 1e-6)
-    notes = []
-    per_kp = np.sqrt(np.mean(errors**2, axis=0))
-    for k in np.argsort(-per_kp)[:most]:
-        if per_kp[k] <= target:
-            break
-        off = errors[:, k] > target
-        fast = off & at_vel.any(axis=1)
-        limit = off & ~fast & at_pos.any(axis=1)
-        rest = off & ~fast & ~limit
-        joints = at_pos[limit].mean(axis=0) if limit.any() else np.zeros(len(names))
-        top = ", ".join(names[j] for j in np.argsort(-joints)[:2] if joints[j] > 0)
-        notes.append(f"{keypoints[k]} is not reached (RMS {per_kp[k] * 100:.1f} cm): of its {int(off.sum())} frames "
-                     f"off by more than {target * 100:.1f} cm, {fast.sum() / max(off.sum(), 1):.0%} have a joint at "
-                     f"the velocity bound (too fast: see time_scale_needed), {limit.sum() / max(off.sum(), 1):.0%} "
-                     f"a joint at a position limit{f' ({top})' if top else ''}, {rest.sum() / max(off.sum(), 1):.0%} "
-                     "neither (the scaled pose does not fit the robot's proportions)")
     return notes
 
 

@@ -59,10 +59,10 @@ def test_every_clip_retargets_within_joint_limits(results, clip):
     assert traj.report["joint_velocity_peak_rad_s"] <= robot.description.velocity_limit + 1e-6
     assert traj.report["foot_skate_mean_mm"] <= 5.0
     report_targets = traj.report["targets"]
-    assert set(report_targets) == {"keypoint_rms_m", "foot_skate_mean_mm", "penetration_max_mm",
-                                   "joint_limit_violations"}
+    assert set(report_targets) == {"keypoint_rms_m", "reachable_keypoint_rms_m", "foot_skate_mean_mm",
+                                   "penetration_max_mm", "joint_limit_violations"}
     if clip not in SHORT_OF_TARGETS:
-        assert all(t["met"] for k, t in report_targets.items() if k != "keypoint_rms_m"), report_targets
+        assert all(t["met"] for k, t in report_targets.items() if "keypoint_rms" not in k), report_targets
 
 
 @pytest.mark.parametrize("clip", ["pig_walk", "bvh_walk", "basketball", "squat"])

@@ -1,0 +1,82 @@
+"""Retarget quality audit (issue #19): the riley retargeter at its defaults on every human clip of the repository
+(HOAP-2 unless ``robot=`` is given), one JSON line per clip: keypoint RMS (and over the reachable frames), foot
+skate mean, penetration, limit violations, the joints most often at a position limit, the time scale needed, and
+the hardware preflight's velocity/torque verdict (ZMP left out) on the clip retargeted again at that time scale
+(rounded up to 0.1).
+
+    python -m benchmarks.retarget_quality [CLIP ...] [marker_set=NAME_OR_PATH]
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from benchmarks._data import HUMAN_CLIPS, clip
+from pipeline.errors import InputError
+from pipeline.plugins import get_registry
+from pipeline.robot import load_robot
+from pipeline.stages import StageContext
+from plugins.riley import RileyConfig, RileyRetargeter
+
+
+def _ingest(path: Path) -> Any:
+    registry = get_registry()
+    for name in registry.names("ingest"):
+        cls = registry.get("ingest", name).cls
+        if path.suffix in getattr(cls, "suffixes", ()):
+            return cls(cls.Config(plot=False)).read(path, StageContext(show_progress=False))  # type: ignore[attr-defined]
+    raise ValueError(f"{path}: no ingester reads {path.suffix}")
+
+
+def audit(name: str, robot_name: str = "hoap2", **cfg: Any) -> dict[str, Any]:
+    """One clip's row (see the module docstring)."""
+    from pipeline.bridge.preflight import Limits, preflight
+
+    motion = _ingest(clip(name))
+    ctx = StageContext(robot_name=robot_name, show_progress=False)
+    traj = RileyRetargeter(RileyConfig(plot=False, **cfg)).retarget(motion, ctx)
+    rep = traj.report
+    need = rep["time_scale_needed"]
+    row: dict[str, Any] = {
+        "benchmark": "retarget_quality", "clip": name, "robot": robot_name, "frames": traj.n_frames,
+        "marker_set": rep["marker_set"], "keypoint_rms_cm": round(rep["keypoint_rms_m"] * 100, 3),
+        "reachable_rms_cm": (round(rep["reach"]["reachable_rms_m"] * 100, 3) if "reach" in rep else None),
+        "skate_mean_mm": round(rep["foot_skate_mean_mm"], 3), "penetration_max_mm": round(rep["penetration_max_mm"], 3),
+        "limit_violations": rep["joint_limit_violations"],
+        "frames_at_a_limit": round(rep["frames_at_a_limit_share"], 3),
+        "joints_at_limit": {k: round(v, 3) for k, v in list(rep["joint_limit_share"].items())[:3]},
+        "time_scale_needed": need, "time_scale_needed_by": rep["time_scale_needed_by"],
+    }
+    if need is None or not math.isfinite(need):
+        row["preflight"] = "no time scale helps"
+        return row
+    scale = max(1.0, math.ceil(need * 10) / 10)
+    slow = RileyRetargeter(RileyConfig(plot=False, time_scale=scale, **cfg)).retarget(motion, ctx)
+    robot = load_robot(robot_name)
+    try:
+        preflight(slow, robot, Limits(velocity=robot.velocity_limits, effort=robot.effort_limits, check_zmp=False))
+        verdict = "pass"
+    except InputError as err:
+        verdict = f"refused: {err}"
+    row.update({"retargeted_at": scale, "preflight": verdict, "rms_at_scale_cm": round(slow.report["keypoint_rms_m"]
+                * 100, 3), "penetration_at_scale_mm": round(slow.report["penetration_max_mm"], 3),
+                "violations_at_scale": slow.report["joint_limit_violations"]})
+    return row
+
+
+def run(clips: tuple[str, ...] = HUMAN_CLIPS, **cfg: Any) -> Iterator[dict[str, Any]]:
+    for name in clips:
+        yield audit(name, **cfg)
+
+
+if __name__ == "__main__":
+    import json
+
+    names = tuple(a for a in sys.argv[1:] if "=" not in a) or HUMAN_CLIPS
+    options = dict(a.split("=", 1) for a in sys.argv[1:] if "=" in a)
+    for line in run(names, **options):
+        print(json.dumps(line), flush=True)

@@ -1,0 +1,172 @@
+"""Which keypoint targets the robot cannot reach, frame by frame, and the keypoint RMS over the rest.
+
+Every keypoint of :data:`plugins.riley.scaling.TREE` has a *chain*: its limb root (the first keypoint below a
+branch of the tree on the way from the pelvis: ``left_shoulder`` for the left elbow and hand, ``left_hip`` for the
+left knee and ankle; a limb root, the chest and the head are their own root), the robot's lengths of the segments
+from the root to it (at the stand pose), and the robot joints that move it relative to the pelvis (Pinocchio's
+joint supports of its frame, less those whose axis passes through it, e.g. a shoulder's own joints). The chain's
+reach from its root is the shell between ``max(0, 2 max(L) - sum(L))`` and ``sum(L)`` (a single segment: exactly
+its length). In a frame the target of a keypoint is
+
+- **out of reach** when its distance from where the robot's root actually is lies outside that shell by more than
+  the RMS target (then no joint angles bring it within the target), or
+- **at a limit** when a joint of its chain sits at a position limit (the demonstrated pose is outside the robot's
+  range), or
+- **too fast** when a joint of its chain moves at the IK's velocity bound (retiming, ``time_scale``, helps).
+
+:func:`reach_report` gives, per keypoint, the share of frames in each class (and of the frames missing the RMS
+target, the share explained by each), the frame ranges out of reach, and the RMS over the *reachable* frames
+(neither out of reach nor at a position limit) next to the RMS over all. Any clip, any robot: the chains come from
+the robot's [frames] and its kinematic tree.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from plugins.riley.dropouts import ranges
+from plugins.riley.scaling import TREE, robot_lengths, segment_key
+
+if TYPE_CHECKING:
+    from pipeline.robot.model import Robot
+
+LIMIT_TOL = 1e-6
+"""[rad] a joint this close to a position limit is at it."""
+
+
+@dataclass(frozen=True)
+class Chain:
+    """A keypoint's chain: its limb ``root`` keypoint, ``length`` [m] from the root to it (0 for a root) and the
+    indices of the robot joints (into the joint vector) that move it relative to the pelvis."""
+
+    root: str
+    segments: tuple[float, ...]
+    joints: tuple[int, ...]
+
+    @property
+    def length(self) -> float:
+        """[m] the farthest the chain reaches from its root."""
+        return float(sum(self.segments))
+
+    @property
+    def shortest(self) -> float:
+        """[m] the nearest to its root the chain can fold."""
+        return max(0.0, 2 * max(self.segments, default=0.0) - self.length)
+
+
+def _parents() -> dict[str, str]:
+    return {child: parent for parent, child in TREE}
+
+
+def limb_root(keypoint: str) -> str:
+    """The first keypoint below a branch of :data:`TREE` on the path from the pelvis to ``keypoint``."""
+    parents = _parents()
+    children: dict[str, int] = {}
+    for parent, _ in TREE:
+        children[parent] = children.get(parent, 0) + 1
+    node = keypoint
+    while node in parents and children.get(parents[node], 0) < 2:
+        node = parents[node]
+    return node
+
+
+def chains(robot: Robot, keypoints: Sequence[str]) -> dict[str, Chain]:
+    """The chain of every keypoint of ``keypoints`` that the robot has a frame for."""
+    lengths = robot_lengths(robot, robot.pose_q("stand"))
+    parents = _parents()
+    model = robot.model
+    rng = np.random.default_rng(0)
+    samples = [robot.random_q(rng) for _ in range(3)]  # a joint moving the point in none of these never moves it
+    out = {}
+    for kp in keypoints:
+        if kp not in robot.description.frames:
+            continue
+        root = limb_root(kp)
+        segments, node = [], kp
+        while node != root:
+            segments.append(lengths.get(segment_key(parents[node], node), 0.0))
+            node = parents[node]
+        frame = robot.keypoint_frame(kp)
+        joint = model.frames[robot.frame_id(frame)].parentJoint
+        motion = np.max([np.linalg.norm(robot.frame_jacobian(frame, q)[:3, 6:], axis=0) for q in samples], axis=0)
+        moving = tuple(sorted(int(j) - 2 for j in model.supports[joint] if int(j) >= 2 and motion[int(j) - 2] > 1e-6))
+        out[kp] = Chain(root=root, segments=tuple(segments), joints=moving)
+    return out
+
+
+def reach_report(keypoints: Sequence[str], chain: dict[str, Chain], targets: np.ndarray, reached: np.ndarray,
+                 errors: np.ndarray, joint_pos: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                 at_velocity: np.ndarray, target_rms: float, names: Sequence[str]) -> dict[str, Any]:
+    """``targets`` / ``reached`` (T, P, 3) [m] the keypoint targets and where the robot put them, ``errors`` (T, P),
+    ``joint_pos`` (T, n), ``at_velocity`` (T, n) joints at the velocity bound. Returns ``reachable_rms_m`` (over
+    every keypoint's reachable frames), ``reachable_share`` and ``by_keypoint`` (see the module docstring)."""
+    at_pos = (joint_pos <= lower + LIMIT_TOL) | (joint_pos >= upper - LIMIT_TOL)
+    index = {k: i for i, k in enumerate(keypoints)}
+    reachable = np.ones(errors.shape, bool)
+    by_kp: dict[str, Any] = {}
+    for i, kp in enumerate(keypoints):
+        c = chain.get(kp)
+        if c is None:
+            continue
+        joints = list(c.joints)
+        limited = at_pos[:, joints].any(axis=1) if joints else np.zeros(len(errors), bool)
+        fast = at_velocity[:, joints].any(axis=1) if joints else np.zeros(len(errors), bool)
+        excess = np.zeros(len(errors))
+        if c.segments and c.root in index:
+            dist = np.linalg.norm(targets[:, i] - reached[:, index[c.root]], axis=-1)
+            excess = np.maximum(dist - c.length, c.shortest - dist)
+        far = excess > target_rms
+        reachable[:, i] = ~(far | limited)
+        off = errors[:, i] > target_rms
+        n_off = max(int(off.sum()), 1)
+        share = np.zeros(at_pos.shape[1])
+        if limited.any():
+            share[joints] = at_pos[limited][:, joints].mean(axis=0)
+        entry: dict[str, Any] = {
+            "root": c.root, "chain_length_m": c.length, "rms_m": float(np.sqrt(np.mean(errors[:, i] ** 2))),
+            "reachable_rms_m": float(np.sqrt(np.mean(errors[reachable[:, i], i] ** 2)))
+            if reachable[:, i].any() else None,
+            "out_of_reach_share": float(far.mean()), "out_of_reach_ranges": ranges(np.flatnonzero(far), 10),
+            "out_of_reach_max_m": float(excess.max()) if far.any() else 0.0, "chain_shortest_m": c.shortest,
+            "at_position_limit_share": float(limited.mean()),
+            "limit_joints": {names[j]: float(share[j]) for j in np.argsort(-share)[:3] if share[j] > 0},
+            "too_fast_share": float(fast.mean()),
+            "off_frames": int(off.sum()),
+            "off_explained": {"out_of_reach": float((off & far).sum() / n_off),
+                              "at_position_limit": float((off & ~far & limited).sum() / n_off),
+                              "too_fast": float((off & ~far & ~limited & fast).sum() / n_off),
+                              "none": float((off & ~far & ~limited & ~fast).sum() / n_off)},
+        }
+        by_kp[kp] = entry
+    return {"reachable_rms_m": float(np.sqrt(np.mean(errors[reachable] ** 2))) if reachable.any() else None,
+            "reachable_share": float(reachable.mean()), "by_keypoint": by_kp}
+
+
+def reach_notes(report: dict[str, Any], target_rms: float, most: int = 5) -> list[str]:
+    """One line per keypoint whose RMS misses ``target_rms`` (the ``most`` worst): how many of its frames are out
+    of the robot's reach or at a position limit (and which joints), its RMS over the reachable rest, and what
+    explains its frames off by more than the target."""
+    rows = sorted(report["by_keypoint"].items(), key=lambda kv: -kv[1]["rms_m"])
+    notes = []
+    for kp, e in rows[:most]:
+        if e["rms_m"] <= target_rms:
+            break
+        joints = ", ".join(e["limit_joints"]) or "none"
+        reach_rms = "no reachable frame" if e["reachable_rms_m"] is None else \
+            f"{e['reachable_rms_m'] * 100:.1f} cm over its reachable frames"
+        x = e["off_explained"]
+        reach = (f"its target is out of reach (more than {target_rms * 100:.1f} cm outside "
+                 f"{e['chain_shortest_m'] * 100:.1f}-{e['chain_length_m'] * 100:.1f} cm from the robot's {e['root']}) "
+                 f"in {e['out_of_reach_share']:.0%} of frames and ") if e["chain_length_m"] > 0 else ""
+        notes.append(
+            f"{kp} is not reached (RMS {e['rms_m'] * 100:.1f} cm, {reach_rms}): {reach}a joint moving it is at a "
+            f"position limit in {e['at_position_limit_share']:.0%} of frames (most: {joints}); of its "
+            f"{e['off_frames']} frames off by more "
+            f"than {target_rms * 100:.1f} cm, {x['out_of_reach']:.0%} out of reach, {x['at_position_limit']:.0%} "
+            f"at a position limit, {x['too_fast']:.0%} at the velocity bound (too fast: see time_scale_needed), "
+            f"{x['none']:.0%} none of these (the scaled pose does not fit the robot's proportions)")
+    return notes

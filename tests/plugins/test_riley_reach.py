@@ -1,0 +1,122 @@
+"""Which keypoint targets a robot cannot reach (plugins/riley/reach.py, issue #19): the chains come from any robot's
+kinematic tree, the classes are computed as defined, and on a real clip the report explains the keypoints that miss
+the RMS target (the karate clip's misses)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline.robot import load_robot
+from plugins.riley import POINT_WEIGHTS
+from plugins.riley.reach import chains, limb_root, reach_report
+
+from .test_riley_quality import _retarget, _short
+
+
+def test_limb_roots_follow_the_keypoint_tree():
+    assert limb_root("left_hand") == limb_root("left_elbow") == "left_shoulder"
+    assert limb_root("right_ankle") == limb_root("right_knee") == "right_hip"
+    assert limb_root("chest") == "chest" and limb_root("left_shoulder") == "left_shoulder"
+    assert limb_root("pelvis") == "pelvis"
+
+
+@pytest.mark.parametrize("robot_name", ["hoap2", "kid", "g1"])
+def test_chains_come_from_the_robot(robot_name):
+    robot = load_robot(robot_name)
+    chain = chains(robot, list(POINT_WEIGHTS))
+    q = robot.pose_q("stand")
+    pos = {k: robot.frame_placement(robot.keypoint_frame(k), q)[0] for k in chain}
+    for side in ("left", "right"):
+        hand = chain[f"{side}_hand"]
+        assert hand.root == f"{side}_shoulder" and len(hand.segments) == 2
+        assert hand.segments[0] == pytest.approx(np.linalg.norm(pos[f"{side}_hand"] - pos[f"{side}_elbow"]))
+        assert hand.length >= np.linalg.norm(pos[f"{side}_hand"] - pos[f"{side}_shoulder"]) - 1e-9
+        arm = set(robot.joint_group_indices(f"{side}_arm"))
+        leg = set(robot.joint_group_indices(f"{side}_leg"))
+        assert arm & set(hand.joints) and not leg & set(hand.joints)
+        # the ankle moves with the hip and knee joints, not with its own (their axes pass through it)
+        ankle = chain[f"{side}_ankle"]
+        assert ankle.root == f"{side}_hip" and set(ankle.joints) < leg
+        assert len(ankle.joints) < len(leg)
+        elbow = chain[f"{side}_elbow"]
+        assert elbow.shortest == pytest.approx(elbow.length)  # one segment: the elbow is on a sphere
+    assert chain["pelvis"].segments == () and chain["pelvis"].joints == ()
+
+
+def test_classes_and_reachable_rms_as_defined():
+    robot = load_robot("hoap2")
+    kps = ["left_shoulder", "left_elbow", "left_hand"]
+    chain = chains(robot, kps)
+    n, target = 10, 0.015
+    length = chain["left_elbow"].length
+    reached = np.zeros((n, 3, 3))
+    reached[:, 1] = [length, 0.0, 0.0]
+    reached[:, 2] = [length, 0.0, -chain["left_hand"].segments[0]]
+    targets = reached.copy()
+    targets[5:, 1, 0] = length + 0.05  # 5 cm beyond the upper arm from where the shoulder is
+    errors = np.linalg.norm(targets - reached, axis=-1)
+    errors[:, 2] = 0.004 * np.arange(1, n + 1)
+    forearm = sorted(set(chain["left_hand"].joints) - set(chain["left_elbow"].joints))[-1]  # moves the hand only
+    joint_pos = np.tile((robot.lower + robot.upper) / 2, (n, 1))
+    joint_pos[:2, forearm] = robot.upper[forearm]
+    fast = np.zeros_like(joint_pos, bool)
+    fast[9, forearm] = True
+    rep = reach_report(kps, chain, targets, reached, errors, joint_pos, robot.lower, robot.upper, fast, target,
+                       robot.joint_names)
+    elbow, hand = rep["by_keypoint"]["left_elbow"], rep["by_keypoint"]["left_hand"]
+    assert elbow["out_of_reach_share"] == 0.5 and elbow["out_of_reach_ranges"] == [[5, 9]]
+    assert elbow["out_of_reach_max_m"] == pytest.approx(0.05)
+    assert elbow["reachable_rms_m"] == 0.0 and elbow["off_explained"]["out_of_reach"] == 1.0
+    assert hand["at_position_limit_share"] == 0.2 and elbow["at_position_limit_share"] == 0.0
+    assert hand["reachable_rms_m"] == pytest.approx(np.sqrt(np.mean(errors[2:, 2] ** 2)))
+    assert hand["too_fast_share"] == 0.1
+    off = errors[:, 2] > target  # frames 3.. (0.016 m and up): 0..1 at a limit are not off, 9 is too fast
+    assert hand["off_frames"] == int(off.sum())
+    assert hand["off_explained"]["too_fast"] == pytest.approx(1 / off.sum())
+    assert hand["off_explained"]["none"] == pytest.approx((off.sum() - 1) / off.sum())
+    keep = np.ones((n, 3), bool)
+    keep[5:, 1] = False
+    keep[:2, 2] = False
+    assert rep["reachable_rms_m"] == pytest.approx(np.sqrt(np.mean(errors[keep] ** 2)))
+    assert rep["reachable_share"] == pytest.approx(keep.mean())
+
+
+@pytest.fixture(scope="module")
+def karate():
+    """The karate clip's fastest stretch (strikes): short of the RMS target on HOAP-2."""
+    return _retarget(_short("cmu_135_02_karate_empi.c3d", 600, 1200))
+
+
+def test_out_of_reach_frames_are_frames_that_miss_the_target(karate):
+    """The triangle inequality: a target farther outside the chain's shell than the RMS target cannot be met,
+    so every out-of-reach frame is an off frame (wrong chain lengths or roots would break this)."""
+    report = karate.report
+    n = karate.n_frames
+    seen = 0
+    for kp, e in report["reach"]["by_keypoint"].items():
+        far = round(e["out_of_reach_share"] * n)
+        seen += far
+        assert far <= e["off_frames"] + 1e-9, kp
+        assert e["off_explained"]["out_of_reach"] * e["off_frames"] == pytest.approx(far), kp
+        parts = e["off_explained"]
+        if e["off_frames"]:
+            assert sum(parts.values()) == pytest.approx(1.0)
+    assert seen > 0  # the strikes reach beyond the arms from where the shoulders are
+
+
+def test_a_clip_short_of_the_target_gets_its_reachable_rms_and_the_reasons(karate):
+    report = karate.report
+    assert report["keypoint_rms_m"] > 0.015
+    reach = report["reach"]
+    assert 0 < reach["reachable_share"] < 1
+    assert report["targets"]["reachable_keypoint_rms_m"]["value"] == reach["reachable_rms_m"]
+    worst = max(reach["by_keypoint"].items(), key=lambda kv: kv[1]["rms_m"])
+    note = next(n for n in report["notes"] if n.startswith(f"{worst[0]} is not reached"))
+    assert "out of reach" in note and "position limit" in note and "over its reachable frames" in note
+
+
+def test_a_clip_within_the_target_has_no_keypoint_notes():
+    report = _retarget(_short("cmu_12_01_walk.bvh", 120)).report
+    assert report["keypoint_rms_m"] <= 0.015
+    assert not any("is not reached" in n for n in report["notes"])
