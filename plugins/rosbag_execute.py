@@ -13,8 +13,6 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.typesys import Stores, get_typestore
 
 from pipeline import hookimpl
 from pipeline.artifacts import FeatureSpace, Policy, RobotTrajectory, Rollout
@@ -77,6 +75,9 @@ def _stamp(t: float) -> tuple[int, int]:
 
 def write_bag(traj: RobotTrajectory, path: Path, cfg: RosbagExecutorConfig) -> dict[str, int]:
     """Write the bag folder; returns the number of messages per topic."""
+    from rosbags.rosbag2 import StoragePlugin, Writer  # imported here: listing the plugins does not need rosbags
+    from rosbags.typesys import Stores, get_typestore
+
     ts = get_typestore(Stores.ROS2_HUMBLE)
     Time, Duration = ts.types["builtin_interfaces/msg/Time"], ts.types["builtin_interfaces/msg/Duration"]
     Header = ts.types["std_msgs/msg/Header"]

@@ -14,16 +14,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from rosbags.highlevel import AnyReader, AnyReaderError
-from rosbags.rosbag1 import Reader as Ros1Reader
-from rosbags.rosbag1 import ReaderError as Ros1ReaderError
-from rosbags.rosbag2 import ReaderError as Ros2ReaderError
-from rosbags.serde import SerdeError
-from rosbags.typesys import Stores, TypesysError, get_typestore
 
 from pipeline.errors import DataError
 
-if TYPE_CHECKING:  # SciPy is imported when a bag with poses is read, not when the plugins are listed
+if TYPE_CHECKING:  # SciPy and rosbags are imported when a bag is read, not when the plugins are listed
+    from rosbags.highlevel import AnyReader
+    from rosbags.rosbag1 import Reader as Ros1Reader
+    from rosbags.typesys import Stores
     from scipy.spatial.transform import Rotation
 
 SUPPORTED: dict[str, str] = {
@@ -35,14 +32,27 @@ SUPPORTED: dict[str, str] = {
     "sensor_msgs/msg/JointState": "joint",
 }
 MAGIC = {b"#ROSBAG V2.0": "ros1", b"\x89MCAP0\r\n": "ros2-mcap", b"SQLite format 3\x00": "ros2-sqlite3"}
-READ_ERRORS = (AnyReaderError, Ros1ReaderError, Ros2ReaderError, SerdeError, TypesysError, OSError, ValueError,
-               KeyError, IndexError, EOFError, AssertionError, TypeError, AttributeError)
+GENERIC_READ_ERRORS = (OSError, ValueError, KeyError, IndexError, EOFError, AssertionError, TypeError, AttributeError)
 GAP_PERIODS = 2.0
 """A stream is invalid at a grid time whose bracketing samples are more than this many median periods apart."""
 
 
+@lru_cache(maxsize=1)
+def read_errors() -> tuple[type[BaseException], ...]:
+    """What a damaged bag raises while it is read: rosbags' errors (imported on first use) and the generic ones."""
+    from rosbags.highlevel import AnyReaderError
+    from rosbags.rosbag1 import ReaderError as Ros1ReaderError
+    from rosbags.rosbag2 import ReaderError as Ros2ReaderError
+    from rosbags.serde import SerdeError
+    from rosbags.typesys import TypesysError
+
+    return (AnyReaderError, Ros1ReaderError, Ros2ReaderError, SerdeError, TypesysError, *GENERIC_READ_ERRORS)
+
+
 @lru_cache(maxsize=2)
 def _typestore(store: Stores) -> Any:
+    from rosbags.typesys import get_typestore
+
     return get_typestore(store)
 
 
@@ -120,18 +130,22 @@ class Bag:
         self._ros1: Ros1Reader | None = None
 
     def __enter__(self) -> Bag:
+        from rosbags.highlevel import AnyReader
+        from rosbags.rosbag1 import Reader as Ros1Reader
+        from rosbags.typesys import Stores
+
         try:
             self._any = AnyReader([self.path], default_typestore=_typestore(Stores.ROS2_HUMBLE))
             self._any.open()
             conns = self._any.connections
-        except READ_ERRORS as exc:
+        except read_errors() as exc:
             self._any = None
             if self.format != "ros1":
                 raise self.damaged(exc) from None
             try:  # old ROS 1 bags whose embedded definitions AnyReader rejects (roslib/Header)
                 self._ros1 = Ros1Reader(self.path)
                 self._ros1.open()
-            except READ_ERRORS as exc2:
+            except read_errors() as exc2:
                 raise self.damaged(exc, exc2) from None
             conns = self._ros1.connections
             self.reader = "rosbags.rosbag1.Reader + ROS1_NOETIC typestore"
@@ -163,10 +177,12 @@ class Bag:
                 for c, stamp, raw in self._any.messages(connections=conns):
                     yield c.topic, c.msgtype, int(stamp), self._any.deserialize(raw, c.msgtype)
             elif self._ros1 is not None:
+                from rosbags.typesys import Stores
+
                 store = _typestore(Stores.ROS1_NOETIC)
                 for c, stamp, raw in self._ros1.messages(connections=conns):
                     yield c.topic, c.msgtype, int(stamp), store.deserialize_ros1(raw, c.msgtype)
-        except READ_ERRORS as exc:
+        except read_errors() as exc:
             raise self.damaged(exc) from None
 
 
