@@ -4,6 +4,12 @@ A task is its function ``function(robot, q)`` -> :class:`~pipeline.control.featu
 variables x (m,), their (m, nv) Jacobian, labels) and the robot.toml ``[frames]`` keypoints it reads. The
 squat (dissertation 5.3–5.4) and the punch's CoM controller (ch. 4.5) share one: the CoM over both soles,
 the soles flat (:func:`pipeline.control.feature_space.squat_task`; the punch itself runs outside the space).
+
+A task also says how it is executed (``executed``): the same variables re-expressed so that each is one the
+controller moves while it holds the others. For the double-support CoM task these are the CoM from the soles'
+midpoint, the left sole from the right sole and the soles' Euler angles (:func:`double_support_rows`): the squat
+moves the first and holds the rest still, so a feature space must reach each of them with the others held (the
+selector's completion, :mod:`plugins.select_manipulability._completion`).
 """
 
 from __future__ import annotations
@@ -11,9 +17,10 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
 from numpy.typing import ArrayLike
 
-from pipeline.control.feature_space import TaskState, squat_task
+from pipeline.control.feature_space import SQUAT_LABELS, TaskState, squat_task
 from pipeline.errors import InputError
 from pipeline.robot.model import Robot
 
@@ -26,9 +33,35 @@ class TaskDefinition:
     """``function(robot, q)`` -> TaskState with x (m,), the (m, nv) Jacobian and labels."""
     keypoints: tuple[str, ...]
     """robot.toml [frames] keypoints the task reads."""
+    executed: Callable[[TaskState], TaskState] | None = None
+    """Maps the function's TaskState to the variables as the task is executed, each moved with the others held
+    (an invertible linear map of the rows); None: the function's own variables."""
+
+    def executed_state(self, robot: Robot, q: ArrayLike) -> TaskState:
+        """The task at q in its executed variables (:attr:`executed`; the function's own when None)."""
+        state = self.function(robot, q)
+        return state if self.executed is None else self.executed(state)
 
 
-_DOUBLE_SUPPORT_COM = TaskDefinition(squat_task, ("right_foot", "left_foot"))
+DOUBLE_SUPPORT_LABELS: tuple[str, ...] = (
+    *(f"com_from_feet_midpoint_{a}" for a in "xyz"), *(f"left_foot_from_right_foot_{a}" for a in "xyz"),
+    *SQUAT_LABELS[6:])
+"""Variables of the double-support CoM task as executed ([m] for the first six, [rad] for the sole angles)."""
+
+
+def double_support_rows(state: TaskState) -> TaskState:
+    """The squat task's rows [CoM − right sole, CoM − left sole, sole angles] as [CoM − soles' midpoint, left sole
+    − right sole, sole angles]: the CoM the squat moves, and the soles' relative placement and angles it holds."""
+    if state.labels != SQUAT_LABELS:
+        raise InputError(f"double_support_rows: expected the squat task's variables {list(SQUAT_LABELS)}, got "
+                         f"{list(state.labels)}", labels=state.labels)
+    eye, zero = np.eye(3), np.zeros((3, 3))
+    rows = np.block([[eye / 2, eye / 2, zero, zero], [eye, -eye, zero, zero],
+                     [np.zeros((6, 6)), np.eye(6)]])
+    return TaskState(x=rows @ state.x, jacobian=rows @ state.jacobian, labels=DOUBLE_SUPPORT_LABELS)
+
+
+_DOUBLE_SUPPORT_COM = TaskDefinition(squat_task, ("right_foot", "left_foot"), double_support_rows)
 TASKS: dict[str, TaskDefinition] = {"squat": _DOUBLE_SUPPORT_COM, "punch": _DOUBLE_SUPPORT_COM}
 """Tasks by name; add an entry to make a new task selectable."""
 

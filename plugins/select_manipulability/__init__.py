@@ -17,7 +17,14 @@ The rule (``rule`` in the config, thresholds too; :mod:`plugins.select_manipulab
   mean manipulability >= ``manipulability_fraction`` of its M_max value (CoM rows by default) and full rank.
 * ``"fixed"``: M = ``fixed_dims``.
 
-The FeatureSpace's ``rule`` states the rule, its thresholds and the numbers behind the choice.
+Then, with ``complete`` (default on), the space is completed with the joint motions the task needs as it is
+executed and W_M lacks (:mod:`plugins.select_manipulability._completion`): each task variable's reach with the
+others held (the squat moves the CoM and holds the soles still and level) is compared with joint space's, and the
+needed directions outside W_M are appended, most needed first, up to the last one that adds more than
+``growth_tolerance`` of some variable's joint-space reach. The FeatureSpace's ``dims`` is then M + k and its
+components [W_M, c_1..c_k]; ``candidate_dims``, ``manipulability`` and ``recon_error`` stay the basis's.
+
+The FeatureSpace's ``rule`` states the rule, its thresholds, the completion and the numbers behind the choice.
 """
 
 from __future__ import annotations
@@ -72,6 +79,9 @@ class ManipulabilitySelectorConfig:
     directions: tuple[str, ...] | None = None
     """Task variables the manipulability condition applies to (glob patterns on task labels); () for all; None for
     the rule's own: all for plateau (Fig. 5.5 plots every task variable), the CoM rows for threshold."""
+    complete: bool = True
+    """Append the joint motions the task needs with its other variables held and W_M lacks (module docstring);
+    false: the rule's W_M alone (e.g. the dissertation's M = 18 with rule = "fixed")."""
     plot: bool = True
     """Write manipulability.png (Fig. 5.5 style) beside the artifact."""
 
@@ -117,12 +127,20 @@ class ManipulabilitySelector(Selector):
         m, rule = apply_rule(dims, mean, recon, ranks.min(axis=0), len(labels), chosen, labels, cfg, low)
         if DISSERTATION_DIMS.get(cfg.task):
             rule += f"; the dissertation chose M = {DISSERTATION_DIMS[cfg.task]} for this task (sec. 5.4)"
+        components = w[:, :m]
+        if cfg.complete:
+            from plugins.select_manipulability._completion import complete, completion_text
+
+            executed = [task.executed_state(robot, q) for q in qs]
+            completion = complete([state.joint_jacobian for state in executed], components, cfg.growth_tolerance)
+            rule += completion_text(completion, executed[0].labels, robot.joint_names, m, cfg.growth_tolerance)
+            components = np.hstack([components, completion.directions])
         space = FeatureSpace(method=basis.method, task=cfg.task, joint_names=robot.joint_names, task_labels=labels,
-                             dims=m, components=w[:, :m], offset=offset, candidate_dims=dims, manipulability=mean,
-                             recon_error=recon, rule=rule)
+                             dims=components.shape[1], components=components, offset=offset, candidate_dims=dims,
+                             manipulability=mean, recon_error=recon, rule=rule)
         path = ctx.extra_path("manipulability.png") if cfg.plot else None
         if path is not None:
-            plot_manipulability(space, low, path)
+            plot_manipulability(space, low, path, m)
         return space
 
 
@@ -209,10 +227,11 @@ def apply_rule(dims: NDArray[np.int64], mean: Vec, recon: Vec, min_rank: NDArray
     return fixed_rule(dims, mean, recon, min_rank, d, cfg.fixed_dims)
 
 
-def plot_manipulability(space: FeatureSpace, low: Vec, path: Path) -> Path:
+def plot_manipulability(space: FeatureSpace, low: Vec, path: Path, chosen: int | None = None) -> Path:
     """Fig. 5.5's analogue: reachable velocity per task variable vs M (features in principal order), the mean over
-    the sampled frames solid and the minimum over them dotted, the chosen M a black line, the dissertation's M a
-    grey dashed one; a last panel gives the reconstruction error (Fig. 5.2's quantity, as RMS [rad])."""
+    the sampled frames solid and the minimum over them dotted, the rule's M (``chosen``, default ``space.dims``) a
+    black line, the dissertation's M a grey dashed one; a last panel gives the reconstruction error (Fig. 5.2's
+    quantity, as RMS [rad]). The title gives the space's M, completion included."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -222,6 +241,7 @@ def plot_manipulability(space: FeatureSpace, low: Vec, path: Path) -> Path:
     from pipeline.plots import legend, save_figure
 
     dims, labels = space.candidate_dims, space.task_labels
+    chosen = space.dims if chosen is None else chosen
     groups = [("CoM rows [m/s]", [i for i, lab in enumerate(labels) if lab.startswith("com")]),
               ("other rows [rad/s]", [i for i, lab in enumerate(labels) if not lab.startswith("com")])]
     groups = [g for g in groups if g[1]]
@@ -234,7 +254,7 @@ def plot_manipulability(space: FeatureSpace, low: Vec, path: Path) -> Path:
         ax.set_ylabel(title)
         style = [Line2D([], [], color="grey", label="solid: mean over the sampled frames"),
                  Line2D([], [], color="grey", ls=":", label="dotted: minimum over the frames"),
-                 Line2D([], [], color="k", lw=0.8, label=f"chosen M = {space.dims}")]
+                 Line2D([], [], color="k", lw=0.8, label=f"rule's M = {chosen}")]
         if theirs:
             style.append(Line2D([], [], color="grey", ls="--", lw=0.8, label=f"dissertation M = {theirs}"))
         legend(ax, handles=[*ax.get_legend_handles_labels()[0], *style], fontsize=6, ncol=2)
@@ -242,12 +262,13 @@ def plot_manipulability(space: FeatureSpace, low: Vec, path: Path) -> Path:
     axes[-1].set_ylabel("reconstruction error [rad]")
     axes[-1].set_xlabel("number of features M (first M principal directions)")
     for ax in axes:
-        ax.axvline(space.dims, color="k", lw=0.8)
+        ax.axvline(chosen, color="k", lw=0.8)
         if theirs:
             ax.axvline(theirs, color="grey", ls="--", lw=0.8)
         ax.grid(True, alpha=0.3)
     rule = space.rule.split(":", 1)[0]
-    fig.suptitle(f"manipulability of J·W_M ({space.method}, task {space.task}): M = {space.dims}\n{rule}",
+    added = f" + {space.dims - chosen} task directions" if space.dims > chosen else ""
+    fig.suptitle(f"manipulability of J·W_M ({space.method}, task {space.task}): M = {chosen}{added}\n{rule}",
                  fontsize=9)
     fig.tight_layout()
     return save_figure(fig, path, dpi=100)

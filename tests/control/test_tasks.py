@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from pipeline.control.feature_space import SQUAT_LABELS, squat_task
-from pipeline.control.tasks import TASKS, get_task
+from pipeline.control.tasks import DOUBLE_SUPPORT_LABELS, TASKS, double_support_rows, get_task
 from pipeline.errors import InputError
 from pipeline.robot import Robot, load_robot
 
@@ -47,3 +47,26 @@ def test_a_robot_without_the_tasks_keypoints_is_refused_with_the_fix(robot: Robo
     assert message.endswith("add them to robot.toml [frames] (keypoint -> site name)")
     assert info.value.evidence["missing"] == ["left_foot"]
     get_task("squat", robot)  # the original robot still has them
+
+
+def test_the_double_support_task_is_executed_as_the_com_over_the_soles_midpoint_and_the_soles_held(
+        robot: Robot) -> None:
+    task = get_task("squat", robot)
+    q = robot.random_q(np.random.default_rng(2))
+    state, executed = task.function(robot, q), task.executed_state(robot, q)
+    assert executed.labels == DOUBLE_SUPPORT_LABELS and executed.labels[6:] == SQUAT_LABELS[6:]
+    right, left = (robot.frame_placement(robot.keypoint_frame(f"{s}_foot"), q)[0] for s in ("right", "left"))
+    assert np.allclose(executed.x[:3], robot.com(q) - (right + left) / 2)
+    assert np.allclose(executed.x[3:6], left - right) and np.array_equal(executed.x[6:], state.x[6:])
+    # the rows' Jacobian is the derivative of the rows: a finite-difference check along a random joint motion
+    v = np.concatenate([np.zeros(6), np.random.default_rng(3).normal(size=robot.n)])
+    step = 1e-6
+    ahead = task.executed_state(robot, robot.integrate(q, step * v)).x
+    assert np.allclose((ahead - executed.x) / step, executed.jacobian @ v, atol=1e-4)
+
+
+def test_executed_rows_need_the_squat_task_s_variables(robot: Robot) -> None:
+    state = squat_task(robot, robot.pose_q("stand"))
+    other = dataclasses.replace(state, labels=tuple(reversed(state.labels)))
+    with pytest.raises(InputError, match=r"double_support_rows: expected the squat task's variables"):
+        double_support_rows(other)

@@ -58,7 +58,7 @@ def select(basis: FeatureBasis | None = None, trajectories: list[RobotTrajectory
 
 @pytest.fixture(scope="module")
 def space():
-    return select(rule="threshold")  # the default rule's M: tests/plugins/test_selection_rule.py
+    return select(rule="threshold", complete=False)  # the rule's W_M alone (completion: test_select_completion.py)
 
 
 @pytest.fixture(scope="module")
@@ -120,16 +120,16 @@ def test_reconstruction_at_the_chosen_m_is_within_the_promised_error(space):
 
 
 def test_stricter_thresholds_choose_more_features(space):
-    assert select(rule="threshold", manipulability_fraction=0.9).dims >= space.dims
-    strict = select(rule="threshold", recon_tolerance=1e-3)
+    assert select(rule="threshold", manipulability_fraction=0.9, complete=False).dims >= space.dims
+    strict = select(rule="threshold", recon_tolerance=1e-3, complete=False)
     first_below = int(np.argmax(pca_basis().recon_error <= 1e-3)) + 1  # where the error first drops below 1e-3 rad
     assert strict.dims >= max(space.dims, first_below)
-    every = select(rule="threshold", directions=())
+    every = select(rule="threshold", directions=(), complete=False)
     assert every.dims >= space.dims and "'left_foot_roll'" in every.rule
 
 
 def test_no_candidate_meeting_the_rule_takes_m_max():
-    space = select(rule="threshold", max_dims=8)
+    space = select(rule="threshold", max_dims=8, complete=False)
     assert space.dims == 8 and "no candidate meets the rule; took M_max" in space.rule
 
 

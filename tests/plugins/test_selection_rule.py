@@ -39,7 +39,7 @@ def pca(center: bool) -> FeatureBasis:
 
 @functools.lru_cache(maxsize=8)
 def chosen(rule: str, center: bool = True):
-    return select(pca(center), rule=rule)
+    return select(pca(center), rule=rule, complete=False)  # the rule's W_M (completion: test_select_completion.py)
 
 
 def _row_norm_curves(basis: FeatureBasis, frames: int = 50) -> np.ndarray:

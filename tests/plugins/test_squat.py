@@ -22,7 +22,9 @@ from .test_select_manipulability import DISSERTATION_M, retargeted_squat, select
 
 @pytest.fixture(scope="module")
 def space():
-    return select(rule="threshold")  # the default (plateau) rule takes all 21 features: test_squat_groups.py
+    # the threshold rule's W_M (M = 17) as the dissertation runs it, without the completion (which would add the
+    # 4 leg directions it lacks: M = 21, the minimum-norm squat); the default rule takes all 21 features
+    return select(rule="threshold", complete=False)
 
 
 @pytest.fixture(scope="module")

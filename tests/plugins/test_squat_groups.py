@@ -44,8 +44,8 @@ def squat_stats(space, demo: Path, **cfg):
 @pytest.fixture(scope="module")
 def runs(demo_folder):
     """{name: (rollout, stats)}: minimum norm, and the feature space of each rule at xi = 0."""
-    spaces = {"default": select(), "dissertation": select(rule="fixed", fixed_dims=DISSERTATION_M),
-              "threshold": select(rule="threshold")}
+    spaces = {"default": select(), "dissertation": select(rule="fixed", fixed_dims=DISSERTATION_M, complete=False),
+              "threshold": select(rule="threshold", complete=False)}  # the rules' W_M, as the dissertation runs them
     out = {"minimum_norm": squat_stats(spaces["default"], demo_folder, mode="joint")}
     out |= {name: squat_stats(space, demo_folder) for name, space in spaces.items()}
     for name, (_, s) in out.items():
@@ -101,7 +101,7 @@ def test_with_every_feature_the_feature_space_squat_is_the_minimum_norm_squat(ru
 
 
 def test_the_null_space_pull_is_an_option(demo_folder):
-    _, s = squat_stats(select(rule="fixed", fixed_dims=DISSERTATION_M), demo_folder, xi_gain=5.0, duration=1.0,
-                       depth=0.1, hold_start=0.1, hold_end=0.1)
+    space = select(rule="fixed", fixed_dims=DISSERTATION_M, complete=False)
+    _, s = squat_stats(space, demo_folder, xi_gain=5.0, duration=1.0, depth=0.1, hold_start=0.1, hold_end=0.1)
     assert s["null_space"].startswith("xi = 5.0 * ((1 - phase) * y_start - y)")
     assert SquatExecutorConfig().xi_gain == 0.0 and all(f"rom_{g}_ratio" in s for g in GROUPS)
