@@ -4,7 +4,14 @@ Each command is run as a fresh process (``python -m pipeline.cli ...``, what the
 times; the best run is reported, beside a bare ``python -c pass`` on the same machine in the same run (the
 interpreter's own start-up, which no change here can remove). The heavy libraries each command imported are
 listed too: the goal (issue #20) is that listing commands import none of SciPy, scikit-learn, Dask, MuJoCo,
-Pinocchio, Matplotlib or Numba. ``python -m benchmarks.cli_startup`` prints the rows as JSON lines.
+Pinocchio, Matplotlib, Numba or rosbags. ``python -m benchmarks.cli_startup`` prints the rows as JSON lines.
+
+Two columns: ``cpu_s`` runs the commands in this environment as it is; ``cpu_s_bytecode_cached`` runs them with
+bytecode caches for the checkout's modules (``PYTHONPYCACHEPREFIX`` in a temporary folder, written by one warm-up
+run; ``PYTHONDONTWRITEBYTECODE`` dropped), as an installation where Python may write ``__pycache__`` (or a wheel
+install, which pip byte-compiles) starts. Where the environment forbids writing bytecode
+(``PYTHONDONTWRITEBYTECODE=1``, ``dont_write_bytecode`` in the row), every command compiles the checkout's
+modules from source each time, which ``cpu_s`` then includes.
 """
 
 from __future__ import annotations
@@ -13,6 +20,7 @@ import os
 import resource
 import subprocess
 import sys
+import tempfile
 import time
 from typing import Any
 
@@ -26,7 +34,7 @@ COMMANDS: dict[str, list[str]] = {
 }
 GOALS_S = {"synergy --help": 0.3, "synergy plugins": 1.0}
 """Issue #20's goals, in CPU seconds on the development machine."""
-HEAVY = ("scipy", "sklearn", "dask", "mujoco", "pinocchio", "matplotlib", "numba", "numpy", "tqdm")
+HEAVY = ("scipy", "sklearn", "dask", "mujoco", "pinocchio", "matplotlib", "numba", "numpy", "tqdm", "rosbags")
 REPEAT = 3
 
 _PROBE = ("import runpy, sys\nsys.argv = ['synergy', *sys.argv[1:]]\ntry:\n    runpy.run_module('pipeline.cli', "
@@ -34,12 +42,11 @@ _PROBE = ("import runpy, sys\nsys.argv = ['synergy', *sys.argv[1:]]\ntry:\n    r
           "set(sys.argv_heavy)\nprint('HEAVY=' + ','.join(sorted(heavy)), file=sys.stderr)\n")
 
 
-def _time_once(args: list[str]) -> tuple[float, float]:
-    """(CPU seconds, wall seconds) of one child process running ``python args``."""
+def _time_once(args: list[str], env: dict[str, str]) -> tuple[float, float]:
+    """(CPU seconds, wall seconds) of one child process running ``python args`` in ``env``."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    subprocess.run([sys.executable, *args], capture_output=True, check=False,
-                   env={**os.environ, "SYNERGY_NO_PROGRESS": "1"})
+    subprocess.run([sys.executable, *args], capture_output=True, check=False, env=env)
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime), wall
@@ -53,13 +60,27 @@ def heavy_imports(args: list[str]) -> list[str]:
     return [m for m in line.removeprefix("HEAVY=").split(",") if m]
 
 
+def _best(args: list[str], env: dict[str, str]) -> tuple[float, float]:
+    """The least CPU and wall seconds of ``REPEAT`` runs."""
+    runs = [_time_once(args, env) for _ in range(REPEAT)]
+    return min(r[0] for r in runs), min(r[1] for r in runs)
+
+
 def run() -> list[dict[str, Any]]:
     rows: list[dict[str, Any]] = []
+    env = {**os.environ, "SYNERGY_NO_PROGRESS": "1"}
+    with tempfile.TemporaryDirectory(prefix="synergy-pycache-") as cache:
+        cached = {k: v for k, v in env.items() if k != "PYTHONDONTWRITEBYTECODE"} | {"PYTHONPYCACHEPREFIX": cache}
+        for args in COMMANDS.values():
+            _time_once(args, cached)  # warm-up: writes the bytecode caches
+        timings = {name: (_best(args, env), _best(args, cached)) for name, args in COMMANDS.items()}
     for name, args in COMMANDS.items():
-        runs = [_time_once(args) for _ in range(REPEAT)]
-        cpu, wall = min(r[0] for r in runs), min(r[1] for r in runs)
+        (cpu, wall), (cpu_cached, wall_cached) = timings[name]
         row: dict[str, Any] = {"benchmark": "cli_startup", "command": name, "cpu_s": round(cpu, 3),
-                               "wall_s": round(wall, 3), "repeat": REPEAT, "load_1min": round(os.getloadavg()[0], 2)}
+                               "wall_s": round(wall, 3), "cpu_s_bytecode_cached": round(cpu_cached, 3),
+                               "wall_s_bytecode_cached": round(wall_cached, 3), "repeat": REPEAT,
+                               "dont_write_bytecode": bool(env.get("PYTHONDONTWRITEBYTECODE")),
+                               "load_1min": round(os.getloadavg()[0], 2)}
         if args[:2] == ["-m", "pipeline.cli"]:
             row["heavy_imports"] = heavy_imports(args[2:])
         if name in GOALS_S:
