@@ -21,7 +21,7 @@ from pipeline.cli_plugins import add_plugins_command
 from pipeline.config import apply_overrides, load_toml, parse_config
 from pipeline.errors import ConfigError, OutputError, PluginError, SynergyError
 from pipeline.plugins import NO_EXTERNAL_ENV, get_registry
-from pipeline.resources import DATA, DEFAULT_ROBOT, bundled
+from pipeline.resources import DATA, DEFAULT_ROBOT, MODELS, bundled
 from pipeline.stages import STAGES
 
 # Start-up: this module imports only light modules (no NumPy, SciPy, MuJoCo, ...); the runner, the artifacts and
@@ -30,7 +30,8 @@ DEMO_CLIPS = {"clip": "cmu_basketball_dribble_shoot.c3d", "squat": "addbiomech_s
               "punch": "cmu_135_02_karate_empi.c3d"}
 """The demo's clips, in the bundled data folder (data/ in a checkout, synergy_assets/data in a wheel)."""
 DEMO_PUNCH_EPISODES = 30
-"""A short learning run: the demo shows the chain, a full run takes thousands (`synergy learn --task punch`)."""
+"""A short learning run: the demo shows the chain, a full run takes thousands (`synergy learn --task punch`); the
+demo executes the robot's shipped policy, learned by the 5-seed study, where it has one (models/hoap2/punch_policy)."""
 
 
 def _emit(args: argparse.Namespace, payload: dict[str, Any], text: str) -> None:
@@ -105,10 +106,18 @@ def _free_name(output: Path, base: str) -> str:
     return name
 
 
+def _ships_punch_policy(robot: str) -> bool:
+    """Whether the bundled robot ``robot`` has a shipped punch policy (plugins/punch/shipped.py)."""
+    try:
+        return (bundled(MODELS, robot) / "punch_policy" / "meta.json").is_file()
+    except SynergyError:
+        return False
+
+
 def demo_configs(output: Path, robot: str = DEFAULT_ROBOT) -> dict[str, dict[str, Any]]:
     """The demo runs on ``robot`` (a bundled robot's name), with every stage that is installed: a CMU clip, the
     squat of chapter 5, and the karate clip → feature space → a short punch learning run in it (ch. 4.5 with
-    ch. 5.5's space) → MuJoCo."""
+    ch. 5.5's space) → MuJoCo, which runs the robot's shipped punch policy where it has one (the summary says so)."""
     registry = get_registry()
     data = bundled(DATA)
     demo_clip, demo_squat, demo_punch = (data / DEMO_CLIPS[k] for k in ("clip", "squat", "punch"))
@@ -144,7 +153,7 @@ def demo_configs(output: Path, robot: str = DEFAULT_ROBOT) -> dict[str, dict[str
             "features": {"plugin": "pca"},
             "select": {"plugin": "manipulability", "task": "punch"},
             "learn": {"plugin": "punch", "use_space": True, "episodes": DEMO_PUNCH_EPISODES, "eval_every": 10},
-            "execute": {"plugin": "punch"},
+            "execute": {"plugin": "punch", "shipped_policy": _ships_punch_policy(robot)},
         }
     return runs
 

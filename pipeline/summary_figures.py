@@ -11,7 +11,7 @@ from typing import Any
 
 ROLLOUT_KEYS = ("mode", "fell", "duration_s", "feet_on_ground_fraction", "penetration_max_mm", "zmp_inside_fraction",
                 "min_support_margin_m", "com_lowering_pct", "feet_moved_mm", "demonstration_correlation",
-                "ball_momentum_kg_m_s", "jumped")
+                "ball_momentum_kg_m_s", "executed", "jumped")
 """The rollout's summary statistics shown, in this order, when the executor reports them."""
 
 

@@ -44,7 +44,7 @@ HEADLINE: dict[str, tuple[str, ...]] = {
     "feature_basis": ("method", "array recon_error"),
     "feature_space": ("method", "task", "dims", "rule"),
     "rollout": ("backend", "summary_stats.mode", "summary_stats.fell", "summary_stats.fall_time_s",
-                "summary_stats.ball_momentum_kg_m_s", "summary_stats.com_lowering_pct",
+                "summary_stats.ball_momentum_kg_m_s", "summary_stats.executed", "summary_stats.com_lowering_pct",
                 "summary_stats.min_zmp_margin_mm", "summary_stats.demonstration_correlation",
                 "summary_stats.min_support_margin_m", "summary_stats.com_over_support_fraction",
                 "summary_stats.zmp_inside_fraction", "summary_stats.penetration_max_mm"),

@@ -1,4 +1,5 @@
-"""``punch`` executor: the learned CoM policy's mean action, run once in MuJoCo; the ball momentum it gives."""
+"""``punch`` executor: the learned CoM policy's mean action (or the robot's shipped one), run once in MuJoCo; the
+ball momentum it gives."""
 
 from __future__ import annotations
 
@@ -33,6 +34,10 @@ class PunchExecutorConfig:
     """[px] punch.mp4's height (even, 16 to 4096)."""
     video_fps: float = 30.0
     """[Hz] punch.mp4's highest frame rate (the control steps are strided down to it; it plays in real time)."""
+    shipped_policy: bool = False
+    """Run the robot's shipped policy (``models/<robot>/punch_policy/``, learned by benchmarks/punch.py's 5-seed
+    study; :mod:`plugins.punch.shipped`) instead of the input policy, which is still checked; the summary's
+    ``executed`` says which ran, and ``input_policy_momentum_kg_m_s`` gives the input's own learned momentum."""
 
     def __post_init__(self) -> None:
         if not self.physics_dt >= 0:
@@ -75,7 +80,7 @@ class PunchExecutor(Executor):
     """Run a learned punch policy (mean action) once in MuJoCo; report the ball momentum, CoM, ZMP, falls."""
 
     name = "punch"
-    version = "0.3.0"
+    version = "0.4.0"
     accepts = ("policy",)
     input_required = True
     Config = PunchExecutorConfig
@@ -90,6 +95,14 @@ class PunchExecutor(Executor):
                              f"{ctx.robot.name!r}; set [run] robot = {item.robot!r}", robot=item.robot)
         from plugins.punch.controller import SpaceBasis
 
+        input_policy, executed = item, (f"the input policy: {item.algorithm}, {len(item.learning_curve)} episodes, "
+                                        f"seed {item.seed}")
+        shipped = None
+        if self.config.shipped_policy:
+            from plugins.punch.shipped import load_shipped
+
+            shipped = load_shipped(ctx.robot)
+            item = shipped.policy
         layout = item.config.get("theta_layout", {}).get("actor")
         if layout is None:
             raise InputError("[execute] punch: the policy's config lacks theta_layout; relearn it with "
@@ -102,6 +115,11 @@ class PunchExecutor(Executor):
         space = SpaceBasis.from_dict(dict(space_dict)) if space_dict else None
         env, ret = evaluate(ctx.robot, settings, actor, record=True, space=space)
         rollout = rollout_from(env, ret)
+        if shipped is not None:
+            executed = shipped.describe(env.ball_momentum)
+        stats = {**rollout.summary_stats, "executed": executed,
+                 "input_policy_momentum_kg_m_s": input_policy.config.get("learned_momentum")}
+        rollout = dataclasses.replace(rollout, summary_stats=stats)
         if self.config.plot and (p := ctx.extra_path("com_reference.png")) is not None and env.record is not None:
             from plugins.punch.plots import plot_com_reference
 

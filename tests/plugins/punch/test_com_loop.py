@@ -98,27 +98,30 @@ def test_in_mujoco_the_compensation_pulls_the_measured_zmp_onto_the_objective(ro
 
 
 def test_standing_still_through_the_loop_gives_the_baseline_punch(robot):
-    """The zero policy through the closed loop: the robot stands, and the punch is within 10 % of the open-loop
-    baseline (the loop only answers the punch's own ZMP disturbance)."""
-    base = PunchEnv(robot, PunchEnvConfig())
+    """The zero policy through the closed loop (the default): the robot stands, and the punch is within 10 % of the
+    open-loop baseline through the filter (the loop only answers the punch's own ZMP disturbance)."""
+    base = PunchEnv(robot, PunchEnvConfig(com_control="filter"))
     run_episode(base, lambda x: 0.0)
-    env = PunchEnv(robot, PunchEnvConfig(com_control="zmp"))
+    env = PunchEnv(robot, PunchEnvConfig())
+    assert env.settings.com_control == "zmp"
     run_episode(env, lambda x: 0.0)
     assert not (env.jumped or env.fell)
     assert env.ball_momentum == pytest.approx(base.ball_momentum, rel=0.1)
 
 
-def test_a_policy_learnt_through_the_loop_replays_through_it():
-    """The learner records com_control = "zmp" in the policy; the executor rebuilds the loop from it, so the
-    replayed punch is the learner's final evaluation to the bit."""
+def test_a_policy_learnt_through_the_filter_option_replays_through_it():
+    """The filter, no longer the default, stays an option: the learner records ``com_control = "filter"`` and its
+    PGPE σ in the policy, the executor rebuilds the filter from them, so the replayed punch is the learner's final
+    evaluation to the bit (the default ZMP loop's replay: test_punch_config)."""
     from pipeline.stages import StageContext
     from plugins.punch import PunchExecutor, PunchLearner, PunchLearnerConfig
-    from plugins.punch.options import PgpeConfig
+    from plugins.punch.options import PgpeConfig, PunchMotionConfig
 
-    cfg = PunchLearnerConfig(episodes=2, plot=False, checkpoint_every=0, env=PunchEnvConfig(com_control="zmp"),
-                             pgpe=PgpeConfig(sigma=0.01))
+    env = PunchEnvConfig(com_control="filter", duration=1.7, motion=PunchMotionConfig(start=1.0), reward_bias=0.0)
+    cfg = PunchLearnerConfig(episodes=2, plot=False, checkpoint_every=0, env=env, pgpe=PgpeConfig(sigma=0.05))
     policy = PunchLearner(cfg).learn(None, StageContext(seed=3, show_progress=False))
-    assert policy.config["env"]["com_control"] == "zmp"
+    assert policy.config["env"]["com_control"] == "filter" and policy.config["pgpe"]["sigma"] == 0.05
     rollout = PunchExecutor(PunchExecutor.Config(plot=False, video=False)).execute(
         policy, StageContext(show_progress=False))
     assert rollout.summary_stats["ball_momentum_kg_m_s"] == policy.config["learned_momentum"]
+    assert rollout.summary_stats["hit_time_s"] is not None

@@ -131,6 +131,10 @@ def test_the_baseline_momentum_falls_as_the_ball_moves_away(robot):
 
 
 SMOKE = dict(episodes=4, plot=False, checkpoint_every=0)
+EARLY_PUNCH = PunchEnvConfig(duration=1.7, motion=PunchMotionConfig(start=1.0), reward_bias=0.0)
+"""The default task (the closed ZMP loop) with the punch 2.5 s earlier, t_a = 1 s, and eq. 4.26's 2.5 s moved with
+it: the fist meets the ball (at 1.41 s) in 1.7 s of simulation instead of 4.2 s, for the learner's bookkeeping tests
+(the ZMP loop costs more per episode than the filter did)."""
 
 
 def learn(tmp=None, seed=7, duration=1.0, **kw):
@@ -141,12 +145,12 @@ def learn(tmp=None, seed=7, duration=1.0, **kw):
 
 @pytest.mark.parametrize("algorithm", ["pgpe", "actor_critic"])
 def test_a_smoke_learning_run_is_deterministic(algorithm):
-    policy = check_deterministic(lambda: learn(algorithm=algorithm, duration=4.2, keep_best=False))  # rewards
+    policy = check_deterministic(lambda: learn(algorithm=algorithm, env=EARLY_PUNCH, keep_best=False))  # rewards
     assert isinstance(policy, Policy) and policy.learning_curve.shape == (4,)
     assert policy.theta.shape == (200,) and policy.config["theta_layout"]["actor"] == [0, 100]
     assert policy.algorithm == {"pgpe": "pgpe_symmetric", "actor_critic": "actor_critic_eq4.23"}[algorithm]
     assert np.any(policy.theta[:100] != 0)  # it learnt something
-    other_seed = learn(algorithm=algorithm, seed=8, duration=4.2, keep_best=False)
+    other_seed = learn(algorithm=algorithm, seed=8, env=EARLY_PUNCH, keep_best=False)
     assert not np.array_equal(other_seed.theta, policy.theta)
 
 
@@ -294,15 +298,15 @@ def test_the_feature_space_learner_runs_in_mujoco_and_its_policy_replays(tmp_pat
 def test_periodic_evaluations_run_the_mean_policy_and_report_when_the_target_is_reached(robot):
     from plugins.punch.learner import evaluate
 
-    cfg = {**SMOKE, "duration": 4.2, "episodes": 4, "eval_every": 2, "keep_best": False}
+    cfg = {**SMOKE, "env": EARLY_PUNCH, "episodes": 4, "eval_every": 2, "keep_best": False}
     easy = learn(**cfg, target_ratio=0.5)
     evals = easy.config["evaluations"]
     assert [e["episodes"] for e in evals] == [0, 2, 4]  # the initial mean policy first
-    base, _ = evaluate(robot, PunchEnvConfig(duration=4.2), None, record=False)
+    base, _ = evaluate(robot, EARLY_PUNCH, None, record=False)
     assert evals[0]["momentum"] == pytest.approx(base.ball_momentum, abs=1e-12)  # θ = 0: the CoM held still
     # the last evaluation is the final mean policy: the same episode the learner reports
     assert evals[-1]["momentum"] == pytest.approx(easy.config["learned_momentum"], abs=1e-12)
-    final, _ = evaluate(robot, PunchEnvConfig(duration=4.2), easy.theta[:100], record=False)
+    final, _ = evaluate(robot, EARLY_PUNCH, easy.theta[:100], record=False)
     assert final.ball_momentum == pytest.approx(evals[-1]["momentum"], abs=1e-12)
     assert easy.config["episodes_to_target"] == 0  # the start already beats half the baseline
     hard = learn(**cfg, target_ratio=10.0)
@@ -311,7 +315,7 @@ def test_periodic_evaluations_run_the_mean_policy_and_report_when_the_target_is_
 
 
 def test_keep_best_returns_the_best_evaluated_mean_policy():
-    cfg = {**SMOKE, "duration": 4.2, "episodes": 6, "eval_every": 2}
+    cfg = {**SMOKE, "env": EARLY_PUNCH, "episodes": 6, "eval_every": 2}
     kept = learn(**cfg)
     last = learn(**cfg, keep_best=False)
     assert np.array_equal(kept.learning_curve, last.learning_curve)  # the same learning run
@@ -323,8 +327,9 @@ def test_keep_best_returns_the_best_evaluated_mean_policy():
 
 
 def test_the_lip_speed_shaping_bounds_the_acceleration_and_brakes_before_the_range_ends(robot):
-    """zmp_shift: |Δv| per control step ≤ ω² · zmp_shift · dt, and v² ≤ 2 a_max (range − offset)."""
-    env = PunchEnv(robot, PunchEnvConfig(zmp_shift=0.01, duration=0.1))
+    """zmp_shift (the filter option): |Δv| per control step ≤ ω² · zmp_shift · dt, and v² ≤ 2 a_max (range −
+    offset)."""
+    env = PunchEnv(robot, PunchEnvConfig(com_control="filter", zmp_shift=0.01, duration=0.1))
     env.reset()
     s = env.settings
     a_max = env._omega2 * s.zmp_shift
@@ -344,7 +349,7 @@ def test_the_punch_rollout_s_com_and_zmp_agree_with_an_independent_computation(r
     before the fist reaches the ball, its contact ZMP is the cart-table ZMP of the logged CoM."""
     from pipeline.testing import rollout_com_zmp_disagreement
 
-    policy = learn(episodes=2, duration=4.2)
+    policy = learn(episodes=2, env=EARLY_PUNCH)
     rollout = PunchExecutor(PunchExecutor.Config(plot=False, video=False)).execute(policy,
                                                                                   StageContext(show_progress=False))
     quiet = (rollout.time > 0.3) & (rollout.time < rollout.summary_stats["hit_time_s"] - 0.05)
@@ -393,10 +398,10 @@ def test_after_hit_ends_the_episode_a_fixed_time_after_the_hit_with_the_same_rew
 
 
 def test_the_closed_zmp_loop_also_drives_the_feature_space_controller(robot, karate_space):
-    """com_control = "zmp" with the CoM redundancy resolved in the karate clip's space: a gentle lean back and
-    forward keeps ground contact, hits the ball, and the measured ZMP follows the objective ZMP (measured: 2.4 mm
-    RMS)."""
-    env = PunchEnv(robot, PunchEnvConfig(com_control="zmp"), space_basis(robot, karate_space))
+    """The closed ZMP loop (the default) with the CoM redundancy resolved in the karate clip's space: a gentle lean
+    back and forward keeps ground contact, hits the ball, and the measured ZMP follows the objective ZMP (measured:
+    2.4 mm RMS)."""
+    env = PunchEnv(robot, PunchEnvConfig(), space_basis(robot, karate_space))
     run_episode(env, lambda x: 0.0 if x[1] < 1.5 else (-0.01 if x[1] < 3.3 else 0.05), record=True)
     assert not (env.jumped or env.fell) and env.hit_time is not None and env.ball_momentum > 0.02
     assert env.record is not None

@@ -54,8 +54,8 @@ def test_every_moved_flat_key_points_at_an_option_that_exists():
 
 
 def test_the_resolved_config_round_trips_through_the_run_folder_s_toml():
-    raw = {"learn": {"plugin": "punch", "episodes": 4, "pgpe": {"sigma": 0.01},
-                     "env": {"com_control": "zmp", "ball": {"gap": 0.02}}}}
+    raw = {"learn": {"plugin": "punch", "episodes": 4, "pgpe": {"sigma": 0.05},
+                     "env": {"com_control": "filter", "ball": {"gap": 0.02}}}}
     first = parse_config(raw, get_registry())
     table = first.stages["learn"].as_table()
     assert table["env"]["ball"]["gap"] == 0.02 and table["env"]["control"]["com_arm_cost"] == 100.0
@@ -77,7 +77,9 @@ def policy():
 
 def test_the_policy_keeps_the_resolved_table_and_the_executor_rebuilds_it(policy):
     cfg, learnt = policy
-    assert learnt.config["env"]["ball"]["gap"] == cfg.env.ball.gap and learnt.config["pgpe"]["sigma"] == 0.05
+    assert learnt.config["env"]["ball"]["gap"] == cfg.env.ball.gap
+    # the defaults of issue #22: the closed ZMP loop of ch. 4.3 and the PGPE σ that learns through it
+    assert learnt.config["env"]["com_control"] == "zmp" and learnt.config["pgpe"]["sigma"] == 0.01
     assert learner_config(learnt) == cfg
     rollout = PunchExecutor(PunchExecutor.Config(plot=False, video=False)).execute(
         learnt, StageContext(show_progress=False))
