@@ -18,6 +18,7 @@ from pipeline.robot.model import Robot
 from pipeline.stages import StageContext
 from plugins.punch import PunchEnvConfig, PunchExecutor, PunchLearner, PunchLearnerConfig
 from plugins.punch.env import PunchEnv, run_episode
+from plugins.punch.options import PunchMotionConfig
 from plugins.punch.punch_arm import punch_arm
 from plugins.punch.scene import fist_front
 
@@ -72,7 +73,9 @@ def test_without_the_compliance_offsets_g1_rocks_into_the_ball_before_the_punch(
 
 def test_g1_learns_and_executes_the_punch(tmp_path):
     ctx = StageContext(robot_name="g1", seed=3, extras_dir=tmp_path, show_progress=False)
-    config = PunchLearnerConfig(episodes=2, plot=False, checkpoint_every=0)  # 2 PGPE episodes: one ± pair
+    # 2 PGPE episodes (one ± pair) of the default task with the punch 2.5 s earlier (t_a = 1 s, 1.7 s episodes)
+    early = PunchEnvConfig(duration=1.7, motion=PunchMotionConfig(start=1.0), reward_bias=0.0)
+    config = PunchLearnerConfig(episodes=2, plot=False, checkpoint_every=0, env=early)
     policy = PunchLearner(config).learn(None, ctx)
     assert isinstance(policy, Policy) and policy.robot == "g1" and policy.learning_curve.shape == (2,)
     rollout = PunchExecutor(PunchExecutor.Config(plot=False, video=False)).execute(policy, ctx)
@@ -81,6 +84,6 @@ def test_g1_learns_and_executes_the_punch(tmp_path):
     print(f"\nG1 after 2 PGPE episodes: ball momentum {stats['ball_momentum_kg_m_s']:.4f} kg·m/s, hit at "
           f"{stats['hit_time_s']} s")
     assert not rollout.fell and not stats["jumped"]
-    assert stats["hit_time_s"] is not None and stats["hit_time_s"] > PunchEnvConfig().motion.start
+    assert stats["hit_time_s"] is not None and stats["hit_time_s"] > early.motion.start
     assert stats["ball_momentum_kg_m_s"] > 0.05
     assert np.all(rollout.contacts.all(axis=1))  # both soles down throughout

@@ -20,6 +20,7 @@ from pipeline.stages import StageContext
 from plugins.punch import PunchEnvConfig, PunchExecutor, PunchLearner, PunchLearnerConfig
 from plugins.punch.controller import PunchController, hand_relative
 from plugins.punch.env import PunchEnv
+from plugins.punch.options import PunchMotionConfig
 from plugins.punch.punch_arm import punch_arm
 from plugins.punch.scene import fist_front
 
@@ -85,7 +86,9 @@ def test_the_controller_tracks_the_scaled_punch_on_kid(kid):
 
 def test_kid_learns_and_executes_the_punch_from_its_robot_toml_alone(tmp_path):
     ctx = StageContext(robot_name="kid", seed=3, extras_dir=tmp_path, show_progress=False)
-    config = PunchLearnerConfig(episodes=2, plot=False, checkpoint_every=0)  # 2 PGPE episodes: one ± pair
+    # 2 PGPE episodes (one ± pair) of the default task with the punch 2.5 s earlier (t_a = 1 s, 1.7 s episodes)
+    early = PunchEnvConfig(duration=1.7, motion=PunchMotionConfig(start=1.0), reward_bias=0.0)
+    config = PunchLearnerConfig(episodes=2, plot=False, checkpoint_every=0, env=early)
     policy = PunchLearner(config).learn(None, ctx)
     assert isinstance(policy, Policy) and policy.robot == "kid" and policy.learning_curve.shape == (2,)
     again = PunchLearner(config).learn(None, StageContext(robot_name="kid", seed=3, show_progress=False))
@@ -95,7 +98,7 @@ def test_kid_learns_and_executes_the_punch_from_its_robot_toml_alone(tmp_path):
     assert tuple(rollout.joint_names) == load_robot("kid").joint_names
     stats = rollout.summary_stats
     assert not rollout.fell and not stats["jumped"]
-    assert stats["hit_time_s"] is not None and stats["hit_time_s"] > PunchEnvConfig().motion.start  # the punch hits
+    assert stats["hit_time_s"] is not None and stats["hit_time_s"] > early.motion.start  # the punch hits
     assert stats["ball_momentum_kg_m_s"] > 0.02  # [kg m/s] the ball flies off (HOAP-2's baseline: 0.037)
     assert np.all(rollout.contacts.any(axis=1))  # a sole on the ground throughout
 
