@@ -40,7 +40,8 @@ from scipy.linalg.lapack import dgesv as _gesv
 
 from pipeline.errors import InputError
 from pipeline.robot.ik.constraints import FloorPoints, JointBounds, VelocityBounds
-from pipeline.robot.ik.tasks import Kinematics, Task
+from pipeline.robot.ik.frame_rows import OrientationRows, PointRows, batched
+from pipeline.robot.ik.tasks import FramePosition, Kinematics, Task
 
 Vec = NDArray[np.float64]
 Constraint = JointBounds | VelocityBounds | FloorPoints
@@ -103,6 +104,8 @@ class IKProblem:
                                     self._err[bounds[rows]:bounds[rows + 1]]))
                 rows += 1
         self._diagonal = [(t, e) for t, _, e in self._views if t.diagonal]
+        self._groups, self._single = _rows_plan(kin, self._stacked, self._jac, self._err, bounds)
+        self._single += [(t, j, e) for t, j, e in self._views if t.diagonal]
         self.fixed = np.zeros(nv, dtype=bool) if frozen is None else np.asarray(frozen, dtype=bool)
         self._free_j = ~self.fixed[6:]
         self._all_free = bool(self._free_j.all())
@@ -132,9 +135,14 @@ class IKProblem:
         q = np.array(q, dtype=float)
         tol = config.tolerance
         error, steps = math.nan, 0
+        groups, single = self._groups, self._single
+        for group in groups:
+            group.load_targets()
         for it in range(config.iterations + int(tol is not None)):
             kin.update(q)
-            for t, j, e in self._views:
+            for group in groups:
+                group.compute()
+            for t, j, e in single:
                 t.compute(kin, q, j, e)
             if tol is not None:
                 error = float(max((np.abs(p).max() for p in (err[converging], *converging_diag) if p.size),
@@ -179,6 +187,29 @@ def solve(kin: Kinematics, q: Vec, tasks: Sequence[Task], constraints: Sequence[
     """Start at ``q`` (nq) and step towards the ``tasks`` under the ``constraints`` (module docstring);
     ``frozen`` (nv,) bool marks velocity variables that keep their value. One :class:`IKProblem`, solved once."""
     return IKProblem(kin, tasks, constraints, frozen).solve(q, config)
+
+
+def _rows_plan(kin: Kinematics, stacked: list[Task], jac: Vec, err: Vec, bounds: NDArray[np.int_]
+               ) -> tuple[list[PointRows | OrientationRows], list[tuple[Task, Vec, Vec]]]:
+    """Runs of consecutive FramePosition / FrameOrientation tasks as one :mod:`.frame_rows` group each (their
+    rows are contiguous), every other stacked task on its own (its :meth:`Task.compute`)."""
+    groups: list[PointRows | OrientationRows] = []
+    single: list[tuple[Task, Vec, Vec]] = []
+    k = 0
+    while k < len(stacked):
+        end = k + 1
+        kind = type(stacked[k])
+        if batched(stacked[k]):
+            while end < len(stacked) and type(stacked[end]) is kind:
+                end += 1
+            rows = slice(int(bounds[k]), int(bounds[end]))
+            run = stacked[k:end]
+            groups.append(PointRows(kin, run, jac[rows], err[rows]) if kind is FramePosition  # type: ignore[arg-type]
+                          else OrientationRows(kin, run, jac[rows], err[rows]))  # type: ignore[arg-type]
+        else:
+            single.append((stacked[k], jac[bounds[k]:bounds[k + 1]], err[bounds[k]:bounds[k + 1]]))
+        k = end
+    return groups, single
 
 
 def _floor_step(kin: Kinematics, floors: list[FloorPoints], dq: Vec, h: Vec, g: Vec, con: Vec, rhs: Vec,

@@ -35,6 +35,7 @@ class Kinematics:
         self.model = robot.model
         self.data = robot.model.createData()
         self.nv = int(robot.nv)
+        self._placements: dict[int, pin.SE3] = {}  # frame -> data.oMf[frame], whose memory the views share
 
     def update(self, q: Vec) -> None:
         """Joint Jacobians and frame placements at ``q`` (what every task's :meth:`Task.compute` reads)."""
@@ -45,6 +46,35 @@ class Kinematics:
         """(6, nv) LOCAL_WORLD_ALIGNED Jacobian of frame ``frame`` (linear rows first); needs :meth:`update`."""
         jac: Vec = pin.getFrameJacobian(self.model, self.data, frame, LWA)
         return jac
+
+    def joint_jacobian(self) -> Vec:
+        """(6, nv) live view of ``data.J`` (every joint's world Jacobian at the origin, ``[v_O; ω]``), as of the
+        last :meth:`update`."""
+        jac: Vec = self.data.J
+        return jac
+
+    def _placement(self, frame: int) -> pin.SE3:
+        if frame not in self._placements:
+            self._placements[frame] = self.data.oMf[frame]
+        return self._placements[frame]
+
+    def translation(self, frame: int) -> Vec:
+        """(3,) live view of frame ``frame``'s world position (``data.oMf``), as of the last :meth:`update`."""
+        view: Vec = self._placement(frame).translation
+        return view
+
+    def rotation(self, frame: int) -> Vec:
+        """(3, 3) live view of frame ``frame``'s world rotation, as of the last :meth:`update`."""
+        view: Vec = self._placement(frame).rotation
+        return view
+
+    def support_mask(self, frame: int) -> NDArray[np.bool_]:
+        """(nv,) the velocity variables of the joints that move frame ``frame`` (its Jacobian's nonzero columns)."""
+        mask = np.zeros(self.nv, dtype=bool)
+        for joint in self.model.supports[self.model.frames[frame].parentJoint]:
+            start = self.model.idx_vs[joint]
+            mask[start:start + self.model.nvs[joint]] = True
+        return mask
 
 
 class Task:
