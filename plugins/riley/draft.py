@@ -52,8 +52,8 @@ def _norm(name: str) -> str:
 def _markers(ms: MarkerSet) -> list[str]:
     """The set's raw marker labels, in file order (keypoints referring to other keypoints left out)."""
     out: list[str] = []
-    for spec in ms.frames.values():
-        out += list(spec["origin"])
+    for frame in ms.frames:
+        out += [m for m in ms.frame_names(frame) if m not in ms.keypoints]
     for spec in ms.keypoints.values():
         out += [m for m in spec["markers"] if m not in ms.keypoints] + list(spec.get("scale", []))
     return list(dict.fromkeys(out))
@@ -163,13 +163,16 @@ def _write(ms: MarkerSet, guesses: dict[str, tuple[str, float]], todo: list[str]
              "# (docs/marker-sets.md describes the format)."]
     if todo:
         lines.append(f"# TODO: no label resembles {', '.join(todo)}; put the right label in place of TODO_<name>.")
-    lines += [f'name = "{Path(str(file)).stem}_draft"', ""]
+    lines += [f"version = {raw.get('version', 1)}", f'name = "{Path(str(file)).stem}_draft"', ""]
     for fname, spec in raw.get("frames", {}).items():
         lines.append(f"[frames.{fname}]")
-        lines.append(f"origin = {names(spec['origin'])}")
+        if "origin" in spec:
+            lines.append(f"origin = {names(spec['origin'])}")
         for axis in ("forward", "left", "up"):
             if axis in spec:
                 lines.append(f"{axis} = {{ from = {names(spec[axis]['from'])}, to = {names(spec[axis]['to'])} }}")
+        if "rigid" in spec:
+            lines.append(f"rigid = {_toml_value(spec['rigid'])}")
         lines.append("")
     for kp, spec in raw["keypoints"].items():
         lines.append(f"[keypoints.{kp}]")

@@ -1,12 +1,12 @@
 """Marker dropouts: a missing marker of a rigid cluster is rebuilt from the cluster's visible markers.
 
-A cluster is a group of markers on one segment that keep their distances (the markers of a marker set's
-``[frames.*]`` segment frame, every keypoint averaged from three or more markers, and any ``clusters`` the
-set lists). In a frame where some of a cluster's markers are missing but at least three are visible, the
-rigid motion (Kabsch: rotation and translation, least squares) that takes the visible markers from a frame in
-which the whole cluster was seen to this frame is applied to the missing ones; that frame is the one whose
-visible markers are most alike in their distances (the same deformation of the soft tissue, not just the
-nearest in time). Markers that
+A cluster is a group of markers on one segment that keep their distances (the markers of a marker set's rigid
+``[frames.*]`` segment frames, :meth:`~plugins.riley.markerset.MarkerSet.rigid_frames`, every keypoint averaged
+from three or more markers, and any ``clusters`` the set lists). In a frame where some of a cluster's markers are
+missing but at least three are visible, the rigid motion (Kabsch: rotation and translation, least squares) that
+takes the visible markers from a frame in which the whole cluster was seen to this frame is applied to the missing
+ones; that frame is the one whose visible markers are most alike in their distances (the same deformation of the
+soft tissue, not just the nearest in time). Markers that
 cannot be rebuilt stay invalid (the keypoints that need them get zero weight in those frames).
 """
 
@@ -34,12 +34,8 @@ def clusters_of(ms: MarkerSet, labels: Sequence[str]) -> list[list[int]]:
     """Column indices of each rigid cluster of ``ms`` whose markers are all in ``labels``."""
     index = {lab: k for k, lab in enumerate(labels)}
     groups: list[list[str]] = []
-    for spec in ms.frames.values():
-        names = list(spec["origin"])
-        for axis in ("forward", "left", "up"):
-            if axis in spec:
-                names += list(spec[axis]["from"]) + list(spec[axis]["to"])
-        groups.append(names)
+    for frame in ms.rigid_frames():
+        groups.append([m for m in ms.frame_names(frame) if m not in ms.keypoints])
     for spec in ms.keypoints.values():
         raw = [m for m in spec["markers"] if m not in ms.keypoints]
         if len(set(raw)) >= 3:

@@ -4,12 +4,21 @@ A marker set file (shipped: ``plugins/riley/markersets/<name>.toml``; your own: 
 ``--set marker_set=PATH``; ``synergy markerset draft CLIP --out PATH`` writes a first one; the format with a
 worked example is in docs/marker-sets.md) has:
 
-``[frames.<name>]``: a segment frame from markers: ``origin`` (markers averaged) and two of
+``version = 2`` (format 2; a file without it is format 1, read the same way with a
+:class:`MarkerSetFormatWarning`: convert its limb offsets to segment frames, docs/marker-sets.md).
+
+``[frames.<name>]``: a segment frame from markers (and, in format 2, keypoints defined before the first
+keypoint that uses the frame): optional ``origin`` (markers averaged; only for dropout clusters) and two of
 ``forward``, ``left``, ``up``, each ``{ from = [...], to = [...] }`` (direction from the mean of
-``from`` to the mean of ``to``); the third axis completes a right-handed frame.
+``from`` to the mean of ``to``). With ``up`` and ``left``, ``up`` is kept and ``left`` made perpendicular to it
+(with ``forward`` and ``left``, ``forward`` is kept; with ``forward`` and ``up``, ``up``); the third axis completes a
+right-handed frame. A thigh frame: ``up`` from the knee marker to the hip centre, ``left`` the pelvis's left
+direction: the thigh's long axis, its medial-lateral axis perpendicular to it. ``rigid = false`` keeps a frame
+whose markers lie on different segments out of the dropout clusters (the default for a frame using a keypoint).
 
 ``[keypoints.<name>]``: ``markers = [...]`` (labels or earlier keypoints, averaged), optional
-``offset = [x, y, z]`` [m] in the axes of ``frame`` (forward, left, up; ``"world"`` for world axes),
+``offset = [x, y, z]`` [m] in the axes of ``frame`` (forward, left, up of the segment frame named; ``"world"`` for
+world axes),
 optional ``scale = ["A", "B"]`` multiplying the offset by the median A–B distance (e.g. pelvis width
 for hip-centre regressions), optional ``optional = true`` (left out when its markers are absent).
 
@@ -24,6 +33,7 @@ left_elbow, right_elbow, left_hand, right_hand`` and optionally ``head``.
 from __future__ import annotations
 
 import tomllib
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,9 +46,17 @@ from pipeline.errors import DataError
 from pipeline.resources import MARKERSETS, bundled
 
 MARKERSET_DIR = bundled(MARKERSETS, "markersets")
+FORMAT = 2
+"""The marker-set format this version writes and reads without a warning."""
+LIMBS = ("knee", "ankle", "elbow", "hand", "shoulder")
+"""Keypoints (by name ending) on a limb: their offsets belong in the limb segment's frame, not the pelvis's."""
 REQUIRED = ("pelvis", "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle",
             "left_heel", "right_heel", "left_toe", "right_toe", "chest", "left_shoulder", "right_shoulder",
             "left_elbow", "right_elbow", "left_hand", "right_hand")
+
+
+class MarkerSetFormatWarning(UserWarning):
+    """A marker set in an older format: still read, with the conversion to make."""
 
 
 @dataclass(frozen=True)
@@ -49,15 +67,26 @@ class MarkerSet:
     keypoints: Mapping[str, Mapping[str, Any]]
     clusters: tuple[tuple[str, ...], ...] = ()
     """Extra rigid marker groups (top-level ``clusters = [[...], ...]``) for rebuilding dropouts."""
+    version: int = FORMAT
+
+    def frame_names(self, frame: str) -> list[str]:
+        """The markers and keypoints frame ``frame`` is built from (origin first)."""
+        spec = self.frames[frame]
+        names = list(spec.get("origin", []))
+        for axis in ("forward", "left", "up"):
+            if axis in spec:
+                names += list(spec[axis]["from"]) + list(spec[axis]["to"])
+        return names
+
+    def rigid_frames(self) -> list[str]:
+        """The frames whose markers are one rigid cluster: ``rigid``, by default those using no keypoint."""
+        return [f for f, spec in self.frames.items()
+                if spec.get("rigid", not any(m in self.keypoints for m in self.frame_names(f)))]
 
     def labels_needed(self, include_optional: bool = False) -> set[str]:
         names: set[str] = set()
-        for spec in self.frames.values():
-            names.update(spec["origin"])
-            for axis in ("forward", "left", "up"):
-                if axis in spec:
-                    names.update(spec[axis]["from"])
-                    names.update(spec[axis]["to"])
+        for frame in self.frames:
+            names.update(m for m in self.frame_names(frame) if m not in self.keypoints)
         for spec in self.keypoints.values():
             if spec.get("optional") and not include_optional:
                 continue
@@ -85,8 +114,26 @@ def load_markerset(name_or_path: str) -> MarkerSet:
     if missing:
         raise DataError(f"{path}: marker set lacks keypoints {missing}; every marker set defines "
                         f"{', '.join(REQUIRED)}", path=str(path))
+    version = raw.get("version", 1)
+    if version not in (1, FORMAT):
+        raise DataError(f"{path}: version = {version!r} is no marker-set format this Synergy reads; use version = "
+                        f"{FORMAT} (docs/marker-sets.md)", path=str(path), key="version")
+    if version == 1:
+        _warn_format_1(path, raw["keypoints"])
     return MarkerSet(name=str(raw.get("name", path.stem)), path=path, frames=raw.get("frames", {}),
-                     keypoints=raw["keypoints"], clusters=tuple(tuple(c) for c in raw.get("clusters", [])))
+                     keypoints=raw["keypoints"], clusters=tuple(tuple(c) for c in raw.get("clusters", [])),
+                     version=int(version))
+
+
+def _warn_format_1(path: Path, keypoints: Mapping[str, Mapping[str, Any]]) -> None:
+    """Format 1 (no ``version``): the limb offsets were given in the pelvis frame; say which and what to do."""
+    pelvis_limbs = [k for k, spec in keypoints.items()
+                    if "offset" in spec and spec.get("frame") == "pelvis" and k.endswith(LIMBS)]
+    what = (f"its limb offsets ({', '.join(pelvis_limbs)}) are in the pelvis frame, which is only right while the "
+            "limb points along the pelvis; give each in its segment's frame (thigh, shank, thorax: "
+            "docs/marker-sets.md, 'Segment frames') and ") if pelvis_limbs else ""
+    warnings.warn(f"{path}: marker-set format 1 (no version key); {what}add version = {FORMAT} at the top. Read as "
+                  "written for now.", MarkerSetFormatWarning, stacklevel=3)
 
 
 def choose_markerset(motion: Motion, requested: str) -> MarkerSet:
@@ -152,9 +199,24 @@ def compute_keypoints(motion: Motion, ms: MarkerSet) -> tuple[dict[str, np.ndarr
     """Keypoint positions name -> (T, 3) [m] and validity name -> (T,) from the motion's markers."""
     cols = {lab: motion.markers[:, k] for k, lab in enumerate(motion.labels)}
     ok = {lab: motion.valid[:, k] for k, lab in enumerate(motion.labels)}
-    frames = {name: segment_frame(spec, cols) for name, spec in ms.frames.items()}
+    frames: dict[str, np.ndarray] = {}
     points: dict[str, np.ndarray] = {}
     valid: dict[str, np.ndarray] = {}
+
+    def frame_of(name: str, kp: str) -> np.ndarray:
+        """Segment frame ``name``, built when keypoint ``kp`` first needs it (from markers and earlier keypoints)."""
+        if name not in frames:
+            if name not in ms.frames:
+                raise DataError(f"{ms.path}: keypoint {kp!r} has frame = {name!r}, which is no [frames.*] table "
+                                f"(frames: {', '.join(ms.frames) or 'none'}; or \"world\")", path=str(ms.path))
+            later = [m for m in ms.frame_names(name) if m in ms.keypoints and m not in points]
+            if later:
+                raise DataError(f"{ms.path}: [frames.{name}] uses keypoints {later}, not defined before keypoint "
+                                f"{kp!r}, which needs the frame; define them above it (or use markers)",
+                                path=str(ms.path))
+            frames[name] = segment_frame(ms.frames[name], {**cols, **points})
+        return frames[name]
+
     for kp, spec in ms.keypoints.items():
         sources = list(spec["markers"])
         if any(m not in cols and m not in points for m in sources):
@@ -172,7 +234,7 @@ def compute_keypoints(motion: Motion, ms: MarkerSet) -> tuple[dict[str, np.ndarr
                 dist = np.linalg.norm(cols[a] - cols[b], axis=-1)
                 offset = offset * float(np.nanmedian(np.where(ok[a] & ok[b], dist, np.nan)))
             frame_name = spec.get("frame", "world")
-            p = p + (offset if frame_name == "world" else frames[frame_name] @ offset)
+            p = p + (offset if frame_name == "world" else frame_of(frame_name, kp) @ offset)
         points[kp] = p
         valid[kp] = v & np.all(np.isfinite(p), axis=-1)
     return points, valid

@@ -4,6 +4,7 @@ shipped CMU and Plug-in Gait C3D files, renamed labels are still found, and what
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from pathlib import Path
 
 import pytest
@@ -20,6 +21,8 @@ from .test_riley_retarget import ingest
 C3D = {"cmu_basketball_dribble_shoot.c3d": "cmu41", "cmu_135_02_karate_empi.c3d": "cmu41",
        "cmu_85_02_jumptwist.c3d": "cmu41", "cmu_85_12_breakdance_sequence.c3d": "cmu41",
        "btk_pig_fullbody_walk.c3d": "plugin_gait"}
+OTHER = {"addbiomech_subject4_squats1.trc": "addbiomech", "cmu_12_01_walk.bvh": "bvh_cmu"}
+"""The shared clips that are not C3D: their drafts need no edit either."""
 
 
 def _retarget_short(motion, marker_set: Path):
@@ -28,13 +31,15 @@ def _retarget_short(motion, marker_set: Path):
         short, StageContext(show_progress=False))
 
 
-@pytest.mark.parametrize("name", list(C3D))
-def test_draft_of_each_shared_c3d_retargets_without_edits(name, tmp_path):
+@pytest.mark.parametrize("name", list(C3D) + list(OTHER))
+def test_draft_of_each_shared_clip_retargets_without_edits(name, tmp_path):
     out = tmp_path / "my_set.toml"
     assert main(["markerset", "draft", str(clip(name)), "--out", str(out)]) == 0
     text = out.read_text()
-    assert f"'{C3D[name]}'" in text and "TODO_" not in text
-    load_markerset(str(out))
+    assert f"'{({**C3D, **OTHER})[name]}'" in text and "TODO_" not in text
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the draft is in the current format
+        assert load_markerset(str(out)).version == 2
     traj = _retarget_short(ingest(clip(name)), out)
     assert traj.report["joint_limit_violations"] == 0
     assert traj.report["keypoint_rms_m"] < 0.03
