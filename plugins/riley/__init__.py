@@ -36,6 +36,7 @@ from plugins.riley.feet import StanceConfig, detect_stance, heading_of, sole_tar
 from plugins.riley.markerset import choose_markerset, compute_keypoints, load_markerset
 from plugins.riley.quality import TARGETS, plot_report, quality_report
 from plugins.riley.reach import chains
+from plugins.riley.retime import retarget_feasible
 from plugins.riley.scaling import human_lengths, robot_lengths, scale_keypoints
 
 if TYPE_CHECKING:  # the IK, feasibility and the model pull Pinocchio, MuJoCo and SciPy: imported by retarget()
@@ -72,7 +73,9 @@ class RileyConfig:
     :func:`pipeline.robot.feasibility.planning_velocity` of it (a margin below the limit)."""
     time_scale: float = 1.0
     """[1] Retime the demonstration: > 1 plays it that many times slower (the output rate is the clip's / time_scale).
-    The report's ``time_scale_needed`` is the smallest value at which the output passes the feasibility checks."""
+    The report's ``time_scale_needed`` is the smallest value at which the output passes the feasibility checks.
+    0 searches one: retargets at 1, then at each run's ``time_scale_needed`` until the output passes
+    (:mod:`plugins.riley.retime`; the report's ``time_scale_search`` lists the tries)."""
     twist_weight: float = 1e-2
     """[1] Pull of hip yaw/roll and ankle roll towards the stand pose (avoids twisted-leg solutions)."""
     lock_stance: bool = True
@@ -98,9 +101,9 @@ class RileyConfig:
         check_ranges(self, at_least_one=("iterations",), positive=("stance_speed", "stance_height"),
                      nonnegative=("foot_weight", "swing_foot_weight", "pelvis_orientation_weight", "smoothness",
                                   "damping", "velocity_limit", "twist_weight"))
-        if not (math.isfinite(self.time_scale) and 0.1 <= self.time_scale <= 100.0):
+        if not (math.isfinite(self.time_scale) and (0.1 <= self.time_scale <= 100.0 or self.time_scale == 0)):
             raise option_error("time_scale", self.time_scale, "must be between 0.1 and 100 (1 plays the clip at its "
-                               "own speed, 2 twice as slow)")
+                               "own speed, 2 twice as slow), or 0 to search a feasible one")
         if self.marker_set != "auto":
             load_markerset(self.marker_set)  # an unknown marker set is a config error, before anything runs
 
@@ -126,6 +129,9 @@ class RileyRetargeter(Retargeter):
         from pipeline.robot.ik import FrameIK, FrameIKConfig, FrameTargets
 
         cfg = self.config
+        if cfg.time_scale == 0:  # search a feasible time scale: retarget at 1, then at each run's need
+            return retarget_feasible(lambda scale: type(self)(dataclasses.replace(cfg, time_scale=scale)).retarget(
+                motion, ctx))
         start = time.perf_counter()
         robot = ctx.robot
         file = motion.source.get("file", "motion")

@@ -11,7 +11,7 @@ import pytest
 
 from pipeline.artifacts import RobotTrajectory
 from pipeline.control.support import sole_corners
-from pipeline.errors import ConfigError
+from pipeline.errors import ConfigError, InputError
 from pipeline.robot import feasibility, load_robot
 from pipeline.stages import StageContext
 from plugins.riley import RileyConfig, RileyRetargeter
@@ -110,8 +110,10 @@ def test_speed_goes_to_the_extras_not_the_artifact(tmp_path):
 
 
 def test_time_scale_is_validated():
-    with pytest.raises(ConfigError, match="time_scale"):
-        RileyConfig(time_scale=0.0)
+    for bad in (0.05, -1.0, float("nan"), 101.0):
+        with pytest.raises(ConfigError, match="time_scale"):
+            RileyConfig(time_scale=bad)
+    assert RileyConfig(time_scale=0.0).time_scale == 0.0  # 0: search a feasible one
 
 
 def test_floor_height_comes_from_the_stance_feet():
@@ -154,24 +156,35 @@ SHARED = {
 
 # the fast clips on a stretch of their fastest motion, to keep the suite short
 @pytest.mark.parametrize("name", list(SHARED))
-def test_every_shared_clip_passes_the_feasibility_checks_at_its_reported_time_scale(name):
+def test_every_shared_clip_passes_the_preflight_at_the_time_scale_it_reports(name):
+    """time_scale = 0 retargets again at the reported need until the output passes (a retarget at a new time scale
+    is a new output, whose need may differ): the result passes the hardware preflight's velocity and torque checks at
+    its own rate, the time scale it reports, and stays within the floor and joint limits."""
+    from pipeline.bridge.preflight import Limits, preflight
+
     file, start, frames = SHARED[name]
     motion = ingest(clip(file)) if frames is None else _short(file, frames, start)
-    first = _retarget(motion)
-    assert first.report["penetration_max_mm"] <= 2.0 and first.report["joint_limit_violations"] == 0
-    scale = float(np.ceil(first.report["time_scale_needed"] * 10) / 10)
-    slow = _retarget(motion, time_scale=max(scale, 1.0))
-    v_lim, e_lim = ROBOT.description.velocity_limit, ROBOT.description.effort_limit
-    assert feasibility.check(ROBOT, _qs(slow), slow.rate, v_lim, e_lim) is None
-    assert slow.report["feasible"] is True
-    assert slow.report["penetration_max_mm"] <= 2.0 and slow.report["joint_limit_violations"] == 0
+    found = _retarget(motion, time_scale=0.0)
+    report = found.report
+    search = report["time_scale_search"]
+    assert search[0]["time_scale"] == 1.0 and search[-1]["time_scale"] == report["time_scale"]
+    assert all(t["feasible"] is False for t in search[:-1]) and search[-1]["feasible"] is True
+    assert found.rate == pytest.approx(motion.rate / report["time_scale"])
+    assert report["time_scale_needed"] <= report["time_scale"] + 1e-9
+    limits = Limits(velocity=ROBOT.velocity_limits, effort=ROBOT.effort_limits, check_zmp=False)
+    checked = preflight(found, ROBOT, limits)
+    assert checked.max_velocity <= ROBOT.description.velocity_limit
+    assert checked.max_torque <= ROBOT.description.effort_limit
+    assert report["penetration_max_mm"] <= 2.0 and report["joint_limit_violations"] == 0
+    if report["time_scale"] > 1.0:  # the same output at the clip's own speed is refused
+        with pytest.raises(InputError):
+            preflight(dataclasses.replace(found, rate=motion.rate), ROBOT, limits)
 
 
 def test_the_hardware_preflight_agrees_with_the_shared_definition():
-    """Until the preflight calls pipeline.robot.feasibility itself, both must compute the same torques and
-    accept the retargeter's output retimed by its reported time scale (and refuse it at the clip's speed)."""
+    """The preflight checks through pipeline.robot.feasibility, the definition the retargeter plans to: the same
+    torques, and the retargeter's output retimed by its reported time scale accepted (refused at the clip's speed)."""
     from pipeline.bridge.preflight import Limits, actuated_torques, preflight
-    from pipeline.errors import InputError
 
     traj = _retarget(_short("cmu_basketball_dribble_shoot.c3d", 200))
     ours = feasibility.actuated_torques(ROBOT, _qs(traj), traj.rate)
