@@ -1,13 +1,16 @@
-"""The two Gymnasium envs as a user meets them after install: registered ids, render_mode="rgb_array",
+"""The two Gymnasium envs as a user meets them after install: registered ids (the plain id through the installed
+synergy_gym.pth hook, its opt-out, the module:id form, gymnasium 0.29's entry points), render_mode="rgb_array",
 observation spaces that hold every observation, gymnasium's own env checker."""
 
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import textwrap
 import warnings
+from pathlib import Path
 from typing import Any
 
 import gymnasium
@@ -16,6 +19,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from pipeline.errors import InputError
+from synergy_gym import OPT_OUT_ENV
 
 from .conftest import REPO
 
@@ -68,6 +72,70 @@ def test_installed_entry_points_register_both_ids() -> None:
             ep.load()()
     """)
     check_made(run_fresh(register, *IDS), list(IDS))
+
+
+def test_plain_ids_work_after_install_with_no_other_import() -> None:
+    """The installed synergy_gym.pth registers both ids when gymnasium is imported (gymnasium 1.x loads no entry
+    points); needs the install of install.sh (pip install -e), which carries the .pth."""
+    check_made(run_fresh("", *IDS), list(IDS))
+
+
+def _start(code: str, **env: str) -> subprocess.CompletedProcess[str]:
+    environ = {k: v for k, v in os.environ.items() if k != OPT_OUT_ENV} | env
+    return subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=300,
+                          check=False, env=environ)
+
+
+PROBE = textwrap.dedent("""
+    import json, sys
+    before = set(sys.modules)
+    first = type(sys.meta_path[0]).__name__
+    import gymnasium
+    print(json.dumps({"modules": sorted(before), "first_finder": first,
+                      "watchers": [type(f).__name__ for f in sys.meta_path if type(f).__name__ == "GymnasiumWatcher"],
+                      "loader": type(gymnasium.__loader__).__name__,
+                      "spec_loader": type(gymnasium.__spec__.loader).__name__,
+                      "ids": sorted(i for i in gymnasium.registry if i.startswith("synergy/"))}))
+""")
+
+
+def test_the_hook_imports_only_itself_at_start_and_leaves_once_gymnasium_is_registered() -> None:
+    on, off = (_start(PROBE, **env) for env in ({}, {OPT_OUT_ENV: "1"}))
+    assert on.returncode == 0 and off.returncode == 0, on.stderr + off.stderr
+    assert on.stderr == "" and off.stderr == ""
+    hooked, plain = json.loads(on.stdout), json.loads(off.stdout)
+    assert set(hooked["modules"]) - set(plain["modules"]) == {"synergy_gym"}  # no typing, no pipeline, no numpy
+    assert hooked["first_finder"] == "GymnasiumWatcher" and plain["first_finder"] != "GymnasiumWatcher"
+    assert hooked["watchers"] == []  # one-shot: gone from sys.meta_path after gymnasium's import
+    assert hooked["loader"] == hooked["spec_loader"] == "SourceFileLoader"  # the wrapper leaves no trace
+    assert hooked["ids"] == sorted(IDS)
+    assert plain["ids"] == []  # SYNERGY_NO_GYM_REGISTRATION: nothing registered, synergy_gym not even imported
+
+
+def test_opting_out_leaves_the_plain_id_unknown_but_the_module_form_working() -> None:
+    proc = _start("import gymnasium; gymnasium.make('synergy/Punch-v0')", **{OPT_OUT_ENV: "1"})
+    assert proc.returncode == 1 and "Namespace synergy not found" in proc.stderr, proc.stderr[-2000:]
+    proc = _start("import gymnasium; print(gymnasium.make('plugins.punch.gym_env:synergy/Punch-v0').spec.id)",
+                  **{OPT_OUT_ENV: "1"})
+    assert proc.returncode == 0 and proc.stdout.strip() == "synergy/Punch-v0", proc.stderr[-2000:]
+
+
+def test_an_id_whose_distribution_is_missing_is_left_out() -> None:
+    # sys.modules[name] = None is Python's own "this package is not installed" (import raises, find_spec says None)
+    proc = _start("import sys; sys.modules['synergy_cpg_biped'] = None\n" + PROBE)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["ids"] == ["synergy/Punch-v0"]
+
+
+def test_a_broken_hook_never_stops_the_interpreter_or_gymnasium(tmp_path: Path) -> None:
+    """A synergy_gym that raises on import (here one earlier on PYTHONPATH) costs the ids, nothing else: no
+    traceback at start, gymnasium imports."""
+    (tmp_path / "synergy_gym").mkdir()
+    (tmp_path / "synergy_gym" / "__init__.py").write_text("raise RuntimeError('broken on purpose')\n")
+    proc = _start("import gymnasium; print(sorted(i for i in gymnasium.registry if i.startswith('synergy/')))",
+                  PYTHONPATH=str(tmp_path))
+    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+    assert proc.stdout.strip() == "[]"
 
 
 def test_ids_naming_their_module_need_no_import() -> None:
