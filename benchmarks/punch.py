@@ -47,21 +47,22 @@ def _episode(physics_dt: float, repeat: int = 2, com_control: Literal["filter", 
     sole_rise = max(float(np.max(env.sim.sole_corners(side)[:, 2])) for side in (0, 1))
     # the learner's episode (no recording), then bare mj_step of the same model (robot + ball) from the same
     # start, same number of steps, each the best of ``repeat``
-    learn = float("inf")
+    learn, learn_cpu = float("inf"), float("inf")
     for _ in range(repeat):
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         run_episode(env, lambda x: 0.0)
-        learn = min(learn, time.perf_counter() - start)
+        learn, learn_cpu = min(learn, time.perf_counter() - start), min(learn_cpu, time.process_time() - cpu)
     steps = round(env.settings.duration / physics_dt)
-    bare = float("inf")
+    bare, bare_cpu = float("inf"), float("inf")
     for _ in range(repeat):
         env.sim.reset(env.q0)
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         mujoco.mj_step(env.sim.model, env.sim.data, nstep=steps)
-        bare = min(bare, time.perf_counter() - start)
+        bare, bare_cpu = min(bare, time.perf_counter() - start), min(bare_cpu, time.process_time() - cpu)
     return {"benchmark": "punch_episode", "com_control": com_control, "physics_dt_s": physics_dt,
             "load_1min": os.getloadavg()[0], "episode_wall_s": best, "learning_episode_wall_s": learn,
-            "learning_overhead": learn / bare,
+            "learning_overhead": learn / bare, "learning_episode_cpu_s": learn_cpu, "bare_mj_step_cpu_s": bare_cpu,
+            "learning_overhead_cpu": learn_cpu / bare_cpu,
             "sim_s": env.settings.duration, "rtf_controlled": env.settings.duration / best,
             "rtf_bare_mj_step": env.settings.duration / bare, "controller_overhead": best / bare,
             "baseline_momentum_kg_m_s": env.ball_momentum, "baseline_return": ret, "hit_time_s": env.hit_time,
@@ -75,7 +76,9 @@ def run() -> list[dict[str, Any]]:
     controller_overhead ≤ 2 with the filter, ≤ 2.5 with the ZMP loop).
 
     ``controller_overhead`` is the recorded episode (the executor's rollout, synced copies for logging) over bare
-    ``mj_step``; ``learning_overhead`` the same for the learner's episode (no recording)."""
+    ``mj_step``; ``learning_overhead`` the same for the learner's episode (no recording); ``*_cpu_s`` and
+    ``learning_overhead_cpu`` are the same in process CPU time, which a loaded machine disturbs less than wall
+    time (``load_1min`` says how loaded it was)."""
     rows = [_episode(dt) for dt in (0.0002, 0.0005, 0.001)]
     ref = rows[0]["baseline_momentum_kg_m_s"]
     for row in rows:
