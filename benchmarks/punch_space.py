@@ -16,7 +16,8 @@ Figures per mode, of the deterministic (mean-action) policy after learning and o
 
 Run ``python -m benchmarks.punch_space [episodes] [M] [posture_gain] [algorithm] [field=value ...]`` (default
 100 15 0 pgpe; under a second an episode; ``field=value`` sets PunchLearnerConfig fields for both modes, e.g.
-``env.com_control=zmp pgpe.sigma=0.01``). Both modes learn with the same algorithm and hyper-parameters.
+``env.com_control=filter pgpe.sigma=0.05``, the filter option; the defaults are the closed ZMP loop and σ = 0.01).
+Both modes learn with the same algorithm and hyper-parameters.
 """
 
 from __future__ import annotations
