@@ -31,7 +31,7 @@ DEMO_CLIPS = {"clip": "cmu_basketball_dribble_shoot.c3d", "squat": "addbiomech_s
 """The demo's clips, in the bundled data folder (data/ in a checkout, synergy_assets/data in a wheel)."""
 DEMO_PUNCH_EPISODES = 30
 """A short learning run: the demo shows the chain, a full run takes thousands (`synergy learn --task punch`); the
-demo executes the robot's shipped policy, learned by the 5-seed study, where it has one (models/hoap2/punch_policy)."""
+demo executes the robot's shipped policy, learned by the 5-seed study, where it has one (models/ROBOT/punch_policy)."""
 
 
 def _emit(args: argparse.Namespace, payload: dict[str, Any], text: str) -> None:
