@@ -4,7 +4,8 @@ momentum; and (:func:`learning`) a learning run's deterministic momentum against
 Run ``python -m benchmarks.punch`` (the quick part; ``quick``: 0.5 ms only), ``python -m benchmarks.punch learn
 500`` (a learning run of 500 episodes, minutes) or ``python -m benchmarks.punch seeds 5 2500 runs/punch-seeds``
 (the acceptance study: 5 seeds × 2500 episodes on two processes; finished seeds are kept, so a smaller first run
-can be extended; a fifth argument is the first seed, e.g. ``seeds 5 1000 runs/punch-fresh 100`` for seeds 100-104).
+can be extended; a fifth argument is the first seed, e.g. ``seeds 5 1000 runs/punch-fresh 100`` for seeds 100-104;
+``python -m benchmarks.punch progress runs/punch-fresh`` says how far a running study has got, from its checkpoints).
 Every figure is at the learner's defaults (the closed ZMP loop of ch. 4.3, PGPE σ = 0.01) unless a row says
 ``com_control = "filter"``. Pin one core for the per-core figures,
 e.g. ``taskset -c 0``; BLAS threads are limited to one below before numpy loads.
@@ -168,6 +169,41 @@ def seeds(n_seeds: int = 5, episodes: int = 1000, out_dir: str = "runs/punch-see
     return rows
 
 
+def progress(out_dir: str = "runs/punch-seeds", target: float = 2.3) -> list[dict[str, Any]]:
+    """How far each seed of a running (or stopped) :func:`seeds` study has got, from its last checkpoint.npz
+    (written every 100 episodes): episodes done, the evaluations' ratios to the first evaluation (θ = 0, the
+    CoM held still: the baseline), the best ratio with ground contact kept and the first evaluation at ``target``.
+    A finished seed reads from its policy instead (its final figures: :func:`seeds`)."""
+    import json as _json
+    from pathlib import Path
+
+    rows: list[dict[str, Any]] = []
+    for folder in sorted(Path(out_dir).glob("seed-*"), key=lambda f: int(f.name.split("-")[1])):
+        seed = int(folder.name.split("-")[1])
+        done = folder / "05_learn" / "meta.json"
+        if done.is_file():
+            cfg = _json.loads(done.read_text())["fields"]["config"]
+            evaluations = [(e["episodes"], e["momentum"], e["lost_contact"]) for e in cfg["evaluations"]]
+            episodes, status = len(cfg["momentum_per_episode"]), "finished"
+        else:
+            ckpts = sorted(folder.glob(".05_learn.tmp-*/checkpoint.npz"), key=lambda c: c.stat().st_mtime)
+            if not ckpts:
+                rows.append({"benchmark": "punch_seed_progress", "seed": seed, "episodes_done": 0,
+                             "status": "no checkpoint yet"})
+                continue
+            with np.load(ckpts[-1]) as z:
+                episodes = len(z["curve"])
+                evaluations = [(int(e), float(m), bool(j)) for e, m, j in _json.loads(str(z["evaluations"]))]
+            status = "running or stopped"
+        base = evaluations[0][1] if evaluations and evaluations[0][0] == 0 else float("nan")
+        ratios = [(e, 0.0 if lost else m / base) for e, m, lost in evaluations]
+        reached = [e for e, r in ratios if r >= target]
+        rows.append({"benchmark": "punch_seed_progress", "seed": seed, "status": status, "episodes_done": episodes,
+                     "baseline_momentum_kg_m_s": base, "best_evaluation_ratio": max(r for _, r in ratios),
+                     f"episodes_to_x{target}": reached[0] if reached else None, "evaluations": ratios})
+    return rows
+
+
 if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == "learn":
         n = int(sys.argv[2]) if len(sys.argv) > 2 else 300
@@ -176,6 +212,8 @@ if __name__ == "__main__":
         out = seeds(int(sys.argv[2]) if len(sys.argv) > 2 else 5, int(sys.argv[3]) if len(sys.argv) > 3 else 1000,
                     sys.argv[4] if len(sys.argv) > 4 else "runs/punch-seeds",
                     first_seed=int(sys.argv[5]) if len(sys.argv) > 5 else 0)
+    elif len(sys.argv) > 1 and sys.argv[1] == "progress":  # a running or stopped seeds study, from its checkpoints
+        out = progress(sys.argv[2] if len(sys.argv) > 2 else "runs/punch-seeds")
     elif len(sys.argv) > 1 and sys.argv[1] == "quick":  # 0.5 ms only, ZMP loop (default) and filter
         out = [_episode(0.0005, repeat=3), _episode(0.0005, repeat=3, com_control="filter")]
     else:
