@@ -23,7 +23,8 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 CLIP = "cmu_basketball_dribble_shoot.c3d"
-SOURCES = ("pyproject.toml", "setup.py", "README.md", "pipeline", "plugins", "benchmarks", "models", "data")
+SOURCES = ("pyproject.toml", "setup.py", "README.md", "pipeline", "plugins", "synergy_gym", "synergy_gym.pth",
+           "benchmarks", "models", "data")
 CPG_SOURCES = ("pyproject.toml", "README.md", "src")
 IGNORE = shutil.ignore_patterns("__pycache__", "*.egg-info", "cpg_biped", "build")
 
@@ -80,8 +81,8 @@ def venv(tmp_path_factory: pytest.TempPathFactory) -> Venv:
 
 def _expected_wheel_files() -> set[str]:
     """Every code file of the checkout's packages and every bundled file, as the wheel should name them."""
-    expected = set()
-    for package in ("pipeline", "plugins"):
+    expected = {"synergy_gym.pth"}  # at the top: site-packages runs its line at interpreter start
+    for package in ("pipeline", "plugins", "synergy_gym"):
         for path in (REPO / package).rglob("*.py"):
             rel = path.relative_to(REPO)
             if "__pycache__" not in rel.parts and rel.parts[:2] != ("plugins", "cpg_biped"):
@@ -102,6 +103,24 @@ def test_the_wheel_holds_every_module_and_bundled_file(venv: Venv) -> None:
                          "pattern to [tool.setuptools.package-data] in pyproject.toml")
     assert not [n for n in names if n.endswith("generate.py")], "the model generators write into the checkout"
     assert not [n for n in names if n.startswith("benchmarks/")], "the benchmarks run from the source tree only"
+
+
+def test_the_wheel_registers_the_gymnasium_ids_when_gymnasium_is_imported(venv: Venv, tmp_path: Path) -> None:
+    """The wheel's synergy_gym.pth lands in the venv's site-packages and ``gymnasium.make`` takes the plain ids,
+    the envs coming from the venv's packages."""
+    site = venv.root / "lib" / f"python{sys.version_info.major}.{sys.version_info.minor}" / "site-packages"
+    assert (site / "synergy_gym.pth").read_text() == (REPO / "synergy_gym.pth").read_text()
+    probe = ("import json, sys, gymnasium, synergy_gym\nout = {'hook': synergy_gym.__file__}\n"
+             "for env_id in ('synergy/Punch-v0', 'synergy/CPGBiped-v0'):\n"
+             "    env = gymnasium.make(env_id, render_mode='rgb_array')\n    env.reset(seed=0)\n"
+             "    out[env_id] = [env.spec.id, list(env.render().shape), sys.modules[type(env.unwrapped).__module__]"
+             ".__file__]\n    env.close()\nprint(json.dumps(out))\n")
+    out = json.loads(venv.run(venv.python, "-c", probe, cwd=tmp_path).stdout.strip().splitlines()[-1])
+    for env_id in ("synergy/Punch-v0", "synergy/CPGBiped-v0"):
+        made_id, shape, module_file = out[env_id]
+        assert made_id == env_id and shape == [240, 320, 3]
+        assert Path(module_file).resolve().is_relative_to(site.resolve()), module_file
+    assert Path(out["hook"]).resolve().is_relative_to(site.resolve()), out["hook"]
 
 
 def test_bench_from_the_wheel_says_in_one_line_that_the_benchmarks_ship_with_the_source(venv: Venv,
