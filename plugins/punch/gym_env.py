@@ -6,9 +6,11 @@ episode's end). The simulation is deterministic, so ``seed`` only seeds ``self.n
 ``render_mode="rgb_array"``: :meth:`PunchGymEnv.render` returns the scene (robot and ball) as a (240, 320, 3)
 uint8 image (``render_size`` changes it), from an offscreen GL context made on the first call.
 
-Registration: importing this module registers the id (:func:`register_envs`); gymnasium 0.26-0.29 also does it
-on ``import gymnasium`` through the ``gymnasium.envs`` entry point (gymnasium 1.x dropped that plugin hook:
-import this module first, or name it in the id, ``gymnasium.make("plugins.punch.gym_env:synergy/Punch-v0")``).
+Registration: the install's ``synergy_gym.pth`` registers the id when gymnasium is imported (:mod:`synergy_gym`;
+gymnasium 1.x loads no entry points), so ``gymnasium.make("synergy/Punch-v0")`` needs no other import; importing
+this module also registers it (:func:`register_envs`), and gymnasium 0.26-0.29 do through the ``gymnasium.envs``
+entry point. With ``SYNERGY_NO_GYM_REGISTRATION`` set, import this module first or name it in the id,
+``gymnasium.make("plugins.punch.gym_env:synergy/Punch-v0")``.
 """
 
 from __future__ import annotations

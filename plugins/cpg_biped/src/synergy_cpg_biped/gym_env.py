@@ -11,9 +11,11 @@ reward: r of eq. 3.23 per learning step (a rate: multiply by ``dt`` for the accu
 ``reset(seed=...)`` draws the initial speed from U(0.05, 0.2) m/s. ``render_mode="rgb_array"``: a side view
 following the body, (240, 320, 3) uint8 (``render_size`` changes it).
 
-Registration: importing this module registers the id (:func:`register_envs`); gymnasium 0.26-0.29 also does it
-on ``import gymnasium`` through the ``gymnasium.envs`` entry point (gymnasium 1.x dropped that plugin hook:
-import this module first, or name it in the id, ``gymnasium.make("synergy_cpg_biped.gym_env:synergy/CPGBiped-v0")``).
+Registration: synergy's ``synergy_gym.pth`` registers the id when gymnasium is imported and this distribution is
+installed (:mod:`synergy_gym`; gymnasium 1.x loads no entry points), so ``gymnasium.make("synergy/CPGBiped-v0")``
+needs no other import; importing this module also registers it (:func:`register_envs`), and gymnasium 0.26-0.29 do
+through the ``gymnasium.envs`` entry point. With ``SYNERGY_NO_GYM_REGISTRATION`` set, import this module first or
+name it in the id, ``gymnasium.make("synergy_cpg_biped.gym_env:synergy/CPGBiped-v0")``.
 """
 
 from __future__ import annotations
