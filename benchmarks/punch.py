@@ -5,7 +5,8 @@ Run ``python -m benchmarks.punch`` (the quick part; ``quick``: 0.5 ms only), ``p
 500`` (a learning run of 500 episodes, minutes) or ``python -m benchmarks.punch seeds 5 2500 runs/punch-seeds``
 (the acceptance study: 5 seeds × 2500 episodes on two processes; finished seeds are kept, so a smaller first run
 can be extended; a fifth argument is the first seed, e.g. ``seeds 5 1000 runs/punch-fresh 100`` for seeds 100-104;
-``python -m benchmarks.punch progress runs/punch-fresh`` says how far a running study has got, from its checkpoints).
+``python -m benchmarks.punch progress runs/punch-fresh`` says how far a running study has got, from its checkpoints;
+``python -m benchmarks.punch ship runs/punch-fresh/seed-N "COMMAND"`` ships that seed's policy with the robot).
 Every figure is at the learner's defaults (the closed ZMP loop of ch. 4.3, PGPE σ = 0.01) unless a row says
 ``com_control = "filter"``. Pin one core for the per-core figures,
 e.g. ``taskset -c 0``; BLAS threads are limited to one below before numpy loads.
@@ -204,6 +205,37 @@ def progress(out_dir: str = "runs/punch-seeds", target: float = 2.3) -> list[dic
     return rows
 
 
+def ship(seed_folder: str, command: str, dest: str = "") -> dict[str, Any]:
+    """Copy a finished seed's policy (``<seed_folder>/05_learn``: meta.json, arrays.npz, unchanged, so its content
+    hash still checks) into its robot's ``punch_policy/`` (or ``dest``) with ``provenance.json``: ``command``, the
+    seed, episodes, library versions and the policy's own figures (:mod:`plugins.punch.shipped` reads it)."""
+    import json as _json
+    import shutil
+    from pathlib import Path
+
+    from pipeline.artifacts import Policy
+    from pipeline.store import load_artifact
+    from pipeline.versions import library_versions
+    from plugins.punch.shipped import FOLDER, PROVENANCE
+
+    learn = Path(seed_folder) / "05_learn"
+    policy = load_artifact(learn, Policy)
+    assert isinstance(policy, Policy)
+    c = policy.config
+    target = Path(dest) if dest else load_robot(policy.robot).description.folder / FOLDER
+    target.mkdir(parents=True, exist_ok=True)
+    for name in ("meta.json", "arrays.npz"):
+        shutil.copyfile(learn / name, target / name)
+    row = {"command": command, "seed": policy.seed, "episodes": len(policy.learning_curve),
+           "versions": library_versions(), "learner_version": _json.loads((learn / "meta.json").read_text())[
+               "plugin_version"], "com_control": c["env"]["com_control"], "pgpe_sigma": c["pgpe"]["sigma"],
+           "baseline_momentum_kg_m_s": c["baseline_momentum"], "learned_momentum_kg_m_s": c["learned_momentum"],
+           "ratio": c["learned_momentum"] / c["baseline_momentum"], "episodes_to_x2.3": c["episodes_to_target"],
+           "kept_evaluation_at_episode": c["kept_evaluation_at_episode"]}
+    (target / PROVENANCE).write_text(_json.dumps(row, indent=2) + "\n")
+    return {"benchmark": "punch_ship", "folder": str(target), **row}
+
+
 if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == "learn":
         n = int(sys.argv[2]) if len(sys.argv) > 2 else 300
@@ -214,6 +246,8 @@ if __name__ == "__main__":
                     first_seed=int(sys.argv[5]) if len(sys.argv) > 5 else 0)
     elif len(sys.argv) > 1 and sys.argv[1] == "progress":  # a running or stopped seeds study, from its checkpoints
         out = progress(sys.argv[2] if len(sys.argv) > 2 else "runs/punch-seeds")
+    elif len(sys.argv) > 1 and sys.argv[1] == "ship":  # ship SEED_FOLDER "COMMAND" [DEST]
+        out = [ship(sys.argv[2], sys.argv[3], sys.argv[4] if len(sys.argv) > 4 else "")]
     elif len(sys.argv) > 1 and sys.argv[1] == "quick":  # 0.5 ms only, ZMP loop (default) and filter
         out = [_episode(0.0005, repeat=3), _episode(0.0005, repeat=3, com_control="filter")]
     else:
