@@ -19,7 +19,8 @@ the human never made, to hold the soles): the plan then reaches it through featu
 and arm motion, the feature Jacobian J W turns ill-conditioned and the planned joint rates soar
 (``plan_joint_rate_max_rad_s``), with joints driven into their limits (``plan_joints_at_limit_max``); the plan
 damps such steps down to each joint's ``[limits]`` velocity (``plan_joint_rate_over_limit_max``: the peak of
-rate over limit, at most 1).
+rate over limit, at most 1). The selector's completion (``select_manipulability``, on by default) appends such
+missing directions to the space, so its squat is then close to the minimum-norm one.
 """
 
 from __future__ import annotations
@@ -76,6 +77,11 @@ class SquatExecutorConfig:
     [limits] velocity: :mod:`plugins.squat._plan`)."""
     limit_margin: float = 0.02
     """[rad] joints are held this far inside their limits."""
+    limit_gain: float = 0.0
+    """[1/s] 0 (default): a joint is held still once the step would take it past its limit (less the margin);
+    k > 0: it approaches the limit at most at k times its distance from it, so the other joints take its share of
+    the task over within about 1/k s (:mod:`plugins.squat._plan`; G1's whole-clip squat: feet moved 18 mm at 0,
+    0.4 mm at 1.5; HOAP-2's M = 17 space at 1.5 loses its ZMP margin, so it is not the default)."""
     start_pose: str = "stand"
     """Named pose (robot.toml [poses]) the squat starts from."""
     timestep: float = 0.001
@@ -97,8 +103,12 @@ class SquatExecutorConfig:
         if not 0 < self.depth < 0.6:
             raise option_error("depth", self.depth, "the squat needs 0 < depth < 0.6 (a fraction of the CoM height)")
         check_ranges(self, positive=("duration", "control_rate", "timestep", "record_rate"),
-                     nonnegative=("hold_start", "hold_end", "gain", "xi_gain", "damping", "limit_margin"),
+                     nonnegative=("hold_start", "hold_end", "gain", "xi_gain", "damping", "limit_margin",
+                                  "limit_gain"),
                      fraction=("fall_height_ratio",))
+        if self.limit_gain >= self.control_rate:
+            raise option_error("limit_gain", self.limit_gain, f"use limit_gain < control_rate ({self.control_rate:g} "
+                               "Hz): a step may close at most the whole distance to a limit (default 0: held still)")
 
 
 class SquatExecutor(Executor):
@@ -132,6 +142,7 @@ class SquatExecutor(Executor):
         plan = plan_squat(robot, spec.function, q0, profile, None if feature is None else feature.components,
                           None if feature is None else feature.offset, rate=cfg.control_rate, gain=cfg.gain,
                           xi_gain=cfg.xi_gain, damping=cfg.damping, limit_margin=cfg.limit_margin,
+                          limit_gain=cfg.limit_gain,
                           max_rate=robot.velocity_limits)
         base_pos, base_quat, joints = zip(*(robot.split_q(q) for q in plan.q), strict=True)
         targets = RobotTrajectory(robot=robot.name, joint_names=robot.joint_names, rate=cfg.control_rate,

@@ -12,9 +12,14 @@ both soles] (12,) and its Jacobian J over the joints with the base held still (e
   ``y_ref = (1 − p) y_start``, p = (1 − cos 2πs)/2 the squat phase: towards the start posture while standing
   and towards the demonstration's mean posture (y = 0, the basis offset) at the bottom of the squat;
 * joint space (``basis=None``): ``q̇ = J⁺ ẋ_d``, the minimum-norm solution (Fig. 5.3), no null-space term;
-* joint limits: a joint that the step would take out of (or further out of) its range shrunk by
-  ``limit_margin`` is held still, a constraint of higher priority than the task (``W_locked ẏ = 0``), in both
-  modes alike;
+* joint limits, in both modes alike, a constraint of higher priority than the task, on the range shrunk by
+  ``limit_margin``: with ``limit_gain = 0`` (the executor's default) a joint the step would take (further) out of
+  the range is held still (``W_locked ẏ = 0``); with k > 0 a joint approaches a limit at most at k times its
+  distance from it (``k (lower − q) ≤ q̇ ≤ k (upper − q)``; a joint outside may only move back in), and a joint
+  the task step would take past that bound gets the bound as its rate (``W_bounded ẏ = b``) while the others carry
+  the task, so the hand-over is spread over about 1/k s instead of one step (G1's ankles reaching their
+  dorsiflexion limit, -0.87 rad, near the bottom of the squat: held at once, the arms and waist take over at up
+  to 24 rad/s and the feet slide);
 * joint rates: when a step would move a joint faster than its ``max_rate`` (the executor passes robot.toml
   ``[limits]`` velocity, per joint: ``Robot.velocity_limits``) the step is re-solved with the pseudo-inverse's
   damping doubled (from at least :data:`RATE_DAMPING_START`, up to :data:`RATE_DAMPING_MAX`), trading task
@@ -98,9 +103,10 @@ class SquatProfile:
 def plan_squat(robot: Robot, task: Callable[[Robot, ArrayLike], TaskState], q0: ArrayLike, profile: SquatProfile,
                basis: ArrayLike | None = None, offset: ArrayLike | None = None, *, rate: float = 200.0,
                gain: float = 10.0, xi_gain: float = 0.0, damping: float = 1e-4,
-               limit_margin: float = 0.02, max_rate: ArrayLike = np.inf) -> SquatPlan:
+               limit_margin: float = 0.02, limit_gain: float = 0.0, max_rate: ArrayLike = np.inf) -> SquatPlan:
     """Integrate the squat from ``q0`` (see the module docstring); ``basis`` (n, M) None for joint space;
-    ``max_rate`` [rad/s] one bound for every joint or (n,) one per joint."""
+    ``limit_gain`` [1/s] how fast a joint may approach its limit (0: held still at it); ``max_rate`` [rad/s] one
+    bound for every joint or (n,) one per joint."""
     q = np.array(q0, dtype=float)
     w = np.eye(robot.n) if basis is None else np.asarray(basis, dtype=float)
     w_pinv = np.linalg.pinv(w)
@@ -130,11 +136,12 @@ def plan_squat(robot: Robot, task: Callable[[Robot, ArrayLike], TaskState], q0: 
             break
         xd = -depth_rate * vertical + gain * (x_ref - state.x)
         xi = xi_gain * ((1 - phase) * y_start - w_pinv @ (q[7:] - off)) if use_xi else None
-        qd, n_locked = _rates(state.joint_jacobian, w, xd, xi, q[7:], lower, upper, dt, damping)
+        limits = _Limits(lower, upper, dt, limit_gain)
+        qd, n_locked = _rates(state.joint_jacobian, w, xd, xi, q[7:], limits, damping)
         damped = damping
         while np.any(np.abs(qd) > rate_limit) and damped < RATE_DAMPING_MAX:
             damped = max(2 * damped, RATE_DAMPING_START)
-            qd, n_locked = _rates(state.joint_jacobian, w, xd, xi, q[7:], lower, upper, dt, damped)
+            qd, n_locked = _rates(state.joint_jacobian, w, xd, xi, q[7:], limits, damped)
         out["locked"].append(np.array(n_locked))
         q = robot.integrate(q, np.concatenate([np.zeros(6), qd * dt]))
         q[:3] += anchor - _sole_midpoint(robot, frames, q)
@@ -142,26 +149,52 @@ def plan_squat(robot: Robot, task: Callable[[Robot, ArrayLike], TaskState], q0: 
                      depth_ref=np.array(out["d"]), locked=np.array(out["locked"], dtype=np.int64))
 
 
-def _rates(jac: Vec, w: Vec, xd: Vec, xi: Vec | None, joints: Vec, lower: Vec, upper: Vec, dt: float,
+@dataclass(frozen=True)
+class _Limits:
+    """The joint range (shrunk by the margin), the step and the approach gain of :func:`_rates`."""
+
+    lower: Vec
+    upper: Vec
+    dt: float
+    gain: float
+
+    def bounds(self, joints: Vec) -> tuple[Vec, Vec]:
+        """(lowest, highest) rate each joint may take this step (gain > 0; a joint outside may only move in)."""
+        return (np.minimum(self.gain * (self.lower - joints), 0.0), np.maximum(self.gain * (self.upper - joints), 0.0))
+
+
+def _rates(jac: Vec, w: Vec, xd: Vec, xi: Vec | None, joints: Vec, limits: _Limits,
            damping: float) -> tuple[Vec, int]:
-    """Joint rates (n,) from eq. 5.7–5.8; a joint the step would take (further) out of its range is held still."""
+    """Joint rates (n,) from eq. 5.7–5.8 under the joint limits (module docstring), and how many joints the limits
+    bound (gain > 0) or hold still (gain 0)."""
     jf = jac @ w
     dims = w.shape[1]
-    locked = np.zeros(len(joints), dtype=bool)
+    bounded = np.zeros(len(joints), dtype=bool)
+    target = np.zeros(len(joints))  # the rate of each bounded joint
+    low, high = limits.bounds(joints) if limits.gain > 0 else (None, None)
     for _ in range(len(joints) + 1):
-        s = w[locked]
-        proj = np.eye(dims) - damped_pinv(s) @ s if s.shape[0] else np.eye(dims)  # W_locked ẏ = 0 first
-        yd = proj @ (damped_pinv(jf @ proj, damping) @ xd)
+        s = w[bounded]
+        if s.shape[0]:  # W_bounded ẏ = b first
+            s_pinv = damped_pinv(s)
+            proj, y0 = np.eye(dims) - s_pinv @ s, s_pinv @ target[bounded]
+        else:
+            proj, y0 = np.eye(dims), np.zeros(dims)
+        yd = y0 + proj @ (damped_pinv(jf @ proj, damping) @ (xd - jf @ y0))
         if xi is not None:
             stacked = np.vstack([s, jf])
             yd = yd + xi - damped_pinv(stacked) @ (stacked @ xi)
         qd = w @ yd
-        nxt = joints + qd * dt
-        leaving = ~locked & (((nxt < lower) & (qd < 0)) | ((nxt > upper) & (qd > 0)))
+        if low is not None and high is not None:
+            under, over = ~bounded & (qd < low - 1e-12), ~bounded & (qd > high + 1e-12)
+            target[under], target[over] = low[under], high[over]
+            leaving = under | over
+        else:
+            nxt = joints + qd * limits.dt
+            leaving = ~bounded & (((nxt < limits.lower) & (qd < 0)) | ((nxt > limits.upper) & (qd > 0)))
         if not leaving.any():
             break
-        locked = locked | leaving
-    return np.asarray(qd), int(locked.sum())
+        bounded = bounded | leaving
+    return np.asarray(qd), int(bounded.sum())
 
 
 def _sole_midpoint(robot: Robot, frames: list[str], q: Vec) -> Vec:

@@ -140,6 +140,8 @@ def test_bad_inputs(space, tmp_path):
         squat(space, tmp_path / "missing")
     with pytest.raises(InputError, match=r"squat needs 0 < depth < 0.6"):
         squat(space, depth=0.8)
+    with pytest.raises(InputError, match=r"limit_gain = 300(\.0)?: use limit_gain < control_rate \(200 Hz\)"):
+        squat(space, limit_gain=300.0)
 
 
 def test_the_squat_rollout_s_com_and_zmp_agree_with_an_independent_computation(feature):

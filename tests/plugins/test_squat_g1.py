@@ -1,86 +1,116 @@
-"""The feature-space squat on the Unitree G1 from its robot.toml alone (issue #25).
+"""The feature-space squat on the Unitree G1 from its robot.toml alone, from the whole shared squat clip (issue #25).
 
-The first 2 s of the shared squat clip (the subject goes down and comes back once) are retargeted to G1 by riley,
-their PCA features selected by the manipulability selector (its default rule) and the squat executor runs in that
-feature space (``mode = "feature"``, its defaults) in MuJoCo. The joint groups whose range of motion is compared
-with the human's are G1's robot.toml ``[groups]``.
+The whole clip (1346 frames, what ``synergy demo --robot g1`` selects from) is retargeted to G1 by riley, its PCA
+features selected by the manipulability selector at its defaults and the squat executor runs in that feature space
+(``mode = "feature"``, its defaults) in MuJoCo. The PCA basis has 21 features (the retargeted clip moves 21 of
+G1's 29 joints) and the plateau rule takes them all, but they lack two leg directions that holding both soles
+still and level needs: the selector's completion adds them (M = 21 + 2). Without them the squat fell at 2.5 s
+(models/g1/README.md). The joint groups compared with the human's are G1's robot.toml ``[groups]``.
 """
 
 from __future__ import annotations
-
-import dataclasses
 
 import numpy as np
 import pytest
 
 from pipeline.artifacts import FeatureSpace, RobotTrajectory, Rollout
+from pipeline.control.tasks import TASKS
 from pipeline.robot import load_robot
 from pipeline.stages import StageContext
 from pipeline.store import Provenance, save_artifact
 from plugins.features.extractors import PcaConfig, PcaExtractor
 from plugins.riley import RileyConfig, RileyRetargeter
-from plugins.select_manipulability import ManipulabilitySelector, ManipulabilitySelectorConfig
+from plugins.select_manipulability import ManipulabilitySelector, ManipulabilitySelectorConfig, sample_configurations
+from plugins.select_manipulability._completion import held_reach
 from plugins.squat import SquatExecutor, SquatExecutorConfig
 from plugins.trc_ingest import TrcIngester
 
 from ..conftest import clip
 
-SECONDS = 2.0
+GROUPS = ("legs", "waist", "arms")  # G1's robot.toml [groups]
+
+
+def _ctx() -> StageContext:
+    return StageContext(robot_name="g1", show_progress=False)
 
 
 @pytest.fixture(scope="module")
 def demo() -> RobotTrajectory:
-    ctx = StageContext(robot_name="g1", show_progress=False)
-    motion = TrcIngester(TrcIngester.Config(plot=False)).read(clip("addbiomech_subject4_squats1.trc"), ctx)
-    n = round(SECONDS * motion.rate)
-    motion = dataclasses.replace(motion, markers=motion.markers[:n], valid=motion.valid[:n])
-    return RileyRetargeter(RileyConfig(plot=False)).retarget(motion, ctx)
+    motion = TrcIngester(TrcIngester.Config(plot=False)).read(clip("addbiomech_subject4_squats1.trc"), _ctx())
+    return RileyRetargeter(RileyConfig(plot=False)).retarget(motion, _ctx())
 
 
 @pytest.fixture(scope="module")
-def space(demo) -> FeatureSpace:
-    ctx = StageContext(robot_name="g1", show_progress=False)
-    basis = PcaExtractor(PcaConfig(plot=False)).extract([demo], ctx)
-    return ManipulabilitySelector(ManipulabilitySelectorConfig(plot=False)).select(basis, [demo], ctx)
+def spaces(demo) -> dict[str, FeatureSpace]:
+    basis = PcaExtractor(PcaConfig(plot=False)).extract([demo], _ctx())
+    return {name: ManipulabilitySelector(ManipulabilitySelectorConfig(plot=False, complete=complete)).select(
+        basis, [demo], _ctx()) for name, complete in (("default", True), ("bare", False))}
 
 
 @pytest.fixture(scope="module")
-def squat(demo, space, tmp_path_factory) -> Rollout:
+def demo_folder(demo, tmp_path_factory) -> str:
     folder = tmp_path_factory.mktemp("g1_squat") / "02_retarget"
     save_artifact(demo, folder, Provenance(stage="retarget", plugin="riley", plugin_version="0.1.0"))
-    config = SquatExecutorConfig(plot=False, demonstration=str(folder))
-    return SquatExecutor(config).execute(space, StageContext(robot_name="g1", show_progress=False))
+    return str(folder)
 
 
-def test_the_clip_is_retargeted_to_g1_and_squats(demo):
+def squat(space: FeatureSpace, demo_folder: str, **cfg) -> Rollout:
+    return SquatExecutor(SquatExecutorConfig(plot=False, demonstration=demo_folder, **cfg)).execute(space, _ctx())
+
+
+@pytest.fixture(scope="module")
+def default(spaces, demo_folder) -> Rollout:
+    return squat(spaces["default"], demo_folder)
+
+
+def test_the_selection_adds_the_two_leg_directions_the_held_soles_need(demo, spaces):
     g1 = load_robot("g1")
-    assert demo.robot == "g1" and tuple(demo.joint_names) == g1.joint_names and demo.n_frames == 200
+    bare, space = spaces["bare"], spaces["default"]
+    print(f"\nG1 whole-clip selection: M = {bare.dims} -> {space.dims}\n{space.rule.split('; completion ')[1]}")
+    assert demo.n_frames == 1346 and bare.dims == 21 and space.dims == 23 and "M = 21 + 2 = 23" in space.rule
+    added = space.components[:, 21:]
     legs = list(g1.joint_group_indices("legs"))
-    assert np.ptp(demo.joint_pos[:, legs], axis=0).max() > 1.0  # [rad] the human squats within the slice
+    assert np.all(np.linalg.norm(added[legs], axis=0) > 0.95)  # both are leg motion
+    # independently of the selector: the held reach (one task variable moved, the others held) of each space
+    qs = sample_configurations([demo], g1, 20)
+    executed = [TASKS["squat"].executed_state(g1, q).joint_jacobian for q in qs]
+    full = np.mean([held_reach(j, np.eye(g1.n)) for j in executed], axis=0)
+    before, after = (np.mean([held_reach(j, s.components) for j in executed], axis=0) / full for s in (bare, space))
+    assert before.min() < 0.02 and after.min() > 0.95
+    # and the condition of the squat's feature Jacobian at the start pose: a quarter of joint space.s
+    jac = TASKS["squat"].function(g1, g1.pose_q("stand")).joint_jacobian
+    sigma = [np.linalg.svd(jac @ w, compute_uv=False).min() for w in (bare.components, space.components, np.eye(g1.n))]
+    print(f"smallest singular value of J W at the start pose: bare {sigma[0]:.4f}, completed {sigma[1]:.4f}, "
+          f"joint space {sigma[2]:.4f}")
+    assert sigma[0] < 0.3 * sigma[2] and sigma[1] > 0.9 * sigma[2]  # measured 0.0077, 0.032 (joint space)
 
 
-def test_g1_squats_in_its_feature_space_without_falling(squat, space):
-    s = squat.summary_stats
-    print(f"\nG1 feature-space squat (M = {s['dims']} of {len(space.joint_names)}): CoM lowered "
-          f"{s['com_lowering_pct']:.1f} % of {1000 * s['com_height_standing_m']:.0f} mm, back within "
-          f"{s['com_return_error_mm']:.2f} mm, feet moved {s['feet_moved_mm']:.1f} mm, min ZMP margin "
-          f"{s['min_zmp_margin_mm']:.1f} mm; range of motion "
-          "over the human's: " + ", ".join(f"{g} {s[f'rom_{g}_ratio']:.2f}" for g in ("legs", "waist", "arms")))
-    assert squat.robot == "g1" and s["mode"] == "feature" and s["dims"] == space.dims < len(space.joint_names)
-    assert s["com_lowering_pct"] >= 25.0 and s["returned_to_start"] and not squat.fell
+def test_g1_squats_in_the_completed_feature_space_without_falling(default, spaces):
+    s = default.summary_stats
+    print(f"\nG1 whole-clip feature-space squat (M = {s['dims']} of 29): CoM lowered {s['com_lowering_pct']:.1f} % of "
+          f"{1000 * s['com_height_standing_m']:.0f} mm, back within {s['com_return_error_mm']:.2f} mm, feet moved "
+          f"{s['feet_moved_mm']:.1f} mm, min ZMP margin {s['min_zmp_margin_mm']:.1f} mm, plan CoM error "
+          f"{s['plan_com_error_max_mm']:.2f} mm, peak plan rate {s['plan_joint_rate_max_rad_s']:.1f} rad/s; range "
+          "of motion over the human's: " + ", ".join(f"{g} {s[f'rom_{g}_ratio']:.2f}" for g in GROUPS))
+    assert default.robot == "g1" and s["mode"] == "feature" and s["dims"] == spaces["default"].dims == 23
+    assert s["com_lowering_pct"] >= 25.0 and s["returned_to_start"] and not default.fell
     assert s["both_feet_in_contact_fraction"] == 1.0 and s["min_zmp_margin_mm"] > 0.0
-    assert s["plan_com_error_max_mm"] < 2.0
+    assert s["plan_com_error_max_mm"] < 2.0 and s["plan_joint_rate_over_limit_max"] <= 1.0
+    # the arms: not the human's coordination; the completed space is close to joint space and the squat uses the
+    # arms less than the human does (measured 0.44 of the human's range, as the minimum-norm squat's 0.44)
+    assert s["rom_arms_ratio"] < 0.8 and s["rom_legs_ratio"] > 0.5
 
 
-def test_g1_moves_its_arms_in_the_feature_space_more_than_in_the_minimum_norm_squat(squat):
-    """The arm range is measured and bounded; it is not evidence of human-like coordination: the selected space
-    lacks two leg directions the sole rows need and reaches them through waist and arm features (models/g1/README.md,
-    "Why")."""
-    s = squat.summary_stats
-    assert {"rom_legs_ratio", "rom_waist_ratio", "rom_arms_ratio"} <= set(s)  # G1's [groups]: legs, waist, arms
-    assert 0.5 < s["rom_arms_ratio"] < 2.0  # the same order of motion as the human's arms
-    joint = SquatExecutor(SquatExecutorConfig(plot=False, mode="joint", demonstration=s["demonstration"])).execute(
-        None, StageContext(robot_name="g1", show_progress=False)).summary_stats
-    print(f"\nG1 arms' range over the human's: feature space {s['rom_arms_ratio']:.2f}, minimum norm "
-          f"{joint['rom_arms_ratio']:.2f}")
-    assert s["rom_arms_ratio"] > joint["rom_arms_ratio"]  # more than the minimum-norm squat's
+def test_approaching_the_joint_limits_gradually_keeps_g1_s_feet_still(default, spaces, demo_folder):
+    """At the bottom G1's ankles reach their dorsiflexion limit; held still at once, their share of the task passes to
+    the arms and waist in one step (up to 24 rad/s) and the feet slide (18 mm). With ``limit_gain`` the hand-over is
+    spread out."""
+    s = squat(spaces["default"], demo_folder, limit_gain=1.5).summary_stats
+    d = default.summary_stats
+    print(f"\nG1 squat, limit_gain 1.5: feet moved {s['feet_moved_mm']:.2f} mm (0: {d['feet_moved_mm']:.1f} mm), min "
+          f"ZMP margin {s['min_zmp_margin_mm']:.1f} mm ({d['min_zmp_margin_mm']:.1f}), peak plan rate "
+          f"{s['plan_joint_rate_max_rad_s']:.1f} rad/s ({d['plan_joint_rate_max_rad_s']:.1f}), CoM lowered "
+          f"{s['com_lowering_pct']:.1f} %, plan CoM error {s['plan_com_error_max_mm']:.1f} mm")
+    assert not s["fell"] and s["com_lowering_pct"] >= 25.0 and s["returned_to_start"]
+    assert s["feet_moved_mm"] < 2.0 < d["feet_moved_mm"] and s["min_zmp_margin_mm"] > 20.0
+    assert s["plan_joint_rate_max_rad_s"] < 0.5 * d["plan_joint_rate_max_rad_s"] and s["plan_com_error_max_mm"] < 10.0

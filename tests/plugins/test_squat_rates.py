@@ -41,3 +41,30 @@ def test_the_squat_plan_keeps_its_joint_rates_within_max_rate(max_rate: float) -
     else:
         assert peak <= MAX_RATE * (1 + 1e-9)
     assert np.abs(plan.x - plan.x_ref)[:, :6].max() < 0.005  # [m] the CoM still follows the lowering
+
+
+@pytest.mark.parametrize("limit_gain", [0.0, 1.5])
+def test_the_joints_approach_their_limits_no_faster_than_limit_gain_allows(limit_gain: float) -> None:
+    """G1's ankles reach their dorsiflexion limit at the bottom of the squat. Held still at once (gain 0), their
+    share passes to other joints in one step; with gain k a joint's rate towards a limit is at most k times its
+    distance from it, so it slows down before and the plan's peak rate falls."""
+    robot = load_robot("g1")
+    q0 = robot.pose_q("stand")
+    depth = 0.3 * float(com_height_above_soles(robot, q0[None])[0])
+    margin = 0.02
+    plan = plan_squat(robot, get_task("squat", robot).function, q0, SquatProfile(depth, 0.5, 4.0, 1.0),
+                      limit_margin=margin, limit_gain=limit_gain)
+    joints, rates = plan.q[:-1, 7:], np.diff(plan.q[:, 7:], axis=0) / np.diff(plan.time)[:, None]
+    lower, upper = robot.lower + margin, robot.upper - margin
+    assert np.all(plan.q[:, 7:] >= lower - 1e-9) and np.all(plan.q[:, 7:] <= upper + 1e-9)  # never past the margin
+    legs = list(robot.joint_group_indices("legs"))
+    reaching = [i for i in legs if min(plan.q[:, 7 + i].min() - lower[i], upper[i] - plan.q[:, 7 + i].max()) < 0.01]
+    error = 1000 * np.abs(plan.x - plan.x_ref)[:, :6].max()
+    print(f"\nlimit_gain {limit_gain}: leg joints reaching a limit {[robot.joint_names[i] for i in reaching]}"
+          f", peak joint rate {_peak_rate(plan):.1f} rad/s, CoM error {error:.2f} mm")
+    if limit_gain > 0:
+        assert np.all(rates <= limit_gain * (upper - joints) + 1e-9) and np.all(rates >= limit_gain * (lower - joints)
+                                                                                - 1e-9)
+        assert _peak_rate(plan) < 10.0 and np.abs(plan.x - plan.x_ref)[:, :6].max() < 0.01
+    else:
+        assert len(reaching) >= 2 and _peak_rate(plan) > 20.0  # leg joints stop at their limit: the hand-over jumps
