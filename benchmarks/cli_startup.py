@@ -11,7 +11,9 @@ bytecode caches for the checkout's modules (``PYTHONPYCACHEPREFIX`` in a tempora
 run; ``PYTHONDONTWRITEBYTECODE`` dropped), as an installation where Python may write ``__pycache__`` (or a wheel
 install, which pip byte-compiles) starts. Where the environment forbids writing bytecode
 (``PYTHONDONTWRITEBYTECODE=1``, ``dont_write_bytecode`` in the row), every command compiles the checkout's
-modules from source each time, which ``cpu_s`` then includes.
+modules from source each time, which ``cpu_s`` then includes. The last row is what ``synergy_gym.pth`` adds to
+every interpreter start (``gymnasium`` never imported): the median time of importing ``synergy_gym`` and installing
+its watcher, in both bytecode modes.
 """
 
 from __future__ import annotations
@@ -42,6 +44,21 @@ _PROBE = ("import runpy, sys\nsys.argv = ['synergy', *sys.argv[1:]]\ntry:\n    r
           "set(sys.argv_heavy)\nprint('HEAVY=' + ','.join(sorted(heavy)), file=sys.stderr)\n")
 
 
+_HOOK_PROBE = """
+import sys, time
+def once():
+    sys.meta_path[:] = [f for f in sys.meta_path if type(f).__name__ != "GymnasiumWatcher"]
+    sys.modules.pop("synergy_gym", None)
+    start = time.perf_counter()
+    import synergy_gym
+    synergy_gym.install()
+    return time.perf_counter() - start
+once()
+times = sorted(once() for _ in range(300))
+print(1e3 * times[len(times) // 2])
+"""
+
+
 def _time_once(args: list[str], env: dict[str, str]) -> tuple[float, float]:
     """(CPU seconds, wall seconds) of one child process running ``python args`` in ``env``."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -66,6 +83,13 @@ def _best(args: list[str], env: dict[str, str]) -> tuple[float, float]:
     return min(r[0] for r in runs), min(r[1] for r in runs)
 
 
+def gym_hook_ms(env: dict[str, str]) -> float:
+    """Median milliseconds of what ``synergy_gym.pth`` does at interpreter start (import ``synergy_gym`` and
+    :func:`synergy_gym.install`), repeated in one child process in ``env``."""
+    proc = subprocess.run([sys.executable, "-c", _HOOK_PROBE], capture_output=True, text=True, check=True, env=env)
+    return float(proc.stdout.strip())
+
+
 def run() -> list[dict[str, Any]]:
     rows: list[dict[str, Any]] = []
     env = {**os.environ, "SYNERGY_NO_PROGRESS": "1"}
@@ -74,6 +98,7 @@ def run() -> list[dict[str, Any]]:
         for args in COMMANDS.values():
             _time_once(args, cached)  # warm-up: writes the bytecode caches
         timings = {name: (_best(args, env), _best(args, cached)) for name, args in COMMANDS.items()}
+        hook = gym_hook_ms(env), gym_hook_ms(cached)
     for name, args in COMMANDS.items():
         (cpu, wall), (cpu_cached, wall_cached) = timings[name]
         row: dict[str, Any] = {"benchmark": "cli_startup", "command": name, "cpu_s": round(cpu, 3),
@@ -86,6 +111,9 @@ def run() -> list[dict[str, Any]]:
         if name in GOALS_S:
             row["goal_cpu_s"] = GOALS_S[name]
         rows.append(row)
+    rows.append({"benchmark": "cli_startup", "command": "synergy_gym.pth at interpreter start (import + install)",
+                 "hook_ms_median": round(hook[0], 3), "hook_ms_median_bytecode_cached": round(hook[1], 3),
+                 "repeat": 300, "load_1min": round(os.getloadavg()[0], 2)})
     return rows
 
 
