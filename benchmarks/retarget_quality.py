@@ -1,8 +1,8 @@
 """Retarget quality audit (issue #19): the riley retargeter at its defaults on every human clip of the repository
 (HOAP-2 unless ``robot=`` is given), one JSON line per clip: keypoint RMS (and over the reachable frames), foot
 skate mean, penetration, limit violations, the joints most often at a position limit, the time scale needed, and
-the hardware preflight's velocity/torque verdict (ZMP left out) on the clip retargeted again at that time scale
-(rounded up to 0.1).
+the hardware preflight's velocity/torque verdict (ZMP left out) on the clip retargeted with ``time_scale = 0`` (the
+search: again at each run's need until the output passes; :mod:`plugins.riley.retime`).
 
     python -m benchmarks.retarget_quality [CLIP ...] [marker_set=NAME_OR_PATH]
 """
@@ -54,17 +54,17 @@ def audit(name: str, robot_name: str = "hoap2", **cfg: Any) -> dict[str, Any]:
     if need is None or not math.isfinite(need):
         row["preflight"] = "no time scale helps"
         return row
-    scale = max(1.0, math.ceil(need * 10) / 10)
-    slow = RileyRetargeter(RileyConfig(plot=False, time_scale=scale, **cfg)).retarget(motion, ctx)
+    found = RileyRetargeter(RileyConfig(plot=False, time_scale=0.0, **cfg)).retarget(motion, ctx)  # the search
     robot = load_robot(robot_name)
     try:
-        preflight(slow, robot, Limits(velocity=robot.velocity_limits, effort=robot.effort_limits, check_zmp=False))
+        preflight(found, robot, Limits(velocity=robot.velocity_limits, effort=robot.effort_limits, check_zmp=False))
         verdict = "pass"
     except InputError as err:
         verdict = f"refused: {err}"
-    row.update({"retargeted_at": scale, "preflight": verdict, "rms_at_scale_cm": round(slow.report["keypoint_rms_m"]
-                * 100, 3), "penetration_at_scale_mm": round(slow.report["penetration_max_mm"], 3),
-                "violations_at_scale": slow.report["joint_limit_violations"]})
+    row.update({"time_scale_found": found.report["time_scale"], "tries": len(found.report["time_scale_search"]),
+                "preflight": verdict, "rms_at_scale_cm": round(found.report["keypoint_rms_m"] * 100, 3),
+                "penetration_at_scale_mm": round(found.report["penetration_max_mm"], 3),
+                "violations_at_scale": found.report["joint_limit_violations"]})
     return row
 
 

@@ -36,7 +36,7 @@ from plugins.riley.feet import StanceConfig, detect_stance, heading_of, sole_tar
 from plugins.riley.markerset import choose_markerset, compute_keypoints, load_markerset
 from plugins.riley.quality import TARGETS, plot_report, quality_report
 from plugins.riley.reach import chains
-from plugins.riley.retime import retarget_feasible
+from plugins.riley.retime import held_still_overload, retarget_feasible
 from plugins.riley.scaling import human_lengths, robot_lengths, scale_keypoints
 
 if TYPE_CHECKING:  # the IK, feasibility and the model pull Pinocchio, MuJoCo and SciPy: imported by retarget()
@@ -256,6 +256,9 @@ class RileyRetargeter(Retargeter):
                                 chains=chains(robot, point_kps), keypoint_targets=tgt, keypoint_positions=reached,
                                 targets=robot_targets(robot), velocity_limit=vmax)
         report.update({**extra, "frames": n})
+        unreachable = extra.get("time_scale_unreachable")
+        if isinstance(unreachable, dict) and "note" in unreachable:
+            report["notes"].append(unreachable["note"])
         fit_error = np.sqrt(np.mean(errors**2, axis=1))
         path = ctx.extra_path("retarget_quality.png") if self.config.plot else None
         if path is not None:
@@ -287,9 +290,13 @@ def _feasibility(robot: Robot, qs: np.ndarray, rate: float, velocity_limit: feas
     if not (np.all(np.isfinite(velocity_limit)) and np.all(np.isfinite(effort_limit))):
         return {"feasible": None, "time_scale_needed": None}
     bad, need = feasibility.assess(robot, qs, rate, velocity_limit, effort_limit)
-    return {"feasible": bad is None, "feasibility": "ok" if bad is None else bad.message(),
-            "time_scale_needed": time_scale * need["time_scale"],
-            "time_scale_needed_by": {"velocity": time_scale * need["velocity"], "torque": time_scale * need["torque"]}}
+    out: dict[str, object] = {
+        "feasible": bad is None, "feasibility": "ok" if bad is None else bad.message(),
+        "time_scale_needed": time_scale * need["time_scale"],
+        "time_scale_needed_by": {"velocity": time_scale * need["velocity"], "torque": time_scale * need["torque"]}}
+    if not math.isfinite(need["torque"]):
+        out["time_scale_unreachable"] = held_still_overload(robot, qs, rate, effort_limit)
+    return out
 
 
 def _posture_joints(robot: Robot) -> list[str]:

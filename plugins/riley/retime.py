@@ -12,8 +12,15 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
 
 from pipeline.artifacts import RobotTrajectory
+from plugins.riley.dropouts import ranges
+
+if TYPE_CHECKING:
+    from pipeline.robot.model import Robot
 
 ROUNDS = 4
 """Retargets at most this many times."""
@@ -43,3 +50,24 @@ def retarget_feasible(retarget_at: Callable[[float], RobotTrajectory], rounds: i
             if not (isinstance(need, float) and math.isfinite(need)) else f"{len(tries)} tries"
         notes.append(f"time_scale = 0 found no feasible time scale: {why}; the last try, at {scale:g}, needs {need}")
     return dataclasses.replace(traj, report={**traj.report, "notes": notes, "time_scale_search": tries})
+
+
+def held_still_overload(robot: Robot, qs: np.ndarray, rate: float, effort_limit: Any) -> dict[str, Any]:
+    """Why no time scale helps: the frames whose pose, held still on the soles that touch the ground, needs more
+    than a joint's torque limit (:func:`pipeline.robot.feasibility.torques`' static torques), the worst joint and
+    torque, and a note saying so."""
+    from pipeline.robot import feasibility
+
+    _, still = feasibility.torques(robot, qs, rate)
+    limit = np.broadcast_to(np.asarray(effort_limit, dtype=float), (robot.n,))
+    over = np.abs(still) > limit
+    frames = np.flatnonzero(over.any(axis=1))
+    if not frames.size:
+        return {}
+    t, j = (int(i) for i in np.unravel_index(int(np.argmax(np.abs(still) / limit)), still.shape))
+    return {"frames": int(frames.size), "ranges": ranges(frames, 10), "worst_frame": t, "joint": robot.joint_names[j],
+            "torque_nm": float(abs(still[t, j])), "limit_nm": float(limit[j]),
+            "note": f"no time scale makes the output feasible: held still, {frames.size} frames (first "
+                    f"{ranges(frames, 3)}) need more than a joint's torque limit (worst: frame {t}, "
+                    f"{robot.joint_names[j]} {abs(still[t, j]):.1f} N·m over {limit[j]:.1f}; the soles on the ground "
+                    "are the robot's only support)"}

@@ -197,3 +197,22 @@ def test_the_hardware_preflight_agrees_with_the_shared_definition():
     if traj.report["time_scale_needed"] > 1.0:
         with pytest.raises(InputError):
             preflight(traj, ROBOT, limits)
+
+
+def test_a_pose_too_heavy_to_hold_is_named_and_the_search_stops():
+    """Breakdance floor work: poses whose static torques (held still on the soles) exceed HOAP-2's limit make
+    every time scale infeasible; the report names the frames and the joint, and time_scale = 0 tries once."""
+    motion = _short("cmu_85_12_breakdance_sequence.c3d", 150, 2940)
+    found = _retarget(motion, time_scale=0.0)
+    report = found.report
+    assert report["time_scale_needed"] == float("inf") and report["feasible"] is False
+    assert len(report["time_scale_search"]) == 1
+    why = report["time_scale_unreachable"]
+    _, still = feasibility.torques(ROBOT, _qs(found), found.rate)
+    over = (np.abs(still) > ROBOT.effort_limits).any(axis=1)
+    assert why["frames"] == int(over.sum()) > 0 and why["ranges"][0][0] == int(np.argmax(over))
+    j = ROBOT.joint_names.index(why["joint"])
+    assert why["torque_nm"] == pytest.approx(abs(still[why["worst_frame"], j])) and why["torque_nm"] > why["limit_nm"]
+    assert any(n.startswith("no time scale makes the output feasible") for n in report["notes"])
+    searched = "time_scale = 0 found no feasible time scale: no time scale helps"
+    assert any(n.startswith(searched) for n in report["notes"])
