@@ -12,7 +12,9 @@ its length). In a frame the target of a keypoint is
   the RMS target (then no joint angles bring it within the target), or
 - **at a limit** when a joint of its chain sits at a position limit (the demonstrated pose is outside the robot's
   range), or
-- **too fast** when a joint of its chain moves at the IK's velocity bound (retiming, ``time_scale``, helps).
+- **too fast** when a joint of its chain moves at the IK's velocity bound (retiming, ``time_scale``, helps), or
+- **carried off**, for a limb root (no segments of its own), when the keypoint it hangs from (``upstream``: the
+  chest for a shoulder, the pelvis for the chest and the hips) is itself off by more than the RMS target.
 
 :func:`reach_report` gives, per keypoint, the share of frames in each class (and of the frames missing the RMS
 target, the share explained by each), the frame ranges out of reach, and the RMS over the *reachable* frames
@@ -46,6 +48,8 @@ class Chain:
     root: str
     segments: tuple[float, ...]
     joints: tuple[int, ...]
+    upstream: str | None = None
+    """The keypoint the root hangs from (its parent in the tree), None for the pelvis."""
 
     @property
     def length(self) -> float:
@@ -94,7 +98,7 @@ def chains(robot: Robot, keypoints: Sequence[str]) -> dict[str, Chain]:
         joint = model.frames[robot.frame_id(frame)].parentJoint
         motion = np.max([np.linalg.norm(robot.frame_jacobian(frame, q)[:3, 6:], axis=0) for q in samples], axis=0)
         moving = tuple(sorted(int(j) - 2 for j in model.supports[joint] if int(j) >= 2 and motion[int(j) - 2] > 1e-6))
-        out[kp] = Chain(root=root, segments=tuple(segments), joints=moving)
+        out[kp] = Chain(root=root, segments=tuple(segments), joints=moving, upstream=parents.get(root))
     return out
 
 
@@ -121,6 +125,9 @@ def reach_report(keypoints: Sequence[str], chain: dict[str, Chain], targets: np.
             excess = np.maximum(dist - c.length, c.shortest - dist)
         far = excess > target_rms
         reachable[:, i] = ~(far | limited)
+        carried = np.zeros(len(errors), bool)
+        if not c.segments and c.upstream in index:
+            carried = errors[:, index[c.upstream]] > target_rms
         off = errors[:, i] > target_rms
         n_off = max(int(off.sum()), 1)
         share = np.zeros(at_pos.shape[1])
@@ -139,7 +146,9 @@ def reach_report(keypoints: Sequence[str], chain: dict[str, Chain], targets: np.
             "off_explained": {"out_of_reach": float((off & far).sum() / n_off),
                               "at_position_limit": float((off & ~far & limited).sum() / n_off),
                               "too_fast": float((off & ~far & ~limited & fast).sum() / n_off),
-                              "none": float((off & ~far & ~limited & ~fast).sum() / n_off)},
+                              "carried": float((off & ~far & ~limited & ~fast & carried).sum() / n_off),
+                              "none": float((off & ~far & ~limited & ~fast & ~carried).sum() / n_off)},
+            "upstream": c.upstream,
         }
         by_kp[kp] = entry
     return {"reachable_rms_m": float(np.sqrt(np.mean(errors[reachable] ** 2))) if reachable.any() else None,
@@ -159,6 +168,7 @@ def reach_notes(report: dict[str, Any], target_rms: float, most: int = 5) -> lis
         reach_rms = "no reachable frame" if e["reachable_rms_m"] is None else \
             f"{e['reachable_rms_m'] * 100:.1f} cm over its reachable frames"
         x = e["off_explained"]
+        carried = f"{x['carried']:.0%} carried off with {e['upstream']} (off itself), " if x["carried"] else ""
         reach = (f"its target is out of reach (more than {target_rms * 100:.1f} cm outside "
                  f"{e['chain_shortest_m'] * 100:.1f}-{e['chain_length_m'] * 100:.1f} cm from the robot's {e['root']}) "
                  f"in {e['out_of_reach_share']:.0%} of frames and ") if e["chain_length_m"] > 0 else ""
@@ -168,5 +178,5 @@ def reach_notes(report: dict[str, Any], target_rms: float, most: int = 5) -> lis
             f"{e['off_frames']} frames off by more "
             f"than {target_rms * 100:.1f} cm, {x['out_of_reach']:.0%} out of reach, {x['at_position_limit']:.0%} "
             f"at a position limit, {x['too_fast']:.0%} at the velocity bound (too fast: see time_scale_needed), "
-            f"{x['none']:.0%} none of these (the scaled pose does not fit the robot's proportions)")
+            f"{carried}{x['none']:.0%} none of these (the scaled pose does not fit the robot's proportions)")
     return notes

@@ -41,7 +41,9 @@ def test_chains_come_from_the_robot(robot_name):
         assert len(ankle.joints) < len(leg)
         elbow = chain[f"{side}_elbow"]
         assert elbow.shortest == pytest.approx(elbow.length)  # one segment: the elbow is on a sphere
-    assert chain["pelvis"].segments == () and chain["pelvis"].joints == ()
+    assert chain["pelvis"].segments == () and chain["pelvis"].joints == () and chain["pelvis"].upstream is None
+    assert chain["left_shoulder"].upstream == chain["left_hand"].upstream == "chest"
+    assert chain["chest"].upstream == chain["right_hip"].upstream == "pelvis"
 
 
 def test_classes_and_reachable_rms_as_defined():
@@ -80,6 +82,23 @@ def test_classes_and_reachable_rms_as_defined():
     keep[:2, 2] = False
     assert rep["reachable_rms_m"] == pytest.approx(np.sqrt(np.mean(errors[keep] ** 2)))
     assert rep["reachable_share"] == pytest.approx(keep.mean())
+
+
+def test_a_limb_root_is_carried_off_by_the_keypoint_it_hangs_from():
+    robot = load_robot("hoap2")
+    kps = ["chest", "left_shoulder"]
+    chain = chains(robot, kps)
+    n = 8
+    errors = np.full((n, 2), 0.03)
+    errors[4:, 0] = 0.005  # the chest is on target from frame 4: the shoulder's miss there is its own
+    pos = np.zeros((n, 2, 3))
+    joint_pos = np.tile((robot.lower + robot.upper) / 2, (n, 1))
+    rep = reach_report(kps, chain, pos, pos, errors, joint_pos, robot.lower, robot.upper,
+                       np.zeros_like(joint_pos, bool), 0.015, robot.joint_names)
+    shoulder = rep["by_keypoint"]["left_shoulder"]
+    assert shoulder["upstream"] == "chest" and shoulder["off_frames"] == n
+    assert shoulder["off_explained"]["carried"] == 0.5 and shoulder["off_explained"]["none"] == 0.5
+    assert rep["by_keypoint"]["chest"]["off_explained"]["carried"] == 0.0  # the pelvis is not among the keypoints
 
 
 @pytest.fixture(scope="module")
