@@ -1,10 +1,11 @@
 """Synergy's Gymnasium ids without an import: ``gymnasium.make("synergy/Punch-v0")`` and ``"synergy/CPGBiped-v0"``.
 
 Gymnasium 1.x loads no ``gymnasium.envs`` entry points, so the installation carries ``synergy_gym.pth``, whose one
-line calls :func:`install` at interpreter start unless ``SYNERGY_NO_GYM_REGISTRATION`` is set. :func:`install`
-puts a :class:`GymnasiumWatcher` first in ``sys.meta_path``; until ``gymnasium`` is imported it costs each import
-one string comparison. This module runs at every interpreter start, so it imports nothing (``os`` and ``sys`` are
-loaded already) and never raises; the rest is in :mod:`synergy_gym.registration`, imported with gymnasium.
+line calls :func:`install` at interpreter start unless ``SYNERGY_NO_GYM_REGISTRATION`` is set. :func:`install` puts
+a :class:`GymnasiumWatcher` first in ``sys.meta_path``; until ``gymnasium`` is imported it costs each import one
+string comparison, and then it is gone. This module runs at every interpreter start, so it imports nothing (``os``
+and ``sys`` are loaded already) and never raises; the rest is in :mod:`synergy_gym.registration`, imported with
+gymnasium.
 """
 
 from __future__ import annotations
@@ -22,8 +23,8 @@ OPT_OUT_ENV = "SYNERGY_NO_GYM_REGISTRATION"
 
 
 class GymnasiumWatcher:
-    """A ``sys.meta_path`` finder that finds nothing itself: when ``gymnasium`` is imported it leaves
-    ``sys.meta_path`` and hands gymnasium's spec, its loader wrapped to register the ids, to the import system."""
+    """A ``sys.meta_path`` finder that finds nothing itself: for ``gymnasium`` it hands the import system
+    gymnasium's spec with its loader wrapped to register the ids (and leave ``sys.meta_path``) once it has run."""
 
     def find_spec(self, name: str, path: Sequence[str] | None = None,
                   target: ModuleType | None = None) -> ModuleSpec | None:

@@ -1,11 +1,11 @@
 """The ids :mod:`synergy_gym` registers, and how: right after ``gymnasium/__init__.py`` has run.
 
 :func:`watched_spec` finds gymnasium's spec with the other finders and wraps its loader: the wrapper runs the
-module, puts the real loader back on the module (``__loader__``, ``__spec__.loader``) and calls
-:func:`register_quietly`. :func:`register_envs` registers each id of :data:`ENVS` by its ``module:Class`` string,
-so the env modules (and MuJoCo, Pinocchio) are imported by ``gymnasium.make``, not by ``import gymnasium``; an id
-whose top-level package is not installed (the CPG biped is a distribution of its own) is left out. A failure is one
-warning; ``import gymnasium`` itself never fails because of it.
+module, puts the real loader back on the module (``__loader__``, ``__spec__.loader``), takes the watcher out of
+``sys.meta_path`` and calls :func:`register_quietly`. :func:`register_envs` registers each id of :data:`ENVS` by its
+``module:Class`` string, so the env modules (and MuJoCo, Pinocchio) are imported by ``gymnasium.make``, not by
+``import gymnasium``; an id whose top-level package is not installed (the CPG biped is a distribution of its own) is
+left out. A failure is one warning; ``import gymnasium`` itself never fails because of it.
 """
 
 from __future__ import annotations
@@ -74,15 +74,18 @@ class RegisteringLoader:
         module.__loader__ = self.loader  # no trace of the wrapper left on the module
         if module.__spec__ is not None:
             module.__spec__.loader = self.loader
+        sys.meta_path[:] = [f for f in sys.meta_path if not isinstance(f, GymnasiumWatcher)]  # its work is done
         register_quietly()
 
 
 def watched_spec(watcher: GymnasiumWatcher, name: str, path: Sequence[str] | None,
                  target: ModuleType | None) -> ModuleSpec | None:
-    """Take ``watcher`` out of ``sys.meta_path`` and return the spec the other finders give ``name``, with a
-    :class:`RegisteringLoader` (the spec as found where its loader cannot execute a module)."""
-    sys.meta_path[:] = [f for f in sys.meta_path if f is not watcher]
+    """The spec the other finders of ``sys.meta_path`` give ``name``, with a :class:`RegisteringLoader` (the spec as
+    found where its loader cannot execute a module). The watcher stays until the module is executed: a
+    ``find_spec("gymnasium")`` that only checks whether gymnasium is installed does not use it up."""
     for finder in sys.meta_path:
+        if finder is watcher:
+            continue
         find = getattr(finder, "find_spec", None)
         spec: ModuleSpec | None = find(name, path, target) if find is not None else None
         if spec is not None:

@@ -120,6 +120,13 @@ def test_opting_out_leaves_the_plain_id_unknown_but_the_module_form_working() ->
     assert proc.returncode == 0 and proc.stdout.strip() == "synergy/Punch-v0", proc.stderr[-2000:]
 
 
+def test_asking_whether_gymnasium_is_installed_does_not_use_the_hook_up() -> None:
+    proc = _start("import importlib.util; assert importlib.util.find_spec('gymnasium') is not None\n" + PROBE)
+    assert proc.returncode == 0, proc.stderr
+    made = json.loads(proc.stdout)
+    assert made["ids"] == sorted(IDS) and made["watchers"] == [] and made["loader"] == "SourceFileLoader"
+
+
 def test_an_id_whose_distribution_is_missing_is_left_out() -> None:
     # sys.modules[name] = None is Python's own "this package is not installed" (import raises, find_spec says None)
     proc = _start("import sys; sys.modules['synergy_cpg_biped'] = None\n" + PROBE)
