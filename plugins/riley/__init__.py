@@ -208,16 +208,18 @@ class RileyRetargeter(Retargeter):
         hard_rots = np.concatenate([grounded, np.zeros((n, 1), bool)], axis=1)
         ok_matrix = np.concatenate([np.stack([ok[k] for k in point_kps], axis=1), np.ones((n, 2), bool)],
                                    axis=1).astype(float)
+        # every frame's targets and weights at once; the loop only indexes them
+        points_all = np.concatenate([tgt, soles[0][0][:, None], soles[1][0][:, None]], axis=1)  # (n, P + 2, 3)
+        rots_all = np.stack([soles[0][1], soles[1][1], pelvis_rot], axis=1)  # (n, 3, 3, 3)
+        w_all = all_w * ok_matrix
+        w_all[:, -2:] = np.where(grounded, cfg.foot_weight, cfg.swing_foot_weight)
+        rot_w_all = np.repeat(rot_w[None], n, axis=0)
+        rot_w_all[:, :2] = w_all[:, -2:]
         for t in ctx.progress(range(n), total=n, desc="retarget"):
-            point_t = np.concatenate([tgt[t], soles[0][0][t][None], soles[1][0][t][None]])
-            rot_t = np.stack([soles[0][1][t], soles[1][1][t], pelvis_rot[t]])
-            w_t = all_w * ok_matrix[t]
-            w_t[-2:] = np.where(grounded[t], cfg.foot_weight, cfg.swing_foot_weight)
-            rot_w[:2] = w_t[-2:]
             first = t == 0
-            hard_p = hard_points[t] if cfg.lock_stance else None
-            hard_r = hard_rots[t] if cfg.lock_stance else None
-            frame = FrameTargets(point_t, w_t, rot_t, rot_w, hard_points=hard_p, hard_rotations=hard_r)
+            frame = FrameTargets(points_all[t], w_all[t], rots_all[t], rot_w_all[t],
+                                 hard_points=hard_points[t] if cfg.lock_stance else None,
+                                 hard_rotations=hard_rots[t] if cfg.lock_stance else None)
             q = ik.solve(q, frame, q, dt=1e3 if first else dt,
                          iterations=ik.config.first_iterations if first else (None if t > 10 else 6))
             qs[t] = q

@@ -62,22 +62,37 @@ class FloorPoints:
         self.offsets = np.asarray(offsets, dtype=float).reshape(-1, 3)
         self.unless = unless
         self.raise_base = raise_base
+        self._kin: Kinematics | None = None
+        self._cached: tuple[Vec, Vec, Vec] = (np.zeros(3), np.eye(3), np.zeros(0))
 
     @property
     def active(self) -> bool:
         return self.unless is None or not self.unless.hard
 
+    def _views(self, kin: Kinematics) -> tuple[Vec, Vec, Vec]:
+        """Live views of the frame's position and rotation in ``kin``'s data, and its support mask (as float)."""
+        if self._kin is not kin:
+            self._kin = kin
+            self._cached = (kin.translation(self.frame), kin.rotation(self.frame),
+                            kin.support_mask(self.frame).astype(float))
+        return self._cached
+
     def rows(self, kin: Kinematics) -> tuple[Vec, Vec]:
-        """(C, nv) height rows ``∂z/∂v`` and (C,) heights [m] of the points; placements must be current."""
-        m = kin.data.oMf[self.frame]
-        r = self.offsets @ m.rotation.T  # (C, 3) offsets in world axes
-        jac = kin.frame_jacobian(self.frame)
-        rows = jac[2][None] + r[:, 1:2] * jac[3][None] - r[:, 0:1] * jac[4][None]  # z of (v + ω × r)
-        return rows, m.translation[2] + r[:, 2]
+        """(C, nv) height rows ``∂z/∂v`` and (C,) heights [m] of the points; placements must be current.
+
+        The frame's LOCAL_WORLD_ALIGNED Jacobian rows are formed from ``kin``'s joint Jacobian as
+        :mod:`pipeline.robot.ik.frame_rows` does (the same numbers as ``pinocchio.getFrameJacobian``)."""
+        pos, rot, mask = self._views(kin)
+        r = self.offsets @ rot.T  # (C, 3) offsets in world axes
+        j = kin.joint_jacobian()
+        lin_z = (j[2] - (pos[0] * j[4] - pos[1] * j[3])) * mask  # z of v_O − p × ω
+        wx, wy = j[3] * mask, j[4] * mask
+        rows = lin_z[None] + r[:, 1:2] * wx[None] - r[:, 0:1] * wy[None]  # z of (v + ω × r)
+        return rows, pos[2] + r[:, 2]
 
     def lowest(self, kin: Kinematics, q: Vec | None = None) -> float:
         """[m] height of the lowest point at ``q`` (None: at the current placements)."""
         if q is not None:
             pin.framesForwardKinematics(kin.model, kin.data, q)
-        m = kin.data.oMf[self.frame]
-        return float(m.translation[2] + (self.offsets @ m.rotation.T)[:, 2].min())
+        pos, rot, _ = self._views(kin)
+        return float(pos[2] + (self.offsets @ rot.T)[:, 2].min())

@@ -91,6 +91,9 @@ class FrameIK:
         self.constraints: list[Constraint] = [JointBounds(robot), self.velocity]
         self.floors: list[FloorPoints] = []
         self.problem = IKProblem(self.kin, self.tasks, self.constraints)
+        self._point_views: list[Vec] | None = None
+        self._rotation_views: list[Vec] = []
+        self._configs: dict[int, IKConfig] = {}
 
     def set_floor_corners(self, corners: Sequence[tuple[int, Vec]]) -> None:
         """Hard floor points: ``(k, offsets)`` pairs, ``offsets`` (C, 3) [m] in the frame of point frame ``k``
@@ -108,10 +111,13 @@ class FrameIK:
 
     def placements(self, q: Vec) -> tuple[Vec, Vec]:
         """World positions (P, 3) of the point frames and rotations (O, 3, 3) of the orientation frames."""
-        m, d = self.kin.model, self.kin.data
-        pin.framesForwardKinematics(m, d, q)
-        pos = np.array([d.oMf[t.frame].translation for t in self.points]).reshape(-1, 3)
-        rot = np.array([d.oMf[t.frame].rotation for t in self.orientations]).reshape(-1, 3, 3)
+        kin = self.kin
+        pin.framesForwardKinematics(kin.model, kin.data, q)
+        if self._point_views is None:  # live views of the placements, made once
+            self._point_views = [kin.translation(t.frame) for t in self.points]
+            self._rotation_views = [kin.rotation(t.frame) for t in self.orientations]
+        pos = np.array(self._point_views).reshape(-1, 3)
+        rot = np.array(self._rotation_views).reshape(-1, 3, 3)
         return pos, rot
 
     def solve(self, q: Vec, targets: FrameTargets, q_prev: Vec, dt: float, iterations: int | None = None) -> Vec:
@@ -130,7 +136,9 @@ class FrameIK:
             rtask.target, rtask.weight, rtask.hard = rots[k], rot_weights[k], bool(hard_r[k])
         self.smoothness.reference = q_prev
         self.velocity.reference, self.velocity.dt = q_prev, dt
-        return self.problem.solve(q, IKConfig(iterations=n_iter)).q
+        if n_iter not in self._configs:
+            self._configs[n_iter] = IKConfig(iterations=n_iter)
+        return self.problem.solve(q, self._configs[n_iter], residuals=False).q
 
     def lowest_corner(self, q: Vec) -> float:
         """[m] height of the lowest floor corner at ``q`` (inf without corners)."""

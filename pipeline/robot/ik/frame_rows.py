@@ -38,33 +38,39 @@ class PointRows:
         p = len(self.tasks)
         self._jac = jac.reshape(p, 3, kin.nv)  # views of the solver's stacked arrays
         self._err = err.reshape(p, 3)
-        self._mask = np.array([kin.support_mask(t.frame) for t in self.tasks], dtype=float)  # (P, nv)
+        self._mask = np.array([kin.support_mask(t.frame) for t in self.tasks], dtype=float)[:, None, :]  # (P,1,nv)
+        self._frames = np.array([t.frame for t in self.tasks], dtype=np.intp)
+        self._table = kin.frame_translations()  # every frame's position, one live view (None: one view each)
         self._pos_views = [kin.translation(t.frame) for t in self.tasks]
         self._pos = np.empty((p, 3))
         self._target = np.empty((p, 3))
         self._joint_jac = kin.joint_jacobian()
-        self._tmp = np.empty((p, kin.nv))
+        self._a = np.empty((p, 3, kin.nv))
+        self._b = np.empty((p, 3, kin.nv))
 
     def load_targets(self) -> None:
         """Copy the tasks' targets (once per solve: they are fixed during it)."""
-        for k, t in enumerate(self.tasks):
-            self._target[k] = t.target
+        self._target[:] = [t.target for t in self.tasks]
 
     def compute(self) -> None:
         """Jacobian rows and residuals ``target − p`` at the current placements."""
-        pos, jac, tmp, j = self._pos, self._jac, self._tmp, self._joint_jac
-        for k, view in enumerate(self._pos_views):
-            pos[k] = view
+        pos, j, a, b = self._pos, self._joint_jac, self._a, self._b
+        if self._table is not None:
+            np.take(self._table, self._frames, axis=0, out=pos)
+        else:
+            for k, view in enumerate(self._pos_views):
+                pos[k] = view
         np.subtract(self._target, pos, out=self._err)
-        px, py, pz = pos[:, 0:1], pos[:, 1:2], pos[:, 2:3]
-        wx, wy, wz = j[3], j[4], j[5]
-        for axis, (a, wa, b, wb) in enumerate(((py, wz, pz, wy), (pz, wx, px, wz), (px, wy, py, wx))):
-            out = jac[:, axis]
-            np.multiply(a, wa, out=out)  # (p × ω)_axis = a·wa − b·wb
-            np.multiply(b, wb, out=tmp)
-            np.subtract(out, tmp, out=out)
-            np.subtract(j[axis], out, out=out)  # v_O − p × ω
-            np.multiply(out, self._mask, out=out)
+        # (p × ω) per axis x, y, z: p_y ω_z − p_z ω_y, p_z ω_x − p_x ω_z, p_x ω_y − p_y ω_x
+        np.multiply(pos[:, _NEXT, None], j[_AFTER + 3][None], out=a)
+        np.multiply(pos[:, _AFTER, None], j[_NEXT + 3][None], out=b)
+        np.subtract(a, b, out=a)
+        np.subtract(j[None, :3], a, out=self._jac)  # v_O − p × ω
+        np.multiply(self._jac, self._mask, out=self._jac)
+
+
+_NEXT = np.array([1, 2, 0])
+_AFTER = np.array([2, 0, 1])
 
 
 class OrientationRows:

@@ -41,7 +41,7 @@ from scipy.linalg.lapack import dgesv as _gesv
 from pipeline.errors import InputError
 from pipeline.robot.ik.constraints import FloorPoints, JointBounds, VelocityBounds
 from pipeline.robot.ik.frame_rows import OrientationRows, PointRows, batched
-from pipeline.robot.ik.tasks import FramePosition, Kinematics, Task
+from pipeline.robot.ik.tasks import Damping, FramePosition, Kinematics, Task
 
 Vec = NDArray[np.float64]
 Constraint = JointBounds | VelocityBounds | FloorPoints
@@ -105,6 +105,9 @@ class IKProblem:
                 rows += 1
         self._diagonal = [(t, e) for t, _, e in self._views if t.diagonal]
         self._groups, self._single = _rows_plan(kin, self._stacked, self._jac, self._err, bounds)
+        self._js, self._ew = np.empty_like(self._jac), np.empty_like(self._err)  # the normal equations' arrays
+        self._h, self._g = np.empty((nv, nv)), np.empty(nv)
+        self._h_diag = self._h.reshape(-1)[:: nv + 1]  # a view: h's diagonal
         self._single += [(t, j, e) for t, j, e in self._views if t.diagonal]
         self.fixed = np.zeros(nv, dtype=bool) if frozen is None else np.asarray(frozen, dtype=bool)
         self._free_j = ~self.fixed[6:]
@@ -112,16 +115,21 @@ class IKProblem:
         self._boxes = [c for c in constraints if not isinstance(c, FloorPoints)]
         self._floors = [c for c in constraints if isinstance(c, FloorPoints)]
 
-    def solve(self, q: Vec, config: IKConfig = IKConfig()) -> IKResult:
-        """Start at ``q`` (nq) and step towards the tasks under the constraints (module docstring)."""
+    def solve(self, q: Vec, config: IKConfig = IKConfig(), residuals: bool = True) -> IKResult:
+        """Start at ``q`` (nq) and step towards the tasks under the constraints (module docstring);
+        ``residuals=False`` leaves :attr:`IKResult.residuals` empty (no copies, for a solve per frame)."""
         nv, kin, jac, err, fixed, free_j = self.nv, self.kin, self._jac, self._err, self.fixed, self._free_j
         stacked = self._stacked
         hard = np.repeat([t.hard for t in stacked], self._dims).astype(bool)
         sw = np.sqrt(np.concatenate([t.weight for t in stacked])) * ~hard if stacked else np.zeros(0)  # 0: hard
         eps = np.concatenate([t.softening for t in stacked])[hard] if stacked else np.zeros(0)
-        converging = np.repeat([t.converge for t in stacked], self._dims).astype(bool)
+        hard_rows = np.flatnonzero(hard)
+        tol = config.tolerance
+        converging = np.repeat([t.converge for t in stacked], self._dims).astype(bool) if tol is not None else hard
         diag_w = np.zeros(nv)
         soft_diag = [(t.weight, e) for t, e in self._diagonal if not t.hard]
+        pulls = [(t.weight, e) for t, e in self._diagonal  # Damping's residual is 0: its gradient term is nothing
+                 if not t.hard and type(t) is not Damping]
         hard_diag = [(np.flatnonzero(t.weight > 0), t.softening, e) for t, e in self._diagonal if t.hard]
         for w, _ in soft_diag:
             diag_w = diag_w + w
@@ -130,12 +138,14 @@ class IKProblem:
         for c in self._boxes:
             lo_c, hi_c = c.box()
             lo_q, hi_q = np.maximum(lo_q, lo_c), np.minimum(hi_q, hi_c)
-        lo_q[~free_j], hi_q[~free_j] = -np.inf, np.inf
+        if not self._all_free:
+            lo_q[~free_j], hi_q[~free_j] = -np.inf, np.inf
         lo, hi = np.full(nv, -np.inf), np.full(nv, np.inf)
         q = np.array(q, dtype=float)
-        tol = config.tolerance
         error, steps = math.nan, 0
         groups, single = self._groups, self._single
+        js, h, g, ew, sw_col, h_diag = self._js, self._h, self._g, self._ew, sw[:, None], self._h_diag
+        active_floors = [c for c in self._floors if c.active]
         for group in groups:
             group.load_targets()
         for it in range(config.iterations + int(tol is not None)):
@@ -149,27 +159,30 @@ class IKProblem:
                                   default=0.0))
                 if error < tol or it == config.iterations:
                     break
-            js = jac * sw[:, None]
-            h = js.T @ js
-            g = js.T @ (err * sw)
-            h.flat[:: nv + 1] += diag_w
-            for w, e in soft_diag:
+            np.multiply(jac, sw_col, out=js)  # the normal equations, in the problem's own arrays
+            np.matmul(js.T, js, out=h)
+            np.multiply(err, sw, out=ew)
+            np.matmul(js.T, ew, out=g)
+            h_diag += diag_w
+            for w, e in pulls:
                 g += w * e
-            con, rhs, e_con = jac[hard], err[hard], eps
+            con, rhs, e_con = jac[hard_rows], err[hard_rows], eps
             if hard_diag:
                 con = np.concatenate([con, *[np.eye(nv)[sel] for sel, _, _ in hard_diag]])
                 rhs = np.concatenate([rhs, *[e[sel] for sel, _, e in hard_diag]])
                 e_con = np.concatenate([e_con, *[soft[sel] for sel, soft, _ in hard_diag]])
-            lo[6:], hi[6:] = lo_q - q[7:], hi_q - q[7:]
+            np.subtract(lo_q, q[7:], out=lo[6:])
+            np.subtract(hi_q, q[7:], out=hi[6:])
             dq = box_solve(h, g, con, rhs, lo, hi, e_con, fixed)
-            dq = _floor_step(kin, self._floors, dq, h, g, con, rhs, lo, hi, e_con, fixed)
+            if active_floors:
+                dq = _floor_step(kin, active_floors, dq, h, g, con, rhs, lo, hi, e_con, fixed)
             if config.max_step < math.inf:
                 biggest = float(np.max(np.abs(dq[6:][free_j]), initial=0.0))
                 if biggest > config.max_step:
                     dq *= config.max_step / biggest
-            q = np.asarray(pin.integrate(kin.model, q, dq))
+            q = pin.integrate(kin.model, q, dq)
             if self._all_free:
-                q[7:] = np.clip(q[7:], lo_q, hi_q)
+                np.clip(q[7:], lo_q, hi_q, out=q[7:])
             else:
                 q[7:][free_j] = np.clip(q[7:][free_j], lo_q[free_j], hi_q[free_j])
             steps += 1
@@ -179,7 +192,8 @@ class IKProblem:
             lowest = min(c.lowest(kin) for c in raising)
             if lowest < 0.0:
                 q[2] -= lowest
-        return IKResult(q=q, steps=steps, error=error, residuals=tuple(e.copy() for _, _, e in self._views))
+        kept = tuple(e.copy() for _, _, e in self._views) if residuals else ()
+        return IKResult(q=q, steps=steps, error=error, residuals=kept)
 
 
 def solve(kin: Kinematics, q: Vec, tasks: Sequence[Task], constraints: Sequence[Constraint] = (),
@@ -218,8 +232,16 @@ def _floor_step(kin: Kinematics, floors: list[FloorPoints], dq: Vec, h: Vec, g: 
     active_floors = [c.rows(kin) for c in floors if c.active]
     if not active_floors:
         return dq
+    if len(active_floors) == 1:
+        c_rows, c_z = active_floors[0]
+        return _floor_passes(c_rows, c_z, dq, h, g, con, rhs, lo, hi, eps, fixed)
     c_rows = np.concatenate([r for r, _ in active_floors])
     c_z = np.concatenate([z for _, z in active_floors])
+    return _floor_passes(c_rows, c_z, dq, h, g, con, rhs, lo, hi, eps, fixed)
+
+
+def _floor_passes(c_rows: Vec, c_z: Vec, dq: Vec, h: Vec, g: Vec, con: Vec, rhs: Vec, lo: Vec, hi: Vec, eps: Vec,
+                  fixed: NDArray[np.bool_]) -> Vec:
     active = np.zeros(len(c_z), dtype=bool)
     for _ in range(3):
         low = (c_z + c_rows @ dq < -1e-9) & ~active
@@ -255,27 +277,39 @@ def box_solve(h: Vec, g: Vec, c: Vec, d: Vec, lo: Vec, hi: Vec, eps: Vec, frozen
     kkt[n:, :n] = c
     kkt[n:, n:] = -np.diag(eps)
     rhs = np.concatenate((g, d))
-    fixed = np.zeros(n + m, dtype=bool)
-    if frozen is not None:
-        fixed[:n] = frozen
+    lo_t, hi_t = lo - 1e-12, hi + 1e-12
     value = np.zeros(n + m)
-    dq = np.zeros(n)
-    for _ in range(passes):
-        if fixed.any():
-            k = kkt.copy()
-            r = rhs - kkt[:, fixed] @ value[fixed]
-            k[fixed, :] = 0.0
-            k[:, fixed] = 0.0
-            k[fixed, fixed] = 1.0
-            r[fixed] = value[fixed]
-            sol = _lapack_solve(k, r)
-        else:
-            sol = _lapack_solve(kkt, rhs)
-        dq = sol[:n]
-        below, above = dq < lo - 1e-12, dq > hi + 1e-12
-        if not (below.any() or above.any()):
+    if frozen is None or not frozen.any():
+        fixed = None
+        dq = _lapack_solve(kkt, rhs)[:n]
+    else:
+        fixed = np.zeros(n + m, dtype=bool)
+        fixed[:n] = frozen
+        dq = _fixed_solve(kkt, rhs, fixed, value)[:n]
+    for _ in range(passes - 1):
+        below, above = dq < lo_t, dq > hi_t
+        out = below | above
+        if not out.any():
             return dq
-        idx = np.flatnonzero(below | above)
-        value[idx] = np.where(below, lo, hi)[idx]
+        if fixed is None:
+            fixed = np.zeros(n + m, dtype=bool)
+        idx = np.flatnonzero(out)
+        value[idx] = np.where(below[idx], lo[idx], hi[idx])
         fixed[idx] = True
+        dq = _fixed_solve(kkt, rhs, fixed, value)[:n]
+    below, above = dq < lo_t, dq > hi_t
+    if not (below.any() or above.any()):
+        return dq
     return np.asarray(np.clip(dq, lo, hi))
+
+
+def _fixed_solve(kkt: Vec, rhs: Vec, fixed: NDArray[np.bool_], value: Vec) -> Vec:
+    """The KKT system with the ``fixed`` variables held at ``value``: their rows and columns replaced by the
+    identity, their known terms moved to the right-hand side."""
+    k = kkt.copy()
+    r = rhs - kkt[:, fixed] @ value[fixed]
+    k[fixed, :] = 0.0
+    k[:, fixed] = 0.0
+    k[fixed, fixed] = 1.0
+    r[fixed] = value[fixed]
+    return _lapack_solve(k, r)

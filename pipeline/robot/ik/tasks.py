@@ -68,6 +68,23 @@ class Kinematics:
         view: Vec = self._placement(frame).rotation
         return view
 
+    def frame_translations(self) -> Vec | None:
+        """(nframes, 3) read-only live view of every frame's world position, or None.
+
+        Pinocchio keeps ``data.oMf`` in one contiguous vector of SE3 (rotation then translation); where the
+        addresses show that layout, one strided view covers all of it, so a group of positions is one ``take``
+        instead of one Python call per frame. Checked against each frame's own view; None where it does not hold."""
+        n = int(self.model.nframes)
+        views = [self.translation(f) for f in range(n)]
+        addresses = np.array([v.__array_interface__["data"][0] for v in views], dtype=np.int64)
+        stride = int(addresses[1] - addresses[0]) if n > 1 else 0
+        if n < 2 or stride <= 0 or np.any(np.diff(addresses) != stride) or views[0].strides != (8,):
+            return None
+        table: Vec = np.lib.stride_tricks.as_strided(views[0], shape=(n, 3), strides=(stride, 8), writeable=False)
+        if not all(np.shares_memory(table[f], views[f]) and np.array_equal(table[f], views[f]) for f in range(n)):
+            return None
+        return table
+
     def support_mask(self, frame: int) -> NDArray[np.bool_]:
         """(nv,) the velocity variables of the joints that move frame ``frame`` (its Jacobian's nonzero columns)."""
         mask = np.zeros(self.nv, dtype=bool)
@@ -206,7 +223,7 @@ class Posture(Task):
         self.reference = _target(type(self).__name__, reference, (int(robot.nq),))
 
     def compute(self, kin: Kinematics, q: Vec, jac: Vec, err: Vec) -> None:
-        err[:] = -pin.difference(kin.model, self.reference, q)
+        np.negative(pin.difference(kin.model, self.reference, q), out=err)
 
 
 class Smoothness(Posture):
