@@ -186,6 +186,9 @@ def progress(out_dir: str = "runs/punch-seeds", target: float = 2.3) -> list[dic
             cfg = _json.loads(done.read_text())["fields"]["config"]
             evaluations = [(e["episodes"], e["momentum"], e["lost_contact"]) for e in cfg["evaluations"]]
             episodes, status = len(cfg["momentum_per_episode"]), "finished"
+            final = {"learned_momentum_kg_m_s": cfg["learned_momentum"],
+                     "ratio": cfg["learned_momentum"] / cfg["baseline_momentum"],
+                     "final_lost_contact": cfg["final_lost_contact"]}
         else:
             ckpts = sorted(folder.glob(".05_learn.tmp-*/checkpoint.npz"), key=lambda c: c.stat().st_mtime)
             if not ckpts:
@@ -195,12 +198,12 @@ def progress(out_dir: str = "runs/punch-seeds", target: float = 2.3) -> list[dic
             with np.load(ckpts[-1]) as z:
                 episodes = len(z["curve"])
                 evaluations = [(int(e), float(m), bool(j)) for e, m, j in _json.loads(str(z["evaluations"]))]
-            status = "running or stopped"
+            status, final = "running or stopped", {}
         base = evaluations[0][1] if evaluations and evaluations[0][0] == 0 else float("nan")
         ratios = [(e, 0.0 if lost else m / base) for e, m, lost in evaluations]
         reached = [e for e, r in ratios if r >= target]
         rows.append({"benchmark": "punch_seed_progress", "seed": seed, "status": status, "episodes_done": episodes,
-                     "baseline_momentum_kg_m_s": base, "best_evaluation_ratio": max(r for _, r in ratios),
+                     "baseline_momentum_kg_m_s": base, **final, "best_evaluation_ratio": max(r for _, r in ratios),
                      f"episodes_to_x{target}": reached[0] if reached else None, "evaluations": ratios})
     return rows
 
