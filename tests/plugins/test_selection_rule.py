@@ -61,8 +61,9 @@ def test_the_default_rule_on_the_shared_squat_takes_every_feature():
     assert select().dims == space.dims  # plateau is the default
     print(f"\nplateau rule: M = {space.dims} (dissertation {DISSERTATION_M})\n{space.rule}")
     assert space.dims == SHARED_SQUAT_PLATEAU_M and space.rule.startswith("plateau rule (dissertation sec. 5.4)")
-    assert "M_plateau = 21 (it adds 0.28" in space.rule and "in right_foot_pitch" in space.rule
-    assert "M_recon = 11 " in space.rule and "M_rank = 12 " in space.rule
+    # measured since the marker sets' format 2 (e3c06b9): feature 21 adds 0.276 of the soles' pitch reach (0.281 before)
+    assert "M_plateau = 21 (it adds 0.27" in space.rule and "in right_foot_pitch" in space.rule
+    assert "M_recon = 10 " in space.rule and "M_rank = 12 " in space.rule
     assert f"the dissertation chose M = {DISSERTATION_M} for this task" in space.rule
     # independently: the curves from the rows of J W_M, and the last feature's gain in each direction
     curves = _row_norm_curves(pca(True))
@@ -73,9 +74,10 @@ def test_the_default_rule_on_the_shared_squat_takes_every_feature():
     # the dissertation's M = 18 gives up that much of the sole pitch and fore-aft CoM reach
     at18 = curves[DISSERTATION_M - 1] / curves[-1]
     assert at18[labels.index("right_foot_pitch")] < 0.75 and at18[labels.index("com_from_right_foot_x")] < 0.8
-    # and no growth tolerance gives 18: whenever feature 18's gain counts, feature 21's (larger) counts too
+    # and no growth tolerance gives 18: whenever feature 18's gain counts, a later feature's (larger) counts too
+    # (measured: feature 18 adds 0.305, feature 19 0.314, 21 0.276; a tolerance of 0.28..0.31 gives M = 19)
     gains = feature_gains(space.manipulability).max(axis=1)
-    assert gains[DISSERTATION_M - 1] < gains[-1]
+    assert gains[DISSERTATION_M - 1] < gains[DISSERTATION_M:].max()
 
 
 def test_the_threshold_rule_stays_below_the_dissertations_m():
@@ -95,7 +97,7 @@ def test_the_plateau_is_robust_to_the_tolerance_and_the_sampled_frames():
 def test_fixed_rule_takes_the_dissertations_m():
     space = chosen("fixed")
     assert space.dims == DISSERTATION_M and space.components.shape == (21, DISSERTATION_M)
-    assert space.rule.startswith(f"fixed rule: M = {DISSERTATION_M} as configured (reconstruction error 0.0007")
+    assert space.rule.startswith(f"fixed rule: M = {DISSERTATION_M} as configured (reconstruction error 0.0005")
 
 
 def test_plateau_semantics_on_made_up_curves():
