@@ -1,11 +1,12 @@
 """The retargeting quality report: keypoint error, limits, velocities, foot skate, penetration; plots.
 
 ``joint_limit_share`` gives, per joint, the fraction of frames it sits at a position limit (within 1e-6 rad;
-joints never at one are left out), ``frames_at_a_limit_share`` the fraction with any joint at one. ``reach``
-(:mod:`.reach`) says per keypoint in which frames its target is out of the robot's reach or its chain at a limit,
-and gives the RMS over the reachable frames, the issue's "RMS where reachable" (target
-``reachable_keypoint_rms_m``, the same goal as ``keypoint_rms_m``); a keypoint missing the RMS target gets a note
-saying why.
+joints never at one are left out), ``joint_limit_side`` which of its limits that is (``lower``, ``upper`` or
+``both``; e.g. a waist that cannot lean back sits at its lower one), ``frames_at_a_limit_share`` the fraction
+with any joint at one. ``reach`` (:mod:`.reach`) says per keypoint in which frames its target is out of the
+robot's reach or its chain at a limit, and gives the RMS over the reachable frames, the issue's "RMS where
+reachable" (target ``reachable_keypoint_rms_m``, the same goal as ``keypoint_rms_m``); a keypoint missing the
+RMS target gets a note saying why.
 """
 
 from __future__ import annotations
@@ -80,8 +81,17 @@ def quality_report(*, keypoints: list[str], errors: np.ndarray, joint_pos: np.nd
         "stance_fraction": [float(stance[0].mean()), float(stance[1].mean())],
         "joint_limit_share": {joint_names[j]: float(limit_share[j]) for j in np.argsort(-limit_share)
                               if limit_share[j] > 0},
+        "joint_limit_side": _sides(joint_pos, joint_names, lower, upper),
         "frames_at_a_limit_share": float(at_limit.any(axis=1).mean()) if len(joint_pos) else 0.0,
     }
+
+
+def _sides(joint_pos: np.ndarray, names: tuple[str, ...], lower: np.ndarray, upper: np.ndarray) -> dict[str, str]:
+    """For each joint ever at a position limit: ``lower``, ``upper`` or ``both``."""
+    low = np.asarray((joint_pos <= lower + 1e-6).any(axis=0))
+    high = np.asarray((joint_pos >= upper - 1e-6).any(axis=0))
+    return {names[j]: "both" if low[j] and high[j] else "lower" if low[j] else "upper"
+            for j in range(len(names)) if low[j] or high[j]}
 
 
 def _why(joint_pos: np.ndarray, names: tuple[str, ...], lower: np.ndarray, upper: np.ndarray, vel: np.ndarray,
@@ -97,7 +107,9 @@ def _why(joint_pos: np.ndarray, names: tuple[str, ...], lower: np.ndarray, upper
     at_pos = (joint_pos <= lower + 1e-6) | (joint_pos >= upper - 1e-6)
     if at_pos.any():
         share = at_pos.mean(axis=0)
-        top = ", ".join(f"{names[j]} {share[j]:.0%}" for j in np.argsort(share)[::-1][:3] if share[j] > 0)
+        side = _sides(joint_pos, names, lower, upper)
+        top = ", ".join(f"{names[j]} {share[j]:.0%} ({side[names[j]]})" for j in np.argsort(share)[::-1][:3]
+                        if share[j] > 0)
         notes.append(f"a joint is at a position limit in {at_pos.any(axis=1).mean():.0%} of frames (most: {top}): "
                      "the demonstrated pose is outside the robot's range there")
     return notes

@@ -132,6 +132,12 @@ def test_report_gives_speed_and_limit_shares(jump):
     for j, name in enumerate(ROBOT.joint_names):
         assert shares.get(name, 0.0) == pytest.approx(float(at[:, j].mean()))
     assert report["frames_at_a_limit_share"] == pytest.approx(float(at.any(axis=1).mean()))
+    assert set(report["joint_limit_side"]) == set(shares)
+    for name, side in report["joint_limit_side"].items():
+        j = ROBOT.joint_names.index(name)
+        low, high = bool(np.any(jump.joint_pos[:, j] <= ROBOT.lower[j] + 1e-6)), \
+            bool(np.any(jump.joint_pos[:, j] >= ROBOT.upper[j] - 1e-6))
+        assert side == {(True, False): "lower", (False, True): "upper", (True, True): "both"}[(low, high)]
 
 
 def test_a_clip_short_of_the_rms_target_names_the_keypoints_and_why():
