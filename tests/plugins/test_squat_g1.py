@@ -4,8 +4,9 @@ The whole clip (1346 frames, what ``synergy demo --robot g1`` selects from) is r
 features selected by the manipulability selector at its defaults and the squat executor runs in that feature space
 (``mode = "feature"``, its defaults) in MuJoCo. The PCA basis has 21 features (the retargeted clip moves 21 of
 G1's 29 joints) and the plateau rule takes them all, but they lack two leg directions that holding both soles
-still and level needs: the selector's completion adds them (M = 21 + 2). Without them the squat fell at 2.5 s
-(models/g1/README.md). The joint groups compared with the human's are G1's robot.toml ``[groups]``.
+still and level needs: the selector's completion adds them (M = 21 + 2). Without them the plan reaches those
+directions through large waist and arm motion (it fell at 2.5 s before the retarget changed; now it slides the feet
+63 mm: models/g1/README.md). The joint groups compared with the human's are G1's robot.toml ``[groups]``.
 """
 
 from __future__ import annotations
