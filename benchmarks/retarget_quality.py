@@ -48,7 +48,8 @@ def audit(name: str, robot_name: str = "hoap2", **cfg: Any) -> dict[str, Any]:
         "skate_mean_mm": round(rep["foot_skate_mean_mm"], 3), "penetration_max_mm": round(rep["penetration_max_mm"], 3),
         "limit_violations": rep["joint_limit_violations"],
         "frames_at_a_limit": round(rep["frames_at_a_limit_share"], 3),
-        "joints_at_limit": {k: round(v, 3) for k, v in list(rep["joint_limit_share"].items())[:3]},
+        "joints_at_limit": {f"{k} ({rep['joint_limit_side'][k]})": round(v, 3)
+                            for k, v in list(rep["joint_limit_share"].items())[:3]},
         "time_scale_needed": need, "time_scale_needed_by": rep["time_scale_needed_by"],
     }
     if need is None or not math.isfinite(need):
