@@ -81,7 +81,8 @@ class SquatExecutorConfig:
     """[1/s] 0 (default): a joint is held still once the step would take it past its limit (less the margin);
     k > 0: it approaches the limit at most at k times its distance from it, so the other joints take its share of
     the task over within about 1/k s (:mod:`plugins.squat._plan`; G1's whole-clip squat: feet moved 18 mm at 0,
-    0.4 mm at 1.5; HOAP-2's M = 17 space at 1.5 loses its ZMP margin, so it is not the default)."""
+    0.4 mm at 1.5; HOAP-2's default squat at 1.5: feet 0.02 -> 1.4 mm, ZMP margin 38 -> 21 mm, so it is not the
+    default)."""
     start_pose: str = "stand"
     """Named pose (robot.toml [poses]) the squat starts from."""
     timestep: float = 0.001
