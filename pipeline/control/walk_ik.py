@@ -80,3 +80,21 @@ class WalkIK:
         left, right, com_err = result.residuals[:3]
         return WalkIKResult(q=result.q, sole_error=float(max(np.abs(left).max(), np.abs(right).max())),
                             com_error=float(np.linalg.norm(com_err)), iterations=result.steps)
+
+    def com_sensitivity(self, q: ArrayLike) -> Vec:
+        """(n, 2) [rad/m] the joint angle change per metre of horizontal CoM shift (x, y columns) at ``q`` (nq,)
+        that keeps both soles' placements, the CoM height and the base orientation: the least-squares solution
+        of the linearised tasks of :meth:`solve` (one Gauss–Newton step of a shifted CoM target); zero for the
+        joints that are not solved for."""
+        x = as_array("q", q, shape=(self.robot.nq,))
+        m, d = self.robot.model, self._kin.data
+        self._kin.update(x)
+        rows = [self._kin.frame_jacobian(task.frame) for task in self._soles]
+        rows += [np.array(pin.jacobianCenterOfMass(m, d, x, False)), self._kin.frame_jacobian(self._base.frame)[3:]]
+        jac = np.vstack(rows)[:, ~self._frozen]
+        rhs = np.zeros((jac.shape[0], 2))
+        rhs[12:14] = np.eye(2)  # the CoM's x and y rows
+        dv = np.linalg.lstsq(jac, rhs, rcond=None)[0]
+        out = np.zeros((self.robot.nv, 2))
+        out[~self._frozen] = dv
+        return out[6:]

@@ -5,17 +5,21 @@
    (:mod:`pipeline.planning.footstep_gait`).
 2. The CoM: Kajita's ZMP preview control of the cart-table model (:mod:`pipeline.control.preview`) at the
    stand pose's CoM height lowered by ``com_drop`` [m] (the stand pose's knees are almost straight; a
-   constant CoM height over a step needs bent ones), held constant. ``step_scale`` shortens the steps: each
-   footstep's distance along the walking direction (the line from the first to the last footsteps'
-   midpoint) from the first footsteps' midpoint is scaled, its offset across that line kept (a human step
-   retargeted by the leg-length ratio is about 0.75 robot leg lengths, beyond a flat-footed robot's reach
-   at a constant CoM height).
+   constant CoM height over a step needs bent ones; by default ``COM_DROP_FRACTION`` of the stand pose's CoM
+   height, so that it scales with the robot: 30 mm on HOAP-2, 75 mm on G1), held constant. ``step_scale``
+   shortens the steps: each footstep's distance along the walking direction (the line from the first to the
+   last footsteps' midpoint) from the first footsteps' midpoint is scaled, its offset across that line kept
+   (a human step retargeted by the leg-length ratio is about 0.75 robot leg lengths, beyond a flat-footed
+   robot's reach at a constant CoM height).
 3. Whole body (:mod:`pipeline.control.walk_ik`): per frame the legs and base put both soles at their
    poses, the CoM at the plan and the pelvis upright with the mean yaw of the two soles; the waist and arms
    keep the demonstration's angles (linearly resampled to plan time, its first and last frame held).
 4. Servo compliance: each frame's target is offset by the joint torques that hold it over the servo
    stiffness (:mod:`pipeline.control.servo_compensation`): the inverse dynamics of the planned motion
    (finite-difference velocity and acceleration) balanced by the least-norm wrench on the stance soles.
+5. Balance feedback: per frame the joint change per metre of horizontal CoM shift that keeps the soles, the
+   CoM height and the base orientation (:meth:`pipeline.control.walk_ik.WalkIK.com_sensitivity`), which
+   :mod:`pipeline.planning.com_feedback` uses to move the CoM from the measured state while the walk plays.
 """
 
 from __future__ import annotations
@@ -42,6 +46,12 @@ from pipeline.robot.model import Robot
 Vec = NDArray[np.float64]
 
 
+COM_DROP_FRACTION = 0.108
+"""Default ``com_drop`` as a fraction of the stand pose's CoM height (HOAP-2: 29.8 mm of 276 mm, its former fixed
+30 mm; G1: 74.5 mm of 690 mm, where its walk IK is exact on both shared walks' sagittal reach; the fixed 30 mm left
+G1's knees at their straight limit)."""
+
+
 @dataclass(frozen=True)
 class FootstepPlan:
     trajectory: RobotTrajectory
@@ -54,6 +64,8 @@ class FootstepPlan:
     """(T, 2) [m] cart-table ZMP of the planned CoM (the preview controller's output)."""
     servo_offsets: Vec
     """(T, n) [rad] target offsets that make the servos hold the planned frames."""
+    com_sensitivity: Vec
+    """(T, n, 2) [rad/m] joint change per metre of horizontal CoM shift at each frame (module docstring, 5)."""
     stats: dict[str, Any]
 
 
@@ -103,13 +115,16 @@ def scale_steps(steps: list[Footstep], scale: float) -> list[Footstep]:
 
 
 def plan_footsteps(robot: Robot, traj: RobotTrajectory, kp: Vec | None = None, *, time_scale: float = 1.0,
-                   lead_in: float = 0.5, clearance: float = 0.025, com_drop: float = 0.02,
+                   lead_in: float = 0.5, clearance: float = 0.025, com_drop: float | None = None,
                    min_double_support: float = 0.1, dynamic_offsets: bool = True,
                    step_scale: float = 0.5, toe_off: float = 0.0) -> FootstepPlan:
-    """The footstep plan of ``traj`` (see the module docstring); ``kp`` (n,) [N·m/rad] gives the offsets."""
+    """The footstep plan of ``traj`` (see the module docstring); ``kp`` (n,) [N·m/rad] gives the offsets;
+    ``com_drop`` None: ``COM_DROP_FRACTION`` of the stand pose's CoM height."""
     if not 0 <= clearance < 0.1:
         raise InputError(f"[execute.footsteps] clearance = {clearance} m must be in [0, 0.1)", clearance=clearance)
     stand = robot.pose_q("stand")
+    if com_drop is None:
+        com_drop = COM_DROP_FRACTION * float(robot.com(stand)[2])
     height = float(robot.com(stand)[2]) - com_drop
     if not 0.5 * float(robot.com(stand)[2]) < height <= float(robot.com(stand)[2]):
         raise InputError(f"[execute.footsteps] com_drop = {com_drop} m must be in [0, {robot.com(stand)[2] / 2:.3f}) m "
@@ -159,6 +174,7 @@ def plan_footsteps(robot: Robot, traj: RobotTrajectory, kp: Vec | None = None, *
             stance = (bool(gait.contacts[t, 0]), bool(gait.contacts[t, 1]))
             offsets[t] = servo_offsets(torques(qs[t], stance, v[t], a[t]) if dynamic_offsets
                                        else torques(qs[t], stance), kp)
+    sensitivity = np.array([ik.com_sensitivity(q) for q in qs])
     planned = RobotTrajectory(robot=robot.name, joint_names=robot.joint_names, rate=traj.rate, base_pos=base_pos,
                               base_quat=base_quat, joint_pos=np.clip(joint_pos, robot.lower, robot.upper),
                               report={**traj.report, "balance_plan": "footsteps"})
@@ -166,6 +182,7 @@ def plan_footsteps(robot: Robot, traj: RobotTrajectory, kp: Vec | None = None, *
     speed = np.abs(np.diff(joint_pos, axis=0)) * traj.rate
     stats = {
         "com_height_m": height,
+        "com_drop_m": com_drop,
         "footsteps": len(steps),
         "steps": len(touchdowns),
         "step_sides": [f.side for f in touchdowns],
@@ -180,4 +197,16 @@ def plan_footsteps(robot: Robot, traj: RobotTrajectory, kp: Vec | None = None, *
         "servo_offset_max_rad": float(np.abs(offsets).max()),
     }
     return FootstepPlan(trajectory=planned, gait=gait, com=com, com_zmp=preview.zmp, servo_offsets=offsets,
-                        stats=stats)
+                        com_sensitivity=sensitivity, stats=stats)
+
+
+def load_share(gait: Gait) -> Vec:
+    """(T,) the right sole's share ``w`` of the load: 0 or 1 in single support, in double support the reference
+    ZMP's position along the segment from the left to the right sole, clipped to [0, 1] (so it moves smoothly
+    from one sole to the other)."""
+    left, right = gait.sole_pos[:, 0, :2], gait.sole_pos[:, 1, :2]
+    span = right - left
+    along = np.einsum("ij,ij->i", gait.zmp - left, span) / np.maximum(np.einsum("ij,ij->i", span, span), 1e-12)
+    share = np.clip(along, 0.0, 1.0)
+    return np.where(gait.contacts[:, 0], np.where(gait.contacts[:, 1], share, 0.0), 1.0)
+

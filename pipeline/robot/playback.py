@@ -9,6 +9,12 @@ height; the playback then stops. The summary stats are the tracking errors (agai
 ``desired`` when the targets are offset from the angles the servos should reach), the support margin, base
 height drift, foot slip (:func:`pipeline.robot.gait_metrics.foot_slip`), travel and touch-downs.
 
+With a ``feedback`` (:class:`TargetFeedback`, e.g. :class:`pipeline.planning.com_feedback.ComFeedback`) every
+``feedback.period`` seconds of simulated time the joint offset it returns for the current state is added to the
+interpolated targets (clipped to the joint limits), reached by a linear ramp over the following period from the
+previous one (no torque steps); the recorded target is the one sent.
+Without one (the default) the playback is exactly the open-loop one above.
+
 Used by the ``mujoco`` executor, the ``squat`` executor and the hardware preflight
 (:func:`pipeline.bridge.preflight.simulate`), so all three simulate a trajectory the same way.
 """
@@ -16,7 +22,7 @@ Used by the ``mujoco`` executor, the ``squat`` executor and the hardware preflig
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -42,15 +48,27 @@ class PlaybackConfig:
     """The robot has fallen when its base is below this fraction of its start height."""
 
 
+class TargetFeedback(Protocol):
+    """A closed loop around the playback: a joint offset (n,) [rad] from the simulation's state at time t [s]."""
+
+    period: float
+    """[s] how often it is called."""
+
+    def __call__(self, sim: Simulation, t: float) -> np.ndarray: ...
+
+
 def play(sim: Simulation, q0: np.ndarray, times: np.ndarray, targets: np.ndarray, config: PlaybackConfig, *,
-         desired: np.ndarray | None = None, source: str = "trajectory", show_progress: bool = False) -> Rollout:
+         desired: np.ndarray | None = None, source: str = "trajectory", show_progress: bool = False,
+         feedback: TargetFeedback | None = None) -> Rollout:
     """Play ``targets`` (T, n) [rad] at ``times`` (T,) [s] from configuration ``q0`` (nq,) on ``sim`` (module
-    docstring); ``desired`` (T, n) are the angles the servos should reach when the targets are offset from them.
-    ``source`` is recorded in the stats; the stats hold no executor options."""
+    docstring); ``desired`` (T, n) are the angles the servos should reach when the targets are offset from them;
+    ``feedback`` closes the loop (module docstring). ``source`` is recorded in the stats; the stats hold no
+    executor options."""
     sim.reset(q0, targets[0])
     every = max(1, round(1.0 / (config.record_rate * sim.timestep)))
     n_steps = round(times[-1] / sim.timestep)
-    arr, fell_at = _run(sim, times, targets, desired, every, n_steps, config.fall_height_ratio, show_progress)
+    loop = None if feedback is None else _Loop(sim, feedback)
+    arr, fell_at = _run(sim, times, targets, desired, every, n_steps, config.fall_height_ratio, show_progress, loop)
     margin = arr["m"]
     stats = _stats(sim.robot, arr, fell_at, source, sim.timestep, config.record_rate)
     return Rollout(robot=sim.robot.name, backend="mujoco", joint_names=sim.robot.joint_names, time=arr["t"],
@@ -70,8 +88,28 @@ def play_trajectory(robot: Robot, traj: RobotTrajectory, config: PlaybackConfig,
                 show_progress=show_progress)
 
 
+class _Loop:
+    """The feedback of one playback: its offset, recomputed at every ``every``-th physics step and ramped to."""
+
+    def __init__(self, sim: Simulation, feedback: TargetFeedback) -> None:
+        self.sim, self.feedback = sim, feedback
+        self.every = max(1, round(feedback.period / sim.timestep))
+        self.previous = np.zeros(sim.robot.n)
+        self.offset = np.zeros(sim.robot.n)
+        self.lower, self.upper = sim.robot.lower, sim.robot.upper
+
+    def target(self, step: int, planned: np.ndarray) -> np.ndarray:
+        """The target sent at physics step ``step`` for the ``planned`` one (the offset updated first when due)."""
+        phase = step % self.every
+        if phase == 0:
+            self.previous = self.offset
+            self.offset = np.asarray(self.feedback(self.sim, step * self.sim.timestep))
+        ramp = self.previous + (self.offset - self.previous) * ((phase + 1) / self.every)
+        return np.clip(planned + ramp, self.lower, self.upper)
+
+
 def _run(sim: Simulation, times: np.ndarray, targets: np.ndarray, desired: np.ndarray | None, every: int,
-         n_steps: int, fall_height_ratio: float, show_progress: bool
+         n_steps: int, fall_height_ratio: float, show_progress: bool, loop: _Loop | None = None
          ) -> tuple[dict[str, np.ndarray], float | None]:
     """The physics loop: the recorded samples (arrays by record key) and the fall time (None: stood)."""
     z0 = float(sim.data.qpos[2])
@@ -82,13 +120,17 @@ def _run(sim: Simulation, times: np.ndarray, targets: np.ndarray, desired: np.nd
         for start in range(0, n_steps + 1, every):
             window = blocks.window(start)  # the targets of steps start .. start + every − 1 (≤ n_steps)
             t = start * sim.timestep
-            target = np.array(window[0])
-            contact = _record(sim, rec, t, target, target if desired is None else interpolate(times, desired, t))
+            target = np.array(window[0]) if loop is None else loop.target(start, window[0])
+            planned = np.array(window[0])
+            contact = _record(sim, rec, t, target, planned if desired is None else interpolate(times, desired, t))
             if contact.other_ground_contact or sim.data.qpos[2] < fall_height_ratio * z0:
                 fell_at = t
                 break
             physics = window[: max(0, min(every, n_steps - start))]
-            if len(physics) and bool((physics == physics[0]).all()):
+            if loop is not None:
+                for i, row in enumerate(physics):
+                    sim.step(target if i == 0 else loop.target(start + i, row))
+            elif len(physics) and bool((physics == physics[0]).all()):
                 sim.step(physics[0], len(physics))  # a held target: one call, the same steps
             else:
                 for row in physics:

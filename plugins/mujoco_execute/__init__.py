@@ -7,7 +7,8 @@ ZMP stays inside the support polygon shrunk by ``[execute.zmp] margin`` (:mod:`p
 first and last frame held for ``lead_in`` seconds so the robot starts and ends at rest; with
 ``balance = "footsteps"`` the walk is regenerated from the trajectory's footsteps
 (:mod:`pipeline.planning.footstep_plan`; options in ``[execute.footsteps]``), at rest for ``lead_in`` at
-either end; ``time_scale`` (or
+either end, and played with a feedback on the CoM (:mod:`pipeline.planning.com_feedback`,
+``footsteps.feedback_gain``); ``time_scale`` (or
 ``time_scaling = "froude"``, dynamic similarity ``t_robot = t_demo · sqrt(robot/human root ratio)``) retimes
 it first (:mod:`plugins.mujoco_execute._motion`). ``mode = "kinematic"`` sets each frame's pose instead
 (:mod:`plugins.mujoco_execute._kinematic_replay`). The Rollout records joints, CoM, ZMP from the sole contact
@@ -47,17 +48,24 @@ class FootstepConfig:
     """[m] swing sole's peak height."""
     step_scale: float = 0.5
     """Step lengths along the walking direction relative to the trajectory's."""
-    com_drop: float = 0.03
-    """[m] CoM height below the stand pose's."""
+    com_drop: float | None = None
+    """[m] CoM height below the stand pose's (unset: 10.8 % of the stand pose's CoM height, 29.8 mm on HOAP-2
+    and 74.5 mm on G1; :data:`pipeline.planning.footstep_plan.COM_DROP_FRACTION`)."""
     toe_off: float = 0.0
     """[rad] heel-up pitch of the rear sole at lift-off (0: flat feet throughout)."""
     min_double_support: float = 0.1
     """[s] shortest double support (shorter ones and flight phases are widened)."""
+    feedback_gain: float = 1.5
+    """CoM feedback while the walk plays: the CoM is moved back by this many times its measured error relative to
+    the stance soles, position plus half the velocity over sqrt(g / CoM height) (dimensionless;
+    :mod:`pipeline.planning.com_feedback`); 0 plays the plan open loop."""
 
     def __post_init__(self) -> None:
         if not 0 <= self.clearance < 0.1:
             raise option_error("clearance", self.clearance, "must be in [0, 0.1) m")
-        check_ranges(self, nonnegative=("com_drop", "toe_off", "min_double_support"), fraction=("step_scale",))
+        if self.com_drop is not None and not self.com_drop >= 0:
+            raise option_error("com_drop", self.com_drop, "must be >= 0")
+        check_ranges(self, nonnegative=("toe_off", "min_double_support", "feedback_gain"), fraction=("step_scale",))
 
 
 @dataclass(frozen=True)
@@ -187,8 +195,10 @@ class MujocoExecutor(Executor):
         start = played.joint_pos[0] if motion.desired is None else motion.desired[0]
         q0 = robot.q(played.base_pos[0], played.base_quat[0], start)
         rollout = play(sim, q0, np.arange(played.n_frames) / played.rate, np.asarray(played.joint_pos),
-                       self._playback(), desired=motion.desired, show_progress=ctx.show_progress)
-        return _with_stats(rollout, motion.stats)
+                       self._playback(), desired=motion.desired, show_progress=ctx.show_progress,
+                       feedback=motion.feedback)
+        extra = {} if motion.feedback is None else motion.feedback.stats()
+        return _with_stats(rollout, {**motion.stats, **extra})
 
     def _plotted(self, rollout: Rollout, ctx: StageContext) -> Rollout:
         path = ctx.extra_path("com_zmp.png") if self.config.plot else None

@@ -6,7 +6,9 @@
    plan_footsteps`); ``"zmp"``: the retimed trajectory, its ends held for ``lead_in``, re-planned so its ZMP
    stays inside the shrunk support polygon (:func:`pipeline.planning.balance.plan_balance`); ``"off"``: as is.
    A planned motion's servo targets are its joint angles plus the compliance offsets (clipped to the limits);
-   the planned angles themselves are what the servos should reach (``desired``).
+   the planned angles themselves are what the servos should reach (``desired``). A footstep walk is played
+   with the plan's CoM feedback (:class:`pipeline.planning.com_feedback.ComFeedback`, gain
+   ``footsteps.feedback_gain``, the CoM shift clipped to the sole's width).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from pipeline.robot.gait_metrics import travel
 from pipeline.robot.model import Robot
 
 if TYPE_CHECKING:
+    from pipeline.planning.com_feedback import ComFeedback
     from plugins.mujoco_execute import MujocoExecutorConfig
 
 
@@ -36,6 +39,8 @@ class Motion:
     """(T, n) [rad] the angles the servos should reach when the targets are offset from them, else None."""
     stats: dict[str, Any]
     """The executor's figures of the plan (balance, time scale, lead-in, the plan's own stats, reference travel)."""
+    feedback: ComFeedback | None = None
+    """The balance feedback to play it with (balance = "footsteps"), else None."""
 
 
 def plan_motion(cfg: MujocoExecutorConfig, robot: Robot, item: RobotTrajectory, kp: np.ndarray) -> Motion:
@@ -44,9 +49,11 @@ def plan_motion(cfg: MujocoExecutorConfig, robot: Robot, item: RobotTrajectory, 
     played = dataclasses.replace(item, rate=item.rate / scale)
     stats: dict[str, Any] = {"balance": cfg.balance}
     desired: np.ndarray | None = None
+    feedback: ComFeedback | None = None
     if cfg.balance == "footsteps":
-        played, desired, stats["balance_plan"] = _footsteps(cfg, robot, item, kp, scale)
+        played, desired, stats["balance_plan"], feedback = _footsteps(cfg, robot, item, kp, scale)
         stats["lead_in_s"] = cfg.lead_in
+        stats["feedback_gain"] = cfg.footsteps.feedback_gain
     stats["time_scale"] = scale
     stats["time_scaling"] = cfg.time_scaling
     if cfg.balance == "zmp":
@@ -55,7 +62,7 @@ def plan_motion(cfg: MujocoExecutorConfig, robot: Robot, item: RobotTrajectory, 
     elif cfg.balance == "off":
         stats["lead_in_s"] = 0.0
     stats["reference_travel_m"] = travel(item.base_pos).tolist()
-    return Motion(trajectory=played, desired=desired, stats=stats)
+    return Motion(trajectory=played, desired=desired, stats=stats, feedback=feedback)
 
 
 def time_scale(cfg: MujocoExecutorConfig, traj: RobotTrajectory) -> float:
@@ -72,15 +79,22 @@ def time_scale(cfg: MujocoExecutorConfig, traj: RobotTrajectory) -> float:
 
 
 def _footsteps(cfg: MujocoExecutorConfig, robot: Robot, item: RobotTrajectory, kp: np.ndarray,
-               scale: float) -> tuple[RobotTrajectory, np.ndarray, dict[str, Any]]:
-    """Servo targets, desired angles and plan stats of the walk regenerated from ``item``'s footsteps."""
-    from pipeline.planning.footstep_plan import plan_footsteps
+               scale: float) -> tuple[RobotTrajectory, np.ndarray, dict[str, Any], ComFeedback | None]:
+    """Servo targets, desired angles, plan stats and balance feedback (None with ``feedback_gain = 0``) of the walk
+    regenerated from ``item``'s footsteps."""
+    from pipeline.planning.com_feedback import ComFeedback
+    from pipeline.planning.footstep_plan import load_share, plan_footsteps
 
     feet = cfg.footsteps
     steps = plan_footsteps(robot, item, kp, time_scale=scale, lead_in=cfg.lead_in, clearance=feet.clearance,
                            com_drop=feet.com_drop, min_double_support=feet.min_double_support,
                            step_scale=feet.step_scale, toe_off=feet.toe_off)
-    return _offset(robot, steps.trajectory, steps.servo_offsets), np.asarray(steps.trajectory.joint_pos), steps.stats
+    plan = steps.trajectory
+    feedback = None if feet.feedback_gain == 0 else ComFeedback(
+        rate=plan.rate, com=steps.com, sole_pos=steps.gait.sole_pos, share=load_share(steps.gait),
+        sensitivity=steps.com_sensitivity, gain=feet.feedback_gain,
+        max_shift=float(robot.description.feet.sole_size[1]))
+    return _offset(robot, plan, steps.servo_offsets), np.asarray(plan.joint_pos), steps.stats, feedback
 
 
 def _zmp(cfg: MujocoExecutorConfig, robot: Robot, played: RobotTrajectory, kp: np.ndarray
