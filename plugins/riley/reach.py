@@ -84,7 +84,10 @@ def chains(robot: Robot, keypoints: Sequence[str]) -> dict[str, Chain]:
     parents = _parents()
     model = robot.model
     rng = np.random.default_rng(0)
-    samples = [robot.random_q(rng) for _ in range(3)]  # a joint moving the point in none of these never moves it
+    stand = robot.pose_q("stand")
+    low, high = np.maximum(robot.lower, -np.pi), np.minimum(robot.upper, np.pi)  # unlimited joints: one turn
+    samples = [np.r_[stand[:7], rng.uniform(low, high)] for _ in range(3)]  # a joint moving the point in none of
+    # these configurations never moves it (its axis passes through the point)
     out = {}
     for kp in keypoints:
         if kp not in robot.description.frames:
