@@ -129,6 +129,16 @@ def test_retargeted_walk_plays_dynamically_from_its_footsteps(walks, clip, slip_
     assert np.linalg.norm(stats["travel_m"]) > 0.75 * planned  # measured 0.37 of 0.45 (PiG), 0.43 of 0.49 (BVH)
     assert stats["foot_slip_max_mm"] < slip_mm  # measured 0.8 mm (PiG), 7.2 mm (BVH)
     assert stats["zmp_inside_fraction"] > inside  # measured 0.98 (PiG), 0.96 (BVH)
+    assert stats["feedback_gain"] == 1.5 and stats["feedback_com_error_rms_m"] < 0.005  # measured 1.8 mm, 1.0 mm
+
+
+def test_without_feedback_the_walk_plays_open_loop(walks):
+    """feedback_gain = 0: the plan's targets are sent as they are (no feedback stats); the default's feedback
+    changes them (by the CoM error it measured) and the walk still stands."""
+    open_loop = run(walks["pig_walk"], balance="footsteps", lead_in=0.5, footsteps=FootstepConfig(feedback_gain=0.0))
+    closed = run(walks["pig_walk"], balance="footsteps", lead_in=0.5)
+    assert "feedback_com_error_rms_m" not in open_loop.summary_stats and not open_loop.fell and not closed.fell
+    assert np.abs(closed.joint_target - open_loop.joint_target).max() > 1e-3
 
 
 def test_contact_zmp_of_the_walk_is_the_multibody_zmp_of_its_logged_states(walks, robot):
@@ -174,6 +184,10 @@ def test_bad_footstep_settings_name_the_key(walks, robot):
         FootstepConfig(step_scale=1.5)
     with pytest.raises(InputError, match=r"^clearance = 0\.2: must be in \[0, 0\.1\) m$"):
         FootstepConfig(clearance=0.2)
+    with pytest.raises(InputError, match=r"^feedback_gain = -1\.0: must be >= 0$"):
+        FootstepConfig(feedback_gain=-1.0)
+    with pytest.raises(InputError, match=r"^com_drop = -0\.01: must be >= 0$"):
+        FootstepConfig(com_drop=-0.01)
     with pytest.raises(InputError, match=r"\[execute.footsteps\] com_drop = 0.2 m must be in \[0, 0.138\) m"):
         run(traj, balance="footsteps", footsteps=FootstepConfig(com_drop=0.2))  # the robot's CoM height: when run
     with pytest.raises(InputError, match=r"shorter than twice min_double_support \(0.3 s\).*\[execute.footsteps\]"):
