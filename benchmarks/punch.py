@@ -208,6 +208,54 @@ def progress(out_dir: str = "runs/punch-seeds", target: float = 2.3) -> list[dic
     return rows
 
 
+def _provenance(policy: Any, command: str, learner_version: str, **more: Any) -> dict[str, Any]:
+    from pipeline.versions import library_versions
+
+    c = policy.config
+    return {"command": command, "seed": policy.seed, "episodes": len(policy.learning_curve),
+            "versions": library_versions(), "learner_version": learner_version,
+            "com_control": c["env"]["com_control"], "pgpe_sigma": c["pgpe"]["sigma"],
+            "baseline_momentum_kg_m_s": c["baseline_momentum"], "learned_momentum_kg_m_s": c["learned_momentum"],
+            "ratio": c["learned_momentum"] / c["baseline_momentum"], "episodes_to_x2.3": c["episodes_to_target"],
+            "kept_evaluation_at_episode": c["kept_evaluation_at_episode"], **more}
+
+
+def _write_shipped(target: Any, row: dict[str, Any]) -> None:
+    """provenance.json and a README.md beside the shipped policy, both from ``row``."""
+    import json as _json
+
+    from plugins.punch.shipped import PROVENANCE
+
+    (target / PROVENANCE).write_text(_json.dumps(row, indent=2) + "\n")
+    versions = ", ".join(f"{k} {v}" for k, v in row["versions"].items())
+    stopped = (f"- the study was stopped at episode {row['stopped_at_episode']} of this seed: its checkpoint, "
+               "continued for no further episodes by the punch learner's `resume`, gave this artifact\n"
+               if "stopped_at_episode" in row else "")
+    kept = row["kept_evaluation_at_episode"]
+    which = (f"the mean policy evaluated after episode {kept}, the best with ground contact kept" if kept is not None
+             else "the last mean policy, the best evaluated one")
+    reached = row["episodes_to_x2.3"]
+    (target / "README.md").write_text(f"""# The shipped punch policy of this robot
+
+A policy artifact (`meta.json` + `arrays.npz`, as the learn stage writes them; `synergy execute` reads the folder)
+learned by the 5-seed study of `benchmarks/punch.py`, and `provenance.json` (read by `plugins/punch/shipped.py`).
+`synergy demo` executes it after its own short learning run (`[execute] shipped_policy = true`), and its summary
+and report say so.
+
+- command: `{row["command"]}`; then `python -m benchmarks.punch {"ship-checkpoint" if stopped else "ship"}
+  <run folder>/seed-{row["seed"]} "<command>"` copied it here
+- seed {row["seed"]}, {row["episodes"]} PGPE episodes (punch learner {row["learner_version"]}, `com_control =
+  "{row["com_control"]}"`, σ = {row["pgpe_sigma"]}; the other options at their defaults: `meta.json` holds them all)
+- ball momentum: baseline (CoM held still) {row["baseline_momentum_kg_m_s"]:.4f} kg·m/s, learned
+  {row["learned_momentum_kg_m_s"]:.4f} kg·m/s, **×{row["ratio"]:.2f}** (dissertation: 0.037 → 0.085 kg·m/s, ×2.3,
+  in about 3000 episodes); first evaluation at ×2.3: {reached if reached is not None else "not reached"}
+- versions: {versions}
+- which policy: {which} (`keep_best`)
+{stopped}
+The study's rows: `docs/results/` (its README).
+""")
+
+
 def ship(seed_folder: str, command: str, dest: str = "") -> dict[str, Any]:
     """Copy a finished seed's policy (``<seed_folder>/05_learn``: meta.json, arrays.npz, unchanged, so its content
     hash still checks) into its robot's ``punch_policy/`` (or ``dest``) with ``provenance.json``: ``command``, the
@@ -218,24 +266,44 @@ def ship(seed_folder: str, command: str, dest: str = "") -> dict[str, Any]:
 
     from pipeline.artifacts import Policy
     from pipeline.store import load_artifact
-    from pipeline.versions import library_versions
-    from plugins.punch.shipped import FOLDER, PROVENANCE
+    from plugins.punch.shipped import FOLDER
 
     learn = Path(seed_folder) / "05_learn"
     policy = load_artifact(learn, Policy)
     assert isinstance(policy, Policy)
-    c = policy.config
     target = Path(dest) if dest else load_robot(policy.robot).description.folder / FOLDER
     target.mkdir(parents=True, exist_ok=True)
     for name in ("meta.json", "arrays.npz"):
         shutil.copyfile(learn / name, target / name)
-    row = {"command": command, "seed": policy.seed, "episodes": len(policy.learning_curve),
-           "versions": library_versions(), "learner_version": _json.loads((learn / "meta.json").read_text())[
-               "plugin_version"], "com_control": c["env"]["com_control"], "pgpe_sigma": c["pgpe"]["sigma"],
-           "baseline_momentum_kg_m_s": c["baseline_momentum"], "learned_momentum_kg_m_s": c["learned_momentum"],
-           "ratio": c["learned_momentum"] / c["baseline_momentum"], "episodes_to_x2.3": c["episodes_to_target"],
-           "kept_evaluation_at_episode": c["kept_evaluation_at_episode"]}
-    (target / PROVENANCE).write_text(_json.dumps(row, indent=2) + "\n")
+    row = _provenance(policy, command, _json.loads((learn / "meta.json").read_text())["plugin_version"])
+    _write_shipped(target, row)
+    return {"benchmark": "punch_ship", "folder": str(target), **row}
+
+
+def ship_checkpoint(seed_folder: str, command: str, dest: str = "") -> dict[str, Any]:
+    """Ship the policy of an unfinished seed: its last checkpoint.npz continued by the punch learner for no further
+    episodes (``resume`` with ``episodes`` = the checkpoint's), so the artifact is what the learn stage would have
+    written had the study stopped there (the best evaluated mean policy, ``keep_best``); ``provenance.json`` says
+    at which episode it stopped. Same destination as :func:`ship`."""
+    from pathlib import Path
+
+    from pipeline.store import Provenance, save_artifact
+    from plugins.punch.shipped import FOLDER
+
+    folder = Path(seed_folder)
+    ckpt = sorted(folder.glob(".05_learn.tmp-*/checkpoint.npz"), key=lambda c: c.stat().st_mtime)[-1]
+    with np.load(ckpt) as z:
+        done = len(z["curve"])
+    seed = int(folder.name.split("-")[1])
+    ctx = StageContext(seed=seed, show_progress=False)
+    policy = PunchLearner(PunchLearnerConfig(episodes=done, resume=str(ckpt), plot=False,
+                                             checkpoint_every=0)).learn(None, ctx)
+    target = Path(dest) if dest else ctx.robot.description.folder / FOLDER
+    save_artifact(policy, target, Provenance("learn", PunchLearner.name, PunchLearner.version))
+    row = _provenance(policy, command, PunchLearner.version, stopped_at_episode=done,
+                      note="the study was stopped before this seed's last episode; its checkpoint, continued for 0 "
+                           "episodes by the punch learner (resume)")
+    _write_shipped(target, row)
     return {"benchmark": "punch_ship", "folder": str(target), **row}
 
 
@@ -249,8 +317,9 @@ if __name__ == "__main__":
                     first_seed=int(sys.argv[5]) if len(sys.argv) > 5 else 0)
     elif len(sys.argv) > 1 and sys.argv[1] == "progress":  # a running or stopped seeds study, from its checkpoints
         out = progress(sys.argv[2] if len(sys.argv) > 2 else "runs/punch-seeds")
-    elif len(sys.argv) > 1 and sys.argv[1] == "ship":  # ship SEED_FOLDER "COMMAND" [DEST]
-        out = [ship(sys.argv[2], sys.argv[3], sys.argv[4] if len(sys.argv) > 4 else "")]
+    elif len(sys.argv) > 1 and sys.argv[1] in ("ship", "ship-checkpoint"):  # ship SEED_FOLDER "COMMAND" [DEST]
+        how = ship if sys.argv[1] == "ship" else ship_checkpoint
+        out = [how(sys.argv[2], sys.argv[3], sys.argv[4] if len(sys.argv) > 4 else "")]
     elif len(sys.argv) > 1 and sys.argv[1] == "quick":  # 0.5 ms only, ZMP loop (default) and filter
         out = [_episode(0.0005, repeat=3), _episode(0.0005, repeat=3, com_control="filter")]
     else:

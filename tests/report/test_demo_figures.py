@@ -94,8 +94,8 @@ def test_demo_reports_read_well_in_chromium(demo: tuple[dict[str, Path], list[wa
         text = check_reads_well(write_report(folder), tmp_path / f"profile-{name}")
         assert "keypoint RMS [cm]" in text and "floor penetration, max [mm]" in text
     punch = (runs["punch"] / "report.html").read_text()
-    assert punch.count('alt="com_reference.png"') == 1
-    assert "com_reference.png is the same figure as 05_learn/com_reference.png above" in punch
+    # the execute stage runs HOAP-2's shipped policy (not the 2-episode one): its CoM figure differs from 05_learn's
+    assert punch.count('alt="com_reference.png"') == 2 and "shipped policy learned by" in punch
     assert punch.count("<video ") == 1
 
 

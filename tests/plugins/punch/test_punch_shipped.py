@@ -80,6 +80,26 @@ def test_a_missing_or_damaged_shipped_policy_is_one_line_naming_the_path(robot_w
 def test_the_demo_executes_the_shipped_policy_only_where_the_robot_ships_one(tmp_path):
     from pipeline.cli import demo_configs
 
-    ships = (REPO / "models" / "hoap2" / FOLDER / "meta.json").is_file()
-    assert demo_configs(tmp_path, "hoap2")["punch"]["execute"]["shipped_policy"] is ships
+    assert demo_configs(tmp_path, "hoap2")["punch"]["execute"]["shipped_policy"] is True
     assert demo_configs(tmp_path, "kid")["punch"]["execute"]["shipped_policy"] is False
+
+
+def test_hoap2_s_shipped_policy_was_learned_at_the_defaults_and_replays_its_recorded_punch():
+    """models/hoap2/punch_policy: learned by the study at the learner's defaults (the closed ZMP loop, PGPE σ =
+    0.01); executed, it gives the momentum its learner recorded, and provenance.json's figures are the policy's."""
+    robot = load_robot("hoap2")
+    shipped = load_shipped(robot)
+    p, c = shipped.provenance, shipped.policy.config
+    defaults = PunchLearnerConfig()
+    assert p["com_control"] == c["env"]["com_control"] == defaults.env.com_control
+    assert p["pgpe_sigma"] == c["pgpe"]["sigma"] == defaults.pgpe.sigma
+    assert p["seed"] == shipped.policy.seed and p["episodes"] == len(shipped.policy.learning_curve)
+    assert p["learned_momentum_kg_m_s"] == c["learned_momentum"]
+    assert p["baseline_momentum_kg_m_s"] == c["baseline_momentum"]
+    rollout = PunchExecutor(PunchExecutor.Config(plot=False, video=False)).execute(
+        shipped.policy, StageContext(show_progress=False))
+    stats = rollout.summary_stats
+    print(f"\nshipped: {shipped.describe(stats['ball_momentum_kg_m_s'])}")
+    assert stats["ball_momentum_kg_m_s"] == pytest.approx(c["learned_momentum"], rel=1e-6)
+    assert not rollout.fell and not stats["jumped"]
+    assert stats["ball_momentum_kg_m_s"] / c["baseline_momentum"] == pytest.approx(p["ratio"], rel=1e-6)
