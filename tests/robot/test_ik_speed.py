@@ -9,7 +9,15 @@ import pinocchio as pin
 import pytest
 
 from pipeline.robot import load_robot
-from pipeline.robot.ik import FrameOrientation, FramePosition, Kinematics
+from pipeline.robot.ik import (
+    FloorPoints,
+    FrameIK,
+    FrameIKConfig,
+    FrameOrientation,
+    FramePosition,
+    FrameTargets,
+    Kinematics,
+)
 from pipeline.robot.ik.frame_rows import OrientationRows, PointRows, batched
 
 
@@ -82,3 +90,73 @@ def test_only_exact_frame_task_types_are_batched():
 
     assert batched(FramePosition(0)) and batched(FrameOrientation(0))
     assert not batched(Shifted(0))
+
+
+class _PlainPosition(FramePosition):
+    """A FramePosition the solver does not batch (its own :meth:`compute`, one Pinocchio call per task)."""
+
+
+class _PlainOrientation(FrameOrientation):
+    pass
+
+
+def _retargeting_ik(robot, plain: bool):
+    """A FrameIK laid out as riley's (keypoints + soles, sole and pelvis orientations, hard floor corners);
+    ``plain``: its frame tasks replaced by the unbatched subclasses."""
+    keypoints = [k for k in robot.description.frames if not k.endswith("_foot")]
+    soles = [robot.keypoint_frame("left_foot"), robot.keypoint_frame("right_foot")]
+    ik = FrameIK(robot, [robot.keypoint_frame(k) for k in keypoints] + soles,
+                 [*soles, robot.keypoint_frame("pelvis")], robot.pose_q("stand"),
+                 FrameIKConfig(damping=1e-2, velocity_limit=4.0))
+    if plain:
+        ik.points = [_PlainPosition(t.frame, softening=t.softening) for t in ik.points]
+        ik.orientations = [_PlainOrientation(t.frame) for t in ik.orientations]
+        ik.tasks = [*ik.points, *ik.orientations, *ik.tasks[-3:]]
+    hx, hy = robot.description.feet.sole_size[0] / 2, robot.description.feet.sole_size[1] / 2
+    corners = np.array([[hx, hy, 0.0], [-hx, hy, 0.0], [-hx, -hy, 0.0], [hx, -hy, 0.0]])
+    ik.set_floor_corners([(len(keypoints), corners), (len(keypoints) + 1, corners)])
+    return ik, len(keypoints)
+
+
+def test_frame_ik_sequence_equals_the_plain_task_path(robot):
+    """40 frames of a retargeting-like problem (a wave of the limbs, one foot lifted half the time, a keypoint
+    dropped out, joint and velocity bounds binding): the batched rows give the trajectory of the per-task path."""
+    rng = np.random.default_rng(6)
+    fast, p = _retargeting_ik(robot, plain=False)
+    slow, _ = _retargeting_ik(robot, plain=True)
+    assert fast.problem._groups and not slow.problem._groups  # the paths compared are the two different ones
+    stand = robot.pose_q("stand")
+    goal = robot.random_q(rng)
+    goal[:7] = stand[:7]
+    pos0, rot0 = fast.placements(stand)
+    pos1, _ = fast.placements(goal)
+    q_fast = q_slow = stand.copy()
+    lift = np.array([[0.0, 0.0, 0.0], [0.02, 0.0, 0.04]])
+    for t in range(40):
+        a = 0.5 - 0.5 * np.cos(np.pi * t / 20)
+        points = (1 - a) * pos0 + a * pos1
+        points[p:] = pos0[p:] + (lift if t % 20 >= 10 else 0.0)  # the right foot up and forward, then down
+        weights = np.r_[np.ones(p), 20.0, 20.0]
+        weights[1] = 0.0 if 15 <= t < 25 else 1.0
+        hard = np.r_[np.zeros(p, bool), True, t % 20 < 10]
+        targets = FrameTargets(points, weights, rot0, [20.0, 20.0, 0.05], hard_points=hard,
+                               hard_rotations=np.r_[hard[p:], False])
+        it = 40 if t == 0 else 2
+        q_fast = fast.solve(q_fast, targets, q_fast, dt=1e3 if t == 0 else 0.01, iterations=it)
+        q_slow = slow.solve(q_slow, targets, q_slow, dt=1e3 if t == 0 else 0.01, iterations=it)
+        np.testing.assert_allclose(q_fast, q_slow, rtol=0, atol=1e-12, err_msg=f"frame {t}")
+    assert np.abs(q_fast - stand).max() > 0.1  # it moved
+
+
+def test_floor_rows_equal_the_frame_jacobian_formula(robot):
+    kin = Kinematics(robot)
+    sole = robot.frame_id(robot.keypoint_frame("left_foot"))
+    floor = FloorPoints(sole, [[0.05, 0.02, 0.0], [-0.04, -0.03, 0.0]])
+    for seed in range(3):
+        kin.update(robot.random_q(np.random.default_rng(seed)))
+        rows, z = floor.rows(kin)
+        m = kin.data.oMf[sole]
+        r = floor.offsets @ m.rotation.T
+        jac = kin.frame_jacobian(sole)
+        np.testing.assert_array_equal(rows, jac[2][None] + r[:, 1:2] * jac[3][None] - r[:, 0:1] * jac[4][None])
+        np.testing.assert_array_equal(z, m.translation[2] + r[:, 2])

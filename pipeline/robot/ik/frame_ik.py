@@ -130,10 +130,11 @@ class FrameIK:
                   else np.asarray(targets.hard_points, bool))
         hard_r = (np.zeros(len(self.orientations), bool) if targets.hard_rotations is None
                   else np.asarray(targets.hard_rotations, bool))
-        for k, task in enumerate(self.points):
-            task.target, task.weight, task.hard = points[k], weights[k], bool(hard_p[k])
-        for k, rtask in enumerate(self.orientations):
-            rtask.target, rtask.weight, rtask.hard = rots[k], rot_weights[k], bool(hard_r[k])
+        for task, point, weight, hard in zip(self.points, points, weights.tolist(), hard_p.tolist(), strict=True):
+            task.target, task.weight, task.hard = point, weight, hard
+        for rtask, rot, weight, hard in zip(self.orientations, rots, rot_weights.tolist(), hard_r.tolist(),
+                                            strict=True):
+            rtask.target, rtask.weight, rtask.hard = rot, weight, hard
         self.smoothness.reference = q_prev
         self.velocity.reference, self.velocity.dt = q_prev, dt
         if n_iter not in self._configs:
