@@ -53,7 +53,7 @@ def quality_report(*, keypoints: list[str], errors: np.ndarray, joint_pos: np.nd
     at_vel = np.zeros(joint_pos.shape, bool)
     at_vel[1:] = vel >= 0.99 * velocity_limit
     reach = reach_report(keypoints, chains, keypoint_targets, keypoint_positions, errors, joint_pos, lower, upper,
-                         at_vel, goal["keypoint_rms_m"], joint_names)
+                         at_vel, goal["keypoint_rms_m"], joint_names, stance=np.asarray(stance, bool))
     reachable_rms = reach["reachable_rms_m"] if reach["reachable_rms_m"] is not None else float("inf")
     values = (("keypoint_rms_m", rms, "keypoint_rms_m"), ("reachable_keypoint_rms_m", reachable_rms, "keypoint_rms_m"),
               ("foot_skate_mean_mm", skate_mean, "foot_skate_mean_mm"),

@@ -11,7 +11,8 @@ its length). In a frame the target of a keypoint is
 - **out of reach** when its distance from where the robot's root actually is lies outside that shell by more than
   the RMS target (then no joint angles bring it within the target), or
 - **at a limit** when a joint of its chain sits at a position limit (the demonstrated pose is outside the robot's
-  range), or
+  range); the pelvis, which no joint moves, is placed by the legs standing on the ground, so its chain is each
+  stance leg's joints (those of the robot's ``left_foot`` / ``right_foot`` frame) while that foot is in stance, or
 - **too fast** when a joint of its chain moves at the IK's velocity bound (retiming, ``time_scale``, helps), or
 - **carried off**, for a limb root (no segments of its own), when the keypoint it hangs from (``upstream``: the
   chest for a shoulder, the pelvis for the chest and the hips) is itself off by more than the RMS target.
@@ -36,6 +37,8 @@ from plugins.riley.scaling import TREE, robot_lengths, segment_key
 if TYPE_CHECKING:
     from pipeline.robot.model import Robot
 
+FEET = ("left_foot", "right_foot")
+"""The robot's sole keypoints (robot.toml [frames]), left then right, the order of a ``stance`` array."""
 LIMIT_TOL = 1e-6
 """[rad] a joint this close to a position limit is at it."""
 
@@ -50,6 +53,8 @@ class Chain:
     joints: tuple[int, ...]
     upstream: str | None = None
     """The keypoint the root hangs from (its parent in the tree), None for the pelvis."""
+    support: tuple[tuple[int, ...], ...] = ()
+    """The tree root's (pelvis's): the joints of the left and the right leg, which place it while that foot stands."""
 
     @property
     def length(self) -> float:
@@ -78,6 +83,13 @@ def limb_root(keypoint: str) -> str:
     return node
 
 
+def _joints_to(robot: Robot, frame: str) -> tuple[int, ...]:
+    """Indices (into the joint vector) of every joint between the floating base and ``frame``."""
+    model = robot.model
+    joint = model.frames[robot.frame_id(frame)].parentJoint
+    return tuple(sorted(int(j) - 2 for j in model.supports[joint] if int(j) >= 2))
+
+
 def chains(robot: Robot, keypoints: Sequence[str]) -> dict[str, Chain]:
     """The chain of every keypoint of ``keypoints`` that the robot has a frame for."""
     lengths = robot_lengths(robot, robot.pose_q("stand"))
@@ -101,15 +113,21 @@ def chains(robot: Robot, keypoints: Sequence[str]) -> dict[str, Chain]:
         joint = model.frames[robot.frame_id(frame)].parentJoint
         motion = np.max([np.linalg.norm(robot.frame_jacobian(frame, q)[:3, 6:], axis=0) for q in samples], axis=0)
         moving = tuple(sorted(int(j) - 2 for j in model.supports[joint] if int(j) >= 2 and motion[int(j) - 2] > 1e-6))
-        out[kp] = Chain(root=root, segments=tuple(segments), joints=moving, upstream=parents.get(root))
+        support: tuple[tuple[int, ...], ...] = ()
+        if kp not in parents and all(f in robot.description.frames for f in FEET):
+            support = tuple(_joints_to(robot, robot.keypoint_frame(f)) for f in FEET)
+        out[kp] = Chain(root=root, segments=tuple(segments), joints=moving, upstream=parents.get(root),
+                        support=support)
     return out
 
 
 def reach_report(keypoints: Sequence[str], chain: dict[str, Chain], targets: np.ndarray, reached: np.ndarray,
                  errors: np.ndarray, joint_pos: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-                 at_velocity: np.ndarray, target_rms: float, names: Sequence[str]) -> dict[str, Any]:
+                 at_velocity: np.ndarray, target_rms: float, names: Sequence[str],
+                 stance: np.ndarray | None = None) -> dict[str, Any]:
     """``targets`` / ``reached`` (T, P, 3) [m] the keypoint targets and where the robot put them, ``errors`` (T, P),
-    ``joint_pos`` (T, n), ``at_velocity`` (T, n) joints at the velocity bound. Returns ``reachable_rms_m`` (over
+    ``joint_pos`` (T, n), ``at_velocity`` (T, n) joints at the velocity bound, ``stance`` (2, T) the feet in stance
+    (left, right; for the pelvis's support, none without it). Returns ``reachable_rms_m`` (over
     every keypoint's reachable frames), ``reachable_share`` and ``by_keypoint`` (see the module docstring)."""
     at_pos = (joint_pos <= lower + LIMIT_TOL) | (joint_pos >= upper - LIMIT_TOL)
     index = {k: i for i, k in enumerate(keypoints)}
@@ -122,6 +140,11 @@ def reach_report(keypoints: Sequence[str], chain: dict[str, Chain], targets: np.
         joints = list(c.joints)
         limited = at_pos[:, joints].any(axis=1) if joints else np.zeros(len(errors), bool)
         fast = at_velocity[:, joints].any(axis=1) if joints else np.zeros(len(errors), bool)
+        if stance is not None:
+            for side, leg in enumerate(c.support):
+                limited = limited | (stance[side] & at_pos[:, list(leg)].any(axis=1))
+                fast = fast | (stance[side] & at_velocity[:, list(leg)].any(axis=1))
+                joints = sorted(set(joints) | set(leg))
         excess = np.zeros(len(errors))
         if c.segments and c.root in index:
             dist = np.linalg.norm(targets[:, i] - reached[:, index[c.root]], axis=-1)

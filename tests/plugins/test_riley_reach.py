@@ -43,6 +43,10 @@ def test_chains_come_from_the_robot(robot_name):
         assert elbow.shortest == pytest.approx(elbow.length)  # one segment: the elbow is on a sphere
     assert chain["pelvis"].segments == () and chain["pelvis"].joints == () and chain["pelvis"].upstream is None
     assert chain["left_shoulder"].upstream == chain["left_hand"].upstream == "chest"
+    # the pelvis is placed by the legs: each leg's joints, foot frame included (and nothing else has a support)
+    assert [set(leg) for leg in chain["pelvis"].support] == [
+        set(robot.joint_group_indices("left_leg")), set(robot.joint_group_indices("right_leg"))]
+    assert all(c.support == () for k, c in chain.items() if k != "pelvis")
     assert chain["chest"].upstream == chain["right_hip"].upstream == "pelvis"
 
 
@@ -99,6 +103,30 @@ def test_a_limb_root_is_carried_off_by_the_keypoint_it_hangs_from():
     assert shoulder["upstream"] == "chest" and shoulder["off_frames"] == n
     assert shoulder["off_explained"]["carried"] == 0.5 and shoulder["off_explained"]["none"] == 0.5
     assert rep["by_keypoint"]["chest"]["off_explained"]["carried"] == 0.0  # the pelvis is not among the keypoints
+
+
+def test_the_pelvis_is_at_a_limit_while_a_stance_leg_is():
+    robot = load_robot("hoap2")
+    kps = ["pelvis"]
+    chain = chains(robot, kps)
+    n = 10
+    left, right = chain["pelvis"].support
+    joint_pos = np.tile((robot.lower + robot.upper) / 2, (n, 1))
+    joint_pos[:6, left[0]] = robot.lower[left[0]]  # a left-leg joint at its limit in frames 0-5
+    joint_pos[:, right[0]] = robot.upper[right[0]]  # a right-leg joint at its limit throughout ...
+    stance = np.zeros((2, n), bool)
+    stance[0, :4] = True  # ... but the right foot never stands; the left one in frames 0-3
+    errors = np.full((n, 1), 0.02)
+    pos = np.zeros((n, 1, 3))
+    rep = reach_report(kps, chain, pos, pos, errors, joint_pos, robot.lower, robot.upper,
+                       np.zeros_like(joint_pos, bool), 0.015, robot.joint_names, stance=stance)
+    pelvis = rep["by_keypoint"]["pelvis"]
+    assert pelvis["at_position_limit_share"] == 0.4 and pelvis["off_explained"]["at_position_limit"] == 0.4
+    assert set(pelvis["limit_joints"]) == {robot.joint_names[left[0]], robot.joint_names[right[0]]}
+    assert pelvis["reachable_rms_m"] == pytest.approx(0.02)
+    no_stance = reach_report(kps, chain, pos, pos, errors, joint_pos, robot.lower, robot.upper,
+                             np.zeros_like(joint_pos, bool), 0.015, robot.joint_names)
+    assert no_stance["by_keypoint"]["pelvis"]["at_position_limit_share"] == 0.0
 
 
 @pytest.fixture(scope="module")
