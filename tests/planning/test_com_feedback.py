@@ -3,6 +3,8 @@ on a real MuJoCo state, and the closed-loop playback (pipeline.robot.playback.pl
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -12,21 +14,22 @@ from pipeline.control.walk_ik import WalkIK
 from pipeline.errors import InputError
 from pipeline.planning.com_feedback import ComFeedback
 from pipeline.robot import load_robot
+from pipeline.robot.model import Robot
 from pipeline.robot.playback import PlaybackConfig, play
 from pipeline.robot.simulation import Simulation
 
 
 @pytest.fixture(scope="module")
-def robot():
+def robot() -> Robot:
     return load_robot("hoap2")
 
 
-def _targets(robot, q):
+def _targets(robot: Robot, q: np.ndarray) -> tuple[list[pin.SE3], np.ndarray, np.ndarray]:
     soles = [pin.SE3(*robot.frame_placement(f, q)[::-1]) for f in ("l_sole", "r_sole")]
     return soles, robot.com(q), robot.frame_placement(robot.description.base_body, q)[1]
 
 
-def test_com_sensitivity_is_the_joint_change_of_a_resolved_shifted_com(robot):
+def test_com_sensitivity_is_the_joint_change_of_a_resolved_shifted_com(robot: Robot) -> None:
     """Independent check: the walk IK solved again for a CoM 1 mm off, soles and base orientation kept (at a
     walking posture: the CoM 3 cm below the stand pose's, whose knees are nearly straight, and 1 cm sideways)."""
     stand = robot.pose_q("stand")
@@ -49,7 +52,7 @@ def test_com_sensitivity_is_the_joint_change_of_a_resolved_shifted_com(robot):
         assert np.abs(fd).max() > 1.0  # rad/m: the legs do move
 
 
-def _stand_feedback(robot, **kw) -> tuple[ComFeedback, Simulation]:
+def _stand_feedback(robot: Robot, **kw: Any) -> tuple[ComFeedback, Simulation]:
     """A 2 s 'plan' holding the stand pose, and a simulation at that pose."""
     q = robot.pose_q("stand")
     sim = Simulation(robot)
@@ -61,7 +64,7 @@ def _stand_feedback(robot, **kw) -> tuple[ComFeedback, Simulation]:
     return ComFeedback(rate=100.0, com=com, sole_pos=soles, share=np.full(n, 0.5), sensitivity=sens, **kw), sim
 
 
-def test_the_feedback_pulls_a_moving_com_back_and_ignores_a_robot_moved_as_a_whole(robot):
+def test_the_feedback_pulls_a_moving_com_back_and_ignores_a_robot_moved_as_a_whole(robot: Robot) -> None:
     feedback, sim = _stand_feedback(robot, gain=2.0, velocity_weight=0.5)
     np.testing.assert_allclose(feedback(sim, 0.0), 0.0, atol=1e-9)  # on the plan: no correction
     sim.data.qvel[0] = 0.1  # the whole robot moving forward at 0.1 m/s
@@ -76,7 +79,7 @@ def test_the_feedback_pulls_a_moving_com_back_and_ignores_a_robot_moved_as_a_who
     assert feedback.stats()["feedback_com_error_max_m"] == pytest.approx(0.5 * 0.1 / omega, rel=1e-6)
 
 
-def test_the_shift_is_clipped_and_bad_settings_are_refused(robot):
+def test_the_shift_is_clipped_and_bad_settings_are_refused(robot: Robot) -> None:
     feedback, sim = _stand_feedback(robot, gain=100.0, max_shift=0.01)
     sim.data.qvel[1] = 1.0
     np.testing.assert_allclose(feedback(sim, 0.0), feedback.sensitivity[0] @ np.array([0.0, -0.01]), atol=1e-9)
@@ -99,7 +102,7 @@ class _Constant:
         return self.offset
 
 
-def test_playback_adds_the_feedback_offset_ramped_over_one_period(robot):
+def test_playback_adds_the_feedback_offset_ramped_over_one_period(robot: Robot) -> None:
     q = robot.pose_q("stand")
     targets = np.repeat(robot.split_q(q)[2][None], 2, axis=0)
     joint = robot.joint_names.index(robot.joint_group("legs")[0])

@@ -34,7 +34,8 @@ def walk() -> RobotTrajectory:
     return RileyRetargeter(RileyConfig(plot=False)).retarget(motion, StageContext(robot_name="g1", show_progress=False))
 
 
-def test_the_default_com_drop_scales_with_the_robot_and_keeps_g1s_walk_ik_exact(g1, walk):
+def test_the_default_com_drop_scales_with_the_robot_and_keeps_g1s_walk_ik_exact(g1: Robot,
+                                                                                walk: RobotTrajectory) -> None:
     plan = plan_footsteps(g1, walk, lead_in=1.0)
     stand_height = g1.com(g1.pose_q("stand"))[2]
     assert plan.stats["com_drop_m"] == pytest.approx(COM_DROP_FRACTION * stand_height)  # 74.5 mm of 690 mm
@@ -50,7 +51,7 @@ def test_the_default_com_drop_scales_with_the_robot_and_keeps_g1s_walk_ik_exact(
 
 @pytest.mark.xfail(strict=True, reason="G1 falls in the first single support (2.3 s, feedback on; 2.1 s open loop): "
                    "models/g1/README.md, Footstep walking")
-def test_g1_walks_the_bvh_walk_from_its_footsteps(walk):
+def test_g1_walks_the_bvh_walk_from_its_footsteps(walk: RobotTrajectory) -> None:
     rollout = MujocoExecutor(MujocoExecutorConfig(plot=False, balance="footsteps", lead_in=1.0)).execute(
         walk, StageContext(robot_name="g1", show_progress=False))
     stats = rollout.summary_stats
