@@ -48,8 +48,8 @@ Vec = NDArray[np.float64]
 
 COM_DROP_FRACTION = 0.108
 """Default ``com_drop`` as a fraction of the stand pose's CoM height (HOAP-2: 29.8 mm of 276 mm, its former fixed
-30 mm; G1: 74.5 mm of 690 mm, where its walk IK is exact on both shared walks' sagittal reach; the fixed 30 mm left
-G1's knees at their straight limit)."""
+30 mm; G1: 74.5 mm of 690 mm, where its walk IK is exact on the BVH walk, while the fixed 30 mm left G1's knees at
+their straight limit; the PiG walk's 25 cm wide steps still put G1's swing ankle roll at its limit)."""
 
 
 @dataclass(frozen=True)

@@ -129,7 +129,7 @@ def test_retargeted_walk_plays_dynamically_from_its_footsteps(walks, clip, slip_
     assert np.linalg.norm(stats["travel_m"]) > 0.75 * planned  # measured 0.37 of 0.45 (PiG), 0.43 of 0.49 (BVH)
     assert stats["foot_slip_max_mm"] < slip_mm  # measured 0.8 mm (PiG), 7.2 mm (BVH)
     assert stats["zmp_inside_fraction"] > inside  # measured 0.98 (PiG), 0.96 (BVH)
-    assert stats["feedback_gain"] == 1.5 and stats["feedback_com_error_rms_m"] < 0.005  # measured 1.8 mm, 1.0 mm
+    assert stats["feedback_gain"] == 1.5 and stats["feedback_com_error_rms_m"] < 0.005  # measured 1.4 mm, 0.8 mm
 
 
 def test_without_feedback_the_walk_plays_open_loop(walks):
