@@ -8,6 +8,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from pipeline.errors import InputError
 from pipeline.robot import load_robot
 from pipeline.robot.ik import (
     FloorPoints,
@@ -17,6 +18,7 @@ from pipeline.robot.ik import (
     FramePosition,
     FrameTargets,
     Kinematics,
+    VelocityBounds,
 )
 from pipeline.robot.ik.frame_rows import OrientationRows, PointRows, batched
 
@@ -160,3 +162,22 @@ def test_floor_rows_equal_the_frame_jacobian_formula(robot):
         jac = kin.frame_jacobian(sole)
         np.testing.assert_array_equal(rows, jac[2][None] + r[:, 1:2] * jac[3][None] - r[:, 0:1] * jac[4][None])
         np.testing.assert_array_equal(z, m.translation[2] + r[:, 2])
+
+
+def test_velocity_bounds_per_joint(robot):
+    """One limit per joint bounds each joint by its own ``limit · dt``; one scalar is the same as it repeated."""
+    limits = np.linspace(1.0, 3.0, robot.n)
+    per_joint, scalar = VelocityBounds(robot, limits, dt=0.01), VelocityBounds(robot, 2.0, dt=0.01)
+    q = robot.pose_q("stand")
+    per_joint.reference = scalar.reference = q
+    lo, hi = per_joint.box()
+    np.testing.assert_allclose(hi - q[7:], limits * 0.01)
+    np.testing.assert_allclose(q[7:] - lo, limits * 0.01)
+    repeated = VelocityBounds(robot, np.full(robot.n, 2.0), dt=0.01)
+    repeated.reference = q
+    for a, b in zip(repeated.box(), scalar.box(), strict=True):
+        np.testing.assert_array_equal(a, b)
+    with pytest.raises(InputError, match="one per joint"):
+        VelocityBounds(robot, limits[:-1])
+    with pytest.raises(InputError, match="must be > 0"):
+        VelocityBounds(robot, np.r_[limits[:-1], 0.0])

@@ -35,12 +35,15 @@ class JointBounds:
 
 
 class VelocityBounds:
-    """Joint angles within ``limit · dt`` of ``reference`` (nq; set it, and ``dt``, before each solve)."""
+    """Joint angles within ``limit · dt`` of ``reference`` (nq; set it, and ``dt``, before each solve);
+    ``limit`` [rad/s] is one value for every joint or one per joint (n,)."""
 
-    def __init__(self, robot: Robot, limit: float, dt: float = 1.0) -> None:
-        if not limit > 0:
-            raise InputError(f"VelocityBounds: limit = {limit} rad/s must be > 0")
-        self.limit = float(limit)
+    def __init__(self, robot: Robot, limit: float | ArrayLike, dt: float = 1.0) -> None:
+        values = np.asarray(limit, dtype=float)
+        if values.shape not in ((), (robot.n,)) or not np.all(values > 0):
+            raise InputError(f"VelocityBounds: limit = {values.tolist()} rad/s must be > 0, one value or one per joint "
+                             f"({robot.n})")
+        self.limit: float | Vec = float(values) if values.shape == () else values
         self.dt = float(dt)
         self.reference = np.array(pin.neutral(robot.model), dtype=float)
 

@@ -50,8 +50,8 @@ class FrameIKConfig:
     """λ_p: weight of the distance to the nominal posture (keeps the null space tame)."""
     damping: float = 1e-6
     """Levenberg–Marquardt damping added to the normal equations."""
-    velocity_limit: float = 5.0
-    """[rad/s] joint velocity bound."""
+    velocity_limit: float | tuple[float, ...] = 5.0
+    """[rad/s] joint velocity bound: one for every joint, or one per joint (the robot's joint order)."""
 
 
 @dataclass(frozen=True)
