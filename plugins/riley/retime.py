@@ -4,7 +4,8 @@ The time scale a report gives (``time_scale_needed``) is exact for *that* output
 again at it gives another output: with more time per frame the IK follows the human more closely, and its joint
 accelerations, hence torques, change (on a breakdance stretch the need went from 12.9 to 30.3, then 18.4). So the
 search retargets at 1, then at the reported need rounded up to 0.1, until the output passes (at most ``rounds``
-runs) or no retiming helps (``inf``). The report's ``time_scale_search`` lists every try.
+runs), no retiming helps (``inf``) or the need is beyond the option's largest time scale (:data:`MAX_TIME_SCALE`).
+The report's ``time_scale_search`` lists every try.
 """
 
 from __future__ import annotations
@@ -24,6 +25,8 @@ if TYPE_CHECKING:
 
 ROUNDS = 4
 """Retargets at most this many times."""
+MAX_TIME_SCALE = 100.0
+"""The largest ``time_scale`` riley accepts (:class:`plugins.riley.RileyConfig`): a need beyond it ends the search."""
 
 
 def round_up(scale: float) -> float:
@@ -31,9 +34,11 @@ def round_up(scale: float) -> float:
     return max(1.0, math.ceil(scale * 10 - 1e-9) / 10)
 
 
-def retarget_feasible(retarget_at: Callable[[float], RobotTrajectory], rounds: int = ROUNDS) -> RobotTrajectory:
+def retarget_feasible(retarget_at: Callable[[float], RobotTrajectory], rounds: int = ROUNDS,
+                      max_scale: float = MAX_TIME_SCALE) -> RobotTrajectory:
     """The first output of ``retarget_at(time_scale)`` that passes (``report["feasible"]`` not False), trying 1 and
-    then each run's rounded-up ``time_scale_needed``; else the last try. Adds ``time_scale_search`` to its report."""
+    then each run's rounded-up ``time_scale_needed`` up to ``max_scale``; else the last try. Adds
+    ``time_scale_search`` to its report."""
     tries: list[dict[str, object]] = []
     scale = 1.0
     while True:
@@ -41,13 +46,16 @@ def retarget_feasible(retarget_at: Callable[[float], RobotTrajectory], rounds: i
         need = traj.report.get("time_scale_needed")
         tries.append({"time_scale": scale, "time_scale_needed": need, "feasible": traj.report.get("feasible")})
         if traj.report.get("feasible") is not False or not isinstance(need, float) or not math.isfinite(need) \
-                or len(tries) >= rounds:
+                or len(tries) >= rounds or round_up(need) > max_scale:
             break
         scale = round_up(need)
     notes = list(traj.report.get("notes", []))
     if traj.report.get("feasible") is False:
-        why = "no time scale helps (a pose needs more than the torque limit even held still)" \
-            if not (isinstance(need, float) and math.isfinite(need)) else f"{len(tries)} tries"
+        if not (isinstance(need, float) and math.isfinite(need)):
+            why = "no time scale helps (a pose needs more than the torque limit even held still)"
+        else:
+            why = f"the need is beyond the largest time scale, {max_scale:g}" if round_up(need) > max_scale \
+                else f"{len(tries)} tries"
         notes.append(f"time_scale = 0 found no feasible time scale: {why}; the last try, at {scale:g}, needs {need}")
     return dataclasses.replace(traj, report={**traj.report, "notes": notes, "time_scale_search": tries})
 
