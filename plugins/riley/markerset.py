@@ -44,6 +44,7 @@ import numpy as np
 from pipeline.artifacts import Motion
 from pipeline.errors import DataError
 from pipeline.resources import MARKERSETS, bundled
+from plugins.riley.markerset_check import check_tables
 
 MARKERSET_DIR = bundled(MARKERSETS, "markersets")
 FORMAT = 2
@@ -109,13 +110,18 @@ def load_markerset(name_or_path: str) -> MarkerSet:
     if not path.is_file():
         raise DataError(f"unknown marker set {name_or_path!r}; available: {', '.join(available_markersets())} "
                         "(or give the path of a marker-set TOML file)", markerset=name_or_path)
-    raw = tomllib.loads(path.read_text())
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise DataError(f"{path}: not valid TOML ({exc}); fix the line it names (docs/marker-sets.md)",
+                        path=str(path)) from None
+    check_tables(path, raw)
     missing = [k for k in REQUIRED if k not in raw.get("keypoints", {})]
     if missing:
         raise DataError(f"{path}: marker set lacks keypoints {missing}; every marker set defines "
                         f"{', '.join(REQUIRED)}", path=str(path))
     version = raw.get("version", 1)
-    if version not in (1, FORMAT):
+    if isinstance(version, bool) or version not in (1, FORMAT):
         raise DataError(f"{path}: version = {version!r} is no marker-set format this Synergy reads; use version = "
                         f"{FORMAT} (docs/marker-sets.md)", path=str(path), key="version")
     if version == 1:
