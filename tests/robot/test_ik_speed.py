@@ -67,9 +67,14 @@ def test_live_views_follow_each_update(robot):
     kin = Kinematics(robot)
     frame = _keypoint_frames(robot)[-1]
     pos, rot, joint_jac = kin.translation(frame), kin.rotation(frame), kin.joint_jacobian()
+    table = kin.frame_translations()
+    assert table is not None and table.shape == (robot.model.nframes, 3)  # Pinocchio's layout: one strided view
+    assert kin.frame_translations() is table
     for _ in range(3):
         q = robot.random_q(rng)
         kin.update(q)
+        for f in range(robot.model.nframes):
+            np.testing.assert_array_equal(table[f], kin.data.oMf[f].translation)
         p, r = robot.frame_placement(robot.model.frames[frame].name, q)
         np.testing.assert_allclose(pos, p, atol=1e-12)
         np.testing.assert_allclose(rot, r, atol=1e-12)

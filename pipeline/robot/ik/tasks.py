@@ -36,6 +36,7 @@ class Kinematics:
         self.data = robot.model.createData()
         self.nv = int(robot.nv)
         self._placements: dict[int, pin.SE3] = {}  # frame -> data.oMf[frame], whose memory the views share
+        self._table: tuple[Vec | None] | None = None  # (frame_translations(),) once it is made
 
     def update(self, q: Vec) -> None:
         """Joint Jacobians and frame placements at ``q`` (what every task's :meth:`Task.compute` reads)."""
@@ -74,6 +75,11 @@ class Kinematics:
         Pinocchio keeps ``data.oMf`` in one contiguous vector of SE3 (rotation then translation); where the
         addresses show that layout, one strided view covers all of it, so a group of positions is one ``take``
         instead of one Python call per frame. Checked against each frame's own view; None where it does not hold."""
+        if self._table is None:
+            self._table = (self._strided_translations(),)
+        return self._table[0]
+
+    def _strided_translations(self) -> Vec | None:
         n = int(self.model.nframes)
         views = [self.translation(f) for f in range(n)]
         addresses = np.array([v.__array_interface__["data"][0] for v in views], dtype=np.int64)
