@@ -19,6 +19,7 @@ trajectory's own.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, ClassVar, Literal
 
@@ -66,6 +67,8 @@ class FootstepConfig:
         if self.com_drop is not None and not self.com_drop >= 0:
             raise option_error("com_drop", self.com_drop, "must be >= 0")
         check_ranges(self, nonnegative=("toe_off", "min_double_support", "feedback_gain"), fraction=("step_scale",))
+        if not math.isfinite(self.feedback_gain):  # inf * a zero error component would send NaN servo targets
+            raise option_error("feedback_gain", self.feedback_gain, "must be finite (1.5 by default, 0: open loop)")
 
 
 @dataclass(frozen=True)

@@ -178,6 +178,12 @@ def test_footsteps_playback_is_deterministic(walks):
     assert not a.fell and a.summary_stats["balance"] == "footsteps"
 
 
+def test_an_infinite_feedback_gain_is_refused_naming_the_key() -> None:
+    with pytest.raises(InputError, match=r"^feedback_gain = inf: must be finite \(1\.5 by default, 0: open loop\)$"):
+        FootstepConfig(feedback_gain=float("inf"))
+    assert FootstepConfig(feedback_gain=1e3).feedback_gain == 1e3  # large but finite: the shift is clipped
+
+
 def test_bad_footstep_settings_name_the_key(walks, robot):
     traj = walks["pig_walk"]
     with pytest.raises(InputError, match=r"^step_scale = 1\.5: must be in \(0, 1\]$"):  # when the config is read
