@@ -71,7 +71,9 @@ class ManipulabilitySelectorConfig:
     """[rad] the chosen M reconstructs the demonstration with at most this RMS error (plateau, threshold)."""
     growth_tolerance: float = 0.05
     """plateau: a feature adding more than this fraction of a direction's M_max manipulability still counts as
-    growth (0.05: one of 21 features adding more than about its even share, 1/21)."""
+    growth (0.05: one of 21 features adding more than about its even share, 1/21). Also the completion's (any rule,
+    with ``complete``): a needed direction adding more than this fraction of a variable's joint-space held reach
+    is added."""
     manipulability_fraction: float = 0.65
     """threshold: the chosen M reaches this fraction of M_max's mean manipulability in every selected direction."""
     fixed_dims: int = 18
