@@ -126,9 +126,9 @@ def test_retargeted_walk_plays_dynamically_from_its_footsteps(walks, clip, slip_
     assert not rollout.fell, stats
     assert stats["touchdowns"] == stats["balance_plan"]["steps"] == 6
     planned = 0.5 * np.linalg.norm(stats["reference_travel_m"])  # the default step_scale 0.5
-    assert np.linalg.norm(stats["travel_m"]) > 0.75 * planned  # measured 0.37 of 0.45 (PiG), 0.43 of 0.49 (BVH)
-    assert stats["foot_slip_max_mm"] < slip_mm  # measured 0.8 mm (PiG), 7.2 mm (BVH)
-    assert stats["zmp_inside_fraction"] > inside  # measured 0.98 (PiG), 0.96 (BVH)
+    assert np.linalg.norm(stats["travel_m"]) > 0.75 * planned  # measured 0.46 of 0.45 (PiG), 0.47 of 0.49 (BVH)
+    assert stats["foot_slip_max_mm"] < slip_mm  # measured 2.2 mm (PiG), 1.1 mm (BVH); open loop 2.0, 2.0
+    assert stats["zmp_inside_fraction"] > inside  # measured 0.988 (PiG), 0.992 (BVH); open loop 0.985, 0.995
     assert stats["feedback_gain"] == 1.5 and stats["feedback_com_error_rms_m"] < 0.005  # measured 1.4 mm, 0.8 mm
 
 
