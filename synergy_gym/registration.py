@@ -5,7 +5,8 @@ module, puts the real loader back on the module (``__loader__``, ``__spec__.load
 ``sys.meta_path`` and calls :func:`register_quietly`. :func:`register_envs` registers each id of :data:`ENVS` by its
 ``module:Class`` string, so the env modules (and MuJoCo, Pinocchio) are imported by ``gymnasium.make``, not by
 ``import gymnasium``; an id whose top-level package is not installed (the CPG biped is a distribution of its own) is
-left out. A failure is one warning; ``import gymnasium`` itself never fails because of it.
+left out. A failure is one warning (none where warnings are errors, ``-W error``); ``import gymnasium`` itself
+never fails because of it.
 """
 
 from __future__ import annotations
@@ -75,7 +76,10 @@ class RegisteringLoader:
         if module.__spec__ is not None:
             module.__spec__.loader = self.loader
         sys.meta_path[:] = [f for f in sys.meta_path if not isinstance(f, GymnasiumWatcher)]  # its work is done
-        register_quietly()
+        try:
+            register_quietly()
+        except Exception:  # its warning made an error (python -W error): gymnasium is imported all the same
+            return
 
 
 def watched_spec(watcher: GymnasiumWatcher, name: str, path: Sequence[str] | None,

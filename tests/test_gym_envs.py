@@ -145,6 +145,27 @@ def test_a_broken_hook_never_stops_the_interpreter_or_gymnasium(tmp_path: Path) 
     assert proc.stdout.strip() == "[]"
 
 
+def test_a_registration_that_fails_never_fails_the_import_of_gymnasium(tmp_path: Path) -> None:
+    """A gymnasium whose registry cannot register (here a stand-in package earlier on PYTHONPATH, without
+    ``register``) costs the ids and one warning; with warnings made errors (``-W error``) not even that: the import
+    still succeeds and the watcher is gone."""
+    envs = tmp_path / "gymnasium" / "envs"
+    envs.mkdir(parents=True)
+    (tmp_path / "gymnasium" / "__init__.py").write_text("")
+    (envs / "__init__.py").write_text("")
+    (envs / "registration.py").write_text("registry = {}\n")
+    code = ("import sys, gymnasium; print(gymnasium.__file__); "
+            "print([type(f).__name__ for f in sys.meta_path if type(f).__name__ == 'GymnasiumWatcher'])")
+    warned = _start(code, PYTHONPATH=str(tmp_path))
+    assert warned.returncode == 0 and warned.stdout.splitlines() == [str(tmp_path / "gymnasium" / "__init__.py"), "[]"]
+    assert "synergy_gym: the synergy/* Gymnasium ids are not registered (ImportError" in warned.stderr
+    environ = {k: v for k, v in os.environ.items() if k != OPT_OUT_ENV} | {"PYTHONPATH": str(tmp_path)}
+    strict = subprocess.run([sys.executable, "-W", "error", "-c", code], cwd=REPO, capture_output=True, text=True,
+                            timeout=300, check=False, env=environ)
+    assert strict.returncode == 0 and strict.stderr == "", strict.stderr
+    assert strict.stdout.splitlines() == warned.stdout.splitlines()
+
+
 def test_ids_naming_their_module_need_no_import() -> None:
     ids = [f"{MODULES[i]}:{i}" for i in IDS]
     check_made(run_fresh("", *ids), ids)
