@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -164,6 +165,71 @@ def test_a_registration_that_fails_never_fails_the_import_of_gymnasium(tmp_path:
                             timeout=300, check=False, env=environ)
     assert strict.returncode == 0 and strict.stderr == "", strict.stderr
     assert strict.stdout.splitlines() == warned.stdout.splitlines()
+
+
+IDS_PROBE = "import gymnasium; print(sorted(i for i in gymnasium.registry if i.startswith('synergy/')))"
+WATCHERS = "import sys; print([type(f).__name__ for f in sys.meta_path if type(f).__name__ == 'GymnasiumWatcher'])"
+
+
+def test_the_hook_in_isolated_mode_without_site_and_in_a_spawned_process(tmp_path: Path) -> None:
+    """``python -I`` (no user site, no PYTHON* variables) still processes site-packages: the ids are there;
+    ``python -S`` processes no .pth: no watcher, synergy_gym not imported; a multiprocessing ``spawn`` child is a
+    fresh interpreter and gets the hook like any other."""
+    hooked = {k: v for k, v in os.environ.items() if k != OPT_OUT_ENV}
+    isolated = subprocess.run([sys.executable, "-I", "-c", IDS_PROBE], cwd=tmp_path, capture_output=True, text=True,
+                              timeout=300, check=False, env=hooked)
+    assert isolated.returncode == 0 and isolated.stdout.strip() == str(sorted(IDS)), isolated.stderr
+    bare = subprocess.run([sys.executable, "-S", "-c", WATCHERS + "; print('synergy_gym' in sys.modules)"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=300, check=False)
+    assert bare.returncode == 0 and bare.stdout.split() == ["[]", "False"], bare.stderr
+    script = tmp_path / "spawned.py"
+    script.write_text(textwrap.dedent("""
+        import multiprocessing as mp
+
+        def child(queue):
+            import gymnasium
+            queue.put(sorted(i for i in gymnasium.registry if i.startswith("synergy/")))
+
+        if __name__ == "__main__":
+            ctx = mp.get_context("spawn")
+            queue = ctx.Queue()
+            proc = ctx.Process(target=child, args=(queue,))
+            proc.start()
+            print(queue.get(timeout=120))
+            proc.join()
+            print(proc.exitcode)
+    """))
+    spawned = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True,
+                             timeout=300, check=False, env=hooked)
+    assert spawned.returncode == 0 and spawned.stdout.splitlines() == [str(sorted(IDS)), "0"], spawned.stderr
+
+
+def test_without_gymnasium_installed_the_hook_changes_nothing(tmp_path: Path) -> None:
+    """A venv with no gymnasium (nor anything else but this checkout's synergy_gym and its .pth): the interpreter
+    starts cleanly, ``import gymnasium`` is the usual ModuleNotFoundError and ``find_spec`` says None."""
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=300)
+    python = venv / "bin" / "python"
+    site = Path(subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"],
+                               capture_output=True, text=True, check=True, timeout=300).stdout.strip())
+    shutil.copytree(REPO / "synergy_gym", tmp_path / "src" / "synergy_gym",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    (site / "src.pth").write_text(str(tmp_path / "src") + "\n")
+    shutil.copy(REPO / "synergy_gym.pth", site / "synergy_gym.pth")
+    code = textwrap.dedent("""
+        import importlib.util, sys
+        print([type(f).__name__ for f in sys.meta_path][0])
+        try:
+            import gymnasium
+        except ModuleNotFoundError as exc:
+            print(exc.name)
+        print(importlib.util.find_spec("gymnasium"))
+    """)
+    environ = {k: v for k, v in os.environ.items() if k not in (OPT_OUT_ENV, "PYTHONPATH")}
+    proc = subprocess.run([str(python), "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300,
+                          check=False, env=environ)
+    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+    assert proc.stdout.split() == ["GymnasiumWatcher", "gymnasium", "None"]
 
 
 def test_ids_naming_their_module_need_no_import() -> None:
