@@ -68,6 +68,13 @@ class RileyConfig:
     """[1] Weight of the pull towards the previous frame's configuration (smooth in time)."""
     damping: float = 1e-2
     """[1] Levenberg–Marquardt damping: keeps near-singular limbs (straight arms, knees) from jittering."""
+    acceleration: float = 0.0
+    """[1] Weight of the pull towards the constant-velocity prediction q[t−1] + (q[t−1] − q[t−2]) (per rad, like
+    ``smoothness``): penalises joint and base acceleration, against the frame-to-frame velocity flips that make a
+    clip need a large ``time_scale`` for torque. 0: off."""
+    acceleration_limit: float = 0.0
+    """[rad/s²] Hard bound on each joint's acceleration, |q[t] − prediction| ≤ acceleration_limit · dt² (dt after
+    ``time_scale``); 0: none."""
     velocity_limit: float = 0.0
     """[rad/s] the robot's joint velocity limit; 0 takes it from robot.toml. The IK plans to
     :func:`pipeline.robot.feasibility.planning_velocity` of it (a margin below the limit)."""
@@ -100,7 +107,8 @@ class RileyConfig:
         check_video_options("retarget", self.video_width, self.video_height, self.video_fps)
         check_ranges(self, at_least_one=("iterations",), positive=("stance_speed", "stance_height"),
                      nonnegative=("foot_weight", "swing_foot_weight", "pelvis_orientation_weight", "smoothness",
-                                  "damping", "velocity_limit", "twist_weight"))
+                                  "damping", "velocity_limit", "twist_weight", "acceleration",
+                                  "acceleration_limit"))
         if not (math.isfinite(self.time_scale) and (0.1 <= self.time_scale <= 100.0 or self.time_scale == 0)):
             raise option_error("time_scale", self.time_scale, "must be between 0.1 and 100 (1 plays the clip at its "
                                "own speed, 2 twice as slow), or 0 to search a feasible one")
@@ -188,7 +196,8 @@ class RileyRetargeter(Retargeter):
         vmax = feasibility.planning_velocity(v_limit)
         ik = FrameIK(robot, frames + sole_frames, [*sole_frames, pelvis_frame], q_stand,
                      FrameIKConfig(iterations=cfg.iterations, smoothness=cfg.smoothness, damping=cfg.damping,
-                                   velocity_limit=vmax))
+                                   velocity_limit=vmax, acceleration=cfg.acceleration,
+                                   acceleration_limit=cfg.acceleration_limit))
         ik.set_posture_weights({j: cfg.twist_weight for j in _posture_joints(robot)})
         hx, hy = robot.description.feet.sole_size[0] / 2, robot.description.feet.sole_size[1] / 2
         corners = np.array([[hx, hy, 0.0], [-hx, hy, 0.0], [-hx, -hy, 0.0], [hx, -hy, 0.0]])
@@ -221,7 +230,8 @@ class RileyRetargeter(Retargeter):
                                  hard_points=hard_points[t] if cfg.lock_stance else None,
                                  hard_rotations=hard_rots[t] if cfg.lock_stance else None)
             q = ik.solve(q, frame, q, dt=1e3 if first else dt,
-                         iterations=ik.config.first_iterations if first else (None if t > 10 else 6))
+                         iterations=ik.config.first_iterations if first else (None if t > 10 else 6),
+                         q_before=qs[t - 2] if t >= 2 else None)
             qs[t] = q
         extra: dict[str, object] = {
             "dropped_leading_frames": skip, "marker_set": ms.name, "segment_ratios": ratios, "root_ratio": root_ratio,

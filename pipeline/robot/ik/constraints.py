@@ -2,6 +2,8 @@
 
 * :class:`JointBounds`: the robot's joint position limits, ``lower ≤ q_j ≤ upper``;
 * :class:`VelocityBounds`: ``|q_j − reference_j| ≤ limit · dt`` (one step's joint velocity bound);
+* :class:`AccelerationBounds`: ``|q_j − prediction_j| ≤ limit · dt²`` around the constant-velocity prediction
+  (one step's joint acceleration bound), its centre clipped into the joint limits so that it always meets them;
 * :class:`FloorPoints`: points fixed in a frame (e.g. the sole corners) at ``z ≥ 0``, inequalities the
   solver keeps with an active set on the predicted heights; with ``raise_base`` the floating base is lifted
   after the solve by whatever a point is still below the floor (joint bounds can leave one there).
@@ -51,6 +53,47 @@ class VelocityBounds:
         """(n,) lower and upper joint angles [rad] this step may reach."""
         bound = self.limit * self.dt
         return self.reference[7:] - bound, self.reference[7:] + bound
+
+
+class AccelerationBounds:
+    """Joint angles within ``limit · dt²`` of the constant-velocity prediction ``prediction`` (nq; set it and ``dt``
+    before each solve, :func:`pipeline.robot.ik.tasks.predict`); ``limit`` [rad/s²] is one value for every joint or
+    one per joint (n,). ``active = False`` (e.g. before two frames exist) makes the box unbounded.
+
+    The box's centre is the prediction clipped into the joint position limits: a prediction past a limit would
+    otherwise give a box that misses them. The box also brakes ahead of a limit: moving towards it, the velocity
+    after this step is at most the one that stops at the limit at ``limit`` deceleration (``v² = 2 a d`` with
+    ``d`` the distance left after the step), as far as the box allows. Set ``previous`` (nq, the frame before)
+    with ``prediction``."""
+
+    def __init__(self, robot: Robot, limit: float | ArrayLike, dt: float = 1.0) -> None:
+        values = np.asarray(limit, dtype=float)
+        if values.shape not in ((), (robot.n,)) or not np.all(values > 0):
+            raise InputError(f"AccelerationBounds: limit = {values.tolist()} rad/s² must be > 0, one value or one per "
+                             f"joint ({robot.n})")
+        self.limit: float | Vec = float(values) if values.shape == () else values
+        self.dt = float(dt)
+        self.active = False
+        self.prediction = np.array(pin.neutral(robot.model), dtype=float)
+        self.previous = np.array(pin.neutral(robot.model), dtype=float)
+        self._lower = np.asarray(robot.lower, dtype=float)
+        self._upper = np.asarray(robot.upper, dtype=float)
+
+    def box(self) -> tuple[Vec, Vec]:
+        """(n,) lower and upper joint angles [rad] this step may reach (infinite while not ``active``)."""
+        if not self.active:
+            inf = np.full(self._lower.shape, np.inf)
+            return -inf, inf
+        centre = np.clip(self.prediction[7:], self._lower, self._upper)
+        a, dt = self.limit, self.dt
+        bound = a * dt * dt
+        prev = self.previous[7:]
+        # v = −a dt + √(a² dt² + 2 a d): the speed after the step that still stops within d = limit − q_prev − v dt
+        up = -a * dt + np.sqrt(a * a * dt * dt + 2 * a * np.maximum(self._upper - prev, 0.0))
+        down = -a * dt + np.sqrt(a * a * dt * dt + 2 * a * np.maximum(prev - self._lower, 0.0))
+        lo = np.minimum(np.maximum(centre - bound, prev - down * dt), centre + bound)
+        hi = np.maximum(np.minimum(centre + bound, prev + up * dt), centre - bound)
+        return lo, hi
 
 
 class FloorPoints:

@@ -3,11 +3,16 @@
 Each frame solves, by a few Gauss–Newton steps of :func:`pipeline.robot.ik.solver.solve` warm-started at
 the previous frame,
 
-    min_q  Σ_k w_k ‖p_k(q) − t_k‖² + Σ_o w_o ‖log(R_o(q)ᵀ R̄_o)‖² + λ_s ‖q ⊖ q_prev‖² + λ_p ‖q ⊖ q_nom‖²
-    s.t.   lower ≤ q_joints ≤ upper,   |q_joints − q_prev,joints| ≤ v_max · dt,   z(c) ≥ 0 for every floor corner c
+    min_q  Σ_k w_k ‖p_k(q) − t_k‖² + Σ_o w_o ‖log(R_o(q)ᵀ R̄_o)‖² + λ_s ‖q ⊖ q_prev‖² + λ_a ‖q ⊖ q_pred‖²
+           + λ_p ‖q ⊖ q_nom‖²
+    s.t.   lower ≤ q_joints ≤ upper,   |q_joints − q_prev,joints| ≤ v_max · dt,   z(c) ≥ 0 for every floor corner c,
+           |q_joints − q_pred,joints| ≤ a_max · dt²   (optional)
 
 with one :class:`~.tasks.FramePosition` per point frame, one :class:`~.tasks.FrameOrientation` per orientation
-frame, :class:`~.tasks.Smoothness`, :class:`~.tasks.Posture` and :class:`~.tasks.Damping`. A point or
+frame, :class:`~.tasks.Smoothness`, :class:`~.tasks.Posture` and :class:`~.tasks.Damping`. With the frame before
+``q_prev`` given (``q_before``), ``q_pred = q_prev ⊕ (q_prev ⊖ q_before)`` is the constant-velocity prediction:
+λ_a > 0 adds :class:`~.tasks.Acceleration` (a pull towards it) and a_max > 0 :class:`~.constraints.AccelerationBounds`
+(a box around it); both are off for a frame without ``q_before``. A point or
 orientation marked hard for a frame (e.g. a sole in stance) is an equality of the step instead of a weighted
 term; heights (z of points) give way last when hard rows conflict.
 
@@ -26,9 +31,19 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from pipeline.robot.ik.constraints import FloorPoints, JointBounds, VelocityBounds
+from pipeline.robot.ik.constraints import AccelerationBounds, FloorPoints, JointBounds, VelocityBounds
 from pipeline.robot.ik.solver import Constraint, IKConfig, IKProblem
-from pipeline.robot.ik.tasks import Damping, FrameOrientation, FramePosition, Kinematics, Posture, Smoothness, Task
+from pipeline.robot.ik.tasks import (
+    Acceleration,
+    Damping,
+    FrameOrientation,
+    FramePosition,
+    Kinematics,
+    Posture,
+    Smoothness,
+    Task,
+    predict,
+)
 from pipeline.robot.model import Robot
 
 Vec = NDArray[np.float64]
@@ -52,6 +67,10 @@ class FrameIKConfig:
     """Levenberg–Marquardt damping added to the normal equations."""
     velocity_limit: float | tuple[float, ...] = 5.0
     """[rad/s] joint velocity bound: one for every joint, or one per joint (the robot's joint order)."""
+    acceleration: float = 0.0
+    """λ_a: weight of the change from the constant-velocity prediction (0: no such term)."""
+    acceleration_limit: float | tuple[float, ...] = 0.0
+    """[rad/s²] joint acceleration bound around the prediction, one or one per joint (0: none)."""
 
 
 @dataclass(frozen=True)
@@ -85,10 +104,15 @@ class FrameIK:
         self.orientations = [FrameOrientation(robot.frame_id(f)) for f in orientation_frames]
         self.smoothness = Smoothness(robot, pin.neutral(robot.model), weight=c.smoothness)
         self.posture = Posture(robot, nominal, weight=np.full(robot.nv, c.posture))
+        self.acceleration = Acceleration(robot, pin.neutral(robot.model), weight=c.acceleration)
         self.tasks: list[Task] = [*self.points, *self.orientations, self.smoothness, self.posture,
                                   Damping(robot, c.damping)]
+        if c.acceleration > 0:  # only when asked: a zero-weight pull still costs its residual per step
+            self.tasks.insert(-1, self.acceleration)
         self.velocity = VelocityBounds(robot, c.velocity_limit)
-        self.constraints: list[Constraint] = [JointBounds(robot), self.velocity]
+        limited = np.any(np.asarray(c.acceleration_limit, dtype=float) > 0)
+        self.accel_bounds = AccelerationBounds(robot, c.acceleration_limit) if limited else None
+        self.constraints: list[Constraint] = [JointBounds(robot), self.velocity, *self._accel_boxes()]
         self.floors: list[FloorPoints] = []
         self.problem = IKProblem(self.kin, self.tasks, self.constraints)
         self._point_views: list[Vec] | None = None
@@ -99,8 +123,11 @@ class FrameIK:
         """Hard floor points: ``(k, offsets)`` pairs, ``offsets`` (C, 3) [m] in the frame of point frame ``k``
         (e.g. the four sole corners). Every solve keeps each of them at z ≥ 0 (see the module docstring)."""
         self.floors = [FloorPoints(self.points[int(k)].frame, o, unless=self.points[int(k)]) for k, o in corners]
-        self.constraints = [JointBounds(self.robot), self.velocity, *self.floors]
+        self.constraints = [JointBounds(self.robot), self.velocity, *self._accel_boxes(), *self.floors]
         self.problem = IKProblem(self.kin, self.tasks, self.constraints)
+
+    def _accel_boxes(self) -> list[Constraint]:
+        return [] if self.accel_bounds is None else [self.accel_bounds]
 
     def set_posture_weights(self, weights: dict[str, float]) -> None:
         """Per-joint weights of the nominal-posture term (joint name -> λ_p)."""
@@ -120,9 +147,11 @@ class FrameIK:
         rot = np.array(self._rotation_views).reshape(-1, 3, 3)
         return pos, rot
 
-    def solve(self, q: Vec, targets: FrameTargets, q_prev: Vec, dt: float, iterations: int | None = None) -> Vec:
+    def solve(self, q: Vec, targets: FrameTargets, q_prev: Vec, dt: float, iterations: int | None = None,
+              q_before: Vec | None = None) -> Vec:
         """One frame: start at ``q`` (nq), reach ``targets`` within the velocity bound from ``q_prev`` over
-        ``dt`` [s]; ``iterations`` Gauss–Newton steps (default ``config.iterations``)."""
+        ``dt`` [s]; ``iterations`` Gauss–Newton steps (default ``config.iterations``). ``q_before``, the frame
+        before ``q_prev`` (``dt`` earlier), turns on the acceleration term and bound (module docstring)."""
         n_iter = self.config.iterations if iterations is None else iterations
         points, weights = np.asarray(targets.points, float), np.asarray(targets.point_weights, float)
         rots, rot_weights = np.asarray(targets.rotations, float), np.asarray(targets.rotation_weights, float)
@@ -137,9 +166,22 @@ class FrameIK:
             rtask.target, rtask.weight, rtask.hard = rot, weight, hard
         self.smoothness.reference = q_prev
         self.velocity.reference, self.velocity.dt = q_prev, dt
+        if self.config.acceleration > 0 or self.accel_bounds is not None:
+            self._predict(q_prev, q_before, dt)
         if n_iter not in self._configs:
             self._configs[n_iter] = IKConfig(iterations=n_iter)
         return self.problem.solve(q, self._configs[n_iter], residuals=False).q
+
+    def _predict(self, q_prev: Vec, q_before: Vec | None, dt: float) -> None:
+        """Point the acceleration term and box at the constant-velocity prediction (off without ``q_before``)."""
+        pred = None if q_before is None else predict(self.robot, q_prev, q_before)
+        if pred is not None:
+            self.acceleration.reference = pred
+        self.acceleration.weight = self.config.acceleration if pred is not None else 0.0
+        if self.accel_bounds is not None:
+            self.accel_bounds.active = pred is not None
+            if pred is not None:
+                self.accel_bounds.prediction, self.accel_bounds.previous, self.accel_bounds.dt = pred, q_prev, dt
 
     def lowest_corner(self, q: Vec) -> float:
         """[m] height of the lowest floor corner at ``q`` (inf without corners)."""

@@ -7,7 +7,8 @@ Each Gauss–Newton step solves, at the current ``q``,
 
     min_dq  Σ_soft ‖√w ⊙ (J dq − r)‖² + Σ_diagonal w ⊙ (dq − r)²        (Posture, Smoothness, Damping)
     s.t.    J dq = r                   for every hard task (row softened by −ε λ in the KKT system)
-            lo ≤ q_j + dq_j ≤ hi       the intersection of every box (joint limits, velocity bounds)
+            lo ≤ q_j + dq_j ≤ hi       the intersection of every box (joint limits, velocity and acceleration
+                                       bounds; one that misses the earlier ones pins to their nearest edge)
             dq_k = 0                   for every frozen variable
             z_c + J_c dq ≥ 0           for every active floor point
 
@@ -39,12 +40,12 @@ from numpy.typing import NDArray
 from scipy.linalg.lapack import dgesv as _gesv
 
 from pipeline.errors import InputError
-from pipeline.robot.ik.constraints import FloorPoints, JointBounds, VelocityBounds
+from pipeline.robot.ik.constraints import AccelerationBounds, FloorPoints, JointBounds, VelocityBounds
 from pipeline.robot.ik.frame_rows import OrientationRows, PointRows, batched
 from pipeline.robot.ik.tasks import Damping, FramePosition, Kinematics, Task
 
 Vec = NDArray[np.float64]
-Constraint = JointBounds | VelocityBounds | FloorPoints
+Constraint = JointBounds | VelocityBounds | AccelerationBounds | FloorPoints
 
 
 @dataclass(frozen=True)
@@ -135,9 +136,14 @@ class IKProblem:
             diag_w = diag_w + w
         converging_diag = [e for t, e in self._diagonal if t.converge]
         lo_q, hi_q = np.full(nv - 6, -np.inf), np.full(nv - 6, np.inf)
-        for c in self._boxes:
+        for c in self._boxes:  # in order: a box that misses the ones before it only pins to their nearest edge
             lo_c, hi_c = c.box()
-            lo_q, hi_q = np.maximum(lo_q, lo_c), np.minimum(hi_q, hi_c)
+            lo_n, hi_n = np.maximum(lo_q, lo_c), np.minimum(hi_q, hi_c)
+            empty = lo_n > hi_n
+            if empty.any():
+                edge = np.where(lo_c > hi_q, hi_q, lo_q)
+                lo_n[empty] = hi_n[empty] = edge[empty]
+            lo_q, hi_q = lo_n, hi_n
         if not self._all_free:
             lo_q[~free_j], hi_q[~free_j] = -np.inf, np.inf
         lo, hi = np.full(nv, -np.inf), np.full(nv, np.inf)

@@ -236,6 +236,19 @@ class Smoothness(Posture):
     """Pull towards the previous solution (set ``reference`` to it before each solve)."""
 
 
+class Acceleration(Posture):
+    """Pull towards the constant-velocity prediction ``q_pred = q[t−1] ⊕ (q[t−1] ⊖ q[t−2])`` (set ``reference``
+    to it before each solve, e.g. with :func:`predict`): the residual is the step's change of velocity times dt,
+    so its weight penalises joint (and base) acceleration, ``‖a‖² dt⁴``."""
+
+
+def predict(robot: Robot, q_prev: ArrayLike, q_before: ArrayLike) -> Vec:
+    """(nq,) the constant-velocity prediction ``q_prev ⊕ (q_prev ⊖ q_before)`` of the next configuration."""
+    step = pin.difference(robot.model, np.asarray(q_before, dtype=float), np.asarray(q_prev, dtype=float))
+    predicted: Vec = pin.integrate(robot.model, np.asarray(q_prev, dtype=float), step)
+    return predicted
+
+
 class Damping(Task):
     """Levenberg–Marquardt damping: residual 0, so it only shortens the step (never biases the solution)."""
 
