@@ -104,10 +104,11 @@ class FrameIK:
         self.orientations = [FrameOrientation(robot.frame_id(f)) for f in orientation_frames]
         self.smoothness = Smoothness(robot, pin.neutral(robot.model), weight=c.smoothness)
         self.posture = Posture(robot, nominal, weight=np.full(robot.nv, c.posture))
-        self.acceleration = Acceleration(robot, pin.neutral(robot.model), weight=c.acceleration)
+        self._accel_weight = np.full(robot.nv, c.acceleration)
+        self.acceleration = Acceleration(robot, pin.neutral(robot.model), weight=self._accel_weight)
         self.tasks: list[Task] = [*self.points, *self.orientations, self.smoothness, self.posture,
                                   Damping(robot, c.damping)]
-        if c.acceleration > 0:  # only when asked: a zero-weight pull still costs its residual per step
+        if self._accel_weight.any():  # only when asked: a zero-weight pull still costs its residual per step
             self.tasks.insert(-1, self.acceleration)
         self.velocity = VelocityBounds(robot, c.velocity_limit)
         limited = np.any(np.asarray(c.acceleration_limit, dtype=float) > 0)
@@ -166,7 +167,7 @@ class FrameIK:
             rtask.target, rtask.weight, rtask.hard = rot, weight, hard
         self.smoothness.reference = q_prev
         self.velocity.reference, self.velocity.dt = q_prev, dt
-        if self.config.acceleration > 0 or self.accel_bounds is not None:
+        if self._accel_weight.any() or self.accel_bounds is not None:
             self._predict(q_prev, q_before, dt)
         if n_iter not in self._configs:
             self._configs[n_iter] = IKConfig(iterations=n_iter)
@@ -177,7 +178,7 @@ class FrameIK:
         pred = None if q_before is None else predict(self.robot, q_prev, q_before)
         if pred is not None:
             self.acceleration.reference = pred
-        self.acceleration.weight = self.config.acceleration if pred is not None else 0.0
+        self.acceleration.weight = self._accel_weight if pred is not None else 0.0
         if self.accel_bounds is not None:
             self.accel_bounds.active = pred is not None
             if pred is not None:
