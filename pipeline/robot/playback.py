@@ -24,6 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Protocol
 
+import mujoco
 import numpy as np
 
 from pipeline.artifacts import RobotTrajectory, Rollout
@@ -113,49 +114,68 @@ def _run(sim: Simulation, times: np.ndarray, targets: np.ndarray, desired: np.nd
          ) -> tuple[dict[str, np.ndarray], float | None]:
     """The physics loop: the recorded samples (arrays by record key) and the fall time (None: stood)."""
     z0 = float(sim.data.qpos[2])
-    rec: dict[str, list[np.ndarray]] = {k: [] for k in _RECORDS}
+    rec = _Records(sim, n_steps // every + 1)
     fell_at: float | None = None
     blocks = _TargetBlocks(times, targets, sim.timestep, n_steps, every)
+    model, data = sim.model, sim.data
+    ctrl = data.ctrl  # a view: rows of control written in place, one mj_step each
     with counter(n_steps + 1, desc="mujoco", enabled=show_progress) as bar:
         for start in range(0, n_steps + 1, every):
             window = blocks.window(start)  # the targets of steps start .. start + every − 1 (≤ n_steps)
             t = start * sim.timestep
-            target = np.array(window[0]) if loop is None else loop.target(start, window[0])
-            planned = np.array(window[0])
-            contact = _record(sim, rec, t, target, planned if desired is None else interpolate(times, desired, t))
-            if contact.other_ground_contact or sim.data.qpos[2] < fall_height_ratio * z0:
+            target = window[0] if loop is None else loop.target(start, window[0])
+            contact = rec.add(t, target, window[0] if desired is None else interpolate(times, desired, t))
+            if contact.other_ground_contact or data.qpos[2] < fall_height_ratio * z0:
                 fell_at = t
                 break
-            physics = window[: max(0, min(every, n_steps - start))]
+            count = max(0, min(every, n_steps - start))
+            physics = window[:count]
             if loop is not None:
                 for i, row in enumerate(physics):
                     sim.step(target if i == 0 else loop.target(start + i, row))
-            elif len(physics) and bool((physics == physics[0]).all()):
-                sim.step(physics[0], len(physics))  # a held target: one call, the same steps
+            elif count and bool((physics == physics[0]).all()):
+                sim.step(physics[0], count)  # a held target: one call, the same steps
             else:
-                for row in physics:
-                    sim.step(row)
+                for row in blocks.controls(sim, start)[:count]:
+                    ctrl[:] = row
+                    mujoco.mj_step(model, data)
             bar.update(len(window))
-    return {k: np.array(v) for k, v in rec.items()}, fell_at
+    return rec.arrays(), fell_at
 
 
-def _record(sim: Simulation, rec: dict[str, list[np.ndarray]], t: float, target: np.ndarray,
-            desired: np.ndarray) -> ContactState:
-    """Append the state of ``sim`` at time ``t`` (synced first) to ``rec``; returns its contact state."""
-    sim.sync()
-    contact = sim.contact_state()
-    rec["t"].append(np.array(t))
-    rec["q"].append(sim.joint_pos())
-    rec["u"].append(target)
-    rec["d"].append(desired)
-    rec["bp"].append(np.array(sim.data.qpos[:3]))
-    rec["bq"].append(np.array(sim.data.qpos[3:7]))
-    rec["com"].append(sim.com())
-    rec["zmp"].append(contact.zmp)
-    rec["c"].append(np.array([contact.left, contact.right]))
-    rec["m"].append(np.array(contact.margin))
-    rec["soles"].append(sim.sole_positions()[:, :2])
-    return contact
+class _Records:
+    """The recorded samples of one playback, written into arrays allocated once (``size`` samples at most)."""
+
+    def __init__(self, sim: Simulation, size: int) -> None:
+        n = sim.robot.n
+        self.sim, self.count = sim, 0
+        shapes = {"t": (), "q": (n,), "u": (n,), "d": (n,), "bp": (3,), "bq": (4,), "com": (3,), "zmp": (2,),
+                  "c": (2,), "m": (), "soles": (2, 2)}
+        self.rows = {k: np.empty((size, *shapes[k]), dtype=bool if k == "c" else float) for k in _RECORDS}
+
+    def add(self, t: float, target: np.ndarray, desired: np.ndarray) -> ContactState:
+        """Record the state of the simulation at time ``t`` (synced first); returns its contact state."""
+        sim, rows, i = self.sim, self.rows, self.count
+        sim.sync()
+        contact = sim.contact_state()
+        qpos = sim.data.qpos
+        rows["t"][i] = t
+        rows["q"][i] = qpos[7:]
+        rows["u"][i] = target
+        rows["d"][i] = desired
+        rows["bp"][i] = qpos[:3]
+        rows["bq"][i] = qpos[3:7]
+        rows["com"][i] = sim.com()
+        rows["zmp"][i] = contact.zmp
+        rows["c"][i] = (contact.left, contact.right)
+        rows["m"][i] = contact.margin
+        rows["soles"][i] = sim.sole_positions()[:, :2]
+        self.count = i + 1
+        return contact
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The samples recorded so far, by record key."""
+        return {k: v[: self.count].copy() for k, v in self.rows.items()}
 
 
 def _stats(robot: Robot, arr: dict[str, np.ndarray], fell_at: float | None, source: str, timestep: float,
@@ -208,6 +228,7 @@ class _TargetBlocks:
         self.size = every * max(1, 4096 // every)
         self.start = -self.size
         self.block = np.zeros((0, values.shape[1]))
+        self.control_start, self.control = self.start - 1, np.zeros((0, 0))
 
     def window(self, start: int) -> np.ndarray:
         """Targets (≤ every, n) of steps ``start`` .. ``start + every − 1``, cut at ``n_steps``; ``start`` is a
@@ -218,3 +239,11 @@ class _TargetBlocks:
             self.block = interpolate_many(self.times, self.values, steps * self.dt)
         offset = start - self.start
         return self.block[offset: offset + self.every]
+
+    def controls(self, sim: Simulation, start: int) -> np.ndarray:
+        """The ``data.ctrl`` rows (:meth:`Simulation.controls`) of the window at ``start`` (after :meth:`window`),
+        made for the whole block at once."""
+        if self.control_start != self.start:
+            self.control_start, self.control = self.start, sim.controls(self.block)
+        offset = start - self.start
+        return self.control[offset: offset + self.every]

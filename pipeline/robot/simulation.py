@@ -97,6 +97,14 @@ class Simulation:
     def set_targets(self, targets: ArrayLike) -> None:
         self.data.ctrl[self._actuator_of_joint] = np.asarray(targets, dtype=float)
 
+    def controls(self, targets: ArrayLike) -> Vec:
+        """The ``data.ctrl`` rows (K, nu) that :meth:`set_targets` would write for joint targets (K, n) (the other
+        actuators keep their current control), for stepping with ``mj_step`` without a call per step here."""
+        rows = np.asarray(targets, dtype=float).reshape(-1, self.robot.n)
+        ctrl = np.tile(np.asarray(self.data.ctrl, dtype=float), (len(rows), 1))
+        ctrl[:, self._actuator_of_joint] = rows
+        return ctrl
+
     def step(self, targets: ArrayLike | None = None, n: int = 1) -> None:
         if targets is not None:
             self.set_targets(targets)
