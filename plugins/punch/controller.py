@@ -12,9 +12,10 @@ eliminates the floating base (:func:`pipeline.control.double_support.com_jacobia
 * ``q ← q ⊕ v dt`` with the base velocity of the fixed support sole; joints are clipped to their limits.
 
 Cost per step (issue #24): one Pinocchio pass (:class:`~plugins.punch.kinematics.PunchKinematics`, frame ids
-cached) and the damped pseudo-inverses in closed form from their 3 × 3 / 6 × 6 normal equations
-(:func:`~pipeline.control.pseudo_inverse.gram_pinv`, equal to the SVD ones up to rounding); the settings are
-checked once, in the constructor, not per step.
+cached) and the damped pseudo-inverses in closed form by a Cholesky solve of their 3 × 3 / 6 × 6 normal equations
+(:func:`damped_right_inverse`, equal to the SVD ones up to rounding, the SVD where those are ill-conditioned); in
+the weighted mode no n × n matrix is formed (the projectors N and P are applied as ``x − C⁺ (C x)``); the settings
+are checked once, in the constructor, not per step.
 
 Feature-space mode (ch. 5.5, ``space`` given, :class:`SpaceBasis`): the CoM redundancy is resolved in the
 demonstration's feature space instead of by the weighted pseudo-inverse. The right arm stays *outside* the
@@ -40,13 +41,15 @@ that the punch mainly uses the arm" — 3.0 is a cost. Both are configurable.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.linalg import lapack
 
 from pipeline.artifacts import FeatureSpace
 from pipeline.control.double_support import double_support_from_jacobians
-from pipeline.control.pseudo_inverse import gram_pinv
+from pipeline.control.pseudo_inverse import GRAM_MAX_COND, gram_pinv
 from pipeline.errors import InputError
 from pipeline.robot.model import Robot
 from plugins.punch.kinematics import PunchKinematics
@@ -54,6 +57,30 @@ from plugins.punch.options import ControlConfig, PunchMotionConfig
 from plugins.punch.punch_arm import punch_arm
 
 Vec = NDArray[np.float64]
+
+
+_DGESV: Any = lapack.dgesv
+_DPOSV: Any = lapack.dposv
+_DPOTRI: Any = lapack.dpotri
+
+
+def damped_right_inverse(jacobian: Vec, inv_weights: Vec | None, damping: float) -> Vec:
+    """``W⁻¹ Jᵀ (J W⁻¹ Jᵀ + λ² I)⁻¹`` (n, m) of J (m, n): :func:`~pipeline.control.pseudo_inverse.gram_pinv` by one
+    Cholesky solve of the m × m normal equations (LAPACK ``dposv``) instead of an LU inverse.
+
+    ``inv_weights``: reciprocals (n,) of the diagonal weights, or None. Where those equations are not positive
+    definite, or ``tr(G) tr(G⁻¹)`` exceeds :data:`~pipeline.control.pseudo_inverse.GRAM_MAX_COND` (gram_pinv's test),
+    it returns :func:`gram_pinv`, whose SVD path then gives the weighted pseudo-inverse. Nothing is checked."""
+    jw = jacobian if inv_weights is None else jacobian * inv_weights
+    gram = jw @ jacobian.T
+    if damping > 0:
+        gram.flat[:: gram.shape[0] + 1] += damping * damping
+    chol, solved, info = _DPOSV(gram, jw)  # (m, n): G⁻¹ J W⁻¹
+    if info == 0:
+        inv, info = _DPOTRI(chol)  # upper triangle of G⁻¹ (its diagonal is all the bound needs)
+        if info == 0 and 0.0 < float(gram.trace()) * float(inv.trace()) <= GRAM_MAX_COND:
+            return np.asarray(solved.T)
+    return gram_pinv(jacobian, inv_weights, damping)
 
 def com_line(phi: float) -> Vec:
     """Unit direction (3,) of the CoM line: ``(sin φ, cos φ, 0)`` (eq. of ch. 4.5.1)."""
@@ -192,16 +219,27 @@ class PunchController:
         kin.update(self.q)
         if self.space is not None:
             return self._feature_rates(t, speed)
-        s = self.settings
-        ds = double_support_from_jacobians(kin.j_support, kin.j_other, kin.j_com, self._com_inv_w)
+        s, inv_w = self.settings, self._com_inv_w
+        # the double-support reduction (double_support_from_jacobians) without its n × n projector N = I − C⁺ C:
+        # every product with N is applied as x − C⁺ (C x)
+        js = kin.j_support
+        _, _, solved, info = _DGESV(js[:, :6], js[:, 6:])
+        if info != 0:
+            raise InputError("[punch] the support sole's base Jacobian is singular at this posture")
+        base: Vec = -solved
+        com = kin.j_com[:, 6:] + kin.j_com[:, :6] @ base
+        constraint = kin.j_other[:, 6:] + kin.j_other[:, :6] @ base
+        cp = damped_right_inverse(constraint, inv_w, 0.0)
+        constrained = com - (com @ cp) @ constraint  # J_ds = J_C,s N
         com_vel = self.line * speed + s.com_gain * (self.com_ref - kin.com)
-        jp = gram_pinv(ds.constrained, self._com_inv_w, s.damping)
+        jp = damped_right_inverse(constrained, inv_w, s.damping)
         qd1 = jp @ com_vel
-        proj = ds.projector @ (self._eye - jp @ ds.constrained)
+        # P = N (I − J_ds⁺ J_ds) = N − J_ds⁺ J_ds (N J_ds⁺ = J_ds⁺ for the W-weighted N), applied, never formed
         hand_vel, j_ra = self._hand_velocity(t)
-        k = gram_pinv(j_ra @ proj, self._arm_inv_w, s.damping) @ (hand_vel - j_ra @ qd1)
-        qd = qd1 + proj @ k
-        return qd, np.concatenate([ds.base @ qd, qd])
+        j_proj = j_ra - (j_ra @ cp) @ constraint - (j_ra @ jp) @ constrained
+        k = damped_right_inverse(j_proj, self._arm_inv_w, s.damping) @ (hand_vel - j_ra @ qd1)
+        qd = qd1 + k - cp @ (constraint @ k) - jp @ (constrained @ k)
+        return qd, np.concatenate([base @ qd, qd])
 
     def _hand_velocity(self, t: float) -> tuple[Vec, Vec]:
         """(desired hand velocity (3,), hand Jacobian (3, n)) of the punch task, pelvis frame, from the kinematics

@@ -104,6 +104,8 @@ def test_joint_rates_match_the_svd_controller_away_from_the_start_pose(robot):
         want = _reference_rates(ctrl, t, speed)
         assert np.allclose(qd, want, rtol=0, atol=1e-10 * np.abs(want).max())
         assert np.array_equal(v[6:], qd)
+        base = com_jacobian_double_support(robot, ctrl.q, ctrl.com_weights, support="right").base
+        assert np.allclose(v[:6], base @ qd, rtol=0, atol=1e-10 * np.abs(v[:6]).max())
 
 
 def test_bad_weights_are_refused_when_the_controller_is_built(robot):
@@ -122,7 +124,8 @@ def _random_space(robot):
 
 
 def test_a_feature_space_episode_gives_the_recorded_return_and_momentum(robot):
-    env = PunchEnv(robot, PunchEnvConfig(), _random_space(robot))
+    # through the speed filter, as recorded (the closed ZMP loop became the default after, commit 07771cb)
+    env = PunchEnv(robot, PunchEnvConfig(com_control="filter"), _random_space(robot))
     ret = run_episode(env, lambda x: 0.0)
     # Recorded after body joints at their limits became equality constraints (they were clipped, which moved the
     # body out of span(W); before that change: return 3.236831600247414, momentum 0.03425640662144413, SVD
@@ -136,7 +139,7 @@ def test_a_body_joint_at_its_limit_is_held_so_the_body_never_leaves_the_feature_
     """The seeded space drives waist_pitch and l_elbow into their limits: they are held (not clipped), so every
     target stays in span(W) while the arm, outside the space, still punches."""
     space = _random_space(robot)
-    env = PunchEnv(robot, PunchEnvConfig(), space)
+    env = PunchEnv(robot, PunchEnvConfig(com_control="filter"), space)
     run_episode(env, lambda x: 0.0, record=True)
     rec = env.record
     assert rec is not None
