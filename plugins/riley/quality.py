@@ -1,5 +1,9 @@
 """The retargeting quality report: keypoint error, limits, velocities, foot skate, penetration; plots.
 
+``joint_acceleration_peak_rad_s2`` is the largest joint acceleration (second differences times rate²), at
+``joint_acceleration_peak_frame`` (the middle frame of the three) on ``joint_acceleration_peak_joint``: the
+frame-to-frame velocity flips that riley's ``acceleration`` / ``acceleration_limit`` options remove.
+
 ``joint_limit_share`` gives, per joint, the fraction of frames it sits at a position limit (within 1e-6 rad;
 joints never at one are left out), ``joint_limit_side`` which of its limits that is (``lower``, ``upper`` or
 ``both``; e.g. a waist that cannot lean back sits at its lower one), ``frames_at_a_limit_share`` the fraction
@@ -36,6 +40,8 @@ def quality_report(*, keypoints: list[str], errors: np.ndarray, joint_pos: np.nd
     violations = int(np.sum((joint_pos < lower - 1e-9) | (joint_pos > upper + 1e-9)))
     vel = np.abs(np.diff(joint_pos, axis=0)) * rate if len(joint_pos) > 1 else np.zeros((1, len(joint_names)))
     peak = vel.max(axis=0)
+    acc = np.abs(np.diff(joint_pos, 2, axis=0)) * rate**2 if len(joint_pos) > 2 else np.zeros((1, len(joint_names)))
+    acc_at = np.unravel_index(int(np.argmax(acc)), acc.shape)
     skate = []
     for side in range(2):
         both = stance[side][1:] & stance[side][:-1]
@@ -75,6 +81,9 @@ def quality_report(*, keypoints: list[str], errors: np.ndarray, joint_pos: np.nd
         "joint_limit_violations": violations,
         "joint_velocity_peak_rad_s": float(peak.max()),
         "joint_velocity_peak_joint": joint_names[int(np.argmax(peak))],
+        "joint_acceleration_peak_rad_s2": float(acc.max()),
+        "joint_acceleration_peak_joint": joint_names[int(acc_at[1])],
+        "joint_acceleration_peak_frame": int(acc_at[0]) + 1,
         "foot_skate_mean_mm": skate_mean,
         "foot_skate_max_mm": float(skate_all.max() * 1000) if skate_all.size else 0.0,
         "penetration_max_mm": penetration,

@@ -33,6 +33,15 @@ def test_the_default_has_the_spike(walks):
     assert _peak_acceleration(walks[0.0]) > 3 * LIMIT  # measured 980 rad/s²
 
 
+def test_the_report_gives_the_peak_acceleration(walks):
+    for traj in walks.values():
+        report = traj.report
+        assert report["joint_acceleration_peak_rad_s2"] == pytest.approx(_peak_acceleration(traj))
+        t, j = report["joint_acceleration_peak_frame"], traj.joint_names.index(report["joint_acceleration_peak_joint"])
+        second = traj.joint_pos[t + 1, j] - 2 * traj.joint_pos[t, j] + traj.joint_pos[t - 1, j]
+        assert abs(second) * traj.rate**2 == pytest.approx(report["joint_acceleration_peak_rad_s2"])
+
+
 def test_acceleration_limit_removes_the_spike_and_lowers_the_time_scale(walks):
     off, on = walks[0.0].report, walks[LIMIT].report
     # the bound holds but where a joint reaches a position limit faster than it can brake (measured 289 rad/s²)
