@@ -44,6 +44,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 from numpy.typing import NDArray
 from scipy.linalg import lapack
 
@@ -62,6 +63,8 @@ Vec = NDArray[np.float64]
 _DGESV: Any = lapack.dgesv
 _DPOSV: Any = lapack.dposv
 _DPOTRI: Any = lapack.dpotri
+_RIDGES: dict[tuple[int, float], Vec] = {}
+"""λ² I of each (size, damping) used so far."""
 
 
 def damped_right_inverse(jacobian: Vec, inv_weights: Vec | None, damping: float) -> Vec:
@@ -74,7 +77,11 @@ def damped_right_inverse(jacobian: Vec, inv_weights: Vec | None, damping: float)
     jw = jacobian if inv_weights is None else jacobian * inv_weights
     gram = jw @ jacobian.T
     if damping > 0:
-        gram.flat[:: gram.shape[0] + 1] += damping * damping
+        key = (gram.shape[0], damping)
+        ridge = _RIDGES.get(key)
+        if ridge is None:
+            ridge = _RIDGES[key] = damping * damping * np.eye(gram.shape[0])
+        gram += ridge
     chol, solved, info = _DPOSV(gram, jw)  # (m, n): G⁻¹ J W⁻¹
     if info == 0:
         inv, info = _DPOTRI(chol)  # upper triangle of G⁻¹ (its diagonal is all the bound needs)
@@ -194,6 +201,9 @@ class PunchController:
         self._arm_inv_w: Vec = 1.0 / self.arm_weights
         self._kin = PunchKinematics(robot, punching.hand_frame, support="right")
         self._eye = np.eye(robot.n)
+        self._model: Any = robot.model
+        self._cj: Vec = np.zeros((9, robot.n))
+        self._pj: Vec = np.zeros((robot.n, 9))
         self.line = com_line(settings.phi)
         self._body: Vec = ~arm if space is not None else np.zeros(robot.n, bool)
         self._lo = robot.lower + settings.limit_margin
@@ -219,26 +229,27 @@ class PunchController:
         kin.update(self.q)
         if self.space is not None:
             return self._feature_rates(t, speed)
-        s, inv_w = self.settings, self._com_inv_w
+        s, inv_w, cj, pj = self.settings, self._com_inv_w, self._cj, self._pj
         # the double-support reduction (double_support_from_jacobians) without its n × n projector N = I − C⁺ C:
-        # every product with N is applied as x − C⁺ (C x)
+        # every product with N is applied as x − C⁺ (C x). cj = [C; J_ds] (9, n), pj = [C⁺ | J_ds⁺] (n, 9).
         js = kin.j_support
         _, _, solved, info = _DGESV(js[:, :6], js[:, 6:])
         if info != 0:
             raise InputError("[punch] the support sole's base Jacobian is singular at this posture")
         base: Vec = -solved
-        com = kin.j_com[:, 6:] + kin.j_com[:, :6] @ base
-        constraint = kin.j_other[:, 6:] + kin.j_other[:, :6] @ base
-        cp = damped_right_inverse(constraint, inv_w, 0.0)
-        constrained = com - (com @ cp) @ constraint  # J_ds = J_C,s N
+        reduced = kin.j_stack[:, 6:] + kin.j_stack[:, :6] @ base  # [C; J_C,s]
+        constraint, com = reduced[:6], reduced[6:]
+        cj[:6] = constraint
+        cp = pj[:, :6] = damped_right_inverse(constraint, inv_w, 0.0)
+        np.subtract(com, (com @ cp) @ constraint, out=cj[6:])  # J_ds = J_C,s N
         com_vel = self.line * speed + s.com_gain * (self.com_ref - kin.com)
-        jp = damped_right_inverse(constrained, inv_w, s.damping)
+        jp = pj[:, 6:] = damped_right_inverse(cj[6:], inv_w, s.damping)
         qd1 = jp @ com_vel
-        # P = N (I − J_ds⁺ J_ds) = N − J_ds⁺ J_ds (N J_ds⁺ = J_ds⁺ for the W-weighted N), applied, never formed
+        # P = N (I − J_ds⁺ J_ds) = N − J_ds⁺ J_ds (N J_ds⁺ = J_ds⁺ for the W-weighted N) = I − pj cj, never formed
         hand_vel, j_ra = self._hand_velocity(t)
-        j_proj = j_ra - (j_ra @ cp) @ constraint - (j_ra @ jp) @ constrained
+        j_proj = j_ra - (j_ra @ pj) @ cj
         k = damped_right_inverse(j_proj, self._arm_inv_w, s.damping) @ (hand_vel - j_ra @ qd1)
-        qd = qd1 + k - cp @ (constraint @ k) - jp @ (constrained @ k)
+        qd = qd1 + k - pj @ (cj @ k)
         return qd, np.concatenate([base @ qd, qd])
 
     def _hand_velocity(self, t: float) -> tuple[Vec, Vec]:
@@ -292,7 +303,7 @@ class PunchController:
         """
         self.com_ref = self.com_ref + self.line * speed * dt
         _, v = self.joint_rates(t, speed)
-        q = self.robot.integrate(self.q, v * dt)
+        q = np.asarray(pin.integrate(self._model, self.q, v * dt))  # Robot.integrate without its conversions
         if self.space is not None:
             frozen = np.zeros(self.robot.n, bool)
             while True:
@@ -302,6 +313,7 @@ class PunchController:
                 frozen |= over
                 _, v = self._feature_rates(t, speed, frozen)
                 q = self.robot.integrate(self.q, v * dt)
-        q[7:] = np.clip(q[7:], self._lo, self._hi)
+        joints = q[7:]
+        np.minimum(np.maximum(joints, self._lo, out=joints), self._hi, out=joints)  # np.clip, in place
         self.q = q
         return np.array(q[7:])

@@ -36,10 +36,12 @@ class PunchKinematics:
         n = robot.nv
         self.j_support: Vec = np.zeros((6, n))
         """(6, nv) world-aligned Jacobian of the support sole (linear rows first)."""
-        self.j_other: Vec = np.zeros((6, n))
-        """(6, nv) the same of the other sole."""
-        self.j_com: Vec = np.zeros((3, n))
-        """(3, nv) CoM Jacobian."""
+        self.j_stack: Vec = np.zeros((9, n))
+        """(9, nv) :attr:`j_other` over :attr:`j_com`, one array (the controller reduces both by one product)."""
+        self.j_other: Vec = self.j_stack[:6]
+        """(6, nv) the same of the other sole (a view of :attr:`j_stack`)."""
+        self.j_com: Vec = self.j_stack[6:]
+        """(3, nv) CoM Jacobian (a view of :attr:`j_stack`)."""
         self.com: Vec = np.zeros(3)
         """(3,) [m] CoM, world."""
         self.hand: Vec = np.zeros(3)
@@ -48,15 +50,16 @@ class PunchKinematics:
         """(3, n) its Jacobian on the joints (the base held), pelvis frame."""
 
     def update(self, q: Vec) -> None:
-        """Recompute every attribute at ``q`` (nq,) (a finite float array; not checked)."""
+        """Recompute every attribute at ``q`` (nq,) (a finite float array; not checked); :attr:`j_stack` and its views
+        are overwritten in place, the other attributes are new arrays."""
         m, d = self._model, self._data
         pin.computeJointJacobians(m, d, q)
         pin.updateFramePlacements(m, d)
         lwa = pin.LOCAL_WORLD_ALIGNED
         self.j_support = pin.getFrameJacobian(m, d, self._support, lwa)
-        self.j_other = pin.getFrameJacobian(m, d, self._other, lwa)
+        self.j_other[:] = pin.getFrameJacobian(m, d, self._other, lwa)
         self.com = np.array(pin.centerOfMass(m, d, False))
-        self.j_com = np.array(pin.jacobianCenterOfMass(m, d, False))
+        self.j_com[:] = pin.jacobianCenterOfMass(m, d, False)
         pelvis, hand = d.oMf[self._pelvis], d.oMf[self._hand]
         rot_t = pelvis.rotation.T
         self.hand = rot_t @ (hand.translation - pelvis.translation)
