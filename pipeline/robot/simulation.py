@@ -41,9 +41,9 @@ class Simulation:
     def __init__(self, robot: Robot, timestep: float | None = None) -> None:
         self.robot = robot
         self.model = robot.mj_model
-        if timestep is not None:
-            if not timestep > 0:
-                raise RobotError(f"simulation timestep must be > 0 s, got {timestep}")
+        if timestep is not None and not timestep > 0:
+            raise RobotError(f"simulation timestep must be > 0 s, got {timestep}")
+        if timestep is not None and timestep != self.model.opt.timestep:  # the scene's own step: shared, not copied
             self.model = copy.copy(robot.mj_model)  # the same compiled scene, without parsing it again
             self.model.opt.timestep = timestep
         self.data = mujoco.MjData(self.model)

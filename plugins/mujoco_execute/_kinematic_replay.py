@@ -17,25 +17,48 @@ from pipeline.robot.simulation import Simulation
 CONTACT_TOLERANCE = 0.002  # [m] a sole this close to the ground counts as on it
 
 
+def sole_corners_many(position: np.ndarray, rotation: np.ndarray, size: tuple[float, float]) -> np.ndarray:
+    """:func:`pipeline.control.support.sole_corners` of many frames at once: corners (..., 4, 3) of soles at
+    ``position`` (..., 3) with ``rotation`` (..., 3, 3), the same arithmetic per frame."""
+    hx, hy = size[0] / 2, size[1] / 2
+    local = np.array([[hx, hy, 0.0], [-hx, hy, 0.0], [-hx, -hy, 0.0], [hx, -hy, 0.0]])
+    return np.asarray(position[..., None, :] + local @ np.swapaxes(rotation, -1, -2))
+
+
 def replay_kinematic(traj: RobotTrajectory, robot: Robot) -> Rollout:
+    """Every frame's configuration set and its kinematics and CoM computed (one ``mj_kinematics`` + ``mj_comPos``
+    per frame, the readings copied into arrays allocated once); the sole corners of all frames then come in one
+    vectorised call, and the support margin is the CoM's signed distance inside the hull of the soles within
+    ``CONTACT_TOLERANCE`` of the ground (the hull recomputed only when those corners change)."""
     sim = Simulation(robot)
     m, d = sim.model, sim.data
     n = traj.n_frames
+    robot.q(traj.base_pos[0], traj.base_quat[0], traj.joint_pos[0])  # checks the joint count (RobotError)
+    qpos = np.hstack([np.asarray(traj.base_pos, dtype=float), np.asarray(traj.base_quat, dtype=float),
+                      np.asarray(traj.joint_pos, dtype=float)])  # MuJoCo order: base, quaternion w x y z, joints
     com = np.empty((n, 3))
-    contacts = np.zeros((n, 2), dtype=bool)
-    margin = np.full(n, np.nan)
-    lowest = np.empty((n, 2))
+    site_pos = np.empty((n, 2, 3))
+    site_mat = np.empty((n, 2, 9))
+    feet = robot.description.feet
+    sites = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, name) for name in (feet.left_sole_site,
+                                                                               feet.right_sole_site)]
     for t in range(n):
-        d.qpos[:] = robot.mj_qpos(robot.q(traj.base_pos[t], traj.base_quat[t], traj.joint_pos[t]))
+        d.qpos[:] = qpos[t]
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
         com[t] = sim.com()
-        corners = [sim.sole_corners(side) for side in (0, 1)]
-        lowest[t] = [c[:, 2].min() for c in corners]
-        contacts[t] = lowest[t] < CONTACT_TOLERANCE
-        support = [c[:, :2] for side, c in enumerate(corners) if contacts[t, side]]
-        if support:
-            margin[t] = signed_distance(com[t, :2], convex_hull(np.concatenate(support)))
+        site_pos[t] = d.site_xpos[sites]
+        site_mat[t] = d.site_xmat[sites]
+    corners = sole_corners_many(site_pos, site_mat.reshape(n, 2, 3, 3), feet.sole_size)
+    lowest = corners[..., 2].min(axis=2)  # (n, 2)
+    contacts = lowest < CONTACT_TOLERANCE
+    margin = np.full(n, np.nan)
+    key, hull = b"", np.zeros((0, 2))
+    for t in np.flatnonzero(contacts.any(axis=1)).tolist():
+        support = corners[t][contacts[t]][..., :2].reshape(-1, 2)
+        if support.tobytes() != key:  # the hull of the last frame's corners when they are the same
+            key, hull = support.tobytes(), convex_hull(support)
+        margin[t] = signed_distance(com[t, :2], hull)
     stats = {
         "mode": "kinematic",
         "duration_s": (n - 1) / traj.rate,
