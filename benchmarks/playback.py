@@ -7,8 +7,10 @@ Cases, 1 ms physics, recording at 100 Hz as the executor does by default:
 * ``kinematic``: the same wave replayed kinematically at 30 Hz, against bare ``mj_kinematics`` + ``mj_comPos``
   of its frames.
 
-``ratio`` is the executor's wall time over the bare library's for the same simulated steps (goal ≤ 2); the load
-(``os.getloadavg``) is printed because the machine is shared. Each figure is the best of ``REPEAT``.
+``ratio`` is the executor's time over the bare library's for the same simulated steps (goal ≤ 2). Times are CPU
+time of this process (``time.process_time``: waiting for a shared core does not count), the executor and the bare
+library alternated, each figure the best of ``REPEAT``; the load (``os.getloadavg``) is printed because the machine
+is shared.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ from plugins.mujoco_execute import MujocoExecutor, MujocoExecutorConfig
 
 SECONDS = 5.0
 RATE = 30.0
-REPEAT = 3
+REPEAT = 5
 
 
 def wave(robot: Robot, seconds: float = SECONDS, rate: float = RATE) -> RobotTrajectory:
@@ -47,26 +49,30 @@ def wave(robot: Robot, seconds: float = SECONDS, rate: float = RATE) -> RobotTra
                            joint_pos=np.clip(q, robot.lower, robot.upper))
 
 
-def _best(fn: Callable[[], object]) -> float:
-    best = float("inf")
+def _best(*fns: Callable[[], object]) -> list[float]:
+    """The best CPU time [s] of each of ``fns`` over ``REPEAT`` rounds, the functions alternated in each round."""
+    best = [float("inf")] * len(fns)
     for _ in range(REPEAT):
-        start = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - start)
+        for i, fn in enumerate(fns):
+            start = time.process_time()
+            fn()
+            best[i] = min(best[i], time.process_time() - start)
     return best
 
 
-def _bare_step(robot: Robot, seconds: float) -> float:
+def _bare_step(robot: Robot, seconds: float) -> Callable[[], None]:
+    """``seconds`` of bare ``mj_step`` (1 ms) from the stand pose, in one call."""
     sim = Simulation(robot, timestep=0.001)
 
     def go() -> None:
         sim.reset(robot.pose_q("stand"))
         mujoco.mj_step(sim.model, sim.data, nstep=round(seconds / sim.timestep))
 
-    return _best(go)
+    return go
 
 
-def _bare_kinematics(robot: Robot, traj: RobotTrajectory) -> float:
+def _bare_kinematics(robot: Robot, traj: RobotTrajectory) -> Callable[[], None]:
+    """Bare ``mj_kinematics`` + ``mj_comPos`` of every frame of ``traj``."""
     model = robot.mj_model
     data = mujoco.MjData(model)
     qpos = np.hstack([traj.base_pos, traj.base_quat, traj.joint_pos])
@@ -77,7 +83,7 @@ def _bare_kinematics(robot: Robot, traj: RobotTrajectory) -> float:
             mujoco.mj_kinematics(model, data)
             mujoco.mj_comPos(model, data)
 
-    return _best(go)
+    return go
 
 
 def run() -> list[dict[str, Any]]:
@@ -88,15 +94,14 @@ def run() -> list[dict[str, Any]]:
     hold = MujocoExecutor(MujocoExecutorConfig(plot=False, duration=SECONDS))
     kinematic = MujocoExecutor(MujocoExecutorConfig(plot=False, mode="kinematic"))
     rows: list[dict[str, Any]] = []
-    bare = _bare_step(robot, SECONDS)
+    bare_step = _bare_step(robot, SECONDS)
     for case, fn in (("dynamic", lambda: dynamic.execute(traj, ctx)), ("hold", lambda: hold.execute(None, ctx))):
-        wall = _best(fn)
-        rows.append({"benchmark": "playback", "case": f"{case}, {SECONDS:g} s at 1 ms", "wall_s": wall,
+        wall, bare = _best(fn, bare_step)
+        rows.append({"benchmark": "playback", "case": f"{case}, {SECONDS:g} s at 1 ms", "cpu_s": wall,
                      "bare_mj_step_s": bare, "real_time_factor": SECONDS / wall, "rtf_bare_mj_step": SECONDS / bare,
                      "ratio": wall / bare, "goal": 2.0, "load_1min": os.getloadavg()[0]})
-    wall = _best(lambda: kinematic.execute(traj, ctx))
-    bare_k = _bare_kinematics(robot, traj)
-    rows.append({"benchmark": "playback", "case": f"kinematic, {traj.n_frames} frames", "wall_s": wall,
+    wall, bare_k = _best(lambda: kinematic.execute(traj, ctx), _bare_kinematics(robot, traj))
+    rows.append({"benchmark": "playback", "case": f"kinematic, {traj.n_frames} frames", "cpu_s": wall,
                  "bare_mj_kinematics_s": bare_k, "ratio": wall / bare_k, "load_1min": os.getloadavg()[0]})
     return rows
 

@@ -104,3 +104,59 @@ def test_one_limit_check_names_frame_joint_value_limits_and_fix(robot):
                 lambda: play_trajectory(robot, traj, PlaybackConfig())):
         with pytest.raises(InputError, match=message):
             run()
+
+
+def _per_step_play(robot, sim: Simulation, q0, times, targets, record_every: int):
+    """The playback written plainly (issue #24's reference): each physics step's target interpolated on its own and
+    sent with ``sim.step``; every ``record_every``-th step synced and recorded."""
+    from pipeline.robot.playback import interpolate
+
+    sim.reset(q0, targets[0])
+    n_steps = round(times[-1] / sim.timestep)
+    joint_pos, com, zmp, margin, target_rows = [], [], [], [], []
+    for step in range(n_steps + 1):
+        target = interpolate(times, targets, step * sim.timestep)
+        if step % record_every == 0:
+            sim.sync()
+            contact = sim.contact_state()
+            joint_pos.append(sim.joint_pos())
+            com.append(sim.com())
+            zmp.append(contact.zmp)
+            margin.append(contact.margin)
+            target_rows.append(target)
+        if step < n_steps:
+            sim.step(target)
+    return {"joint_pos": np.array(joint_pos), "com": np.array(com), "zmp": np.array(zmp),
+            "support_margin": np.array(margin), "joint_target": np.array(target_rows)}
+
+
+def test_the_block_playback_is_the_per_step_playback_to_the_last_bit(robot):
+    """Targets interpolated for a block of steps at once and written as precomputed control rows give the same
+    rollout as interpolating and sending every step's target on its own."""
+    traj = wave(robot, seconds=0.6)
+    times = np.arange(traj.n_frames) / traj.rate
+    targets = np.asarray(traj.joint_pos)
+    q0 = robot.q(traj.base_pos[0], traj.base_quat[0], targets[0])
+    rollout = play(Simulation(robot, 0.001), q0, times, targets, PlaybackConfig(record_rate=100.0))
+    reference = _per_step_play(robot, Simulation(robot, 0.001), q0, times, targets, record_every=10)
+    assert len(rollout.time) == 61
+    for key, value in reference.items():
+        np.testing.assert_array_equal(getattr(rollout, key), value, err_msg=key)
+
+
+def test_controls_are_the_rows_set_targets_writes(robot):
+    sim = Simulation(robot)
+    rows = np.random.default_rng(4).uniform(robot.lower, robot.upper, (5, robot.n))
+    controls = sim.controls(rows)
+    assert controls.shape == (5, sim.model.nu)
+    for row, expected in zip(rows, controls, strict=True):
+        sim.set_targets(row)
+        np.testing.assert_array_equal(sim.data.ctrl, expected)
+
+
+def test_a_simulation_at_the_scene_timestep_shares_the_model_and_another_copies_it(robot):
+    scene_step = robot.mj_model.opt.timestep
+    assert Simulation(robot, scene_step).model is robot.mj_model
+    faster = Simulation(robot, scene_step / 2)
+    assert faster.model is not robot.mj_model and faster.timestep == scene_step / 2
+    assert robot.mj_model.opt.timestep == scene_step  # the scene itself untouched
