@@ -13,7 +13,9 @@
    robot's reach at a constant CoM height).
 3. Whole body (:mod:`pipeline.control.walk_ik`): per frame the legs and base put both soles at their
    poses, the CoM at the plan and the pelvis upright with the mean yaw of the two soles; the waist and arms
-   keep the demonstration's angles (linearly resampled to plan time, its first and last frame held).
+   keep the demonstration's angles (linearly resampled to plan time, its first and last frame held), or with
+   ``upper_body = "hold"`` the stand pose's (the demonstration's fast arm and waist motion makes G1's plan
+   dynamically infeasible: its multibody ZMP leaves the support, models/g1/README.md).
 4. Servo compliance: each frame's target is offset by the joint torques that hold it over the servo
    stiffness (:mod:`pipeline.control.servo_compensation`): the inverse dynamics of the planned motion
    (finite-difference velocity and acceleration) balanced by the least-norm wrench on the stance soles.
@@ -117,9 +119,12 @@ def scale_steps(steps: list[Footstep], scale: float) -> list[Footstep]:
 def plan_footsteps(robot: Robot, traj: RobotTrajectory, kp: Vec | None = None, *, time_scale: float = 1.0,
                    lead_in: float = 0.5, clearance: float = 0.025, com_drop: float | None = None,
                    min_double_support: float = 0.1, dynamic_offsets: bool = True,
-                   step_scale: float = 0.5, toe_off: float = 0.0) -> FootstepPlan:
+                   step_scale: float = 0.5, toe_off: float = 0.0, upper_body: str = "demo") -> FootstepPlan:
     """The footstep plan of ``traj`` (see the module docstring); ``kp`` (n,) [N·m/rad] gives the offsets;
-    ``com_drop`` None: ``COM_DROP_FRACTION`` of the stand pose's CoM height."""
+    ``com_drop`` None: ``COM_DROP_FRACTION`` of the stand pose's CoM height; ``upper_body`` "demo" or "hold"."""
+    if upper_body not in ("demo", "hold"):
+        raise InputError(f"[execute.footsteps] upper_body = {upper_body!r} must be \"demo\" or \"hold\"",
+                         upper_body=upper_body)
     if not 0 <= clearance < 0.1:
         raise InputError(f"[execute.footsteps] clearance = {clearance} m must be in [0, 0.1)", clearance=clearance)
     stand = robot.pose_q("stand")
@@ -142,6 +147,9 @@ def plan_footsteps(robot: Robot, traj: RobotTrajectory, kp: Vec | None = None, *
     demo_t = np.asarray(lead_in + time_scale * np.arange(traj.n_frames) / traj.rate, dtype=float)
     joints = _resample(np.asarray(traj.joint_pos), demo_t, gait.time)
     legs = np.array([robot.joint_names.index(j) for j in robot.joint_group("legs")])
+    if upper_body == "hold":
+        others = np.setdiff1d(np.arange(robot.n), legs)
+        joints[:, others] = robot.split_q(stand)[2][others]
     ik = WalkIK(robot)
     rot = yaw_rotation(gait.sole_yaw) @ _pitch_rotation(gait.sole_pitch)
     base_rot = yaw_rotation(gait.sole_yaw.mean(axis=1))
@@ -188,6 +196,7 @@ def plan_footsteps(robot: Robot, traj: RobotTrajectory, kp: Vec | None = None, *
         "step_sides": [f.side for f in touchdowns],
         "clearance_m": clearance,
         "min_double_support_s": min_double_support,
+        "upper_body": upper_body,
         "preview_zmp_error_max_m": float(np.max(np.linalg.norm(preview.zmp - gait.zmp, axis=1))),
         "preview_zmp_error_rms_m": float(np.sqrt(np.mean(np.sum((preview.zmp - gait.zmp) ** 2, axis=1)))),
         "ik_sole_error_max": sole_err,

@@ -60,15 +60,26 @@ class FootstepConfig:
     """CoM feedback while the walk plays: the CoM is moved back by this many times its measured error relative to
     the stance soles, position plus half the velocity over sqrt(g / CoM height) (dimensionless;
     :mod:`pipeline.planning.com_feedback`); 0 plays the plan open loop."""
+    upper_body: Literal["demo", "hold"] = "demo"
+    """demo: the waist and arms play the trajectory's angles; hold: they hold the stand pose (G1 walks only so)."""
+    leg_stiffness: float = 0.0
+    """A feedback on the measured leg joint angles makes each leg joint at least this many times as stiff as the
+    single-support pendulum, mass · g · CoM height (:mod:`pipeline.planning.leg_stiffness`; 0: off, the servos as
+    they are; G1 walks the BVH walk with 4-6, upper_body = "hold")."""
 
     def __post_init__(self) -> None:
         if not 0 <= self.clearance < 0.1:
             raise option_error("clearance", self.clearance, "must be in [0, 0.1) m")
         if self.com_drop is not None and not self.com_drop >= 0:
             raise option_error("com_drop", self.com_drop, "must be >= 0")
-        check_ranges(self, nonnegative=("toe_off", "min_double_support", "feedback_gain"), fraction=("step_scale",))
+        check_ranges(self, nonnegative=("toe_off", "min_double_support", "feedback_gain", "leg_stiffness"),
+                     fraction=("step_scale",))
         if not math.isfinite(self.feedback_gain):  # inf * a zero error component would send NaN servo targets
             raise option_error("feedback_gain", self.feedback_gain, "must be finite (1.5 by default, 0: open loop)")
+        if not math.isfinite(self.leg_stiffness):
+            raise option_error("leg_stiffness", self.leg_stiffness, "must be finite (0 by default: off)")
+        if self.upper_body not in ("demo", "hold"):
+            raise option_error("upper_body", self.upper_body, "must be \"demo\" or \"hold\"")
 
 
 @dataclass(frozen=True)

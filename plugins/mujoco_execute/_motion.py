@@ -8,7 +8,8 @@
    A planned motion's servo targets are its joint angles plus the compliance offsets (clipped to the limits);
    the planned angles themselves are what the servos should reach (``desired``). A footstep walk is played
    with the plan's CoM feedback (:class:`pipeline.planning.com_feedback.ComFeedback`, gain
-   ``footsteps.feedback_gain``, the CoM shift clipped to the sole's width).
+   ``footsteps.feedback_gain``, the CoM shift clipped to the sole's width), inside the leg stiffness feedback
+   when ``footsteps.leg_stiffness`` > 0 (:class:`pipeline.planning.leg_stiffness.LegStiffness`).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from pipeline.robot.model import Robot
 
 if TYPE_CHECKING:
     from pipeline.planning.com_feedback import ComFeedback
+    from pipeline.planning.leg_stiffness import LegStiffness
     from plugins.mujoco_execute import MujocoExecutorConfig
 
 
@@ -39,7 +41,7 @@ class Motion:
     """(T, n) [rad] the angles the servos should reach when the targets are offset from them, else None."""
     stats: dict[str, Any]
     """The executor's figures of the plan (balance, time scale, lead-in, the plan's own stats, reference travel)."""
-    feedback: ComFeedback | None = None
+    feedback: ComFeedback | LegStiffness | None = None
     """The balance feedback to play it with (balance = "footsteps"), else None."""
 
 
@@ -49,11 +51,12 @@ def plan_motion(cfg: MujocoExecutorConfig, robot: Robot, item: RobotTrajectory, 
     played = dataclasses.replace(item, rate=item.rate / scale)
     stats: dict[str, Any] = {"balance": cfg.balance}
     desired: np.ndarray | None = None
-    feedback: ComFeedback | None = None
+    feedback: ComFeedback | LegStiffness | None = None
     if cfg.balance == "footsteps":
         played, desired, stats["balance_plan"], feedback = _footsteps(cfg, robot, item, kp, scale)
         stats["lead_in_s"] = cfg.lead_in
         stats["feedback_gain"] = cfg.footsteps.feedback_gain
+        stats["leg_stiffness"] = cfg.footsteps.leg_stiffness
     stats["time_scale"] = scale
     stats["time_scaling"] = cfg.time_scaling
     if cfg.balance == "zmp":
@@ -79,21 +82,26 @@ def time_scale(cfg: MujocoExecutorConfig, traj: RobotTrajectory) -> float:
 
 
 def _footsteps(cfg: MujocoExecutorConfig, robot: Robot, item: RobotTrajectory, kp: np.ndarray,
-               scale: float) -> tuple[RobotTrajectory, np.ndarray, dict[str, Any], ComFeedback | None]:
-    """Servo targets, desired angles, plan stats and balance feedback (None with ``feedback_gain = 0``) of the walk
-    regenerated from ``item``'s footsteps."""
+               scale: float) -> tuple[RobotTrajectory, np.ndarray, dict[str, Any], ComFeedback | LegStiffness | None]:
+    """Servo targets, desired angles, plan stats and balance feedback (None with ``feedback_gain = 0`` and
+    ``leg_stiffness = 0``) of the walk regenerated from ``item``'s footsteps."""
     from pipeline.planning.com_feedback import ComFeedback
     from pipeline.planning.footstep_plan import load_share, plan_footsteps
+    from pipeline.planning.leg_stiffness import LegStiffness, stiffness_gains
 
     feet = cfg.footsteps
     steps = plan_footsteps(robot, item, kp, time_scale=scale, lead_in=cfg.lead_in, clearance=feet.clearance,
                            com_drop=feet.com_drop, min_double_support=feet.min_double_support,
-                           step_scale=feet.step_scale, toe_off=feet.toe_off)
+                           step_scale=feet.step_scale, toe_off=feet.toe_off, upper_body=feet.upper_body)
     plan = steps.trajectory
-    feedback = None if feet.feedback_gain == 0 else ComFeedback(
+    com_feedback = None if feet.feedback_gain == 0 else ComFeedback(
         rate=plan.rate, com=steps.com, sole_pos=steps.gait.sole_pos, share=load_share(steps.gait),
         sensitivity=steps.com_sensitivity, gain=feet.feedback_gain,
         max_shift=float(robot.description.feet.sole_size[1]))
+    feedback: ComFeedback | LegStiffness | None = com_feedback
+    if feet.leg_stiffness > 0:
+        gains = stiffness_gains(robot, kp, float(steps.com[0, 2]), feet.leg_stiffness)
+        feedback = LegStiffness(rate=plan.rate, desired=np.asarray(plan.joint_pos), gains=gains, inner=com_feedback)
     return _offset(robot, plan, steps.servo_offsets), np.asarray(plan.joint_pos), steps.stats, feedback
 
 

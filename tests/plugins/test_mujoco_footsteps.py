@@ -115,6 +115,22 @@ def test_footstep_plan_is_consistent(walks, robot):
     assert pos[..., 2].max() == pytest.approx(0.025, abs=1e-4)
 
 
+def test_upper_body_hold_keeps_the_waist_and_arms_at_the_stand_pose(walks, robot):
+    demo = plan_footsteps(robot, walks["bvh_walk"], lead_in=0.5)
+    held = plan_footsteps(robot, walks["bvh_walk"], lead_in=0.5, upper_body="hold")
+    others = np.array([n not in robot.joint_group("legs") for n in robot.joint_names])
+    stand = robot.split_q(robot.pose_q("stand"))[2]
+    assert np.all(held.trajectory.joint_pos[:, others] == stand[others])
+    assert np.abs(demo.trajectory.joint_pos[:, others] - stand[others]).max() > 0.1  # the demo's arms swing
+    assert held.stats["ik_sole_error_max"] < 1e-8 and held.stats["upper_body"] == "hold"
+    with pytest.raises(InputError, match=r'^upper_body = "wave": must be "demo" or "hold"$'):
+        FootstepConfig(upper_body="wave")
+    with pytest.raises(InputError, match=r"^leg_stiffness = -1\.0: must be >= 0$"):
+        FootstepConfig(leg_stiffness=-1.0)
+    with pytest.raises(InputError, match=r"^leg_stiffness = inf: must be finite \(0 by default: off\)$"):
+        FootstepConfig(leg_stiffness=float("inf"))
+
+
 def run(item, **cfg):
     return MujocoExecutor(MujocoExecutorConfig(plot=False, **cfg)).execute(item, StageContext())
 

@@ -1,12 +1,16 @@
-"""balance = "footsteps" on the Unitree G1 (issue #25): the walk BVH retargeted by riley with its defaults.
+"""balance = "footsteps" on the Unitree G1 (issue #25): the shared walks retargeted by riley with its defaults.
 
 The default ``com_drop`` scales with the robot (a fraction of the stand pose's CoM height), so G1's plan is exact
-where HOAP-2's fixed 30 mm left its knees at their straight limit. The rollout still falls in the first single
-support with the CoM feedback (pipeline/planning/com_feedback.py) at its defaults: models/g1/README.md
-("Footstep walking") has the figures; the strict xfail below turns into a failure the day it walks.
+where HOAP-2's fixed 30 mm left its knees at their straight limit. At the footstep defaults G1 falls in the first
+single support; with the upper body held at the stand pose and the leg stiffness feedback
+(pipeline/planning/leg_stiffness.py, ``leg_stiffness = 5``) it walks both walks (the PiG walk with shorter steps):
+models/g1/README.md ("Footstep walking") has the figures.
 """
 
 from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 import pytest
@@ -17,7 +21,8 @@ from pipeline.robot import load_robot
 from pipeline.robot.model import Robot
 from pipeline.stages import StageContext
 from plugins.bvh_ingest import BvhIngester
-from plugins.mujoco_execute import MujocoExecutor, MujocoExecutorConfig
+from plugins.c3d_ingest import C3dIngester
+from plugins.mujoco_execute import FootstepConfig, MujocoExecutor, MujocoExecutorConfig
 from plugins.riley import RileyConfig, RileyRetargeter
 
 from ..conftest import clip
@@ -49,12 +54,40 @@ def test_the_default_com_drop_scales_with_the_robot_and_keeps_g1s_walk_ik_exact(
     assert sens.shape == (plan.trajectory.n_frames, g1.n, 2) and np.all(np.isfinite(sens))
 
 
-@pytest.mark.xfail(strict=True, reason="G1 falls in the first single support (2.3 s, feedback on; 2.1 s open loop): "
-                   "models/g1/README.md, Footstep walking")
-def test_g1_walks_the_bvh_walk_from_its_footsteps(walk: RobotTrajectory) -> None:
-    rollout = MujocoExecutor(MujocoExecutorConfig(plot=False, balance="footsteps", lead_in=1.0)).execute(
-        walk, StageContext(robot_name="g1", show_progress=False))
-    stats = rollout.summary_stats
-    assert stats["feedback_gain"] > 0 and stats["feedback_com_error_rms_m"] is not None
-    assert not rollout.fell, stats
-    assert stats["touchdowns"] == stats["balance_plan"]["steps"]
+def _walk(traj: RobotTrajectory, **footsteps: Any) -> Mapping[str, Any]:
+    rollout = MujocoExecutor(MujocoExecutorConfig(plot=False, balance="footsteps", lead_in=1.0,
+                                                  footsteps=FootstepConfig(**footsteps))).execute(
+        traj, StageContext(robot_name="g1", show_progress=False))
+    return rollout.summary_stats
+
+
+def test_g1_walks_the_bvh_walk_from_its_footsteps_with_stiff_legs_and_the_upper_body_held(walk: RobotTrajectory
+                                                                                        ) -> None:
+    stats = _walk(walk, upper_body="hold", leg_stiffness=5.0)
+    assert stats["feedback_gain"] > 0 and stats["feedback_com_error_rms_m"] < 0.02  # measured 8.7 mm
+    assert stats["leg_stiffness_gain_max"] > 1  # G1's servos are softer than 5 x its pendulum: measured 5.7
+    assert not stats["fell"], stats
+    assert stats["touchdowns"] == stats["balance_plan"]["steps"] == 6
+    planned = 0.5 * np.linalg.norm(stats["reference_travel_m"])  # the default step_scale 0.5
+    assert np.linalg.norm(stats["travel_m"]) > 0.85 * planned  # measured 1.35 of 1.48 m
+    assert stats["foot_slip_max_mm"] < 15  # measured 7.0 mm
+    assert stats["zmp_inside_fraction"] > 0.95  # measured 0.969
+
+
+def test_without_the_leg_stiffness_g1_falls_in_the_first_single_support(walk: RobotTrajectory) -> None:
+    """The stiffness is what makes it walk: the upper body held alone falls (2.49 s, the first touch-down)."""
+    stats = _walk(walk, upper_body="hold")
+    assert stats["fell"] and stats["fall_time_s"] < 3.0 and "leg_stiffness_gain_max" not in stats
+
+
+def test_g1_walks_the_pig_walk_with_shorter_steps() -> None:
+    """The PiG walk's steps are 25 cm apart on G1 (its swing ankle roll at the limit); at step_scale 0.4 it walks."""
+    motion = C3dIngester(C3dIngester.Config(plot=False)).read(clip("btk_pig_fullbody_walk.c3d"), StageContext())
+    pig = RileyRetargeter(RileyConfig(plot=False)).retarget(motion, StageContext(robot_name="g1", show_progress=False))
+    stats = _walk(pig, upper_body="hold", leg_stiffness=5.0, step_scale=0.4)
+    assert not stats["fell"], stats
+    assert stats["touchdowns"] == stats["balance_plan"]["steps"] == 5
+    planned = 0.4 * np.linalg.norm(stats["reference_travel_m"])
+    assert np.linalg.norm(stats["travel_m"]) > 0.7 * planned  # measured 0.82 of 1.09 m
+    assert stats["foot_slip_max_mm"] < 30  # measured 17.7 mm
+    assert stats["zmp_inside_fraction"] > 0.9  # measured 0.930
