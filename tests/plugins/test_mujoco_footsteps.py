@@ -18,6 +18,7 @@ from pipeline.planning.footstep_plan import plan_footsteps
 from pipeline.planning.footsteps import extract_footsteps, sole_poses
 from pipeline.robot import load_robot
 from pipeline.robot.gait_metrics import touchdowns
+from pipeline.robot.model import Robot
 from pipeline.stages import StageContext
 from plugins.mujoco_execute import FootstepConfig, MujocoExecutor, MujocoExecutorConfig
 
@@ -115,7 +116,8 @@ def test_footstep_plan_is_consistent(walks, robot):
     assert pos[..., 2].max() == pytest.approx(0.025, abs=1e-4)
 
 
-def test_upper_body_hold_keeps_the_waist_and_arms_at_the_stand_pose(walks, robot):
+def test_upper_body_hold_keeps_the_waist_and_arms_at_the_stand_pose(walks: dict[str, RobotTrajectory],
+                                                                   robot: Robot) -> None:
     demo = plan_footsteps(robot, walks["bvh_walk"], lead_in=0.5)
     held = plan_footsteps(robot, walks["bvh_walk"], lead_in=0.5, upper_body="hold")
     others = np.array([n not in robot.joint_group("legs") for n in robot.joint_names])
@@ -124,7 +126,7 @@ def test_upper_body_hold_keeps_the_waist_and_arms_at_the_stand_pose(walks, robot
     assert np.abs(demo.trajectory.joint_pos[:, others] - stand[others]).max() > 0.1  # the demo's arms swing
     assert held.stats["ik_sole_error_max"] < 1e-8 and held.stats["upper_body"] == "hold"
     with pytest.raises(InputError, match=r'^upper_body = "wave": must be "demo" or "hold"$'):
-        FootstepConfig(upper_body="wave")
+        FootstepConfig(upper_body="wave")  # type: ignore[arg-type]
     with pytest.raises(InputError, match=r"^leg_stiffness = -1\.0: must be >= 0$"):
         FootstepConfig(leg_stiffness=-1.0)
     with pytest.raises(InputError, match=r"^leg_stiffness = inf: must be finite \(0 by default: off\)$"):
