@@ -1,7 +1,8 @@
 """Punch controller cost (issue #24): one learner episode (no recording) against bare ``mj_step``, and where it goes.
 
 Run ``python -m benchmarks.punch_controller`` (both ``com_control`` settings, about a minute) or
-``python -m benchmarks.punch_controller zmp`` (one). Per setting it prints one JSON line:
+``python -m benchmarks.punch_controller zmp`` (one); a number among the arguments is ``repeat`` (default 5; more
+on a loaded machine). Per setting it prints one JSON line:
 
 * ``episode_cpu_s`` / ``bare_cpu_s``: process CPU time of the learner's episode (action 0, the default 4.2 s at
   0.5 ms physics) and of bare ``mj_step`` of the same scene for the same number of steps from the same start, each
@@ -86,8 +87,9 @@ def measure(com_control: Literal["filter", "zmp"], repeat: int = 5) -> dict[str,
 def main(argv: list[str]) -> None:
     modes: list[Literal["filter", "zmp"]] = ["filter", "zmp"]
     chosen = [m for m in modes if m in argv[1:]] or modes
+    repeat = next((int(a) for a in argv[1:] if a.isdigit()), 5)
     for mode in chosen:
-        print(json.dumps(measure(mode)), flush=True)
+        print(json.dumps(measure(mode, repeat)), flush=True)
 
 
 if __name__ == "__main__":

@@ -30,7 +30,7 @@ import math
 
 import numpy as np
 
-from pipeline.control.com_pid import ComZmpPid, lip_omega, pid_gains_for_poles
+from pipeline.control.com_pid import lip_omega, pid_gains_for_poles
 from pipeline.control.point_mass_zmp import GRAVITY
 from pipeline.control.zmp_compensation import compensation_gain, compensation_update
 from pipeline.errors import InputError
@@ -38,7 +38,11 @@ from plugins.punch.options import ZmpLoopConfig
 
 
 class ZmpComLoop:
-    """State of the loop for one episode (module docstring); :meth:`step` returns the CoM speed command."""
+    """State of the loop for one episode (module docstring); :meth:`step` returns the CoM speed command.
+
+    The PID runs on Python floats: :meth:`pipeline.control.com_pid.ComZmpPid.advance` (anti-windup, the ZMP
+    starting at 0) on this one axis, the same operations in the same order, so bit-for-bit its result without
+    its per-step array operations."""
 
     def __init__(self, settings: ZmpLoopConfig, com_height: float, dt: float, com_range: float) -> None:
         self.settings = settings
@@ -46,18 +50,34 @@ class ZmpComLoop:
         self.dt = float(dt)
         self.com_range = float(com_range)
         kp, ki, kd, kc = pid_gains_for_poles(omega, [-settings.pole_ratio * omega] * 3)
-        r = settings.zmp_range
-        self.pid = ComZmpPid(kp, ki, kd, kc, dt, zmp_limits=(np.array([-r]), np.array([r])),
-                              anti_windup=True)
+        self.gains = (float(kp), float(ki), float(kd), float(kc))
+        """(K_P, K_I, K_D, K_C) of the PID (eq. 4.10–4.11)."""
+        self.zmp_range = float(settings.zmp_range)
         self.gain = compensation_gain(GRAVITY, 1.0, com_height, dt)  # K = f_z Δt² / (M h) with f_z = M g
         self.reset()
 
     def reset(self) -> None:
-        self.pid.reset(np.zeros(1))
         self.reference = 0.0
         self.command = 0.0
         self.command_prev = 0.0
         self.objective = 0.0
+        self._integral = 0.0
+        self._error: float | None = None
+
+    def _pid(self, r: float, v: float, ref: float) -> float:
+        """The objective ZMP: eq. 4.10–4.11 as ``ComZmpPid.advance`` (class docstring), clipped to ± zmp_range."""
+        kp, ki, kd, kc = self.gains
+        dt = self.dt
+        error = kc * (ref - r) - v
+        previous = error if self._error is None else self._error
+        integral = self._integral + error * dt
+        rate = kp * error + ki * integral + kd * (error - previous) / dt
+        self._error = error
+        zmp = self.objective + rate * dt
+        clipped = min(max(zmp, -self.zmp_range), self.zmp_range)
+        if clipped == zmp:  # anti-windup: the integral holds while the command is clipped
+            self._integral = integral
+        return clipped
 
     def step(self, action: float, zmp: float | None) -> float:
         """CoM speed [m/s] along the line for this control step, from the policy's speed ``action`` and the
@@ -70,8 +90,7 @@ class ZmpComLoop:
         velocity = (self.command - self.command_prev) / dt
         # eq. 4.10–4.11 with the policy's speed as feedforward: e = a + K_C (s_ref − s) − ṡ (the loop's own
         # finite state, so the PID's and the compensation's input checks are skipped: same arithmetic)
-        p_o = float(self.pid.advance(np.array([self.command]), np.array([velocity - feedforward]),
-                                     np.array([self.reference]))[0])
+        p_o = self._pid(self.command, velocity - feedforward, self.reference)
         self.objective = p_o
         measured = p_o if zmp is None or not math.isfinite(zmp) else float(zmp)
         shaped = p_o + self.settings.zmp_feedback * (measured - p_o)

@@ -8,6 +8,7 @@ import pytest
 from pipeline.errors import ConfigError
 from pipeline.robot import load_robot
 from plugins.punch import PunchEnvConfig
+from pipeline.control.com_pid import ComZmpPid
 from plugins.punch.com_loop import ZmpComLoop
 from plugins.punch.env import PunchEnv, run_episode
 from plugins.punch.options import ZmpLoopConfig
@@ -49,8 +50,7 @@ def test_a_measured_zmp_error_accelerates_the_com_by_omega2_k_e(k):
     """Eq. 4.3: s̈ = ω² ((s − p_o) + k (p − p_o)); a ZMP measured 4 mm ahead of the objective adds ω² k e."""
     loop = ZmpComLoop(ZmpLoopConfig(zmp_feedback=k), HEIGHT, DT, com_range=0.03)
     offset = 0.004
-    s, p_o, fed = _drive(loop, [0.0] * 40, zmp=lambda i, lp: lp.pid.zmp[0] + offset if lp.pid.zmp is not None
-                         else offset)
+    s, p_o, fed = _drive(loop, [0.0] * 40, zmp=lambda i, lp: lp.objective + offset)
     w2 = loop.omega**2
     accel = (s[2:] - 2 * s[1:-1] + s[:-2]) / DT**2
     expected = w2 * ((s[1:-1] - p_o[1:]) + k * (fed[1:] - p_o[1:]))
@@ -125,3 +125,26 @@ def test_a_policy_learnt_through_the_filter_option_replays_through_it():
         policy, StageContext(show_progress=False))
     assert rollout.summary_stats["ball_momentum_kg_m_s"] == policy.config["learned_momentum"]
     assert rollout.summary_stats["hit_time_s"] is not None
+
+
+def test_the_float_pid_is_com_zmp_pid_bit_for_bit():
+    """The loop's PID on Python floats (issue #24: no per-step arrays) gives ComZmpPid.advance's objective ZMP
+    exactly, clipping and anti-windup included, over random actions and measured ZMPs that drive it into its
+    limits."""
+    loop = ZmpComLoop(ZmpLoopConfig(), HEIGHT, DT, com_range=0.03)
+    r = loop.zmp_range
+    pid = ComZmpPid(*loop.gains, DT, zmp_limits=(np.array([-r]), np.array([r])), anti_windup=True)
+    pid.reset(np.zeros(1))
+    rng = np.random.default_rng(8)
+    clipped = 0
+    for i in range(600):
+        action = float(rng.uniform(-0.3, 0.3)) if i % 100 < 60 else 0.0
+        measured = None if i % 7 == 0 else float(rng.normal(loop.objective, 0.01))
+        reference = min(max(loop.reference + action * DT, -loop.com_range), loop.com_range)
+        feedforward = action if -loop.com_range < reference < loop.com_range else 0.0
+        velocity = (loop.command - loop.command_prev) / DT
+        want = pid.advance(np.array([loop.command]), np.array([velocity - feedforward]), np.array([reference]))
+        loop.step(action, measured)
+        assert loop.objective == want[0]
+        clipped += abs(loop.objective) == r
+    assert clipped > 10  # the limits (and the anti-windup) were exercised
