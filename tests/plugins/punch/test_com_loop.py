@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from pipeline.control.com_pid import ComZmpPid
 from pipeline.errors import ConfigError
 from pipeline.robot import load_robot
 from plugins.punch import PunchEnvConfig
-from pipeline.control.com_pid import ComZmpPid
 from plugins.punch.com_loop import ZmpComLoop
 from plugins.punch.env import PunchEnv, run_episode
 from plugins.punch.options import ZmpLoopConfig
