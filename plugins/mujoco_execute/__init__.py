@@ -8,7 +8,8 @@ first and last frame held for ``lead_in`` seconds so the robot starts and ends a
 ``balance = "footsteps"`` the walk is regenerated from the trajectory's footsteps
 (:mod:`pipeline.planning.footstep_plan`; options in ``[execute.footsteps]``), at rest for ``lead_in`` at
 either end, and played with a feedback on the CoM (:mod:`pipeline.planning.com_feedback`,
-``footsteps.feedback_gain``); ``time_scale`` (or
+``footsteps.feedback_gain``) and, with ``footsteps.leg_stiffness`` > 0, one on the leg joints
+(:mod:`pipeline.planning.leg_stiffness`); ``time_scale`` (or
 ``time_scaling = "froude"``, dynamic similarity ``t_robot = t_demo · sqrt(robot/human root ratio)``) retimes
 it first (:mod:`plugins.mujoco_execute._motion`). ``mode = "kinematic"`` sets each frame's pose instead
 (:mod:`plugins.mujoco_execute._kinematic_replay`). The Rollout records joints, CoM, ZMP from the sole contact
