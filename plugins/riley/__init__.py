@@ -71,10 +71,12 @@ class RileyConfig:
     acceleration: float = 0.0
     """[1] Weight of the pull towards the constant-velocity prediction q[t−1] + (q[t−1] − q[t−2]) (per rad, like
     ``smoothness``): penalises joint and base acceleration, against the frame-to-frame velocity flips that make a
-    clip need a large ``time_scale`` for torque. 0: off."""
+    clip need a large ``time_scale`` for torque. 0: off (the default: on HOAP-2 it lowers most clips' time scale but
+    raises the karate clip's and costs RMS on several; figures by ``python -m benchmarks.retarget_acceleration``)."""
     acceleration_limit: float = 0.0
     """[rad/s²] Hard bound on each joint's acceleration, |q[t] − prediction| ≤ acceleration_limit · dt² (dt after
-    ``time_scale``); 0: none."""
+    ``time_scale``), braking ahead of position limits; 0: none. Scale it with the robot's velocity limit
+    (e.g. 200 for HOAP-2's 5 rad/s, 800 for G1's 20)."""
     velocity_limit: float = 0.0
     """[rad/s] the robot's joint velocity limit; 0 takes it from robot.toml. The IK plans to
     :func:`pipeline.robot.feasibility.planning_velocity` of it (a margin below the limit)."""
