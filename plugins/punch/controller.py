@@ -85,7 +85,9 @@ def damped_right_inverse(jacobian: Vec, inv_weights: Vec | None, damping: float)
     chol, solved, info = _DPOSV(gram, jw)  # (m, n): G⁻¹ J W⁻¹
     if info == 0:
         inv, info = _DPOTRI(chol)  # upper triangle of G⁻¹ (its diagonal is all the bound needs)
-        if info == 0 and 0.0 < float(gram.trace()) * float(inv.trace()) <= GRAM_MAX_COND:
+        step = gram.shape[0] + 1  # the diagonal's stride in either memory order (traces as lists: ~5x cheaper)
+        bound = sum(gram.ravel("K")[::step].tolist()) * sum(inv.ravel("K")[::step].tolist())
+        if info == 0 and 0.0 < bound <= GRAM_MAX_COND:
             return np.asarray(solved.T)
     return gram_pinv(jacobian, inv_weights, damping)
 
