@@ -87,9 +87,9 @@ def record(motion: Any, name: str) -> Recorded:
     owner: list[frame_ik.FrameIK] = []
 
     def recording(self: frame_ik.FrameIK, q: np.ndarray, targets: frame_ik.FrameTargets, q_prev: np.ndarray,
-                  dt: float, iterations: int | None = None) -> np.ndarray:
+                  dt: float, iterations: int | None = None, q_before: np.ndarray | None = None) -> np.ndarray:
         owner[:] = [self]
-        out = original(self, q, targets, q_prev, dt, iterations)
+        out = original(self, q, targets, q_prev, dt, iterations, q_before)
         rows.append((np.array(targets.points, float), np.array(targets.point_weights, float),
                      np.array(targets.rotations, float), np.array(targets.rotation_weights, float), dt, out.copy()))
         return out
