@@ -18,6 +18,7 @@ import dataclasses
 import json
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -43,6 +44,9 @@ if TYPE_CHECKING:  # the IK, feasibility and the model pull Pinocchio, MuJoCo an
     from pipeline.robot import feasibility
     from pipeline.robot.ik import FrameIK
     from pipeline.robot.model import Robot
+
+Render = Callable[[RobotTrajectory], RobotTrajectory]
+"""A solve's plot-and-video step: takes the trajectory kept (its final report), returns it with the video entry."""
 
 POINT_WEIGHTS = {"pelvis": 1.0, "left_hip": 0.3, "right_hip": 0.3, "left_knee": 1.0, "right_knee": 1.0,
                  "left_ankle": 2.0, "right_ankle": 2.0, "chest": 1.0, "head": 0.3, "left_shoulder": 0.5,
@@ -135,13 +139,27 @@ class RileyRetargeter(Retargeter):
         return MarkerSetDraft(text=result.text, template=result.template, todo=tuple(result.todo))
 
     def retarget(self, motion: Motion, ctx: StageContext) -> RobotTrajectory:
+        cfg = self.config
+        if cfg.time_scale != 0:
+            traj, render = self._solve(motion, ctx)
+            return render(traj)
+        renders: list[Render] = []  # search a feasible time scale: retarget at 1, then at each run's need
+
+        def at(scale: float) -> RobotTrajectory:
+            traj, render = type(self)(dataclasses.replace(cfg, time_scale=scale))._solve(motion, ctx)
+            renders.append(render)
+            return traj
+
+        found = retarget_feasible(at)
+        return renders[-1](found)  # the plot and the video once, of the chosen (the last) try
+
+    def _solve(self, motion: Motion, ctx: StageContext) -> tuple[RobotTrajectory, Render]:
+        """The retargeted trajectory at ``config.time_scale`` and the step that renders its plot and video (run
+        once, for the output kept: a ``time_scale = 0`` search solves several times)."""
         from pipeline.robot import feasibility
         from pipeline.robot.ik import FrameIK, FrameIKConfig, FrameTargets
 
         cfg = self.config
-        if cfg.time_scale == 0:  # search a feasible time scale: retarget at 1, then at each run's need
-            return retarget_feasible(lambda scale: type(self)(dataclasses.replace(cfg, time_scale=scale)).retarget(
-                motion, ctx))
         start = time.perf_counter()
         robot = ctx.robot
         file = motion.source.get("file", "motion")
@@ -242,16 +260,16 @@ class RileyRetargeter(Retargeter):
         fps = n / (time.perf_counter() - start)
         extra.update(_feasibility(robot, qs, rate, cfg.velocity_limit or robot.velocity_limits,
                                     robot.effort_limits, cfg.time_scale))
-        traj = self._assemble(motion, robot, qs, rate, ik, tgt, point_kps, soles, stance, vmax, extra, ctx)
+        traj, render = self._assemble(motion, robot, qs, rate, ik, tgt, point_kps, soles, stance, vmax, extra)
         speed = ctx.extra_path("retarget_speed.json")  # wall-clock: kept out of the (deterministic) artifact
         if speed is not None:
             speed.write_text(json.dumps({"frames": n, "frames_per_s": fps}) + "\n")
-        return traj
+        return traj, lambda final: render(final, ctx)
 
     def _assemble(self, motion: Motion, robot: Robot, qs: np.ndarray, rate: float, ik: FrameIK, tgt: np.ndarray,
                   point_kps: list[str], soles: list[tuple[np.ndarray, np.ndarray]], stance: np.ndarray,
-                  vmax: float, extra: dict[str, object],
-                  ctx: StageContext) -> RobotTrajectory:
+                  vmax: float, extra: dict[str, object]
+                  ) -> tuple[RobotTrajectory, Callable[[RobotTrajectory, StageContext], RobotTrajectory]]:
         n = len(qs)
         errors = np.empty((n, len(point_kps)))
         reached = np.empty((n, len(point_kps), 3))
@@ -274,25 +292,34 @@ class RileyRetargeter(Retargeter):
         if isinstance(unreachable, dict) and "note" in unreachable:
             report["notes"].append(unreachable["note"])
         fit_error = np.sqrt(np.mean(errors**2, axis=1))
-        path = ctx.extra_path("retarget_quality.png") if self.config.plot else None
-        if path is not None:
-            plot_report(path, rate=rate, fit_error=fit_error, report=report, sole_pos=sole_pos,
-                        stance=stance, title=f"{robot.name} from {Path(str(extra['source'])).name}")
         quat_xyzw = qs[:, 3:7]
-        video = ctx.extra_path("retarget.mp4") if self.config.video else None
-        if video is not None:
-            from pipeline.render import StickFigure, bones_between, render_video, rendering_available
-
-            if rendering_available():
-                cfg = self.config
-                result = render_video(robot, qs, video, fps=rate, points=tgt, size=(cfg.video_width, cfg.video_height),
-                                      max_fps=cfg.video_fps, figure=StickFigure(tgt, bones=bones_between(point_kps)))
-                report["video"] = {"file": result.path.name, "frames": result.frames, "backend": result.backend}
-            else:
-                report["video"] = {"file": None, "why": "no offscreen OpenGL (set MUJOCO_GL=egl or install libosmesa6)"}
-        return RobotTrajectory(robot=robot.name, joint_names=robot.joint_names, rate=rate,
+        traj = RobotTrajectory(robot=robot.name, joint_names=robot.joint_names, rate=rate,
                                base_pos=qs[:, :3], base_quat=quat_xyzw[:, [3, 0, 1, 2]], joint_pos=joints,
                                fit_error=fit_error, report=report)
+        cfg = self.config
+
+        def render(final: RobotTrajectory, ctx: StageContext) -> RobotTrajectory:
+            """retarget_quality.png and retarget.mp4 of this solve, with ``final``'s report (the search's entries
+            included); ``final`` with the video's entry added to its report."""
+            path = ctx.extra_path("retarget_quality.png") if cfg.plot else None
+            if path is not None:
+                plot_report(path, rate=rate, fit_error=fit_error, report=dict(final.report), sole_pos=sole_pos,
+                            stance=stance, title=f"{robot.name} from {Path(str(extra['source'])).name}")
+            video = ctx.extra_path("retarget.mp4") if cfg.video else None
+            if video is None:
+                return final
+            from pipeline.render import StickFigure, bones_between, render_video, rendering_available
+
+            if not rendering_available():
+                entry: dict[str, object] = {
+                    "file": None, "why": "no offscreen OpenGL (set MUJOCO_GL=egl or install libosmesa6)"}
+            else:
+                result = render_video(robot, qs, video, fps=rate, points=tgt, size=(cfg.video_width, cfg.video_height),
+                                      max_fps=cfg.video_fps, figure=StickFigure(tgt, bones=bones_between(point_kps)))
+                entry = {"file": result.path.name, "frames": result.frames, "backend": result.backend}
+            return dataclasses.replace(final, report={**final.report, "video": entry})
+
+        return traj, render
 
 
 def _feasibility(robot: Robot, qs: np.ndarray, rate: float, velocity_limit: feasibility.Limit,
