@@ -129,14 +129,15 @@ class Bridge:
 
     # -- handshake -------------------------------------------------------------------------------------
     def connect(self, rate: float) -> np.ndarray:
-        """HELLO/WELCOME; returns the robot's measured joint angles. Retransmits the HELLO every 0.1 s.
+        """HELLO, CHALLENGE, HELLO with the cookie, WELCOME; returns the robot's measured joint angles.
+
+        The HELLO (with the latest cookie) is retransmitted every 0.1 s; a CHALLENGE is answered at once.
 
         A "busy" REJECT (another session is streaming) is retried until ``connect_timeout``: a stale or
         replayed session must not lock the robot out.
         """
         nonce = os.urandom(P.NONCE_LEN)
-        hello = P.encode(self._token, P.Msg.HELLO, P.HELLO.pack(nonce, rate, P.names_digest(self.joint_names)) +
-                         self.robot_name.encode(), count=self.n)
+        hello = self._hello(nonce, rate, P.NO_COOKIE)
         where = f"{self.config.host}:{self.config.port}"
         end = time.perf_counter() + self.config.connect_timeout
         busy = 0
@@ -147,6 +148,11 @@ class Bridge:
                 try:
                     p = P.peek(data)
                 except P.ProtocolError:
+                    continue
+                if p.type == P.Msg.CHALLENGE and len(p.payload) == P.CHALLENGE.size and \
+                        P.verify(self._token, data) and p.payload[:P.NONCE_LEN] == nonce:
+                    hello = self._hello(nonce, rate, p.payload[P.NONCE_LEN:])  # answer at once, with the cookie
+                    self._raw_send(hello)
                     continue
                 if p.type == P.Msg.REJECT and len(p.payload) >= P.REJECT.size:
                     (reason,) = P.REJECT.unpack_from(p.payload)
@@ -171,6 +177,10 @@ class Bridge:
                             "raise connect_timeout", host=self.config.host, port=self.config.port, reason="BUSY")
         raise LinkError(f"no answer from a robot at {where} within {self.config.connect_timeout} s; is the driver "
                         "running (synergy robot-emulator)?", host=self.config.host, port=self.config.port)
+
+    def _hello(self, nonce: bytes, rate: float, cookie: bytes) -> bytes:
+        return P.encode(self._token, P.Msg.HELLO, P.hello_payload(nonce, rate, self.joint_names, self.robot_name,
+                                                                  cookie), count=self.n)
 
     # -- streaming -------------------------------------------------------------------------------------
     def stream(self, targets: np.ndarray, rate: float,

@@ -6,6 +6,8 @@ holds the pelvis in place instead). It advances the physics to wall-clock time, 
 command, and answers with the measured joint state. It refuses wrong tokens, replayed and out-of-order
 packets and counts them; a HELLO whose client nonce it has seen before is dropped (a replay cannot start a
 session); a command with a non-finite target is refused with a REJECT (reason TARGETS) and the robot holds.
+A HELLO starts a session only with the cookie of this run's CHALLENGE (keyed by a secret drawn at start and never
+written anywhere), so HELLOs, and with them commands, recorded before a restart start nothing after it.
 Options drop or delay packets, or make it fall silent (crash) mid-stream.
 """
 
@@ -13,6 +15,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import hmac
 import os
 import select
 import socket
@@ -65,6 +68,8 @@ class EmulatorStats:
     sessions: int = 0
     rejected_hellos: int = 0
     replayed_hellos: int = 0
+    challenges: int = 0
+    stale_cookies: int = 0
     nonfinite_targets: int = 0
     bad_auth: int = 0
     replayed: int = 0
@@ -103,6 +108,7 @@ class RobotEmulator:
         self.config = config or EmulatorConfig()
         self.stats = EmulatorStats()
         self._token = token.encode()
+        self._run_secret = os.urandom(32)  # this run's cookie key: memory only, a restart draws a new one
         self._rng = np.random.default_rng(self.config.seed)
         self.sim = Simulation(robot, self.config.timestep)
         q0 = robot.pose_q(self.config.pose)
@@ -254,7 +260,14 @@ class RobotEmulator:
             self.stats.rejected_hellos += 1
             self._reject(None, P.Reason.AUTH, "authentication failed (wrong token)", addr)
             return
-        nonce, _rate, digest = P.HELLO.unpack_from(p.payload)
+        nonce, _rate, digest, cookie = P.HELLO.unpack_from(p.payload)
+        expected = P.cookie(self._run_secret, nonce, addr)
+        if not hmac.compare_digest(cookie, expected):  # a first HELLO, or one from an earlier run or address
+            self.stats.challenges += 1
+            self.stats.stale_cookies += cookie != P.NO_COOKIE
+            self._send(P.encode(self._token, P.Msg.CHALLENGE, P.CHALLENGE.pack(nonce, expected),
+                                stamp_ns=self._stamp()), addr)
+            return
         s = self._session
         if s is not None and s.client_nonce == nonce and s.last_seq == 0:  # retransmitted HELLO: same answer
             self._send(s.welcome, addr)

@@ -3,8 +3,10 @@
 Every packet is ``header | payload | tag``. The 24-byte header is
 ``magic "SYNB", version u8, type u8, count u16, session u32, seq u32, stamp_ns u64``; ``count`` is the
 number of joints for HELLO/WELCOME/CMD/ACK, else 0. The tag is the first 16 bytes of
-HMAC-SHA256(key, header | payload): the shared token for HELLO and WELCOME, the session key for the rest.
-The token itself never travels. See docs/bridge-protocol.md.
+HMAC-SHA256(key, header | payload): the shared token for HELLO, CHALLENGE and WELCOME, the session key for the
+rest. The token itself never travels. A HELLO starts a session only when it carries the cookie of a CHALLENGE
+from the robot's current run (version 2), so a HELLO recorded before a robot restart starts nothing after it.
+See docs/bridge-protocol.md.
 """
 
 from __future__ import annotations
@@ -24,10 +26,14 @@ from numpy.typing import NDArray
 from pipeline.errors import ConfigError, SynergyError
 
 MAGIC = b"SYNB"
-VERSION = 1
+VERSION = 2
+"""2: the HELLO carries the robot's cookie (CHALLENGE); version 1 HELLOs had none."""
 HEADER = struct.Struct("<4sBBHIIQ")
 TAG_LEN = 16
 NONCE_LEN = 16
+COOKIE_LEN = 16
+NO_COOKIE = bytes(COOKIE_LEN)
+"""The cookie of a first HELLO, before the robot sent a CHALLENGE."""
 MAX_PACKET = 4096
 NO_FRAME = 0xFFFFFFFF
 Vec = NDArray[np.float64]
@@ -42,6 +48,7 @@ class Msg(IntEnum):
     HEARTBEAT = 6
     HOLD = 7
     BYE = 8
+    CHALLENGE = 9
 
 
 class Status(IntEnum):
@@ -130,6 +137,23 @@ def check_token(token: str, who: str) -> None:
             "`python -c 'import secrets; print(secrets.token_urlsafe(24))'`", rule="token", length=len(token))
 
 
+def cookie(secret: bytes, client_nonce: bytes, peer: tuple[str, int]) -> bytes:
+    """The robot's answer to a HELLO: HMAC-SHA256(run secret, label | client nonce | peer address)[:16].
+
+    ``secret`` is drawn at random when the robot starts and lives only in its memory, so a cookie is valid for
+    one client nonce, from one address, in one run of the robot: a restart invalidates every earlier HELLO.
+    It is computed, not stored (a flood of HELLOs costs the robot no memory).
+    """
+    host, port = peer
+    body = b"synergy-bridge-cookie" + client_nonce + socket.inet_aton(host) + struct.pack("<H", port)
+    return hmac.new(secret, body, hashlib.sha256).digest()[:COOKIE_LEN]
+
+
+def hello_payload(client_nonce: bytes, rate: float, names: Sequence[str], robot_name: str,
+                  cookie_: bytes = NO_COOKIE) -> bytes:
+    return HELLO.pack(client_nonce, rate, names_digest(names), cookie_) + robot_name.encode()
+
+
 def names_digest(names: Sequence[str]) -> bytes:
     return hashlib.sha256("\n".join(names).encode()).digest()[:8]
 
@@ -146,7 +170,8 @@ def unvec(data: bytes, n: int, offset: int = 0) -> Vec:
 
 
 # -- payloads --------------------------------------------------------------------------------------------
-HELLO = struct.Struct("<16sd8s")  # client nonce, rate [Hz], joint-names digest; then robot name (utf-8)
+HELLO = struct.Struct("<16sd8s16s")  # client nonce, rate [Hz], joint-names digest, cookie; then robot name
+CHALLENGE = struct.Struct("<16s16s")  # client nonce echoed, cookie
 WELCOME = struct.Struct("<16s16s")  # client nonce echoed, server nonce; then measured q (count f64)
 REJECT = struct.Struct("<H")  # reason; then text (utf-8)
 CMD = struct.Struct("<I")  # frame index; then targets (count f64)

@@ -54,11 +54,12 @@ def wait_for(cond: Callable[[], bool], timeout: float = 1.0) -> bool:
 
 @pytest.fixture
 def emulator() -> Iterator[Callable[..., RobotEmulator]]:
-    """Factory of running emulators on 127.0.0.1 (ephemeral ports); all are stopped and closed afterwards."""
+    """Factory of running emulators on 127.0.0.1 (ephemeral ports unless ``port`` is given); all are stopped and
+    closed afterwards."""
     started: list[RobotEmulator] = []
 
-    def make(token: str = TOKEN, **options: object) -> RobotEmulator:
-        emu = RobotEmulator(load_robot("hoap2"), token, "127.0.0.1", 0, EmulatorConfig(**options))  # type: ignore[arg-type]
+    def make(token: str = TOKEN, port: int = 0, **options: object) -> RobotEmulator:
+        emu = RobotEmulator(load_robot("hoap2"), token, "127.0.0.1", port, EmulatorConfig(**options))  # type: ignore[arg-type]
         started.append(emu.start(max_seconds=20.0))
         return emu
 
@@ -85,6 +86,10 @@ class Relay:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
+
+    def inject(self, data: bytes) -> None:
+        """Send ``data`` to the robot from the relay's address, i.e. from where the bridge's packets came."""
+        self.back.send(data)
 
     def hellos(self) -> list[bytes]:
         return [d for d in self.captured if len(d) >= P.HEADER.size and d[5] == P.Msg.HELLO]

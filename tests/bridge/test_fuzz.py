@@ -43,9 +43,11 @@ def peer() -> Iterator[tuple[str, int]]:
 def robot() -> Iterator[RobotEmulator]:
     """An emulator (not serving: the test feeds its packet handler directly) with one open session."""
     emu = RobotEmulator(ROBOT, TOKEN)
-    hello = P.encode(TOKEN.encode(), P.Msg.HELLO, P.HELLO.pack(os.urandom(16), 100.0, P.names_digest(ROBOT.joint_names))
-                     + ROBOT.name.encode(), count=ROBOT.n)
-    emu._handle(hello, ("127.0.0.1", 9))
+    nonce, addr = os.urandom(16), ("127.0.0.1", 9)
+    cookie = P.cookie(emu._run_secret, nonce, addr)  # what the robot's CHALLENGE to this HELLO would carry
+    hello = P.encode(TOKEN.encode(), P.Msg.HELLO, P.hello_payload(nonce, 100.0, ROBOT.joint_names, ROBOT.name, cookie),
+                     count=ROBOT.n)
+    emu._handle(hello, addr)
     assert emu._session is not None
     yield emu
     emu.stop()

@@ -37,28 +37,70 @@ def test_a_replayed_hello_is_refused_and_does_not_block_the_real_bridge(emulator
         first.connect(traj.rate)
         assert first.stream(np.asarray(traj.joint_pos), traj.rate).stop_reason == "completed"
     assert wait_for(lambda: emu._session is None)  # BYE
-    (hello,) = sniffer.hellos()
-    _replay(hello, emu.address)
+    first_hello, hello = sniffer.hellos()  # without, then with the robot's cookie
+    assert P.HELLO.unpack_from(P.peek(first_hello).payload)[3] == P.NO_COOKIE
+    sniffer.inject(hello)  # from the bridge's own address: the cookie verifies, the nonce is known
     assert wait_for(lambda: emu.stats.replayed_hellos == 1)
-    assert emu.stats.sessions == 1 and emu._session is None  # the replay started nothing
+    _replay(hello, emu.address)  # from another address: the cookie does not verify
+    assert wait_for(lambda: emu.stats.stale_cookies == 1)
+    assert emu.stats.sessions == 1 and emu._session is None  # the replays started nothing
     with _bridge(emu.address[1], connect_timeout=0.5) as real:
         real.connect(traj.rate)
         assert real.stream(np.asarray(traj.joint_pos), traj.rate).stop_reason == "completed"
     assert emu.stats.sessions == 2 and emu.stats.rejected_hellos == 0
 
 
+def _cookie_of(hello: bytes) -> bytes:
+    return P.HELLO.unpack_from(P.peek(hello).payload)[3]
+
+
 def test_an_intercepted_hello_replayed_later_does_not_make_the_robot_busy(emulator, relay):
     emu = emulator()
-    thief = relay(emu.address, drop=lambda data: data[5] == P.Msg.HELLO)  # the robot never sees these
+    thief = relay(emu.address, drop=lambda data: data[5] == P.Msg.HELLO and _cookie_of(data) != P.NO_COOKIE)
     with _bridge(thief.port, connect_timeout=0.15) as victim, pytest.raises(LinkError, match="no answer"):
-        victim.connect(100.0)
-    _replay(thief.hellos()[0], emu.address)  # a fresh nonce: it opens a session nobody can use
+        victim.connect(100.0)  # the robot's CHALLENGE gets through, the HELLO answering it never arrives
+    assert emu.stats.challenges == 1 and emu.stats.sessions == 0
+    thief.inject(thief.hellos()[-1])  # from the victim's address, with a valid cookie: a session nobody can use
     assert wait_for(lambda: emu.stats.sessions == 1)
+    _replay(thief.hellos()[0], emu.address)  # the first HELLO (no cookie) only draws a CHALLENGE
+    assert wait_for(lambda: emu.stats.challenges == 2)
     with _bridge(emu.address[1], connect_timeout=0.5) as real:
         real.connect(100.0)  # the unconfirmed session is not "busy": the real bridge takes over at once
         real._send(P.Msg.HEARTBEAT)
         assert wait_for(lambda: emu.stats.heartbeats == 1)
     assert emu.stats.sessions == 2 and emu.stats.rejected_hellos == 0
+
+
+def test_packets_recorded_before_a_robot_restart_are_refused_after_it(emulator, relay):
+    first = emulator()
+    port = first.address[1]
+    sniffer = relay(first.address)
+    traj = wave(seconds=0.2, amplitude=0.3)
+    with _bridge(sniffer.port) as bridge:  # a session the attacker records, HELLOs and commands
+        bridge.connect(traj.rate)
+        assert bridge.stream(np.asarray(traj.joint_pos), traj.rate).stop_reason == "completed"
+    assert wait_for(lambda: first._session is None)
+    first.stop()
+    robot = emulator(port=port)  # the robot restarts on the same port: its memory of used nonces is gone
+    before = robot.targets.copy()
+    recorded = list(sniffer.captured)
+    commands = [d for d in recorded if d[5] == P.Msg.CMD]
+    assert len(sniffer.hellos()) == 2 and len(commands) == len(traj.joint_pos)
+    for data in recorded:  # replayed in order, from the very address the bridge used
+        sniffer.inject(data)
+    assert wait_for(lambda: robot.stats.packets == len(recorded))
+    s = robot.stats
+    print(f"\nreplayed after restart: {len(recorded)} packets, {s.challenges} challenged, {s.stale_cookies} stale "
+          f"cookie, {s.bad_auth} failed authentication, {s.sessions} sessions, {s.commands} commands")
+    assert s.sessions == 0 and robot._session is None  # the HELLO with the old run's cookie opened nothing
+    assert s.stale_cookies == 1 and s.challenges == 2
+    assert s.commands == 0 and s.accepted == 0 and s.bad_auth == len(recorded) - 2
+    np.testing.assert_array_equal(robot.targets, before)  # not one recorded command moved a joint
+    with _bridge(port) as fresh:  # a fresh session of the real bridge works
+        fresh.connect(traj.rate)
+        result = fresh.stream(np.asarray(traj.joint_pos), traj.rate)
+    assert result.stop_reason == "completed" and robot.stats.sessions == 1
+    assert robot.stats.commands == len(traj.joint_pos)
 
 
 def test_bridge_retries_busy_until_connect_timeout(emulator):
