@@ -4,19 +4,30 @@ from __future__ import annotations
 
 import numpy as np
 
+from pipeline.errors import ArtifactError, ConfigError
+
 LENGTH_UNITS: dict[str, float] = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
 """Metres per unit for the length units mocap files declare."""
 
 
 def to_z_up(points: np.ndarray, up: str) -> np.ndarray:
-    """Rotate (..., 3) points so that the ``up`` axis becomes z (a proper rotation, handedness kept)."""
+    """Rotate (..., 3) points so that the ``up`` axis becomes z (a proper rotation, handedness kept).
+
+    An ``up`` other than "x", "y" or "z" is a ConfigError naming the ingest option ``up_axis``; points whose last
+    axis is not 3 long are an ArtifactError (both exit code 2 on the command line, one line each).
+    """
+    if up not in ("x", "y", "z"):
+        raise ConfigError(f"up axis {up!r} is not 'x', 'y' or 'z'; set the ingest option up_axis to the axis that "
+                          "points up in the data (x, y or z)", key="up_axis", value=up)
+    if np.ndim(points) == 0 or np.shape(points)[-1] != 3:
+        raise ArtifactError(f"points of shape {np.shape(points)} cannot be rotated to z up; they must be (..., 3) "
+                            "positions, x y z last", shape=np.shape(points))
     if up == "z":
         return points
     if up == "y":  # +90 deg about x: (x, y, z) -> (x, -z, y)
         return np.stack([points[..., 0], -points[..., 2], points[..., 1]], axis=-1)
-    if up == "x":  # -90 deg about y: (x, y, z) -> (-z, y, x)
-        return np.stack([-points[..., 2], points[..., 1], points[..., 0]], axis=-1)
-    raise ValueError(f"up axis must be 'x', 'y' or 'z', got {up!r}")
+    # up == "x": -90 deg about y: (x, y, z) -> (-z, y, x)
+    return np.stack([-points[..., 2], points[..., 1], points[..., 0]], axis=-1)
 
 
 def detect_up_axis(points: np.ndarray, valid: np.ndarray) -> str:

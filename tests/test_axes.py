@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from pipeline.axes import LENGTH_UNITS, detect_up_axis, to_z_up
+from pipeline.errors import ArtifactError, ConfigError
 
 
 def person(up: int, frames: int = 50, seed: int = 0) -> np.ndarray:
@@ -40,9 +41,20 @@ def test_to_z_up_keeps_distances_of_a_point_cloud() -> None:
                                    np.linalg.norm(pts[:, 1:] - pts[:, :1], axis=-1), atol=1e-12)
 
 
-def test_to_z_up_refuses_an_unknown_axis() -> None:
-    with pytest.raises(ValueError, match="up axis must be 'x', 'y' or 'z', got 'w'"):
-        to_z_up(np.zeros((1, 3)), "w")
+@pytest.mark.parametrize("up", ["w", "Y", "", "-z"])
+def test_to_z_up_refuses_an_unknown_axis_with_one_line_naming_the_option(up: str) -> None:
+    with pytest.raises(ConfigError, match=rf"up axis {up!r} is not 'x', 'y' or 'z'; set the ingest option "
+                       r"up_axis to the axis that points up") as e:
+        to_z_up(np.zeros((1, 3)), up)
+    assert e.value.exit_code == 2 and "\n" not in str(e.value) and e.value.evidence["key"] == "up_axis"
+
+
+@pytest.mark.parametrize("shape", [(4, 2), (), (5, 4)])
+def test_to_z_up_refuses_points_that_are_not_xyz(shape: tuple[int, ...]) -> None:
+    with pytest.raises(ArtifactError, match=r"points of shape \(.*\) cannot be rotated to z up; they must be "
+                       r"\(\.\.\., 3\) positions") as e:
+        to_z_up(np.zeros(shape), "y")
+    assert e.value.exit_code == 2 and "\n" not in str(e.value)
 
 
 @pytest.mark.parametrize("up", [0, 1, 2])

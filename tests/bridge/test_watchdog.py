@@ -8,6 +8,7 @@ from __future__ import annotations
 import pytest
 
 from pipeline.bridge.watchdog import Watchdog
+from pipeline.errors import ConfigError
 
 
 def test_it_expires_timeout_seconds_after_the_start() -> None:
@@ -31,7 +32,9 @@ def test_without_now_it_runs_on_the_monotonic_clock() -> None:
     assert not dog.expired()
 
 
-@pytest.mark.parametrize("timeout", [0.0, -1.0, float("nan")])
-def test_a_timeout_that_is_not_positive_is_refused(timeout: float) -> None:
-    with pytest.raises(ValueError, match="watchdog timeout must be > 0 s"):
+@pytest.mark.parametrize("timeout", [0.0, -1.0, float("nan"), float("inf")])
+def test_a_timeout_that_is_not_positive_and_finite_is_a_config_error(timeout: float) -> None:
+    with pytest.raises(ConfigError, match=r"watchdog timeout must be > 0 s and finite, got .*; set \[execute\] "
+                       "watchdog_timeout to") as e:
         Watchdog(timeout)
+    assert e.value.exit_code == 2 and "\n" not in str(e.value) and e.value.evidence["key"] == "watchdog_timeout"
