@@ -18,6 +18,12 @@ Run ``python -m benchmarks.punch_space [episodes] [M] [posture_gain] [algorithm]
 100 15 0 pgpe; under a second an episode; ``field=value`` sets PunchLearnerConfig fields for both modes, e.g.
 ``env.com_control=filter pgpe.sigma=0.05``, the filter option; the defaults are the closed ZMP loop and σ = 0.01).
 Both modes learn with the same algorithm and hyper-parameters.
+
+The seed study (issue #22 part 3): ``python -m benchmarks.punch_space seeds EPISODES M FIRST LAST OUT.jsonl
+[POSTURE_GAIN] [field=value ...]`` runs seeds FIRST..LAST, both modes each, and appends one JSON line per run to
+OUT (:func:`seeds`): momentum, its ratio to the mode's own untrained punch (``ratio_own``) and to the weighted
+pseudo-inverse's (``ratio_common``), the first periodic evaluation (every 50 episodes) at ×2.3 of each, the
+evaluations themselves and the likeness figures.
 """
 
 from __future__ import annotations
@@ -98,6 +104,58 @@ def posture_figures(robot: Robot, env: PunchEnv, demo: Vec, k: int = 3,
     return out
 
 
+def mode_row(robot: Robot, demo: Vec, fs: FeatureSpace, mode: str, seed: int, episodes: int,
+             cfg: PunchLearnerConfig, algorithm: str = "pgpe", common_baseline: float | None = None) -> dict[str, Any]:
+    """One learning run of ``mode`` ("weighted_pinv" or "feature_space") from ``seed``: the figures of the module
+    docstring, the learning run's periodic evaluations, and ratios to the mode's own baseline and to
+    ``common_baseline`` (the weighted pseudo-inverse's untrained punch; the mode's own when None)."""
+    settings = cfg.env
+    basis = space_basis(robot, fs) if mode == "feature_space" else None
+    env = PunchEnv(robot, settings, basis)
+    state = LearnState(np.zeros(make_grid().n_features), np.zeros(make_grid().n_features), [], [],
+                       np.random.default_rng(seed))
+    start = time.perf_counter()
+    if algorithm == "pgpe":
+        train_pgpe(env, cfg.pgpe, episodes, state, eval_every=50)
+    else:
+        train(env, cfg.actor_critic, episodes, state, eval_every=50)
+    took = time.perf_counter() - start
+    base_env, _ = evaluate(robot, settings, None, record=True, space=basis)
+    final_env, final_ret = evaluate(robot, settings, state.theta, record=True, space=basis)
+    com = np.array(final_env.record.com) if final_env.record else np.zeros((1, 3))
+    ref = np.array(final_env.record.com_ref) if final_env.record else np.zeros((1, 3))
+    own = base_env.ball_momentum
+    common = own if common_baseline is None else common_baseline
+
+    def first_at(baseline: float) -> float:
+        return next((e for e, m, lost in state.evaluations if m >= 2.3 * baseline and not lost), float("nan"))
+
+    return {
+        "mode": mode, "seed": seed, "episodes": episodes, "algorithm": algorithm,
+        "space_columns": 0 if basis is None else int(basis.basis.shape[1]),
+        "baseline_momentum": own, "common_baseline_momentum": common,
+        "momentum": final_env.ball_momentum,
+        "ratio_own": final_env.ball_momentum / own if own > 0 else float("nan"),
+        "ratio_common": final_env.ball_momentum / common if common > 0 else float("nan"),
+        "return": final_ret,
+        "best_momentum": float(max(state.momentum)),
+        "episodes_to_x2.3": first_at(own),
+        "episodes_to_x2.3_common": first_at(common),
+        "last10_momentum": float(np.mean(state.momentum[-10:])),
+        "fell_or_jumped": bool(final_env.fell or final_env.jumped),
+        "com_x_travel_m": float(com[:, 0].max() - com[:, 0].min()),
+        "com_tracking_max_m": float(np.abs(com - ref)[:, :2].max()),
+        "seconds": took,
+        "evaluations": [[e, m, bool(lost)] for e, m, lost in state.evaluations],
+        **posture_figures(robot, final_env, demo, space=basis),
+    }
+
+
+def _config(posture_gain: float, learner: dict[str, Any]) -> PunchLearnerConfig:
+    return build_options(PunchLearnerConfig, nest_dotted({"env.control.space_posture_gain": posture_gain, **learner}),
+                         "learn", "punch")
+
+
 def run(episodes: int = 100, dims: int = 15, posture_gain: float = 0.0, seed: int = 0,
         algorithm: str = "pgpe", **learner: Any) -> dict[str, Any]:
     """Both modes with the same learner settings (``learner``: PunchLearnerConfig options as dotted keys, e.g.
@@ -105,44 +163,46 @@ def run(episodes: int = 100, dims: int = 15, posture_gain: float = 0.0, seed: in
     robot = load_robot("hoap2")
     demo = demonstration(robot)
     fs = pca_space(robot, demo, dims)
-    cfg = build_options(PunchLearnerConfig, nest_dotted({"env.control.space_posture_gain": posture_gain, **learner}),
-                        "learn", "punch")
-    settings = cfg.env
-    n = make_grid().n_features
+    cfg = _config(posture_gain, learner)
     results: dict[str, Any] = {}
     for mode in ("weighted_pinv", "feature_space"):
-        basis = space_basis(robot, fs) if mode == "feature_space" else None
-        env = PunchEnv(robot, settings, basis)
-        state = LearnState(np.zeros(n), np.zeros(n), [], [], np.random.default_rng(seed))
-        start = time.perf_counter()
-        if algorithm == "pgpe":
-            train_pgpe(env, cfg.pgpe, episodes, state, eval_every=50)
-        else:
-            train(env, cfg.actor_critic, episodes, state, eval_every=50)
-        took = time.perf_counter() - start
-        base_env, _ = evaluate(robot, settings, None, record=True, space=basis)
-        final_env, final_ret = evaluate(robot, settings, state.theta, record=True, space=basis)
-        com = np.array(final_env.record.com) if final_env.record else np.zeros((1, 3))
-        ref = np.array(final_env.record.com_ref) if final_env.record else np.zeros((1, 3))
-        results[mode] = {
-            "baseline_momentum": base_env.ball_momentum,
-            "momentum": final_env.ball_momentum,
-            "return": final_ret,
-            "best_momentum": float(max(state.momentum)),
-            "episodes_to_x2.3": next((e for e, m, lost in state.evaluations
-                                      if m >= 2.3 * base_env.ball_momentum and not lost), float("nan")),
-            "last10_momentum": float(np.mean(state.momentum[-10:])),
-            "fell_or_jumped": bool(final_env.fell or final_env.jumped),
-            "com_x_travel_m": float(com[:, 0].max() - com[:, 0].min()),
-            "com_tracking_max_m": float(np.abs(com - ref)[:, :2].max()),
-            "seconds": took,
-            **posture_figures(robot, final_env, demo, space=basis),
-        }
+        row = mode_row(robot, demo, fs, mode, seed, episodes, cfg, algorithm)
+        results[mode] = {k: v for k, v in row.items() if isinstance(v, (int, float)) and k not in ("seed", "episodes")}
     return results
+
+
+def seeds(episodes: int, dims: int, first: int, last: int, out: str, posture_gain: float = 0.0,
+          **learner: Any) -> list[dict[str, Any]]:
+    """The 5-seed study (issue #22 part 3): seeds ``first..last``, each mode in turn, ``episodes`` of PGPE each;
+    one JSON line per run appended to ``out`` as it finishes (so a stopped study keeps its rows). The common
+    baseline is the weighted pseudo-inverse's untrained punch."""
+    from pipeline.versions import results_line
+
+    robot = load_robot("hoap2")
+    demo = demonstration(robot)
+    fs = pca_space(robot, demo, dims)
+    cfg = _config(posture_gain, learner)
+    common = evaluate(robot, cfg.env, None, record=False)[0].ball_momentum
+    rows = []
+    for seed in range(first, last + 1):
+        for mode in ("weighted_pinv", "feature_space"):
+            row = {"study": "punch_space", "dims": dims, "posture_gain": posture_gain, "settings": learner,
+                   **mode_row(robot, demo, fs, mode, seed, episodes, cfg, common_baseline=common)}
+            rows.append(row)
+            with open(out, "a") as fh:
+                fh.write(results_line(row) + "\n")
+            print(f"seed {seed} {mode}: x{row['ratio_own']:.2f} own, x{row['ratio_common']:.2f} common, "
+                  f"{row['momentum']:.4f} kg m/s, to x2.3 {row['episodes_to_x2.3']}, "
+                  f"corr {row['joint_corr']:.2f}, top-3 {row['subspace_cos']:.2f}, {row['seconds']:.0f} s", flush=True)
+    return rows
 
 
 def main(argv: list[str]) -> None:
     argv, learner = split_fields(argv, strings=("env.com_control",))
+    if argv and argv[0] == "seeds":  # seeds EPISODES M FIRST LAST OUT.jsonl [POSTURE_GAIN] [field=value ...]
+        seeds(int(argv[1]), int(argv[2]), int(argv[3]), int(argv[4]), argv[5],
+              float(argv[6]) if len(argv) > 6 else 0.0, **learner)
+        return
     episodes = int(argv[0]) if argv else 100
     dims = int(argv[1]) if len(argv) > 1 else 15
     gain = float(argv[2]) if len(argv) > 2 else 0.0
