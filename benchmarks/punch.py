@@ -146,6 +146,7 @@ def seeds(n_seeds: int = 5, episodes: int = 1000, out_dir: str = "runs/punch-see
         cfg = _json.loads((Path(run_row["folder"]) / "meta.json").read_text())["fields"]["config"]
         base, learned = cfg["baseline_momentum"], cfg["learned_momentum"]
         rows.append({"benchmark": "punch_seed", "seed": run_row["seed"], "episodes": episodes,
+                     "episodes_run": len(cfg["momentum_per_episode"]),
                      "baseline_momentum_kg_m_s": base, "learned_momentum_kg_m_s": learned,
                      "ratio": learned / base, "final_lost_contact": cfg["final_lost_contact"],
                      "episodes_to_x2.3": cfg["episodes_to_target"],

@@ -32,7 +32,7 @@ CASES = [
     (punch(eval_every=-1), r"^\[learn\] eval_every = -1: must be >= 0"),
     (punch(pgpe={"sigma": -1}), r"^\[learn\.pgpe\] sigma = -1\.0: must be > 0 m/s"),
     (punch(pgpe={"sigmaa": 0.1}), r"^\[learn\.pgpe\] unknown key 'sigmaa' \(did you mean 'sigma'\?\); allowed keys: "
-                                  r"rate, sigma, sigma_rate$"),
+                                  r"rate, sigma, sigma_rate, sigma_update$"),
     (punch(actor_critic={"discount": 1.5}), r"^\[learn\.actor_critic\] discount = 1\.5: must be in \[0, 1\]$"),
     (punch(env={"duration": -4.2}), r"^\[learn\.env\] duration = -4\.2: must be > 0$"),
     (punch(env={"control_dt": 0.0007}), r"^\[learn\.env\] control_dt = 0\.0007: must be a whole multiple of "

@@ -5,9 +5,16 @@ episode from ``N(m, diag s²)`` and the gradient of the expected return ``J(m, s
 episodes with ``θ = m ± ε``, ``ε ~ N(0, diag s²)``::
 
     m ← m + α_m ε (R⁺ − R⁻) / (2 c)
-    s ← s + α_s ((R⁺ + R⁻)/2 − b) / c · (ε² − s²) / s
+    log s ← log s + α_s ((R⁺ + R⁻)/2 − b) / c · (ε²/s² − 1)          (sigma_update = "log", the default)
+    s ← s + α_s ((R⁺ + R⁻)/2 − b) / c · (ε² − s²) / s                (sigma_update = "additive", Sehnke et al.)
 
 with ``b`` the mean and ``c`` the standard deviation (at least ``min_scale``) of the last ``window`` returns.
+The two std rules agree to first order in α_s. The additive one is unbiased in s but not in log s: with one pair
+per update its noise alone (returns that carry no information about ε) makes log s drift by about −α_s² r² per
+update (Jensen; r the normalised pair return above), so on a 100-parameter policy the median std halves within
+1000 episodes with no evidence behind it, and the mean's expected step, which scales as s², shrinks with it. The
+log rule (the exponential parametrisation of separable NES, Schaul et al. 2011) makes log s a martingale under
+such noise: s then shrinks or grows only where the returns correlate with ε².
 The pair difference is a central finite difference of J along ε, so the per-step noise of a Gaussian action
 policy (eq. 4.25) is replaced by one perturbation per episode: the estimate's variance does not grow with the
 number of learning steps. The caller runs the episodes; :class:`PGPE` only proposes and updates.
@@ -16,10 +23,12 @@ number of learning steps. The caller runs the episodes; :class:`PGPE` only propo
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from pipeline.errors import ConfigError
 from pipeline.learning._checks import finite_array, positive
 
 Vec = NDArray[np.float64]
@@ -37,11 +46,13 @@ class PGPE:
         window: returns used for the baseline b and the scale c.
         min_scale: lower bound of c (stops a run of equal returns from blowing up the step).
         mean, std: start values (zeros and s₀ by default), e.g. to resume.
+        sigma_update: ``"log"`` (default) or ``"additive"``, the std rule (module docstring).
     """
 
     def __init__(self, n: int, sigma: float | ArrayLike, alpha_mean: float, alpha_sigma: float = 0.0,
                  sigma_bounds: tuple[float, float] = (0.2, 2.0), window: int = 40, min_scale: float = 1.0,
-                 mean: ArrayLike | None = None, std: ArrayLike | None = None) -> None:
+                 mean: ArrayLike | None = None, std: ArrayLike | None = None,
+                 sigma_update: Literal["log", "additive"] = "log") -> None:
         self.n = int(n)
         s0 = np.broadcast_to(np.asarray(sigma, dtype=float), (self.n,)).copy()
         if not np.all(s0 > 0):
@@ -55,6 +66,10 @@ class PGPE:
         self.min_scale = positive("min_scale", min_scale)
         self.mean = np.zeros(self.n) if mean is None else finite_array("mean", mean, (self.n,)).copy()
         self.std = self.sigma0.copy() if std is None else finite_array("std", std, (self.n,)).copy()
+        if sigma_update not in ("log", "additive"):
+            raise ConfigError(f"sigma_update must be 'log' or 'additive', got {sigma_update!r}",
+                              name="sigma_update", value=sigma_update)
+        self.sigma_update = sigma_update
 
     def sample(self, rng: np.random.Generator) -> Vec:
         """A perturbation ε (n,) ~ N(0, diag s²); run ``mean + ε`` and ``mean − ε``."""
@@ -76,6 +91,9 @@ class PGPE:
         self.mean = self.mean + step
         if self.alpha_sigma > 0:
             r = ((float(r_plus) + float(r_minus)) / 2.0 - b) / c
-            std = self.std + self.alpha_sigma * r * (e**2 - self.std**2) / self.std
+            if self.sigma_update == "log":
+                std = self.std * np.exp(self.alpha_sigma * r * (e**2 / self.std**2 - 1.0))
+            else:
+                std = self.std + self.alpha_sigma * r * (e**2 - self.std**2) / self.std
             self.std = np.clip(std, self.bounds[0] * self.sigma0, self.bounds[1] * self.sigma0)
         return np.asarray(step)

@@ -63,6 +63,9 @@ class PunchLearnerConfig:
     the policy's config then reports the first evaluation at ``target_ratio`` × the baseline."""
     target_ratio: float = 2.3
     """The momentum ratio over the baseline that counts as reaching the dissertation's result (×2.3)."""
+    stop_at_target: bool = False
+    """End learning at the first periodic evaluation at ``target_ratio`` × the baseline with ground contact kept
+    (needs ``eval_every`` > 0), before ``episodes``: for studies of the episodes to ×2.3."""
     checkpoint_every: int = 100
     """Save checkpoint.npz every this many episodes (0: never)."""
     resume: str = ""
@@ -89,6 +92,9 @@ class PunchLearnerConfig:
                 raise option_error(name, getattr(self, name), "must be >= 0 (0: off)")
         if not self.target_ratio > 0:
             raise option_error("target_ratio", self.target_ratio, "must be > 0")
+        if self.stop_at_target and self.eval_every == 0:
+            raise option_error("stop_at_target", self.stop_at_target, "needs eval_every > 0 (the evaluations it "
+                               "stops at); set eval_every or stop_at_target = false")
 
 
 def learner_config(policy: Policy) -> PunchLearnerConfig:
@@ -124,7 +130,7 @@ class PunchLearner(Learner):
     """Learn the CoM movement of a strong ball punch on HOAP-2 by PGPE (default) or actor-critic (dissertation 4.5)."""
 
     name = "punch"
-    version = "0.4.0"
+    version = "0.5.0"
     Config = PunchLearnerConfig
     config: PunchLearnerConfig
 
@@ -162,13 +168,16 @@ class PunchLearner(Learner):
             bar.update(episode + 1 - bar.n)
 
         start = len(state.curve)
-        with ctx.counter(cfg.episodes, initial=start, desc=f"punch ({cfg.algorithm})") as bar:
-            if cfg.algorithm == "pgpe":
-                train_pgpe(env, cfg.pgpe, cfg.episodes, state, on_episode, eval_every=cfg.eval_every)
-            else:
-                train(env, cfg.actor_critic, cfg.episodes, state, on_episode, eval_every=cfg.eval_every)
         baseline_env, _ = evaluate(robot, settings, None, record=False, space=basis)
         target = cfg.target_ratio * baseline_env.ball_momentum
+        stop = target if cfg.stop_at_target else None
+        with ctx.counter(cfg.episodes, initial=start, desc=f"punch ({cfg.algorithm})") as bar:
+            if cfg.algorithm == "pgpe":
+                train_pgpe(env, cfg.pgpe, cfg.episodes, state, on_episode, eval_every=cfg.eval_every,
+                           stop_momentum=stop)
+            else:
+                train(env, cfg.actor_critic, cfg.episodes, state, on_episode, eval_every=cfg.eval_every,
+                      stop_momentum=stop)
         reached = [e for e, m, lost in state.evaluations if m >= target and not lost]
         actor = state.theta
         final_env, final_return = evaluate(robot, settings, actor, record=True, space=basis)
@@ -194,6 +203,7 @@ class PunchLearner(Learner):
             "momentum_per_episode": state.momentum,
             "evaluations": [{"episodes": e, "momentum": m, "lost_contact": lost} for e, m, lost in state.evaluations],
             "episodes_to_target": reached[0] if reached else None,
+            "episodes_run": len(state.curve),
             "final_lost_contact": final_env.jumped or final_env.fell,
             "kept_evaluation_at_episode": kept,
             "last_mean_policy": last_mean,

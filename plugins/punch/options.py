@@ -244,6 +244,10 @@ class PgpeConfig:
     """Step size of the mean (the return difference is scaled by the returns' recent std)."""
     sigma_rate: float = 0.05
     """Step size of the perturbation std (0 keeps it fixed)."""
+    sigma_update: Literal["log", "additive"] = "log"
+    """The std's rule (:mod:`pipeline.learning.pgpe`): ``log`` (default from punch learner 0.5), a step in log s,
+    which noise alone does not shrink; ``additive``, Sehnke et al.'s step in s (learner 0.4 and before), under which
+    the noise of single-pair updates shrinks the median std about threefold within 1000 episodes (docs/punch.md)."""
 
     def __post_init__(self) -> None:
         if not self.sigma > 0:
@@ -252,3 +256,5 @@ class PgpeConfig:
             raise option_error("rate", self.rate, "must be > 0")
         if not self.sigma_rate >= 0:
             raise option_error("sigma_rate", self.sigma_rate, "must be >= 0 (0 keeps the std fixed)")
+        if self.sigma_update not in ("log", "additive"):
+            raise option_error("sigma_update", self.sigma_update, "must be 'log' or 'additive'")

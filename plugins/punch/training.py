@@ -84,12 +84,13 @@ class LearnState:
 
 def train(env: PunchEnv, hyper: ActorCriticConfig, episodes: int, state: LearnState,
           on_episode: Callable[[int, LearnState], None] | None = None, eval_every: int = 0,
-          eval_env: PunchEnv | None = None) -> LearnState:
+          eval_env: PunchEnv | None = None, stop_momentum: float | None = None) -> LearnState:
     """Run episodes ``len(state.curve) .. episodes − 1``, updating ``state`` in place; returns it.
 
     ``eval_every`` > 0: after every that many episodes, run the mean policy once in ``eval_env`` (default
     ``env``; it uses no random numbers) and append (episodes, ball momentum, lost contact) to
-    ``state.evaluations``.
+    ``state.evaluations``. ``stop_momentum``: stop after the first such evaluation with at least this ball
+    momentum and ground contact kept.
     """
     grid = make_grid()
     policy = GaussianPolicy(grid.n_features, sigma=hyper.sigma)
@@ -117,7 +118,18 @@ def train(env: PunchEnv, hyper: ActorCriticConfig, episodes: int, state: LearnSt
             state.record_evaluation(episode + 1, probe)
         if on_episode is not None:
             on_episode(episode, state)
+        if reached(state, stop_momentum):
+            break
     return state
+
+
+def reached(state: LearnState, stop_momentum: float | None) -> bool:
+    """Whether the newest evaluation (after at least one learning episode) kept ground contact with at least
+    ``stop_momentum`` (None: never)."""
+    if stop_momentum is None or not state.evaluations:
+        return False
+    episodes, momentum, lost = state.evaluations[-1]
+    return episodes > 0 and episodes == len(state.curve) and momentum >= stop_momentum and not lost
 
 
 def _evaluate_start(env: PunchEnv, state: LearnState, eval_every: int) -> None:
@@ -129,13 +141,16 @@ def _evaluate_start(env: PunchEnv, state: LearnState, eval_every: int) -> None:
 
 
 def train_pgpe(env: PunchEnv, hyper: PgpeConfig, episodes: int, state: LearnState,
-               on_episode: Callable[[int, LearnState], None] | None = None, eval_every: int = 0) -> LearnState:
+               on_episode: Callable[[int, LearnState], None] | None = None, eval_every: int = 0,
+               stop_momentum: float | None = None) -> LearnState:
     """PGPE (:class:`pipeline.learning.PGPE`) on the same deterministic policy ``μ(x) = θᵀφ(x)``: episodes in
     pairs ``θ = m ± ε``; ``state.theta`` is the mean m, ``state.weights`` the exploration std s. Runs pairs until
-    ``episodes`` (even) have been run; the evaluations and ``on_episode`` come after each pair."""
+    ``episodes`` (even) have been run, or until an evaluation reaches ``stop_momentum`` (as :func:`train`); the
+    evaluations and ``on_episode`` come after each pair."""
     grid = make_grid()
     std = state.weights if np.any(state.weights > 0) else None
-    pgpe = PGPE(grid.n_features, hyper.sigma, hyper.rate, hyper.sigma_rate, mean=state.theta, std=std)
+    pgpe = PGPE(grid.n_features, hyper.sigma, hyper.rate, hyper.sigma_rate, mean=state.theta, std=std,
+                sigma_update=hyper.sigma_update)
 
     def episode_return(theta: Vec) -> float:
         ret = run_episode(env, mean_action(theta, grid))
@@ -157,6 +172,8 @@ def train_pgpe(env: PunchEnv, hyper: PgpeConfig, episodes: int, state: LearnStat
             state.record_evaluation(done, env)
         if on_episode is not None:
             on_episode(done - 1, state)
+        if reached(state, stop_momentum):
+            break
     return state
 
 

@@ -3,6 +3,8 @@ determinism and the argument checks. The "episodes" are closed-form returns, so 
 
 from __future__ import annotations
 
+from typing import Literal
+
 import numpy as np
 import pytest
 
@@ -47,14 +49,39 @@ def test_baseline_and_scale_use_the_window_and_the_minimum_scale() -> None:
     assert b == pytest.approx(2.0) and c == pytest.approx(np.std([0.0, 2.0, 4.0]))
 
 
-def test_the_std_grows_along_a_perturbation_that_beat_the_baseline() -> None:
-    pgpe = PGPE(2, sigma=1.0, alpha_mean=0.1, alpha_sigma=0.1, min_scale=1.0, sigma_bounds=(0.2, 2.0))
+@pytest.mark.parametrize("rule", ["log", "additive"])
+def test_the_std_grows_along_a_perturbation_that_beat_the_baseline(rule: Literal["log", "additive"]) -> None:
+    pgpe = PGPE(2, sigma=1.0, alpha_mean=0.1, alpha_sigma=0.1, min_scale=1.0, sigma_bounds=(0.2, 2.0),
+                sigma_update=rule)
     eps = np.array([2.0, 0.5])  # ε² > s² on the first parameter, < s² on the second
     pgpe.update(eps, 3.0, 3.0, [0.0, 0.0, 3.0, 3.0])  # pair mean 3 above the baseline 1.5, c = 1.5
     r = (3.0 - 1.5) / 1.5
-    np.testing.assert_allclose(pgpe.std, 1.0 + 0.1 * r * (eps**2 - 1.0) / 1.0)
+    step = 0.1 * r * (eps**2 - 1.0)
+    np.testing.assert_allclose(pgpe.std, np.exp(step) if rule == "log" else 1.0 + step)
     assert pgpe.std[0] > 1.0 > pgpe.std[1]
     np.testing.assert_array_equal(pgpe.mean, 0.0)  # equal returns in the pair: no mean step
+
+
+def null_run(rule: Literal["log", "additive"], pairs: int, seed: int) -> np.ndarray:
+    """log(s / s₀) after ``pairs`` updates whose returns carry no information about ε (drawn independently)."""
+    pgpe = PGPE(200, sigma=0.01, alpha_mean=0.1, alpha_sigma=0.05, sigma_bounds=(1e-3, 1e3), sigma_update=rule)
+    rng, returns = np.random.default_rng(seed), np.random.default_rng(seed + 1)
+    history: list[float] = []
+    for _ in range(pairs):
+        eps = pgpe.sample(rng)
+        r_plus, r_minus = returns.normal(5.0, 2.0, 2)
+        history += [float(r_plus), float(r_minus)]
+        pgpe.update(eps, r_plus, r_minus, history)
+    return np.asarray(np.log(pgpe.std / 0.01))
+
+
+def test_uninformative_returns_do_not_shrink_the_std_under_the_log_rule() -> None:
+    # 500 pairs (1000 episodes) of noise: under the additive rule log s drifts by about −α_s² E[r²] per pair
+    # (Jensen; here −0.56 to −0.82 over the mean of 200 parameters for seeds 5-7); under the log rule log s is a
+    # martingale: its mean over the 200 parameters stays within its sampling error (about 0.08) of 0
+    additive, log = null_run("additive", 500, seed=5), null_run("log", 500, seed=5)
+    assert additive.mean() < -0.4
+    assert abs(log.mean()) < 0.3
 
 
 def test_the_std_stays_within_its_bounds() -> None:
@@ -95,6 +122,7 @@ def test_start_values_resume_a_run() -> None:
     ({"alpha_mean": 0.0}, "alpha_mean must be a finite number > 0"),
     ({"alpha_sigma": -0.1}, "alpha_sigma must be a finite number >= 0"),
     ({"window": 0}, "window must be a finite number > 0"),
+    ({"sigma_update": "multiplicative"}, "sigma_update must be 'log' or 'additive', got 'multiplicative'"),
     ({"mean": [0.0, np.nan]}, "mean: contains NaN"),
     ({"std": [1.0, 1.0, 1.0]}, r"std: expected shape \(2\)"),
 ])
