@@ -1,8 +1,8 @@
 """Saving and loading artifacts: ``arrays.npz`` + ``meta.json`` in one folder, written atomically.
 
 The npz is written with fixed zip timestamps so that the same artifact gives the same bytes; the
-``content_hash`` in ``meta.json`` is the sha256 of the arrays and the value fields, and is what later
-stages record as their input hash.
+``content_hash`` in ``meta.json`` is the sha256 of the arrays and the value fields (not where an input file lay),
+and is what later stages record as their input hash.
 """
 
 from __future__ import annotations
@@ -109,15 +109,36 @@ def artifact_values(artifact: Artifact) -> dict[str, Any]:
     return {f.name: _jsonable(getattr(artifact, f.name)) for f in artifact.value_fields()}
 
 
-def content_hash(artifact: Artifact) -> str:
-    """sha256 over the kind, the array bytes and the value fields."""
+LOCATION_KEYS: Mapping[str, tuple[str, ...]] = {"source": ("file",)}
+"""Value fields (mappings) and their keys that say where an input lay, not what it holds: an ingested Motion's
+``source["file"]``. They are kept in the artifact and meta.json but left out of the content hash, so one clip at
+two paths hashes the same (its bytes are in ``source["sha256"]``)."""
+
+
+def content_hash(artifact: Artifact, *, with_location: bool = False) -> str:
+    """sha256 over the kind, the array bytes and the value fields, without the :data:`LOCATION_KEYS`.
+
+    ``with_location=True`` gives the hash that earlier versions recorded (the input's path included);
+    :func:`load_artifact` still accepts it.
+    """
     digest = hashlib.sha256(artifact.KIND.encode())
     for name, arr in sorted(artifact_arrays(artifact).items()):
         digest.update(name.encode())
         digest.update(str(arr.dtype).encode() + str(arr.shape).encode())
         digest.update(np.ascontiguousarray(arr).tobytes())
-    digest.update(canonical_json(artifact_values(artifact)).encode())
+    values = artifact_values(artifact)
+    if not with_location:
+        values = _without_location(values)
+    digest.update(canonical_json(values).encode())
     return digest.hexdigest()
+
+
+def _without_location(values: dict[str, Any]) -> dict[str, Any]:
+    out = dict(values)
+    for name, keys in LOCATION_KEYS.items():
+        if isinstance(out.get(name), Mapping):
+            out[name] = {k: v for k, v in out[name].items() if k not in keys}
+    return out
 
 
 def _tmp_prefix(target: Path, what: str) -> str:
@@ -311,7 +332,7 @@ def load_artifact(folder: Path, expect: type[Artifact] | tuple[type[Artifact], .
     except (TypeError, ValueError) as exc:
         raise ArtifactError(f"{folder}: {exc}", path=str(folder)) from None
     actual = content_hash(artifact)
-    if actual != meta["content_hash"]:
+    if actual != meta["content_hash"] and content_hash(artifact, with_location=True) != meta["content_hash"]:
         raise ArtifactError(
             f"{folder}: was modified after it was written (content hash {actual[:12]}..., meta.json records "
             f"{meta['content_hash'][:12]}...); rerun the stage that wrote it with --force to rebuild it",
