@@ -5,7 +5,12 @@ The committed ``hoap2.xml`` is the source of truth. This script records how it w
 It uses only the numbers in the JSON: no meshes, no text from the Webots proto. Every
 value that is inferred or changed here is listed in SOURCES.md.
 
-Usage: python generate.py [path/to/hoap2_parameters.json]
+Usage: python models/hoap2/generate.py [path/to/hoap2_parameters.json] [-o hoap2.xml]
+
+Without a path it reads ``hoap2_parameters.json`` beside this script when one is there; the JSON is not
+committed (it is derived from the Webots proto, whose licence forbids redistribution), so pass the path of
+your copy. A missing or unreadable JSON is one line on stderr naming the file and what to pass (exit code 2);
+nothing is written then.
 """
 
 from __future__ import annotations
@@ -13,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,7 +32,9 @@ Json = dict[str, Any]
 Part = tuple[str, Vec, Vec]  # (JSON link name, offset, rotation) of a part welded into a body
 
 HERE = Path(__file__).resolve().parent
-DEFAULT_JSON = HERE / "../../../shared/reference/hoap2/hoap2_parameters.json"
+DEFAULT_JSON = HERE / "hoap2_parameters.json"
+"""The repository's own copy, when someone placed one beside the script (it is not committed)."""
+REQUIRED_KEYS = frozenset({"links", "joints", "fixed_joints", "summary", "primary_source"})
 
 # Webots joint number -> model joint name, in Webots nesting order (hip yaw -> pitch -> roll).
 LEG = [(1, "hip_yaw"), (3, "hip_pitch"), (2, "hip_roll"), (4, "knee"), (5, "ankle_pitch"), (6, "ankle_roll")]
@@ -292,12 +300,43 @@ def build(data: Json) -> ET.Element:
     return root
 
 
+class UsageError(Exception):
+    """Bad input to the script: one line for stderr, exit code 2."""
+
+
+def read_parameters(path: Path | None) -> Json:
+    """The parameter JSON at ``path`` (None: :data:`DEFAULT_JSON`); UsageError naming the file and the fix."""
+    if path is None:
+        if not DEFAULT_JSON.is_file():
+            raise UsageError(f"no {DEFAULT_JSON.name} in {HERE} (it is not committed); pass the path of your copy: "
+                             f"python {sys.argv[0]} PATH/TO/hoap2_parameters.json (the reference copy is "
+                             "reference/hoap2/hoap2_parameters.json in the shared folder)")
+        path = DEFAULT_JSON
+    try:
+        data = json.loads(path.read_text())
+    except OSError as exc:
+        raise UsageError(f"cannot read {path}: {exc.strerror or exc}; pass the path of hoap2_parameters.json") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise UsageError(f"{path} is not JSON ({exc}); pass the path of hoap2_parameters.json") from None
+    missing = sorted(REQUIRED_KEYS - data.keys()) if isinstance(data, dict) else sorted(REQUIRED_KEYS)
+    if missing:
+        raise UsageError(f"{path} is not a HOAP-2 parameter file (it lacks {', '.join(missing)}); pass the path of "
+                         "hoap2_parameters.json")
+    return data
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("json", nargs="?", type=Path, default=DEFAULT_JSON, help="hoap2_parameters.json")
+    parser.add_argument("json", nargs="?", type=Path, default=None,
+                        help=f"hoap2_parameters.json (default: {DEFAULT_JSON.name} beside this script, if there)")
     parser.add_argument("-o", "--output", type=Path, default=HERE / "hoap2.xml")
     args = parser.parse_args()
-    root = build(json.loads(args.json.read_text()))
+    try:
+        data = read_parameters(args.json)
+    except UsageError as exc:
+        print(f"generate.py: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+    root = build(data)
     ET.indent(root, space="  ")
     args.output.write_text(ET.tostring(root, encoding="unicode") + "\n")
     print(f"wrote {args.output}")
