@@ -314,6 +314,31 @@ def test_periodic_evaluations_run_the_mean_policy_and_report_when_the_target_is_
     assert [e["momentum"] for e in hard.config["evaluations"]] == [e["momentum"] for e in evals]
 
 
+def test_stop_at_target_ends_learning_at_the_first_evaluation_at_the_target():
+    cfg = {**SMOKE, "env": EARLY_PUNCH, "episodes": 6, "eval_every": 2, "keep_best": False, "target_ratio": 0.5}
+    stopped = learn(**cfg, stop_at_target=True)
+    full = learn(**cfg)
+    assert stopped.config["episodes_run"] == 2 and len(stopped.learning_curve) == 2  # the first evaluation after 0
+    assert full.config["episodes_run"] == 6
+    assert np.array_equal(stopped.learning_curve, full.learning_curve[:2])  # the same run, cut short
+    assert [e["episodes"] for e in stopped.config["evaluations"]] == [0, 2]
+    with pytest.raises(ConfigError, match=r"stop_at_target = true: needs eval_every > 0"):
+        PunchLearnerConfig(stop_at_target=True, eval_every=0)
+
+
+def test_the_pgpe_std_rule_is_an_option_and_log_is_the_default():
+    from plugins.punch.options import PgpeConfig
+
+    assert PgpeConfig().sigma_update == "log"
+    log = learn(env=EARLY_PUNCH, keep_best=False)
+    additive = learn(env=EARLY_PUNCH, keep_best=False, pgpe=PgpeConfig(sigma_update="additive"))
+    assert log.config["pgpe"]["sigma_update"] == "log" and additive.config["pgpe"]["sigma_update"] == "additive"
+    assert np.array_equal(log.learning_curve[:2], additive.learning_curve[:2])  # the first pair: same ε, same m
+    assert not np.allclose(log.theta[100:], additive.theta[100:])  # the std steps differ
+    with pytest.raises(ConfigError, match=r"sigma_update = \"exp\": must be 'log' or 'additive'"):
+        PgpeConfig(sigma_update="exp")  # type: ignore[arg-type]
+
+
 def test_keep_best_returns_the_best_evaluated_mean_policy():
     cfg = {**SMOKE, "env": EARLY_PUNCH, "episodes": 6, "eval_every": 2}
     kept = learn(**cfg)
