@@ -7,12 +7,16 @@ parse ``meta.json`` for the retarget RMS, the chosen M, the ball momentum or whe
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 ROLLOUT_KEYS = ("mode", "fell", "duration_s", "feet_on_ground_fraction", "penetration_max_mm", "zmp_inside_fraction",
                 "min_support_margin_m", "com_lowering_pct", "feet_moved_mm", "demonstration_correlation",
                 "ball_momentum_kg_m_s", "executed", "jumped")
 """The rollout's summary statistics shown, in this order, when the executor reports them."""
+
+_COMPLETED = re.compile(r"; completion \(.*: M = (\d+) \+ (\d+) = (\d+)$")
+"""The end of a FeatureSpace rule whose completion added task directions (select_manipulability's wording)."""
 
 
 def _num(value: Any) -> Any:
@@ -51,12 +55,24 @@ def figures(artifact: Any) -> dict[str, Any]:
             out["kept_evaluation_at_episode"] = c["kept_evaluation_at_episode"]
         return out
     if kind == "feature_space":
-        return {"chosen_dims": int(artifact.dims), "joints": len(artifact.joint_names), "method": artifact.method,
+        added = task_directions_added(artifact.rule, int(artifact.dims))
+        return {"chosen_dims": int(artifact.dims), "rule_dims": int(artifact.dims) - added,
+                "task_directions_added": added, "joints": len(artifact.joint_names), "method": artifact.method,
                 "task": artifact.task}
     if kind == "feature_basis":
         return {"method": artifact.method, "features": int(artifact.components.shape[1]),
                 "recon_error_at_1_rad": float(artifact.recon_error[0])}
     return {}
+
+
+def task_directions_added(rule: str, dims: int) -> int:
+    """How many of a feature space's ``dims`` columns its completion added (the rule text ends "M = 21 + 2 = 23");
+    0 without a completion clause, or when its numbers do not add up to ``dims``."""
+    match = _COMPLETED.search(rule)
+    if match is None:
+        return 0
+    m, k, total = (int(g) for g in match.groups())
+    return k if m + k == total == dims else 0
 
 
 def figures_line(kind: str, figs: dict[str, Any]) -> str:
@@ -79,7 +95,11 @@ def figures_line(kind: str, figs: dict[str, Any]) -> str:
             line += f"; the mean policy evaluated after episode {figs['kept_evaluation_at_episode']} (the best)"
         return line
     if kind == "feature_space":
-        return f"chosen M = {figs['chosen_dims']} of {figs['joints']} ({figs['method']}, task {figs['task']})"
+        added = figs.get("task_directions_added", 0)
+        dims = figs["chosen_dims"]
+        if added:
+            dims = f"{figs['rule_dims']} + {added} task direction{'s' if added > 1 else ''} = {dims}"
+        return f"chosen M = {dims} of {figs['joints']} ({figs['method']}, task {figs['task']})"
     if kind == "feature_basis":
         return (f"{figs['method']}: {figs['features']} features, recon error at M=1: "
                 f"{figs['recon_error_at_1_rad']:.4f} rad")

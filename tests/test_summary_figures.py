@@ -10,6 +10,7 @@ import numpy as np
 
 from pipeline.artifacts import FeatureBasis, FeatureSpace, Motion, Policy, RobotTrajectory, Rollout
 from pipeline.summary_figures import ROLLOUT_KEYS, figures, figures_line
+from plugins.select_manipulability._completion import Completion, completion_text
 
 from .conftest import sample_artifacts
 
@@ -92,6 +93,40 @@ def test_feature_figures() -> None:
     basis = figures(sample(FeatureBasis))
     assert basis["features"] == 2 and figures_line("feature_basis", basis) == (
         f"pca: 2 features, recon error at M=1: {basis['recon_error_at_1_rad']:.4f} rad")
+
+
+def _completed(space: FeatureSpace, m: int, k: int) -> FeatureSpace:
+    """``space`` whose rule ends with the completion clause select_manipulability writes, W_M's m plus k added."""
+    n, d = len(space.joint_names), len(space.task_labels)
+    directions = np.eye(n)[:, m:m + k]
+    reach = np.linspace(0.2, 1.0, n - m + 1)[:, None] * np.ones((1, d))
+    completion = Completion(directions=directions, candidates=np.eye(n)[:, m:], weights=np.ones(n - m),
+                            held_reach=reach)
+    text = completion_text(completion, space.task_labels, space.joint_names, m, 0.05)
+    return dataclasses.replace(space, rule=f"plateau rule: chosen M = {m}{text}")
+
+
+def test_a_completed_space_says_how_many_task_directions_it_added() -> None:
+    space = sample(FeatureSpace)
+    assert isinstance(space, FeatureSpace) and space.dims == 2
+    completed = _completed(space, 1, 1)
+    assert completed.rule.endswith("M = 1 + 1 = 2")  # the plugin's own wording
+    figs = figures(completed)
+    assert figs["chosen_dims"] == 2 and figs["rule_dims"] == 1 and figs["task_directions_added"] == 1
+    assert figures_line("feature_space", figs) == "chosen M = 1 + 1 task direction = 2 of 3 (pca, task squat)"
+    figs = {**figs, "rule_dims": 21, "task_directions_added": 2, "chosen_dims": 23, "joints": 29}
+    assert figures_line("feature_space", figs) == "chosen M = 21 + 2 task directions = 23 of 29 (pca, task squat)"
+
+
+def test_a_space_without_added_directions_gives_the_plain_m() -> None:
+    space = sample(FeatureSpace)
+    assert isinstance(space, FeatureSpace)
+    nothing = _completed(space, 2, 0)  # "nothing added, M = 2"
+    assert "nothing added" in nothing.rule
+    for plain in (nothing, space, dataclasses.replace(space, rule=f"{_completed(space, 1, 1).rule[:-1]}3")):
+        figs = figures(plain)  # the last one's numbers do not add up to dims: not trusted
+        assert figs["task_directions_added"] == 0 and figs["rule_dims"] == 2
+        assert figures_line("feature_space", figs) == "chosen M = 2 of 3 (pca, task squat)"
 
 
 def test_an_unknown_kind_has_no_figures() -> None:
