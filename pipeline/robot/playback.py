@@ -32,9 +32,8 @@ from pipeline.progress import counter
 from pipeline.robot.gait_metrics import foot_slip, touchdowns, travel
 from pipeline.robot.limits import check_joint_limits
 from pipeline.robot.model import Robot
-from pipeline.robot.simulation import ContactState, Simulation
-
-_RECORDS = ("t", "q", "u", "d", "bp", "bq", "com", "zmp", "c", "m", "soles")
+from pipeline.robot.simulation import Simulation
+from pipeline.robot.sole_contacts import ContactLog
 
 
 @dataclass(frozen=True)
@@ -124,8 +123,7 @@ def _run(sim: Simulation, times: np.ndarray, targets: np.ndarray, desired: np.nd
             window = blocks.window(start)  # the targets of steps start .. start + every − 1 (≤ n_steps)
             t = start * sim.timestep
             target = window[0] if loop is None else loop.target(start, window[0])
-            contact = rec.add(t, target, window[0] if desired is None else interpolate(times, desired, t))
-            if contact.other_ground_contact or data.qpos[2] < fall_height_ratio * z0:
+            if rec.add(t, target, window[0]) or data.qpos[2] < fall_height_ratio * z0:
                 fell_at = t
                 break
             count = max(0, min(every, n_steps - start))
@@ -140,42 +138,48 @@ def _run(sim: Simulation, times: np.ndarray, targets: np.ndarray, desired: np.nd
                     ctrl[:] = row
                     mujoco.mj_step(model, data)
             bar.update(len(window))
-    return rec.arrays(), fell_at
+    return rec.arrays(times, desired), fell_at
 
 
 class _Records:
-    """The recorded samples of one playback, written into arrays allocated once (``size`` samples at most)."""
+    """The recorded samples of one playback, written into arrays allocated once (``size`` samples at most); the
+    contact figures (ZMP, soles touching, support margin) are logged raw and computed at the end
+    (:class:`pipeline.robot.sole_contacts.ContactLog`)."""
 
     def __init__(self, sim: Simulation, size: int) -> None:
-        n = sim.robot.n
+        n, nq = sim.robot.n, sim.model.nq
         self.sim, self.count = sim, 0
-        shapes = {"t": (), "q": (n,), "u": (n,), "d": (n,), "bp": (3,), "bq": (4,), "com": (3,), "zmp": (2,),
-                  "c": (2,), "m": (), "soles": (2, 2)}
-        self.rows = {k: np.empty((size, *shapes[k]), dtype=bool if k == "c" else float) for k in _RECORDS}
+        self.contacts = ContactLog(sim, size)
+        self.qpos = np.empty((size, nq))
+        self.rows = {k: np.empty((size, *shape)) for k, shape in (("t", ()), ("u", (n,)), ("d", (n,)),
+                                                                    ("com", (3,)))}
 
-    def add(self, t: float, target: np.ndarray, desired: np.ndarray) -> ContactState:
-        """Record the state of the simulation at time ``t`` (synced first); returns its contact state."""
+    def add(self, t: float, target: np.ndarray, planned: np.ndarray) -> bool:
+        """Record the state of the simulation at time ``t`` (synced first), the ``target`` sent and the ``planned``
+        one; True when a robot geom other than a sole touches the environment."""
         sim, rows, i = self.sim, self.rows, self.count
         sim.sync()
-        contact = sim.contact_state()
-        qpos = sim.data.qpos
+        other = self.contacts.add()
+        self.qpos[i] = sim.data.qpos
         rows["t"][i] = t
-        rows["q"][i] = qpos[7:]
         rows["u"][i] = target
-        rows["d"][i] = desired
-        rows["bp"][i] = qpos[:3]
-        rows["bq"][i] = qpos[3:7]
+        rows["d"][i] = planned
         rows["com"][i] = sim.com()
-        rows["zmp"][i] = contact.zmp
-        rows["c"][i] = (contact.left, contact.right)
-        rows["m"][i] = contact.margin
-        rows["soles"][i] = sim.sole_positions()[:, :2]
         self.count = i + 1
-        return contact
+        return other
 
-    def arrays(self) -> dict[str, np.ndarray]:
-        """The samples recorded so far, by record key."""
-        return {k: v[: self.count].copy() for k, v in self.rows.items()}
+    def arrays(self, times: np.ndarray, desired: np.ndarray | None) -> dict[str, np.ndarray]:
+        """The samples recorded so far, by record key (``d``: ``desired`` at the sample times, the planned
+        targets without it)."""
+        n = self.count
+        arr = {k: v[:n].copy() for k, v in self.rows.items()}
+        qpos = self.qpos[:n]
+        arr["q"], arr["bp"], arr["bq"] = qpos[:, 7:].copy(), qpos[:, :3].copy(), qpos[:, 3:7].copy()
+        if desired is not None:
+            arr["d"] = interpolate_many(times, desired, arr["t"])
+        arr["c"], arr["zmp"], arr["m"] = self.contacts.states()
+        arr["soles"] = self.contacts.sole_positions()[:, :, :2]
+        return arr
 
 
 def _stats(robot: Robot, arr: dict[str, np.ndarray], fell_at: float | None, source: str, timestep: float,

@@ -1,0 +1,47 @@
+"""pipeline.robot.sole_contacts: the contact log gives Simulation.contact_state's figures to the bit (issue #24)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline.robot import load_robot
+from pipeline.robot.simulation import Simulation
+from pipeline.robot.sole_contacts import ContactLog
+
+
+def random_walk(robot_name: str, samples: int, seed: int, contacts_per_sample: int):
+    """A seeded random walk of the joint targets from the stand pose (the robot stumbles and falls), logged every
+    10 ms; returns the log and the reference contact states of the same samples."""
+    robot = load_robot(robot_name)
+    sim = Simulation(robot, 0.001)
+    sim.reset(robot.pose_q("stand"))
+    log = ContactLog(sim, samples, contacts_per_sample)
+    rng = np.random.default_rng(seed)
+    target = robot.split_q(robot.pose_q("stand"))[2]
+    reference, others = [], []
+    for _ in range(samples):
+        target = np.clip(target + rng.normal(0.0, 0.05, robot.n), robot.lower, robot.upper)
+        sim.step(target, 10)
+        sim.sync()
+        others.append(log.add())
+        reference.append(sim.contact_state())
+    return log, reference, others
+
+
+@pytest.mark.parametrize(("robot_name", "seed", "per_sample"), [("hoap2", 0, 8), ("g1", 1, 8), ("kid", 2, 1)])
+def test_the_log_gives_the_contact_states_of_the_simulation_bit_for_bit(robot_name, seed, per_sample):
+    """per_sample = 1 grows the buffers while logging (the kid has up to 8 sole contacts at a time)."""
+    log, reference, others = random_walk(robot_name, 300, seed, per_sample)
+    touch, zmp, margin = log.states()
+    np.testing.assert_array_equal(touch, [(s.left, s.right) for s in reference])
+    np.testing.assert_array_equal(zmp, np.array([s.zmp for s in reference]))  # NaN where NaN
+    np.testing.assert_array_equal(margin, [s.margin for s in reference])
+    assert others == [s.other_ground_contact for s in reference]
+    positions = log.sole_positions()
+    assert positions.shape == (300, 2, 3)
+    # the walk covers what the figures distinguish: double, single and no support, and a fall onto other geoms
+    kinds = {(s.left, s.right) for s in reference}
+    assert {(True, True), (False, False)} <= kinds and len(kinds) >= 3
+    assert any(others) and not all(others)
+    assert np.isfinite(margin).any() and np.isnan(margin).any()
