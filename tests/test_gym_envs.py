@@ -293,5 +293,32 @@ def test_same_seed_same_episode_and_bad_render_modes() -> None:
 
     with pytest.raises(InputError, match="render_mode = 'ansi'; expected None or 'rgb_array'"):
         PunchGymEnv(render_mode="ansi")
-    with pytest.raises(ValueError, match="render_mode = 'ansi'; expected None or 'rgb_array'"):
+    with pytest.raises(InputError, match="CPGBipedEnv: render_mode = 'ansi'; expected None or 'rgb_array'"):
         CPGBipedEnv(render_mode="ansi")
+
+
+def test_the_shared_registration_registers_once_and_frames_are_freed_by_close() -> None:
+    """pipeline.gym_envs: what both env modules use for their id and their render()/close()."""
+    from gymnasium.envs.registration import registry
+
+    from pipeline.gym_envs import register_env
+    from plugins.punch.gym_env import ENV_ID, PunchGymEnv
+
+    register_env(ENV_ID, "plugins.punch.gym_env:PunchGymEnv")
+    spec = registry[ENV_ID]
+    register_env(ENV_ID, "elsewhere:Other")  # already there: left as it was
+    assert registry[ENV_ID] is spec and spec.entry_point == "plugins.punch.gym_env:PunchGymEnv"
+    env = PunchGymEnv(render_mode="rgb_array")
+    env.reset(seed=0)
+    first = env.render()
+    assert first is not None and env._view._frames is not None
+    env.close()
+    assert env._view._frames is None
+    env.close()  # a second close is harmless
+    again = env.render()  # a new context after close, the same picture
+    assert again is not None and np.array_equal(first, again)
+    env.close()
+    quiet = PunchGymEnv()
+    with pytest.warns(UserWarning, match=r"PunchGymEnv.render\(\) without a render_mode"):
+        assert quiet.render() is None
+    assert quiet._view._frames is None

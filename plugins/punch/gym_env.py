@@ -21,11 +21,10 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
-from pipeline.errors import InputError
+from pipeline.gym_envs import EnvFrames, register_env
 from pipeline.resources import DEFAULT_ROBOT
 
 if TYPE_CHECKING:
-    from pipeline.render.frames import FrameRenderer
     from plugins.punch.options import PunchEnvConfig
 
 Obs = NDArray[np.float64]
@@ -42,9 +41,7 @@ class PunchGymEnv(gym.Env[Obs, NDArray[np.float64]]):
         from pipeline.robot import load_robot
         from plugins.punch.env import PunchEnv
 
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise InputError(f"PunchGymEnv: render_mode = {render_mode!r}; expected None or 'rgb_array'",
-                             render_mode=render_mode)
+        self._view = EnvFrames("PunchGymEnv", render_mode, render_size, azimuth=135.0, elevation=-15.0)
         self.render_mode = render_mode
         self.task = PunchEnv(load_robot(robot), settings)
         s = self.task.settings
@@ -52,8 +49,6 @@ class PunchGymEnv(gym.Env[Obs, NDArray[np.float64]]):
                                                 dtype=np.float64)
         self.action_space = gym.spaces.Box(-s.max_speed, s.max_speed, (1,), dtype=np.float64)
         self.metadata = {**self.metadata, "render_fps": round(1.0 / s.learn_dt)}  # one frame per step
-        self._render_size = render_size
-        self._frames: FrameRenderer | None = None
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Obs, dict[str, Any]]:
         super().reset(seed=seed)
@@ -68,30 +63,16 @@ class PunchGymEnv(gym.Env[Obs, NDArray[np.float64]]):
     def render(self) -> NDArray[np.uint8] | None:
         """The scene as an RGB image (render_mode "rgb_array"), looking between the robot and the ball; None
         (with gymnasium's warning) when the env was made without a render mode."""
-        if self.render_mode is None:
-            gym.logger.warn("PunchGymEnv.render() without a render_mode; make it with render_mode='rgb_array'")
-            return None
-        from pipeline.render.frames import FrameRenderer
-
         sim = self.task.sim
-        if self._frames is None:
-            self._frames = FrameRenderer(sim.model, self._render_size, azimuth=135.0, elevation=-15.0)
-        data = sim.data
-        lookat = (data.qpos[:3] + data.xpos[sim.ball_body]) / 2
-        return self._frames.render(data, lookat)
+        return self._view.render(sim.model, sim.data, (sim.data.qpos[:3] + sim.data.xpos[sim.ball_body]) / 2)
 
     def close(self) -> None:
-        if self._frames is not None:
-            self._frames.close()
-            self._frames = None
+        self._view.close()
 
 
 def register_envs() -> None:
     """Register ``synergy/Punch-v0`` with Gymnasium (once; the env module is imported only by ``make``)."""
-    from gymnasium.envs.registration import register, registry  # gymnasium 0.29 calls this mid-import
-
-    if ENV_ID not in registry:
-        register(ENV_ID, entry_point="plugins.punch.gym_env:PunchGymEnv")
+    register_env(ENV_ID, "plugins.punch.gym_env:PunchGymEnv")
 
 
 register_envs()

@@ -28,8 +28,9 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from pipeline.gym_envs import EnvFrames, register_env
+
 if TYPE_CHECKING:
-    from pipeline.render.frames import FrameRenderer
     from synergy_cpg_biped.walker import WalkerParams
 
 FloatArray = NDArray[np.float64]
@@ -48,16 +49,13 @@ class CPGBipedEnv(gym.Env[FloatArray, FloatArray]):
                  render_size: tuple[int, int] = (320, 240)) -> None:
         from synergy_cpg_biped.walker import Walker
 
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(f"CPGBipedEnv: render_mode = {render_mode!r}; expected None or 'rgb_array'")
+        self._view = EnvFrames("CPGBipedEnv", render_mode, render_size, distance=1.6, azimuth=90.0, elevation=-10.0)
         self.render_mode = render_mode
         self.walker = Walker(params)
         self.dt = self.walker.dt
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}  # one frame per step
         self.observation_space = spaces.Box(-OBS_HIGH, OBS_HIGH, dtype=np.float64)
         self.action_space = spaces.Box(-np.inf, np.inf, shape=(4,), dtype=np.float64)
-        self._render_size = render_size
-        self._frames: FrameRenderer | None = None
 
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[FloatArray, dict[str, Any]]:
@@ -73,29 +71,16 @@ class CPGBipedEnv(gym.Env[FloatArray, FloatArray]):
 
     def render(self) -> NDArray[np.uint8] | None:
         """A side view following the body (render_mode "rgb_array"); None (with a warning) without a render mode."""
-        if self.render_mode is None:
-            gym.logger.warn("CPGBipedEnv.render() without a render_mode; make it with render_mode='rgb_array'")
-            return None
-        from pipeline.render.frames import FrameRenderer
-
-        if self._frames is None:
-            self._frames = FrameRenderer(self.walker.model, self._render_size, distance=1.6, azimuth=90.0,
-                                         elevation=-10.0)
         data = self.walker.data
-        return self._frames.render(data, [float(data.qpos[0]), 0.0, 0.25])
+        return self._view.render(self.walker.model, data, [float(data.qpos[0]), 0.0, 0.25])
 
     def close(self) -> None:
-        if self._frames is not None:
-            self._frames.close()
-            self._frames = None
+        self._view.close()
 
 
 def register_envs() -> None:
     """Register ``synergy/CPGBiped-v0`` with Gymnasium (once; the env module is imported only by ``make``)."""
-    from gymnasium.envs.registration import register, registry  # gymnasium 0.29 calls this mid-import
-
-    if ENV_ID not in registry:
-        register(ENV_ID, entry_point="synergy_cpg_biped.gym_env:CPGBipedEnv")
+    register_env(ENV_ID, "synergy_cpg_biped.gym_env:CPGBipedEnv")
 
 
 register_envs()
