@@ -49,7 +49,7 @@ def test_the_chain_reports_rms_chosen_dims_and_the_select_task_default(tmp_path,
     assert stages["retarget"]["figures"]["joint_limit_violations"] == report["joint_limit_violations"]
     assert stages["features"]["figures"]["features"] == 21
     assert stages["select"]["figures"]["chosen_dims"] == _meta(run / "04_select")["fields"]["dims"]
-    assert stages["select"]["defaults_used"] == {"task": "squat", "rule": "plateau"}
+    assert stages["select"]["defaults_used"] == {"task": "squat", "rule": "task"}  # the task's own: plateau
     assert stages["retarget"]["defaults_used"] == {}
     run_json = json.loads((run / "run.json").read_text())
     assert [s["stage"] for s in run_json["stages"]] == list(stages)

@@ -2,8 +2,13 @@
 
 A task is its function ``function(robot, q)`` -> :class:`~pipeline.control.feature_space.TaskState` (task
 variables x (m,), their (m, nv) Jacobian, labels) and the robot.toml ``[frames]`` keypoints it reads. The
-squat (dissertation 5.3–5.4) and the punch's CoM controller (ch. 4.5) share one: the CoM over both soles,
-the soles flat (:func:`pipeline.control.feature_space.squat_task`; the punch itself runs outside the space).
+squat (dissertation 5.3–5.4) is the CoM over both soles, the soles flat
+(:func:`pipeline.control.feature_space.squat_task`, the base held still as in eq. 5.4). The punch (ch. 4.5) is
+its CoM controller's own model (:func:`support_task`): the right sole fixed in the world, which eliminates the
+base, the CoM moved and the left sole held; the punching arm runs outside the space (``outside``, robot.toml
+``[tasks.punch] arm``), so the selector evaluates a basis with those rows removed, as the controller uses it.
+A task also names the variables it moves (``moved``; the others it holds) and its own selection rule (``rule``,
+:mod:`plugins.select_manipulability`).
 
 A task also says how it is executed (``executed``): the same variables re-expressed so that each is one the
 controller moves while it holds the others. For the double-support CoM task these are the CoM from the soles'
@@ -20,8 +25,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from pipeline.control.feature_space import SQUAT_LABELS, TaskState, squat_task
-from pipeline.errors import InputError
+from pipeline.control.double_support import com_jacobian_double_support
+from pipeline.control.feature_space import SQUAT_LABELS, TaskState, euler_angles, euler_rate_matrix, squat_task
+from pipeline.errors import InputError, RobotError
 from pipeline.robot.model import Robot
 
 
@@ -36,6 +42,16 @@ class TaskDefinition:
     executed: Callable[[TaskState], TaskState] | None = None
     """Maps the function's TaskState to the variables as the task is executed, each moved with the others held
     (an invertible linear map of the rows); None: the function's own variables."""
+    moved: tuple[str, ...] = ()
+    """Glob patterns of the executed variables the task moves; every other one it holds still. () : it moves all."""
+    outside: Callable[[Robot], tuple[str, ...]] | None = None
+    """The joints the task's controller keeps outside the feature space (their rows of W are removed); None: none."""
+    rule: str = "plateau"
+    """The selector's rule when its config says ``rule = "task"`` (:mod:`plugins.select_manipulability`)."""
+
+    def outside_joints(self, robot: Robot) -> tuple[str, ...]:
+        """:attr:`outside` of ``robot`` (robot joint order); () when the task keeps every joint in the space."""
+        return () if self.outside is None else self.outside(robot)
 
     def executed_state(self, robot: Robot, q: ArrayLike) -> TaskState:
         """The task at q in its executed variables (:attr:`executed`; the function's own when None)."""
@@ -61,8 +77,39 @@ def double_support_rows(state: TaskState) -> TaskState:
     return TaskState(x=rows @ state.x, jacobian=rows @ state.jacobian, labels=DOUBLE_SUPPORT_LABELS)
 
 
-_DOUBLE_SUPPORT_COM = TaskDefinition(squat_task, ("right_foot", "left_foot"), double_support_rows)
-TASKS: dict[str, TaskDefinition] = {"squat": _DOUBLE_SUPPORT_COM, "punch": _DOUBLE_SUPPORT_COM}
+SUPPORT_LABELS: tuple[str, ...] = (*(f"com_{a}" for a in "xyz"), *(f"left_sole_{a}" for a in "xyz"),
+                                   *(f"left_sole_{a}" for a in ("roll", "pitch", "yaw")))
+"""Variables of :func:`support_task` ([m] world CoM and left sole position, [rad] the left sole's angles)."""
+
+
+def support_task(robot: Robot, q: ArrayLike) -> TaskState:
+    """The punch's CoM task as its controller executes it (:mod:`plugins.punch.controller`, ch. 4.3/4.5): the right
+    sole fixed in the world eliminates the floating base (:func:`~pipeline.control.double_support.
+    com_jacobian_double_support`); x = [CoM, left sole position, left sole roll-pitch-yaw] (world). The Jacobian's
+    joint columns are those joints' rates with the base following them so that the right sole stays put; its base
+    columns are zero (the base is not free in this task)."""
+    ds = com_jacobian_double_support(robot, q)
+    pos, rot = robot.frame_placement(robot.keypoint_frame("left_foot"), q)
+    euler = euler_angles(rot)
+    rows = np.vstack([ds.com, ds.constraint[:3], np.linalg.solve(euler_rate_matrix(euler), ds.constraint[3:])])
+    return TaskState(x=np.concatenate([robot.com(q), pos, euler]),
+                     jacobian=np.hstack([np.zeros((len(rows), 6)), rows]), labels=SUPPORT_LABELS)
+
+
+def punching_arm(robot: Robot) -> tuple[str, ...]:
+    """The joints of robot.toml ``[tasks.punch] arm`` (a ``[groups]`` key): the arm that punches, outside the space."""
+    group = robot.description.tasks.get("punch", {}).get("arm")
+    if not isinstance(group, str):
+        raise RobotError(f"{robot.description.toml}: [tasks.punch] arm is missing or not a [groups] key; the punch's "
+                         'feature space excludes the punching arm; add e.g. arm = "right_arm"', key="tasks.punch.arm")
+    return robot.joint_group(group)
+
+
+TASKS: dict[str, TaskDefinition] = {
+    "squat": TaskDefinition(squat_task, ("right_foot", "left_foot"), double_support_rows),
+    "punch": TaskDefinition(support_task, ("right_foot", "left_foot"), moved=("com_*",), outside=punching_arm,
+                            rule="held"),
+}
 """Tasks by name; add an entry to make a new task selectable."""
 
 

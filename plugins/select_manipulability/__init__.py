@@ -43,6 +43,7 @@ from pipeline.artifacts import FeatureBasis, FeatureSpace, RobotTrajectory
 from pipeline.errors import ConfigError, InputError
 from pipeline.option_checks import check_ranges
 from pipeline.stages import Selector, StageContext
+from plugins.select_manipulability._held import held_curves, held_rule, restrict_basis, space_recon
 from plugins.select_manipulability._rules import DISSERTATION_DIMS, fixed_rule, plateau_rule, threshold_rule
 
 if TYPE_CHECKING:  # the tasks and the model pull Pinocchio and MuJoCo: imported where they are used
@@ -52,15 +53,16 @@ if TYPE_CHECKING:  # the tasks and the model pull Pinocchio and MuJoCo: imported
 Vec = NDArray[np.float64]
 
 
-RULE_DIRECTIONS = {"plateau": (), "threshold": ("com_*",), "fixed": ()}
-"""Task variables each rule looks at when ``directions`` is None."""
+RULE_DIRECTIONS = {"plateau": (), "threshold": ("com_*",), "fixed": (), "held": ()}
+"""Task variables each rule looks at when ``directions`` is None (held: the task's ``moved`` ones)."""
 
 
 @dataclass(frozen=True)
 class ManipulabilitySelectorConfig:
-    rule: Literal["plateau", "threshold", "fixed"] = "plateau"
-    """How M is chosen (module docstring): where the manipulability stops growing (the dissertation's), the
-    thresholds of ``manipulability_fraction``, or ``fixed_dims``."""
+    rule: Literal["task", "plateau", "threshold", "fixed", "held"] = "task"
+    """How M is chosen (module docstring): the task's own rule (``task``: plateau for the squat, held for the
+    punch), where the manipulability stops growing (the dissertation's), the thresholds of
+    ``manipulability_fraction``, ``fixed_dims``, or the reconstruction with the moved variables reachable (held)."""
     task: str = "squat"
     """Task whose Jacobian is used (:data:`pipeline.control.tasks.TASKS`)."""
     frames: int = 50
@@ -112,25 +114,46 @@ class ManipulabilitySelector(Selector):
         cfg = self.config
         robot = ctx.robot
         task = get_task(cfg.task, robot)
+        rule_name = task.rule if cfg.rule == "task" else cfg.rule
         w, offset = _basis_in_robot_order(basis, robot)
         n, available = w.shape
         if available > n:
             raise InputError(f"[select] the basis has M = {available} features but only n = {n} joints; a linear "
                              "basis of joint motion has at most n columns, refit it", dims=available, joints=n)
-        m_max = _check_config(cfg, available, n)
-        qs = sample_configurations(trajectories, robot, cfg.frames)
+        qs = sample_configurations(trajectories, robot, cfg.frames)  # checks the trajectories first
+        outside = task.outside_joints(robot)
+        inside = np.array([j not in outside for j in robot.joint_names])
+        recon = np.asarray(basis.recon_error, dtype=float)
+        if outside:  # the basis as the task's controller uses it (plugins.select_manipulability._held)
+            w, _ = restrict_basis(w, inside)
+            recon = space_recon(np.vstack([t.joint_pos for t in trajectories]), offset, w, inside)
+            available = w.shape[1]
+        m_max = _check_config(cfg, rule_name, available, n)
         dims = np.arange(1, m_max + 1)
         per, ranks = feature_manipulability(robot, task, w, qs, dims.tolist())
         labels = task.function(robot, qs[0]).labels
-        patterns = RULE_DIRECTIONS[cfg.rule] if cfg.directions is None else cfg.directions
-        chosen = _directions(labels, patterns)
-        recon = np.asarray(basis.recon_error[:m_max], dtype=float)
+        recon = recon[:m_max]
         mean, low = per.mean(axis=0), per.min(axis=0)
-        m, rule = apply_rule(dims, mean, recon, ranks.min(axis=0), len(labels), chosen, labels, cfg, low)
+        if rule_name == "held":
+            executed = [task.executed_state(robot, q) for q in qs]
+            moved = _directions(executed[0].labels, cfg.directions if cfg.directions is not None else task.moved)
+            held_mean, held_low, free, whole = held_curves([e.joint_jacobian for e in executed], w, inside,
+                                                           dims.tolist(), ~moved)
+            m, rule = held_rule(dims, held_mean, held_low, recon, free, whole, executed[0].labels, moved,
+                                cfg.growth_tolerance, cfg.recon_tolerance)
+        else:
+            patterns = RULE_DIRECTIONS[rule_name] if cfg.directions is None else cfg.directions
+            chosen = _directions(labels, patterns)
+            m, rule = apply_rule(dims, mean, recon, ranks.min(axis=0), len(labels), chosen, labels, cfg, low,
+                                 rule_name)
+        if outside:
+            rule += (f"; the basis without the joints the task keeps outside the space ({', '.join(outside)}), "
+                     f"re-orthonormalised in feature order: {available} of its {basis.components.shape[1]} features "
+                     "add a direction")
         if DISSERTATION_DIMS.get(cfg.task):
             rule += f"; the dissertation chose M = {DISSERTATION_DIMS[cfg.task]} for this task (sec. 5.4)"
         components = w[:, :m]
-        if cfg.complete:
+        if cfg.complete and rule_name != "held":
             from plugins.select_manipulability._completion import complete, completion_text
 
             executed = [task.executed_state(robot, q) for q in qs]
@@ -146,15 +169,17 @@ class ManipulabilitySelector(Selector):
         return space
 
 
-def _check_config(cfg: ManipulabilitySelectorConfig, available: int, n: int) -> int:
-    """M_max after checking the config against a basis of ``available`` features over n joints."""
-    if cfg.rule not in RULE_DIRECTIONS:
-        raise InputError(f"[select] unknown rule {cfg.rule!r}; rules: {', '.join(RULE_DIRECTIONS)}", rule=cfg.rule)
+def _check_config(cfg: ManipulabilitySelectorConfig, rule: str, available: int, n: int) -> int:
+    """M_max after checking the config (its rule resolved to ``rule``) against a basis of ``available`` features over
+    n joints."""
+    if rule not in RULE_DIRECTIONS:
+        raise InputError(f"[select] unknown rule {cfg.rule!r}; rules: task, {', '.join(RULE_DIRECTIONS)}",
+                         rule=cfg.rule)
     m_max = available if cfg.max_dims == 0 else cfg.max_dims
     if not 1 <= m_max <= available:
         raise InputError(f"[select] max_dims = {cfg.max_dims} but the basis has {available} features (n = {n} "
                          f"joints); use 1..{available}, or 0 for all", max_dims=cfg.max_dims)
-    if cfg.rule == "fixed" and not 1 <= cfg.fixed_dims <= m_max:
+    if rule == "fixed" and not 1 <= cfg.fixed_dims <= m_max:
         raise InputError(f"[select] rule = \"fixed\" with fixed_dims = {cfg.fixed_dims} but the candidates are "
                          f"1..{m_max}; use a fixed_dims in that range", fixed_dims=cfg.fixed_dims)
     return m_max
@@ -219,11 +244,13 @@ def _directions(labels: tuple[str, ...], patterns: tuple[str, ...]) -> NDArray[n
 
 def apply_rule(dims: NDArray[np.int64], mean: Vec, recon: Vec, min_rank: NDArray[np.int64], d: int,
                chosen: NDArray[np.bool_], labels: tuple[str, ...], cfg: ManipulabilitySelectorConfig,
-               low: Vec) -> tuple[int, str]:
-    """The chosen M and the rule text of ``cfg.rule`` (:mod:`plugins.select_manipulability._rules`)."""
-    if cfg.rule == "plateau":
+               low: Vec, rule: str | None = None) -> tuple[int, str]:
+    """The chosen M and the rule text of ``rule`` (default ``cfg.rule``; see
+    :mod:`plugins.select_manipulability._rules`)."""
+    rule = cfg.rule if rule is None else rule
+    if rule == "plateau":
         return plateau_rule(dims, mean, recon, min_rank, d, chosen, labels, cfg.growth_tolerance, cfg.recon_tolerance)
-    if cfg.rule == "threshold":
+    if rule == "threshold":
         return threshold_rule(dims, mean, recon, min_rank, d, chosen, labels, cfg.manipulability_fraction,
                               cfg.recon_tolerance, low)
     return fixed_rule(dims, mean, recon, min_rank, d, cfg.fixed_dims)

@@ -8,9 +8,18 @@ import dataclasses
 import numpy as np
 import pytest
 
+from pipeline.control.double_support import com_jacobian_double_support
 from pipeline.control.feature_space import SQUAT_LABELS, squat_task
-from pipeline.control.tasks import DOUBLE_SUPPORT_LABELS, TASKS, double_support_rows, get_task
-from pipeline.errors import InputError
+from pipeline.control.tasks import (
+    DOUBLE_SUPPORT_LABELS,
+    SUPPORT_LABELS,
+    TASKS,
+    double_support_rows,
+    get_task,
+    punching_arm,
+    support_task,
+)
+from pipeline.errors import InputError, RobotError
 from pipeline.robot import Robot, load_robot
 
 
@@ -19,14 +28,39 @@ def robot() -> Robot:
     return load_robot("hoap2")
 
 
-def test_the_squat_and_the_punch_share_the_double_support_com_task(robot: Robot) -> None:
-    assert {"squat", "punch"} <= set(TASKS)
-    for name in ("squat", "punch"):
-        task = get_task(name, robot)
-        assert task.function is squat_task and task.keypoints == ("right_foot", "left_foot")
-        state = task.function(robot, robot.pose_q("stand"))
-        assert state.labels == SQUAT_LABELS and state.jacobian.shape == (len(SQUAT_LABELS), robot.nv)
-        assert np.all(np.isfinite(state.x))
+def test_the_squat_is_the_double_support_com_task_with_the_base_held(robot: Robot) -> None:
+    task = get_task("squat", robot)
+    assert task.function is squat_task and task.keypoints == ("right_foot", "left_foot")
+    assert task.rule == "plateau" and task.moved == () and task.outside_joints(robot) == ()
+    state = task.function(robot, robot.pose_q("stand"))
+    assert state.labels == SQUAT_LABELS and state.jacobian.shape == (len(SQUAT_LABELS), robot.nv)
+    assert np.all(np.isfinite(state.x))
+
+
+def test_the_punch_is_its_controllers_model_with_the_punching_arm_outside(robot: Robot) -> None:
+    task = get_task("punch", robot)
+    assert task.function is support_task and task.executed is None and task.rule == "held"
+    assert task.moved == ("com_*",) and task.outside_joints(robot) == robot.joint_group("right_arm")
+    q = robot.random_q(np.random.default_rng(7))
+    state = task.function(robot, q)
+    assert state.labels == SUPPORT_LABELS and state.jacobian.shape == (9, robot.nv)
+    assert np.allclose(state.x[:3], robot.com(q)) and not state.jacobian[:, :6].any()
+    # a joint motion with the base following so that the right sole stays put moves x by J v (finite differences)
+    ds = com_jacobian_double_support(robot, q)
+    v = np.random.default_rng(8).normal(size=robot.n)
+    step = 1e-6
+    ahead_q = robot.integrate(q, step * ds.velocity(v))
+    right = robot.keypoint_frame("right_foot")
+    assert np.allclose(robot.frame_placement(right, ahead_q)[0], robot.frame_placement(right, q)[0], atol=1e-9)
+    ahead = task.function(robot, ahead_q).x
+    assert np.allclose((ahead - state.x) / step, state.joint_jacobian @ v, atol=1e-4)
+
+
+def test_a_robot_without_a_punching_arm_is_refused_with_the_fix(robot: Robot) -> None:
+    armless = copy.copy(robot)
+    armless.description = dataclasses.replace(robot.description, tasks={})
+    with pytest.raises(RobotError, match=r"\[tasks.punch\] arm is missing or not a \[groups\] key; .* add e.g. arm = "):
+        punching_arm(armless)
 
 
 def test_an_unknown_task_lists_the_known_ones(robot: Robot) -> None:

@@ -144,7 +144,7 @@ def test_uncentred_pca_selects_the_same_plateau_and_a_threshold_m_close_by():
 
 
 @pytest.mark.parametrize(("cfg", "message"), [
-    ({"rule": "knee"}, r"unknown rule 'knee'; rules: plateau, threshold, fixed"),
+    ({"rule": "knee"}, r"unknown rule 'knee'; rules: task, plateau, threshold, fixed, held"),
     ({"rule": "fixed", "fixed_dims": 30}, r"rule = \"fixed\" with fixed_dims = 30 but the candidates are 1..21"),
     ({"growth_tolerance": 1.5}, r"growth_tolerance = 1.5 but it is a fraction .* use 0 <= growth_tolerance < 1"),
 ])
