@@ -17,6 +17,11 @@ and ``ratio`` the wanted stiffness over ``m g z_c``: each leg joint then resists
 ``g_j = 0``; with ``ratio = 0`` every ``g_j`` is 0 and the feedback is the wrapped one unchanged. The other
 joints (waist, arms) get no stiffness term. The gains come from the robot's mass, the plan's CoM height and
 the servos' ``k_p`` (MuJoCo's actuators), so one ``ratio`` serves any robot.
+
+The default (``leg_stiffness = "auto"``, :func:`auto_gains`) boosts only the leg joints whose servos are softer
+than ``AUTO_THRESHOLD`` times the pendulum, to ``AUTO_RATIO`` times it: HOAP-2's leg servos are 3.5 times its
+pendulum and walk both shared walks as they are (no joint boosted, its walks unchanged); G1's are 0.75-2 times
+and fall without the boost, walking with ratios 4-6 (models/g1/README.md, "Footstep walking").
 """
 
 from __future__ import annotations
@@ -34,6 +39,13 @@ from pipeline.robot.simulation import Simulation
 
 Vec = NDArray[np.float64]
 
+AUTO_THRESHOLD = 3.0
+"""``leg_stiffness = "auto"``: leg joints with ``k_p >= AUTO_THRESHOLD · m g z_c`` are left as they are (HOAP-2: 3.5;
+G1: 0.75-2, which fall without the boost)."""
+AUTO_RATIO = 5.0
+"""``leg_stiffness = "auto"``: the softer leg joints are made this many times the pendulum's stiffness (the middle
+of the ratios 4-6 that G1 walks with; 3 and 8 fall)."""
+
 
 def stiffness_gains(robot: Robot, kp: Vec, com_height: float, ratio: float) -> Vec:
     """(n,) the gains ``g_j`` of the module docstring: nonzero only for the robot's ``legs`` group."""
@@ -43,6 +55,13 @@ def stiffness_gains(robot: Robot, kp: Vec, com_height: float, ratio: float) -> V
     legs = np.zeros(robot.n, dtype=bool)
     legs[[robot.joint_names.index(j) for j in robot.joint_group("legs")]] = True
     return np.where(legs, np.maximum(need - 1.0, 0.0), 0.0)
+
+
+def auto_gains(robot: Robot, kp: Vec, com_height: float) -> Vec:
+    """(n,) ``g_j`` of ``leg_stiffness = "auto"``: ``AUTO_RATIO`` for the leg joints softer than ``AUTO_THRESHOLD``
+    times the pendulum, 0 for the others (all zeros for a robot whose leg servos are stiff enough)."""
+    soft = np.asarray(kp, dtype=float) < AUTO_THRESHOLD * robot.mass * GRAVITY * com_height
+    return np.where(soft, stiffness_gains(robot, kp, com_height, AUTO_RATIO), 0.0)
 
 
 @dataclass

@@ -8,8 +8,10 @@ first and last frame held for ``lead_in`` seconds so the robot starts and ends a
 ``balance = "footsteps"`` the walk is regenerated from the trajectory's footsteps
 (:mod:`pipeline.planning.footstep_plan`; options in ``[execute.footsteps]``), at rest for ``lead_in`` at
 either end, and played with a feedback on the CoM (:mod:`pipeline.planning.com_feedback`,
-``footsteps.feedback_gain``) and, with ``footsteps.leg_stiffness`` > 0, one on the leg joints
-(:mod:`pipeline.planning.leg_stiffness`); ``time_scale`` (or
+``footsteps.feedback_gain``) and one on the leg joints where their servos are soft
+(:mod:`pipeline.planning.leg_stiffness`, ``footsteps.leg_stiffness``); ``footsteps.upper_body`` and
+``footsteps.step_scale`` are decided from the plan's dynamic feasibility by default
+(:mod:`pipeline.planning.footstep_auto`); ``time_scale`` (or
 ``time_scaling = "froude"``, dynamic similarity ``t_robot = t_demo · sqrt(robot/human root ratio)``) retimes
 it first (:mod:`plugins.mujoco_execute._motion`). ``mode = "kinematic"`` sets each frame's pose instead
 (:mod:`plugins.mujoco_execute._kinematic_replay`). The Rollout records joints, CoM, ZMP from the sole contact
@@ -48,8 +50,11 @@ class FootstepConfig:
 
     clearance: float = 0.025
     """[m] swing sole's peak height."""
-    step_scale: float = 0.5
-    """Step lengths along the walking direction relative to the trajectory's."""
+    step_scale: float | Literal["auto"] = "auto"
+    """Step lengths along the walking direction relative to the trajectory's; "auto": the largest of 0.5, 0.45, ...,
+    0.3 whose plan is dynamically feasible (its multibody ZMP inside the stance sole in 90 % of the single-support
+    frames; else the one closest to it), reported as ``step_scale`` in the plan's stats
+    (:mod:`pipeline.planning.footstep_auto`)."""
     com_drop: float | None = None
     """[m] CoM height below the stand pose's (unset: 10.8 % of the stand pose's CoM height, 29.8 mm on HOAP-2
     and 74.5 mm on G1; :data:`pipeline.planning.footstep_plan.COM_DROP_FRACTION`)."""
@@ -61,26 +66,32 @@ class FootstepConfig:
     """CoM feedback while the walk plays: the CoM is moved back by this many times its measured error relative to
     the stance soles, position plus half the velocity over sqrt(g / CoM height) (dimensionless;
     :mod:`pipeline.planning.com_feedback`); 0 plays the plan open loop."""
-    upper_body: Literal["demo", "hold"] = "demo"
-    """demo: the waist and arms play the trajectory's angles; hold: they hold the stand pose (G1 walks only so)."""
-    leg_stiffness: float = 0.0
+    upper_body: Literal["auto", "demo", "hold"] = "auto"
+    """demo: the waist and arms play the trajectory's angles; hold: they hold the stand pose; auto: demo where that
+    plan is dynamically feasible (as for step_scale), else hold (HOAP-2 keeps the demonstration's, G1 holds)."""
+    leg_stiffness: float | Literal["auto"] = "auto"
     """A feedback on the measured leg joint angles makes each leg joint at least this many times as stiff as the
     single-support pendulum, mass · g · CoM height (:mod:`pipeline.planning.leg_stiffness`; 0: off, the servos as
-    they are; G1 walks the BVH walk with 4-6, upper_body = "hold")."""
+    they are); "auto": the leg joints softer than 3 times the pendulum are made 5 times as stiff, the others left as
+    they are (HOAP-2: none boosted; G1: all, its servos are 0.75-2 times)."""
 
     def __post_init__(self) -> None:
         if not 0 <= self.clearance < 0.1:
             raise option_error("clearance", self.clearance, "must be in [0, 0.1) m")
         if self.com_drop is not None and not self.com_drop >= 0:
             raise option_error("com_drop", self.com_drop, "must be >= 0")
-        check_ranges(self, nonnegative=("toe_off", "min_double_support", "feedback_gain", "leg_stiffness"),
-                     fraction=("step_scale",))
+        for key in ("step_scale", "leg_stiffness"):
+            if isinstance(getattr(self, key), str) and getattr(self, key) != "auto":
+                raise option_error(key, getattr(self, key), "must be a number or \"auto\" (the default)")
+        check_ranges(self, nonnegative=("toe_off", "min_double_support", "feedback_gain")
+                     + (("leg_stiffness",) if self.leg_stiffness != "auto" else ()),
+                     fraction=("step_scale",) if self.step_scale != "auto" else ())
         if not math.isfinite(self.feedback_gain):  # inf * a zero error component would send NaN servo targets
             raise option_error("feedback_gain", self.feedback_gain, "must be finite (1.5 by default, 0: open loop)")
-        if not math.isfinite(self.leg_stiffness):
-            raise option_error("leg_stiffness", self.leg_stiffness, "must be finite (0 by default: off)")
-        if self.upper_body not in ("demo", "hold"):
-            raise option_error("upper_body", self.upper_body, "must be \"demo\" or \"hold\"")
+        if self.leg_stiffness != "auto" and not math.isfinite(self.leg_stiffness):
+            raise option_error("leg_stiffness", self.leg_stiffness, "must be finite (\"auto\" by default, 0: off)")
+        if self.upper_body not in ("auto", "demo", "hold"):
+            raise option_error("upper_body", self.upper_body, "must be \"auto\", \"demo\" or \"hold\"")
 
 
 @dataclass(frozen=True)
@@ -115,7 +126,7 @@ class MujocoExecutorConfig:
     shrunk support polygon (trajectories only; the default stays off because the hardware bridge's preflight
     and the squat executor must simulate exactly what they stream); footsteps: regenerate the walk from the
     trajectory's footsteps (flat soles unless footsteps.toe_off, ZMP preview control of the CoM, whole-body IK;
-    :mod:`pipeline.planning.footstep_plan`), the waist and arms from the trajectory."""
+    :mod:`pipeline.planning.footstep_plan`), the waist and arms from the trajectory or held (footsteps.upper_body)."""
     lead_in: float = 0.5
     """[s] balance = "zmp" / "footsteps": at rest on the first and the last frame this long."""
     time_scaling: Literal["fixed", "froude"] = "fixed"

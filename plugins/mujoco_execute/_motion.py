@@ -9,7 +9,9 @@
    the planned angles themselves are what the servos should reach (``desired``). A footstep walk is played
    with the plan's CoM feedback (:class:`pipeline.planning.com_feedback.ComFeedback`, gain
    ``footsteps.feedback_gain``, the CoM shift clipped to the sole's width), inside the leg stiffness feedback
-   when ``footsteps.leg_stiffness`` > 0 (:class:`pipeline.planning.leg_stiffness.LegStiffness`).
+   when it boosts a leg joint (:class:`pipeline.planning.leg_stiffness.LegStiffness`; ``footsteps.leg_stiffness``,
+   "auto" by default: only servos softer than 3 times the single-support pendulum); ``footsteps.upper_body`` and
+   ``footsteps.step_scale`` "auto" are decided from the plan (:mod:`pipeline.planning.footstep_auto`).
 """
 
 from __future__ import annotations
@@ -57,6 +59,8 @@ def plan_motion(cfg: MujocoExecutorConfig, robot: Robot, item: RobotTrajectory, 
         stats["lead_in_s"] = cfg.lead_in
         stats["feedback_gain"] = cfg.footsteps.feedback_gain
         stats["leg_stiffness"] = cfg.footsteps.leg_stiffness
+        stats["upper_body"] = stats["balance_plan"]["upper_body"]
+        stats["step_scale"] = stats["balance_plan"]["step_scale"]
     stats["time_scale"] = scale
     stats["time_scaling"] = cfg.time_scaling
     if cfg.balance == "zmp":
@@ -83,24 +87,29 @@ def time_scale(cfg: MujocoExecutorConfig, traj: RobotTrajectory) -> float:
 
 def _footsteps(cfg: MujocoExecutorConfig, robot: Robot, item: RobotTrajectory, kp: np.ndarray,
                scale: float) -> tuple[RobotTrajectory, np.ndarray, dict[str, Any], ComFeedback | LegStiffness | None]:
-    """Servo targets, desired angles, plan stats and balance feedback (None with ``feedback_gain = 0`` and
-    ``leg_stiffness = 0``) of the walk regenerated from ``item``'s footsteps."""
+    """Servo targets, desired angles, plan stats and balance feedback (None with ``feedback_gain = 0`` and no leg
+    joint boosted) of the walk regenerated from ``item``'s footsteps (its "auto" options decided,
+    :func:`pipeline.planning.footstep_auto.plan_walk`)."""
     from pipeline.planning.com_feedback import ComFeedback
-    from pipeline.planning.footstep_plan import load_share, plan_footsteps
-    from pipeline.planning.leg_stiffness import LegStiffness, stiffness_gains
+    from pipeline.planning.footstep_auto import plan_walk
+    from pipeline.planning.footstep_plan import load_share
+    from pipeline.planning.leg_stiffness import LegStiffness, auto_gains, stiffness_gains
 
     feet = cfg.footsteps
-    steps = plan_footsteps(robot, item, kp, time_scale=scale, lead_in=cfg.lead_in, clearance=feet.clearance,
-                           com_drop=feet.com_drop, min_double_support=feet.min_double_support,
-                           step_scale=feet.step_scale, toe_off=feet.toe_off, upper_body=feet.upper_body)
+    steps = plan_walk(robot, item, kp, time_scale=scale, lead_in=cfg.lead_in, clearance=feet.clearance,
+                      com_drop=feet.com_drop, min_double_support=feet.min_double_support,
+                      step_scale=feet.step_scale, toe_off=feet.toe_off, upper_body=feet.upper_body)
     plan = steps.trajectory
     com_feedback = None if feet.feedback_gain == 0 else ComFeedback(
         rate=plan.rate, com=steps.com, sole_pos=steps.gait.sole_pos, share=load_share(steps.gait),
         sensitivity=steps.com_sensitivity, gain=feet.feedback_gain,
         max_shift=float(robot.description.feet.sole_size[1]))
     feedback: ComFeedback | LegStiffness | None = com_feedback
-    if feet.leg_stiffness > 0:
-        gains = stiffness_gains(robot, kp, float(steps.com[0, 2]), feet.leg_stiffness)
+    height = float(steps.com[0, 2])
+    gains = auto_gains(robot, kp, height) if feet.leg_stiffness == "auto" else \
+        stiffness_gains(robot, kp, height, float(feet.leg_stiffness))
+    steps.stats["leg_stiffness_boosted_joints"] = int(np.count_nonzero(gains))
+    if gains.any():
         feedback = LegStiffness(rate=plan.rate, desired=np.asarray(plan.joint_pos), gains=gains, inner=com_feedback)
     return _offset(robot, plan, steps.servo_offsets), np.asarray(plan.joint_pos), steps.stats, feedback
 

@@ -8,7 +8,8 @@ import pytest
 
 from pipeline.control.point_mass_zmp import GRAVITY
 from pipeline.errors import InputError
-from pipeline.planning.leg_stiffness import LegStiffness, stiffness_gains
+from pipeline.planning.footstep_plan import COM_DROP_FRACTION
+from pipeline.planning.leg_stiffness import AUTO_RATIO, AUTO_THRESHOLD, LegStiffness, auto_gains, stiffness_gains
 from pipeline.robot import load_robot
 from pipeline.robot.simulation import Simulation
 
@@ -56,3 +57,16 @@ def test_the_offset_holds_the_legs_at_the_plan_plus_the_inner_feedback() -> None
     expected = inner_offset - 2.0 * (deflected - joints - inner_offset)
     np.testing.assert_allclose(wrapped(sim, 0.0), expected, atol=1e-12)
     assert wrapped.stats() == {"inner": 1.0, "leg_stiffness_gain_max": 2.0}
+
+
+def test_auto_boosts_only_the_leg_servos_softer_than_three_pendulums() -> None:
+    for name, boosted in (("hoap2", 0), ("g1", 12), ("kid", 2)):  # kid: only its hip yaws (1.6 x its pendulum)
+        robot = load_robot(name)
+        height = (1 - COM_DROP_FRACTION) * float(robot.com(robot.pose_q("stand"))[2])  # the footstep plan's
+        kp = Simulation(robot).servo_gains()[0]
+        pendulum = robot.mass * GRAVITY * height
+        gains = auto_gains(robot, kp, height)
+        soft = np.array([n in robot.joint_group("legs") for n in robot.joint_names]) & (kp < AUTO_THRESHOLD * pendulum)
+        assert int(np.count_nonzero(gains)) == int(soft.sum()) == boosted, name
+        np.testing.assert_allclose((1 + gains[soft]) * kp[soft], AUTO_RATIO * pendulum)
+        assert np.all(gains[~soft] == 0)

@@ -125,12 +125,14 @@ def test_upper_body_hold_keeps_the_waist_and_arms_at_the_stand_pose(walks: dict[
     assert np.all(held.trajectory.joint_pos[:, others] == stand[others])
     assert np.abs(demo.trajectory.joint_pos[:, others] - stand[others]).max() > 0.1  # the demo's arms swing
     assert held.stats["ik_sole_error_max"] < 1e-8 and held.stats["upper_body"] == "hold"
-    with pytest.raises(InputError, match=r'^upper_body = "wave": must be "demo" or "hold"$'):
+    with pytest.raises(InputError, match=r'^upper_body = "wave": must be "auto", "demo" or "hold"$'):
         FootstepConfig(upper_body="wave")  # type: ignore[arg-type]
     with pytest.raises(InputError, match=r"^leg_stiffness = -1\.0: must be >= 0$"):
         FootstepConfig(leg_stiffness=-1.0)
-    with pytest.raises(InputError, match=r"^leg_stiffness = inf: must be finite \(0 by default: off\)$"):
+    with pytest.raises(InputError, match=r'^leg_stiffness = inf: must be finite \("auto" by default, 0: off\)$'):
         FootstepConfig(leg_stiffness=float("inf"))
+    with pytest.raises(InputError, match=r'^step_scale = "max": must be a number or "auto" \(the default\)$'):
+        FootstepConfig(step_scale="max")  # type: ignore[arg-type]
 
 
 def run(item, **cfg):
@@ -143,7 +145,12 @@ def test_retargeted_walk_plays_dynamically_from_its_footsteps(walks, clip, slip_
     stats = rollout.summary_stats
     assert not rollout.fell, stats
     assert stats["touchdowns"] == stats["balance_plan"]["steps"] == 6
-    planned = 0.5 * np.linalg.norm(stats["reference_travel_m"])  # the default step_scale 0.5
+    # the "auto" defaults keep HOAP-2's walk as it was: the demonstration's upper body, step_scale 0.5, its servos
+    # (3.5 times its pendulum) not boosted; the plan's multibody ZMP is inside in 0.964 (PiG) / 0.984 (BVH)
+    assert (stats["upper_body"], stats["step_scale"], stats["balance_plan"]["leg_stiffness_boosted_joints"]) \
+        == ("demo", 0.5, 0) and "leg_stiffness_gain_max" not in stats
+    assert stats["balance_plan"]["plan_zmp_inside_fraction"] > 0.9
+    planned = 0.5 * np.linalg.norm(stats["reference_travel_m"])
     assert np.linalg.norm(stats["travel_m"]) > 0.75 * planned  # measured 0.46 of 0.45 (PiG), 0.47 of 0.49 (BVH)
     assert stats["foot_slip_max_mm"] < slip_mm  # measured 2.2 mm (PiG), 1.1 mm (BVH); open loop 2.0, 2.0
     assert stats["zmp_inside_fraction"] > inside  # measured 0.988 (PiG), 0.992 (BVH); open loop 0.985, 0.995

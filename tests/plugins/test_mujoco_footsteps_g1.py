@@ -1,14 +1,16 @@
 """balance = "footsteps" on the Unitree G1 (issue #25): the shared walks retargeted by riley with its defaults.
 
 The default ``com_drop`` scales with the robot (a fraction of the stand pose's CoM height), so G1's plan is exact
-where HOAP-2's fixed 30 mm left its knees at their straight limit. At the footstep defaults G1 falls in the first
-single support; with the upper body held at the stand pose and the leg stiffness feedback
-(pipeline/planning/leg_stiffness.py, ``leg_stiffness = 5``) it walks both walks (the PiG walk with shorter steps):
-models/g1/README.md ("Footstep walking") has the figures.
+where HOAP-2's fixed 30 mm left its knees at their straight limit. At the footstep defaults (``"auto"``, decided from
+the robot and the plan: pipeline/planning/footstep_auto.py, pipeline/planning/leg_stiffness.py) G1 walks both walks:
+its leg servos, softer than 3 times its single-support pendulum, are made 5 times as stiff, its upper body is held
+(the demonstration's makes the plan's multibody ZMP leave the stance sole) and the PiG walk's steps are shortened to
+0.3. models/g1/README.md ("Footstep walking") has the figures and the margins.
 """
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Mapping
 from typing import Any
 
@@ -55,39 +57,50 @@ def test_the_default_com_drop_scales_with_the_robot_and_keeps_g1s_walk_ik_exact(
 
 
 def _walk(traj: RobotTrajectory, **footsteps: Any) -> Mapping[str, Any]:
-    rollout = MujocoExecutor(MujocoExecutorConfig(plot=False, balance="footsteps", lead_in=1.0,
+    """The executor's defaults but for the ``[execute.footsteps]`` options given (lead-in 0.5 s)."""
+    rollout = MujocoExecutor(MujocoExecutorConfig(plot=False, balance="footsteps",
                                                   footsteps=FootstepConfig(**footsteps))).execute(
         traj, StageContext(robot_name="g1", show_progress=False))
     return rollout.summary_stats
 
 
-def test_g1_walks_the_bvh_walk_from_its_footsteps_with_stiff_legs_and_the_upper_body_held(walk: RobotTrajectory
-                                                                                        ) -> None:
-    stats = _walk(walk, upper_body="hold", leg_stiffness=5.0)
-    assert stats["feedback_gain"] > 0 and stats["feedback_com_error_rms_m"] < 0.02  # measured 8.7 mm
-    assert stats["leg_stiffness_gain_max"] > 1  # G1's servos are softer than 5 x its pendulum: measured 5.7
+def test_g1_walks_the_bvh_walk_at_the_defaults(walk: RobotTrajectory) -> None:
+    stats = _walk(walk)
+    plan = stats["balance_plan"]
+    assert stats["upper_body"] == "hold" and stats["step_scale"] == 0.5
+    assert plan["auto_tried"][0][:2] == ["demo", 0.5] and plan["auto_tried"][0][2] < 0.9  # measured 0.55
+    assert plan["plan_zmp_inside_fraction"] > 0.95  # held: measured 1.0
+    assert plan["leg_stiffness_boosted_joints"] == len(load_robot("g1").joint_group("legs"))  # all of G1's
+    assert stats["leg_stiffness_gain_max"] > 1  # measured 5.7 (the hip yaw: 150 N·m/rad against 5 x 201)
     assert not stats["fell"], stats
-    assert stats["touchdowns"] == stats["balance_plan"]["steps"] == 6
-    planned = 0.5 * np.linalg.norm(stats["reference_travel_m"])  # the default step_scale 0.5
-    assert np.linalg.norm(stats["travel_m"]) > 0.85 * planned  # measured 1.35 of 1.48 m
-    assert stats["foot_slip_max_mm"] < 15  # measured 7.0 mm
-    assert stats["zmp_inside_fraction"] > 0.95  # measured 0.969
+    assert stats["touchdowns"] == plan["steps"] == 6
+    planned = 0.5 * np.linalg.norm(stats["reference_travel_m"])
+    assert np.linalg.norm(stats["travel_m"]) > 0.8 * planned  # measured 1.31 of 1.48 m
+    assert stats["foot_slip_max_mm"] < 25  # measured 14.2 mm (7.0 with a 1 s lead-in)
+    assert stats["zmp_inside_fraction"] > 0.85  # measured 0.897
+    assert stats["feedback_com_error_rms_m"] < 0.02  # measured 11.1 mm
 
 
 def test_without_the_leg_stiffness_g1_falls_in_the_first_single_support(walk: RobotTrajectory) -> None:
-    """The stiffness is what makes it walk: the upper body held alone falls (2.49 s, the first touch-down)."""
-    stats = _walk(walk, upper_body="hold")
+    """The stiffness is what makes it walk: the other defaults alone fall (the first touch-down)."""
+    stats = _walk(walk, leg_stiffness=0.0)
     assert stats["fell"] and stats["fall_time_s"] < 3.0 and "leg_stiffness_gain_max" not in stats
 
 
-def test_g1_walks_the_pig_walk_with_shorter_steps() -> None:
-    """The PiG walk's steps are 25 cm apart on G1 (its swing ankle roll at the limit); at step_scale 0.4 it walks."""
+def test_g1_walks_the_pig_walk_at_the_defaults() -> None:
+    """The PiG walk's steps are 25 cm apart and fast on G1: no step_scale makes its plan feasible, the closest is the
+    smallest tried (0.3), and it walks there."""
     motion = C3dIngester(C3dIngester.Config(plot=False)).read(clip("btk_pig_fullbody_walk.c3d"), StageContext())
     pig = RileyRetargeter(RileyConfig(plot=False)).retarget(motion, StageContext(robot_name="g1", show_progress=False))
-    stats = _walk(pig, upper_body="hold", leg_stiffness=5.0, step_scale=0.4)
+    stats = _walk(pig)
+    tried = stats["balance_plan"]["auto_tried"]
+    assert [t[:2] for t in tried] == [["demo", 0.5]] + [["hold", s] for s in (0.5, 0.45, 0.4, 0.35, 0.3)]
+    shares = [t[2] for t in tried[1:]]
+    assert all(a < b < 0.9 for a, b in itertools.pairwise(shares))  # measured 0.47 ... 0.78
+    assert stats["upper_body"] == "hold" and stats["step_scale"] == 0.3
     assert not stats["fell"], stats
     assert stats["touchdowns"] == stats["balance_plan"]["steps"] == 5
-    planned = 0.4 * np.linalg.norm(stats["reference_travel_m"])
-    assert np.linalg.norm(stats["travel_m"]) > 0.7 * planned  # measured 0.82 of 1.09 m
-    assert stats["foot_slip_max_mm"] < 30  # measured 17.7 mm
-    assert stats["zmp_inside_fraction"] > 0.9  # measured 0.930
+    planned = 0.3 * np.linalg.norm(stats["reference_travel_m"])
+    assert np.linalg.norm(stats["travel_m"]) > 0.7 * planned  # measured 0.66 of 0.82 m
+    assert stats["foot_slip_max_mm"] < 15  # measured 5.8 mm
+    assert stats["zmp_inside_fraction"] > 0.95  # measured 0.983
