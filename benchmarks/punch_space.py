@@ -3,6 +3,8 @@ weighted pseudo-inverse of eq. 4.14: a short learning run of each, one seed, the
 
 The feature space: the CMU karate clip 135_02 (first 600 frames), retargeted to HOAP-2 by ``riley``, PCA of the
 joint angles by numpy SVD, the first M columns (M = 15 by default); the controller zeroes its right-arm rows.
+M = 0 takes the pipeline's selected space instead (``pca`` + ``manipulability`` with task ``punch``: the held rule,
+M = 12 without the arm on this clip; docs/feature-selection.md section 1c).
 
 Figures per mode, of the deterministic (mean-action) policy after learning and of the run:
 
@@ -43,7 +45,7 @@ from numpy.typing import NDArray
 
 from benchmarks._cli import split_fields
 from benchmarks._data import clip
-from pipeline.artifacts import FeatureSpace
+from pipeline.artifacts import FeatureSpace, RobotTrajectory
 from pipeline.config import build_options, nest_dotted
 from pipeline.robot import load_robot
 from pipeline.robot.model import Robot
@@ -59,16 +61,38 @@ Vec = NDArray[np.float64]
 CLIP = clip("cmu_135_02_karate_empi.c3d")
 
 
-def demonstration(robot: Robot, frames: int = 600) -> Vec:
-    """(T, n) joint angles of the karate clip retargeted to ``robot`` (robot joint order)."""
+def retargeted(robot: Robot, frames: int = 600) -> RobotTrajectory:
+    """The karate clip's first ``frames`` frames retargeted to ``robot`` by riley."""
     from plugins.c3d_ingest import C3dIngester, C3dIngesterConfig
     from plugins.riley import RileyConfig, RileyRetargeter
 
     motion = C3dIngester(C3dIngesterConfig()).ingest(CLIP, StageContext())
     motion = dataclasses.replace(motion, markers=motion.markers[:frames], valid=motion.valid[:frames])
-    traj = RileyRetargeter(RileyConfig(plot=False)).retarget(motion, StageContext(robot_name=robot.name))
+    return RileyRetargeter(RileyConfig(plot=False)).retarget(motion, StageContext(robot_name=robot.name))
+
+
+def demonstration(robot: Robot, frames: int = 600) -> Vec:
+    """(T, n) joint angles of the karate clip retargeted to ``robot`` (robot joint order)."""
+    traj = retargeted(robot, frames)
     order = [traj.joint_names.index(j) for j in robot.joint_names]
     return np.asarray(traj.joint_pos[:, order], dtype=float)
+
+
+def selected_space(robot: Robot, frames: int = 600) -> FeatureSpace:
+    """The pipeline's own space for the punch: the ``pca`` plugin's basis of the clip, selected by
+    ``manipulability`` with task ``punch`` at its defaults (the held rule; docs/feature-selection.md 1c)."""
+    from plugins.features.extractors import PcaConfig, PcaExtractor
+    from plugins.select_manipulability import ManipulabilitySelector, ManipulabilitySelectorConfig
+
+    traj = retargeted(robot, frames)
+    basis = PcaExtractor(PcaConfig(plot=False)).extract([traj], StageContext())
+    return ManipulabilitySelector(ManipulabilitySelectorConfig(task="punch", plot=False)).select(
+        basis, [traj], StageContext(robot_name=robot.name))
+
+
+def feature_space(robot: Robot, q: Vec, dims: int) -> FeatureSpace:
+    """``pca_space`` of ``dims`` features, or with ``dims`` = 0 the selected space (:func:`selected_space`)."""
+    return selected_space(robot, len(q)) if dims == 0 else pca_space(robot, q, dims)
 
 
 def pca_space(robot: Robot, q: Vec, dims: int) -> FeatureSpace:
@@ -162,7 +186,7 @@ def run(episodes: int = 100, dims: int = 15, posture_gain: float = 0.0, seed: in
     ``env.com_control``, ``pgpe.sigma``)."""
     robot = load_robot("hoap2")
     demo = demonstration(robot)
-    fs = pca_space(robot, demo, dims)
+    fs = feature_space(robot, demo, dims)
     cfg = _config(posture_gain, learner)
     results: dict[str, Any] = {}
     for mode in ("weighted_pinv", "feature_space"):
@@ -180,7 +204,7 @@ def seeds(episodes: int, dims: int, first: int, last: int, out: str, posture_gai
 
     robot = load_robot("hoap2")
     demo = demonstration(robot)
-    fs = pca_space(robot, demo, dims)
+    fs = feature_space(robot, demo, dims)
     cfg = _config(posture_gain, learner)
     common = evaluate(robot, cfg.env, None, record=False)[0].ball_momentum
     rows = []
