@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from pipeline.artifacts import Motion
-from pipeline.config import parse_config
+from pipeline.config import RunPlan, parse_config
 from pipeline.errors import ArtifactError
 from pipeline.plugins import get_registry
 from pipeline.runner import Runner
@@ -80,6 +80,21 @@ def test_two_runs_of_one_clip_at_two_paths_record_one_ingest_hash(tmp_path: Path
     meta = [json.loads((tmp_path / "runs" / n / "01_ingest" / "meta.json").read_text()) for n in "ab"]
     assert meta[0]["content_hash"] == meta[1]["content_hash"]
     assert meta[0]["input_hashes"] == meta[1]["input_hashes"]  # the file's sha256
+
+
+def test_resuming_with_the_clip_moved_reruns_only_the_ingest(tmp_path: Path) -> None:
+    a, b = _copies(tmp_path)
+
+    def config(source: Path) -> RunPlan:
+        return parse_config({"run": {"name": "r", "output": str(tmp_path / "runs")},
+                             "ingest": {"plugin": "c3d", "source": str(source), "plot": False},
+                             "retarget": {"plugin": "riley", "plot": False}}, get_registry())
+
+    first = Runner(config(a)).run()
+    moved = Runner(config(b), resume=True).run()
+    assert [s.skipped for s in first.stages] == [False, False]
+    assert [s.skipped for s in moved.stages] == [False, True]  # the ingest's config names the path; the rest hits
+    assert moved.stages[0].content_hash == first.stages[0].content_hash
 
 
 def _hash_as_before(motion: Motion) -> str:
