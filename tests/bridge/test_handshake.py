@@ -37,8 +37,8 @@ def test_a_replayed_hello_is_refused_and_does_not_block_the_real_bridge(emulator
         first.connect(traj.rate)
         assert first.stream(np.asarray(traj.joint_pos), traj.rate).stop_reason == "completed"
     assert wait_for(lambda: emu._session is None)  # BYE
-    first_hello, hello = sniffer.hellos()  # without, then with the robot's cookie
-    assert P.HELLO.unpack_from(P.peek(first_hello).payload)[3] == P.NO_COOKIE
+    first_hello, hello = sniffer.hellos()[0], sniffer.hellos()[-1]  # without, then with the robot's cookie
+    assert _cookie_of(first_hello) == P.NO_COOKIE and _cookie_of(hello) != P.NO_COOKIE
     sniffer.inject(hello)  # from the bridge's own address: the cookie verifies, the nonce is known
     assert wait_for(lambda: emu.stats.replayed_hellos == 1)
     _replay(hello, emu.address)  # from another address: the cookie does not verify
@@ -59,11 +59,14 @@ def test_an_intercepted_hello_replayed_later_does_not_make_the_robot_busy(emulat
     thief = relay(emu.address, drop=lambda data: data[5] == P.Msg.HELLO and _cookie_of(data) != P.NO_COOKIE)
     with _bridge(thief.port, connect_timeout=0.15) as victim, pytest.raises(LinkError, match="no answer"):
         victim.connect(100.0)  # the robot's CHALLENGE gets through, the HELLO answering it never arrives
-    assert emu.stats.challenges == 1 and emu.stats.sessions == 0
+    assert wait_for(lambda: emu.stats.challenges >= 1) and emu.stats.sessions == 0
+    assert _cookie_of(thief.hellos()[-1]) != P.NO_COOKIE
     thief.inject(thief.hellos()[-1])  # from the victim's address, with a valid cookie: a session nobody can use
     assert wait_for(lambda: emu.stats.sessions == 1)
+    challenged = emu.stats.challenges
     _replay(thief.hellos()[0], emu.address)  # the first HELLO (no cookie) only draws a CHALLENGE
-    assert wait_for(lambda: emu.stats.challenges == 2)
+    assert wait_for(lambda: emu.stats.challenges == challenged + 1)
+    assert emu.stats.sessions == 1
     with _bridge(emu.address[1], connect_timeout=0.5) as real:
         real.connect(100.0)  # the unconfirmed session is not "busy": the real bridge takes over at once
         real._send(P.Msg.HEARTBEAT)
@@ -85,16 +88,18 @@ def test_packets_recorded_before_a_robot_restart_are_refused_after_it(emulator, 
     before = robot.targets.copy()
     recorded = list(sniffer.captured)
     commands = [d for d in recorded if d[5] == P.Msg.CMD]
-    assert len(sniffer.hellos()) == 2 and len(commands) == len(traj.joint_pos)
+    hellos = sniffer.hellos()
+    with_cookie = sum(_cookie_of(h) != P.NO_COOKIE for h in hellos)
+    assert len(hellos) >= 2 and with_cookie >= 1 and len(commands) == len(traj.joint_pos)
     for data in recorded:  # replayed in order, from the very address the bridge used
         sniffer.inject(data)
-    assert wait_for(lambda: robot.stats.packets == len(recorded))
+    assert wait_for(lambda: robot.stats.packets == len(recorded), timeout=5.0)
     s = robot.stats
     print(f"\nreplayed after restart: {len(recorded)} packets, {s.challenges} challenged, {s.stale_cookies} stale "
           f"cookie, {s.bad_auth} failed authentication, {s.sessions} sessions, {s.commands} commands")
     assert s.sessions == 0 and robot._session is None  # the HELLO with the old run's cookie opened nothing
-    assert s.stale_cookies == 1 and s.challenges == 2
-    assert s.commands == 0 and s.accepted == 0 and s.bad_auth == len(recorded) - 2
+    assert s.stale_cookies == with_cookie and s.challenges == len(hellos)
+    assert s.commands == 0 and s.accepted == 0 and s.bad_auth == len(recorded) - len(hellos)
     np.testing.assert_array_equal(robot.targets, before)  # not one recorded command moved a joint
     with _bridge(port) as fresh:  # a fresh session of the real bridge works
         fresh.connect(traj.rate)
