@@ -21,6 +21,9 @@ Run ``python -m benchmarks.punch_space [episodes] [M] [posture_gain] [algorithm]
 ``env.com_control=filter pgpe.sigma=0.05``, the filter option; the defaults are the closed ZMP loop and σ = 0.01).
 Both modes learn with the same algorithm and hyper-parameters.
 
+``python -m benchmarks.punch_space select`` prints the punch selection per karate clip segment (each rule's M, the
+held rule's numbers, the CoM's held reach against M; docs/feature-selection.md section 1c).
+
 The seed study (issue #22 part 3): ``python -m benchmarks.punch_space seeds EPISODES M FIRST LAST OUT.jsonl
 [POSTURE_GAIN] [field=value ...]`` runs seeds FIRST..LAST, both modes each, and appends one JSON line per run to
 OUT (:func:`seeds`): momentum, its ratio to the mode's own untrained punch (``ratio_own``) and to the weighted
@@ -88,6 +91,56 @@ def selected_space(robot: Robot, frames: int = 600) -> FeatureSpace:
     basis = PcaExtractor(PcaConfig(plot=False)).extract([traj], StageContext())
     return ManipulabilitySelector(ManipulabilitySelectorConfig(task="punch", plot=False)).select(
         basis, [traj], StageContext(robot_name=robot.name))
+
+
+SEGMENTS = ((0, 600), (600, 1800), (1800, 3600), (3600, 5202), (0, 5202))
+"""Karate clip frame ranges of :func:`selection`: the punches, the rest of the kata in three parts, and all of it."""
+
+
+def selection(robot: Robot, segments: tuple[tuple[int, int], ...] = SEGMENTS) -> list[dict[str, Any]]:
+    """Per clip segment: M of each rule for the punch task (the body rank once the arm is removed), the held rule's
+    M_recon / M_held, the free directions kept, and the CoM's held reach over M (docs/feature-selection.md 1c)."""
+    from pipeline.control.tasks import TASKS, punching_arm
+    from plugins.c3d_ingest import C3dIngester, C3dIngesterConfig
+    from plugins.features.extractors import PcaConfig, PcaExtractor
+    from plugins.riley import RileyConfig, RileyRetargeter
+    from plugins.select_manipulability import (
+        ManipulabilitySelector,
+        ManipulabilitySelectorConfig,
+        sample_configurations,
+    )
+    from plugins.select_manipulability._held import held_curves, restrict_basis
+
+    whole = C3dIngester(C3dIngesterConfig()).ingest(CLIP, StageContext())
+    inside = np.array([j not in punching_arm(robot) for j in robot.joint_names])
+    task = TASKS["punch"]
+    rows = []
+    for a, b in segments:
+        motion = dataclasses.replace(whole, markers=whole.markers[a:b], valid=whole.valid[a:b])
+        traj = RileyRetargeter(RileyConfig(plot=False)).retarget(motion, StageContext(robot_name=robot.name))
+        basis = PcaExtractor(PcaConfig(plot=False)).extract([traj], StageContext())
+        row: dict[str, Any] = {"frames": [a, b]}
+        rules: tuple[tuple[str, dict[str, Any]], ...] = (("held", {}), ("plateau", {"rule": "plateau"}),
+                                                          ("threshold", {"rule": "threshold"}))
+        for name, cfg in rules:
+            space = ManipulabilitySelector(ManipulabilitySelectorConfig(task="punch", plot=False, **cfg)).select(
+                basis, [traj], StageContext(robot_name=robot.name))
+            row[f"{name}_dims"] = space.dims
+            row[f"{name}_body_rank"] = space_basis(robot, space).basis.shape[1]
+            if name == "held":
+                row["rule"] = space.rule
+        order = [basis.joint_names.index(j) for j in robot.joint_names]
+        w, _ = restrict_basis(np.asarray(basis.components, dtype=float)[order], inside)
+        qs = sample_configurations([traj], robot, 50)
+        jac = [task.executed_state(robot, q).joint_jacobian for q in qs]
+        labels = task.function(robot, qs[0]).labels
+        held = np.array([not lab.startswith("com_") for lab in labels])
+        dims = list(range(1, w.shape[1] + 1))
+        reach, _, free, total = held_curves(jac, w, inside, dims, held)
+        row.update({"free_total": total, "free_kept": free.tolist(),
+                    "com_held_reach": np.round(reach[:, ~held], 3).tolist()})
+        rows.append(row)
+    return rows
 
 
 def feature_space(robot: Robot, q: Vec, dims: int) -> FeatureSpace:
@@ -223,6 +276,12 @@ def seeds(episodes: int, dims: int, first: int, last: int, out: str, posture_gai
 
 def main(argv: list[str]) -> None:
     argv, learner = split_fields(argv, strings=("env.com_control",))
+    if argv and argv[0] == "select":  # the punch selection per clip segment, one JSON line each
+        from pipeline.versions import results_line
+
+        for row in selection(load_robot("hoap2")):
+            print(results_line(row), flush=True)
+        return
     if argv and argv[0] == "seeds":  # seeds EPISODES M FIRST LAST OUT.jsonl [POSTURE_GAIN] [field=value ...]
         seeds(int(argv[1]), int(argv[2]), int(argv[3]), int(argv[4]), argv[5],
               float(argv[6]) if len(argv) > 6 else 0.0, **learner)
