@@ -16,6 +16,14 @@ The rule (``rule`` in the config, thresholds too; :mod:`plugins.select_manipulab
 * ``"threshold"``: the smallest M with reconstruction error <= ``recon_tolerance``, every selected direction's
   mean manipulability >= ``manipulability_fraction`` of its M_max value (CoM rows by default) and full rank.
 * ``"fixed"``: M = ``fixed_dims``.
+* ``"held"`` (the punch's; :mod:`plugins.select_manipulability._held`): M = max(M_recon, M_held), the
+  reconstruction with the task's moved variables still reachable alone with its held ones held; no completion.
+* ``"task"`` (default): the task's own rule (:attr:`pipeline.control.tasks.TaskDefinition.rule`: plateau for the
+  squat, held for the punch).
+
+A task that keeps joints outside the space (the punch's arm, ``TaskDefinition.outside``) is selected on the basis
+without their rows, re-orthonormalised in feature order, as its controller uses it; M counts those columns and
+the reconstruction error is over the space's joints.
 
 Then, with ``complete`` (default on), the space is completed with the joint motions the task needs as it is
 executed and W_M lacks (:mod:`plugins.select_manipulability._completion`): each task variable's reach with the
