@@ -176,7 +176,8 @@ class Bridge:
                             f"{self.config.connect_timeout} s ({busy} busy answers); stop the other bridge, or "
                             "raise connect_timeout", host=self.config.host, port=self.config.port, reason="BUSY")
         raise LinkError(f"no answer from a robot at {where} within {self.config.connect_timeout} s; is the driver "
-                        "running (synergy robot-emulator)?", host=self.config.host, port=self.config.port)
+                        f"running (synergy robot-emulator), and does it speak bridge protocol version {P.VERSION}?",
+                        host=self.config.host, port=self.config.port)
 
     def _hello(self, nonce: bytes, rate: float, cookie: bytes) -> bytes:
         return P.encode(self._token, P.Msg.HELLO, P.hello_payload(nonce, rate, self.joint_names, self.robot_name,

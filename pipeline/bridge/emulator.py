@@ -209,6 +209,7 @@ class RobotEmulator:
             p = P.peek(data)
         except P.ProtocolError:
             self.stats.malformed += 1
+            self._other_version(data, addr)
             return
         if p.type == P.Msg.HELLO:
             self._hello(p, data, addr)
@@ -253,6 +254,18 @@ class RobotEmulator:
         if len(self._seen_order) > SEEN_WINDOW:
             self._seen.discard(self._seen_order.popleft())
         return True
+
+    def _other_version(self, data: bytes, addr: tuple[str, int]) -> None:
+        """An authenticated HELLO of another protocol version gets a REJECT (reason VERSION) in that version's
+        framing, tagged with the token, so the bridge says what is wrong instead of "no answer"."""
+        version = P.other_version_hello(data)
+        if version is None or not P.verify(self._token, data):
+            return
+        self.stats.rejected_hellos += 1
+        text = (f"this robot speaks bridge protocol version {P.VERSION} and the bridge version {version}; run the "
+                "same synergy version on both sides")
+        self._send(P.encode(self._token, P.Msg.REJECT, P.REJECT.pack(int(P.Reason.VERSION)) + text.encode(),
+                            version=version), addr)
 
     def _hello(self, p: P.Packet, data: bytes, addr: tuple[str, int]) -> None:
         if not P.verify(self._token, data) or len(p.payload) < P.HELLO.size:

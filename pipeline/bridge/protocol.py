@@ -99,9 +99,10 @@ def session_key(token: bytes, client_nonce: bytes, server_nonce: bytes, session:
 
 
 def encode(key: bytes | None, type_: Msg, payload: bytes = b"", *, count: int = 0, session: int = 0,
-           seq: int = 0, stamp_ns: int = 0) -> bytes:
-    """A packet; ``key=None`` gives an all-zero tag (only for REJECTs of unauthenticated HELLOs)."""
-    body = HEADER.pack(MAGIC, VERSION, int(type_), count, session, seq, stamp_ns) + payload
+           seq: int = 0, stamp_ns: int = 0, version: int = VERSION) -> bytes:
+    """A packet; ``key=None`` gives an all-zero tag (only for REJECTs of unauthenticated HELLOs). ``version`` other
+    than :data:`VERSION` only frames the REJECT that tells a peer of another version so."""
+    body = HEADER.pack(MAGIC, version, int(type_), count, session, seq, stamp_ns) + payload
     return body + (tag(key, body) if key is not None else bytes(TAG_LEN))
 
 
@@ -117,6 +118,15 @@ def peek(data: bytes) -> Packet:
     except ValueError as exc:
         raise ProtocolError(f"unknown type {type_}") from exc
     return Packet(msg, count, session, seq, stamp, data[HEADER.size:-TAG_LEN])
+
+
+def other_version_hello(data: bytes) -> int | None:
+    """The version of a HELLO framed for another protocol version (a bridge older or newer than this side); None
+    for anything else. Its tag is not checked here."""
+    if len(data) < HEADER.size + TAG_LEN:
+        return None
+    magic, version, type_ = data[:4], data[4], data[5]
+    return version if magic == MAGIC and version != VERSION and type_ == Msg.HELLO else None
 
 
 def verify(key: bytes, data: bytes) -> bool:

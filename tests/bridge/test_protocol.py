@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import socket
+import struct
 
 import numpy as np
 import pytest
 
 from pipeline.bridge import protocol as P
-from pipeline.bridge.bridge import Bridge, LinkConfig
+from pipeline.bridge.bridge import Bridge, LinkConfig, LinkError
 from pipeline.robot import load_robot
 
 from .conftest import TOKEN, wait_for
@@ -63,3 +66,41 @@ def test_cli_command_runs_a_bounded_emulator(capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["ok"] and out["host"] == "127.0.0.1" and out["stats"]["packets"] == 0
     assert np.isfinite(out["port"])
+
+
+def _v1_hello(token: bytes) -> bytes:
+    """A HELLO as a version 1 bridge sends it (no cookie field)."""
+    robot = load_robot("hoap2")
+    payload = struct.pack("<16sd8s", os.urandom(16), 100.0, P.names_digest(robot.joint_names)) + robot.name.encode()
+    return P.encode(token, P.Msg.HELLO, payload, count=robot.n, version=1)
+
+
+def test_a_hello_of_another_protocol_version_gets_a_reject_it_can_read(emulator):
+    emu = emulator()
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as old_bridge:
+        old_bridge.bind(("127.0.0.1", 0))
+        old_bridge.settimeout(2.0)
+        old_bridge.sendto(_v1_hello(b"not-the-token-but-long-enough"), emu.address)  # forged: no answer
+        old_bridge.sendto(_v1_hello(TOKEN.encode()), emu.address)
+        data = old_bridge.recv(P.MAX_PACKET)
+    magic, version, type_ = P.HEADER.unpack_from(data)[:3]
+    assert (magic, version, type_) == (P.MAGIC, 1, P.Msg.REJECT)  # framed so that a version 1 bridge parses it
+    assert P.verify(TOKEN.encode(), data)  # and authenticated with the token, as version 1 checks REJECTs
+    (reason,) = P.REJECT.unpack_from(data, P.HEADER.size)
+    text = data[P.HEADER.size + P.REJECT.size:-P.TAG_LEN].decode()
+    assert reason == P.Reason.VERSION
+    assert text == ("this robot speaks bridge protocol version 2 and the bridge version 1; run the same synergy "
+                    "version on both sides")
+    assert emu.stats.malformed == 2 and emu.stats.rejected_hellos == 1 and emu.stats.sessions == 0
+
+
+def test_a_robot_that_never_answers_is_named_with_the_protocol_version():
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as silent:  # e.g. a driver of another version
+        silent.bind(("127.0.0.1", 0))
+        robot = load_robot("hoap2")
+        link = LinkConfig(port=silent.getsockname()[1], token=TOKEN, connect_timeout=0.2)
+        with Bridge(robot.name, robot.joint_names, link) as bridge, \
+                pytest.raises(LinkError, match=r"no answer from a robot at 127\.0\.0\.1:\d+ within 0\.2 s; is the "
+                              r"driver running \(synergy robot-emulator\), and does it speak bridge protocol "
+                              r"version 2\?"):
+            bridge.connect(100.0)
