@@ -6,7 +6,9 @@ Run ``python -m benchmarks.punch`` (the quick part; ``quick``: 0.5 ms only), ``p
 (the acceptance study: 5 seeds × 2500 episodes on two processes; finished seeds are kept, so a smaller first run
 can be extended; a fifth argument is the first seed, e.g. ``seeds 5 1000 runs/punch-fresh 100`` for seeds 100-104;
 ``python -m benchmarks.punch progress runs/punch-fresh`` says how far a running study has got, from its checkpoints;
-``python -m benchmarks.punch ship runs/punch-fresh/seed-N "COMMAND"`` ships that seed's policy with the robot).
+``python -m benchmarks.punch ship runs/punch-fresh/seed-N "COMMAND"`` ships that seed's policy with the robot;
+``python -m benchmarks.punch replay CHECKPOINT SEED`` replays a checkpoint's PGPE updates from its returns: how its
+exploration std and step evolved, beside the noise-only drift, seconds and no simulation).
 Every figure is at the learner's defaults (the closed ZMP loop of ch. 4.3, PGPE σ = 0.01) unless a row says
 ``com_control = "filter"``. Pin one core for the per-core figures,
 e.g. ``taskset -c 0``; BLAS threads are limited to one below before numpy loads.
@@ -209,6 +211,52 @@ def progress(out_dir: str = "runs/punch-seeds", target: float = 2.3) -> list[dic
     return rows
 
 
+def replay(checkpoint: str, seed: int, rule: Literal["log", "additive"] = "additive", every: int = 250,
+           null_trials: int = 5) -> list[dict[str, Any]]:
+    """Why a seed learns slowly, without simulating: replay the PGPE updates of a checkpoint (a run at the PGPE
+    defaults but for the std ``rule``; 0.4's was ``additive``) from its stored returns and seed. The replay must
+    end at the checkpoint's mean and std bit for bit (``replay_matches``). Every ``every`` episodes: the std's
+    median, the returns' std over PGPE's window, the share of updates in which ``min_scale`` bounds the scale, the
+    mean's step per pair; then the null model: the same returns fed to ``null_trials`` independent perturbation
+    streams (returns that say nothing about ε), whose std medians are noise-driven drift alone."""
+    from pipeline.learning import PGPE
+    from plugins.punch.options import PgpeConfig
+
+    cfg = PgpeConfig(sigma_update=rule)
+    with np.load(checkpoint) as z:
+        curve, theta, std = np.asarray(z["curve"]), np.asarray(z["theta"]), np.asarray(z["weights"])
+
+    def run(rng: np.random.Generator) -> tuple[PGPE, list[tuple[float, float, bool, float]]]:
+        pgpe = PGPE(theta.size, cfg.sigma, cfg.rate, cfg.sigma_rate, sigma_update=cfg.sigma_update)
+        history: list[float] = []
+        per_pair = []
+        for k in range(0, len(curve) - 1, 2):
+            eps = pgpe.sample(rng)
+            history += [float(curve[k]), float(curve[k + 1])]
+            spread = float(np.std(history[-pgpe.window:]))
+            step = pgpe.update(eps, curve[k], curve[k + 1], history)
+            per_pair.append((float(np.median(pgpe.std)), spread, spread < pgpe.min_scale, float(np.linalg.norm(step))))
+        return pgpe, per_pair
+
+    pgpe, per_pair = run(np.random.default_rng(seed))
+    rows: list[dict[str, Any]] = [{"benchmark": "punch_replay", "checkpoint": checkpoint, "seed": seed, "rule": rule,
+                                   "episodes": len(curve), "replay_matches": bool(np.array_equal(pgpe.mean, theta)
+                                                                                   and np.array_equal(pgpe.std, std))}]
+    for end in range(every, len(curve) + 1, every):
+        part = per_pair[(end - every) // 2: end // 2]
+        fell = curve[end - every: end] < 0
+        rows.append({"benchmark": "punch_replay_window", "seed": seed, "episodes": end,
+                     "std_median": part[-1][0], "return_std_mean": float(np.mean([p[1] for p in part])),
+                     "min_scale_binds_share": float(np.mean([p[2] for p in part])),
+                     "mean_step_norm": float(np.mean([p[3] for p in part])), "negative_returns": int(fell.sum())})
+    null = [run(np.random.default_rng(10_000 + i))[1] for i in range(null_trials)]
+    for end in range(every, len(curve) + 1, every):
+        rows.append({"benchmark": "punch_replay_null", "seed": seed, "rule": rule, "episodes": end,
+                     "null_std_medians": [trial[end // 2 - 1][0] for trial in null],
+                     "actual_std_median": per_pair[end // 2 - 1][0]})
+    return rows
+
+
 def _provenance(policy: Any, command: str, learner_version: str, **more: Any) -> dict[str, Any]:
     from pipeline.versions import library_versions
 
@@ -321,6 +369,8 @@ if __name__ == "__main__":
     elif len(sys.argv) > 1 and sys.argv[1] in ("ship", "ship-checkpoint"):  # ship SEED_FOLDER "COMMAND" [DEST]
         how = ship if sys.argv[1] == "ship" else ship_checkpoint
         out = [how(sys.argv[2], sys.argv[3], sys.argv[4] if len(sys.argv) > 4 else "")]
+    elif len(sys.argv) > 1 and sys.argv[1] == "replay":  # replay CHECKPOINT SEED [additive|log]
+        out = replay(sys.argv[2], int(sys.argv[3]), "log" if sys.argv[4:5] == ["log"] else "additive")
     elif len(sys.argv) > 1 and sys.argv[1] == "quick":  # 0.5 ms only, ZMP loop (default) and filter
         out = [_episode(0.0005, repeat=3), _episode(0.0005, repeat=3, com_control="filter")]
     else:
