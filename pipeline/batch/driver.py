@@ -65,6 +65,10 @@ class BatchResult:
     rows: list[dict[str, Any]] = field(default_factory=list)
     dataset: dict[str, Any] = field(default_factory=dict)
     seconds: float = 0.0
+    phases: dict[str, float] = field(default_factory=dict)
+    """[s] wall time of each phase of :func:`run_batch`: ``main_startup`` (finding and checking the clips until
+    they are handed to the workers; the pool starts at the beginning and warms up meanwhile), ``clips`` (until
+    the last clip's row came back), ``dataset`` (the dataset's features, in this process) and ``summary``."""
 
     @property
     def failed(self) -> list[dict[str, Any]]:
@@ -75,6 +79,7 @@ class BatchResult:
         return {"ok": not self.failed and self.dataset.get("status") != "failed", "schema": BATCH_SCHEMA,
                 "out_dir": str(self.out_dir), "clips": len(self.rows), "counts": counts,
                 "reused": sum(bool(r.get("reused")) for r in self.rows), "seconds": round(self.seconds, 3),
+                "phases_s": {k: round(v, 3) for k, v in self.phases.items()},
                 "summary_csv": str(self.out_dir / "summary.csv"),
                 "summary_parquet": str(self.out_dir / "summary.parquet"), "dataset": self.dataset,
                 "rows": sorted(self.rows, key=lambda r: r["clip"])}
@@ -181,21 +186,26 @@ def _process(tasks: list[Task], rows: list[dict[str, Any]], config: Mapping[str,
              opts: BatchOptions, fn: ClipFn, started: float, pool: ProcessPoolExecutor | None = None) -> BatchResult:
     if not tasks and pool is not None:
         stop_local_pool(pool)
+    phases = {"main_startup": time.perf_counter() - started}
     if tasks:
         workers = min(opts.workers, len(tasks))
         results = (run_dask(tasks, fn, workers, opts.scheduler, opts.retries) if opts.executor == "dask"
                    else run_local(tasks, fn, workers, opts.retries, pool=pool))
         rows.extend(_progress(results, len(tasks), opts.progress))
-    result = BatchResult(out_dir=out, rows=rows)
+    phases["clips"] = time.perf_counter() - started - phases["main_startup"]
+    result = BatchResult(out_dir=out, rows=rows, phases=phases)
     unfinished = any(r["status"] == "not run" for r in rows)
+    mark = time.perf_counter()
     result.dataset = ({"status": "skipped", "error": "some clips were not run (--limit)"} if unfinished
                       else dataset_features(result, config))
-    result.seconds = time.perf_counter() - started
+    phases["dataset"] = time.perf_counter() - mark
+    mark = time.perf_counter()
     write_csv(rows, out / "summary.csv")
     write_parquet(rows, out / "summary.parquet")
+    phases["summary"] = time.perf_counter() - mark
+    result.seconds = time.perf_counter() - started
     write_text_atomic(out / "batch.json", json.dumps({**result.as_dict(), "executor": opts.executor,
                                                       "workers": opts.workers}, indent=2, default=str) + "\n")
-    return result
     return result
 
 
