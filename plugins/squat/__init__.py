@@ -19,8 +19,10 @@ the human never made, to hold the soles): the plan then reaches it through featu
 and arm motion, the feature Jacobian J W turns ill-conditioned and the planned joint rates soar
 (``plan_joint_rate_max_rad_s``), with joints driven into their limits (``plan_joints_at_limit_max``); the plan
 damps such steps down to each joint's ``[limits]`` velocity (``plan_joint_rate_over_limit_max``: the peak of
-rate over limit, at most 1). The selector's completion (``select_manipulability``, on by default) appends such
-missing directions to the space, so its squat is then close to the minimum-norm one.
+rate over limit, at most 1). Joints brake ahead of their limits (``limit_deceleration``), so a joint reaching
+one hands its share of the task to the others gradually, not in one step. The selector's completion
+(``select_manipulability``, on by default) appends such missing directions to the space, so its squat is then
+close to the minimum-norm one.
 """
 
 from __future__ import annotations
@@ -77,12 +79,17 @@ class SquatExecutorConfig:
     [limits] velocity: :mod:`plugins.squat._plan`)."""
     limit_margin: float = 0.02
     """[rad] joints are held this far inside their limits."""
+    limit_deceleration: float = 2.0
+    """[rad/s²] a joint moves towards a limit (less the margin) no faster than it can still stop there braking at
+    this deceleration (|q̇| ≤ √(2 a d) at distance d), so it slows down ahead of the limit and the other joints take
+    its share of the task over gradually, within its braking time (:mod:`plugins.squat._plan`; G1's whole-clip
+    squat: feet moved 18.1 mm held still at once, 1.2 mm at 2, under 1.8 mm from 0.5 to 7; HOAP-2's squats
+    unchanged from 2 up, its joints reach their limits slowly or start there; models/g1/README.md gives the
+    sweep). 0 with ``limit_gain = 0``: a joint is held still once the step would take it past its limit (the
+    behaviour before the braking)."""
     limit_gain: float = 0.0
-    """[1/s] 0 (default): a joint is held still once the step would take it past its limit (less the margin);
-    k > 0: it approaches the limit at most at k times its distance from it, so the other joints take its share of
-    the task over within about 1/k s (:mod:`plugins.squat._plan`; G1's whole-clip squat: feet moved 18 mm at 0,
-    0.4 mm at 1.5; HOAP-2's default squat at 1.5: feet 0.02 -> 1.4 mm, ZMP margin 38 -> 21 mm, so it is not the
-    default)."""
+    """[1/s] k > 0 adds a linear bound: a joint approaches a limit at most at k times its distance from it (an
+    exponential approach; :mod:`plugins.squat._plan`). 0 (default): no such bound."""
     start_pose: str = "stand"
     """Named pose (robot.toml [poses]) the squat starts from."""
     timestep: float = 0.001
@@ -105,11 +112,11 @@ class SquatExecutorConfig:
             raise option_error("depth", self.depth, "the squat needs 0 < depth < 0.6 (a fraction of the CoM height)")
         check_ranges(self, positive=("duration", "control_rate", "timestep", "record_rate"),
                      nonnegative=("hold_start", "hold_end", "gain", "xi_gain", "damping", "limit_margin",
-                                  "limit_gain"),
+                                  "limit_gain", "limit_deceleration"),
                      fraction=("fall_height_ratio",))
         if self.limit_gain >= self.control_rate:
             raise option_error("limit_gain", self.limit_gain, f"use limit_gain < control_rate ({self.control_rate:g} "
-                               "Hz): a step may close at most the whole distance to a limit (default 0: held still)")
+                               "Hz): a step may close at most the whole distance to a limit (0: no such bound)")
 
 
 class SquatExecutor(Executor):
@@ -143,7 +150,7 @@ class SquatExecutor(Executor):
         plan = plan_squat(robot, spec.function, q0, profile, None if feature is None else feature.components,
                           None if feature is None else feature.offset, rate=cfg.control_rate, gain=cfg.gain,
                           xi_gain=cfg.xi_gain, damping=cfg.damping, limit_margin=cfg.limit_margin,
-                          limit_gain=cfg.limit_gain,
+                          limit_gain=cfg.limit_gain, limit_deceleration=cfg.limit_deceleration,
                           max_rate=robot.velocity_limits)
         base_pos, base_quat, joints = zip(*(robot.split_q(q) for q in plan.q), strict=True)
         targets = RobotTrajectory(robot=robot.name, joint_names=robot.joint_names, rate=cfg.control_rate,

@@ -13,13 +13,21 @@ both soles] (12,) and its Jacobian J over the joints with the base held still (e
   and towards the demonstration's mean posture (y = 0, the basis offset) at the bottom of the squat;
 * joint space (``basis=None``): ``q̇ = J⁺ ẋ_d``, the minimum-norm solution (Fig. 5.3), no null-space term;
 * joint limits, in both modes alike, a constraint of higher priority than the task, on the range shrunk by
-  ``limit_margin``: with ``limit_gain = 0`` (the executor's default) a joint the step would take (further) out of
-  the range is held still (``W_locked ẏ = 0``); with k > 0 a joint approaches a limit at most at k times its
-  distance from it (``k (lower − q) ≤ q̇ ≤ k (upper − q)``; a joint outside may only move back in), and a joint
-  the task step would take past that bound gets the bound as its rate (``W_bounded ẏ = b``) while the others carry
-  the task, so the hand-over is spread over about 1/k s instead of one step (G1's ankles reaching their
-  dorsiflexion limit, -0.87 rad, near the bottom of the squat: held at once, the arms and waist take over at up
-  to 24 rad/s and the feet slide);
+  ``limit_margin``. A joint may move towards a limit only as fast as it can still stop there by braking at
+  ``limit_deceleration`` a (the executor's default 2 rad/s²): ``|q̇| ≤ √(2 a d)`` at distance d (for the
+  discrete step ``v dt + v²/2a ≤ d``, :func:`_stoppable`), so a joint brakes ahead of its limit and reaches it
+  with zero rate; ``limit_gain`` k > 0 adds ``|q̇| ≤ k d`` (an exponential approach, time constant 1/k); a
+  joint outside the range may only move back in. A joint the task step would take past its bound gets the bound
+  as its rate (``W_bounded ẏ = b``) while the others carry the task, and the step is re-solved: the joints already
+  at a limit (bound 0) that the step pushes out are held all at once, else only the joint furthest past its bound
+  is bounded before the next re-solve (as the SNS method saturates the most critical joint first: bounding every
+  joint the unbounded step overshoots at once binds joints the re-solved step would not need: on G1 at 2 rad/s²
+  it cascaded to 23 of 29 joints and a 14 mm plan CoM error). The hand-over to the other joints is thereby spread
+  over the braking time v/a instead of one step (G1's ankles reach their dorsiflexion limit, -0.87 rad, near the
+  bottom of the squat at 0.48 rad/s: stopped in one step the arms and waist took over at up to 24 rad/s, about
+  4900 rad/s² in the plan, and the feet slid 18 mm; braking at 2 rad/s², 3.2 rad/s and 1.2 mm). With both 0 a
+  joint the step would take (further) out of the range is held still at once (``W_locked ẏ = 0``; the behaviour
+  before the braking);
 * joint rates: when a step would move a joint faster than its ``max_rate`` (the executor passes robot.toml
   ``[limits]`` velocity, per joint: ``Robot.velocity_limits``) the step is re-solved with the pseudo-inverse's
   damping doubled (from at least :data:`RATE_DAMPING_START`, up to :data:`RATE_DAMPING_MAX`), trading task
@@ -103,10 +111,12 @@ class SquatProfile:
 def plan_squat(robot: Robot, task: Callable[[Robot, ArrayLike], TaskState], q0: ArrayLike, profile: SquatProfile,
                basis: ArrayLike | None = None, offset: ArrayLike | None = None, *, rate: float = 200.0,
                gain: float = 10.0, xi_gain: float = 0.0, damping: float = 1e-4,
-               limit_margin: float = 0.02, limit_gain: float = 0.0, max_rate: ArrayLike = np.inf) -> SquatPlan:
+               limit_margin: float = 0.02, limit_gain: float = 0.0, limit_deceleration: float = 0.0,
+               max_rate: ArrayLike = np.inf) -> SquatPlan:
     """Integrate the squat from ``q0`` (see the module docstring); ``basis`` (n, M) None for joint space;
-    ``limit_gain`` [1/s] how fast a joint may approach its limit (0: held still at it); ``max_rate`` [rad/s] one
-    bound for every joint or (n,) one per joint."""
+    ``limit_deceleration`` [rad/s²] the braking ahead of a limit and ``limit_gain`` [1/s] the linear approach
+    bound (both 0: a joint is held still at its limit); ``max_rate`` [rad/s] one bound for every joint or (n,) one
+    per joint."""
     q = np.array(q0, dtype=float)
     w = np.eye(robot.n) if basis is None else np.asarray(basis, dtype=float)
     w_pinv = np.linalg.pinv(w)
@@ -136,7 +146,7 @@ def plan_squat(robot: Robot, task: Callable[[Robot, ArrayLike], TaskState], q0: 
             break
         xd = -depth_rate * vertical + gain * (x_ref - state.x)
         xi = xi_gain * ((1 - phase) * y_start - w_pinv @ (q[7:] - off)) if use_xi else None
-        limits = _Limits(lower, upper, dt, limit_gain)
+        limits = _Limits(lower, upper, dt, limit_gain, limit_deceleration)
         qd, n_locked = _rates(state.joint_jacobian, w, xd, xi, q[7:], limits, damping)
         damped = damping
         while np.any(np.abs(qd) > rate_limit) and damped < RATE_DAMPING_MAX:
@@ -151,27 +161,49 @@ def plan_squat(robot: Robot, task: Callable[[Robot, ArrayLike], TaskState], q0: 
 
 @dataclass(frozen=True)
 class _Limits:
-    """The joint range (shrunk by the margin), the step and the approach gain of :func:`_rates`."""
+    """The joint range (shrunk by the margin), the step, the approach gain and the braking of :func:`_rates`."""
 
     lower: Vec
     upper: Vec
     dt: float
     gain: float
+    deceleration: float = 0.0
+
+    @property
+    def braking(self) -> bool:
+        """Whether the rates are bounded ahead of the limits (else a joint is held still at them)."""
+        return self.gain > 0 or self.deceleration > 0
 
     def bounds(self, joints: Vec) -> tuple[Vec, Vec]:
-        """(lowest, highest) rate each joint may take this step (gain > 0; a joint outside may only move in)."""
-        return (np.minimum(self.gain * (self.lower - joints), 0.0), np.maximum(self.gain * (self.upper - joints), 0.0))
+        """(lowest, highest) rate each joint may take this step (:attr:`braking`; a joint outside may only move
+        in)."""
+        room_low, room_high = np.maximum(joints - self.lower, 0.0), np.maximum(self.upper - joints, 0.0)
+        low, high = np.full(len(joints), -np.inf), np.full(len(joints), np.inf)
+        if self.gain > 0:
+            low, high = -self.gain * room_low, self.gain * room_high
+        if self.deceleration > 0:
+            low = np.maximum(low, -_stoppable(room_low, self.deceleration, self.dt))
+            high = np.minimum(high, _stoppable(room_high, self.deceleration, self.dt))
+        return low, high
+
+
+def _stoppable(room: Vec, deceleration: float, dt: float) -> Vec:
+    """The highest rate v [rad/s] from which a joint ``room`` [rad] from its limit still stops there: one step
+    of ``dt`` at v, then braking at ``deceleration`` [rad/s²] (``v dt + v²/2a = room``; about √(2 a room) far from the
+    limit, room/dt within a dt² of it)."""
+    a_dt = deceleration * dt
+    return np.asarray(-a_dt + np.sqrt(a_dt**2 + 2 * deceleration * room))
 
 
 def _rates(jac: Vec, w: Vec, xd: Vec, xi: Vec | None, joints: Vec, limits: _Limits,
            damping: float) -> tuple[Vec, int]:
     """Joint rates (n,) from eq. 5.7–5.8 under the joint limits (module docstring), and how many joints the limits
-    bound (gain > 0) or hold still (gain 0)."""
+    bound (braking) or hold still (no braking)."""
     jf = jac @ w
     dims = w.shape[1]
     bounded = np.zeros(len(joints), dtype=bool)
     target = np.zeros(len(joints))  # the rate of each bounded joint
-    low, high = limits.bounds(joints) if limits.gain > 0 else (None, None)
+    low, high = limits.bounds(joints) if limits.braking else (None, None)
     for _ in range(len(joints) + 1):
         s = w[bounded]
         if s.shape[0]:  # W_bounded ẏ = b first
@@ -187,7 +219,11 @@ def _rates(jac: Vec, w: Vec, xd: Vec, xi: Vec | None, joints: Vec, limits: _Limi
         if low is not None and high is not None:
             under, over = ~bounded & (qd < low - 1e-12), ~bounded & (qd > high + 1e-12)
             target[under], target[over] = low[under], high[over]
-            leaving = under | over
+            stopped = (under & (low == 0)) | (over & (high == 0))  # at a limit: held at once
+            excess = np.where(under, low - qd, 0.0) + np.where(over, qd - high, 0.0)
+            leaving = stopped.copy()
+            if not stopped.any() and excess.max() > 0:  # else the joint furthest past its bound first
+                leaving[int(np.argmax(excess))] = True
         else:
             nxt = joints + qd * limits.dt
             leaving = ~bounded & (((nxt < limits.lower) & (qd < 0)) | ((nxt > limits.upper) & (qd > 0)))

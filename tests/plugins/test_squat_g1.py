@@ -6,7 +6,9 @@ features selected by the manipulability selector at its defaults and the squat e
 G1's 29 joints) and the plateau rule takes them all, but they lack two leg directions that holding both soles
 still and level needs: the selector's completion adds them (M = 21 + 2). Without them the plan reaches those
 directions through large waist and arm motion (it fell at 2.5 s before the retarget changed; now it slides the feet
-63 mm: models/g1/README.md). The joint groups compared with the human's are G1's robot.toml ``[groups]``.
+42 mm, 63 mm with the joints held at their limits at once: models/g1/README.md). Near the bottom the ankles reach
+their dorsiflexion limit; the plan brakes them ahead of it (``limit_deceleration``), so the other joints take over
+gradually and the feet stay put. The joint groups compared with the human's are G1's robot.toml ``[groups]``.
 """
 
 from __future__ import annotations
@@ -90,28 +92,43 @@ def test_g1_squats_in_the_completed_feature_space_without_falling(default, space
     s = default.summary_stats
     print(f"\nG1 whole-clip feature-space squat (M = {s['dims']} of 29): CoM lowered {s['com_lowering_pct']:.1f} % of "
           f"{1000 * s['com_height_standing_m']:.0f} mm, back within {s['com_return_error_mm']:.2f} mm, feet moved "
-          f"{s['feet_moved_mm']:.1f} mm, min ZMP margin {s['min_zmp_margin_mm']:.1f} mm, plan CoM error "
+          f"{s['feet_moved_mm']:.2f} mm, min ZMP margin {s['min_zmp_margin_mm']:.1f} mm, plan CoM error "
           f"{s['plan_com_error_max_mm']:.2f} mm, peak plan rate {s['plan_joint_rate_max_rad_s']:.1f} rad/s; range "
           "of motion over the human's: " + ", ".join(f"{g} {s[f'rom_{g}_ratio']:.2f}" for g in GROUPS))
     assert default.robot == "g1" and s["mode"] == "feature" and s["dims"] == spaces["default"].dims == 23
     assert s["com_lowering_pct"] >= 25.0 and s["returned_to_start"] and not default.fell
-    assert s["both_feet_in_contact_fraction"] == 1.0 and s["min_zmp_margin_mm"] > 0.0
-    assert s["plan_com_error_max_mm"] < 2.0 and s["plan_joint_rate_over_limit_max"] <= 1.0
+    assert s["both_feet_in_contact_fraction"] == 1.0 and s["min_zmp_margin_mm"] > 10.0  # measured 22.9 mm
+    # the feet stay put as HOAP-2's do (its squat: < 2 mm; G1 measured 1.18 mm, 0.4-1.8 mm for a braking
+    # deceleration from 0.5 to 7 rad/s², squat 3-5 s or depth 0.27-0.33)
+    assert s["feet_moved_mm"] < 2.0
+    assert s["plan_com_error_max_mm"] < 1.0 and s["plan_joint_rate_over_limit_max"] <= 1.0  # measured 0.15 mm
     # the arms: not the human's coordination; the completed space is close to joint space and the squat uses the
-    # arms less than the human does (measured 0.44 of the human's range, as the minimum-norm squat's 0.44)
+    # arms less than the human does (measured 0.29 of the human's range, the minimum-norm squat's 0.29)
     assert s["rom_arms_ratio"] < 0.8 and s["rom_legs_ratio"] > 0.5
 
 
-def test_approaching_the_joint_limits_gradually_keeps_g1_s_feet_still(default, spaces, demo_folder):
-    """At the bottom G1's ankles reach their dorsiflexion limit; held still at once, their share of the task passes to
-    the arms and waist in one step (up to 24 rad/s) and the feet slide (18 mm). With ``limit_gain`` the hand-over is
-    spread out."""
-    s = squat(spaces["default"], demo_folder, limit_gain=1.5).summary_stats
+def test_held_still_at_their_limits_at_once_the_joints_hand_over_in_one_step_and_the_feet_slide(default, spaces,
+                                                                                               demo_folder):
+    """At the bottom G1's ankles reach their dorsiflexion limit at about 0.5 rad/s. Held still at once
+    (``limit_deceleration = 0``, the behaviour before the braking), their share of the task passes to the arms and
+    waist in one step (up to 24 rad/s) and the feet slide (18 mm); braking at the default 2 rad/s² ahead of the
+    limit spreads the hand-over over a quarter of a second."""
+    s = squat(spaces["default"], demo_folder, limit_deceleration=0.0).summary_stats
     d = default.summary_stats
-    print(f"\nG1 squat, limit_gain 1.5: feet moved {s['feet_moved_mm']:.2f} mm (0: {d['feet_moved_mm']:.1f} mm), min "
-          f"ZMP margin {s['min_zmp_margin_mm']:.1f} mm ({d['min_zmp_margin_mm']:.1f}), peak plan rate "
-          f"{s['plan_joint_rate_max_rad_s']:.1f} rad/s ({d['plan_joint_rate_max_rad_s']:.1f}), CoM lowered "
-          f"{s['com_lowering_pct']:.1f} %, plan CoM error {s['plan_com_error_max_mm']:.1f} mm")
-    assert not s["fell"] and s["com_lowering_pct"] >= 25.0 and s["returned_to_start"]
-    assert s["feet_moved_mm"] < 2.0 < d["feet_moved_mm"] and s["min_zmp_margin_mm"] > 20.0
-    assert s["plan_joint_rate_max_rad_s"] < 0.5 * d["plan_joint_rate_max_rad_s"] and s["plan_com_error_max_mm"] < 10.0
+    print(f"\nG1 squat held at the limits at once: feet moved {s['feet_moved_mm']:.1f} mm (braking: "
+          f"{d['feet_moved_mm']:.2f} mm), min ZMP margin {s['min_zmp_margin_mm']:.1f} mm "
+          f"({d['min_zmp_margin_mm']:.1f}), peak plan rate {s['plan_joint_rate_max_rad_s']:.1f} rad/s "
+          f"({d['plan_joint_rate_max_rad_s']:.1f})")
+    assert not s["fell"] and s["com_lowering_pct"] >= 25.0
+    assert s["feet_moved_mm"] > 5 * d["feet_moved_mm"] and s["feet_moved_mm"] > 10.0  # measured 18.1 mm
+    assert s["plan_joint_rate_max_rad_s"] > 4 * d["plan_joint_rate_max_rad_s"]  # measured 24.4 and 3.2 rad/s
+
+
+@pytest.mark.parametrize("deceleration", [1.0, 4.0])
+def test_the_feet_stay_put_over_a_range_of_braking_decelerations(spaces, demo_folder, deceleration):
+    """The default is not a knife edge: half and twice it keep the feet within HOAP-2's 2 mm as well."""
+    s = squat(spaces["default"], demo_folder, limit_deceleration=deceleration).summary_stats
+    print(f"\nG1 squat, limit_deceleration {deceleration}: feet moved {s['feet_moved_mm']:.2f} mm, min ZMP margin "
+          f"{s['min_zmp_margin_mm']:.1f} mm, CoM lowered {s['com_lowering_pct']:.1f} %")
+    assert not s["fell"] and s["com_lowering_pct"] >= 25.0 and s["both_feet_in_contact_fraction"] == 1.0
+    assert s["feet_moved_mm"] < 2.0 and s["min_zmp_margin_mm"] > 10.0  # measured 0.40 / 1.67 mm, 37.5 / 27.0 mm
