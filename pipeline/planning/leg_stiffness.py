@@ -6,13 +6,15 @@ the lean only marginally: on G1 (33.3 kg, z_c 0.615 m: 201 N·m/rad; ankle roll 
 leg's joints deflect 0.1-0.15 rad from the plan in the first single support and the robot falls over the stance
 foot's edge; on HOAP-2 (7.2 kg, z_c 0.246 m: 17 N·m/rad; k_p 60) the servos are 3.4 times stiffer than that.
 
-Every ``period`` [s] this feedback measures the leg joints' angles ``q`` and sends the offset
+Every ``period`` [s] (1 ms, every physics step of the executor's default) this feedback measures the leg joints'
+angles ``q`` and sends the offset
 
     Δu = inner(t) − g ⊙ (q − q_des(t) − inner(t)),     g_j = max(0, ratio · m g z_c / k_p,j − 1)
 
 where ``q_des`` are the planned angles (the servo targets without their compliance offsets), ``inner`` the
-offset of the wrapped feedback (the CoM feedback, :class:`pipeline.planning.com_feedback.ComFeedback`, or none),
-and ``ratio`` the wanted stiffness over ``m g z_c``: each leg joint then resists a deflection from its planned
+offset of the wrapped feedback (the CoM feedback, :class:`pipeline.planning.com_feedback.ComFeedback`, or none;
+called at its own period, 5 ms, its offset ramped in between as the playback would), and ``ratio`` the wanted
+stiffness over ``m g z_c``: each leg joint then resists a deflection from its planned
 (and fed back) angle with ``(1 + g_j) k_p ≥ ratio · m g z_c``. Joints that are already that stiff get
 ``g_j = 0``; with ``ratio = 0`` every ``g_j`` is 0 and the feedback is the wrapped one unchanged. The other
 joints (waist, arms) get no stiffness term. The gains come from the robot's mass, the plan's CoM height and
@@ -21,7 +23,9 @@ the servos' ``k_p`` (MuJoCo's actuators), so one ``ratio`` serves any robot.
 The default (``leg_stiffness = "auto"``, :func:`auto_gains`) boosts only the leg joints whose servos are softer
 than ``AUTO_THRESHOLD`` times the pendulum, to ``AUTO_RATIO`` times it: HOAP-2's leg servos are 3.5 times its
 pendulum and walk both shared walks as they are (no joint boosted, its walks unchanged); G1's are 0.75-2 times
-and fall without the boost, walking with ratios 4-6 (models/g1/README.md, "Footstep walking").
+and fall without the boost (models/g1/README.md, "Footstep walking", has the ratios that walk). At a 5 ms period
+(the CoM feedback's) G1 walked only with ratios 4-6 (5-6 at lead-in 0.5 s), falling at 7 and above: the delay, not
+the gain, limited it; at 1 ms it walks with 5-30.
 """
 
 from __future__ import annotations
@@ -42,9 +46,9 @@ Vec = NDArray[np.float64]
 AUTO_THRESHOLD = 3.0
 """``leg_stiffness = "auto"``: leg joints with ``k_p >= AUTO_THRESHOLD · m g z_c`` are left as they are (HOAP-2: 3.5;
 G1: 0.75-2, which fall without the boost)."""
-AUTO_RATIO = 5.0
-"""``leg_stiffness = "auto"``: the softer leg joints are made this many times the pendulum's stiffness (the middle
-of the ratios 4-6 that G1 walks with; 3 and 8 fall)."""
+AUTO_RATIO = 8.0
+"""``leg_stiffness = "auto"``: the softer leg joints are made this many times the pendulum's stiffness (G1, lead-in
+0.5 s: the BVH walk walks with 5-30 and the PiG walk with 3-30, slip lowest at 8 / 5; 4 falls on the BVH walk)."""
 
 
 def stiffness_gains(robot: Robot, kp: Vec, com_height: float, ratio: float) -> Vec:
@@ -76,16 +80,32 @@ class LegStiffness:
     """(n,) ``g_j`` (:func:`stiffness_gains`)."""
     inner: Callable[[Simulation, float], Vec] | None = None
     """The wrapped feedback (its offset is added, and the stiffness term holds the joints at plan + it)."""
-    period: float = 0.005
-    """[s] how often it is called (the wrapped feedback's period when there is one)."""
+    period: float = 0.001
+    """[s] how often it is called (the stiffness term is recomputed at every call)."""
+    inner_period: float = 0.005
+    """[s] how often the wrapped feedback is called (its own ``period`` when it has one), its offset ramped linearly
+    from the previous one over the following ``inner_period`` as the playback ramps a feedback's offsets."""
 
     def __post_init__(self) -> None:
         if self.inner is not None:
-            self.period = float(getattr(self.inner, "period", self.period))
+            self.inner_period = float(getattr(self.inner, "period", self.inner_period))
+        self._inner: tuple[Vec, Vec] = (np.zeros(len(self.gains)), np.zeros(len(self.gains)))
+        self._inner_at = -np.inf
+
+    def _inner_offset(self, sim: Simulation, t: float) -> Vec:
+        """The wrapped feedback's offset at ``t``: recomputed once ``inner_period`` has passed, ramped between."""
+        if self.inner is None:
+            return self._inner[1]
+        if t >= self._inner_at + self.inner_period - 1e-9:
+            self._inner = (self._inner[1], np.asarray(self.inner(sim, t), dtype=float))
+            self._inner_at = t
+        previous, now = self._inner
+        ramp = min((t - self._inner_at + self.period) / self.inner_period, 1.0)
+        return previous + (now - previous) * ramp
 
     def __call__(self, sim: Simulation, t: float) -> Vec:
         """(n,) [rad] the offset to add to the servo targets at time ``t`` [s] of ``sim``."""
-        inner = np.zeros(len(self.gains)) if self.inner is None else np.asarray(self.inner(sim, t))
+        inner = self._inner_offset(sim, t)
         x = min(max(t * self.rate, 0.0), len(self.desired) - 1.0)
         k = min(int(x), len(self.desired) - 2)
         a = x - k

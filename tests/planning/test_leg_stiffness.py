@@ -43,8 +43,11 @@ def test_the_offset_holds_the_legs_at_the_plan_plus_the_inner_feedback() -> None
 
     class Inner:
         period = 0.002
+        def __init__(self) -> None:
+            self.calls: list[float] = []
 
         def __call__(self, sim: Simulation, t: float) -> np.ndarray:
+            self.calls.append(t)
             return inner_offset
 
         def stats(self) -> dict[str, float | None]:
@@ -52,10 +55,17 @@ def test_the_offset_holds_the_legs_at_the_plan_plus_the_inner_feedback() -> None
 
     alone = LegStiffness(rate=100.0, desired=desired, gains=gains)
     np.testing.assert_allclose(alone(sim, 0.005), -2.0 * (deflected - (joints + 0.01)), atol=1e-12)  # halfway
-    wrapped = LegStiffness(rate=100.0, desired=desired, gains=gains, inner=Inner())
-    assert wrapped.period == 0.002
-    expected = inner_offset - 2.0 * (deflected - joints - inner_offset)
-    np.testing.assert_allclose(wrapped(sim, 0.0), expected, atol=1e-12)
+    inner = Inner()
+    wrapped = LegStiffness(rate=100.0, desired=desired, gains=gains, inner=inner)
+    assert wrapped.period == 0.001 and wrapped.inner_period == 0.002  # itself every 1 ms, the inner one at its own
+    halfway = 0.5 * inner_offset  # the inner offset ramped from 0 over its period, as the playback ramps one
+    np.testing.assert_allclose(wrapped(sim, 0.0), halfway - 2.0 * (deflected - joints - halfway), atol=1e-12)
+    planned = joints + 0.02 * 0.1  # at 1 ms of the 100 Hz plan
+    expected = inner_offset - 2.0 * (deflected - planned - inner_offset)
+    np.testing.assert_allclose(wrapped(sim, 0.001), expected, atol=1e-12)
+    wrapped(sim, 0.002)
+    wrapped(sim, 0.003)
+    assert inner.calls == [0.0, 0.002]  # the wrapped feedback at its own period only
     assert wrapped.stats() == {"inner": 1.0, "leg_stiffness_gain_max": 2.0}
 
 

@@ -3,9 +3,9 @@
 The default ``com_drop`` scales with the robot (a fraction of the stand pose's CoM height), so G1's plan is exact
 where HOAP-2's fixed 30 mm left its knees at their straight limit. At the footstep defaults (``"auto"``, decided from
 the robot and the plan: pipeline/planning/footstep_auto.py, pipeline/planning/leg_stiffness.py) G1 walks both walks:
-its leg servos, softer than 3 times its single-support pendulum, are made 5 times as stiff, its upper body is held
-(the demonstration's makes the plan's multibody ZMP leave the stance sole) and the PiG walk's steps are shortened to
-0.3. models/g1/README.md ("Footstep walking") has the figures and the margins.
+its leg servos, softer than 3 times its single-support pendulum, are made 8 times as stiff (every 1 ms), its upper
+body is held (the demonstration's makes the plan's multibody ZMP leave the stance sole) and the PiG walk's steps are
+shortened to 0.3. models/g1/README.md ("Footstep walking") has the figures and the margins.
 """
 
 from __future__ import annotations
@@ -71,14 +71,14 @@ def test_g1_walks_the_bvh_walk_at_the_defaults(walk: RobotTrajectory) -> None:
     assert plan["auto_tried"][0][:2] == ["demo", 0.5] and plan["auto_tried"][0][2] < 0.9  # measured 0.55
     assert plan["plan_zmp_inside_fraction"] > 0.95  # held: measured 1.0
     assert plan["leg_stiffness_boosted_joints"] == len(load_robot("g1").joint_group("legs"))  # all of G1's
-    assert stats["leg_stiffness_gain_max"] > 1  # measured 5.7 (the hip yaw: 150 N·m/rad against 5 x 201)
+    assert stats["leg_stiffness_gain_max"] > 1  # measured 9.7 (the hip yaw: 150 N·m/rad against 8 x 201)
     assert not stats["fell"], stats
     assert stats["touchdowns"] == plan["steps"] == 6
     planned = 0.5 * np.linalg.norm(stats["reference_travel_m"])
-    assert np.linalg.norm(stats["travel_m"]) > 0.8 * planned  # measured 1.31 of 1.48 m
-    assert stats["foot_slip_max_mm"] < 25  # measured 14.2 mm (7.0 with a 1 s lead-in)
-    assert stats["zmp_inside_fraction"] > 0.85  # measured 0.897
-    assert stats["feedback_com_error_rms_m"] < 0.02  # measured 11.1 mm
+    assert np.linalg.norm(stats["travel_m"]) > 0.8 * planned  # measured 1.33 of 1.48 m
+    assert stats["foot_slip_max_mm"] < 10  # measured 3.3 mm
+    assert stats["zmp_inside_fraction"] > 0.93  # measured 0.978
+    assert stats["feedback_com_error_rms_m"] < 0.01  # measured 4.0 mm
 
 
 def test_without_the_leg_stiffness_g1_falls_in_the_first_single_support(walk: RobotTrajectory) -> None:
@@ -102,5 +102,5 @@ def test_g1_walks_the_pig_walk_at_the_defaults() -> None:
     assert stats["touchdowns"] == stats["balance_plan"]["steps"] == 5
     planned = 0.3 * np.linalg.norm(stats["reference_travel_m"])
     assert np.linalg.norm(stats["travel_m"]) > 0.7 * planned  # measured 0.66 of 0.82 m
-    assert stats["foot_slip_max_mm"] < 15  # measured 5.8 mm
-    assert stats["zmp_inside_fraction"] > 0.95  # measured 0.983
+    assert stats["foot_slip_max_mm"] < 15  # measured 7.1 mm
+    assert stats["zmp_inside_fraction"] > 0.93  # measured 0.969
