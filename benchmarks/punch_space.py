@@ -25,10 +25,10 @@ Both modes learn with the same algorithm and hyper-parameters.
 held rule's numbers, the CoM's held reach against M; docs/feature-selection.md section 1c).
 
 The seed study (issue #22 part 3): ``python -m benchmarks.punch_space seeds EPISODES M FIRST LAST OUT.jsonl
-[POSTURE_GAIN] [field=value ...]`` runs seeds FIRST..LAST, both modes each, and appends one JSON line per run to
-OUT (:func:`seeds`): momentum, its ratio to the mode's own untrained punch (``ratio_own``) and to the weighted
-pseudo-inverse's (``ratio_common``), the first periodic evaluation (every 50 episodes) at ×2.3 of each, the
-evaluations themselves and the likeness figures.
+[POSTURE_GAIN [MODE,...]] [field=value ...]`` runs seeds FIRST..LAST, both modes each (or the MODEs named), and
+appends one JSON line per run to OUT (:func:`seeds`): momentum, its ratio to the mode's own untrained punch
+(``ratio_own``) and to the weighted pseudo-inverse's (``ratio_common``), the first periodic evaluation (every 50
+episodes) at ×2.3 of each, the evaluations themselves and the likeness figures.
 """
 
 from __future__ import annotations
@@ -228,6 +228,10 @@ def mode_row(robot: Robot, demo: Vec, fs: FeatureSpace, mode: str, seed: int, ep
     }
 
 
+MODES = ("weighted_pinv", "feature_space")
+"""The two ways the CoM redundancy is resolved: eq. 4.14's weighted pseudo-inverse and the feature space."""
+
+
 def _config(posture_gain: float, learner: dict[str, Any]) -> PunchLearnerConfig:
     return build_options(PunchLearnerConfig, nest_dotted({"env.control.space_posture_gain": posture_gain, **learner}),
                          "learn", "punch")
@@ -249,10 +253,11 @@ def run(episodes: int = 100, dims: int = 15, posture_gain: float = 0.0, seed: in
 
 
 def seeds(episodes: int, dims: int, first: int, last: int, out: str, posture_gain: float = 0.0,
-          **learner: Any) -> list[dict[str, Any]]:
+          modes: tuple[str, ...] = MODES, **learner: Any) -> list[dict[str, Any]]:
     """The 5-seed study (issue #22 part 3): seeds ``first..last``, each mode in turn, ``episodes`` of PGPE each;
     one JSON line per run appended to ``out`` as it finishes (so a stopped study keeps its rows). The common
-    baseline is the weighted pseudo-inverse's untrained punch."""
+    baseline is the weighted pseudo-inverse's untrained punch. ``modes``: a subset of :data:`MODES` (the weighted
+    pseudo-inverse's rows do not depend on the space, so a second space needs only ``("feature_space",)``)."""
     from pipeline.versions import results_line
 
     robot = load_robot("hoap2")
@@ -262,7 +267,7 @@ def seeds(episodes: int, dims: int, first: int, last: int, out: str, posture_gai
     common = evaluate(robot, cfg.env, None, record=False)[0].ball_momentum
     rows = []
     for seed in range(first, last + 1):
-        for mode in ("weighted_pinv", "feature_space"):
+        for mode in modes:
             row = {"study": "punch_space", "dims": dims, "posture_gain": posture_gain, "settings": learner,
                    **mode_row(robot, demo, fs, mode, seed, episodes, cfg, common_baseline=common)}
             rows.append(row)
@@ -282,9 +287,10 @@ def main(argv: list[str]) -> None:
         for row in selection(load_robot("hoap2")):
             print(results_line(row), flush=True)
         return
-    if argv and argv[0] == "seeds":  # seeds EPISODES M FIRST LAST OUT.jsonl [POSTURE_GAIN] [field=value ...]
+    if argv and argv[0] == "seeds":  # seeds EPISODES M FIRST LAST OUT.jsonl [POSTURE_GAIN [MODE,...]] [field=value]
         seeds(int(argv[1]), int(argv[2]), int(argv[3]), int(argv[4]), argv[5],
-              float(argv[6]) if len(argv) > 6 else 0.0, **learner)
+              float(argv[6]) if len(argv) > 6 else 0.0, tuple(argv[7].split(",")) if len(argv) > 7 else MODES,
+              **learner)
         return
     episodes = int(argv[0]) if argv else 100
     dims = int(argv[1]) if len(argv) > 1 else 15
