@@ -14,10 +14,11 @@ samples in one vectorised call, the hull recomputed only when the touching corne
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 
-from pipeline.control.support import convex_hull, signed_distance
 from pipeline.control.zmp import zmp_from_contact_forces
 from pipeline.errors import RobotError
 from pipeline.robot.simulation import Simulation, Vec
@@ -87,8 +88,8 @@ class ContactLog:
         self.bounds.append(self.rows)
         self.touch.append(touch)
         i = self.count
-        np.take(d.site_xpos, self.sites, axis=0, out=self.site_pos[i])
-        np.take(d.site_xmat, self.sites, axis=0, out=self.site_mat[i])
+        self.site_pos[i] = d.site_xpos[self.sites]
+        self.site_mat[i] = d.site_xmat[self.sites]
         self.count = i + 1
         return other
 
@@ -121,17 +122,67 @@ class ContactLog:
         corners = self.site_pos[:n, :, None, :] + self.local @ rotation  # (n, 2, 4, 3)
         touch = np.array(self.touch, dtype=bool).reshape(n, 2)
         zmp = np.full((n, 2), np.nan)
-        margin = np.full(n, np.nan)
-        key: tuple[tuple[int, ...], bytes] | None = None
-        hull: Vec = np.zeros((0, 2))
-        for i, (left, right) in enumerate(self.touch):
+        for i in range(n):
             a, b = bounds[i], bounds[i + 1]
             zmp[i] = zmp_from_contact_forces(points[a:b], forces[a:b])
-            sides = tuple(side for side, on in ((0, left), (1, right)) if on)
+        margin = [math.nan] * n
+        corner_xy = corners[..., :2].tolist()  # (n, 2, 4, 2) as Python floats
+        key: tuple[tuple[int, ...], list[list[float]]] | None = None
+        hull: list[tuple[float, float]] = []
+        for i, ((left, right), (zx, zy)) in enumerate(zip(self.touch, zmp.tolist(), strict=True)):
+            sides = (0, 1) if left and right else (0,) if left else (1,) if right else ()
             if not sides:
                 continue
-            corner_xy = corners[i, list(sides), :, :2].reshape(-1, 2)
-            if key != (sides, corner_xy.tobytes()):
-                key, hull = (sides, corner_xy.tobytes()), convex_hull(corner_xy)
-            margin[i] = signed_distance(zmp[i], hull)
-        return touch, zmp, margin
+            corner = [p for side in sides for p in corner_xy[i][side]]
+            if key is None or key[0] != sides or key[1] != corner:
+                key, hull = (sides, corner), hull_of(corner)
+            margin[i] = distance_inside(zx, zy, hull)
+        return touch, zmp, np.array(margin)
+
+
+def hull_of(points: list[list[float]]) -> list[tuple[float, float]]:
+    """:func:`pipeline.control.support.convex_hull` of 2-D ``points`` on Python floats, as a list of vertices
+    (the same scan and arithmetic, without numpy's per-call cost on the few corners of a support polygon)."""
+    pts = sorted(set(map(tuple, points)))
+    if len(pts) <= 2:
+        return [(p[0], p[1]) for p in pts]
+    lower: list[tuple[float, float]] = []
+    for p in pts:
+        while len(lower) >= 2:
+            o, a = lower[-2], lower[-1]
+            if not (a[0] - o[0]) * (p[1] - o[1]) - (a[1] - o[1]) * (p[0] - o[0]) <= 0:
+                break
+            lower.pop()
+        lower.append((p[0], p[1]))
+    upper: list[tuple[float, float]] = []
+    for p in reversed(pts):
+        while len(upper) >= 2:
+            o, a = upper[-2], upper[-1]
+            if not (a[0] - o[0]) * (p[1] - o[1]) - (a[1] - o[1]) * (p[0] - o[0]) <= 0:
+                break
+            upper.pop()
+        upper.append((p[0], p[1]))
+    return lower[:-1] + upper[:-1]
+
+
+def distance_inside(px: float, py: float, hull: list[tuple[float, float]]) -> float:
+    """:func:`pipeline.control.support.signed_distance` of the point (``px``, ``py``) to the CCW polygon ``hull``
+    (vertices as from :func:`hull_of`), the same arithmetic on Python floats: > 0 inside, NaN for a NaN point or
+    an empty hull."""
+    if not hull or not (math.isfinite(px) and math.isfinite(py)):
+        return math.nan
+    if len(hull) == 1:
+        dx, dy = px - hull[0][0], py - hull[0][1]
+        return -math.sqrt(dx * dx + dy * dy)
+    dist = math.inf
+    inside = True
+    for (ax, ay), (bx, by) in zip(hull, hull[1:] + hull[:1], strict=True):
+        ex, ey = bx - ax, by - ay
+        rx, ry = px - ax, py - ay
+        t = min(max((rx * ex + ry * ey) / max(ex * ex + ey * ey, 1e-300), 0.0), 1.0)
+        dx, dy = px - (ax + t * ex), py - (ay + t * ey)
+        dist = min(dist, math.sqrt(dx * dx + dy * dy))
+        inside = inside and ex * ry - ey * rx >= 0
+    if len(hull) < 3:
+        return -dist
+    return dist if inside else -dist

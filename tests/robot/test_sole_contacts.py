@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from pipeline.control.support import convex_hull, signed_distance
 from pipeline.robot import load_robot
 from pipeline.robot.simulation import Simulation
-from pipeline.robot.sole_contacts import ContactLog
+from pipeline.robot.sole_contacts import ContactLog, distance_inside, hull_of
 
 
 def random_walk(robot_name: str, samples: int, seed: int, contacts_per_sample: int):
@@ -45,3 +46,20 @@ def test_the_log_gives_the_contact_states_of_the_simulation_bit_for_bit(robot_na
     assert {(True, True), (False, False)} <= kinds and len(kinds) >= 3
     assert any(others) and not all(others)
     assert np.isfinite(margin).any() and np.isnan(margin).any()
+
+
+def test_the_float_hull_and_distance_are_the_support_modules_to_the_bit():
+    """hull_of and distance_inside repeat pipeline.control.support's convex_hull and signed_distance on lists:
+    random points rounded so that repeated and collinear points occur (the corners of two soles side by side
+    are nearly collinear), down to one and two points, and NaN or far points."""
+    rng = np.random.default_rng(4)
+    for trial in range(500):
+        n = int(rng.integers(1, 10))
+        pts = np.round(rng.standard_normal((n, 2)), int(rng.integers(0, 3)))
+        hull = hull_of(pts.tolist())
+        np.testing.assert_array_equal(np.array(hull, dtype=float).reshape(-1, 2), convex_hull(pts))
+        for p in (rng.standard_normal(2), 10 * rng.standard_normal(2), pts[0], np.array([np.nan, 0.0])):
+            expected = signed_distance(p, convex_hull(pts))
+            got = distance_inside(float(p[0]), float(p[1]), hull)
+            assert got == expected or (np.isnan(got) and np.isnan(expected)), (trial, pts, p)
+    assert np.isnan(distance_inside(0.0, 0.0, []))
