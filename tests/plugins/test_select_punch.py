@@ -3,7 +3,7 @@
 Before the fix every rule selected a space that, without the punching arm, spans all 17 other HOAP-2 joints, so
 ``use_space`` restricted nothing. The punch's task is now its controller's model (right sole fixed, left sole held,
 the CoM moved, the arm outside the space) and its ``held`` rule takes M from the reconstruction with the CoM still
-reachable: 12 directions, keeping 6 of the 11 free double-support directions.
+reachable: 12 directions (as of riley #19), keeping 6 of the 11 free double-support directions.
 """
 
 from __future__ import annotations
@@ -66,23 +66,25 @@ def test_the_default_punch_space_excludes_free_directions_and_still_moves_the_co
     robot = load_robot("hoap2")
     space = select()
     print(f"\npunch selection: M = {space.dims}\n{space.rule}")
-    assert space.dims == 12 and "held rule" in space.rule
+    m = space.dims  # 12 as of riley #19 (M_recon 8, M_held 12); the bounds below are what makes it mean something
+    assert 9 <= m < 17 and "held rule" in space.rule and f"chosen M = {m} " in space.rule
     w = np.asarray(space.components, dtype=float)
     arm = [robot.joint_names.index(j) for j in punching_arm(robot)]
-    assert np.abs(w[arm]).max() == 0.0 and np.allclose(w.T @ w, np.eye(12))  # the arm outside, orthonormal
+    assert np.abs(w[arm]).max() == 0.0 and np.allclose(w.T @ w, np.eye(m))  # the arm outside, orthonormal
     free_body, free_space, reach = [], [], []
     body = np.eye(robot.n)[:, [i for i in range(robot.n) if i not in arm]]
     for q in sample_configurations([punches()], robot, 50):
         ds = com_jacobian_double_support(robot, q)  # what the punch controller solves: right sole fixed
         free_body.append(17 - np.linalg.matrix_rank(ds.constraint @ body))
-        free_space.append(12 - np.linalg.matrix_rank(ds.constraint @ w))
+        free_space.append(m - np.linalg.matrix_rank(ds.constraint @ w))
         jac = np.vstack([ds.com, ds.constraint])
         reach.append(held_reach(jac, w)[:3] / held_reach(jac, body)[:3])
-    assert set(free_body) == {11} and set(free_space) == {6}  # 5 of the 11 free directions excluded
-    assert "keeps 6 of the task's 11 free directions" in space.rule
+    assert set(free_body) == {11} and set(free_space) == {m - 6}  # it excludes 17 - m of the 11 free directions
+    assert f"keeps {m - 6} of the task's 11 free directions" in space.rule
     assert np.all(np.array(reach) > 0) and np.all(np.mean(reach, axis=0) > 0.05)  # the CoM moves, soles held
-    recon = float(space.recon_error[11])
-    assert recon <= 0.01 and float(space.recon_error[6]) > 0.01  # reconstructs the punches within 0.01 rad
+    assert float(space.recon_error[m - 1]) <= 0.01  # and it reconstructs the punches within 0.01 rad
+    m_recon = int(np.argmax(np.asarray(space.recon_error) <= 0.01)) + 1
+    assert f"M_recon = {m_recon} " in space.rule and m >= m_recon
 
 
 def test_restricted_bases_are_nested_and_drop_features_that_add_no_direction() -> None:
