@@ -28,7 +28,8 @@ The seed study (issue #22 part 3): ``python -m benchmarks.punch_space seeds EPIS
 [POSTURE_GAIN [MODE,...]] [field=value ...]`` runs seeds FIRST..LAST, both modes each (or the MODEs named), and
 appends one JSON line per run to OUT (:func:`seeds`): momentum, its ratio to the mode's own untrained punch
 (``ratio_own``) and to the weighted pseudo-inverse's (``ratio_common``), the first periodic evaluation (every 50
-episodes) at ×2.3 of each, the evaluations themselves and the likeness figures.
+episodes) at ×2.3 of each, the evaluations themselves and the likeness figures. ``python -m
+benchmarks.punch_space table OUT.jsonl ...`` prints such rows as the markdown table of docs/punch.md.
 """
 
 from __future__ import annotations
@@ -279,6 +280,39 @@ def seeds(episodes: int, dims: int, first: int, last: int, out: str, posture_gai
     return rows
 
 
+def table(paths: list[str]) -> str:
+    """A markdown table of seed-study rows (``seeds``' JSON lines in ``paths``): per space and mode, each seed's
+    momentum and ratios, then the mean ± std over the seeds."""
+    import json
+    from pathlib import Path
+
+    rows = [json.loads(line) for p in paths for line in Path(p).read_text().splitlines() if line.strip()]
+    groups: dict[tuple[str, int], list[dict[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault((r["mode"], int(r["space_columns"])), []).append(r)
+    out = ["| mode (space columns) | seed | baseline | momentum | × own | × common | to ×2.3 | joint corr. | top-3 |",
+           "|---|---|---|---|---|---|---|---|---|"]
+
+    def cell(r: dict[str, Any]) -> list[str]:
+        reach = r["episodes_to_x2.3"]
+        return [f"{r['baseline_momentum']:.4f}", f"{r['momentum']:.4f}", f"×{r['ratio_own']:.2f}",
+                f"×{r['ratio_common']:.2f}", "—" if reach != reach else str(int(reach)), f"{r['joint_corr']:.2f}",
+                f"{r['subspace_cos']:.2f}"]
+
+    for (mode, cols), rs in groups.items():
+        name = mode if cols == 0 else f"{mode} ({cols})"
+        for r in sorted(rs, key=lambda r: r["seed"]):
+            out.append(f"| {name} | {r['seed']} | " + " | ".join(cell(r)) + " |")
+        keys = ("baseline_momentum", "momentum", "ratio_own", "ratio_common", "joint_corr", "subspace_cos")
+        stats = {k: (float(np.mean([r[k] for r in rs])), float(np.std([r[k] for r in rs]))) for k in keys}
+        reached = sum(r["episodes_to_x2.3"] == r["episodes_to_x2.3"] for r in rs)
+        out.append(f"| {name} | mean ± std of {len(rs)} | {stats['baseline_momentum'][0]:.4f} | "
+                   f"{stats['momentum'][0]:.4f} ± {stats['momentum'][1]:.4f} | ×{stats['ratio_own'][0]:.2f} | "
+                   f"×{stats['ratio_common'][0]:.2f} | {reached} of {len(rs)} | {stats['joint_corr'][0]:.2f} | "
+                   f"{stats['subspace_cos'][0]:.2f} |")
+    return "\n".join(out)
+
+
 def main(argv: list[str]) -> None:
     argv, learner = split_fields(argv, strings=("env.com_control",))
     if argv and argv[0] == "select":  # the punch selection per clip segment, one JSON line each
@@ -286,6 +320,9 @@ def main(argv: list[str]) -> None:
 
         for row in selection(load_robot("hoap2")):
             print(results_line(row), flush=True)
+        return
+    if argv and argv[0] == "table":  # table ROWS.jsonl ...: the seed study as a markdown table
+        print(table(argv[1:]))
         return
     if argv and argv[0] == "seeds":  # seeds EPISODES M FIRST LAST OUT.jsonl [POSTURE_GAIN [MODE,...]] [field=value]
         seeds(int(argv[1]), int(argv[2]), int(argv[3]), int(argv[4]), argv[5],
