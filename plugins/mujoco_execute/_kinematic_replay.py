@@ -10,9 +10,9 @@ import mujoco
 import numpy as np
 
 from pipeline.artifacts import RobotTrajectory, Rollout
-from pipeline.control.support import convex_hull, signed_distance
+from pipeline.errors import RobotError
 from pipeline.robot.model import Robot
-from pipeline.robot.simulation import Simulation
+from pipeline.robot.sole_contacts import distance_inside, hull_of
 
 CONTACT_TOLERANCE = 0.002  # [m] a sole this close to the ground counts as on it
 
@@ -29,9 +29,11 @@ def replay_kinematic(traj: RobotTrajectory, robot: Robot) -> Rollout:
     """Every frame's configuration set and its kinematics and CoM computed (one ``mj_kinematics`` + ``mj_comPos``
     per frame, the readings copied into arrays allocated once); the sole corners of all frames then come in one
     vectorised call, and the support margin is the CoM's signed distance inside the hull of the soles within
-    ``CONTACT_TOLERANCE`` of the ground (the hull recomputed only when those corners change)."""
-    sim = Simulation(robot)
-    m, d = sim.model, sim.data
+    ``CONTACT_TOLERANCE`` of the ground (the hull recomputed only when those corners change; hull and distance on
+    Python floats, :func:`pipeline.robot.sole_contacts.hull_of`)."""
+    m = robot.mj_model
+    d = mujoco.MjData(m)
+    base = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, robot.description.base_body)
     n = traj.n_frames
     robot.q(traj.base_pos[0], traj.base_quat[0], traj.joint_pos[0])  # checks the joint count (RobotError)
     qpos = np.hstack([np.asarray(traj.base_pos, dtype=float), np.asarray(traj.base_quat, dtype=float),
@@ -42,23 +44,28 @@ def replay_kinematic(traj: RobotTrajectory, robot: Robot) -> Rollout:
     feet = robot.description.feet
     sites = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, name) for name in (feet.left_sole_site,
                                                                                feet.right_sole_site)]
+    if base < 0 or min(sites) < 0:
+        raise RobotError(f"{robot.description.scene}: no base body {robot.description.base_body!r} or sole sites "
+                         f"{feet.left_sole_site!r}, {feet.right_sole_site!r} (named in robot.toml)")
     for t in range(n):
         d.qpos[:] = qpos[t]
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
-        com[t] = sim.com()
+        com[t] = d.subtree_com[base]
         site_pos[t] = d.site_xpos[sites]
         site_mat[t] = d.site_xmat[sites]
     corners = sole_corners_many(site_pos, site_mat.reshape(n, 2, 3, 3), feet.sole_size)
     lowest = corners[..., 2].min(axis=2)  # (n, 2)
     contacts = lowest < CONTACT_TOLERANCE
     margin = np.full(n, np.nan)
-    key, hull = b"", np.zeros((0, 2))
+    key: list[list[float]] | None = None
+    hull: list[tuple[float, float]] = []
+    corner_xy, com_xy, touching = corners[..., :2].tolist(), com[:, :2].tolist(), contacts.tolist()
     for t in np.flatnonzero(contacts.any(axis=1)).tolist():
-        support = corners[t][contacts[t]][..., :2].reshape(-1, 2)
-        if support.tobytes() != key:  # the hull of the last frame's corners when they are the same
-            key, hull = support.tobytes(), convex_hull(support)
-        margin[t] = signed_distance(com[t, :2], hull)
+        support = [p for side in (0, 1) if touching[t][side] for p in corner_xy[t][side]]
+        if support != key:  # the hull of the last frame's corners when they are the same
+            key, hull = support, hull_of(support)
+        margin[t] = distance_inside(com_xy[t][0], com_xy[t][1], hull)
     stats = {
         "mode": "kinematic",
         "duration_s": (n - 1) / traj.rate,
