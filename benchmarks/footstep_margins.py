@@ -34,9 +34,9 @@ from plugins.mujoco_execute import FootstepConfig, MujocoExecutor, MujocoExecuto
 from plugins.riley import RileyConfig, RileyRetargeter
 
 SWEEPS: dict[str, tuple[float, ...]] = {
-    "leg_stiffness": (0.0, 2.0, 3.0, 3.5, 4.0, 4.5, 5.0, 6.0, 7.0, 8.0, 10.0),
+    "leg_stiffness": (0.0, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0, 15.0, 20.0, 30.0),
     "step_scale": (0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5, 0.55, 0.6, 0.7),
-    "feedback_gain": (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0),
+    "feedback_gain": (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0),
 }
 """The values tried per option."""
 
