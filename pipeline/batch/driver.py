@@ -36,6 +36,7 @@ from pipeline.batch.worker import (
     process_clip,
     read_manifest,
     registry_for,
+    warm_worker,
 )
 from pipeline.config import parse_config
 from pipeline.errors import ConfigError, OutputError, SynergyError
@@ -130,8 +131,9 @@ def run_batch(sources: Sequence[str | Path], config: Mapping[str, Any], out_dir:
         raise ConfigError(f"batch: --workers must be at least 1, got {opts.workers}")
     started = time.perf_counter()
     out = Path(out_dir).resolve()
-    # local pool: the workers start (and import the plugins) while this process finds and checks the clips
-    pool = start_local_pool(opts.workers, functools.partial(registry_for, dict(config))) \
+    # local pool: the workers start (import the plugins, load the robot) while this process finds and checks
+    # the clips
+    pool = start_local_pool(opts.workers, functools.partial(warm_worker, dict(config))) \
         if opts.executor == "local" and fn is process_clip else None
     try:
         return _run_batch(sources, config, out, opts, fn, started, pool)

@@ -72,6 +72,19 @@ def registry_for(config: Mapping[str, Any]) -> Registry:
     return batch_registry(tuple(batch_table(config).get("plugin_modules", ())))
 
 
+def warm_worker(config: Mapping[str, Any]) -> None:
+    """What a pool worker does before its first clip (issue #24): import the plugins (the registry) and load the
+    run's robot (Pinocchio, MuJoCo), so that the first clip does not pay for them and they are loaded while the
+    main process still finds and checks the clips. A config error is left for the clips to report."""
+    try:
+        registry_for(config)
+        from pipeline.robot import load_robot
+
+        load_robot(str(dict(config.get("run", {})).get("robot", DEFAULT_ROBOT)))
+    except SynergyError:
+        return
+
+
 def clip_run_config(clip: Clip, config: Mapping[str, Any], out_dir: Path, registry: Registry) -> RunPlan:
     """The run config of one clip: the batch config's stage tables, ``[ingest] source`` set to the clip.
 
