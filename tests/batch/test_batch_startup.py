@@ -42,3 +42,25 @@ def test_the_main_process_of_a_batch_imports_no_physics_or_kinematics_library(tm
     assert rows[1]["frames"] > 0 and rows[1]["worker_pid"] != report["pid"]  # retargeted in a worker
     assert report["dataset"] == "skipped"
     assert report["heavy"] == []
+
+
+_WARM = """
+import json, sys
+from pipeline.batch.worker import warm_worker
+from pipeline.robot import model
+
+warm_worker({"run": {"robot": "no-such-robot"}})  # a bad config is left for the clips to report
+cold = {"pinocchio": "pinocchio" in sys.modules, "robots": model._load_cached.cache_info().currsize}
+warm_worker({"run": {"robot": "kid"}})
+print(json.dumps({"cold": cold, "pinocchio": "pinocchio" in sys.modules,
+                  "robots": model._load_cached.cache_info().currsize}))
+"""
+
+
+def test_a_pool_worker_warms_up_with_the_plugins_and_the_runs_robot() -> None:
+    done = subprocess.run([sys.executable, "-c", _WARM], capture_output=True, text=True, cwd=REPO, check=False,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    report = json.loads(done.stdout.strip().splitlines()[-1])
+    assert report["cold"]["robots"] == 0
+    assert report["pinocchio"] and report["robots"] == 1
