@@ -1,15 +1,17 @@
 """Sole contacts logged sample by sample from MuJoCo's arrays, turned into :meth:`Simulation.contact_state`'s
-figures at the end (issue #24: the playback reads them every record).
+figures a chunk of samples at a time (issue #24: the playback reads them every record).
 
 :class:`ContactLog` records, at each :meth:`~ContactLog.add` (the simulation's data synced), only what the
-contact state is made from: the raw ``mj_contactForce`` output, frame and position of each sole contact (the
-geoms of the contacts classified by lookup tables built once; the forces written straight into buffers allocated
-once, grown by doubling when a sample has more contacts than planned) and the two sole sites' poses; it answers at
-once whether a robot geom other than a sole touches the environment (a fall). :meth:`~ContactLog.states` then
-gives for every sample which soles touch, the ZMP of the soles' contact forces and its margin inside the support
-polygon (the hull of the touching soles' corners), with the same floating-point operations as
-:meth:`Simulation.contact_state` (bit-identical): the world forces in one batched product, the corners of all
-samples in one vectorised call, the hull recomputed only when the touching corners change.
+contact state is made from: the raw ``mj_contactForce`` output, frame and position of each contact (the geoms of
+the contacts classified by lookup tables built once; the forces written straight into buffers allocated once,
+grown by doubling when a chunk has more contacts than planned) and the two sole sites' poses; it answers at once
+whether a robot geom other than a sole touches the environment (a fall). Every ``chunk`` samples (and at
+:meth:`~ContactLog.states`) the logged chunk becomes, for each sample, which soles touch, the ZMP of the soles'
+contact forces and its margin inside the support polygon (the hull of the touching soles' corners), with the same
+floating-point operations as :meth:`Simulation.contact_state` (bit-identical): the world forces of the chunk in
+one batched product, its sole corners in one vectorised call, the hull and margin on Python floats
+(:func:`hull_of`, :func:`distance_inside`), the hull recomputed only when the touching corners change. The raw
+buffers hold one chunk, so an hour-long playback's memory stays that of its recorded figures.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from pipeline.robot.simulation import Simulation, Vec
 class ContactLog:
     """The sole contacts of up to ``size`` samples of one :class:`Simulation` (module docstring)."""
 
-    def __init__(self, sim: Simulation, size: int, contacts_per_sample: int = 8) -> None:
+    def __init__(self, sim: Simulation, size: int, chunk: int = 1024, contacts_per_sample: int = 8) -> None:
         self.sim = sim
         m = sim.model
         feet = sim.robot.description.feet
@@ -46,22 +48,37 @@ class ContactLog:
         self.sites = sites
         hx, hy = feet.sole_size[0] / 2, feet.sole_size[1] / 2
         self.local = np.array([[hx, hy, 0.0], [-hx, hy, 0.0], [-hx, -hy, 0.0], [hx, -hy, 0.0]])
-        self.count = 0  # samples
-        self.rows = 0  # sole contacts over all samples
-        self.bounds = [0]  # sample i's contacts: rows bounds[i]:bounds[i + 1]
-        self.touch: list[list[bool]] = []  # by sample: left and right sole touch
-        self.sole: list[bool] = []  # by row: a sole contact (else another or a self-contact, not in the figures)
-        self.robot_first: list[bool] = []  # by sole contact: the robot's geom is geom1
+        self.count = 0  # samples logged
+        self.done = 0  # samples turned into figures
+        self.chunk = max(1, chunk)
+        # the figures of every sample
+        self.touch = np.zeros((size, 2), dtype=bool)
+        self.zmp = np.full((size, 2), np.nan)
+        self.margin = np.full(size, np.nan)
         self.site_pos = np.empty((size, 2, 3))
-        self.site_mat = np.empty((size, 2, 9))
-        capacity = max(1, contacts_per_sample * size)
+        self.hull_key: tuple[tuple[int, ...], list[list[float]]] | None = None
+        self.hull: list[tuple[float, float]] = []
+        # the raw log of the samples done .. count (one chunk at most)
+        self.site_mat = np.empty((self.chunk, 2, 9))
+        capacity = max(1, contacts_per_sample * self.chunk)
         self.force = np.zeros((capacity, 6))  # by row, mj_contactForce: in the contact frame, on geom2 from geom1
         self.frame = np.empty((capacity, 9))
         self.pos = np.empty((capacity, 3))
+        self._clear()
+
+    def _clear(self) -> None:
+        """An empty raw log (the figures of the samples before it are made)."""
+        self.rows = 0  # contacts logged in the chunk
+        self.bounds = [0]  # the chunk's sample k: rows bounds[k]:bounds[k + 1]
+        self.touching: list[list[bool]] = []  # by sample of the chunk: left and right sole touch
+        self.sole: list[bool] = []  # by row: a sole contact (else another or a self-contact, not in the figures)
+        self.robot_first: list[bool] = []  # by sole contact: the robot's geom is geom1
 
     def add(self) -> bool:
         """Log the contacts of the current (synced) data as the next sample; True when a robot geom other than a
         sole touches the environment."""
+        if self.count - self.done == self.chunk:
+            self._figures()
         m, d = self.sim.model, self.sim.data
         row, ncon = self.rows, d.ncon
         if row + ncon > len(self.force):
@@ -86,15 +103,15 @@ class ContactLog:
             self.pos[row: row + ncon] = contact.pos
             self.rows = row + ncon
         self.bounds.append(self.rows)
-        self.touch.append(touch)
+        self.touching.append(touch)
         i = self.count
         self.site_pos[i] = d.site_xpos[self.sites]
-        self.site_mat[i] = d.site_xmat[self.sites]
+        self.site_mat[i - self.done] = d.site_xmat[self.sites]
         self.count = i + 1
         return other
 
     def _grow(self, rows: int) -> None:
-        """Room for at least ``rows`` sole contacts (the buffers doubled, the logged rows kept)."""
+        """Room for at least ``rows`` contacts in the chunk (the buffers doubled, the logged rows kept)."""
         capacity = max(rows, 2 * len(self.force))
         for name in ("force", "frame", "pos"):
             old = getattr(self, name)
@@ -110,34 +127,42 @@ class ContactLog:
         """For each logged sample: which soles touch (samples, 2) bool, the ZMP (samples, 2) [m] (NaN without
         sole contact) and its signed distance inside the support polygon (samples,) [m] (NaN without one), as
         :meth:`Simulation.contact_state` gives them."""
+        self._figures()
         n = self.count
+        return self.touch[:n].copy(), self.zmp[:n].copy(), self.margin[:n].copy()
+
+    def _figures(self) -> None:
+        """The figures of the logged chunk (samples done .. count), then an empty raw log."""
+        start, n = self.done, self.count - self.done
+        if n == 0:
+            return
         sole = np.flatnonzero(np.array(self.sole, dtype=bool))
         frames = np.swapaxes(self.frame[sole].reshape(-1, 3, 3), -1, -2)  # frame rows are the axes (world)
         local = np.ascontiguousarray(self.force[sole, :3])
         world = (frames @ local[:, :, None])[:, :, 0]
         forces = np.where(np.array(self.robot_first, dtype=bool)[:, None], -world, world)  # the force on the robot
         points = self.pos[sole]
-        bounds = np.searchsorted(sole, self.bounds).tolist()  # sample i's sole contacts: bounds[i]:bounds[i + 1]
+        bounds = np.searchsorted(sole, self.bounds).tolist()  # sample k's sole contacts: bounds[k]:bounds[k + 1]
         rotation = np.swapaxes(self.site_mat[:n].reshape(n, 2, 3, 3), -1, -2)
-        corners = self.site_pos[:n, :, None, :] + self.local @ rotation  # (n, 2, 4, 3)
-        touch = np.array(self.touch, dtype=bool).reshape(n, 2)
-        zmp = np.full((n, 2), np.nan)
-        for i in range(n):
-            a, b = bounds[i], bounds[i + 1]
-            zmp[i] = zmp_from_contact_forces(points[a:b], forces[a:b])
-        margin = [math.nan] * n
+        corners = self.site_pos[start: start + n, :, None, :] + self.local @ rotation  # (n, 2, 4, 3)
+        self.touch[start: start + n] = self.touching
+        zmp = self.zmp[start: start + n]
+        for k in range(n):
+            zmp[k] = zmp_from_contact_forces(points[bounds[k]: bounds[k + 1]], forces[bounds[k]: bounds[k + 1]])
         corner_xy = corners[..., :2].tolist()  # (n, 2, 4, 2) as Python floats
-        key: tuple[tuple[int, ...], list[list[float]]] | None = None
-        hull: list[tuple[float, float]] = []
-        for i, ((left, right), (zx, zy)) in enumerate(zip(self.touch, zmp.tolist(), strict=True)):
+        key, hull = self.hull_key, self.hull
+        margin = self.margin
+        for k, ((left, right), (zx, zy)) in enumerate(zip(self.touching, zmp.tolist(), strict=True)):
             sides = (0, 1) if left and right else (0,) if left else (1,) if right else ()
             if not sides:
                 continue
-            corner = [p for side in sides for p in corner_xy[i][side]]
+            corner = [p for side in sides for p in corner_xy[k][side]]
             if key is None or key[0] != sides or key[1] != corner:
                 key, hull = (sides, corner), hull_of(corner)
-            margin[i] = distance_inside(zx, zy, hull)
-        return touch, zmp, np.array(margin)
+            margin[start + k] = distance_inside(zx, zy, hull)
+        self.hull_key, self.hull = key, hull
+        self.done = self.count
+        self._clear()
 
 
 def hull_of(points: list[list[float]]) -> list[tuple[float, float]]:

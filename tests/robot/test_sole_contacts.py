@@ -11,13 +11,13 @@ from pipeline.robot.simulation import Simulation
 from pipeline.robot.sole_contacts import ContactLog, distance_inside, hull_of
 
 
-def random_walk(robot_name: str, samples: int, seed: int, contacts_per_sample: int):
+def random_walk(robot_name: str, samples: int, seed: int, chunk: int, contacts_per_sample: int):
     """A seeded random walk of the joint targets from the stand pose (the robot stumbles and falls), logged every
     10 ms; returns the log and the reference contact states of the same samples."""
     robot = load_robot(robot_name)
     sim = Simulation(robot, 0.001)
     sim.reset(robot.pose_q("stand"))
-    log = ContactLog(sim, samples, contacts_per_sample)
+    log = ContactLog(sim, samples, chunk=chunk, contacts_per_sample=contacts_per_sample)
     rng = np.random.default_rng(seed)
     target = robot.split_q(robot.pose_q("stand"))[2]
     reference, others = [], []
@@ -30,10 +30,12 @@ def random_walk(robot_name: str, samples: int, seed: int, contacts_per_sample: i
     return log, reference, others
 
 
-@pytest.mark.parametrize(("robot_name", "seed", "per_sample"), [("hoap2", 0, 8), ("g1", 1, 8), ("kid", 2, 1)])
-def test_the_log_gives_the_contact_states_of_the_simulation_bit_for_bit(robot_name, seed, per_sample):
-    """per_sample = 1 grows the buffers while logging (the kid has up to 8 sole contacts at a time)."""
-    log, reference, others = random_walk(robot_name, 300, seed, per_sample)
+@pytest.mark.parametrize(("robot_name", "seed", "chunk", "per_sample"),
+                         [("hoap2", 0, 1024, 8), ("g1", 1, 7, 8), ("kid", 2, 50, 1)])
+def test_the_log_gives_the_contact_states_of_the_simulation_bit_for_bit(robot_name, seed, chunk, per_sample):
+    """All 300 samples in one chunk, or in chunks of 7 and 50 (the figures made as the log goes); per_sample = 1
+    grows the buffers while logging (the kid has up to 8 sole contacts at a time)."""
+    log, reference, others = random_walk(robot_name, 300, seed, chunk, per_sample)
     touch, zmp, margin = log.states()
     np.testing.assert_array_equal(touch, [(s.left, s.right) for s in reference])
     np.testing.assert_array_equal(zmp, np.array([s.zmp for s in reference]))  # NaN where NaN
