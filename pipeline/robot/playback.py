@@ -3,9 +3,12 @@
 The floating base is free. The targets are linearly interpolated between their sample times at every physics
 step (clamped to the ends; :func:`interpolate`); the simulation runs from ``times[0] = 0`` to ``times[-1]``.
 Every ``1 / (record_rate · timestep)`` steps the Rollout records time, joint angles, the target, the base pose,
-the CoM, the ZMP from the sole contact forces, which soles touch and the support margin. The robot has fallen
-when a body other than a sole touches the ground or the base sinks below ``fall_height_ratio`` of its start
-height; the playback then stops. The summary stats are the tracking errors (against the targets, and against
+the CoM, the ZMP from the sole contact forces, which soles touch and the support margin (the contacts are logged
+raw at each record and turned into those figures a chunk of records at a time by
+:class:`~pipeline.robot.sole_contacts.ContactLog`: :meth:`Simulation.contact_state`'s figures to the bit, at a
+fraction of its cost). The robot has fallen when a body other than a sole touches the ground or the base sinks
+below ``fall_height_ratio`` of its start height; the playback then stops. The summary stats are the tracking
+errors (against the targets, and against
 ``desired`` when the targets are offset from the angles the servos should reach), the support margin, base
 height drift, foot slip (:func:`pipeline.robot.gait_metrics.foot_slip`), travel and touch-downs.
 
