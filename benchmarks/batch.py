@@ -17,8 +17,9 @@ iteration and no plots; the dataset step fits the default features (``pca``) ove
   the workers; start-up and the dataset step run once in the main process whatever the worker count).
 * ``cost_model``: from the 1-worker local rows, ``seconds = per_clip + per_frame · frames`` by least squares, the
   fixed part (wall − Σ clip seconds: start-up, dataset step, summary), and the 2-worker wall this model predicts
-  (fixed + the longest-first schedule of the clips on 2 workers): a measured speedup below the prediction is the
-  machine's load, the prediction below 1.7 is the batch's structure (Amdahl: the serial part).
+  (fixed + the clips on 2 workers in the batch's order; also longest first, and without the fixed part): a
+  measured speedup below the prediction is the machine's load, the prediction below 1.7 is the batch's structure
+  (Amdahl: the serial part; and which clips share a worker).
 * ``scheduling_overhead_per_clip``: the marginal cost of one more (no-op) task through a pool: (time of N2 − time
   of N1 tasks) / (N2 − N1).
 
@@ -170,16 +171,28 @@ def _longest_first(seconds: list[float], workers: int) -> float:
     return max(finish)
 
 
+def _in_order(seconds: list[float], workers: int) -> float:
+    """Makespan of the clips on ``workers`` processes, each taking the next clip in the order given (the batch's
+    submission order: the clips sorted by path)."""
+    finish = [0.0] * workers
+    for s in seconds:
+        finish[finish.index(min(finish))] += s
+    return max(finish)
+
+
 def _cost_model(one: dict[str, Any], two: dict[str, Any]) -> dict[str, Any]:
     frames = np.array([f for f, _ in one["rows"]], dtype=float)
-    secs = np.array([s for _, s in one["rows"]], dtype=float)
+    secs = np.array([s for _, s in one["rows"]], dtype=float)  # 1 worker: the rows come in submission order
     per_frame, per_clip = np.polyfit(frames, secs, 1)
     fixed = one["seconds"] - float(secs.sum())
-    predicted = fixed + _longest_first(secs.tolist(), 2)
+    predicted = fixed + _in_order(secs.tolist(), 2)
+    longest_first = fixed + _longest_first(secs.tolist(), 2)
     return {"benchmark": "batch", "figure": "cost_model", "executor": one["executor"],
             "per_clip_s": round(float(per_clip), 4), "per_frame_ms": round(1000 * float(per_frame), 4),
             "fixed_s": round(fixed, 3), "predicted_2_workers_s": round(predicted, 3),
             "predicted_speedup": round(one["seconds"] / predicted, 3),
+            "predicted_speedup_longest_first": round(one["seconds"] / longest_first, 3),
+            "predicted_speedup_no_fixed_part": round(float(secs.sum()) / _in_order(secs.tolist(), 2), 3),
             "measured_speedup": round(one["seconds"] / two["seconds"], 3), "goal": 1.7, "cores": os.cpu_count(),
             "load_before": one["load_before"], "load_after": two["load_after"]}
 
