@@ -105,7 +105,8 @@ def build_gait(steps: list[Footstep], rate: float, clearance: float, rest: float
     """Foot trajectories, contacts and reference ZMP sampled at ``rate`` [Hz] from retimed ``steps``;
     ``half_length`` [m] is half the sole's length (the toe edge's distance from the sole centre)."""
     total = max(f.end for f in steps)
-    time = np.arange(round(total * rate) + 1) / rate
+    time = np.arange(int(np.floor(total * rate + 1e-6)) + 1) / rate  # not past the end (a retimed walk's end
+    # need not be on the frame grid; rounding up left a last frame after every sole's last footstep)
     n = len(time)
     pos = np.zeros((n, 2, 3))
     yaw = np.zeros((n, 2))

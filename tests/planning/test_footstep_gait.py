@@ -55,3 +55,12 @@ def test_reference_zmp_rests_between_the_feet_and_sits_on_the_stance_sole():
     np.testing.assert_allclose(gait.zmp[single], np.tile([0.0, 0.05], (single.sum(), 1)), atol=1e-12)
     with pytest.raises(InputError, match="overlaps the first or last single support"):
         reference_zmp(gait.time, gait.sole_pos, gait.contacts, rest=0.45)
+
+
+def test_a_retimed_walk_ending_between_two_frames_keeps_both_soles_down_to_its_last_frame() -> None:
+    """time_scale 1.257: the plan ends at 2.257 s, 0.7 frames past 2.25 s; the frame grid stops at or before
+    the end (rounding had put a last frame at 2.26 s, after every sole's last footstep: "no sole on the
+    ground", which refused G1's shared walks at time_scale 0.8 and 1.25)."""
+    steps = retime(walk(), time_scale=1.257, lead_in=0.5, duration=1.0, min_double_support=0.1)
+    gait = build_gait(steps, RATE, clearance=0.03, rest=0.25)
+    assert gait.time[-1] == pytest.approx(2.25) and gait.contacts[-1].all()

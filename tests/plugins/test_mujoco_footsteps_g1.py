@@ -104,3 +104,16 @@ def test_g1_walks_the_pig_walk_at_the_defaults() -> None:
     assert np.linalg.norm(stats["travel_m"]) > 0.7 * planned  # measured 0.66 of 0.82 m
     assert stats["foot_slip_max_mm"] < 15  # measured 7.1 mm
     assert stats["zmp_inside_fraction"] > 0.93  # measured 0.969
+
+
+def test_a_faster_bvh_walk_gets_shorter_steps_and_still_walks(walk: RobotTrajectory) -> None:
+    """Played 25 % faster (time_scale 0.8) the plan at step_scale 0.5 and 0.45 is not feasible on G1 (its multibody
+    ZMP leaves the stance sole), so "auto" shortens the steps to 0.4, and the walk stands."""
+    rollout = MujocoExecutor(MujocoExecutorConfig(plot=False, balance="footsteps", time_scale=0.8)).execute(
+        walk, StageContext(robot_name="g1", show_progress=False))
+    stats = rollout.summary_stats
+    assert stats["step_scale"] == 0.4 and [t[1] for t in stats["balance_plan"]["auto_tried"][1:]] == [0.5, 0.45, 0.4]
+    assert not stats["fell"], stats
+    assert stats["touchdowns"] == stats["balance_plan"]["steps"] == 6
+    assert stats["foot_slip_max_mm"] < 15  # measured 6.9 mm
+    assert stats["zmp_inside_fraction"] > 0.93  # measured 0.975
