@@ -36,6 +36,8 @@ def cmd_batch(args: argparse.Namespace) -> int:
         print(format_table(result.rows))
         print(f"{len(result.rows)} clips: {counts['ok']} ok ({payload['reused']} reused), {counts['failed']} failed, "
               f"{counts['not run']} not run, in {result.seconds:.1f} s")
+        print("time: " + ", ".join(f"{name.replace('_', ' ')} {seconds:.1f} s" for name, seconds in
+                                    payload["phases_s"].items()))
         print(f"dataset features: {ds.get('status')} {ds.get('folder', ds.get('error', ''))}")
         print(f"summary: {out / 'summary.csv'}, {out / 'summary.parquet'}")
     return 0 if payload["ok"] else 1
