@@ -146,7 +146,7 @@ def _run(sim: Simulation, times: np.ndarray, targets: np.ndarray, desired: np.nd
 
 class _Records:
     """The recorded samples of one playback, written into arrays allocated once (``size`` samples at most); the
-    contact figures (ZMP, soles touching, support margin) are logged raw and computed at the end
+    contact figures (ZMP, soles touching, support margin) are logged raw and computed a chunk of samples at a time
     (:class:`pipeline.robot.sole_contacts.ContactLog`)."""
 
     def __init__(self, sim: Simulation, size: int) -> None:
