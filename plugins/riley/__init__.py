@@ -2,7 +2,8 @@
 
 1. joint centres (keypoints) from the markers through a marker-set TOML (:mod:`.markerset`);
 2. every segment scaled to the robot's length, the root with the leg ratio (:mod:`.scaling`);
-3. stance detected from the foot markers; in stance the sole is locked flat on the ground (:mod:`.feet`);
+3. stance detected from the foot markers; in stance the sole is locked flat on the ground (:mod:`.feet`), a
+   touchdown led onto the locked pose over a few frames (:mod:`.touchdown`);
 4. per-frame IK on the robot (Pinocchio; :mod:`pipeline.robot.ik`): keypoint positions, sole and pelvis
    orientations, joint limits as hard bounds, joint-velocity bounds, warm start and a smoothness term;
 5. a quality report and a plot (:mod:`.quality`): keypoint RMS, floor height, per-joint share of frames at a
@@ -39,6 +40,7 @@ from plugins.riley.quality import TARGETS, plot_report, quality_report
 from plugins.riley.reach import chains
 from plugins.riley.retime import held_still_overload, retarget_feasible
 from plugins.riley.scaling import human_lengths, robot_lengths, scale_keypoints
+from plugins.riley.touchdown import TouchdownBlend
 
 if TYPE_CHECKING:  # the IK, feasibility and the model pull Pinocchio, MuJoCo and SciPy: imported by retarget()
     from pipeline.robot import feasibility
@@ -75,8 +77,9 @@ class RileyConfig:
     acceleration: float = 0.0
     """[1] Weight of the pull towards the constant-velocity prediction q[t−1] + (q[t−1] − q[t−2]) (per rad, like
     ``smoothness``): penalises joint and base acceleration, against the frame-to-frame velocity flips that make a
-    clip need a large ``time_scale`` for torque. 0: off (the default: on HOAP-2 it lowers most clips' time scale but
-    raises the karate clip's and costs RMS on several; figures by ``python -m benchmarks.retarget_acceleration``)."""
+    clip need a large ``time_scale`` for torque. 0: off (the default: on HOAP-2 it raised the karate clip's time
+    scale and cost RMS on several; since the touchdown lead and the released box step the default's time scales are
+    lower than with it on the walks; figures by ``python -m benchmarks.retarget_acceleration``)."""
     acceleration_limit: float = 0.0
     """[rad/s²] Hard bound on each joint's acceleration, |q[t] − prediction| ≤ acceleration_limit · dt² (dt after
     ``time_scale``), braking ahead of position limits; 0: none. Scale it with the robot's velocity limit
@@ -93,6 +96,11 @@ class RileyConfig:
     """[1] Pull of hip yaw/roll and ankle roll towards the stand pose (avoids twisted-leg solutions)."""
     lock_stance: bool = True
     """Hold soles in stance as equality constraints (no slide, no sink) rather than weighted tasks."""
+    touchdown_time: float = 0.1
+    """[s] (of the clip) A sole that touches down is led from where the robot's sole is onto its locked stance pose
+    over this long instead of in one frame (:mod:`plugins.riley.touchdown`); 0: at once. 0.07-0.1 s gave the same
+    figures on the shared clips; on the jump-twist stretch of tests/plugins/test_riley_quality.py, where the robot
+    is lost (RMS 9.5 cm at any setting), whether one pose is too heavy to hold still is chance (0.05-0.08: yes)."""
     stance_speed: float = 0.35
     """[m/s] A foot is in stance while its heel-toe centre moves slower than this horizontally ..."""
     stance_height: float = 0.06
@@ -114,7 +122,7 @@ class RileyConfig:
         check_ranges(self, at_least_one=("iterations",), positive=("stance_speed", "stance_height"),
                      nonnegative=("foot_weight", "swing_foot_weight", "pelvis_orientation_weight", "smoothness",
                                   "damping", "velocity_limit", "twist_weight", "acceleration",
-                                  "acceleration_limit"))
+                                  "acceleration_limit", "touchdown_time"))
         if not (math.isfinite(self.time_scale) and (0.1 <= self.time_scale <= 100.0 or self.time_scale == 0)):
             raise option_error("time_scale", self.time_scale, "must be between 0.1 and 100 (1 plays the clip at its "
                                "own speed, 2 twice as slow), or 0 to search a feasible one")
@@ -244,9 +252,21 @@ class RileyRetargeter(Retargeter):
         w_all[:, -2:] = np.where(grounded, cfg.foot_weight, cfg.swing_foot_weight)
         rot_w_all = np.repeat(rot_w[None], n, axis=0)
         rot_w_all[:, :2] = w_all[:, -2:]
+        touchdown = TouchdownBlend(grounded, round(cfg.touchdown_time * motion.rate) if cfg.lock_stance else 0)
+        n_kp = len(point_kps)
+
+        def soles_now() -> tuple[np.ndarray, np.ndarray]:
+            pos, rot = ik.placements(q)
+            return pos[n_kp:], rot[:2]
+
         for t in ctx.progress(range(n), total=n, desc="retarget"):
             first = t == 0
-            frame = FrameTargets(points_all[t], w_all[t], rots_all[t], rot_w_all[t],
+            points_t, rots_t = points_all[t], rots_all[t]
+            locked = (points_t[n_kp:], rots_t[:2])
+            led = touchdown.lead(t, locked, soles_now)
+            if led is not locked:
+                points_t, rots_t = np.concatenate([points_t[:n_kp], led[0]]), np.concatenate([led[1], rots_t[2:]])
+            frame = FrameTargets(points_t, w_all[t], rots_t, rot_w_all[t],
                                  hard_points=hard_points[t] if cfg.lock_stance else None,
                                  hard_rotations=hard_rots[t] if cfg.lock_stance else None)
             q = ik.solve(q, frame, q, dt=1e3 if first else dt,

@@ -71,6 +71,11 @@ class FrameIKConfig:
     """λ_a: weight of the change from the constant-velocity prediction (0: no such term)."""
     acceleration_limit: float | tuple[float, ...] = 0.0
     """[rad/s²] joint acceleration bound around the prediction, one or one per joint (0: none)."""
+    release_bounds: bool = True
+    """Solve each step's box with :func:`pipeline.robot.ik.solver.box_solve`'s ``release`` (where the step has
+    equality rows: a sole held in stance, a floor corner): without it, a step that overshoots the velocity box far
+    can break the stance equalities and the next frame swings back (every joint flipping between ± its velocity
+    bound; the squat clip needed a time scale of 6.6 for it, 1.0 with it)."""
 
 
 @dataclass(frozen=True)
@@ -170,7 +175,7 @@ class FrameIK:
         if self._accel_weight.any() or self.accel_bounds is not None:
             self._predict(q_prev, q_before, dt)
         if n_iter not in self._configs:
-            self._configs[n_iter] = IKConfig(iterations=n_iter)
+            self._configs[n_iter] = IKConfig(iterations=n_iter, release_bounds=self.config.release_bounds)
         return self.problem.solve(q, self._configs[n_iter], residuals=False).q
 
     def _predict(self, q_prev: Vec, q_before: Vec | None, dt: float) -> None:

@@ -60,6 +60,9 @@ class IKConfig:
     steps, residuals as of the last step's linearisation."""
     max_step: float = math.inf
     """[rad] largest joint change per step (the whole step is scaled down): a far start converges."""
+    release_bounds: bool = False
+    """Let :func:`box_solve` release a bound whose multiplier pulls its variable back inside the box (a primal
+    active set; see there): the per-frame retarget, whose steps overshoot its velocity box far."""
 
     def __post_init__(self) -> None:
         if self.iterations < 0 or not (self.tolerance is None or self.tolerance >= 0) or not self.max_step > 0:
@@ -179,9 +182,9 @@ class IKProblem:
                 e_con = np.concatenate([e_con, *[soft[sel] for sel, soft, _ in hard_diag]])
             np.subtract(lo_q, q[7:], out=lo[6:])
             np.subtract(hi_q, q[7:], out=hi[6:])
-            dq = box_solve(h, g, con, rhs, lo, hi, e_con, fixed)
+            dq = box_solve(h, g, con, rhs, lo, hi, e_con, fixed, release=config.release_bounds)
             if active_floors:
-                dq = _floor_step(kin, active_floors, dq, h, g, con, rhs, lo, hi, e_con, fixed)
+                dq = _floor_step(kin, active_floors, dq, h, g, con, rhs, lo, hi, e_con, fixed, config.release_bounds)
             if config.max_step < math.inf:
                 biggest = float(np.max(np.abs(dq[6:][free_j]), initial=0.0))
                 if biggest > config.max_step:
@@ -233,21 +236,21 @@ def _rows_plan(kin: Kinematics, stacked: list[Task], jac: Vec, err: Vec, bounds:
 
 
 def _floor_step(kin: Kinematics, floors: list[FloorPoints], dq: Vec, h: Vec, g: Vec, con: Vec, rhs: Vec,
-                lo: Vec, hi: Vec, eps: Vec, fixed: NDArray[np.bool_]) -> Vec:
+                lo: Vec, hi: Vec, eps: Vec, fixed: NDArray[np.bool_], release: bool = False) -> Vec:
     """``dq`` re-solved with the floor points it would take below z = 0 held there (active set, 3 passes)."""
     active_floors = [c.rows(kin) for c in floors if c.active]
     if not active_floors:
         return dq
     if len(active_floors) == 1:
         c_rows, c_z = active_floors[0]
-        return _floor_passes(c_rows, c_z, dq, h, g, con, rhs, lo, hi, eps, fixed)
+        return _floor_passes(c_rows, c_z, dq, h, g, con, rhs, lo, hi, eps, fixed, release)
     c_rows = np.concatenate([r for r, _ in active_floors])
     c_z = np.concatenate([z for _, z in active_floors])
-    return _floor_passes(c_rows, c_z, dq, h, g, con, rhs, lo, hi, eps, fixed)
+    return _floor_passes(c_rows, c_z, dq, h, g, con, rhs, lo, hi, eps, fixed, release)
 
 
 def _floor_passes(c_rows: Vec, c_z: Vec, dq: Vec, h: Vec, g: Vec, con: Vec, rhs: Vec, lo: Vec, hi: Vec, eps: Vec,
-                  fixed: NDArray[np.bool_]) -> Vec:
+                  fixed: NDArray[np.bool_], release: bool = False) -> Vec:
     active = np.zeros(len(c_z), dtype=bool)
     for _ in range(3):
         low = (c_z + c_rows @ dq < -1e-9) & ~active
@@ -255,7 +258,7 @@ def _floor_passes(c_rows: Vec, c_z: Vec, dq: Vec, h: Vec, g: Vec, con: Vec, rhs:
             break
         active |= low
         dq = box_solve(h, g, np.vstack((con, c_rows[active])), np.concatenate((rhs, -c_z[active])), lo, hi,
-                       np.concatenate((eps, np.full(int(active.sum()), 1e-10))), fixed)
+                       np.concatenate((eps, np.full(int(active.sum()), 1e-10))), fixed, release=release)
     return dq
 
 
@@ -268,13 +271,19 @@ def _lapack_solve(a: Vec, b: Vec) -> Vec:
 
 
 def box_solve(h: Vec, g: Vec, c: Vec, d: Vec, lo: Vec, hi: Vec, eps: Vec, frozen: NDArray[np.bool_] | None = None,
-              passes: int = 12) -> Vec:
+              passes: int = 12, release: bool = False) -> Vec:
     """min ½dqᵀh dq − gᵀdq  s.t.  c dq = d (softened by ``eps``),  lo ≤ dq ≤ hi,  dq[frozen] = 0 (active set).
 
     Variables that leave the box are fixed at the bound by replacing their KKT row and column with the
-    identity (the system keeps its size, so no re-indexing per pass). Bounds are only added, never released:
-    the step is feasible and optimal over the variables left free, and the exact bounded optimum where the
-    bounds the step crosses are the optimum's active ones (nearly decoupled variables; tests/robot/test_ik.py).
+    identity (the system keeps its size, so no re-indexing per pass). Without ``release``, bounds are only
+    added, never released: the step is feasible and optimal over the variables left free, and the exact bounded
+    optimum where the bounds the step crosses are the optimum's active ones (nearly decoupled variables;
+    tests/robot/test_ik.py). Where the unconstrained step overshoots the box far, it is not: the bounds it
+    crosses are not the optimum's, and with equality rows the variables left free may not even meet them (a
+    retarget's two soles held in stance: the step broke them by 3 mm and the next frame swung back, every joint
+    flipping between ± its velocity bound). With ``release``, each pass also frees the fixed variables whose
+    multiplier says the cost (with the equality rows' multipliers) would pull them back inside the box (a
+    primal active set); the passes end at a step that meets both tests or after ``passes`` passes.
     """
     n, m = len(g), len(d)
     kkt = np.empty((n + m, n + m))
@@ -285,28 +294,69 @@ def box_solve(h: Vec, g: Vec, c: Vec, d: Vec, lo: Vec, hi: Vec, eps: Vec, frozen
     rhs = np.concatenate((g, d))
     lo_t, hi_t = lo - 1e-12, hi + 1e-12
     value = np.zeros(n + m)
+    x: Vec | None = None
     if frozen is None or not frozen.any():
         fixed = None
         dq = _lapack_solve(kkt, rhs)[:n]
     else:
         fixed = np.zeros(n + m, dtype=bool)
         fixed[:n] = frozen
-        dq = _fixed_solve(kkt, rhs, fixed, value)[:n]
+        x = _fixed_solve(kkt, rhs, fixed, value)
+        dq = x[:n]
     for _ in range(passes - 1):
         below, above = dq < lo_t, dq > hi_t
         out = below | above
         if not out.any():
-            return dq
+            break
         if fixed is None:
             fixed = np.zeros(n + m, dtype=bool)
         idx = np.flatnonzero(out)
         value[idx] = np.where(below[idx], lo[idx], hi[idx])
         fixed[idx] = True
-        dq = _fixed_solve(kkt, rhs, fixed, value)[:n]
+        x = _fixed_solve(kkt, rhs, fixed, value)
+        dq = x[:n]
+    if release and m and fixed is not None and x is not None:
+        better = _release_passes(kkt, rhs, x, fixed.copy(), value.copy(), lo, hi, frozen, passes)
+        if better is not None:
+            return better
     below, above = dq < lo_t, dq > hi_t
     if not (below.any() or above.any()):
         return dq
     return np.asarray(np.clip(dq, lo, hi))
+
+
+def _release_passes(kkt: Vec, rhs: Vec, x: Vec, fixed: NDArray[np.bool_], value: Vec, lo: Vec, hi: Vec,
+                    frozen: NDArray[np.bool_] | None, passes: int) -> Vec | None:
+    """From :func:`box_solve`'s solution ``x`` with its ``fixed`` variables: each pass frees every fixed variable
+    whose multiplier pulls it back inside the box and fixes every free one that left it, then solves again. The
+    step once neither happens (it then meets the optimum's conditions: stationary in the free variables, every
+    multiplier of the right sign), None if ``passes`` passes do not get there."""
+    n = len(lo)
+    lo_t, hi_t = lo - 1e-12, hi + 1e-12
+    for _ in range(passes):
+        dq = x[:n]
+        below, above = dq < lo_t, dq > hi_t
+        out = below | above
+        wrong = _wrong_sign(kkt, rhs, x, fixed, value, hi, frozen)
+        if not out.any() and not wrong.any():
+            return dq
+        idx = np.flatnonzero(out)
+        value[idx] = np.where(below[idx], lo[idx], hi[idx])
+        fixed[idx] = True
+        fixed[:n][wrong] = False
+        x = _fixed_solve(kkt, rhs, fixed, value)
+    return None
+
+
+def _wrong_sign(kkt: Vec, rhs: Vec, x: Vec, fixed: NDArray[np.bool_], value: Vec, hi: Vec,
+                frozen: NDArray[np.bool_] | None) -> NDArray[np.bool_]:
+    """(n,) the variables fixed at a bound (not ``frozen``) whose multiplier has the wrong sign: the KKT row's
+    residual ``g − (h dq + cᵀν)`` at ``x = (dq, ν)`` points into the box."""
+    n = len(hi)
+    held = fixed[:n] if frozen is None else fixed[:n] & ~frozen
+    pull = rhs[:n] - kkt[:n] @ x  # > 0: the cost falls as the variable grows
+    inward = np.where(value[:n] >= hi, -pull, pull)
+    return np.asarray(held & (inward > 1e-9 * (1.0 + np.abs(pull).max())))
 
 
 def _fixed_solve(kkt: Vec, rhs: Vec, fixed: NDArray[np.bool_], value: Vec) -> Vec:
