@@ -72,7 +72,7 @@ class FootstepConfig:
     leg_stiffness: float | Literal["auto"] = "auto"
     """A feedback on the measured leg joint angles makes each leg joint at least this many times as stiff as the
     single-support pendulum, mass · g · CoM height (:mod:`pipeline.planning.leg_stiffness`; 0: off, the servos as
-    they are); "auto": the leg joints softer than 3 times the pendulum are made 5 times as stiff, the others left as
+    they are); "auto": the leg joints softer than 3 times the pendulum are made 8 times as stiff, the others left as
     they are (HOAP-2: none boosted; G1: all, its servos are 0.75-2 times)."""
 
     def __post_init__(self) -> None:
