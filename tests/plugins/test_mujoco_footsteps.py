@@ -252,3 +252,16 @@ def test_longer_steps_with_toe_off_play_without_falling(walks, clip):
     assert not rollout.fell, stats
     assert stats["touchdowns"] == 6
     assert np.linalg.norm(stats["travel_m"]) > 0.55  # m; measured 0.61 (PiG), 0.57 (BVH)
+
+
+def test_the_auto_options_parse_from_a_config_table_and_a_bad_word_names_the_key() -> None:
+    from pipeline.config import build_options
+    from pipeline.errors import ConfigError
+
+    default = build_options(MujocoExecutorConfig, {}, "execute", "mujoco").footsteps
+    assert (default.leg_stiffness, default.upper_body, default.step_scale) == ("auto", "auto", "auto")
+    table = {"footsteps": {"leg_stiffness": 5, "step_scale": 0.4, "upper_body": "hold"}}
+    given = build_options(MujocoExecutorConfig, table, "execute", "mujoco").footsteps
+    assert (given.leg_stiffness, given.step_scale, given.upper_body) == (5.0, 0.4, "hold")
+    with pytest.raises(ConfigError, match=r"^\[execute.footsteps\] leg_stiffness must be float \| 'auto', got str"):
+        build_options(MujocoExecutorConfig, {"footsteps": {"leg_stiffness": "max"}}, "execute", "mujoco")
