@@ -15,7 +15,6 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-import pinocchio as pin
 
 Poses = tuple[np.ndarray, np.ndarray]
 """(S, 3) positions and (S, 3, 3) rotations of the soles."""
@@ -44,6 +43,8 @@ class TouchdownBlend:
                 self._from[s] = (t, np.array(pos[s], dtype=float), np.array(rot[s], dtype=float))
         if all(f is None for f in self._from):
             return locked
+        import pinocchio as pin  # here: listing the plugins loads no Pinocchio (tests/test_cli_startup.py)
+
         out_p, out_r = np.array(locked[0], dtype=float), np.array(locked[1], dtype=float)
         for s, start in enumerate(self._from):
             if start is None:
