@@ -7,11 +7,12 @@ import pytest
 
 from pipeline.control.support import convex_hull, signed_distance
 from pipeline.robot import load_robot
-from pipeline.robot.simulation import Simulation
+from pipeline.robot.simulation import ContactState, Simulation
 from pipeline.robot.sole_contacts import ContactLog, distance_inside, hull_of
 
 
-def random_walk(robot_name: str, samples: int, seed: int, chunk: int, contacts_per_sample: int):
+def random_walk(robot_name: str, samples: int, seed: int, chunk: int, contacts_per_sample: int
+                ) -> tuple[ContactLog, list[ContactState], list[bool]]:
     """A seeded random walk of the joint targets from the stand pose (the robot stumbles and falls), logged every
     10 ms; returns the log and the reference contact states of the same samples."""
     robot = load_robot(robot_name)
@@ -20,7 +21,8 @@ def random_walk(robot_name: str, samples: int, seed: int, chunk: int, contacts_p
     log = ContactLog(sim, samples, chunk=chunk, contacts_per_sample=contacts_per_sample)
     rng = np.random.default_rng(seed)
     target = robot.split_q(robot.pose_q("stand"))[2]
-    reference, others = [], []
+    reference: list[ContactState] = []
+    others: list[bool] = []
     for _ in range(samples):
         target = np.clip(target + rng.normal(0.0, 0.05, robot.n), robot.lower, robot.upper)
         sim.step(target, 10)
@@ -32,7 +34,8 @@ def random_walk(robot_name: str, samples: int, seed: int, chunk: int, contacts_p
 
 @pytest.mark.parametrize(("robot_name", "seed", "chunk", "per_sample"),
                          [("hoap2", 0, 1024, 8), ("g1", 1, 7, 8), ("kid", 2, 50, 1)])
-def test_the_log_gives_the_contact_states_of_the_simulation_bit_for_bit(robot_name, seed, chunk, per_sample):
+def test_the_log_gives_the_contact_states_of_the_simulation_bit_for_bit(robot_name: str, seed: int, chunk: int,
+                                                                         per_sample: int) -> None:
     """All 300 samples in one chunk, or in chunks of 7 and 50 (the figures made as the log goes); per_sample = 1
     grows the buffers while logging (the kid has up to 8 sole contacts at a time)."""
     log, reference, others = random_walk(robot_name, 300, seed, chunk, per_sample)
@@ -50,7 +53,7 @@ def test_the_log_gives_the_contact_states_of_the_simulation_bit_for_bit(robot_na
     assert np.isfinite(margin).any() and np.isnan(margin).any()
 
 
-def test_the_float_hull_and_distance_are_the_support_modules_to_the_bit():
+def test_the_float_hull_and_distance_are_the_support_modules_to_the_bit() -> None:
     """hull_of and distance_inside repeat pipeline.control.support's convex_hull and signed_distance on lists:
     random points rounded so that repeated and collinear points occur (the corners of two soles side by side
     are nearly collinear), down to one and two points, and NaN or far points."""
