@@ -25,11 +25,20 @@ from pathlib import Path
 from typing import Any, Literal
 
 from pipeline.batch.clips import Clip, find_clips
-from pipeline.batch.executors import ClipFn, Task, run_dask, run_local, start_local_pool, stop_local_pool
+from pipeline.batch.executors import (
+    ClipFn,
+    Task,
+    longest_first,
+    run_dask,
+    run_local,
+    start_local_pool,
+    stop_local_pool,
+)
 from pipeline.batch.summary import write_csv, write_parquet
 from pipeline.batch.worker import (
     CLIP_STAGES,
     batch_table,
+    clip_frames,
     clip_run_config,
     config_hash,
     is_done,
@@ -67,9 +76,11 @@ class BatchResult:
     dataset: dict[str, Any] = field(default_factory=dict)
     seconds: float = 0.0
     phases: dict[str, float] = field(default_factory=dict)
-    """[s] wall time of each phase of :func:`run_batch`: ``main_startup`` (finding and checking the clips until
-    they are handed to the workers; the pool starts at the beginning and warms up meanwhile), ``clips`` (until
-    the last clip's row came back), ``dataset`` (the dataset's features, in this process) and ``summary``."""
+    """[s] wall time of each phase of :func:`run_batch`: ``main_startup`` (finding and checking the clips; the
+    pool starts at the beginning and warms up meanwhile), ``schedule`` (the local pool's workers count each
+    clip's frames for the longest-first order, with 2 or more workers and more clips than workers), ``clips``
+    (until the last clip's row came back), ``dataset`` (the dataset's features, in this process) and
+    ``summary``."""
 
     @property
     def failed(self) -> list[dict[str, Any]]:
@@ -189,12 +200,15 @@ def _process(tasks: list[Task], rows: list[dict[str, Any]], config: Mapping[str,
     if not tasks and pool is not None:
         stop_local_pool(pool)
     phases = {"main_startup": time.perf_counter() - started}
+    if pool is not None and 1 < opts.workers < len(tasks):  # which clips share a worker matters: longest first
+        tasks = longest_first(pool, tasks, clip_frames)
+    phases["schedule"] = time.perf_counter() - started - phases["main_startup"]
     if tasks:
         workers = min(opts.workers, len(tasks))
         results = (run_dask(tasks, fn, workers, opts.scheduler, opts.retries) if opts.executor == "dask"
                    else run_local(tasks, fn, workers, opts.retries, pool=pool))
         rows.extend(_progress(results, len(tasks), opts.progress))
-    phases["clips"] = time.perf_counter() - started - phases["main_startup"]
+    phases["clips"] = time.perf_counter() - started - phases["main_startup"] - phases["schedule"]
     result = BatchResult(out_dir=out, rows=rows, phases=phases)
     unfinished = any(r["status"] == "not run" for r in rows)
     mark = time.perf_counter()

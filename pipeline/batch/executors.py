@@ -129,6 +129,20 @@ def stop_local_pool(pool: ProcessPoolExecutor) -> None:
         proc.join(5)
 
 
+def longest_first(pool: ProcessPoolExecutor, tasks: Sequence[Task], size: Callable[..., int | None]) -> list[Task]:
+    """``tasks`` in decreasing ``size(clip_path, config, out_dir, clip_id=...)`` (e.g. frames), measured on the
+    pool's workers, so that the longest clips start first and the last ones to finish are short (the greedy
+    longest-processing-time schedule); ties and the clips of unknown size (None, after the others) keep their
+    order. The order given when a worker dies meanwhile (:func:`run_local` then restarts the pool)."""
+    futures = [pool.submit(size, t.clip_path, t.config, t.out_dir, clip_id=t.clip_id) for t in tasks]
+    try:
+        sizes = [f.result() for f in futures]
+    except Exception:  # BrokenProcessPool: a worker died; the clips themselves are retried by run_local
+        return list(tasks)
+    order = sorted(range(len(tasks)), key=lambda i: (sizes[i] is None, -(sizes[i] or 0), i))
+    return [tasks[i] for i in order]
+
+
 def run_local(tasks: Sequence[Task], fn: ClipFn, workers: int, retries: int = 2,
               pool: ProcessPoolExecutor | None = None) -> Iterator[dict[str, Any]]:
     """A spawn-context ``ProcessPoolExecutor``; restarted when a worker process dies. ``pool``: one from

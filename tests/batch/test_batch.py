@@ -159,5 +159,5 @@ def test_batch_cli(human_dirs: list[Path], tmp_path: Path, corrupt_clip: Path,
     assert next(r for r in payload["rows"] if r["clip"] == "cmu_12_01_walk")["frames"] <= 30
     assert (out / "summary.parquet").is_file() and (out / "dataset" / "03_features").is_dir()
     phases = payload["phases_s"]  # where the batch's time went (issue #24), each phase once
-    assert list(phases) == ["main_startup", "clips", "dataset", "summary"]
+    assert list(phases) == ["main_startup", "schedule", "clips", "dataset", "summary"]
     assert all(v >= 0 for v in phases.values()) and sum(phases.values()) <= payload["seconds"] + 0.01

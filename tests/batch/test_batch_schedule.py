@@ -1,0 +1,40 @@
+"""The local pool's longest-first schedule (issue #24): the workers count each clip's frames (a real ingest read),
+and the clips go to the workers longest first, so that the last clips to finish are short ones."""
+
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+
+from pipeline.batch import find_clips
+from pipeline.batch.executors import Task, longest_first, start_local_pool, stop_local_pool
+from pipeline.batch.worker import clip_frames, registry_for, warm_worker
+
+from .conftest import cheap_config
+
+
+def test_clips_are_handed_out_longest_first_and_unreadable_ones_last(human_dirs: list[Path], corrupt_clip: Path,
+                                                                     tmp_path: Path) -> None:
+    config = cheap_config()
+    config["batch"] = {k: v for k, v in config["batch"].items() if k != "max_frames"}  # every frame counts
+    clips = find_clips([*human_dirs, corrupt_clip], registry_for(config))
+    tasks = [Task(clip_id=c.id, clip_path=str(c.path), config=config, out_dir=str(tmp_path)) for c in clips]
+    pool = start_local_pool(2, functools.partial(warm_worker, config))
+    try:
+        ordered = longest_first(pool, tasks, clip_frames)
+    finally:
+        stop_local_pool(pool)
+    assert sorted(t.clip_id for t in ordered) == sorted(t.clip_id for t in tasks)
+    frames = [clip_frames(t.clip_path, config, tmp_path, clip_id=t.clip_id) for t in ordered]  # here, in-process
+    assert frames[-1] is None and ordered[-1].clip_id == "corrupt"
+    known = [f for f in frames[:-1] if f is not None]
+    assert len(known) == len(frames) - 1 and known == sorted(known, reverse=True)
+    assert ordered != tasks  # the dataset's clips are not already in that order: the schedule changed it
+    assert not list(tmp_path.iterdir())  # counting frames writes nothing
+
+
+def test_the_frame_count_is_cut_at_max_frames(human_dirs: list[Path], tmp_path: Path) -> None:
+    config = cheap_config()  # [batch] max_frames = 60
+    clip = find_clips(human_dirs[:1], registry_for(config))[0]
+    assert clip_frames(str(clip.path), config, tmp_path, clip_id=clip.id) == 60
+    assert clip_frames(str(tmp_path / "missing.c3d"), config, tmp_path) is None
