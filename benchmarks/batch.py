@@ -11,15 +11,15 @@ iteration and no plots; the dataset step fits the default features (``pca``) ove
 * ``throughput``: for the local pool and for Dask's ``LocalCluster``, 1 and 2 workers, each run of ``run_batch``
   in a *fresh* interpreter (no reuse of an earlier run's imports), timed end to end from the parent, with
   :attr:`~pipeline.batch.driver.BatchResult.phases` (the main process's start-up until the clips are handed
-  over, the clips, the dataset step, the summary), the heavy libraries the main process had loaded when it
-  handed the clips over, and Σ of the per-clip worker seconds.
+  over, the longest-first schedule, the clips, the dataset step, the summary), the heavy libraries the main
+  process had loaded when it handed the clips over, and Σ of the per-clip worker seconds.
 * ``scaling``: 1 → 2 workers for each executor: end to end and for the clips phase alone (the part that runs on
   the workers; start-up and the dataset step run once in the main process whatever the worker count).
 * ``cost_model``: from the 1-worker local rows, ``seconds = per_clip + per_frame · frames`` by least squares, the
   fixed part (wall − Σ clip seconds: start-up, dataset step, summary), and the 2-worker wall this model predicts
-  (fixed + the clips on 2 workers in the batch's order; also longest first, and without the fixed part): a
-  measured speedup below the prediction is the machine's load, the prediction below 1.7 is the batch's structure
-  (Amdahl: the serial part; and which clips share a worker).
+  (fixed + the clips on 2 workers longest first, as the local pool schedules them; also in path order, as Dask
+  gets them, and without the fixed part): a measured speedup below the prediction is the machine's load, the
+  prediction below 1.7 is the batch's structure (Amdahl: the serial part; and which clips share a worker).
 * ``scheduling_overhead_per_clip``: the marginal cost of one more (no-op) task through a pool: (time of N2 − time
   of N1 tasks) / (N2 − N1).
 
@@ -172,8 +172,7 @@ def _longest_first(seconds: list[float], workers: int) -> float:
 
 
 def _in_order(seconds: list[float], workers: int) -> float:
-    """Makespan of the clips on ``workers`` processes, each taking the next clip in the order given (the batch's
-    submission order: the clips sorted by path)."""
+    """Makespan of the clips on ``workers`` processes, each taking the next clip in the order given."""
     finish = [0.0] * workers
     for s in seconds:
         finish[finish.index(min(finish))] += s
@@ -182,17 +181,16 @@ def _in_order(seconds: list[float], workers: int) -> float:
 
 def _cost_model(one: dict[str, Any], two: dict[str, Any]) -> dict[str, Any]:
     frames = np.array([f for f, _ in one["rows"]], dtype=float)
-    secs = np.array([s for _, s in one["rows"]], dtype=float)  # 1 worker: the rows come in submission order
+    secs = np.array([s for _, s in one["rows"]], dtype=float)  # 1 worker: the rows come in path order
     per_frame, per_clip = np.polyfit(frames, secs, 1)
     fixed = one["seconds"] - float(secs.sum())
-    predicted = fixed + _in_order(secs.tolist(), 2)
-    longest_first = fixed + _longest_first(secs.tolist(), 2)
+    predicted = fixed + _longest_first(secs.tolist(), 2)  # the local pool's schedule with 2 workers
     return {"benchmark": "batch", "figure": "cost_model", "executor": one["executor"],
             "per_clip_s": round(float(per_clip), 4), "per_frame_ms": round(1000 * float(per_frame), 4),
             "fixed_s": round(fixed, 3), "predicted_2_workers_s": round(predicted, 3),
             "predicted_speedup": round(one["seconds"] / predicted, 3),
-            "predicted_speedup_longest_first": round(one["seconds"] / longest_first, 3),
-            "predicted_speedup_no_fixed_part": round(float(secs.sum()) / _in_order(secs.tolist(), 2), 3),
+            "predicted_speedup_in_path_order": round(one["seconds"] / (fixed + _in_order(secs.tolist(), 2)), 3),
+            "predicted_speedup_no_fixed_part": round(float(secs.sum()) / _longest_first(secs.tolist(), 2), 3),
             "measured_speedup": round(one["seconds"] / two["seconds"], 3), "goal": 1.7, "cores": os.cpu_count(),
             "load_before": one["load_before"], "load_after": two["load_after"]}
 
