@@ -68,7 +68,8 @@ class FootstepConfig:
     :mod:`pipeline.planning.com_feedback`); 0 plays the plan open loop."""
     upper_body: Literal["auto", "demo", "hold"] = "auto"
     """demo: the waist and arms play the trajectory's angles; hold: they hold the stand pose; auto: demo where that
-    plan is dynamically feasible (as for step_scale), else hold (HOAP-2 keeps the demonstration's, G1 holds)."""
+    plan is dynamically feasible (as for step_scale), else their motion about the stand pose scaled by 0.75, 0.5 or
+    0.25 (the largest feasible; ``upper_body_scale`` in the stats), else hold (HOAP-2 keeps the demonstration's)."""
     leg_stiffness: float | Literal["auto"] = "auto"
     """A feedback on the measured leg joint angles makes each leg joint at least this many times as stiff as the
     single-support pendulum, mass · g · CoM height (:mod:`pipeline.planning.leg_stiffness`; 0: off, the servos as

@@ -60,6 +60,7 @@ def plan_motion(cfg: MujocoExecutorConfig, robot: Robot, item: RobotTrajectory, 
         stats["feedback_gain"] = cfg.footsteps.feedback_gain
         stats["leg_stiffness"] = cfg.footsteps.leg_stiffness
         stats["upper_body"] = stats["balance_plan"]["upper_body"]
+        stats["upper_body_scale"] = stats["balance_plan"]["upper_body_scale"]
         stats["step_scale"] = stats["balance_plan"]["step_scale"]
     stats["time_scale"] = scale
     stats["time_scaling"] = cfg.time_scaling

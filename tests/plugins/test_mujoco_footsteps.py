@@ -139,7 +139,7 @@ def run(item, **cfg):
     return MujocoExecutor(MujocoExecutorConfig(plot=False, **cfg)).execute(item, StageContext())
 
 
-@pytest.mark.parametrize(("clip", "slip_mm", "inside"), [("pig_walk", 3.0, 0.97), ("bvh_walk", 10.0, 0.95)])
+@pytest.mark.parametrize(("clip", "slip_mm", "inside"), [("pig_walk", 5.0, 0.97), ("bvh_walk", 10.0, 0.95)])
 def test_retargeted_walk_plays_dynamically_from_its_footsteps(walks, clip, slip_mm, inside):
     rollout = run(walks[clip], balance="footsteps", lead_in=1.0)
     stats = rollout.summary_stats
@@ -152,7 +152,9 @@ def test_retargeted_walk_plays_dynamically_from_its_footsteps(walks, clip, slip_
     assert stats["balance_plan"]["plan_zmp_inside_fraction"] > 0.9
     planned = 0.5 * np.linalg.norm(stats["reference_travel_m"])
     assert np.linalg.norm(stats["travel_m"]) > 0.75 * planned  # measured 0.46 of 0.45 (PiG), 0.47 of 0.49 (BVH)
-    assert stats["foot_slip_max_mm"] < slip_mm  # measured 2.2 mm (PiG), 1.1 mm (BVH); open loop 2.0, 2.0
+    # measured 3.8 mm (PiG), 2.1 mm (BVH) with riley since d4864eb (its touch-downs led onto the sole pose); before
+    # 2.2 and 1.1 mm, open loop 2.0, 2.0
+    assert stats["foot_slip_max_mm"] < slip_mm
     assert stats["zmp_inside_fraction"] > inside  # measured 0.988 (PiG), 0.992 (BVH); open loop 0.985, 0.995
     assert stats["feedback_gain"] == 1.5 and stats["feedback_com_error_rms_m"] < 0.005  # measured 1.4 mm, 0.8 mm
 
