@@ -79,8 +79,8 @@ class BatchResult:
     """[s] wall time of each phase of :func:`run_batch`: ``main_startup`` (finding and checking the clips; the
     pool starts at the beginning and warms up meanwhile), ``schedule`` (the local pool's workers count each
     clip's frames for the longest-first order, with 2 or more workers and more clips than workers), ``clips``
-    (until the last clip's row came back), ``dataset`` (the dataset's features, in this process) and
-    ``summary``."""
+    (until the last clip's row came back; with Dask also its cluster's start and the same frame count),
+    ``dataset`` (the dataset's features, in this process) and ``summary``."""
 
     @property
     def failed(self) -> list[dict[str, Any]]:
@@ -205,7 +205,8 @@ def _process(tasks: list[Task], rows: list[dict[str, Any]], config: Mapping[str,
     phases["schedule"] = time.perf_counter() - started - phases["main_startup"]
     if tasks:
         workers = min(opts.workers, len(tasks))
-        results = (run_dask(tasks, fn, workers, opts.scheduler, opts.retries) if opts.executor == "dask"
+        results = (run_dask(tasks, fn, workers, opts.scheduler, opts.retries,
+                            size=clip_frames if fn is process_clip else None) if opts.executor == "dask"
                    else run_local(tasks, fn, workers, opts.retries, pool=pool))
         rows.extend(_progress(results, len(tasks), opts.progress))
     phases["clips"] = time.perf_counter() - started - phases["main_startup"] - phases["schedule"]

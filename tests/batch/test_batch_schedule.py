@@ -7,7 +7,7 @@ import functools
 from pathlib import Path
 
 from pipeline.batch import find_clips
-from pipeline.batch.executors import Task, longest_first, start_local_pool, stop_local_pool
+from pipeline.batch.executors import Task, by_size, longest_first, start_local_pool, stop_local_pool
 from pipeline.batch.worker import clip_frames, registry_for, warm_worker
 
 from .conftest import cheap_config
@@ -38,3 +38,9 @@ def test_the_frame_count_is_cut_at_max_frames(human_dirs: list[Path], tmp_path: 
     clip = find_clips(human_dirs[:1], registry_for(config))[0]
     assert clip_frames(str(clip.path), config, tmp_path, clip_id=clip.id) == 60
     assert clip_frames(str(tmp_path / "missing.c3d"), config, tmp_path) is None
+
+
+def test_by_size_is_decreasing_with_ties_and_unknown_sizes_in_their_order(tmp_path: Path) -> None:
+    tasks = [Task(clip_id=name, clip_path=name, config={}, out_dir=str(tmp_path)) for name in "abcdef"]
+    ordered = by_size(tasks, [10, None, 30, 10, None, 20])
+    assert [t.clip_id for t in ordered] == ["c", "f", "a", "d", "b", "e"]
