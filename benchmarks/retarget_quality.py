@@ -4,14 +4,17 @@ skate mean, penetration, limit violations, the joints most often at a position l
 the hardware preflight's velocity/torque verdict (ZMP left out) on the clip retargeted with ``time_scale = 0`` (the
 search: again at each run's need until the output passes; :mod:`plugins.riley.retime`).
 
-    python -m benchmarks.retarget_quality [CLIP ...] [marker_set=NAME_OR_PATH]
+    python -m benchmarks.retarget_quality [CLIP ...] [robot_name=g1] [OPTION=VALUE ...]
+
+(riley's options, e.g. marker_set=NAME_OR_PATH or touchdown_time=0.05, read as TOML values.)
 """
 
 from __future__ import annotations
 
 import math
 import sys
-from collections.abc import Iterator
+import tomllib
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -74,10 +77,33 @@ def run(clips: tuple[str, ...] = HUMAN_CLIPS, **cfg: Any) -> Iterator[dict[str, 
         yield audit(name, **cfg)
 
 
+def parse_options(args: Sequence[str]) -> dict[str, Any]:
+    """``NAME=VALUE`` arguments: ``robot_name`` and riley's options, each value read as TOML (else a string) and
+    coerced to the option's type by :func:`pipeline.config.build_options` (a ConfigError names a bad key or value)."""
+    from pipeline.config import build_options
+
+    table: dict[str, Any] = {}
+    for arg in args:
+        key, text = arg.split("=", 1)
+        try:
+            table[key] = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            table[key] = text
+    robot = table.pop("robot_name", None)
+    cfg = build_options(RileyConfig, table, "retarget", "riley")
+    return {**{k: getattr(cfg, k) for k in table}, **({} if robot is None else {"robot_name": str(robot)})}
+
+
 if __name__ == "__main__":
     import json
 
+    from pipeline.errors import ConfigError
+
     names = tuple(a for a in sys.argv[1:] if "=" not in a) or HUMAN_CLIPS
-    options = dict(a.split("=", 1) for a in sys.argv[1:] if "=" in a)
+    try:
+        options = parse_options([a for a in sys.argv[1:] if "=" in a])
+    except ConfigError as err:
+        print(f"error: {err}", file=sys.stderr)
+        raise SystemExit(2) from None
     for line in run(names, **options):
         print(json.dumps(line), flush=True)

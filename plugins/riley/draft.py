@@ -21,7 +21,7 @@ import numpy as np
 
 from pipeline.artifacts import Motion
 from pipeline.errors import DataError
-from plugins.riley.markerset import MarkerSet, available_markersets, load_markerset
+from plugins.riley.markerset import FORMAT, LIMBS, MarkerSet, available_markersets, load_markerset
 
 MATCH = 0.75
 """Least name similarity (0..1, difflib ratio of normalised names) for a guess."""
@@ -163,7 +163,8 @@ def _write(ms: MarkerSet, guesses: dict[str, tuple[str, float]], todo: list[str]
              "# (docs/marker-sets.md describes the format)."]
     if todo:
         lines.append(f"# TODO: no label resembles {', '.join(todo)}; put the right label in place of TODO_<name>.")
-    lines += [f"version = {raw.get('version', 1)}", f'name = "{Path(str(file)).stem}_draft"', ""]
+    old_format = raw.get("version", 1) == 1  # read as written: the same frames, only the version is new
+    lines += [f"version = {FORMAT}", f'name = "{Path(str(file)).stem}_draft"', ""]
     for fname, spec in raw.get("frames", {}).items():
         lines.append(f"[frames.{fname}]")
         if "origin" in spec:
@@ -182,6 +183,10 @@ def _write(ms: MarkerSet, guesses: dict[str, tuple[str, float]], todo: list[str]
             if m in notes:
                 lines.append(f"# {notes[m]}")
         lines.append(f"markers = {names(list(spec['markers']))}")
+        if old_format and "offset" in spec and spec.get("frame") == "pelvis" and kp.endswith(LIMBS):
+            lines.append(f"# CHECK: the template ({ms.name}, format 1) gives this limb offset in the pelvis frame, "
+                         "right only while the limb points along the pelvis; format 2 gives it in the limb's "
+                         "segment frame (docs/marker-sets.md, 'Segment frames')")
         for key in ("frame", "offset", "optional"):
             if key in spec:
                 lines.append(f"{key} = {_toml_value(spec[key])}")

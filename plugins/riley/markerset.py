@@ -85,8 +85,15 @@ class MarkerSet:
                 if spec.get("rigid", not any(m in self.keypoints for m in self.frame_names(f)))]
 
     def labels_needed(self, include_optional: bool = False) -> set[str]:
+        """The marker labels a motion must have: those of every keypoint (optional ones only with
+        ``include_optional``) and of every frame but one that only optional keypoints use."""
         names: set[str] = set()
+        optional_only = {f for f in self.frames if not include_optional
+                         and any(spec.get("frame") == f for spec in self.keypoints.values())
+                         and all(spec.get("optional") for spec in self.keypoints.values() if spec.get("frame") == f)}
         for frame in self.frames:
+            if frame in optional_only:
+                continue
             names.update(m for m in self.frame_names(frame) if m not in self.keypoints)
         for spec in self.keypoints.values():
             if spec.get("optional") and not include_optional:
@@ -225,10 +232,19 @@ def compute_keypoints(motion: Motion, ms: MarkerSet) -> tuple[dict[str, np.ndarr
 
     for kp, spec in ms.keypoints.items():
         sources = list(spec["markers"])
-        if any(m not in cols and m not in points for m in sources):
+        frame_name = spec.get("frame", "world")
+        frame_markers = [m for m in (ms.frame_names(frame_name) if frame_name in ms.frames else [])
+                         if m not in ms.keypoints]  # a frame's keypoints: their order is checked by frame_of
+        absent = sorted({m for m in [*sources, *spec.get("scale", []), *frame_markers] if m not in cols
+                         and m not in points})
+        if absent:
             if spec.get("optional"):
                 continue
-            raise DataError(f"keypoint {kp!r} of {ms.path} needs {sources}", keypoint=kp)
+            via = f" (its frame {frame_name!r} included)" if frame_name in ms.frames else ""
+            raise DataError(f"{motion.source.get('file', 'motion')}: keypoint {kp!r} of marker set {ms.path} needs "
+                            f"{absent}{via}, which the motion lacks; map them in a copy of the set (or mark the "
+                            "keypoint optional = true) and retarget with --set marker_set=my_set.toml",
+                            keypoint=kp, missing=absent)
         src = {**cols, **points}
         src_ok = {**ok, **valid}
         p = _mean(sources, src)
@@ -239,7 +255,6 @@ def compute_keypoints(motion: Motion, ms: MarkerSet) -> tuple[dict[str, np.ndarr
                 a, b = spec["scale"]
                 dist = np.linalg.norm(cols[a] - cols[b], axis=-1)
                 offset = offset * float(np.nanmedian(np.where(ok[a] & ok[b], dist, np.nan)))
-            frame_name = spec.get("frame", "world")
             p = p + (offset if frame_name == "world" else frame_of(frame_name, kp) @ offset)
         points[kp] = p
         valid[kp] = v & np.all(np.isfinite(p), axis=-1)

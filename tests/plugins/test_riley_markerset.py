@@ -117,3 +117,51 @@ def test_only_rigid_frames_are_dropout_clusters(motion):
     clusters = [{labels[c] for c in cols} for cols in clusters_of(ms, labels)]
     assert {"LFWT", "RFWT", "LBWT", "RBWT"} in clusters
     assert not any({"LKNE", "C7", "LSHO"} & c for c in clusters)
+
+
+def _head_in_a_frame(tmp_path: Path, optional: bool) -> Path:
+    """cmu41 with its head keypoint offset in a head frame built from a marker this clip lacks (``XHEAD``)."""
+    text = (MARKERSET_DIR / "cmu41.toml").read_text()
+    if not optional:
+        text = text.replace("optional = true\n", "")
+    text += ('offset = [0.0, 0.0, 0.05]\nframe = "head"\n\n[frames.head]\nup = { from = ["C7"], to = ["XHEAD"] }\n'
+             'left = { from = ["RFHD"], to = ["LFHD"] }\n')
+    path = tmp_path / f"head_{optional}.toml"
+    path.write_text(text)
+    return path
+
+
+def test_an_optional_keypoint_whose_frame_lacks_markers_is_left_out(tmp_path, motion):
+    """The frame's markers are the keypoint's too: absent, the optional keypoint is left out, and the set still
+    fits the clip (before: KeyError 'XHEAD' from compute_keypoints, and the set counted XHEAD as missing)."""
+    ms = load_markerset(str(_head_in_a_frame(tmp_path, optional=True)))
+    assert ms.missing(set(motion.labels)) == [] and "XHEAD" in ms.labels_needed(include_optional=True)
+    points, _ = compute_keypoints(motion, ms)
+    assert "head" not in points and "left_knee" in points
+
+
+def test_a_required_keypoint_whose_frame_lacks_markers_names_them_and_the_fix(tmp_path, motion):
+    ms = load_markerset(str(_head_in_a_frame(tmp_path, optional=False)))
+    assert ms.missing(set(motion.labels)) == ["XHEAD"]
+    with pytest.raises(DataError, match=r"keypoint 'head' of marker set .*head_False.toml needs \['XHEAD'\] \(its "
+                                        r"frame 'head' included\), which the motion lacks; .*--set marker_set="):
+        compute_keypoints(motion, ms)
+
+
+def test_a_draft_from_a_format_1_template_is_written_in_the_current_format(tmp_path, motion):
+    """The draft copies its template's frames and offsets; from a format-1 template it says version = 2 (read the
+    same way) and marks each limb offset still in the pelvis frame, instead of writing version = 1."""
+    from plugins.riley.draft import _write
+
+    with pytest.warns(MarkerSetFormatWarning):
+        old = load_markerset(str(_format_1(tmp_path)))
+    text = _write(old, {}, [], {}, "clip.c3d", 0)
+    assert "\nversion = 2\n" in text and "version = 1" not in text
+    assert text.count("CHECK: the template (cmu41, format 1) gives this limb offset in the pelvis frame") >= 2
+    path = tmp_path / "draft.toml"
+    path.write_text(text)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        again = load_markerset(str(path))
+    assert again.version == 2 and again.keypoints["left_knee"] == {
+        k: [f"TODO_{m}" for m in v] if k == "markers" else v for k, v in old.keypoints["left_knee"].items()}

@@ -226,3 +226,17 @@ def test_a_pose_too_heavy_to_hold_is_named_and_the_search_stops():
     assert any(n.startswith("no time scale makes the output feasible") for n in report["notes"])
     searched = "time_scale = 0 found no feasible time scale: no time scale helps"
     assert any(n.startswith(searched) for n in report["notes"])
+
+
+def test_the_quality_audit_reads_its_options_as_typed_values():
+    """benchmarks/retarget_quality.py NAME=VALUE arguments: TOML values coerced to riley's option types (before:
+    passed on as strings), a bad key or value one ConfigError naming it."""
+    from benchmarks.retarget_quality import parse_options
+
+    assert parse_options(["touchdown_time=0.05", "marker_set=cmu41", "lock_stance=false", "iterations=3",
+                          "robot_name=g1"]) == {"touchdown_time": 0.05, "marker_set": "cmu41", "lock_stance": False,
+                                                "iterations": 3, "robot_name": "g1"}
+    with pytest.raises(ConfigError, match="did you mean 'touchdown_time'"):
+        parse_options(["touchdwn_time=0.05"])
+    with pytest.raises(ConfigError, match="touchdown_time must be float, got str"):
+        parse_options(["touchdown_time=fast"])
