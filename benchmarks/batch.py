@@ -17,9 +17,10 @@ iteration and no plots; the dataset step fits the default features (``pca``) ove
   the workers; start-up and the dataset step run once in the main process whatever the worker count).
 * ``cost_model``: from the 1-worker local rows, ``seconds = per_clip + per_frame · frames`` by least squares, the
   fixed part (wall − Σ clip seconds: start-up, dataset step, summary), and the 2-worker wall this model predicts
-  (fixed + the clips on 2 workers longest first, as the local pool schedules them; also in path order, as Dask
-  gets them, and without the fixed part): a measured speedup below the prediction is the machine's load, the
-  prediction below 1.7 is the batch's structure (Amdahl: the serial part; and which clips share a worker).
+  (fixed + the clips on 2 workers longest first, as both executors schedule them; also in path order, the
+  order before that schedule, and without the fixed part): a measured speedup below the prediction is the
+  machine's load, the prediction below 1.7 is the batch's structure (Amdahl: the serial part; and which clips
+  share a worker).
 * ``scheduling_overhead_per_clip``: the marginal cost of one more (no-op) task through a pool: (time of N2 − time
   of N1 tasks) / (N2 − N1).
 
@@ -184,7 +185,7 @@ def _cost_model(one: dict[str, Any], two: dict[str, Any]) -> dict[str, Any]:
     secs = np.array([s for _, s in one["rows"]], dtype=float)  # 1 worker: the rows come in path order
     per_frame, per_clip = np.polyfit(frames, secs, 1)
     fixed = one["seconds"] - float(secs.sum())
-    predicted = fixed + _longest_first(secs.tolist(), 2)  # the local pool's schedule with 2 workers
+    predicted = fixed + _longest_first(secs.tolist(), 2)  # the batch's schedule with 2 workers
     return {"benchmark": "batch", "figure": "cost_model", "executor": one["executor"],
             "per_clip_s": round(float(per_clip), 4), "per_frame_ms": round(1000 * float(per_frame), 4),
             "fixed_s": round(fixed, 3), "predicted_2_workers_s": round(predicted, 3),

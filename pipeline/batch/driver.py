@@ -78,7 +78,7 @@ class BatchResult:
     phases: dict[str, float] = field(default_factory=dict)
     """[s] wall time of each phase of :func:`run_batch`: ``main_startup`` (finding and checking the clips; the
     pool starts at the beginning and warms up meanwhile), ``schedule`` (the local pool's workers count each
-    clip's frames for the longest-first order, with 2 or more workers and more clips than workers), ``clips``
+    clip's frames for the longest-first order, :func:`longest_first_pays`), ``clips``
     (until the last clip's row came back; with Dask also its cluster's start and the same frame count),
     ``dataset`` (the dataset's features, in this process) and ``summary``."""
 
@@ -181,6 +181,17 @@ def _run_batch(sources: Sequence[str | Path], config: Mapping[str, Any], out: Pa
         return _process(tasks, rows, config, out, opts, fn, started, pool)
 
 
+LONGEST_FIRST_CLIPS_PER_WORKER = 32
+"""Up to this many clips per worker the batch reads every clip's frame count first to hand out the longest clips
+first; with more, the clips balance the workers by themselves and the extra read of every clip is not worth it."""
+
+
+def longest_first_pays(workers: int, clips: int) -> bool:
+    """Whether the longest-first schedule is worth a first read of every clip: 2+ workers, more clips than
+    workers (which clips share a worker matters), at most :data:`LONGEST_FIRST_CLIPS_PER_WORKER` per worker."""
+    return 1 < workers < clips <= LONGEST_FIRST_CLIPS_PER_WORKER * workers
+
+
 def sweep_stale(out: Path) -> None:
     """Remove what killed writers left in a batch folder (hold its lock): stale temporaries in the folder
     and in every clip's run folder. A clip folder another process still writes (a worker of a batch that
@@ -200,13 +211,14 @@ def _process(tasks: list[Task], rows: list[dict[str, Any]], config: Mapping[str,
     if not tasks and pool is not None:
         stop_local_pool(pool)
     phases = {"main_startup": time.perf_counter() - started}
-    if pool is not None and 1 < opts.workers < len(tasks):  # which clips share a worker matters: longest first
+    if pool is not None and longest_first_pays(opts.workers, len(tasks)):
         tasks = longest_first(pool, tasks, clip_frames)
     phases["schedule"] = time.perf_counter() - started - phases["main_startup"]
     if tasks:
         workers = min(opts.workers, len(tasks))
         results = (run_dask(tasks, fn, workers, opts.scheduler, opts.retries,
-                            size=clip_frames if fn is process_clip else None) if opts.executor == "dask"
+                            size=clip_frames if fn is process_clip and longest_first_pays(workers, len(tasks))
+                            else None) if opts.executor == "dask"
                    else run_local(tasks, fn, workers, opts.retries, pool=pool))
         rows.extend(_progress(results, len(tasks), opts.progress))
     phases["clips"] = time.perf_counter() - started - phases["main_startup"] - phases["schedule"]

@@ -188,8 +188,8 @@ def run_local(tasks: Sequence[Task], fn: ClipFn, workers: int, retries: int = 2,
 def run_dask(tasks: Sequence[Task], fn: ClipFn, workers: int, scheduler: str | None = None,
              retries: int = 2, size: Callable[..., int | None] | None = None) -> Iterator[dict[str, Any]]:
     """Dask: a ``LocalCluster`` (processes, ``workers`` workers × 1 thread) unless ``scheduler`` is given. With
-    ``size`` (and 2+ workers, more tasks than workers) the workers first measure each task's size and the tasks
-    are submitted largest first (:func:`longest_first`'s schedule)."""
+    ``size`` the workers first measure each task's size and the tasks are submitted largest first
+    (:func:`longest_first`'s schedule)."""
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError as exc:  # pragma: no cover - dask[distributed] is a dependency
@@ -202,7 +202,7 @@ def run_dask(tasks: Sequence[Task], fn: ClipFn, workers: int, scheduler: str | N
                 n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
                 env=single_thread_env(), silence_logs=40))
             client = stack.enter_context(Client(cluster))
-        if size is not None and 1 < workers < len(tasks):
+        if size is not None:
             probes = [client.submit(size, t.clip_path, t.config, t.out_dir, clip_id=t.clip_id, pure=False,
                                     key=f"size-{t.clip_id}-{os.urandom(4).hex()}") for t in tasks]
             with contextlib.suppress(Exception):  # a worker died: the tasks in their order (retried below)

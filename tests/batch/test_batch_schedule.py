@@ -7,6 +7,7 @@ import functools
 from pathlib import Path
 
 from pipeline.batch import find_clips
+from pipeline.batch.driver import longest_first_pays
 from pipeline.batch.executors import Task, by_size, longest_first, start_local_pool, stop_local_pool
 from pipeline.batch.worker import clip_frames, registry_for, warm_worker
 
@@ -44,3 +45,10 @@ def test_by_size_is_decreasing_with_ties_and_unknown_sizes_in_their_order(tmp_pa
     tasks = [Task(clip_id=name, clip_path=name, config={}, out_dir=str(tmp_path)) for name in "abcdef"]
     ordered = by_size(tasks, [10, None, 30, 10, None, 20])
     assert [t.clip_id for t in ordered] == ["c", "f", "a", "d", "b", "e"]
+
+
+def test_the_longest_first_schedule_is_used_where_it_can_change_the_wall_time() -> None:
+    assert not longest_first_pays(1, 50)  # one worker: every order takes as long
+    assert not longest_first_pays(2, 2)  # one clip each
+    assert longest_first_pays(2, 3) and longest_first_pays(2, 64)
+    assert not longest_first_pays(2, 65)  # many clips balance the workers; a read of each is not worth it
