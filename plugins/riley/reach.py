@@ -19,8 +19,11 @@ its length). In a frame the target of a keypoint is
 
 :func:`reach_report` gives, per keypoint, the share of frames in each class (and of the frames missing the RMS
 target, the share explained by each), the frame ranges out of reach, and the RMS over the *reachable* frames
-(neither out of reach nor at a position limit) next to the RMS over all. Any clip, any robot: the chains come from
-the robot's [frames] and its kinematic tree.
+(neither out of reach nor at a position limit) next to the RMS over all, and ``reachable_error``: how much of the
+reachable frames' squared error lies in frames with a joint at the velocity bound and in flight (no foot on the
+ground), and the RMS over the reachable frames that are neither (a note says so where the reachable RMS misses the
+target: on the jump twist at time scale 1, 95 % too fast and 0.85 cm over the rest). Any clip, any robot: the chains
+come from the robot's [frames] and its kinematic tree.
 """
 
 from __future__ import annotations
@@ -178,7 +181,26 @@ def reach_report(keypoints: Sequence[str], chain: dict[str, Chain], targets: np.
         }
         by_kp[kp] = entry
     return {"reachable_rms_m": float(np.sqrt(np.mean(errors[reachable] ** 2))) if reachable.any() else None,
-            "reachable_share": float(reachable.mean()), "by_keypoint": by_kp}
+            "reachable_share": float(reachable.mean()), "by_keypoint": by_kp,
+            "reachable_error": _error_split(errors, reachable, np.any(at_velocity, axis=1), stance)}
+
+
+def _error_split(errors: np.ndarray, reachable: np.ndarray, too_fast: Any,
+                 stance: np.ndarray | None) -> dict[str, Any]:
+    """Where the reachable frames' squared error lies: the share in frames with a joint at the velocity bound
+    (``too_fast``, (T,)), in flight (no foot in ``stance``), and the RMS over the reachable frames that are
+    neither. A keypoint counts as reachable while the joints that move it are free, but the IK trades every
+    keypoint against the others: where the whole body is at its velocity bound (a jump's twist), the limb roots
+    (pelvis, hips, shoulders), which no chain joint explains, are off with it."""
+    too_fast = np.asarray(too_fast, dtype=bool)
+    flight = np.zeros(len(errors), bool) if stance is None else ~np.asarray(stance, bool).any(axis=0)
+    sq = np.where(reachable, errors**2, 0.0)
+    total = float(sq.sum())
+    rest = reachable & ~(too_fast | flight)[:, None]
+    return {"too_fast_frames": int(too_fast.sum()), "flight_frames": int(flight.sum()),
+            "too_fast_share": float(sq[too_fast].sum() / total) if total > 0 else 0.0,
+            "flight_share": float(sq[flight].sum() / total) if total > 0 else 0.0,
+            "rms_m_neither": float(np.sqrt(np.mean(errors[rest] ** 2))) if rest.any() else None}
 
 
 def reach_notes(report: dict[str, Any], target_rms: float, most: int = 5) -> list[str]:
@@ -187,6 +209,15 @@ def reach_notes(report: dict[str, Any], target_rms: float, most: int = 5) -> lis
     explains its frames off by more than the target."""
     rows = sorted(report["by_keypoint"].items(), key=lambda kv: -kv[1]["rms_m"])
     notes = []
+    split = report.get("reachable_error")
+    if split and (report["reachable_rms_m"] or 0.0) > target_rms:
+        neither = split["rms_m_neither"]
+        notes.append(
+            f"the RMS over the reachable frames ({report['reachable_rms_m'] * 100:.2f} cm) misses the target: "
+            f"{split['too_fast_share']:.0%} of its squared error is in the {split['too_fast_frames']} frames with a "
+            f"joint at the velocity bound (too fast: see time_scale_needed) and {split['flight_share']:.0%} in the "
+            f"{split['flight_frames']} frames with no foot on the ground; over the reachable frames that are neither: "
+            + ("none" if neither is None else f"{neither * 100:.2f} cm"))
     for kp, e in rows[:most]:
         if e["rms_m"] <= target_rms:
             break

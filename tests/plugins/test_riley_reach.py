@@ -86,6 +86,17 @@ def test_classes_and_reachable_rms_as_defined():
     keep[:2, 2] = False
     assert rep["reachable_rms_m"] == pytest.approx(np.sqrt(np.mean(errors[keep] ** 2)))
     assert rep["reachable_share"] == pytest.approx(keep.mean())
+    split = rep["reachable_error"]  # no stance given: no flight; frame 9 too fast
+    sq = np.where(keep, errors**2, 0.0)
+    assert split["too_fast_frames"] == 1 and split["flight_frames"] == 0 and split["flight_share"] == 0.0
+    assert split["too_fast_share"] == pytest.approx(sq[9].sum() / sq.sum())
+    assert split["rms_m_neither"] == pytest.approx(np.sqrt(np.mean(errors[:9][keep[:9]] ** 2)))
+    stance = np.zeros((2, n), bool)
+    stance[0, :4] = True  # frames 4.. in flight
+    split = reach_report(kps, chain, targets, reached, errors, joint_pos, robot.lower, robot.upper, fast, target,
+                         robot.joint_names, stance=stance)["reachable_error"]
+    assert split["flight_frames"] == 6 and split["flight_share"] == pytest.approx(sq[4:].sum() / sq.sum())
+    assert split["rms_m_neither"] == pytest.approx(np.sqrt(np.mean(errors[:4][keep[:4]] ** 2)))
 
 
 def test_a_limb_root_is_carried_off_by_the_keypoint_it_hangs_from():
@@ -167,3 +178,16 @@ def test_a_clip_within_the_target_has_no_keypoint_notes():
     report = _retarget(_short("cmu_12_01_walk.bvh", 120)).report
     assert report["keypoint_rms_m"] <= 0.015
     assert not any("is not reached" in n for n in report["notes"])
+
+
+def test_the_reachable_error_is_split_by_speed_and_flight_on_a_real_clip(karate):
+    """The karate strikes: most of the reachable frames' squared error is where a joint is at the velocity bound;
+    the report names it, and over the rest the RMS is lower."""
+    reach = karate.report["reach"]
+    split = reach["reachable_error"]
+    assert split["too_fast_frames"] > 0 and 0.5 < split["too_fast_share"] <= 1.0
+    assert split["rms_m_neither"] < reach["reachable_rms_m"]
+    named = [n for n in karate.report["notes"] if n.startswith("the RMS over the reachable frames")]
+    assert len(named) == (reach["reachable_rms_m"] > 0.015)
+    if named:
+        assert f"{split['too_fast_share']:.0%} of its squared error" in named[0]
