@@ -205,7 +205,9 @@ def mode_row(robot: Robot, demo: Vec, fs: FeatureSpace, mode: str, seed: int, ep
     own = base_env.ball_momentum
     common = own if common_baseline is None else common_baseline
 
-    def first_at(baseline: float) -> float:
+    def first_at(baseline: float) -> float:  # nan when never, or when the baseline misses the ball (0)
+        if not baseline > 0:
+            return float("nan")
         return next((e for e, m, lost in state.evaluations if m >= 2.3 * baseline and not lost), float("nan"))
 
     return {
@@ -294,7 +296,7 @@ def table(paths: list[str]) -> str:
            "|---|---|---|---|---|---|---|---|---|"]
 
     def cell(r: dict[str, Any]) -> list[str]:
-        reach = r["episodes_to_x2.3"]
+        reach = r["episodes_to_x2.3"] if r["baseline_momentum"] > 0 else float("nan")  # rows before the fix
         return [f"{r['baseline_momentum']:.4f}", f"{r['momentum']:.4f}", f"×{r['ratio_own']:.2f}",
                 f"×{r['ratio_common']:.2f}", "—" if reach != reach else str(int(reach)), f"{r['joint_corr']:.2f}",
                 f"{r['subspace_cos']:.2f}"]
@@ -304,8 +306,8 @@ def table(paths: list[str]) -> str:
         for r in sorted(rs, key=lambda r: r["seed"]):
             out.append(f"| {name} | {r['seed']} | " + " | ".join(cell(r)) + " |")
         keys = ("baseline_momentum", "momentum", "ratio_own", "ratio_common", "joint_corr", "subspace_cos")
-        stats = {k: (float(np.mean([r[k] for r in rs])), float(np.std([r[k] for r in rs]))) for k in keys}
-        reached = sum(r["episodes_to_x2.3"] == r["episodes_to_x2.3"] for r in rs)
+        stats = {k: (float(np.nanmean([r[k] for r in rs])), float(np.nanstd([r[k] for r in rs]))) for k in keys}
+        reached = sum(r["episodes_to_x2.3"] == r["episodes_to_x2.3"] and r["baseline_momentum"] > 0 for r in rs)
         out.append(f"| {name} | mean ± std of {len(rs)} | {stats['baseline_momentum'][0]:.4f} | "
                    f"{stats['momentum'][0]:.4f} ± {stats['momentum'][1]:.4f} | ×{stats['ratio_own'][0]:.2f} | "
                    f"×{stats['ratio_common'][0]:.2f} | {reached} of {len(rs)} | {stats['joint_corr'][0]:.2f} | "
