@@ -286,8 +286,10 @@ def table(paths: list[str]) -> str:
     """A markdown table of seed-study rows (``seeds``' JSON lines in ``paths``): per space and mode, each seed's
     momentum and ratios, then the mean ± std over the seeds."""
     import json
+    import warnings
     from pathlib import Path
 
+    warnings.filterwarnings("ignore", category=RuntimeWarning)  # nanmean of a mode whose baseline is 0 everywhere
     rows = [json.loads(line) for p in paths for line in Path(p).read_text().splitlines() if line.strip()]
     groups: dict[tuple[str, int], list[dict[str, Any]]] = {}
     for r in rows:
@@ -297,7 +299,8 @@ def table(paths: list[str]) -> str:
 
     def cell(r: dict[str, Any]) -> list[str]:
         reach = r["episodes_to_x2.3"] if r["baseline_momentum"] > 0 else float("nan")  # rows before the fix
-        return [f"{r['baseline_momentum']:.4f}", f"{r['momentum']:.4f}", f"×{r['ratio_own']:.2f}",
+        own = "— (baseline 0)" if r["ratio_own"] != r["ratio_own"] else f"×{r['ratio_own']:.2f}"
+        return [f"{r['baseline_momentum']:.4f}", f"{r['momentum']:.4f}", own,
                 f"×{r['ratio_common']:.2f}", "—" if reach != reach else str(int(reach)), f"{r['joint_corr']:.2f}",
                 f"{r['subspace_cos']:.2f}"]
 
