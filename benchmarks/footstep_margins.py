@@ -3,13 +3,13 @@
 For each robot (HOAP-2, G1) and shared walk (the CMU BVH walk, the PiG C3D walk), retargeted by riley with its
 defaults, the mujoco executor's footstep mode at its defaults (lead-in 0.5 s; ``upper_body``, ``step_scale`` and
 ``leg_stiffness`` "auto") and then one ``[execute.footsteps]`` option at a time swept over a range, the others at
-the defaults. The sweeps of ``leg_stiffness`` and ``feedback_gain`` give the upper body and step scale the defaults
-chose, so each rollout plans once. Each row: the robot, walk, option and value, whether it fell (and when),
-touch-downs against the plan's steps, travel against the plan's, the largest stance-foot slip, the share of time
-the contact ZMP is inside the support, and the run's CPU time.
+the defaults. The sweeps of ``leg_stiffness`` and ``feedback_gain`` give the step scale the defaults chose (the upper
+body is decided again, as it depends on the step scale; the same as the defaults' here). Each row: the robot, walk,
+option and value, whether it fell (and when), touch-downs against the plan's steps, travel against the plan's, the
+largest stance-foot slip, the share of time the contact ZMP is inside the support, and the run's CPU time.
 
-Run ``python -m benchmarks.footstep_margins [robot ...]`` (about 2 s a rollout on one core of the development
-machine; the default both robots, about 120 rollouts, 4-5 min).
+Run ``python -m benchmarks.footstep_margins [robot ...]`` (2-6 s a rollout on one core of the development
+machine; the default both robots, about 120 rollouts, 8-10 min).
 """
 
 from __future__ import annotations
@@ -58,7 +58,8 @@ def rollout(robot: str, traj: RobotTrajectory, **footsteps: Any) -> dict[str, An
         traj, StageContext(robot_name=robot, show_progress=False)).summary_stats
     plan = stats["balance_plan"]
     return {"fell": bool(stats["fell"]), "fall_time_s": stats["fall_time_s"], "touchdowns": stats["touchdowns"],
-            "steps": plan["steps"], "upper_body": stats["upper_body"], "step_scale": stats["step_scale"],
+            "steps": plan["steps"], "upper_body": stats["upper_body"], "upper_body_scale": stats["upper_body_scale"],
+            "step_scale": stats["step_scale"],
             "plan_zmp_inside": plan["plan_zmp_inside_fraction"],
             "travel_m": float(np.linalg.norm(stats["travel_m"])),
             "planned_travel_m": float(stats["step_scale"] * np.linalg.norm(stats["reference_travel_m"])),
@@ -74,7 +75,7 @@ def run(robots: tuple[str, ...] = ("hoap2", "g1")) -> list[dict[str, Any]]:
             default = rollout(robot, traj)
             rows.append({"benchmark": "footstep_margins", "robot": robot, "walk": name, "option": "defaults",
                          "value": None, **default})
-            chosen = {"upper_body": default["upper_body"], "step_scale": default["step_scale"]}
+            chosen = {"step_scale": default["step_scale"]}
             for option, values in SWEEPS.items():
                 for value in values:
                     fixed = {k: v for k, v in chosen.items() if k != option}

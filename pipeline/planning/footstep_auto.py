@@ -7,14 +7,14 @@ centroidal angular momentum) is inside the stance sole in at least ``FEASIBLE`` 
   not feasible, their motion about the stand pose is scaled down by 0.75, 0.5, 0.25 in turn (the same factor over the
   whole walk, so nothing jerks: :func:`scale_upper_body`) and the first feasible plan kept; when none is, the waist
   and arms hold the stand pose (``"hold"``). Measured (lead-in 0.5 s, step_scale 0.5, share inside): HOAP-2 PiG /
-  BVH walk 0.964 / 0.984 (the demonstration's kept); G1 BVH 0.55 / 0.68 / 0.80 / 0.92 (a quarter of the
-  demonstration's motion kept; its heavier arms move fast, models/g1/README.md), G1 PiG 0.22 at 1 and below 0.6 at
+  BVH walk 0.97 / 0.99 (the demonstration's kept); G1 BVH 0.54 / 0.67 / 0.78 / 0.92 (a quarter of the
+  demonstration's motion kept; its heavier arms move fast, models/g1/README.md), G1 PiG 0.24 at 1 and below 0.3 at
   every factor (held).
 * ``step_scale = "auto"``: the largest of ``STEP_SCALES`` whose plan (with the upper body chosen) is feasible; when
   none is, the one whose share is highest (the smallest, as the share grows as the steps shorten). HOAP-2's and
   G1's BVH walk keep 0.5 (G1: share 0.92 with a quarter of the demonstration's upper body); G1's PiG walk, whose
-  25 cm wide, fast steps swing G1's heavy legs out and back, is not feasible at any (held: 0.47 at 0.5, 0.60 at
-  0.4, 0.78 at 0.3) and gets 0.3.
+  25 cm wide, fast steps swing G1's heavy legs out and back, is not feasible at any (held: 0.49 at 0.5, 0.61 at
+  0.4, 0.77 at 0.3) and gets 0.3.
 
 Every candidate tried is in the stats (``auto_tried``: ``[upper_body_scale, step_scale, share]`` each; 1: the
 demonstration's upper body, 0: held), with the share of the plan kept (``plan_zmp_inside_fraction``), so a run
