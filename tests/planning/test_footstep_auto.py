@@ -1,7 +1,7 @@
 """pipeline.planning.footstep_auto: the footstep walk's "auto" upper body and step scale, decided from the plan.
 
 HOAP-2's plan with the demonstration's upper body at step_scale 0.5 is feasible (its multibody ZMP inside the stance
-sole in 0.984 of the BVH walk's single-support frames), so "auto" is exactly the former fixed defaults; G1's is not
+sole in 0.99 of the BVH walk's single-support frames), so "auto" is exactly the former fixed defaults; G1's is not
 and keeps a quarter of the demonstration's upper-body motion (the G1 walks at the defaults are in
 tests/plugins/test_mujoco_footsteps_g1.py).
 """
@@ -42,7 +42,7 @@ def test_auto_keeps_hoap2s_former_defaults_exactly(hoap2_walk: RobotTrajectory) 
     assert auto.stats["auto_tried"] == [[1.0, STEP_SCALES[0], pytest.approx(auto.stats["plan_zmp_inside_fraction"],
                                                                             abs=1e-4)]]
     assert (auto.stats["upper_body"], auto.stats["upper_body_scale"], auto.stats["step_scale"]) == ("demo", 1.0, 0.5)
-    assert auto.stats["plan_zmp_inside_fraction"] >= FEASIBLE  # measured 0.984
+    assert auto.stats["plan_zmp_inside_fraction"] >= FEASIBLE  # measured 0.992
     np.testing.assert_array_equal(auto.trajectory.joint_pos, fixed.trajectory.joint_pos)
     np.testing.assert_array_equal(auto.servo_offsets, fixed.servo_offsets)
 

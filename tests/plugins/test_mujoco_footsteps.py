@@ -146,7 +146,7 @@ def test_retargeted_walk_plays_dynamically_from_its_footsteps(walks, clip, slip_
     assert not rollout.fell, stats
     assert stats["touchdowns"] == stats["balance_plan"]["steps"] == 6
     # the "auto" defaults keep HOAP-2's walk as it was: the demonstration's upper body, step_scale 0.5, its servos
-    # (3.5 times its pendulum) not boosted; the plan's multibody ZMP is inside in 0.964 (PiG) / 0.984 (BVH)
+    # (3.5 times its pendulum) not boosted; the plan's multibody ZMP is inside in 0.972 (PiG) / 0.992 (BVH)
     assert (stats["upper_body"], stats["step_scale"], stats["balance_plan"]["leg_stiffness_boosted_joints"]) \
         == ("demo", 0.5, 0) and "leg_stiffness_gain_max" not in stats
     assert stats["balance_plan"]["plan_zmp_inside_fraction"] > 0.9
