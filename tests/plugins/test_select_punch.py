@@ -3,7 +3,8 @@
 Before the fix every rule selected a space that, without the punching arm, spans all 17 other HOAP-2 joints, so
 ``use_space`` restricted nothing. The punch's task is now its controller's model (right sole fixed, left sole held,
 the CoM moved, the arm outside the space) and its ``held`` rule takes M from the reconstruction with the CoM still
-reachable: 12 directions (as of riley #19), keeping 6 of the 11 free double-support directions.
+reachable: 11 to 13 directions as riley's output changed during #19, keeping M − 6 of the 11 free
+double-support directions.
 """
 
 from __future__ import annotations
@@ -66,7 +67,7 @@ def test_the_default_punch_space_excludes_free_directions_and_still_moves_the_co
     robot = load_robot("hoap2")
     space = select()
     print(f"\npunch selection: M = {space.dims}\n{space.rule}")
-    m = space.dims  # 12 as of riley #19 (M_recon 8, M_held 12); the bounds below are what makes it mean something
+    m = space.dims  # 11-13 as riley changed (#19); the bounds below are what makes it mean something
     assert 9 <= m < 17 and "held rule" in space.rule and f"chosen M = {m} " in space.rule
     w = np.asarray(space.components, dtype=float)
     arm = [robot.joint_names.index(j) for j in punching_arm(robot)]
