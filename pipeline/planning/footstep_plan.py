@@ -15,7 +15,8 @@
    poses, the CoM at the plan and the pelvis upright with the mean yaw of the two soles; the waist and arms
    keep the demonstration's angles (linearly resampled to plan time, its first and last frame held), or with
    ``upper_body = "hold"`` the stand pose's (the demonstration's fast arm and waist motion makes G1's plan
-   dynamically infeasible: its multibody ZMP leaves the support, models/g1/README.md).
+   dynamically infeasible: its multibody ZMP leaves the support, models/g1/README.md; the executor's default
+   ``"auto"`` chooses between them, and a scaled motion, from that ZMP: :mod:`pipeline.planning.footstep_auto`).
 4. Servo compliance: each frame's target is offset by the joint torques that hold it over the servo
    stiffness (:mod:`pipeline.control.servo_compensation`): the inverse dynamics of the planned motion
    (finite-difference velocity and acceleration) balanced by the least-norm wrench on the stance soles.
