@@ -83,8 +83,9 @@ def test_the_null_space_pull_brings_the_feature_space_squat_closer_to_the_demons
     # rule M = 17): 0.872 (upper body 0.772) with the pull (xi_gain 5), 0.714 (0.351) without it, minimum norm 0.686
     # (0.294); from the marker sets' format 2 (e3c06b9) to d4864eb 0.724 (0.244), 0.654 (-0.104), 0.702 (0.326); before
     # #19: M = 16, 0.814 vs 0.698. Which of "without the pull" and "minimum norm" is the likelier has flipped with the
-    # retarget (by 0.03-0.05 either way), so the test asserts what held on every retarget: the pull makes the difference,
-    # the feature space alone is within 0.1 of the minimum norm. Per joint group: tests/plugins/test_squat_groups.py
+    # retarget (by 0.03-0.05 either way), so the test asserts what held on every retarget: the pull makes the
+    # difference, the feature space alone is within 0.1 of the minimum norm.
+    # Per joint group: tests/plugins/test_squat_groups.py
     assert f["demonstration_correlation"] > pure["demonstration_correlation"]
     assert f["demonstration_correlation_upper_body"] > pure["demonstration_correlation_upper_body"] + 0.2
     assert abs(pure["demonstration_correlation"] - j["demonstration_correlation"]) < 0.1
