@@ -45,6 +45,9 @@ from pipeline.robot.ik.frame_rows import OrientationRows, PointRows, batched
 from pipeline.robot.ik.tasks import Damping, FramePosition, Kinematics, Task
 
 Vec = NDArray[np.float64]
+WARM_PASSES = 3
+"""Release passes from a warm start before the plain start takes over: on the karate clip (G1) the warm passes
+settle within 3 in 6080 of 6101 steps that settle at all, and 472 do not within 12."""
 Constraint = JointBounds | VelocityBounds | AccelerationBounds | FloorPoints
 
 
@@ -305,9 +308,9 @@ def box_solve(h: Vec, g: Vec, c: Vec, d: Vec, lo: Vec, hi: Vec, eps: Vec, frozen
 
     ``warm`` (with ``release`` and equality rows): the passes first start from its bounds (a previous, similar
     step's; a retarget's frames and Gauss–Newton steps mostly keep theirs), and from the plain heuristic's only
-    where they do not settle from there; a step that settles is recorded in it. A settled step meets the
-    optimum's conditions whichever start it came from, so both starts give the one optimum of the (strictly
-    convex) problem; the start only changes which steps settle at all and how many passes that takes.
+    where they do not settle from there within ``WARM_PASSES``; a step that settles is recorded in it. A settled
+    step meets the optimum's conditions whichever start it came from, so both starts give the one optimum of the
+    (strictly convex) problem; the start only changes which steps settle at all and how many passes that takes.
     """
     n, m = len(g), len(d)
     kkt = np.empty((n + m, n + m))
@@ -317,7 +320,7 @@ def box_solve(h: Vec, g: Vec, c: Vec, d: Vec, lo: Vec, hi: Vec, eps: Vec, frozen
     kkt[n:, n:] = -np.diag(eps)
     rhs = np.concatenate((g, d))
     if release and m and warm is not None:
-        settled = _warm_passes(kkt, rhs, lo, hi, frozen, warm, passes)
+        settled = _warm_passes(kkt, rhs, lo, hi, frozen, warm, min(passes, WARM_PASSES))
         if settled is not None:
             return settled
     lo_t, hi_t = lo - 1e-12, hi + 1e-12
