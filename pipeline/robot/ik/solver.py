@@ -65,7 +65,9 @@ class IKConfig:
     """[rad] largest joint change per step (the whole step is scaled down): a far start converges."""
     release_bounds: bool = False
     """Let :func:`box_solve` release a bound whose multiplier pulls its variable back inside the box (a primal
-    active set; see there): the per-frame retarget, whose steps overshoot its velocity box far."""
+    active set; see there): the per-frame retarget, whose steps overshoot its velocity box far. Each step's
+    passes start from the bounds the problem's last settled step ended on (:class:`ActiveSet`, kept across
+    steps and solves)."""
 
     def __post_init__(self) -> None:
         if self.iterations < 0 or not (self.tolerance is None or self.tolerance >= 0) or not self.max_step > 0:
