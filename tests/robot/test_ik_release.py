@@ -4,14 +4,12 @@ the fixed-at-the-crossed-bound heuristic can leave the equality unmet (the squat
 
 from __future__ import annotations
 
-import functools
 import itertools
 
 import numpy as np
 import pytest
 
 from pipeline.robot.ik import box_solve
-from pipeline.robot.ik.solver import ActiveSet
 
 HITS = 2  # of the 12 random problems this many settle on the optimum (measured 2; the plain step: 0)
 
@@ -39,7 +37,7 @@ def _exact(h: np.ndarray, g: np.ndarray, c: np.ndarray, d: np.ndarray, lo: np.nd
     return best
 
 
-def test_a_far_overshoot_breaks_the_equality_without_release_and_meets_it_with() -> None:
+def test_a_far_overshoot_breaks_the_equality_without_release_and_meets_it_with():
     """Four variables that must sum to 0 (a sole held in place by four joints), a pull far beyond the box for all:
     the heuristic fixes all four where they cross, summing to 0.2; the release gives the optimum."""
     h, g = np.eye(4), np.array([5.0, 5.0, 5.0, -15.0])
@@ -52,7 +50,7 @@ def test_a_far_overshoot_breaks_the_equality_without_release_and_meets_it_with()
     np.testing.assert_allclose(released, _exact(h, g, c, d, lo, hi), atol=1e-7)
 
 
-def test_on_coupled_problems_the_release_gives_the_optimum_or_else_the_plain_step() -> None:
+def test_on_coupled_problems_the_release_gives_the_optimum_or_else_the_plain_step():
     """Random coupled problems, 6 variables, 2 equality rows, steps 10-30 times the box: where the release passes
     settle, the step is the enumerated optimum (the conditions they stop on are the optimum's); where they cycle,
     it is the plain step, unchanged."""
@@ -74,7 +72,7 @@ def test_on_coupled_problems_the_release_gives_the_optimum_or_else_the_plain_ste
     assert exact_hits >= HITS
 
 
-def test_without_equality_rows_release_changes_nothing() -> None:
+def test_without_equality_rows_release_changes_nothing():
     rng = np.random.default_rng(3)
     a, b = rng.normal(size=(30, 8)), rng.normal(scale=5.0, size=30)
     h, g = a.T @ a, a.T @ b
@@ -84,59 +82,33 @@ def test_without_equality_rows_release_changes_nothing() -> None:
                                   box_solve(h, g, *none, lo, hi, np.zeros(0)))
 
 
-def _coupled(seed: int) -> tuple[np.ndarray, ...]:
-    """test_on_coupled_problems_the_release_gives_the_optimum_or_else_the_plain_step's problem of ``seed``."""
-    rng = np.random.default_rng(seed)
-    n = 6
-    a = rng.normal(size=(10, n))
-    h = a.T @ a + 1e-2 * np.eye(n)
-    g = rng.normal(scale=rng.uniform(10, 30), size=n)
-    c, d = rng.normal(size=(2, n)), rng.normal(scale=0.02, size=2)
-    return h, g, c, d, np.full(n, -0.1), np.full(n, 0.1), np.full(2, 1e-10)
+def test_release_passes_that_meet_a_bound_set_again_stop_with_the_plain_step() -> None:
+    """The coupled problems whose release passes do not settle: they end early once a bound set repeats (each pass
+    depends only on it), and box_solve then gives the plain step, as after all 12 passes."""
+    from pipeline.robot.ik import solver
 
+    calls = 0
+    original = solver._fixed_solve
 
-@functools.cache
-def _coupled_exact(seed: int) -> np.ndarray:
-    h, g, c, d, lo, hi, _ = _coupled(seed)
-    return _exact(h, g, c, d, lo, hi)
+    def counting(*args: np.ndarray) -> np.ndarray:
+        nonlocal calls
+        calls += 1
+        return original(*args)
 
-
-def _sides(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    return np.where(x >= hi - 1e-9, 1, np.where(x <= lo + 1e-9, -1, 0)).astype(np.int8)
-
-
-def test_a_warm_start_at_the_optimum_s_bounds_settles_there_even_where_the_plain_start_cycles() -> None:
-    """Started from the enumerated optimum's bounds, the release passes settle on it for all 12 problems (from
-    the plain start only HITS do), and the active set records those bounds."""
-    cold_hits = 0
     for seed in range(12):
-        h, g, c, d, lo, hi, eps = _coupled(seed)
-        exact = _coupled_exact(seed)
-        side = _sides(exact, lo, hi)
-        warm = ActiveSet(side.copy())
-        np.testing.assert_allclose(box_solve(h, g, c, d, lo, hi, eps, release=True, warm=warm), exact, atol=1e-6)
-        np.testing.assert_array_equal(warm.side, side)
-        cold_hits += np.allclose(box_solve(h, g, c, d, lo, hi, eps, release=True), exact, atol=1e-6)
-    assert cold_hits < 12
-
-
-def test_a_wrong_warm_start_gives_the_optimum_or_the_plain_start_s_step() -> None:
-    """Random bound sets as the start: a step that settles is the optimum; where the warm passes do not settle,
-    the step is the one without a warm start."""
-    rng = np.random.default_rng(7)
-    for seed in range(12):
-        h, g, c, d, lo, hi, eps = _coupled(seed)
-        exact = _coupled_exact(seed)
-        cold = box_solve(h, g, c, d, lo, hi, eps, release=True)
-        for _ in range(4):
-            warm = ActiveSet(rng.integers(-1, 2, size=6).astype(np.int8))
-            dq = box_solve(h, g, c, d, lo, hi, eps, release=True, warm=warm)
-            if not np.allclose(dq, exact, atol=1e-6):
-                np.testing.assert_array_equal(dq, cold)
-
-
-def test_without_release_the_warm_start_is_not_used() -> None:
-    h, g, c, d, lo, hi, eps = _coupled(0)
-    warm = ActiveSet(np.ones(6, dtype=np.int8))
-    np.testing.assert_array_equal(box_solve(h, g, c, d, lo, hi, eps, warm=warm), box_solve(h, g, c, d, lo, hi, eps))
-    np.testing.assert_array_equal(warm.side, np.ones(6))
+        rng = np.random.default_rng(seed)
+        n = 6
+        a = rng.normal(size=(10, n))
+        h = a.T @ a + 1e-2 * np.eye(n)
+        g = rng.normal(scale=rng.uniform(10, 30), size=n)
+        c, d = rng.normal(size=(2, n)), rng.normal(scale=0.02, size=2)
+        lo, hi, eps = np.full(n, -0.1), np.full(n, 0.1), np.full(2, 1e-10)
+        plain = box_solve(h, g, c, d, lo, hi, eps)
+        solver._fixed_solve, calls = counting, 0
+        try:
+            released = box_solve(h, g, c, d, lo, hi, eps, release=True, passes=50)
+        finally:
+            solver._fixed_solve = original
+        if not np.allclose(released, _exact(h, g, c, d, lo, hi), atol=1e-6):
+            np.testing.assert_array_equal(released, plain)
+            assert calls <= 20  # measured 5-17 solves in all; without the repeat test, 49 release passes

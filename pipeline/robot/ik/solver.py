@@ -45,9 +45,6 @@ from pipeline.robot.ik.frame_rows import OrientationRows, PointRows, batched
 from pipeline.robot.ik.tasks import Damping, FramePosition, Kinematics, Task
 
 Vec = NDArray[np.float64]
-WARM_PASSES = 3
-"""Release passes from a warm start before the plain start takes over: on the karate clip (G1) the warm passes
-settle within 3 in 6080 of 6101 steps that settle at all, and 472 do not within 12."""
 Constraint = JointBounds | VelocityBounds | AccelerationBounds | FloorPoints
 
 
@@ -65,9 +62,7 @@ class IKConfig:
     """[rad] largest joint change per step (the whole step is scaled down): a far start converges."""
     release_bounds: bool = False
     """Let :func:`box_solve` release a bound whose multiplier pulls its variable back inside the box (a primal
-    active set; see there): the per-frame retarget, whose steps overshoot its velocity box far. Each step's
-    passes start from the bounds the problem's last settled step ended on (:class:`ActiveSet`, kept across
-    steps and solves)."""
+    active set; see there): the per-frame retarget, whose steps overshoot its velocity box far."""
 
     def __post_init__(self) -> None:
         if self.iterations < 0 or not (self.tolerance is None or self.tolerance >= 0) or not self.max_step > 0:
@@ -85,20 +80,6 @@ class IKResult:
     """Largest |residual row| of the converging tasks at ``q`` (nan without a tolerance)."""
     residuals: tuple[Vec, ...]
     """Each task's residual at the last evaluation (at ``q`` with a tolerance), in the tasks' order."""
-
-
-@dataclass
-class ActiveSet:
-    """The bounds a :func:`box_solve` with ``release`` ended on, the start of the next one (warm start)."""
-
-    side: NDArray[np.int8]
-    """(n,) per variable: −1 held at its lower bound, +1 at its upper bound, 0 free."""
-
-    def record(self, fixed: NDArray[np.bool_], value: Vec, hi: Vec, frozen: NDArray[np.bool_] | None) -> None:
-        """Keep the ``fixed`` variables (not ``frozen``) of a converged solve: at ``hi`` +1, else −1."""
-        n = len(self.side)
-        held = fixed[:n] if frozen is None else fixed[:n] & ~frozen
-        self.side[:] = np.where(held, np.where(value[:n] >= hi, 1, -1), 0)
 
 
 class IKProblem:
@@ -137,7 +118,6 @@ class IKProblem:
         self._all_free = bool(self._free_j.all())
         self._boxes = [c for c in constraints if not isinstance(c, FloorPoints)]
         self._floors = [c for c in constraints if isinstance(c, FloorPoints)]
-        self._active = ActiveSet(np.zeros(nv, dtype=np.int8))  # the last released step's bounds, across solves
 
     def solve(self, q: Vec, config: IKConfig = IKConfig(), residuals: bool = True) -> IKResult:
         """Start at ``q`` (nq) and step towards the tasks under the constraints (module docstring);
@@ -202,10 +182,9 @@ class IKProblem:
                 e_con = np.concatenate([e_con, *[soft[sel] for sel, soft, _ in hard_diag]])
             np.subtract(lo_q, q[7:], out=lo[6:])
             np.subtract(hi_q, q[7:], out=hi[6:])
-            warm = self._active if config.release_bounds else None
-            dq = box_solve(h, g, con, rhs, lo, hi, e_con, fixed, release=config.release_bounds, warm=warm)
+            dq = box_solve(h, g, con, rhs, lo, hi, e_con, fixed, release=config.release_bounds)
             if active_floors:
-                dq = _floor_step(kin, active_floors, dq, h, g, con, rhs, lo, hi, e_con, fixed, warm)
+                dq = _floor_step(kin, active_floors, dq, h, g, con, rhs, lo, hi, e_con, fixed, config.release_bounds)
             if config.max_step < math.inf:
                 biggest = float(np.max(np.abs(dq[6:][free_j]), initial=0.0))
                 if biggest > config.max_step:
@@ -257,22 +236,21 @@ def _rows_plan(kin: Kinematics, stacked: list[Task], jac: Vec, err: Vec, bounds:
 
 
 def _floor_step(kin: Kinematics, floors: list[FloorPoints], dq: Vec, h: Vec, g: Vec, con: Vec, rhs: Vec,
-                lo: Vec, hi: Vec, eps: Vec, fixed: NDArray[np.bool_], warm: ActiveSet | None = None) -> Vec:
-    """``dq`` re-solved with the floor points it would take below z = 0 held there (active set, 3 passes); with
-    ``warm``, each solve releases bounds and starts from it (:func:`box_solve`)."""
+                lo: Vec, hi: Vec, eps: Vec, fixed: NDArray[np.bool_], release: bool = False) -> Vec:
+    """``dq`` re-solved with the floor points it would take below z = 0 held there (active set, 3 passes)."""
     active_floors = [c.rows(kin) for c in floors if c.active]
     if not active_floors:
         return dq
     if len(active_floors) == 1:
         c_rows, c_z = active_floors[0]
-        return _floor_passes(c_rows, c_z, dq, h, g, con, rhs, lo, hi, eps, fixed, warm)
+        return _floor_passes(c_rows, c_z, dq, h, g, con, rhs, lo, hi, eps, fixed, release)
     c_rows = np.concatenate([r for r, _ in active_floors])
     c_z = np.concatenate([z for _, z in active_floors])
-    return _floor_passes(c_rows, c_z, dq, h, g, con, rhs, lo, hi, eps, fixed, warm)
+    return _floor_passes(c_rows, c_z, dq, h, g, con, rhs, lo, hi, eps, fixed, release)
 
 
 def _floor_passes(c_rows: Vec, c_z: Vec, dq: Vec, h: Vec, g: Vec, con: Vec, rhs: Vec, lo: Vec, hi: Vec, eps: Vec,
-                  fixed: NDArray[np.bool_], warm: ActiveSet | None = None) -> Vec:
+                  fixed: NDArray[np.bool_], release: bool = False) -> Vec:
     active = np.zeros(len(c_z), dtype=bool)
     for _ in range(3):
         low = (c_z + c_rows @ dq < -1e-9) & ~active
@@ -280,8 +258,7 @@ def _floor_passes(c_rows: Vec, c_z: Vec, dq: Vec, h: Vec, g: Vec, con: Vec, rhs:
             break
         active |= low
         dq = box_solve(h, g, np.vstack((con, c_rows[active])), np.concatenate((rhs, -c_z[active])), lo, hi,
-                       np.concatenate((eps, np.full(int(active.sum()), 1e-10))), fixed, release=warm is not None,
-                       warm=warm)
+                       np.concatenate((eps, np.full(int(active.sum()), 1e-10))), fixed, release=release)
     return dq
 
 
@@ -294,7 +271,7 @@ def _lapack_solve(a: Vec, b: Vec) -> Vec:
 
 
 def box_solve(h: Vec, g: Vec, c: Vec, d: Vec, lo: Vec, hi: Vec, eps: Vec, frozen: NDArray[np.bool_] | None = None,
-              passes: int = 12, release: bool = False, warm: ActiveSet | None = None) -> Vec:
+              passes: int = 12, release: bool = False) -> Vec:
     """min ½dqᵀh dq − gᵀdq  s.t.  c dq = d (softened by ``eps``),  lo ≤ dq ≤ hi,  dq[frozen] = 0 (active set).
 
     Variables that leave the box are fixed at the bound by replacing their KKT row and column with the
@@ -307,12 +284,6 @@ def box_solve(h: Vec, g: Vec, c: Vec, d: Vec, lo: Vec, hi: Vec, eps: Vec, frozen
     flipping between ± its velocity bound). With ``release``, each pass also frees the fixed variables whose
     multiplier says the cost (with the equality rows' multipliers) would pull them back inside the box (a
     primal active set); the passes end at a step that meets both tests or after ``passes`` passes.
-
-    ``warm`` (with ``release`` and equality rows): the passes first start from its bounds (a previous, similar
-    step's; a retarget's frames and Gauss–Newton steps mostly keep theirs), and from the plain heuristic's only
-    where they do not settle from there within ``WARM_PASSES``; a step that settles is recorded in it. A settled
-    step meets the optimum's conditions whichever start it came from, so both starts give the one optimum of the
-    (strictly convex) problem; the start only changes which steps settle at all and how many passes that takes.
     """
     n, m = len(g), len(d)
     kkt = np.empty((n + m, n + m))
@@ -321,10 +292,6 @@ def box_solve(h: Vec, g: Vec, c: Vec, d: Vec, lo: Vec, hi: Vec, eps: Vec, frozen
     kkt[n:, :n] = c
     kkt[n:, n:] = -np.diag(eps)
     rhs = np.concatenate((g, d))
-    if release and m and warm is not None:
-        settled = _warm_passes(kkt, rhs, lo, hi, frozen, warm, min(passes, WARM_PASSES))
-        if settled is not None:
-            return settled
     lo_t, hi_t = lo - 1e-12, hi + 1e-12
     value = np.zeros(n + m)
     x: Vec | None = None
@@ -349,43 +316,13 @@ def box_solve(h: Vec, g: Vec, c: Vec, d: Vec, lo: Vec, hi: Vec, eps: Vec, frozen
         x = _fixed_solve(kkt, rhs, fixed, value)
         dq = x[:n]
     if release and m and fixed is not None and x is not None:
-        fixed_r, value_r = fixed.copy(), value.copy()
-        better = _release_passes(kkt, rhs, x, fixed_r, value_r, lo, hi, frozen, passes)
+        better = _release_passes(kkt, rhs, x, fixed.copy(), value.copy(), lo, hi, frozen, passes)
         if better is not None:
-            if warm is not None:
-                warm.record(fixed_r, value_r, hi, frozen)
             return better
-    elif release and m and warm is not None:  # no bound crossed: the equality-constrained optimum
-        warm.side[:] = 0
     below, above = dq < lo_t, dq > hi_t
     if not (below.any() or above.any()):
         return dq
     return np.asarray(np.clip(dq, lo, hi))
-
-
-def _warm_passes(kkt: Vec, rhs: Vec, lo: Vec, hi: Vec, frozen: NDArray[np.bool_] | None, warm: ActiveSet,
-                 passes: int) -> Vec | None:
-    """:func:`_release_passes` from ``warm``'s bounds (the finite ones; ``frozen`` variables held at 0), recorded
-    in ``warm`` where they settle; None where ``warm`` holds no bound (the plain start is then the same) or the
-    passes do not settle."""
-    n = len(lo)
-    held = warm.side != 0
-    if frozen is not None:
-        held &= ~frozen
-    if not held.any():
-        return None
-    bound = np.where(warm.side > 0, hi, lo)
-    held &= np.isfinite(bound)
-    fixed, value = np.zeros(len(rhs), dtype=bool), np.zeros(len(rhs))
-    if frozen is not None:
-        fixed[:n] = frozen
-    fixed[:n] |= held
-    value[:n][held] = bound[held]
-    x = _fixed_solve(kkt, rhs, fixed, value)
-    dq = _release_passes(kkt, rhs, x, fixed, value, lo, hi, frozen, passes)
-    if dq is not None:
-        warm.record(fixed, value, hi, frozen)
-    return dq
 
 
 def _release_passes(kkt: Vec, rhs: Vec, x: Vec, fixed: NDArray[np.bool_], value: Vec, lo: Vec, hi: Vec,
@@ -393,26 +330,28 @@ def _release_passes(kkt: Vec, rhs: Vec, x: Vec, fixed: NDArray[np.bool_], value:
     """From :func:`box_solve`'s solution ``x`` with its ``fixed`` variables: each pass frees every fixed variable
     whose multiplier pulls it back inside the box and fixes every free one that left it, then solves again. The
     step once neither happens (it then meets the optimum's conditions: stationary in the free variables, every
-    multiplier of the right sign), None if ``passes`` passes do not get there or they come back to a bound set
-    they had (each pass depends only on it: they cycle)."""
+    multiplier of the right sign), None if ``passes`` passes do not get there (the last pass only checks) or the
+    passes come back to a bound set they had (each pass depends only on it: they cycle)."""
     n = len(lo)
     lo_t, hi_t = lo - 1e-12, hi + 1e-12
     seen: set[bytes] = set()
-    for _ in range(passes):
+    for k in range(passes):
         dq = x[:n]
         below, above = dq < lo_t, dq > hi_t
         out = below | above
         wrong = _wrong_sign(kkt, rhs, x, fixed, value, hi, frozen)
         if not out.any() and not wrong.any():
             return dq
-        state = fixed.tobytes() + (value[:n] >= hi).tobytes()
-        if state in seen:  # the passes are deterministic: a bound set met again cycles and never settles
+        if k == passes - 1:  # the next solve would go unchecked
             return None
-        seen.add(state)
         idx = np.flatnonzero(out)
         value[idx] = np.where(below[idx], lo[idx], hi[idx])
         fixed[idx] = True
         fixed[:n][wrong] = False
+        state = fixed.tobytes() + value.tobytes()
+        if state in seen:  # each pass depends only on the bound set: one met again repeats, it never settles
+            return None
+        seen.add(state)
         x = _fixed_solve(kkt, rhs, fixed, value)
     return None
 
@@ -431,10 +370,19 @@ def _wrong_sign(kkt: Vec, rhs: Vec, x: Vec, fixed: NDArray[np.bool_], value: Vec
 def _fixed_solve(kkt: Vec, rhs: Vec, fixed: NDArray[np.bool_], value: Vec) -> Vec:
     """The KKT system with the ``fixed`` variables held at ``value``: their rows and columns replaced by the
     identity, their known terms moved to the right-hand side."""
-    k = kkt.copy()
-    r = rhs - kkt[:, fixed] @ value[fixed]
-    k[fixed, :] = 0.0
-    k[:, fixed] = 0.0
-    k[fixed, fixed] = 1.0
-    r[fixed] = value[fixed]
-    return _lapack_solve(k, r)
+    idx = np.flatnonzero(fixed)
+    held = value[idx]
+    k = np.array(kkt, order="F")  # a copy, in LAPACK's order: gesv then factors it in place
+    r = rhs - kkt[:, idx] @ held
+    k[idx, :] = 0.0
+    k[:, idx] = 0.0
+    k[idx, idx] = 1.0
+    r[idx] = held
+    _, _, x, info = _gesv(k, r, overwrite_a=1)
+    if info != 0:  # as _lapack_solve: least squares on the system (k now holds gesv's factors)
+        k = kkt.copy()
+        k[idx, :] = 0.0
+        k[:, idx] = 0.0
+        k[idx, idx] = 1.0
+        return np.asarray(np.linalg.lstsq(k, r, rcond=None)[0])
+    return np.asarray(x)
