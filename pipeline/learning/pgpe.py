@@ -5,8 +5,8 @@ episode from ``N(m, diag s²)`` and the gradient of the expected return ``J(m, s
 episodes with ``θ = m ± ε``, ``ε ~ N(0, diag s²)``::
 
     m ← m + α_m ε (R⁺ − R⁻) / (2 c)
-    log s ← log s + α_s ((R⁺ + R⁻)/2 − b) / c · (ε²/s² − 1)          (sigma_update = "log", the default)
-    s ← s + α_s ((R⁺ + R⁻)/2 − b) / c · (ε² − s²) / s                (sigma_update = "additive", Sehnke et al.)
+    s ← s + α_s ((R⁺ + R⁻)/2 − b) / c · (ε² − s²) / s                (sigma_update = "additive", the default)
+    log s ← log s + α_s ((R⁺ + R⁻)/2 − b) / c · (ε²/s² − 1)          (sigma_update = "log")
 
 with ``b`` the mean and ``c`` the standard deviation (at least ``min_scale``) of the last ``window`` returns.
 The two std rules agree to first order in α_s. The additive one is unbiased in s but not in log s: with one pair
@@ -14,7 +14,8 @@ per update its noise alone (returns that carry no information about ε) makes lo
 update (Jensen; r the normalised pair return above), so on a 100-parameter policy the median std halves within
 1000 episodes with no evidence behind it, and the mean's expected step, which scales as s², shrinks with it. The
 log rule (the exponential parametrisation of separable NES, Schaul et al. 2011) makes log s a martingale under
-such noise: s then shrinks or grows only where the returns correlate with ε².
+such noise: s then shrinks or grows only where the returns correlate with ε². On the punch task the log rule
+kept the std near s₀ but did not learn faster overall (docs/punch.md), so the additive rule stays the default.
 The pair difference is a central finite difference of J along ε, so the per-step noise of a Gaussian action
 policy (eq. 4.25) is replaced by one perturbation per episode: the estimate's variance does not grow with the
 number of learning steps. The caller runs the episodes; :class:`PGPE` only proposes and updates.
@@ -46,13 +47,13 @@ class PGPE:
         window: returns used for the baseline b and the scale c.
         min_scale: lower bound of c (stops a run of equal returns from blowing up the step).
         mean, std: start values (zeros and s₀ by default), e.g. to resume.
-        sigma_update: ``"log"`` (default) or ``"additive"``, the std rule (module docstring).
+        sigma_update: ``"additive"`` (default, Sehnke et al.) or ``"log"``, the std rule (module docstring).
     """
 
     def __init__(self, n: int, sigma: float | ArrayLike, alpha_mean: float, alpha_sigma: float = 0.0,
                  sigma_bounds: tuple[float, float] = (0.2, 2.0), window: int = 40, min_scale: float = 1.0,
                  mean: ArrayLike | None = None, std: ArrayLike | None = None,
-                 sigma_update: Literal["log", "additive"] = "log") -> None:
+                 sigma_update: Literal["log", "additive"] = "additive") -> None:
         self.n = int(n)
         s0 = np.broadcast_to(np.asarray(sigma, dtype=float), (self.n,)).copy()
         if not np.all(s0 > 0):
