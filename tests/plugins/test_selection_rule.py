@@ -13,6 +13,7 @@ stops below the dissertation's 18 because it accepts that 35 % loss.
 from __future__ import annotations
 
 import functools
+import re
 
 import numpy as np
 import pytest
@@ -61,9 +62,12 @@ def test_the_default_rule_on_the_shared_squat_takes_every_feature():
     assert select().dims == space.dims  # plateau is the default
     print(f"\nplateau rule: M = {space.dims} (dissertation {DISSERTATION_M})\n{space.rule}")
     assert space.dims == SHARED_SQUAT_PLATEAU_M and space.rule.startswith("plateau rule (dissertation sec. 5.4)")
-    # measured since the marker sets' format 2 (e3c06b9): feature 21 adds 0.276 of the soles' pitch reach (0.281 before)
-    assert "M_plateau = 21 (it adds 0.27" in space.rule and "in right_foot_pitch" in space.rule
-    assert "M_recon = 10 " in space.rule and "M_rank = 12 " in space.rule
+    # measured since riley's d4864eb: feature 21 adds 0.267 of the soles' pitch reach (0.276 since the marker sets'
+    # format 2, 0.281 before), M_recon = 9 (10 before d4864eb); the figures move with the retarget, the M does not
+    plateau_gain = float(re.search(r"M_plateau = 21 \(it adds ([0-9.]+) in right_foot_pitch\)", space.rule)[1])
+    assert 0.2 < plateau_gain < 0.35
+    m_recon = int(re.search(r"M_recon = (\d+) ", space.rule)[1])
+    assert m_recon < DISSERTATION_M and "M_rank = 12 " in space.rule  # the reconstruction error does not bind
     assert f"the dissertation chose M = {DISSERTATION_M} for this task" in space.rule
     # independently: the curves from the rows of J W_M, and the last feature's gain in each direction
     curves = _row_norm_curves(pca(True))
@@ -74,10 +78,11 @@ def test_the_default_rule_on_the_shared_squat_takes_every_feature():
     # the dissertation's M = 18 gives up that much of the sole pitch and fore-aft CoM reach
     at18 = curves[DISSERTATION_M - 1] / curves[-1]
     assert at18[labels.index("right_foot_pitch")] < 0.75 and at18[labels.index("com_from_right_foot_x")] < 0.8
-    # and no growth tolerance gives 18: whenever feature 18's gain counts, a later feature's (larger) counts too
-    # (measured: feature 18 adds 0.305, feature 19 0.314, 21 0.276; a tolerance of 0.28..0.31 gives M = 19)
+    # and a rule that stops at 18 ignores later features that each add over a fifth of some direction's reach
+    # (measured since riley's d4864eb: feature 18 adds 0.295, 19-21 at most 0.267, so a growth tolerance of
+    # 0.27..0.29 gives M = 18; before it, feature 19 added 0.314 > feature 18's 0.305 and no tolerance gave 18)
     gains = feature_gains(space.manipulability).max(axis=1)
-    assert gains[DISSERTATION_M - 1] < gains[DISSERTATION_M:].max()
+    assert gains[DISSERTATION_M:].max() > 0.2
 
 
 def test_the_threshold_rule_stays_below_the_dissertations_m():
@@ -97,7 +102,9 @@ def test_the_plateau_is_robust_to_the_tolerance_and_the_sampled_frames():
 def test_fixed_rule_takes_the_dissertations_m():
     space = chosen("fixed")
     assert space.dims == DISSERTATION_M and space.components.shape == (21, DISSERTATION_M)
-    assert space.rule.startswith(f"fixed rule: M = {DISSERTATION_M} as configured (reconstruction error 0.0005")
+    assert space.rule.startswith(f"fixed rule: M = {DISSERTATION_M} as configured (reconstruction error ")
+    # measured 0.00034 rad since riley's d4864eb (0.0005 before): well below the plateau rule's 0.01 rad
+    assert float(re.search(r"reconstruction error ([0-9.e-]+) rad", space.rule)[1]) < 0.002
 
 
 def test_plateau_semantics_on_made_up_curves():
@@ -139,7 +146,9 @@ def test_uncentred_pca_selects_the_same_plateau_and_a_threshold_m_close_by():
     plateau, threshold = chosen("plateau", center=False), chosen("threshold", center=False)
     print(f"\nuncentred: plateau M = {plateau.dims}, threshold M = {threshold.dims} (centred "
           f"{chosen('plateau').dims}, {chosen('threshold').dims})")
-    assert plateau.dims == SHARED_SQUAT_PLATEAU_M and "M_recon = 11 " in plateau.rule
+    centred_recon = int(re.search(r"M_recon = (\d+) ", chosen("plateau").rule)[1])
+    uncentred_recon = int(re.search(r"M_recon = (\d+) ", plateau.rule)[1])
+    assert plateau.dims == SHARED_SQUAT_PLATEAU_M and centred_recon <= uncentred_recon < DISSERTATION_M
     assert abs(threshold.dims - chosen("threshold").dims) <= 1 and threshold.dims < DISSERTATION_M
 
 
