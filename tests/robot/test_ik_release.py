@@ -5,6 +5,7 @@ the fixed-at-the-crossed-bound heuristic can leave the equality unmet (the squat
 from __future__ import annotations
 
 import itertools
+from typing import Any
 
 import numpy as np
 import pytest
@@ -37,7 +38,7 @@ def _exact(h: np.ndarray, g: np.ndarray, c: np.ndarray, d: np.ndarray, lo: np.nd
     return best
 
 
-def test_a_far_overshoot_breaks_the_equality_without_release_and_meets_it_with():
+def test_a_far_overshoot_breaks_the_equality_without_release_and_meets_it_with() -> None:
     """Four variables that must sum to 0 (a sole held in place by four joints), a pull far beyond the box for all:
     the heuristic fixes all four where they cross, summing to 0.2; the release gives the optimum."""
     h, g = np.eye(4), np.array([5.0, 5.0, 5.0, -15.0])
@@ -50,7 +51,7 @@ def test_a_far_overshoot_breaks_the_equality_without_release_and_meets_it_with()
     np.testing.assert_allclose(released, _exact(h, g, c, d, lo, hi), atol=1e-7)
 
 
-def test_on_coupled_problems_the_release_gives_the_optimum_or_else_the_plain_step():
+def test_on_coupled_problems_the_release_gives_the_optimum_or_else_the_plain_step() -> None:
     """Random coupled problems, 6 variables, 2 equality rows, steps 10-30 times the box: where the release passes
     settle, the step is the enumerated optimum (the conditions they stop on are the optimum's); where they cycle,
     it is the plain step, unchanged."""
@@ -72,7 +73,7 @@ def test_on_coupled_problems_the_release_gives_the_optimum_or_else_the_plain_ste
     assert exact_hits >= HITS
 
 
-def test_without_equality_rows_release_changes_nothing():
+def test_without_equality_rows_release_changes_nothing() -> None:
     rng = np.random.default_rng(3)
     a, b = rng.normal(size=(30, 8)), rng.normal(scale=5.0, size=30)
     h, g = a.T @ a, a.T @ b
@@ -90,7 +91,7 @@ def test_release_passes_that_meet_a_bound_set_again_stop_with_the_plain_step() -
     calls = 0
     original = solver._fixed_solve
 
-    def counting(*args: np.ndarray) -> np.ndarray:
+    def counting(*args: Any) -> Any:
         nonlocal calls
         calls += 1
         return original(*args)
