@@ -83,7 +83,7 @@ def test_without_equality_rows_release_changes_nothing() -> None:
                                   box_solve(h, g, *none, lo, hi, np.zeros(0)))
 
 
-def test_release_passes_that_meet_a_bound_set_again_stop_with_the_plain_step() -> None:
+def test_release_passes_that_meet_a_bound_set_again_stop_with_the_plain_step(monkeypatch: pytest.MonkeyPatch) -> None:
     """The coupled problems whose release passes do not settle: they end early once a bound set repeats (each pass
     depends only on it), and box_solve then gives the plain step, as after all 12 passes."""
     from pipeline.robot.ik import solver
@@ -105,11 +105,10 @@ def test_release_passes_that_meet_a_bound_set_again_stop_with_the_plain_step() -
         c, d = rng.normal(size=(2, n)), rng.normal(scale=0.02, size=2)
         lo, hi, eps = np.full(n, -0.1), np.full(n, 0.1), np.full(2, 1e-10)
         plain = box_solve(h, g, c, d, lo, hi, eps)
-        solver._fixed_solve, calls = counting, 0
-        try:
-            released = box_solve(h, g, c, d, lo, hi, eps, release=True, passes=50)
-        finally:
-            solver._fixed_solve = original
+        calls = 0
+        monkeypatch.setattr(solver, "_fixed_solve", counting)  # counts the real solves
+        released = box_solve(h, g, c, d, lo, hi, eps, release=True, passes=50)
+        monkeypatch.undo()
         if not np.allclose(released, _exact(h, g, c, d, lo, hi), atol=1e-6):
             np.testing.assert_array_equal(released, plain)
             assert calls <= 20  # measured 5-17 solves in all; without the repeat test, 49 release passes
