@@ -16,11 +16,10 @@ buffers hold one chunk, so an hour-long playback's memory stays that of its reco
 
 from __future__ import annotations
 
-import math
-
 import mujoco
 import numpy as np
 
+from pipeline.control.support import distance_inside, hull_of
 from pipeline.control.zmp import zmp_from_contact_forces
 from pipeline.errors import RobotError
 from pipeline.robot.simulation import Simulation, Vec
@@ -163,51 +162,3 @@ class ContactLog:
         self.hull_key, self.hull = key, hull
         self.done = self.count
         self._clear()
-
-
-def hull_of(points: list[list[float]]) -> list[tuple[float, float]]:
-    """:func:`pipeline.control.support.convex_hull` of 2-D ``points`` on Python floats, as a list of vertices
-    (the same scan and arithmetic, without numpy's per-call cost on the few corners of a support polygon)."""
-    pts = sorted(set(map(tuple, points)))
-    if len(pts) <= 2:
-        return [(p[0], p[1]) for p in pts]
-    lower: list[tuple[float, float]] = []
-    for p in pts:
-        while len(lower) >= 2:
-            o, a = lower[-2], lower[-1]
-            if not (a[0] - o[0]) * (p[1] - o[1]) - (a[1] - o[1]) * (p[0] - o[0]) <= 0:
-                break
-            lower.pop()
-        lower.append((p[0], p[1]))
-    upper: list[tuple[float, float]] = []
-    for p in reversed(pts):
-        while len(upper) >= 2:
-            o, a = upper[-2], upper[-1]
-            if not (a[0] - o[0]) * (p[1] - o[1]) - (a[1] - o[1]) * (p[0] - o[0]) <= 0:
-                break
-            upper.pop()
-        upper.append((p[0], p[1]))
-    return lower[:-1] + upper[:-1]
-
-
-def distance_inside(px: float, py: float, hull: list[tuple[float, float]]) -> float:
-    """:func:`pipeline.control.support.signed_distance` of the point (``px``, ``py``) to the CCW polygon ``hull``
-    (vertices as from :func:`hull_of`), the same arithmetic on Python floats: > 0 inside, NaN for a NaN point or
-    an empty hull."""
-    if not hull or not (math.isfinite(px) and math.isfinite(py)):
-        return math.nan
-    if len(hull) == 1:
-        dx, dy = px - hull[0][0], py - hull[0][1]
-        return -math.sqrt(dx * dx + dy * dy)
-    dist = math.inf
-    inside = True
-    for (ax, ay), (bx, by) in zip(hull, hull[1:] + hull[:1], strict=True):
-        ex, ey = bx - ax, by - ay
-        rx, ry = px - ax, py - ay
-        t = min(max((rx * ex + ry * ey) / max(ex * ex + ey * ey, 1e-300), 0.0), 1.0)
-        dx, dy = px - (ax + t * ex), py - (ay + t * ey)
-        dist = min(dist, math.sqrt(dx * dx + dy * dy))
-        inside = inside and ex * ry - ey * rx >= 0
-    if len(hull) < 3:
-        return -dist
-    return dist if inside else -dist

@@ -10,9 +10,9 @@ import mujoco
 import numpy as np
 
 from pipeline.artifacts import RobotTrajectory, Rollout
+from pipeline.control.support import distance_inside, hull_of
 from pipeline.errors import RobotError
 from pipeline.robot.model import Robot
-from pipeline.robot.sole_contacts import distance_inside, hull_of
 
 CONTACT_TOLERANCE = 0.002  # [m] a sole this close to the ground counts as on it
 
@@ -30,7 +30,7 @@ def replay_kinematic(traj: RobotTrajectory, robot: Robot) -> Rollout:
     per frame, the readings copied into arrays allocated once); the sole corners of all frames then come in one
     vectorised call, and the support margin is the CoM's signed distance inside the hull of the soles within
     ``CONTACT_TOLERANCE`` of the ground (the hull recomputed only when those corners change; hull and distance on
-    Python floats, :func:`pipeline.robot.sole_contacts.hull_of`)."""
+    Python floats, :func:`pipeline.control.support.hull_of`)."""
     m = robot.mj_model
     d = mujoco.MjData(m)
     base = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, robot.description.base_body)

@@ -51,19 +51,24 @@ def test_a_far_overshoot_breaks_the_equality_without_release_and_meets_it_with()
     np.testing.assert_allclose(released, _exact(h, g, c, d, lo, hi), atol=1e-7)
 
 
+def _coupled_problem(seed: int) -> tuple[np.ndarray, ...]:
+    """A random coupled problem: 6 variables, 2 equality rows, a step 10-30 times the box (h, g, c, d, lo, hi, eps)."""
+    rng = np.random.default_rng(seed)
+    n = 6
+    a = rng.normal(size=(10, n))
+    h = a.T @ a + 1e-2 * np.eye(n)
+    g = rng.normal(scale=rng.uniform(10, 30), size=n)
+    c, d = rng.normal(size=(2, n)), rng.normal(scale=0.02, size=2)
+    return h, g, c, d, np.full(n, -0.1), np.full(n, 0.1), np.full(2, 1e-10)
+
+
 def test_on_coupled_problems_the_release_gives_the_optimum_or_else_the_plain_step() -> None:
     """Random coupled problems, 6 variables, 2 equality rows, steps 10-30 times the box: where the release passes
     settle, the step is the enumerated optimum (the conditions they stop on are the optimum's); where they cycle,
     it is the plain step, unchanged."""
     exact_hits = 0
     for seed in range(12):
-        rng = np.random.default_rng(seed)
-        n = 6
-        a = rng.normal(size=(10, n))
-        h = a.T @ a + 1e-2 * np.eye(n)
-        g = rng.normal(scale=rng.uniform(10, 30), size=n)
-        c, d = rng.normal(size=(2, n)), rng.normal(scale=0.02, size=2)
-        lo, hi, eps = np.full(n, -0.1), np.full(n, 0.1), np.full(2, 1e-10)
+        h, g, c, d, lo, hi, eps = _coupled_problem(seed)
         released = box_solve(h, g, c, d, lo, hi, eps, release=True)
         exact = _exact(h, g, c, d, lo, hi)
         if np.allclose(released, exact, atol=1e-6):
@@ -97,13 +102,7 @@ def test_release_passes_that_meet_a_bound_set_again_stop_with_the_plain_step(mon
         return original(*args)
 
     for seed in range(12):
-        rng = np.random.default_rng(seed)
-        n = 6
-        a = rng.normal(size=(10, n))
-        h = a.T @ a + 1e-2 * np.eye(n)
-        g = rng.normal(scale=rng.uniform(10, 30), size=n)
-        c, d = rng.normal(size=(2, n)), rng.normal(scale=0.02, size=2)
-        lo, hi, eps = np.full(n, -0.1), np.full(n, 0.1), np.full(2, 1e-10)
+        h, g, c, d, lo, hi, eps = _coupled_problem(seed)
         plain = box_solve(h, g, c, d, lo, hi, eps)
         calls = 0
         monkeypatch.setattr(solver, "_fixed_solve", counting)  # counts the real solves
