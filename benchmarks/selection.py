@@ -62,6 +62,7 @@ def space(b: FeatureBasis, demo: RobotTrajectory, rule: str) -> FeatureSpace:
 def squat_row(item: FeatureSpace, folder: Path, label: str, **cfg: Any) -> dict[str, Any]:
     from plugins.squat import SquatExecutor, SquatExecutorConfig
 
+    cfg = {"xi_gain": 0.0, **cfg}  # the feature space alone unless a row asks for the pull (the executor's default)
     rollout = SquatExecutor(SquatExecutorConfig(plot=False, demonstration=str(folder), **cfg)).execute(
         item, StageContext())
     s = rollout.summary_stats
@@ -94,7 +95,7 @@ def run(pull: bool = False) -> Iterator[dict[str, Any]]:
         for rule in RULES:
             yield squat_row(spaces[rule], folder, f"feature space ({rule})")
             if pull:
-                yield squat_row(spaces[rule], folder, f"feature space ({rule}), pull", xi_gain=5.0)
+                yield squat_row(spaces[rule], folder, f"feature space ({rule}), pull", xi_gain=5.0, xi_target="mean")
 
 
 if __name__ == "__main__":

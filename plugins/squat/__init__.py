@@ -3,17 +3,19 @@
 From the robot's ``start_pose`` the squat task x = [CoM − right sole, CoM − left sole, right sole Euler angles,
 left sole Euler angles] is driven kinematically on the Pinocchio model (:mod:`plugins.squat._plan`): the CoM is
 lowered by ``depth`` × its standing height above the soles and raised again along a cosine, the soles held
-still by their task rows. ``mode = "feature"`` solves eq. 5.7–5.8 in the FeatureSpace's W_M, by default with
-ξ = 0 (the feature space alone; ``xi_gain > 0`` adds a null-space pull towards the demonstration's mean posture);
-``mode = "joint"`` takes the minimum-norm joint-space solution ``J⁺ ẋ_d``. The planned joint angles (plus, with
-``compliance``, the servo deflection that holds them against gravity) are then
+still by their task rows. ``mode = "feature"`` solves eq. 5.7–5.8 in the FeatureSpace's W_M, by default with the
+null-space term ξ pulling the posture towards the demonstration's at the same squat depth when a ``demonstration``
+is given (:mod:`plugins.squat._posture`; ``xi_target``), else ξ = 0 (the feature space alone; ``xi_gain = 0`` gives
+that with a demonstration too); ``mode = "joint"`` takes the minimum-norm joint-space solution ``J⁺ ẋ_d``.
+The planned joint angles (plus, with ``compliance``, the servo deflection that holds them against gravity) are then
 played as position-servo targets in MuJoCo (:mod:`pipeline.robot.playback`, as the ``mujoco`` executor plays a
 trajectory; free floating base), and the Rollout
 reports CoM lowering, return, falls, sole motion, the ZMP margin and, given the retarget artifact of the
 demonstration, how well the joint pattern matches it and each joint group's range of motion against the
 demonstration's (``rom_<group>_rad``, ``rom_<group>_demo_rad``, ``rom_<group>_ratio``; :mod:`plugins.squat._groups`).
 With M = n features (the default selection on the shared squat) and ξ = 0 the feature-space squat is the
-minimum-norm one: W is then an orthonormal basis of joint space and ``W (J W)⁺ = J⁺``. With M close to n the
+minimum-norm one: W is then an orthonormal basis of joint space and ``W (J W)⁺ = J⁺``; the arms, in the task's null
+space, then hardly move (the reason for the default pull). With M close to n the
 squat differs from the minimum-norm one only where the basis misses a direction the task rows need (a leg motion
 the human never made, to hold the soles): the plan then reaches it through features coupling it to large waist
 and arm motion, the feature Jacobian J W turns ill-conditioned and the planned joint rates soar
@@ -50,6 +52,7 @@ from plugins.squat._compare import (
 )
 from plugins.squat._groups import group_ranges, joint_groups
 from plugins.squat._plan import SquatPlan, SquatProfile, plan_squat
+from plugins.squat._posture import demonstration_posture
 
 if TYPE_CHECKING:  # the model pulls Pinocchio and MuJoCo
     from pipeline.robot.model import Robot
@@ -71,9 +74,16 @@ class SquatExecutorConfig:
     """[Hz] rate of the kinematic task-space control (the joint targets' rate)."""
     gain: float = 10.0
     """[1/s] K of ẋ_d = ẋ_o + K (x_o − x)."""
-    xi_gain: float = 0.0
-    """[1/s] null-space pull towards the demonstration's mean posture (feature mode; 0, the default, turns it off:
-    the squat then shows what the feature space alone does; docs/feature-selection.md compares 0 and 5)."""
+    xi_gain: float = 5.0
+    """[1/s] gain of the null-space pull ξ = k_ξ (y_ref − y) of eq. 5.8 (feature mode) towards ``xi_target``; 0 turns
+    it off (ξ = 0: the squat shows what the feature space alone does, eq. 5.7; docs/feature-selection.md)."""
+    xi_target: Literal["auto", "demonstration", "mean", "none"] = "auto"
+    """What ξ pulls the posture towards. demonstration: the start pose moved as the demonstration's joints move at
+    the same squat depth (:mod:`plugins.squat._posture`; needs ``demonstration``): the arms then move as the human's
+    do, which no feature space close to joint space does alone (G1's default squat: arms 0.29 of the human's range
+    with ξ = 0, 0.69 with this pull; models/g1/README.md). mean: towards the start posture while standing and the
+    demonstration's mean posture (the basis offset) at the bottom (the rule before). none: ξ = 0. auto (default):
+    demonstration when ``demonstration`` is given, else none."""
     damping: float = 1e-4
     """Damping of the task pseudo-inverse (raised for a step that would move a joint faster than its robot.toml
     [limits] velocity: :mod:`plugins.squat._plan`)."""
@@ -114,6 +124,10 @@ class SquatExecutorConfig:
                      nonnegative=("hold_start", "hold_end", "gain", "xi_gain", "damping", "limit_margin",
                                   "limit_gain", "limit_deceleration"),
                      fraction=("fall_height_ratio",))
+        if self.xi_target == "demonstration" and not self.demonstration:
+            raise option_error("xi_target", self.xi_target, "the pull towards the demonstration's posture needs "
+                               "demonstration = <the retarget stage's folder>; or set xi_target = \"mean\" or "
+                               "\"none\"")
         if self.limit_gain >= self.control_rate:
             raise option_error("limit_gain", self.limit_gain, f"use limit_gain < control_rate ({self.control_rate:g} "
                                "Hz): a step may close at most the whole distance to a limit (0: no such bound)")
@@ -147,11 +161,13 @@ class SquatExecutor(Executor):
         height0 = float(com_height_above_soles(robot, q0[None])[0])
         profile = SquatProfile(cfg.depth * height0, cfg.hold_start, cfg.duration, cfg.hold_end)
         feature = space if cfg.mode == "feature" else None
+        target = self._xi_target(feature)
+        posture = None if target != "demonstration" or demo is None else demonstration_posture(robot, demo, q0[7:])
         plan = plan_squat(robot, spec.function, q0, profile, None if feature is None else feature.components,
                           None if feature is None else feature.offset, rate=cfg.control_rate, gain=cfg.gain,
-                          xi_gain=cfg.xi_gain, damping=cfg.damping, limit_margin=cfg.limit_margin,
-                          limit_gain=cfg.limit_gain, limit_deceleration=cfg.limit_deceleration,
-                          max_rate=robot.velocity_limits)
+                          xi_gain=0.0 if target == "none" else cfg.xi_gain, damping=cfg.damping,
+                          limit_margin=cfg.limit_margin, limit_gain=cfg.limit_gain,
+                          limit_deceleration=cfg.limit_deceleration, max_rate=robot.velocity_limits, posture=posture)
         base_pos, base_quat, joints = zip(*(robot.split_q(q) for q in plan.q), strict=True)
         targets = RobotTrajectory(robot=robot.name, joint_names=robot.joint_names, rate=cfg.control_rate,
                                   base_pos=np.array(base_pos), base_quat=np.array(base_quat),
@@ -249,15 +265,36 @@ class SquatExecutor(Executor):
             "plan_joints_at_limit_max": int(plan.locked.max()),
             "plan_joint_rate_max_rad_s": float(rates.max(initial=0.0)),
             "plan_joint_rate_over_limit_max": float((rates / robot.velocity_limits).max(initial=0.0)),
-            "null_space": (f"xi = {cfg.xi_gain} * ((1 - phase) * y_start - y), y = W+ (q - offset)"
-                           if cfg.mode == "feature" and space is not None and cfg.xi_gain > 0
-                           else "none (xi = 0)" if cfg.mode == "feature" and space is not None
-                           else "none (minimum norm)"),
+            "null_space": self._null_space(space),
         }
         if space is not None:
             out["first_feature_correlation"] = first_feature_correlation(
                 plan.q[bottom, 7:] - plan.q[0, 7:], space.components[:, 0])
         return out
+
+
+    def _xi_target(self, feature: FeatureSpace | None) -> str:
+        """demonstration, mean or none: the pull the plan takes (``xi_target`` with auto resolved; none without a
+        feature space or at ``xi_gain = 0``)."""
+        cfg = self.config
+        if feature is None or cfg.xi_gain == 0:
+            return "none"
+        if cfg.xi_target == "auto":
+            return "demonstration" if cfg.demonstration else "none"
+        return cfg.xi_target
+
+    def _null_space(self, space: FeatureSpace | None) -> str:
+        """The null-space term as taken, in words (the summary's ``null_space``)."""
+        cfg = self.config
+        if cfg.mode != "feature" or space is None:
+            return "none (minimum norm)"
+        target = self._xi_target(space)
+        if target == "none":
+            return "none (xi = 0)"
+        if target == "mean":
+            return f"xi = {cfg.xi_gain} * ((1 - phase) * y_start - y), y = W+ (q - offset)"
+        return (f"xi = {cfg.xi_gain} * (W+ (q_demo(phase) - offset) - y), y = W+ (q - offset), q_demo: the start pose "
+                "moved as the demonstration's joints at the same depth")
 
 
 @hookimpl

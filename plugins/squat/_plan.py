@@ -10,7 +10,8 @@ both soles] (12,) and its Jacobian J over the joints with the base held still (e
 * feature space: ``ẏ = J_f⁺ ẋ_d + (I − J_f⁺ J_f) ξ``, ``q̇ = W ẏ`` with J_f = J W. The null-space term
   ``ξ = k_ξ (y_ref − y)`` pulls the feature coordinates ``y = W⁺ (q − offset)`` towards
   ``y_ref = (1 − p) y_start``, p = (1 − cos 2πs)/2 the squat phase: towards the start posture while standing
-  and towards the demonstration's mean posture (y = 0, the basis offset) at the bottom of the squat;
+  and towards the demonstration's mean posture (y = 0, the basis offset) at the bottom of the squat; given
+  ``posture`` (phase -> joint angles, :mod:`plugins.squat._posture`) instead ``y_ref = W⁺ (posture(p) − offset)``;
 * joint space (``basis=None``): ``q̇ = J⁺ ẋ_d``, the minimum-norm solution (Fig. 5.3), no null-space term;
 * joint limits, in both modes alike, a constraint of higher priority than the task, on the range shrunk by
   ``limit_margin``. A joint may move towards a limit only as fast as it can still stop there by braking at
@@ -112,11 +113,11 @@ def plan_squat(robot: Robot, task: Callable[[Robot, ArrayLike], TaskState], q0: 
                basis: ArrayLike | None = None, offset: ArrayLike | None = None, *, rate: float = 200.0,
                gain: float = 10.0, xi_gain: float = 0.0, damping: float = 1e-4,
                limit_margin: float = 0.02, limit_gain: float = 0.0, limit_deceleration: float = 0.0,
-               max_rate: ArrayLike = np.inf) -> SquatPlan:
+               max_rate: ArrayLike = np.inf, posture: Callable[[float], Vec] | None = None) -> SquatPlan:
     """Integrate the squat from ``q0`` (see the module docstring); ``basis`` (n, M) None for joint space;
     ``limit_deceleration`` [rad/s²] the braking ahead of a limit and ``limit_gain`` [1/s] the linear approach
     bound (both 0: a joint is held still at its limit); ``max_rate`` [rad/s] one bound for every joint or (n,) one
-    per joint."""
+    per joint; ``posture`` the null-space target's joint angles (n,) at squat phase p (None: the mean-posture rule)."""
     q = np.array(q0, dtype=float)
     w = np.eye(robot.n) if basis is None else np.asarray(basis, dtype=float)
     w_pinv = np.linalg.pinv(w)
@@ -145,7 +146,8 @@ def plan_squat(robot: Robot, task: Callable[[Robot, ArrayLike], TaskState], q0: 
             out["locked"].append(np.array(0))
             break
         xd = -depth_rate * vertical + gain * (x_ref - state.x)
-        xi = xi_gain * ((1 - phase) * y_start - w_pinv @ (q[7:] - off)) if use_xi else None
+        y_ref = (1 - phase) * y_start if posture is None else w_pinv @ (posture(phase) - off)
+        xi = xi_gain * (y_ref - w_pinv @ (q[7:] - off)) if use_xi else None
         limits = _Limits(lower, upper, dt, limit_gain, limit_deceleration)
         qd, n_locked = _rates(state.joint_jacobian, w, xd, xi, q[7:], limits, damping)
         damped = damping

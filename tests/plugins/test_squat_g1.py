@@ -6,9 +6,12 @@ features selected by the manipulability selector at its defaults and the squat e
 G1's 29 joints) and the plateau rule takes them all, but they lack two leg directions that holding both soles
 still and level needs: the selector's completion adds them (M = 21 + 2). Without them the plan reaches those
 directions through large waist and arm motion (it fell at 2.5 s before the retarget changed; now it slides the feet
-42 mm, 63 mm with the joints held at their limits at once: models/g1/README.md). Near the bottom the ankles reach
-their dorsiflexion limit; the plan brakes them ahead of it (``limit_deceleration``), so the other joints take over
-gradually and the feet stay put. The joint groups compared with the human's are G1's robot.toml ``[groups]``.
+42 mm, 63 mm with the joints held at their limits at once: models/g1/README.md). The completed space is close to
+joint space, so with ξ = 0 the squat is the minimum-norm one and hardly moves the arms (0.29 of the human's range);
+the arms are in the task's null space, and the executor's default pull towards the demonstration's posture at the
+same depth moves them as the human's (0.69). With ξ = 0 the ankles reach their dorsiflexion limit near the bottom;
+the plan brakes them ahead of it (``limit_deceleration``), so the other joints take over gradually and the feet
+stay put. The joint groups compared with the human's are G1's robot.toml ``[groups]``.
 """
 
 from __future__ import annotations
@@ -66,6 +69,12 @@ def default(spaces, demo_folder) -> Rollout:
     return squat(spaces["default"], demo_folder)
 
 
+@pytest.fixture(scope="module")
+def pure(spaces, demo_folder) -> Rollout:
+    """The same squat with ξ = 0: the feature space alone (eq. 5.7), here close to the minimum-norm squat."""
+    return squat(spaces["default"], demo_folder, xi_gain=0.0)
+
+
 def test_the_selection_adds_the_two_leg_directions_the_held_soles_need(demo, spaces):
     g1 = load_robot("g1")
     bare, space = spaces["bare"], spaces["default"]
@@ -88,33 +97,54 @@ def test_the_selection_adds_the_two_leg_directions_the_held_soles_need(demo, spa
     assert sigma[0] < 0.3 * sigma[2] and sigma[1] > 0.9 * sigma[2]  # measured 0.0077, 0.032 (joint space)
 
 
-def test_g1_squats_in_the_completed_feature_space_without_falling(default, spaces):
-    s = default.summary_stats
-    print(f"\nG1 whole-clip feature-space squat (M = {s['dims']} of 29): CoM lowered {s['com_lowering_pct']:.1f} % of "
-          f"{1000 * s['com_height_standing_m']:.0f} mm, back within {s['com_return_error_mm']:.2f} mm, feet moved "
-          f"{s['feet_moved_mm']:.2f} mm, min ZMP margin {s['min_zmp_margin_mm']:.1f} mm, plan CoM error "
-          f"{s['plan_com_error_max_mm']:.2f} mm, peak plan rate {s['plan_joint_rate_max_rad_s']:.1f} rad/s; range "
-          "of motion over the human's: " + ", ".join(f"{g} {s[f'rom_{g}_ratio']:.2f}" for g in GROUPS))
-    assert default.robot == "g1" and s["mode"] == "feature" and s["dims"] == spaces["default"].dims == 23
-    assert s["com_lowering_pct"] >= 25.0 and s["returned_to_start"] and not default.fell
-    assert s["both_feet_in_contact_fraction"] == 1.0 and s["min_zmp_margin_mm"] > 10.0  # measured 22.9 mm
-    # the feet stay put as HOAP-2's do (its squat: < 2 mm; G1 measured 1.18 mm, 0.4-1.8 mm for a braking
-    # deceleration from 0.5 to 7 rad/s², squat 3-5 s or depth 0.27-0.33)
+def _summary(label: str, s: dict) -> str:
+    return (f"\nG1 whole-clip feature-space squat, {label} (M = {s['dims']} of 29): CoM lowered "
+            f"{s['com_lowering_pct']:.1f} % of {1000 * s['com_height_standing_m']:.0f} mm, back within "
+            f"{s['com_return_error_mm']:.2f} mm, feet moved {s['feet_moved_mm']:.2f} mm, min ZMP margin "
+            f"{s['min_zmp_margin_mm']:.1f} mm, plan CoM error {s['plan_com_error_max_mm']:.2f} mm, peak plan rate "
+            f"{s['plan_joint_rate_max_rad_s']:.1f} rad/s, posture back within {s['posture_return_rms_rad']:.3f} rad "
+            "RMS; range of motion over the human's: " + ", ".join(f"{g} {s[f'rom_{g}_ratio']:.2f}" for g in GROUPS)
+            + f"; likeness {s['demonstration_correlation']:.3f} (upper body "
+              f"{s['demonstration_correlation_upper_body']:.3f})")
+
+
+@pytest.mark.parametrize("which", ["default", "pure"])
+def test_g1_squats_in_the_completed_feature_space_without_falling(request, spaces, which):
+    rollout = request.getfixturevalue(which)
+    s = rollout.summary_stats
+    print(_summary("defaults" if which == "default" else "xi = 0", s))
+    assert rollout.robot == "g1" and s["mode"] == "feature" and s["dims"] == spaces["default"].dims == 23
+    assert s["com_lowering_pct"] >= 25.0 and s["returned_to_start"] and not rollout.fell
+    assert s["both_feet_in_contact_fraction"] == 1.0 and s["min_zmp_margin_mm"] > 10.0  # measured 58.1 / 22.9 mm
+    # the feet stay put as HOAP-2's do (its squat: < 2 mm; G1 measured 0.89 mm with the pull; at xi = 0 1.18 mm,
+    # 0.4-1.8 mm for a braking deceleration from 0.5 to 7 rad/s², squat 3-5 s or depth 0.27-0.33)
     assert s["feet_moved_mm"] < 2.0
-    assert s["plan_com_error_max_mm"] < 1.0 and s["plan_joint_rate_over_limit_max"] <= 1.0  # measured 0.15 mm
-    # the arms: not the human's coordination; the completed space is close to joint space and the squat uses the
-    # arms less than the human does (measured 0.29 of the human's range, the minimum-norm squat's 0.29)
-    assert s["rom_arms_ratio"] < 0.8 and s["rom_legs_ratio"] > 0.5
+    assert s["plan_com_error_max_mm"] < 1.0 and s["plan_joint_rate_over_limit_max"] <= 1.0  # measured 0.06 / 0.15 mm
 
 
-def test_held_still_at_their_limits_at_once_the_joints_hand_over_in_one_step_and_the_feet_slide(default, spaces,
+def test_the_default_pull_moves_the_arms_as_the_human_does_where_the_feature_space_alone_does_not(default, pure):
+    """The arms barely move the CoM: they are in the squat task's null space. At ξ = 0 the completed space (close to
+    joint space) leaves them nearly still and lets the waist drift (yaw, 5.8 times the human's range, the posture
+    not back at the end); the default pull towards the demonstration's posture at the same depth moves them through
+    0.69 of the human's range (the human's own depth-following arm motion: 0.65 of it), the legs through 0.73."""
+    d, p = default.summary_stats, pure.summary_stats
+    assert d["null_space"].startswith("xi = 5.0 * (W+ (q_demo(phase) - offset) - y)")
+    assert p["rom_arms_ratio"] < 0.4 and p["rom_waist_ratio"] > 4.0  # measured 0.29 and 5.83
+    assert d["rom_arms_ratio"] > 0.5 and d["rom_arms_ratio"] > 0.8 * d["rom_legs_ratio"]  # measured 0.69, legs 0.73
+    assert d["rom_waist_ratio"] < 0.5 * p["rom_waist_ratio"]  # measured 1.81
+    assert d["demonstration_correlation_upper_body"] > 0.9 > p["demonstration_correlation_upper_body"]  # 0.991, -0.56
+    assert d["posture_return_rms_rad"] < 0.01 < p["posture_return_rms_rad"]  # measured 0.000 and 0.30 rad
+
+
+def test_held_still_at_their_limits_at_once_the_joints_hand_over_in_one_step_and_the_feet_slide(pure, spaces,
                                                                                                demo_folder):
-    """At the bottom G1's ankles reach their dorsiflexion limit at about 0.5 rad/s. Held still at once
+    """At ξ = 0, at the bottom G1's ankles reach their dorsiflexion limit at about 0.5 rad/s. Held still at once
     (``limit_deceleration = 0``, the behaviour before the braking), their share of the task passes to the arms and
     waist in one step (up to 24 rad/s) and the feet slide (18 mm); braking at the default 2 rad/s² ahead of the
-    limit spreads the hand-over over a quarter of a second."""
-    s = squat(spaces["default"], demo_folder, limit_deceleration=0.0).summary_stats
-    d = default.summary_stats
+    limit spreads the hand-over over a quarter of a second. (With the default pull the ankles stay off the limit:
+    feet 0.91 mm at 0 and 4 rad/s², 0.86 at 1.)"""
+    s = squat(spaces["default"], demo_folder, limit_deceleration=0.0, xi_gain=0.0).summary_stats
+    d = pure.summary_stats
     print(f"\nG1 squat held at the limits at once: feet moved {s['feet_moved_mm']:.1f} mm (braking: "
           f"{d['feet_moved_mm']:.2f} mm), min ZMP margin {s['min_zmp_margin_mm']:.1f} mm "
           f"({d['min_zmp_margin_mm']:.1f}), peak plan rate {s['plan_joint_rate_max_rad_s']:.1f} rad/s "
@@ -126,8 +156,9 @@ def test_held_still_at_their_limits_at_once_the_joints_hand_over_in_one_step_and
 
 @pytest.mark.parametrize("deceleration", [1.0, 4.0])
 def test_the_feet_stay_put_over_a_range_of_braking_decelerations(spaces, demo_folder, deceleration):
-    """The default is not a knife edge: half and twice it keep the feet within HOAP-2's 2 mm as well."""
-    s = squat(spaces["default"], demo_folder, limit_deceleration=deceleration).summary_stats
+    """The default is not a knife edge: half and twice it keep the feet within HOAP-2's 2 mm as well (ξ = 0, where
+    the ankles reach their limit)."""
+    s = squat(spaces["default"], demo_folder, limit_deceleration=deceleration, xi_gain=0.0).summary_stats
     print(f"\nG1 squat, limit_deceleration {deceleration}: feet moved {s['feet_moved_mm']:.2f} mm, min ZMP margin "
           f"{s['min_zmp_margin_mm']:.1f} mm, CoM lowered {s['com_lowering_pct']:.1f} %")
     assert not s["fell"] and s["com_lowering_pct"] >= 25.0 and s["both_feet_in_contact_fraction"] == 1.0
