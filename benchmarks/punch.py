@@ -23,6 +23,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import sys
 import time
+from pathlib import Path
 from typing import Any, Literal
 
 import mujoco
@@ -175,7 +176,8 @@ def seeds(n_seeds: int = 5, episodes: int = 1000, out_dir: str = "runs/punch-see
 
 def progress(out_dir: str = "runs/punch-seeds", target: float = 2.3) -> list[dict[str, Any]]:
     """How far each seed of a running (or stopped) :func:`seeds` study has got, from its last checkpoint.npz
-    (written every 100 episodes): episodes done, the evaluations' ratios to the first evaluation (θ = 0, the
+    (written every 100 episodes to ``seed-N/05_learn.checkpoint/``, which a stopped study keeps and a rerun of the
+    same ``seeds`` command continues from): episodes done, the evaluations' ratios to the first evaluation (θ = 0, the
     CoM held still: the baseline), the best ratio with ground contact kept and the first evaluation at ``target``.
     A finished seed reads from its policy instead (its final figures: :func:`seeds`)."""
     import json as _json
@@ -193,12 +195,12 @@ def progress(out_dir: str = "runs/punch-seeds", target: float = 2.3) -> list[dic
                      "ratio": cfg["learned_momentum"] / cfg["baseline_momentum"],
                      "final_lost_contact": cfg["final_lost_contact"]}
         else:
-            ckpts = sorted(folder.glob(".05_learn.tmp-*/checkpoint.npz"), key=lambda c: c.stat().st_mtime)
-            if not ckpts:
+            ckpt = _last_checkpoint(folder)
+            if ckpt is None:
                 rows.append({"benchmark": "punch_seed_progress", "seed": seed, "episodes_done": 0,
                              "status": "no checkpoint yet"})
                 continue
-            with np.load(ckpts[-1]) as z:
+            with np.load(ckpt) as z:
                 episodes = len(z["curve"])
                 evaluations = [(int(e), float(m), bool(j)) for e, m, j in _json.loads(str(z["evaluations"]))]
             status, final = "running or stopped", {}
@@ -209,6 +211,16 @@ def progress(out_dir: str = "runs/punch-seeds", target: float = 2.3) -> list[dic
                      "baseline_momentum_kg_m_s": base, **final, "best_evaluation_ratio": max(r for _, r in ratios),
                      f"episodes_to_x{target}": reached[0] if reached else None, "evaluations": ratios})
     return rows
+
+
+def _last_checkpoint(seed_folder: Path) -> Path | None:
+    """A seed's checkpoint of its unfinished learn stage: ``05_learn.checkpoint/checkpoint.npz`` (the runner's, kept
+    through interruptions), else the newest in a ``.05_learn.tmp-*`` folder (a study on code before it); None."""
+    kept = seed_folder / "05_learn.checkpoint" / "checkpoint.npz"
+    if kept.is_file():
+        return kept
+    older = sorted(seed_folder.glob(".05_learn.tmp-*/checkpoint.npz"), key=lambda c: c.stat().st_mtime)
+    return older[-1] if older else None
 
 
 def replay(checkpoint: str, seed: int, rule: Literal["log", "additive"] = "additive", every: int = 250,
@@ -340,7 +352,9 @@ def ship_checkpoint(seed_folder: str, command: str, dest: str = "") -> dict[str,
     from plugins.punch.shipped import FOLDER
 
     folder = Path(seed_folder)
-    ckpt = sorted(folder.glob(".05_learn.tmp-*/checkpoint.npz"), key=lambda c: c.stat().st_mtime)[-1]
+    ckpt = _last_checkpoint(folder)
+    if ckpt is None:
+        raise SystemExit(f"{folder}: no checkpoint of an unfinished learn stage (05_learn.checkpoint/checkpoint.npz)")
     with np.load(ckpt) as z:
         done = len(z["curve"])
     seed = int(folder.name.split("-")[1])

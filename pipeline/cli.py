@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 import sys
 import typing
 from collections.abc import Sequence
@@ -396,7 +397,10 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--robot", default=DEFAULT_ROBOT)
         p.add_argument("--seed", type=int, default=0)
         p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="plugin option")
-        p.add_argument("--force", action="store_true")
+        group = p.add_mutually_exclusive_group()
+        group.add_argument("--force", action="store_true", help="rerun and replace an existing run folder")
+        group.add_argument("--resume", action="store_true",
+                           help="continue an existing run folder (an interrupted stage from its checkpoint)")
         if stage == "ingest":
             p.add_argument("--plot", action="store_true", help="write markers.png (marker trajectories)")
         p.set_defaults(func=cmd_stage)
@@ -441,9 +445,25 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(json.dumps({"ok": False, "error": str(exc), "type": type(exc).__name__}))
         print(f"synergy: error: {exc}", file=sys.stderr)
         return exc.exit_code
-    except KeyboardInterrupt:
-        print("synergy: interrupted; finished stages are kept", file=sys.stderr)
+    except KeyboardInterrupt as caught:
+        print(interrupted_line(caught, argv), file=sys.stderr)
         return 130
+
+
+def interrupted_line(caught: KeyboardInterrupt, argv: Sequence[str]) -> str:
+    """The one line printed on Ctrl-C: what is kept and, when a stage left a checkpoint, where it is and the command
+    that continues from it (this command with --resume; a demo's run through its config.toml)."""
+    from pipeline.checkpoints import StageInterrupted
+
+    if not isinstance(caught, StageInterrupted):
+        return "synergy: interrupted; finished stages are kept"
+    args = [a for a in argv if a != "--force"]
+    if next((a for a in args if not a.startswith("-")), "") in ("run", *STAGES):
+        command = ["synergy", *args, *([] if "--resume" in args else ["--resume"])]
+    else:
+        command = ["synergy", "run", str(caught.folder.parent / "config.toml"), "--resume"]
+    return (f"synergy: interrupted; finished stages are kept, {caught.stage}'s checkpoint is in {caught.folder}; "
+            f"continue it with: {shlex.join(command)}")
 
 
 if __name__ == "__main__":

@@ -5,7 +5,9 @@ extras, written atomically), ``run.json`` (summary). A run folder that exists is
 ``force`` (rerun and replace) or ``resume`` (skip stages whose config and inputs are unchanged); an
 existing folder that is not a synergy run folder is never written. While a run writes its folder it holds
 ``<run folder>/.lock`` (a second run on the folder is refused at once) and first removes the temporaries
-that killed writers left there.
+that killed writers left there. A stage's checkpoints (``NN_<stage>.checkpoint/``, :mod:`pipeline.checkpoints`)
+are no temporaries: an interrupted run keeps them, ``resume`` continues the stage from them when its config and
+inputs are unchanged, and a finished stage's are copied into its folder and removed.
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ from typing import Any
 import tomli_w
 
 from pipeline.artifacts import Artifact, FeatureBasis, FeatureSpace, Motion, Policy, RobotTrajectory
+from pipeline.checkpoints import SUFFIX as CHECKPOINT_SUFFIX
+from pipeline.checkpoints import StageCheckpoint, StageInterrupted
 from pipeline.config import RunPlan, StageConfig
 from pipeline.errors import ConfigError, OutputError, RunExistsError, StageError, SynergyError
 from pipeline.locks import folder_lock
@@ -139,8 +143,11 @@ class Runner:
     def run(self) -> RunResult:
         run_dir = self.run_dir
         if run_dir.exists() and not (self.force or self.resume):
+            kept = sorted(p.name for p in run_dir.glob("*" + CHECKPOINT_SUFFIX)) if run_dir.is_dir() else []
+            held = f" (it holds the checkpoint {kept[0]} of an interrupted stage)" if kept else ""
             raise RunExistsError(
-                f"run folder {run_dir} exists; pass --resume to skip unchanged stages, --force to rerun "
+                f"run folder {run_dir} exists{held}; pass --resume to skip unchanged stages"
+                f"{' and continue from the checkpoint' if kept else ''}, --force to rerun "
                 "and replace it, or set another [run] name", path=str(run_dir))
         self._check_sources()
         created = not run_dir.exists()
@@ -155,7 +162,8 @@ class Runner:
                 clean_stale_temps(run_dir)
                 return self._run_all(run_dir)
             except BaseException:
-                if created and not any((run_dir / d).exists() for d in STAGE_DIRS.values()):
+                kept = [n for d in STAGE_DIRS.values() for n in (d, d + CHECKPOINT_SUFFIX)]
+                if created and not any((run_dir / n).exists() for n in kept):
                     shutil.rmtree(run_dir, ignore_errors=True)  # a new run that produced nothing leaves nothing
                 raise
 
@@ -242,29 +250,60 @@ class Runner:
         input_hashes = {**sources, **{k: v[1] for k, v in inputs.items() if v is not None}}
         config_hash = sc.config_hash(settings)
 
+        checkpoint = StageCheckpoint.beside(folder, {
+            "stage": sc.stage, "plugin": sc.plugin.name, "plugin_version": sc.plugin.version,
+            "config_hash": config_hash, "input_hashes": input_hashes})
         if self.resume and (folder / "meta.json").is_file():
             meta = read_meta(folder)
             if meta.get("config_hash") == config_hash and meta.get("input_hashes") == input_hashes:
                 artifact = load_artifact(folder)
                 chash = content_hash(artifact)
                 self._produced[sc.stage] = (artifact, chash)
+                if checkpoint.matches():  # left by a run killed after the swap: the folder holds its copy
+                    checkpoint.remove()
                 return StageResult(sc.stage, sc.plugin.name, folder, artifact, True, 0.0, chash)
 
         impl = sc.plugin.cls(sc.options)
+        aside = checkpoint.prepare(use=self.resume)
+        if aside is not None:
+            why = "another config or input" if self.resume else "no --resume"
+            self.log(f"{sc.stage}: checkpoint {checkpoint.folder} not used ({why}); kept as {aside}")
+        resumed = bool(checkpoint.files())
+        if resumed:
+            self.log(f"{sc.stage}: continuing from the checkpoint in {checkpoint.folder}")
         started = time.perf_counter()
         with atomic_folder(folder) as tmp:
             ctx = StageContext(robot_name=settings.robot, seed=settings.seed, extras_dir=tmp,
-                               show_progress=self.show_progress)
-            artifact = self._call(impl, sc, inputs, ctx)
+                               show_progress=self.show_progress, checkpoints=checkpoint)
+            artifact = self._checkpointed_call(impl, sc, inputs, ctx, checkpoint)
+            checkpoint.copy_into(tmp)
             provenance = Provenance(stage=sc.stage, plugin=sc.plugin.name,
                                     plugin_version=sc.plugin.version, config_hash=config_hash,
                                     input_hashes=input_hashes,
                                     extra={"options": public_options(sc.options), "source": sc.source,
-                                           "inputs": list(sc.inputs)})
+                                           "inputs": list(sc.inputs), "resumed_from_checkpoint": resumed})
             meta = write_artifact_files(artifact, tmp, provenance)
+        checkpoint.remove()
         seconds = time.perf_counter() - started
         self._produced[sc.stage] = (artifact, meta["content_hash"])
         return StageResult(sc.stage, sc.plugin.name, folder, artifact, False, seconds, meta["content_hash"])
+
+    def _checkpointed_call(self, impl: Any, sc: StageConfig, inputs: dict[str, tuple[Artifact, str] | None],
+                           ctx: StageContext, checkpoint: StageCheckpoint) -> Artifact:
+        """:meth:`_call`; when the stage fails or is interrupted after saving a checkpoint, the error says where the
+        checkpoint is kept (Ctrl-C: :class:`StageInterrupted`), and a checkpoint folder without progress is removed."""
+        try:
+            return self._call(impl, sc, inputs, ctx)
+        except BaseException as exc:
+            checkpoint.remove_if_empty()
+            if not checkpoint.files():
+                raise
+            if isinstance(exc, KeyboardInterrupt) and not isinstance(exc, StageInterrupted):
+                raise StageInterrupted(sc.stage, checkpoint.folder) from exc
+            if isinstance(exc, SynergyError) and "checkpoint" not in exc.evidence:
+                exc.message += f"; its checkpoint is kept in {checkpoint.folder}: --resume continues from it"
+                exc.evidence = {**exc.evidence, "checkpoint": str(checkpoint.folder)}
+            raise
 
     def _call(self, impl: Any, sc: StageConfig, inputs: dict[str, tuple[Artifact, str] | None],
               ctx: StageContext) -> Artifact:

@@ -3,7 +3,8 @@
 An implementation is a class with a unique ``name``, a ``Config`` dataclass (the keys of its TOML
 table; ``__init__`` only stores it), and the stage method. Stages are pure: artifacts in, artifact
 out. Extra files a person wants to look at (plots, videos) go into ``ctx.extras_dir``; the runner
-moves them into the stage folder together with the artifact, atomically.
+moves them into the stage folder together with the artifact, atomically. Partial progress that must survive an
+interrupted run (a learner's checkpoints) goes to ``ctx.checkpoint_path(name)`` (:mod:`pipeline.checkpoints`).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from pipeline.resources import DEFAULT_ROBOT
 
 if TYPE_CHECKING:  # the artifacts (NumPy) are imported by the stages that run, not by `synergy --help`
     from pipeline.artifacts import FeatureBasis, FeatureSpace, Motion, Policy, RobotTrajectory, Rollout
+    from pipeline.checkpoints import StageCheckpoint
     from pipeline.robot import Robot
 
 STAGES: tuple[str, ...] = ("ingest", "retarget", "features", "select", "learn", "execute")
@@ -47,6 +49,8 @@ class StageContext:
     seed: int = 0
     extras_dir: Path | None = None
     show_progress: bool = True
+    checkpoints: StageCheckpoint | None = None
+    """The stage's checkpoint folder in its run (set by the runner; None outside a run)."""
     _robot: Robot | None = field(default=None, repr=False)
 
     @property
@@ -76,6 +80,13 @@ class StageContext:
             return None
         self.extras_dir.mkdir(parents=True, exist_ok=True)
         return self.extras_dir / name
+
+    def checkpoint_path(self, name: str) -> Path | None:
+        """Path for a checkpoint file that survives an interrupted run (``<run>/NN_<stage>.checkpoint/<name>``), or
+        None outside a run. A file there at the start is this stage's own progress under the same config and inputs
+        (the run resumes it); write it atomically (a temporary name holding ``.tmp``, then ``os.replace``). When the
+        stage finishes, the file is copied into the stage folder and the checkpoint folder removed."""
+        return None if self.checkpoints is None else self.checkpoints.path(name)
 
 
 class StagePlugin(ABC):

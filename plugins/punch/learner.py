@@ -67,7 +67,9 @@ class PunchLearnerConfig:
     """End learning at the first periodic evaluation at ``target_ratio`` × the baseline with ground contact kept
     (needs ``eval_every`` > 0), before ``episodes``: for studies of the episodes to ×2.3."""
     checkpoint_every: int = 100
-    """Save checkpoint.npz every this many episodes (0: never)."""
+    """Save checkpoint.npz every this many episodes (0: never). In a run it is kept in ``05_learn.checkpoint/``
+    beside the stage folder, which an interrupted run leaves and ``--resume`` continues from (same config and seed:
+    the same policy as an uninterrupted run); when learning ends it is copied into the stage folder."""
     resume: str = ""
     """Path of a checkpoint.npz to continue from (its episodes count towards ``episodes``)."""
     use_space: bool = False
@@ -153,11 +155,17 @@ class PunchLearner(Learner):
         basis = space_basis(robot, space, cfg.space_dims) if cfg.use_space and space is not None else None
         env = PunchEnv(robot, settings, basis)
         n = make_grid().n_features
-        if cfg.resume:
-            state = LearnState.load(Path(cfg.resume), n)
+        given = LearnState.load(Path(cfg.resume), n) if cfg.resume else None
+        resumed_at = len(given.curve) if given is not None else 0
+        # in a run the checkpoints outlive an interruption (ctx.checkpoint_path); one there is this config's own
+        run_ckpt = ctx.checkpoint_path("checkpoint.npz") if cfg.checkpoint_every else None
+        if run_ckpt is not None and run_ckpt.is_file():
+            state = _run_checkpoint(run_ckpt, n)
+        elif given is not None:
+            state = given
         else:
             state = LearnState(np.zeros(n), np.zeros(n), [], [], np.random.default_rng(ctx.seed))
-        ckpt = ctx.extra_path("checkpoint.npz") if cfg.checkpoint_every else None
+        ckpt = (run_ckpt or ctx.extra_path("checkpoint.npz")) if cfg.checkpoint_every else None
 
         saved = [len(state.curve) // cfg.checkpoint_every if cfg.checkpoint_every else 0]
 
@@ -194,7 +202,8 @@ class PunchLearner(Learner):
             **options_table(cfg),  # the learner's resolved [learn] table, sub-tables nested (learner_config)
             "theta_layout": {"actor": [0, n], "critic" if cfg.algorithm == "actor_critic" else "std": [n, 2 * n]},
             "grid": {"lows": list(GRID_LOWS), "highs": list(GRID_HIGHS), "counts": list(GRID_COUNTS)},
-            "resumed_at_episode": start,
+            "resumed_at_episode": resumed_at,  # of the `resume` checkpoint: a run continued after an interruption
+            # learns what it would have learnt uninterrupted, and says so in its meta.json, not here
             "space_ignored": space is not None and basis is None,
             "space": None if basis is None else basis.as_dict(),
             "baseline_momentum": baseline_env.ball_momentum,
@@ -224,3 +233,14 @@ class PunchLearner(Learner):
             plot_policy(actor, p)
         if (p := ctx.extra_path("com_reference.png")) is not None and final_env.record is not None:
             plot_com_reference(final_env.record, p)
+
+
+def _run_checkpoint(path: Path, n_features: int) -> LearnState:
+    """The learn state of the run's own checkpoint, or an InputError saying how to get past a damaged one."""
+    from plugins.punch.training import LearnState
+
+    try:
+        return LearnState.load(path, n_features)
+    except InputError as exc:
+        raise InputError(f"{exc.message.split(';')[0]}; move the folder {path.parent} away to learn from the start, "
+                         "or rerun with --force (it is then kept aside)", path=str(path)) from None
