@@ -281,7 +281,8 @@ class Runner:
                                     plugin_version=sc.plugin.version, config_hash=config_hash,
                                     input_hashes=input_hashes,
                                     extra={"options": public_options(sc.options), "source": sc.source,
-                                           "inputs": list(sc.inputs), "resumed_from_checkpoint": resumed})
+                                           "inputs": list(sc.inputs),
+                                           **({"resumed_from_checkpoint": True} if resumed else {})})
             meta = write_artifact_files(artifact, tmp, provenance)
         checkpoint.remove()
         seconds = time.perf_counter() - started

@@ -122,7 +122,7 @@ def test_a_changed_config_or_force_never_uses_a_checkpoint_and_keeps_it_aside(tm
     aside4 = run_dir / f"05_learn.checkpoint-{seed4_hash[:12]}"
     assert lines[0] == f"learn: checkpoint {ckpt} not used (no --resume); kept as {aside4}"
     assert (aside / "checkpoint.npz").read_bytes() == first and (aside4 / "checkpoint.npz").is_file()
-    assert read_meta(run_dir / "05_learn")["extra"]["resumed_from_checkpoint"] is False
+    assert "resumed_from_checkpoint" not in read_meta(run_dir / "05_learn")["extra"]
     assert sorted(p.name for p in run_dir.glob("05_learn.checkpoint*")) == sorted([aside.name, aside4.name])
 
 
