@@ -2,7 +2,11 @@
 (HOAP-2 unless ``robot=`` is given), one JSON line per clip: keypoint RMS (and over the reachable frames), foot
 skate mean, penetration, limit violations, the joints most often at a position limit, the time scale needed, and
 the hardware preflight's velocity/torque verdict (ZMP left out) on the clip retargeted with ``time_scale = 0`` (the
-search: again at each run's need until the output passes; :mod:`plugins.riley.retime`).
+search: again at each run's need until the output passes; :mod:`plugins.riley.retime`), the static torque margin
+(``1 − |τ_g| / limit`` at its smallest; < 0: a pose too heavy to hold still) and the torque relief's frames
+(:mod:`plugins.riley.torque`). Where no time scale helps, ``why`` is the report's diagnosis: the frames and joints
+over, their support (single / double / none), the free sole's height and the centre of mass's distance from the
+stance sole. ``torque_relief=false`` gives the figures without the relief.
 
     python -m benchmarks.retarget_quality [CLIP ...] [robot_name=g1] [OPTION=VALUE ...]
 
@@ -54,9 +58,11 @@ def audit(name: str, robot_name: str = "hoap2", **cfg: Any) -> dict[str, Any]:
         "joints_at_limit": {f"{k} ({rep['joint_limit_side'][k]})": round(v, 3)
                             for k, v in list(rep["joint_limit_share"].items())[:3]},
         "time_scale_needed": need, "time_scale_needed_by": rep["time_scale_needed_by"],
+        "static_torque_margin": _static_margin(traj, robot_name), "torque_relief": rep.get("torque_relief"),
     }
     if need is None or not math.isfinite(need):
         row["preflight"] = "no time scale helps"
+        row["why"] = rep.get("time_scale_unreachable")
         return row
     found = RileyRetargeter(RileyConfig(plot=False, time_scale=0.0, **cfg)).retarget(motion, ctx)  # the search
     robot = load_robot(robot_name)
@@ -70,6 +76,20 @@ def audit(name: str, robot_name: str = "hoap2", **cfg: Any) -> dict[str, Any]:
                 "penetration_at_scale_mm": round(found.report["penetration_max_mm"], 3),
                 "violations_at_scale": found.report["joint_limit_violations"]})
     return row
+
+
+def _static_margin(traj: Any, robot_name: str) -> float:
+    """min over frames and joints of 1 − |static torque| / limit (:func:`pipeline.robot.feasibility.torques`): < 0
+    where a pose held still needs more than a joint's limit (no time scale helps), ``TORQUE_MARGIN`` where the
+    retargeter's torque relief holds them at its cap."""
+    import numpy as np
+
+    from pipeline.robot import feasibility
+
+    robot = load_robot(robot_name)
+    qs = feasibility.configurations(robot, traj.base_pos, traj.base_quat, traj.joint_pos)
+    still = feasibility.torques(robot, qs, traj.rate)[1]
+    return round(float((1 - np.abs(still) / robot.effort_limits).min()), 4)
 
 
 def run(clips: tuple[str, ...] = HUMAN_CLIPS, **cfg: Any) -> Iterator[dict[str, Any]]:

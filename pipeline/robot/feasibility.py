@@ -39,6 +39,10 @@ Limit = float | ArrayLike
 """A limit for every joint (a number) or per joint (an (n,) array)."""
 VELOCITY_MARGIN = 0.02
 """Fraction of the velocity limit the retargeter keeps free: it plans to 98 % of the limit."""
+TORQUE_MARGIN = 0.1
+"""Fraction of the torque limit the retargeter keeps free of *static* torque (:func:`planning_torque`): a pose it
+outputs holds still with at most 90 % of each joint's limit, so retiming can always bring the dynamic rest under it
+(a static overload no time scale cures) and a re-check at the limit never refuses it."""
 CONTACT_HEIGHT = 0.005
 """[m] a sole this close to the ground carries load (the preflight's default)."""
 
@@ -92,6 +96,11 @@ def planning_velocity(limit: float) -> float:
     return limit * (1.0 - VELOCITY_MARGIN)
 
 
+def planning_torque(limit: Limit) -> Array:
+    """[N m] the static torque a planner allows a joint whose torque limit is ``limit`` (a number or (n,))."""
+    return np.asarray(np.asarray(limit, dtype=float) * (1.0 - TORQUE_MARGIN))
+
+
 def joint_velocities(joint_pos: Array, rate: float) -> Array:
     """(T−1, n) [rad/s] forward-difference joint velocities."""
     return np.asarray(np.diff(np.asarray(joint_pos, float), axis=0) * rate)
@@ -133,8 +142,7 @@ def contact_torques(robot: Robot, data: pin.Data, q: Array, forces: Array, stanc
     model = robot.model
     pin.computeJointJacobians(model, data, q)
     pin.updateFramePlacements(model, data)
-    soles = [robot.frame_id(robot.description.feet.left_sole_site),
-             robot.frame_id(robot.description.feet.right_sole_site)]
+    soles = _sole_frames(robot)
     on = [data.oMf[f].translation[2] < contact_height for f in soles] if stance is None else list(stance)
     jacs = [np.array(pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED))
             for f, down in zip(soles, on, strict=True) if down]
@@ -146,6 +154,27 @@ def contact_torques(robot: Robot, data: pin.Data, q: Array, forces: Array, stanc
         for i in range(held.shape[1]):
             held[:, i] = held[:, i] - jc.T @ f[:, i]
     return held[6:]
+
+
+def _sole_frames(robot: Robot) -> list[int]:
+    return [robot.frame_id(robot.description.feet.left_sole_site),
+            robot.frame_id(robot.description.feet.right_sole_site)]
+
+
+def soles_on_ground(robot: Robot, data: pin.Data, q: Array, contact_height: float = CONTACT_HEIGHT) -> list[bool]:
+    """(left, right): is each sole within ``contact_height`` [m] of z = 0 at ``q``, the soles that carry load in
+    :func:`contact_torques`. Updates ``data``'s frame placements at ``q``."""
+    pin.framesForwardKinematics(robot.model, data, q)
+    return [bool(data.oMf[f].translation[2] < contact_height) for f in _sole_frames(robot)]
+
+
+def static_torques(robot: Robot, data: pin.Data, q: Array, stance: Sequence[bool] | None = None,
+                   contact_height: float = CONTACT_HEIGHT) -> Array:
+    """(n,) [N m] the actuated torques that hold ``q`` still (v = a = 0) on the soles of ``stance`` (None: those on
+    the ground): :func:`contact_torques` of gravity, the static part :func:`torques` returns and that no time
+    scale changes."""
+    grav = np.array(pin.computeGeneralizedGravity(robot.model, data, q))
+    return np.asarray(contact_torques(robot, data, q, grav[:, None], stance, contact_height)[:, 0])
 
 
 def actuated_torques(robot: Robot, qs: Array, rate: float, contact_height: float = CONTACT_HEIGHT) -> Array:

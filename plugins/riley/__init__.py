@@ -40,6 +40,7 @@ from plugins.riley.quality import TARGETS, plot_report, quality_report
 from plugins.riley.reach import chains
 from plugins.riley.retime import held_still_overload, retarget_feasible
 from plugins.riley.scaling import human_lengths, robot_lengths, scale_keypoints
+from plugins.riley.torque import TorqueRelief
 from plugins.riley.touchdown import TouchdownBlend
 
 if TYPE_CHECKING:  # the IK, feasibility and the model pull Pinocchio, MuJoCo and SciPy: imported by retarget()
@@ -92,6 +93,10 @@ class RileyConfig:
     The report's ``time_scale_needed`` is the smallest value at which the output passes the feasibility checks.
     0 searches one: retargets at 1, then at each run's ``time_scale_needed`` until the output passes
     (:mod:`plugins.riley.retime`; the report's ``time_scale_search`` lists the tries)."""
+    torque_relief: bool = True
+    """Solve a frame again with a static-torque task where its pose, held still, needs more than
+    ``1 − TORQUE_MARGIN`` of a joint's torque limit (:mod:`plugins.riley.torque`): no time scale cures such a pose.
+    False: the plain solve (the report's ``torque_relief`` lists the frames either way when on)."""
     twist_weight: float = 1e-2
     """[1] Pull of hip yaw/roll and ankle roll towards the stand pose (avoids twisted-leg solutions)."""
     lock_stance: bool = True
@@ -230,6 +235,7 @@ class RileyRetargeter(Retargeter):
         hx, hy = robot.description.feet.sole_size[0] / 2, robot.description.feet.sole_size[1] / 2
         corners = np.array([[hx, hy, 0.0], [-hx, hy, 0.0], [-hx, -hy, 0.0], [hx, -hy, 0.0]])
         ik.set_floor_corners([(len(point_kps), corners), (len(point_kps) + 1, corners)])  # soles never sink
+        relief = TorqueRelief(ik, robot.effort_limits) if cfg.torque_relief else None
         pelvis_rot = _pelvis_rotation(human)
         n = motion.markers.shape[0]
         all_w = np.r_[weights, cfg.foot_weight, cfg.foot_weight]
@@ -272,11 +278,15 @@ class RileyRetargeter(Retargeter):
             q = ik.solve(q, frame, q, dt=1e3 if first else dt,
                          iterations=ik.config.first_iterations if first else (None if t > 10 else 6),
                          q_before=qs[t - 2] if t >= 2 else None)
+            if relief is not None:
+                q = relief.relieve(t, q)
             qs[t] = q
         extra: dict[str, object] = {
             "dropped_leading_frames": skip, "marker_set": ms.name, "segment_ratios": ratios, "root_ratio": root_ratio,
             "source": str(file), "floor_height_m": floor, "time_scale": cfg.time_scale, "marker_dropouts": dropouts,
             "keypoint_invalid_frames": invalid}
+        if relief is not None:
+            extra["torque_relief"] = relief.report()
         fps = n / (time.perf_counter() - start)
         extra.update(_feasibility(robot, qs, rate, cfg.velocity_limit or robot.velocity_limits,
                                     robot.effort_limits, cfg.time_scale))

@@ -63,7 +63,13 @@ def retarget_feasible(retarget_at: Callable[[float], RobotTrajectory], rounds: i
 def held_still_overload(robot: Robot, qs: np.ndarray, rate: float, effort_limit: Any) -> dict[str, Any]:
     """Why no time scale helps: the frames whose pose, held still on the soles that touch the ground, needs more
     than a joint's torque limit (:func:`pipeline.robot.feasibility.torques`' static torques), the worst joint and
-    torque, and a note saying so."""
+    torque, the frames over per joint (``joints``), the support they are in (``support``: ``"single (left)"``,
+    ``"single (right)"``, ``"double"``, ``"none"``, the soles within the contact height), the lowest height of the
+    sole off the ground in single support (``free_sole_height_mm``: a few mm means the robot stands on one foot where
+    the human was about to step down or had just lifted) and the horizontal distance of the centre of mass from
+    the stance sole (``com_from_sole_m``, the lever arm the stance leg holds), and a note saying so."""
+    import pinocchio as pin
+
     from pipeline.robot import feasibility
 
     _, still = feasibility.torques(robot, qs, rate)
@@ -73,9 +79,33 @@ def held_still_overload(robot: Robot, qs: np.ndarray, rate: float, effort_limit:
     if not frames.size:
         return {}
     t, j = (int(i) for i in np.unravel_index(int(np.argmax(np.abs(still) / limit)), still.shape))
+    joints = {robot.joint_names[k]: int(over[:, k].sum()) for k in np.argsort(-over.sum(axis=0)) if over[:, k].any()}
+    data = robot.model.createData()
+    soles = [robot.frame_id(robot.description.feet.left_sole_site),
+             robot.frame_id(robot.description.feet.right_sole_site)]
+    support: dict[str, int] = {}
+    free_h, lever = [], []
+    for k in frames.tolist():
+        on = feasibility.soles_on_ground(robot, data, qs[k])
+        kind = {(True, True): "double", (False, False): "none", (True, False): "single (left)",
+                (False, True): "single (right)"}[(on[0], on[1])]
+        support[kind] = support.get(kind, 0) + 1
+        if on[0] != on[1]:
+            stance, free = (soles[0], soles[1]) if on[0] else (soles[1], soles[0])
+            com = np.asarray(pin.centerOfMass(robot.model, data, qs[k]))
+            free_h.append(float(data.oMf[free].translation[2]))
+            lever.append(float(np.linalg.norm(com[:2] - data.oMf[stance].translation[:2])))
+    main = max(support, key=lambda key: support[key])
+    detail = f"{support[main]} in {main} support" if main != "none" else f"{support[main]} with no sole on the ground"
+    if lever:
+        detail += (f", the centre of mass {min(lever):.2f}-{max(lever):.2f} m from the stance sole, the other sole "
+                   f"{1000 * min(free_h):.0f} mm or more above the ground")
+    joint_text = ", ".join(f"{name} {count}" for name, count in list(joints.items())[:4])
     return {"frames": int(frames.size), "ranges": ranges(frames, 10), "worst_frame": t, "joint": robot.joint_names[j],
-            "torque_nm": float(abs(still[t, j])), "limit_nm": float(limit[j]),
+            "torque_nm": float(abs(still[t, j])), "limit_nm": float(limit[j]), "joints": joints, "support": support,
+            "free_sole_height_mm": round(1000 * min(free_h), 2) if free_h else None,
+            "com_from_sole_m": [round(min(lever), 3), round(max(lever), 3)] if lever else None,
             "note": f"no time scale makes the output feasible: held still, {frames.size} frames (first "
                     f"{ranges(frames, 3)}) need more than a joint's torque limit (worst: frame {t}, "
-                    f"{robot.joint_names[j]} {abs(still[t, j]):.1f} N·m over {limit[j]:.1f}; the soles on the ground "
-                    "are the robot's only support)"}
+                    f"{robot.joint_names[j]} {abs(still[t, j]):.1f} N·m over {limit[j]:.1f}; frames over per joint: "
+                    f"{joint_text}; {detail}; the soles on the ground are the robot's only support)"}

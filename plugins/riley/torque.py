@@ -1,0 +1,88 @@
+"""Torque relief: a retargeted pose too heavy to hold still is solved again with a static-torque task.
+
+Why (``python -m benchmarks.retarget_quality``'s diagnosis): every pose whose static torque exceeded a joint's limit
+on the shared clips (HOAP-2's breakdance; G1's walks, basketball, karate and jump twist) is in single support, the
+other sole a few mm to cm above the ground, and the robot's centre of mass 0.1-0.25 m from the stance sole, so the
+stance ankle (pitch or roll) or knee holds the whole body's weight on that lever arm. The human's pose scaled to the
+robot puts its trunk there; no retiming changes a static torque, so those clips needed an infinite time scale.
+
+After each frame's solve the static torques (:func:`pipeline.robot.feasibility.static_torques`, the preflight's
+definition) are checked; where a joint's is over ``(1 − TORQUE_MARGIN)`` of its limit
+(:func:`pipeline.robot.feasibility.planning_torque`), the frame is solved again from that solution with the same
+tasks and constraints plus :class:`pipeline.robot.ik.torque_task.StaticTorque` on the joints over it: the keypoints
+give way (mostly by moving the centre of mass over the stance sole) as little as the cap allows, within the joint,
+velocity and floor bounds. Up to ``rounds`` times, a joint newly over its cap joining the active rows. Where the
+pose it needs is more than one frame's joint velocity away (HOAP-2's breakdance at its own speed), frames stay over:
+the report lists them, and a retarget at a larger time scale (more joint travel per frame) can reach it
+(:func:`plugins.riley.retime.retarget_feasible`).
+
+Tried and not kept: planning a shift of the keypoint targets ahead of the frames over (smoothed over 0.1-0.3 s, in up
+to 3 passes) gave G1's walk time scales of 21-38 instead of 23 at 1.2-3 times the cost, and HOAP-2's breakdance
+stretch kept frames over all the same.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from plugins.riley.dropouts import ranges
+
+if TYPE_CHECKING:
+    from pipeline.robot.feasibility import Limit
+    from pipeline.robot.ik import FrameIK
+
+ROUNDS = 3
+"""Re-solves of one frame at most."""
+ITERATIONS = 3
+"""Gauss–Newton steps per re-solve."""
+WEIGHT = 1e3
+"""Weight of a relieved joint's row (per fraction of its torque limit; a keypoint's is 1-2 per metre)."""
+SLACK = 0.02
+"""A pose is still over after a re-solve when a static torque exceeds its cap by this share of its limit (within
+the margin: the limit itself is ``TORQUE_MARGIN`` further)."""
+
+
+class TorqueRelief:
+    """Checks and relieves the poses :class:`pipeline.robot.ik.FrameIK` ``ik`` solves (its tasks, constraints and
+    their per-frame settings, as of its last :meth:`~pipeline.robot.ik.FrameIK.solve`); build it after the IK's
+    last ``set_floor_corners``."""
+
+    def __init__(self, ik: FrameIK, effort_limit: Limit, rounds: int = ROUNDS, iterations: int = ITERATIONS) -> None:
+        from pipeline.robot import feasibility
+        from pipeline.robot.ik import IKConfig, IKProblem
+        from pipeline.robot.ik.torque_task import StaticTorque
+
+        robot = ik.robot
+        limit = np.broadcast_to(np.asarray(effort_limit, dtype=float), (robot.n,))
+        self.task = StaticTorque(robot, limit, feasibility.planning_torque(limit), weight=WEIGHT)
+        self.problem = IKProblem(ik.kin, [*ik.tasks, self.task], ik.constraints)
+        self.config = IKConfig(iterations=iterations, release_bounds=ik.config.release_bounds)
+        self.rounds = rounds
+        self.relieved: list[int] = []
+        """The frames solved again."""
+        self.left_over: list[int] = []
+        """The frames still over their cap (by more than SLACK) after the last round."""
+
+    def relieve(self, t: int, q: np.ndarray) -> np.ndarray:
+        """Frame ``t``'s solution ``q`` (nq), solved again with the torque task if a joint's static torque is over
+        its cap there (see the module docstring); else ``q`` itself."""
+        if not self.task.over(q).any():
+            return q
+        self.relieved.append(t)
+        for k in range(self.rounds):
+            self.task.activate(q, keep=k > 0)
+            q = self.problem.solve(q, self.config, residuals=False).q
+            if not self.task.over(q, SLACK).any():
+                break
+        else:
+            self.left_over.append(t)
+        self.task.deactivate()
+        return q
+
+    def report(self) -> dict[str, object]:
+        """The report entry: the frames relieved and those still over the cap (counts and first ranges)."""
+        done, left = np.array(self.relieved, dtype=int), np.array(self.left_over, dtype=int)
+        return {"frames": int(done.size), "ranges": ranges(done, 10), "still_over_frames": int(left.size),
+                "still_over_ranges": ranges(left, 10)}
