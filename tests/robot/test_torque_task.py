@@ -24,7 +24,7 @@ def _one_foot_pose() -> np.ndarray:
     q[3:7] = [roll.x, roll.y, roll.z, roll.w]
     data = ROBOT.model.createData()
     on = feasibility.soles_on_ground(ROBOT, data, q)
-    if not (on[0] != on[1]):  # rolled the other way round: the same pose mirrored
+    if on[0] == on[1]:  # rolled the other way round: the same pose mirrored
         q[3:7] = [-roll.x, roll.y, roll.z, roll.w]
     return q
 
