@@ -29,7 +29,7 @@ def _one_foot_pose() -> np.ndarray:
     return q
 
 
-def test_static_torques_are_the_preflights_held_still_torques():
+def test_static_torques_are_the_preflights_held_still_torques() -> None:
     q = _one_foot_pose()
     data = ROBOT.model.createData()
     on = feasibility.soles_on_ground(ROBOT, data, q)
@@ -45,7 +45,7 @@ def test_static_torques_are_the_preflights_held_still_torques():
     assert feasibility.planning_torque(9.0) == pytest.approx(9.0 * (1 - feasibility.TORQUE_MARGIN))
 
 
-def test_jacobian_is_the_derivative_of_the_static_torques():
+def test_jacobian_is_the_derivative_of_the_static_torques() -> None:
     q = _one_foot_pose()
     limit = np.full(ROBOT.n, 9.0)
     task = StaticTorque(ROBOT, limit, cap=np.full(ROBOT.n, 1e-3))  # every joint with any torque over its cap
@@ -64,7 +64,7 @@ def test_jacobian_is_the_derivative_of_the_static_torques():
     assert np.abs(predicted[rows] - (moved - tau)[rows]).max() < 1e-3 * np.abs((moved - tau)[rows]).max()
 
 
-def test_a_solve_brings_the_joints_over_their_cap_back_to_it():
+def test_a_solve_brings_the_joints_over_their_cap_back_to_it() -> None:
     q = _one_foot_pose()
     data = ROBOT.model.createData()
     before = np.abs(feasibility.static_torques(ROBOT, data, q))
@@ -85,7 +85,7 @@ def test_a_solve_brings_the_joints_over_their_cap_back_to_it():
     assert not task.active.any() and not task.weight.any()
 
 
-def test_limits_and_caps_are_checked():
+def test_limits_and_caps_are_checked() -> None:
     with pytest.raises(InputError, match="StaticTorque: limits"):
         StaticTorque(ROBOT, np.full(ROBOT.n, 9.0), np.full(ROBOT.n, 10.0))
     with pytest.raises(InputError, match="StaticTorque: limits"):
