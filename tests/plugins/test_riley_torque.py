@@ -1,0 +1,81 @@
+"""Riley's torque relief (plugins/riley/torque.py, issue #19): a pose too heavy to hold still is solved again with the
+static-torque task, so a clip that needed an infinite time scale gets a finite one that the hardware preflight
+accepts; a clip with no such pose is retargeted exactly as without it. Real clips from the repository."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+import pytest
+
+from pipeline.artifacts import Motion, RobotTrajectory
+from pipeline.bridge.preflight import Limits, preflight
+from pipeline.errors import InputError
+from pipeline.robot import feasibility, load_robot
+from pipeline.robot.model import Robot
+from pipeline.stages import StageContext
+from plugins.riley import RileyConfig, RileyRetargeter
+from plugins.riley.torque import SLACK
+
+from ..conftest import clip
+from .test_riley_retarget import ingest
+
+G1 = load_robot("g1")
+Pair = tuple[RobotTrajectory, RobotTrajectory]
+
+
+def _walk(frames: int) -> Motion:
+    motion = ingest(clip("cmu_12_01_walk.bvh"))
+    return dataclasses.replace(motion, markers=motion.markers[:frames], valid=motion.valid[:frames])
+
+
+def _retarget(motion: Motion, robot: str, **cfg: Any) -> RobotTrajectory:
+    ctx = StageContext(robot_name=robot, show_progress=False)
+    return RileyRetargeter(RileyConfig(plot=False, **cfg)).retarget(motion, ctx)
+
+
+def _static(robot: Robot, traj: RobotTrajectory) -> np.ndarray:
+    qs = feasibility.configurations(robot, traj.base_pos, traj.base_quat, traj.joint_pos)
+    return np.asarray(feasibility.torques(robot, qs, traj.rate)[1])
+
+
+@pytest.fixture(scope="module")
+def g1_walk() -> Pair:
+    """The walk BVH's first 130 frames on G1, without and with the relief: two single-support stretches whose
+    stance ankle pitch, held still, needs more than its 50 N·m."""
+    motion = _walk(130)
+    return _retarget(motion, "g1", torque_relief=False), _retarget(motion, "g1")
+
+
+def test_a_pose_too_heavy_to_hold_still_is_relieved_to_the_margin(g1_walk: Pair) -> None:
+    plain, relieved = g1_walk
+    assert plain.report["time_scale_needed"] == float("inf")
+    assert (np.abs(_static(G1, plain)) > G1.effort_limits).any()
+    assert "torque_relief" not in plain.report
+    still = np.abs(_static(G1, relieved))
+    assert (still <= feasibility.planning_torque(G1.effort_limits) + SLACK * G1.effort_limits).all()
+    relief = relieved.report["torque_relief"]
+    assert relief["frames"] > 0 and relief["still_over_frames"] == 0
+    assert 1.0 < relieved.report["time_scale_needed"] < float("inf")
+    assert relieved.report["joint_limit_violations"] == 0
+    assert relieved.report["penetration_max_mm"] <= plain.report["penetration_max_mm"] + 1e-6
+
+
+def test_the_relieved_output_passes_the_preflight_at_the_time_scale_it_reports(g1_walk: Pair) -> None:
+    _, relieved = g1_walk
+    need = relieved.report["time_scale_needed"]
+    limits = Limits(velocity=G1.velocity_limits, effort=G1.effort_limits, check_zmp=False)
+    checked = preflight(dataclasses.replace(relieved, rate=relieved.rate / (need * 1.001)), G1, limits)
+    assert checked.max_torque <= G1.effort_limits.max()
+    with pytest.raises(InputError, match="torque"):
+        preflight(dataclasses.replace(relieved, rate=relieved.rate / (need * 0.9)), G1, limits)
+
+
+def test_a_clip_with_no_pose_over_is_retargeted_as_without_the_relief() -> None:
+    motion = _walk(120)
+    plain, relieved = _retarget(motion, "hoap2", torque_relief=False), _retarget(motion, "hoap2")
+    assert relieved.report["torque_relief"]["frames"] == 0
+    assert np.array_equal(plain.joint_pos, relieved.joint_pos) and np.array_equal(plain.base_pos, relieved.base_pos)
+    assert plain.report["time_scale_needed"] == relieved.report["time_scale_needed"]
