@@ -91,10 +91,10 @@ def test_without_equality_rows_release_changes_nothing() -> None:
 def test_release_passes_that_meet_a_bound_set_again_stop_with_the_plain_step(monkeypatch: pytest.MonkeyPatch) -> None:
     """The coupled problems whose release passes do not settle: they end early once a bound set repeats (each pass
     depends only on it), and box_solve then gives the plain step, as after all 12 passes."""
-    from pipeline.robot.ik import solver
+    from pipeline.robot.ik import box
 
     calls = 0
-    original = solver._fixed_solve
+    original = box._fixed_solve
 
     def counting(*args: Any) -> Any:
         nonlocal calls
@@ -105,7 +105,7 @@ def test_release_passes_that_meet_a_bound_set_again_stop_with_the_plain_step(mon
         h, g, c, d, lo, hi, eps = _coupled_problem(seed)
         plain = box_solve(h, g, c, d, lo, hi, eps)
         calls = 0
-        monkeypatch.setattr(solver, "_fixed_solve", counting)  # counts the real solves
+        monkeypatch.setattr(box, "_fixed_solve", counting)  # counts the real solves
         released = box_solve(h, g, c, d, lo, hi, eps, release=True, passes=50)
         monkeypatch.undo()
         if not np.allclose(released, _exact(h, g, c, d, lo, hi), atol=1e-6):

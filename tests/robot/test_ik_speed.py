@@ -59,7 +59,8 @@ def test_batched_rows_equal_pinocchio_frame_jacobians(robot):
             j, e = np.empty((3, robot.nv)), np.empty(3)
             rtask.compute(kin, q, j, e)
             np.testing.assert_array_equal(rjac[3 * k:3 * k + 3], j)
-            np.testing.assert_array_equal(rerr[3 * k:3 * k + 3], e)
+            # the compiled rotation log is pinocchio.log3's formula, its sums in its own order (acos: far from 0, 1e-14)
+            np.testing.assert_allclose(rerr[3 * k:3 * k + 3], e, rtol=0, atol=1e-13)
 
 
 def test_live_views_follow_each_update(robot):
@@ -127,7 +128,9 @@ def _retargeting_ik(robot, plain: bool):
 
 def test_frame_ik_sequence_equals_the_plain_task_path(robot):
     """40 frames of a retargeting-like problem (a wave of the limbs, one foot lifted half the time, a keypoint
-    dropped out, joint and velocity bounds binding): the batched rows give the trajectory of the per-task path."""
+    dropped out, joint and velocity bounds binding): the batched rows give the trajectory of the per-task path, to
+    1e-7 rad (the batched orientation residuals are pinocchio's to an ulp, not bit for bit, and a touchdown's hard
+    rows, softened by 1e-12, carry an ulp to ~1e-8 rad: frame 20 here)."""
     rng = np.random.default_rng(6)
     fast, p = _retargeting_ik(robot, plain=False)
     slow, _ = _retargeting_ik(robot, plain=True)
@@ -151,7 +154,7 @@ def test_frame_ik_sequence_equals_the_plain_task_path(robot):
         it = 40 if t == 0 else 2
         q_fast = fast.solve(q_fast, targets, q_fast, dt=1e3 if t == 0 else 0.01, iterations=it)
         q_slow = slow.solve(q_slow, targets, q_slow, dt=1e3 if t == 0 else 0.01, iterations=it)
-        np.testing.assert_allclose(q_fast, q_slow, rtol=0, atol=1e-12, err_msg=f"frame {t}")
+        np.testing.assert_allclose(q_fast, q_slow, rtol=0, atol=1e-7, err_msg=f"frame {t}")
     assert np.abs(q_fast - stand).max() > 0.1  # it moved
 
 

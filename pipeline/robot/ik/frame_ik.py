@@ -76,6 +76,9 @@ class FrameIKConfig:
     equality rows: a sole held in stance, a floor corner): without it, a step that overshoots the velocity box far
     can break the stance equalities and the next frame swings back (every joint flipping between ± its velocity
     bound; the squat clip needed a time scale of 6.6 for it, 1.0 with it)."""
+    compiled: bool = True
+    """Each step's linear algebra compiled (:attr:`pipeline.robot.ik.solver.IKConfig.compiled`); False: the numpy
+    reference."""
 
 
 @dataclass(frozen=True)
@@ -175,7 +178,8 @@ class FrameIK:
         if self._accel_weight.any() or self.accel_bounds is not None:
             self._predict(q_prev, q_before, dt)
         if n_iter not in self._configs:
-            self._configs[n_iter] = IKConfig(iterations=n_iter, release_bounds=self.config.release_bounds)
+            self._configs[n_iter] = IKConfig(iterations=n_iter, release_bounds=self.config.release_bounds,
+                                             compiled=self.config.compiled)
         return self.problem.solve(q, self._configs[n_iter], residuals=False).q
 
     def _predict(self, q_prev: Vec, q_before: Vec | None, dt: float) -> None:

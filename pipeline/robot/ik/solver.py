@@ -37,9 +37,10 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
-from scipy.linalg.lapack import dgesv as _gesv
 
 from pipeline.errors import InputError
+from pipeline.robot.ik import box, compiled_step
+from pipeline.robot.ik.box import box_solve as box_solve  # the public box solve, as before
 from pipeline.robot.ik.constraints import AccelerationBounds, FloorPoints, JointBounds, VelocityBounds
 from pipeline.robot.ik.frame_rows import OrientationRows, PointRows, batched
 from pipeline.robot.ik.tasks import Damping, FramePosition, Kinematics, Task
@@ -60,6 +61,9 @@ class IKConfig:
     steps, residuals as of the last step's linearisation."""
     max_step: float = math.inf
     """[rad] largest joint change per step (the whole step is scaled down): a far start converges."""
+    compiled: bool = True
+    """Each step's linear algebra by :mod:`.compiled_step` (numba); False: the numpy reference (:mod:`.box`), the
+    code of before issue #24 bit for bit. They agree to rounding (tests/robot/test_ik_compiled.py)."""
     release_bounds: bool = False
     """Let :func:`box_solve` release a bound whose multiplier pulls its variable back inside the box (a primal
     active set; see there): the per-frame retarget, whose steps overshoot its velocity box far."""
@@ -118,43 +122,29 @@ class IKProblem:
         self._all_free = bool(self._free_j.all())
         self._boxes = [c for c in constraints if not isinstance(c, FloorPoints)]
         self._floors = [c for c in constraints if isinstance(c, FloorPoints)]
+        self._diag_err = diag_err  # row k: the k-th diagonal task's residual
+        self._hard_cache: dict[tuple[bool, ...], tuple[list[Vec], tuple[NDArray[np.bool_], NDArray[np.intp], Vec]]] = {}
+        self._no_extra = (np.zeros((0, nv)), np.zeros(0), np.zeros(0))
+        self._no_floor = (np.zeros((0, nv)), np.zeros(0))
+        self.stats = np.zeros(compiled_step.STATS, dtype=np.int64)
+        """The compiled steps' counts (:mod:`.compiled_step`), over every solve of this problem."""
 
     def solve(self, q: Vec, config: IKConfig = IKConfig(), residuals: bool = True) -> IKResult:
         """Start at ``q`` (nq) and step towards the tasks under the constraints (module docstring);
         ``residuals=False`` leaves :attr:`IKResult.residuals` empty (no copies, for a solve per frame)."""
-        nv, kin, jac, err, fixed, free_j = self.nv, self.kin, self._jac, self._err, self.fixed, self._free_j
+        kin, err, free_j = self.kin, self._err, self._free_j
         stacked = self._stacked
-        hard = np.repeat([t.hard for t in stacked], self._dims).astype(bool)
+        hard, hard_rows, eps = self._hard_layout()
         sw = np.sqrt(np.concatenate([t.weight for t in stacked])) * ~hard if stacked else np.zeros(0)  # 0: hard
-        eps = np.concatenate([t.softening for t in stacked])[hard] if stacked else np.zeros(0)
-        hard_rows = np.flatnonzero(hard)
         tol = config.tolerance
         converging = np.repeat([t.converge for t in stacked], self._dims).astype(bool) if tol is not None else hard
-        diag_w = np.zeros(nv)
-        soft_diag = [(t.weight, e) for t, e in self._diagonal if not t.hard]
-        pulls = [(t.weight, e) for t, e in self._diagonal  # Damping's residual is 0: its gradient term is nothing
-                 if not t.hard and type(t) is not Damping]
-        hard_diag = [(np.flatnonzero(t.weight > 0), t.softening, e) for t, e in self._diagonal if t.hard]
-        for w, _ in soft_diag:
-            diag_w = diag_w + w
-        converging_diag = [e for t, e in self._diagonal if t.converge]
-        lo_q, hi_q = np.full(nv - 6, -np.inf), np.full(nv - 6, np.inf)
-        for c in self._boxes:  # in order: a box that misses the ones before it only pins to their nearest edge
-            lo_c, hi_c = c.box()
-            lo_n, hi_n = np.maximum(lo_q, lo_c), np.minimum(hi_q, hi_c)
-            empty = lo_n > hi_n
-            if empty.any():
-                edge = np.where(lo_c > hi_q, hi_q, lo_q)
-                lo_n[empty] = hi_n[empty] = edge[empty]
-            lo_q, hi_q = lo_n, hi_n
-        if not self._all_free:
-            lo_q[~free_j], hi_q[~free_j] = -np.inf, np.inf
-        lo, hi = np.full(nv, -np.inf), np.full(nv, np.inf)
+        diag = self._diagonal_terms()
+        lo_q, hi_q = self._joint_box()
         q = np.array(q, dtype=float)
         error, steps = math.nan, 0
         groups, single = self._groups, self._single
-        js, h, g, ew, sw_col, h_diag = self._js, self._h, self._g, self._ew, sw[:, None], self._h_diag
         active_floors = [c for c in self._floors if c.active]
+        converging_diag = [e for t, e in self._diagonal if t.converge]
         for group in groups:
             group.load_targets()
         for it in range(config.iterations + int(tol is not None)):
@@ -168,23 +158,11 @@ class IKProblem:
                                   default=0.0))
                 if error < tol or it == config.iterations:
                     break
-            np.multiply(jac, sw_col, out=js)  # the normal equations, in the problem's own arrays
-            np.matmul(js.T, js, out=h)
-            np.multiply(err, sw, out=ew)
-            np.matmul(js.T, ew, out=g)
-            h_diag += diag_w
-            for w, e in pulls:
-                g += w * e
-            con, rhs, e_con = jac[hard_rows], err[hard_rows], eps
-            if hard_diag:
-                con = np.concatenate([con, *[np.eye(nv)[sel] for sel, _, _ in hard_diag]])
-                rhs = np.concatenate([rhs, *[e[sel] for sel, _, e in hard_diag]])
-                e_con = np.concatenate([e_con, *[soft[sel] for sel, soft, _ in hard_diag]])
-            np.subtract(lo_q, q[7:], out=lo[6:])
-            np.subtract(hi_q, q[7:], out=hi[6:])
-            dq = box_solve(h, g, con, rhs, lo, hi, e_con, fixed, release=config.release_bounds)
-            if active_floors:
-                dq = _floor_step(kin, active_floors, dq, h, g, con, rhs, lo, hi, e_con, fixed, config.release_bounds)
+            if config.compiled:
+                dq = self._compiled_step(q, sw, hard_rows, eps, diag, lo_q, hi_q, active_floors, config.release_bounds)
+            else:
+                dq = self._reference_step(q, sw, hard_rows, eps, diag, lo_q, hi_q, active_floors,
+                                          config.release_bounds)
             if config.max_step < math.inf:
                 biggest = float(np.max(np.abs(dq[6:][free_j]), initial=0.0))
                 if biggest > config.max_step:
@@ -203,6 +181,94 @@ class IKProblem:
                 q[2] -= lowest
         kept = tuple(e.copy() for _, _, e in self._views) if residuals else ()
         return IKResult(q=q, steps=steps, error=error, residuals=kept)
+
+    def _hard_layout(self) -> tuple[NDArray[np.bool_], NDArray[np.intp], Vec]:
+        """(M,) which stacked rows are hard, their indices and their softening, as the tasks are set now (kept
+        while the hard flags and the softening arrays stay the same)."""
+        stacked = self._stacked
+        flags = tuple(t.hard for t in stacked)
+        softenings = [t.softening for t in stacked]
+        kept = self._hard_cache.get(flags)
+        if kept is not None and all(a is b for a, b in zip(kept[0], softenings, strict=True)):
+            return kept[1]
+        hard = np.repeat(flags, self._dims).astype(bool) if stacked else np.zeros(0, dtype=bool)
+        eps = np.concatenate(softenings)[hard] if stacked else np.zeros(0)
+        layout = (hard, np.flatnonzero(hard), eps)
+        self._hard_cache[flags] = (softenings, layout)
+        return layout
+
+    def _diagonal_terms(self) -> _Diagonal:
+        """The regularisation tasks as the solve uses them (their weights as of now)."""
+        diag_w = np.zeros(self.nv)
+        for t, _ in self._diagonal:
+            if not t.hard:
+                diag_w = diag_w + t.weight
+        pulling = [k for k, (t, _) in enumerate(self._diagonal)  # Damping's residual is 0: no gradient term
+                   if not t.hard and type(t) is not Damping]
+        pulls = [(self._diagonal[k][0].weight, self._diagonal[k][1]) for k in pulling]
+        hard = [(np.flatnonzero(t.weight > 0), t.softening, e) for t, e in self._diagonal if t.hard]
+        pull_w = np.array([w for w, _ in pulls]) if pulls else np.zeros((0, self.nv))
+        return _Diagonal(diag_w, pulls, hard, pull_w, np.array(pulling, dtype=np.intp))
+
+    def _joint_box(self) -> tuple[Vec, Vec]:
+        """(n,) the intersection of every box, in order: a box that misses the ones before it only pins to their
+        nearest edge; unbounded on frozen joints."""
+        lo_q, hi_q = np.full(self.nv - 6, -np.inf), np.full(self.nv - 6, np.inf)
+        for c in self._boxes:
+            lo_c, hi_c = c.box()
+            lo_n, hi_n = np.maximum(lo_q, lo_c), np.minimum(hi_q, hi_c)
+            empty = lo_n > hi_n
+            if empty.any():
+                edge = np.where(lo_c > hi_q, hi_q, lo_q)
+                lo_n[empty] = hi_n[empty] = edge[empty]
+            lo_q, hi_q = lo_n, hi_n
+        if not self._all_free:
+            lo_q[~self._free_j], hi_q[~self._free_j] = -np.inf, np.inf
+        return lo_q, hi_q
+
+    def _compiled_step(self, q: Vec, sw: Vec, hard_rows: NDArray[np.intp], eps: Vec, diag: _Diagonal, lo_q: Vec,
+                       hi_q: Vec, floors: list[FloorPoints], release: bool) -> Vec:
+        """One step by :func:`pipeline.robot.ik.compiled_step.step`."""
+        if diag.hard:
+            eye = np.eye(self.nv)
+            extra = (np.concatenate([eye[sel] for sel, _, _ in diag.hard]),
+                     np.concatenate([e[sel] for sel, _, e in diag.hard]),
+                     np.concatenate([soft[sel] for sel, soft, _ in diag.hard]))
+        else:
+            extra = self._no_extra
+        if floors:
+            c_rows, c_z = _floor_rows(self.kin, floors)
+        else:
+            c_rows, c_z = self._no_floor
+        return compiled_step.step(self._jac, self._err, sw, hard_rows, eps, diag.weight, diag.pull_w,
+                                  self._diag_err[diag.pull_index],
+                                  *extra, lo_q, hi_q, q, self.fixed, release, c_rows, c_z, self.stats)
+
+    def _reference_step(self, q: Vec, sw: Vec, hard_rows: NDArray[np.intp], eps: Vec, diag: _Diagonal, lo_q: Vec,
+                        hi_q: Vec, floors: list[FloorPoints], release: bool) -> Vec:
+        """One step in numpy (:mod:`.box`), as before issue #24."""
+        nv, jac, err, fixed = self.nv, self._jac, self._err, self.fixed
+        js, h, g, ew = self._js, self._h, self._g, self._ew
+        np.multiply(jac, sw[:, None], out=js)  # the normal equations, in the problem's own arrays
+        np.matmul(js.T, js, out=h)
+        np.multiply(err, sw, out=ew)
+        np.matmul(js.T, ew, out=g)
+        self._h_diag += diag.weight
+        for w, e in diag.pulls:
+            g += w * e
+        con, rhs, e_con = jac[hard_rows], err[hard_rows], eps
+        if diag.hard:
+            con = np.concatenate([con, *[np.eye(nv)[sel] for sel, _, _ in diag.hard]])
+            rhs = np.concatenate([rhs, *[e[sel] for sel, _, e in diag.hard]])
+            e_con = np.concatenate([e_con, *[soft[sel] for sel, soft, _ in diag.hard]])
+        lo, hi = np.full(nv, -np.inf), np.full(nv, np.inf)
+        np.subtract(lo_q, q[7:], out=lo[6:])
+        np.subtract(hi_q, q[7:], out=hi[6:])
+        dq = box.box_solve(h, g, con, rhs, lo, hi, e_con, fixed, release=release)
+        if floors:
+            c_rows, c_z = _floor_rows(self.kin, floors)
+            dq = box.floor_passes(c_rows, c_z, dq, h, g, con, rhs, lo, hi, e_con, fixed, release)
+        return dq
 
 
 def solve(kin: Kinematics, q: Vec, tasks: Sequence[Task], constraints: Sequence[Constraint] = (),
@@ -235,154 +301,25 @@ def _rows_plan(kin: Kinematics, stacked: list[Task], jac: Vec, err: Vec, bounds:
     return groups, single
 
 
-def _floor_step(kin: Kinematics, floors: list[FloorPoints], dq: Vec, h: Vec, g: Vec, con: Vec, rhs: Vec,
-                lo: Vec, hi: Vec, eps: Vec, fixed: NDArray[np.bool_], release: bool = False) -> Vec:
-    """``dq`` re-solved with the floor points it would take below z = 0 held there (active set, 3 passes)."""
-    active_floors = [c.rows(kin) for c in floors if c.active]
-    if not active_floors:
-        return dq
-    if len(active_floors) == 1:
-        c_rows, c_z = active_floors[0]
-        return _floor_passes(c_rows, c_z, dq, h, g, con, rhs, lo, hi, eps, fixed, release)
-    c_rows = np.concatenate([r for r, _ in active_floors])
-    c_z = np.concatenate([z for _, z in active_floors])
-    return _floor_passes(c_rows, c_z, dq, h, g, con, rhs, lo, hi, eps, fixed, release)
+def _floor_rows(kin: Kinematics, floors: list[FloorPoints]) -> tuple[Vec, Vec]:
+    """The active floor points' (C, nv) height rows and (C,) heights, stacked."""
+    if len(floors) == 1:
+        return floors[0].rows(kin)
+    rows = [c.rows(kin) for c in floors]
+    return np.concatenate([r for r, _ in rows]), np.concatenate([z for _, z in rows])
 
 
-def _floor_passes(c_rows: Vec, c_z: Vec, dq: Vec, h: Vec, g: Vec, con: Vec, rhs: Vec, lo: Vec, hi: Vec, eps: Vec,
-                  fixed: NDArray[np.bool_], release: bool = False) -> Vec:
-    active = np.zeros(len(c_z), dtype=bool)
-    for _ in range(3):
-        low = (c_z + c_rows @ dq < -1e-9) & ~active
-        if not low.any():
-            break
-        active |= low
-        dq = box_solve(h, g, np.vstack((con, c_rows[active])), np.concatenate((rhs, -c_z[active])), lo, hi,
-                       np.concatenate((eps, np.full(int(active.sum()), 1e-10))), fixed, release=release)
-    return dq
+@dataclass
+class _Diagonal:
+    """The regularisation (diagonal) tasks of one solve."""
 
-
-def _lapack_solve(a: Vec, b: Vec) -> Vec:
-    """LAPACK gesv without numpy's per-call overhead (small dense systems, called per frame)."""
-    _, _, x, info = _gesv(a, b)
-    if info != 0:
-        return np.asarray(np.linalg.lstsq(a, b, rcond=None)[0])
-    return np.asarray(x)
-
-
-def box_solve(h: Vec, g: Vec, c: Vec, d: Vec, lo: Vec, hi: Vec, eps: Vec, frozen: NDArray[np.bool_] | None = None,
-              passes: int = 12, release: bool = False) -> Vec:
-    """min ½dqᵀh dq − gᵀdq  s.t.  c dq = d (softened by ``eps``),  lo ≤ dq ≤ hi,  dq[frozen] = 0 (active set).
-
-    Variables that leave the box are fixed at the bound by replacing their KKT row and column with the
-    identity (the system keeps its size, so no re-indexing per pass). Without ``release``, bounds are only
-    added, never released: the step is feasible and optimal over the variables left free, and the exact bounded
-    optimum where the bounds the step crosses are the optimum's active ones (nearly decoupled variables;
-    tests/robot/test_ik.py). Where the unconstrained step overshoots the box far, it is not: the bounds it
-    crosses are not the optimum's, and with equality rows the variables left free may not even meet them (a
-    retarget's two soles held in stance: the step broke them by 3 mm and the next frame swung back, every joint
-    flipping between ± its velocity bound). With ``release``, each pass also frees the fixed variables whose
-    multiplier says the cost (with the equality rows' multipliers) would pull them back inside the box (a
-    primal active set); the passes end at a step that meets both tests or after ``passes`` passes.
-    """
-    n, m = len(g), len(d)
-    kkt = np.empty((n + m, n + m))
-    kkt[:n, :n] = h
-    kkt[:n, n:] = c.T
-    kkt[n:, :n] = c
-    kkt[n:, n:] = -np.diag(eps)
-    rhs = np.concatenate((g, d))
-    lo_t, hi_t = lo - 1e-12, hi + 1e-12
-    value = np.zeros(n + m)
-    x: Vec | None = None
-    if frozen is None or not frozen.any():
-        fixed = None
-        dq = _lapack_solve(kkt, rhs)[:n]
-    else:
-        fixed = np.zeros(n + m, dtype=bool)
-        fixed[:n] = frozen
-        x = _fixed_solve(kkt, rhs, fixed, value)
-        dq = x[:n]
-    for _ in range(passes - 1):
-        below, above = dq < lo_t, dq > hi_t
-        out = below | above
-        if not out.any():
-            break
-        if fixed is None:
-            fixed = np.zeros(n + m, dtype=bool)
-        idx = np.flatnonzero(out)
-        value[idx] = np.where(below[idx], lo[idx], hi[idx])
-        fixed[idx] = True
-        x = _fixed_solve(kkt, rhs, fixed, value)
-        dq = x[:n]
-    if release and m and fixed is not None and x is not None:
-        better = _release_passes(kkt, rhs, x, fixed.copy(), value.copy(), lo, hi, frozen, passes)
-        if better is not None:
-            return better
-    below, above = dq < lo_t, dq > hi_t
-    if not (below.any() or above.any()):
-        return dq
-    return np.asarray(np.clip(dq, lo, hi))
-
-
-def _release_passes(kkt: Vec, rhs: Vec, x: Vec, fixed: NDArray[np.bool_], value: Vec, lo: Vec, hi: Vec,
-                    frozen: NDArray[np.bool_] | None, passes: int) -> Vec | None:
-    """From :func:`box_solve`'s solution ``x`` with its ``fixed`` variables: each pass frees every fixed variable
-    whose multiplier pulls it back inside the box and fixes every free one that left it, then solves again. The
-    step once neither happens (it then meets the optimum's conditions: stationary in the free variables, every
-    multiplier of the right sign), None if ``passes`` passes do not get there (the last pass only checks) or the
-    passes come back to a bound set they had (each pass depends only on it: they cycle)."""
-    n = len(lo)
-    lo_t, hi_t = lo - 1e-12, hi + 1e-12
-    seen: set[bytes] = set()
-    for k in range(passes):
-        dq = x[:n]
-        below, above = dq < lo_t, dq > hi_t
-        out = below | above
-        wrong = _wrong_sign(kkt, rhs, x, fixed, value, hi, frozen)
-        if not out.any() and not wrong.any():
-            return dq
-        if k == passes - 1:  # the next solve would go unchecked
-            return None
-        idx = np.flatnonzero(out)
-        value[idx] = np.where(below[idx], lo[idx], hi[idx])
-        fixed[idx] = True
-        fixed[:n][wrong] = False
-        state = fixed.tobytes() + value.tobytes()
-        if state in seen:  # each pass depends only on the bound set: one met again repeats, it never settles
-            return None
-        seen.add(state)
-        x = _fixed_solve(kkt, rhs, fixed, value)
-    return None
-
-
-def _wrong_sign(kkt: Vec, rhs: Vec, x: Vec, fixed: NDArray[np.bool_], value: Vec, hi: Vec,
-                frozen: NDArray[np.bool_] | None) -> NDArray[np.bool_]:
-    """(n,) the variables fixed at a bound (not ``frozen``) whose multiplier has the wrong sign: the KKT row's
-    residual ``g − (h dq + cᵀν)`` at ``x = (dq, ν)`` points into the box."""
-    n = len(hi)
-    held = fixed[:n] if frozen is None else fixed[:n] & ~frozen
-    pull = rhs[:n] - kkt[:n] @ x  # > 0: the cost falls as the variable grows
-    inward = np.where(value[:n] >= hi, -pull, pull)
-    return np.asarray(held & (inward > 1e-9 * (1.0 + np.abs(pull).max())))
-
-
-def _fixed_solve(kkt: Vec, rhs: Vec, fixed: NDArray[np.bool_], value: Vec) -> Vec:
-    """The KKT system with the ``fixed`` variables held at ``value``: their rows and columns replaced by the
-    identity, their known terms moved to the right-hand side."""
-    idx = np.flatnonzero(fixed)
-    held = value[idx]
-    k = np.array(kkt, order="F")  # a copy, in LAPACK's order: gesv then factors it in place
-    r = rhs - kkt[:, idx] @ held
-    k[idx, :] = 0.0
-    k[:, idx] = 0.0
-    k[idx, idx] = 1.0
-    r[idx] = held
-    _, _, x, info = _gesv(k, r, overwrite_a=1)
-    if info != 0:  # as _lapack_solve: least squares on the system (k now holds gesv's factors)
-        k = kkt.copy()
-        k[idx, :] = 0.0
-        k[:, idx] = 0.0
-        k[idx, idx] = 1.0
-        return np.asarray(np.linalg.lstsq(k, r, rcond=None)[0])
-    return np.asarray(x)
+    weight: Vec
+    """(nv,) the soft ones' weights summed, in the tasks' order."""
+    pulls: list[tuple[Vec, Vec]]
+    """(weight, residual) of each soft one with a gradient term (all but Damping)."""
+    hard: list[tuple[NDArray[np.intp], Vec, Vec]]
+    """(variables, softening, residual) of each hard one."""
+    pull_w: Vec
+    """(K, nv) the pulls' weights stacked."""
+    pull_index: NDArray[np.intp]
+    """(K,) the pulls' rows of the problem's array of diagonal residuals."""

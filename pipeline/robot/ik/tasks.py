@@ -37,6 +37,7 @@ class Kinematics:
         self.nv = int(robot.nv)
         self._placements: dict[int, pin.SE3] = {}  # frame -> data.oMf[frame], whose memory the views share
         self._table: tuple[Vec | None] | None = None  # (frame_translations(),) once it is made
+        self._rotations: tuple[Vec | None] | None = None  # (frame_rotations(),) once it is made
 
     def update(self, q: Vec) -> None:
         """Joint Jacobians and frame placements at ``q`` (what every task's :meth:`Task.compute` reads)."""
@@ -78,6 +79,27 @@ class Kinematics:
         if self._table is None:
             self._table = (self._strided_translations(),)
         return self._table[0]
+
+    def frame_rotations(self) -> Vec | None:
+        """(nframes, 3, 3) read-only live view of every frame's world rotation, or None: as
+        :meth:`frame_translations`, over the rotation part of each SE3 (checked against each frame's own view)."""
+        if self._rotations is None:
+            self._rotations = (self._strided_rotations(),)
+        return self._rotations[0]
+
+    def _strided_rotations(self) -> Vec | None:
+        n = int(self.model.nframes)
+        views = [self.rotation(f) for f in range(n)]
+        addresses = np.array([v.__array_interface__["data"][0] for v in views], dtype=np.int64)
+        stride = int(addresses[1] - addresses[0]) if n > 1 else 0
+        if n < 2 or stride <= 0 or np.any(np.diff(addresses) != stride):
+            return None
+        inner = views[0].strides
+        table: Vec = np.lib.stride_tricks.as_strided(views[0], shape=(n, 3, 3), strides=(stride, *inner),
+                                                     writeable=False)
+        if not all(np.shares_memory(table[f], views[f]) and np.array_equal(table[f], views[f]) for f in range(n)):
+            return None
+        return table
 
     def _strided_translations(self) -> Vec | None:
         n = int(self.model.nframes)

@@ -1,0 +1,168 @@
+"""Retarget speed against a baseline revision, in one run (issue #24): the riley retargeter on the karate clip with
+this checkout's code and with a ``git worktree`` of ``--baseline`` (default ``cf2b1a1``, the solver before the
+compiled step), alternately in fresh processes, and the plain damped-least-squares IK of :mod:`benchmarks.retarget`
+on the same targets; then every shared human clip (``../shared/data/mocap``, or the repository's copies) retargeted
+by both, with the largest joint difference [rad] between their trajectories (#24: ≤ 1e-6).
+
+    python -m benchmarks.retarget_speed [--baseline REV] [--new PATH] [--robot hoap2] [--repeat 2] [--speed-only]
+
+``--new PATH`` times another checkout instead of this one (e.g. a worktree with only the solver's files changed).
+Each process retargets its clip twice and times the second (numba's compiled functions are loaded by the first);
+frames/s by wall clock and by the process's CPU time (steadier on a shared machine), the best of ``--repeat``
+processes each; the machine's load (``os.getloadavg``) beside them. One JSON line per row.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = REPO.parent / "shared" / "data" / "mocap"
+KARATE = "cmu_135_02_karate_empi.c3d"
+BASELINE = "cf2b1a1"
+"""The revision before the compiled step (issue #24's 'today')."""
+
+
+def _clip_path(name: str) -> Path:
+    """A shared clip by file name: ``../shared/data/mocap`` first, then the repository's copy."""
+    found = sorted(SHARED.rglob(name)) if SHARED.is_dir() else []
+    if found:
+        return found[0]
+    from benchmarks._data import clip
+
+    return clip(name)
+
+
+def _worker(path: str, robot: str, out: str, plain: bool, once: bool) -> None:
+    """In a fresh process of the checkout on ``sys.path``: retarget twice, time the second (``once``: once, timed),
+    save the trajectory."""
+    from threadpoolctl import threadpool_limits
+
+    from benchmarks.retarget_quality import _ingest
+    from pipeline.stages import StageContext
+    from plugins.riley import RileyConfig, RileyRetargeter
+
+    motion = _ingest(Path(path))
+    row: dict[str, Any] = {"frames": int(motion.markers.shape[0])}
+    with threadpool_limits(1):
+        retargeter = RileyRetargeter(RileyConfig(plot=False))
+        ctx = StageContext(robot_name=robot, show_progress=False)
+        if not once:
+            retargeter.retarget(motion, ctx)
+        wall, cpu = time.perf_counter(), time.process_time()
+        traj = retargeter.retarget(motion, ctx)
+        row.update(wall_s=time.perf_counter() - wall, cpu_s=time.process_time() - cpu)
+        if plain:
+            row.update(_plain(motion, robot))
+    np.save(out, traj.joint_pos)
+    print(json.dumps(row))
+
+
+def _plain(motion: Any, robot_name: str) -> dict[str, float]:
+    """The plain DLS IK of :mod:`benchmarks.retarget` on the clip's scaled keypoints (2 it/frame), wall and CPU."""
+    from benchmarks.retarget import _plain_ik
+    from pipeline.robot import load_robot
+    from plugins.riley.markerset import choose_markerset, compute_keypoints
+    from plugins.riley.scaling import human_lengths, robot_lengths, scale_keypoints
+
+    robot = load_robot(robot_name)
+    human, ok = compute_keypoints(motion, choose_markerset(motion, "auto"))
+    targets, _, _ = scale_keypoints(human, human_lengths(human, ok), robot_lengths(robot, robot.pose_q("stand")))
+    cpu = time.process_time()
+    wall = _plain_ik(robot, targets)
+    return {"plain_wall_s": wall, "plain_cpu_s": time.process_time() - cpu}
+
+
+def _run(tree: Path, clip: Path, robot: str, out: Path, plain: bool = False, once: bool = False) -> dict[str, Any]:
+    """One worker process: this file's :func:`_worker`, with checkout ``tree``'s packages first on the path."""
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", str(clip), robot, str(out),
+           *(["--plain"] if plain else []), *(["--once"] if once else [])]
+    done = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise RuntimeError(f"{tree}: the worker failed on {clip.name}:\n{done.stderr[-2000:]}")
+    row: dict[str, Any] = json.loads(done.stdout.strip().splitlines()[-1])
+    return row
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.retarget_speed")
+    parser.add_argument("--baseline", default=BASELINE)
+    parser.add_argument("--new", type=Path, default=REPO)
+    parser.add_argument("--robot", default="hoap2")
+    parser.add_argument("--repeat", type=int, default=2)
+    parser.add_argument("--speed-only", action="store_true")
+    parser.add_argument("--worker", nargs=3, metavar=("CLIP", "ROBOT", "OUT"))
+    parser.add_argument("--plain", action="store_true")
+    parser.add_argument("--once", action="store_true")
+    parser.add_argument("--equality-only", action="store_true")
+    args = parser.parse_args(argv)
+    if args.worker:
+        path, robot, out = args.worker
+        _worker(path, robot, out, plain=args.plain, once=args.once)
+        return
+    from benchmarks._data import HUMAN_CLIPS
+
+    with tempfile.TemporaryDirectory() as tmp:
+        base = Path(tmp) / "baseline"
+        subprocess.run(["git", "worktree", "add", "--detach", str(base), args.baseline], cwd=REPO, check=True,
+                       capture_output=True)
+        try:
+            _compare(base, args.new.resolve(), args, Path(tmp), HUMAN_CLIPS)
+        finally:
+            subprocess.run(["git", "worktree", "remove", "--force", str(base)], cwd=REPO, check=False,
+                           capture_output=True)
+
+
+def _compare(base: Path, new: Path, args: argparse.Namespace, tmp: Path, clips: tuple[str, ...]) -> None:
+    if not args.equality_only:
+        _speed(base, new, args, tmp)
+    if args.speed_only:
+        return
+    for name in clips:
+        path = _clip_path(name)
+        if not path.is_file():
+            print(json.dumps({"benchmark": "retarget_speed", "clip": name, "skipped": f"{path} not found"}))
+            continue
+        qs = {}
+        for label, tree in (("baseline", base), ("new", new)):
+            _run(tree, path, args.robot, tmp / f"{label}.npy", once=True)
+            qs[label] = np.load(tmp / f"{label}.npy")
+        diff = float(np.abs(qs["new"] - qs["baseline"]).max())
+        print(json.dumps({"benchmark": "retarget_speed", "robot": args.robot, "clip": name, "frames": len(qs["new"]),
+                          "max_joint_difference_rad": diff, "within_1e-6": diff <= 1e-6}), flush=True)
+
+
+def _speed(base: Path, new: Path, args: argparse.Namespace, tmp: Path) -> None:
+    """The karate clip, alternately on both checkouts, and the plain DLS IK: frames/s and their ratios."""
+    karate = _clip_path(KARATE)
+    runs: dict[str, list[dict[str, Any]]] = {"baseline": [], "new": []}
+    for k in range(args.repeat):
+        for label, tree in (("baseline", base), ("new", new)):
+            runs[label].append(_run(tree, karate, args.robot, tmp / f"{label}.npy", plain=label == "new"))
+            print(json.dumps({"benchmark": "retarget_speed", "round": k, "tree": label, **runs[label][-1],
+                              "load": os.getloadavg()}), flush=True)
+    frames = runs["new"][0]["frames"]
+    best = {label: {key: min(r[key] for r in rows) for key in ("wall_s", "cpu_s")} for label, rows in runs.items()}
+    plain = {key: min(r[key] for r in runs["new"]) for key in ("plain_wall_s", "plain_cpu_s")}
+    print(json.dumps({
+        "benchmark": "retarget_speed", "robot": args.robot, "clip": KARATE, "frames": frames,
+        "baseline": args.baseline, "new": str(new),
+        "frames_per_s_wall": {"baseline": frames / best["baseline"]["wall_s"], "new": frames / best["new"]["wall_s"],
+                              "plain_dls": frames / plain["plain_wall_s"]},
+        "frames_per_s_cpu": {"baseline": frames / best["baseline"]["cpu_s"], "new": frames / best["new"]["cpu_s"],
+                             "plain_dls": frames / plain["plain_cpu_s"]},
+        "ratio_new_over_baseline_wall": best["baseline"]["wall_s"] / best["new"]["wall_s"],
+        "ratio_new_over_baseline_cpu": best["baseline"]["cpu_s"] / best["new"]["cpu_s"], "goal": 3.0,
+        "ratio_new_over_plain_cpu": plain["plain_cpu_s"] / best["new"]["cpu_s"], "stretch_goal": 0.8,
+        "load": os.getloadavg()}), flush=True)
