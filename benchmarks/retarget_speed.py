@@ -166,3 +166,7 @@ def _speed(base: Path, new: Path, args: argparse.Namespace, tmp: Path) -> None:
         "ratio_new_over_baseline_cpu": best["baseline"]["cpu_s"] / best["new"]["cpu_s"], "goal": 3.0,
         "ratio_new_over_plain_cpu": plain["plain_cpu_s"] / best["new"]["cpu_s"], "stretch_goal": 0.8,
         "load": os.getloadavg()}), flush=True)
+
+
+if __name__ == "__main__":
+    main()
