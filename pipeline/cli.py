@@ -8,12 +8,13 @@ error (read-only or full disk: the message names the path); no traceback unless 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import shlex
 import sys
 import typing
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -47,9 +48,31 @@ def _run_raw(args: argparse.Namespace, raw: dict[str, Any], path: str | None) ->
 
     config = parse_config(raw, get_registry(), path)
     runner = Runner(config, force=args.force, resume=getattr(args, "resume", False))
-    result = runner.run()
+    with terminate_as_interrupt():
+        result = runner.run()
     _emit(args, run_payload(result, config), _result_text(result, config))
     return 0
+
+
+@contextlib.contextmanager
+def terminate_as_interrupt() -> Iterator[None]:
+    """While a run runs, SIGTERM (``kill PID``) stops it as Ctrl-C does: the stage's temporary folder is removed and
+    the interrupted line says where its checkpoint is (in the main thread only; the old handler comes back after)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def run_payload(result: Any, config: Any) -> dict[str, Any]:

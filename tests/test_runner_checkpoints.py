@@ -202,3 +202,38 @@ def test_the_cli_prints_where_the_checkpoint_is_and_the_command_that_resumes_it(
     assert main([*argv, "--resume"]) == 0
     assert done == [6]
     same_policy(out / "05_learn", straight[0])
+
+
+TERMINATE_AFTER_TWO_SAVES = """
+import os, signal, sys
+from pipeline.cli import main
+from plugins.punch.training import LearnState
+
+real, done = LearnState.save, []
+
+def save(self, path):
+    real(self, path)
+    done.append(1)
+    if len(done) == 2:
+        os.kill(os.getpid(), signal.SIGTERM)
+
+LearnState.save = save
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_kill_with_sigterm_stops_the_cli_as_ctrl_c_does(tmp_path, straight):
+    out = tmp_path / "runs" / "t"
+    argv = ["learn", "--task", "punch", "--seed", "3", "--out", str(out),
+            *(f"--set={k}={v}" for k, v in {"episodes": 6, "checkpoint_every": 2, "eval_every": 2, "plot": "false",
+                                             "keep_best": "false", "env.duration": 1.7, "env.reward_bias": 0.0,
+                                             "env.motion.start": 1.0}.items())]
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    proc = subprocess.run([sys.executable, "-c", TERMINATE_AFTER_TWO_SAVES, *argv], cwd=REPO, env=env,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 130, proc.stderr
+    assert proc.stderr.strip().splitlines()[-1].startswith(
+        f"synergy: interrupted; finished stages are kept, learn's checkpoint is in {out / '05_learn.checkpoint'}; ")
+    assert sorted(p.name for p in out.iterdir()) == ["05_learn.checkpoint", "config.toml"]  # no temporary left
+    assert main([*argv, "--resume"]) == 0
+    same_policy(out / "05_learn", straight[0])
