@@ -400,7 +400,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("config")
     group = p.add_mutually_exclusive_group()
     group.add_argument("--force", action="store_true", help="rerun and replace an existing run folder")
-    group.add_argument("--resume", action="store_true", help="skip stages whose config and inputs are unchanged")
+    group.add_argument("--resume", action="store_true", help="skip stages whose config and inputs are unchanged "
+                       "(an interrupted stage continues from its checkpoint)")
     p.add_argument("--set", action="append", default=[], metavar="TABLE.KEY=VALUE", help="override a key")
     p.set_defaults(func=cmd_run)
 
