@@ -168,11 +168,21 @@ class FrameIK:
                   else np.asarray(targets.hard_points, bool))
         hard_r = (np.zeros(len(self.orientations), bool) if targets.hard_rotations is None
                   else np.asarray(targets.hard_rotations, bool))
+        checked = bool(np.all(weights >= 0) and np.all(rot_weights >= 0) and np.isfinite(weights.sum())
+                       and np.isfinite(rot_weights.sum()))  # else each task's setter names the bad one
         for task, point, weight, hard in zip(self.points, points, weights.tolist(), hard_p.tolist(), strict=True):
-            task.target, task.weight, task.hard = point, weight, hard
+            task.target, task.hard = point, hard
+            if checked:
+                task.fill_weight(weight)
+            else:
+                task.weight = weight
         for rtask, rot, weight, hard in zip(self.orientations, rots, rot_weights.tolist(), hard_r.tolist(),
                                             strict=True):
-            rtask.target, rtask.weight, rtask.hard = rot, weight, hard
+            rtask.target, rtask.hard = rot, hard
+            if checked:
+                rtask.fill_weight(weight)
+            else:
+                rtask.weight = weight
         self.smoothness.reference = q_prev
         self.velocity.reference, self.velocity.dt = q_prev, dt
         if self._accel_weight.any() or self.accel_bounds is not None:

@@ -43,7 +43,7 @@ from pipeline.robot.ik import box, compiled_step
 from pipeline.robot.ik.box import box_solve as box_solve  # the public box solve, as before
 from pipeline.robot.ik.constraints import AccelerationBounds, FloorPoints, JointBounds, VelocityBounds
 from pipeline.robot.ik.frame_rows import OrientationRows, PointRows, batched
-from pipeline.robot.ik.tasks import Damping, FramePosition, Kinematics, Task
+from pipeline.robot.ik.tasks import Damping, FramePosition, Kinematics, Task, softenings_set
 
 Vec = NDArray[np.float64]
 Constraint = JointBounds | VelocityBounds | AccelerationBounds | FloorPoints
@@ -123,7 +123,7 @@ class IKProblem:
         self._boxes = [c for c in constraints if not isinstance(c, FloorPoints)]
         self._floors = [c for c in constraints if isinstance(c, FloorPoints)]
         self._diag_err = diag_err  # row k: the k-th diagonal task's residual
-        self._hard_cache: dict[tuple[bool, ...], tuple[list[Vec], tuple[NDArray[np.bool_], NDArray[np.intp], Vec]]] = {}
+        self._hard_cache: dict[tuple[int | bool, ...], tuple[NDArray[np.bool_], NDArray[np.intp], Vec]] = {}
         self._no_extra = (np.zeros((0, nv)), np.zeros(0), np.zeros(0))
         self._no_floor = (np.zeros((0, nv)), np.zeros(0))
         self.stats = np.zeros(compiled_step.STATS, dtype=np.int64)
@@ -184,17 +184,17 @@ class IKProblem:
 
     def _hard_layout(self) -> tuple[NDArray[np.bool_], NDArray[np.intp], Vec]:
         """(M,) which stacked rows are hard, their indices and their softening, as the tasks are set now (kept
-        while the hard flags and the softening arrays stay the same)."""
+        while the hard flags stay the same and no task's softening is set)."""
         stacked = self._stacked
-        flags = tuple(t.hard for t in stacked)
-        softenings = [t.softening for t in stacked]
-        kept = self._hard_cache.get(flags)
-        if kept is not None and all(a is b for a, b in zip(kept[0], softenings, strict=True)):
-            return kept[1]
-        hard = np.repeat(flags, self._dims).astype(bool) if stacked else np.zeros(0, dtype=bool)
-        eps = np.concatenate(softenings)[hard] if stacked else np.zeros(0)
-        layout = (hard, np.flatnonzero(hard), eps)
-        self._hard_cache[flags] = (softenings, layout)
+        key = (softenings_set(), *(t.hard for t in stacked))
+        kept = self._hard_cache.get(key)
+        if kept is not None:
+            return kept
+        hard = np.repeat(key[1:], self._dims).astype(bool) if stacked else np.zeros(0, dtype=bool)
+        eps = np.concatenate([t.softening for t in stacked])[hard] if stacked else np.zeros(0)
+        if len(self._hard_cache) > 64 or any(k[0] != key[0] for k in self._hard_cache):
+            self._hard_cache.clear()
+        self._hard_cache[key] = layout = (hard, np.flatnonzero(hard), eps)
         return layout
 
     def _diagonal_terms(self) -> _Diagonal:

@@ -122,6 +122,15 @@ class Kinematics:
         return mask
 
 
+_SOFTENINGS_SET = [0]  # how many times any task's softening was set
+
+
+def softenings_set() -> int:
+    """How many times any task's ``softening`` has been set: a solver keeps what it derived from the softenings
+    while this stays the same."""
+    return _SOFTENINGS_SET[0]
+
+
 class Task:
     """A residual of ``dim`` rows; soft with ``weight`` (scalar or per row) or hard (an equality)."""
 
@@ -155,6 +164,11 @@ class Task:
             raise InputError(f"{type(self).__name__}: weights must be finite and >= 0, got {value!r}")
         self._weight = w
 
+    def fill_weight(self, value: float) -> None:
+        """Every row's weight to ``value`` in place, unchecked: for a caller that checked it to be finite and
+        >= 0 (:meth:`pipeline.robot.ik.frame_ik.FrameIK.solve` checks a frame's weights at once)."""
+        self._weight.fill(value)
+
     @property
     def softening(self) -> Vec:
         """(dim,) KKT regularisation of each row while the task is hard (smaller: gives way later)."""
@@ -163,6 +177,7 @@ class Task:
     @softening.setter
     def softening(self, value: float | ArrayLike) -> None:
         self._softening = np.broadcast_to(np.asarray(value, dtype=float), (self.dim,))
+        _SOFTENINGS_SET[0] += 1
 
     def compute(self, kin: Kinematics, q: Vec, jac: Vec, err: Vec) -> None:
         """Write the (dim, nv) Jacobian into ``jac`` and the (dim,) residual into ``err`` at ``q``."""
