@@ -15,19 +15,26 @@ iteration and no plots; the dataset step fits the default features (``pca``) ove
   process had loaded when it handed the clips over, and Σ of the per-clip worker seconds.
 * ``scaling``: 1 → 2 workers for each executor: end to end and for the clips phase alone (the part that runs on
   the workers; start-up and the dataset step run once in the main process whatever the worker count).
-* ``cost_model``: from the 1-worker local rows, ``seconds = per_clip + per_frame · frames`` by least squares, the
-  fixed part (wall − Σ clip seconds: start-up, dataset step, summary), and the 2-worker wall this model predicts
-  (fixed + the clips on 2 workers longest first, as both executors schedule them; also in path order, the
-  order before that schedule, and without the fixed part): a measured speedup below the prediction is the
-  machine's load, the prediction below 1.7 is the batch's structure (Amdahl: the serial part; and which clips
-  share a worker).
+* ``parts``: the CPU time of each part of a batch (:class:`benchmarks._batch_model.BatchParts`), which hardly depends
+  on the machine's load: the batch process's preamble, start-up and summary and each clip's CPU time (from the
+  1-worker local run), a pool worker's start-up and each clip's frame count (in a fresh pool), and the dataset step
+  in fresh interpreters over that run's clips, cold (as it ran before the warm-up) and after the warm-up, with the
+  warm-up's own CPU time.
+* ``cost_model``: the wall time these parts predict on a quiet machine for 1 and 2 workers
+  (:func:`benchmarks._batch_model.predict`), the predicted speedup (and as it was without the warm-up), beside the
+  measured ones and their ratio; a measured figure counts only when both runs were quiet (``quiet``, see
+  :mod:`benchmarks._load`); otherwise the row says the quiet measurement is missing.
 * ``scheduling_overhead_per_clip``: the marginal cost of one more (no-op) task through a pool: (time of N2 − time
   of N1 tasks) / (N2 − N1).
 
 Every run is done with a bytecode cache (``PYTHONPYCACHEPREFIX`` in a temporary folder, filled by a small
 warm-up batch first; ``PYTHONDONTWRITEBYTECODE`` dropped), as an installed package starts; the ``startup`` row
-also shows the cost without it. Each row carries the 1-minute load average (``os.getloadavg``) before and after
-its measurement: on a shared machine the speedup means little without it.
+also shows the cost without it. Each measured row carries the 1-minute load average before and after it, the cores'
+worth of CPU other processes used during it and whether it was ``quiet`` (:mod:`benchmarks._load`): on a shared
+machine a wall time or a speedup means little without them.
+
+``python -m benchmarks.batch [local] [dask] [max_frames=N]`` measures the executors named (default both); with
+``max_frames`` every clip is cut to its first N frames (a quick check of the benchmark, not its figures).
 """
 
 from __future__ import annotations
@@ -44,7 +51,9 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks._batch_model import BatchParts, predict
 from benchmarks._data import HUMAN_CLIPS, REPO, clip
+from benchmarks._load import cores, open_window
 
 CONFIG: dict[str, Any] = {"run": {"robot": "hoap2"}, "ingest": {"plugin": "c3d"},
                           "retarget": {"plugin": "riley", "iterations": 1, "plot": False}}
@@ -63,7 +72,7 @@ print(json.dumps({"import_s": t1 - t0, "registry_s": time.perf_counter() - t1, "
 """
 
 _BATCH = """
-import json, sys
+import json, sys, time
 from pathlib import Path
 import pipeline.batch.driver as driver
 from pipeline.batch import BatchOptions, run_batch
@@ -78,15 +87,53 @@ def handed_over(run):
 driver.run_local, driver.run_dask = handed_over(driver.run_local), handed_over(driver.run_dask)
 if __name__ == "__main__":
     options = BatchOptions(executor=executor, workers=workers, progress=False)
+    preamble_cpu = time.process_time()
     result = run_batch([Path(p) for p in paths], config, Path(out), options)
     print(json.dumps({"rows": result.rows, "failed": len(result.failed), "seconds": result.seconds,
-                      "phases": result.phases, "dataset": result.dataset.get("status"),
+                      "phases": result.phases, "phases_cpu": result.phases_cpu, "warmup": result.warmup,
+                      "preamble_cpu": preamble_cpu, "dataset": result.dataset.get("status"),
                       "main_heavy_at_handover": seen.get("heavy")}))
 """
 
 
-def _load() -> float:
-    return round(os.getloadavg()[0], 2)
+_DATASET = """
+import json, sys, time
+from pathlib import Path
+from pipeline.batch.dataset import DatasetWarmup, dataset_features
+from pipeline.batch.worker import registry_for
+
+rows, config, out, warm = json.loads(sys.argv[1])
+registry_for(config)  # the batch's main process has its registry before the clips are handed over
+report = None
+if warm:
+    warmup = DatasetWarmup(config, Path(out))
+    warmup.offer(next(r for r in rows if r["status"] == "ok"))
+    report = warmup.wait()
+    warmup.finish()
+cpu = time.process_time()
+status = dataset_features(rows, config, Path(out))["status"]
+print(json.dumps({"cpu": time.process_time() - cpu, "status": status, "warmup": report}))
+"""
+
+
+def worker_ready_cpu(clip_path: str, config: Mapping[str, Any], out_dir: str, clip_id: str | None = None
+                     ) -> dict[str, Any]:
+    """A pool worker's start-up: its CPU time from spawn to warm (:func:`pipeline.batch.worker.warm_worker`)."""
+    from pipeline.batch.worker import warm_worker
+
+    warm_worker(config)
+    return {"clip": clip_id, "status": "ok", "cpu": time.process_time()}
+
+
+def frame_count_cpu(clip_path: str, config: Mapping[str, Any], out_dir: str, clip_id: str | None = None
+                    ) -> dict[str, Any]:
+    """The CPU time of one clip's frame count for the longest-first schedule, in a warm worker."""
+    from pipeline.batch.worker import clip_frames, warm_worker
+
+    warm_worker(config)
+    cpu = time.process_time()
+    frames = clip_frames(clip_path, config, out_dir, clip_id=clip_id)
+    return {"clip": clip_id, "source": clip_path, "status": "ok", "frames": frames, "cpu": time.process_time() - cpu}
 
 
 def noop(clip_path: str, config: Mapping[str, Any], out_dir: str, clip_id: str | None = None) -> dict[str, Any]:
@@ -124,8 +171,8 @@ def _python(code: str, *args: str, env: dict[str, str]) -> tuple[dict[str, Any],
 def _startup(out: Path, cache: Path) -> dict[str, Any]:
     from pipeline.batch.executors import Task, run_local
 
-    load = _load()
-    row: dict[str, Any] = {"benchmark": "batch", "figure": "startup", "load_before": load}
+    window = open_window()
+    row: dict[str, Any] = {"benchmark": "batch", "figure": "startup"}
     for label, env in (("source", _env(None)), ("bytecode_cached", _env(cache))):
         main, wall = _python(_STARTUP, json.dumps(HEAVY), env=env)
         row.update({f"main_import_s_{label}": round(main["import_s"], 3),
@@ -136,13 +183,12 @@ def _startup(out: Path, cache: Path) -> dict[str, Any]:
     start = time.perf_counter()
     assert sum(1 for _ in run_local(tasks, with_registry, 2)) == 2
     row["pool_of_2_ready_s"] = round(time.perf_counter() - start, 3)
-    row["load_after"] = _load()
-    return row
+    return {**row, **window.close()}
 
 
 def _throughput(executor: str, workers: int, out: Path, cache: Path, paths: list[str],
                 config: Mapping[str, Any] = CONFIG) -> dict[str, Any]:
-    load = _load()
+    window = open_window()
     args = json.dumps([paths, dict(config), str(out), workers, executor, HEAVY])
     result, wall = _python(_BATCH, args, env=_env(cache))
     assert not result["failed"], result["rows"]
@@ -151,49 +197,92 @@ def _throughput(executor: str, workers: int, out: Path, cache: Path, paths: list
             "clips": len(rows), "frames": sum(r["frames"] for r in rows), "seconds": round(wall, 3),
             "clips_per_s": round(len(rows) / wall, 3),
             "phases_s": {k: round(v, 3) for k, v in result["phases"].items()},
-            "worker_seconds": round(sum(r["seconds"] for r in rows), 3), "dataset": result["dataset"],
-            "main_heavy_at_handover": result["main_heavy_at_handover"], "load_before": load, "load_after": _load(),
-            "rows": [(r["frames"], r["seconds"]) for r in rows]}
+            "main_cpu_s": {"preamble": round(result["preamble_cpu"], 3),
+                           **{k: round(v, 3) for k, v in result["phases_cpu"].items()}},
+            "dataset_warmup": result["warmup"],
+            "worker_seconds": round(sum(r["seconds"] for r in rows), 3),
+            "worker_cpu_s": round(sum(r["cpu_seconds"] for r in rows), 3), "dataset": result["dataset"],
+            "main_heavy_at_handover": result["main_heavy_at_handover"], **window.close(),
+            "rows": [(r["clip"], r["frames"], r["seconds"], r["cpu_seconds"]) for r in rows]}
 
 
 def _scaling(one: dict[str, Any], two: dict[str, Any]) -> dict[str, Any]:
     return {"benchmark": "batch", "figure": "scaling", "executor": one["executor"], "workers": "1 -> 2",
             "speedup": round(one["seconds"] / two["seconds"], 3),
             "clips_phase_speedup": round(one["phases_s"]["clips"] / two["phases_s"]["clips"], 3), "goal": 1.7,
-            "serial_s_1_worker": round(one["seconds"] - one["phases_s"]["clips"], 3), "cores": os.cpu_count(),
-            "load_before": one["load_before"], "load_after": two["load_after"]}
+            "serial_s_1_worker": round(one["seconds"] - one["phases_s"]["clips"], 3), "cores": cores(),
+            "worker_cpu_2_over_1": round(two["worker_cpu_s"] / one["worker_cpu_s"], 3),
+            "quiet": one["quiet"] and two["quiet"], "load_before": [one["load_before"], two["load_before"]],
+            "load_after": [one["load_after"], two["load_after"]],
+            "others_cores": [one["others_cores"], two["others_cores"]]}
 
 
-def _longest_first(seconds: list[float], workers: int) -> float:
-    """Makespan of the clips on ``workers`` processes, each taking the longest clip left."""
-    finish = [0.0] * workers
-    for s in sorted(seconds, reverse=True):
-        finish[finish.index(min(finish))] += s
-    return max(finish)
+def _parts(one: dict[str, Any], out: Path, cache: Path, paths: list[str], config: Mapping[str, Any] = CONFIG
+           ) -> tuple[BatchParts, dict[str, Any]]:
+    """The CPU time of each part of the batch (see the module docstring), from the 1-worker local run ``one``
+    (its batch folder ``out``) and fresh processes."""
+    window = open_window()
+    pool, _ = _python(_POOL_PARTS, json.dumps([paths, dict(config), str(out / "counts")]), env=_env(cache))
+    rows = json.loads((out / "batch.json").read_text())["rows"]
+    dataset: dict[str, dict[str, Any]] = {}
+    for label, warm in (("cold", False), ("warm", True)):
+        dataset[label], _ = _python(_DATASET, json.dumps([rows, dict(config), str(out / f"dataset-{label}"), warm]),
+                                    env=_env(cache))
+        assert dataset[label]["status"] == "ok", dataset[label]
+    frames, clips = [int(r["frames"]) for r in rows], [float(r["cpu_seconds"]) for r in rows]
+    per_frame, per_clip = np.polyfit(np.array(frames, dtype=float), np.array(clips), 1)
+    count = {str(Path(r["source"]).resolve()): r["cpu"] for r in pool["counts"]}
+    parts = BatchParts(preamble=one["main_cpu_s"]["preamble"], main_startup=one["main_cpu_s"]["main_startup"],
+                       worker_startup=pool["worker_startup"], frames=tuple(frames), clips=tuple(clips),
+                       frame_counts=tuple(count[str(Path(r["source"]).resolve())] for r in rows),
+                       warmup=dataset["warm"]["warmup"]["cpu_s"],
+                       dataset_warm=dataset["warm"]["cpu"], dataset_cold=dataset["cold"]["cpu"],
+                       summary=one["main_cpu_s"]["summary"])
+    row = {"benchmark": "batch", "figure": "parts", "unit": "CPU seconds",
+           **{k: (round(v, 3) if isinstance(v, float) else v) for k, v in vars(parts).items()
+              if k not in ("frames", "clips", "frame_counts")},
+           "clips_total": round(sum(parts.clips), 3), "frame_counts_total": round(sum(parts.frame_counts), 3),
+           "per_clip_s": round(float(per_clip), 4), "per_frame_ms": round(1000 * float(per_frame), 4),
+           "per_clip": [(f, round(c, 3)) for f, c in zip(parts.frames, parts.clips, strict=True)],
+           "warmup_parts": dataset["warm"]["warmup"]["parts"], **window.close()}
+    return parts, row
 
 
-def _in_order(seconds: list[float], workers: int) -> float:
-    """Makespan of the clips on ``workers`` processes, each taking the next clip in the order given."""
-    finish = [0.0] * workers
-    for s in seconds:
-        finish[finish.index(min(finish))] += s
-    return max(finish)
+_POOL_PARTS = """
+import json, sys
+from benchmarks.batch import frame_count_cpu, worker_ready_cpu
+from pipeline.batch.executors import Task, run_local
+
+if __name__ == "__main__":
+    paths, config, out = json.loads(sys.argv[1])
+    ready = list(run_local([Task("ready", "-", config, out)], worker_ready_cpu, 1))
+    tasks = [Task(f"c{i}", p, config, out) for i, p in enumerate(paths)]
+    counts = list(run_local(tasks, frame_count_cpu, 1))
+    print(json.dumps({"worker_startup": ready[0]["cpu"], "counts": counts}))
+"""
 
 
-def _cost_model(one: dict[str, Any], two: dict[str, Any]) -> dict[str, Any]:
-    frames = np.array([f for f, _ in one["rows"]], dtype=float)
-    secs = np.array([s for _, s in one["rows"]], dtype=float)  # 1 worker: the rows come in path order
-    per_frame, per_clip = np.polyfit(frames, secs, 1)
-    fixed = one["seconds"] - float(secs.sum())
-    predicted = fixed + _longest_first(secs.tolist(), 2)  # the batch's schedule with 2 workers
-    return {"benchmark": "batch", "figure": "cost_model", "executor": one["executor"],
-            "per_clip_s": round(float(per_clip), 4), "per_frame_ms": round(1000 * float(per_frame), 4),
-            "fixed_s": round(fixed, 3), "predicted_2_workers_s": round(predicted, 3),
-            "predicted_speedup": round(one["seconds"] / predicted, 3),
-            "predicted_speedup_in_path_order": round(one["seconds"] / (fixed + _in_order(secs.tolist(), 2)), 3),
-            "predicted_speedup_no_fixed_part": round(float(secs.sum()) / _longest_first(secs.tolist(), 2), 3),
-            "measured_speedup": round(one["seconds"] / two["seconds"], 3), "goal": 1.7, "cores": os.cpu_count(),
-            "load_before": one["load_before"], "load_after": two["load_after"]}
+def _cost_model(parts: BatchParts, one: dict[str, Any], two: dict[str, Any]) -> dict[str, Any]:
+    n = max(2, cores())  # the issue's 2 cores, or what this machine has
+    p1, p2 = predict(parts, 1, n), predict(parts, 2, n)
+    before = predict(parts, 1, n, warmup=False)["total"] / predict(parts, 2, n, warmup=False)["total"]
+    measured = one["seconds"] / two["seconds"]
+    quiet = bool(one["quiet"] and two["quiet"])
+    return {"benchmark": "batch", "figure": "cost_model", "executor": one["executor"], "cores": n,
+            "predicted_1_worker_s": p1, "predicted_2_workers_s": p2,
+            "predicted_speedup": round(p1["total"] / p2["total"], 3),
+            "predicted_speedup_without_warmup": round(before, 3),
+            "measured_1_worker_s": one["seconds"], "measured_2_workers_s": two["seconds"],
+            "measured_speedup": round(measured, 3),
+            "measured_over_predicted_s": [round(one["seconds"] / p1["total"], 3),
+                                          round(two["seconds"] / p2["total"], 3)],
+            "goal": 1.7, "quiet": quiet,
+            "verdict": (f"quiet machine: measured {measured:.2f}x, predicted {p1['total'] / p2['total']:.2f}x" if quiet
+                        else "the machine was not quiet: the measured speedup is not the quiet one, which is still "
+                             f"missing (predicted {p1['total'] / p2['total']:.2f}x)"),
+            "load_before": [one["load_before"], two["load_before"]],
+            "load_after": [one["load_after"], two["load_after"]],
+            "others_cores": [one["others_cores"], two["others_cores"]]}
 
 
 def _overhead(executor: str, out: Path) -> dict[str, Any]:
@@ -206,36 +295,41 @@ def _overhead(executor: str, out: Path) -> dict[str, Any]:
         assert sum(1 for _ in runs) == n
         return time.perf_counter() - start
 
-    load = _load()
+    window = open_window()
     few_n, many_n = OVERHEAD_TASKS[executor]
     one = timed(1)
     few, many = timed(few_n), timed(many_n)
     return {"benchmark": "batch", "figure": "scheduling_overhead_per_clip", "executor": executor, "workers": 2,
             "startup_s": round(one, 3), "ms_per_clip": round((many - few) / (many_n - few_n) * 1000, 3),
-            "load_before": load, "load_after": _load()}
+            **window.close()}
 
 
-def run() -> list[dict[str, Any]]:
+def run(executors: tuple[str, ...] = ("local", "dask"), max_frames: int = 0) -> list[dict[str, Any]]:
+    """Every figure for the executors named; ``max_frames`` > 0 cuts every clip (a quick check of the benchmark)."""
+    config = {**CONFIG, "batch": {"max_frames": max_frames}} if max_frames else CONFIG
     rows: list[dict[str, Any]] = []
     paths = [str(clip(name)) for name in HUMAN_CLIPS]
     with tempfile.TemporaryDirectory() as tmp:
         root, cache = Path(tmp), Path(tmp) / "pycache"
         # fill the bytecode cache (the main process's, the workers' and the dataset step's modules; a Dask batch
         # imports what a local one does, and Dask)
-        _throughput("dask", 1, root / "warm", cache, paths[:2], {**CONFIG, "batch": {"max_frames": 10}})
+        _throughput(executors[-1], 1, root / "warm", cache, paths[:2], {**CONFIG, "batch": {"max_frames": 10}})
         rows.append(_startup(root, cache))
-        for executor in ("local", "dask"):
-            one = _throughput(executor, 1, root / f"{executor}1", cache, paths)
-            two = _throughput(executor, 2, root / f"{executor}2", cache, paths)
+        for executor in executors:
+            one = _throughput(executor, 1, root / f"{executor}1", cache, paths, config)
+            two = _throughput(executor, 2, root / f"{executor}2", cache, paths, config)
             rows += [one, two, _scaling(one, two)]
             if executor == "local":
-                rows.append(_cost_model(one, two))
-        rows += [_overhead("local", root), _overhead("dask", root)]
+                parts, parts_row = _parts(one, root / "local1", cache, paths, config)
+                rows += [parts_row, _cost_model(parts, one, two)]
+        rows += [_overhead(executor, root) for executor in executors]
     return rows
 
 
 if __name__ == "__main__":
     from pipeline.versions import results_line
 
-    for row in run():
+    chosen = tuple(a for a in sys.argv[1:] if a in ("local", "dask")) or ("local", "dask")
+    cut = [int(a.split("=", 1)[1]) for a in sys.argv[1:] if a.startswith("max_frames=")]
+    for row in run(chosen, cut[-1] if cut else 0):
         print(results_line(row), flush=True)

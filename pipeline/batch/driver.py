@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from pipeline.batch.clips import Clip, find_clips
+from pipeline.batch.dataset import DatasetWarmup, dataset_features
 from pipeline.batch.executors import (
     ClipFn,
     Task,
@@ -47,12 +48,10 @@ from pipeline.batch.worker import (
     registry_for,
     warm_worker,
 )
-from pipeline.config import parse_config
-from pipeline.errors import ConfigError, OutputError, SynergyError
+from pipeline.errors import ConfigError, OutputError
 from pipeline.locks import folder_lock
 from pipeline.progress import progress_enabled
-from pipeline.resources import DEFAULT_ROBOT
-from pipeline.runner import LOCK_FILE, STAGE_DIRS, Runner, clean_stale_temps
+from pipeline.runner import LOCK_FILE, clean_stale_temps
 from pipeline.store import file_sha256, write_text_atomic
 
 BATCH_SCHEMA = "synergy.batch/1"
@@ -80,7 +79,13 @@ class BatchResult:
     pool starts at the beginning and warms up meanwhile), ``schedule`` (the local pool's workers count each
     clip's frames for the longest-first order, :func:`longest_first_pays`), ``clips``
     (until the last clip's row came back; with Dask also its cluster's start and the same frame count),
-    ``dataset`` (the dataset's features, in this process) and ``summary``."""
+    ``dataset`` (the dataset's features, in this process, after :class:`~pipeline.batch.dataset.DatasetWarmup`
+    has paid for their imports while the clips ran) and ``summary``."""
+    phases_cpu: dict[str, float] = field(default_factory=dict)
+    """[s] this process's CPU time in each phase of :attr:`phases` (all its threads: the ``clips`` phase holds the
+    dataset warm-up's); unlike wall times these hardly depend on what else the machine runs."""
+    warmup: dict[str, Any] = field(default_factory=dict)
+    """What the dataset step's warm-up did (:meth:`~pipeline.batch.dataset.DatasetWarmup.finish`)."""
 
     @property
     def failed(self) -> list[dict[str, Any]]:
@@ -92,6 +97,7 @@ class BatchResult:
                 "out_dir": str(self.out_dir), "clips": len(self.rows), "counts": counts,
                 "reused": sum(bool(r.get("reused")) for r in self.rows), "seconds": round(self.seconds, 3),
                 "phases_s": {k: round(v, 3) for k, v in self.phases.items()},
+                "phases_cpu_s": {k: round(v, 3) for k, v in self.phases_cpu.items()}, "dataset_warmup": self.warmup,
                 "summary_csv": str(self.out_dir / "summary.csv"),
                 "summary_parquet": str(self.out_dir / "summary.parquet"), "dataset": self.dataset,
                 "rows": sorted(self.rows, key=lambda r: r["clip"])}
@@ -140,14 +146,14 @@ def run_batch(sources: Sequence[str | Path], config: Mapping[str, Any], out_dir:
     opts = options or BatchOptions()
     if opts.workers < 1:
         raise ConfigError(f"batch: --workers must be at least 1, got {opts.workers}")
-    started = time.perf_counter()
+    started, cpu_started = time.perf_counter(), time.process_time()
     out = Path(out_dir).resolve()
     # local pool: the workers start (import the plugins, load the robot) while this process finds and checks
     # the clips
     pool = start_local_pool(opts.workers, functools.partial(warm_worker, dict(config))) \
         if opts.executor == "local" and fn is process_clip else None
     try:
-        return _run_batch(sources, config, out, opts, fn, started, pool)
+        return _run_batch(sources, config, out, opts, fn, started, pool, cpu_started)
     except BaseException:
         if pool is not None:
             stop_local_pool(pool)
@@ -155,7 +161,7 @@ def run_batch(sources: Sequence[str | Path], config: Mapping[str, Any], out_dir:
 
 
 def _run_batch(sources: Sequence[str | Path], config: Mapping[str, Any], out: Path, opts: BatchOptions, fn: ClipFn,
-               started: float, pool: ProcessPoolExecutor | None) -> BatchResult:
+               started: float, pool: ProcessPoolExecutor | None, cpu_started: float) -> BatchResult:
     registry = registry_for(config)
     clips = find_clips(sources, registry)
     _check_config(clips, config, out)
@@ -178,7 +184,7 @@ def _run_batch(sources: Sequence[str | Path], config: Mapping[str, Any], out: Pa
         raise OutputError.from_os(exc, out, "create") from None
     with folder_lock(out / LOCK_FILE, wait=False, what=f"batch folder {out}"):
         sweep_stale(out)
-        return _process(tasks, rows, config, out, opts, fn, started, pool)
+        return _process(tasks, rows, config, out, opts, fn, started, pool, cpu_started)
 
 
 LONGEST_FIRST_CLIPS_PER_WORKER = 32
@@ -206,62 +212,69 @@ def sweep_stale(out: Path) -> None:
             clean_stale_temps(run_dir)
 
 
+class _Phases:
+    """Wall and main-process CPU time of each phase, from ``started`` (wall) and this process's CPU time then."""
+
+    def __init__(self, started: float, cpu_started: float) -> None:
+        self.wall: dict[str, float] = {}
+        self.cpu: dict[str, float] = {}
+        self._wall, self._cpu = started, cpu_started
+
+    def end(self, name: str) -> None:
+        wall, cpu = time.perf_counter(), time.process_time()
+        self.wall[name], self.cpu[name] = wall - self._wall, cpu - self._cpu
+        self._wall, self._cpu = wall, cpu
+
+
+def _with_warmup(results: Iterator[dict[str, Any]], rows: list[dict[str, Any]], warmup: DatasetWarmup) -> None:
+    """Append the clips' rows to ``rows`` as they come back, offering each (and the reused ones first) to the
+    dataset step's warm-up; none when some clips are left for later (--limit: no dataset step)."""
+    limited = any(r["status"] == "not run" for r in rows)
+    try:
+        for row in rows if not limited else ():
+            warmup.offer(row)
+        for row in results:
+            rows.append(row)
+            if not limited:
+                warmup.offer(row)
+    except BaseException:
+        warmup.finish(wait=False)
+        raise
+
+
 def _process(tasks: list[Task], rows: list[dict[str, Any]], config: Mapping[str, Any], out: Path,
-             opts: BatchOptions, fn: ClipFn, started: float, pool: ProcessPoolExecutor | None = None) -> BatchResult:
+             opts: BatchOptions, fn: ClipFn, started: float, pool: ProcessPoolExecutor | None = None,
+             cpu_started: float = 0.0) -> BatchResult:
     if not tasks and pool is not None:
         stop_local_pool(pool)
-    phases = {"main_startup": time.perf_counter() - started}
+    phases = _Phases(started, cpu_started)
+    phases.end("main_startup")
     if pool is not None and longest_first_pays(opts.workers, len(tasks)):
         tasks = longest_first(pool, tasks, clip_frames)
-    phases["schedule"] = time.perf_counter() - started - phases["main_startup"]
+    phases.end("schedule")
+    warmup = DatasetWarmup(config, out)
     if tasks:
         workers = min(opts.workers, len(tasks))
         results = (run_dask(tasks, fn, workers, opts.scheduler, opts.retries,
                             size=clip_frames if fn is process_clip and longest_first_pays(workers, len(tasks))
                             else None) if opts.executor == "dask"
                    else run_local(tasks, fn, workers, opts.retries, pool=pool))
-        rows.extend(_progress(results, len(tasks), opts.progress))
-    phases["clips"] = time.perf_counter() - started - phases["main_startup"] - phases["schedule"]
-    result = BatchResult(out_dir=out, rows=rows, phases=phases)
+        _with_warmup(_progress(results, len(tasks), opts.progress), rows, warmup)
+    phases.end("clips")
+    result = BatchResult(out_dir=out, rows=rows, phases=phases.wall, phases_cpu=phases.cpu, warmup=warmup.finish())
     unfinished = any(r["status"] == "not run" for r in rows)
-    mark = time.perf_counter()
     result.dataset = ({"status": "skipped", "error": "some clips were not run (--limit)"} if unfinished
-                      else dataset_features(result, config))
-    phases["dataset"] = time.perf_counter() - mark
-    mark = time.perf_counter()
+                      else dataset_features(rows, config, out))
+    phases.end("dataset")
     write_csv(rows, out / "summary.csv")
     write_parquet(rows, out / "summary.parquet")
-    phases["summary"] = time.perf_counter() - mark
+    phases.end("summary")
     result.seconds = time.perf_counter() - started
     write_text_atomic(out / "batch.json", json.dumps({**result.as_dict(), "executor": opts.executor,
                                                       "workers": opts.workers}, indent=2, default=str) + "\n")
     return result
 
 
-def dataset_features(result: BatchResult, config: Mapping[str, Any]) -> dict[str, Any]:
-    """Fit the config's ``[features]`` plugin (``pca`` when there is no table) over all retargeted clips."""
-    registry = registry_for(config)
-    table = dict(config.get("features", {}))
-    table.pop("input", None)
-    if "plugin" not in table:
-        if "pca" not in registry.names("features"):
-            return {"status": "skipped", "error": "no [features] table and no 'pca' plugin installed"}
-        table["plugin"] = "pca"
-    folders = sorted(str(Path(r["run_dir"]) / STAGE_DIRS["retarget"]) for r in result.rows
-                     if r["status"] == "ok" and "run_dir" in r)
-    if not folders:
-        return {"status": "skipped", "error": "no clip was retargeted"}
-    run = dict(config.get("run", {}))
-    raw = {"run": {"robot": run.get("robot", DEFAULT_ROBOT), "seed": run.get("seed", 0), "name": "dataset",
-                   "output": str(result.out_dir)}, "features": {**table, "input": folders}}
-    try:
-        run_config = parse_config(raw, registry)
-        stage = Runner(run_config, resume=True, show_progress=False, log=lambda line: None).run().stages[0]
-    except SynergyError as exc:
-        return {"status": "failed", "error": " ".join(str(exc).split()), "inputs": len(folders)}
-    summary = stage.as_dict()
-    return {"status": "ok", "folder": str(stage.folder), "plugin": stage.plugin, "inputs": len(folders),
-            "skipped": stage.skipped, "artifact": summary["artifact"], "extras": summary["extras"]}
 
 
 __all__ = ["CLIP_STAGES", "BatchOptions", "BatchResult", "run_batch"]

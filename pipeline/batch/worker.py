@@ -199,10 +199,13 @@ def _row(clip: Clip, plugin: str, result_stages: list[Any], seconds: float) -> d
 
 def process_clip(clip_path: str | Path, config_dict: Mapping[str, Any], out_dir: str | Path,
                  clip_id: str | None = None) -> dict[str, Any]:
-    """Process one clip into ``<out_dir>/clips/<clip_id>``; return its summary row (never raises for bad input)."""
+    """Process one clip into ``<out_dir>/clips/<clip_id>``; return its summary row (never raises for bad input).
+
+    The row's ``seconds`` is the clip's wall time in the worker, ``cpu_seconds`` the worker process's CPU time
+    for it (what the clip costs whatever else the machine runs; issue #24's cost model)."""
     from threadpoolctl import threadpool_limits
 
-    started = time.perf_counter()
+    started, cpu_started = time.perf_counter(), time.process_time()
     path, out = Path(clip_path), Path(out_dir)
     clip = Clip(id=safe_clip_id(clip_id or path.stem), path=path, suffix=clip_suffix(path))
     run_dir = out / "clips" / clip.id
@@ -225,10 +228,12 @@ def process_clip(clip_path: str | Path, config_dict: Mapping[str, Any], out_dir:
     except Exception as exc:
         if os.environ.get("SYNERGY_DEBUG"):
             traceback.print_exc()
-        row = {**base, "status": "failed", "error": _one_line(exc), "seconds": round(time.perf_counter() - started, 3)}
+        row = {**base, "status": "failed", "error": _one_line(exc), "seconds": round(time.perf_counter() - started, 3),
+               "cpu_seconds": round(time.process_time() - cpu_started, 3)}
         _write_manifest(run_dir, {"status": "failed", "row": row, "max_frames": max_frames})
         return {**row, "reused": False}
-    row = {**base, **_row(clip, plugin, result.stages, time.perf_counter() - started), "status": "ok", "error": ""}
+    row = {**base, **_row(clip, plugin, result.stages, time.perf_counter() - started), "status": "ok", "error": "",
+           "cpu_seconds": round(time.process_time() - cpu_started, 3)}
     _write_manifest(run_dir, {"status": "ok", "source_sha256": source_sha, "config_hash": chash,
                               "max_frames": max_frames, "run_dir": str(run_dir), "row": row,
                               "stage_dirs": [s.folder.name for s in result.stages]})

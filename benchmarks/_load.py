@@ -1,0 +1,72 @@
+"""What else the machine ran during a measurement: the 1-minute load average before and after, and the cores'
+worth of CPU that other processes used meanwhile (all CPU time in ``/proc/stat``, hypervisor steal included, less
+this process's and its reaped children's own, ``resource.getrusage``).
+
+A measurement is called quiet (:func:`is_quiet`) only when the load average before it was at most
+:data:`QUIET_PER_CORE` per core and other processes used at most :data:`QUIET_OTHERS_PER_CORE` of the cores during
+it; the load average after a measurement holds the measurement's own processes, so it is printed but not judged.
+"""
+
+from __future__ import annotations
+
+import os
+import resource
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+QUIET_PER_CORE = 0.5
+"""Above this 1-minute load average per core before a measurement, it is not a quiet machine's."""
+QUIET_OTHERS_PER_CORE = 0.1
+"""Above this share of the cores busy with other processes during a measurement, it is not a quiet machine's (other
+work on one core in ten already slows a batch on every core by about a tenth)."""
+
+
+def _busy_seconds() -> float | None:
+    """CPU seconds the whole machine has been busy (all cores; steal counted as busy), or None off Linux."""
+    try:
+        fields = Path("/proc/stat").read_text().splitlines()[0].split()
+    except (OSError, IndexError):
+        return None
+    user, nice, system, _idle, _iowait, irq, softirq, steal = (int(v) for v in fields[1:9])
+    return (user + nice + system + irq + softirq + steal) / os.sysconf("SC_CLK_TCK")
+
+
+def _own_seconds() -> float:
+    me, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + children.ru_utime + children.ru_stime
+
+
+def cores() -> int:
+    affinity = getattr(os, "sched_getaffinity", None)
+    return len(affinity(0)) if affinity is not None else (os.cpu_count() or 1)
+
+
+@dataclass
+class Window:
+    """Open it before a measurement (:func:`open_window`) and :meth:`close` it after."""
+
+    load_before: float
+    wall: float
+    busy: float | None
+    own: float
+
+    def close(self) -> dict[str, object]:
+        """``load_before``, ``load_after``, ``others_cores`` (None off Linux) and ``quiet``."""
+        wall, busy, own = time.perf_counter(), _busy_seconds(), _own_seconds()
+        others = None if busy is None or self.busy is None else \
+            max(0.0, (busy - self.busy) - (own - self.own)) / max(wall - self.wall, 1e-9)
+        return {"load_before": self.load_before, "load_after": round(os.getloadavg()[0], 2),
+                "others_cores": None if others is None else round(others, 2),
+                "quiet": is_quiet(self.load_before, others, cores())}
+
+
+def open_window() -> Window:
+    return Window(load_before=round(os.getloadavg()[0], 2), wall=time.perf_counter(), busy=_busy_seconds(),
+                  own=_own_seconds())
+
+
+def is_quiet(load_before: float, others_cores: float | None, n_cores: int) -> bool:
+    """See the module docstring; unknown ``others_cores`` (no /proc/stat) judges by the load average alone."""
+    return load_before <= QUIET_PER_CORE * n_cores and \
+        (others_cores is None or others_cores <= QUIET_OTHERS_PER_CORE * n_cores)

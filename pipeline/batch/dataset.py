@@ -1,0 +1,177 @@
+"""The dataset step of a batch: one feature basis over every retargeted clip (:func:`dataset_features`), and its
+warm-up while the clips still run (:class:`DatasetWarmup`, issue #24).
+
+The step is a :class:`~pipeline.runner.Runner` over the clips' retarget folders, sorted, so its artifact does not
+depend on the order in which the clips finished. It runs in the batch's main process once every clip is back.
+In a fresh process most of its CPU time was the feature plugin's first use, not the fit: importing its libraries
+(scikit-learn, SciPy, Matplotlib: about 2.2 of its 2.7-3.0 s with ``pca``) and the first plot. The warm-up takes
+that off the critical path: once the first clip has succeeded, a thread of the main process runs the configured
+feature plugin on that clip's first :data:`REHEARSAL_FRAMES` frames, first without extras (the fit's imports),
+then, when the plugin plots, with extras into a throwaway folder outside the batch (the plot's imports and first
+drawing). While the other clips run it shares the cores with the workers (free where a core is idle, e.g. one
+worker on two cores; with a worker per core it costs the clips a share of its CPU time instead of adding all of
+it after them). It writes nothing into the batch and changes no result: the step waits for it and then runs
+exactly as without it. Between its parts the thread stops once the clips are all back, so a late warm-up delays
+the step by one part at most. Its failures are recorded, never raised (the step itself reports a bad config),
+and its warnings are not shown (they are the rehearsal's, on a few frames; the filter is the process's, so a
+warning of the main thread in those seconds is not shown either).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tempfile
+import threading
+import time
+import warnings
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from pipeline.artifacts import RobotTrajectory
+from pipeline.batch.worker import registry_for
+from pipeline.config import RunPlan, parse_config
+from pipeline.errors import SynergyError
+from pipeline.resources import DEFAULT_ROBOT
+from pipeline.runner import STAGE_DIRS, Runner
+from pipeline.stages import FeatureExtractor, StageContext
+from pipeline.store import load_artifact
+
+REHEARSAL_FRAMES = 64
+"""Frames of the finished clip that the warm-up fits (the fit's cost is not what it warms)."""
+
+
+def retarget_folders(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The retarget folders of the clips that succeeded, sorted (the dataset step's inputs, in its order)."""
+    return sorted(str(Path(r["run_dir"]) / STAGE_DIRS["retarget"]) for r in rows
+                  if r.get("status") == "ok" and "run_dir" in r)
+
+
+def dataset_plan(config: Mapping[str, Any], out_dir: Path, folders: Sequence[str]) -> RunPlan | str:
+    """The dataset step's run config (the config's ``[features]`` table, ``pca`` when it has none, over
+    ``folders``), or why the step is skipped."""
+    registry = registry_for(config)
+    table = dict(config.get("features", {}))
+    table.pop("input", None)
+    if "plugin" not in table:
+        if "pca" not in registry.names("features"):
+            return "no [features] table and no 'pca' plugin installed"
+        table["plugin"] = "pca"
+    if not folders:
+        return "no clip was retargeted"
+    run = dict(config.get("run", {}))
+    raw = {"run": {"robot": run.get("robot", DEFAULT_ROBOT), "seed": run.get("seed", 0), "name": "dataset",
+                   "output": str(out_dir)}, "features": {**table, "input": list(folders)}}
+    return parse_config(raw, registry)
+
+
+def dataset_features(rows: Sequence[Mapping[str, Any]], config: Mapping[str, Any], out_dir: Path) -> dict[str, Any]:
+    """Fit the config's ``[features]`` plugin (``pca`` when there is no table) over all retargeted clips into
+    ``<out_dir>/dataset``; a summary dict with ``status`` ok, skipped or failed (and the one-line error)."""
+    folders = retarget_folders(rows)
+    try:
+        plan = dataset_plan(config, out_dir, folders)
+        if isinstance(plan, str):
+            return {"status": "skipped", "error": plan}
+        stage = Runner(plan, resume=True, show_progress=False, log=lambda line: None).run().stages[0]
+    except SynergyError as exc:
+        return {"status": "failed", "error": " ".join(str(exc).split()), "inputs": len(folders)}
+    summary = stage.as_dict()
+    return {"status": "ok", "folder": str(stage.folder), "plugin": stage.plugin, "inputs": len(folders),
+            "skipped": stage.skipped, "artifact": summary["artifact"], "extras": summary["extras"]}
+
+
+def rehearsal_trajectory(folder: str | Path, frames: int = REHEARSAL_FRAMES) -> RobotTrajectory:
+    """The first ``frames`` frames of the retarget artifact in ``folder``."""
+    traj = load_artifact(Path(folder), RobotTrajectory)
+    assert isinstance(traj, RobotTrajectory)
+    n = min(frames, traj.n_frames)
+    return dataclasses.replace(traj, base_pos=traj.base_pos[:n], base_quat=traj.base_quat[:n],
+                               joint_pos=traj.joint_pos[:n],
+                               fit_error=None if traj.fit_error is None else traj.fit_error[:n])
+
+
+class DatasetWarmup:
+    """The dataset step's warm-up in a thread of the main process (see the module docstring).
+
+    Feed it every row as it comes back (:meth:`offer`); it starts on the first clip that succeeded.
+    :meth:`finish` stops it between parts, waits for the part it is in and returns what it did: ``started_s``
+    (after the warm-up object was made), ``ended_s``, ``cpu_s`` (its thread's CPU time), ``parts`` done,
+    ``stopped`` (the clips were all back before it ended), ``error``.
+    """
+
+    def __init__(self, config: Mapping[str, Any], out_dir: Path) -> None:
+        self.config, self.out_dir = dict(config), out_dir
+        self._made = time.perf_counter()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.report: dict[str, Any] = {"started": False}
+
+    def offer(self, row: Mapping[str, Any]) -> None:
+        """A row came back: the warm-up starts on it if it is the first clip that succeeded."""
+        if self._thread is None and row.get("status") == "ok" and "run_dir" in row:
+            self.start(row)
+
+    def start(self, row: Mapping[str, Any]) -> None:
+        """Start the warm-up on the clip of ``row`` (a row of a clip that succeeded)."""
+        self.report = {"started": True, "started_s": round(time.perf_counter() - self._made, 3),
+                       "clip": row.get("clip"), "parts": [], "stopped": False}
+        self._thread = threading.Thread(target=self._run, args=(retarget_folders([row])[0],),
+                                        name="synergy-dataset-warmup", daemon=True)
+        self._thread.start()
+
+    def wait(self) -> dict[str, Any]:
+        """Wait until the warm-up has done every part (or failed) and return its report; then :meth:`finish`."""
+        if self._thread is not None:
+            self._thread.join()
+        return dict(self.report)
+
+    def finish(self, wait: bool = True) -> dict[str, Any]:
+        """Stop the warm-up between parts, wait for it (unless ``wait`` is False: the batch is being abandoned, and
+        the daemon thread ends with the process) and return its report (see the class docstring)."""
+        self._stop.set()
+        if self._thread is not None and wait:
+            self._thread.join()
+        return dict(self.report)
+
+    def _run(self, folder: str) -> None:
+        cpu = time.thread_time()
+        try:
+            with warnings.catch_warnings():  # a fit of a few frames may warn where the real one would not
+                warnings.simplefilter("ignore")
+                self._rehearse(folder)
+        except Exception as exc:  # a warm-up changes nothing: the dataset step reports real problems
+            self.report["error"] = " ".join(f"{type(exc).__name__}: {exc}".split())[:300]
+        self.report["cpu_s"] = round(time.thread_time() - cpu, 3)
+        self.report["ended_s"] = round(time.perf_counter() - self._made, 3)
+
+    def _rehearse(self, folder: str) -> None:
+        plan = dataset_plan(self.config, self.out_dir, [folder])
+        if isinstance(plan, str):
+            self.report["error"] = plan
+            return
+        sc = plan.stages["features"]
+        impl = sc.plugin.cls(sc.options)
+        assert isinstance(impl, FeatureExtractor)
+        traj = rehearsal_trajectory(folder)
+        settings = plan.settings
+        parts = self.report["parts"]
+        if self._stopped():
+            return
+        impl.extract([traj], StageContext(robot_name=settings.robot, seed=settings.seed, show_progress=False))
+        parts.append("fit")
+        if not getattr(impl.config, "plot", False) or self._stopped():
+            return
+        with tempfile.TemporaryDirectory(prefix="synergy-dataset-warmup-") as tmp:
+            impl.extract([traj], StageContext(robot_name=settings.robot, seed=settings.seed, extras_dir=Path(tmp),
+                                              show_progress=False))
+        parts.append("plot")
+
+    def _stopped(self) -> bool:
+        if self._stop.is_set():
+            self.report["stopped"] = True
+        return self._stop.is_set()
+
+
+__all__ = ["REHEARSAL_FRAMES", "DatasetWarmup", "dataset_features", "dataset_plan", "rehearsal_trajectory",
+           "retarget_folders"]
