@@ -5,8 +5,9 @@ defaults, the mujoco executor's footstep mode at its defaults (lead-in 0.5 s; ``
 ``leg_stiffness`` "auto") and then one ``[execute.footsteps]`` option at a time swept over a range, the others at
 the defaults. The sweeps of ``leg_stiffness`` and ``feedback_gain`` give the step scale the defaults chose (the upper
 body is decided again, as it depends on the step scale; the same as the defaults' here). Each row: the robot, walk,
-option and value, whether it fell (and when), touch-downs against the plan's steps, travel against the plan's, the
-largest stance-foot slip, the share of time the contact ZMP is inside the support, and the run's CPU time.
+option and value, whether it fell (and when), touch-downs against the plan's steps, the toe-out kept (1: the
+demonstration's; 0: the soles turned along the walk, :mod:`pipeline.planning.footstep_auto`), travel against the
+plan's, the largest stance-foot slip, the share of time the contact ZMP is inside the support, and the run's CPU time.
 
 Run ``python -m benchmarks.footstep_margins [robot ...]`` (2-6 s a rollout on one core of the development
 machine; the default both robots, about 120 rollouts, 8-10 min).
@@ -59,7 +60,7 @@ def rollout(robot: str, traj: RobotTrajectory, **footsteps: Any) -> dict[str, An
     plan = stats["balance_plan"]
     return {"fell": bool(stats["fell"]), "fall_time_s": stats["fall_time_s"], "touchdowns": stats["touchdowns"],
             "steps": plan["steps"], "upper_body": stats["upper_body"], "upper_body_scale": stats["upper_body_scale"],
-            "step_scale": stats["step_scale"],
+            "step_scale": stats["step_scale"], "toe_out": plan["toe_out"],
             "plan_zmp_inside": plan["plan_zmp_inside_fraction"],
             "travel_m": float(np.linalg.norm(stats["travel_m"])),
             "planned_travel_m": float(stats["step_scale"] * np.linalg.norm(stats["reference_travel_m"])),

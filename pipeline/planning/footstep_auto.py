@@ -16,9 +16,17 @@ centroidal angular momentum) is inside the stance sole in at least ``FEASIBLE`` 
   25 cm wide, fast steps swing G1's heavy legs out and back, is not feasible at any (held: 0.49 at 0.5, 0.61 at
   0.4, 0.77 at 0.3) and gets 0.3.
 
+* the toe-out (``toe_out = "auto"``, the executor's only setting): the search above is made with the
+  demonstration's soles (their yaw about the walking direction kept); when it finds no feasible plan, it is made
+  again with every sole turned along the walking direction (:func:`pipeline.planning.footstep_plan.turn_steps`), and
+  that plan is kept when it is feasible. G1's PiG walk toes out 18-26° (the BVH walk 7-8°): its multibody ZMP
+  swings about 10 cm fore and aft in single support, which the turned 6 cm wide sole does not hold across (and the
+  swing ankle roll meets its limit); along the walk its plan passes at 0.45 (share 0.91; 0.87 at 0.5). Walks that
+  pass with their toe-out (HOAP-2's, G1's BVH walk) are unchanged.
+
 Every candidate tried is in the stats (``auto_tried``: ``[upper_body_scale, step_scale, share]`` each; 1: the
-demonstration's upper body, 0: held), with the share of the plan kept (``plan_zmp_inside_fraction``), so a run
-summary shows what was chosen and why.
+demonstration's upper body, 0: held; ``auto_tried_toe_out_0`` those along the walk), with the share of the plan
+kept (``plan_zmp_inside_fraction``) and its ``toe_out``, so a run summary shows what was chosen and why.
 """
 
 from __future__ import annotations
@@ -59,11 +67,29 @@ def scale_upper_body(robot: Robot, traj: RobotTrajectory, scale: float) -> Robot
 
 
 def plan_walk(robot: Robot, traj: RobotTrajectory, kp: Any, *, step_scale: float | str = "auto",
-              upper_body: str = "auto", **options: Any) -> FootstepPlan:
+              upper_body: str = "auto", toe_out: float | str = "auto", **options: Any) -> FootstepPlan:
     """The footstep plan of ``traj`` with ``"auto"`` options decided as the module docstring says (the other
     ``options`` go to :func:`pipeline.planning.footstep_plan.plan_footsteps` as they are); its stats add
-    ``step_scale``, ``upper_body_scale`` (1: the demonstration's, 0: held), ``plan_zmp_inside_fraction`` and, where
-    something was decided, ``auto_tried`` (``[upper_body_scale, step_scale, share]`` of every plan made)."""
+    ``step_scale``, ``upper_body_scale`` (1: the demonstration's, 0: held), ``plan_zmp_inside_fraction``, ``toe_out``
+    and, where something was decided, ``auto_tried`` (``[upper_body_scale, step_scale, share]`` of every plan made
+    with the demonstration's toe-out; ``auto_tried_toe_out_0`` those made with the soles turned along the walk)."""
+    if toe_out != "auto":
+        return _plan_walk(robot, traj, kp, step_scale, upper_body, float(toe_out), options)
+    plan = _plan_walk(robot, traj, kp, step_scale, upper_body, 1.0, options)
+    if plan.stats["plan_zmp_inside_fraction"] >= FEASIBLE:
+        return plan
+    straight = _plan_walk(robot, traj, kp, step_scale, upper_body, 0.0, options)
+    if straight.stats["plan_zmp_inside_fraction"] < FEASIBLE:
+        return plan
+    straight.stats["auto_tried_toe_out_0"] = straight.stats.pop("auto_tried", [])
+    straight.stats["auto_tried"] = plan.stats.get("auto_tried", [])
+    return straight
+
+
+def _plan_walk(robot: Robot, traj: RobotTrajectory, kp: Any, step_scale: float | str, upper_body: str,
+               toe_out: float, options: dict[str, Any]) -> FootstepPlan:
+    """:func:`plan_walk` at one ``toe_out``."""
+    options = {**options, "toe_out": toe_out}
     tried: dict[tuple[float, float], tuple[float, FootstepPlan]] = {}
 
     def attempt(body: float, scale: float) -> float:

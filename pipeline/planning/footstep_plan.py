@@ -99,15 +99,35 @@ def _approach(robot: Robot, ik: WalkIK, q: Vec, soles: list[pin.SE3], com: Vec, 
     return q
 
 
-def scale_steps(steps: list[Footstep], scale: float) -> list[Footstep]:
-    """``steps`` with their distances along the walking direction scaled by ``scale`` (module docstring)."""
+def _walking_direction(steps: list[Footstep]) -> tuple[Vec, Vec]:
+    """The first footsteps' midpoint (2,) and the unit walking direction (2,): towards the last footsteps' midpoint
+    (x when they coincide)."""
     def mid(group: list[Footstep]) -> Vec:
         return np.mean([[f.x, f.y] for f in group], axis=0)
 
     first = mid([next(f for f in steps if f.side == s) for s in (0, 1)])
     last = mid([next(f for f in reversed(steps) if f.side == s) for s in (0, 1)])
     d = last - first
-    d = d / np.linalg.norm(d) if np.linalg.norm(d) > 1e-9 else np.array([1.0, 0.0])
+    return first, d / np.linalg.norm(d) if np.linalg.norm(d) > 1e-9 else np.array([1.0, 0.0])
+
+
+def turn_steps(steps: list[Footstep], toe_out: float) -> list[Footstep]:
+    """``steps`` with each sole's yaw from the walking direction (its toe-out, wrapped to ±π) scaled by ``toe_out``
+    (1: as they are; 0: every sole along the walking direction)."""
+    if toe_out == 1.0:
+        return steps
+    _, d = _walking_direction(steps)
+    heading = float(np.arctan2(d[1], d[0]))
+    out = []
+    for f in steps:
+        off = float(np.angle(np.exp(1j * (f.yaw - heading))))  # the toe-out, wrapped
+        out.append(dataclasses.replace(f, yaw=f.yaw - (1 - toe_out) * off))
+    return out
+
+
+def scale_steps(steps: list[Footstep], scale: float) -> list[Footstep]:
+    """``steps`` with their distances along the walking direction scaled by ``scale`` (module docstring)."""
+    first, d = _walking_direction(steps)
     out = []
     for f in steps:
         rel = np.array([f.x, f.y]) - first
@@ -120,9 +140,11 @@ def scale_steps(steps: list[Footstep], scale: float) -> list[Footstep]:
 def plan_footsteps(robot: Robot, traj: RobotTrajectory, kp: Vec | None = None, *, time_scale: float = 1.0,
                    lead_in: float = 0.5, clearance: float = 0.025, com_drop: float | None = None,
                    min_double_support: float = 0.1, dynamic_offsets: bool = True,
-                   step_scale: float = 0.5, toe_off: float = 0.0, upper_body: str = "demo") -> FootstepPlan:
+                   step_scale: float = 0.5, toe_off: float = 0.0, upper_body: str = "demo",
+                   toe_out: float = 1.0) -> FootstepPlan:
     """The footstep plan of ``traj`` (see the module docstring); ``kp`` (n,) [N·m/rad] gives the offsets;
-    ``com_drop`` None: ``COM_DROP_FRACTION`` of the stand pose's CoM height; ``upper_body`` "demo" or "hold"."""
+    ``com_drop`` None: ``COM_DROP_FRACTION`` of the stand pose's CoM height; ``upper_body`` "demo" or "hold";
+    ``toe_out`` the share of the demonstration's toe-out kept (:func:`turn_steps`)."""
     if upper_body not in ("demo", "hold"):
         raise InputError(f"[execute.footsteps] upper_body = {upper_body!r} must be \"demo\" or \"hold\"",
                          upper_body=upper_body)
@@ -138,8 +160,10 @@ def plan_footsteps(robot: Robot, traj: RobotTrajectory, kp: Vec | None = None, *
     duration = (traj.n_frames - 1) / traj.rate
     if not 0 < step_scale <= 1:
         raise InputError(f"[execute.footsteps] step_scale = {step_scale} must be in (0, 1]", step_scale=step_scale)
-    steps = retime(scale_steps(extract_footsteps(robot, traj), step_scale), time_scale, lead_in, duration,
-                   min_double_support)
+    if not 0 <= toe_out <= 1:
+        raise InputError(f"[execute.footsteps] toe_out = {toe_out} must be in [0, 1]", toe_out=toe_out)
+    steps = retime(turn_steps(scale_steps(extract_footsteps(robot, traj), step_scale), toe_out), time_scale, lead_in,
+                   duration, min_double_support)
     gait = build_gait(steps, traj.rate, clearance, lead_in / 2, toe_off, robot.description.feet.sole_size[0] / 2)
     dt = 1.0 / traj.rate
     preview = PreviewController(dt, height).track(gait.zmp)
@@ -198,6 +222,7 @@ def plan_footsteps(robot: Robot, traj: RobotTrajectory, kp: Vec | None = None, *
         "clearance_m": clearance,
         "min_double_support_s": min_double_support,
         "upper_body": upper_body,
+        "toe_out": toe_out,
         "preview_zmp_error_max_m": float(np.max(np.linalg.norm(preview.zmp - gait.zmp, axis=1))),
         "preview_zmp_error_rms_m": float(np.sqrt(np.mean(np.sum((preview.zmp - gait.zmp) ** 2, axis=1)))),
         "ik_sole_error_max": sole_err,
