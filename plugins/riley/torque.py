@@ -12,9 +12,11 @@ definition) are checked; where a joint's is over ``(1 − TORQUE_MARGIN)`` of it
 tasks and constraints plus :class:`pipeline.robot.ik.torque_task.StaticTorque` on the joints over it: the keypoints
 give way (mostly by moving the centre of mass over the stance sole) as little as the cap allows, within the joint,
 velocity and floor bounds. Up to ``rounds`` times, a joint newly over its cap joining the active rows. Where the
-pose it needs is more than one frame's joint velocity away (HOAP-2's breakdance at its own speed), frames stay over:
-the report lists them, and a retarget at a larger time scale (more joint travel per frame) can reach it
-(:func:`plugins.riley.retime.retarget_feasible`).
+pose it needs is more than one frame's joint velocity away (HOAP-2's breakdance, G1's jump twist and karate at
+their own speed), the frame is solved again the same way without the joint velocity box (joint limits and floor
+kept): a static overload no time scale cures becomes a joint moving faster than its limit, which retiming does
+(the reported time scale grows; at a larger ``time_scale`` the frame has more joint travel and the bounded solve
+may do). Frames still over after that are listed in the report (``still_over_frames``).
 
 Tried and not kept: planning a shift of the keypoint targets ahead of the frames over (smoothed over 0.1-0.3 s, in up
 to 3 passes) gave G1's walk time scales of 21-38 instead of 23 at 1.2-3 times the cost, and HOAP-2's breakdance
@@ -31,7 +33,7 @@ from plugins.riley.dropouts import ranges
 
 if TYPE_CHECKING:
     from pipeline.robot.feasibility import Limit
-    from pipeline.robot.ik import FrameIK
+    from pipeline.robot.ik import FrameIK, IKProblem
 
 ROUNDS = 3
 """Re-solves of one frame at most."""
@@ -58,10 +60,14 @@ class TorqueRelief:
         limit = np.broadcast_to(np.asarray(effort_limit, dtype=float), (robot.n,))
         self.task = StaticTorque(robot, limit, feasibility.planning_torque(limit), weight=WEIGHT)
         self.problem = IKProblem(ik.kin, [*ik.tasks, self.task], ik.constraints)
+        unbounded = [c for c in ik.constraints if c is not ik.velocity and c is not ik.accel_bounds]
+        self._unbounded = IKProblem(ik.kin, [*ik.tasks, self.task], unbounded)
         self.config = IKConfig(iterations=iterations, release_bounds=ik.config.release_bounds)
         self.rounds = rounds
         self.relieved: list[int] = []
         """The frames solved again."""
+        self.unbounded: list[int] = []
+        """The frames the velocity bound kept over the cap, solved again without it."""
         self.left_over: list[int] = []
         """The frames still over their cap (by more than SLACK) after the last round."""
 
@@ -71,18 +77,27 @@ class TorqueRelief:
         if not self.task.over(q).any():
             return q
         self.relieved.append(t)
+        q = self._rounds(q, self.problem)
+        if self.task.over(q, SLACK).any():
+            self.unbounded.append(t)
+            q = self._rounds(q, self._unbounded)
+            if self.task.over(q, SLACK).any():
+                self.left_over.append(t)
+        return q
+
+    def _rounds(self, q: np.ndarray, problem: IKProblem) -> np.ndarray:
         for k in range(self.rounds):
             self.task.activate(q, keep=k > 0)
-            q = self.problem.solve(q, self.config, residuals=False).q
+            q = problem.solve(q, self.config, residuals=False).q
             if not self.task.over(q, SLACK).any():
                 break
-        else:
-            self.left_over.append(t)
         self.task.deactivate()
         return q
 
     def report(self) -> dict[str, object]:
         """The report entry: the frames relieved and those still over the cap (counts and first ranges)."""
         done, left = np.array(self.relieved, dtype=int), np.array(self.left_over, dtype=int)
-        return {"frames": int(done.size), "ranges": ranges(done, 10), "still_over_frames": int(left.size),
+        fast = np.array(self.unbounded, dtype=int)
+        return {"frames": int(done.size), "ranges": ranges(done, 10), "over_velocity_frames": int(fast.size),
+                "over_velocity_ranges": ranges(fast, 10), "still_over_frames": int(left.size),
                 "still_over_ranges": ranges(left, 10)}

@@ -210,10 +210,11 @@ def test_the_hardware_preflight_agrees_with_the_shared_definition():
 
 
 def test_a_pose_too_heavy_to_hold_is_named_and_the_search_stops():
-    """Breakdance floor work: poses whose static torques (held still on the soles) exceed HOAP-2's limit make
-    every time scale infeasible; the report names the frames and the joint, and time_scale = 0 tries once."""
+    """Breakdance floor work retargeted without the torque relief (tests/plugins/test_riley_torque.py: with it, the
+    stretch is feasible): poses whose static torques (held still on the soles) exceed HOAP-2's limit make every time
+    scale infeasible; the report names the frames and the joint, and time_scale = 0 tries once."""
     motion = _short("cmu_85_12_breakdance_sequence.c3d", 150, 2940)
-    found = _retarget(motion, time_scale=0.0)
+    found = _retarget(motion, time_scale=0.0, torque_relief=False)
     report = found.report
     assert report["time_scale_needed"] == float("inf") and report["feasible"] is False
     assert len(report["time_scale_search"]) == 1
@@ -223,6 +224,12 @@ def test_a_pose_too_heavy_to_hold_is_named_and_the_search_stops():
     assert why["frames"] == int(over.sum()) > 0 and why["ranges"][0][0] == int(np.argmax(over))
     j = ROBOT.joint_names.index(why["joint"])
     assert why["torque_nm"] == pytest.approx(abs(still[why["worst_frame"], j])) and why["torque_nm"] > why["limit_nm"]
+    # the diagnosis: frames over per joint and the support they are in
+    per_joint = (np.abs(still) > ROBOT.effort_limits).sum(axis=0)
+    assert why["joints"] == {ROBOT.joint_names[k]: int(per_joint[k]) for k in np.flatnonzero(per_joint)}
+    assert sum(why["support"].values()) == why["frames"] and set(why["support"]) <= {
+        "single (left)", "single (right)", "double", "none"}
+    assert "frames over per joint" in why["note"] and "support" in why["note"]
     assert any(n.startswith("no time scale makes the output feasible") for n in report["notes"])
     searched = "time_scale = 0 found no feasible time scale: no time scale helps"
     assert any(n.startswith(searched) for n in report["notes"])

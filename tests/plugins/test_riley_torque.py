@@ -23,6 +23,7 @@ from ..conftest import clip
 from .test_riley_retarget import ingest
 
 G1 = load_robot("g1")
+HOAP2 = load_robot("hoap2")
 Pair = tuple[RobotTrajectory, RobotTrajectory]
 
 
@@ -79,3 +80,21 @@ def test_a_clip_with_no_pose_over_is_retargeted_as_without_the_relief() -> None:
     assert relieved.report["torque_relief"]["frames"] == 0
     assert np.array_equal(plain.joint_pos, relieved.joint_pos) and np.array_equal(plain.base_pos, relieved.base_pos)
     assert plain.report["time_scale_needed"] == relieved.report["time_scale_needed"]
+
+
+def test_breakdance_floor_work_becomes_feasible_at_the_time_scale_it_reports() -> None:
+    """The stretch of tests/plugins/test_riley_quality.py's too-heavy-to-hold test (infinite without the relief):
+    relieved, time_scale = 0 finds a time scale whose output passes the hardware preflight, and is refused at the
+    clip's own speed."""
+    motion = ingest(clip("cmu_85_12_breakdance_sequence.c3d"))
+    motion = dataclasses.replace(motion, markers=motion.markers[2940:3090], valid=motion.valid[2940:3090])
+    found = _retarget(motion, "hoap2", time_scale=0.0)
+    report = found.report
+    assert report["feasible"] is True and report["time_scale_needed"] <= report["time_scale"]
+    assert report["torque_relief"]["frames"] > 0 and report["torque_relief"]["still_over_frames"] == 0
+    limits = Limits(velocity=HOAP2.velocity_limits, effort=HOAP2.effort_limits, check_zmp=False)
+    preflight(found, HOAP2, limits)
+    assert (np.abs(_static(HOAP2, found)) <= HOAP2.effort_limits).all()
+    assert report["penetration_max_mm"] <= 2.0 and report["joint_limit_violations"] == 0
+    with pytest.raises(InputError):
+        preflight(dataclasses.replace(found, rate=motion.rate), HOAP2, limits)
