@@ -18,7 +18,10 @@ retargeter's report and the hardware preflight read.
 
 Retiming: played ``s`` times slower, velocities scale by 1/s and the torques by ``τ_g + (τ − τ_g)/s²``
 (``τ_g`` the static torques, v = a = 0), exactly, since inverse dynamics is linear in ``a`` and quadratic
-in ``v`` and the contacts do not change; :func:`time_scale_needed` solves that for the smallest ``s``.
+in ``v`` and the contacts do not change; :func:`time_scale_needed` solves that for the smallest ``s``. A pose whose
+static torque alone is over a limit needs ``s = inf``: the retargeter keeps every pose's static torques
+(:func:`static_torques`) within :func:`planning_torque`, ``(1 − TORQUE_MARGIN)`` of the limit
+(``plugins/riley/torque.py``).
 """
 
 from __future__ import annotations
