@@ -263,47 +263,55 @@ def floor_passes(c_rows: Vec, c_z: Vec, dq: Vec, h: Vec, g: Vec, con: Vec, rhs: 
 
 
 @njit(cache=True)
-def normal_equations(jac: Vec, err: Vec, sw: Vec, diag_w: Vec, pull_w: Vec, pull_e: Vec
-                     ) -> tuple[Vec, Vec]:  # pragma: no cover - compiled
-    """``h = (sw ⊙ J)ᵀ(sw ⊙ J) + diag(diag_w)``, ``g = (sw ⊙ J)ᵀ(sw ⊙ r) + Σ_k pull_w[k] ⊙ pull_e[k]`` (the
-    regularisation tasks' pulls, in their order)."""
+def normal_equations(jac: Vec, err: Vec, sw: Vec, diag_w: Vec, pull_w: Vec, diag_err: Vec,
+                     pull_index: NDArray[np.intp]) -> tuple[Vec, Vec]:  # pragma: no cover - compiled
+    """``h = (sw ⊙ J)ᵀ(sw ⊙ J) + diag(diag_w)``, ``g = (sw ⊙ J)ᵀ(sw ⊙ r) + Σ_k pull_w[k] ⊙ diag_err[pull_index[k]]``
+    (the regularisation tasks' pulls, in their order); each row's products over its nonzero columns only (a frame
+    task's row is zero off the joints that move the frame)."""
     rows, nv = jac.shape
-    js = np.empty((rows, nv))
-    ew = np.empty(rows)
-    for r in range(rows):
-        for j in range(nv):
-            js[r, j] = jac[r, j] * sw[r]
-        ew[r] = err[r] * sw[r]
     h = np.zeros((nv, nv))
     g = np.zeros(nv)
+    js = np.empty(nv)
+    cols = np.empty(nv, dtype=np.intp)
     for r in range(rows):
-        e = ew[r]
-        for i in range(nv):
-            a = js[r, i]
+        w = sw[r]
+        nnz = 0
+        for j in range(nv):
+            a = jac[r, j] * w
+            js[j] = a
             if a != 0.0:
-                g[i] += a * e
-                for j in range(i, nv):
-                    h[i, j] += a * js[r, j]
+                cols[nnz] = j
+                nnz += 1
+        e = err[r] * w
+        for p in range(nnz):
+            i = cols[p]
+            a = js[i]
+            g[i] += a * e
+            for t in range(p, nnz):
+                j = cols[t]
+                h[i, j] += a * js[j]
     for i in range(nv):
         for j in range(i + 1, nv):
             h[j, i] = h[i, j]
         h[i, i] += diag_w[i]
-    for k in range(pull_w.shape[0]):
+    for k in range(pull_index.shape[0]):
+        row = pull_index[k]
         for i in range(nv):
-            g[i] += pull_w[k, i] * pull_e[k, i]
+            g[i] += pull_w[k, i] * diag_err[row, i]
     return h, g
 
 
 @njit(cache=True)
 def step(jac: Vec, err: Vec, sw: Vec, hard_rows: NDArray[np.intp], eps_hard: Vec, diag_w: Vec, pull_w: Vec,
-         pull_e: Vec, extra_con: Vec, extra_rhs: Vec, extra_eps: Vec, lo_q: Vec, hi_q: Vec, q: Vec, frozen: Mask,
-         release: bool, c_rows: Vec, c_z: Vec, stats: NDArray[np.int64]) -> Vec:  # pragma: no cover - compiled
+         diag_err: Vec, pull_index: NDArray[np.intp], extra_con: Vec, extra_rhs: Vec, extra_eps: Vec, lo_q: Vec,
+         hi_q: Vec, q: Vec, frozen: Mask, release: bool, c_rows: Vec, c_z: Vec,
+         stats: NDArray[np.int64]) -> Vec:  # pragma: no cover - compiled
     """One Gauss–Newton step ``dq`` (nv) of :class:`pipeline.robot.ik.solver.IKProblem`: the normal equations, the
     hard rows (``hard_rows`` of the stack, then ``extra_*``: the hard diagonal tasks) as equalities, the joint box
     ``lo_q − q_j ≤ dq_j ≤ hi_q − q_j`` (the base free), then the floor points (rows ``c_rows``, heights ``c_z``;
     none: zero rows)."""
     nv = jac.shape[1]
-    h, g = normal_equations(jac, err, sw, diag_w, pull_w, pull_e)
+    h, g = normal_equations(jac, err, sw, diag_w, pull_w, diag_err, pull_index)
     k, e = hard_rows.shape[0], extra_rhs.shape[0]
     con, rhs, eps = np.empty((k + e, nv)), np.empty(k + e), np.empty(k + e)
     for r in range(k):

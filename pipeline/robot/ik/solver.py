@@ -123,6 +123,7 @@ class IKProblem:
         self._boxes = [c for c in constraints if not isinstance(c, FloorPoints)]
         self._floors = [c for c in constraints if isinstance(c, FloorPoints)]
         self._diag_err = diag_err  # row k: the k-th diagonal task's residual
+        self._pulling: dict[tuple[bool, ...], NDArray[np.intp]] = {}  # hard flags -> the diagonal tasks that pull
         self._hard_cache: dict[tuple[int | bool, ...], tuple[NDArray[np.bool_], NDArray[np.intp], Vec]] = {}
         self._no_extra = (np.zeros((0, nv)), np.zeros(0), np.zeros(0))
         self._no_floor = (np.zeros((0, nv)), np.zeros(0))
@@ -144,7 +145,7 @@ class IKProblem:
         error, steps = math.nan, 0
         groups, single = self._groups, self._single
         active_floors = [c for c in self._floors if c.active]
-        converging_diag = [e for t, e in self._diagonal if t.converge]
+        converging_diag = [e for t, e in self._diagonal if t.converge] if tol is not None else []
         for group in groups:
             group.load_targets()
         for it in range(config.iterations + int(tol is not None)):
@@ -199,16 +200,20 @@ class IKProblem:
 
     def _diagonal_terms(self) -> _Diagonal:
         """The regularisation tasks as the solve uses them (their weights as of now)."""
+        diagonal = self._diagonal
         diag_w = np.zeros(self.nv)
-        for t, _ in self._diagonal:
+        for t, _ in diagonal:
             if not t.hard:
                 diag_w = diag_w + t.weight
-        pulling = [k for k, (t, _) in enumerate(self._diagonal)  # Damping's residual is 0: no gradient term
-                   if not t.hard and type(t) is not Damping]
-        pulls = [(self._diagonal[k][0].weight, self._diagonal[k][1]) for k in pulling]
-        hard = [(np.flatnonzero(t.weight > 0), t.softening, e) for t, e in self._diagonal if t.hard]
+        flags = tuple(t.hard for t, _ in diagonal)
+        if flags not in self._pulling:  # Damping's residual is 0: no gradient term
+            self._pulling[flags] = np.array([k for k, (t, _) in enumerate(diagonal)
+                                             if not t.hard and type(t) is not Damping], dtype=np.intp)
+        pulling = self._pulling[flags]
+        pulls = [(diagonal[k][0].weight, diagonal[k][1]) for k in pulling.tolist()]
+        hard = [(np.flatnonzero(t.weight > 0), t.softening, e) for t, e in diagonal if t.hard] if any(flags) else []
         pull_w = np.array([w for w, _ in pulls]) if pulls else np.zeros((0, self.nv))
-        return _Diagonal(diag_w, pulls, hard, pull_w, np.array(pulling, dtype=np.intp))
+        return _Diagonal(diag_w, pulls, hard, pull_w, pulling)
 
     def _joint_box(self) -> tuple[Vec, Vec]:
         """(n,) the intersection of every box, in order: a box that misses the ones before it only pins to their
@@ -240,9 +245,8 @@ class IKProblem:
             c_rows, c_z = _floor_rows(self.kin, floors)
         else:
             c_rows, c_z = self._no_floor
-        return compiled_step.step(self._jac, self._err, sw, hard_rows, eps, diag.weight, diag.pull_w,
-                                  self._diag_err[diag.pull_index],
-                                  *extra, lo_q, hi_q, q, self.fixed, release, c_rows, c_z, self.stats)
+        return compiled_step.step(self._jac, self._err, sw, hard_rows, eps, diag.weight, diag.pull_w, self._diag_err,
+                                  diag.pull_index, *extra, lo_q, hi_q, q, self.fixed, release, c_rows, c_z, self.stats)
 
     def _reference_step(self, q: Vec, sw: Vec, hard_rows: NDArray[np.intp], eps: Vec, diag: _Diagonal, lo_q: Vec,
                         hi_q: Vec, floors: list[FloorPoints], release: bool) -> Vec:
