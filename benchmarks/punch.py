@@ -4,7 +4,8 @@ momentum; and (:func:`learning`) a learning run's deterministic momentum against
 Run ``python -m benchmarks.punch`` (the quick part; ``quick``: 0.5 ms only), ``python -m benchmarks.punch learn
 500`` (a learning run of 500 episodes, minutes) or ``python -m benchmarks.punch seeds 5 2500 runs/punch-seeds``
 (the acceptance study: 5 seeds × 2500 episodes on two processes; finished seeds are kept, so a smaller first run
-can be extended; a fifth argument is the first seed, e.g. ``seeds 5 1000 runs/punch-fresh 100`` for seeds 100-104;
+can be extended; a fifth argument is the first seed, e.g. ``seeds 5 1000 runs/punch-fresh 100`` for seeds 100-104,
+and ``key=value`` arguments set learn options, e.g. ``stop_at_target=true`` or ``pgpe.sigma_update=additive``;
 ``python -m benchmarks.punch progress runs/punch-fresh`` says how far a running study has got, from its checkpoints;
 ``python -m benchmarks.punch ship runs/punch-fresh/seed-N "COMMAND"`` ships that seed's policy with the robot;
 ``python -m benchmarks.punch replay CHECKPOINT SEED`` replays a checkpoint's PGPE updates from its returns: how its
@@ -370,14 +371,35 @@ def ship_checkpoint(seed_folder: str, command: str, dest: str = "") -> dict[str,
     return {"benchmark": "punch_ship", "folder": str(target), **row}
 
 
+def _learn_options(pairs: list[str]) -> dict[str, Any]:
+    """``["stop_at_target=true", "pgpe.sigma=0.02"]`` → ``{"stop_at_target": True, "pgpe": {"sigma": 0.02}}``: the
+    ``[learn]`` options of a seeds study, dotted keys into sub-tables, values as TOML reads them (else strings)."""
+    import tomllib
+
+    options: dict[str, Any] = {}
+    for pair in pairs:
+        key, text = pair.split("=", 1)
+        try:
+            value = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text
+        *tables, leaf = key.split(".")
+        table = options
+        for name in tables:
+            table = table.setdefault(name, {})
+        table[leaf] = value
+    return options
+
+
 if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == "learn":
         n = int(sys.argv[2]) if len(sys.argv) > 2 else 300
         out = learning(n, extras=sys.argv[3] if len(sys.argv) > 3 else "")
-    elif len(sys.argv) > 1 and sys.argv[1] == "seeds":
-        out = seeds(int(sys.argv[2]) if len(sys.argv) > 2 else 5, int(sys.argv[3]) if len(sys.argv) > 3 else 1000,
-                    sys.argv[4] if len(sys.argv) > 4 else "runs/punch-seeds",
-                    first_seed=int(sys.argv[5]) if len(sys.argv) > 5 else 0)
+    elif len(sys.argv) > 1 and sys.argv[1] == "seeds":  # seeds N EPISODES OUT FIRST [key=value ...]
+        args = [a for a in sys.argv[2:] if "=" not in a]
+        out = seeds(int(args[0]) if len(args) > 0 else 5, int(args[1]) if len(args) > 1 else 1000,
+                    args[2] if len(args) > 2 else "runs/punch-seeds", first_seed=int(args[3]) if len(args) > 3 else 0,
+                    **_learn_options([a for a in sys.argv[2:] if "=" in a]))
     elif len(sys.argv) > 1 and sys.argv[1] == "progress":  # a running or stopped seeds study, from its checkpoints
         out = progress(sys.argv[2] if len(sys.argv) > 2 else "runs/punch-seeds")
     elif len(sys.argv) > 1 and sys.argv[1] in ("ship", "ship-checkpoint"):  # ship SEED_FOLDER "COMMAND" [DEST]

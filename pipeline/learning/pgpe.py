@@ -14,8 +14,9 @@ per update its noise alone (returns that carry no information about ε) makes lo
 update (Jensen; r the normalised pair return above), so on a 100-parameter policy the median std halves within
 1000 episodes with no evidence behind it, and the mean's expected step, which scales as s², shrinks with it. The
 log rule (the exponential parametrisation of separable NES, Schaul et al. 2011) makes log s a martingale under
-such noise: s then shrinks or grows only where the returns correlate with ε². On the punch task the log rule
-kept the std near s₀ but did not learn faster overall (docs/punch.md), so the additive rule stays the default.
+such noise: s then shrinks or grows only where the returns correlate with ε². This class defaults to the
+published (additive) rule; the punch learner uses the log rule from its version 0.5, under which every fresh seed
+of its study reached the target within 3000 episodes and the additive rule's did not (docs/punch.md).
 The pair difference is a central finite difference of J along ε, so the per-step noise of a Gaussian action
 policy (eq. 4.25) is replaced by one perturbation per episode: the estimate's variance does not grow with the
 number of learning steps. The caller runs the episodes; :class:`PGPE` only proposes and updates.

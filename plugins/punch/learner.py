@@ -132,7 +132,7 @@ class PunchLearner(Learner):
     """Learn the CoM movement of a strong ball punch on HOAP-2 by PGPE (default) or actor-critic (dissertation 4.5)."""
 
     name = "punch"
-    version = "0.4.1"
+    version = "0.5.0"
     Config = PunchLearnerConfig
     config: PunchLearnerConfig
 

@@ -244,11 +244,12 @@ class PgpeConfig:
     """Step size of the mean (the return difference is scaled by the returns' recent std)."""
     sigma_rate: float = 0.05
     """Step size of the perturbation std (0 keeps it fixed)."""
-    sigma_update: Literal["log", "additive"] = "additive"
-    """The std's rule (:mod:`pipeline.learning.pgpe`): ``additive`` (default), Sehnke et al.'s step in s, under which
-    the noise of single-pair updates alone halves the median std within 1000 episodes; ``log``, a step in log s,
-    which noise does not shrink: it keeps the std near ``sigma``, more exploratory episodes lose ground contact
-    through the ZMP loop, and on the seeds measured it did not learn faster overall (docs/punch.md)."""
+    sigma_update: Literal["log", "additive"] = "log"
+    """The std's rule (:mod:`pipeline.learning.pgpe`): ``log`` (default from punch learner 0.5), a step in log s,
+    which the noise of single-pair updates does not shrink; ``additive``, Sehnke et al.'s step in s (learner 0.4),
+    under which that noise alone halves the median std within 1000 episodes. At the defaults the log rule took 5
+    fresh seeds to ×2.3 within 1000-2500 episodes, the additive rule left one of 5 below ×2.3 after 3000
+    (docs/punch.md)."""
 
     def __post_init__(self) -> None:
         if not self.sigma > 0:

@@ -326,12 +326,12 @@ def test_stop_at_target_ends_learning_at_the_first_evaluation_at_the_target():
         PunchLearnerConfig(stop_at_target=True, eval_every=0)
 
 
-def test_the_pgpe_std_rule_is_an_option_and_additive_is_the_default():
+def test_the_pgpe_std_rule_is_an_option_and_log_is_the_default():
     from plugins.punch.options import PgpeConfig
 
-    assert PgpeConfig().sigma_update == "additive"
-    additive = learn(env=EARLY_PUNCH, keep_best=False)
-    log = learn(env=EARLY_PUNCH, keep_best=False, pgpe=PgpeConfig(sigma_update="log"))
+    assert PgpeConfig().sigma_update == "log"
+    log = learn(env=EARLY_PUNCH, keep_best=False)
+    additive = learn(env=EARLY_PUNCH, keep_best=False, pgpe=PgpeConfig(sigma_update="additive"))
     assert log.config["pgpe"]["sigma_update"] == "log" and additive.config["pgpe"]["sigma_update"] == "additive"
     assert np.array_equal(log.learning_curve[:2], additive.learning_curve[:2])  # the first pair: same ε, same m
     assert not np.allclose(log.theta[100:], additive.theta[100:])  # the std steps differ
