@@ -169,8 +169,9 @@ class IKProblem:
                 if biggest > config.max_step:
                     dq *= config.max_step / biggest
             q = pin.integrate(kin.model, q, dq)
-            if self._all_free:
-                np.clip(q[7:], lo_q, hi_q, out=q[7:])
+            if self._all_free:  # np.clip's arithmetic, without its wrapper
+                joints = q[7:]
+                np.minimum(np.maximum(joints, lo_q, out=joints), hi_q, out=joints)
             else:
                 q[7:][free_j] = np.clip(q[7:][free_j], lo_q[free_j], hi_q[free_j])
             steps += 1
