@@ -158,8 +158,8 @@ def test_held_still_at_their_limits_at_once_the_joints_hand_over_in_one_step_and
 def test_the_feet_stay_put_over_a_range_of_braking_decelerations(spaces, demo_folder, xi_gain, deceleration):
     """The default is not a knife edge: half and twice it keep the feet within HOAP-2's 2 mm as well (measured 0.86
     and 0.91 mm with the default pull, 0.40 mm at half at xi = 0). At xi = 0 and twice the default the feet moved 1.67
-    mm on the retarget of cf2b1a1 and 2.84 mm on that of bf62568 (riley's torque relief and compiled IK, which agree
-    with the old to rounding): that end is sensitive to the demonstration's last digits, so it is not asserted."""
+    mm on the retarget of cf2b1a1 and 2.84 mm on that of bf62568 (riley and its IK changed in between; the other
+    squats' figures did not move): that end is sensitive to the demonstration, so it is not asserted."""
     s = squat(spaces["default"], demo_folder, limit_deceleration=deceleration, xi_gain=xi_gain).summary_stats
     print(f"\nG1 squat, xi_gain {xi_gain}, limit_deceleration {deceleration}: feet moved {s['feet_moved_mm']:.2f} mm, "
           f"min ZMP margin {s['min_zmp_margin_mm']:.1f} mm, CoM lowered {s['com_lowering_pct']:.1f} %")
