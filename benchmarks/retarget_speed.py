@@ -5,8 +5,11 @@ on the same targets; then every shared human clip (``../shared/data/mocap``, or 
 by both, with the largest joint difference [rad] between their trajectories (#24: ≤ 1e-6).
 
     python -m benchmarks.retarget_speed [--baseline REV] [--new PATH] [--robot hoap2] [--repeat 2] [--speed-only]
+                                        [--equality-only] [--perturb 1e-15]
 
 ``--new PATH`` times another checkout instead of this one (e.g. a worktree with only the solver's files changed).
+``--perturb 1e-15`` also retargets each clip with the baseline on markers scaled by 1 + 1e-15 and prints how far
+that moves the baseline's own trajectory (how far a rounding-level change carries on that clip).
 Each process retargets its clip twice and times the second (numba's compiled functions are loaded by the first);
 frames/s by wall clock and by the process's CPU time (steadier on a shared machine), the best of ``--repeat``
 processes each; the machine's load (``os.getloadavg``) beside them. One JSON line per row.
@@ -43,9 +46,9 @@ def _clip_path(name: str) -> Path:
     return clip(name)
 
 
-def _worker(path: str, robot: str, out: str, plain: bool, once: bool) -> None:
+def _worker(path: str, robot: str, out: str, plain: bool, once: bool, perturb: float = 0.0) -> None:
     """In a fresh process of the checkout on ``sys.path``: retarget twice, time the second (``once``: once, timed),
-    save the trajectory."""
+    save the trajectory; ``perturb``: the markers scaled by ``1 + perturb`` first."""
     from threadpoolctl import threadpool_limits
 
     from benchmarks.retarget_quality import _ingest
@@ -53,6 +56,10 @@ def _worker(path: str, robot: str, out: str, plain: bool, once: bool) -> None:
     from plugins.riley import RileyConfig, RileyRetargeter
 
     motion = _ingest(Path(path))
+    if perturb:
+        import dataclasses
+
+        motion = dataclasses.replace(motion, markers=motion.markers * (1.0 + perturb))
     row: dict[str, Any] = {"frames": int(motion.markers.shape[0])}
     with threadpool_limits(1):
         retargeter = RileyRetargeter(RileyConfig(plot=False))
@@ -83,11 +90,12 @@ def _plain(motion: Any, robot_name: str) -> dict[str, float]:
     return {"plain_wall_s": wall, "plain_cpu_s": time.process_time() - cpu}
 
 
-def _run(tree: Path, clip: Path, robot: str, out: Path, plain: bool = False, once: bool = False) -> dict[str, Any]:
+def _run(tree: Path, clip: Path, robot: str, out: Path, plain: bool = False, once: bool = False,
+         perturb: float = 0.0) -> dict[str, Any]:
     """One worker process: this file's :func:`_worker`, with checkout ``tree``'s packages first on the path."""
     env = {**os.environ, "PYTHONPATH": str(tree)}
     cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", str(clip), robot, str(out),
-           *(["--plain"] if plain else []), *(["--once"] if once else [])]
+           *(["--plain"] if plain else []), *(["--once"] if once else []), "--perturb", repr(perturb)]
     done = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True, check=False)
     if done.returncode != 0:
         raise RuntimeError(f"{tree}: the worker failed on {clip.name}:\n{done.stderr[-2000:]}")
@@ -106,10 +114,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--plain", action="store_true")
     parser.add_argument("--once", action="store_true")
     parser.add_argument("--equality-only", action="store_true")
+    parser.add_argument("--perturb", type=float, default=0.0)
     args = parser.parse_args(argv)
     if args.worker:
         path, robot, out = args.worker
-        _worker(path, robot, out, plain=args.plain, once=args.once)
+        _worker(path, robot, out, plain=args.plain, once=args.once, perturb=args.perturb)
         return
     from benchmarks._data import HUMAN_CLIPS
 
@@ -139,8 +148,13 @@ def _compare(base: Path, new: Path, args: argparse.Namespace, tmp: Path, clips: 
             _run(tree, path, args.robot, tmp / f"{label}.npy", once=True)
             qs[label] = np.load(tmp / f"{label}.npy")
         diff = float(np.abs(qs["new"] - qs["baseline"]).max())
-        print(json.dumps({"benchmark": "retarget_speed", "robot": args.robot, "clip": name, "frames": len(qs["new"]),
-                          "max_joint_difference_rad": diff, "within_1e-6": diff <= 1e-6}), flush=True)
+        row = {"benchmark": "retarget_speed", "robot": args.robot, "clip": name, "frames": len(qs["new"]),
+               "max_joint_difference_rad": diff, "within_1e-6": diff <= 1e-6}
+        if args.perturb:  # the baseline against itself on markers scaled by 1 + perturb: how far rounding carries
+            _run(base, path, args.robot, tmp / "perturbed.npy", once=True, perturb=args.perturb)
+            row["baseline_vs_itself_perturbed_rad"] = float(np.abs(np.load(tmp / "perturbed.npy")
+                                                                   - qs["baseline"]).max())
+        print(json.dumps(row), flush=True)
 
 
 def _speed(base: Path, new: Path, args: argparse.Namespace, tmp: Path) -> None:
