@@ -6,7 +6,8 @@ search: again at each run's need until the output passes; :mod:`plugins.riley.re
 (``1 − |τ_g| / limit`` at its smallest; < 0: a pose too heavy to hold still) and the torque relief's frames
 (:mod:`plugins.riley.torque`). Where no time scale helps, ``why`` is the report's diagnosis: the frames and joints
 over, their support (single / double / none), the free sole's height and the centre of mass's distance from the
-stance sole. ``torque_relief=false`` gives the figures without the relief.
+stance sole. The first retarget is at ``time_scale = 1`` (riley's default ``torque_relief = "search"``: the relief
+is off there, on in the search); ``torque_relief=on`` turns it on there too, ``torque_relief=off`` off in both.
 
     python -m benchmarks.retarget_quality [CLIP ...] [robot_name=g1] [OPTION=VALUE ...]
 

@@ -48,6 +48,8 @@ if TYPE_CHECKING:  # the IK, feasibility and the model pull Pinocchio, MuJoCo an
     from pipeline.robot.ik import FrameIK
     from pipeline.robot.model import Robot
 
+RELIEF_MODES = ("search", "on", "off")
+"""``RileyConfig.torque_relief``'s values."""
 Render = Callable[[RobotTrajectory], RobotTrajectory]
 """A solve's plot-and-video step: takes the trajectory kept (its final report), returns it with the video entry."""
 
@@ -93,10 +95,12 @@ class RileyConfig:
     The report's ``time_scale_needed`` is the smallest value at which the output passes the feasibility checks.
     0 searches one: retargets at 1, then at each run's ``time_scale_needed`` until the output passes
     (:mod:`plugins.riley.retime`; the report's ``time_scale_search`` lists the tries)."""
-    torque_relief: bool = True
+    torque_relief: str = "search"
     """Solve a frame again with a static-torque task where its pose, held still, needs more than
-    ``1 − TORQUE_MARGIN`` of a joint's torque limit (:mod:`plugins.riley.torque`): no time scale cures such a pose.
-    False: the plain solve (the report's ``torque_relief`` lists the frames either way when on)."""
+    ``1 − TORQUE_MARGIN`` of a joint's torque limit (:mod:`plugins.riley.torque`; no time scale cures such a pose):
+    "on", "off", or "search" (the default): on in a ``time_scale = 0`` search for a feasible output, off at a
+    given time scale, so a retarget at a given time scale is the plain one (the body follows the human's trunk; on
+    G1 the relief costs up to 2 cm of keypoint RMS). The report's ``torque_relief`` lists the frames when on."""
     twist_weight: float = 1e-2
     """[1] Pull of hip yaw/roll and ankle roll towards the stand pose (avoids twisted-leg solutions)."""
     lock_stance: bool = True
@@ -131,6 +135,8 @@ class RileyConfig:
         if not (math.isfinite(self.time_scale) and (0.1 <= self.time_scale <= 100.0 or self.time_scale == 0)):
             raise option_error("time_scale", self.time_scale, "must be between 0.1 and 100 (1 plays the clip at its "
                                "own speed, 2 twice as slow), or 0 to search a feasible one")
+        if self.torque_relief not in RELIEF_MODES:
+            raise option_error("torque_relief", self.torque_relief, f"must be one of {', '.join(RELIEF_MODES)}")
         if self.marker_set != "auto":
             load_markerset(self.marker_set)  # an unknown marker set is a config error, before anything runs
 
@@ -159,7 +165,9 @@ class RileyRetargeter(Retargeter):
         renders: list[Render] = []  # search a feasible time scale: retarget at 1, then at each run's need
 
         def at(scale: float) -> RobotTrajectory:
-            traj, render = type(self)(dataclasses.replace(cfg, time_scale=scale))._solve(motion, ctx)
+            relief = "on" if cfg.torque_relief == "search" else cfg.torque_relief
+            config = dataclasses.replace(cfg, time_scale=scale, torque_relief=relief)
+            traj, render = type(self)(config)._solve(motion, ctx)
             renders.append(render)
             return traj
 
@@ -235,7 +243,7 @@ class RileyRetargeter(Retargeter):
         hx, hy = robot.description.feet.sole_size[0] / 2, robot.description.feet.sole_size[1] / 2
         corners = np.array([[hx, hy, 0.0], [-hx, hy, 0.0], [-hx, -hy, 0.0], [hx, -hy, 0.0]])
         ik.set_floor_corners([(len(point_kps), corners), (len(point_kps) + 1, corners)])  # soles never sink
-        relief = TorqueRelief(ik, robot.effort_limits) if cfg.torque_relief else None
+        relief = TorqueRelief(ik, robot.effort_limits) if cfg.torque_relief == "on" else None
         pelvis_rot = _pelvis_rotation(human)
         n = motion.markers.shape[0]
         all_w = np.r_[weights, cfg.foot_weight, cfg.foot_weight]
@@ -320,7 +328,10 @@ class RileyRetargeter(Retargeter):
         report.update({**extra, "frames": n})
         unreachable = extra.get("time_scale_unreachable")
         if isinstance(unreachable, dict) and "note" in unreachable:
-            report["notes"].append(unreachable["note"])
+            hint = "" if self.config.torque_relief == "on" else (
+                "; torque_relief = \"on\" (or time_scale = 0, which turns it on) solves such poses again with the "
+                "static torques held under the limit")
+            report["notes"].append(unreachable["note"] + hint)
         fit_error = np.sqrt(np.mean(errors**2, axis=1))
         quat_xyzw = qs[:, 3:7]
         traj = RobotTrajectory(robot=robot.name, joint_names=robot.joint_names, rate=rate,

@@ -214,7 +214,7 @@ def test_a_pose_too_heavy_to_hold_is_named_and_the_search_stops():
     stretch is feasible): poses whose static torques (held still on the soles) exceed HOAP-2's limit make every time
     scale infeasible; the report names the frames and the joint, and time_scale = 0 tries once."""
     motion = _short("cmu_85_12_breakdance_sequence.c3d", 150, 2940)
-    found = _retarget(motion, time_scale=0.0, torque_relief=False)
+    found = _retarget(motion, time_scale=0.0, torque_relief="off")
     report = found.report
     assert report["time_scale_needed"] == float("inf") and report["feasible"] is False
     assert len(report["time_scale_search"]) == 1

@@ -47,7 +47,7 @@ def g1_walk() -> Pair:
     """The walk BVH's first 130 frames on G1, without and with the relief: two single-support stretches whose
     stance ankle pitch, held still, needs more than its 50 N·m."""
     motion = _walk(130)
-    return _retarget(motion, "g1", torque_relief=False), _retarget(motion, "g1")
+    return _retarget(motion, "g1", torque_relief="off"), _retarget(motion, "g1", torque_relief="on")
 
 
 def test_a_pose_too_heavy_to_hold_still_is_relieved_to_the_margin(g1_walk: Pair) -> None:
@@ -76,7 +76,7 @@ def test_the_relieved_output_passes_the_preflight_at_the_time_scale_it_reports(g
 
 def test_a_clip_with_no_pose_over_is_retargeted_as_without_the_relief() -> None:
     motion = _walk(120)
-    plain, relieved = _retarget(motion, "hoap2", torque_relief=False), _retarget(motion, "hoap2")
+    plain, relieved = _retarget(motion, "hoap2", torque_relief="off"), _retarget(motion, "hoap2", torque_relief="on")
     assert relieved.report["torque_relief"]["frames"] == 0
     assert np.array_equal(plain.joint_pos, relieved.joint_pos) and np.array_equal(plain.base_pos, relieved.base_pos)
     assert plain.report["time_scale_needed"] == relieved.report["time_scale_needed"]
@@ -98,3 +98,18 @@ def test_breakdance_floor_work_becomes_feasible_at_the_time_scale_it_reports() -
     assert report["penetration_max_mm"] <= 2.0 and report["joint_limit_violations"] == 0
     with pytest.raises(InputError):
         preflight(dataclasses.replace(found, rate=motion.rate), HOAP2, limits)
+
+
+def test_the_relief_is_on_in_a_search_and_off_at_a_given_time_scale() -> None:
+    """torque_relief = "search" (the default): a retarget at a given time scale is the plain one (no report entry,
+    the note says how to turn it on), a time_scale = 0 search relieves; a bad value is one ConfigError."""
+    from pipeline.errors import ConfigError
+
+    motion = _walk(130)
+    plain, searched = _retarget(motion, "g1"), _retarget(motion, "g1", time_scale=0.0)
+    assert "torque_relief" not in plain.report and plain.report["time_scale_needed"] == float("inf")
+    assert any('torque_relief = "on"' in n for n in plain.report["notes"])
+    assert searched.report["torque_relief"]["frames"] > 0
+    assert searched.report["time_scale_search"][0]["time_scale_needed"] < float("inf")
+    with pytest.raises(ConfigError, match='torque_relief = "yes": must be one of search, on, off'):
+        RileyConfig(torque_relief="yes")
