@@ -17,12 +17,15 @@ centroidal angular momentum) is inside the stance sole in at least ``FEASIBLE`` 
   0.4, 0.77 at 0.3) and gets 0.3.
 
 * the toe-out (``toe_out = "auto"``, the executor's only setting): the search above is made with the
-  demonstration's soles (their yaw about the walking direction kept); when it finds no feasible plan, it is made
-  again with every sole turned along the walking direction (:func:`pipeline.planning.footstep_plan.turn_steps`), and
-  that plan is kept when it is feasible. G1's PiG walk toes out 18-26° (the BVH walk 7-8°): its multibody ZMP
-  swings about 10 cm fore and aft in single support, which the turned 6 cm wide sole does not hold across (and the
-  swing ankle roll meets its limit); along the walk its plan passes at 0.45 (share 0.91; 0.87 at 0.5). Walks that
-  pass with their toe-out (HOAP-2's, G1's BVH walk) are unchanged.
+  demonstration's soles (their yaw about the walking direction kept); when it finds no feasible plan, the plan at
+  the step scale it chose is made again with every sole turned along the walking direction
+  (:func:`pipeline.planning.footstep_plan.turn_steps`; the upper body decided again) and kept when it is feasible.
+  G1's PiG walk toes out 18-26° (the BVH walk 7-8°): its multibody ZMP swings about 10 cm fore and aft in single
+  support, which the turned 6 cm wide sole does not hold across (and the swing ankle roll meets its limit); along the
+  walk its plan at 0.3 is inside throughout (1.00; 0.77 with the toe-out). The step scale is not raised with it:
+  along the walk the plan passes up to 0.45 (0.91; 0.87 at 0.5), and G1 walks there, but on a knife edge
+  (``leg_stiffness`` 5 or 15, ``feedback_gain`` 1 fall; at 0.3 they walk). Walks that pass with their toe-out
+  (HOAP-2's, G1's BVH walk) are unchanged.
 
 Every candidate tried is in the stats (``auto_tried``: ``[upper_body_scale, step_scale, share]`` each; 1: the
 demonstration's upper body, 0: held; ``auto_tried_toe_out_0`` those along the walk), with the share of the plan
@@ -72,13 +75,14 @@ def plan_walk(robot: Robot, traj: RobotTrajectory, kp: Any, *, step_scale: float
     ``options`` go to :func:`pipeline.planning.footstep_plan.plan_footsteps` as they are); its stats add
     ``step_scale``, ``upper_body_scale`` (1: the demonstration's, 0: held), ``plan_zmp_inside_fraction``, ``toe_out``
     and, where something was decided, ``auto_tried`` (``[upper_body_scale, step_scale, share]`` of every plan made
-    with the demonstration's toe-out; ``auto_tried_toe_out_0`` those made with the soles turned along the walk)."""
+    with the demonstration's toe-out; ``auto_tried_toe_out_0`` those made with the soles turned along the walk, at
+    the step scale the first search chose)."""
     if toe_out != "auto":
         return _plan_walk(robot, traj, kp, step_scale, upper_body, float(toe_out), options)
     plan = _plan_walk(robot, traj, kp, step_scale, upper_body, 1.0, options)
     if plan.stats["plan_zmp_inside_fraction"] >= FEASIBLE:
         return plan
-    straight = _plan_walk(robot, traj, kp, step_scale, upper_body, 0.0, options)
+    straight = _plan_walk(robot, traj, kp, plan.stats["step_scale"], upper_body, 0.0, options)
     if straight.stats["plan_zmp_inside_fraction"] < FEASIBLE:
         return plan
     straight.stats["auto_tried_toe_out_0"] = straight.stats.pop("auto_tried", [])

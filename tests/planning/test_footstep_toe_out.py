@@ -69,14 +69,16 @@ def test_g1_s_pig_walk_plan_keeps_its_zmp_on_the_sole_with_the_soles_along_the_w
 
 
 def test_auto_turns_the_soles_along_the_walk_only_when_no_plan_with_the_toe_out_passes(pig):
+    """Turned along the walk at the step scale the first search chose (0.3, share 0.77 with the toe-out), the plan
+    is inside throughout; the step scale is not raised (up to 0.45 passes the check, but G1 walks there on a knife
+    edge: pipeline/planning/footstep_auto.py)."""
     g1 = load_robot("g1")
     plan = plan_walk(g1, pig, None, lead_in=0.5)
     s = plan.stats
-    assert all(t[2] < FEASIBLE for t in s["auto_tried"])  # the demonstration's toe-out: none passes (0.24 ... 0.77)
-    assert s["toe_out"] == 0.0 and s["plan_zmp_inside_fraction"] >= FEASIBLE  # along the walk: 0.45 passes (0.91)
-    assert s["upper_body_scale"] == 0.0 and s["step_scale"] == 0.45
-    assert [t[:2] for t in s["auto_tried_toe_out_0"]] == [[1.0, 0.5], [0.75, 0.5], [0.5, 0.5], [0.25, 0.5],
-                                                         [0.0, 0.5], [0.0, 0.45]]
+    assert all(t[2] < FEASIBLE for t in s["auto_tried"])  # the demonstration's toe-out: none passes (0.14 ... 0.77)
+    assert s["toe_out"] == 0.0 and s["plan_zmp_inside_fraction"] >= FEASIBLE  # along the walk: measured 1.00
+    assert s["upper_body_scale"] == 0.0 and s["step_scale"] == 0.3
+    assert [t[:2] for t in s["auto_tried_toe_out_0"]] == [[b, 0.3] for b in (1.0, 0.75, 0.5, 0.25, 0.0)]
     fixed = plan_walk(g1, pig, None, lead_in=0.5, step_scale=0.3, upper_body="hold", toe_out=1.0)
     assert fixed.stats["toe_out"] == 1.0 and "auto_tried_toe_out_0" not in fixed.stats
     with pytest.raises(InputError, match=r"toe_out = 1\.5 must be in \[0, 1\]"):

@@ -6,7 +6,7 @@ the robot and the plan: pipeline/planning/footstep_auto.py, pipeline/planning/le
 its leg servos, softer than 3 times its single-support pendulum, are made 8 times as stiff (every 1 ms), its upper
 body keeps a quarter of the demonstration's motion on the BVH walk and holds the stand pose on the PiG walk (more
 makes the plan's multibody ZMP leave the stance sole), and the PiG walk's soles are turned along the walk (its
-demonstration toes out 18-26 degrees) and its steps shortened to 0.45.
+demonstration toes out 18-26 degrees) and its steps shortened to 0.3.
 models/g1/README.md ("Footstep walking") has the figures and the margins.
 """
 
@@ -93,9 +93,9 @@ def test_without_the_leg_stiffness_g1_falls_in_the_first_single_support(walk: Ro
 
 def test_g1_walks_the_pig_walk_at_the_defaults() -> None:
     """The PiG walk's steps are 25 cm apart, fast and toed out 18-26 degrees on G1: with its toe-out no upper body
-    scale makes its plan feasible (held), no step_scale either; with the soles turned along the walk (toe_out 0:
-    pipeline/planning/footstep_auto.py) the plan passes at 0.45, and it walks there (before: 0.3, 0.66 m, slip 7.1 mm,
-    ZMP inside 0.969; at 0.45 with its toe-out it fell)."""
+    scale makes its plan feasible (held), no step_scale either, the closest is the smallest tried (0.3); there, with
+    the soles turned along the walk (toe_out 0: pipeline/planning/footstep_auto.py), the plan is feasible, and it
+    walks (with its toe-out, before: slip 7.1 mm, ZMP inside 0.969)."""
     motion = C3dIngester(C3dIngester.Config(plot=False)).read(clip("btk_pig_fullbody_walk.c3d"), StageContext())
     pig = RileyRetargeter(RileyConfig(plot=False)).retarget(motion, StageContext(robot_name="g1", show_progress=False))
     stats = _walk(pig)
@@ -105,16 +105,15 @@ def test_g1_walks_the_pig_walk_at_the_defaults() -> None:
     shares = [t[2] for t in tried[4:]]
     assert all(a < b < 0.9 for a, b in itertools.pairwise(shares))  # measured 0.47 ... 0.78
     straight = stats["balance_plan"]["auto_tried_toe_out_0"]
-    assert [t[:2] for t in straight] == [[b, 0.5] for b in (1.0, 0.75, 0.5, 0.25)] + [[0.0, 0.5], [0.0, 0.45]]
-    assert straight[-1][2] >= 0.9 > straight[-2][2]  # measured 0.91 at 0.45, 0.87 at 0.5
-    assert stats["upper_body"] == "hold" and stats["step_scale"] == 0.45 and stats["balance_plan"]["toe_out"] == 0.0
+    assert [t[:2] for t in straight] == [[b, 0.3] for b in (1.0, 0.75, 0.5, 0.25, 0.0)]
+    assert straight[-1][2] >= 0.9 > tried[-1][2]  # measured 1.00 along the walk, 0.77 with the toe-out
+    assert stats["upper_body"] == "hold" and stats["step_scale"] == 0.3 and stats["balance_plan"]["toe_out"] == 0.0
     assert not stats["fell"], stats
     assert stats["touchdowns"] == stats["balance_plan"]["steps"] == 5
-    planned = 0.45 * np.linalg.norm(stats["reference_travel_m"])
-    assert np.linalg.norm(stats["travel_m"]) > 0.7 * planned  # measured 0.91 of 1.23 m
-    assert np.linalg.norm(stats["travel_m"]) > 0.8  # further than at 0.3 (0.66 m)
-    assert stats["foot_slip_max_mm"] < 30  # measured 20.7 mm (at 0.3 along the walk 5.3, with its toe-out 7.1)
-    assert stats["zmp_inside_fraction"] > 0.8  # measured 0.851 (at 0.3 along the walk 0.973)
+    planned = 0.3 * np.linalg.norm(stats["reference_travel_m"])
+    assert np.linalg.norm(stats["travel_m"]) > 0.7 * planned  # measured 0.66 of 0.83 m
+    assert stats["foot_slip_max_mm"] < 15  # measured 5.3 mm (7.1 with its toe-out)
+    assert stats["zmp_inside_fraction"] > 0.93  # measured 0.973 (0.969 with its toe-out)
 
 
 def test_a_faster_bvh_walk_gets_shorter_steps_and_still_walks(walk: RobotTrajectory) -> None:
