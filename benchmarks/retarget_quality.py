@@ -7,7 +7,9 @@ search: again at each run's need until the output passes; :mod:`plugins.riley.re
 (:mod:`plugins.riley.torque`). Where no time scale helps, ``why`` is the report's diagnosis: the frames and joints
 over, their support (single / double / none), the free sole's height and the centre of mass's distance from the
 stance sole. The first retarget is at ``time_scale = 1`` (riley's default ``torque_relief = "search"``: the relief
-is off there, on in the search); ``torque_relief=on`` turns it on there too, ``torque_relief=off`` off in both.
+is off there, on in the search, which runs even where the first retarget needs ``inf``; ``needed_in_search``,
+``static_torque_margin_at_scale`` and ``torque_relief_at_scale`` are the search's); ``torque_relief=on`` turns it on
+there too, ``torque_relief=off`` off in both.
 
     python -m benchmarks.retarget_quality [CLIP ...] [robot_name=g1] [OPTION=VALUE ...]
 
@@ -61,9 +63,10 @@ def audit(name: str, robot_name: str = "hoap2", **cfg: Any) -> dict[str, Any]:
         "time_scale_needed": need, "time_scale_needed_by": rep["time_scale_needed_by"],
         "static_torque_margin": _static_margin(traj, robot_name), "torque_relief": rep.get("torque_relief"),
     }
-    if need is None or not math.isfinite(need):
-        row["preflight"] = "no time scale helps"
+    if need is not None and not math.isfinite(need):
         row["why"] = rep.get("time_scale_unreachable")
+    if need is None or (not math.isfinite(need) and cfg.get("torque_relief") in ("on", "off")):
+        row["preflight"] = "no time scale helps"  # the search would retarget the same way once more
         return row
     found = RileyRetargeter(RileyConfig(plot=False, time_scale=0.0, **cfg)).retarget(motion, ctx)  # the search
     robot = load_robot(robot_name)
@@ -73,6 +76,9 @@ def audit(name: str, robot_name: str = "hoap2", **cfg: Any) -> dict[str, Any]:
     except InputError as err:
         verdict = f"refused: {err}"
     row.update({"time_scale_found": found.report["time_scale"], "tries": len(found.report["time_scale_search"]),
+                "needed_in_search": [t["time_scale_needed"] for t in found.report["time_scale_search"]],
+                "static_torque_margin_at_scale": _static_margin(found, robot_name),
+                "torque_relief_at_scale": found.report.get("torque_relief"),
                 "preflight": verdict, "rms_at_scale_cm": round(found.report["keypoint_rms_m"] * 100, 3),
                 "penetration_at_scale_mm": round(found.report["penetration_max_mm"], 3),
                 "violations_at_scale": found.report["joint_limit_violations"]})
