@@ -5,7 +5,9 @@
 3. stance detected from the foot markers; in stance the sole is locked flat on the ground (:mod:`.feet`), a
    touchdown led onto the locked pose over a few frames (:mod:`.touchdown`);
 4. per-frame IK on the robot (Pinocchio; :mod:`pipeline.robot.ik`): keypoint positions, sole and pelvis
-   orientations, joint limits as hard bounds, joint-velocity bounds, warm start and a smoothness term;
+   orientations, joint limits as hard bounds, joint-velocity bounds, warm start and a smoothness term; a pose too
+   heavy to hold still solved again with its static torques held under the limit (:mod:`.torque`; in a
+   ``time_scale = 0`` search, or with ``torque_relief = "on"``);
 5. a quality report and a plot (:mod:`.quality`): keypoint RMS, floor height, per-joint share of frames at a
    position limit, feasibility (:mod:`pipeline.robot.feasibility`) and the time scale it needs; the speed
    (frames/s, wall-clock, so not in the artifact) goes to ``retarget_speed.json`` in the run's extras.
