@@ -6,8 +6,9 @@ figures are HOAP-2's with a 0.1 kg ball; G1's ball is scaled with its arm, 0.41 
 the deterministic learned policy's ball momentum [kg·m/s], their ratio, whether the learned punch kept both soles
 down, and the wall time; the last row the seeds' mean and spread.
 
-Run ``python -m benchmarks.punch_g1 [seeds] [episodes]`` (default 5 seeds × 300 episodes; about 1.5 s an episode on
-one core of the development machine, so the default takes about 40 min; 2 seeds × 20 episodes about 1 min).
+Run ``python -m benchmarks.punch_g1 [seeds] [episodes] [workers]`` (default 5 seeds × 300 episodes in one process;
+about 1.5 s an episode on one core of the development machine, so the default takes about 40 min; 2 seeds × 20
+episodes about 1 min).
 """
 
 from __future__ import annotations
@@ -41,11 +42,19 @@ def learn_seed(seed: int, episodes: int) -> dict[str, Any]:
             "wall_s": wall, "wall_per_episode_s": wall / episodes}
 
 
-def run(seeds: int = 5, episodes: int = 300) -> list[dict[str, Any]]:
-    """The per-seed rows and a summary row (module docstring)."""
+def run(seeds: int = 5, episodes: int = 300, workers: int = 1) -> list[dict[str, Any]]:
+    """The per-seed rows and a summary row (module docstring); ``workers`` > 1 learns that many seeds at once, each
+    in its own process (the rows are the same, in seed order)."""
     rows = []
-    for seed in range(seeds):
-        rows.append(learn_seed(seed, episodes))
+    if workers > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(workers) as pool:
+            done = pool.map(learn_seed, range(seeds), [episodes] * seeds)
+    else:
+        done = map(learn_seed, range(seeds), [episodes] * seeds)
+    for seed, row in enumerate(done):
+        rows.append(row)
         print(f"seed {seed}: baseline {rows[-1]['baseline_momentum_kg_m_s']:.4f} -> learned "
               f"{rows[-1]['learned_momentum_kg_m_s']:.4f} kg·m/s (x{rows[-1]['ratio']:.2f})", file=sys.stderr,
               flush=True)
@@ -64,5 +73,5 @@ if __name__ == "__main__":
 
     n_seeds = int(sys.argv[1]) if len(sys.argv) > 1 else 5
     n_episodes = int(sys.argv[2]) if len(sys.argv) > 2 else 300
-    for r in run(n_seeds, n_episodes):
+    for r in run(n_seeds, n_episodes, int(sys.argv[3]) if len(sys.argv) > 3 else 1):
         print(results_line(r), flush=True)
