@@ -62,7 +62,7 @@ def space(b: FeatureBasis, demo: RobotTrajectory, rule: str) -> FeatureSpace:
 def squat_row(item: FeatureSpace, folder: Path, label: str, **cfg: Any) -> dict[str, Any]:
     from plugins.squat import SquatExecutor, SquatExecutorConfig
 
-    cfg = {"xi_gain": 0.0, **cfg}  # the feature space alone unless a row asks for the pull (the executor's default)
+    cfg = {"xi_gain": 0.0, **cfg}  # the feature space alone (the executor's default) unless a row asks for the pull
     rollout = SquatExecutor(SquatExecutorConfig(plot=False, demonstration=str(folder), **cfg)).execute(
         item, StageContext())
     s = rollout.summary_stats

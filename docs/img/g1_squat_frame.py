@@ -1,4 +1,5 @@
-"""Write docs/img/g1_squat.png: the G1 feature-space squat at its lowest point (whole shared squat clip, defaults).
+"""Write docs/img/g1_squat.png: the G1 feature-space squat at its lowest point (whole shared squat clip, defaults but
+for the null-space pull towards the demonstration's posture, ``xi_gain = 5``, which moves the arms as the human's).
 
 Run from the repository root: ``python docs/img/g1_squat_frame.py`` (about 10 s; needs offscreen rendering).
 """
@@ -36,7 +37,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp) / "02_retarget"
         save_artifact(demo, folder, Provenance(stage="retarget", plugin="riley", plugin_version="0.1.0"))
-        rollout = SquatExecutor(SquatExecutorConfig(plot=False, demonstration=str(folder))).execute(space, ctx)
+        config = SquatExecutorConfig(plot=False, demonstration=str(folder), xi_gain=5.0)  # the pull (an option)
+        rollout = SquatExecutor(config).execute(space, ctx)
         robot = load_robot("g1")
         i = int(np.argmin(rollout.com[:, 2]))
         q = robot.q(rollout.base_pos[i], rollout.base_quat[i], rollout.joint_pos[i])

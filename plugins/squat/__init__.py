@@ -3,10 +3,11 @@
 From the robot's ``start_pose`` the squat task x = [CoM − right sole, CoM − left sole, right sole Euler angles,
 left sole Euler angles] is driven kinematically on the Pinocchio model (:mod:`plugins.squat._plan`): the CoM is
 lowered by ``depth`` × its standing height above the soles and raised again along a cosine, the soles held
-still by their task rows. ``mode = "feature"`` solves eq. 5.7–5.8 in the FeatureSpace's W_M, by default with the
-null-space term ξ pulling the posture towards the demonstration's at the same squat depth when a ``demonstration``
-is given (:mod:`plugins.squat._posture`; ``xi_target``), else ξ = 0 (the feature space alone; ``xi_gain = 0`` gives
-that with a demonstration too); ``mode = "joint"`` takes the minimum-norm joint-space solution ``J⁺ ẋ_d``.
+still by their task rows. ``mode = "feature"`` solves eq. 5.7–5.8 in the FeatureSpace's W_M, by default with
+ξ = 0 (the feature space alone, eq. 5.7: the dissertation's claim measured as printed); ``xi_gain > 0`` adds the
+null-space term ξ, by default pulling the posture towards the demonstration's at the same squat depth when a
+``demonstration`` is given (:mod:`plugins.squat._posture`; ``xi_target``); ``mode = "joint"`` takes the
+minimum-norm joint-space solution ``J⁺ ẋ_d``.
 The planned joint angles (plus, with ``compliance``, the servo deflection that holds them against gravity) are then
 played as position-servo targets in MuJoCo (:mod:`pipeline.robot.playback`, as the ``mujoco`` executor plays a
 trajectory; free floating base), and the Rollout
@@ -15,7 +16,7 @@ demonstration, how well the joint pattern matches it and each joint group's rang
 demonstration's (``rom_<group>_rad``, ``rom_<group>_demo_rad``, ``rom_<group>_ratio``; :mod:`plugins.squat._groups`).
 With M = n features (the default selection on the shared squat) and ξ = 0 the feature-space squat is the
 minimum-norm one: W is then an orthonormal basis of joint space and ``W (J W)⁺ = J⁺``; the arms, in the task's null
-space, then hardly move (the reason for the default pull). With M close to n the
+space, then hardly move (what the pull, ``xi_gain = 5``, changes). With M close to n the
 squat differs from the minimum-norm one only where the basis misses a direction the task rows need (a leg motion
 the human never made, to hold the soles): the plan then reaches it through features coupling it to large waist
 and arm motion, the feature Jacobian J W turns ill-conditioned and the planned joint rates soar
@@ -74,16 +75,18 @@ class SquatExecutorConfig:
     """[Hz] rate of the kinematic task-space control (the joint targets' rate)."""
     gain: float = 10.0
     """[1/s] K of ẋ_d = ẋ_o + K (x_o − x)."""
-    xi_gain: float = 5.0
-    """[1/s] gain of the null-space pull ξ = k_ξ (y_ref − y) of eq. 5.8 (feature mode) towards ``xi_target``; 0 turns
-    it off (ξ = 0: the squat shows what the feature space alone does, eq. 5.7; docs/feature-selection.md)."""
+    xi_gain: float = 0.0
+    """[1/s] gain of the null-space pull ξ = k_ξ (y_ref − y) of eq. 5.8 (feature mode) towards ``xi_target``; 0, the
+    default, turns it off (ξ = 0: the squat shows what the feature space alone does, eq. 5.7, as issue #22 asks of
+    the headline; docs/feature-selection.md); 5 moves the arms as the human's do (G1 0.29 → 0.69, HOAP-2 0.08 → 0.69
+    of the human's range; models/g1/README.md)."""
     xi_target: Literal["auto", "demonstration", "mean", "none"] = "auto"
     """What ξ pulls the posture towards. demonstration: the start pose moved as the demonstration's joints move at
     the same squat depth (:mod:`plugins.squat._posture`; needs ``demonstration``): the arms then move as the human's
-    do, which no feature space close to joint space does alone (G1's default squat: arms 0.29 of the human's range
-    with ξ = 0, 0.69 with this pull; models/g1/README.md). mean: towards the start posture while standing and the
-    demonstration's mean posture (the basis offset) at the bottom (the rule before). none: ξ = 0. auto (default):
-    demonstration when ``demonstration`` is given, else none."""
+    do, which no feature space close to joint space does alone (G1's squat: arms 0.29 of the human's range with
+    ξ = 0, 0.69 with this pull at ``xi_gain = 5``; models/g1/README.md). mean: towards the start posture while
+    standing and the demonstration's mean posture (the basis offset) at the bottom (the first rule). none: ξ = 0.
+    auto (default): demonstration when ``demonstration`` is given, else none (with ``xi_gain > 0``)."""
     damping: float = 1e-4
     """Damping of the task pseudo-inverse (raised for a step that would move a joint faster than its robot.toml
     [limits] velocity: :mod:`plugins.squat._plan`)."""

@@ -41,7 +41,7 @@ def squat(item, demo: Path | None = None, extras: Path | None = None, **cfg):
 
 @pytest.fixture(scope="module")
 def feature(space, demo_folder, tmp_path_factory):
-    return squat(space, demo_folder, extras=tmp_path_factory.mktemp("extras"), plot=True)  # the default pull (xi 5)
+    return squat(space, demo_folder, extras=tmp_path_factory.mktemp("extras"), plot=True, xi_gain=5.0)  # the pull
 
 
 @pytest.fixture(scope="module")
@@ -73,14 +73,14 @@ def test_the_squat_goes_down_and_up_balanced_with_the_feet_still(request, which)
 def test_the_null_space_pull_brings_the_feature_space_squat_closer_to_the_demonstration(feature, joint, space,
                                                                                        demo_folder):
     f, j = feature.summary_stats, joint.summary_stats
-    pure = squat(space, demo_folder, xi_gain=0.0).summary_stats  # feature space, no null-space term
+    pure = squat(space, demo_folder).summary_stats  # the default: feature space, no null-space term (xi = 0)
     print(f"\ncorrelation with the demonstration's joint pattern: feature space (M = {space.dims}, dissertation "
           f"{DISSERTATION_M}) {f['demonstration_correlation']:.3f} (upper body "
           f"{f['demonstration_correlation_upper_body']:.3f}), without the null-space term "
           f"{pure['demonstration_correlation']:.3f} ({pure['demonstration_correlation_upper_body']:.3f}), "
           f"minimum norm {j['demonstration_correlation']:.3f} ({j['demonstration_correlation_upper_body']:.3f})")
     # measured on the demonstration as retargeted since riley's touchdown blend and bound release (d4864eb; threshold
-    # rule M = 17): 0.936 (upper body 0.915) with the default pull (xi_gain 5 towards the demonstration's posture at
+    # rule M = 17): 0.936 (upper body 0.915) with the pull (xi_gain 5 towards the demonstration's posture at
     # the same depth; towards its mean posture, xi_target = "mean": 0.872, 0.772), 0.714 (0.351) without it, minimum
     # norm 0.686 (0.294); from the marker sets' format 2 (e3c06b9) to d4864eb 0.724 (0.244), 0.654 (-0.104), 0.702
     # (0.326); before #19: M = 16, 0.814 vs 0.698. Which of "without the pull" and "minimum norm" is the likelier has
@@ -94,7 +94,7 @@ def test_the_null_space_pull_brings_the_feature_space_squat_closer_to_the_demons
     assert f["first_feature_correlation"] > j["first_feature_correlation"]
     assert f["mode"] == "feature" and f["dims"] == space.dims and j["mode"] == "joint" and j["dims"] == 21
     # the feature-space squat bends the elbows as the human does (Fig. 5.4), the minimum-norm one not (Fig. 5.3);
-    # measured: feature (1.82, 0.62) rad with the default pull ((0.02, 0.31) towards the mean posture, since the marker
+    # measured: feature (1.82, 0.62) rad with the pull ((0.02, 0.31) towards the mean posture, since the marker
     # sets' format 2, e3c06b9), unevenly (the human bends both by ~1.7 rad), minimum norm < 0.1 rad
     elbows = [feature.joint_names.index(n) for n in ("l_elbow", "r_elbow")]
     feature_swing, joint_swing = (np.ptp(r.joint_pos[:, elbows], axis=0) for r in (feature, joint))

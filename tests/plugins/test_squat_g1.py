@@ -8,10 +8,10 @@ still and level needs: the selector's completion adds them (M = 21 + 2). Without
 directions through large waist and arm motion (it fell at 2.5 s before the retarget changed; now it slides the feet
 42 mm, 63 mm with the joints held at their limits at once: models/g1/README.md). The completed space is close to
 joint space, so with ξ = 0 the squat is the minimum-norm one and hardly moves the arms (0.29 of the human's range);
-the arms are in the task's null space, and the executor's default pull towards the demonstration's posture at the
-same depth moves them as the human's (0.69). With ξ = 0 the ankles reach their dorsiflexion limit near the bottom;
-the plan brakes them ahead of it (``limit_deceleration``), so the other joints take over gradually and the feet
-stay put. The joint groups compared with the human's are G1's robot.toml ``[groups]``.
+the arms are in the task's null space, and the executor's pull towards the demonstration's posture at the same
+depth (an option, ``xi_gain = 5``) moves them as the human's (0.69). With ξ = 0 the ankles reach their
+dorsiflexion limit near the bottom; the plan brakes them ahead of it (``limit_deceleration``), so the other joints
+take over gradually and the feet stay put. The joint groups compared with the human's are G1's robot.toml ``[groups]``.
 """
 
 from __future__ import annotations
@@ -65,14 +65,15 @@ def squat(space: FeatureSpace, demo_folder: str, **cfg) -> Rollout:
 
 
 @pytest.fixture(scope="module")
-def default(spaces, demo_folder) -> Rollout:
-    return squat(spaces["default"], demo_folder)
+def pulled(spaces, demo_folder) -> Rollout:
+    """The squat with the null-space pull towards the demonstration's posture at the same depth (an option)."""
+    return squat(spaces["default"], demo_folder, xi_gain=5.0)
 
 
 @pytest.fixture(scope="module")
 def pure(spaces, demo_folder) -> Rollout:
-    """The same squat with ξ = 0: the feature space alone (eq. 5.7), here close to the minimum-norm squat."""
-    return squat(spaces["default"], demo_folder, xi_gain=0.0)
+    """The default squat, ξ = 0: the feature space alone (eq. 5.7), here close to the minimum-norm squat."""
+    return squat(spaces["default"], demo_folder)
 
 
 def test_the_selection_adds_the_two_leg_directions_the_held_soles_need(demo, spaces):
@@ -108,11 +109,11 @@ def _summary(label: str, s: dict) -> str:
               f"{s['demonstration_correlation_upper_body']:.3f})")
 
 
-@pytest.mark.parametrize("which", ["default", "pure"])
+@pytest.mark.parametrize("which", ["pulled", "pure"])
 def test_g1_squats_in_the_completed_feature_space_without_falling(request, spaces, which):
     rollout = request.getfixturevalue(which)
     s = rollout.summary_stats
-    print(_summary("defaults" if which == "default" else "xi = 0", s))
+    print(_summary("the pull, xi_gain = 5" if which == "pulled" else "the defaults, xi = 0", s))
     assert rollout.robot == "g1" and s["mode"] == "feature" and s["dims"] == spaces["default"].dims == 23
     assert s["com_lowering_pct"] >= 25.0 and s["returned_to_start"] and not rollout.fell
     assert s["both_feet_in_contact_fraction"] == 1.0 and s["min_zmp_margin_mm"] > 10.0  # measured 58.1 / 22.9 mm
@@ -122,12 +123,13 @@ def test_g1_squats_in_the_completed_feature_space_without_falling(request, space
     assert s["plan_com_error_max_mm"] < 1.0 and s["plan_joint_rate_over_limit_max"] <= 1.0  # measured 0.06 / 0.15 mm
 
 
-def test_the_default_pull_moves_the_arms_as_the_human_does_where_the_feature_space_alone_does_not(default, pure):
+def test_the_pull_moves_the_arms_as_the_human_does_where_the_feature_space_alone_does_not(pulled, pure):
     """The arms barely move the CoM: they are in the squat task's null space. At ξ = 0 the completed space (close to
     joint space) leaves them nearly still and lets the waist drift (yaw, 5.8 times the human's range, the posture
-    not back at the end); the default pull towards the demonstration's posture at the same depth moves them through
-    0.69 of the human's range (the human's own depth-following arm motion: 0.65 of it), the legs through 0.73."""
-    d, p = default.summary_stats, pure.summary_stats
+    not back at the end); the pull (``xi_gain = 5``) towards the demonstration's posture at the same depth moves
+    them through 0.69 of the human's range (the human's own depth-following arm motion: 0.65 of it), the legs
+    through 0.73."""
+    d, p = pulled.summary_stats, pure.summary_stats
     assert d["null_space"].startswith("xi = 5.0 * (W+ (q_demo(phase) - offset) - y)")
     assert p["rom_arms_ratio"] < 0.4 and p["rom_waist_ratio"] > 4.0  # measured 0.29 and 5.83
     assert d["rom_arms_ratio"] > 0.5 and d["rom_arms_ratio"] > 0.8 * d["rom_legs_ratio"]  # measured 0.69, legs 0.73
@@ -141,7 +143,7 @@ def test_held_still_at_their_limits_at_once_the_joints_hand_over_in_one_step_and
     """At ξ = 0, at the bottom G1's ankles reach their dorsiflexion limit at about 0.5 rad/s. Held still at once
     (``limit_deceleration = 0``, the behaviour before the braking), their share of the task passes to the arms and
     waist in one step (up to 24 rad/s) and the feet slide (18 mm); braking at the default 2 rad/s² ahead of the
-    limit spreads the hand-over over a quarter of a second. (With the default pull the ankles stay off the limit:
+    limit spreads the hand-over over a quarter of a second. (With the pull the ankles stay off the limit:
     feet 0.91 mm at 0 and 4 rad/s², 0.86 at 1.)"""
     s = squat(spaces["default"], demo_folder, limit_deceleration=0.0, xi_gain=0.0).summary_stats
     d = pure.summary_stats
@@ -157,7 +159,7 @@ def test_held_still_at_their_limits_at_once_the_joints_hand_over_in_one_step_and
 @pytest.mark.parametrize(("xi_gain", "deceleration"), [(5.0, 1.0), (5.0, 4.0), (0.0, 1.0)])
 def test_the_feet_stay_put_over_a_range_of_braking_decelerations(spaces, demo_folder, xi_gain, deceleration):
     """The default is not a knife edge: half and twice it keep the feet within HOAP-2's 2 mm as well (measured 0.86
-    and 0.91 mm with the default pull, 0.40 mm at half at xi = 0). At xi = 0 and twice the default the feet moved 1.67
+    and 0.91 mm with the pull, 0.40 mm at half at xi = 0). At xi = 0 and twice the default the feet moved 1.67
     mm on the retarget of cf2b1a1 and 2.84 mm on that of bf62568 (riley and its IK changed in between; the other
     squats' figures did not move): that end is sensitive to the demonstration, so it is not asserted."""
     s = squat(spaces["default"], demo_folder, limit_deceleration=deceleration, xi_gain=xi_gain).summary_stats

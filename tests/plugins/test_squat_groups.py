@@ -1,4 +1,4 @@
-"""The claim of dissertation sec. 5.4 measured per joint group (issue #22 part 4 at xi = 0; issue #25 the default pull).
+"""The claim of dissertation sec. 5.4 measured per joint group (issue #22 part 4 at xi = 0; issue #25 the pull).
 
 "The squatting motion [minimum norm] was achieved without using the arms ... the motion operated in the feature
 space does use arms and other joints as in the human's demonstration." Each squat is the executor's full default
@@ -9,10 +9,10 @@ rule's M) moves them through several times as much (0.29 and 0.56 of the human's
 norm's) -- and its joint pattern is about as like the human's as the minimum norm's: the whole-body likeness is within
 0.1 of it (0.725 and 0.714 vs 0.686 on today's retarget; 0.611 and 0.546 vs 0.697 before riley's d4864eb: the order
 flips with the retarget, the closeness does not). At the default selection (all 21 features) the feature-space squat
-at xi = 0 is the minimum-norm one. The arms are in the squat task's null space, so the executor's default pull
-(``xi_target = "auto"``: towards the demonstration's posture at the same depth, given a demonstration) is what moves
-them as the human's: measured 0.69 of the human's arm range (legs 1.10, upper-body likeness 0.98), the human's own
-arm motion that follows its depth being 0.69 of its range.
+at xi = 0 (the default) is the minimum-norm one. The arms are in the squat task's null space, so the executor's pull
+(an option: ``xi_gain = 5``, ``xi_target = "auto"``: towards the demonstration's posture at the same depth, given
+a demonstration) is what moves them as the human's: measured 0.69 of the human's arm range (legs 1.10, upper-body
+likeness 0.98), the human's own arm motion that follows its depth being 0.69 of its range.
 """
 
 from __future__ import annotations
@@ -49,13 +49,13 @@ def squat_stats(space, demo: Path, **cfg):
 
 @pytest.fixture(scope="module")
 def runs(demo_folder):
-    """{name: (rollout, stats)}: minimum norm, the feature space of each rule at xi = 0, and the executor's defaults
-    (the default selection, the pull towards the demonstration's posture)."""
+    """{name: (rollout, stats)}: minimum norm, the feature space of each rule at xi = 0 (the executor's default), and
+    the default selection with the pull towards the demonstration's posture (``xi_gain = 5``)."""
     spaces = {"default": select(), "dissertation": select(rule="fixed", fixed_dims=DISSERTATION_M, complete=False),
               "threshold": select(rule="threshold", complete=False)}  # the rules' W_M, as the dissertation runs them
     out = {"minimum_norm": squat_stats(spaces["default"], demo_folder, mode="joint")}
-    out |= {name: squat_stats(space, demo_folder, xi_gain=0.0) for name, space in spaces.items()}
-    out["pull"] = squat_stats(spaces["default"], demo_folder)
+    out |= {name: squat_stats(space, demo_folder) for name, space in spaces.items()}
+    out["pull"] = squat_stats(spaces["default"], demo_folder, xi_gain=5.0)
     for name, (_, s) in out.items():
         print(f"\n{name} (M = {s['dims']}): " + ", ".join(f"{g} {s[f'rom_{g}_ratio']:.3f}" for g in GROUPS)
               + f" of the human's range; likeness {s['demonstration_correlation']:.3f} (upper body "
@@ -108,10 +108,10 @@ def test_with_every_feature_the_feature_space_squat_is_the_minimum_norm_squat(ru
     assert ds["rom_arms_ratio"] == pytest.approx(runs["minimum_norm"][1]["rom_arms_ratio"], abs=1e-6)
 
 
-def test_the_default_pull_moves_the_arms_as_the_human_does(runs):
-    """The default squat (all 21 features, the pull towards the demonstration's posture at the same depth) moves the
-    arms through about as much of the human's range as the human's own depth-following arm motion (0.69 of it), its
-    legs as the human's, and its joint pattern is the human's far more than at xi = 0."""
+def test_the_pull_moves_the_arms_as_the_human_does(runs):
+    """The squat with the pull (all 21 features, ``xi_gain = 5`` towards the demonstration's posture at the same
+    depth) moves the arms through about as much of the human's range as the human's own depth-following arm motion
+    (0.69 of it), its legs as the human's, and its joint pattern is the human's far more than at xi = 0."""
     (rollout, s), (_, mn), (_, pure) = runs["pull"], runs["minimum_norm"], runs["default"]
     assert s["null_space"].startswith("xi = 5.0 * (W+ (q_demo(phase) - offset) - y)") and s["dims"] == 21
     assert s["rom_arms_ratio"] > 0.5 and s["rom_arms_ratio"] > 5 * mn["rom_arms_ratio"]  # measured 0.69 and 0.08
@@ -124,16 +124,17 @@ def test_the_default_pull_moves_the_arms_as_the_human_does(runs):
 
 def test_the_mean_posture_pull_is_an_option(demo_folder):
     space = select(rule="fixed", fixed_dims=DISSERTATION_M, complete=False)
-    _, s = squat_stats(space, demo_folder, xi_target="mean", duration=1.0, depth=0.1, hold_start=0.1, hold_end=0.1)
+    _, s = squat_stats(space, demo_folder, xi_target="mean", xi_gain=5.0, duration=1.0, depth=0.1, hold_start=0.1,
+                       hold_end=0.1)
     assert s["null_space"].startswith("xi = 5.0 * ((1 - phase) * y_start - y)")
     cfg = SquatExecutorConfig()
-    assert cfg.xi_gain == 5.0 and cfg.xi_target == "auto" and all(f"rom_{g}_ratio" in s for g in GROUPS)
+    assert cfg.xi_gain == 0.0 and cfg.xi_target == "auto" and all(f"rom_{g}_ratio" in s for g in GROUPS)
 
 
 def test_without_a_demonstration_there_is_no_pull_and_asking_for_it_says_so():
     space = select()
-    s = SquatExecutor(SquatExecutorConfig(plot=False, duration=1.0, depth=0.1, hold_start=0.1, hold_end=0.1)).execute(
-        space, StageContext()).summary_stats
+    s = SquatExecutor(SquatExecutorConfig(plot=False, xi_gain=5.0, duration=1.0, depth=0.1, hold_start=0.1,
+                                          hold_end=0.1)).execute(space, StageContext()).summary_stats
     assert s["null_space"] == "none (xi = 0)"
     with pytest.raises(ConfigError, match=r"xi_target = .?demonstration.?: the pull towards the demonstration's "
                                          r"posture needs demonstration = "):
