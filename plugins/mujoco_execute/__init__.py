@@ -9,8 +9,8 @@ first and last frame held for ``lead_in`` seconds so the robot starts and ends a
 (:mod:`pipeline.planning.footstep_plan`; options in ``[execute.footsteps]``), at rest for ``lead_in`` at
 either end, and played with a feedback on the CoM (:mod:`pipeline.planning.com_feedback`,
 ``footsteps.feedback_gain``) and one on the leg joints where their servos are soft
-(:mod:`pipeline.planning.leg_stiffness`, ``footsteps.leg_stiffness``); ``footsteps.upper_body`` and
-``footsteps.step_scale`` are decided from the plan's dynamic feasibility by default
+(:mod:`pipeline.planning.leg_stiffness`, ``footsteps.leg_stiffness``); ``footsteps.upper_body``,
+``footsteps.step_scale`` and ``footsteps.toe_out`` are decided from the plan's dynamic feasibility by default
 (:mod:`pipeline.planning.footstep_auto`); ``time_scale`` (or
 ``time_scaling = "froude"``, dynamic similarity ``t_robot = t_demo · sqrt(robot/human root ratio)``) retimes
 it first (:mod:`plugins.mujoco_execute._motion`). ``mode = "kinematic"`` sets each frame's pose instead
@@ -55,6 +55,11 @@ class FootstepConfig:
     0.3 whose plan is dynamically feasible (its multibody ZMP inside the stance sole in 90 % of the single-support
     frames; else the one closest to it), reported as ``step_scale`` in the plan's stats
     (:mod:`pipeline.planning.footstep_auto`)."""
+    toe_out: float | Literal["auto"] = "auto"
+    """The share of the demonstration's toe-out kept, each sole's yaw about the walking direction scaled by it (1: as
+    retargeted; 0: every sole along the walk; :func:`pipeline.planning.footstep_plan.turn_steps`); "auto": 1, and
+    when no plan passes the feasibility check (as for step_scale) the plan at the chosen step scale is made again
+    with 0 and kept if it passes (G1's PiG walk; ``toe_out`` in the stats)."""
     com_drop: float | None = None
     """[m] CoM height below the stand pose's (unset: 10.8 % of the stand pose's CoM height, 29.8 mm on HOAP-2
     and 74.5 mm on G1; :data:`pipeline.planning.footstep_plan.COM_DROP_FRACTION`)."""
@@ -81,12 +86,15 @@ class FootstepConfig:
             raise option_error("clearance", self.clearance, "must be in [0, 0.1) m")
         if self.com_drop is not None and not self.com_drop >= 0:
             raise option_error("com_drop", self.com_drop, "must be >= 0")
-        for key in ("step_scale", "leg_stiffness"):
+        for key in ("step_scale", "leg_stiffness", "toe_out"):
             if isinstance(getattr(self, key), str) and getattr(self, key) != "auto":
                 raise option_error(key, getattr(self, key), "must be a number or \"auto\" (the default)")
         check_ranges(self, nonnegative=("toe_off", "min_double_support", "feedback_gain")
                      + (("leg_stiffness",) if self.leg_stiffness != "auto" else ()),
                      fraction=("step_scale",) if self.step_scale != "auto" else ())
+        if self.toe_out != "auto" and not 0 <= self.toe_out <= 1:  # NaN too
+            raise option_error("toe_out", self.toe_out, "must be in [0, 1] (1: the demonstration's toe-out, 0: the "
+                               "soles along the walk) or \"auto\" (the default)")
         if not math.isfinite(self.feedback_gain):  # inf * a zero error component would send NaN servo targets
             raise option_error("feedback_gain", self.feedback_gain, "must be finite (1.5 by default, 0: open loop)")
         if self.leg_stiffness != "auto" and not math.isfinite(self.leg_stiffness):

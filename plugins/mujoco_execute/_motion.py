@@ -10,8 +10,9 @@
    with the plan's CoM feedback (:class:`pipeline.planning.com_feedback.ComFeedback`, gain
    ``footsteps.feedback_gain``, the CoM shift clipped to the sole's width), inside the leg stiffness feedback
    when it boosts a leg joint (:class:`pipeline.planning.leg_stiffness.LegStiffness`; ``footsteps.leg_stiffness``,
-   "auto" by default: only servos softer than 3 times the single-support pendulum); ``footsteps.upper_body`` and
-   ``footsteps.step_scale`` "auto" are decided from the plan (:mod:`pipeline.planning.footstep_auto`).
+   "auto" by default: only servos softer than 3 times the single-support pendulum); ``footsteps.upper_body``,
+   ``footsteps.step_scale`` and ``footsteps.toe_out`` "auto" are decided from the plan
+   (:mod:`pipeline.planning.footstep_auto`).
 """
 
 from __future__ import annotations
@@ -62,6 +63,7 @@ def plan_motion(cfg: MujocoExecutorConfig, robot: Robot, item: RobotTrajectory, 
         stats["upper_body"] = stats["balance_plan"]["upper_body"]
         stats["upper_body_scale"] = stats["balance_plan"]["upper_body_scale"]
         stats["step_scale"] = stats["balance_plan"]["step_scale"]
+        stats["toe_out"] = stats["balance_plan"]["toe_out"]
     stats["time_scale"] = scale
     stats["time_scaling"] = cfg.time_scaling
     if cfg.balance == "zmp":
@@ -99,7 +101,8 @@ def _footsteps(cfg: MujocoExecutorConfig, robot: Robot, item: RobotTrajectory, k
     feet = cfg.footsteps
     steps = plan_walk(robot, item, kp, time_scale=scale, lead_in=cfg.lead_in, clearance=feet.clearance,
                       com_drop=feet.com_drop, min_double_support=feet.min_double_support,
-                      step_scale=feet.step_scale, toe_off=feet.toe_off, upper_body=feet.upper_body)
+                      step_scale=feet.step_scale, toe_off=feet.toe_off, upper_body=feet.upper_body,
+                      toe_out=feet.toe_out)
     plan = steps.trajectory
     com_feedback = None if feet.feedback_gain == 0 else ComFeedback(
         rate=plan.rate, com=steps.com, sole_pos=steps.gait.sole_pos, share=load_share(steps.gait),

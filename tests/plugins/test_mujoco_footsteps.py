@@ -261,9 +261,34 @@ def test_the_auto_options_parse_from_a_config_table_and_a_bad_word_names_the_key
     from pipeline.errors import ConfigError
 
     default = build_options(MujocoExecutorConfig, {}, "execute", "mujoco").footsteps
-    assert (default.leg_stiffness, default.upper_body, default.step_scale) == ("auto", "auto", "auto")
-    table = {"footsteps": {"leg_stiffness": 5, "step_scale": 0.4, "upper_body": "hold"}}
+    assert (default.leg_stiffness, default.upper_body, default.step_scale, default.toe_out) == ("auto",) * 4
+    table = {"footsteps": {"leg_stiffness": 5, "step_scale": 0.4, "upper_body": "hold", "toe_out": 0}}
     given = build_options(MujocoExecutorConfig, table, "execute", "mujoco").footsteps
-    assert (given.leg_stiffness, given.step_scale, given.upper_body) == (5.0, 0.4, "hold")
+    assert (given.leg_stiffness, given.step_scale, given.upper_body, given.toe_out) == (5.0, 0.4, "hold", 0.0)
     with pytest.raises(ConfigError, match=r"^\[execute.footsteps\] leg_stiffness must be float \| 'auto', got str"):
         build_options(MujocoExecutorConfig, {"footsteps": {"leg_stiffness": "max"}}, "execute", "mujoco")
+
+
+def test_the_toe_out_option_reaches_the_plan_and_a_bad_value_names_the_key(walks: dict[str, RobotTrajectory],
+                                                                          robot: Robot) -> None:
+    """``[execute.footsteps] toe_out = 0``: the executor's plan puts every sole along the walking direction (HOAP-2's
+    BVH walk, one plan at a fixed step scale and upper body; "auto" keeps its toe-out, its plan passes)."""
+    from pipeline.robot.simulation import Simulation
+    from plugins.mujoco_execute._motion import plan_motion
+
+    walk = walks["bvh_walk"]
+    own = extract_footsteps(robot, walk)
+    assert np.ptp([f.yaw for f in own]) > 0.1  # rad: its soles point different ways (it toes out)
+    cfg = MujocoExecutorConfig(plot=False, balance="footsteps", lead_in=0.5,
+                               footsteps=FootstepConfig(step_scale=0.5, upper_body="hold", toe_out=0.0))
+    motion = plan_motion(cfg, robot, walk, Simulation(robot, cfg.timestep).servo_gains()[0])
+    assert motion.stats["toe_out"] == motion.stats["balance_plan"]["toe_out"] == 0.0
+    assert motion.desired is not None
+    planned = extract_footsteps(robot, dataclasses.replace(motion.trajectory, joint_pos=motion.desired))
+    assert len(planned) == len(own)
+    yaws = np.array([f.yaw for f in planned])
+    np.testing.assert_allclose(yaws, yaws[0], atol=1e-6)  # one heading: the walk is straight, every sole along it
+    for bad, rule in ((1.5, r"must be in \[0, 1\]"), (float("nan"), r"must be in \[0, 1\]"),
+                      ("out", r"must be a number or \"auto\"")):
+        with pytest.raises(InputError, match=rf"^toe_out = .*: {rule}"):
+            FootstepConfig(toe_out=bad)  # type: ignore[arg-type]
