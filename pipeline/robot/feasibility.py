@@ -125,28 +125,32 @@ def torques(robot: Robot, qs: Array, rate: float, contact_height: float = CONTAC
     v = np.concatenate([d[:1], (d[:-1] + d[1:]) / 2, d[-1:]])
     acc = np.concatenate([np.zeros((1, robot.nv)), np.diff(d, axis=0) * rate, np.zeros((1, robot.nv))])
     out, still = np.zeros((n, robot.n)), np.zeros((n, robot.n))
+    soles = _sole_frames(robot)  # looked up once, not per frame
+    forces = np.empty((robot.nv, 2))
     for k, q in enumerate(qs):
-        tau = np.array(pin.rnea(model, data, q, v[k], acc[k]))
-        grav = np.array(pin.computeGeneralizedGravity(model, data, q))
-        held = contact_torques(robot, data, q, np.stack((tau, grav), axis=1), contact_height=contact_height)
+        forces[:, 0] = pin.rnea(model, data, q, v[k], acc[k])
+        forces[:, 1] = pin.computeGeneralizedGravity(model, data, q)
+        held = contact_torques(robot, data, q, forces, contact_height=contact_height, soles=soles)
         out[k], still[k] = held[:, 0], held[:, 1]
     return out, still
 
 
 def contact_torques(robot: Robot, data: pin.Data, q: Array, forces: Array, stance: Sequence[bool] | None = None,
-                    contact_height: float = CONTACT_HEIGHT) -> Array:
+                    contact_height: float = CONTACT_HEIGHT, soles: Sequence[int] | None = None) -> Array:
     """(n, k) [N m] actuated joint torques ``τ_j − J_c,jᵀ f`` of generalised forces ``forces`` (nv, k) at ``q``
     (nq,), the least-norm contact wrench ``f`` (``J_c,baseᵀ f = τ_base``) taken by the soles on the ground: those
     of ``stance`` (left, right), or with None those within ``contact_height`` [m] of z = 0. With no sole on the
     ground the base rows are dropped (the base is held). The one place joint torques meet the contacts: the
     preflight's inverse dynamics (:func:`torques`) and the servo compensation
-    (:class:`pipeline.control.servo_compensation.StaticTorques`) both call it. Updates ``data``'s joint
-    Jacobians and frame placements at ``q``."""
+    (:class:`pipeline.control.servo_compensation.StaticTorques`) both call it. ``soles``: the (left, right) sole
+    frame ids when the caller has them (looked up otherwise). Updates ``data``'s joint Jacobians and frame
+    placements at ``q``."""
     model = robot.model
     pin.computeJointJacobians(model, data, q)
     pin.updateFramePlacements(model, data)
-    soles = _sole_frames(robot)
-    on = [data.oMf[f].translation[2] < contact_height for f in soles] if stance is None else list(stance)
+    soles = _sole_frames(robot) if soles is None else soles
+    oMf = data.oMf
+    on = [oMf[f].translation[2] < contact_height for f in soles] if stance is None else list(stance)
     jacs = [np.array(pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED))
             for f, down in zip(soles, on, strict=True) if down]
     held = np.array(forces, dtype=float)

@@ -318,9 +318,9 @@ class RileyRetargeter(Retargeter):
         for t in range(n):
             pos, rot = ik.placements(qs[t])
             reached[t] = pos[: len(point_kps)]
-            errors[t] = np.linalg.norm(reached[t] - tgt[t], axis=-1)
             sole_pos[:, t] = pos[len(point_kps):]
             sole_rot[:, t] = rot[:2]
+        errors[:] = np.linalg.norm(reached - tgt, axis=-1)  # every frame at once (the same numbers)
         joints = qs[:, 7:]
         report = quality_report(keypoints=point_kps, errors=errors, joint_pos=joints, joint_names=robot.joint_names,
                                 lower=robot.lower, upper=robot.upper, rate=rate, sole_pos=sole_pos,

@@ -20,7 +20,6 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.control.support import sole_corners
 from plugins.riley.reach import Chain, reach_notes, reach_report
 
 # What a good retarget reaches on HOAP-2 (the issue's targets); the report says which are met.
@@ -48,8 +47,7 @@ def quality_report(*, keypoints: list[str], errors: np.ndarray, joint_pos: np.nd
         step = np.linalg.norm(np.diff(sole_pos[side][:, :2], axis=0), axis=-1)
         skate.append(step[both])
     skate_all = np.concatenate(skate)
-    lowest = np.array([[sole_corners(sole_pos[s, t], sole_rot[s, t], sole_size)[:, 2].min()
-                        for t in range(sole_pos.shape[1])] for s in range(2)])
+    lowest = lowest_corners(sole_pos, sole_rot, sole_size)
     at_limit = (joint_pos <= lower + 1e-6) | (joint_pos >= upper - 1e-6)
     limit_share = at_limit.mean(axis=0)
     goal = {**TARGETS, **(targets or {})}
@@ -155,3 +153,15 @@ def plot_report(path: Path, *, rate: float, fit_error: np.ndarray, report: dict[
                  f"mm/frame, penetration {report['penetration_max_mm']:.2f} mm")
     fig.tight_layout()
     return save_figure(fig, path, dpi=90)
+
+
+def lowest_corners(sole_pos: np.ndarray, sole_rot: np.ndarray, sole_size: tuple[float, float]) -> np.ndarray:
+    """(S, T) [m] the height of each sole's lowest corner (:func:`pipeline.control.support.sole_corners`) in every
+    frame of ``sole_pos`` (S, T, 3) and ``sole_rot`` (S, T, 3, 3), in one batched product (the same numbers)."""
+    sole_pos, sole_rot = np.asarray(sole_pos, dtype=float), np.asarray(sole_rot, dtype=float)
+    if sole_pos.shape[1] == 0:
+        return np.zeros(sole_pos.shape[:2])
+    hx, hy = sole_size[0] / 2, sole_size[1] / 2
+    local = np.array([[hx, hy, 0.0], [-hx, hy, 0.0], [-hx, -hy, 0.0], [hx, -hy, 0.0]])  # as sole_corners's
+    corners = sole_pos[:, :, None, :] + np.matmul(local, np.swapaxes(sole_rot, -1, -2))  # (S, T, 4, 3)
+    return np.asarray(corners[..., 2].min(axis=-1))

@@ -31,17 +31,20 @@ class TouchdownBlend:
         onset[1:] &= ~self.grounded[:-1]
         onset[0] = False
         self.onset = onset if self.frames else np.zeros_like(onset)
+        self._any_onset: list[bool] = np.any(self.onset, axis=1).tolist()  # per frame, read once
+        self._any_from = False  # any sole leading (a pose in ``_from``)
         self._from: list[tuple[int, np.ndarray, np.ndarray] | None] = [None] * self.grounded.shape[1]
 
     def lead(self, t: int, locked: Poses, now: Callable[[], Poses]) -> Poses:
         """Frame ``t``'s sole targets: ``locked`` (the stance poses), or, for a sole within ``frames`` frames of
         its touchdown, a pose between the one it had then and ``locked``. ``now()`` gives the soles' poses at the
         previous frame's solution; it is called only at a touchdown. Frames must be passed in order."""
-        if self.onset[t].any():
+        if self._any_onset[t]:
             pos, rot = now()
             for s in np.flatnonzero(self.onset[t]).tolist():
                 self._from[s] = (t, np.array(pos[s], dtype=float), np.array(rot[s], dtype=float))
-        if all(f is None for f in self._from):
+            self._any_from = True
+        if not self._any_from:
             return locked
         import pinocchio as pin  # here: listing the plugins loads no Pinocchio (tests/test_cli_startup.py)
 
@@ -57,4 +60,5 @@ class TouchdownBlend:
             a = a * a * (3 - 2 * a)
             out_p[s] = (1 - a) * p0 + a * out_p[s]
             out_r[s] = r0 @ pin.exp3(a * pin.log3(r0.T @ out_r[s]))
+        self._any_from = any(f is not None for f in self._from)
         return out_p, out_r
