@@ -288,3 +288,19 @@ def test_bad_options_and_weights_are_refused(robot):
         Com([0.0, 0.0, 0.0], axes=(0, 1))
     with pytest.raises(InputError, match=r"VelocityBounds: limit = 0.0 rad/s must be > 0"):
         VelocityBounds(robot, 0.0)
+
+
+@pytest.mark.parametrize("bad", [-1.0, np.nan, np.inf])
+def test_frame_ik_refuses_a_bad_frame_weight_naming_the_task(robot, bad):
+    from pipeline.robot.ik import FrameIK, FrameTargets
+
+    frames = [robot.keypoint_frame("left_hand"), robot.keypoint_frame("right_hand")]
+    q = robot.pose_q("stand")
+    ik = FrameIK(robot, frames, [robot.keypoint_frame("pelvis")], q)
+    points = np.array([robot.frame_placement(f, q)[0] for f in frames])
+    rots = np.array([robot.frame_placement(robot.keypoint_frame("pelvis"), q)[1]])
+    fine = ik.solve(q, FrameTargets(points, [1.0, 0.0], rots, [0.0]), q, dt=0.01)  # 0 weights: ignored, fine
+    assert np.all(np.isfinite(fine))
+    for weights, rot_weights, name in (([1.0, bad], [1.0], "FramePosition"), ([1.0, 1.0], [bad], "FrameOrientation")):
+        with pytest.raises(InputError, match=rf"{name}: weight = {bad} must be finite and >= 0"):
+            ik.solve(q, FrameTargets(points, weights, rots, rot_weights), q, dt=0.01)

@@ -168,8 +168,10 @@ class FrameIK:
                   else np.asarray(targets.hard_points, bool))
         hard_r = (np.zeros(len(self.orientations), bool) if targets.hard_rotations is None
                   else np.asarray(targets.hard_rotations, bool))
-        checked = bool(np.all(weights >= 0) and np.all(rot_weights >= 0) and np.isfinite(weights.sum())
-                       and np.isfinite(rot_weights.sum()))  # else each task's setter names the bad one
+        # finite sums: no nan or inf; min with initial 0: >= 0 for every weight (and for none); else each task's
+        # setter names the bad one
+        checked = bool(np.isfinite(weights.sum()) and np.isfinite(rot_weights.sum())
+                       and weights.min(initial=0.0) >= 0 and rot_weights.min(initial=0.0) >= 0)
         for task, point, weight, hard in zip(self.points, points, weights.tolist(), hard_p.tolist(), strict=True):
             task.target, task.hard = point, hard
             if checked:
