@@ -1,11 +1,11 @@
-"""Riley's per-frame overhead removed without changing a digit (issue #24): a short retarget against the digest
-HEAD's code gave before the change, and each vectorised helper against the per-frame code it replaced."""
+"""Riley's per-frame overhead removed without changing a digit (issue #24): each vectorised helper against the
+per-frame code it replaced, on a short retarget. (Whole retargets were compared with the code before the change,
+bit for bit on every repository clip, when it was made (837c505); a digest of one is not a test: it holds on one
+machine's BLAS and compiler only.)"""
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
 
 import numpy as np
 import pinocchio as pin
@@ -24,31 +24,11 @@ from .test_riley_retarget import ingest
 FRAMES = 240
 """The karate clip's first frames: a short retarget (seconds)."""
 
-HEAD_DIGEST = "5702009e3f3f37b922fe237464ef4ccabfe8e0108ccef636b41b8da7027cdc00"
-"""sha256 of :func:`_digest` of the short retarget, computed by the code of 1992833 (before this change). A change
-that moves the retarget's results on purpose replaces it and says so in its commit."""
-
-
-def _digest(traj) -> str:
-    """The trajectory's arrays, bit for bit, and its report (the source path left out) as JSON."""
-    h = hashlib.sha256()
-    for arr in (traj.joint_pos, traj.base_pos, traj.base_quat, traj.fit_error):
-        h.update(np.ascontiguousarray(arr, dtype=float).tobytes())
-    report = {k: v for k, v in traj.report.items() if k != "source"}
-    h.update(json.dumps(report, sort_keys=True, default=str).encode())
-    return h.hexdigest()
-
-
 @pytest.fixture(scope="module")
 def short_karate():
     motion = ingest(clip("cmu_135_02_karate_empi.c3d"))
     motion = dataclasses.replace(motion, markers=motion.markers[:FRAMES], valid=motion.valid[:FRAMES])
     return RileyRetargeter(RileyConfig(plot=False)).retarget(motion, StageContext(robot_name="hoap2"))
-
-
-def test_short_retarget_is_bit_identical_to_heads(short_karate):
-    assert short_karate.joint_pos.shape == (FRAMES, 21)
-    assert _digest(short_karate) == HEAD_DIGEST
 
 
 def test_lowest_corners_equal_the_per_frame_sole_corners(short_karate):
