@@ -3,9 +3,10 @@ momentum; and (:func:`learning`) a learning run's deterministic momentum against
 
 Run ``python -m benchmarks.punch`` (the quick part; ``quick``: 0.5 ms only), ``python -m benchmarks.punch learn
 500`` (a learning run of 500 episodes, minutes) or ``python -m benchmarks.punch seeds 5 2500 runs/punch-seeds``
-(the acceptance study: 5 seeds × 2500 episodes on two processes; finished seeds are kept, so a smaller first run
-can be extended; a fifth argument is the first seed, e.g. ``seeds 5 1000 runs/punch-fresh 100`` for seeds 100-104,
-and ``key=value`` arguments set learn options, e.g. ``stop_at_target=true`` or ``pgpe.sigma_update=additive``;
+(the acceptance study: 5 seeds × 2500 episodes on two processes; finished seeds are kept and an interrupted one
+resumes when the same command runs again; a fifth argument is the first seed, e.g. ``seeds 5 1000
+runs/punch-fresh 100`` for seeds 100-104, and ``key=value`` arguments set learn options, e.g.
+``stop_at_target=true`` or ``pgpe.sigma_update=additive``;
 ``python -m benchmarks.punch progress runs/punch-fresh`` says how far a running study has got, from its checkpoints;
 ``python -m benchmarks.punch ship runs/punch-fresh/seed-N "COMMAND"`` ships that seed's policy with the robot;
 ``python -m benchmarks.punch replay CHECKPOINT SEED`` replays a checkpoint's PGPE updates from its returns: how its
@@ -128,7 +129,9 @@ def seeds(n_seeds: int = 5, episodes: int = 1000, out_dir: str = "runs/punch-see
           first_seed: int = 0, **learn: Any) -> list[dict[str, Any]]:
     """The acceptance study: ``n_seeds`` learning runs of ``episodes`` (seeds ``first_seed`` on; the mean policy
     evaluated every 50), through the batch executor (``workers`` processes; resumable: finished seeds are kept in
-    ``out_dir``; a longer ``episodes`` continues each seed from its checkpoint.npz).
+    ``out_dir`` and an interrupted one continues from its checkpoint when the same study runs again; a longer
+    ``episodes`` is another config, which learns each seed anew: continue one seed with ``synergy learn ... --set
+    resume=<seed folder>/05_learn/checkpoint.npz``).
 
     Per seed: the final mean policy's momentum and ratio to the baseline, whether it lost ground contact, and the
     first evaluation at ×2.3; then the summary over seeds beside the dissertation's ×2.3 in ~3000 episodes.
