@@ -192,7 +192,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     for raw in configs.values():
         config = parse_config(raw, get_registry(), None)
         parsed.append(config)
-        results.append(Runner(config, force=args.force).run())
+        with terminate_as_interrupt():
+            results.append(Runner(config, force=args.force).run())
     reports = []
     try:
         from pipeline.report import write_report

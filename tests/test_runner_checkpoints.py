@@ -237,3 +237,30 @@ def test_kill_with_sigterm_stops_the_cli_as_ctrl_c_does(tmp_path, straight):
     assert sorted(p.name for p in out.iterdir()) == ["05_learn.checkpoint", "config.toml"]  # no temporary left
     assert main([*argv, "--resume"]) == 0
     same_policy(out / "05_learn", straight[0])
+
+
+TERMINATE_IN_THE_DEMOS_RETARGET = """
+import os, signal, sys
+from pipeline.cli import main
+from plugins.riley import RileyRetargeter
+
+def retarget(self, motion, ctx):
+    os.kill(os.getpid(), signal.SIGTERM)
+    raise AssertionError("SIGTERM did not stop the demo")
+
+RileyRetargeter.retarget = retarget
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_kill_with_sigterm_stops_the_demo_as_ctrl_c_does(tmp_path):
+    """``synergy demo`` killed in its first run's retarget: exit 130, the interrupted line, the finished ingest kept and
+    no temporary folder left behind."""
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    proc = subprocess.run([sys.executable, "-c", TERMINATE_IN_THE_DEMOS_RETARGET, "demo", "--out", str(tmp_path)],
+                          cwd=REPO, env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 130, proc.stderr
+    assert proc.stderr.strip().splitlines()[-1] == "synergy: interrupted; finished stages are kept"
+    runs = [p for p in (tmp_path / "demo").iterdir() if p.is_dir()]
+    assert len(runs) == 1 and (runs[0] / "01_ingest" / "meta.json").is_file()
+    assert not [p for p in tmp_path.rglob("*") if ".tmp" in p.name]
