@@ -15,6 +15,7 @@ from pipeline.option_checks import check_ranges
 from pipeline.stages import Learner, StageContext
 
 if TYPE_CHECKING:  # MuJoCo and Numba are imported when learning starts, not when the plugins are listed
+    from synergy_cpg_biped.bo import BOLearner
     from synergy_cpg_biped.learning import CPGLearner
     from synergy_cpg_biped.pgpe import PGPELearner
 
@@ -25,8 +26,9 @@ class CPGBipedConfig:
 
     trials: int = 1000
     """Number of learning trials (the dissertation plots 1000)."""
-    algorithm: Literal["pgpe", "actor_critic", "value_function"] = "pgpe"
-    """pgpe (default): symmetric-sampling PGPE over the 10-parameter mirror-symmetric linear feedback
+    algorithm: Literal["pgpe", "bo", "actor_critic", "value_function"] = "pgpe"
+    """bo: Bayesian optimisation of the compact feedback, exploiting a θ once it walks (:mod:`synergy_cpg_biped.bo`);
+    pgpe (default): symmetric-sampling PGPE over the 10-parameter mirror-symmetric linear feedback
     (:mod:`synergy_cpg_biped.pgpe`); actor_critic: the dissertation's NGnet policy gradient of ch. 3.3 (the
     reproduction); value_function: Doya (2000) baseline of Fig. 3.5. beta_mu and basis_width apply to the two
     NGnet learners only. The README compares the three on the same seeds."""
@@ -66,6 +68,7 @@ class CPGBipedLearner(Learner):
     config: CPGBipedConfig
 
     def learn(self, space: FeatureSpace | None, ctx: StageContext) -> Policy:
+        from synergy_cpg_biped.bo import BOLearner
         from synergy_cpg_biped.cpg import CPGParams
         from synergy_cpg_biped.feedback import FeedbackWalker
         from synergy_cpg_biped.learning import SUCCESS_RUN, WALK_DISTANCE, CPGLearner, LearningConfig, trials_to_streak
@@ -74,8 +77,10 @@ class CPGBipedLearner(Learner):
 
         cfg = self.config
         wparams = WalkerParams(learn_dt=cfg.learn_dt, trial_seconds=cfg.trial_seconds, cpg=CPGParams(v_max=cfg.v_max))
-        learner: CPGLearner | PGPELearner
-        if cfg.algorithm == "pgpe":
+        learner: CPGLearner | PGPELearner | BOLearner
+        if cfg.algorithm == "bo":
+            learner = BOLearner(FeedbackWalker(wparams), seed=ctx.seed, success_distance=cfg.success_distance)
+        elif cfg.algorithm == "pgpe":
             learner = PGPELearner(FeedbackWalker(wparams), seed=ctx.seed, success_distance=cfg.success_distance)
         else:
             params = LearningConfig(beta_mu=cfg.beta_mu, basis_width=cfg.basis_width)

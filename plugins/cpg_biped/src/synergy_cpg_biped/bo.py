@@ -1,0 +1,209 @@
+"""Bayesian optimisation of the compact feedback θ, exploiting a θ that walks (Calandra et al. 2014/2016).
+
+The same task and feedback structure as :mod:`synergy_cpg_biped.pgpe` (θ: the 10 parameters of
+:mod:`synergy_cpg_biped.feedback`, one θ per trial, run as a deterministic controller, start speed v0 ~ U(0.05, 0.20)
+m/s drawn per trial). The learner's own objective (a surrogate; the reward and the success rule reported stay the
+task's) favours walking distance without a fall:
+
+    y = time_weight · t_up / T + clip(distance, −1, max_distance) − fall_cost · fell
+
+with t_up the time before a fall (T, the trial length, without one) and the distance in metres: a late fall is
+better than an early one (the GP has a slope to climb where nearly every trial falls), and standing still
+(≈ 0.2 m) is worth much less than a walk. Each trial:
+
+1. **exploit** — if some θ already tried has walked at least ``walk_distance`` in every one of its trials and never
+   fell, run it again (the one with the most such trials; ties: the higher mean y). A θ that falls once is never
+   exploited again. This is how 10 successive trials without a fall come: a walking θ is repeated until it fails.
+2. otherwise **explore** — the first ``n_init`` trials draw θ ~ N(0, init_scale²) (θ = 0, the oscillator alone,
+   first); then a Gaussian process (Matérn 5/2 with a noise term, since v0 varies per trial; scikit-learn) over the
+   observed (θ, y) picks the θ of largest expected improvement over the best posterior mean at an observed θ, among
+   candidates drawn by the learner's RNG — half around the best observed θ (N(θ_best, local_scale²)), half from
+   the initial design's distribution — then refined once around the best candidate. θ stays within ±``bound``.
+
+The GP's hyperparameters are refitted every ``refit_every`` explore steps (kept in between); it keeps at most
+``max_points`` observations (the best third and the most recent rest), so a run of 1000 trials stays cheap.
+Deterministic given the seed.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.stats import norm
+from sklearn.exceptions import ConvergenceWarning
+from sklearn.gaussian_process import GaussianProcessRegressor
+from sklearn.gaussian_process.kernels import ConstantKernel, Kernel, Matern, WhiteKernel
+
+from synergy_cpg_biped.feedback import N_PARAMS, FeedbackWalker
+from synergy_cpg_biped.learning import WALK_DISTANCE, LearningResult, record_trials
+from synergy_cpg_biped.pgpe import _rollout
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class BOConfig:
+    """The Bayesian optimiser's options; the README says how the defaults were picked on the tuning seeds."""
+
+    n_init: int = 10
+    """Trials of the initial design before the GP is used (θ = 0 first, then N(0, init_scale²))."""
+    init_scale: float = 0.7
+    bound: float = 2.0
+    """θ is kept in [−bound, bound]^10."""
+    local_scale: float = 0.2
+    """Spread of the candidates drawn around the best observed θ."""
+    n_candidates: int = 1000
+    xi: float = 0.01
+    """Expected-improvement margin [m]."""
+    walk_distance: float = WALK_DISTANCE
+    """[m] a θ is exploited while every trial of it travelled this far without a fall."""
+    fall_cost: float = 2.0
+    time_weight: float = 2.0
+    max_distance: float = 5.0
+    ard: bool = True
+    """One Matérn length scale per parameter (True) or one for all (False)."""
+    refit_every: int = 5
+    max_points: int = 300
+
+    def __post_init__(self) -> None:
+        if not (self.n_init >= 2 and self.init_scale > 0 and self.bound > 0 and self.local_scale > 0
+                and self.n_candidates >= 10 and self.xi >= 0 and self.walk_distance >= 0 and self.fall_cost >= 0
+                and self.time_weight >= 0 and self.max_distance > 0 and self.refit_every >= 1
+                and self.max_points >= self.n_init):
+            raise ValueError(f"BO parameters: need n_init >= 2, positive scales, n_candidates >= 10, xi >= 0, "
+                             f"refit_every >= 1, max_points >= n_init; got {self}")
+
+
+def surrogate(params: BOConfig, up_fraction: float, distance: float, fell: bool) -> float:
+    """The learner's objective y of one trial (module docstring): ``up_fraction`` = t_up / T, distance [m]."""
+    return (params.time_weight * up_fraction + float(np.clip(distance, -1.0, params.max_distance))
+            - params.fall_cost * float(fell))
+
+
+class BOLearner:
+    """Bayesian optimisation on a :class:`FeedbackWalker`; the same ``run``/``run_iter`` as :class:`PGPELearner`."""
+
+    algorithm = "bo"
+
+    def __init__(self, walker: FeedbackWalker, params: BOConfig | None = None, seed: int = 0,
+                 success_distance: float = 0.0) -> None:
+        if not success_distance >= 0:
+            raise ValueError(f"success_distance must be >= 0 m, got {success_distance}")
+        self.walker, self.params = walker, params or BOConfig()
+        self.success_distance = float(success_distance)
+        self.rng = np.random.default_rng(seed)
+        self.thetas: list[FloatArray] = []
+        """The distinct θ tried, in order; ``runs[i]`` holds (y, fell, distance) of each trial of ``thetas[i]``."""
+        self.runs: list[list[tuple[float, bool, float]]] = []
+        self._X: list[FloatArray] = []
+        self._y: list[float] = []
+        self._kernel: Kernel | None = None
+        self._explored = 0
+        self.exploited = 0
+        """Trials that re-ran a walking θ."""
+
+    @property
+    def theta(self) -> FloatArray:
+        """[θ* (10), 0 (10)]: the learned feedback θ* (the exploited θ, else the tried θ of best mean y); the zeros
+        keep PGPE's [μ, σ] layout (no exploration is left in θ*)."""
+        return np.concatenate([self.best_theta(), np.zeros(N_PARAMS)])
+
+    def best_theta(self) -> FloatArray:
+        inc = self._incumbent()
+        if inc is not None:
+            return self.thetas[inc].copy()
+        if not self.thetas:
+            return np.zeros(N_PARAMS)
+        means = [np.mean([r[0] for r in runs]) for runs in self.runs]
+        return self.thetas[int(np.argmax(means))].copy()
+
+    def _incumbent(self) -> int | None:
+        """The θ to exploit: every trial walked ≥ walk_distance without a fall; most such trials, then best mean."""
+        best, key = None, (0, -np.inf)
+        for i, runs in enumerate(self.runs):
+            if all(not fell and dist >= self.params.walk_distance for _, fell, dist in runs):
+                k = (len(runs), float(np.mean([r[0] for r in runs])))
+                if k > key:
+                    best, key = i, k
+        return best
+
+    def trial(self) -> tuple[float, bool, float, int]:
+        """One trial: exploit the incumbent, or explore a new θ; (∫ r dt, fell, distance [m], learning steps)."""
+        v0 = float(self.rng.uniform(*self.walker.params.v0_range))
+        inc = self._incumbent()
+        if inc is not None:
+            index, theta = inc, self.thetas[inc]
+            self.exploited += 1
+        else:
+            theta, index = self._propose(), len(self.thetas)
+            self.thetas.append(theta)
+            self.runs.append([])
+            self._explored += 1
+        self.walker.set_feedback(theta)
+        ret, fell, dist, n = _rollout(self.walker, v0)
+        w = self.walker
+        t_up = max(n - w.penalty_steps, 0) * w.dt if fell else n * w.dt
+        y = surrogate(self.params, t_up / w.params.trial_seconds, dist, fell)
+        self.runs[index].append((y, fell, dist))
+        self._X.append(theta.copy())
+        self._y.append(y)
+        return ret, fell, dist, n
+
+    def _propose(self) -> FloatArray:
+        p = self.params
+        if not self.thetas:
+            return np.zeros(N_PARAMS)
+        if len(self.thetas) < p.n_init:
+            return np.clip(p.init_scale * self.rng.standard_normal(N_PARAMS), -p.bound, p.bound)
+        gp, X = self._fit()
+        mu_obs = gp.predict(X)
+        f_best = float(np.max(mu_obs))
+        centre = X[int(np.argmax(mu_obs))]
+        half = p.n_candidates // 2
+        cand = np.vstack([centre + p.local_scale * self.rng.standard_normal((half, N_PARAMS)),
+                          p.init_scale * self.rng.standard_normal((p.n_candidates - half, N_PARAMS))])
+        best = self._best_candidate(gp, np.clip(cand, -p.bound, p.bound), f_best)
+        refine = best + 0.25 * p.local_scale * self.rng.standard_normal((half, N_PARAMS))
+        return self._best_candidate(gp, np.clip(np.vstack([best, refine]), -p.bound, p.bound), f_best)
+
+    def _best_candidate(self, gp: GaussianProcessRegressor, cand: FloatArray, f_best: float) -> FloatArray:
+        m, s = gp.predict(cand, return_std=True)
+        s = np.maximum(s, 1e-9)
+        z = (m - f_best - self.params.xi) / s
+        ei = (m - f_best - self.params.xi) * norm.cdf(z) + s * norm.pdf(z)
+        out: FloatArray = cand[int(np.argmax(ei))].copy()
+        return out
+
+    def _fit(self) -> tuple[GaussianProcessRegressor, FloatArray]:
+        p = self.params
+        X, y = np.asarray(self._X), np.asarray(self._y)
+        if len(y) > p.max_points:  # the best third and the most recent rest
+            top = np.argsort(y)[-(p.max_points // 3):]
+            recent = np.arange(len(y) - (p.max_points - top.size), len(y))
+            keep = np.union1d(top, recent)
+            X, y = X[keep], y[keep]
+        refit = self._kernel is None or self._explored % p.refit_every == 0
+        if self._kernel is None:
+            scale = np.ones(N_PARAMS) if p.ard else 1.0
+            self._kernel = (ConstantKernel(1.0, (1e-2, 1e2)) * Matern(scale, (0.05, 20.0), nu=2.5)
+                            + WhiteKernel(0.1, (1e-4, 10.0)))
+        gp = GaussianProcessRegressor(self._kernel, normalize_y=True, optimizer="fmin_l_bfgs_b" if refit else None,
+                                      random_state=int(self.rng.integers(2 ** 31)))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            gp.fit(X, y)
+        self._kernel = gp.kernel_
+        return gp, X
+
+    def run(self, trials: int, stop_at_success: bool = False) -> LearningResult:
+        return self.run_iter(range(trials), stop_at_success)
+
+    def run_iter(self, trials: Iterable[int], stop_at_success: bool = False) -> LearningResult:
+        """Run the trials of ``trials`` (fewer if ``stop_at_success``); ``theta`` is [θ*, 0] at the end."""
+        res = record_trials(self.trial, trials, stop_at_success, self.success_distance)
+        res.theta = self.theta
+        return res
