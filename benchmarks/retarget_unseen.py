@@ -1,0 +1,317 @@
+"""Unseen-clip robustness (issue #19): riley on held-out-like variants of the shared clips, one row per variant.
+
+The maintainers retarget clips nobody here has seen (a CMU punch C3D, a 53-marker Vicon squat whose waist marker
+drops out for 405 frames and whose marker set a new user wrote with ``synergy markerset draft``, a long CMU jump BVH
+that starts 1.9 cm below the floor). This benchmark makes such clips from the shared ones (``../shared/data/mocap``,
+provenance in its PROVENANCE.md; the same files as the repository's ``data/`` and ``tests/data/``, which are read
+when the shared folder is absent):
+
+- ``floor+2cm`` / ``floor-2cm``: every marker shifted up / down 2 cm; ``starts-below``: down 2 cm and the first
+  second a further 1.9 cm lower, blended back over 0.25 s (the jump BVH's first frames);
+- ``drop-waist-400`` / ``drop-knee-400`` / ``drop-wrist-400``: one marker missing for 400 consecutive frames (fewer
+  on a shorter clip: all but 30 frames at each end); ``gaps``: every marker missing in random 5-20 frame gaps (about
+  3 % of its frames, seed 0);
+- ``prefix`` / ``vendor`` / ``sparse``: the labels renamed (``Lab07:`` before each; ``Left``/``Right`` spelled out
+  with an underscore, as another vendor writes them; and the vendor names with 10 markers removed, as a sparser lab
+  has) and the marker set the one ``synergy markerset draft`` writes for the clip, with no hand edit; ``squat-new-
+  user``: the squat as the held-out one (vendor names, drafted set, the left front-waist marker lost in 405 frames);
+- ``bvh-x1.2`` / ``bvh-cm`` / ``bvh-root+30``: the BVH file rewritten with every offset and root translation 1.2
+  times as long (a taller subject), in centimetres instead of CMU units, and with the root 30 cm higher (file units);
+- ``speed-0.5x`` / ``speed-2x``: resampled (linear interpolation at the clip's own rate) to play half / twice as fast.
+
+Each variant is retargeted on HOAP-2 with ``time_scale = 0`` (the search for the smallest feasible time scale) and
+its output run through the hardware preflight (joint limits, velocity and torque; ZMP left out). A row prints the
+quality report's figures and the targets met or missed: RMS over the reachable frames ≤ 1.5 cm, foot skate mean
+≤ 5 mm/frame, penetration ≤ 2 mm, 0 limit violations, no joint at a position limit in more than
+``LIMIT_SHARE_TARGET`` of the frames, the preflight passed at the reported time scale. The summary counts the rows
+meeting every target and, per target, the rows missing it.
+
+    python -m benchmarks.retarget_unseen [frames=1500] [only=SUBSTRING] [json=1]
+
+``frames`` caps each clip's length (the first frames; 0: whole clips), ``only`` keeps the rows whose name holds
+the substring, ``json=1`` prints one JSON line per row instead of the table.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import re
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchmarks._data import REPO, clip
+from benchmarks.retarget_quality import _ingest
+from pipeline.artifacts import Motion
+from pipeline.errors import SynergyError
+from pipeline.stages import StageContext
+
+SHARED = REPO.parent / "shared" / "data" / "mocap"
+LIMIT_SHARE_TARGET = 0.10
+"""The most of a clip's frames one joint may sit at a position limit ("no joint living at a limit")."""
+TARGETS = ("rms", "skate", "penetration", "violations", "limits", "preflight")
+CMU, PIG, SQUAT, BVH = ("cmu_basketball_dribble_shoot.c3d", "btk_pig_fullbody_walk.c3d",
+                        "addbiomech_subject4_squats1.trc", "cmu_12_01_walk.bvh")
+JUMP, KARATE = "cmu_85_02_jumptwist.c3d", "cmu_135_02_karate_empi.c3d"
+WAIST = {CMU: "RFWT", JUMP: "LFWT", PIG: "LASI", SQUAT: "L.ASIS", KARATE: "LFWT"}
+KNEE = {CMU: "LKNE", JUMP: "RKNE", PIG: "LKNE", SQUAT: "L_knee"}
+WRIST = {CMU: "LWRA", KARATE: "RWRA", PIG: "RWRB", SQUAT: "L_wrist_radius"}
+SPARSE = ("LFHD", "RFHD", "LBHD", "RBHD", "T10", "STRN", "RBAK", "RBAC", "LTHI", "RTHI", "LWRB", "RWRB",
+          "LFIN", "RFIN", "LUPA", "RUPA")
+"""Markers a sparser lab leaves out, in order (the first 10 the clip has are removed)."""
+
+
+def shared_clip(name: str) -> Path:
+    """``name`` in ../shared/data/mocap (any subfolder), else the repository's copy."""
+    hits = sorted(SHARED.glob(f"*/{name}")) if SHARED.is_dir() else []
+    return hits[0] if hits else clip(name)
+
+
+def cut(motion: Motion, frames: int) -> Motion:
+    """The first ``frames`` frames (0: all)."""
+    if not frames or len(motion.markers) <= frames:
+        return motion
+    return dataclasses.replace(motion, markers=motion.markers[:frames], valid=motion.valid[:frames])
+
+
+def shifted(motion: Motion, dz: float, below: float = 0.0) -> Motion:
+    """Every marker ``dz`` [m] up; the first second a further ``below`` down, blended back over 0.25 s."""
+    n, rate = len(motion.markers), motion.rate
+    t = np.arange(n) / rate
+    ramp = np.clip((1.25 - t) / 0.25, 0.0, 1.0)
+    z = dz - below * ramp
+    markers = np.array(motion.markers)
+    markers[..., 2] += z[:, None]
+    return dataclasses.replace(motion, markers=markers)
+
+
+def dropped(motion: Motion, label: str, frames: int) -> Motion:
+    """``label`` missing in ``frames`` consecutive frames from frame 30 (at most all but 30 at each end)."""
+    k = motion.labels.index(label)
+    n = len(motion.markers)
+    stop = min(30 + frames, n - 30)
+    markers, valid = np.array(motion.markers), np.array(motion.valid)
+    markers[30:stop, k], valid[30:stop, k] = np.nan, False
+    return dataclasses.replace(motion, markers=markers, valid=valid)
+
+
+def gaps(motion: Motion, share: float = 0.03, seed: int = 0) -> Motion:
+    """Every marker missing in random 5-20 frame gaps covering about ``share`` of its frames."""
+    rng = np.random.default_rng(seed)
+    n, k = motion.valid.shape
+    markers, valid = np.array(motion.markers), np.array(motion.valid)
+    for col in range(k):
+        for _ in range(max(1, round(share * n / 12.5))):
+            length = int(rng.integers(5, 21))
+            start = int(rng.integers(0, max(1, n - length)))
+            markers[start:start + length, col], valid[start:start + length, col] = np.nan, False
+    return dataclasses.replace(motion, markers=markers, valid=valid)
+
+
+def vendor_name(label: str) -> str:
+    """Another vendor's spelling: ``LKNE`` -> ``Left_KNE``, ``L.ASIS`` -> ``Left_ASIS``, ``r_knee`` ->
+    ``Right_knee``."""
+    m = re.match(r"^([LlRr])([._]?)(.+)$", label)
+    if m is None or (not m.group(2) and not m.group(3)[:1].isupper()):
+        return label
+    return ("Left_" if m.group(1) in "Ll" else "Right_") + m.group(3)
+
+
+def renamed(motion: Motion, rename: Callable[[str], str], remove: int = 0) -> Motion:
+    """Labels renamed by ``rename``; the first ``remove`` of :data:`SPARSE` the clip has left out."""
+    gone = [lab for lab in SPARSE if lab in motion.labels][:remove]
+    keep = [k for k, lab in enumerate(motion.labels) if lab not in gone]
+    return dataclasses.replace(motion, labels=tuple(rename(motion.labels[k]) for k in keep),
+                               markers=motion.markers[:, keep], valid=motion.valid[:, keep])
+
+
+def resampled(motion: Motion, speed: float) -> Motion:
+    """Played ``speed`` times as fast at the same rate (linear interpolation; a sample is valid where both
+    neighbours are)."""
+    n = len(motion.markers)
+    t = np.arange(0.0, n - 1, speed)
+    i = np.minimum(t.astype(int), n - 2)
+    w = (t - i)[:, None, None]
+    markers = (1 - w) * motion.markers[i] + w * motion.markers[i + 1]
+    valid = motion.valid[i] & motion.valid[i + 1]
+    markers[~valid] = np.nan
+    return dataclasses.replace(motion, markers=markers, valid=valid)
+
+
+def bvh_variant(source: Path, out: Path, scale: float = 1.0, root_up: float = 0.0) -> Path:
+    """``source`` rewritten with every OFFSET and the root's translation channels times ``scale`` and the root
+    ``root_up`` file units higher (along Y, the cgspeed files' up axis)."""
+    lines = source.read_text().splitlines()
+    motion_at = next(i for i, line in enumerate(lines) if line.strip() == "MOTION")
+    out_lines = []
+    for line in lines[:motion_at]:
+        parts = line.split()
+        if parts and parts[0] == "OFFSET":
+            line = "OFFSET " + " ".join(f"{float(v) * scale:.6f}" for v in parts[1:])
+        out_lines.append(line)
+    out_lines += lines[motion_at:motion_at + 3]
+    for line in lines[motion_at + 3:]:
+        values = line.split()
+        if values:
+            xyz = [float(v) * scale for v in values[:3]]
+            xyz[1] += root_up
+            line = " ".join([f"{v:.6f}" for v in xyz] + values[3:])
+        out_lines.append(line)
+    out.write_text("\n".join(out_lines) + "\n")
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class Variant:
+    name: str
+    make: Callable[[Path], tuple[Motion, str]]
+    """Given a temporary folder: the motion and the marker set to retarget it with."""
+
+
+def _drafted(motion: Motion, folder: Path, name: str) -> str:
+    """The path of the marker set ``synergy markerset draft`` writes for ``motion`` (no hand edit)."""
+    from plugins.riley.draft import draft
+
+    path = folder / f"{name}.toml"
+    path.write_text(draft(motion).text)
+    return str(path)
+
+
+def variants(frames: int) -> Iterator[Variant]:
+    def base(name: str) -> Motion:
+        return cut(_ingest(shared_clip(name)), frames)
+
+    def plain(clip_name: str, tag: str, change: Callable[[Motion], Motion]) -> Variant:
+        return Variant(f"{clip_name.split('.')[0]} {tag}", lambda _: (change(base(clip_name)), "auto"))
+
+    def drafted(clip_name: str, tag: str, change: Callable[[Motion], Motion]) -> Variant:
+        def make(folder: Path) -> tuple[Motion, str]:
+            motion = change(base(clip_name))
+            return motion, _drafted(motion, folder, f"{clip_name.split('.')[0]}_{tag}")
+        return Variant(f"{clip_name.split('.')[0]} {tag}", make)
+
+    def bvh(tag: str, scale: float, root_up: float) -> Variant:
+        def make(folder: Path) -> tuple[Motion, str]:
+            path = bvh_variant(shared_clip(BVH), folder / f"bvh_{tag}.bvh", scale, root_up)
+            return cut(_ingest(path), frames), "auto"
+        return Variant(f"{BVH.split('.')[0]} {tag}", make)
+
+    for name in (CMU, JUMP, KARATE, PIG, SQUAT, BVH):
+        yield plain(name, "as shipped", lambda m: m)
+    for name in (CMU, PIG, SQUAT, BVH):
+        yield plain(name, "floor+2cm", lambda m: shifted(m, 0.02))
+        yield plain(name, "floor-2cm", lambda m: shifted(m, -0.02))
+        yield plain(name, "starts-below", lambda m: shifted(m, -0.02, 0.019))
+    for name, label in WAIST.items():
+        yield plain(name, f"drop-waist-400 ({label})", lambda m, lab=label: dropped(m, lab, 400))
+    for name, label in KNEE.items():
+        yield plain(name, f"drop-knee-400 ({label})", lambda m, lab=label: dropped(m, lab, 400))
+    for name, label in WRIST.items():
+        yield plain(name, f"drop-wrist-400 ({label})", lambda m, lab=label: dropped(m, lab, 400))
+    for name in (CMU, PIG, SQUAT):
+        yield plain(name, "gaps", gaps)
+    for name in (CMU, JUMP, PIG):
+        yield drafted(name, "prefix", lambda m: renamed(m, lambda lab: "Lab07:" + lab))
+        yield drafted(name, "vendor", lambda m: renamed(m, vendor_name))
+        yield drafted(name, "sparse", lambda m: renamed(m, vendor_name, remove=10))
+    yield drafted(SQUAT, "vendor", lambda m: renamed(m, vendor_name))
+    yield drafted(SQUAT, "squat-new-user", lambda m: renamed(dropped(m, "L.ASIS", 405), vendor_name))
+    yield bvh("bvh-x1.2", 1.2, 0.0)
+    yield bvh("bvh-cm", 100 * 0.0254 / 0.45, 0.0)
+    yield bvh("bvh-root+30", 1.0, 0.3 / (0.0254 / 0.45))
+    for name in (CMU, SQUAT, BVH):
+        yield plain(name, "speed-0.5x", lambda m: resampled(m, 0.5))
+        yield plain(name, "speed-2x", lambda m: resampled(m, 2.0))
+
+
+def evaluate(motion: Motion, marker_set: str) -> dict[str, Any]:
+    """Retarget (``time_scale = 0``), preflight, and the row's figures and targets met."""
+    from pipeline.bridge.preflight import Limits, preflight
+    from pipeline.robot import load_robot
+    from plugins.riley import RileyConfig, RileyRetargeter
+
+    robot = load_robot("hoap2")
+    ctx = StageContext(robot_name="hoap2", show_progress=False)
+    traj = RileyRetargeter(RileyConfig(plot=False, time_scale=0.0, marker_set=marker_set)).retarget(motion, ctx)
+    rep = traj.report
+    try:
+        preflight(traj, robot, Limits(velocity=robot.velocity_limits, effort=robot.effort_limits, check_zmp=False))
+        verdict = "pass"
+    except SynergyError as err:
+        verdict = f"refused: {err}"
+    shares = rep["joint_limit_share"]
+    top = next(iter(shares.items()), ("-", 0.0))
+    reach = rep["reach"]["reachable_rms_m"]
+    row: dict[str, Any] = {
+        "frames": traj.n_frames, "marker_set": rep["marker_set"], "rms_cm": rep["keypoint_rms_m"] * 100,
+        "reachable_rms_cm": float("inf") if reach is None else reach * 100,
+        "skate_mm": rep["foot_skate_mean_mm"], "penetration_mm": rep["penetration_max_mm"],
+        "violations": rep["joint_limit_violations"], "limit_joint": top[0], "limit_share": top[1],
+        "floor_m": rep["floor_height_m"], "time_scale": rep["time_scale"], "preflight": verdict,
+        "dropouts_unrebuilt": {k: v["frames_missing"] - v["frames_rebuilt"] for k, v in rep["marker_dropouts"].items()
+                               if v["frames_missing"] > v["frames_rebuilt"]},
+        "keypoints_invalid": {k: v["frames"] for k, v in rep["keypoint_invalid_frames"].items()},
+    }
+    row["met"] = {"rms": row["reachable_rms_cm"] <= 1.5, "skate": row["skate_mm"] <= 5.0,
+                  "penetration": row["penetration_mm"] <= 2.0, "violations": row["violations"] == 0,
+                  "limits": row["limit_share"] <= LIMIT_SHARE_TARGET, "preflight": verdict == "pass"}
+    return row
+
+
+def run(frames: int = 1500, only: str = "") -> Iterator[dict[str, Any]]:
+    with tempfile.TemporaryDirectory(prefix="retarget_unseen_") as tmp:
+        for variant in variants(frames):
+            if only and only not in variant.name:
+                continue
+            start = time.perf_counter()
+            try:
+                motion, marker_set = variant.make(Path(tmp))
+                row = evaluate(motion, marker_set)
+            except SynergyError as err:  # the clip is refused: one line, a miss of every target
+                row = {"error": str(err).splitlines()[0], "met": dict.fromkeys(TARGETS, False)}
+            yield {"variant": variant.name, **row, "wall_s": time.perf_counter() - start}
+
+
+def table_row(row: dict[str, Any]) -> str:
+    missed = [t for t in TARGETS if not row["met"][t]]
+    verdict = "all met" if not missed else "MISSED " + ",".join(missed)
+    if "error" in row:
+        return f"{row['variant']:<44} ERROR {row['error'][:150]}"
+    pre = "" if row["preflight"] == "pass" else f" [{row['preflight'][:90]}]"
+    extra = ""
+    if row["dropouts_unrebuilt"] or row["keypoints_invalid"]:
+        extra = f" unrebuilt {row['dropouts_unrebuilt']} invalid {row['keypoints_invalid']}"
+    return (f"{row['variant']:<44} {row['frames']:5d} {row['marker_set'][:18]:<18} {row['rms_cm']:5.2f} "
+            f"{row['reachable_rms_cm']:5.2f} {row['skate_mm']:5.2f} {row['penetration_mm']:5.2f} "
+            f"{row['violations']:3d} {row['limit_share']:4.0%} {row['limit_joint'][:16]:<16} "
+            f"{row['floor_m']:+.3f} {row['time_scale']:4.2f} {verdict}{pre}{extra}")
+
+
+def main(args: list[str]) -> None:
+    opts = dict(a.split("=", 1) for a in args if "=" in a)
+    frames, only, as_json = int(opts.get("frames", 1500)), opts.get("only", ""), opts.get("json", "0") == "1"
+    print(f"# riley on HOAP-2, held-out-like variants (frames <= {frames or 'all'}); targets: reachable RMS <= 1.5 cm, "
+          f"skate <= 5 mm/frame, penetration <= 2 mm, 0 violations, no joint at a limit in > "
+          f"{LIMIT_SHARE_TARGET:.0%} of frames, preflight passed at the time scale found", flush=True)
+    if not as_json:
+        print(f"{'variant':<44} {'T':>5} {'marker set':<18} {'RMS':>5} {'reach':>5} {'skate':>5} {'pen':>5} "
+              f"{'vio':>3} {'lim':>4} {'joint at limit':<16} {'floor':>6} {'ts':>4} verdict", flush=True)
+    rows = []
+    for row in run(frames, only):
+        rows.append(row)
+        print(json.dumps(row) if as_json else table_row(row), flush=True)
+    ok = sum(all(r["met"].values()) for r in rows)
+    misses = {t: [r["variant"] for r in rows if not r["met"][t]] for t in TARGETS}
+    print(f"# summary: {ok}/{len(rows)} variants meet every target; missed: "
+          + ("; ".join(f"{t} {len(v)} ({', '.join(v[:6])}{', ...' if len(v) > 6 else ''})"
+                       for t, v in misses.items() if v) or "none"), flush=True)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
