@@ -9,9 +9,9 @@ on a loaded machine). Per setting it prints one JSON line:
   the best of ``repeat``, measured alternately so that a change in load hits both; ``ratio`` is their quotient
   (issue #24's targets: ≤ 2 with the filter, ≤ 2.5 with the ZMP loop); ``load_1min`` says how loaded the machine was.
 * ``share``: a cProfile pass over one more episode, the fraction of the episode's profiled time in each part
-  (physics, the controller's step and within it the Pinocchio pass and the solves, the ZMP loop's measured ZMP and
-  the rest of the environment). cProfile inflates the Python-heavy parts, so the shares say where to look, the ratio
-  is the figure.
+  (physics, the controller's step and within it the Pinocchio pass, the contact read after each block of physics
+  steps (sole contacts, ball contact and, with the ZMP loop, the measured ZMP), the ZMP loop and the rest).
+  cProfile inflates the Python-heavy parts, so the shares say where to look, the ratio is the figure.
 
 Pin one core for the per-core figure, e.g. ``taskset -c 0``; BLAS threads are limited to one before numpy loads.
 """
@@ -40,8 +40,7 @@ PARTS = {  # share name -> (file suffix, function name) of the profiled function
     "physics_mj_step": ("~", "<built-in method mujoco._functions.mj_step>"),
     "controller_step": ("controller.py", "step"),
     "kinematics_update": ("kinematics.py", "update"),
-    "measured_zmp": ("simulation.py", "zmp"),
-    "contacts_touching": ("simulation.py", "touching"),
+    "contacts": ("contact_pass.py", "read"),
     "zmp_loop_step": ("com_loop.py", "step"),
 }
 
@@ -57,8 +56,8 @@ def _shares(env: PunchEnv) -> dict[str, float]:
     for part, (suffix, func) in PARTS.items():
         out[part] = round(sum(ct for (path, _, name), (_, _, _, ct, _) in stats.items()
                               if name == func and path.endswith(suffix)) / total, 3)
-    out["rest"] = round(1.0 - out["physics_mj_step"] - out["controller_step"] - out["measured_zmp"]
-                        - out["contacts_touching"] - out["zmp_loop_step"], 3)
+    out["rest"] = round(1.0 - out["physics_mj_step"] - out["controller_step"] - out["contacts"]
+                        - out["zmp_loop_step"], 3)
     return out
 
 

@@ -10,6 +10,7 @@ measured CoM x mapped to (−1, 0): −0.5 at the start, −1 / 0 at ``∓ com_r
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -20,6 +21,7 @@ from pipeline.control.com_pid import lip_omega
 from pipeline.control.servo_compensation import StaticTorques, servo_offsets
 from pipeline.robot.model import Robot
 from plugins.punch.com_loop import ZmpComLoop
+from plugins.punch.contact_pass import ContactPass, Contacts
 from plugins.punch.controller import PunchController, SpaceBasis, ready_pose
 from plugins.punch.options import PunchEnvConfig
 from plugins.punch.punch_arm import punch_arm
@@ -100,6 +102,9 @@ class PunchEnv:
         self.loop: ZmpComLoop | None = None
         self._torques = StaticTorques(robot) if s.compliance or punch_arm(robot).servo_compliance else None
         self._kp = self.sim.servo_gains()[0]
+        self._contact_pass = ContactPass(self.sim)
+        self._contacts: Contacts | None = None
+        """The contacts after the last block of physics steps (or the reset), read once for the whole loop."""
 
     def reset(self, record: bool = False) -> Vec:
         self.controller.reset(self.q0)
@@ -115,6 +120,7 @@ class PunchEnv:
         self._com0 = self.sim.com()
         s = self.settings
         self.loop = ZmpComLoop(s.zmp_loop, height, s.control_dt, s.com_range) if s.com_control == "zmp" else None
+        self._contacts = self._contact_pass.read(zmp=self.loop is not None)
         self.record = StepRecord() if record else None
         if record:
             self._sample(np.array(self.q0[7:]))
@@ -150,14 +156,15 @@ class PunchEnv:
             targets = self._servo_targets(ctrl.q)
             sim.step(targets, self.n_physics)
             self.t = round(self.t + s.control_dt, 9)
-            left, right, other = sim.touching()
-            v = float(np.linalg.norm(sim.ball_vel()))
-            if self.hit_time is None and (v > HIT_SPEED or sim.ball_touched()):
+            contacts = self._contacts = self._contact_pass.read(zmp=self.loop is not None)
+            left, right, other = contacts.left, contacts.right, contacts.other
+            v = self._ball_speed()
+            if self.hit_time is None and (v > HIT_SPEED or contacts.ball_touched):
                 self.hit_time = self.t
             if self.t >= s.motion.start and self.punch_hit_time is None:
                 if self._speed_at_punch is None:
                     self._speed_at_punch = v
-                if sim.ball_touched() or v > self._speed_at_punch + HIT_SPEED:
+                if contacts.ball_touched or v > self._speed_at_punch + HIT_SPEED:
                     self.punch_hit_time = self.t
             self.max_ball_speed = max(self.max_ball_speed, v)
             if self.record is not None:
@@ -173,7 +180,7 @@ class PunchEnv:
             reward = JUMP_REWARD
             self.done = True
         else:
-            reward = (self.t - s.reward_bias) * float(np.linalg.norm(sim.ball_vel()))
+            reward = (self.t - s.reward_bias) * self._ball_speed()
             self.done = self.steps >= self.n_steps or (s.after_hit > 0 and self.punch_hit_time is not None and
                                                        self.t >= self.punch_hit_time + s.after_hit - 1e-9)
         return self.state(), reward, self.done
@@ -187,10 +194,17 @@ class PunchEnv:
         offsets = servo_offsets(self._torques(q, (True, True)), self._kp)
         return np.asarray(np.clip(joints + offsets, self.robot.lower, self.robot.upper))
 
+    def _ball_speed(self) -> float:
+        """[m/s] the ball's speed now: ``np.linalg.norm`` of its velocity, as that computes it (√(v·v))."""
+        vel = self.sim.ball_vel()
+        return math.sqrt(vel.dot(vel))
+
     def _loop_speed(self, goal: float) -> float:
-        """The closed ZMP loop's CoM speed for this control step (``com_control = "zmp"``)."""
-        assert self.loop is not None
-        zmp = self.sim.zmp()
+        """The closed ZMP loop's CoM speed for this control step (``com_control = "zmp"``), from the ZMP measured
+        after the last block of physics steps (``Simulation.zmp`` of the live data, as :class:`ContactPass` reads
+        it)."""
+        assert self.loop is not None and self._contacts is not None
+        zmp = self._contacts.zmp
         along = float(self.controller.line[:2] @ (zmp - self._com0[:2])) if np.all(np.isfinite(zmp)) else None
         return self.loop.step(goal, along)
 
