@@ -53,6 +53,7 @@ from pipeline.control.double_support import double_support_from_jacobians
 from pipeline.control.pseudo_inverse import GRAM_MAX_COND, gram_pinv
 from pipeline.errors import InputError
 from pipeline.robot.model import Robot
+from plugins.punch.compiled_rates import weighted_rates
 from plugins.punch.kinematics import PunchKinematics
 from plugins.punch.options import ControlConfig, PunchMotionConfig
 from plugins.punch.punch_arm import punch_arm
@@ -226,11 +227,27 @@ class PunchController:
         return float(self.line @ (self.com_ref - self.com0))
 
     def joint_rates(self, t: float, speed: float) -> tuple[Vec, Vec]:
-        """(q̇ (n,), v (nv,)) at the current kinematic state for the CoM speed ``speed`` [m/s] along the line."""
+        """(q̇ (n,), v (nv,)) at the current kinematic state for the CoM speed ``speed`` [m/s] along the line.
+
+        In the weighted mode by one compiled call (:func:`~plugins.punch.compiled_rates.weighted_rates`), or by
+        :meth:`lapack_rates` where that declines (singular or ill-conditioned normal equations)."""
         kin = self._kin
         kin.update(self.q)
         if self.space is not None:
             return self._feature_rates(t, speed)
+        s = self.settings
+        com_vel = self.line * speed + s.com_gain * (self.com_ref - kin.com)
+        hand_vel, j_ra = self._hand_velocity(t)
+        v = np.empty(self.robot.nv)
+        if weighted_rates(kin.j_support, kin.j_stack, j_ra, com_vel, hand_vel, self._com_inv_w, self._arm_inv_w,
+                          s.damping, v):
+            return np.array(v[6:]), v
+        return self.lapack_rates(t, speed)
+
+    def lapack_rates(self, t: float, speed: float) -> tuple[Vec, Vec]:
+        """:meth:`joint_rates` of the weighted mode by NumPy products and LAPACK solves (the SVD where the normal
+        equations are ill-conditioned), at the kinematic state of the last :meth:`joint_rates`."""
+        kin = self._kin
         s, inv_w, cj, pj = self.settings, self._com_inv_w, self._cj, self._pj
         # the double-support reduction (double_support_from_jacobians) without its n × n projector N = I − C⁺ C:
         # every product with N is applied as x − C⁺ (C x). cj = [C; J_ds] (9, n), pj = [C⁺ | J_ds⁺] (n, 9).
