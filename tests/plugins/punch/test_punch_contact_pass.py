@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pipeline.robot import load_robot
-from plugins.punch.contact_pass import ContactPass
+from plugins.punch.contact_pass import ContactPass, _numpy_sum
 from plugins.punch.env import PunchEnv, run_episode
 from plugins.punch.options import PunchEnvConfig
 
@@ -73,3 +73,11 @@ def test_without_contacts_nothing_touches_and_there_is_no_zmp(robot):
     assert env.sim.data.ncon == 0
     assert (got.left, got.right, got.other, got.ball_touched) == (False, False, False, False)
     assert np.isnan(got.zmp).all() and np.isnan(env.sim.zmp()).all()
+
+
+def test_the_compiled_sum_adds_in_numpy_s_order():
+    """Sequential below 8 terms, pairwise with 8 partial sums up to 128, halved beyond: bit for bit ``a.sum()``."""
+    rng = np.random.default_rng(9)
+    for n in [*range(0, 40), 127, 128, 129, 300]:
+        a = rng.standard_normal(n) * 10.0 ** rng.uniform(-3, 3, n)
+        assert _numpy_sum(a, n) == a.sum(), n
