@@ -5,7 +5,10 @@ the set whose marker names match best is the template, and each of its markers i
 the most similar name (case, separators and ``L``/``Left``/``R``/``Right`` spellings normalised; the names of the
 markers at the same place in the other shipped sets count as synonyms). A standing frame (the frame whose feet
 are lowest and whose markers are all present) checks the anatomy: a label mapped to a left-side marker must lie
-on the left of the pelvis. Every guess is commented in the TOML; a marker with no match is left as ``TODO``.
+on the left of the pelvis. Every guess is commented in the TOML; a clip label is guessed for one marker only
+(the most similar pair first: a sparser lab's ``LWRA`` is not also its missing ``LWRB``). A marker with no match
+is left out of a list that has others (an average, an axis end; with a ``CHECK`` comment), an optional keypoint
+none of whose markers matches is left out (commented), and any other is left as ``TODO``.
 """
 
 from __future__ import annotations
@@ -108,22 +111,27 @@ def draft(motion: Motion) -> Draft:
     frame = standing_frame(motion)
     pos = {lab: motion.markers[frame, k] for k, lab in enumerate(labels)}
     guesses: dict[str, tuple[str, float]] = {}
-    for m in _markers(template):  # first by the template's own names ...
-        lab, score = best(m, {_norm(m)}, set())
-        if lab is not None:
+    pairs = sorted(((difflib.SequenceMatcher(None, _norm(m), norm[lab]).ratio(), -i, m, lab)
+                    for i, m in enumerate(_markers(template)) for lab in labels
+                    if not _other_side(_norm(m)[:1], norm[lab][:1])), reverse=True)
+    used: set[str] = set()
+    for score, _, m, lab in pairs:  # first by the template's own names, each label for one marker only ...
+        if score < MATCH:
+            break
+        if m not in guesses and lab not in used:
             guesses[m] = (lab, score)
-    used = {g[0] for g in guesses.values()}
+            used.add(lab)
     todo: list[str] = []
     for m in _markers(template):  # ... then by the names of the same markers in the other sets, stricter
         if m not in guesses:
-            lab, score = best(m, {_norm(x) for x in synonyms.get(m, set()) - {m}} or {_norm(m)}, used)
-            if lab is not None and score >= SYNONYM_MATCH:
-                guesses[m] = (lab, score)
-                used.add(lab)
+            found, score = best(m, {_norm(x) for x in synonyms.get(m, set()) - {m}} or {_norm(m)}, used)
+            if found is not None and score >= SYNONYM_MATCH:
+                guesses[m] = (found, score)
+                used.add(found)
             else:
                 todo.append(m)
     side_notes = _side_check(template, guesses, pos)
-    text = _write(template, guesses, todo, side_notes, file, frame)
+    text, todo = _write(template, guesses, todo, side_notes, file, frame)
     return Draft(text=text, template=template.name, todo=todo, guesses=guesses)
 
 
@@ -148,52 +156,76 @@ def _side_check(ms: MarkerSet, guesses: dict[str, tuple[str, float]], pos: dict[
 
 
 def _write(ms: MarkerSet, guesses: dict[str, tuple[str, float]], todo: list[str], notes: dict[str, str],
-           file: object, frame: int) -> str:
+           file: object, frame: int) -> tuple[str, list[str]]:
+    """The draft's TOML text and the markers still left as ``TODO_<name>``: a marker with no label is left out
+    of a list that has others (an average, an axis end, a cluster; commented), and an optional keypoint none of
+    whose markers has a label is left out (commented); the rest stay ``TODO``."""
     raw = tomllib.loads(ms.path.read_text())
 
     def name(m: str) -> str:
         return guesses[m][0] if m in guesses else f"TODO_{m}"
 
     def names(ms_: list[str]) -> str:
-        return "[" + ", ".join(f'"{name(m) if m not in raw["keypoints"] else m}"' for m in ms_) + "]"
+        found = [m for m in ms_ if m in guesses or m in raw["keypoints"]]
+        kept = found if found else ms_
+        return "[" + ", ".join(f'"{name(m) if m not in raw["keypoints"] else m}"' for m in kept) + "]"
+
+    def missing(ms_: list[str]) -> list[str]:
+        return [m for m in ms_ if m not in guesses and m not in raw["keypoints"]]
+
+    def unlabelled_optional(spec: Any) -> bool:
+        return bool(spec.get("optional")) and not [m for m in spec["markers"] if m in guesses or m in raw["keypoints"]]
 
     lines = [f"# Draft marker set for {Path(str(file)).name} (synergy markerset draft), standing frame {frame}.",
              f"# Template: the shipped set {ms.name!r} (its markers matched this clip's labels best).",
              "# Check every line marked CHECK or TODO, then retarget with --set marker_set=PATH",
              "# (docs/marker-sets.md describes the format)."]
-    if todo:
-        lines.append(f"# TODO: no label resembles {', '.join(todo)}; put the right label in place of TODO_<name>.")
     old_format = raw.get("version", 1) == 1  # read as written: the same frames, only the version is new
-    lines += [f"version = {FORMAT}", f'name = "{Path(str(file)).stem}_draft"', ""]
+    body = [f"version = {FORMAT}", f'name = "{Path(str(file)).stem}_draft"', ""]
     for fname, spec in raw.get("frames", {}).items():
-        lines.append(f"[frames.{fname}]")
+        body.append(f"[frames.{fname}]")
+        lists = [spec.get("origin", [])] + [spec[a][e] for a in ("forward", "left", "up") if a in spec
+                                            for e in ("from", "to")]
+        gone = sorted({m for group in lists for m in missing(group) if len(missing(group)) < len(group)})
+        if gone:
+            body.append(f"# CHECK: no label resembles {', '.join(gone)}; left out of this frame's averages")
         if "origin" in spec:
-            lines.append(f"origin = {names(spec['origin'])}")
+            body.append(f"origin = {names(spec['origin'])}")
         for axis in ("forward", "left", "up"):
             if axis in spec:
-                lines.append(f"{axis} = {{ from = {names(spec[axis]['from'])}, to = {names(spec[axis]['to'])} }}")
+                body.append(f"{axis} = {{ from = {names(spec[axis]['from'])}, to = {names(spec[axis]['to'])} }}")
         if "rigid" in spec:
-            lines.append(f"rigid = {_toml_value(spec['rigid'])}")
-        lines.append("")
+            body.append(f"rigid = {_toml_value(spec['rigid'])}")
+        body.append("")
     for kp, spec in raw["keypoints"].items():
-        lines.append(f"[keypoints.{kp}]")
+        if unlabelled_optional(spec):
+            body += [f"# keypoints.{kp} (optional) left out: no label resembles {', '.join(spec['markers'])}", ""]
+            continue
+        body.append(f"[keypoints.{kp}]")
         for m in spec["markers"]:
             if m in guesses and guesses[m][0] != m:
-                lines.append(f"# guessed: {guesses[m][0]} for {ms.name}'s {m} (name similarity {guesses[m][1]:.2f})")
+                body.append(f"# guessed: {guesses[m][0]} for {ms.name}'s {m} (name similarity {guesses[m][1]:.2f})")
             if m in notes:
-                lines.append(f"# {notes[m]}")
-        lines.append(f"markers = {names(list(spec['markers']))}")
+                body.append(f"# {notes[m]}")
+        gone = missing(list(spec["markers"]))
+        if gone and len(gone) < len(spec["markers"]):
+            body.append(f"# CHECK: no label resembles {', '.join(gone)}; averaged over the other markers")
+        body.append(f"markers = {names(list(spec['markers']))}")
         if old_format and "offset" in spec and spec.get("frame") == "pelvis" and kp.endswith(LIMBS):
-            lines.append(f"# CHECK: the template ({ms.name}, format 1) gives this limb offset in the pelvis frame, "
-                         "right only while the limb points along the pelvis; format 2 gives it in the limb's "
-                         "segment frame (docs/marker-sets.md, 'Segment frames')")
+            body.append(f"# CHECK: the template ({ms.name}, format 1) gives this limb offset in the pelvis frame, "
+                        "right only while the limb points along the pelvis; format 2 gives it in the limb's "
+                        "segment frame (docs/marker-sets.md, 'Segment frames')")
         for key in ("frame", "offset", "optional"):
             if key in spec:
-                lines.append(f"{key} = {_toml_value(spec[key])}")
+                body.append(f"{key} = {_toml_value(spec[key])}")
         if "scale" in spec:
-            lines.append(f"scale = {names(list(spec['scale']))}")
-        lines.append("")
-    return "\n".join(lines)
+            body.append(f"scale = {names(list(spec['scale']))}")
+        body.append("")
+    text = "\n".join(body)
+    still = [m for m in todo if f'"TODO_{m}"' in text]
+    if still:
+        lines.append(f"# TODO: no label resembles {', '.join(still)}; put the right label in place of TODO_<name>.")
+    return "\n".join([*lines, text]), still
 
 
 def _toml_value(value: Any) -> str:

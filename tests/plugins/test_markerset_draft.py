@@ -89,3 +89,24 @@ def test_an_existing_out_file_is_kept_unless_forced_and_a_retargeter_without_mar
     assert main(["markerset", "draft", str(src), "--out", str(out), "--force"]) == 0
     assert load_markerset(str(out)).keypoints and out.read_text() != "# my edits\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mine.toml"]  # no temporary, nothing for joints
+
+
+def test_a_sparser_lab_drafts_without_todo_and_no_label_is_used_twice(tmp_path):
+    motion = ingest(clip("cmu_basketball_dribble_shoot.c3d"))
+    gone = {"LFHD", "RFHD", "LBHD", "RBHD", "T10", "STRN", "RBAC", "LTHI", "RTHI", "LWRB"}  # 10 fewer markers
+    keep = [k for k, lab in enumerate(motion.labels) if lab not in gone]
+    sparse = dataclasses.replace(motion, labels=tuple("Lab07:" + motion.labels[k] for k in keep),
+                                 markers=motion.markers[:, keep], valid=motion.valid[:, keep])
+    result = draft(sparse)
+    assert result.todo == [] and "TODO_" not in result.text
+    labels = [g[0] for g in result.guesses.values()]
+    assert len(labels) == len(set(labels))  # before: LWRB guessed as Lab07:LWRA, the hand's other marker
+    assert "LWRB" not in result.guesses
+    assert "# CHECK: no label resembles LWRB; averaged over the other markers" in result.text
+    assert "# keypoints.head (optional) left out" in result.text
+    out = tmp_path / "sparse.toml"
+    out.write_text(result.text)
+    ms = load_markerset(str(out))
+    assert ms.keypoints["left_hand"]["markers"] == ["Lab07:LWRA"] and "head" not in ms.keypoints
+    traj = _retarget_short(sparse, out)
+    assert traj.report["joint_limit_violations"] == 0 and traj.report["keypoint_rms_m"] < 0.03
