@@ -205,7 +205,8 @@ class PunchEnv:
         it)."""
         assert self.loop is not None and self._contacts is not None
         zmp = self._contacts.zmp
-        along = float(self.controller.line[:2] @ (zmp - self._com0[:2])) if np.all(np.isfinite(zmp)) else None
+        finite = math.isfinite(zmp[0]) and math.isfinite(zmp[1])
+        along = float(self.controller.line[:2] @ (zmp - self._com0[:2])) if finite else None
         return self.loop.step(goal, along)
 
     def _lip_limited(self, goal: float, offset: float) -> float:
