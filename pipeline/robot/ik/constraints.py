@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from pipeline.errors import InputError
@@ -128,17 +129,47 @@ class FloorPoints:
 
         The frame's LOCAL_WORLD_ALIGNED Jacobian rows are formed from ``kin``'s joint Jacobian as
         :mod:`pipeline.robot.ik.frame_rows` does (the same numbers as ``pinocchio.getFrameJacobian``)."""
+        rows, z = np.empty((len(self.offsets), kin.nv)), np.empty(len(self.offsets))
+        self.rows_into(kin, rows, z)
+        return rows, z
+
+    def rows_into(self, kin: Kinematics, rows: Vec, z: Vec) -> None:
+        """:meth:`rows` written into ``rows`` (C, nv) and ``z`` (C,): the offsets turned into world axes by one
+        product, the rest compiled (:func:`_floor_rows`, numpy's element-wise operations in their order)."""
         pos, rot, mask = self._views(kin)
-        r = self.offsets @ rot.T  # (C, 3) offsets in world axes
-        j = kin.joint_jacobian()
-        lin_z = (j[2] - (pos[0] * j[4] - pos[1] * j[3])) * mask  # z of v_O − p × ω
-        wx, wy = j[3] * mask, j[4] * mask
-        rows = lin_z[None] + r[:, 1:2] * wx[None] - r[:, 0:1] * wy[None]  # z of (v + ω × r)
-        return rows, pos[2] + r[:, 2]
+        _floor_rows(kin.joint_jacobian(), pos, self.offsets @ rot.T, mask, rows, z)
 
     def lowest(self, kin: Kinematics, q: Vec | None = None) -> float:
         """[m] height of the lowest point at ``q`` (None: at the current placements)."""
         if q is not None:
             pin.framesForwardKinematics(kin.model, kin.data, q)
         pos, rot, _ = self._views(kin)
-        return float(pos[2] + (self.offsets @ rot.T)[:, 2].min())
+        return float(pos[2]) + min((self.offsets @ rot.T)[:, 2].tolist())  # = the min of the heights, to the bit
+
+
+@njit(cache=True)
+def _floor_rows(j: Vec, pos: Vec, r: Vec, mask: Vec, rows: Vec, z: Vec) -> None:  # pragma: no cover - compiled
+    """Rows ``z of (v_O − p × ω + ω × r)`` masked to the frame's support and heights ``p_z + r_z`` of the points at
+    world offsets ``r`` (C, 3) from the frame's position ``pos``: numpy's ``(j[2] − (p_x j[4] − p_y j[3])) mask +
+    r_y (j[3] mask) − r_x (j[4] mask)``, element by element in the same order (bit for bit)."""
+    nv = j.shape[1]
+    for c in range(r.shape[0]):
+        z[c] = pos[2] + r[c, 2]
+        for v in range(nv):
+            m = mask[v]
+            lin_z = (j[2, v] - (pos[0] * j[4, v] - pos[1] * j[3, v])) * m
+            rows[c, v] = lin_z + r[c, 1] * (j[3, v] * m) - r[c, 0] * (j[4, v] * m)
+
+
+@njit(cache=True)
+def intersect_box(lo_q: Vec, hi_q: Vec, lo_c: Vec, hi_c: Vec) -> None:  # pragma: no cover - compiled
+    """``[lo_q, hi_q]`` ∩ ``[lo_c, hi_c]`` in place, per joint; where they miss, both ends pin to the nearest edge of
+    ``[lo_q, hi_q]`` (``hi_q`` if ``lo_c`` is above it, else ``lo_q``). np.maximum / np.minimum's choices (nan
+    propagates, the first of equal values)."""
+    for i in range(lo_q.shape[0]):
+        a, b, c, d = lo_q[i], hi_q[i], lo_c[i], hi_c[i]
+        lo = a if (a >= c or a != a) else c
+        hi = b if (b <= d or b != b) else d
+        if lo > hi:
+            lo = hi = b if c > b else a
+        lo_q[i], hi_q[i] = lo, hi

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from pipeline.robot.ik.constraints import AccelerationBounds, FloorPoints, JointBounds, VelocityBounds
@@ -121,10 +122,13 @@ class FrameIK:
         self.velocity = VelocityBounds(robot, c.velocity_limit)
         limited = np.any(np.asarray(c.acceleration_limit, dtype=float) > 0)
         self.accel_bounds = AccelerationBounds(robot, c.acceleration_limit) if limited else None
+        self._predicting = bool(self._accel_weight.any()) or self.accel_bounds is not None
         self.constraints: list[Constraint] = [JointBounds(robot), self.velocity, *self._accel_boxes()]
         self.floors: list[FloorPoints] = []
         self.problem = IKProblem(self.kin, self.tasks, self.constraints)
         self._point_views: list[Vec] | None = None
+        self._tables: tuple[Vec | None, Vec | None] = (None, None)
+        self._frame_ids: tuple[NDArray[np.intp], NDArray[np.intp]] = (np.zeros(0, np.intp), np.zeros(0, np.intp))
         self._rotation_views: list[Vec] = []
         self._configs: dict[int, IKConfig] = {}
 
@@ -152,6 +156,12 @@ class FrameIK:
         if self._point_views is None:  # live views of the placements, made once
             self._point_views = [kin.translation(t.frame) for t in self.points]
             self._rotation_views = [kin.rotation(t.frame) for t in self.orientations]
+            self._tables = (kin.frame_translations(), kin.frame_rotations())
+            self._frame_ids = (np.array([t.frame for t in self.points], dtype=np.intp),
+                               np.array([t.frame for t in self.orientations], dtype=np.intp))
+        table_t, table_r = self._tables
+        if table_t is not None and table_r is not None:  # one gather each (copies: the same numbers)
+            return table_t[self._frame_ids[0]], table_r[self._frame_ids[1]]
         pos = np.array(self._point_views).reshape(-1, 3)
         rot = np.array(self._rotation_views).reshape(-1, 3, 3)
         return pos, rot
@@ -168,26 +178,23 @@ class FrameIK:
                   else np.asarray(targets.hard_points, bool))
         hard_r = (np.zeros(len(self.orientations), bool) if targets.hard_rotations is None
                   else np.asarray(targets.hard_rotations, bool))
-        # finite sums: no nan or inf; min with initial 0: >= 0 for every weight (and for none); else each task's
-        # setter names the bad one
-        checked = bool(np.isfinite(weights.sum()) and np.isfinite(rot_weights.sum())
-                       and weights.min(initial=0.0) >= 0 and rot_weights.min(initial=0.0) >= 0)
-        for task, point, weight, hard in zip(self.points, points, weights.tolist(), hard_p.tolist(), strict=True):
-            task.target, task.hard = point, hard
-            if checked:
+        if _valid_weights(weights, rot_weights):  # every one finite and >= 0: filled unchecked
+            for task, point, weight, hard in zip(self.points, points, weights.tolist(), hard_p.tolist(), strict=True):
+                task.target, task.hard = point, hard
                 task.fill_weight(weight)
-            else:
-                task.weight = weight
-        for rtask, rot, weight, hard in zip(self.orientations, rots, rot_weights.tolist(), hard_r.tolist(),
-                                            strict=True):
-            rtask.target, rtask.hard = rot, hard
-            if checked:
+            for rtask, rot, weight, hard in zip(self.orientations, rots, rot_weights.tolist(), hard_r.tolist(),
+                                                strict=True):
+                rtask.target, rtask.hard = rot, hard
                 rtask.fill_weight(weight)
-            else:
-                rtask.weight = weight
+        else:  # each task's setter names the bad one
+            for task, point, weight, hard in zip(self.points, points, weights.tolist(), hard_p.tolist(), strict=True):
+                task.target, task.hard, task.weight = point, hard, weight
+            for rtask, rot, weight, hard in zip(self.orientations, rots, rot_weights.tolist(), hard_r.tolist(),
+                                                strict=True):
+                rtask.target, rtask.hard, rtask.weight = rot, hard, weight
         self.smoothness.reference = q_prev
         self.velocity.reference, self.velocity.dt = q_prev, dt
-        if self._accel_weight.any() or self.accel_bounds is not None:
+        if self._predicting:
             self._predict(q_prev, q_before, dt)
         if n_iter not in self._configs:
             self._configs[n_iter] = IKConfig(iterations=n_iter, release_bounds=self.config.release_bounds,
@@ -208,3 +215,15 @@ class FrameIK:
     def lowest_corner(self, q: Vec) -> float:
         """[m] height of the lowest floor corner at ``q`` (inf without corners)."""
         return min((f.lowest(self.kin, q) for f in self.floors), default=float("inf"))
+
+
+@njit(cache=True)
+def _valid_weights(points: Vec, rotations: Vec) -> bool:  # pragma: no cover - compiled
+    """True when every weight of both (1-D) arrays is finite and >= 0 (nan fails the test)."""
+    for w in points:
+        if not 0.0 <= w < np.inf:
+            return False
+    for w in rotations:  # noqa: SIM110 - a plain loop compiles
+        if not 0.0 <= w < np.inf:
+            return False
+    return True

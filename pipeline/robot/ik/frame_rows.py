@@ -53,7 +53,7 @@ class PointRows:
 
     def load_targets(self) -> None:
         """Copy the tasks' targets (once per solve: they are fixed during it)."""
-        self._target[:] = [t.target for t in self.tasks]
+        np.concatenate([t.target for t in self.tasks], out=self._target.reshape(-1))
 
     def compute(self) -> None:
         """Jacobian rows and residuals ``target − p`` at the current placements."""
@@ -114,9 +114,10 @@ class OrientationRows:
 
     def load_targets(self) -> None:
         """Keep the tasks' targets (once per solve)."""
-        self._targets = [np.asarray(t.target, dtype=float) for t in self.tasks]
-        if self._table is not None:
-            self._target[:] = self._targets
+        if self._table is not None:  # copied into one array (a rotation near π reads its task's own, as pinocchio)
+            np.concatenate([t.target for t in self.tasks], out=self._target.reshape(-1, 3))
+        else:
+            self._targets = [np.asarray(t.target, dtype=float) for t in self.tasks]
 
     def compute(self) -> None:
         """Jacobian rows and residuals at the current placements: compiled (the rotation log as
@@ -126,7 +127,7 @@ class OrientationRows:
                                  self._err, self._singular):
                 for s in np.flatnonzero(self._singular).tolist():
                     rot = self._rot_views[s]
-                    self._err[s] = rot @ pin.log3(rot.T @ self._targets[s])
+                    self._err[s] = rot @ pin.log3(rot.T @ np.asarray(self.tasks[s].target, dtype=float))
             return
         np.multiply(self._angular[None], self._mask, out=self._jac)
         for k, rot in enumerate(self._rot_views):

@@ -41,7 +41,13 @@ from numpy.typing import NDArray
 from pipeline.errors import InputError
 from pipeline.robot.ik import box, compiled_step
 from pipeline.robot.ik.box import box_solve as box_solve  # the public box solve, as before
-from pipeline.robot.ik.constraints import AccelerationBounds, FloorPoints, JointBounds, VelocityBounds
+from pipeline.robot.ik.constraints import (
+    AccelerationBounds,
+    FloorPoints,
+    JointBounds,
+    VelocityBounds,
+    intersect_box,
+)
 from pipeline.robot.ik.frame_rows import OrientationRows, PointRows, batched
 from pipeline.robot.ik.tasks import Damping, FramePosition, Kinematics, Task, softenings_set
 
@@ -113,6 +119,8 @@ class IKProblem:
                 rows += 1
         self._diagonal = [(t, e) for t, _, e in self._views if t.diagonal]
         self._groups, self._single = _rows_plan(kin, self._stacked, self._jac, self._err, bounds)
+        self._weights = np.zeros(int(bounds[-1]))  # every stacked task's row weights: each task's are a view
+        self._weight_views = [self._weights[bounds[k]:bounds[k + 1]] for k in range(len(self._stacked))]
         self._js, self._ew = np.empty_like(self._jac), np.empty_like(self._err)  # the normal equations' arrays
         self._h, self._g = np.empty((nv, nv)), np.empty(nv)
         self._h_diag = self._h.reshape(-1)[:: nv + 1]  # a view: h's diagonal
@@ -123,7 +131,8 @@ class IKProblem:
         self._boxes = [c for c in constraints if not isinstance(c, FloorPoints)]
         self._floors = [c for c in constraints if isinstance(c, FloorPoints)]
         self._diag_err = diag_err  # row k: the k-th diagonal task's residual
-        self._pulling: dict[tuple[bool, ...], NDArray[np.intp]] = {}  # hard flags -> the diagonal tasks that pull
+        self._diag_plans: dict[tuple[bool, ...], _DiagonalPlan] = {}  # hard flags -> soft, pulling, hard ones
+        self._floor_buffers: dict[tuple[int, ...], tuple[Vec, Vec, list[tuple[FloorPoints, Vec, Vec]]]] = {}
         self._hard_cache: dict[tuple[int | bool, ...], tuple[NDArray[np.bool_], NDArray[np.intp], Vec]] = {}
         self._no_extra = (np.zeros((0, nv)), np.zeros(0), np.zeros(0))
         self._no_floor = (np.zeros((0, nv)), np.zeros(0))
@@ -136,7 +145,7 @@ class IKProblem:
         kin, err, free_j = self.kin, self._err, self._free_j
         stacked = self._stacked
         hard, hard_rows, eps = self._hard_layout()
-        sw = np.sqrt(np.concatenate([t.weight for t in stacked])) * ~hard if stacked else np.zeros(0)  # 0: hard
+        sw = np.sqrt(self._stacked_weights()) * ~hard  # 0: hard
         tol = config.tolerance
         converging = np.repeat([t.converge for t in stacked], self._dims).astype(bool) if tol is not None else hard
         diag = self._diagonal_terms()
@@ -184,6 +193,14 @@ class IKProblem:
         kept = tuple(e.copy() for _, _, e in self._views) if residuals else ()
         return IKResult(q=q, steps=steps, error=error, residuals=kept)
 
+    def _stacked_weights(self) -> Vec:
+        """(M,) the stacked tasks' row weights as set now: the tasks keep them in views of one array
+        (:meth:`.tasks.Task.share_weight`); a task given an array of its own since is shared anew."""
+        for t, view in zip(self._stacked, self._weight_views, strict=True):
+            if t.weight is not view:
+                t.share_weight(view)
+        return self._weights
+
     def _hard_layout(self) -> tuple[NDArray[np.bool_], NDArray[np.intp], Vec]:
         """(M,) which stacked rows are hard, their indices and their softening, as the tasks are set now (kept
         while the hard flags stay the same and no task's softening is set)."""
@@ -200,37 +217,49 @@ class IKProblem:
         return layout
 
     def _diagonal_terms(self) -> _Diagonal:
-        """The regularisation tasks as the solve uses them (their weights as of now)."""
+        """The regularisation tasks as the solve uses them (their weights as of now; which of them are soft, pull
+        and are hard is laid out once per set of hard flags)."""
         diagonal = self._diagonal
-        diag_w = np.zeros(self.nv)
-        for t, _ in diagonal:
-            if not t.hard:
-                diag_w = diag_w + t.weight
         flags = tuple(t.hard for t, _ in diagonal)
-        if flags not in self._pulling:  # Damping's residual is 0: no gradient term
-            self._pulling[flags] = np.array([k for k, (t, _) in enumerate(diagonal)
-                                             if not t.hard and type(t) is not Damping], dtype=np.intp)
-        pulling = self._pulling[flags]
-        pulls = [(diagonal[k][0].weight, diagonal[k][1]) for k in pulling.tolist()]
-        hard = [(np.flatnonzero(t.weight > 0), t.softening, e) for t, e in diagonal if t.hard] if any(flags) else []
+        plan = self._diag_plans.get(flags)
+        if plan is None:  # Damping's residual is 0: no gradient term
+            pulling = np.array([k for k, (t, _) in enumerate(diagonal) if not t.hard and type(t) is not Damping],
+                               dtype=np.intp)
+            plan = ([t for t, _ in diagonal if not t.hard], [diagonal[k] for k in pulling.tolist()], pulling,
+                    [(t, e) for t, e in diagonal if t.hard])
+            self._diag_plans[flags] = plan
+        soft, pulling_tasks, pulling, hard_tasks = plan
+        diag_w = np.zeros(self.nv)
+        for t in soft:
+            diag_w += t.weight  # in the tasks' order, as the sum it replaces
+        pulls = [(t.weight, e) for t, e in pulling_tasks]
+        hard = [(np.flatnonzero(t.weight > 0), t.softening, e) for t, e in hard_tasks]
         pull_w = np.array([w for w, _ in pulls]) if pulls else np.zeros((0, self.nv))
         return _Diagonal(diag_w, pulls, hard, pull_w, pulling)
 
     def _joint_box(self) -> tuple[Vec, Vec]:
         """(n,) the intersection of every box, in order: a box that misses the ones before it only pins to their
-        nearest edge; unbounded on frozen joints."""
+        nearest edge; unbounded on frozen joints (each intersection compiled: :func:`.constraints.intersect_box`)."""
         lo_q, hi_q = np.full(self.nv - 6, -np.inf), np.full(self.nv - 6, np.inf)
         for c in self._boxes:
-            lo_c, hi_c = c.box()
-            lo_n, hi_n = np.maximum(lo_q, lo_c), np.minimum(hi_q, hi_c)
-            empty = lo_n > hi_n
-            if empty.any():
-                edge = np.where(lo_c > hi_q, hi_q, lo_q)
-                lo_n[empty] = hi_n[empty] = edge[empty]
-            lo_q, hi_q = lo_n, hi_n
+            intersect_box(lo_q, hi_q, *c.box())
         if not self._all_free:
             lo_q[~self._free_j], hi_q[~self._free_j] = -np.inf, np.inf
         return lo_q, hi_q
+
+    def _floor_rows(self, floors: list[FloorPoints]) -> tuple[Vec, Vec]:
+        """The active floor points' (C, nv) height rows and (C,) heights, stacked (into arrays kept per set of
+        active floors: the step reads them before the next call)."""
+        key = tuple(id(c) for c in floors)
+        kept = self._floor_buffers.get(key)
+        if kept is None:
+            sizes = np.cumsum([0, *(len(c.offsets) for c in floors)])
+            rows, z = np.empty((int(sizes[-1]), self.nv)), np.empty(int(sizes[-1]))
+            kept = (rows, z, [(c, rows[a:b], z[a:b]) for c, a, b in zip(floors, sizes[:-1], sizes[1:], strict=True)])
+            self._floor_buffers[key] = kept
+        for c, r, z in kept[2]:
+            c.rows_into(self.kin, r, z)
+        return kept[0], kept[1]
 
     def _compiled_step(self, q: Vec, sw: Vec, hard_rows: NDArray[np.intp], eps: Vec, diag: _Diagonal, lo_q: Vec,
                        hi_q: Vec, floors: list[FloorPoints], release: bool) -> Vec:
@@ -242,10 +271,7 @@ class IKProblem:
                      np.concatenate([soft[sel] for sel, soft, _ in diag.hard]))
         else:
             extra = self._no_extra
-        if floors:
-            c_rows, c_z = _floor_rows(self.kin, floors)
-        else:
-            c_rows, c_z = self._no_floor
+        c_rows, c_z = self._floor_rows(floors) if floors else self._no_floor
         return compiled_step.step(self._jac, self._err, sw, hard_rows, eps, diag.weight, diag.pull_w, self._diag_err,
                                   diag.pull_index, *extra, lo_q, hi_q, q, self.fixed, release, c_rows, c_z, self.stats)
 
@@ -271,7 +297,7 @@ class IKProblem:
         np.subtract(hi_q, q[7:], out=hi[6:])
         dq = box.box_solve(h, g, con, rhs, lo, hi, e_con, fixed, release=release)
         if floors:
-            c_rows, c_z = _floor_rows(self.kin, floors)
+            c_rows, c_z = self._floor_rows(floors)
             dq = box.floor_passes(c_rows, c_z, dq, h, g, con, rhs, lo, hi, e_con, fixed, release)
         return dq
 
@@ -306,12 +332,9 @@ def _rows_plan(kin: Kinematics, stacked: list[Task], jac: Vec, err: Vec, bounds:
     return groups, single
 
 
-def _floor_rows(kin: Kinematics, floors: list[FloorPoints]) -> tuple[Vec, Vec]:
-    """The active floor points' (C, nv) height rows and (C,) heights, stacked."""
-    if len(floors) == 1:
-        return floors[0].rows(kin)
-    rows = [c.rows(kin) for c in floors]
-    return np.concatenate([r for r, _ in rows]), np.concatenate([z for _, z in rows])
+_DiagonalPlan = tuple[list[Task], list[tuple[Task, Vec]], NDArray[np.intp], list[tuple[Task, Vec]]]
+"""The diagonal tasks that are soft, those that pull (soft, not Damping) with their residual rows and their
+indices, and the hard ones with theirs."""
 
 
 @dataclass

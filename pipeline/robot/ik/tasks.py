@@ -169,6 +169,14 @@ class Task:
         >= 0 (:meth:`pipeline.robot.ik.frame_ik.FrameIK.solve` checks a frame's weights at once)."""
         self._weight.fill(value)
 
+    def share_weight(self, view: Vec) -> None:
+        """Keep the row weights in ``view`` (dim,) from now on, their values copied in: a solver's array of every
+        task's weights (:class:`pipeline.robot.ik.solver.IKProblem`), read at once. A scalar weight set later and
+        :meth:`fill_weight` write into it; an array weight set later gives the task an array of its own again (the
+        solver sees ``weight is not view`` and shares it anew)."""
+        view[:] = self.weight
+        self._weight = view
+
     @property
     def softening(self) -> Vec:
         """(dim,) KKT regularisation of each row while the task is hard (smaller: gives way later)."""
