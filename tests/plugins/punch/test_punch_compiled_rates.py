@@ -13,7 +13,7 @@ import pytest
 from pipeline.robot import load_robot
 from plugins.punch.compiled_rates import weighted_rates
 from plugins.punch.controller import PunchController
-from plugins.punch.env import PunchEnv
+from plugins.punch.env import PunchEnv, run_episode
 from plugins.punch.options import ControlConfig, PunchEnvConfig, PunchMotionConfig
 
 
@@ -28,6 +28,7 @@ def test_the_compiled_rates_equal_the_lapack_path_at_seeded_postures(robot, sett
     q0 = PunchEnv(robot, PunchEnvConfig()).q0
     ctrl = PunchController(robot, settings, PunchMotionConfig())
     rng = np.random.default_rng(8)
+    rounded_apart = 0
     for _ in range(10):
         q = np.array(q0)
         q[7:] += 0.1 * rng.standard_normal(robot.n)
@@ -39,6 +40,8 @@ def test_the_compiled_rates_equal_the_lapack_path_at_seeded_postures(robot, sett
         assert np.allclose(v, want_v, rtol=0, atol=1e-12 * np.abs(want_v).max())
         assert np.array_equal(qd, v[6:]) and np.array_equal(want_qd, want_v[6:])
         assert np.abs(want_qd).max() > 1e-3  # the rates are not trivially zero
+        rounded_apart += not np.array_equal(v, want_v)
+    assert rounded_apart > 0  # the paths round differently: equal everywhere, the compiled call was never taken
 
 
 def _inputs(robot):
@@ -68,3 +71,40 @@ def test_the_kernel_declines_a_singular_base_or_singular_or_ill_conditioned_norm
     ill[2] = np.array(args[2])
     ill[2][2] = ill[2][1] * (1.0 + 1e-7)  # two hand rows all but parallel: cond² ≈ 1e14 > GRAM_MAX_COND
     assert not weighted_rates(*ill, 0.0, v)
+
+
+class _LapackController(PunchController):
+    """The controller on its NumPy/LAPACK path at every step (the path before the compiled call): the reference."""
+
+    def joint_rates(self, t, speed):
+        self._kin.update(self.q)
+        return self.lapack_rates(t, speed)
+
+
+def _history(env, speed):
+    """(qpos after every block of physics steps (T, nq), return, ball momentum) of one episode at a constant speed."""
+    rows = []
+    step = env.sim.step
+
+    def recorded(*args, **kwargs):
+        step(*args, **kwargs)
+        rows.append(np.array(env.sim.data.qpos))
+
+    env.sim.step = recorded
+    ret = run_episode(env, lambda x: speed)
+    return np.array(rows), ret, env.ball_momentum
+
+
+@pytest.mark.parametrize("speed", [0.0, 0.02, 0.05])
+def test_a_whole_episode_stays_within_rounding_of_the_lapack_path(robot, speed):
+    """The ZMP loop (default), standing (0), leaning while punching (0.02) and falling (0.05): same length, qpos
+    within 1e-10 (measured: ≤ 3e-13), the same return and momentum to 1e-9 relative."""
+    cfg = PunchEnvConfig()
+    fast = PunchEnv(robot, cfg)
+    ref = PunchEnv(robot, cfg)
+    ref.controller = _LapackController(robot, cfg.control, cfg.motion)
+    got, want = _history(fast, speed), _history(ref, speed)
+    assert got[0].shape == want[0].shape and (fast.fell, fast.jumped) == (ref.fell, ref.jumped)
+    assert np.abs(got[0] - want[0]).max() < 1e-10
+    assert got[1] == pytest.approx(want[1], rel=1e-9, abs=1e-12)
+    assert got[2] == pytest.approx(want[2], rel=1e-9, abs=1e-12)
