@@ -124,15 +124,40 @@ def torques(robot: Robot, qs: Array, rate: float, contact_height: float = CONTAC
     d = np.array([pin.difference(model, qs[k], qs[k + 1]) for k in range(n - 1)]) * rate
     v = np.concatenate([d[:1], (d[:-1] + d[1:]) / 2, d[-1:]])
     acc = np.concatenate([np.zeros((1, robot.nv)), np.diff(d, axis=0) * rate, np.zeros((1, robot.nv))])
-    out, still = np.zeros((n, robot.n)), np.zeros((n, robot.n))
     soles = _sole_frames(robot)  # looked up once, not per frame
-    forces = np.empty((robot.nv, 2))
+    forces = np.empty((n, robot.nv, 2))
+    jacs = np.zeros((n, 6 * len(soles), robot.nv))  # each frame's soles on the ground, stacked as contact_torques's
+    on = np.zeros((n, len(soles)), dtype=bool)
     for k, q in enumerate(qs):
-        forces[:, 0] = pin.rnea(model, data, q, v[k], acc[k])
-        forces[:, 1] = pin.computeGeneralizedGravity(model, data, q)
-        held = contact_torques(robot, data, q, forces, contact_height=contact_height, soles=soles)
-        out[k], still[k] = held[:, 0], held[:, 1]
-    return out, still
+        forces[k, :, 0] = pin.rnea(model, data, q, v[k], acc[k])
+        forces[k, :, 1] = pin.computeGeneralizedGravity(model, data, q)
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        row = 0
+        for s, f in enumerate(soles):
+            if data.oMf[f].translation[2] < contact_height:
+                on[k, s] = True
+                jacs[k, row:row + 6] = pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)
+                row += 6
+    held = _held_by_contacts(forces, jacs, on)
+    return held[:, 6:, 0], held[:, 6:, 1]
+
+
+def _held_by_contacts(forces: Array, jacs: Array, on: NDArray[np.bool_]) -> Array:
+    """(T, nv, k) ``forces`` (T, nv, k) less ``J_cᵀ f`` of each frame's least-norm contact wrench, the frames grouped
+    by how many soles are on the ground (``on``, (T, S)) and each group's products and solves batched: per frame the
+    operations of :func:`contact_torques` (numpy's batched products and solves run the 2-D ones on each frame)."""
+    held = np.array(forces, dtype=float)
+    count = on.sum(axis=1)
+    for c in np.unique(count[count > 0]).tolist():
+        idx = np.flatnonzero(count == c)
+        jc = jacs[idx, : 6 * c]  # (B, 6c, nv)
+        base = jc[:, :, :6]
+        f = base @ np.linalg.solve(np.swapaxes(base, 1, 2) @ base, held[idx, :6])
+        jt = np.swapaxes(jc, 1, 2)
+        for i in range(held.shape[2]):
+            held[idx, :, i] = held[idx, :, i] - (jt @ f[:, :, i, None])[:, :, 0]
+    return held
 
 
 def contact_torques(robot: Robot, data: pin.Data, q: Array, forces: Array, stance: Sequence[bool] | None = None,
