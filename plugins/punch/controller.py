@@ -12,10 +12,12 @@ eliminates the floating base (:func:`pipeline.control.double_support.com_jacobia
 * ``q ← q ⊕ v dt`` with the base velocity of the fixed support sole; joints are clipped to their limits.
 
 Cost per step (issue #24): one Pinocchio pass (:class:`~plugins.punch.kinematics.PunchKinematics`, frame ids
-cached) and the damped pseudo-inverses in closed form by a Cholesky solve of their 3 × 3 / 6 × 6 normal equations
-(:func:`damped_right_inverse`, equal to the SVD ones up to rounding, the SVD where those are ill-conditioned); in
-the weighted mode no n × n matrix is formed (the projectors N and P are applied as ``x − C⁺ (C x)``); the settings
-are checked once, in the constructor, not per step.
+cached) and, in the weighted mode, everything after it in one compiled call
+(:func:`~plugins.punch.compiled_rates.weighted_rates`: the damped pseudo-inverses by Cholesky of their 3 × 3 / 6 × 6
+normal equations, no n × n matrix formed, the projectors N and P applied as ``x − C⁺ (C x)``). Where that call
+declines (a singular or ill-conditioned system) :meth:`PunchController.lapack_rates` does the same with NumPy and
+LAPACK (:func:`damped_right_inverse`, the SVD where the normal equations are ill-conditioned); the two agree to
+rounding. The settings are checked once, in the constructor, not per step.
 
 Feature-space mode (ch. 5.5, ``space`` given, :class:`SpaceBasis`): the CoM redundancy is resolved in the
 demonstration's feature space instead of by the weighted pseudo-inverse. The right arm stays *outside* the
