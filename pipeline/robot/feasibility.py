@@ -165,9 +165,9 @@ def contact_torques(robot: Robot, data: pin.Data, q: Array, forces: Array, stanc
     """(n, k) [N m] actuated joint torques ``τ_j − J_c,jᵀ f`` of generalised forces ``forces`` (nv, k) at ``q``
     (nq,), the least-norm contact wrench ``f`` (``J_c,baseᵀ f = τ_base``) taken by the soles on the ground: those
     of ``stance`` (left, right), or with None those within ``contact_height`` [m] of z = 0. With no sole on the
-    ground the base rows are dropped (the base is held). The one place joint torques meet the contacts: the
-    preflight's inverse dynamics (:func:`torques`) and the servo compensation
-    (:class:`pipeline.control.servo_compensation.StaticTorques`) both call it. ``soles``: the (left, right) sole
+    ground the base rows are dropped (the base is held). The one definition of how joint torques meet the contacts:
+    the servo compensation (:class:`pipeline.control.servo_compensation.StaticTorques`) calls it, and the preflight's
+    inverse dynamics (:func:`torques`) runs its operations on every frame at once. ``soles``: the (left, right) sole
     frame ids when the caller has them (looked up otherwise). Updates ``data``'s joint Jacobians and frame
     placements at ``q``."""
     model = robot.model
