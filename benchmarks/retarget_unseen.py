@@ -12,9 +12,10 @@ when the shared folder is absent):
   on a shorter clip: all but 30 frames at each end); ``gaps``: every marker missing in random 5-20 frame gaps (about
   3 % of its frames, seed 0);
 - ``prefix`` / ``vendor`` / ``sparse``: the labels renamed (``Lab07:`` before each; ``Left``/``Right`` spelled out
-  with an underscore, as another vendor writes them; and the vendor names with 10 markers removed, as a sparser lab
-  has) and the marker set the one ``synergy markerset draft`` writes for the clip, with no hand edit; ``squat-new-
-  user``: the squat as the held-out one (vendor names, drafted set, the left front-waist marker lost in 405 frames);
+  with an underscore, as another vendor writes them; the vendor names with 10 markers removed, as a sparser lab has;
+  ``motive``: OptiTrack Motive-style words, ``WaistLFront``, ``LKneeOut``, ``BackTop``) and the marker set the
+  one ``synergy markerset draft`` writes for the clip, with no hand edit; ``squat-new-user``: the squat as the
+  held-out one (vendor names, drafted set, the left front-waist marker lost in 405 frames);
 - ``bvh-x1.2`` / ``bvh-cm`` / ``bvh-root+30``: the BVH file rewritten with every offset and root translation 1.2
   times as long (a taller subject), in centimetres instead of CMU units, and with the root 30 cm higher (file units);
 - ``speed-0.5x`` / ``speed-2x``: resampled (linear interpolation at the clip's own rate) to play half / twice as fast.
@@ -35,6 +36,7 @@ the substring, ``json=1`` prints one JSON line per row instead of the table.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import re
 import sys
@@ -123,6 +125,24 @@ def vendor_name(label: str) -> str:
     return ("Left_" if m.group(1) in "Ll" else "Right_") + m.group(3)
 
 
+MOTIVE = {"FWT": "Waist{s}Front", "BWT": "Waist{s}Back", "ASI": "Waist{s}Front", "PSI": "Waist{s}Back",
+          "KNE": "{s}KneeOut", "ANK": "{s}AnkleOut", "HEE": "{s}Heel", "TOE": "{s}ToeIn", "MT5": "{s}ToeOut",
+          "SHO": "{s}ShoulderTop", "ELB": "{s}ElbowOut", "WRA": "{s}WristOut", "WRB": "{s}WristIn",
+          "FIN": "{s}HandOut", "UPA": "{s}UArmHigh", "FRM": "{s}FArm", "THI": "{s}Thigh", "SHN": "{s}Shin",
+          "TIB": "{s}Shin", "FHD": "{s}HeadFront", "BHD": "{s}HeadBack", "BAK": "Back{s}", "BAC": "Back{s}"}
+"""OptiTrack Motive-style names of the Vicon-style abbreviations (``LKNE`` -> ``LKneeOut``, ``LFWT`` ->
+``WaistLFront``); ``C7`` -> ``BackTop``, ``CLAV`` -> ``Chest``, others kept."""
+
+
+def motive_name(label: str) -> str:
+    """``label`` as OptiTrack Motive's skeleton markers are named (:data:`MOTIVE`)."""
+    if label in ("C7", "CLAV"):
+        return {"C7": "BackTop", "CLAV": "Chest"}[label]
+    if len(label) == 4 and label[0] in "LR" and label[1:] in MOTIVE:
+        return MOTIVE[label[1:]].format(s=label[0])
+    return label
+
+
 def renamed(motion: Motion, rename: Callable[[str], str], remove: int = 0) -> Motion:
     """Labels renamed by ``rename``; the first ``remove`` of :data:`SPARSE` the clip has left out."""
     gone = [lab for lab in SPARSE if lab in motion.labels][:remove]
@@ -208,18 +228,16 @@ def variants(frames: int) -> Iterator[Variant]:
         yield plain(name, "floor+2cm", lambda m: shifted(m, 0.02))
         yield plain(name, "floor-2cm", lambda m: shifted(m, -0.02))
         yield plain(name, "starts-below", lambda m: shifted(m, -0.02, 0.019))
-    for name, label in WAIST.items():
-        yield plain(name, f"drop-waist-400 ({label})", lambda m, lab=label: dropped(m, lab, 400))
-    for name, label in KNEE.items():
-        yield plain(name, f"drop-knee-400 ({label})", lambda m, lab=label: dropped(m, lab, 400))
-    for name, label in WRIST.items():
-        yield plain(name, f"drop-wrist-400 ({label})", lambda m, lab=label: dropped(m, lab, 400))
+    for part, table in (("waist", WAIST), ("knee", KNEE), ("wrist", WRIST)):
+        for name, label in table.items():
+            yield plain(name, f"drop-{part}-400 ({label})", functools.partial(dropped, label=label, frames=400))
     for name in (CMU, PIG, SQUAT):
         yield plain(name, "gaps", gaps)
     for name in (CMU, JUMP, PIG):
         yield drafted(name, "prefix", lambda m: renamed(m, lambda lab: "Lab07:" + lab))
         yield drafted(name, "vendor", lambda m: renamed(m, vendor_name))
         yield drafted(name, "sparse", lambda m: renamed(m, vendor_name, remove=10))
+        yield drafted(name, "motive", lambda m: renamed(m, motive_name))
     yield drafted(SQUAT, "vendor", lambda m: renamed(m, vendor_name))
     yield drafted(SQUAT, "squat-new-user", lambda m: renamed(dropped(m, "L.ASIS", 405), vendor_name))
     yield bvh("bvh-x1.2", 1.2, 0.0)

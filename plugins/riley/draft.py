@@ -1,6 +1,7 @@
 """``synergy markerset draft FILE --out my_set.toml``: a first marker set for a clip's labels.
 
-The clip's labels (any subject prefix such as ``Justin:`` is ignored) are compared with every shipped marker set:
+The clip's labels (any subject prefix such as ``Justin:`` is ignored; anatomical words such as OptiTrack's
+``WaistLFront`` or ``LKneeOut`` read as the abbreviations of :data:`WORDS`) are compared with every shipped marker set:
 the set whose marker names match best is the template, and each of its markers is mapped to the clip label with
 the most similar name (case, separators and ``L``/``Left``/``R``/``Right`` spellings normalised; the names of the
 markers at the same place in the other shipped sets count as synonyms). A standing frame (the frame whose feet
@@ -45,8 +46,28 @@ class Draft:
     guesses: dict[str, tuple[str, float]]
 
 
+WORDS = {"waistfront": "fwt", "frontwaist": "fwt", "waistback": "bwt", "backwaist": "bwt", "asis": "asi",
+         "psis": "psi", "knee": "kne", "kneeout": "kne", "ankle": "ank", "ankleout": "ank", "heel": "hee",
+         "toe": "toe", "toein": "toe", "toetip": "toe", "toeout": "mt5", "thigh": "thi", "shin": "shn",
+         "shoulder": "sho", "shouldertop": "sho", "elbow": "elb", "elbowout": "elb", "wristout": "wra",
+         "wristin": "wrb", "handout": "fin", "uarmhigh": "upa", "upperarm": "upa", "farm": "frm", "forearm": "frm",
+         "backtop": "c7", "chest": "clav", "sternum": "strn", "headfront": "fhd", "headback": "bhd"}
+"""Anatomical words (with the side taken out, e.g. OptiTrack's ``WaistLFront``, ``LKneeOut``) -> the Vicon-style
+abbreviation the shipped sets use; a name that is no such word is compared as written."""
+
+
 def _norm(name: str) -> str:
-    name = name.split(":")[-1].lower()
+    """A label compared by name: subject prefix dropped, lower case, the side as a leading ``l`` / ``r`` (also from
+    a side word inside the name), separators removed, an anatomical word of :data:`WORDS` abbreviated."""
+    name = name.split(":")[-1]
+    words = re.findall(r"[A-Z]?[a-z]+|[A-Z]+(?![a-z])|\d+", name)
+    sides = [w for w in words if w.lower() in ("l", "r", "left", "right")]
+    rest = "".join(w for w in words if w not in sides).lower()
+    if len(sides) == 1 and rest in WORDS:
+        return sides[0][0].lower() + WORDS[rest]
+    if not sides and rest in WORDS:
+        return WORDS[rest]
+    name = name.lower()
     name = re.sub(r"^(left|l)[\W_]*", "l", name)
     name = re.sub(r"^(right|r)[\W_]*", "r", name)
     return re.sub(r"[\W_]+", "", name)

@@ -110,3 +110,23 @@ def test_a_sparser_lab_drafts_without_todo_and_no_label_is_used_twice(tmp_path):
     assert ms.keypoints["left_hand"]["markers"] == ["Lab07:LWRA"] and "head" not in ms.keypoints
     traj = _retarget_short(sparse, out)
     assert traj.report["joint_limit_violations"] == 0 and traj.report["keypoint_rms_m"] < 0.03
+
+
+def test_anatomical_words_of_another_vendor_are_read_as_the_abbreviations(tmp_path):
+    motion = ingest(clip("btk_pig_fullbody_walk.c3d"))
+    words = {"ASI": "Waist{s}Front", "PSI": "Waist{s}Back", "KNE": "{s}KneeOut", "ANK": "{s}AnkleOut",
+             "HEE": "{s}Heel", "TOE": "{s}ToeIn", "SHO": "{s}ShoulderTop", "ELB": "{s}ElbowOut",
+             "WRA": "{s}WristOut", "WRB": "{s}WristIn"}  # OptiTrack Motive's way of naming them
+    motive = tuple({"C7": "BackTop", "CLAV": "Chest"}.get(lab, words[lab[1:]].format(s=lab[0]) if lab[1:] in words
+                                                          and lab[0] in "LR" else lab) for lab in motion.labels)
+    assert "WaistLFront" in motive and "RKneeOut" in motive and "BackTop" in motive
+    user = dataclasses.replace(motion, labels=motive)
+    result = draft(user)
+    assert result.todo == [] and "TODO_" not in result.text
+    assert result.guesses["LKNE"][0] == "LKneeOut" and result.guesses["C7"][0] == "BackTop"
+    hip = result.guesses.get("LASI", result.guesses.get("LFWT"))  # the PiG or the CMU template: the same regression
+    assert hip is not None and hip[0] == "WaistLFront"
+    out = tmp_path / "motive.toml"
+    out.write_text(result.text)
+    traj = _retarget_short(user, out)
+    assert traj.report["joint_limit_violations"] == 0 and traj.report["keypoint_rms_m"] < 0.03
