@@ -6,10 +6,13 @@ search: again at each run's need until the output passes; :mod:`plugins.riley.re
 (``1 − |τ_g| / limit`` at its smallest; < 0: a pose too heavy to hold still) and the torque relief's frames
 (:mod:`plugins.riley.torque`). Where no time scale helps, ``why`` is the report's diagnosis: the frames and joints
 over, their support (single / double / none), the free sole's height and the centre of mass's distance from the
-stance sole. The first retarget is at ``time_scale = 1`` (riley's default ``torque_relief = "search"``: the relief
-is off there, on in the search, which runs even where the first retarget needs ``inf``; ``needed_in_search``,
-``static_torque_margin_at_scale`` and ``torque_relief_at_scale`` are the search's); ``torque_relief=on`` turns it on
-there too, ``torque_relief=off`` off in both.
+stance sole. ``base_acceleration_m_s2`` gives the floating base's acceleration (second differences of its position
+times rate², max and 99th percentile) of the first retarget and at the found scale, beside the human's pelvis scaled
+by the root ratio (:func:`human_pelvis_acceleration`, at the same rates): a retarget need not be smoother than the
+human, but should not be rougher. The first retarget is at ``time_scale = 1`` (riley's default
+``torque_relief = "search"``: the relief is off there, on in the search, which runs even where the first retarget
+needs ``inf``; ``needed_in_search``, ``static_torque_margin_at_scale`` and ``torque_relief_at_scale`` are the
+search's); ``torque_relief=on`` turns it on there too, ``torque_relief=off`` off in both.
 
     python -m benchmarks.retarget_quality [CLIP ...] [robot_name=g1] [OPTION=VALUE ...]
 
@@ -21,7 +24,7 @@ from __future__ import annotations
 import math
 import sys
 import tomllib
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -62,6 +65,9 @@ def audit(name: str, robot_name: str = "hoap2", **cfg: Any) -> dict[str, Any]:
                             for k, v in list(rep["joint_limit_share"].items())[:3]},
         "time_scale_needed": need, "time_scale_needed_by": rep["time_scale_needed_by"],
         "static_torque_margin": _static_margin(traj, robot_name), "torque_relief": rep.get("torque_relief"),
+        "pin_repair": rep.get("pin_repair"),
+        "base_acceleration_m_s2": {"robot": base_acceleration(traj),
+                                   "human_pelvis_scaled": human_pelvis_acceleration(motion, rep, traj.rate)},
     }
     if need is not None and not math.isfinite(need):
         row["why"] = rep.get("time_scale_unreachable")
@@ -81,8 +87,41 @@ def audit(name: str, robot_name: str = "hoap2", **cfg: Any) -> dict[str, Any]:
                 "torque_relief_at_scale": found.report.get("torque_relief"),
                 "preflight": verdict, "rms_at_scale_cm": round(found.report["keypoint_rms_m"] * 100, 3),
                 "penetration_at_scale_mm": round(found.report["penetration_max_mm"], 3),
-                "violations_at_scale": found.report["joint_limit_violations"]})
+                "violations_at_scale": found.report["joint_limit_violations"],
+                "skate_at_scale_mm": round(found.report["foot_skate_mean_mm"], 3),
+                "base_acceleration_at_scale_m_s2": {
+                    "robot": base_acceleration(found),
+                    "human_pelvis_scaled": human_pelvis_acceleration(motion, found.report, found.rate)}})
     return row
+
+
+def base_acceleration(traj: Any) -> dict[str, float]:
+    """[m/s²] the floating base's acceleration ``|Δ² p| · rate²`` of ``traj``: max and 99th percentile."""
+    import numpy as np
+
+    acc = np.linalg.norm(np.diff(np.asarray(traj.base_pos, dtype=float), 2, axis=0), axis=1) * traj.rate**2
+    return {"max": round(float(acc.max(initial=0.0)), 1),
+            "p99": round(float(np.percentile(acc, 99)) if acc.size else 0.0, 1)}
+
+
+def human_pelvis_acceleration(motion: Any, report: Mapping[str, Any], rate: float) -> dict[str, float]:
+    """[m/s²] the demonstration's pelvis keypoint scaled by the report's ``root_ratio`` (riley's pelvis target), its
+    acceleration at ``rate`` (the output's: the clip's over the time scale), max and 99th percentile over the frames
+    whose three pelvis samples are valid (after the report's dropped leading frames)."""
+    import numpy as np
+
+    from plugins.riley.dropouts import fill_dropouts
+    from plugins.riley.markerset import choose_markerset, compute_keypoints
+
+    ms = choose_markerset(motion, report["marker_set"])
+    filled, _ = fill_dropouts(motion, ms)
+    human, ok = compute_keypoints(filled, ms)
+    skip = int(report.get("dropped_leading_frames", 0))
+    pelvis, valid = np.asarray(human["pelvis"])[skip:] * report["root_ratio"], np.asarray(ok["pelvis"])[skip:]
+    acc = np.linalg.norm(np.diff(pelvis, 2, axis=0), axis=1) * rate**2
+    acc = acc[valid[:-2] & valid[1:-1] & valid[2:]]
+    return {"max": round(float(acc.max(initial=0.0)), 1),
+            "p99": round(float(np.percentile(acc, 99)) if acc.size else 0.0, 1)}
 
 
 def _static_margin(traj: Any, robot_name: str) -> float:

@@ -24,7 +24,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
@@ -38,12 +38,13 @@ from pipeline.video_options import check_video_options
 from plugins.riley.dropouts import fill_dropouts, ranges
 from plugins.riley.feet import StanceConfig, detect_stance, heading_of, sole_targets, stance_floor
 from plugins.riley.markerset import choose_markerset, compute_keypoints, load_markerset
+from plugins.riley.pins import PinRepair
 from plugins.riley.quality import TARGETS, plot_report, quality_report
 from plugins.riley.reach import chains
 from plugins.riley.retime import held_still_overload, retarget_feasible
 from plugins.riley.scaling import human_lengths, robot_lengths, scale_keypoints
 from plugins.riley.torque import TorqueRelief
-from plugins.riley.touchdown import TouchdownBlend
+from plugins.riley.touchdown import TouchdownBlend, release_weights
 
 if TYPE_CHECKING:  # the IK, feasibility and the model pull Pinocchio, MuJoCo and SciPy: imported by retarget()
     from pipeline.robot import feasibility
@@ -112,6 +113,19 @@ class RileyConfig:
     over this long instead of in one frame (:mod:`plugins.riley.touchdown`); 0: at once. 0.07-0.1 s gave the same
     figures on the shared clips; on the jump-twist stretch of tests/plugins/test_riley_quality.py, where the robot
     is lost (RMS 9.5 cm at any setting), whether one pose is too heavy to hold still is chance (0.05-0.08: yes)."""
+    liftoff_time: float | Literal["auto"] = "auto"
+    """[s] (of the clip) After a lift-off the sole's weight falls from as good as held to ``swing_foot_weight`` over
+    this long (:func:`plugins.riley.touchdown.release_weights`) instead of at once, so the body does not rise by the
+    stretched legs' deficit in one frame, and a stance shorter than its touchdown lead hands its led offset on
+    fading (:class:`plugins.riley.touchdown.TouchdownBlend` ``fade``); 0: at once. "auto": robot.toml
+    ``[retarget] liftoff_time``, else 0 (G1: 0.05; HOAP-2: 0, where it raised the karate and jump-twist time scales;
+    figures in models/g1/README.md)."""
+    pin_tolerance: float | Literal["auto"] = "auto"
+    """[m] A frame whose step left a held sole further than this from its pin is solved again with a step that
+    keeps it (:mod:`plugins.riley.pins`; the report's ``pin_repair`` lists the frames); 0: never. "auto": robot.toml
+    ``[retarget] pin_tolerance``, else 0 (no robot sets it: on G1 0.001 takes the breakdance's skate from 14.8 to
+    1.4 mm/frame, but where no pose holds both soles, as in G1's wide karate stances, holding them costs keypoint
+    RMS; figures in models/g1/README.md)."""
     stance_speed: float = 0.35
     """[m/s] A foot is in stance while its heel-toe centre moves slower than this horizontally ..."""
     stance_height: float = 0.06
@@ -134,6 +148,10 @@ class RileyConfig:
                      nonnegative=("foot_weight", "swing_foot_weight", "pelvis_orientation_weight", "smoothness",
                                   "damping", "velocity_limit", "twist_weight", "acceleration",
                                   "acceleration_limit", "touchdown_time"))
+        for key in ("liftoff_time", "pin_tolerance"):
+            value = getattr(self, key)
+            if value != "auto" and not (isinstance(value, float | int) and 0 <= value < math.inf):
+                raise option_error(key, value, 'must be a number >= 0 (0: off) or "auto" (robot.toml\'s [retarget])')
         if not (math.isfinite(self.time_scale) and (0.1 <= self.time_scale <= 100.0 or self.time_scale == 0)):
             raise option_error("time_scale", self.time_scale, "must be between 0.1 and 100 (1 plays the clip at its "
                                "own speed, 2 twice as slow), or 0 to search a feasible one")
@@ -246,6 +264,8 @@ class RileyRetargeter(Retargeter):
         corners = np.array([[hx, hy, 0.0], [-hx, hy, 0.0], [-hx, -hy, 0.0], [hx, -hy, 0.0]])
         ik.set_floor_corners([(len(point_kps), corners), (len(point_kps) + 1, corners)])  # soles never sink
         relief = TorqueRelief(ik, robot.effort_limits) if cfg.torque_relief == "on" else None
+        pin_tolerance = robot_option(robot, "pin_tolerance", cfg.pin_tolerance) if cfg.lock_stance else 0.0
+        pins = PinRepair(ik, len(point_kps), pin_tolerance) if pin_tolerance > 0 else None
         pelvis_rot = _pelvis_rotation(human)
         n = motion.markers.shape[0]
         all_w = np.r_[weights, cfg.foot_weight, cfg.foot_weight]
@@ -265,10 +285,12 @@ class RileyRetargeter(Retargeter):
         points_all = np.concatenate([tgt, soles[0][0][:, None], soles[1][0][:, None]], axis=1)  # (n, P + 2, 3)
         rots_all = np.stack([soles[0][1], soles[1][1], pelvis_rot], axis=1)  # (n, 3, 3, 3)
         w_all = all_w * ok_matrix
-        w_all[:, -2:] = np.where(grounded, cfg.foot_weight, cfg.swing_foot_weight)
+        liftoff = robot_option(robot, "liftoff_time", cfg.liftoff_time) if cfg.lock_stance else 0.0
+        w_all[:, -2:] = release_weights(grounded, cfg.foot_weight, cfg.swing_foot_weight, round(liftoff * motion.rate))
         rot_w_all = np.repeat(rot_w[None], n, axis=0)
         rot_w_all[:, :2] = w_all[:, -2:]
-        touchdown = TouchdownBlend(grounded, round(cfg.touchdown_time * motion.rate) if cfg.lock_stance else 0)
+        touchdown = TouchdownBlend(grounded, round(cfg.touchdown_time * motion.rate) if cfg.lock_stance else 0,
+                                   fade=liftoff > 0)
         n_kp = len(point_kps)
 
         def soles_now() -> tuple[np.ndarray, np.ndarray]:
@@ -285,9 +307,12 @@ class RileyRetargeter(Retargeter):
             frame = FrameTargets(points_t, w_all[t], rots_t, rot_w_all[t],
                                  hard_points=hard_points[t] if cfg.lock_stance else None,
                                  hard_rotations=hard_rots[t] if cfg.lock_stance else None)
-            q = ik.solve(q, frame, q, dt=1e3 if first else dt,
-                         iterations=ik.config.first_iterations if first else (None if t > 10 else 6),
+            iterations = ik.config.first_iterations if first else (ik.config.iterations if t > 10 else 6)
+            q_prev = q
+            q = ik.solve(q, frame, q, dt=1e3 if first else dt, iterations=iterations,
                          q_before=qs[t - 2] if t >= 2 else None)
+            if pins is not None and not first:
+                q = pins.repair(t, q_prev, q, points_t[n_kp:], hard_points[t, n_kp:], iterations)
             if relief is not None:
                 q = relief.relieve(t, q)
             qs[t] = q
@@ -297,6 +322,8 @@ class RileyRetargeter(Retargeter):
             "keypoint_invalid_frames": invalid}
         if relief is not None:
             extra["torque_relief"] = relief.report()
+        if pins is not None:
+            extra["pin_repair"] = pins.report()
         fps = n / (time.perf_counter() - start)
         extra.update(_feasibility(robot, qs, rate, cfg.velocity_limit or robot.velocity_limits,
                                     robot.effort_limits, cfg.time_scale))
@@ -394,6 +421,18 @@ def _posture_joints(robot: Robot) -> list[str]:
                             f"joints {unknown}; joints are {', '.join(robot.joint_names)}")
         return names
     return [j for j in robot.joint_names if j.endswith(("_hip_yaw", "_hip_roll", "_ankle_roll"))]
+
+
+def robot_option(robot: Robot, key: str, value: float | str) -> float:
+    """An "auto" option's value for ``robot``: robot.toml ``[retarget] key`` (a number >= 0), else 0; a number
+    given is kept."""
+    if value != "auto":
+        return float(value)
+    found = robot.description.extra.get("retarget", {}).get(key, 0.0)
+    if not (isinstance(found, float | int) and not isinstance(found, bool) and 0 <= found < math.inf):
+        raise DataError(f"{robot.description.folder / 'robot.toml'}: [retarget] {key} = {found!r} must be a number "
+                        ">= 0 (0: off)")
+    return float(found)
 
 
 def robot_targets(robot: Robot) -> dict[str, float]:

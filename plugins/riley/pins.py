@@ -1,0 +1,65 @@
+"""Held soles that the IK step let go: the frame solved again with a step that keeps them.
+
+In stance riley holds each sole as an equality (:mod:`.feet`). On fast clips the per-frame solve's box step can
+cycle and fall back to a step that breaks those rows (the IK's velocity box and the stance equalities at once): a
+held sole slides or lifts by mm to cm in a frame and the next frame swings back, the whole robot with it (G1's
+karate and breakdance clips: 10 % of the held frames, base accelerations of 4000 m/s², the breakdance's skate of
+14.8 mm/frame). After each frame's solve :class:`PinRepair` measures how far the held soles are from their
+targets; where one is further than ``tolerance``, the frame is solved again from the previous frame's solution with
+:func:`pipeline.robot.ik.feasible_step.solve_holding` (the same tasks, weights and constraints; a step that never
+leaves the box and holds the hard rows as far as it allows), and the solution whose held soles are closer is kept.
+Where no pose within the joint limits holds both soles (G1's ankle roll at ±15° in a wide karate stance) they
+still drift; the report lists those frames (``still_off_frames``).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from plugins.riley.dropouts import ranges
+
+if TYPE_CHECKING:
+    from pipeline.robot.ik import FrameIK
+
+
+class PinRepair:
+    """Checks the soles ``ik`` holds (its point tasks from ``first_sole`` on) after each solve and solves a frame
+    again where one is off its pin by more than ``tolerance`` [m] (module docstring)."""
+
+    def __init__(self, ik: FrameIK, first_sole: int, tolerance: float) -> None:
+        self.ik, self.first_sole, self.tolerance = ik, int(first_sole), float(tolerance)
+        self.repaired: list[int] = []
+        """The frames solved again."""
+        self.left_off: list[int] = []
+        """The frames whose held soles are still further than ``tolerance`` from their pins after it."""
+
+    def offset(self, q: np.ndarray, pins: np.ndarray, held: np.ndarray) -> float:
+        """[m] the largest distance of a held sole (``held`` (S,) bool) from its pin (``pins`` (S, 3)) at ``q``."""
+        if not held.any():
+            return 0.0
+        pos, _ = self.ik.placements(q)
+        return float(np.linalg.norm(pos[self.first_sole:][held] - pins[held], axis=1).max())
+
+    def repair(self, t: int, q_prev: np.ndarray, q: np.ndarray, pins: np.ndarray, held: np.ndarray,
+               iterations: int) -> np.ndarray:
+        """Frame ``t``'s solution: ``q`` (the IK's, from ``q_prev``) if its held soles are within the tolerance of
+        their pins, else the closer of it and the frame solved again by ``iterations`` holding steps."""
+        off = self.offset(q, pins, held)
+        if off <= self.tolerance:
+            return q
+        from pipeline.robot.ik.feasible_step import solve_holding
+
+        self.repaired.append(t)
+        again = solve_holding(self.ik.kin, q_prev, self.ik.tasks, self.ik.constraints, iterations)
+        off_again = self.offset(again, pins, held)
+        if off_again > self.tolerance:
+            self.left_off.append(t)
+        return again if off_again < off else q
+
+    def report(self) -> dict[str, object]:
+        """The report entry: the frames solved again and those still off their pins (counts and first ranges)."""
+        done, left = np.array(self.repaired, dtype=int), np.array(self.left_off, dtype=int)
+        return {"frames": int(done.size), "ranges": ranges(done, 10), "still_off_frames": int(left.size),
+                "still_off_ranges": ranges(left, 10), "tolerance_mm": 1000 * self.tolerance}
