@@ -24,8 +24,9 @@ Each variant is retargeted on HOAP-2 with ``time_scale = 0`` (the search for the
 its output run through the hardware preflight (joint limits, velocity and torque; ZMP left out). A row prints the
 quality report's figures and the targets met or missed: RMS over the reachable frames ≤ 1.5 cm, foot skate mean
 ≤ 5 mm/frame, penetration ≤ 2 mm, 0 limit violations, no joint at a position limit in more than
-``LIMIT_SHARE_TARGET`` of the frames, the preflight passed at the reported time scale. The summary counts the rows
-meeting every target and, per target, the rows missing it.
+``LIMIT_SHARE_TARGET`` of the frames (``lim``, the joint most often at one beside it; ``any``: the frames with any
+joint at a limit, the issue's "joint at a position limit" column), the preflight passed at the reported time
+scale. The summary counts the rows meeting every target and, per target, the rows missing it.
 
     python -m benchmarks.retarget_unseen [frames=1500] [only=SUBSTRING] [json=1]
 
@@ -271,6 +272,7 @@ def evaluate(motion: Motion, marker_set: str) -> dict[str, Any]:
         "reachable_rms_cm": float("inf") if reach is None else reach * 100,
         "skate_mm": rep["foot_skate_mean_mm"], "penetration_mm": rep["penetration_max_mm"],
         "violations": rep["joint_limit_violations"], "limit_joint": top[0], "limit_share": top[1],
+        "frames_at_a_limit": rep["frames_at_a_limit_share"],
         "floor_m": rep["floor_height_m"], "time_scale": rep["time_scale"], "preflight": verdict,
         "dropouts_unrebuilt": {k: v["frames_missing"] - v["frames_rebuilt"] for k, v in rep["marker_dropouts"].items()
                                if v["frames_missing"] > v["frames_rebuilt"]},
@@ -307,7 +309,8 @@ def table_row(row: dict[str, Any]) -> str:
         extra = f" unrebuilt {row['dropouts_unrebuilt']} invalid {row['keypoints_invalid']}"
     return (f"{row['variant']:<44} {row['frames']:5d} {row['marker_set'][:18]:<18} {row['rms_cm']:5.2f} "
             f"{row['reachable_rms_cm']:5.2f} {row['skate_mm']:5.2f} {row['penetration_mm']:5.2f} "
-            f"{row['violations']:3d} {row['limit_share']:4.0%} {row['limit_joint'][:16]:<16} "
+            f"{row['violations']:3d} {row['frames_at_a_limit']:4.0%} {row['limit_share']:4.0%} "
+            f"{row['limit_joint'][:16]:<16} "
             f"{row['floor_m']:+.3f} {row['time_scale']:4.2f} {verdict}{pre}{extra}")
 
 
@@ -319,7 +322,7 @@ def main(args: list[str]) -> None:
           f"{LIMIT_SHARE_TARGET:.0%} of frames, preflight passed at the time scale found", flush=True)
     if not as_json:
         print(f"{'variant':<44} {'T':>5} {'marker set':<18} {'RMS':>5} {'reach':>5} {'skate':>5} {'pen':>5} "
-              f"{'vio':>3} {'lim':>4} {'joint at limit':<16} {'floor':>6} {'ts':>4} verdict", flush=True)
+              f"{'vio':>3} {'any':>4} {'lim':>4} {'joint at limit':<16} {'floor':>6} {'ts':>4} verdict", flush=True)
     rows = []
     for row in run(frames, only):
         rows.append(row)
