@@ -113,3 +113,17 @@ def test_a_bad_robot_toml_value_is_named(monkeypatch):
 def test_negative_values_are_refused_with_the_option_named(option):
     with pytest.raises(ConfigError, match=option):
         RileyConfig(**{option: -0.1})
+
+
+def test_pin_tolerance_solves_again_the_frames_whose_held_soles_the_step_let_go():
+    """G1's karate, frames 3200-3320 at the clip's own speed: the regular step lets held soles slide (skate measured
+    21 mm/frame); with ``pin_tolerance`` the frames it left > 1 mm off are solved again holding them (8.1 mm/frame;
+    where no pose within the ankle rolls' ±15° holds both soles of the wide stance they still drift, and holding
+    them costs keypoint RMS: 5.8 -> 8.7 cm, so the option is off by default)."""
+    motion = _window("cmu_135_02_karate_empi.c3d", 3200, 3320)
+    held, plain = _retarget(motion, pin_tolerance=0.001), _retarget(motion)
+    assert "pin_repair" not in plain.report
+    entry = held.report["pin_repair"]
+    assert entry["frames"] > 0 and entry["still_off_frames"] <= entry["frames"] and entry["tolerance_mm"] == 1.0
+    assert held.report["foot_skate_mean_mm"] < 0.5 * plain.report["foot_skate_mean_mm"]
+    assert held.report["penetration_max_mm"] <= 2.0 and held.report["joint_limit_violations"] == 0
