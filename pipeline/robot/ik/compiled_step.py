@@ -39,6 +39,7 @@ def _lu_solve(a: Vec, b: Vec) -> bool:  # pragma: no cover - compiled
     """``a x = b`` in place (``b`` becomes x, ``a`` its LU factors) by Gaussian elimination with partial pivoting,
     LAPACK's getf2 without the blocking; False (``b`` unfinished) where a pivot is exactly zero, as gesv's info."""
     n = a.shape[0]
+    pivot_row = np.empty(n)
     for k in range(n):
         p, big = k, abs(a[k, k])
         for i in range(k + 1, n):
@@ -51,12 +52,16 @@ def _lu_solve(a: Vec, b: Vec) -> bool:  # pragma: no cover - compiled
                 a[k, j], a[p, j] = a[p, j], a[k, j]
             b[k], b[p] = b[p], b[k]
         inv = 1.0 / a[k, k]
+        rest = n - k - 1
+        for j in range(rest):  # the pivot row's tail, apart: each row's update below is a loop from 0 over two
+            pivot_row[j] = a[k, k + 1 + j]  # arrays, which LLVM vectorises (the same operations per element)
         for i in range(k + 1, n):
             f = a[i, k] * inv
             if f != 0.0:
                 a[i, k] = f
-                for j in range(k + 1, n):
-                    a[i, j] -= f * a[k, j]
+                row = a[i, k + 1:]
+                for j in range(rest):
+                    row[j] -= f * pivot_row[j]
                 b[i] -= f * b[k]
     for i in range(n - 1, -1, -1):
         s = b[i]
