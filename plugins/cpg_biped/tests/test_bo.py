@@ -21,25 +21,28 @@ def _learner(seed: int, **kw: float) -> BOLearner:
 
 
 def test_bo_exploits_a_theta_until_it_fails_and_explores_within_the_bounds() -> None:
-    """For any seed: a trial re-runs the incumbent (a θ whose every trial stayed up) when there is one, else a new θ
-    in the box; a θ that fell is never run again; the first θ is the oscillator alone; runs are deterministic."""
+    """For any seed: a trial re-runs the incumbent (a θ of walk rate ≥ exploit_rate, here: trials without a fall)
+    when there is one, else a new θ in the box (then no θ has that rate); the first θ is the oscillator alone; runs
+    are deterministic."""
     exploited = 0
     for seed in (0, 5):
         learner = _learner(seed)
         for _ in range(14):
             inc = learner._incumbent()
             n_before = len(learner.thetas)
+            rates = [learner.walk_rate(i) for i in range(n_before)]
             learner.trial()
             if inc is None:
-                assert len(learner.thetas) == n_before + 1
+                assert len(learner.thetas) == n_before + 1 and all(r < learner.params.exploit_rate for r in rates)
             else:
                 assert len(learner.thetas) == n_before and np.array_equal(learner.walker.theta, learner.thetas[inc])
+                assert rates[inc] == max(rates) >= learner.params.exploit_rate
                 exploited += 1
         assert not learner.thetas[0].any()
         bound = learner.params.bound
         assert all(np.all(np.abs(t) <= bound) for t in learner.thetas)
-        for runs in learner.runs:  # only the last trial of a θ may have fallen: a fall ends its exploitation
-            assert not any(fell for _, fell, _ in runs[:-1])
+        for runs in learner.runs:  # a θ whose first trial fell is never run again (its rate: 1 / 2.25)
+            assert not (runs[0][1] and len(runs) > 1)
         a, b = _learner(seed).run(8), _learner(seed).run(8)
         assert a.returns == b.returns and np.array_equal(a.theta, b.theta) and a.theta.shape == (2 * N_PARAMS,)
     assert exploited > 0  # the rule above was exercised, not only the explore branch

@@ -56,26 +56,46 @@ class BOConfig:
     """θ is kept in [−bound, bound]^10."""
     local_scale: float = 0.2
     """Spread of the candidates drawn around the best observed θ."""
+    local_share: float = 0.5
+    """Share of the candidates drawn around the best observed θ (the rest from the initial design's law)."""
+    length_scale_min: float = 0.05
+    """Lower bound of the Matérn length scales (θ units)."""
     n_candidates: int = 1000
     xi: float = 0.01
     """Expected-improvement margin [m]."""
     walk_distance: float = WALK_DISTANCE
-    """[m] a θ is exploited while every trial of it travelled this far without a fall."""
+    """[m] a walk: a trial without a fall that travelled this far."""
+    exploit_rate: float = 0.8
+    """A θ is exploited (run again) while its walk rate (:meth:`BOLearner.walk_rate`) is at least this."""
+    exploit_prior: float = 0.25
+    """Pseudo-count of failures in the walk rate."""
     fall_cost: float = 2.0
     time_weight: float = 2.0
     max_distance: float = 5.0
     ard: bool = True
     """One Matérn length scale per parameter (True) or one for all (False)."""
+    context: bool = False
+    """Model y over (θ, v0) — the start speed as a GP input — and rank θ by y averaged over low, middle and high
+    v0 (False: v0 is part of the noise)."""
     refit_every: int = 5
+    """Refit the kernel's hyperparameters every this many explore steps; 0: never (the kernel stays at
+    ``length_scale``, ``noise``, unit signal variance of the normalised y)."""
+    length_scale: float = 1.0
+    """Initial (or, with refit_every = 0, fixed) Matérn length scale [θ units]."""
+    noise: float = 0.1
+    """Initial (or fixed) noise level of the normalised y."""
     max_points: int = 300
 
     def __post_init__(self) -> None:
         if not (self.n_init >= 2 and self.init_scale > 0 and self.bound > 0 and self.local_scale > 0
+                and 0 <= self.local_share <= 1 and self.exploit_rate > 0 and self.exploit_prior > 0
+                and 0 < self.length_scale_min < 20
                 and self.n_candidates >= 10 and self.xi >= 0 and self.walk_distance >= 0 and self.fall_cost >= 0
-                and self.time_weight >= 0 and self.max_distance > 0 and self.refit_every >= 1
+                and self.time_weight >= 0 and self.max_distance > 0 and self.refit_every >= 0
+                and self.length_scale > 0 and self.noise > 0
                 and self.max_points >= self.n_init):
             raise ValueError(f"BO parameters: need n_init >= 2, positive scales, n_candidates >= 10, xi >= 0, "
-                             f"refit_every >= 1, max_points >= n_init; got {self}")
+                             f"refit_every >= 0, max_points >= n_init; got {self}")
 
 
 def surrogate(params: BOConfig, up_fraction: float, distance: float, fell: bool) -> float:
@@ -121,13 +141,20 @@ class BOLearner:
         means = [np.mean([r[0] for r in runs]) for runs in self.runs]
         return self.thetas[int(np.argmax(means))].copy()
 
+    def walk_rate(self, index: int) -> float:
+        """(walks + 1) / (trials + 1 + exploit_prior) of ``thetas[index]``: a walk is a trial without a fall that
+        travelled ≥ walk_distance (a θ that walked once: 2 / 2.25 with the default prior 0.25)."""
+        runs = self.runs[index]
+        walks = sum(1 for _, fell, dist in runs if not fell and dist >= self.params.walk_distance)
+        return (walks + 1.0) / (len(runs) + 1.0 + self.params.exploit_prior)
+
     def _incumbent(self) -> int | None:
-        """The θ to exploit: every trial walked ≥ walk_distance without a fall; most such trials, then best mean."""
-        best, key = None, (0, -np.inf)
+        """The θ to exploit: a tried θ whose walk rate is at least exploit_rate (the highest; ties: most trials)."""
+        best, key = None, (self.params.exploit_rate, 0)
         for i, runs in enumerate(self.runs):
-            if all(not fell and dist >= self.params.walk_distance for _, fell, dist in runs):
-                k = (len(runs), float(np.mean([r[0] for r in runs])))
-                if k > key:
+            if runs:
+                k = (self.walk_rate(i), len(runs))
+                if k >= key:
                     best, key = i, k
         return best
 
@@ -149,7 +176,8 @@ class BOLearner:
         t_up = max(n - w.penalty_steps, 0) * w.dt if fell else n * w.dt
         y = surrogate(self.params, t_up / w.params.trial_seconds, dist, fell)
         self.runs[index].append((y, fell, dist))
-        self._X.append(theta.copy())
+        lo, hi = w.params.v0_range
+        self._X.append(np.r_[theta, (v0 - lo) / (hi - lo)] if self.params.context else theta.copy())
         self._y.append(y)
         return ret, fell, dist, n
 
@@ -160,18 +188,32 @@ class BOLearner:
         if len(self.thetas) < p.n_init:
             return np.clip(p.init_scale * self.rng.standard_normal(N_PARAMS), -p.bound, p.bound)
         gp, X = self._fit()
-        mu_obs = gp.predict(X)
+        observed = X[:, :N_PARAMS]
+        mu_obs, _ = self._predict(gp, observed)
         f_best = float(np.max(mu_obs))
-        centre = X[int(np.argmax(mu_obs))]
-        half = p.n_candidates // 2
+        centre = observed[int(np.argmax(mu_obs))]
+        half = round(p.local_share * p.n_candidates)
         cand = np.vstack([centre + p.local_scale * self.rng.standard_normal((half, N_PARAMS)),
                           p.init_scale * self.rng.standard_normal((p.n_candidates - half, N_PARAMS))])
         best = self._best_candidate(gp, np.clip(cand, -p.bound, p.bound), f_best)
-        refine = best + 0.25 * p.local_scale * self.rng.standard_normal((half, N_PARAMS))
+        refine = best + 0.25 * p.local_scale * self.rng.standard_normal((p.n_candidates // 2, N_PARAMS))
         return self._best_candidate(gp, np.clip(np.vstack([best, refine]), -p.bound, p.bound), f_best)
 
+    def _predict(self, gp: GaussianProcessRegressor, thetas: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Posterior mean and std of y at each θ (with ``context``: averaged over v0 at the range's ends and middle,
+        the std's average an upper bound of the average's std)."""
+        if not self.params.context:
+            m, s = gp.predict(thetas, return_std=True)
+            return m, s
+        grid = (0.0, 0.5, 1.0)
+        rows = np.vstack([np.c_[thetas, np.full(len(thetas), c)] for c in grid])
+        m, s = gp.predict(rows, return_std=True)
+        mean: FloatArray = m.reshape(len(grid), -1).mean(axis=0)
+        std: FloatArray = s.reshape(len(grid), -1).mean(axis=0)
+        return mean, std
+
     def _best_candidate(self, gp: GaussianProcessRegressor, cand: FloatArray, f_best: float) -> FloatArray:
-        m, s = gp.predict(cand, return_std=True)
+        m, s = self._predict(gp, cand)
         s = np.maximum(s, 1e-9)
         z = (m - f_best - self.params.xi) / s
         ei = (m - f_best - self.params.xi) * norm.cdf(z) + s * norm.pdf(z)
@@ -186,11 +228,11 @@ class BOLearner:
             recent = np.arange(len(y) - (p.max_points - top.size), len(y))
             keep = np.union1d(top, recent)
             X, y = X[keep], y[keep]
-        refit = self._kernel is None or self._explored % p.refit_every == 0
+        refit = p.refit_every > 0 and (self._kernel is None or self._explored % p.refit_every == 0)
         if self._kernel is None:
-            scale = np.ones(N_PARAMS) if p.ard else 1.0
-            self._kernel = (ConstantKernel(1.0, (1e-2, 1e2)) * Matern(scale, (0.05, 20.0), nu=2.5)
-                            + WhiteKernel(0.1, (1e-4, 10.0)))
+            scale = np.full(X.shape[1], p.length_scale) if p.ard else p.length_scale
+            self._kernel = (ConstantKernel(1.0, (1e-2, 1e2)) * Matern(scale, (p.length_scale_min, 20.0), nu=2.5)
+                            + WhiteKernel(p.noise, (1e-4, 10.0)))
         gp = GaussianProcessRegressor(self._kernel, normalize_y=True, optimizer="fmin_l_bfgs_b" if refit else None,
                                       random_state=int(self.rng.integers(2 ** 31)))
         with warnings.catch_warnings():
