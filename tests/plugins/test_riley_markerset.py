@@ -155,7 +155,7 @@ def test_a_draft_from_a_format_1_template_is_written_in_the_current_format(tmp_p
 
     with pytest.warns(MarkerSetFormatWarning):
         old = load_markerset(str(_format_1(tmp_path)))
-    text = _write(old, {}, [], {}, "clip.c3d", 0)
+    text, _ = _write(old, {}, [], {}, "clip.c3d", 0)
     assert "\nversion = 2\n" in text and "version = 1" not in text
     assert text.count("CHECK: the template (cmu41, format 1) gives this limb offset in the pelvis frame") >= 2
     path = tmp_path / "draft.toml"
