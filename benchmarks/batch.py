@@ -7,19 +7,21 @@ iteration and no plots; the dataset step fits the default features (``pca``) ove
 * ``startup``: in a fresh interpreter, the main process's imports and plugin discovery (``import pipeline.batch``
   plus the registry), and which heavy libraries it has loaded then (none: the workers import their own); once
   compiling the checkout's modules from source (as this environment does when it forbids bytecode) and once
-  with a bytecode cache. Then a pool's worker start-up (spawn + the same imports) to its first finished task.
+  with a bytecode cache. Then the batch's local pool of 2 to their first finished tasks: its forkserver's warm-up
+  (:mod:`pipeline.batch.zygote`: imports, robot, a rehearsal retarget) and the 2 workers forked from it.
 * ``throughput``: for the local pool and for Dask's ``LocalCluster``, 1 and 2 workers, each run of ``run_batch``
   in a *fresh* interpreter (no reuse of an earlier run's imports), timed end to end from the parent, with
   :attr:`~pipeline.batch.driver.BatchResult.phases` (the main process's start-up until the clips are handed
-  over, the longest-first schedule, the clips, the dataset step, the summary), the heavy libraries the main
-  process had loaded when it handed the clips over, and Σ of the per-clip worker seconds.
+  over, the largest-first schedule, the clips, the dataset step, the summary), the heavy libraries the main
+  process had loaded when it handed the clips over (the dataset warm-up's thread may have imported its own by
+  then: scikit-learn, SciPy, Matplotlib), and Σ of the per-clip worker seconds.
 * ``scaling``: 1 → 2 workers for each executor: end to end and for the clips phase alone (the part that runs on
   the workers; start-up and the dataset step run once in the main process whatever the worker count).
 * ``parts``: the CPU time of each part of a batch (:class:`benchmarks._batch_model.BatchParts`), which hardly depends
   on the machine's load: the batch process's preamble, start-up and summary and each clip's CPU time (from the
-  1-worker local run), a pool worker's start-up and each clip's frame count (in a fresh pool), and the dataset step
-  in fresh interpreters over that run's clips, cold (as it ran before the warm-up) and after the warm-up, with the
-  warm-up's own CPU time.
+  1-worker local run), the pool's forkserver warm-up and a forked worker's start (in a fresh pool), each clip's
+  bytes, and the dataset step in fresh interpreters over that run's clips, cold (as it ran before the warm-up) and
+  after the warm-up (on the made-up trajectory, as the batch starts it), with the warm-up's own CPU time.
 * ``cost_model``: the wall time these parts predict on a quiet machine for 1 and 2 workers
   (:func:`benchmarks._batch_model.predict`), the predicted speedup (and as it was without the warm-up), beside the
   measured ones and their ratio; a measured figure counts only when both runs were quiet (``quiet``, see
@@ -40,6 +42,7 @@ machine a wall time or a speedup means little without them.
 from __future__ import annotations
 
 import json
+import multiprocessing.forkserver
 import os
 import subprocess
 import sys
@@ -54,6 +57,7 @@ import numpy as np
 from benchmarks._batch_model import BatchParts, predict
 from benchmarks._data import HUMAN_CLIPS, REPO, clip
 from benchmarks._load import cores, open_window
+from pipeline.batch.clips import clip_bytes
 
 CONFIG: dict[str, Any] = {"run": {"robot": "hoap2"}, "ingest": {"plugin": "c3d"},
                           "retarget": {"plugin": "riley", "iterations": 1, "plot": False}}
@@ -107,7 +111,7 @@ registry_for(config)  # the batch's main process has its registry before the cli
 report = None
 if warm:
     warmup = DatasetWarmup(config, Path(out))
-    warmup.offer(next(r for r in rows if r["status"] == "ok"))
+    warmup.start_early()  # as the batch starts it: on the made-up trajectory
     report = warmup.wait()
     warmup.finish()
 cpu = time.process_time()
@@ -118,22 +122,11 @@ print(json.dumps({"cpu": time.process_time() - cpu, "status": status, "warmup": 
 
 def worker_ready_cpu(clip_path: str, config: Mapping[str, Any], out_dir: str, clip_id: str | None = None
                      ) -> dict[str, Any]:
-    """A pool worker's start-up: its CPU time from spawn to warm (:func:`pipeline.batch.worker.warm_worker`)."""
-    from pipeline.batch.worker import warm_worker
+    """A forked pool worker's start: its CPU time from the fork to its first task, and the report of the
+    forkserver it was forked from (:data:`pipeline.batch.zygote.REPORT`: ``cpu_s`` from its start to warm)."""
+    from pipeline.batch import zygote
 
-    warm_worker(config)
-    return {"clip": clip_id, "status": "ok", "cpu": time.process_time()}
-
-
-def frame_count_cpu(clip_path: str, config: Mapping[str, Any], out_dir: str, clip_id: str | None = None
-                    ) -> dict[str, Any]:
-    """The CPU time of one clip's frame count for the longest-first schedule, in a warm worker."""
-    from pipeline.batch.worker import clip_frames, warm_worker
-
-    warm_worker(config)
-    cpu = time.process_time()
-    frames = clip_frames(clip_path, config, out_dir, clip_id=clip_id)
-    return {"clip": clip_id, "source": clip_path, "status": "ok", "frames": frames, "cpu": time.process_time() - cpu}
+    return {"clip": clip_id, "status": "ok", "cpu": time.process_time(), "zygote": dict(zygote.REPORT)}
 
 
 def noop(clip_path: str, config: Mapping[str, Any], out_dir: str, clip_id: str | None = None) -> dict[str, Any]:
@@ -168,8 +161,8 @@ def _python(code: str, *args: str, env: dict[str, str]) -> tuple[dict[str, Any],
     return json.loads(done.stdout.strip().splitlines()[-1]), wall
 
 
-def _startup(out: Path, cache: Path) -> dict[str, Any]:
-    from pipeline.batch.executors import Task, run_local
+def _startup(out: Path, cache: Path, paths: list[str]) -> dict[str, Any]:
+    from pipeline.batch.executors import Task, run_local, start_local_pool
 
     window = open_window()
     row: dict[str, Any] = {"benchmark": "batch", "figure": "startup"}
@@ -179,10 +172,13 @@ def _startup(out: Path, cache: Path) -> dict[str, Any]:
                     f"main_plugin_registry_s_{label}": round(main["registry_s"], 3),
                     f"main_interpreter_wall_s_{label}": round(wall, 3)})
         row["main_heavy_imports"] = main["heavy"]
-    tasks = [Task(clip_id=f"w{i}", clip_path="-", config={}, out_dir=str(out)) for i in range(2)]
+    tasks = [Task(clip_id=f"w{i}", clip_path="-", config=CONFIG, out_dir=str(out)) for i in range(2)]
     start = time.perf_counter()
-    assert sum(1 for _ in run_local(tasks, with_registry, 2)) == 2
+    # this process has a forkserver already when it ran a batch before: the figure is then the forks alone
+    fresh = multiprocessing.forkserver._forkserver._forkserver_pid is None  # type: ignore[attr-defined]
+    assert sum(1 for _ in run_local(tasks, with_registry, 2, pool=start_local_pool(2, CONFIG, paths))) == 2
     row["pool_of_2_ready_s"] = round(time.perf_counter() - start, 3)
+    row["pool_forkserver_fresh"] = fresh
     return {**row, **window.close()}
 
 
@@ -222,7 +218,8 @@ def _parts(one: dict[str, Any], out: Path, cache: Path, paths: list[str], config
     """The CPU time of each part of the batch (see the module docstring), from the 1-worker local run ``one``
     (its batch folder ``out``) and fresh processes."""
     window = open_window()
-    pool, _ = _python(_POOL_PARTS, json.dumps([paths, dict(config), str(out / "counts")]), env=_env(cache))
+    pool, _ = _python(_POOL_PARTS, json.dumps([paths, dict(config), str(out / "ready")]), env=_env(cache))
+    assert "error" not in pool["zygote"], pool["zygote"]
     rows = json.loads((out / "batch.json").read_text())["rows"]
     dataset: dict[str, dict[str, Any]] = {}
     for label, warm in (("cold", False), ("warm", True)):
@@ -231,17 +228,16 @@ def _parts(one: dict[str, Any], out: Path, cache: Path, paths: list[str], config
         assert dataset[label]["status"] == "ok", dataset[label]
     frames, clips = [int(r["frames"]) for r in rows], [float(r["cpu_seconds"]) for r in rows]
     per_frame, per_clip = np.polyfit(np.array(frames, dtype=float), np.array(clips), 1)
-    count = {str(Path(r["source"]).resolve()): r["cpu"] for r in pool["counts"]}
     parts = BatchParts(preamble=one["main_cpu_s"]["preamble"], main_startup=one["main_cpu_s"]["main_startup"],
-                       worker_startup=pool["worker_startup"], frames=tuple(frames), clips=tuple(clips),
-                       frame_counts=tuple(count[str(Path(r["source"]).resolve())] for r in rows),
+                       zygote=pool["zygote"]["cpu_s"], fork=pool["fork"], frames=tuple(frames),
+                       sizes=tuple(clip_bytes(r["source"]) or 0 for r in rows), clips=tuple(clips),
                        warmup=dataset["warm"]["warmup"]["cpu_s"],
                        dataset_warm=dataset["warm"]["cpu"], dataset_cold=dataset["cold"]["cpu"],
                        summary=one["main_cpu_s"]["summary"])
     row = {"benchmark": "batch", "figure": "parts", "unit": "CPU seconds",
            **{k: (round(v, 3) if isinstance(v, float) else v) for k, v in vars(parts).items()
-              if k not in ("frames", "clips", "frame_counts")},
-           "clips_total": round(sum(parts.clips), 3), "frame_counts_total": round(sum(parts.frame_counts), 3),
+              if k not in ("frames", "sizes", "clips")},
+           "clips_total": round(sum(parts.clips), 3), "zygote_rehearsed": pool["zygote"].get("rehearsed"),
            "per_clip_s": round(float(per_clip), 4), "per_frame_ms": round(1000 * float(per_frame), 4),
            "per_clip": [(f, round(c, 3)) for f, c in zip(parts.frames, parts.clips, strict=True)],
            "warmup_parts": dataset["warm"]["warmup"]["parts"], **window.close()}
@@ -250,15 +246,14 @@ def _parts(one: dict[str, Any], out: Path, cache: Path, paths: list[str], config
 
 _POOL_PARTS = """
 import json, sys
-from benchmarks.batch import frame_count_cpu, worker_ready_cpu
-from pipeline.batch.executors import Task, run_local
+from benchmarks.batch import worker_ready_cpu
+from pipeline.batch.executors import Task, run_local, start_local_pool
 
 if __name__ == "__main__":
     paths, config, out = json.loads(sys.argv[1])
-    ready = list(run_local([Task("ready", "-", config, out)], worker_ready_cpu, 1))
-    tasks = [Task(f"c{i}", p, config, out) for i, p in enumerate(paths)]
-    counts = list(run_local(tasks, frame_count_cpu, 1))
-    print(json.dumps({"worker_startup": ready[0]["cpu"], "counts": counts}))
+    pool = start_local_pool(1, config, paths)
+    ready = list(run_local([Task("ready", "-", config, out)], worker_ready_cpu, 1, pool=pool))
+    print(json.dumps({"zygote": ready[0]["zygote"], "fork": ready[0]["cpu"]}))
 """
 
 
@@ -314,7 +309,7 @@ def run(executors: tuple[str, ...] = ("local", "dask"), max_frames: int = 0) -> 
         # fill the bytecode cache (the main process's, the workers' and the dataset step's modules; a Dask batch
         # imports what a local one does, and Dask)
         _throughput(executors[-1], 1, root / "warm", cache, paths[:2], {**CONFIG, "batch": {"max_frames": 10}})
-        rows.append(_startup(root, cache))
+        rows.append(_startup(root, cache, paths))
         for executor in executors:
             one = _throughput(executor, 1, root / f"{executor}1", cache, paths, config)
             two = _throughput(executor, 2, root / f"{executor}2", cache, paths, config)

@@ -61,6 +61,18 @@ def clip_suffix(path: Path) -> str:
     return bag_folder_suffix(path) or path.suffix.lower()
 
 
+def clip_bytes(path: str | Path) -> int | None:
+    """The clip's size in bytes (a ROS 2 bag folder: its files together), or None when it cannot be read: the
+    local pool's stand-in for its length in the longest-first schedule, known without reading the clip."""
+    path = Path(path)
+    try:
+        if path.is_dir():
+            return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
+        return path.stat().st_size
+    except OSError:
+        return None
+
+
 def _walk(root: Path, suffixes: Iterable[str]) -> list[Path]:
     wanted = set(suffixes)
     if root.is_file():

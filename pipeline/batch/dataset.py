@@ -5,16 +5,19 @@ The step is a :class:`~pipeline.runner.Runner` over the clips' retarget folders,
 depend on the order in which the clips finished. It runs in the batch's main process once every clip is back.
 In a fresh process most of its CPU time was the feature plugin's first use, not the fit: importing its libraries
 (scikit-learn, SciPy, Matplotlib: about 2.2 of its 2.7-3.0 s with ``pca``) and the first plot. The warm-up takes
-that off the critical path: once the first clip has succeeded, a thread of the main process runs the configured
-feature plugin on that clip's first :data:`REHEARSAL_FRAMES` frames, first without extras (the fit's imports),
-then, when the plugin plots, with extras into a throwaway folder outside the batch (the plot's imports and first
-drawing). While the other clips run it shares the cores with the workers (free where a core is idle, e.g. one
-worker on two cores; with a worker per core it costs the clips a share of its CPU time instead of adding all of
-it after them). It writes nothing into the batch and changes no result: the step waits for it and then runs
-exactly as without it. Between its parts the thread stops once the clips are all back, so a late warm-up delays
-the step by one part at most. Its failures are recorded, never raised (the step itself reports a bad config),
-and its warnings are not shown (they are the rehearsal's, on a few frames; the filter is the process's, so a
-warning of the main thread in those seconds is not shown either).
+that off the critical path: a thread of the main process runs the configured feature plugin on a rehearsal
+trajectory of :data:`REHEARSAL_FRAMES` frames, first without extras (the fit's imports), then, when the plugin
+plots, with extras into a throwaway folder outside the batch (the plot's imports and first drawing). The batch
+starts it as the clips are handed over (:meth:`DatasetWarmup.start_early`, on a made-up trajectory of the run's
+robot: :func:`synthetic_trajectory`), while the local pool's forkserver warms up on one core
+(:mod:`pipeline.batch.zygote`) and the other is free; what is left of it then shares the cores with the workers.
+Where a plugin cannot fit the made-up trajectory (it checks the robot's joint names, say), the warm-up starts again
+on the first clip that succeeded (its first frames), as it does when it was not started early. It writes nothing
+into the batch and changes no result: the step waits for it and then runs exactly as without it. Between its parts
+the thread stops once the clips are all back, so a late warm-up delays the step by one part at most. Its failures
+are recorded, never raised (the step itself reports a bad config), and its warnings are not shown (they are the
+rehearsal's, on a few frames; the filter is the process's, so a warning of the main thread in those seconds is not
+shown either).
 """
 
 from __future__ import annotations
@@ -28,6 +31,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from pipeline.artifacts import RobotTrajectory
 from pipeline.batch.worker import registry_for
 from pipeline.config import RunPlan, parse_config
@@ -38,7 +43,9 @@ from pipeline.stages import FeatureExtractor, StageContext
 from pipeline.store import load_artifact
 
 REHEARSAL_FRAMES = 64
-"""Frames of the finished clip that the warm-up fits (the fit's cost is not what it warms)."""
+"""Frames of the trajectory that the warm-up fits (the fit's cost is not what it warms)."""
+SYNTHETIC_JOINTS = 12
+"""Joints of :func:`synthetic_trajectory`."""
 
 
 def retarget_folders(rows: Sequence[Mapping[str, Any]]) -> list[str]:
@@ -91,13 +98,25 @@ def rehearsal_trajectory(folder: str | Path, frames: int = REHEARSAL_FRAMES) -> 
                                fit_error=None if traj.fit_error is None else traj.fit_error[:n])
 
 
+def synthetic_trajectory(robot: str, frames: int = REHEARSAL_FRAMES, joints: int = SYNTHETIC_JOINTS,
+                         seed: int = 0) -> RobotTrajectory:
+    """A made-up trajectory of ``robot`` to rehearse the feature plugin on before any clip is back: ``joints``
+    joints named ``q0``, ``q1``, ... with seeded random angles (0.3 rad spread), the base still at the origin."""
+    rng = np.random.default_rng(seed)
+    return RobotTrajectory(robot=robot, joint_names=tuple(f"q{i}" for i in range(joints)), rate=100.0,
+                           base_pos=np.zeros((frames, 3)), base_quat=np.tile([1.0, 0.0, 0.0, 0.0], (frames, 1)),
+                           joint_pos=rng.normal(0.0, 0.3, (frames, joints)))
+
+
 class DatasetWarmup:
     """The dataset step's warm-up in a thread of the main process (see the module docstring).
 
-    Feed it every row as it comes back (:meth:`offer`); it starts on the first clip that succeeded.
-    :meth:`finish` stops it between parts, waits for the part it is in and returns what it did: ``started_s``
-    (after the warm-up object was made), ``ended_s``, ``cpu_s`` (its thread's CPU time), ``parts`` done,
-    ``stopped`` (the clips were all back before it ended), ``error``.
+    :meth:`start_early` starts it on :func:`synthetic_trajectory`; feed it every row as it comes back
+    (:meth:`offer`): it starts on the first clip that succeeded when it has not started yet, or when the early
+    one failed. :meth:`finish` stops it between parts, waits for the part it is in and returns what it did:
+    ``rehearsal`` (``synthetic`` or the clip), ``started_s`` (after the warm-up object was made), ``ended_s``,
+    ``cpu_s`` (its thread's CPU time), ``parts`` done, ``stopped`` (the clips were all back before it ended),
+    ``error``, and ``synthetic_error`` where the early one failed and the clip's followed.
     """
 
     def __init__(self, config: Mapping[str, Any], out_dir: Path) -> None:
@@ -108,16 +127,31 @@ class DatasetWarmup:
         self.report: dict[str, Any] = {"started": False}
 
     def offer(self, row: Mapping[str, Any]) -> None:
-        """A row came back: the warm-up starts on it if it is the first clip that succeeded."""
-        if self._thread is None and row.get("status") == "ok" and "run_dir" in row:
+        """A row came back: the warm-up starts on it if it is the first clip that succeeded and none runs or ran
+        (or the early one failed)."""
+        if not (row.get("status") == "ok" and "run_dir" in row):
+            return
+        if self._thread is None:
             self.start(row)
+        elif self.report.get("rehearsal") == "synthetic" and "error" in self.report and not self._thread.is_alive():
+            error = self.report["error"]
+            self.start(row)
+            self.report["synthetic_error"] = error
 
     def start(self, row: Mapping[str, Any]) -> None:
         """Start the warm-up on the clip of ``row`` (a row of a clip that succeeded)."""
-        self.report = {"started": True, "started_s": round(time.perf_counter() - self._made, 3),
-                       "clip": row.get("clip"), "parts": [], "stopped": False}
-        self._thread = threading.Thread(target=self._run, args=(retarget_folders([row])[0],),
-                                        name="synergy-dataset-warmup", daemon=True)
+        self._begin(retarget_folders([row])[0], str(row.get("clip")))
+
+    def start_early(self) -> None:
+        """Start the warm-up now on :func:`synthetic_trajectory` (the config's robot), before any clip is back."""
+        if self._thread is None:
+            self._begin(None, "synthetic")
+
+    def _begin(self, folder: str | None, rehearsal: str) -> None:
+        self.report = {"started": True, "rehearsal": rehearsal, "started_s": round(time.perf_counter() - self._made, 3),
+                       "parts": [], "stopped": False}
+        self._thread = threading.Thread(target=self._run, args=(folder,), name="synergy-dataset-warmup",
+                                        daemon=True)
         self._thread.start()
 
     def wait(self) -> dict[str, Any]:
@@ -134,7 +168,7 @@ class DatasetWarmup:
             self._thread.join()
         return dict(self.report)
 
-    def _run(self, folder: str) -> None:
+    def _run(self, folder: str | None) -> None:
         cpu = time.thread_time()
         try:
             with warnings.catch_warnings():  # a fit of a few frames may warn where the real one would not
@@ -145,16 +179,16 @@ class DatasetWarmup:
         self.report["cpu_s"] = round(time.thread_time() - cpu, 3)
         self.report["ended_s"] = round(time.perf_counter() - self._made, 3)
 
-    def _rehearse(self, folder: str) -> None:
-        plan = dataset_plan(self.config, self.out_dir, [folder])
+    def _rehearse(self, folder: str | None) -> None:
+        plan = dataset_plan(self.config, self.out_dir, [folder or str(self.out_dir)])
         if isinstance(plan, str):
             self.report["error"] = plan
             return
         sc = plan.stages["features"]
         impl = sc.plugin.cls(sc.options)
         assert isinstance(impl, FeatureExtractor)
-        traj = rehearsal_trajectory(folder)
         settings = plan.settings
+        traj = rehearsal_trajectory(folder) if folder is not None else synthetic_trajectory(settings.robot)
         parts = self.report["parts"]
         if self._stopped():
             return
@@ -174,4 +208,4 @@ class DatasetWarmup:
 
 
 __all__ = ["REHEARSAL_FRAMES", "DatasetWarmup", "dataset_features", "dataset_plan", "rehearsal_trajectory",
-           "retarget_folders"]
+           "retarget_folders", "synthetic_trajectory"]

@@ -14,7 +14,6 @@ makes the resume refuse until that worker is gone.
 
 from __future__ import annotations
 
-import functools
 import json
 import sys
 import time
@@ -24,29 +23,19 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from pipeline.batch.clips import Clip, find_clips
+from pipeline.batch.clips import Clip, clip_bytes, find_clips
 from pipeline.batch.dataset import DatasetWarmup, dataset_features
-from pipeline.batch.executors import (
-    ClipFn,
-    Task,
-    longest_first,
-    run_dask,
-    run_local,
-    start_local_pool,
-    stop_local_pool,
-)
+from pipeline.batch.executors import ClipFn, Task, by_size, run_dask, run_local, start_local_pool, stop_local_pool
 from pipeline.batch.summary import write_csv, write_parquet
 from pipeline.batch.worker import (
     CLIP_STAGES,
     batch_table,
-    clip_frames,
     clip_run_config,
     config_hash,
     is_done,
     process_clip,
     read_manifest,
     registry_for,
-    warm_worker,
 )
 from pipeline.errors import ConfigError, OutputError
 from pipeline.locks import folder_lock
@@ -76,11 +65,12 @@ class BatchResult:
     seconds: float = 0.0
     phases: dict[str, float] = field(default_factory=dict)
     """[s] wall time of each phase of :func:`run_batch`: ``main_startup`` (finding and checking the clips; the
-    pool starts at the beginning and warms up meanwhile), ``schedule`` (the local pool's workers count each
-    clip's frames for the longest-first order, :func:`longest_first_pays`), ``clips``
-    (until the last clip's row came back; with Dask also its cluster's start and the same frame count),
-    ``dataset`` (the dataset's features, in this process, after :class:`~pipeline.batch.dataset.DatasetWarmup`
-    has paid for their imports while the clips ran) and ``summary``."""
+    local pool's forkserver starts at the beginning and warms up meanwhile, :mod:`pipeline.batch.zygote`),
+    ``schedule`` (the longest-first order, by the clips' sizes in bytes: :func:`schedule_by_size`), ``clips``
+    (until the last clip's row came back: with the local pool also the rest of its forkserver's warm-up, with Dask
+    its cluster's start), ``dataset`` (the dataset's features, in this process, after
+    :class:`~pipeline.batch.dataset.DatasetWarmup` has paid for their imports from the start of the clips phase)
+    and ``summary``."""
     phases_cpu: dict[str, float] = field(default_factory=dict)
     """[s] this process's CPU time in each phase of :attr:`phases` (all its threads: the ``clips`` phase holds the
     dataset warm-up's); unlike wall times these hardly depend on what else the machine runs."""
@@ -148,9 +138,9 @@ def run_batch(sources: Sequence[str | Path], config: Mapping[str, Any], out_dir:
         raise ConfigError(f"batch: --workers must be at least 1, got {opts.workers}")
     started, cpu_started = time.perf_counter(), time.process_time()
     out = Path(out_dir).resolve()
-    # local pool: the workers start (import the plugins, load the robot) while this process finds and checks
-    # the clips
-    pool = start_local_pool(opts.workers, functools.partial(warm_worker, dict(config))) \
+    # local pool: its forkserver warms up for the workers (plugins, robot, a short rehearsal retarget) while this
+    # process finds and checks the clips
+    pool = start_local_pool(opts.workers, dict(config), [str(s) for s in sources]) \
         if opts.executor == "local" and fn is process_clip else None
     try:
         return _run_batch(sources, config, out, opts, fn, started, pool, cpu_started)
@@ -187,15 +177,13 @@ def _run_batch(sources: Sequence[str | Path], config: Mapping[str, Any], out: Pa
         return _process(tasks, rows, config, out, opts, fn, started, pool, cpu_started)
 
 
-LONGEST_FIRST_CLIPS_PER_WORKER = 32
-"""Up to this many clips per worker the batch reads every clip's frame count first to hand out the longest clips
-first; with more, the clips balance the workers by themselves and the extra read of every clip is not worth it."""
-
-
-def longest_first_pays(workers: int, clips: int) -> bool:
-    """Whether the longest-first schedule is worth a first read of every clip: 2+ workers, more clips than
-    workers (which clips share a worker matters), at most :data:`LONGEST_FIRST_CLIPS_PER_WORKER` per worker."""
-    return 1 < workers < clips <= LONGEST_FIRST_CLIPS_PER_WORKER * workers
+def schedule_by_size(tasks: Sequence[Task], workers: int) -> list[Task]:
+    """The tasks as the workers get them: with 2+ workers largest clip first (in bytes, :func:`clip_bytes`, which
+    needs no read of the clip; ties and unreadable clips in their order), so that the last clips to finish are
+    short ones (the greedy longest-processing-time schedule); with one worker in their order."""
+    if workers < 2:
+        return list(tasks)
+    return by_size(tasks, [clip_bytes(t.clip_path) for t in tasks])
 
 
 def sweep_stale(out: Path) -> None:
@@ -249,15 +237,14 @@ def _process(tasks: list[Task], rows: list[dict[str, Any]], config: Mapping[str,
         stop_local_pool(pool)
     phases = _Phases(started, cpu_started)
     phases.end("main_startup")
-    if pool is not None and longest_first_pays(opts.workers, len(tasks)):
-        tasks = longest_first(pool, tasks, clip_frames)
+    tasks = schedule_by_size(tasks, opts.workers)
     phases.end("schedule")
     warmup = DatasetWarmup(config, out)
+    if tasks and not any(r["status"] == "not run" for r in rows):
+        warmup.start_early()  # on a made-up trajectory: it needs no clip back, and the forkserver holds one core
     if tasks:
         workers = min(opts.workers, len(tasks))
-        results = (run_dask(tasks, fn, workers, opts.scheduler, opts.retries,
-                            size=clip_frames if fn is process_clip and longest_first_pays(workers, len(tasks))
-                            else None) if opts.executor == "dask"
+        results = (run_dask(tasks, fn, workers, opts.scheduler, opts.retries) if opts.executor == "dask"
                    else run_local(tasks, fn, workers, opts.retries, pool=pool))
         _with_warmup(_progress(results, len(tasks), opts.progress), rows, warmup)
     phases.end("clips")

@@ -8,6 +8,10 @@ A worker that dies mid-clip does not lose the clip: Dask reschedules its task on
 ``retries`` covers a task that raises); the local pool, once broken, is restarted and the clips that were
 in flight are resubmitted, each up to ``retries`` times. Pool workers die with the batch process
 (:func:`die_with_parent`), so a killed batch leaves no worker writing clips behind it.
+
+The batch's local pool (:func:`start_local_pool`) forks its workers from a forkserver that has warmed itself up for
+the batch (:mod:`pipeline.batch.zygote`), so the workers' start-up is paid once; other pools, and a pool restarted
+after a worker died, spawn fresh interpreters.
 """
 
 from __future__ import annotations
@@ -24,6 +28,8 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
+from multiprocessing import forkserver
+from pathlib import Path
 from typing import Any
 
 from pipeline.batch.worker import single_thread_env
@@ -58,16 +64,37 @@ def _pdeathsig() -> bool:
         return False
 
 
+def parent_alive(parent: int) -> bool:
+    """Whether the process ``parent`` still runs: this process's parent, or another live process that is not a
+    zombie (a worker forked by the pool's forkserver watches the batch process, not the forkserver)."""
+    if parent <= 0:
+        return False
+    if os.getppid() == parent:
+        return True
+    try:
+        os.kill(parent, 0)  # signal 0: only whether it exists
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:
+        state = Path(f"/proc/{parent}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return True  # no /proc: it exists
+    return state != "Z"  # a zombie has exited: only its exit status waits to be collected
+
+
 def _watch_parent(parent: int, interval: float) -> None:
-    while os.getppid() == parent:
+    while parent_alive(parent):
         time.sleep(interval)
-    os._exit(1)  # the parent is gone (this process was re-parented): stop writing clips nobody collects
+    os._exit(1)  # the batch process is gone: stop writing clips nobody collects
 
 
 def die_with_parent(parent: int | None = None, interval: float = WATCHDOG_INTERVAL) -> None:
-    """Make this worker process end when the process that started it (``parent``, default the current
-    parent) dies, even by SIGKILL: PR_SET_PDEATHSIG on Linux, and everywhere a daemon thread that exits
-    the process once it has been re-parented. Also covers a parent that died before the call."""
+    """Make this worker process end when the batch process ``parent`` (default the current parent) dies, even
+    by SIGKILL: PR_SET_PDEATHSIG on Linux (for the process that forked it), and everywhere a daemon thread that
+    exits the process once ``parent`` is gone (:func:`parent_alive`). Also covers a parent that died before the
+    call."""
     parent = os.getppid() if parent is None else parent
     _pdeathsig()
     threading.Thread(target=_watch_parent, args=(parent, interval), name="synergy-parent-watchdog",
@@ -103,20 +130,35 @@ def _child_env() -> Iterator[None]:
                 os.environ[key] = value
 
 
-def _new_pool(workers: int) -> ProcessPoolExecutor:
-    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+def _new_pool(workers: int, method: str = "spawn") -> ProcessPoolExecutor:
+    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context(method),
                                initializer=_init_worker, initargs=(os.getpid(),))
 
 
-def start_local_pool(workers: int, warm: Callable[[], object]) -> ProcessPoolExecutor:
-    """:func:`run_local`'s pool, started now: its ``workers`` processes spawn at once and each runs ``warm`` (such
-    as importing the plugins), so that their start-up overlaps what the caller does before it has tasks. Hand
-    it to :func:`run_local` (``pool=``), or end it with :func:`stop_local_pool`."""
+def forks_warm_workers() -> bool:
+    """Whether :func:`start_local_pool` forks its workers from a warm forkserver here (where the platform has
+    the forkserver start method); otherwise its workers spawn, as every other pool's."""
+    return "forkserver" in multiprocessing.get_all_start_methods()
+
+
+def start_local_pool(workers: int, config: Mapping[str, Any], sources: Sequence[str | Path]) -> ProcessPoolExecutor:
+    """:func:`run_local`'s pool for a batch of ``config`` over ``sources``, its start begun now: the forkserver
+    its workers are forked from starts at once and warms itself up for the batch (:mod:`pipeline.batch.zygote`)
+    while the caller goes on; the workers fork from it on the first tasks, so the start-up is paid once whatever
+    the number of workers. (Where there is no forkserver, the workers spawn on the first tasks.) Hand it to
+    :func:`run_local` (``pool=``), or end it with :func:`stop_local_pool`."""
+    from pipeline.batch import zygote
+
+    if not forks_warm_workers():
+        return _new_pool(workers)
     with _child_env():
-        pool = _new_pool(workers)
-        for _ in range(workers):
-            pool.submit(warm)
-    return pool
+        os.environ[zygote.ENV] = zygote.spec(config, sources)
+        try:
+            multiprocessing.set_forkserver_preload([zygote.__name__])
+            forkserver.ensure_running()  # starts it (and its warm-up) without waiting for it
+        finally:
+            os.environ.pop(zygote.ENV, None)
+    return _new_pool(workers, "forkserver")
 
 
 def stop_local_pool(pool: ProcessPoolExecutor) -> None:
@@ -127,19 +169,6 @@ def stop_local_pool(pool: ProcessPoolExecutor) -> None:
         proc.terminate()
     for proc in procs:
         proc.join(5)
-
-
-def longest_first(pool: ProcessPoolExecutor, tasks: Sequence[Task], size: Callable[..., int | None]) -> list[Task]:
-    """``tasks`` in decreasing ``size(clip_path, config, out_dir, clip_id=...)`` (e.g. frames), measured on the
-    pool's workers, so that the longest clips start first and the last ones to finish are short (the greedy
-    longest-processing-time schedule); ties and the clips of unknown size (None, after the others) keep their
-    order. The order given when a worker dies meanwhile (:func:`run_local` then restarts the pool)."""
-    futures = [pool.submit(size, t.clip_path, t.config, t.out_dir, clip_id=t.clip_id) for t in tasks]
-    try:
-        sizes = [f.result() for f in futures]
-    except Exception:  # BrokenProcessPool: a worker died; the clips themselves are retried by run_local
-        return list(tasks)
-    return by_size(tasks, sizes)
 
 
 def by_size(tasks: Sequence[Task], sizes: Sequence[int | None]) -> list[Task]:
@@ -186,10 +215,9 @@ def run_local(tasks: Sequence[Task], fn: ClipFn, workers: int, retries: int = 2,
 
 
 def run_dask(tasks: Sequence[Task], fn: ClipFn, workers: int, scheduler: str | None = None,
-             retries: int = 2, size: Callable[..., int | None] | None = None) -> Iterator[dict[str, Any]]:
-    """Dask: a ``LocalCluster`` (processes, ``workers`` workers × 1 thread) unless ``scheduler`` is given. With
-    ``size`` the workers first measure each task's size and the tasks are submitted largest first
-    (:func:`longest_first`'s schedule)."""
+             retries: int = 2) -> Iterator[dict[str, Any]]:
+    """Dask: a ``LocalCluster`` (processes, ``workers`` workers × 1 thread) unless ``scheduler`` is given; the
+    tasks are submitted in their order."""
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError as exc:  # pragma: no cover - dask[distributed] is a dependency
@@ -202,11 +230,6 @@ def run_dask(tasks: Sequence[Task], fn: ClipFn, workers: int, scheduler: str | N
                 n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
                 env=single_thread_env(), silence_logs=40))
             client = stack.enter_context(Client(cluster))
-        if size is not None:
-            probes = [client.submit(size, t.clip_path, t.config, t.out_dir, clip_id=t.clip_id, pure=False,
-                                    key=f"size-{t.clip_id}-{os.urandom(4).hex()}") for t in tasks]
-            with contextlib.suppress(Exception):  # a worker died: the tasks in their order (retried below)
-                tasks = by_size(tasks, client.gather(probes))
         futures = {client.submit(fn, t.clip_path, t.config, t.out_dir, clip_id=t.clip_id, pure=False,
                                  retries=retries, key=f"clip-{t.clip_id}-{os.urandom(4).hex()}"): t
                    for t in tasks}

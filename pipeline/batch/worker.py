@@ -85,26 +85,6 @@ def warm_worker(config: Mapping[str, Any]) -> None:
         return
 
 
-def clip_frames(clip_path: str | Path, config_dict: Mapping[str, Any], out_dir: str | Path,
-                clip_id: str | None = None) -> int | None:
-    """How many frames of the clip the retarget will get: its ingest read (no folder written) and cut at
-    ``[batch] max_frames``; a pool worker's cheap first pass for the batch's longest-first schedule (issue #24).
-    None when the clip cannot be read or configured (its own task reports why)."""
-    try:
-        path = Path(clip_path)
-        clip = Clip(id=safe_clip_id(clip_id or path.stem), path=path, suffix=clip_suffix(path))
-        config = clip_run_config(clip, config_dict, Path(out_dir), registry_for(config_dict))
-        ingest = config.stages["ingest"]
-        assert ingest.source is not None
-        reader = ingest.plugin.cls(ingest.options)
-        assert isinstance(reader, Ingester)
-        motion = reader.read(Path(ingest.source), StageContext(show_progress=False))
-        frames, cut = len(motion.markers), int(batch_table(config_dict).get("max_frames", 0))
-    except Exception:
-        return None
-    return min(frames, cut) if cut > 0 else frames
-
-
 def clip_run_config(clip: Clip, config: Mapping[str, Any], out_dir: Path, registry: Registry) -> RunPlan:
     """The run config of one clip: the batch config's stage tables, ``[ingest] source`` set to the clip.
 

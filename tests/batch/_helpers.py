@@ -33,3 +33,16 @@ def raises_once(clip_path: str, config: Mapping[str, Any], out_dir: str, clip_id
     if _first(out_dir, "raised"):
         raise RuntimeError(f"transient failure on {clip_id}")
     return process_clip(clip_path, config, out_dir, clip_id=clip_id)
+
+
+def zygote_probe(clip_path: str, config: Mapping[str, Any], out_dir: str, clip_id: str | None = None
+                 ) -> dict[str, Any]:
+    """What a pool worker holds before it runs anything: the report of the process it was forked from
+    (:mod:`pipeline.batch.zygote`), which of the retarget's libraries are loaded already, and its pids."""
+    import sys
+
+    from pipeline.batch import zygote
+
+    wanted = ("pinocchio", "mujoco", "numba", "pipeline.robot.ik")
+    return {"clip": clip_id, "status": "ok", "zygote": dict(zygote.REPORT), "pid": os.getpid(), "ppid": os.getppid(),
+            "loaded": [m for m in wanted if m in sys.modules]}

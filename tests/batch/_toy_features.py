@@ -10,6 +10,7 @@ import numpy as np
 
 from pipeline import hookimpl
 from pipeline.artifacts import FeatureBasis, RobotTrajectory
+from pipeline.errors import DataError
 from pipeline.stages import FeatureExtractor, StageContext
 
 
@@ -43,6 +44,21 @@ class ToyPcaExtractor(FeatureExtractor):
                             recon_error=np.array(recon), preprocessing={"centred": True, "frames": len(q)})
 
 
+class ToyRobotPcaExtractor(ToyPcaExtractor):
+    """The toy PCA, for trajectories of the robot's own joints only (as a plugin that reads the robot model would)."""
+
+    name = "toy_robot_pca"
+
+    def extract(self, trajectories: Sequence[RobotTrajectory], ctx: StageContext) -> FeatureBasis:
+        from pipeline.robot import load_robot
+
+        robot = load_robot(trajectories[0].robot)
+        unknown = sorted(set(trajectories[0].joint_names) - set(robot.joint_names))
+        if unknown:
+            raise DataError(f"[features] toy_robot_pca: {trajectories[0].robot!r} has no joints {unknown[:3]}")
+        return super().extract(trajectories, ctx)
+
+
 @hookimpl
 def synergy_feature_extractors() -> list[type[FeatureExtractor]]:
-    return [ToyPcaExtractor]
+    return [ToyPcaExtractor, ToyRobotPcaExtractor]

@@ -9,43 +9,43 @@ from benchmarks._load import is_quiet, open_window
 
 
 def parts(**changes: object) -> BatchParts:
-    base: dict[str, object] = {"preamble": 0.5, "main_startup": 0.2, "worker_startup": 2.0, "frames": (10, 1, 1),
-                               "clips": (10.0, 1.0, 1.0), "frame_counts": (0.3, 0.1, 0.1), "warmup": 2.0,
-                               "dataset_warm": 0.4, "dataset_cold": 3.0, "summary": 0.1}
+    base: dict[str, object] = {"preamble": 0.5, "main_startup": 0.2, "zygote": 1.5, "fork": 0.05,
+                               "frames": (10, 1, 1), "sizes": (100, 20, 10), "clips": (10.0, 1.0, 1.0),
+                               "warmup": 2.0, "dataset_warm": 0.4, "dataset_cold": 3.0, "summary": 0.1}
     return BatchParts(**{**base, **changes})  # type: ignore[arg-type]
 
 
-def test_schedule_hands_out_the_longest_clips_first() -> None:
+def test_schedule_hands_out_the_largest_clips_first() -> None:
     # worker 0 takes the 10 s clip, worker 1 both 1 s clips (the first back after 1 s)
     assert schedule((10, 1, 1), (10.0, 1.0, 1.0), 2) == pytest.approx((10.0, 1.0))
-    # by frames, not by seconds: the 5-frame clip first even though it is quick
+    # by size, not by seconds: the 5-byte clip first even though it is quick
     assert schedule((5, 1, 1), (1.0, 3.0, 3.0), 2) == pytest.approx((4.0, 1.0))
     assert schedule((1, 1, 1), (3.0, 3.0, 3.0), 2) == pytest.approx((6.0, 3.0))
     assert schedule((2, 1), (4.0, 1.0), 1) == pytest.approx((5.0, 4.0))
     assert schedule((), (), 2) == (0.0, 0.0)
 
 
-def test_the_warmup_runs_beside_the_clips() -> None:
-    plan = schedule((10, 1, 1), (10.0, 1.0, 1.0), 2)
-    # a free core (1 worker on 2 cores): the clips are not slowed and 2 s fit into the 9 s left
-    assert overlap(plan, 2.0, 1, 2) == pytest.approx((10.0, 0.0))
+def test_the_warmup_left_runs_beside_the_clips() -> None:
+    # a free core (1 worker on 2 cores): the clips are not slowed
+    assert overlap(10.0, 2.0, 1, 2) == pytest.approx((10.0, 0.0))
     # 3 threads on 2 cores: it takes 3 s at 2/3 of a core and the clips lose 1 s
-    assert overlap(plan, 2.0, 2, 2) == pytest.approx((11.0, 0.0))
-    # longer than the 9 s window: the clips end at 1 + 9 / (2/3) s, 3 s of it remain after them
-    assert overlap(plan, 12.0, 2, 2) == pytest.approx((14.5, 3.0))
+    assert overlap(10.0, 2.0, 2, 2) == pytest.approx((11.0, 0.0))
+    # longer than the clips: they end at 10 / (2/3) s, and 2 s of it remain after them
+    assert overlap(10.0, 12.0, 2, 2) == pytest.approx((15.0, 2.0))
 
 
 def test_predict_adds_the_parts_as_the_batch_runs_them() -> None:
     one, two = predict(parts(), 1, 2), predict(parts(), 2, 2)
-    # 1 worker: preamble, max(main, worker) start-up, no frame count, every clip, the warm-up on the free core
-    assert one["startup"] == pytest.approx(2.0) and one["schedule"] == 0.0 and one["clips"] == pytest.approx(12.0)
-    assert one["dataset"] == pytest.approx(0.4)
-    assert one["total"] == pytest.approx(0.5 + 2.0 + 12.0 + 0.4 + 0.1)
-    # 2 workers on 2 cores: three processes start on two cores, the counts are spread, the warm-up costs the
-    # clips half its CPU time
-    assert two["startup"] == pytest.approx((0.2 + 2 * 2.0) / 2) and two["schedule"] == pytest.approx(0.25)
-    assert two["clips"] == pytest.approx(10.0 + 1.0) and two["dataset"] == pytest.approx(0.4)
-    assert two["total"] == pytest.approx(0.5 + 2.1 + 0.25 + 11.0 + 0.4 + 0.1)
+    # the forkserver warms up once (1.5 s) beside the main start-up, then a worker forks; the warm-up had the
+    # other core for 1.35 s of it
+    assert one["startup"] == pytest.approx(1.55) == two["startup"]
+    assert one["clips"] == pytest.approx(12.0) and one["dataset"] == pytest.approx(0.4)
+    assert one["total"] == pytest.approx(0.5 + 1.55 + 12.0 + 0.4 + 0.1)
+    # 2 workers on 2 cores: the warm-up's 0.65 s left costs the clips half of it
+    assert two["clips"] == pytest.approx(10.0 + 0.65 / 2) and two["dataset"] == pytest.approx(0.4)
+    assert two["total"] == pytest.approx(0.5 + 1.55 + 10.325 + 0.4 + 0.1)
+    # a warm-up that the start-up holds whole costs the clips nothing
+    assert predict(parts(warmup=1.0), 2, 2)["clips"] == pytest.approx(10.0)
     # without the warm-up the cold step follows the clips
     cold = predict(parts(), 2, 2, warmup=False)
     assert cold["clips"] == pytest.approx(10.0) and cold["dataset"] == pytest.approx(3.0)

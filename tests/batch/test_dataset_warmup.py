@@ -1,5 +1,6 @@
-"""The dataset step's warm-up (issue #24): it runs while the last clips do, writes nothing into the batch, and the
-dataset's basis is bit-identical to the one a fresh process fits without it, whatever order the clips came in."""
+"""The dataset step's warm-up (issue #24): it starts as the clips are handed over (on a made-up trajectory, or on the
+first clip back where a plugin refuses that), writes nothing into the batch, and the dataset's basis is
+bit-identical to the one a fresh process fits without it, whatever order the clips came in."""
 
 from __future__ import annotations
 
@@ -20,6 +21,7 @@ from pipeline.batch.dataset import (
     dataset_features,
     rehearsal_trajectory,
     retarget_folders,
+    synthetic_trajectory,
 )
 from pipeline.store import content_hash, load_artifact
 
@@ -48,8 +50,9 @@ def basis(folder: str | Path) -> FeatureBasis:
 
 def test_the_batch_basis_is_bit_identical_to_a_fresh_fit_in_any_order(local_batch: BatchResult,
                                                                        tmp_path: Path) -> None:
-    # the warm-up started on the first clip back; how far it got depends on the machine
-    assert local_batch.warmup["started"] and "error" not in local_batch.warmup
+    # the warm-up started as the clips were handed over; how far it got depends on the machine
+    assert local_batch.warmup["started"] and local_batch.warmup["rehearsal"] == "synthetic"
+    assert "error" not in local_batch.warmup
     assert local_batch.warmup["parts"] in ([], ["fit"], ["fit", "plot"])
     assert local_batch.dataset["status"] == "ok" and local_batch.dataset["inputs"] == HUMAN_CLIPS
     ours = basis(local_batch.dataset["folder"])
@@ -95,7 +98,7 @@ def test_a_warmup_does_every_part_and_writes_nothing_into_the_batch(local_batch:
     later = next(r for r in sorted(local_batch.rows, key=lambda r: r["clip"], reverse=True) if r["status"] == "ok")
     warmup.offer(later)  # only the first clip back counts
     report = warmup.wait()
-    assert report["started"] and report["clip"] == _ok_row(local_batch)["clip"]
+    assert report["started"] and report["rehearsal"] == _ok_row(local_batch)["clip"]
     plots = cheap_config()["features"]["plugin"] == "pca"  # the toy PCA (no pca installed) has no plot option
     assert report["parts"] == (["fit", "plot"] if plots else ["fit"])
     assert "error" not in report and not report["stopped"] and report["cpu_s"] >= 0
@@ -113,6 +116,39 @@ def test_a_failing_warmup_is_recorded_and_the_step_reports_the_error(local_batch
     assert report["started"] and report["parts"] == [] and "no_such_features" in report["error"]
     step = dataset_features(local_batch.rows, config, tmp_path)
     assert step["status"] == "failed" and "no_such_features" in step["error"]
+
+
+def test_an_early_warmup_rehearses_a_made_up_trajectory_and_writes_nothing(local_batch: BatchResult) -> None:
+    before = tree(local_batch.out_dir)
+    warmup = DatasetWarmup(cheap_config(), local_batch.out_dir)
+    warmup.start_early()
+    report = warmup.wait()
+    warmup.offer(_ok_row(local_batch))  # it did not fail: a clip back starts nothing more
+    assert warmup.finish() == report and report["rehearsal"] == "synthetic" and "error" not in report
+    plots = cheap_config()["features"]["plugin"] == "pca"
+    assert report["parts"] == (["fit", "plot"] if plots else ["fit"])
+    assert tree(local_batch.out_dir) == before
+
+
+def test_a_plugin_that_refuses_the_made_up_trajectory_warms_up_on_the_first_clip(local_batch: BatchResult) -> None:
+    config = cheap_config()
+    config["features"] = {"plugin": "toy_robot_pca"}  # only the robot's own joints
+    warmup = DatasetWarmup(config, local_batch.out_dir)
+    warmup.start_early()
+    early = warmup.wait()
+    assert early["rehearsal"] == "synthetic" and "has no joints" in early["error"] and early["parts"] == []
+    warmup.offer(_ok_row(local_batch))
+    report = warmup.wait()
+    assert warmup.finish() == report
+    assert report["rehearsal"] == _ok_row(local_batch)["clip"] and report["parts"] == ["fit"]
+    assert "error" not in report and report["synthetic_error"] == early["error"]
+
+
+def test_the_made_up_trajectory_is_seeded_and_valid() -> None:
+    one, two = synthetic_trajectory("kid"), synthetic_trajectory("kid")
+    assert np.array_equal(one.joint_pos, two.joint_pos) and one.n_frames == REHEARSAL_FRAMES
+    assert one.robot == "kid" and len(one.joint_names) == one.joint_pos.shape[1]
+    one.validate()
 
 
 def test_a_warmup_never_started_finishes_at_once(tmp_path: Path) -> None:

@@ -70,6 +70,13 @@ def test_a_second_batch_on_a_locked_batch_folder_is_refused(tmp_path):
 PARENT = ("import sys\nfrom pipeline.batch.executors import Task, run_local\nfrom tests.batch._orphans import sleeper\n"
           "tasks = [Task(clip_id=f'c{i}', clip_path='x', config={}, out_dir=sys.argv[1]) for i in range(2)]\n"
           "list(run_local(tasks, sleeper, 2))\n")
+# the batch's own pool: workers forked by its warm forkserver (their parent is the forkserver, not the batch)
+PARENT_FORKED = ("import sys\nfrom pipeline.batch.executors import Task, run_local, start_local_pool\n"
+                 "from tests.batch._orphans import sleeper\n"
+                 "if __name__ == '__main__':\n"
+                 "    out = sys.argv[1]\n"
+                 "    tasks = [Task(clip_id=f'c{i}', clip_path='x', config={}, out_dir=out) for i in range(2)]\n"
+                 "    list(run_local(tasks, sleeper, 2, pool=start_local_pool(2, {}, [])))\n")
 
 
 def _alive(pid: int) -> bool:
@@ -78,6 +85,10 @@ def _alive(pid: int) -> bool:
     except (FileNotFoundError, ProcessLookupError):
         return False
     return state != "Z"  # a zombie has exited: only its exit status waits to be collected
+
+
+def _ppid(pid: int) -> int:
+    return int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
 
 
 def _wait_for(predicate, limit: float = 60.0) -> bool:
@@ -90,13 +101,16 @@ def _wait_for(predicate, limit: float = 60.0) -> bool:
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads process states from /proc (Linux)")
-def test_pool_workers_die_when_the_batch_parent_is_killed(tmp_path):
-    parent = subprocess.Popen([sys.executable, "-c", PARENT, str(tmp_path)], cwd=REPO)
+@pytest.mark.parametrize("script", [PARENT, PARENT_FORKED], ids=["spawned", "forked"])
+def test_pool_workers_die_when_the_batch_parent_is_killed(tmp_path, script):
+    parent = subprocess.Popen([sys.executable, "-c", script, str(tmp_path)], cwd=REPO)
     pids: list[int] = []
     try:
         assert _wait_for(lambda: len(list(tmp_path.glob("c*.pid"))) == 2), "the workers never started"
         pids = [int(p.read_text()) for p in sorted(tmp_path.glob("c*.pid"))]
         assert all(_alive(pid) for pid in pids)
+        # the forked workers' forkserver goes too
+        pids += {_ppid(pid) for pid in pids} - {parent.pid}
         os.kill(parent.pid, signal.SIGKILL)
         parent.wait()
         assert _wait_for(lambda: not any(_alive(pid) for pid in pids)), "orphaned workers kept running"
