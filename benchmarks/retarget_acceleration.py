@@ -1,10 +1,11 @@
 """riley's acceleration options (issue #19) on every human clip of the repository: one JSON line per clip, robot
 and setting (off, then each ``NAME=VALUE[,NAME=VALUE]`` given): keypoint RMS (and over the reachable frames), skate
-mean, penetration, limit violations, the time scale needed (and by what), the peak joint acceleration and
-frames/s (wall-clock on a shared machine: compare within one run only). No time-scale search (see
-``benchmarks.retarget_quality`` for the preflight verdict).
+mean, penetration, limit violations, the time scale needed (and by what), the peak joint acceleration, the
+floating base's acceleration beside the human pelvis's scaled to the robot (max and 99th percentile,
+:func:`benchmarks.retarget_quality.base_acceleration`) and frames/s (wall-clock on a shared machine: compare
+within one run only). No time-scale search (see ``benchmarks.retarget_quality`` for the preflight verdict).
 
-    python -m benchmarks.retarget_acceleration [robot=hoap2|g1] [acceleration_limit=200 ...]
+    python -m benchmarks.retarget_acceleration [robot=hoap2|g1] [acceleration_limit=200 ...] [liftoff_time=0 ...]
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from collections.abc import Iterator
 from typing import Any
 
 from benchmarks._data import HUMAN_CLIPS, clip
-from benchmarks.retarget_quality import _ingest
+from benchmarks.retarget_quality import _ingest, base_acceleration, human_pelvis_acceleration
 from pipeline.stages import StageContext
 from plugins.riley import RileyConfig, RileyRetargeter
 
@@ -44,7 +45,9 @@ def run(robot_name: str = "hoap2", settings: tuple[str, ...] = ("", "acceleratio
                    "limit_violations": rep["joint_limit_violations"],
                    "time_scale_needed": None if need is None else round(need, 2),
                    "time_scale_needed_by": {k: round(v, 2) for k, v in (rep.get("time_scale_needed_by") or {}).items()},
-                   "joint_acceleration_peak_rad_s2": round(rep["joint_acceleration_peak_rad_s2"], 1)}
+                   "joint_acceleration_peak_rad_s2": round(rep["joint_acceleration_peak_rad_s2"], 1),
+                   "base_acceleration_m_s2": base_acceleration(traj),
+                   "human_pelvis_acceleration_m_s2": human_pelvis_acceleration(motion, rep, traj.rate)}
 
 
 if __name__ == "__main__":
