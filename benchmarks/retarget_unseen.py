@@ -9,8 +9,8 @@ when the shared folder is absent):
 - ``floor+2cm`` / ``floor-2cm``: every marker shifted up / down 2 cm; ``starts-below``: down 2 cm and the first
   second a further 1.9 cm lower, blended back over 0.25 s (the jump BVH's first frames);
 - ``drop-waist-400`` / ``drop-knee-400`` / ``drop-wrist-400``: one marker missing for 400 consecutive frames (fewer
-  on a shorter clip: all but 30 frames at each end); ``gaps``: every marker missing in random 5-20 frame gaps (about
-  3 % of its frames, seed 0);
+  on a shorter clip: all but 30 frames at each end); ``drop-2waist-400``: two waist markers of one side so;
+  ``gaps``: every marker missing in random 5-20 frame gaps (about 3 % of its frames, seed 0);
 - ``prefix`` / ``vendor`` / ``sparse``: the labels renamed (``Lab07:`` before each; ``Left``/``Right`` spelled out
   with an underscore, as another vendor writes them; the vendor names with 10 markers removed, as a sparser lab has;
   ``motive``: OptiTrack Motive-style words, ``WaistLFront``, ``LKneeOut``, ``BackTop``) and the marker set the
@@ -63,6 +63,7 @@ CMU, PIG, SQUAT, BVH = ("cmu_basketball_dribble_shoot.c3d", "btk_pig_fullbody_wa
                         "addbiomech_subject4_squats1.trc", "cmu_12_01_walk.bvh")
 JUMP, KARATE = "cmu_85_02_jumptwist.c3d", "cmu_135_02_karate_empi.c3d"
 WAIST = {CMU: "RFWT", JUMP: "LFWT", PIG: "LASI", SQUAT: "L.ASIS", KARATE: "LFWT"}
+WAIST2 = {CMU: ("RFWT", "RBWT"), KARATE: ("LFWT", "LBWT"), PIG: ("LASI", "LPSI")}
 KNEE = {CMU: "LKNE", JUMP: "RKNE", PIG: "LKNE", SQUAT: "L_knee"}
 WRIST = {CMU: "LWRA", KARATE: "RWRA", PIG: "RWRB", SQUAT: "L_wrist_radius"}
 SPARSE = ("LFHD", "RFHD", "LBHD", "RBHD", "T10", "STRN", "RBAK", "RBAC", "LTHI", "RTHI", "LWRB", "RWRB",
@@ -102,6 +103,11 @@ def dropped(motion: Motion, label: str, frames: int) -> Motion:
     markers, valid = np.array(motion.markers), np.array(motion.valid)
     markers[30:stop, k], valid[30:stop, k] = np.nan, False
     return dataclasses.replace(motion, markers=markers, valid=valid)
+
+
+def dropped_both(motion: Motion, labels: tuple[str, str], frames: int = 400) -> Motion:
+    """Both ``labels`` missing in the same ``frames`` consecutive frames (:func:`dropped`)."""
+    return dropped(dropped(motion, labels[0], frames), labels[1], frames)
 
 
 def gaps(motion: Motion, share: float = 0.03, seed: int = 0) -> Motion:
@@ -232,6 +238,8 @@ def variants(frames: int) -> Iterator[Variant]:
     for part, table in (("waist", WAIST), ("knee", KNEE), ("wrist", WRIST)):
         for name, label in table.items():
             yield plain(name, f"drop-{part}-400 ({label})", functools.partial(dropped, label=label, frames=400))
+    for name, (one, two) in WAIST2.items():
+        yield plain(name, f"drop-2waist-400 ({one}, {two})", functools.partial(dropped_both, labels=(one, two)))
     for name in (CMU, PIG, SQUAT):
         yield plain(name, "gaps", gaps)
     for name in (CMU, JUMP, PIG):

@@ -11,7 +11,8 @@ deformation of the soft tissue, not just the nearest in time), the one the rigid
 A marker that no such cluster rebuilds (a lone knee or wrist marker, or one whose cluster lost too many markers at
 once) gets a cluster learned from the clip (:func:`companions`): the other markers whose distance to it varies least
 over the frames where both are seen (at most :data:`COMPANION_STD` of standard deviation, nearer ones first), so a
-knee marker is rebuilt from the thigh and shank markers in a frame of the same knee flexion. What is still missing
+knee marker is rebuilt from the thigh and shank markers in a frame of the same knee flexion. Both run again while
+they rebuild more (at most :data:`PASSES` times: two markers of a cluster lost together). What is still missing
 after both, in a gap of at most :data:`MAX_GAP_S` between two measured samples, is interpolated (linearly). Markers
 that cannot be rebuilt stay invalid (the keypoints that need them get zero weight in those frames).
 """
@@ -32,6 +33,8 @@ COMPANIONS = 4
 """The most companions of a learned cluster (three visible ones rebuild the marker)."""
 CANDIDATES = 15
 """Reference frames tried per rebuilt frame (the most alike in their distances; the best rigid fit is kept)."""
+PASSES = 3
+"""Rebuild passes at most: two markers of one cluster lost together (a belt's two left markers) need two."""
 MAX_GAP_S = 0.2
 """[s] the longest gap that is interpolated when no cluster rebuilds it."""
 
@@ -70,12 +73,16 @@ def fill_dropouts(motion: Motion, ms: MarkerSet) -> tuple[Motion, dict[str, dict
     ``[first, last]`` (frame indices of ``motion``)."""
     markers, valid = np.array(motion.markers), np.array(motion.valid)
     missing_before = ~valid
-    for cols in clusters_of(ms, motion.labels):
-        _rebuild(markers, valid, cols, cols)
-    for k in np.flatnonzero(~valid.all(axis=0)):  # what the marker set's clusters left: a cluster from the clip
-        cols = companions(markers, valid, int(k))
-        if cols:
-            _rebuild(markers, valid, sorted([int(k), *cols]), [int(k)])
+    for _ in range(PASSES):  # a marker rebuilt in one pass can help rebuild another in the next
+        seen = int(valid.sum())
+        for cols in clusters_of(ms, motion.labels):
+            _rebuild(markers, valid, cols, cols)
+        for k in np.flatnonzero(~valid.all(axis=0)):  # what the marker set's clusters left: a cluster from the clip
+            cols = companions(markers, valid, int(k))
+            if cols:
+                _rebuild(markers, valid, sorted([int(k), *cols]), [int(k)])
+        if int(valid.sum()) == seen:
+            break
     rigid = valid.copy()
     _interpolate(markers, valid, max(1, round(MAX_GAP_S * motion.rate)))
     report: dict[str, dict[str, object]] = {}

@@ -135,3 +135,15 @@ def test_a_marker_that_cannot_be_rebuilt_is_reported_per_keypoint(clips):
         _lose(intact, intact.labels, slice(50, 80)), StageContext(show_progress=False)).report
     assert report["marker_dropouts"]["LKNE"]["frames_rebuilt"] == 0
     assert report["keypoint_invalid_frames"]["left_knee"] == {"frames": 30, "ranges": [[50, 79]]}
+
+
+def test_two_markers_of_one_cluster_lost_together_are_both_rebuilt():
+    motion = ingest(clip("cmu_135_02_karate_empi.c3d"))
+    intact = dataclasses.replace(motion, markers=motion.markers[:1500], valid=motion.valid[:1500])
+    lost = slice(100, 500)
+    hole = _lose(intact, ["LFWT", "LBWT"], lost)  # the pelvis cluster keeps two of its four markers
+    filled, report = fill_dropouts(hole, load_markerset("cmu41"))
+    assert report["LFWT"]["frames_rebuilt"] == 400 and report["LBWT"]["frames_rebuilt"] == 400
+    for label in ("LFWT", "LBWT"):  # LBWT from the markers that keep their distance, then LFWT from the cluster
+        k = intact.labels.index(label)
+        assert np.linalg.norm(filled.markers[lost, k] - intact.markers[lost, k], axis=-1).mean() < 0.025
