@@ -131,6 +131,8 @@ class FrameIK:
         self._frame_ids: tuple[NDArray[np.intp], NDArray[np.intp]] = (np.zeros(0, np.intp), np.zeros(0, np.intp))
         self._rotation_views: list[Vec] = []
         self._configs: dict[int, IKConfig] = {}
+        self._rows_of: IKProblem | None = None  # the problem _rows_ok was checked against
+        self._rows_ok = False
 
     def set_floor_corners(self, corners: Sequence[tuple[int, Vec]]) -> None:
         """Hard floor points: ``(k, offsets)`` pairs, ``offsets`` (C, 3) [m] in the frame of point frame ``k``
@@ -178,7 +180,17 @@ class FrameIK:
                   else np.asarray(targets.hard_points, bool))
         hard_r = (np.zeros(len(self.orientations), bool) if targets.hard_rotations is None
                   else np.asarray(targets.hard_rotations, bool))
-        if _valid_weights(weights, rot_weights):  # every one finite and >= 0: filled unchecked
+        valid = _valid_weights(weights, rot_weights)  # every weight finite and >= 0
+        rows = self._weight_rows() if valid else None
+        if rows is not None:  # the problem's rows at once
+            p = len(self.points)
+            rows[:p] = weights[:, None]
+            rows[p:] = rot_weights[:, None]
+            for task, point, hard in zip(self.points, points, hard_p.tolist(), strict=True):
+                task.target, task.hard = point, hard
+            for rtask, rot, hard in zip(self.orientations, rots, hard_r.tolist(), strict=True):
+                rtask.target, rtask.hard = rot, hard
+        elif valid:  # filled unchecked
             for task, point, weight, hard in zip(self.points, points, weights.tolist(), hard_p.tolist(), strict=True):
                 task.target, task.hard = point, hard
                 task.fill_weight(weight)
@@ -200,6 +212,20 @@ class FrameIK:
             self._configs[n_iter] = IKConfig(iterations=n_iter, release_bounds=self.config.release_bounds,
                                              compiled=self.config.compiled)
         return self.problem.solve(q, self._configs[n_iter], residuals=False).q
+
+    def _weight_rows(self) -> Vec | None:
+        """(P + O, 3) the point and orientation tasks' row weights in the problem's stacked weights (a view: writing
+        sets them), or None where those tasks are not its first stacked ones (tasks replaced after the problem)."""
+        problem = self.problem
+        if self._rows_of is not problem:
+            frame_tasks = [*self.points, *self.orientations]
+            stacked = problem.stacked
+            self._rows_of = problem
+            self._rows_ok = len(stacked) >= len(frame_tasks) and all(
+                a is b for a, b in zip(stacked, frame_tasks, strict=False))
+        if not self._rows_ok:
+            return None
+        return problem.stacked_weights()[: 3 * (len(self.points) + len(self.orientations))].reshape(-1, 3)
 
     def _predict(self, q_prev: Vec, q_before: Vec | None, dt: float) -> None:
         """Point the acceleration term and box at the constant-velocity prediction (off without ``q_before``)."""

@@ -145,7 +145,7 @@ class IKProblem:
         kin, err, free_j = self.kin, self._err, self._free_j
         stacked = self._stacked
         hard, hard_rows, eps = self._hard_layout()
-        sw = np.sqrt(self._stacked_weights()) * ~hard  # 0: hard
+        sw = np.sqrt(self.stacked_weights()) * ~hard  # 0: hard
         tol = config.tolerance
         converging = np.repeat([t.converge for t in stacked], self._dims).astype(bool) if tol is not None else hard
         diag = self._diagonal_terms()
@@ -193,13 +193,20 @@ class IKProblem:
         kept = tuple(e.copy() for _, _, e in self._views) if residuals else ()
         return IKResult(q=q, steps=steps, error=error, residuals=kept)
 
-    def _stacked_weights(self) -> Vec:
-        """(M,) the stacked tasks' row weights as set now: the tasks keep them in views of one array
-        (:meth:`.tasks.Task.share_weight`); a task given an array of its own since is shared anew."""
+    def stacked_weights(self) -> Vec:
+        """(M,) the stacked (non-diagonal) tasks' row weights, in the tasks' order, as one array the tasks keep
+        theirs in (:meth:`.tasks.Task.share_weight`; a task given an array of its own since, or shared by another
+        problem, is shared anew): writing into it sets the tasks' weights, unchecked, until another problem with
+        these tasks solves (e.g. :meth:`pipeline.robot.ik.frame_ik.FrameIK.solve` fills a frame's at once)."""
         for t, view in zip(self._stacked, self._weight_views, strict=True):
             if t.weight is not view:
                 t.share_weight(view)
         return self._weights
+
+    @property
+    def stacked(self) -> list[Task]:
+        """The stacked tasks, in their order (the rows of :meth:`stacked_weights`)."""
+        return self._stacked
 
     def _hard_layout(self) -> tuple[NDArray[np.bool_], NDArray[np.intp], Vec]:
         """(M,) which stacked rows are hard, their indices and their softening, as the tasks are set now (kept
