@@ -23,8 +23,9 @@ iteration and no plots; the dataset step fits the default features (``pca``) ove
   bytes, and the dataset step in fresh interpreters over that run's clips, cold (as it ran before the warm-up) and
   after the warm-up (on the made-up trajectory, as the batch starts it), with the warm-up's own CPU time.
 * ``cost_model``: the wall time these parts predict on a quiet machine for 1 and 2 workers
-  (:func:`benchmarks._batch_model.predict`), the predicted speedup (and as it was without the warm-up), beside the
-  measured ones and their ratio; a measured figure counts only when both runs were quiet (``quiet``, see
+  (:func:`benchmarks._batch_model.predict`), the predicted speedup (as it was without the warm-up, and for the same
+  clips 2, 4 and 8 times over: how far the fixed start-up and dataset step amortise), beside the measured ones and
+  their ratio; a measured figure counts only when both runs were quiet (``quiet``, see
   :mod:`benchmarks._load`); otherwise the row says the quiet measurement is missing.
 * ``scheduling_overhead_per_clip``: the marginal cost of one more (no-op) task through a pool: (time of N2 − time
   of N1 tasks) / (N2 − N1).
@@ -41,6 +42,7 @@ machine a wall time or a speedup means little without them.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import multiprocessing.forkserver
 import os
@@ -63,6 +65,8 @@ CONFIG: dict[str, Any] = {"run": {"robot": "hoap2"}, "ingest": {"plugin": "c3d"}
                           "retarget": {"plugin": "riley", "iterations": 1, "plot": False}}
 HEAVY = ("mujoco", "pinocchio", "scipy", "sklearn", "matplotlib", "numba", "dask", "distributed", "torch")
 OVERHEAD_TASKS = {"local": (50, 250), "dask": (40, 200)}
+DATASET_TIMES = (2, 4, 8)
+"""The cost model also predicts the speedup of a dataset of the same clips this many times over (not measured)."""
 
 _STARTUP = """
 import json, sys, time
@@ -238,6 +242,7 @@ def _parts(one: dict[str, Any], out: Path, cache: Path, paths: list[str], config
            **{k: (round(v, 3) if isinstance(v, float) else v) for k, v in vars(parts).items()
               if k not in ("frames", "sizes", "clips")},
            "clips_total": round(sum(parts.clips), 3), "zygote_rehearsed": pool["zygote"].get("rehearsed"),
+           "zygote_parts": {k: pool["zygote"].get(k) for k in ("warm_cpu_s", "rehearsal_cpu_s")},
            "per_clip_s": round(float(per_clip), 4), "per_frame_ms": round(1000 * float(per_frame), 4),
            "per_clip": [(f, round(c, 3)) for f, c in zip(parts.frames, parts.clips, strict=True)],
            "warmup_parts": dataset["warm"]["warmup"]["parts"], **window.close()}
@@ -263,10 +268,14 @@ def _cost_model(parts: BatchParts, one: dict[str, Any], two: dict[str, Any]) -> 
     before = predict(parts, 1, n, warmup=False)["total"] / predict(parts, 2, n, warmup=False)["total"]
     measured = one["seconds"] / two["seconds"]
     quiet = bool(one["quiet"] and two["quiet"])
+    larger = {}  # the same clips k times over: the start-up and the dataset step stay, the clips' part grows
+    for k in DATASET_TIMES:
+        more = dataclasses.replace(parts, frames=parts.frames * k, sizes=parts.sizes * k, clips=parts.clips * k)
+        larger[f"x{k}"] = round(predict(more, 1, n)["total"] / predict(more, 2, n)["total"], 3)
     return {"benchmark": "batch", "figure": "cost_model", "executor": one["executor"], "cores": n,
             "predicted_1_worker_s": p1, "predicted_2_workers_s": p2,
             "predicted_speedup": round(p1["total"] / p2["total"], 3),
-            "predicted_speedup_without_warmup": round(before, 3),
+            "predicted_speedup_without_warmup": round(before, 3), "predicted_speedup_dataset_times": larger,
             "measured_1_worker_s": one["seconds"], "measured_2_workers_s": two["seconds"],
             "measured_speedup": round(measured, 3),
             "measured_over_predicted_s": [round(one["seconds"] / p1["total"], 3),

@@ -30,8 +30,9 @@ REHEARSAL_FRAMES = 24
 """Frames of the rehearsal retarget (enough for riley's whole-clip steps; its cost is not what it warms)."""
 
 REPORT: dict[str, Any] = {"warmed": False}
-"""What the warm-up did, as a forked worker inherits it: ``warmed``, ``rehearsed`` (the clip's id), ``cpu_s`` (this
-process's CPU time when it was done, from its start), ``error``."""
+"""What the warm-up did, as a forked worker inherits it: ``warmed``, ``rehearsed`` (the clip's file name),
+``cpu_s`` (this process's CPU time when it was done, from its start), ``warm_cpu_s`` (when the plugins and the robot
+were loaded) and ``rehearsal_cpu_s`` (the rehearsal's share), ``error``."""
 
 
 def spec(config: Mapping[str, Any], sources: Sequence[str | Path]) -> str:
@@ -64,11 +65,12 @@ def warm(config: Mapping[str, Any], sources: Sequence[str | Path]) -> None:
 
     try:
         warm_worker(config)
-        REPORT["warmed"] = True
+        REPORT["warmed"], REPORT["warm_cpu_s"] = True, round(time.process_time(), 3)
         clip = smallest_clip(sources, config)
         if clip is not None:
             row = rehearse(clip, config)
             REPORT["rehearsed"] = clip.name
+            REPORT["rehearsal_cpu_s"] = round(time.process_time() - REPORT["warm_cpu_s"], 3)
             if row.get("status") != "ok":
                 REPORT["error"] = str(row.get("error", ""))[:300]
     except Exception as exc:  # the clips report their own errors

@@ -48,6 +48,7 @@ def test_workers_fork_from_a_process_that_rehearsed_the_batch(tmp_path: Path) ->
     for row in report["rows"]:
         assert row["zygote"]["warmed"] and row["zygote"]["rehearsed"] == small.name, row  # the smallest clip
         assert "error" not in row["zygote"], row["zygote"]
+        assert 0 < row["zygote"]["warm_cpu_s"] <= row["zygote"]["cpu_s"] and row["zygote"]["rehearsal_cpu_s"] > 0
         assert row["loaded"] == ["pinocchio", "mujoco", "numba", "pipeline.robot.ik"]  # before any task ran
         assert row["ppid"] != report["pid"]  # forked by the forkserver, not spawned by the batch
     assert not list((tmp_path / "tmp").iterdir())  # the rehearsal's folder is gone
