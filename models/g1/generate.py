@@ -381,7 +381,6 @@ plot_joints = ["right_hip_pitch_joint", "right_knee_joint", "right_ankle_pitch_j
 
 [retarget]                     # read by the riley retargeter
 posture_joints = [{", ".join(f'"{j}"' for j in posture)}]
-liftoff_time = 0.05            # [s] riley's liftoff_time = "auto" (README: the base accelerations at lift-off)
 [retarget.targets]  # HOAP-2's targets x leg length / 0.20 m (hip-knee-ankle {leg:.4f} m)
 keypoint_rms_m = {REFERENCE_TARGETS["keypoint_rms_m"] * scale:.4f}
 penetration_max_mm = {REFERENCE_TARGETS["penetration_max_mm"] * scale:.1f}

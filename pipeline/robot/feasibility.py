@@ -21,7 +21,7 @@ Retiming: played ``s`` times slower, velocities scale by 1/s and the torques by 
 in ``v`` and the contacts do not change; :func:`time_scale_needed` solves that for the smallest ``s``. A pose whose
 static torque alone is over a limit needs ``s = inf``: the retargeter keeps every pose's static torques
 (:func:`static_torques`) within :func:`planning_torque`, ``(1 − TORQUE_MARGIN)`` of the limit
-(``plugins/riley/torque.py``).
+(``plugins/riley/torque.py``; riley's ``torque_margin`` gives another margin).
 """
 
 from __future__ import annotations
@@ -99,9 +99,10 @@ def planning_velocity(limit: float) -> float:
     return limit * (1.0 - VELOCITY_MARGIN)
 
 
-def planning_torque(limit: Limit) -> Array:
-    """[N m] the static torque a planner allows a joint whose torque limit is ``limit`` (a number or (n,))."""
-    return np.asarray(np.asarray(limit, dtype=float) * (1.0 - TORQUE_MARGIN))
+def planning_torque(limit: Limit, margin: float = TORQUE_MARGIN) -> Array:
+    """[N m] the static torque a planner allows a joint whose torque limit is ``limit`` (a number or (n,)), keeping
+    ``margin`` of it free (default :data:`TORQUE_MARGIN`)."""
+    return np.asarray(np.asarray(limit, dtype=float) * (1.0 - margin))
 
 
 def joint_velocities(joint_pos: Array, rate: float) -> Array:

@@ -104,6 +104,10 @@ class RileyConfig:
     "on", "off", or "search" (the default): on in a ``time_scale = 0`` search for a feasible output, off at a
     given time scale, so a retarget at a given time scale is the plain one (the body follows the human's trunk; on
     G1 the relief costs up to 2 cm of keypoint RMS). The report's ``torque_relief`` lists the frames when on."""
+    torque_margin: float | Literal["auto"] = "auto"
+    """[1] The share of each joint's torque limit the torque relief keeps free of static torque (the rest is left to
+    the motion's dynamics, which retiming scales). "auto": robot.toml ``[retarget] torque_margin``, else
+    :data:`pipeline.robot.feasibility.TORQUE_MARGIN` (0.1)."""
     twist_weight: float = 1e-2
     """[1] Pull of hip yaw/roll and ankle roll towards the stand pose (avoids twisted-leg solutions)."""
     lock_stance: bool = True
@@ -118,8 +122,9 @@ class RileyConfig:
     this long (:func:`plugins.riley.touchdown.release_weights`) instead of at once, so the body does not rise by the
     stretched legs' deficit in one frame, and a stance shorter than its touchdown lead hands its led offset on
     fading (:class:`plugins.riley.touchdown.TouchdownBlend` ``fade``); 0: at once. "auto": robot.toml
-    ``[retarget] liftoff_time``, else 0 (G1: 0.05; HOAP-2: 0, where it raised the karate and jump-twist time scales;
-    figures in models/g1/README.md)."""
+    ``[retarget] liftoff_time``, else 0 (no robot sets it: on G1 0.05 takes the walks' base accelerations from
+    290-360 to 59-76 m/s², but the time scale found from 18.6 to 22.1 on the PiG walk; on HOAP-2 it raised the
+    karate and jump-twist time scales; figures in models/g1/README.md)."""
     pin_tolerance: float | Literal["auto"] = "auto"
     """[m] A frame whose step left a held sole further than this from its pin is solved again with a step that
     keeps it (:mod:`plugins.riley.pins`; the report's ``pin_repair`` lists the frames); 0: never. "auto": robot.toml
@@ -148,6 +153,9 @@ class RileyConfig:
                      nonnegative=("foot_weight", "swing_foot_weight", "pelvis_orientation_weight", "smoothness",
                                   "damping", "velocity_limit", "twist_weight", "acceleration",
                                   "acceleration_limit", "touchdown_time"))
+        if self.torque_margin != "auto" and not (isinstance(self.torque_margin, float | int)
+                                                 and 0 < self.torque_margin < 1):
+            raise option_error("torque_margin", self.torque_margin, 'must be in (0, 1) or "auto"')
         for key in ("liftoff_time", "pin_tolerance"):
             value = getattr(self, key)
             if value != "auto" and not (isinstance(value, float | int) and 0 <= value < math.inf):
@@ -263,7 +271,9 @@ class RileyRetargeter(Retargeter):
         hx, hy = robot.description.feet.sole_size[0] / 2, robot.description.feet.sole_size[1] / 2
         corners = np.array([[hx, hy, 0.0], [-hx, hy, 0.0], [-hx, -hy, 0.0], [hx, -hy, 0.0]])
         ik.set_floor_corners([(len(point_kps), corners), (len(point_kps) + 1, corners)])  # soles never sink
-        relief = TorqueRelief(ik, robot.effort_limits) if cfg.torque_relief == "on" else None
+        relief = TorqueRelief(ik, robot.effort_limits, margin=robot_option(robot, "torque_margin", cfg.torque_margin,
+                                                                          feasibility.TORQUE_MARGIN)) \
+            if cfg.torque_relief == "on" else None
         pin_tolerance = robot_option(robot, "pin_tolerance", cfg.pin_tolerance) if cfg.lock_stance else 0.0
         pins = PinRepair(ik, len(point_kps), pin_tolerance) if pin_tolerance > 0 else None
         pelvis_rot = _pelvis_rotation(human)
@@ -423,12 +433,12 @@ def _posture_joints(robot: Robot) -> list[str]:
     return [j for j in robot.joint_names if j.endswith(("_hip_yaw", "_hip_roll", "_ankle_roll"))]
 
 
-def robot_option(robot: Robot, key: str, value: float | str) -> float:
-    """An "auto" option's value for ``robot``: robot.toml ``[retarget] key`` (a number >= 0), else 0; a number
-    given is kept."""
+def robot_option(robot: Robot, key: str, value: float | str, default: float = 0.0) -> float:
+    """An "auto" option's value for ``robot``: robot.toml ``[retarget] key`` (a number >= 0), else ``default``; a
+    number given is kept."""
     if value != "auto":
         return float(value)
-    found = robot.description.extra.get("retarget", {}).get(key, 0.0)
+    found = robot.description.extra.get("retarget", {}).get(key, default)
     if not (isinstance(found, float | int) and not isinstance(found, bool) and 0 <= found < math.inf):
         raise DataError(f"{robot.description.folder / 'robot.toml'}: [retarget] {key} = {found!r} must be a number "
                         ">= 0 (0: off)")

@@ -18,6 +18,8 @@ kept): a static overload no time scale cures becomes a joint moving faster than 
 (the reported time scale grows; at a larger ``time_scale`` the frame has more joint travel and the bounded solve
 may do). Frames still over after that are listed in the report (``still_over_frames``).
 
+``margin`` (riley's ``torque_margin``) replaces ``TORQUE_MARGIN`` where given.
+
 Tried and not kept: planning a shift of the keypoint targets ahead of the frames over (smoothed over 0.1-0.3 s, in up
 to 3 passes) gave G1's walk time scales of 21-38 instead of 23 at 1.2-3 times the cost, and HOAP-2's breakdance
 stretch kept frames over all the same.
@@ -51,14 +53,16 @@ class TorqueRelief:
     their per-frame settings, as of its last :meth:`~pipeline.robot.ik.FrameIK.solve`); build it after the IK's
     last ``set_floor_corners``."""
 
-    def __init__(self, ik: FrameIK, effort_limit: Limit, rounds: int = ROUNDS, iterations: int = ITERATIONS) -> None:
+    def __init__(self, ik: FrameIK, effort_limit: Limit, rounds: int = ROUNDS, iterations: int = ITERATIONS,
+                 margin: float | None = None) -> None:
         from pipeline.robot import feasibility
         from pipeline.robot.ik import IKConfig, IKProblem
         from pipeline.robot.ik.torque_task import StaticTorque
 
         robot = ik.robot
         limit = np.broadcast_to(np.asarray(effort_limit, dtype=float), (robot.n,))
-        self.task = StaticTorque(robot, limit, feasibility.planning_torque(limit), weight=WEIGHT)
+        cap = feasibility.planning_torque(limit, feasibility.TORQUE_MARGIN if margin is None else margin)
+        self.task = StaticTorque(robot, limit, cap, weight=WEIGHT)
         self.problem = IKProblem(ik.kin, [*ik.tasks, self.task], ik.constraints)
         unbounded = [c for c in ik.constraints if c is not ik.velocity and c is not ik.accel_bounds]
         self._unbounded = IKProblem(ik.kin, [*ik.tasks, self.task], unbounded)

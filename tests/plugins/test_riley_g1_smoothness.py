@@ -1,6 +1,6 @@
 """G1's retarget smoothness (issues #19, #25): the floating base's accelerations at lift-off and where a held sole
 lets go, and the options that remove them (riley's ``liftoff_time`` and ``pin_tolerance``, "auto": robot.toml's
-``[retarget]``; G1 sets ``liftoff_time``, no robot ``pin_tolerance``). Real clips, short windows, real IK."""
+``[retarget]``, set by no robot: both are off by default). Real clips, short windows, real IK."""
 
 from __future__ import annotations
 
@@ -76,10 +76,9 @@ def test_a_short_stance_hands_its_led_offset_on_fading():
 def test_g1_lifts_off_without_the_jump_of_the_base():
     """G1's Plug-in Gait walk, frames 0-120 (three lift-offs): with the sole released at once the stretched
     double-support legs let the robot rise 1.5 cm in a frame (base acceleration measured 265 m/s²; the human's pelvis
-    scaled to G1: 20 m/s² at most on the whole clip); released over 0.05 s (G1's robot.toml), 73 m/s², for 1.5 mm of
-    keypoint RMS."""
+    scaled to G1: 20 m/s² at most on the whole clip); released over 0.05 s, 73 m/s², for 1.5 mm of keypoint RMS."""
     motion = _window("btk_pig_fullbody_walk.c3d", 0, 120)
-    auto, at_once = _retarget(motion), _retarget(motion, liftoff_time=0.0)
+    auto, at_once = _retarget(motion, liftoff_time=0.05), _retarget(motion)
     assert _base_acceleration(auto) < 0.4 * _base_acceleration(at_once)
     assert auto.report["keypoint_rms_m"] <= at_once.report["keypoint_rms_m"] + 0.002
     for traj in (auto, at_once):
@@ -88,16 +87,19 @@ def test_g1_lifts_off_without_the_jump_of_the_base():
         assert report["foot_skate_mean_mm"] <= 0.1
 
 
-def test_the_auto_options_are_g1s_robot_toml_and_off_for_hoap2():
+def test_the_auto_options_read_robot_toml(monkeypatch):
     g1, hoap2 = load_robot("g1"), load_robot("hoap2")
-    assert robot_option(g1, "liftoff_time", "auto") == 0.05 and robot_option(g1, "pin_tolerance", "auto") == 0.0
-    assert robot_option(hoap2, "liftoff_time", "auto") == 0.0 and robot_option(hoap2, "pin_tolerance", "auto") == 0.0
+    for robot in (g1, hoap2):
+        assert robot_option(robot, "liftoff_time", "auto") == 0.0 and robot_option(robot, "pin_tolerance", "auto") == 0
     assert robot_option(hoap2, "liftoff_time", 0.1) == 0.1
+    monkeypatch.setitem(g1.description.extra["retarget"], "liftoff_time", 0.05)
+    assert robot_option(g1, "liftoff_time", "auto") == 0.05
 
 
-def test_hoap2_is_retargeted_as_with_both_off():
+@pytest.mark.parametrize("robot_name", ["hoap2", "g1"])
+def test_the_defaults_retarget_as_with_both_off(robot_name):
     motion = _window("btk_pig_fullbody_walk.c3d", 0, 80)
-    auto, off = _retarget(motion, "hoap2"), _retarget(motion, "hoap2", liftoff_time=0.0, pin_tolerance=0.0)
+    auto, off = _retarget(motion, robot_name), _retarget(motion, robot_name, liftoff_time=0.0, pin_tolerance=0.0)
     assert np.array_equal(auto.joint_pos, off.joint_pos) and np.array_equal(auto.base_pos, off.base_pos)
     assert "pin_repair" not in auto.report
 
@@ -127,3 +129,26 @@ def test_pin_tolerance_solves_again_the_frames_whose_held_soles_the_step_let_go(
     assert entry["frames"] > 0 and entry["still_off_frames"] <= entry["frames"] and entry["tolerance_mm"] == 1.0
     assert held.report["foot_skate_mean_mm"] < 0.5 * plain.report["foot_skate_mean_mm"]
     assert held.report["penetration_max_mm"] <= 2.0 and held.report["joint_limit_violations"] == 0
+
+
+def test_torque_margin_sets_the_reliefs_cap():
+    """G1's walk BVH, 130 frames, with the torque relief: every pose's static torques within ``1 − torque_margin``
+    of the limits (+ the relief's slack), the margin riley's option gives (0.2 here, 0.1 by default)."""
+    from pipeline.robot import feasibility
+    from plugins.riley.torque import SLACK
+
+    motion = _window("cmu_12_01_walk.bvh", 0, 130)
+    robot = load_robot("g1")
+    for margin in (0.1, 0.2):
+        traj = _retarget(motion, torque_relief="on", torque_margin=margin)
+        qs = feasibility.configurations(robot, traj.base_pos, traj.base_quat, traj.joint_pos)
+        still = feasibility.torques(robot, qs, traj.rate)[1]
+        ratio = np.abs(still) / robot.effort_limits
+        assert traj.report["torque_relief"]["frames"] > 0 and traj.report["torque_relief"]["still_over_frames"] == 0
+        assert ratio.max() <= 1 - margin + SLACK + 1e-9
+        assert ratio.max() > 1 - margin - 0.05  # held at the cap, not far below it
+
+
+def test_torque_margin_is_validated():
+    with pytest.raises(ConfigError, match="torque_margin"):
+        RileyConfig(torque_margin=1.5)
