@@ -8,6 +8,10 @@ on a loaded machine). Per setting it prints one JSON line:
   0.5 ms physics) and of bare ``mj_step`` of the same scene for the same number of steps from the same start, each
   the best of ``repeat``, measured alternately so that a change in load hits both; ``ratio`` is their quotient
   (issue #24's targets: ≤ 2 with the filter, ≤ 2.5 with the ZMP loop); ``load_1min`` says how loaded the machine was.
+* ``episode_physics_cpu_s``: the ``mj_step`` calls inside a learner episode alone (timed per call in separate
+  episodes, best of ``repeat // 2``), and ``episode_physics_vs_bare`` their ratio to ``bare_cpu_s``: the physics of
+  the controlled episode (the punch, the ball's contacts, changing targets) costs more than standing still, so
+  this is the floor of ``ratio``; the rest is the controller and the environment.
 * ``share``: a cProfile pass over one more episode, the fraction of the episode's profiled time in each part
   (physics, the controller's step and within it the Pinocchio pass, the contact read after each block of physics
   steps (sole contacts, ball contact and, with the ZMP loop, the measured ZMP), the ZMP loop and the rest).
@@ -61,6 +65,24 @@ def _shares(env: PunchEnv) -> dict[str, float]:
     return out
 
 
+def _physics_cpu(env: PunchEnv) -> float:
+    """Process CPU time [s] of the ``mj_step`` calls (``sim.step``) inside one learner episode (action 0)."""
+    spent = [0.0]
+    step = env.sim.step
+
+    def timed(targets: Any = None, n: int = 1) -> None:
+        cpu = time.process_time()
+        step(targets, n)
+        spent[0] += time.process_time() - cpu
+
+    env.sim.step = timed  # type: ignore[method-assign]
+    try:
+        run_episode(env, lambda x: 0.0)
+    finally:
+        del env.sim.step
+    return spent[0]
+
+
 def measure(com_control: Literal["filter", "zmp"], repeat: int = 5) -> dict[str, Any]:
     """The JSON row of one ``com_control`` setting (module docstring)."""
     env = PunchEnv(load_robot("hoap2"), PunchEnvConfig(com_control=com_control))
@@ -76,9 +98,11 @@ def measure(com_control: Literal["filter", "zmp"], repeat: int = 5) -> dict[str,
         cpu = time.process_time()
         mujoco.mj_step(env.sim.model, env.sim.data, nstep=steps)
         bare = min(bare, time.process_time() - cpu)
+    physics = min(_physics_cpu(env) for _ in range(max(1, repeat // 2)))
     return {"benchmark": "punch_controller", "com_control": com_control, "physics_dt_s": env.settings.physics_dt,
             "load_1min": round(os.getloadavg()[0], 2), "episode_cpu_s": round(episode, 4),
             "bare_cpu_s": round(bare, 4), "ratio": round(episode / bare, 3),
+            "episode_physics_cpu_s": round(physics, 4), "episode_physics_vs_bare": round(physics / bare, 3),
             "target": 2.0 if com_control == "filter" else 2.5, "share": _shares(env),
             "return": ret, "ball_momentum_kg_m_s": momentum}
 
