@@ -37,6 +37,8 @@ from pipeline.stages import MarkerSetDraft, Retargeter, StageContext
 from pipeline.video_options import check_video_options
 from plugins.riley.dropouts import fill_dropouts, ranges
 from plugins.riley.feet import StanceConfig, detect_stance, heading_of, sole_targets, stance_floor
+from plugins.riley.limb_reach import LimbReach
+from plugins.riley.limits import human_joint_angles
 from plugins.riley.markerset import choose_markerset, compute_keypoints, load_markerset
 from plugins.riley.pins import PinRepair
 from plugins.riley.quality import TARGETS, plot_report, quality_report
@@ -98,6 +100,9 @@ class RileyConfig:
     The report's ``time_scale_needed`` is the smallest value at which the output passes the feasibility checks.
     0 searches one: retargets at 1, then at each run's ``time_scale_needed`` until the output passes
     (:mod:`plugins.riley.retime`; the report's ``time_scale_search`` lists the tries)."""
+    refine_time_scale: int = 0
+    """[1] In a ``time_scale = 0`` search, up to this many more tries down from the first output that passes, each at
+    the last passing output's own need (:mod:`plugins.riley.retime`); 0: the first that passes."""
     torque_relief: str = "search"
     """Solve a frame again with a static-torque task where its pose, held still, needs more than
     ``1 − TORQUE_MARGIN`` of a joint's torque limit (:mod:`plugins.riley.torque`; no time scale cures such a pose):
@@ -110,6 +115,12 @@ class RileyConfig:
     :data:`pipeline.robot.feasibility.TORQUE_MARGIN` (0.1)."""
     twist_weight: float = 1e-2
     """[1] Pull of hip yaw/roll and ankle roll towards the stand pose (avoids twisted-leg solutions)."""
+    limb_reach: float = 0.5
+    """[1] Move an arm's elbow and hand targets this share of the way to the human's distance from the robot's
+    shoulder (the previous frame's), keeping their direction from it (:mod:`plugins.riley.limb_reach`; 0: off): an
+    arm whose shoulder the trunk cannot bring to the human's does not fold or stretch past the human's elbow angle
+    to reach them. 0.5: the karate clip's left elbow at its limit in 10 % of frames (24 % with 0) for +0.04 cm of
+    keypoint RMS (1: 8 %, +0.18 cm)."""
     lock_stance: bool = True
     """Hold soles in stance as equality constraints (no slide, no sink) rather than weighted tasks."""
     touchdown_time: float = 0.1
@@ -152,7 +163,9 @@ class RileyConfig:
         check_ranges(self, at_least_one=("iterations",), positive=("stance_speed", "stance_height"),
                      nonnegative=("foot_weight", "swing_foot_weight", "pelvis_orientation_weight", "smoothness",
                                   "damping", "velocity_limit", "twist_weight", "acceleration",
-                                  "acceleration_limit", "touchdown_time"))
+                                  "acceleration_limit", "touchdown_time", "limb_reach"))
+        if self.refine_time_scale < 0:
+            raise option_error("refine_time_scale", self.refine_time_scale, "must be >= 0 (0: no refinement)")
         if self.torque_margin != "auto" and not (isinstance(self.torque_margin, float | int)
                                                  and 0 < self.torque_margin < 1):
             raise option_error("torque_margin", self.torque_margin, 'must be in (0, 1) or "auto"')
@@ -199,7 +212,7 @@ class RileyRetargeter(Retargeter):
             renders.append(render)
             return traj
 
-        found = retarget_feasible(at)
+        found = retarget_feasible(at, refine=self.config.refine_time_scale)
         return renders[-1](found)  # the plot and the video once, of the chosen (the last) try
 
     def _solve(self, motion: Motion, ctx: StageContext) -> tuple[RobotTrajectory, Render]:
@@ -307,9 +320,12 @@ class RileyRetargeter(Retargeter):
             pos, rot = ik.placements(q)
             return pos[n_kp:], rot[:2]
 
+        limbs = LimbReach(point_kps, chains(robot, point_kps), tgt, cfg.limb_reach) if cfg.limb_reach else None
         for t in ctx.progress(range(n), total=n, desc="retarget"):
             first = t == 0
             points_t, rots_t = points_all[t], rots_all[t]
+            if limbs is not None and not first:
+                points_t = limbs.adjust(t, points_t, ik.placements(q)[0][:n_kp])
             locked = (points_t[n_kp:], rots_t[:2])
             led = touchdown.lead(t, locked, soles_now)
             if led is not locked:
@@ -359,11 +375,15 @@ class RileyRetargeter(Retargeter):
             sole_rot[:, t] = rot[:2]
         errors[:] = np.linalg.norm(reached - tgt, axis=-1)  # every frame at once (the same numbers)
         joints = qs[:, 7:]
+        chs = chains(robot, point_kps)
+        limited = tuple(int(j) for j in np.flatnonzero(((joints <= robot.lower + 1e-6)
+                                                         | (joints >= robot.upper - 1e-6)).any(axis=0)))
+        human = (limited, human_joint_angles(robot, qs, point_kps, tgt, reached, chs, limited))
         report = quality_report(keypoints=point_kps, errors=errors, joint_pos=joints, joint_names=robot.joint_names,
                                 lower=robot.lower, upper=robot.upper, rate=rate, sole_pos=sole_pos,
                                 sole_rot=sole_rot, sole_size=robot.description.feet.sole_size, stance=stance,
-                                chains=chains(robot, point_kps), keypoint_targets=tgt, keypoint_positions=reached,
-                                targets=robot_targets(robot), velocity_limit=vmax)
+                                chains=chs, keypoint_targets=tgt, keypoint_positions=reached,
+                                targets=robot_targets(robot), velocity_limit=vmax, human_angles=human)
         report.update({**extra, "frames": n})
         unreachable = extra.get("time_scale_unreachable")
         if isinstance(unreachable, dict) and "note" in unreachable:

@@ -7,10 +7,14 @@ frame-to-frame velocity flips that riley's ``acceleration`` / ``acceleration_lim
 ``joint_limit_share`` gives, per joint, the fraction of frames it sits at a position limit (within 1e-6 rad;
 joints never at one are left out), ``joint_limit_side`` which of its limits that is (``lower``, ``upper`` or
 ``both``; e.g. a waist that cannot lean back sits at its lower one), ``frames_at_a_limit_share`` the fraction
-with any joint at one. ``reach`` (:mod:`.reach`) says per keypoint in which frames its target is out of the
-robot's reach or its chain at a limit, and gives the RMS over the reachable frames, the issue's "RMS where
-reachable" (target ``reachable_keypoint_rms_m``, the same goal as ``keypoint_rms_m``); a keypoint missing the
-RMS target gets a note saying why.
+with any joint at one. ``joint_limit_human`` (:mod:`.limits`) says per joint at a limit whether the human is
+beyond the robot's range there (a real limit) or inside it (an artefact of the retarget): ``at_limit``,
+``human_beyond`` / ``human_inside`` (shares of the frames at the limit), ``human_beyond_range`` (share of all
+frames); a joint at a limit in more than :data:`plugins.riley.limits.NOTE_SHARE` of the frames gets a note.
+``reach`` (:mod:`.reach`) says per keypoint in which frames its target is out of the robot's reach or its chain
+at a limit, and gives the RMS over the reachable frames, the issue's "RMS where reachable" (target
+``reachable_keypoint_rms_m``, the same goal as ``keypoint_rms_m``); a keypoint missing the RMS target gets a note
+saying why.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from plugins.riley.limits import limit_breakdown, limit_notes
 from plugins.riley.reach import Chain, reach_notes, reach_report
 
 # What a good retarget reaches on HOAP-2 (the issue's targets); the report says which are met.
@@ -30,10 +35,12 @@ def quality_report(*, keypoints: list[str], errors: np.ndarray, joint_pos: np.nd
                    lower: np.ndarray, upper: np.ndarray, rate: float, sole_pos: np.ndarray, sole_rot: np.ndarray,
                    sole_size: tuple[float, float], stance: np.ndarray,
                    chains: dict[str, Chain], keypoint_targets: np.ndarray, keypoint_positions: np.ndarray,
-                   targets: dict[str, float] | None = None, velocity_limit: float = float("inf")) -> dict[str, Any]:
+                   targets: dict[str, float] | None = None, velocity_limit: float = float("inf"),
+                   human_angles: tuple[tuple[int, ...], np.ndarray] | None = None) -> dict[str, Any]:
     """``errors`` (T, P) [m] keypoint errors; ``sole_pos`` (2, T, 3), ``sole_rot`` (2, T, 3, 3), ``stance`` (2, T);
     ``chains`` (:func:`plugins.riley.reach.chains`), ``keypoint_targets`` and ``keypoint_positions`` (T, P, 3) [m]
-    the targets and where the robot put the keypoints."""
+    the targets and where the robot put the keypoints; ``human_angles`` (joint indices, (T, J) [rad]) the human's
+    angle of those joints (:func:`plugins.riley.limits.human_joint_angles`), for ``joint_limit_human``."""
     per_kp = np.sqrt(np.mean(errors**2, axis=0))
     worst = int(np.argmax(per_kp))
     violations = int(np.sum((joint_pos < lower - 1e-9) | (joint_pos > upper + 1e-9)))
@@ -65,6 +72,9 @@ def quality_report(*, keypoints: list[str], errors: np.ndarray, joint_pos: np.nd
               ("joint_limit_violations", violations, "joint_limit_violations"))
     met = {name: bool(value <= goal[key]) for name, value, key in values}
     notes = [] if all(met.values()) else _why(joint_pos, joint_names, lower, upper, vel, velocity_limit)
+    human = {} if human_angles is None else limit_breakdown(joint_pos, lower, upper, human_angles[1],
+                                                            human_angles[0], joint_names)
+    notes += limit_notes(human)
     if not met["keypoint_rms_m"]:
         notes += reach_notes(reach, goal["keypoint_rms_m"])
     return {
@@ -90,6 +100,7 @@ def quality_report(*, keypoints: list[str], errors: np.ndarray, joint_pos: np.nd
                               if limit_share[j] > 0},
         "joint_limit_side": _sides(joint_pos, joint_names, lower, upper),
         "frames_at_a_limit_share": float(at_limit.any(axis=1).mean()) if len(joint_pos) else 0.0,
+        "joint_limit_human": human,
     }
 
 

@@ -1,0 +1,184 @@
+"""The human's angle of each robot joint, to tell a real joint limit from an artefact of the retarget.
+
+A joint that sits at its position limit is either *real* (the demonstrator bends further than the robot can: the
+scaled human pose is beyond the robot's range) or an *artefact* (the human's pose is inside the range and
+something else, the scaling, a marker-set offset or the keypoint weights, pulls the joint there).
+:func:`human_joint_angles` measures the human's angle in the robot's own joint coordinate, frame by frame:
+
+- the joint's *downstream* keypoints are those whose chain (:func:`plugins.riley.reach.chains`) it moves, and of
+  these the ones the fewest joints move (the elbow's: the hand; a shoulder's: the elbow, or the hand where the
+  joint's axis runs through the elbow, e.g. a shoulder yaw; the waist's: the chest and shoulders);
+- its *anchor* is the keypoint it does not move nearest to the joint at the stand pose (the elbow's: the elbow
+  keypoint; a hip's: the hip), and the anchor's *parent segment* the tree segment ending at it (the upper arm, the
+  pelvis-hip segment; the pelvis, the tree's root, uses the line between its first two children, the hips), of
+  keypoints the joint does not move either (else the next nearest anchor);
+- the human's downstream vectors from the anchor (the scaled targets, :mod:`.scaling`, which keeps every
+  segment's direction) are turned by the smallest rotation that takes the human's parent segment onto the robot's,
+  put at the robot's anchor, and compared with the robot's (the solved pose) about the joint's axis: the rotation
+  about that axis that best aligns the robot's downstream keypoints with the human's (least squares over the
+  projections on the plane normal to the axis) added to the joint's angle is the human's angle.
+
+A frame where the projections are short (less than :data:`MIN_PROJECTION` of the vectors: the points lie near the
+axis) has no human angle (NaN). The human's parent segment sets the orientation up to a twist about it, so the
+measure is first order; it is exact for a hinge whose parent segment and axis are normal (an elbow, a knee).
+:func:`limit_breakdown` gives, per joint at a limit, the share of frames at it, the share of those where the human
+is beyond the limit (within :data:`HUMAN_TOL`: real), the share where the human is inside the range (an artefact)
+and the share of all frames where the human is beyond the robot's range.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pinocchio as pin
+
+from plugins.riley.reach import LIMIT_TOL, Chain
+from plugins.riley.scaling import TREE
+
+if TYPE_CHECKING:
+    from pipeline.robot.model import Robot
+
+MIN_PROJECTION = 0.25
+"""A frame's downstream vectors projected on the plane normal to the axis must keep this share of their length."""
+HUMAN_TOL = 0.05
+"""[rad] (about 3°) a human angle this close to a limit counts as beyond it (the markers' noise)."""
+
+
+def _anchor_parent(anchor: str) -> tuple[str, str] | None:
+    """The tree segment (start, end) giving the anchor's orientation: the one ending at it, for the root the line
+    between its first two children."""
+    for parent, child in TREE:
+        if child == anchor:
+            return parent, anchor
+    kids = [c for p, c in TREE if p == anchor]
+    return (kids[0], kids[1]) if len(kids) >= 2 else None
+
+
+def _plan(robot: Robot, keypoints: Sequence[str], chains: dict[str, Chain], j: int
+          ) -> tuple[list[int], int, tuple[int, int]] | None:
+    """(downstream keypoint indices, anchor index, parent segment indices) of joint ``j``, None where it has none."""
+    index = {k: i for i, k in enumerate(keypoints)}
+    down = [k for k in keypoints if k in chains and j in chains[k].joints]
+    if not down:
+        return None
+    fewest = min(len(chains[k].joints) for k in down)
+    near = [index[k] for k in down if len(chains[k].joints) == fewest]
+    stand = robot.pose_q("stand")
+    robot.forward(stand)
+    origin = np.array(robot.data.oMi[j + 2].translation)
+    best: tuple[float, int, tuple[int, int]] | None = None
+    for k in keypoints:
+        if k in down or k not in chains:
+            continue
+        seg = _anchor_parent(k)
+        if seg is None or any(s not in index or s in down for s in seg):  # the segment must not move with j
+            continue
+        dist = float(np.linalg.norm(robot.frame_placement(robot.keypoint_frame(k), stand)[0] - origin))
+        if best is None or dist < best[0]:
+            best = (dist, index[k], (index[seg[0]], index[seg[1]]))
+    return None if best is None else (near, best[1], best[2])
+
+
+def _align(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """(T, 3, 3) the smallest rotations taking the directions ``src`` (T, 3) onto ``dst`` (T, 3)."""
+    a = src / np.maximum(np.linalg.norm(src, axis=-1, keepdims=True), 1e-12)
+    b = dst / np.maximum(np.linalg.norm(dst, axis=-1, keepdims=True), 1e-12)
+    v = np.cross(a, b)
+    c = np.einsum("ti,ti->t", a, b)
+    k = np.zeros((len(a), 3, 3))
+    k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
+    k[:, 1, 0], k[:, 2, 0], k[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
+    scale = 1.0 / np.maximum(1.0 + c, 1e-9)
+    return np.eye(3)[None] + k + np.matmul(k, k) * scale[:, None, None]
+
+
+def human_joint_angles(robot: Robot, qs: np.ndarray, keypoints: Sequence[str], targets: np.ndarray,
+                       reached: np.ndarray, chains: dict[str, Chain], joints: Sequence[int]) -> np.ndarray:
+    """(T, len(joints)) [rad] the human's angle of each joint of ``joints`` (indices into the joint vector) in
+    every frame of ``qs`` (T, nq), NaN where it has none; ``targets`` / ``reached`` (T, P, 3) the scaled keypoint
+    targets and the robot's keypoints of ``keypoints``."""
+    n = len(qs)
+    out = np.full((n, len(joints)), np.nan)
+    plans = {j: _plan(robot, keypoints, chains, j) for j in joints}
+    if n == 0 or all(p is None for p in plans.values()):
+        return out
+    model, data = robot.model, robot.data
+    ids = [j + 2 for j in joints]
+    origin = np.empty((n, len(joints), 3))
+    axis = np.empty((n, len(joints), 3))
+    cols = [model.joints[i].idx_v for i in ids]
+    for t in range(n):
+        pin.computeJointJacobians(model, data, qs[t])
+        jac = data.J
+        for c, (i, v) in enumerate(zip(ids, cols, strict=True)):
+            origin[t, c] = data.oMi[i].translation
+            axis[t, c] = jac[3:, v]
+    for c, j in enumerate(joints):
+        plan = plans[j]
+        if plan is None:
+            continue
+        down, anchor, (p0, p1) = plan
+        turn = _align(targets[:, p1] - targets[:, p0], reached[:, p1] - reached[:, p0])
+        w = axis[:, c] / np.linalg.norm(axis[:, c], axis=-1, keepdims=True)
+        cross = np.zeros(n)
+        dot = np.zeros(n)
+        full = np.zeros(n)
+        for k in down:
+            r = reached[:, k] - origin[:, c]
+            h = np.einsum("tij,tj->ti", turn, targets[:, k] - targets[:, anchor]) + reached[:, anchor] - origin[:, c]
+            u = r - np.einsum("ti,ti->t", r, w)[:, None] * w
+            v = h - np.einsum("ti,ti->t", h, w)[:, None] * w
+            cross += np.einsum("ti,ti->t", w, np.cross(u, v))
+            dot += np.einsum("ti,ti->t", u, v)
+            full += np.linalg.norm(r, axis=-1) * np.linalg.norm(h, axis=-1)
+        ok = np.hypot(cross, dot) >= MIN_PROJECTION**2 * full
+        out[ok, c] = qs[ok, 7 + j] + np.arctan2(cross[ok], dot[ok])
+    return out
+
+
+def limit_breakdown(joint_pos: np.ndarray, lower: np.ndarray, upper: np.ndarray, human: np.ndarray,
+                    joints: Sequence[int], names: Sequence[str]) -> dict[str, dict[str, Any]]:
+    """Per joint of ``joints`` (with ``human`` (T, len(joints)) from :func:`human_joint_angles`): ``at_limit``
+    (share of frames at a position limit), ``human_beyond`` (share of those where the human's angle is past that
+    limit, within :data:`HUMAN_TOL`: a real limit), ``human_inside`` (share of them where it is inside the range:
+    an artefact), ``unknown`` (no human angle), ``human_beyond_range`` (share of all frames where the human is
+    beyond either limit) and ``artefact_frames`` (frames at a limit with the human inside)."""
+    out: dict[str, dict[str, Any]] = {}
+    for c, j in enumerate(joints):
+        q, h = joint_pos[:, j], human[:, c]
+        low, high = q <= lower[j] + LIMIT_TOL, q >= upper[j] - LIMIT_TOL
+        at = low | high
+        known = ~np.isnan(h)
+        hs = np.where(known, h, 0.0)
+        beyond = known & ((low & (hs <= lower[j] + HUMAN_TOL)) | (high & (hs >= upper[j] - HUMAN_TOL)))
+        inside = at & known & ~beyond
+        n_at = max(int(at.sum()), 1)
+        out[names[j]] = {
+            "at_limit": float(at.mean()) if len(q) else 0.0,
+            "human_beyond": float(beyond.sum() / n_at), "human_inside": float(inside.sum() / n_at),
+            "unknown": float((at & ~known).sum() / n_at),
+            "human_beyond_range": float((known & ((hs <= lower[j] + HUMAN_TOL) | (hs >= upper[j] - HUMAN_TOL))).mean())
+            if len(q) else 0.0,
+            "artefact_frames": int(inside.sum()),
+        }
+    return out
+
+
+NOTE_SHARE = 0.10
+"""A joint at a position limit in more of the frames than this gets a note (:func:`limit_notes`)."""
+
+
+def limit_notes(breakdown: dict[str, dict[str, Any]]) -> list[str]:
+    """One line per joint of ``breakdown`` (:func:`limit_breakdown`) at a limit in more than :data:`NOTE_SHARE`
+    of the frames: real (the human beyond the robot's range) or not."""
+    notes = []
+    for name, e in sorted(breakdown.items(), key=lambda kv: -kv[1]["at_limit"]):
+        if e["at_limit"] <= NOTE_SHARE:
+            continue
+        notes.append(f"joint {name}: at a position limit in {e['at_limit']:.0%} of frames; the human is beyond the "
+                     f"robot's range in {e['human_beyond_range']:.0%} of frames (of the frames at the limit: "
+                     f"{e['human_beyond']:.0%} human beyond it, a real limit; {e['human_inside']:.0%} human inside "
+                     f"the range, an artefact of the retarget; {e['unknown']:.0%} no human angle)")
+    return notes

@@ -1,0 +1,98 @@
+"""The human's angle of a robot joint (plugins/riley/limits.py, issue #19): a joint moved alone is measured exactly
+on every robot, the breakdown counts real limits and artefacts as defined, and the limb-reach correction
+(plugins/riley/limb_reach.py) keeps the human's distance from the robot's limb root."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline.robot import load_robot
+from plugins.riley import POINT_WEIGHTS
+from plugins.riley.limb_reach import LimbReach
+from plugins.riley.limits import HUMAN_TOL, human_joint_angles, limit_breakdown, limit_notes
+from plugins.riley.reach import chains
+
+
+def _keypoints(robot, q):
+    kps = [k for k in POINT_WEIGHTS if k in robot.description.frames]
+    return kps, np.array([robot.frame_placement(robot.keypoint_frame(k), q)[0] for k in kps])
+
+
+@pytest.mark.parametrize("robot_name", ["hoap2", "kid", "g1"])
+def test_a_joint_moved_alone_is_measured_exactly(robot_name):
+    """The targets are the robot's keypoints with one joint turned by ``delta`` (past its limit or not): the
+    human's angle of that joint is the robot's plus ``delta``, for every joint that moves a keypoint."""
+    robot = load_robot(robot_name)
+    rng = np.random.default_rng(0)
+    kps = [k for k in POINT_WEIGHTS if k in robot.description.frames]
+    chs = chains(robot, kps)
+    moving = sorted({j for c in chs.values() for j in c.joints})
+    assert len(moving) >= 8
+    stand = robot.pose_q("stand")
+    measured = 0
+    for j in moving:
+        q = stand.copy()
+        mid = (np.clip(robot.lower, -1.0, 1.0) + np.clip(robot.upper, -1.0, 1.0)) / 2
+        q[7:] = stand[7:] + 0.3 * (mid - stand[7:])  # off the stand pose, inside the range
+        q[7 + j] = robot.upper[j] if j % 2 else robot.lower[j]  # at a limit
+        delta = float(rng.uniform(0.1, 0.4)) * (1 if j % 2 else -1)  # beyond it
+        moved = q.copy()
+        moved[7 + j] += delta
+        _, reached = _keypoints(robot, q)
+        _, targets = _keypoints(robot, moved)
+        human = human_joint_angles(robot, q[None], kps, targets[None], reached[None], chs, [j])
+        if np.isnan(human[0, 0]):
+            continue  # its downstream keypoints lie near its axis in this pose (a yaw joint's, the elbow straight)
+        measured += 1
+        assert human[0, 0] == pytest.approx(q[7 + j] + delta, abs=1e-6), robot.joint_names[j]
+    assert measured >= len(moving) - 4
+
+
+def test_a_joint_that_moves_no_keypoint_has_no_human_angle():
+    robot = load_robot("hoap2")
+    kps, reached = _keypoints(robot, robot.pose_q("stand"))
+    chs = chains(robot, kps)
+    moving = {j for c in chs.values() for j in c.joints}
+    still = [j for j in range(robot.n) if j not in moving]
+    assert still  # the ankles: no keypoint below them
+    human = human_joint_angles(robot, robot.pose_q("stand")[None], kps, reached[None], reached[None], chs, still)
+    assert np.isnan(human).all()
+
+
+def test_breakdown_counts_real_limits_and_artefacts():
+    lower, upper = np.array([-1.0]), np.array([1.0])
+    joint_pos = np.array([[1.0], [1.0], [1.0], [1.0], [0.0], [-1.0], [-1.0], [0.5]])
+    human = np.array([[1.3], [1.0 - HUMAN_TOL / 2], [0.7], [np.nan], [1.5], [-0.2], [-1.2], [0.5]])
+    out = limit_breakdown(joint_pos, lower, upper, human, [0], ["j"])["j"]
+    assert out["at_limit"] == pytest.approx(6 / 8)
+    assert out["human_beyond"] == pytest.approx(3 / 6)  # 1.3, 1 - tol / 2 (within the tolerance), -1.2
+    assert out["human_inside"] == pytest.approx(2 / 6)  # 0.7 at the upper limit, -0.2 at the lower
+    assert out["unknown"] == pytest.approx(1 / 6)
+    assert out["human_beyond_range"] == pytest.approx(4 / 8)  # the frame at 0 with the human at 1.5 too
+    assert out["artefact_frames"] == 2
+    note = limit_notes({"j": out})
+    assert len(note) == 1 and "50% human beyond it" in note[0] and "33% human inside" in note[0]
+    assert limit_notes({"j": {**out, "at_limit": 0.05}}) == []
+
+
+def test_limb_reach_keeps_the_human_distance_from_the_robot_root():
+    robot = load_robot("hoap2")
+    kps, stand = _keypoints(robot, robot.pose_q("stand"))
+    chs = chains(robot, kps)
+    rng = np.random.default_rng(1)
+    targets = stand[None] + rng.normal(0, 0.03, (5, len(kps), 3))
+    limbs = LimbReach(kps, chs, targets)
+    corrected = sorted(kps[i] for i in limbs.ends)
+    assert corrected == sorted(f"{s}_{p}" for s in ("left", "right") for p in ("elbow", "hand"))
+    reached = stand + rng.normal(0, 0.03, stand.shape)
+    points = np.concatenate([targets[2], np.ones((2, 3))])  # the soles' targets after the keypoints: kept
+    out = limbs.adjust(2, points, reached)
+    for end, root in zip(limbs.ends, limbs.roots, strict=True):
+        human = np.linalg.norm(targets[2, end] - targets[2, root])
+        assert np.linalg.norm(out[end] - reached[root]) == pytest.approx(human)
+        before, after = points[end] - reached[root], out[end] - reached[root]
+        assert np.dot(before, after) / np.linalg.norm(before) / np.linalg.norm(after) == pytest.approx(1.0)
+    untouched = [i for i in range(len(points)) if i not in set(limbs.ends)]
+    assert np.array_equal(out[untouched], points[untouched])
+    assert limbs.adjust(2, points, None) is points
