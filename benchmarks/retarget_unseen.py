@@ -32,10 +32,11 @@ of the joint most often at a limit (beside it), ``hum`` the share of its frames 
 beyond it, ``any`` the frames with any joint at a limit (the issue's "joint at a position limit" column). The
 summary counts the rows meeting every target and, per target, the rows missing it.
 
-    python -m benchmarks.retarget_unseen [frames=1500] [only=SUBSTRING] [json=1]
+    python -m benchmarks.retarget_unseen [frames=1500] [only=SUBSTRING] [json=1] [limb_reach=SHARE]
 
 ``frames`` caps each clip's length (the first frames; 0: whole clips), ``only`` keeps the rows whose name holds
-the substring, ``json=1`` prints one JSON line per row instead of the table.
+the substring, ``json=1`` prints one JSON line per row instead of the table, ``limb_reach`` sets riley's option
+(0: off, the retarget before it; default riley's).
 """
 
 from __future__ import annotations
@@ -262,15 +263,19 @@ def variants(frames: int) -> Iterator[Variant]:
         yield plain(name, "speed-2x", lambda m: resampled(m, 2.0))
 
 
-def evaluate(motion: Motion, marker_set: str) -> dict[str, Any]:
-    """Retarget (``time_scale = 0``), preflight, and the row's figures and targets met."""
+def evaluate(motion: Motion, marker_set: str, limb_reach: float | None = None) -> dict[str, Any]:
+    """Retarget (``time_scale = 0``; riley's ``limb_reach`` where given, else its default), preflight, and the
+    row's figures and targets met."""
     from pipeline.bridge.preflight import Limits, preflight
     from pipeline.robot import load_robot
     from plugins.riley import RileyConfig, RileyRetargeter
 
     robot = load_robot("hoap2")
     ctx = StageContext(robot_name="hoap2", show_progress=False)
-    traj = RileyRetargeter(RileyConfig(plot=False, time_scale=0.0, marker_set=marker_set)).retarget(motion, ctx)
+    cfg = RileyConfig(plot=False, time_scale=0.0, marker_set=marker_set)
+    if limb_reach is not None:
+        cfg = dataclasses.replace(cfg, limb_reach=limb_reach)
+    traj = RileyRetargeter(cfg).retarget(motion, ctx)
     rep = traj.report
     try:
         preflight(traj, robot, Limits(velocity=robot.velocity_limits, effort=robot.effort_limits, check_zmp=False))
@@ -303,7 +308,7 @@ def evaluate(motion: Motion, marker_set: str) -> dict[str, Any]:
     return row
 
 
-def run(frames: int = 1500, only: str = "") -> Iterator[dict[str, Any]]:
+def run(frames: int = 1500, only: str = "", limb_reach: float | None = None) -> Iterator[dict[str, Any]]:
     with tempfile.TemporaryDirectory(prefix="retarget_unseen_") as tmp:
         for variant in variants(frames):
             if only and only not in variant.name:
@@ -311,7 +316,7 @@ def run(frames: int = 1500, only: str = "") -> Iterator[dict[str, Any]]:
             start = time.perf_counter()
             try:
                 motion, marker_set = variant.make(Path(tmp))
-                row = evaluate(motion, marker_set)
+                row = evaluate(motion, marker_set, limb_reach)
             except SynergyError as err:  # the clip is refused: one line, a miss of every target
                 row = {"error": str(err).splitlines()[0], "met": dict.fromkeys(TARGETS, False)}
             yield {"variant": variant.name, **row, "wall_s": time.perf_counter() - start}
@@ -345,7 +350,8 @@ def main(args: list[str]) -> None:
               f"{'vio':>3} {'any':>4} {'lim':>4} {'joint at limit':<16} {'hum':>4} {'art':>4} {'artefact joint':<16} "
               f"{'floor':>6} {'ts':>4} verdict", flush=True)
     rows = []
-    for row in run(frames, only):
+    limb_reach = float(opts["limb_reach"]) if "limb_reach" in opts else None
+    for row in run(frames, only, limb_reach):
         rows.append(row)
         print(json.dumps(row) if as_json else table_row(row), flush=True)
     ok = sum(all(r["met"].values()) for r in rows)
