@@ -6,6 +6,11 @@ accelerations, hence torques, change (on a breakdance stretch the need went from
 search retargets at 1, then at the reported need rounded up to 0.1, until the output passes (at most ``rounds``
 runs), no retiming helps (``inf``) or the need is beyond the option's largest time scale (:data:`MAX_TIME_SCALE`).
 The report's ``time_scale_search`` lists every try.
+
+The output that passes often needs far less than the scale it was made at (G1's jump twist: found at 63.0, needing
+39.5 there), since the first try's need is that of an output the velocity bound kept behind the human. With
+``refine`` > 0 the search goes on down from a passing output: up to ``refine`` more tries at its own need rounded
+up, each kept if it passes, until one fails or needs no less (those tries follow in ``time_scale_search``).
 """
 
 from __future__ import annotations
@@ -35,10 +40,11 @@ def round_up(scale: float) -> float:
 
 
 def retarget_feasible(retarget_at: Callable[[float], RobotTrajectory], rounds: int = ROUNDS,
-                      max_scale: float = MAX_TIME_SCALE) -> RobotTrajectory:
+                      max_scale: float = MAX_TIME_SCALE, refine: int = 0) -> RobotTrajectory:
     """The first output of ``retarget_at(time_scale)`` that passes (``report["feasible"]`` not False), trying 1 and
-    then each run's rounded-up ``time_scale_needed`` up to ``max_scale``; else the last try. Adds
-    ``time_scale_search`` to its report."""
+    then each run's rounded-up ``time_scale_needed`` up to ``max_scale``, then with ``refine`` the lowest passing
+    one of up to ``refine`` tries down from it (module docstring); else the last try. Adds ``time_scale_search`` to
+    its report."""
     tries: list[dict[str, object]] = []
     scale = 1.0
     while True:
@@ -49,6 +55,9 @@ def retarget_feasible(retarget_at: Callable[[float], RobotTrajectory], rounds: i
                 or len(tries) >= rounds or round_up(need) > max_scale:
             break
         scale = round_up(need)
+    if traj.report.get("feasible") is not False:
+        traj = _refine(retarget_at, traj, scale, tries, refine)
+        scale = float(traj.report.get("time_scale", scale))
     notes = list(traj.report.get("notes", []))
     if traj.report.get("feasible") is False:
         if not (isinstance(need, float) and math.isfinite(need)):
@@ -58,6 +67,24 @@ def retarget_feasible(retarget_at: Callable[[float], RobotTrajectory], rounds: i
                 else f"{len(tries)} tries"
         notes.append(f"time_scale = 0 found no feasible time scale: {why}; the last try, at {scale:g}, needs {need}")
     return dataclasses.replace(traj, report={**traj.report, "notes": notes, "time_scale_search": tries})
+
+
+def _refine(retarget_at: Callable[[float], RobotTrajectory], passed: RobotTrajectory, scale: float,
+            tries: list[dict[str, object]], refine: int) -> RobotTrajectory:
+    """The lowest passing output of up to ``refine`` tries down from ``passed`` (made at ``scale``), each at the last
+    passing output's need rounded up; the tries appended to ``tries``."""
+    for _ in range(refine):
+        need = passed.report.get("time_scale_needed")
+        if not isinstance(need, float) or not round_up(need) < scale:
+            break
+        scale = round_up(need)
+        traj = retarget_at(scale)
+        tries.append({"time_scale": scale, "time_scale_needed": traj.report.get("time_scale_needed"),
+                      "feasible": traj.report.get("feasible")})
+        if traj.report.get("feasible") is False:
+            break
+        passed = traj
+    return passed
 
 
 def held_still_overload(robot: Robot, qs: np.ndarray, rate: float, effort_limit: Any) -> dict[str, Any]:

@@ -152,3 +152,34 @@ def test_torque_margin_sets_the_reliefs_cap():
 def test_torque_margin_is_validated():
     with pytest.raises(ConfigError, match="torque_margin"):
         RileyConfig(torque_margin=1.5)
+
+
+def _output(scale: float, need: float):
+    """A 2-frame, 1-joint output retargeted at ``scale`` whose report says it needs ``need`` (as
+    tests/plugins/test_riley_retime.py's: the search runs whatever ``retarget_at`` gives)."""
+    from pipeline.artifacts import RobotTrajectory
+
+    return RobotTrajectory(robot="g1", joint_names=("j",), rate=120.0 / scale, base_pos=np.zeros((2, 3)),
+                           base_quat=np.tile([1.0, 0.0, 0.0, 0.0], (2, 1)), joint_pos=np.zeros((2, 1)),
+                           report={"feasible": need <= scale, "time_scale_needed": need, "time_scale": scale,
+                                   "notes": []})
+
+
+def test_refine_goes_down_from_the_first_output_that_passes():
+    """G1's jump twist's sequence: the first try needs 62.9, the output at 63.0 passes needing 39.5 there; refined, the
+    output at 39.5 passes too and is kept. Where the lower try fails (the basketball's 25.6 then 23.5 needing 24.0),
+    the output that passed is kept, the failed try listed after it."""
+    from plugins.riley.retime import retarget_feasible
+
+    jump = {1.0: 62.94, 63.0: 39.5, 39.5: 39.5}
+    plain = retarget_feasible(lambda s: _output(s, jump[s]))
+    assert [t["time_scale"] for t in plain.report["time_scale_search"]] == [1.0, 63.0]
+    refined = retarget_feasible(lambda s: _output(s, jump[s]), refine=2)
+    assert [t["time_scale"] for t in refined.report["time_scale_search"]] == [1.0, 63.0, 39.5]
+    assert refined.report["time_scale"] == 39.5 and refined.report["feasible"] is True
+    ball = {1.0: 25.59, 25.6: 23.5, 23.5: 24.0}
+    kept = retarget_feasible(lambda s: _output(s, ball[s]), refine=2)
+    assert [t["time_scale"] for t in kept.report["time_scale_search"]] == [1.0, 25.6, 23.5]
+    assert kept.report["time_scale"] == 25.6 and kept.report["feasible"] is True and not kept.report["notes"]
+    with pytest.raises(ConfigError, match="refine_time_scale"):
+        RileyConfig(refine_time_scale=-1)
