@@ -90,8 +90,11 @@ def _fixed_solve(kkt: Vec, rhs: Vec, fixed: Mask, value: Vec, stats: NDArray[np.
         for j in held:
             s += kkt[i, j] * value[j]
         b[r] = rhs[i] - s
-        for c in range(nf):
-            a[r, c] = kkt[i, free[c]]
+        if nf == size:  # nothing held: the row as it is (a vectorised copy)
+            a[r] = kkt[i]
+        else:
+            for c in range(nf):
+                a[r, c] = kkt[i, free[c]]
     x = value.copy()
     if _lu_solve(a, b):
         for r in range(nf):

@@ -143,7 +143,7 @@ class FloorPoints:
         """[m] height of the lowest point at ``q`` (None: at the current placements)."""
         if q is not None:
             pin.framesForwardKinematics(kin.model, kin.data, q)
-        pos, rot, _ = self._views(kin)
+        pos, rot, _ = self._cached if self._kin is kin else self._views(kin)
         return float(pos[2]) + min((self.offsets @ rot.T)[:, 2].tolist())  # = the min of the heights, to the bit
 
 
