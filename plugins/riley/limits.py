@@ -144,7 +144,9 @@ def limit_breakdown(joint_pos: np.ndarray, lower: np.ndarray, upper: np.ndarray,
     (share of frames at a position limit), ``human_beyond`` (share of those where the human's angle is past that
     limit, within :data:`HUMAN_TOL`: a real limit), ``human_inside`` (share of them where it is inside the range:
     an artefact), ``unknown`` (no human angle), ``human_beyond_range`` (share of all frames where the human is
-    beyond either limit) and ``artefact_frames`` (frames at a limit with the human inside)."""
+    beyond either limit), ``artefact_frames`` (frames at a limit with the human inside) and ``artefact_depth_rad``
+    (the median over those of how far inside the range the human's angle is: a few degrees is a pose near the
+    limit, tens of degrees a pull the human does not make)."""
     out: dict[str, dict[str, Any]] = {}
     for c, j in enumerate(joints):
         q, h = joint_pos[:, j], human[:, c]
@@ -162,6 +164,8 @@ def limit_breakdown(joint_pos: np.ndarray, lower: np.ndarray, upper: np.ndarray,
             "human_beyond_range": float((known & ((hs <= lower[j] + HUMAN_TOL) | (hs >= upper[j] - HUMAN_TOL))).mean())
             if len(q) else 0.0,
             "artefact_frames": int(inside.sum()),
+            "artefact_depth_rad": float(np.median(np.where(low, hs - lower[j], upper[j] - hs)[inside]))
+            if inside.any() else 0.0,
         }
     return out
 
@@ -180,5 +184,6 @@ def limit_notes(breakdown: dict[str, dict[str, Any]]) -> list[str]:
         notes.append(f"joint {name}: at a position limit in {e['at_limit']:.0%} of frames; the human is beyond the "
                      f"robot's range in {e['human_beyond_range']:.0%} of frames (of the frames at the limit: "
                      f"{e['human_beyond']:.0%} human beyond it, a real limit; {e['human_inside']:.0%} human inside "
-                     f"the range, an artefact of the retarget; {e['unknown']:.0%} no human angle)")
+                     f"the range, an artefact of the retarget, by {np.degrees(e['artefact_depth_rad']):.0f}° (median); "
+                     f"{e['unknown']:.0%} no human angle)")
     return notes

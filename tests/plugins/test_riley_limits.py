@@ -71,6 +71,7 @@ def test_breakdown_counts_real_limits_and_artefacts():
     assert out["unknown"] == pytest.approx(1 / 6)
     assert out["human_beyond_range"] == pytest.approx(4 / 8)  # the frame at 0 with the human at 1.5 too
     assert out["artefact_frames"] == 2
+    assert out["artefact_depth_rad"] == pytest.approx(0.55)  # 0.3 and 0.8 inside: their median
     note = limit_notes({"j": out})
     assert len(note) == 1 and "50% human beyond it" in note[0] and "33% human inside" in note[0]
     assert limit_notes({"j": {**out, "at_limit": 0.05}}) == []
