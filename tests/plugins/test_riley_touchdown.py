@@ -66,9 +66,10 @@ def test_no_lead_returns_the_locked_targets_themselves():
 def test_leading_the_touchdown_halves_the_karate_time_scale():
     """Karate frames 1100-1250 (a kick and its landing): pinned at once, the landing sole's equality is broken
     and the robot is raised off the floor in one frame (base vertical acceleration measured 231 m/s², time scale
-    14.2); led over 0.1 s, 69 m/s² and 6.9."""
+    14.2); led over 0.1 s, 69 m/s² and 6.9. Measured without limb_reach (which takes the snapped one's to 8.3 and
+    leaves the led one's at 6.7): the lead alone."""
     motion = _window("cmu_135_02_karate_empi.c3d", 1100, 1250)
-    led, snapped = _retarget(motion), _retarget(motion, touchdown_time=0.0)
+    led, snapped = _retarget(motion, limb_reach=0.0), _retarget(motion, touchdown_time=0.0, limb_reach=0.0)
 
     def base_z_acceleration(traj) -> float:
         return float(np.abs(np.diff(traj.base_pos[:, 2], 2)).max() * traj.rate**2)
