@@ -42,7 +42,7 @@ from plugins.riley.limits import human_joint_angles
 from plugins.riley.markerset import choose_markerset, compute_keypoints, load_markerset
 from plugins.riley.pins import PinRepair
 from plugins.riley.quality import TARGETS, plot_report, quality_report
-from plugins.riley.reach import chains
+from plugins.riley.reach import FEET, chains
 from plugins.riley.retime import held_still_overload, retarget_feasible
 from plugins.riley.scaling import human_lengths, robot_lengths, scale_keypoints
 from plugins.riley.torque import TorqueRelief
@@ -378,7 +378,10 @@ class RileyRetargeter(Retargeter):
         chs = chains(robot, point_kps)
         limited = tuple(int(j) for j in np.flatnonzero(((joints <= robot.lower + 1e-6)
                                                          | (joints >= robot.upper - 1e-6)).any(axis=0)))
-        human = (limited, human_joint_angles(robot, qs, point_kps, tgt, reached, chs, limited))
+        feet = [*point_kps, *FEET]  # the soles' targets stand for the human's feet (the ankles' angles)
+        feet_tgt = np.concatenate([tgt, np.stack([soles[0][0], soles[1][0]], axis=1)], axis=1)
+        feet_at = np.concatenate([reached, np.swapaxes(sole_pos, 0, 1)], axis=1)
+        human = (limited, human_joint_angles(robot, qs, feet, feet_tgt, feet_at, chains(robot, feet), limited))
         report = quality_report(keypoints=point_kps, errors=errors, joint_pos=joints, joint_names=robot.joint_names,
                                 lower=robot.lower, upper=robot.upper, rate=rate, sole_pos=sole_pos,
                                 sole_rot=sole_rot, sole_size=robot.description.feet.sole_size, stance=stance,

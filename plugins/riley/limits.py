@@ -18,6 +18,10 @@ something else, the scaling, a marker-set offset or the keypoint weights, pulls 
   about that axis that best aligns the robot's downstream keypoints with the human's (least squares over the
   projections on the plane normal to the axis) added to the joint's angle is the human's angle.
 
+Riley passes the soles (robot.toml ``left_foot`` / ``right_foot``) with the keypoints, their targets a flat foot
+turned to the human's heading (:func:`plugins.riley.feet.sole_targets`): the ankles' angles are the human shank's
+tilt over a flat foot (exact in stance, where the foot is flat; in swing the human's foot may not be).
+
 A frame where the projections are short (less than :data:`MIN_PROJECTION` of the vectors: the points lie near the
 axis) has no human angle (NaN). The human's parent segment sets the orientation up to a twist about it, so the
 measure is first order; it is exact for a hinge whose parent segment and axis are normal (an elbow, a knee).

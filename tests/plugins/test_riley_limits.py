@@ -11,24 +11,25 @@ from pipeline.robot import load_robot
 from plugins.riley import POINT_WEIGHTS
 from plugins.riley.limb_reach import LimbReach
 from plugins.riley.limits import HUMAN_TOL, human_joint_angles, limit_breakdown, limit_notes
-from plugins.riley.reach import chains
+from plugins.riley.reach import FEET, chains
 
 
-def _keypoints(robot, q):
-    kps = [k for k in POINT_WEIGHTS if k in robot.description.frames]
+def _keypoints(robot, q, feet=()):
+    kps = [k for k in POINT_WEIGHTS if k in robot.description.frames] + list(feet)
     return kps, np.array([robot.frame_placement(robot.keypoint_frame(k), q)[0] for k in kps])
 
 
 @pytest.mark.parametrize("robot_name", ["hoap2", "kid", "g1"])
 def test_a_joint_moved_alone_is_measured_exactly(robot_name):
     """The targets are the robot's keypoints with one joint turned by ``delta`` (past its limit or not): the
-    human's angle of that joint is the robot's plus ``delta``, for every joint that moves a keypoint."""
+    human's angle of that joint is the robot's plus ``delta``, for every joint that moves a keypoint (the soles
+    too, as riley passes them: the ankles')."""
     robot = load_robot(robot_name)
     rng = np.random.default_rng(0)
-    kps = [k for k in POINT_WEIGHTS if k in robot.description.frames]
+    kps = [k for k in POINT_WEIGHTS if k in robot.description.frames] + list(FEET)
     chs = chains(robot, kps)
     moving = sorted({j for c in chs.values() for j in c.joints})
-    assert len(moving) >= 8
+    assert len(moving) == robot.n or robot_name == "g1"  # G1: its wrists move no keypoint
     stand = robot.pose_q("stand")
     measured = 0
     for j in moving:
@@ -39,8 +40,8 @@ def test_a_joint_moved_alone_is_measured_exactly(robot_name):
         delta = float(rng.uniform(0.1, 0.4)) * (1 if j % 2 else -1)  # beyond it
         moved = q.copy()
         moved[7 + j] += delta
-        _, reached = _keypoints(robot, q)
-        _, targets = _keypoints(robot, moved)
+        _, reached = _keypoints(robot, q, FEET)
+        _, targets = _keypoints(robot, moved, FEET)
         human = human_joint_angles(robot, q[None], kps, targets[None], reached[None], chs, [j])
         if np.isnan(human[0, 0]):
             continue  # its downstream keypoints lie near its axis in this pose (a yaw joint's, the elbow straight)
@@ -55,7 +56,7 @@ def test_a_joint_that_moves_no_keypoint_has_no_human_angle():
     chs = chains(robot, kps)
     moving = {j for c in chs.values() for j in c.joints}
     still = [j for j in range(robot.n) if j not in moving]
-    assert still  # the ankles: no keypoint below them
+    assert still  # the ankles: no keypoint below them but the soles, left out here
     human = human_joint_angles(robot, robot.pose_q("stand")[None], kps, reached[None], reached[None], chs, still)
     assert np.isnan(human).all()
 
