@@ -36,8 +36,18 @@ also shows the cost without it. Each measured row carries the 1-minute load aver
 worth of CPU other processes used during it and whether it was ``quiet`` (:mod:`benchmarks._load`): on a shared
 machine a wall time or a speedup means little without them.
 
-``python -m benchmarks.batch [local] [dask] [max_frames=N]`` measures the executors named (default both); with
-``max_frames`` every clip is cut to its first N frames (a quick check of the benchmark, not its figures).
+A larger dataset, measured (not projected): ``copies=1,3`` runs the throughput, scaling, parts and cost-model rows
+once per K listed, K = 1 being the 7 shared clips (the headline figure) and K > 1 a dataset of K copies of each
+(:func:`copied_clips`: 7·K distinct inputs, every row labelled ``copies`` and ``data``). The copies are
+byte-identical files under distinct names, which is honest here because the batch neither dedupes nor caches
+across clips by content: a clip is reused only from its own run folder (named by its id), when that folder's
+manifest holds the clip's SHA-256 and config hash (:func:`pipeline.batch.worker.is_done`), and the copies' ids
+differ (``copy1-<stem>``, ``copy2-<stem>``, ...), so each copy is read, retargeted and fitted in full, as K
+different clips of the same lengths would be (tests/batch/test_copies.py checks it on a real batch).
+
+``python -m benchmarks.batch [local] [dask] [max_frames=N] [copies=K[,K...]]`` measures the executors named
+(default both) on the datasets named (default ``copies=1``); with ``max_frames`` every clip is cut to its first
+N frames (a quick check of the benchmark, not its figures).
 """
 
 from __future__ import annotations
@@ -46,11 +56,12 @@ import dataclasses
 import json
 import multiprocessing.forkserver
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -144,6 +155,27 @@ def with_registry(clip_path: str, config: Mapping[str, Any], out_dir: str, clip_
 
     registry_for(config)
     return {"clip": clip_id, "status": "ok"}
+
+
+def copied_clips(paths: Sequence[str | Path], copies: int, folder: Path) -> list[str]:
+    """The batch sources of a dataset of ``copies`` copies of each clip in ``paths``: ``[str(folder)]``, holding
+    ``copy<i>/<name>`` for i = 1..copies (byte-identical copies, so the batch names them ``copy<i>-<stem>``; why
+    this is honest: the module docstring); ``copies`` 1: ``paths`` as they are."""
+    if copies < 1:
+        raise ValueError(f"copies must be at least 1, got {copies}")
+    if copies == 1:
+        return [str(p) for p in paths]
+    for i in range(1, copies + 1):
+        (folder / f"copy{i}").mkdir(parents=True, exist_ok=True)
+        for path in map(Path, paths):
+            shutil.copyfile(path, folder / f"copy{i}" / path.name)
+    return [str(folder)]
+
+
+def dataset_label(copies: int, clips: int) -> str:
+    """The ``data`` field of a row measured on ``copies`` copies of ``clips`` clips."""
+    return (f"the {clips} shared clips (headline)" if copies == 1
+            else f"the {clips} shared clips x{copies}: {clips * copies} inputs, byte-identical copies, distinct names")
 
 
 def _env(cache: Path | None) -> dict[str, str]:
@@ -308,8 +340,10 @@ def _overhead(executor: str, out: Path) -> dict[str, Any]:
             **window.close()}
 
 
-def run(executors: tuple[str, ...] = ("local", "dask"), max_frames: int = 0) -> list[dict[str, Any]]:
-    """Every figure for the executors named; ``max_frames`` > 0 cuts every clip (a quick check of the benchmark)."""
+def run(executors: tuple[str, ...] = ("local", "dask"), max_frames: int = 0, copies: tuple[int, ...] = (1,)
+        ) -> list[dict[str, Any]]:
+    """Every figure for the executors named, once per dataset of ``copies`` copies of the 7 clips
+    (:func:`copied_clips`); ``max_frames`` > 0 cuts every clip (a quick check of the benchmark)."""
     config = {**CONFIG, "batch": {"max_frames": max_frames}} if max_frames else CONFIG
     rows: list[dict[str, Any]] = []
     paths = [str(clip(name)) for name in HUMAN_CLIPS]
@@ -319,13 +353,20 @@ def run(executors: tuple[str, ...] = ("local", "dask"), max_frames: int = 0) -> 
         # imports what a local one does, and Dask)
         _throughput(executors[-1], 1, root / "warm", cache, paths[:2], {**CONFIG, "batch": {"max_frames": 10}})
         rows.append(_startup(root, cache, paths))
-        for executor in executors:
-            one = _throughput(executor, 1, root / f"{executor}1", cache, paths, config)
-            two = _throughput(executor, 2, root / f"{executor}2", cache, paths, config)
-            rows += [one, two, _scaling(one, two)]
-            if executor == "local":
-                parts, parts_row = _parts(one, root / "local1", cache, paths, config)
-                rows += [parts_row, _cost_model(parts, one, two)]
+        for k in copies:
+            sources = copied_clips(paths, k, root / f"copies{k}")
+            label = {"copies": k, "data": dataset_label(k, len(paths))}
+            for executor in executors:
+                tag = f"{executor}-x{k}-"
+                one = _throughput(executor, 1, root / f"{tag}1", cache, sources, config)
+                two = _throughput(executor, 2, root / f"{tag}2", cache, sources, config)
+                found = [{**label, **r} for r in (one, two, _scaling(one, two))]
+                if executor == "local":
+                    parts, parts_row = _parts(one, root / f"{tag}1", cache, sources, config)
+                    found += [{**label, **parts_row}, {**label, **_cost_model(parts, one, two)}]
+                for row in found:
+                    print(json.dumps(row, default=str), file=sys.stderr, flush=True)  # progress of a long run
+                rows += found
         rows += [_overhead(executor, root) for executor in executors]
     return rows
 
@@ -335,5 +376,6 @@ if __name__ == "__main__":
 
     chosen = tuple(a for a in sys.argv[1:] if a in ("local", "dask")) or ("local", "dask")
     cut = [int(a.split("=", 1)[1]) for a in sys.argv[1:] if a.startswith("max_frames=")]
-    for row in run(chosen, cut[-1] if cut else 0):
+    times = [tuple(int(k) for k in a.split("=", 1)[1].split(",")) for a in sys.argv[1:] if a.startswith("copies=")]
+    for row in run(chosen, cut[-1] if cut else 0, times[-1] if times else (1,)):
         print(results_line(row), flush=True)
