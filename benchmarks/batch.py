@@ -27,6 +27,13 @@ iteration and no plots; the dataset step fits the default features (``pca``) ove
   clips 2, 4 and 8 times over: how far the fixed start-up and dataset step amortise), beside the measured ones and
   their ratio; a measured figure counts only when both runs were quiet (``quiet``, see
   :mod:`benchmarks._load`); otherwise the row says the quiet measurement is missing.
+* ``import_costs``: where the serial start-up and the warm-up go, in CPU s in a fresh interpreter (bytecode cache
+  on, each step's marginal cost after the ones before it): the forkserver's steps in its order (the plugin
+  registry, the robot with Pinocchio and MuJoCo, numba, SciPy's linalg, the IK package, SciPy's ndimage for the
+  stance detection, the first rehearsal retarget, which loads numba's cached IK kernels, and a second one: the
+  rehearsal's own work), then the dataset warm-up's (SciPy's stats, which scikit-learn imports, scikit-learn's
+  decomposition, Matplotlib's figure and pyplot, the features plugin's plot module). Every one of them is used by
+  the work that follows (the workers load no scikit-learn or Matplotlib): they are costs to amortise, not waste.
 * ``scheduling_overhead_per_clip``: the marginal cost of one more (no-op) task through a pool: (time of N2 − time
   of N1 tasks) / (N2 − N1).
 
@@ -321,6 +328,47 @@ def _cost_model(parts: BatchParts, one: dict[str, Any], two: dict[str, Any]) -> 
             "others_cores": [one["others_cores"], two["others_cores"]]}
 
 
+_IMPORTS = """
+import json, sys, time
+from pathlib import Path
+config, rehearsal = json.loads(sys.argv[1])
+costs = {}
+def step(name, stmt):
+    cpu = time.process_time()
+    exec(stmt, globals())
+    costs[name] = round(time.process_time() - cpu, 3)
+step("numpy", "import numpy")
+step("plugin_registry", "from pipeline.batch.worker import registry_for; registry_for(config)")
+step("robot_pinocchio_mujoco", "from pipeline.robot import load_robot; load_robot(config['run']['robot'])")
+step("numba", "import numba")
+step("scipy_linalg", "import scipy.linalg")
+step("ik_package", "import pipeline.robot.ik")
+step("scipy_ndimage", "import scipy.ndimage")
+step("rehearsal_first", "from pipeline.batch.zygote import rehearse; rehearse(Path(rehearsal), config)")
+step("rehearsal_again", "rehearse(Path(rehearsal), config)")
+step("scipy_stats", "import scipy.stats")
+step("sklearn_decomposition", "import sklearn.decomposition")
+step("matplotlib_figure", "import matplotlib; matplotlib.use('Agg'); import matplotlib.figure")
+step("matplotlib_pyplot", "import matplotlib.pyplot")
+step("features_plot", "import plugins.features.plot")
+print(json.dumps(costs))
+"""
+
+
+def _import_costs(cache: Path, paths: list[str], config: Mapping[str, Any]) -> dict[str, Any]:
+    """The ``import_costs`` row (see the module docstring)."""
+    from pipeline.batch.zygote import smallest_clip
+
+    window = open_window()
+    rehearsal = smallest_clip(paths, config)
+    costs, _ = _python(_IMPORTS, json.dumps([dict(config), str(rehearsal)]), env=_env(cache))
+    names = list(costs)
+    split = names.index("rehearsal_again") + 1
+    return {"benchmark": "batch", "figure": "import_costs", "unit": "CPU seconds", "steps": costs,
+            "forkserver_steps_s": round(sum(costs[k] for k in names[1:split]), 3),
+            "warmup_imports_s": round(sum(costs[k] for k in names[split:]), 3), **window.close()}
+
+
 def _overhead(executor: str, out: Path) -> dict[str, Any]:
     from pipeline.batch.executors import Task, run_dask, run_local
 
@@ -353,6 +401,8 @@ def run(executors: tuple[str, ...] = ("local", "dask"), max_frames: int = 0, cop
         # imports what a local one does, and Dask)
         _throughput(executors[-1], 1, root / "warm", cache, paths[:2], {**CONFIG, "batch": {"max_frames": 10}})
         rows.append(_startup(root, cache, paths))
+        if "local" in executors:
+            rows.append(_import_costs(cache, paths, config))
         for k in copies:
             sources = copied_clips(paths, k, root / f"copies{k}")
             label = {"copies": k, "data": dataset_label(k, len(paths))}
