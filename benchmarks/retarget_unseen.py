@@ -27,8 +27,9 @@ quality report's figures and the targets met or missed: RMS over the reachable f
 it* in more than ``LIMIT_SHARE_TARGET`` of the frames (the quality report's ``joint_limit_human``,
 :mod:`plugins.riley.limits`: ``art``, the largest share of frames a joint sits at a limit with the human's angle
 inside the robot's range or unknown, and that joint; a joint at a limit because the demonstrator bends further than
-the robot can is a real limit, not a miss), the preflight passed at the reported time scale. ``lim`` is the share
-of the joint most often at a limit (beside it), ``hum`` the share of its frames at the limit where the human is
+the robot can, or because the robot's upstream joints cannot follow the human's (``upstream_beyond``: HOAP-2's trunk
+cannot lean sideways), is a real limit, not a miss), the preflight passed at the reported time scale. ``lim`` is the
+share of the joint most often at a limit (beside it), ``hum`` the share of its frames at the limit where the human is
 beyond it, ``any`` the frames with any joint at a limit (the issue's "joint at a position limit" column). The
 summary counts the rows meeting every target and, per target, the rows missing it.
 
@@ -285,7 +286,8 @@ def evaluate(motion: Motion, marker_set: str, limb_reach: float | None = None) -
     shares = rep["joint_limit_share"]
     top = next(iter(shares.items()), ("-", 0.0))
     human = rep.get("joint_limit_human", {})
-    unexplained = {k: v["at_limit"] * (1.0 - v["human_beyond"]) for k, v in human.items()}
+    unexplained = {k: v["at_limit"] * (1.0 - v["human_beyond"] - v.get("upstream_beyond", 0.0))
+                   for k, v in human.items()}
     art = max(unexplained.items(), key=lambda kv: kv[1], default=("-", 0.0))
     reach = rep["reach"]["reachable_rms_m"]
     row: dict[str, Any] = {

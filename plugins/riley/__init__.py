@@ -381,7 +381,9 @@ class RileyRetargeter(Retargeter):
         feet = [*point_kps, *FEET]  # the soles' targets stand for the human's feet (the ankles' angles)
         feet_tgt = np.concatenate([tgt, np.stack([soles[0][0], soles[1][0]], axis=1)], axis=1)
         feet_at = np.concatenate([reached, np.swapaxes(sole_pos, 0, 1)], axis=1)
-        human = (limited, human_joint_angles(robot, qs, feet, feet_tgt, feet_at, chains(robot, feet), limited))
+        feet_chains = chains(robot, feet)
+        human = (limited, human_joint_angles(robot, qs, feet, feet_tgt, feet_at, feet_chains, limited),
+                 human_joint_angles(robot, qs, feet, feet_tgt, feet_at, feet_chains, limited, align=False))
         report = quality_report(keypoints=point_kps, errors=errors, joint_pos=joints, joint_names=robot.joint_names,
                                 lower=robot.lower, upper=robot.upper, rate=rate, sole_pos=sole_pos,
                                 sole_rot=sole_rot, sole_size=robot.description.feet.sole_size, stance=stance,

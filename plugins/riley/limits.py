@@ -99,10 +99,13 @@ def _align(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
 
 
 def human_joint_angles(robot: Robot, qs: np.ndarray, keypoints: Sequence[str], targets: np.ndarray,
-                       reached: np.ndarray, chains: dict[str, Chain], joints: Sequence[int]) -> np.ndarray:
+                       reached: np.ndarray, chains: dict[str, Chain], joints: Sequence[int], align: bool = True
+                       ) -> np.ndarray:
     """(T, len(joints)) [rad] the human's angle of each joint of ``joints`` (indices into the joint vector) in
     every frame of ``qs`` (T, nq), NaN where it has none; ``targets`` / ``reached`` (T, P, 3) the scaled keypoint
-    targets and the robot's keypoints of ``keypoints``."""
+    targets and the robot's keypoints of ``keypoints``. ``align=False`` leaves out the turn onto the robot's parent
+    segment: the angle that puts the downstream keypoints where the human's are from where the robot's upstream
+    joints put the limb (the *world* angle; the aligned one is the human's own, relative to the human's parent)."""
     n = len(qs)
     out = np.full((n, len(joints)), np.nan)
     plans = {j: _plan(robot, keypoints, chains, j) for j in joints}
@@ -124,7 +127,8 @@ def human_joint_angles(robot: Robot, qs: np.ndarray, keypoints: Sequence[str], t
         if plan is None:
             continue
         down, anchor, (p0, p1) = plan
-        turn = _align(targets[:, p1] - targets[:, p0], reached[:, p1] - reached[:, p0])
+        turn = _align(targets[:, p1] - targets[:, p0], reached[:, p1] - reached[:, p0]) if align else \
+            np.repeat(np.eye(3)[None], n, axis=0)
         w = axis[:, c] / np.linalg.norm(axis[:, c], axis=-1, keepdims=True)
         cross = np.zeros(n)
         dot = np.zeros(n)
@@ -143,11 +147,15 @@ def human_joint_angles(robot: Robot, qs: np.ndarray, keypoints: Sequence[str], t
 
 
 def limit_breakdown(joint_pos: np.ndarray, lower: np.ndarray, upper: np.ndarray, human: np.ndarray,
-                    joints: Sequence[int], names: Sequence[str]) -> dict[str, dict[str, Any]]:
+                    joints: Sequence[int], names: Sequence[str], world: np.ndarray | None = None
+                    ) -> dict[str, dict[str, Any]]:
     """Per joint of ``joints`` (with ``human`` (T, len(joints)) from :func:`human_joint_angles`): ``at_limit``
     (share of frames at a position limit), ``human_beyond`` (share of those where the human's angle is past that
-    limit, within :data:`HUMAN_TOL`: a real limit), ``human_inside`` (share of them where it is inside the range:
-    an artefact), ``unknown`` (no human angle), ``human_beyond_range`` (share of all frames where the human is
+    limit, within :data:`HUMAN_TOL`: a real limit), ``upstream_beyond`` (share of them where the human's own angle
+    is inside but the *world* one, ``world`` from ``align=False``, is past the limit: the robot's upstream joints,
+    e.g. a trunk that cannot lean sideways, leave the limb where only this joint past its limit reaches the human's
+    hand: a limit of the robot too), ``human_inside`` (share of them inside the range both ways: an artefact of the
+    retarget), ``unknown`` (no human angle), ``human_beyond_range`` (share of all frames where the human is
     beyond either limit), ``artefact_frames`` (frames at a limit with the human inside) and ``artefact_depth_rad``
     (the median over those of how far inside the range the human's angle is: a few degrees is a pose near the
     limit, tens of degrees a pull the human does not make)."""
@@ -159,12 +167,18 @@ def limit_breakdown(joint_pos: np.ndarray, lower: np.ndarray, upper: np.ndarray,
         known = ~np.isnan(h)
         hs = np.where(known, h, 0.0)
         beyond = known & ((low & (hs <= lower[j] + HUMAN_TOL)) | (high & (hs >= upper[j] - HUMAN_TOL)))
-        inside = at & known & ~beyond
+        upstream = np.zeros(len(q), bool)
+        if world is not None:
+            ws = np.where(np.isnan(world[:, c]), np.nan, world[:, c])
+            with np.errstate(invalid="ignore"):
+                upstream = ~beyond & at & ((low & (ws <= lower[j] + HUMAN_TOL)) | (high & (ws >= upper[j] - HUMAN_TOL)))
+        inside = at & known & ~beyond & ~upstream
         n_at = max(int(at.sum()), 1)
         out[names[j]] = {
             "at_limit": float(at.mean()) if len(q) else 0.0,
-            "human_beyond": float(beyond.sum() / n_at), "human_inside": float(inside.sum() / n_at),
-            "unknown": float((at & ~known).sum() / n_at),
+            "human_beyond": float(beyond.sum() / n_at), "upstream_beyond": float(upstream.sum() / n_at),
+            "human_inside": float(inside.sum() / n_at),
+            "unknown": float((at & ~known & ~upstream).sum() / n_at),
             "human_beyond_range": float((known & ((hs <= lower[j] + HUMAN_TOL) | (hs >= upper[j] - HUMAN_TOL))).mean())
             if len(q) else 0.0,
             "artefact_frames": int(inside.sum()),
@@ -187,7 +201,9 @@ def limit_notes(breakdown: dict[str, dict[str, Any]]) -> list[str]:
             continue
         notes.append(f"joint {name}: at a position limit in {e['at_limit']:.0%} of frames; the human is beyond the "
                      f"robot's range in {e['human_beyond_range']:.0%} of frames (of the frames at the limit: "
-                     f"{e['human_beyond']:.0%} human beyond it, a real limit; {e['human_inside']:.0%} human inside "
+                     f"{e['human_beyond']:.0%} human beyond it, a real limit; {e.get('upstream_beyond', 0.0):.0%} "
+                     "beyond it from where the robot's upstream joints leave the limb, a limit of those; "
+                     f"{e['human_inside']:.0%} human inside "
                      f"the range, an artefact of the retarget, by {np.degrees(e['artefact_depth_rad']):.0f}° (median); "
                      f"{e['unknown']:.0%} no human angle)")
     return notes

@@ -4,12 +4,12 @@
 ``joint_acceleration_peak_frame`` (the middle frame of the three) on ``joint_acceleration_peak_joint``: the
 frame-to-frame velocity flips that riley's ``acceleration`` / ``acceleration_limit`` options remove.
 
-``joint_limit_share`` gives, per joint, the fraction of frames it sits at a position limit (within 1e-6 rad;
-joints never at one are left out), ``joint_limit_side`` which of its limits that is (``lower``, ``upper`` or
-``both``; e.g. a waist that cannot lean back sits at its lower one), ``frames_at_a_limit_share`` the fraction
-with any joint at one. ``joint_limit_human`` (:mod:`.limits`) says per joint at a limit whether the human is
-beyond the robot's range there (a real limit) or inside it (an artefact of the retarget): ``at_limit``,
-``human_beyond`` / ``human_inside`` (shares of the frames at the limit), ``human_beyond_range`` (share of all
+``joint_limit_share`` gives, per joint, the fraction of frames it sits at a position limit (within 1e-6 rad; joints
+never at one are left out), ``joint_limit_side`` which of its limits that is (``lower``, ``upper`` or ``both``; e.g.
+a waist that cannot lean back sits at its lower one), ``frames_at_a_limit_share`` the fraction with any joint at
+one. ``joint_limit_human`` (:mod:`.limits`) says per joint at a limit whether the human is beyond the robot's range
+there (a real limit) or inside it (an artefact of the retarget): ``at_limit``, ``human_beyond`` /
+``upstream_beyond`` / ``human_inside`` (shares of the frames at the limit), ``human_beyond_range`` (share of all
 frames); a joint at a limit in more than :data:`plugins.riley.limits.NOTE_SHARE` of the frames gets a note.
 ``reach`` (:mod:`.reach`) says per keypoint in which frames its target is out of the robot's reach or its chain
 at a limit, and gives the RMS over the reachable frames, the issue's "RMS where reachable" (target
@@ -36,11 +36,13 @@ def quality_report(*, keypoints: list[str], errors: np.ndarray, joint_pos: np.nd
                    sole_size: tuple[float, float], stance: np.ndarray,
                    chains: dict[str, Chain], keypoint_targets: np.ndarray, keypoint_positions: np.ndarray,
                    targets: dict[str, float] | None = None, velocity_limit: float = float("inf"),
-                   human_angles: tuple[tuple[int, ...], np.ndarray] | None = None) -> dict[str, Any]:
+                   human_angles: tuple[tuple[int, ...], np.ndarray, np.ndarray | None] | None = None
+                   ) -> dict[str, Any]:
     """``errors`` (T, P) [m] keypoint errors; ``sole_pos`` (2, T, 3), ``sole_rot`` (2, T, 3, 3), ``stance`` (2, T);
     ``chains`` (:func:`plugins.riley.reach.chains`), ``keypoint_targets`` and ``keypoint_positions`` (T, P, 3) [m]
-    the targets and where the robot put the keypoints; ``human_angles`` (joint indices, (T, J) [rad]) the human's
-    angle of those joints (:func:`plugins.riley.limits.human_joint_angles`), for ``joint_limit_human``."""
+    the targets and where the robot put the keypoints; ``human_angles`` (joint indices, (T, J) [rad], (T, J) or
+    None) the human's own and world angle of those joints (:func:`plugins.riley.limits.human_joint_angles`), for
+    ``joint_limit_human``."""
     per_kp = np.sqrt(np.mean(errors**2, axis=0))
     worst = int(np.argmax(per_kp))
     violations = int(np.sum((joint_pos < lower - 1e-9) | (joint_pos > upper + 1e-9)))
@@ -73,7 +75,7 @@ def quality_report(*, keypoints: list[str], errors: np.ndarray, joint_pos: np.nd
     met = {name: bool(value <= goal[key]) for name, value, key in values}
     notes = [] if all(met.values()) else _why(joint_pos, joint_names, lower, upper, vel, velocity_limit)
     human = {} if human_angles is None else limit_breakdown(joint_pos, lower, upper, human_angles[1],
-                                                            human_angles[0], joint_names)
+                                                            human_angles[0], joint_names, human_angles[2])
     notes += limit_notes(human)
     if not met["keypoint_rms_m"]:
         notes += reach_notes(reach, goal["keypoint_rms_m"])

@@ -98,3 +98,42 @@ def test_limb_reach_keeps_the_human_distance_from_the_robot_root():
     untouched = [i for i in range(len(points)) if i not in set(limbs.ends)]
     assert np.array_equal(out[untouched], points[untouched])
     assert limbs.adjust(2, points, None) is points
+
+
+def test_upstream_beyond_is_a_limit_of_the_robot_not_an_artefact():
+    """A frame at the upper limit with the human's own angle inside but the world angle past it (the robot's
+    trunk leaves the arm where only this joint past its limit reaches the hand) counts as upstream_beyond."""
+    lower, upper = np.array([-1.0]), np.array([1.0])
+    joint_pos = np.array([[1.0], [1.0], [1.0], [0.0]])
+    own = np.array([[0.5], [0.5], [1.2], [0.0]])
+    world = np.array([[1.2], [0.5], [0.5], [np.nan]])
+    out = limit_breakdown(joint_pos, lower, upper, own, [0], ["j"], world)["j"]
+    assert out["human_beyond"] == pytest.approx(1 / 3)
+    assert out["upstream_beyond"] == pytest.approx(1 / 3)
+    assert out["human_inside"] == pytest.approx(1 / 3) and out["artefact_frames"] == 1
+    assert "beyond it from where the robot's upstream joints leave the limb" in limit_notes({"j": out})[0]
+
+
+def test_the_world_angle_sees_the_parent_segment_turned():
+    """The human's parent segment (the upper arm) turned with the whole arm: the own angle of the elbow is the
+    robot's (the human bends it as the robot does), the world angle follows the turn where it is about the axis."""
+    robot = load_robot("hoap2")
+    kps = [k for k in POINT_WEIGHTS if k in robot.description.frames] + list(FEET)
+    chs = chains(robot, kps)
+    stand = robot.pose_q("stand")
+    arm = [j for j in range(robot.n) if chs["left_hand"].joints and j in chs["left_hand"].joints
+           and j not in chs["left_elbow"].joints]
+    assert len(arm) == 2  # the shoulder's yaw (its axis runs through the elbow) and the elbow, the deeper
+    elbow = max(arm)
+    shoulder = [j for j in chs["left_elbow"].joints if j not in chs["chest"].joints]
+    q = stand.copy()
+    q[7 + elbow] = (robot.lower[elbow] + robot.upper[elbow]) / 2
+    turned = q.copy()
+    for j in shoulder:
+        turned[7 + j] += 0.2
+    _, reached = _keypoints(robot, q, FEET)
+    _, targets = _keypoints(robot, turned, FEET)
+    own = human_joint_angles(robot, q[None], kps, targets[None], reached[None], chs, [elbow])
+    world = human_joint_angles(robot, q[None], kps, targets[None], reached[None], chs, [elbow], align=False)
+    assert own[0, 0] == pytest.approx(q[7 + elbow], abs=0.05)
+    assert abs(world[0, 0] - q[7 + elbow]) > 0.05
