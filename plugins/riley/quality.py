@@ -131,7 +131,7 @@ def _why(joint_pos: np.ndarray, names: tuple[str, ...], lower: np.ndarray, upper
         top = ", ".join(f"{names[j]} {share[j]:.0%} ({side[names[j]]})" for j in np.argsort(share)[::-1][:3]
                         if share[j] > 0)
         notes.append(f"a joint is at a position limit in {at_pos.any(axis=1).mean():.0%} of frames (most: {top}): "
-                     "the demonstrated pose is outside the robot's range there")
+                     "the joint notes say where the human is beyond the robot's range (a real limit) and where not")
     return notes
 
 
