@@ -36,7 +36,6 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pinocchio as pin
 
 from plugins.riley.reach import LIMIT_TOL, Chain
 from plugins.riley.scaling import TREE
@@ -111,6 +110,8 @@ def human_joint_angles(robot: Robot, qs: np.ndarray, keypoints: Sequence[str], t
     plans = {j: _plan(robot, keypoints, chains, j) for j in joints}
     if n == 0 or all(p is None for p in plans.values()):
         return out
+    import pinocchio as pin  # on first use: plugin discovery (the batch's main process, `synergy plugins`) needs none
+
     model, data = robot.model, robot.data
     ids = [j + 2 for j in joints]
     origin = np.empty((n, len(joints), 3))
