@@ -1,6 +1,7 @@
 """Batch throughput with 1 and 2 workers (goal: ≥ 1.7× on 2 cores on a quiet machine), split into its costs.
 
-``python -m benchmarks.batch`` prints every figure as a JSON line (about 2–3 minutes on a quiet 2-core machine).
+``python -m benchmarks.batch`` prints every figure as a JSON line (about 2–3 minutes on a quiet 2-core machine;
+``python -m benchmarks.batch local copies=1,3`` about 2 minutes, 7 at load 9).
 The dataset is the 7 human clips of the repository (data/ and tests/data/), retargeted in full with one IK
 iteration and no plots; the dataset step fits the default features (``pca``) over them. Figures (issue #24):
 
