@@ -13,6 +13,14 @@ that moves the baseline's own trajectory (how far a rounding-level change carrie
 Each process retargets its clip twice and times the second (numba's compiled functions are loaded by the first);
 frames/s by wall clock and by the process's CPU time (steadier on a shared machine), the best of ``--repeat``
 processes each; the machine's load (``os.getloadavg``) beside them. One JSON line per row.
+
+Figures (rows in ``docs/results/retarget_speed_*.jsonl``, discussed in ``docs/results/README.md``; the 2-core
+machine was shared all session, load 3-10, so ratios between processes of one run, not times). HOAP-2 at 7b1f6b5
+(``--repeat 3``): CPU 2.94x cf2b1a1's frames/s at load 9.4-10.4 (7.21 -> 2.45 s), 2.33x at load 5.1-6.5 (5.50 ->
+2.35 s), short of 3x: riley's report and loop gained about 0.5 s since a051ac3 (``joint_limit_human``, limb reach).
+a051ac3 with #24's second pass (IK setup, vectorised LU, batched contact torques): 3.43x at load 2.9-5.4 (5.10 ->
+1.49 s), 0.71x the plain DLS IK (stretch goal 0.8x, not met). G1 at 7b1f6b5: 2.44x (load 4.4-5.1). The pass is
+bit-identical on every shared clip (``--baseline`` HEAD with its files reverted: max joint difference 0.0 rad).
 """
 
 from __future__ import annotations
