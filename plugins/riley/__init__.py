@@ -38,7 +38,7 @@ from pipeline.video_options import check_video_options
 from plugins.riley.dropouts import fill_dropouts, ranges
 from plugins.riley.feet import StanceConfig, detect_stance, heading_of, sole_targets, stance_floor
 from plugins.riley.limb_reach import LimbReach
-from plugins.riley.limits import human_joint_angles
+from plugins.riley.limits import human_and_world_angles
 from plugins.riley.markerset import choose_markerset, compute_keypoints, load_markerset
 from plugins.riley.pins import PinRepair
 from plugins.riley.quality import TARGETS, plot_report, quality_report
@@ -382,8 +382,8 @@ class RileyRetargeter(Retargeter):
         feet_tgt = np.concatenate([tgt, np.stack([soles[0][0], soles[1][0]], axis=1)], axis=1)
         feet_at = np.concatenate([reached, np.swapaxes(sole_pos, 0, 1)], axis=1)
         feet_chains = chains(robot, feet)
-        human = (limited, human_joint_angles(robot, qs, feet, feet_tgt, feet_at, feet_chains, limited),
-                 human_joint_angles(robot, qs, feet, feet_tgt, feet_at, feet_chains, limited, align=False))
+        own, world = human_and_world_angles(robot, qs, feet, feet_tgt, feet_at, feet_chains, limited)
+        human = (limited, own, world)
         report = quality_report(keypoints=point_kps, errors=errors, joint_pos=joints, joint_names=robot.joint_names,
                                 lower=robot.lower, upper=robot.upper, rate=rate, sole_pos=sole_pos,
                                 sole_rot=sole_rot, sole_size=robot.description.feet.sole_size, stance=stance,

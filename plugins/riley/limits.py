@@ -105,11 +105,19 @@ def human_joint_angles(robot: Robot, qs: np.ndarray, keypoints: Sequence[str], t
     targets and the robot's keypoints of ``keypoints``. ``align=False`` leaves out the turn onto the robot's parent
     segment: the angle that puts the downstream keypoints where the human's are from where the robot's upstream
     joints put the limb (the *world* angle; the aligned one is the human's own, relative to the human's parent)."""
+    return human_and_world_angles(robot, qs, keypoints, targets, reached, chains, joints, (align,))[0]
+
+
+def human_and_world_angles(robot: Robot, qs: np.ndarray, keypoints: Sequence[str], targets: np.ndarray,
+                           reached: np.ndarray, chains: dict[str, Chain], joints: Sequence[int],
+                           aligns: Sequence[bool] = (True, False)) -> list[np.ndarray]:
+    """:func:`human_joint_angles` for each ``align`` of ``aligns`` (default: the human's own angles, then the world
+    ones), from one pass of forward kinematics (the same numbers)."""
     n = len(qs)
-    out = np.full((n, len(joints)), np.nan)
+    outs = [np.full((n, len(joints)), np.nan) for _ in aligns]
     plans = {j: _plan(robot, keypoints, chains, j) for j in joints}
     if n == 0 or all(p is None for p in plans.values()):
-        return out
+        return outs
     import pinocchio as pin  # on first use: plugin discovery (the batch's main process, `synergy plugins`) needs none
 
     model, data = robot.model, robot.data
@@ -117,34 +125,35 @@ def human_joint_angles(robot: Robot, qs: np.ndarray, keypoints: Sequence[str], t
     origin = np.empty((n, len(joints), 3))
     axis = np.empty((n, len(joints), 3))
     cols = [model.joints[i].idx_v for i in ids]
+    placements = data.oMi
     for t in range(n):
         pin.computeJointJacobians(model, data, qs[t])
-        jac = data.J
-        for c, (i, v) in enumerate(zip(ids, cols, strict=True)):
-            origin[t, c] = data.oMi[i].translation
-            axis[t, c] = jac[3:, v]
+        origin[t] = [placements[i].translation for i in ids]
+        axis[t] = data.J[3:, cols].T
     for c, j in enumerate(joints):
         plan = plans[j]
         if plan is None:
             continue
         down, anchor, (p0, p1) = plan
-        turn = _align(targets[:, p1] - targets[:, p0], reached[:, p1] - reached[:, p0]) if align else \
-            np.repeat(np.eye(3)[None], n, axis=0)
         w = axis[:, c] / np.linalg.norm(axis[:, c], axis=-1, keepdims=True)
-        cross = np.zeros(n)
-        dot = np.zeros(n)
-        full = np.zeros(n)
-        for k in down:
-            r = reached[:, k] - origin[:, c]
-            h = np.einsum("tij,tj->ti", turn, targets[:, k] - targets[:, anchor]) + reached[:, anchor] - origin[:, c]
-            u = r - np.einsum("ti,ti->t", r, w)[:, None] * w
-            v = h - np.einsum("ti,ti->t", h, w)[:, None] * w
-            cross += np.einsum("ti,ti->t", w, np.cross(u, v))
-            dot += np.einsum("ti,ti->t", u, v)
-            full += np.linalg.norm(r, axis=-1) * np.linalg.norm(h, axis=-1)
-        ok = np.hypot(cross, dot) >= MIN_PROJECTION**2 * full
-        out[ok, c] = qs[ok, 7 + j] + np.arctan2(cross[ok], dot[ok])
-    return out
+        for out, align in zip(outs, aligns, strict=True):
+            turn = _align(targets[:, p1] - targets[:, p0], reached[:, p1] - reached[:, p0]) if align else \
+                np.repeat(np.eye(3)[None], n, axis=0)
+            cross = np.zeros(n)
+            dot = np.zeros(n)
+            full = np.zeros(n)
+            for k in down:
+                r = reached[:, k] - origin[:, c]
+                h = np.einsum("tij,tj->ti", turn, targets[:, k] - targets[:, anchor]) + reached[:, anchor] \
+                    - origin[:, c]
+                u = r - np.einsum("ti,ti->t", r, w)[:, None] * w
+                v = h - np.einsum("ti,ti->t", h, w)[:, None] * w
+                cross += np.einsum("ti,ti->t", w, np.cross(u, v))
+                dot += np.einsum("ti,ti->t", u, v)
+                full += np.linalg.norm(r, axis=-1) * np.linalg.norm(h, axis=-1)
+            ok = np.hypot(cross, dot) >= MIN_PROJECTION**2 * full
+            out[ok, c] = qs[ok, 7 + j] + np.arctan2(cross[ok], dot[ok])
+    return outs
 
 
 def limit_breakdown(joint_pos: np.ndarray, lower: np.ndarray, upper: np.ndarray, human: np.ndarray,

@@ -10,7 +10,7 @@ import pytest
 from pipeline.robot import load_robot
 from plugins.riley import POINT_WEIGHTS
 from plugins.riley.limb_reach import LimbReach
-from plugins.riley.limits import HUMAN_TOL, human_joint_angles, limit_breakdown, limit_notes
+from plugins.riley.limits import HUMAN_TOL, human_and_world_angles, human_joint_angles, limit_breakdown, limit_notes
 from plugins.riley.reach import FEET, chains
 
 
@@ -137,3 +137,19 @@ def test_the_world_angle_sees_the_parent_segment_turned():
     world = human_joint_angles(robot, q[None], kps, targets[None], reached[None], chs, [elbow], align=False)
     assert own[0, 0] == pytest.approx(q[7 + elbow], abs=0.05)
     assert abs(world[0, 0] - q[7 + elbow]) > 0.05
+
+
+def test_one_pass_gives_both_angles_as_two():
+    robot = load_robot("hoap2")
+    rng = np.random.default_rng(2)
+    kps = [k for k in POINT_WEIGHTS if k in robot.description.frames] + list(FEET)
+    chs = chains(robot, kps)
+    qs = np.array([robot.random_q(rng) for _ in range(6)])
+    reached = np.array([_keypoints(robot, q, FEET)[1] for q in qs])
+    targets = reached + rng.normal(0, 0.02, reached.shape)
+    joints = list(range(robot.n))
+    own, world = human_and_world_angles(robot, qs, kps, targets, reached, chs, joints)
+    assert np.array_equal(own, human_joint_angles(robot, qs, kps, targets, reached, chs, joints), equal_nan=True)
+    assert np.array_equal(world, human_joint_angles(robot, qs, kps, targets, reached, chs, joints, align=False),
+                          equal_nan=True)
+    assert np.isfinite(own).sum() >= own.size // 2 and not np.array_equal(own, world, equal_nan=True)
