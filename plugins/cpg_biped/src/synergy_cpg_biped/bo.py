@@ -11,14 +11,17 @@ with t_up the time before a fall (T, the trial length, without one) and the dist
 better than an early one (the GP has a slope to climb where nearly every trial falls), and standing still
 (≈ 0.2 m) is worth much less than a walk. Each trial:
 
-1. **exploit** — if some θ already tried has walked at least ``walk_distance`` in every one of its trials and never
-   fell, run it again (the one with the most such trials; ties: the higher mean y). A θ that falls once is never
-   exploited again. This is how 10 successive trials without a fall come: a walking θ is repeated until it fails.
+1. **exploit** — if some θ already tried has a walk rate (walks + 1) / (trials + 1 + exploit_prior) of at least
+   ``exploit_rate`` (a walk: a trial without a fall that travelled ``walk_distance``; a θ that walked once has
+   2 / 2.25), run it again (the highest rate; ties: the most trials, then the later θ). This is how 10 successive
+   trials without a fall come: a walking θ is repeated while it keeps walking; a θ whose first trial fell is never
+   run again.
 2. otherwise **explore** — the first ``n_init`` trials draw θ ~ N(0, init_scale²) (θ = 0, the oscillator alone,
-   first); then a Gaussian process (Matérn 5/2 with a noise term, since v0 varies per trial; scikit-learn) over the
-   observed (θ, y) picks the θ of largest expected improvement over the best posterior mean at an observed θ, among
-   candidates drawn by the learner's RNG — half around the best observed θ (N(θ_best, local_scale²)), half from
-   the initial design's distribution — then refined once around the best candidate. θ stays within ±``bound``.
+   first); then a Gaussian process (constant × Matérn 5/2, one length scale per parameter with ``ard``, plus a noise
+   term, since v0 varies per trial; scikit-learn) over the observed (θ, y) picks the θ of largest expected
+   improvement over the best posterior mean at an observed θ, among candidates drawn by the learner's RNG — a share
+   ``local_share`` around that θ (N(θ_best, local_scale²)), the rest from the initial design's law — then refined
+   once around the best candidate. θ stays within ±``bound``.
 
 The GP's hyperparameters are refitted every ``refit_every`` explore steps (kept in between); it keeps at most
 ``max_points`` observations (the best third and the most recent rest), so a run of 1000 trials stays cheap.
