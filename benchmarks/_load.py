@@ -1,6 +1,8 @@
 """What else the machine ran during a measurement: the 1-minute load average before and after, and the cores'
 worth of CPU that other processes used meanwhile (all CPU time in ``/proc/stat``, hypervisor steal included, less
-this process's and its reaped children's own, ``resource.getrusage``).
+this process's own and its descendants': ``resource.getrusage`` for itself and its reaped children, and
+``/proc/<pid>/stat`` for every live descendant with the children it reaped, so that workers forked by a forkserver,
+which the forkserver and not this process reaps, count as this measurement's own work).
 
 A measurement is called quiet (:func:`is_quiet`) only when the load average before it was at most
 :data:`QUIET_PER_CORE` per core and other processes used at most :data:`QUIET_OTHERS_PER_CORE` of the cores during
@@ -32,9 +34,34 @@ def _busy_seconds() -> float | None:
     return (user + nice + system + irq + softirq + steal) / os.sysconf("SC_CLK_TCK")
 
 
+def _descendant_seconds() -> float:
+    """CPU seconds of this process's live descendants (and of the children each of them reaped); 0 off Linux."""
+    parents: dict[int, int] = {}
+    ticks: dict[int, int] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            text = stat.read_text()
+        except OSError:  # the process ended meanwhile
+            continue
+        fields = text[text.rindex(")") + 2:].split()  # after "pid (comm) ": state, ppid, ...
+        pid = int(stat.parent.name)
+        parents[pid] = int(fields[1])
+        ticks[pid] = sum(int(v) for v in fields[11:15])  # utime, stime, cutime, cstime
+    own, total, frontier = os.getpid(), 0, [os.getpid()]
+    children: dict[int, list[int]] = {}
+    for pid, ppid in parents.items():
+        children.setdefault(ppid, []).append(pid)
+    while frontier:
+        for child in children.get(frontier.pop(), []):
+            if child != own:
+                total += ticks[child]
+                frontier.append(child)
+    return total / os.sysconf("SC_CLK_TCK")
+
+
 def _own_seconds() -> float:
     me, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
-    return me.ru_utime + me.ru_stime + children.ru_utime + children.ru_stime
+    return me.ru_utime + me.ru_stime + children.ru_utime + children.ru_stime + _descendant_seconds()
 
 
 def cores() -> int:

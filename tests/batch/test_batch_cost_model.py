@@ -1,9 +1,16 @@
-"""benchmarks/batch.py's cost model (issue #24) and its judgement of a quiet machine, on hand-made parts."""
+"""benchmarks/batch.py's cost model (issue #24) on hand-made parts, and its judgement of a quiet machine."""
 
 from __future__ import annotations
 
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
 import pytest
 
+from benchmarks import _load
 from benchmarks._batch_model import BatchParts, overlap, predict, schedule
 from benchmarks._load import is_quiet, open_window
 
@@ -60,3 +67,47 @@ def test_quiet_means_a_low_load_before_and_few_other_processes_during() -> None:
     assert is_quiet(0.9, None, 2)  # no /proc/stat: the load average alone
     row = open_window().close()
     assert set(row) == {"load_before", "load_after", "others_cores", "quiet"}
+
+
+_GRANDCHILD = """
+import subprocess, sys, time
+if sys.argv[1:] == ["leaf"]:
+    while time.process_time() < 0.3:  # 0.3 s of CPU, however loaded the machine is
+        pass
+    print("done", flush=True)
+    time.sleep(30)
+else:  # the middle process neither exits nor reaps its child while the test reads (as a forkserver)
+    leaf = subprocess.Popen([sys.executable, __file__, "leaf"], stdout=sys.stdout)
+    leaf.wait()
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc is Linux's")
+def test_a_live_grandchilds_cpu_counts_as_this_measurements_own(tmp_path: Path) -> None:
+    # The batch's workers are forked by a forkserver, which reaps them: getrusage(RUSAGE_CHILDREN) never sees their
+    # CPU, so without the /proc walk the workers' own work was counted as "other processes".
+    script = tmp_path / "burn.py"
+    script.write_text(_GRANDCHILD)
+    before = _load._own_seconds()
+    middle = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert middle.stdout is not None and middle.stdout.readline().strip() == "done"
+        assert _load._own_seconds() - before >= 0.28
+    finally:
+        for child in _children(middle.pid):
+            os.kill(child, signal.SIGKILL)
+        middle.kill()
+        middle.wait()
+
+
+def _children(pid: int) -> list[int]:
+    return [int(p.parent.name) for p in Path("/proc").glob("[0-9]*/stat")
+            if _ppid(p) == pid]
+
+
+def _ppid(stat: Path) -> int | None:
+    try:
+        text = stat.read_text()
+    except OSError:
+        return None
+    return int(text[text.rindex(")") + 2:].split()[1])
