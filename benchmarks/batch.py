@@ -119,7 +119,12 @@ if __name__ == "__main__":
     print(json.dumps({"rows": result.rows, "failed": len(result.failed), "seconds": result.seconds,
                       "phases": result.phases, "phases_cpu": result.phases_cpu, "warmup": result.warmup,
                       "preamble_cpu": preamble_cpu, "dataset": result.dataset.get("status"),
-                      "main_heavy_at_handover": seen.get("heavy")}))
+                      "main_heavy_at_handover": seen.get("heavy")}), flush=True)
+    # End the local pool's forkserver and reap it, so its CPU and its workers' (it reaps them) are this child's,
+    # counted by the benchmark's load window; left to exit on its own, it is an orphan nobody accounts for.
+    import multiprocessing.forkserver as forkserver
+    if getattr(forkserver._forkserver, "_forkserver_pid", None) is not None:
+        forkserver._forkserver._stop()
 """
 
 
