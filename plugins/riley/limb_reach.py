@@ -26,6 +26,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 
 from plugins.riley.reach import Chain
 from plugins.riley.scaling import TREE
@@ -57,11 +58,22 @@ class LimbReach:
         frame's); ``points`` itself where ``reached`` is None or nothing is corrected."""
         if reached is None or not len(self.ends):
             return points
-        root = reached[self.roots]
-        offset = points[self.ends] - root
-        dist = np.linalg.norm(offset, axis=-1)
-        ok = dist > 1e-6
         out = np.array(points)
-        scale = np.where(ok, 1.0 + self.share * (self.reach[t] / np.where(ok, dist, 1.0) - 1.0), 1.0)
-        out[self.ends] = root + offset * scale[:, None]
+        _adjust(out, reached, self.ends, self.roots, self.reach[t], self.share)
         return out
+
+
+@njit(cache=True)
+def _adjust(out: np.ndarray, reached: np.ndarray, ends: np.ndarray, roots: np.ndarray, reach: np.ndarray,
+            share: float) -> None:  # pragma: no cover - compiled (its numbers: test_riley_limb_reach)
+    """:meth:`LimbReach.adjust` in place on ``out`` (a copy of the targets), in NumPy's order of operations (the
+    norm as ``sqrt((x*x + y*y) + z*z)``, as ``np.linalg.norm`` sums three squares): the same numbers, without a
+    dozen small arrays per frame."""
+    for e in range(len(ends)):
+        k, r = ends[e], roots[e]
+        ox, oy, oz = out[k, 0] - reached[r, 0], out[k, 1] - reached[r, 1], out[k, 2] - reached[r, 2]
+        dist = np.sqrt(ox * ox + oy * oy + oz * oz)
+        scale = 1.0 + share * (reach[e] / dist - 1.0) if dist > 1e-6 else 1.0
+        out[k, 0] = reached[r, 0] + ox * scale
+        out[k, 1] = reached[r, 1] + oy * scale
+        out[k, 2] = reached[r, 2] + oz * scale

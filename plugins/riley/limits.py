@@ -120,16 +120,7 @@ def human_and_world_angles(robot: Robot, qs: np.ndarray, keypoints: Sequence[str
         return outs
     import pinocchio as pin  # on first use: plugin discovery (the batch's main process, `synergy plugins`) needs none
 
-    model, data = robot.model, robot.data
-    ids = [j + 2 for j in joints]
-    origin = np.empty((n, len(joints), 3))
-    axis = np.empty((n, len(joints), 3))
-    cols = [model.joints[i].idx_v for i in ids]
-    placements = data.oMi
-    for t in range(n):
-        pin.computeJointJacobians(model, data, qs[t])
-        origin[t] = [placements[i].translation for i in ids]
-        axis[t] = data.J[3:, cols].T
+    origin, axis = _joint_axes(robot, qs, [j + 2 for j in joints], pin)
     for c, j in enumerate(joints):
         plan = plans[j]
         if plan is None:
@@ -154,6 +145,45 @@ def human_and_world_angles(robot: Robot, qs: np.ndarray, keypoints: Sequence[str
             ok = np.hypot(cross, dot) >= MIN_PROJECTION**2 * full
             out[ok, c] = qs[ok, 7 + j] + np.arctan2(cross[ok], dot[ok])
     return outs
+
+
+_AXIS_COLUMN = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2}
+"""A revolute joint about its own x, y or z axis: its world axis is that column of its world rotation (what
+Pinocchio's joint Jacobian holds: ``oMi.act(S)`` of the unit twist, exactly)."""
+
+
+def _joint_axes(robot: Robot, qs: np.ndarray, ids: Sequence[int], pin: Any) -> tuple[np.ndarray, np.ndarray]:
+    """(T, J, 3) world origins and (T, J, 3) world axes of the joints ``ids`` (Pinocchio joint indices) in every
+    frame of ``qs``. Where every joint is a plain revolute one (:data:`_AXIS_COLUMN`) and has a joint frame, one
+    forward-kinematics pass per frame and two gathers from the frames' strided tables
+    (:meth:`pipeline.robot.ik.tasks.Kinematics.frame_translations`): the same numbers as the joint Jacobians'
+    columns (a joint frame sits at its joint, placed by the identity), without a Python call per joint and frame;
+    otherwise the joint Jacobians, frame by frame."""
+    from pipeline.robot.ik.tasks import Kinematics
+
+    model = robot.model
+    n = len(qs)
+    origin = np.empty((n, len(ids), 3))
+    axis = np.empty((n, len(ids), 3))
+    columns = [_AXIS_COLUMN.get(model.joints[i].shortname()) for i in ids]
+    frames = [next((f for f, frame in enumerate(model.frames) if frame.parentJoint == i
+                    and frame.type == pin.FrameType.JOINT and frame.placement.isIdentity()), None) for i in ids]
+    kin = Kinematics(robot)
+    table_t, table_r = kin.frame_translations(), kin.frame_rotations()
+    if table_t is not None and table_r is not None and None not in columns and None not in frames:
+        fids, cols, rows = np.array(frames, dtype=np.intp), np.array(columns, dtype=np.intp), np.arange(len(ids))
+        for t in range(n):
+            pin.framesForwardKinematics(model, kin.data, qs[t])
+            origin[t] = table_t[fids]
+            axis[t] = table_r[fids][rows, :, cols]
+        return origin, axis
+    data = kin.data
+    cols_v = [model.joints[i].idx_v for i in ids]
+    for t in range(n):
+        pin.computeJointJacobians(model, data, qs[t])
+        origin[t] = [data.oMi[i].translation for i in ids]
+        axis[t] = data.J[3:, cols_v].T
+    return origin, axis
 
 
 def limit_breakdown(joint_pos: np.ndarray, lower: np.ndarray, upper: np.ndarray, human: np.ndarray,

@@ -153,3 +153,53 @@ def test_one_pass_gives_both_angles_as_two():
     assert np.array_equal(world, human_joint_angles(robot, qs, kps, targets, reached, chs, joints, align=False),
                           equal_nan=True)
     assert np.isfinite(own).sum() >= own.size // 2 and not np.array_equal(own, world, equal_nan=True)
+
+
+def test_limb_reach_compiled_adjust_is_numpys_arithmetic_bit_for_bit():
+    """The compiled correction (issue #24: about 30 µs of NumPy per frame before) gives NumPy's numbers exactly,
+    share 0.5 and 1, a target at its root left alone: riley's retargets do not move by it (checked on every shared
+    clip with benchmarks/retarget_speed --equality-only)."""
+    robot = load_robot("hoap2")
+    kps, stand = _keypoints(robot, robot.pose_q("stand"))
+    chs = chains(robot, kps)
+    rng = np.random.default_rng(2)
+    targets = stand[None] + rng.normal(0, 0.05, (40, len(kps), 3))
+    for share in (0.5, 1.0):
+        limbs = LimbReach(kps, chs, targets, share)
+        for t in range(40):
+            reached = stand + rng.normal(0, 0.05, stand.shape)
+            points = np.concatenate([targets[t], rng.normal(0, 0.1, (2, 3))])
+            if t == 0:
+                points[limbs.ends[0]] = reached[limbs.roots[0]]  # at its root: no direction, kept
+            root = reached[limbs.roots]
+            offset = points[limbs.ends] - root
+            dist = np.linalg.norm(offset, axis=-1)
+            ok = dist > 1e-6
+            scale = np.where(ok, 1.0 + share * (limbs.reach[t] / np.where(ok, dist, 1.0) - 1.0), 1.0)
+            expected = np.array(points)
+            expected[limbs.ends] = root + offset * scale[:, None]
+            assert np.array_equal(limbs.adjust(t, points, reached), expected)
+
+
+@pytest.mark.parametrize("robot_name", ["hoap2", "kid", "g1"])
+def test_joint_axes_from_the_frame_tables_are_the_joint_jacobians_columns(robot_name):
+    """The human-angle pass reads the joints' world origins and axes from the frames' strided tables (one gather per
+    frame); they are the joint Jacobians' angular columns and the joints' placements bit for bit."""
+    import pinocchio as pin
+
+    from plugins.riley.limits import _joint_axes
+
+    robot = load_robot(robot_name)
+    model = robot.model
+    low, high = np.maximum(model.lowerPositionLimit, -3.0), np.minimum(model.upperPositionLimit, 3.0)
+    np.random.seed(3)
+    pin.seed(3)
+    qs = np.array([pin.randomConfiguration(model, low, high) for _ in range(20)])
+    ids = list(range(2, model.njoints))
+    origin, axis = _joint_axes(robot, qs, ids, pin)
+    data = model.createData()
+    cols = [model.joints[i].idx_v for i in ids]
+    for t, q in enumerate(qs):
+        pin.computeJointJacobians(model, data, q)
+        assert np.array_equal(origin[t], np.array([data.oMi[i].translation for i in ids]))
+        assert np.array_equal(axis[t], data.J[3:, cols].T)
