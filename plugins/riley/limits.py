@@ -121,6 +121,8 @@ def human_and_world_angles(robot: Robot, qs: np.ndarray, keypoints: Sequence[str
     import pinocchio as pin  # on first use: plugin discovery (the batch's main process, `synergy plugins`) needs none
 
     origin, axis = _joint_axes(robot, qs, [j + 2 for j in joints], pin)
+    identity = np.repeat(np.eye(3)[None], n, axis=0)
+    turns: dict[tuple[int, int], np.ndarray] = {}  # the parent segment's turn, once per segment (joints share it)
     for c, j in enumerate(joints):
         plan = plans[j]
         if plan is None:
@@ -128,8 +130,9 @@ def human_and_world_angles(robot: Robot, qs: np.ndarray, keypoints: Sequence[str
         down, anchor, (p0, p1) = plan
         w = axis[:, c] / np.linalg.norm(axis[:, c], axis=-1, keepdims=True)
         for out, align in zip(outs, aligns, strict=True):
-            turn = _align(targets[:, p1] - targets[:, p0], reached[:, p1] - reached[:, p0]) if align else \
-                np.repeat(np.eye(3)[None], n, axis=0)
+            if align and (p0, p1) not in turns:
+                turns[p0, p1] = _align(targets[:, p1] - targets[:, p0], reached[:, p1] - reached[:, p0])
+            turn = turns[p0, p1] if align else identity
             cross = np.zeros(n)
             dot = np.zeros(n)
             full = np.zeros(n)
