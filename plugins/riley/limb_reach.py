@@ -24,9 +24,9 @@ shoulders). The absolute keypoint error is what the IK minimised: every artefact
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
-from numba import njit
 
 from plugins.riley.reach import Chain
 from plugins.riley.scaling import TREE
@@ -59,13 +59,25 @@ class LimbReach:
         if reached is None or not len(self.ends):
             return points
         out = np.array(points)
-        _adjust(out, reached, self.ends, self.roots, self.reach[t], self.share)
+        _compiled()(out, reached, self.ends, self.roots, self.reach[t], self.share)
         return out
 
 
-@njit(cache=True)
+_KERNEL: list[Any] = []
+
+
+def _compiled() -> Any:
+    """:func:`_adjust` compiled by numba, on first use (plugin discovery, which imports this module, loads no
+    numba: tests/test_cli_startup.py)."""
+    if not _KERNEL:
+        from numba import njit
+
+        _KERNEL.append(njit(cache=True)(_adjust))
+    return _KERNEL[0]
+
+
 def _adjust(out: np.ndarray, reached: np.ndarray, ends: np.ndarray, roots: np.ndarray, reach: np.ndarray,
-            share: float) -> None:  # pragma: no cover - compiled (its numbers: test_riley_limb_reach)
+            share: float) -> None:
     """:meth:`LimbReach.adjust` in place on ``out`` (a copy of the targets), in NumPy's order of operations (the
     norm as ``sqrt((x*x + y*y) + z*z)``, as ``np.linalg.norm`` sums three squares): the same numbers, without a
     dozen small arrays per frame."""
