@@ -7,7 +7,8 @@ command, and answers with the measured joint state. It refuses wrong tokens, rep
 packets and counts them; a HELLO whose client nonce it has seen before is dropped (a replay cannot start a
 session); a command with a non-finite target is refused with a REJECT (reason TARGETS) and the robot holds.
 A HELLO starts a session only with the cookie of this run's CHALLENGE (keyed by a secret drawn at start and never
-written anywhere), so HELLOs, and with them commands, recorded before a restart start nothing after it.
+written anywhere, and by the current period of ``cookie_lifetime``), so HELLOs, and with them commands, recorded
+before a restart start nothing after it, and a HELLO captured within a run expires after one to two lifetimes.
 Options drop or delay packets, or make it fall silent (crash) mid-stream.
 """
 
@@ -51,6 +52,8 @@ class EmulatorConfig:
     """Fall silent (close the socket, stop) after this many commands; 0: never."""
     hold_timeout: float = 0.25
     """[s] the robot's own watchdog: hold position when no packet arrives for this long."""
+    cookie_lifetime: float = P.COOKIE_LIFETIME
+    """[s] a CHALLENGE's cookie opens a session only within this period and the next (a captured HELLO expires)."""
     pinned_base: bool = False
     """Hold the pelvis in place (no balance) instead of a free base on the ground."""
     pose: str = "stand"
@@ -106,6 +109,9 @@ class RobotEmulator:
         P.check_host(host, allow_remote=False, who="robot emulator")
         self.robot = robot
         self.config = config or EmulatorConfig()
+        if not 0.0 < self.config.cookie_lifetime < float("inf"):
+            raise ConfigError(f"robot emulator: cookie_lifetime = {self.config.cookie_lifetime} s; use a finite "
+                              f"number of seconds > 0 (default {P.COOKIE_LIFETIME})")
         self.stats = EmulatorStats()
         self._token = token.encode()
         self._run_secret = os.urandom(32)  # this run's cookie key: memory only, a restart draws a new one
@@ -274,8 +280,11 @@ class RobotEmulator:
             self._reject(None, P.Reason.AUTH, "authentication failed (wrong token)", addr)
             return
         nonce, _rate, digest, cookie = P.HELLO.unpack_from(p.payload)
-        expected = P.cookie(self._run_secret, nonce, addr)
-        if not hmac.compare_digest(cookie, expected):  # a first HELLO, or one from an earlier run or address
+        epoch = P.cookie_epoch(time.monotonic(), self.config.cookie_lifetime)
+        expected = P.cookie(self._run_secret, nonce, addr, epoch)
+        fresh = hmac.compare_digest(cookie, expected) or \
+            hmac.compare_digest(cookie, P.cookie(self._run_secret, nonce, addr, epoch - 1))
+        if not fresh:  # a first HELLO, or one from an earlier run, another address or an expired period
             self.stats.challenges += 1
             self.stats.stale_cookies += cookie != P.NO_COOKIE
             self._send(P.encode(self._token, P.Msg.CHALLENGE, P.CHALLENGE.pack(nonce, expected),

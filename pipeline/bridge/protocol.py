@@ -34,6 +34,8 @@ NONCE_LEN = 16
 COOKIE_LEN = 16
 NO_COOKIE = bytes(COOKIE_LEN)
 """The cookie of a first HELLO, before the robot sent a CHALLENGE."""
+COOKIE_LIFETIME = 10.0
+"""[s] a cookie is issued for the current period of this length and accepted in it and the next one (10-20 s)."""
 MAX_PACKET = 4096
 NO_FRAME = 0xFFFFFFFF
 Vec = NDArray[np.float64]
@@ -147,16 +149,24 @@ def check_token(token: str, who: str) -> None:
             "`python -c 'import secrets; print(secrets.token_urlsafe(24))'`", rule="token", length=len(token))
 
 
-def cookie(secret: bytes, client_nonce: bytes, peer: tuple[str, int]) -> bytes:
-    """The robot's answer to a HELLO: HMAC-SHA256(run secret, label | client nonce | peer address)[:16].
+def cookie(secret: bytes, client_nonce: bytes, peer: tuple[str, int], epoch: int = 0) -> bytes:
+    """The robot's answer to a HELLO: HMAC-SHA256(run secret, label | client nonce | peer address | epoch)[:16].
 
     ``secret`` is drawn at random when the robot starts and lives only in its memory, so a cookie is valid for
     one client nonce, from one address, in one run of the robot: a restart invalidates every earlier HELLO.
+    ``epoch`` is the robot's clock in periods of its cookie lifetime (:func:`cookie_epoch`); the robot accepts
+    the current and the previous period's cookie only, so a captured HELLO also expires within a run.
     It is computed, not stored (a flood of HELLOs costs the robot no memory).
     """
     host, port = peer
-    body = b"synergy-bridge-cookie" + client_nonce + socket.inet_aton(host) + struct.pack("<H", port)
+    body = (b"synergy-bridge-cookie" + client_nonce + socket.inet_aton(host) + struct.pack("<H", port) +
+            struct.pack("<q", epoch))
     return hmac.new(secret, body, hashlib.sha256).digest()[:COOKIE_LEN]
+
+
+def cookie_epoch(now: float, lifetime: float = COOKIE_LIFETIME) -> int:
+    """The cookie period that the monotonic time ``now`` [s] falls in."""
+    return int(now // lifetime)
 
 
 def hello_payload(client_nonce: bytes, rate: float, names: Sequence[str], robot_name: str,

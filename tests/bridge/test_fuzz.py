@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import socket
 import struct
+import time
 from collections.abc import Iterator
 
 import numpy as np
@@ -44,7 +45,8 @@ def robot() -> Iterator[RobotEmulator]:
     """An emulator (not serving: the test feeds its packet handler directly) with one open session."""
     emu = RobotEmulator(ROBOT, TOKEN)
     nonce, addr = os.urandom(16), ("127.0.0.1", 9)
-    cookie = P.cookie(emu._run_secret, nonce, addr)  # what the robot's CHALLENGE to this HELLO would carry
+    # what the robot's CHALLENGE to this HELLO would carry
+    cookie = P.cookie(emu._run_secret, nonce, addr, P.cookie_epoch(time.monotonic()))
     hello = P.encode(TOKEN.encode(), P.Msg.HELLO, P.hello_payload(nonce, 100.0, ROBOT.joint_names, ROBOT.name, cookie),
                      count=ROBOT.n)
     emu._handle(hello, addr)

@@ -152,3 +152,29 @@ def test_a_token_of_the_documented_length_is_accepted():
     token = "x7Rk2pQ9vLm4Tn8Ws3Yh6B"
     assert len(token) == P.MIN_TOKEN_LEN
     RobotEmulator(ROBOT, token).stop()
+
+
+def test_a_captured_hello_expires_with_its_cookie_period() -> None:
+    """A HELLO with a valid cookie opens nothing once its cookie's period and the next have passed."""
+    from pipeline.bridge.emulator import EmulatorConfig
+
+    lifetime = 1000.0  # long, so that no period boundary falls between the test's clock read and the robot's
+    emu = RobotEmulator(ROBOT, TOKEN, config=EmulatorConfig(cookie_lifetime=lifetime))
+    try:
+        addr = ("127.0.0.1", 9)
+
+        def hello(nonce: bytes, epoch: int) -> bytes:
+            cookie = P.cookie(emu._run_secret, nonce, addr, epoch)
+            return P.encode(TOKEN.encode(), P.Msg.HELLO,
+                            P.hello_payload(nonce, 100.0, ROBOT.joint_names, ROBOT.name, cookie), count=ROBOT.n)
+
+        now = P.cookie_epoch(time.monotonic(), lifetime)
+        emu._handle(hello(b"a" * 16, now - 2), addr)  # a cookie two periods old: challenged, no session
+        assert emu._session is None and emu.stats.stale_cookies == 1 and emu.stats.challenges == 1
+        emu._handle(hello(b"b" * 16, P.cookie_epoch(time.monotonic(), lifetime) - 1), addr)  # the previous period's
+        assert emu._session is not None and emu.stats.sessions == 1
+        for bad in (0.0, float("nan")):
+            with pytest.raises(ConfigError, match="cookie_lifetime"):
+                RobotEmulator(ROBOT, TOKEN, config=EmulatorConfig(cookie_lifetime=bad))
+    finally:
+        emu.stop()
