@@ -40,7 +40,7 @@ from plugins.riley.feet import StanceConfig, detect_stance, heading_of, sole_tar
 from plugins.riley.limb_reach import LimbReach
 from plugins.riley.limits import human_and_world_angles
 from plugins.riley.markerset import choose_markerset, compute_keypoints, load_markerset
-from plugins.riley.pins import PinRepair
+from plugins.riley.pins import HeldSoles, PinRepair
 from plugins.riley.quality import TARGETS, plot_report, quality_report
 from plugins.riley.reach import FEET, chains
 from plugins.riley.retime import held_still_overload, retarget_feasible
@@ -142,6 +142,9 @@ class RileyConfig:
     ``[retarget] pin_tolerance``, else 0 (no robot sets it: on G1 0.001 takes the breakdance's skate from 14.8 to
     1.4 mm/frame, but where no pose holds both soles, as in G1's wide karate stances, holding them costs keypoint
     RMS; figures in models/g1/README.md)."""
+    active_set: str = "passes"
+    """The IK step's box active set (:attr:`pipeline.robot.ik.IKConfig.active_set`): "passes", or "exact" (keeps the
+    held soles every step, relaxing the velocity bound first; the report's ``active_set`` counts the frames)."""
     stance_speed: float = 0.35
     """[m/s] A foot is in stance while its heel-toe centre moves slower than this horizontally ..."""
     stance_height: float = 0.06
@@ -176,6 +179,8 @@ class RileyConfig:
         if not (math.isfinite(self.time_scale) and (0.1 <= self.time_scale <= 100.0 or self.time_scale == 0)):
             raise option_error("time_scale", self.time_scale, "must be between 0.1 and 100 (1 plays the clip at its "
                                "own speed, 2 twice as slow), or 0 to search a feasible one")
+        if self.active_set not in ("passes", "exact"):
+            raise option_error("active_set", self.active_set, "must be one of passes, exact")
         if self.torque_relief not in RELIEF_MODES:
             raise option_error("torque_relief", self.torque_relief, f"must be one of {', '.join(RELIEF_MODES)}")
         if self.marker_set != "auto":
@@ -279,7 +284,7 @@ class RileyRetargeter(Retargeter):
         ik = FrameIK(robot, frames + sole_frames, [*sole_frames, pelvis_frame], q_stand,
                      FrameIKConfig(iterations=cfg.iterations, smoothness=cfg.smoothness, damping=cfg.damping,
                                    velocity_limit=vmax, acceleration=cfg.acceleration,
-                                   acceleration_limit=cfg.acceleration_limit))
+                                   acceleration_limit=cfg.acceleration_limit, active_set=cfg.active_set))
         ik.set_posture_weights({j: cfg.twist_weight for j in _posture_joints(robot)})
         hx, hy = robot.description.feet.sole_size[0] / 2, robot.description.feet.sole_size[1] / 2
         corners = np.array([[hx, hy, 0.0], [-hx, hy, 0.0], [-hx, -hy, 0.0], [hx, -hy, 0.0]])
@@ -289,6 +294,7 @@ class RileyRetargeter(Retargeter):
             if cfg.torque_relief == "on" else None
         pin_tolerance = robot_option(robot, "pin_tolerance", cfg.pin_tolerance) if cfg.lock_stance else 0.0
         pins = PinRepair(ik, len(point_kps), pin_tolerance) if pin_tolerance > 0 else None
+        held = HeldSoles(ik, motion.markers.shape[0], cfg.active_set)
         pelvis_rot = _pelvis_rotation(human)
         n = motion.markers.shape[0]
         all_w = np.r_[weights, cfg.foot_weight, cfg.foot_weight]
@@ -337,6 +343,7 @@ class RileyRetargeter(Retargeter):
             q_prev = q
             q = ik.solve(q, frame, q, dt=1e3 if first else dt, iterations=iterations,
                          q_before=qs[t - 2] if t >= 2 else None)
+            held.record(t, points_t[n_kp:], hard_points[t, n_kp:] & cfg.lock_stance)
             if pins is not None and not first:
                 q = pins.repair(t, q_prev, q, points_t[n_kp:], hard_points[t, n_kp:], iterations)
             if relief is not None:
@@ -353,7 +360,7 @@ class RileyRetargeter(Retargeter):
         fps = n / (time.perf_counter() - start)
         extra.update(_feasibility(robot, qs, rate, cfg.velocity_limit or robot.velocity_limits,
                                     robot.effort_limits, cfg.time_scale))
-        traj, render = self._assemble(motion, robot, qs, rate, ik, tgt, point_kps, soles, stance, vmax, extra)
+        traj, render = self._assemble(motion, robot, qs, rate, ik, tgt, point_kps, soles, stance, vmax, extra, held)
         speed = ctx.extra_path("retarget_speed.json")  # wall-clock: kept out of the (deterministic) artifact
         if speed is not None:
             speed.write_text(json.dumps({"frames": n, "frames_per_s": fps}) + "\n")
@@ -361,7 +368,7 @@ class RileyRetargeter(Retargeter):
 
     def _assemble(self, motion: Motion, robot: Robot, qs: np.ndarray, rate: float, ik: FrameIK, tgt: np.ndarray,
                   point_kps: list[str], soles: list[tuple[np.ndarray, np.ndarray]], stance: np.ndarray,
-                  vmax: float, extra: dict[str, object]
+                  vmax: float, extra: dict[str, object], held: HeldSoles | None = None
                   ) -> tuple[RobotTrajectory, Callable[[RobotTrajectory, StageContext], RobotTrajectory]]:
         n = len(qs)
         errors = np.empty((n, len(point_kps)))
@@ -374,6 +381,8 @@ class RileyRetargeter(Retargeter):
             sole_pos[:, t] = pos[len(point_kps):]
             sole_rot[:, t] = rot[:2]
         errors[:] = np.linalg.norm(reached - tgt, axis=-1)  # every frame at once (the same numbers)
+        if held is not None:
+            extra = {**extra, **held.report(sole_pos)}
         joints = qs[:, 7:]
         chs = chains(robot, point_kps)
         limited = tuple(int(j) for j in np.flatnonzero(((joints <= robot.lower + 1e-6)

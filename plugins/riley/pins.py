@@ -10,6 +10,11 @@ targets; where one is further than ``tolerance``, the frame is solved again from
 leaves the box and holds the hard rows as far as it allows), and the solution whose held soles are closer is kept.
 Where no pose within the joint limits holds both soles (G1's ankle roll at ±15° in a wide karate stance) they
 still drift; the report lists those frames (``still_off_frames``).
+
+:class:`HeldSoles` measures every retarget's held soles against their pins (the report's ``held_soles``) and counts
+the frames whose exact step (``active_set = "exact"``, :mod:`pipeline.robot.ik.active_set`, which keeps the pins
+and needs no repair) relaxed the velocity bound, or the pins where no pose within the joint limits holds them (the
+report's ``active_set``).
 """
 
 from __future__ import annotations
@@ -63,3 +68,42 @@ class PinRepair:
         done, left = np.array(self.repaired, dtype=int), np.array(self.left_off, dtype=int)
         return {"frames": int(done.size), "ranges": ranges(done, 10), "still_off_frames": int(left.size),
                 "still_off_ranges": ranges(left, 10), "tolerance_mm": 1000 * self.tolerance}
+
+
+class HeldSoles:
+    """Per frame of a retarget of ``frames`` frames: the pins of the soles held (:meth:`record`) and whether the IK's
+    exact step (``active_set = "exact"``) had to relax the velocity bound or the pins; :meth:`report` measures the
+    output's held soles against their pins (every active set)."""
+
+    def __init__(self, ik: FrameIK, frames: int, mode: str) -> None:
+        self.ik, self.mode = ik, mode
+        self.pins = np.zeros((frames, 2, 3))
+        self.held = np.zeros((frames, 2), dtype=bool)
+        self.velocity_relaxed: list[int] = []
+        """The frames whose exact step relaxed the velocity bound to hold the pins (joint position limits kept)."""
+        self.pins_relaxed: list[int] = []
+        """The frames whose pins no pose within the joint limits holds: met in the least-squares sense."""
+        self._before = ik.relaxed()
+
+    def record(self, t: int, pins: np.ndarray, held: np.ndarray) -> None:
+        """Frame ``t`` solved: its pins (2, 3) and held soles (2,) bool; the IK's relaxations since the last call."""
+        self.pins[t], self.held[t] = pins, held
+        now = self.ik.relaxed()
+        if now[0] > self._before[0]:
+            self.velocity_relaxed.append(t)
+        if now[1] > self._before[1]:
+            self.pins_relaxed.append(t)
+        self._before = now
+
+    def report(self, sole_pos: np.ndarray, tolerance: float = 1e-3) -> dict[str, object]:
+        """The report entries ``held_soles`` (the output's held soles ``sole_pos`` (2, T, 3) against their pins: the
+        frames one is further than ``tolerance`` [m], the largest distance) and ``active_set``."""
+        off = np.where(self.held, np.linalg.norm(np.swapaxes(sole_pos, 0, 1) - self.pins, axis=-1), 0.0)  # (T, 2)
+        moved = np.flatnonzero((off > tolerance).any(axis=1))
+        velocity, pins = np.array(self.velocity_relaxed, dtype=int), np.array(self.pins_relaxed, dtype=int)
+        return {"held_soles": {"frames_held": int(self.held.any(axis=1).sum()), "frames_off": int(moved.size),
+                               "off_ranges": ranges(moved, 10), "tolerance_mm": 1000 * tolerance,
+                               "max_off_mm": 1000 * float(off.max(initial=0.0))},
+                "active_set": {"mode": self.mode, "velocity_relaxed_frames": int(velocity.size),
+                               "velocity_relaxed_ranges": ranges(velocity, 10), "pins_relaxed_frames": int(pins.size),
+                               "pins_relaxed_ranges": ranges(pins, 10)}}

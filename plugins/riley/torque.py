@@ -66,7 +66,8 @@ class TorqueRelief:
         self.problem = IKProblem(ik.kin, [*ik.tasks, self.task], ik.constraints)
         unbounded = [c for c in ik.constraints if c is not ik.velocity and c is not ik.accel_bounds]
         self._unbounded = IKProblem(ik.kin, [*ik.tasks, self.task], unbounded)
-        self.config = IKConfig(iterations=iterations, release_bounds=ik.config.release_bounds)
+        self.config = IKConfig(iterations=iterations, release_bounds=ik.config.release_bounds,
+                               active_set=ik.config.active_set)
         self.rounds = rounds
         self.relieved: list[int] = []
         """The frames solved again."""

@@ -80,6 +80,9 @@ class FrameIKConfig:
     compiled: bool = True
     """Each step's linear algebra compiled (:attr:`pipeline.robot.ik.solver.IKConfig.compiled`); False: the numpy
     reference."""
+    active_set: str = "passes"
+    """Each step's box: "passes" or "exact" (:attr:`pipeline.robot.ik.solver.IKConfig.active_set`; "exact" keeps the
+    held soles, relaxing the velocity bound first; :meth:`FrameIK.relaxed` counts the relaxed steps)."""
 
 
 @dataclass(frozen=True)
@@ -210,7 +213,7 @@ class FrameIK:
             self._predict(q_prev, q_before, dt)
         if n_iter not in self._configs:
             self._configs[n_iter] = IKConfig(iterations=n_iter, release_bounds=self.config.release_bounds,
-                                             compiled=self.config.compiled)
+                                             compiled=self.config.compiled, active_set=self.config.active_set)
         return self.problem.solve(q, self._configs[n_iter], residuals=False).q
 
     def _weight_rows(self) -> Vec | None:
@@ -237,6 +240,15 @@ class FrameIK:
             self.accel_bounds.active = pred is not None
             if pred is not None:
                 self.accel_bounds.prediction, self.accel_bounds.previous, self.accel_bounds.dt = pred, q_prev, dt
+
+    def relaxed(self) -> tuple[int, int]:
+        """The exact steps of the current problem so far whose velocity bound, and whose hard rows, were relaxed
+        (:data:`pipeline.robot.ik.active_set.VELOCITY_RELAXED`, ``PINS_RELAXED``; 0, 0 with ``active_set="passes"``);
+        compare before and after a :meth:`solve` for that frame's."""
+        from pipeline.robot.ik.active_set import PINS_RELAXED, VELOCITY_RELAXED
+
+        stats = self.problem.exact_stats
+        return int(stats[VELOCITY_RELAXED]), int(stats[PINS_RELAXED])
 
     def lowest_corner(self, q: Vec) -> float:
         """[m] height of the lowest floor corner at ``q`` (inf without corners)."""

@@ -39,7 +39,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from pipeline.errors import InputError
-from pipeline.robot.ik import box, compiled_step
+from pipeline.robot.ik import active_set, box, compiled_active_set, compiled_step
 from pipeline.robot.ik.box import box_solve as box_solve  # the public box solve, as before
 from pipeline.robot.ik.constraints import (
     AccelerationBounds,
@@ -53,6 +53,8 @@ from pipeline.robot.ik.tasks import Damping, FramePosition, Kinematics, Task, so
 
 Vec = NDArray[np.float64]
 Constraint = JointBounds | VelocityBounds | AccelerationBounds | FloorPoints
+ACTIVE_SETS = ("passes", "exact")
+""":attr:`IKConfig.active_set`'s values."""
 
 
 @dataclass(frozen=True)
@@ -73,11 +75,18 @@ class IKConfig:
     release_bounds: bool = False
     """Let :func:`box_solve` release a bound whose multiplier pulls its variable back inside the box (a primal
     active set; see there): the per-frame retarget, whose steps overshoot its velocity box far."""
+    active_set: str = "passes"
+    """How each step meets its box: "passes", :func:`box_solve`'s fix / release passes (where they cycle, a clipped
+    step that can break the hard rows); "exact", the warm-started primal active set of :mod:`.active_set`, which
+    keeps the hard rows, relaxing the velocity bound first where the box and they cannot all hold
+    (``release_bounds`` is then unused; :attr:`IKProblem.exact_stats` counts the relaxed steps)."""
 
     def __post_init__(self) -> None:
         if self.iterations < 0 or not (self.tolerance is None or self.tolerance >= 0) or not self.max_step > 0:
             raise InputError(f"IKConfig: iterations = {self.iterations} must be >= 0, tolerance = {self.tolerance} "
                              f">= 0 and max_step = {self.max_step} rad > 0")
+        if self.active_set not in ACTIVE_SETS:
+            raise InputError(f"IKConfig: active_set = {self.active_set!r} must be one of {', '.join(ACTIVE_SETS)}")
 
 
 @dataclass(frozen=True)
@@ -138,6 +147,13 @@ class IKProblem:
         self._no_floor = (np.zeros((0, nv)), np.zeros(0))
         self.stats = np.zeros(compiled_step.STATS, dtype=np.int64)
         """The compiled steps' counts (:mod:`.compiled_step`), over every solve of this problem."""
+        self.exact_stats = np.zeros(active_set.STATS, dtype=np.int64)
+        """The exact steps' counts (:data:`.active_set.STATS`: solves, steps, working-set changes, capped solves,
+        steps whose velocity bound or hard rows were relaxed), over every solve of this problem."""
+        self.side = np.zeros(nv, dtype=np.int8)
+        """The exact step's working set (−1 at the lower bound, +1 at the upper, 0 free): each step starts from the
+        last one's (warm start, from iteration to iteration and solve to solve)."""
+        self._positions = [c for c in constraints if isinstance(c, JointBounds)]
 
     def solve(self, q: Vec, config: IKConfig = IKConfig(), residuals: bool = True) -> IKResult:
         """Start at ``q`` (nq) and step towards the tasks under the constraints (module docstring);
@@ -168,7 +184,14 @@ class IKProblem:
                                   default=0.0))
                 if error < tol or it == config.iterations:
                     break
-            if config.compiled:
+            lo_c, hi_c = lo_q, hi_q  # the box the step is clipped into
+            if config.active_set == "exact":
+                lo_p, hi_p = self._position_box()
+                dq, stage = self._exact_step(q, sw, hard_rows, eps, diag, lo_q, hi_q, lo_p, hi_p, active_floors,
+                                             config.compiled)
+                if stage == active_set.RELAXED_VELOCITY:
+                    lo_c, hi_c = lo_p, hi_p
+            elif config.compiled:
                 dq = self._compiled_step(q, sw, hard_rows, eps, diag, lo_q, hi_q, active_floors, config.release_bounds)
             else:
                 dq = self._reference_step(q, sw, hard_rows, eps, diag, lo_q, hi_q, active_floors,
@@ -180,9 +203,9 @@ class IKProblem:
             q = pin.integrate(kin.model, q, dq)
             if self._all_free:  # np.clip's arithmetic, without its wrapper
                 joints = q[7:]
-                np.minimum(np.maximum(joints, lo_q, out=joints), hi_q, out=joints)
+                np.minimum(np.maximum(joints, lo_c, out=joints), hi_c, out=joints)
             else:
-                q[7:][free_j] = np.clip(q[7:][free_j], lo_q[free_j], hi_q[free_j])
+                q[7:][free_j] = np.clip(q[7:][free_j], lo_c[free_j], hi_c[free_j])
             steps += 1
         raising = [c for c in self._floors if c.raise_base]
         if raising:  # where the joint bounds kept a point below the floor, the whole robot rises
@@ -254,6 +277,39 @@ class IKProblem:
             lo_q[~self._free_j], hi_q[~self._free_j] = -np.inf, np.inf
         return lo_q, hi_q
 
+    def _position_box(self) -> tuple[Vec, Vec]:
+        """(n,) the joint position limits alone (the :class:`.constraints.JointBounds`), unbounded on frozen joints:
+        the box an exact step relaxes to."""
+        lo_q, hi_q = np.full(self.nv - 6, -np.inf), np.full(self.nv - 6, np.inf)
+        for c in self._positions:
+            intersect_box(lo_q, hi_q, *c.box())
+        if not self._all_free:
+            lo_q[~self._free_j], hi_q[~self._free_j] = -np.inf, np.inf
+        return lo_q, hi_q
+
+    def _exact_step(self, q: Vec, sw: Vec, hard_rows: NDArray[np.intp], eps: Vec, diag: _Diagonal, lo_q: Vec,
+                    hi_q: Vec, lo_p: Vec, hi_p: Vec, floors: list[FloorPoints], compiled: bool) -> tuple[Vec, int]:
+        """One step by :mod:`.active_set` (numpy) or :mod:`.compiled_active_set`: (dq, the stage it ended at)."""
+        c_rows, c_z = self._floor_rows(floors) if floors else self._no_floor
+        if compiled:
+            if diag.hard:
+                eye = np.eye(self.nv)
+                extra = (np.concatenate([eye[sel] for sel, _, _ in diag.hard]),
+                         np.concatenate([e[sel] for sel, _, e in diag.hard]),
+                         np.concatenate([soft[sel] for sel, soft, _ in diag.hard]))
+            else:
+                extra = self._no_extra
+            dq, stage = compiled_active_set.step(
+                self._jac, self._err, sw, hard_rows, eps, diag.weight, diag.pull_w, self._diag_err, diag.pull_index,
+                *extra, lo_q, hi_q, lo_p, hi_p, q, self.fixed, self.side, c_rows, c_z, self.exact_stats)
+            return dq, int(stage)
+        h, g, con, rhs, e_con = self._reference_system(sw, hard_rows, eps, diag)
+        lo, hi, lo_pos, hi_pos = (np.full(self.nv, -np.inf), np.full(self.nv, np.inf), np.full(self.nv, -np.inf),
+                                  np.full(self.nv, np.inf))
+        lo[6:], hi[6:], lo_pos[6:], hi_pos[6:] = lo_q - q[7:], hi_q - q[7:], lo_p - q[7:], hi_p - q[7:]
+        return active_set.exact_step(h, g, con, rhs, e_con, lo, hi, lo_pos, hi_pos, self.fixed,
+                                     self.side, c_rows, c_z, self.exact_stats)
+
     def _floor_rows(self, floors: list[FloorPoints]) -> tuple[Vec, Vec]:
         """The active floor points' (C, nv) height rows and (C,) heights, stacked (into arrays kept per set of
         active floors: the step reads them before the next call)."""
@@ -285,7 +341,23 @@ class IKProblem:
     def _reference_step(self, q: Vec, sw: Vec, hard_rows: NDArray[np.intp], eps: Vec, diag: _Diagonal, lo_q: Vec,
                         hi_q: Vec, floors: list[FloorPoints], release: bool) -> Vec:
         """One step in numpy (:mod:`.box`), as before issue #24."""
-        nv, jac, err, fixed = self.nv, self._jac, self._err, self.fixed
+        nv, fixed = self.nv, self.fixed
+        h, g, con, rhs, e_con = self._reference_system(sw, hard_rows, eps, diag)
+        lo, hi = np.full(nv, -np.inf), np.full(nv, np.inf)
+        np.subtract(lo_q, q[7:], out=lo[6:])
+        np.subtract(hi_q, q[7:], out=hi[6:])
+        dq = box.box_solve(h, g, con, rhs, lo, hi, e_con, fixed, release=release)
+        if floors:
+            c_rows, c_z = self._floor_rows(floors)
+            dq = box.floor_passes(c_rows, c_z, dq, h, g, con, rhs, lo, hi, e_con, fixed, release)
+        return dq
+
+
+    def _reference_system(self, sw: Vec, hard_rows: NDArray[np.intp], eps: Vec, diag: _Diagonal
+                          ) -> tuple[Vec, Vec, Vec, Vec, Vec]:
+        """The step's normal equations ``h``, ``g`` (in the problem's own arrays) and hard rows ``con dq = rhs``
+        softened by ``e_con``, in numpy."""
+        nv, jac, err = self.nv, self._jac, self._err
         js, h, g, ew = self._js, self._h, self._g, self._ew
         np.multiply(jac, sw[:, None], out=js)  # the normal equations, in the problem's own arrays
         np.matmul(js.T, js, out=h)
@@ -299,14 +371,7 @@ class IKProblem:
             con = np.concatenate([con, *[np.eye(nv)[sel] for sel, _, _ in diag.hard]])
             rhs = np.concatenate([rhs, *[e[sel] for sel, _, e in diag.hard]])
             e_con = np.concatenate([e_con, *[soft[sel] for sel, soft, _ in diag.hard]])
-        lo, hi = np.full(nv, -np.inf), np.full(nv, np.inf)
-        np.subtract(lo_q, q[7:], out=lo[6:])
-        np.subtract(hi_q, q[7:], out=hi[6:])
-        dq = box.box_solve(h, g, con, rhs, lo, hi, e_con, fixed, release=release)
-        if floors:
-            c_rows, c_z = self._floor_rows(floors)
-            dq = box.floor_passes(c_rows, c_z, dq, h, g, con, rhs, lo, hi, e_con, fixed, release)
-        return dq
+        return h, g, con, rhs, e_con
 
 
 def solve(kin: Kinematics, q: Vec, tasks: Sequence[Task], constraints: Sequence[Constraint] = (),
