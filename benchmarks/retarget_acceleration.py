@@ -3,9 +3,13 @@ and setting (off, then each ``NAME=VALUE[,NAME=VALUE]`` given): keypoint RMS (an
 mean, penetration, limit violations, the time scale needed (and by what), the peak joint acceleration, the
 floating base's acceleration beside the human pelvis's scaled to the robot (max and 99th percentile,
 :func:`benchmarks.retarget_quality.base_acceleration`) and frames/s (wall-clock on a shared machine: compare
-within one run only). No time-scale search (see ``benchmarks.retarget_quality`` for the preflight verdict).
+within one run only). Each row also gives the held soles against their pins (frames one is more than 1 mm off,
+the largest distance: the report's ``held_soles``) and the frames whose exact step relaxed the velocity bound or the
+pins (the report's ``active_set``); ``--search`` adds the time-scale search (``time_scale = 0``), the scale it finds
+and the hardware preflight's velocity / torque verdict on its output (as ``benchmarks.retarget_quality``).
 
-    python -m benchmarks.retarget_acceleration [robot=hoap2|g1] [acceleration_limit=200 ...] [liftoff_time=0 ...]
+    python -m benchmarks.retarget_acceleration [robot=hoap2|g1] [clips=A.c3d,B.bvh] [--search]
+                                               [acceleration_limit=200 ...] [active_set=exact ...]
 """
 
 from __future__ import annotations
@@ -21,12 +25,42 @@ from pipeline.stages import StageContext
 from plugins.riley import RileyConfig, RileyRetargeter
 
 
-def _setting(text: str) -> dict[str, float]:
-    return {k: float(v) for k, v in (item.split("=", 1) for item in text.split(",") if item)}
+def _setting(text: str) -> dict[str, float | str]:
+    """``NAME=VALUE[,NAME=VALUE]``: each value a number where it reads as one, else a string (``active_set=exact``)."""
+    out: dict[str, float | str] = {}
+    for key, value in (item.split("=", 1) for item in text.split(",") if item):
+        try:
+            out[key] = float(value)
+        except ValueError:
+            out[key] = value
+    return out
+
+
+def _search(motion: Any, robot_name: str, options: dict[str, float | str]) -> dict[str, Any]:
+    """The time-scale search (``time_scale = 0``) with ``options``: the scale found, the tries' needs, the hardware
+    preflight's velocity / torque verdict (ZMP left out) on its output, and that output's held soles."""
+    from pipeline.bridge.preflight import Limits, preflight
+    from pipeline.errors import InputError
+    from pipeline.robot import load_robot
+
+    found = RileyRetargeter(RileyConfig(plot=False, **{**options, "time_scale": 0.0})).retarget(  # type: ignore[arg-type]
+        motion, StageContext(robot_name=robot_name, show_progress=False))
+    robot = load_robot(robot_name)
+    try:
+        preflight(found, robot, Limits(velocity=robot.velocity_limits, effort=robot.effort_limits, check_zmp=False))
+        verdict = "pass"
+    except InputError as err:
+        verdict = f"refused: {err}"
+    rep = found.report
+    return {"time_scale_found": rep["time_scale"], "needed_in_search": [
+                None if t["time_scale_needed"] is None else round(t["time_scale_needed"], 2)
+                for t in rep["time_scale_search"]],
+            "preflight": verdict, "held_soles_off_at_scale": rep["held_soles"]["frames_off"],
+            "rms_at_scale_cm": round(rep["keypoint_rms_m"] * 100, 3)}
 
 
 def run(robot_name: str = "hoap2", settings: tuple[str, ...] = ("", "acceleration_limit=200"),
-        clips: tuple[str, ...] = HUMAN_CLIPS) -> Iterator[dict[str, Any]]:
+        clips: tuple[str, ...] = HUMAN_CLIPS, search: bool = False) -> Iterator[dict[str, Any]]:
     for name in clips:
         motion = _ingest(clip(name))
         for text in settings:
@@ -36,7 +70,8 @@ def run(robot_name: str = "hoap2", settings: tuple[str, ...] = ("", "acceleratio
             seconds = time.perf_counter() - start
             rep = traj.report
             need = rep["time_scale_needed"]
-            yield {"benchmark": "retarget_acceleration", "clip": name, "robot": robot_name, "setting": text or "off",
+            held = rep["held_soles"]
+            row = {"benchmark": "retarget_acceleration", "clip": name, "robot": robot_name, "setting": text or "off",
                    "frames": traj.n_frames, "frames_per_s": round(traj.n_frames / seconds, 1),
                    "keypoint_rms_cm": round(rep["keypoint_rms_m"] * 100, 3),
                    "reachable_rms_cm": round(rep["reach"]["reachable_rms_m"] * 100, 3) if "reach" in rep else None,
@@ -47,13 +82,21 @@ def run(robot_name: str = "hoap2", settings: tuple[str, ...] = ("", "acceleratio
                    "time_scale_needed_by": {k: round(v, 2) for k, v in (rep.get("time_scale_needed_by") or {}).items()},
                    "joint_acceleration_peak_rad_s2": round(rep["joint_acceleration_peak_rad_s2"], 1),
                    "base_acceleration_m_s2": base_acceleration(traj),
-                   "human_pelvis_acceleration_m_s2": human_pelvis_acceleration(motion, rep, traj.rate)}
+                   "human_pelvis_acceleration_m_s2": human_pelvis_acceleration(motion, rep, traj.rate),
+                   "held_frames": held["frames_held"], "held_soles_off_1mm": held["frames_off"],
+                   "held_soles_max_off_mm": round(held["max_off_mm"], 2),
+                   "velocity_relaxed_frames": rep["active_set"]["velocity_relaxed_frames"],
+                   "pins_relaxed_frames": rep["active_set"]["pins_relaxed_frames"]}
+            if search:
+                row.update(_search(motion, robot_name, _setting(text)))
+            yield row
 
 
 if __name__ == "__main__":
     import json
 
-    args = dict(a.split("=", 1) for a in sys.argv[1:] if a.startswith("robot="))
-    given = tuple(a for a in sys.argv[1:] if not a.startswith("robot="))
-    for line in run(args.get("robot", "hoap2"), ("", *given)):
+    args = dict(a.split("=", 1) for a in sys.argv[1:] if a.startswith(("robot=", "clips=")))
+    given = tuple(a for a in sys.argv[1:] if not a.startswith(("robot=", "clips=", "--")))
+    names = tuple(args["clips"].split(",")) if "clips" in args else HUMAN_CLIPS
+    for line in run(args.get("robot", "hoap2"), ("", *given), names, search="--search" in sys.argv):
         print(json.dumps(line), flush=True)
