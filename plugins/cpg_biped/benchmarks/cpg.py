@@ -21,6 +21,7 @@ import mujoco
 import numpy as np
 from synergy_cpg_biped.bo import BOConfig, BOLearner
 from synergy_cpg_biped.cpg import CPGParams
+from synergy_cpg_biped.es import ESConfig, ESLearner
 from synergy_cpg_biped.feedback import FeedbackWalker
 from synergy_cpg_biped.learning import CPGLearner, LearningConfig, trials_to_streak
 from synergy_cpg_biped.pgpe import PGPELearner
@@ -124,10 +125,15 @@ def speed_rows(trials: int = 20) -> list[dict[str, Any]]:
     return rows
 
 
+Learners = CPGLearner | PGPELearner | BOLearner | ESLearner
+
+
 def make_learner(algorithm: str, wparams: WalkerParams, params: LearningConfig, seed: int,
-                 success_distance: float, bo: BOConfig | None = None) -> CPGLearner | PGPELearner | BOLearner:
-    """The study's learner: Bayesian optimisation or PGPE on the compact feedback, or the NGnet actor-critic /
-    value-function baseline."""
+                 success_distance: float, bo: BOConfig | None = None, es: ESConfig | None = None) -> Learners:
+    """The study's learner: CMA-ES, Bayesian optimisation or PGPE on the compact feedback, or the NGnet
+    actor-critic / value-function baseline."""
+    if algorithm == "cmaes":
+        return ESLearner(FeedbackWalker(wparams), es, seed=seed, success_distance=success_distance)
     if algorithm == "bo":
         return BOLearner(FeedbackWalker(wparams), bo, seed=seed, success_distance=success_distance)
     if algorithm == "pgpe":
@@ -135,7 +141,7 @@ def make_learner(algorithm: str, wparams: WalkerParams, params: LearningConfig, 
     return CPGLearner(Walker(wparams), algorithm, params=params, seed=seed, success_distance=success_distance)
 
 
-def _critic(learner: CPGLearner | PGPELearner | BOLearner) -> np.ndarray:
+def _critic(learner: Learners) -> np.ndarray:
     return learner.critic_weights if isinstance(learner, CPGLearner) else np.zeros(0)
 
 
@@ -153,7 +159,7 @@ def reproduction(seeds: int, trials: int, budget: float, algorithm: str = "actor
                  policy_rate: str = "learn", v_max: float | None = None,
                  sigma: tuple[float, float, float] | None = None, trial_seconds: float | None = None,
                  basis_width: float = 1.0, walk_distance: float = 0.0,
-                 bo: BOConfig | None = None) -> dict[str, Any]:
+                 bo: BOConfig | None = None, es: ESConfig | None = None) -> dict[str, Any]:
     """N seeds × up to ``trials`` trials, stopping each at success; halts at ``budget`` seconds overall.
 
     With ``out`` (a folder), each seed's per-trial returns, falls and the final policy mean are saved as
@@ -182,7 +188,7 @@ def reproduction(seeds: int, trials: int, budget: float, algorithm: str = "actor
     for seed in range(first_seed, first_seed + seeds):
         if time.perf_counter() - start > budget:
             break
-        learner = make_learner(algorithm, wparams, params, seed, walk_distance, bo)
+        learner = make_learner(algorithm, wparams, params, seed, walk_distance, bo, es)
         t_seed = time.perf_counter()
         # the learner's own success rule (10 in a row); the iterable stops early at the time budget
         res = learner.run_iter(_until(trials, start + budget), stop_at_success=True)
@@ -198,7 +204,7 @@ def reproduction(seeds: int, trials: int, budget: float, algorithm: str = "actor
                         "walk_distance_m": walk_distance, "trials_to_walking": walked_at,
                         "wall_s": round(wall, 2), "s_per_trial": round(wall / max(n, 1), 4),
                         "sim_s": round(steps * learner.walker.dt, 1),
-                        **({"exploited": learner.exploited} if isinstance(learner, BOLearner) else {})})
+                        **({"exploited": learner.exploited} if isinstance(learner, BOLearner | ESLearner) else {})})
         print(results_line({"benchmark": "cpg_biped_seed", "algorithm": algorithm, **results[-1]}, *VERSIONS),
               flush=True)
         if out is not None:
@@ -224,6 +230,7 @@ def reproduction(seeds: int, trials: int, budget: float, algorithm: str = "actor
             "dissertation_mean": 1064 if algorithm == "value_function" else 181,
             "walk_distance_m": walk_distance,
             "bo": dataclasses.asdict(bo or BOConfig()) if algorithm == "bo" else None,
+            "es": dataclasses.asdict(es or ESConfig()) if algorithm == "cmaes" else None,
             "share_walking": len(walked) / max(len(results), 1) if walk_distance > 0 else None,
             "median_trials_to_walking": float(np.median(walked)) if walked else None,
             "mean_trials_to_walking": float(np.mean(walked)) if walked else None,
@@ -232,18 +239,30 @@ def reproduction(seeds: int, trials: int, budget: float, algorithm: str = "actor
             "elapsed_s": time.perf_counter() - start}
 
 
-def bo_config(pairs: list[str]) -> BOConfig:
-    """BOConfig with ``KEY=VALUE`` overrides (each value parsed as the field's type)."""
+def overrides(cls: type[Any], pairs: list[str], flag: str) -> Any:
+    """``cls()`` (a config dataclass) with ``KEY=VALUE`` overrides, each value parsed as the field's type."""
     values: dict[str, Any] = {}
-    types = {f.name: f.type for f in dataclasses.fields(BOConfig)}
+    types = {f.name: str(f.type) for f in dataclasses.fields(cls)}
     for pair in pairs:
         key, _, text = pair.partition("=")
         if key not in types:
-            raise SystemExit(f"--bo {pair}: no BOConfig field {key!r} (fields: {', '.join(types)})")
-        kind = str(types[key])
+            raise SystemExit(f"{flag} {pair}: no {cls.__name__} field {key!r} (fields: {', '.join(types)})")
+        kind = types[key]
         values[key] = text.lower() in ("1", "true", "yes") if kind == "bool" else int(text) if kind == "int" \
-            else float(text)
-    return BOConfig(**values)
+            else text if kind == "str" else float(text)
+    return cls(**values)
+
+
+def bo_config(pairs: list[str]) -> BOConfig:
+    """BOConfig with ``KEY=VALUE`` overrides (each value parsed as the field's type)."""
+    out: BOConfig = overrides(BOConfig, pairs, "--bo")
+    return out
+
+
+def es_config(pairs: list[str]) -> ESConfig:
+    """ESConfig with ``KEY=VALUE`` overrides (each value parsed as the field's type)."""
+    out: ESConfig = overrides(ESConfig, pairs, "--es")
+    return out
 
 
 def run() -> list[dict[str, Any]]:
@@ -256,7 +275,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, default=0)
     ap.add_argument("--trials", type=int, default=1000)
     ap.add_argument("--budget", type=float, default=600.0, help="[s] wall-time budget of the reproduction")
-    ap.add_argument("--algorithm", default="actor_critic", choices=["bo", "pgpe", "actor_critic", "value_function"])
+    ap.add_argument("--algorithm", default="actor_critic", choices=["cmaes", "bo", "pgpe", "actor_critic",
+                                                                  "value_function"])
     ap.add_argument("--no-speed", action="store_true")
     ap.add_argument("--first-seed", type=int, default=0)
     ap.add_argument("--beta-mu", type=float, default=None, help="override β^μ (default: LearningConfig)")
@@ -274,6 +294,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="[m] also count trials to 10 successive trials that each walked this far (runs on to it)")
     ap.add_argument("--bo", nargs="*", default=[], metavar="KEY=VALUE",
                     help="BOConfig overrides for --algorithm bo (e.g. xi=0.05 ard=true)")
+    ap.add_argument("--es", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="ESConfig overrides for --algorithm cmaes (e.g. popsize=16 sigma_init=0.5)")
     ap.add_argument("--out", default=None, help="folder for per-seed learning curves and policies (.npz)")
     args = ap.parse_args(argv)
     if not args.no_speed:
@@ -283,7 +305,8 @@ def main(argv: list[str] | None = None) -> int:
         summary = reproduction(args.seeds, args.trials, args.budget, args.algorithm, args.first_seed, args.out,
                                args.beta_mu, args.tau_factor, args.z0_factor, args.learn_dt,
                                args.policy_rate, args.v_max, None if args.sigma is None else tuple(args.sigma),
-                               args.trial_seconds, args.basis_width, args.walk_distance, bo_config(args.bo))
+                               args.trial_seconds, args.basis_width, args.walk_distance, bo_config(args.bo),
+                               es_config(args.es))
         print(results_line(summary, *VERSIONS), flush=True)
     return 0
 

@@ -16,6 +16,7 @@ from pipeline.stages import Learner, StageContext
 
 if TYPE_CHECKING:  # MuJoCo and Numba are imported when learning starts, not when the plugins are listed
     from synergy_cpg_biped.bo import BOLearner
+    from synergy_cpg_biped.es import ESLearner
     from synergy_cpg_biped.learning import CPGLearner
     from synergy_cpg_biped.pgpe import PGPELearner
 
@@ -26,12 +27,13 @@ class CPGBipedConfig:
 
     trials: int = 1000
     """Number of learning trials (the dissertation plots 1000)."""
-    algorithm: Literal["pgpe", "bo", "actor_critic", "value_function"] = "pgpe"
-    """bo: Bayesian optimisation of the compact feedback, exploiting a θ once it walks (:mod:`synergy_cpg_biped.bo`);
-    pgpe (default): symmetric-sampling PGPE over the 10-parameter mirror-symmetric linear feedback
-    (:mod:`synergy_cpg_biped.pgpe`); actor_critic: the dissertation's NGnet policy gradient of ch. 3.3 (the
-    reproduction); value_function: Doya (2000) baseline of Fig. 3.5. beta_mu and basis_width apply to the two
-    NGnet learners only. The README compares the three on the same seeds."""
+    algorithm: Literal["pgpe", "cmaes", "bo", "actor_critic", "value_function"] = "pgpe"
+    """cmaes: CMA-ES over the compact feedback with mirrored pairs, the mean exploited once it walks
+    (:mod:`synergy_cpg_biped.es`); bo: Bayesian optimisation of the compact feedback, exploiting a θ once it walks
+    (:mod:`synergy_cpg_biped.bo`); pgpe (default): symmetric-sampling PGPE over the 10-parameter mirror-symmetric
+    linear feedback (:mod:`synergy_cpg_biped.pgpe`); actor_critic: the dissertation's NGnet policy gradient of
+    ch. 3.3 (the reproduction); value_function: Doya (2000) baseline of Fig. 3.5. beta_mu and basis_width apply to
+    the two NGnet learners only. The README compares them on the same seeds."""
     trial_seconds: float = 10.0
     """[s] length of a trial without a fall (not given in the dissertation)."""
     learn_dt: float = 0.02
@@ -70,6 +72,7 @@ class CPGBipedLearner(Learner):
     def learn(self, space: FeatureSpace | None, ctx: StageContext) -> Policy:
         from synergy_cpg_biped.bo import BOLearner
         from synergy_cpg_biped.cpg import CPGParams
+        from synergy_cpg_biped.es import ESLearner
         from synergy_cpg_biped.feedback import FeedbackWalker
         from synergy_cpg_biped.learning import SUCCESS_RUN, WALK_DISTANCE, CPGLearner, LearningConfig, trials_to_streak
         from synergy_cpg_biped.pgpe import PGPELearner
@@ -77,8 +80,10 @@ class CPGBipedLearner(Learner):
 
         cfg = self.config
         wparams = WalkerParams(learn_dt=cfg.learn_dt, trial_seconds=cfg.trial_seconds, cpg=CPGParams(v_max=cfg.v_max))
-        learner: CPGLearner | PGPELearner | BOLearner
-        if cfg.algorithm == "bo":
+        learner: CPGLearner | PGPELearner | BOLearner | ESLearner
+        if cfg.algorithm == "cmaes":
+            learner = ESLearner(FeedbackWalker(wparams), seed=ctx.seed, success_distance=cfg.success_distance)
+        elif cfg.algorithm == "bo":
             learner = BOLearner(FeedbackWalker(wparams), seed=ctx.seed, success_distance=cfg.success_distance)
         elif cfg.algorithm == "pgpe":
             learner = PGPELearner(FeedbackWalker(wparams), seed=ctx.seed, success_distance=cfg.success_distance)

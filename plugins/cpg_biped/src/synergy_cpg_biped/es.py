@@ -1,0 +1,137 @@
+"""CMA-ES over the compact feedback θ, with mirrored pairs and the mean exploited once it walks.
+
+The same task and feedback structure as :mod:`synergy_cpg_biped.pgpe` (θ: the 10 parameters of
+:mod:`synergy_cpg_biped.feedback`, one θ per trial, run as a deterministic controller, start speed v0 ~ U(0.05,
+0.20) m/s). The search is the covariance-matrix-adaptation evolution strategy (:class:`synergy_cpg_biped.cma.CMAES`,
+Hansen's default constants for n = 10) maximising the learner's own objective per trial (a surrogate:
+the reward and the success rule reported stay the task's; the same form as :func:`synergy_cpg_biped.bo.surrogate`)
+
+    y = time_weight · t_up / T + clip(distance, −1, max_distance) − fall_cost · fell
+
+Each generation samples ``popsize`` θ = m + σ B D z as mirrored pairs (z, −z) that share one start speed (common
+random numbers: the pair's ranking measures θ, not v0); the weighted recombination of the better half moves m, and
+σ and C adapt by the evolution paths. The generation's ranking is on one trial per θ, so m climbs y averaged over v0.
+
+**Exploit.** After every generation the new mean m is run as one trial (a probe). If the probe walked (no fall,
+distance ≥ ``walk_distance``), m is run again and again while it keeps walking; the first trial of m that does not
+walk ends the exploitation and the search resumes from m. The trials of m are trials like any other (counted by
+the success rule); they do not enter the CMA update. This is how the 10 successive trials come: the exploration's
+own samples rarely string 10 together, the noise-free mean does once it walks from every start.
+Deterministic given the seed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from synergy_cpg_biped.cma import CMAES
+from synergy_cpg_biped.feedback import N_PARAMS, FeedbackWalker
+from synergy_cpg_biped.learning import WALK_DISTANCE, LearningResult, record_trials
+from synergy_cpg_biped.pgpe import _rollout
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ESConfig:
+    """CMA-ES's options; the README says how the defaults were picked on the tuning seeds."""
+
+    sigma_init: float = 0.3
+    """Initial step size σ (θ units; the feedback's inputs are scaled to order 1)."""
+    popsize: int = 10
+    """θ per generation, an even number (mirrored pairs); Hansen's default for n = 10 is 10."""
+    walk_distance: float = WALK_DISTANCE
+    """[m] a walk: a trial without a fall that travelled this far (the probe's and the exploitation's test)."""
+    exploit: bool = True
+    """Probe the mean after each generation and re-run it while it walks (module docstring)."""
+    fall_cost: float = 2.0
+    time_weight: float = 2.0
+    max_distance: float = 5.0
+    sigma_min: float = 1e-3
+    shared_start: str = "pair"
+    """Which samples share one start speed v0: "pair" (each mirrored pair) or "generation" (all of them)."""
+
+    def __post_init__(self) -> None:
+        if not (self.sigma_init > 0 and self.popsize >= 4 and self.popsize % 2 == 0 and self.walk_distance >= 0
+                and self.fall_cost >= 0 and self.time_weight >= 0 and self.max_distance > 0
+                and 0 < self.sigma_min <= self.sigma_init and self.shared_start in ("pair", "generation")):
+            raise ValueError(f"ES parameters: need sigma_init > 0, an even popsize >= 4, walk_distance >= 0, "
+                             f"0 < sigma_min <= sigma_init, positive scales; got {self}")
+
+
+class ESLearner:
+    """CMA-ES on a :class:`FeedbackWalker`; the same ``run``/``run_iter`` as :class:`PGPELearner`."""
+
+    algorithm = "cmaes"
+
+    def __init__(self, walker: FeedbackWalker, params: ESConfig | None = None, seed: int = 0,
+                 success_distance: float = 0.0) -> None:
+        if not success_distance >= 0:
+            raise ValueError(f"success_distance must be >= 0 m, got {success_distance}")
+        self.walker = walker
+        self.params = p = params or ESConfig()
+        self.success_distance = float(success_distance)
+        self.rng = np.random.default_rng(seed)
+        self.cma = CMAES(np.zeros(N_PARAMS), p.sigma_init, p.popsize, p.sigma_min)
+        self._z: list[FloatArray] = []
+        self._y: list[float] = []
+        self._v0 = 0.0
+        self._probe = False
+        self._exploiting = False
+        self.exploited = 0
+        """Trials that ran the mean (probes and re-runs)."""
+
+    @property
+    def mean(self) -> FloatArray:
+        """The search's mean m: the learned feedback θ."""
+        return self.cma.mean
+
+    @property
+    def theta(self) -> FloatArray:
+        """[m (10), σ·sqrt(diag C) (10)]: the learned feedback (the mean) and the exploration left (PGPE's layout)."""
+        return np.concatenate([self.cma.mean, self.cma.spread()])
+
+    def objective(self, fell: bool, distance: float, steps: int) -> float:
+        """The search's y of one trial of ``steps`` learning steps (module docstring)."""
+        p, w = self.params, self.walker
+        t_up = max(steps - w.penalty_steps, 0) * w.dt if fell else steps * w.dt
+        return (p.time_weight * t_up / w.params.trial_seconds + float(np.clip(distance, -1.0, p.max_distance))
+                - p.fall_cost * float(fell))
+
+    def trial(self) -> tuple[float, bool, float, int]:
+        """One trial: the mean (a probe or an exploitation re-run) or the generation's next sample."""
+        p, w = self.params, self.walker
+        if self._probe or self._exploiting:
+            w.set_feedback(self.cma.mean)
+            ret, fell, dist, n = _rollout(w, float(self.rng.uniform(*w.params.v0_range)))
+            self.exploited += 1
+            self._probe = False
+            self._exploiting = not fell and dist >= p.walk_distance
+            return ret, fell, dist, n
+        k = len(self._y)
+        if k % 2 == 0:  # a new mirrored pair: its direction, and its start speed (or the generation's)
+            self._z.append(self.rng.standard_normal(N_PARAMS))
+            if k == 0 or p.shared_start == "pair":
+                self._v0 = float(self.rng.uniform(*w.params.v0_range))
+        w.set_feedback(self.cma.sample(self._z[-1] if k % 2 == 0 else -self._z[-1]))
+        ret, fell, dist, n = _rollout(w, self._v0)
+        self._y.append(self.objective(fell, dist, n))
+        if len(self._y) == p.popsize:
+            z = np.vstack([s * zk for zk in self._z for s in (1.0, -1.0)])
+            self.cma.tell(z, np.asarray(self._y))
+            self._z, self._y = [], []
+            self._probe = p.exploit
+        return ret, fell, dist, n
+
+    def run(self, trials: int, stop_at_success: bool = False) -> LearningResult:
+        return self.run_iter(range(trials), stop_at_success)
+
+    def run_iter(self, trials: Iterable[int], stop_at_success: bool = False) -> LearningResult:
+        """Run the trials of ``trials`` (fewer if ``stop_at_success``); ``theta`` is [m, σ·sqrt(diag C)] at the end."""
+        res = record_trials(self.trial, trials, stop_at_success, self.success_distance)
+        res.theta = self.theta
+        return res

@@ -1,0 +1,99 @@
+"""CMA-ES over the compact feedback: the generation update, mirrored pairs, the probe and exploit rule, the option."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from synergy_cpg_biped.cma import CMAES
+from synergy_cpg_biped.es import ESConfig, ESLearner
+from synergy_cpg_biped.feedback import N_PARAMS, FeedbackWalker
+from synergy_cpg_biped.walker import WalkerParams
+
+from pipeline.cli import main
+
+
+def _minimise(f: object, centre: np.ndarray, generations: int) -> CMAES:
+    es, rng = CMAES(np.zeros(centre.size), 0.3, 10), np.random.default_rng(0)
+    for _ in range(generations):
+        half = rng.standard_normal((5, centre.size))
+        z = np.stack([half, -half], axis=1).reshape(10, centre.size)
+        es.tell(z, np.array([-f(es.sample(zk)) for zk in z]))  # type: ignore[operator]
+    return es
+
+
+def test_cma_finds_the_optimum_of_an_ill_conditioned_quadratic_and_adapts_its_shape() -> None:
+    """On f = Σ 10^(3i/9) (θ_i − c_i)² (condition number 1000) the mean reaches c; C learns the axes' scales (its
+    principal spreads order like 1/√(curvature)); with the axes scaled equally it gets there too."""
+    centre = np.linspace(-1.0, 1.0, N_PARAMS)
+    scales = 10.0 ** (3.0 * np.arange(N_PARAMS) / (N_PARAMS - 1))
+    es = _minimise(lambda t: float(np.sum(scales * (t - centre) ** 2)), centre, 300)
+    assert np.max(np.abs(es.mean - centre)) < 1e-4
+    spread = np.sqrt(np.diag(es.C))
+    assert spread[0] > 10 * spread[-1]  # the flat axis is searched wider than the steep one
+    sphere = _minimise(lambda t: float(np.sum((t - centre) ** 2)), centre, 150)
+    assert np.max(np.abs(sphere.mean - centre)) < 1e-4 and sphere.sigma < 0.01
+    with pytest.raises(ValueError, match="even popsize"):
+        CMAES(np.zeros(3), 0.3, 5)
+
+
+class _Logged(FeedbackWalker):
+    """Records the feedback θ and the start speed of every trial."""
+
+    def __init__(self) -> None:
+        super().__init__(WalkerParams(trial_seconds=1.0))  # 1 s trials: cheap
+        self.log: list[tuple[np.ndarray, float]] = []
+
+    def reset(self, rng: np.random.Generator | None = None, v0: float | None = None) -> np.ndarray:
+        assert v0 is not None
+        self.log.append((self.theta.copy(), v0))
+        return super().reset(rng, v0)
+
+
+def _learner(seed: int) -> ESLearner:
+    # walk_distance 0: any trial without a fall counts as a walk
+    return ESLearner(_Logged(), ESConfig(popsize=4, walk_distance=0.0), seed=seed)
+
+
+def test_es_runs_mirrored_pairs_from_one_start_then_the_mean_while_it_walks() -> None:
+    """For any seed: a generation runs m ± σBDz as pairs from one start speed, and m moves only at its end; then the
+    new mean is run (the probe) and run again while it does not fall; its first fall resumes the search; runs are
+    deterministic."""
+    reruns = 0
+    for seed in (0, 2):
+        learner = _learner(seed)
+        log = learner.walker.log  # type: ignore[attr-defined]
+        on_mean, k = False, 0
+        for _ in range(40):
+            mean = learner.mean.copy()
+            _, fell, _, _ = learner.trial()
+            theta, v0 = log[-1]
+            if on_mean:
+                assert np.array_equal(theta, mean) and np.array_equal(learner.mean, mean)
+                reruns += not fell
+                on_mean = not fell
+                continue
+            k += 1
+            if k % 2 == 0:  # the mirror image of the previous sample, from the same start
+                np.testing.assert_allclose(theta + log[-2][0], 2 * mean, atol=1e-12)
+                assert v0 == log[-2][1]
+            if k == learner.params.popsize:
+                assert not np.array_equal(learner.mean, mean)
+                on_mean, k = True, 0
+            else:
+                assert np.array_equal(learner.mean, mean)
+        a, b = _learner(seed).run(12), _learner(seed).run(12)
+        assert a.returns == b.returns and np.array_equal(a.theta, b.theta) and a.theta.shape == (2 * N_PARAMS,)
+    assert reruns > 0  # the exploit branch was exercised, not only the probe
+    with pytest.raises(ValueError, match="popsize"):
+        ESConfig(popsize=5)
+
+
+def test_learn_task_cpg_biped_accepts_cmaes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "run"
+    assert main(["learn", "--task", "cpg_biped", "--set", "algorithm='cmaes'", "--set", "trials=3",
+                 "--set", "trial_seconds=1.0", "--set", "plot=false", "--out", str(out), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["stages"][0]["artifact"]["theta"] == [2 * N_PARAMS]
