@@ -5,9 +5,10 @@ features selected by the manipulability selector at its defaults and the squat e
 (``mode = "feature"``, its defaults) in MuJoCo. The PCA basis has 21 features (the retargeted clip moves 21 of
 G1's 29 joints) and the plateau rule takes them all, but they lack two leg directions that holding both soles
 still and level needs: the selector's completion adds them (M = 21 + 2). Without them the plan reaches those
-directions through large waist and arm motion (it fell at 2.5 s before the retarget changed; now it slides the feet
-42 mm, 63 mm with the joints held at their limits at once: models/g1/README.md). The completed space is close to
-joint space, so with ξ = 0 the squat is the minimum-norm one and hardly moves the arms (0.29 of the human's range);
+directions through large waist and arm motion (it fell at 2.5 s, then slid the feet 42 mm on a later retarget, and
+falls again at e6ca2b4: models/g1/README.md; no bare space from M = 12 to 21 squats: test_squat_arms.py). The
+completed space is close to joint space, so with ξ = 0 the squat is the minimum-norm one and hardly moves the arms
+(0.29 of the human's range);
 the arms are in the task's null space, and the executor's pull towards the demonstration's posture at the same
 depth (an option, ``xi_gain = 5``) moves them as the human's (0.69). With ξ = 0 the ankles reach their
 dorsiflexion limit near the bottom; the plan brakes them ahead of it (``limit_deceleration``), so the other joints
