@@ -14,7 +14,12 @@ own structure (:mod:`pipeline.batch.driver`, :mod:`pipeline.batch.zygote`):
    workers than cores on a free core, otherwise the ``workers + 1`` threads share the cores and the clips lose what
    it takes from them; what does not fit before the last clip's end follows it;
 4. the clips, handed out largest first (by bytes, as the batch does: no read), each to the first free worker;
-5. the dataset step in the main process, with the CPU time it takes once warmed up, and the summary tables.
+5. the dataset step in the main process, with the CPU time it takes once warmed up, and the summary tables;
+6. the teardown: the forkserver stopped and reaped (the benchmark's batch child does it, so that its CPU is counted)
+   and the batch process's exit (both without their final garbage collections: :mod:`pipeline.batch.teardown`).
+
+:func:`bound` is what no schedule of these parts can beat on ``cores`` cores: the serial parts, plus the larger of
+the longest chain (start-up, a fork, the largest clip) and the rest's CPU time spread over every core.
 
 Not modelled: handing tasks and rows between processes (about a millisecond per clip, measured separately), the
 core that the clips' tail frees for the warm-up, the interpreter's exit, and anything a busy machine adds. A
@@ -49,6 +54,8 @@ class BatchParts:
     dataset_cold: float
     """The dataset step in a process that has not run the feature plugin before (the step without a warm-up)."""
     summary: float
+    teardown: float = 0.0
+    """The forkserver's stop and the batch process's exit, after the summary."""
 
 
 class Schedule(NamedTuple):
@@ -94,6 +101,21 @@ def predict(parts: BatchParts, workers: int, cores: int, warmup: bool = True) ->
     else:
         clips, dataset = plan.makespan, parts.dataset_cold
     phases = {"preamble": parts.preamble, "startup": ready, "clips": clips, "dataset": dataset,
-              "summary": parts.summary}
+              "summary": parts.summary, "teardown": parts.teardown}
     phases["total"] = sum(phases.values())
     return {k: round(v, 3) for k, v in phases.items()}
+
+
+def bound(parts: BatchParts, workers: int, cores: int) -> float:
+    """[s] the least wall time any schedule of ``parts`` can take with ``workers`` on ``cores`` free cores: the
+    serial parts (preamble, the warm dataset step, summary, teardown) plus the larger of the chain (the start-up
+    and a fork, then the clips on ``workers``: no less than the largest clip, nor than their sum over ``workers``)
+    and the CPU time of everything that can run meanwhile (the main start-up, the forkserver, a fork per worker,
+    the dataset warm-up, the clips) over ``cores``."""
+    if not 1 <= workers <= cores:
+        raise ValueError(f"the bound covers 1..cores workers, got {workers} on {cores} cores")
+    serial = parts.preamble + parts.dataset_warm + parts.summary + parts.teardown
+    ready = max(parts.main_startup, parts.zygote) + parts.fork
+    chain = ready + max(max(parts.clips, default=0.0), sum(parts.clips) / workers)
+    spread = (parts.main_startup + parts.zygote + workers * parts.fork + parts.warmup + sum(parts.clips)) / cores
+    return round(serial + max(chain, spread), 3)

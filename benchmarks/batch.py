@@ -15,18 +15,25 @@ iteration and no plots; the dataset step fits the default features (``pca``) ove
   :attr:`~pipeline.batch.driver.BatchResult.phases` (the main process's start-up until the clips are handed
   over, the largest-first schedule, the clips, the dataset step, the summary), the heavy libraries the main
   process had loaded when it handed the clips over (the dataset warm-up's thread may have imported its own by
-  then: scikit-learn, SciPy, Matplotlib), and Σ of the per-clip worker seconds.
+  then: scikit-learn, SciPy, Matplotlib), Σ of the per-clip worker seconds, and the ``teardown``: the forkserver's
+  stop (wall and CPU; the child stops and reaps it so that its CPU is counted) and the child's exit after its last
+  line (wall, and CPU: what the benchmark reaped less what the child had counted by then). The child ends as
+  ``synergy batch`` does, without the final garbage collections (:mod:`pipeline.batch.teardown`).
 * ``scaling``: 1 → 2 workers for each executor: end to end and for the clips phase alone (the part that runs on
   the workers; start-up and the dataset step run once in the main process whatever the worker count).
 * ``parts``: the CPU time of each part of a batch (:class:`benchmarks._batch_model.BatchParts`), which hardly depends
-  on the machine's load: the batch process's preamble, start-up and summary and each clip's CPU time (from the
-  1-worker local run), the pool's forkserver warm-up and a forked worker's start (in a fresh pool), each clip's
-  bytes, and the dataset step in fresh interpreters over that run's clips, cold (as it ran before the warm-up) and
-  after the warm-up (on the made-up trajectory, as the batch starts it), with the warm-up's own CPU time.
+  on the machine's load: the batch process's preamble, start-up, summary and teardown and each clip's CPU time
+  (from the 1-worker local run), the pool's forkserver warm-up and a forked worker's start (in a fresh pool), each
+  clip's bytes, and the dataset step in fresh interpreters over that run's clips, cold (as it ran before the
+  warm-up) and after the warm-up (on the made-up trajectory, as the batch starts it), with the warm-up's own CPU
+  time.
 * ``cost_model``: the wall time these parts predict on a quiet machine for 1 and 2 workers
   (:func:`benchmarks._batch_model.predict`), the predicted speedup (as it was without the warm-up, and for the same
   clips 2, 4 and 8 times over: how far the fixed start-up and dataset step amortise), beside the measured ones and
-  their ratio; a measured figure counts only when both runs were quiet (``quiet``, see
+  their ratio, and what no schedule of the same parts can beat with 2 workers (:func:`benchmarks._batch_model.bound`:
+  ``bound_2_workers_s``, ``bound_speedup``) with, in ``for_goal``, the 2-worker time the goal needs, the bound's
+  chain alone and the CPU time of what runs beside the clips that would have to go for the bound to allow the goal;
+  a measured figure counts only when both runs were quiet (``quiet``, see
   :mod:`benchmarks._load`); otherwise the row says the quiet measurement is missing.
 * ``import_costs``: where the serial start-up and the warm-up go, in CPU s in a fresh interpreter (bytecode cache
   on, each step's marginal cost after the ones before it): the forkserver's steps in its order (the plugin
@@ -64,6 +71,7 @@ import dataclasses
 import json
 import multiprocessing.forkserver
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -75,7 +83,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks._batch_model import BatchParts, predict
+from benchmarks._batch_model import BatchParts, bound, predict
 from benchmarks._data import HUMAN_CLIPS, REPO, clip
 from benchmarks._load import cores, open_window
 from pipeline.batch.clips import clip_bytes
@@ -99,10 +107,11 @@ print(json.dumps({"import_s": t1 - t0, "registry_s": time.perf_counter() - t1, "
 """
 
 _BATCH = """
-import json, sys, time
+import json, os, resource, sys, time
 from pathlib import Path
 import pipeline.batch.driver as driver
 from pipeline.batch import BatchOptions, run_batch
+from pipeline.batch.teardown import freeze_at_exit
 
 paths, config, out, workers, executor, heavy = json.loads(sys.argv[1])
 seen = {}
@@ -112,19 +121,34 @@ def handed_over(run):
         return run(*args, **kwargs)
     return wrapped
 driver.run_local, driver.run_dask = handed_over(driver.run_local), handed_over(driver.run_dask)
+
+def cpu_of(pid):
+    text = Path(f"/proc/{pid}/stat").read_text()
+    return sum(int(v) for v in text[text.rindex(")") + 2:].split()[11:15]) / os.sysconf("SC_CLK_TCK")
+
 if __name__ == "__main__":
+    freeze_at_exit()  # as synergy batch does (pipeline.batch.cli)
     options = BatchOptions(executor=executor, workers=workers, progress=False)
     preamble_cpu = time.process_time()
     result = run_batch([Path(p) for p in paths], config, Path(out), options)
-    print(json.dumps({"rows": result.rows, "failed": len(result.failed), "seconds": result.seconds,
-                      "phases": result.phases, "phases_cpu": result.phases_cpu, "warmup": result.warmup,
-                      "preamble_cpu": preamble_cpu, "dataset": result.dataset.get("status"),
-                      "main_heavy_at_handover": seen.get("heavy")}), flush=True)
     # End the local pool's forkserver and reap it, so its CPU and its workers' (it reaps them) are this child's,
     # counted by the benchmark's load window; left to exit on its own, it is an orphan nobody accounts for.
     import multiprocessing.forkserver as forkserver
-    if getattr(forkserver._forkserver, "_forkserver_pid", None) is not None:
+    stop = {"wall_s": 0.0, "cpu_s": 0.0}
+    pid = getattr(forkserver._forkserver, "_forkserver_pid", None)
+    if pid is not None:
+        before, reaped, wall = cpu_of(pid), resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()
         forkserver._forkserver._stop()
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        stop = {"wall_s": time.perf_counter() - wall,
+                "cpu_s": after.ru_utime + after.ru_stime - reaped.ru_utime - reaped.ru_stime - before}
+    reaped, me = resource.getrusage(resource.RUSAGE_CHILDREN), resource.getrusage(resource.RUSAGE_SELF)
+    print(json.dumps({"rows": result.rows, "failed": len(result.failed), "seconds": result.seconds,
+                      "phases": result.phases, "phases_cpu": result.phases_cpu, "warmup": result.warmup,
+                      "preamble_cpu": preamble_cpu, "dataset": result.dataset.get("status"),
+                      "main_heavy_at_handover": seen.get("heavy"), "forkserver_stop": stop,
+                      "cpu_at_end": me.ru_utime + me.ru_stime + reaped.ru_utime + reaped.ru_stime,
+                      "printed_at": time.time()}), flush=True)
 """
 
 
@@ -200,14 +224,31 @@ def _env(cache: Path | None) -> dict[str, str]:
     return env
 
 
-def _python(code: str, *args: str, env: dict[str, str]) -> tuple[dict[str, Any], float]:
-    start = time.perf_counter()
+@dataclasses.dataclass(frozen=True)
+class Child:
+    """A benchmark child's last JSON line, its wall time from launch to exit, its CPU time with everything it reaped
+    (``resource.RUSAGE_CHILDREN`` of this process across it: it is the only child then) and when it ended."""
+
+    result: dict[str, Any]
+    wall: float
+    cpu: float
+    ended_at: float
+
+
+def _child(code: str, *args: str, env: dict[str, str]) -> Child:
+    before, start = resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()
     done = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, cwd=REPO,
                           check=False, env=env)
-    wall = time.perf_counter() - start
+    wall, ended_at, after = time.perf_counter() - start, time.time(), resource.getrusage(resource.RUSAGE_CHILDREN)
     if done.returncode != 0:
         raise RuntimeError(f"benchmark child failed ({done.returncode}): {done.stderr[-3000:]}")
-    return json.loads(done.stdout.strip().splitlines()[-1]), wall
+    cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+    return Child(json.loads(done.stdout.strip().splitlines()[-1]), wall, cpu, ended_at)
+
+
+def _python(code: str, *args: str, env: dict[str, str]) -> tuple[dict[str, Any], float]:
+    child = _child(code, *args, env=env)
+    return child.result, child.wall
 
 
 def _startup(out: Path, cache: Path, paths: list[str]) -> dict[str, Any]:
@@ -235,7 +276,8 @@ def _throughput(executor: str, workers: int, out: Path, cache: Path, paths: list
                 config: Mapping[str, Any] = CONFIG) -> dict[str, Any]:
     window = open_window()
     args = json.dumps([paths, dict(config), str(out), workers, executor, HEAVY])
-    result, wall = _python(_BATCH, args, env=_env(cache))
+    child = _child(_BATCH, args, env=_env(cache))
+    result, wall = child.result, child.wall
     assert not result["failed"], result["rows"]
     rows = result["rows"]
     return {"benchmark": "batch", "figure": "throughput", "executor": executor, "workers": workers,
@@ -247,7 +289,12 @@ def _throughput(executor: str, workers: int, out: Path, cache: Path, paths: list
             "dataset_warmup": result["warmup"],
             "worker_seconds": round(sum(r["seconds"] for r in rows), 3),
             "worker_cpu_s": round(sum(r["cpu_seconds"] for r in rows), 3), "dataset": result["dataset"],
-            "main_heavy_at_handover": result["main_heavy_at_handover"], **window.close(),
+            "main_heavy_at_handover": result["main_heavy_at_handover"],
+            "teardown": {"forkserver_stop_s": round(result["forkserver_stop"]["wall_s"], 3),
+                         "forkserver_stop_cpu_s": round(result["forkserver_stop"]["cpu_s"], 3),
+                         "exit_s": round(child.ended_at - result["printed_at"], 3),
+                         "exit_cpu_s": round(child.cpu - result["cpu_at_end"], 3)},
+            **window.close(),
             "rows": [(r["clip"], r["frames"], r["seconds"], r["cpu_seconds"]) for r in rows]}
 
 
@@ -282,7 +329,8 @@ def _parts(one: dict[str, Any], out: Path, cache: Path, paths: list[str], config
                        sizes=tuple(clip_bytes(r["source"]) or 0 for r in rows), clips=tuple(clips),
                        warmup=dataset["warm"]["warmup"]["cpu_s"],
                        dataset_warm=dataset["warm"]["cpu"], dataset_cold=dataset["cold"]["cpu"],
-                       summary=one["main_cpu_s"]["summary"])
+                       summary=one["main_cpu_s"]["summary"],
+                       teardown=one["teardown"]["forkserver_stop_cpu_s"] + one["teardown"]["exit_cpu_s"])
     row = {"benchmark": "batch", "figure": "parts", "unit": "CPU seconds",
            **{k: (round(v, 3) if isinstance(v, float) else v) for k, v in vars(parts).items()
               if k not in ("frames", "sizes", "clips")},
@@ -321,6 +369,8 @@ def _cost_model(parts: BatchParts, one: dict[str, Any], two: dict[str, Any]) -> 
             "predicted_1_worker_s": p1, "predicted_2_workers_s": p2,
             "predicted_speedup": round(p1["total"] / p2["total"], 3),
             "predicted_speedup_without_warmup": round(before, 3), "predicted_speedup_dataset_times": larger,
+            "bound_2_workers_s": bound(parts, 2, n), "bound_speedup": round(p1["total"] / bound(parts, 2, n), 3),
+            "for_goal": _for_goal(parts, p1["total"], n),
             "measured_1_worker_s": one["seconds"], "measured_2_workers_s": two["seconds"],
             "measured_speedup": round(measured, 3),
             "measured_over_predicted_s": [round(one["seconds"] / p1["total"], 3),
@@ -332,6 +382,19 @@ def _cost_model(parts: BatchParts, one: dict[str, Any], two: dict[str, Any]) -> 
             "load_before": [one["load_before"], two["load_before"]],
             "load_after": [one["load_after"], two["load_after"]],
             "others_cores": [one["others_cores"], two["others_cores"]]}
+
+
+def _for_goal(parts: BatchParts, one_worker_s: float, cores_: int, goal: float = 1.7) -> dict[str, float]:
+    """What 2 workers must take for ``goal`` against ``one_worker_s``, the :func:`bound` of the parts as they are, and
+    how much CPU time of what runs beside the clips (the dataset warm-up, say, which a single worker's batch does
+    on its free core) would have to go for the bound to allow it (0 when it does)."""
+    needed = one_worker_s / goal
+    serial = parts.preamble + parts.dataset_warm + parts.summary + parts.teardown
+    spread = parts.main_startup + parts.zygote + 2 * parts.fork + parts.warmup + sum(parts.clips)
+    chain = serial + max(parts.main_startup, parts.zygote) + parts.fork + max(max(parts.clips), sum(parts.clips) / 2)
+    return {"needed_2_workers_s": round(needed, 3), "bound_2_workers_s": bound(parts, 2, cores_),
+            "chain_2_workers_s": round(chain, 3),
+            "cpu_to_cut_s": round(max(0.0, spread - cores_ * (needed - serial)), 3)}
 
 
 _IMPORTS = """

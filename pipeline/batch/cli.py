@@ -15,9 +15,14 @@ from pipeline.config import load_toml
 
 
 def cmd_batch(args: argparse.Namespace) -> int:
+    """``synergy batch``; the process then ends without its final garbage collections
+    (:func:`pipeline.batch.teardown.freeze_at_exit`)."""
     from pipeline.batch.driver import BatchOptions, run_batch
     from pipeline.batch.summary import format_table
+    from pipeline.batch.teardown import freeze_at_exit
     from pipeline.batch.worker import batch_table
+
+    freeze_at_exit()
 
     config: dict[str, Any] = load_toml(Path(args.config))
     if args.max_frames is not None:

@@ -8,6 +8,9 @@ sources, it warms itself once as a worker would (:func:`~pipeline.batch.worker.w
 short retarget (:func:`rehearse`: the first :data:`REHEARSAL_FRAMES` frames of the batch's smallest clip, into a
 temporary folder that is then removed), so that every worker forked from it starts with all of it loaded. The
 start-up is then paid once for any number of workers, on one core, while the batch process uses the other.
+Once warm, it moves what it holds into the garbage collector's permanent generation (``gc.freeze``, as Python's
+documentation advises before forking): the forked workers' collections never walk those objects (nor write to their
+pages), and the forkserver's own exit skips its final collections (:mod:`pipeline.batch.teardown`).
 
 The rehearsal writes nothing into the batch and changes no result (a worker runs each clip exactly as a fresh
 process would; the tests check the rows and artifacts). Whatever goes wrong here is recorded in :data:`REPORT`,
@@ -16,6 +19,7 @@ never raised: a forkserver whose preload raised would break the pool, and the cl
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import tempfile
@@ -32,7 +36,8 @@ REHEARSAL_FRAMES = 24
 REPORT: dict[str, Any] = {"warmed": False}
 """What the warm-up did, as a forked worker inherits it: ``warmed``, ``rehearsed`` (the clip's file name),
 ``cpu_s`` (this process's CPU time when it was done, from its start), ``warm_cpu_s`` (when the plugins and the robot
-were loaded) and ``rehearsal_cpu_s`` (the rehearsal's share), ``error``."""
+were loaded) and ``rehearsal_cpu_s`` (the rehearsal's share), ``frozen`` (the objects it froze for its workers: see the
+module docstring), ``error``."""
 
 
 def spec(config: Mapping[str, Any], sources: Sequence[str | Path]) -> str:
@@ -79,7 +84,8 @@ def warm(config: Mapping[str, Any], sources: Sequence[str | Path]) -> None:
 
 
 def warm_from_env() -> None:
-    """:func:`warm` with the batch named by :data:`ENV`; nothing when it is unset or not readable."""
+    """:func:`warm` with the batch named by :data:`ENV`, then freeze what it loaded (the module docstring); nothing
+    when it is unset or not readable."""
     text = os.environ.get(ENV)
     if not text:
         return
@@ -90,6 +96,11 @@ def warm_from_env() -> None:
         REPORT["error"] = f"{ENV} is not a batch spec ({exc})"
         return
     warm(config, sources)
+    from pipeline.batch.teardown import freeze_at_exit
+
+    gc.freeze()
+    REPORT["frozen"] = gc.get_freeze_count()
+    freeze_at_exit()
 
 
 warm_from_env()

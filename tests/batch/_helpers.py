@@ -38,11 +38,13 @@ def raises_once(clip_path: str, config: Mapping[str, Any], out_dir: str, clip_id
 def zygote_probe(clip_path: str, config: Mapping[str, Any], out_dir: str, clip_id: str | None = None
                  ) -> dict[str, Any]:
     """What a pool worker holds before it runs anything: the report of the process it was forked from
-    (:mod:`pipeline.batch.zygote`), which of the retarget's libraries are loaded already, and its pids."""
+    (:mod:`pipeline.batch.zygote`), which of the retarget's libraries are loaded already, its pids, and how many
+    objects it inherited frozen (``gc.get_freeze_count``)."""
+    import gc
     import sys
 
     from pipeline.batch import zygote
 
     wanted = ("pinocchio", "mujoco", "numba", "pipeline.robot.ik")
     return {"clip": clip_id, "status": "ok", "zygote": dict(zygote.REPORT), "pid": os.getpid(), "ppid": os.getppid(),
-            "loaded": [m for m in wanted if m in sys.modules]}
+            "loaded": [m for m in wanted if m in sys.modules], "frozen": gc.get_freeze_count()}

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from benchmarks import _load
-from benchmarks._batch_model import BatchParts, overlap, predict, schedule
+from benchmarks._batch_model import BatchParts, bound, overlap, predict, schedule
 from benchmarks._load import is_quiet, open_window
 
 
@@ -58,6 +58,29 @@ def test_predict_adds_the_parts_as_the_batch_runs_them() -> None:
     assert cold["clips"] == pytest.approx(10.0) and cold["dataset"] == pytest.approx(3.0)
     with pytest.raises(ValueError, match=r"1\.\.cores"):
         predict(parts(), 3, 2)
+
+
+def test_the_teardown_follows_the_summary_whatever_the_workers() -> None:
+    one, two = predict(parts(teardown=0.3), 1, 2), predict(parts(teardown=0.3), 2, 2)
+    assert one["teardown"] == two["teardown"] == pytest.approx(0.3)
+    assert one["total"] == pytest.approx(predict(parts(), 1, 2)["total"] + 0.3)
+    assert two["total"] == pytest.approx(predict(parts(), 2, 2)["total"] + 0.3)
+
+
+def test_the_bound_is_the_serial_parts_plus_the_chain_or_the_cpu_over_the_cores() -> None:
+    # the 10 s clip is the chain: start-up 1.55 s, then that clip; serial 0.5 + 0.4 + 0.1
+    assert bound(parts(), 2, 2) == pytest.approx(1.0 + 1.55 + 10.0)
+    # even clips: the CPU time beside them (0.2 + 1.5 + 2 x 0.05 + 2.0 + 12) over 2 cores beats the chain (1.55 + 6)
+    even = parts(clips=(4.0, 4.0, 4.0))
+    assert bound(even, 2, 2) == pytest.approx(1.0 + (0.2 + 1.5 + 0.1 + 2.0 + 12.0) / 2)
+    # one worker: its clips in a row
+    assert bound(even, 1, 2) == pytest.approx(1.0 + 1.55 + 12.0)
+    # no schedule the model knows beats it
+    for p in (parts(), even, parts(warmup=0.0), parts(teardown=0.7)):
+        for workers in (1, 2):
+            assert bound(p, workers, 2) <= predict(p, workers, 2)["total"] + 1e-9
+    with pytest.raises(ValueError, match=r"1\.\.cores"):
+        bound(parts(), 3, 2)
 
 
 def test_quiet_means_a_low_load_before_and_few_other_processes_during() -> None:

@@ -1,6 +1,7 @@
 """The local pool's warm forkserver (issue #24, :mod:`pipeline.batch.zygote`): its workers are forked with the
 plugins, the robot and the retarget's lazy imports loaded by one short rehearsal, which leaves nothing behind, and
-a bad batch is recorded there, never raised. (That a forked worker's artifacts are those of a fresh process:
+a bad batch is recorded there, never raised; what it loaded is frozen for the garbage collector before any worker
+forks. (That a forked worker's artifacts are those of a fresh process:
 ``test_dask_gives_bit_identical_artifacts`` compares this pool's batch with Dask's spawned workers.)"""
 
 from __future__ import annotations
@@ -51,6 +52,8 @@ def test_workers_fork_from_a_process_that_rehearsed_the_batch(tmp_path: Path) ->
         assert 0 < row["zygote"]["warm_cpu_s"] <= row["zygote"]["cpu_s"] and row["zygote"]["rehearsal_cpu_s"] > 0
         assert row["loaded"] == ["pinocchio", "mujoco", "numba", "pipeline.robot.ik"]  # before any task ran
         assert row["ppid"] != report["pid"]  # forked by the forkserver, not spawned by the batch
+        # the forkserver froze what it loaded before forking: the worker's collections never walk it
+        assert row["zygote"]["frozen"] > 10_000 and row["frozen"] > 10_000, row
     assert not list((tmp_path / "tmp").iterdir())  # the rehearsal's folder is gone
     assert not list((tmp_path / "out").iterdir())
 
