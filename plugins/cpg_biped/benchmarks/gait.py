@@ -5,11 +5,11 @@ reproduction saved (``benchmarks/cpg.py --out STUDY_DIR``: ``<algorithm>_seed<k>
 seed prints one JSON line: 20 s deterministic walks (v0 = 0.05, 0.125, 0.2 m/s) on flat ground, with 150 g on the
 right shank, up and down a 1° slope and over a seesaw-like sheet, and the return map on the right touch-down section
 (``synergy_cpg_biped.touchdown_map``; for the NGnet learners with the held action and the policy clock in the
-state). ``--algorithm pgpe`` or ``bo``: the learned θ of the compact feedback, walks and touch-down map only. The
-NGnet learners (policy mean) also get the full-state linearised return map's eigenvalues (ch. 3.5.4), the Lyapunov
-spectrum of the sampled closed loop as per-stride multipliers (the generalisation of the return map's eigenvalues to
-a gait that is no exact periodic orbit; see ``synergy_cpg_biped.analysis``) and the 1-D step-length return map's
-slope (as Fig. 3.12).
+state). ``--algorithm pgpe``, ``bo`` or ``cmaes``: the learned θ of the compact feedback, walks and touch-down map
+only. The NGnet learners (policy mean) also get the full-state linearised return map's eigenvalues (ch. 3.5.4), the
+Lyapunov spectrum of the sampled closed loop as per-stride multipliers (the generalisation of the return map's
+eigenvalues to a gait that is no exact periodic orbit; see ``synergy_cpg_biped.analysis``) and the 1-D step-length
+return map's slope (as Fig. 3.12).
 """
 
 from __future__ import annotations
@@ -162,7 +162,7 @@ def main(argv: list[str] | None = None) -> int:
         z = np.load(os.path.join(args.study_dir, f))
         if int(z["trials_to_success"]) < 0:
             continue
-        if args.algorithm in ("pgpe", "bo"):  # the compact feedback: theta[:10] is the learned θ
+        if args.algorithm in ("pgpe", "bo", "cmaes"):  # the compact feedback: theta[:10] is the learned θ
             result = analyse_pgpe(z["theta"], args.samples, args.seconds, seed)
         else:
             result = analyse(z["theta"], args.samples, args.seconds, seed, args.learn_dt, maps=not args.no_maps,
