@@ -119,3 +119,28 @@ def bound(parts: BatchParts, workers: int, cores: int) -> float:
     chain = ready + max(max(parts.clips, default=0.0), sum(parts.clips) / workers)
     spread = (parts.main_startup + parts.zygote + workers * parts.fork + parts.warmup + sum(parts.clips)) / cores
     return round(serial + max(chain, spread), 3)
+
+
+def for_goal(parts: BatchParts, one_worker_s: float, cores: int, goal: float = 1.7) -> dict[str, float]:
+    """What a ``goal`` speedup of 2 workers over ``one_worker_s`` (the 1-worker batch's time) needs of ``parts``:
+
+    * ``needed_2_workers_s``: the 2 workers' time it needs, beside :func:`bound` (``bound_2_workers_s``) and the
+      bound's chain alone (``chain_2_workers_s``: the serial parts, the start-up, the clips on 2 workers);
+    * ``cpu_to_cut_s``: the CPU time of what runs beside the clips that would have to go, with nothing else changed,
+      for the bound's CPU term to allow it (work that a 1-worker batch does on its free core, such as the dataset
+      warm-up, shortens only the 2 workers' time);
+    * ``fixed_s`` and ``fixed_s_max``: the serial parts and the start-up (the forkserver, a fork) as they are, and
+      the most they may take for the goal with the clips as they are, perfectly balanced and nothing beside them:
+      ``(C - goal * M) / (goal - 1)`` with ``C`` the clips' CPU time and ``M`` the larger of the largest clip and
+      ``C / 2`` (negative: no start-up can reach it with these clips).
+    """
+    needed = one_worker_s / goal
+    serial = parts.preamble + parts.dataset_warm + parts.summary + parts.teardown
+    ready = max(parts.main_startup, parts.zygote) + parts.fork
+    total = sum(parts.clips)
+    most = max(max(parts.clips, default=0.0), total / 2)
+    spread = parts.main_startup + parts.zygote + 2 * parts.fork + parts.warmup + total
+    return {"needed_2_workers_s": round(needed, 3), "bound_2_workers_s": bound(parts, 2, cores),
+            "chain_2_workers_s": round(serial + ready + most, 3),
+            "cpu_to_cut_s": round(max(0.0, spread - cores * (needed - serial)), 3),
+            "fixed_s": round(serial + ready, 3), "fixed_s_max": round((total - goal * most) / (goal - 1), 3)}

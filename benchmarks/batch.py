@@ -31,8 +31,8 @@ iteration and no plots; the dataset step fits the default features (``pca``) ove
   (:func:`benchmarks._batch_model.predict`), the predicted speedup (as it was without the warm-up, and for the same
   clips 2, 4 and 8 times over: how far the fixed start-up and dataset step amortise), beside the measured ones and
   their ratio, and what no schedule of the same parts can beat with 2 workers (:func:`benchmarks._batch_model.bound`:
-  ``bound_2_workers_s``, ``bound_speedup``) with, in ``for_goal``, the 2-worker time the goal needs, the bound's
-  chain alone and the CPU time of what runs beside the clips that would have to go for the bound to allow the goal;
+  ``bound_2_workers_s``, ``bound_speedup``) and, in ``for_goal`` (:func:`benchmarks._batch_model.for_goal`), what
+  the goal needs of these parts;
   a measured figure counts only when both runs were quiet (``quiet``, see
   :mod:`benchmarks._load`); otherwise the row says the quiet measurement is missing.
 * ``import_costs``: where the serial start-up and the warm-up go, in CPU s in a fresh interpreter (bytecode cache
@@ -83,7 +83,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks._batch_model import BatchParts, bound, predict
+from benchmarks._batch_model import BatchParts, bound, for_goal, predict
 from benchmarks._data import HUMAN_CLIPS, REPO, clip
 from benchmarks._load import cores, open_window
 from pipeline.batch.clips import clip_bytes
@@ -370,7 +370,7 @@ def _cost_model(parts: BatchParts, one: dict[str, Any], two: dict[str, Any]) -> 
             "predicted_speedup": round(p1["total"] / p2["total"], 3),
             "predicted_speedup_without_warmup": round(before, 3), "predicted_speedup_dataset_times": larger,
             "bound_2_workers_s": bound(parts, 2, n), "bound_speedup": round(p1["total"] / bound(parts, 2, n), 3),
-            "for_goal": _for_goal(parts, p1["total"], n),
+            "for_goal": for_goal(parts, p1["total"], n),
             "measured_1_worker_s": one["seconds"], "measured_2_workers_s": two["seconds"],
             "measured_speedup": round(measured, 3),
             "measured_over_predicted_s": [round(one["seconds"] / p1["total"], 3),
@@ -382,19 +382,6 @@ def _cost_model(parts: BatchParts, one: dict[str, Any], two: dict[str, Any]) -> 
             "load_before": [one["load_before"], two["load_before"]],
             "load_after": [one["load_after"], two["load_after"]],
             "others_cores": [one["others_cores"], two["others_cores"]]}
-
-
-def _for_goal(parts: BatchParts, one_worker_s: float, cores_: int, goal: float = 1.7) -> dict[str, float]:
-    """What 2 workers must take for ``goal`` against ``one_worker_s``, the :func:`bound` of the parts as they are, and
-    how much CPU time of what runs beside the clips (the dataset warm-up, say, which a single worker's batch does
-    on its free core) would have to go for the bound to allow it (0 when it does)."""
-    needed = one_worker_s / goal
-    serial = parts.preamble + parts.dataset_warm + parts.summary + parts.teardown
-    spread = parts.main_startup + parts.zygote + 2 * parts.fork + parts.warmup + sum(parts.clips)
-    chain = serial + max(parts.main_startup, parts.zygote) + parts.fork + max(max(parts.clips), sum(parts.clips) / 2)
-    return {"needed_2_workers_s": round(needed, 3), "bound_2_workers_s": bound(parts, 2, cores_),
-            "chain_2_workers_s": round(chain, 3),
-            "cpu_to_cut_s": round(max(0.0, spread - cores_ * (needed - serial)), 3)}
 
 
 _IMPORTS = """

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from benchmarks import _load
-from benchmarks._batch_model import BatchParts, bound, overlap, predict, schedule
+from benchmarks._batch_model import BatchParts, bound, for_goal, overlap, predict, schedule
 from benchmarks._load import is_quiet, open_window
 
 
@@ -75,12 +75,27 @@ def test_the_bound_is_the_serial_parts_plus_the_chain_or_the_cpu_over_the_cores(
     assert bound(even, 2, 2) == pytest.approx(1.0 + (0.2 + 1.5 + 0.1 + 2.0 + 12.0) / 2)
     # one worker: its clips in a row
     assert bound(even, 1, 2) == pytest.approx(1.0 + 1.55 + 12.0)
-    # no schedule the model knows beats it
+    # the model's schedules of these parts are no faster
     for p in (parts(), even, parts(warmup=0.0), parts(teardown=0.7)):
         for workers in (1, 2):
             assert bound(p, workers, 2) <= predict(p, workers, 2)["total"] + 1e-9
     with pytest.raises(ValueError, match=r"1\.\.cores"):
         bound(parts(), 3, 2)
+
+
+def test_what_the_goal_needs_of_the_parts() -> None:
+    even = parts(clips=(4.0, 4.0, 4.0))  # C = 12 s, balanced: M = 6 s; fixed 1.0 serial + 1.55 start-up
+    need = for_goal(even, 17.0, 2)
+    assert need["needed_2_workers_s"] == pytest.approx(10.0) and need["bound_2_workers_s"] == bound(even, 2, 2)
+    assert need["chain_2_workers_s"] == pytest.approx(1.0 + 1.55 + 6.0)
+    # 1.0 s serial leaves 9 s on 2 cores for the 15.8 s of CPU beside it (0.2 + 1.5 + 0.1 + 2.0 + 12): it fits
+    assert need["cpu_to_cut_s"] == 0.0
+    # against a 12 s batch: 2 x (12 / 1.7 - 1.0) = 12.12 s fit, 3.68 s too many
+    assert for_goal(even, 12.0, 2)["cpu_to_cut_s"] == pytest.approx(15.8 - 2 * (12.0 / 1.7 - 1.0), abs=1e-3)
+    # (12 - 1.7 * 6) / 0.7: at most 2.571 s of serial parts and start-up for 1.7x with these clips
+    assert need["fixed_s"] == pytest.approx(2.55) and need["fixed_s_max"] == pytest.approx(1.8 / 0.7, abs=1e-3)
+    # one clip of 10 s in 12: M = 10, more than 1.7 x of C / 2 already: no start-up can reach the goal
+    assert for_goal(parts(), 17.0, 2)["fixed_s_max"] < 0
 
 
 def test_quiet_means_a_low_load_before_and_few_other_processes_during() -> None:
