@@ -47,6 +47,7 @@ from plugins.riley.retime import held_still_overload, retarget_feasible
 from plugins.riley.scaling import human_lengths, robot_lengths, scale_keypoints
 from plugins.riley.torque import TorqueRelief
 from plugins.riley.touchdown import TouchdownBlend, release_weights
+from plugins.riley.trunk import trunk_model
 
 if TYPE_CHECKING:  # the IK, feasibility and the model pull Pinocchio, MuJoCo and SciPy: imported by retarget()
     from pipeline.robot import feasibility
@@ -397,7 +398,8 @@ class RileyRetargeter(Retargeter):
                                 lower=robot.lower, upper=robot.upper, rate=rate, sole_pos=sole_pos,
                                 sole_rot=sole_rot, sole_size=robot.description.feet.sole_size, stance=stance,
                                 chains=chs, keypoint_targets=tgt, keypoint_positions=reached,
-                                targets=robot_targets(robot), velocity_limit=vmax, human_angles=human)
+                                targets=robot_targets(robot), velocity_limit=vmax, human_angles=human,
+                                trunk=lambda: trunk_model(robot, point_kps, chs))
         report.update({**extra, "frames": n})
         unreachable = extra.get("time_scale_unreachable")
         if isinstance(unreachable, dict) and "note" in unreachable:

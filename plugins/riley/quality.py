@@ -12,13 +12,16 @@ there (a real limit) or inside it (an artefact of the retarget): ``at_limit``, `
 ``upstream_beyond`` / ``human_inside`` (shares of the frames at the limit), ``human_beyond_range`` (share of all
 frames); a joint at a limit in more than :data:`plugins.riley.limits.NOTE_SHARE` of the frames gets a note.
 ``reach`` (:mod:`.reach`) says per keypoint in which frames its target is out of the robot's reach or its chain
-at a limit, and gives the RMS over the reachable frames, the issue's "RMS where reachable" (target
-``reachable_keypoint_rms_m``, the same goal as ``keypoint_rms_m``); a keypoint missing the RMS target gets a note
-saying why.
+at a limit, or beyond what the robot's trunk can do (:mod:`.trunk`), and gives the RMS over the reachable frames,
+the issue's "RMS where reachable" (target ``reachable_keypoint_rms_m``, the same goal as ``keypoint_rms_m``); a
+keypoint missing the RMS target gets a note saying why. Each retarget's report is of its own output: in a
+``time_scale = 0`` search, the output kept (and its report) is the retarget at the time scale reported, so the
+targets are judged there, where the velocity bound no longer holds the joints back as it does at time scale 1.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +29,7 @@ import numpy as np
 
 from plugins.riley.limits import limit_breakdown, limit_notes
 from plugins.riley.reach import Chain, reach_notes, reach_report
+from plugins.riley.trunk import TrunkModel
 
 # What a good retarget reaches on HOAP-2 (the issue's targets); the report says which are met.
 TARGETS = {"keypoint_rms_m": 0.015, "foot_skate_mean_mm": 5.0, "penetration_max_mm": 2.0, "joint_limit_violations": 0}
@@ -36,13 +40,15 @@ def quality_report(*, keypoints: list[str], errors: np.ndarray, joint_pos: np.nd
                    sole_size: tuple[float, float], stance: np.ndarray,
                    chains: dict[str, Chain], keypoint_targets: np.ndarray, keypoint_positions: np.ndarray,
                    targets: dict[str, float] | None = None, velocity_limit: float = float("inf"),
-                   human_angles: tuple[tuple[int, ...], np.ndarray, np.ndarray | None] | None = None
-                   ) -> dict[str, Any]:
+                   human_angles: tuple[tuple[int, ...], np.ndarray, np.ndarray | None] | None = None,
+                   trunk: Callable[[], TrunkModel | None] | None = None) -> dict[str, Any]:
     """``errors`` (T, P) [m] keypoint errors; ``sole_pos`` (2, T, 3), ``sole_rot`` (2, T, 3, 3), ``stance`` (2, T);
     ``chains`` (:func:`plugins.riley.reach.chains`), ``keypoint_targets`` and ``keypoint_positions`` (T, P, 3) [m]
     the targets and where the robot put the keypoints; ``human_angles`` (joint indices, (T, J) [rad], (T, J) or
     None) the human's own and world angle of those joints (:func:`plugins.riley.limits.human_joint_angles`), for
-    ``joint_limit_human``."""
+    ``joint_limit_human``; ``trunk`` builds the robot's trunk (:func:`plugins.riley.trunk.trunk_model`) for the reach
+    report's ``beyond_trunk`` class, called only where the RMS over the reachable frames misses the target without
+    it."""
     per_kp = np.sqrt(np.mean(errors**2, axis=0))
     worst = int(np.argmax(per_kp))
     violations = int(np.sum((joint_pos < lower - 1e-9) | (joint_pos > upper + 1e-9)))
@@ -67,6 +73,10 @@ def quality_report(*, keypoints: list[str], errors: np.ndarray, joint_pos: np.nd
     at_vel[1:] = vel >= 0.99 * velocity_limit
     reach = reach_report(keypoints, chains, keypoint_targets, keypoint_positions, errors, joint_pos, lower, upper,
                          at_vel, goal["keypoint_rms_m"], joint_names, stance=np.asarray(stance, bool))
+    model = trunk() if trunk is not None and (reach["reachable_rms_m"] or 0.0) > goal["keypoint_rms_m"] else None
+    if model is not None:
+        reach = reach_report(keypoints, chains, keypoint_targets, keypoint_positions, errors, joint_pos, lower, upper,
+                             at_vel, goal["keypoint_rms_m"], joint_names, stance=np.asarray(stance, bool), trunk=model)
     reachable_rms = reach["reachable_rms_m"] if reach["reachable_rms_m"] is not None else float("inf")
     values = (("keypoint_rms_m", rms, "keypoint_rms_m"), ("reachable_keypoint_rms_m", reachable_rms, "keypoint_rms_m"),
               ("foot_skate_mean_mm", skate_mean, "foot_skate_mean_mm"),

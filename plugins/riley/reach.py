@@ -11,19 +11,27 @@ its length). In a frame the target of a keypoint is
 - **out of reach** when its distance from where the robot's root actually is lies outside that shell by more than
   the RMS target (then no joint angles bring it within the target), or
 - **at a limit** when a joint of its chain sits at a position limit (the demonstrated pose is outside the robot's
-  range); the pelvis, which no joint moves, is placed by the legs standing on the ground, so its chain is each
-  stance leg's joints (those of the robot's ``left_foot`` / ``right_foot`` frame) while that foot is in stance, or
+  range); the pelvis, which no joint moves, is placed by the legs standing on the ground, and so are the keypoints
+  that have no segment of their own (the hips, the chest, the head, the shoulders: they ride on the pelvis, moved
+  from it at most by the trunk's joints), so their chain holds each stance leg's joints too (those of the robot's
+  ``left_foot`` / ``right_foot`` frame) while that foot is in stance, or
+- **beyond the trunk**, for those keypoints (:mod:`.trunk`), when even the robot's trunk fitted freely to the
+  human's (its pelvis placed anywhere, its trunk joints anywhere in range) leaves the keypoint more than the RMS
+  target off: the human's trunk twists or leans in a way the robot's trunk joints cannot (HOAP-2 has no trunk yaw);
+  fitted only where the RMS over the reachable frames misses the target without this class, or
 - **too fast** when a joint of its chain moves at the IK's velocity bound (retiming, ``time_scale``, helps), or
 - **carried off**, for a limb root (no segments of its own), when the keypoint it hangs from (``upstream``: the
   chest for a shoulder, the pelvis for the chest and the hips) is itself off by more than the RMS target.
 
 :func:`reach_report` gives, per keypoint, the share of frames in each class (and of the frames missing the RMS
 target, the share explained by each), the frame ranges out of reach, and the RMS over the *reachable* frames
-(neither out of reach nor at a position limit) next to the RMS over all, and ``reachable_error``: how much of the
-reachable frames' squared error lies in frames with a joint at the velocity bound and in flight (no foot on the
-ground), and the RMS over the reachable frames that are neither (a note says so where the reachable RMS misses the
-target: on the jump twist at time scale 1, 95 % too fast and 0.85 cm over the rest). Any clip, any robot: the chains
-come from the robot's [frames] and its kinematic tree.
+(neither out of reach, nor at a position limit, nor beyond the trunk) next to the RMS over all, and
+``reachable_error``: how much of the reachable frames' squared error lies in frames with a joint at the velocity
+bound and in flight (no foot on the ground), and the RMS over the reachable frames that are neither (a note says so
+where the reachable RMS misses the target), and how much lies in flight with a joint at a position limit (a jump's
+flip: no sole holds the pelvis, and the IK's best fit for the limbs at their limits carries the trunk off).
+``trunk`` gives the trunk fit's frames and the human's twist beside the robot's range. Any clip, any robot: the
+chains come from the robot's [frames] and its kinematic tree.
 """
 
 from __future__ import annotations
@@ -36,6 +44,7 @@ import numpy as np
 
 from plugins.riley.dropouts import ranges
 from plugins.riley.scaling import TREE, robot_lengths, segment_key
+from plugins.riley.trunk import TWIST_KEYS, TrunkModel, trunk_fit, twist_angle
 
 if TYPE_CHECKING:
     from pipeline.robot.model import Robot
@@ -57,7 +66,8 @@ class Chain:
     upstream: str | None = None
     """The keypoint the root hangs from (its parent in the tree), None for the pelvis."""
     support: tuple[tuple[int, ...], ...] = ()
-    """The tree root's (pelvis's): the joints of the left and the right leg, which place it while that foot stands."""
+    """A keypoint with no segments of its own (the pelvis, the hips, the chest, the head, the shoulders): the joints
+    of the left and the right leg, which place the pelvis, and with it this keypoint, while that foot stands."""
 
     @property
     def length(self) -> float:
@@ -117,7 +127,7 @@ def chains(robot: Robot, keypoints: Sequence[str]) -> dict[str, Chain]:
         motion = np.max([np.linalg.norm(robot.frame_jacobian(frame, q)[:3, 6:], axis=0) for q in samples], axis=0)
         moving = tuple(sorted(int(j) - 2 for j in model.supports[joint] if int(j) >= 2 and motion[int(j) - 2] > 1e-6))
         support: tuple[tuple[int, ...], ...] = ()
-        if kp not in parents and all(f in robot.description.frames for f in FEET):
+        if not segments and all(f in robot.description.frames for f in FEET):
             support = tuple(_joints_to(robot, robot.keypoint_frame(f)) for f in FEET)
         out[kp] = Chain(root=root, segments=tuple(segments), joints=moving, upstream=parents.get(root),
                         support=support)
@@ -127,79 +137,131 @@ def chains(robot: Robot, keypoints: Sequence[str]) -> dict[str, Chain]:
 def reach_report(keypoints: Sequence[str], chain: dict[str, Chain], targets: np.ndarray, reached: np.ndarray,
                  errors: np.ndarray, joint_pos: np.ndarray, lower: np.ndarray, upper: np.ndarray,
                  at_velocity: np.ndarray, target_rms: float, names: Sequence[str],
-                 stance: np.ndarray | None = None) -> dict[str, Any]:
+                 stance: np.ndarray | None = None, trunk: TrunkModel | None = None) -> dict[str, Any]:
     """``targets`` / ``reached`` (T, P, 3) [m] the keypoint targets and where the robot put them, ``errors`` (T, P),
     ``joint_pos`` (T, n), ``at_velocity`` (T, n) joints at the velocity bound, ``stance`` (2, T) the feet in stance
-    (left, right; for the pelvis's support, none without it). Returns ``reachable_rms_m`` (over
-    every keypoint's reachable frames), ``reachable_share`` and ``by_keypoint`` (see the module docstring)."""
+    (left, right; for the limb roots' support, none without it), ``trunk`` the robot's trunk (:mod:`.trunk`: the
+    ``trunk`` class, fitted only where the RMS over the reachable frames without it misses ``target_rms``). Returns
+    ``reachable_rms_m`` (over every keypoint's reachable frames), ``reachable_share``, ``by_keypoint`` and ``trunk``
+    (see the module docstring)."""
     at_pos = (joint_pos <= lower + LIMIT_TOL) | (joint_pos >= upper - LIMIT_TOL)
     index = {k: i for i, k in enumerate(keypoints)}
+    n = len(errors)
     reachable = np.ones(errors.shape, bool)
-    by_kp: dict[str, Any] = {}
+    classes: dict[str, dict[str, Any]] = {}
     for i, kp in enumerate(keypoints):
         c = chain.get(kp)
         if c is None:
             continue
         joints = list(c.joints)
-        limited = at_pos[:, joints].any(axis=1) if joints else np.zeros(len(errors), bool)
-        fast = at_velocity[:, joints].any(axis=1) if joints else np.zeros(len(errors), bool)
+        limited = at_pos[:, joints].any(axis=1) if joints else np.zeros(n, bool)
+        fast = at_velocity[:, joints].any(axis=1) if joints else np.zeros(n, bool)
         if stance is not None:
             for side, leg in enumerate(c.support):
                 limited = limited | (stance[side] & at_pos[:, list(leg)].any(axis=1))
                 fast = fast | (stance[side] & at_velocity[:, list(leg)].any(axis=1))
                 joints = sorted(set(joints) | set(leg))
-        excess = np.zeros(len(errors))
+        excess = np.zeros(n)
         if c.segments and c.root in index:
             dist = np.linalg.norm(targets[:, i] - reached[:, index[c.root]], axis=-1)
             excess = np.maximum(dist - c.length, c.shortest - dist)
         far = excess > target_rms
         reachable[:, i] = ~(far | limited)
-        carried = np.zeros(len(errors), bool)
+        carried = np.zeros(n, bool)
         if not c.segments and c.upstream in index:
             carried = errors[:, index[c.upstream]] > target_rms
+        classes[kp] = {"joints": joints, "limited": limited, "fast": fast, "excess": excess, "far": far,
+                       "carried": carried, "trunk": np.zeros(n, bool), "fit": None}
+    trunk_entry = None
+    if trunk is not None and reachable.any() and np.sqrt(np.mean(errors[reachable] ** 2)) > target_rms:
+        trunk_entry = _trunk_class(trunk, keypoints, targets, errors, reachable, target_rms, classes)
+        trunk_entry["joints"] = [names[j] for j in trunk.joints]
+    by_kp: dict[str, Any] = {}
+    for i, kp in enumerate(keypoints):
+        if kp not in classes:
+            continue
+        c, k = chain[kp], classes[kp]
+        joints, limited, fast, far, carried, out = (k["joints"], k["limited"], k["fast"], k["far"], k["carried"],
+                                                    k["trunk"])
+        reachable[:, i] &= ~out
         off = errors[:, i] > target_rms
         n_off = max(int(off.sum()), 1)
         share = np.zeros(at_pos.shape[1])
         if limited.any():
             share[joints] = at_pos[limited][:, joints].mean(axis=0)
-        entry: dict[str, Any] = {
+        rest = off & ~far & ~limited & ~out
+        by_kp[kp] = {
             "root": c.root, "chain_length_m": c.length, "rms_m": float(np.sqrt(np.mean(errors[:, i] ** 2))),
             "reachable_rms_m": float(np.sqrt(np.mean(errors[reachable[:, i], i] ** 2)))
             if reachable[:, i].any() else None,
             "out_of_reach_share": float(far.mean()), "out_of_reach_ranges": ranges(np.flatnonzero(far), 10),
-            "out_of_reach_max_m": float(excess.max()) if far.any() else 0.0, "chain_shortest_m": c.shortest,
+            "out_of_reach_max_m": float(k["excess"].max()) if far.any() else 0.0, "chain_shortest_m": c.shortest,
             "at_position_limit_share": float(limited.mean()),
             "limit_joints": {names[j]: float(share[j]) for j in np.argsort(-share)[:3] if share[j] > 0},
+            "beyond_trunk_share": float(out.mean()), "trunk_fit_rms_m": k["fit"],
             "too_fast_share": float(fast.mean()),
             "off_frames": int(off.sum()),
             "off_explained": {"out_of_reach": float((off & far).sum() / n_off),
                               "at_position_limit": float((off & ~far & limited).sum() / n_off),
-                              "too_fast": float((off & ~far & ~limited & fast).sum() / n_off),
-                              "carried": float((off & ~far & ~limited & ~fast & carried).sum() / n_off),
-                              "none": float((off & ~far & ~limited & ~fast & ~carried).sum() / n_off)},
+                              "beyond_trunk": float((off & ~far & ~limited & out).sum() / n_off),
+                              "too_fast": float((rest & fast).sum() / n_off),
+                              "carried": float((rest & ~fast & carried).sum() / n_off),
+                              "none": float((rest & ~fast & ~carried).sum() / n_off)},
             "upstream": c.upstream,
         }
-        by_kp[kp] = entry
     return {"reachable_rms_m": float(np.sqrt(np.mean(errors[reachable] ** 2))) if reachable.any() else None,
-            "reachable_share": float(reachable.mean()), "by_keypoint": by_kp,
-            "reachable_error": _error_split(errors, reachable, np.any(at_velocity, axis=1), stance)}
+            "reachable_share": float(reachable.mean()), "by_keypoint": by_kp, "trunk": trunk_entry,
+            "reachable_error": _error_split(errors, reachable, np.any(at_velocity, axis=1), stance, at_pos.any(axis=1))}
+
+
+def _trunk_class(trunk: TrunkModel, keypoints: Sequence[str], targets: np.ndarray, errors: np.ndarray,
+                 reachable: np.ndarray, target_rms: float, classes: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """Fit the robot's trunk to the human's (:func:`plugins.riley.trunk.trunk_fit`) in the frames where a trunk
+    keypoint is reachable by its chain but off by more than ``target_rms``; set each trunk keypoint's ``trunk``
+    class (its residual in the fit over ``target_rms`` by more than the grid's resolution) and ``fit`` (the RMS of
+    its residual over the fitted frames) in ``classes``; return the report's ``trunk`` entry."""
+    group = [k for k in trunk.keypoints if k in classes]
+    cols = [keypoints.index(k) for k in group]
+    rows = [trunk.keypoints.index(k) for k in group]
+    fitted = np.any(reachable[:, cols] & (errors[:, cols] > target_rms), axis=1)
+    residual = np.full((len(errors), len(trunk.keypoints)), np.nan)
+    if len(group) == len(trunk.keypoints) and fitted.any():
+        residual = trunk_fit(trunk, targets[:, cols], fitted)
+    out = np.nan_to_num(residual - trunk.resolution, nan=0.0) > target_rms
+    for k, r in zip(group, rows, strict=True):
+        classes[k]["trunk"] = out[:, r]
+        classes[k]["fit"] = float(np.sqrt(np.mean(residual[fitted, r] ** 2))) if fitted.any() else None
+    entry: dict[str, Any] = {"keypoints": list(trunk.keypoints), "joints": list(trunk.joints),
+                             "fitted_frames": int(fitted.sum()), "frames_beyond": int(out.any(axis=1).sum()),
+                             "robot_twist_range_deg": trunk.twist_range_deg, "human_twist_deg": None}
+    if trunk.twist_range_deg is not None and all(k in group for k in TWIST_KEYS):
+        twist = np.abs(np.degrees(twist_angle(targets[:, cols], group)))
+        beyond = out.any(axis=1)
+        entry["human_twist_deg"] = {"median": float(np.median(twist)), "p90": float(np.percentile(twist, 90)),
+                                    "median_beyond": float(np.median(twist[beyond])) if beyond.any() else None}
+    return entry
 
 
 def _error_split(errors: np.ndarray, reachable: np.ndarray, too_fast: Any,
-                 stance: np.ndarray | None) -> dict[str, Any]:
+                 stance: np.ndarray | None, at_limit: Any = None) -> dict[str, Any]:
     """Where the reachable frames' squared error lies: the share in frames with a joint at the velocity bound
-    (``too_fast``, (T,)), in flight (no foot in ``stance``), and the RMS over the reachable frames that are
-    neither. A keypoint counts as reachable while the joints that move it are free, but the IK trades every
-    keypoint against the others: where the whole body is at its velocity bound (a jump's twist), the limb roots
-    (pelvis, hips, shoulders), which no chain joint explains, are off with it."""
+    (``too_fast``, (T,)), in flight (no foot in ``stance``), in flight with a joint at a position limit
+    (``at_limit``, (T,)), and the RMS over the reachable frames that are neither too fast nor in flight. A keypoint
+    counts as reachable while the joints that move it are free, but the IK trades every keypoint against the
+    others: where the whole body is at its velocity bound, or in flight (no sole holds the pelvis: it goes where the
+    whole body's best fit puts it) with limbs at their limits (a jump's flip), the limb roots (pelvis, hips,
+    shoulders), which no chain joint explains, are off with it."""
     too_fast = np.asarray(too_fast, dtype=bool)
     flight = np.zeros(len(errors), bool) if stance is None else ~np.asarray(stance, bool).any(axis=0)
+    limit = np.zeros(len(errors), bool) if at_limit is None else np.asarray(at_limit, dtype=bool)
     sq = np.where(reachable, errors**2, 0.0)
     total = float(sq.sum())
     rest = reachable & ~(too_fast | flight)[:, None]
     return {"too_fast_frames": int(too_fast.sum()), "flight_frames": int(flight.sum()),
+            "flight_at_limit_frames": int((flight & limit).sum()),
             "too_fast_share": float(sq[too_fast].sum() / total) if total > 0 else 0.0,
             "flight_share": float(sq[flight].sum() / total) if total > 0 else 0.0,
+            "flight_at_limit_share": float(sq[flight & limit].sum() / total) if total > 0 else 0.0,
             "rms_m_neither": float(np.sqrt(np.mean(errors[rest] ** 2))) if rest.any() else None}
 
 
@@ -216,8 +278,23 @@ def reach_notes(report: dict[str, Any], target_rms: float, most: int = 5) -> lis
             f"the RMS over the reachable frames ({report['reachable_rms_m'] * 100:.2f} cm) misses the target: "
             f"{split['too_fast_share']:.0%} of its squared error is in the {split['too_fast_frames']} frames with a "
             f"joint at the velocity bound (too fast: see time_scale_needed) and {split['flight_share']:.0%} in the "
-            f"{split['flight_frames']} frames with no foot on the ground; over the reachable frames that are neither: "
-            + ("none" if neither is None else f"{neither * 100:.2f} cm"))
+            f"{split['flight_frames']} frames with no foot on the ground "
+            f"({split.get('flight_at_limit_share', 0.0):.0%} in the {split.get('flight_at_limit_frames', 0)} of "
+            "those with a joint at a position limit: no sole holds "
+            "the pelvis, which goes where the whole body's best fit puts it); over the reachable frames that are "
+            "neither: " + ("none" if neither is None else f"{neither * 100:.2f} cm"))
+    trunk = report.get("trunk")
+    if trunk:
+        twist = trunk.get("human_twist_deg")
+        span = trunk.get("robot_twist_range_deg")
+        told = "" if not twist or span is None else (
+            f"; the human's shoulders twist {twist['median']:.0f}° (median, 90th percentile {twist['p90']:.0f}°) "
+            f"against the hips, the robot's trunk {span[0]:.0f}° to {span[1]:.0f}°")
+        notes.append(
+            f"the robot's trunk ({', '.join(trunk['joints']) or 'no joints'}) fitted to the human's in the "
+            f"{trunk['fitted_frames']} frames where a trunk keypoint is off: its best fit leaves one more than "
+            f"{target_rms * 100:.1f} cm off in {trunk['frames_beyond']} of them (beyond the trunk: out of reach)"
+            + told)
     for kp, e in rows[:most]:
         if e["rms_m"] <= target_rms:
             break
@@ -226,6 +303,10 @@ def reach_notes(report: dict[str, Any], target_rms: float, most: int = 5) -> lis
             f"{e['reachable_rms_m'] * 100:.1f} cm over its reachable frames"
         x = e["off_explained"]
         carried = f"{x['carried']:.0%} carried off with {e['upstream']} (off itself), " if x["carried"] else ""
+        fit = e.get("trunk_fit_rms_m")
+        trunk_part = "" if fit is None else (
+            f"{x['beyond_trunk']:.0%} beyond the trunk (the robot's trunk, its pelvis placed freely, leaves it "
+            f"{fit * 100:.1f} cm off (RMS) in the frames it was fitted), ")
         reach = (f"its target is out of reach (more than {target_rms * 100:.1f} cm outside "
                  f"{e['chain_shortest_m'] * 100:.1f}-{e['chain_length_m'] * 100:.1f} cm from the robot's {e['root']}) "
                  f"in {e['out_of_reach_share']:.0%} of frames and ") if e["chain_length_m"] > 0 else ""
@@ -234,6 +315,7 @@ def reach_notes(report: dict[str, Any], target_rms: float, most: int = 5) -> lis
             f"position limit in {e['at_position_limit_share']:.0%} of frames (most: {joints}); of its "
             f"{e['off_frames']} frames off by more "
             f"than {target_rms * 100:.1f} cm, {x['out_of_reach']:.0%} out of reach, {x['at_position_limit']:.0%} "
-            f"at a position limit, {x['too_fast']:.0%} at the velocity bound (too fast: see time_scale_needed), "
-            f"{carried}{x['none']:.0%} none of these (the scaled pose does not fit the robot's proportions)")
+            f"at a position limit, {trunk_part}{x['too_fast']:.0%} at the velocity bound (too fast: see "
+            f"time_scale_needed), {carried}{x['none']:.0%} none of these (the scaled pose does not fit the robot's "
+            "proportions, or the IK trades it for others)")
     return notes

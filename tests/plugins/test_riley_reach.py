@@ -43,10 +43,12 @@ def test_chains_come_from_the_robot(robot_name):
         assert elbow.shortest == pytest.approx(elbow.length)  # one segment: the elbow is on a sphere
     assert chain["pelvis"].segments == () and chain["pelvis"].joints == () and chain["pelvis"].upstream is None
     assert chain["left_shoulder"].upstream == chain["left_hand"].upstream == "chest"
-    # the pelvis is placed by the legs: each leg's joints, foot frame included (and nothing else has a support)
-    assert [set(leg) for leg in chain["pelvis"].support] == [
-        set(robot.joint_group_indices("left_leg")), set(robot.joint_group_indices("right_leg"))]
-    assert all(c.support == () for k, c in chain.items() if k != "pelvis")
+    # the pelvis is placed by the legs: each leg's joints, foot frame included; so are the keypoints riding on it
+    # with no segment of their own (hips, chest, head, shoulders), and no keypoint with segments has a support
+    legs = [set(robot.joint_group_indices("left_leg")), set(robot.joint_group_indices("right_leg"))]
+    for k in ("pelvis", "left_hip", "right_hip", "chest", "head", "left_shoulder", "right_shoulder"):
+        assert [set(leg) for leg in chain[k].support] == legs, k
+    assert all(c.support == () for c in chain.values() if c.segments)
     assert chain["chest"].upstream == chain["right_hip"].upstream == "pelvis"
 
 
@@ -138,6 +140,52 @@ def test_the_pelvis_is_at_a_limit_while_a_stance_leg_is():
     no_stance = reach_report(kps, chain, pos, pos, errors, joint_pos, robot.lower, robot.upper,
                              np.zeros_like(joint_pos, bool), 0.015, robot.joint_names)
     assert no_stance["by_keypoint"]["pelvis"]["at_position_limit_share"] == 0.0
+
+
+def test_the_keypoints_riding_on_the_pelvis_share_its_stance_limits_and_the_limbs_do_not():
+    """A hip (rigid on the pelvis) and a shoulder (on it through the trunk's joints) are at a limit in the frames a
+    stance leg's joint is; an elbow, judged from where the robot's shoulder is, is not."""
+    robot = load_robot("hoap2")
+    kps = ["pelvis", "left_hip", "left_shoulder", "left_elbow"]
+    chain = chains(robot, kps)
+    n = 10
+    left = chain["pelvis"].support[0]
+    joint_pos = np.tile((robot.lower + robot.upper) / 2, (n, 1))
+    joint_pos[:6, left[1]] = robot.upper[left[1]]  # frames 0-5; the left foot stands in frames 0-3 only
+    stance = np.zeros((2, n), bool)
+    stance[0, :4] = True
+    pos = np.zeros((n, 4, 3))
+    pos[:, 3, 0] = chain["left_elbow"].length  # the elbow's target on its sphere about the shoulder
+    errors = np.full((n, 4), 0.02)
+    rep = reach_report(kps, chain, pos, pos, errors, joint_pos, robot.lower, robot.upper,
+                       np.zeros_like(joint_pos, bool), 0.015, robot.joint_names, stance=stance)["by_keypoint"]
+    for k in ("pelvis", "left_hip", "left_shoulder"):
+        assert rep[k]["at_position_limit_share"] == 0.4, k
+        assert rep[k]["limit_joints"] == {robot.joint_names[left[1]]: 1.0}, k
+    assert rep["left_elbow"]["at_position_limit_share"] == 0.0 and rep["left_elbow"]["reachable_rms_m"] == 0.02
+
+
+def test_flight_with_a_joint_at_a_limit_is_split_out():
+    robot = load_robot("hoap2")
+    kps = ["pelvis", "chest"]
+    chain = chains(robot, kps)
+    n = 8
+    errors = np.full((n, 2), 0.01)
+    errors[6:] = 0.05
+    joint_pos = np.tile((robot.lower + robot.upper) / 2, (n, 1))
+    arm = robot.joint_group_indices("left_arm")[0]  # moves neither keypoint: both stay reachable
+    joint_pos[[1, 6], arm] = robot.lower[arm]
+    stance = np.zeros((2, n), bool)
+    stance[:, :4] = True  # frames 4-7 in flight; frame 6 with a joint at a limit, frame 1 on the ground
+    pos = np.zeros((n, 2, 3))
+    rep = reach_report(kps, chain, pos, pos, errors, joint_pos, robot.lower, robot.upper,
+                       np.zeros_like(joint_pos, bool), 0.015, robot.joint_names, stance=stance)
+    split = rep["reachable_error"]
+    sq = errors**2
+    assert rep["reachable_share"] == 1.0
+    assert split["flight_frames"] == 4 and split["flight_at_limit_frames"] == 1
+    assert split["flight_at_limit_share"] == pytest.approx(sq[6].sum() / sq.sum())
+    assert split["flight_share"] == pytest.approx(sq[4:].sum() / sq.sum())
 
 
 @pytest.fixture(scope="module")
