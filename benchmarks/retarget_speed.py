@@ -5,7 +5,11 @@ on the same targets; then every shared human clip (``../shared/data/mocap``, or 
 by both, with the largest joint difference [rad] between their trajectories (#24: ≤ 1e-6).
 
     python -m benchmarks.retarget_speed [--baseline REV] [--new PATH] [--robot hoap2] [--repeat 2] [--speed-only]
-                                        [--equality-only] [--perturb 1e-15]
+                                        [--equality-only] [--perturb 1e-15] [--options JSON] [--mink]
+
+``--options '{"active_set": "exact"}'`` times a third series, this checkout with those riley options, beside its
+defaults (ratios of each over the baseline, per round too); ``--mink`` times mink-style IK (2 it/frame, daqp) on the
+targets riley solved in the new tree's processes, and prints riley's frames/s over it (#19's goal: 1.5x).
 
 ``--new PATH`` times another checkout instead of this one (e.g. a worktree with only the solver's files changed).
 ``--perturb 1e-15`` also retargets each clip with the baseline on markers scaled by 1 + 1e-15 and prints how far
@@ -54,9 +58,11 @@ def _clip_path(name: str) -> Path:
     return clip(name)
 
 
-def _worker(path: str, robot: str, out: str, plain: bool, once: bool, perturb: float = 0.0) -> None:
+def _worker(path: str, robot: str, out: str, plain: bool, once: bool, perturb: float = 0.0,
+            options: dict[str, Any] | None = None, mink: bool = False) -> None:
     """In a fresh process of the checkout on ``sys.path``: retarget twice, time the second (``once``: once, timed),
-    save the trajectory; ``perturb``: the markers scaled by ``1 + perturb`` first."""
+    save the trajectory; ``perturb``: the markers scaled by ``1 + perturb`` first; ``options``: riley's options;
+    ``mink``: also mink-style IK on the targets riley solved (:func:`benchmarks.retarget.mink_ik`, 2 it/frame)."""
     from threadpoolctl import threadpool_limits
 
     from benchmarks.retarget_quality import _ingest
@@ -70,7 +76,7 @@ def _worker(path: str, robot: str, out: str, plain: bool, once: bool, perturb: f
         motion = dataclasses.replace(motion, markers=motion.markers * (1.0 + perturb))
     row: dict[str, Any] = {"frames": int(motion.markers.shape[0])}
     with threadpool_limits(1):
-        retargeter = RileyRetargeter(RileyConfig(plot=False))
+        retargeter = RileyRetargeter(RileyConfig(plot=False, **(options or {})))
         ctx = StageContext(robot_name=robot, show_progress=False)
         if not once:
             retargeter.retarget(motion, ctx)
@@ -79,6 +85,8 @@ def _worker(path: str, robot: str, out: str, plain: bool, once: bool, perturb: f
         row.update(wall_s=time.perf_counter() - wall, cpu_s=time.process_time() - cpu)
         if plain:
             row.update(_plain(motion, robot))
+        if mink:
+            row.update(_mink(motion, robot))
     np.save(out, traj.joint_pos)
     print(json.dumps(row))
 
@@ -98,12 +106,26 @@ def _plain(motion: Any, robot_name: str) -> dict[str, float]:
     return {"plain_wall_s": wall, "plain_cpu_s": time.process_time() - cpu}
 
 
+def _mink(motion: Any, robot_name: str) -> dict[str, float]:
+    """mink's per-frame IK (:func:`benchmarks.retarget.mink_ik`, daqp, 2 it/frame) on riley's recorded targets of
+    the clip: its wall and CPU seconds for the frames after the first (as :mod:`benchmarks.retarget` times it)."""
+    from benchmarks.retarget import mink_ik, record
+    from pipeline.robot import feasibility, load_robot
+
+    robot = load_robot(robot_name)
+    rec = record(motion, robot_name)
+    cpu = time.process_time()
+    wall, qs, _ = mink_ik(robot, rec, feasibility.planning_velocity(robot.description.velocity_limit), 2)
+    return {"mink_wall_s": wall, "mink_cpu_s": time.process_time() - cpu, "mink_frames": len(qs) - 1}
+
+
 def _run(tree: Path, clip: Path, robot: str, out: Path, plain: bool = False, once: bool = False,
-         perturb: float = 0.0) -> dict[str, Any]:
+         perturb: float = 0.0, options: dict[str, Any] | None = None, mink: bool = False) -> dict[str, Any]:
     """One worker process: this file's :func:`_worker`, with checkout ``tree``'s packages first on the path."""
     env = {**os.environ, "PYTHONPATH": str(tree)}
     cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", str(clip), robot, str(out),
-           *(["--plain"] if plain else []), *(["--once"] if once else []), "--perturb", repr(perturb)]
+           *(["--plain"] if plain else []), *(["--once"] if once else []), "--perturb", repr(perturb),
+           *(["--options", json.dumps(options)] if options else []), *(["--mink"] if mink else [])]
     done = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True, check=False)
     if done.returncode != 0:
         raise RuntimeError(f"{tree}: the worker failed on {clip.name}:\n{done.stderr[-2000:]}")
@@ -123,10 +145,15 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--once", action="store_true")
     parser.add_argument("--equality-only", action="store_true")
     parser.add_argument("--perturb", type=float, default=0.0)
+    parser.add_argument("--options", default="", help="riley options for a third series of this checkout, as JSON "
+                        "(e.g. '{\"active_set\": \"exact\"}'); its frames/s beside the defaults'")
+    parser.add_argument("--mink", action="store_true", help="also time mink-style IK (2 it/frame) on the recorded "
+                        "targets, in the new tree's processes (the ratio of each series over it)")
     args = parser.parse_args(argv)
     if args.worker:
         path, robot, out = args.worker
-        _worker(path, robot, out, plain=args.plain, once=args.once, perturb=args.perturb)
+        _worker(path, robot, out, plain=args.plain, once=args.once, perturb=args.perturb,
+                options=json.loads(args.options) if args.options else None, mink=args.mink)
         return
     from benchmarks._data import HUMAN_CLIPS
 
@@ -168,15 +195,30 @@ def _compare(base: Path, new: Path, args: argparse.Namespace, tmp: Path, clips: 
 def _speed(base: Path, new: Path, args: argparse.Namespace, tmp: Path) -> None:
     """The karate clip, alternately on both checkouts, and the plain DLS IK: frames/s and their ratios."""
     karate = _clip_path(KARATE)
-    runs: dict[str, list[dict[str, Any]]] = {"baseline": [], "new": []}
+    options = json.loads(args.options) if args.options else None
+    series = [("baseline", base, None), ("new", new, None), *([("new_options", new, options)] if options else [])]
+    runs: dict[str, list[dict[str, Any]]] = {label: [] for label, _, _ in series}
     for k in range(args.repeat):
-        for label, tree in (("baseline", base), ("new", new)):
-            runs[label].append(_run(tree, karate, args.robot, tmp / f"{label}.npy", plain=label == "new"))
-            print(json.dumps({"benchmark": "retarget_speed", "round": k, "tree": label, **runs[label][-1],
-                              "load": os.getloadavg()}), flush=True)
+        for label, tree, opts in series:
+            runs[label].append(_run(tree, karate, args.robot, tmp / f"{label}.npy", plain=label == "new",
+                                    options=opts, mink=args.mink and label == "new"))
+            print(json.dumps({"benchmark": "retarget_speed", "round": k, "tree": label, "options": opts,
+                              **runs[label][-1], "load": os.getloadavg()}), flush=True)
     frames = runs["new"][0]["frames"]
     best = {label: {key: min(r[key] for r in rows) for key in ("wall_s", "cpu_s")} for label, rows in runs.items()}
     plain = {key: min(r[key] for r in runs["new"]) for key in ("plain_wall_s", "plain_cpu_s")}
+    if options:
+        print(json.dumps({"benchmark": "retarget_speed", "robot": args.robot, "options": options,
+                          "ratio_options_over_baseline_cpu": best["baseline"]["cpu_s"] / best["new_options"]["cpu_s"],
+                          "ratio_options_over_defaults_cpu": best["new"]["cpu_s"] / best["new_options"]["cpu_s"],
+                          "per_round_options_over_baseline_cpu": [
+                              b["cpu_s"] / o["cpu_s"] for b, o in zip(runs["baseline"], runs["new_options"],
+                                                                       strict=True)]}), flush=True)
+    if args.mink:  # riley's frames/s over mink's, each series (mink timed on frames 1.., riley on all)
+        mink_fps = min(r["mink_frames"] / r["mink_cpu_s"] for r in runs["new"])
+        print(json.dumps({"benchmark": "retarget_speed", "robot": args.robot, "mink_frames_per_s_cpu": mink_fps,
+                          **{f"ratio_{label}_over_mink_cpu": frames / best[label]["cpu_s"] / mink_fps
+                             for label in runs if label != "baseline"}, "goal": 1.5}), flush=True)
     print(json.dumps({
         "benchmark": "retarget_speed", "robot": args.robot, "clip": KARATE, "frames": frames,
         "baseline": args.baseline, "new": str(new),

@@ -159,8 +159,9 @@ def _pinned(seed: int, reach: float) -> tuple[Problem, np.ndarray, np.ndarray]:
 def test_the_velocity_bound_gives_way_before_the_hard_rows_and_both_are_counted(compiled: bool) -> None:
     """Hard rows that hold in the box: kept, stage FULL. Rows the velocity-like box cannot hold but the position-like
     one can: the box relaxed (stage RELAXED_VELOCITY, the rows to 1e-6, the step inside the position box). Rows no
-    step in the position box holds (needed 100 times the box): the full box's step (inside it), stage RELAXED_PINS,
-    its rows off. Each counted in ``stats``."""
+    step in the position box holds (needed 100 times the box): the full box's step with the rows as weighted terms
+    (softening 0.05: weight 20; inside the box), stage RELAXED_PINS, its rows off, the cost's optimum with them soft.
+    Each counted in ``stats``."""
     step = compiled_active_set.exact_step if compiled else active_set.exact_step
     stages = []
     for seed in range(10):
@@ -168,7 +169,7 @@ def test_the_velocity_bound_gives_way_before_the_hard_rows_and_both_are_counted(
             (h, g, c, d, lo, hi, eps), lo_pos, hi_pos = _pinned(seed, reach)
             stats = np.zeros(active_set.STATS, dtype=np.int64)
             no_floor = np.zeros((0, 6)), np.zeros(0)
-            dq, stage = step(h, g, c, d, eps, lo, hi, lo_pos, hi_pos, np.zeros(6, dtype=bool),
+            dq, stage = step(h, g, c, d, eps, np.full(2, 0.05), lo, hi, lo_pos, hi_pos, np.zeros(6, dtype=bool),
                              np.zeros(6, dtype=np.int8), *no_floor, stats)
             residual = float(np.abs(c @ dq - d).max())
             if reach < 1:  # the needed step lies in the box: some step there holds the rows
@@ -181,10 +182,35 @@ def test_the_velocity_bound_gives_way_before_the_hard_rows_and_both_are_counted(
             else:
                 assert np.all(dq >= lo) and np.all(dq <= hi) and residual > active_set.HELD
                 assert stats[active_set.PINS_RELAXED] == 1
+                np.testing.assert_allclose(dq, _enumerated(h, g, c, d, lo, hi, np.full(2, 0.05)), rtol=0, atol=1e-9)
             stages.append((reach, int(stage)))
     assert [s for r, s in stages if r == 3.0].count(active_set.RELAXED_VELOCITY) >= 3  # the position box holds them
     assert active_set.RELAXED_PINS not in [s for r, s in stages if r == 3.0]
     assert {s for r, s in stages if r == 100.0} == {active_set.RELAXED_PINS}
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_the_velocity_bound_gives_way_only_on_the_variables_that_move_the_hard_rows(compiled: bool) -> None:
+    """Hard rows on variables 0-3 that need 3 times their box: those give way (within the position box), variables
+    4-5 (zero columns: an arm while the legs hold the soles) keep their box though the cost pulls them far out."""
+    step = compiled_active_set.exact_step if compiled else active_set.exact_step
+    relaxed = 0
+    for seed in range(10):
+        (h, g, c, d, lo, hi, eps), lo_pos, hi_pos = _pinned(seed, 3.0)
+        c[:, 4:] = 0.0
+        g[4:] = 50.0  # far out of the box
+        x_needed = np.zeros(6)
+        x_needed[:4] = np.linalg.lstsq(c[:, :4], d, rcond=None)[0]
+        x_needed[:4] *= 0.03 / np.abs(x_needed[:4]).max()
+        d = c @ x_needed
+        stats = np.zeros(active_set.STATS, dtype=np.int64)
+        dq, stage = step(h, g, c, d, eps, np.full(2, 0.05), lo, hi, lo_pos, hi_pos, np.zeros(6, dtype=bool),
+                         np.zeros(6, dtype=np.int8), np.zeros((0, 6)), np.zeros(0), stats)
+        assert np.all(dq[4:] >= lo[4:]) and np.all(dq[4:] <= hi[4:]), seed
+        assert np.all(dq >= lo_pos) and np.all(dq <= hi_pos)
+        assert np.abs(c @ dq - d).max() <= active_set.HELD
+        relaxed += int(stage == active_set.RELAXED_VELOCITY)
+    assert relaxed >= 3
 
 
 @pytest.mark.parametrize("compiled", [False, True])
@@ -198,8 +224,8 @@ def test_the_floor_points_are_held_by_the_exact_step(compiled: bool) -> None:
         c_rows, c_z = rng.normal(size=(4, 6)), rng.uniform(0.0, 0.05, size=4)
         stats = np.zeros(active_set.STATS, dtype=np.int64)
         free, _, _ = _solve((h, g, c, d, lo, hi, eps), compiled)
-        dq, _ = step(h, g, c, d, eps, lo, hi, lo * 5, hi * 5, np.zeros(6, dtype=bool), np.zeros(6, dtype=np.int8),
-                     c_rows, c_z, stats)
+        dq, _ = step(h, g, c, d, eps, eps, lo, hi, lo * 5, hi * 5, np.zeros(6, dtype=bool),
+                     np.zeros(6, dtype=np.int8), c_rows, c_z, stats)
         assert np.all(c_z + c_rows @ dq >= -1e-6), seed
         held += int(np.any(c_z + c_rows @ free < -1e-9))
     assert held >= 5  # the free steps had points to hold

@@ -23,10 +23,14 @@ to 33 cm on G1's fast clips). ``IKConfig(active_set="exact")`` runs this module'
   it also stops after :data:`MAX_CHANGES` changes per variable and returns the iterate it reached (in the box, its
   cost no higher than the start's), counted in ``stats[CAPPED]``.
 * **Relaxation order** where the box and the hard rows cannot all hold (a hard row's residual ``|C dq − d|``
-  above :data:`HELD` after the solve): first the velocity (and acceleration) bound goes, the step solved again in
-  the joint position limits alone (``stats[VELOCITY_RELAXED]``); if the hard rows still cannot hold there, the
-  step of the full box is kept, its hard rows met in the least-squares sense of their softening (heights last;
-  ``stats[PINS_RELAXED]``). Position limits are never relaxed, a hard row is never dropped.
+  above :data:`HELD` after the solve): first the velocity (and acceleration) bound gives way, on the joints that
+  move a hard row only (a nonzero column of ``C``; an arm keeps its bound while the legs hold the soles): the box
+  widened 2, then 4 times about its centre, then the joint position limits alone (:data:`WIDEN`), the first stage
+  whose step holds the rows kept (``stats[VELOCITY_RELAXED]``); if none does, the hard rows become their tasks'
+  weighted terms for that step (softening ``1 / weight``, as the task would be were it not hard: the held sole as
+  riley's stance-foot weight; the floor points stay hard) and the step is solved in the full box
+  (``stats[PINS_RELAXED]``): the pins then give way as far as the other tasks ask, not by whatever a penalty of
+  1e8 – 1e12 trades for a micrometre. Position limits are never relaxed, a hard row is never dropped.
 
 The floor points are then held as in :func:`pipeline.robot.ik.box.floor_passes` (rows added for the points the step
 takes below z = 0, :data:`FLOOR_PASSES` passes), each pass solved by the same method.
@@ -53,6 +57,9 @@ FLOOR_PASSES = 3
 FLOOR_SOFTENING = 1e-10
 FULL, RELAXED_VELOCITY, RELAXED_PINS = 0, 1, 2
 """The stage a step ended at (:func:`exact_step`)."""
+WIDEN = (2.0, 4.0, np.inf)
+"""The relaxation's boxes in order: the velocity (and acceleration) box widened 2 and 4 times about its centre, then
+the joint position limits alone, each on the joints that move a hard row only."""
 
 
 def exact_box_solve(h: Vec, g: Vec, c: Vec, d: Vec, lo: Vec, hi: Vec, eps: Vec, frozen: NDArray[np.bool_],
@@ -133,15 +140,16 @@ def held(c: Vec, d: Vec, dq: Vec) -> bool:
     return not len(d) or float(np.abs(c @ dq - d).max()) <= HELD
 
 
-def exact_step(h: Vec, g: Vec, c: Vec, d: Vec, eps: Vec, lo: Vec, hi: Vec, lo_pos: Vec, hi_pos: Vec,
-               frozen: NDArray[np.bool_], side: Side, c_rows: Vec, c_z: Vec,
+def exact_step(h: Vec, g: Vec, c: Vec, d: Vec, eps: Vec, eps_relaxed: Vec, lo: Vec, hi: Vec, lo_pos: Vec,
+               hi_pos: Vec, frozen: NDArray[np.bool_], side: Side, c_rows: Vec, c_z: Vec,
                stats: NDArray[np.int64]) -> tuple[Vec, int]:
     """One step's ``dq`` and the stage it ended at (:data:`FULL`, :data:`RELAXED_VELOCITY`, :data:`RELAXED_PINS`):
     the full box ``[lo, hi]``, then the position limits ``[lo_pos, hi_pos]`` alone where the hard rows cannot hold
     in it, then the floor points (rows ``c_rows``, heights ``c_z``) the step takes below z = 0 held there (module
-    docstring). ``side`` is the full box's working set, in and out."""
+    docstring). ``side`` is the full box's working set, in and out; ``eps_relaxed`` the hard rows' softening where
+    they cannot hold (:data:`RELAXED_PINS`: ``1 / weight`` of their tasks, the floor points' kept)."""
     stats[STEPS] += 1
-    dq, stage = _relaxing(h, g, c, d, eps, lo, hi, lo_pos, hi_pos, frozen, side, stats)
+    dq, stage = _relaxing(h, g, c, d, eps, eps_relaxed, lo, hi, lo_pos, hi_pos, frozen, side, stats)
     active = np.zeros(len(c_z), dtype=bool)
     for _ in range(FLOOR_PASSES):
         low = (c_z + c_rows @ dq < -1e-9) & ~active
@@ -149,8 +157,9 @@ def exact_step(h: Vec, g: Vec, c: Vec, d: Vec, eps: Vec, lo: Vec, hi: Vec, lo_po
             break
         active |= low
         c2, d2 = np.vstack((c, c_rows[active])), np.concatenate((d, -c_z[active]))
-        eps2 = np.concatenate((eps, np.full(int(active.sum()), FLOOR_SOFTENING)))
-        dq, stage = _relaxing(h, g, c2, d2, eps2, lo, hi, lo_pos, hi_pos, frozen, side, stats)
+        floor = np.full(int(active.sum()), FLOOR_SOFTENING)
+        eps2, relaxed2 = np.concatenate((eps, floor)), np.concatenate((eps_relaxed, floor))
+        dq, stage = _relaxing(h, g, c2, d2, eps2, relaxed2, lo, hi, lo_pos, hi_pos, frozen, side, stats)
     if stage == RELAXED_VELOCITY:
         stats[VELOCITY_RELAXED] += 1
     elif stage == RELAXED_PINS:
@@ -158,14 +167,32 @@ def exact_step(h: Vec, g: Vec, c: Vec, d: Vec, eps: Vec, lo: Vec, hi: Vec, lo_po
     return dq, stage
 
 
-def _relaxing(h: Vec, g: Vec, c: Vec, d: Vec, eps: Vec, lo: Vec, hi: Vec, lo_pos: Vec, hi_pos: Vec,
-              frozen: NDArray[np.bool_], side: Side, stats: NDArray[np.int64]) -> tuple[Vec, int]:
-    """The full box's solve; where its hard rows do not hold, the position limits' (from the full box's solution),
-    kept if they hold there (module docstring's relaxation order)."""
+def widened(lo: Vec, hi: Vec, lo_pos: Vec, hi_pos: Vec, moves: NDArray[np.bool_], factor: float) -> tuple[Vec, Vec]:
+    """The box ``[lo, hi]`` widened ``factor`` times about its centre on the variables ``moves`` (the rest as they
+    are), within ``[lo_pos, hi_pos]``; ``factor = inf``: ``[lo_pos, hi_pos]`` on them."""
+    bounded = moves & np.isfinite(lo) & np.isfinite(hi)
+    if factor == np.inf:
+        return np.where(moves, lo_pos, lo), np.where(moves, hi_pos, hi)
+    with np.errstate(invalid="ignore"):  # the unbounded variables' (inf - inf) are not used
+        mid, half = 0.5 * (lo + hi), 0.5 * factor * (hi - lo)
+        return (np.where(bounded, np.maximum(mid - half, lo_pos), lo),
+                np.where(bounded, np.minimum(mid + half, hi_pos), hi))
+
+
+def _relaxing(h: Vec, g: Vec, c: Vec, d: Vec, eps: Vec, eps_relaxed: Vec, lo: Vec, hi: Vec, lo_pos: Vec,
+              hi_pos: Vec, frozen: NDArray[np.bool_], side: Side, stats: NDArray[np.int64]) -> tuple[Vec, int]:
+    """The full box's solve; where its hard rows do not hold, the box widened on the variables that move them
+    (:data:`WIDEN`, each stage from the last one's solution, which lies in it), the first whose solve holds them
+    kept; else the full box's solve with the rows softened to ``eps_relaxed`` (module docstring's relaxation
+    order)."""
     dq = exact_box_solve(h, g, c, d, lo, hi, eps, frozen, side, np.clip(np.zeros(len(g)), lo, hi), stats)
     if held(c, d, dq):
         return dq, FULL
-    wide = exact_box_solve(h, g, c, d, lo_pos, hi_pos, eps, frozen, np.zeros(len(g), dtype=np.int8), dq, stats)
-    if held(c, d, wide):
-        return wide, RELAXED_VELOCITY
-    return dq, RELAXED_PINS
+    moves = (c != 0.0).any(axis=0)
+    wide = dq
+    for factor in WIDEN:
+        lo_w, hi_w = widened(lo, hi, lo_pos, hi_pos, moves, factor)
+        wide = exact_box_solve(h, g, c, d, lo_w, hi_w, eps, frozen, np.zeros(len(g), dtype=np.int8), wide, stats)
+        if held(c, d, wide):
+            return wide, RELAXED_VELOCITY
+    return exact_box_solve(h, g, c, d, lo, hi, eps_relaxed, frozen, side.copy(), dq, stats), RELAXED_PINS

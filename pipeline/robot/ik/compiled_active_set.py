@@ -23,6 +23,7 @@ from pipeline.robot.ik.active_set import (
     RELAXED_VELOCITY,
     STEPS,
     VELOCITY_RELAXED,
+    WIDEN,
 )
 from pipeline.robot.ik.compiled_step import _fixed_solve, normal_equations
 
@@ -143,25 +144,45 @@ def held(c: Vec, d: Vec, dq: Vec) -> bool:  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _relaxing(h: Vec, g: Vec, c: Vec, d: Vec, eps: Vec, lo: Vec, hi: Vec, lo_pos: Vec, hi_pos: Vec, frozen: Mask,
-              side: Side, stats: NDArray[np.int64]) -> tuple[Vec, int]:  # pragma: no cover - compiled
+def _relaxing(h: Vec, g: Vec, c: Vec, d: Vec, eps: Vec, eps_relaxed: Vec, lo: Vec, hi: Vec, lo_pos: Vec,
+              hi_pos: Vec, frozen: Mask, side: Side,
+              stats: NDArray[np.int64]) -> tuple[Vec, int]:  # pragma: no cover - compiled
     """:func:`pipeline.robot.ik.active_set._relaxing`, compiled."""
-    start = np.minimum(np.maximum(np.zeros(g.shape[0]), lo), hi)
+    n = g.shape[0]
+    start = np.minimum(np.maximum(np.zeros(n), lo), hi)
     dq = exact_box_solve(h, g, c, d, lo, hi, eps, frozen, side, start, stats)
     if held(c, d, dq):
         return dq, FULL
-    wide = exact_box_solve(h, g, c, d, lo_pos, hi_pos, eps, frozen, np.zeros(g.shape[0], dtype=np.int8), dq, stats)
-    if held(c, d, wide):
-        return wide, RELAXED_VELOCITY
-    return dq, RELAXED_PINS
+    moves = np.zeros(n, dtype=np.bool_)
+    for j in range(n):
+        for r in range(d.shape[0]):
+            if c[r, j] != 0.0:
+                moves[j] = True
+                break
+    wide = dq
+    lo_w, hi_w = np.empty(n), np.empty(n)
+    for factor in WIDEN:
+        for j in range(n):  # active_set.widened
+            lo_w[j], hi_w[j] = lo[j], hi[j]
+            if moves[j]:
+                if factor == np.inf:
+                    lo_w[j], hi_w[j] = lo_pos[j], hi_pos[j]
+                elif np.isfinite(lo[j]) and np.isfinite(hi[j]):
+                    mid, half = 0.5 * (lo[j] + hi[j]), 0.5 * factor * (hi[j] - lo[j])
+                    lo_w[j], hi_w[j] = max(mid - half, lo_pos[j]), min(mid + half, hi_pos[j])
+        wide = exact_box_solve(h, g, c, d, lo_w, hi_w, eps, frozen, np.zeros(n, dtype=np.int8), wide, stats)
+        if held(c, d, wide):
+            return wide, RELAXED_VELOCITY
+    return exact_box_solve(h, g, c, d, lo, hi, eps_relaxed, frozen, side.copy(), dq, stats), RELAXED_PINS
 
 
 @njit(cache=True)
-def exact_step(h: Vec, g: Vec, c: Vec, d: Vec, eps: Vec, lo: Vec, hi: Vec, lo_pos: Vec, hi_pos: Vec, frozen: Mask,
-               side: Side, c_rows: Vec, c_z: Vec, stats: NDArray[np.int64]) -> tuple[Vec, int]:  # pragma: no cover
+def exact_step(h: Vec, g: Vec, c: Vec, d: Vec, eps: Vec, eps_relaxed: Vec, lo: Vec, hi: Vec, lo_pos: Vec,
+               hi_pos: Vec, frozen: Mask, side: Side, c_rows: Vec, c_z: Vec,
+               stats: NDArray[np.int64]) -> tuple[Vec, int]:  # pragma: no cover
     """:func:`pipeline.robot.ik.active_set.exact_step`, compiled."""
     stats[STEPS] += 1
-    dq, stage = _relaxing(h, g, c, d, eps, lo, hi, lo_pos, hi_pos, frozen, side, stats)
+    dq, stage = _relaxing(h, g, c, d, eps, eps_relaxed, lo, hi, lo_pos, hi_pos, frozen, side, stats)
     points, nv, m = c_z.shape[0], dq.shape[0], d.shape[0]
     active = np.zeros(points, dtype=np.bool_)
     for _ in range(FLOOR_PASSES):
@@ -178,13 +199,13 @@ def exact_step(h: Vec, g: Vec, c: Vec, d: Vec, eps: Vec, lo: Vec, hi: Vec, lo_po
             break
         rows = np.flatnonzero(active)
         k = rows.shape[0]
-        c2, d2, eps2 = np.empty((m + k, nv)), np.empty(m + k), np.empty(m + k)
-        c2[:m], d2[:m], eps2[:m] = c, d, eps
+        c2, d2, eps2, relaxed2 = np.empty((m + k, nv)), np.empty(m + k), np.empty(m + k), np.empty(m + k)
+        c2[:m], d2[:m], eps2[:m], relaxed2[:m] = c, d, eps, eps_relaxed
         for r in range(k):
             c2[m + r] = c_rows[rows[r]]
             d2[m + r] = -c_z[rows[r]]
-            eps2[m + r] = FLOOR_SOFTENING
-        dq, stage = _relaxing(h, g, c2, d2, eps2, lo, hi, lo_pos, hi_pos, frozen, side, stats)
+            eps2[m + r] = relaxed2[m + r] = FLOOR_SOFTENING
+        dq, stage = _relaxing(h, g, c2, d2, eps2, relaxed2, lo, hi, lo_pos, hi_pos, frozen, side, stats)
     if stage == RELAXED_VELOCITY:
         stats[VELOCITY_RELAXED] += 1
     elif stage == RELAXED_PINS:
@@ -193,23 +214,25 @@ def exact_step(h: Vec, g: Vec, c: Vec, d: Vec, eps: Vec, lo: Vec, hi: Vec, lo_po
 
 
 @njit(cache=True)
-def step(jac: Vec, err: Vec, sw: Vec, hard_rows: NDArray[np.intp], eps_hard: Vec, diag_w: Vec, pull_w: Vec,
+def step(jac: Vec, err: Vec, sw: Vec, hard_rows: NDArray[np.intp], eps_hard: Vec, w_hard: Vec, diag_w: Vec, pull_w: Vec,
          diag_err: Vec, pull_index: NDArray[np.intp], extra_con: Vec, extra_rhs: Vec, extra_eps: Vec, lo_q: Vec,
          hi_q: Vec, lo_pos: Vec, hi_pos: Vec, q: Vec, frozen: Mask, side: Side, c_rows: Vec, c_z: Vec,
          stats: NDArray[np.int64]) -> tuple[Vec, int]:  # pragma: no cover - compiled
     """One Gauss–Newton step of :class:`pipeline.robot.ik.solver.IKProblem` with ``active_set="exact"``: the
     normal equations and hard rows of :func:`pipeline.robot.ik.compiled_step.step`, the joint boxes ``lo_q − q_j ≤
     dq_j ≤ hi_q − q_j`` (all constraints) and ``lo_pos − q_j ≤ dq_j ≤ hi_pos − q_j`` (position limits), the base
-    free; (dq, the stage it ended at)."""
+    free; (dq, the stage it ended at). ``w_hard``: the hard rows' task weights (their softening where they cannot
+    hold: ``1 / w``; the hard diagonal tasks' kept)."""
     nv = jac.shape[1]
     h, g = normal_equations(jac, err, sw, diag_w, pull_w, diag_err, pull_index)
     k, e = hard_rows.shape[0], extra_rhs.shape[0]
-    con, rhs, eps = np.empty((k + e, nv)), np.empty(k + e), np.empty(k + e)
+    con, rhs, eps, relaxed = np.empty((k + e, nv)), np.empty(k + e), np.empty(k + e), np.empty(k + e)
     for r in range(k):
         con[r] = jac[hard_rows[r]]
         rhs[r] = err[hard_rows[r]]
         eps[r] = eps_hard[r]
-    con[k:], rhs[k:], eps[k:] = extra_con, extra_rhs, extra_eps
+        relaxed[r] = max(eps_hard[r], 1.0 / w_hard[r]) if w_hard[r] > 0 else eps_hard[r]
+    con[k:], rhs[k:], eps[k:], relaxed[k:] = extra_con, extra_rhs, extra_eps, extra_eps
     lo, hi = np.full(nv, -np.inf), np.full(nv, np.inf)
     lo_p, hi_p = np.full(nv, -np.inf), np.full(nv, np.inf)
     for j in range(6, nv):
@@ -217,4 +240,4 @@ def step(jac: Vec, err: Vec, sw: Vec, hard_rows: NDArray[np.intp], eps_hard: Vec
         hi[j] = hi_q[j - 6] - q[j + 1]
         lo_p[j] = lo_pos[j - 6] - q[j + 1]
         hi_p[j] = hi_pos[j - 6] - q[j + 1]
-    return exact_step(h, g, con, rhs, eps, lo, hi, lo_p, hi_p, frozen, side, c_rows, c_z, stats)
+    return exact_step(h, g, con, rhs, eps, relaxed, lo, hi, lo_p, hi_p, frozen, side, c_rows, c_z, stats)

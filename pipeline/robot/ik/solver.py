@@ -300,14 +300,17 @@ class IKProblem:
             else:
                 extra = self._no_extra
             dq, stage = compiled_active_set.step(
-                self._jac, self._err, sw, hard_rows, eps, diag.weight, diag.pull_w, self._diag_err, diag.pull_index,
-                *extra, lo_q, hi_q, lo_p, hi_p, q, self.fixed, self.side, c_rows, c_z, self.exact_stats)
+                self._jac, self._err, sw, hard_rows, eps, self._weights[hard_rows], diag.weight, diag.pull_w,
+                self._diag_err, diag.pull_index, *extra, lo_q, hi_q, lo_p, hi_p, q, self.fixed, self.side, c_rows, c_z,
+                self.exact_stats)
             return dq, int(stage)
         h, g, con, rhs, e_con = self._reference_system(sw, hard_rows, eps, diag)
         lo, hi, lo_pos, hi_pos = (np.full(self.nv, -np.inf), np.full(self.nv, np.inf), np.full(self.nv, -np.inf),
                                   np.full(self.nv, np.inf))
         lo[6:], hi[6:], lo_pos[6:], hi_pos[6:] = lo_q - q[7:], hi_q - q[7:], lo_p - q[7:], hi_p - q[7:]
-        return active_set.exact_step(h, g, con, rhs, e_con, lo, hi, lo_pos, hi_pos, self.fixed,
+        w = np.r_[self._weights[hard_rows], np.zeros(len(rhs) - len(hard_rows))]  # the hard diagonal tasks': kept
+        relaxed = np.where(w > 0, np.maximum(e_con, 1.0 / np.where(w > 0, w, 1.0)), e_con)
+        return active_set.exact_step(h, g, con, rhs, e_con, relaxed, lo, hi, lo_pos, hi_pos, self.fixed,
                                      self.side, c_rows, c_z, self.exact_stats)
 
     def _floor_rows(self, floors: list[FloorPoints]) -> tuple[Vec, Vec]:
