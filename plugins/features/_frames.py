@@ -13,8 +13,8 @@ from pipeline.errors import ConfigError, DataError, InputError
 
 Array = NDArray[np.float64]
 
-AUTO_MAX = 21
-"""``max_components = 0`` means ``min(n, AUTO_MAX)``: HOAP-2's 21 joints (6 per leg, 4 per arm, 1 waist)."""
+AUTO = "the data's rank: min(n, T, r), r the numerical rank of the joints the data move"
+"""What ``max_components = 0`` means (plugins/features/_rank.py computes r)."""
 
 
 @dataclass(frozen=True)
@@ -72,20 +72,21 @@ def _joint_mismatch(method: str, i: int, want: tuple[str, ...], got: tuple[str, 
 
 
 def resolve_components(requested: int, frames: Frames, method: str, limit: int | None = None,
-                       limit_reason: str = "") -> int:
-    """M from ``max_components``: 0 is ``min(n, 21, T, limit)``; an explicit M must be 1..n and fit the data."""
+                       limit_reason: str = "", rank: int | None = None) -> int:
+    """M from ``max_components``: 0 is ``min(n, T, rank, limit)`` (at least 1); an explicit M must be 1..n and
+    fit the frames and ``limit`` (not ``rank``: features past the data's rank are allowed, they carry nothing)."""
     n, T = len(frames.joint_names), int(frames.X.shape[0])
     if requested < 0 or requested > n:
         raise ConfigError(
             f"[features] {method}: max_components = {requested} but the trajectories have n = {n} joints; a "
-            f"basis has at most n features — set max_components to 1..{n}, or 0 for min(n, {AUTO_MAX})",
+            f"basis has at most n features — set max_components to 1..{n}, or 0 for {AUTO}",
             key="max_components", value=requested, allowed=[0, n])
     caps = [(T, f"the data have only {T} frames")]
     if limit is not None:
         caps.append((limit, limit_reason))
     cap, reason = min(caps, key=lambda c: c[0])
     if requested == 0:
-        return min(n, AUTO_MAX, cap)
+        return max(1, min(n, cap, n if rank is None else rank))
     if requested > cap:
         raise DataError(f"[features] {method}: max_components = {requested} but {reason}; set max_components "
                         f"to at most {cap} (or 0 to choose it), or fit more varied data",

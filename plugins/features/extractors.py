@@ -50,6 +50,10 @@ class PcaExtractor(SklearnExtractor):
 
         return SynergyPCA(n_components=n_components, center=self.config.center)
 
+    def rank_origin(self, frames: Frames) -> Array | None:
+        """The mean posture (None) when centred, the zero posture when not."""
+        return None if self.config.center else np.zeros(len(frames.joint_names))
+
     def details(self, estimator: Any, frames: Frames) -> dict[str, Any]:
         centred = bool(self.config.center)
         return {"centered": centred,
@@ -139,6 +143,10 @@ class NmfExtractor(SklearnExtractor):
         shift = "min" if cfg.shift == "min" else self._shift(frames)
         return SynergyNMF(n_components=n_components, shift=shift, init=cfg.init, max_iter=cfg.max_iter,
                           tol=cfg.tol, random_state=ctx.seed)
+
+    def rank_origin(self, frames: Frames) -> Array | None:
+        """The shift: each joint's minimum ("min"), its lower limit ("limits") or zero ("none")."""
+        return frames.X.min(axis=0) if self.config.shift == "min" else self._shift(frames)
 
     def _shift(self, frames: Frames) -> Array:
         names = frames.joint_names

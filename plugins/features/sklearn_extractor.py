@@ -32,6 +32,7 @@ from pipeline.errors import PluginError
 from pipeline.option_checks import check_ranges
 from pipeline.stages import FeatureExtractor, StageContext
 from plugins.features._frames import Array, Frames, features_below, projection_errors, resolve_components, stack_frames
+from plugins.features._rank import data_rank, unmoved_joint_names
 
 ERROR_DEFINITION = ("RMS over frames and joints of q - q_hat [rad], q_hat = offset + W[:, :m] y with y the "
                     "least-squares coefficients (orthogonal projection onto the span of the first m features)")
@@ -42,7 +43,8 @@ class ExtractorConfig:
     """Options every feature plugin made with :class:`SklearnExtractor` has."""
 
     max_components: int = 0
-    """Number of features M; 0 means min(n, 21) (fewer when the data have fewer frames, or rank for ICA)."""
+    """Number of features M; 0 means the data's rank: min(n, T, r), r the numerical rank of the joints the data move
+    (plugins/features/_rank.py; joints they never move add no feature)."""
     plot: bool = True
     """Write recon_error.png (error against the number of features) beside the artifact."""
 
@@ -68,6 +70,11 @@ class SklearnExtractor(FeatureExtractor):
     def component_limit(self, frames: Frames) -> tuple[int | None, str]:
         """An upper bound on M besides n and T, and why (default: none)."""
         return None, ""
+
+    def rank_origin(self, frames: Frames) -> Array | None:
+        """The posture the method decomposes the data about, for the automatic M's rank: None for the mean
+        posture (the default: a centred method), else an (n,) array."""
+        return None
 
     def basis(self, estimator: Any, frames: Frames) -> tuple[Array, Array]:
         """``W`` (n, M) and offset (n,) of the fitted estimator."""
@@ -108,7 +115,8 @@ class SklearnExtractor(FeatureExtractor):
     def extract(self, trajectories: Sequence[RobotTrajectory], ctx: StageContext) -> FeatureBasis:
         frames = stack_frames(trajectories, self.name)
         limit, reason = self.component_limit(frames)
-        m = resolve_components(int(self.config.max_components), frames, self.name, limit, reason)
+        rank = data_rank(frames, self.rank_origin(frames))
+        m = resolve_components(int(self.config.max_components), frames, self.name, limit, reason, rank)
         # (T, n) with n a few dozen joints: BLAS threads cost more than they give (10x slower on a busy machine)
         with threadpool_limits(limits=1, user_api="blas"):
             estimator = self.make_estimator(m, frames, ctx).fit(frames.X)
@@ -117,7 +125,8 @@ class SklearnExtractor(FeatureExtractor):
         errors = curves["recon_error"]
         preprocessing: dict[str, Any] = {
             **frames.summary(), "estimator": type(estimator).__name__, "max_components": self.config.max_components,
-            "n_components": int(W.shape[1]), "seed": ctx.seed, "scaled": False, "recon_error": ERROR_DEFINITION,
+            "n_components": int(W.shape[1]), "data_rank": rank, "unmoved_joints": unmoved_joint_names(frames),
+            "seed": ctx.seed, "scaled": False, "recon_error": ERROR_DEFINITION,
             "features_below_1deg": features_below(errors, np.radians(1.0)),
             "features_below_0_5deg": features_below(errors, np.radians(0.5)),
             **{name: [float(e) for e in curve] for name, curve in curves.items() if name != "recon_error"},

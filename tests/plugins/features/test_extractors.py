@@ -220,7 +220,8 @@ def test_max_components_must_fit_the_joints_frames_and_rank() -> None:
     traj = low_rank()
     with pytest.raises(ConfigError, match=r"\[features\] pca: max_components = 9 but the trajectories have n = 8 "
                                           r"joints; a basis has at most n features — set max_components to 1..8, "
-                                          r"or 0 for min\(n, 21\)"):
+                                          r"or 0 for the data's rank: min\(n, T, r\), r the numerical rank of "
+                                          r"the joints the data move"):
         extract(PcaExtractor, [traj], max_components=9)
     with pytest.raises(ConfigError, match=r"max_components = -1"):
         extract(NmfExtractor, [traj], max_components=-1)
