@@ -97,3 +97,19 @@ def test_learn_task_cpg_biped_accepts_cmaes(tmp_path: Path, capsys: pytest.Captu
                  "--set", "trial_seconds=1.0", "--set", "plot=false", "--out", str(out), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["stages"][0]["artifact"]["theta"] == [2 * N_PARAMS]
+
+
+def test_es_restarts_from_zero_when_the_search_runs_out_without_a_walking_mean() -> None:
+    """restart_generations = 1 with a mean that never walks (5 m in a 1 s trial): after each generation the search
+    starts again from θ = 0 with σ_init, and the next trial is a sample of the new search (no probe of θ = 0)."""
+    cfg = ESConfig(popsize=4, walk_distance=5.0, restart_generations=1)
+    learner = ESLearner(_Logged(), cfg, seed=1)
+    for gen in range(1, 3):
+        learner.trial()
+        assert not np.array_equal(learner.walker.theta, learner.mean)  # a sample of the search, not the mean
+        for _ in range(cfg.popsize - 1):
+            learner.trial()
+        assert learner.restarts == gen and not learner.mean.any() and learner.cma.sigma == cfg.sigma_init
+    never = ESLearner(_Logged(), ESConfig(popsize=4, walk_distance=5.0), seed=1)
+    never.run(12)
+    assert never.restarts == 0 and never.cma.generation >= 2

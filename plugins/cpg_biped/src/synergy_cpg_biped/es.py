@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 
 from synergy_cpg_biped.cma import CMAES
 from synergy_cpg_biped.feedback import N_PARAMS, FeedbackWalker
-from synergy_cpg_biped.learning import WALK_DISTANCE, LearningResult, record_trials
+from synergy_cpg_biped.learning import SUCCESS_RUN, WALK_DISTANCE, LearningResult, record_trials
 from synergy_cpg_biped.pgpe import _rollout
 
 FloatArray = NDArray[np.float64]
@@ -54,11 +54,17 @@ class ESConfig:
     sigma_min: float = 1e-3
     shared_start: str = "pair"
     """Which samples share one start speed v0: "pair" (each mirrored pair) or "generation" (all of them)."""
+    restart_sigma: float = 0.0
+    """Restart the search from θ = 0 once σ falls below this (a converged search), unless the mean has walked
+    SUCCESS_RUN times in a row; 0: never."""
+    restart_generations: int = 0
+    """Restart likewise after this many generations since the last start; 0: never."""
 
     def __post_init__(self) -> None:
         if not (self.sigma_init > 0 and self.popsize >= 4 and self.popsize % 2 == 0 and self.walk_distance >= 0
                 and self.fall_cost >= 0 and self.time_weight >= 0 and self.max_distance > 0
-                and 0 < self.sigma_min <= self.sigma_init and self.shared_start in ("pair", "generation")):
+                and 0 < self.sigma_min <= self.sigma_init and self.shared_start in ("pair", "generation")
+                and self.restart_sigma >= 0 and self.restart_generations >= 0):
             raise ValueError(f"ES parameters: need sigma_init > 0, an even popsize >= 4, walk_distance >= 0, "
                              f"0 < sigma_min <= sigma_init, positive scales; got {self}")
 
@@ -84,6 +90,9 @@ class ESLearner:
         self._exploiting = False
         self.exploited = 0
         """Trials that ran the mean (probes and re-runs)."""
+        self.restarts = 0
+        self._walks_in_a_row = 0
+        self._longest_walk = 0
 
     @property
     def mean(self) -> FloatArray:
@@ -111,6 +120,8 @@ class ESLearner:
             self.exploited += 1
             self._probe = False
             self._exploiting = not fell and dist >= p.walk_distance
+            self._walks_in_a_row = self._walks_in_a_row + 1 if self._exploiting else 0
+            self._longest_walk = max(self._longest_walk, self._walks_in_a_row)
             return ret, fell, dist, n
         k = len(self._y)
         if k % 2 == 0:  # a new mirrored pair: its direction, and its start speed (or the generation's)
@@ -125,7 +136,20 @@ class ESLearner:
             self.cma.tell(z, np.asarray(self._y))
             self._z, self._y = [], []
             self._probe = p.exploit
+            self._maybe_restart()
         return ret, fell, dist, n
+
+    def _maybe_restart(self) -> None:
+        """A fresh search from θ = 0 (σ_init, C = I) if it converged or ran too long without the mean walking
+        SUCCESS_RUN times in a row (``restart_sigma``, ``restart_generations``)."""
+        p, cma = self.params, self.cma
+        if self._longest_walk >= SUCCESS_RUN:
+            return
+        if cma.sigma < p.restart_sigma or 0 < p.restart_generations <= cma.generation:
+            self.cma = CMAES(np.zeros(N_PARAMS), p.sigma_init, p.popsize, p.sigma_min)
+            self.restarts += 1
+            self._walks_in_a_row = self._longest_walk = 0
+            self._probe = False  # the new mean is θ = 0, the oscillator alone: no probe
 
     def run(self, trials: int, stop_at_success: bool = False) -> LearningResult:
         return self.run_iter(range(trials), stop_at_success)
