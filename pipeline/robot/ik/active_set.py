@@ -42,24 +42,29 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pipeline.robot.ik.box import _fixed_solve
+from pipeline.robot.ik.compiled_active_set import (  # defined there: numba's cache keys on the compiled file
+    CAPPED,
+    CHANGES,
+    FLOOR_PASSES,
+    FLOOR_SOFTENING,
+    FULL,
+    HELD,
+    MAX_CHANGES,
+    PINS_RELAXED,
+    RELAXED_PINS,
+    RELAXED_VELOCITY,
+    SOLVES,
+    STATS,
+    STEPS,
+    VELOCITY_RELAXED,
+    WIDEN,
+)
 
 Vec = NDArray[np.float64]
 Side = NDArray[np.int8]
-STATS = 6
-"""Entries of a ``stats`` array: KKT solves, steps, working-set changes, capped solves, steps whose velocity bound
-was relaxed, steps whose hard rows were relaxed."""
-SOLVES, STEPS, CHANGES, CAPPED, VELOCITY_RELAXED, PINS_RELAXED = range(STATS)
-MAX_CHANGES = 8
-"""Working-set changes per variable (and 8 more) before a solve stops at the iterate it reached."""
-HELD = 1e-6
-"""[m or rad] A hard row counts as held when the solved step's residual ``|C dq − d|`` is at most this."""
-FLOOR_PASSES = 3
-FLOOR_SOFTENING = 1e-10
-FULL, RELAXED_VELOCITY, RELAXED_PINS = 0, 1, 2
-"""The stage a step ended at (:func:`exact_step`)."""
-WIDEN = (2.0, 4.0, np.inf)
-"""The relaxation's boxes in order: the velocity (and acceleration) box widened 2 and 4 times about its centre, then
-the joint position limits alone, each on the joints that move a hard row only."""
+__all__ = ["CAPPED", "CHANGES", "FLOOR_PASSES", "FLOOR_SOFTENING", "FULL", "HELD", "MAX_CHANGES", "PINS_RELAXED",
+           "RELAXED_PINS", "RELAXED_VELOCITY", "SOLVES", "STATS", "STEPS", "VELOCITY_RELAXED", "WIDEN",
+           "exact_box_solve", "exact_step", "held", "widened"]
 
 
 def exact_box_solve(h: Vec, g: Vec, c: Vec, d: Vec, lo: Vec, hi: Vec, eps: Vec, frozen: NDArray[np.bool_],

@@ -2,7 +2,9 @@
 set, warm start, relaxation order and floor passes, decision for decision, on the KKT systems of
 :func:`pipeline.robot.ik.compiled_step._fixed_solve` (which eliminates only the free variables: the same pivots as
 the reference's LAPACK solve, so the two agree to rounding; tests/robot/test_ik_active_set.py). ``stats`` has
-:data:`pipeline.robot.ik.active_set.STATS` entries (its first, the KKT solves, is compiled_step's ``SOLVES``)."""
+:data:`STATS` entries (its first, the KKT solves, is compiled_step's ``SOLVES``). The constants of both are defined
+here (the reference imports them): numba freezes a compiled function's globals and its disk cache is keyed on this
+file only, so a constant changed in another module would leave stale compiled code."""
 
 from __future__ import annotations
 
@@ -10,26 +12,28 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from pipeline.robot.ik.active_set import (
-    CAPPED,
-    CHANGES,
-    FLOOR_PASSES,
-    FLOOR_SOFTENING,
-    FULL,
-    HELD,
-    MAX_CHANGES,
-    PINS_RELAXED,
-    RELAXED_PINS,
-    RELAXED_VELOCITY,
-    STEPS,
-    VELOCITY_RELAXED,
-    WIDEN,
-)
 from pipeline.robot.ik.compiled_step import _fixed_solve, normal_equations
 
 Vec = NDArray[np.float64]
 Mask = NDArray[np.bool_]
 Side = NDArray[np.int8]
+STATS = 6
+"""Entries of a ``stats`` array: KKT solves, steps, working-set changes, capped solves, steps whose velocity bound
+was relaxed, steps whose hard rows were relaxed."""
+SOLVES, STEPS, CHANGES, CAPPED, VELOCITY_RELAXED, PINS_RELAXED = range(STATS)
+MAX_CHANGES = 8
+"""Working-set changes per variable (and 8 more) before a solve stops at the iterate it reached."""
+HELD = 1e-6
+"""[m or rad] A hard row counts as held when the solved step's residual ``|C dq − d|`` is at most this."""
+FLOOR_PASSES = 3
+"""Floor-point passes of one step."""
+FLOOR_SOFTENING = 1e-10
+"""KKT softening of a floor point's row."""
+FULL, RELAXED_VELOCITY, RELAXED_PINS = 0, 1, 2
+"""The stage a step ended at (:func:`exact_step`)."""
+WIDEN = (2.0, 4.0, np.inf)
+"""The relaxation's boxes in order: the velocity (and acceleration) box widened 2 and 4 times about its centre, then
+the joint position limits alone, each on the joints that move a hard row only."""
 
 
 @njit(cache=True)
@@ -133,7 +137,7 @@ def _most_wrong(kkt: Vec, rhs: Vec, x: Vec, side: Side, frozen: Mask) -> int:  #
 
 @njit(cache=True)
 def held(c: Vec, d: Vec, dq: Vec) -> bool:  # pragma: no cover - compiled
-    """Whether every hard row's residual ``|c dq − d|`` is at most :data:`~pipeline.robot.ik.active_set.HELD`."""
+    """Whether every hard row's residual ``|c dq − d|`` is at most :data:`HELD`."""
     for r in range(d.shape[0]):
         s = 0.0
         for j in range(dq.shape[0]):
