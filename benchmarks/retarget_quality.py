@@ -6,7 +6,11 @@ search: again at each run's need until the output passes; :mod:`plugins.riley.re
 (``1 − |τ_g| / limit`` at its smallest; < 0: a pose too heavy to hold still) and the torque relief's frames
 (:mod:`plugins.riley.torque`). Where no time scale helps, ``why`` is the report's diagnosis: the frames and joints
 over, their support (single / double / none), the free sole's height and the centre of mass's distance from the
-stance sole. ``base_acceleration_m_s2`` gives the floating base's acceleration (second differences of its position
+stance sole. ``reach`` (and ``reach_at_scale``, ``reachable_rms_at_scale_cm``: the search's output, at the time
+scale found, where #19's targets are judged) summarise the reach report (:func:`reach_summary`); ``trunk_fit``
+says how near the robot's trunk, its pelvis placed freely, can come to the human's (:func:`trunk_fit_cm`: on HOAP-2,
+which has no trunk yaw, it shows whether a keypoint's miss is the missing yaw or the retarget's choice of pelvis).
+``base_acceleration_m_s2`` gives the floating base's acceleration (second differences of its position
 times rate², max and 99th percentile) of the first retarget and at the found scale, beside the human's pelvis scaled
 by the root ratio (:func:`human_pelvis_acceleration`, at the same rates): a retarget need not be smoother than the
 human, but should not be rougher. The first retarget is at ``time_scale = 1`` (riley's default
@@ -63,6 +67,7 @@ def audit(name: str, robot_name: str = "hoap2", **cfg: Any) -> dict[str, Any]:
         "frames_at_a_limit": round(rep["frames_at_a_limit_share"], 3),
         "joints_at_limit": {f"{k} ({rep['joint_limit_side'][k]})": round(v, 3)
                             for k, v in list(rep["joint_limit_share"].items())[:3]},
+        "reach": reach_summary(rep["reach"]), "trunk_fit": trunk_fit_cm(motion, rep, robot_name),
         "time_scale_needed": need, "time_scale_needed_by": rep["time_scale_needed_by"],
         "static_torque_margin": _static_margin(traj, robot_name), "torque_relief": rep.get("torque_relief"),
         "pin_repair": rep.get("pin_repair"),
@@ -86,6 +91,8 @@ def audit(name: str, robot_name: str = "hoap2", **cfg: Any) -> dict[str, Any]:
                 "static_torque_margin_at_scale": _static_margin(found, robot_name),
                 "torque_relief_at_scale": found.report.get("torque_relief"),
                 "preflight": verdict, "rms_at_scale_cm": round(found.report["keypoint_rms_m"] * 100, 3),
+                "reachable_rms_at_scale_cm": _cm(found.report["reach"]["reachable_rms_m"]),
+                "reach_at_scale": reach_summary(found.report["reach"]),
                 "penetration_at_scale_mm": round(found.report["penetration_max_mm"], 3),
                 "violations_at_scale": found.report["joint_limit_violations"],
                 "skate_at_scale_mm": round(found.report["foot_skate_mean_mm"], 3),
@@ -93,6 +100,66 @@ def audit(name: str, robot_name: str = "hoap2", **cfg: Any) -> dict[str, Any]:
                     "robot": base_acceleration(found),
                     "human_pelvis_scaled": human_pelvis_acceleration(motion, found.report, found.rate)}})
     return row
+
+
+def _cm(value: float | None) -> float | None:
+    return None if value is None else round(value * 100, 3)
+
+
+def reach_summary(reach: Mapping[str, Any]) -> dict[str, Any]:
+    """The reach report's (:mod:`plugins.riley.reach`) share of reachable keypoint-frames, where the reachable
+    frames' squared error lies (too fast, in flight, in flight with a joint at a position limit; the RMS over the
+    rest), the frames beyond the robot's trunk, and the three keypoints worst over their reachable frames [cm]."""
+    split = reach["reachable_error"]
+    worst = sorted(((k, e["reachable_rms_m"]) for k, e in reach["by_keypoint"].items()
+                    if e["reachable_rms_m"] is not None), key=lambda kv: -kv[1])[:3]
+    trunk = reach.get("trunk")
+    return {"reachable_share": round(reach["reachable_share"], 3),
+            "too_fast_share": round(split["too_fast_share"], 3), "flight_share": round(split["flight_share"], 3),
+            "flight_at_limit_share": round(split["flight_at_limit_share"], 3),
+            "rms_neither_cm": _cm(split["rms_m_neither"]),
+            "trunk_frames_beyond": None if not trunk else trunk["frames_beyond"],
+            "worst_reachable_cm": {k: _cm(v) for k, v in worst}}
+
+
+def trunk_fit_cm(motion: Any, report: Mapping[str, Any], robot_name: str) -> dict[str, Any] | None:
+    """The robot's trunk fitted freely to the human's (:func:`plugins.riley.trunk.trunk_fit`) in every frame whose
+    trunk keypoints are valid: per trunk keypoint the fit's RMS [cm] (what the robot's trunk could reach, its pelvis
+    placed anywhere) beside the retarget's; the share of frames the fit leaves a keypoint beyond the RMS target, and
+    the human's twist (median and 90th percentile, degrees) beside the robot's range. None for a robot whose trunk is
+    not fitted. The targets are the scaled keypoints (:mod:`plugins.riley.scaling`; the rigid fit ignores riley's
+    vertical shift)."""
+    import numpy as np
+
+    from plugins.riley import POINT_WEIGHTS, robot_targets
+    from plugins.riley.dropouts import fill_dropouts
+    from plugins.riley.markerset import choose_markerset, compute_keypoints
+    from plugins.riley.reach import chains
+    from plugins.riley.scaling import human_lengths, robot_lengths, scale_keypoints
+    from plugins.riley.trunk import trunk_fit, trunk_model, twist_angle
+
+    robot = load_robot(robot_name)
+    ms = choose_markerset(motion, report["marker_set"])
+    filled, _ = fill_dropouts(motion, ms)
+    human, ok = compute_keypoints(filled, ms)
+    skip = int(report.get("dropped_leading_frames", 0))
+    human, ok = {k: np.asarray(v)[skip:] for k, v in human.items()}, {k: np.asarray(v)[skip:] for k, v in ok.items()}
+    targets, _, _ = scale_keypoints(human, human_lengths(human, ok), robot_lengths(robot, robot.pose_q("stand")))
+    kps = [k for k in POINT_WEIGHTS if k in targets]
+    model = trunk_model(robot, kps, chains(robot, kps))
+    if model is None:
+        return None
+    x = np.stack([targets[k] for k in model.keypoints], axis=1)
+    valid = np.all([ok[k] for k in model.keypoints], axis=0)
+    res = trunk_fit(model, x, valid)[valid]
+    goal = robot_targets(robot)["keypoint_rms_m"]
+    twist = np.abs(np.degrees(twist_angle(x[valid], model.keypoints)))
+    return {"fit_rms_cm": {k: round(float(np.sqrt(np.mean(res[:, i] ** 2))) * 100, 2)
+                           for i, k in enumerate(model.keypoints)},
+            "retarget_rms_cm": {k: round(report["keypoint_rms_by_name_m"][k] * 100, 2) for k in model.keypoints},
+            "frames_beyond_share": round(float(np.mean(np.any(res - model.resolution > goal, axis=1))), 3),
+            "human_twist_deg": [round(float(np.median(twist)), 1), round(float(np.percentile(twist, 90)), 1)],
+            "robot_twist_range_deg": model.twist_range_deg}
 
 
 def base_acceleration(traj: Any) -> dict[str, float]:

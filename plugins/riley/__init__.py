@@ -399,7 +399,7 @@ class RileyRetargeter(Retargeter):
                                 sole_rot=sole_rot, sole_size=robot.description.feet.sole_size, stance=stance,
                                 chains=chs, keypoint_targets=tgt, keypoint_positions=reached,
                                 targets=robot_targets(robot), velocity_limit=vmax, human_angles=human,
-                                trunk=lambda: trunk_model(robot, point_kps, chs))
+                                trunk=(lambda: trunk_model(robot, point_kps, chs)) if extra.get("feasible") else None)
         report.update({**extra, "frames": n})
         unreachable = extra.get("time_scale_unreachable")
         if isinstance(unreachable, dict) and "note" in unreachable:

@@ -48,7 +48,8 @@ def quality_report(*, keypoints: list[str], errors: np.ndarray, joint_pos: np.nd
     None) the human's own and world angle of those joints (:func:`plugins.riley.limits.human_joint_angles`), for
     ``joint_limit_human``; ``trunk`` builds the robot's trunk (:func:`plugins.riley.trunk.trunk_model`) for the reach
     report's ``beyond_trunk`` class, called only where the RMS over the reachable frames misses the target without
-    it."""
+    it (riley gives it for an output that passes the feasibility checks at its own time scale, where the targets are
+    judged: a retarget at time scale 1 that needs 11 pays no fit)."""
     per_kp = np.sqrt(np.mean(errors**2, axis=0))
     worst = int(np.argmax(per_kp))
     violations = int(np.sum((joint_pos < lower - 1e-9) | (joint_pos > upper + 1e-9)))

@@ -18,7 +18,8 @@ its length). In a frame the target of a keypoint is
 - **beyond the trunk**, for those keypoints (:mod:`.trunk`), when even the robot's trunk fitted freely to the
   human's (its pelvis placed anywhere, its trunk joints anywhere in range) leaves the keypoint more than the RMS
   target off: the human's trunk twists or leans in a way the robot's trunk joints cannot (HOAP-2 has no trunk yaw);
-  fitted only where the RMS over the reachable frames misses the target without this class, or
+  fitted only where the RMS over the reachable frames misses the target without this class (and, in riley, on an
+  output that passes the feasibility checks at its time scale), or
 - **too fast** when a joint of its chain moves at the IK's velocity bound (retiming, ``time_scale``, helps), or
 - **carried off**, for a limb root (no segments of its own), when the keypoint it hangs from (``upstream``: the
   chest for a shoulder, the pelvis for the chest and the hips) is itself off by more than the RMS target.
