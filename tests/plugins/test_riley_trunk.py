@@ -148,3 +148,37 @@ def test_the_reach_report_classes_only_the_keypoints_the_trunk_leaves_off():
     assert rep["trunk"]["robot_twist_range_deg"] == (0.0, 0.0)
     within = reach_report(keys, sub, reached, reached, np.zeros((n, len(keys))), *args[5:], trunk=model)
     assert within["trunk"] is None  # the reachable RMS meets the target: nothing is fitted
+
+
+def test_a_retarget_fits_the_trunk_only_where_it_passes_the_feasibility_checks():
+    """At time scale 1 the jump's stretch needs a larger one (not where the targets are judged): no fit; the
+    search's output, at the time scale it reports, is fitted where its reachable RMS misses."""
+    from .test_riley_quality import _retarget, _short
+
+    motion = _short("cmu_85_02_jumptwist.c3d", 360, 360)
+    first = _retarget(motion)
+    assert first.report["feasible"] is False and first.report["reach"]["reachable_rms_m"] > 0.015
+    assert first.report["reach"]["trunk"] is None
+    found = _retarget(motion, time_scale=0.0)
+    assert found.report["feasible"] is True
+    trunk = found.report["reach"]["trunk"]
+    assert trunk is not None and trunk["fitted_frames"] > 0 and trunk["joints"] == ["waist_pitch"]
+    assert any(n.startswith("the robot's trunk (waist_pitch) fitted") for n in found.report["notes"])
+
+
+def test_the_benchmarks_trunk_fit_is_no_worse_than_the_retargets_trunk():
+    """benchmarks/retarget_quality's trunk fit on a karate stretch: the robot's retargeted trunk is one pose of the
+    robot's trunk, so the free fit's residual over the trunk keypoints is no larger (to the grid's resolution)."""
+    from benchmarks.retarget_quality import trunk_fit_cm
+
+    from .test_riley_quality import _retarget, _short
+
+    motion = _short("cmu_135_02_karate_empi.c3d", 200, 600)
+    traj = _retarget(motion)
+    out = trunk_fit_cm(motion, traj.report, "hoap2")
+    model = _model("hoap2")[3]
+    assert out is not None and list(out["fit_rms_cm"]) == list(model.keypoints)
+    fit = np.sqrt(sum(v**2 for v in out["fit_rms_cm"].values()))
+    retarget = np.sqrt(sum(v**2 for v in out["retarget_rms_cm"].values()))
+    assert 0 < fit <= retarget + model.resolution * 100 + 0.01  # cm, the figures rounded to 0.01
+    assert out["robot_twist_range_deg"] == (0.0, 0.0) and out["human_twist_deg"][0] > 0
