@@ -116,7 +116,7 @@ def reach_summary(reach: Mapping[str, Any]) -> dict[str, Any]:
     trunk = reach.get("trunk")
     return {"reachable_share": round(reach["reachable_share"], 3),
             "too_fast_share": round(split["too_fast_share"], 3), "flight_share": round(split["flight_share"], 3),
-            "flight_at_limit_share": round(split["flight_at_limit_share"], 3),
+            "flight_at_limit_share": round(split.get("flight_at_limit_share", float("nan")), 3),
             "rms_neither_cm": _cm(split["rms_m_neither"]),
             "trunk_frames_beyond": None if not trunk else trunk["frames_beyond"],
             "worst_reachable_cm": {k: _cm(v) for k, v in worst}}
