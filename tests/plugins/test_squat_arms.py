@@ -12,8 +12,12 @@ docs/feature-selection.md section 4):
   human's own depth-following arm motion 0.69), and at M = 12 the whole joint pattern is the human's more than the
   minimum norm's (likeness 0.811 vs 0.690, upper body 0.567 vs 0.302). The selector's completion (on by default)
   adds back joint space there (M = 12 + 8 = 20: arms 0.10).
-* G1: no bare space from M = 12 to 21 squats cleanly (the PCA lacks the leg directions that hold the soles; at the
-  dissertation's 18 it falls); completed, every one is the minimum-norm squat (arms 0.29).
+* G1: its PCA has 23 features (the clip moves 23 of its 29 joints), the last two the leg directions that hold the
+  soles. No bare space from M = 12 to 21 squats cleanly (they lack those; at the dissertation's 18 it falls, and
+  adding the two to W_M does not save M = 12, 15, 18 or 20); completed, and at the default M = 23 (every moved
+  joint), it is the minimum-norm squat (arms 0.29). M = 22, one leg direction short of the moved joints, squats
+  bare with the arms through the human's share (0.64; the human 0.65) and a likelier joint pattern (0.791 vs
+  0.527).
 
 So the defaults stay (plateau + completion, xi = 0); the pull (``xi_gain = 5``) is what moves the arms on both.
 """
@@ -105,9 +109,11 @@ def g1(tmp_path_factory) -> dict[str, dict]:
     def space(**cfg) -> FeatureSpace:
         return ManipulabilitySelector(ManipulabilitySelectorConfig(plot=False, **cfg)).select(basis, [demo], ctx)
 
+    features = basis.components.shape[1]  # 23: the data's rank
     out = {name: _squat(space(rule="fixed", fixed_dims=m, complete=complete), folder, "g1")
            for name, m, complete in (("rank", 12, False), ("dissertation", DISSERTATION_M, False),
-                                     ("dissertation completed", DISSERTATION_M, True))}
+                                     ("dissertation completed", DISSERTATION_M, True),
+                                     ("one short", features - 1, False))}
     for name, s in out.items():
         print(_row(f"G1 {name}", s))
     return out
@@ -124,3 +130,18 @@ def test_on_g1_no_bare_space_squats_and_the_completed_one_keeps_the_arms_still(g
     done = g1["dissertation completed"]
     assert done["dims"] == 23 and not done["fell"] and done["com_lowering_pct"] >= 25.0
     assert done["feet_moved_mm"] < 2.0 and done["rom_arms_ratio"] < 0.4  # measured 1.18 mm, 0.29
+
+
+def test_on_g1_the_space_one_leg_direction_short_of_the_moved_joints_squats_and_moves_the_arms(g1):
+    """M = 22 of the 23 features, bare: every direction the clip moves but the last (a leg direction, spread 1.1e-4
+    rad): no fall, CoM lowered 30.1 %, feet 1.19 mm, plan CoM error 0.06 mm, arms 0.64 of the human's range (its own
+    depth-following share 0.65), likeness 0.791 (upper body 0.507) against the minimum norm's 0.527 (-0.565);
+    the posture comes back less well (0.60 rad RMS off at the end against 0.30; not asserted). The last two
+    features' spreads are within 10 % of each other (1.2e-4 and 1.1e-4 rad), so which leg direction is left out
+    follows small changes of the retarget: this is a finding on today's retarget, not a default."""
+    s, done = g1["one short"], g1["dissertation completed"]
+    assert s["dims"] == 22 and s["null_space"] == "none (xi = 0)"
+    assert not s["fell"] and s["com_lowering_pct"] >= 25.0 and s["returned_to_start"]
+    assert s["feet_moved_mm"] < 2.0 and s["plan_com_error_max_mm"] < 1.0
+    assert s["rom_arms_ratio"] > 0.5 > 0.4 > done["rom_arms_ratio"]
+    assert s["demonstration_correlation"] > done["demonstration_correlation"] + 0.1

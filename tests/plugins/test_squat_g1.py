@@ -2,13 +2,14 @@
 
 The whole clip (1346 frames, what ``synergy demo --robot g1`` selects from) is retargeted to G1 by riley, its PCA
 features selected by the manipulability selector at its defaults and the squat executor runs in that feature space
-(``mode = "feature"``, its defaults) in MuJoCo. The PCA basis has 21 features (the retargeted clip moves 21 of
-G1's 29 joints) and the plateau rule takes them all, but they lack two leg directions that holding both soles
-still and level needs: the selector's completion adds them (M = 21 + 2). Without them the plan reaches those
-directions through large waist and arm motion (it fell at 2.5 s, then slid the feet 42 mm on a later retarget, and
-falls again at e6ca2b4: models/g1/README.md; no bare space from M = 12 to 21 squats: test_squat_arms.py). The
-completed space is close to joint space, so with ξ = 0 the squat is the minimum-norm one and hardly moves the arms
-(0.29 of the human's range);
+(``mode = "feature"``, its defaults) in MuJoCo. The PCA basis has 23 features (the retargeted clip moves 23 of
+G1's 29 joints: the automatic M is the data's rank) and the plateau rule takes them all. Its last two are the leg
+directions that holding both soles still and level needs; the old cap at HOAP-2's 21 features left them out and
+the selector's completion added them back (M = 21 + 2: the same span, largest principal angle 0.011 rad). Without
+them the plan reaches those directions through large waist and arm motion (the first 21 features fall at e6ca2b4
+and today: models/g1/README.md; no bare space from M = 12 to 21 squats, M = 22 does: test_squat_arms.py). The 23
+features span every joint the clip moves, so with ξ = 0 the squat is the minimum-norm one over them and hardly
+moves the arms (0.29 of the human's range);
 the arms are in the task's null space, and the executor's pull towards the demonstration's posture at the same
 depth (an option, ``xi_gain = 5``) moves them as the human's (0.69). With ξ = 0 the ankles reach their
 dorsiflexion limit near the bottom; the plan brakes them ahead of it (``limit_deceleration``), so the other joints
@@ -20,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline.artifacts import FeatureSpace, RobotTrajectory, Rollout
+from pipeline.artifacts import FeatureBasis, FeatureSpace, RobotTrajectory, Rollout
 from pipeline.control.tasks import TASKS
 from pipeline.robot import load_robot
 from pipeline.stages import StageContext
@@ -48,10 +49,17 @@ def demo() -> RobotTrajectory:
 
 
 @pytest.fixture(scope="module")
-def spaces(demo) -> dict[str, FeatureSpace]:
-    basis = PcaExtractor(PcaConfig(plot=False)).extract([demo], _ctx())
-    return {name: ManipulabilitySelector(ManipulabilitySelectorConfig(plot=False, complete=complete)).select(
-        basis, [demo], _ctx()) for name, complete in (("default", True), ("bare", False))}
+def basis(demo) -> FeatureBasis:
+    return PcaExtractor(PcaConfig(plot=False)).extract([demo], _ctx())
+
+
+@pytest.fixture(scope="module")
+def spaces(demo, basis) -> dict[str, FeatureSpace]:
+    def select(**cfg) -> FeatureSpace:
+        return ManipulabilitySelector(ManipulabilitySelectorConfig(plot=False, **cfg)).select(basis, [demo], _ctx())
+
+    return {"default": select(), "bare": select(complete=False),
+            "first 21": select(rule="fixed", fixed_dims=21, complete=False)}  # what the cap at HOAP-2's 21 kept
 
 
 @pytest.fixture(scope="module")
@@ -77,24 +85,32 @@ def pure(spaces, demo_folder) -> Rollout:
     return squat(spaces["default"], demo_folder)
 
 
-def test_the_selection_adds_the_two_leg_directions_the_held_soles_need(demo, spaces):
+def test_the_pca_keeps_the_23_directions_the_clip_moves_and_its_last_two_hold_the_soles(demo, basis, spaces):
+    """The clip moves 23 of G1's 29 joints (the six wrist joints stay at their stand angle), so the automatic M is
+    23: the plateau rule takes all 23 and the completion adds nothing. The last two features (spread 1e-4 rad) are
+    the leg directions holding both soles still and level needs, which the old cap at HOAP-2's 21 features left
+    out (the completion added them back then: M = 21 + 2)."""
     g1 = load_robot("g1")
-    bare, space = spaces["bare"], spaces["default"]
-    print(f"\nG1 whole-clip selection: M = {bare.dims} -> {space.dims}\n{space.rule.split('; completion ')[1]}")
-    assert demo.n_frames == 1346 and bare.dims == 21 and space.dims == 23 and "M = 21 + 2 = 23" in space.rule
-    added = space.components[:, 21:]
+    bare, space, first = spaces["bare"], spaces["default"], spaces["first 21"]
+    print(f"\nG1 whole-clip selection: {basis.components.shape[1]} features (data rank "
+          f"{basis.preprocessing['data_rank']}, unmoved {basis.preprocessing['unmoved_joints']}); M = {bare.dims} "
+          f"-> {space.dims}\n{space.rule.split('; completion ')[1]}")
+    assert demo.n_frames == 1346 and basis.components.shape == (29, 23) and basis.preprocessing["data_rank"] == 23
+    unmoved = basis.preprocessing["unmoved_joints"]
+    assert len(unmoved) == 6 and all("wrist" in name for name in unmoved)
+    assert bare.dims == space.dims == 23 and "nothing added, M = 23" in space.rule
     legs = list(g1.joint_group_indices("legs"))
-    assert np.all(np.linalg.norm(added[legs], axis=0) > 0.95)  # both are leg motion
+    assert np.all(np.linalg.norm(basis.components[legs, 21:], axis=0) > 0.95)  # both are leg motion (0.99999)
     # independently of the selector: the held reach (one task variable moved, the others held) of each space
     qs = sample_configurations([demo], g1, 20)
     executed = [TASKS["squat"].executed_state(g1, q).joint_jacobian for q in qs]
     full = np.mean([held_reach(j, np.eye(g1.n)) for j in executed], axis=0)
-    before, after = (np.mean([held_reach(j, s.components) for j in executed], axis=0) / full for s in (bare, space))
+    before, after = (np.mean([held_reach(j, s.components) for j in executed], axis=0) / full for s in (first, space))
     assert before.min() < 0.02 and after.min() > 0.95
-    # and the condition of the squat's feature Jacobian at the start pose: a quarter of joint space.s
+    # and the condition of the squat's feature Jacobian at the start pose: a quarter of joint space's with 21
     jac = TASKS["squat"].function(g1, g1.pose_q("stand")).joint_jacobian
-    sigma = [np.linalg.svd(jac @ w, compute_uv=False).min() for w in (bare.components, space.components, np.eye(g1.n))]
-    print(f"smallest singular value of J W at the start pose: bare {sigma[0]:.4f}, completed {sigma[1]:.4f}, "
+    sigma = [np.linalg.svd(jac @ w, compute_uv=False).min() for w in (first.components, space.components, np.eye(g1.n))]
+    print(f"smallest singular value of J W at the start pose: first 21 {sigma[0]:.4f}, all 23 {sigma[1]:.4f}, "
           f"joint space {sigma[2]:.4f}")
     assert sigma[0] < 0.3 * sigma[2] and sigma[1] > 0.9 * sigma[2]  # measured 0.0077, 0.032 (joint space)
 
@@ -111,7 +127,7 @@ def _summary(label: str, s: dict) -> str:
 
 
 @pytest.mark.parametrize("which", ["pulled", "pure"])
-def test_g1_squats_in_the_completed_feature_space_without_falling(request, spaces, which):
+def test_g1_squats_in_the_default_feature_space_without_falling(request, spaces, which):
     rollout = request.getfixturevalue(which)
     s = rollout.summary_stats
     print(_summary("the pull, xi_gain = 5" if which == "pulled" else "the defaults, xi = 0", s))
@@ -125,9 +141,9 @@ def test_g1_squats_in_the_completed_feature_space_without_falling(request, space
 
 
 def test_the_pull_moves_the_arms_as_the_human_does_where_the_feature_space_alone_does_not(pulled, pure):
-    """The arms barely move the CoM: they are in the squat task's null space. At ξ = 0 the completed space (close to
-    joint space) leaves them nearly still and lets the waist drift (yaw, 5.8 times the human's range, the posture
-    not back at the end); the pull (``xi_gain = 5``) towards the demonstration's posture at the same depth moves
+    """The arms barely move the CoM: they are in the squat task's null space. At ξ = 0 the default space (every
+    joint the clip moves) leaves them nearly still and lets the waist drift (yaw, 5.8 times the human's range, the
+    posture not back at the end); the pull (``xi_gain = 5``) towards the demonstration's posture at the same depth moves
     them through 0.69 of the human's range (the human's own depth-following arm motion: 0.65 of it), the legs
     through 0.73."""
     d, p = pulled.summary_stats, pure.summary_stats
