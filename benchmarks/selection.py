@@ -13,8 +13,8 @@ threshold and fixed (M = 18). Rows (JSON lines, :func:`pipeline.versions.results
 
 Run ``python -m benchmarks.selection [pull]`` (about 1 min on one core; ``pull`` adds the xi_gain = 5 squats).
 
-``python -m benchmarks.selection sweep [ROBOT ...]`` (default hoap2 g1; about 1 min per robot on one core; issue
-#25: which M moves the arms at xi = 0) retargets the shared squat to each robot and writes, per robot:
+``python -m benchmarks.selection sweep [tail] [ROBOT ...]`` (default hoap2 g1; about 2-5 min per robot on one core;
+issue #25: which M moves the arms at xi = 0) retargets the shared squat to each robot and writes, per robot:
 
 * ``curves``: per candidate M, the worst task variable's reach (Fig. 5.5's quantity, mean over the sampled frames)
   as a fraction of its full-basis value, the largest gain of feature M (the plateau rule's g_i(M)) and its
@@ -24,7 +24,11 @@ Run ``python -m benchmarks.selection [pull]`` (about 1 min on one core; ``pull``
   J_f of full row rank to all of them, as the rule's W_M alone (``complete = false``, as the dissertation runs its
   18) and completed, beside the minimum-norm squat: CoM lowering, fall, feet, ZMP margin, plan CoM error, the
   range of motion of legs, waist and arms over the human's, likeness (all joints, upper body) and whether the
-  posture comes back.
+  posture comes back. The basis has the data's rank of features (the automatic M of the ``pca`` plugin: 21 on
+  HOAP-2, 23 on G1, whose retarget leaves its six wrist joints still);
+* ``m_sweep_tail`` (with ``tail``): the same squat, bare, in W_M plus the basis's last two features, for M from
+  M_rank to all but three: whether the directions the demonstration uses least (on G1 the two leg directions a cap
+  at 21 features left out) are what the smaller bare spaces lack.
 """
 
 from __future__ import annotations
@@ -141,9 +145,24 @@ def curves(demo: RobotTrajectory, b: FeatureBasis) -> dict[str, Any]:
             "recon_error_rad": np.asarray(bare.recon_error).round(5).tolist(), "rule_text": bare.rule, **picks}
 
 
-def sweep(robots: tuple[str, ...] = ("hoap2", "g1")) -> Iterator[dict[str, Any]]:
+def with_last_two(b: FeatureBasis, demo: RobotTrajectory, m: int) -> FeatureSpace:
+    """The bare space of the first ``m`` features of ``b`` and its last two (rule fixed, no completion)."""
+    import dataclasses
+
+    import numpy as np
+
+    from plugins.features._frames import projection_errors
+
+    r = b.components.shape[1]
+    W = b.components[:, [*range(m), r - 2, r - 1]]
+    tail = dataclasses.replace(b, components=W, recon_error=projection_errors(demo.joint_pos, b.offset, W))
+    return space(tail, demo, "fixed", fixed_dims=int(np.shape(W)[1]), complete=False)
+
+
+def sweep(robots: tuple[str, ...] = ("hoap2", "g1"), tail: bool = False) -> Iterator[dict[str, Any]]:
     """Per robot, the ``curves`` row, then the minimum-norm squat and the xi = 0 squat in W_M (bare and completed)
-    for M from the smallest full-rank one (M_rank) to all features (module docstring)."""
+    for M from the smallest full-rank one (M_rank) to all features, and with ``tail`` the bare W_M plus the last
+    two features (module docstring)."""
     for robot in robots:
         demo = demonstration(robot)
         b = basis(demo, True)
@@ -159,10 +178,15 @@ def sweep(robots: tuple[str, ...] = ("hoap2", "g1")) -> Iterator[dict[str, Any]]
                     item = space(b, demo, "fixed", fixed_dims=m, complete=complete)
                     yield {**squat_row(item, folder, f"M = {m} {'completed' if complete else 'bare'}", robot),
                            "figure": "m_sweep", "rule_dims": m, "completed": complete}
+            for m in range(m_rank, row["features"] - 2) if tail else ():
+                r = row["features"]
+                yield {**squat_row(with_last_two(b, demo, m), folder, f"M = {m} + features {r - 1}, {r}", robot),
+                       "figure": "m_sweep_tail", "rule_dims": m, "completed": False}
 
 
 if __name__ == "__main__":
     args = sys.argv[1:]
-    rows = sweep(tuple(a for a in args[1:]) or ("hoap2", "g1")) if args[:1] == ["sweep"] else run(pull="pull" in args)
+    robots = tuple(a for a in args[1:] if a != "tail") or ("hoap2", "g1")
+    rows = sweep(robots, tail="tail" in args[1:]) if args[:1] == ["sweep"] else run(pull="pull" in args)
     for r in rows:
         print(results_line(r), flush=True)
