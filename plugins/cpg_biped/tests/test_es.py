@@ -58,14 +58,14 @@ def _learner(seed: int) -> ESLearner:
 
 
 def test_es_runs_mirrored_pairs_from_one_start_then_the_mean_while_it_walks() -> None:
-    """For any seed: a generation runs m ± σBDz as pairs from one start speed, and m moves only at its end; then the
-    new mean is run (the probe) and run again while it does not fall; its first fall resumes the search; runs are
-    deterministic."""
+    """For any seed: a generation runs m ± σBDz as pairs, all from one start speed, and m moves only at its end;
+    then the new mean is run (the probe) and run again while it does not fall; its first fall resumes the search;
+    runs are deterministic."""
     reruns = 0
     for seed in (0, 2):
         learner = _learner(seed)
         log = learner.walker.log  # type: ignore[attr-defined]
-        on_mean, k = False, 0
+        on_mean, k, start = False, 0, 0.0
         for _ in range(40):
             mean = learner.mean.copy()
             _, fell, _, _ = learner.trial()
@@ -76,9 +76,10 @@ def test_es_runs_mirrored_pairs_from_one_start_then_the_mean_while_it_walks() ->
                 on_mean = not fell
                 continue
             k += 1
-            if k % 2 == 0:  # the mirror image of the previous sample, from the same start
+            start = v0 if k == 1 else start
+            assert v0 == start  # the whole generation from one start (shared_start = "generation")
+            if k % 2 == 0:  # the mirror image of the previous sample
                 np.testing.assert_allclose(theta + log[-2][0], 2 * mean, atol=1e-12)
-                assert v0 == log[-2][1]
             if k == learner.params.popsize:
                 assert not np.array_equal(learner.mean, mean)
                 on_mean, k = True, 0

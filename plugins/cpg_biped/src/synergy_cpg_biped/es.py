@@ -8,9 +8,11 @@ the reward and the success rule reported stay the task's; the same form as :func
 
     y = time_weight · t_up / T + clip(distance, −1, max_distance) − fall_cost · fell
 
-Each generation samples ``popsize`` θ = m + σ B D z as mirrored pairs (z, −z) that share one start speed (common
-random numbers: the pair's ranking measures θ, not v0); the weighted recombination of the better half moves m, and
-σ and C adapt by the evolution paths. The generation's ranking is on one trial per θ, so m climbs y averaged over v0.
+Each generation samples ``popsize`` θ = m + σ B D z as mirrored pairs (z, −z), all from one start speed drawn for
+the generation (common random numbers: the ranking measures θ, not v0; ``shared_start = "pair"`` draws one per
+pair); the weighted recombination of the better half moves m, and σ and C adapt by the evolution paths. Each
+generation sees another start, so m climbs y averaged over v0. A search that converged (σ < ``restart_sigma``) or
+ran ``restart_generations`` generations without its mean walking 10 times in a row starts again from θ = 0.
 
 **Exploit.** After every generation the new mean m is run as one trial (a probe). If the probe walked (no fall,
 distance ≥ ``walk_distance``), m is run again and again while it keeps walking; the first trial of m that does not
@@ -52,12 +54,13 @@ class ESConfig:
     time_weight: float = 2.0
     max_distance: float = 5.0
     sigma_min: float = 1e-3
-    shared_start: str = "pair"
-    """Which samples share one start speed v0: "pair" (each mirrored pair) or "generation" (all of them)."""
-    restart_sigma: float = 0.0
+    shared_start: str = "generation"
+    """Which samples share one start speed v0: "generation" (all of a generation's: its ranking is on one start)
+    or "pair" (each mirrored pair)."""
+    restart_sigma: float = 0.1
     """Restart the search from θ = 0 once σ falls below this (a converged search), unless the mean has walked
     SUCCESS_RUN times in a row; 0: never."""
-    restart_generations: int = 0
+    restart_generations: int = 40
     """Restart likewise after this many generations since the last start; 0: never."""
 
     def __post_init__(self) -> None:
