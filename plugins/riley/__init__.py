@@ -73,6 +73,13 @@ class RileyConfig:
     swing_foot_weight: float = 2.0
     """[1] Weight of the sole tasks while the foot is in the air: low, so that a swing foot the joint speed limit
     keeps behind does not drag the pelvis and the stance leg after it (the sole corners stay hard)."""
+    flight_tilt: float = 45.0
+    """[deg] In flight (neither sole on the ground) while the human's trunk (pelvis to chest) tilts more than this
+    from the vertical, the soles' orientation tasks are let go (weight 0 instead of ``swing_foot_weight``): their
+    target is a flat foot turned to the human's heading, which a foot under an upright body is but one in a flip is
+    not; held flat, the feet keep the robot's body upright while the human's turns over (HOAP-2 jump twist at its
+    time scale: reachable RMS 1.87 -> 1.41 cm, all-frame 4.01 -> 2.31 cm). Upright flights (a kick's hop) keep them:
+    let go there too, the karate kick of frames 1100-1250 needs time scale 12.2 instead of 6.9. 180: never."""
     pelvis_orientation_weight: float = 0.05
     """[1] Weight of the pelvis orientation task (relative to the keypoint positions' 1): a light pull only."""
     weights: dict[str, float] = field(default_factory=dict)
@@ -167,7 +174,7 @@ class RileyConfig:
         check_ranges(self, at_least_one=("iterations",), positive=("stance_speed", "stance_height"),
                      nonnegative=("foot_weight", "swing_foot_weight", "pelvis_orientation_weight", "smoothness",
                                   "damping", "velocity_limit", "twist_weight", "acceleration",
-                                  "acceleration_limit", "touchdown_time", "limb_reach"))
+                                  "acceleration_limit", "touchdown_time", "limb_reach", "flight_tilt"))
         if self.refine_time_scale < 0:
             raise option_error("refine_time_scale", self.refine_time_scale, "must be >= 0 (0: no refinement)")
         if self.torque_margin != "auto" and not (isinstance(self.torque_margin, float | int)
@@ -319,6 +326,7 @@ class RileyRetargeter(Retargeter):
         w_all[:, -2:] = release_weights(grounded, cfg.foot_weight, cfg.swing_foot_weight, round(liftoff * motion.rate))
         rot_w_all = np.repeat(rot_w[None], n, axis=0)
         rot_w_all[:, :2] = w_all[:, -2:]
+        rot_w_all[~grounded.any(axis=1) & (_tilt_deg(targets) > cfg.flight_tilt), :2] = 0.0  # see flight_tilt
         touchdown = TouchdownBlend(grounded, round(cfg.touchdown_time * motion.rate) if cfg.lock_stance else 0,
                                    fade=liftoff > 0)
         n_kp = len(point_kps)
@@ -509,6 +517,15 @@ def _fill_invalid(points: np.ndarray, valid: np.ndarray) -> np.ndarray:
     first = int(np.argmax(valid))
     idx[:first] = first
     return np.asarray(out[idx])
+
+
+def _tilt_deg(points: dict[str, np.ndarray]) -> np.ndarray:
+    """(T,) [deg] the angle of the pelvis-to-chest line of ``points`` from the vertical (0 without a chest)."""
+    if "chest" not in points or "pelvis" not in points:
+        return np.zeros(len(next(iter(points.values()))))
+    up = points["chest"] - points["pelvis"]
+    return np.asarray(np.degrees(np.arccos(np.clip(up[:, 2] / np.maximum(np.linalg.norm(up, axis=-1), 1e-12),
+                                                   -1.0, 1.0))))
 
 
 def _pelvis_rotation(human: dict[str, np.ndarray]) -> np.ndarray:
