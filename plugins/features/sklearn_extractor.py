@@ -115,10 +115,10 @@ class SklearnExtractor(FeatureExtractor):
     def extract(self, trajectories: Sequence[RobotTrajectory], ctx: StageContext) -> FeatureBasis:
         frames = stack_frames(trajectories, self.name)
         limit, reason = self.component_limit(frames)
-        rank = data_rank(frames, self.rank_origin(frames))
-        m = resolve_components(int(self.config.max_components), frames, self.name, limit, reason, rank)
         # (T, n) with n a few dozen joints: BLAS threads cost more than they give (10x slower on a busy machine)
         with threadpool_limits(limits=1, user_api="blas"):
+            rank = data_rank(frames, self.rank_origin(frames))
+            m = resolve_components(int(self.config.max_components), frames, self.name, limit, reason, rank)
             estimator = self.make_estimator(m, frames, ctx).fit(frames.X)
             W, offset = self.basis(estimator, frames)
             curves = self.errors(estimator, frames, W, offset)
