@@ -112,7 +112,7 @@ def test_the_pca_keeps_the_23_directions_the_clip_moves_and_its_last_two_hold_th
     sigma = [np.linalg.svd(jac @ w, compute_uv=False).min() for w in (first.components, space.components, np.eye(g1.n))]
     print(f"smallest singular value of J W at the start pose: first 21 {sigma[0]:.4f}, all 23 {sigma[1]:.4f}, "
           f"joint space {sigma[2]:.4f}")
-    assert sigma[0] < 0.3 * sigma[2] and sigma[1] > 0.9 * sigma[2]  # measured 0.0077, 0.032 (joint space)
+    assert sigma[0] < 0.3 * sigma[2] and sigma[1] > 0.9 * sigma[2]  # measured 0.0075, 0.0316 (joint space 0.0316)
 
 
 def _summary(label: str, s: dict) -> str:
