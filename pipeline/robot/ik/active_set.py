@@ -25,7 +25,7 @@ to 33 cm on G1's fast clips). ``IKConfig(active_set="exact")`` runs this module'
 * **Relaxation order** where the box and the hard rows cannot all hold (a hard row's residual ``|C dq − d|``
   above :data:`HELD` after the solve): first the velocity (and acceleration) bound gives way, on the joints that
   move a hard row only (a nonzero column of ``C``; an arm keeps its bound while the legs hold the soles): the box
-  widened 2, then 4 times about its centre, then the joint position limits alone (:data:`WIDEN`), the first stage
+  widened 2, 4, then 8 times about its centre, within the joint position limits (:data:`WIDEN`), the first stage
   whose step holds the rows kept (``stats[VELOCITY_RELAXED]``); if none does, the hard rows become their tasks'
   weighted terms for that step (softening ``1 / weight``, as the task would be were it not hard: the held sole as
   riley's stance-foot weight; the floor points stay hard) and the step is solved in the full box

@@ -31,9 +31,11 @@ FLOOR_SOFTENING = 1e-10
 """KKT softening of a floor point's row."""
 FULL, RELAXED_VELOCITY, RELAXED_PINS = 0, 1, 2
 """The stage a step ended at (:func:`exact_step`)."""
-WIDEN = (2.0, 4.0, np.inf)
-"""The relaxation's boxes in order: the velocity (and acceleration) box widened 2 and 4 times about its centre, then
-the joint position limits alone, each on the joints that move a hard row only."""
+WIDEN = (2.0, 4.0, 8.0)
+"""The relaxation's boxes in order: the velocity (and acceleration) box widened 2, 4 and 8 times about its centre
+(within the joint position limits), each on the joints that move a hard row only. Not further: relaxed to the
+position limits alone (``inf``), a touch-down led faster than the legs follow moved HOAP-2's ankle at 164 rad/s
+(jump twist, time scale needed 33 from it) and G1's hip at 461 rad/s (karate)."""
 
 
 @njit(cache=True)
