@@ -36,8 +36,15 @@ summary counts the rows meeting every target and, per target, the rows missing i
     python -m benchmarks.retarget_unseen [frames=1500] [only=SUBSTRING] [json=1] [limb_reach=SHARE]
 
 ``frames`` caps each clip's length (the first frames; 0: whole clips), ``only`` keeps the rows whose name holds
-the substring, ``json=1`` prints one JSON line per row instead of the table, ``limb_reach`` sets riley's option
-(0: off, the retarget before it; default riley's).
+the substring, ``json=1`` prints one JSON line per row instead of the table (with the reach report's split of the
+reachable frames' error, ``reach_error``, and its trunk fit, ``trunk``), ``limb_reach`` sets riley's option (0: off,
+the retarget before it; default riley's).
+
+Figures (``docs/results/retarget_unseen_hoap2_*.jsonl``): 48/60 at e6ca2b4 (misses: the 7 jump twist variants'
+reachable RMS 2.27-2.73 cm, the 4 karate ones' 1.55-1.56, limits on the sparse jump twist and the 2x squat); 59/60 at
+cc8d7f8: the keypoints riding on the pelvis share its stance legs' limits (karate 1.27-1.28 cm, retargets unchanged)
+and the soles' orientation is let go in a flip's flight (riley ``flight_tilt``: jump twist 1.41-1.46 cm at time
+scales 12.7-13.1); left: the 2x squat's waist at its lower limit in 10 % of frames with the human inside the range.
 """
 
 from __future__ import annotations
@@ -298,7 +305,7 @@ def evaluate(motion: Motion, marker_set: str, limb_reach: float | None = None) -
         "frames_at_a_limit": rep["frames_at_a_limit_share"],
         "limit_human_beyond": human.get(top[0], {}).get("human_beyond", float("nan")),
         "artefact_joint": art[0], "artefact_share": art[1],
-        "joint_limit_human": human,
+        "joint_limit_human": human, "reach_error": rep["reach"]["reachable_error"], "trunk": rep["reach"].get("trunk"),
         "floor_m": rep["floor_height_m"], "time_scale": rep["time_scale"], "preflight": verdict,
         "dropouts_unrebuilt": {k: v["frames_missing"] - v["frames_rebuilt"] for k, v in rep["marker_dropouts"].items()
                                if v["frames_missing"] > v["frames_rebuilt"]},

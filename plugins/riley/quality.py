@@ -47,9 +47,10 @@ def quality_report(*, keypoints: list[str], errors: np.ndarray, joint_pos: np.nd
     the targets and where the robot put the keypoints; ``human_angles`` (joint indices, (T, J) [rad], (T, J) or
     None) the human's own and world angle of those joints (:func:`plugins.riley.limits.human_joint_angles`), for
     ``joint_limit_human``; ``trunk`` builds the robot's trunk (:func:`plugins.riley.trunk.trunk_model`) for the reach
-    report's ``beyond_trunk`` class, called only where the RMS over the reachable frames misses the target without
-    it (riley gives it for an output that passes the feasibility checks at its own time scale, where the targets are
-    judged: a retarget at time scale 1 that needs 11 pays no fit)."""
+    report's ``beyond_trunk`` class, called only where the RMS over the reachable frames, or that of a keypoint with
+    no segment of its own (a trunk keypoint), misses the target without it (riley gives it for an output that passes
+    the feasibility checks at its own time scale, where the targets are judged: a retarget at time scale 1 that needs
+    11 pays no fit)."""
     per_kp = np.sqrt(np.mean(errors**2, axis=0))
     worst = int(np.argmax(per_kp))
     violations = int(np.sum((joint_pos < lower - 1e-9) | (joint_pos > upper + 1e-9)))
@@ -74,7 +75,9 @@ def quality_report(*, keypoints: list[str], errors: np.ndarray, joint_pos: np.nd
     at_vel[1:] = vel >= 0.99 * velocity_limit
     reach = reach_report(keypoints, chains, keypoint_targets, keypoint_positions, errors, joint_pos, lower, upper,
                          at_vel, goal["keypoint_rms_m"], joint_names, stance=np.asarray(stance, bool))
-    model = trunk() if trunk is not None and (reach["reachable_rms_m"] or 0.0) > goal["keypoint_rms_m"] else None
+    trunk_worst = max([reach["reachable_rms_m"] or 0.0, *(e["reachable_rms_m"] or 0.0 for k, e in
+                                                          reach["by_keypoint"].items() if not chains[k].segments)])
+    model = trunk() if trunk is not None and trunk_worst > goal["keypoint_rms_m"] else None
     if model is not None:
         reach = reach_report(keypoints, chains, keypoint_targets, keypoint_positions, errors, joint_pos, lower, upper,
                              at_vel, goal["keypoint_rms_m"], joint_names, stance=np.asarray(stance, bool), trunk=model)

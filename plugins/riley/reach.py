@@ -18,8 +18,8 @@ its length). In a frame the target of a keypoint is
 - **beyond the trunk**, for those keypoints (:mod:`.trunk`), when even the robot's trunk fitted freely to the
   human's (its pelvis placed anywhere, its trunk joints anywhere in range) leaves the keypoint more than the RMS
   target off: the human's trunk twists or leans in a way the robot's trunk joints cannot (HOAP-2 has no trunk yaw);
-  fitted only where the RMS over the reachable frames misses the target without this class (and, in riley, on an
-  output that passes the feasibility checks at its time scale), or
+  fitted only where the RMS over the reachable frames, or a trunk keypoint's, misses the target without this class
+  (and, in riley, on an output that passes the feasibility checks at its time scale), or
 - **too fast** when a joint of its chain moves at the IK's velocity bound (retiming, ``time_scale``, helps), or
 - **carried off**, for a limb root (no segments of its own), when the keypoint it hangs from (``upstream``: the
   chest for a shoulder, the pelvis for the chest and the hips) is itself off by more than the RMS target.
@@ -142,7 +142,8 @@ def reach_report(keypoints: Sequence[str], chain: dict[str, Chain], targets: np.
     """``targets`` / ``reached`` (T, P, 3) [m] the keypoint targets and where the robot put them, ``errors`` (T, P),
     ``joint_pos`` (T, n), ``at_velocity`` (T, n) joints at the velocity bound, ``stance`` (2, T) the feet in stance
     (left, right; for the limb roots' support, none without it), ``trunk`` the robot's trunk (:mod:`.trunk`: the
-    ``trunk`` class, fitted only where the RMS over the reachable frames without it misses ``target_rms``). Returns
+    ``trunk`` class, fitted only where the RMS over the reachable frames without it, or a trunk keypoint's, misses
+    ``target_rms``). Returns
     ``reachable_rms_m`` (over every keypoint's reachable frames), ``reachable_share``, ``by_keypoint`` and ``trunk``
     (see the module docstring)."""
     at_pos = (joint_pos <= lower + LIMIT_TOL) | (joint_pos >= upper - LIMIT_TOL)
@@ -174,7 +175,7 @@ def reach_report(keypoints: Sequence[str], chain: dict[str, Chain], targets: np.
         classes[kp] = {"joints": joints, "limited": limited, "fast": fast, "excess": excess, "far": far,
                        "carried": carried, "trunk": np.zeros(n, bool), "fit": None}
     trunk_entry = None
-    if trunk is not None and reachable.any() and np.sqrt(np.mean(errors[reachable] ** 2)) > target_rms:
+    if trunk is not None and _misses(errors, reachable, [index[k] for k in trunk.keypoints if k in index], target_rms):
         trunk_entry = _trunk_class(trunk, keypoints, targets, errors, reachable, target_rms, classes)
         trunk_entry["joints"] = [names[j] for j in trunk.joints]
     by_kp: dict[str, Any] = {}
@@ -213,6 +214,13 @@ def reach_report(keypoints: Sequence[str], chain: dict[str, Chain], targets: np.
     return {"reachable_rms_m": float(np.sqrt(np.mean(errors[reachable] ** 2))) if reachable.any() else None,
             "reachable_share": float(reachable.mean()), "by_keypoint": by_kp, "trunk": trunk_entry,
             "reachable_error": _error_split(errors, reachable, np.any(at_velocity, axis=1), stance, at_pos.any(axis=1))}
+
+
+def _misses(errors: np.ndarray, reachable: np.ndarray, trunk: Sequence[int], target_rms: float) -> bool:
+    """Whether the RMS over the reachable frames, or a trunk keypoint's (columns ``trunk``), misses ``target_rms``."""
+    worst = [float(np.sqrt(np.mean(errors[reachable[:, i], i] ** 2))) for i in trunk if reachable[:, i].any()]
+    overall = float(np.sqrt(np.mean(errors[reachable] ** 2))) if reachable.any() else 0.0
+    return max([overall, *worst]) > target_rms
 
 
 def _trunk_class(trunk: TrunkModel, keypoints: Sequence[str], targets: np.ndarray, errors: np.ndarray,
@@ -307,7 +315,9 @@ def reach_notes(report: dict[str, Any], target_rms: float, most: int = 5) -> lis
         fit = e.get("trunk_fit_rms_m")
         trunk_part = "" if fit is None else (
             f"{x['beyond_trunk']:.0%} beyond the trunk (the robot's trunk, its pelvis placed freely, leaves it "
-            f"{fit * 100:.1f} cm off (RMS) in the frames it was fitted), ")
+            f"{fit * 100:.1f} cm off (RMS) in the frames it was fitted"
+            + (": within the target, so the rest of its miss is where the retarget puts the pelvis, not a joint the "
+               "robot lacks), " if fit <= target_rms else "), "))
         reach = (f"its target is out of reach (more than {target_rms * 100:.1f} cm outside "
                  f"{e['chain_shortest_m'] * 100:.1f}-{e['chain_length_m'] * 100:.1f} cm from the robot's {e['root']}) "
                  f"in {e['out_of_reach_share']:.0%} of frames and ") if e["chain_length_m"] > 0 else ""

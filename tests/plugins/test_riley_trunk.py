@@ -10,7 +10,7 @@ import pytest
 
 from pipeline.robot import load_robot
 from plugins.riley import POINT_WEIGHTS
-from plugins.riley.reach import chains, reach_report
+from plugins.riley.reach import chains, reach_notes, reach_report
 from plugins.riley.trunk import trunk_fit, trunk_model, twist_angle
 
 
@@ -146,6 +146,13 @@ def test_the_reach_report_classes_only_the_keypoints_the_trunk_leaves_off():
     assert rep["trunk"]["joints"] == [robot.joint_names[j] for j in model.joints]
     assert rep["trunk"]["human_twist_deg"]["median_beyond"] == pytest.approx(30.0)
     assert rep["trunk"]["robot_twist_range_deg"] == (0.0, 0.0)
+    notes = reach_notes(rep, 0.015)
+    # the robot kept its trunk straight: its shoulders are off, but its trunk could turn to within the target
+    shoulder = next(n for n in notes if n.startswith("left_shoulder is not reached"))
+    assert "0% beyond the trunk" in shoulder and "where the retarget puts the pelvis" in shoulder
+    assert rep["by_keypoint"]["left_shoulder"]["trunk_fit_rms_m"] <= 0.015
+    twist = f"twist {rep['trunk']['human_twist_deg']['median']:.0f}° (median"  # half the frames 30°, half 0°
+    assert any(n.startswith("the robot's trunk (waist_pitch) fitted") and twist in n for n in notes)
     within = reach_report(keys, sub, reached, reached, np.zeros((n, len(keys))), *args[5:], trunk=model)
     assert within["trunk"] is None  # the reachable RMS meets the target: nothing is fitted
 
