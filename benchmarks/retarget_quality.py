@@ -18,6 +18,12 @@ human, but should not be rougher. The first retarget is at ``time_scale = 1`` (r
 needs ``inf``; ``needed_in_search``, ``static_torque_margin_at_scale`` and ``torque_relief_at_scale`` are the
 search's); ``torque_relief=on`` turns it on there too, ``torque_relief=off`` off in both.
 
+Figures (HOAP-2, ``docs/results/retarget_quality_hoap2_*.jsonl``; reachable RMS at the time scale found, cm):
+e6ca2b4 PiG walk 1.07, karate 1.53, jump twist 2.29, breakdance 4.24, basketball 0.66, squat 1.20, BVH walk 0.61;
+51ead3d 1.07, 1.34, 1.44, 2.63 (78 % of its squared error in flight, 75 % with a joint at a limit; 1.69 over the
+rest), 0.66, 0.48 (the squat's trunk keypoints share the stance legs' hip pitch limit), 0.61. The trunk fit puts
+karate's shoulders within 0.76 cm where the retarget leaves them 2.6-2.8 cm off.
+
     python -m benchmarks.retarget_quality [CLIP ...] [robot_name=g1] [OPTION=VALUE ...]
 
 (riley's options, e.g. marker_set=NAME_OR_PATH or touchdown_time=0.05, read as TOML values.)
