@@ -8,12 +8,13 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+from typing import Any
 
 import numpy as np
 import pytest
 
 from pipeline.errors import ConfigError, InputError
-from pipeline.robot.ik import IKConfig, active_set, compiled_active_set
+from pipeline.robot.ik import IKConfig, active_set, compiled_active_set, frame_ik
 from pipeline.robot.ik.box import _fixed_solve
 from pipeline.stages import StageContext
 from plugins.c3d_ingest import C3dIngester, C3dIngesterConfig
@@ -62,16 +63,22 @@ def _enumerated(h: np.ndarray, g: np.ndarray, c: np.ndarray, d: np.ndarray, lo: 
 
 def _kkt_violation(h: np.ndarray, g: np.ndarray, c: np.ndarray, d: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                    eps: np.ndarray, x: np.ndarray) -> float:
-    """The largest violation of the box-constrained optimum's conditions at ``x``, relative to the gradient's
-    scale: outside the box, a gradient on a free variable, a multiplier of the wrong sign on a bound."""
-    grad = h @ x - g + c.T @ ((c @ x - d) / eps)
-    scale = 1.0 + np.abs(g).max() + np.abs(c.T @ (d / eps)).max()
+    """The largest violation of the KKT conditions at ``x``, relative to the gradient's scale: outside the box, the
+    softened rows ``c x − d = ε ν`` unmet, a gradient ``h x − g + cᵀν`` left on a free variable or of the wrong sign
+    on a bound; ν the least-squares solution of the free variables' stationarity and the rows' ``ε ν = c x − d``
+    scaled by 1 / √ε (better conditioned than ``(c x − d) / ε`` alone, whose rounding ε = 1e-12 amplifies to 1e-6)."""
     at_lo, at_hi = x <= lo + 1e-12, x >= hi - 1e-12
     free = ~(at_lo | at_hi)
+    root = np.sqrt(eps)  # both of ν's equations, the rows' scaled by 1 / √ε (rows beyond the free variables)
+    system = np.vstack((c[:, free].T, np.diag(root)))
+    nu = np.linalg.lstsq(system, np.r_[(g - h @ x)[free], (c @ x - d) / root], rcond=None)[0]
+    grad = h @ x - g + c.T @ nu
+    scale = 1.0 + np.abs(g).max() + np.abs(h @ x).max() + np.abs(c.T @ nu).max(initial=0.0)  # rows unmet: ν ~ 1e10
     worst = max(float(np.max(lo - x, initial=0.0)), float(np.max(x - hi, initial=0.0))) * scale
     worst = max(worst, float(np.abs(grad[free]).max(initial=0.0)))
     worst = max(worst, float(np.max(-grad[at_lo], initial=0.0)), float(np.max(grad[at_hi], initial=0.0)))
-    return worst / scale
+    rows = float(np.abs(c @ x - d - eps * nu).max(initial=0.0))
+    return max(worst / scale, rows)
 
 
 def _solve(problem: Problem, compiled: bool, side: np.ndarray | None = None,
@@ -89,8 +96,8 @@ def _solve(problem: Problem, compiled: bool, side: np.ndarray | None = None,
 @pytest.mark.parametrize("compiled", [False, True])
 def test_the_exact_step_is_the_enumerated_optimum_and_meets_the_kkt_conditions(compiled: bool) -> None:
     """60 random problems (0-3 equality rows, steps from inside the box to 30 times it, boxes of zero width on one
-    side): the step is the enumeration's optimum to 1e-9 and meets the KKT conditions to 1e-7 of the gradient's
-    scale (its terms reach |cᵀd| / ε = 1e8 and cancel: the softening's conditioning); never capped."""
+    side): the step is the enumeration's optimum to 1e-9 and meets the KKT conditions to 1e-8 of the gradient's
+    scale; never capped."""
     stats = np.zeros(active_set.STATS, dtype=np.int64)
     bound = 0
     for seed in range(60):
@@ -100,7 +107,7 @@ def test_the_exact_step_is_the_enumerated_optimum_and_meets_the_kkt_conditions(c
         x, side, _ = _solve(problem, compiled, stats=stats)
         np.testing.assert_allclose(x, _enumerated(*problem), rtol=0, atol=1e-9, err_msg=f"seed {seed}")
         h, g, c, d, lo, hi, eps = problem
-        assert _kkt_violation(h, g, c, d, lo, hi, eps, x) <= 1e-7, seed
+        assert _kkt_violation(h, g, c, d, lo, hi, eps, x) <= 1e-8, seed
         bound += int(np.count_nonzero(side))
     assert stats[active_set.CAPPED] == 0
     assert bound > 60  # most problems end with bounds in the working set
@@ -271,3 +278,72 @@ def test_riley_with_the_exact_step_keeps_the_held_soles_the_passes_let_go(name: 
     relaxed = int(counts["velocity_relaxed_frames"]) + int(counts["pins_relaxed_frames"])
     assert relaxed < int(str(exact["frames"])) / 10
     assert float(str(exact["penetration_max_mm"])) <= 2.0 and exact["joint_limit_violations"] == 0
+
+
+def _recorded(name: str, robot_name: str, frames: int) -> list[tuple[Any, ...]]:
+    """riley (at its defaults) on the first ``frames`` frames of a repository clip, recording each FrameIK.solve's
+    inputs (the IK, q, targets, q_prev, dt, iterations, q_before)."""
+    motion = C3dIngester(C3dIngesterConfig(plot=False)).read(clip(name), StageContext(show_progress=False))
+    motion = dataclasses.replace(motion, markers=motion.markers[:frames], valid=motion.valid[:frames])
+    calls: list[tuple[Any, ...]] = []
+    original = frame_ik.FrameIK.solve
+
+    def recording(self: frame_ik.FrameIK, q: np.ndarray, targets: frame_ik.FrameTargets, q_prev: np.ndarray,
+                  dt: float, iterations: int | None = None, q_before: np.ndarray | None = None) -> np.ndarray:
+        calls.append((self, q.copy(), targets, q_prev.copy(), dt, iterations,
+                      None if q_before is None else q_before.copy()))
+        return original(self, q, targets, q_prev, dt, iterations, q_before)
+
+    frame_ik.FrameIK.solve = recording  # type: ignore[method-assign]
+    try:
+        RileyRetargeter(RileyConfig(plot=False)).retarget(motion, StageContext(robot_name=robot_name,
+                                                                                show_progress=False))
+    finally:
+        frame_ik.FrameIK.solve = original  # type: ignore[method-assign]
+    return calls
+
+
+def _exact_twin(ik: frame_ik.FrameIK, compiled: bool) -> frame_ik.FrameIK:
+    """A FrameIK built as riley built ``ik``, with the exact step (compiled or the numpy reference)."""
+    robot = ik.robot
+    twin = frame_ik.FrameIK(robot, [robot.model.frames[t.frame].name for t in ik.points],
+                            [robot.model.frames[t.frame].name for t in ik.orientations], ik.posture.reference,
+                            dataclasses.replace(ik.config, compiled=compiled, active_set="exact"))
+    twin.posture.weight = ik.posture.weight
+    twin.set_floor_corners([(ik.points.index(f.unless), f.offsets) for f in ik.floors])
+    return twin
+
+
+def test_on_a_real_clip_the_compiled_exact_step_is_the_reference_and_each_step_meets_the_kkt_conditions() -> None:
+    """HOAP-2 on the karate clip's first 700 frames (riley's targets, each frame solved from the same inputs): the
+    compiled exact step and the numpy reference agree to 1e-9 rad on every frame and count the same relaxations;
+    every box solve the reference made (recorded) meets the KKT conditions to 1e-9 of its gradient's scale."""
+    calls = _recorded("cmu_135_02_karate_empi.c3d", "hoap2", 700)
+    fast, slow = _exact_twin(calls[0][0], compiled=True), _exact_twin(calls[0][0], compiled=False)
+    solves: list[tuple[np.ndarray, ...]] = []
+    original = active_set.exact_box_solve
+
+    def kept(h: np.ndarray, g: np.ndarray, c: np.ndarray, d: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+             eps: np.ndarray, *rest: Any) -> np.ndarray:
+        x = original(h, g, c, d, lo, hi, eps, *rest)
+        solves.append((h.copy(), g.copy(), c.copy(), d.copy(), lo.copy(), hi.copy(), eps.copy(), x.copy()))
+        return x
+
+    worst = 0.0
+    active_set.exact_box_solve = kept  # type: ignore[assignment]
+    try:
+        for _, q, targets, q_prev, dt, iterations, q_before in calls:
+            a = fast.solve(q, targets, q_prev, dt, iterations, q_before)
+            b = slow.solve(q, targets, q_prev, dt, iterations, q_before)
+            worst = max(worst, float(np.abs(a - b).max()))
+    finally:
+        active_set.exact_box_solve = original  # type: ignore[assignment]
+    assert len(calls) == 700 and worst <= 1e-9
+    np.testing.assert_array_equal(fast.problem.exact_stats[active_set.STEPS:],
+                                  slow.problem.exact_stats[active_set.STEPS:])
+    assert fast.relaxed()[0] > 0  # the clip's stretch has steps whose velocity bound was relaxed
+    bounded = 0
+    for h, g, c, d, lo, hi, eps, x in solves:
+        assert _kkt_violation(h, g, c, d, lo, hi, eps, x) <= 1e-9
+        bounded += int(np.any((x <= lo + 1e-12) | (x >= hi - 1e-12)))
+    assert len(solves) >= 1400 and bounded > len(solves) / 10  # real steps with bounds in their working sets
