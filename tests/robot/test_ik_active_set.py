@@ -310,7 +310,7 @@ def _exact_twin(ik: frame_ik.FrameIK, compiled: bool) -> frame_ik.FrameIK:
                             [robot.model.frames[t.frame].name for t in ik.orientations], ik.posture.reference,
                             dataclasses.replace(ik.config, compiled=compiled, active_set="exact"))
     twin.posture.weight = ik.posture.weight
-    twin.set_floor_corners([(ik.points.index(f.unless), f.offsets) for f in ik.floors])
+    twin.set_floor_corners([(next(k for k, p in enumerate(ik.points) if p is f.unless), f.offsets) for f in ik.floors])
     return twin
 
 
@@ -337,7 +337,7 @@ def test_on_a_real_clip_the_compiled_exact_step_is_the_reference_and_each_step_m
             b = slow.solve(q, targets, q_prev, dt, iterations, q_before)
             worst = max(worst, float(np.abs(a - b).max()))
     finally:
-        active_set.exact_box_solve = original  # type: ignore[assignment]
+        active_set.exact_box_solve = original
     assert len(calls) == 700 and worst <= 1e-9
     np.testing.assert_array_equal(fast.problem.exact_stats[active_set.STEPS:],
                                   slow.problem.exact_stats[active_set.STEPS:])
