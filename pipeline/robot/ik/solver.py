@@ -14,7 +14,10 @@ Each Gauss–Newton step solves, at the current ``q``,
 
 as one KKT system: joints whose step leaves the box are fixed at the bound and the system solved again
 (:func:`box_solve`, an active set), then floor points the step would take below z = 0 are held on it by
-equality rows and the step solved again (at most 3 passes). The step is scaled so that no joint moves more
+equality rows and the step solved again (at most 3 passes); ``IKConfig(active_set="exact")`` solves the box by the
+warm-started primal active set of :mod:`.active_set` instead, which keeps the hard rows and relaxes the velocity
+bound first where they and the box cannot all hold (opt-in; :mod:`.active_set` says why). The step is scaled so
+that no joint moves more
 than ``max_step``; ``q ← q ⊕ dq`` and the free joints are clipped into the box. After the last step the
 floating base rises by the depth of the lowest floor point still below z = 0 (``raise_base``).
 
