@@ -78,7 +78,8 @@ class RileyConfig:
     from the vertical, the soles' orientation tasks are let go (weight 0 instead of ``swing_foot_weight``): their
     target is a flat foot turned to the human's heading, which a foot under an upright body is but one in a flip is
     not; held flat, the feet keep the robot's body upright while the human's turns over (HOAP-2 jump twist at its
-    time scale: reachable RMS 1.87 -> 1.41 cm, all-frame 4.01 -> 2.31 cm). Upright flights (a kick's hop) keep them:
+    time scale: reachable RMS 1.87 -> 1.44 cm, all-frame 4.01 -> 2.34 cm; G1's: time scale found 99.5 -> 34.9,
+    reachable RMS 6.19 -> 4.51 cm against its 4.55 cm target). Upright flights (a kick's hop) keep them:
     let go there too, the karate kick of frames 1100-1250 needs time scale 12.2 instead of 6.9. 180: never."""
     pelvis_orientation_weight: float = 0.05
     """[1] Weight of the pelvis orientation task (relative to the keypoint positions' 1): a light pull only."""
