@@ -33,13 +33,15 @@ to 33 cm on G1's fast clips). ``IKConfig(active_set="exact")`` runs this module'
   1e8 – 1e12 trades for a micrometre. Position limits are never relaxed, a hard row is never dropped.
 
 Opt-in, not the default (``python -m benchmarks.retarget_acceleration robot=hoap2|g1 --search active_set=exact``
-on the 7 shared clips, riley at 0636fd0): it holds the held soles where the passes let them go (HOAP-2 karate 88
--> 4 frames off by > 1 mm, G1 jump twist 83 -> 11; G1 skate 10.2 -> 0.23 and 7.3 -> 1.8 mm/frame on the jump twist
-and breakdance), the four slow clips unchanged on both robots, the speed the same (HOAP-2 karate 0.99x, G1 1.05x
-the passes); but where a touch-down is led faster than the legs follow or no pose holds both soles it gives way
-worse: HOAP-2 jump twist RMS 6.8 -> 14.3 cm (time scale found 13.4 -> 67.4), HOAP-2 breakdance and G1 karate no
-longer pass the preflight at any time scale the search reaches (≤ 100), and on G1's karate 431 frames keep a sole
-off its pin though every linearised step holds it (two Gauss–Newton steps a frame flip between two poses).
+on the 7 shared clips, riley at b34b4a3): it holds the held soles where the passes let them go (frames a held sole
+is > 1 mm off its pin: HOAP-2 karate 88 -> 4, jump twist 47 -> 11, breakdance 499 -> 123; G1 karate 503 -> 431,
+breakdance 182 -> 124), the four slow clips are unchanged on both robots, HOAP-2's jump twist is better (RMS 4.72 ->
+4.24 cm, base acceleration 894 -> 462 m/s², time scale found 12.9 -> 12.4) and the speed is the same (karate 0.99x
+the passes on HOAP-2, 1.05x on G1); but HOAP-2's breakdance (RMS 6.1 -> 9.2 cm, base acceleration 1877 -> 12583)
+and G1's karate (RMS 4.5 -> 5.2 cm) no longer pass the preflight at any time scale the search reaches (an arm at
+411 rad/s in a torque relief's re-solve, which has no velocity box; a knee at 8 times its bound), and on G1's
+karate 431 frames keep a sole off its pin though every linearised step holds it (no pose in the joint limits holds
+both soles of the wide stance; two Gauss–Newton steps a frame flip between two poses).
 
 The floor points are then held as in :func:`pipeline.robot.ik.box.floor_passes` (rows added for the points the step
 takes below z = 0, :data:`FLOOR_PASSES` passes), each pass solved by the same method.
