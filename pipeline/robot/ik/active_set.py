@@ -39,7 +39,9 @@ breakdance 182 -> 124), the four slow clips are unchanged on both robots, HOAP-2
 4.24 cm, base acceleration 894 -> 462 m/s², time scale found 12.9 -> 12.4) and the speed is the same (karate 0.99x
 the passes on HOAP-2, 1.05x on G1); but HOAP-2's breakdance (RMS 6.1 -> 9.2 cm, base acceleration 1877 -> 12583)
 and G1's karate (RMS 4.5 -> 5.2 cm) no longer pass the preflight at any time scale the search reaches (its first
-try, torque relief on: an arm at 411 rad/s, not traced further; a knee at 8 times its bound, the widest box), and
+try, torque relief on: HOAP-2 231 frames relieved instead of 101, one pose too heavy that the relief does not cure,
+an arm at 411 rad/s in a relief re-solve without the velocity box (the passes' worst there 151); G1 a knee at 8
+times its bound, the widest box), and
 on G1's karate 431 frames keep a sole off its pin though every linearised step holds it (no pose in the joint
 limits holds both soles of the wide stance; two Gauss–Newton steps a frame flip between two poses).
 
