@@ -295,13 +295,7 @@ class IKProblem:
         """One step by :mod:`.active_set` (numpy) or :mod:`.compiled_active_set`: (dq, the stage it ended at)."""
         c_rows, c_z = self._floor_rows(floors) if floors else self._no_floor
         if compiled:
-            if diag.hard:
-                eye = np.eye(self.nv)
-                extra = (np.concatenate([eye[sel] for sel, _, _ in diag.hard]),
-                         np.concatenate([e[sel] for sel, _, e in diag.hard]),
-                         np.concatenate([soft[sel] for sel, soft, _ in diag.hard]))
-            else:
-                extra = self._no_extra
+            extra = self._hard_diagonal_rows(diag)
             dq, stage = compiled_active_set.step(
                 self._jac, self._err, sw, hard_rows, eps, self._weights[hard_rows], diag.weight, diag.pull_w,
                 self._diag_err, diag.pull_index, *extra, lo_q, hi_q, lo_p, hi_p, q, self.fixed, self.side, c_rows, c_z,
@@ -315,6 +309,16 @@ class IKProblem:
         relaxed = np.where(w > 0, np.maximum(e_con, 1.0 / np.where(w > 0, w, 1.0)), e_con)
         return active_set.exact_step(h, g, con, rhs, e_con, relaxed, lo, hi, lo_pos, hi_pos, self.fixed,
                                      self.side, c_rows, c_z, self.exact_stats)
+
+    def _hard_diagonal_rows(self, diag: _Diagonal) -> tuple[Vec, Vec, Vec]:
+        """The hard diagonal tasks' rows for a compiled step: (K, nv) unit rows of their variables, (K,) their
+        errors and (K,) their softenings; empty without any."""
+        if not diag.hard:
+            return self._no_extra
+        eye = np.eye(self.nv)
+        return (np.concatenate([eye[sel] for sel, _, _ in diag.hard]),
+                np.concatenate([e[sel] for sel, _, e in diag.hard]),
+                np.concatenate([soft[sel] for sel, soft, _ in diag.hard]))
 
     def _floor_rows(self, floors: list[FloorPoints]) -> tuple[Vec, Vec]:
         """The active floor points' (C, nv) height rows and (C,) heights, stacked (into arrays kept per set of
@@ -333,13 +337,7 @@ class IKProblem:
     def _compiled_step(self, q: Vec, sw: Vec, hard_rows: NDArray[np.intp], eps: Vec, diag: _Diagonal, lo_q: Vec,
                        hi_q: Vec, floors: list[FloorPoints], release: bool) -> Vec:
         """One step by :func:`pipeline.robot.ik.compiled_step.step`."""
-        if diag.hard:
-            eye = np.eye(self.nv)
-            extra = (np.concatenate([eye[sel] for sel, _, _ in diag.hard]),
-                     np.concatenate([e[sel] for sel, _, e in diag.hard]),
-                     np.concatenate([soft[sel] for sel, soft, _ in diag.hard]))
-        else:
-            extra = self._no_extra
+        extra = self._hard_diagonal_rows(diag)
         c_rows, c_z = self._floor_rows(floors) if floors else self._no_floor
         return compiled_step.step(self._jac, self._err, sw, hard_rows, eps, diag.weight, diag.pull_w, self._diag_err,
                                   diag.pull_index, *extra, lo_q, hi_q, q, self.fixed, release, c_rows, c_z, self.stats)
