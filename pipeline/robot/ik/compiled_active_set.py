@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from pipeline.robot.ik.compiled_step import _fixed_solve, normal_equations
+from pipeline.robot.ik.compiled_step import _fixed_solve, mark_low_points, normal_equations
 
 Vec = NDArray[np.float64]
 Mask = NDArray[np.bool_]
@@ -192,16 +192,7 @@ def exact_step(h: Vec, g: Vec, c: Vec, d: Vec, eps: Vec, eps_relaxed: Vec, lo: V
     points, nv, m = c_z.shape[0], dq.shape[0], d.shape[0]
     active = np.zeros(points, dtype=np.bool_)
     for _ in range(FLOOR_PASSES):
-        low = False
-        for p in range(points):
-            if active[p]:
-                continue
-            z = 0.0
-            for j in range(nv):
-                z += c_rows[p, j] * dq[j]
-            if c_z[p] + z < -1e-9:
-                active[p] = low = True
-        if not low:
+        if not mark_low_points(c_rows, c_z, dq, active):
             break
         rows = np.flatnonzero(active)
         k = rows.shape[0]

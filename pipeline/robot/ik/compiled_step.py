@@ -240,6 +240,22 @@ def box_solve(h: Vec, g: Vec, c: Vec, d: Vec, lo: Vec, hi: Vec, eps: Vec, frozen
 
 
 @njit(cache=True)
+def mark_low_points(c_rows: Vec, c_z: Vec, dq: Vec, active: Mask) -> bool:  # pragma: no cover - compiled
+    """Mark in ``active`` the floor points not yet held that the step ``dq`` would take below z = 0 (height
+    ``c_z + c_rows · dq``, 1e-9 m tolerance); whether any was."""
+    low = False
+    for p in range(c_z.shape[0]):
+        if active[p]:
+            continue
+        z = 0.0
+        for j in range(dq.shape[0]):
+            z += c_rows[p, j] * dq[j]
+        if c_z[p] + z < -1e-9:
+            active[p] = low = True
+    return low
+
+
+@njit(cache=True)
 def floor_passes(c_rows: Vec, c_z: Vec, dq: Vec, h: Vec, g: Vec, con: Vec, rhs: Vec, lo: Vec, hi: Vec, eps: Vec,
                  frozen: Mask, release: bool, stats: NDArray[np.int64]) -> Vec:  # pragma: no cover - compiled
     """``dq`` re-solved with the floor points (rows ``c_rows``, heights ``c_z``) it would take below z = 0 held
@@ -247,16 +263,7 @@ def floor_passes(c_rows: Vec, c_z: Vec, dq: Vec, h: Vec, g: Vec, con: Vec, rhs: 
     points, nv, m = c_z.shape[0], dq.shape[0], rhs.shape[0]
     active = np.zeros(points, dtype=np.bool_)
     for _ in range(FLOOR_PASSES):
-        low = False
-        for p in range(points):
-            if active[p]:
-                continue
-            z = 0.0
-            for j in range(nv):
-                z += c_rows[p, j] * dq[j]
-            if c_z[p] + z < -1e-9:
-                active[p] = low = True
-        if not low:
+        if not mark_low_points(c_rows, c_z, dq, active):
             break
         rows = np.flatnonzero(active)
         k = rows.shape[0]
