@@ -12,7 +12,8 @@ there (a real limit) or inside it (an artefact of the retarget): ``at_limit``, `
 ``upstream_beyond`` / ``human_inside`` (shares of the frames at the limit), ``human_beyond_range`` (share of all
 frames); a joint at a limit in more than :data:`plugins.riley.limits.NOTE_SHARE` of the frames gets a note.
 ``reach`` (:mod:`.reach`) says per keypoint in which frames its target is out of the robot's reach or its chain
-at a limit, or beyond what the robot's trunk can do (:mod:`.trunk`), and gives the RMS over the reachable frames,
+at a limit (a keypoint riding on the pelvis: with a leg that stands, or whose sole is on the floor, at a limit), or
+beyond what the robot's trunk can do (:mod:`.trunk`), and gives the RMS over the reachable frames,
 the issue's "RMS where reachable" (target ``reachable_keypoint_rms_m``, the same goal as ``keypoint_rms_m``); a
 keypoint missing the RMS target gets a note saying why. Each retarget's report is of its own output: in a
 ``time_scale = 0`` search, the output kept (and its report) is the retarget at the time scale reported, so the
@@ -28,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from plugins.riley.limits import limit_breakdown, limit_notes
-from plugins.riley.reach import Chain, reach_notes, reach_report
+from plugins.riley.reach import FLOOR_TOL, Chain, reach_notes, reach_report
 from plugins.riley.trunk import TrunkModel
 
 # What a good retarget reaches on HOAP-2 (the targets); the report says which are met.
@@ -73,14 +74,17 @@ def quality_report(*, keypoints: list[str], errors: np.ndarray, joint_pos: np.nd
     penetration = float(max(0.0, -lowest.min()) * 1000)
     at_vel = np.zeros(joint_pos.shape, bool)
     at_vel[1:] = vel >= 0.99 * velocity_limit
+    on_floor = lowest <= FLOOR_TOL  # a sole the floor rows hold supports the pelvis as a stance does
     reach = reach_report(keypoints, chains, keypoint_targets, keypoint_positions, errors, joint_pos, lower, upper,
-                         at_vel, goal["keypoint_rms_m"], joint_names, stance=np.asarray(stance, bool))
+                         at_vel, goal["keypoint_rms_m"], joint_names, stance=np.asarray(stance, bool),
+                         on_floor=on_floor)
     trunk_worst = max([reach["reachable_rms_m"] or 0.0, *(e["reachable_rms_m"] or 0.0 for k, e in
                                                           reach["by_keypoint"].items() if not chains[k].segments)])
     model = trunk() if trunk is not None and trunk_worst > goal["keypoint_rms_m"] else None
     if model is not None:
         reach = reach_report(keypoints, chains, keypoint_targets, keypoint_positions, errors, joint_pos, lower, upper,
-                             at_vel, goal["keypoint_rms_m"], joint_names, stance=np.asarray(stance, bool), trunk=model)
+                             at_vel, goal["keypoint_rms_m"], joint_names, stance=np.asarray(stance, bool), trunk=model,
+                             on_floor=on_floor)
     reachable_rms = reach["reachable_rms_m"] if reach["reachable_rms_m"] is not None else float("inf")
     values = (("keypoint_rms_m", rms, "keypoint_rms_m"), ("reachable_keypoint_rms_m", reachable_rms, "keypoint_rms_m"),
               ("foot_skate_mean_mm", skate_mean, "foot_skate_mean_mm"),

@@ -13,8 +13,13 @@ its length). In a frame the target of a keypoint is
 - **at a limit** when a joint of its chain sits at a position limit (the demonstrated pose is outside the robot's
   range); the pelvis, which no joint moves, is placed by the legs standing on the ground, and so are the keypoints
   that have no segment of their own (the hips, the chest, the head, the shoulders: they ride on the pelvis, moved
-  from it at most by the trunk's joints), so their chain holds each stance leg's joints too (those of the robot's
-  ``left_foot`` / ``right_foot`` frame) while that foot is in stance, or
+  from it at most by the trunk's joints), so their chain holds each supporting leg's joints too (those of the
+  robot's ``left_foot`` / ``right_foot`` frame) while that foot is in stance or its sole is on the floor (``on_floor``:
+  its lowest corner within :data:`FLOOR_TOL` of it, where riley's hard floor rows hold it: a foot the human moves
+  along the ground, too fast for stance, as in a breakdance's footwork; with a leg joint at its limit the floor then
+  holds the pelvis up, as a stance does: HOAP-2's breakdance at its time scale has 972 frames with no foot in stance
+  but a sole on the floor, 824 with that leg at a limit (an ankle roll in half of them, a hip roll or pitch), where
+  the pelvis is above its target in 80 % (median 1.8 cm, up to 10.6 cm): reachable RMS 2.63 -> 1.98 cm), or
 - **beyond the trunk**, for those keypoints (:mod:`.trunk`), when even the robot's trunk fitted freely to the
   human's (its pelvis placed anywhere, its trunk joints anywhere in range) leaves the keypoint more than the RMS
   target off: the human's trunk twists or leans in a way the robot's trunk joints cannot (HOAP-2 has no trunk yaw);
@@ -28,9 +33,10 @@ its length). In a frame the target of a keypoint is
 target, the share explained by each), the frame ranges out of reach, and the RMS over the *reachable* frames
 (neither out of reach, nor at a position limit, nor beyond the trunk) next to the RMS over all, and
 ``reachable_error``: how much of the reachable frames' squared error lies in frames with a joint at the velocity
-bound and in flight (no foot on the ground), and the RMS over the reachable frames that are neither (a note says so
-where the reachable RMS misses the target), and how much lies in flight with a joint at a position limit (a jump's
-flip: no sole holds the pelvis, and the IK's best fit for the limbs at their limits carries the trunk off).
+bound and in flight (no foot on the ground: none in stance, no sole on the floor), and the RMS over the reachable
+frames that are neither (a note says so where the reachable RMS misses the target), and how much lies in flight with
+a joint at a position limit (a jump's flip: no sole holds the pelvis, and the IK's best fit for the limbs at their
+limits carries the trunk off).
 ``trunk`` gives the trunk fit's frames and the human's twist beside the robot's range. Any clip, any robot: the
 chains come from the robot's [frames] and its kinematic tree.
 """
@@ -54,6 +60,9 @@ FEET = ("left_foot", "right_foot")
 """The robot's sole keypoints (robot.toml [frames]), left then right, the order of a ``stance`` array."""
 LIMIT_TOL = 1e-6
 """[rad] a joint this close to a position limit is at it."""
+FLOOR_TOL = 1e-4
+"""[m] a sole whose lowest corner is this close to the floor (z = 0) is on it (riley's floor rows are hard: a corner
+they hold sits at the floor to the solver's precision)."""
 
 
 @dataclass(frozen=True)
@@ -138,10 +147,12 @@ def chains(robot: Robot, keypoints: Sequence[str]) -> dict[str, Chain]:
 def reach_report(keypoints: Sequence[str], chain: dict[str, Chain], targets: np.ndarray, reached: np.ndarray,
                  errors: np.ndarray, joint_pos: np.ndarray, lower: np.ndarray, upper: np.ndarray,
                  at_velocity: np.ndarray, target_rms: float, names: Sequence[str],
-                 stance: np.ndarray | None = None, trunk: TrunkModel | None = None) -> dict[str, Any]:
+                 stance: np.ndarray | None = None, trunk: TrunkModel | None = None,
+                 on_floor: np.ndarray | None = None) -> dict[str, Any]:
     """``targets`` / ``reached`` (T, P, 3) [m] the keypoint targets and where the robot put them, ``errors`` (T, P),
     ``joint_pos`` (T, n), ``at_velocity`` (T, n) joints at the velocity bound, ``stance`` (2, T) the feet in stance
-    (left, right; for the limb roots' support, none without it), ``trunk`` the robot's trunk (:mod:`.trunk`: the
+    (left, right; for the limb roots' support, none without it), ``on_floor`` (2, T) the robot's soles on the floor
+    (:data:`FLOOR_TOL`; supports as a stance does, none without it), ``trunk`` the robot's trunk (:mod:`.trunk`: the
     ``trunk`` class, fitted only where the RMS over the reachable frames without it, or a trunk keypoint's, misses
     ``target_rms``). Returns
     ``reachable_rms_m`` (over every keypoint's reachable frames), ``reachable_share``, ``by_keypoint`` and ``trunk``
@@ -149,6 +160,8 @@ def reach_report(keypoints: Sequence[str], chain: dict[str, Chain], targets: np.
     at_pos = (joint_pos <= lower + LIMIT_TOL) | (joint_pos >= upper - LIMIT_TOL)
     index = {k: i for i, k in enumerate(keypoints)}
     n = len(errors)
+    if on_floor is not None:
+        stance = np.asarray(on_floor, bool) | (False if stance is None else np.asarray(stance, bool))
     reachable = np.ones(errors.shape, bool)
     classes: dict[str, dict[str, Any]] = {}
     for i, kp in enumerate(keypoints):
@@ -254,12 +267,13 @@ def _trunk_class(trunk: TrunkModel, keypoints: Sequence[str], targets: np.ndarra
 def _error_split(errors: np.ndarray, reachable: np.ndarray, too_fast: Any,
                  stance: np.ndarray | None, at_limit: Any = None) -> dict[str, Any]:
     """Where the reachable frames' squared error lies: the share in frames with a joint at the velocity bound
-    (``too_fast``, (T,)), in flight (no foot in ``stance``), in flight with a joint at a position limit
-    (``at_limit``, (T,)), and the RMS over the reachable frames that are neither too fast nor in flight. A keypoint
-    counts as reachable while the joints that move it are free, but the IK trades every keypoint against the
-    others: where the whole body is at its velocity bound, or in flight (no sole holds the pelvis: it goes where the
-    whole body's best fit puts it) with limbs at their limits (a jump's flip), the limb roots (pelvis, hips,
-    shoulders), which no chain joint explains, are off with it."""
+    (``too_fast``, (T,)), in flight (no foot in ``stance``, which holds the soles on the floor too), in flight
+    with a joint at a position limit (``at_limit``, (T,)), and the RMS over the reachable frames that are neither
+    too fast nor in flight. A keypoint counts as reachable while the joints that move it are free, but the IK trades
+    every keypoint against the others: where the whole body is at its velocity bound, or in flight (no sole holds
+    the pelvis: it goes where the whole body's best fit puts it) with limbs at their limits (a jump's flip), the
+    limb roots (pelvis, hips, shoulders), which no chain joint explains, are off with it.
+    """
     too_fast = np.asarray(too_fast, dtype=bool)
     flight = np.zeros(len(errors), bool) if stance is None else ~np.asarray(stance, bool).any(axis=0)
     limit = np.zeros(len(errors), bool) if at_limit is None else np.asarray(at_limit, dtype=bool)

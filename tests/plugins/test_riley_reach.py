@@ -142,6 +142,37 @@ def test_the_pelvis_is_at_a_limit_while_a_stance_leg_is():
     assert no_stance["by_keypoint"]["pelvis"]["at_position_limit_share"] == 0.0
 
 
+
+def test_a_sole_on_the_floor_supports_the_pelvis_as_a_stance_does():
+    """A foot the human moves along the ground (no stance) whose robot sole the floor holds: with that leg at a
+    limit the pelvis is at a limit (the floor holds it up), and the frame is not in flight; a sole off the floor, or
+    on it with the leg free, changes nothing."""
+    robot = load_robot("hoap2")
+    kps = ["pelvis", "left_hip"]
+    chain = chains(robot, kps)
+    n = 10
+    left, right = chain["pelvis"].support
+    joint_pos = np.tile((robot.lower + robot.upper) / 2, (n, 1))
+    joint_pos[:, left[2]] = robot.lower[left[2]]  # the left leg at a limit throughout; the right one free
+    stance = np.zeros((2, n), bool)  # no foot in stance: a breakdance's footwork
+    on_floor = np.zeros((2, n), bool)
+    on_floor[0, 2:5] = True  # the left sole on the floor in frames 2-4
+    on_floor[1, 5:8] = True  # the right one (its leg free) in frames 5-7
+    errors = np.full((n, 2), 0.03)
+    pos = np.zeros((n, 2, 3))
+    args = (kps, chain, pos, pos, errors, joint_pos, robot.lower, robot.upper, np.zeros_like(joint_pos, bool), 0.015,
+            robot.joint_names)
+    rep = reach_report(*args, stance=stance, on_floor=on_floor)
+    for k in kps:
+        assert rep["by_keypoint"][k]["at_position_limit_share"] == 0.3, k
+        assert rep["by_keypoint"][k]["limit_joints"] == {robot.joint_names[left[2]]: 1.0}, k
+    assert rep["reachable_share"] == 0.7
+    assert rep["reachable_error"]["flight_frames"] == 4  # frames 0, 1, 8, 9: neither foot down
+    plain = reach_report(*args, stance=stance)
+    assert plain["reachable_share"] == 1.0 and plain["reachable_error"]["flight_frames"] == n
+    as_stance = reach_report(*args, stance=on_floor)  # the same as a stance of those frames
+    assert as_stance["by_keypoint"] == rep["by_keypoint"] and as_stance["reachable_error"] == rep["reachable_error"]
+
 def test_the_keypoints_riding_on_the_pelvis_share_its_stance_limits_and_the_limbs_do_not():
     """A hip (rigid on the pelvis) and a shoulder (on it through the trunk's joints) are at a limit in the frames a
     stance leg's joint is; an elbow, judged from where the robot's shoulder is, is not."""
