@@ -9,6 +9,7 @@ import pytest
 
 from pipeline.robot import load_robot
 from plugins.riley import POINT_WEIGHTS
+from plugins.riley.quality import quality_report
 from plugins.riley.reach import chains, limb_root, reach_report
 
 from .test_riley_quality import _retarget, _short
@@ -151,7 +152,7 @@ def test_a_sole_on_the_floor_supports_the_pelvis_as_a_stance_does():
     kps = ["pelvis", "left_hip"]
     chain = chains(robot, kps)
     n = 10
-    left, right = chain["pelvis"].support
+    left = chain["pelvis"].support[0]
     joint_pos = np.tile((robot.lower + robot.upper) / 2, (n, 1))
     joint_pos[:, left[2]] = robot.lower[left[2]]  # the left leg at a limit throughout; the right one free
     stance = np.zeros((2, n), bool)  # no foot in stance: a breakdance's footwork
@@ -172,6 +173,34 @@ def test_a_sole_on_the_floor_supports_the_pelvis_as_a_stance_does():
     assert plain["reachable_share"] == 1.0 and plain["reachable_error"]["flight_frames"] == n
     as_stance = reach_report(*args, stance=on_floor)  # the same as a stance of those frames
     assert as_stance["by_keypoint"] == rep["by_keypoint"] and as_stance["reachable_error"] == rep["reachable_error"]
+
+
+def test_the_quality_report_finds_the_soles_on_the_floor_from_their_corners():
+    """quality_report passes the soles whose lowest corner is on the floor (FK of the output, within FLOOR_TOL) to the
+    reach report: a flat sole at z = 0, or one tilted onto a corner there, supports; one a millimetre up does not."""
+    robot = load_robot("hoap2")
+    kps = ["pelvis"]
+    chain = chains(robot, kps)
+    n = 6
+    left = chain["pelvis"].support[0]
+    joint_pos = np.tile((robot.lower + robot.upper) / 2, (n, 1))
+    joint_pos[:, left[0]] = robot.lower[left[0]]  # the left leg at a limit throughout
+    sole_pos = np.zeros((2, n, 3))
+    sole_pos[:, :, 2] = 0.05  # both soles up ...
+    sole_pos[0, :2, 2] = 0.0  # ... but the left one flat on the floor in frames 0-1
+    sole_pos[0, 4, 2] = 0.001  # and a millimetre above it in frame 4
+    sole_rot = np.tile(np.eye(3), (2, n, 1, 1))
+    tilt = 0.3  # frame 2: tilted about x onto its edge, which touches the floor
+    sole_rot[0, 2] = [[1, 0, 0], [0, np.cos(tilt), -np.sin(tilt)], [0, np.sin(tilt), np.cos(tilt)]]
+    sole_pos[0, 2, 2] = np.sin(tilt) * robot.description.feet.sole_size[1] / 2
+    pos = np.zeros((n, 1, 3))
+    rep = quality_report(keypoints=kps, errors=np.full((n, 1), 0.03), joint_pos=joint_pos,
+                         joint_names=robot.joint_names, lower=robot.lower, upper=robot.upper, rate=100.0,
+                         sole_pos=sole_pos, sole_rot=sole_rot, sole_size=robot.description.feet.sole_size,
+                         stance=np.zeros((2, n), bool), chains=chain, keypoint_targets=pos, keypoint_positions=pos)
+    assert rep["penetration_max_mm"] == pytest.approx(0.0, abs=1e-9)
+    assert rep["reach"]["by_keypoint"]["pelvis"]["at_position_limit_share"] == pytest.approx(0.5)  # frames 0-2
+    assert rep["reach"]["reachable_error"]["flight_frames"] == 3
 
 def test_the_keypoints_riding_on_the_pelvis_share_its_stance_limits_and_the_limbs_do_not():
     """A hip (rigid on the pelvis) and a shoulder (on it through the trunk's joints) are at a limit in the frames a
