@@ -22,7 +22,9 @@ Figures (HOAP-2, ``docs/results/retarget_quality_hoap2_*.jsonl``; reachable RMS 
 e6ca2b4 PiG walk 1.07, karate 1.53, jump twist 2.29, breakdance 4.24, basketball 0.66, squat 1.20, BVH walk 0.61;
 51ead3d 1.07, 1.34, 1.44, 2.63 (78 % of its squared error in flight, 75 % with a joint at a limit; 1.69 over the
 rest), 0.66, 0.48 (the squat's trunk keypoints share the stance legs' hip pitch limit), 0.61. The trunk fit puts
-karate's shoulders within 0.76 cm where the retarget leaves them 2.6-2.8 cm off.
+karate's shoulders within 0.76 cm where the retarget leaves them 2.6-2.8 cm off. 9536e0c (a sole on the floor
+supports the pelvis as a stance does, :mod:`plugins.riley.reach`; the same outputs): 1.07, 1.33, 1.38, 1.98 (47 %
+of its squared error in flight, 1.78 over the rest; worst: the shoulders and head, 2.6-2.8), 0.66, 0.48, 0.61.
 
     python -m benchmarks.retarget_quality [CLIP ...] [robot_name=g1] [OPTION=VALUE ...]
 
