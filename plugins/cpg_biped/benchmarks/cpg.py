@@ -204,7 +204,8 @@ def reproduction(seeds: int, trials: int, budget: float, algorithm: str = "actor
                         "walk_distance_m": walk_distance, "trials_to_walking": walked_at,
                         "wall_s": round(wall, 2), "s_per_trial": round(wall / max(n, 1), 4),
                         "sim_s": round(steps * learner.walker.dt, 1),
-                        **({"exploited": learner.exploited} if isinstance(learner, BOLearner | ESLearner) else {})})
+                        **({"exploited": learner.exploited} if isinstance(learner, BOLearner | ESLearner) else {}),
+                        **({"restarts": learner.restarts} if isinstance(learner, ESLearner) else {})})
         print(results_line({"benchmark": "cpg_biped_seed", "algorithm": algorithm, **results[-1]}, *VERSIONS),
               flush=True)
         if out is not None:
