@@ -18,8 +18,8 @@ def test_the_jumps_flip_is_followed_with_the_soles_free_in_flight():
     held = _retarget(motion, flight_tilt=180.0)  # never let go: the old behaviour
     free = _retarget(motion)
     assert held.report["reach"]["reachable_error"]["flight_frames"] > 50
-    assert free.report["reach"]["reachable_error"]["flight_frames"] == held.report["reach"]["reachable_error"][
-        "flight_frames"]  # the same stance: only the weights in flight differ
+    assert free.report["stance_fraction"] == held.report["stance_fraction"]  # the same stance: only the weights in
+    # flight differ (the report's flight frames leave out those with a robot sole on the floor: they may differ)
     assert free.report["keypoint_rms_m"] < 0.8 * held.report["keypoint_rms_m"]
     assert free.report["penetration_max_mm"] <= 1e-6 and free.report["joint_limit_violations"] == 0
 
