@@ -45,6 +45,8 @@ reachable RMS 2.27-2.73 cm, the 4 karate ones' 1.55-1.56, limits on the sparse j
 cc8d7f8: the keypoints riding on the pelvis share its stance legs' limits (karate 1.27-1.28 cm, retargets unchanged)
 and the soles' orientation is let go in a flip's flight (riley ``flight_tilt``: jump twist 1.41-1.46 cm at time
 scales 12.7-13.1); left: the 2x squat's waist at its lower limit in 10 % of frames with the human inside the range.
+59/60 at 9536e0c (a sole on the floor supports the pelvis as a stance does; the same outputs): jump twist 1.37-1.40
+cm, karate 1.26-1.27.
 """
 
 from __future__ import annotations
