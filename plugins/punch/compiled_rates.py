@@ -18,6 +18,8 @@ takes the NumPy/LAPACK path, whose SVD fallback handles those postures. The same
 operations: the rates agree with the NumPy path to rounding (~1e-15 relative), not bit for bit.
 """
 
+# numba-cache-depends: pipeline/control/pseudo_inverse.py sha256=d79da040e744b058
+
 from __future__ import annotations
 
 import numpy as np

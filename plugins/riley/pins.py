@@ -88,6 +88,8 @@ class HeldSoles:
     def record(self, t: int, pins: np.ndarray, held: np.ndarray) -> None:
         """Frame ``t`` solved: its pins (2, 3) and held soles (2,) bool; the IK's relaxations since the last call."""
         self.pins[t], self.held[t] = pins, held
+        if self.mode != "exact":  # the passes relax nothing (their cycling step is what held_soles measures)
+            return
         now = self.ik.relaxed()
         if now[0] > self._before[0]:
             self.velocity_relaxed.append(t)

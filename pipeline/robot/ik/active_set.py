@@ -58,20 +58,18 @@ from pipeline.robot.ik.box import _fixed_solve
 from pipeline.robot.ik.compiled_active_set import (  # defined there: numba's cache keys on the compiled file
     CAPPED,
     CHANGES,
-    FLOOR_PASSES,
-    FLOOR_SOFTENING,
     FULL,
     HELD,
     MAX_CHANGES,
     PINS_RELAXED,
     RELAXED_PINS,
     RELAXED_VELOCITY,
-    SOLVES,
     STATS,
     STEPS,
     VELOCITY_RELAXED,
     WIDEN,
 )
+from pipeline.robot.ik.compiled_step import FLOOR_PASSES, FLOOR_SOFTENING, SOLVES
 
 Vec = NDArray[np.float64]
 Side = NDArray[np.int8]

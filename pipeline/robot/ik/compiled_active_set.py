@@ -2,9 +2,13 @@
 set, warm start, relaxation order and floor passes, decision for decision, on the KKT systems of
 :func:`pipeline.robot.ik.compiled_step._fixed_solve` (which eliminates only the free variables: the same pivots as
 the reference's LAPACK solve, so the two agree to rounding; tests/robot/test_ik_active_set.py). ``stats`` has
-:data:`STATS` entries (its first, the KKT solves, is compiled_step's ``SOLVES``). The constants of both are defined
-here (the reference imports them): numba freezes a compiled function's globals and its disk cache is keyed on this
-file only, so a constant changed in another module would leave stale compiled code."""
+:data:`STATS` entries (its first, the KKT solves, is compiled_step's ``SOLVES``). The reference imports its
+constants from here. numba freezes a compiled function's globals and keys its disk cache on this file only, so what
+the compiled code here uses from :mod:`.compiled_step` (its kernels, ``SOLVES``, the floor passes' constants) is
+stated by hash below, and tests/test_numba_cache_depends.py fails when that file changes until the line is updated
+(which invalidates this file's cache)."""
+
+# numba-cache-depends: pipeline/robot/ik/compiled_step.py sha256=94dcddfe20d09747
 
 from __future__ import annotations
 
@@ -12,7 +16,14 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from pipeline.robot.ik.compiled_step import _fixed_solve, mark_low_points, normal_equations
+from pipeline.robot.ik.compiled_step import (
+    FLOOR_PASSES,
+    FLOOR_SOFTENING,
+    SOLVES,
+    _fixed_solve,
+    mark_low_points,
+    normal_equations,
+)
 
 Vec = NDArray[np.float64]
 Mask = NDArray[np.bool_]
@@ -20,15 +31,11 @@ Side = NDArray[np.int8]
 STATS = 6
 """Entries of a ``stats`` array: KKT solves, steps, working-set changes, capped solves, steps whose velocity bound
 was relaxed, steps whose hard rows were relaxed."""
-SOLVES, STEPS, CHANGES, CAPPED, VELOCITY_RELAXED, PINS_RELAXED = range(STATS)
+STEPS, CHANGES, CAPPED, VELOCITY_RELAXED, PINS_RELAXED = range(SOLVES + 1, STATS)
 MAX_CHANGES = 8
 """Working-set changes per variable (and 8 more) before a solve stops at the iterate it reached."""
 HELD = 1e-6
 """[m or rad] A hard row counts as held when the solved step's residual ``|C dq − d|`` is at most this."""
-FLOOR_PASSES = 3
-"""Floor-point passes of one step."""
-FLOOR_SOFTENING = 1e-10
-"""KKT softening of a floor point's row."""
 FULL, RELAXED_VELOCITY, RELAXED_PINS = 0, 1, 2
 """The stage a step ended at (:func:`exact_step`)."""
 WIDEN = (2.0, 4.0, 8.0)
