@@ -7,7 +7,8 @@ was done (measured on the 2-core machine of the issue: 0.41-0.64 s for the batch
 forkserver), in both the 1- and the 2-worker batch. :func:`freeze_at_exit` moves every tracked object into the
 collector's permanent generation (``gc.freeze``) as the interpreter starts to exit, so those collections skip them.
 
-What still happens at exit: every ``atexit`` handler runs (this one first: it is registered last), modules are torn
+What still happens at exit: every ``atexit`` handler runs (last registered first, so the handlers of libraries
+imported after :func:`freeze_at_exit` run before this one), modules are torn
 down and objects freed by reference counting as before (files are closed and flushed); only reference cycles left
 at exit are not collected, and their memory goes back with the process's (Python does not promise to finalise
 objects still alive at exit either). It changes no result: the batch's files are all written, atomically, before.
