@@ -114,3 +114,29 @@ def test_es_restarts_from_zero_when_the_search_runs_out_without_a_walking_mean()
     never = ESLearner(_Logged(), ESConfig(popsize=4, walk_distance=5.0), seed=1)
     never.run(12)
     assert never.restarts == 0 and never.cma.generation >= 2
+
+
+def test_es_mean_failed_start_ranks_each_generation_from_where_the_mean_last_failed() -> None:
+    """generation_start = "mean_failed": every generation after the first runs from the start speed of the mean's
+    last trial that did not walk (walk_distance 0: fell or went backwards), a start the mean was seen to fail from; the first
+    generation's start is drawn; the default ("random") draws a new one per generation."""
+    checked = 0
+    for seed in (0, 3):
+        learner = ESLearner(_Logged(), ESConfig(popsize=4, walk_distance=0.0, generation_start="mean_failed"),
+                            seed=seed)
+        log = learner.walker.log  # type: ignore[attr-defined]
+        failed_v0: float | None = None
+        for _ in range(40):
+            mean = learner.mean.copy()
+            on_mean = learner._probe or learner._exploiting
+            _, fell, dist, _ = learner.trial()
+            theta, v0 = log[-1]
+            if on_mean:
+                assert np.array_equal(theta, mean)
+                failed_v0 = v0 if fell or dist < 0.0 else failed_v0
+            elif len(learner._y) == 1 and learner.cma.generation > 0:
+                assert failed_v0 is not None and v0 == failed_v0  # the generation's first sample
+                checked += 1
+    assert checked > 0
+    with pytest.raises(ValueError, match="ES parameters"):
+        ESConfig(generation_start="worst")

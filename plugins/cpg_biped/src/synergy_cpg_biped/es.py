@@ -62,12 +62,18 @@ class ESConfig:
     SUCCESS_RUN times in a row; 0: never."""
     restart_generations: int = 40
     """Restart likewise after this many generations since the last start; 0: never."""
+    generation_start: str = "random"
+    """Where a generation's shared start speed comes from: "random" (drawn, v0 ~ U(v0_range)) or "mean_failed"
+    (the start of the mean's last trial that did not walk — the probe or the re-run that ended an exploitation —,
+    so the generation ranks θ where the mean fails; drawn when there is none: the first generation, after a
+    restart). Only with ``shared_start = "generation"``."""
 
     def __post_init__(self) -> None:
         if not (self.sigma_init > 0 and self.popsize >= 4 and self.popsize % 2 == 0 and self.walk_distance >= 0
                 and self.fall_cost >= 0 and self.time_weight >= 0 and self.max_distance > 0
                 and 0 < self.sigma_min <= self.sigma_init and self.shared_start in ("pair", "generation")
-                and self.restart_sigma >= 0 and self.restart_generations >= 0):
+                and self.restart_sigma >= 0 and self.restart_generations >= 0
+                and self.generation_start in ("random", "mean_failed")):
             raise ValueError(f"ES parameters: need sigma_init > 0, an even popsize >= 4, walk_distance >= 0, "
                              f"0 < sigma_min <= sigma_init, positive scales; got {self}")
 
@@ -89,6 +95,8 @@ class ESLearner:
         self._z: list[FloatArray] = []
         self._y: list[float] = []
         self._v0 = 0.0
+        self._failed_v0: float | None = None
+        """The start speed of the mean's last trial that did not walk (``generation_start = "mean_failed"``)."""
         self._probe = False
         self._exploiting = False
         self.exploited = 0
@@ -119,17 +127,23 @@ class ESLearner:
         p, w = self.params, self.walker
         if self._probe or self._exploiting:
             w.set_feedback(self.cma.mean)
-            ret, fell, dist, n = _rollout(w, float(self.rng.uniform(*w.params.v0_range)))
+            v0 = float(self.rng.uniform(*w.params.v0_range))
+            ret, fell, dist, n = _rollout(w, v0)
             self.exploited += 1
             self._probe = False
             self._exploiting = not fell and dist >= p.walk_distance
+            if not self._exploiting:
+                self._failed_v0 = v0
             self._walks_in_a_row = self._walks_in_a_row + 1 if self._exploiting else 0
             self._longest_walk = max(self._longest_walk, self._walks_in_a_row)
             return ret, fell, dist, n
         k = len(self._y)
         if k % 2 == 0:  # a new mirrored pair: its direction, and its start speed (or the generation's)
             self._z.append(self.rng.standard_normal(N_PARAMS))
-            if k == 0 or p.shared_start == "pair":
+            if k == 0 and p.shared_start == "generation" and p.generation_start == "mean_failed" \
+                    and self._failed_v0 is not None:
+                self._v0 = self._failed_v0
+            elif k == 0 or p.shared_start == "pair":
                 self._v0 = float(self.rng.uniform(*w.params.v0_range))
         w.set_feedback(self.cma.sample(self._z[-1] if k % 2 == 0 else -self._z[-1]))
         ret, fell, dist, n = _rollout(w, self._v0)
@@ -152,6 +166,7 @@ class ESLearner:
             self.cma = CMAES(np.zeros(N_PARAMS), p.sigma_init, p.popsize, p.sigma_min)
             self.restarts += 1
             self._walks_in_a_row = self._longest_walk = 0
+            self._failed_v0 = None
             self._probe = False  # the new mean is θ = 0, the oscillator alone: no probe
 
     def run(self, trials: int, stop_at_success: bool = False) -> LearningResult:
