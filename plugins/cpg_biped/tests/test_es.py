@@ -118,8 +118,8 @@ def test_es_restarts_from_zero_when_the_search_runs_out_without_a_walking_mean()
 
 def test_es_mean_failed_start_ranks_each_generation_from_where_the_mean_last_failed() -> None:
     """generation_start = "mean_failed": every generation after the first runs from the start speed of the mean's
-    last trial that did not walk (walk_distance 0: fell or went backwards), a start the mean was seen to fail from; the first
-    generation's start is drawn; the default ("random") draws a new one per generation."""
+    last trial that did not walk (walk_distance 0: fell or went backwards), a start the mean was seen to fail
+    from; an unknown choice is refused."""
     checked = 0
     for seed in (0, 3):
         learner = ESLearner(_Logged(), ESConfig(popsize=4, walk_distance=0.0, generation_start="mean_failed"),
