@@ -117,12 +117,17 @@ def _cm(value: float | None) -> float | None:
 def reach_summary(reach: Mapping[str, Any]) -> dict[str, Any]:
     """The reach report's (:mod:`plugins.riley.reach`) share of reachable keypoint-frames, where the reachable
     frames' squared error lies (too fast, in flight, in flight with a joint at a position limit; the RMS over the
-    rest), the frames beyond the robot's trunk, and the three keypoints worst over their reachable frames [cm]."""
+    rest), the frames beyond the robot's trunk, and the three keypoints worst over their reachable frames [cm]; beside
+    the reachable RMS, the RMS with the classes of e6ca2b4 only and with each later class left in, and the
+    keypoint-frames each of those classes leaves out."""
     split = reach["reachable_error"]
     worst = sorted(((k, e["reachable_rms_m"]) for k, e in reach["by_keypoint"].items()
                     if e["reachable_rms_m"] is not None), key=lambda kv: -kv[1])[:3]
     trunk = reach.get("trunk")
     return {"reachable_share": round(reach["reachable_share"], 3),
+            "reachable_rms_e6ca2b4_cm": _cm(reach.get("reachable_rms_m_e6ca2b4")),
+            "reachable_rms_without_cm": {k: _cm(v) for k, v in reach.get("reachable_rms_m_without", {}).items()},
+            "class_frames": reach.get("class_frames"),
             "too_fast_share": round(split["too_fast_share"], 3), "flight_share": round(split["flight_share"], 3),
             "flight_at_limit_share": round(split.get("flight_at_limit_share", float("nan")), 3),
             "rms_neither_cm": _cm(split["rms_m_neither"]),

@@ -299,9 +299,14 @@ def evaluate(motion: Motion, marker_set: str, limb_reach: float | None = None) -
                    for k, v in human.items()}
     art = max(unexplained.items(), key=lambda kv: kv[1], default=("-", 0.0))
     reach = rep["reach"]["reachable_rms_m"]
+    old = rep["reach"].get("reachable_rms_m_e6ca2b4")
     row: dict[str, Any] = {
         "frames": traj.n_frames, "marker_set": rep["marker_set"], "rms_cm": rep["keypoint_rms_m"] * 100,
         "reachable_rms_cm": float("inf") if reach is None else reach * 100,
+        "reachable_rms_e6ca2b4_cm": float("inf") if old is None else old * 100,
+        "reachable_rms_without_cm": {k: None if v is None else v * 100
+                                     for k, v in rep["reach"].get("reachable_rms_m_without", {}).items()},
+        "class_frames": rep["reach"].get("class_frames"),
         "skate_mm": rep["foot_skate_mean_mm"], "penetration_mm": rep["penetration_max_mm"],
         "violations": rep["joint_limit_violations"], "limit_joint": top[0], "limit_share": top[1],
         "frames_at_a_limit": rep["frames_at_a_limit_share"],
@@ -343,7 +348,8 @@ def table_row(row: dict[str, Any]) -> str:
     if row["dropouts_unrebuilt"] or row["keypoints_invalid"]:
         extra = f" unrebuilt {row['dropouts_unrebuilt']} invalid {row['keypoints_invalid']}"
     return (f"{row['variant']:<44} {row['frames']:5d} {row['marker_set'][:18]:<18} {row['rms_cm']:5.2f} "
-            f"{row['reachable_rms_cm']:5.2f} {row['skate_mm']:5.2f} {row['penetration_mm']:5.2f} "
+            f"{row['reachable_rms_cm']:5.2f} {row['reachable_rms_e6ca2b4_cm']:5.2f} {row['skate_mm']:5.2f} "
+            f"{row['penetration_mm']:5.2f} "
             f"{row['violations']:3d} {row['frames_at_a_limit']:4.0%} {row['limit_share']:4.0%} "
             f"{row['limit_joint'][:16]:<16} {row['limit_human_beyond']:4.0%} {row['artefact_share']:4.0%} "
             f"{row['artefact_joint'][:16]:<16} "
@@ -357,7 +363,8 @@ def main(args: list[str]) -> None:
           f"skate <= 5 mm/frame, penetration <= 2 mm, 0 violations, no joint at a limit where the human is not "
           f"beyond it in > {LIMIT_SHARE_TARGET:.0%} of frames, preflight passed at the time scale found", flush=True)
     if not as_json:
-        print(f"{'variant':<44} {'T':>5} {'marker set':<18} {'RMS':>5} {'reach':>5} {'skate':>5} {'pen':>5} "
+        print(f"{'variant':<44} {'T':>5} {'marker set':<18} {'RMS':>5} {'reach':>5} {'e6ca':>5} {'skate':>5} "
+              f"{'pen':>5} "
               f"{'vio':>3} {'any':>4} {'lim':>4} {'joint at limit':<16} {'hum':>4} {'art':>4} {'artefact joint':<16} "
               f"{'floor':>6} {'ts':>4} verdict", flush=True)
     rows = []
@@ -367,6 +374,9 @@ def main(args: list[str]) -> None:
         print(json.dumps(row) if as_json else table_row(row), flush=True)
     ok = sum(all(r["met"].values()) for r in rows)
     misses = {t: [r["variant"] for r in rows if not r["met"][t]] for t in TARGETS}
+    old = sum(r.get("reachable_rms_e6ca2b4_cm", float("inf")) <= 1.5 for r in rows)
+    print(f"# reachable RMS <= 1.5 cm in {len(rows) - len(misses['rms'])}/{len(rows)} variants; with the classes of "
+          f"e6ca2b4 only (column e6ca) in {old}/{len(rows)}", flush=True)
     print(f"# summary: {ok}/{len(rows)} variants meet every target; missed: "
           + ("; ".join(f"{t} {len(v)} ({', '.join(v[:6])}{', ...' if len(v) > 6 else ''})"
                        for t, v in misses.items() if v) or "none"), flush=True)

@@ -42,7 +42,7 @@ from plugins.riley.limits import human_and_world_angles
 from plugins.riley.markerset import choose_markerset, compute_keypoints, load_markerset
 from plugins.riley.pins import HeldSoles, PinRepair
 from plugins.riley.quality import TARGETS, plot_report, quality_report
-from plugins.riley.reach import FEET, chains
+from plugins.riley.reach import FEET, Kinematics, chains
 from plugins.riley.retime import held_still_overload, retarget_feasible
 from plugins.riley.scaling import human_lengths, robot_lengths, scale_keypoints
 from plugins.riley.torque import TorqueRelief
@@ -408,7 +408,8 @@ class RileyRetargeter(Retargeter):
                                 sole_rot=sole_rot, sole_size=robot.description.feet.sole_size, stance=stance,
                                 chains=chs, keypoint_targets=tgt, keypoint_positions=reached,
                                 targets=robot_targets(robot), velocity_limit=vmax, human_angles=human,
-                                trunk=(lambda: trunk_model(robot, point_kps, chs)) if extra.get("feasible") else None)
+                                trunk=(lambda: trunk_model(robot, point_kps, chs)) if extra.get("feasible") else None,
+                                kinematics=Kinematics(robot, qs))
         report.update({**extra, "frames": n})
         unreachable = extra.get("time_scale_unreachable")
         if isinstance(unreachable, dict) and "note" in unreachable:

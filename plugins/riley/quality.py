@@ -12,8 +12,10 @@ there (a real limit) or inside it (an artefact of the retarget): ``at_limit``, `
 ``upstream_beyond`` / ``human_inside`` (shares of the frames at the limit), ``human_beyond_range`` (share of all
 frames); a joint at a limit in more than :data:`plugins.riley.limits.NOTE_SHARE` of the frames gets a note.
 ``reach`` (:mod:`.reach`) says per keypoint in which frames its target is out of the robot's reach or its chain
-at a limit (a keypoint riding on the pelvis: with a leg that stands, or whose sole is on the floor, at a limit), or
-beyond what the robot's trunk can do (:mod:`.trunk`), and gives the RMS over the reachable frames,
+at a limit (a keypoint riding on the pelvis: where a leg that stands, or whose sole is on the floor, has a joint at a
+limit that blocks it the way its error points), or beyond what the robot's trunk can do (:mod:`.trunk`), and gives
+the RMS over the reachable frames (beside it ``reachable_rms_m_e6ca2b4``, with the classes of e6ca2b4 only, and
+``reachable_rms_m_without``, with each later class left in),
 the issue's "RMS where reachable" (target ``reachable_keypoint_rms_m``, the same goal as ``keypoint_rms_m``); a
 keypoint missing the RMS target gets a note saying why. Each retarget's report is of its own output: in a
 ``time_scale = 0`` search, the output kept (and its report) is the retarget at the time scale reported, so the
@@ -29,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from plugins.riley.limits import limit_breakdown, limit_notes
-from plugins.riley.reach import FLOOR_TOL, Chain, reach_notes, reach_report
+from plugins.riley.reach import FLOOR_TOL, Chain, Kinematics, reach_notes, reach_report
 from plugins.riley.trunk import TrunkModel
 
 # What a good retarget reaches on HOAP-2 (the issue's targets); the report says which are met.
@@ -42,16 +44,18 @@ def quality_report(*, keypoints: list[str], errors: np.ndarray, joint_pos: np.nd
                    chains: dict[str, Chain], keypoint_targets: np.ndarray, keypoint_positions: np.ndarray,
                    targets: dict[str, float] | None = None, velocity_limit: float = float("inf"),
                    human_angles: tuple[tuple[int, ...], np.ndarray, np.ndarray | None] | None = None,
-                   trunk: Callable[[], TrunkModel | None] | None = None) -> dict[str, Any]:
+                   trunk: Callable[[], TrunkModel | None] | None = None,
+                   kinematics: Kinematics | None = None) -> dict[str, Any]:
     """``errors`` (T, P) [m] keypoint errors; ``sole_pos`` (2, T, 3), ``sole_rot`` (2, T, 3, 3), ``stance`` (2, T);
     ``chains`` (:func:`plugins.riley.reach.chains`), ``keypoint_targets`` and ``keypoint_positions`` (T, P, 3) [m]
     the targets and where the robot put the keypoints; ``human_angles`` (joint indices, (T, J) [rad], (T, J) or
     None) the human's own and world angle of those joints (:func:`plugins.riley.limits.human_joint_angles`), for
     ``joint_limit_human``; ``trunk`` builds the robot's trunk (:func:`plugins.riley.trunk.trunk_model`) for the reach
-    report's ``beyond_trunk`` class, called only where the RMS over the reachable frames, or that of a keypoint with
-    no segment of its own (a trunk keypoint), misses the target without it (riley gives it for an output that passes
+    report's ``beyond_trunk`` class, fitted whenever given, whatever the RMS (riley gives it for an output that passes
     the feasibility checks at its own time scale, where the targets are judged: a retarget at time scale 1 that needs
-    11 pays no fit)."""
+    11 pays no fit; the report's ``reachable_rms_m_without`` gives the RMS with the class left in);
+    ``kinematics`` the output's configurations, for the supporting legs' limits
+    (:class:`plugins.riley.reach.Kinematics`: without it no keypoint is at a limit by a supporting leg)."""
     per_kp = np.sqrt(np.mean(errors**2, axis=0))
     worst = int(np.argmax(per_kp))
     violations = int(np.sum((joint_pos < lower - 1e-9) | (joint_pos > upper + 1e-9)))
@@ -74,17 +78,10 @@ def quality_report(*, keypoints: list[str], errors: np.ndarray, joint_pos: np.nd
     penetration = float(max(0.0, -lowest.min()) * 1000)
     at_vel = np.zeros(joint_pos.shape, bool)
     at_vel[1:] = vel >= 0.99 * velocity_limit
-    on_floor = lowest <= FLOOR_TOL  # a sole the floor rows hold supports the pelvis as a stance does
+    on_floor = lowest <= FLOOR_TOL  # a sole the floor rows hold: it supports the keypoints above their targets
     reach = reach_report(keypoints, chains, keypoint_targets, keypoint_positions, errors, joint_pos, lower, upper,
                          at_vel, goal["keypoint_rms_m"], joint_names, stance=np.asarray(stance, bool),
-                         on_floor=on_floor)
-    trunk_worst = max([reach["reachable_rms_m"] or 0.0, *(e["reachable_rms_m"] or 0.0 for k, e in
-                                                          reach["by_keypoint"].items() if not chains[k].segments)])
-    model = trunk() if trunk is not None and trunk_worst > goal["keypoint_rms_m"] else None
-    if model is not None:
-        reach = reach_report(keypoints, chains, keypoint_targets, keypoint_positions, errors, joint_pos, lower, upper,
-                             at_vel, goal["keypoint_rms_m"], joint_names, stance=np.asarray(stance, bool), trunk=model,
-                             on_floor=on_floor)
+                         on_floor=on_floor, trunk=None if trunk is None else trunk(), kinematics=kinematics)
     reachable_rms = reach["reachable_rms_m"] if reach["reachable_rms_m"] is not None else float("inf")
     values = (("keypoint_rms_m", rms, "keypoint_rms_m"), ("reachable_keypoint_rms_m", reachable_rms, "keypoint_rms_m"),
               ("foot_skate_mean_mm", skate_mean, "foot_skate_mean_mm"),

@@ -11,27 +11,34 @@ its length). In a frame the target of a keypoint is
 - **out of reach** when its distance from where the robot's root actually is lies outside that shell by more than
   the RMS target (then no joint angles bring it within the target), or
 - **at a limit** when a joint of its chain sits at a position limit (the demonstrated pose is outside the robot's
-  range); the pelvis, which no joint moves, is placed by the legs standing on the ground, and so are the keypoints
-  that have no segment of their own (the hips, the chest, the head, the shoulders: they ride on the pelvis, moved
-  from it at most by the trunk's joints), so their chain holds each supporting leg's joints too (those of the
-  robot's ``left_foot`` / ``right_foot`` frame) while that foot is in stance or its sole is on the floor (``on_floor``:
-  its lowest corner within :data:`FLOOR_TOL` of it, where riley's hard floor rows hold it: a foot the human moves
-  along the ground, too fast for stance, as in a breakdance's footwork; with a leg joint at its limit the floor then
-  holds the pelvis up, as a stance does: HOAP-2's breakdance at its time scale has 972 frames with no foot in stance
-  but a sole on the floor, 824 with that leg at a limit (an ankle roll in half of them, a hip roll or pitch), where
-  the pelvis is above its target in 80 % (median 1.8 cm, up to 10.6 cm): reachable RMS 2.63 -> 1.98 cm), or
+  range; any direction, as at e6ca2b4), or, for the keypoints with no segment of their own (the pelvis, which no
+  joint moves, and the hips, the chest, the head, the shoulders, which ride on it), when a *supporting* leg has a
+  joint at a position limit that blocks the keypoint the way its error points, measured in that frame
+  (:func:`blocked_by_support`): with that leg's sole held, the joint moving past its bound would move the keypoint
+  by ``m``; blocked where the error (target minus reached), less what the keypoint's free trunk joints can make (the
+  waist for the chest; none for the pelvis and the hips, rigid on it), has more than :data:`BLOCK_TOL` along ``m``
+  less the same. A leg supports while its foot is in stance (``support_stance``) or, not in stance, while its sole
+  is on the floor (``on_floor``: its lowest corner within :data:`FLOOR_TOL` of it, where riley's hard floor rows
+  hold it: a breakdance's footwork; ``support_floor``); the floor only pushes up, so there the keypoint must also
+  be above its target and ``m`` lower it. (Until this rule, 50e93be-9536e0c counted every frame of such a keypoint
+  with a supporting leg's joint at a limit, whatever the error's direction.) Or
 - **beyond the trunk**, for those keypoints (:mod:`.trunk`), when even the robot's trunk fitted freely to the
   human's (its pelvis placed anywhere, its trunk joints anywhere in range) leaves the keypoint more than the RMS
   target off: the human's trunk twists or leans in a way the robot's trunk joints cannot (HOAP-2 has no trunk yaw);
-  fitted only where the RMS over the reachable frames, or a trunk keypoint's, misses the target without this class
-  (and, in riley, on an output that passes the feasibility checks at its time scale), or
+  fitted on every report given a trunk model, in the frames where a trunk keypoint is off by more than the target
+  and not out of reach or at a limit of its own chain (riley gives one for an output that passes the feasibility
+  checks at its time scale), or
 - **too fast** when a joint of its chain moves at the IK's velocity bound (retiming, ``time_scale``, helps), or
 - **carried off**, for a limb root (no segments of its own), when the keypoint it hangs from (``upstream``: the
   chest for a shoulder, the pelvis for the chest and the hips) is itself off by more than the RMS target.
 
 :func:`reach_report` gives, per keypoint, the share of frames in each class (and of the frames missing the RMS
 target, the share explained by each), the frame ranges out of reach, and the RMS over the *reachable* frames
-(neither out of reach, nor at a position limit, nor beyond the trunk) next to the RMS over all, and
+(neither out of reach, nor at a position limit, nor beyond the trunk) next to the RMS over all, beside it
+``reachable_rms_m_e6ca2b4`` (the classes of e6ca2b4 only: out of reach, a joint of its own chain at a limit, the
+pelvis with a stance leg's joint at a limit in any direction), ``reachable_rms_m_without`` (the RMS with one of the
+later classes, ``support_stance``, ``support_floor`` or ``beyond_trunk``, left in) and ``class_frames`` (the
+keypoint-frames each of those leaves out that the chain classes do not), so a reader sees what each removes; and
 ``reachable_error``: how much of the reachable frames' squared error lies in frames with a joint at the velocity
 bound and in flight (no foot on the ground: none in stance, no sole on the floor), and the RMS over the reachable
 frames that are neither (a note says so where the reachable RMS misses the target), and how much lies in flight with
@@ -60,6 +67,9 @@ FEET = ("left_foot", "right_foot")
 """The robot's sole keypoints (robot.toml [frames]), left then right, the order of a ``stance`` array."""
 LIMIT_TOL = 1e-6
 """[rad] a joint this close to a position limit is at it."""
+BLOCK_TOL = 1e-4
+"""[m] a joint at a limit blocks a keypoint when its error has more than this along the blocked motion (what lies
+within it is rounding, not a direction)."""
 FLOOR_TOL = 1e-4
 """[m] a sole whose lowest corner is this close to the floor (z = 0) is on it (riley's floor rows are hard: a corner
 they hold sits at the floor to the solver's precision)."""
@@ -144,53 +154,135 @@ def chains(robot: Robot, keypoints: Sequence[str]) -> dict[str, Chain]:
     return out
 
 
+@dataclass(frozen=True)
+class Kinematics:
+    """The output's configurations ``qs`` (T, nq) on ``robot``: the support rule measures in each frame which way a
+    supporting leg's joint at its limit blocks the keypoints riding on the pelvis (:func:`blocked_by_support`)."""
+
+    robot: Robot
+    qs: np.ndarray
+
+    def jacobians(self, frames: np.ndarray, keypoints: Sequence[str]) -> dict[str, np.ndarray]:
+        """In each frame of ``frames`` (F,): ``foot_v`` / ``foot_w`` (F, 2, 3, n) the linear and angular velocity of
+        each sole frame (:data:`FEET`) per unit of each joint with the pelvis fixed (world axes, at the sole frame's
+        origin), ``foot_p`` (F, 2, 3) its origin, ``point_j`` (F, P, 3, n) each keypoint's velocity per joint with
+        the pelvis fixed (Pinocchio, ``LOCAL_WORLD_ALIGNED``)."""
+        import pinocchio as pin  # on first use: plugin discovery loads no Pinocchio
+
+        robot = self.robot
+        model, data = robot.model, robot.data
+        feet = [robot.frame_id(robot.keypoint_frame(f)) for f in FEET]
+        points = [robot.frame_id(robot.keypoint_frame(k)) for k in keypoints]
+        n = model.nv - 6
+        out = {"foot_v": np.zeros((len(frames), 2, 3, n)), "foot_w": np.zeros((len(frames), 2, 3, n)),
+               "foot_p": np.zeros((len(frames), 2, 3)), "point_j": np.zeros((len(frames), len(points), 3, n))}
+        for row, t in enumerate(frames):
+            pin.computeJointJacobians(model, data, np.asarray(self.qs[t], dtype=float))
+            pin.updateFramePlacements(model, data)
+            for side, fid in enumerate(feet):
+                jac = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+                out["foot_v"][row, side], out["foot_w"][row, side] = jac[:3, 6:], jac[3:, 6:]
+                out["foot_p"][row, side] = data.oMf[fid].translation
+            for col, fid in enumerate(points):
+                out["point_j"][row, col] = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3, 6:]
+        return out
+
+
+def blocked_by_support(error: np.ndarray, point: np.ndarray, leg: Sequence[int], sign: np.ndarray,
+                       foot_v: np.ndarray, foot_w: np.ndarray, foot_p: np.ndarray, free: np.ndarray,
+                       floor_only: bool) -> bool:
+    """Whether, in one frame, a supporting leg's joint at its position limit blocks a keypoint riding on the pelvis
+    the way its ``error`` (3,) (target minus reached) points. ``leg`` the leg's joints at a limit, ``sign`` (len(leg),)
+    +1 at the upper limit, -1 at the lower (the way the joint would have to go past it); ``foot_v`` / ``foot_w``
+    (3, n) and ``foot_p`` (3,) the sole frame's Jacobian and origin (:meth:`Kinematics.jacobians`): with the sole
+    fixed, a joint moving by +1 moves the keypoint at ``point`` (3,) by ``m_j = -(v_j + w_j x (point - foot_p))``;
+    ``free`` (3, k) the motions of the keypoint by the trunk joints of its chain that are not at a limit (none for
+    the pelvis and the hips, rigid on it). Blocked when, with the part the free trunk joints can make taken out of
+    both, the error has a component of more than :data:`BLOCK_TOL` along some ``sign_j m_j`` (moving joint ``j`` past
+    its bound would reduce it). ``floor_only`` (the sole on the floor, not in stance: the floor holds it only from
+    below): besides, the keypoint is above its target (error z < 0) and that ``sign_j m_j`` lowers it."""
+    motion = -(foot_v[:, leg] + np.cross(foot_w[:, leg].T, point - foot_p).T) * sign  # (3, len(leg))
+    e = np.asarray(error, dtype=float)
+    m = motion
+    if free.shape[1]:
+        basis, sv, _ = np.linalg.svd(free, full_matrices=False)
+        basis = basis[:, sv > 1e-9 * max(float(sv.max()), 1e-300)]
+        e = e - basis @ (basis.T @ e)
+        m = m - basis @ (basis.T @ m)
+    size = np.linalg.norm(m, axis=0)
+    along = (e @ m) > BLOCK_TOL * np.maximum(size, 1e-12)
+    along &= size > 1e-9
+    if floor_only:
+        along &= (error[2] < 0) & (motion[2] < 0)
+    return bool(along.any())
+
+
 def reach_report(keypoints: Sequence[str], chain: dict[str, Chain], targets: np.ndarray, reached: np.ndarray,
                  errors: np.ndarray, joint_pos: np.ndarray, lower: np.ndarray, upper: np.ndarray,
                  at_velocity: np.ndarray, target_rms: float, names: Sequence[str],
                  stance: np.ndarray | None = None, trunk: TrunkModel | None = None,
-                 on_floor: np.ndarray | None = None) -> dict[str, Any]:
+                 on_floor: np.ndarray | None = None, kinematics: Kinematics | None = None) -> dict[str, Any]:
     """``targets`` / ``reached`` (T, P, 3) [m] the keypoint targets and where the robot put them, ``errors`` (T, P),
     ``joint_pos`` (T, n), ``at_velocity`` (T, n) joints at the velocity bound, ``stance`` (2, T) the feet in stance
-    (left, right; for the limb roots' support, none without it), ``on_floor`` (2, T) the robot's soles on the floor
-    (:data:`FLOOR_TOL`; supports as a stance does, none without it), ``trunk`` the robot's trunk (:mod:`.trunk`: the
-    ``trunk`` class, fitted only where the RMS over the reachable frames without it, or a trunk keypoint's, misses
-    ``target_rms``). Returns
-    ``reachable_rms_m`` (over every keypoint's reachable frames), ``reachable_share``, ``by_keypoint`` and ``trunk``
+    (left, right), ``on_floor`` (2, T) the robot's soles on the floor (:data:`FLOOR_TOL`), ``kinematics`` the
+    output's configurations (the support rule's measured cause: without it no keypoint is at a limit by a
+    supporting leg), ``trunk`` the robot's trunk (:mod:`.trunk`: the ``beyond_trunk`` class, fitted on every report
+    given one). Returns ``reachable_rms_m`` (over every keypoint's reachable frames), ``reachable_share``,
+    ``by_keypoint``, ``trunk``, ``reachable_rms_m_e6ca2b4`` (the RMS with the classes of e6ca2b4 only: out of reach,
+    a joint of the keypoint's own chain at a limit, the pelvis with a stance leg's joint at a limit in any direction),
+    ``reachable_rms_m_without`` (the RMS with one class of the rule's left in: ``support_stance``, ``support_floor``,
+    ``beyond_trunk``) and ``class_frames`` (keypoint-frames each of those classes leaves out, whatever else does)
     (see the module docstring)."""
     at_pos = (joint_pos <= lower + LIMIT_TOL) | (joint_pos >= upper - LIMIT_TOL)
     index = {k: i for i, k in enumerate(keypoints)}
     n = len(errors)
-    if on_floor is not None:
-        stance = np.asarray(on_floor, bool) | (False if stance is None else np.asarray(stance, bool))
+    stood = np.zeros((2, n), bool) if stance is None else np.asarray(stance, bool)
+    floor = np.zeros((2, n), bool) if on_floor is None else np.asarray(on_floor, bool) & ~stood
+    supported = stood | floor
     reachable = np.ones(errors.shape, bool)
+    old = np.ones(errors.shape, bool)  # the classes as of e6ca2b4
+    by_support = {"support_stance": np.zeros(errors.shape, bool), "support_floor": np.zeros(errors.shape, bool)}
+    blocked = _support_blocks(keypoints, chain, targets, reached, joint_pos, upper, at_pos, stood, floor, kinematics)
     classes: dict[str, dict[str, Any]] = {}
     for i, kp in enumerate(keypoints):
         c = chain.get(kp)
         if c is None:
             continue
         joints = list(c.joints)
-        limited = at_pos[:, joints].any(axis=1) if joints else np.zeros(n, bool)
+        own = at_pos[:, joints].any(axis=1) if joints else np.zeros(n, bool)
+        limited = own.copy()
         fast = at_velocity[:, joints].any(axis=1) if joints else np.zeros(n, bool)
-        if stance is not None:
-            for side, leg in enumerate(c.support):
-                limited = limited | (stance[side] & at_pos[:, list(leg)].any(axis=1))
-                fast = fast | (stance[side] & at_velocity[:, list(leg)].any(axis=1))
-                joints = sorted(set(joints) | set(leg))
+        old_limited = own.copy()
+        for side, leg in enumerate(c.support):
+            leg_at = at_pos[:, list(leg)].any(axis=1)
+            if kp == "pelvis":
+                old_limited |= stood[side] & leg_at
+            by_support["support_stance"][:, i] |= blocked[side, :, i] & stood[side]
+            by_support["support_floor"][:, i] |= blocked[side, :, i] & floor[side]
+            fast = fast | (supported[side] & at_velocity[:, list(leg)].any(axis=1))
+            joints = sorted(set(joints) | set(leg))
+        limited |= by_support["support_stance"][:, i] | by_support["support_floor"][:, i]
         excess = np.zeros(n)
         if c.segments and c.root in index:
             dist = np.linalg.norm(targets[:, i] - reached[:, index[c.root]], axis=-1)
             excess = np.maximum(dist - c.length, c.shortest - dist)
         far = excess > target_rms
         reachable[:, i] = ~(far | limited)
+        old[:, i] = ~(far | old_limited)
         carried = np.zeros(n, bool)
         if not c.segments and c.upstream in index:
             carried = errors[:, index[c.upstream]] > target_rms
         classes[kp] = {"joints": joints, "limited": limited, "fast": fast, "excess": excess, "far": far,
-                       "carried": carried, "trunk": np.zeros(n, bool), "fit": None}
+                       "carried": carried, "trunk": np.zeros(n, bool), "fit": None, "own": own}
+    far_or_own = np.ones(errors.shape, bool)  # reachable by the chain classes (out of reach, own joint at a limit)
+    for i, kp in enumerate(keypoints):
+        if kp in classes:
+            far_or_own[:, i] = ~(classes[kp]["far"] | classes[kp]["own"])
     trunk_entry = None
-    if trunk is not None and _misses(errors, reachable, [index[k] for k in trunk.keypoints if k in index], target_rms):
-        trunk_entry = _trunk_class(trunk, keypoints, targets, errors, reachable, target_rms, classes)
+    if trunk is not None:
+        trunk_entry = _trunk_class(trunk, keypoints, targets, errors, far_or_own, target_rms, classes)
         trunk_entry["joints"] = [names[j] for j in trunk.joints]
+    beyond = np.zeros(errors.shape, bool)
     by_kp: dict[str, Any] = {}
     for i, kp in enumerate(keypoints):
         if kp not in classes:
@@ -198,6 +290,7 @@ def reach_report(keypoints: Sequence[str], chain: dict[str, Chain], targets: np.
         c, k = chain[kp], classes[kp]
         joints, limited, fast, far, carried, out = (k["joints"], k["limited"], k["fast"], k["far"], k["carried"],
                                                     k["trunk"])
+        beyond[:, i] = out
         reachable[:, i] &= ~out
         off = errors[:, i] > target_rms
         n_off = max(int(off.sum()), 1)
@@ -207,11 +300,11 @@ def reach_report(keypoints: Sequence[str], chain: dict[str, Chain], targets: np.
         rest = off & ~far & ~limited & ~out
         by_kp[kp] = {
             "root": c.root, "chain_length_m": c.length, "rms_m": float(np.sqrt(np.mean(errors[:, i] ** 2))),
-            "reachable_rms_m": float(np.sqrt(np.mean(errors[reachable[:, i], i] ** 2)))
-            if reachable[:, i].any() else None,
+            "reachable_rms_m": _rms(errors[:, i], reachable[:, i]),
             "out_of_reach_share": float(far.mean()), "out_of_reach_ranges": ranges(np.flatnonzero(far), 10),
             "out_of_reach_max_m": float(k["excess"].max()) if far.any() else 0.0, "chain_shortest_m": c.shortest,
             "at_position_limit_share": float(limited.mean()),
+            "support_limit_share": {name: float(v[:, i].mean()) for name, v in by_support.items()},
             "limit_joints": {names[j]: float(share[j]) for j in np.argsort(-share)[:3] if share[j] > 0},
             "beyond_trunk_share": float(out.mean()), "trunk_fit_rms_m": k["fit"],
             "too_fast_share": float(fast.mean()),
@@ -224,16 +317,56 @@ def reach_report(keypoints: Sequence[str], chain: dict[str, Chain], targets: np.
                               "none": float((rest & ~fast & ~carried).sum() / n_off)},
             "upstream": c.upstream,
         }
-    return {"reachable_rms_m": float(np.sqrt(np.mean(errors[reachable] ** 2))) if reachable.any() else None,
+    rule = {**by_support, "beyond_trunk": beyond}
+    without = {name: _rms(errors, far_or_own & ~np.logical_or.reduce([v for m, v in rule.items() if m != name]))
+               for name in rule}
+    return {"reachable_rms_m": _rms(errors, reachable),
             "reachable_share": float(reachable.mean()), "by_keypoint": by_kp, "trunk": trunk_entry,
-            "reachable_error": _error_split(errors, reachable, np.any(at_velocity, axis=1), stance, at_pos.any(axis=1))}
+            "reachable_rms_m_e6ca2b4": _rms(errors, old), "reachable_rms_m_without": without,
+            "class_frames": {name: int((v & far_or_own).sum()) for name, v in rule.items()},
+            "reachable_error": _error_split(errors, reachable, np.any(at_velocity, axis=1),
+                                            None if stance is None and on_floor is None else supported,
+                                            at_pos.any(axis=1))}
 
 
-def _misses(errors: np.ndarray, reachable: np.ndarray, trunk: Sequence[int], target_rms: float) -> bool:
-    """Whether the RMS over the reachable frames, or a trunk keypoint's (columns ``trunk``), misses ``target_rms``."""
-    worst = [float(np.sqrt(np.mean(errors[reachable[:, i], i] ** 2))) for i in trunk if reachable[:, i].any()]
-    overall = float(np.sqrt(np.mean(errors[reachable] ** 2))) if reachable.any() else 0.0
-    return max([overall, *worst]) > target_rms
+def _rms(errors: np.ndarray, keep: np.ndarray) -> float | None:
+    """The RMS of ``errors`` where ``keep`` is set, None where it is nowhere set."""
+    return float(np.sqrt(np.mean(errors[keep] ** 2))) if keep.any() else None
+
+
+def _support_blocks(keypoints: Sequence[str], chain: dict[str, Chain], targets: np.ndarray, reached: np.ndarray,
+                    joint_pos: np.ndarray, upper: np.ndarray, at_pos: np.ndarray, stood: np.ndarray,
+                    floor: np.ndarray, kinematics: Kinematics | None) -> np.ndarray:
+    """(2, T, P) where the left / right leg, supporting (``stood`` or ``floor``, (2, T)) with a joint at a position
+    limit, blocks keypoint p (:func:`blocked_by_support`); all False without ``kinematics``."""
+    n, p = targets.shape[:2]
+    out = np.zeros((2, n, p), bool)
+    riding = [i for i, k in enumerate(keypoints) if k in chain and chain[k].support]
+    if kinematics is None or not riding:
+        return out
+    legs = chain[keypoints[riding[0]]].support
+    need = np.zeros(n, bool)
+    for side, leg in enumerate(legs):
+        need |= (stood[side] | floor[side]) & at_pos[:, list(leg)].any(axis=1)
+    frames = np.flatnonzero(need)
+    if not len(frames):
+        return out
+    jac = kinematics.jacobians(frames, [keypoints[i] for i in riding])
+    for row, t in enumerate(frames):
+        for side, leg in enumerate(legs):
+            if not (stood[side, t] or floor[side, t]):
+                continue
+            at = [j for j in leg if at_pos[t, j]]
+            if not at:
+                continue
+            sign = np.where(joint_pos[t, at] >= upper[at] - LIMIT_TOL, 1.0, -1.0)
+            for col, i in enumerate(riding):
+                free = [j for j in chain[keypoints[i]].joints if not at_pos[t, j]]
+                out[side, t, i] = blocked_by_support(
+                    targets[t, i] - reached[t, i], reached[t, i], at, sign, jac["foot_v"][row, side],
+                    jac["foot_w"][row, side], jac["foot_p"][row, side], jac["point_j"][row, col][:, free],
+                    floor_only=not stood[side, t])
+    return out
 
 
 def _trunk_class(trunk: TrunkModel, keypoints: Sequence[str], targets: np.ndarray, errors: np.ndarray,
@@ -288,6 +421,16 @@ def _error_split(errors: np.ndarray, reachable: np.ndarray, too_fast: Any,
             "rms_m_neither": float(np.sqrt(np.mean(errors[rest] ** 2))) if rest.any() else None}
 
 
+def _beside(report: dict[str, Any]) -> str:
+    """The RMS with only e6ca2b4's classes and with each later class left in, in words."""
+    def cm(value: float | None) -> str:
+        return "none" if value is None else f"{value * 100:.2f} cm"
+
+    without = report.get("reachable_rms_m_without", {})
+    return (f"{cm(report.get('reachable_rms_m_e6ca2b4'))} with the classes of e6ca2b4 only; with one class left in: "
+            + ", ".join(f"{name} {cm(value)}" for name, value in without.items()))
+
+
 def reach_notes(report: dict[str, Any], target_rms: float, most: int = 5) -> list[str]:
     """One line per keypoint whose RMS misses ``target_rms`` (the ``most`` worst): how many of its frames are out
     of the robot's reach or at a position limit (and which joints), its RMS over the reachable rest, and what
@@ -298,7 +441,8 @@ def reach_notes(report: dict[str, Any], target_rms: float, most: int = 5) -> lis
     if split and (report["reachable_rms_m"] or 0.0) > target_rms:
         neither = split["rms_m_neither"]
         notes.append(
-            f"the RMS over the reachable frames ({report['reachable_rms_m'] * 100:.2f} cm) misses the target: "
+            f"the RMS over the reachable frames ({report['reachable_rms_m'] * 100:.2f} cm; "
+            + _beside(report) + ") misses the target: "
             f"{split['too_fast_share']:.0%} of its squared error is in the {split['too_fast_frames']} frames with a "
             f"joint at the velocity bound (too fast: see time_scale_needed) and {split['flight_share']:.0%} in the "
             f"{split['flight_frames']} frames with no foot on the ground "

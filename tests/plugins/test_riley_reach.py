@@ -10,7 +10,7 @@ import pytest
 from pipeline.robot import load_robot
 from plugins.riley import POINT_WEIGHTS
 from plugins.riley.quality import quality_report
-from plugins.riley.reach import chains, limb_root, reach_report
+from plugins.riley.reach import Kinematics, chains, limb_root, reach_report
 
 from .test_riley_quality import _retarget, _short
 
@@ -119,72 +119,148 @@ def test_a_limb_root_is_carried_off_by_the_keypoint_it_hangs_from():
     assert rep["by_keypoint"]["chest"]["off_explained"]["carried"] == 0.0  # the pelvis is not among the keypoints
 
 
-def test_the_pelvis_is_at_a_limit_while_a_stance_leg_is():
+def _posed(robot, joint: int, lowers: bool | None = None):
+    """The stand pose, base at the origin, with the left-leg ``joint`` at one of its limits: where ``lowers`` is
+    given, the one whose past-bound motion lowers the pelvis (True) or raises it (False) with the left sole fixed.
+    Returns q and the sign (+1 at the upper limit, -1 at the lower)."""
+    for value, sign in ((robot.upper[joint], 1.0), (robot.lower[joint], -1.0)):
+        q = np.array(robot.pose_q("stand"), dtype=float)
+        q[:7] = [0, 0, 0, 0, 0, 0, 1]
+        q[7 + joint] = value
+        if lowers is None or (_moved(robot, q, joint, ["pelvis"])[0][2] * sign < 0) == lowers:
+            return q, sign
+    raise AssertionError("no such limit")
+
+
+def _moved(robot, q, joint: int, kps, by_base: bool = False, d: float = 1e-6) -> np.ndarray:
+    """(P, 3) how each keypoint moves per unit of ``joint`` by finite differences: with the left sole fixed (the
+    base placed again to hold it), or with the base fixed (``by_base``)."""
+    import pinocchio as pin
+
+    def at(qq):
+        return np.array([robot.frame_placement(robot.keypoint_frame(k), qq)[0] for k in kps])
+
+    q2 = q.copy()
+    q2[7 + joint] += d
+    if not by_base:
+        sole = robot.keypoint_frame("left_foot")
+        before, after = pin.SE3(*robot.frame_placement(sole, q)[::-1]), pin.SE3(*robot.frame_placement(sole, q2)[::-1])
+        q2[:7] = pin.SE3ToXYZQUAT(before * after.inverse() * pin.XYZQUATToSE3(q2[:7]))
+    return (at(q2) - at(q)) / d
+
+
+def _report(robot, kps, q, offsets, stance=None, on_floor=None):
+    """The reach report of ``len(offsets)`` frames of the pose ``q``, each keypoint's target ``offsets`` (T, P, 3)
+    from where the robot puts it."""
+    n = len(offsets)
+    qs = np.tile(q, (n, 1))
+    reached = np.repeat(np.array([[robot.frame_placement(robot.keypoint_frame(k), q)[0] for k in kps]]), n, axis=0)
+    targets = reached + offsets
+    joint_pos = qs[:, 7:]
+    return reach_report(kps, chains(robot, kps), targets, reached, np.linalg.norm(offsets, axis=-1), joint_pos,
+                        robot.lower, robot.upper, np.zeros_like(joint_pos, bool), 0.015, robot.joint_names,
+                        stance=stance, on_floor=on_floor, kinematics=Kinematics(robot, qs))
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v)
+
+
+def test_a_stance_leg_at_a_limit_excludes_a_keypoint_only_where_its_error_points_the_way_the_limit_blocks():
+    """The left foot stands with a leg joint at its limit. The pelvis and a hip (rigid on it) are at a limit where
+    their target lies the way the joint would have to go past its bound (finite differences, the sole held), not
+    where it lies the other way; the chest, which the waist moves, is at a limit where its error is the blocked
+    motion less what the waist makes, not where the waist alone could bring it there; the elbow never."""
+    robot = load_robot("hoap2")
+    kps = ["pelvis", "left_hip", "chest", "left_elbow"]
+    leg = chains(robot, kps)["pelvis"].support[0]
+    joint = leg[3]  # the knee: it moves the pelvis, the hips and the chest
+    q, sign = _posed(robot, joint)
+    blocked = sign * _moved(robot, q, joint, kps)
+    waist = _moved(robot, q, chains(robot, kps)["chest"].joints[0], ["chest"], by_base=True)[0]
+    waist = _unit(waist) * np.sign(waist @ blocked[2])  # the waist's motion, the blocked one's side of it
+    across = _unit(blocked[2] - (blocked[2] @ _unit(waist)) * _unit(waist))  # what the waist cannot make
+    n = 8
+    offsets = np.zeros((n, 4, 3))
+    offsets[:4, 0], offsets[4:, 0] = 0.03 * _unit(blocked[0]), -0.04 * _unit(blocked[0])
+    offsets[:4, 1], offsets[4:, 1] = 0.02 * _unit(blocked[1]), -0.025 * _unit(blocked[1])
+    offsets[:4, 2], offsets[4:, 2] = 0.02 * across, 0.025 * waist  # frames 4-7 farther off: the RMS tells which
+    offsets[:, 3] = 0.02 * _unit(blocked[0])
+    stance = np.zeros((2, n), bool)
+    stance[0] = True
+    rep = _report(robot, kps, q, offsets, stance=stance)
+    by = rep["by_keypoint"]
+    for k in ("pelvis", "left_hip", "chest"):
+        assert by[k]["at_position_limit_share"] == 0.5 and by[k]["support_limit_share"]["support_stance"] == 0.5, k
+        assert by[k]["limit_joints"] == {robot.joint_names[joint]: 1.0}, k
+    assert by["left_elbow"]["at_position_limit_share"] == 0.0
+    errors = np.linalg.norm(offsets, axis=-1)
+    keep = np.ones((n, 4), bool)
+    keep[:4, :3] = False
+    assert rep["reachable_rms_m"] == pytest.approx(np.sqrt(np.mean(errors[keep] ** 2)))
+    assert rep["reachable_rms_m_without"]["support_stance"] == pytest.approx(np.sqrt(np.mean(errors**2)))
+    assert rep["class_frames"] == {"support_stance": 12, "support_floor": 0, "beyond_trunk": 0}
+    # e6ca2b4: the pelvis at a limit in every stance frame, whatever the direction; no other keypoint
+    assert rep["reachable_rms_m_e6ca2b4"] == pytest.approx(np.sqrt(np.mean(errors[:, 1:] ** 2)))
+    flight = _report(robot, kps, q, offsets)  # no foot stands: no support
+    assert flight["reachable_share"] == 1.0
+
+
+def test_without_the_configurations_no_keypoint_is_at_a_limit_by_its_support():
     robot = load_robot("hoap2")
     kps = ["pelvis"]
     chain = chains(robot, kps)
-    n = 10
-    left, right = chain["pelvis"].support
+    n = 4
     joint_pos = np.tile((robot.lower + robot.upper) / 2, (n, 1))
-    joint_pos[:6, left[0]] = robot.lower[left[0]]  # a left-leg joint at its limit in frames 0-5
-    joint_pos[:, right[0]] = robot.upper[right[0]]  # a right-leg joint at its limit throughout ...
-    stance = np.zeros((2, n), bool)
-    stance[0, :4] = True  # ... but the right foot never stands; the left one in frames 0-3
-    errors = np.full((n, 1), 0.02)
+    joint_pos[:, chain["pelvis"].support[0][0]] = robot.lower[chain["pelvis"].support[0][0]]
     pos = np.zeros((n, 1, 3))
-    rep = reach_report(kps, chain, pos, pos, errors, joint_pos, robot.lower, robot.upper,
-                       np.zeros_like(joint_pos, bool), 0.015, robot.joint_names, stance=stance)
-    pelvis = rep["by_keypoint"]["pelvis"]
-    assert pelvis["at_position_limit_share"] == 0.4 and pelvis["off_explained"]["at_position_limit"] == 0.4
-    assert set(pelvis["limit_joints"]) == {robot.joint_names[left[0]], robot.joint_names[right[0]]}
-    assert pelvis["reachable_rms_m"] == pytest.approx(0.02)
-    no_stance = reach_report(kps, chain, pos, pos, errors, joint_pos, robot.lower, robot.upper,
-                             np.zeros_like(joint_pos, bool), 0.015, robot.joint_names)
-    assert no_stance["by_keypoint"]["pelvis"]["at_position_limit_share"] == 0.0
+    rep = reach_report(kps, chain, pos + 0.02, pos, np.full((n, 1), 0.02 * np.sqrt(3)), joint_pos, robot.lower,
+                       robot.upper, np.zeros_like(joint_pos, bool), 0.015, robot.joint_names,
+                       stance=np.ones((2, n), bool))
+    assert rep["reachable_share"] == 1.0 and rep["reachable_rms_m_e6ca2b4"] is None  # e6ca2b4 excluded all
 
 
-
-def test_a_sole_on_the_floor_supports_the_pelvis_as_a_stance_does():
-    """A foot the human moves along the ground (no stance) whose robot sole the floor holds: with that leg at a
-    limit the pelvis is at a limit (the floor holds it up), and the frame is not in flight; a sole off the floor, or
-    on it with the leg free, changes nothing."""
+def test_a_sole_on_the_floor_supports_a_keypoint_only_above_its_target():
+    """No foot in stance, the left sole on the floor, a left-leg joint at the limit whose past-bound motion would
+    lower the pelvis: the floor holds it up, so the pelvis is at a limit where it is above its target, not where it
+    is below it, nor where its error is sideways (the floor holds the sole only from below); a stance would; with
+    the joint at the limit that would raise it, never. The frames with a sole on the floor are not in flight."""
     robot = load_robot("hoap2")
-    kps = ["pelvis", "left_hip"]
-    chain = chains(robot, kps)
-    n = 10
-    left = chain["pelvis"].support[0]
-    joint_pos = np.tile((robot.lower + robot.upper) / 2, (n, 1))
-    joint_pos[:, left[2]] = robot.lower[left[2]]  # the left leg at a limit throughout; the right one free
-    stance = np.zeros((2, n), bool)  # no foot in stance: a breakdance's footwork
+    kps = ["pelvis"]
+    joint = chains(robot, kps)["pelvis"].support[0][3]
+    q, sign = _posed(robot, joint, lowers=True)
+    blocked = sign * _moved(robot, q, joint, kps)[0]
+    sideways = _unit(blocked - blocked[2] * np.array([0.0, 0.0, 1.0]))
+    n = 9
+    offsets = np.zeros((n, 1, 3))
+    offsets[:3, 0, 2] = -0.02  # above its target
+    offsets[3:6, 0, 2] = 0.02  # below it
+    offsets[6:, 0] = 0.02 * sideways
     on_floor = np.zeros((2, n), bool)
-    on_floor[0, 2:5] = True  # the left sole on the floor in frames 2-4
-    on_floor[1, 5:8] = True  # the right one (its leg free) in frames 5-7
-    errors = np.full((n, 2), 0.03)
-    pos = np.zeros((n, 2, 3))
-    args = (kps, chain, pos, pos, errors, joint_pos, robot.lower, robot.upper, np.zeros_like(joint_pos, bool), 0.015,
-            robot.joint_names)
-    rep = reach_report(*args, stance=stance, on_floor=on_floor)
-    for k in kps:
-        assert rep["by_keypoint"][k]["at_position_limit_share"] == 0.3, k
-        assert rep["by_keypoint"][k]["limit_joints"] == {robot.joint_names[left[2]]: 1.0}, k
-    assert rep["reachable_share"] == 0.7
-    assert rep["reachable_error"]["flight_frames"] == 4  # frames 0, 1, 8, 9: neither foot down
-    plain = reach_report(*args, stance=stance)
-    assert plain["reachable_share"] == 1.0 and plain["reachable_error"]["flight_frames"] == n
-    as_stance = reach_report(*args, stance=on_floor)  # the same as a stance of those frames
-    assert as_stance["by_keypoint"] == rep["by_keypoint"] and as_stance["reachable_error"] == rep["reachable_error"]
+    on_floor[0] = True
+    rep = _report(robot, kps, q, offsets, stance=np.zeros((2, n), bool), on_floor=on_floor)
+    pelvis = rep["by_keypoint"]["pelvis"]
+    assert pelvis["at_position_limit_share"] == pytest.approx(3 / n)
+    assert pelvis["support_limit_share"] == {"support_stance": 0.0, "support_floor": pytest.approx(3 / n)}
+    assert rep["reachable_error"]["flight_frames"] == 0
+    stood = _report(robot, kps, q, offsets, stance=on_floor)
+    assert stood["by_keypoint"]["pelvis"]["support_limit_share"]["support_stance"] == pytest.approx(6 / n)  # up, side
+    raises, _ = _posed(robot, joint, lowers=False)
+    other = _report(robot, kps, raises, offsets, stance=np.zeros((2, n), bool), on_floor=on_floor)
+    assert other["by_keypoint"]["pelvis"]["support_limit_share"]["support_floor"] == 0.0
 
 
 def test_the_quality_report_finds_the_soles_on_the_floor_from_their_corners():
-    """quality_report passes the soles whose lowest corner is on the floor (FK of the output, within FLOOR_TOL) to the
-    reach report: a flat sole at z = 0, or one tilted onto a corner there, supports; one a millimetre up does not."""
+    """quality_report passes the soles whose lowest corner is on the floor (within FLOOR_TOL) to the reach report:
+    a flat sole at z = 0, or one tilted onto an edge there, supports the pelvis held above its target; one a
+    millimetre up does not."""
     robot = load_robot("hoap2")
     kps = ["pelvis"]
     chain = chains(robot, kps)
+    joint = chain["pelvis"].support[0][3]
+    q, _ = _posed(robot, joint, lowers=True)
     n = 6
-    left = chain["pelvis"].support[0]
-    joint_pos = np.tile((robot.lower + robot.upper) / 2, (n, 1))
-    joint_pos[:, left[0]] = robot.lower[left[0]]  # the left leg at a limit throughout
+    qs = np.tile(q, (n, 1))
     sole_pos = np.zeros((2, n, 3))
     sole_pos[:, :, 2] = 0.05  # both soles up ...
     sole_pos[0, :2, 2] = 0.0  # ... but the left one flat on the floor in frames 0-1
@@ -193,36 +269,15 @@ def test_the_quality_report_finds_the_soles_on_the_floor_from_their_corners():
     tilt = 0.3  # frame 2: tilted about x onto its edge, which touches the floor
     sole_rot[0, 2] = [[1, 0, 0], [0, np.cos(tilt), -np.sin(tilt)], [0, np.sin(tilt), np.cos(tilt)]]
     sole_pos[0, 2, 2] = np.sin(tilt) * robot.description.feet.sole_size[1] / 2
-    pos = np.zeros((n, 1, 3))
-    rep = quality_report(keypoints=kps, errors=np.full((n, 1), 0.03), joint_pos=joint_pos,
+    reached = np.repeat(robot.frame_placement(robot.keypoint_frame("pelvis"), q)[0][None, None], n, axis=0)
+    rep = quality_report(keypoints=kps, errors=np.full((n, 1), 0.03), joint_pos=qs[:, 7:],
                          joint_names=robot.joint_names, lower=robot.lower, upper=robot.upper, rate=100.0,
                          sole_pos=sole_pos, sole_rot=sole_rot, sole_size=robot.description.feet.sole_size,
-                         stance=np.zeros((2, n), bool), chains=chain, keypoint_targets=pos, keypoint_positions=pos)
+                         stance=np.zeros((2, n), bool), chains=chain, keypoint_targets=reached - [0, 0, 0.03],
+                         keypoint_positions=reached, kinematics=Kinematics(robot, qs))
     assert rep["penetration_max_mm"] == pytest.approx(0.0, abs=1e-9)
     assert rep["reach"]["by_keypoint"]["pelvis"]["at_position_limit_share"] == pytest.approx(0.5)  # frames 0-2
     assert rep["reach"]["reachable_error"]["flight_frames"] == 3
-
-def test_the_keypoints_riding_on_the_pelvis_share_its_stance_limits_and_the_limbs_do_not():
-    """A hip (rigid on the pelvis) and a shoulder (on it through the trunk's joints) are at a limit in the frames a
-    stance leg's joint is; an elbow, judged from where the robot's shoulder is, is not."""
-    robot = load_robot("hoap2")
-    kps = ["pelvis", "left_hip", "left_shoulder", "left_elbow"]
-    chain = chains(robot, kps)
-    n = 10
-    left = chain["pelvis"].support[0]
-    joint_pos = np.tile((robot.lower + robot.upper) / 2, (n, 1))
-    joint_pos[:6, left[1]] = robot.upper[left[1]]  # frames 0-5; the left foot stands in frames 0-3 only
-    stance = np.zeros((2, n), bool)
-    stance[0, :4] = True
-    pos = np.zeros((n, 4, 3))
-    pos[:, 3, 0] = chain["left_elbow"].length  # the elbow's target on its sphere about the shoulder
-    errors = np.full((n, 4), 0.02)
-    rep = reach_report(kps, chain, pos, pos, errors, joint_pos, robot.lower, robot.upper,
-                       np.zeros_like(joint_pos, bool), 0.015, robot.joint_names, stance=stance)["by_keypoint"]
-    for k in ("pelvis", "left_hip", "left_shoulder"):
-        assert rep[k]["at_position_limit_share"] == 0.4, k
-        assert rep[k]["limit_joints"] == {robot.joint_names[left[1]]: 1.0}, k
-    assert rep["left_elbow"]["at_position_limit_share"] == 0.0 and rep["left_elbow"]["reachable_rms_m"] == 0.02
 
 
 def test_flight_with_a_joint_at_a_limit_is_split_out():

@@ -154,7 +154,10 @@ def test_the_reach_report_classes_only_the_keypoints_the_trunk_leaves_off():
     twist = f"twist {rep['trunk']['human_twist_deg']['median']:.0f}° (median"  # half the frames 30°, half 0°
     assert any(n.startswith("the robot's trunk (waist_pitch) fitted") and twist in n for n in notes)
     within = reach_report(keys, sub, reached, reached, np.zeros((n, len(keys))), *args[5:], trunk=model)
-    assert within["trunk"] is None  # the reachable RMS meets the target: nothing is fitted
+    assert within["trunk"]["fitted_frames"] == 0  # fitted on every report, but only where a keypoint is off
+    assert within["reachable_rms_m_without"]["beyond_trunk"] == within["reachable_rms_m"] == 0.0
+    assert rep["reachable_rms_m_without"]["beyond_trunk"] == pytest.approx(np.sqrt(np.mean(errors**2)))
+    assert rep["class_frames"]["beyond_trunk"] == int(beyond.sum())
 
 
 def test_a_retarget_fits_the_trunk_only_where_it_passes_the_feasibility_checks():
