@@ -140,3 +140,22 @@ def test_es_mean_failed_start_ranks_each_generation_from_where_the_mean_last_fai
     assert checked > 0
     with pytest.raises(ValueError, match="ES parameters"):
         ESConfig(generation_start="worst")
+
+
+def test_es_walk_sigma_factor_shrinks_the_step_once_when_the_mean_first_walks() -> None:
+    """walk_sigma_factor = 0.5: the mean's first walk in a search halves σ; its later walks leave σ alone (only the
+    generations' updates move it); the default factor 1 leaves σ to the updates alone."""
+    for factor in (0.5, 1.0):
+        learner = ESLearner(_Logged(), ESConfig(popsize=4, walk_distance=0.0, walk_sigma_factor=factor), seed=0)
+        walks = 0
+        for _ in range(40):
+            on_mean, sigma = learner._probe or learner._exploiting, learner.cma.sigma
+            _, fell, dist, _ = learner.trial()
+            if on_mean:
+                walked = not fell and dist >= 0.0
+                first = walked and walks == 0
+                walks += walked
+                assert learner.cma.sigma == (sigma * factor if first else sigma)
+        assert walks >= 2
+    with pytest.raises(ValueError, match="ES parameters"):
+        ESConfig(walk_sigma_factor=0.0)

@@ -62,6 +62,9 @@ class ESConfig:
     SUCCESS_RUN times in a row; 0: never."""
     restart_generations: int = 40
     """Restart likewise after this many generations since the last start; 0: never."""
+    walk_sigma_factor: float = 1.0
+    """Multiply σ by this the first time the mean walks in a search (a probe or re-run that walked): the search
+    turns local around a mean that walks, so its samples walk more often too; 1: unchanged."""
     generation_start: str = "random"
     """Where a generation's shared start speed comes from: "random" (drawn, v0 ~ U(v0_range)) or "mean_failed"
     (the start of the mean's last trial that did not walk — the probe or the re-run that ended an exploitation —,
@@ -73,7 +76,7 @@ class ESConfig:
                 and self.fall_cost >= 0 and self.time_weight >= 0 and self.max_distance > 0
                 and 0 < self.sigma_min <= self.sigma_init and self.shared_start in ("pair", "generation")
                 and self.restart_sigma >= 0 and self.restart_generations >= 0
-                and self.generation_start in ("random", "mean_failed")):
+                and self.generation_start in ("random", "mean_failed") and 0 < self.walk_sigma_factor <= 1):
             raise ValueError(f"ES parameters: need sigma_init > 0, an even popsize >= 4, walk_distance >= 0, "
                              f"0 < sigma_min <= sigma_init, positive scales; got {self}")
 
@@ -95,6 +98,8 @@ class ESLearner:
         self._z: list[FloatArray] = []
         self._y: list[float] = []
         self._v0 = 0.0
+        self._mean_walked = False
+        """Whether the mean has walked in this search (``walk_sigma_factor``)."""
         self._failed_v0: float | None = None
         """The start speed of the mean's last trial that did not walk (``generation_start = "mean_failed"``)."""
         self._probe = False
@@ -134,6 +139,9 @@ class ESLearner:
             self._exploiting = not fell and dist >= p.walk_distance
             if not self._exploiting:
                 self._failed_v0 = v0
+            elif not self._mean_walked:
+                self._mean_walked = True
+                self.cma.sigma = max(p.sigma_min, self.cma.sigma * p.walk_sigma_factor)
             self._walks_in_a_row = self._walks_in_a_row + 1 if self._exploiting else 0
             self._longest_walk = max(self._longest_walk, self._walks_in_a_row)
             return ret, fell, dist, n
@@ -167,6 +175,7 @@ class ESLearner:
             self.restarts += 1
             self._walks_in_a_row = self._longest_walk = 0
             self._failed_v0 = None
+            self._mean_walked = False
             self._probe = False  # the new mean is θ = 0, the oscillator alone: no probe
 
     def run(self, trials: int, stop_at_success: bool = False) -> LearningResult:
