@@ -5,8 +5,9 @@ floating base's acceleration beside the human pelvis's scaled to the robot (max 
 :func:`benchmarks.retarget_quality.base_acceleration`) and frames/s (wall-clock on a shared machine: compare
 within one run only). Each row also gives the held soles against their pins (frames one is more than 1 mm off,
 the largest distance: the report's ``held_soles``) and the frames whose exact step relaxed the velocity bound or the
-pins (the report's ``active_set``); ``--search`` adds the time-scale search (``time_scale = 0``), the scale it finds
-and the hardware preflight's velocity / torque verdict on its output (as ``benchmarks.retarget_quality``).
+pins, or left a held sole off its pin with no step relaxed (the report's ``active_set``); ``--search`` adds the
+time-scale search (``time_scale = 0``), the scale it finds and the hardware preflight's velocity / torque verdict on
+its output (as ``benchmarks.retarget_quality``), with its torque relief's counts.
 
     python -m benchmarks.retarget_acceleration [robot=hoap2|g1] [clips=A.c3d,B.bvh] [--search]
                                                [acceleration_limit=200 ...] [active_set=exact ...]
@@ -56,6 +57,8 @@ def _search(motion: Any, robot_name: str, options: dict[str, float | str]) -> di
                 None if t["time_scale_needed"] is None else round(t["time_scale_needed"], 2)
                 for t in rep["time_scale_search"]],
             "preflight": verdict, "held_soles_off_at_scale": rep["held_soles"]["frames_off"],
+            "unheld_at_scale": rep["active_set"].get("unheld_frames"),
+            "relief_at_scale": {k: v for k, v in rep.get("torque_relief", {}).items() if not k.endswith("ranges")},
             "rms_at_scale_cm": round(rep["keypoint_rms_m"] * 100, 3)}
 
 
@@ -86,7 +89,8 @@ def run(robot_name: str = "hoap2", settings: tuple[str, ...] = ("", "acceleratio
                    "held_frames": held["frames_held"], "held_soles_off_1mm": held["frames_off"],
                    "held_soles_max_off_mm": round(held["max_off_mm"], 2),
                    "velocity_relaxed_frames": rep["active_set"]["velocity_relaxed_frames"],
-                   "pins_relaxed_frames": rep["active_set"]["pins_relaxed_frames"]}
+                   "pins_relaxed_frames": rep["active_set"]["pins_relaxed_frames"],
+                   "unheld_frames": rep["active_set"].get("unheld_frames")}
             if search:
                 row.update(_search(motion, robot_name, _setting(text)))
             yield row

@@ -18,6 +18,12 @@ kept): a static overload no time scale cures becomes a joint moving faster than 
 (the reported time scale grows; at a larger ``time_scale`` the frame has more joint travel and the bounded solve
 may do). Frames still over after that are listed in the report (``still_over_frames``).
 
+Under the exact active set (``active_set = "exact"``, :mod:`pipeline.robot.ik.active_set`) that re-solve relaxes in
+the exact step's own order before it drops the box: the velocity box widened 2, 4, then 8 times
+(:data:`pipeline.robot.ik.compiled_active_set.WIDEN`), then none, the first whose solve brings the pose under its
+cap kept (the report's ``widened``, frames per factor, ``inf`` for none). Straight without a box the exact step's
+re-solve moved HOAP-2's breakdance arm at 411 rad/s (a need of 82 from one frame; the passes' worst there 151).
+
 ``margin`` (riley's ``torque_margin``) replaces ``TORQUE_MARGIN`` where given.
 
 Tried and not kept: planning a shift of the keypoint targets ahead of the frames over (smoothed over 0.1-0.3 s, in up
@@ -27,6 +33,7 @@ stretch kept frames over all the same.
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -36,6 +43,7 @@ from plugins.riley.dropouts import ranges
 if TYPE_CHECKING:
     from pipeline.robot.feasibility import Limit
     from pipeline.robot.ik import FrameIK, IKProblem
+    from pipeline.robot.ik.constraints import VelocityBounds
 
 ROUNDS = 3
 """Re-solves of one frame at most."""
@@ -57,6 +65,8 @@ class TorqueRelief:
                  margin: float | None = None) -> None:
         from pipeline.robot import feasibility
         from pipeline.robot.ik import IKConfig, IKProblem
+        from pipeline.robot.ik.compiled_active_set import WIDEN
+        from pipeline.robot.ik.constraints import VelocityBounds
         from pipeline.robot.ik.torque_task import StaticTorque
 
         robot = ik.robot
@@ -65,7 +75,15 @@ class TorqueRelief:
         self.task = StaticTorque(robot, limit, cap, weight=WEIGHT)
         self.problem = IKProblem(ik.kin, [*ik.tasks, self.task], ik.constraints)
         unbounded = [c for c in ik.constraints if c is not ik.velocity and c is not ik.accel_bounds]
+        self._ik = ik
         self._unbounded = IKProblem(ik.kin, [*ik.tasks, self.task], unbounded)
+        self._widened: list[tuple[float, VelocityBounds, IKProblem]] = []
+        """Under the exact active set: per factor of :data:`WIDEN`, the velocity box widened that many times and the
+        problem with it in place of the velocity (and acceleration) box."""
+        if ik.config.active_set == "exact":
+            for factor in WIDEN:
+                box = VelocityBounds(robot, factor * np.asarray(ik.velocity.limit, dtype=float))
+                self._widened.append((factor, box, IKProblem(ik.kin, [*ik.tasks, self.task], [box, *unbounded])))
         self.config = IKConfig(iterations=iterations, release_bounds=ik.config.release_bounds,
                                active_set=ik.config.active_set)
         self.rounds = rounds
@@ -75,6 +93,9 @@ class TorqueRelief:
         """The frames the velocity bound kept over the cap, solved again without it."""
         self.left_over: list[int] = []
         """The frames still over their cap (by more than SLACK) after the last round."""
+        self.widened: dict[float, int] = {factor: 0 for factor in (*WIDEN, math.inf)} if self._widened else {}
+        """Under the exact active set: the frames of :attr:`unbounded` brought under their cap per widening factor
+        (``inf``: with no velocity box)."""
 
     def relieve(self, t: int, q: np.ndarray) -> np.ndarray:
         """Frame ``t``'s solution ``q`` (nq), solved again with the torque task if a joint's static torque is over
@@ -85,9 +106,24 @@ class TorqueRelief:
         q = self._rounds(q, self.problem)
         if self.task.over(q, SLACK).any():
             self.unbounded.append(t)
-            q = self._rounds(q, self._unbounded)
+            q = self._widening(q) if self._widened else self._rounds(q, self._unbounded)
             if self.task.over(q, SLACK).any():
                 self.left_over.append(t)
+        return q
+
+    def _widening(self, q: np.ndarray) -> np.ndarray:
+        """``q`` solved again in the velocity boxes widened by :data:`WIDEN` in turn (each from the last one's
+        solution, which lies in it), about the frame's own reference and time step, then with no velocity box; the
+        first under its cap kept, else the last's."""
+        for factor, box, problem in self._widened:
+            box.reference, box.dt = self._ik.velocity.reference, self._ik.velocity.dt
+            q = self._rounds(q, problem)
+            if not self.task.over(q, SLACK).any():
+                self.widened[factor] += 1
+                return q
+        q = self._rounds(q, self._unbounded)
+        if not self.task.over(q, SLACK).any():
+            self.widened[math.inf] += 1
         return q
 
     def _rounds(self, q: np.ndarray, problem: IKProblem) -> np.ndarray:
@@ -103,6 +139,7 @@ class TorqueRelief:
         """The report entry: the frames relieved and those still over the cap (counts and first ranges)."""
         done, left = np.array(self.relieved, dtype=int), np.array(self.left_over, dtype=int)
         fast = np.array(self.unbounded, dtype=int)
+        widened = {"widened": {f"{factor:g}": count for factor, count in self.widened.items()}} if self.widened else {}
         return {"frames": int(done.size), "ranges": ranges(done, 10), "over_velocity_frames": int(fast.size),
                 "over_velocity_ranges": ranges(fast, 10), "still_over_frames": int(left.size),
-                "still_over_ranges": ranges(left, 10)}
+                "still_over_ranges": ranges(left, 10), **widened}

@@ -113,3 +113,27 @@ def test_the_relief_is_on_in_a_search_and_off_at_a_given_time_scale() -> None:
     assert searched.report["time_scale_search"][0]["time_scale_needed"] < float("inf")
     with pytest.raises(ConfigError, match='torque_relief = "yes": must be one of search, on, off'):
         RileyConfig(torque_relief="yes")
+
+
+def test_under_the_exact_step_the_reliefs_re_solve_widens_the_velocity_box_before_dropping_it() -> None:
+    """The breakdance stretch above under ``active_set = "exact"`` with the relief on at the clip's own speed: the
+    poses the bounded relief leaves over are solved again in the velocity box widened 2, 4, 8 times (the exact step's
+    order) before none; each is counted, and an arm (which moves no held sole, so no step widens its box) never runs
+    faster than the widest box. Without the box the re-solve moved an arm at 58 rad/s here (411 on the whole clip)."""
+    from pipeline.robot.ik.compiled_active_set import WIDEN
+
+    motion = ingest(clip("cmu_85_12_breakdance_sequence.c3d"))
+    motion = dataclasses.replace(motion, markers=motion.markers[2940:3090], valid=motion.valid[2940:3090])
+    traj = _retarget(motion, "hoap2", active_set="exact", torque_relief="on")
+    relief = traj.report["torque_relief"]
+    widened = relief["widened"]
+    assert set(widened) == {*(f"{f:g}" for f in WIDEN), "inf"}
+    assert sum(widened.values()) + relief["still_over_frames"] == relief["over_velocity_frames"] > 0
+    assert widened["inf"] == 0
+    arms = [HOAP2.joint_names.index(j) for j in HOAP2.description.groups["arms"]]
+    speed = np.abs(np.diff(traj.joint_pos[:, arms], axis=0)) * traj.rate
+    vmax = feasibility.planning_velocity(HOAP2.description.velocity_limit)
+    assert speed.max() <= WIDEN[-1] * vmax * (1 + 1e-9)
+    assert traj.report["joint_limit_violations"] == 0 and traj.report["penetration_max_mm"] <= 2.0
+    passes = _retarget(motion, "hoap2", torque_relief="on").report["torque_relief"]
+    assert "widened" not in passes  # the passes' re-solve drops the box as before
