@@ -159,3 +159,33 @@ def test_es_walk_sigma_factor_shrinks_the_step_once_when_the_mean_first_walks() 
         assert walks >= 2
     with pytest.raises(ValueError, match="ES parameters"):
         ESConfig(walk_sigma_factor=0.0)
+
+
+def test_es_exploit_rate_runs_the_mean_again_after_a_fall_while_its_walk_rate_holds() -> None:
+    """exploit_rate = 0.6: after each of the mean's trials the next trial is the mean again exactly when that trial
+    walked or the mean's walk rate since it last moved, (walks + 1) / (trials + 1.25), is at least 0.6; at least
+    one fall is followed by the mean again (the rule at work, not only the default's)."""
+    rate_cfg = ESConfig(popsize=4, walk_distance=0.0, exploit_rate=0.6)
+    after_fall = 0
+    for seed in (0, 1, 2):
+        learner = ESLearner(_Logged(), rate_cfg, seed=seed)
+        log = learner.walker.log  # type: ignore[attr-defined]
+        runs = walks = 0
+        expect_mean: bool | None = None
+        for _ in range(60):
+            probe, on_mean, mean = learner._probe, learner._probe or learner._exploiting, learner.mean.copy()
+            if expect_mean is not None:
+                assert on_mean == expect_mean
+            _, fell, dist, _ = learner.trial()
+            if not on_mean:
+                expect_mean = None
+                continue
+            assert np.array_equal(log[-1][0], mean)
+            runs, walks = (0, 0) if probe else (runs, walks)
+            walked = not fell and dist >= 0.0
+            runs, walks = runs + 1, walks + walked
+            expect_mean = walked or (walks + 1) / (runs + 1.25) >= 0.6
+            after_fall += expect_mean and not walked
+    assert after_fall > 0
+    with pytest.raises(ValueError, match="ES parameters"):
+        ESConfig(exploit_rate=1.5)

@@ -62,6 +62,12 @@ class ESConfig:
     SUCCESS_RUN times in a row; 0: never."""
     restart_generations: int = 40
     """Restart likewise after this many generations since the last start; 0: never."""
+    exploit_rate: float = 0.0
+    """0: the exploitation ends at the mean's first trial that does not walk. > 0: it goes on while the mean's walk
+    rate since it last moved, (walks + 1) / (trials + 1 + ``exploit_prior``), is at least this (BO's rule): a mean
+    that walks from most starts is run again after a fall instead of being searched away from."""
+    exploit_prior: float = 0.25
+    """Pseudo-count of failures in the walk rate (``exploit_rate``)."""
     walk_sigma_factor: float = 1.0
     """Multiply σ by this the first time the mean walks in a search (a probe or re-run that walked): the search
     turns local around a mean that walks, so its samples walk more often too; 1: unchanged."""
@@ -76,7 +82,8 @@ class ESConfig:
                 and self.fall_cost >= 0 and self.time_weight >= 0 and self.max_distance > 0
                 and 0 < self.sigma_min <= self.sigma_init and self.shared_start in ("pair", "generation")
                 and self.restart_sigma >= 0 and self.restart_generations >= 0
-                and self.generation_start in ("random", "mean_failed") and 0 < self.walk_sigma_factor <= 1):
+                and self.generation_start in ("random", "mean_failed") and 0 < self.walk_sigma_factor <= 1
+                and 0 <= self.exploit_rate <= 1 and self.exploit_prior > 0):
             raise ValueError(f"ES parameters: need sigma_init > 0, an even popsize >= 4, walk_distance >= 0, "
                              f"0 < sigma_min <= sigma_init, positive scales; got {self}")
 
@@ -98,6 +105,8 @@ class ESLearner:
         self._z: list[FloatArray] = []
         self._y: list[float] = []
         self._v0 = 0.0
+        self._mean_runs = self._mean_walks = 0
+        """The current mean's trials and walks since it last moved (``exploit_rate``)."""
         self._mean_walked = False
         """Whether the mean has walked in this search (``walk_sigma_factor``)."""
         self._failed_v0: float | None = None
@@ -135,14 +144,20 @@ class ESLearner:
             v0 = float(self.rng.uniform(*w.params.v0_range))
             ret, fell, dist, n = _rollout(w, v0)
             self.exploited += 1
+            if self._probe:
+                self._mean_runs = self._mean_walks = 0
             self._probe = False
-            self._exploiting = not fell and dist >= p.walk_distance
-            if not self._exploiting:
+            walked = not fell and dist >= p.walk_distance
+            self._mean_runs += 1
+            self._mean_walks += walked
+            rate = (self._mean_walks + 1.0) / (self._mean_runs + 1.0 + p.exploit_prior)
+            self._exploiting = walked or (p.exploit_rate > 0 and rate >= p.exploit_rate)
+            if not walked:
                 self._failed_v0 = v0
             elif not self._mean_walked:
                 self._mean_walked = True
                 self.cma.sigma = max(p.sigma_min, self.cma.sigma * p.walk_sigma_factor)
-            self._walks_in_a_row = self._walks_in_a_row + 1 if self._exploiting else 0
+            self._walks_in_a_row = self._walks_in_a_row + 1 if walked else 0
             self._longest_walk = max(self._longest_walk, self._walks_in_a_row)
             return ret, fell, dist, n
         k = len(self._y)
