@@ -25,6 +25,13 @@ rest), 0.66, 0.48 (the squat's trunk keypoints share the stance legs' hip pitch 
 karate's shoulders within 0.76 cm where the retarget leaves them 2.6-2.8 cm off. 9536e0c (a sole on the floor
 supports the pelvis as a stance does, :mod:`plugins.riley.reach`; the same outputs): 1.07, 1.33, 1.38, 1.98 (47 %
 of its squared error in flight, 1.78 over the rest; worst: the shoulders and head, 2.6-2.8), 0.66, 0.48, 0.61.
+Those of 50e93be-9536e0c rested on no cause measured in the frame (a supporting leg's joint at a limit excluded the
+keypoints riding on the pelvis whatever the error's direction; the trunk class was fitted only where the RMS missed).
+3d6d9c8 (the same outputs; a supporting leg's limit excludes a keypoint only where it blocks the way its error
+points, the floor only a keypoint above its target; the trunk class on every report; in brackets the RMS with the
+classes of e6ca2b4 only, ``reach_at_scale.reachable_rms_e6ca2b4_cm``): 1.07 (1.07), karate 1.415 (1.53), jump twist
+**1.56** (1.94), breakdance **2.27** (3.22), 0.66 (0.66), squat 0.80 (1.20), 0.61 (0.61): the jump twist misses the
+1.5 cm target again. G1's jump twist at its 34.9: 4.55 cm (4.548; e6ca2b4's classes 4.89; target 4.55).
 
     python -m benchmarks.retarget_quality [CLIP ...] [robot_name=g1] [OPTION=VALUE ...]
 
