@@ -46,7 +46,12 @@ cc8d7f8: the keypoints riding on the pelvis share its stance legs' limits (karat
 and the soles' orientation is let go in a flip's flight (riley ``flight_tilt``: jump twist 1.41-1.46 cm at time
 scales 12.7-13.1); left: the 2x squat's waist at its lower limit in 10 % of frames with the human inside the range.
 59/60 at 9536e0c (a sole on the floor supports the pelvis as a stance does; the same outputs): jump twist 1.37-1.40
-cm, karate 1.26-1.27.
+cm, karate 1.26-1.27. Those support classes (50e93be-9536e0c) rested on no cause measured in the frame; 52/60 at
+3d6d9c8, the same outputs (a supporting leg's joint at a limit excludes a keypoint riding on the pelvis only where it
+blocks the way its error points, a sole on the floor only a keypoint above its target; the trunk class on every
+report): the 7 jump twist variants miss their reachable RMS again, 1.53-1.56 cm (1.82-1.95 with the classes of
+e6ca2b4 only, column ``e6ca``), karate 1.43-1.44 (1.55-1.56), the squat 0.77-0.93 (1.17-1.30); the 2x squat's
+limits as before. RMS within 1.5 cm in 53/60, with e6ca2b4's classes only in 49/60.
 """
 
 from __future__ import annotations
