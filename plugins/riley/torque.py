@@ -20,8 +20,9 @@ may do). Frames still over after that are listed in the report (``still_over_fra
 
 Under the exact active set (``active_set = "exact"``, :mod:`pipeline.robot.ik.active_set`) that re-solve relaxes in
 the exact step's own order before it drops the box: the velocity box widened 2, 4, then 8 times
-(:data:`pipeline.robot.ik.compiled_active_set.WIDEN`), then none, the first whose solve brings the pose under its
-cap kept (the report's ``widened``, frames per factor, ``inf`` for none). Straight without a box the exact step's
+(:data:`pipeline.robot.ik.compiled_active_set.WIDEN`), then the widest with the held soles weighted
+(``pins_weighted``), then none, the first whose solve brings the pose under its cap kept (the report's ``widened``,
+frames per factor, ``inf`` for none). Straight without a box the exact step's
 re-solve moved HOAP-2's breakdance arm at 411 rad/s (a need of 82 from one frame; the passes' worst there 151).
 
 ``margin`` (riley's ``torque_margin``) replaces ``TORQUE_MARGIN`` where given.
@@ -96,6 +97,9 @@ class TorqueRelief:
         self.widened: dict[float, int] = {factor: 0 for factor in (*WIDEN, math.inf)} if self._widened else {}
         """Under the exact active set: the frames of :attr:`unbounded` brought under their cap per widening factor
         (``inf``: with no velocity box)."""
+        self.pins_weighted = 0
+        """Under the exact active set: the frames of :attr:`unbounded` brought under their cap by the widest box with
+        the held soles weighted."""
 
     def relieve(self, t: int, q: np.ndarray) -> np.ndarray:
         """Frame ``t``'s solution ``q`` (nq), solved again with the torque task if a joint's static torque is over
@@ -113,14 +117,26 @@ class TorqueRelief:
 
     def _widening(self, q: np.ndarray) -> np.ndarray:
         """``q`` solved again in the velocity boxes widened by :data:`WIDEN` in turn (each from the last one's
-        solution, which lies in it), about the frame's own reference and time step, then with no velocity box; the
-        first under its cap kept, else the last's."""
+        solution, which lies in it), about the frame's own reference and time step, then in the widest with the held
+        soles weighted (their tasks' weights), then with no velocity box (the soles held); the first under its cap
+        kept, else the last's."""
         for factor, box, problem in self._widened:
             box.reference, box.dt = self._ik.velocity.reference, self._ik.velocity.dt
             q = self._rounds(q, problem)
             if not self.task.over(q, SLACK).any():
                 self.widened[factor] += 1
                 return q
+        hard = [task for task in self._ik.tasks if task.hard]
+        for task in hard:  # the widest box with the held soles weighted, as the exact step's last stage
+            task.hard = False
+        try:
+            q = self._rounds(q, self._widened[-1][2])
+        finally:
+            for task in hard:
+                task.hard = True
+        if not self.task.over(q, SLACK).any():
+            self.pins_weighted += 1
+            return q
         q = self._rounds(q, self._unbounded)
         if not self.task.over(q, SLACK).any():
             self.widened[math.inf] += 1
@@ -139,7 +155,8 @@ class TorqueRelief:
         """The report entry: the frames relieved and those still over the cap (counts and first ranges)."""
         done, left = np.array(self.relieved, dtype=int), np.array(self.left_over, dtype=int)
         fast = np.array(self.unbounded, dtype=int)
-        widened = {"widened": {f"{factor:g}": count for factor, count in self.widened.items()}} if self.widened else {}
+        widened = {"widened": {f"{factor:g}": count for factor, count in self.widened.items()},
+                   "pins_weighted": self.pins_weighted} if self.widened else {}
         return {"frames": int(done.size), "ranges": ranges(done, 10), "over_velocity_frames": int(fast.size),
                 "over_velocity_ranges": ranges(fast, 10), "still_over_frames": int(left.size),
                 "still_over_ranges": ranges(left, 10), **widened}

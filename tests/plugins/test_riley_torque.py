@@ -128,7 +128,8 @@ def test_under_the_exact_step_the_reliefs_re_solve_widens_the_velocity_box_befor
     relief = traj.report["torque_relief"]
     widened = relief["widened"]
     assert set(widened) == {*(f"{f:g}" for f in WIDEN), "inf"}
-    assert sum(widened.values()) + relief["still_over_frames"] == relief["over_velocity_frames"] > 0
+    cured = sum(widened.values()) + relief["pins_weighted"]
+    assert cured + relief["still_over_frames"] == relief["over_velocity_frames"] > 0
     assert widened["inf"] == 0
     arms = [HOAP2.joint_names.index(j) for j in HOAP2.description.groups["arms"]]
     speed = np.abs(np.diff(traj.joint_pos[:, arms], axis=0)) * traj.rate
