@@ -78,9 +78,12 @@ class RileyConfig:
     from the vertical, the soles' orientation tasks are let go (weight 0 instead of ``swing_foot_weight``): their
     target is a flat foot turned to the human's heading, which a foot under an upright body is but one in a flip is
     not; held flat, the feet keep the robot's body upright while the human's turns over (HOAP-2 jump twist at its
-    time scale: reachable RMS 1.87 -> 1.44 cm, all-frame 4.01 -> 2.34 cm; G1's: time scale found 99.5 -> 34.9,
-    reachable RMS 6.19 -> 4.51 cm against its 4.55 cm target). Upright flights (a kick's hop) keep them:
-    let go there too, the karate kick of frames 1100-1250 needs time scale 12.2 instead of 6.9. 180: never."""
+    time scale: all-frame RMS 4.01 -> 2.34 cm, reachable RMS 1.91 -> 1.56 cm with 3d6d9c8's reach report, the
+    1.5 cm target missed (1.87 -> 1.44 with cc8d7f8's, whose support class took no direction into account; 2.29 ->
+    1.94 with e6ca2b4's classes); G1's: time scale found 99.5 -> 34.9, reachable RMS 6.19 -> 4.51 cm with
+    cc8d7f8's report, 4.548 cm at 34.9 with 3d6d9c8's, against its 4.55 cm target). Upright flights (a kick's hop)
+    keep them: let go there too, the karate kick of frames 1100-1250 needs time scale 12.2 instead of 6.9.
+    180: never."""
     pelvis_orientation_weight: float = 0.05
     """[1] Weight of the pelvis orientation task (relative to the keypoint positions' 1): a light pull only."""
     weights: dict[str, float] = field(default_factory=dict)
