@@ -53,8 +53,8 @@ class _Logged(FeedbackWalker):
 
 
 def _learner(seed: int) -> ESLearner:
-    # walk_distance 0: any trial without a fall counts as a walk
-    return ESLearner(_Logged(), ESConfig(popsize=4, walk_distance=0.0), seed=seed)
+    # walk_distance 0: any trial without a fall counts as a walk; exploit_rate 0: the first fall ends the exploitation
+    return ESLearner(_Logged(), ESConfig(popsize=4, walk_distance=0.0, exploit_rate=0.0), seed=seed)
 
 
 def test_es_runs_mirrored_pairs_from_one_start_then_the_mean_while_it_walks() -> None:

@@ -15,10 +15,12 @@ generation sees another start, so m climbs y averaged over v0. A search that con
 ran ``restart_generations`` generations without its mean walking 10 times in a row starts again from θ = 0.
 
 **Exploit.** After every generation the new mean m is run as one trial (a probe). If the probe walked (no fall,
-distance ≥ ``walk_distance``), m is run again and again while it keeps walking; the first trial of m that does not
-walk ends the exploitation and the search resumes from m. The trials of m are trials like any other (counted by
-the success rule); they do not enter the CMA update. This is how the 10 successive trials come: the exploration's
-own samples rarely string 10 together, the noise-free mean does once it walks from every start.
+distance ≥ ``walk_distance``), m is run again and again while it keeps walking or its walk rate since it moved,
+(walks + 1) / (trials + 1 + ``exploit_prior``), stays at least ``exploit_rate`` (0.8: a fall is forgiven after four
+walks); once neither holds the exploitation ends and the search resumes from m. The trials of m are trials like
+any other (counted by the success rule); they do not enter the CMA update. This is how the 10 successive trials
+come: the exploration's own samples rarely string 10 together, the noise-free mean does once it walks from every
+start.
 Deterministic given the seed.
 """
 
@@ -62,7 +64,7 @@ class ESConfig:
     SUCCESS_RUN times in a row; 0: never."""
     restart_generations: int = 40
     """Restart likewise after this many generations since the last start; 0: never."""
-    exploit_rate: float = 0.0
+    exploit_rate: float = 0.8
     """0: the exploitation ends at the mean's first trial that does not walk. > 0: it goes on while the mean's walk
     rate since it last moved, (walks + 1) / (trials + 1 + ``exploit_prior``), is at least this (BO's rule): a mean
     that walks from most starts is run again after a fall instead of being searched away from."""
