@@ -357,6 +357,7 @@ class RileyRetargeter(Retargeter):
             q = ik.solve(q, frame, q, dt=1e3 if first else dt, iterations=iterations,
                          q_before=qs[t - 2] if t >= 2 else None)
             held.record(t, points_t[n_kp:], hard_points[t, n_kp:] & cfg.lock_stance)
+            q = held.settle(t, q_prev, q, frame, 1e3 if first else dt, iterations, qs[t - 2] if t >= 2 else None)
             if pins is not None and not first:
                 q = pins.repair(t, q_prev, q, points_t[n_kp:], hard_points[t, n_kp:], iterations)
             if relief is not None:

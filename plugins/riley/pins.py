@@ -14,11 +14,16 @@ still drift; the report lists those frames (``still_off_frames``).
 :class:`HeldSoles` measures every retarget's held soles against their pins (the report's ``held_soles``) and counts
 the frames whose exact step (``active_set = "exact"``, :mod:`pipeline.robot.ik.active_set`, which keeps the pins
 and needs no repair) relaxed the velocity bound, or the pins where no pose within the joint limits holds them (the
-report's ``active_set``).
+report's ``active_set``), and the frames a held sole is off its pin though no step relaxed the pins
+(``unheld_frames``): every linearised step held the rows, but the pose it reached does not (G1's wide karate
+stance, where the frame's two Gauss–Newton steps flip between two poses). A frame whose step widened the velocity box
+and still left a held sole off its pin is solved again with the soles weighted (:meth:`HeldSoles.settle`: the
+report's ``settled_frames``), so that no joint runs at up to 8 times its bound for a pin it does not reach.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -26,7 +31,10 @@ import numpy as np
 from plugins.riley.dropouts import ranges
 
 if TYPE_CHECKING:
-    from pipeline.robot.ik import FrameIK
+    from pipeline.robot.ik import FrameIK, FrameTargets
+
+TOLERANCE = 1e-3
+"""[m] A held sole further than this from its pin is off it (``held_soles``; :meth:`HeldSoles.settle`)."""
 
 
 class PinRepair:
@@ -83,6 +91,8 @@ class HeldSoles:
         """The frames whose exact step relaxed the velocity bound to hold the pins (joint position limits kept)."""
         self.pins_relaxed: list[int] = []
         """The frames whose pins no pose within the joint limits holds: met in the least-squares sense."""
+        self.settled: list[int] = []
+        """The frames :meth:`settle` solved again with the held soles weighted."""
         self._before = ik.relaxed()
 
     def record(self, t: int, pins: np.ndarray, held: np.ndarray) -> None:
@@ -97,15 +107,39 @@ class HeldSoles:
             self.pins_relaxed.append(t)
         self._before = now
 
-    def report(self, sole_pos: np.ndarray, tolerance: float = 1e-3) -> dict[str, object]:
+    def settle(self, t: int, q_prev: np.ndarray, q: np.ndarray, frame: FrameTargets, dt: float, iterations: int,
+               q_before: np.ndarray | None) -> np.ndarray:
+        """Frame ``t``'s solution after :meth:`record`: ``q``, unless its exact step relaxed the velocity bound and a
+        held sole is still further than :data:`TOLERANCE` from its pin there (the widened box bought a faster joint,
+        not the pin: in G1's wide karate stance no pose within the joint limits holds both soles, and the frame's
+        two Gauss–Newton steps flip between two poses with a knee at 8 times its bound); then the frame solved again
+        from ``q_prev`` as ``ik.solve`` did (``frame``, ``dt``, ``iterations``, ``q_before``) with the held soles as
+        their weighted tasks, the floor points kept (the report's ``settled``)."""
+        if self.mode != "exact" or not self.velocity_relaxed or self.velocity_relaxed[-1] != t \
+                or not self.held[t].any():
+            return q
+        held = self.held[t]
+        off = float(np.linalg.norm(self.ik.placements(q)[0][-2:][held] - self.pins[t][held], axis=1).max())
+        if off <= TOLERANCE:
+            return q
+        soft = dataclasses.replace(frame, hard_points=None, hard_rotations=None)
+        again = self.ik.solve(q_prev, soft, q_prev, dt=dt, iterations=iterations, q_before=q_before)
+        self.settled.append(t)
+        self._before = self.ik.relaxed()
+        return again
+
+    def report(self, sole_pos: np.ndarray, tolerance: float = TOLERANCE) -> dict[str, object]:
         """The report entries ``held_soles`` (the output's held soles ``sole_pos`` (2, T, 3) against their pins: the
         frames one is further than ``tolerance`` [m], the largest distance) and ``active_set``."""
         off = np.where(self.held, np.linalg.norm(np.swapaxes(sole_pos, 0, 1) - self.pins, axis=-1), 0.0)  # (T, 2)
         moved = np.flatnonzero((off > tolerance).any(axis=1))
         velocity, pins = np.array(self.velocity_relaxed, dtype=int), np.array(self.pins_relaxed, dtype=int)
+        unheld = np.setdiff1d(moved, pins) if self.mode == "exact" else np.zeros(0, dtype=int)
         return {"held_soles": {"frames_held": int(self.held.any(axis=1).sum()), "frames_off": int(moved.size),
                                "off_ranges": ranges(moved, 10), "tolerance_mm": 1000 * tolerance,
                                "max_off_mm": 1000 * float(off.max(initial=0.0))},
                 "active_set": {"mode": self.mode, "velocity_relaxed_frames": int(velocity.size),
                                "velocity_relaxed_ranges": ranges(velocity, 10), "pins_relaxed_frames": int(pins.size),
-                               "pins_relaxed_ranges": ranges(pins, 10)}}
+                               "pins_relaxed_ranges": ranges(pins, 10), "unheld_frames": int(unheld.size),
+                               "unheld_ranges": ranges(unheld, 10), "settled_frames": len(self.settled),
+                               "settled_ranges": ranges(np.array(self.settled, dtype=int), 10)}}

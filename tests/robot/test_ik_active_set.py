@@ -277,7 +277,37 @@ def test_riley_with_the_exact_step_keeps_the_held_soles_the_passes_let_go(name: 
     assert counts["mode"] == "exact" and counts_passes["mode"] == "passes"
     relaxed = int(counts["velocity_relaxed_frames"]) + int(counts["pins_relaxed_frames"])
     assert relaxed < int(str(exact["frames"])) / 10
+    # a held sole off its pin where no step relaxed the pins is counted (the pose the linearised steps reach misses)
+    assert int(counts["unheld_frames"]) <= off_exact["frames_off"]
+    if not counts["pins_relaxed_frames"]:
+        assert counts["unheld_frames"] == off_exact["frames_off"]
+    assert counts_passes["unheld_frames"] == 0  # the passes' cycling step is what held_soles measures
     assert float(str(exact["penetration_max_mm"])) <= 2.0 and exact["joint_limit_violations"] == 0
+
+
+def test_a_frame_whose_widened_box_misses_the_pins_is_settled_with_the_soles_weighted() -> None:
+    """G1's karate, frames 3150-3600 (a wide stance no pose within the joint limits holds on both soles), with the
+    torque relief on: the exact step widens the velocity box on the legs every frame and the soles still miss their
+    pins; each such frame is solved again with the soles weighted (``settled_frames``), so no joint runs at the
+    widest box's 8 times its bound for a pin it does not reach and the soles stay within 0.2 m of their pins
+    (without it: a knee at 8 times its bound and a sole 1.37 m off after the frames whose pins gave way)."""
+    from pipeline.robot import feasibility, load_robot
+
+    motion = C3dIngester(C3dIngesterConfig(plot=False)).read(clip("cmu_135_02_karate_empi.c3d"),
+                                                             StageContext(show_progress=False))
+    motion = dataclasses.replace(motion, markers=motion.markers[3150:3600], valid=motion.valid[3150:3600])
+    traj = RileyRetargeter(RileyConfig(plot=False, active_set="exact", torque_relief="on")).retarget(
+        motion, StageContext(robot_name="g1", show_progress=False))
+    counts, held = traj.report["active_set"], traj.report["held_soles"]
+    settled = {t for a, b in counts["settled_ranges"] for t in range(a, b + 1)}
+    relaxed = {t for a, b in counts["velocity_relaxed_ranges"] for t in range(a, b + 1)}
+    assert counts["settled_frames"] > 100 and settled <= relaxed
+    robot = load_robot("g1")
+    speed = np.abs(np.diff(traj.joint_pos, axis=0)) * traj.rate / feasibility.planning_velocity(
+        robot.description.velocity_limit)
+    assert speed.max() < compiled_active_set.WIDEN[-1] - 1e-6
+    assert held["max_off_mm"] < 200.0
+    assert traj.report["joint_limit_violations"] == 0 and traj.report["penetration_max_mm"] <= 2.0
 
 
 def _recorded(name: str, robot_name: str, frames: int) -> list[tuple[Any, ...]]:
