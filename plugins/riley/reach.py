@@ -188,33 +188,31 @@ class Kinematics:
         return out
 
 
-def blocked_by_support(error: np.ndarray, point: np.ndarray, leg: Sequence[int], sign: np.ndarray,
-                       foot_v: np.ndarray, foot_w: np.ndarray, foot_p: np.ndarray, free: np.ndarray,
-                       floor_only: bool) -> bool:
-    """Whether, in one frame, a supporting leg's joint at its position limit blocks a keypoint riding on the pelvis
-    the way its ``error`` (3,) (target minus reached) points. ``leg`` the leg's joints at a limit, ``sign`` (len(leg),)
-    +1 at the upper limit, -1 at the lower (the way the joint would have to go past it); ``foot_v`` / ``foot_w``
-    (3, n) and ``foot_p`` (3,) the sole frame's Jacobian and origin (:meth:`Kinematics.jacobians`): with the sole
-    fixed, a joint moving by +1 moves the keypoint at ``point`` (3,) by ``m_j = -(v_j + w_j x (point - foot_p))``;
-    ``free`` (3, k) the motions of the keypoint by the trunk joints of its chain that are not at a limit (none for
-    the pelvis and the hips, rigid on it). Blocked when, with the part the free trunk joints can make taken out of
-    both, the error has a component of more than :data:`BLOCK_TOL` along some ``sign_j m_j`` (moving joint ``j`` past
-    its bound would reduce it). ``floor_only`` (the sole on the floor, not in stance: the floor holds it only from
-    below): besides, the keypoint is above its target (error z < 0) and that ``sign_j m_j`` lowers it."""
-    motion = -(foot_v[:, leg] + np.cross(foot_w[:, leg].T, point - foot_p).T) * sign  # (3, len(leg))
-    e = np.asarray(error, dtype=float)
-    m = motion
-    if free.shape[1]:
-        basis, sv, _ = np.linalg.svd(free, full_matrices=False)
-        basis = basis[:, sv > 1e-9 * max(float(sv.max()), 1e-300)]
-        e = e - basis @ (basis.T @ e)
-        m = m - basis @ (basis.T @ m)
-    size = np.linalg.norm(m, axis=0)
-    along = (e @ m) > BLOCK_TOL * np.maximum(size, 1e-12)
-    along &= size > 1e-9
-    if floor_only:
-        along &= (error[2] < 0) & (motion[2] < 0)
-    return bool(along.any())
+def blocked_by_support(error: np.ndarray, point: np.ndarray, at: np.ndarray, sign: np.ndarray, foot_v: np.ndarray,
+                       foot_w: np.ndarray, foot_p: np.ndarray, free: np.ndarray, floor_only: np.ndarray) -> np.ndarray:
+    """(F,) in each of F frames, whether a supporting leg's joint at its position limit blocks a keypoint riding on
+    the pelvis the way its ``error`` (F, 3) (target minus reached) points. Over the leg's L joints: ``at`` (F, L) the
+    joints at a limit, ``sign`` (F, L) +1 at the upper limit, -1 at the lower (the way the joint would have to go
+    past it); ``foot_v`` / ``foot_w`` (F, 3, L) and ``foot_p`` (F, 3) the sole frame's Jacobian columns and origin
+    (:meth:`Kinematics.jacobians`): with the sole fixed, a joint moving by +1 moves the keypoint at ``point`` (F, 3)
+    by ``m_j = -(v_j + w_j x (point - foot_p))``; ``free`` (F, 3, k) the motions of the keypoint by the trunk joints
+    of its chain, zero where one is at a limit (k = 0 for the pelvis and the hips, rigid on it). Blocked when, with
+    the part the free trunk joints can make taken out of both, the error has a component of more than
+    :data:`BLOCK_TOL` along some ``sign_j m_j`` of a joint at its limit (moving it past its bound would reduce the
+    error). ``floor_only`` (F,) (the sole on the floor, not in stance: the floor holds it only from below): besides,
+    the keypoint is above its target (error z < 0) and that ``sign_j m_j`` lowers it."""
+    arm = (point - foot_p)[:, :, None]  # (F, 3, 1)
+    motion = -(foot_v + np.cross(foot_w, arm, axis=1)) * sign[:, None, :]  # (F, 3, L)
+    e, m = np.asarray(error, dtype=float), motion
+    if free.shape[2]:
+        proj = np.matmul(free, np.linalg.pinv(free, rcond=1e-9))  # (F, 3, 3) onto what the free joints make
+        e = e - np.einsum("fij,fj->fi", proj, e)
+        m = m - np.matmul(proj, m)
+    size = np.linalg.norm(m, axis=1)  # (F, L)
+    along = at & (size > 1e-9) & (np.einsum("fi,fil->fl", e, m) > BLOCK_TOL * np.maximum(size, 1e-12))
+    down = (error[:, 2] < 0)[:, None] & (motion[:, 2] < 0)
+    along &= ~floor_only[:, None] | down
+    return np.asarray(along.any(axis=1))
 
 
 def reach_report(keypoints: Sequence[str], chain: dict[str, Chain], targets: np.ndarray, reached: np.ndarray,
@@ -352,20 +350,18 @@ def _support_blocks(keypoints: Sequence[str], chain: dict[str, Chain], targets: 
     if not len(frames):
         return out
     jac = kinematics.jacobians(frames, [keypoints[i] for i in riding])
-    for row, t in enumerate(frames):
-        for side, leg in enumerate(legs):
-            if not (stood[side, t] or floor[side, t]):
-                continue
-            at = [j for j in leg if at_pos[t, j]]
-            if not at:
-                continue
-            sign = np.where(joint_pos[t, at] >= upper[at] - LIMIT_TOL, 1.0, -1.0)
-            for col, i in enumerate(riding):
-                free = [j for j in chain[keypoints[i]].joints if not at_pos[t, j]]
-                out[side, t, i] = blocked_by_support(
-                    targets[t, i] - reached[t, i], reached[t, i], at, sign, jac["foot_v"][row, side],
-                    jac["foot_w"][row, side], jac["foot_p"][row, side], jac["point_j"][row, col][:, free],
-                    floor_only=not stood[side, t])
+    for side, leg in enumerate(legs):
+        cols = list(leg)
+        active = stood[side, frames] | floor[side, frames]
+        at = at_pos[frames][:, cols]
+        sign = np.where(joint_pos[frames][:, cols] >= upper[cols] - LIMIT_TOL, 1.0, -1.0)
+        for col, i in enumerate(riding):
+            own = list(chain[keypoints[i]].joints)
+            free = jac["point_j"][:, col][:, :, own] * ~at_pos[frames][:, None, own]
+            hit = blocked_by_support(targets[frames, i] - reached[frames, i], reached[frames, i], at, sign,
+                                     jac["foot_v"][:, side][:, :, cols], jac["foot_w"][:, side][:, :, cols],
+                                     jac["foot_p"][:, side], free, ~stood[side, frames])
+            out[side, frames, i] = active & hit
     return out
 
 
