@@ -129,6 +129,7 @@ def torques(robot: Robot, qs: Array, rate: float, contact_height: float = CONTAC
     forces = np.empty((n, robot.nv, 2))
     jacs = np.zeros((n, 6 * len(soles), robot.nv))  # each frame's soles on the ground, stacked as contact_torques's
     on = np.zeros((n, len(soles)), dtype=bool)
+    sole_pos = [data.oMf[f].translation for f in soles]  # live views of data's placements, fetched once
     for k, q in enumerate(qs):
         forces[k, :, 0] = pin.rnea(model, data, q, v[k], acc[k])
         forces[k, :, 1] = pin.computeGeneralizedGravity(model, data, q)
@@ -136,7 +137,7 @@ def torques(robot: Robot, qs: Array, rate: float, contact_height: float = CONTAC
         pin.updateFramePlacements(model, data)
         row = 0
         for s, f in enumerate(soles):
-            if data.oMf[f].translation[2] < contact_height:
+            if sole_pos[s][2] < contact_height:
                 on[k, s] = True
                 jacs[k, row:row + 6] = pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)
                 row += 6

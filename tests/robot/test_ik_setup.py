@@ -127,7 +127,9 @@ def _problem(robot, kin, weight=1.0):
 
 def test_weights_changed_between_solves_reach_the_next_solve(robot):
     """Weights set by scalar, by array, by ``fill_weight`` and through another problem over the same tasks (whose
-    solve shares them into its own array): each solve equals a fresh problem's over copies of the tasks as set."""
+    solve shares them into its own array), a diagonal task's weight filled in place and its hard flag and softening
+    (what the solver keeps between solves while no weight or softening is set): each solve equals a fresh problem's
+    over copies of the tasks as set."""
     kin = Kinematics(robot)
     tasks, stand = _problem(robot, kin)
     bounds = [JointBounds(robot)]
@@ -137,19 +139,21 @@ def test_weights_changed_between_solves_reach_the_next_solve(robot):
     changes = [lambda: None, lambda: setattr(hand, "weight", 0.2), lambda: setattr(foot, "weight", [0.0, 1.0, 3.0]),
                lambda: hand.fill_weight(5.0), lambda: other.solve(stand, config),
                lambda: setattr(foot, "weight", 2.0), lambda: setattr(posture, "weight", np.full(robot.nv, 0.1)),
-               lambda: setattr(hand, "hard", True)]
+               lambda: setattr(hand, "hard", True), lambda: setattr(posture, "weight", 0.3),
+               lambda: posture.fill_weight(0.05), lambda: setattr(posture, "hard", True),
+               lambda: setattr(posture, "softening", 1e-3)]
     results = []
     for change in changes:
         change()
         fresh_kin = Kinematics(robot)
         fresh_tasks, _ = _problem(robot, fresh_kin)
         for mine, copy in zip(tasks, fresh_tasks, strict=True):
-            copy.weight, copy.hard = np.array(mine.weight), mine.hard
+            copy.weight, copy.hard, copy.softening = np.array(mine.weight), mine.hard, np.array(mine.softening)
         got = kept.solve(stand, config).q
         want = IKProblem(fresh_kin, fresh_tasks, [JointBounds(robot)]).solve(stand, config).q
         np.testing.assert_array_equal(got, want)
         results.append(got)
-    assert len({r.tobytes() for r in results}) >= 6  # the changes changed the solution
+    assert len({r.tobytes() for r in results}) >= 9  # the changes changed the solution
 
 
 def test_limits_changed_between_solves_reach_the_next_solve(robot):

@@ -36,6 +36,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from operator import attrgetter
 
 import numpy as np
 import pinocchio as pin
@@ -52,7 +53,7 @@ from pipeline.robot.ik.constraints import (
     intersect_box,
 )
 from pipeline.robot.ik.frame_rows import OrientationRows, PointRows, batched
-from pipeline.robot.ik.tasks import Damping, FramePosition, Kinematics, Task, softenings_set
+from pipeline.robot.ik.tasks import Damping, FramePosition, Kinematics, Task, softenings_set, weights_set
 
 Vec = NDArray[np.float64]
 Constraint = JointBounds | VelocityBounds | AccelerationBounds | FloorPoints
@@ -136,16 +137,20 @@ class IKProblem:
         self._js, self._ew = np.empty_like(self._jac), np.empty_like(self._err)  # the normal equations' arrays
         self._h, self._g = np.empty((nv, nv)), np.empty(nv)
         self._h_diag = self._h.reshape(-1)[:: nv + 1]  # a view: h's diagonal
-        self._single += [(t, j, e) for t, j, e in self._views if t.diagonal]
+        for t, j, e in self._views:  # Damping's residual is 0 at every q: written once, here
+            if type(t) is Damping:
+                t.compute(kin, np.zeros(kin.robot.nq), j, e)
+        self._single += [(t, j, e) for t, j, e in self._views if t.diagonal and type(t) is not Damping]
         self.fixed = np.zeros(nv, dtype=bool) if frozen is None else np.asarray(frozen, dtype=bool)
         self._free_j = ~self.fixed[6:]
         self._all_free = bool(self._free_j.all())
         self._boxes = [c for c in constraints if not isinstance(c, FloorPoints)]
         self._floors = [c for c in constraints if isinstance(c, FloorPoints)]
+        self._raising = [c for c in self._floors if c.raise_base]
         self._diag_err = diag_err  # row k: the k-th diagonal task's residual
         self._diag_plans: dict[tuple[bool, ...], _DiagonalPlan] = {}  # hard flags -> soft, pulling, hard ones
         self._floor_buffers: dict[tuple[int, ...], tuple[Vec, Vec, list[tuple[FloorPoints, Vec, Vec]]]] = {}
-        self._hard_cache: dict[tuple[int | bool, ...], tuple[NDArray[np.bool_], NDArray[np.intp], Vec]] = {}
+        self._hard_cache: dict[tuple[int, tuple[bool, ...]], tuple[NDArray[np.bool_], NDArray[np.intp], Vec]] = {}
         self._no_extra = (np.zeros((0, nv)), np.zeros(0), np.zeros(0))
         self._no_floor = (np.zeros((0, nv)), np.zeros(0))
         self.stats = np.zeros(compiled_step.STATS, dtype=np.int64)
@@ -157,6 +162,9 @@ class IKProblem:
         """The exact step's working set (−1 at the lower bound, +1 at the upper, 0 free): each step starts from the
         last one's (warm start, from iteration to iteration and solve to solve)."""
         self._positions = [c for c in constraints if isinstance(c, JointBounds)]
+        self._unbounded = (np.full(nv - 6, -np.inf), np.full(nv - 6, np.inf))  # copied: a box's start
+        self._weights_seen = -1  # weights_set() when the stacked tasks last shared self._weights
+        self._diag_kept: tuple[tuple[object, ...], _Diagonal] | None = None  # _diagonal_terms' last (key, terms)
 
     def solve(self, q: Vec, config: IKConfig = IKConfig(), residuals: bool = True) -> IKResult:
         """Start at ``q`` (nq) and step towards the tasks under the constraints (module docstring);
@@ -210,10 +218,12 @@ class IKProblem:
             else:
                 q[7:][free_j] = np.clip(q[7:][free_j], lo_c[free_j], hi_c[free_j])
             steps += 1
-        raising = [c for c in self._floors if c.raise_base]
+        raising = self._raising
         if raising:  # where the joint bounds kept a point below the floor, the whole robot rises
             pin.framesForwardKinematics(kin.model, kin.data, q)
-            lowest = min(c.lowest(kin) for c in raising)
+            lowest = raising[0].lowest(kin)
+            for c in raising[1:]:
+                lowest = min(lowest, c.lowest(kin))  # min()'s choice among equal values: the first
             if lowest < 0.0:
                 q[2] -= lowest
         kept = tuple(e.copy() for _, _, e in self._views) if residuals else ()
@@ -224,9 +234,11 @@ class IKProblem:
         theirs in (:meth:`.tasks.Task.share_weight`; a task given an array of its own since, or shared by another
         problem, is shared anew): writing into it sets the tasks' weights, unchecked, until another problem with
         these tasks solves (e.g. :meth:`pipeline.robot.ik.frame_ik.FrameIK.solve` fills a frame's at once)."""
-        for t, view in zip(self._stacked, self._weight_views, strict=True):
-            if t.weight is not view:
-                t.share_weight(view)
+        if weights_set() != self._weights_seen:  # a task's weight array can have changed only since then
+            for t, view in zip(self._stacked, self._weight_views, strict=True):
+                if t.weight is not view:
+                    t.share_weight(view)
+            self._weights_seen = weights_set()
         return self._weights
 
     @property
@@ -238,11 +250,12 @@ class IKProblem:
         """(M,) which stacked rows are hard, their indices and their softening, as the tasks are set now (kept
         while the hard flags stay the same and no task's softening is set)."""
         stacked = self._stacked
-        key = (softenings_set(), *(t.hard for t in stacked))
+        flags = tuple(map(_HARD, stacked))
+        key = (softenings_set(), flags)
         kept = self._hard_cache.get(key)
         if kept is not None:
             return kept
-        hard = np.repeat(key[1:], self._dims).astype(bool) if stacked else np.zeros(0, dtype=bool)
+        hard = np.repeat(flags, self._dims).astype(bool) if stacked else np.zeros(0, dtype=bool)
         eps = np.concatenate([t.softening for t in stacked])[hard] if stacked else np.zeros(0)
         if len(self._hard_cache) > 64 or any(k[0] != key[0] for k in self._hard_cache):
             self._hard_cache.clear()
@@ -251,9 +264,13 @@ class IKProblem:
 
     def _diagonal_terms(self) -> _Diagonal:
         """The regularisation tasks as the solve uses them (their weights as of now; which of them are soft, pull
-        and are hard is laid out once per set of hard flags)."""
+        and are hard is laid out once per set of hard flags; the terms are kept while no flag, weight or softening
+        is set anywhere: :func:`.tasks.weights_set`, :func:`.tasks.softenings_set`)."""
         diagonal = self._diagonal
         flags = tuple(t.hard for t, _ in diagonal)
+        key = (flags, weights_set(), softenings_set())
+        if self._diag_kept is not None and self._diag_kept[0] == key:
+            return self._diag_kept[1]
         plan = self._diag_plans.get(flags)
         if plan is None:  # Damping's residual is 0: no gradient term
             pulling = np.array([k for k, (t, _) in enumerate(diagonal) if not t.hard and type(t) is not Damping],
@@ -268,12 +285,14 @@ class IKProblem:
         pulls = [(t.weight, e) for t, e in pulling_tasks]
         hard = [(np.flatnonzero(t.weight > 0), t.softening, e) for t, e in hard_tasks]
         pull_w = np.array([w for w, _ in pulls]) if pulls else np.zeros((0, self.nv))
-        return _Diagonal(diag_w, pulls, hard, pull_w, pulling)
+        terms = _Diagonal(diag_w, pulls, hard, pull_w, pulling)
+        self._diag_kept = (key, terms)
+        return terms
 
     def _joint_box(self) -> tuple[Vec, Vec]:
         """(n,) the intersection of every box, in order: a box that misses the ones before it only pins to their
         nearest edge; unbounded on frozen joints (each intersection compiled: :func:`.constraints.intersect_box`)."""
-        lo_q, hi_q = np.full(self.nv - 6, -np.inf), np.full(self.nv - 6, np.inf)
+        lo_q, hi_q = self._unbounded[0].copy(), self._unbounded[1].copy()
         for c in self._boxes:
             intersect_box(lo_q, hi_q, *c.box())
         if not self._all_free:
@@ -407,6 +426,8 @@ def _rows_plan(kin: Kinematics, stacked: list[Task], jac: Vec, err: Vec, bounds:
         k = end
     return groups, single
 
+
+_HARD = attrgetter("hard")
 
 _DiagonalPlan = tuple[list[Task], list[tuple[Task, Vec]], NDArray[np.intp], list[tuple[Task, Vec]]]
 """The diagonal tasks that are soft, those that pull (soft, not Damping) with their residual rows and their

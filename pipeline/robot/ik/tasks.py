@@ -131,6 +131,17 @@ def softenings_set() -> int:
     return _SOFTENINGS_SET[0]
 
 
+_WEIGHTS_SET = [0]  # how many times any task's weight was set, filled or shared (not written through a view)
+
+
+def weights_set() -> int:
+    """How many times any task's ``weight`` has been set (:attr:`Task.weight`, :meth:`Task.fill_weight`,
+    :meth:`Task.share_weight`): a solver keeps what it derived from the weights' arrays, and from the diagonal
+    tasks' values, while this stays the same (a stacked task's weights written through a solver's array,
+    :meth:`pipeline.robot.ik.solver.IKProblem.stacked_weights`, do not count: the solver reads those each solve)."""
+    return _WEIGHTS_SET[0]
+
+
 class Task:
     """A residual of ``dim`` rows; soft with ``weight`` (scalar or per row) or hard (an equality)."""
 
@@ -154,6 +165,7 @@ class Task:
 
     @weight.setter
     def weight(self, value: float | ArrayLike) -> None:
+        _WEIGHTS_SET[0] += 1
         if isinstance(value, float | int | np.floating):  # the per-frame case: no array checks
             if not 0.0 <= value < math.inf:
                 raise InputError(f"{type(self).__name__}: weight = {value} must be finite and >= 0")
@@ -167,6 +179,7 @@ class Task:
     def fill_weight(self, value: float) -> None:
         """Every row's weight to ``value`` in place, unchecked: for a caller that checked it to be finite and
         >= 0 (:meth:`pipeline.robot.ik.frame_ik.FrameIK.solve` checks a frame's weights at once)."""
+        _WEIGHTS_SET[0] += 1
         self._weight.fill(value)
 
     def share_weight(self, view: Vec) -> None:
@@ -176,6 +189,7 @@ class Task:
         solver sees ``weight is not view`` and shares it anew)."""
         view[:] = self.weight
         self._weight = view
+        _WEIGHTS_SET[0] += 1
 
     @property
     def softening(self) -> Vec:
