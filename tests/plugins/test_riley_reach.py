@@ -351,6 +351,9 @@ def test_the_reachable_error_is_split_by_speed_and_flight_on_a_real_clip(karate)
     assert split["too_fast_frames"] > 0 and 0.5 < split["too_fast_share"] <= 1.0
     assert split["rms_m_neither"] < reach["reachable_rms_m"]
     named = [n for n in karate.report["notes"] if n.startswith("the RMS over the reachable frames")]
-    assert len(named) == (reach["reachable_rms_m"] > 0.015)
+    assert len(named) == (reach["reachable_rms_m"] > 0.015) == 1  # the strikes at time scale 1 miss it
     if named:
         assert f"{split['too_fast_share']:.0%} of its squared error" in named[0]
+        old = reach["reachable_rms_m_e6ca2b4"]  # beside it, the RMS with the classes of e6ca2b4 only
+        assert f"{old * 100:.2f} cm with the classes of e6ca2b4 only" in named[0]
+        assert f"support_stance {reach['reachable_rms_m_without']['support_stance'] * 100:.2f} cm" in named[0]
