@@ -37,13 +37,18 @@ on the 7 shared clips, riley at b34b4a3): it holds the held soles where the pass
 is > 1 mm off its pin: HOAP-2 karate 88 -> 4, jump twist 47 -> 11, breakdance 499 -> 123; G1 karate 503 -> 431,
 breakdance 182 -> 124), the four slow clips are unchanged on both robots, HOAP-2's jump twist is better (RMS 4.72 ->
 4.24 cm, base acceleration 894 -> 462 m/s², time scale found 12.9 -> 12.4) and the speed is the same (karate 0.99x
-the passes on HOAP-2, 1.05x on G1); but HOAP-2's breakdance (RMS 6.1 -> 9.2 cm, base acceleration 1877 -> 12583)
-and G1's karate (RMS 4.5 -> 5.2 cm) no longer pass the preflight at any time scale the search reaches (its first
-try, torque relief on: HOAP-2 231 frames relieved instead of 101, one pose too heavy that the relief does not cure,
-an arm at 411 rad/s in a relief re-solve without the velocity box (the passes' worst there 151); G1 a knee at 8
-times its bound, the widest box), and
-on G1's karate 431 frames keep a sole off its pin though every linearised step holds it (no pose in the joint
-limits holds both soles of the wide stance; two Gauss–Newton steps a frame flip between two poses).
+the passes on HOAP-2, 1.05x on G1); but at b34b4a3 HOAP-2's breakdance and G1's karate no longer passed the preflight
+at any time scale the search reached. Two of riley's parts caused it, fixed at 9c94004
+(``docs/results/retarget_acceleration_exact_vs_passes_{hoap2,g1}_9c94004.jsonl``): the torque relief's re-solve
+dropped the velocity box (an arm at 411 rad/s) and kept the soles held where no pose holds them, leaving 4 poses
+over held still (the search's need inf); it now widens the box 2, 4, 8 times, then weights the soles, before it
+drops the box (:mod:`plugins.riley.torque`). And in G1's wide karate stance no pose within the joint limits holds
+both soles: the widened box let a knee run at 8 times its bound every other frame while the two Gauss–Newton steps
+flipped between two poses (need 173); such a frame is now solved again with the soles weighted
+(:meth:`plugins.riley.pins.HeldSoles.settle`) and the frames off with no relaxation are counted (``unheld_frames``).
+With both, every HOAP-2 shared clip passes the preflight at the time scale found (breakdance 44.4, RMS there 4.15 cm
+against the passes' 30.2 and 4.22; karate 8.5 against 8.7) and G1's karate does (71.6, RMS 6.18 cm, against the
+passes' 90.9 and 12.29); G1's breakdance is refused with either (exact: need 106 > 100 on the second try).
 
 The floor points are then held as in :func:`pipeline.robot.ik.box.floor_passes` (rows added for the points the step
 takes below z = 0, :data:`FLOOR_PASSES` passes), each pass solved by the same method.
