@@ -48,7 +48,12 @@ flipped between two poses (need 173); such a frame is now solved again with the 
 (:meth:`plugins.riley.pins.HeldSoles.settle`) and the frames off with no relaxation are counted (``unheld_frames``).
 With both, every HOAP-2 shared clip passes the preflight at the time scale found (breakdance 44.4, RMS there 4.15 cm
 against the passes' 30.2 and 4.22; karate 8.5 against 8.7) and G1's karate does (71.6, RMS 6.18 cm, against the
-passes' 90.9 and 12.29); G1's breakdance is refused with either (exact: need 106 > 100 on the second try).
+passes' 90.9 and 12.29); G1's breakdance is refused with either (exact: need 106 > 100 on the second try). The
+karate retarget's CPU time is 0.97x the passes' (``benchmarks/retarget_speed.py --options '{"active_set":
+"exact"}'``, best of 2, load 4). Still opt-in: HOAP-2's breakdance is found at 44.4, not 30.2, and the velocity
+relaxation is what riley promises not to do (plan below the velocity limit at the given time scale,
+tests/plugins/test_riley_quality.py: the jump-twist stretch at time scale 1 then moves a joint at 9.8 rad/s, twice
+the 4.9 planned); a retarget at a given time scale would pass the velocity check only where no step relaxed.
 
 The floor points are then held as in :func:`pipeline.robot.ik.box.floor_passes` (rows added for the points the step
 takes below z = 0, :data:`FLOOR_PASSES` passes), each pass solved by the same method.
