@@ -136,5 +136,5 @@ def test_under_the_exact_step_the_reliefs_re_solve_widens_the_velocity_box_befor
     vmax = feasibility.planning_velocity(HOAP2.description.velocity_limit)
     assert speed.max() <= WIDEN[-1] * vmax * (1 + 1e-9)
     assert traj.report["joint_limit_violations"] == 0 and traj.report["penetration_max_mm"] <= 2.0
-    passes = _retarget(motion, "hoap2", torque_relief="on").report["torque_relief"]
+    passes = _retarget(motion, "hoap2", active_set="passes", torque_relief="on").report["torque_relief"]
     assert "widened" not in passes  # the passes' re-solve drops the box as before
