@@ -25,6 +25,9 @@ machine was shared all session, load 3-10, so ratios between processes of one ru
 a051ac3 with #24's second pass (IK setup, vectorised LU, batched contact torques): 3.43x at load 2.9-5.4 (5.10 ->
 1.49 s), 0.71x the plain DLS IK (stretch goal 0.8x, not met). G1 at 7b1f6b5: 2.44x (load 4.4-5.1). The pass is
 bit-identical on every shared clip (``--baseline`` HEAD with its files reverted: max joint difference 0.0 rad).
+At b0db367 (d708fa1's solver overhead cut in, ``--repeat 3``, load 2.7-3.5): CPU 3.10x cf2b1a1 (4.81 -> 1.55 s;
+per round 3.26, 3.18, 3.10), 0.66x the plain DLS IK; d708fa1 alone is 1.05x its parent's whole retarget in one
+process (the two solver modules alternated, 5 rounds each, load 4; 0.0 rad on the 7 clips and G1 karate).
 """
 
 from __future__ import annotations
