@@ -42,7 +42,7 @@ from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import ConstantKernel, Kernel, Matern, WhiteKernel
 
 from synergy_cpg_biped.feedback import N_PARAMS, FeedbackWalker
-from synergy_cpg_biped.learning import WALK_DISTANCE, LearningResult, record_trials
+from synergy_cpg_biped.learning import WALK_DISTANCE, LearningResult, record_trials, success_distance_of
 from synergy_cpg_biped.pgpe import _rollout
 
 FloatArray = NDArray[np.float64]
@@ -114,10 +114,8 @@ class BOLearner:
 
     def __init__(self, walker: FeedbackWalker, params: BOConfig | None = None, seed: int = 0,
                  success_distance: float = 0.0) -> None:
-        if not success_distance >= 0:
-            raise ValueError(f"success_distance must be >= 0 m, got {success_distance}")
         self.walker, self.params = walker, params or BOConfig()
-        self.success_distance = float(success_distance)
+        self.success_distance = success_distance_of(success_distance)
         self.rng = np.random.default_rng(seed)
         self.thetas: list[FloatArray] = []
         """The distinct θ tried, in order; ``runs[i]`` holds (y, fell, distance) of each trial of ``thetas[i]``."""

@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 
 from synergy_cpg_biped.cma import CMAES
 from synergy_cpg_biped.feedback import N_PARAMS, FeedbackWalker
-from synergy_cpg_biped.learning import SUCCESS_RUN, WALK_DISTANCE, LearningResult, record_trials
+from synergy_cpg_biped.learning import SUCCESS_RUN, WALK_DISTANCE, LearningResult, record_trials, success_distance_of
 from synergy_cpg_biped.pgpe import _rollout
 
 FloatArray = NDArray[np.float64]
@@ -97,11 +97,9 @@ class ESLearner:
 
     def __init__(self, walker: FeedbackWalker, params: ESConfig | None = None, seed: int = 0,
                  success_distance: float = 0.0) -> None:
-        if not success_distance >= 0:
-            raise ValueError(f"success_distance must be >= 0 m, got {success_distance}")
         self.walker = walker
         self.params = p = params or ESConfig()
-        self.success_distance = float(success_distance)
+        self.success_distance = success_distance_of(success_distance)
         self.rng = np.random.default_rng(seed)
         self.cma = CMAES(np.zeros(N_PARAMS), p.sigma_init, p.popsize, p.sigma_min)
         self._z: list[FloatArray] = []

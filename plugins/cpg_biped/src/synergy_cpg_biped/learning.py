@@ -84,6 +84,14 @@ class LearningResult:
     env_steps: int = 0
 
 
+def success_distance_of(value: float) -> float:
+    """A learner's ``success_distance`` [m] (the walking criterion's distance per trial; 0: the printed criterion),
+    checked: ``ValueError`` unless >= 0."""
+    if not value >= 0:
+        raise ValueError(f"success_distance must be >= 0 m, got {value}")
+    return float(value)
+
+
 def record_trials(trial: Callable[[], tuple[float, bool, float, int]], trials: Iterable[int], stop_at_success: bool,
                   success_distance: float = 0.0) -> LearningResult:
     """Run ``trial()`` once per item of ``trials`` and record it; the success rule of ch. 3.5.3 (the first streak of
@@ -121,9 +129,7 @@ class CPGLearner:
 
     def __init__(self, walker: Walker, algorithm: str = "actor_critic", params: LearningConfig | None = None,
                  seed: int = 0, fast: bool = True, success_distance: float = 0.0) -> None:
-        if not success_distance >= 0:
-            raise ValueError(f"success_distance must be >= 0 m, got {success_distance}")
-        self.success_distance = float(success_distance)
+        self.success_distance = success_distance_of(success_distance)
         if algorithm not in ("actor_critic", "value_function"):
             raise ValueError(f"algorithm must be 'actor_critic' or 'value_function', got {algorithm!r}")
         if not fast and walker.params.policy_rate != "learn":

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from synergy_cpg_biped.feedback import N_PARAMS, FeedbackWalker
-from synergy_cpg_biped.learning import LearningResult, record_trials
+from synergy_cpg_biped.learning import LearningResult, record_trials, success_distance_of
 
 FloatArray = NDArray[np.float64]
 
@@ -61,10 +61,8 @@ class PGPELearner:
 
     def __init__(self, walker: FeedbackWalker, params: PGPEConfig | None = None, seed: int = 0,
                  success_distance: float = 0.0) -> None:
-        if not success_distance >= 0:
-            raise ValueError(f"success_distance must be >= 0 m, got {success_distance}")
         self.walker, self.params = walker, params or PGPEConfig()
-        self.success_distance = float(success_distance)
+        self.success_distance = success_distance_of(success_distance)
         self.rng = np.random.default_rng(seed)
         self.mu = np.zeros(N_PARAMS)
         self.sigma = np.full(N_PARAMS, self.params.sigma_init)
