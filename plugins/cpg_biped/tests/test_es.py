@@ -189,3 +189,31 @@ def test_es_exploit_rate_runs_the_mean_again_after_a_fall_while_its_walk_rate_ho
     assert after_fall > 0
     with pytest.raises(ValueError, match="ES parameters"):
         ESConfig(exploit_rate=1.5)
+
+
+def test_es_restart_from_best_starts_again_from_the_mean_that_walked_most_and_probes_it() -> None:
+    """restart_from = "best" with restart_generations = 2: each restart's new mean is the mean that walked most
+    often since it last moved over the run so far (counted here from the trials as run; θ = 0 while none walked),
+    with σ_init and C = I, and the next trial runs that mean (a probe) once it is a walker; an unknown choice is
+    refused."""
+    cfg = ESConfig(popsize=4, walk_distance=0.3, restart_generations=2, exploit_rate=0.0, restart_from="best")
+    from_walker = 0
+    for seed in (0, 1):
+        learner = ESLearner(_Logged(), cfg, seed=seed)
+        log = learner.walker.log  # type: ignore[attr-defined]
+        best, best_walks, walks = np.zeros(N_PARAMS), 0, 0
+        for _ in range(80):
+            probe, on_mean, restarts = learner._probe, learner._probe or learner._exploiting, learner.restarts
+            _, fell, dist, _ = learner.trial()
+            if on_mean:
+                walks = (0 if probe else walks) + (not fell and dist >= cfg.walk_distance)
+                if walks > best_walks:
+                    best, best_walks = log[-1][0].copy(), walks
+            if learner.restarts > restarts:
+                assert np.array_equal(learner.mean, best) and learner.cma.sigma == cfg.sigma_init
+                assert np.array_equal(learner.cma.C, np.eye(N_PARAMS))
+                assert learner._probe == (best_walks > 0)
+                from_walker += best_walks > 0
+    assert from_walker > 0
+    with pytest.raises(ValueError, match="ES parameters"):
+        ESConfig(restart_from="random")

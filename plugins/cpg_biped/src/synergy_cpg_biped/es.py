@@ -64,6 +64,10 @@ class ESConfig:
     SUCCESS_RUN times in a row; 0: never."""
     restart_generations: int = 40
     """Restart likewise after this many generations since the last start; 0: never."""
+    restart_from: str = "zero"
+    """Where a restart starts: "zero" (θ = 0, the oscillator alone) or "best" (the mean that walked most often
+    since it last moved, over the whole run, with σ_init and C = I again, probed at once; θ = 0 while no mean has
+    walked): a stalled search keeps the walker it found instead of starting over."""
     exploit_rate: float = 0.8
     """0: the exploitation ends at the mean's first trial that does not walk. > 0: it goes on while the mean's walk
     rate since it last moved, (walks + 1) / (trials + 1 + ``exploit_prior``), is at least this (BO's rule): a mean
@@ -84,6 +88,7 @@ class ESConfig:
                 and self.fall_cost >= 0 and self.time_weight >= 0 and self.max_distance > 0
                 and 0 < self.sigma_min <= self.sigma_init and self.shared_start in ("pair", "generation")
                 and self.restart_sigma >= 0 and self.restart_generations >= 0
+                and self.restart_from in ("zero", "best")
                 and self.generation_start in ("random", "mean_failed") and 0 < self.walk_sigma_factor <= 1
                 and 0 <= self.exploit_rate <= 1 and self.exploit_prior > 0):
             raise ValueError(f"ES parameters: need sigma_init > 0, an even popsize >= 4, walk_distance >= 0, "
@@ -116,6 +121,9 @@ class ESLearner:
         self.exploited = 0
         """Trials that ran the mean (probes and re-runs)."""
         self.restarts = 0
+        self._best_theta: FloatArray | None = None
+        self._best_walks = 0
+        """The mean that walked most often since it last moved (``restart_from = "best"``) and that count."""
         self._walks_in_a_row = 0
         self._longest_walk = 0
 
@@ -150,6 +158,8 @@ class ESLearner:
             walked = not fell and dist >= p.walk_distance
             self._mean_runs += 1
             self._mean_walks += walked
+            if self._mean_walks > self._best_walks:
+                self._best_walks, self._best_theta = self._mean_walks, self.cma.mean.copy()
             rate = (self._mean_walks + 1.0) / (self._mean_runs + 1.0 + p.exploit_prior)
             self._exploiting = walked or (p.exploit_rate > 0 and rate >= p.exploit_rate)
             if not walked:
@@ -180,18 +190,20 @@ class ESLearner:
         return ret, fell, dist, n
 
     def _maybe_restart(self) -> None:
-        """A fresh search from θ = 0 (σ_init, C = I) if it converged or ran too long without the mean walking
-        SUCCESS_RUN times in a row (``restart_sigma``, ``restart_generations``)."""
+        """A fresh search (σ_init, C = I) from θ = 0 or the best mean (``restart_from``) if it converged or ran too
+        long without the mean walking SUCCESS_RUN times in a row (``restart_sigma``, ``restart_generations``)."""
         p, cma = self.params, self.cma
         if self._longest_walk >= SUCCESS_RUN:
             return
         if cma.sigma < p.restart_sigma or 0 < p.restart_generations <= cma.generation:
-            self.cma = CMAES(np.zeros(N_PARAMS), p.sigma_init, p.popsize, p.sigma_min)
+            from_best = p.restart_from == "best" and self._best_theta is not None
+            start = self._best_theta if from_best and self._best_theta is not None else np.zeros(N_PARAMS)
+            self.cma = CMAES(start, p.sigma_init, p.popsize, p.sigma_min)
             self.restarts += 1
             self._walks_in_a_row = self._longest_walk = 0
             self._failed_v0 = None
             self._mean_walked = False
-            self._probe = False  # the new mean is θ = 0, the oscillator alone: no probe
+            self._probe = from_best and p.exploit  # θ = 0 is the oscillator alone: no probe; a walker is probed
 
     def run(self, trials: int, stop_at_success: bool = False) -> LearningResult:
         return self.run_iter(range(trials), stop_at_success)
