@@ -8,7 +8,7 @@ the compiled code here uses from :mod:`.compiled_step` (its kernels, ``SOLVES``,
 stated by hash below, and tests/test_numba_cache_depends.py fails when that file changes until the line is updated
 (which invalidates this file's cache)."""
 
-# numba-cache-depends: pipeline/robot/ik/compiled_step.py sha256=94dcddfe20d09747
+# numba-cache-depends: pipeline/robot/ik/compiled_step.py sha256=d939004d3fa2ae2c
 
 from __future__ import annotations
 
@@ -21,6 +21,7 @@ from pipeline.robot.ik.compiled_step import (
     FLOOR_SOFTENING,
     SOLVES,
     _fixed_solve,
+    kkt_system,
     mark_low_points,
     normal_equations,
 )
@@ -51,16 +52,7 @@ def exact_box_solve(h: Vec, g: Vec, c: Vec, d: Vec, lo: Vec, hi: Vec, eps: Vec, 
     """:func:`pipeline.robot.ik.active_set.exact_box_solve`, compiled (``stats[SOLVES]`` counted by the solve)."""
     n, m = g.shape[0], d.shape[0]
     size = n + m
-    kkt = np.empty((size, size))
-    kkt[:n, :n] = h
-    kkt[:n, n:] = c.T
-    kkt[n:, :n] = c
-    for i in range(m):
-        for j in range(m):
-            kkt[n + i, n + j] = -eps[i] if i == j else -0.0
-    rhs = np.empty(size)
-    rhs[:n] = g
-    rhs[n:] = d
+    kkt, rhs = kkt_system(h, g, c, d, eps)
     dq = start.copy()
     for j in range(n):  # the start's working set (active_set._start_side)
         if (side[j] < 0 and not np.isfinite(lo[j])) or (side[j] > 0 and not np.isfinite(hi[j])):

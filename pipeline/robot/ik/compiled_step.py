@@ -202,11 +202,11 @@ def _release(kkt: Vec, rhs: Vec, x: Vec, fixed: Mask, value: Vec, lo: Vec, hi: V
 
 
 @njit(cache=True)
-def box_solve(h: Vec, g: Vec, c: Vec, d: Vec, lo: Vec, hi: Vec, eps: Vec, frozen: Mask, passes: int,
-              release: bool, stats: NDArray[np.int64]) -> Vec:  # pragma: no cover - compiled
-    """min ½dqᵀh dq − gᵀdq  s.t.  c dq = d (softened by ``eps``),  lo ≤ dq ≤ hi,  dq[frozen] = 0: the active set
-    of :func:`pipeline.robot.ik.box.box_solve`, step for step."""
-    stats[BOXES] += 1
+def kkt_system(h: Vec, g: Vec, c: Vec, d: Vec, eps: Vec) -> tuple[Vec, Vec]:  # pragma: no cover - compiled
+    """The step's KKT system ``[[h, cᵀ], [c, −diag(eps)]] (dq, ν) = (g, d)`` of ``min ½dqᵀh dq − gᵀdq  s.t.  c dq = d``
+    softened by ``eps``: (the (n + m)² matrix, the (n + m) right-hand side), new arrays (the off-diagonal softening
+    entries −0.0, as numpy's ``−np.diag(eps)``). :func:`box_solve` and
+    :func:`pipeline.robot.ik.compiled_active_set.exact_box_solve` both solve it."""
     n, m = g.shape[0], d.shape[0]
     size = n + m
     kkt = np.empty((size, size))
@@ -219,6 +219,18 @@ def box_solve(h: Vec, g: Vec, c: Vec, d: Vec, lo: Vec, hi: Vec, eps: Vec, frozen
     rhs = np.empty(size)
     rhs[:n] = g
     rhs[n:] = d
+    return kkt, rhs
+
+
+@njit(cache=True)
+def box_solve(h: Vec, g: Vec, c: Vec, d: Vec, lo: Vec, hi: Vec, eps: Vec, frozen: Mask, passes: int,
+              release: bool, stats: NDArray[np.int64]) -> Vec:  # pragma: no cover - compiled
+    """min ½dqᵀh dq − gᵀdq  s.t.  c dq = d (softened by ``eps``),  lo ≤ dq ≤ hi,  dq[frozen] = 0: the active set
+    of :func:`pipeline.robot.ik.box.box_solve`, step for step."""
+    stats[BOXES] += 1
+    n, m = g.shape[0], d.shape[0]
+    size = n + m
+    kkt, rhs = kkt_system(h, g, c, d, eps)
     value = np.zeros(size)
     fixed = np.zeros(size, dtype=np.bool_)
     any_fixed = bool(frozen.any())
