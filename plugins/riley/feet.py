@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.axes import yaw_rotation
+from pipeline.morphology import binary_closing, binary_opening
 
 
 @dataclass(frozen=True)
@@ -36,16 +37,13 @@ class StanceConfig:
 def detect_stance(heel: np.ndarray, toe: np.ndarray, rate: float, floor: float,
                   settings: StanceConfig) -> np.ndarray:
     """(T,) bool: the foot is on the ground."""
-    from scipy.ndimage import binary_closing, binary_opening  # SciPy on first use, not when plugins are listed
-
     centre = (heel + toe) / 2
     vel = np.gradient(centre, axis=0) * rate
     speed = np.linalg.norm(vel[:, :2], axis=-1)
     low = np.minimum(heel[:, 2], toe[:, 2]) < floor + settings.height
     stance = (speed < settings.speed) & low
-    structure = np.ones(settings.min_frames, dtype=bool)
-    stance = binary_closing(stance, structure=structure, border_value=0) | stance
-    return np.asarray(binary_opening(stance, structure=structure))
+    stance = binary_closing(stance, settings.min_frames) | stance  # scipy.ndimage's, in numpy (pipeline.morphology)
+    return binary_opening(stance, settings.min_frames)
 
 
 def floor_height(heels: list[np.ndarray], toes: list[np.ndarray]) -> float:
