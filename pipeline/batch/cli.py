@@ -15,18 +15,24 @@ from pipeline.config import load_toml
 
 
 def cmd_batch(args: argparse.Namespace) -> int:
-    """``synergy batch``; the process then ends without its final garbage collections
-    (:func:`pipeline.batch.teardown.freeze_at_exit`)."""
-    from pipeline.batch.driver import BatchOptions, run_batch
-    from pipeline.batch.summary import format_table
+    """``synergy batch``; with the local pool its forkserver starts (and warms up) as soon as the config is read,
+    before this process imports the batch's modules (:mod:`pipeline.batch.forkserver`); the process ends without
+    its final garbage collections (:func:`pipeline.batch.teardown.freeze_at_exit`)."""
     from pipeline.batch.teardown import freeze_at_exit
-    from pipeline.batch.worker import batch_table
 
     freeze_at_exit()
-
     config: dict[str, Any] = load_toml(Path(args.config))
     if args.max_frames is not None:
         config["batch"] = {**config.get("batch", {}), "max_frames": args.max_frames}
+    if args.executor == "local" and args.workers >= 1:
+        from pipeline.batch.forkserver import start_forkserver
+
+        start_forkserver(config, args.sources)
+
+    from pipeline.batch.driver import BatchOptions, run_batch
+    from pipeline.batch.summary import format_table
+    from pipeline.batch.worker import batch_table
+
     batch_table(config)
     out = Path(args.out) if args.out else Path(config.get("run", {}).get("output", "runs")) / "batch"
     options = BatchOptions(executor=args.executor, workers=args.workers, scheduler=args.scheduler,

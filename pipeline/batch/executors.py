@@ -28,11 +28,11 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
-from multiprocessing import forkserver
 from pathlib import Path
 from typing import Any
 
-from pipeline.batch.worker import single_thread_env
+from pipeline.batch.forkserver import child_env, single_thread_env, start_forkserver
+from pipeline.batch.forkserver import forks_warm_workers as forks_warm_workers  # re-exported (its home before)
 from pipeline.errors import ConfigError
 
 ClipFn = Callable[..., dict[str, Any]]
@@ -115,30 +115,9 @@ def _lost(task: Task, why: str, attempts: int) -> dict[str, Any]:
             "error": f"{why} while processing this clip ({attempts} attempts); rerun the batch to retry it"}
 
 
-@contextlib.contextmanager
-def _child_env() -> Iterator[None]:
-    """Spawned children inherit this environment: one BLAS thread each. Restored afterwards."""
-    saved = {k: os.environ.get(k) for k in single_thread_env()}
-    os.environ.update(single_thread_env())
-    try:
-        yield
-    finally:
-        for key, value in saved.items():
-            if value is None:
-                os.environ.pop(key, None)
-            else:
-                os.environ[key] = value
-
-
 def _new_pool(workers: int, method: str = "spawn") -> ProcessPoolExecutor:
     return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context(method),
                                initializer=_init_worker, initargs=(os.getpid(),))
-
-
-def forks_warm_workers() -> bool:
-    """Whether :func:`start_local_pool` forks its workers from a warm forkserver here (where the platform has
-    the forkserver start method); otherwise its workers spawn, as every other pool's."""
-    return "forkserver" in multiprocessing.get_all_start_methods()
 
 
 def start_local_pool(workers: int, config: Mapping[str, Any], sources: Sequence[str | Path]) -> ProcessPoolExecutor:
@@ -147,17 +126,8 @@ def start_local_pool(workers: int, config: Mapping[str, Any], sources: Sequence[
     while the caller goes on; the workers fork from it on the first tasks, so the start-up is paid once whatever
     the number of workers. (Where there is no forkserver, the workers spawn on the first tasks.) Hand it to
     :func:`run_local` (``pool=``), or end it with :func:`stop_local_pool`."""
-    from pipeline.batch import zygote
-
-    if not forks_warm_workers():
+    if not start_forkserver(config, sources):  # starts it (and its warm-up) without waiting, unless it runs
         return _new_pool(workers)
-    with _child_env():
-        os.environ[zygote.ENV] = zygote.spec(config, sources)
-        try:
-            multiprocessing.set_forkserver_preload([zygote.__name__])
-            forkserver.ensure_running()  # starts it (and its warm-up) without waiting for it
-        finally:
-            os.environ.pop(zygote.ENV, None)
     return _new_pool(workers, "forkserver")
 
 
@@ -191,7 +161,7 @@ def run_local(tasks: Sequence[Task], fn: ClipFn, workers: int, retries: int = 2,
         if first is not None and getattr(first, "_broken", False):  # a worker died while warming up
             stop_local_pool(first)
             first = None
-        with _child_env(), (first if first is not None else _new_pool(workers)) as pool:
+        with child_env(), (first if first is not None else _new_pool(workers)) as pool:
             futures: dict[Future[dict[str, Any]], Task] = {
                 pool.submit(fn, t.clip_path, t.config, t.out_dir, clip_id=t.clip_id): t for t in todo}
             pending = set(futures)

@@ -20,6 +20,8 @@ from typing import Any
 
 from pipeline.artifacts import Artifact, Motion, RobotTrajectory
 from pipeline.batch.clips import Clip, choose_ingest, clip_suffix, safe_clip_id
+from pipeline.batch.forkserver import THREAD_VARS as THREAD_VARS
+from pipeline.batch.forkserver import single_thread_env as single_thread_env
 from pipeline.config import RunPlan, StageConfig, parse_config
 from pipeline.errors import ConfigError, SynergyError
 from pipeline.plugins import Registry, build_registry, discover
@@ -31,14 +33,7 @@ from pipeline.store import canonical_json, file_sha256, hash_text, write_text_at
 MANIFEST = "manifest.json"
 MANIFEST_SCHEMA = "synergy.batch-clip/1"
 CLIP_STAGES = ("ingest", "retarget", "features")
-THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS",
-               "NUMEXPR_NUM_THREADS")
 BATCH_KEYS = ("max_frames", "plugin_modules", "ingest", "clip_features")
-
-
-def single_thread_env() -> dict[str, str]:
-    """Environment for worker processes: one BLAS/OpenMP thread each (workers are the parallelism)."""
-    return dict.fromkeys(THREAD_VARS, "1")
 
 
 def batch_table(config: Mapping[str, Any]) -> dict[str, Any]:

@@ -22,6 +22,7 @@ from __future__ import annotations
 import gc
 import json
 import os
+import sys
 import tempfile
 import time
 from collections.abc import Mapping, Sequence
@@ -35,9 +36,9 @@ REHEARSAL_FRAMES = 24
 
 REPORT: dict[str, Any] = {"warmed": False}
 """What the warm-up did, as a forked worker inherits it: ``warmed``, ``rehearsed`` (the clip's file name),
-``cpu_s`` (this process's CPU time when it was done, from its start), ``warm_cpu_s`` (when the plugins and the robot
-were loaded) and ``rehearsal_cpu_s`` (the rehearsal's share), ``frozen`` (the objects it froze for its workers: see the
-module docstring), ``error``."""
+``mujoco_headless`` (:func:`import_mujoco_headless`), ``cpu_s`` (this process's CPU time when it was done, from its
+start), ``warm_cpu_s`` (when the plugins and the robot were loaded) and ``rehearsal_cpu_s`` (the rehearsal's share),
+``frozen`` (the objects it froze for its workers: see the module docstring), ``error``."""
 
 
 def spec(config: Mapping[str, Any], sources: Sequence[str | Path]) -> str:
@@ -64,11 +65,28 @@ def rehearse(clip: Path, config: Mapping[str, Any]) -> dict[str, Any]:
         return process_clip(str(clip), short, tmp, clip_id="rehearsal")
 
 
+def import_mujoco_headless() -> bool:
+    """Import MuJoCo with its OpenGL back end off (``MUJOCO_GL=disable`` while it imports: it then loads no GLFW,
+    about 0.1 CPU s), unless the environment names a back end or MuJoCo is imported already; the variable is
+    removed again, so the workers' environment is the batch's. A batch's workers ingest and retarget, and render
+    nothing with MuJoCo (:mod:`pipeline.render` makes its own OpenGL context where it renders). True when it
+    imported MuJoCo so."""
+    if "MUJOCO_GL" in os.environ or "mujoco" in sys.modules:
+        return False
+    os.environ["MUJOCO_GL"] = "disable"
+    try:
+        import mujoco  # noqa: F401
+    finally:
+        del os.environ["MUJOCO_GL"]
+    return True
+
+
 def warm(config: Mapping[str, Any], sources: Sequence[str | Path]) -> None:
     """Warm this process for the batch (see the module docstring); the outcome in :data:`REPORT`."""
     from pipeline.batch.worker import warm_worker
 
     try:
+        REPORT["mujoco_headless"] = import_mujoco_headless()
         warm_worker(config)
         REPORT["warmed"], REPORT["warm_cpu_s"] = True, round(time.process_time(), 3)
         clip = smallest_clip(sources, config)
@@ -105,4 +123,5 @@ def warm_from_env() -> None:
 
 warm_from_env()
 
-__all__ = ["ENV", "REHEARSAL_FRAMES", "REPORT", "rehearse", "smallest_clip", "spec", "warm", "warm_from_env"]
+__all__ = ["ENV", "REHEARSAL_FRAMES", "REPORT", "import_mujoco_headless", "rehearse", "smallest_clip", "spec", "warm",
+           "warm_from_env"]

@@ -39,7 +39,7 @@ def zygote_probe(clip_path: str, config: Mapping[str, Any], out_dir: str, clip_i
                  ) -> dict[str, Any]:
     """What a pool worker holds before it runs anything: the report of the process it was forked from
     (:mod:`pipeline.batch.zygote`), which of the retarget's libraries are loaded already, its pids, and how many
-    objects it inherited frozen (``gc.get_freeze_count``)."""
+    objects it inherited frozen (``gc.get_freeze_count``), whether GLFW is loaded and ``MUJOCO_GL`` set."""
     import gc
     import sys
 
@@ -47,4 +47,5 @@ def zygote_probe(clip_path: str, config: Mapping[str, Any], out_dir: str, clip_i
 
     wanted = ("pinocchio", "mujoco", "numba", "pipeline.robot.ik")
     return {"clip": clip_id, "status": "ok", "zygote": dict(zygote.REPORT), "pid": os.getpid(), "ppid": os.getppid(),
-            "loaded": [m for m in wanted if m in sys.modules], "frozen": gc.get_freeze_count()}
+            "loaded": [m for m in wanted if m in sys.modules], "frozen": gc.get_freeze_count(),
+            "glfw": "glfw" in sys.modules, "mujoco_gl": os.environ.get("MUJOCO_GL")}

@@ -40,7 +40,7 @@ def test_workers_fork_from_a_process_that_rehearsed_the_batch(tmp_path: Path) ->
     small, big = clip("cmu_basketball_dribble_shoot.c3d"), clip("cmu_135_02_karate_empi.c3d")
     (tmp_path / "tmp").mkdir()
     (tmp_path / "out").mkdir()
-    env = {**os.environ, "TMPDIR": str(tmp_path / "tmp")}
+    env = {**{k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}, "TMPDIR": str(tmp_path / "tmp")}
     args = json.dumps([[str(big), str(small)], str(tmp_path / "out"), CONFIG])
     done = subprocess.run([sys.executable, "-c", _POOL, args], capture_output=True, text=True, cwd=REPO,
                           check=False, timeout=300, env=env)
@@ -52,6 +52,8 @@ def test_workers_fork_from_a_process_that_rehearsed_the_batch(tmp_path: Path) ->
         assert 0 < row["zygote"]["warm_cpu_s"] <= row["zygote"]["cpu_s"] and row["zygote"]["rehearsal_cpu_s"] > 0
         assert row["loaded"] == ["pinocchio", "mujoco", "numba", "pipeline.robot.ik"]  # before any task ran
         assert row["ppid"] != report["pid"]  # forked by the forkserver, not spawned by the batch
+        # MuJoCo was imported without its OpenGL back end (no GLFW), and the workers' environment is the batch's
+        assert row["zygote"]["mujoco_headless"] and not row["glfw"] and row["mujoco_gl"] is None, row
         # the forkserver froze what it loaded before forking: the worker's collections never walk it
         assert row["zygote"]["frozen"] > 10_000 and row["frozen"] > 10_000, row
     assert not list((tmp_path / "tmp").iterdir())  # the rehearsal's folder is gone
@@ -87,3 +89,27 @@ def test_a_worker_watches_the_batch_process_not_its_forkserver() -> None:
     gone = subprocess.Popen([sys.executable, "-c", "pass"])
     gone.wait()
     assert not parent_alive(gone.pid)
+
+
+_HEADLESS = """
+import json, os, sys
+from pipeline.batch.zygote import import_mujoco_headless
+first = import_mujoco_headless()
+print(json.dumps({"first": first, "again": import_mujoco_headless(), "glfw": "glfw" in sys.modules,
+                  "mujoco": "mujoco" in sys.modules, "gl": os.environ.get("MUJOCO_GL")}))
+"""
+
+
+@pytest.mark.parametrize("gl", [None, "egl"])
+def test_mujoco_is_imported_headless_unless_the_environment_names_a_back_end(gl: str | None) -> None:
+    env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
+    if gl is not None:
+        env["MUJOCO_GL"] = gl
+    done = subprocess.run([sys.executable, "-c", _HEADLESS], capture_output=True, text=True, cwd=REPO, check=False,
+                          timeout=120, env=env)
+    assert done.returncode == 0, done.stderr[-2000:]
+    got = json.loads(done.stdout)
+    if gl is None:
+        assert got == {"first": True, "again": False, "glfw": False, "mujoco": True, "gl": None}
+    else:  # the user's choice is left alone, and nothing is imported
+        assert got == {"first": False, "again": False, "glfw": False, "mujoco": False, "gl": "egl"}

@@ -1,0 +1,72 @@
+"""The start of the local pool's forkserver, which can come first thing in a batch process (issue #24).
+
+The forkserver that the local pool forks its workers from warms itself up for the batch as it starts
+(:mod:`pipeline.batch.zygote`: about a CPU second of imports, the robot and a rehearsal retarget, on a core of its
+own). :func:`start_forkserver` starts it without waiting for it, and this module imports only the standard library,
+so ``synergy batch`` calls it as soon as it has read the config (:func:`pipeline.batch.cli.cmd_batch`), before it
+imports the batch's own modules (numpy, the runner, the dataset step): those imports and the batch's start-up then
+run beside the warm-up instead of before it. :func:`pipeline.batch.executors.start_local_pool` calls it too (a
+no-op when the forkserver already runs), so a batch started from Python warms up the same way, only later.
+
+The forkserver and the workers it forks inherit :func:`single_thread_env` (one BLAS thread each: the workers are
+the parallelism); this process's environment is as it was once the call returns.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import os
+from collections.abc import Iterator, Mapping, Sequence
+from multiprocessing import forkserver
+from pathlib import Path
+from typing import Any
+
+THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS",
+               "NUMEXPR_NUM_THREADS")
+ZYGOTE = "pipeline.batch.zygote"
+"""The module the forkserver imports first (its warm-up)."""
+
+
+def single_thread_env() -> dict[str, str]:
+    """Environment for worker processes: one BLAS/OpenMP thread each (workers are the parallelism)."""
+    return dict.fromkeys(THREAD_VARS, "1")
+
+
+@contextlib.contextmanager
+def child_env(extra: Mapping[str, str] | None = None) -> Iterator[None]:
+    """Children started inside inherit :func:`single_thread_env` (and ``extra``); this process's environment is
+    restored afterwards."""
+    wanted = {**single_thread_env(), **dict(extra or {})}
+    saved = {k: os.environ.get(k) for k in wanted}
+    os.environ.update(wanted)
+    try:
+        yield
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
+
+def forks_warm_workers() -> bool:
+    """Whether the local pool forks its workers from a warm forkserver here (where the platform has the
+    forkserver start method); otherwise its workers spawn, as every other pool's."""
+    return "forkserver" in multiprocessing.get_all_start_methods()
+
+
+def start_forkserver(config: Mapping[str, Any], sources: Sequence[str | Path]) -> bool:
+    """Start the forkserver, warming itself up for a batch of ``config`` over ``sources``, without waiting for it
+    (nothing when one already runs in this process); False where the platform has no forkserver."""
+    if not forks_warm_workers():
+        return False
+    from pipeline.batch import zygote  # light: its warm-up runs only in the forkserver (the batch spec is unset here)
+
+    with child_env({zygote.ENV: zygote.spec(config, sources)}):
+        multiprocessing.set_forkserver_preload([ZYGOTE])
+        forkserver.ensure_running()
+    return True
+
+
+__all__ = ["THREAD_VARS", "ZYGOTE", "child_env", "forks_warm_workers", "single_thread_env", "start_forkserver"]
