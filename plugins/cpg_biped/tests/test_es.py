@@ -217,3 +217,34 @@ def test_es_restart_from_best_starts_again_from_the_mean_that_walked_most_and_pr
     assert from_walker > 0
     with pytest.raises(ValueError, match="ES parameters"):
         ESConfig(restart_from="random")
+
+
+def test_es_exploit_samples_runs_a_walking_sample_again_then_resumes_its_generation() -> None:
+    """exploit_samples = True (exploit_rate 0, a walk: 0.3 m in the 1 s trial): a generation's sample that walked
+    is run again at once from fresh starts while it walks, the mean unmoved; its first trial that does not walk
+    hands back to the generation's next sample (the mirror image of a pair's first), or to the probe of the new
+    mean if the generation had ended; the re-runs do not count as samples (each generation still updates after
+    popsize samples)."""
+    cfg = ESConfig(popsize=4, walk_distance=0.3, exploit_rate=0.0, exploit_samples=True)
+    reruns = 0
+    for seed in (0, 1):
+        learner = ESLearner(_Logged(), cfg, seed=seed)
+        log = learner.walker.log  # type: ignore[attr-defined]
+        exploited: np.ndarray | None = None
+        for _ in range(60):
+            gen, mean, on_mean = learner.cma.generation, learner.mean.copy(), learner._probe or learner._exploiting
+            samples_before = len(learner._y)
+            _, fell, dist, _ = learner.trial()
+            theta = log[-1][0]
+            walked = not fell and dist >= cfg.walk_distance
+            if exploited is not None:  # a re-run of the walking sample
+                assert np.array_equal(theta, exploited) and np.array_equal(learner.mean, mean)
+                assert len(learner._y) == samples_before and learner.cma.generation == gen
+                reruns += 1
+                exploited = exploited if walked else None
+                if exploited is None:  # handed back: the probe if the generation had ended, else its next sample
+                    assert learner._probe == (len(learner._y) == 0) and not learner._exploiting
+            elif not on_mean and walked:  # a sample that walked: run again next
+                exploited = theta.copy()
+        assert learner.cma.generation >= 2
+    assert reruns > 0

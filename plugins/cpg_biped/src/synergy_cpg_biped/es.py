@@ -64,6 +64,11 @@ class ESConfig:
     SUCCESS_RUN times in a row; 0: never."""
     restart_generations: int = 40
     """Restart likewise after this many generations since the last start; 0: never."""
+    exploit_samples: bool = False
+    """Also exploit a walking sample: a generation's sample that walked (no fall, ≥ ``walk_distance``) is run again
+    at once, from fresh starts, under the mean's rule (``exploit_rate``); its walk already counts towards the 10 in
+    a row, so every walking θ the search finds is a try at the success run, not only the mean. Its re-runs do not
+    enter the update; the generation then goes on (a generation that ended with it probes its new mean after)."""
     restart_from: str = "zero"
     """Where a restart starts: "zero" (θ = 0, the oscillator alone) or "best" (the mean that walked most often
     since it last moved, over the whole run, with σ_init and C = I again, probed at once; θ = 0 while no mean has
@@ -118,6 +123,10 @@ class ESLearner:
         """The start speed of the mean's last trial that did not walk (``generation_start = "mean_failed"``)."""
         self._probe = False
         self._exploiting = False
+        self._sample_theta: FloatArray | None = None
+        """The walking sample under exploitation (``exploit_samples``); None: the exploited θ is the mean."""
+        self._probe_after = False
+        """Whether the mean is probed once the sample's exploitation ends (its generation had ended)."""
         self.exploited = 0
         """Trials that ran the mean (probes and re-runs)."""
         self.restarts = 0
@@ -126,6 +135,7 @@ class ESLearner:
         """The mean that walked most often since it last moved (``restart_from = "best"``) and that count."""
         self._walks_in_a_row = 0
         self._longest_walk = 0
+        self._sample_runs = self._sample_walks = 0
 
     @property
     def mean(self) -> FloatArray:
@@ -147,6 +157,8 @@ class ESLearner:
     def trial(self) -> tuple[float, bool, float, int]:
         """One trial: the mean (a probe or an exploitation re-run) or the generation's next sample."""
         p, w = self.params, self.walker
+        if self._sample_theta is not None:
+            return self._sample_rerun()
         if self._probe or self._exploiting:
             w.set_feedback(self.cma.mean)
             v0 = float(self.rng.uniform(*w.params.v0_range))
@@ -178,7 +190,8 @@ class ESLearner:
                 self._v0 = self._failed_v0
             elif k == 0 or p.shared_start == "pair":
                 self._v0 = float(self.rng.uniform(*w.params.v0_range))
-        w.set_feedback(self.cma.sample(self._z[-1] if k % 2 == 0 else -self._z[-1]))
+        theta = self.cma.sample(self._z[-1] if k % 2 == 0 else -self._z[-1])
+        w.set_feedback(theta)
         ret, fell, dist, n = _rollout(w, self._v0)
         self._y.append(self.objective(fell, dist, n))
         if len(self._y) == p.popsize:
@@ -187,6 +200,24 @@ class ESLearner:
             self._z, self._y = [], []
             self._probe = p.exploit
             self._maybe_restart()
+        if p.exploit_samples and not fell and dist >= p.walk_distance:
+            self._sample_theta, self._probe_after, self._probe = theta, self._probe, False
+            self._sample_runs = self._sample_walks = 1
+        return ret, fell, dist, n
+
+    def _sample_rerun(self) -> tuple[float, bool, float, int]:
+        """One more trial of the walking sample under exploitation (``exploit_samples``), from a fresh start."""
+        p, w = self.params, self.walker
+        assert self._sample_theta is not None
+        w.set_feedback(self._sample_theta)
+        ret, fell, dist, n = _rollout(w, float(self.rng.uniform(*w.params.v0_range)))
+        self.exploited += 1
+        walked = not fell and dist >= p.walk_distance
+        self._sample_runs += 1
+        self._sample_walks += walked
+        rate = (self._sample_walks + 1.0) / (self._sample_runs + 1.0 + p.exploit_prior)
+        if not (walked or (p.exploit_rate > 0 and rate >= p.exploit_rate)):
+            self._sample_theta, self._probe = None, self._probe_after
         return ret, fell, dist, n
 
     def _maybe_restart(self) -> None:
