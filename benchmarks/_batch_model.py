@@ -5,10 +5,12 @@ so the parts can be measured on a busy machine; the model then says what the bat
 ``workers`` worker processes on ``cores`` free cores (``workers <= cores``, ``cores >= 2``), following the batch's
 own structure (:mod:`pipeline.batch.driver`, :mod:`pipeline.batch.zygote`):
 
-1. the batch process's preamble (interpreter, imports), alone;
-2. its start-up (finding and checking the clips) while the pool's forkserver warms up on another core (its
-   interpreter, the plugins, the robot and a short rehearsal retarget: once, whatever the number of workers);
-   then the workers fork from it (each its own start, on its own core): ``max(main, zygote) + fork``;
+1. the batch process's preamble (its interpreter and what it does before it starts the pool's forkserver), alone;
+2. its imports (``main_imports``: those after the forkserver's start, as ``synergy batch`` starts it first thing,
+   :mod:`pipeline.batch.forkserver`; 0 where the preamble holds them) and its start-up (finding and checking the
+   clips) while the pool's forkserver warms up on another core (its interpreter, the plugins, the robot and a short
+   rehearsal retarget: once, whatever the number of workers); then the workers fork from it (each its own start, on
+   its own core): ``max(imports + main, zygote) + fork``;
 3. the dataset step's warm-up (:class:`pipeline.batch.dataset.DatasetWarmup`) from the end of the main start-up,
    on the core the forkserver leaves free; what is left of it when the clips start runs beside them: with fewer
    workers than cores on a free core, otherwise the ``workers + 1`` threads share the cores and the clips lose what
@@ -39,6 +41,7 @@ class BatchParts:
     """The CPU time [s] of each part of a batch (see the module docstring)."""
 
     preamble: float
+    """The batch process until it starts the forkserver (all of its imports where it starts it later)."""
     main_startup: float
     zygote: float
     """The pool's forkserver, from its start to warm (:data:`pipeline.batch.zygote.REPORT` ``cpu_s``)."""
@@ -56,6 +59,8 @@ class BatchParts:
     summary: float
     teardown: float = 0.0
     """The forkserver's stop and the batch process's exit, after the summary."""
+    main_imports: float = 0.0
+    """The batch process's imports after it started the forkserver, before its start-up (beside the warm-up)."""
 
 
 class Schedule(NamedTuple):
@@ -92,10 +97,11 @@ def predict(parts: BatchParts, workers: int, cores: int, warmup: bool = True) ->
     False: the dataset step as without the warm-up (``dataset_cold``, after the clips)."""
     if not 1 <= workers <= cores or cores < 2:
         raise ValueError(f"the model covers 1..cores workers on 2+ cores, got {workers} on {cores} cores")
-    ready = max(parts.main_startup, parts.zygote) + parts.fork
+    main = parts.main_imports + parts.main_startup
+    ready = max(main, parts.zygote) + parts.fork
     plan = schedule(parts.sizes, parts.clips, workers)
     if warmup:
-        left = max(0.0, parts.warmup - (ready - parts.main_startup))  # the forkserver left a core free
+        left = max(0.0, parts.warmup - (ready - main))  # the forkserver left a core free
         clips, rest = overlap(plan.makespan, left, workers, cores)
         dataset = parts.dataset_warm + rest
     else:
@@ -110,14 +116,15 @@ def bound(parts: BatchParts, workers: int, cores: int) -> float:
     """[s] the least wall time any schedule of ``parts`` can take with ``workers`` on ``cores`` free cores: the
     serial parts (preamble, the warm dataset step, summary, teardown) plus the larger of the chain (the start-up
     and a fork, then the clips on ``workers``: no less than the largest clip, nor than their sum over ``workers``)
-    and the CPU time of everything that can run meanwhile (the main start-up, the forkserver, a fork per worker,
-    the dataset warm-up, the clips) over ``cores``."""
+    and the CPU time of everything that can run meanwhile (the main imports and start-up, the forkserver, a fork per
+    worker, the dataset warm-up, the clips) over ``cores``."""
     if not 1 <= workers <= cores:
         raise ValueError(f"the bound covers 1..cores workers, got {workers} on {cores} cores")
     serial = parts.preamble + parts.dataset_warm + parts.summary + parts.teardown
-    ready = max(parts.main_startup, parts.zygote) + parts.fork
+    main = parts.main_imports + parts.main_startup
+    ready = max(main, parts.zygote) + parts.fork
     chain = ready + max(max(parts.clips, default=0.0), sum(parts.clips) / workers)
-    spread = (parts.main_startup + parts.zygote + workers * parts.fork + parts.warmup + sum(parts.clips)) / cores
+    spread = (main + parts.zygote + workers * parts.fork + parts.warmup + sum(parts.clips)) / cores
     return round(serial + max(chain, spread), 3)
 
 
@@ -136,10 +143,11 @@ def for_goal(parts: BatchParts, one_worker_s: float, cores: int, goal: float = 1
     """
     needed = one_worker_s / goal
     serial = parts.preamble + parts.dataset_warm + parts.summary + parts.teardown
-    ready = max(parts.main_startup, parts.zygote) + parts.fork
+    main = parts.main_imports + parts.main_startup
+    ready = max(main, parts.zygote) + parts.fork
     total = sum(parts.clips)
     most = max(max(parts.clips, default=0.0), total / 2)
-    spread = parts.main_startup + parts.zygote + 2 * parts.fork + parts.warmup + total
+    spread = main + parts.zygote + 2 * parts.fork + parts.warmup + total
     return {"needed_2_workers_s": round(needed, 3), "bound_2_workers_s": bound(parts, 2, cores),
             "chain_2_workers_s": round(serial + ready + most, 3),
             "cpu_to_cut_s": round(max(0.0, spread - cores * (needed - serial)), 3),

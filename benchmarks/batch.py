@@ -36,12 +36,15 @@ iteration and no plots; the dataset step fits the default features (``pca``) ove
   a measured figure counts only when both runs were quiet (``quiet``, see
   :mod:`benchmarks._load`); otherwise the row says the quiet measurement is missing.
 * ``import_costs``: where the serial start-up and the warm-up go, in CPU s in a fresh interpreter (bytecode cache
-  on, each step's marginal cost after the ones before it): the forkserver's steps in its order (the plugin
-  registry, the robot with Pinocchio and MuJoCo, numba, SciPy's linalg, the IK package, SciPy's ndimage for the
-  stance detection, the first rehearsal retarget, which loads numba's cached IK kernels, and a second one: the
-  rehearsal's own work), then the dataset warm-up's (SciPy's stats, which scikit-learn imports, scikit-learn's
-  decomposition, Matplotlib's figure and pyplot, the features plugin's plot module). Every one of them is used by
-  the work that follows (the workers load no scikit-learn or Matplotlib): they are costs to amortise, not waste.
+  on, each step's marginal cost after the ones before it): the forkserver's steps in its order (MuJoCo without its
+  OpenGL back end, :func:`pipeline.batch.zygote.import_mujoco_headless`; the plugin registry, the robot with
+  Pinocchio, numba, SciPy's linalg, which numba imports for its BLAS check as it loads a kernel, the IK package,
+  the first rehearsal retarget, which loads numba's cached kernels, each listed with its CPU time in
+  ``rehearsal_kernels_s`` (the first holds numba's one-off target set-up), and a second one: the rehearsal's own
+  work), the heavy libraries and SciPy modules a worker then holds, then the dataset warm-up's steps (SciPy's
+  stats, which scikit-learn imports, scikit-learn's decomposition, Matplotlib's figure and pyplot, the features
+  plugin's plot module). Every one of them is used by the work that follows (the workers load no scikit-learn,
+  Matplotlib or SciPy's ndimage): they are costs to amortise, not waste.
 * ``scheduling_overhead_per_clip``: the marginal cost of one more (no-op) task through a pool: (time of N2 − time
   of N1 tasks) / (N2 − N1).
 
@@ -109,11 +112,16 @@ print(json.dumps({"import_s": t1 - t0, "registry_s": time.perf_counter() - t1, "
 _BATCH = """
 import json, os, resource, sys, time
 from pathlib import Path
-import pipeline.batch.driver as driver
-from pipeline.batch import BatchOptions, run_batch
+from pipeline.batch.forkserver import start_forkserver
 from pipeline.batch.teardown import freeze_at_exit
 
 paths, config, out, workers, executor, heavy = json.loads(sys.argv[1])
+freeze_at_exit()  # as synergy batch does (pipeline.batch.cli), first thing
+if executor == "local":
+    start_forkserver(config, paths)  # as synergy batch does: before it imports the batch's modules
+preamble_cpu = time.process_time()
+import pipeline.batch.driver as driver
+from pipeline.batch import BatchOptions, run_batch
 seen = {}
 def handed_over(run):
     def wrapped(*args, **kwargs):
@@ -127,9 +135,8 @@ def cpu_of(pid):
     return sum(int(v) for v in text[text.rindex(")") + 2:].split()[11:15]) / os.sysconf("SC_CLK_TCK")
 
 if __name__ == "__main__":
-    freeze_at_exit()  # as synergy batch does (pipeline.batch.cli)
     options = BatchOptions(executor=executor, workers=workers, progress=False)
-    preamble_cpu = time.process_time()
+    imports_cpu = time.process_time() - preamble_cpu
     result = run_batch([Path(p) for p in paths], config, Path(out), options)
     # End the local pool's forkserver and reap it, so its CPU and its workers' (it reaps them) are this child's,
     # counted by the benchmark's load window; left to exit on its own, it is an orphan nobody accounts for.
@@ -145,7 +152,8 @@ if __name__ == "__main__":
     reaped, me = resource.getrusage(resource.RUSAGE_CHILDREN), resource.getrusage(resource.RUSAGE_SELF)
     print(json.dumps({"rows": result.rows, "failed": len(result.failed), "seconds": result.seconds,
                       "phases": result.phases, "phases_cpu": result.phases_cpu, "warmup": result.warmup,
-                      "preamble_cpu": preamble_cpu, "dataset": result.dataset.get("status"),
+                      "preamble_cpu": preamble_cpu, "imports_cpu": imports_cpu,
+                      "dataset": result.dataset.get("status"),
                       "main_heavy_at_handover": seen.get("heavy"), "forkserver_stop": stop,
                       "cpu_at_end": me.ru_utime + me.ru_stime + reaped.ru_utime + reaped.ru_stime,
                       "printed_at": time.time()}), flush=True)
@@ -284,7 +292,7 @@ def _throughput(executor: str, workers: int, out: Path, cache: Path, paths: list
             "clips": len(rows), "frames": sum(r["frames"] for r in rows), "seconds": round(wall, 3),
             "clips_per_s": round(len(rows) / wall, 3),
             "phases_s": {k: round(v, 3) for k, v in result["phases"].items()},
-            "main_cpu_s": {"preamble": round(result["preamble_cpu"], 3),
+            "main_cpu_s": {"preamble": round(result["preamble_cpu"], 3), "imports": round(result["imports_cpu"], 3),
                            **{k: round(v, 3) for k, v in result["phases_cpu"].items()}},
             "dataset_warmup": result["warmup"],
             "worker_seconds": round(sum(r["seconds"] for r in rows), 3),
@@ -324,7 +332,8 @@ def _parts(one: dict[str, Any], out: Path, cache: Path, paths: list[str], config
         assert dataset[label]["status"] == "ok", dataset[label]
     frames, clips = [int(r["frames"]) for r in rows], [float(r["cpu_seconds"]) for r in rows]
     per_frame, per_clip = np.polyfit(np.array(frames, dtype=float), np.array(clips), 1)
-    parts = BatchParts(preamble=one["main_cpu_s"]["preamble"], main_startup=one["main_cpu_s"]["main_startup"],
+    parts = BatchParts(preamble=one["main_cpu_s"]["preamble"], main_imports=one["main_cpu_s"]["imports"],
+                       main_startup=one["main_cpu_s"]["main_startup"],
                        zygote=pool["zygote"]["cpu_s"], fork=pool["fork"], frames=tuple(frames),
                        sizes=tuple(clip_bytes(r["source"]) or 0 for r in rows), clips=tuple(clips),
                        warmup=dataset["warm"]["warmup"]["cpu_s"],
@@ -387,27 +396,39 @@ def _cost_model(parts: BatchParts, one: dict[str, Any], two: dict[str, Any]) -> 
 _IMPORTS = """
 import json, sys, time
 from pathlib import Path
-config, rehearsal = json.loads(sys.argv[1])
+config, rehearsal, heavy = json.loads(sys.argv[1])
 costs = {}
 def step(name, stmt):
     cpu = time.process_time()
     exec(stmt, globals())
     costs[name] = round(time.process_time() - cpu, 3)
 step("numpy", "import numpy")
+step("mujoco_headless", "from pipeline.batch.zygote import import_mujoco_headless; import_mujoco_headless()")
 step("plugin_registry", "from pipeline.batch.worker import registry_for; registry_for(config)")
 step("robot_pinocchio_mujoco", "from pipeline.robot import load_robot; load_robot(config['run']['robot'])")
 step("numba", "import numba")
 step("scipy_linalg", "import scipy.linalg")
 step("ik_package", "import pipeline.robot.ik")
-step("scipy_ndimage", "import scipy.ndimage")
+import numba.core.dispatcher as dispatcher
+kernels, compile = {}, dispatcher.Dispatcher.compile
+def timed(self, sig):  # each compiled kernel the rehearsal loads (from numba's cache), and its CPU time
+    cpu = time.process_time()
+    try:
+        return compile(self, sig)
+    finally:
+        name = f"{self.py_func.__module__}.{self.py_func.__qualname__}"
+        kernels[name] = round(kernels.get(name, 0.0) + time.process_time() - cpu, 3)
+dispatcher.Dispatcher.compile = timed
 step("rehearsal_first", "from pipeline.batch.zygote import rehearse; rehearse(Path(rehearsal), config)")
 step("rehearsal_again", "rehearse(Path(rehearsal), config)")
+worker = sorted({m.split(".")[0] for m in sys.modules} & set(heavy))
+scipy_modules = sorted(m for m in sys.modules if m.startswith("scipy.") and "._" not in m)
 step("scipy_stats", "import scipy.stats")
 step("sklearn_decomposition", "import sklearn.decomposition")
 step("matplotlib_figure", "import matplotlib; matplotlib.use('Agg'); import matplotlib.figure")
 step("matplotlib_pyplot", "import matplotlib.pyplot")
 step("features_plot", "import plugins.features.plot")
-print(json.dumps(costs))
+print(json.dumps({"costs": costs, "kernels": kernels, "worker_heavy": worker, "worker_scipy": scipy_modules}))
 """
 
 
@@ -417,12 +438,16 @@ def _import_costs(cache: Path, paths: list[str], config: Mapping[str, Any]) -> d
 
     window = open_window()
     rehearsal = smallest_clip(paths, config)
-    costs, _ = _python(_IMPORTS, json.dumps([dict(config), str(rehearsal)]), env=_env(cache))
+    found, _ = _python(_IMPORTS, json.dumps([dict(config), str(rehearsal), HEAVY]), env=_env(cache))
+    costs = found["costs"]
     names = list(costs)
     split = names.index("rehearsal_again") + 1
     return {"benchmark": "batch", "figure": "import_costs", "unit": "CPU seconds", "steps": costs,
             "forkserver_steps_s": round(sum(costs[k] for k in names[1:split]), 3),
-            "warmup_imports_s": round(sum(costs[k] for k in names[split:]), 3), **window.close()}
+            "warmup_imports_s": round(sum(costs[k] for k in names[split:]), 3),
+            "rehearsal_kernels_s": found["kernels"], "kernels_s": round(sum(found["kernels"].values()), 3),
+            "worker_heavy_modules": found["worker_heavy"], "worker_scipy_modules": found["worker_scipy"],
+            **window.close()}
 
 
 def _overhead(executor: str, out: Path) -> dict[str, Any]:

@@ -60,6 +60,28 @@ def test_predict_adds_the_parts_as_the_batch_runs_them() -> None:
         predict(parts(), 3, 2)
 
 
+def test_imports_after_the_forkservers_start_run_beside_its_warm_up() -> None:
+    # 0.3 s of the 0.5 s preamble moved after the forkserver's start: the main's 0.5 s (imports and start-up) fit
+    # in the forkserver's 1.5 s, so the batch is 0.3 s shorter with 1 or 2 workers
+    moved = parts(preamble=0.2, main_imports=0.3)
+    for workers in (1, 2):
+        before, after = predict(parts(), workers, 2), predict(moved, workers, 2)
+        assert after["startup"] == pytest.approx(1.55) and after["preamble"] == pytest.approx(0.2)
+        # the warm-up (from the main start-up's end) then has 0.3 s less of the forkserver's time on the free core
+        if workers == 1:
+            assert after["total"] == pytest.approx(before["total"] - 0.3)
+        else:
+            assert after["clips"] == pytest.approx(before["clips"] + 0.3 / 2)
+            assert after["total"] == pytest.approx(before["total"] - 0.3 + 0.15)
+    # imports longer than the forkserver's warm-up: the workers wait for the main process
+    slow = parts(preamble=0.2, main_imports=1.6)
+    assert predict(slow, 1, 2)["startup"] == pytest.approx(1.6 + 0.2 + 0.05)
+    # the bound: the imports count among the CPU beside the clips, and in the chain only past the forkserver
+    even = parts(clips=(4.0, 4.0, 4.0), preamble=0.2, main_imports=0.3)
+    assert bound(even, 2, 2) == pytest.approx(0.7 + (0.3 + 0.2 + 1.5 + 0.1 + 2.0 + 12.0) / 2)
+    assert for_goal(even, 17.0, 2)["fixed_s"] == pytest.approx(0.7 + 1.55)
+
+
 def test_the_teardown_follows_the_summary_whatever_the_workers() -> None:
     one, two = predict(parts(teardown=0.3), 1, 2), predict(parts(teardown=0.3), 2, 2)
     assert one["teardown"] == two["teardown"] == pytest.approx(0.3)
