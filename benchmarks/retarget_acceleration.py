@@ -11,6 +11,11 @@ its output (as ``benchmarks.retarget_quality``), with its torque relief's counts
 
     python -m benchmarks.retarget_acceleration [robot=hoap2|g1] [clips=A.c3d,B.bvh] [--search]
                                                [acceleration_limit=200 ...] [active_set=exact ...]
+                                               [held_line_search=5 ...]
+
+At the found scale (``--search``) the row also gives the held soles' largest distance, the skate, penetration, limit
+violations and reachable RMS there, the frames whose step the held line search shrank or refused
+(:mod:`pipeline.robot.ik.held_search`) and the search's CPU seconds.
 """
 
 from __future__ import annotations
@@ -26,26 +31,32 @@ from pipeline.stages import StageContext
 from plugins.riley import RileyConfig, RileyRetargeter
 
 
-def _setting(text: str) -> dict[str, float | str]:
-    """``NAME=VALUE[,NAME=VALUE]``: each value a number where it reads as one, else a string (``active_set=exact``)."""
-    out: dict[str, float | str] = {}
+def _setting(text: str) -> dict[str, float | int | str]:
+    """``NAME=VALUE[,NAME=VALUE]``: each value an integer or a number where it reads as one, else a string
+    (``active_set=exact``, ``held_line_search=5``)."""
+    out: dict[str, float | int | str] = {}
     for key, value in (item.split("=", 1) for item in text.split(",") if item):
         try:
-            out[key] = float(value)
+            out[key] = int(value)
         except ValueError:
-            out[key] = value
+            try:
+                out[key] = float(value)
+            except ValueError:
+                out[key] = value
     return out
 
 
-def _search(motion: Any, robot_name: str, options: dict[str, float | str]) -> dict[str, Any]:
+def _search(motion: Any, robot_name: str, options: dict[str, float | int | str]) -> dict[str, Any]:
     """The time-scale search (``time_scale = 0``) with ``options``: the scale found, the tries' needs, the hardware
     preflight's velocity / torque verdict (ZMP left out) on its output, and that output's held soles."""
     from pipeline.bridge.preflight import Limits, preflight
     from pipeline.errors import InputError
     from pipeline.robot import load_robot
 
+    cpu = time.process_time()
     found = RileyRetargeter(RileyConfig(plot=False, **{**options, "time_scale": 0.0})).retarget(  # type: ignore[arg-type]
         motion, StageContext(robot_name=robot_name, show_progress=False))
+    cpu = time.process_time() - cpu
     robot = load_robot(robot_name)
     try:
         preflight(found, robot, Limits(velocity=robot.velocity_limits, effort=robot.effort_limits, check_zmp=False))
@@ -57,9 +68,16 @@ def _search(motion: Any, robot_name: str, options: dict[str, float | str]) -> di
                 None if t["time_scale_needed"] is None else round(t["time_scale_needed"], 2)
                 for t in rep["time_scale_search"]],
             "preflight": verdict, "held_soles_off_at_scale": rep["held_soles"]["frames_off"],
+            "held_soles_max_off_at_scale_mm": round(rep["held_soles"]["max_off_mm"], 2),
             "unheld_at_scale": rep["active_set"].get("unheld_frames"),
+            "line_search_at_scale": {k: rep["active_set"].get(f"line_search_{k}_frames")
+                                     for k in ("shrunk", "refused")},
+            "skate_at_scale_mm": round(rep["foot_skate_mean_mm"], 3),
+            "penetration_at_scale_mm": round(rep["penetration_max_mm"], 3),
+            "violations_at_scale": rep["joint_limit_violations"],
+            "reachable_rms_at_scale_cm": round(rep["reach"]["reachable_rms_m"] * 100, 3) if "reach" in rep else None,
             "relief_at_scale": {k: v for k, v in rep.get("torque_relief", {}).items() if not k.endswith("ranges")},
-            "rms_at_scale_cm": round(rep["keypoint_rms_m"] * 100, 3)}
+            "rms_at_scale_cm": round(rep["keypoint_rms_m"] * 100, 3), "cpu_s_search": round(cpu, 2)}
 
 
 def run(robot_name: str = "hoap2", settings: tuple[str, ...] = ("", "acceleration_limit=200"),

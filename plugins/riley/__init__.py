@@ -157,6 +157,10 @@ class RileyConfig:
     active_set: str = "passes"
     """The IK step's box active set (:attr:`pipeline.robot.ik.IKConfig.active_set`): "passes", or "exact" (keeps the
     held soles every step, relaxing the velocity bound first; the report's ``active_set`` counts the frames)."""
+    held_line_search: int = 0
+    """[1] Halvings of an IK step whose pose holds the held soles worse than the pose it left (the least-violating
+    step length taken where none holds them as well: :mod:`pipeline.robot.ik.held_search`; the report's
+    ``active_set`` counts the frames); 0: off."""
     stance_speed: float = 0.35
     """[m/s] A foot is in stance while its heel-toe centre moves slower than this horizontally ..."""
     stance_height: float = 0.06
@@ -177,7 +181,7 @@ class RileyConfig:
         check_video_options("retarget", self.video_width, self.video_height, self.video_fps)
         check_ranges(self, at_least_one=("iterations",), positive=("stance_speed", "stance_height"),
                      nonnegative=("foot_weight", "swing_foot_weight", "pelvis_orientation_weight", "smoothness",
-                                  "damping", "velocity_limit", "twist_weight", "acceleration",
+                                  "damping", "velocity_limit", "twist_weight", "acceleration", "held_line_search",
                                   "acceleration_limit", "touchdown_time", "limb_reach", "flight_tilt"))
         if self.refine_time_scale < 0:
             raise option_error("refine_time_scale", self.refine_time_scale, "must be >= 0 (0: no refinement)")
@@ -296,7 +300,8 @@ class RileyRetargeter(Retargeter):
         ik = FrameIK(robot, frames + sole_frames, [*sole_frames, pelvis_frame], q_stand,
                      FrameIKConfig(iterations=cfg.iterations, smoothness=cfg.smoothness, damping=cfg.damping,
                                    velocity_limit=vmax, acceleration=cfg.acceleration,
-                                   acceleration_limit=cfg.acceleration_limit, active_set=cfg.active_set))
+                                   acceleration_limit=cfg.acceleration_limit, active_set=cfg.active_set,
+                                   held_line_search=cfg.held_line_search))
         ik.set_posture_weights({j: cfg.twist_weight for j in _posture_joints(robot)})
         hx, hy = robot.description.feet.sole_size[0] / 2, robot.description.feet.sole_size[1] / 2
         corners = np.array([[hx, hy, 0.0], [-hx, hy, 0.0], [-hx, -hy, 0.0], [hx, -hy, 0.0]])

@@ -93,11 +93,23 @@ class HeldSoles:
         """The frames whose pins no pose within the joint limits holds: met in the least-squares sense."""
         self.settled: list[int] = []
         """The frames :meth:`settle` solved again with the held soles weighted."""
+        self.shrunk: list[int] = []
+        """The frames a step of which the IK's held line search shrank (``held_line_search``)."""
+        self.refused: list[int] = []
+        """The frames a step of which the held line search refused (no step length held the soles as well: the
+        least-violating one taken)."""
         self._before = ik.relaxed()
+        self._held_before = ik.held_counts()
 
     def record(self, t: int, pins: np.ndarray, held: np.ndarray) -> None:
         """Frame ``t`` solved: its pins (2, 3) and held soles (2,) bool; the IK's relaxations since the last call."""
         self.pins[t], self.held[t] = pins, held
+        held_now = self.ik.held_counts()
+        if held_now[0] > self._held_before[0]:
+            self.shrunk.append(t)
+        if held_now[1] > self._held_before[1]:
+            self.refused.append(t)
+        self._held_before = held_now
         if self.mode != "exact":  # the passes relax nothing (their cycling step is what held_soles measures)
             return
         now = self.ik.relaxed()
@@ -126,6 +138,7 @@ class HeldSoles:
         again = self.ik.solve(q_prev, soft, q_prev, dt=dt, iterations=iterations, q_before=q_before)
         self.settled.append(t)
         self._before = self.ik.relaxed()
+        self._held_before = self.ik.held_counts()
         return again
 
     def report(self, sole_pos: np.ndarray, tolerance: float = TOLERANCE) -> dict[str, object]:
@@ -142,4 +155,7 @@ class HeldSoles:
                                "velocity_relaxed_ranges": ranges(velocity, 10), "pins_relaxed_frames": int(pins.size),
                                "pins_relaxed_ranges": ranges(pins, 10), "unheld_frames": int(unheld.size),
                                "unheld_ranges": ranges(unheld, 10), "settled_frames": len(self.settled),
-                               "settled_ranges": ranges(np.array(self.settled, dtype=int), 10)}}
+                               "settled_ranges": ranges(np.array(self.settled, dtype=int), 10),
+                               "line_search_shrunk_frames": len(self.shrunk),
+                               "line_search_refused_frames": len(self.refused),
+                               "line_search_refused_ranges": ranges(np.array(self.refused, dtype=int), 10)}}

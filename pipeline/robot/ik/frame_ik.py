@@ -83,6 +83,9 @@ class FrameIKConfig:
     active_set: str = "passes"
     """Each step's box: "passes" or "exact" (:attr:`pipeline.robot.ik.solver.IKConfig.active_set`; "exact" keeps the
     held soles, relaxing the velocity bound first; :meth:`FrameIK.relaxed` counts the relaxed steps)."""
+    held_line_search: int = 0
+    """Halvings of a step whose pose holds the held soles (the hard rows) worse than the pose it left
+    (:attr:`pipeline.robot.ik.solver.IKConfig.held_line_search`; :meth:`FrameIK.held_counts` counts them); 0: off."""
 
 
 @dataclass(frozen=True)
@@ -213,7 +216,8 @@ class FrameIK:
             self._predict(q_prev, q_before, dt)
         if n_iter not in self._configs:
             self._configs[n_iter] = IKConfig(iterations=n_iter, release_bounds=self.config.release_bounds,
-                                             compiled=self.config.compiled, active_set=self.config.active_set)
+                                             compiled=self.config.compiled, active_set=self.config.active_set,
+                                             held_line_search=self.config.held_line_search)
         return self.problem.solve(q, self._configs[n_iter], residuals=False).q
 
     def _weight_rows(self) -> Vec | None:
@@ -249,6 +253,15 @@ class FrameIK:
 
         stats = self.problem.exact_stats
         return int(stats[VELOCITY_RELAXED]), int(stats[PINS_RELAXED])
+
+    def held_counts(self) -> tuple[int, int]:
+        """The steps of the current problem so far that the held line search shrank, and that it refused
+        (:data:`pipeline.robot.ik.held_search.SHRUNK`, ``REFUSED``; 0, 0 without it); compare before and after a
+        :meth:`solve` for that frame's."""
+        from pipeline.robot.ik.held_search import REFUSED, SHRUNK
+
+        stats = self.problem.held_stats
+        return int(stats[SHRUNK]), int(stats[REFUSED])
 
     def lowest_corner(self, q: Vec) -> float:
         """[m] height of the lowest floor corner at ``q`` (inf without corners)."""

@@ -43,7 +43,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from pipeline.errors import InputError
-from pipeline.robot.ik import active_set, box, compiled_active_set, compiled_step
+from pipeline.robot.ik import active_set, box, compiled_active_set, compiled_step, held_search
 from pipeline.robot.ik.box import box_solve as box_solve  # the public box solve, as before
 from pipeline.robot.ik.constraints import (
     AccelerationBounds,
@@ -84,11 +84,20 @@ class IKConfig:
     step that can break the hard rows); "exact", the warm-started primal active set of :mod:`.active_set`, which
     keeps the hard rows, relaxing the velocity bound first where the box and they cannot all hold
     (``release_bounds`` is then unused; :attr:`IKProblem.exact_stats` counts the relaxed steps)."""
+    held_line_search: int = 0
+    """Halvings a step may take where the pose it reaches holds the hard rows worse than the pose it left
+    (:mod:`.held_search`: α = 1, ½, … tried, each corrected back onto the rows where needed; :attr:`IKProblem.
+    held_stats` counts them); 0: every step taken whole, as before."""
+    held_tolerance: float = held_search.TOLERANCE
+    """[m, rad] The line search's tolerance: a hard row's violation up to this never shrinks a step."""
 
     def __post_init__(self) -> None:
         if self.iterations < 0 or not (self.tolerance is None or self.tolerance >= 0) or not self.max_step > 0:
             raise InputError(f"IKConfig: iterations = {self.iterations} must be >= 0, tolerance = {self.tolerance} "
                              f">= 0 and max_step = {self.max_step} rad > 0")
+        if self.held_line_search < 0 or not self.held_tolerance >= 0:
+            raise InputError(f"IKConfig: held_line_search = {self.held_line_search} must be >= 0 and held_tolerance "
+                             f"= {self.held_tolerance} >= 0")
         if self.active_set not in ACTIVE_SETS:
             raise InputError(f"IKConfig: active_set = {self.active_set!r} must be one of {', '.join(ACTIVE_SETS)}")
 
@@ -165,6 +174,7 @@ class IKProblem:
         self._unbounded = (np.full(nv - 6, -np.inf), np.full(nv - 6, np.inf))  # copied: a box's start
         self._weights_seen = -1  # weights_set() when the stacked tasks last shared self._weights
         self._diag_kept: tuple[tuple[object, ...], _Diagonal] | None = None  # _diagonal_terms' last (key, terms)
+        self._held: held_search.HeldSearch | None = None  # made on the first solve with a held line search
 
     def solve(self, q: Vec, config: IKConfig = IKConfig(), residuals: bool = True) -> IKResult:
         """Start at ``q`` (nq) and step towards the tasks under the constraints (module docstring);
@@ -184,6 +194,7 @@ class IKProblem:
         converging_diag = [e for t, e in self._diagonal if t.converge] if tol is not None else []
         for group in groups:
             group.load_targets()
+        search = self._held_search(config.held_line_search, hard_rows)
         for it in range(config.iterations + int(tol is not None)):
             kin.update(q)
             for group in groups:
@@ -195,6 +206,8 @@ class IKProblem:
                                   default=0.0))
                 if error < tol or it == config.iterations:
                     break
+            if search is not None:
+                search.measure_start(q)
             lo_c, hi_c = lo_q, hi_q  # the box the step is clipped into
             if config.active_set == "exact":
                 lo_p, hi_p = self._position_box()
@@ -211,6 +224,10 @@ class IKProblem:
                 biggest = float(np.max(np.abs(dq[6:][free_j]), initial=0.0))
                 if biggest > config.max_step:
                     dq *= config.max_step / biggest
+            if search is not None:
+                q = search.advance(q, dq, lo_c, hi_c, config.held_line_search, config.held_tolerance, self._moved)
+                steps += 1
+                continue
             q = pin.integrate(kin.model, q, dq)
             if self._all_free:  # np.clip's arithmetic, without its wrapper
                 joints = q[7:]
@@ -228,6 +245,32 @@ class IKProblem:
                 q[2] -= lowest
         kept = tuple(e.copy() for _, _, e in self._views) if residuals else ()
         return IKResult(q=q, steps=steps, error=error, residuals=kept)
+
+    @property
+    def held_stats(self) -> NDArray[np.int64]:
+        """The held line search's counts (:data:`.held_search.STATS`: steps searched, shrunk, refused), over every
+        solve of this problem with ``IKConfig.held_line_search`` (zeros before one)."""
+        return self._held.stats if self._held is not None else np.zeros(held_search.STATS, dtype=np.int64)
+
+    def _held_search(self, halvings: int, hard_rows: NDArray[np.intp]) -> held_search.HeldSearch | None:
+        """The line search laid out on this solve's hard tasks, or None (off, or no hard stacked task)."""
+        if not halvings or not hard_rows.size:
+            return None
+        if self._held is None:
+            self._held = held_search.HeldSearch(self.kin)
+        np.logical_not(self.fixed, out=self._held.free, casting="unsafe")
+        return self._held if self._held.start([t for t in self._stacked if t.hard]) else None
+
+    def _moved(self, q: Vec, dq: Vec, lo_c: Vec, hi_c: Vec) -> Vec:
+        """``q ⊕ dq`` with the free joints clipped into ``[lo_c, hi_c]`` (a new array), as :meth:`solve` steps."""
+        q = pin.integrate(self.kin.model, q, dq)
+        free_j = self._free_j
+        if self._all_free:
+            joints = q[7:]
+            np.minimum(np.maximum(joints, lo_c, out=joints), hi_c, out=joints)
+        else:
+            q[7:][free_j] = np.clip(q[7:][free_j], lo_c[free_j], hi_c[free_j])
+        return q
 
     def stacked_weights(self) -> Vec:
         """(M,) the stacked (non-diagonal) tasks' row weights, in the tasks' order, as one array the tasks keep
