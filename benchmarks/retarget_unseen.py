@@ -34,6 +34,7 @@ beyond it, ``any`` the frames with any joint at a limit (the issue's "joint at a
 summary counts the rows meeting every target and, per target, the rows missing it.
 
     python -m benchmarks.retarget_unseen [frames=1500] [only=SUBSTRING] [json=1] [limb_reach=SHARE]
+        [trunk_lean_share=SHARE]
 
 ``frames`` caps each clip's length (the first frames; 0: whole clips), ``only`` keeps the rows whose name holds
 the substring, ``json=1`` prints one JSON line per row instead of the table (with the reach report's split of the
@@ -278,9 +279,10 @@ def variants(frames: int) -> Iterator[Variant]:
         yield plain(name, "speed-2x", lambda m: resampled(m, 2.0))
 
 
-def evaluate(motion: Motion, marker_set: str, limb_reach: float | None = None) -> dict[str, Any]:
-    """Retarget (``time_scale = 0``; riley's ``limb_reach`` where given, else its default), preflight, and the
-    row's figures and targets met."""
+def evaluate(motion: Motion, marker_set: str, limb_reach: float | None = None,
+             options: dict[str, float] | None = None) -> dict[str, Any]:
+    """Retarget (``time_scale = 0``; riley's ``limb_reach`` and the other ``options`` where given, else its
+    defaults), preflight, and the row's figures and targets met."""
     from pipeline.bridge.preflight import Limits, preflight
     from pipeline.robot import load_robot
     from plugins.riley import RileyConfig, RileyRetargeter
@@ -290,6 +292,8 @@ def evaluate(motion: Motion, marker_set: str, limb_reach: float | None = None) -
     cfg = RileyConfig(plot=False, time_scale=0.0, marker_set=marker_set)
     if limb_reach is not None:
         cfg = dataclasses.replace(cfg, limb_reach=limb_reach)
+    for key, value in (options or {}).items():
+        cfg = dataclasses.replace(cfg, **{key: value})  # type: ignore[arg-type]
     traj = RileyRetargeter(cfg).retarget(motion, ctx)
     rep = traj.report
     try:
@@ -329,7 +333,8 @@ def evaluate(motion: Motion, marker_set: str, limb_reach: float | None = None) -
     return row
 
 
-def run(frames: int = 1500, only: str = "", limb_reach: float | None = None) -> Iterator[dict[str, Any]]:
+def run(frames: int = 1500, only: str = "", limb_reach: float | None = None,
+        options: dict[str, float] | None = None) -> Iterator[dict[str, Any]]:
     with tempfile.TemporaryDirectory(prefix="retarget_unseen_") as tmp:
         for variant in variants(frames):
             if only and only not in variant.name:
@@ -337,7 +342,7 @@ def run(frames: int = 1500, only: str = "", limb_reach: float | None = None) -> 
             start = time.perf_counter()
             try:
                 motion, marker_set = variant.make(Path(tmp))
-                row = evaluate(motion, marker_set, limb_reach)
+                row = evaluate(motion, marker_set, limb_reach, options)
             except SynergyError as err:  # the clip is refused: one line, a miss of every target
                 row = {"error": str(err).splitlines()[0], "met": dict.fromkeys(TARGETS, False)}
             yield {"variant": variant.name, **row, "wall_s": time.perf_counter() - start}
@@ -374,7 +379,8 @@ def main(args: list[str]) -> None:
               f"{'floor':>6} {'ts':>4} verdict", flush=True)
     rows = []
     limb_reach = float(opts["limb_reach"]) if "limb_reach" in opts else None
-    for row in run(frames, only, limb_reach):
+    options = {k: float(opts[k]) for k in ("trunk_lean_share",) if k in opts}
+    for row in run(frames, only, limb_reach, options):
         rows.append(row)
         print(json.dumps(row) if as_json else table_row(row), flush=True)
     ok = sum(all(r["met"].values()) for r in rows)

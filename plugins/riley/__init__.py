@@ -48,6 +48,7 @@ from plugins.riley.scaling import human_lengths, robot_lengths, scale_keypoints
 from plugins.riley.torque import TorqueRelief
 from plugins.riley.touchdown import TouchdownBlend, release_weights
 from plugins.riley.trunk import trunk_model
+from plugins.riley.trunk_lean import TrunkLean, chest_targets
 
 if TYPE_CHECKING:  # the IK, feasibility and the model pull Pinocchio, MuJoCo and SciPy: imported by retarget()
     from pipeline.robot import feasibility
@@ -86,6 +87,14 @@ class RileyConfig:
     180: never."""
     pelvis_orientation_weight: float = 0.05
     """[1] Weight of the pelvis orientation task (relative to the keypoint positions' 1): a light pull only."""
+    trunk_lean_share: float = 0.0
+    """[1] In a frame that starts with a joint of a grounded leg at a position limit, this share of the pelvis
+    orientation task's weight goes to the robot's chest frame instead (:mod:`plugins.riley.trunk_lean`: the human's
+    trunk lean then falls partly to the robot's waist; the report's ``trunk_lean`` counts the frames); 0: never (the
+    pelvis carries the whole lean; no chest task is set up, the output as before). Opt-in: on HOAP-2 0.5 takes the
+    jump twist's reachable RMS at the time scale found from 1.56 to 1.32 cm and the breakdance's from 2.27 to 2.20,
+    but the time scales found from 12.9 to 17.1 and 30.2 to 33.8 (torque; 1.0: 13.7 and 31.3, but karate 8.7 -> 10.5
+    and the squat 1.0 -> 1.8); figures in :mod:`plugins.riley.trunk_lean`."""
     weights: dict[str, float] = field(default_factory=dict)
     """Overrides of the keypoint position weights, e.g. {head = 0.0}."""
     iterations: int = 2
@@ -182,7 +191,10 @@ class RileyConfig:
         check_ranges(self, at_least_one=("iterations",), positive=("stance_speed", "stance_height"),
                      nonnegative=("foot_weight", "swing_foot_weight", "pelvis_orientation_weight", "smoothness",
                                   "damping", "velocity_limit", "twist_weight", "acceleration", "held_line_search",
-                                  "acceleration_limit", "touchdown_time", "limb_reach", "flight_tilt"))
+                                  "acceleration_limit", "touchdown_time", "limb_reach", "flight_tilt",
+                                  "trunk_lean_share"))
+        if self.trunk_lean_share > 1:
+            raise option_error("trunk_lean_share", self.trunk_lean_share, "must be between 0 and 1")
         if self.refine_time_scale < 0:
             raise option_error("refine_time_scale", self.refine_time_scale, "must be >= 0 (0: no refinement)")
         if self.torque_margin != "auto" and not (isinstance(self.torque_margin, float | int)
@@ -295,9 +307,10 @@ class RileyRetargeter(Retargeter):
         frames = [robot.keypoint_frame(k) for k in point_kps]
         sole_frames = [robot.keypoint_frame("left_foot"), robot.keypoint_frame("right_foot")]
         pelvis_frame = robot.keypoint_frame("pelvis")
+        lean_frames = [robot.keypoint_frame("chest")] if cfg.trunk_lean_share > 0 and "chest" in targets else []
         v_limit = cfg.velocity_limit or robot.description.velocity_limit
         vmax = feasibility.planning_velocity(v_limit)
-        ik = FrameIK(robot, frames + sole_frames, [*sole_frames, pelvis_frame], q_stand,
+        ik = FrameIK(robot, frames + sole_frames, [*sole_frames, pelvis_frame, *lean_frames], q_stand,
                      FrameIKConfig(iterations=cfg.iterations, smoothness=cfg.smoothness, damping=cfg.damping,
                                    velocity_limit=vmax, acceleration=cfg.acceleration,
                                    acceleration_limit=cfg.acceleration_limit, active_set=cfg.active_set,
@@ -315,7 +328,7 @@ class RileyRetargeter(Retargeter):
         pelvis_rot = _pelvis_rotation(human)
         n = motion.markers.shape[0]
         all_w = np.r_[weights, cfg.foot_weight, cfg.foot_weight]
-        rot_w = np.array([cfg.foot_weight, cfg.foot_weight, cfg.pelvis_orientation_weight])
+        rot_w = np.array([cfg.foot_weight, cfg.foot_weight, cfg.pelvis_orientation_weight] + [0.0] * len(lean_frames))
         q = q_stand.copy()
         q[:2] = targets["pelvis"][0, :2]
         qs = np.empty((n, robot.nq))
@@ -324,12 +337,16 @@ class RileyRetargeter(Retargeter):
         tgt = np.stack([targets[k] for k in point_kps], axis=1)
         grounded = stance.T | (np.stack([soles[0][0][:, 2], soles[1][0][:, 2]], axis=1) <= 1e-3)  # (T, 2)
         hard_points = np.concatenate([np.zeros((n, len(point_kps)), bool), grounded], axis=1)
-        hard_rots = np.concatenate([grounded, np.zeros((n, 1), bool)], axis=1)
+        hard_rots = np.concatenate([grounded, np.zeros((n, 1 + len(lean_frames)), bool)], axis=1)
         ok_matrix = np.concatenate([np.stack([ok[k] for k in point_kps], axis=1), np.ones((n, 2), bool)],
                                    axis=1).astype(float)
         # every frame's targets and weights at once; the loop only indexes them
         points_all = np.concatenate([tgt, soles[0][0][:, None], soles[1][0][:, None]], axis=1)  # (n, P + 2, 3)
-        rots_all = np.stack([soles[0][1], soles[1][1], pelvis_rot], axis=1)  # (n, 3, 3, 3)
+        rots_all = np.stack([soles[0][1], soles[1][1], pelvis_rot,
+                             *[chest_targets(robot, pelvis_frame, f, q_stand, pelvis_rot) for f in lean_frames]],
+                            axis=1)  # (n, 3 or 4, 3, 3)
+        lean = TrunkLean(robot, chains(robot, point_kps)["pelvis"].support, grounded, cfg.trunk_lean_share, 2) \
+            if lean_frames else None
         w_all = all_w * ok_matrix
         liftoff = robot_option(robot, "liftoff_time", cfg.liftoff_time) if cfg.lock_stance else 0.0
         w_all[:, -2:] = release_weights(grounded, cfg.foot_weight, cfg.swing_foot_weight, round(liftoff * motion.rate))
@@ -354,7 +371,8 @@ class RileyRetargeter(Retargeter):
             led = touchdown.lead(t, locked, soles_now)
             if led is not locked:
                 points_t, rots_t = np.concatenate([points_t[:n_kp], led[0]]), np.concatenate([led[1], rots_t[2:]])
-            frame = FrameTargets(points_t, w_all[t], rots_t, rot_w_all[t],
+            frame = FrameTargets(points_t, w_all[t], rots_t,
+                                 rot_w_all[t] if lean is None or first else lean.weights(t, q, rot_w_all[t]),
                                  hard_points=hard_points[t] if cfg.lock_stance else None,
                                  hard_rotations=hard_rots[t] if cfg.lock_stance else None)
             iterations = ik.config.first_iterations if first else (ik.config.iterations if t > 10 else 6)
@@ -376,6 +394,8 @@ class RileyRetargeter(Retargeter):
             extra["torque_relief"] = relief.report()
         if pins is not None:
             extra["pin_repair"] = pins.report()
+        if lean is not None:
+            extra["trunk_lean"] = lean.report()
         fps = n / (time.perf_counter() - start)
         extra.update(_feasibility(robot, qs, rate, cfg.velocity_limit or robot.velocity_limits,
                                     robot.effort_limits, cfg.time_scale))

@@ -1,0 +1,76 @@
+"""Where a supporting leg is at a position limit, the human's trunk lean goes partly to the robot's trunk joints.
+
+riley's trunk orientation task pulls the robot's pelvis towards the human's trunk frame (left from the hips, up
+from the pelvis to the chest; weight ``pelvis_orientation_weight``): the pelvis carries the whole lean. Where the
+lean is deep and a leg stands with a joint at its position limit, that pull fights the keypoints: on HOAP-2's jump
+twist landing (frames 620-670 at time scale 12.9) the human squats leaning forward, the robot's stance hip pitch sits
+at its flexion limit and its waist pitch at 0.4-1.2 rad, and the pelvis stays 3-5 cm above and ahead of its target.
+Re-solving those frames to convergence (a free base, joints within their limits, the held soles kept) leaves the
+pelvis 0.5-2 cm off with the keypoint weights alone and 3.4-5.5 cm off with the trunk orientation task added: the
+retarget sits at its own cost's optimum there, and that optimum is the orientation task's (docs/results/
+reach_jumptwist_cause_*.md). The pelvis's up axis is not the human's pelvis-to-chest line where the robot's waist
+bends: the robot's *chest* frame is.
+
+:class:`TrunkLean` moves ``share`` of the task's weight from the pelvis frame to the chest frame (its target the
+human's trunk frame at the chest's stand-pose offset from the pelvis, :func:`chest_targets`) in a frame that starts
+(the previous frame's solution, the warm start) with a joint of a grounded leg at a position limit; elsewhere the
+pelvis keeps the whole weight, as before.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from plugins.riley.reach import LIMIT_TOL
+
+if TYPE_CHECKING:
+    from pipeline.robot.model import Robot
+
+
+def chest_targets(robot: Robot, pelvis_frame: str, chest_frame: str, q_stand: np.ndarray,
+                  pelvis_rot: np.ndarray) -> np.ndarray:
+    """(T, 3, 3) the chest frame's target rotations: ``pelvis_rot`` (T, 3, 3, the human's trunk frame, the pelvis
+    frame's targets) times the chest frame's rotation in the pelvis frame at ``q_stand``, so that at the stand pose
+    the two targets agree."""
+    offset = robot.frame_placement(pelvis_frame, q_stand)[1].T @ robot.frame_placement(chest_frame, q_stand)[1]
+    return np.asarray(pelvis_rot @ offset)
+
+
+class TrunkLean:
+    """Per-frame weights of the pelvis and chest orientation tasks (rows ``pelvis`` and ``pelvis + 1`` of a frame's
+    rotation weights)."""
+
+    def __init__(self, robot: Robot, legs: Sequence[Sequence[int]], grounded: np.ndarray, share: float,
+                 pelvis: int) -> None:
+        """``legs``: the joint indices (into the joint vector) of the left and the right leg; ``grounded`` (T, 2):
+        the soles on the ground (in stance or at the floor); ``share`` in (0, 1]: the share of the pelvis's weight
+        the chest takes where a grounded leg is at a limit; ``pelvis``: the pelvis task's row."""
+        self.lower, self.upper = np.asarray(robot.lower), np.asarray(robot.upper)
+        self.legs = [np.asarray(list(leg), dtype=np.intp) for leg in legs]
+        self.grounded = np.asarray(grounded, bool)
+        self.share = float(share)
+        self.pelvis = pelvis
+        self.frames = 0
+        """How many frames the weight moved in."""
+
+    def weights(self, t: int, q: np.ndarray, rotation_weights: np.ndarray) -> np.ndarray:
+        """Frame ``t``'s rotation weights: ``rotation_weights`` (the pelvis row holding the whole weight, the chest
+        row 0) as given, or, where ``q`` (the warm start, nq) has a joint of a leg grounded in frame ``t`` at a
+        position limit, a copy with ``share`` of the pelvis's weight moved to the chest."""
+        joints = q[7:]
+        for side, leg in enumerate(self.legs):
+            if self.grounded[t, side] and bool(np.any((joints[leg] <= self.lower[leg] + LIMIT_TOL)
+                                                      | (joints[leg] >= self.upper[leg] - LIMIT_TOL))):
+                out = np.array(rotation_weights, dtype=float)
+                total = out[self.pelvis] + out[self.pelvis + 1]
+                out[self.pelvis], out[self.pelvis + 1] = total * (1 - self.share), total * self.share
+                self.frames += 1
+                return out
+        return rotation_weights
+
+    def report(self) -> dict[str, object]:
+        """The report's ``trunk_lean`` entry: the share and the frames it moved the weight in."""
+        return {"share": self.share, "frames": self.frames}
