@@ -28,6 +28,11 @@ bit-identical on every shared clip (``--baseline`` HEAD with its files reverted:
 At b0db367 (d708fa1's solver overhead cut in, ``--repeat 3``, load 2.7-3.5): CPU 3.10x cf2b1a1 (4.81 -> 1.55 s;
 per round 3.26, 3.18, 3.10), 0.66x the plain DLS IK; d708fa1 alone is 1.05x its parent's whole retarget in one
 process (the two solver modules alternated, 5 rounds each, load 4; 0.0 rad on the 7 clips and G1 karate).
+At 398d327 (the KKT assembly folded, ``compiled_step.kkt_system``; ``--repeat 3``, load 4.6-6.0, 2 cores shared):
+CPU 3.53x cf2b1a1 (best of 3; per round 4.16, 2.46, 3.00), 0.67x the plain DLS IK; 0.0 rad against 9d4e87e on the 7
+clips and G1 karate. At a064cc3 ``--options '{"held_line_search": 5}'`` (load 3.8-4.9): the line search 0.90x the
+defaults' frames/s on the karate clip at time scale 1 (best of 3; per round 1.14, 0.91, 0.53), the defaults 2.67x
+cf2b1a1 in that run (``docs/results/retarget_speed_*_398d327.jsonl``, ``*_a064cc3.jsonl``).
 """
 
 from __future__ import annotations
