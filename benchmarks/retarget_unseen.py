@@ -52,7 +52,9 @@ cm, karate 1.26-1.27. Those support classes (50e93be-9536e0c) rested on no cause
 blocks the way its error points, a sole on the floor only a keypoint above its target; the trunk class on every
 report): the 7 jump twist variants miss their reachable RMS again, 1.53-1.56 cm (1.82-1.95 with the classes of
 e6ca2b4 only, column ``e6ca``), karate 1.43-1.44 (1.55-1.56), the squat 0.77-0.93 (1.17-1.30); the 2x squat's
-limits as before. RMS within 1.5 cm in 53/60, with e6ca2b4's classes only in 49/60.
+limits as before. RMS within 1.5 cm in 53/60, with e6ca2b4's classes only in 49/60. da8429a: the same rows at
+riley's defaults; with ``trunk_lean_share=0.5`` (:mod:`plugins.riley.trunk_lean`, opt-in) 60/60, the jump twist
+variants at 1.31-1.32 cm but found at 14.1-17.1 (12.7-13.1), the squat's 2x at 1.8 (1.2) with its limits met.
 """
 
 from __future__ import annotations

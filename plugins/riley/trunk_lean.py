@@ -6,15 +6,20 @@ lean is deep and a leg stands with a joint at its position limit, that pull figh
 twist landing (frames 620-670 at time scale 12.9) the human squats leaning forward, the robot's stance hip pitch sits
 at its flexion limit and its waist pitch at 0.4-1.2 rad, and the pelvis stays 3-5 cm above and ahead of its target.
 Re-solving those frames to convergence (a free base, joints within their limits, the held soles kept) leaves the
-pelvis 0.5-2 cm off with the keypoint weights alone and 3.4-5.5 cm off with the trunk orientation task added: the
-retarget sits at its own cost's optimum there, and that optimum is the orientation task's (docs/results/
-reach_jumptwist_cause_*.md). The pelvis's up axis is not the human's pelvis-to-chest line where the robot's waist
-bends: the robot's *chest* frame is.
+pelvis 0.9-3.9 cm off with the weighted keypoints alone and 3.4-5.5 cm off with riley's orientation and posture
+terms added: the retarget sits at its own cost's optimum there, and that optimum is the orientation task's
+(docs/results/reach_jumptwist_cause_da8429a.md). The pelvis's up axis is not the human's pelvis-to-chest line where
+the robot's waist bends: the robot's *chest* frame is.
 
 :class:`TrunkLean` moves ``share`` of the task's weight from the pelvis frame to the chest frame (its target the
 human's trunk frame at the chest's stand-pose offset from the pelvis, :func:`chest_targets`) in a frame that starts
 (the previous frame's solution, the warm start) with a joint of a grounded leg at a position limit; elsewhere the
 pelvis keeps the whole weight, as before.
+
+Opt-in (riley's ``trunk_lean_share``, default 0): on HOAP-2, 0.5 takes the jump twist's reachable RMS at the time
+scale found from 1.56 to 1.32 cm (breakdance 2.27 -> 2.20, squat 0.80 -> 0.74, karate 1.415 -> 1.426, the rest the
+same), but the scale found from 12.9 to 17.1 (breakdance 30.2 -> 33.8): the search's first try, at time scale 1,
+needs more torque. At the old scales it passes (jump twist 1.33 cm at 12.9).
 """
 
 from __future__ import annotations
