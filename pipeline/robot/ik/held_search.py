@@ -25,6 +25,19 @@ are clipped into the box after it, the floor points are the solver's to hold). D
 randomness. The violations of frame tasks are read from the live placement tables after ``framesForwardKinematics``
 (compiled, into arrays laid out once per solve); any other hard task is computed by its own
 :meth:`~.tasks.Task.compute` after a full :meth:`~.tasks.Kinematics.update`.
+
+Opt-in (``IKConfig.held_line_search``, riley's ``held_line_search``; ``python -m benchmarks.retarget_acceleration
+robot=hoap2|g1 --search held_line_search=5`` at a064cc3, riley's passes, rows in
+``docs/results/retarget_acceleration_held_line_search_a064cc3.jsonl``). At the time scale each search found, the held
+soles off their pins by more than 1 mm (frames, largest): HOAP-2 karate 1 (2.6 mm) -> 0, jump twist 5 (4.5 mm) -> 0,
+breakdance 127 (246 mm) -> 102 (113 mm; skate 1.01 -> 0.35 mm/frame); G1 karate 567 (2332 mm; skate 9.2, RMS 12.3
+cm) -> 28 (130 mm; skate 0.23, RMS 6.5 cm), jump twist 15 (34 mm) -> 5 (23 mm); HOAP-2's jump-twist reachable RMS
+1.56 -> 1.46 cm; the PiG walk, basketball, squat and BVH walk unchanged. But the time scales found rise (HOAP-2
+karate 8.7 -> 11.0, jump twist 12.9 -> 14.2, breakdance 30.2 -> 34.7; G1 jump twist 34.9 -> 48.5) and G1 karate's
+search output is refused by the preflight (at 80.8: left ankle roll 52.7 N·m over 50; its second try needed 100.04 >
+100): the corrected steps' accelerations cost torque. The karate retarget at time scale 1 runs at 0.90x the
+defaults' frames/s (``benchmarks.retarget_speed --options``, load 4). A correction over the joints only (the floating
+base kept) did not help (HOAP-2 karate found at 12.0, jump twist at 13.4 with reachable RMS 1.74 cm).
 """
 
 from __future__ import annotations

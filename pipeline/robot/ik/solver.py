@@ -16,7 +16,9 @@ as one KKT system: joints whose step leaves the box are fixed at the bound and t
 (:func:`box_solve`, an active set), then floor points the step would take below z = 0 are held on it by
 equality rows and the step solved again (at most 3 passes); ``IKConfig(active_set="exact")`` solves the box by the
 warm-started primal active set of :mod:`.active_set` instead, which keeps the hard rows and relaxes the velocity
-bound first where they and the box cannot all hold (opt-in; :mod:`.active_set` says why). The step is scaled so
+bound first where they and the box cannot all hold (opt-in; :mod:`.active_set` says why); ``IKConfig(held_line_search=
+k)`` takes a step only as far as the pose reached holds the hard rows no worse than the pose it left (up to ``k``
+halvings, a second-order correction; opt-in, :mod:`.held_search` says why). The step is scaled so
 that no joint moves more
 than ``max_step``; ``q ← q ⊕ dq`` and the free joints are clipped into the box. After the last step the
 floating base rises by the depth of the lowest floor point still below z = 0 (``raise_base``).
