@@ -45,6 +45,10 @@ iteration and no plots; the dataset step fits the default features (``pca``) ove
   stats, which scikit-learn imports, scikit-learn's decomposition, Matplotlib's figure and pyplot, the features
   plugin's plot module). Every one of them is used by the work that follows (the workers load no scikit-learn,
   Matplotlib or SciPy's ndimage): they are costs to amortise, not waste.
+* ``startup_vs`` (only with ``startup_vs=CHECKOUT [rounds=N]``, :func:`startup_vs`): this checkout's forkserver
+  warm-up, a fork and the batch process's serial preamble beside another checkout's (the code before a change),
+  measured in turn in fresh interpreters so that both see the same load, medians of N rounds: a change's effect on
+  the start-up in CPU s on a shared machine.
 * ``scheduling_overhead_per_clip``: the marginal cost of one more (no-op) task through a pool: (time of N2 − time
   of N1 tasks) / (N2 − N1).
 
@@ -243,9 +247,9 @@ class Child:
     ended_at: float
 
 
-def _child(code: str, *args: str, env: dict[str, str]) -> Child:
+def _child(code: str, *args: str, env: dict[str, str], cwd: Path = REPO) -> Child:
     before, start = resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()
-    done = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, cwd=REPO,
+    done = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, cwd=cwd,
                           check=False, env=env)
     wall, ended_at, after = time.perf_counter() - start, time.time(), resource.getrusage(resource.RUSAGE_CHILDREN)
     if done.returncode != 0:
@@ -362,6 +366,57 @@ if __name__ == "__main__":
     ready = list(run_local([Task("ready", "-", config, out)], worker_ready_cpu, 1, pool=pool))
     print(json.dumps({"zygote": ready[0]["zygote"], "fork": ready[0]["cpu"]}))
 """
+
+
+_PREAMBLE = """
+import json, sys, time
+from pathlib import Path
+paths, config = json.loads(sys.argv[1])
+if Path("pipeline/batch/forkserver.py").is_file():  # synergy batch starts the forkserver first thing
+    from pipeline.batch.forkserver import start_forkserver
+    start_forkserver(config, paths)
+    serial = time.process_time()
+    import pipeline.batch.driver
+else:  # before it did: the batch's imports, then the forkserver's start as the batch began
+    import pipeline.batch.driver
+    serial = time.process_time()
+print(json.dumps({"serial": serial, "imports": time.process_time() - serial}))
+"""
+
+
+def startup_vs(other: Path, rounds: int, paths: Sequence[str], config: Mapping[str, Any] = CONFIG
+               ) -> dict[str, Any]:
+    """The ``startup_vs`` row: this checkout's forkserver warm-up (:data:`pipeline.batch.zygote.REPORT` ``cpu_s``),
+    a forked worker's start and the batch process's serial preamble (CPU until it starts the forkserver) beside
+    those of the checkout ``other`` (the code before a change), measured in turn, ``rounds`` times each, in fresh
+    interpreters with their own bytecode caches (filled by a first, unrecorded round), so that both see the same
+    load; medians and this checkout's over the other's."""
+    window = open_window()
+    found: dict[str, dict[str, list[float]]] = {"this": {}, "other": {}}
+    with tempfile.TemporaryDirectory() as tmp:
+        for r in range(rounds + 1):
+            for label, root in (("this", REPO), ("other", Path(other).resolve())):
+                env = {**_env(Path(tmp) / f"pycache-{label}"), "PYTHONPATH": str(root)}
+                args = json.dumps([[str(root / Path(p).relative_to(REPO)) for p in paths], dict(config),
+                                   str(Path(tmp) / f"{label}-{r}")])
+                pool = _child(_POOL_PARTS, args, env=env, cwd=root).result
+                pre = _child(_PREAMBLE, json.dumps([[str(root / Path(p).relative_to(REPO)) for p in paths],
+                                                   dict(config)]), env=env, cwd=root).result
+                if r == 0:
+                    continue
+                got = found[label]
+                for key, value in (("zygote", pool["zygote"]["cpu_s"]), ("fork", pool["fork"]),
+                                   ("warm", pool["zygote"].get("warm_cpu_s", 0.0)),
+                                   ("rehearsal", pool["zygote"].get("rehearsal_cpu_s", 0.0)),
+                                   ("preamble_serial", pre["serial"]), ("imports_beside", pre["imports"])):
+                    got.setdefault(key, []).append(round(float(value), 3))
+    median = {label: {k: round(float(np.median(v)), 3) for k, v in got.items()} for label, got in found.items()}
+    return {"benchmark": "batch", "figure": "startup_vs", "unit": "CPU seconds", "other": str(other),
+            "rounds": rounds, "this": median["this"], "other_code": median["other"],
+            "zygote_this_over_other": round(median["this"]["zygote"] / median["other"]["zygote"], 3),
+            "serial_this_minus_other_s": round(median["this"]["preamble_serial"] + median["this"]["zygote"]
+                                               - median["other"]["preamble_serial"] - median["other"]["zygote"], 3),
+            "per_round": found, **window.close()}
 
 
 def _cost_model(parts: BatchParts, one: dict[str, Any], two: dict[str, Any]) -> dict[str, Any]:
@@ -508,5 +563,10 @@ if __name__ == "__main__":
     chosen = tuple(a for a in sys.argv[1:] if a in ("local", "dask")) or ("local", "dask")
     cut = [int(a.split("=", 1)[1]) for a in sys.argv[1:] if a.startswith("max_frames=")]
     times = [tuple(int(k) for k in a.split("=", 1)[1].split(",")) for a in sys.argv[1:] if a.startswith("copies=")]
+    vs = [Path(a.split("=", 1)[1]) for a in sys.argv[1:] if a.startswith("startup_vs=")]
+    if vs:  # python -m benchmarks.batch startup_vs=CHECKOUT [rounds=N]: the start-up against other code only
+        n = [int(a.split("=", 1)[1]) for a in sys.argv[1:] if a.startswith("rounds=")]
+        print(results_line(startup_vs(vs[-1], n[-1] if n else 3, [str(clip(name)) for name in HUMAN_CLIPS])))
+        sys.exit(0)
     for row in run(chosen, cut[-1] if cut else 0, times[-1] if times else (1,)):
         print(results_line(row), flush=True)
