@@ -3,8 +3,9 @@
 A spawned worker pays for its own start-up: the interpreter, the plugins, Pinocchio and MuJoCo, the robot, and on
 its first clip the retarget's lazy imports (SciPy, numba and its compiled kernels); about 1.2-1.6 CPU s, once per
 worker. The local pool instead forks its workers from a forkserver that imports this module first
-(:func:`pipeline.batch.executors.start_local_pool`): at import, when :data:`ENV` holds the batch's config and
-sources, it warms itself once as a worker would (:func:`~pipeline.batch.worker.warm_worker`) and rehearses one
+(:func:`pipeline.batch.forkserver.start_forkserver`): at import, when :data:`ENV` holds the batch's config and
+sources, it imports MuJoCo without its OpenGL back end (:func:`import_mujoco_headless`: the workers render nothing),
+warms itself once as a worker would (:func:`~pipeline.batch.worker.warm_worker`) and rehearses one
 short retarget (:func:`rehearse`: the first :data:`REHEARSAL_FRAMES` frames of the batch's smallest clip, into a
 temporary folder that is then removed), so that every worker forked from it starts with all of it loaded. The
 start-up is then paid once for any number of workers, on one core, while the batch process uses the other.
