@@ -53,8 +53,10 @@ class _Logged(FeedbackWalker):
 
 
 def _learner(seed: int) -> ESLearner:
-    # walk_distance 0: any trial without a fall counts as a walk; exploit_rate 0: the first fall ends the exploitation
-    return ESLearner(_Logged(), ESConfig(popsize=4, walk_distance=0.0, exploit_rate=0.0), seed=seed)
+    # walk_distance 0: any trial without a fall counts as a walk; exploit_rate 0: the first fall ends the exploitation;
+    # only the mean is exploited
+    return ESLearner(_Logged(), ESConfig(popsize=4, walk_distance=0.0, exploit_rate=0.0, exploit_samples=False),
+                     seed=seed)
 
 
 def test_es_runs_mirrored_pairs_from_one_start_then_the_mean_while_it_walks() -> None:
@@ -122,7 +124,8 @@ def test_es_mean_failed_start_ranks_each_generation_from_where_the_mean_last_fai
     from; an unknown choice is refused."""
     checked = 0
     for seed in (0, 3):
-        learner = ESLearner(_Logged(), ESConfig(popsize=4, walk_distance=0.0, generation_start="mean_failed"),
+        learner = ESLearner(_Logged(), ESConfig(popsize=4, walk_distance=0.0, generation_start="mean_failed",
+                                                     exploit_samples=False),
                             seed=seed)
         log = learner.walker.log  # type: ignore[attr-defined]
         failed_v0: float | None = None
@@ -146,7 +149,8 @@ def test_es_walk_sigma_factor_shrinks_the_step_once_when_the_mean_first_walks() 
     """walk_sigma_factor = 0.5: the mean's first walk in a search halves σ; its later walks leave σ alone (only the
     generations' updates move it); the default factor 1 leaves σ to the updates alone."""
     for factor in (0.5, 1.0):
-        learner = ESLearner(_Logged(), ESConfig(popsize=4, walk_distance=0.0, walk_sigma_factor=factor), seed=0)
+        learner = ESLearner(_Logged(), ESConfig(popsize=4, walk_distance=0.0, walk_sigma_factor=factor,
+                                                     exploit_samples=False), seed=0)
         walks = 0
         for _ in range(40):
             on_mean, sigma = learner._probe or learner._exploiting, learner.cma.sigma
@@ -165,7 +169,7 @@ def test_es_exploit_rate_runs_the_mean_again_after_a_fall_while_its_walk_rate_ho
     """exploit_rate = 0.6: after each of the mean's trials the next trial is the mean again exactly when that trial
     walked or the mean's walk rate since it last moved, (walks + 1) / (trials + 1.25), is at least 0.6; at least
     one fall is followed by the mean again (the rule at work, not only the default's)."""
-    rate_cfg = ESConfig(popsize=4, walk_distance=0.0, exploit_rate=0.6)
+    rate_cfg = ESConfig(popsize=4, walk_distance=0.0, exploit_rate=0.6, exploit_samples=False)
     after_fall = 0
     for seed in (0, 1, 2):
         learner = ESLearner(_Logged(), rate_cfg, seed=seed)
@@ -196,7 +200,8 @@ def test_es_restart_from_best_starts_again_from_the_mean_that_walked_most_and_pr
     often since it last moved over the run so far (counted here from the trials as run; θ = 0 while none walked),
     with σ_init and C = I, and the next trial runs that mean (a probe) once it is a walker; an unknown choice is
     refused."""
-    cfg = ESConfig(popsize=4, walk_distance=0.3, restart_generations=2, exploit_rate=0.0, restart_from="best")
+    cfg = ESConfig(popsize=4, walk_distance=0.3, restart_generations=2, exploit_rate=0.0, restart_from="best",
+                   exploit_samples=False)
     from_walker = 0
     for seed in (0, 1):
         learner = ESLearner(_Logged(), cfg, seed=seed)

@@ -20,7 +20,9 @@ distance ≥ ``walk_distance``), m is run again and again while it keeps walking
 walks); once neither holds the exploitation ends and the search resumes from m. The trials of m are trials like
 any other (counted by the success rule); they do not enter the CMA update. This is how the 10 successive trials
 come: the exploration's own samples rarely string 10 together, the noise-free mean does once it walks from every
-start.
+start. With ``exploit_samples`` (the default) a generation's sample that walked is exploited the same way at once
+(its re-runs from fresh starts, outside the update; then the generation goes on): its walk already counts towards
+the 10, and a walker found by the search need not wait for the mean to reach it.
 Deterministic given the seed.
 """
 
@@ -64,7 +66,7 @@ class ESConfig:
     SUCCESS_RUN times in a row; 0: never."""
     restart_generations: int = 40
     """Restart likewise after this many generations since the last start; 0: never."""
-    exploit_samples: bool = False
+    exploit_samples: bool = True
     """Also exploit a walking sample: a generation's sample that walked (no fall, ≥ ``walk_distance``) is run again
     at once, from fresh starts, under the mean's rule (``exploit_rate``); its walk already counts towards the 10 in
     a row, so every walking θ the search finds is a try at the success run, not only the mean. Its re-runs do not
