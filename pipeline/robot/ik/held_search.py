@@ -36,8 +36,12 @@ cm) -> 28 (130 mm; skate 0.23, RMS 6.5 cm), jump twist 15 (34 mm) -> 5 (23 mm); 
 karate 8.7 -> 11.0, jump twist 12.9 -> 14.2, breakdance 30.2 -> 34.7; G1 jump twist 34.9 -> 48.5) and G1 karate's
 search output is refused by the preflight (at 80.8: left ankle roll 52.7 N·m over 50; its second try needed 100.04 >
 100): the corrected steps' accelerations cost torque. The karate retarget at time scale 1 runs at 0.90x the
-defaults' frames/s (``benchmarks.retarget_speed --options``, load 4). A correction over the joints only (the floating
-base kept) did not help (HOAP-2 karate found at 12.0, jump twist at 13.4 with reachable RMS 1.74 cm).
+defaults' frames/s (``benchmarks.retarget_speed --options``, load 4). At the passes' found scales, fixed, HOAP-2's
+three clips are feasible with the line search too (the same need; jump twist reachable RMS 1.47 cm, breakdance's
+soles at most 25 mm off, not 246): its higher found scales there come from the search's start, the time-scale-1
+retarget needing more (karate 12.2 -> 60.2); G1's are not (karate at 90.9 needs 100.04, jump twist at 34.9 needs
+48.5). A correction over the joints only (the floating base kept) and a 1 mm tolerance did not help
+(``docs/results/retarget_held_line_search_a064cc3.md``).
 """
 
 from __future__ import annotations
