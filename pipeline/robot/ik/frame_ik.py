@@ -33,6 +33,7 @@ from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from pipeline.robot.ik.constraints import AccelerationBounds, FloorPoints, JointBounds, VelocityBounds
+from pipeline.robot.ik.held_search import REFUSED, SHRUNK
 from pipeline.robot.ik.solver import Constraint, IKConfig, IKProblem
 from pipeline.robot.ik.tasks import (
     Acceleration,
@@ -258,8 +259,6 @@ class FrameIK:
         """The steps of the current problem so far that the held line search shrank, and that it refused
         (:data:`pipeline.robot.ik.held_search.SHRUNK`, ``REFUSED``; 0, 0 without it); compare before and after a
         :meth:`solve` for that frame's."""
-        from pipeline.robot.ik.held_search import REFUSED, SHRUNK
-
         stats = self.problem.held_stats
         return int(stats[SHRUNK]), int(stats[REFUSED])
 

@@ -251,8 +251,8 @@ class IKProblem:
     @property
     def held_stats(self) -> NDArray[np.int64]:
         """The held line search's counts (:data:`.held_search.STATS`: steps searched, shrunk, refused), over every
-        solve of this problem with ``IKConfig.held_line_search`` (zeros before one)."""
-        return self._held.stats if self._held is not None else np.zeros(held_search.STATS, dtype=np.int64)
+        solve of this problem with ``IKConfig.held_line_search`` (zeros, read-only, before one)."""
+        return self._held.stats if self._held is not None else _NO_HELD_STATS
 
     def _held_search(self, halvings: int, hard_rows: NDArray[np.intp]) -> held_search.HeldSearch | None:
         """The line search laid out on this solve's hard tasks, or None (off, or no hard stacked task)."""
@@ -473,6 +473,8 @@ def _rows_plan(kin: Kinematics, stacked: list[Task], jac: Vec, err: Vec, bounds:
 
 
 _HARD = attrgetter("hard")
+_NO_HELD_STATS = np.zeros(held_search.STATS, dtype=np.int64)
+_NO_HELD_STATS.flags.writeable = False  # a problem's counts before any held line search: zeros, shared
 
 _DiagonalPlan = tuple[list[Task], list[tuple[Task, Vec]], NDArray[np.intp], list[tuple[Task, Vec]]]
 """The diagonal tasks that are soft, those that pull (soft, not Damping) with their residual rows and their
