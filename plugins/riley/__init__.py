@@ -119,11 +119,16 @@ class RileyConfig:
     time_scale: float = 1.0
     """[1] Retime the demonstration: > 1 plays it that many times slower (the output rate is the clip's / time_scale).
     The report's ``time_scale_needed`` is the smallest value at which the output passes the feasibility checks.
-    0 searches one: retargets at 1, then at each run's ``time_scale_needed`` until the output passes
-    (:mod:`plugins.riley.retime`; the report's ``time_scale_search`` lists the tries)."""
+    0 searches one: retargets at 1, then at each run's ``time_scale_needed`` until the output passes, then narrows
+    the bracket below it (``bisect_time_scale``) and keeps the lowest passing output (:mod:`plugins.riley.retime`;
+    the report's ``time_scale_search`` lists the tries)."""
     refine_time_scale: int = 0
     """[1] In a ``time_scale = 0`` search, up to this many more tries down from the first output that passes, each at
     the last passing output's own need (:mod:`plugins.riley.retime`); 0: the first that passes."""
+    bisect_time_scale: int = 2
+    """[1] In a ``time_scale = 0`` search, up to this many more tries inside the bracket between the largest failing
+    scale tried and the lowest passing one (false position on the 0.1 grid, :mod:`plugins.riley.retime`), keeping
+    the lowest passing output; the report's ``time_scale_bracket`` gives the bracket reached. 0: none."""
     torque_relief: str = "search"
     """Solve a frame again with a static-torque task where its pose, held still, needs more than
     ``1 − TORQUE_MARGIN`` of a joint's torque limit (:mod:`plugins.riley.torque`; no time scale cures such a pose):
@@ -197,6 +202,8 @@ class RileyConfig:
             raise option_error("trunk_lean_share", self.trunk_lean_share, "must be between 0 and 1")
         if self.refine_time_scale < 0:
             raise option_error("refine_time_scale", self.refine_time_scale, "must be >= 0 (0: no refinement)")
+        if self.bisect_time_scale < 0:
+            raise option_error("bisect_time_scale", self.bisect_time_scale, "must be >= 0 (0: no bisection)")
         if self.torque_margin != "auto" and not (isinstance(self.torque_margin, float | int)
                                                  and 0 < self.torque_margin < 1):
             raise option_error("torque_margin", self.torque_margin, 'must be in (0, 1) or "auto"')
@@ -236,17 +243,17 @@ class RileyRetargeter(Retargeter):
         if cfg.time_scale != 0:
             traj, render = self._solve(motion, ctx)
             return render(traj)
-        renders: list[Render] = []  # search a feasible time scale: retarget at 1, then at each run's need
+        renders: dict[float, Render] = {}  # search a feasible time scale: retarget at 1, then at each run's need
 
         def at(scale: float) -> RobotTrajectory:
             relief = "on" if cfg.torque_relief == "search" else cfg.torque_relief
             config = dataclasses.replace(cfg, time_scale=scale, torque_relief=relief)
             traj, render = type(self)(config)._solve(motion, ctx)
-            renders.append(render)
+            renders[scale] = render
             return traj
 
-        found = retarget_feasible(at, refine=self.config.refine_time_scale)
-        return renders[-1](found)  # the plot and the video once, of the chosen (the last) try
+        found = retarget_feasible(at, refine=cfg.refine_time_scale, bisect=cfg.bisect_time_scale)
+        return renders[float(found.report["time_scale"])](found)  # the plot and the video once, of the chosen try
 
     def _solve(self, motion: Motion, ctx: StageContext) -> tuple[RobotTrajectory, Render]:
         """The retargeted trajectory at ``config.time_scale`` and the step that renders its plot and video (run

@@ -11,6 +11,17 @@ The output that passes often needs far less than the scale it was made at (G1's 
 39.5 there), since the first try's need is that of an output the velocity bound kept behind the human. With
 ``refine`` > 0 the search goes on down from a passing output: up to ``refine`` more tries at its own need rounded
 up, each kept if it passes, until one fails or needs no less (those tries follow in ``time_scale_search``).
+
+Then, with ``bisect`` > 0, the search narrows the bracket between the largest failing scale tried below the lowest
+passing one (``lo``) and that passing scale (``hi``) towards :data:`TOLERANCE`: up to ``bisect``
+more tries, each on the 0.1 grid strictly inside the bracket, at the false-position estimate of where the output's
+need meets its scale (``need − scale`` is > 0 at ``lo`` and ≤ 0 at ``hi``), or at the midpoint where the last try
+did not halve the bracket (or a need is not a finite number), so the bracket about halves at least every second
+try. A passing try becomes ``hi`` (its output kept), a failing one ``lo``. What it guarantees: the output returned
+is the lowest-scale passing one among all tries, and ``time_scale_bracket`` gives ``[lo, hi]`` with ``lo`` a scale
+that failed (``None`` where ``hi`` is 1 or no try below it failed); ``hi − lo`` ≤ 0.1 only where the tries sufficed.
+Feasibility need not be monotonic in the scale (each scale is a new retarget), so a scale below ``lo`` may pass
+too; the search does not claim otherwise, and ``time_scale_search`` lists every try in order.
 """
 
 from __future__ import annotations
@@ -32,6 +43,8 @@ ROUNDS = 4
 """Retargets at most this many times."""
 MAX_TIME_SCALE = 100.0
 """The largest ``time_scale`` riley accepts (:class:`plugins.riley.RileyConfig`): a need beyond it ends the search."""
+TOLERANCE = 0.1
+"""The bracket width at which the bisection stops (the grid the tries are on)."""
 
 
 def round_up(scale: float) -> float:
@@ -40,11 +53,12 @@ def round_up(scale: float) -> float:
 
 
 def retarget_feasible(retarget_at: Callable[[float], RobotTrajectory], rounds: int = ROUNDS,
-                      max_scale: float = MAX_TIME_SCALE, refine: int = 0) -> RobotTrajectory:
+                      max_scale: float = MAX_TIME_SCALE, refine: int = 0, bisect: int = 0) -> RobotTrajectory:
     """The first output of ``retarget_at(time_scale)`` that passes (``report["feasible"]`` not False), trying 1 and
     then each run's rounded-up ``time_scale_needed`` up to ``max_scale``, then with ``refine`` the lowest passing
-    one of up to ``refine`` tries down from it (module docstring); else the last try. Adds ``time_scale_search`` to
-    its report."""
+    one of up to ``refine`` tries down from it, then with ``bisect`` the lowest passing one of up to ``bisect`` tries
+    inside the failing/passing bracket (module docstring); else the last try. Adds ``time_scale_search`` (and, where
+    one passed, ``time_scale_bracket``) to its report."""
     tries: list[dict[str, object]] = []
     scale = 1.0
     while True:
@@ -58,6 +72,9 @@ def retarget_feasible(retarget_at: Callable[[float], RobotTrajectory], rounds: i
     if traj.report.get("feasible") is not False:
         traj = _refine(retarget_at, traj, scale, tries, refine)
         scale = float(traj.report.get("time_scale", scale))
+        traj, bracket = _bisect(retarget_at, traj, scale, tries, bisect)
+        return dataclasses.replace(traj, report={**traj.report, "time_scale_search": tries,
+                                                 "time_scale_bracket": bracket})
     notes = list(traj.report.get("notes", []))
     if traj.report.get("feasible") is False:
         if not (isinstance(need, float) and math.isfinite(need)):
@@ -85,6 +102,42 @@ def _refine(retarget_at: Callable[[float], RobotTrajectory], passed: RobotTrajec
             break
         passed = traj
     return passed
+
+
+def _bisect(retarget_at: Callable[[float], RobotTrajectory], passed: RobotTrajectory, hi: float,
+            tries: list[dict[str, object]], budget: int) -> tuple[RobotTrajectory, list[float | None]]:
+    """The lowest passing output after up to ``budget`` tries inside the bracket of ``tries`` below ``passed`` (made
+    at ``hi``, the lowest passing scale tried), and the bracket ``[lo, hi]`` at the end (module docstring)."""
+    failed = [float(str(t["time_scale"])) for t in tries if t["feasible"] is False and float(str(t["time_scale"])) < hi]
+    if not failed:
+        return passed, [None, hi]
+    lo = max(failed)
+    f_lo, f_hi = _excess(tries, lo), _excess(tries, hi)
+    halved = True  # whether the last try halved the bracket (else the next one bisects)
+    for _ in range(budget):
+        inside = [round(lo + TOLERANCE * k, 1) for k in range(1, round((hi - lo) / TOLERANCE))]
+        if not inside:
+            break
+        guess = (lo + hi) / 2
+        if halved and f_lo is not None and f_hi is not None and f_lo > 0 >= f_hi:
+            guess = lo + f_lo * (hi - lo) / (f_lo - f_hi)
+        scale = min(inside, key=lambda s: (abs(s - round_up(guess)), s))
+        traj = retarget_at(scale)
+        tries.append({"time_scale": scale, "time_scale_needed": traj.report.get("time_scale_needed"),
+                      "feasible": traj.report.get("feasible")})
+        width = hi - lo
+        if traj.report.get("feasible") is False:
+            lo, f_lo = scale, _excess(tries, scale)
+        else:
+            hi, f_hi, passed = scale, _excess(tries, scale), traj
+        halved = hi - lo <= width / 2 + 1e-9
+    return passed, [lo, hi]
+
+
+def _excess(tries: list[dict[str, object]], scale: float) -> float | None:
+    """``time_scale_needed − time_scale`` of the last try at ``scale`` (None where its need is not a finite number)."""
+    need = [t["time_scale_needed"] for t in tries if t["time_scale"] == scale][-1]
+    return need - scale if isinstance(need, float) and math.isfinite(need) else None
 
 
 def held_still_overload(robot: Robot, qs: np.ndarray, rate: float, effort_limit: Any) -> dict[str, Any]:
