@@ -168,8 +168,9 @@ SHARED = {
 @pytest.mark.parametrize("name", list(SHARED))
 def test_every_shared_clip_passes_the_preflight_at_the_time_scale_it_reports(name):
     """time_scale = 0 retargets again at the reported need until the output passes (a retarget at a new time scale
-    is a new output, whose need may differ): the result passes the hardware preflight's velocity and torque checks at
-    its own rate, the time scale it reports, and stays within the floor and joint limits."""
+    is a new output, whose need may differ), then bisects below it and keeps the lowest passing output: the result
+    passes the hardware preflight's velocity and torque checks at its own rate, the time scale it reports, and stays
+    within the floor and joint limits."""
     from pipeline.bridge.preflight import Limits, preflight
 
     file, start, frames = SHARED[name]
@@ -177,8 +178,12 @@ def test_every_shared_clip_passes_the_preflight_at_the_time_scale_it_reports(nam
     found = _retarget(motion, time_scale=0.0)
     report = found.report
     search = report["time_scale_search"]
-    assert search[0]["time_scale"] == 1.0 and search[-1]["time_scale"] == report["time_scale"]
-    assert all(t["feasible"] is False for t in search[:-1]) and search[-1]["feasible"] is True
+    assert search[0]["time_scale"] == 1.0
+    # the output kept is the lowest-scale passing try (plugins/riley/retime.py's bisection after the first pass)
+    passing = [t["time_scale"] for t in search if t["feasible"] is True]
+    assert passing and report["time_scale"] == min(passing) == report["time_scale_bracket"][1]
+    first = next(i for i, t in enumerate(search) if t["feasible"] is True)
+    assert all(t["feasible"] is False for t in search[:first])
     assert found.rate == pytest.approx(motion.rate / report["time_scale"])
     assert report["time_scale_needed"] <= report["time_scale"] + 1e-9
     limits = Limits(velocity=ROBOT.velocity_limits, effort=ROBOT.effort_limits, check_zmp=False)

@@ -8,6 +8,8 @@ import dataclasses
 from collections import Counter
 from pathlib import Path
 
+import pytest
+
 from pipeline.stages import StageContext
 from plugins.riley import RileyConfig, RileyRetargeter
 
@@ -33,11 +35,15 @@ def test_a_time_scale_search_renders_the_plot_and_video_once_for_the_output_it_k
     cfg = RileyConfig(time_scale=0.0, plot=True, video=True, video_width=64, video_height=48, video_fps=10.0)
     found = RileyRetargeter(cfg).retarget(motion, ctx)
     search = found.report["time_scale_search"]
-    assert len(search) >= 2  # measured: 1.0 (needs 4.57), then 4.6 (passes)
+    assert len(search) >= 2  # measured: 1.0 (needs 4.57), then 4.6 (passes), then the bisection's tries
     assert ctx.asked["retarget_speed.json"] == len(search)  # every try solved ...
     assert ctx.asked["retarget_quality.png"] == 1 and ctx.asked["retarget.mp4"] == 1  # ... one rendered
     assert (tmp_path / "retarget_quality.png").stat().st_size > 0
-    assert "video" in found.report and found.report["time_scale"] == search[-1]["time_scale"]
+    # the one rendered is the output kept, the lowest passing try, which need not be the last (measured: the
+    # bisection's last try, 2.2, failed; 2.3 was kept)
+    passing = [t["time_scale"] for t in search if t["feasible"] is True]
+    assert "video" in found.report and found.report["time_scale"] == min(passing)
+    assert found.rate == pytest.approx(motion.rate / min(passing))
 
 
 def test_a_fixed_time_scale_renders_once_too(tmp_path: Path) -> None:
