@@ -13,15 +13,16 @@ The output that passes often needs far less than the scale it was made at (G1's 
 up, each kept if it passes, until one fails or needs no less (those tries follow in ``time_scale_search``).
 
 Then, with ``bisect`` > 0, the search narrows the bracket between the largest failing scale tried below the lowest
-passing one (``lo``) and that passing scale (``hi``) towards :data:`TOLERANCE`: up to ``bisect``
-more tries, each on the 0.1 grid strictly inside the bracket, at the false-position estimate of where the output's
-need meets its scale (``need − scale`` is > 0 at ``lo`` and ≤ 0 at ``hi``), or at the midpoint where the last try
-did not halve the bracket (or a need is not a finite number), so the bracket about halves at least every second
-try. A passing try becomes ``hi`` (its output kept), a failing one ``lo``. What it guarantees: the output returned
-is the lowest-scale passing one among all tries, and ``time_scale_bracket`` gives ``[lo, hi]`` with ``lo`` a scale
-that failed (``None`` where ``hi`` is 1 or no try below it failed); ``hi − lo`` ≤ 0.1 only where the tries sufficed.
-Feasibility need not be monotonic in the scale (each scale is a new retarget), so a scale below ``lo`` may pass
-too; the search does not claim otherwise, and ``time_scale_search`` lists every try in order.
+passing one (``lo``) and that passing scale (``hi``) towards :data:`TOLERANCE`: up to ``bisect`` more tries, each on the
+0.1 grid strictly inside the bracket, at the false-position estimate of where the output's need meets its scale (``need
+− scale`` is > 0 at ``lo`` and ≤ 0 at ``hi``), or at the midpoint where ``lo`` is the try at 1 (whose need is off the
+line the slower retargets' needs lie on, see above: HOAP-2's jump twist needs 12.9 at 1 but 7.0 at 6.9 and 12.6 at
+12.9), where the last try did not halve the bracket or where a need is not a finite number, so the bracket about halves
+at least every second try. A passing try becomes ``hi`` (its output kept), a failing one ``lo``. What it guarantees: the
+output returned is the lowest-scale passing one among all tries, and ``time_scale_bracket`` gives ``[lo, hi]`` with
+``lo`` a scale that failed (``None`` where ``hi`` is 1 or no try below it failed); ``hi − lo`` ≤ 0.1 only where the
+tries sufficed. Feasibility need not be monotonic in the scale (each scale is a new retarget), so a scale below ``lo``
+may pass too; the search does not claim otherwise, and ``time_scale_search`` lists every try in order.
 """
 
 from __future__ import annotations
@@ -119,7 +120,7 @@ def _bisect(retarget_at: Callable[[float], RobotTrajectory], passed: RobotTrajec
         if not inside:
             break
         guess = (lo + hi) / 2
-        if halved and f_lo is not None and f_hi is not None and f_lo > 0 >= f_hi:
+        if halved and lo > 1.0 and f_lo is not None and f_hi is not None and f_lo > 0 >= f_hi:
             guess = lo + f_lo * (hi - lo) / (f_lo - f_hi)
         scale = min(inside, key=lambda s: (abs(s - round_up(guess)), s))
         traj = retarget_at(scale)

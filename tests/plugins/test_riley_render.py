@@ -39,8 +39,8 @@ def test_a_time_scale_search_renders_the_plot_and_video_once_for_the_output_it_k
     assert ctx.asked["retarget_speed.json"] == len(search)  # every try solved ...
     assert ctx.asked["retarget_quality.png"] == 1 and ctx.asked["retarget.mp4"] == 1  # ... one rendered
     assert (tmp_path / "retarget_quality.png").stat().st_size > 0
-    # the one rendered is the output kept, the lowest passing try, which need not be the last (measured: the
-    # bisection's last try, 2.2, failed; 2.3 was kept)
+    # the one rendered is the output kept, the lowest passing try, which need not be the last (a bisection try
+    # that failed below it may follow)
     passing = [t["time_scale"] for t in search if t["feasible"] is True]
     assert "video" in found.report and found.report["time_scale"] == min(passing)
     assert found.rate == pytest.approx(motion.rate / min(passing))
