@@ -253,3 +253,25 @@ def test_es_exploit_samples_runs_a_walking_sample_again_then_resumes_its_generat
                 exploited = theta.copy()
         assert learner.cma.generation >= 2
     assert reruns > 0
+
+
+def test_es_learned_feedback_is_the_last_trials_theta_if_it_walked_else_the_mean() -> None:
+    """With exploit_samples the success run is often a sample's: after every trial the learned θ (``learned``,
+    ``theta[:10]``, what a run at success returns) is that trial's θ if it walked, else the search's mean; both
+    cases occur, and a sample's walk among them."""
+    cfg = ESConfig(popsize=4, walk_distance=0.3, exploit_rate=0.0)
+    seen = {"walked": 0, "sample": 0, "mean": 0}
+    for seed in (0, 1):
+        learner = ESLearner(_Logged(), cfg, seed=seed)
+        log = learner.walker.log  # type: ignore[attr-defined]
+        for _ in range(40):
+            _, fell, dist, _ = learner.trial()
+            theta = log[-1][0]
+            if not fell and dist >= cfg.walk_distance:
+                assert np.array_equal(learner.learned, theta) and np.array_equal(learner.theta[:N_PARAMS], theta)
+                seen["walked"] += 1
+                seen["sample"] += not np.array_equal(theta, learner.mean)
+            else:
+                assert np.array_equal(learner.learned, learner.mean)
+                seen["mean"] += 1
+    assert min(seen.values()) > 0, seen

@@ -138,6 +138,8 @@ class ESLearner:
         self._walks_in_a_row = 0
         self._longest_walk = 0
         self._sample_runs = self._sample_walks = 0
+        self._last_walker: FloatArray | None = None
+        """The θ of the last trial if it walked (:attr:`learned`)."""
 
     @property
     def mean(self) -> FloatArray:
@@ -145,9 +147,16 @@ class ESLearner:
         return self.cma.mean
 
     @property
+    def learned(self) -> FloatArray:
+        """The learned feedback θ: the θ of the last trial if it walked (after a success run: the θ that walked its
+        last trial, with ``exploit_samples`` often a sample, not the mean), else the search's mean m."""
+        return self.cma.mean if self._last_walker is None else self._last_walker
+
+    @property
     def theta(self) -> FloatArray:
-        """[m (10), σ·sqrt(diag C) (10)]: the learned feedback (the mean) and the exploration left (PGPE's layout)."""
-        return np.concatenate([self.cma.mean, self.cma.spread()])
+        """[θ (10), σ·sqrt(diag C) (10)]: the learned feedback (:attr:`learned`) and the exploration left (PGPE's
+        layout)."""
+        return np.concatenate([self.learned, self.cma.spread()])
 
     def objective(self, fell: bool, distance: float, steps: int) -> float:
         """The search's y of one trial of ``steps`` learning steps (module docstring)."""
@@ -157,7 +166,14 @@ class ESLearner:
                 - p.fall_cost * float(fell))
 
     def trial(self) -> tuple[float, bool, float, int]:
-        """One trial: the mean (a probe or an exploitation re-run) or the generation's next sample."""
+        """One trial: the mean (a probe or an exploitation re-run), a walking sample's re-run or the generation's
+        next sample; remembers its θ if it walked (:attr:`learned`)."""
+        ret, fell, dist, n = self._next_trial()
+        walked = not fell and dist >= self.params.walk_distance
+        self._last_walker = self.walker.theta.copy() if walked else None
+        return ret, fell, dist, n
+
+    def _next_trial(self) -> tuple[float, bool, float, int]:
         p, w = self.params, self.walker
         if self._sample_theta is not None:
             return self._sample_rerun()
@@ -242,7 +258,8 @@ class ESLearner:
         return self.run_iter(range(trials), stop_at_success)
 
     def run_iter(self, trials: Iterable[int], stop_at_success: bool = False) -> LearningResult:
-        """Run the trials of ``trials`` (fewer if ``stop_at_success``); ``theta`` is [m, σ·sqrt(diag C)] at the end."""
+        """Run the trials of ``trials`` (fewer if ``stop_at_success``); ``theta`` is [learned θ, σ·sqrt(diag C)] at
+        the end."""
         res = record_trials(self.trial, trials, stop_at_success, self.success_distance)
         res.theta = self.theta
         return res
