@@ -103,6 +103,8 @@ def audit(name: str, robot_name: str = "hoap2", **cfg: Any) -> dict[str, Any]:
         verdict = f"refused: {err}"
     row.update({"time_scale_found": found.report["time_scale"], "tries": len(found.report["time_scale_search"]),
                 "needed_in_search": [t["time_scale_needed"] for t in found.report["time_scale_search"]],
+                "scales_in_search": [t["time_scale"] for t in found.report["time_scale_search"]],
+                "time_scale_bracket": found.report.get("time_scale_bracket"),
                 "static_torque_margin_at_scale": _static_margin(found, robot_name),
                 "torque_relief_at_scale": found.report.get("torque_relief"),
                 "preflight": verdict, "rms_at_scale_cm": round(found.report["keypoint_rms_m"] * 100, 3),
