@@ -28,12 +28,12 @@ class CPGBipedConfig:
     trials: int = 1000
     """Number of learning trials (the dissertation plots 1000)."""
     algorithm: Literal["pgpe", "cmaes", "bo", "actor_critic", "value_function"] = "pgpe"
-    """cmaes: CMA-ES over the compact feedback with mirrored pairs, the mean exploited once it walks
-    (:mod:`synergy_cpg_biped.es`); bo: Bayesian optimisation of the compact feedback, exploiting a θ once it walks
-    (:mod:`synergy_cpg_biped.bo`); pgpe (default): symmetric-sampling PGPE over the 10-parameter mirror-symmetric
-    linear feedback (:mod:`synergy_cpg_biped.pgpe`); actor_critic: the dissertation's NGnet policy gradient of
-    ch. 3.3 (the reproduction); value_function: Doya (2000) baseline of Fig. 3.5. beta_mu and basis_width apply to
-    the two NGnet learners only. The README compares them on the same seeds."""
+    """cmaes: CMA-ES over the compact feedback with mirrored pairs, the mean and any walking sample exploited
+    once they walk (:mod:`synergy_cpg_biped.es`); bo: Bayesian optimisation of the compact feedback, exploiting a
+    θ once it walks (:mod:`synergy_cpg_biped.bo`); pgpe (default): symmetric-sampling PGPE over the 10-parameter
+    mirror-symmetric linear feedback (:mod:`synergy_cpg_biped.pgpe`); actor_critic: the dissertation's NGnet
+    policy gradient of ch. 3.3 (the reproduction); value_function: Doya (2000) baseline of Fig. 3.5. beta_mu and
+    basis_width apply to the two NGnet learners only. The README compares them on the same seeds."""
     trial_seconds: float = 10.0
     """[s] length of a trial without a fall (not given in the dissertation)."""
     learn_dt: float = 0.02
