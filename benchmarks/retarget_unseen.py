@@ -55,6 +55,10 @@ e6ca2b4 only, column ``e6ca``), karate 1.43-1.44 (1.55-1.56), the squat 0.77-0.9
 limits as before. RMS within 1.5 cm in 53/60, with e6ca2b4's classes only in 49/60. da8429a: the same rows at
 riley's defaults; with ``trunk_lean_share=0.5`` (:mod:`plugins.riley.trunk_lean`, opt-in) 60/60, the jump twist
 variants at 1.31-1.32 cm but found at 14.1-17.1 (12.7-13.1), the squat's 2x at 1.8 (1.2) with its limits met.
+52d5704 (the search bisects below its first pass, riley ``bisect_time_scale = 2``): defaults 52/60 (the same
+misses; time scales found summed 268.0 -> 219.2, jump twist variants 8.2-12.9, karate 6.0-6.1); ``trunk_lean_share=0.5``
+59/60 (jump twist 1.32-1.35 cm at 7.6-9.1; the 2x squat found at 1.2 misses its limits again; docs/results/
+time_scale_search_52d5704.md).
 """
 
 from __future__ import annotations

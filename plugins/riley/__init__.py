@@ -91,10 +91,10 @@ class RileyConfig:
     """[1] In a frame that starts with a joint of a grounded leg at a position limit, this share of the pelvis
     orientation task's weight goes to the robot's chest frame instead (:mod:`plugins.riley.trunk_lean`: the human's
     trunk lean then falls partly to the robot's waist; the report's ``trunk_lean`` counts the frames); 0: never (the
-    pelvis carries the whole lean; no chest task is set up, the output as before). Opt-in: on HOAP-2 0.5 takes the
-    jump twist's reachable RMS at the time scale found from 1.56 to 1.32 cm and the breakdance's from 2.27 to 2.20,
-    but the time scales found from 12.9 to 17.1 and 30.2 to 33.8 (torque; 1.0: 13.7 and 31.3, but karate 8.7 -> 10.5
-    and the squat 1.0 -> 1.8); figures in :mod:`plugins.riley.trunk_lean`."""
+    pelvis carries the whole lean; no chest task is set up, the output as before). Opt-in: with the bisecting search
+    (52d5704) 0.5 takes HOAP-2's jump twist's reachable RMS at the time scale found from 1.57 to 1.32 cm (8.2 -> 9.1)
+    and the unseen variants from 52/60 to 59/60 targets met, but the breakdance is found at 33.0 (30.2) and G1's jump
+    twist at 47.6 (34.9); figures in :mod:`plugins.riley.trunk_lean` and docs/results/time_scale_search_52d5704.md."""
     weights: dict[str, float] = field(default_factory=dict)
     """Overrides of the keypoint position weights, e.g. {head = 0.0}."""
     iterations: int = 2
@@ -128,7 +128,9 @@ class RileyConfig:
     bisect_time_scale: int = 2
     """[1] In a ``time_scale = 0`` search, up to this many more tries inside the bracket between the largest failing
     scale tried and the lowest passing one (false position on the 0.1 grid, :mod:`plugins.riley.retime`), keeping
-    the lowest passing output; the report's ``time_scale_bracket`` gives the bracket reached. 0: none."""
+    the lowest passing output; the report's ``time_scale_bracket`` gives the bracket reached. 0: none. With 2 (at
+    most twice the old search's retargets on karate) HOAP-2's scales found go 8.7 -> 8.0 (karate), 12.9 -> 8.2 (jump
+    twist), 30.2 -> 30.2 (breakdance); with 4: 5.7, 7.2, 30.1 (docs/results/time_scale_search_52d5704.md)."""
     torque_relief: str = "search"
     """Solve a frame again with a static-torque task where its pose, held still, needs more than
     ``1 − TORQUE_MARGIN`` of a joint's torque limit (:mod:`plugins.riley.torque`; no time scale cures such a pose):
