@@ -58,7 +58,8 @@ variants at 1.31-1.32 cm but found at 14.1-17.1 (12.7-13.1), the squat's 2x at 1
 52d5704 (the search bisects below its first pass, riley ``bisect_time_scale = 2``): defaults 52/60 (the same
 misses; time scales found summed 268.0 -> 219.2, jump twist variants 8.2-12.9, karate 6.0-6.1); ``trunk_lean_share=0.5``
 59/60 (jump twist 1.32-1.35 cm at 7.6-9.1; the 2x squat found at 1.2 misses its limits again; docs/results/
-time_scale_search_52d5704.md).
+time_scale_search_52d5704.md). Since then HOAP-2's robot.toml sets ``trunk_lean_share = 0.5`` (riley's "auto"), so
+the defaults give that 59/60 row on HOAP-2; ``trunk_lean_share=0`` gives the 52/60 one.
 """
 
 from __future__ import annotations

@@ -87,14 +87,15 @@ class RileyConfig:
     180: never."""
     pelvis_orientation_weight: float = 0.05
     """[1] Weight of the pelvis orientation task (relative to the keypoint positions' 1): a light pull only."""
-    trunk_lean_share: float = 0.0
+    trunk_lean_share: float | Literal["auto"] = "auto"
     """[1] In a frame that starts with a joint of a grounded leg at a position limit, this share of the pelvis
     orientation task's weight goes to the robot's chest frame instead (:mod:`plugins.riley.trunk_lean`: the human's
     trunk lean then falls partly to the robot's waist; the report's ``trunk_lean`` counts the frames); 0: never (the
-    pelvis carries the whole lean; no chest task is set up, the output as before). Opt-in: with the bisecting search
-    (52d5704) 0.5 takes HOAP-2's jump twist's reachable RMS at the time scale found from 1.57 to 1.32 cm (8.2 -> 9.1)
-    and the unseen variants from 52/60 to 59/60 targets met, but the breakdance is found at 33.0 (30.2) and G1's jump
-    twist at 47.6 (34.9); figures in :mod:`plugins.riley.trunk_lean` and docs/results/time_scale_search_52d5704.md."""
+    pelvis carries the whole lean; no chest task is set up). "auto" (the default): robot.toml ``[retarget]
+    trunk_lean_share``, else 0. HOAP-2 sets 0.5: with the bisecting search (52d5704) it takes the jump twist's
+    reachable RMS at the time scale found from 1.57 to 1.32 cm (8.2 -> 9.1) and the unseen variants from 52/60 to
+    59/60 targets met, the breakdance found at 33.0 (30.2); G1 leaves it at 0 (its jump twist is found at 47.6
+    with 0.5, 34.9 without); figures in :mod:`plugins.riley.trunk_lean`, docs/results/time_scale_search_52d5704.md."""
     weights: dict[str, float] = field(default_factory=dict)
     """Overrides of the keypoint position weights, e.g. {head = 0.0}."""
     iterations: int = 2
@@ -198,10 +199,10 @@ class RileyConfig:
         check_ranges(self, at_least_one=("iterations",), positive=("stance_speed", "stance_height"),
                      nonnegative=("foot_weight", "swing_foot_weight", "pelvis_orientation_weight", "smoothness",
                                   "damping", "velocity_limit", "twist_weight", "acceleration", "held_line_search",
-                                  "acceleration_limit", "touchdown_time", "limb_reach", "flight_tilt",
-                                  "trunk_lean_share"))
-        if self.trunk_lean_share > 1:
-            raise option_error("trunk_lean_share", self.trunk_lean_share, "must be between 0 and 1")
+                                  "acceleration_limit", "touchdown_time", "limb_reach", "flight_tilt"))
+        if self.trunk_lean_share != "auto" and not (isinstance(self.trunk_lean_share, float | int)
+                                                    and 0 <= self.trunk_lean_share <= 1):
+            raise option_error("trunk_lean_share", self.trunk_lean_share, 'must be between 0 and 1 or "auto"')
         if self.refine_time_scale < 0:
             raise option_error("refine_time_scale", self.refine_time_scale, "must be >= 0 (0: no refinement)")
         if self.bisect_time_scale < 0:
@@ -316,7 +317,11 @@ class RileyRetargeter(Retargeter):
         frames = [robot.keypoint_frame(k) for k in point_kps]
         sole_frames = [robot.keypoint_frame("left_foot"), robot.keypoint_frame("right_foot")]
         pelvis_frame = robot.keypoint_frame("pelvis")
-        lean_frames = [robot.keypoint_frame("chest")] if cfg.trunk_lean_share > 0 and "chest" in targets else []
+        lean_share = robot_option(robot, "trunk_lean_share", cfg.trunk_lean_share)
+        if lean_share > 1:
+            raise DataError(f"{robot.description.folder / 'robot.toml'}: [retarget] trunk_lean_share = {lean_share!r} "
+                            "must be between 0 and 1 (0: off)")
+        lean_frames = [robot.keypoint_frame("chest")] if lean_share > 0 and "chest" in targets else []
         v_limit = cfg.velocity_limit or robot.description.velocity_limit
         vmax = feasibility.planning_velocity(v_limit)
         ik = FrameIK(robot, frames + sole_frames, [*sole_frames, pelvis_frame, *lean_frames], q_stand,
@@ -354,7 +359,7 @@ class RileyRetargeter(Retargeter):
         rots_all = np.stack([soles[0][1], soles[1][1], pelvis_rot,
                              *[chest_targets(robot, pelvis_frame, f, q_stand, pelvis_rot) for f in lean_frames]],
                             axis=1)  # (n, 3 or 4, 3, 3)
-        lean = TrunkLean(robot, chains(robot, point_kps)["pelvis"].support, grounded, cfg.trunk_lean_share, 2) \
+        lean = TrunkLean(robot, chains(robot, point_kps)["pelvis"].support, grounded, lean_share, 2) \
             if lean_frames else None
         w_all = all_w * ok_matrix
         liftoff = robot_option(robot, "liftoff_time", cfg.liftoff_time) if cfg.lock_stance else 0.0

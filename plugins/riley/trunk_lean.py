@@ -16,14 +16,16 @@ human's trunk frame at the chest's stand-pose offset from the pelvis, :func:`che
 (the previous frame's solution, the warm start) with a joint of a grounded leg at a position limit; elsewhere the
 pelvis keeps the whole weight, as before.
 
-Opt-in (riley's ``trunk_lean_share``, default 0): on HOAP-2, 0.5 takes the jump twist's reachable RMS at the time
-scale found from 1.56 to 1.32 cm (breakdance 2.27 -> 2.20, squat 0.80 -> 0.74, karate 1.415 -> 1.426, the rest the
-same), but the scale found from 12.9 to 17.1 (breakdance 30.2 -> 33.8): the search's first try, at time scale 1,
-needs more torque. At the old scales it passes (jump twist 1.33 cm at 12.9). With the search's bisection (52d5704,
-``bisect_time_scale = 2``) against the default under it: jump twist 1.57 cm at 8.2 -> 1.32 cm at 9.1, karate 8.0 ->
-7.4, unseen variants 52/60 -> 59/60 targets met (the 2x squat's limits missed at 1.2 as with share 0), but the
-breakdance 30.2 -> 33.0 and G1's jump twist 34.9 -> 47.6 (its output needs 47.52 at every scale from 30.8 up), so
-it stays opt-in (docs/results/time_scale_search_52d5704.md; 0.25: breakdance 48.2, G1 56.6).
+riley's ``trunk_lean_share`` ("auto": robot.toml ``[retarget] trunk_lean_share``, else 0). First measured opt-in: on
+HOAP-2, 0.5 takes the jump twist's reachable RMS at the time scale found from 1.56 to 1.32 cm (breakdance 2.27 ->
+2.20, squat 0.80 -> 0.74, karate 1.415 -> 1.426, the rest the same), but the scale found from 12.9 to 17.1
+(breakdance 30.2 -> 33.8): the search's first try, at time scale 1, needs more torque. At the old scales it passes
+(jump twist 1.33 cm at 12.9). With the search's bisection (52d5704, ``bisect_time_scale = 2``) against the default
+under it: jump twist 1.57 cm at 8.2 -> 1.32 cm at 9.1, karate 8.0 -> 7.4, unseen variants 52/60 -> 59/60 targets met
+(the 2x squat's limits missed at 1.2 as with share 0), but the breakdance 30.2 -> 33.0 and G1's jump twist 34.9 ->
+47.6 (its output needs 47.52 at every scale from 30.8 up) (docs/results/time_scale_search_52d5704.md; 0.25:
+breakdance 48.2, G1 56.6). So HOAP-2's robot.toml sets 0.5 (more targets met, only the breakdance and the jump twist
+found 9-11 % slower) and G1's leaves it at 0.
 """
 
 from __future__ import annotations

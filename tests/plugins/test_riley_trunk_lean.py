@@ -7,7 +7,7 @@ import pytest
 
 from pipeline.robot import load_robot
 from pipeline.robot.model import Robot
-from plugins.riley import RileyConfig
+from plugins.riley import RileyConfig, robot_option
 from plugins.riley.reach import chains
 from plugins.riley.trunk_lean import TrunkLean, chest_targets
 
@@ -53,6 +53,14 @@ def test_chest_targets_agree_with_the_pelvis_at_the_stand_pose() -> None:
 
 def test_share_option_range() -> None:
     assert RileyConfig(trunk_lean_share=0.0).trunk_lean_share == 0.0
-    for bad in (-0.1, 1.5):
+    for bad in (-0.1, 1.5, "half"):
         with pytest.raises(Exception, match="trunk_lean_share"):
             RileyConfig(trunk_lean_share=bad)
+
+
+def test_auto_share_comes_from_robot_toml() -> None:
+    """"auto" (the default) reads robot.toml [retarget] trunk_lean_share: 0.5 on HOAP-2, 0 (absent) on G1."""
+    assert RileyConfig().trunk_lean_share == "auto"
+    assert robot_option(load_robot("hoap2"), "trunk_lean_share", "auto") == 0.5
+    assert robot_option(load_robot("g1"), "trunk_lean_share", "auto") == 0.0
+    assert robot_option(load_robot("hoap2"), "trunk_lean_share", 0.0) == 0.0
