@@ -59,28 +59,37 @@ class TrunkLean:
         """``legs``: the joint indices (into the joint vector) of the left and the right leg; ``grounded`` (T, 2):
         the soles on the ground (in stance or at the floor); ``share`` in (0, 1]: the share of the pelvis's weight
         the chest takes where a grounded leg is at a limit; ``pelvis``: the pelvis task's row."""
-        self.lower, self.upper = np.asarray(robot.lower), np.asarray(robot.upper)
         self.legs = [np.asarray(list(leg), dtype=np.intp) for leg in legs]
         self.grounded = np.asarray(grounded, bool)
         self.share = float(share)
         self.pelvis = pelvis
         self.frames = 0
         """How many frames the weight moved in."""
+        lower, upper = np.asarray(robot.lower, dtype=float), np.asarray(robot.upper, dtype=float)
+        # per pattern of grounded legs (bit 0 left, bit 1 right): the q indices of their joints and the bounds at
+        # which a joint counts as at its limit, so a frame costs one gather and two comparisons
+        self._pattern = self.grounded[:, 0].astype(np.intp) + 2 * self.grounded[:, 1].astype(np.intp)
+        self._sets: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        for key in (1, 2, 3):
+            idx = np.concatenate([leg for side, leg in enumerate(self.legs) if key >> side & 1])
+            self._sets[key] = (idx + 7, lower[idx] + LIMIT_TOL, upper[idx] - LIMIT_TOL)
 
     def weights(self, t: int, q: np.ndarray, rotation_weights: np.ndarray) -> np.ndarray:
         """Frame ``t``'s rotation weights: ``rotation_weights`` (the pelvis row holding the whole weight, the chest
         row 0) as given, or, where ``q`` (the warm start, nq) has a joint of a leg grounded in frame ``t`` at a
         position limit, a copy with ``share`` of the pelvis's weight moved to the chest."""
-        joints = q[7:]
-        for side, leg in enumerate(self.legs):
-            if self.grounded[t, side] and bool(np.any((joints[leg] <= self.lower[leg] + LIMIT_TOL)
-                                                      | (joints[leg] >= self.upper[leg] - LIMIT_TOL))):
-                out = np.array(rotation_weights, dtype=float)
-                total = out[self.pelvis] + out[self.pelvis + 1]
-                out[self.pelvis], out[self.pelvis + 1] = total * (1 - self.share), total * self.share
-                self.frames += 1
-                return out
-        return rotation_weights
+        key = int(self._pattern[t])
+        if key == 0:
+            return rotation_weights
+        idx, low, high = self._sets[key]
+        joints = q[idx]
+        if not ((joints <= low).any() or (joints >= high).any()):
+            return rotation_weights
+        out = np.array(rotation_weights, dtype=float)
+        total = out[self.pelvis] + out[self.pelvis + 1]
+        out[self.pelvis], out[self.pelvis + 1] = total * (1 - self.share), total * self.share
+        self.frames += 1
+        return out
 
     def report(self) -> dict[str, object]:
         """The report's ``trunk_lean`` entry: the share and the frames it moved the weight in."""
