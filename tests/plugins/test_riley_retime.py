@@ -110,7 +110,7 @@ def test_a_non_monotonic_feasibility_returns_the_lowest_passing_try_and_lists_ev
         assert any(s > hi and needs(s) > s for s in tried)
 
 
-def test_a_failing_try_above_the_first_pass_is_not_taken_as_the_lower_end() -> None:
+def test_the_lower_end_is_the_largest_failing_try_below_the_first_pass() -> None:
     """The initial rounds 1 -> 30.3 (fails) -> 40.0 (passes): the bracket's lower end is the largest failing scale
     below the pass (30.3), and the bisection's tries stay inside it."""
     needs = {1.0: 30.3, 30.3: 40.0, 40.0: 39.0}

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from pipeline.errors import ConfigError
 from pipeline.robot import load_robot
 from pipeline.robot.model import Robot
 from plugins.riley import RileyConfig, robot_option
@@ -54,7 +55,7 @@ def test_chest_targets_agree_with_the_pelvis_at_the_stand_pose() -> None:
 def test_share_option_range() -> None:
     assert RileyConfig(trunk_lean_share=0.0).trunk_lean_share == 0.0
     for bad in (-0.1, 1.5, "half"):
-        with pytest.raises(Exception, match="trunk_lean_share"):
+        with pytest.raises(ConfigError, match="trunk_lean_share"):
             RileyConfig(trunk_lean_share=bad)
 
 
@@ -64,3 +65,21 @@ def test_auto_share_comes_from_robot_toml() -> None:
     assert robot_option(load_robot("hoap2"), "trunk_lean_share", "auto") == 0.5
     assert robot_option(load_robot("g1"), "trunk_lean_share", "auto") == 0.0
     assert robot_option(load_robot("hoap2"), "trunk_lean_share", 0.0) == 0.0
+
+
+def test_hoap2_defaults_lean_in_the_jump_twist_landing_and_share_0_sets_up_no_chest_task() -> None:
+    """The jump twist's landing (frames 540-700, time scale 9.1, where the stance hip reaches its flexion limit,
+    docs/results/reach_jumptwist_cause_da8429a.md): HOAP-2's default ("auto", robot.toml's 0.5) moves the weight in
+    some frames; share 0 gives no ``trunk_lean`` entry (no chest task) and another output."""
+    import dataclasses
+
+    from ..conftest import clip
+    from .test_riley_retarget import ingest, retarget
+
+    motion = ingest(clip("cmu_85_02_jumptwist.c3d"))
+    motion = dataclasses.replace(motion, markers=motion.markers[540:700], valid=motion.valid[540:700])
+    lean = retarget(motion, time_scale=9.1)
+    plain = retarget(motion, time_scale=9.1, trunk_lean_share=0.0)
+    assert lean.report["trunk_lean"]["share"] == 0.5 and lean.report["trunk_lean"]["frames"] > 0
+    assert "trunk_lean" not in plain.report
+    assert float(np.abs(lean.joint_pos - plain.joint_pos).max()) > 1e-3

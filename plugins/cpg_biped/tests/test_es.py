@@ -141,7 +141,7 @@ def test_es_mean_failed_start_ranks_each_generation_from_where_the_mean_last_fai
                 assert failed_v0 is not None and v0 == failed_v0  # the generation's first sample
                 checked += 1
     assert checked > 0
-    with pytest.raises(ValueError, match="ES parameters"):
+    with pytest.raises(ValueError, match=r"ES parameter generation_start = .*: must be"):
         ESConfig(generation_start="worst")
 
 
@@ -161,7 +161,7 @@ def test_es_walk_sigma_factor_shrinks_the_step_once_when_the_mean_first_walks() 
                 walks += walked
                 assert learner.cma.sigma == (sigma * factor if first else sigma)
         assert walks >= 2
-    with pytest.raises(ValueError, match="ES parameters"):
+    with pytest.raises(ValueError, match=r"ES parameter walk_sigma_factor = .*: must be"):
         ESConfig(walk_sigma_factor=0.0)
 
 
@@ -191,7 +191,7 @@ def test_es_exploit_rate_runs_the_mean_again_after_a_fall_while_its_walk_rate_ho
             expect_mean = walked or (walks + 1) / (runs + 1.25) >= 0.6
             after_fall += expect_mean and not walked
     assert after_fall > 0
-    with pytest.raises(ValueError, match="ES parameters"):
+    with pytest.raises(ValueError, match=r"ES parameter exploit_rate = .*: must be"):
         ESConfig(exploit_rate=1.5)
 
 
@@ -220,7 +220,7 @@ def test_es_restart_from_best_starts_again_from_the_mean_that_walked_most_and_pr
                 assert learner._probe == (best_walks > 0)
                 from_walker += best_walks > 0
     assert from_walker > 0
-    with pytest.raises(ValueError, match="ES parameters"):
+    with pytest.raises(ValueError, match=r"ES parameter restart_from = .*: must be"):
         ESConfig(restart_from="random")
 
 

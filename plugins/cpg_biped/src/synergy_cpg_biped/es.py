@@ -91,15 +91,23 @@ class ESConfig:
     restart). Only with ``shared_start = "generation"``."""
 
     def __post_init__(self) -> None:
-        if not (self.sigma_init > 0 and self.popsize >= 4 and self.popsize % 2 == 0 and self.walk_distance >= 0
-                and self.fall_cost >= 0 and self.time_weight >= 0 and self.max_distance > 0
-                and 0 < self.sigma_min <= self.sigma_init and self.shared_start in ("pair", "generation")
-                and self.restart_sigma >= 0 and self.restart_generations >= 0
-                and self.restart_from in ("zero", "best")
-                and self.generation_start in ("random", "mean_failed") and 0 < self.walk_sigma_factor <= 1
-                and 0 <= self.exploit_rate <= 1 and self.exploit_prior > 0):
-            raise ValueError(f"ES parameters: need sigma_init > 0, an even popsize >= 4, walk_distance >= 0, "
-                             f"0 < sigma_min <= sigma_init, positive scales; got {self}")
+        rules = (("sigma_init", self.sigma_init > 0, "> 0"),
+                 ("popsize", self.popsize >= 4 and self.popsize % 2 == 0, "an even number >= 4"),
+                 ("walk_distance", self.walk_distance >= 0, ">= 0"), ("fall_cost", self.fall_cost >= 0, ">= 0"),
+                 ("time_weight", self.time_weight >= 0, ">= 0"), ("max_distance", self.max_distance > 0, "> 0"),
+                 ("sigma_min", 0 < self.sigma_min <= self.sigma_init, "in (0, sigma_init]"),
+                 ("shared_start", self.shared_start in ("pair", "generation"), '"pair" or "generation"'),
+                 ("restart_sigma", self.restart_sigma >= 0, ">= 0"),
+                 ("restart_generations", self.restart_generations >= 0, ">= 0"),
+                 ("restart_from", self.restart_from in ("zero", "best"), '"zero" or "best"'),
+                 ("generation_start", self.generation_start in ("random", "mean_failed"),
+                  '"random" or "mean_failed"'),
+                 ("walk_sigma_factor", 0 < self.walk_sigma_factor <= 1, "in (0, 1]"),
+                 ("exploit_rate", 0 <= self.exploit_rate <= 1, "in [0, 1]"),
+                 ("exploit_prior", self.exploit_prior > 0, "> 0"))
+        for key, ok, rule in rules:
+            if not ok:
+                raise ValueError(f"ES parameter {key} = {getattr(self, key)!r}: must be {rule}")
 
 
 class ESLearner:
@@ -130,7 +138,7 @@ class ESLearner:
         self._probe_after = False
         """Whether the mean is probed once the sample's exploitation ends (its generation had ended)."""
         self.exploited = 0
-        """Trials that ran the mean (probes and re-runs)."""
+        """Trials outside the CMA update: the mean's probes and re-runs, and a walking sample's re-runs."""
         self.restarts = 0
         self._best_theta: FloatArray | None = None
         self._best_walks = 0
