@@ -30,10 +30,15 @@ def cmd_batch(args: argparse.Namespace) -> int:
         start_forkserver(config, args.sources)
 
     from pipeline.batch.driver import BatchOptions, run_batch
+    from pipeline.batch.forkserver import stop_forkserver
     from pipeline.batch.summary import format_table
     from pipeline.batch.worker import batch_table
 
-    batch_table(config)
+    try:
+        batch_table(config)
+    except BaseException:
+        stop_forkserver()  # bad input: end now, not after the forkserver's warm-up
+        raise
     out = Path(args.out) if args.out else Path(config.get("run", {}).get("output", "runs")) / "batch"
     options = BatchOptions(executor=args.executor, workers=args.workers, scheduler=args.scheduler,
                            limit=args.limit, progress=not args.json)

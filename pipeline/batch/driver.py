@@ -26,6 +26,7 @@ from typing import Any, Literal
 from pipeline.batch.clips import Clip, clip_bytes, find_clips
 from pipeline.batch.dataset import DatasetWarmup, dataset_features
 from pipeline.batch.executors import ClipFn, Task, by_size, run_dask, run_local, start_local_pool, stop_local_pool
+from pipeline.batch.forkserver import stop_forkserver
 from pipeline.batch.summary import write_csv, write_parquet
 from pipeline.batch.worker import (
     CLIP_STAGES,
@@ -147,6 +148,7 @@ def run_batch(sources: Sequence[str | Path], config: Mapping[str, Any], out_dir:
     except BaseException:
         if pool is not None:
             stop_local_pool(pool)
+            stop_forkserver()  # mid warm-up too: the batch ends now, not after it
         raise
 
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
+import signal
 from collections.abc import Iterator, Mapping, Sequence
 from multiprocessing import forkserver
 from pathlib import Path
@@ -69,4 +70,20 @@ def start_forkserver(config: Mapping[str, Any], sources: Sequence[str | Path]) -
     return True
 
 
-__all__ = ["THREAD_VARS", "ZYGOTE", "child_env", "forks_warm_workers", "single_thread_env", "start_forkserver"]
+def stop_forkserver() -> bool:
+    """End this process's forkserver now, mid warm-up too (a batch that ends before its workers run, e.g. on bad
+    input: otherwise the forkserver would finish its warm-up, about a CPU second, before it exits, holding the
+    batch's stdout and stderr open that long); the next :func:`start_forkserver` starts a fresh one. False where
+    none runs."""
+    server: Any = getattr(forkserver, "_forkserver", None)  # the module's ForkServer (no public handle)
+    pid = getattr(server, "_forkserver_pid", None)
+    if pid is None:
+        return False
+    with contextlib.suppress(ProcessLookupError):
+        os.kill(pid, signal.SIGTERM)  # the warm-up is an import: the default action ends it at once
+    server._stop()  # closes its "alive" pipe, reaps it, removes its socket
+    return True
+
+
+__all__ = ["THREAD_VARS", "ZYGOTE", "child_env", "forks_warm_workers", "single_thread_env", "start_forkserver",
+           "stop_forkserver"]

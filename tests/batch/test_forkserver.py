@@ -91,3 +91,27 @@ def test_bad_input_is_still_one_line_and_exit_2(tmp_path: Path) -> None:
     lines = [line for line in done.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and "nothing-here" in lines[0], done.stderr
     assert not (tmp_path / "out" / "clips").exists()
+
+
+@pytest.mark.skipif(not forks_warm_workers(), reason="the platform has no forkserver: the workers spawn")
+def test_bad_input_ends_the_forkserver_it_started_mid_warm_up(tmp_path: Path) -> None:
+    """A source that does not exist is found after the forkserver started: the batch ends it (reaped, its pid
+    cleared) rather than leaving it to finish its warm-up holding stdout and stderr; one line, exit 2."""
+    config = tmp_path / "batch.toml"
+    config.write_text(tomli_w.dumps(CONFIG))
+    done = subprocess.run([sys.executable, "-c", _CLI, "batch", str(tmp_path / "nothing-here"),
+                           "--config", str(config), "--out", str(tmp_path / "out"), "--workers", "1", "--json"],
+                          capture_output=True, text=True, cwd=REPO, check=False, timeout=300, env=_env())
+    assert done.returncode == 2, done.stderr[-2000:]
+    report = json.loads(done.stdout.strip().splitlines()[-1])
+    assert report["seen"]  # it was started (the pool's start asks again: a no-op while it runs)
+    assert report["pid"] is None  # and ended before main returned
+    lines = [line for line in done.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "nothing-here" in lines[0], done.stderr
+
+
+def test_stop_forkserver_without_one_is_a_no_op() -> None:
+    code = "from pipeline.batch.forkserver import stop_forkserver; print(stop_forkserver())"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, check=False,
+                          timeout=120, env=_env())
+    assert done.returncode == 0 and done.stdout.strip() == "False", done.stderr
