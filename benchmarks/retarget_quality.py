@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 import tomllib
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
@@ -94,7 +95,9 @@ def audit(name: str, robot_name: str = "hoap2", **cfg: Any) -> dict[str, Any]:
     if need is None or (not math.isfinite(need) and cfg.get("torque_relief") in ("on", "off")):
         row["preflight"] = "no time scale helps"  # the search would retarget the same way once more
         return row
+    cpu = time.process_time()
     found = RileyRetargeter(RileyConfig(plot=False, time_scale=0.0, **cfg)).retarget(motion, ctx)  # the search
+    search_cpu_s = time.process_time() - cpu
     robot = load_robot(robot_name)
     try:
         preflight(found, robot, Limits(velocity=robot.velocity_limits, effort=robot.effort_limits, check_zmp=False))
@@ -104,7 +107,7 @@ def audit(name: str, robot_name: str = "hoap2", **cfg: Any) -> dict[str, Any]:
     row.update({"time_scale_found": found.report["time_scale"], "tries": len(found.report["time_scale_search"]),
                 "needed_in_search": [t["time_scale_needed"] for t in found.report["time_scale_search"]],
                 "scales_in_search": [t["time_scale"] for t in found.report["time_scale_search"]],
-                "time_scale_bracket": found.report.get("time_scale_bracket"),
+                "time_scale_bracket": found.report.get("time_scale_bracket"), "search_cpu_s": round(search_cpu_s, 2),
                 "static_torque_margin_at_scale": _static_margin(found, robot_name),
                 "torque_relief_at_scale": found.report.get("torque_relief"),
                 "preflight": verdict, "rms_at_scale_cm": round(found.report["keypoint_rms_m"] * 100, 3),

@@ -301,7 +301,9 @@ def evaluate(motion: Motion, marker_set: str, limb_reach: float | None = None,
         cfg = dataclasses.replace(cfg, limb_reach=limb_reach)
     for key, value in (options or {}).items():
         cfg = dataclasses.replace(cfg, **{key: value})  # type: ignore[arg-type]
+    cpu = time.process_time()
     traj = RileyRetargeter(cfg).retarget(motion, ctx)
+    search_cpu_s = time.process_time() - cpu
     rep = traj.report
     try:
         preflight(traj, robot, Limits(velocity=robot.velocity_limits, effort=robot.effort_limits, check_zmp=False))
@@ -331,7 +333,8 @@ def evaluate(motion: Motion, marker_set: str, limb_reach: float | None = None,
         "joint_limit_human": human, "reach_error": rep["reach"]["reachable_error"], "trunk": rep["reach"].get("trunk"),
         "floor_m": rep["floor_height_m"], "time_scale": rep["time_scale"],
         "scales_in_search": [t["time_scale"] for t in rep.get("time_scale_search", [])],
-        "time_scale_bracket": rep.get("time_scale_bracket"), "preflight": verdict,
+        "time_scale_bracket": rep.get("time_scale_bracket"), "search_cpu_s": round(search_cpu_s, 2),
+        "preflight": verdict,
         "dropouts_unrebuilt": {k: v["frames_missing"] - v["frames_rebuilt"] for k, v in rep["marker_dropouts"].items()
                                if v["frames_missing"] > v["frames_rebuilt"]},
         "keypoints_invalid": {k: v["frames"] for k, v in rep["keypoint_invalid_frames"].items()},
