@@ -228,14 +228,8 @@ class IKProblem:
                     dq *= config.max_step / biggest
             if search is not None:
                 q = search.advance(q, dq, lo_c, hi_c, config.held_line_search, config.held_tolerance, self._moved)
-                steps += 1
-                continue
-            q = pin.integrate(kin.model, q, dq)
-            if self._all_free:  # np.clip's arithmetic, without its wrapper
-                joints = q[7:]
-                np.minimum(np.maximum(joints, lo_c, out=joints), hi_c, out=joints)
             else:
-                q[7:][free_j] = np.clip(q[7:][free_j], lo_c[free_j], hi_c[free_j])
+                q = self._moved(q, dq, lo_c, hi_c)
             steps += 1
         raising = self._raising
         if raising:  # where the joint bounds kept a point below the floor, the whole robot rises
@@ -264,10 +258,10 @@ class IKProblem:
         return self._held if self._held.start([t for t in self._stacked if t.hard]) else None
 
     def _moved(self, q: Vec, dq: Vec, lo_c: Vec, hi_c: Vec) -> Vec:
-        """``q ⊕ dq`` with the free joints clipped into ``[lo_c, hi_c]`` (a new array), as :meth:`solve` steps."""
+        """``q ⊕ dq`` with the free joints clipped into ``[lo_c, hi_c]`` (a new array): each step of :meth:`solve`."""
         q = pin.integrate(self.kin.model, q, dq)
         free_j = self._free_j
-        if self._all_free:
+        if self._all_free:  # np.clip's arithmetic, without its wrapper
             joints = q[7:]
             np.minimum(np.maximum(joints, lo_c, out=joints), hi_c, out=joints)
         else:
