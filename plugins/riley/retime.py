@@ -63,9 +63,8 @@ def retarget_feasible(retarget_at: Callable[[float], RobotTrajectory], rounds: i
     tries: list[dict[str, object]] = []
     scale = 1.0
     while True:
-        traj = retarget_at(scale)
+        traj = _tried(retarget_at, scale, tries)
         need = traj.report.get("time_scale_needed")
-        tries.append({"time_scale": scale, "time_scale_needed": need, "feasible": traj.report.get("feasible")})
         if traj.report.get("feasible") is not False or not isinstance(need, float) or not math.isfinite(need) \
                 or len(tries) >= rounds or round_up(need) > max_scale:
             break
@@ -87,6 +86,15 @@ def retarget_feasible(retarget_at: Callable[[float], RobotTrajectory], rounds: i
     return dataclasses.replace(traj, report={**traj.report, "notes": notes, "time_scale_search": tries})
 
 
+def _tried(retarget_at: Callable[[float], RobotTrajectory], scale: float,
+           tries: list[dict[str, object]]) -> RobotTrajectory:
+    """``retarget_at(scale)``, its try (scale, need, verdict) appended to ``tries``."""
+    traj = retarget_at(scale)
+    tries.append({"time_scale": scale, "time_scale_needed": traj.report.get("time_scale_needed"),
+                  "feasible": traj.report.get("feasible")})
+    return traj
+
+
 def _refine(retarget_at: Callable[[float], RobotTrajectory], passed: RobotTrajectory, scale: float,
             tries: list[dict[str, object]], refine: int) -> RobotTrajectory:
     """The lowest passing output of up to ``refine`` tries down from ``passed`` (made at ``scale``), each at the last
@@ -96,9 +104,7 @@ def _refine(retarget_at: Callable[[float], RobotTrajectory], passed: RobotTrajec
         if not isinstance(need, float) or not round_up(need) < scale:
             break
         scale = round_up(need)
-        traj = retarget_at(scale)
-        tries.append({"time_scale": scale, "time_scale_needed": traj.report.get("time_scale_needed"),
-                      "feasible": traj.report.get("feasible")})
+        traj = _tried(retarget_at, scale, tries)
         if traj.report.get("feasible") is False:
             break
         passed = traj
@@ -123,9 +129,7 @@ def _bisect(retarget_at: Callable[[float], RobotTrajectory], passed: RobotTrajec
         if halved and lo > 1.0 and f_lo is not None and f_hi is not None and f_lo > 0 >= f_hi:
             guess = lo + f_lo * (hi - lo) / (f_lo - f_hi)
         scale = min(inside, key=lambda s: (abs(s - round_up(guess)), s))
-        traj = retarget_at(scale)
-        tries.append({"time_scale": scale, "time_scale_needed": traj.report.get("time_scale_needed"),
-                      "feasible": traj.report.get("feasible")})
+        traj = _tried(retarget_at, scale, tries)
         width = hi - lo
         if traj.report.get("feasible") is False:
             lo, f_lo = scale, _excess(tries, scale)
