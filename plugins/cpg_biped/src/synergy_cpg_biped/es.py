@@ -198,8 +198,7 @@ class ESLearner:
             self._mean_walks += walked
             if self._mean_walks > self._best_walks:
                 self._best_walks, self._best_theta = self._mean_walks, self.cma.mean.copy()
-            rate = (self._mean_walks + 1.0) / (self._mean_runs + 1.0 + p.exploit_prior)
-            self._exploiting = walked or (p.exploit_rate > 0 and rate >= p.exploit_rate)
+            self._exploiting = self._keeps_exploiting(walked, self._mean_walks, self._mean_runs)
             if not walked:
                 self._failed_v0 = v0
             elif not self._mean_walked:
@@ -241,10 +240,15 @@ class ESLearner:
         walked = not fell and dist >= p.walk_distance
         self._sample_runs += 1
         self._sample_walks += walked
-        rate = (self._sample_walks + 1.0) / (self._sample_runs + 1.0 + p.exploit_prior)
-        if not (walked or (p.exploit_rate > 0 and rate >= p.exploit_rate)):
+        if not self._keeps_exploiting(walked, self._sample_walks, self._sample_runs):
             self._sample_theta, self._probe = None, self._probe_after
         return ret, fell, dist, n
+
+    def _keeps_exploiting(self, walked: bool, walks: int, runs: int) -> bool:
+        """Whether a θ under exploitation (the mean, or a walking sample) runs again: it just walked, or its walk
+        rate since it moved, (walks + 1) / (runs + 1 + ``exploit_prior``), holds ``exploit_rate``."""
+        p = self.params
+        return walked or (p.exploit_rate > 0 and (walks + 1.0) / (runs + 1.0 + p.exploit_prior) >= p.exploit_rate)
 
     def _maybe_restart(self) -> None:
         """A fresh search (σ_init, C = I) from θ = 0 or the best mean (``restart_from``) if it converged or ran too
