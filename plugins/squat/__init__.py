@@ -31,6 +31,7 @@ close to the minimum-norm one.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
@@ -54,6 +55,7 @@ from plugins.squat._compare import (
 from plugins.squat._groups import group_ranges, joint_groups
 from plugins.squat._plan import SquatPlan, SquatProfile, plan_squat
 from plugins.squat._posture import demonstration_posture
+from plugins.squat._xi_gain import squat_xi_gain
 
 if TYPE_CHECKING:  # the model pulls Pinocchio and MuJoCo
     from pipeline.robot.model import Robot
@@ -75,11 +77,14 @@ class SquatExecutorConfig:
     """[Hz] rate of the kinematic task-space control (the joint targets' rate)."""
     gain: float = 10.0
     """[1/s] K of ẋ_d = ẋ_o + K (x_o − x)."""
-    xi_gain: float = 0.0
-    """[1/s] gain of the null-space pull ξ = k_ξ (y_ref − y) of eq. 5.8 (feature mode) towards ``xi_target``; 0, the
-    default, turns it off (ξ = 0: the squat shows what the feature space alone does, eq. 5.7, as issue #22 asks of
-    the headline; docs/feature-selection.md); 5 moves the arms as the human's do (G1 0.29 → 0.69, HOAP-2 0.08 → 0.69
-    of the human's range; models/g1/README.md)."""
+    xi_gain: float | Literal["auto"] = "auto"
+    """[1/s] gain of the null-space pull ξ = k_ξ (y_ref − y) of eq. 5.8 (feature mode) towards ``xi_target``; 0 turns
+    it off (ξ = 0: the squat shows what the feature space alone does, eq. 5.7, as issue #22 asks of the headline;
+    docs/feature-selection.md); 5 moves the arms as the human's do (G1 0.29 → 0.69, HOAP-2 0.08 → 0.69 of the
+    human's range; models/g1/README.md). auto (default): robot.toml ``[tasks.squat] xi_gain`` where the robot states
+    it, else 0 (:mod:`plugins.squat._xi_gain`; HOAP-2 and kid state none, G1 states 5: its arms lie in the task's
+    null space, which eq. 5.7 leaves at the minimum norm). The summary's ``xi_gain`` and ``xi_gain_source`` say
+    which gain was taken and from where."""
     xi_target: Literal["auto", "demonstration", "mean", "none"] = "auto"
     """What ξ pulls the posture towards. demonstration: the start pose moved as the demonstration's joints move at
     the same squat depth (:mod:`plugins.squat._posture`; needs ``demonstration``): the arms then move as the human's
@@ -124,9 +129,13 @@ class SquatExecutorConfig:
         if not 0 < self.depth < 0.6:
             raise option_error("depth", self.depth, "the squat needs 0 < depth < 0.6 (a fraction of the CoM height)")
         check_ranges(self, positive=("duration", "control_rate", "timestep", "record_rate"),
-                     nonnegative=("hold_start", "hold_end", "gain", "xi_gain", "damping", "limit_margin",
+                     nonnegative=("hold_start", "hold_end", "gain", "damping", "limit_margin",
                                   "limit_gain", "limit_deceleration"),
                      fraction=("fall_height_ratio",))
+        if self.xi_gain != "auto" and (isinstance(self.xi_gain, bool) or not isinstance(self.xi_gain, float | int)
+                                       or not 0 <= self.xi_gain < math.inf):
+            raise option_error("xi_gain", self.xi_gain, 'must be a number >= 0 (0: no null-space pull) or "auto" '
+                               "(robot.toml [tasks.squat] xi_gain, else 0)")
         if self.xi_target == "demonstration" and not self.demonstration:
             raise option_error("xi_target", self.xi_target, "the pull towards the demonstration's posture needs "
                                "demonstration = <the retarget stage's folder>; or set xi_target = \"mean\" or "
@@ -157,6 +166,7 @@ class SquatExecutor(Executor):
 
         cfg = self.config
         robot = ctx.robot
+        xi_gain, xi_source = squat_xi_gain(robot, cfg.xi_gain)  # a bad robot.toml value: one line before any work
         space = self._check(item, robot)
         demo = self._demonstration(robot)
         spec = get_task("squat", robot)
@@ -164,11 +174,11 @@ class SquatExecutor(Executor):
         height0 = float(com_height_above_soles(robot, q0[None])[0])
         profile = SquatProfile(cfg.depth * height0, cfg.hold_start, cfg.duration, cfg.hold_end)
         feature = space if cfg.mode == "feature" else None
-        target = self._xi_target(feature)
+        target = self._xi_target(feature, xi_gain)
         posture = None if target != "demonstration" or demo is None else demonstration_posture(robot, demo, q0[7:])
         plan = plan_squat(robot, spec.function, q0, profile, None if feature is None else feature.components,
                           None if feature is None else feature.offset, rate=cfg.control_rate, gain=cfg.gain,
-                          xi_gain=0.0 if target == "none" else cfg.xi_gain, damping=cfg.damping,
+                          xi_gain=0.0 if target == "none" else xi_gain, damping=cfg.damping,
                           limit_margin=cfg.limit_margin, limit_gain=cfg.limit_gain,
                           limit_deceleration=cfg.limit_deceleration, max_rate=robot.velocity_limits, posture=posture)
         base_pos, base_quat, joints = zip(*(robot.split_q(q) for q in plan.q), strict=True)
@@ -182,6 +192,7 @@ class SquatExecutor(Executor):
                                                               strict=True)])
         height = com_height_above_soles(robot, qs, rollout.com)
         stats: dict[str, Any] = {**rollout.summary_stats, **self._stats(robot, plan, rollout, qs, height, space)}
+        stats.update(null_space=self._null_space(space, xi_gain, target), xi_gain=xi_gain, xi_gain_source=xi_source)
         table = depth_profile(rollout.joint_pos, height)
         demo_table = None
         if demo is not None:
@@ -268,7 +279,6 @@ class SquatExecutor(Executor):
             "plan_joints_at_limit_max": int(plan.locked.max()),
             "plan_joint_rate_max_rad_s": float(rates.max(initial=0.0)),
             "plan_joint_rate_over_limit_max": float((rates / robot.velocity_limits).max(initial=0.0)),
-            "null_space": self._null_space(space),
         }
         if space is not None:
             out["first_feature_correlation"] = first_feature_correlation(
@@ -276,27 +286,26 @@ class SquatExecutor(Executor):
         return out
 
 
-    def _xi_target(self, feature: FeatureSpace | None) -> str:
+    def _xi_target(self, feature: FeatureSpace | None, xi_gain: float) -> str:
         """demonstration, mean or none: the pull the plan takes (``xi_target`` with auto resolved; none without a
-        feature space or at ``xi_gain = 0``)."""
+        feature space or at gain ``xi_gain`` 0, the ``xi_gain`` option with auto resolved)."""
         cfg = self.config
-        if feature is None or cfg.xi_gain == 0:
+        if feature is None or xi_gain == 0:
             return "none"
         if cfg.xi_target == "auto":
             return "demonstration" if cfg.demonstration else "none"
         return cfg.xi_target
 
-    def _null_space(self, space: FeatureSpace | None) -> str:
-        """The null-space term as taken, in words (the summary's ``null_space``)."""
-        cfg = self.config
-        if cfg.mode != "feature" or space is None:
+    def _null_space(self, space: FeatureSpace | None, xi_gain: float, target: str) -> str:
+        """The null-space term as taken (gain ``xi_gain``, pull ``target``), in words (the summary's
+        ``null_space``)."""
+        if self.config.mode != "feature" or space is None:
             return "none (minimum norm)"
-        target = self._xi_target(space)
         if target == "none":
             return "none (xi = 0)"
         if target == "mean":
-            return f"xi = {cfg.xi_gain} * ((1 - phase) * y_start - y), y = W+ (q - offset)"
-        return (f"xi = {cfg.xi_gain} * (W+ (q_demo(phase) - offset) - y), y = W+ (q - offset), q_demo: the start pose "
+            return f"xi = {xi_gain} * ((1 - phase) * y_start - y), y = W+ (q - offset)"
+        return (f"xi = {xi_gain} * (W+ (q_demo(phase) - offset) - y), y = W+ (q - offset), q_demo: the start pose "
                 "moved as the demonstration's joints at the same depth")
 
 

@@ -99,6 +99,7 @@ def test_neither_the_printed_m_nor_the_completed_space_does(hoap2):
 
 @pytest.fixture(scope="module")
 def g1(tmp_path_factory) -> dict[str, dict]:
+    """The xi = 0 squats on G1 (``xi_gain = 0``: its robot.toml's default pull, 5, off)."""
     ctx = StageContext(robot_name="g1", show_progress=False)
     motion = TrcIngester(TrcIngester.Config(plot=False)).read(clip("addbiomech_subject4_squats1.trc"), ctx)
     demo: RobotTrajectory = RileyRetargeter(RileyConfig(plot=False)).retarget(motion, ctx)
@@ -110,7 +111,7 @@ def g1(tmp_path_factory) -> dict[str, dict]:
         return ManipulabilitySelector(ManipulabilitySelectorConfig(plot=False, **cfg)).select(basis, [demo], ctx)
 
     features = basis.components.shape[1]  # 23: the data's rank
-    out = {name: _squat(space(rule="fixed", fixed_dims=m, complete=complete), folder, "g1")
+    out = {name: _squat(space(rule="fixed", fixed_dims=m, complete=complete), folder, "g1", xi_gain=0.0)
            for name, m, complete in (("rank", 12, False), ("dissertation", DISSERTATION_M, False),
                                      ("dissertation completed", DISSERTATION_M, True),
                                      ("one short", features - 1, False))}

@@ -11,7 +11,8 @@ and today: models/g1/README.md; no bare space from M = 12 to 21 squats, M = 22 d
 features span every joint the clip moves, so with ξ = 0 the squat is the minimum-norm one over them and hardly
 moves the arms (0.29 of the human's range);
 the arms are in the task's null space, and the executor's pull towards the demonstration's posture at the same
-depth (an option, ``xi_gain = 5``) moves them as the human's (0.69). With ξ = 0 the ankles reach their
+depth (``xi_gain = 5``, which G1's robot.toml ``[tasks.squat]`` states, so the executor's default ``"auto"`` takes
+it) moves them as the human's (0.69). With ξ = 0 (``xi_gain = 0``) the ankles reach their
 dorsiflexion limit near the bottom; the plan brakes them ahead of it (``limit_deceleration``), so the other joints
 take over gradually and the feet stay put. The joint groups compared with the human's are G1's robot.toml ``[groups]``.
 """
@@ -75,14 +76,16 @@ def squat(space: FeatureSpace, demo_folder: str, **cfg) -> Rollout:
 
 @pytest.fixture(scope="module")
 def pulled(spaces, demo_folder) -> Rollout:
-    """The squat with the null-space pull towards the demonstration's posture at the same depth (an option)."""
-    return squat(spaces["default"], demo_folder, xi_gain=5.0)
+    """The squat at the executor's defaults: ``xi_gain = "auto"`` takes G1's robot.toml ``[tasks.squat] xi_gain``
+    (5), the null-space pull towards the demonstration's posture at the same depth."""
+    return squat(spaces["default"], demo_folder)
 
 
 @pytest.fixture(scope="module")
 def pure(spaces, demo_folder) -> Rollout:
-    """The default squat, ξ = 0: the feature space alone (eq. 5.7), here close to the minimum-norm squat."""
-    return squat(spaces["default"], demo_folder)
+    """ξ = 0 (``xi_gain = 0``, HOAP-2's default): the feature space alone (eq. 5.7), here close to the minimum-norm
+    squat."""
+    return squat(spaces["default"], demo_folder, xi_gain=0.0)
 
 
 def test_the_pca_keeps_the_23_directions_the_clip_moves_and_its_last_two_hold_the_soles(demo, basis, spaces):
@@ -130,7 +133,7 @@ def _summary(label: str, s: dict) -> str:
 def test_g1_squats_in_the_default_feature_space_without_falling(request, spaces, which):
     rollout = request.getfixturevalue(which)
     s = rollout.summary_stats
-    print(_summary("the pull, xi_gain = 5" if which == "pulled" else "the defaults, xi = 0", s))
+    print(_summary("the defaults, xi_gain = 5 from robot.toml" if which == "pulled" else "xi_gain = 0", s))
     assert rollout.robot == "g1" and s["mode"] == "feature" and s["dims"] == spaces["default"].dims == 23
     assert s["com_lowering_pct"] >= 25.0 and s["returned_to_start"] and not rollout.fell
     assert s["both_feet_in_contact_fraction"] == 1.0 and s["min_zmp_margin_mm"] > 10.0  # measured 58.1 / 22.9 mm
@@ -140,14 +143,27 @@ def test_g1_squats_in_the_default_feature_space_without_falling(request, spaces,
     assert s["plan_com_error_max_mm"] < 1.0 and s["plan_joint_rate_over_limit_max"] <= 1.0  # measured 0.06 / 0.15 mm
 
 
+def test_at_the_defaults_g1_squats_with_its_arms_as_the_human_does(pulled):
+    """Issue #25's squat at the executor's defaults: CoM lowered >= 25 %, no fall, the feet put (HOAP-2's < 2 mm),
+    and the arms through about the human's own depth-following share of their range (0.65 on G1's retarget; the
+    band about 0.55-0.7 at G1's legs ratio, models/g1/README.md; measured 0.69). The gain is robot.toml's, and the
+    summary says so."""
+    s = pulled.summary_stats
+    assert s["xi_gain"] == 5.0 and s["xi_gain_source"] == "g1's robot.toml [tasks.squat] xi_gain"
+    assert s["null_space"].startswith("xi = 5.0 * (W+ (q_demo(phase) - offset) - y)")
+    assert s["com_lowering_pct"] >= 25.0 and not pulled.fell and s["feet_moved_mm"] < 2.0  # 30.1 %, 0.89 mm
+    assert 0.5 <= s["rom_arms_ratio"] < 1.0  # measured 0.69
+    assert s["demonstration_correlation"] > 0.9  # measured 0.963
+
+
 def test_the_pull_moves_the_arms_as_the_human_does_where_the_feature_space_alone_does_not(pulled, pure):
     """The arms barely move the CoM: they are in the squat task's null space. At ξ = 0 the default space (every
     joint the clip moves) leaves them nearly still and lets the waist drift (yaw, 5.8 times the human's range, the
-    posture not back at the end); the pull (``xi_gain = 5``) towards the demonstration's posture at the same depth moves
-    them through 0.69 of the human's range (the human's own depth-following arm motion: 0.65 of it), the legs
-    through 0.73."""
+    posture not back at the end); the pull (``xi_gain = 5``, G1's default) towards the demonstration's posture at the
+    same depth moves them through 0.69 of the human's range (the human's own depth-following arm motion: 0.65 of
+    it), the legs through 0.73."""
     d, p = pulled.summary_stats, pure.summary_stats
-    assert d["null_space"].startswith("xi = 5.0 * (W+ (q_demo(phase) - offset) - y)")
+    assert p["null_space"] == "none (xi = 0)" and p["xi_gain_source"] == "the option xi_gain"
     assert p["rom_arms_ratio"] < 0.4 and p["rom_waist_ratio"] > 4.0  # measured 0.29 and 5.83
     assert d["rom_arms_ratio"] > 0.5 and d["rom_arms_ratio"] > 0.8 * d["rom_legs_ratio"]  # measured 0.69, legs 0.73
     assert d["rom_waist_ratio"] < 0.5 * p["rom_waist_ratio"]  # measured 1.81

@@ -128,7 +128,7 @@ def test_the_mean_posture_pull_is_an_option(demo_folder):
                        hold_end=0.1)
     assert s["null_space"].startswith("xi = 5.0 * ((1 - phase) * y_start - y)")
     cfg = SquatExecutorConfig()
-    assert cfg.xi_gain == 0.0 and cfg.xi_target == "auto" and all(f"rom_{g}_ratio" in s for g in GROUPS)
+    assert cfg.xi_gain == "auto" and cfg.xi_target == "auto" and all(f"rom_{g}_ratio" in s for g in GROUPS)
 
 
 def test_without_a_demonstration_there_is_no_pull_and_asking_for_it_says_so():
