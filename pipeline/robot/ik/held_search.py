@@ -12,19 +12,29 @@ worse than it was at the step's start beyond ``tolerance``, measured on the pose
     accept q ⊕ α dq  iff  v_k(q ⊕ α dq) ≤ max(v_k(q), tolerance)  for every k
 
 trying α = 1, ½, ¼, … (``halvings`` times). Where the pose ``q ⊕ α dq`` is not accepted, the second-order correction
-is tried first (Nocedal & Wright §18.3): ``q ⊕ α dq ⊕ dc`` with ``dc`` the least-norm step that meets the hard rows
-linearised there (their Gauss–Newton step alone; the joints clipped into the box again), accepted by the same test.
+is tried first (Nocedal & Wright §18.3): ``q ⊕ α dq ⊕ dc`` with ``dc`` the step's own bounded problem solved again
+at the trial pose for the hard rows alone, accepted by the same test:
+
+    min_dc  ½ dcᵀ H dc              (H: the step's soft tasks' normal matrix at its start, regularisation included)
+    s.t.    J dc = r                 for every hard task, linearised at the trial (softened as in the step)
+            lo ≤ q_j + dc_j ≤ hi     the step's box (joint limits ∩ velocity ∩ acceleration bounds)
+            dc_k = 0                 for every frozen variable
+            z_c + J_c dc ≥ 0         for every floor point the step holds, at the trial
+
+by the step's own active set (:func:`.compiled_step.box_solve`, then its floor passes): the correction moves the
+variables the soft tasks miss least (the floating base is unbounded but weighted as in the step, not free), never
+leaves the box (up to 16f5ac3 it was the least-norm step over every variable, then clipped into the box: the clip
+broke the rows it had restored, the floating base took the rest unweighted and the floor points were not held).
 Where no α is accepted the step is refused: the trial (corrected or not) whose worst violation exceeds its allowance
 least is taken, not the pose kept (α = 0): the held soles' pins move from frame to frame in a touch-down's lead, and
 a pose kept while they move falls further behind (HOAP-2's breakdance, frames 2300-2900 at time scale 30: soles up
 to 187 mm off with α = 0; G1's karate 3150-3600 at 90.9: 281 of 450 frames kept, keypoint RMS 14.2 cm, against 8
 frames refused and 12.3 cm with the least-violating trial). A shrunk step stays in the box and above the floor
 points' linearised heights wherever the full one was (both are convex and contain dq = 0 from a pose inside them),
-so the only thing the search gives up is progress towards the soft tasks (the correction can leave it: the joints
-are clipped into the box after it, the floor points are the solver's to hold). Deterministic: fixed step lengths, no
-randomness. The violations of frame tasks are read from the live placement tables after ``framesForwardKinematics``
-(compiled, into arrays laid out once per solve); any other hard task is computed by its own
-:meth:`~.tasks.Task.compute` after a full :meth:`~.tasks.Kinematics.update`.
+and so does the correction (its problem is bounded by them), so the only thing the search gives up is progress
+towards the soft tasks. Deterministic: fixed step lengths, no randomness. The violations of frame tasks are read
+from the live placement tables after ``framesForwardKinematics`` (compiled, into arrays laid out once per solve); any
+other hard task is computed by its own :meth:`~.tasks.Task.compute` after a full :meth:`~.tasks.Kinematics.update`.
 
 Opt-in (``IKConfig.held_line_search``, riley's ``held_line_search``; ``python -m benchmarks.retarget_acceleration
 robot=hoap2|g1 --search held_line_search=5`` at a064cc3, riley's passes, rows in
@@ -47,12 +57,15 @@ retarget needing more (karate 12.2 -> 60.2); G1's are not (karate at 90.9 needs 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
 from numba import njit
 from numpy.typing import NDArray
 
+from pipeline.robot.ik import compiled_step
+from pipeline.robot.ik.constraints import FloorPoints
 from pipeline.robot.ik.tasks import FrameOrientation, FramePosition, Kinematics, Task
 
 Vec = NDArray[np.float64]
@@ -60,10 +73,26 @@ STATS = 4
 """Entries of :attr:`HeldSearch.stats`: steps searched, steps shrunk (accepted at α < 1), steps refused (none
 accepted: the least-violating trial taken), second-order corrections tried."""
 SEARCHED, SHRUNK, REFUSED, CORRECTED = range(STATS)
-SOFTENING = 1e-12
-"""Regularisation of the correction's ``J Jᵀ`` (rows that cannot all hold give way instead of a singular solve)."""
+REGULARISATION = 1e-9
+"""Added to the diagonal of the correction's ``H``: positive definite even where the step has no regularisation task."""
 TOLERANCE = 2e-4
 """[m, rad] A hard row's violation up to this is never a reason to shrink a step (``IKConfig.held_tolerance``)."""
+
+
+@dataclass
+class StepShare:
+    """What the correction shares with the solve's step (the solver's arrays, read when a correction is tried):
+    ``jac`` (M, nv) every stacked task's rows at the step's start, ``sw`` (M,) their square-root soft weights (0 on
+    hard rows), ``diag_w`` (nv,) the regularisation tasks' weights summed, ``eps`` (H,) the hard rows' softenings in
+    the hard tasks' order, the floor points the step holds, and whether its box solve releases bounds. The default:
+    no soft task (``H`` = the regularisation alone), no floor point."""
+
+    jac: Vec = field(default_factory=lambda: np.zeros((0, 0)))
+    sw: Vec = field(default_factory=lambda: np.zeros(0))
+    diag_w: Vec | None = None
+    eps: Vec | None = None
+    floors: Sequence[FloorPoints] = ()
+    release: bool = False
 
 
 class HeldSearch:
@@ -83,11 +112,16 @@ class HeldSearch:
         self._hard: list[Task] = []
         self._jac, self._err = np.zeros((0, kin.nv)), np.zeros(0)
         self._rows: list[tuple[Task, Vec, Vec]] = []
-        self.free = np.ones(kin.nv)
-        """(nv,) 1 on the velocity variables a correction may move, 0 on the frozen ones (the solver sets it)."""
+        self.frozen = np.zeros(kin.nv, dtype=bool)
+        """(nv,) True on the velocity variables a correction keeps (the frozen ones; the solver sets it)."""
+        self._share = StepShare()
+        self._metric: Vec | None = None  # the correction's H for the current step (made on its first correction)
+        self._box_stats = np.zeros(compiled_step.STATS, dtype=np.int64)
 
-    def start(self, hard: Sequence[Task]) -> bool:
-        """Lay out the hard tasks of a solve (their targets as set now); False where there are none (no search)."""
+    def start(self, hard: Sequence[Task], share: StepShare | None = None) -> bool:
+        """Lay out the hard tasks of a solve (their targets as set now) and what the correction shares with its step
+        (None: :class:`StepShare`'s default); False where there are no hard tasks (no search)."""
+        self._share = share if share is not None else StepShare()
         self._points = [t for t in hard if type(t) is FramePosition]
         self._rotations = [t for t in hard if type(t) is FrameOrientation]
         self._others = [t for t in hard if type(t) not in (FramePosition, FrameOrientation)]
@@ -109,6 +143,7 @@ class HeldSearch:
     def measure_start(self, q: Vec) -> None:
         """The violations at the step's start ``q``, whose placements (and Jacobians) ``kin`` holds now."""
         self._violations(q, self._start)
+        self._metric = None
 
     def advance(self, q: Vec, dq: Vec, lo: Vec, hi: Vec, halvings: int, tolerance: float,
                 move: Callable[[Vec, Vec, Vec, Vec], Vec]) -> Vec:
@@ -126,7 +161,7 @@ class HeldSearch:
             self._place(trial)
             self._violations(trial, self._now)
             if not _within(self._now, allowed):  # the second-order correction: back onto the hard rows
-                trial = move(trial, self._correction(trial), lo, hi)
+                trial = move(trial, self.correction(trial, lo, hi), lo, hi)
                 self._place(trial)
                 self._violations(trial, self._now)
                 stats[CORRECTED] += 1
@@ -141,18 +176,45 @@ class HeldSearch:
         stats[REFUSED] += 1
         return best
 
-    def _correction(self, q: Vec) -> Vec:
-        """(nv,) the least-norm ``dc`` with ``J dc = r`` for the hard rows at ``q`` (their Gauss–Newton step alone,
-        over the variables :attr:`free`): the pose ``q ⊕ dc`` is back on them to second order."""
-        kin = self.kin
+    def correction(self, q: Vec, lo: Vec, hi: Vec) -> Vec:
+        """(nv,) the correction ``dc`` at the trial pose ``q`` (its joints within ``[lo, hi]``, the step's box): the
+        step's problem for the hard rows alone (module docstring), so ``q ⊕ dc`` is back on them to second order,
+        inside the box and above the floor points' linearised heights."""
+        kin, share = self.kin, self._share
         kin.update(q)
         for t, jac, err in self._rows:
             t.compute(kin, q, jac, err)
-        jac = self._jac * self.free
-        gram = jac @ jac.T
-        gram[np.diag_indices_from(gram)] += SOFTENING
-        correction: Vec = jac.T @ np.linalg.solve(gram, self._err)
-        return correction
+        h = self._metric if self._metric is not None else self._step_metric()
+        nv = kin.nv
+        lo_d, hi_d = np.full(nv, -np.inf), np.full(nv, np.inf)
+        np.subtract(lo, q[7:], out=lo_d[6:])
+        np.subtract(hi, q[7:], out=hi_d[6:])
+        np.minimum(lo_d, 0.0, out=lo_d)  # dc = 0 stays feasible (a trial clipped onto the box up to rounding)
+        np.maximum(hi_d, 0.0, out=hi_d)
+        eps = share.eps if share.eps is not None else np.zeros(self._err.shape[0])
+        zero = np.zeros(nv)
+        stats = self._box_stats
+        dc: Vec = compiled_step.box_solve(h, zero, self._jac, self._err, lo_d, hi_d, eps, self.frozen,
+                                          compiled_step.PASSES, share.release, stats)
+        if share.floors:
+            parts = [c.rows(kin) for c in share.floors]
+            rows, z = np.concatenate([r for r, _ in parts]), np.concatenate([z for _, z in parts])
+            dc = compiled_step.floor_passes(rows, z, dc, h, zero, self._jac, self._err, lo_d, hi_d, eps, self.frozen,
+                                            share.release, stats)
+        return dc
+
+    def _step_metric(self) -> Vec:
+        """(nv, nv) the correction's ``H``: ``(sw ⊙ J)ᵀ (sw ⊙ J) + diag(diag_w)`` of the step (its soft rows at its
+        start), plus :data:`REGULARISATION`; kept for the step's other trials."""
+        share, nv = self._share, self.kin.nv
+        if share.jac.shape[0]:
+            js = share.jac * share.sw[:, None]
+            h = js.T @ js
+        else:
+            h = np.zeros((nv, nv))
+        h[np.diag_indices(nv)] += (share.diag_w if share.diag_w is not None else 0.0) + REGULARISATION
+        self._metric = h
+        return h
 
     def _place(self, q: Vec) -> None:
         kin = self.kin

@@ -196,7 +196,8 @@ class IKProblem:
         converging_diag = [e for t, e in self._diagonal if t.converge] if tol is not None else []
         for group in groups:
             group.load_targets()
-        search = self._held_search(config.held_line_search, hard_rows)
+        search = self._held_search(config.held_line_search, hard_rows, held_search.StepShare(
+            self._jac, sw, diag.weight, eps, active_floors, config.release_bounds))
         for it in range(config.iterations + int(tol is not None)):
             kin.update(q)
             for group in groups:
@@ -248,14 +249,16 @@ class IKProblem:
         solve of this problem with ``IKConfig.held_line_search`` (zeros, read-only, before one)."""
         return self._held.stats if self._held is not None else _NO_HELD_STATS
 
-    def _held_search(self, halvings: int, hard_rows: NDArray[np.intp]) -> held_search.HeldSearch | None:
-        """The line search laid out on this solve's hard tasks, or None (off, or no hard stacked task)."""
+    def _held_search(self, halvings: int, hard_rows: NDArray[np.intp], share: held_search.StepShare
+                     ) -> held_search.HeldSearch | None:
+        """The line search laid out on this solve's hard tasks, its correction sharing the step's problem
+        (``share``), or None (off, or no hard stacked task)."""
         if not halvings or not hard_rows.size:
             return None
         if self._held is None:
             self._held = held_search.HeldSearch(self.kin)
-        np.logical_not(self.fixed, out=self._held.free, casting="unsafe")
-        return self._held if self._held.start([t for t in self._stacked if t.hard]) else None
+        self._held.frozen[:] = self.fixed
+        return self._held if self._held.start([t for t in self._stacked if t.hard], share) else None
 
     def _moved(self, q: Vec, dq: Vec, lo_c: Vec, hi_c: Vec) -> Vec:
         """``q ⊕ dq`` with the free joints clipped into ``[lo_c, hi_c]`` (a new array): each step of :meth:`solve`."""
