@@ -1,5 +1,6 @@
-"""Write docs/img/g1_squat.png: the G1 feature-space squat at its lowest point (whole shared squat clip, defaults but
-for the null-space pull towards the demonstration's posture, ``xi_gain = 5``, which moves the arms as the human's).
+"""Write docs/img/g1_squat.png: the G1 feature-space squat at its lowest point (whole shared squat clip, every stage at
+its defaults: the squat's ``xi_gain = "auto"`` takes G1's robot.toml ``[tasks.squat] xi_gain = 5``, the null-space
+pull towards the demonstration's posture, which moves the arms as the human's).
 
 Run from the repository root: ``python docs/img/g1_squat_frame.py`` (about 10 s; needs offscreen rendering).
 """
@@ -37,7 +38,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp) / "02_retarget"
         save_artifact(demo, folder, Provenance(stage="retarget", plugin="riley", plugin_version="0.1.0"))
-        config = SquatExecutorConfig(plot=False, demonstration=str(folder), xi_gain=5.0)  # the pull (an option)
+        config = SquatExecutorConfig(plot=False, demonstration=str(folder))  # xi_gain "auto": robot.toml's 5
         rollout = SquatExecutor(config).execute(space, ctx)
         robot = load_robot("g1")
         i = int(np.argmin(rollout.com[:, 2]))
@@ -47,7 +48,9 @@ def main() -> None:
         with Image.open(result.path) as image:
             image.seek(0)
             image.convert("RGB").save(REPO / "docs" / "img" / "g1_squat.png")
-    print(f"lowest point at t = {rollout.time[i]:.2f} s, feet moved {rollout.summary_stats['feet_moved_mm']:.2f} mm")
+    s = rollout.summary_stats
+    print(f"lowest point at t = {rollout.time[i]:.2f} s, feet moved {s['feet_moved_mm']:.2f} mm, arms "
+          f"{s['rom_arms_ratio']:.2f} of the human's range, xi_gain {s['xi_gain']:g} ({s['xi_gain_source']})")
 
 
 if __name__ == "__main__":
