@@ -3,11 +3,12 @@
 From the robot's ``start_pose`` the squat task x = [CoM − right sole, CoM − left sole, right sole Euler angles,
 left sole Euler angles] is driven kinematically on the Pinocchio model (:mod:`plugins.squat._plan`): the CoM is
 lowered by ``depth`` × its standing height above the soles and raised again along a cosine, the soles held
-still by their task rows. ``mode = "feature"`` solves eq. 5.7–5.8 in the FeatureSpace's W_M, by default with
-ξ = 0 (the feature space alone, eq. 5.7: the dissertation's claim measured as printed); ``xi_gain > 0`` adds the
-null-space term ξ, by default pulling the posture towards the demonstration's at the same squat depth when a
-``demonstration`` is given (:mod:`plugins.squat._posture`; ``xi_target``); ``mode = "joint"`` takes the
-minimum-norm joint-space solution ``J⁺ ẋ_d``.
+still by their task rows. ``mode = "feature"`` solves eq. 5.7–5.8 in the FeatureSpace's W_M, with the gain
+``xi_gain`` of the robot's robot.toml ``[tasks.squat]`` by default, else ξ = 0 (the feature space alone, eq. 5.7: the
+dissertation's claim measured as printed; HOAP-2 and kid; :mod:`plugins.squat._xi_gain`); ``xi_gain > 0`` (G1's
+robot.toml: 5) adds the null-space term ξ, by default pulling the posture towards the demonstration's at the same
+squat depth when a ``demonstration`` is given (:mod:`plugins.squat._posture`; ``xi_target``); ``mode = "joint"``
+takes the minimum-norm joint-space solution ``J⁺ ẋ_d``.
 The planned joint angles (plus, with ``compliance``, the servo deflection that holds them against gravity) are then
 played as position-servo targets in MuJoCo (:mod:`pipeline.robot.playback`, as the ``mujoco`` executor plays a
 trajectory; free floating base), and the Rollout
