@@ -8,7 +8,7 @@ the compiled code here uses from :mod:`.compiled_step` (its kernels, ``SOLVES``,
 stated by hash below, and tests/test_numba_cache_depends.py fails when that file changes until the line is updated
 (which invalidates this file's cache)."""
 
-# numba-cache-depends: pipeline/robot/ik/compiled_step.py sha256=d939004d3fa2ae2c
+# numba-cache-depends: pipeline/robot/ik/compiled_step.py sha256=130b0cd1a6b13dd1
 
 from __future__ import annotations
 

@@ -294,7 +294,8 @@ def normal_equations(jac: Vec, err: Vec, sw: Vec, diag_w: Vec, pull_w: Vec, diag
                      pull_index: NDArray[np.intp]) -> tuple[Vec, Vec]:  # pragma: no cover - compiled
     """``h = (sw ⊙ J)ᵀ(sw ⊙ J) + diag(diag_w)``, ``g = (sw ⊙ J)ᵀ(sw ⊙ r) + Σ_k pull_w[k] ⊙ diag_err[pull_index[k]]``
     (the regularisation tasks' pulls, in their order); each row's products over its nonzero columns only (a frame
-    task's row is zero off the joints that move the frame)."""
+    task's row is zero off the joints that move the frame); a row of weight 0 is not read (it adds nothing: a frame
+    task of weight 0 may leave its rows unset, :mod:`.frame_rows`)."""
     rows, nv = jac.shape
     h = np.zeros((nv, nv))
     g = np.zeros(nv)
@@ -302,6 +303,8 @@ def normal_equations(jac: Vec, err: Vec, sw: Vec, diag_w: Vec, pull_w: Vec, diag
     cols = np.empty(nv, dtype=np.intp)
     for r in range(rows):
         w = sw[r]
+        if w == 0.0:
+            continue
         nnz = 0
         for j in range(nv):
             a = jac[r, j] * w

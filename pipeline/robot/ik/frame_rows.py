@@ -9,6 +9,11 @@ frame's world position: the arithmetic of ``pinocchio.getFrameJacobian`` (the sa
 so the rows agree bit for bit; tests/robot/test_ik_speed.py). The joint Jacobian and the placements are read
 through live views of the Pinocchio data (:meth:`~.tasks.Kinematics.translation`), so nothing is fetched from
 Pinocchio per task and iteration. The residuals are the tasks' own (:meth:`~.tasks.Task.compute`).
+
+A group given ``frames``, a view of the solve's live frame ids (:func:`soft_weights`), skips a task whose id there is
+−1 (soft, weight 0 in each of its rows: e.g. riley's chest orientation task of the trunk lean in most frames, a
+keypoint missing in a frame): its rows keep what they held, and nothing of the step reads them
+(:func:`.compiled_step.normal_equations` skips a row of weight 0).
 """
 
 from __future__ import annotations
@@ -34,13 +39,16 @@ def batched(task: Task) -> bool:
 class PointRows:
     """The 3 rows each of ``tasks`` (FramePosition), written into ``jac`` (3P, nv) and ``err`` (3P,)."""
 
-    def __init__(self, kin: Kinematics, tasks: Sequence[FramePosition], jac: Vec, err: Vec) -> None:
+    def __init__(self, kin: Kinematics, tasks: Sequence[FramePosition], jac: Vec, err: Vec,
+                 frames: NDArray[np.intp] | None = None) -> None:
+        """``frames``: (P,) the tasks' frame ids as the solve leaves them, −1 where a task is skipped (a view, read at
+        each :meth:`compute`); None: the tasks' own, none skipped."""
         self.tasks = list(tasks)
         p = len(self.tasks)
         self._jac = jac.reshape(p, 3, kin.nv)  # views of the solver's stacked arrays
         self._err = err.reshape(p, 3)
         self._mask = np.array([kin.support_mask(t.frame) for t in self.tasks], dtype=float)[:, None, :]  # (P,1,nv)
-        self._frames = np.array([t.frame for t in self.tasks], dtype=np.intp)
+        self._frames = np.array([t.frame for t in self.tasks], dtype=np.intp) if frames is None else frames
         self._table = kin.frame_translations()  # every frame's position, one live view (None: one view each)
         self._pos_views = [kin.translation(t.frame) for t in self.tasks]
         self._pos = np.empty((p, 3))
@@ -56,7 +64,8 @@ class PointRows:
         np.concatenate([t.target for t in self.tasks], out=self._target.reshape(-1))
 
     def compute(self) -> None:
-        """Jacobian rows and residuals ``target − p`` at the current placements."""
+        """Jacobian rows and residuals ``target − p`` at the current placements (compiled: but those of a task whose
+        frame id is −1)."""
         if self._table is not None:
             _point_rows(self._table, self._frames, self._target, self._joint_jac, self._mask3, self._jac3, self._err)
             return
@@ -75,10 +84,13 @@ class PointRows:
 @njit(cache=True)
 def _point_rows(table: Vec, frames: NDArray[np.intp], target: Vec, j: Vec, mask: Vec, jac: Vec,
                 err: Vec) -> None:  # pragma: no cover - compiled
-    """:meth:`PointRows.compute`'s arithmetic, element by element (the same operations: bit for bit)."""
+    """:meth:`PointRows.compute`'s arithmetic, element by element (the same operations: bit for bit); a task of
+    frame id −1 left as it was."""
     nv = j.shape[1]
     for k in range(frames.shape[0]):
         f = frames[k]
+        if f < 0:
+            continue
         for ax in range(3):
             err[k, ax] = target[k, ax] - table[f, ax]
         for ax in range(3):
@@ -96,7 +108,9 @@ _AFTER = np.array([2, 0, 1])
 class OrientationRows:
     """The 3 rows each of ``tasks`` (FrameOrientation): Jacobian ``ω`` rows, residual ``R log(Rᵀ R̄)``."""
 
-    def __init__(self, kin: Kinematics, tasks: Sequence[FrameOrientation], jac: Vec, err: Vec) -> None:
+    def __init__(self, kin: Kinematics, tasks: Sequence[FrameOrientation], jac: Vec, err: Vec,
+                 frames: NDArray[np.intp] | None = None) -> None:
+        """``frames``: as :class:`PointRows`'s."""
         self.tasks = list(tasks)
         p = len(self.tasks)
         self._jac = jac.reshape(p, 3, kin.nv)
@@ -105,7 +119,7 @@ class OrientationRows:
         self._mask2 = np.ascontiguousarray(self._mask[:, 0, :])
         self._rot_views = [kin.rotation(t.frame) for t in self.tasks]
         self._table = kin.frame_rotations()  # every frame's rotation, one live view (None: one view each)
-        self._frames = np.array([t.frame for t in self.tasks], dtype=np.intp)
+        self._frames = np.array([t.frame for t in self.tasks], dtype=np.intp) if frames is None else frames
         self._joint_jac = kin.joint_jacobian()
         self._angular = self._joint_jac[3:]
         self._targets: list[Vec] = []
@@ -121,7 +135,8 @@ class OrientationRows:
 
     def compute(self) -> None:
         """Jacobian rows and residuals at the current placements: compiled (the rotation log as
-        ``pinocchio.log3``'s formula), ``pinocchio.log3`` itself for a relative rotation near π."""
+        ``pinocchio.log3``'s formula; a task of frame id −1 skipped), ``pinocchio.log3`` itself for a relative
+        rotation near π."""
         if self._table is not None:
             if _orientation_rows(self._table, self._frames, self._target, self._joint_jac, self._mask2, self._jac,
                                  self._err, self._singular):
@@ -166,13 +181,16 @@ def _log3(r: Vec, out: Vec) -> bool:  # pragma: no cover - compiled
 def _orientation_rows(table: Vec, frames: NDArray[np.intp], target: Vec, j: Vec, mask: Vec, jac: Vec, err: Vec,
                       singular: NDArray[np.bool_]) -> bool:  # pragma: no cover - compiled
     """:meth:`OrientationRows.compute`'s rows (``ω`` masked: bit for bit) and residuals ``R log(Rᵀ R̄)``; True if a
-    residual is left to pinocchio (``singular``)."""
+    residual is left to pinocchio (``singular``); a task of frame id −1 left as it was (not singular)."""
     nv = j.shape[1]
     rel = np.empty((3, 3))
     log = np.empty(3)
     left = False
     for k in range(frames.shape[0]):
         f = frames[k]
+        if f < 0:
+            singular[k] = False
+            continue
         for ax in range(3):
             for v in range(nv):
                 jac[k, ax, v] = j[ax + 3, v] * mask[k, v]
@@ -187,3 +205,21 @@ def _orientation_rows(table: Vec, frames: NDArray[np.intp], target: Vec, j: Vec,
         for a in range(3):
             err[k, a] = table[f, a, 0] * log[0] + table[f, a, 1] * log[1] + table[f, a, 2] * log[2]
     return left
+
+
+@njit(cache=True)
+def soft_weights(weights: Vec, hard: NDArray[np.bool_], sw: Vec, bounds: NDArray[np.intp], frames: NDArray[np.intp],
+                 live: NDArray[np.intp], skip: bool) -> None:  # pragma: no cover - compiled
+    """A solve's row weights and live frames: ``sw`` (M,) ``√weights`` on the soft rows, 0 on the ``hard`` ones (as
+    ``np.sqrt(weights) * ~hard``); ``live`` (T,) each stacked task's ``frames`` id (−1: not a frame task; task ``k``'s
+    rows ``bounds[k]:bounds[k + 1]``), −1 also where ``skip`` and the task is soft with weight 0 in each row."""
+    for r in range(weights.shape[0]):
+        sw[r] = np.sqrt(weights[r]) * (0.0 if hard[r] else 1.0)
+    for k in range(frames.shape[0]):
+        idle = skip
+        if skip:
+            for r in range(bounds[k], bounds[k + 1]):
+                if sw[r] != 0.0 or hard[r]:
+                    idle = False
+                    break
+        live[k] = -1 if idle else frames[k]

@@ -54,7 +54,7 @@ from pipeline.robot.ik.constraints import (
     VelocityBounds,
     intersect_box,
 )
-from pipeline.robot.ik.frame_rows import OrientationRows, PointRows, batched
+from pipeline.robot.ik.frame_rows import OrientationRows, PointRows, batched, soft_weights
 from pipeline.robot.ik.tasks import Damping, FramePosition, Kinematics, Task, softenings_set, weights_set
 
 Vec = NDArray[np.float64]
@@ -128,7 +128,7 @@ class IKProblem:
         self._stacked = [t for t in self.tasks if not t.diagonal]
         self._dims = [t.dim for t in self._stacked]
         bounds = np.cumsum([0, *self._dims])
-        self._jac, self._err = np.empty((int(bounds[-1]), nv)), np.empty(int(bounds[-1]))
+        self._jac, self._err = np.zeros((int(bounds[-1]), nv)), np.zeros(int(bounds[-1]))
         diag_err = np.empty((len(self.tasks) - len(self._stacked), nv))
         self._views: list[tuple[Task, Vec, Vec]] = []  # each task's rows of the stacked arrays (filled in place)
         no_rows = np.empty((0, nv))
@@ -142,7 +142,12 @@ class IKProblem:
                                     self._err[bounds[rows]:bounds[rows + 1]]))
                 rows += 1
         self._diagonal = [(t, e) for t, _, e in self._views if t.diagonal]
-        self._groups, self._single = _rows_plan(kin, self._stacked, self._jac, self._err, bounds)
+        self._bounds = bounds.astype(np.intp)
+        self._frames = np.array([t.frame if batched(t) else -1 for t in self._stacked],  # type: ignore[attr-defined]
+                                dtype=np.intp)
+        self._live = self._frames.copy()  # a solve's: -1 where a frame task is skipped (frame_rows.soft_weights)
+        self._sw = np.empty(int(bounds[-1]))
+        self._groups, self._single = _rows_plan(kin, self._stacked, self._jac, self._err, bounds, self._live)
         self._weights = np.zeros(int(bounds[-1]))  # every stacked task's row weights: each task's are a view
         self._weight_views = [self._weights[bounds[k]:bounds[k + 1]] for k in range(len(self._stacked))]
         self._js, self._ew = np.empty_like(self._jac), np.empty_like(self._err)  # the normal equations' arrays
@@ -184,8 +189,10 @@ class IKProblem:
         kin, err, free_j = self.kin, self._err, self._free_j
         stacked = self._stacked
         hard, hard_rows, eps = self._hard_layout()
-        sw = np.sqrt(self.stacked_weights()) * ~hard  # 0: hard
         tol = config.tolerance
+        sw = self._sw  # √weight, 0: hard; a soft frame task of weight 0 skipped where nothing reads its rows
+        soft_weights(self.stacked_weights(), hard, sw, self._bounds, self._frames, self._live,
+                     config.compiled and tol is None and not residuals and not config.held_line_search)
         converging = np.repeat([t.converge for t in stacked], self._dims).astype(bool) if tol is not None else hard
         diag = self._diagonal_terms()
         lo_q, hi_q = self._joint_box()
@@ -446,10 +453,11 @@ def solve(kin: Kinematics, q: Vec, tasks: Sequence[Task], constraints: Sequence[
     return IKProblem(kin, tasks, constraints, frozen).solve(q, config)
 
 
-def _rows_plan(kin: Kinematics, stacked: list[Task], jac: Vec, err: Vec, bounds: NDArray[np.int_]
-               ) -> tuple[list[PointRows | OrientationRows], list[tuple[Task, Vec, Vec]]]:
+def _rows_plan(kin: Kinematics, stacked: list[Task], jac: Vec, err: Vec, bounds: NDArray[np.int_],
+               live: NDArray[np.intp]) -> tuple[list[PointRows | OrientationRows], list[tuple[Task, Vec, Vec]]]:
     """Runs of consecutive FramePosition / FrameOrientation tasks as one :mod:`.frame_rows` group each (their
-    rows are contiguous), every other stacked task on its own (its :meth:`Task.compute`)."""
+    rows are contiguous; their frame ids read from ``live``, a solve's), every other stacked task on its own (its
+    :meth:`Task.compute`)."""
     groups: list[PointRows | OrientationRows] = []
     single: list[tuple[Task, Vec, Vec]] = []
     k = 0
@@ -461,8 +469,9 @@ def _rows_plan(kin: Kinematics, stacked: list[Task], jac: Vec, err: Vec, bounds:
                 end += 1
             rows = slice(int(bounds[k]), int(bounds[end]))
             run = stacked[k:end]
-            groups.append(PointRows(kin, run, jac[rows], err[rows]) if kind is FramePosition  # type: ignore[arg-type]
-                          else OrientationRows(kin, run, jac[rows], err[rows]))  # type: ignore[arg-type]
+            groups.append(PointRows(kin, run, jac[rows], err[rows], live[k:end])  # type: ignore[arg-type]
+                          if kind is FramePosition else
+                          OrientationRows(kin, run, jac[rows], err[rows], live[k:end]))  # type: ignore[arg-type]
         else:
             single.append((stacked[k], jac[bounds[k]:bounds[k + 1]], err[bounds[k]:bounds[k + 1]]))
         k = end
