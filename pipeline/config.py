@@ -86,12 +86,16 @@ class StageConfig:
         return table
 
     def config_hash(self, settings: RunConfig) -> str:
+        """The stage's identity for ``--resume`` and a batch's reuse: stage, plugin and version, options, seed,
+        source, and the robot by name and by its files' contents (:mod:`pipeline.robot.fingerprint`: an edited
+        robot.toml or MJCF is a different config)."""
+        from pipeline.robot.fingerprint import robot_fingerprint
         from pipeline.store import canonical_json, hash_text  # NumPy: not needed to parse a config
 
         return hash_text(canonical_json({
             "stage": self.stage, "plugin": self.plugin.name, "version": self.plugin.version,
             "options": public_options(self.options), "robot": settings.robot, "seed": settings.seed,
-            "source": self.source,
+            "source": self.source, "robot_files": robot_fingerprint(settings.robot),
         }))
 
 
