@@ -275,3 +275,29 @@ def test_es_learned_feedback_is_the_last_trials_theta_if_it_walked_else_the_mean
                 assert np.array_equal(learner.learned, learner.mean)
                 seen["mean"] += 1
     assert min(seen.values()) > 0, seen
+
+
+def test_es_stall_generations_restarts_a_search_that_went_that_many_generations_without_a_walk() -> None:
+    """stall_generations = 2 (the other restart rules off; a walk: 0.3 m in the 1 s trial): a search starts again
+    from θ = 0 with σ_init at exactly the generations' ends where 2 generations have passed since its last walking
+    trial (any trial: sample, probe or re-run; its start while none walked), counted here from the trials as run;
+    both a restart and a generation that ends without one (a recent walk) occur."""
+    cfg = ESConfig(popsize=4, walk_distance=0.3, stall_generations=2, restart_generations=0, restart_sigma=0.0)
+    kept = restarted = 0
+    for seed in (0, 1):
+        learner = ESLearner(_Logged(), cfg, seed=seed)
+        last_walk = 0
+        for _ in range(80):
+            gen, restarts = learner.cma.generation, learner.restarts
+            _, fell, dist, _ = learner.trial()
+            last_walk = gen if not fell and dist >= cfg.walk_distance else last_walk
+            if learner.restarts > restarts:
+                assert gen + 1 - last_walk >= cfg.stall_generations
+                assert not learner.mean.any() and learner.cma.sigma == cfg.sigma_init and learner.cma.generation == 0
+                last_walk, restarted = 0, restarted + 1
+            elif learner.cma.generation > gen:  # a generation ended and the search went on
+                assert learner.cma.generation - last_walk < cfg.stall_generations
+                kept += 1
+    assert restarted > 0 and kept > 0
+    with pytest.raises(ValueError, match=r"ES parameter stall_generations = .*: must be"):
+        ESConfig(stall_generations=-1)

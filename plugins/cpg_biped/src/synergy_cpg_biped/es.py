@@ -84,6 +84,10 @@ class ESConfig:
     walk_sigma_factor: float = 1.0
     """Multiply σ by this the first time the mean walks in a search (a probe or re-run that walked): the search
     turns local around a mean that walks, so its samples walk more often too; 1: unchanged."""
+    stall_generations: int = 0
+    """Restart likewise once this many generations have passed since the search's last walking trial (any trial:
+    a sample, a probe or a re-run; counted from the search's start while none walked): a search that stopped
+    finding walkers is abandoned early; 0: never (only ``restart_generations`` and ``restart_sigma``)."""
     generation_start: str = "random"
     """Where a generation's shared start speed comes from: "random" (drawn, v0 ~ U(v0_range)) or "mean_failed"
     (the start of the mean's last trial that did not walk — the probe or the re-run that ended an exploitation —,
@@ -103,6 +107,7 @@ class ESConfig:
                  ("generation_start", self.generation_start in ("random", "mean_failed"),
                   '"random" or "mean_failed"'),
                  ("walk_sigma_factor", 0 < self.walk_sigma_factor <= 1, "in (0, 1]"),
+                 ("stall_generations", self.stall_generations >= 0, ">= 0"),
                  ("exploit_rate", 0 <= self.exploit_rate <= 1, "in [0, 1]"),
                  ("exploit_prior", self.exploit_prior > 0, "> 0"))
         for key, ok, rule in rules:
@@ -148,6 +153,8 @@ class ESLearner:
         self._sample_runs = self._sample_walks = 0
         self._last_walker: FloatArray | None = None
         """The θ of the last trial if it walked (:attr:`learned`)."""
+        self._last_walk_generation = 0
+        """The search's generation at its last walking trial (its start while none walked; ``stall_generations``)."""
 
     @property
     def mean(self) -> FloatArray:
@@ -181,6 +188,10 @@ class ESLearner:
         self._last_walker = self.walker.theta.copy() if walked else None
         return ret, fell, dist, n
 
+    def _walked_now(self) -> None:
+        """Note that a trial of this search walked now (``stall_generations``)."""
+        self._last_walk_generation = self.cma.generation
+
     def _next_trial(self) -> tuple[float, bool, float, int]:
         p, w = self.params, self.walker
         if self._sample_theta is not None:
@@ -194,6 +205,8 @@ class ESLearner:
                 self._mean_runs = self._mean_walks = 0
             self._probe = False
             walked = not fell and dist >= p.walk_distance
+            if walked:
+                self._walked_now()
             self._mean_runs += 1
             self._mean_walks += walked
             if self._mean_walks > self._best_walks:
@@ -219,6 +232,8 @@ class ESLearner:
         w.set_feedback(theta)
         ret, fell, dist, n = _rollout(w, self._v0)
         self._y.append(self.objective(fell, dist, n))
+        if not fell and dist >= p.walk_distance:
+            self._walked_now()
         if len(self._y) == p.popsize:
             z = np.vstack([s * zk for zk in self._z for s in (1.0, -1.0)])
             self.cma.tell(z, np.asarray(self._y))
@@ -238,6 +253,8 @@ class ESLearner:
         ret, fell, dist, n = _rollout(w, float(self.rng.uniform(*w.params.v0_range)))
         self.exploited += 1
         walked = not fell and dist >= p.walk_distance
+        if walked:
+            self._walked_now()
         self._sample_runs += 1
         self._sample_walks += walked
         if not self._keeps_exploiting(walked, self._sample_walks, self._sample_runs):
@@ -256,10 +273,12 @@ class ESLearner:
         p, cma = self.params, self.cma
         if self._longest_walk >= SUCCESS_RUN:
             return
-        if cma.sigma < p.restart_sigma or 0 < p.restart_generations <= cma.generation:
+        stalled = 0 < p.stall_generations <= cma.generation - self._last_walk_generation
+        if cma.sigma < p.restart_sigma or stalled or 0 < p.restart_generations <= cma.generation:
             from_best = p.restart_from == "best" and self._best_theta is not None
             start = self._best_theta if from_best and self._best_theta is not None else np.zeros(N_PARAMS)
             self.cma = CMAES(start, p.sigma_init, p.popsize, p.sigma_min)
+            self._last_walk_generation = 0
             self.restarts += 1
             self._walks_in_a_row = self._longest_walk = 0
             self._failed_v0 = None
