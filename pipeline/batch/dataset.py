@@ -6,8 +6,11 @@ depend on the order in which the clips finished. It runs in the batch's main pro
 In a fresh process most of its CPU time was the feature plugin's first use, not the fit: importing its libraries
 (scikit-learn, SciPy, Matplotlib: about 2.2 of its 2.7-3.0 s with ``pca``) and the first plot. The warm-up takes
 that off the critical path: a thread of the main process runs the configured feature plugin on a rehearsal
-trajectory of :data:`REHEARSAL_FRAMES` frames, first without extras (the fit's imports), then, when the plugin
-plots, with extras into a throwaway folder outside the batch (the plot's imports and first drawing). The batch
+trajectory of :data:`REHEARSAL_FRAMES` frames without extras (the fit's imports), then, when the plugin plots,
+draws :func:`rehearse_plot`'s small figure into memory (Matplotlib's imports and first drawing). It no longer
+draws the plugin's own plot into a throwaway folder: that cost as much again as the real plot, 0.27 CPU s of the
+warm-up's 0.40 s plot part, and left the real one no faster than the small figure does (0.28-0.29 s either way;
+in the 2-worker batch the warm-up's CPU is taken from the workers). The batch
 starts it as the clips are handed over (:meth:`DatasetWarmup.start_early`, on a made-up trajectory of the run's
 robot: :func:`synthetic_trajectory`), while the local pool's forkserver warms up on one core
 (:mod:`pipeline.batch.zygote`) and the other is free; what is left of it then shares the cores with the workers.
@@ -23,11 +26,10 @@ shown either).
 from __future__ import annotations
 
 import dataclasses
-import tempfile
 import threading
 import time
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -108,6 +110,33 @@ def synthetic_trajectory(robot: str, frames: int = REHEARSAL_FRAMES, joints: int
                            joint_pos=rng.normal(0.0, 0.3, (frames, joints)))
 
 
+def rehearse_plot() -> None:
+    """Draw a small figure with what the features plot draws (a log axis with markers, a dashed line, an annotation,
+    axis labels, a grid, a legend, a title, the tight layout) with Matplotlib's Agg back end and save it as a PNG with
+    metadata into memory: Matplotlib's imports, its font and the PNG writer loaded for the dataset step's plot, for a
+    fraction of drawing a real one. Nothing is written and no setting is changed but the back end (Agg, as the
+    features plot sets it)."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(1.6, 1.2))
+    ax.semilogy([1, 2, 3], [1.0, 0.3, 0.1], marker="o", ms=3, label="m")
+    ax.axhline(0.5, color="k", lw=0.8, ls="--")
+    ax.annotate("1°", (1.0, 0.5), textcoords="offset points", xytext=(2, 2), fontsize=8)
+    ax.set_xlabel("m")
+    ax.set_ylabel("deg")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    ax.set_title("rehearsal")
+    fig.tight_layout()
+    fig.savefig(io.BytesIO(), format="png", dpi=20, metadata={"Software": "synergy"})
+    plt.close(fig)
+
+
 class DatasetWarmup:
     """The dataset step's warm-up in a thread of the main process (see the module docstring).
 
@@ -115,8 +144,9 @@ class DatasetWarmup:
     (:meth:`offer`): it starts on the first clip that succeeded when it has not started yet, or when the early
     one failed. :meth:`finish` stops it between parts, waits for the part it is in and returns what it did:
     ``rehearsal`` (``synthetic`` or the clip), ``started_s`` (after the warm-up object was made), ``ended_s``,
-    ``cpu_s`` (its thread's CPU time), ``parts`` done, ``stopped`` (the clips were all back before it ended),
-    ``error``, and ``synthetic_error`` where the early one failed and the clip's followed.
+    ``cpu_s`` (its thread's CPU time), ``parts`` done and ``parts_cpu_s`` (each one's CPU time), ``stopped`` (the
+    clips were all back before it ended), ``error``, and ``synthetic_error`` where the early one failed and the clip's
+    followed.
     """
 
     def __init__(self, config: Mapping[str, Any], out_dir: Path) -> None:
@@ -149,7 +179,7 @@ class DatasetWarmup:
 
     def _begin(self, folder: str | None, rehearsal: str) -> None:
         self.report = {"started": True, "rehearsal": rehearsal, "started_s": round(time.perf_counter() - self._made, 3),
-                       "parts": [], "stopped": False}
+                       "parts": [], "parts_cpu_s": {}, "stopped": False}
         self._thread = threading.Thread(target=self._run, args=(folder,), name="synergy-dataset-warmup",
                                         daemon=True)
         self._thread.start()
@@ -189,17 +219,20 @@ class DatasetWarmup:
         assert isinstance(impl, FeatureExtractor)
         settings = plan.settings
         traj = rehearsal_trajectory(folder) if folder is not None else synthetic_trajectory(settings.robot)
-        parts = self.report["parts"]
         if self._stopped():
             return
-        impl.extract([traj], StageContext(robot_name=settings.robot, seed=settings.seed, show_progress=False))
-        parts.append("fit")
+        self._part("fit", lambda: impl.extract([traj], StageContext(robot_name=settings.robot, seed=settings.seed,
+                                                                     show_progress=False)))
         if not getattr(impl.config, "plot", False) or self._stopped():
             return
-        with tempfile.TemporaryDirectory(prefix="synergy-dataset-warmup-") as tmp:
-            impl.extract([traj], StageContext(robot_name=settings.robot, seed=settings.seed, extras_dir=Path(tmp),
-                                              show_progress=False))
-        parts.append("plot")
+        self._part("plot", rehearse_plot)
+
+    def _part(self, name: str, work: Callable[[], object]) -> None:
+        """Do one part of the warm-up and record it (``parts``) with its thread's CPU time (``parts_cpu_s``)."""
+        cpu = time.thread_time()
+        work()
+        self.report["parts_cpu_s"][name] = round(time.thread_time() - cpu, 3)
+        self.report["parts"].append(name)
 
     def _stopped(self) -> bool:
         if self._stop.is_set():
@@ -208,4 +241,4 @@ class DatasetWarmup:
 
 
 __all__ = ["REHEARSAL_FRAMES", "DatasetWarmup", "dataset_features", "dataset_plan", "rehearsal_trajectory",
-           "retarget_folders", "synthetic_trajectory"]
+           "rehearse_plot", "retarget_folders", "synthetic_trajectory"]

@@ -20,6 +20,7 @@ from pipeline.batch.dataset import (
     DatasetWarmup,
     dataset_features,
     rehearsal_trajectory,
+    rehearse_plot,
     retarget_folders,
     synthetic_trajectory,
 )
@@ -102,8 +103,32 @@ def test_a_warmup_does_every_part_and_writes_nothing_into_the_batch(local_batch:
     plots = cheap_config()["features"]["plugin"] == "pca"  # the toy PCA (no pca installed) has no plot option
     assert report["parts"] == (["fit", "plot"] if plots else ["fit"])
     assert "error" not in report and not report["stopped"] and report["cpu_s"] >= 0
+    assert list(report["parts_cpu_s"]) == report["parts"]  # each part with its CPU time, within the thread's
+    assert all(v >= 0 for v in report["parts_cpu_s"].values())
+    assert sum(report["parts_cpu_s"].values()) <= report["cpu_s"] + 1e-3
     assert warmup.finish() == report
     assert tree(local_batch.out_dir) == before
+
+
+def test_the_plot_rehearsal_draws_into_memory_and_writes_nothing(tmp_path: Path, monkeypatch) -> None:
+    """The warm-up's plot part draws a small figure and saves it into memory: no file anywhere (the working folder
+    and the temporary folder stay as they were), no figure left open, no Matplotlib setting changed but the back
+    end (Agg)."""
+    import tempfile
+
+    import matplotlib
+    import matplotlib.pyplot as plt
+
+    monkeypatch.chdir(tmp_path)
+    temp = Path(tempfile.gettempdir())
+    before_temp = sorted(p.name for p in temp.iterdir())
+    settings = {k: v for k, v in matplotlib.rcParams.items() if k != "backend"}
+    rehearse_plot()
+    assert list(tmp_path.iterdir()) == [] and plt.get_fignums() == []
+    assert sorted(p.name for p in temp.iterdir() if p.name.startswith("synergy-")) == sorted(
+        n for n in before_temp if n.startswith("synergy-"))
+    assert matplotlib.get_backend().lower() == "agg"
+    assert {k: v for k, v in matplotlib.rcParams.items() if k != "backend"} == settings
 
 
 def test_a_failing_warmup_is_recorded_and_the_step_reports_the_error(local_batch: BatchResult,
