@@ -23,8 +23,9 @@ own structure (:mod:`pipeline.batch.driver`, :mod:`pipeline.batch.zygote`):
 :func:`bound` is what no schedule of these parts can beat on ``cores`` cores: the serial parts, plus the larger of
 the longest chain (start-up, a fork, the largest clip) and the rest's CPU time spread over every core.
 
-Not modelled: handing tasks and rows between processes (about a millisecond per clip, measured separately), the
-core that the clips' tail frees for the warm-up, the interpreter's exit, and anything a busy machine adds. A
+Not modelled in :func:`predict`: handing tasks and rows between processes (about a millisecond per clip, measured
+separately), the core that the clips' tail frees for the warm-up (:func:`tail` weighs it: the alternative of pausing
+the warm-up while every worker is busy), the interpreter's exit, and anything a busy machine adds. A
 measured wall time on a quiet machine close to the prediction says the model has every part; a larger one on a
 busy machine is the load.
 """
@@ -81,6 +82,34 @@ def schedule(sizes: Sequence[int], seconds: Sequence[float], workers: int) -> Sc
         free[w] += seconds[i]
         ends.append(free[w])
     return Schedule(max(ends), min(ends)) if ends else Schedule(0.0, 0.0)
+
+
+def tail_idle(sizes: Sequence[int], seconds: Sequence[float], workers: int) -> float:
+    """[core s] the idle worker time at the end of :func:`schedule`: each worker's wait from its last clip's end to
+    the last clip's end."""
+    order = sorted(range(len(sizes)), key=lambda i: (-sizes[i], i))
+    free = [0.0] * workers
+    for i in order:
+        w = free.index(min(free))
+        free[w] += seconds[i]
+    return sum(max(free) - f for f in free) if order else 0.0
+
+
+def tail(parts: BatchParts, workers: int, cores: int) -> dict[str, float]:
+    """The warm-up beside the clips (as :func:`predict`) against pausing it while every worker is busy and resuming
+    it once fewer clips run than cores: ``left_s`` (its CPU left as the clips start), ``tail_idle_s`` (the idle worker
+    time at the clips' end, :func:`tail_idle`), and the wall time of the clips and what follows them before the
+    dataset step (the warm-up's rest) each way, ``beside_s`` and ``paused_s``: paused, the clips run unslowed, the
+    warm-up gets the tail's idle cores and the rest follows the clips alone."""
+    main = parts.main_imports + parts.main_startup
+    ready = max(main, parts.zygote) + parts.fork
+    left = max(0.0, parts.warmup - (ready - main))
+    plan = schedule(parts.sizes, parts.clips, workers)
+    idle = tail_idle(parts.sizes, parts.clips, workers) if workers > 1 else plan.makespan * (cores - 1)
+    clips, rest = overlap(plan.makespan, left, workers, cores)
+    paused = plan.makespan + max(0.0, left - idle)  # (one worker: the free core is idle all along)
+    return {"left_s": round(left, 3), "tail_idle_s": round(idle, 3), "beside_s": round(clips + rest, 3),
+            "paused_s": round(paused, 3)}
 
 
 def overlap(makespan: float, warmup: float, workers: int, cores: int) -> tuple[float, float]:

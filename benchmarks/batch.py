@@ -32,7 +32,9 @@ iteration and no plots; the dataset step fits the default features (``pca``) ove
   clips 2, 4 and 8 times over: how far the fixed start-up and dataset step amortise), beside the measured ones and
   their ratio, and what no schedule of the same parts can beat with 2 workers (:func:`benchmarks._batch_model.bound`:
   ``bound_2_workers_s``, ``bound_speedup``) and, in ``for_goal`` (:func:`benchmarks._batch_model.for_goal`), what
-  the goal needs of these parts;
+  the goal needs of these parts; ``tail_2_workers`` (:func:`benchmarks._batch_model.tail`): the warm-up's CPU left
+  as the clips start against the idle worker time of the clips' tail, and the clips' wall time with the warm-up
+  beside them (as the batch runs it) or paused until fewer clips run than cores;
   a measured figure counts only when both runs were quiet (``quiet``, see
   :mod:`benchmarks._load`); otherwise the row says the quiet measurement is missing.
 * ``import_costs``: where the serial start-up and the warm-up go, in CPU s in a fresh interpreter (bytecode cache
@@ -90,7 +92,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks._batch_model import BatchParts, bound, for_goal, predict
+from benchmarks._batch_model import BatchParts, bound, for_goal, predict, tail
 from benchmarks._data import HUMAN_CLIPS, REPO, clip
 from benchmarks._load import cores, open_window
 from pipeline.batch.clips import clip_bytes
@@ -351,7 +353,8 @@ def _parts(one: dict[str, Any], out: Path, cache: Path, paths: list[str], config
            "zygote_parts": {k: pool["zygote"].get(k) for k in ("warm_cpu_s", "rehearsal_cpu_s")},
            "per_clip_s": round(float(per_clip), 4), "per_frame_ms": round(1000 * float(per_frame), 4),
            "per_clip": [(f, round(c, 3)) for f, c in zip(parts.frames, parts.clips, strict=True)],
-           "warmup_parts": dataset["warm"]["warmup"]["parts"], **window.close()}
+           "warmup_parts": dataset["warm"]["warmup"]["parts"],
+           "warmup_parts_cpu_s": dataset["warm"]["warmup"].get("parts_cpu_s"), **window.close()}
     return parts, row
 
 
@@ -434,7 +437,7 @@ def _cost_model(parts: BatchParts, one: dict[str, Any], two: dict[str, Any]) -> 
             "predicted_speedup": round(p1["total"] / p2["total"], 3),
             "predicted_speedup_without_warmup": round(before, 3), "predicted_speedup_dataset_times": larger,
             "bound_2_workers_s": bound(parts, 2, n), "bound_speedup": round(p1["total"] / bound(parts, 2, n), 3),
-            "for_goal": for_goal(parts, p1["total"], n),
+            "for_goal": for_goal(parts, p1["total"], n), "tail_2_workers": tail(parts, 2, n),
             "measured_1_worker_s": one["seconds"], "measured_2_workers_s": two["seconds"],
             "measured_speedup": round(measured, 3),
             "measured_over_predicted_s": [round(one["seconds"] / p1["total"], 3),

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from benchmarks import _load
-from benchmarks._batch_model import BatchParts, bound, for_goal, overlap, predict, schedule
+from benchmarks._batch_model import BatchParts, bound, for_goal, overlap, predict, schedule, tail, tail_idle
 from benchmarks._load import is_quiet, open_window
 
 
@@ -30,6 +30,28 @@ def test_schedule_hands_out_the_largest_clips_first() -> None:
     assert schedule((1, 1, 1), (3.0, 3.0, 3.0), 2) == pytest.approx((6.0, 3.0))
     assert schedule((2, 1), (4.0, 1.0), 1) == pytest.approx((5.0, 4.0))
     assert schedule((), (), 2) == (0.0, 0.0)
+
+
+def test_the_tail_idle_time_is_each_workers_wait_for_the_last_clip() -> None:
+    # worker 0: the 10 s clip; worker 1: both 1 s clips, then idle 8 s
+    assert tail_idle((10, 1, 1), (10.0, 1.0, 1.0), 2) == pytest.approx(8.0)
+    assert tail_idle((1, 1, 1, 1), (3.0, 3.0, 3.0, 3.0), 2) == pytest.approx(0.0)
+    assert tail_idle((3, 2, 1), (3.0, 2.0, 1.5), 3) == pytest.approx(1.0 + 1.5)
+    assert tail_idle((), (), 2) == 0.0
+
+
+def test_pausing_the_warmup_for_the_tail_against_running_it_beside_the_clips() -> None:
+    # the default parts: 0.65 s of the warm-up left as the clips start, a tail of 8 idle seconds: paused it fits in
+    # the tail and the clips run unslowed (10 s), beside it costs them half of it
+    t = tail(parts(), 2, 2)
+    assert t["left_s"] == pytest.approx(0.65) and t["tail_idle_s"] == pytest.approx(8.0)
+    assert t["beside_s"] == pytest.approx(10.325) and t["paused_s"] == pytest.approx(10.0)
+    # a balanced schedule (no tail): paused, all of it follows the clips alone
+    even = tail(parts(sizes=(3, 2, 1, 1), frames=(1, 1, 1, 1), clips=(3.0, 3.0, 2.0, 2.0)), 2, 2)
+    assert even["tail_idle_s"] == pytest.approx(0.0)
+    assert even["paused_s"] == pytest.approx(5.65) and even["beside_s"] == pytest.approx(5.325)
+    # one worker: the free core takes the warm-up either way
+    assert tail(parts(), 1, 2)["paused_s"] == pytest.approx(12.0) == tail(parts(), 1, 2)["beside_s"]
 
 
 def test_the_warmup_left_runs_beside_the_clips() -> None:
