@@ -1,13 +1,15 @@
-"""Progress bars for long work: shown on a terminal, silent when output is piped or in CI."""
+"""Progress bars for long work: shown on a terminal, silent when output is piped or in CI. tqdm is imported only
+for a bar that is shown (0.02-0.03 CPU s otherwise spent in every batch process's start-up, issue #24)."""
 
 from __future__ import annotations
 
 import os
 import sys
 from collections.abc import Iterable, Iterator
-from typing import TypeVar
+from typing import TYPE_CHECKING, TypeVar
 
-from tqdm import tqdm
+if TYPE_CHECKING:
+    from tqdm import tqdm
 
 T = TypeVar("T")
 
@@ -23,6 +25,8 @@ def progress(items: Iterable[T], total: int | None = None, desc: str = "",
     if not (enabled and progress_enabled()):
         yield from items
         return
+    from tqdm import tqdm
+
     yield from tqdm(items, total=total, desc=desc, leave=False, dynamic_ncols=True, file=sys.stderr)
 
 
@@ -47,4 +51,6 @@ def counter(total: int, initial: int = 0, desc: str = "", enabled: bool = True) 
         silent = _Silent()
         silent.n = initial
         return silent
+    from tqdm import tqdm
+
     return tqdm(total=total, initial=initial, desc=desc, leave=False, dynamic_ncols=True, file=sys.stderr)
