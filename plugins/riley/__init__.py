@@ -49,6 +49,8 @@ from plugins.riley.torque import TorqueRelief
 from plugins.riley.touchdown import TouchdownBlend, release_weights
 from plugins.riley.trunk import trunk_model
 from plugins.riley.trunk_lean import TrunkLean, chest_targets
+from plugins.riley.trunk_limit import ITERATIONS as TRUNK_LIMIT_ITERATIONS
+from plugins.riley.trunk_limit import TrunkLimit
 
 if TYPE_CHECKING:  # the IK, feasibility and the model pull Pinocchio, MuJoCo and SciPy: imported by retarget()
     from pipeline.robot import feasibility
@@ -100,6 +102,11 @@ class RileyConfig:
     """Overrides of the keypoint position weights, e.g. {head = 0.0}."""
     iterations: int = 2
     """[1] Gauss–Newton iterations per frame (each frame starts from the previous frame's solution)."""
+    trunk_limit_iterations: int = TRUNK_LIMIT_ITERATIONS
+    """[1] Gauss–Newton iterations in a frame whose warm start has a trunk joint (one moving the chest relative to the
+    pelvis: HOAP-2's waist) at a position limit (:mod:`plugins.riley.trunk_limit`: the damped steps leave the trunk's
+    lean behind its optimum, at the limit; the report's ``trunk_limit`` counts the frames); 0 (or at most
+    ``iterations``): ``iterations`` there too."""
     smoothness: float = 1e-3
     """[1] Weight of the pull towards the previous frame's configuration (smooth in time)."""
     damping: float = 1e-2
@@ -199,6 +206,7 @@ class RileyConfig:
         check_ranges(self, at_least_one=("iterations",), positive=("stance_speed", "stance_height"),
                      nonnegative=("foot_weight", "swing_foot_weight", "pelvis_orientation_weight", "smoothness",
                                   "damping", "velocity_limit", "twist_weight", "acceleration", "held_line_search",
+                                  "trunk_limit_iterations",
                                   "acceleration_limit", "touchdown_time", "limb_reach", "flight_tilt"))
         if self.trunk_lean_share != "auto" and not (isinstance(self.trunk_lean_share, float | int)
                                                     and 0 <= self.trunk_lean_share <= 1):
@@ -375,6 +383,9 @@ class RileyRetargeter(Retargeter):
             pos, rot = ik.placements(q)
             return pos[n_kp:], rot[:2]
 
+        trunk_chain = chains(robot, point_kps).get("chest")
+        trunk_limit = TrunkLimit(robot, trunk_chain.joints, cfg.trunk_limit_iterations) \
+            if cfg.trunk_limit_iterations > cfg.iterations and trunk_chain is not None else None
         limbs = LimbReach(point_kps, chains(robot, point_kps), tgt, cfg.limb_reach) if cfg.limb_reach else None
         for t in ctx.progress(range(n), total=n, desc="retarget"):
             first = t == 0
@@ -390,6 +401,8 @@ class RileyRetargeter(Retargeter):
                                  hard_points=hard_points[t] if cfg.lock_stance else None,
                                  hard_rotations=hard_rots[t] if cfg.lock_stance else None)
             iterations = ik.config.first_iterations if first else (ik.config.iterations if t > 10 else 6)
+            if trunk_limit is not None and not first:
+                iterations = trunk_limit.iterations_for(q, iterations)
             q_prev = q
             q = ik.solve(q, frame, q, dt=1e3 if first else dt, iterations=iterations,
                          q_before=qs[t - 2] if t >= 2 else None)
@@ -410,6 +423,8 @@ class RileyRetargeter(Retargeter):
             extra["pin_repair"] = pins.report()
         if lean is not None:
             extra["trunk_lean"] = lean.report()
+        if trunk_limit is not None:
+            extra["trunk_limit"] = trunk_limit.report()
         fps = n / (time.perf_counter() - start)
         extra.update(_feasibility(robot, qs, rate, cfg.velocity_limit or robot.velocity_limits,
                                     robot.effort_limits, cfg.time_scale))

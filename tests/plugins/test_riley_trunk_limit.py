@@ -1,0 +1,82 @@
+"""riley's trunk-limit iterations (plugins/riley/trunk_limit.py, issue #19): a frame whose warm start has a trunk
+joint at a position limit gets more Gauss–Newton steps, so the joint the damped steps' lag took to its limit leaves
+it when its optimum does. Real HOAP-2 model, the repository's real squat clip played twice as fast."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from pipeline.errors import ConfigError
+from pipeline.robot import load_robot
+from pipeline.stages import StageContext
+from plugins.riley import RileyConfig, RileyRetargeter
+from plugins.riley.reach import chains
+from plugins.riley.trunk_limit import TrunkLimit
+
+from ..conftest import clip
+from .test_riley_retarget import ingest
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot("hoap2")
+
+
+def _trunk(robot) -> tuple[int, ...]:
+    return chains(robot, ["pelvis", "chest"])["chest"].joints
+
+
+def test_a_warm_start_with_a_trunk_joint_at_a_limit_gets_the_iterations(robot):
+    trunk = _trunk(robot)
+    assert trunk  # HOAP-2 bends its trunk
+    limit = TrunkLimit(robot, trunk, 6)
+    q = robot.pose_q("stand")
+    assert limit.iterations_for(q, 2) == 2 and limit.frames == 0  # the stand pose: inside the range
+    at_low, at_high = q.copy(), q.copy()
+    at_low[7 + trunk[0]] = robot.lower[trunk[0]]
+    at_high[7 + trunk[0]] = robot.upper[trunk[0]]
+    assert limit.iterations_for(at_low, 2) == 6
+    assert limit.iterations_for(at_high, 2) == 6
+    assert limit.iterations_for(at_low, 8) == 8  # never fewer than the frame would get
+    assert limit.report() == {"iterations": 6, "frames": 2}
+    legs_only = q.copy()
+    legs_only[7:] = robot.lower  # every joint at its lower limit but the trunk's ...
+    legs_only[[7 + j for j in trunk]] = q[[7 + j for j in trunk]]
+    assert limit.iterations_for(legs_only, 2) == 2  # ... is not the trunk at a limit
+    assert TrunkLimit(robot, (), 6).iterations_for(at_low, 2) == 2  # a robot with no trunk joint
+
+
+def test_a_negative_count_is_refused_with_its_name():
+    with pytest.raises(ConfigError, match="trunk_limit_iterations"):
+        RileyConfig(trunk_limit_iterations=-1)
+
+
+def _squat_2x():
+    motion = ingest(clip("addbiomech_subject4_squats1.trc"))
+    n = len(motion.markers)
+    t = np.arange(0.0, n - 1, 2.0).astype(int)  # every second sample: played twice as fast at the same rate
+    return dataclasses.replace(motion, markers=motion.markers[t], valid=motion.valid[t] & motion.valid[t + 1])
+
+
+def test_the_2x_squats_waist_leaves_its_limit_sooner(robot):
+    motion = _squat_2x()
+    trunk = list(_trunk(robot))
+    at_limit, reports = [], []
+    for count in (0, 6):
+        cfg = RileyConfig(plot=False, time_scale=1.2, torque_relief="on", trunk_limit_iterations=count)
+        traj = RileyRetargeter(cfg).retarget(motion, StageContext(robot_name="hoap2", show_progress=False))
+        joints = traj.joint_pos[:, trunk]
+        at = (joints <= robot.lower[trunk] + 1e-6) | (joints >= robot.upper[trunk] - 1e-6)
+        at_limit.append(at.any(axis=1))
+        reports.append(traj.report)
+    assert "trunk_limit" not in reports[0]
+    assert reports[1]["trunk_limit"]["frames"] > 0
+    before, after = at_limit
+    assert before.sum() > 0.1 * len(before)  # the waist rests at its limit in the descents ...
+    assert after.sum() < before.sum()  # ... in fewer frames with the iterations there
+    assert not (after & ~before).any()  # the stretches at the limit only shrink: the joint leaves it sooner
+    share = [r["joint_limit_human"][robot.joint_names[trunk[0]]] for r in reports]
+    assert share[1]["at_limit"] < share[0]["at_limit"]
