@@ -141,7 +141,7 @@ def cpu_of(pid):
     return sum(int(v) for v in text[text.rindex(")") + 2:].split()[11:15]) / os.sysconf("SC_CLK_TCK")
 
 if __name__ == "__main__":
-    options = BatchOptions(executor=executor, workers=workers, progress=False)
+    options = BatchOptions(executor=executor, workers=workers, progress=False, end_forkserver=True)  # as synergy batch
     imports_cpu = time.process_time() - preamble_cpu
     result = run_batch([Path(p) for p in paths], config, Path(out), options)
     # End the local pool's forkserver and reap it, so its CPU and its workers' (it reaps them) are this child's,

@@ -41,7 +41,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
         raise
     out = Path(args.out) if args.out else Path(config.get("run", {}).get("output", "runs")) / "batch"
     options = BatchOptions(executor=args.executor, workers=args.workers, scheduler=args.scheduler,
-                           limit=args.limit, progress=not args.json)
+                           limit=args.limit, progress=not args.json, end_forkserver=True)
     result = run_batch(args.sources, config, out, options)
     payload = result.as_dict()
     if args.json:

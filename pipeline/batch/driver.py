@@ -26,7 +26,7 @@ from typing import Any, Literal
 from pipeline.batch.clips import Clip, clip_bytes, find_clips
 from pipeline.batch.dataset import DatasetWarmup, dataset_features
 from pipeline.batch.executors import ClipFn, Task, by_size, run_dask, run_local, start_local_pool, stop_local_pool
-from pipeline.batch.forkserver import stop_forkserver
+from pipeline.batch.forkserver import end_forkserver, stop_forkserver
 from pipeline.batch.summary import write_csv, write_parquet
 from pipeline.batch.worker import (
     CLIP_STAGES,
@@ -56,6 +56,10 @@ class BatchOptions:
     """Process at most this many of the clips still to do (the rest are left 'not run')."""
     retries: int = 2
     progress: bool = True
+    end_forkserver: bool = False
+    """End the local pool's forkserver once the clips are back, so that it exits beside the dataset step (reaped
+    before :func:`run_batch` returns); ``synergy batch`` sets it (left to exit with the batch process, it would hold
+    the batch's stdout and stderr open the while). False: a later batch of this process forks from it again."""
 
 
 @dataclass
@@ -249,6 +253,7 @@ def _process(tasks: list[Task], rows: list[dict[str, Any]], config: Mapping[str,
         results = (run_dask(tasks, fn, workers, opts.scheduler, opts.retries) if opts.executor == "dask"
                    else run_local(tasks, fn, workers, opts.retries, pool=pool))
         _with_warmup(_progress(results, len(tasks), opts.progress), rows, warmup)
+    ending = pool is not None and opts.end_forkserver and end_forkserver()  # its workers have exited
     phases.end("clips")
     result = BatchResult(out_dir=out, rows=rows, phases=phases.wall, phases_cpu=phases.cpu, warmup=warmup.finish())
     unfinished = any(r["status"] == "not run" for r in rows)
@@ -257,6 +262,8 @@ def _process(tasks: list[Task], rows: list[dict[str, Any]], config: Mapping[str,
     phases.end("dataset")
     write_csv(rows, out / "summary.csv")
     write_parquet(rows, out / "summary.parquet")
+    if ending:
+        stop_forkserver()  # reaped: it exited meanwhile
     phases.end("summary")
     result.seconds = time.perf_counter() - started
     write_text_atomic(out / "batch.json", json.dumps({**result.as_dict(), "executor": opts.executor,

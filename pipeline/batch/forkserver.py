@@ -70,6 +70,19 @@ def start_forkserver(config: Mapping[str, Any], sources: Sequence[str | Path]) -
     return True
 
 
+def end_forkserver() -> bool:
+    """Send this process's forkserver SIGTERM and return at once (the default action: it exits without its Python
+    teardown, beside whatever this process does next); call it once the pool's workers have exited (the pool's
+    shutdown waits for them, and the forkserver reaps them first). :func:`stop_forkserver` then reaps it. False where
+    none runs."""
+    pid = getattr(getattr(forkserver, "_forkserver", None), "_forkserver_pid", None)
+    if pid is None:
+        return False
+    with contextlib.suppress(ProcessLookupError):
+        os.kill(pid, signal.SIGTERM)
+    return True
+
+
 def stop_forkserver() -> bool:
     """End this process's forkserver now, mid warm-up too (a batch that ends before its workers run, e.g. on bad
     input: otherwise the forkserver would finish its warm-up, about a CPU second, before it exits, holding the
@@ -85,5 +98,5 @@ def stop_forkserver() -> bool:
     return True
 
 
-__all__ = ["THREAD_VARS", "ZYGOTE", "child_env", "forks_warm_workers", "single_thread_env", "start_forkserver",
-           "stop_forkserver"]
+__all__ = ["THREAD_VARS", "ZYGOTE", "child_env", "end_forkserver", "forks_warm_workers", "single_thread_env",
+           "start_forkserver", "stop_forkserver"]

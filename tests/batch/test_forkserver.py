@@ -39,6 +39,7 @@ def spy():  # the real start, with what this process had imported by then
     seen.append({"driver": "pipeline.batch.driver" in sys.modules, "numpy": "numpy" in sys.modules,
                  "env": {k: os.environ.get(k) for k in ("SYNERGY_BATCH_ZYGOTE", "OMP_NUM_THREADS")}})
     ensure_running()
+    seen[-1]["pid"] = forkserver._forkserver._forkserver_pid
 forkserver.ensure_running = spy
 code = main(sys.argv[1:])
 print(json.dumps({"code": code, "seen": seen, "pid": forkserver._forkserver._forkserver_pid,
@@ -75,7 +76,10 @@ def test_synergy_batch_starts_the_forkserver_before_it_imports_the_batch(tmp_pat
     assert first["env"]["OMP_NUM_THREADS"] == "1"  # the forkserver's environment: one BLAS thread
     assert json.loads(first["env"]["SYNERGY_BATCH_ZYGOTE"])["config"]["batch"] == {"max_frames": 20}
     assert report["env_after"] == {"SYNERGY_BATCH_ZYGOTE": None, "OMP_NUM_THREADS": None}  # restored
-    assert report["pid"] is not None
+    # the batch ended its forkserver once the clips were back (BatchOptions.end_forkserver) and reaped it
+    assert first["pid"] is not None and report["pid"] is None
+    with pytest.raises(ProcessLookupError):
+        os.kill(first["pid"], 0)
     batch = json.loads((out / "batch.json").read_text())
     assert batch["counts"] == {"ok": 1, "failed": 0, "not run": 0}
     assert batch["rows"][0]["frames"] == 20
