@@ -36,22 +36,16 @@ towards the soft tasks. Deterministic: fixed step lengths, no randomness. The vi
 from the live placement tables after ``framesForwardKinematics`` (compiled, into arrays laid out once per solve); any
 other hard task is computed by its own :meth:`~.tasks.Task.compute` after a full :meth:`~.tasks.Kinematics.update`.
 
-Opt-in (``IKConfig.held_line_search``, riley's ``held_line_search``; ``python -m benchmarks.retarget_acceleration
-robot=hoap2|g1 --search held_line_search=5`` at a064cc3, riley's passes, rows in
-``docs/results/retarget_acceleration_held_line_search_a064cc3.jsonl``). At the time scale each search found, the held
-soles off their pins by more than 1 mm (frames, largest): HOAP-2 karate 1 (2.6 mm) -> 0, jump twist 5 (4.5 mm) -> 0,
-breakdance 127 (246 mm) -> 102 (113 mm; skate 1.01 -> 0.35 mm/frame); G1 karate 567 (2332 mm; skate 9.2, RMS 12.3
-cm) -> 28 (130 mm; skate 0.23, RMS 6.5 cm), jump twist 15 (34 mm) -> 5 (23 mm); HOAP-2's jump-twist reachable RMS
-1.56 -> 1.46 cm; the PiG walk, basketball, squat and BVH walk unchanged. But the time scales found rise (HOAP-2
-karate 8.7 -> 11.0, jump twist 12.9 -> 14.2, breakdance 30.2 -> 34.7; G1 jump twist 34.9 -> 48.5) and G1 karate's
-search output is refused by the preflight (at 80.8: left ankle roll 52.7 N·m over 50; its second try needed 100.04 >
-100): the corrected steps' accelerations cost torque. The karate retarget at time scale 1 runs at 0.90x the
-defaults' frames/s (``benchmarks.retarget_speed --options``, load 4). At the passes' found scales, fixed, HOAP-2's
-three clips are feasible with the line search too (the same need; jump twist reachable RMS 1.47 cm, breakdance's
-soles at most 25 mm off, not 246): its higher found scales there come from the search's start, the time-scale-1
-retarget needing more (karate 12.2 -> 60.2); G1's are not (karate at 90.9 needs 100.04, jump twist at 34.9 needs
-48.5). A correction over the joints only (the floating base kept) and a 1 mm tolerance did not help
-(``docs/results/retarget_held_line_search_a064cc3.md``).
+Opt-in (``IKConfig.held_line_search``, riley's ``held_line_search``). ``python -m benchmarks.retarget_acceleration
+robot=hoap2|g1 --search held_line_search=5`` at 2e1ee48 against 16f5ac3 (the least-norm correction), riley's passes
+in the same rows (``docs/results/retarget_held_line_search_2e1ee48.md``), at the time scale each search found: G1's
+karate is found at 71.4 and passes the preflight (passes 89.0, its soles off their pins in 567 frames by up to 2332 mm,
+reachable RMS 5.46 cm, skate 9.2 mm/frame; the least-norm correction 80.8, refused), its soles off in 22 frames (at
+most 169 mm), reachable RMS 4.37 cm, skate 0.25 mm/frame: both G1 targets met; G1's breakdance is found at 79.4 and
+passes (passes: refused) but its reachable RMS is 11.4 cm (8.4); the BVH walk 16.9 (21.4). It stays opt-in: G1's
+jump twist is found at 47.3 (passes 34.9; its need at 34.9 is 47.27, set where the torque relief solves frames
+614-633 again, which it does not with the passes), reachable RMS 4.75 cm (4.548, target 4.55); HOAP-2's jump twist
+15.6 (9.1; at 9.1 it needs 12.37, reachable RMS 1.54 cm against 1.32) and breakdance 36.4 (33.0).
 """
 
 from __future__ import annotations
