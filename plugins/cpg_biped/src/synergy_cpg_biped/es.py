@@ -11,8 +11,10 @@ the reward and the success rule reported stay the task's; the same form as :func
 Each generation samples ``popsize`` θ = m + σ B D z as mirrored pairs (z, −z), all from one start speed drawn for
 the generation (common random numbers: the ranking measures θ, not v0; ``shared_start = "pair"`` draws one per
 pair); the weighted recombination of the better half moves m, and σ and C adapt by the evolution paths. Each
-generation sees another start, so m climbs y averaged over v0. A search that converged (σ < ``restart_sigma``) or
-ran ``restart_generations`` generations without its mean walking 10 times in a row starts again from θ = 0.
+generation sees another start, so m climbs y averaged over v0. A search that converged (σ < ``restart_sigma``),
+went ``stall_generations`` generations without a walking trial (15: a search stuck standing, its samples up but not
+walking, is abandoned after 150 samples instead of 400) or ran ``restart_generations`` generations without its mean
+walking 10 times in a row starts again from θ = 0.
 
 **Exploit.** After every generation the new mean m is run as one trial (a probe). If the probe walked (no fall,
 distance ≥ ``walk_distance``), m is run again and again while it keeps walking or its walk rate since it moved,
@@ -84,10 +86,12 @@ class ESConfig:
     walk_sigma_factor: float = 1.0
     """Multiply σ by this the first time the mean walks in a search (a probe or re-run that walked): the search
     turns local around a mean that walks, so its samples walk more often too; 1: unchanged."""
-    stall_generations: int = 0
+    stall_generations: int = 15
     """Restart likewise once this many generations have passed since the search's last walking trial (any trial:
     a sample, a probe or a re-run; counted from the search's start while none walked): a search that stopped
-    finding walkers is abandoned early; 0: never (only ``restart_generations`` and ``restart_sigma``)."""
+    finding walkers is abandoned early; 0: never (only ``restart_generations`` and ``restart_sigma``). 15 (150
+    samples at λ = 10) was picked on used seeds over 0 and 20 (README); successful searches there went at most 11
+    generations without a walk."""
     generation_start: str = "random"
     """Where a generation's shared start speed comes from: "random" (drawn, v0 ~ U(v0_range)) or "mean_failed"
     (the start of the mean's last trial that did not walk — the probe or the re-run that ended an exploitation —,
