@@ -16,7 +16,8 @@ is tried first (Nocedal & Wright §18.3): ``q ⊕ α dq ⊕ dc`` with ``dc`` the
 at the trial pose for the hard rows alone, accepted by the same test:
 
     min_dc  ½ dcᵀ H dc              (H: the step's soft tasks' normal matrix at its start, regularisation included)
-    s.t.    J dc = r                 for every hard task, linearised at the trial (softened as in the step)
+    s.t.    J dc = r                 for every hard stacked task, linearised at the trial (softened as in the
+                                     step; a hard diagonal task, which no caller sets, is not among them)
             lo ≤ q_j + dc_j ≤ hi     the step's box (joint limits ∩ velocity ∩ acceleration bounds)
             dc_k = 0                 for every frozen variable
             z_c + J_c dc ≥ 0         for every floor point the step holds, at the trial
