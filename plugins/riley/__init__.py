@@ -49,7 +49,6 @@ from plugins.riley.torque import TorqueRelief
 from plugins.riley.touchdown import TouchdownBlend, release_weights
 from plugins.riley.trunk import trunk_model
 from plugins.riley.trunk_lean import TrunkLean, chest_targets
-from plugins.riley.trunk_limit import ITERATIONS as TRUNK_LIMIT_ITERATIONS
 from plugins.riley.trunk_limit import TrunkLimit
 
 if TYPE_CHECKING:  # the IK, feasibility and the model pull Pinocchio, MuJoCo and SciPy: imported by retarget()
@@ -102,11 +101,15 @@ class RileyConfig:
     """Overrides of the keypoint position weights, e.g. {head = 0.0}."""
     iterations: int = 2
     """[1] Gauss–Newton iterations per frame (each frame starts from the previous frame's solution)."""
-    trunk_limit_iterations: int = TRUNK_LIMIT_ITERATIONS
+    trunk_limit_iterations: int | Literal["auto"] = "auto"
     """[1] Gauss–Newton iterations in a frame whose warm start has a trunk joint (one moving the chest relative to the
     pelvis: HOAP-2's waist) at a position limit (:mod:`plugins.riley.trunk_limit`: the damped steps leave the trunk's
     lean behind its optimum, at the limit; the report's ``trunk_limit`` counts the frames); 0 (or at most
-    ``iterations``): ``iterations`` there too."""
+    ``iterations``): ``iterations`` there too. "auto" (the default): robot.toml ``[retarget] trunk_limit_iterations``,
+    else 0. HOAP-2 sets 6 (:data:`plugins.riley.trunk_limit.ITERATIONS`: its 2x squat's waist at the limit 11.0 ->
+    10.1 % of frames, unseen variants 59/60 -> 60/60, karate found at 6.5 (7.4), breakdance 32.5 (33.0)); G1 leaves 0
+    (its jump twist found at 49.8, reachable RMS 4.695 cm, with 6; 34.9, 4.548 without; docs/results/
+    squat2x_waist_limit_3455309.md)."""
     smoothness: float = 1e-3
     """[1] Weight of the pull towards the previous frame's configuration (smooth in time)."""
     damping: float = 1e-2
@@ -206,7 +209,6 @@ class RileyConfig:
         check_ranges(self, at_least_one=("iterations",), positive=("stance_speed", "stance_height"),
                      nonnegative=("foot_weight", "swing_foot_weight", "pelvis_orientation_weight", "smoothness",
                                   "damping", "velocity_limit", "twist_weight", "acceleration", "held_line_search",
-                                  "trunk_limit_iterations",
                                   "acceleration_limit", "touchdown_time", "limb_reach", "flight_tilt"))
         if self.trunk_lean_share != "auto" and not (isinstance(self.trunk_lean_share, float | int)
                                                     and 0 <= self.trunk_lean_share <= 1):
@@ -218,6 +220,11 @@ class RileyConfig:
         if self.torque_margin != "auto" and not (isinstance(self.torque_margin, float | int)
                                                  and 0 < self.torque_margin < 1):
             raise option_error("torque_margin", self.torque_margin, 'must be in (0, 1) or "auto"')
+        if self.trunk_limit_iterations != "auto" and not (isinstance(self.trunk_limit_iterations, int)
+                                                          and not isinstance(self.trunk_limit_iterations, bool)
+                                                          and self.trunk_limit_iterations >= 0):
+            raise option_error("trunk_limit_iterations", self.trunk_limit_iterations,
+                               'must be a whole number >= 0 (0: off) or "auto" (robot.toml\'s [retarget])')
         for key in ("liftoff_time", "pin_tolerance"):
             value = getattr(self, key)
             if value != "auto" and not (isinstance(value, float | int) and 0 <= value < math.inf):
@@ -384,8 +391,12 @@ class RileyRetargeter(Retargeter):
             return pos[n_kp:], rot[:2]
 
         trunk_chain = chains(robot, point_kps).get("chest")
-        trunk_limit = TrunkLimit(robot, trunk_chain.joints, cfg.trunk_limit_iterations) \
-            if cfg.trunk_limit_iterations > cfg.iterations and trunk_chain is not None else None
+        trunk_iterations = robot_option(robot, "trunk_limit_iterations", cfg.trunk_limit_iterations)
+        if trunk_iterations != int(trunk_iterations):
+            raise DataError(f"{robot.description.folder / 'robot.toml'}: [retarget] trunk_limit_iterations = "
+                            f"{trunk_iterations:g} must be a whole number >= 0 (0: off)")
+        trunk_limit = TrunkLimit(robot, trunk_chain.joints, int(trunk_iterations)) \
+            if trunk_iterations > cfg.iterations and trunk_chain is not None else None
         limbs = LimbReach(point_kps, chains(robot, point_kps), tgt, cfg.limb_reach) if cfg.limb_reach else None
         for t in ctx.progress(range(n), total=n, desc="retarget"):
             first = t == 0

@@ -20,7 +20,9 @@ its optimum does. On the 2x squat at 1.2: 10.1 % of the frames at the limit (art
 way *to* the limit, which a frame at the limit cannot undo: the same 6 iterations wherever the trunk joint is within
 0.02 or 0.05 rad of it take the share to 8.8 % or 6.5 %, but HOAP-2's breakdance to time scale 39.6 or 34.1 (33.0
 without, 32.5 with this), and 6 iterations in every frame (6.2 %) triple the IK's cost; ``damping`` 1e-3 takes the
-breakdance to 52.8 (docs/results/squat2x_waist_limit_*.md).
+breakdance to 52.8. riley's ``trunk_limit_iterations`` is "auto" (robot.toml ``[retarget] trunk_limit_iterations``,
+else off): HOAP-2 sets :data:`ITERATIONS`; G1 leaves it off, its jump twist then found at 49.8 (reachable RMS
+4.695 cm, over its 4.55 target) instead of 34.9 (4.548) (docs/results/squat2x_waist_limit_3455309.md).
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ if TYPE_CHECKING:
     from pipeline.robot.model import Robot
 
 ITERATIONS = 6
-"""riley's default ``trunk_limit_iterations``."""
+"""The ``trunk_limit_iterations`` HOAP-2's robot.toml sets (4, 10 and 20 gave the same on the 2x squat)."""
 
 
 class TrunkLimit:

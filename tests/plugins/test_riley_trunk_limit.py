@@ -12,7 +12,7 @@ import pytest
 from pipeline.errors import ConfigError
 from pipeline.robot import load_robot
 from pipeline.stages import StageContext
-from plugins.riley import RileyConfig, RileyRetargeter
+from plugins.riley import RileyConfig, RileyRetargeter, robot_option
 from plugins.riley.reach import chains
 from plugins.riley.trunk_limit import TrunkLimit
 
@@ -49,9 +49,27 @@ def test_a_warm_start_with_a_trunk_joint_at_a_limit_gets_the_iterations(robot):
     assert TrunkLimit(robot, (), 6).iterations_for(at_low, 2) == 2  # a robot with no trunk joint
 
 
-def test_a_negative_count_is_refused_with_its_name():
+@pytest.mark.parametrize("bad", [-1, 2.5, True, "six"])
+def test_a_bad_count_is_refused_with_its_name(bad):
     with pytest.raises(ConfigError, match="trunk_limit_iterations"):
-        RileyConfig(trunk_limit_iterations=-1)
+        RileyConfig(trunk_limit_iterations=bad)
+
+
+def test_auto_count_comes_from_robot_toml(robot):
+    """"auto" (the default) reads robot.toml [retarget] trunk_limit_iterations: 6 on HOAP-2, 0 (absent: off) on G1,
+    whose jump twist the extra steps make slower (docs/results/squat2x_waist_limit_3455309.md)."""
+    assert RileyConfig().trunk_limit_iterations == "auto"
+    assert robot_option(robot, "trunk_limit_iterations", "auto") == 6
+    assert robot_option(load_robot("g1"), "trunk_limit_iterations", "auto") == 0
+    window = _squat_2x()
+    window = dataclasses.replace(window, markers=window.markers[:120], valid=window.valid[:120])
+    report = _retarget(window, time_scale=1.2).report  # the first descent: the waist reaches its limit
+    assert report["trunk_limit"]["iterations"] == 6 and report["trunk_limit"]["frames"] > 0
+
+
+def _retarget(motion, **cfg):
+    config = RileyConfig(plot=False, torque_relief="on", **cfg)
+    return RileyRetargeter(config).retarget(motion, StageContext(robot_name="hoap2", show_progress=False))
 
 
 def _squat_2x():
@@ -66,8 +84,7 @@ def test_the_2x_squats_waist_leaves_its_limit_sooner(robot):
     trunk = list(_trunk(robot))
     at_limit, reports = [], []
     for count in (0, 6):
-        cfg = RileyConfig(plot=False, time_scale=1.2, torque_relief="on", trunk_limit_iterations=count)
-        traj = RileyRetargeter(cfg).retarget(motion, StageContext(robot_name="hoap2", show_progress=False))
+        traj = _retarget(motion, time_scale=1.2, trunk_limit_iterations=count)
         joints = traj.joint_pos[:, trunk]
         at = (joints <= robot.lower[trunk] + 1e-6) | (joints >= robot.upper[trunk] - 1e-6)
         at_limit.append(at.any(axis=1))
