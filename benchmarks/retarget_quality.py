@@ -32,6 +32,12 @@ points, the floor only a keypoint above its target; the trunk class on every rep
 classes of e6ca2b4 only, ``reach_at_scale.reachable_rms_e6ca2b4_cm``): 1.07 (1.07), karate 1.415 (1.53), jump twist
 **1.56** (1.94), breakdance **2.27** (3.22), 0.66 (0.66), squat 0.80 (1.20), 0.61 (0.61): the jump twist misses the
 1.5 cm target again. G1's jump twist at its 34.9: 4.55 cm (4.548; e6ca2b4's classes 4.89; target 4.55).
+3455309 (HOAP-2's robot.toml: riley ``trunk_limit_iterations = 6``, :mod:`plugins.riley.trunk_limit`; time scale
+found / reachable RMS at it, ``retarget_quality_hoap2_3455309.jsonl``): PiG walk 3.2 / 1.065, karate 6.5 / 1.423
+(7.4 / 1.426 before), jump twist 9.3 / 1.348 (9.1 / 1.316: the try at 1 needs 17.5, not 17.1), breakdance 32.5 /
+**2.178** (33.0 / 2.192), basketball 3.0 / 0.661, squat 1.0 / 0.733 (0.740), BVH walk 2.8 / 0.614; G1 leaves it off
+(with it its jump twist is found at 49.8, 4.695 cm). The breakdance's flight error is not the velocity bound's nor
+the iterations' at its scale (docs/results/breakdance_flight_3455309.md).
 
     python -m benchmarks.retarget_quality [CLIP ...] [robot_name=g1] [OPTION=VALUE ...]
 

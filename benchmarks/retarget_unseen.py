@@ -34,12 +34,13 @@ beyond it, ``any`` the frames with any joint at a limit (the issue's "joint at a
 summary counts the rows meeting every target and, per target, the rows missing it.
 
     python -m benchmarks.retarget_unseen [frames=1500] [only=SUBSTRING] [json=1] [limb_reach=SHARE]
-        [trunk_lean_share=SHARE]
+        [trunk_lean_share=SHARE] [trunk_limit_iterations=N]
 
 ``frames`` caps each clip's length (the first frames; 0: whole clips), ``only`` keeps the rows whose name holds
 the substring, ``json=1`` prints one JSON line per row instead of the table (with the reach report's split of the
 reachable frames' error, ``reach_error``, and its trunk fit, ``trunk``), ``limb_reach`` sets riley's option (0: off,
-the retarget before it; default riley's).
+the retarget before it; default riley's), as ``trunk_lean_share`` and ``trunk_limit_iterations`` (0: the retarget before
+:mod:`plugins.riley.trunk_limit`) do theirs.
 
 Figures (``docs/results/retarget_unseen_hoap2_*.jsonl``): 48/60 at e6ca2b4 (misses: the 7 jump twist variants'
 reachable RMS 2.27-2.73 cm, the 4 karate ones' 1.55-1.56, limits on the sparse jump twist and the 2x squat); 59/60 at
@@ -59,7 +60,12 @@ variants at 1.31-1.32 cm but found at 14.1-17.1 (12.7-13.1), the squat's 2x at 1
 misses; time scales found summed 268.0 -> 219.2, jump twist variants 8.2-12.9, karate 6.0-6.1); ``trunk_lean_share=0.5``
 59/60 (jump twist 1.32-1.35 cm at 7.6-9.1; the 2x squat found at 1.2 misses its limits again; docs/results/
 time_scale_search_52d5704.md). Since then HOAP-2's robot.toml sets ``trunk_lean_share = 0.5`` (riley's "auto"), so
-the defaults give that 59/60 row on HOAP-2; ``trunk_lean_share=0`` gives the 52/60 one.
+the defaults give that 59/60 row on HOAP-2; ``trunk_lean_share=0`` gives the 52/60 one. 3455309 (riley
+``trunk_limit_iterations = 6``: a frame starting with the waist at a limit gets 6 Gauss–Newton steps, the damped
+steps' lag having left it there; :mod:`plugins.riley.trunk_limit`, docs/results/squat2x_waist_limit_3455309.md): 60/60,
+the 2x squat at 1.2 with its waist at the limit in 10.1 % of frames (11.0), artefact share 9.4 % (10.4); scales summed
+210.3 -> 213.3 (the jump twist variants 9.1 -> 9.3 and one 7.6 -> 9.6: the try at 1 needs 17.5-18.2 instead of
+17.1, and the bisection's first midpoint follows; reachable RMS 1.31-1.35 cm), every other row within 0.1.
 """
 
 from __future__ import annotations
@@ -391,7 +397,9 @@ def main(args: list[str]) -> None:
               f"{'floor':>6} {'ts':>4} verdict", flush=True)
     rows = []
     limb_reach = float(opts["limb_reach"]) if "limb_reach" in opts else None
-    options = {k: float(opts[k]) for k in ("trunk_lean_share",) if k in opts}
+    options: dict[str, float] = {k: float(opts[k]) for k in ("trunk_lean_share",) if k in opts}
+    if "trunk_limit_iterations" in opts:
+        options["trunk_limit_iterations"] = int(opts["trunk_limit_iterations"])
     for row in run(frames, only, limb_reach, options):
         rows.append(row)
         print(json.dumps(row) if as_json else table_row(row), flush=True)
