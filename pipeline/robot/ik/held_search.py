@@ -112,11 +112,26 @@ class HeldSearch:
         self._share = StepShare()
         self._metric: Vec | None = None  # the correction's H for the current step (made on its first correction)
         self._box_stats = np.zeros(compiled_step.STATS, dtype=np.int64)
+        self._key: tuple[tuple[int, int], ...] | None = None  # the hard tasks laid out (ids, frames)
 
     def start(self, hard: Sequence[Task], share: StepShare | None = None) -> bool:
         """Lay out the hard tasks of a solve (their targets as set now) and what the correction shares with its step
-        (None: :class:`StepShare`'s default); False where there are no hard tasks (no search)."""
+        (None: :class:`StepShare`'s default); False where there are no hard tasks (no search). The layout is kept
+        while the same task objects (with the same frames) are hard; only their targets are read again."""
         self._share = share if share is not None else StepShare()
+        key = tuple((id(t), getattr(t, "frame", -1)) for t in hard)
+        if key != self._key:
+            self._lay_out(hard)
+            self._key = key
+        _, targets_p, _, targets_r = self._layout
+        for k, point in enumerate(self._points):
+            targets_p[k] = point.target
+        for k, rotation in enumerate(self._rotations):
+            targets_r[k] = rotation.target
+        return bool(hard)
+
+    def _lay_out(self, hard: Sequence[Task]) -> None:
+        """The arrays of :meth:`start` for the tasks ``hard`` (kept alive in ``_hard``, so their ids stay theirs)."""
         self._points = [t for t in hard if type(t) is FramePosition]
         self._rotations = [t for t in hard if type(t) is FrameOrientation]
         self._others = [t for t in hard if type(t) not in (FramePosition, FrameOrientation)]
@@ -129,11 +144,8 @@ class HeldSearch:
         size = len(p) + len(r) + 1
         if self._start.shape[0] != size:
             self._start, self._now, self._allowed = np.zeros(size), np.zeros(size), np.zeros(size)
-        self._layout = (np.array([t.frame for t in p], dtype=np.intp),
-                        np.array([t.target for t in p]).reshape(len(p), 3),
-                        np.array([t.frame for t in r], dtype=np.intp),
-                        np.array([t.target for t in r]).reshape(len(r), 3, 3))
-        return bool(hard)
+        self._layout = (np.array([t.frame for t in p], dtype=np.intp), np.zeros((len(p), 3)),
+                        np.array([t.frame for t in r], dtype=np.intp), np.zeros((len(r), 3, 3)))
 
     def measure_start(self, q: Vec) -> None:
         """The violations at the step's start ``q``, whose placements (and Jacobians) ``kin`` holds now."""
