@@ -114,7 +114,7 @@ def test_plugin_class_and_learn(tmp_path: object) -> None:
     assert policy.config["trials_to_success"] == -1 and policy.config["success_streak_mean_distance_m"] is None
     assert policy.config["trials_to_walking"] == -1 and policy.config["walk_distance_m"] > 0
     default = CPGBipedLearner(CPGBipedConfig(trials=2, trial_seconds=1.0, plot=False)).learn(None, ctx)
-    assert default.algorithm == "pgpe" and default.theta.shape == (20,)
+    assert default.algorithm == "cmaes" and default.theta.shape == (20,)  # CMA-ES: [learned θ, its spread]
     assert (tmp_path / "learning_curve.png").exists()  # type: ignore[operator]
     with pytest.raises(ConfigError, match=r"^basis_width = 0\.0: must be > 0$"):
         CPGBipedLearner(CPGBipedConfig(trials=1, basis_width=0.0)).learn(None, ctx)

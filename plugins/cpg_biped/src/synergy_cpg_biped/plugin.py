@@ -27,13 +27,14 @@ class CPGBipedConfig:
 
     trials: int = 1000
     """Number of learning trials (the dissertation plots 1000)."""
-    algorithm: Literal["pgpe", "cmaes", "bo", "actor_critic", "value_function"] = "pgpe"
-    """cmaes: CMA-ES over the compact feedback with mirrored pairs, the mean and any walking sample exploited
-    once they walk (:mod:`synergy_cpg_biped.es`); bo: Bayesian optimisation of the compact feedback, exploiting a
-    θ once it walks (:mod:`synergy_cpg_biped.bo`); pgpe (default): symmetric-sampling PGPE over the 10-parameter
-    mirror-symmetric linear feedback (:mod:`synergy_cpg_biped.pgpe`); actor_critic: the dissertation's NGnet
-    policy gradient of ch. 3.3 (the reproduction); value_function: Doya (2000) baseline of Fig. 3.5. beta_mu and
-    basis_width apply to the two NGnet learners only. The README compares them on the same seeds."""
+    algorithm: Literal["pgpe", "cmaes", "bo", "actor_critic", "value_function"] = "cmaes"
+    """cmaes (default): CMA-ES over the 10-parameter mirror-symmetric linear feedback with mirrored pairs, the mean
+    and any walking sample exploited once they walk, a stalled search restarted (:mod:`synergy_cpg_biped.es`);
+    bo: Bayesian optimisation of the compact feedback, exploiting a θ once it walks (:mod:`synergy_cpg_biped.bo`);
+    pgpe: symmetric-sampling PGPE over the same feedback (:mod:`synergy_cpg_biped.pgpe`); actor_critic: the
+    dissertation's NGnet policy gradient of ch. 3.3 (the reproduction); value_function: Doya (2000) baseline of
+    Fig. 3.5. beta_mu and basis_width apply to the two NGnet learners only. The README compares them on the same
+    seeds and says why CMA-ES is the default."""
     trial_seconds: float = 10.0
     """[s] length of a trial without a fall (not given in the dissertation)."""
     learn_dt: float = 0.02
@@ -43,10 +44,10 @@ class CPGBipedConfig:
     """Feedback ceiling of eq. 3.4 (not given in the dissertation)."""
     beta_mu: float = 20.0
     """β^μ of eq. 3.15, the learning rate of the policy mean (ch. 3.5.2 prints 20); for the value-function baseline
-    its actor rate η. Ignored by pgpe. Success rates and trials to success per value: README."""
+    its actor rate η. Ignored by cmaes, bo and pgpe. Success rates and trials to success per value: README."""
     basis_width: float = 1.0
     """Width of the NGnet's Gaussians in grid spacings (the basis size of eq. 3.20 is not printed): a smaller width
-    makes each basis function more local. Ignored by pgpe. Widths compared: README."""
+    makes each basis function more local. Ignored by cmaes, bo and pgpe. Widths compared: README."""
     stop_at_success: bool = False
     """Stop once 10 successive trials end without a fall."""
     success_distance: float = 0.0
@@ -61,7 +62,7 @@ class CPGBipedConfig:
 
 
 class CPGBipedLearner(Learner):
-    """Learn sensory feedback to a CPG for 5-link biped walking (PGPE by default; the dissertation's actor-critic,
+    """Learn sensory feedback to a CPG for 5-link biped walking (CMA-ES by default; the dissertation's actor-critic,
     ch. 3, as ``algorithm = "actor_critic"``)."""
 
     name = "cpg_biped"
