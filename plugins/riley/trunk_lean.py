@@ -34,6 +34,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numba import njit
 
 from plugins.riley.reach import LIMIT_TOL
 
@@ -67,7 +68,7 @@ class TrunkLean:
         """How many frames the weight moved in."""
         lower, upper = np.asarray(robot.lower, dtype=float), np.asarray(robot.upper, dtype=float)
         # per pattern of grounded legs (bit 0 left, bit 1 right): the q indices of their joints and the bounds at
-        # which a joint counts as at its limit, so a frame costs one gather and two comparisons
+        # which a joint counts as at its limit, so a frame costs one compiled pass over them (_at_limit)
         self._pattern = self.grounded[:, 0].astype(np.intp) + 2 * self.grounded[:, 1].astype(np.intp)
         self._sets: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         for key in (1, 2, 3):
@@ -82,8 +83,7 @@ class TrunkLean:
         if key == 0:
             return rotation_weights
         idx, low, high = self._sets[key]
-        joints = q[idx]
-        if not ((joints <= low).any() or (joints >= high).any()):
+        if not _at_limit(q, idx, low, high):
             return rotation_weights
         out = np.array(rotation_weights, dtype=float)
         total = out[self.pelvis] + out[self.pelvis + 1]
@@ -94,3 +94,15 @@ class TrunkLean:
     def report(self) -> dict[str, object]:
         """The report's ``trunk_lean`` entry: the share and the frames it moved the weight in."""
         return {"share": self.share, "frames": self.frames}
+
+
+@njit(cache=True)
+def _at_limit(q: np.ndarray, idx: np.ndarray, low: np.ndarray, high: np.ndarray) -> bool:  # pragma: no cover
+    """Whether ``q[idx[k]] <= low[k]`` or ``>= high[k]`` for some k (``(q[idx] <= low).any() or (q[idx] >= high).any()``
+    in one pass, without its temporaries; nan is at no limit, as there; issue #24: the numpy form was about 3 % of
+    HOAP-2's karate retarget)."""
+    for k in range(idx.shape[0]):
+        v = q[idx[k]]
+        if v <= low[k] or v >= high[k]:
+            return True
+    return False
