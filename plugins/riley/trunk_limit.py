@@ -19,13 +19,14 @@ its optimum does. On the 2x squat at 1.2, with 6: 10.1 % of the frames at the li
 finds 1.2 again, bracket [1.1, 1.2]); 4, 10 or 20 iterations there give 10.1-10.3 %. The rest is the lag on the way
 *to* the limit, which a frame at the limit cannot undo: the same 6 iterations wherever the trunk joint is within 0.02
 or 0.05 rad of it take the share to 8.8 % or 6.5 %, but HOAP-2's breakdance to time scale 39.6 or 34.1 (33.0 without,
-32.5 with 6 at the limit only), and 6 iterations in every frame (6.2 %) take three times the steps; ``damping`` 1e-3 takes
-the breakdance to 52.8. The extra steps cost CPU wherever the trunk rests at a limit: on the karate clip at time scale
-1 (the waist at a limit at the start of 32 % of its frames) 6 steps there take 29 % more CPU, 4 18 %, 3 12 % (the 2x
-squat: 10.1, 10.3, 10.5 % of frames at the limit); extra steps only where the 2-step result leaves the limit (cheap)
-change nothing. riley's ``trunk_limit_iterations`` is "auto" (robot.toml ``[retarget] trunk_limit_iterations``, else
-off): HOAP-2 sets :data:`ITERATIONS`; G1 leaves it off, its jump twist then found at 49.8 with 6 (reachable RMS 4.695
-cm, over its 4.55 target) instead of 34.9 (4.548) (docs/results/squat2x_waist_limit_3455309.md).
+32.5 with 6 at the limit only), and 6 iterations in every frame (6.2 %) take three times the steps; ``damping`` 1e-3
+takes the breakdance to 52.8. The extra steps cost CPU wherever the trunk rests at a limit: on the karate clip at time
+scale 1 (the waist at a limit at the start of 32 % of its frames) 6 steps there take 29 % more CPU, 4 18 %, 3 12 %
+(the 2x squat: 10.1, 10.3, 10.5 % of frames at the limit); extra steps only where the 2-step result leaves the limit
+(cheap) change nothing. riley's ``trunk_limit_iterations`` is "auto" (robot.toml ``[retarget]
+trunk_limit_iterations``, else off): HOAP-2 sets :data:`ITERATIONS`; G1 leaves it off, its jump twist then found at
+49.8 with 6 (reachable RMS 4.695 cm, over its 4.55 target) instead of 34.9 (4.548)
+(docs/results/squat2x_waist_limit_3455309.md).
 """
 
 from __future__ import annotations
