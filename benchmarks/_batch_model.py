@@ -17,8 +17,10 @@ own structure (:mod:`pipeline.batch.driver`, :mod:`pipeline.batch.zygote`):
    it takes from them; what does not fit before the last clip's end follows it;
 4. the clips, handed out largest first (by bytes, as the batch does: no read), each to the first free worker;
 5. the dataset step in the main process, with the CPU time it takes once warmed up, and the summary tables;
-6. the teardown: the forkserver stopped and reaped (the benchmark's batch child does it, so that its CPU is counted)
-   and the batch process's exit (both without their final garbage collections: :mod:`pipeline.batch.teardown`).
+6. the teardown: the forkserver stopped and reaped where the batch left it running (``synergy batch``, and the
+   benchmark's batch child, end it as the clips are back, ``BatchOptions.end_forkserver``: it then exits beside the
+   dataset step and this part is 0) and the batch process's exit (both without their final garbage collections:
+   :mod:`pipeline.batch.teardown`).
 
 :func:`bound` is what no schedule of these parts can beat on ``cores`` cores: the serial parts, plus the larger of
 the longest chain (start-up, a fork, the largest clip) and the rest's CPU time spread over every core.

@@ -16,7 +16,8 @@ iteration and no plots; the dataset step fits the default features (``pca``) ove
   over, the largest-first schedule, the clips, the dataset step, the summary), the heavy libraries the main
   process had loaded when it handed the clips over (the dataset warm-up's thread may have imported its own by
   then: scikit-learn, SciPy, Matplotlib), Σ of the per-clip worker seconds, and the ``teardown``: the forkserver's
-  stop (wall and CPU; the child stops and reaps it so that its CPU is counted) and the child's exit after its last
+  stop (wall and CPU; 0 since the batch ends it itself as the clips are back, as ``synergy batch`` does,
+  ``BatchOptions.end_forkserver``, and reaps it, so that its CPU is the child's) and the child's exit after its last
   line (wall, and CPU: what the benchmark reaped less what the child had counted by then). The child ends as
   ``synergy batch`` does, without the final garbage collections (:mod:`pipeline.batch.teardown`).
 * ``scaling``: 1 → 2 workers for each executor: end to end and for the clips phase alone (the part that runs on
@@ -144,8 +145,9 @@ if __name__ == "__main__":
     options = BatchOptions(executor=executor, workers=workers, progress=False, end_forkserver=True)  # as synergy batch
     imports_cpu = time.process_time() - preamble_cpu
     result = run_batch([Path(p) for p in paths], config, Path(out), options)
-    # End the local pool's forkserver and reap it, so its CPU and its workers' (it reaps them) are this child's,
-    # counted by the benchmark's load window; left to exit on its own, it is an orphan nobody accounts for.
+    # End the local pool's forkserver and reap it where the batch left it running (it ends it itself with
+    # end_forkserver), so its CPU and its workers' (it reaps them) are this child's, counted by the benchmark's load
+    # window; left to exit on its own, it is an orphan nobody accounts for.
     import multiprocessing.forkserver as forkserver
     stop = {"wall_s": 0.0, "cpu_s": 0.0}
     pid = getattr(forkserver._forkserver, "_forkserver_pid", None)
