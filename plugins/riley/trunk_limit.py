@@ -23,10 +23,13 @@ or 0.05 rad of it take the share to 8.8 % or 6.5 %, but HOAP-2's breakdance to t
 takes the breakdance to 52.8. The extra steps cost CPU wherever the trunk rests at a limit: on the karate clip at time
 scale 1 (the waist at a limit at the start of 32 % of its frames) 6 steps there take 29 % more CPU, 4 18 %, 3 12 %
 (the 2x squat: 10.1, 10.3, 10.5 % of frames at the limit); extra steps only where the 2-step result leaves the limit
-(cheap) change nothing. riley's ``trunk_limit_iterations`` is "auto" (robot.toml ``[retarget]
-trunk_limit_iterations``, else off): HOAP-2 sets :data:`ITERATIONS`; G1 leaves it off, its jump twist then found at
-49.8 with 6 (reachable RMS 4.695 cm, over its 4.55 target) instead of 34.9 (4.548)
-(docs/results/squat2x_waist_limit_3455309.md).
+(cheap) change nothing. With 4, HOAP-2's breakdance retargeted at time scale 1 (the search's first try) has a 4.2 rad
+jump of a shoulder in one frame from the torque relief's re-solve (:mod:`plugins.riley.torque`, not bounded in
+velocity; its largest jump at 1 is 1.4 rad with 6, 1.1 without), needs 101.4, beyond
+:data:`plugins.riley.retime.MAX_TIME_SCALE`, and the search ends there, refused; with 6 or without it needs 33.7.
+riley's ``trunk_limit_iterations`` is "auto" (robot.toml ``[retarget] trunk_limit_iterations``, else off): HOAP-2 sets
+:data:`ITERATIONS`; G1 leaves it off, its jump twist then found at 49.8 with 6 (reachable RMS 4.695 cm, over its 4.55
+target) instead of 34.9 (4.548) (docs/results/squat2x_waist_limit_3455309.md).
 """
 
 from __future__ import annotations
@@ -41,7 +44,7 @@ from plugins.riley.reach import LIMIT_TOL
 if TYPE_CHECKING:
     from pipeline.robot.model import Robot
 
-ITERATIONS = 4
+ITERATIONS = 6
 """The ``trunk_limit_iterations`` HOAP-2's robot.toml sets (6, 10 and 20: 10.1 % on the 2x squat, 4: 10.3 %)."""
 
 

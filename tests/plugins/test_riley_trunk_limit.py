@@ -56,15 +56,15 @@ def test_a_bad_count_is_refused_with_its_name(bad):
 
 
 def test_auto_count_comes_from_robot_toml(robot):
-    """"auto" (the default) reads robot.toml [retarget] trunk_limit_iterations: 4 on HOAP-2, 0 (absent: off) on G1,
+    """"auto" (the default) reads robot.toml [retarget] trunk_limit_iterations: 6 on HOAP-2, 0 (absent: off) on G1,
     whose jump twist the extra steps make slower (docs/results/squat2x_waist_limit_3455309.md)."""
     assert RileyConfig().trunk_limit_iterations == "auto"
-    assert robot_option(robot, "trunk_limit_iterations", "auto") == ITERATIONS == 4
+    assert robot_option(robot, "trunk_limit_iterations", "auto") == ITERATIONS == 6
     assert robot_option(load_robot("g1"), "trunk_limit_iterations", "auto") == 0
     window = _squat_2x()
     window = dataclasses.replace(window, markers=window.markers[:120], valid=window.valid[:120])
     report = _retarget(window, time_scale=1.2).report  # the first descent: the waist reaches its limit
-    assert report["trunk_limit"]["iterations"] == 4 and report["trunk_limit"]["frames"] > 0
+    assert report["trunk_limit"]["iterations"] == 6 and report["trunk_limit"]["frames"] > 0
 
 
 def _retarget(motion, **cfg):
@@ -83,7 +83,7 @@ def test_the_2x_squats_waist_leaves_its_limit_sooner(robot):
     motion = _squat_2x()
     trunk = list(_trunk(robot))
     at_limit, reports = [], []
-    for count in (0, "auto"):  # HOAP-2's robot.toml: 4
+    for count in (0, "auto"):  # HOAP-2's robot.toml: 6
         traj = _retarget(motion, time_scale=1.2, trunk_limit_iterations=count)
         joints = traj.joint_pos[:, trunk]
         at = (joints <= robot.lower[trunk] + 1e-6) | (joints >= robot.upper[trunk] - 1e-6)
