@@ -37,7 +37,8 @@ found / reachable RMS at it, ``retarget_quality_hoap2_3455309.jsonl``): PiG walk
 (7.4 / 1.426 before), jump twist 9.3 / 1.348 (9.1 / 1.316: the try at 1 needs 17.5, not 17.1), breakdance 32.5 /
 **2.178** (33.0 / 2.192), basketball 3.0 / 0.661, squat 1.0 / 0.733 (0.740), BVH walk 2.8 / 0.614; G1 leaves it off
 (with it its jump twist is found at 49.8, 4.695 cm). The breakdance's flight error is not the velocity bound's nor
-the iterations' at its scale (docs/results/breakdance_flight_3455309.md).
+the iterations' at its scale (docs/results/breakdance_flight_3455309.md). With 4 (ec97156) the breakdance's try at 1
+needs 101.4 (a torque-relief jump) and the search stops, refused: HOAP-2 keeps 6.
 
     python -m benchmarks.retarget_quality [CLIP ...] [robot_name=g1] [OPTION=VALUE ...]
 
