@@ -106,11 +106,12 @@ class RileyConfig:
     pelvis: HOAP-2's waist) at a position limit (:mod:`plugins.riley.trunk_limit`: the damped steps leave the trunk's
     lean behind its optimum, at the limit; the report's ``trunk_limit`` counts the frames); 0 (or at most
     ``iterations``): ``iterations`` there too. "auto" (the default): robot.toml ``[retarget] trunk_limit_iterations``,
-    else 0. HOAP-2 sets 6 (:data:`plugins.riley.trunk_limit.ITERATIONS`: its 2x squat's waist at the limit 11.0 ->
-    10.1 % of frames, artefact share 10.4 -> 9.4 %, unseen variants 59/60 -> 60/60, for 29 % more CPU on the karate
-    clip at time scale 1, where the waist starts 32 % of the frames at a limit; 4: +18 %, but the breakdance's try
-    at 1 then needs 101.4, past the search's 100, and the search gives up); G1 leaves 0 (with 6 its jump twist is
-    found at 49.8, reachable RMS 4.695 cm; 34.9, 4.548 without; docs/results/squat2x_waist_limit_3455309.md)."""
+    else 0; neither bundled robot sets it. On HOAP-2 6 (:data:`plugins.riley.trunk_limit.ITERATIONS`) takes its 2x
+    squat's waist at the limit 11.0 -> 10.1 % of frames, artefact share 10.4 -> 9.4 %, unseen variants 59/60 -> 60/60,
+    for 29 % more CPU on the karate clip at time scale 1, where the waist starts 32 % of the frames at a limit
+    (issue #24's 3x lost), and its jump twist found at 9.3 (9.1); 4: +18 %, but the breakdance's try at 1 then needs
+    101.4, past the search's 100, and the search gives up. On G1 with 6 the jump twist is found at 49.8, reachable
+    RMS 4.695 cm (34.9, 4.548 without; docs/results/squat2x_waist_limit_3455309.md)."""
     smoothness: float = 1e-3
     """[1] Weight of the pull towards the previous frame's configuration (smooth in time)."""
     damping: float = 1e-2

@@ -27,9 +27,12 @@ scale 1 (the waist at a limit at the start of 32 % of its frames) 6 steps there 
 jump of a shoulder in one frame from the torque relief's re-solve (:mod:`plugins.riley.torque`, not bounded in
 velocity; its largest jump at 1 is 1.4 rad with 6, 1.1 without), needs 101.4, beyond
 :data:`plugins.riley.retime.MAX_TIME_SCALE`, and the search ends there, refused; with 6 or without it needs 33.7.
-riley's ``trunk_limit_iterations`` is "auto" (robot.toml ``[retarget] trunk_limit_iterations``, else off): HOAP-2 sets
-:data:`ITERATIONS`; G1 leaves it off, its jump twist then found at 49.8 with 6 (reachable RMS 4.695 cm, over its 4.55
-target) instead of 34.9 (4.548) (docs/results/squat2x_waist_limit_3455309.md).
+riley's ``trunk_limit_iterations`` is "auto" (robot.toml ``[retarget] trunk_limit_iterations``, else off). Neither
+bundled robot sets it: HOAP-2 set :data:`ITERATIONS` for a while (3455309-this change), but the 29 % it costs on the
+karate clip took the retarget under issue #24's 3x (2.52x against 3.08x), and its jump twist is found at 9.3 / 1.348
+cm against 9.1 / 1.316; G1's jump twist is found at 49.8 with 6 (reachable RMS 4.695 cm, over its 4.55 target)
+instead of 34.9 (4.548) (docs/results/squat2x_waist_limit_3455309.md). It stays an option: with 6 the unseen
+variants are 60/60, without 59/60 (the 2x squat's waist artefact share 10.4 %, over the benchmark's own 10 %).
 """
 
 from __future__ import annotations
@@ -45,7 +48,7 @@ if TYPE_CHECKING:
     from pipeline.robot.model import Robot
 
 ITERATIONS = 6
-"""The ``trunk_limit_iterations`` HOAP-2's robot.toml sets (6, 10 and 20: 10.1 % on the 2x squat, 4: 10.3 %)."""
+"""The measured count (6, 10 and 20: 10.1 % on the 2x squat, 4: 10.3 %); a robot.toml or the option states it."""
 
 
 class TrunkLimit:

@@ -17,6 +17,7 @@ from plugins.riley.reach import chains
 from plugins.riley.trunk_limit import ITERATIONS, TrunkLimit
 
 from ..conftest import clip
+from ..robot._edited import edited_robot_folder
 from .test_riley_retarget import ingest
 
 
@@ -55,15 +56,19 @@ def test_a_bad_count_is_refused_with_its_name(bad):
         RileyConfig(trunk_limit_iterations=bad)
 
 
-def test_auto_count_comes_from_robot_toml(robot):
-    """"auto" (the default) reads robot.toml [retarget] trunk_limit_iterations: 6 on HOAP-2, 0 (absent: off) on G1,
-    whose jump twist the extra steps make slower (docs/results/squat2x_waist_limit_3455309.md)."""
+def test_auto_count_comes_from_robot_toml(robot, tmp_path):
+    """"auto" (the default) reads robot.toml [retarget] trunk_limit_iterations; HOAP-2 and G1 leave it off (HOAP-2:
+    its extra steps cost 29 % of the karate retarget's CPU; G1: its jump twist is found slower,
+    docs/results/squat2x_waist_limit_3455309.md); a robot that states it gets it."""
     assert RileyConfig().trunk_limit_iterations == "auto"
-    assert robot_option(robot, "trunk_limit_iterations", "auto") == ITERATIONS == 6
+    assert robot_option(robot, "trunk_limit_iterations", "auto") == 0
     assert robot_option(load_robot("g1"), "trunk_limit_iterations", "auto") == 0
+    stated = f"[retarget]\ntrunk_limit_iterations = {ITERATIONS}\n# "
+    folder = edited_robot_folder(tmp_path, "hoap2", "[retarget] ", stated)
+    assert robot_option(load_robot(str(folder)), "trunk_limit_iterations", "auto") == ITERATIONS == 6
     window = _squat_2x()
     window = dataclasses.replace(window, markers=window.markers[:120], valid=window.valid[:120])
-    report = _retarget(window, time_scale=1.2).report  # the first descent: the waist reaches its limit
+    report = _retarget(window, time_scale=1.2, trunk_limit_iterations=ITERATIONS).report  # the waist reaches its limit
     assert report["trunk_limit"]["iterations"] == 6 and report["trunk_limit"]["frames"] > 0
 
 
@@ -83,7 +88,7 @@ def test_the_2x_squats_waist_leaves_its_limit_sooner(robot):
     motion = _squat_2x()
     trunk = list(_trunk(robot))
     at_limit, reports = [], []
-    for count in (0, "auto"):  # HOAP-2's robot.toml: 6
+    for count in (0, ITERATIONS):
         traj = _retarget(motion, time_scale=1.2, trunk_limit_iterations=count)
         joints = traj.joint_pos[:, trunk]
         at = (joints <= robot.lower[trunk] + 1e-6) | (joints >= robot.upper[trunk] - 1e-6)
