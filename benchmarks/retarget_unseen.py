@@ -65,7 +65,9 @@ the defaults give that 59/60 row on HOAP-2; ``trunk_lean_share=0`` gives the 52/
 steps' lag having left it there; :mod:`plugins.riley.trunk_limit`, docs/results/squat2x_waist_limit_3455309.md): 60/60,
 the 2x squat at 1.2 with its waist at the limit in 10.1 % of frames (11.0), artefact share 9.4 % (10.4); scales summed
 210.3 -> 213.3 (the jump twist variants 9.1 -> 9.3 and one 7.6 -> 9.6: the try at 1 needs 17.5-18.2 instead of
-17.1, and the bisection's first midpoint follows; reachable RMS 1.31-1.35 cm), every other row within 0.1.
+17.1, and the bisection's first midpoint follows; reachable RMS 1.31-1.35 cm), every other row within 0.1. Since
+0ffcca7 HOAP-2's robot.toml no longer sets it (29 % of the karate retarget's CPU, issue #24's 3x): the defaults give
+the 59/60 row again, ``trunk_limit_iterations=6`` the 60/60 one.
 """
 
 from __future__ import annotations
