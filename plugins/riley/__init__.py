@@ -190,6 +190,11 @@ class RileyConfig:
     """[1] Halvings of an IK step whose pose holds the held soles worse than the pose it left (the least-violating
     step length taken where none holds them as well: :mod:`pipeline.robot.ik.held_search`; the report's
     ``active_set`` counts the frames); 0: off."""
+    relief_held_search: int | Literal["auto"] = "auto"
+    """[1] ``held_line_search`` for the torque relief's re-solves only (:class:`plugins.riley.torque.TorqueRelief`;
+    the frame's own solve keeps ``held_line_search``): their large steps towards the static-torque rows are taken
+    only as far as the pose holds the held soles as well as the pose they left; 0: off. "auto" (the default):
+    robot.toml ``[retarget] relief_held_search``, else 0."""
     stance_speed: float = 0.35
     """[m/s] A foot is in stance while its heel-toe centre moves slower than this horizontally ..."""
     stance_height: float = 0.06
@@ -226,6 +231,11 @@ class RileyConfig:
                                                           and not isinstance(self.trunk_limit_iterations, bool)
                                                           and self.trunk_limit_iterations >= 0):
             raise option_error("trunk_limit_iterations", self.trunk_limit_iterations,
+                               'must be a whole number >= 0 (0: off) or "auto" (robot.toml\'s [retarget])')
+        if self.relief_held_search != "auto" and not (isinstance(self.relief_held_search, int)
+                                                      and not isinstance(self.relief_held_search, bool)
+                                                      and self.relief_held_search >= 0):
+            raise option_error("relief_held_search", self.relief_held_search,
                                'must be a whole number >= 0 (0: off) or "auto" (robot.toml\'s [retarget])')
         for key in ("liftoff_time", "pin_tolerance"):
             value = getattr(self, key)
@@ -351,7 +361,8 @@ class RileyRetargeter(Retargeter):
         corners = np.array([[hx, hy, 0.0], [-hx, hy, 0.0], [-hx, -hy, 0.0], [hx, -hy, 0.0]])
         ik.set_floor_corners([(len(point_kps), corners), (len(point_kps) + 1, corners)])  # soles never sink
         relief = TorqueRelief(ik, robot.effort_limits, margin=robot_option(robot, "torque_margin", cfg.torque_margin,
-                                                                          feasibility.TORQUE_MARGIN)) \
+                                                                          feasibility.TORQUE_MARGIN),
+                              held_line_search=_whole(robot, "relief_held_search", cfg.relief_held_search)) \
             if cfg.torque_relief == "on" else None
         pin_tolerance = robot_option(robot, "pin_tolerance", cfg.pin_tolerance) if cfg.lock_stance else 0.0
         pins = PinRepair(ik, len(point_kps), pin_tolerance) if pin_tolerance > 0 else None
@@ -560,6 +571,15 @@ def robot_option(robot: Robot, key: str, value: float | str, default: float = 0.
         raise DataError(f"{robot.description.folder / 'robot.toml'}: [retarget] {key} = {found!r} must be a number "
                         ">= 0 (0: off)")
     return float(found)
+
+
+def _whole(robot: Robot, key: str, value: int | str) -> int:
+    """:func:`robot_option` of a whole-number option (robot.toml's value checked to be one)."""
+    found = robot_option(robot, key, value)
+    if found != int(found):
+        raise DataError(f"{robot.description.folder / 'robot.toml'}: [retarget] {key} = {found:g} must be a whole "
+                        "number >= 0 (0: off)")
+    return int(found)
 
 
 def robot_targets(robot: Robot) -> dict[str, float]:

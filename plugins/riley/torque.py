@@ -27,6 +27,13 @@ re-solve moved HOAP-2's breakdance arm at 411 rad/s (a need of 82 from one frame
 
 ``margin`` (riley's ``torque_margin``) replaces ``TORQUE_MARGIN`` where given.
 
+``held_line_search`` (riley's ``relief_held_search``; 0: off, the default) runs the re-solves, and only them, with
+the held-row line search (:mod:`pipeline.robot.ik.held_search`, ``IKConfig.held_line_search``): a re-solve's step is
+taken only as far as its pose holds the held soles no worse than the pose it left (corrected back onto them where
+needed). The relief's steps are large (the static-torque rows pull the centre of mass over the stance sole); the
+passes' linearised pins do not hold their pose in G1's wide karate stance, whose held soles the re-solves took up to
+2.3 m off their pins at the time scale found.
+
 Tried and not kept: planning a shift of the keypoint targets ahead of the frames over (smoothed over 0.1-0.3 s, in up
 to 3 passes) gave G1's walk time scales of 21-38 instead of 23 at 1.2-3 times the cost, and HOAP-2's breakdance
 stretch kept frames over all the same.
@@ -63,7 +70,7 @@ class TorqueRelief:
     last ``set_floor_corners``."""
 
     def __init__(self, ik: FrameIK, effort_limit: Limit, rounds: int = ROUNDS, iterations: int = ITERATIONS,
-                 margin: float | None = None) -> None:
+                 margin: float | None = None, held_line_search: int = 0) -> None:
         from pipeline.robot import feasibility
         from pipeline.robot.ik import IKConfig, IKProblem
         from pipeline.robot.ik.compiled_active_set import WIDEN
@@ -86,7 +93,7 @@ class TorqueRelief:
                 box = VelocityBounds(robot, factor * np.asarray(ik.velocity.limit, dtype=float))
                 self._widened.append((factor, box, IKProblem(ik.kin, [*ik.tasks, self.task], [box, *unbounded])))
         self.config = IKConfig(iterations=iterations, release_bounds=ik.config.release_bounds,
-                               active_set=ik.config.active_set)
+                               active_set=ik.config.active_set, held_line_search=held_line_search)
         self.rounds = rounds
         self.relieved: list[int] = []
         """The frames solved again."""
