@@ -4,8 +4,18 @@ The time scale a report gives (``time_scale_needed``) is exact for *that* output
 again at it gives another output: with more time per frame the IK follows the human more closely, and its joint
 accelerations, hence torques, change (on a breakdance stretch the need went from 12.9 to 30.3, then 18.4). So the
 search retargets at 1, then at the reported need rounded up to 0.1, until the output passes (at most ``rounds``
-runs), no retiming helps (``inf``) or the need is beyond the option's largest time scale (:data:`MAX_TIME_SCALE`).
-The report's ``time_scale_search`` lists every try.
+runs) or no retiming helps (``inf``). The report's ``time_scale_search`` lists every try.
+
+A need beyond the option's largest time scale (:data:`MAX_TIME_SCALE`, ``max_scale``) does not end the search: the
+next try is at ``max_scale`` itself, since a need is that of one output and a slower retarget may need far less
+(HOAP-2's breakdance with ``trunk_limit_iterations = 4``: the try at 1 needs 101.4, from a torque relief re-solve's
+one-frame 4.2 rad jump, where retargets at 30.1-33.7 pass). Only where ``max_scale`` fails too is the output refused
+(the last try, ``feasible`` False, a note naming the need and the largest scale). Where it passes, the search goes on
+from what *it* needs: one try at that need rounded up (as ``refine`` does; done whatever ``refine`` is), then the
+bisection below. The tries stay few: the try at ``max_scale`` takes the place of the stop (the ``rounds`` bound holds
+for it), the one at its need lands near the clip's own need in one step where bisecting ``[1, max_scale]`` by halves
+would take about ten retargets to get there, each a full retarget of the clip, and the bisection's budget is as
+before.
 
 The output that passes often needs far less than the scale it was made at (G1's jump twist: found at 63.0, needing
 39.5 there), since the first try's need is that of an output the velocity bound kept behind the human. With
@@ -43,7 +53,7 @@ if TYPE_CHECKING:
 ROUNDS = 4
 """Retargets at most this many times."""
 MAX_TIME_SCALE = 100.0
-"""The largest ``time_scale`` riley accepts (:class:`plugins.riley.RileyConfig`): a need beyond it ends the search."""
+"""The largest ``time_scale`` riley accepts (:class:`plugins.riley.RileyConfig`): a need beyond it is tried at it."""
 TOLERANCE = 0.1
 """The bracket width at which the bisection stops (the grid the tries are on)."""
 
@@ -56,33 +66,42 @@ def round_up(scale: float) -> float:
 def retarget_feasible(retarget_at: Callable[[float], RobotTrajectory], rounds: int = ROUNDS,
                       max_scale: float = MAX_TIME_SCALE, refine: int = 0, bisect: int = 0) -> RobotTrajectory:
     """The first output of ``retarget_at(time_scale)`` that passes (``report["feasible"]`` not False), trying 1 and
-    then each run's rounded-up ``time_scale_needed`` up to ``max_scale``, then with ``refine`` the lowest passing
-    one of up to ``refine`` tries down from it, then with ``bisect`` the lowest passing one of up to ``bisect`` tries
-    inside the failing/passing bracket (module docstring); else the last try. Adds ``time_scale_search`` (and, where
-    one passed, ``time_scale_bracket``) to its report."""
+    then each run's rounded-up ``time_scale_needed`` (``max_scale`` where that is beyond it), then with ``refine`` the
+    lowest passing one of up to ``refine`` tries down from it (at least one where it is the try at ``max_scale``),
+    then with ``bisect`` the lowest passing one of up to ``bisect`` tries inside the failing/passing bracket (module
+    docstring); else the last try, with a note saying why. Adds ``time_scale_search`` (and, where one passed,
+    ``time_scale_bracket``) to its report."""
     tries: list[dict[str, object]] = []
     scale = 1.0
+    beyond: tuple[float, float] | None = None  # the try (scale, need) whose need was beyond max_scale
     while True:
         traj = _tried(retarget_at, scale, tries)
         need = traj.report.get("time_scale_needed")
         if traj.report.get("feasible") is not False or not isinstance(need, float) or not math.isfinite(need) \
-                or len(tries) >= rounds or round_up(need) > max_scale:
+                or len(tries) >= rounds:
             break
-        scale = round_up(need)
+        if round_up(need) <= max_scale:
+            scale = round_up(need)
+        elif scale < max_scale:
+            beyond, scale = (scale, need), max_scale
+        else:  # max_scale itself failed
+            break
     if traj.report.get("feasible") is not False:
-        traj = _refine(retarget_at, traj, scale, tries, refine)
-        scale = float(traj.report.get("time_scale", scale))
+        traj, scale = _refine(retarget_at, traj, scale, tries, max(refine, 1) if beyond else refine)
         traj, bracket = _bisect(retarget_at, traj, scale, tries, bisect)
         return dataclasses.replace(traj, report={**traj.report, "time_scale_search": tries,
                                                  "time_scale_bracket": bracket})
     notes = list(traj.report.get("notes", []))
-    if traj.report.get("feasible") is False:
-        if not (isinstance(need, float) and math.isfinite(need)):
-            why = "no time scale helps (a pose needs more than the torque limit even held still)"
-        else:
-            why = f"the need is beyond the largest time scale, {max_scale:g}" if round_up(need) > max_scale \
-                else f"{len(tries)} tries"
-        notes.append(f"time_scale = 0 found no feasible time scale: {why}; the last try, at {scale:g}, needs {need}")
+    if not (isinstance(need, float) and math.isfinite(need)):
+        why = "no time scale helps (a pose needs more than the torque limit even held still)"
+    elif scale >= max_scale and round_up(need) > max_scale:
+        why = f"the output retargeted at the largest time scale, {max_scale:g}, fails too" if beyond is None else (
+            f"the try at {beyond[0]:g} needs {beyond[1]:.1f}, beyond the largest time scale, {max_scale:g}, and the "
+            f"output retargeted at {max_scale:g} fails too")
+    else:  # the rounds ran out
+        why = f"{len(tries)} tries" + (f" (the next would be at the largest time scale, {max_scale:g})"
+                                      if round_up(need) > max_scale else "")
+    notes.append(f"time_scale = 0 found no feasible time scale: {why}; the last try, at {scale:g}, needs {need}")
     return dataclasses.replace(traj, report={**traj.report, "notes": notes, "time_scale_search": tries})
 
 
@@ -96,19 +115,18 @@ def _tried(retarget_at: Callable[[float], RobotTrajectory], scale: float,
 
 
 def _refine(retarget_at: Callable[[float], RobotTrajectory], passed: RobotTrajectory, scale: float,
-            tries: list[dict[str, object]], refine: int) -> RobotTrajectory:
+            tries: list[dict[str, object]], refine: int) -> tuple[RobotTrajectory, float]:
     """The lowest passing output of up to ``refine`` tries down from ``passed`` (made at ``scale``), each at the last
-    passing output's need rounded up; the tries appended to ``tries``."""
+    passing output's need rounded up, and the scale it was made at; the tries appended to ``tries``."""
     for _ in range(refine):
         need = passed.report.get("time_scale_needed")
         if not isinstance(need, float) or not round_up(need) < scale:
             break
-        scale = round_up(need)
-        traj = _tried(retarget_at, scale, tries)
+        traj = _tried(retarget_at, round_up(need), tries)
         if traj.report.get("feasible") is False:
             break
-        passed = traj
-    return passed
+        passed, scale = traj, round_up(need)
+    return passed, scale
 
 
 def _bisect(retarget_at: Callable[[float], RobotTrajectory], passed: RobotTrajectory, hi: float,

@@ -22,7 +22,7 @@ def _output(scale: float, need: float) -> RobotTrajectory:
                            report={"feasible": need <= scale, "time_scale_needed": need, "notes": []})
 
 
-def test_a_need_beyond_the_largest_time_scale_ends_the_search_with_a_note_not_a_config_error() -> None:
+def test_a_need_beyond_the_largest_time_scale_is_tried_at_it_and_refused_where_that_fails_with_one_line() -> None:
     tried: list[float] = []
 
     def retarget_at(scale: float) -> RobotTrajectory:
@@ -30,14 +30,79 @@ def test_a_need_beyond_the_largest_time_scale_ends_the_search_with_a_note_not_a_
         return _output(scale, 250.0 * scale)  # each slower run needs as much more: never feasible
 
     found = retarget_feasible(retarget_at)
-    assert tried == [1.0]  # 250 is beyond what riley accepts: no run at it (it would be refused as a bad option)
-    assert [t["time_scale"] for t in found.report["time_scale_search"]] == [1.0]
-    assert found.report["feasible"] is False
-    assert any("beyond the largest time scale, 100" in n for n in found.report["notes"]), found.report["notes"]
-    # why the search must stop there: riley refuses the option beyond it
+    assert tried == [1.0, MAX_TIME_SCALE]  # no run beyond the largest scale (riley refuses the option there)
+    assert [t["time_scale"] for t in found.report["time_scale_search"]] == tried
+    assert found.report["feasible"] is False and found.rate == pytest.approx(100.0 / MAX_TIME_SCALE)
+    assert "time_scale_bracket" not in found.report
+    refused = [n for n in found.report["notes"] if n.startswith("time_scale = 0 found no feasible time scale")]
+    assert refused == ["time_scale = 0 found no feasible time scale: the try at 1 needs 250.0, beyond the largest "
+                       "time scale, 100, and the output retargeted at 100 fails too; the last try, at 100, needs "
+                       "25000.0"]
+    # why the search must not go beyond it: riley refuses the option there
     with pytest.raises(ConfigError, match=r"time_scale = 250\.0: must be between 0\.1 and 100"):
         RileyConfig(time_scale=round_up(250.0))
     assert RileyConfig(time_scale=MAX_TIME_SCALE).time_scale == MAX_TIME_SCALE
+
+
+def _beyond_then_linear(scale: float) -> float:
+    """The breakdance-like case: the try at 1 needs 101.4 (a one-frame jump), slower retargets need 0.3 of their
+    scale + 24.0, so 34.3 and up pass (grid; 34.2 needs 34.26)."""
+    return 101.4 if scale == 1.0 else 0.3 * scale + 24.0
+
+
+@pytest.mark.parametrize("bisect", [0, 2, 10])
+def test_a_first_need_beyond_the_largest_scale_that_passes_there_goes_on_down_and_keeps_the_lowest_pass(
+        bisect: int) -> None:
+    found, tried = _search(_beyond_then_linear, bisect=bisect)
+    assert tried[:3] == [1.0, MAX_TIME_SCALE, 54.0]  # then the need of the output made at 100 (54.0), passing
+    assert len(tried) <= 3 + bisect and len(set(tried)) == len(tried)
+    assert [t["time_scale"] for t in found.report["time_scale_search"]] == tried
+    passing = [s for s in tried if _beyond_then_linear(s) <= s]
+    lo, hi = found.report["time_scale_bracket"]
+    assert found.report["feasible"] is True and hi == min(passing) and found.rate == pytest.approx(100.0 / hi)
+    assert lo in tried and _beyond_then_linear(lo) > lo and not any(lo < s < hi for s in tried)
+    assert not any(n.startswith("time_scale = 0 found no") for n in found.report["notes"])
+    if bisect == 0:
+        assert hi == 54.0 and lo == 1.0
+    if bisect == 10:
+        assert [lo, hi] == [pytest.approx(34.2), pytest.approx(34.3)]
+
+
+def test_after_a_pass_at_the_largest_scale_a_failing_try_at_its_need_becomes_the_bracket_s_lower_end() -> None:
+    """Not monotonic (the breakdance: 29.9 fails where 30.1 passes): the output at 100 needs 30.0, the retarget at
+    30.0 fails; the bisection narrows [30.0, 100] from there and keeps the lowest pass."""
+    def needs(scale: float) -> float:
+        return {1.0: 101.4, 100.0: 30.0, 30.0: 31.0}.get(scale, scale - 0.5 if scale >= 30.1 else scale + 1.0)
+
+    found, tried = _search(needs, bisect=3)
+    assert tried[:3] == [1.0, 100.0, 30.0] and all(30.0 < s < 100.0 for s in tried[3:])
+    lo, hi = found.report["time_scale_bracket"]
+    assert 30.0 <= lo < hi < 100.0 and needs(lo) > lo and found.rate == pytest.approx(100.0 / hi)
+
+
+@pytest.mark.parametrize("needs, tried_expected", [
+    ({1.0: float("inf")}, [1.0]),  # unchanged: inf at the first try ends the search
+    ({1.0: 101.4, 100.0: float("inf")}, [1.0, 100.0]),  # inf at the largest scale ends it too
+])
+def test_a_need_of_inf_ends_the_search_with_no_time_scale_helps(needs: dict[float, float],
+                                                                 tried_expected: list[float]) -> None:
+    found, tried = _search(lambda s: needs[s], bisect=2)
+    assert tried == tried_expected and found.report["feasible"] is False
+    assert "time_scale_bracket" not in found.report
+    assert [n for n in found.report["notes"] if n.startswith("time_scale = 0")] == [
+        "time_scale = 0 found no feasible time scale: no time scale helps (a pose needs more than the torque limit "
+        f"even held still); the last try, at {tried[-1]:g}, needs inf"]
+
+
+def test_the_try_at_the_largest_scale_counts_in_the_rounds() -> None:
+    """``rounds`` bounds the first tries, the one at the largest scale with them: with 1 the search stops after the
+    try at 1 and says where the next would have been."""
+    found = retarget_feasible(lambda s: _output(s, _beyond_then_linear(s)), rounds=1, bisect=2)
+    assert [t["time_scale"] for t in found.report["time_scale_search"]] == [1.0]
+    assert found.report["notes"] == ["time_scale = 0 found no feasible time scale: 1 tries (the next would be at the "
+                                     "largest time scale, 100); the last try, at 1, needs 101.4"]
+    twice = retarget_feasible(lambda s: _output(s, _beyond_then_linear(s)), rounds=2)
+    assert [t["time_scale"] for t in twice.report["time_scale_search"]] == [1.0, 100.0, 54.0]
 
 
 def test_a_need_within_the_range_is_retargeted_at_rounded_up_until_it_passes() -> None:
@@ -171,3 +236,42 @@ def test_on_a_real_hoap2_clip_the_search_keeps_the_lowest_passing_retarget_and_t
     assert lo is not None and lo < hi
     at_lo = RileyRetargeter(RileyConfig(plot=False, time_scale=lo, torque_relief="on")).retarget(motion, ctx)
     assert at_lo.report["feasible"] is False and check(at_lo) is not None
+
+
+def _rows(name: str) -> list[dict[str, object]]:
+    """The retarget_quality rows of ``docs/results/name`` (in the repository)."""
+    import json
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "docs" / "results" / name
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+@pytest.mark.parametrize("row", _rows("retarget_quality_hoap2_c577e3c.jsonl"), ids=lambda r: str(r["clip"]))
+def test_the_searches_recorded_on_the_shared_clips_replay_to_the_same_tries_and_output(row: dict[str, object]) -> None:
+    """The 7 shared HOAP-2 clips' searches at c577e3c (riley's defaults then, bisect_time_scale = 2), replayed on
+    their recorded needs: no need there is beyond the largest scale, so the search makes the same tries and keeps
+    the same output and bracket (the change for needs beyond it leaves these outputs as they were)."""
+    scales, needs = row["scales_in_search"], row["needed_in_search"]
+    assert isinstance(scales, list) and isinstance(needs, list) and len(scales) == len(needs)
+    assert all(round_up(n) <= MAX_TIME_SCALE for n in needs)
+    recorded = dict(zip(scales, needs, strict=True))
+    found, tried = _search(lambda s: recorded[s], bisect=2)
+    assert tried == scales
+    assert found.report["time_scale_bracket"] == row["time_scale_bracket"]
+    assert found.rate == pytest.approx(100.0 / float(str(row["time_scale_found"])))
+
+
+def test_the_breakdance_search_refused_at_ec97156_now_goes_on_at_the_largest_scale() -> None:
+    """HOAP-2's breakdance with trunk_limit_iterations = 4 (ec97156): the try at 1 needed 101.4 and the search was
+    refused there; replayed, the next try is at the largest scale (whose need was never recorded: inf here, so the
+    search ends at it with the note for that)."""
+    row = next(r for r in _rows("retarget_quality_hoap2_trunk_limit4_ec97156.jsonl")
+               if r["clip"] == "cmu_85_12_breakdance_sequence.c3d")
+    assert row["scales_in_search"] == [1.0] and row["time_scale_bracket"] is None
+    scales, needs = row["scales_in_search"], row["needed_in_search"]
+    assert isinstance(scales, list) and isinstance(needs, list)
+    recorded = dict(zip(scales, needs, strict=True))
+    found, tried = _search(lambda s: recorded.get(s, float("inf")), bisect=2)
+    assert tried == [1.0, MAX_TIME_SCALE] and round_up(recorded[1.0]) > MAX_TIME_SCALE
+    assert found.report["feasible"] is False and "no time scale helps" in found.report["notes"][-1]
