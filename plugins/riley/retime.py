@@ -9,13 +9,17 @@ runs) or no retiming helps (``inf``). The report's ``time_scale_search`` lists e
 A need beyond the option's largest time scale (:data:`MAX_TIME_SCALE`, ``max_scale``) does not end the search: the
 next try is at ``max_scale`` itself, since a need is that of one output and a slower retarget may need far less
 (HOAP-2's breakdance with ``trunk_limit_iterations = 4``: the try at 1 needs 101.4, from a torque relief re-solve's
-one-frame 4.2 rad jump, where retargets at 30.1-33.7 pass). Only where ``max_scale`` fails too is the output refused
-(the last try, ``feasible`` False, a note naming the need and the largest scale). Where it passes, the search goes on
-from what *it* needs: one try at that need rounded up (as ``refine`` does; done whatever ``refine`` is), then the
-bisection below. The tries stay few: the try at ``max_scale`` takes the place of the stop (the ``rounds`` bound holds
-for it), the one at its need lands near the clip's own need in one step where bisecting ``[1, max_scale]`` by halves
-would take about ten retargets to get there, each a full retarget of the clip, and the bisection's budget is as
-before.
+one-frame 4.2 rad jump, where retargets at 30.1-33.7 pass). Only where ``max_scale`` fails too (or needs ``inf``) is
+the output refused: the last try, ``feasible`` False, a note naming the need and the largest scale. Where it passes,
+its own need says little (at 100 the breakdance's output needs 98.0: the velocity bound's margin, the output kept
+behind the human at that speed), and the failing try's need was off the line too, so the search goes down inside
+the bracket ``[lo, max_scale]`` (``lo`` the failing try) with up to :data:`DESCENT` more tries: at the bracket's
+midpoint, and after a failing try at its own need rounded up (the rule the search began with, where that is inside
+the bracket), ending where such a try passes; then ``refine`` and the bisection below go on from the lowest pass.
+The tries stay few, as each is a full retarget of the clip: the try at ``max_scale`` takes the place of the stop
+(``rounds`` bounds it with the first tries), the descent adds at most :data:`DESCENT`, where bisecting ``[1, 100]``
+alone would take about ten to come within 0.1 of a need near 30, and the bisection's budget is as before; a clip
+whose needs stay within ``max_scale`` makes the same tries as before (no descent).
 
 The output that passes often needs far less than the scale it was made at (G1's jump twist: found at 63.0, needing
 39.5 there), since the first try's need is that of an output the velocity bound kept behind the human. With
@@ -54,6 +58,8 @@ ROUNDS = 4
 """Retargets at most this many times."""
 MAX_TIME_SCALE = 100.0
 """The largest ``time_scale`` riley accepts (:class:`plugins.riley.RileyConfig`): a need beyond it is tried at it."""
+DESCENT = 3
+"""At most this many tries down from a pass at the largest time scale reached from a need beyond it."""
 TOLERANCE = 0.1
 """The bracket width at which the bisection stops (the grid the tries are on)."""
 
@@ -66,8 +72,8 @@ def round_up(scale: float) -> float:
 def retarget_feasible(retarget_at: Callable[[float], RobotTrajectory], rounds: int = ROUNDS,
                       max_scale: float = MAX_TIME_SCALE, refine: int = 0, bisect: int = 0) -> RobotTrajectory:
     """The first output of ``retarget_at(time_scale)`` that passes (``report["feasible"]`` not False), trying 1 and
-    then each run's rounded-up ``time_scale_needed`` (``max_scale`` where that is beyond it), then with ``refine`` the
-    lowest passing one of up to ``refine`` tries down from it (at least one where it is the try at ``max_scale``),
+    then each run's rounded-up ``time_scale_needed`` (``max_scale`` where that is beyond it, then down from a pass
+    there, :func:`_descend`), then with ``refine`` the lowest passing one of up to ``refine`` tries down from it,
     then with ``bisect`` the lowest passing one of up to ``bisect`` tries inside the failing/passing bracket (module
     docstring); else the last try, with a note saying why. Adds ``time_scale_search`` (and, where one passed,
     ``time_scale_bracket``) to its report."""
@@ -87,7 +93,9 @@ def retarget_feasible(retarget_at: Callable[[float], RobotTrajectory], rounds: i
         else:  # max_scale itself failed
             break
     if traj.report.get("feasible") is not False:
-        traj, scale = _refine(retarget_at, traj, scale, tries, max(refine, 1) if beyond else refine)
+        if beyond:
+            traj, scale = _descend(retarget_at, traj, beyond[0], scale, tries)
+        traj, scale = _refine(retarget_at, traj, scale, tries, refine)
         traj, bracket = _bisect(retarget_at, traj, scale, tries, bisect)
         return dataclasses.replace(traj, report={**traj.report, "time_scale_search": tries,
                                                  "time_scale_bracket": bracket})
@@ -127,6 +135,30 @@ def _refine(retarget_at: Callable[[float], RobotTrajectory], passed: RobotTrajec
             break
         passed, scale = traj, round_up(need)
     return passed, scale
+
+
+def _descend(retarget_at: Callable[[float], RobotTrajectory], passed: RobotTrajectory, lo: float, hi: float,
+             tries: list[dict[str, object]], budget: int = DESCENT) -> tuple[RobotTrajectory, float]:
+    """The lowest passing output of up to ``budget`` tries strictly inside ``(lo, hi)`` on the 0.1 grid (``passed``
+    made at ``hi``, ``lo`` the failing try whose need was beyond it) and the scale it was made at: each try at the
+    bracket's midpoint, or after a failing try at that try's rounded-up need where inside the bracket; a passing try
+    becomes ``hi``, a failing one ``lo``; it ends where a try at a need passes (module docstring)."""
+    follow: float | None = None  # the last failing try's rounded-up need
+    for _ in range(budget):
+        inside = [round(lo + TOLERANCE * k, 1) for k in range(1, round((hi - lo) / TOLERANCE))]
+        if not inside:
+            break
+        scale = follow if follow in inside else min(inside, key=lambda s: (abs(s - round_up((lo + hi) / 2)), s))
+        traj = _tried(retarget_at, scale, tries)
+        need = traj.report.get("time_scale_needed")
+        if traj.report.get("feasible") is False:
+            lo, follow = scale, round_up(need) if isinstance(need, float) and math.isfinite(need) else None
+            continue
+        hi, passed = scale, traj
+        if scale == follow:
+            break
+        follow = None
+    return passed, hi
 
 
 def _bisect(retarget_at: Callable[[float], RobotTrajectory], passed: RobotTrajectory, hi: float,

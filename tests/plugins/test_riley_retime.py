@@ -12,7 +12,7 @@ import pytest
 from pipeline.artifacts import RobotTrajectory
 from pipeline.errors import ConfigError
 from plugins.riley import RileyConfig
-from plugins.riley.retime import MAX_TIME_SCALE, retarget_feasible, round_up
+from plugins.riley.retime import DESCENT, MAX_TIME_SCALE, retarget_feasible, round_up
 
 
 def _output(scale: float, need: float) -> RobotTrajectory:
@@ -44,40 +44,64 @@ def test_a_need_beyond_the_largest_time_scale_is_tried_at_it_and_refused_where_t
     assert RileyConfig(time_scale=MAX_TIME_SCALE).time_scale == MAX_TIME_SCALE
 
 
+def _breakdance_like(scale: float) -> float:
+    """The breakdance's shape: the try at 1 needs 101.4 (a one-frame jump); slower retargets need 34.0 for torque or
+    0.98 of their scale (the velocity bound's margin), whichever is more, so 34.0 and up pass."""
+    return 101.4 if scale == 1.0 else max(34.0, 0.98 * scale)
+
+
+@pytest.mark.parametrize("bisect", [0, 2])
+def test_a_first_need_beyond_the_largest_scale_that_passes_there_goes_down_to_the_lowest_pass(bisect: int) -> None:
+    """The try at 100 passes needing 98.0 (its margin, no news): the descent halves [1, 100] to 50.5 (passes), 25.8
+    (fails, needing 34.0), then tries that need, 34.0, which passes and ends it; the bisection then narrows
+    [25.8, 34.0] from there."""
+    found, tried = _search(_breakdance_like, bisect=bisect)
+    assert tried[:5] == [1.0, MAX_TIME_SCALE, 50.5, 25.8, 34.0]
+    assert len(tried) <= 2 + DESCENT + bisect and len(set(tried)) == len(tried)
+    assert [t["time_scale"] for t in found.report["time_scale_search"]] == tried
+    lo, hi = found.report["time_scale_bracket"]
+    assert found.report["feasible"] is True and hi == 34.0 and found.rate == pytest.approx(100.0 / 34.0)
+    assert lo in tried and _breakdance_like(lo) > lo and not any(lo < s < hi for s in tried)
+    assert lo == (25.8 if bisect == 0 else 33.9)  # 34.0 needs exactly 34.0: false position lands next to it
+    assert not any(n.startswith("time_scale = 0 found no") for n in found.report["notes"])
+
+
 def _beyond_then_linear(scale: float) -> float:
-    """The breakdance-like case: the try at 1 needs 101.4 (a one-frame jump), slower retargets need 0.3 of their
-    scale + 24.0, so 34.3 and up pass (grid; 34.2 needs 34.26)."""
+    """The try at 1 needs 101.4, slower retargets need 0.3 of their scale + 24.0, so 34.3 and up pass (grid; 34.2
+    needs 34.26)."""
     return 101.4 if scale == 1.0 else 0.3 * scale + 24.0
 
 
 @pytest.mark.parametrize("bisect", [0, 2, 10])
-def test_a_first_need_beyond_the_largest_scale_that_passes_there_goes_on_down_and_keeps_the_lowest_pass(
-        bisect: int) -> None:
+def test_after_the_descent_the_lowest_passing_try_is_kept_and_the_bracket_s_lower_end_failed(bisect: int) -> None:
     found, tried = _search(_beyond_then_linear, bisect=bisect)
-    assert tried[:3] == [1.0, MAX_TIME_SCALE, 54.0]  # then the need of the output made at 100 (54.0), passing
-    assert len(tried) <= 3 + bisect and len(set(tried)) == len(tried)
-    assert [t["time_scale"] for t in found.report["time_scale_search"]] == tried
+    assert tried[:2] == [1.0, MAX_TIME_SCALE] and all(1.0 < s < MAX_TIME_SCALE for s in tried[2:])
+    assert len(tried) <= 2 + DESCENT + bisect and len(set(tried)) == len(tried)
     passing = [s for s in tried if _beyond_then_linear(s) <= s]
     lo, hi = found.report["time_scale_bracket"]
     assert found.report["feasible"] is True and hi == min(passing) and found.rate == pytest.approx(100.0 / hi)
     assert lo in tried and _beyond_then_linear(lo) > lo and not any(lo < s < hi for s in tried)
-    assert not any(n.startswith("time_scale = 0 found no") for n in found.report["notes"])
-    if bisect == 0:
-        assert hi == 54.0 and lo == 1.0
     if bisect == 10:
         assert [lo, hi] == [pytest.approx(34.2), pytest.approx(34.3)]
 
 
-def test_after_a_pass_at_the_largest_scale_a_failing_try_at_its_need_becomes_the_bracket_s_lower_end() -> None:
-    """Not monotonic (the breakdance: 29.9 fails where 30.1 passes): the output at 100 needs 30.0, the retarget at
-    30.0 fails; the bisection narrows [30.0, 100] from there and keeps the lowest pass."""
+def test_a_non_monotonic_need_after_a_pass_at_the_largest_scale_keeps_the_lowest_pass() -> None:
+    """Passing at 20.0-24.9 and from 60.0 up, failing between (each failing try needs 150, beyond the bracket, or
+    inf): the descent halves where a failing try's need is outside the bracket; the lowest pass is kept, and the
+    band below the bracket (never tried) is not claimed."""
     def needs(scale: float) -> float:
-        return {1.0: 101.4, 100.0: 30.0, 30.0: 31.0}.get(scale, scale - 0.5 if scale >= 30.1 else scale + 1.0)
+        if scale == 1.0:
+            return 101.4
+        if 20.0 <= scale < 25.0 or scale >= 60.0:
+            return scale - 0.1
+        return float("inf") if scale < 20.0 else 150.0
 
     found, tried = _search(needs, bisect=3)
-    assert tried[:3] == [1.0, 100.0, 30.0] and all(30.0 < s < 100.0 for s in tried[3:])
+    assert tried[:5] == [1.0, 100.0, 50.5, 75.3, 62.9]  # 50.5 fails needing 150: the descent halves above it
+    passing = [s for s in tried if needs(s) <= s]
     lo, hi = found.report["time_scale_bracket"]
-    assert 30.0 <= lo < hi < 100.0 and needs(lo) > lo and found.rate == pytest.approx(100.0 / hi)
+    assert hi == min(passing) and needs(lo) > lo and not any(lo < s < hi for s in tried)
+    assert [t["feasible"] for t in found.report["time_scale_search"]] == [needs(s) <= s for s in tried]
 
 
 @pytest.mark.parametrize("needs, tried_expected", [
@@ -102,7 +126,7 @@ def test_the_try_at_the_largest_scale_counts_in_the_rounds() -> None:
     assert found.report["notes"] == ["time_scale = 0 found no feasible time scale: 1 tries (the next would be at the "
                                      "largest time scale, 100); the last try, at 1, needs 101.4"]
     twice = retarget_feasible(lambda s: _output(s, _beyond_then_linear(s)), rounds=2)
-    assert [t["time_scale"] for t in twice.report["time_scale_search"]] == [1.0, 100.0, 54.0]
+    assert [t["time_scale"] for t in twice.report["time_scale_search"]][:3] == [1.0, 100.0, 50.5]
 
 
 def test_a_need_within_the_range_is_retargeted_at_rounded_up_until_it_passes() -> None:
