@@ -14,13 +14,15 @@ import pytest
 
 import plugins.riley
 from pipeline.artifacts import Motion, RobotTrajectory
-from pipeline.errors import ConfigError
+from pipeline.errors import ConfigError, DataError
+from pipeline.robot import load_robot
 from pipeline.robot.ik.tasks import FramePosition
 from pipeline.stages import StageContext
 from plugins.riley import RileyConfig, RileyRetargeter
 from plugins.riley.torque import TorqueRelief
 
 from ..conftest import clip
+from ..robot._edited import edited_robot_folder
 from .test_riley_retarget import ingest
 
 Run = tuple[RobotTrajectory, np.ndarray]
@@ -53,11 +55,11 @@ def _window() -> Motion:
     return dataclasses.replace(motion, markers=motion.markers[4600:4700], valid=motion.valid[4600:4700])
 
 
-def _retarget(monkeypatch: pytest.MonkeyPatch, motion: Motion, **cfg: Any) -> Run:
+def _retarget(monkeypatch: pytest.MonkeyPatch, motion: Motion, robot: str = "g1", **cfg: Any) -> Run:
     log: list[tuple[int, float, float]] = []
     monkeypatch.setattr(_Recorded, "log", log, raising=False)
     monkeypatch.setattr(plugins.riley, "TorqueRelief", _Recorded)
-    ctx = StageContext(robot_name="g1", show_progress=False)
+    ctx = StageContext(robot_name=robot, show_progress=False)
     traj = RileyRetargeter(RileyConfig(plot=False, time_scale=90.9, torque_relief="on", **cfg)).retarget(motion, ctx)
     return traj, np.array(log, dtype=float).reshape(-1, 3)
 
@@ -102,3 +104,19 @@ def test_relief_held_search_is_a_whole_number_or_auto() -> None:
     for bad in (-1, 2.5, True, "yes"):
         with pytest.raises(ConfigError, match="relief_held_search"):
             RileyConfig(relief_held_search=bad)  # type: ignore[arg-type]
+
+
+def test_auto_reads_robot_toml(runs: tuple[RobotTrajectory, Run, Run], tmp_path: Any,
+                               monkeypatch: pytest.MonkeyPatch) -> None:
+    """"auto" (the default) is robot.toml [retarget] relief_held_search, else 0 (no bundled robot sets it: on G1 the
+    jump twist is found at 53.7 with 5, 34.9 without; docs/results/relief_held_search_347f94d.md); a value that is
+    not a whole number is one DataError naming the file."""
+    _, (off, _), (on, _) = runs
+    motion = _window()
+    stated = edited_robot_folder(tmp_path / "five", "g1", "[retarget] ", "[retarget]\nrelief_held_search = 5\n# ")
+    auto, _ = _retarget(monkeypatch, motion, robot=str(stated))
+    assert np.array_equal(auto.joint_pos, on.joint_pos) and not np.array_equal(auto.joint_pos, off.joint_pos)
+    assert "relief_held_search" not in load_robot("g1").description.extra.get("retarget", {})
+    bad = edited_robot_folder(tmp_path / "bad", "g1", "[retarget] ", "[retarget]\nrelief_held_search = 2.5\n# ")
+    with pytest.raises(DataError, match=r"robot.toml: \[retarget\] relief_held_search = 2.5 must be a whole number"):
+        _retarget(monkeypatch, motion, robot=str(bad))
