@@ -194,7 +194,8 @@ class RileyConfig:
     """[1] ``held_line_search`` for the torque relief's re-solves only (:class:`plugins.riley.torque.TorqueRelief`;
     the frame's own solve keeps ``held_line_search``): their large steps towards the static-torque rows are taken
     only as far as the pose holds the held soles as well as the pose they left; 0: off. "auto" (the default):
-    robot.toml ``[retarget] relief_held_search``, else 0."""
+    robot.toml ``[retarget] relief_held_search``, else 0; no robot sets it (with 5 G1's karate is found at 71.6, skate
+    0.40 mm/frame, but its jump twist at 53.7 instead of 34.9: :mod:`plugins.riley.torque`)."""
     stance_speed: float = 0.35
     """[m/s] A foot is in stance while its heel-toe centre moves slower than this horizontally ..."""
     stance_height: float = 0.06

@@ -32,7 +32,12 @@ the held-row line search (:mod:`pipeline.robot.ik.held_search`, ``IKConfig.held_
 taken only as far as its pose holds the held soles no worse than the pose it left (corrected back onto them where
 needed). The relief's steps are large (the static-torque rows pull the centre of mass over the stance sole); the
 passes' linearised pins do not hold their pose in G1's wide karate stance, whose held soles the re-solves took up to
-2.3 m off their pins at the time scale found.
+2.3 m off their pins at the time scale found. With 5 (347f94d, ``docs/results/relief_held_search_347f94d.md``): G1
+karate at 90.9 has no re-solve that takes a held sole off (41 did, by up to 1 m), found at 71.6 (89.0), skate 0.40
+mm/frame (9.2), reachable RMS 4.59 cm (5.46; target 4.55); but G1's jump twist is found at 53.7 (34.9; reachable RMS
+4.71 cm against 4.548: the held soles leave the relief less room) and G1's breakdance search stops at its first try
+(4 frames still over with the soles held: ``inf``); HOAP-2's karate and jump twist as without, breakdance 29.0
+(33.0, reachable RMS 2.21 cm against 2.19). So it stays opt-in.
 
 Tried and not kept: planning a shift of the keypoint targets ahead of the frames over (smoothed over 0.1-0.3 s, in up
 to 3 passes) gave G1's walk time scales of 21-38 instead of 23 at 1.2-3 times the cost, and HOAP-2's breakdance
