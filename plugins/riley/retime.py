@@ -93,7 +93,7 @@ def retarget_feasible(retarget_at: Callable[[float], RobotTrajectory], rounds: i
         else:  # max_scale itself failed
             break
     if traj.report.get("feasible") is not False:
-        if beyond:
+        if beyond is not None:
             traj, scale = _descend(retarget_at, traj, beyond[0], scale, tries)
         traj, scale = _refine(retarget_at, traj, scale, tries, refine)
         traj, bracket = _bisect(retarget_at, traj, scale, tries, bisect)
@@ -103,7 +103,7 @@ def retarget_feasible(retarget_at: Callable[[float], RobotTrajectory], rounds: i
     if not (isinstance(need, float) and math.isfinite(need)):
         why = "no time scale helps (a pose needs more than the torque limit even held still)"
     elif scale >= max_scale and round_up(need) > max_scale:
-        why = f"the output retargeted at the largest time scale, {max_scale:g}, fails too" if beyond is None else (
+        why = f"the output retargeted at the largest time scale, {max_scale:g}, fails" if beyond is None else (
             f"the try at {beyond[0]:g} needs {beyond[1]:.1f}, beyond the largest time scale, {max_scale:g}, and the "
             f"output retargeted at {max_scale:g} fails too")
     else:  # the rounds ran out

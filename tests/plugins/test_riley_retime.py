@@ -44,6 +44,14 @@ def test_a_need_beyond_the_largest_time_scale_is_tried_at_it_and_refused_where_t
     assert RileyConfig(time_scale=MAX_TIME_SCALE).time_scale == MAX_TIME_SCALE
 
 
+def test_a_need_that_reaches_the_largest_scale_exactly_and_fails_there_is_refused_naming_it() -> None:
+    needs = {1.0: 60.0, 60.0: 100.0, 100.0: 130.0}
+    found, tried = _search(lambda s: needs[s], bisect=2)
+    assert tried == [1.0, 60.0, 100.0] and found.report["feasible"] is False
+    assert found.report["notes"] == ["time_scale = 0 found no feasible time scale: the output retargeted at the "
+                                     "largest time scale, 100, fails; the last try, at 100, needs 130.0"]
+
+
 def _breakdance_like(scale: float) -> float:
     """The breakdance's shape: the try at 1 needs 101.4 (a one-frame jump); slower retargets need 34.0 for torque or
     0.98 of their scale (the velocity bound's margin), whichever is more, so 34.0 and up pass."""
