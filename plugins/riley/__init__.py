@@ -196,6 +196,10 @@ class RileyConfig:
     only as far as the pose holds the held soles as well as the pose they left; 0: off. "auto" (the default):
     robot.toml ``[retarget] relief_held_search``, else 0; no robot sets it (with 5 G1's karate is found at 71.6, skate
     0.40 mm/frame, but its jump twist at 53.7 instead of 34.9: :mod:`plugins.riley.torque`)."""
+    relief_held_tolerance: float = 2e-4
+    """[m] The held line search's tolerance in the torque relief's re-solves (``relief_held_search``): a re-solve's
+    step may leave a held sole up to this far from its pin without being shrunk (never further than that or than the
+    step's start). The default is the IK's own, :data:`pipeline.robot.ik.held_search.TOLERANCE`."""
     stance_speed: float = 0.35
     """[m/s] A foot is in stance while its heel-toe centre moves slower than this horizontally ..."""
     stance_height: float = 0.06
@@ -217,7 +221,8 @@ class RileyConfig:
         check_ranges(self, at_least_one=("iterations",), positive=("stance_speed", "stance_height"),
                      nonnegative=("foot_weight", "swing_foot_weight", "pelvis_orientation_weight", "smoothness",
                                   "damping", "velocity_limit", "twist_weight", "acceleration", "held_line_search",
-                                  "acceleration_limit", "touchdown_time", "limb_reach", "flight_tilt"))
+                                  "acceleration_limit", "touchdown_time", "limb_reach", "flight_tilt",
+                                  "relief_held_tolerance"))
         if self.trunk_lean_share != "auto" and not (isinstance(self.trunk_lean_share, float | int)
                                                     and 0 <= self.trunk_lean_share <= 1):
             raise option_error("trunk_lean_share", self.trunk_lean_share, 'must be between 0 and 1 or "auto"')
@@ -363,7 +368,8 @@ class RileyRetargeter(Retargeter):
         ik.set_floor_corners([(len(point_kps), corners), (len(point_kps) + 1, corners)])  # soles never sink
         relief = TorqueRelief(ik, robot.effort_limits, margin=robot_option(robot, "torque_margin", cfg.torque_margin,
                                                                           feasibility.TORQUE_MARGIN),
-                              held_line_search=_whole(robot, "relief_held_search", cfg.relief_held_search)) \
+                              held_line_search=_whole(robot, "relief_held_search", cfg.relief_held_search),
+                              held_tolerance=cfg.relief_held_tolerance) \
             if cfg.torque_relief == "on" else None
         pin_tolerance = robot_option(robot, "pin_tolerance", cfg.pin_tolerance) if cfg.lock_stance else 0.0
         pins = PinRepair(ik, len(point_kps), pin_tolerance) if pin_tolerance > 0 else None

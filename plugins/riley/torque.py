@@ -32,7 +32,9 @@ the held-row line search (:mod:`pipeline.robot.ik.held_search`, ``IKConfig.held_
 taken only as far as its pose holds the held soles no worse than the pose it left (corrected back onto them where
 needed). The relief's steps are large (the static-torque rows pull the centre of mass over the stance sole); the
 passes' linearised pins do not hold their pose in G1's wide karate stance, whose held soles the re-solves took up to
-2.3 m off their pins at the time scale found. With 5 (347f94d, ``docs/results/relief_held_search_347f94d.md``): G1
+2.3 m off their pins at the time scale found. ``held_tolerance`` (riley's ``relief_held_tolerance``) replaces the
+line search's :data:`pipeline.robot.ik.held_search.TOLERANCE` in them where given. With 5 (347f94d,
+``docs/results/relief_held_search_347f94d.md``): G1
 karate at 90.9 has no re-solve that takes a held sole off (41 did, by up to 1 m), found at 71.6 (89.0), skate 0.40
 mm/frame (9.2), reachable RMS 4.59 cm (5.46; target 4.55); but G1's jump twist is found at 53.7 (34.9; reachable RMS
 4.71 cm against 4.548: the held soles leave the relief less room) and G1's breakdance search stops at its first try
@@ -46,6 +48,7 @@ stretch kept frames over all the same.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import TYPE_CHECKING
 
@@ -75,7 +78,7 @@ class TorqueRelief:
     last ``set_floor_corners``."""
 
     def __init__(self, ik: FrameIK, effort_limit: Limit, rounds: int = ROUNDS, iterations: int = ITERATIONS,
-                 margin: float | None = None, held_line_search: int = 0) -> None:
+                 margin: float | None = None, held_line_search: int = 0, held_tolerance: float | None = None) -> None:
         from pipeline.robot import feasibility
         from pipeline.robot.ik import IKConfig, IKProblem
         from pipeline.robot.ik.compiled_active_set import WIDEN
@@ -99,6 +102,8 @@ class TorqueRelief:
                 self._widened.append((factor, box, IKProblem(ik.kin, [*ik.tasks, self.task], [box, *unbounded])))
         self.config = IKConfig(iterations=iterations, release_bounds=ik.config.release_bounds,
                                active_set=ik.config.active_set, held_line_search=held_line_search)
+        if held_tolerance is not None:
+            self.config = dataclasses.replace(self.config, held_tolerance=held_tolerance)
         self.rounds = rounds
         self.relieved: list[int] = []
         """The frames solved again."""
