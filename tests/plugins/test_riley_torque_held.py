@@ -100,10 +100,15 @@ def test_with_the_line_search_the_reliefs_re_solves_keep_held_soles_held(
 
 
 def test_relief_held_search_is_a_whole_number_or_auto() -> None:
+    from pipeline.robot.ik.held_search import TOLERANCE as IK_TOLERANCE
+
     assert RileyConfig().relief_held_search == "auto"
     for bad in (-1, 2.5, True, "yes"):
         with pytest.raises(ConfigError, match="relief_held_search"):
             RileyConfig(relief_held_search=bad)  # type: ignore[arg-type]
+    assert RileyConfig().relief_held_tolerance == IK_TOLERANCE == TOLERANCE  # the IK's own unless given
+    with pytest.raises(ConfigError, match="relief_held_tolerance"):
+        RileyConfig(relief_held_tolerance=-0.1)
 
 
 def test_auto_reads_robot_toml(runs: tuple[RobotTrajectory, Run, Run], tmp_path: Any,
