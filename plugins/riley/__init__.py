@@ -196,10 +196,11 @@ class RileyConfig:
     only as far as the pose holds the held soles as well as the pose they left; 0: off. "auto" (the default):
     robot.toml ``[retarget] relief_held_search``, else 0; no robot sets it (with 5 G1's karate is found at 71.6, skate
     0.40 mm/frame, but its jump twist at 53.7 instead of 34.9: :mod:`plugins.riley.torque`)."""
-    relief_held_tolerance: float = 2e-4
+    relief_held_tolerance: float | Literal["auto"] = "auto"
     """[m] The held line search's tolerance in the torque relief's re-solves (``relief_held_search``): a re-solve's
     step may leave a held sole up to this far from its pin without being shrunk (never further than that or than the
-    step's start). The default is the IK's own, :data:`pipeline.robot.ik.held_search.TOLERANCE`."""
+    step's start). "auto" (the default): robot.toml ``[retarget] relief_held_tolerance``, else the IK's own,
+    :data:`pipeline.robot.ik.held_search.TOLERANCE`."""
     stance_speed: float = 0.35
     """[m/s] A foot is in stance while its heel-toe centre moves slower than this horizontally ..."""
     stance_height: float = 0.06
@@ -221,8 +222,7 @@ class RileyConfig:
         check_ranges(self, at_least_one=("iterations",), positive=("stance_speed", "stance_height"),
                      nonnegative=("foot_weight", "swing_foot_weight", "pelvis_orientation_weight", "smoothness",
                                   "damping", "velocity_limit", "twist_weight", "acceleration", "held_line_search",
-                                  "acceleration_limit", "touchdown_time", "limb_reach", "flight_tilt",
-                                  "relief_held_tolerance"))
+                                  "acceleration_limit", "touchdown_time", "limb_reach", "flight_tilt"))
         if self.trunk_lean_share != "auto" and not (isinstance(self.trunk_lean_share, float | int)
                                                     and 0 <= self.trunk_lean_share <= 1):
             raise option_error("trunk_lean_share", self.trunk_lean_share, 'must be between 0 and 1 or "auto"')
@@ -243,7 +243,7 @@ class RileyConfig:
                                                       and self.relief_held_search >= 0):
             raise option_error("relief_held_search", self.relief_held_search,
                                'must be a whole number >= 0 (0: off) or "auto" (robot.toml\'s [retarget])')
-        for key in ("liftoff_time", "pin_tolerance"):
+        for key in ("liftoff_time", "pin_tolerance", "relief_held_tolerance"):
             value = getattr(self, key)
             if value != "auto" and not (isinstance(value, float | int) and 0 <= value < math.inf):
                 raise option_error(key, value, 'must be a number >= 0 (0: off) or "auto" (robot.toml\'s [retarget])')
@@ -295,7 +295,7 @@ class RileyRetargeter(Retargeter):
         """The retargeted trajectory at ``config.time_scale`` and the step that renders its plot and video (run
         once, for the output kept: a ``time_scale = 0`` search solves several times)."""
         from pipeline.robot import feasibility
-        from pipeline.robot.ik import FrameIK, FrameIKConfig, FrameTargets
+        from pipeline.robot.ik import FrameIK, FrameIKConfig, FrameTargets, held_search
 
         cfg = self.config
         start = time.perf_counter()
@@ -369,7 +369,8 @@ class RileyRetargeter(Retargeter):
         relief = TorqueRelief(ik, robot.effort_limits, margin=robot_option(robot, "torque_margin", cfg.torque_margin,
                                                                           feasibility.TORQUE_MARGIN),
                               held_line_search=_whole(robot, "relief_held_search", cfg.relief_held_search),
-                              held_tolerance=cfg.relief_held_tolerance) \
+                              held_tolerance=robot_option(robot, "relief_held_tolerance", cfg.relief_held_tolerance,
+                                                          held_search.TOLERANCE)) \
             if cfg.torque_relief == "on" else None
         pin_tolerance = robot_option(robot, "pin_tolerance", cfg.pin_tolerance) if cfg.lock_stance else 0.0
         pins = PinRepair(ik, len(point_kps), pin_tolerance) if pin_tolerance > 0 else None

@@ -18,7 +18,7 @@ from pipeline.errors import ConfigError, DataError
 from pipeline.robot import load_robot
 from pipeline.robot.ik.tasks import FramePosition
 from pipeline.stages import StageContext
-from plugins.riley import RileyConfig, RileyRetargeter
+from plugins.riley import RileyConfig, RileyRetargeter, robot_option
 from plugins.riley.torque import TorqueRelief
 
 from ..conftest import clip
@@ -106,7 +106,8 @@ def test_relief_held_search_is_a_whole_number_or_auto() -> None:
     for bad in (-1, 2.5, True, "yes"):
         with pytest.raises(ConfigError, match="relief_held_search"):
             RileyConfig(relief_held_search=bad)  # type: ignore[arg-type]
-    assert RileyConfig().relief_held_tolerance == IK_TOLERANCE == TOLERANCE  # the IK's own unless given
+    assert RileyConfig().relief_held_tolerance == "auto"
+    assert robot_option(load_robot("hoap2"), "relief_held_tolerance", "auto", IK_TOLERANCE) == IK_TOLERANCE == TOLERANCE
     with pytest.raises(ConfigError, match="relief_held_tolerance"):
         RileyConfig(relief_held_tolerance=-0.1)
 
