@@ -6,20 +6,20 @@ accelerations, hence torques, change (on a breakdance stretch the need went from
 search retargets at 1, then at the reported need rounded up to 0.1, until the output passes (at most ``rounds``
 runs) or no retiming helps (``inf``). The report's ``time_scale_search`` lists every try.
 
-A need beyond the option's largest time scale (:data:`MAX_TIME_SCALE`, ``max_scale``) does not end the search: the
-next try is at ``max_scale`` itself, since a need is that of one output and a slower retarget may need far less
-(HOAP-2's breakdance with ``trunk_limit_iterations = 4``: the try at 1 needs 101.4, from a torque relief re-solve's
-one-frame 4.2 rad jump, where retargets at 30.1-33.7 pass). Only where ``max_scale`` fails too (or needs ``inf``) is
-the output refused: the last try, ``feasible`` False, a note naming the need and the largest scale. Where it passes,
-its own need says little (at 100 the breakdance's output needs 98.0: the velocity bound's margin, the output kept
-behind the human at that speed), and the failing try's need was off the line too, so the search goes down inside
-the bracket ``[lo, max_scale]`` (``lo`` the failing try) with up to :data:`DESCENT` more tries: at the bracket's
-midpoint, and after a failing try at its own need rounded up (the rule the search began with, where that is inside
-the bracket), ending where such a try passes; then ``refine`` and the bisection below go on from the lowest pass.
-The tries stay few, as each is a full retarget of the clip: the try at ``max_scale`` takes the place of the stop
-(``rounds`` bounds it with the first tries), the descent adds at most :data:`DESCENT`, where bisecting ``[1, 100]``
-alone would take about ten to come within 0.1 of a need near 30, and the bisection's budget is as before; a clip
-whose needs stay within ``max_scale`` makes the same tries as before (no descent).
+A need beyond the option's largest time scale (:data:`MAX_TIME_SCALE`, ``max_scale``) does not end the search: the next
+try is at ``max_scale`` itself, since a need is that of one output and a slower retarget may need far less (HOAP-2's
+breakdance with ``trunk_limit_iterations = 4``: the try at 1 needs 101.4, from a torque relief re-solve's one-frame 4.2
+rad jump, where retargets at 29.0, 30.1 and 33.7 pass). Only where ``max_scale`` fails too (or needs ``inf``) is the
+output refused: the last try, ``feasible`` False, a note naming the need and the largest scale. Where it passes, its own
+need says little (at 100 the breakdance's output needs 98.0: the velocity bound's margin, the output kept behind the
+human at that speed), and the failing try's need was off the line too, so the search goes down inside the bracket ``[lo,
+max_scale]`` (``lo`` the failing try) with up to :data:`DESCENT` more tries: at the bracket's midpoint, and after a
+failing try at its own need rounded up (the rule the search began with, where that is inside the bracket), ending where
+such a try passes; then ``refine`` and the bisection below go on from the lowest pass. The tries stay few, as each is a
+full retarget of the clip: the try at ``max_scale`` takes the place of the stop (``rounds`` bounds it with the first
+tries), the descent adds at most :data:`DESCENT`, where bisecting ``[1, 100]`` alone would take about ten to come within
+0.1 of a need near 30, and the bisection's budget is as before; a clip whose needs stay within ``max_scale`` makes the
+same tries as before (no descent).
 
 The output that passes often needs far less than the scale it was made at (G1's jump twist: found at 63.0, needing
 39.5 there), since the first try's need is that of an output the velocity bound kept behind the human. With
@@ -30,13 +30,15 @@ Then, with ``bisect`` > 0, the search narrows the bracket between the largest fa
 passing one (``lo``) and that passing scale (``hi``) towards :data:`TOLERANCE`: up to ``bisect`` more tries, each on the
 0.1 grid strictly inside the bracket, at the false-position estimate of where the output's need meets its scale (``need
 − scale`` is > 0 at ``lo`` and ≤ 0 at ``hi``), or at the midpoint where ``lo`` is the try at 1 (whose need is off the
-line the slower retargets' needs lie on, see above: HOAP-2's jump twist needs 12.9 at 1 but 7.0 at 6.9 and 12.6 at
-12.9), where the last try did not halve the bracket or where a need is not a finite number, so the bracket about halves
-at least every second try. A passing try becomes ``hi`` (its output kept), a failing one ``lo``. What it guarantees: the
-output returned is the lowest-scale passing one among all tries, and ``time_scale_bracket`` gives ``[lo, hi]`` with
-``lo`` a scale that failed (``None`` where ``hi`` is 1 or no try below it failed); ``hi − lo`` ≤ 0.1 only where the
-tries sufficed. Feasibility need not be monotonic in the scale (each scale is a new retarget), so a scale below ``lo``
-may pass too; the search does not claim otherwise, and ``time_scale_search`` lists every try in order.
+line the slower retargets' needs lie on, see above: HOAP-2's jump twist needs 12.9 at 1 but 7.0 at 6.9 and 12.6 at 12.9)
+or a try whose need is beyond ``max_scale`` (a one-frame jump's, off the line too: the breakdance above needs 108.9 at
+28.0, where 29.0 passes), where the last try did not halve the bracket or where a need is not a finite number, so the
+bracket about halves at least every second try. A passing try becomes ``hi`` (its output kept), a failing one ``lo``.
+What it guarantees: the output returned is the lowest-scale passing one among all tries, and ``time_scale_bracket``
+gives ``[lo, hi]`` with ``lo`` a scale that failed (``None`` where ``hi`` is 1 or no try below it failed); ``hi − lo`` ≤
+0.1 only where the tries sufficed. Feasibility need not be monotonic in the scale (each scale is a new retarget), so a
+scale below ``lo`` may pass too; the search does not claim otherwise, and ``time_scale_search`` lists every try in
+order.
 """
 
 from __future__ import annotations
@@ -96,7 +98,7 @@ def retarget_feasible(retarget_at: Callable[[float], RobotTrajectory], rounds: i
         if beyond is not None:
             traj, scale = _descend(retarget_at, traj, beyond[0], scale, tries)
         traj, scale = _refine(retarget_at, traj, scale, tries, refine)
-        traj, bracket = _bisect(retarget_at, traj, scale, tries, bisect)
+        traj, bracket = _bisect(retarget_at, traj, scale, tries, bisect, max_scale)
         return dataclasses.replace(traj, report={**traj.report, "time_scale_search": tries,
                                                  "time_scale_bracket": bracket})
     notes = list(traj.report.get("notes", []))
@@ -162,9 +164,11 @@ def _descend(retarget_at: Callable[[float], RobotTrajectory], passed: RobotTraje
 
 
 def _bisect(retarget_at: Callable[[float], RobotTrajectory], passed: RobotTrajectory, hi: float,
-            tries: list[dict[str, object]], budget: int) -> tuple[RobotTrajectory, list[float | None]]:
+            tries: list[dict[str, object]], budget: int,
+            max_scale: float = MAX_TIME_SCALE) -> tuple[RobotTrajectory, list[float | None]]:
     """The lowest passing output after up to ``budget`` tries inside the bracket of ``tries`` below ``passed`` (made
-    at ``hi``, the lowest passing scale tried), and the bracket ``[lo, hi]`` at the end (module docstring)."""
+    at ``hi``, the lowest passing scale tried), and the bracket ``[lo, hi]`` at the end (module docstring; a ``lo``
+    whose need is beyond ``max_scale`` is off the line, as the try at 1 is)."""
     failed = [float(str(t["time_scale"])) for t in tries if t["feasible"] is False and float(str(t["time_scale"])) < hi]
     if not failed:
         return passed, [None, hi]
@@ -176,7 +180,8 @@ def _bisect(retarget_at: Callable[[float], RobotTrajectory], passed: RobotTrajec
         if not inside:
             break
         guess = (lo + hi) / 2
-        if halved and lo > 1.0 and f_lo is not None and f_hi is not None and f_lo > 0 >= f_hi:
+        if halved and lo > 1.0 and f_lo is not None and f_hi is not None and f_lo > 0 >= f_hi \
+                and round_up(lo + f_lo) <= max_scale:
             guess = lo + f_lo * (hi - lo) / (f_lo - f_hi)
         scale = min(inside, key=lambda s: (abs(s - round_up(guess)), s))
         traj = _tried(retarget_at, scale, tries)

@@ -74,6 +74,22 @@ def test_a_first_need_beyond_the_largest_scale_that_passes_there_goes_down_to_th
     assert not any(n.startswith("time_scale = 0 found no") for n in found.report["notes"])
 
 
+def test_a_failing_try_whose_need_is_beyond_the_largest_scale_is_bisected_at_the_midpoint() -> None:
+    """The breakdance's search with trunk_limit_iterations = 4 (docs/results/time_scale_beyond_max_995dffb.md): 25.8
+    fails needing 28.0, 28.0 fails needing 108.9 (a jump, off the line), 29.0 and up pass. False position from 28.0's
+    need would land next to the pass at 50.5; the bisection halves instead (39.3, then 33.7)."""
+    def needs(scale: float) -> float:
+        if scale == 1.0:
+            return 101.4
+        if scale == 28.0:
+            return 108.9
+        return 0.98 * scale if scale >= 29.0 else (28.0 if scale < 28.0 else scale + 0.5)
+
+    found, tried = _search(needs, bisect=2)
+    assert tried == [1.0, 100.0, 50.5, 25.8, 28.0, 39.3, 33.7]
+    assert found.report["time_scale_bracket"] == [28.0, 33.7] and found.rate == pytest.approx(100.0 / 33.7)
+
+
 def _beyond_then_linear(scale: float) -> float:
     """The try at 1 needs 101.4, slower retargets need 0.3 of their scale + 24.0, so 34.3 and up pass (grid; 34.2
     needs 34.26)."""
