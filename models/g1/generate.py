@@ -381,6 +381,8 @@ plot_joints = ["right_hip_pitch_joint", "right_knee_joint", "right_ankle_pitch_j
 
 [retarget]                     # read by the riley retargeter
 posture_joints = [{", ".join(f'"{j}"' for j in posture)}]
+relief_held_search = 5         # riley: relief re-solves hold the soles (docs/results/relief_held_search_347f94d.md)
+relief_held_tolerance = 0.2    # [m] a relief step may leave a held sole this far off (2e-4: jump twist 53.7, not 34.9)
 [retarget.targets]  # HOAP-2's targets x leg length / 0.20 m (hip-knee-ankle {leg:.4f} m)
 keypoint_rms_m = {REFERENCE_TARGETS["keypoint_rms_m"] * scale:.4f}
 penetration_max_mm = {REFERENCE_TARGETS["penetration_max_mm"] * scale:.1f}

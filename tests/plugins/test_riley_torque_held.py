@@ -1,8 +1,9 @@
 """Riley's ``relief_held_search`` (plugins/riley/torque.py, issues #25, #19): the torque relief's re-solves run with
 the held-row line search, so a re-solve never takes a held sole further from its pin than the frame's own solve left
-it. A real window of the karate clip on G1 (frames 4600-4700 at time scale 90.9, near the scale its search finds):
-the relief solves 21-27 of its frames again; without the line search 11 of those re-solves take a held sole 1 mm and
-more off (up to 232 mm), with it none does."""
+it, or than ``relief_held_tolerance``. A real window of the karate clip on G1 (frames 4600-4700 at time scale 90.9,
+near the scale its search finds): the relief solves 21-27 of its frames again; without the line search 11 of those
+re-solves take a held sole 1 mm and more off (up to 232 mm), with it (2e-4 m tolerance) none does, and with G1's
+defaults (robot.toml: 5, 0.2 m) none ends one further than 0.2 m (125 mm at most)."""
 
 from __future__ import annotations
 
@@ -64,33 +65,37 @@ def _retarget(monkeypatch: pytest.MonkeyPatch, motion: Motion, robot: str = "g1"
     return traj, np.array(log, dtype=float).reshape(-1, 3)
 
 
+Runs = tuple[RobotTrajectory, Run, Run, Run]
+
+
 @pytest.fixture(scope="module")
-def runs() -> tuple[RobotTrajectory, Run, Run]:
-    """The window without the relief, with it (``relief_held_search`` 0), with it and the line search (5)."""
+def runs() -> Runs:
+    """The window without the relief; with it (``relief_held_search`` 0); with it and the line search (5, tolerance
+    2e-4 m); at G1's defaults ("auto": robot.toml's 5 and 0.2 m)."""
     motion = _window()
     with pytest.MonkeyPatch.context() as mp:
         ctx = StageContext(robot_name="g1", show_progress=False)
         plain = RileyRetargeter(RileyConfig(plot=False, time_scale=90.9, torque_relief="off")).retarget(motion, ctx)
-        return plain, _retarget(mp, motion, relief_held_search=0), _retarget(mp, motion, relief_held_search=5)
+        return (plain, _retarget(mp, motion, relief_held_search=0),
+                _retarget(mp, motion, relief_held_search=5, relief_held_tolerance=TOLERANCE), _retarget(mp, motion))
 
 
-def _worsened(log: np.ndarray) -> np.ndarray:
-    """Per re-solved frame: how much further than before (or than the tolerance) its held soles end from their pins."""
-    return log[:, 2] - np.maximum(log[:, 1], TOLERANCE)
+def _worsened(log: np.ndarray, tolerance: float = TOLERANCE) -> np.ndarray:
+    """Per re-solved frame: how much further than before (or than ``tolerance``) its held soles end from their pins."""
+    return log[:, 2] - np.maximum(log[:, 1], tolerance)
 
 
-def test_without_the_line_search_the_reliefs_re_solves_let_held_soles_go(
-        runs: tuple[RobotTrajectory, Run, Run]) -> None:
-    plain, (relieved, log), _ = runs
+def test_without_the_line_search_the_reliefs_re_solves_let_held_soles_go(runs: Runs) -> None:
+    plain, (relieved, log), _, _ = runs
     assert plain.report["held_soles"]["max_off_mm"] < 1.0  # the frames' own solves hold them here
     assert len(log) == relieved.report["torque_relief"]["frames"] > 10
     assert (_worsened(log) > 1e-3).sum() >= 5 and _worsened(log).max() > 0.1  # measured 11 frames, 232 mm
+    assert _worsened(log, 0.2).max() > 0.0  # further than G1's tolerance too
     assert relieved.report["held_soles"]["max_off_mm"] > 100.0  # measured 251 mm
 
 
-def test_with_the_line_search_the_reliefs_re_solves_keep_held_soles_held(
-        runs: tuple[RobotTrajectory, Run, Run]) -> None:
-    _, _, (relieved, log) = runs
+def test_with_the_line_search_the_reliefs_re_solves_keep_held_soles_held(runs: Runs) -> None:
+    _, _, (relieved, log), _ = runs
     report = relieved.report
     assert len(log) == report["torque_relief"]["frames"] > 10
     assert _worsened(log).max() <= 1e-6  # measured 0: no re-solve moves a held sole off
@@ -112,17 +117,22 @@ def test_relief_held_search_is_a_whole_number_or_auto() -> None:
         RileyConfig(relief_held_tolerance=-0.1)
 
 
-def test_auto_reads_robot_toml(runs: tuple[RobotTrajectory, Run, Run], tmp_path: Any,
-                               monkeypatch: pytest.MonkeyPatch) -> None:
-    """"auto" (the default) is robot.toml [retarget] relief_held_search, else 0 (no bundled robot sets it: on G1 the
-    jump twist is found at 53.7 with 5, 34.9 without; docs/results/relief_held_search_347f94d.md); a value that is
-    not a whole number is one DataError naming the file."""
-    _, (off, _), (on, _) = runs
-    motion = _window()
-    stated = edited_robot_folder(tmp_path / "five", "g1", "[retarget] ", "[retarget]\nrelief_held_search = 5\n# ")
-    auto, _ = _retarget(monkeypatch, motion, robot=str(stated))
-    assert np.array_equal(auto.joint_pos, on.joint_pos) and not np.array_equal(auto.joint_pos, off.joint_pos)
-    assert "relief_held_search" not in load_robot("g1").description.extra.get("retarget", {})
-    bad = edited_robot_folder(tmp_path / "bad", "g1", "[retarget] ", "[retarget]\nrelief_held_search = 2.5\n# ")
+def test_g1s_defaults_bound_the_reliefs_re_solves_by_its_tolerance(runs: Runs) -> None:
+    """G1's robot.toml [retarget] states relief_held_search = 5 and relief_held_tolerance = 0.2 ("auto" reads them;
+    HOAP-2 states neither): a re-solve may leave a held sole up to 0.2 m off, never further (with 2e-4 m G1's jump
+    twist is found at 53.7 instead of 34.9; docs/results/relief_held_search_347f94d.md)."""
+    _, (plain, _), _, (relieved, log) = runs
+    g1, hoap2 = load_robot("g1"), load_robot("hoap2")
+    assert robot_option(g1, "relief_held_search", "auto") == 5
+    assert robot_option(g1, "relief_held_tolerance", "auto") == 0.2
+    assert robot_option(hoap2, "relief_held_search", "auto") == 0
+    assert len(log) == relieved.report["torque_relief"]["frames"] > 10
+    assert _worsened(log, 0.2).max() <= 1e-6 and _worsened(log).max() > 1e-3  # measured up to 125 mm
+    assert relieved.report["held_soles"]["max_off_mm"] < 200.0  # measured 131 mm (251 without the line search)
+    assert not np.array_equal(relieved.joint_pos, plain.joint_pos)
+
+
+def test_a_robot_tomls_value_must_be_a_whole_number(tmp_path: Any, monkeypatch: pytest.MonkeyPatch) -> None:
+    bad = edited_robot_folder(tmp_path, "g1", "relief_held_search = 5 ", "relief_held_search = 2.5 ")
     with pytest.raises(DataError, match=r"robot.toml: \[retarget\] relief_held_search = 2.5 must be a whole number"):
-        _retarget(monkeypatch, motion, robot=str(bad))
+        _retarget(monkeypatch, _window(), robot=str(bad))
