@@ -75,7 +75,7 @@ def test_a_first_need_beyond_the_largest_scale_that_passes_there_goes_down_to_th
 
 
 def test_a_failing_try_whose_need_is_beyond_the_largest_scale_is_bisected_at_the_midpoint() -> None:
-    """The breakdance's search with trunk_limit_iterations = 4 (docs/results/time_scale_beyond_max_995dffb.md): 25.8
+    """The breakdance's search with trunk_limit_iterations = 4 (docs/results/time_scale_beyond_max_7eec8df.md): 25.8
     fails needing 28.0, 28.0 fails needing 108.9 (a jump, off the line), 29.0 and up pass. False position from 28.0's
     need would land next to the pass at 50.5; the bisection halves instead (39.3, then 33.7)."""
     def needs(scale: float) -> float:
