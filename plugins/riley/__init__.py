@@ -194,8 +194,8 @@ class RileyConfig:
     """[1] ``held_line_search`` for the torque relief's re-solves only (:class:`plugins.riley.torque.TorqueRelief`;
     the frame's own solve keeps ``held_line_search``): their large steps towards the static-torque rows are taken
     only as far as the pose holds the held soles as well as the pose they left; 0: off. "auto" (the default):
-    robot.toml ``[retarget] relief_held_search``, else 0; no robot sets it (with 5 G1's karate is found at 71.6, skate
-    0.40 mm/frame, but its jump twist at 53.7 instead of 34.9: :mod:`plugins.riley.torque`)."""
+    robot.toml ``[retarget] relief_held_search``, else 0. G1 states 5 (with ``relief_held_tolerance = 0.2``: its karate
+    found at 71.6 instead of 89.0, both targets met; :mod:`plugins.riley.torque`), HOAP-2 none."""
     relief_held_tolerance: float | Literal["auto"] = "auto"
     """[m] The held line search's tolerance in the torque relief's re-solves (``relief_held_search``): a re-solve's
     step may leave a held sole up to this far from its pin without being shrunk (never further than that or than the

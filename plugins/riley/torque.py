@@ -33,13 +33,13 @@ taken only as far as its pose holds the held soles no worse than the pose it lef
 needed). The relief's steps are large (the static-torque rows pull the centre of mass over the stance sole); the
 passes' linearised pins do not hold their pose in G1's wide karate stance, whose held soles the re-solves took up to
 2.3 m off their pins at the time scale found. ``held_tolerance`` (riley's ``relief_held_tolerance``) replaces the
-line search's :data:`pipeline.robot.ik.held_search.TOLERANCE` in them where given. With 5 (347f94d,
-``docs/results/relief_held_search_347f94d.md``): G1
-karate at 90.9 has no re-solve that takes a held sole off (41 did, by up to 1 m), found at 71.6 (89.0), skate 0.40
-mm/frame (9.2), reachable RMS 4.59 cm (5.46; target 4.55); but G1's jump twist is found at 53.7 (34.9; reachable RMS
-4.71 cm against 4.548: the held soles leave the relief less room) and G1's breakdance search stops at its first try
-(4 frames still over with the soles held: ``inf``); HOAP-2's karate and jump twist as without, breakdance 29.0
-(33.0, reachable RMS 2.21 cm against 2.19). So it stays opt-in.
+line search's :data:`pipeline.robot.ik.held_search.TOLERANCE` in them where given: a step may then leave a held sole
+up to that far off (or as far as at its start), never further. G1's robot.toml states 5 and 0.2 m
+(``docs/results/relief_held_search_347f94d.md``): its karate is found at 71.6 (89.0), reachable RMS 4.32 cm (5.46;
+target 4.55), skate 0.62 mm/frame (9.2), its breakdance passes at 93.4 (refused at 68.9; reachable RMS 8.43 -> 8.89
+cm), its five other clips as without. With 2e-4 m the karate's re-solves move no held sole off (41 did, by up to 1
+m) but the jump twist is found at 53.7 (34.9): a few relief steps there take a sole 0.1-0.2 m off within the solve;
+holding them, frame 623's right ankle roll needs 57.8 N·m by inverse dynamics at 34.9. HOAP-2 states neither.
 
 Tried and not kept: planning a shift of the keypoint targets ahead of the frames over (smoothed over 0.1-0.3 s, in up
 to 3 passes) gave G1's walk time scales of 21-38 instead of 23 at 1.2-3 times the cost, and HOAP-2's breakdance
