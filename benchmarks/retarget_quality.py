@@ -38,9 +38,9 @@ found / reachable RMS at it, ``retarget_quality_hoap2_3455309.jsonl``): PiG walk
 **2.178** (33.0 / 2.192), basketball 3.0 / 0.661, squat 1.0 / 0.733 (0.740), BVH walk 2.8 / 0.614; G1 leaves it off
 (with it its jump twist is found at 49.8, 4.695 cm). The breakdance's flight error is not the velocity bound's nor
 the iterations' at its scale (docs/results/breakdance_flight_3455309.md). With 4 (ec97156) the breakdance's try at 1
-needs 101.4 (a torque-relief jump) and the search stops, refused. Since 0ffcca7 HOAP-2's robot.toml sets none (its
-29 % on the karate retarget cost issue #24's 3x): the defaults give 6dfe972's rows again (``trunk_limit_iterations=6``
-the 3455309 ones).
+needs 101.4 (a torque-relief jump) and the search stopped, refused (since 7eec8df it tries 100 and finds 33.7).
+Since 0ffcca7 HOAP-2's robot.toml sets none (its 29 % on the karate retarget cost issue #24's 3x): the defaults give
+6dfe972's rows again (``trunk_limit_iterations=6`` the 3455309 ones).
 
     python -m benchmarks.retarget_quality [CLIP ...] [robot_name=g1] [OPTION=VALUE ...]
 

@@ -110,8 +110,8 @@ class RileyConfig:
     squat's waist at the limit 11.0 -> 10.1 % of frames, artefact share 10.4 -> 9.4 %, unseen variants 59/60 -> 60/60,
     for 29 % more CPU on the karate clip at time scale 1, where the waist starts 32 % of the frames at a limit
     (issue #24's 3x lost), and its jump twist found at 9.3 (9.1); 4: +18 %, but the breakdance's try at 1 then needs
-    101.4, past the search's 100, and the search gives up. On G1 with 6 the jump twist is found at 49.8, reachable
-    RMS 4.695 cm (34.9, 4.548 without; docs/results/squat2x_waist_limit_3455309.md)."""
+    101.4, past the search's 100 (the search then tries 100 and finds 33.7, 7eec8df). On G1 with 6 the jump twist
+    is found at 49.8, reachable RMS 4.695 cm (34.9, 4.548 without; docs/results/squat2x_waist_limit_3455309.md)."""
     smoothness: float = 1e-3
     """[1] Weight of the pull towards the previous frame's configuration (smooth in time)."""
     damping: float = 1e-2

@@ -57,7 +57,8 @@ if TYPE_CHECKING:
     from pipeline.robot.model import Robot
 
 ROUNDS = 4
-"""Retargets at most this many times."""
+"""Tries of the search's main loop (at 1, at each need, at the largest scale); ``refine``, the bisection and the
+descent from a pass at the largest scale add theirs (the report lists every try)."""
 MAX_TIME_SCALE = 100.0
 """The largest ``time_scale`` riley accepts (:class:`plugins.riley.RileyConfig`): a need beyond it is tried at it."""
 DESCENT = 3

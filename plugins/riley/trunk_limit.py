@@ -26,7 +26,8 @@ scale 1 (the waist at a limit at the start of 32 % of its frames) 6 steps there 
 (cheap) change nothing. With 4, HOAP-2's breakdance retargeted at time scale 1 (the search's first try) has a 4.2 rad
 jump of a shoulder in one frame from the torque relief's re-solve (:mod:`plugins.riley.torque`, not bounded in
 velocity; its largest jump at 1 is 1.4 rad with 6, 1.1 without), needs 101.4, beyond
-:data:`plugins.riley.retime.MAX_TIME_SCALE`, and the search ends there, refused; with 6 or without it needs 33.7.
+:data:`plugins.riley.retime.MAX_TIME_SCALE`, and the search ended there, refused, until it learnt to try that largest
+scale (7eec8df: found at 33.7, passes); with 6 or without it needs 33.7.
 riley's ``trunk_limit_iterations`` is "auto" (robot.toml ``[retarget] trunk_limit_iterations``, else off). Neither
 bundled robot sets it: HOAP-2 set :data:`ITERATIONS` for a while (3455309-this change), but the 29 % it costs on the
 karate clip took the retarget under issue #24's 3x (2.52x against 3.08x), and its jump twist is found at 9.3 / 1.348
