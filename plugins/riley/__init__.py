@@ -246,7 +246,8 @@ class RileyConfig:
         for key in ("liftoff_time", "pin_tolerance", "relief_held_tolerance"):
             value = getattr(self, key)
             if value != "auto" and not (isinstance(value, float | int) and 0 <= value < math.inf):
-                raise option_error(key, value, 'must be a number >= 0 (0: off) or "auto" (robot.toml\'s [retarget])')
+                off = "" if key == "relief_held_tolerance" else " (0: off)"
+                raise option_error(key, value, f'must be a number >= 0{off} or "auto" (robot.toml\'s [retarget])')
         if not (math.isfinite(self.time_scale) and (0.1 <= self.time_scale <= 100.0 or self.time_scale == 0)):
             raise option_error("time_scale", self.time_scale, "must be between 0.1 and 100 (1 plays the clip at its "
                                "own speed, 2 twice as slow), or 0 to search a feasible one")
