@@ -376,6 +376,11 @@ right_shoulder_yaw_joint = 0
 right_elbow_joint = 0.37          # 1.2 rad of flexion, as HOAP-2's -1.2 (G1: 0 is a right angle, pi/2 straight)
 
 [tasks.squat]
+xi_gain = 5.0  # [1/s] the squat executor's null-space pull (xi_gain = "auto" reads it; robots that state none get 0):
+               # G1's arms barely move its CoM, so they lie in the squat task's null space; in its 23-feature space
+               # (every joint the clip moves) the minimum-||y_dot|| solution of eq. 5.7 is the minimum-norm one and
+               # leaves them (0.29 of the human's range); eq. 5.8's null-space term, the dissertation's own, towards
+               # the demonstration's posture at the same depth moves them as the human's (0.69; models/g1/README.md)
 plot_joints = ["right_hip_pitch_joint", "right_knee_joint", "right_ankle_pitch_joint", "waist_pitch_joint",
                "right_shoulder_pitch_joint", "right_elbow_joint"]
 
