@@ -110,6 +110,9 @@ def test_a_warmup_does_every_part_and_writes_nothing_into_the_batch(local_batch:
     assert tree(local_batch.out_dir) == before
 
 
+BACKEND_KEYS = ("backend", "backend_fallback")
+
+
 def test_the_plot_rehearsal_draws_into_memory_and_writes_nothing(tmp_path: Path, monkeypatch) -> None:
     """The warm-up's plot part draws a small figure and saves it into memory: no file anywhere (the working folder
     and the temporary folder stay as they were), no figure left open, no Matplotlib setting changed but the back
@@ -119,16 +122,18 @@ def test_the_plot_rehearsal_draws_into_memory_and_writes_nothing(tmp_path: Path,
     import matplotlib
     import matplotlib.pyplot as plt
 
-    monkeypatch.chdir(tmp_path)
-    temp = Path(tempfile.gettempdir())
-    before_temp = sorted(p.name for p in temp.iterdir())
-    settings = {k: v for k, v in matplotlib.rcParams.items() if k != "backend"}
+    work, temp = tmp_path / "work", tmp_path / "tmp"
+    work.mkdir()
+    temp.mkdir()
+    monkeypatch.chdir(work)
+    # selecting Agg sets both (matplotlib.use turns the fallback off); the features plot selects it the same way
+    monkeypatch.setenv("TMPDIR", str(temp))
+    monkeypatch.setattr(tempfile, "tempdir", str(temp))  # this test's own temporary folder, not the machine's
+    settings = {k: v for k, v in matplotlib.rcParams.items() if k not in BACKEND_KEYS}
     rehearse_plot()
-    assert list(tmp_path.iterdir()) == [] and plt.get_fignums() == []
-    assert sorted(p.name for p in temp.iterdir() if p.name.startswith("synergy-")) == sorted(
-        n for n in before_temp if n.startswith("synergy-"))
+    assert list(work.iterdir()) == [] and list(temp.iterdir()) == [] and plt.get_fignums() == []
     assert matplotlib.get_backend().lower() == "agg"
-    assert {k: v for k, v in matplotlib.rcParams.items() if k != "backend"} == settings
+    assert {k: v for k, v in matplotlib.rcParams.items() if k not in BACKEND_KEYS} == settings
 
 
 def test_a_failing_warmup_is_recorded_and_the_step_reports_the_error(local_batch: BatchResult,
