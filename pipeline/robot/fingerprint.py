@@ -4,15 +4,18 @@ does.
 A stage's result depends on its robot's ``robot.toml`` (limits, targets, defaults such as riley's
 ``trunk_lean_share`` or the squat's ``xi_gain``) and on its MJCF. Naming the robot alone in the config hash let
 ``--resume`` (and a batch's reuse of a clip) keep results made with an older robot.toml. The fingerprint covers the
-``robot.toml``, every ``*.xml`` beside it, and every existing file those XML files name in a ``file="..."``
+``robot.toml``, the ``mjcf`` and ``scene`` files it names (wherever they lie), every ``*.xml`` beside it, and every
+existing file those XML files name in a ``file="..."``
 attribute (includes, meshes, textures: relative to the XML's folder, or to its ``meshdir`` / ``texturedir``),
-followed once each. Other files in the robot's folder (README, licence, sources, generators) do not enter it.
+followed once each. Other files in the robot's folder (README, licence, sources, generators, and data such as
+HOAP-2's shipped ``punch_policy/``, which a stage reads as its input, not as the robot) do not enter it.
 """
 
 from __future__ import annotations
 
 import hashlib
 import re
+import tomllib
 from pathlib import Path
 
 from pipeline.robot.description import find_robot
@@ -22,12 +25,17 @@ _DIRS = re.compile(r'\b(?:meshdir|texturedir|assetdir)\s*=\s*"([^"]+)"')
 
 
 def robot_files(name_or_path: str | Path) -> list[Path]:
-    """The files the fingerprint covers, in the order hashed: robot.toml, then the XML files (sorted) and what they
-    name, depth first."""
+    """The files the fingerprint covers, in the order hashed: robot.toml, its ``mjcf`` and ``scene``, then the XML
+    files beside it (sorted), each followed by what it names, depth first."""
     toml = find_robot(name_or_path)
     files: list[Path] = [toml]
     seen = {toml.resolve()}
-    pending = sorted(toml.parent.glob("*.xml"))
+    try:
+        named_by_toml = tomllib.loads(toml.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        named_by_toml = {}  # the robot's own loader reports a bad robot.toml; the fingerprint then covers its bytes
+    declared = [toml.parent / str(named_by_toml[k]) for k in ("mjcf", "scene") if isinstance(named_by_toml.get(k), str)]
+    pending = [*declared, *sorted(toml.parent.glob("*.xml"))]
     while pending:
         path = pending.pop(0)
         real = path.resolve()

@@ -69,3 +69,19 @@ def test_resume_reruns_stages_after_the_robot_toml_changes(tmp_path):
     toml.write_text(toml.read_text() + "\n# a limit retuned by the user\n")
     edited = Runner(_config(tmp_path, robot), resume=True).run()
     assert [s.skipped for s in edited.stages] == [False, False]
+
+
+def test_fingerprint_follows_the_mjcf_and_scene_robot_toml_names_in_a_subfolder(tmp_path):
+    folder = tmp_path / "kid"
+    shutil.copytree(REPO / "models" / "kid", folder)
+    (folder / "mjcf").mkdir()
+    for name in ("kid.xml", "scene.xml"):
+        (folder / name).rename(folder / "mjcf" / name)
+    toml = folder / "robot.toml"
+    toml.write_text(toml.read_text().replace('mjcf = "kid.xml"', 'mjcf = "mjcf/kid.xml"', 1)
+                    .replace('scene = "scene.xml"', 'scene = "mjcf/scene.xml"', 1))
+    assert {"mjcf/kid.xml", "mjcf/scene.xml"} <= {p.relative_to(folder).as_posix() for p in robot_files(folder)}
+    base = robot_fingerprint(folder)
+    xml = folder / "mjcf" / "kid.xml"
+    xml.write_text(xml.read_text() + "\n<!-- edited -->\n")
+    assert robot_fingerprint(folder) != base
