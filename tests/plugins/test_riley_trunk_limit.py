@@ -9,7 +9,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from pipeline.errors import ConfigError
+from pipeline.errors import ConfigError, SynergyError
 from pipeline.robot import load_robot
 from pipeline.stages import StageContext
 from plugins.riley import RileyConfig, RileyRetargeter, robot_option
@@ -102,3 +102,14 @@ def test_the_2x_squats_waist_leaves_its_limit_sooner(robot):
     assert not (after & ~before).any()  # the stretches at the limit only shrink: the joint leaves it sooner
     share = [r["joint_limit_human"][robot.joint_names[trunk[0]]] for r in reports]
     assert share[1]["at_limit"] < share[0]["at_limit"]
+
+
+@pytest.mark.parametrize("bad", ["2.5", "-1"])
+def test_a_bad_count_in_robot_toml_is_one_error_naming_the_file_and_key(tmp_path, bad):
+    folder = edited_robot_folder(tmp_path, "hoap2", "[retarget] ", f"[retarget]\ntrunk_limit_iterations = {bad}\n# ")
+    motion = ingest(clip("addbiomech_subject4_squats1.trc"))
+    motion = dataclasses.replace(motion, markers=motion.markers[:5], valid=motion.valid[:5])
+    with pytest.raises(SynergyError, match=r"robot\.toml.*trunk_limit_iterations") as err:
+        RileyRetargeter(RileyConfig(plot=False)).retarget(
+            motion, StageContext(robot_name=str(folder), show_progress=False))
+    assert "\n" not in str(err.value)
