@@ -24,10 +24,10 @@ shoulders). The absolute keypoint error is what the IK minimised: every artefact
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 
+from plugins.riley.lazy_kernel import LazyKernel
 from plugins.riley.reach import Chain
 from plugins.riley.scaling import TREE
 
@@ -59,21 +59,8 @@ class LimbReach:
         if reached is None or not len(self.ends):
             return points
         out = np.array(points)
-        _compiled()(out, reached, self.ends, self.roots, self.reach[t], self.share)
+        _KERNEL(out, reached, self.ends, self.roots, self.reach[t], self.share)
         return out
-
-
-_KERNEL: list[Any] = []
-
-
-def _compiled() -> Any:
-    """:func:`_adjust` compiled by numba, on first use (plugin discovery, which imports this module, loads no
-    numba: tests/test_cli_startup.py)."""
-    if not _KERNEL:
-        from numba import njit
-
-        _KERNEL.append(njit(cache=True)(_adjust))
-    return _KERNEL[0]
 
 
 def _adjust(out: np.ndarray, reached: np.ndarray, ends: np.ndarray, roots: np.ndarray, reach: np.ndarray,
@@ -89,3 +76,7 @@ def _adjust(out: np.ndarray, reached: np.ndarray, ends: np.ndarray, roots: np.nd
         out[k, 0] = reached[r, 0] + ox * scale
         out[k, 1] = reached[r, 1] + oy * scale
         out[k, 2] = reached[r, 2] + oz * scale
+
+
+_KERNEL = LazyKernel(_adjust)
+""":func:`_adjust` compiled on its first call (:mod:`plugins.riley.lazy_kernel`)."""

@@ -31,10 +31,11 @@ found 9-11 % slower) and G1's leaves it at 0.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from plugins.riley.lazy_kernel import LazyKernel
 from plugins.riley.reach import LIMIT_TOL
 
 if TYPE_CHECKING:
@@ -82,7 +83,7 @@ class TrunkLean:
         if key == 0:
             return rotation_weights
         idx, low, high = self._sets[key]
-        if not _compiled()(q, idx, low, high):
+        if not _KERNEL(q, idx, low, high):
             return rotation_weights
         out = np.array(rotation_weights, dtype=float)
         total = out[self.pelvis] + out[self.pelvis + 1]
@@ -95,19 +96,6 @@ class TrunkLean:
         return {"share": self.share, "frames": self.frames}
 
 
-_KERNEL: list[Any] = []
-
-
-def _compiled() -> Any:
-    """:func:`_at_limit` compiled by numba, on first use (plugin discovery and a batch's main process, which import
-    this module, load no numba: tests/test_cli_startup.py, tests/batch/test_batch_startup.py)."""
-    if not _KERNEL:
-        from numba import njit
-
-        _KERNEL.append(njit(cache=True)(_at_limit))
-    return _KERNEL[0]
-
-
 def _at_limit(q: np.ndarray, idx: np.ndarray, low: np.ndarray, high: np.ndarray) -> bool:  # pragma: no cover
     """Whether ``q[idx[k]] <= low[k]`` or ``>= high[k]`` for some k (``(q[idx] <= low).any() or (q[idx] >= high).any()``
     in one pass, without its temporaries; nan is at no limit, as there; issue #24: the numpy form was about 3 % of
@@ -117,3 +105,7 @@ def _at_limit(q: np.ndarray, idx: np.ndarray, low: np.ndarray, high: np.ndarray)
         if v <= low[k] or v >= high[k]:
             return True
     return False
+
+
+_KERNEL = LazyKernel(_at_limit)
+""":func:`_at_limit` compiled on its first call (:mod:`plugins.riley.lazy_kernel`)."""
