@@ -36,6 +36,7 @@ from pipeline.option_checks import check_ranges
 from pipeline.stages import MarkerSetDraft, Retargeter, StageContext
 from pipeline.video_options import check_video_options
 from plugins.riley.dropouts import fill_dropouts, ranges
+from plugins.riley.feet import LOCKS as STANCE_LOCKS
 from plugins.riley.feet import StanceConfig, detect_stance, heading_of, sole_targets, stance_floor
 from plugins.riley.limb_reach import LimbReach
 from plugins.riley.limits import human_and_world_angles
@@ -201,6 +202,15 @@ class RileyConfig:
     step may leave a held sole up to this far from its pin without being shrunk (never further than that or than the
     step's start). "auto" (the default): robot.toml ``[retarget] relief_held_tolerance``, else the IK's own,
     :data:`pipeline.robot.ik.held_search.TOLERANCE`."""
+    stance_lock: str = "start"
+    """Where a stance's sole is pinned (:mod:`plugins.riley.feet`): "start", where the stance began, or "median",
+    the median over the stance of where the scaled ankle puts the sole (led onto it before touchdown). Measured with
+    the time-scale search at 3ffe099 (time scale found / reachable RMS cm, start -> median): HOAP-2 karate 7.4 / 1.426
+    -> 7.5 / 1.318, PiG walk 3.2 / 1.065 -> 3.1 / 1.010, basketball 3.0 / 0.661 -> 2.9 / 0.638, BVH walk 2.8 / 0.614
+    -> 2.7 / 0.602, but jump twist 9.1 / 1.316 -> 11.0 / 1.336, breakdance 33.0 / 2.192 -> 32.3 / 2.252 and squat
+    1.0 / 0.740 -> 1.2 / 0.662 (its static torque need at 1.0 rises 0.95 -> 1.16); G1 karate 71.6 / 4.32 -> 74.2 /
+    3.69, breakdance 93.4 / 8.89 -> 87.7 / 8.49, jump twist 34.9 / 4.548 -> 40.8 / 4.701 (over its 4.55 target).
+    Hence opt-in: better keypoints on long knee-bending stances, slower or worse on jumps and the squat."""
     stance_speed: float = 0.35
     """[m/s] A foot is in stance while its heel-toe centre moves slower than this horizontally ..."""
     stance_height: float = 0.06
@@ -251,6 +261,8 @@ class RileyConfig:
         if not (math.isfinite(self.time_scale) and (0.1 <= self.time_scale <= 100.0 or self.time_scale == 0)):
             raise option_error("time_scale", self.time_scale, "must be between 0.1 and 100 (1 plays the clip at its "
                                "own speed, 2 twice as slow), or 0 to search a feasible one")
+        if self.stance_lock not in STANCE_LOCKS:
+            raise option_error("stance_lock", self.stance_lock, f"must be one of {', '.join(STANCE_LOCKS)}")
         if self.active_set not in ("passes", "exact"):
             raise option_error("active_set", self.active_set, "must be one of passes, exact")
         if self.torque_relief not in RELIEF_MODES:
@@ -344,7 +356,8 @@ class RileyRetargeter(Retargeter):
             p_s, r_s = robot.frame_placement(robot.keypoint_frame(f"{side}_foot"), q_stand)
             offset = r_s.T @ (p_s - p_a)
             soles.append(sole_targets(targets[f"{side}_ankle"], heading_of(human[f"{side}_heel"],
-                                      human[f"{side}_toe"]), stance[i], offset, stance_cfg.blend))
+                                      human[f"{side}_toe"]), stance[i], offset, stance_cfg.blend,
+                                      cfg.stance_lock))
 
         point_kps = [k for k in POINT_WEIGHTS if k in targets]
         weights = np.array([cfg.weights.get(k, POINT_WEIGHTS[k]) for k in point_kps])

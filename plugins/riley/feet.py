@@ -4,10 +4,16 @@ A foot is in stance when its centre (mean of heel and toe) moves slower than ``s
 lowest marker is within ``height`` [m] of the clip's floor (:func:`stance_floor`: where the stance feet
 rest); runs shorter than ``min_frames`` are dropped and swing gaps as short are closed.
 
-In stance the robot's sole target is locked where the stance began, on the ground (z = 0), flat, with
-the human foot's heading at that instant. In swing the target follows the scaled ankle, carried to
-the sole by the robot's own ankle-to-sole offset, never below the ground; after lift-off it blends
-from the locked pose to the swing target over ``blend`` frames.
+In stance the robot's sole target is locked on the ground (z = 0), flat: with ``lock = "start"`` where the
+stance began, with the human foot's heading at that instant; with ``lock = "median"`` at the median over the
+stance of where the scaled ankle puts the sole, and the median heading. The scaled ankle is the chain of the
+robot's segment lengths along the human's directions from the scaled pelvis (:mod:`.scaling`), so while the
+human's foot rests and the knee bends it moves (the thigh and shank ratios differ): locked at the stance's first
+frame the pin is right for that frame only, and the whole leg, the pelvis with it, is pulled off its targets for
+the rest of the stance. In swing the target follows the scaled ankle, carried to the sole by the robot's own
+ankle-to-sole offset, never below the ground; after lift-off it blends from the locked pose to the swing target
+over ``blend`` frames, and with ``lock = "median"`` it blends onto the locked pose over the ``blend`` swing frames
+before touchdown (the start lock is where the swing target arrives; the median one is not).
 """
 
 from __future__ import annotations
@@ -66,9 +72,16 @@ def stance_floor(heels: list[np.ndarray], toes: list[np.ndarray], rate: float, s
     return float(np.median(rest)) if rest.size else guess
 
 
+LOCKS = ("start", "median")
+"""Where a stance's pin is (the module docstring)."""
+
+
 def sole_targets(ankle: np.ndarray, heading: np.ndarray, stance: np.ndarray, ankle_to_sole: np.ndarray,
-                 blend: int) -> tuple[np.ndarray, np.ndarray]:
-    """Sole positions (T, 3) and rotations (T, 3, 3) from scaled ankle targets and foot headings."""
+                 blend: int, lock: str = "start") -> tuple[np.ndarray, np.ndarray]:
+    """Sole positions (T, 3) and rotations (T, 3, 3) from scaled ankle targets and foot headings, each stance
+    pinned by ``lock`` (:data:`LOCKS`)."""
+    if lock not in LOCKS:
+        raise ValueError(f"lock must be one of {', '.join(LOCKS)}, got {lock!r}")
     rot = yaw_rotation(heading)
     pos = ankle + rot @ ankle_to_sole
     pos[:, 2] = np.maximum(pos[:, 2], 0.0)
@@ -82,15 +95,26 @@ def sole_targets(ankle: np.ndarray, heading: np.ndarray, stance: np.ndarray, ank
         start = t
         while t < n and stance[t]:
             t += 1
-        lock_p = np.array([pos[start, 0], pos[start, 1], 0.0])
+        if lock == "start":
+            lock_p, lock_h = np.array([pos[start, 0], pos[start, 1], 0.0]), float(heading[start])
+            out_rot[start:t] = rot[start]
+        else:
+            lock_p = np.array([np.median(pos[start:t, 0]), np.median(pos[start:t, 1]), 0.0])
+            lock_h = float(np.median(heading[start:t]))
+            out_rot[start:t] = yaw_rotation(lock_h)
+            for k in range(start - 1, max(-1, start - blend - 1), -1):  # touchdown: onto the locked pose
+                if stance[k]:
+                    break
+                a = (start - k) / (blend + 1)  # the swing target's share
+                out_pos[k] = a * out_pos[k] + (1 - a) * lock_p
+                out_rot[k] = yaw_rotation(a * heading[k] + (1 - a) * lock_h)
         out_pos[start:t] = lock_p
-        out_rot[start:t] = rot[start]
         for k in range(t, min(n, t + blend)):  # lift-off: blend from the locked pose to the swing target
             if stance[k]:
                 break
             a = (k - t + 1) / (blend + 1)
             out_pos[k] = (1 - a) * lock_p + a * pos[k]
-            out_rot[k] = yaw_rotation((1 - a) * heading[start] + a * heading[k])
+            out_rot[k] = yaw_rotation((1 - a) * lock_h + a * heading[k])
     return out_pos, out_rot
 
 
