@@ -115,6 +115,13 @@ class StagePlugin(ABC):
         return ()
 
     @classmethod
+    def reads(cls, options: Any, robot: str) -> tuple[Path, ...]:
+        """Files outside its input artifacts that this plugin reads with ``options`` on ``robot`` (a robot name or
+        folder), e.g. data shipped beside a robot.toml; () for none. The runner hashes them with the stage's inputs,
+        so ``--resume`` and a batch's reuse rerun the stage when one changes (or appears or goes)."""
+        return ()
+
+    @classmethod
     def config_fields(cls) -> list[dataclasses.Field[Any]]:
         return list(dataclasses.fields(cls.Config))
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -85,6 +86,18 @@ class PunchExecutor(Executor):
     input_required = True
     Config = PunchExecutorConfig
     config: PunchExecutorConfig
+
+    @classmethod
+    def reads(cls, options: PunchExecutorConfig, robot: str) -> tuple[Path, ...]:
+        """With ``shipped_policy``, the files of the robot's shipped policy folder (a retrained policy put there
+        reruns the stage on ``--resume``); else none."""
+        if not options.shipped_policy:
+            return ()
+        from pipeline.robot.description import find_robot
+        from plugins.punch.shipped import FOLDER
+
+        folder = find_robot(robot).parent / FOLDER
+        return tuple(sorted(p for p in folder.iterdir() if p.is_file())) if folder.is_dir() else (folder / "meta.json",)
 
     def execute(self, item: RobotTrajectory | Policy | FeatureSpace | None, ctx: StageContext) -> Rollout:
         if not isinstance(item, Policy) or item.task != TASK:
