@@ -13,10 +13,13 @@ which has no trunk yaw, it shows whether a keypoint's miss is the missing yaw or
 ``base_acceleration_m_s2`` gives the floating base's acceleration (second differences of its position
 times rate², max and 99th percentile) of the first retarget and at the found scale, beside the human's pelvis scaled
 by the root ratio (:func:`human_pelvis_acceleration`, at the same rates): a retarget need not be smoother than the
-human, but should not be rougher. The first retarget is at ``time_scale = 1`` (riley's default
-``torque_relief = "search"``: the relief is off there, on in the search, which runs even where the first retarget
-needs ``inf``; ``needed_in_search``, ``static_torque_margin_at_scale`` and ``torque_relief_at_scale`` are the
-search's); ``torque_relief=on`` turns it on there too, ``torque_relief=off`` off in both.
+human, but should not be rougher. ``sole_pose`` (and ``sole_pose_at_scale``) say how the held soles sit in the
+human's stance frames, which the centre's skate and the lowest corner do not see (:func:`sole_pose_summary`): the
+corner slip (rotation included) and per sole the tilt from the floor ([p99, max] degrees). The first retarget is
+at ``time_scale = 1`` (riley's default ``torque_relief = "search"``: the relief is off there, on in the search,
+which runs even where the first retarget needs ``inf``; ``needed_in_search``, ``static_torque_margin_at_scale`` and
+``torque_relief_at_scale`` are the search's); ``torque_relief=on`` turns it on there too, ``torque_relief=off`` off
+in both.
 
 Figures (HOAP-2, ``docs/results/retarget_quality_hoap2_*.jsonl``; reachable RMS at the time scale found, cm):
 e6ca2b4 PiG walk 1.07, karate 1.53, jump twist 2.29, breakdance 4.24, basketball 0.66, squat 1.20, BVH walk 0.61;
@@ -88,6 +91,7 @@ def audit(name: str, robot_name: str = "hoap2", **cfg: Any) -> dict[str, Any]:
         "marker_set": rep["marker_set"], "keypoint_rms_cm": round(rep["keypoint_rms_m"] * 100, 3),
         "reachable_rms_cm": (round(rep["reach"]["reachable_rms_m"] * 100, 3) if "reach" in rep else None),
         "skate_mean_mm": round(rep["foot_skate_mean_mm"], 3), "penetration_max_mm": round(rep["penetration_max_mm"], 3),
+        "sole_pose": sole_pose_summary(rep),
         "limit_violations": rep["joint_limit_violations"],
         "frames_at_a_limit": round(rep["frames_at_a_limit_share"], 3),
         "joints_at_limit": {f"{k} ({rep['joint_limit_side'][k]})": round(v, 3)
@@ -125,10 +129,23 @@ def audit(name: str, robot_name: str = "hoap2", **cfg: Any) -> dict[str, Any]:
                 "penetration_at_scale_mm": round(found.report["penetration_max_mm"], 3),
                 "violations_at_scale": found.report["joint_limit_violations"],
                 "skate_at_scale_mm": round(found.report["foot_skate_mean_mm"], 3),
+                "sole_pose_at_scale": sole_pose_summary(found.report),
                 "base_acceleration_at_scale_m_s2": {
                     "robot": base_acceleration(found),
                     "human_pelvis_scaled": human_pelvis_acceleration(motion, found.report, found.rate)}})
     return row
+
+
+def sole_pose_summary(report: Mapping[str, Any]) -> dict[str, Any]:
+    """The held soles' pose in the human's stance frames (:mod:`plugins.riley.quality`): the corner slip's mean and
+    max [mm/frame] and, per sole, the tilt's 99th percentile and max [deg] over every stance frame, then with the
+    touchdown leads left out (``after_lead``)."""
+    tilt = report["stance_tilt_deg"]
+    return {"corner_slip_mean_mm": round(report["corner_slip_mean_mm"], 3),
+            "corner_slip_max_mm": round(report["corner_slip_max_mm"], 2),
+            "stance_tilt_deg": {side: [round(t["p99"], 2), round(t["max"], 2)] for side, t in tilt.items()},
+            "stance_tilt_after_lead_deg": {side: [round(t["p99_after_lead"], 2), round(t["max_after_lead"], 2)]
+                                           for side, t in tilt.items() if "p99_after_lead" in t}}
 
 
 def _cm(value: float | None) -> float | None:

@@ -30,8 +30,11 @@ inside the robot's range or unknown, and that joint; a joint at a limit because 
 the robot can, or because the robot's upstream joints cannot follow the human's (``upstream_beyond``: HOAP-2's trunk
 cannot lean sideways), is a real limit, not a miss), the preflight passed at the reported time scale. ``lim`` is the
 share of the joint most often at a limit (beside it), ``hum`` the share of its frames at the limit where the human is
-beyond it, ``any`` the frames with any joint at a limit (the issue's "joint at a position limit" column). The
-summary counts the rows meeting every target and, per target, the rows missing it.
+beyond it, ``any`` the frames with any joint at a limit (the issue's "joint at a position limit" column).
+``slip`` is the held soles' corner slip (mm/frame, rotation included: the largest horizontal motion of a sole corner
+between consecutive stance frames, beside ``skate``, the centre's), ``tilt`` the larger sole's 99th percentile of its
+tilt from the floor over the human's stance frames (degrees, touchdown leads included; :mod:`plugins.riley.quality`);
+neither is a target. The summary counts the rows meeting every target and, per target, the rows missing it.
 
     python -m benchmarks.retarget_unseen [frames=1500] [only=SUBSTRING] [json=1] [limb_reach=SHARE]
         [trunk_lean_share=SHARE] [trunk_limit_iterations=N]
@@ -334,6 +337,9 @@ def evaluate(motion: Motion, marker_set: str, limb_reach: float | None = None,
                                      for k, v in rep["reach"].get("reachable_rms_m_without", {}).items()},
         "class_frames": rep["reach"].get("class_frames"),
         "skate_mm": rep["foot_skate_mean_mm"], "penetration_mm": rep["penetration_max_mm"],
+        "corner_slip_mm": rep["corner_slip_mean_mm"], "corner_slip_max_mm": rep["corner_slip_max_mm"],
+        "stance_tilt_deg": rep["stance_tilt_deg"],
+        "tilt_p99_deg": max(t["p99"] for t in rep["stance_tilt_deg"].values()),
         "violations": rep["joint_limit_violations"], "limit_joint": top[0], "limit_share": top[1],
         "frames_at_a_limit": rep["frames_at_a_limit_share"],
         "limit_human_beyond": human.get(top[0], {}).get("human_beyond", float("nan")),
@@ -379,7 +385,7 @@ def table_row(row: dict[str, Any]) -> str:
         extra = f" unrebuilt {row['dropouts_unrebuilt']} invalid {row['keypoints_invalid']}"
     return (f"{row['variant']:<44} {row['frames']:5d} {row['marker_set'][:18]:<18} {row['rms_cm']:5.2f} "
             f"{row['reachable_rms_cm']:5.2f} {row['reachable_rms_e6ca2b4_cm']:5.2f} {row['skate_mm']:5.2f} "
-            f"{row['penetration_mm']:5.2f} "
+            f"{row['penetration_mm']:5.2f} {row['corner_slip_mm']:5.2f} {row['tilt_p99_deg']:4.0f} "
             f"{row['violations']:3d} {row['frames_at_a_limit']:4.0%} {row['limit_share']:4.0%} "
             f"{row['limit_joint'][:16]:<16} {row['limit_human_beyond']:4.0%} {row['artefact_share']:4.0%} "
             f"{row['artefact_joint'][:16]:<16} "
@@ -394,7 +400,7 @@ def main(args: list[str]) -> None:
           f"beyond it in > {LIMIT_SHARE_TARGET:.0%} of frames, preflight passed at the time scale found", flush=True)
     if not as_json:
         print(f"{'variant':<44} {'T':>5} {'marker set':<18} {'RMS':>5} {'reach':>5} {'e6ca':>5} {'skate':>5} "
-              f"{'pen':>5} "
+              f"{'pen':>5} {'slip':>5} {'tilt':>4} "
               f"{'vio':>3} {'any':>4} {'lim':>4} {'joint at limit':<16} {'hum':>4} {'art':>4} {'artefact joint':<16} "
               f"{'floor':>6} {'ts':>4} verdict", flush=True)
     rows = []

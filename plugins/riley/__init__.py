@@ -513,7 +513,9 @@ class RileyRetargeter(Retargeter):
                                 chains=chs, keypoint_targets=tgt, keypoint_positions=reached,
                                 targets=robot_targets(robot), velocity_limit=vmax, human_angles=human,
                                 trunk=(lambda: trunk_model(robot, point_kps, chs)) if extra.get("feasible") else None,
-                                kinematics=Kinematics(robot, qs))
+                                kinematics=Kinematics(robot, qs),
+                                lead_frames=round(self.config.touchdown_time * motion.rate)
+                                if self.config.lock_stance else 0)
         report.update({**extra, "frames": n})
         unreachable = extra.get("time_scale_unreachable")
         if isinstance(unreachable, dict) and "note" in unreachable:
