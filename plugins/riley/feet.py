@@ -101,7 +101,7 @@ def sole_targets(ankle: np.ndarray, heading: np.ndarray, stance: np.ndarray, ank
         else:
             lock_p = np.array([np.median(pos[start:t, 0]), np.median(pos[start:t, 1]), 0.0])
             lock_h = float(np.median(heading[start:t]))
-            out_rot[start:t] = yaw_rotation(lock_h)
+            out_rot[start:t] = yaw_rotation(np.asarray(lock_h))
             for k in range(start - 1, max(-1, start - blend - 1), -1):  # touchdown: onto the locked pose
                 if stance[k]:
                     break
