@@ -12,8 +12,10 @@ human's foot rests and the knee bends it moves (the thigh and shank ratios diffe
 frame the pin is right for that frame only, and the whole leg, the pelvis with it, is pulled off its targets for
 the rest of the stance. In swing the target follows the scaled ankle, carried to the sole by the robot's own
 ankle-to-sole offset, never below the ground; after lift-off it blends from the locked pose to the swing target
-over ``blend`` frames, and with ``lock = "median"`` it blends onto the locked pose over the ``blend`` swing frames
-before touchdown (the start lock is where the swing target arrives; the median one is not).
+over ``blend`` frames, and with ``lock = "median"`` its position on the floor and its heading blend onto the locked
+pose over the ``blend`` swing frames before touchdown (fewer where the swing is shorter; its height stays the swing
+target's, so the lead adds no frame held on the floor): the start lock is where the swing target arrives, the median
+one is not.
 """
 
 from __future__ import annotations
@@ -37,7 +39,8 @@ class StanceConfig:
     min_frames: int = 4
     """[frames] stance runs shorter than this are dropped, and swing gaps as short are closed."""
     blend: int = 12
-    """[frames] after lift-off the sole target blends from the locked pose to the swing target over this many."""
+    """[frames] after lift-off the sole target blends from the locked pose to the swing target over this many (and,
+    with the median lock, before touchdown from the swing target onto the locked pose: :func:`sole_targets`)."""
 
 
 def detect_stance(heel: np.ndarray, toe: np.ndarray, rate: float, floor: float,
@@ -86,6 +89,7 @@ def sole_targets(ankle: np.ndarray, heading: np.ndarray, stance: np.ndarray, ank
     pos = ankle + rot @ ankle_to_sole
     pos[:, 2] = np.maximum(pos[:, 2], 0.0)
     out_pos, out_rot = pos.copy(), rot.copy()
+    out_h = np.array(heading, dtype=float)  # the target's heading as blended so far ("median": its touchdown leads)
     n = len(stance)
     t = 0
     while t < n:
@@ -102,18 +106,22 @@ def sole_targets(ankle: np.ndarray, heading: np.ndarray, stance: np.ndarray, ank
             lock_p = np.array([np.median(pos[start:t, 0]), np.median(pos[start:t, 1]), 0.0])
             lock_h = float(np.median(heading[start:t]))
             out_rot[start:t] = yaw_rotation(np.asarray(lock_h))
-            for k in range(start - 1, max(-1, start - blend - 1), -1):  # touchdown: onto the locked pose
-                if stance[k]:
-                    break
-                a = (start - k) / (blend + 1)  # the swing target's share
-                out_pos[k] = a * out_pos[k] + (1 - a) * lock_p
-                out_rot[k] = yaw_rotation(a * heading[k] + (1 - a) * lock_h)
+            out_h[start:t] = lock_h
+            lead = 0  # touchdown: onto the locked pose over the swing frames before it (at most blend)
+            while lead < min(blend, start) and not stance[start - lead - 1]:
+                lead += 1
+            for k in range(start - lead, start):
+                a = (start - k) / (lead + 1)  # the swing target's share (as blended after the last lift-off)
+                out_pos[k, :2] = a * out_pos[k, :2] + (1 - a) * lock_p[:2]  # its height stays the swing target's
+                out_h[k] = a * out_h[k] + (1 - a) * lock_h
+                out_rot[k] = yaw_rotation(np.asarray(out_h[k]))
         out_pos[start:t] = lock_p
         for k in range(t, min(n, t + blend)):  # lift-off: blend from the locked pose to the swing target
             if stance[k]:
                 break
             a = (k - t + 1) / (blend + 1)
             out_pos[k] = (1 - a) * lock_p + a * pos[k]
+            out_h[k] = (1 - a) * lock_h + a * heading[k]
             out_rot[k] = yaw_rotation((1 - a) * lock_h + a * heading[k])
     return out_pos, out_rot
 
