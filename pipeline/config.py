@@ -87,16 +87,22 @@ class StageConfig:
 
     def config_hash(self, settings: RunConfig) -> str:
         """The stage's identity for ``--resume`` and a batch's reuse: stage, plugin and version, options, seed,
-        source, and the robot by name and by its files' contents (:mod:`pipeline.robot.fingerprint`: an edited
-        robot.toml or MJCF is a different config)."""
+        source, the robot by name and by its files' contents (:mod:`pipeline.robot.fingerprint`: an edited
+        robot.toml or MJCF is a different config), and the files the plugin reads beyond its inputs
+        (:meth:`pipeline.stages.StagePlugin.reads`), where it names any."""
         from pipeline.robot.fingerprint import robot_fingerprint
-        from pipeline.store import canonical_json, hash_text  # NumPy: not needed to parse a config
+        from pipeline.store import canonical_json, file_sha256, hash_text  # NumPy: not needed to parse a config
 
-        return hash_text(canonical_json({
+        identity = {
             "stage": self.stage, "plugin": self.plugin.name, "version": self.plugin.version,
             "options": public_options(self.options), "robot": settings.robot, "seed": settings.seed,
             "source": self.source, "robot_files": robot_fingerprint(settings.robot),
-        }))
+        }
+        reads = self.plugin.cls.reads(self.options, settings.robot)
+        if reads:  # a plugin's files beyond its inputs (StagePlugin.reads), by name and contents
+            identity["reads"] = [[f"{p.parent.name}/{p.name}", file_sha256(p) if p.is_file() else "absent"]
+                                 for p in reads]
+        return hash_text(canonical_json(identity))
 
 
 @dataclass(frozen=True)

@@ -247,8 +247,6 @@ class Runner:
                     if producer in self._produced and kind.KIND in accepts:
                         inputs["item"] = self._produced[producer]
                         break
-        for read in sc.plugin.cls.reads(sc.options, settings.robot):
-            sources[f"reads:{read.parent.name}/{read.name}"] = file_sha256(read) if read.is_file() else "absent"
         input_hashes = {**sources, **{k: v[1] for k, v in inputs.items() if v is not None}}
         config_hash = sc.config_hash(settings)
 

@@ -117,8 +117,9 @@ class StagePlugin(ABC):
     @classmethod
     def reads(cls, options: Any, robot: str) -> tuple[Path, ...]:
         """Files outside its input artifacts that this plugin reads with ``options`` on ``robot`` (a robot name or
-        folder), e.g. data shipped beside a robot.toml; () for none. The runner hashes them with the stage's inputs,
-        so ``--resume`` and a batch's reuse rerun the stage when one changes (or appears or goes)."""
+        folder), e.g. data shipped beside a robot.toml or a user's marker-set file; () for none. Their contents enter
+        the stage's config hash (:meth:`pipeline.config.StageConfig.config_hash`), so ``--resume`` and a batch's
+        reuse of a clip rerun the stage when one changes (or appears or goes)."""
         return ()
 
     @classmethod

@@ -9,7 +9,7 @@ existing file those XML files name in a ``file="..."``
 attribute (includes, meshes, textures: relative to the XML's folder, or to its ``meshdir`` / ``texturedir``),
 followed once each. Other files in the robot's folder (README, licence, sources, generators, and data such as
 HOAP-2's shipped ``punch_policy/``, which the punch executor declares as a file it reads,
-:meth:`pipeline.stages.StagePlugin.reads`, hashed with its inputs) do not enter it.
+:meth:`pipeline.stages.StagePlugin.reads`, hashed into that stage's config hash) do not enter it.
 """
 
 from __future__ import annotations

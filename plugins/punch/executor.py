@@ -97,7 +97,9 @@ class PunchExecutor(Executor):
         from plugins.punch.shipped import FOLDER
 
         folder = find_robot(robot).parent / FOLDER
-        return tuple(sorted(p for p in folder.iterdir() if p.is_file())) if folder.is_dir() else (folder / "meta.json",)
+        if not folder.is_dir():
+            return (folder / "meta.json",)
+        return tuple(sorted(p for p in folder.iterdir() if p.is_file() and p.suffix != ".md"))  # not its README
 
     def execute(self, item: RobotTrajectory | Policy | FeatureSpace | None, ctx: StageContext) -> Rollout:
         if not isinstance(item, Policy) or item.task != TASK:

@@ -40,7 +40,7 @@ from plugins.riley.feet import LOCKS as STANCE_LOCKS
 from plugins.riley.feet import StanceConfig, detect_stance, heading_of, sole_targets, stance_floor
 from plugins.riley.limb_reach import LimbReach
 from plugins.riley.limits import human_and_world_angles
-from plugins.riley.markerset import choose_markerset, compute_keypoints, load_markerset
+from plugins.riley.markerset import choose_markerset, compute_keypoints, load_markerset, markerset_files
 from plugins.riley.pins import HeldSoles, PinRepair
 from plugins.riley.quality import TARGETS, plot_report, quality_report
 from plugins.riley.reach import FEET, Kinematics, chains
@@ -278,6 +278,12 @@ class RileyRetargeter(Retargeter):
     version = "0.1.0"
     Config = RileyConfig
     config: RileyConfig
+
+    @classmethod
+    def reads(cls, options: RileyConfig, robot: str) -> tuple[Path, ...]:
+        """The marker-set files the ``marker_set`` option reads (:func:`plugins.riley.markerset.markerset_files`): an
+        edited set reruns the retarget on ``--resume`` and in a batch."""
+        return markerset_files(options.marker_set)
 
     @classmethod
     def draft_markerset(cls, motion: Motion) -> MarkerSetDraft:

@@ -110,6 +110,15 @@ def available_markersets() -> list[str]:
     return sorted(p.stem for p in MARKERSET_DIR.glob("*.toml"))
 
 
+def markerset_files(name_or_path: str) -> tuple[Path, ...]:
+    """The files a ``marker_set`` option reads: the one it names (a path, or a shipped set by name), or with "auto"
+    every shipped set (which one fits depends on all of them)."""
+    if name_or_path == "auto":
+        return tuple(sorted(MARKERSET_DIR.glob("*.toml")))
+    path = Path(name_or_path)
+    return (path if path.is_file() else MARKERSET_DIR / f"{name_or_path}.toml",)
+
+
 def load_markerset(name_or_path: str) -> MarkerSet:
     path = Path(name_or_path)
     if not path.is_file():

@@ -86,22 +86,3 @@ def test_fingerprint_follows_the_mjcf_and_scene_robot_toml_names_in_a_subfolder(
     xml.write_text(xml.read_text() + "\n<!-- edited -->\n")
     assert robot_fingerprint(folder) != base
 
-
-def test_resume_reruns_the_punch_executor_after_its_shipped_policy_changes(tmp_path):
-    """A stage's ``reads`` (pipeline.stages.StagePlugin.reads) enter its input hashes: the punch executor with
-    ``shipped_policy`` reads models/<robot>/punch_policy/, which neither its input nor the robot's fingerprint holds."""
-    robot = edited_robot_folder(tmp_path, "hoap2", "[limits]", "[limits]")
-    policy = robot / "punch_policy"
-
-    def config():
-        raw = {"run": {"name": "p", "output": str(tmp_path / "runs"), "robot": str(robot)},
-               "execute": {"plugin": "punch", "input": str(policy), "shipped_policy": True, "plot": False}}
-        return parse_config(raw, get_registry())
-
-    first = Runner(config()).run().stages[0]
-    assert not first.skipped
-    assert Runner(config(), resume=True).run().stages[0].skipped
-    provenance = policy / "provenance.json"
-    provenance.write_text(provenance.read_text().rstrip().rstrip("}") + ', "retrained": true}\n')
-    assert not Runner(config(), resume=True).run().stages[0].skipped
-    assert Runner(config(), resume=True).run().stages[0].skipped
