@@ -193,11 +193,15 @@ def plot_report(path: Path, *, rate: float, fit_error: np.ndarray, report: dict[
     legend(axes[2], fontsize=8, loc="upper right")
     axes[2].grid(True, alpha=0.3)
     tilt = report.get("stance_tilt_deg", {})
-    slip = f", corner slip {report['corner_slip_mean_mm']:.2f}" if "corner_slip_mean_mm" in report else ""
-    tilts = "" if not tilt else ("\nstance tilt p99 / max: " + ", ".join(
-        f"{side} {tilt[side]['p99']:.0f}° / {tilt[side]['max']:.0f}°" for side in ("left", "right")))
-    fig.suptitle(f"{title}: RMS {report['keypoint_rms_m'] * 100:.2f} cm, skate {report['foot_skate_mean_mm']:.2f}"
-                 f"{slip} mm/frame, penetration {report['penetration_max_mm']:.2f} mm{tilts}")
+    soles = []  # the second line: how the held soles' corners and normals move (the first stays as wide as before)
+    if "corner_slip_mean_mm" in report:
+        soles.append(f"corner slip {report['corner_slip_mean_mm']:.2f} mm/frame")
+    if tilt:
+        soles.append("stance tilt p99 / max " + ", ".join(
+            f"{side} {tilt[side]['p99']:.0f}° / {tilt[side]['max']:.0f}°" for side in ("left", "right")))
+    second = "\n" + ", ".join(soles) if soles else ""
+    fig.suptitle(f"{title}: RMS {report['keypoint_rms_m'] * 100:.2f} cm, skate {report['foot_skate_mean_mm']:.2f} "
+                 f"mm/frame, penetration {report['penetration_max_mm']:.2f} mm{second}")
     fig.tight_layout()
     return save_figure(fig, path, dpi=90)
 

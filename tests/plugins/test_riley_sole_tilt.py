@@ -1,8 +1,8 @@
 """The quality report's held-sole pose (issues #19, #25): ``stance_tilt_deg`` (the angle between a sole's normal and
 the vertical over the human's stance frames) and ``corner_slip_*_mm`` (the largest horizontal motion of a sole's
 corners between consecutive stance frames, rotation included), beside the centre's foot skate. Constructed sole poses
-and short windows of real clips (G1's breakdance at its found time scale 93.4, where held soles flip over; HOAP-2's
-walk, where they stay flat)."""
+and short windows of real clips (G1's breakdance at its found time scale 93.4, where held soles flipped over at
+8d9fc6f; HOAP-2's walk, where they stay flat)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import pinocchio as pin
 import pytest
 
 from pipeline.control.support import sole_corners
-from pipeline.robot import load_robot
+from pipeline.robot import feasibility, load_robot
 from pipeline.stages import StageContext
 from plugins.riley import RileyConfig, RileyRetargeter
 from plugins.riley.quality import (
@@ -85,20 +85,25 @@ def test_after_lead_leaves_out_each_stances_first_frames_but_not_one_begun_at_fr
     assert out["frames"] == 8 and out["frames_after_lead"] == 5 and out["lead_frames"] == 2
 
 
-def test_g1_breakdance_soles_that_flip_over_in_stance_are_reported(tmp_path):
-    """Frames 4100-4250 of the breakdance on G1 at time scale 93.4: held soles turn past 90° in the human's stance
-    while the centre skate and penetration do not show it."""
-    traj = _retarget("cmu_85_12_breakdance_sequence.c3d", "g1", 4100, 4250, time_scale=93.4, torque_relief="on")
+def test_g1_breakdance_window_reports_the_soles_own_tilt_and_slip(tmp_path):
+    """Frames 4130-4210 of the breakdance on G1 at time scale 93.4 (both soles held in a stance wider than the legs
+    reach: where they flipped over at 8d9fc6f): the report's figures are the output soles' own, whatever the
+    retarget does there. Tilt from the trajectory's kinematics bounds the stance figures; the corners move at least
+    as much as the centre (their mean)."""
+    traj = _retarget("cmu_85_12_breakdance_sequence.c3d", "g1", 4130, 4210, time_scale=93.4)
     rep = traj.report
+    robot = load_robot("g1")
+    qs = feasibility.configurations(robot, traj.base_pos, traj.base_quat, traj.joint_pos)
     tilt = rep["stance_tilt_deg"]
     for side in ("left", "right"):
-        assert tilt[side]["max"] > 90.0 and tilt[side]["p99"] > 60.0, tilt
+        frame = robot.keypoint_frame(f"{side}_foot")
+        own = sole_tilt_deg(np.stack([robot.frame_placement(frame, q)[1] for q in qs])[None])[0]
         assert tilt[side]["frames"] > tilt[side]["frames_after_lead"] > 0  # G1's 0.1 s lead left out beside
         assert tilt[side]["lead_frames"] == round(RileyConfig().touchdown_time * 120)  # the clip's 120 Hz
+        assert own.min() - 1e-6 <= tilt[side]["p99"] <= tilt[side]["max"] <= own.max() + 1e-6
         assert tilt[side]["max_after_lead"] <= tilt[side]["max"]
-    assert rep["penetration_max_mm"] <= 2.0  # the lowest corner is on the floor all along
-    # the largest corner's motion is at least the centre's (the centre is the corners' mean), here well above it
-    assert rep["corner_slip_mean_mm"] > 1.02 * rep["foot_skate_mean_mm"] > 0
+    assert rep["penetration_max_mm"] <= 2.0
+    assert rep["corner_slip_mean_mm"] >= rep["foot_skate_mean_mm"] >= 0
     assert rep["corner_slip_max_mm"] >= rep["foot_skate_max_mm"] >= 0
     assert rep["corner_slip_max_mm"] >= rep["corner_slip_p99_mm"] >= 0
     t = np.arange(traj.n_frames)
