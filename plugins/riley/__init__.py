@@ -41,7 +41,7 @@ from plugins.riley.feet import StanceConfig, detect_stance, heading_of, sole_tar
 from plugins.riley.limb_reach import LimbReach
 from plugins.riley.limits import human_and_world_angles
 from plugins.riley.markerset import choose_markerset, compute_keypoints, load_markerset, markerset_files
-from plugins.riley.pins import HeldSoles, PinRepair
+from plugins.riley.pins import HeldSoles, PinRepair, SoleGuard
 from plugins.riley.quality import TARGETS, plot_report, quality_report
 from plugins.riley.reach import FEET, Kinematics, chains
 from plugins.riley.retime import held_still_overload, retarget_feasible
@@ -423,6 +423,7 @@ class RileyRetargeter(Retargeter):
         rot_w_all = np.repeat(rot_w[None], n, axis=0)
         rot_w_all[:, :2] = w_all[:, -2:]
         rot_w_all[~grounded.any(axis=1) & (_tilt_deg(targets) > cfg.flight_tilt), :2] = 0.0  # see flight_tilt
+        guard = SoleGuard(ik, len(point_kps), grounded) if cfg.lock_stance else None  # the soles held hard
         touchdown = TouchdownBlend(grounded, round(cfg.touchdown_time * motion.rate) if cfg.lock_stance else 0,
                                    fade=liftoff > 0)
         n_kp = len(point_kps)
@@ -443,7 +444,7 @@ class RileyRetargeter(Retargeter):
             first = t == 0
             points_t, rots_t = points_all[t], rots_all[t]
             if limbs is not None and not first:
-                points_t = limbs.adjust(t, points_t, ik.placements(q)[0][:n_kp])
+                points_t = limbs.adjust(t, points_t, (ik if guard is None else guard).placements(q)[0][:n_kp])
             locked = (points_t[n_kp:], rots_t[:2])
             led = touchdown.lead(t, locked, soles_now)
             if led is not locked:
@@ -460,6 +461,8 @@ class RileyRetargeter(Retargeter):
                          q_before=qs[t - 2] if t >= 2 else None)
             held.record(t, points_t[n_kp:], hard_points[t, n_kp:] & cfg.lock_stance)
             q = held.settle(t, q_prev, q, frame, 1e3 if first else dt, iterations, qs[t - 2] if t >= 2 else None)
+            if guard is not None and not first:
+                q = guard.check(t, q_prev, q, frame, dt, iterations, qs[t - 2] if t >= 2 else None)
             if pins is not None and not first:
                 q = pins.repair(t, q_prev, q, points_t[n_kp:], hard_points[t, n_kp:], iterations)
             if relief is not None:
@@ -473,6 +476,8 @@ class RileyRetargeter(Retargeter):
             extra["torque_relief"] = relief.report()
         if pins is not None:
             extra["pin_repair"] = pins.report()
+        if guard is not None:
+            extra["held_release"] = guard.report()
         if lean is not None:
             extra["trunk_lean"] = lean.report()
         if trunk_limit is not None:

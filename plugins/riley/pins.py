@@ -19,14 +19,21 @@ report's ``active_set``), and the frames a held sole is off its pin though no st
 stance, where the frame's two Gauss–Newton steps flip between two poses). A frame whose step widened the velocity box
 and still left a held sole off its pin is solved again with the soles weighted (:meth:`HeldSoles.settle`: the
 report's ``settled_frames``), so that no joint runs at up to 8 times its bound for a pin it does not reach.
+
+:class:`SoleGuard` (every active set, on by default) catches the held soles that the step turns over or throws off
+their pins (G1's breakdance: 161 degrees, 2.6 m) where the pins are out of the legs' reach, and solves such a frame
+again with the soles flat on the floor, free to slide (the report's ``held_release``;
+``docs/results/held_soles_flip_8d9fc6f.md``).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numba import njit
 
 from plugins.riley.dropouts import ranges
 
@@ -159,3 +166,132 @@ class HeldSoles:
                                "line_search_shrunk_frames": len(self.shrunk),
                                "line_search_refused_frames": len(self.refused),
                                "line_search_refused_ranges": ranges(np.array(self.refused, dtype=int), 10)}}
+
+
+
+GUARD_TOLERANCE = 0.15
+"""[m] :class:`SoleGuard`: a held sole's centre further than this from its pin has been let go by the step. Above
+the drift of a held sole whose pins no pose holds but whose step does not break down (G1's wide karate stance at its
+time scale 71.6: up to 112 mm, 4 frames over 100 mm), so that such frames keep their least-squares pose; below the
+first frame of a breakdown on G1's breakdance (0.2-1.2 m)."""
+GUARD_TILT = 15.0
+"""[deg] :class:`SoleGuard`: a held sole turned further than this from its target rotation has been let go. Above
+the drift of the karate stance on G1 (10.7 degrees at most, G1's ankle roll range is ±15 degrees), below the
+breakdance's flips (30-160 degrees)."""
+
+
+class SoleGuard:
+    """Held soles whose pins no pose reaches: the frame solved again with the soles kept flat on the floor, free to
+    slide towards the body (issues #19, #25).
+
+    Where the two soles' pins are further apart than the legs reach within the joint limits (G1's breakdance at its
+    time scale 93.4, frames 4148-4197: both soles held, their pins 0.85 -> 1.03 m apart and 80 degrees apart in
+    yaw, an ankle roll and a hip roll at their limits), the held rows (each sole's position and rotation, equalities
+    of the step) have no solution. The Gauss–Newton step still solves them as equalities, linearised at stretched
+    legs: its base and joint steps grow without bound, the box clips them, and in a few frames the "held" soles are
+    metres off their pins and upside down (up to 2.6 m and 161 degrees), every next frame starting from there. The
+    torque relief, the touchdown lead and the pin repair do not cause it (with the relief off the same frames flip);
+    the floor points cannot stop it: they are left out while a sole's position is hard
+    (:class:`pipeline.robot.ik.constraints.FloorPoints`).
+
+    After each frame's solve, :meth:`check` measures each held sole against its target (position and rotation);
+    where one is more than :data:`GUARD_TOLERANCE` or :data:`GUARD_TILT` off, the frame is solved again from the
+    previous frame's solution with the held soles' horizontal rows as their weighted tasks (KKT softening
+    ``1 / weight``), their height and rotation still equalities: a sole that cannot be held stays flat on the floor
+    as near its pin as the other tasks let it. The solution whose held soles are nearer their target rotations is
+    kept (the nearer its pins on a tie); the report lists the frames (``held_release``). The soles are indexed as
+    riley lays its tasks out: the point tasks from ``first_sole`` on and the first orientation tasks."""
+
+    def __init__(self, ik: FrameIK, first_sole: int, held: np.ndarray, tolerance: float = GUARD_TOLERANCE,
+                 tilt: float = GUARD_TILT) -> None:
+        self.ik, self.first_sole = ik, int(first_sole)
+        self.held = np.asarray(held, dtype=bool)
+        """(T, S) per frame, the soles whose position and rotation are both held (equalities of the step)."""
+        self._any: list[bool] = [bool(v) for v in np.any(self.held, axis=1).reshape(-1)]  # per frame, read once
+        self.tolerance, self.tilt = float(tolerance), float(np.radians(tilt))
+        self._last: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # (q, positions, rotations) measured
+        self.released: list[int] = []
+        """The frames solved again with the held soles free to slide."""
+        self.kept: list[int] = []
+        """The frames of :attr:`released` whose slid solution was kept."""
+        self.still_off: list[int] = []
+        """The frames whose kept solution still has a held sole past :data:`GUARD_TILT` or :data:`GUARD_TOLERANCE`."""
+
+    def placements(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``ik.placements(q)``, without the forward kinematics where ``q`` is the solution :meth:`check` last
+        measured and returned (the next frame's limb reach reads them: the guard then costs no kinematics of its
+        own)."""
+        if self._last is not None and self._last[0] is q:
+            return self._last[1], self._last[2]
+        return self.ik.placements(q)
+
+    def _errors(self, q: np.ndarray, frame: FrameTargets, held: np.ndarray) -> tuple[float, float]:
+        """[m, rad] at ``q``: the held soles' largest distance from their pins and largest angle from their target
+        rotations."""
+        pos, rot = self.ik.placements(q)
+        self._last = (q, pos, rot)
+        off2, cos = _held_errors(pos, rot, np.asarray(frame.points, dtype=float), np.asarray(frame.rotations,
+                                 dtype=float), held, self.first_sole)
+        return math.sqrt(off2), math.acos(min(max(cos, -1.0), 1.0))
+
+    def check(self, t: int, q_prev: np.ndarray, q: np.ndarray, frame: FrameTargets, dt: float, iterations: int,
+              q_before: np.ndarray | None) -> np.ndarray:
+        """Frame ``t``'s solution: ``q`` (``ik.solve`` of ``frame`` from ``q_prev`` over ``dt`` [s], ``iterations``
+        steps, ``q_before``; ``frame`` holds the soles of ``held[t]``) if its held soles are on their targets, else
+        the better of it and the frame solved again with them free to slide (the class docstring)."""
+        if not self._any[t]:
+            return q
+        held = self.held[t]
+        off, angle = self._errors(q, frame, held)
+        if off <= self.tolerance and angle <= self.tilt:
+            return q
+        self.released.append(t)
+        tasks = [self.ik.points[self.first_sole + k] for k in np.flatnonzero(held).tolist()]
+        weights = np.asarray(frame.point_weights, dtype=float)[self.first_sole:][held]
+        saved = [task.softening for task in tasks]
+        try:
+            for task, w, soft in zip(tasks, weights.tolist(), saved, strict=True):
+                task.softening = (1.0 / max(w, 1e-6), 1.0 / max(w, 1e-6), float(soft[2]))
+            again = self.ik.solve(q_prev, frame, q_prev, dt=dt, iterations=iterations, q_before=q_before)
+        finally:
+            for task, soft in zip(tasks, saved, strict=True):
+                task.softening = soft
+        off2, angle2 = self._errors(again, frame, held)
+        better = angle2 < angle - 1e-9 or (abs(angle2 - angle) <= 1e-9 and off2 < off)
+        if better:
+            self.kept.append(t)
+            off, angle = off2, angle2
+        if off > self.tolerance or angle > self.tilt:
+            self.still_off.append(t)
+        return again if better else q
+
+    def report(self) -> dict[str, object]:
+        """The report entry ``held_release``: the frames solved again with the held soles free to slide, those whose
+        slid solution was kept, and those whose held soles are still past the guard's limits (counts and ranges)."""
+        rel, kept, left = (np.array(v, dtype=int) for v in (self.released, self.kept, self.still_off))
+        return {"frames": int(rel.size), "ranges": ranges(rel, 10), "kept_frames": int(kept.size),
+                "kept_ranges": ranges(kept, 10), "still_off_frames": int(left.size),
+                "still_off_ranges": ranges(left, 10), "tolerance_mm": 1000 * self.tolerance,
+                "tilt_deg": float(np.degrees(self.tilt))}
+
+
+@njit(cache=True)
+def _held_errors(pos: np.ndarray, rot: np.ndarray, pins: np.ndarray, targets: np.ndarray, held: np.ndarray,
+                 first: int) -> tuple[float, float]:  # pragma: no cover - compiled
+    """The largest squared distance [m²] of a held sole (``held`` (S,) bool; sole k at ``pos[first + k]``, its
+    rotation ``rot[k]``) from its pin in ``pins``, and the smallest ``(trace(R̄ᵀR) − 1) / 2`` (the cosine of its
+    angle) against its target in ``targets``; (0, 1) where none is held."""
+    off2, cos = 0.0, 1.0
+    for k in range(held.shape[0]):
+        if not held[k]:
+            continue
+        d = 0.0
+        for i in range(3):
+            e = pos[first + k, i] - pins[first + k, i]
+            d += e * e
+        c = 0.0
+        for i in range(3):
+            for j in range(3):
+                c += rot[k, i, j] * targets[k, i, j]
+        off2, cos = max(off2, d), min(cos, (c - 1.0) / 2.0)
+    return off2, cos
