@@ -205,12 +205,12 @@ class RileyConfig:
     stance_lock: str = "start"
     """Where a stance's sole is pinned (:mod:`plugins.riley.feet`): "start", where the stance began, or "median",
     the median over the stance of where the scaled ankle puts the sole (led onto it before touchdown). Measured with
-    the time-scale search at 3ffe099 (time scale found / reachable RMS cm, start -> median): HOAP-2 karate 7.4 / 1.426
-    -> 7.5 / 1.318, PiG walk 3.2 / 1.065 -> 3.1 / 1.010, basketball 3.0 / 0.661 -> 2.9 / 0.638, BVH walk 2.8 / 0.614
-    -> 2.7 / 0.602, but jump twist 9.1 / 1.316 -> 11.0 / 1.336, breakdance 33.0 / 2.192 -> 32.3 / 2.252 and squat
-    1.0 / 0.740 -> 1.2 / 0.662 (its static torque need at 1.0 rises 0.95 -> 1.16); G1 karate 71.6 / 4.32 -> 74.2 /
-    3.69, breakdance 93.4 / 8.89 -> 87.7 / 8.49, jump twist 34.9 / 4.548 -> 40.8 / 4.701 (over its 4.55 target).
-    Hence opt-in: better keypoints on long knee-bending stances, slower or worse on jumps and the squat."""
+    the time-scale search at 1d34e59 (time scale found / reachable RMS cm, start -> median): HOAP-2 karate 7.4 / 1.426
+    -> 6.9 / 1.311, PiG walk 3.2 / 1.065 -> 3.1 / 1.007, basketball 3.0 / 0.661 -> 2.9 / 0.637, BVH walk 2.8 / 0.614
+    -> 2.7 / 0.602, jump twist 9.1 / 1.316 -> 7.2 / 1.366, breakdance 33.0 / 2.192 -> 28.1 / 2.261, but the squat 1.0
+    / 0.740 -> 1.2 / 0.662 (its static torque need at 1.0 rises 0.95 -> 1.16); on G1 karate 71.6 / 4.32 -> 56.2 /
+    4.60 and jump twist 34.9 / 4.548 -> 40.9 / 4.634 miss their 4.55 target, and the breakdance is refused at 100.
+    Hence opt-in (before the SoleGuard of daf9b03)."""
     stance_speed: float = 0.35
     """[m/s] A foot is in stance while its heel-toe centre moves slower than this horizontally ..."""
     stance_height: float = 0.06
