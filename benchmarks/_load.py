@@ -88,6 +88,20 @@ class Window:
                 "quiet": is_quiet(self.load_before, others, cores())}
 
 
+SETTLE_S = 120.0
+"""[s] At most this long :func:`settle` waits."""
+
+
+def settle(max_s: float = SETTLE_S, poll_s: float = 2.0) -> float:
+    """Wait until the 1-minute load average is at most :data:`QUIET_PER_CORE` per core (the load a benchmark's own
+    previous run leaves decays by e every minute), at most ``max_s``; the seconds waited. A measurement that follows
+    another then starts from a load its predecessor no longer holds, so ``load_before`` judges other work."""
+    start = time.perf_counter()
+    while os.getloadavg()[0] > QUIET_PER_CORE * cores() and time.perf_counter() - start < max_s:
+        time.sleep(poll_s)
+    return round(time.perf_counter() - start, 1)
+
+
 def open_window() -> Window:
     return Window(load_before=round(os.getloadavg()[0], 2), wall=time.perf_counter(), busy=_busy_seconds(),
                   own=_own_seconds())

@@ -59,7 +59,10 @@ Every run is done with a bytecode cache (``PYTHONPYCACHEPREFIX`` in a temporary 
 warm-up batch first; ``PYTHONDONTWRITEBYTECODE`` dropped), as an installed package starts; the ``startup`` row
 also shows the cost without it. Each measured row carries the 1-minute load average before and after it, the cores'
 worth of CPU other processes used during it and whether it was ``quiet`` (:mod:`benchmarks._load`): on a shared
-machine a wall time or a speedup means little without them.
+machine a wall time or a speedup means little without them. A throughput run first waits (at most 2 minutes,
+``settled_s``) for the load average to fall under the quiet threshold (:func:`benchmarks._load.settle`): the run
+before it, not other work, had held it there (until then the 21-input rows were "not quiet" by their own
+predecessor's load, others' CPU at 0.01-0.03 cores).
 
 A larger dataset, measured (not projected): ``copies=1,3`` runs the throughput, scaling, parts and cost-model rows
 once per K listed, K = 1 being the 7 shared clips (the headline figure) and K > 1 a dataset of K copies of each
@@ -95,7 +98,7 @@ import numpy as np
 
 from benchmarks._batch_model import BatchParts, bound, for_goal, predict, tail
 from benchmarks._data import HUMAN_CLIPS, REPO, clip
-from benchmarks._load import cores, open_window
+from benchmarks._load import cores, open_window, settle
 from pipeline.batch.clips import clip_bytes
 
 CONFIG: dict[str, Any] = {"run": {"robot": "hoap2"}, "ingest": {"plugin": "c3d"},
@@ -290,6 +293,7 @@ def _startup(out: Path, cache: Path, paths: list[str]) -> dict[str, Any]:
 
 def _throughput(executor: str, workers: int, out: Path, cache: Path, paths: list[str],
                 config: Mapping[str, Any] = CONFIG) -> dict[str, Any]:
+    settled_s = settle()  # the previous run's own load decays first (benchmarks._load.settle)
     window = open_window()
     args = json.dumps([paths, dict(config), str(out), workers, executor, HEAVY])
     child = _child(_BATCH, args, env=_env(cache))
@@ -310,7 +314,7 @@ def _throughput(executor: str, workers: int, out: Path, cache: Path, paths: list
                          "forkserver_stop_cpu_s": round(result["forkserver_stop"]["cpu_s"], 3),
                          "exit_s": round(child.ended_at - result["printed_at"], 3),
                          "exit_cpu_s": round(child.cpu - result["cpu_at_end"], 3)},
-            **window.close(),
+            **window.close(), "settled_s": settled_s,
             "rows": [(r["clip"], r["frames"], r["seconds"], r["cpu_seconds"]) for r in rows]}
 
 

@@ -193,3 +193,17 @@ def _ppid(stat: Path) -> int | None:
     except OSError:
         return None
     return int(text[text.rindex(")") + 2:].split()[1])
+
+
+def test_settle_waits_for_the_load_average_to_fall_under_the_quiet_threshold(monkeypatch) -> None:
+    """benchmarks._load.settle: polls the 1-minute load until it is at most QUIET_PER_CORE per core, at most max_s."""
+    threshold = _load.QUIET_PER_CORE * _load.cores()
+    loads = iter([threshold + 2.0, threshold + 0.5, threshold - 0.1])
+    monkeypatch.setattr(_load.os, "getloadavg", lambda: (next(loads), 0.0, 0.0))
+    sleeps: list[float] = []
+    monkeypatch.setattr(_load.time, "sleep", sleeps.append)
+    _load.settle(max_s=60.0, poll_s=2.0)
+    assert sleeps == [2.0, 2.0]  # two polls over the threshold, then it returns
+    monkeypatch.setattr(_load.os, "getloadavg", lambda: (threshold + 5.0, 0.0, 0.0))
+    sleeps.clear()
+    assert _load.settle(max_s=0.0) < 1.0 and sleeps == []  # never past max_s
