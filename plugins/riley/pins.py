@@ -33,9 +33,9 @@ import math
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numba import njit
 
 from plugins.riley.dropouts import ranges
+from plugins.riley.lazy_kernel import LazyKernel
 
 if TYPE_CHECKING:
     from pipeline.robot.ik import FrameIK, FrameTargets
@@ -230,7 +230,7 @@ class SoleGuard:
         rotations."""
         pos, rot = self.ik.placements(q)
         self._last = (q, pos, rot)
-        off2, cos = _held_errors(pos, rot, np.asarray(frame.points, dtype=float), np.asarray(frame.rotations,
+        off2, cos = _HELD_ERRORS(pos, rot, np.asarray(frame.points, dtype=float), np.asarray(frame.rotations,
                                  dtype=float), held, self.first_sole)
         return math.sqrt(off2), math.acos(min(max(cos, -1.0), 1.0))
 
@@ -275,7 +275,6 @@ class SoleGuard:
                 "tilt_deg": float(np.degrees(self.tilt))}
 
 
-@njit(cache=True)
 def _held_errors(pos: np.ndarray, rot: np.ndarray, pins: np.ndarray, targets: np.ndarray, held: np.ndarray,
                  first: int) -> tuple[float, float]:  # pragma: no cover - compiled
     """The largest squared distance [m²] of a held sole (``held`` (S,) bool; sole k at ``pos[first + k]``, its
@@ -295,3 +294,7 @@ def _held_errors(pos: np.ndarray, rot: np.ndarray, pins: np.ndarray, targets: np
                 c += rot[k, i, j] * targets[k, i, j]
         off2, cos = max(off2, d), min(cos, (c - 1.0) / 2.0)
     return off2, cos
+
+
+_HELD_ERRORS = LazyKernel(_held_errors)
+""":func:`_held_errors` compiled on its first call (:mod:`plugins.riley.lazy_kernel`: riley imports no numba)."""
