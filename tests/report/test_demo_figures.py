@@ -26,7 +26,9 @@ FIGURES = {"clip": {"markers.png", "retarget_quality.png", "com_zmp.png"},
            "punch": {"retarget_quality.png", "recon_error.png", "manipulability.png", "learning_curve.png",
                      "policy.png", "com_reference.png"}}
 RAW_KEY = re.compile(r"^[a-z0-9]+(_[a-z0-9]+)+$")  # keypoint_rms_m: a machine name, not a label
-E_NOTATION = re.compile(r"^[-+]?\d+(\.\d+)?e[-+]?\d+$")  # 6.9e-10 (a hash like 6e39783 is not a number)
+E_NOTATION = re.compile(r"^[-+]?\d+(\.\d+)?e[-+]\d+$")
+"""6.9e-10, 1e+31: Python writes an exponent's sign always, so a hash of digits and one e (6e39783, 147280547e31, a
+config hash's prefix in the batch table) is not a number."""
 
 
 @pytest.fixture(scope="module")
