@@ -3,7 +3,8 @@
 1. joint centres (keypoints) from the markers through a marker-set TOML (:mod:`.markerset`);
 2. every segment scaled to the robot's length, the root with the leg ratio (:mod:`.scaling`);
 3. stance detected from the foot markers; in stance the sole is locked flat on the ground (:mod:`.feet`), a
-   touchdown led onto the locked pose over a few frames (:mod:`.touchdown`);
+   touchdown led onto the locked pose over a few frames (:mod:`.touchdown`); a swing target on the floor is a
+   weighted task (``hold_floor_targets``), a held sole that the step lets go is solved again (:mod:`.pins`);
 4. per-frame IK on the robot (Pinocchio; :mod:`pipeline.robot.ik`): keypoint positions, sole and pelvis
    orientations, joint limits as hard bounds, joint-velocity bounds, warm start and a smoothness term; a pose too
    heavy to hold still solved again with its static torques held under the limit (:mod:`.torque`; in a
@@ -165,6 +166,18 @@ class RileyConfig:
     keypoint RMS (1: 8 %, +0.18 cm)."""
     lock_stance: bool = True
     """Hold soles in stance as equality constraints (no slide, no sink) rather than weighted tasks."""
+    hold_floor_targets: bool = False
+    """Also hold a sole as an equality where the human's foot is not in stance but its sole target lies on the floor
+    (the scaled swing target clamped to z = 0: a foot sliding or pivoting on the floor, a breakdance's footwork). Off
+    (the default since this option came in): such a target is a task of the stance weight (``foot_weight``), and the
+    sole's floor corners keep it from sinking. Held, its pin slides with the human's foot, scaled to the robot's legs,
+    and two such pins can move further apart than the legs reach: G1's breakdance at 93.4 had its soles 0.85-1.03 m
+    apart (docs/results/held_soles_flip_8d9fc6f.md). Measured with the search at 6024162 (time scale found /
+    reachable RMS cm, held -> not held): HOAP-2 breakdance 32.5 / 2.196 -> 25.6 / 2.145, PiG walk 3.2 / 1.065 -> 3.1
+    / 1.062, basketball 3.0 / 0.661 -> 2.7 / 0.656, karate 7.4 / 1.426 -> 7.7 / 1.423, jump twist 9.1 / 1.316 ->
+    10.2 / 1.304, squat and BVH walk the same; G1 breakdance 67.6 / 8.768 (skate 5.13 mm/frame) -> 51.8 / 8.02 (4.80),
+    karate 71.6 / 4.322 -> 71.6 / 4.217, jump twist 34.9 / 4.548 -> 46.4 / 4.476, basketball 23.6 / 2.935 -> 22.2 /
+    2.750, PiG walk 1.965 -> 1.957 and BVH walk 2.597 -> 2.608 at the same scales, squat the same."""
     touchdown_time: float = 0.1
     """[s] (of the clip) A sole that touches down is led from where the robot's sole is onto its locked stance pose
     over this long instead of in one frame (:mod:`plugins.riley.touchdown`); 0: at once. 0.07-0.1 s gave the same
@@ -406,8 +419,9 @@ class RileyRetargeter(Retargeter):
         dt = 1.0 / rate
         tgt = np.stack([targets[k] for k in point_kps], axis=1)
         grounded = stance.T | (np.stack([soles[0][0][:, 2], soles[1][0][:, 2]], axis=1) <= 1e-3)  # (T, 2)
-        hard_points = np.concatenate([np.zeros((n, len(point_kps)), bool), grounded], axis=1)
-        hard_rots = np.concatenate([grounded, np.zeros((n, 1 + len(lean_frames)), bool)], axis=1)
+        pinned = grounded if cfg.hold_floor_targets else stance.T  # the soles held as equalities (hold_floor_targets)
+        hard_points = np.concatenate([np.zeros((n, len(point_kps)), bool), pinned], axis=1)
+        hard_rots = np.concatenate([pinned, np.zeros((n, 1 + len(lean_frames)), bool)], axis=1)
         ok_matrix = np.concatenate([np.stack([ok[k] for k in point_kps], axis=1), np.ones((n, 2), bool)],
                                    axis=1).astype(float)
         # every frame's targets and weights at once; the loop only indexes them
@@ -423,7 +437,7 @@ class RileyRetargeter(Retargeter):
         rot_w_all = np.repeat(rot_w[None], n, axis=0)
         rot_w_all[:, :2] = w_all[:, -2:]
         rot_w_all[~grounded.any(axis=1) & (_tilt_deg(targets) > cfg.flight_tilt), :2] = 0.0  # see flight_tilt
-        guard = SoleGuard(ik, len(point_kps), grounded) if cfg.lock_stance else None  # the soles held hard
+        guard = SoleGuard(ik, len(point_kps), pinned) if cfg.lock_stance else None  # the soles held hard
         touchdown = TouchdownBlend(grounded, round(cfg.touchdown_time * motion.rate) if cfg.lock_stance else 0,
                                    fade=liftoff > 0)
         n_kp = len(point_kps)

@@ -27,8 +27,9 @@ from .test_riley_retarget import ingest
 
 @pytest.fixture(scope="module")
 def run() -> tuple[RobotTrajectory, np.ndarray]:
-    """The window retargeted on G1 at riley's defaults (time scale 93.4, no torque relief: the same flips) and the
-    soles it held (2, T) bool, as riley's own :class:`plugins.riley.pins.HeldSoles` recorded them."""
+    """The window retargeted on G1 at riley's defaults but ``hold_floor_targets`` (time scale 93.4, no torque relief:
+    the same flips; the floor targets held, as at daf9b03, so that both pins slide apart) and the soles it held
+    (2, T) bool, as riley's own :class:`plugins.riley.pins.HeldSoles` recorded them."""
     motion = ingest(clip("cmu_85_12_breakdance_sequence.c3d"))
     motion = dataclasses.replace(motion, markers=motion.markers[4080:4200], valid=motion.valid[4080:4200])
     made: list[HeldSoles] = []
@@ -40,7 +41,8 @@ def run() -> tuple[RobotTrajectory, np.ndarray]:
 
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(plugins.riley, "HeldSoles", Kept)
-        traj = RileyRetargeter(RileyConfig(plot=False, time_scale=93.4, torque_relief="off")).retarget(
+        traj = RileyRetargeter(RileyConfig(plot=False, time_scale=93.4, torque_relief="off",
+                                           hold_floor_targets=True)).retarget(
             motion, StageContext(robot_name="g1", show_progress=False))
     return traj, made[-1].held.T.copy()
 
