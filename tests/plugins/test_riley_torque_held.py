@@ -3,7 +3,9 @@ the held-row line search, so a re-solve never takes a held sole further from its
 it, or than ``relief_held_tolerance``. A real window of the karate clip on G1 (frames 4600-4700 at time scale 90.9,
 near the scale its search finds): the relief solves 21-27 of its frames again; without the line search 11 of those
 re-solves take a held sole 1 mm and more off (up to 232 mm), with it (2e-4 m tolerance) none does, and with G1's
-defaults (robot.toml: 5, 0.2 m) none ends one further than 0.2 m (125 mm at most)."""
+defaults (robot.toml: 5, 0.2 m) none ends one further than 0.2 m (125 mm at most). The window's floor targets
+outside the human's stance are held (``hold_floor_targets``, riley's rule until 440eb00): those are the held soles
+the re-solves let go."""
 
 from __future__ import annotations
 
@@ -61,6 +63,7 @@ def _retarget(monkeypatch: pytest.MonkeyPatch, motion: Motion, robot: str = "g1"
     monkeypatch.setattr(_Recorded, "log", log, raising=False)
     monkeypatch.setattr(plugins.riley, "TorqueRelief", _Recorded)
     ctx = StageContext(robot_name=robot, show_progress=False)
+    cfg = {"hold_floor_targets": True, **cfg}  # the window's floor targets held, as riley did until 440eb00
     traj = RileyRetargeter(RileyConfig(plot=False, time_scale=90.9, torque_relief="on", **cfg)).retarget(motion, ctx)
     return traj, np.array(log, dtype=float).reshape(-1, 3)
 
@@ -75,7 +78,8 @@ def runs() -> Runs:
     motion = _window()
     with pytest.MonkeyPatch.context() as mp:
         ctx = StageContext(robot_name="g1", show_progress=False)
-        plain = RileyRetargeter(RileyConfig(plot=False, time_scale=90.9, torque_relief="off")).retarget(motion, ctx)
+        plain = RileyRetargeter(RileyConfig(plot=False, time_scale=90.9, torque_relief="off",
+                                            hold_floor_targets=True)).retarget(motion, ctx)
         return (plain, _retarget(mp, motion, relief_held_search=0),
                 _retarget(mp, motion, relief_held_search=5, relief_held_tolerance=TOLERANCE), _retarget(mp, motion))
 

@@ -69,7 +69,10 @@ def test_leading_the_touchdown_halves_the_karate_time_scale():
     14.2); led over 0.1 s, 69 m/s² and 6.9. Measured without limb_reach (which takes the snapped one's to 8.3 and
     leaves the led one's at 6.7): the lead alone."""
     motion = _window("cmu_135_02_karate_empi.c3d", 1100, 1250)
-    led, snapped = _retarget(motion, limb_reach=0.0), _retarget(motion, touchdown_time=0.0, limb_reach=0.0)
+    # the landing's floor-clamped swing frames held too (hold_floor_targets, riley's rule until 440eb00): the pin
+    # that the lead leads onto begins there
+    led = _retarget(motion, limb_reach=0.0, hold_floor_targets=True)
+    snapped = _retarget(motion, touchdown_time=0.0, limb_reach=0.0, hold_floor_targets=True)
 
     def base_z_acceleration(traj) -> float:
         return float(np.abs(np.diff(traj.base_pos[:, 2], 2)).max() * traj.rate**2)

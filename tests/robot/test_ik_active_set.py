@@ -247,10 +247,12 @@ def test_an_unknown_active_set_is_one_clear_error() -> None:
 
 
 def _retarget(name: str, robot_name: str, frames: int, mode: str) -> dict[str, object]:
+    """riley with ``active_set = mode``, the floor targets outside the stance held as well (``hold_floor_targets``,
+    riley's rule until 440eb00: the held soles whose pins the passes let go)."""
     motion = C3dIngester(C3dIngesterConfig(plot=False)).read(clip(name), StageContext(show_progress=False))
     if frames:
         motion = dataclasses.replace(motion, markers=motion.markers[:frames], valid=motion.valid[:frames])
-    traj = RileyRetargeter(RileyConfig(plot=False, active_set=mode)).retarget(
+    traj = RileyRetargeter(RileyConfig(plot=False, active_set=mode, hold_floor_targets=True)).retarget(
         motion, StageContext(robot_name=robot_name, show_progress=False))
     return dict(traj.report)
 
