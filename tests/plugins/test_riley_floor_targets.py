@@ -5,41 +5,22 @@ two such pins move further apart than the legs reach. Real window, riley's own H
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 import numpy as np
-import pytest
 
-import plugins.riley
-from pipeline.stages import StageContext
-from plugins.riley import RileyConfig, RileyRetargeter
-from plugins.riley.pins import HeldSoles
-
-from ..conftest import clip
-from .test_riley_retarget import ingest
+from ._g1_breakdance_window import retarget_window
 
 
-def _run(monkeypatch: pytest.MonkeyPatch, **cfg: Any) -> tuple[dict[str, Any], np.ndarray]:
-    """The window retargeted on G1 (no torque relief) and the soles held per frame (T, 2) as riley recorded them."""
-    motion = ingest(clip("cmu_85_12_breakdance_sequence.c3d"))
-    motion = dataclasses.replace(motion, markers=motion.markers[4080:4200], valid=motion.valid[4080:4200])
-    made: list[HeldSoles] = []
-
-    class Kept(HeldSoles):  # riley's class itself; the instance kept to read its record
-        def __init__(self, *args: Any, **kwargs: Any) -> None:
-            super().__init__(*args, **kwargs)
-            made.append(self)
-
-    monkeypatch.setattr(plugins.riley, "HeldSoles", Kept)
-    traj = RileyRetargeter(RileyConfig(plot=False, time_scale=93.4, **cfg)).retarget(
-        motion, StageContext(robot_name="g1", show_progress=False))
-    return traj.report, made[-1].held.copy()
+def _run(**cfg: Any) -> tuple[dict[str, Any], np.ndarray]:
+    """The window's report and the soles held per frame (T, 2)."""
+    traj, held = retarget_window(**cfg)
+    return traj.report, held
 
 
-def test_floor_targets_outside_stance_are_tasks_by_default_and_held_with_the_option(monkeypatch):
-    free, held_free = _run(monkeypatch)
-    held, held_held = _run(monkeypatch, hold_floor_targets=True)
+def test_floor_targets_outside_stance_are_tasks_by_default_and_held_with_the_option():
+    free, held_free = _run()
+    held, held_held = _run(hold_floor_targets=True)
     assert held_free.sum() < held_held.sum()  # the option holds more sole-frames ...
     assert np.all(held_held[held_free])  # ... and every one the default holds (the human's stance)
     for rep in (free, held):

@@ -8,21 +8,13 @@ frames (``held_release``)."""
 
 from __future__ import annotations
 
-import dataclasses
-from typing import Any
-
 import numpy as np
 import pytest
 
-import plugins.riley
 from pipeline.artifacts import RobotTrajectory
 from pipeline.robot import feasibility, load_robot
-from pipeline.stages import StageContext
-from plugins.riley import RileyConfig, RileyRetargeter
-from plugins.riley.pins import HeldSoles
 
-from ..conftest import clip
-from .test_riley_retarget import ingest
+from ._g1_breakdance_window import retarget_window
 
 
 @pytest.fixture(scope="module")
@@ -30,21 +22,8 @@ def run() -> tuple[RobotTrajectory, np.ndarray]:
     """The window retargeted on G1 at riley's defaults but ``hold_floor_targets`` (time scale 93.4, no torque relief:
     the same flips; the floor targets held, as at daf9b03, so that both pins slide apart) and the soles it held
     (2, T) bool, as riley's own :class:`plugins.riley.pins.HeldSoles` recorded them."""
-    motion = ingest(clip("cmu_85_12_breakdance_sequence.c3d"))
-    motion = dataclasses.replace(motion, markers=motion.markers[4080:4200], valid=motion.valid[4080:4200])
-    made: list[HeldSoles] = []
-
-    class Kept(HeldSoles):  # riley's class itself; the instance kept to read its record
-        def __init__(self, *args: Any, **kwargs: Any) -> None:
-            super().__init__(*args, **kwargs)
-            made.append(self)
-
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(plugins.riley, "HeldSoles", Kept)
-        traj = RileyRetargeter(RileyConfig(plot=False, time_scale=93.4, torque_relief="off",
-                                           hold_floor_targets=True)).retarget(
-            motion, StageContext(robot_name="g1", show_progress=False))
-    return traj, made[-1].held.T.copy()
+    traj, held = retarget_window(hold_floor_targets=True)
+    return traj, held.T.copy()
 
 
 def _soles(traj: RobotTrajectory) -> tuple[np.ndarray, np.ndarray]:
